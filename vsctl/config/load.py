@@ -1,0 +1,117 @@
+"""Loading a configuration: shipped defaults, then files (``-c``), then ``--set`` overrides."""
+
+from __future__ import annotations
+
+import copy
+import re
+import tomllib
+from collections.abc import Iterable, Mapping, Sequence
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from vsctl.config.fields import build_section, section_to_dict
+from vsctl.config.schema import RigConfig
+from vsctl.errors import ConfigError
+
+_BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
+
+
+def default_config_text() -> str:
+    """The shipped reference-rig configuration file, as text."""
+    return resources.files("vsctl.config").joinpath("reference_rig.toml").read_text("utf-8")
+
+
+def default_table() -> dict[str, Any]:
+    return tomllib.loads(default_config_text())
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    """Parse a TOML file, turning every failure into one ConfigError line."""
+    try:
+        text = path.read_text("utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"config file {path}: not found") from None
+    except OSError as err:
+        raise ConfigError(f"config file {path}: cannot be read ({err.strerror})") from None
+    except UnicodeDecodeError:
+        raise ConfigError(f"config file {path}: not a UTF-8 text file") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ConfigError(f"config file {path}: not valid TOML ({err})") from None
+
+
+def merge(base: Mapping[str, Any], top: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Deep-merge ``top`` onto ``base``: tables merge, any other value replaces."""
+    out = copy.deepcopy(dict(base))
+    for key, value in top.items():
+        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+            out[key] = merge(out[key], value, f"{prefix}{key}.")
+        elif isinstance(value, Mapping) and key in out:
+            raise ConfigError(f"config key {prefix}{key}: got a table, expected a value")
+        elif key in out and isinstance(out[key], Mapping):
+            raise ConfigError(f"config key {prefix}{key}: got {value!r}, expected a table")
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """Parse ``dotted.key=value``; the value is TOML (a bare word is taken as a string)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    raw = raw.strip()
+    if not sep or not key or not raw:
+        raise ConfigError(f"--set {text!r}: expected dotted.key=value, e.g. controller.kd=[10,1]")
+    parts = key.split(".")
+    if any(not p for p in parts):
+        raise ConfigError(f"--set {text!r}: the key {key!r} has an empty part")
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        if not _BARE_WORD.match(raw):
+            raise ConfigError(f"--set {key}={raw}: the value is not valid TOML "
+                              "(quote strings, write lists as [a, b])") from None
+        value = raw
+    return parts, value
+
+
+def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
+    out = copy.deepcopy(dict(table))
+    for text in overrides:
+        parts, value = parse_override(text)
+        node: dict[str, Any] = out
+        for depth, part in enumerate(parts[:-1]):
+            child = node.get(part)
+            if not isinstance(child, dict):
+                where = ".".join(parts[: depth + 1])
+                raise ConfigError(f"--set {'.'.join(parts)}: {where} is not a configuration "
+                                  "table")
+            node = child
+        if parts[-1] not in node:
+            where = ".".join(parts[:-1]) or "the top level"
+            raise ConfigError(f"config key {'.'.join(parts)}: unknown key (known keys in "
+                              f"{where}: {', '.join(sorted(node))})")
+        node[parts[-1]] = value
+    return out
+
+
+def config_from_table(table: Mapping[str, Any]) -> RigConfig:
+    """Validate a complete configuration table (e.g. a log's ``rig_config``)."""
+    return build_section(RigConfig, table, "")
+
+
+def load_config(paths: Sequence[Path] = (), overrides: Iterable[str] = (),
+                base: Mapping[str, Any] | None = None) -> RigConfig:
+    """Build the configuration: ``base`` (default: the shipped reference rig), each file in
+    ``paths`` merged on top in order, then each ``--set`` override."""
+    table = dict(base) if base is not None else default_table()
+    for path in paths:
+        table = merge(table, read_toml(path))
+    table = apply_overrides(table, overrides)
+    return config_from_table(table)
+
+
+def config_to_table(config: RigConfig) -> dict[str, Any]:
+    return section_to_dict(config)

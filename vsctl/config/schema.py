@@ -1,0 +1,210 @@
+"""The rig configuration: frozen, validated sections (documented in docs/configuration.md).
+
+Units are SI (rad, rad/s, N·m, kg, m, s) and pixels (px). Per-joint values are pairs
+[joint 1, joint 2]; per-image-axis values are pairs [u, v].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from vsctl.config.fields import (
+    finite,
+    in_range,
+    non_negative,
+    param,
+    positive,
+)
+from vsctl.errors import ConfigError
+
+Pair = tuple[float, float]
+
+CONTROLLER_KINDS = ("sosm", "sosm-friction")
+
+
+@dataclass(frozen=True)
+class RigSection:
+    id: str = param("free-text identifier of the rig, written to the log's rig_id")
+
+
+@dataclass(frozen=True)
+class Rates:
+    control_hz: float = param("torque-loop rate", "Hz", positive())
+    camera_hz: float = param("camera frame rate", "Hz", positive())
+
+
+@dataclass(frozen=True)
+class Encoder:
+    cpr: int = param("counts per revolution after ×4 quadrature decoding", "counts", positive())
+
+
+@dataclass(frozen=True)
+class Dac:
+    bits: int = param("DAC resolution", "bit", in_range(2, 24))
+    full_scale_v: float = param("DAC output range is ±full_scale_v", "V", positive())
+    volts_per_nm: Pair = param("servopack torque-reference gain per joint", "V/(N·m)", positive())
+
+
+@dataclass(frozen=True)
+class Robot:
+    plane: str = param("plane the arm moves in", choices=("horizontal", "vertical"))
+    gravity: float = param("gravitational acceleration (used in the vertical plane)", "m/s²",
+                           non_negative())
+    m: Pair = param("link masses", "kg", positive())
+    l: Pair = param("link lengths", "m", positive())
+    lc: Pair = param("distance from each joint to its link's centre of mass", "m", positive())
+    inertia: Pair = param("link inertias about their centres of mass", "kg·m²", positive())
+    tau_max: Pair = param("torque limits per joint (drives saturate here)", "N·m", positive())
+    q_min: Pair = param("lower joint limits", "rad", finite())
+    q_max: Pair = param("upper joint limits", "rad", finite())
+    qd_max: Pair = param("joint speed limits", "rad/s", positive())
+
+
+@dataclass(frozen=True)
+class Friction:
+    """LuGre parameters per joint (paper eq. 35, g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²))."""
+
+    sigma0: Pair = param("bristle stiffness σ0", "N·m/rad", positive())
+    sigma1: Pair = param("bristle damping σ1", "N·m·s/rad", non_negative())
+    sigma2: Pair = param("viscous friction σ2", "N·m·s/rad", non_negative())
+    fc: Pair = param("Coulomb friction Fc = α0", "N·m", positive())
+    fs: Pair = param("static friction Fs = α0 + α1 (≥ Fc)", "N·m", positive())
+    vs: Pair = param("Stribeck velocity q̇s", "rad/s", positive())
+
+
+@dataclass(frozen=True)
+class Camera:
+    alpha: float = param("camera scale α of xs = α·R(θ)·xb + β", "px/m", positive())
+    theta: float = param("camera rotation θ about the optical axis", "rad", finite())
+    beta: Pair = param("image offset β", "px", finite())
+    width: int = param("image width", "px", positive())
+    height: int = param("image height", "px", positive())
+    latency_s: float = param("time from capture to the frame reaching the controller", "s",
+                             non_negative())
+    pixel_noise_px: float = param("standard deviation of centroid noise before rounding", "px",
+                                  non_negative())
+
+
+@dataclass(frozen=True)
+class VelocityFilter:
+    order: int = param("Butterworth order of the rig's velocity filter", "", in_range(1, 8))
+    cutoff_hz: float = param("cutoff of the rig's velocity filter", "Hz", positive())
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    kind: str = param("desired trajectory", choices=("circle",))
+    center: Pair = param("circle centre in the robot base frame", "m", finite())
+    radius: float = param("circle radius", "m", positive())
+    omega: float = param("angular rate along the circle", "rad/s", finite())
+    pd_init_s: float = param("PD initialisation to the trajectory start before servoing", "s",
+                             non_negative())
+    duration_s: float = param("whole trial length, PD initialisation included", "s", positive())
+
+
+@dataclass(frozen=True)
+class Controller:
+    kind: str = param("controller: sosm (Theorem 1) or sosm-friction (Theorem 2)",
+                      choices=CONTROLLER_KINDS)
+    kd: Pair = param("Kd, joint damping gain per joint (eq. 25/43)", "N·m·s/rad", positive())
+    gamma_s1: Pair = param("γs1 per image axis (eq. 14)", "1/s", non_negative())
+    gamma_s2: Pair = param("γs2 per image axis, sign-term gain (eq. 14)", "px/s²",
+                           non_negative())
+    alpha: Pair = param("α per image axis, slope of the error surface Ss (not the camera scale)",
+                        "1/s", positive())
+    kappa_s: Pair = param("κs per image axis, decay of Ssd = Ss(t0)·exp(−κs t)", "1/s",
+                          positive())
+    gamma: tuple[float, ...] = param(
+        "Γ, adaptation gains: one value for all parameters or one per parameter "
+        "(rigid-body block, then 2 friction parameters per joint)", "", positive())
+    tanh_slope: float = param("slope vs of tanh(vs·Ssδ) in eq. 22", "s/px", positive())
+    xi_f: float = param("ξf of the friction regressor tanh(ξf·Ŝq) (eq. 39)", "s/rad", positive())
+    visual_flow: str = param("source of the visual flow used by the controller",
+                             choices=("calibrated", "jacobian", "frame-difference"))
+    calibration_memory_s: float = param("memory of the online flow calibration (visual_flow = "
+                                        "calibrated)", "s", positive())
+    image_position: str = param("image position between frames: hold the last frame, or "
+                                "predict it from the encoders since capture",
+                                choices=("predict", "hold"))
+    pd_kp: Pair = param("PD initialisation stiffness", "N·m/rad", positive())
+    pd_kv: Pair = param("PD initialisation damping", "N·m·s/rad", non_negative())
+
+
+@dataclass(frozen=True)
+class Estimates:
+    """What the controller believes; never the true plant (uncalibrated control)."""
+
+    l: Pair = param("estimated link lengths used in Ĵ(q)", "m", positive())
+    alpha: float = param("estimated camera scale α̂", "px/m", positive())
+    theta: float = param("estimated camera rotation θ̂", "rad", finite())
+
+
+@dataclass(frozen=True)
+class Sim:
+    q0: Pair = param("initial joint angles of the simulated arm", "rad", finite())
+    plant_substeps: int = param("plant integration sub-steps per control tick", "",
+                                in_range(1, 1000))
+    seed: int = param("random seed of the simulated sensors", "", non_negative())
+
+
+@dataclass(frozen=True)
+class RigConfig:
+    rig: RigSection = param("rig identity")
+    rates: Rates = param("loop rates")
+    encoder: Encoder = param("encoders")
+    dac: Dac = param("analog torque outputs")
+    robot: Robot = param("arm")
+    friction: Friction = param("LuGre friction per joint")
+    camera: Camera = param("camera (nominal model; the simulated plant's true camera)")
+    velocity_filter: VelocityFilter = param("the rig's velocity estimator")
+    trajectory: Trajectory = param("desired trajectory")
+    controller: Controller = param("controller and gains")
+    estimates: Estimates = param("the controller's uncalibrated estimates")
+    sim: Sim = param("simulated rig")
+
+    def __post_init__(self) -> None:
+        _check_consistency(self)
+
+
+def _require(ok: bool, key: str, value: object, expected: str) -> None:
+    if not ok:
+        raise ConfigError(f"config key {key}: got {value!r}, expected {expected}")
+
+
+def _check_consistency(c: RigConfig) -> None:
+    """Rules that involve more than one key."""
+    _require(c.rates.camera_hz <= c.rates.control_hz, "rates.camera_hz", c.rates.camera_hz,
+             f"at most rates.control_hz = {c.rates.control_hz}")
+    nyquist = c.rates.control_hz / 2
+    _require(c.velocity_filter.cutoff_hz < nyquist, "velocity_filter.cutoff_hz",
+             c.velocity_filter.cutoff_hz, f"below the Nyquist frequency {nyquist} Hz")
+    for j in range(2):
+        _require(c.friction.fs[j] >= c.friction.fc[j], f"friction.fs[{j}]", c.friction.fs[j],
+                 f"at least friction.fc[{j}] = {c.friction.fc[j]} N·m")
+        _require(c.robot.q_min[j] < c.robot.q_max[j], f"robot.q_min[{j}]", c.robot.q_min[j],
+                 f"below robot.q_max[{j}] = {c.robot.q_max[j]} rad")
+        _require(c.robot.q_min[j] <= c.sim.q0[j] <= c.robot.q_max[j], f"sim.q0[{j}]",
+                 c.sim.q0[j], f"within the joint limits [{c.robot.q_min[j]}, {c.robot.q_max[j]}]")
+        _require(c.robot.lc[j] <= c.robot.l[j], f"robot.lc[{j}]", c.robot.lc[j],
+                 f"at most the link length robot.l[{j}] = {c.robot.l[j]} m")
+    _require(c.trajectory.pd_init_s < c.trajectory.duration_s, "trajectory.pd_init_s",
+             c.trajectory.pd_init_s, f"shorter than trajectory.duration_s = "
+             f"{c.trajectory.duration_s} s")
+    p = n_parameters(c.robot.plane, c.controller.kind)
+    _require(len(c.controller.gamma) in (1, p), "controller.gamma", list(c.controller.gamma),
+             f"one value or {p} values for controller {c.controller.kind} in the "
+             f"{c.robot.plane} plane")
+    reach = c.robot.l[0] + c.robot.l[1]
+    far = (abs(c.trajectory.center[0]) ** 2 + abs(c.trajectory.center[1]) ** 2) ** 0.5
+    _require(far + c.trajectory.radius < reach, "trajectory.radius", c.trajectory.radius,
+             f"a circle inside the arm's reach of {reach} m")
+
+
+def n_rigid_parameters(plane: str) -> int:
+    """Number of rigid-body parameters θb of the planar two-link regressor."""
+    return 3 if plane == "horizontal" else 5
+
+
+def n_parameters(plane: str, kind: str) -> int:
+    """Number of adapted parameters Θ of a controller (eq. 26 / 44)."""
+    return n_rigid_parameters(plane) + (4 if kind == "sosm-friction" else 0)

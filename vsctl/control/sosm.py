@@ -1,0 +1,291 @@
+"""The paper's controller, one discrete-time implementation: PD initialisation, then the adaptive
+second-order sliding-mode visual servo of Theorem 1 (``sosm``) or Theorem 2 (``sosm-friction``).
+
+``step(params, state, inputs) -> (output, new_state)`` with :func:`initial_state`; the simulated
+rig and ``vsctl replay`` both run exactly this kernel. Per tick k (time t, period dt):
+
+* image estimate x̂s: the last valid frame, held (``hold``) or carried to the present through
+  the estimated kinematics, x̂s = xs_frame + α̂R̂(f̂(q) − f̂(q_capture)) (``predict``);
+* visual flow: α̂R̂Ĵ(q)q̇ (``jacobian``, eq. 11 with estimates), the last frame difference
+  (``frame-difference``), or ``calibrated``: M̂α̂R̂Ĵ(q)q̇ with a 2×2 image gain M̂ fitted online
+  by recursive least squares to the frame-to-frame displacements against the displacements the
+  encoders predict through the estimates (M̂ also scales the ``predict`` step) — the estimated
+  Jacobian's smoothness without its calibration bias (docs/controller.md);
+* Δxs = x̂s − xsd, Δẋs = ẋs − ẋsd, Ss = Δẋs + αΔxs, Ssd = Ss(t0)e^{−κs(t−t0)}, Ssδ = Ss − Ssd;
+* ẋr = ẋsd − αΔxs + Ssd − γs1∫Ssδ − γs2∫sign(Ssδ)                         (eq. 14);
+* ẍr,cont = ẍsd − αΔẋs + Ṡsd − γs1 Ssδ − γs2 tanh(vs Ssδ)                  (eq. 22);
+* q̇r = ĴRinv ẋr, ĴRinv = Ĵ(q)⁻¹R̂(θ̂)ᵀ/α̂ (eq. 16); q̈r = ĴRinv ẍr,cont − Ĵ⁻¹ dĴ/dt q̇r;
+* Ŝq = q̇ − q̇r (eq. 17); Y = [Yr(q, q̇, q̇r, q̈r), Yf] with Yf per joint
+  [|q̇i| tanh(ξf Ŝq,i), tanh(ξf Ŝq,i)] (eq. 39, Theorem 2 only);
+* τ = −Kd Ŝq + Y Θ̂ (eq. 25/43); Θ̂ ← Θ̂ − dt Γ Yᵀ Ŝq (eq. 26/44, explicit Euler).
+
+Integrals are rectangle sums including the current tick. The controller uses only
+estimates (Ĵ from estimated link lengths, α̂, θ̂), never the true camera or robot.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from vsctl.config.schema import RigConfig, n_parameters
+from vsctl.control.trajectory import Circle, cartesian, circle_from_config, desired_image
+from vsctl.models.arm import (
+    forward_kinematics,
+    inverse_kinematics,
+    jacobian,
+    jacobian_dot,
+    mat_inv,
+    mat_vec,
+    regressor,
+)
+from vsctl.models.camera import rotate
+
+Vec2 = tuple[float, float]
+ZERO: Vec2 = (0.0, 0.0)
+
+
+class ControllerParams(NamedTuple):
+    friction: bool  # Theorem 2
+    vertical: bool
+    gravity: float
+    dt: float
+    kd: Vec2
+    gamma_s1: Vec2
+    gamma_s2: Vec2
+    alpha: Vec2
+    kappa_s: Vec2
+    gamma: tuple[float, ...]  # one per adapted parameter
+    tanh_slope: float
+    xi_f: float
+    flow: str  # "jacobian", "frame-difference" or "calibrated"
+    predict: bool
+    cal_forget: float  # RLS forgetting factor per frame pair
+    l_hat: Vec2
+    alpha_hat: float
+    theta_hat: float
+    circle: Circle
+    q_start: Vec2
+    pd_kp: Vec2
+    pd_kv: Vec2
+    pd_ramp_s: float
+
+
+class FrameInput(NamedTuple):
+    """A camera frame as it reaches the torque loop."""
+
+    xs: Vec2  # px
+    valid: bool
+    t_capture: float  # s, trial time of capture
+    q_capture: Vec2  # rad, encoder angle at the capture tick
+
+
+class ControllerState(NamedTuple):
+    q_init: Vec2 | None  # encoder angle at tick 0
+    servo: bool  # visual servo has started
+    ss0: Vec2  # Ss(t0)
+    int_s: Vec2  # ∫Ssδ
+    int_sign: Vec2  # ∫sign(Ssδ)
+    theta: tuple[float, ...]  # Θ̂
+    frame_xs: Vec2 | None  # last valid frame
+    frame_t: float
+    frame_p: Vec2  # α̂R̂f̂(q_capture) of the last valid frame
+    frame_flow: Vec2  # frame-difference flow, px/s
+    cal_m: tuple[float, float, float, float]  # M̂ row-major, image gain of the flow
+    cal_p: tuple[float, float, float]  # RLS covariance (p11, p12, p22), 1/px²
+
+
+class ControllerOutput(NamedTuple):
+    tau: Vec2  # torque demand, N·m, before saturation
+    mode: str
+    xsd: Vec2
+    xsd_dot: Vec2
+    xs_hat: Vec2
+    xs_dot_hat: Vec2
+    s_sdelta: Vec2
+    sq_hat: Vec2
+    xr_dot: Vec2
+    theta_hat: tuple[float, ...]
+
+
+def controller_params(config: RigConfig) -> ControllerParams:
+    """The controller's parameters from a configuration; only estimates enter Ĵ, α̂, θ̂."""
+    c = config.controller
+    est = config.estimates
+    circle = circle_from_config(config)
+    start, _, _ = cartesian(circle, 0.0)
+    q_start = inverse_kinematics(est.l[0], est.l[1], start, elbow=1.0)
+    p = n_parameters(config.robot.plane, c.kind)
+    gamma = c.gamma * p if len(c.gamma) == 1 else c.gamma
+    return ControllerParams(
+        friction=c.kind == "sosm-friction", vertical=config.robot.plane == "vertical",
+        gravity=config.robot.gravity, dt=1.0 / config.rates.control_hz, kd=c.kd,
+        gamma_s1=c.gamma_s1, gamma_s2=c.gamma_s2, alpha=c.alpha, kappa_s=c.kappa_s,
+        gamma=gamma, tanh_slope=c.tanh_slope, xi_f=c.xi_f,
+        flow=c.visual_flow, predict=c.image_position == "predict",
+        cal_forget=1.0 - 1.0 / (c.calibration_memory_s * config.rates.camera_hz),
+        l_hat=est.l, alpha_hat=est.alpha, theta_hat=est.theta, circle=circle, q_start=q_start,
+        pd_kp=c.pd_kp, pd_kv=c.pd_kv, pd_ramp_s=0.75 * config.trajectory.pd_init_s)
+
+
+def initial_state(params: ControllerParams) -> ControllerState:
+    """State at tick 0: θ̂(0) = 0 (100 % parameter uncertainty, paper §IX)."""
+    p = len(params.gamma)
+    return ControllerState(None, False, ZERO, ZERO, ZERO, (0.0,) * p, None, 0.0, ZERO, ZERO,
+                           (1.0, 0.0, 0.0, 1.0), (_CAL_P0, 0.0, _CAL_P0))
+
+
+_CAL_P0 = 0.05  # 1/px²: prior std of M̂'s entries ≈ 0.2 per px of regressor
+_CAL_MIN_PX = 0.5  # predicted frame-to-frame motion below this does not update M̂
+
+
+def _image_of(params: ControllerParams, q: Vec2) -> Vec2:
+    """α̂R̂(θ̂)f̂(q): the estimated image position up to the unknown offset β."""
+    u, v = rotate(params.theta_hat, forward_kinematics(params.l_hat[0], params.l_hat[1], q))
+    return (params.alpha_hat * u, params.alpha_hat * v)
+
+
+def _sign(x: float) -> float:
+    return 1.0 if x > 0.0 else (-1.0 if x < 0.0 else 0.0)
+
+
+def _min_jerk(s: float) -> tuple[float, float]:
+    """Minimum-jerk blend and its derivative (per unit s) for s in [0, 1]."""
+    if s >= 1.0:
+        return 1.0, 0.0
+    return s**3 * (10.0 - 15.0 * s + 6.0 * s * s), 30.0 * s * s * (1.0 - s) ** 2
+
+
+def _take_frame(params: ControllerParams, state: ControllerState,
+                frame: FrameInput | None) -> ControllerState:
+    if frame is None or not frame.valid:
+        return state
+    flow = ZERO
+    p_new = _image_of(params, frame.q_capture)
+    cal_m, cal_p = state.cal_m, state.cal_p
+    if state.frame_xs is not None and frame.t_capture > state.frame_t:
+        dtf = frame.t_capture - state.frame_t
+        d = (frame.xs[0] - state.frame_xs[0], frame.xs[1] - state.frame_xs[1])
+        flow = (d[0] / dtf, d[1] / dtf)
+        r = (p_new[0] - state.frame_p[0], p_new[1] - state.frame_p[1])
+        if params.flow == "calibrated" and r[0] * r[0] + r[1] * r[1] >= _CAL_MIN_PX**2:
+            cal_m, cal_p = _rls_update(cal_m, cal_p, r, d, params.cal_forget)
+    return state._replace(frame_xs=frame.xs, frame_t=frame.t_capture, frame_p=p_new,
+                          frame_flow=flow, cal_m=cal_m, cal_p=cal_p)
+
+
+def _rls_update(m: tuple[float, float, float, float], p: tuple[float, float, float], r: Vec2,
+                d: Vec2, lam: float) -> tuple[tuple[float, float, float, float],
+                                              tuple[float, float, float]]:
+    """Recursive least squares with forgetting for d ≈ M r (both image rows share P)."""
+    p11, p12, p22 = p
+    pr = (p11 * r[0] + p12 * r[1], p12 * r[0] + p22 * r[1])
+    den = lam + r[0] * pr[0] + r[1] * pr[1]
+    k = (pr[0] / den, pr[1] / den)
+    e0 = d[0] - (m[0] * r[0] + m[1] * r[1])
+    e1 = d[1] - (m[2] * r[0] + m[3] * r[1])
+    m_new = (m[0] + k[0] * e0, m[1] + k[1] * e0, m[2] + k[0] * e1, m[3] + k[1] * e1)
+    p_new = ((p11 - k[0] * pr[0]) / lam, (p12 - k[0] * pr[1]) / lam, (p22 - k[1] * pr[1]) / lam)
+    return m_new, p_new
+
+
+def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd: Vec2,
+         frame: FrameInput | None) -> tuple[ControllerOutput, ControllerState]:
+    """One control tick at trial time t (s) with encoder angle q (rad), the rig's velocity qd
+    (rad/s) and the camera frame that reached the controller at this tick, if any."""
+    if state.q_init is None:
+        state = state._replace(q_init=q)
+    state = _take_frame(params, state, frame)
+    xsd, xsd_dot, xsd_ddot = desired_image(params.circle, t)
+
+    # Image position and flow the controller uses at this tick.
+    s_hat_q = rotate(params.theta_hat, mat_vec(jacobian(params.l_hat[0], params.l_hat[1], q), qd))
+    flow_jac = (params.alpha_hat * s_hat_q[0], params.alpha_hat * s_hat_q[1])
+    m = state.cal_m
+    if params.flow == "calibrated":
+        flow_jac = (m[0] * flow_jac[0] + m[1] * flow_jac[1], m[2] * flow_jac[0] + m[3] * flow_jac[1])
+    if state.frame_xs is None:
+        xs_hat, xs_dot = (math.nan, math.nan), flow_jac
+    else:
+        if params.predict:
+            p_now = _image_of(params, q)
+            dp = (p_now[0] - state.frame_p[0], p_now[1] - state.frame_p[1])
+            if params.flow == "calibrated":
+                dp = (m[0] * dp[0] + m[1] * dp[1], m[2] * dp[0] + m[3] * dp[1])
+            xs_hat = (state.frame_xs[0] + dp[0], state.frame_xs[1] + dp[1])
+        else:
+            xs_hat = state.frame_xs
+        xs_dot = state.frame_flow if params.flow == "frame-difference" else flow_jac
+
+    if t < params.circle.t0 or state.frame_xs is None:
+        return _pd_init(params, state, t, q, qd, xsd, xsd_dot, xs_hat, xs_dot)
+
+    a1, a2 = params.alpha
+    dx = (xs_hat[0] - xsd[0], xs_hat[1] - xsd[1])
+    dxd = (xs_dot[0] - xsd_dot[0], xs_dot[1] - xsd_dot[1])
+    ss = (dxd[0] + a1 * dx[0], dxd[1] + a2 * dx[1])
+    if not state.servo:
+        state = state._replace(servo=True, ss0=ss)
+    tt = t - params.circle.t0
+    ssd = (state.ss0[0] * math.exp(-params.kappa_s[0] * tt),
+           state.ss0[1] * math.exp(-params.kappa_s[1] * tt))
+    ssd_dot = (-params.kappa_s[0] * ssd[0], -params.kappa_s[1] * ssd[1])
+    sd = (ss[0] - ssd[0], ss[1] - ssd[1])
+    dt = params.dt
+    int_s = (state.int_s[0] + sd[0] * dt, state.int_s[1] + sd[1] * dt)
+    int_sign = (state.int_sign[0] + _sign(sd[0]) * dt, state.int_sign[1] + _sign(sd[1]) * dt)
+    g1, g2 = params.gamma_s1
+    k1, k2 = params.gamma_s2
+    xr_dot = (xsd_dot[0] - a1 * dx[0] + ssd[0] - g1 * int_s[0] - k1 * int_sign[0],
+              xsd_dot[1] - a2 * dx[1] + ssd[1] - g2 * int_s[1] - k2 * int_sign[1])
+    vs = params.tanh_slope
+    xr_ddot = (xsd_ddot[0] - a1 * dxd[0] + ssd_dot[0] - g1 * sd[0] - k1 * math.tanh(vs * sd[0]),
+               xsd_ddot[1] - a2 * dxd[1] + ssd_dot[1] - g2 * sd[1] - k2 * math.tanh(vs * sd[1]))
+
+    # Uncalibrated joint reference (eq. 16) and its continuous derivative.
+    j_inv = mat_inv(jacobian(params.l_hat[0], params.l_hat[1], q))
+    inv_scale = 1.0 / params.alpha_hat
+    xr_c = rotate(-params.theta_hat, (xr_dot[0] * inv_scale, xr_dot[1] * inv_scale))
+    qr_dot = mat_vec(j_inv, xr_c)
+    xa_c = rotate(-params.theta_hat, (xr_ddot[0] * inv_scale, xr_ddot[1] * inv_scale))
+    jd_qr = mat_vec(jacobian_dot(params.l_hat[0], params.l_hat[1], q, qd), qr_dot)
+    qr_ddot_a = mat_vec(j_inv, xa_c)
+    qr_ddot_b = mat_vec(j_inv, jd_qr)
+    qr_ddot = (qr_ddot_a[0] - qr_ddot_b[0], qr_ddot_a[1] - qr_ddot_b[1])
+    sq = (qd[0] - qr_dot[0], qd[1] - qr_dot[1])
+
+    row1, row2 = regressor(q, qd, qr_dot, qr_ddot, params.vertical, params.gravity)
+    if params.friction:
+        t1 = math.tanh(params.xi_f * sq[0])
+        t2 = math.tanh(params.xi_f * sq[1])
+        row1 = (*row1, abs(qd[0]) * t1, t1, 0.0, 0.0)
+        row2 = (*row2, 0.0, 0.0, abs(qd[1]) * t2, t2)
+    theta = state.theta
+    tau = (-params.kd[0] * sq[0] + sum(y * th for y, th in zip(row1, theta, strict=True)),
+           -params.kd[1] * sq[1] + sum(y * th for y, th in zip(row2, theta, strict=True)))
+    theta_new = tuple(th - dt * g * (y1 * sq[0] + y2 * sq[1])
+                      for th, g, y1, y2 in zip(theta, params.gamma, row1, row2, strict=True))
+
+    out = ControllerOutput(tau, "visual-servo", xsd, xsd_dot, xs_hat, xs_dot, sd, sq, xr_dot,
+                           theta_new)
+    return out, state._replace(int_s=int_s, int_sign=int_sign, theta=theta_new)
+
+
+def _pd_init(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd: Vec2,
+             xsd: Vec2, xsd_dot: Vec2, xs_hat: Vec2, xs_dot: Vec2
+             ) -> tuple[ControllerOutput, ControllerState]:
+    """PD on a minimum-jerk path from the initial pose to the trajectory start (paper §IX:
+    the robot is initialised with a high-gain PD)."""
+    q0 = state.q_init if state.q_init is not None else q
+    s = t / params.pd_ramp_s if params.pd_ramp_s > 0 else 1.0
+    blend, rate = _min_jerk(max(0.0, s))
+    rate = rate / params.pd_ramp_s if params.pd_ramp_s > 0 else 0.0
+    tau_j = []
+    for j in range(2):
+        span = params.q_start[j] - q0[j]
+        q_ref = q0[j] + span * blend
+        qd_ref = span * rate
+        tau_j.append(params.pd_kp[j] * (q_ref - q[j]) + params.pd_kv[j] * (qd_ref - qd[j]))
+    out = ControllerOutput((tau_j[0], tau_j[1]), "pd-init", xsd, xsd_dot, xs_hat, xs_dot, ZERO,
+                           ZERO, ZERO, state.theta)
+    return out, state

@@ -1,0 +1,74 @@
+"""Fixed camera (paper eqs. 9–11): xs = α·R(θ)·xb + β, ẋs = α·R(θ)·J(q)·q̇.
+
+Image order [u, v] in px; base-frame positions in m. The frame model of the rig — captures at
+the camera rate, pixel noise, rounding to whole pixels, a landmark out of view giving an
+invalid frame, and the latency until the frame reaches the torque loop — is in
+:func:`measure_frame` and :func:`arrival_tick`.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from vsctl.config.schema import Camera
+
+Vec2 = tuple[float, float]
+
+
+class CameraParams(NamedTuple):
+    alpha: float  # px/m
+    theta: float  # rad
+    beta_u: float  # px
+    beta_v: float  # px
+
+
+def camera_params_from_config(c: Camera) -> CameraParams:
+    return CameraParams(c.alpha, c.theta, c.beta[0], c.beta[1])
+
+
+def rotate(theta: float, x: Vec2) -> Vec2:
+    c, s = math.cos(theta), math.sin(theta)
+    return (c * x[0] - s * x[1], s * x[0] + c * x[1])
+
+
+def project(cam: CameraParams, xb: Vec2) -> Vec2:
+    """Image position xs of a base-frame point xb (eq. 9), px."""
+    u, v = rotate(cam.theta, xb)
+    return (cam.alpha * u + cam.beta_u, cam.alpha * v + cam.beta_v)
+
+
+def unproject(cam: CameraParams, xs: Vec2) -> Vec2:
+    """Base-frame point of image position xs (inverse of eq. 9), m."""
+    return rotate(-cam.theta, ((xs[0] - cam.beta_u) / cam.alpha, (xs[1] - cam.beta_v) / cam.alpha))
+
+
+def image_velocity(cam: CameraParams, xb_dot: Vec2) -> Vec2:
+    """Visual flow ẋs = α·R(θ)·ẋb (eq. 10), px/s."""
+    u, v = rotate(cam.theta, xb_dot)
+    return (cam.alpha * u, cam.alpha * v)
+
+
+def in_view(xs: Vec2, width: int, height: int) -> bool:
+    return 0.0 <= xs[0] <= width - 1 and 0.0 <= xs[1] <= height - 1
+
+
+def measure_frame(xs_true: Vec2, noise: Vec2, width: int, height: int) -> tuple[Vec2, bool]:
+    """What the vision process reports: centroid plus noise, rounded to whole pixels, and
+    whether the landmark was found. ``noise`` is the centroid noise sample, px. An invalid
+    frame reports xs = (−1, −1)."""
+    xs = (float(round(xs_true[0] + noise[0])), float(round(xs_true[1] + noise[1])))
+    if not in_view(xs, width, height):
+        return (-1.0, -1.0), False
+    return xs, True
+
+
+def arrival_tick(t_capture: float, latency_s: float, control_hz: float) -> int:
+    """The first control tick at or after capture + latency: when the frame reaches the
+    torque loop through shared memory."""
+    return math.ceil((t_capture + latency_s) * control_hz - 1e-9)
+
+
+def capture_tick(t_capture: float, control_hz: float) -> int:
+    """The control tick nearest to a frame's capture time (encoder latch for prediction)."""
+    return round(t_capture * control_hz)

@@ -1,0 +1,48 @@
+"""Encoder, torque saturation and DAC of the rig (Sensoray 626, Yaskawa servopacks in torque mode).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+from vsctl.config.schema import RigConfig
+
+
+def encoder_counts(q: float, cpr: int) -> int:
+    """Quadrature counts after ×4 decoding of a true angle q (rad): floor(q / Δ), Δ = 2π/cpr."""
+    return math.floor(q * cpr / (2.0 * math.pi))
+
+
+def counts_to_angle(counts: int, cpr: int) -> float:
+    """The angle the rig computes from counts, rad. One definition, used everywhere."""
+    return counts * (2.0 * math.pi / cpr)
+
+
+def saturate(tau: float, tau_max: float) -> float:
+    """Clip a torque demand to ±tau_max, N·m."""
+    return max(-tau_max, min(tau_max, tau))
+
+
+class DacParams(NamedTuple):
+    lsb_v: float  # volts per code
+    code_min: int
+    code_max: int
+    volts_per_nm: tuple[float, float]
+
+
+def dac_params_from_config(config: RigConfig) -> DacParams:
+    d = config.dac
+    return DacParams(2.0 * d.full_scale_v / 2**d.bits, -(2 ** (d.bits - 1)),
+                     2 ** (d.bits - 1) - 1, d.volts_per_nm)
+
+
+def dac_code(dac: DacParams, joint: int, tau: float) -> int:
+    """DAC code written for a torque (N·m), rounded to the nearest code and clipped."""
+    code = round(tau * dac.volts_per_nm[joint] / dac.lsb_v)
+    return max(dac.code_min, min(dac.code_max, code))
+
+
+def dac_torque(dac: DacParams, joint: int, code: int) -> float:
+    """Torque the servopack is asked for by a DAC code, N·m."""
+    return code * dac.lsb_v / dac.volts_per_nm[joint]

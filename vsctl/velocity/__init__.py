@@ -1,0 +1,1 @@
+"""Joint velocity estimation: the rig's causal estimator and offline estimators."""
