@@ -1,0 +1,96 @@
+"""``vsctl info``: what a log holds, how complete it is, and how well the trial tracked."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from vsctl.analysis.tracking import TrackingSummary, tracking_summary
+from vsctl.errors import VsctlError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog, group_events
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    topic: str
+    schema: str
+    count: int
+    rate_hz: float | None
+    gaps: int  # missing sequence numbers
+    first_s: float | None
+    last_s: float | None
+
+
+@dataclass(frozen=True)
+class LogInfo:
+    path: str
+    format: str
+    library: str
+    experiment: str
+    source: str
+    rig_id: str
+    started_at: str
+    duration_s: float
+    complete: bool
+    damage: str | None
+    topics: list[TopicInfo]
+    events_by_level: dict[str, int]
+    tracking: TrackingSummary | None
+    tracking_unavailable: str | None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "path": self.path, "format": self.format, "library": self.library,
+            "experiment": self.experiment, "source": self.source, "rig_id": self.rig_id,
+            "started_at": self.started_at, "duration_s": self.duration_s,
+            "complete": self.complete, "damage": self.damage,
+            "topics": {t.topic: {"schema": t.schema, "count": t.count, "rate_hz": t.rate_hz,
+                                 "gaps": t.gaps, "first_s": t.first_s, "last_s": t.last_s}
+                       for t in self.topics},
+            "events": self.events_by_level,
+            "tracking": self.tracking.as_dict() if self.tracking else None,
+            "tracking_unavailable": self.tracking_unavailable,
+        }
+
+
+def _topic_info(log: TrialLog, topic: str) -> TopicInfo:
+    ch = log.channels[topic]
+    n = len(ch)
+    if n == 0:
+        return TopicInfo(topic, ch.schema_name, 0, None, 0, None, None)
+    t0 = log.t0_ns
+    first = (int(ch.publish_time[0]) - t0) / NS
+    last = (int(ch.publish_time[-1]) - t0) / NS
+    span = last - first
+    rate = (n - 1) / span if n > 1 and span > 0 else None
+    seq = ch.sequence
+    gaps = int(seq[-1] - seq[0] + 1 - len(np.unique(seq)))
+    return TopicInfo(topic, ch.schema_name, n, rate, gaps, first, last)
+
+
+def log_info(log: TrialLog) -> LogInfo:
+    topics = [_topic_info(log, t) for t in sorted(log.channels)]
+    enc = log.channels.get(S.TOPIC_ENCODER)
+    if enc is not None and len(enc):
+        fs = float(log.rig_config_table.get("rates", {}).get("control_hz", 1000.0))
+        duration = len(enc) / fs
+    else:
+        duration = max((t.last_s or 0.0 for t in topics), default=0.0)
+    tracking: TrackingSummary | None = None
+    why: str | None = None
+    if log.experiment == "visual-servo":
+        try:
+            tracking = tracking_summary(log)
+        except VsctlError as err:
+            why = str(err)
+    else:
+        why = f"experiment {log.experiment!r} is not a visual-servo trial"
+    m = log.metadata
+    return LogInfo(str(log.path), m.get("format", ""), log.library, log.experiment, log.source,
+                   m.get("rig_id", ""), m.get("started_at", ""), duration, log.complete,
+                   log.damage, topics, group_events(log.events()), tracking, why)

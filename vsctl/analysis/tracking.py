@@ -1,0 +1,107 @@
+"""Tracking metrics of a visual-servo trial.
+
+Pixel error is measured between each captured, valid frame and the desired image position at
+that frame's capture time, over the visual-servo part of the trial (capture time ≥ the end of
+the PD initialisation). The desired position comes from the trial's configuration (trajectory
+through the nominal camera), so a log without ``/controller/state`` is measured the same way.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.control.trajectory import circle_from_config, desired_image_array
+from vsctl.errors import AnalysisError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog
+
+
+@dataclass(frozen=True)
+class PixelErrors:
+    t: NDArray[np.float64]  # capture times, s
+    error: NDArray[np.float64]  # (N, 2) xs − xsd, px
+    xs: NDArray[np.float64]  # (N, 2) measured
+    xsd: NDArray[np.float64]  # (N, 2) desired
+
+    @property
+    def norm(self) -> NDArray[np.float64]:
+        return np.asarray(np.hypot(self.error[:, 0], self.error[:, 1]))
+
+
+@dataclass(frozen=True)
+class TrackingSummary:
+    rms_px: float
+    rms_last10_px: float
+    max_last10_px: float
+    max_px: float
+    convergence_s: float | None  # first capture time after which the error stays ≤ 2 px
+    frames_used: int
+    frames_invalid: int
+    saturated_fraction: float
+    saturated_ticks: int
+    max_abs_tau: tuple[float, float]
+    tau_max: tuple[float, float]
+
+    def as_dict(self) -> dict[str, object]:
+        return {"rms_px": self.rms_px, "rms_last10_px": self.rms_last10_px,
+                "max_last10_px": self.max_last10_px, "max_px": self.max_px,
+                "convergence_s": self.convergence_s, "frames_used": self.frames_used,
+                "frames_invalid": self.frames_invalid,
+                "saturated_fraction": self.saturated_fraction,
+                "saturated_ticks": self.saturated_ticks, "max_abs_tau": list(self.max_abs_tau),
+                "tau_max": list(self.tau_max)}
+
+
+def pixel_errors(log: TrialLog) -> PixelErrors:
+    cam = log.channel(S.TOPIC_CAMERA, "the tracking summary")
+    config = log.config
+    t = cam["t"].astype(np.float64)
+    valid = cam["valid"].astype(bool)
+    keep = valid & (t >= config.trajectory.pd_init_s)
+    xs = cam["xs"].astype(np.float64)[keep]
+    circle = circle_from_config(config)
+    xsd = desired_image_array(circle, t[keep])
+    return PixelErrors(t[keep], xs - xsd, xs, xsd)
+
+
+def saturation(log: TrialLog) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
+    """Per tick, whether any joint's demand exceeded its limit; and |τ| (T, 2)."""
+    tq = log.channel(S.TOPIC_TORQUE, "the tracking summary")
+    tau_max = np.asarray(log.config.robot.tau_max)
+    demand = tq["tau_demand"].astype(np.float64)
+    sat = np.any(np.abs(demand) > tau_max, axis=1)
+    return sat, np.abs(tq["tau"].astype(np.float64))
+
+
+def _rms(x: NDArray[np.float64]) -> float:
+    return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
+
+
+def tracking_summary(log: TrialLog) -> TrackingSummary:
+    pe = pixel_errors(log)
+    if len(pe.t) == 0:
+        raise AnalysisError(f"{log.path}: no valid camera frame after the PD initialisation; "
+                            "no tracking error can be measured")
+    n = pe.norm
+    t_end = float(pe.t[-1])
+    last = pe.t >= t_end - 10.0
+    above = np.nonzero(n > 2.0)[0]
+    if len(above) == 0:
+        conv: float | None = float(pe.t[0])
+    elif above[-1] + 1 < len(n):
+        conv = float(pe.t[above[-1] + 1])
+    else:
+        conv = None
+    sat, tau_abs = saturation(log)
+    cam = log.channel(S.TOPIC_CAMERA)
+    return TrackingSummary(
+        rms_px=_rms(n), rms_last10_px=_rms(n[last]), max_last10_px=float(n[last].max()),
+        max_px=float(n.max()), convergence_s=conv, frames_used=len(n),
+        frames_invalid=int((~cam["valid"].astype(bool)).sum()),
+        saturated_fraction=float(sat.mean()) if len(sat) else 0.0,
+        saturated_ticks=int(sat.sum()),
+        max_abs_tau=(float(tau_abs[:, 0].max()), float(tau_abs[:, 1].max())),
+        tau_max=log.config.robot.tau_max)

@@ -1,0 +1,53 @@
+"""Options and helpers shared by the commands."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any, TypeVar
+
+import click
+import orjson
+
+from vsctl.config.load import load_config, read_toml
+from vsctl.config.schema import RigConfig
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+def config_options(func: F) -> F:
+    """``-c/--config FILE`` (repeatable, merged in order) and ``--set key=value``."""
+    func = click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+                        help="Override a configuration value (TOML), e.g. "
+                             "--set controller.kd=[10,1]. Repeatable.")(func)
+    func = click.option("-c", "--config", "config_files", multiple=True,
+                        type=click.Path(path_type=Path, dir_okay=False),
+                        help="Rig configuration file (TOML), merged over the shipped reference "
+                             "rig. Repeatable.")(func)
+    return func
+
+
+def build_config(config_files: tuple[Path, ...], overrides: tuple[str, ...]) -> RigConfig:
+    return load_config(config_files, overrides)
+
+
+def user_toml(config_files: tuple[Path, ...]) -> str | None:
+    """The configuration text as the user wrote it (for the log's rig.toml attachment)."""
+    if not config_files:
+        return None
+    parts = []
+    for path in config_files:
+        read_toml(path)  # validates
+        parts.append(f"# from {path}\n" + path.read_text("utf-8"))
+    return "\n".join(parts)
+
+
+def echo_json(obj: Any) -> None:
+    click.echo(orjson.dumps(obj, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY)
+               .decode())
+
+
+def fmt(x: float | None, spec: str = ".3f", unit: str = "") -> str:
+    if x is None:
+        return "—"
+    return f"{x:{spec}}{(' ' + unit) if unit else ''}"

@@ -1,0 +1,46 @@
+"""``vsctl simulate``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from vsctl.analysis.tracking import tracking_summary
+from vsctl.cli.common import build_config, config_options, echo_json, user_toml
+from vsctl.cli.render import render_tracking
+from vsctl.errors import ConfigError
+from vsctl.logio.reader import read_log
+from vsctl.sim.trial import simulate_to_file
+
+
+@click.command()
+@config_options
+@click.option("--controller", type=click.Choice(["sosm", "sosm-friction"]),
+              help="Controller kind (same as --set controller.kind=...).")
+@click.option("--duration", type=float, help="Whole trial length in s, PD initialisation "
+              "included (default: the trajectory's).")
+@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
+              help="Output log (.mcap).")
+@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
+def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], controller: str | None,
+             duration: float | None, output: Path, force: bool, as_json: bool) -> None:
+    """Simulate a visual-servo trial on the built-in rig and write it as vsctl-log/1."""
+    if controller:
+        overrides = (*overrides, f"controller.kind={controller}")
+    config = build_config(config_files, overrides)
+    if duration is not None and not (duration > 0 and duration > config.trajectory.pd_init_s):
+        raise ConfigError(f"--duration {duration}: expected more than the PD initialisation "
+                          f"({config.trajectory.pd_init_s} s)")
+    result = simulate_to_file(config, output, duration_s=duration, force=force,
+                              rig_toml=user_toml(config_files))
+    summary = tracking_summary(read_log(output))
+    if as_json:
+        echo_json({"output": str(output), "duration_s": result.duration_s,
+                   "wall_s": result.wall_s, "counts": result.counts,
+                   "tracking": summary.as_dict()})
+        return
+    click.echo(f"wrote {output}: {result.duration_s:g} s simulated in {result.wall_s:.2f} s "
+               f"({result.duration_s / result.wall_s:.0f}× real time)")
+    click.echo(render_tracking(summary))

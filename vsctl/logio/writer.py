@@ -1,0 +1,166 @@
+"""The vsctl-log/1 writer: one chunked, zstd-compressed MCAP file per trial.
+
+Metadata, truth and the configuration attachment are written first, so a file whose writer was
+killed still carries them; the open chunk is flushed at least every ``flush_interval_s`` of rig
+time (default 100 ms), so such a file loses at most that much.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import IO, Any
+
+import orjson
+from mcap.writer import CompressionType, Writer
+
+from vsctl import __version__
+from vsctl.logio import schemas as S
+from vsctl.samples import (
+    ControllerStateSample,
+    EncoderSample,
+    Event,
+    PixelSample,
+    Sample,
+    TorqueSample,
+    TruthSample,
+)
+
+NS = 1_000_000_000
+
+
+def seconds_to_ns(t: float) -> int:
+    """Float seconds → integer nanoseconds: the one conversion used for log times."""
+    return round(t * NS)
+
+
+@dataclass(frozen=True)
+class TrialMetadata:
+    experiment: str
+    source: str  # "sim" or "rig"
+    rig_id: str
+    rig_config: dict[str, Any]
+    experiment_params: dict[str, Any] = field(default_factory=dict)
+    started_at_ns: int = 0  # epoch ns of trial start (0: now)
+
+    def record(self, t0_ns: int) -> dict[str, str]:
+        started = dt.datetime.fromtimestamp(t0_ns / NS, tz=dt.UTC)
+        return {
+            "format": S.FORMAT, "experiment": self.experiment, "source": self.source,
+            "rig_id": self.rig_id, "started_at": started.isoformat().replace("+00:00", "Z"),
+            "vsctl_version": __version__,
+            "rig_config": orjson.dumps(self.rig_config).decode(),
+            "experiment_params": orjson.dumps(self.experiment_params).decode(),
+        }
+
+
+def sample_message(sample: Sample) -> tuple[str, float, dict[str, Any]]:
+    """(topic, rig time in s, JSON object) of a sample."""
+    if isinstance(sample, EncoderSample):
+        return S.TOPIC_ENCODER, sample.t, {"tick": sample.tick, "t": sample.t,
+                                           "counts": list(sample.counts), "q": list(sample.q),
+                                           "qd": list(sample.qd)}
+    if isinstance(sample, TorqueSample):
+        return S.TOPIC_TORQUE, sample.t, {"tick": sample.tick, "t": sample.t,
+                                          "tau": list(sample.tau),
+                                          "tau_demand": list(sample.tau_demand),
+                                          "dac": list(sample.dac)}
+    if isinstance(sample, ControllerStateSample):
+        return S.TOPIC_STATE, sample.t, {
+            "tick": sample.tick, "t": sample.t, "mode": sample.mode, "xsd": list(sample.xsd),
+            "xsd_dot": list(sample.xsd_dot), "xs_hat": list(sample.xs_hat),
+            "xs_dot_hat": list(sample.xs_dot_hat), "s_sdelta": list(sample.s_sdelta),
+            "sq_hat": list(sample.sq_hat), "xr_dot": list(sample.xr_dot),
+            "theta_hat": list(sample.theta_hat)}
+    if isinstance(sample, PixelSample):
+        return S.TOPIC_CAMERA, sample.t, {"frame": sample.frame, "t": sample.t,
+                                          "tick": sample.tick, "xs": list(sample.xs),
+                                          "valid": sample.valid}
+    if isinstance(sample, TruthSample):
+        return S.TOPIC_TRUTH, sample.t, {"tick": sample.tick, "t": sample.t,
+                                         "q": list(sample.q), "qd": list(sample.qd),
+                                         "z": list(sample.z), "xs": list(sample.xs)}
+    if isinstance(sample, Event):
+        return S.TOPIC_EVENTS, sample.t, {"t": sample.t, "level": sample.level,
+                                          "code": sample.code, "text": sample.text,
+                                          "data": sample.data}
+    raise TypeError(f"not a sample: {sample!r}")
+
+
+class LogWriter:
+    """Write one trial. Use :meth:`write` per sample (or :meth:`write_message`), then
+    :meth:`finish`. ``stream`` is an open binary file."""
+
+    def __init__(self, stream: IO[bytes], metadata: TrialMetadata, *,
+                 rig_toml: str | None = None, truth: dict[str, Any] | None = None,
+                 topics: tuple[str, ...] = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA,
+                                            S.TOPIC_STATE, S.TOPIC_EVENTS),
+                 flush_interval_s: float = 0.1) -> None:
+        self._stream = stream
+        self._mcap = Writer(stream, compression=CompressionType.ZSTD)
+        self._mcap.start(profile="", library=f"vsctl {__version__}")
+        self._t0_ns = metadata.started_at_ns or time.time_ns()
+        self._metadata = metadata
+        self._mcap.add_metadata(S.TRIAL_METADATA, metadata.record(self._t0_ns))
+        if truth is not None:
+            self._mcap.add_metadata(S.TRUTH_METADATA, {"plant": orjson.dumps(truth).decode()})
+        if rig_toml is not None:
+            self._mcap.add_attachment(self._t0_ns, self._t0_ns, "rig.toml", "application/toml",
+                                      rig_toml.encode("utf-8"))
+        self._channels: dict[str, int] = {}
+        self._seq: dict[str, int] = {}
+        for topic in topics:
+            name, _ = S.SCHEMAS[topic]
+            sid = self._mcap.register_schema(name, "jsonschema", S.schema_bytes(topic))
+            self._channels[topic] = self._mcap.register_channel(topic, "json", sid)
+            self._seq[topic] = 0
+        self._flush_every = flush_interval_s
+        self._next_flush = flush_interval_s
+        self.counts: dict[str, int] = dict.fromkeys(topics, 0)
+        self._mcap.flush()
+
+    @property
+    def t0_ns(self) -> int:
+        return self._t0_ns
+
+    def write(self, sample: Sample, log_time_ns: int | None = None) -> None:
+        topic, t, obj = sample_message(sample)
+        self.write_message(topic, t, obj, log_time_ns)
+
+    def write_message(self, topic: str, t: float, obj: dict[str, Any],
+                      log_time_ns: int | None = None, sequence: int | None = None) -> None:
+        """Write one message; ``sequence`` defaults to the channel's next counter (pass the
+        rig's own sequence when samples may have been lost)."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            raise KeyError(f"topic {topic} was not registered with this writer")
+        publish = self._t0_ns + seconds_to_ns(t)
+        seq = self._seq[topic] if sequence is None else sequence
+        self._seq[topic] = seq + 1
+        self._mcap.add_message(channel, log_time=publish if log_time_ns is None else log_time_ns,
+                               data=orjson.dumps(obj), publish_time=publish, sequence=seq)
+        self.counts[topic] += 1
+        if t >= self._next_flush:
+            self._mcap.flush()
+            self._next_flush = t + self._flush_every
+
+    def finish(self) -> None:
+        self._mcap.finish()
+        self._stream.flush()
+
+
+def write_trial(path: Path, samples: Any, metadata: TrialMetadata, *,
+                rig_toml: str | None = None, truth: dict[str, Any] | None = None,
+                topics: tuple[str, ...] | None = None) -> dict[str, int]:
+    """Write an iterable of samples to ``path`` (opened here); returns message counts."""
+    kwargs: dict[str, Any] = {}
+    if topics is not None:
+        kwargs["topics"] = topics
+    with open(path, "wb") as stream:
+        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth, **kwargs)
+        for sample in samples:
+            writer.write(sample)
+        writer.finish()
+    return writer.counts

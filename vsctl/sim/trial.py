@@ -1,0 +1,47 @@
+"""Run a simulated trial and write it as vsctl-log/1."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from vsctl.config.load import config_to_table
+from vsctl.config.schema import RigConfig
+from vsctl.logio import schemas as S
+from vsctl.logio.writer import TrialMetadata, write_trial
+from vsctl.outputs import atomic_output
+from vsctl.sim.rig import run_trial, true_plant
+
+SIM_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_STATE, S.TOPIC_EVENTS,
+              S.TOPIC_TRUTH)
+
+
+@dataclass(frozen=True)
+class SimulationResult:
+    path: Path
+    counts: dict[str, int]
+    wall_s: float
+    duration_s: float
+
+
+def experiment_params(config: RigConfig, duration_s: float) -> dict[str, object]:
+    t = config.trajectory
+    return {"trajectory": {"kind": t.kind, "center": list(t.center), "radius": t.radius,
+                           "omega": t.omega, "pd_init_s": t.pd_init_s},
+            "duration_s": duration_s}
+
+
+def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None = None,
+                     force: bool = False, rig_toml: str | None = None) -> SimulationResult:
+    """Simulate a visual-servo trial on the built-in rig and write it atomically to ``out``."""
+    duration = config.trajectory.duration_s if duration_s is None else duration_s
+    meta = TrialMetadata(experiment="visual-servo", source="sim", rig_id=config.rig.id,
+                         rig_config=config_to_table(config),
+                         experiment_params=experiment_params(config, duration),
+                         started_at_ns=time.time_ns())
+    start = time.perf_counter()
+    with atomic_output(out, force) as tmp:
+        counts = write_trial(tmp, run_trial(config, duration), meta, rig_toml=rig_toml,
+                             truth=true_plant(config), topics=SIM_TOPICS)
+    return SimulationResult(out, counts, time.perf_counter() - start, duration)
