@@ -105,3 +105,32 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
         saturated_ticks=int(sat.sum()),
         max_abs_tau=(float(tau_abs[:, 0].max()), float(tau_abs[:, 1].max())),
         tau_max=log.config.robot.tau_max)
+
+
+def velocity_reversals(log: TrialLog, min_gap_s: float = 0.5) -> list[tuple[int, float]]:
+    """Joint velocity reversals in the visual-servo part: (joint 1-based, time in s), from the
+    sign changes of the rig's velocity estimate, ignoring sign flickers closer than
+    ``min_gap_s`` to the previous reversal of the same joint."""
+    enc = log.channel(S.TOPIC_ENCODER, "reversal detection")
+    t = enc["t"].astype(np.float64)
+    qd = enc["qd"].astype(np.float64)
+    start = log.config.trajectory.pd_init_s + 0.5
+    out: list[tuple[int, float]] = []
+    for j in range(2):
+        s = np.sign(qd[:, j])
+        idx = np.nonzero((s[1:] * s[:-1] < 0) & (t[1:] >= start))[0] + 1
+        last = -np.inf
+        for i in idx:
+            if t[i] - last >= min_gap_s:
+                out.append((j + 1, float(t[i])))
+            last = t[i]
+    return sorted(out, key=lambda r: r[1])
+
+
+def reversal_rms(log: TrialLog, window_s: float = 0.5) -> float:
+    """RMS pixel error over frames within ±window_s of any joint velocity reversal."""
+    pe = pixel_errors(log)
+    near = np.zeros(len(pe.t), dtype=bool)
+    for _, tr in velocity_reversals(log):
+        near |= np.abs(pe.t - tr) <= window_s
+    return _rms(pe.norm[near])

@@ -115,8 +115,11 @@ class Controller:
     kappa_s: Pair = param("κs per image axis, decay of Ssd = Ss(t0)·exp(−κs t)", "1/s",
                           positive())
     gamma: tuple[float, ...] = param(
-        "Γ, adaptation gains: one value for all parameters or one per parameter "
-        "(rigid-body block, then 2 friction parameters per joint)", "", positive())
+        "Γ of the rigid-body parameters θb (eq. 26/44): one value, or one per parameter "
+        "(3 horizontal, 5 vertical)", "", positive())
+    gamma_f: tuple[float, ...] = param(
+        "Γ of the friction parameters Θf (eq. 44, sosm-friction only): one value, or 4 "
+        "([|q̇1|, 1] terms of joint 1, then joint 2)", "", positive())
     tanh_slope: float = param("slope vs of tanh(vs·Ssδ) in eq. 22", "s/px", positive())
     xi_f: float = param("ξf of the friction regressor tanh(ξf·Ŝq) (eq. 39)", "s/rad", positive())
     visual_flow: str = param("source of the visual flow used by the controller",
@@ -190,10 +193,11 @@ def _check_consistency(c: RigConfig) -> None:
     _require(c.trajectory.pd_init_s < c.trajectory.duration_s, "trajectory.pd_init_s",
              c.trajectory.pd_init_s, f"shorter than trajectory.duration_s = "
              f"{c.trajectory.duration_s} s")
-    p = n_parameters(c.robot.plane, c.controller.kind)
+    p = n_rigid_parameters(c.robot.plane)
     _require(len(c.controller.gamma) in (1, p), "controller.gamma", list(c.controller.gamma),
-             f"one value or {p} values for controller {c.controller.kind} in the "
-             f"{c.robot.plane} plane")
+             f"one value or {p} values (rigid-body parameters in the {c.robot.plane} plane)")
+    _require(len(c.controller.gamma_f) in (1, 4), "controller.gamma_f",
+             list(c.controller.gamma_f), "one value or 4 values (2 friction parameters a joint)")
     reach = c.robot.l[0] + c.robot.l[1]
     far = (abs(c.trajectory.center[0]) ** 2 + abs(c.trajectory.center[1]) ** 2) ** 0.5
     _require(far + c.trajectory.radius < reach, "trajectory.radius", c.trajectory.radius,

@@ -28,7 +28,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from vsctl.config.schema import RigConfig, n_parameters
+from vsctl.config.schema import RigConfig, n_rigid_parameters
 from vsctl.control.trajectory import Circle, cartesian, circle_from_config, desired_image
 from vsctl.models.arm import (
     forward_kinematics,
@@ -115,8 +115,10 @@ def controller_params(config: RigConfig) -> ControllerParams:
     circle = circle_from_config(config)
     start, _, _ = cartesian(circle, 0.0)
     q_start = inverse_kinematics(est.l[0], est.l[1], start, elbow=1.0)
-    p = n_parameters(config.robot.plane, c.kind)
+    p = n_rigid_parameters(config.robot.plane)
     gamma = c.gamma * p if len(c.gamma) == 1 else c.gamma
+    if c.kind == "sosm-friction":
+        gamma = gamma + (c.gamma_f * 4 if len(c.gamma_f) == 1 else c.gamma_f)
     return ControllerParams(
         friction=c.kind == "sosm-friction", vertical=config.robot.plane == "vertical",
         gravity=config.robot.gravity, dt=1.0 / config.rates.control_hz, kd=c.kd,

@@ -1,0 +1,35 @@
+"""Shared fixtures: small simulated logs, made once per test session."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from vsctl.config import load_config
+from vsctl.sim.trial import simulate_to_file
+
+SHORT = ["trajectory.pd_init_s=0.5"]
+
+
+@pytest.fixture(scope="session")
+def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A 3 s simulated visual-servo trial with the reference rig."""
+    path = tmp_path_factory.mktemp("logs") / "short.mcap"
+    simulate_to_file(load_config(overrides=SHORT), path, duration_s=3.0)
+    return path
+
+
+@pytest.fixture(scope="session")
+def paper_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The paper's full 30 s trial with the shipped defaults (sosm-friction)."""
+    path = tmp_path_factory.mktemp("logs") / "paper.mcap"
+    simulate_to_file(load_config(), path)
+    return path
+
+
+@pytest.fixture(scope="session")
+def paper_log_sosm(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("logs") / "paper-sosm.mcap"
+    simulate_to_file(load_config(overrides=["controller.kind=sosm"]), path)
+    return path
