@@ -4,6 +4,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
+from vsctl.config import load_config
 from vsctl.models.camera import (
     CameraParams,
     arrival_tick,
@@ -20,7 +21,6 @@ from vsctl.models.sensors import (
     encoder_counts,
     saturate,
 )
-from vsctl.config import load_config
 
 cams = st.builds(CameraParams, st.floats(100, 2000), st.floats(-math.pi, math.pi),
                  st.floats(-500, 500), st.floats(-500, 500))

@@ -205,7 +205,8 @@ def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd
     flow_jac = (params.alpha_hat * s_hat_q[0], params.alpha_hat * s_hat_q[1])
     m = state.cal_m
     if params.flow == "calibrated":
-        flow_jac = (m[0] * flow_jac[0] + m[1] * flow_jac[1], m[2] * flow_jac[0] + m[3] * flow_jac[1])
+        flow_jac = (m[0] * flow_jac[0] + m[1] * flow_jac[1],
+                    m[2] * flow_jac[0] + m[3] * flow_jac[1])
     if state.frame_xs is None:
         xs_hat, xs_dot = (math.nan, math.nan), flow_jac
     else:

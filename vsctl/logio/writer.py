@@ -119,7 +119,7 @@ class LogWriter:
         self._flush_every = flush_interval_s
         self._next_flush = flush_interval_s
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
-        self._mcap.flush()
+        self._mcap.flush()  # type: ignore[no-untyped-call]
 
     @property
     def t0_ns(self) -> int:
@@ -143,11 +143,11 @@ class LogWriter:
                                data=orjson.dumps(obj), publish_time=publish, sequence=seq)
         self.counts[topic] += 1
         if t >= self._next_flush:
-            self._mcap.flush()
+            self._mcap.flush()  # type: ignore[no-untyped-call]
             self._next_flush = t + self._flush_every
 
     def finish(self) -> None:
-        self._mcap.finish()
+        self._mcap.finish()  # type: ignore[no-untyped-call]
         self._stream.flush()
 
 

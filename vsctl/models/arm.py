@@ -88,7 +88,7 @@ def regressor(q: Vec2, qd: Vec2, v: Vec2, a: Vec2, vertical: bool = False,
         return row1, row2
     c1 = math.cos(q[0])
     c12 = math.cos(q[0] + q[1])
-    return row1 + (gravity * c1, gravity * c12), row2 + (0.0, gravity * c12)
+    return (*row1, gravity * c1, gravity * c12), (*row2, 0.0, gravity * c12)
 
 
 def forward_dynamics(p: ArmParams, q: Vec2, qd: Vec2, tau: Vec2) -> Vec2:
@@ -125,7 +125,7 @@ def jacobian_dot(l1: float, l2: float, q: Vec2, qd: Vec2) -> Mat2:
 
 
 def inverse_kinematics(l1: float, l2: float, x: Vec2, elbow: float = 1.0) -> Vec2:
-    """Joint angles reaching ``x``; ``elbow`` = +1 picks q2 > 0. Raises ValueError if out of reach."""
+    """Joint angles reaching ``x``; ``elbow`` = +1 picks q2 > 0. ValueError if out of reach."""
     r2 = x[0] ** 2 + x[1] ** 2
     c2 = (r2 - l1**2 - l2**2) / (2.0 * l1 * l2)
     if not -1.0 <= c2 <= 1.0:

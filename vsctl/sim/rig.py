@@ -12,6 +12,7 @@ quantised by the DAC. Leaving the joint limits ends the trial with zero torque.
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Iterator
 from typing import Any
@@ -47,7 +48,7 @@ from vsctl.samples import (
     TorqueSample,
     TruthSample,
 )
-from vsctl.sim.plant import Plant, PlantState, plant_substep
+from vsctl.sim.plant import Plant, PlantState, substeps
 from vsctl.velocity import rig as rigvel
 
 Vec2 = tuple[float, float]
@@ -147,19 +148,21 @@ def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sa
                                     out.xs_dot_hat, out.s_sdelta, out.sq_hat, out.xr_dot,
                                     out.theta_hat)
 
-        for i in range(n_sub):
-            ts = t + i * h
-            if ts >= next_capture - 0.5 * h:
-                true_xs = project(cam, forward_kinematics(l1, l2, s.q))
-                nu, nv = rng.normal(0.0, noise_px, 2) if noise_px > 0 else (0.0, 0.0)
-                xs, valid = measure_frame(true_xs, (float(nu), float(nv)), width, height)
-                t_cap = frame_no * frame_period
-                pending.append((arrival_tick(t_cap, latency, fs),
-                                PixelSample(frame_no, t_cap, arrival_tick(t_cap, latency, fs),
-                                            xs, valid)))
-                frame_no += 1
-                next_capture = frame_no * frame_period
-            s = plant_substep(plant, s, tau, h)
+        # Plant sub-steps; a capture falls on the sub-step boundary nearest its time.
+        i_cap = math.ceil((next_capture - t) / h - 0.5)
+        if i_cap < n_sub:
+            s = substeps(plant, s, tau, h, i_cap)
+            true_xs = project(cam, forward_kinematics(l1, l2, s.q))
+            nu, nv = rng.normal(0.0, noise_px, 2) if noise_px > 0 else (0.0, 0.0)
+            xs, valid = measure_frame(true_xs, (float(nu), float(nv)), width, height)
+            t_cap = frame_no * frame_period
+            k_arr = arrival_tick(t_cap, latency, fs)
+            pending.append((k_arr, PixelSample(frame_no, t_cap, k_arr, xs, valid)))
+            frame_no += 1
+            next_capture = frame_no * frame_period
+            s = substeps(plant, s, tau, h, n_sub - i_cap)
+        else:
+            s = substeps(plant, s, tau, h, n_sub)
 
     for _, px in pending:  # captured during the trial, delivered after its last tick
         yield px

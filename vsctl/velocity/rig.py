@@ -15,6 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import signal
 
+from vsctl.config.schema import RigConfig
+
 Vec2 = tuple[float, float]
 
 
@@ -34,9 +36,9 @@ def rig_filter(order: int, cutoff_hz: float, fs: float) -> RigFilter:
     return RigFilter(tuple(float(x) for x in b / a[0]), tuple(float(x) for x in a / a[0]), fs)
 
 
-def rig_filter_from_config(config: object) -> RigFilter:
-    vf = config.velocity_filter  # type: ignore[attr-defined]
-    return rig_filter(vf.order, vf.cutoff_hz, config.rates.control_hz)  # type: ignore[attr-defined]
+def rig_filter_from_config(config: RigConfig) -> RigFilter:
+    vf = config.velocity_filter
+    return rig_filter(vf.order, vf.cutoff_hz, config.rates.control_hz)
 
 
 def initial_state(f: RigFilter) -> RigFilterState:

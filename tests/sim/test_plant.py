@@ -1,0 +1,42 @@
+import numpy as np
+
+from vsctl.config import load_config
+from vsctl.models.arm import arm_params_from_config
+from vsctl.models.lugre import lugre_params_from_config
+from vsctl.sim.plant import Plant, PlantState, plant_substep, substeps
+
+
+def _plant(vertical: bool = False) -> Plant:
+    c = load_config(overrides=['robot.plane="vertical"'] if vertical else [])
+    return Plant(arm_params_from_config(c.robot), lugre_params_from_config(c.friction))
+
+
+def test_fused_substeps_equal_the_reference_step():
+    for vertical in (False, True):
+        plant = _plant(vertical)
+        s_ref = s_fast = PlantState((0.1, 1.0), (0.3, -0.2), (0.001, -0.002))
+        for k in range(50):
+            tau = (0.4 * np.sin(k / 7), -0.1 * np.cos(k / 5))
+            for _ in range(10):
+                s_ref = plant_substep(plant, s_ref, tau, 1e-4)
+            s_fast = substeps(plant, s_fast, tau, 1e-4, 10)
+        assert np.allclose(np.concatenate(s_ref), np.concatenate(s_fast), rtol=1e-12, atol=1e-15)
+
+
+def test_the_default_step_has_converged():
+    """100 µs against 25 µs over 2 s of a stick-slip prone torque profile."""
+    plant = _plant()
+    coarse = fine = PlantState((0.0, 1.0), (0.0, 0.0), (0.0, 0.0))
+    for k in range(2000):
+        tau = (0.6 * np.sin(2 * np.pi * k / 1000), 0.25 * np.sin(2 * np.pi * k / 700))
+        coarse = substeps(plant, coarse, tau, 1e-4, 10)
+        fine = substeps(plant, fine, tau, 2.5e-5, 40)
+    assert np.allclose(coarse.q, fine.q, atol=2e-4)  # well below one encoder count (7.7e-4)
+
+
+def test_static_friction_holds_the_arm_below_breakaway():
+    plant = _plant()
+    s = PlantState((0.0, 1.0), (0.0, 0.0), (0.0, 0.0))
+    for _ in range(1000):
+        s = substeps(plant, s, (0.8 * plant.friction[0].fc, 0.0), 1e-4, 10)
+    assert abs(s.q[0]) < 2 * plant.friction[0].fs / plant.friction[0].sigma0
