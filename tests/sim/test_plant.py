@@ -35,8 +35,14 @@ def test_the_default_step_has_converged():
 
 
 def test_static_friction_holds_the_arm_below_breakaway():
+    """Below Coulomb friction the joint only creeps by pre-sliding (LuGre's bristles, a few
+    Fs/σ0) and comes to rest; above static friction it slides away."""
     plant = _plant()
-    s = PlantState((0.0, 1.0), (0.0, 0.0), (0.0, 0.0))
-    for _ in range(1000):
-        s = substeps(plant, s, (0.8 * plant.friction[0].fc, 0.0), 1e-4, 10)
-    assert abs(s.q[0]) < 2 * plant.friction[0].fs / plant.friction[0].sigma0
+    p1 = plant.friction[0]
+    held = slid = PlantState((0.0, 1.0), (0.0, 0.0), (0.0, 0.0))
+    for _ in range(2000):
+        held = substeps(plant, held, (0.8 * p1.fc, 0.0), 1e-4, 10)
+        slid = substeps(plant, slid, (1.5 * p1.fs, 0.0), 1e-4, 10)
+    assert abs(held.q[0]) < 5 * p1.fs / p1.sigma0
+    assert abs(held.qd[0]) < 0.01
+    assert slid.q[0] > 50 * p1.fs / p1.sigma0
