@@ -10,6 +10,7 @@ from vsctl import __version__
 from vsctl.cli.demo import demo
 from vsctl.cli.info import info
 from vsctl.cli.simulate import simulate
+from vsctl.cli.velocity import velocity
 from vsctl.errors import VsctlError
 
 
@@ -22,6 +23,7 @@ def cli() -> None:
 cli.add_command(simulate)
 cli.add_command(info)
 cli.add_command(demo)
+cli.add_command(velocity)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from vsctl.analysis.info import LogInfo
 from vsctl.analysis.tracking import TrackingSummary
+from vsctl.analysis.velocity import Comparison
 from vsctl.cli.common import fmt
 
 
@@ -41,4 +42,23 @@ def render_info(i: LogInfo) -> str:
         lines.append(render_tracking(i.tracking))
     elif i.tracking_unavailable:
         lines.append(f"  no tracking summary: {i.tracking_unavailable}")
+    return "\n".join(lines)
+
+
+def render_velocity_comparison(c: Comparison) -> str:
+    lines = [f"velocity estimators against the {c.reference} ({c.ticks} ticks; rad/s, ms)",
+             f"  {'method':<11} {'RMS vs logged qd':>20} {'RMS vs ' + c.reference:>20} "
+             f"{'noise, const. speed':>20} {'lag':>14}"]
+
+    def pair(p: tuple[float | None, float | None] | None, spec: str) -> str:
+        if p is None:
+            return "—"
+        return ", ".join("—" if x is None else format(x, spec) for x in p)
+
+    for s in c.scores:
+        lines.append(f"  {s.method:<11} {pair(s.rms_vs_logged, '.2e'):>20} "
+                     f"{pair(s.rms_vs_reference, '.2e'):>20} "
+                     f"{pair(s.noise_constant_speed, '.2e'):>20} {pair(s.lag_ms, '.2f'):>14}")
+    if c.reference != "truth":
+        lines.append(f"  (no true velocity in this log: {c.reference} is the reference)")
     return "\n".join(lines)

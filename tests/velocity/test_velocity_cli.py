@@ -1,0 +1,116 @@
+"""``vsctl velocity`` on simulated and rig-style logs."""
+
+from pathlib import Path
+
+import numpy as np
+import orjson
+import pandas as pd
+import pytest
+
+from vsctl.analysis.velocity import compare
+from vsctl.cli.main import main
+from vsctl.logio import read_log
+from vsctl.logio.writer import TrialMetadata, write_trial
+from vsctl.samples import EncoderSample, TorqueSample
+from vsctl.velocity.rig import initial_state, rig_filter, rig_velocity_step
+
+RIG_CONFIG = {"rates": {"control_hz": 1000.0, "camera_hz": 30.0}, "encoder": {"cpr": 8192},
+              "velocity_filter": {"order": 2, "cutoff_hz": 20.0}}
+
+
+def rig_style_log(path: Path, n: int = 3000, nan_at: int | None = None,
+                  encoder: bool = True) -> Path:
+    """A log as a real rig's firmware writes it: no controller state, no truth, source rig;
+    qd computed by the firmware contract from PID-style position ramps."""
+    f = rig_filter(2, 20.0, 1000.0)
+    state = initial_state(f)
+
+    def samples():  # type: ignore[no-untyped-def]
+        nonlocal state
+        for k in range(n):
+            t = k / 1000
+            true = (0.3 * np.sin(1.3 * t) + 0.05 * t, -0.2 * np.cos(0.7 * t))
+            counts = (int(np.floor(true[0] * 8192 / (2 * np.pi))),
+                      int(np.floor(true[1] * 8192 / (2 * np.pi))))
+            q = (counts[0] * 2 * np.pi / 8192, counts[1] * 2 * np.pi / 8192)
+            qd, state = rig_velocity_step(f, state, q)
+            if nan_at is not None and k == nan_at:
+                qd = (float("nan"), qd[1])
+            if encoder:
+                yield EncoderSample(k, t, counts, q, qd)
+            yield TorqueSample(k, t, (0.1, 0.0), (0.1, 0.0), (100, 0))
+
+    write_trial(path, samples(), TrialMetadata("pd-hold", "rig", "lab", RIG_CONFIG))
+    return path
+
+
+def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
+    with pytest.raises(SystemExit) as exit_info:
+        main(args)
+    out = capsys.readouterr()
+    return int(exit_info.value.code or 0), out.out, out.err
+
+
+def test_rig_method_reproduces_logged_qd_of_a_simulated_log(short_log, capsys):
+    code, out, _ = run(["velocity", str(short_log), "--method", "rig", "--json"], capsys)
+    assert code == 0
+    assert max(orjson.loads(out)["max_abs_vs_logged_qd"]) < 1e-9
+
+
+def test_rig_method_reproduces_logged_qd_of_a_rig_log(tmp_path, capsys):
+    log = rig_style_log(tmp_path / "rig.mcap")
+    code, out, _ = run(["velocity", str(log), "--method", "rig", "--json"], capsys)
+    assert code == 0
+    assert max(orjson.loads(out)["max_abs_vs_logged_qd"]) < 1e-9
+
+
+def test_offline_estimators_beat_the_rig_threefold_without_lag(paper_log):
+    c = compare(read_log(paper_log))
+    assert c.reference == "truth"
+    scores = {s.method: s for s in c.scores}
+    rig_rms = np.hypot(*scores["rig"].rms_vs_reference)
+    assert all(10 < lag < 14 for lag in scores["rig"].lag_ms)  # the Butterworth's ~12 ms
+    for m in ("zero-phase", "kalman", "savgol"):
+        assert np.hypot(*scores[m].rms_vs_reference) * 3 <= rig_rms, m
+        assert all(abs(lag) <= 2.0 for lag in scores[m].lag_ms), m
+
+
+def test_csv_has_the_columns_at_full_precision(short_log, tmp_path, capsys):
+    out = tmp_path / "v.csv"
+    code, _, _ = run(["velocity", str(short_log), "--method", "savgol", "-o", str(out)], capsys)
+    assert code == 0
+    table = pd.read_csv(out)
+    assert list(table.columns) == ["tick", "t", "qd1", "qd2"]
+    from vsctl.analysis.velocity import encoder_data, estimate
+    data = encoder_data(read_log(short_log))
+    assert np.array_equal(table[["qd1", "qd2"]].to_numpy(), estimate(data, "savgol"))
+    code, _, err = run(["velocity", str(short_log), "-o", str(out)], capsys)
+    assert code == 1 and "pass --force" in err
+
+
+def test_compare_without_truth_uses_the_best_method(tmp_path, capsys):
+    log = rig_style_log(tmp_path / "rig.mcap")
+    code, out, _ = run(["velocity", str(log), "--compare", "--json"], capsys)
+    assert code == 0
+    doc = orjson.loads(out)["compare"]
+    assert doc["reference"] == "kalman"
+    assert doc["methods"]["kalman"]["lag_ms"] is None
+    assert 10 < doc["methods"]["rig"]["lag_ms"][0] < 14
+
+
+@pytest.mark.parametrize("kind, message", [
+    ("no-encoder", "has no /rig/encoder channel"),
+    ("nan", "NaN or missing qd at 1 samples (first at tick 500)"),
+    ("short", "too short"),
+])
+def test_bad_logs_get_one_line(tmp_path, capsys, kind, message):
+    path = tmp_path / f"{kind}.mcap"
+    if kind == "no-encoder":
+        rig_style_log(path, n=100, encoder=False)
+    elif kind == "nan":
+        rig_style_log(path, n=1000, nan_at=500)
+    else:
+        rig_style_log(path, n=5)
+    code, _, err = run(["velocity", str(path), "--method", "zero-phase"], capsys)
+    assert code == 1
+    assert message in err and err.count("\n") == 1

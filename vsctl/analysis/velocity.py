@@ -1,0 +1,188 @@
+"""Velocity from a log: the rig's estimator reproduced, offline estimators, and their comparison.
+
+Works on any vsctl-log/1 file with ``/rig/encoder``: it needs only ``encoder.cpr``,
+``rates.control_hz`` and ``velocity_filter.*`` from ``rig_config`` (keys the format requires).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.errors import LogError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog
+from vsctl.velocity import offline
+from vsctl.velocity.rig import rig_filter, rig_velocity
+
+Array = NDArray[np.float64]
+
+METHODS = ("rig", "zero-phase", "kalman", "savgol")
+BEST = "kalman"  # the reference when a log carries no truth (lowest error in the benchmark)
+
+
+@dataclass(frozen=True)
+class EncoderData:
+    tick: NDArray[np.int64]
+    t: Array
+    q: Array  # from counts, rad
+    qd_logged: Array
+    fs: float
+    cpr: int
+    filter_order: int
+    filter_cutoff_hz: float
+
+
+def _config_value(log: TrialLog, dotted: str) -> Any:
+    node: Any = log.rig_config_table
+    for part in dotted.split("."):
+        if not isinstance(node, dict) or part not in node:
+            raise LogError(f"{log.path}: rig_config has no {dotted}, which the velocity "
+                           "estimators need")
+        node = node[part]
+    return node
+
+
+def encoder_data(log: TrialLog) -> EncoderData:
+    enc = log.channel(S.TOPIC_ENCODER, "velocity estimation")
+    cpr = int(_config_value(log, "encoder.cpr"))
+    fs = float(_config_value(log, "rates.control_hz"))
+    order = int(_config_value(log, "velocity_filter.order"))
+    cutoff = float(_config_value(log, "velocity_filter.cutoff_hz"))
+    counts = np.asarray(enc["counts"], dtype=np.float64)
+    qd = np.asarray(enc["qd"], dtype=np.float64)
+    if counts.ndim != 2 or counts.shape[1] != 2:
+        raise LogError(f"{log.path}: /rig/encoder counts are not pairs of integers")
+    for name, values in (("counts", counts), ("qd", qd)):
+        bad = ~np.isfinite(values).all(axis=1)
+        if bad.any():
+            raise LogError(f"{log.path}: /rig/encoder has NaN or missing {name} at "
+                           f"{int(bad.sum())} samples (first at tick "
+                           f"{int(enc['tick'][np.argmax(bad)])})")
+    ticks = np.asarray(enc["tick"], dtype=np.int64)
+    if len(ticks) > 1 and np.any(np.diff(ticks) != 1):
+        missing = int(np.sum(np.diff(ticks) - 1))
+        raise LogError(f"{log.path}: /rig/encoder misses {missing} ticks; the velocity "
+                       "estimators need a gap-free record (recover or re-record the trial)")
+    q = counts * (2.0 * np.pi / cpr)
+    return EncoderData(ticks, np.asarray(enc["t"], dtype=np.float64), q, qd, fs, cpr, order,
+                       cutoff)
+
+
+def estimate(data: EncoderData, method: str) -> Array:
+    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS`."""
+    estimators: dict[str, Callable[[], Array]] = {
+        "rig": lambda: rig_velocity(rig_filter(data.filter_order, data.filter_cutoff_hz,
+                                               data.fs), data.q)[0],
+        "zero-phase": lambda: offline.zero_phase(data.q, data.fs),
+        "kalman": lambda: offline.kalman_rts(
+            data.q, data.fs, offline.KalmanParams(quantum_rad=2 * np.pi / data.cpr)),
+        "savgol": lambda: offline.savgol(data.q, data.fs),
+    }
+    if method not in estimators:
+        raise LogError(f"unknown velocity method {method!r}; expected one of "
+                       f"{', '.join(METHODS)}")
+    if method == "rig" and len(data.q) < 2:
+        raise LogError("the log has fewer than 2 encoder samples: too short for the filter")
+    return estimators[method]()
+
+
+def lag_seconds(v: Array, ref: Array, fs: float, max_lag_s: float = 0.05) -> float:
+    """Delay of ``v`` behind ``ref`` (s, positive = late) minimising the RMS difference,
+    refined to a fraction of a tick by a parabola through the best integer lag."""
+    n = len(v)
+    max_lag = min(int(max_lag_s * fs), n // 4)
+    if max_lag < 2:
+        return float("nan")
+    lags = np.arange(-max_lag, max_lag + 1)
+    cost = np.empty(len(lags))
+    core = slice(max_lag, n - max_lag)
+    for i, lag in enumerate(lags):
+        shifted = np.roll(ref, lag, axis=0)
+        cost[i] = np.mean((v[core] - shifted[core]) ** 2)
+    k = int(np.argmin(cost))
+    frac = 0.0
+    if 0 < k < len(lags) - 1:
+        den = cost[k - 1] - 2 * cost[k] + cost[k + 1]
+        if den > 0:
+            frac = 0.5 * (cost[k - 1] - cost[k + 1]) / den
+    return float((lags[k] + frac) / fs)
+
+
+@dataclass(frozen=True)
+class MethodScore:
+    method: str
+    rms_vs_logged: tuple[float, float]  # rad/s per joint
+    rms_vs_reference: tuple[float, float] | None
+    noise_constant_speed: tuple[float | None, float | None]
+    lag_ms: tuple[float, float] | None
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"rms_vs_logged_qd": list(self.rms_vs_logged),
+                "rms_vs_reference": list(self.rms_vs_reference)
+                if self.rms_vs_reference else None,
+                "noise_constant_speed": list(self.noise_constant_speed),
+                "lag_ms": list(self.lag_ms) if self.lag_ms else None}
+
+
+@dataclass(frozen=True)
+class Comparison:
+    reference: str  # "truth" or the method used as reference
+    ticks: int
+    scores: list[MethodScore]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"reference": self.reference, "ticks": self.ticks,
+                "methods": {s.method: s.as_dict() for s in self.scores}}
+
+
+def _rms(x: Array) -> tuple[float, float]:
+    r = np.sqrt(np.mean(x**2, axis=0))
+    return (float(r[0]), float(r[1]))
+
+
+def true_velocity(log: TrialLog, ticks: NDArray[np.int64]) -> Array | None:
+    """The simulated rig's true joint velocity at the encoder ticks (scoring only)."""
+    truth = log.channels.get(S.TOPIC_TRUTH)
+    if truth is None or len(truth) != len(ticks):
+        return None
+    if not np.array_equal(np.asarray(truth["tick"]), ticks):
+        return None
+    return np.asarray(truth["qd"], dtype=np.float64)
+
+
+def compare(log: TrialLog, skip_s: float = 0.5) -> Comparison:
+    """Score every method: RMS difference from the logged qd; against the reference (the true
+    velocity of a simulated log, else :data:`BEST`) the RMS error, the noise at constant speed
+    and the lag. The first ``skip_s`` (filter start-up from rest) is left out of the scores."""
+    data = encoder_data(log)
+    estimates = {m: estimate(data, m) for m in METHODS}
+    truth = true_velocity(log, data.tick)
+    ref_name = "truth" if truth is not None else BEST
+    ref = truth if truth is not None else estimates[BEST]
+    keep = data.t >= data.t[0] + skip_s
+    if keep.sum() < 10:
+        raise LogError(f"{log.path}: the log is too short to compare estimators (needs more "
+                       f"than {skip_s} s)")
+    acc = np.gradient(estimates[BEST], 1.0 / data.fs, axis=0)
+    scores = []
+    for m in METHODS:
+        v = estimates[m]
+        vs_logged = _rms((v - data.qd_logged)[keep])
+        if m == ref_name:
+            scores.append(MethodScore(m, vs_logged, None, (None, None), None))
+            continue
+        err = (v - ref)[keep]
+        noise: list[float | None] = []
+        lags: list[float] = []
+        for j in range(2):
+            steady = keep & (np.abs(acc[:, j]) < 0.05) & (np.abs(ref[:, j]) > 0.02)
+            noise.append(float(np.std((v - ref)[steady, j])) if steady.sum() > 100 else None)
+            lags.append(1e3 * lag_seconds(v[keep, j], ref[keep, j], data.fs))
+        scores.append(MethodScore(m, vs_logged, _rms(err), (noise[0], noise[1]),
+                                  (lags[0], lags[1])))
+    return Comparison(ref_name, len(data.q), scores)
