@@ -2,28 +2,43 @@
 
 from __future__ import annotations
 
+import importlib
 import sys
 
 import click
 
 from vsctl import __version__
-from vsctl.cli.demo import demo
-from vsctl.cli.info import info
-from vsctl.cli.simulate import simulate
-from vsctl.cli.velocity import velocity
 from vsctl.errors import VsctlError
 
+# command name → module in vsctl.cli defining a click command of that name. Imported on first
+# use, so `vsctl info` does not pay for scipy.signal or matplotlib.
+COMMANDS = {
+    "demo": "demo",
+    "info": "info",
+    "replay": "replay",
+    "simulate": "simulate",
+    "velocity": "velocity",
+}
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+
+class LazyGroup(click.Group):
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return sorted(COMMANDS)
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        module = COMMANDS.get(cmd_name)
+        if module is None:
+            return None
+        command = getattr(importlib.import_module(f"vsctl.cli.{module}"),
+                          cmd_name.replace("-", "_"))
+        assert isinstance(command, click.Command)
+        return command
+
+
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="vsctl")
 def cli() -> None:
     """Record, replay and analyse visual-servoing trials (vsctl-log/1 MCAP logs)."""
-
-
-cli.add_command(simulate)
-cli.add_command(info)
-cli.add_command(demo)
-cli.add_command(velocity)
 
 
 def main(argv: list[str] | None = None) -> None:

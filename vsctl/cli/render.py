@@ -2,10 +2,16 @@
 
 from __future__ import annotations
 
-from vsctl.analysis.info import LogInfo
-from vsctl.analysis.tracking import TrackingSummary
-from vsctl.analysis.velocity import Comparison
+from pathlib import Path
+from typing import TYPE_CHECKING
+
 from vsctl.cli.common import fmt
+
+if TYPE_CHECKING:  # render only; importing the analyses here would slow every command down
+    from vsctl.analysis.info import LogInfo
+    from vsctl.analysis.tracking import TrackingSummary
+    from vsctl.analysis.velocity import Comparison
+    from vsctl.replay import ClosedLoopResult, OpenLoopResult
 
 
 def render_tracking(s: TrackingSummary) -> str:
@@ -61,4 +67,44 @@ def render_velocity_comparison(c: Comparison) -> str:
                      f"{pair(s.noise_constant_speed, '.2e'):>20} {pair(s.lag_ms, '.2f'):>14}")
     if c.reference != "truth":
         lines.append(f"  (no true velocity in this log: {c.reference} is the reference)")
+    return "\n".join(lines)
+
+
+def render_open_loop(r: OpenLoopResult, output: Path | None) -> str:
+    lines = [f"open-loop replay of {r.ticks} ticks in {r.wall_s:.2f} s",
+             f"  τ sent:   max |Δ| {r.tau_max_abs_error[0]:.3g}, {r.tau_max_abs_error[1]:.3g} "
+             f"N·m   RMS {r.tau_rms_error[0]:.3g}, {r.tau_rms_error[1]:.3g} N·m",
+             f"  τ demand: max |Δ| {r.demand_max_abs_error[0]:.3g}, "
+             f"{r.demand_max_abs_error[1]:.3g} N·m"]
+    d = r.divergence
+    if d is None:
+        lines.append(f"  reproduces the logged torques (tolerance {r.tolerance:g} N·m)")
+    else:
+        st = d.state
+        lines.append(f"  first divergence at tick {d.tick} (t = {d.t:.3f} s): logged "
+                     f"{d.tau_logged[0]:.6g}, {d.tau_logged[1]:.6g} N·m, replayed "
+                     f"{d.tau_replayed[0]:.6g}, {d.tau_replayed[1]:.6g} N·m")
+        lines.append(f"  controller there: mode {st['mode']}, Ssδ {_v(st['s_sdelta'])} px/s, "
+                     f"Ŝq {_v(st['sq_hat'])} rad/s, x̂s {_v(st['xs_hat'])} px")
+    if output is not None:
+        lines.append(f"  wrote {output}")
+    return "\n".join(lines)
+
+
+def _v(x: list[float]) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in x) + ")"
+
+
+def render_closed_loop(r: ClosedLoopResult) -> str:
+    rows = [("RMS pixel error (px)", "rms_px", ".3f"),
+            ("RMS, last 10 s (px)", "rms_last10_px", ".3f"),
+            ("max, last 10 s (px)", "max_last10_px", ".3f"),
+            ("saturated ticks", "saturated_ticks", "d")]
+    a, b = r.original.as_dict(), r.replayed.as_dict()
+    lines = [f"closed-loop replay written to {r.output} in {r.wall_s:.1f} s",
+             f"  {'':<22} {'original':>10} {'replayed':>10}"]
+    for name, key, spec in rows:
+        lines.append(f"  {name:<22} {format(a[key], spec):>10} {format(b[key], spec):>10}")
+    lines.append(f"  {'max |τ| (N·m)':<22} {_v(list(r.original.max_abs_tau)):>10} "
+                 f"{_v(list(r.replayed.max_abs_tau)):>10}")
     return "\n".join(lines)

@@ -30,16 +30,7 @@ from typing import NamedTuple
 
 from vsctl.config.schema import RigConfig, n_rigid_parameters
 from vsctl.control.trajectory import Circle, cartesian, circle_from_config, desired_image
-from vsctl.models.arm import (
-    forward_kinematics,
-    inverse_kinematics,
-    jacobian,
-    jacobian_dot,
-    mat_inv,
-    mat_vec,
-    regressor,
-)
-from vsctl.models.camera import rotate
+from vsctl.models.arm import forward_kinematics, inverse_kinematics, regressor
 
 Vec2 = tuple[float, float]
 ZERO: Vec2 = (0.0, 0.0)
@@ -64,6 +55,8 @@ class ControllerParams(NamedTuple):
     l_hat: Vec2
     alpha_hat: float
     theta_hat: float
+    cos_hat: float  # cos θ̂
+    sin_hat: float  # sin θ̂
     circle: Circle
     q_start: Vec2
     pd_kp: Vec2
@@ -126,7 +119,8 @@ def controller_params(config: RigConfig) -> ControllerParams:
         gamma=gamma, tanh_slope=c.tanh_slope, xi_f=c.xi_f,
         flow=c.visual_flow, predict=c.image_position == "predict",
         cal_forget=1.0 - 1.0 / (c.calibration_memory_s * config.rates.camera_hz),
-        l_hat=est.l, alpha_hat=est.alpha, theta_hat=est.theta, circle=circle, q_start=q_start,
+        l_hat=est.l, alpha_hat=est.alpha, theta_hat=est.theta, cos_hat=math.cos(est.theta),
+        sin_hat=math.sin(est.theta), circle=circle, q_start=q_start,
         pd_kp=c.pd_kp, pd_kv=c.pd_kv, pd_ramp_s=0.75 * config.trajectory.pd_init_s)
 
 
@@ -143,8 +137,37 @@ _CAL_MIN_PX = 0.5  # predicted frame-to-frame motion below this does not update 
 
 def _image_of(params: ControllerParams, q: Vec2) -> Vec2:
     """α̂R̂(θ̂)f̂(q): the estimated image position up to the unknown offset β."""
-    u, v = rotate(params.theta_hat, forward_kinematics(params.l_hat[0], params.l_hat[1], q))
-    return (params.alpha_hat * u, params.alpha_hat * v)
+    x, y = forward_kinematics(params.l_hat[0], params.l_hat[1], q)
+    a, c, s = params.alpha_hat, params.cos_hat, params.sin_hat
+    return (a * (c * x - s * y), a * (s * x + c * y))
+
+
+class _Kin(NamedTuple):
+    """Estimated kinematics at one tick: Ĵ(q) = [[j11, j12], [j21, j22]], Ĵ⁻¹, dĴ/dt·(·)
+    ingredients, and α̂R̂f̂(q)."""
+
+    j11: float
+    j12: float
+    j21: float
+    j22: float
+    w1: float  # q̇1
+    w12: float  # q̇1 + q̇2
+    k1c: float  # l̂1 c1, l̂2 c12, l̂1 s1, l̂2 s12 (for dĴ/dt)
+    k2c: float
+    k1s: float
+    k2s: float
+    image: Vec2
+
+
+def _kinematics(params: ControllerParams, q: Vec2, qd: Vec2) -> _Kin:
+    l1, l2 = params.l_hat
+    s1, c1 = math.sin(q[0]), math.cos(q[0])
+    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
+    a1c, a2c, a1s, a2s = l1 * c1, l2 * c12, l1 * s1, l2 * s12
+    x, y = a1c + a2c, a1s + a2s
+    a, c, s = params.alpha_hat, params.cos_hat, params.sin_hat
+    return _Kin(-a1s - a2s, -a2s, a1c + a2c, a2c, qd[0], qd[0] + qd[1], a1c, a2c, a1s, a2s,
+                (a * (c * x - s * y), a * (s * x + c * y)))
 
 
 def _sign(x: float) -> float:
@@ -201,8 +224,11 @@ def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd
     xsd, xsd_dot, xsd_ddot = desired_image(params.circle, t)
 
     # Image position and flow the controller uses at this tick.
-    s_hat_q = rotate(params.theta_hat, mat_vec(jacobian(params.l_hat[0], params.l_hat[1], q), qd))
-    flow_jac = (params.alpha_hat * s_hat_q[0], params.alpha_hat * s_hat_q[1])
+    kin = _kinematics(params, q, qd)
+    xb1 = kin.j11 * qd[0] + kin.j12 * qd[1]  # Ĵ(q) q̇, m/s
+    xb2 = kin.j21 * qd[0] + kin.j22 * qd[1]
+    a_hat, c_hat, s_hat = params.alpha_hat, params.cos_hat, params.sin_hat
+    flow_jac = (a_hat * (c_hat * xb1 - s_hat * xb2), a_hat * (s_hat * xb1 + c_hat * xb2))
     m = state.cal_m
     if params.flow == "calibrated":
         flow_jac = (m[0] * flow_jac[0] + m[1] * flow_jac[1],
@@ -211,7 +237,7 @@ def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd
         xs_hat, xs_dot = (math.nan, math.nan), flow_jac
     else:
         if params.predict:
-            p_now = _image_of(params, q)
+            p_now = kin.image
             dp = (p_now[0] - state.frame_p[0], p_now[1] - state.frame_p[1])
             if params.flow == "calibrated":
                 dp = (m[0] * dp[0] + m[1] * dp[1], m[2] * dp[0] + m[3] * dp[1])
@@ -245,16 +271,19 @@ def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd
     xr_ddot = (xsd_ddot[0] - a1 * dxd[0] + ssd_dot[0] - g1 * sd[0] - k1 * math.tanh(vs * sd[0]),
                xsd_ddot[1] - a2 * dxd[1] + ssd_dot[1] - g2 * sd[1] - k2 * math.tanh(vs * sd[1]))
 
-    # Uncalibrated joint reference (eq. 16) and its continuous derivative.
-    j_inv = mat_inv(jacobian(params.l_hat[0], params.l_hat[1], q))
-    inv_scale = 1.0 / params.alpha_hat
-    xr_c = rotate(-params.theta_hat, (xr_dot[0] * inv_scale, xr_dot[1] * inv_scale))
-    qr_dot = mat_vec(j_inv, xr_c)
-    xa_c = rotate(-params.theta_hat, (xr_ddot[0] * inv_scale, xr_ddot[1] * inv_scale))
-    jd_qr = mat_vec(jacobian_dot(params.l_hat[0], params.l_hat[1], q, qd), qr_dot)
-    qr_ddot_a = mat_vec(j_inv, xa_c)
-    qr_ddot_b = mat_vec(j_inv, jd_qr)
-    qr_ddot = (qr_ddot_a[0] - qr_ddot_b[0], qr_ddot_a[1] - qr_ddot_b[1])
+    # Uncalibrated joint reference (eq. 16) and its continuous derivative:
+    # q̇r = Ĵ⁻¹ R̂ᵀ ẋr / α̂,  q̈r = Ĵ⁻¹ (R̂ᵀ ẍr,cont / α̂ − dĴ/dt q̇r).
+    det = kin.j11 * kin.j22 - kin.j12 * kin.j21
+    i11, i12, i21, i22 = kin.j22 / det, -kin.j12 / det, -kin.j21 / det, kin.j11 / det
+    u1 = (c_hat * xr_dot[0] + s_hat * xr_dot[1]) / a_hat  # R̂ᵀ ẋr / α̂, m/s
+    u2 = (-s_hat * xr_dot[0] + c_hat * xr_dot[1]) / a_hat
+    qr_dot = (i11 * u1 + i12 * u2, i21 * u1 + i22 * u2)
+    w1, w12 = kin.w1, kin.w12
+    jd1 = -(kin.k1c * w1 + kin.k2c * w12) * qr_dot[0] - kin.k2c * w12 * qr_dot[1]  # dĴ/dt q̇r
+    jd2 = -(kin.k1s * w1 + kin.k2s * w12) * qr_dot[0] - kin.k2s * w12 * qr_dot[1]
+    u1 = (c_hat * xr_ddot[0] + s_hat * xr_ddot[1]) / a_hat - jd1
+    u2 = (-s_hat * xr_ddot[0] + c_hat * xr_ddot[1]) / a_hat - jd2
+    qr_ddot = (i11 * u1 + i12 * u2, i21 * u1 + i22 * u2)
     sq = (qd[0] - qr_dot[0], qd[1] - qr_dot[1])
 
     row1, row2 = regressor(q, qd, qr_dot, qr_ddot, params.vertical, params.gravity)
@@ -264,14 +293,19 @@ def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd
         row1 = (*row1, abs(qd[0]) * t1, t1, 0.0, 0.0)
         row2 = (*row2, 0.0, 0.0, abs(qd[1]) * t2, t2)
     theta = state.theta
-    tau = (-params.kd[0] * sq[0] + sum(y * th for y, th in zip(row1, theta, strict=True)),
-           -params.kd[1] * sq[1] + sum(y * th for y, th in zip(row2, theta, strict=True)))
-    theta_new = tuple(th - dt * g * (y1 * sq[0] + y2 * sq[1])
-                      for th, g, y1, y2 in zip(theta, params.gamma, row1, row2, strict=True))
+    tau1 = -params.kd[0] * sq[0]
+    tau2 = -params.kd[1] * sq[1]
+    theta_new = []
+    for th, g, y1, y2 in zip(theta, params.gamma, row1, row2, strict=True):
+        tau1 += y1 * th
+        tau2 += y2 * th
+        theta_new.append(th - dt * g * (y1 * sq[0] + y2 * sq[1]))
+    tau = (tau1, tau2)
 
+    theta_t = tuple(theta_new)
     out = ControllerOutput(tau, "visual-servo", xsd, xsd_dot, xs_hat, xs_dot, sd, sq, xr_dot,
-                           theta_new)
-    return out, state._replace(int_s=int_s, int_sign=int_sign, theta=theta_new)
+                           theta_t)
+    return out, state._replace(int_s=int_s, int_sign=int_sign, theta=theta_t)
 
 
 def _pd_init(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd: Vec2,

@@ -9,19 +9,19 @@ from __future__ import annotations
 
 import struct
 from collections import defaultdict
+from collections.abc import Container
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import orjson
-import pandas as pd
 from mcap.exceptions import McapError
 from mcap.records import (
     Attachment,
     Channel,
-    DataEnd,
+    Chunk,
     Footer,
     Header,
     Message,
@@ -31,10 +31,14 @@ from mcap.records import (
 from mcap.stream_reader import StreamReader
 from numpy.typing import NDArray
 
+if TYPE_CHECKING:
+    import pandas as pd
+
 from vsctl.config.load import config_from_table
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
+from vsctl.logio.chunks import read_chunk
 
 NS = 1_000_000_000
 
@@ -63,8 +67,9 @@ class ScanResult:
     bytes_read: int = 0
 
 
-def scan(path: Path) -> ScanResult:
-    """Read every record of an MCAP file linearly, stopping cleanly at damage."""
+def scan(path: Path, topics: Container[str] | None = None) -> ScanResult:
+    """Read every record of an MCAP file linearly, stopping cleanly at damage. Messages of
+    channels whose topic is not in ``topics`` (None: all) are skipped undecoded."""
     try:
         size = path.stat().st_size
     except FileNotFoundError:
@@ -77,35 +82,51 @@ def scan(path: Path) -> ScanResult:
         raise LogError(f"{path}: empty file, expected an MCAP log")
     out = ScanResult()
     schemas: dict[int, Schema] = {}
+    wanted: set[int] | None = None if topics is None else set()
+
+    def on_schema(record: Schema) -> None:
+        schemas[record.id] = record
+
+    def on_channel(record: Channel) -> None:
+        if record.id in out.channels:
+            return  # repeated in the summary section
+        sc = schemas.get(record.schema_id)
+        out.channels[record.id] = RawChannel(
+            record.topic, sc.name if sc else "", record.message_encoding,
+            sc.encoding if sc else "", sc.data if sc else b"")
+        if wanted is not None and topics is not None and record.topic in topics:
+            wanted.add(record.id)
+
+    def on_message(channel_id: int, seq: int, log_time: int, publish_time: int,
+                   data: bytes) -> None:
+        ch = out.channels.get(channel_id)
+        if ch is None:
+            raise McapError(f"message on channel {channel_id} before its channel record")
+        ch.log_time.append(log_time)
+        ch.publish_time.append(publish_time)
+        ch.sequence.append(seq)
+        ch.data.append(data)
+
     with open(path, "rb") as stream:
-        reader = StreamReader(stream, skip_magic=False)
+        reader = StreamReader(stream, skip_magic=False, emit_chunks=True)
         try:
             for record in reader.records:
-                if isinstance(record, Message):
-                    ch = out.channels.get(record.channel_id)
-                    if ch is None:
-                        continue
-                    ch.log_time.append(record.log_time)
-                    ch.publish_time.append(record.publish_time)
-                    ch.sequence.append(record.sequence)
-                    ch.data.append(record.data)
+                if isinstance(record, Chunk):
+                    read_chunk(record, wanted, on_message, on_schema, on_channel)
+                elif isinstance(record, Message):
+                    if wanted is None or record.channel_id in wanted:
+                        on_message(record.channel_id, record.sequence, record.log_time,
+                                   record.publish_time, bytes(record.data))
                 elif isinstance(record, Header):
                     out.header = record
                 elif isinstance(record, Schema):
-                    schemas[record.id] = record
+                    on_schema(record)
                 elif isinstance(record, Channel):
-                    if record.id in out.channels:
-                        continue  # repeated in the summary section
-                    sc = schemas.get(record.schema_id)
-                    out.channels[record.id] = RawChannel(
-                        record.topic, sc.name if sc else "", record.message_encoding,
-                        sc.encoding if sc else "", sc.data if sc else b"")
+                    on_channel(record)
                 elif isinstance(record, Metadata):
                     out.metadata.setdefault(record.name, dict(record.metadata))
                 elif isinstance(record, Attachment):
                     out.attachments.setdefault(record.name, bytes(record.data))
-                elif isinstance(record, DataEnd):
-                    pass
                 elif isinstance(record, Footer):
                     out.complete = True
         except (McapError, struct.error, EOFError, ValueError, KeyError) as err:
@@ -191,6 +212,8 @@ class ChannelData:
 
     def frame(self) -> pd.DataFrame:
         """A pandas table: array fields ``x[i]`` become columns ``x_1, x_2, ...``."""
+        import pandas as pd
+
         data: dict[str, Any] = {"log_time_ns": self.log_time, "publish_time_ns": self.publish_time,
                                 "sequence": self.sequence}
         for key, col in self.columns.items():
@@ -283,7 +306,7 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLo
 
     ``topics`` restricts which channels are decoded (all by default)."""
     path = Path(path)
-    raw = scan(path)
+    raw = scan(path, topics)
     trial = raw.metadata.get(S.TRIAL_METADATA)
     if trial is None:
         raise LogError(f"{path}: not a vsctl-log/1 file (no {S.TRIAL_METADATA} metadata record)")
@@ -292,7 +315,7 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLo
     channels: dict[str, ChannelData] = {}
     for ch in raw.channels.values():
         if topics is not None and ch.topic not in topics:
-            continue
+            continue  # skipped undecoded by scan
         if ch.message_encoding != "json":
             raise LogError(f"{path}: channel {ch.topic} has message encoding "
                            f"{ch.message_encoding!r}, vsctl-log/1 requires json")

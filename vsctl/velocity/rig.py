@@ -13,7 +13,6 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from vsctl.config.schema import RigConfig
 
@@ -32,6 +31,8 @@ class RigFilterState(NamedTuple):
 
 
 def rig_filter(order: int, cutoff_hz: float, fs: float) -> RigFilter:
+    from scipy import signal  # imported here: scipy.signal takes ~0.5 s to import
+
     b, a = signal.butter(order, cutoff_hz, fs=fs)
     return RigFilter(tuple(float(x) for x in b / a[0]), tuple(float(x) for x in a / a[0]), fs)
 
@@ -85,6 +86,8 @@ def rig_velocity(f: RigFilter, q: NDArray[np.float64],
     else:
         v[0] = (q[0] - np.asarray(state.q_prev)) * f.fs
     v[1:] = (q[1:] - q[:-1]) * f.fs
+    from scipy import signal
+
     out = np.empty_like(q)
     zs = []
     for j in range(2):

@@ -1,0 +1,47 @@
+"""``vsctl replay``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from vsctl import replay as rp
+from vsctl.cli.common import config_options, echo_json
+from vsctl.cli.render import render_closed_loop, render_open_loop
+from vsctl.errors import ConfigError
+from vsctl.logio.reader import read_log
+
+
+@click.command()
+@click.argument("log", type=click.Path(path_type=Path))
+@config_options
+@click.option("--closed-loop", "closed", is_flag=True,
+              help="Re-simulate the trial on the simulated plant instead of replaying the "
+                   "logged measurements.")
+@click.option("--friction", type=click.Path(path_type=Path, dir_okay=False),
+              help="Friction parameters for the closed-loop plant (identify-friction -o).")
+@click.option("--tolerance", type=float, default=1e-6, show_default=True,
+              help="Open loop: torque difference (N·m) that counts as diverging.")
+@click.option("-o", "--output", type=click.Path(path_type=Path),
+              help="Write the replayed trial as vsctl-log/1 (required with --closed-loop).")
+@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...], closed: bool,
+           friction: Path | None, tolerance: float, output: Path | None, force: bool,
+           as_json: bool) -> None:
+    """Re-run the controller on a log: reproduce the firmware, or ask what-if."""
+    trial = read_log(log, topics=rp.REPLAY_TOPICS)
+    if closed:
+        if output is None:
+            raise ConfigError("--closed-loop writes a new trial: give it -o OUT.mcap")
+        result = rp.closed_loop(trial, config_files, overrides, friction, output, force=force)
+        echo_json(result.as_dict()) if as_json else click.echo(render_closed_loop(result))
+        return
+    if friction is not None:
+        raise ConfigError("--friction sets the simulated plant: it needs --closed-loop")
+    if not tolerance > 0:
+        raise ConfigError(f"--tolerance {tolerance}: expected a positive torque in N·m")
+    config = rp.replay_config(trial, config_files, overrides)
+    res = rp.open_loop(trial, config, tolerance=tolerance, output=output, force=force)
+    echo_json(res.as_dict()) if as_json else click.echo(render_open_loop(res, output))

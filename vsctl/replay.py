@@ -1,0 +1,266 @@
+"""Replay: re-run the controller on a log.
+
+*Open loop* feeds the logged measurements to the controller tick by tick, exactly as the rig
+received them — the encoder angles and the rig's ``qd`` as logged, each camera frame at the tick
+it reached the controller, the encoder angle latched at its capture tick — and compares the
+recomputed torques with the logged ones. It runs :func:`vsctl.control.sosm.step`, the kernel the
+simulated rig runs, so a simulated trial is reproduced to rounding.
+
+*Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles,
+with the plant of the (possibly overridden) configuration.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.analysis.tracking import TrackingSummary, tracking_summary
+from vsctl.config.load import config_to_table, load_config, merge, read_toml
+from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
+from vsctl.control import sosm
+from vsctl.errors import ConfigError, LogError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog, read_log
+from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.models.camera import capture_tick
+from vsctl.models.sensors import dac_code, dac_params_from_config, dac_torque, saturate
+from vsctl.outputs import atomic_output
+from vsctl.samples import ControllerStateSample, TorqueSample
+from vsctl.sim.trial import simulate_to_file
+
+Array = NDArray[np.float64]
+
+# what replay reads of a log (the logged controller state and truth are not needed)
+REPLAY_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_EVENTS)
+
+
+def replay_config(log: TrialLog, config_files: Sequence[Path] = (),
+                  overrides: Sequence[str] = ()) -> RigConfig:
+    """The log's configuration, with ``-c`` files and ``--set`` overrides applied on top."""
+    table = log.rig_config_table
+    kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
+                                                                  dict) else None
+    if kind is not None and kind not in CONTROLLER_KINDS:
+        raise LogError(f"{log.path}: controller kind {kind!r} is not implemented by vsctl "
+                       f"(it implements {', '.join(CONTROLLER_KINDS)})")
+    try:
+        return load_config(config_files, overrides, base=table)
+    except ConfigError as err:
+        if config_files or overrides:
+            raise
+        raise LogError(f"{log.path}: the log's rig_config is not a complete vsctl "
+                       f"configuration ({err})") from None
+
+
+@dataclass(frozen=True)
+class Divergence:
+    tick: int
+    t: float
+    tau_logged: tuple[float, float]
+    tau_replayed: tuple[float, float]
+    state: dict[str, Any]  # the replayed controller output at that tick
+
+
+@dataclass(frozen=True)
+class OpenLoopResult:
+    ticks: int
+    tau_max_abs_error: tuple[float, float]
+    tau_rms_error: tuple[float, float]
+    demand_max_abs_error: tuple[float, float]
+    tolerance: float
+    divergence: Divergence | None
+    wall_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"mode": "open-loop", "ticks": self.ticks,
+                "tau_max_abs_error": list(self.tau_max_abs_error),
+                "tau_rms_error": list(self.tau_rms_error),
+                "tau_demand_max_abs_error": list(self.demand_max_abs_error),
+                "tolerance": self.tolerance,
+                "first_divergence_tick": self.divergence.tick if self.divergence else None,
+                "divergence": None if self.divergence is None else {
+                    "t": self.divergence.t, "tau_logged": list(self.divergence.tau_logged),
+                    "tau_replayed": list(self.divergence.tau_replayed),
+                    "controller_state": self.divergence.state},
+                "wall_s": self.wall_s}
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    tick: NDArray[np.int64]
+    t: Array
+    q: Array
+    qd: Array
+    frames: dict[int, tuple[tuple[float, float], bool, float]]  # arrival tick → last frame
+
+
+def _inputs(log: TrialLog) -> _Inputs:
+    if log.experiment != "visual-servo":
+        raise LogError(f"{log.path}: replay re-runs the visual-servo controller; this log's "
+                       f"experiment is {log.experiment!r}")
+    enc = log.channel(S.TOPIC_ENCODER, "replay")
+    cam = log.channel(S.TOPIC_CAMERA, "replay (the controller's image feedback)")
+    tick = np.asarray(enc["tick"], dtype=np.int64)
+    if len(tick) == 0 or tick[0] != 0 or np.any(np.diff(tick) != 1):
+        raise LogError(f"{log.path}: /rig/encoder is not a gap-free record from tick 0; "
+                       "replay needs every tick")
+    q = np.asarray(enc["q"], dtype=np.float64)
+    qd = np.asarray(enc["qd"], dtype=np.float64)
+    if not (np.isfinite(q).all() and np.isfinite(qd).all()):
+        raise LogError(f"{log.path}: /rig/encoder holds NaN samples; replay needs finite "
+                       "measurements")
+    frames: dict[int, tuple[tuple[float, float], bool, float]] = {}
+    for m in cam.messages:
+        xs = m["xs"]
+        frames[int(m["tick"])] = ((float(xs[0]), float(xs[1])), bool(m["valid"]),
+                                  float(m["t"]))
+    return _Inputs(tick, np.asarray(enc["t"], dtype=np.float64), q, qd, frames)
+
+
+def _replayed(config: RigConfig, inp: _Inputs) -> Iterator[tuple[int, sosm.ControllerOutput,
+                                                                 tuple[float, float],
+                                                                 tuple[int, int]]]:
+    """Run the controller over the logged inputs: (tick, output, tau sent, DAC codes)."""
+    params = sosm.controller_params(config)
+    state = sosm.initial_state(params)
+    dac = dac_params_from_config(config)
+    tau_max = config.robot.tau_max
+    fs = config.rates.control_hz
+    q_rows = inp.q.tolist()
+    qd_rows = inp.qd.tolist()
+    t_rows = inp.t.tolist()
+    frames = inp.frames
+    for k in range(len(q_rows)):
+        q = (q_rows[k][0], q_rows[k][1])
+        frame_in = None
+        got = frames.get(k)
+        if got is not None:
+            xs, valid, t_cap = got
+            k_cap = min(max(capture_tick(t_cap, fs), 0), k)
+            frame_in = sosm.FrameInput(xs, valid, t_cap, (q_rows[k_cap][0], q_rows[k_cap][1]))
+        out, state = sosm.step(params, state, t_rows[k], q, (qd_rows[k][0], qd_rows[k][1]),
+                               frame_in)
+        codes = (dac_code(dac, 0, saturate(out.tau[0], tau_max[0])),
+                 dac_code(dac, 1, saturate(out.tau[1], tau_max[1])))
+        yield k, out, (dac_torque(dac, 0, codes[0]), dac_torque(dac, 1, codes[1])), codes
+
+
+def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
+              output: Path | None = None, force: bool = False) -> OpenLoopResult:
+    """Replay a log open loop and compare with its logged torques."""
+    start = time.perf_counter()
+    inp = _inputs(log)
+    torque = log.channel(S.TOPIC_TORQUE, "replay (the torques to compare with)")
+    if len(torque) != len(inp.tick):
+        raise LogError(f"{log.path}: /rig/torque has {len(torque)} samples for "
+                       f"{len(inp.tick)} encoder samples")
+    logged_tau = np.asarray(torque["tau"], dtype=np.float64)
+    logged_demand = np.asarray(torque["tau_demand"], dtype=np.float64)
+    n = len(inp.tick)
+    tau = np.empty((n, 2))
+    demand = np.empty((n, 2))
+    outputs: list[sosm.ControllerOutput] = []
+    keep_outputs = output is not None
+    divergence: Divergence | None = None
+    for k, out, sent, _codes in _replayed(config, inp):
+        tau[k] = sent
+        demand[k] = out.tau
+        if keep_outputs:
+            outputs.append(out)
+        if divergence is None and (abs(sent[0] - logged_tau[k, 0]) > tolerance
+                                   or abs(sent[1] - logged_tau[k, 1]) > tolerance):
+            divergence = Divergence(k, float(inp.t[k]), (float(logged_tau[k, 0]),
+                                                         float(logged_tau[k, 1])),
+                                    sent, _output_dict(out))
+    err = tau - logged_tau
+    derr = demand - logged_demand
+    if output is not None:
+        _write_replayed(log, config, output, force, inp, outputs, tau, demand)
+    return OpenLoopResult(
+        n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
+        _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start)
+
+
+def _pair(a: Array) -> tuple[float, float]:
+    return (float(a[0]), float(a[1]))
+
+
+def _output_dict(out: sosm.ControllerOutput) -> dict[str, Any]:
+    d = out._asdict()
+    return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
+
+
+def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool, inp: _Inputs,
+                    outputs: list[sosm.ControllerOutput], tau: Array, demand: Array) -> None:
+    """A vsctl-log/1 file: the log's measurements, with the replayed torque and state."""
+    params = dict(log.experiment_params)
+    params["replay"] = {"of": str(log.path), "mode": "open-loop"}
+    meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
+                         config_to_table(config), params, started_at_ns=log.t0_ns)
+    dac = dac_params_from_config(config)
+    copied = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
+    with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
+        writer = LogWriter(stream, meta, topics=(*copied, S.TOPIC_TORQUE, S.TOPIC_STATE))
+        rows: list[tuple[float, str, dict[str, Any]]] = []
+        for topic in copied:
+            ch = log.channels[topic]
+            rows.extend((float(m["t"]), topic, m) for m in ch.messages)
+        for k, out in enumerate(outputs):
+            t = float(inp.t[k])
+            sent = (float(tau[k, 0]), float(tau[k, 1]))
+            codes = (dac_code(dac, 0, saturate(float(demand[k, 0]), config.robot.tau_max[0])),
+                     dac_code(dac, 1, saturate(float(demand[k, 1]), config.robot.tau_max[1])))
+            rows.append((t, S.TOPIC_TORQUE, _sample_obj(TorqueSample(
+                k, t, sent, out.tau, codes))))
+            rows.append((t, S.TOPIC_STATE, _sample_obj(ControllerStateSample(
+                k, t, out.mode, out.xsd, out.xsd_dot, out.xs_hat, out.xs_dot_hat, out.s_sdelta,
+                out.sq_hat, out.xr_dot, out.theta_hat))))
+        rows.sort(key=lambda r: r[0])
+        for t, topic, obj in rows:
+            writer.write_message(topic, t, obj)
+        writer.finish()
+
+
+def _sample_obj(sample: TorqueSample | ControllerStateSample) -> dict[str, Any]:
+    return sample_message(sample)[2]
+
+
+@dataclass(frozen=True)
+class ClosedLoopResult:
+    output: Path
+    original: TrackingSummary
+    replayed: TrackingSummary
+    wall_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"mode": "closed-loop", "output": str(self.output),
+                "original": self.original.as_dict(), "replayed": self.replayed.as_dict(),
+                "wall_s": self.wall_s}
+
+
+def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence[str],
+                friction: Path | None, output: Path, *, force: bool = False) -> ClosedLoopResult:
+    """Re-simulate the trial from its initial joint angles on the simulated plant."""
+    start = time.perf_counter()
+    inp = _inputs(log)
+    base = log.rig_config_table
+    if friction is not None:
+        fragment = read_toml(friction)
+        if set(fragment) - {"friction"}:
+            raise ConfigError(f"{friction}: a friction file holds only a [friction] table "
+                              f"(found {', '.join(sorted(set(fragment) - {'friction'}))})")
+        base = merge(base, fragment)
+    q0 = [float(inp.q[0, 0]), float(inp.q[0, 1])]
+    config = load_config(config_files, [*overrides, f"sim.q0={q0}"], base=base)
+    duration = len(inp.tick) / config.rates.control_hz
+    simulate_to_file(config, output, duration_s=duration, force=force)
+    original = tracking_summary(log)
+    replayed = tracking_summary(read_log(output))
+    return ClosedLoopResult(output, original, replayed, time.perf_counter() - start)
