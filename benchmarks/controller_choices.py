@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vsctl.analysis.tracking import reversal_rms, tracking_summary
+from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.config import load_config
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
@@ -37,7 +37,7 @@ VARIANTS: list[tuple[str, list[str]]] = [
 
 def main() -> None:
     only = sys.argv[1:]
-    print(f"{'variant':<64} {'RMS':>6} {'last10':>6} {'max10':>6} {'revers':>6} "
+    print(f"{'variant':<64} {'RMS':>6} {'last10':>6} {'max10':>6} {'rev':>6} {'revpk':>6} "
           f"{'dτ1':>6} {'dτ2':>6} {'max τ1':>6} {'sat':>4}")
     with tempfile.TemporaryDirectory() as tmp:
         for i, (name, overrides) in enumerate(VARIANTS):
@@ -50,10 +50,12 @@ def main() -> None:
             tau = log.channel(S.TOPIC_TORQUE)["tau"]
             servo = log.channel(S.TOPIC_TORQUE)["t"] >= log.config.trajectory.pd_init_s
             dtau = np.sqrt(np.mean(np.diff(tau[servo], axis=0) ** 2, axis=0))
+            rev = reversal_errors(log)
             print(f"{name:<64} {s.rms_px:6.2f} {s.rms_last10_px:6.2f} {s.max_last10_px:6.2f} "
-                  f"{reversal_rms(log):6.2f} {dtau[0]:6.3f} {dtau[1]:6.3f} "
+                  f"{rev.rms_px:6.2f} {rev.mean_peak_px:6.2f} {dtau[0]:6.3f} {dtau[1]:6.3f} "
                   f"{s.max_abs_tau[0]:6.2f} {s.saturated_ticks:4d}", flush=True)
-    print("pixel errors in px, torques in N·m; dτ = RMS tick-to-tick torque change")
+    print("pixel errors in px, torques in N·m; rev = RMS within ±0.5 s of joint velocity "
+          "reversals, revpk = mean of each reversal's peak; dτ = RMS tick-to-tick torque change")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """The paper's scenario on the simulated reference rig with the shipped defaults."""
 
-from vsctl.analysis.tracking import reversal_rms, tracking_summary, velocity_reversals
+from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.logio import read_log
 
 
@@ -12,7 +12,7 @@ def test_converges_to_the_pixel_floor_without_saturation(paper_log):
 
 
 def test_friction_compensation_is_better_at_velocity_reversals(paper_log, paper_log_sosm):
-    with_f = read_log(paper_log)
-    without = read_log(paper_log_sosm)
-    assert len(velocity_reversals(with_f)) >= 5
-    assert reversal_rms(with_f) < reversal_rms(without)
+    with_f = reversal_errors(read_log(paper_log))
+    without = reversal_errors(read_log(paper_log_sosm))
+    assert with_f.count >= 5
+    assert with_f.mean_peak_px < without.mean_peak_px

@@ -107,14 +107,18 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
         tau_max=log.config.robot.tau_max)
 
 
+REVERSAL_SETTLE_S = 2.0  # reversals this soon after the servo starts belong to the transient
+
+
 def velocity_reversals(log: TrialLog, min_gap_s: float = 0.5) -> list[tuple[int, float]]:
-    """Joint velocity reversals in the visual-servo part: (joint 1-based, time in s), from the
-    sign changes of the rig's velocity estimate, ignoring sign flickers closer than
-    ``min_gap_s`` to the previous reversal of the same joint."""
+    """Joint velocity reversals in the tracking phase: (joint 1-based, time in s), from the
+    sign changes of the rig's velocity estimate, from ``REVERSAL_SETTLE_S`` after the servo
+    starts, ignoring sign flickers closer than ``min_gap_s`` to the previous reversal of the
+    same joint."""
     enc = log.channel(S.TOPIC_ENCODER, "reversal detection")
     t = enc["t"].astype(np.float64)
     qd = enc["qd"].astype(np.float64)
-    start = log.config.trajectory.pd_init_s + 0.5
+    start = log.config.trajectory.pd_init_s + REVERSAL_SETTLE_S
     out: list[tuple[int, float]] = []
     for j in range(2):
         s = np.sign(qd[:, j])
@@ -127,10 +131,28 @@ def velocity_reversals(log: TrialLog, min_gap_s: float = 0.5) -> list[tuple[int,
     return sorted(out, key=lambda r: r[1])
 
 
-def reversal_rms(log: TrialLog, window_s: float = 0.5) -> float:
-    """RMS pixel error over frames within ±window_s of any joint velocity reversal."""
+@dataclass(frozen=True)
+class ReversalErrors:
+    count: int
+    rms_px: float  # over all frames within ±window of a reversal
+    mean_peak_px: float  # mean over reversals of the largest error within ±window
+
+
+def reversal_errors(log: TrialLog, window_s: float = 0.5) -> ReversalErrors:
+    """Pixel error around joint velocity reversals, where friction dominates."""
     pe = pixel_errors(log)
     near = np.zeros(len(pe.t), dtype=bool)
-    for _, tr in velocity_reversals(log):
-        near |= np.abs(pe.t - tr) <= window_s
-    return _rms(pe.norm[near])
+    peaks = []
+    reversals = velocity_reversals(log)
+    for _, tr in reversals:
+        here = np.abs(pe.t - tr) <= window_s
+        near |= here
+        if here.any():
+            peaks.append(float(pe.norm[here].max()))
+    return ReversalErrors(len(reversals), _rms(pe.norm[near]),
+                          float(np.mean(peaks)) if peaks else float("nan"))
+
+
+def reversal_rms(log: TrialLog, window_s: float = 0.5) -> float:
+    """RMS pixel error over frames within ±window_s of any joint velocity reversal."""
+    return reversal_errors(log, window_s).rms_px

@@ -14,6 +14,7 @@ from vsctl.errors import VsctlError
 # use, so `vsctl info` does not pay for scipy.signal or matplotlib.
 COMMANDS = {
     "demo": "demo",
+    "identify-friction": "identify_friction",
     "info": "info",
     "replay": "replay",
     "simulate": "simulate",

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 from vsctl.cli.common import fmt
 
 if TYPE_CHECKING:  # render only; importing the analyses here would slow every command down
+    from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.info import LogInfo
     from vsctl.analysis.tracking import TrackingSummary
     from vsctl.analysis.velocity import Comparison
@@ -107,4 +108,27 @@ def render_closed_loop(r: ClosedLoopResult) -> str:
         lines.append(f"  {name:<22} {format(a[key], spec):>10} {format(b[key], spec):>10}")
     lines.append(f"  {'max |τ| (N·m)':<22} {_v(list(r.original.max_abs_tau)):>10} "
                  f"{_v(list(r.replayed.max_abs_tau)):>10}")
+    return "\n".join(lines)
+
+
+def render_friction(r: FrictionResult) -> str:
+    units = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad",
+             "sigma1": "N·m·s/rad", "sigma2": "N·m·s/rad"}
+    names = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma0": "σ0", "sigma1": "σ1",
+             "sigma2": "σ2"}
+    lines = []
+    for j in r.joints:
+        d = j.as_dict()
+        lines.append(f"joint {j.joint}: {d['plateaus_used']} plateaus used, "
+                     f"{d['plateaus_rejected']} rejected")
+        for key in ("fc", "fs", "vs", "sigma2", "sigma0", "sigma1"):
+            e = d[key]
+            err = f"± {e['stderr']:.2g}" if e["stderr"] is not None else ""
+            lines.append(f"  {names[key]:<3} {e['value']:>10.4g} {err:<10} {units[key]:<10} "
+                         f"{e['status']}")
+        for rej in d["rejections"]:
+            lines.append(f"  rejected plateau at {rej['t_start']:.2f} s "
+                         f"({rej['velocity']:+.4g} rad/s): {rej['reason']}")
+        for w in d["warnings"]:
+            lines.append(f"  warning: {w}")
     return "\n".join(lines)

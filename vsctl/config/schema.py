@@ -148,6 +148,51 @@ class Sim:
     plant_substeps: int = param("plant integration sub-steps per control tick", "",
                                 in_range(1, 1000))
     seed: int = param("random seed of the simulated sensors", "", non_negative())
+    cogging_nm: Pair = param("cogging torque amplitude per joint", "N·m", non_negative())
+    cogging_cycles: tuple[int, int] = param("cogging periods per revolution", "", positive())
+    torque_noise_nm: Pair = param("white torque noise per control tick (standard deviation)",
+                                  "N·m", non_negative())
+
+
+@dataclass(frozen=True)
+class FrictionSweep:
+    speeds: int = param("plateau speeds per direction, log-spaced", "", in_range(2, 200))
+    v_min_factor: float = param("lowest plateau speed as a multiple of friction.vs", "",
+                                positive())
+    v_max_fraction: float = param("highest plateau speed as a fraction of robot.qd_max", "",
+                                  in_range(0.01, 1.0))
+    min_counts: int = param("encoder counts each plateau's steady part travels at least",
+                            "counts", positive())
+    settle_s: float = param("transition into a plateau before its steady part", "s",
+                            positive())
+    hold_s: float = param("shortest steady part of a plateau", "s", positive())
+    pose: Pair = param("joint angles the sweep starts from and holds the idle joint at", "rad",
+                       finite())
+    kp: Pair = param("experiment PID: stiffness", "N·m/rad", positive())
+    ki: Pair = param("experiment PID: integral gain", "N·m/(rad·s)", non_negative())
+    kv: Pair = param("experiment PID: damping", "N·m·s/rad", non_negative())
+
+
+@dataclass(frozen=True)
+class Presliding:
+    peak_fraction: float = param("peak of the torque ramps as a fraction of friction.fs", "",
+                                 in_range(0.05, 0.99))
+    ramp_s: float = param("one ramp cycle 0 → +peak → 0 → −peak → 0", "s", positive())
+    cycles: int = param("ramp cycles per joint", "", in_range(1, 100))
+    settle_s: float = param("PD hold before each joint's ramps", "s", positive())
+
+
+@dataclass(frozen=True)
+class PdHold:
+    pose: Pair = param("joint angles held", "rad", finite())
+    duration_s: float = param("default length of a pd-hold trial", "s", positive())
+
+
+@dataclass(frozen=True)
+class Experiments:
+    friction_sweep: FrictionSweep = param("friction-sweep experiment")
+    presliding: Presliding = param("presliding experiment")
+    pd_hold: PdHold = param("pd-hold experiment")
 
 
 @dataclass(frozen=True)
@@ -164,6 +209,7 @@ class RigConfig:
     controller: Controller = param("controller and gains")
     estimates: Estimates = param("the controller's uncalibrated estimates")
     sim: Sim = param("simulated rig")
+    experiments: Experiments = param("joint-space experiments")
 
     def __post_init__(self) -> None:
         _check_consistency(self)
@@ -190,6 +236,11 @@ def _check_consistency(c: RigConfig) -> None:
                  c.sim.q0[j], f"within the joint limits [{c.robot.q_min[j]}, {c.robot.q_max[j]}]")
         _require(c.robot.lc[j] <= c.robot.l[j], f"robot.lc[{j}]", c.robot.lc[j],
                  f"at most the link length robot.l[{j}] = {c.robot.l[j]} m")
+    for name, pose in (("experiments.friction_sweep.pose", c.experiments.friction_sweep.pose),
+                       ("experiments.pd_hold.pose", c.experiments.pd_hold.pose)):
+        for j in range(2):
+            _require(c.robot.q_min[j] <= pose[j] <= c.robot.q_max[j], f"{name}[{j}]", pose[j],
+                     f"within the joint limits [{c.robot.q_min[j]}, {c.robot.q_max[j]}]")
     _require(c.trajectory.pd_init_s < c.trajectory.duration_s, "trajectory.pd_init_s",
              c.trajectory.pd_init_s, f"shorter than trajectory.duration_s = "
              f"{c.trajectory.duration_s} s")

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from vsctl.config.schema import RigConfig
-from vsctl.control import sosm
 from vsctl.control.sosm import FrameInput
+from vsctl.control.trial import TrialController, VisualServo
 from vsctl.models.arm import arm_params_from_config, forward_kinematics
 from vsctl.models.camera import (
     arrival_tick,
@@ -40,7 +40,6 @@ from vsctl.models.sensors import (
     saturate,
 )
 from vsctl.samples import (
-    ControllerStateSample,
     EncoderSample,
     Event,
     PixelSample,
@@ -69,12 +68,15 @@ def true_plant(config: RigConfig) -> dict[str, Any]:
     }
 
 
-def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sample]:
-    """Simulate a visual-servo trial and yield its samples in time order.
+def run_trial(config: RigConfig, duration_s: float | None = None,
+              controller: TrialController | None = None) -> Iterator[Sample]:
+    """Simulate a trial and yield its samples in time order.
 
-    ``duration_s`` (default: ``trajectory.duration_s``) is the whole recorded trial, PD
-    initialisation included; the trial has round(duration_s · control_hz) control ticks."""
-    duration = config.trajectory.duration_s if duration_s is None else duration_s
+    ``controller`` (default: the visual servo) is what runs in the torque loop;
+    ``duration_s`` (default: the experiment's) is the whole recorded trial, PD initialisation
+    included; the trial has round(duration_s · control_hz) control ticks."""
+    ctrl = VisualServo(config) if controller is None else controller
+    duration = ctrl.duration if duration_s is None else duration_s
     fs = config.rates.control_hz
     dt = 1.0 / fs
     n_ticks = round(duration * fs)
@@ -93,9 +95,10 @@ def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sa
     dac = dac_params_from_config(config)
     vfilter = rigvel.rig_filter_from_config(config)
     vstate = rigvel.initial_state(vfilter)
-    cparams = sosm.controller_params(config)
-    cstate = sosm.initial_state(cparams)
     rng = np.random.default_rng(config.sim.seed)
+    torque_rng = np.random.default_rng([config.sim.seed, 1])
+    cog_a, cog_n = config.sim.cogging_nm, config.sim.cogging_cycles
+    noise_nm = config.sim.torque_noise_nm
 
     s = PlantState(config.sim.q0, (0.0, 0.0), (0.0, 0.0))
     q_hist: deque[Vec2] = deque(maxlen=max(8, round((latency + 2 * frame_period) * fs) + 4))
@@ -104,8 +107,10 @@ def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sa
     next_capture = 0.0
     saturated = False
     invalid = False
-    yield Event(0.0, "info", "trial-start", f"simulated trial of {duration:g} s, controller "
-                f"{config.controller.kind}", {"ticks": n_ticks})
+    what = (f"controller {config.controller.kind}" if ctrl.experiment == "visual-servo"
+            else ctrl.experiment)
+    yield Event(0.0, "info", "trial-start", f"simulated trial of {duration:g} s, {what}",
+                {"ticks": n_ticks, "experiment": ctrl.experiment})
 
     for k in range(n_ticks):
         t = k * dt
@@ -127,12 +132,12 @@ def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sa
                             f"{px.frame}", {"frame": px.frame})
             invalid = not px.valid
 
-        out, cstate = sosm.step(cparams, cstate, t, q, qd, frame_in)
+        demand, state_sample, events = ctrl.step(k, t, q, qd, frame_in)
+        yield from events
         if q[0] < q_min[0] or q[0] > q_max[0] or q[1] < q_min[1] or q[1] > q_max[1]:
             yield Event(t, "error", "joint-limit", "joint limit reached: torque zeroed, trial "
                         "ended", {"q": list(q)})
             break
-        demand = out.tau
         codes = (dac_code(dac, 0, saturate(demand[0], tau_max[0])),
                  dac_code(dac, 1, saturate(demand[1], tau_max[1])))
         tau = (dac_torque(dac, 0, codes[0]), dac_torque(dac, 1, codes[1]))
@@ -144,14 +149,17 @@ def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sa
 
         yield EncoderSample(k, t, counts, q, qd)
         yield TorqueSample(k, t, tau, demand, codes)
-        yield ControllerStateSample(k, t, out.mode, out.xsd, out.xsd_dot, out.xs_hat,
-                                    out.xs_dot_hat, out.s_sdelta, out.sq_hat, out.xr_dot,
-                                    out.theta_hat)
+        if state_sample is not None:
+            yield state_sample
 
+        # Drive disturbances, held over the tick: cogging at the tick's angle, torque noise.
+        n1, n2 = torque_rng.normal(0.0, 1.0, 2)
+        dist = (cog_a[0] * math.sin(cog_n[0] * s.q[0]) + noise_nm[0] * float(n1),
+                cog_a[1] * math.sin(cog_n[1] * s.q[1]) + noise_nm[1] * float(n2))
         # Plant sub-steps; a capture falls on the sub-step boundary nearest its time.
         i_cap = math.ceil((next_capture - t) / h - 0.5)
         if i_cap < n_sub:
-            s = substeps(plant, s, tau, h, i_cap)
+            s = substeps(plant, s, tau, h, i_cap, dist)
             true_xs = project(cam, forward_kinematics(l1, l2, s.q))
             nu, nv = rng.normal(0.0, noise_px, 2) if noise_px > 0 else (0.0, 0.0)
             xs, valid = measure_frame(true_xs, (float(nu), float(nv)), width, height)
@@ -160,9 +168,9 @@ def run_trial(config: RigConfig, duration_s: float | None = None) -> Iterator[Sa
             pending.append((k_arr, PixelSample(frame_no, t_cap, k_arr, xs, valid)))
             frame_no += 1
             next_capture = frame_no * frame_period
-            s = substeps(plant, s, tau, h, n_sub - i_cap)
+            s = substeps(plant, s, tau, h, n_sub - i_cap, dist)
         else:
-            s = substeps(plant, s, tau, h, n_sub)
+            s = substeps(plant, s, tau, h, n_sub, dist)
 
     for _, px in pending:  # captured during the trial, delivered after its last tick
         yield px

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
+from vsctl.control.trial import TrialController, make_controller
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.outputs import atomic_output
@@ -25,23 +26,24 @@ class SimulationResult:
     duration_s: float
 
 
-def experiment_params(config: RigConfig, duration_s: float) -> dict[str, object]:
-    t = config.trajectory
-    return {"trajectory": {"kind": t.kind, "center": list(t.center), "radius": t.radius,
-                           "omega": t.omega, "pd_init_s": t.pd_init_s},
-            "duration_s": duration_s}
+def sim_topics(controller: TrialController) -> tuple[str, ...]:
+    return tuple(t for t in SIM_TOPICS if t != S.TOPIC_STATE or controller.publishes_state)
 
 
 def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None = None,
-                     force: bool = False, rig_toml: str | None = None) -> SimulationResult:
-    """Simulate a visual-servo trial on the built-in rig and write it atomically to ``out``."""
-    duration = config.trajectory.duration_s if duration_s is None else duration_s
-    meta = TrialMetadata(experiment="visual-servo", source="sim", rig_id=config.rig.id,
+                     experiment: str = "visual-servo", force: bool = False,
+                     rig_toml: str | None = None) -> SimulationResult:
+    """Simulate a trial of ``experiment`` on the built-in rig and write it atomically."""
+    controller = make_controller(config, experiment)
+    duration = controller.duration if duration_s is None else duration_s
+    meta = TrialMetadata(experiment=experiment, source="sim", rig_id=config.rig.id,
                          rig_config=config_to_table(config),
-                         experiment_params=experiment_params(config, duration),
+                         experiment_params={**controller.params_record(),
+                                            "duration_s": duration},
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
     with atomic_output(out, force) as tmp:
-        counts = write_trial(tmp, run_trial(config, duration), meta, rig_toml=rig_toml,
-                             truth=true_plant(config), topics=SIM_TOPICS)
+        counts = write_trial(tmp, run_trial(config, duration, controller), meta,
+                             rig_toml=rig_toml, truth=true_plant(config),
+                             topics=sim_topics(controller))
     return SimulationResult(out, counts, time.perf_counter() - start, duration)

@@ -1,0 +1,445 @@
+"""LuGre friction identification from logs (paper eq. 35), with honest uncertainty.
+
+Static map from constant-velocity plateaus. Each plateau gives a velocity from its position
+change (encoder counts, not the rig's lagged ``qd``), a mean torque, and a mean acceleration
+from the offline (zero-phase) velocity at its ends; the fit
+
+    τ̄ = sign(v)·(Fc + (Fs − Fc)·exp(−(v/vs)²)) + σ2·v + J·ā
+
+by bounded robust least squares (``scipy.optimize.least_squares``, trf, soft-L1, x_scale="jac")
+gives Fc, Fs, vs, σ2 — and J, which absorbs plateaus not quite at steady speed. Plateaus are
+rejected, each with its reason: too few encoder counts, stick-slip (the velocity stops or
+reverses), not at steady speed, saturated torque.
+
+σ0 from pre-sliding torque ramps by an output-error fit: a one-joint LuGre model driven by the
+logged torque predicts the encoder angle; σ0 minimises the error. Identified only when the
+pre-sliding spans enough counts (default 5); otherwise the bound the data support is reported.
+σ1 is not identifiable from these experiments: it is set from a stated damping ratio of the
+stick dynamics, σ1 = 2ζ√(σ0 J) − σ2 (ζ = 1), status ``assumed``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import optimize
+
+from vsctl.errors import AnalysisError, LogError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog
+from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.lugre import LugreParams, passivity_warning
+from vsctl.velocity import offline
+
+Array = NDArray[np.float64]
+
+MIN_PLATEAU_COUNTS = 10
+MIN_PRESLIDING_COUNTS = 5
+STICK_FRACTION = 0.05  # share of a plateau stopped or reversed that makes it stick-slip
+MAX_REL_STD = 0.25  # velocity std / mean beyond which a plateau is not at steady speed
+DAMPING_RATIO = 1.0  # stated ζ for σ1
+
+
+@dataclass(frozen=True)
+class Estimate:
+    value: float
+    stderr: float | None
+    status: str  # identified | bound | assumed
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"value": self.value, "stderr": self.stderr, "status": self.status}
+
+
+@dataclass(frozen=True)
+class PlateauResult:
+    joint: int
+    t_start: float
+    t_end: float
+    velocity: float  # from position change, rad/s
+    torque: float  # mean, N·m
+    accel: float  # mean, rad/s²
+    counts: float
+    rejected: str | None  # reason, or None if used
+    source: str  # path of the log
+
+
+@dataclass
+class JointFit:
+    joint: int
+    params: dict[str, Estimate] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+    plateaus: list[PlateauResult] = field(default_factory=list)
+    inertia: float | None = None
+    direction: str = "both"
+
+    @property
+    def used(self) -> list[PlateauResult]:
+        return [p for p in self.plateaus if p.rejected is None]
+
+    def as_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"joint": self.joint}
+        for name in ("fc", "fs", "vs", "sigma0", "sigma1", "sigma2"):
+            est = self.params.get(name)
+            out[name] = est.as_dict() if est else None
+        out["warnings"] = list(self.warnings)
+        out["plateaus_used"] = len(self.used)
+        out["plateaus_rejected"] = len(self.plateaus) - len(self.used)
+        out["rejections"] = [{"t_start": p.t_start, "velocity": p.velocity,
+                              "reason": p.rejected} for p in self.plateaus if p.rejected]
+        out["inertia"] = self.inertia
+        if self.direction != "both":
+            out["direction"] = self.direction
+        return out
+
+
+@dataclass(frozen=True)
+class JointData:
+    t: Array
+    q: Array  # (T, 2) from counts
+    v: Array  # (T, 2) offline velocity
+    tau: Array  # (T, 2) sent
+    saturated: NDArray[np.bool_]  # (T, 2)
+    delta: float
+    fs: float
+    source: str
+    log: TrialLog
+
+
+def joint_data(log: TrialLog) -> JointData:
+    enc = log.channel(S.TOPIC_ENCODER, "friction identification")
+    tq = log.channel(S.TOPIC_TORQUE, "friction identification")
+    table = log.rig_config_table
+    try:
+        cpr = int(table["encoder"]["cpr"])
+        fs = float(table["rates"]["control_hz"])
+        tau_max = np.asarray(table["robot"]["tau_max"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        raise LogError(f"{log.path}: rig_config lacks encoder.cpr, rates.control_hz or "
+                       "robot.tau_max, which friction identification needs") from None
+    if len(enc) != len(tq):
+        raise LogError(f"{log.path}: /rig/encoder ({len(enc)}) and /rig/torque ({len(tq)}) "
+                       "have different sample counts")
+    counts = np.asarray(enc["counts"], dtype=np.float64)
+    tau = np.asarray(tq["tau"], dtype=np.float64)
+    demand = np.asarray(tq["tau_demand"], dtype=np.float64)
+    if not (np.isfinite(counts).all() and np.isfinite(tau).all()):
+        raise LogError(f"{log.path}: NaN samples in /rig/encoder or /rig/torque")
+    delta = 2 * math.pi / cpr
+    q = counts * delta
+    v = offline.zero_phase(q, fs)
+    return JointData(np.asarray(enc["t"], dtype=np.float64), q, v, tau,
+                     np.abs(demand) >= tau_max * (1 - 1e-9), delta, fs, str(log.path), log)
+
+
+def listed_plateaus(log: TrialLog) -> list[tuple[int, float, float]] | None:
+    raw = log.experiment_params.get("plateaus")
+    if not isinstance(raw, list):
+        return None
+    out = []
+    for p in raw:
+        try:
+            out.append((int(p["joint"]) - 1, float(p["t_start"]), float(p["t_end"])))
+        except (KeyError, TypeError, ValueError):
+            raise LogError(f"{log.path}: experiment_params.plateaus entries need joint, "
+                           "t_start and t_end") from None
+    return out
+
+
+def detect_plateaus(d: JointData, joint: int, min_s: float = 0.4,
+                    rel_tol: float = 0.08) -> list[tuple[int, float, float]]:
+    """Constant-speed stretches found in the data: the offline velocity stays within
+    ±rel_tol of its running median for at least min_s, while moving."""
+    v = d.v[:, joint]
+    n = max(3, int(0.1 * d.fs))
+    kernel = np.ones(n) / n
+    vm = np.convolve(v, kernel, mode="same")
+    moving = np.abs(vm) > 2 * d.delta  # more than 2 counts a second
+    out: list[tuple[int, float, float]] = []
+    i = 0
+    T = len(v)
+    step = max(1, int(0.05 * d.fs))
+    while i < T:
+        if not moving[i]:
+            i += step
+            continue
+        j = i
+        ref = vm[i]
+        while j + step < T and moving[j + step] and abs(vm[j + step] - ref) <= rel_tol * abs(
+                ref) and math.copysign(1, vm[j + step]) == math.copysign(1, ref):
+            j += step
+        if d.t[j] - d.t[i] >= min_s:
+            out.append((joint, float(d.t[i]), float(d.t[j])))
+            i = j + step
+        else:
+            i += step
+    return out
+
+
+def measure_plateau(d: JointData, joint: int, t0: float, t1: float) -> PlateauResult:
+    """Velocity, torque and acceleration of one plateau (its last 80 %), and whether to use it."""
+    t0 = t0 + 0.2 * (t1 - t0)
+    m = (d.t >= t0) & (d.t <= t1)
+    idx = np.nonzero(m)[0]
+    if len(idx) < 10:
+        return PlateauResult(joint + 1, t0, t1, 0.0, 0.0, 0.0, 0.0, "shorter than 10 ticks",
+                             d.source)
+    q = d.q[idx, joint]
+    T = d.t[idx[-1]] - d.t[idx[0]]
+    dq = q[-1] - q[0]
+    vel = dq / T
+    counts = abs(dq) / d.delta
+    tau = float(d.tau[idx, joint].mean())
+    edge = max(5, len(idx) // 10)
+    acc = float((d.v[idx[-edge:], joint].mean() - d.v[idx[:edge], joint].mean())
+                / (d.t[idx[-edge:]].mean() - d.t[idx[:edge]].mean()))
+    vv = d.v[idx, joint]
+    reason = None
+    if counts < MIN_PLATEAU_COUNTS:
+        reason = f"travels {counts:.1f} encoder counts (< {MIN_PLATEAU_COUNTS})"
+    elif d.saturated[idx, joint].any():
+        reason = "torque saturated"
+    elif np.mean(vv * math.copysign(1.0, vel) < 0.2 * abs(vel)) > STICK_FRACTION:
+        reason = "stick-slip: the joint stops or reverses within the plateau"
+    elif np.std(vv) > MAX_REL_STD * abs(vel):
+        reason = (f"not at steady speed (velocity std {100 * np.std(vv) / abs(vel):.0f} % "
+                  "of the mean)")
+    return PlateauResult(joint + 1, t0, t1, float(vel), tau, acc, float(counts), reason,
+                         d.source)
+
+
+def _static(x: Array, v: Array, a: Array) -> Array:
+    fc, fs, vs, s2, inertia = x
+    out: Array = np.sign(v) * (fc + (fs - fc) * np.exp(-((v / vs) ** 2))) + s2 * v + inertia * a
+    return out
+
+
+def fit_static_map(plateaus: list[PlateauResult], fit: JointFit, prior_vs: float) -> None:
+    """Fit Fc, Fs, vs, σ2 (and J) to the used plateaus; fills ``fit.params``."""
+    used = fit.used
+    if len(used) < 4:
+        raise AnalysisError(f"joint {fit.joint}: {len(used)} usable plateaus "
+                            f"({len(plateaus) - len(used)} rejected); at least 4 are needed "
+                            "for the static friction map")
+    v = np.array([p.velocity for p in used])
+    tau = np.array([p.torque for p in used])
+    a = np.array([p.accel for p in used])
+    speed = np.abs(v)
+    mag = np.abs(tau)
+    # initial guesses: linear fit of the fast half for Fc and σ2, slowest torque for Fs
+    fast = speed >= np.median(speed)
+    if fast.sum() >= 2 and np.ptp(speed[fast]) > 0:
+        s2_0, fc_0 = np.polyfit(speed[fast], mag[fast], 1)
+    else:
+        s2_0, fc_0 = 0.0, float(np.median(mag))
+    fc_0 = max(float(fc_0), 1e-6)
+    s2_0 = max(float(s2_0), 0.0)
+    fs_0 = max(float(mag[np.argmin(speed)]), fc_0 * 1.01)
+    vs_0 = min(max(prior_vs, speed.min()), speed.max())
+    scale = max(float(mag.max()), 1e-6)
+    x0 = np.array([fc_0, fs_0, vs_0, s2_0, 0.0])
+    lo = np.array([0.0, 0.0, speed.min() / 20, 0.0, 0.0])
+    hi = np.array([10 * scale, 20 * scale, 10 * speed.max(), 100 * scale / speed.max(), 100.0])
+    x0 = np.clip(x0, lo + 1e-12, hi - 1e-12)
+
+    def residual(x: Array) -> Array:
+        r = _static(x, v, a) - tau
+        return np.where(np.isfinite(r), r, 1e3 * scale)
+
+    try:
+        sol = optimize.least_squares(residual, x0, bounds=(lo, hi), method="trf",
+                                     loss="soft_l1", f_scale=0.02 * scale, x_scale="jac",
+                                     max_nfev=2000)
+    except (ValueError, np.linalg.LinAlgError) as failure:
+        raise AnalysisError(f"joint {fit.joint}: the static-map fit failed ({failure})"
+                            ) from None
+    if not sol.success or not np.all(np.isfinite(sol.x)):
+        raise AnalysisError(f"joint {fit.joint}: the static-map fit did not converge "
+                            f"({sol.message})")
+    fc, fs, vs, s2, inertia = (float(x) for x in sol.x)
+    dof = max(1, len(v) - 5)
+    s2_res = float(np.sum(sol.fun**2) / dof)
+    jac = sol.jac
+    try:
+        cov = np.linalg.pinv(jac.T @ jac) * s2_res
+        err = np.sqrt(np.clip(np.diag(cov), 0, None))
+    except np.linalg.LinAlgError:
+        err = np.full(5, np.nan)
+    fit.inertia = inertia
+    fit.params["fc"] = Estimate(fc, float(err[0]), "identified")
+    fit.params["sigma2"] = Estimate(s2, float(err[3]), "identified")
+    # Stribeck part: identifiable only if plateaus reach into it
+    slow_enough = speed.min() <= 1.5 * vs
+    rel_fs = err[1] / max(fs - fc, 1e-12)
+    if fs - fc > 0.02 * fc and slow_enough and rel_fs < 0.5:
+        fit.params["fs"] = Estimate(fs, float(err[1]), "identified")
+        fit.params["vs"] = Estimate(vs, float(err[2]), "identified")
+    else:
+        why = (f"the slowest usable plateau ({speed.min():.3g} rad/s) does not reach the "
+               f"Stribeck region" if not slow_enough else
+               "the Stribeck drop is not resolved by the data")
+        fit.params["fs"] = Estimate(max(fs, fc), float(err[1]), "bound")
+        fit.params["vs"] = Estimate(vs, float(err[2]), "assumed")
+        fit.warnings.append(f"Fs and vs not identified: {why}; Fs is reported as the lower "
+                            "bound the data support, vs as fitted but unsupported")
+
+
+def presliding_displacement(tau: Array, fs_nm: float) -> Array:
+    """Quasi-static LuGre pre-sliding: the displacement times σ0 produced by a torque history.
+
+    Stuck and slow, F ≈ σ0 z = τ, and ż = ẋ(1 − sign(ẋ)·σ0 z / Fs) (g(v) → Fs at v → 0), so
+    dx = dτ / (σ0 (1 − sign(dτ)·τ/Fs)): σ0·x is a function of the torque alone — the loading
+    branch −Fs·ln(1 − τ/Fs), the unloading branch Fs·ln(1 + τ/Fs), and the creep between them.
+    """
+    dtau = np.diff(tau, prepend=tau[0])
+    ratio = np.clip(np.sign(dtau) * tau / fs_nm, -0.999, 0.999)
+    return np.asarray(np.cumsum(dtau / (1.0 - ratio)))
+
+
+def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float, float]]
+               ) -> None:
+    """σ0 by an output-error fit of the encoder angle on pre-sliding ramps, or the lower
+    bound the data support when the motion spans too few counts. Needs Fs in ``fit.params``.
+
+    The model (:func:`presliding_displacement`) predicts x = x0 + X(τ)/σ0 from the logged
+    torque; x0 and 1/σ0 follow by linear least squares against the quantised angle. It does
+    not depend on σ1 or the inertia (the ramps are slow), which these data cannot give."""
+    fs_nm = fit.params["fs"].value
+    windows = [np.nonzero((d.t >= t0) & (d.t < t1))[0] for t0, t1 in ramps]
+    windows = [w for w in windows if len(w) > 100]
+    if not windows:
+        fit.params["sigma0"] = Estimate(math.nan, None, "assumed")
+        fit.warnings.append("σ0 not identified: no pre-sliding data (record a presliding "
+                            "experiment)")
+        return
+    span = max(float(np.ptp(d.q[w, joint])) / d.delta for w in windows)
+    peak = max(float(np.max(np.abs(d.tau[w, joint]))) for w in windows)
+    if span < MIN_PRESLIDING_COUNTS:
+        bound = peak / ((span + 1.0) * d.delta)
+        fit.params["sigma0"] = Estimate(bound, None, "bound")
+        fit.warnings.append(f"σ0 not identified: pre-sliding spans {span:.1f} encoder counts "
+                            f"(< {MIN_PRESLIDING_COUNTS}); the data support σ0 ≥ "
+                            f"{bound:.4g} N·m/rad (a torque of {peak:.3g} N·m moved the joint "
+                            f"less than {span + 1:.0f} counts)")
+        return
+    rows_x, rows_a, rows_y = [], [], []
+    for i, w in enumerate(windows):
+        x = presliding_displacement(d.tau[w, joint], fs_nm)
+        onehot = np.zeros((len(w), len(windows)))
+        onehot[:, i] = 1.0
+        rows_x.append(x)
+        rows_a.append(onehot)
+        # the encoder truncates: the angle is on average half a count above its reading
+        rows_y.append(d.q[w, joint] + 0.5 * d.delta)
+    design = np.column_stack([np.concatenate(rows_x), np.vstack(rows_a)])
+    y = np.concatenate(rows_y)
+    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+    inv_s0 = float(coef[0])
+    resid = y - design @ coef
+    dof = max(len(y) - design.shape[1], 1)
+    cov = np.linalg.pinv(design.T @ design) * float(resid @ resid) / dof
+    if not inv_s0 > 0:
+        raise AnalysisError(f"joint {fit.joint}: the pre-sliding fit did not converge (the "
+                            "angle does not follow the torque ramps)")
+    s0 = 1.0 / inv_s0
+    stderr = math.sqrt(max(float(cov[0, 0]), 0.0)) * s0**2
+    fit.params["sigma0"] = Estimate(s0, stderr, "identified")
+
+
+def assume_sigma1(fit: JointFit, inertia: float) -> None:
+    s0 = fit.params["sigma0"].value
+    s2 = fit.params["sigma2"].value
+    if not math.isfinite(s0):
+        fit.params["sigma1"] = Estimate(math.nan, None, "assumed")
+        return
+    s1 = max(2 * DAMPING_RATIO * math.sqrt(s0 * inertia) - s2, 0.0)
+    fit.params["sigma1"] = Estimate(s1, None, "assumed")
+    fit.warnings.append(f"σ1 is not identifiable from these experiments: set from a stated "
+                        f"damping ratio ζ = {DAMPING_RATIO:g} of the stick dynamics, "
+                        f"σ1 = 2ζ√(σ0 J) − σ2 with J = {inertia:.4g} kg·m²")
+
+
+def configured_inertia(log: TrialLog, joint: int) -> float | None:
+    """H_jj of the configured robot at the sweep pose (kg·m²), or None without a robot model."""
+    try:
+        cfg = log.config
+    except LogError:
+        return None
+    pose = log.experiment_params.get("pose", list(cfg.experiments.friction_sweep.pose))
+    h = inertia_matrix(arm_params_from_config(cfg.robot), (float(pose[0]), float(pose[1])))
+    return float(h[joint][joint])
+
+
+@dataclass(frozen=True)
+class FrictionResult:
+    joints: list[JointFit]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"joints": [j.as_dict() for j in self.joints]}
+
+
+def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
+             direction: str = "both") -> FrictionResult:
+    """Identify LuGre parameters of ``joints`` (0-based) from one or more logs."""
+    data = [joint_data(log) for log in logs]
+    out = []
+    for j in joints:
+        fit = JointFit(j + 1, direction=direction)
+        ramps: list[tuple[JointData, list[tuple[float, float]]]] = []
+        prior_vs = 0.02
+        for d in data:
+            table = d.log.rig_config_table
+            with contextlib.suppress(KeyError, TypeError, IndexError, ValueError):
+                prior_vs = float(table["friction"]["vs"][j])
+            listed = listed_plateaus(d.log)
+            if listed is not None:
+                spans = [(jj, a, b) for jj, a, b in listed if jj == j]
+            elif d.log.experiment == "presliding":
+                spans = []  # ramps below breakaway: no sliding plateaus by design
+            else:
+                spans = detect_plateaus(d, j)
+            for _, a, b in spans:
+                p = measure_plateau(d, j, a, b)
+                if (direction == "positive" and p.velocity < 0) or (
+                        direction == "negative" and p.velocity > 0):
+                    continue
+                fit.plateaus.append(p)
+            r = d.log.experiment_params.get("ramps")
+            if isinstance(r, list):
+                ramps.append((d, [(float(x["t_start"]), float(x["t_end"])) for x in r
+                                  if int(x.get("joint", 0)) == j + 1]))
+        if all(abs(float(np.ptp(d.q[:, j]))) < 2 * d.delta for d in data):
+            raise AnalysisError(f"joint {j + 1} never moves in the data (less than 2 encoder "
+                                "counts): nothing to identify")
+        if not fit.plateaus:
+            raise AnalysisError(f"joint {j + 1}: no constant-speed plateau in the data; "
+                                "record a friction-sweep experiment")
+        fit_static_map(fit.plateaus, fit, prior_vs)
+        inertia = configured_inertia(data[0].log, j)
+        if inertia is None:
+            inertia = fit.inertia if fit.inertia and fit.inertia > 1e-4 else 0.05
+            fit.warnings.append(f"the log's configuration has no robot model: J = "
+                                f"{inertia:.3g} kg·m² (fitted from the plateaus) is used for σ1")
+        if ramps:
+            d, windows = ramps[0]
+            fit_sigma0(d, j, fit, windows)
+        else:
+            fit.params["sigma0"] = Estimate(math.nan, None, "assumed")
+            fit.warnings.append("σ0 not identified: no pre-sliding data (record a presliding "
+                                "experiment)")
+        assume_sigma1(fit, inertia)
+        est = fit.params
+        if all(math.isfinite(est[k].value) for k in ("sigma0", "sigma1", "sigma2", "fc", "fs",
+                                                      "vs")):
+            w = passivity_warning(LugreParams(est["sigma0"].value, est["sigma1"].value,
+                                              est["sigma2"].value, est["fc"].value,
+                                              max(est["fs"].value, est["fc"].value),
+                                              est["vs"].value), j + 1)
+            if w:
+                fit.warnings.append(w)
+        out.append(fit)
+    return FrictionResult(out)

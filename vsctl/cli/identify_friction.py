@@ -1,0 +1,45 @@
+"""``vsctl identify-friction``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+
+from vsctl.analysis.friction import identify
+from vsctl.analysis.friction_toml import friction_fragment
+from vsctl.cli.common import echo_json
+from vsctl.cli.render import render_friction
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import read_log
+from vsctl.outputs import atomic_output
+
+TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
+
+
+@click.command("identify-friction")
+@click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--joint", type=click.IntRange(1, 2), help="Identify one joint only.")
+@click.option("--direction", type=click.Choice(["both", "positive", "negative"]),
+              default="both", show_default=True, help="Fit one direction of motion only.")
+@click.option("-o", "--output", type=click.Path(path_type=Path),
+              help="Write a [friction] TOML fragment that -c accepts.")
+@click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+def identify_friction(logs: tuple[Path, ...], joint: int | None, direction: str,
+                      output: Path | None, force: bool, as_json: bool) -> None:
+    """Identify LuGre friction parameters from friction-sweep and presliding logs (or any
+    log with encoder and torque channels)."""
+    trials = [read_log(p, topics=TOPICS) for p in logs]
+    joints = (joint - 1,) if joint else (0, 1)
+    result = identify(trials, joints, direction)
+    if output is not None:
+        text = friction_fragment(result, trials[0], [str(p) for p in logs])
+        with atomic_output(output, force) as tmp:
+            tmp.write_text(text, "utf-8")
+    if as_json:
+        echo_json(result.as_dict())
+    else:
+        click.echo(render_friction(result))
+        if output is not None:
+            click.echo(f"wrote {output} (use it with -c {output})")

@@ -1,0 +1,250 @@
+"""Joint-space experiments: plans (what the rig is asked to do) and their controller kernels.
+
+* ``friction-sweep`` — one joint at a time, the other held by PID at the sweep pose; the moving
+  joint tracks a position reference whose velocity has constant plateaus, log-spaced from
+  ``v_min_factor·vs`` to ``v_max_fraction·qd_max``, alternating direction (so the joint stays
+  near its pose), joined by raised-cosine blends (smooth, no acceleration steps).
+* ``presliding`` — per joint, slow open-loop triangle torque ramps 0 → +P → 0 → −P → 0 with
+  P = ``peak_fraction·Fs`` (below breakaway), the other joint held by PID.
+* ``pd-hold`` — PD holds a pose.
+
+Every experiment starts with a smooth move from where the arm is to its pose. References are
+velocity segments ``v(τ) = v0 + (v1 − v0)(1 − cos πτ/T)/2 + (d/T)(1 − cos 2πτ/T)`` whose
+integrals are closed-form, so the position reference is exact at any tick.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+from typing import Any, NamedTuple
+
+from vsctl.config.schema import RigConfig
+from vsctl.errors import ConfigError
+
+Vec2 = tuple[float, float]
+
+MOVE_S = 2.0  # the initial move to the experiment pose
+SETTLE_AFTER_MOVE_S = 0.5
+
+
+class Segment(NamedTuple):
+    t0: float  # s
+    duration: float  # s
+    v0: float  # rad/s at start
+    v1: float  # rad/s at end
+    span: float  # rad added by a raised-cosine bump (a move)
+
+    def velocity(self, tau: float) -> float:
+        T = self.duration
+        return (self.v0 + (self.v1 - self.v0) * (1 - math.cos(math.pi * tau / T)) / 2
+                + (self.span / T) * (1 - math.cos(2 * math.pi * tau / T)))
+
+    def displacement(self, tau: float) -> float:
+        T = self.duration
+        return (self.v0 * tau
+                + (self.v1 - self.v0) / 2 * (tau - T / math.pi * math.sin(math.pi * tau / T))
+                + (self.span / T) * (tau - T / (2 * math.pi) * math.sin(2 * math.pi * tau / T)))
+
+
+@dataclass(frozen=True)
+class JointReference:
+    """A joint's position reference: q_start plus the integral of its velocity segments."""
+
+    q_start: float
+    segments: tuple[Segment, ...]
+    starts: tuple[float, ...]  # segment start times
+    q_at: tuple[float, ...]  # reference position at each segment start
+
+    @staticmethod
+    def build(q_start: float, segments: list[Segment]) -> JointReference:
+        q_at = []
+        q = q_start
+        for seg in segments:
+            q_at.append(q)
+            q += seg.displacement(seg.duration)
+        return JointReference(q_start, tuple(segments), tuple(s.t0 for s in segments),
+                              tuple(q_at))
+
+    @property
+    def end(self) -> float:
+        last = self.segments[-1]
+        return last.t0 + last.duration
+
+    def at(self, t: float) -> tuple[float, float]:
+        """(q_ref rad, qd_ref rad/s) at trial time t; held after the last segment."""
+        i = bisect.bisect_right(self.starts, t) - 1
+        if i < 0:
+            return self.q_start, 0.0
+        seg = self.segments[i]
+        tau = min(t - seg.t0, seg.duration)
+        if t - seg.t0 > seg.duration:
+            return self.q_at[i] + seg.displacement(seg.duration), seg.velocity(seg.duration)
+        return self.q_at[i] + seg.displacement(tau), seg.velocity(tau)
+
+    def extremes(self, step: float = 0.01) -> tuple[float, float]:
+        lo = hi = self.q_start
+        t = 0.0
+        while t <= self.end:
+            q, _ = self.at(t)
+            lo, hi = min(lo, q), max(hi, q)
+            t += step
+        return lo, hi
+
+
+class Plateau(NamedTuple):
+    joint: int  # 1-based
+    velocity: float  # rad/s
+    t_start: float  # steady part, trial time, s
+    t_end: float
+
+
+@dataclass(frozen=True)
+class SweepPlan:
+    refs: tuple[JointReference, JointReference]
+    plateaus: tuple[Plateau, ...]
+    duration: float
+
+    def record(self) -> dict[str, Any]:
+        return {"plateaus": [p._asdict() for p in self.plateaus]}
+
+
+def transition_accel(config: RigConfig, torque_share: float = 0.5) -> Vec2:
+    """Acceleration allowed in transitions: ``torque_share`` of each joint's torque limit over
+    its largest inertia (H11 with the arm stretched, H22), rad/s²."""
+    r = config.robot
+    th1 = r.inertia[0] + r.inertia[1] + r.m[0] * r.lc[0] ** 2 + r.m[1] * (r.l[0] ** 2
+                                                                        + r.lc[1] ** 2)
+    th2 = r.m[1] * r.l[0] * r.lc[1]
+    th3 = r.inertia[1] + r.m[1] * r.lc[1] ** 2
+    return (torque_share * r.tau_max[0] / (th1 + 2 * th2), torque_share * r.tau_max[1] / th3)
+
+
+def _move(t0: float, frm: float, to: float) -> Segment:
+    return Segment(t0, MOVE_S, 0.0, 0.0, to - frm)
+
+
+def sweep_speeds(config: RigConfig, joint: int) -> list[float]:
+    fs = config.experiments.friction_sweep
+    v_lo = fs.v_min_factor * config.friction.vs[joint]
+    v_hi = fs.v_max_fraction * config.robot.qd_max[joint]
+    if v_lo >= v_hi:
+        raise ConfigError(f"experiments.friction_sweep: lowest speed {v_lo:.3g} rad/s is not "
+                          f"below the highest {v_hi:.3g} rad/s for joint {joint + 1}")
+    n = fs.speeds
+    return [v_lo * (v_hi / v_lo) ** (i / (n - 1)) for i in range(n)]
+
+
+def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (0, 1)
+                        ) -> SweepPlan:
+    """The sweep: move to the pose, then for each joint its plateaus (±v at each speed)."""
+    fs = config.experiments.friction_sweep
+    delta = 2 * math.pi / config.encoder.cpr
+    pose = fs.pose
+    a_max = transition_accel(config)
+    segs: list[list[Segment]] = [[_move(0.0, q0[0], pose[0])], [_move(0.0, q0[1], pose[1])]]
+    t = MOVE_S + SETTLE_AFTER_MOVE_S
+    plateaus: list[Plateau] = []
+    for j in joints:
+        v_prev = 0.0
+        for v in sweep_speeds(config, j):
+            for signed in (v, -v):
+                # a raised-cosine blend peaks at π/2·|Δv|/T: keep it within a_max
+                blend = max(fs.settle_s, math.pi / 2 * abs(signed - v_prev) / a_max[j])
+                segs[j].append(Segment(t, blend, v_prev, signed, 0.0))
+                t += blend
+                hold = max(fs.hold_s, fs.min_counts * delta / v)
+                segs[j].append(Segment(t, hold, signed, signed, 0.0))
+                plateaus.append(Plateau(j + 1, signed, t, t + hold))
+                t += hold
+                v_prev = signed
+        blend = max(fs.settle_s, math.pi / 2 * abs(v_prev) / a_max[j])
+        segs[j].append(Segment(t, blend, v_prev, 0.0, 0.0))
+        t += blend + SETTLE_AFTER_MOVE_S
+        # return the joint to its pose before the next joint's sweep
+        ref = JointReference.build(q0[j], segs[j])
+        q_end, _ = ref.at(t)
+        segs[j].append(_move(t, q_end, pose[j]))
+        t += MOVE_S + SETTLE_AFTER_MOVE_S
+    refs = (JointReference.build(q0[0], segs[0]), JointReference.build(q0[1], segs[1]))
+    for j, ref in enumerate(refs):
+        lo, hi = ref.extremes()
+        if lo < config.robot.q_min[j] or hi > config.robot.q_max[j]:
+            raise ConfigError(
+                f"experiments.friction_sweep: joint {j + 1} would travel [{lo:.2f}, {hi:.2f}] "
+                f"rad, outside its limits [{config.robot.q_min[j]}, {config.robot.q_max[j]}]; "
+                "lower v_max_fraction or hold_s, or move the pose")
+    return SweepPlan(refs, tuple(plateaus), t)
+
+
+class Ramp(NamedTuple):
+    joint: int  # 1-based
+    t_start: float
+    t_end: float
+    peak_nm: float
+
+
+@dataclass(frozen=True)
+class PreslidingPlan:
+    refs: tuple[JointReference, JointReference]
+    ramps: tuple[Ramp, ...]
+    ramp_s: float
+    duration: float
+
+    def record(self) -> dict[str, Any]:
+        return {"ramps": [r._asdict() for r in self.ramps], "ramp_s": self.ramp_s}
+
+    def torque(self, t: float) -> tuple[int, float] | None:
+        """(joint index, open-loop torque) when a ramp is active, else None."""
+        for r in self.ramps:
+            if r.t_start <= t < r.t_end:
+                phase = ((t - r.t_start) / self.ramp_s) % 1.0
+                tri = 4 * phase if phase < 0.25 else (2 - 4 * phase if phase < 0.75
+                                                       else 4 * phase - 4)
+                return r.joint - 1, r.peak_nm * tri
+        return None
+
+
+def presliding_plan(config: RigConfig, q0: Vec2) -> PreslidingPlan:
+    ps = config.experiments.presliding
+    pose = config.experiments.friction_sweep.pose
+    refs = (JointReference.build(q0[0], [_move(0.0, q0[0], pose[0])]),
+            JointReference.build(q0[1], [_move(0.0, q0[1], pose[1])]))
+    t = MOVE_S + SETTLE_AFTER_MOVE_S
+    ramps = []
+    for j in range(2):
+        t += ps.settle_s
+        length = ps.cycles * ps.ramp_s
+        ramps.append(Ramp(j + 1, t, t + length, ps.peak_fraction * config.friction.fs[j]))
+        t += length
+    return PreslidingPlan(refs, tuple(ramps), ps.ramp_s, t + ps.settle_s)
+
+
+class PidGains(NamedTuple):
+    kp: Vec2
+    ki: Vec2
+    kv: Vec2
+    i_limit: Vec2  # clamp of the integral term, N·m
+
+
+class PidState(NamedTuple):
+    integral: Vec2  # ∫(q_ref − q) dt, rad·s
+
+
+def pid_step(g: PidGains, s: PidState, dt: float, q_ref: Vec2, qd_ref: Vec2, q: Vec2,
+             qd: Vec2, active: tuple[bool, bool] = (True, True)) -> tuple[Vec2, PidState]:
+    """Joint PID on position with velocity damping toward the reference velocity (on the
+    rig's qd); the integral term is clamped (anti-windup). Inactive joints get zero torque."""
+    tau = [0.0, 0.0]
+    integ = [s.integral[0], s.integral[1]]
+    for j in range(2):
+        if not active[j]:
+            continue
+        e = q_ref[j] - q[j]
+        if g.ki[j] > 0:
+            integ[j] += e * dt
+            lim = g.i_limit[j] / g.ki[j]
+            integ[j] = max(-lim, min(lim, integ[j]))
+        tau[j] = g.kp[j] * e + g.ki[j] * integ[j] + g.kv[j] * (qd_ref[j] - qd[j])
+    return (tau[0], tau[1]), PidState((integ[0], integ[1]))
