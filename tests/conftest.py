@@ -33,3 +33,21 @@ def paper_log_sosm(tmp_path_factory: pytest.TempPathFactory) -> Path:
     path = tmp_path_factory.mktemp("logs") / "paper-sosm.mcap"
     simulate_to_file(load_config(overrides=["controller.kind=sosm"]), path)
     return path
+
+
+SWEEP = ["experiments.friction_sweep.speeds=9"]
+
+
+@pytest.fixture(scope="session")
+def sweep_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A friction sweep (9 speeds a direction, both joints) on the reference rig."""
+    path = tmp_path_factory.mktemp("logs") / "sweep.mcap"
+    simulate_to_file(load_config(overrides=SWEEP), path, experiment="friction-sweep")
+    return path
+
+
+@pytest.fixture(scope="session")
+def presliding_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("logs") / "presliding.mcap"
+    simulate_to_file(load_config(), path, experiment="presliding")
+    return path

@@ -9,6 +9,7 @@ import click
 from vsctl.analysis.tracking import tracking_summary
 from vsctl.cli.common import build_config, config_options, echo_json, user_toml
 from vsctl.cli.render import render_tracking
+from vsctl.control.trial import EXPERIMENTS
 from vsctl.errors import ConfigError
 from vsctl.logio.reader import read_log
 from vsctl.sim.trial import simulate_to_file
@@ -16,6 +17,8 @@ from vsctl.sim.trial import simulate_to_file
 
 @click.command()
 @config_options
+@click.option("--experiment", type=click.Choice(EXPERIMENTS), default="visual-servo",
+              show_default=True, help="What the simulated rig runs.")
 @click.option("--controller", type=click.Choice(["sosm", "sosm-friction"]),
               help="Controller kind (same as --set controller.kind=...).")
 @click.option("--duration", type=float, help="Whole trial length in s, PD initialisation "
@@ -24,23 +27,28 @@ from vsctl.sim.trial import simulate_to_file
               help="Output log (.mcap).")
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
-def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], controller: str | None,
-             duration: float | None, output: Path, force: bool, as_json: bool) -> None:
-    """Simulate a visual-servo trial on the built-in rig and write it as vsctl-log/1."""
+def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experiment: str,
+             controller: str | None, duration: float | None, output: Path, force: bool,
+             as_json: bool) -> None:
+    """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
     config = build_config(config_files, overrides)
-    if duration is not None and not (duration > 0 and duration > config.trajectory.pd_init_s):
-        raise ConfigError(f"--duration {duration}: expected more than the PD initialisation "
-                          f"({config.trajectory.pd_init_s} s)")
-    result = simulate_to_file(config, output, duration_s=duration, force=force,
-                              rig_toml=user_toml(config_files))
-    summary = tracking_summary(read_log(output))
+    servo = experiment == "visual-servo"
+    least = config.trajectory.pd_init_s if servo else 0.0
+    if duration is not None and not duration > least:
+        raise ConfigError(f"--duration {duration}: expected more than {least:g} s"
+                          + (" (the PD initialisation)" if servo else ""))
+    result = simulate_to_file(config, output, duration_s=duration, experiment=experiment,
+                              force=force, rig_toml=user_toml(config_files))
+    summary = tracking_summary(read_log(output)) if servo else None
     if as_json:
-        echo_json({"output": str(output), "duration_s": result.duration_s,
-                   "wall_s": result.wall_s, "counts": result.counts,
-                   "tracking": summary.as_dict()})
+        echo_json({"output": str(output), "experiment": experiment,
+                   "duration_s": result.duration_s, "wall_s": result.wall_s,
+                   "counts": result.counts,
+                   "tracking": summary.as_dict() if summary else None})
         return
-    click.echo(f"wrote {output}: {result.duration_s:g} s simulated in {result.wall_s:.2f} s "
-               f"({result.duration_s / result.wall_s:.0f}× real time)")
-    click.echo(render_tracking(summary))
+    click.echo(f"wrote {output}: {experiment}, {result.duration_s:g} s simulated in "
+               f"{result.wall_s:.2f} s ({result.duration_s / result.wall_s:.0f}× real time)")
+    if summary is not None:
+        click.echo(render_tracking(summary))

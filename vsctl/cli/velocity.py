@@ -12,6 +12,7 @@ from vsctl.cli.common import echo_json
 from vsctl.cli.render import render_velocity_comparison
 from vsctl.logio.reader import read_log
 from vsctl.logio.tables import write_velocity_csv
+from vsctl.outputs import check_output
 
 
 @click.command()
@@ -28,6 +29,8 @@ from vsctl.logio.tables import write_velocity_csv
 def velocity(log: Path, method: str, output: Path | None, force: bool, as_json: bool,
              do_compare: bool) -> None:
     """Joint velocity from a log's encoder counts."""
+    if output is not None:
+        check_output(output, force)  # before the work, not after
     trial = read_log(log)
     data = encoder_data(trial)
     qd = estimate(data, method)
