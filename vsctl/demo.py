@@ -1,34 +1,92 @@
-"""The demo: the paper's scenario end to end on the built-in simulated rig."""
+"""The demo: the main job end to end on the built-in simulated rig.
+
+Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
+show it reproduces the firmware, records a friction sweep and pre-sliding ramps and identifies
+the friction from them, and writes one comparison report. Everything goes into a new folder
+``<out>/demo-<time>/`` so nothing earlier is overwritten.
+"""
 
 from __future__ import annotations
 
+import datetime as dt
+import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from vsctl.analysis.tracking import tracking_summary
+from vsctl.analysis.friction import identify
+from vsctl.analysis.friction_toml import friction_fragment
+from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.config.load import load_config
 from vsctl.errors import VsctlError
 from vsctl.logio.reader import read_log
+from vsctl.replay import open_loop, replay_config
+from vsctl.report import make_report
 from vsctl.sim.trial import simulate_to_file
 
 
-def run_demo(out_dir: Path, *, force: bool, echo: Callable[[str], None]) -> dict[str, object]:
-    """Simulate the paper's 30 s circle with each controller and print the headline figures."""
+def _folder(out_dir: Path) -> Path:
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    folder = out_dir / f"demo-{stamp}"
+    n = 1
+    while folder.exists():
+        n += 1
+        folder = out_dir / f"demo-{stamp}-{n}"
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(parents=True)
     except OSError as err:
-        raise VsctlError(f"{out_dir}: cannot create the output folder ({err.strerror})") from None
-    results: dict[str, object] = {}
+        raise VsctlError(f"{folder}: cannot create the demo folder ({err.strerror})") from None
+    return folder
+
+
+def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
+    start = time.perf_counter()
+    folder = _folder(out_dir)
+    echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
+    results: dict[str, Any] = {"folder": str(folder)}
+    circles = {}
     for kind in ("sosm-friction", "sosm"):
-        path = out_dir / f"demo-circle-{kind}.mcap"
-        echo(f"simulating the paper's circle with {kind} → {path}")
-        config = load_config(overrides=[f"controller.kind={kind}"])
-        sim = simulate_to_file(config, path, force=force)
-        s = tracking_summary(read_log(path))
-        echo(f"  {sim.duration_s:g} s trial in {sim.wall_s:.1f} s: RMS error {s.rms_px:.2f} px, "
-             f"last 10 s {s.rms_last10_px:.2f} px (max {s.max_last10_px:.2f} px), "
-             f"max |τ| {s.max_abs_tau[0]:.2f} / {s.max_abs_tau[1]:.2f} N·m, "
-             f"{s.saturated_ticks} saturated ticks")
-        results[kind] = s.as_dict()
-    echo(f"logs are in {out_dir}/; inspect one with: vsctl info {out_dir}/demo-circle-sosm.mcap")
+        path = folder / f"circle-{kind}.mcap"
+        sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path)
+        log = read_log(path)
+        s = tracking_summary(log)
+        rev = reversal_errors(log)
+        circles[kind] = log
+        results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px}
+        echo(f"  recorded the 30 s circle with {kind:<13} ({sim.wall_s:.1f} s): RMS "
+             f"{s.rms_px:.2f} px, last 10 s {s.rms_last10_px:.2f} px, mean peak at velocity "
+             f"reversals {rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
+             f"{s.max_abs_tau[1]:.2f} N·m, {s.saturated_ticks} saturated ticks")
+    log = circles["sosm-friction"]
+    rep = open_loop(log, replay_config(log))
+    results["replay"] = rep.as_dict()
+    echo(f"  replayed it open loop ({rep.wall_s:.1f} s): max torque difference "
+         f"{max(rep.tau_max_abs_error):.1e} N·m — "
+         + ("reproduces the firmware" if rep.divergence is None else
+            f"diverges at tick {rep.divergence.tick}"))
+    sweep = folder / "friction-sweep.mcap"
+    pre = folder / "presliding.mcap"
+    config = load_config()
+    simulate_to_file(config, sweep, experiment="friction-sweep")
+    simulate_to_file(config, pre, experiment="presliding")
+    friction = identify([read_log(sweep), read_log(pre)])
+    fragment = folder / "friction.toml"
+    fragment.write_text(friction_fragment(friction, read_log(sweep), [str(sweep), str(pre)]),
+                        "utf-8")
+    results["friction"] = friction.as_dict()
+    for j in friction.joints:
+        p = j.params
+        truth = config.friction
+        i = j.joint - 1
+        echo(f"  identified joint {j.joint} friction: Fc {p['fc'].value:.3f} (true "
+             f"{truth.fc[i]:g}), Fs {p['fs'].value:.3f} ({truth.fs[i]:g}), vs "
+             f"{p['vs'].value:.3f} ({truth.vs[i]:g}), σ2 {p['sigma2'].value:.3f} "
+             f"({truth.sigma2[i]:g}), σ0 {p['sigma0'].value:.0f} ({truth.sigma0[i]:g}) "
+             f"[{p['sigma0'].status}]")
+    pdf = folder / "report.pdf"
+    made = make_report([circles["sosm-friction"], circles["sosm"]], pdf)
+    results["report"] = str(pdf)
+    echo(f"  wrote the comparison report: {pdf} ({len(made.pages)} pages)")
+    echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
+         f"vsctl info {folder}/circle-sosm.mcap")
     return results

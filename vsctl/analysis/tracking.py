@@ -37,7 +37,7 @@ class TrackingSummary:
     rms_last10_px: float
     max_last10_px: float
     max_px: float
-    convergence_s: float | None  # first capture time after which the error stays ≤ 2 px
+    convergence_s: float | None  # from when the 0.5 s running RMS error stays ≤ 2 px
     frames_used: int
     frames_invalid: int
     saturated_fraction: float
@@ -88,7 +88,11 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
     n = pe.norm
     t_end = float(pe.t[-1])
     last = pe.t >= t_end - 10.0
-    above = np.nonzero(n > 2.0)[0]
+    # convergence: the running RMS over 0.5 s (15 frames at 30 Hz) stays within 2 px, so one
+    # frame's rounding or a reversal's short peak does not reset it
+    win = max(1, int(round(0.5 * len(n) / max(pe.t[-1] - pe.t[0], 1e-9))))
+    running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
+    above = np.nonzero(running > 2.0)[0]
     if len(above) == 0:
         conv: float | None = float(pe.t[0])
     elif above[-1] + 1 < len(n):

@@ -11,8 +11,9 @@ from vsctl.demo import run_demo
 
 @click.command()
 @click.option("-o", "--output-dir", type=click.Path(path_type=Path, file_okay=False),
-              default=Path("reports"), show_default=True, help="Folder for the demo's files.")
-@click.option("--force", is_flag=True, help="Overwrite the demo's earlier files.")
-def demo(output_dir: Path, force: bool) -> None:
-    """Run the paper's trial on the simulated rig and summarise it."""
-    run_demo(output_dir, force=force, echo=click.echo)
+              default=Path("reports"), show_default=True,
+              help="Parent folder; the demo writes into a new demo-<time>/ folder inside.")
+def demo(output_dir: Path) -> None:
+    """The paper's experiment end to end on the simulated rig: record both controllers,
+    replay, identify friction, write a report."""
+    run_demo(output_dir, echo=click.echo)

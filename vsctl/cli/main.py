@@ -14,9 +14,11 @@ from vsctl.errors import VsctlError
 # use, so `vsctl info` does not pay for scipy.signal or matplotlib.
 COMMANDS = {
     "demo": "demo",
+    "export": "export",
     "identify-friction": "identify_friction",
     "info": "info",
     "replay": "replay",
+    "report": "report",
     "simulate": "simulate",
     "velocity": "velocity",
 }

@@ -1,0 +1,55 @@
+"""``vsctl export``: one table per channel, CSV or Parquet, for pandas and spreadsheets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from vsctl.errors import VsctlError
+from vsctl.logio.reader import TrialLog
+from vsctl.outputs import atomic_output
+
+
+@dataclass(frozen=True)
+class ExportResult:
+    files: dict[str, Path]  # topic → file
+    rows: dict[str, int]
+
+
+def table_name(topic: str) -> str:
+    """``/rig/encoder`` → ``rig_encoder``."""
+    return topic.strip("/").replace("/", "_") or "root"
+
+
+def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -> ExportResult:
+    """Write every non-empty channel of ``log`` as ``<out_dir>/<topic>.csv|parquet``; array
+    fields ``x[i]`` become columns ``x_1, x_2, …`` (CSV floats at full double precision)."""
+    if fmt not in ("csv", "parquet"):
+        raise VsctlError(f"export format {fmt!r}: expected csv or parquet")
+    if fmt == "parquet":
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise VsctlError("Parquet export needs pyarrow: pip install 'vsctl[parquet]'"
+                             ) from None
+    if out_dir.exists() and not out_dir.is_dir():
+        raise VsctlError(f"{out_dir}: exists and is not a folder")
+    planned = {t: out_dir / f"{table_name(t)}.{fmt}" for t, ch in log.channels.items()
+               if len(ch)}
+    if not planned:
+        raise VsctlError(f"{log.path}: no messages to export")
+    if not force:
+        clash = [p for p in planned.values() if p.exists()]
+        if clash:
+            raise VsctlError(f"{clash[0]}: exists; pass --force to overwrite it")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    rows = {}
+    for topic, path in planned.items():
+        frame = log.channels[topic].frame()
+        with atomic_output(path, force=True, suffix=f".partial.{fmt}") as tmp:
+            if fmt == "csv":
+                frame.to_csv(tmp, index=False, float_format="%.17g")
+            else:
+                frame.to_parquet(tmp, index=False)
+        rows[topic] = len(frame)
+    return ExportResult(planned, rows)
