@@ -90,7 +90,7 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
     last = pe.t >= t_end - 10.0
     # convergence: the running RMS over 0.5 s (15 frames at 30 Hz) stays within 2 px, so one
     # frame's rounding or a reversal's short peak does not reset it
-    win = max(1, int(round(0.5 * len(n) / max(pe.t[-1] - pe.t[0], 1e-9))))
+    win = max(1, round(0.5 * len(n) / max(pe.t[-1] - pe.t[0], 1e-9)))
     running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
     above = np.nonzero(running > 2.0)[0]
     if len(above) == 0:

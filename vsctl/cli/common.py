@@ -51,3 +51,17 @@ def fmt(x: float | None, spec: str = ".3f", unit: str = "") -> str:
     if x is None:
         return "—"
     return f"{x:{spec}}{(' ' + unit) if unit else ''}"
+
+
+def read_token(path: Path) -> bytes:
+    """The shared secret of a token file (surrounding whitespace ignored)."""
+    from vsctl.errors import ConfigError
+
+    try:
+        token = path.read_bytes().strip()
+    except OSError as err:
+        raise ConfigError(f"--token-file {path}: cannot be read ({err.strerror})") from None
+    if len(token) < 16:
+        raise ConfigError(f"--token-file {path}: the token is {len(token)} bytes; use at "
+                          "least 16 random bytes")
+    return token

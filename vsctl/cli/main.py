@@ -17,8 +17,11 @@ COMMANDS = {
     "export": "export",
     "identify-friction": "identify_friction",
     "info": "info",
+    "record": "record",
+    "recover": "recover",
     "replay": "replay",
     "report": "report",
+    "rig": "rig",
     "simulate": "simulate",
     "velocity": "velocity",
 }

@@ -8,20 +8,22 @@ metrics on the summary page are computed on the full data.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from matplotlib.backends.backend_pdf import PdfPages  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
 
-from vsctl import __version__  # noqa: E402
-from vsctl.report.data import TrialReport  # noqa: E402
+from vsctl import __version__
+from vsctl.analysis.tracking import TrackingSummary
+from vsctl.report.data import TrialReport
 
 A4 = (11.69, 8.27)
 MAX_POINTS = 4000
@@ -36,7 +38,7 @@ def decimate(t: NDArray[Any], y: NDArray[Any], n: int = MAX_POINTS) -> tuple[NDA
     """Min/max decimation for drawing: buckets of equal length, each drawn by its extremes."""
     if len(t) <= n:
         return t, y
-    k = int(math.ceil(len(t) / (n // 2)))
+    k = math.ceil(len(t) / (n // 2))
     m = (len(t) // k) * k
     tb = t[:m].reshape(-1, k)
     yb = y[:m].reshape(-1, k)
@@ -83,7 +85,8 @@ def summary_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
             fig.text(0.05, y, text, fontsize=10, fontweight=weight or "normal", wrap=True)
             y -= 0.035
         y -= 0.01
-    rows = [("RMS pixel error, whole servo (px)", lambda t: _fmt(t.rms_px)),
+    rows: list[tuple[str, Callable[[TrackingSummary], str]]] = [
+            ("RMS pixel error, whole servo (px)", lambda t: _fmt(t.rms_px)),
             ("RMS pixel error, last 10 s (px)", lambda t: _fmt(t.rms_last10_px)),
             ("max pixel error, last 10 s (px)", lambda t: _fmt(t.max_last10_px)),
             ("max pixel error (px)", lambda t: _fmt(t.max_px)),
@@ -97,7 +100,7 @@ def summary_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
     if tracked:
         ax = fig.add_axes((0.05, 0.08, 0.9, max(0.1, y - 0.12)))
         ax.axis("off")
-        cells = [[name] + [fn(r.tracking) for r in tracked]  # type: ignore[arg-type]
+        cells = [[name] + [fn(r.tracking) for r in tracked if r.tracking is not None]
                  for name, fn in rows]
         extra = [["lost samples"] + [str(r.lost_samples) for r in tracked],
                  ["warnings and errors (events)"] + [str(r.warnings) for r in tracked]]
@@ -109,7 +112,7 @@ def summary_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
     notes = [n for r in reps for n in r.notes]
     for i, note in enumerate(notes[:4]):
         fig.text(0.05, 0.05 + 0.025 * i, note, fontsize=8, color="0.4")
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
 
 
@@ -129,7 +132,7 @@ def image_plane_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
     ax.set_aspect("equal", adjustable="datalim")
     ax.invert_yaxis()
     ax.legend(loc="best")
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
 
 
@@ -153,7 +156,7 @@ def pixel_error_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
     axes[2].set_yscale("log")
     axes[2].set_xlabel("t (s)")
     axes[0].legend(loc="upper right")
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
 
 
@@ -178,7 +181,7 @@ def joints_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
             axes[1, k].set_ylabel(f"q{k + 1} − q{k + 1},d (mrad)")
             axes[1, k].set_xlabel("t (s)")
     axes[0, 0].legend(loc="best")
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
 
 
@@ -211,7 +214,7 @@ def torque_velocity_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
             ax.set_xlabel("t (s)")
     axes[0, 0].legend(loc="upper right")
     axes[1, 0].legend(loc="upper right")
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
 
 
@@ -237,8 +240,13 @@ def internals_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
     axes[2].set_xlabel("t (s)")
     axes[0].legend(loc="upper right", ncol=2, fontsize=8)
     axes[1].legend(loc="upper right", ncol=2, fontsize=8)
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
+
+
+def _stribeck(v: NDArray[np.float64], fc: float, fs: float, vs: float, s2: float
+              ) -> NDArray[np.float64]:
+    return np.asarray(np.sign(v) * (fc + (fs - fc) * np.exp(-((v / vs) ** 2))) + s2 * v)
 
 
 def friction_page(pdf: PdfPages, r: TrialReport) -> None:
@@ -259,23 +267,20 @@ def friction_page(pdf: PdfPages, r: TrialReport) -> None:
         vmax = max(abs(p.velocity) for p in j.plateaus)
         v = np.concatenate([-np.geomspace(vmax, 1e-4, 300), np.geomspace(1e-4, vmax, 300)])
 
-        def curve(fc: float, fs: float) -> NDArray[np.float64]:
-            return np.asarray(np.sign(v) * (fc + (fs - fc) * np.exp(-(v / e["vs"].value) ** 2))
-                              + e["sigma2"].value * v)
-
-        ax.plot(v, curve(e["fc"].value, e["fs"].value), "k-", label="fit")
+        vs, s2 = e["vs"].value, e["sigma2"].value
+        ax.plot(v, _stribeck(v, e["fc"].value, e["fs"].value, vs, s2), "k-", label="fit")
         dfc = 2 * (e["fc"].stderr or 0.0)
         dfs = 2 * (e["fs"].stderr or 0.0)
-        ax.fill_between(v, curve(e["fc"].value - dfc, e["fs"].value - dfs),
-                        curve(e["fc"].value + dfc, e["fs"].value + dfs), color="0.7",
-                        alpha=0.5)
+        ax.fill_between(v, _stribeck(v, e["fc"].value - dfc, e["fs"].value - dfs, vs, s2),
+                        _stribeck(v, e["fc"].value + dfc, e["fs"].value + dfs, vs, s2),
+                        color="0.7", alpha=0.5)
         ax.set_xscale("symlog", linthresh=0.01)
         ax.set_xlabel(f"q̇{j.joint} (rad/s)")
         ax.set_ylabel(f"τ{j.joint} (N·m)")
         ax.set_title(f"joint {j.joint}: Fc {e['fc'].value:.3f}, Fs {e['fs'].value:.3f} "
                      f"({e['fs'].status}), vs {e['vs'].value:.3g}, σ2 {e['sigma2'].value:.3f}")
         ax.legend(loc="upper left", fontsize=8)
-    pdf.savefig(fig)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
     plt.close(fig)
 
 

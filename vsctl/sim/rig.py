@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
-from collections.abc import Iterator
+from collections.abc import Generator
 from typing import Any
 
 import numpy as np
@@ -69,7 +69,7 @@ def true_plant(config: RigConfig) -> dict[str, Any]:
 
 
 def run_trial(config: RigConfig, duration_s: float | None = None,
-              controller: TrialController | None = None) -> Iterator[Sample]:
+              controller: TrialController | None = None) -> Generator[Sample, None, None]:
     """Simulate a trial and yield its samples in time order.
 
     ``controller`` (default: the visual servo) is what runs in the torque loop;

@@ -1,0 +1,75 @@
+"""``vsctl recover``: salvage a log whose recorder died, up to its last complete chunk."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.writer import CompressionType, Writer
+
+from vsctl.errors import LogError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import scan
+from vsctl.outputs import atomic_output
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class RecoverResult:
+    output: Path
+    complete: bool  # the input had its footer: nothing was lost
+    messages: dict[str, int]
+    last_rig_time_s: float | None
+    damage: str | None
+
+    @property
+    def exit_code(self) -> int:
+        """The ``mcap recover`` convention: 0 nothing lost, 3 data lost."""
+        return 0 if self.complete else 3
+
+
+def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
+    raw = scan(broken)
+    total = sum(len(ch.data) for ch in raw.channels.values())
+    if total == 0 and not raw.metadata:
+        raise LogError(f"{broken}: nothing recoverable (no complete chunk, no metadata)")
+    trial = raw.metadata.get(S.TRIAL_METADATA)
+    with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
+        w = Writer(stream, compression=CompressionType.ZSTD)
+        library = raw.header.library if raw.header else ""
+        w.start(profile=raw.header.profile if raw.header else "", library=library)
+        for name, record in raw.metadata.items():
+            w.add_metadata(name, record)
+        for name, data in raw.attachments.items():
+            w.add_attachment(0, 0, name, "application/toml" if name.endswith(".toml")
+                             else "application/octet-stream", data)
+        schema_ids: dict[tuple[str, str, bytes], int] = {}
+        last = None
+        t0 = None
+        for ch in raw.channels.values():
+            key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
+            if key not in schema_ids:
+                schema_ids[key] = w.register_schema(ch.schema_name, ch.schema_encoding,
+                                                    ch.schema_data)
+            cid = w.register_channel(ch.topic, ch.message_encoding, schema_ids[key])
+            for lt, pt, seq, data in zip(ch.log_time, ch.publish_time, ch.sequence, ch.data,
+                                         strict=True):
+                w.add_message(cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
+            if ch.publish_time:
+                last = max(last or 0, max(ch.publish_time))
+                t0 = min(t0 or ch.publish_time[0], ch.publish_time[0])
+        w.finish()  # type: ignore[no-untyped-call]
+    if trial is None:
+        raise LogError(f"{broken}: salvaged {total} messages into {out}, but it is not a "
+                       "vsctl-log/1 file (no vsctl.trial metadata)")
+    rig_time = None
+    if last is not None and t0 is not None:
+        enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and c.data),
+                   None)
+        if enc is not None:
+            import orjson
+            first_t = float(orjson.loads(enc.data[0])["t"])
+            rig_time = (last - enc.publish_time[0]) / NS + first_t
+    return RecoverResult(out, raw.complete, {c.topic: len(c.data) for c in
+                                             raw.channels.values()}, rig_time, raw.damage)

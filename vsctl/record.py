@@ -1,0 +1,305 @@
+"""``vsctl record``: run a trial on a rig (real, or the built-in simulated one) and write it.
+
+The recorder connects, checks the protocol version, validates the trial locally before anything
+moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (flushing every
+100 ms of rig time, into ``OUT.partial`` until the trial ends), sends heartbeats, survives a lost
+connection by reconnecting and resuming from the last sequence of every stream, and counts what
+was really lost. SIGINT/SIGTERM stop the trial on the rig and finish the file properly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vsctl.config.load import config_to_table
+from vsctl.config.schema import RigConfig
+from vsctl.control.trajectory import circle_from_config, desired_image
+from vsctl.control.trial import make_controller
+from vsctl.errors import VsctlError
+from vsctl.logio import schemas as S
+from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.outputs import check_output
+from vsctl.riglink import protocol as P
+from vsctl.riglink.client import RigClient
+from vsctl.riglink.server import SimRigDaemon
+from vsctl.samples import Event, PixelSample
+
+TOPIC_OF = {P.STREAM_ENCODER: S.TOPIC_ENCODER, P.STREAM_TORQUE: S.TOPIC_TORQUE,
+            P.STREAM_CAMERA: S.TOPIC_CAMERA, P.STREAM_STATE: S.TOPIC_STATE,
+            P.STREAM_EVENTS: S.TOPIC_EVENTS, P.STREAM_TRUTH: S.TOPIC_TRUTH}
+HEARTBEAT_S = 0.25
+RECONNECT_S = 5.0
+WATCHDOG_S = 2.0
+
+
+@dataclass
+class Progress:
+    elapsed_s: float
+    planned_s: float
+    samples: int
+    lost: int
+    pixel_error_px: float | None
+    state: str
+
+
+@dataclass
+class RecordResult:
+    path: Path
+    counts: dict[str, int]
+    lost: int
+    reason: str  # complete, stopped, watchdog, interrupted
+    reconnects: int
+    wall_s: float
+    lost_by_stream: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def exit_code(self) -> int:
+        return 3 if self.lost else 0
+
+
+class _InProcessRig:
+    """The simulated daemon on an ephemeral loopback port, in a background thread."""
+
+    def __init__(self, speed: str) -> None:
+        self.loop = asyncio.new_event_loop()
+        self.daemon = SimRigDaemon("127.0.0.1", 0, speed)
+        ready = threading.Event()
+
+        def run() -> None:
+            asyncio.set_event_loop(self.loop)
+            self.loop.run_until_complete(self.daemon.start())
+            ready.set()
+            self.loop.run_forever()
+
+        self.thread = threading.Thread(target=run, name="vsctl-sim-rig", daemon=True)
+        self.thread.start()
+        ready.wait(10)
+        self.port = self.daemon.port
+
+    def close(self) -> None:
+        async def shutdown() -> None:
+            await self.daemon.close()
+            self.loop.stop()
+
+        asyncio.run_coroutine_threadsafe(shutdown(), self.loop)
+        self.thread.join(5)
+        if not self.loop.is_running():
+            self.loop.close()
+
+
+class Recorder:
+    def __init__(self, config: RigConfig, experiment: str, duration_s: float | None,
+                 out: Path, *, rig: tuple[str, int] | None, token: bytes | None, arm: bool,
+                 confirm: Callable[[str], bool] | None, speed: str = "1",
+                 progress: Callable[[Progress], None] | None = None,
+                 rig_toml: str | None = None, force: bool = False) -> None:
+        self.config, self.experiment, self.out = config, experiment, out
+        self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
+        self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
+        # validate the trial before anything moves: configuration, experiment plan, limits
+        controller = make_controller(config, experiment)
+        self.duration = controller.duration if duration_s is None else duration_s
+        if not (math.isfinite(self.duration) and self.duration > 0):
+            raise VsctlError(f"--duration {duration_s}: expected a positive length in s")
+        check_output(out, force)
+        self.partial = out.with_name(out.name + ".partial")
+        self.expected: dict[int, int] = {}
+        self.lost: dict[int, int] = {}
+        self.finished: dict[str, Any] | None = None
+        self.writer: LogWriter | None = None
+        self.samples = 0
+        self.rig_time = 0.0
+        self.last_pixel_error: float | None = None
+        self.stop_requested = False
+        self.trial_id = ""
+        self.reconnects = 0
+        self._circle = circle_from_config(config) if experiment == "visual-servo" else None
+
+    # --- callbacks from the client -------------------------------------------------------
+
+    def _on_data(self, stream: int, seq: int, sample: Any) -> None:
+        expected = self.expected.get(stream, 0)
+        if seq < expected:
+            return  # already written (overlap of a resume)
+        if seq > expected:
+            gap = seq - expected
+            self.lost[stream] = self.lost.get(stream, 0) + gap
+            self._recorder_event("warning", "samples-lost", f"{gap} {P.STREAM_NAMES[stream]} "
+                                 f"samples lost (sequence {expected}–{seq - 1})",
+                                 {"stream": P.STREAM_NAMES[stream], "first": expected,
+                                  "last": seq - 1})
+        self.expected[stream] = seq + 1
+        assert self.writer is not None
+        topic, t, obj = sample_message(sample)
+        if stream == P.STREAM_EVENTS:
+            self.writer.write_message(topic, t, obj, log_time_ns=time.time_ns())
+        else:
+            self.writer.write_message(topic, t, obj, log_time_ns=time.time_ns(), sequence=seq)
+        self.samples += 1
+        self.rig_time = max(self.rig_time, t)
+        if isinstance(sample, PixelSample) and sample.valid and self._circle is not None:
+            xsd, _, _ = desired_image(self._circle, sample.t)
+            self.last_pixel_error = math.hypot(sample.xs[0] - xsd[0], sample.xs[1] - xsd[1])
+
+    def _on_control(self, msg: dict[str, Any]) -> None:
+        if msg.get("type") == "trial-finished":
+            self.finished = msg
+
+    def _recorder_event(self, level: str, code: str, text: str,
+                        data: dict[str, Any] | None = None) -> None:
+        if self.writer is not None:
+            _, _, obj = sample_message(Event(self.rig_time, level, code, text, data))
+            self.writer.write_message(S.TOPIC_EVENTS, self.rig_time, obj,
+                                      log_time_ns=time.time_ns())
+
+    # --- the session ---------------------------------------------------------------------
+
+    def _connect(self, host: str, port: int) -> RigClient:
+        return RigClient(host, port, self.token, on_data=self._on_data,
+                         on_control=self._on_control)
+
+    def run(self) -> RecordResult:
+        start = time.perf_counter()
+        local = _InProcessRig(self.speed) if self.rig is None else None
+        host, port = ("127.0.0.1", local.port) if local else self.rig  # type: ignore[misc]
+        try:
+            client = self._connect(host, port)
+            try:
+                return self._session(client, host, port, start)
+            finally:
+                client.close()
+        finally:
+            if local is not None:
+                local.close()
+
+    def _session(self, client: RigClient, host: str, port: int, start: float) -> RecordResult:
+        simulated = client.hello.simulated
+        if not simulated and not self.arm:
+            question = (f"The rig at {host}:{port} ({client.hello.rig_id}) is NOT simulated: "
+                        f"start a {self.experiment} trial that moves the arm?")
+            if self.confirm is None or not self.confirm(question):
+                raise VsctlError(f"refusing to start the real rig at {host}:{port} without "
+                                 "--arm (or a confirmation on a terminal)")
+        reply = client.request({"cmd": "configure", "trial": {
+            "experiment": self.experiment, "duration_s": self.duration,
+            "rig_config": config_to_table(self.config), "watchdog_s": WATCHDOG_S}})
+        self.trial_id = str(reply["trial_id"])
+        topics = [S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_EVENTS]
+        if reply.get("publishes_state"):
+            topics.append(S.TOPIC_STATE)
+        truth = reply.get("truth") if simulated else None
+        if truth is not None:
+            topics.append(S.TOPIC_TRUTH)
+        meta = TrialMetadata(self.experiment, "sim" if simulated else "rig",
+                             self.config.rig.id if simulated else client.hello.rig_id or
+                             self.config.rig.id, dict(reply.get("rig_config") or
+                                                     config_to_table(self.config)),
+                             dict(reply.get("experiment_params", {})),
+                             started_at_ns=time.time_ns())
+        stream = open(self.partial, "wb")  # noqa: SIM115 - closed in finally below
+        try:
+            self.writer = LogWriter(stream, meta, rig_toml=self.rig_toml, truth=truth,
+                                    topics=tuple(topics))
+            client.request({"cmd": "arm"})
+            client.request({"cmd": "start"})
+            reason = self._stream(client, host, port)
+            self.writer.finish()
+        finally:
+            stream.close()
+        os.replace(self.partial, self.out)
+        counts = dict(self.writer.counts)
+        lost = sum(self.lost.values())
+        return RecordResult(self.out, counts, lost, reason, self.reconnects,
+                            time.perf_counter() - start,
+                            {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v})
+
+    def _stream(self, client: RigClient, host: str, port: int) -> str:
+        previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+        def on_signal(signum: int, frame: Any) -> None:
+            self.stop_requested = True
+
+        in_main = threading.current_thread() is threading.main_thread()
+        if in_main:
+            for sig in previous:
+                signal.signal(sig, on_signal)
+        try:
+            return self._loop(client, host, port)
+        finally:
+            if in_main:
+                for sig, handler in previous.items():
+                    signal.signal(sig, handler)
+
+    def _loop(self, client: RigClient, host: str, port: int) -> str:
+        last_beat = last_progress = time.monotonic()
+        stop_sent = False
+        stop_deadline = math.inf
+        while self.finished is None:
+            now = time.monotonic()
+            try:
+                if self.stop_requested and not stop_sent:
+                    client.send({"cmd": "stop"})
+                    stop_sent = True
+                    stop_deadline = now + 5.0
+                if now - last_beat >= HEARTBEAT_S:
+                    client.send({"cmd": "heartbeat"})
+                    last_beat = now
+                client.pump()
+            except P.ConnectionLost as err:
+                if self.finished is not None:
+                    break
+                client.close()
+                client = self._reconnect(host, port, str(err))
+                continue
+            if now > stop_deadline:
+                self._recorder_event("error", "stop-timeout", "the rig did not confirm the "
+                                     "stop within 5 s")
+                return "interrupted"
+            if self.progress is not None and now - last_progress >= 0.25:
+                self.progress(self._progress("recording"))
+                last_progress = now
+        assert self.finished is not None
+        for key, total in self.finished.get("next_seq", {}).items():
+            stream = int(key)
+            missing = int(total) - self.expected.get(stream, 0)
+            if missing > 0 and stream != P.STREAM_EVENTS:
+                self.lost[stream] = self.lost.get(stream, 0) + missing
+                self._recorder_event("warning", "samples-lost", f"{missing} "
+                                     f"{P.STREAM_NAMES[stream]} samples lost at the end",
+                                     {"stream": P.STREAM_NAMES[stream]})
+        if self.progress is not None:
+            self.progress(self._progress("done"))
+        reason = str(self.finished.get("reason", "complete"))
+        return "interrupted" if stop_sent and reason == "stopped" else reason
+
+    def _reconnect(self, host: str, port: int, why: str) -> RigClient:
+        self._recorder_event("warning", "connection-lost", f"connection to the rig lost: {why}")
+        deadline = time.monotonic() + RECONNECT_S
+        last_err = why
+        while time.monotonic() < deadline:
+            try:
+                client = self._connect(host, port)
+                reply = client.request({"cmd": "resume", "trial_id": self.trial_id,
+                                        "from": {str(k): v for k, v in self.expected.items()}})
+                self.reconnects += 1
+                self._recorder_event("info", "resumed", f"resumed after reconnecting "
+                                     f"({reply.get('resent', 0)} buffered samples re-sent)")
+                return client
+            except (P.ConnectionLost, OSError) as err:
+                last_err = str(err)
+                time.sleep(0.1)
+        raise P.ConnectionLost(f"lost the rig and could not reconnect within {RECONNECT_S:g} s "
+                               f"({last_err}); what arrived is in {self.partial}")
+
+    def _progress(self, state: str) -> Progress:
+        return Progress(self.rig_time, self.duration, self.samples, sum(self.lost.values()),
+                        self.last_pixel_error, state)

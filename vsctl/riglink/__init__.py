@@ -1,0 +1,1 @@
+"""vsctl-rig/1: the rig link (protocol, simulated daemon, client)."""
