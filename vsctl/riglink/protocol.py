@@ -9,6 +9,7 @@ stream, kind 3 a JSON sample of the state, event or truth stream.
 from __future__ import annotations
 
 import hashlib
+import math
 import hmac
 import secrets
 import socket
@@ -101,6 +102,11 @@ def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
     return frame(KIND_JSON, head + orjson.dumps(body))
 
 
+def _pair(v: list[float | None]) -> tuple[float, float]:
+    """A JSON pair; null (how JSON carries NaN) becomes NaN."""
+    return (math.nan if v[0] is None else float(v[0]), math.nan if v[1] is None else float(v[1]))
+
+
 def decode_sample(kind: int, payload: bytes) -> tuple[int, int, Sample]:
     """(stream, sequence, sample) of a data frame."""
     try:
@@ -119,7 +125,7 @@ def decode_sample(kind: int, payload: bytes) -> tuple[int, int, Sample]:
         elif kind == KIND_JSON:
             d = orjson.loads(body)
             if stream == STREAM_STATE:
-                pairs = {k: (float(d[k][0]), float(d[k][1])) for k in (
+                pairs = {k: _pair(d[k]) for k in (
                     "xsd", "xsd_dot", "xs_hat", "xs_dot_hat", "s_sdelta", "sq_hat", "xr_dot")}
                 return stream, seq, ControllerStateSample(
                     d["tick"], d["t"], d["mode"], theta_hat=tuple(d["theta_hat"]), **pairs)
@@ -127,7 +133,7 @@ def decode_sample(kind: int, payload: bytes) -> tuple[int, int, Sample]:
                 return stream, seq, Event(d["t"], d["level"], d["code"], d["text"],
                                           d.get("data"))
             if stream == STREAM_TRUTH:
-                q, qd, z, xs = ((float(d[k][0]), float(d[k][1])) for k in ("q", "qd", "z", "xs"))
+                q, qd, z, xs = (_pair(d[k]) for k in ("q", "qd", "z", "xs"))
                 return stream, seq, TruthSample(d["tick"], d["t"], q, qd, z, xs)
     except (struct.error, orjson.JSONDecodeError, KeyError, TypeError) as err:
         raise ProtocolError(f"malformed data frame ({type(err).__name__})") from None
