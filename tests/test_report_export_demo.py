@@ -24,7 +24,7 @@ def pdf_text(path: Path) -> list[str]:
 
 def test_report_of_two_trials_has_every_page(paper_log, paper_log_sosm, tmp_path, capsys):
     out = tmp_path / "cmp.pdf"
-    code, text, err = run(["report", str(paper_log), str(paper_log_sosm), "-o", str(out)],
+    code, _text, err = run(["report", str(paper_log), str(paper_log_sosm), "-o", str(out)],
                           capsys)
     assert code == 0, err
     pages = pdf_text(out)

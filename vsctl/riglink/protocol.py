@@ -9,8 +9,8 @@ stream, kind 3 a JSON sample of the state, event or truth stream.
 from __future__ import annotations
 
 import hashlib
-import math
 import hmac
+import math
 import secrets
 import socket
 import struct
