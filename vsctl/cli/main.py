@@ -13,6 +13,8 @@ from vsctl.errors import VsctlError
 # command name → module in vsctl.cli defining a click command of that name. Imported on first
 # use, so `vsctl info` does not pay for scipy.signal or matplotlib.
 COMMANDS = {
+    "calibrate-camera": "sliding",
+    "check-sliding": "sliding",
     "demo": "demo",
     "export": "export",
     "identify-friction": "identify_friction",
@@ -36,7 +38,7 @@ class LazyGroup(click.Group):
         if module is None:
             return None
         command = getattr(importlib.import_module(f"vsctl.cli.{module}"),
-                          cmd_name.replace("-", "_"))
+                          cmd_name.replace("-", "_"))  # the function is named like the command
         assert isinstance(command, click.Command)
         return command
 

@@ -8,7 +8,9 @@ from typing import TYPE_CHECKING
 from vsctl.cli.common import fmt
 
 if TYPE_CHECKING:  # render only; importing the analyses here would slow every command down
+    from vsctl.analysis.camera_fit import CameraFit
     from vsctl.analysis.friction import FrictionResult
+    from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.info import LogInfo
     from vsctl.analysis.tracking import TrackingSummary
     from vsctl.analysis.velocity import Comparison
@@ -131,4 +133,39 @@ def render_friction(r: FrictionResult) -> str:
                          f"({rej['velocity']:+.4g} rad/s): {rej['reason']}")
         for w in d["warnings"]:
             lines.append(f"  warning: {w}")
+    return "\n".join(lines)
+
+
+def render_camera(f: CameraFit) -> str:
+    e = f.stderr
+    return "\n".join([
+        f"camera fitted from {f.frames} frames (residual RMS {f.residual_rms_px:.3f} px):",
+        f"  α       {f.alpha:10.3f} ± {e['alpha']:.3f} px/m",
+        f"  θ       {f.theta:10.5f} ± {e['theta']:.5f} rad",
+        f"  β       {f.beta[0]:10.3f} ± {e['beta_u']:.3f}, {f.beta[1]:.3f} ± {e['beta_v']:.3f} px",
+        f"  latency {1e3 * f.latency_s:10.2f} ± {1e3 * e['latency_s']:.2f} ms "
+        "(exposure to arrival in the torque loop)"])
+
+
+def render_sliding(r: SlidingCheck) -> str:
+    which = "the trial's" if r.gamma_s2 == r.gamma_s2_trial else "hypothetical"
+    reach = r.reach_predicted_s
+    lines = [
+        f"sliding condition, γs2 = {r.gamma_s2[0]:g}, {r.gamma_s2[1]:g} px/s² ({which}):",
+        f"  ε4 max   {r.eps4_max[0]:9.1f}, {r.eps4_max[1]:9.1f} px/s²   (norm max "
+        f"{r.eps4_norm_max:.1f})",
+        f"  ε4 p99   {r.eps4_p99[0]:9.1f}, {r.eps4_p99[1]:9.1f} px/s²",
+        f"  margin   {r.margin[0]:9.1f}, {r.margin[1]:9.1f} px/s²   → "
+        + ("HOLDS" if r.holds else "does NOT hold"),
+        f"  reaching predicted {('%.3f s' % reach) if reach is not None else '—'}, observed "
+        + (f"{r.reach_observed_s:.3f} s" if r.reach_observed_s is not None else "never"),
+        f"  time in the boundary layer (±{r.boundary_layer[0]:.2f}, "
+        f"±{r.boundary_layer[1]:.2f} px/s) after reaching: {100 * r.sliding_fraction:.0f} %",
+        f"  camera fit: α {r.camera.alpha:.2f} px/m, θ {r.camera.theta:.4f} rad, latency "
+        f"{1e3 * r.camera.latency_s:.1f} ms, residual {r.camera.residual_rms_px:.2f} px",
+    ]
+    if not r.holds:
+        lines.append(f"suggestion: γs2 ≈ {r.suggestion:.0f} px/s² on both axes would hold with "
+                     "a 1.5× margin (docs/sliding.md: mind the discrete-time chattering it "
+                     "brings at 1 kHz)")
     return "\n".join(lines)
