@@ -13,6 +13,7 @@ from vsctl.errors import VsctlError
 # command name → module in vsctl.cli defining a click command of that name. Imported on first
 # use, so `vsctl info` does not pay for scipy.signal or matplotlib.
 COMMANDS = {
+    "batch": "sweep",
     "calibrate-camera": "sliding",
     "check-sliding": "sliding",
     "demo": "demo",
@@ -25,6 +26,7 @@ COMMANDS = {
     "report": "report",
     "rig": "rig",
     "simulate": "simulate",
+    "sweep": "sweep",
     "velocity": "velocity",
 }
 

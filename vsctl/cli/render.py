@@ -10,8 +10,8 @@ from vsctl.cli.common import fmt
 if TYPE_CHECKING:  # render only; importing the analyses here would slow every command down
     from vsctl.analysis.camera_fit import CameraFit
     from vsctl.analysis.friction import FrictionResult
-    from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.info import LogInfo
+    from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.tracking import TrackingSummary
     from vsctl.analysis.velocity import Comparison
     from vsctl.replay import ClosedLoopResult, OpenLoopResult
@@ -157,7 +157,7 @@ def render_sliding(r: SlidingCheck) -> str:
         f"  ε4 p99   {r.eps4_p99[0]:9.1f}, {r.eps4_p99[1]:9.1f} px/s²",
         f"  margin   {r.margin[0]:9.1f}, {r.margin[1]:9.1f} px/s²   → "
         + ("HOLDS" if r.holds else "does NOT hold"),
-        f"  reaching predicted {('%.3f s' % reach) if reach is not None else '—'}, observed "
+        f"  reaching predicted {(f'{reach:.3f} s') if reach is not None else '—'}, observed "
         + (f"{r.reach_observed_s:.3f} s" if r.reach_observed_s is not None else "never"),
         f"  time in the boundary layer (±{r.boundary_layer[0]:.2f}, "
         f"±{r.boundary_layer[1]:.2f} px/s) after reaching: {100 * r.sliding_fraction:.0f} %",

@@ -1,0 +1,1 @@
+"""Many trials at once on Dask: parameter sweeps and batch analysis of logs."""

@@ -1,0 +1,77 @@
+"""``vsctl batch``: one analysis over many logs in parallel, into one table."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from vsctl.errors import VsctlError
+from vsctl.sweep.runner import ResultsFile, _safe, check_results_path, dask_client
+
+COMMANDS = ("info", "identify-friction", "check-sliding", "replay")
+
+
+def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    elif isinstance(value, list) and len(value) <= 8 and all(
+            not isinstance(v, dict | list) for v in value):
+        for i, v in enumerate(value):
+            out[f"{prefix}_{i + 1}"] = v
+    elif not isinstance(value, list):
+        out[prefix] = value
+
+
+def analyse(command: str, path: str) -> dict[str, Any]:
+    """Run one analysis on one log (on a worker); a flat row of its JSON result."""
+    from vsctl.logio.reader import read_log
+
+    log = read_log(Path(path))
+    doc: dict[str, Any]
+    if command == "info":
+        from vsctl.analysis.info import log_info
+        doc = log_info(log).as_dict()
+        doc.pop("topics", None)
+    elif command == "identify-friction":
+        from vsctl.analysis.friction import identify
+        doc = {f"joint{j['joint']}": {k: j[k]["value"] if isinstance(j[k], dict) else j[k]
+                                      for k in ("fc", "fs", "vs", "sigma0", "sigma1", "sigma2",
+                                                "plateaus_used", "plateaus_rejected")}
+               for j in identify([log]).as_dict()["joints"]}
+    elif command == "check-sliding":
+        from vsctl.analysis.sliding import check_sliding
+        doc = check_sliding(log).as_dict()
+    elif command == "replay":
+        from vsctl.replay import open_loop, replay_config
+        doc = open_loop(log, replay_config(log)).as_dict()
+        doc.pop("divergence", None)
+    else:
+        raise VsctlError(f"batch command {command!r}: expected one of {', '.join(COMMANDS)}")
+    row: dict[str, Any] = {}
+    _flatten("", doc, row)
+    return row
+
+
+def run_batch(command: str, logs: list[Path], out: Path, *, scheduler: str | None = None,
+              workers: int | None = None, force: bool = False) -> pd.DataFrame:
+    if command not in COMMANDS:
+        raise VsctlError(f"batch command {command!r}: expected one of {', '.join(COMMANDS)}")
+    check_results_path(out, resume=False, force=force)
+    missing = [p for p in logs if not p.exists()]
+    if missing:
+        raise VsctlError(f"{missing[0]}: no such file")
+    start = time.perf_counter()
+    rows = []
+    with dask_client(scheduler, workers) as client:
+        futures = client.map(_safe, [analyse] * len(logs), [command] * len(logs),
+                             [str(p.resolve()) for p in logs], pure=False)
+        for p, result in zip(logs, client.gather(futures), strict=True):
+            rows.append({"log": str(p), **result})
+    table = pd.DataFrame(rows)
+    table["wall_s"] = time.perf_counter() - start
+    ResultsFile(out).write(table)
+    return table

@@ -1,0 +1,196 @@
+"""Running sweeps and batches on Dask (dask.distributed): a local cluster on every core by
+default, or an existing scheduler. Results are written as cases finish; ``--resume`` skips the
+cases already in the results file; a failed case is recorded with its error.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import sys
+import tempfile
+import time
+import traceback
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from vsctl.errors import VsctlError
+from vsctl.sweep.spec import SweepSpec
+
+Echo = Callable[[str], None]
+
+
+def run_case(spec_base: str | None, overrides: list[str], duration_s: float | None,
+             metrics: tuple[str, ...]) -> dict[str, Any]:
+    """One closed-loop simulated trial scored with the library's metrics (runs on a worker)."""
+    from vsctl.analysis.tracking import reversal_errors, tracking_summary
+    from vsctl.config.load import load_config
+    from vsctl.logio.reader import read_log
+    from vsctl.sim.trial import simulate_to_file
+
+    start = time.perf_counter()
+    config = load_config([Path(spec_base)] if spec_base else [], overrides)
+    with tempfile.TemporaryDirectory(prefix="vsctl-case-") as tmp:
+        path = Path(tmp) / "case.mcap"
+        simulate_to_file(config, path, duration_s=duration_s)
+        log = read_log(path)
+        s = tracking_summary(log)
+        values: dict[str, Any] = {
+            "rms_px": s.rms_px, "rms_last10_px": s.rms_last10_px,
+            "max_last10_px": s.max_last10_px, "max_px": s.max_px,
+            "convergence_s": s.convergence_s, "saturated_fraction": s.saturated_fraction,
+            "max_abs_tau_1": s.max_abs_tau[0], "max_abs_tau_2": s.max_abs_tau[1]}
+        if "reversal_peak_px" in metrics:
+            values["reversal_peak_px"] = reversal_errors(log).mean_peak_px
+    out = {m: values[m] for m in metrics}
+    out["wall_s"] = time.perf_counter() - start
+    out["worker_pid"] = os.getpid()
+    return out
+
+
+def _safe(fn: Callable[..., dict[str, Any]], *args: Any) -> dict[str, Any]:
+    """Run on the worker; an exception becomes a recorded error, not a failed sweep."""
+    try:
+        return {**fn(*args), "error": ""}
+    except VsctlError as err:
+        return {"error": str(err)}
+    except Exception as err:  # a bug in a case: record it with its type and place
+        tb = traceback.extract_tb(err.__traceback__)[-1]
+        return {"error": f"{type(err).__name__}: {err} ({Path(tb.filename).name}:{tb.lineno})"}
+
+
+@contextlib.contextmanager
+def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
+    """A connected dask.distributed Client: to ``scheduler``, or a new local cluster."""
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        raise VsctlError("sweeps need dask.distributed: pip install 'vsctl[dask]'") from None
+    if scheduler:
+        try:
+            client = Client(scheduler, timeout="5s")  # type: ignore[no-untyped-call]
+        except (OSError, TimeoutError) as err:
+            raise VsctlError(f"cannot reach the Dask scheduler at {scheduler} ({err})"
+                             ) from None
+        try:
+            yield client
+        finally:
+            client.close()  # type: ignore[no-untyped-call]
+        return
+    n = workers or os.cpu_count() or 1
+    with LocalCluster(n_workers=n, threads_per_worker=1,  # type: ignore[no-untyped-call]
+                      processes=True, dashboard_address=None, silence_logs=40) as cluster, \
+            Client(cluster) as client:  # type: ignore[no-untyped-call]
+        yield client
+
+
+@dataclass
+class ResultsFile:
+    path: Path
+
+    def read(self) -> pd.DataFrame:
+        if not self.path.exists():
+            return pd.DataFrame()
+        try:
+            if self.path.suffix == ".parquet":
+                return pd.read_parquet(self.path)
+            return pd.read_csv(self.path)
+        except Exception as err:
+            raise VsctlError(f"{self.path}: cannot read the existing results ({err})") from None
+
+    def write(self, frame: pd.DataFrame) -> None:
+        tmp = self.path.with_name(self.path.name + ".partial")
+        if self.path.suffix == ".parquet":
+            frame.to_parquet(tmp, index=False)
+        else:
+            frame.to_csv(tmp, index=False, float_format="%.17g")
+        os.replace(tmp, self.path)
+
+
+def check_results_path(path: Path, resume: bool, force: bool) -> None:
+    if path.suffix not in (".csv", ".parquet"):
+        raise VsctlError(f"{path}: results are .csv or .parquet")
+    if path.suffix == ".parquet":
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            raise VsctlError("Parquet results need pyarrow: pip install 'vsctl[parquet]'"
+                             ) from None
+    if not path.parent.exists():
+        raise VsctlError(f"{path.parent}: output folder does not exist")
+    if path.exists() and not (resume or force):
+        raise VsctlError(f"{path}: exists; pass --resume to continue it or --force to "
+                         "start over")
+
+
+@dataclass(frozen=True)
+class SweepOutcome:
+    table: pd.DataFrame
+    done: int
+    skipped: int
+    failed: int
+    wall_s: float
+
+
+def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
+              workers: int | None = None, resume: bool = False, force: bool = False,
+              echo: Echo = lambda s: None) -> SweepOutcome:
+    check_results_path(results, resume, force)
+    store = ResultsFile(results)
+    table = store.read() if resume else pd.DataFrame()
+    finished = set(table["case_id"]) if "case_id" in table else set()
+    todo = [c for c in spec.cases if c.case_id not in finished]
+    plan = (f"{len(spec.cases)} cases, {len(spec.cases) - len(todo)} already done, "
+            f"{len(todo)} to run")
+    rows: list[dict[str, Any]] = ([{str(k): v for k, v in r.items()}
+                                   for r in table.to_dict("records")] if len(table) else [])
+    start = time.perf_counter()
+    failed = 0
+    if todo:
+        from dask.distributed import as_completed
+
+        with dask_client(scheduler, workers) as client:
+            echo(plan)
+            futures = {client.submit(_safe, run_case,
+                                     str(spec.base) if spec.base else None, c.overrides(),
+                                     spec.duration_s, spec.metrics, key=f"vsctl-case-{c.case_id}",
+                                     pure=False): c for c in todo}
+            for n, fut in enumerate(as_completed(futures), 1):  # type: ignore[no-untyped-call]
+                case = futures[fut]
+                result = fut.result()
+                failed += bool(result.get("error"))
+                rows.append({"case_id": case.case_id, **_flat(case.params), **result})
+                store.write(pd.DataFrame(rows))
+                _progress(n, len(todo), start)
+        sys.stderr.write("\n")
+    else:
+        echo(plan)
+    frame = pd.DataFrame(rows)
+    return SweepOutcome(frame, len(todo), len(spec.cases) - len(todo), failed,
+                        time.perf_counter() - start)
+
+
+def _flat(params: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in params.items():
+        if isinstance(v, list):
+            for i, x in enumerate(v):
+                out[f"{k}_{i + 1}"] = x
+        else:
+            out[k] = v
+    return out
+
+
+def _progress(n: int, total: int, start: float) -> None:
+    width = 30
+    fill = int(width * n / total)
+    elapsed = time.perf_counter() - start
+    eta = elapsed / n * (total - n) if n else math.nan
+    sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {n}/{total} cases, "
+                     f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left ")
+    sys.stderr.flush()

@@ -1,0 +1,56 @@
+"""The end of a sweep: a summary table and a plot of each metric against the swept parameters."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+
+def ok_rows(table: pd.DataFrame) -> pd.Series:
+    """Rows without an error (CSV reads an empty error column as NaN)."""
+    if "error" not in table:
+        return pd.Series(True, index=table.index)
+    err = table["error"]
+    return err.isna() | (err.astype("object") == "")
+
+
+def summary_text(table: pd.DataFrame, metrics: tuple[str, ...], top: int = 8) -> str:
+    ok = table[ok_rows(table)]
+    lines = [f"{len(ok)} cases succeeded, {len(table) - len(ok)} failed"]
+    if len(ok) == 0 or not metrics:
+        return "\n".join(lines)
+    first = metrics[0]
+    cols = [c for c in ok.columns if c not in ("case_id", "error", "wall_s", "worker_pid")]
+    best = ok.sort_values(first).head(top)[cols]
+    lines.append(f"best {min(top, len(ok))} by {first}:")
+    lines.append(best.to_string(index=False, float_format=lambda x: f"{x:.4g}"))
+    return "\n".join(lines)
+
+
+def plot_sweep(table: pd.DataFrame, metrics: tuple[str, ...], swept: list[str],
+               out: Path) -> Path | None:
+    """Scatter of every metric against every swept column; None if nothing to draw."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = table[ok_rows(table)]
+    xcols = [c for c in ok.columns if any(c == s or c.startswith(s + "_") for s in swept)
+             and pd.api.types.is_numeric_dtype(ok[c])]
+    if len(ok) == 0 or not xcols or not metrics:
+        return None
+    fig, axes = plt.subplots(len(metrics), len(xcols), squeeze=False,
+                             figsize=(3.2 * len(xcols) + 1, 2.6 * len(metrics) + 0.5))
+    for i, m in enumerate(metrics):
+        for j, x in enumerate(xcols):
+            ax = axes[i][j]
+            ax.plot(ok[x], ok[m], "o", ms=4)
+            ax.set_xlabel(x)
+            ax.set_ylabel(m)
+            ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(out)
+    plt.close(fig)
+    return out
