@@ -4,21 +4,14 @@
 import orjson
 import pytest
 
+from tests.helpers import run
 from vsctl.analysis.friction import identify
-from vsctl.cli.main import main
 from vsctl.config import load_config
 from vsctl.errors import AnalysisError
 from vsctl.logio import read_log
 from vsctl.sim.trial import simulate_to_file
 
 TRUTH = load_config().friction
-
-
-def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exit_info:
-        main(args)
-    out = capsys.readouterr()
-    return int(exit_info.value.code or 0), out.out, out.err
 
 
 def rel(a: float, b: float) -> float:

@@ -6,21 +6,14 @@ import numpy as np
 import orjson
 import pytest
 
+from tests.helpers import run
 from vsctl.analysis.tracking import tracking_summary
-from vsctl.cli.main import main
 from vsctl.errors import LogError
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.replay import open_loop, replay_config
 from vsctl.samples import EncoderSample, TorqueSample
-
-
-def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exit_info:
-        main(args)
-    out = capsys.readouterr()
-    return int(exit_info.value.code or 0), out.out, out.err
 
 
 def test_open_loop_reproduces_every_logged_torque(paper_log, capsys):

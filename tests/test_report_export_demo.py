@@ -3,19 +3,11 @@
 from pathlib import Path
 
 import pandas as pd
-import pytest
 from pypdf import PdfReader
 
-from vsctl.cli.main import main
+from tests.helpers import run
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
-
-
-def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exit_info:
-        main(args)
-    out = capsys.readouterr()
-    return int(exit_info.value.code or 0), out.out, out.err
 
 
 def pdf_text(path: Path) -> list[str]:
@@ -29,7 +21,7 @@ def test_report_of_two_trials_has_every_page(paper_log, paper_log_sosm, tmp_path
     assert code == 0, err
     pages = pdf_text(out)
     titles = ["Trial summary", "Image plane", "Pixel error", "Joints", "Torques and velocity",
-              "Controller internals"]
+              "Controller internals", "Sliding condition"]
     assert len(pages) == len(titles)
     for page, title in zip(pages, titles, strict=True):
         assert title in page

@@ -5,19 +5,12 @@ import math
 import orjson
 import pytest
 
+from tests.helpers import run
 from vsctl.analysis.camera_fit import fit_camera
 from vsctl.analysis.sliding import check_sliding
-from vsctl.cli.main import main
 from vsctl.config import load_config
 from vsctl.logio import read_log
 from vsctl.sim.trial import simulate_to_file
-
-
-def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exit_info:
-        main(args)
-    out = capsys.readouterr()
-    return int(exit_info.value.code or 0), out.out, out.err
 
 
 @pytest.fixture(scope="module")

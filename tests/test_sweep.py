@@ -14,20 +14,13 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from vsctl.cli.main import main
+from tests.helpers import run
 from vsctl.errors import ConfigError
 from vsctl.sweep.spec import load_spec
 
 VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
 DASK = str(Path(sys.executable).parent / "dask")
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "sweep-small.toml"
-
-
-def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exit_info:
-        main(args)
-    out = capsys.readouterr()
-    return int(exit_info.value.code or 0), out.out, out.err
 
 
 def spec_file(tmp: Path, body: str) -> Path:

@@ -1,9 +1,9 @@
 """The demo: the main job end to end on the built-in simulated rig.
 
 Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
-show it reproduces the firmware, records a friction sweep and pre-sliding ramps and identifies
-the friction from them, and writes one comparison report. Everything goes into a new folder
-``<out>/demo-<time>/`` so nothing earlier is overwritten.
+show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
+and pre-sliding ramps and identifies the friction from them, and writes one comparison report.
+Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten.
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ from typing import Any
 
 from vsctl.analysis.friction import identify
 from vsctl.analysis.friction_toml import friction_fragment
+from vsctl.analysis.sliding import check_sliding
 from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.config.load import load_config
 from vsctl.errors import VsctlError
@@ -64,6 +65,14 @@ def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
          f"{max(rep.tau_max_abs_error):.1e} N·m — "
          + ("reproduces the firmware" if rep.divergence is None else
             f"diverges at tick {rep.divergence.tick}"))
+    sl = check_sliding(log)
+    results["sliding"] = sl.as_dict()
+    echo(f"  checked the sliding condition: camera fitted to {sl.camera.residual_rms_px:.2f} px "
+         f"(α {sl.camera.alpha:.1f} px/m, θ {sl.camera.theta:.4f} rad, latency "
+         f"{1e3 * sl.camera.latency_s:.1f} ms); ε4 p99 {sl.eps4_p99[0]:.0f} / "
+         f"{sl.eps4_p99[1]:.0f} px/s² against γs2 {sl.gamma_s2[0]:g} → "
+         + ("holds" if sl.holds else f"does not hold (in the boundary layer "
+                                      f"{100 * sl.sliding_fraction:.0f} % of the time)"))
     sweep = folder / "friction-sweep.mcap"
     pre = folder / "presliding.mcap"
     config = load_config()

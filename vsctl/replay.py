@@ -219,9 +219,7 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
                      dac_code(dac, 1, saturate(float(demand[k, 1]), config.robot.tau_max[1])))
             rows.append((t, S.TOPIC_TORQUE, _sample_obj(TorqueSample(
                 k, t, sent, out.tau, codes))))
-            rows.append((t, S.TOPIC_STATE, _sample_obj(ControllerStateSample(
-                k, t, out.mode, out.xsd, out.xsd_dot, out.xs_hat, out.xs_dot_hat, out.s_sdelta,
-                out.sq_hat, out.xr_dot, out.theta_hat))))
+            rows.append((t, S.TOPIC_STATE, _sample_obj(sosm.state_sample(out, k, t))))
         rows.sort(key=lambda r: r[0])
         for t, topic, obj in rows:
             writer.write_message(topic, t, obj)

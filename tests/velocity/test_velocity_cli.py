@@ -7,8 +7,8 @@ import orjson
 import pandas as pd
 import pytest
 
+from tests.helpers import run
 from vsctl.analysis.velocity import compare
-from vsctl.cli.main import main
 from vsctl.logio import read_log
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.samples import EncoderSample, TorqueSample
@@ -42,13 +42,6 @@ def rig_style_log(path: Path, n: int = 3000, nan_at: int | None = None,
 
     write_trial(path, samples(), TrialMetadata("pd-hold", "rig", "lab", RIG_CONFIG))
     return path
-
-
-def run(args: list[str], capsys) -> tuple[int, str, str]:  # type: ignore[no-untyped-def]
-    with pytest.raises(SystemExit) as exit_info:
-        main(args)
-    out = capsys.readouterr()
-    return int(exit_info.value.code or 0), out.out, out.err
 
 
 def test_rig_method_reproduces_logged_qd_of_a_simulated_log(short_log, capsys):

@@ -31,6 +31,7 @@ from typing import NamedTuple
 from vsctl.config.schema import RigConfig, n_rigid_parameters
 from vsctl.control.trajectory import Circle, cartesian, circle_from_config, desired_image
 from vsctl.models.arm import forward_kinematics, inverse_kinematics, regressor
+from vsctl.samples import ControllerStateSample
 
 Vec2 = tuple[float, float]
 ZERO: Vec2 = (0.0, 0.0)
@@ -99,6 +100,11 @@ class ControllerOutput(NamedTuple):
     sq_hat: Vec2
     xr_dot: Vec2
     theta_hat: tuple[float, ...]
+
+
+def state_sample(out: ControllerOutput, tick: int, t: float) -> ControllerStateSample:
+    """The ``/controller/state`` record of a tick's output (every field but the torque)."""
+    return ControllerStateSample(tick, t, *out[1:])
 
 
 def controller_params(config: RigConfig) -> ControllerParams:

@@ -68,10 +68,7 @@ class VisualServo(TrialController):
     def step(self, k: int, t: float, q: Vec2, qd: Vec2, frame: sosm.FrameInput | None
              ) -> tuple[Vec2, ControllerStateSample | None, list[Event]]:
         out, self.state = sosm.step(self.params, self.state, t, q, qd, frame)
-        sample = ControllerStateSample(k, t, out.mode, out.xsd, out.xsd_dot, out.xs_hat,
-                                       out.xs_dot_hat, out.s_sdelta, out.sq_hat, out.xr_dot,
-                                       out.theta_hat)
-        return out.tau, sample, []
+        return out.tau, sosm.state_sample(out, k, t), []
 
 
 def _pid_gains(config: RigConfig) -> ex.PidGains:

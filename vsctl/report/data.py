@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 
 from vsctl.analysis.friction import FrictionResult, identify
 from vsctl.analysis.info import LogInfo, log_info
+from vsctl.analysis.sliding import SlidingCheck, check_sliding
 from vsctl.analysis.tracking import PixelErrors, TrackingSummary, pixel_errors, tracking_summary
 from vsctl.analysis.velocity import BEST, encoder_data, estimate
 from vsctl.control.trajectory import circle_from_config, desired_image_array
@@ -57,6 +58,7 @@ class TrialReport:
     joints: JointSeries | None = None
     internals: ControllerSeries | None = None
     friction: FrictionResult | None = None
+    sliding: SlidingCheck | None = None
     notes: list[str] = field(default_factory=list)
 
     @property
@@ -130,6 +132,11 @@ def trial_report(log: TrialLog, label: str) -> TrialReport:
             np.asarray(st["t"], dtype=np.float64), np.asarray(st["s_sdelta"], dtype=np.float64),
             np.asarray(st["sq_hat"], dtype=np.float64),
             np.asarray(st["theta_hat"], dtype=np.float64), (float(g2[0]), float(g2[1])))
+    if rep.internals is not None and servo:
+        try:
+            rep.sliding = check_sliding(log)
+        except VsctlError as err:
+            rep.notes.append(f"no sliding-check page: {err}")
     if log.experiment == "friction-sweep":
         try:
             rep.friction = identify([log])

@@ -244,6 +244,30 @@ def internals_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
     plt.close(fig)
 
 
+def sliding_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
+    fig = _page("Sliding condition", "ε4 (the term γs2·sign(Ssδ) must dominate, equivalent-"
+                "control view, docs/sliding.md) against γs2, per image axis")
+    axes = fig.subplots(2, 1, sharex=True)
+    for i, r in enumerate(reps):
+        sc = r.sliding
+        if sc is None:
+            continue
+        for k in range(2):
+            ax = axes[k]
+            ax.plot(*decimate(sc.t, np.abs(sc.eps4[:, k])), color=COLORS[i], lw=0.7,
+                    label=f"{r.label}: |ε4| (p99 {sc.eps4_p99[k]:.0f})")
+            ax.axhline(sc.gamma_s2[k], color=COLORS[i], ls="--",
+                       label=f"{r.label}: γs2 = {sc.gamma_s2[k]:g}"
+                             f" ({'holds' if sc.holds else 'does not hold'})")
+            ax.set_ylabel(f"{'uv'[k]} axis (px/s²)")
+            ax.set_yscale("symlog", linthresh=1.0)
+    axes[1].set_xlabel("t (s)")
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].legend(loc="upper right", fontsize=8)
+    pdf.savefig(fig)  # type: ignore[no-untyped-call]
+    plt.close(fig)
+
+
 def _stribeck(v: NDArray[np.float64], fc: float, fs: float, vs: float, s2: float
               ) -> NDArray[np.float64]:
     return np.asarray(np.sign(v) * (fc + (fs - fc) * np.exp(-((v / vs) ** 2))) + s2 * v)
@@ -303,6 +327,9 @@ def write_pdf(path: Path, reps: list[TrialReport]) -> list[str]:
         if any(r.internals is not None for r in reps):
             internals_page(pdf, reps)
             titles.append("Controller internals")
+        if any(r.sliding is not None for r in reps):
+            sliding_page(pdf, reps)
+            titles.append("Sliding condition")
         for r in reps:
             if r.friction is not None:
                 friction_page(pdf, r)
