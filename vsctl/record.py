@@ -20,6 +20,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import orjson
+
 from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
 from vsctl.control.trajectory import circle_from_config, desired_image
@@ -31,7 +33,7 @@ from vsctl.outputs import check_output
 from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 from vsctl.riglink.server import SimRigDaemon
-from vsctl.samples import Event, PixelSample
+from vsctl.samples import Event
 
 TOPIC_OF = {P.STREAM_ENCODER: S.TOPIC_ENCODER, P.STREAM_TORQUE: S.TOPIC_TORQUE,
             P.STREAM_CAMERA: S.TOPIC_CAMERA, P.STREAM_STATE: S.TOPIC_STATE,
@@ -126,7 +128,8 @@ class Recorder:
 
     # --- callbacks from the client -------------------------------------------------------
 
-    def _on_data(self, stream: int, seq: int, sample: Any) -> None:
+    def _on_data(self, stream: int, seq: int, t: float, obj: dict[str, Any],
+                 raw: bytes | None) -> None:
         expected = self.expected.get(stream, 0)
         if seq < expected:
             return  # already written (overlap of a resume)
@@ -139,16 +142,18 @@ class Recorder:
                                   "last": seq - 1})
         self.expected[stream] = seq + 1
         assert self.writer is not None
-        topic, t, obj = sample_message(sample)
-        if stream == P.STREAM_EVENTS:
-            self.writer.write_message(topic, t, obj, log_time_ns=time.time_ns())
-        else:
-            self.writer.write_message(topic, t, obj, log_time_ns=time.time_ns(), sequence=seq)
+        topic = TOPIC_OF[stream]
+        data = raw if raw is not None else orjson.dumps(obj)
+        # events are renumbered: the recorder adds its own to the same channel
+        self.writer.write_raw(topic, t, data, log_time_ns=time.time_ns(),
+                              sequence=None if stream == P.STREAM_EVENTS else seq)
         self.samples += 1
-        self.rig_time = max(self.rig_time, t)
-        if isinstance(sample, PixelSample) and sample.valid and self._circle is not None:
-            xsd, _, _ = desired_image(self._circle, sample.t)
-            self.last_pixel_error = math.hypot(sample.xs[0] - xsd[0], sample.xs[1] - xsd[1])
+        if t > self.rig_time:
+            self.rig_time = t
+        if stream == P.STREAM_CAMERA and obj["valid"] and self._circle is not None:
+            xsd, _, _ = desired_image(self._circle, t)
+            xs = obj["xs"]
+            self.last_pixel_error = math.hypot(xs[0] - xsd[0], xs[1] - xsd[1])
 
     def _on_control(self, msg: dict[str, Any]) -> None:
         if msg.get("type") == "trial-finished":

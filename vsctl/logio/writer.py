@@ -14,10 +14,10 @@ from pathlib import Path
 from typing import IO, Any
 
 import orjson
-from mcap.writer import CompressionType, Writer
 
 from vsctl import __version__
 from vsctl.logio import schemas as S
+from vsctl.logio.mcap_sink import McapSink
 from vsctl.samples import (
     ControllerStateSample,
     EncoderSample,
@@ -99,8 +99,7 @@ class LogWriter:
                                             S.TOPIC_STATE, S.TOPIC_EVENTS),
                  flush_interval_s: float = 0.1) -> None:
         self._stream = stream
-        self._mcap = Writer(stream, compression=CompressionType.ZSTD)
-        self._mcap.start(profile="", library=f"vsctl {__version__}")
+        self._mcap = McapSink(stream, profile="", library=f"vsctl {__version__}")
         self._t0_ns = metadata.started_at_ns or time.time_ns()
         self._metadata = metadata
         self._mcap.add_metadata(S.TRIAL_METADATA, metadata.record(self._t0_ns))
@@ -119,7 +118,7 @@ class LogWriter:
         self._flush_every = flush_interval_s
         self._next_flush = flush_interval_s
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
-        self._mcap.flush()  # type: ignore[no-untyped-call]
+        self._mcap.flush()
 
     @property
     def t0_ns(self) -> int:
@@ -133,6 +132,11 @@ class LogWriter:
                       log_time_ns: int | None = None, sequence: int | None = None) -> None:
         """Write one message; ``sequence`` defaults to the channel's next counter (pass the
         rig's own sequence when samples may have been lost)."""
+        self.write_raw(topic, t, orjson.dumps(obj), log_time_ns, sequence)
+
+    def write_raw(self, topic: str, t: float, data: bytes, log_time_ns: int | None = None,
+                  sequence: int | None = None) -> None:
+        """Write one message whose JSON is already encoded (``data``)."""
         channel = self._channels.get(topic)
         if channel is None:
             raise KeyError(f"topic {topic} was not registered with this writer")
@@ -140,14 +144,14 @@ class LogWriter:
         seq = self._seq[topic] if sequence is None else sequence
         self._seq[topic] = seq + 1
         self._mcap.add_message(channel, log_time=publish if log_time_ns is None else log_time_ns,
-                               data=orjson.dumps(obj), publish_time=publish, sequence=seq)
+                               data=data, publish_time=publish, sequence=seq)
         self.counts[topic] += 1
         if t >= self._next_flush:
-            self._mcap.flush()  # type: ignore[no-untyped-call]
+            self._mcap.flush()
             self._next_flush = t + self._flush_every
 
     def finish(self) -> None:
-        self._mcap.finish()  # type: ignore[no-untyped-call]
+        self._mcap.finish()
         self._stream.flush()
 
 

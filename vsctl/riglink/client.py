@@ -14,7 +14,8 @@ import orjson
 from vsctl import __version__
 from vsctl.riglink import protocol as P
 
-OnData = Callable[[int, int, Any], None]  # stream, seq, sample
+OnData = Callable[[int, int, float, dict[str, Any], bytes | None], None]
+# stream, seq, rig time, the sample as a JSON object, its JSON bytes if the frame carried JSON
 OnControl = Callable[[dict[str, Any]], None]
 
 
@@ -93,8 +94,7 @@ class RigClient:
                      str(hello.get("server", "")))
 
     def _data(self, kind: int, payload: bytes) -> None:
-        stream, seq, sample = P.decode_sample(kind, payload)
-        self.on_data(stream, seq, sample)
+        self.on_data(*P.decode_record(kind, payload))
 
     def request(self, msg: dict[str, Any], timeout_s: float = 5.0) -> dict[str, Any]:
         """Send a command and wait for its reply; data and other messages meanwhile are
@@ -129,6 +129,6 @@ class RigClient:
                 self.on_control(dict(orjson.loads(payload)))
             else:
                 self._data(kind, payload)
-            if len(self.framer.buffer) < 5:
+            if self.framer.buffered < 5:
                 break
             got = self.framer.recv()

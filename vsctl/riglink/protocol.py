@@ -107,6 +107,34 @@ def _pair(v: list[float | None]) -> tuple[float, float]:
     return (math.nan if v[0] is None else float(v[0]), math.nan if v[1] is None else float(v[1]))
 
 
+def decode_record(kind: int, payload: bytes) -> tuple[int, int, float, dict[str, Any],
+                                                      bytes | None]:
+    """The recorder's fast path: (stream, seq, rig time, JSON object, its JSON bytes when the
+    frame already carried JSON — written to the log as they are)."""
+    try:
+        stream, seq = _SAMPLE_HEAD.unpack_from(payload)
+        if kind == KIND_JSON:
+            raw = payload[_SAMPLE_HEAD.size:]
+            obj = orjson.loads(raw)
+            return stream, seq, float(obj["t"]), obj, raw
+        if kind == KIND_BINARY:
+            if stream == STREAM_ENCODER:
+                k, t, c1, c2, q1, q2, w1, w2 = _ENCODER.unpack_from(payload, _SAMPLE_HEAD.size)
+                return stream, seq, t, {"tick": k, "t": t, "counts": [c1, c2], "q": [q1, q2],
+                                        "qd": [w1, w2]}, None
+            if stream == STREAM_TORQUE:
+                k, t, a1, a2, d1, d2, e1, e2 = _TORQUE.unpack_from(payload, _SAMPLE_HEAD.size)
+                return stream, seq, t, {"tick": k, "t": t, "tau": [a1, a2],
+                                        "tau_demand": [d1, d2], "dac": [e1, e2]}, None
+            if stream == STREAM_CAMERA:
+                f, t, k, u, v, valid = _CAMERA.unpack_from(payload, _SAMPLE_HEAD.size)
+                return stream, seq, t, {"frame": f, "t": t, "tick": k, "xs": [u, v],
+                                        "valid": bool(valid)}, None
+    except (struct.error, orjson.JSONDecodeError, KeyError, TypeError, ValueError) as err:
+        raise ProtocolError(f"malformed data frame ({type(err).__name__})") from None
+    raise ProtocolError(f"unknown data stream {stream} in a kind-{kind} frame")
+
+
 def decode_sample(kind: int, payload: bytes) -> tuple[int, int, Sample]:
     """(stream, sequence, sample) of a data frame."""
     try:
@@ -173,10 +201,15 @@ def is_loopback(host: str) -> bool:
 class BlockingFramer:
     sock: socket.socket
     buffer: bytearray
+    pos: int = 0  # start of the unread bytes in ``buffer``
 
     @staticmethod
     def over(sock: socket.socket) -> BlockingFramer:
         return BlockingFramer(sock, bytearray())
+
+    @property
+    def buffered(self) -> int:
+        return len(self.buffer) - self.pos
 
     def send(self, data: bytes) -> None:
         try:
@@ -188,15 +221,18 @@ class BlockingFramer:
     def recv(self) -> tuple[int, bytes] | None:
         """One frame, or None if the socket timed out before a whole frame arrived."""
         while True:
-            if len(self.buffer) >= _HEAD.size:
-                length, kind = _HEAD.unpack_from(self.buffer)
+            if len(self.buffer) - self.pos >= _HEAD.size:
+                length, kind = _HEAD.unpack_from(self.buffer, self.pos)
                 if not 1 <= length <= MAX_FRAME:
                     raise ProtocolError(f"bad frame length {length}")
-                total = 4 + length
-                if len(self.buffer) >= total:
-                    payload = bytes(self.buffer[_HEAD.size:total])
-                    del self.buffer[:total]
+                end = self.pos + 4 + length
+                if len(self.buffer) >= end:
+                    payload = bytes(self.buffer[self.pos + _HEAD.size:end])
+                    self.pos = end
                     return kind, payload
+            if self.pos:
+                del self.buffer[:self.pos]  # compact only when more bytes are needed
+                self.pos = 0
             try:
                 chunk = self.sock.recv(1 << 16)
             except TimeoutError:

@@ -1,0 +1,207 @@
+"""A chunked MCAP writer with a fast message path.
+
+The ``mcap`` package's ``Writer`` builds a record object and a byte stream per message (≈ 6 µs);
+a 1 kHz trial has ~120 000 messages. Here message records are packed straight into the open
+chunk with one ``struct.pack``; every structural record (header, schemas, channels, metadata,
+attachments, chunks, message indexes, statistics, summary, footer) is serialised by the ``mcap``
+package's own record classes, so the file layout is the library's. Schemas and channels are
+written in the data section before the first chunk (so a torn file keeps them) and repeated in
+the summary. Tests read every file back with ``mcap``'s readers.
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections import defaultdict
+from typing import IO
+
+import zstandard
+from mcap.data_stream import RecordBuilder
+from mcap.opcode import Opcode
+from mcap.records import (
+    Attachment,
+    AttachmentIndex,
+    Channel,
+    Chunk,
+    ChunkIndex,
+    DataEnd,
+    Footer,
+    Header,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Statistics,
+    SummaryOffset,
+)
+
+MAGIC = b"\x89MCAP0\r\n"
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+
+
+class McapSink:
+    def __init__(self, stream: IO[bytes], *, profile: str, library: str) -> None:
+        self._stream = stream
+        self._rb = RecordBuilder()
+        stream.write(MAGIC)
+        Header(profile=profile, library=library).write(self._rb)
+        self._schemas: dict[int, Schema] = {}
+        self._channels: dict[int, Channel] = {}
+        self._chunk = bytearray()
+        self._index: dict[int, list[tuple[int, int]]] = defaultdict(list)
+        self._chunk_start = self._chunk_end = 0
+        self._chunk_indexes: list[ChunkIndex] = []
+        self._attachment_indexes: list[AttachmentIndex] = []
+        self._metadata_indexes: list[MetadataIndex] = []
+        self._counts: dict[int, int] = defaultdict(int)
+        self._message_count = 0
+        self._start_time = self._end_time = 0
+        self._flush_records()
+
+    def _flush_records(self) -> None:
+        self._stream.write(self._rb.end())  # type: ignore[no-untyped-call]
+
+    # --- structure ---------------------------------------------------------------------
+
+    def register_schema(self, name: str, encoding: str, data: bytes) -> int:
+        sid = len(self._schemas) + 1
+        schema = Schema(id=sid, name=name, encoding=encoding, data=data)
+        self._schemas[sid] = schema
+        schema.write(self._rb)
+        self._flush_records()
+        return sid
+
+    def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
+        cid = len(self._channels)
+        channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
+                          schema_id=schema_id, metadata={})
+        self._channels[cid] = channel
+        channel.write(self._rb)
+        self._flush_records()
+        return cid
+
+    def add_metadata(self, name: str, data: dict[str, str]) -> None:
+        self.flush()
+        offset = self._stream.tell()
+        Metadata(name=name, metadata=data).write(self._rb)
+        length = self._rb.count
+        self._flush_records()
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+
+    def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str,
+                       data: bytes) -> None:
+        self.flush()
+        offset = self._stream.tell()
+        Attachment(create_time=create_time, log_time=log_time, name=name,
+                   media_type=media_type, data=data).write(self._rb)
+        length = self._rb.count
+        self._flush_records()
+        self._attachment_indexes.append(AttachmentIndex(
+            offset=offset, length=length, create_time=create_time, log_time=log_time,
+            data_size=len(data), name=name, media_type=media_type))
+
+    # --- messages ------------------------------------------------------------------------
+
+    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                    sequence: int) -> None:
+        chunk = self._chunk
+        if not chunk:
+            self._chunk_start = self._chunk_end = log_time
+        elif log_time < self._chunk_start:
+            self._chunk_start = log_time
+        if log_time > self._chunk_end:
+            self._chunk_end = log_time
+        self._index[channel_id].append((log_time, len(chunk)))
+        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence,
+                                    log_time, publish_time)
+        chunk += data
+        self._counts[channel_id] += 1
+        if self._message_count == 0:
+            self._start_time = self._end_time = log_time
+        self._message_count += 1
+        if log_time < self._start_time:
+            self._start_time = log_time
+        if log_time > self._end_time:
+            self._end_time = log_time
+
+    def flush(self) -> None:
+        """End the open chunk (if it has messages), write it and its indexes, flush the
+        stream."""
+        if self._chunk:
+            raw = bytes(self._chunk)
+            compressed = zstandard.compress(raw)
+            chunk = Chunk(compression="zstd", data=compressed,
+                          message_start_time=self._chunk_start,
+                          message_end_time=self._chunk_end,
+                          uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
+            start = self._stream.tell()
+            chunk.write(self._rb)
+            chunk_length = self._rb.count
+            self._flush_records()
+            index_start = self._stream.tell()
+            offsets = {}
+            parts = []
+            pos = index_start
+            for cid, records in self._index.items():
+                offsets[cid] = pos
+                flat = [x for pair in records for x in pair]
+                n = len(records)
+                # a Message Index record (opcode 0x07): channel, byte length, (time, offset)s
+                part = struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid,
+                                   16 * n, *flat)
+                parts.append(part)
+                pos += len(part)
+            index_length = pos - index_start
+            self._stream.write(b"".join(parts))
+            self._chunk_indexes.append(ChunkIndex(
+                message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+                chunk_start_offset=start, chunk_length=chunk_length,
+                message_index_offsets=offsets, message_index_length=index_length,
+                compression="zstd", compressed_size=len(compressed),
+                uncompressed_size=len(raw)))
+            self._chunk = bytearray()
+            self._index = defaultdict(list)
+        self._stream.flush()
+
+    def finish(self) -> None:
+        """Write the last chunk, the summary section and the footer."""
+        self.flush()
+        DataEnd(data_section_crc=0).write(self._rb)
+        self._flush_records()
+        summary_start = self._stream.tell()
+        sb = RecordBuilder()
+        groups: list[SummaryOffset] = []
+
+        def group(opcode: Opcode, records: list[object]) -> None:
+            begin = sb.count
+            for record in records:
+                record.write(sb)  # type: ignore[attr-defined]
+            if records:
+                groups.append(SummaryOffset(group_opcode=opcode,
+                                            group_start=summary_start + begin,
+                                            group_length=sb.count - begin))
+
+        group(Opcode.SCHEMA, list(self._schemas.values()))
+        group(Opcode.CHANNEL, list(self._channels.values()))
+        group(Opcode.STATISTICS, [Statistics(
+            message_count=self._message_count, schema_count=len(self._schemas),
+            channel_count=len(self._channels), attachment_count=len(self._attachment_indexes),
+            metadata_count=len(self._metadata_indexes), chunk_count=len(self._chunk_indexes),
+            message_start_time=self._start_time, message_end_time=self._end_time,
+            channel_message_counts=dict(self._counts))])
+        group(Opcode.CHUNK_INDEX, list(self._chunk_indexes))
+        group(Opcode.ATTACHMENT_INDEX, list(self._attachment_indexes))
+        group(Opcode.METADATA_INDEX, list(self._metadata_indexes))
+        summary_offset_start = summary_start + sb.count
+        for offset in groups:
+            offset.write(sb)
+        summary = sb.end()  # type: ignore[no-untyped-call]
+        crc = zlib.crc32(summary)
+        crc = zlib.crc32(struct.pack("<BQQQ", Opcode.FOOTER, 20, summary_start,
+                                     summary_offset_start), crc)
+        self._stream.write(summary)
+        Footer(summary_start=summary_start, summary_offset_start=summary_offset_start,
+               summary_crc=crc).write(self._rb)
+        self._flush_records()
+        self._stream.write(MAGIC)
+        self._stream.flush()
