@@ -44,6 +44,7 @@ def main() -> None:
     rng = np.random.default_rng(int(sys.argv[2]) if len(sys.argv) > 2 else 7)
     errors: dict[str, list[float]] = {k: [] for k in ("fc", "fs", "vs", "sigma2", "sigma0")}
     s0_identified = s0_bounds = s0_bad_bounds = failures = 0
+    s0_small_identified = 0  # identified although the true pre-sliding is < 5 counts
     with tempfile.TemporaryDirectory() as tmp:
         for case in range(n):
             truth = draw(rng)
@@ -64,9 +65,12 @@ def main() -> None:
                 for key in ("fc", "fs", "vs", "sigma2"):
                     errors[key].append(abs(j.params[key].value / truth[key][i] - 1))
                 s0 = j.params["sigma0"]
-                if s0.status == "identified":
+                true_counts = truth["fs"][i] / truth["sigma0"][i] / DELTA
+                if s0.status == "identified" and true_counts >= 5:
                     s0_identified += 1
                     errors["sigma0"].append(abs(s0.value / truth["sigma0"][i] - 1))
+                elif s0.status == "identified":
+                    s0_small_identified += 1
                 elif s0.status == "bound":
                     s0_bounds += 1
                     s0_bad_bounds += int(s0.value > truth["sigma0"][i])
@@ -77,7 +81,8 @@ def main() -> None:
         if errs:
             print(f"{key:<10} {100 * np.median(errs):11.2f}% {100 * np.max(errs):11.2f}% "
                   f"{len(errs):6d}")
-    print(f"σ0: identified {s0_identified}, bound {s0_bounds} "
+    print(f"σ0: identified {s0_identified} with ≥ 5 counts of true pre-sliding (errors above), "
+          f"{s0_small_identified} identified with < 5, bound {s0_bounds} "
           f"(bounds above the truth: {s0_bad_bounds})")
 
 

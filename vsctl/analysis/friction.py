@@ -308,7 +308,6 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
     The model (:func:`presliding_displacement`) predicts x = x0 + X(τ)/σ0 from the logged
     torque; x0 and 1/σ0 follow by linear least squares against the quantised angle. It does
     not depend on σ1 or the inertia (the ramps are slow), which these data cannot give."""
-    fs_nm = fit.params["fs"].value
     windows = [np.nonzero((d.t >= t0) & (d.t < t1))[0] for t0, t1 in ramps]
     windows = [w for w in windows if len(w) > 100]
     if not windows:
@@ -318,6 +317,9 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
         return
     span = max(float(np.ptp(d.q[w, joint])) / d.delta for w in windows)
     peak = max(float(np.max(np.abs(d.tau[w, joint]))) for w in windows)
+    # the joint stayed stuck under the ramps, so Fs exceeds their peak: a bound the data give
+    # even when the sweep's Fs is biased low (the model diverges as τ → Fs)
+    fs_nm = max(fit.params["fs"].value, peak / 0.95)
     if span < MIN_PRESLIDING_COUNTS:
         bound = peak / ((span + 1.0) * d.delta)
         fit.params["sigma0"] = Estimate(bound, None, "bound")
@@ -347,6 +349,15 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
                             "angle does not follow the torque ramps)")
     s0 = 1.0 / inv_s0
     stderr = math.sqrt(max(float(cov[0, 0]), 0.0)) * s0**2
+    deflection = fs_nm / s0 / d.delta  # pre-sliding span Fs/σ0 in counts
+    if deflection < MIN_PRESLIDING_COUNTS:
+        bound = peak / ((span + 1.0) * d.delta)
+        fit.params["sigma0"] = Estimate(bound, None, "bound")
+        fit.warnings.append(f"σ0 not identified: the fitted pre-sliding span Fs/σ0 is "
+                            f"{deflection:.1f} encoder counts (< {MIN_PRESLIDING_COUNTS}; the "
+                            f"rest of the motion was creep); the data support σ0 ≥ {bound:.4g} "
+                            "N·m/rad")
+        return
     fit.params["sigma0"] = Estimate(s0, stderr, "identified")
 
 
