@@ -155,8 +155,3 @@ def reversal_errors(log: TrialLog, window_s: float = 0.5) -> ReversalErrors:
             peaks.append(float(pe.norm[here].max()))
     return ReversalErrors(len(reversals), _rms(pe.norm[near]),
                           float(np.mean(peaks)) if peaks else float("nan"))
-
-
-def reversal_rms(log: TrialLog, window_s: float = 0.5) -> float:
-    """RMS pixel error over frames within ±window_s of any joint velocity reversal."""
-    return reversal_errors(log, window_s).rms_px

@@ -6,7 +6,7 @@ from vsctl.config.load import (
     default_config_text,
     load_config,
 )
-from vsctl.config.schema import RigConfig, n_parameters, n_rigid_parameters
+from vsctl.config.schema import RigConfig, n_rigid_parameters
 
 __all__ = [
     "RigConfig",
@@ -14,6 +14,5 @@ __all__ = [
     "config_to_table",
     "default_config_text",
     "load_config",
-    "n_parameters",
     "n_rigid_parameters",
 ]

@@ -258,8 +258,3 @@ def _check_consistency(c: RigConfig) -> None:
 def n_rigid_parameters(plane: str) -> int:
     """Number of rigid-body parameters θb of the planar two-link regressor."""
     return 3 if plane == "horizontal" else 5
-
-
-def n_parameters(plane: str, kind: str) -> int:
-    """Number of adapted parameters Θ of a controller (eq. 26 / 44)."""
-    return n_rigid_parameters(plane) + (4 if kind == "sosm-friction" else 0)

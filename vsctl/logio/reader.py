@@ -330,20 +330,6 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLo
                     channels, raw.complete, raw.damage)
 
 
-def finite_or_fail(path: Path, topic: str, name: str, values: NDArray[Any]) -> None:
-    """Refuse NaN or infinite samples in a numeric field with one clear line."""
-    bad = ~np.isfinite(values)
-    if bad.any():
-        idx = int(np.argwhere(bad)[0][0])
-        raise LogError(f"{path}: {topic} field {name} has a non-finite value at sample {idx} "
-                       f"({int(bad.any(axis=-1).sum()) if bad.ndim > 1 else int(bad.sum())} "
-                       "samples in all)")
-
-
-def topic_counts(log: TrialLog) -> dict[str, int]:
-    return {t: len(c) for t, c in log.channels.items()}
-
-
 def group_events(events: list[dict[str, Any]]) -> dict[str, int]:
     out: dict[str, int] = defaultdict(int)
     for e in events:

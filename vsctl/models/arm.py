@@ -137,13 +137,3 @@ def inverse_kinematics(l1: float, l2: float, x: Vec2, elbow: float = 1.0) -> Vec
 
 def mat_vec(m: Mat2, v: Vec2) -> Vec2:
     return (m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1])
-
-
-def mat_mul(a: Mat2, b: Mat2) -> Mat2:
-    return ((a[0][0] * b[0][0] + a[0][1] * b[1][0], a[0][0] * b[0][1] + a[0][1] * b[1][1]),
-            (a[1][0] * b[0][0] + a[1][1] * b[1][0], a[1][0] * b[0][1] + a[1][1] * b[1][1]))
-
-
-def mat_inv(m: Mat2) -> Mat2:
-    det = m[0][0] * m[1][1] - m[0][1] * m[1][0]
-    return ((m[1][1] / det, -m[0][1] / det), (-m[1][0] / det, m[0][0] / det))

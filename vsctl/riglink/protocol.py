@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import hashlib
 import hmac
-import math
 import secrets
 import socket
 import struct
@@ -102,11 +101,6 @@ def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
     return frame(KIND_JSON, head + orjson.dumps(body))
 
 
-def _pair(v: list[float | None]) -> tuple[float, float]:
-    """A JSON pair; null (how JSON carries NaN) becomes NaN."""
-    return (math.nan if v[0] is None else float(v[0]), math.nan if v[1] is None else float(v[1]))
-
-
 def decode_record(kind: int, payload: bytes) -> tuple[int, int, float, dict[str, Any],
                                                       bytes | None]:
     """The recorder's fast path: (stream, seq, rig time, JSON object, its JSON bytes when the
@@ -131,39 +125,6 @@ def decode_record(kind: int, payload: bytes) -> tuple[int, int, float, dict[str,
                 return stream, seq, t, {"frame": f, "t": t, "tick": k, "xs": [u, v],
                                         "valid": bool(valid)}, None
     except (struct.error, orjson.JSONDecodeError, KeyError, TypeError, ValueError) as err:
-        raise ProtocolError(f"malformed data frame ({type(err).__name__})") from None
-    raise ProtocolError(f"unknown data stream {stream} in a kind-{kind} frame")
-
-
-def decode_sample(kind: int, payload: bytes) -> tuple[int, int, Sample]:
-    """(stream, sequence, sample) of a data frame."""
-    try:
-        stream, seq = _SAMPLE_HEAD.unpack_from(payload)
-        body = payload[_SAMPLE_HEAD.size:]
-        if kind == KIND_BINARY:
-            if stream == STREAM_ENCODER:
-                k, t, c1, c2, q1, q2, w1, w2 = _ENCODER.unpack(body)
-                return stream, seq, EncoderSample(k, t, (c1, c2), (q1, q2), (w1, w2))
-            if stream == STREAM_TORQUE:
-                k, t, a1, a2, d1, d2, e1, e2 = _TORQUE.unpack(body)
-                return stream, seq, TorqueSample(k, t, (a1, a2), (d1, d2), (e1, e2))
-            if stream == STREAM_CAMERA:
-                f, t, k, u, v, valid = _CAMERA.unpack(body)
-                return stream, seq, PixelSample(f, t, k, (u, v), bool(valid))
-        elif kind == KIND_JSON:
-            d = orjson.loads(body)
-            if stream == STREAM_STATE:
-                pairs = {k: _pair(d[k]) for k in (
-                    "xsd", "xsd_dot", "xs_hat", "xs_dot_hat", "s_sdelta", "sq_hat", "xr_dot")}
-                return stream, seq, ControllerStateSample(
-                    d["tick"], d["t"], d["mode"], theta_hat=tuple(d["theta_hat"]), **pairs)
-            if stream == STREAM_EVENTS:
-                return stream, seq, Event(d["t"], d["level"], d["code"], d["text"],
-                                          d.get("data"))
-            if stream == STREAM_TRUTH:
-                q, qd, z, xs = (_pair(d[k]) for k in ("q", "qd", "z", "xs"))
-                return stream, seq, TruthSample(d["tick"], d["t"], q, qd, z, xs)
-    except (struct.error, orjson.JSONDecodeError, KeyError, TypeError) as err:
         raise ProtocolError(f"malformed data frame ({type(err).__name__})") from None
     raise ProtocolError(f"unknown data stream {stream} in a kind-{kind} frame")
 
