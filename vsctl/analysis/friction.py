@@ -320,13 +320,17 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
     # the joint stayed stuck under the ramps, so Fs exceeds their peak: a bound the data give
     # even when the sweep's Fs is biased low (the model diverges as τ → Fs)
     fs_nm = max(fit.params["fs"].value, peak / 0.95)
-    if span < MIN_PRESLIDING_COUNTS:
+    def report_bound(why: str) -> None:
+        """σ0 ≥ the peak torque over one count more than the joint moved."""
         bound = peak / ((span + 1.0) * d.delta)
         fit.params["sigma0"] = Estimate(bound, None, "bound")
-        fit.warnings.append(f"σ0 not identified: pre-sliding spans {span:.1f} encoder counts "
-                            f"(< {MIN_PRESLIDING_COUNTS}); the data support σ0 ≥ "
-                            f"{bound:.4g} N·m/rad (a torque of {peak:.3g} N·m moved the joint "
-                            f"less than {span + 1:.0f} counts)")
+        fit.warnings.append(f"σ0 not identified: {why}; the data support σ0 ≥ {bound:.4g} "
+                            f"N·m/rad (a torque of {peak:.3g} N·m moved the joint less than "
+                            f"{span + 1:.0f} counts)")
+
+    if span < MIN_PRESLIDING_COUNTS:
+        report_bound(f"pre-sliding spans {span:.1f} encoder counts (< "
+                     f"{MIN_PRESLIDING_COUNTS})")
         return
     rows_x, rows_a, rows_y = [], [], []
     for i, w in enumerate(windows):
@@ -351,12 +355,8 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
     stderr = math.sqrt(max(float(cov[0, 0]), 0.0)) * s0**2
     deflection = fs_nm / s0 / d.delta  # pre-sliding span Fs/σ0 in counts
     if deflection < MIN_PRESLIDING_COUNTS:
-        bound = peak / ((span + 1.0) * d.delta)
-        fit.params["sigma0"] = Estimate(bound, None, "bound")
-        fit.warnings.append(f"σ0 not identified: the fitted pre-sliding span Fs/σ0 is "
-                            f"{deflection:.1f} encoder counts (< {MIN_PRESLIDING_COUNTS}; the "
-                            f"rest of the motion was creep); the data support σ0 ≥ {bound:.4g} "
-                            "N·m/rad")
+        report_bound(f"the fitted pre-sliding span Fs/σ0 is {deflection:.1f} encoder counts "
+                     f"(< {MIN_PRESLIDING_COUNTS}; the rest of the motion was creep)")
         return
     fit.params["sigma0"] = Estimate(s0, stderr, "identified")
 
