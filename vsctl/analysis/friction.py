@@ -39,6 +39,7 @@ from vsctl.velocity import offline
 Array = NDArray[np.float64]
 
 MIN_PLATEAU_COUNTS = 10
+SETTLE_COUNTS = 24  # ≈ 4 bristle distance constants Fs/σ0 of ~6 counts (docs/friction.md)
 MIN_PRESLIDING_COUNTS = 5
 STICK_FRACTION = 0.05  # share of a plateau stopped or reversed that makes it stick-slip
 MAX_REL_STD = 0.25  # velocity std / mean beyond which a plateau is not at steady speed
@@ -181,8 +182,22 @@ def detect_plateaus(d: JointData, joint: int, min_s: float = 0.4,
 
 
 def measure_plateau(d: JointData, joint: int, t0: float, t1: float) -> PlateauResult:
-    """Velocity, torque and acceleration of one plateau (its last 80 %), and whether to use it."""
-    t0 = t0 + 0.2 * (t1 - t0)
+    """Velocity, torque and acceleration of one plateau, and whether to use it.
+
+    Its start is skipped: 20 % of its time, and at least until the joint has travelled
+    SETTLE_COUNTS — LuGre bristles settle over a distance (≈ Fs/σ0, a few counts), not a time,
+    so a slow plateau entered from the opposite direction still has its friction building up
+    long after the velocity is steady."""
+    t_skip = t0 + 0.2 * (t1 - t0)
+    span = (d.t >= t0) & (d.t <= t1)
+    if span.any():
+        q = d.q[span, joint]
+        moved = np.abs(q - q[0]) >= SETTLE_COUNTS * d.delta
+        if moved.any():
+            t_skip = max(t_skip, float(d.t[span][int(np.argmax(moved))]))
+        else:
+            t_skip = t1
+    t0 = t_skip
     m = (d.t >= t0) & (d.t <= t1)
     idx = np.nonzero(m)[0]
     if len(idx) < 10:
