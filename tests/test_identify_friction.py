@@ -28,9 +28,8 @@ def test_identifies_the_static_map_and_sigma0(sweep_log, presliding_log, tmp_pat
         assert j["fc"]["status"] == "identified" and rel(j["fc"]["value"], TRUTH.fc[i]) < 0.02
         assert j["sigma2"]["status"] == "identified"
         assert rel(j["sigma2"]["value"], TRUTH.sigma2[i]) < 0.05
-        # Fs and vs: identified, within looser bounds than the targets (see docs)
-        assert j["fs"]["status"] == "identified" and rel(j["fs"]["value"], TRUTH.fs[i]) < 0.12
-        assert j["vs"]["status"] == "identified" and rel(j["vs"]["value"], TRUTH.vs[i]) < 0.25
+        assert j["fs"]["status"] == "identified" and rel(j["fs"]["value"], TRUTH.fs[i]) < 0.02
+        assert j["vs"]["status"] == "identified" and rel(j["vs"]["value"], TRUTH.vs[i]) < 0.15
         assert j["sigma0"]["status"] == "identified"
         assert rel(j["sigma0"]["value"], TRUTH.sigma0[i]) < 0.2
         assert j["sigma1"]["status"] == "assumed"
