@@ -166,14 +166,16 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     n = len(inp.tick)
     tau = np.empty((n, 2))
     demand = np.empty((n, 2))
+    samples: list[TorqueSample] = []  # kept for -o only
     outputs: list[sosm.ControllerOutput] = []
     keep_outputs = output is not None
     divergence: Divergence | None = None
-    for k, out, sent, _codes in _replayed(config, inp):
+    for k, out, sent, codes in _replayed(config, inp):
         tau[k] = sent
         demand[k] = out.tau
         if keep_outputs:
             outputs.append(out)
+            samples.append(TorqueSample(k, float(inp.t[k]), sent, out.tau, codes))
         if divergence is None and (abs(sent[0] - logged_tau[k, 0]) > tolerance
                                    or abs(sent[1] - logged_tau[k, 1]) > tolerance):
             divergence = Divergence(k, float(inp.t[k]), (float(logged_tau[k, 0]),
@@ -182,7 +184,7 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     err = tau - logged_tau
     derr = demand - logged_demand
     if output is not None:
-        _write_replayed(log, config, output, force, inp, outputs, tau, demand)
+        _write_replayed(log, config, output, force, outputs, samples)
     return OpenLoopResult(
         n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
         _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start)
@@ -197,14 +199,13 @@ def _output_dict(out: sosm.ControllerOutput) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
-def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool, inp: _Inputs,
-                    outputs: list[sosm.ControllerOutput], tau: Array, demand: Array) -> None:
+def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
+                    outputs: list[sosm.ControllerOutput], torques: list[TorqueSample]) -> None:
     """A vsctl-log/1 file: the log's measurements, with the replayed torque and state."""
     params = dict(log.experiment_params)
     params["replay"] = {"of": str(log.path), "mode": "open-loop"}
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
-    dac = dac_params_from_config(config)
     copied = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
     with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
         writer = LogWriter(stream, meta, topics=(*copied, S.TOPIC_TORQUE, S.TOPIC_STATE))
@@ -212,14 +213,10 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
         for topic in copied:
             ch = log.channels[topic]
             rows.extend((float(m["t"]), topic, m) for m in ch.messages)
-        for k, out in enumerate(outputs):
-            t = float(inp.t[k])
-            sent = (float(tau[k, 0]), float(tau[k, 1]))
-            codes = (dac_code(dac, 0, saturate(float(demand[k, 0]), config.robot.tau_max[0])),
-                     dac_code(dac, 1, saturate(float(demand[k, 1]), config.robot.tau_max[1])))
-            rows.append((t, S.TOPIC_TORQUE, _sample_obj(TorqueSample(
-                k, t, sent, out.tau, codes))))
-            rows.append((t, S.TOPIC_STATE, _sample_obj(sosm.state_sample(out, k, t))))
+        for out, torque in zip(outputs, torques, strict=True):
+            rows.append((torque.t, S.TOPIC_TORQUE, _sample_obj(torque)))
+            rows.append((torque.t, S.TOPIC_STATE,
+                         _sample_obj(sosm.state_sample(out, torque.tick, torque.t))))
         rows.sort(key=lambda r: r[0])
         for t, topic, obj in rows:
             writer.write_message(topic, t, obj)
