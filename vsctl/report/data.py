@@ -17,6 +17,7 @@ from vsctl.control.trajectory import circle_from_config, desired_image_array
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
+from vsctl.models.arm import inverse_kinematics
 from vsctl.models.camera import camera_params_from_config, unproject
 
 Array = NDArray[np.float64]
@@ -80,13 +81,10 @@ def _desired_joints(log: TrialLog, t: Array) -> Array | None:
     l1, l2 = cfg.robot.l
     out = np.empty_like(xsd)
     for i, (u, v) in enumerate(xsd):
-        x, y = unproject(cam, (float(u), float(v)))
-        c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-        if not -1 <= c2 <= 1:
+        try:
+            out[i] = inverse_kinematics(l1, l2, unproject(cam, (float(u), float(v))), elbow=1.0)
+        except ValueError:  # the desired path leaves the configured arm's reach
             return None
-        q2 = np.arccos(c2)
-        q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-        out[i] = (q1, q2)
     return out
 
 
