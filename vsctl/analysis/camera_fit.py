@@ -21,6 +21,8 @@ from scipy import optimize
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
+from vsctl.models.arm import forward_kinematics_array
+from vsctl.models.camera import project_array
 
 Array = NDArray[np.float64]
 
@@ -39,11 +41,6 @@ class CameraFit:
         return {"alpha": self.alpha, "theta": self.theta, "beta": list(self.beta),
                 "latency_s": self.latency_s, "stderr": self.stderr,
                 "residual_rms_px": self.residual_rms_px, "frames": self.frames}
-
-
-def _fk(l1: float, l2: float, q: Array) -> Array:
-    return np.column_stack([l1 * np.cos(q[:, 0]) + l2 * np.cos(q[:, 0] + q[:, 1]),
-                            l1 * np.sin(q[:, 0]) + l2 * np.sin(q[:, 0] + q[:, 1])])
 
 
 def fit_camera(log: TrialLog) -> CameraFit:
@@ -66,7 +63,7 @@ def fit_camera(log: TrialLog) -> CameraFit:
     def base_points(latency: float) -> Array:
         t = arrival - latency
         q = np.column_stack([np.interp(t, t_enc, q_enc[:, j]) for j in range(2)])
-        return _fk(l1, l2, q)
+        return forward_kinematics_array(l1, l2, q)
 
     xb = base_points(cfg.camera.latency_s)
     if np.ptp(xb[:, 0]) < 1e-3 and np.ptp(xb[:, 1]) < 1e-3:
@@ -83,11 +80,8 @@ def fit_camera(log: TrialLog) -> CameraFit:
 
     def residual(x: Array) -> Array:
         alpha, theta, beta_u, beta_v, lat = x
-        p = base_points(lat)
-        c, s = math.cos(theta), math.sin(theta)
-        u = alpha * (c * p[:, 0] - s * p[:, 1]) + beta_u
-        v = alpha * (s * p[:, 0] + c * p[:, 1]) + beta_v
-        return np.concatenate([u - xs[:, 0], v - xs[:, 1]])
+        pred = project_array(alpha, theta, (beta_u, beta_v), base_points(lat))
+        return np.concatenate([pred[:, 0] - xs[:, 0], pred[:, 1] - xs[:, 1]])
 
     lo = [x0[0] * 0.5, x0[1] - 1.0, x0[2] - 1e4, x0[3] - 1e4, 0.0]
     hi = [x0[0] * 2.0, x0[1] + 1.0, x0[2] + 1e4, x0[3] + 1e4, 0.2]

@@ -29,6 +29,8 @@ from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
+from vsctl.models.arm import forward_kinematics_array
+from vsctl.models.camera import project_array
 from vsctl.velocity import offline
 
 Array = NDArray[np.float64]
@@ -95,8 +97,7 @@ def check_sliding(log: TrialLog, gamma_s2: tuple[float, float] | None = None) ->
     s12, c12 = np.sin(q[:, 0] + q[:, 1]), np.cos(q[:, 0] + q[:, 1])
     xb1 = (-l1 * s1 - l2 * s12) * qd[:, 0] - l2 * s12 * qd[:, 1]
     xb2 = (l1 * c1 + l2 * c12) * qd[:, 0] + l2 * c12 * qd[:, 1]
-    c, s = math.cos(cam.theta), math.sin(cam.theta)
-    flow = cam.alpha * np.column_stack([c * xb1 - s * xb2, s * xb1 + c * xb2])
+    flow = project_array(cam.alpha, cam.theta, (0.0, 0.0), np.column_stack([xb1, xb2]))
 
     idx = np.nonzero(servo)[0]
     t = np.asarray(st["t"], dtype=np.float64)[idx]
@@ -111,9 +112,8 @@ def check_sliding(log: TrialLog, gamma_s2: tuple[float, float] | None = None) ->
     # and with the true image position in −αΔxs instead of the controller's frame-anchored
     # estimate (which jumps by up to a rounding pixel at every new frame)
     xs_hat = np.asarray(st["xs_hat"], dtype=np.float64)[idx]
-    xb = np.column_stack([l1 * c1 + l2 * c12, l1 * s1 + l2 * s12])[idx]
-    xs_true = cam.alpha * np.column_stack([c * xb[:, 0] - s * xb[:, 1],
-                                           s * xb[:, 0] + c * xb[:, 1]]) + np.asarray(cam.beta)
+    xs_true = project_array(cam.alpha, cam.theta, cam.beta,
+                            forward_kinematics_array(l1, l2, q[idx]))
     alpha_gain = np.asarray(cfg.controller.alpha)
     if np.isfinite(xs_hat).all():
         xr0 = xr0 + alpha_gain * (xs_hat - xs_true)

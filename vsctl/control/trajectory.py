@@ -10,7 +10,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.config.schema import RigConfig
-from vsctl.models.camera import CameraParams, camera_params_from_config, image_velocity, project
+from vsctl.models.camera import (
+    CameraParams,
+    camera_params_from_config,
+    image_velocity,
+    project,
+    project_array,
+)
 
 Vec2 = tuple[float, float]
 
@@ -51,9 +57,6 @@ def desired_image(c: Circle, t: float) -> tuple[Vec2, Vec2, Vec2]:
 def desired_image_array(c: Circle, t: NDArray[np.float64]) -> NDArray[np.float64]:
     """xsd (px) at many trial times, shape (T, 2); before t0 the start point."""
     tt = np.maximum(np.asarray(t, dtype=np.float64) - c.t0, 0.0)
-    x = c.cx + c.radius * np.cos(c.omega * tt)
-    y = c.cy + c.radius * np.sin(c.omega * tt)
-    co, si = math.cos(c.camera.theta), math.sin(c.camera.theta)
-    u = c.camera.alpha * (co * x - si * y) + c.camera.beta_u
-    v = c.camera.alpha * (si * x + co * y) + c.camera.beta_v
-    return np.column_stack([u, v])
+    xb = np.column_stack([c.cx + c.radius * np.cos(c.omega * tt),
+                          c.cy + c.radius * np.sin(c.omega * tt)])
+    return project_array(c.camera.alpha, c.camera.theta, (c.camera.beta_u, c.camera.beta_v), xb)

@@ -14,6 +14,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+from numpy.typing import NDArray
+
 from vsctl.config.schema import Robot
 
 Vec2 = tuple[float, float]
@@ -106,6 +109,14 @@ def forward_kinematics(l1: float, l2: float, q: Vec2) -> Vec2:
     """End-effector position xb = f(q) in the base frame (eq. 7), m."""
     q12 = q[0] + q[1]
     return (l1 * math.cos(q[0]) + l2 * math.cos(q12), l1 * math.sin(q[0]) + l2 * math.sin(q12))
+
+
+def forward_kinematics_array(l1: float, l2: float, q: NDArray[np.float64]
+                             ) -> NDArray[np.float64]:
+    """xb = f(q) for many joint angles q (N, 2), m."""
+    q12 = q[:, 0] + q[:, 1]
+    return np.column_stack([l1 * np.cos(q[:, 0]) + l2 * np.cos(q12),
+                            l1 * np.sin(q[:, 0]) + l2 * np.sin(q12)])
 
 
 def jacobian(l1: float, l2: float, q: Vec2) -> Mat2:

@@ -11,6 +11,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+from numpy.typing import NDArray
+
 from vsctl.config.schema import Camera
 
 Vec2 = tuple[float, float]
@@ -47,6 +50,14 @@ def image_velocity(cam: CameraParams, xb_dot: Vec2) -> Vec2:
     """Visual flow ẋs = α·R(θ)·ẋb (eq. 10), px/s."""
     u, v = rotate(cam.theta, xb_dot)
     return (cam.alpha * u, cam.alpha * v)
+
+
+def project_array(alpha: float, theta: float, beta: Vec2, xb: NDArray[np.float64]
+                  ) -> NDArray[np.float64]:
+    """xs = α·R(θ)·xb + β for many points xb (N, 2), px; β = (0, 0) maps velocities (eq. 10)."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.column_stack([alpha * (c * xb[:, 0] - s * xb[:, 1]) + beta[0],
+                            alpha * (s * xb[:, 0] + c * xb[:, 1]) + beta[1]])
 
 
 def in_view(xs: Vec2, width: int, height: int) -> bool:
