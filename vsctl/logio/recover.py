@@ -5,10 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.writer import CompressionType, Writer
+import orjson
 
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
+from vsctl.logio.mcap_sink import McapSink
 from vsctl.logio.reader import scan
 from vsctl.outputs import atomic_output
 
@@ -36,17 +37,15 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
         raise LogError(f"{broken}: nothing recoverable (no complete chunk, no metadata)")
     trial = raw.metadata.get(S.TRIAL_METADATA)
     with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
-        w = Writer(stream, compression=CompressionType.ZSTD)
-        library = raw.header.library if raw.header else ""
-        w.start(profile=raw.header.profile if raw.header else "", library=library)
+        w = McapSink(stream, profile=raw.header.profile if raw.header else "",
+                     library=raw.header.library if raw.header else "")
         for name, record in raw.metadata.items():
             w.add_metadata(name, record)
         for name, data in raw.attachments.items():
             w.add_attachment(0, 0, name, "application/toml" if name.endswith(".toml")
                              else "application/octet-stream", data)
         schema_ids: dict[tuple[str, str, bytes], int] = {}
-        last = None
-        t0 = None
+        last: int | None = None
         for ch in raw.channels.values():
             key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
             if key not in schema_ids:
@@ -58,18 +57,14 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
                 w.add_message(cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
             if ch.publish_time:
                 last = max(last or 0, max(ch.publish_time))
-                t0 = min(t0 or ch.publish_time[0], ch.publish_time[0])
-        w.finish()  # type: ignore[no-untyped-call]
+        w.finish()
     if trial is None:
         raise LogError(f"{broken}: salvaged {total} messages into {out}, but it is not a "
                        "vsctl-log/1 file (no vsctl.trial metadata)")
     rig_time = None
-    if last is not None and t0 is not None:
-        enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and c.data),
-                   None)
-        if enc is not None:
-            import orjson
-            first_t = float(orjson.loads(enc.data[0])["t"])
-            rig_time = (last - enc.publish_time[0]) / NS + first_t
+    enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and c.data), None)
+    if last is not None and enc is not None:  # publish time is rig time mapped onto the epoch
+        first_t = float(orjson.loads(enc.data[0])["t"])
+        rig_time = (last - enc.publish_time[0]) / NS + first_t
     return RecoverResult(out, raw.complete, {c.topic: len(c.data) for c in
                                              raw.channels.values()}, rig_time, raw.damage)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import itertools
 import socket
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -56,8 +57,6 @@ class RigClient:
             self.sock.close()
 
     def _next_control(self, timeout_s: float) -> dict[str, Any]:
-        import time
-
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             got = self.framer.recv()
@@ -102,8 +101,6 @@ class RigClient:
         error type and message."""
         rid = next(self._ids)
         self.framer.send(P.control({**msg, "id": rid}))
-        import time
-
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             reply = self._next_control(max(0.05, deadline - time.monotonic()))
