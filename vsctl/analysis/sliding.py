@@ -52,6 +52,8 @@ class SlidingCheck:
     margin: tuple[float, float]
     reach_predicted_s: float | None
     reach_observed_s: float | None
+    reach_bound_s: float | None  # eq. 34 with the worst case ε4,p99: an upper bound
+    eps4_reaching: tuple[float, float] | None  # mean ε4 against sign(Ssδ) while reaching
     sliding_fraction: float
     boundary_layer: tuple[float, float]  # px/s
     camera: CameraFit
@@ -66,7 +68,10 @@ class SlidingCheck:
                              "norm_max": self.eps4_norm_max},
                 "holds": self.holds, "margin": list(self.margin),
                 "reach_time_s": {"predicted": self.reach_predicted_s,
-                                 "observed": self.reach_observed_s},
+                                 "observed": self.reach_observed_s,
+                                 "bound": self.reach_bound_s},
+                "epsilon4_reaching": (list(self.eps4_reaching) if self.eps4_reaching
+                                      else None),
                 "sliding_fraction": self.sliding_fraction,
                 "boundary_layer_px_s": list(self.boundary_layer),
                 "camera_fit": self.camera.as_dict(),
@@ -140,15 +145,29 @@ def check_sliding(log: TrialLog, gamma_s2: tuple[float, float] | None = None) ->
     k0 = int(np.argmax(np.max(np.abs(sd[search]) / np.maximum(layer, 1e-12), axis=1)))
     after = np.nonzero(inside[k0:])[0]
     observed = float(t[k0 + after[0]] - t[k0]) if len(after) else None
-    if holds:
-        predicted: float | None = float(np.max(np.abs(sd[k0]) / margin))
-    else:
-        predicted = None
     start = k0 + (after[0] if len(after) else len(inside))
     fraction = float(inside[start:].mean()) if start < len(inside) else 0.0
+    predicted, bound, adverse = _reaching(sd, eps4, g, margin, layer, holds, k0, start)
     return SlidingCheck(
         (float(g[0]), float(g[1])), (float(g_trial[0]), float(g_trial[1])),
         (float(e_max[0]), float(e_max[1])), (float(e_p99[0]), float(e_p99[1])),
         float(np.max(np.hypot(body[:, 0], body[:, 1]))), holds,
-        (float(margin[0]), float(margin[1])), predicted, observed, fraction,
+        (float(margin[0]), float(margin[1])), predicted, observed, bound, adverse, fraction,
         (float(layer[0]), float(layer[1])), cam, float(MARGIN * np.max(e_p99)), t, eps4, sd)
+
+
+def _reaching(sd: Array, eps4: Array, g: Array, margin: Array, layer: Array, holds: bool,
+              k0: int, end: int) -> tuple[float | None, float | None, tuple[float, float]]:
+    """Reaching times of eq. 34, t = (|Ssδ(t0)| − layer) / (γs2 − ε4), from the tick k0 of
+    the largest excursion: ``predicted`` with ε4 as it acted during the reaching phase (its
+    mean component along sign(Ssδ) from k0 until the layer is entered, or to the end when it
+    never is: what opposed the sign term then), ``bound`` with the worst case ε4,p99. Both only
+    when the condition holds: otherwise the return to the layer is the disturbance's doing and
+    eq. 34 predicts nothing. Per axis; the slower axis counts."""
+    end = max(end, k0 + 1)
+    distance = np.maximum(np.abs(sd[k0]) - layer, 0.0)
+    adverse = np.mean(eps4[k0:end] * np.sign(sd[k0:end]), axis=0)
+    mu = g - adverse
+    predicted = float(np.max(distance / mu)) if holds and np.all(mu > 0) else None
+    bound = float(np.max(distance / margin)) if holds else None
+    return predicted, bound, (float(adverse[0]), float(adverse[1]))

@@ -147,6 +147,14 @@ def render_camera(f: CameraFit) -> str:
         "(exposure to arrival in the torque loop)"])
 
 
+def _secs(x: float | None) -> str:
+    return f"{x:.3f} s" if x is not None else "—"
+
+
+def _pair(x: tuple[float, float] | None) -> str:
+    return f"{x[0]:.0f}, {x[1]:.0f}" if x is not None else "—"
+
+
 def render_sliding(r: SlidingCheck) -> str:
     which = "the trial's" if r.gamma_s2 == r.gamma_s2_trial else "hypothetical"
     reach = r.reach_predicted_s
@@ -157,8 +165,11 @@ def render_sliding(r: SlidingCheck) -> str:
         f"  ε4 p99   {r.eps4_p99[0]:9.1f}, {r.eps4_p99[1]:9.1f} px/s²",
         f"  margin   {r.margin[0]:9.1f}, {r.margin[1]:9.1f} px/s²   → "
         + ("HOLDS" if r.holds else "does NOT hold"),
-        f"  reaching predicted {(f'{reach:.3f} s') if reach is not None else '—'}, observed "
-        + (f"{r.reach_observed_s:.3f} s" if r.reach_observed_s is not None else "never"),
+        f"  reaching predicted {_secs(reach)} (ε4 against the sign term while reaching "
+        f"{_pair(r.eps4_reaching)} px/s²), observed "
+        + (f"{r.reach_observed_s:.3f} s" if r.reach_observed_s is not None else "never")
+        + (f", worst-case bound {_secs(r.reach_bound_s)}" if r.reach_bound_s is not None
+           else ""),
         f"  time in the boundary layer (±{r.boundary_layer[0]:.2f}, "
         f"±{r.boundary_layer[1]:.2f} px/s) after reaching: {100 * r.sliding_fraction:.0f} %",
         f"  camera fit: α {r.camera.alpha:.2f} px/m, θ {r.camera.theta:.4f} rad, latency "
