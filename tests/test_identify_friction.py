@@ -5,7 +5,14 @@ import orjson
 import pytest
 
 from tests.helpers import run
-from vsctl.analysis.friction import identify
+from vsctl.analysis.friction import (
+    Estimate,
+    JointFit,
+    configured_inertia,
+    fit_sigma0,
+    identify,
+    joint_data,
+)
 from vsctl.config import load_config
 from vsctl.errors import AnalysisError
 from vsctl.logio import read_log
@@ -98,3 +105,26 @@ def test_existing_output_needs_force(sweep_log, tmp_path, capsys):
     code, _, err = run(["identify-friction", str(sweep_log), "-o", str(out)], capsys)
     assert code == 1 and "--force" in err
     assert out.read_text() == "keep me"
+
+
+def test_sigma0_from_a_ringing_presliding_response(tmp_path):
+    """A passive, lightly damped joint (σ1 = 0.05 N·m·s/rad, ζ ≈ 0.003): released from the
+    holding PD, its pre-sliding spring rings against the arm's inertia for the whole experiment.
+    The quasi-static model reads that as a softer spring (σ0 about 3× low, a bound); the
+    output-error fit of the joint's dynamics recovers σ0."""
+    light = {"sigma0": 72.29, "sigma1": 0.0525, "sigma2": 0.0524, "fc": 0.3688, "fs": 0.5528,
+             "vs": 0.051}
+    overrides = [f"friction.{k}=[{v}, {getattr(TRUTH, k)[1]}]" for k, v in light.items()]
+    cfg = load_config(overrides=overrides)
+    path = tmp_path / "ringing.mcap"
+    simulate_to_file(cfg, path, experiment="presliding")
+    log = read_log(path)
+    d = joint_data(log)
+    fit = JointFit(1)
+    for k in ("fc", "fs", "vs", "sigma2"):
+        fit.params[k] = Estimate(light[k], None, "identified")
+    ramps = [(float(r["t_start"]), float(r["t_end"])) for r in log.experiment_params["ramps"]
+             if r["joint"] == 1]
+    fit_sigma0(d, 0, fit, ramps, configured_inertia(log, 0))
+    s0 = fit.params["sigma0"]
+    assert s0.status == "identified" and rel(s0.value, light["sigma0"]) < 0.1

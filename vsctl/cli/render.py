@@ -128,6 +128,10 @@ def render_friction(r: FrictionResult) -> str:
             err = f"± {e['stderr']:.2g}" if e["stderr"] is not None else ""
             lines.append(f"  {names[key]:<3} {e['value']:>10.4g} {err:<10} {units[key]:<10} "
                          f"{e['status']}")
+        off = d.get("torque_offset")
+        if off is not None and off["status"] == "identified":
+            lines.append(f"  torque offset {off['value']:+.3g} ± {off['stderr']:.2g} N·m "
+                         "(common to both directions: drive offset, tilt, cogging)")
         for rej in d["rejections"]:
             lines.append(f"  rejected plateau at {rej['t_start']:.2f} s "
                          f"({rej['velocity']:+.4g} rad/s): {rej['reason']}")

@@ -1,0 +1,66 @@
+"""The pieces of friction identification that correct plateau means and fit pre-sliding."""
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vsctl.analysis.friction import Transient, simulate_joint, trapezoid
+from vsctl.models.lugre import LugreParams
+
+
+@given(st.floats(2.0, 15.0), st.floats(0.0, 60.0), st.floats(20.0, 400.0))
+@settings(max_examples=40, deadline=None)
+def test_the_bristle_deficit_matches_the_relaxation_it_models(xc, start, length):
+    """Mean of z/z∞ over [S, S+L] after a reversal from −z∞, against a direct sum of
+    z(x) = z∞(1 − 2e^{−x/xc})."""
+    sigma0, g = 1.0, xc  # xc = g/σ0
+    x = np.linspace(start, start + length, 200001)
+    direct = 1.0 - float(np.mean(1.0 - 2.0 * np.exp(-x / xc)))
+    model = Transient(sigma0, np.array([start]), np.array([length])).deficit(np.array([g]))
+    assert math.isclose(float(model[0]), direct, rel_tol=1e-3, abs_tol=1e-7)
+
+
+def test_no_reversal_leaves_no_deficit():
+    t = Transient(50.0, np.array([math.inf]), np.array([0.05]))
+    assert t.deficit(np.array([0.3]))[0] == 0.0
+
+
+@given(st.integers(60, 600), st.integers(5, 29), st.integers(0, 2**31 - 1))
+@settings(max_examples=30, deadline=None)
+def test_the_trapezoid_turns_the_end_velocities_into_the_weighted_acceleration(n, edge, seed):
+    """Σ w·a·dt over the stretch equals the difference of the end-window velocity means, so a
+    torque mean weighted by w holds exactly J times that mean acceleration."""
+    rng = np.random.default_rng(seed)
+    dt = 1e-3
+    a = rng.normal(0.0, 1.0, n)  # acceleration over each tick, held
+    v = np.concatenate([[0.0], np.cumsum(a) * dt])  # velocity at the tick boundaries
+    w = trapezoid(n, edge)
+
+    def mean(u: np.ndarray) -> float:  # trapezoidal mean over `edge` ticks
+        return float((0.5 * u[0] + u[1:-1].sum() + 0.5 * u[-1]) / edge)
+
+    lhs = float(np.sum(w * a) * dt)
+    rhs = mean(v[n - edge:]) - mean(v[:edge + 1])
+    assert math.isclose(lhs, rhs, rel_tol=1e-9, abs_tol=1e-12)
+    assert np.all(w > 0) and np.all(w <= 1)
+
+
+def test_the_joint_simulator_holds_the_pre_sliding_deflection():
+    """A slow ramp to 0.6·Fs and hold, well damped: the angle settles on the quasi-static
+    loading branch x = −(Fs/σ0)·ln(1 − τ/Fs); lightly damped, it rings at √(σ0/J) when the
+    torque steps (and ratchets beyond that branch)."""
+    p = LugreParams(sigma0=80.0, sigma1=20.0, sigma2=0.2, fc=0.3, fs=0.45, vs=0.05)
+    dt = 1e-3
+    tau = np.concatenate([np.linspace(0.0, 0.27, 4000), np.full(2000, 0.27)])
+    x = simulate_joint(p, 0.5, tau, dt, z0=0.0)
+    expected = -(p.fs / p.sigma0) * math.log(1.0 - 0.27 / p.fs)
+    assert math.isclose(float(x[-1]), expected, rel_tol=0.02)
+    # a small torque step (τ ≪ Fs: the branch's stiffness is σ0) excites the bristle spring
+    p_light = p._replace(sigma1=0.05)
+    step = np.concatenate([np.zeros(100), np.full(4000, 0.002)])
+    y = simulate_joint(p_light, 0.5, step, dt, z0=0.0)[100:] - 0.002 / p.sigma0
+    crossings = np.nonzero(np.diff(np.sign(y[:3000])))[0]
+    period = 2.0 * float(np.mean(np.diff(crossings))) * dt
+    assert math.isclose(period, 2 * math.pi / math.sqrt(p.sigma0 / 0.5), rel_tol=0.02)
