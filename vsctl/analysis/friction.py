@@ -246,8 +246,9 @@ def measure_plateau(d: JointData, joint: int, t0: float, t1: float,
 
 
 def trapezoid(n: int, edge: int) -> Array:
-    """Weights k with Σ k·a = (mean of the last ``edge`` velocities − mean of the first) / dt:
-    rising over the first ``edge`` samples, flat, falling over the last."""
+    """Weights w, rising over the first ``edge`` ticks, flat, falling over the last, with
+    Σ w·a·dt = (trapezoidal mean of the velocity over the last ``edge`` ticks) − (the same over
+    the first): the torque mean weighted by w holds J times the end-averaged acceleration."""
     ramp = (np.arange(edge) + 0.5) / edge
     w = np.ones(n)
     w[:edge] = ramp
