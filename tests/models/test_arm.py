@@ -9,9 +9,11 @@ from vsctl.models.arm import (
     ArmParams,
     arm_params_from_config,
     base_parameters,
+    cartesian_velocity_array,
     coriolis_matrix,
     forward_dynamics,
     forward_kinematics,
+    forward_kinematics_array,
     gravity_vector,
     inertia_matrix,
     inverse_kinematics,
@@ -98,3 +100,17 @@ def test_kinematics_jacobian_and_inverse_kinematics_agree():
         jp = np.array(jacobian(l1, l2, (q[0] + eps * qd[0], q[1] + eps * qd[1])))
         jm = np.array(jacobian(l1, l2, (q[0] - eps * qd[0], q[1] - eps * qd[1])))
         assert np.allclose(jacobian_dot(l1, l2, q, qd), (jp - jm) / (2 * eps), atol=1e-6)
+
+
+def test_the_array_forms_match_the_scalar_kinematics():
+    rng = np.random.default_rng(3)
+    q = rng.uniform(-math.pi, math.pi, (50, 2))
+    qd = rng.uniform(-3.0, 3.0, (50, 2))
+    xb = forward_kinematics_array(0.4, 0.3, q)
+    xb_dot = cartesian_velocity_array(0.4, 0.3, q, qd)
+    for k in range(50):
+        qk, qdk = (q[k, 0], q[k, 1]), (qd[k, 0], qd[k, 1])
+        assert np.allclose(xb[k], forward_kinematics(0.4, 0.3, qk), atol=1e-12)
+        j = jacobian(0.4, 0.3, qk)
+        expected = (j[0][0] * qdk[0] + j[0][1] * qdk[1], j[1][0] * qdk[0] + j[1][1] * qdk[1])
+        assert np.allclose(xb_dot[k], expected, atol=1e-12)

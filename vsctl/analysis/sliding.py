@@ -29,7 +29,7 @@ from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
-from vsctl.models.arm import forward_kinematics_array
+from vsctl.models.arm import cartesian_velocity_array, forward_kinematics_array
 from vsctl.models.camera import project_array
 from vsctl.velocity import offline
 
@@ -98,11 +98,8 @@ def check_sliding(log: TrialLog, gamma_s2: tuple[float, float] | None = None) ->
     qd = offline.kalman_rts(q, fs, offline.KalmanParams(quantum_rad=2 * math.pi /
                                                         cfg.encoder.cpr))
     l1, l2 = cfg.robot.l
-    s1, c1 = np.sin(q[:, 0]), np.cos(q[:, 0])
-    s12, c12 = np.sin(q[:, 0] + q[:, 1]), np.cos(q[:, 0] + q[:, 1])
-    xb1 = (-l1 * s1 - l2 * s12) * qd[:, 0] - l2 * s12 * qd[:, 1]
-    xb2 = (l1 * c1 + l2 * c12) * qd[:, 0] + l2 * c12 * qd[:, 1]
-    flow = project_array(cam.alpha, cam.theta, (0.0, 0.0), np.column_stack([xb1, xb2]))
+    flow = project_array(cam.alpha, cam.theta, (0.0, 0.0),
+                         cartesian_velocity_array(l1, l2, q, qd))
 
     idx = np.nonzero(servo)[0]
     t = np.asarray(st["t"], dtype=np.float64)[idx]

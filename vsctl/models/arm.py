@@ -119,6 +119,15 @@ def forward_kinematics_array(l1: float, l2: float, q: NDArray[np.float64]
                             l1 * np.sin(q[:, 0]) + l2 * np.sin(q12)])
 
 
+def cartesian_velocity_array(l1: float, l2: float, q: NDArray[np.float64],
+                             qd: NDArray[np.float64]) -> NDArray[np.float64]:
+    """ẋb = J(q)q̇ for many joint states q, q̇ (N, 2), m/s."""
+    s1, c1 = np.sin(q[:, 0]), np.cos(q[:, 0])
+    s12, c12 = np.sin(q[:, 0] + q[:, 1]), np.cos(q[:, 0] + q[:, 1])
+    return np.column_stack([(-l1 * s1 - l2 * s12) * qd[:, 0] - l2 * s12 * qd[:, 1],
+                            (l1 * c1 + l2 * c12) * qd[:, 0] + l2 * c12 * qd[:, 1]])
+
+
 def jacobian(l1: float, l2: float, q: Vec2) -> Mat2:
     """Analytical Jacobian J(q), ẋb = J(q) q̇ (eq. 8)."""
     s1, c1 = math.sin(q[0]), math.cos(q[0])
