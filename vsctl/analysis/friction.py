@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -124,6 +125,15 @@ class JointData:
     source: str
     log: TrialLog
 
+    @cached_property
+    def v_avg(self) -> Array:
+        """The offline velocity's 0.1 s moving average (T, 2): steady enough to tell a plateau
+        and a reversal from quantisation dither."""
+        n = max(3, int(0.1 * self.fs))
+        kernel = np.ones(n) / n
+        return np.column_stack([np.convolve(self.v[:, j], kernel, mode="same")
+                                for j in range(self.v.shape[1])])
+
 
 def joint_data(log: TrialLog) -> JointData:
     enc = log.channel(S.TOPIC_ENCODER, "friction identification")
@@ -170,9 +180,7 @@ def detect_plateaus(d: JointData, joint: int, min_s: float = 0.4,
     """Constant-speed stretches found in the data: the offline velocity stays within
     ±rel_tol of its running median for at least min_s, while moving."""
     v = d.v[:, joint]
-    n = max(3, int(0.1 * d.fs))
-    kernel = np.ones(n) / n
-    vm = np.convolve(v, kernel, mode="same")
+    vm = d.v_avg[:, joint]
     moving = np.abs(vm) > 2 * d.delta  # more than 2 counts a second
     out: list[tuple[int, float, float]] = []
     i = 0
@@ -260,9 +268,7 @@ def _distance_from_reversal(d: JointData, joint: int, k: int, vel: float) -> flo
     """How far the joint is at tick k past its last turning point: the extreme position since
     it last moved the other way (faster than a quarter of |vel|). None when it never did."""
     sign = math.copysign(1.0, vel)
-    n = max(3, int(0.1 * d.fs))  # 0.1 s average: quantisation dither is not a reversal
-    v = np.convolve(d.v[:k, joint], np.ones(n) / n, mode="same")
-    before = np.nonzero(v * sign < -0.25 * abs(vel))[0]
+    before = np.nonzero(d.v_avg[:k, joint] * sign < -0.25 * abs(vel))[0]
     if not len(before):
         return None
     turn = float(np.min(d.q[before[-1]:k + 1, joint] * sign))
