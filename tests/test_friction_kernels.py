@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsctl.analysis.friction import Transient, simulate_joint, trapezoid
-from vsctl.models.lugre import LugreParams
+from vsctl.models.lugre import LugreParams, friction_force, step_z
 
 
 @given(st.floats(2.0, 15.0), st.floats(0.0, 60.0), st.floats(20.0, 400.0))
@@ -64,3 +64,22 @@ def test_the_joint_simulator_holds_the_pre_sliding_deflection():
     crossings = np.nonzero(np.diff(np.sign(y[:3000])))[0]
     period = 2.0 * float(np.mean(np.diff(crossings))) * dt
     assert math.isclose(period, 2 * math.pi / math.sqrt(p.sigma0 / 0.5), rel_tol=0.02)
+
+
+def test_the_joint_simulator_is_the_lugre_kernels_fused():
+    """simulate_joint inlines models.lugre for speed (the pre-sliding fit's hot loop); stepped
+    with the kernels themselves it gives the same angle."""
+    p = LugreParams(sigma0=60.0, sigma1=0.3, sigma2=0.1, fc=0.15, fs=0.22, vs=0.05)
+    dt, n, inertia = 1e-3, 2, 0.05
+    tau = 0.18 * np.sin(np.linspace(0.0, 4 * math.pi, 3000))
+    fused = simulate_joint(p, inertia, tau, dt, z0=0.001, substeps=n, v0=0.01)
+    h = dt / n
+    x, v, z = 0.0, 0.01, 0.001
+    ref = np.empty(len(tau))
+    for k, u in enumerate(tau):
+        ref[k] = x
+        for _ in range(n):
+            v += h * (u - friction_force(p, z, v)) / inertia
+            z = step_z(p, z, v, h)
+            x += h * v
+    assert np.allclose(fused, ref, rtol=0, atol=1e-12)

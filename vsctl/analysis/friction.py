@@ -485,7 +485,9 @@ def simulate_joint(p: LugreParams, inertia: float, tau: Array, dt: float, z0: fl
                    substeps: int = 4, v0: float = 0.0) -> Array:
     """The angle (from 0) of one joint of inertia J under LuGre friction, driven by a torque
     held over each tick; bristle state from z0, velocity from v0. Semi-implicit Euler, exact
-    bristle update with the velocity frozen over a sub-step (as the simulated rig's plant)."""
+    bristle update with the velocity frozen over a sub-step (as the simulated rig's plant):
+    models.lugre's ``friction_force`` and ``step_z`` fused into one loop, the pre-sliding fit's
+    hot path, and tested against them."""
     h = dt / substeps
     s0, s1, s2, fc, fs, vs = p.sigma0, p.sigma1, p.sigma2, p.fc, p.fs, p.vs
     x = 0.0
