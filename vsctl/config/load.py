@@ -97,16 +97,47 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
     return out
 
 
+# Keys added to the configuration after vsctl 0.1.0, each with the value that version's code
+# used as a constant (or the behaviour it had). A table without one of them — a log written
+# before the key existed — is read with this value, so an old log replays as it ran
+# (docs/log-format.md). A new key that changes behaviour must be added here.
+ADDED_KEYS: dict[str, Any] = {
+    "controller.viscous_regressor": False,
+    "controller.gamma_v": [0.5],
+    "controller.adaptation_law": "gradient",
+    "controller.adaptation_nu": 1.0,
+    "controller.adaptation_sigma": 0.0,
+    "controller.calibration_p0": 0.05,
+    "controller.calibration_min_px": 0.5,
+    "controller.pd_ramp_fraction": 0.75,
+}
+
+
+def with_added_keys(table: Mapping[str, Any]) -> dict[str, Any]:
+    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in (tables it lacks
+    are left missing, so an incomplete table is still refused)."""
+    out = copy.deepcopy(dict(table))
+    for dotted, value in ADDED_KEYS.items():
+        *path, name = dotted.split(".")
+        node: Any = out
+        for part in path:
+            node = node.get(part) if isinstance(node, dict) else None
+        if isinstance(node, dict) and name not in node:
+            node[name] = copy.deepcopy(value)
+    return out
+
+
 def config_from_table(table: Mapping[str, Any]) -> RigConfig:
-    """Validate a complete configuration table (e.g. a log's ``rig_config``)."""
-    return build_section(RigConfig, table, "")
+    """Validate a complete configuration table (e.g. a log's ``rig_config``); keys added after
+    the table was written take their :data:`ADDED_KEYS` values."""
+    return build_section(RigConfig, with_added_keys(table), "")
 
 
 def load_config(paths: Sequence[Path] = (), overrides: Iterable[str] = (),
                 base: Mapping[str, Any] | None = None) -> RigConfig:
     """Build the configuration: ``base`` (default: the shipped reference rig), each file in
     ``paths`` merged on top in order, then each ``--set`` override."""
-    table = dict(base) if base is not None else default_table()
+    table = with_added_keys(base) if base is not None else default_table()
     for path in paths:
         table = merge(table, read_toml(path))
     table = apply_overrides(table, overrides)

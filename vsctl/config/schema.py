@@ -20,6 +20,7 @@ from vsctl.errors import ConfigError
 Pair = tuple[float, float]
 
 CONTROLLER_KINDS = ("sosm", "sosm-friction")
+ADAPTATION_LAWS = ("gradient", "normalized", "sigma-modification")
 
 
 @dataclass(frozen=True)
@@ -129,8 +130,29 @@ class Controller:
     image_position: str = param("image position between frames: hold the last frame, or "
                                 "predict it from the encoders since capture",
                                 choices=("predict", "hold"))
+    viscous_regressor: bool = param(
+        "adapt the viscous term σ12·q̇r of eqs. 36–38 (σ12 = σ1 + σ2) as one regressor column "
+        "per joint (sosm-friction only; eq. 40 as printed drops it)")
+    gamma_v: tuple[float, ...] = param(
+        "Γ of the viscous parameters σ12 (controller.viscous_regressor): one value, or 2 "
+        "(joint 1, joint 2)", "", positive())
+    adaptation_law: str = param(
+        "update law of Θ̂: gradient (eq. 26/44 as printed), normalized "
+        "(Γ Yᵀ Ŝq / (1 + ν‖Y‖²)) or sigma-modification (−Γ Yᵀ Ŝq − σ Θ̂, Ioannou & Kokotović)",
+        choices=ADAPTATION_LAWS)
+    adaptation_nu: float = param("ν of the normalized law (‖Y‖² in SI units of the regressor)",
+                                 "", non_negative())
+    adaptation_sigma: float = param("σ of the sigma-modification law (leakage rate)", "1/s",
+                                    non_negative())
+    calibration_p0: float = param("prior covariance of the online flow calibration's RLS "
+                                  "(visual_flow = calibrated)", "1/px²", positive())
+    calibration_min_px: float = param("encoder-predicted frame-to-frame motion below which the "
+                                      "flow calibration does not update", "px", non_negative())
     pd_kp: Pair = param("PD initialisation stiffness", "N·m/rad", positive())
     pd_kv: Pair = param("PD initialisation damping", "N·m·s/rad", non_negative())
+    pd_ramp_fraction: float = param("share of trajectory.pd_init_s the PD's minimum-jerk path to "
+                                    "the start takes (it holds the start for the rest)", "",
+                                    in_range(0.0, 1.0))
 
 
 @dataclass(frozen=True)
@@ -249,6 +271,8 @@ def _check_consistency(c: RigConfig) -> None:
              f"one value or {p} values (rigid-body parameters in the {c.robot.plane} plane)")
     _require(len(c.controller.gamma_f) in (1, 4), "controller.gamma_f",
              list(c.controller.gamma_f), "one value or 4 values (2 friction parameters a joint)")
+    _require(len(c.controller.gamma_v) in (1, 2), "controller.gamma_v",
+             list(c.controller.gamma_v), "one value or 2 values (one viscous parameter a joint)")
     reach = c.robot.l[0] + c.robot.l[1]
     far = (abs(c.trajectory.center[0]) ** 2 + abs(c.trajectory.center[1]) ** 2) ** 0.5
     _require(far + c.trajectory.radius < reach, "trajectory.radius", c.trajectory.radius,

@@ -15,9 +15,15 @@ rig and ``vsctl replay`` both run exactly this kernel. Per tick k (time t, perio
 * ẋr = ẋsd − αΔxs + Ssd − γs1∫Ssδ − γs2∫sign(Ssδ)                         (eq. 14);
 * ẍr,cont = ẍsd − αΔẋs + Ṡsd − γs1 Ssδ − γs2 tanh(vs Ssδ)                  (eq. 22);
 * q̇r = ĴRinv ẋr, ĴRinv = Ĵ(q)⁻¹R̂(θ̂)ᵀ/α̂ (eq. 16); q̈r = ĴRinv ẍr,cont − Ĵ⁻¹ dĴ/dt q̇r;
-* Ŝq = q̇ − q̇r (eq. 17); Y = [Yr(q, q̇, q̇r, q̈r), Yf] with Yf per joint
-  [|q̇i| tanh(ξf Ŝq,i), tanh(ξf Ŝq,i)] (eq. 39, Theorem 2 only);
-* τ = −Kd Ŝq + Y Θ̂ (eq. 25/43); Θ̂ ← Θ̂ − dt Γ Yᵀ Ŝq (eq. 26/44, explicit Euler).
+* Ŝq = q̇ − q̇r (eq. 17); Y = [Yr(q, q̇, q̇r, q̈r), Yf, Yv] with Yf per joint
+  [|q̇i| tanh(ξf Ŝq,i), tanh(ξf Ŝq,i)] (eq. 39, Theorem 2 only) and, when
+  ``viscous_regressor`` is on, Yv = diag(q̇r) for the viscous σ12 = σ1 + σ2 that eqs. 36–38
+  carry on the nominal reference and eq. 40 drops (Theorem 2 only);
+* τ = −Kd Ŝq + Y Θ̂ (eq. 25/43), returned with each term apart (:class:`TorqueTerms`);
+* Θ̂ ← Θ̂ − dt Γ Yᵀ Ŝq (eq. 26/44, explicit Euler; ``adaptation_law = "gradient"``), or the
+  normalized gradient Θ̂ ← Θ̂ − dt Γ Yᵀ Ŝq / (1 + ν‖Y‖²), or the σ-modification
+  Θ̂ ← Θ̂ − dt (Γ Yᵀ Ŝq + σ Θ̂) — standard robust-adaptive remedies, configuration choices, never
+  a silent change of the paper's law.
 
 Integrals are rectangle sums including the current tick. The controller uses only
 estimates (Ĵ from estimated link lengths, α̂, θ̂), never the true camera or robot.
@@ -28,7 +34,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from vsctl.config.schema import RigConfig, n_rigid_parameters
+from vsctl.config.schema import ADAPTATION_LAWS, RigConfig, n_rigid_parameters
 from vsctl.control.trajectory import Circle, cartesian, circle_from_config, desired_image
 from vsctl.models.arm import forward_kinematics, inverse_kinematics, regressor
 from vsctl.samples import ControllerStateSample
@@ -47,12 +53,19 @@ class ControllerParams(NamedTuple):
     gamma_s2: Vec2
     alpha: Vec2
     kappa_s: Vec2
-    gamma: tuple[float, ...]  # one per adapted parameter
+    gamma: tuple[float, ...]  # one per adapted parameter: θb, then Θf, then σ12
+    n_rigid: int  # θb parameters (3 horizontal, 5 vertical)
+    viscous: bool  # the σ12·q̇r column pair (Theorem 2 with viscous_regressor)
+    law: int  # 0 gradient (eq. 26/44), 1 normalized, 2 sigma-modification
+    nu: float  # ν of the normalized law
+    leak: float  # σ of the sigma-modification, 1/s
     tanh_slope: float
     xi_f: float
     flow: str  # "jacobian", "frame-difference" or "calibrated"
     predict: bool
     cal_forget: float  # RLS forgetting factor per frame pair
+    cal_p0: float  # RLS prior covariance, 1/px²
+    cal_min_px: float  # frame-pair motion below which M̂ is not updated, px
     l_hat: Vec2
     alpha_hat: float
     theta_hat: float
@@ -89,6 +102,18 @@ class ControllerState(NamedTuple):
     cal_p: tuple[float, float, float]  # RLS covariance (p11, p12, p22), 1/px²
 
 
+class TorqueTerms(NamedTuple):
+    """The torque demand's terms (eq. 25/43), N·m a joint; they sum to the demand."""
+
+    kd: Vec2  # −Kd Ŝq (during PD initialisation: the PD's torque)
+    rigid: Vec2  # Yr Θ̂b
+    friction: Vec2  # Yf Θ̂f (Theorem 2)
+    viscous: Vec2  # Yv σ̂12 (Theorem 2 with viscous_regressor)
+
+
+TERM_NAMES = ("kd", "rigid", "friction", "viscous")
+
+
 class ControllerOutput(NamedTuple):
     tau: Vec2  # torque demand, N·m, before saturation
     mode: str
@@ -100,11 +125,13 @@ class ControllerOutput(NamedTuple):
     sq_hat: Vec2
     xr_dot: Vec2
     theta_hat: tuple[float, ...]
+    terms: TorqueTerms
 
 
 def state_sample(out: ControllerOutput, tick: int, t: float) -> ControllerStateSample:
-    """The ``/controller/state`` record of a tick's output (every field but the torque)."""
-    return ControllerStateSample(tick, t, *out[1:])
+    """The ``/controller/state`` record of a tick's output (every field but the torque and
+    its terms)."""
+    return ControllerStateSample(tick, t, *out[1:10])
 
 
 def controller_params(config: RigConfig) -> ControllerParams:
@@ -116,29 +143,32 @@ def controller_params(config: RigConfig) -> ControllerParams:
     q_start = inverse_kinematics(est.l[0], est.l[1], start, elbow=1.0)
     p = n_rigid_parameters(config.robot.plane)
     gamma = c.gamma * p if len(c.gamma) == 1 else c.gamma
-    if c.kind == "sosm-friction":
+    friction = c.kind == "sosm-friction"
+    viscous = friction and c.viscous_regressor
+    if friction:
         gamma = gamma + (c.gamma_f * 4 if len(c.gamma_f) == 1 else c.gamma_f)
+    if viscous:
+        gamma = gamma + (c.gamma_v * 2 if len(c.gamma_v) == 1 else c.gamma_v)
     return ControllerParams(
-        friction=c.kind == "sosm-friction", vertical=config.robot.plane == "vertical",
+        friction=friction, vertical=config.robot.plane == "vertical",
         gravity=config.robot.gravity, dt=1.0 / config.rates.control_hz, kd=c.kd,
         gamma_s1=c.gamma_s1, gamma_s2=c.gamma_s2, alpha=c.alpha, kappa_s=c.kappa_s,
-        gamma=gamma, tanh_slope=c.tanh_slope, xi_f=c.xi_f,
+        gamma=gamma, n_rigid=p, viscous=viscous, law=ADAPTATION_LAWS.index(c.adaptation_law),
+        nu=c.adaptation_nu, leak=c.adaptation_sigma, tanh_slope=c.tanh_slope, xi_f=c.xi_f,
         flow=c.visual_flow, predict=c.image_position == "predict",
         cal_forget=1.0 - 1.0 / (c.calibration_memory_s * config.rates.camera_hz),
+        cal_p0=c.calibration_p0, cal_min_px=c.calibration_min_px,
         l_hat=est.l, alpha_hat=est.alpha, theta_hat=est.theta, cos_hat=math.cos(est.theta),
         sin_hat=math.sin(est.theta), circle=circle, q_start=q_start,
-        pd_kp=c.pd_kp, pd_kv=c.pd_kv, pd_ramp_s=0.75 * config.trajectory.pd_init_s)
+        pd_kp=c.pd_kp, pd_kv=c.pd_kv,
+        pd_ramp_s=c.pd_ramp_fraction * config.trajectory.pd_init_s)
 
 
 def initial_state(params: ControllerParams) -> ControllerState:
     """State at tick 0: θ̂(0) = 0 (100 % parameter uncertainty, paper §IX)."""
     p = len(params.gamma)
     return ControllerState(None, False, ZERO, ZERO, ZERO, (0.0,) * p, None, 0.0, ZERO, ZERO,
-                           (1.0, 0.0, 0.0, 1.0), (_CAL_P0, 0.0, _CAL_P0))
-
-
-_CAL_P0 = 0.05  # 1/px²: prior std of M̂'s entries ≈ 0.2 per px of regressor
-_CAL_MIN_PX = 0.5  # predicted frame-to-frame motion below this does not update M̂
+                           (1.0, 0.0, 0.0, 1.0), (params.cal_p0, 0.0, params.cal_p0))
 
 
 def _image_of(params: ControllerParams, q: Vec2) -> Vec2:
@@ -199,7 +229,7 @@ def _take_frame(params: ControllerParams, state: ControllerState,
         d = (frame.xs[0] - state.frame_xs[0], frame.xs[1] - state.frame_xs[1])
         flow = (d[0] / dtf, d[1] / dtf)
         r = (p_new[0] - state.frame_p[0], p_new[1] - state.frame_p[1])
-        if params.flow == "calibrated" and r[0] * r[0] + r[1] * r[1] >= _CAL_MIN_PX**2:
+        if params.flow == "calibrated" and r[0] * r[0] + r[1] * r[1] >= params.cal_min_px**2:
             cal_m, cal_p = _rls_update(cal_m, cal_p, r, d, params.cal_forget)
     return state._replace(frame_xs=frame.xs, frame_t=frame.t_capture, frame_p=p_new,
                           frame_flow=flow, cal_m=cal_m, cal_p=cal_p)
@@ -293,25 +323,54 @@ def step(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd
     sq = (qd[0] - qr_dot[0], qd[1] - qr_dot[1])
 
     row1, row2 = regressor(q, qd, qr_dot, qr_ddot, params.vertical, params.gravity)
-    if params.friction:
+    if params.friction:  # Yf (eq. 39)
         t1 = math.tanh(params.xi_f * sq[0])
         t2 = math.tanh(params.xi_f * sq[1])
         row1 = (*row1, abs(qd[0]) * t1, t1, 0.0, 0.0)
         row2 = (*row2, 0.0, 0.0, abs(qd[1]) * t2, t2)
+    if params.viscous:  # Yv = diag(q̇r) for σ12 (eqs. 36–38)
+        row1 = (*row1, qr_dot[0], 0.0)
+        row2 = (*row2, 0.0, qr_dot[1])
     theta = state.theta
-    tau1 = -params.kd[0] * sq[0]
-    tau2 = -params.kd[1] * sq[1]
-    theta_new = []
-    for th, g, y1, y2 in zip(theta, params.gamma, row1, row2, strict=True):
-        tau1 += y1 * th
-        tau2 += y2 * th
-        theta_new.append(th - dt * g * (y1 * sq[0] + y2 * sq[1]))
+    # τ = −Kd Ŝq + Y Θ̂ (eq. 25/43), term by term: θb, then Θf, then σ12.
+    kd_term = (-params.kd[0] * sq[0], -params.kd[1] * sq[1])
+    tau1, tau2 = kd_term
+    sums = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0]]
+    nr, nf = params.n_rigid, params.n_rigid + (4 if params.friction else 0)
+    for i in range(len(theta)):
+        y1, y2 = row1[i] * theta[i], row2[i] * theta[i]
+        tau1 += y1
+        tau2 += y2
+        block = sums[0] if i < nr else (sums[1] if i < nf else sums[2])
+        block[0] += y1
+        block[1] += y2
     tau = (tau1, tau2)
+    terms = TorqueTerms(kd_term, (sums[0][0], sums[0][1]), (sums[1][0], sums[1][1]),
+                        (sums[2][0], sums[2][1]))
 
-    theta_t = tuple(theta_new)
+    theta_t = _adapt(params, theta, row1, row2, sq)
     out = ControllerOutput(tau, "visual-servo", xsd, xsd_dot, xs_hat, xs_dot, sd, sq, xr_dot,
-                           theta_t)
+                           theta_t, terms)
     return out, state._replace(int_s=int_s, int_sign=int_sign, theta=theta_t)
+
+
+def _adapt(params: ControllerParams, theta: tuple[float, ...], row1: tuple[float, ...],
+           row2: tuple[float, ...], sq: Vec2) -> tuple[float, ...]:
+    """One explicit-Euler step of the adaptation: dΘ̂/dt = −Γ Yᵀ Ŝq (eq. 26/44), divided by
+    1 + ν‖Y‖² (normalized gradient), or with the leakage −σ Θ̂ (σ-modification)."""
+    dt = params.dt
+    terms = zip(theta, params.gamma, row1, row2, strict=True)
+    if params.law == 0:
+        return tuple(th - dt * g * (y1 * sq[0] + y2 * sq[1]) for th, g, y1, y2 in terms)
+    if params.law == 1:
+        norm2 = 0.0
+        for y1, y2 in zip(row1, row2, strict=True):
+            norm2 += y1 * y1 + y2 * y2
+        scale = 1.0 / (1.0 + params.nu * norm2)
+        return tuple(th - dt * g * scale * (y1 * sq[0] + y2 * sq[1])
+                     for th, g, y1, y2 in terms)
+    return tuple(th - dt * (g * (y1 * sq[0] + y2 * sq[1]) + params.leak * th)
+                 for th, g, y1, y2 in terms)
 
 
 def _pd_init(params: ControllerParams, state: ControllerState, t: float, q: Vec2, qd: Vec2,
@@ -329,6 +388,7 @@ def _pd_init(params: ControllerParams, state: ControllerState, t: float, q: Vec2
         q_ref = q0[j] + span * blend
         qd_ref = span * rate
         tau_j.append(params.pd_kp[j] * (q_ref - q[j]) + params.pd_kv[j] * (qd_ref - qd[j]))
-    out = ControllerOutput((tau_j[0], tau_j[1]), "pd-init", xsd, xsd_dot, xs_hat, xs_dot, ZERO,
-                           ZERO, ZERO, state.theta)
+    tau = (tau_j[0], tau_j[1])
+    out = ControllerOutput(tau, "pd-init", xsd, xsd_dot, xs_hat, xs_dot, ZERO, ZERO, ZERO,
+                           state.theta, TorqueTerms(tau, ZERO, ZERO, ZERO))
     return out, state
