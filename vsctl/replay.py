@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.analysis.torque_terms import TermCollector, TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, merge, read_toml
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -77,6 +78,7 @@ class OpenLoopResult:
     tolerance: float
     divergence: Divergence | None
     wall_s: float
+    terms: TorqueTerms
 
     def as_dict(self) -> dict[str, Any]:
         return {"mode": "open-loop", "ticks": self.ticks,
@@ -89,6 +91,7 @@ class OpenLoopResult:
                     "t": self.divergence.t, "tau_logged": list(self.divergence.tau_logged),
                     "tau_replayed": list(self.divergence.tau_replayed),
                     "controller_state": self.divergence.state},
+                "torque_terms": self.terms.as_dict(),
                 "wall_s": self.wall_s}
 
 
@@ -170,7 +173,9 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     outputs: list[sosm.ControllerOutput] = []
     keep_outputs = output is not None
     divergence: Divergence | None = None
+    collector = TermCollector(n)
     for k, out, sent, codes in _replayed(config, inp):
+        collector.add(k, out)
         tau[k] = sent
         demand[k] = out.tau
         if keep_outputs:
@@ -187,7 +192,14 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
         _write_replayed(log, config, output, force, outputs, samples)
     return OpenLoopResult(
         n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
-        _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start)
+        _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start,
+        collector.result(inp.t, logged_demand))
+
+
+def torque_terms(log: TrialLog, config: RigConfig | None = None) -> TorqueTerms:
+    """Each torque term of a visual-servo log, from an open-loop replay with the log's own
+    configuration (or ``config``)."""
+    return open_loop(log, replay_config(log) if config is None else config).terms
 
 
 def _pair(a: Array) -> tuple[float, float]:
@@ -196,6 +208,7 @@ def _pair(a: Array) -> tuple[float, float]:
 
 def _output_dict(out: sosm.ControllerOutput) -> dict[str, Any]:
     d = out._asdict()
+    d["terms"] = {k: list(v) for k, v in out.terms._asdict().items()}
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 

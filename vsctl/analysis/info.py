@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from vsctl.analysis.torque_terms import TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
@@ -42,6 +43,8 @@ class LogInfo:
     events_by_level: dict[str, int]
     tracking: TrackingSummary | None
     tracking_unavailable: str | None
+    torque_terms: TorqueTerms | None
+    torque_terms_unavailable: str | None
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -55,6 +58,8 @@ class LogInfo:
             "events": self.events_by_level,
             "tracking": self.tracking.as_dict() if self.tracking else None,
             "tracking_unavailable": self.tracking_unavailable,
+            "torque_terms": (self.torque_terms.as_dict() if self.torque_terms is not None
+                             else {"determined": False, "why": self.torque_terms_unavailable}),
         }
 
 
@@ -82,15 +87,25 @@ def log_info(log: TrialLog) -> LogInfo:
     else:
         duration = max((t.last_s or 0.0 for t in topics), default=0.0)
     tracking: TrackingSummary | None = None
+    terms: TorqueTerms | None = None
     why: str | None = None
+    terms_why: str | None = None
     if log.experiment == "visual-servo":
         try:
             tracking = tracking_summary(log)
         except VsctlError as err:
             why = str(err)
+        from vsctl.replay import torque_terms  # runs the controller: imported only here
+
+        try:
+            terms = torque_terms(log)
+        except VsctlError as err:
+            terms_why = str(err)
     else:
         why = f"experiment {log.experiment!r} is not a visual-servo trial"
+        terms_why = why
     m = log.metadata
     return LogInfo(str(log.path), m.get("format", ""), log.library, log.experiment, log.source,
                    m.get("rig_id", ""), m.get("started_at", ""), duration, log.complete,
-                   log.damage, topics, group_events(log.events()), tracking, why)
+                   log.damage, topics, group_events(log.events()), tracking, why, terms,
+                   terms_why)

@@ -12,6 +12,7 @@ if TYPE_CHECKING:  # render only; importing the analyses here would slow every c
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.info import LogInfo
     from vsctl.analysis.sliding import SlidingCheck
+    from vsctl.analysis.torque_terms import TorqueTerms
     from vsctl.analysis.tracking import TrackingSummary
     from vsctl.analysis.velocity import Comparison
     from vsctl.replay import ClosedLoopResult, OpenLoopResult
@@ -51,6 +52,10 @@ def render_info(i: LogInfo) -> str:
         lines.append(render_tracking(i.tracking))
     elif i.tracking_unavailable:
         lines.append(f"  no tracking summary: {i.tracking_unavailable}")
+    if i.torque_terms is not None:
+        lines.append(render_torque_terms(i.torque_terms, "torque terms"))
+    elif i.torque_terms_unavailable:
+        lines.append(f"  torque terms not determined: {i.torque_terms_unavailable}")
     return "\n".join(lines)
 
 
@@ -89,8 +94,32 @@ def render_open_loop(r: OpenLoopResult, output: Path | None) -> str:
                      f"{d.tau_replayed[0]:.6g}, {d.tau_replayed[1]:.6g} N·m")
         lines.append(f"  controller there: mode {st['mode']}, Ssδ {_v(st['s_sdelta'])} px/s, "
                      f"Ŝq {_v(st['sq_hat'])} rad/s, x̂s {_v(st['xs_hat'])} px")
+    lines.append(render_torque_terms(r.terms, "torque terms of the replayed controller",
+                                     require_reproduction=False))
     if output is not None:
         lines.append(f"  wrote {output}")
+    return "\n".join(lines)
+
+
+def render_torque_terms(terms: TorqueTerms, title: str, *,
+                        require_reproduction: bool = True) -> str:
+    """Each term's RMS and share of the demand's RMS over the visual-servo phase."""
+    from vsctl.analysis.torque_terms import TERM_LABELS
+
+    if not terms.servo.any():
+        return f"  {title}: not determined (no visual-servo ticks)"
+    if require_reproduction and not terms.determined:
+        return (f"  {title}: not determined (open-loop replay differs from the logged demand "
+                f"by {terms.reproduction_error:.3g} N·m)")
+    total = terms.demand_rms()
+    shares = terms.shares()
+    lines = [f"  {title} (visual-servo phase, RMS N·m and share of the demand's RMS):",
+             f"    {'term':<9} {'joint 1':>16} {'joint 2':>16}"]
+    for name, r in terms.rms().items():
+        sh = shares[name]
+        lines.append(f"    {name:<9} {r[0]:8.4f} {100 * sh[0]:5.1f} %  {r[1]:8.4f} "
+                     f"{100 * sh[1]:5.1f} %   {TERM_LABELS[name]}")
+    lines.append(f"    {'demand':<9} {total[0]:8.4f}          {total[1]:8.4f}")
     return "\n".join(lines)
 
 
