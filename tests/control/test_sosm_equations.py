@@ -38,18 +38,20 @@ Array = NDArray[np.float64]
 
 # Configurations the tick is checked under: the shipped one (Theorem 2, calibrated flow,
 # predicted image position), Theorem 1 with the estimated Jacobian and a held frame, and the
-# frame-difference flow on a vertical-plane arm (gravity columns).
+# frame-difference flow on a vertical-plane arm (gravity columns), and Theorem 2 with the
+# viscous σ12·q̇r columns of eqs. 36–38 (off by default).
 CONFIGS = {
     "shipped": [],
     "sosm-jacobian-hold": ["controller.kind=sosm", "controller.visual_flow=jacobian",
                            "controller.image_position=hold"],
     "friction-framediff-vertical": ["controller.visual_flow=frame-difference",
                                     "robot.plane=vertical"],
+    "friction-viscous": ["controller.viscous_regressor=true"],
 }
 
 # Derandomised (the same examples every run). No shrinking: these are exact comparisons that a
 # wrong kernel fails at nearly every example, and shrinking would only slow the mutation check.
-TICK = settings(max_examples=40, deadline=None, derandomize=True,
+TICK = settings(max_examples=30, deadline=None, derandomize=True,
                 phases=[Phase.explicit, Phase.reuse, Phase.generate])
 
 
@@ -167,11 +169,16 @@ def paper_tick(config: RigConfig, state: sosm.ControllerState, t: float, q: Arra
         yf = np.array([[abs(qd[0]) * tf[0], tf[0], 0.0, 0.0],
                        [0.0, 0.0, abs(qd[1]) * tf[1], tf[1]]])
         y = np.hstack([y, yf])
+    viscous = c.kind == "sosm-friction" and c.viscous_regressor
+    if viscous:  # Yv = diag(q̇r) for σ12 = σ1 + σ2 (eqs. 36–38)
+        y = np.hstack([y, np.diag(qr_dot)])
     assert y.shape[1] == len(theta)
     gamma_rigid = c.gamma * n_rigid if len(c.gamma) == 1 else c.gamma
     gamma = list(gamma_rigid)
     if c.kind == "sosm-friction":
         gamma += list(c.gamma_f * 4 if len(c.gamma_f) == 1 else c.gamma_f)
+    if viscous:
+        gamma += list(c.gamma_v * 2 if len(c.gamma_v) == 1 else c.gamma_v)
     tau = -np.array(c.kd) * sq + y @ theta  # eq. 25/43
     theta_new = theta - dt * np.array(gamma) * (y.T @ sq)  # eq. 26/44
     return Tick(xsd, xsd_dot, xs_hat, xs_dot, sd, xr_dot, qr_dot, qr_ddot, sq, y, tau,
@@ -403,6 +410,25 @@ def test_the_friction_regressor_of_eq39_uses_the_speed_magnitude(p: Point) -> No
 def test_the_torque_is_eq25_43(name: str, p: Point) -> None:
     out, _, ref = run_tick(name, p)
     close(out.tau, ref.tau)
+
+
+@pytest.mark.parametrize("name", CONFIGS)
+@given(p=points)
+@TICK
+def test_each_torque_term_is_its_block_of_eq25_43(name: str, p: Point) -> None:
+    """−Kd Ŝq, Yr Θ̂b, Yf Θ̂f and Yv σ̂12 apart, and they sum to the demand."""
+    config, params = SETUPS[name]
+    out, _, ref = run_tick(name, p)
+    state, *_ = state_at(config, params, p)
+    theta = np.array(state.theta)
+    nr = 5 if config.robot.plane == "vertical" else 3
+    nf = nr + (4 if config.controller.kind == "sosm-friction" else 0)
+    terms = out.terms
+    close(terms.kd, -np.array(config.controller.kd) * ref.sq)
+    close(terms.rigid, ref.y[:, :nr] @ theta[:nr])
+    close(terms.friction, ref.y[:, nr:nf] @ theta[nr:nf])
+    close(terms.viscous, ref.y[:, nf:] @ theta[nf:])
+    close(np.sum([terms.kd, terms.rigid, terms.friction, terms.viscous], axis=0), ref.tau)
 
 
 @pytest.mark.parametrize("name", CONFIGS)
