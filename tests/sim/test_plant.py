@@ -1,3 +1,7 @@
+import os
+import subprocess
+import sys
+
 import numpy as np
 
 from vsctl.config import load_config
@@ -46,3 +50,43 @@ def test_static_friction_holds_the_arm_below_breakaway():
     assert abs(held.q[0]) < 5 * p1.fs / p1.sigma0
     assert abs(held.qd[0]) < 0.01
     assert slid.q[0] > 50 * p1.fs / p1.sigma0
+
+
+# The plant's state after 3 s of a fixed torque profile (below), from (0.1, 1.0) at rest, as the
+# pure-Python substeps computed it before they were compiled (float.hex: every bit pinned).
+PINNED = {
+    False: ['0x1.6d8e19a2bc9e9p-4', '0x1.0a1a625c3386cp+0', '-0x1.0f164eb756dadp-3',
+            '0x1.13d58757947dcp-2', '-0x1.cad92248ae8b7p-9', '0x1.eb632363850f5p-9'],
+    True: ['-0x1.c90f68d054e80p-1', '0x1.0a8339719d6d6p-2', '0x1.c3c0d8a18a114p+0',
+           '0x1.3bd11448d91aap+0', '0x1.cac083126e974p-9', '0x1.eb851eb851eacp-9'],
+}
+
+PINNED_RUN = """
+import numpy as np
+from vsctl.config import load_config
+from vsctl.models.arm import arm_params_from_config
+from vsctl.models.lugre import lugre_params_from_config
+from vsctl.sim.plant import Plant, PlantState, substeps
+for vertical in (False, True):
+    c = load_config(overrides=['robot.plane="vertical"'] if vertical else [])
+    plant = Plant(arm_params_from_config(c.robot), lugre_params_from_config(c.friction))
+    s = PlantState((0.1, 1.0), (0.0, 0.0), (0.0, 0.0))
+    for k in range(3000):
+        tau = (0.6 * np.sin(2 * np.pi * k / 1000), 0.25 * np.sin(2 * np.pi * k / 700))
+        s = substeps(plant, s, tau, 1e-4, 10, (0.01 * np.cos(k / 3), 0.0))
+    print(vertical, *[float(x).hex() for x in np.concatenate(s)])
+"""
+
+
+def _pinned_run(env: dict[str, str]) -> dict[bool, list[str]]:
+    out = subprocess.run([sys.executable, "-c", PINNED_RUN], env={**os.environ, **env},
+                         capture_output=True, text=True, check=True).stdout
+    return {line.split()[0] == "True": line.split()[1:] for line in out.splitlines()}
+
+
+def test_compiled_substeps_reproduce_the_python_plant_bit_for_bit():
+    assert _pinned_run({}) == PINNED
+
+
+def test_the_plant_gives_the_same_bits_with_the_jit_disabled():
+    assert _pinned_run({"NUMBA_DISABLE_JIT": "1"}) == PINNED

@@ -1,10 +1,18 @@
-"""LuGre friction per joint (paper eq. 35), scalar kernels.
+"""LuGre friction per joint (paper eq. 35): the one implementation of the Stribeck map and the
+bristle update, used by the model, the simulated plant and the friction identification.
 
     F = σ0 z + σ1 ż + σ2 v,   ż = v − σ0 |v| z / g(v),   g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²)
 
 (g is the paper's α0 + α1 exp(−(q̇/q̇s)²) with Fc = α0, Fs = α0 + α1; it is *not* divided by
 σ0.) The z update is exact for a velocity frozen over the step, so it is stable at any step
 (``facts.md``: forward Euler needs h < 2g/(σ0|v|)).
+
+The kernels take flat float arguments so that compiled loops (the plant, the identification's
+joint simulator) call them directly: compiled with numba (:mod:`vsctl.jit`), plain Python with
+``NUMBA_DISABLE_JIT=1``, the same numbers either way. The ``*_array`` forms apply the same kernel
+element by element to numpy arrays of any shape (not numpy's own ``exp``, which differs from the C
+library's in the last bit for some arguments). The :class:`LugreParams` functions below them are
+thin wrappers for readable scalar code.
 """
 
 from __future__ import annotations
@@ -12,7 +20,90 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from vsctl.config.schema import Friction
+from vsctl.jit import kernel
+
+Array = NDArray[np.float64]
+
+
+@kernel
+def stribeck(fc: float, fs: float, vs: float, v: float) -> float:
+    """g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²), N·m (eq. 35's α0 + α1 exp(−(q̇/q̇s)²))."""
+    r = v / vs
+    return fc + (fs - fc) * math.exp(-r * r)
+
+
+@kernel
+def z_rate(sigma0: float, fc: float, fs: float, vs: float, z: float, v: float) -> float:
+    """ż = v − σ0 |v| z / g(v), rad/s (eq. 35)."""
+    return v - sigma0 * abs(v) * z / stribeck(fc, fs, vs, v)
+
+
+@kernel
+def friction(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: float, vs: float,
+             z: float, v: float) -> float:
+    """F = σ0 z + σ1 ż + σ2 v, N·m (eq. 35), at bristle deflection z (rad) and velocity v."""
+    return sigma0 * z + sigma1 * z_rate(sigma0, fc, fs, vs, z, v) + sigma2 * v
+
+
+@kernel
+def bristle_step(sigma0: float, fc: float, fs: float, vs: float, z: float, v: float,
+                 h: float) -> float:
+    """The bristle state ``h`` seconds on with v frozen, exactly (rad).
+
+    ż = −λ (z − z_ss) with λ = σ0|v|/g(v) and z_ss = g(v)·sign(v)/σ0, so
+    z⁺ = z_ss + (z − z_ss)·exp(−h σ0 |v| / g); at v = 0, ż = 0 and z stays.
+    """
+    if v == 0.0:
+        return z
+    g = stribeck(fc, fs, vs, v)
+    zs = g / sigma0 if v > 0.0 else -g / sigma0
+    return zs + (z - zs) * math.exp(-h * sigma0 * abs(v) / g)
+
+
+@kernel
+def steady_friction(sigma2: float, fc: float, fs: float, vs: float, v: float) -> float:
+    """The static map: F at constant velocity v, g(v)·sign(v) + σ2 v, N·m (0 at rest)."""
+    if v == 0.0:
+        return 0.0
+    g = stribeck(fc, fs, vs, v)
+    return (g if v > 0.0 else -g) + sigma2 * v
+
+
+@kernel
+def _stribeck_flat(fc: float, fs: float, vs: float, v: Array, out: Array) -> None:
+    for i in range(v.size):
+        out[i] = stribeck(fc, fs, vs, v[i])
+
+
+@kernel
+def _steady_flat(sigma2: float, fc: float, fs: float, vs: float, v: Array, out: Array) -> None:
+    for i in range(v.size):
+        out[i] = steady_friction(sigma2, fc, fs, vs, v[i])
+
+
+def _flat(v: ArrayLike) -> tuple[Array, Array, tuple[int, ...]]:
+    a = np.asarray(v, dtype=np.float64)
+    flat = np.ascontiguousarray(a).reshape(-1)
+    return flat, np.empty_like(flat), a.shape
+
+
+def stribeck_array(fc: float, fs: float, vs: float, v: ArrayLike) -> Array:
+    """:func:`stribeck` at every element of ``v`` (any shape), N·m."""
+    flat, out, shape = _flat(v)
+    _stribeck_flat(float(fc), float(fs), float(vs), flat, out)
+    return out.reshape(shape)
+
+
+def steady_friction_array(sigma2: float, fc: float, fs: float, vs: float, v: ArrayLike
+                          ) -> Array:
+    """:func:`steady_friction` at every element of ``v`` (any shape), N·m."""
+    flat, out, shape = _flat(v)
+    _steady_flat(float(sigma2), float(fc), float(fs), float(vs), flat, out)
+    return out.reshape(shape)
 
 
 class LugreParams(NamedTuple):
@@ -33,40 +124,23 @@ def lugre_params_from_config(f: Friction) -> tuple[LugreParams, LugreParams]:
 
 
 def stribeck_g(p: LugreParams, v: float) -> float:
-    """g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²), N·m."""
-    r = v / p.vs
-    return p.fc + (p.fs - p.fc) * math.exp(-r * r)
-
-
-def z_rate(p: LugreParams, z: float, v: float) -> float:
-    """ż = v − σ0 |v| z / g(v), rad/s."""
-    return v - p.sigma0 * abs(v) * z / stribeck_g(p, v)
+    """g(v) of :func:`stribeck` for one joint's parameters, N·m."""
+    return float(stribeck(p.fc, p.fs, p.vs, v))
 
 
 def friction_force(p: LugreParams, z: float, v: float) -> float:
-    """F = σ0 z + σ1 ż + σ2 v, N·m."""
-    return p.sigma0 * z + p.sigma1 * z_rate(p, z, v) + p.sigma2 * v
+    """F of :func:`friction` for one joint's parameters, N·m."""
+    return float(friction(p.sigma0, p.sigma1, p.sigma2, p.fc, p.fs, p.vs, z, v))
 
 
 def step_z(p: LugreParams, z: float, v: float, h: float) -> float:
-    """Advance the bristle state by ``h`` seconds with v frozen, exactly.
-
-    ż = −λ (z − z_ss) with λ = σ0|v|/g(v) and z_ss = g(v)·sign(v)/σ0, so
-    z⁺ = z_ss + (z − z_ss)·exp(−λ h); at v = 0, ż = 0.
-    """
-    if v == 0.0:
-        return z
-    g = stribeck_g(p, v)
-    lam = p.sigma0 * abs(v) / g
-    z_ss = math.copysign(g / p.sigma0, v)
-    return z_ss + (z - z_ss) * math.exp(-lam * h)
+    """:func:`bristle_step` for one joint's parameters, rad."""
+    return float(bristle_step(p.sigma0, p.fc, p.fs, p.vs, z, v, h))
 
 
 def steady_state_friction(p: LugreParams, v: float) -> float:
-    """The static map: F at constant velocity v, g(v)·sign(v) + σ2 v, N·m."""
-    if v == 0.0:
-        return 0.0
-    return math.copysign(stribeck_g(p, v), v) + p.sigma2 * v
+    """:func:`steady_friction` for one joint's parameters, N·m."""
+    return float(steady_friction(p.sigma2, p.fc, p.fs, p.vs, v))
 
 
 def passivity_warning(p: LugreParams, joint: int) -> str | None:

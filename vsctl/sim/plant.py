@@ -13,8 +13,9 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from vsctl.models.arm import ArmParams, base_parameters, forward_dynamics, gravity_vector
-from vsctl.models.lugre import LugreParams, friction_force, step_z
+from vsctl.jit import kernel
+from vsctl.models.arm import ArmParams, base_parameters, forward_dynamics
+from vsctl.models.lugre import LugreParams, bristle_step, friction, friction_force, step_z
 
 Vec2 = tuple[float, float]
 
@@ -51,54 +52,65 @@ def plant_substep(plant: Plant, s: PlantState, tau: Vec2, h: float,
                        step_z(plant.friction[1], s.z[1], v2, h)))
 
 
-def substeps(plant: Plant, s: PlantState, tau: Vec2, h: float, n: int,
-             disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
-    """``n`` calls of :func:`plant_substep` with the same torque, fused into one loop (the
-    simulated rig's hot path: 10 000 sub-steps per simulated second)."""
-    th1, th2, th3 = base_parameters(plant.arm)[:3]
-    gvec = plant.arm.vertical
-    p1, p2 = plant.friction
-    u1 = tau[0] + disturbance[0]
-    u2 = tau[1] + disturbance[1]
-    (q1, q2), (w1, w2), (z1, z2) = s
-    exp, cos, sin = math.exp, math.cos, math.sin
-    d1 = p1.fs - p1.fc
-    d2 = p2.fs - p2.fc
+class ArmConstants(NamedTuple):
+    """What the plant's dynamics need of the arm (eq. 1): θ1–θ3 of H and C; gravity g and
+    θ4, θ5 of the gravity vector, used only in the vertical plane."""
+
+    th1: float
+    th2: float
+    th3: float
+    vertical: bool
+    gravity: float
+    th4: float
+    th5: float
+
+
+def arm_constants(arm: ArmParams) -> ArmConstants:
+    th1, th2, th3 = base_parameters(arm)[:3]
+    return ArmConstants(th1, th2, th3, arm.vertical, arm.gravity,
+                        arm.m1 * arm.lc1 + arm.m2 * arm.l1, arm.m2 * arm.lc2)
+
+
+@kernel
+def substeps_kernel(a: ArmConstants, p1: LugreParams, p2: LugreParams,
+                    q1: float, q2: float, w1: float, w2: float, z1: float, z2: float,
+                    u1: float, u2: float, h: float, n: int
+                    ) -> tuple[float, float, float, float, float, float]:
+    """``n`` semi-implicit Euler sub-steps of h seconds under the joint torques (u1, u2), N·m
+    (motor plus disturbance); returns (q1, q2, q̇1, q̇2, z1, z2) in rad, rad/s, rad."""
+    th1, th2, th3 = a.th1, a.th2, a.th3
     for _ in range(n):
         # LuGre (eq. 35) at each joint
-        r = w1 / p1.vs
-        g1 = p1.fc + d1 * exp(-r * r)
-        zd1 = w1 - p1.sigma0 * abs(w1) * z1 / g1
-        f1 = p1.sigma0 * z1 + p1.sigma1 * zd1 + p1.sigma2 * w1
-        r = w2 / p2.vs
-        g2 = p2.fc + d2 * exp(-r * r)
-        zd2 = w2 - p2.sigma0 * abs(w2) * z2 / g2
-        f2 = p2.sigma0 * z2 + p2.sigma1 * zd2 + p2.sigma2 * w2
+        f1 = friction(p1.sigma0, p1.sigma1, p1.sigma2, p1.fc, p1.fs, p1.vs, z1, w1)
+        f2 = friction(p2.sigma0, p2.sigma1, p2.sigma2, p2.fc, p2.fs, p2.vs, z2, w2)
         # H q̈ = τ − F − C q̇ − g (eq. 1)
-        c2 = cos(q2)
-        hs = th2 * sin(q2)
+        c2 = math.cos(q2)
+        hs = th2 * math.sin(q2)
         h11 = th1 + 2.0 * th2 * c2
         h12 = th3 + th2 * c2
         r1 = u1 - f1 + hs * w2 * w1 + hs * (w1 + w2) * w2
         r2 = u2 - f2 - hs * w1 * w1
-        if gvec:
-            gg = gravity_vector(plant.arm, (q1, q2))
-            r1 -= gg[0]
-            r2 -= gg[1]
+        if a.vertical:
+            c12 = math.cos(q1 + q2)
+            r1 -= a.gravity * (a.th4 * math.cos(q1) + a.th5 * c12)
+            r2 -= a.gravity * a.th5 * c12
         det = h11 * th3 - h12 * h12
         w1 += h * (th3 * r1 - h12 * r2) / det
         w2 += h * (h11 * r2 - h12 * r1) / det
         q1 += h * w1
         q2 += h * w2
         # exact bristle update for the new, frozen velocity
-        if w1 != 0.0:
-            r = w1 / p1.vs
-            g1 = p1.fc + d1 * exp(-r * r)
-            zs = g1 / p1.sigma0 if w1 > 0.0 else -g1 / p1.sigma0
-            z1 = zs + (z1 - zs) * exp(-h * p1.sigma0 * abs(w1) / g1)
-        if w2 != 0.0:
-            r = w2 / p2.vs
-            g2 = p2.fc + d2 * exp(-r * r)
-            zs = g2 / p2.sigma0 if w2 > 0.0 else -g2 / p2.sigma0
-            z2 = zs + (z2 - zs) * exp(-h * p2.sigma0 * abs(w2) / g2)
+        z1 = bristle_step(p1.sigma0, p1.fc, p1.fs, p1.vs, z1, w1, h)
+        z2 = bristle_step(p2.sigma0, p2.fc, p2.fs, p2.vs, z2, w2, h)
+    return q1, q2, w1, w2, z1, z2
+
+
+def substeps(plant: Plant, s: PlantState, tau: Vec2, h: float, n: int,
+             disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
+    """``n`` calls of :func:`plant_substep` with the same torque, fused into one compiled loop
+    (the simulated rig's hot path: 10 000 sub-steps per simulated second)."""
+    q1, q2, w1, w2, z1, z2 = substeps_kernel(
+        arm_constants(plant.arm), plant.friction[0], plant.friction[1],
+        s.q[0], s.q[1], s.qd[0], s.qd[1], s.z[0], s.z[1],
+        tau[0] + disturbance[0], tau[1] + disturbance[1], h, n)
     return PlantState((q1, q2), (w1, w2), (z1, z2))
