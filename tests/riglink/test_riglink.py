@@ -48,6 +48,27 @@ def daemon(*args: str) -> Iterator[tuple[int, subprocess.Popen[str]]]:
             proc.kill()
 
 
+def rig_status(port: int) -> dict[str, object]:
+    client = RigClient("127.0.0.1", port, None, on_data=lambda *a: None,
+                       on_control=lambda m: None)
+    try:
+        return client.request({"cmd": "status"})
+    finally:
+        client.close()
+
+
+def wait_running(port: int, rig_time: float, timeout_s: float = 60.0) -> None:
+    """Until the daemon's trial is running and past ``rig_time`` (on a loaded machine the
+    recorder's start-up alone can take seconds)."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        status = rig_status(port)
+        if status["state"] == "running" and float(status["rig_time"]) >= rig_time:  # type: ignore[arg-type]
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the trial did not reach rig time {rig_time} s: {status}")
+
+
 def record_cmd(port: int, out: Path, *extra: str) -> list[str]:
     return [*VSCTL, "record", "--rig", f"127.0.0.1:{port}", "-o", str(out), *SHORT, *extra]
 
@@ -67,19 +88,21 @@ def assert_gap_free(path: Path, ticks: int, frames: int) -> None:
 def test_a_5_s_trial_has_every_sample(tmp_path: Path):
     out = tmp_path / "trial.mcap"
     with daemon("--speed", "max") as (port, _):
+        before = time.time_ns()
         done = subprocess.run(record_cmd(port, out, "--duration", "5"), capture_output=True,
                               text=True, timeout=120)
+        after = time.time_ns()
     assert done.returncode == 0, done.stderr
     assert "no samples lost" in done.stdout
     assert_gap_free(out, 5000, 150)
     log = read_log(out)
     assert log.source == "sim" and log.truth_record is not None
-    # log_time is the host's receive time (at --speed max the rig runs ahead of the clock),
-    # publish_time the rig's sample time, 1 ms apart
+    # log_time is the host's receive time, publish_time the rig's sample time, 1 ms apart
+    # (how far the rig runs ahead of the clock at --speed max depends on the machine's load)
     enc = log.channel(S.TOPIC_ENCODER)
     assert np.all(np.diff(enc.log_time) >= 0)
+    assert before < enc.log_time[0] and enc.log_time[-1] < after
     assert np.all(np.diff(enc.publish_time) == 1_000_000)
-    assert enc.log_time[-1] - enc.log_time[0] < 4.5e9
 
 
 class CuttingProxy:
@@ -135,7 +158,7 @@ def test_a_cut_connection_resumes_with_nothing_lost(tmp_path: Path):
         try:
             rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "2.5"),
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            time.sleep(1.2)
+            wait_running(port, 1.2)
             proxy.cut()
             stdout, stderr = rec.communicate(timeout=60)
         finally:
@@ -153,7 +176,7 @@ def test_sigint_finishes_a_complete_readable_file(tmp_path: Path):
     with daemon("--speed", "1") as (port, _):
         rec = subprocess.Popen(record_cmd(port, out, "--duration", "20"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        time.sleep(1.5)
+        wait_running(port, 1.5)
         rec.send_signal(signal.SIGINT)
         stdout, stderr = rec.communicate(timeout=30)
     assert rec.returncode == 0, stderr
@@ -171,7 +194,7 @@ def test_sigkill_leaves_a_file_recover_salvages(tmp_path: Path):
     with daemon("--speed", "1") as (port, _):
         rec = subprocess.Popen(record_cmd(port, out, "--duration", "20"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        time.sleep(2.0)
+        wait_running(port, 2.0)
         rec.kill()
         rec.wait(10)
         # where the rig was at the kill: ask it (a fresh session)
@@ -320,3 +343,31 @@ def test_an_invalid_trial_is_refused_before_anything_moves(tmp_path: Path):
     assert done.returncode == 2
     assert done.stderr.strip() == ("vsctl: error: config key controller.kd[0]: got -1, "
                                    "expected a positive number (N·m·s/rad)")
+
+
+@contextlib.contextmanager
+def busy_loops(per_core: int) -> Iterator[None]:
+    """``per_core`` CPU-bound processes per core, for the duration of the block."""
+    n = per_core * (os.cpu_count() or 1)
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for proc in procs:
+            proc.kill()
+        for proc in procs:
+            proc.wait(10)
+
+
+def test_a_trial_completes_on_a_loaded_machine_with_a_slow_set_up(tmp_path: Path):
+    # the trial runs apart from the network and the watchdog hears the client's heartbeats,
+    # not the daemon's own stalls: two busy loops per core and 1 s more of trial set-up
+    out = tmp_path / "loaded.mcap"
+    env = {**os.environ, "VSCTL_TEST_SETUP_STALL_S": "1.0"}
+    with busy_loops(2):
+        done = subprocess.run([*VSCTL, "record", "-o", str(out), "--duration", "1", "--speed",
+                               "max", *SHORT], capture_output=True, text=True, timeout=300,
+                              env=env)
+    assert done.returncode == 0, done.stderr
+    assert "(complete," in done.stdout and "no samples lost" in done.stdout
+    assert_gap_free(out, 1000, 30)

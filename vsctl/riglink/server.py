@@ -1,48 +1,45 @@
 """The simulated acquisition daemon: vsctl's simulated rig behind the vsctl-rig/1 protocol.
 
-One asyncio loop: a connection handler for control messages, and a producer task that runs the
-trial (:func:`vsctl.sim.rig.run_trial`), paced in real time or as fast as the client reads,
-keeps the last ``buffer_s`` seconds of every stream for resuming clients, and ends the trial
-with zero torque when heartbeats stop (watchdog).
+The network runs in one asyncio loop; the trial runs apart from it, in its own thread
+(:mod:`vsctl.riglink.runner`), so neither waits on the other. Each streaming connection has a
+sender task that reads the trial's ring at the pace the client takes the bytes (a send buffer of
+at most ``SEND_HIGH`` bytes; a client that falls more than ``buffer_s`` behind loses the oldest
+samples, counted). The watchdog is its own timer: it ends the trial with zero torque when no
+request has come for ``watchdog_s``, and before firing it lets the loop read what is waiting
+in the sockets, so a stall of the daemon itself is never taken for a silent client.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import os
 import time
-from collections import deque
-from collections.abc import Callable, Generator
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import orjson
 
 from vsctl import __version__
 from vsctl.config.load import config_from_table, config_to_table
-from vsctl.control.trial import EXPERIMENTS, TrialController, make_controller
+from vsctl.control.trial import EXPERIMENTS, make_controller
 from vsctl.errors import VsctlError
 from vsctl.riglink import protocol as P
-from vsctl.samples import Event, Sample
-from vsctl.sim.rig import run_trial, true_plant
+from vsctl.riglink.runner import Cursor, TrialRun
+from vsctl.sim.rig import true_plant
 
 Log = Callable[[str], None]
+SEND_HIGH = 1 << 20  # bytes a sender lets wait in a connection's send buffer
+REPLY_CAP = 8 << 20  # a connection whose send buffer passes this does not read: closed
+SETUP_STALL_ENV = "VSCTL_TEST_SETUP_STALL_S"  # test hook: seconds of extra trial set-up
 
 
 @dataclass
-class Trial:
-    trial_id: str
-    controller: TrialController
-    config: Any
-    duration_s: float
-    watchdog_s: float
-    state: str = "configured"  # configured, armed, running, finished
-    seq: dict[int, int] = field(default_factory=dict)
-    buffers: dict[int, deque[tuple[int, bytes]]] = field(default_factory=dict)
-    rig_time: float = 0.0
-    last_heartbeat: float = field(default_factory=time.monotonic)
-    finished_reason: str | None = None
-    samples: Generator[Sample, None, None] | None = None
+class Conn:
+    writer: asyncio.StreamWriter
+    peer: Any
+    sender: asyncio.Task[None] | None = None
 
 
 class RequestError(Exception):
@@ -64,15 +61,21 @@ class SimRigDaemon:
         self.token = token
         self.buffer_s = buffer_s
         self.log = log
-        self.trial: Trial | None = None
-        self._sink: asyncio.StreamWriter | None = None
-        self._producer: asyncio.Task[None] | None = None
+        self.setup_stall_s = float(os.environ.get(SETUP_STALL_ENV, "0") or 0)
+        self.trial: TrialRun | None = None
+        self._sink: Conn | None = None
         self._counter = 0
+        self._last_request = time.monotonic()
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._data_ready: asyncio.Event | None = None
+        self._kick_pending = False
         self.server: asyncio.base_events.Server | None = None
 
     # --- lifecycle ---------------------------------------------------------------------
 
     async def start(self) -> int:
+        self._loop = asyncio.get_running_loop()
+        self._data_ready = asyncio.Event()
         self.server = await asyncio.start_server(self._handle, self.host, self.port)
         sock = self.server.sockets[0]
         self.port = int(sock.getsockname()[1])
@@ -85,6 +88,9 @@ class SimRigDaemon:
         """Stop listening, end any trial (zero torque) and drop every connection."""
         if self.server is not None:
             self.server.close()
+        if self.trial is not None:
+            self.trial.request_end("shutdown")
+            await asyncio.to_thread(self.trial.join, 5.0)
         current = asyncio.current_task()
         tasks = [t for t in asyncio.all_tasks() if t is not current]
         for task in tasks:
@@ -108,7 +114,8 @@ class SimRigDaemon:
     # --- connection ----------------------------------------------------------------------
 
     async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        peer = writer.get_extra_info("peername")
+        conn = Conn(writer, writer.get_extra_info("peername"))
+        writer.transport.set_write_buffer_limits(high=SEND_HIGH)
         nonce = P.new_nonce()
         writer.write(P.control({"type": "hello", "protocol": P.PROTOCOL,
                                 "versions": [P.VERSION], "server": f"vsctl {__version__}",
@@ -116,27 +123,29 @@ class SimRigDaemon:
                                 "auth": "hmac-sha256" if self.token else "none",
                                 "nonce": nonce}))
         try:
-            if not await self._handshake(reader, writer, nonce):
+            if not await self._handshake(reader, conn, nonce):
                 return
-            self.log(f"client {peer} connected")
+            self.log(f"client {conn.peer} connected")
             while True:
                 got = await self._read_frame(reader)
                 if got is None:
                     break
                 kind, payload = got
                 if kind != P.KIND_CONTROL:
-                    await self._reply(writer, None, error=("bad-request",
-                                                           "clients send control frames only"))
+                    self._reply(conn, None, error=("bad-request",
+                                                   "clients send control frames only"))
                     continue
-                await self._dispatch(writer, payload)
+                self._dispatch(conn, payload)
         except (ConnectionError, asyncio.IncompleteReadError, TimeoutError):
             pass
         except asyncio.CancelledError:
             pass  # the daemon is shutting down (returning keeps asyncio's stream callback quiet)
         finally:
-            if self._sink is writer:
+            if self._sink is conn:
                 self._sink = None
-            self.log(f"client {peer} disconnected")
+            if conn.sender is not None:
+                conn.sender.cancel()
+            self.log(f"client {conn.peer} disconnected")
             with contextlib.suppress(Exception):
                 writer.close()
 
@@ -150,29 +159,40 @@ class SimRigDaemon:
             raise ConnectionError("bad frame length")
         return kind, await reader.readexactly(length - 1)
 
-    async def _reply(self, writer: asyncio.StreamWriter, rid: Any, *,
-                     error: tuple[str, str] | None = None, **fields: Any) -> None:
+    def _reply(self, conn: Conn, rid: Any, *, error: tuple[str, str] | None = None,
+               **fields: Any) -> None:
+        """Replies never wait on the client: a connection that lets more than REPLY_CAP
+        bytes pile up unread is closed."""
         msg: dict[str, Any] = {"type": "reply", "id": rid, "ok": error is None, **fields}
         if error is not None:
             msg["error"] = {"type": error[0], "message": error[1]}
-        writer.write(P.control(msg))
-        await writer.drain()
+        transport = conn.writer.transport
+        if transport.is_closing():
+            return
+        if transport.get_write_buffer_size() > REPLY_CAP:
+            self.log(f"client {conn.peer} does not read its replies: connection closed")
+            transport.abort()
+            return
+        conn.writer.write(P.control(msg))
 
-    async def _handshake(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter,
-                         nonce: str) -> bool:
+    async def _handshake(self, reader: asyncio.StreamReader, conn: Conn, nonce: str) -> bool:
         got = await asyncio.wait_for(self._read_frame(reader), timeout=10)
         if got is None:
             return False
         try:
             msg = orjson.loads(got[1])
         except orjson.JSONDecodeError:
-            msg = {}
+            msg = None
+        if not isinstance(msg, dict):
+            self._reply(conn, None, error=("bad-request", "expected hello first (a JSON "
+                                                          "object)"))
+            return False
         rid = msg.get("id")
         if msg.get("cmd") != "hello":
-            await self._reply(writer, rid, error=("bad-request", "expected hello first"))
+            self._reply(conn, rid, error=("bad-request", "expected hello first"))
             return False
         if msg.get("version") != P.VERSION:
-            await self._reply(writer, rid, error=(
+            self._reply(conn, rid, error=(
                 "unsupported-version", f"protocol version {msg.get('version')!r} is not "
                 f"supported; this daemon speaks {P.PROTOCOL}/{P.VERSION}"))
             self.log(f"refused a client speaking version {msg.get('version')!r}")
@@ -183,48 +203,46 @@ class SimRigDaemon:
             proof = str(msg.get("proof", ""))
             want = P.auth_proof(self.token, nonce, cnonce, "client")
             if not cnonce or not P.proofs_match(proof, want):
-                await self._reply(writer, rid, error=("auth-failed", "authentication failed: "
-                                                      "wrong or missing token"))
+                self._reply(conn, rid, error=("auth-failed", "authentication failed: wrong or "
+                                                             "missing token"))
                 self.log("refused a client: authentication failed")
                 return False
             extra["proof"] = P.auth_proof(self.token, nonce, cnonce, "server")
-        await self._reply(writer, rid, protocol=P.PROTOCOL, version=P.VERSION, **extra)
+        self._reply(conn, rid, protocol=P.PROTOCOL, version=P.VERSION, **extra)
         return True
 
-    async def _dispatch(self, writer: asyncio.StreamWriter, payload: bytes) -> None:
+    def _dispatch(self, conn: Conn, payload: bytes) -> None:
+        self._last_request = time.monotonic()
+        rid: Any = None
         try:
-            msg = orjson.loads(payload)
+            try:
+                msg = orjson.loads(payload)
+            except orjson.JSONDecodeError:
+                raise RequestError("bad-request", "not JSON") from None
             if not isinstance(msg, dict):
                 raise RequestError("bad-request", "a control message is a JSON object")
-        except orjson.JSONDecodeError:
-            await self._reply(writer, None, error=("bad-request", "not JSON"))
-            return
-        rid = msg.get("id")
-        cmd = msg.get("cmd")
-        try:
+            rid = msg.get("id")
+            cmd = msg.get("cmd")
             handler = {"configure": self._configure, "arm": self._arm, "start": self._start,
                        "stop": self._stop, "status": self._status,
                        "heartbeat": self._heartbeat, "resume": self._resume}.get(str(cmd))
             if handler is None:
                 raise RequestError("bad-request", f"unknown command {cmd!r}")
-            fields = await handler(writer, msg)
-            await self._reply(writer, rid, **fields)
+            fields = handler(conn, msg)
+            self._reply(conn, rid, **fields)
         except RequestError as err:
-            await self._reply(writer, rid, error=(err.kind, str(err)))
-        if self.trial is not None:
-            self.trial.last_heartbeat = time.monotonic()
+            self._reply(conn, rid, error=(err.kind, str(err)))
 
     # --- commands --------------------------------------------------------------------------
 
-    def _need(self, states: tuple[str, ...]) -> Trial:
+    def _need(self, states: tuple[str, ...]) -> TrialRun:
         if self.trial is None or self.trial.state not in states:
             now = self.trial.state if self.trial else "idle"
             raise RequestError("wrong-state", f"the rig is {now}; this needs "
                                f"{' or '.join(states)}")
         return self.trial
 
-    async def _configure(self, writer: asyncio.StreamWriter, msg: dict[str, Any]
-                         ) -> dict[str, Any]:
+    def _configure(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         if self.trial is not None and self.trial.state in ("armed", "running"):
             raise RequestError("wrong-state", f"a trial is {self.trial.state}; stop it first")
         spec = msg.get("trial")
@@ -235,17 +253,26 @@ class SimRigDaemon:
             raise RequestError("invalid-trial", f"experiment {experiment!r}: expected one of "
                                f"{', '.join(EXPERIMENTS)}")
         try:
-            config = config_from_table(spec.get("rig_config", {}))
+            table = spec.get("rig_config", {})
+            if not isinstance(table, dict):
+                raise VsctlError("rig_config: expected a table (JSON object)")
+            config = config_from_table(table)
             controller = make_controller(config, experiment)
         except VsctlError as err:
             raise RequestError("invalid-trial", str(err)) from None
-        duration = float(spec.get("duration_s") or controller.duration)
-        watchdog = float(spec.get("watchdog_s", 1.0))
+        try:
+            duration = float(spec.get("duration_s") or controller.duration)
+            watchdog = float(spec.get("watchdog_s", 1.0))
+        except (TypeError, ValueError):
+            raise RequestError("invalid-trial", "duration_s and watchdog_s must be numbers"
+                               ) from None
         if not (duration > 0 and watchdog > 0):
             raise RequestError("invalid-trial", "duration_s and watchdog_s must be positive")
         self._counter += 1
         trial_id = f"sim-{self._counter}-{P.new_nonce()[:8]}"
-        self.trial = Trial(trial_id, controller, config, duration, watchdog)
+        self.trial = TrialRun(trial_id, controller, config, duration, watchdog,
+                              speed=self.speed, buffer_s=self.buffer_s, notify=self._notify,
+                              log=self.log, setup_stall_s=self.setup_stall_s)
         ticks = round(duration * config.rates.control_hz)
         self.log(f"configured {trial_id}: {experiment}, {duration:g} s")
         return {"trial_id": trial_id, "ticks": ticks,
@@ -253,139 +280,125 @@ class SimRigDaemon:
                 "truth": true_plant(config), "rig_config": config_to_table(config),
                 "publishes_state": controller.publishes_state}
 
-    async def _arm(self, writer: asyncio.StreamWriter, msg: dict[str, Any]) -> dict[str, Any]:
+    def _arm(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self._need(("configured",))
         trial.state = "armed"
         return {"trial_id": trial.trial_id}
 
-    async def _start(self, writer: asyncio.StreamWriter, msg: dict[str, Any]) -> dict[str, Any]:
+    def _start(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self._need(("armed",))
-        trial.state = "running"
-        trial.samples = run_trial(trial.config, trial.duration_s, trial.controller)
-        fs = trial.config.rates.control_hz
-        keep = int(self.buffer_s * fs) + 10
-        for stream in P.STREAM_NAMES:
-            trial.buffers[stream] = deque(maxlen=keep if stream != P.STREAM_EVENTS else 100000)
-            trial.seq[stream] = 0
-        trial.last_heartbeat = time.monotonic()
-        self._sink = writer
-        self._producer = asyncio.create_task(self._produce(trial))
+        self._last_request = time.monotonic()
+        trial.start()
+        self._stream_to(conn, trial, trial.cursor_live())
+        asyncio.get_running_loop().create_task(self._watchdog(trial))
         self.log(f"started {trial.trial_id}")
         return {"trial_id": trial.trial_id, "started_at_ns": time.time_ns()}
 
-    async def _stop(self, writer: asyncio.StreamWriter, msg: dict[str, Any]) -> dict[str, Any]:
+    def _stop(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self._need(("configured", "armed", "running", "finished"))
-        if trial.state == "running":
-            trial.finished_reason = "stopped"
-        elif trial.state != "finished":
-            trial.state = "finished"
-            trial.finished_reason = "stopped"
+        trial.request_end("stopped")
         return {"trial_id": trial.trial_id}
 
-    async def _status(self, writer: asyncio.StreamWriter, msg: dict[str, Any]
-                      ) -> dict[str, Any]:
+    def _status(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         t = self.trial
         if t is None:
             return {"state": "idle"}
         return {"state": t.state, "trial_id": t.trial_id, "rig_time": t.rig_time,
-                "next_seq": {str(k): v for k, v in t.seq.items()}}
+                "next_seq": {str(k): v for k, v in t.seq.items()}, "torque": list(t.torque),
+                "reason": t.finished_reason, "dropped": t.dropped}
 
-    async def _heartbeat(self, writer: asyncio.StreamWriter, msg: dict[str, Any]
-                         ) -> dict[str, Any]:
+    def _heartbeat(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         return {}
 
-    async def _resume(self, writer: asyncio.StreamWriter, msg: dict[str, Any]
-                      ) -> dict[str, Any]:
+    def _resume(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self.trial
         if trial is None or trial.trial_id != msg.get("trial_id"):
             raise RequestError("unknown-trial", f"no trial {msg.get('trial_id')!r} on this rig")
+        if trial.state in ("configured", "armed"):
+            raise RequestError("wrong-state", f"trial {trial.trial_id} is {trial.state}, not "
+                               "started")
         wanted = msg.get("from", {})
-        resent = 0
-        for stream, buf in trial.buffers.items():
-            first = int(wanted.get(str(stream), 0))
-            for seq, data in list(buf):
-                if seq >= first:
-                    writer.write(data)
-                    resent += 1
-        await writer.drain()
-        self._sink = writer
-        if trial.state == "finished":
-            writer.write(self._finished_msg(trial))
+        if not isinstance(wanted, dict):
+            raise RequestError("bad-request", "resume: from is an object {stream: first_seq}")
+        first: dict[int, int] = {}
+        for key, value in wanted.items():
+            if (not key.isdigit() or int(key) not in P.STREAM_NAMES
+                    or not isinstance(value, int) or isinstance(value, bool) or value < 0):
+                raise RequestError("bad-request", f"resume: from[{key!r}] = {value!r}: "
+                                   "expected a stream number and a sequence number ≥ 0")
+            first[int(key)] = value
+        cursor, resent = trial.cursor_from(first)
+        self._stream_to(conn, trial, cursor)
         self.log(f"client resumed {trial.trial_id}: {resent} buffered samples re-sent")
         return {"trial_id": trial.trial_id, "resent": resent, "state": trial.state}
 
-    # --- the trial -------------------------------------------------------------------------
+    # --- streaming and the watchdog ----------------------------------------------------------
 
-    def _emit(self, trial: Trial, sample: Sample) -> bytes:
-        stream = P.stream_of(sample)
-        seq = trial.seq[stream]
-        trial.seq[stream] = seq + 1
-        data = P.encode_sample(stream, seq, sample)
-        trial.buffers[stream].append((seq, data))
-        return data
+    def _notify(self) -> None:
+        """Called by the trial thread after it appended samples."""
+        if self._kick_pending or self._loop is None:
+            return
+        self._kick_pending = True
+        with contextlib.suppress(RuntimeError):  # the loop has closed
+            self._loop.call_soon_threadsafe(self._kick)
 
-    def _finished_msg(self, trial: Trial) -> bytes:
+    def _kick(self) -> None:
+        self._kick_pending = False
+        if self._data_ready is not None:
+            self._data_ready.set()
+
+    def _stream_to(self, conn: Conn, trial: TrialRun, cursor: Cursor) -> None:
+        old = self._sink
+        if old is not None and old.sender is not None and old is not conn:
+            old.sender.cancel()
+        if conn.sender is not None:
+            conn.sender.cancel()
+        self._sink = conn
+        conn.sender = asyncio.get_running_loop().create_task(self._send(conn, trial, cursor))
+
+    async def _send(self, conn: Conn, trial: TrialRun, cursor: Cursor) -> None:
+        assert self._data_ready is not None
+        writer = conn.writer
+        reported = 0
+        try:
+            while self._sink is conn:
+                self._data_ready.clear()
+                chunk = trial.take(cursor, 1 << 18)
+                if cursor.dropped > reported:
+                    self.log(f"client {conn.peer} is too slow: {cursor.dropped - reported} "
+                             "samples left the buffer before it read them")
+                    reported = cursor.dropped
+                if chunk:
+                    writer.write(chunk)
+                    if writer.transport.get_write_buffer_size() > SEND_HIGH:
+                        await writer.drain()
+                    else:
+                        await asyncio.sleep(0)
+                    continue
+                if trial.at_end(cursor):
+                    writer.write(self._finished_msg(trial))
+                    return
+                await self._data_ready.wait()
+        except (ConnectionError, RuntimeError):
+            if self._sink is conn:
+                self._sink = None
+
+    async def _watchdog(self, trial: TrialRun) -> None:
+        period = min(0.05, trial.watchdog_s / 10)
+        while trial.state == "running":
+            await asyncio.sleep(period)
+            if time.monotonic() - self._last_request <= trial.watchdog_s:
+                continue
+            for _ in range(5):  # first read the requests waiting in the sockets: a stall of
+                await asyncio.sleep(0)  # the daemon is not a silence of the client
+            silent = time.monotonic() - self._last_request
+            if silent > trial.watchdog_s and trial.state == "running":
+                self.log(f"{trial.trial_id}: watchdog, no request for {silent:.2f} s")
+                trial.request_end("watchdog")
+                return
+
+    def _finished_msg(self, trial: TrialRun) -> bytes:
         return P.control({"type": "trial-finished", "trial_id": trial.trial_id,
                           "reason": trial.finished_reason or "complete",
-                          "next_seq": {str(k): v for k, v in trial.seq.items()}})
-
-    async def _produce(self, trial: Trial) -> None:
-        assert trial.samples is not None
-        wall0 = time.monotonic()
-        batch = 20
-        try:
-            while True:
-                out: list[bytes] = []
-                ended = False
-                for _ in range(batch * 4):
-                    try:
-                        sample = next(trial.samples)
-                    except StopIteration:
-                        ended = True
-                        break
-                    if isinstance(sample, Event):
-                        trial.rig_time = max(trial.rig_time, sample.t)
-                    elif hasattr(sample, "t"):
-                        trial.rig_time = max(trial.rig_time, float(sample.t))
-                    out.append(self._emit(trial, sample))
-                if time.monotonic() - trial.last_heartbeat > trial.watchdog_s:
-                    out.append(self._emit(trial, Event(
-                        trial.rig_time, "error", "watchdog", f"no heartbeat for "
-                        f"{trial.watchdog_s:g} s: trial ended, torque zeroed")))
-                    trial.finished_reason = "watchdog"
-                    ended = True
-                if trial.finished_reason == "stopped" and not ended:
-                    out.append(self._emit(trial, Event(trial.rig_time, "warning", "stopped",
-                                                       "stopped on request: torque zeroed")))
-                    ended = True
-                if ended and trial.finished_reason in ("watchdog", "stopped"):
-                    out.append(self._emit(trial, Event(trial.rig_time, "info", "trial-end",
-                                                       f"trial {trial.finished_reason}")))
-                sink = self._sink
-                if sink is not None and out:
-                    try:
-                        sink.write(b"".join(out))
-                        if self.speed == "max" or sink.transport.get_write_buffer_size() > (
-                                1 << 20):
-                            await sink.drain()
-                    except (ConnectionError, RuntimeError):
-                        self._sink = None
-                if ended:
-                    break
-                if self.speed == "1":
-                    lag = trial.rig_time - (time.monotonic() - wall0)
-                    await asyncio.sleep(max(lag, 0.0) if lag > 0.002 else 0)
-                else:
-                    await asyncio.sleep(0)
-        finally:
-            if trial.samples is not None:
-                trial.samples.close()  # the simulated drives get zero torque from here on
-            trial.state = "finished"
-            trial.finished_reason = trial.finished_reason or "complete"
-            self.log(f"{trial.trial_id} finished ({trial.finished_reason}) at rig time "
-                     f"{trial.rig_time:.3f} s")
-            sink = self._sink
-            if sink is not None:
-                with contextlib.suppress(ConnectionError, RuntimeError):
-                    sink.write(self._finished_msg(trial))
-                    await sink.drain()
+                          "next_seq": {str(k): v for k, v in trial.seq.items()},
+                          "dropped": trial.dropped})
