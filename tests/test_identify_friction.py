@@ -77,7 +77,7 @@ def test_a_joint_that_never_moves_is_refused(tmp_path, capsys):
                                             "experiments.pd_hold.pose=[0.0, 1.0]"]), path,
                      experiment="pd-hold", duration_s=1.0)
     code, _, err = run(["identify-friction", str(path), "--joint", "1"], capsys)
-    assert code == 1 and "never moves" in err and err.count("\n") == 1
+    assert code == 2 and "never moves" in err and err.count("\n") == 1
 
 
 def test_too_few_plateaus_are_refused(tmp_path):
@@ -96,14 +96,14 @@ def test_a_log_without_torque_is_refused(tmp_path, capsys):
     write_trial(path, [EncoderSample(k, k / 1000, (k, 0), (0.0, 0.0), (0.0, 0.0))
                        for k in range(100)], TrialMetadata("friction-sweep", "rig", "lab", {}))
     code, _, err = run(["identify-friction", str(path)], capsys)
-    assert code == 1 and "no /rig/torque channel" in err
+    assert code == 2 and "no /rig/torque channel" in err
 
 
 def test_existing_output_needs_force(sweep_log, tmp_path, capsys):
     out = tmp_path / "f.toml"
     out.write_text("keep me")
     code, _, err = run(["identify-friction", str(sweep_log), "-o", str(out)], capsys)
-    assert code == 1 and "--force" in err
+    assert code == 2 and "--force" in err
     assert out.read_text() == "keep me"
 
 

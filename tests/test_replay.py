@@ -82,7 +82,7 @@ def _log_without_camera(path: Path, config: dict) -> Path:  # type: ignore[type-
 def test_missing_camera_is_refused(short_log, tmp_path, capsys):
     path = _log_without_camera(tmp_path / "nocam.mcap", read_log(short_log).rig_config_table)
     code, _, err = run(["replay", str(path)], capsys)
-    assert code == 1
+    assert code == 2
     assert err.strip().endswith("the log has no /rig/camera channel, which replay (the "
                                 "controller's image feedback) needs")
 
@@ -98,7 +98,7 @@ def test_unknown_controller_kind_is_refused(short_log, tmp_path):
 def test_incomplete_configuration_is_refused(tmp_path, capsys):
     path = _log_without_camera(tmp_path / "partial.mcap", {"rates": {"control_hz": 1000.0}})
     code, _, err = run(["replay", str(path)], capsys)
-    assert code == 1 and "not a complete vsctl configuration" in err
+    assert code == 2 and "not a complete vsctl configuration" in err
 
 
 def test_closed_loop_needs_an_output(short_log, capsys):

@@ -43,7 +43,7 @@ def test_bad_log_leaves_no_pdf(tmp_path, capsys):
     bad.write_bytes(b"not a log")
     out = tmp_path / "bad.pdf"
     code, _, err = run(["report", str(bad), "-o", str(out)], capsys)
-    assert code == 1 and err.startswith("vsctl: error: ") and err.count("\n") == 1
+    assert code == 2 and err.startswith("vsctl: error: ") and err.count("\n") == 1
     assert list(tmp_path.iterdir()) == [bad]
 
 
@@ -57,7 +57,7 @@ def test_export_writes_one_table_per_channel(short_log, tmp_path, capsys):
     assert enc["qd_2"].to_numpy().tolist() == log.channel(S.TOPIC_ENCODER)["qd"][:, 1].tolist()
     assert (out / "controller_state.csv").exists() and (out / "rig_events.csv").exists()
     code, _, err = run(["export", str(short_log), "-o", str(out)], capsys)
-    assert code == 1 and "--force" in err
+    assert code == 2 and "--force" in err
     code, _, err = run(["export", str(short_log), "-o", str(out), "--format", "parquet"],
                        capsys)
     assert code == 0, err

@@ -64,7 +64,7 @@ def test_gamma_zero_does_not_hold_and_ten_times_the_bound_does(no_sign_log, caps
 
 def test_a_log_without_controller_state_is_refused(sweep_log, capsys):
     code, _, err = run(["check-sliding", str(sweep_log)], capsys)
-    assert code == 1 and "needs" in err and "/controller/state" in err
+    assert code == 2 and "needs" in err and "/controller/state" in err
 
 
 def test_bad_gamma_is_refused(no_sign_log, capsys):

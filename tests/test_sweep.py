@@ -42,7 +42,7 @@ def test_a_local_sweep_writes_every_case_and_resumes(tmp_path, capsys):
     code, text, err = run(["sweep", str(FIXTURE), "-o", str(out), "--resume"], capsys)
     assert code == 0 and "0 cases run" in text and "4 already done" in err
     code, _, err = run(["sweep", str(FIXTURE), "-o", str(out)], capsys)
-    assert code == 1 and "--resume" in err
+    assert code == 2 and "--resume" in err
 
 
 def test_a_failing_case_is_recorded_and_does_not_stop_the_sweep(tmp_path, capsys):
@@ -83,7 +83,7 @@ def test_an_unreachable_scheduler_is_one_line(tmp_path, capsys):
     start = time.monotonic()
     code, _, err = run(["sweep", str(FIXTURE), "-o", str(tmp_path / "r.csv"), "--scheduler",
                         f"tcp://127.0.0.1:{port}"], capsys)
-    assert code == 1 and "cannot reach the Dask scheduler" in err
+    assert code == 2 and "cannot reach the Dask scheduler" in err
     assert err.count("\n") == 1 and time.monotonic() - start < 30
 
 
@@ -150,4 +150,4 @@ def test_batch_runs_an_analysis_over_many_logs(short_log, paper_log, tmp_path, c
     assert len(table) == 2 and (table["tau_max_abs_error_1"] <= 1e-6).all()
     code, _, err = run(["batch", "info", str(tmp_path / "nope.mcap"), "-o",
                         str(tmp_path / "b2.csv")], capsys)
-    assert code == 1 and "no such file" in err
+    assert code == 2 and "no such file" in err

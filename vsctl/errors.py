@@ -1,20 +1,19 @@
 """The one error hierarchy of vsctl.
 
 The command line catches :class:`VsctlError` only and prints one line
-``vsctl: error: <message>``; anything else is a bug.
+``vsctl: error: <message>``; anything else is a bug. Every error exits 2 (docs/cli.md: 1 is
+kept for an analysis that says no, 3 for damaged input read in part).
 """
 
 
 class VsctlError(Exception):
     """Base of every error vsctl reports to a user. ``exit_code`` is the process status."""
 
-    exit_code = 1
+    exit_code = 2
 
 
 class ConfigError(VsctlError):
     """A configuration file, a ``--set`` override or a configuration value is invalid."""
-
-    exit_code = 2
 
 
 class LogError(VsctlError):

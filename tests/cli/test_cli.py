@@ -32,7 +32,7 @@ def vsctl_exe() -> list[str]:
 def test_main_turns_errors_into_one_line_and_exit_code(capsys, tmp_path: Path):
     with pytest.raises(SystemExit) as exit_info:
         main(["info", str(tmp_path / "missing.mcap")])
-    assert exit_info.value.code == 1
+    assert exit_info.value.code == 2
     err = capsys.readouterr().err
     assert err == f"vsctl: error: {tmp_path / 'missing.mcap'}: no such file\n"
 
@@ -71,7 +71,7 @@ def test_installed_vsctl_simulates_and_refuses_to_overwrite(tmp_path: Path):
     again = subprocess.run([*cmd, "simulate", "--duration", "1", "--set",
                             "trajectory.pd_init_s=0.5", "-o", str(out)],
                            capture_output=True, text=True, timeout=120)
-    assert again.returncode == 1
+    assert again.returncode == 2
     assert again.stderr.strip() == f"vsctl: error: {out}: exists; pass --force to overwrite it"
     assert "Traceback" not in again.stderr
 
@@ -81,5 +81,5 @@ def test_installed_vsctl_info_on_a_foreign_file(tmp_path: Path):
     junk.write_bytes(b"\x89PNG not a log")
     done = subprocess.run([*vsctl_exe(), "info", str(junk)], capture_output=True, text=True,
                           timeout=60)
-    assert done.returncode == 1
+    assert done.returncode == 2
     assert done.stderr.startswith("vsctl: error: ") and done.stderr.count("\n") == 1

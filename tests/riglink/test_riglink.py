@@ -230,10 +230,10 @@ def test_wrong_token_is_refused(tmp_path: Path):
         good = subprocess.run(record_cmd(port, tmp_path / "c.mcap", "--token-file",
                                          str(secret), "--duration", "1", "--speed", "max"),
                               capture_output=True, text=True, timeout=60)
-    assert bad.returncode == 1
+    assert bad.returncode == 2
     assert bad.stderr.strip() == ("vsctl: error: the rig refused hello: authentication failed: "
                                   "wrong or missing token (auth-failed)")
-    assert missing.returncode == 1
+    assert missing.returncode == 2
     assert missing.stderr.strip() == ("vsctl: error: the rig requires authentication: pass "
                                       "--token-file")
     assert good.returncode == 0, good.stderr
@@ -282,7 +282,7 @@ def test_a_client_of_another_version_gets_a_clear_line(tmp_path: Path):
     done = subprocess.run(record_cmd(port, tmp_path / "x.mcap", "--duration", "1"),
                           capture_output=True, text=True, timeout=60)
     listener.close()
-    assert done.returncode == 1
+    assert done.returncode == 2
     assert done.stderr.strip() == ("vsctl: error: the rig speaks vsctl-rig versions [2], this "
                                    "vsctl speaks 1")
 
@@ -293,7 +293,7 @@ def test_a_non_simulated_rig_needs_arm(tmp_path: Path):
     done = subprocess.run(record_cmd(port, tmp_path / "x.mcap", "--duration", "1"),
                           capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
     listener.close()
-    assert done.returncode == 1
+    assert done.returncode == 2
     assert "refusing to start the real rig" in done.stderr and "--arm" in done.stderr
 
 
@@ -304,13 +304,13 @@ def test_an_unreachable_rig_is_one_line_not_a_hang(tmp_path: Path):
     start = time.monotonic()
     done = subprocess.run(record_cmd(port, tmp_path / "x.mcap"), capture_output=True,
                           text=True, timeout=60)
-    assert done.returncode == 1 and done.stderr.count("\n") == 1
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
     assert "cannot connect to the rig" in done.stderr
     silent, listener = fake_rig({}, answer=False)
     done = subprocess.run(record_cmd(silent, tmp_path / "y.mcap"), capture_output=True,
                           text=True, timeout=60)
     listener.close()
-    assert done.returncode == 1 and "did not reply within" in done.stderr
+    assert done.returncode == 2 and "did not reply within" in done.stderr
     assert time.monotonic() - start < 20
 
 
@@ -323,7 +323,7 @@ def test_a_non_loopback_rig_needs_a_token(tmp_path: Path):
 def test_serve_refuses_a_non_loopback_address_without_a_token():
     done = subprocess.run([*VSCTL, "rig", "serve", "--sim", "--host", "0.0.0.0"],
                           capture_output=True, text=True, timeout=30)
-    assert done.returncode == 1 and "needs --token-file" in done.stderr
+    assert done.returncode == 2 and "needs --token-file" in done.stderr
 
 
 def test_record_without_rig_uses_the_built_in_simulated_rig(tmp_path: Path):

@@ -78,7 +78,7 @@ def test_csv_has_the_columns_at_full_precision(short_log, tmp_path, capsys):
     data = encoder_data(read_log(short_log))
     assert np.array_equal(table[["qd1", "qd2"]].to_numpy(), estimate(data, "savgol"))
     code, _, err = run(["velocity", str(short_log), "-o", str(out)], capsys)
-    assert code == 1 and "pass --force" in err
+    assert code == 2 and "pass --force" in err
 
 
 def test_compare_without_truth_uses_the_best_method(tmp_path, capsys):
@@ -105,5 +105,5 @@ def test_bad_logs_get_one_line(tmp_path, capsys, kind, message):
     else:
         rig_style_log(path, n=5)
     code, _, err = run(["velocity", str(path), "--method", "zero-phase"], capsys)
-    assert code == 1
+    assert code == 2
     assert message in err and err.count("\n") == 1

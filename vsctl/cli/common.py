@@ -1,16 +1,19 @@
-"""Options and helpers shared by the commands."""
+"""Options and helpers shared by the commands.
+
+Imported by every command module when ``vsctl --help`` lists them, so nothing heavy at the top:
+the configuration loader, orjson and the library come in inside the functions that use them.
+"""
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
-import orjson
 
-from vsctl.config.load import load_config, read_toml
-from vsctl.config.schema import RigConfig
+if TYPE_CHECKING:
+    from vsctl.config.schema import RigConfig
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -28,6 +31,8 @@ def config_options(func: F) -> F:
 
 
 def build_config(config_files: tuple[Path, ...], overrides: tuple[str, ...]) -> RigConfig:
+    from vsctl.config.load import load_config
+
     return load_config(config_files, overrides)
 
 
@@ -35,6 +40,8 @@ def user_toml(config_files: tuple[Path, ...]) -> str | None:
     """The configuration text as the user wrote it (for the log's rig.toml attachment)."""
     if not config_files:
         return None
+    from vsctl.config.load import read_toml
+
     parts = []
     for path in config_files:
         read_toml(path)  # validates
@@ -43,6 +50,8 @@ def user_toml(config_files: tuple[Path, ...]) -> str | None:
 
 
 def echo_json(obj: Any) -> None:
+    import orjson
+
     click.echo(orjson.dumps(obj, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY)
                .decode())
 

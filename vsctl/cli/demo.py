@@ -6,8 +6,6 @@ from pathlib import Path
 
 import click
 
-from vsctl.demo import run_demo
-
 
 @click.command()
 @click.option("-o", "--output-dir", type=click.Path(path_type=Path, file_okay=False),
@@ -16,4 +14,6 @@ from vsctl.demo import run_demo
 def demo(output_dir: Path) -> None:
     """The paper's experiment end to end on the simulated rig: record both controllers,
     replay, identify friction, write a report."""
+    from vsctl.demo import run_demo
+
     run_demo(output_dir, echo=click.echo)

@@ -6,9 +6,6 @@ from pathlib import Path
 
 import click
 
-from vsctl.logio.export import export_log
-from vsctl.logio.reader import read_log
-
 
 @click.command()
 @click.argument("log", type=click.Path(path_type=Path))
@@ -19,6 +16,9 @@ from vsctl.logio.reader import read_log
 @click.option("--force", is_flag=True, help="Overwrite existing tables.")
 def export(log: Path, fmt: str, output_dir: Path, force: bool) -> None:
     """One table per channel (pandas), array fields as field_1, field_2, ..."""
+    from vsctl.logio.export import export_log
+    from vsctl.logio.reader import read_log
+
     result = export_log(read_log(log), output_dir, fmt, force=force)
     for topic, path in result.files.items():
         click.echo(f"{topic:<20} {result.rows[topic]:7d} rows → {path}")

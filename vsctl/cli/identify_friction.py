@@ -6,15 +6,8 @@ from pathlib import Path
 
 import click
 
-from vsctl.analysis.friction import identify
-from vsctl.analysis.friction_toml import friction_fragment
 from vsctl.cli.common import echo_json
 from vsctl.cli.render import render_friction
-from vsctl.logio import schemas as S
-from vsctl.logio.reader import read_log
-from vsctl.outputs import atomic_output, check_output
-
-TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
 
 
 @click.command("identify-friction")
@@ -30,9 +23,16 @@ def identify_friction(logs: tuple[Path, ...], joint: int | None, direction: str,
                       output: Path | None, force: bool, as_json: bool) -> None:
     """Identify LuGre friction parameters from friction-sweep and presliding logs (or any
     log with encoder and torque channels)."""
+    from vsctl.analysis.friction import identify
+    from vsctl.analysis.friction_toml import friction_fragment
+    from vsctl.logio import schemas as S
+    from vsctl.logio.reader import read_log
+    from vsctl.outputs import atomic_output, check_output
+
     if output is not None:
         check_output(output, force)  # before the work, not after
-    trials = [read_log(p, topics=TOPICS) for p in logs]
+    topics = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
+    trials = [read_log(p, topics=topics) for p in logs]
     joints = (joint - 1,) if joint else (0, 1)
     result = identify(trials, joints, direction)
     if output is not None:

@@ -1,4 +1,13 @@
-"""``vsctl`` entry point: the command group and the one place errors are caught."""
+"""``vsctl`` entry point: the command group and the one place errors are caught.
+
+Exit codes, the same for every command (docs/cli.md):
+
+* 0 — done;
+* 1 — the analysis says no: a condition that does not hold, a replay that diverged, a batch
+  with failed items, a recording that ended before its end;
+* 2 — an error: usage, configuration, or input that cannot be used; one ``vsctl: error:`` line;
+* 3 — damaged input, read only in part (as ``mcap recover``); a warning names what was read.
+"""
 
 from __future__ import annotations
 
@@ -10,8 +19,9 @@ import click
 from vsctl import __version__
 from vsctl.errors import VsctlError
 
-# command name → module in vsctl.cli defining a click command of that name. Imported on first
-# use, so `vsctl info` does not pay for scipy.signal or matplotlib.
+# command name → module in vsctl.cli defining a click command of that name. Command modules
+# import only click at their top (the library inside the command functions), so listing them
+# for ``vsctl --help`` costs milliseconds (benchmarks/cli_start.py).
 COMMANDS = {
     "batch": "sweep",
     "calibrate-camera": "sliding",
@@ -30,6 +40,17 @@ COMMANDS = {
     "velocity": "velocity",
 }
 
+EXIT_CODES = {
+    0: "done",
+    1: "the analysis says no: a condition that does not hold, a replay that\n"
+       "     diverged, failed batch items, a recording that ended early",
+    2: "error: usage, configuration, or input that cannot be used",
+    3: "damaged input, read only in part",
+}
+
+# shown under every command's --help ("\b" keeps click from rewrapping the lines)
+EXIT_EPILOG = "\b\nExit codes:\n" + "\n".join(f"  {k}  {v}" for k, v in EXIT_CODES.items())
+
 
 class LazyGroup(click.Group):
     def list_commands(self, ctx: click.Context) -> list[str]:
@@ -42,28 +63,44 @@ class LazyGroup(click.Group):
         command = getattr(importlib.import_module(f"vsctl.cli.{module}"),
                           cmd_name.replace("-", "_"))  # the function is named like the command
         assert isinstance(command, click.Command)
+        if command.epilog is None:
+            command.epilog = EXIT_EPILOG
         return command
 
 
-@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]},
+             epilog=EXIT_EPILOG)
 @click.version_option(__version__, prog_name="vsctl")
 def cli() -> None:
     """Record, replay and analyse visual-servoing trials (vsctl-log/1 MCAP logs)."""
 
 
+def usage_line(err: click.ClickException) -> str:
+    """A click usage error as one line, naming the command and where its help is."""
+    message = err.format_message().rstrip(".")
+    ctx = getattr(err, "ctx", None)
+    if isinstance(err, click.UsageError) and ctx is not None:
+        return f"{message} (see {ctx.command_path} --help)"
+    return message
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Run the CLI; a VsctlError becomes one line on stderr and its exit code."""
+    """Run the CLI; a VsctlError or a usage error becomes one line on stderr and its exit
+    code."""
     try:
         cli.main(args=argv, prog_name="vsctl", standalone_mode=False)
     except VsctlError as err:
         click.echo(f"vsctl: error: {err}", err=True)
         sys.exit(err.exit_code)
+    except click.exceptions.NoArgsIsHelpError as err:
+        click.echo(err.ctx.get_help() if err.ctx else "", err=True)
+        sys.exit(2)
     except click.exceptions.Abort:
         click.echo("vsctl: aborted", err=True)
         sys.exit(130)
     except click.ClickException as err:
-        err.show()
-        sys.exit(err.exit_code)
+        click.echo(f"vsctl: error: {usage_line(err)}", err=True)
+        sys.exit(2 if isinstance(err, click.UsageError) else err.exit_code)
     except KeyboardInterrupt:
         click.echo("vsctl: interrupted", err=True)
         sys.exit(130)

@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
+from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import build_config, config_options, read_token, user_toml
-from vsctl.control.trial import EXPERIMENTS
 from vsctl.errors import ConfigError
-from vsctl.record import Progress, Recorder
+
+if TYPE_CHECKING:
+    from vsctl.record import Progress
 
 
 def parse_rig(text: str) -> tuple[str, int]:
@@ -46,9 +49,9 @@ def _terminal_progress(p: Progress) -> None:
 def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str, ...],
            experiment: str, duration: float | None, output: Path, force: bool, arm: bool,
            token_file: Path | None, speed: str) -> None:
-    """Run a trial on the rig and record it as vsctl-log/1.
+    """Run a trial on the rig and record it as vsctl-log/1 (exit 3: samples were lost)."""
+    from vsctl.record import Recorder
 
-    Exit code 0: complete; 1: error; 3: completed with lost samples."""
     config = build_config(config_files, overrides)
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None

@@ -7,8 +7,6 @@ from pathlib import Path
 
 import click
 
-from vsctl.logio.recover import recover as do_recover
-
 
 @click.command()
 @click.argument("broken", type=click.Path(path_type=Path))
@@ -16,9 +14,10 @@ from vsctl.logio.recover import recover as do_recover
               help="The salvaged log.")
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 def recover(broken: Path, output: Path, force: bool) -> None:
-    """Salvage a log whose recorder was killed, up to its last complete chunk.
+    """Salvage a log whose recorder was killed, up to its last complete chunk (exit 3: data
+    was lost)."""
+    from vsctl.logio.recover import recover as do_recover
 
-    Exit code 0: nothing was lost; 3: data was lost; 1: nothing recoverable."""
     r = do_recover(broken, output, force=force)
     kept = ", ".join(f"{t} {n}" for t, n in sorted(r.messages.items()))
     until = f" up to rig time {r.last_rig_time_s:.3f} s" if r.last_rig_time_s is not None else ""

@@ -6,11 +6,9 @@ from pathlib import Path
 
 import click
 
-from vsctl import replay as rp
 from vsctl.cli.common import config_options, echo_json
 from vsctl.cli.render import render_closed_loop, render_open_loop
 from vsctl.errors import ConfigError
-from vsctl.logio.reader import read_log
 
 
 @click.command()
@@ -31,6 +29,9 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
            friction: Path | None, tolerance: float, output: Path | None, force: bool,
            as_json: bool) -> None:
     """Re-run the controller on a log: reproduce the firmware, or ask what-if."""
+    from vsctl import replay as rp
+    from vsctl.logio.reader import read_log
+
     trial = read_log(log, topics=rp.REPLAY_TOPICS)
     if closed:
         if output is None:

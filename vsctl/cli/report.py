@@ -6,9 +6,6 @@ from pathlib import Path
 
 import click
 
-from vsctl.logio.reader import read_log
-from vsctl.report import make_report
-
 
 @click.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
@@ -17,6 +14,9 @@ from vsctl.report import make_report
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 def report(logs: tuple[Path, ...], output: Path | None, force: bool) -> None:
     """A PDF report of one trial, or two overlaid for comparison."""
+    from vsctl.logio.reader import read_log
+    from vsctl.report import make_report
+
     if len(logs) > 2:
         raise click.UsageError("give one log, or two to compare")
     out = output or Path("reports") / f"{logs[0].stem}.pdf"

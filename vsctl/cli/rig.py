@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import datetime as dt
 from pathlib import Path
 
@@ -10,7 +9,6 @@ import click
 
 from vsctl.cli.common import read_token
 from vsctl.errors import ConfigError
-from vsctl.riglink.server import SimRigDaemon
 
 
 @click.group()
@@ -35,10 +33,14 @@ def _log(text: str) -> None:
               help="Shared secret: clients must prove they know it (challenge-response).")
 def serve(sim: bool, host: str, port: int, speed: str, token_file: Path | None) -> None:
     """Run the simulated rig daemon until stopped (Ctrl-C); one trial after another."""
+    from vsctl.riglink.server import SimRigDaemon
+
     if not sim:
         raise ConfigError("vsctl rig serve needs --sim: the real rig runs its own daemon")
     token = read_token(token_file) if token_file else None
     daemon = SimRigDaemon(host, port, speed, token, log=_log)
+    import asyncio
+
     try:
         asyncio.run(daemon.serve_forever())
     except KeyboardInterrupt:

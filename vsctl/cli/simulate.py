@@ -6,13 +6,10 @@ from pathlib import Path
 
 import click
 
-from vsctl.analysis.tracking import tracking_summary
+from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import build_config, config_options, echo_json, user_toml
 from vsctl.cli.render import render_tracking
-from vsctl.control.trial import EXPERIMENTS
 from vsctl.errors import ConfigError
-from vsctl.logio.reader import read_log
-from vsctl.sim.trial import simulate_to_file
 
 
 @click.command()
@@ -31,6 +28,10 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
              controller: str | None, duration: float | None, output: Path, force: bool,
              as_json: bool) -> None:
     """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
+    from vsctl.analysis.tracking import tracking_summary
+    from vsctl.logio.reader import read_log
+    from vsctl.sim.trial import simulate_to_file
+
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
     config = build_config(config_files, overrides)

@@ -6,10 +6,7 @@ from pathlib import Path
 
 import click
 
-from vsctl.sweep.batch import COMMANDS, run_batch
-from vsctl.sweep.runner import run_sweep
-from vsctl.sweep.spec import load_spec
-from vsctl.sweep.summary import ok_rows, plot_sweep, summary_text
+from vsctl.cli.choices import BATCH_COMMANDS
 
 
 @click.command()
@@ -24,6 +21,10 @@ from vsctl.sweep.summary import ok_rows, plot_sweep, summary_text
 def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path, resume: bool,
           force: bool) -> None:
     """Closed-loop simulated trials over parameter grids and random ranges, on Dask."""
+    from vsctl.sweep.runner import run_sweep
+    from vsctl.sweep.spec import load_spec
+    from vsctl.sweep.summary import plot_sweep, summary_text
+
     plan = load_spec(spec)
     outcome = run_sweep(plan, output, scheduler=scheduler, workers=workers, resume=resume,
                         force=force, echo=lambda s: click.echo(s, err=True))
@@ -37,7 +38,7 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path, 
 
 
 @click.command()
-@click.argument("command", type=click.Choice(COMMANDS))
+@click.argument("command", type=click.Choice(BATCH_COMMANDS))
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--scheduler", metavar="tcp://HOST:8786", help="An existing Dask scheduler.")
 @click.option("--workers", type=click.IntRange(1, 512), help="Local cluster size.")
@@ -47,6 +48,9 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path, 
 def batch(command: str, logs: tuple[Path, ...], scheduler: str | None, workers: int | None,
           output: Path, force: bool) -> None:
     """Run info, identify-friction, check-sliding or replay over many logs in parallel."""
+    from vsctl.sweep.batch import run_batch
+    from vsctl.sweep.summary import ok_rows
+
     table = run_batch(command, list(logs), output, scheduler=scheduler, workers=workers,
                       force=force)
     failed = int((~ok_rows(table)).sum())

@@ -5,19 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-import numpy as np
 
-from vsctl.analysis.velocity import METHODS, compare, encoder_data, estimate
+from vsctl.cli.choices import VELOCITY_METHODS
 from vsctl.cli.common import echo_json
 from vsctl.cli.render import render_velocity_comparison
-from vsctl.logio.reader import read_log
-from vsctl.logio.tables import write_velocity_csv
-from vsctl.outputs import check_output
 
 
 @click.command()
 @click.argument("log", type=click.Path(path_type=Path))
-@click.option("--method", type=click.Choice(METHODS), default="kalman", show_default=True,
+@click.option("--method", type=click.Choice(VELOCITY_METHODS), default="kalman", show_default=True,
               help="rig: the firmware's Euler + Butterworth; zero-phase, kalman (RTS), "
                    "savgol: offline.")
 @click.option("-o", "--output", type=click.Path(path_type=Path),
@@ -29,6 +25,13 @@ from vsctl.outputs import check_output
 def velocity(log: Path, method: str, output: Path | None, force: bool, as_json: bool,
              do_compare: bool) -> None:
     """Joint velocity from a log's encoder counts."""
+    import numpy as np
+
+    from vsctl.analysis.velocity import compare, encoder_data, estimate
+    from vsctl.logio.reader import read_log
+    from vsctl.logio.tables import write_velocity_csv
+    from vsctl.outputs import check_output
+
     if output is not None:
         check_output(output, force)  # before the work, not after
     trial = read_log(log)
