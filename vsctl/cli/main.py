@@ -86,7 +86,22 @@ def usage_line(err: click.ClickException) -> str:
 
 def main(argv: list[str] | None = None) -> None:
     """Run the CLI; a VsctlError or a usage error becomes one line on stderr and its exit
-    code."""
+    code. A damaged input log gets one warning line as it is read, and a command that
+    otherwise succeeds, or whose analysis says no, exits 3: its answer rests on part of the
+    input."""
+    from vsctl.logio.quality import DAMAGED_EXIT, DamageWatch
+
+    watch = DamageWatch(lambda q: click.echo(f"vsctl: warning: {q.warning()}", err=True))
+    with watch.active():
+        try:
+            _main(argv)
+        except SystemExit as stop:
+            if watch.damaged and stop.code in (0, 1, None):
+                sys.exit(DAMAGED_EXIT)
+            raise
+
+
+def _main(argv: list[str] | None) -> None:
     try:
         cli.main(args=argv, prog_name="vsctl", standalone_mode=False)
     except VsctlError as err:

@@ -1,66 +1,154 @@
-"""Fast decoding of MCAP chunks: the reader's hot path.
+"""Decoding MCAP chunks, checked: the reader's hot path.
 
 ``mcap``'s own chunk parser builds a record object per message through a byte stream
 (≈ 8 µs a message); a trial has ~120 000 messages. Here message records are sliced straight out
 of the decompressed chunk with ``struct.unpack_from`` and only the wanted channels are kept;
 the rare schema and channel records inside chunks are still parsed by ``mcap``'s classes.
-Tested to yield exactly what ``mcap.stream_reader`` yields.
+
+A chunk is delivered whole or not at all: it must decompress to the size its header states,
+match its ``uncompressed_crc`` (when the writer recorded one) and hold only well-framed schema,
+channel and message records. Anything else raises :class:`ChunkDamage`, and the reader skips
+the chunk. Tested to yield exactly what ``mcap.stream_reader`` yields on intact files.
 """
 
 from __future__ import annotations
 
 import struct
+import zlib
 from collections.abc import Callable, Container
 from io import BytesIO
 
 import zstandard
 from mcap.data_stream import ReadDataStream
-from mcap.exceptions import UnsupportedCompressionError
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
-from mcap.records import Channel, Chunk, Schema
+from mcap.records import Channel, Schema
 
 _HEAD = struct.Struct("<BQ")  # opcode, record length
 _MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed CRC
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+MAX_CHUNK_BYTES = 1 << 30  # a chunk claiming more than this decompressed is damaged, not big
 
-MessageSink = Callable[[int, int, int, int, bytes], None]  # channel, seq, log, publish, data
+# one channel's columns of MCAP fields: log times, publish times, sequences, payloads
+Columns = tuple[list[int], list[int], list[int], list[bytes]]
 
 
-def chunk_bytes(chunk: Chunk) -> bytes:
-    if chunk.compression == "zstd":
-        return bytes(zstandard.decompress(chunk.data, chunk.uncompressed_size))
-    if chunk.compression == "lz4":
+class ChunkDamage(Exception):
+    """The chunk cannot be trusted; ``crc`` tells a checksum mismatch from other damage."""
+
+    def __init__(self, what: str, *, crc: bool = False) -> None:
+        super().__init__(what)
+        self.crc = crc
+
+
+def _decompress(compression: str, data: bytes | memoryview, size: int) -> bytes:
+    if compression == "zstd":
+        try:
+            return bytes(zstandard.ZstdDecompressor().decompress(data, max_output_size=size))
+        except zstandard.ZstdError as err:
+            raise ChunkDamage(f"does not decompress ({err})") from None
+    if compression == "lz4":
         try:
             import lz4.frame
         except ImportError:
-            raise UnsupportedCompressionError("lz4") from None
-        return bytes(lz4.frame.decompress(chunk.data))
-    if chunk.compression == "":
-        return bytes(chunk.data)
-    raise UnsupportedCompressionError(chunk.compression)
+            raise ChunkDamage("is lz4-compressed and the lz4 package is not installed"
+                              ) from None
+        try:
+            return bytes(lz4.frame.decompress(bytes(data)))
+        except RuntimeError as err:
+            raise ChunkDamage(f"does not decompress ({err})") from None
+    if compression == "":
+        return bytes(data)
+    raise ChunkDamage(f"has unknown compression {compression!r}")
 
 
-def read_chunk(chunk: Chunk, wanted: Container[int] | None, on_message: MessageSink,
-               on_schema: Callable[[Schema], None],
-               on_channel: Callable[[Channel], None]) -> None:
-    """Decode one chunk. ``wanted`` is a container of channel ids to keep (None: all); it is
-    consulted after the chunk's own channel records are delivered."""
-    data = chunk_bytes(chunk)
+def chunk_payload(body: bytes | memoryview) -> bytes:
+    """The decompressed, CRC-checked records of a Chunk record's body."""
+    end = len(body)
+    if end < _CHUNK_HEAD.size + 4:
+        raise ChunkDamage("is shorter than a chunk header")
+    _, _, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
+    (name_len,) = _U32.unpack_from(body, 28)
+    pos = 32 + name_len
+    if pos + 8 > end:
+        raise ChunkDamage("has a compression name running past the record")
+    try:
+        compression = bytes(body[32:pos]).decode("ascii")
+    except UnicodeDecodeError:
+        raise ChunkDamage("has an unreadable compression name") from None
+    (records_len,) = _U64.unpack_from(body, pos)
+    pos += 8
+    if pos + records_len > end:
+        raise ChunkDamage("has records running past the chunk record")
+    if size > MAX_CHUNK_BYTES:
+        raise ChunkDamage(f"claims {size} bytes decompressed")
+    data = _decompress(compression, body[pos:pos + records_len], size)
+    if len(data) != size:
+        raise ChunkDamage(f"decompresses to {len(data)} bytes, its header says {size}")
+    if crc != 0 and zlib.crc32(data) != crc:
+        raise ChunkDamage("fails its CRC", crc=True)
+    return data
+
+
+def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
+               channels: dict[int, Columns], on_schema: Callable[[Schema], None],
+               on_channel: Callable[[Channel], None]) -> int:
+    """Decode one Chunk record's body into ``channels`` (channel id → columns, created by
+    ``on_channel`` for known channels); returns the number of messages kept. ``wanted`` is a
+    container of channel ids to keep (None: all), consulted after the chunk's own channel
+    records are delivered. On :class:`ChunkDamage` nothing of the chunk is kept."""
+    data = chunk_payload(body)
     end = len(data)
     pos = 0
     head = _HEAD.unpack_from
     msg = _MSG.unpack_from
     message_op = Opcode.MESSAGE
-    while pos < end:
-        opcode, length = head(data, pos)
-        body = pos + 9
-        pos = body + length
-        if pos > end:
-            raise struct.error("chunk record runs past the end of its chunk")
-        if opcode == message_op:
-            channel_id, seq, log_time, publish_time = msg(data, body)
-            if wanted is None or channel_id in wanted:
-                on_message(channel_id, seq, log_time, publish_time, data[body + 22:pos])
-        elif opcode == Opcode.SCHEMA:
-            on_schema(Schema.read(ReadDataStream(BytesIO(data[body:pos]))))
-        elif opcode == Opcode.CHANNEL:
-            on_channel(Channel.read(ReadDataStream(BytesIO(data[body:pos]))))
+    marks = {cid: len(cols[0]) for cid, cols in channels.items()}
+    kept = 0
+    try:
+        while pos < end:
+            if pos + 9 > end:
+                raise ChunkDamage("has a record header cut off at its end")
+            opcode, length = head(data, pos)
+            body_at = pos + 9
+            pos = body_at + length
+            if pos > end:
+                raise ChunkDamage("has a record running past its end")
+            if opcode == message_op:
+                if length < 22:
+                    raise ChunkDamage("has a message record shorter than a message header")
+                channel_id, seq, log_time, publish_time = msg(data, body_at)
+                if wanted is None or channel_id in wanted:
+                    cols = channels.get(channel_id)
+                    if cols is None:
+                        raise ChunkDamage(f"has a message on unknown channel {channel_id}")
+                    cols[0].append(log_time)
+                    cols[1].append(publish_time)
+                    cols[2].append(seq)
+                    cols[3].append(data[body_at + 22:pos])
+                    kept += 1
+            elif opcode == Opcode.SCHEMA or opcode == Opcode.CHANNEL:
+                stream = ReadDataStream(BytesIO(data[body_at:pos]))
+                try:
+                    record = (Schema.read(stream) if opcode == Opcode.SCHEMA
+                              else Channel.read(stream))
+                except (McapError, struct.error, UnicodeDecodeError):
+                    raise ChunkDamage("has an unreadable schema or channel record") from None
+                if isinstance(record, Schema):
+                    on_schema(record)
+                else:
+                    on_channel(record)
+                    marks.setdefault(record.id, 0)
+            else:
+                raise ChunkDamage(f"holds a record of opcode 0x{opcode:02x}, which chunks "
+                                  "may not hold")
+    except ChunkDamage:
+        for cid, mark in marks.items():
+            cols = channels.get(cid)
+            if cols is not None:
+                for column in cols:
+                    del column[mark:]
+        raise
+    return kept

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import orjson
@@ -105,3 +106,52 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
 
 def schema_bytes(topic: str) -> bytes:
     return orjson.dumps(SCHEMAS[topic][1], option=orjson.OPT_INDENT_2)
+
+
+# --- read side: what each field must hold --------------------------------------------------
+
+NUMBER, INTEGER, BOOLEAN, STRING, OBJECT = "number", "integer", "boolean", "string", "object"
+
+
+@dataclass(frozen=True)
+class FieldKind:
+    """What a decoded field must hold: a scalar ``kind``, or (``items`` set) an array of
+    ``length`` (None: any, the same in every message) elements of kind ``items``."""
+
+    kind: str  # number, integer, boolean, string, object (any JSON object or null), array
+    items: str | None = None
+    length: int | None = None
+    nullable: bool = False  # array elements may be null (read as NaN)
+    choices: tuple[str, ...] = ()
+
+    def expected(self) -> str:
+        if self.items is not None:
+            n = f"{self.length} " if self.length else ""
+            what = {NUMBER: "numbers", INTEGER: "integers"}.get(self.items, self.items)
+            return f"a list of {n}{what}" + (" or nulls" if self.nullable else "")
+        if self.choices:
+            return "one of " + ", ".join(self.choices)
+        return {NUMBER: "a finite number", INTEGER: "an integer", BOOLEAN: "true or false",
+                STRING: "a string", OBJECT: "an object or null"}[self.kind]
+
+
+def _kind(prop: dict[str, Any]) -> FieldKind:
+    kind = prop.get("type")
+    if kind == "array":
+        items = prop.get("items", {}).get("type", NUMBER)
+        nullable = isinstance(items, list) and "null" in items
+        item = next(t for t in items if t != "null") if isinstance(items, list) else items
+        length = prop.get("maxItems") if prop.get("maxItems") == prop.get("minItems") else None
+        return FieldKind("array", item, length, nullable)
+    if isinstance(kind, list):
+        return FieldKind(OBJECT)
+    return FieldKind(str(kind), choices=tuple(prop.get("enum", ())))
+
+
+def field_kinds(topic: str) -> dict[str, FieldKind] | None:
+    """The required fields of a vsctl-log/1 channel and what each holds (None: not ours)."""
+    entry = SCHEMAS.get(topic)
+    if entry is None:
+        return None
+    props = entry[1]["properties"]
+    return {name: _kind(props[name]) for name in entry[1]["required"]}

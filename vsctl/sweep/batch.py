@@ -9,9 +9,11 @@ from typing import Any
 import pandas as pd
 
 from vsctl.errors import VsctlError
+from vsctl.logio.quality import notice
 from vsctl.sweep.runner import ResultsFile, _safe, check_results_path, dask_client
 
 COMMANDS = ("info", "identify-friction", "check-sliding", "replay")
+_QUALITY = "_read_quality"
 
 
 def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
@@ -51,8 +53,9 @@ def analyse(command: str, path: str) -> dict[str, Any]:
         doc.pop("divergence", None)
     else:
         raise VsctlError(f"batch command {command!r}: expected one of {', '.join(COMMANDS)}")
-    row: dict[str, Any] = {}
+    row: dict[str, Any] = {"damage": log.damage or ""}
     _flatten("", doc, row)
+    row[_QUALITY] = log.quality  # told to the user by run_batch, then dropped
     return row
 
 
@@ -70,6 +73,9 @@ def run_batch(command: str, logs: list[Path], out: Path, *, scheduler: str | Non
         futures = client.map(_safe, [analyse] * len(logs), [command] * len(logs),
                              [str(p.resolve()) for p in logs], pure=False)
         for p, result in zip(logs, client.gather(futures), strict=True):
+            quality = result.pop(_QUALITY, None)
+            if quality is not None:
+                notice(quality)  # a damaged input is told as if read here
             rows.append({"log": str(p), **result})
     table = pd.DataFrame(rows)
     table["wall_s"] = time.perf_counter() - start

@@ -1,0 +1,171 @@
+"""JSON payloads of one channel into numpy columns, checked against the channel's schema.
+
+Each field is type-checked a whole column at a time (the set of Python types present, the set
+of list lengths), so the common case — every value right — costs a few C-level passes; only
+when a check fails is the column walked to name the first bad message. A wrong value is a
+:class:`~vsctl.errors.LogError` naming the topic, the field and the message, never a
+traceback further on.
+"""
+
+from __future__ import annotations
+
+import itertools
+from typing import Any
+
+import numpy as np
+import orjson
+from numpy.typing import NDArray
+
+from vsctl.errors import LogError
+from vsctl.logio.schemas import BOOLEAN, INTEGER, NUMBER, OBJECT, STRING, FieldKind, field_kinds
+
+_ALLOWED: dict[str, frozenset[type]] = {
+    NUMBER: frozenset({float, int}),
+    INTEGER: frozenset({int}),
+    BOOLEAN: frozenset({bool}),
+    STRING: frozenset({str}),
+    OBJECT: frozenset({dict, type(None)}),
+}
+_NONE = type(None)
+
+
+def decode(topic: str, raw: list[bytes], sequence: NDArray[np.int64]) -> list[dict[str, Any]]:
+    """Every payload as a JSON object; one LogError naming the first that is not."""
+    loads = orjson.loads
+    try:
+        out = [loads(d) for d in raw]
+    except orjson.JSONDecodeError:
+        for i, d in enumerate(raw):
+            try:
+                loads(d)
+            except orjson.JSONDecodeError:
+                raise LogError(f"{topic}: {_where(i, sequence)} is not valid JSON") from None
+        raise
+    if set(map(type, out)) - {dict}:
+        i = next(i for i, m in enumerate(out) if not isinstance(m, dict))
+        raise LogError(f"{topic}: {_where(i, sequence)} is not a JSON object")
+    return out
+
+
+def _where(i: int, sequence: NDArray[np.int64]) -> str:
+    return f"message {i} (sequence {int(sequence[i])})" if i < len(sequence) else f"message {i}"
+
+
+def _bad(topic: str, key: str, i: int, value: object, kind: FieldKind,
+         sequence: NDArray[np.int64]) -> LogError:
+    shown = orjson.dumps(value, option=orjson.OPT_NON_STR_KEYS).decode()
+    if len(shown) > 60:
+        shown = shown[:57] + "..."
+    return LogError(f"{topic}: field {key!r} of {_where(i, sequence)} is {shown}, expected "
+                    f"{kind.expected()}")
+
+
+def _ok_scalar(kind: str, value: object, choices: tuple[str, ...] = ()) -> bool:
+    if type(value) not in _ALLOWED[kind]:
+        return False
+    if kind == NUMBER and not np.isfinite(float(value)):  # type: ignore[arg-type]
+        return False
+    return not choices or value in choices
+
+
+def _ok_array(kind: FieldKind, value: object, length: int | None) -> bool:
+    if type(value) is not list or (length is not None and len(value) != length):
+        return False
+    assert kind.items is not None
+    return all((v is None and kind.nullable) or _ok_scalar(kind.items, v) for v in value)
+
+
+def column(topic: str, key: str, values: list[Any], kind: FieldKind,
+           sequence: NDArray[np.int64]) -> NDArray[Any]:
+    """One field of every message as a column: float64 / int64 / bool, ``(n, k)`` for arrays,
+    object for strings and objects."""
+
+    def first_bad(ok: Any) -> LogError:
+        i = next(i for i, v in enumerate(values) if not ok(v))
+        return _bad(topic, key, i, values[i], kind, sequence)
+
+    if kind.items is None:
+        allowed = _ALLOWED[kind.kind]
+        if not set(map(type, values)) <= allowed:
+            raise first_bad(lambda v: type(v) in allowed)
+        if kind.kind == NUMBER:
+            col = np.array(values, dtype=np.float64)
+            if not np.all(np.isfinite(col)):
+                raise first_bad(lambda v: np.isfinite(v))
+            return col
+        if kind.kind == INTEGER:
+            return _ints(values, first_bad)
+        if kind.kind == BOOLEAN:
+            return np.array(values, dtype=bool)
+        if kind.choices and not set(values) <= set(kind.choices):
+            raise first_bad(lambda v: v in kind.choices)
+        out = np.empty(len(values), dtype=object)
+        out[:] = values
+        return out
+    # an array field: the same length in every message
+    length = kind.length if kind.length is not None else (
+        len(values[0]) if values and type(values[0]) is list else 0)
+    if set(map(type, values)) != {list} or set(map(len, values)) != {length}:
+        raise first_bad(lambda v: type(v) is list and len(v) == length)
+    flat = list(itertools.chain.from_iterable(values))
+    allowed = _ALLOWED[kind.items] | ({_NONE} if kind.nullable else set())
+    if not set(map(type, flat)) <= allowed:
+        raise first_bad(lambda v: _ok_array(kind, v, length))
+    if kind.items == INTEGER:
+        return _ints(flat, first_bad).reshape(len(values), length)
+    col = np.array(flat, dtype=np.float64).reshape(len(values), length)
+    finite = np.isfinite(col) | (np.isnan(col) if kind.nullable else False)
+    if not np.all(finite):
+        raise first_bad(lambda v: _ok_array(kind, v, length))
+    return col
+
+
+def _ints(values: list[Any], first_bad: Any) -> NDArray[np.int64]:
+    try:
+        return np.array(values, dtype=np.int64)
+    except OverflowError:
+        raise first_bad(lambda v: -2**63 <= v < 2**63) from None
+
+
+def _inferred(values: list[Any]) -> NDArray[Any]:
+    """A column of a channel vsctl-log/1 does not define: its type guessed from the values."""
+    first = values[0]
+    try:
+        if isinstance(first, bool):
+            return np.asarray(values, dtype=bool)
+        if isinstance(first, int):
+            arr = np.asarray(values)
+            return arr if arr.dtype.kind in "iu" else arr.astype(np.float64)
+        if isinstance(first, float) or first is None:
+            return np.asarray(values, dtype=np.float64)
+        if isinstance(first, list):
+            arr = np.asarray(values, dtype=np.float64)
+            if all(isinstance(x, int) for x in first) and np.all(np.isfinite(arr)):
+                return arr.astype(np.int64)
+            return arr
+    except (TypeError, ValueError, OverflowError):
+        pass
+    out = np.empty(len(values), dtype=object)
+    out[:] = values
+    return out
+
+
+def columns(topic: str, messages: list[dict[str, Any]],
+            sequence: NDArray[np.int64]) -> dict[str, NDArray[Any]]:
+    """Every field of a channel's messages as columns; the fields its schema requires are
+    checked (present in every message, of the right type), others are inferred."""
+    if not messages:
+        return {}
+    kinds = field_kinds(topic) or {}
+    keys = list(dict.fromkeys([*kinds, *messages[0]]))
+    cols: dict[str, NDArray[Any]] = {}
+    for key in keys:
+        try:
+            values = [m[key] for m in messages]
+        except KeyError:
+            i = next(i for i, m in enumerate(messages) if key not in m)
+            raise LogError(f"{topic}: {_where(i, sequence)} has no field {key!r}") from None
+        kind = kinds.get(key)
+        cols[key] = (column(topic, key, values, kind, sequence) if kind is not None
+                     else _inferred(values))
+    return cols
