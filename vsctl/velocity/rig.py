@@ -4,17 +4,21 @@ v_k = (q_k − q_{k−1})·f_s with v_0 = 0, then a Butterworth low-pass (order 
 configuration, bilinear design ``scipy.signal.butter(order, cutoff, fs=f_s)``) run causally in
 direct form II transposed from zero initial state at tick 0 — the arithmetic of
 ``scipy.signal.lfilter``. :func:`rig_velocity_step` is the per-tick kernel the simulated rig
-runs; :func:`rig_velocity` filters a chunk of samples and gives the same numbers.
+runs; :func:`rig_velocity` filters a chunk of samples (compiled) and gives the same numbers, bit
+for bit. :func:`butterworth` designs the filter as ``scipy.signal.butter`` does, step by step in
+numpy (the same coefficients to the last bit, tested), so the rig loop never imports scipy.signal.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.config.schema import RigConfig
+from vsctl.errors import ConfigError
+from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
 
@@ -30,10 +34,46 @@ class RigFilterState(NamedTuple):
     z: tuple[tuple[float, ...], tuple[float, ...]]  # DF2T delay line per joint
 
 
-def rig_filter(order: int, cutoff_hz: float, fs: float) -> RigFilter:
-    from scipy import signal  # imported here: scipy.signal takes ~0.5 s to import
+def _poly(roots: NDArray[Any]) -> NDArray[Any]:
+    """The monic polynomial with these roots, as ``scipy.signal``'s ``poly`` builds it."""
+    a = np.ones((1,), dtype=roots.dtype)
+    one = np.ones_like(roots[0])
+    for r in roots:
+        a = np.convolve(a, np.stack((one, -r)), mode="full")
+    if np.iscomplexobj(a):
+        im = np.imag(np.asarray(roots, dtype=np.complex128))
+        if np.all(np.sort(im) == np.sort(-im)):  # conjugate pairs: the polynomial is real
+            a = np.real(a).copy()
+    return a
 
-    b, a = signal.butter(order, cutoff_hz, fs=fs)
+
+def butterworth(order: int, cutoff_hz: float, fs: float
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Digital Butterworth low-pass (b, a) of ``scipy.signal.butter(order, cutoff_hz, fs=fs)``:
+    analog prototype poles −exp(iπm/2N), m = −N+1, −N+3, …, N−1; cutoff pre-warped,
+    ω = 4 tan(π Wn / 2) with Wn = cutoff/(fs/2); bilinear transform z = (4 + s)/(4 − s), the N
+    zeros at z = −1; gain k = ω^N / Π(4 − p). Same operations in the same order as scipy."""
+    if order < 1 or not 0.0 < cutoff_hz < fs / 2.0:
+        raise ConfigError(f"Butterworth filter of order {order} at {cutoff_hz} Hz for "
+                          f"{fs} Hz sampling: expected order ≥ 1 and 0 < cutoff < fs/2")
+    wn = np.asarray(cutoff_hz, dtype=np.float64) / (fs / 2)
+    m = np.arange(-order + 1, order, 2, dtype=np.float64)
+    p = -np.exp(1j * np.pi * m / (2 * order))  # buttap
+    wo = float(2 * 2.0 * np.tan(np.pi * wn / 2.0))  # pre-warp, scipy's fs = 2
+    p = wo * p  # lp2lp_zpk
+    k = 1.0 * wo**order
+    fs2 = 2.0 * 2.0  # bilinear_zpk
+    p_z = (fs2 + p) / (fs2 - p)
+    z_z = np.concatenate((np.zeros(0), -np.ones(order)))
+    k_z = k * np.real(np.prod(fs2 - np.zeros(0)) / np.prod(fs2 - p))
+    kk = np.asarray(k_z, dtype=np.result_type(np.real(z_z), np.real(p_z), k_z))  # zpk2tf
+    b = np.multiply(np.atleast_1d(kk), _poly(z_z))
+    a = _poly(p_z)
+    return b.astype(np.float64), a.astype(np.float64)
+
+
+def rig_filter(order: int, cutoff_hz: float, fs: float) -> RigFilter:
+    b, a = butterworth(order, cutoff_hz, fs)
     return RigFilter(tuple(float(x) for x in b / a[0]), tuple(float(x) for x in a / a[0]), fs)
 
 
@@ -70,11 +110,27 @@ def rig_velocity_step(f: RigFilter, state: RigFilterState, q: Vec2) -> tuple[Vec
     return (y1, y2), RigFilterState(q, (z1, z2))
 
 
+@kernel
+def df2t_chunk(b: NDArray[np.float64], a: NDArray[np.float64], z: NDArray[np.float64],
+               x: NDArray[np.float64], y: NDArray[np.float64]) -> None:
+    """Direct form II transposed over the samples x into y, delay line z updated in place:
+    the arithmetic of :func:`rig_velocity_step`, operation for operation."""
+    n = z.size
+    for k in range(x.size):
+        xk = x[k]
+        yk = b[0] * xk + z[0]
+        for i in range(n - 1):
+            z[i] = b[i + 1] * xk + z[i + 1] - a[i + 1] * yk
+        z[n - 1] = b[n] * xk - a[n] * yk
+        y[k] = yk
+
+
 def rig_velocity(f: RigFilter, q: NDArray[np.float64],
                  state: RigFilterState | None = None) -> tuple[NDArray[np.float64], RigFilterState]:
     """The rig's qd for a chunk of angles ``q`` (shape (T, 2), rad) → (qd (T, 2), end state).
 
-    Filtering in chunks, passing the state on, equals filtering the whole record."""
+    Filtering in chunks, passing the state on, equals filtering the whole record, and equals
+    :func:`rig_velocity_step` tick by tick, bit for bit."""
     q = np.asarray(q, dtype=np.float64)
     if state is None:
         state = initial_state(f)
@@ -86,13 +142,15 @@ def rig_velocity(f: RigFilter, q: NDArray[np.float64],
     else:
         v[0] = (q[0] - np.asarray(state.q_prev)) * f.fs
     v[1:] = (q[1:] - q[:-1]) * f.fs
-    from scipy import signal
-
+    b = np.asarray(f.b, dtype=np.float64)
+    a = np.asarray(f.a, dtype=np.float64)
     out = np.empty_like(q)
     zs = []
     for j in range(2):
-        y, zf = signal.lfilter(f.b, f.a, v[:, j], zi=np.asarray(state.z[j]))
+        z = np.array(state.z[j], dtype=np.float64)
+        y = np.empty(len(q))
+        df2t_chunk(b, a, z, np.ascontiguousarray(v[:, j]), y)
         out[:, j] = y
-        zs.append(tuple(float(x) for x in zf))
+        zs.append(tuple(float(x) for x in z))
     last = (float(q[-1, 0]), float(q[-1, 1]))
     return out, RigFilterState(last, (zs[0], zs[1]))
