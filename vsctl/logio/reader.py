@@ -325,19 +325,28 @@ class ChannelData:
     publish_time: NDArray[np.int64]
     sequence: NDArray[np.int64]
     raw: list[bytes]  # JSON payloads, decoded on first use
+    path: str = ""  # the file, named in errors
 
     def __len__(self) -> int:
         return len(self.raw)
 
     @cached_property
     def _decoded(self) -> list[dict[str, Any]]:
-        with gc_paused():
+        with gc_paused(), self._named():
             return decode(self.topic, self.raw, self.sequence)
 
     @cached_property
     def columns(self) -> dict[str, NDArray[Any]]:
-        with gc_paused():
-            return columns(self.topic, self._decoded, self.sequence)
+        decoded = self._decoded
+        with gc_paused(), self._named():
+            return columns(self.topic, decoded, self.sequence)
+
+    @contextmanager
+    def _named(self) -> Iterator[None]:
+        try:
+            yield
+        except LogError as err:
+            raise LogError(f"{self.path}: {err}" if self.path else str(err)) from None
 
     @property
     def messages(self) -> list[dict[str, Any]]:
@@ -479,7 +488,7 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLo
             seq, log_time, publish_time = seq[order], log_time[order], publish_time[order]
             data = [data[i] for i in order]
         channels[ch.topic] = ChannelData(ch.topic, ch.schema_name, log_time, publish_time, seq,
-                                         data)
+                                         data, str(path))
     library = raw.header.library if raw.header else ""
     return TrialLog(path, library, trial, raw.metadata.get(S.TRUTH_METADATA), raw.attachments,
                     channels, raw.quality)
