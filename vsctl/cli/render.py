@@ -11,7 +11,6 @@ if TYPE_CHECKING:  # render only; importing the analyses here would slow every c
     from vsctl.analysis.camera_fit import CameraFit
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.info import LogInfo
-    from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.torque_terms import TorqueTerms
     from vsctl.analysis.tracking import TrackingSummary
     from vsctl.analysis.velocity import Comparison
@@ -178,38 +177,3 @@ def render_camera(f: CameraFit) -> str:
         f"  β       {f.beta[0]:10.3f} ± {e['beta_u']:.3f}, {f.beta[1]:.3f} ± {e['beta_v']:.3f} px",
         f"  latency {1e3 * f.latency_s:10.2f} ± {1e3 * e['latency_s']:.2f} ms "
         "(exposure to arrival in the torque loop)"])
-
-
-def _secs(x: float | None) -> str:
-    return f"{x:.3f} s" if x is not None else "—"
-
-
-def _pair(x: tuple[float, float] | None) -> str:
-    return f"{x[0]:.0f}, {x[1]:.0f}" if x is not None else "—"
-
-
-def render_sliding(r: SlidingCheck) -> str:
-    which = "the trial's" if r.gamma_s2 == r.gamma_s2_trial else "hypothetical"
-    reach = r.reach_predicted_s
-    lines = [
-        f"sliding condition, γs2 = {r.gamma_s2[0]:g}, {r.gamma_s2[1]:g} px/s² ({which}):",
-        f"  ε4 max   {r.eps4_max[0]:9.1f}, {r.eps4_max[1]:9.1f} px/s²   (norm max "
-        f"{r.eps4_norm_max:.1f})",
-        f"  ε4 p99   {r.eps4_p99[0]:9.1f}, {r.eps4_p99[1]:9.1f} px/s²",
-        f"  margin   {r.margin[0]:9.1f}, {r.margin[1]:9.1f} px/s²   → "
-        + ("HOLDS" if r.holds else "does NOT hold"),
-        f"  reaching predicted {_secs(reach)} (ε4 against the sign term while reaching "
-        f"{_pair(r.eps4_reaching)} px/s²), observed "
-        + (f"{r.reach_observed_s:.3f} s" if r.reach_observed_s is not None else "never")
-        + (f", worst-case bound {_secs(r.reach_bound_s)}" if r.reach_bound_s is not None
-           else ""),
-        f"  time in the boundary layer (±{r.boundary_layer[0]:.2f}, "
-        f"±{r.boundary_layer[1]:.2f} px/s) after reaching: {100 * r.sliding_fraction:.0f} %",
-        f"  camera fit: α {r.camera.alpha:.2f} px/m, θ {r.camera.theta:.4f} rad, latency "
-        f"{1e3 * r.camera.latency_s:.1f} ms, residual {r.camera.residual_rms_px:.2f} px",
-    ]
-    if not r.holds:
-        lines.append(f"suggestion: γs2 ≈ {r.suggestion:.0f} px/s² on both axes would hold with "
-                     "a 1.5× margin (docs/sliding.md: mind the discrete-time chattering it "
-                     "brings at 1 kHz)")
-    return "\n".join(lines)

@@ -1,0 +1,213 @@
+"""What-if trials for the sliding prediction: the simulated rig built from a log, the toggles
+that remove one limiting factor each, the torque-limited ceiling of γs2, and one short
+closed-loop trial judged by :func:`vsctl.analysis.sliding.judge` (docs/sliding.md).
+
+The rig is the log's configuration with the camera (α, θ, β, latency) fitted from the log
+(:func:`vsctl.analysis.camera_fit.fit_camera`), then the user's ``-c`` files and ``--set``
+overrides on top (a better plant). Each trial runs :func:`vsctl.sim.rig.run_trial` unchanged.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vsctl.analysis.camera_fit import CameraFit, fit_camera
+from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
+from vsctl.config.load import config_to_table, load_config, merge
+from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
+from vsctl.errors import ConfigError, LogError
+from vsctl.logio.reader import TrialLog
+from vsctl.models.arm import arm_params_from_config, inertia_matrix, inverse_kinematics, jacobian
+from vsctl.models.camera import in_view
+from vsctl.samples import ControllerStateSample, EncoderSample, Event, TorqueSample, TruthSample
+
+Vec2 = tuple[float, float]
+
+BASELINE = "as logged"
+# name → what it changes (each removes one factor; the numbers are the project's choices)
+TOGGLES: dict[str, str] = {
+    "no-rounding": "frames not rounded to whole pixels (centroid noise kept)",
+    "fast-camera": "a camera 4× faster: 4× the frame rate, 1/4 of the latency",
+    "fast-inner-loop": "20-bit encoders, 100 Hz velocity filter, Kd × 4",
+    "no-friction": "LuGre friction removed (Fc = Fs = 1 µN·m, σ1 = σ2 = 0)",
+    "no-torque-limit": "torque limits × 1000 (DAC range × 1000 at the same resolution)",
+}
+
+
+def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
+                 overrides: Sequence[str] = (), fit: CameraFit | None = None
+                 ) -> tuple[RigConfig, CameraFit]:
+    """The simulated rig of a log: its configuration, the camera fitted from it (or ``fit``,
+    already fitted from it), then ``-c`` files and ``--set`` overrides."""
+    fit = fit_camera(log) if fit is None else fit
+    table = log.rig_config_table
+    kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
+                                                                  dict) else None
+    if kind is not None and kind not in CONTROLLER_KINDS:
+        raise LogError(f"{log.path}: controller kind {kind!r} is not implemented by vsctl")
+    camera = {"alpha": fit.alpha, "theta": fit.theta, "beta": list(fit.beta),
+              "latency_s": fit.latency_s}
+    try:
+        config = load_config(config_files, overrides, base=merge(table, {"camera": camera}))
+    except ConfigError as err:
+        if config_files or overrides:
+            raise
+        raise LogError(f"{log.path}: the log's rig_config is not a complete vsctl "
+                       f"configuration ({err})") from None
+    return config, fit
+
+
+def toggled(config: RigConfig, toggle: str) -> RigConfig:
+    """The rig with one limiting factor removed (``no-rounding`` acts in the trial itself)."""
+    t = config_to_table(config)
+    if toggle == "fast-camera":
+        t["rates"]["camera_hz"] = 4 * config.rates.camera_hz
+        t["camera"]["latency_s"] = config.camera.latency_s / 4
+    elif toggle == "fast-inner-loop":
+        t["encoder"]["cpr"] = 2**20
+        t["velocity_filter"]["cutoff_hz"] = 100.0
+        t["controller"]["kd"] = [4 * k for k in config.controller.kd]
+    elif toggle == "no-friction":
+        f = t["friction"]
+        f["fc"] = f["fs"] = [1e-6, 1e-6]
+        f["sigma1"] = f["sigma2"] = [0.0, 0.0]
+    elif toggle == "no-torque-limit":
+        t["robot"]["tau_max"] = [1000 * x for x in config.robot.tau_max]
+        t["dac"]["volts_per_nm"] = [x / 1000 for x in config.dac.volts_per_nm]
+        t["dac"]["bits"] = min(24, config.dac.bits + 10)
+    elif toggle not in ("no-rounding", BASELINE):
+        raise ConfigError(f"unknown what-if toggle {toggle!r} (known: {', '.join(TOGGLES)})")
+    return load_config(base=t)
+
+
+def gamma_ceiling(config: RigConfig, points: int = 72) -> float:
+    """The largest γs2 (px/s², both axes) the drives can deliver as image acceleration at
+    every pose of the circle in every sign direction: min over poses, sign pairs and joints of
+    τmax,j / |(H(q) J(q)⁻¹ R(θ)ᵀ s/α)_j|, with the configured robot and camera. Above it the
+    sign term alone asks for more torque than the limits."""
+    arm = arm_params_from_config(config.robot)
+    l1, l2 = config.robot.l
+    tr = config.trajectory
+    c, s = math.cos(config.camera.theta), math.sin(config.camera.theta)
+    best = math.inf
+    for k in range(points):
+        phi = 2 * math.pi * k / points
+        x = (tr.center[0] + tr.radius * math.cos(phi), tr.center[1] + tr.radius * math.sin(phi))
+        q = inverse_kinematics(l1, l2, x, elbow=1.0)
+        h = np.asarray(inertia_matrix(arm, q))
+        jac = np.asarray(jacobian(l1, l2, q))
+        for sign in ((1.0, 1.0), (1.0, -1.0)):
+            ab = np.array([c * sign[0] + s * sign[1], -s * sign[0] + c * sign[1]])
+            tau = h @ np.linalg.solve(jac, ab / config.camera.alpha)
+            for j in range(2):
+                if abs(tau[j]) > 0:
+                    best = min(best, config.robot.tau_max[j] / abs(float(tau[j])))
+    return best
+
+
+@contextlib.contextmanager
+def _unrounded_frames() -> Iterator[None]:
+    """The simulated rig's camera without rounding to whole pixels, for one trial (the rig
+    module's ``measure_frame`` swapped and restored; the noise and out-of-view rule kept)."""
+    import vsctl.sim.rig as rig
+
+    original = getattr(rig, "measure_frame")  # noqa: B009 (rig's own import, swapped)
+
+    def measure(xs_true: Vec2, noise: Vec2, width: int, height: int) -> tuple[Vec2, bool]:
+        xs = (xs_true[0] + noise[0], xs_true[1] + noise[1])
+        return (xs, True) if in_view(xs, width, height) else ((-1.0, -1.0), False)
+
+    setattr(rig, "measure_frame", measure)  # noqa: B010
+    try:
+        yield
+    finally:
+        setattr(rig, "measure_frame", original)  # noqa: B010
+
+
+@dataclass(frozen=True)
+class WhatIfTrial:
+    """One simulated trial of the prediction and its verdict."""
+
+    scenario: str  # BASELINE or a toggle name
+    gamma_s2: float
+    duration_s: float  # PD initialisation included
+    verdict: Verdict
+    wall_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        v = self.verdict
+        return {"scenario": self.scenario, "gamma_s2": self.gamma_s2,
+                "duration_s": self.duration_s, "holds": v.holds,
+                "eps4_sup": list(v.eps4_sup), "eps4_sup_norm": v.eps4_sup_norm,
+                "eps4_p99": list(v.eps4_p99), "reasons": list(v.reasons),
+                "sliding_fraction": v.sliding_fraction,
+                "saturated_fraction": v.saturated_fraction, "left_limits": v.left_limits,
+                "estimator_error": v.estimator.as_dict() if v.estimator else None,
+                "wall_s": self.wall_s}
+
+
+def with_gamma(config: RigConfig, gamma_s2: float) -> RigConfig:
+    return replace(config, controller=replace(config.controller,
+                                              gamma_s2=(gamma_s2, gamma_s2)))
+
+
+def run_whatif(config: RigConfig, scenario: str, gamma_s2: float, duration_s: float,
+               cutoff_hz: float) -> WhatIfTrial:
+    """Simulate one closed-loop trial of ``duration_s`` (PD initialisation included) with
+    γs2 on both axes and judge it with ε4 resolved at ``cutoff_hz`` — the baseline's, also
+    for a faster camera (runs on a worker process)."""
+    start = time.perf_counter()
+    cfg = with_gamma(config, gamma_s2)
+    guard = _unrounded_frames() if scenario == "no-rounding" else contextlib.nullcontext()
+    with guard:
+        sig = signals_from_trial(cfg, duration_s)
+    verdict, _ = judge(sig, CameraModel(cfg.camera.alpha, cfg.camera.theta, cfg.camera.beta),
+                       cutoff_hz=cutoff_hz)
+    return WhatIfTrial(scenario, gamma_s2, duration_s, verdict, time.perf_counter() - start)
+
+
+def signals_from_trial(config: RigConfig, duration_s: float) -> TrialSignals:
+    """Run the simulated rig and keep what the verdict needs (and the truth), servo ticks."""
+    from vsctl.sim.rig import run_trial
+
+    n = round(duration_s * config.rates.control_hz)
+    cpr = config.encoder.cpr
+    counts = np.zeros((n, 2))
+    q_true = np.zeros((n, 2))
+    qd_true = np.zeros((n, 2))
+    demand = np.zeros((n, 2))
+    sd = np.zeros((n, 2))
+    xr = np.zeros((n, 2))
+    xs_hat = np.zeros((n, 2))
+    t = np.zeros(n)
+    servo = np.zeros(n, dtype=bool)
+    last = -1
+    left = False
+    for smp in run_trial(config, duration_s):
+        if isinstance(smp, ControllerStateSample):
+            k = smp.tick
+            servo[k] = smp.mode == "visual-servo"
+            t[k], sd[k], xr[k], xs_hat[k] = smp.t, smp.s_sdelta, smp.xr_dot, smp.xs_hat
+            last = k
+        elif isinstance(smp, EncoderSample):
+            counts[smp.tick] = smp.counts
+        elif isinstance(smp, TruthSample):
+            q_true[smp.tick], qd_true[smp.tick] = smp.q, smp.qd
+        elif isinstance(smp, TorqueSample):
+            demand[smp.tick] = smp.tau_demand
+        elif isinstance(smp, Event) and smp.code == "joint-limit":
+            left = True
+    idx = np.nonzero(servo[: last + 1])[0]
+    c = config.controller
+    return TrialSignals(
+        t[idx], counts[idx] * (2 * math.pi / cpr), sd[idx], xr[idx], xs_hat[idx], demand[idx],
+        c.gamma_s2, c.alpha, config.robot.l, config.robot.tau_max, config.rates.control_hz,
+        config.rates.camera_hz, left, q_true[idx], qd_true[idx])
