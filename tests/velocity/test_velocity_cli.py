@@ -93,7 +93,7 @@ def test_compare_without_truth_uses_the_best_method(tmp_path, capsys):
 
 @pytest.mark.parametrize("kind, message", [
     ("no-encoder", "has no /rig/encoder channel"),
-    ("nan", "NaN or missing qd at 1 samples (first at tick 500)"),
+    ("nan", "field 'qd' of message 500"),  # the reader refuses a null where a number belongs
     ("short", "too short"),
 ])
 def test_bad_logs_get_one_line(tmp_path, capsys, kind, message):

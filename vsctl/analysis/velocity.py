@@ -6,6 +6,7 @@ Works on any vsctl-log/1 file with ``/rig/encoder``: it needs only ``encoder.cpr
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -91,6 +92,25 @@ def estimate(data: EncoderData, method: str) -> Array:
     return estimators[method]()
 
 
+_SHARED: dict[int, dict[str, Array]] = {}
+
+
+def log_velocity(log: TrialLog, method: str = BEST) -> Array:
+    """:func:`estimate` for the encoder record of ``log``, computed once per log and method and
+    shared by everything that analyses the same loaded log (report, velocity comparison, sliding
+    check). The array is read-only."""
+    key = id(log)
+    if key not in _SHARED:
+        _SHARED[key] = {}
+        weakref.finalize(log, _SHARED.pop, key, None)
+    per_log = _SHARED[key]
+    if method not in per_log:
+        v = estimate(encoder_data(log), method)
+        v.setflags(write=False)
+        per_log[method] = v
+    return per_log[method]
+
+
 def lag_seconds(v: Array, ref: Array, fs: float, max_lag_s: float = 0.05) -> float:
     """Delay of ``v`` behind ``ref`` (s, positive = late) minimising the RMS difference,
     refined to a fraction of a tick by a parabola through the best integer lag."""
@@ -160,7 +180,7 @@ def compare(log: TrialLog, skip_s: float = 0.5) -> Comparison:
     velocity of a simulated log, else :data:`BEST`) the RMS error, the noise at constant speed
     and the lag. The first ``skip_s`` (filter start-up from rest) is left out of the scores."""
     data = encoder_data(log)
-    estimates = {m: estimate(data, m) for m in METHODS}
+    estimates = {m: log_velocity(log, m) for m in METHODS}
     truth = true_velocity(log, data.tick)
     ref_name = "truth" if truth is not None else BEST
     ref = truth if truth is not None else estimates[BEST]

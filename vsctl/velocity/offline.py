@@ -6,9 +6,11 @@ quantised them) and the control rate ``fs`` (Hz), and returns velocity per tick 
 
 * :func:`zero_phase` — central difference, then a Butterworth low-pass run forward and backward
   (``scipy.signal.filtfilt``): no lag, squared magnitude response.
-* :func:`kalman_rts` — constant-velocity Kalman filter (filterpy) with measurement noise the
+* :func:`kalman_rts` — constant-velocity Kalman filter with measurement noise the
   quantisation variance R = Δ²/12, white-acceleration process noise, then the
-  Rauch–Tung–Striebel smoother.
+  Rauch–Tung–Striebel smoother: a compiled kernel doing filterpy's ``KalmanFilter.batch_filter``
+  and ``rts_smoother`` arithmetic written out for the 2-state model (filterpy is the reference
+  in the tests, within 1e-12 rad/s).
 * :func:`savgol` — Savitzky–Golay fit of position, differentiated.
 """
 
@@ -17,11 +19,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from filterpy.kalman import KalmanFilter
 from numpy.typing import NDArray
 from scipy import signal
 
 from vsctl.errors import AnalysisError
+from vsctl.jit import kernel
 
 Array = NDArray[np.float64]
 
@@ -73,24 +75,92 @@ def savgol(q: Array, fs: float, params: SavgolParams = SavgolParams()) -> Array:
                                            delta=1.0 / fs, axis=0, mode="interp"))
 
 
+@kernel
+def kalman_rts_kernel(z: Array, dt: float, q00: float, q01: float, q11: float, r: float,
+                      v: Array) -> None:
+    """Velocity (into ``v``) of one joint's angles ``z`` (rad) sampled every dt seconds.
+
+    Model x = (angle, velocity): x⁺ = F x + w, F = [[1, dt], [0, 1]], Cov w = Q = [[q00, q01],
+    [q01, q11]]; measurement z = x₀ + e, Var e = r. Start x = (z₀, 0), P = diag(r, 1). Each sample:
+    predict (x = F x, P = F P Fᵀ + Q), update with the Joseph form (K = P Hᵀ/S, S = P₀₀ + r,
+    P = (I − K H) P (I − K H)ᵀ + K r Kᵀ); then the RTS pass from the end:
+    Pp = F P_k Fᵀ + Q, G = P_k Fᵀ Pp⁻¹, x_k += G (x_{k+1} − F x_k), P_k += G (P_{k+1} − Pp) Gᵀ.
+    """
+    n = z.size
+    xs = np.empty((n, 2))
+    ps = np.empty((n, 2, 2))
+    x0, x1 = z[0], 0.0
+    p00, p01, p10, p11 = r, 0.0, 0.0, 1.0
+    for k in range(n):
+        # predict
+        x0 = x0 + dt * x1
+        a00 = p00 + dt * p10
+        a01 = p01 + dt * p11
+        p00 = a00 + a01 * dt + q00
+        p01 = a01 + q01
+        p10 = p10 + p11 * dt + q01
+        p11 = p11 + q11
+        # update (Joseph form)
+        s = p00 + r
+        k0 = p00 / s
+        k1 = p10 / s
+        y = z[k] - x0
+        x0 += k0 * y
+        x1 += k1 * y
+        b00 = (1.0 - k0) * p00
+        b01 = (1.0 - k0) * p01
+        b10 = p10 - k1 * p00
+        b11 = p11 - k1 * p01
+        p00 = b00 * (1.0 - k0) + r * k0 * k0
+        p01 = b01 - b00 * k1 + r * k0 * k1
+        p10 = b10 * (1.0 - k0) + r * k1 * k0
+        p11 = b11 - b10 * k1 + r * k1 * k1
+        xs[k, 0], xs[k, 1] = x0, x1
+        ps[k, 0, 0], ps[k, 0, 1], ps[k, 1, 0], ps[k, 1, 1] = p00, p01, p10, p11
+    for k in range(n - 2, -1, -1):
+        p00, p01, p10, p11 = ps[k, 0, 0], ps[k, 0, 1], ps[k, 1, 0], ps[k, 1, 1]
+        # P_k Fᵀ and Pp = F P_k Fᵀ + Q
+        c00 = p00 + p01 * dt
+        c10 = p10 + p11 * dt
+        e00 = c00 + dt * c10 + q00
+        e01 = p01 + dt * p11 + q01
+        e10 = c10 + q01
+        e11 = p11 + q11
+        det = e00 * e11 - e01 * e10
+        g00 = (c00 * e11 - p01 * e10) / det
+        g01 = (p01 * e00 - c00 * e01) / det
+        g10 = (c10 * e11 - p11 * e10) / det
+        g11 = (p11 * e00 - c10 * e01) / det
+        d0 = xs[k + 1, 0] - (xs[k, 0] + dt * xs[k, 1])
+        d1 = xs[k + 1, 1] - xs[k, 1]
+        xs[k, 0] += g00 * d0 + g01 * d1
+        xs[k, 1] += g10 * d0 + g11 * d1
+        m00 = ps[k + 1, 0, 0] - e00
+        m01 = ps[k + 1, 0, 1] - e01
+        m10 = ps[k + 1, 1, 0] - e10
+        m11 = ps[k + 1, 1, 1] - e11
+        h00 = g00 * m00 + g01 * m10
+        h01 = g00 * m01 + g01 * m11
+        h10 = g10 * m00 + g11 * m10
+        h11 = g10 * m01 + g11 * m11
+        ps[k, 0, 0] = p00 + h00 * g00 + h01 * g01
+        ps[k, 0, 1] = p01 + h00 * g10 + h01 * g11
+        ps[k, 1, 0] = p10 + h10 * g00 + h11 * g01
+        ps[k, 1, 1] = p11 + h10 * g10 + h11 * g11
+    for k in range(n):
+        v[k] = xs[k, 1]
+
+
 def kalman_rts(q: Array, fs: float, params: KalmanParams = KalmanParams()) -> Array:
-    """Constant-velocity Kalman filter and RTS smoother, per joint."""
+    """Constant-velocity Kalman filter and RTS smoother, per joint (:func:`kalman_rts_kernel`)."""
     q = _check(q, 3, "Kalman velocity")
     dt = 1.0 / fs
-    f_mat = np.array([[1.0, dt], [0.0, 1.0]])
     qc = params.accel_psd
-    q_mat = qc * np.array([[dt**3 / 3, dt**2 / 2], [dt**2 / 2, dt]])
     r = params.quantum_rad**2 / 12.0
     out = np.empty_like(q)
     for j in range(2):
-        kf = KalmanFilter(dim_x=2, dim_z=1)
-        kf.F = f_mat
-        kf.H = np.array([[1.0, 0.0]])
-        kf.Q = q_mat
-        kf.R = np.array([[r]])
-        kf.x = np.array([[q[0, j]], [0.0]])
-        kf.P = np.diag([r, 1.0])
-        means, covs, _, _ = kf.batch_filter(q[:, j].reshape(-1, 1, 1))
-        smoothed, _, _, _ = kf.rts_smoother(means, covs)
-        out[:, j] = smoothed[:, 1, 0]
+        v = np.empty(len(q))
+        kalman_rts_kernel(np.ascontiguousarray(q[:, j]), dt, qc * (dt**3 / 3), qc * (dt**2 / 2),
+                          qc * dt, r, v)
+        out[:, j] = v
     return out
