@@ -37,13 +37,14 @@ from vsctl.control import sosm
 Array = NDArray[np.float64]
 
 # Configurations the tick is checked under: the shipped one (Theorem 2, calibrated flow,
-# predicted image position), Theorem 1 with the estimated Jacobian and a held frame, and the
+# predicted image position), Theorem 1 with the estimated Jacobian, a held frame and a non-zero
+# estimated camera rotation θ̂ (the shipped θ̂ = 0 would hide R̂ against R̂ᵀ), and the
 # frame-difference flow on a vertical-plane arm (gravity columns), and Theorem 2 with the
 # viscous σ12·q̇r columns of eqs. 36–38 (off by default).
 CONFIGS = {
     "shipped": [],
     "sosm-jacobian-hold": ["controller.kind=sosm", "controller.visual_flow=jacobian",
-                           "controller.image_position=hold"],
+                           "controller.image_position=hold", "estimates.theta=0.07"],
     "friction-framediff-vertical": ["controller.visual_flow=frame-difference",
                                     "robot.plane=vertical"],
     "friction-viscous": ["controller.viscous_regressor=true"],

@@ -176,4 +176,9 @@ def render_camera(f: CameraFit) -> str:
         f"  θ       {f.theta:10.5f} ± {e['theta']:.5f} rad",
         f"  β       {f.beta[0]:10.3f} ± {e['beta_u']:.3f}, {f.beta[1]:.3f} ± {e['beta_v']:.3f} px",
         f"  latency {1e3 * f.latency_s:10.2f} ± {1e3 * e['latency_s']:.2f} ms "
-        "(exposure to arrival in the torque loop)"])
+        "(exposure to arrival in the torque loop)",
+        f"          95 % {1e3 * f.latency_interval_s[0]:.2f}–{1e3 * f.latency_interval_s[1]:.2f}"
+        f" ms (profile over {1e3 * f.latency_search_s[0]:.0f}–{1e3 * f.latency_search_s[1]:.0f}"
+        f" ms; θ–latency correlation {f.latency_theta_corr:+.2f}): "
+        + ("determined" if f.latency_determined else "NOT determined"),
+        *(f"  warning: {w}" for w in f.warnings)])
