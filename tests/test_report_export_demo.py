@@ -47,25 +47,30 @@ def test_bad_log_leaves_no_pdf(tmp_path, capsys):
     assert list(tmp_path.iterdir()) == [bad]
 
 
-def test_export_writes_one_table_per_channel(short_log, tmp_path, capsys):
+def test_export_writes_one_table_per_channel_with_units(short_log, tmp_path, capsys):
     out = tmp_path / "tables"
-    code, _, err = run(["export", str(short_log), "-o", str(out)], capsys)
+    code, _, err = run(["export", str(short_log), "-O", str(out)], capsys)
     assert code == 0, err
     enc = pd.read_csv(out / "rig_encoder.csv")
-    assert {"tick", "t", "counts_1", "counts_2", "q_1", "q_2", "qd_1", "qd_2"} <= set(enc)
+    assert {"tick", "t [s]", "counts_1 [counts]", "counts_2 [counts]", "q_1 [rad]",
+            "q_2 [rad]", "qd_1 [rad/s]", "qd_2 [rad/s]"} <= set(enc)
     log = read_log(short_log)
-    assert enc["qd_2"].to_numpy().tolist() == log.channel(S.TOPIC_ENCODER)["qd"][:, 1].tolist()
+    qd_2 = log.channel(S.TOPIC_ENCODER)["qd"][:, 1]
+    assert enc["qd_2 [rad/s]"].to_numpy().tolist() == qd_2.tolist()
+    text = (out / "rig_encoder.csv").read_text().splitlines()[1].split(",")
+    assert all(float(x) == float(repr(float(x))) and x == repr(float(x))
+               for x in text if "." in x or "e" in x)  # the shortest repr that round-trips
     assert (out / "controller_state.csv").exists() and (out / "rig_events.csv").exists()
-    code, _, err = run(["export", str(short_log), "-o", str(out)], capsys)
+    code, _, err = run(["export", str(short_log), "-O", str(out)], capsys)
     assert code == 2 and "--force" in err
-    code, _, err = run(["export", str(short_log), "-o", str(out), "--format", "parquet"],
+    code, _, err = run(["export", str(short_log), "-O", str(out), "--format", "parquet"],
                        capsys)
     assert code == 0, err
     assert len(pd.read_parquet(out / "rig_torque.parquet")) == len(enc)
 
 
 def test_demo_runs_end_to_end(tmp_path, capsys):
-    code, out, err = run(["demo", "-o", str(tmp_path)], capsys)
+    code, out, err = run(["demo", "-O", str(tmp_path)], capsys)
     assert code == 0, err
     folder = next(tmp_path.iterdir())
     names = {p.name for p in folder.iterdir()}

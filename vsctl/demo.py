@@ -14,6 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from vsctl import progress
 from vsctl.analysis.friction import identify
 from vsctl.analysis.friction_toml import friction_fragment
 from vsctl.analysis.sliding import check_sliding
@@ -40,13 +41,32 @@ def _folder(out_dir: Path) -> Path:
     return folder
 
 
+PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
+          "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
+          "report")
+
+
 def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
+    with progress.task("demo", len(PHASES), "phase") as bar:
+        return _run(out_dir, echo, bar)
+
+
+def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict[str, Any]:
+    phases = iter(PHASES)
+
+    def phase() -> None:
+        """The previous phase is done, the next begins."""
+        if (name := next(phases)) != PHASES[0]:
+            bar.advance()
+        bar.describe(name)
+
     start = time.perf_counter()
     folder = _folder(out_dir)
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
     results: dict[str, Any] = {"folder": str(folder)}
     circles = {}
     for kind in ("sosm-friction", "sosm"):
+        phase()
         path = folder / f"circle-{kind}.mcap"
         sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path)
         log = read_log(path)
@@ -59,12 +79,14 @@ def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
              f"reversals {rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
              f"{s.max_abs_tau[1]:.2f} N·m, {s.saturated_ticks} saturated ticks")
     log = circles["sosm-friction"]
+    phase()
     rep = open_loop(log, replay_config(log))
     results["replay"] = rep.as_dict()
     echo(f"  replayed it open loop ({rep.wall_s:.1f} s): max torque difference "
          f"{max(rep.tau_max_abs_error):.1e} N·m — "
          + ("reproduces the firmware" if rep.divergence is None else
             f"diverges at tick {rep.divergence.tick}"))
+    phase()
     sl = check_sliding(log)
     results["sliding"] = sl.as_dict()
     echo(f"  checked the sliding condition: camera fitted to {sl.camera.residual_rms_px:.2f} px "
@@ -76,8 +98,11 @@ def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
     sweep = folder / "friction-sweep.mcap"
     pre = folder / "presliding.mcap"
     config = load_config()
+    phase()
     simulate_to_file(config, sweep, experiment="friction-sweep")
+    phase()
     simulate_to_file(config, pre, experiment="presliding")
+    phase()
     friction = identify([read_log(sweep), read_log(pre)])
     fragment = folder / "friction.toml"
     fragment.write_text(friction_fragment(friction, read_log(sweep), [str(sweep), str(pre)]),
@@ -92,9 +117,11 @@ def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
              f"{p['vs'].value:.3f} ({truth.vs[i]:g}), σ2 {p['sigma2'].value:.3f} "
              f"({truth.sigma2[i]:g}), σ0 {p['sigma0'].value:.0f} ({truth.sigma0[i]:g}) "
              f"[{p['sigma0'].status}]")
+    phase()
     pdf = folder / "report.pdf"
     made = make_report([circles["sosm-friction"], circles["sosm"]], pdf)
     results["report"] = str(pdf)
+    bar.advance()
     echo(f"  wrote the comparison report: {pdf} ({len(made.pages)} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
          f"vsctl info {folder}/circle-sosm.mcap")

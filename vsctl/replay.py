@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl import progress
 from vsctl.analysis.torque_terms import TermCollector, TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, merge, read_toml
@@ -174,7 +175,9 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     keep_outputs = output is not None
     divergence: Divergence | None = None
     collector = TermCollector(n)
-    for k, out, sent, codes in _replayed(config, inp):
+    replayed = progress.tracked(_replayed(config, inp), "replaying", len(inp.q), "tick",
+                                every=500)
+    for k, out, sent, codes in replayed:
         collector.add(k, out)
         tau[k] = sent
         demand[k] = out.tau

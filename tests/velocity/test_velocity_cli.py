@@ -68,15 +68,16 @@ def test_offline_estimators_beat_the_rig_threefold_without_lag(paper_log):
         assert all(abs(lag) <= 2.0 for lag in scores[m].lag_ms), m
 
 
-def test_csv_has_the_columns_at_full_precision(short_log, tmp_path, capsys):
+def test_csv_has_the_columns_with_units_at_full_precision(short_log, tmp_path, capsys):
     out = tmp_path / "v.csv"
     code, _, _ = run(["velocity", str(short_log), "--method", "savgol", "-o", str(out)], capsys)
     assert code == 0
     table = pd.read_csv(out)
-    assert list(table.columns) == ["tick", "t", "qd1", "qd2"]
+    assert list(table.columns) == ["tick", "t [s]", "qd_1 [rad/s]", "qd_2 [rad/s]"]
     from vsctl.analysis.velocity import encoder_data, estimate
     data = encoder_data(read_log(short_log))
-    assert np.array_equal(table[["qd1", "qd2"]].to_numpy(), estimate(data, "savgol"))
+    assert np.array_equal(table[["qd_1 [rad/s]", "qd_2 [rad/s]"]].to_numpy(),
+                          estimate(data, "savgol"))
     code, _, err = run(["velocity", str(short_log), "-o", str(out)], capsys)
     assert code == 2 and "pass --force" in err
 

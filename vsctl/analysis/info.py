@@ -45,6 +45,8 @@ class LogInfo:
     tracking_unavailable: str | None
     torque_terms: TorqueTerms | None
     torque_terms_unavailable: str | None
+    # every event in time order: (rig time in s, level, code, text)
+    events: tuple[tuple[float, str, str, str], ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -56,6 +58,8 @@ class LogInfo:
                                  "gaps": t.gaps, "first_s": t.first_s, "last_s": t.last_s}
                        for t in self.topics},
             "events": self.events_by_level,
+            "event_list": [{"t": t, "level": level, "code": code, "text": text}
+                           for t, level, code, text in self.events],
             "tracking": self.tracking.as_dict() if self.tracking else None,
             "tracking_unavailable": self.tracking_unavailable,
             "torque_terms": (self.torque_terms.as_dict() if self.torque_terms is not None
@@ -108,4 +112,6 @@ def log_info(log: TrialLog) -> LogInfo:
     return LogInfo(str(log.path), m.get("format", ""), log.library, log.experiment, log.source,
                    m.get("rig_id", ""), m.get("started_at", ""), duration, log.complete,
                    log.damage, topics, group_events(log.events()), tracking, why, terms,
-                   terms_why)
+                   terms_why, events=tuple(
+                       (float(e.get("t", 0.0)), str(e.get("level", "?")), str(e.get("code", "")),
+                        str(e.get("text", ""))) for e in log.events()))

@@ -6,6 +6,7 @@ the configuration loader, orjson and the library come in inside the functions th
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -28,6 +29,28 @@ def config_options(func: F) -> F:
                         help="Rig configuration file (TOML), merged over the shipped reference "
                              "rig. Repeatable.")(func)
     return func
+
+
+def progress_options(func: F) -> F:
+    """``-q/--quiet`` and ``-v/--verbose``: how the library's progress is shown while the
+    command runs (vsctl.progress: a bar on a terminal, plain lines otherwise)."""
+
+    @functools.wraps(func)
+    def run(*args: Any, quiet: bool, verbose: bool, **kwargs: Any) -> Any:
+        from vsctl.progress import reporter_for, reporting
+
+        if quiet and verbose:
+            from vsctl.errors import ConfigError
+
+            raise ConfigError("-q and -v: give one of them")
+        with reporting(reporter_for(quiet=quiet, verbose=verbose)):
+            return func(*args, **kwargs)
+
+    run = click.option("-v", "--verbose", is_flag=True,
+                       help="Progress as plain lines at every phase and 10 % (off a "
+                            "terminal).")(run)
+    run = click.option("-q", "--quiet", is_flag=True, help="No progress.")(run)
+    return run  # type: ignore[return-value]
 
 
 def build_config(config_files: tuple[Path, ...], overrides: tuple[str, ...]) -> RigConfig:
@@ -74,3 +97,73 @@ def read_token(path: Path) -> bytes:
         raise ConfigError(f"--token-file {path}: the token is {len(token)} bytes; use at "
                           "least 16 random bytes")
     return token
+
+
+if TYPE_CHECKING:
+    from vsctl.logio.reader import TrialLog
+
+
+def with_config(log: TrialLog, config_files: tuple[Path, ...],
+                overrides: tuple[str, ...]) -> TrialLog:
+    """``log`` as an analysis sees it, with ``-c`` files and ``--set`` overrides applied over
+    the configuration it was recorded with (unchanged when there are none)."""
+    if not config_files and not overrides:
+        return log
+    import dataclasses
+
+    import orjson
+
+    from vsctl.config.load import config_to_table, load_config
+
+    config = load_config(config_files, overrides, base=log.rig_config_table)
+    table = orjson.dumps(config_to_table(config)).decode()
+    return dataclasses.replace(log, metadata={**log.metadata, "rig_config": table})
+
+
+def output_option(help: str, *, stream: bool, suffixes: tuple[str, ...] = (),
+                  required: bool = False) -> Callable[[F], F]:
+    """``-o/--output FILE`` for a command's one output; ``-o -`` means stdout where the
+    output is a stream (CSV, JSON, TOML); the file name must end in one of ``suffixes``."""
+
+    def check(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
+        if value is None:
+            return None
+        if str(value) == "-":
+            if not stream:
+                raise click.BadParameter("'-' (stdout) is only for text outputs; give a file "
+                                         "name", ctx, param)
+            return value
+        if suffixes and value.suffix.lower() not in suffixes:
+            raise click.BadParameter(f"{value}: expected a {' or '.join(suffixes)} file "
+                                     f"name (the format is chosen by it)", ctx, param)
+        return value
+
+    extra = " '-' writes to stdout." if stream else ""
+    return click.option("-o", "--output", type=click.Path(path_type=Path, allow_dash=stream),
+                        required=required, callback=check, help=help + extra)
+
+
+MAX_DURATION_S = 3600.0  # one hour: ~1.5 GB of log at 1 kHz; longer trials are split
+
+
+class Duration(click.ParamType[float]):
+    """A trial length in seconds: finite, > 0 and at most an hour."""
+
+    name = "SECONDS"
+
+    def convert(self, value: Any, param: click.Parameter | None,
+                ctx: click.Context | None) -> float:
+        import math
+
+        try:
+            seconds = float(value)
+        except ValueError:
+            self.fail(f"{value!r} is not a number of seconds", param, ctx)
+        if not math.isfinite(seconds) or not 0 < seconds <= MAX_DURATION_S:
+            self.fail(f"{value}: expected a finite length of more than 0 and at most "
+                      f"{MAX_DURATION_S:g} s", param, ctx)
+        return seconds
+
+
+def is_stdout(path: Path | None) -> bool:
+    return path is not None and str(path) == "-"

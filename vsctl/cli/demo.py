@@ -6,14 +6,21 @@ from pathlib import Path
 
 import click
 
+from vsctl.cli.common import echo_json, progress_options
+
 
 @click.command()
-@click.option("-o", "--output-dir", type=click.Path(path_type=Path, file_okay=False),
+@click.option("-O", "--output-dir", type=click.Path(path_type=Path, file_okay=False),
               default=Path("reports"), show_default=True,
               help="Parent folder; the demo writes into a new demo-<time>/ folder inside.")
-def demo(output_dir: Path) -> None:
+@click.option("--json", "as_json", is_flag=True,
+              help="Print every figure as JSON instead of the lines.")
+@progress_options
+def demo(output_dir: Path, as_json: bool) -> None:
     """The paper's experiment end to end on the simulated rig: record both controllers,
     replay, identify friction, write a report."""
     from vsctl.demo import run_demo
 
-    run_demo(output_dir, echo=click.echo)
+    results = run_demo(output_dir, echo=(lambda s: None) if as_json else click.echo)
+    if as_json:
+        echo_json(results)

@@ -6,19 +6,28 @@ from pathlib import Path
 
 import click
 
+from vsctl.cli.common import echo_json, progress_options
+
 
 @click.command()
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--format", "fmt", type=click.Choice(["csv", "parquet"]), default="csv",
               show_default=True, help="Table format (parquet needs the parquet extra).")
-@click.option("-o", "--output-dir", type=click.Path(path_type=Path, file_okay=False),
+@click.option("-O", "--output-dir", type=click.Path(path_type=Path, file_okay=False),
               required=True, help="Folder for one table per channel.")
 @click.option("--force", is_flag=True, help="Overwrite existing tables.")
-def export(log: Path, fmt: str, output_dir: Path, force: bool) -> None:
-    """One table per channel (pandas), array fields as field_1, field_2, ..."""
+@click.option("--json", "as_json", is_flag=True, help="Print the tables written as JSON.")
+@progress_options
+def export(log: Path, fmt: str, output_dir: Path, force: bool, as_json: bool) -> None:
+    """One table per channel (pandas): array fields as field_1, field_2, ..., units in the
+    header, e.g. qd_1 [rad/s]."""
     from vsctl.logio.export import export_log
     from vsctl.logio.reader import read_log
 
     result = export_log(read_log(log), output_dir, fmt, force=force)
+    if as_json:
+        echo_json({topic: {"path": str(path), "rows": result.rows[topic]}
+                   for topic, path in result.files.items()})
+        return
     for topic, path in result.files.items():
         click.echo(f"{topic:<20} {result.rows[topic]:7d} rows → {path}")

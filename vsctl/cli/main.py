@@ -77,7 +77,7 @@ def cli() -> None:
 
 def usage_line(err: click.ClickException) -> str:
     """A click usage error as one line, naming the command and where its help is."""
-    message = err.format_message().rstrip(".")
+    message = " ".join(err.format_message().split()).rstrip(".")  # one line, always
     ctx = getattr(err, "ctx", None)
     if isinstance(err, click.UsageError) and ctx is not None:
         return f"{message} (see {ctx.command_path} --help)"

@@ -9,10 +9,23 @@ from typing import TYPE_CHECKING
 import click
 
 from vsctl.cli.choices import EXPERIMENTS
-from vsctl.cli.common import build_config, config_options, read_token, user_toml
+from vsctl.cli.common import (
+    MAX_DURATION_S,
+    Duration,
+    build_config,
+    config_options,
+    echo_json,
+    output_option,
+    progress_options,
+    read_token,
+    user_toml,
+)
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from vsctl.progress import Task
     from vsctl.record import Progress
 
 
@@ -23,12 +36,20 @@ def parse_rig(text: str) -> tuple[str, int]:
     return host.strip("[]"), int(port)
 
 
-def _terminal_progress(p: Progress) -> None:
-    err = f"{p.pixel_error_px:5.2f} px" if p.pixel_error_px is not None else "  —  "
-    line = (f"\r  {p.elapsed_s:7.2f} / {p.planned_s:.2f} s   samples {p.samples:8d}   "
-            f"lost {p.lost:5d}   pixel error {err}")
-    sys.stderr.write(line + ("\n" if p.state == "done" else ""))
-    sys.stderr.flush()
+def _reporter(bar: Task) -> Callable[[Progress], None]:
+    """The recorder's progress as a vsctl.progress task: rig seconds, samples, losses."""
+    last = [0.0, -1.0]  # rig seconds reported, total set
+
+    def report(p: Progress) -> None:
+        if p.planned_s != last[1]:
+            bar.set_total(p.planned_s)
+            last[1] = p.planned_s
+        err = f"{p.pixel_error_px:.2f} px" if p.pixel_error_px is not None else "—"
+        bar.describe(f"{p.samples} samples, {p.lost} lost, pixel error {err}")
+        bar.advance(max(0.0, p.elapsed_s - last[0]))
+        last[0] = max(last[0], p.elapsed_s)
+
+    return report
 
 
 @click.command()
@@ -37,34 +58,46 @@ def _terminal_progress(p: Progress) -> None:
 @config_options
 @click.option("--experiment", type=click.Choice(EXPERIMENTS), default="visual-servo",
               show_default=True)
-@click.option("--duration", type=float, help="Length of the recorded trial in s (default: "
-              "the experiment's).")
-@click.option("-o", "--output", type=click.Path(path_type=Path), required=True)
+@click.option("--duration", type=Duration(), help="Length of the recorded trial in s, at "
+              f"most {MAX_DURATION_S:g} (default: the experiment's).")
+@output_option("The log to write (.mcap).", stream=False, suffixes=(".mcap",),
+               required=True)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--arm", is_flag=True, help="Allow starting a non-simulated rig.")
 @click.option("--token-file", type=click.Path(path_type=Path, dir_okay=False),
               help="Shared secret for a rig beyond loopback (challenge-response).")
 @click.option("--speed", type=click.Choice(["1", "max"]), default="1", show_default=True,
               help="Built-in simulated rig only: real time, or as fast as possible.")
+@click.option("--json", "as_json", is_flag=True, help="Print the outcome as JSON.")
+@progress_options
 def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str, ...],
            experiment: str, duration: float | None, output: Path, force: bool, arm: bool,
-           token_file: Path | None, speed: str) -> None:
+           token_file: Path | None, speed: str, as_json: bool) -> None:
     """Run a trial on the rig and record it as vsctl-log/1 (exit 3: samples were lost)."""
+    from vsctl import progress
     from vsctl.record import Recorder
 
+    if rig and speed != "1":
+        raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
+                          "its own pace (vsctl rig serve --sim --speed max)")
     config = build_config(config_files, overrides)
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None
     interactive = sys.stdin.isatty() and sys.stderr.isatty()
-    recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
-                        arm=arm, confirm=(lambda q: click.confirm(q, err=True)) if interactive
-                        else None, speed=speed,
-                        progress=_terminal_progress if sys.stderr.isatty() else None,
-                        rig_toml=user_toml(config_files), force=force)
-    result = recorder.run()
+    with progress.task("recording", duration, "s") as bar:
+        recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
+                            arm=arm, confirm=(lambda q: click.confirm(q, err=True))
+                            if interactive else None, speed=speed, progress=_reporter(bar),
+                            rig_toml=user_toml(config_files), force=force)
+        result = recorder.run()
     by_stream = ", ".join(f"{k} {v}" for k, v in result.lost_by_stream.items())
     lost = "no samples lost" if not result.lost else f"{result.lost} samples LOST ({by_stream})"
     counts = ", ".join(f"{t} {n}" for t, n in result.counts.items())
+    if as_json:
+        echo_json({"output": str(output), "reason": result.reason, "wall_s": result.wall_s,
+                   "reconnects": result.reconnects, "lost": result.lost,
+                   "lost_by_stream": result.lost_by_stream, "counts": result.counts})
+        sys.exit(result.exit_code)
     click.echo(f"recorded {output} ({result.reason}, {result.wall_s:.1f} s, "
                f"{result.reconnects} reconnects, {lost}): {counts}")
     sys.exit(result.exit_code)

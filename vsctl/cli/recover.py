@@ -7,18 +7,26 @@ from pathlib import Path
 
 import click
 
+from vsctl.cli.common import echo_json, output_option
+
 
 @click.command()
 @click.argument("broken", type=click.Path(path_type=Path))
-@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
-              help="The salvaged log.")
+@output_option("The salvaged log (.mcap).", stream=False, suffixes=(".mcap",),
+               required=True)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
-def recover(broken: Path, output: Path, force: bool) -> None:
+@click.option("--json", "as_json", is_flag=True, help="Print what was salvaged as JSON.")
+def recover(broken: Path, output: Path, force: bool, as_json: bool) -> None:
     """Salvage a log whose recorder was killed, up to its last complete chunk (exit 3: data
     was lost)."""
     from vsctl.logio.recover import recover as do_recover
 
     r = do_recover(broken, output, force=force)
+    if as_json:
+        echo_json({"input": str(broken), "output": str(output), "complete": r.complete,
+                   "messages": r.messages, "last_rig_time_s": r.last_rig_time_s,
+                   "damage": r.damage})
+        sys.exit(r.exit_code)
     kept = ", ".join(f"{t} {n}" for t, n in sorted(r.messages.items()))
     until = f" up to rig time {r.last_rig_time_s:.3f} s" if r.last_rig_time_s is not None else ""
     if r.complete:

@@ -32,6 +32,9 @@ def render_tracking(s: TrackingSummary) -> str:
     ])
 
 
+MAX_EVENTS = 20  # info lists the first events; --json has them all
+
+
 def render_info(i: LogInfo) -> str:
     lines = [
         f"{i.path}",
@@ -47,6 +50,11 @@ def render_info(i: LogInfo) -> str:
         lines.append(f"  {t.topic:<20} {t.count:6d}  {rate}  {t.gaps:4d}  {t.schema}")
     ev = ", ".join(f"{k} {v}" for k, v in sorted(i.events_by_level.items())) or "none"
     lines.append(f"  events      {ev}")
+    shown = i.events[:MAX_EVENTS]
+    for at, level, code, text in shown:
+        lines.append(f"    {at:9.3f} s  {level:<7} {code:<20} {text}")
+    if len(i.events) > len(shown):
+        lines.append(f"    … {len(i.events) - len(shown)} more (--json lists them all)")
     if i.tracking is not None:
         lines.append(render_tracking(i.tracking))
     elif i.tracking_unavailable:
@@ -132,12 +140,13 @@ def render_closed_loop(r: ClosedLoopResult) -> str:
             ("max, last 10 s (px)", "max_last10_px", ".3f"),
             ("saturated ticks", "saturated_ticks", "d")]
     a, b = r.original.as_dict(), r.replayed.as_dict()
+    cells = [(name, format(a[key], spec), format(b[key], spec)) for name, key, spec in rows]
+    cells.append(("max |τ| (N·m)", _v(list(r.original.max_abs_tau)),
+                  _v(list(r.replayed.max_abs_tau))))
+    w = max(10, *(max(len(x), len(y)) for _, x, y in cells))  # every cell fits its column
     lines = [f"closed-loop replay written to {r.output} in {r.wall_s:.1f} s",
-             f"  {'':<22} {'original':>10} {'replayed':>10}"]
-    for name, key, spec in rows:
-        lines.append(f"  {name:<22} {format(a[key], spec):>10} {format(b[key], spec):>10}")
-    lines.append(f"  {'max |τ| (N·m)':<22} {_v(list(r.original.max_abs_tau)):>10} "
-                 f"{_v(list(r.replayed.max_abs_tau)):>10}")
+             f"  {'':<22} {'original':>{w}} {'replayed':>{w}}"]
+    lines += [f"  {name:<22} {x:>{w}} {y:>{w}}" for name, x, y in cells]
     return "\n".join(lines)
 
 

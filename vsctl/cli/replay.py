@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import click
 
-from vsctl.cli.common import config_options, echo_json
+from vsctl.cli.common import config_options, echo_json, output_option, progress_options
 from vsctl.cli.render import render_closed_loop, render_open_loop
 from vsctl.errors import ConfigError
 
@@ -21,14 +22,16 @@ from vsctl.errors import ConfigError
               help="Friction parameters for the closed-loop plant (identify-friction -o).")
 @click.option("--tolerance", type=float, default=1e-6, show_default=True,
               help="Open loop: torque difference (N·m) that counts as diverging.")
-@click.option("-o", "--output", type=click.Path(path_type=Path),
-              help="Write the replayed trial as vsctl-log/1 (required with --closed-loop).")
+@output_option("Write the replayed trial as vsctl-log/1 (.mcap; required with "
+               "--closed-loop).", stream=False, suffixes=(".mcap",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@progress_options
 def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...], closed: bool,
            friction: Path | None, tolerance: float, output: Path | None, force: bool,
            as_json: bool) -> None:
-    """Re-run the controller on a log: reproduce the firmware, or ask what-if."""
+    """Re-run the controller on a log: reproduce the firmware, or ask what-if (open loop:
+    exit 1 when the replayed torques diverge from the logged ones)."""
     from vsctl import replay as rp
     from vsctl.logio.reader import read_log
 
@@ -46,3 +49,4 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
     config = rp.replay_config(trial, config_files, overrides)
     res = rp.open_loop(trial, config, tolerance=tolerance, output=output, force=force)
     echo_json(res.as_dict()) if as_json else click.echo(render_open_loop(res, output))
+    sys.exit(0 if res.divergence is None else 1)

@@ -6,20 +6,39 @@ from pathlib import Path
 
 import click
 
+from vsctl.cli.common import (
+    config_options,
+    echo_json,
+    output_option,
+    progress_options,
+    with_config,
+)
+
 
 @click.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
-@click.option("-o", "--output", type=click.Path(path_type=Path),
-              help="PDF to write (default: reports/<first log's name>.pdf).")
+@config_options
+@output_option("PDF to write (default: reports/<first log's name>.pdf).", stream=False,
+               suffixes=(".pdf",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
-def report(logs: tuple[Path, ...], output: Path | None, force: bool) -> None:
-    """A PDF report of one trial, or two overlaid for comparison."""
+@click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
+@progress_options
+def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
+           output: Path | None, force: bool, as_json: bool) -> None:
+    """A PDF report of one trial, or two overlaid for comparison (-c/--set change the logs'
+    configuration)."""
+    from vsctl import progress
     from vsctl.logio.reader import read_log
     from vsctl.report import make_report
 
     if len(logs) > 2:
         raise click.UsageError("give one log, or two to compare")
     out = output or Path("reports") / f"{logs[0].stem}.pdf"
-    result = make_report([read_log(p) for p in logs], out, force=force)
+    trials = [with_config(read_log(p), config_files, overrides)
+              for p in progress.tracked(logs, "reading", len(logs), "log")]
+    result = make_report(trials, out, force=force)
+    if as_json:
+        echo_json({"output": str(result.path), "pages": result.pages, "wall_s": result.wall_s})
+        return
     click.echo(f"wrote {result.path}: {len(result.pages)} pages in {result.wall_s:.1f} s "
                f"({', '.join(result.pages)})")

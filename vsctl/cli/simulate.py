@@ -7,7 +7,16 @@ from pathlib import Path
 import click
 
 from vsctl.cli.choices import EXPERIMENTS
-from vsctl.cli.common import build_config, config_options, echo_json, user_toml
+from vsctl.cli.common import (
+    MAX_DURATION_S,
+    Duration,
+    build_config,
+    config_options,
+    echo_json,
+    output_option,
+    progress_options,
+    user_toml,
+)
 from vsctl.cli.render import render_tracking
 from vsctl.errors import ConfigError
 
@@ -18,12 +27,13 @@ from vsctl.errors import ConfigError
               show_default=True, help="What the simulated rig runs.")
 @click.option("--controller", type=click.Choice(["sosm", "sosm-friction"]),
               help="Controller kind (same as --set controller.kind=...).")
-@click.option("--duration", type=float, help="Whole trial length in s, PD initialisation "
-              "included (default: the trajectory's).")
-@click.option("-o", "--output", type=click.Path(path_type=Path), required=True,
-              help="Output log (.mcap).")
+@click.option("--duration", type=Duration(), help="Whole trial length in s, PD "
+              f"initialisation included, at most {MAX_DURATION_S:g} (default: the "
+              "trajectory's).")
+@output_option("Output log (.mcap).", stream=False, suffixes=(".mcap",), required=True)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
+@progress_options
 def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experiment: str,
              controller: str | None, duration: float | None, output: Path, force: bool,
              as_json: bool) -> None:

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from vsctl.cli.common import config_options, echo_json
+from vsctl.cli.common import config_options, echo_json, progress_options, with_config
 from vsctl.cli.render import render_camera
 from vsctl.errors import ConfigError
 
@@ -16,23 +16,29 @@ if TYPE_CHECKING:
     from vsctl.logio.reader import TrialLog
 
 
-def _read(log: Path) -> TrialLog:
-    """The channels the camera fit and the sliding check use."""
+def _read(log: Path, config_files: tuple[Path, ...] = (),
+          overrides: tuple[str, ...] = ()) -> TrialLog:
+    """The channels the camera fit and the sliding check use, with -c/--set (when given)
+    applied over the log's configuration."""
     from vsctl.logio import schemas as S
     from vsctl.logio.reader import read_log
 
-    return read_log(log, topics=(S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_STATE,
-                                 S.TOPIC_EVENTS, S.TOPIC_TORQUE))
+    trial = read_log(log, topics=(S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_STATE,
+                                  S.TOPIC_EVENTS, S.TOPIC_TORQUE))
+    return with_config(trial, config_files, overrides)
 
 
 @click.command("calibrate-camera")
 @click.argument("log", type=click.Path(path_type=Path))
+@config_options
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def calibrate_camera(log: Path, as_json: bool) -> None:
+@progress_options
+def calibrate_camera(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...],
+                     as_json: bool) -> None:
     """Fit α, θ, β and the camera latency from a log's frames and encoder angles."""
     from vsctl.analysis.camera_fit import fit_camera
 
-    fit = fit_camera(_read(log))
+    fit = fit_camera(_read(log, config_files, overrides))
     echo_json(fit.as_dict()) if as_json else click.echo(render_camera(fit))
 
 

@@ -7,24 +7,37 @@ from pathlib import Path
 import click
 
 from vsctl.cli.choices import VELOCITY_METHODS
-from vsctl.cli.common import echo_json
+from vsctl.cli.common import (
+    config_options,
+    echo_json,
+    is_stdout,
+    output_option,
+    progress_options,
+    with_config,
+)
 from vsctl.cli.render import render_velocity_comparison
+from vsctl.errors import ConfigError
 
 
 @click.command()
 @click.argument("log", type=click.Path(path_type=Path))
-@click.option("--method", type=click.Choice(VELOCITY_METHODS), default="kalman", show_default=True,
+@config_options
+@click.option("--method", type=click.Choice(VELOCITY_METHODS), default="kalman",
+              show_default=True,
               help="rig: the firmware's Euler + Butterworth; zero-phase, kalman (RTS), "
                    "savgol: offline.")
-@click.option("-o", "--output", type=click.Path(path_type=Path),
-              help="Write tick,t,qd1,qd2 as CSV.")
+@output_option("CSV of tick, t [s], qd_1 [rad/s], qd_2 [rad/s].", stream=True,
+               suffixes=(".csv",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @click.option("--compare", "do_compare", is_flag=True,
               help="Score every method (RMS against the logged qd, noise, lag).")
-def velocity(log: Path, method: str, output: Path | None, force: bool, as_json: bool,
+@progress_options
+def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...],
+             method: str, output: Path | None, force: bool, as_json: bool,
              do_compare: bool) -> None:
-    """Joint velocity from a log's encoder counts."""
+    """Joint velocity from a log's encoder counts (-c/--set change the log's configuration,
+    e.g. the rig filter)."""
     import numpy as np
 
     from vsctl.analysis.velocity import compare, encoder_data, estimate
@@ -32,13 +45,18 @@ def velocity(log: Path, method: str, output: Path | None, force: bool, as_json: 
     from vsctl.logio.tables import write_velocity_csv
     from vsctl.outputs import check_output
 
-    if output is not None:
+    if is_stdout(output) and (as_json or do_compare):
+        raise ConfigError("-o - writes the table to stdout: it cannot share it with "
+                          "--json or --compare")
+    if output is not None and not is_stdout(output):
         check_output(output, force)  # before the work, not after
-    trial = read_log(log)
+    trial = with_config(read_log(log), config_files, overrides)
     data = encoder_data(trial)
     qd = estimate(data, method)
     if output is not None:
         write_velocity_csv(output, data.tick, data.t, qd, force=force)
+        if is_stdout(output):
+            return  # stdout holds the table
     diff = np.sqrt(np.mean((qd - data.qd_logged) ** 2, axis=0))
     summary: dict[str, object] = {
         "method": method, "ticks": len(qd), "rms_vs_logged_qd": diff.tolist(),

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from vsctl.errors import VsctlError
 from vsctl.logio.reader import TrialLog
+from vsctl.logio.tables import field_units, with_units
 from vsctl.outputs import atomic_output
 
 
@@ -23,7 +24,8 @@ def table_name(topic: str) -> str:
 
 def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -> ExportResult:
     """Write every non-empty channel of ``log`` as ``<out_dir>/<topic>.csv|parquet``; array
-    fields ``x[i]`` become columns ``x_1, x_2, …`` (CSV floats at full double precision)."""
+    fields ``x[i]`` become columns ``x_1, x_2, …``, with the unit of the field in brackets
+    (``qd_1 [rad/s]``); CSV floats in the shortest form that reads back exactly."""
     if fmt not in ("csv", "parquet"):
         raise VsctlError(f"export format {fmt!r}: expected csv or parquet")
     if fmt == "parquet":
@@ -45,10 +47,10 @@ def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -
     out_dir.mkdir(parents=True, exist_ok=True)
     rows = {}
     for topic, path in planned.items():
-        frame = log.channels[topic].frame()
+        frame = with_units(log.channels[topic].frame(), field_units(topic))
         with atomic_output(path, force=True, suffix=f".partial.{fmt}") as tmp:
             if fmt == "csv":
-                frame.to_csv(tmp, index=False, float_format="%.17g")
+                frame.to_csv(tmp, index=False)
             else:
                 frame.to_parquet(tmp, index=False)
         rows[topic] = len(frame)

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from vsctl import progress
 from vsctl.logio.reader import TrialLog
 from vsctl.outputs import atomic_output, check_output
 
@@ -28,7 +29,9 @@ def make_report(logs: list[TrialLog], out: Path, *, force: bool = False) -> Repo
     labels = [log.path.stem for log in logs]
     if len(labels) == 2 and labels[0] == labels[1]:
         labels = [f"{labels[0]} (1)", f"{labels[1]} (2)"]
-    reps = [trial_report(log, label) for log, label in zip(logs, labels, strict=True)]
-    with atomic_output(out, force, suffix=".partial.pdf") as tmp:
+    reps = [trial_report(log, label) for log, label in
+            progress.tracked(zip(logs, labels, strict=True), "analysing", len(logs), "trial")]
+    with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
+          progress.task("drawing the report", None, "page")):
         pages = write_pdf(tmp, reps)
     return ReportResult(out, pages, time.perf_counter() - start)

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from vsctl import progress
 from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
 from vsctl.control.trial import TrialController, make_controller
@@ -43,7 +44,9 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
     with atomic_output(out, force) as tmp:
-        counts = write_trial(tmp, run_trial(config, duration, controller), meta,
+        samples = progress.tracked_by_time(run_trial(config, duration, controller),
+                                           f"simulating {experiment}", duration)
+        counts = write_trial(tmp, samples, meta,
                              rig_toml=rig_toml, truth=true_plant(config),
                              topics=sim_topics(controller))
     return SimulationResult(out, counts, time.perf_counter() - start, duration)

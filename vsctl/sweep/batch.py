@@ -8,6 +8,7 @@ from typing import Any
 
 import pandas as pd
 
+from vsctl import progress
 from vsctl.errors import VsctlError
 from vsctl.logio.quality import notice
 from vsctl.sweep.runner import ResultsFile, _safe, check_results_path, dask_client
@@ -70,9 +71,17 @@ def run_batch(command: str, logs: list[Path], out: Path, *, scheduler: str | Non
     start = time.perf_counter()
     rows = []
     with dask_client(scheduler, workers) as client:
+        from dask.distributed import as_completed  # dask_client has checked it is there
+
         futures = client.map(_safe, [analyse] * len(logs), [command] * len(logs),
                              [str(p.resolve()) for p in logs], pure=False)
-        for p, result in zip(logs, client.gather(futures), strict=True):
+        order = {fut.key: i for i, fut in enumerate(futures)}
+        results: list[dict[str, Any]] = [{} for _ in logs]
+        with progress.task(f"batch {command}", len(logs), "log") as bar:
+            for fut in as_completed(futures):  # type: ignore[no-untyped-call]
+                results[order[fut.key]] = fut.result()
+                bar.advance()
+        for p, result in zip(logs, results, strict=True):
             quality = result.pop(_QUALITY, None)
             if quality is not None:
                 notice(quality)  # a damaged input is told as if read here

@@ -6,9 +6,7 @@ cases already in the results file; a failed case is recorded with its error.
 from __future__ import annotations
 
 import contextlib
-import math
 import os
-import sys
 import tempfile
 import time
 import traceback
@@ -19,6 +17,7 @@ from typing import Any
 
 import pandas as pd
 
+from vsctl import progress
 from vsctl.errors import VsctlError
 from vsctl.sweep.spec import SweepSpec
 
@@ -152,22 +151,23 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
     start = time.perf_counter()
     failed = 0
     if todo:
-        from dask.distributed import as_completed
+        with dask_client(scheduler, workers) as client, \
+                progress.task("sweep", len(todo), "case") as bar:
+            from dask.distributed import as_completed  # dask_client has checked it is there
 
-        with dask_client(scheduler, workers) as client:
             echo(plan)
             futures = {client.submit(_safe, run_case,
                                      str(spec.base) if spec.base else None, c.overrides(),
                                      spec.duration_s, spec.metrics, key=f"vsctl-case-{c.case_id}",
                                      pure=False): c for c in todo}
-            for n, fut in enumerate(as_completed(futures), 1):  # type: ignore[no-untyped-call]
+            for fut in as_completed(futures):  # type: ignore[no-untyped-call]
                 case = futures[fut]
                 result = fut.result()
                 failed += bool(result.get("error"))
                 rows.append({"case_id": case.case_id, **_flat(case.params), **result})
                 store.write(pd.DataFrame(rows))
-                _progress(n, len(todo), start)
-        sys.stderr.write("\n")
+                bar.advance()
+                bar.describe(f"{failed} failed" if failed else "")
     else:
         echo(plan)
     frame = pd.DataFrame(rows)
@@ -184,13 +184,3 @@ def _flat(params: dict[str, Any]) -> dict[str, Any]:
         else:
             out[k] = v
     return out
-
-
-def _progress(n: int, total: int, start: float) -> None:
-    width = 30
-    fill = int(width * n / total)
-    elapsed = time.perf_counter() - start
-    eta = elapsed / n * (total - n) if n else math.nan
-    sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {n}/{total} cases, "
-                     f"{elapsed:.0f} s elapsed, ~{eta:.0f} s left ")
-    sys.stderr.flush()

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import pandas as pd
 
+from vsctl.outputs import atomic_output
+
 
 def ok_rows(table: pd.DataFrame) -> pd.Series:
     """Rows without an error (CSV reads an empty error column as NaN)."""
@@ -51,6 +53,7 @@ def plot_sweep(table: pd.DataFrame, metrics: tuple[str, ...], swept: list[str],
             ax.set_ylabel(m)
             ax.grid(alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out)
+    with atomic_output(out, force=True, suffix=".partial.png") as tmp:
+        fig.savefig(tmp)
     plt.close(fig)
     return out

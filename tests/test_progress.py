@@ -1,0 +1,61 @@
+"""vsctl.progress: the library reports, the command line chooses how it is shown."""
+
+import io
+
+from vsctl import progress
+from vsctl.progress import LineReporter, SilentReporter, reporter_for, reporting
+
+
+def test_without_a_reporter_tasks_show_nothing_and_items_pass_through(capsys):
+    assert list(progress.tracked(range(5), "counting", 5)) == [0, 1, 2, 3, 4]
+    assert capsys.readouterr() == ("", "")
+
+
+def test_plain_lines_report_a_long_task_when_it_ends():
+    stream = io.StringIO()
+    with reporting(LineReporter(stream)), progress.task("work", 10, "case") as bar:
+        for _ in range(10):
+            bar.advance()
+        bar.start = 0.0  # type: ignore[attr-defined]  # pretend it ran long
+    line = stream.getvalue()
+    assert line.startswith("work: 10 case in ") and line.count("\n") == 1
+
+
+def test_a_short_task_says_nothing_unless_verbose():
+    quiet_stream, verbose_stream = io.StringIO(), io.StringIO()
+    with reporting(LineReporter(quiet_stream)):
+        list(progress.tracked(range(100), "quick", 100, "tick", every=7))
+    with reporting(LineReporter(verbose_stream, verbose=True)):
+        list(progress.tracked(range(100), "quick", 100, "tick", every=7))
+    assert quiet_stream.getvalue() == ""
+    lines = verbose_stream.getvalue().splitlines()
+    assert [ln.split()[1] for ln in lines[:10]] == [str(p) for p in range(10, 101, 10)]
+    assert lines[-1].startswith("quick: 100 tick in ")
+
+
+def test_tracked_by_time_reports_trial_seconds():
+    class Sample:
+        def __init__(self, t: float) -> None:
+            self.t = t
+
+    stream = io.StringIO()
+    with reporting(LineReporter(stream, verbose=True)):
+        samples = list(progress.tracked_by_time((Sample(k / 10) for k in range(31)),
+                                                "simulating", 3.0))
+    assert len(samples) == 31
+    assert stream.getvalue().splitlines()[-1].startswith("simulating: 3 s in ")
+
+
+def test_quiet_wins_and_a_terminal_gets_a_bar():
+    assert isinstance(reporter_for(quiet=True, verbose=False, tty=True), SilentReporter)
+    assert isinstance(reporter_for(quiet=False, verbose=True, tty=False), LineReporter)
+    assert type(reporter_for(quiet=False, verbose=False, tty=True)).__name__ == "BarReporter"
+
+
+def test_the_bar_shows_rate_and_time_left():
+    stream = io.StringIO()
+    with reporting(progress.BarReporter(stream)), progress.task("sweep", 4, "case") as bar:
+        bar.advance(2)
+        bar.bar.refresh()  # type: ignore[attr-defined]
+        shown = stream.getvalue()
+    assert "sweep" in shown and "2/4" in shown and "case/s" in shown and "<" in shown

@@ -1,0 +1,221 @@
+"""Progress of long work: the library reports it, the command line shows it.
+
+Library code that runs for more than about a second reports through :func:`task`, which costs
+nothing when no one is watching (library calls, tests, ``-q``)::
+
+    with progress.task("simulating", total=n_ticks, unit="tick") as bar:
+        for chunk in chunks:
+            ...
+            bar.advance(len(chunk))
+
+The command line installs a reporter for the length of a command (:func:`reporting`): on a
+terminal a tqdm bar on stderr with rate and ETA; otherwise plain lines on stderr, one when a
+task that took over a second ends (``-v``: also every 10 %); with ``-q`` nothing.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from typing import Any, Protocol, TextIO, TypeVar
+
+T = TypeVar("T")
+
+
+class Task(Protocol):
+    def advance(self, n: float = 1) -> None:
+        """``n`` more units done."""
+
+    def describe(self, text: str) -> None:
+        """What is being done now (a phase name), shown beside the bar."""
+
+    def set_total(self, total: float) -> None:
+        """The total became known (or changed)."""
+
+
+class Reporter(Protocol):
+    def start(self, label: str, total: float | None, unit: str) -> _Handle:
+        """A new task of ``total`` units (None: unknown)."""
+
+
+class _Handle(Task, Protocol):
+    def close(self, ok: bool) -> None:
+        """The task ended: normally (``ok``) or by an exception."""
+
+
+class _Silent:
+    def advance(self, n: float = 1) -> None:
+        pass
+
+    def describe(self, text: str) -> None:
+        pass
+
+    def set_total(self, total: float) -> None:
+        pass
+
+    def close(self, ok: bool) -> None:
+        pass
+
+
+class SilentReporter:
+    """Shows nothing (the default, and ``-q``)."""
+
+    def start(self, label: str, total: float | None, unit: str) -> _Handle:
+        return _Silent()
+
+
+class _Bar:
+    def __init__(self, label: str, total: float | None, unit: str, stream: TextIO) -> None:
+        from tqdm import tqdm  # only when a bar is shown: tqdm costs ~20 ms to import
+
+        self.bar: Any = tqdm(total=total, desc=label, unit=unit, unit_scale=unit in ("s", "tick"),
+                             file=stream, leave=False, dynamic_ncols=True, mininterval=0.2,
+                             bar_format=None if total is not None else "{desc} [{elapsed}]")
+        self.label = label
+
+    def advance(self, n: float = 1) -> None:
+        self.bar.update(n)
+
+    def describe(self, text: str) -> None:
+        self.bar.set_description_str(f"{self.label}: {text}" if text else self.label)
+
+    def set_total(self, total: float) -> None:
+        self.bar.total = total
+        self.bar.bar_format = None
+        self.bar.refresh()
+
+    def close(self, ok: bool) -> None:
+        self.bar.close()
+
+
+class BarReporter:
+    """A tqdm bar per task on a terminal: done / total, rate and ETA."""
+
+    def __init__(self, stream: TextIO | None = None) -> None:
+        self.stream = stream
+
+    def start(self, label: str, total: float | None, unit: str) -> _Handle:
+        return _Bar(label, total, unit, self.stream or sys.stderr)
+
+
+class _Lines:
+    def __init__(self, label: str, total: float | None, unit: str, stream: TextIO,
+                 verbose: bool) -> None:
+        self.label, self.total, self.unit = label, total, unit
+        self.stream, self.verbose = stream, verbose
+        self.done = 0.0
+        self.next_tenth = 1
+        self.start = time.perf_counter()
+        self.phase = ""
+
+    def _line(self, text: str) -> None:
+        self.stream.write(f"{self.label}: {text}\n")
+        self.stream.flush()
+
+    def advance(self, n: float = 1) -> None:
+        self.done += n
+        if self.verbose and self.total:
+            while self.next_tenth <= 10 and self.done >= self.total * self.next_tenth / 10:
+                self._line(f"{10 * self.next_tenth} % ({self.done:g} / {self.total:g} "
+                           f"{self.unit}, {time.perf_counter() - self.start:.1f} s)")
+                self.next_tenth += 1
+
+    def describe(self, text: str) -> None:
+        self.phase = text
+        if self.verbose:
+            self._line(text)
+
+    def set_total(self, total: float) -> None:
+        self.total = total
+
+    def close(self, ok: bool) -> None:
+        elapsed = time.perf_counter() - self.start
+        if ok and (elapsed >= 1.0 or self.verbose):
+            rate = f", {self.done / elapsed:.4g} {self.unit}/s" if elapsed > 0 else ""
+            self._line(f"{self.done:g} {self.unit} in {elapsed:.1f} s{rate}")
+
+
+class LineReporter:
+    """Plain lines for logs and pipes: one when a task that took over a second ends; with
+    ``verbose`` also each phase and every 10 %."""
+
+    def __init__(self, stream: TextIO | None = None, *, verbose: bool = False) -> None:
+        self.stream = stream
+        self.verbose = verbose
+
+    def start(self, label: str, total: float | None, unit: str) -> _Handle:
+        return _Lines(label, total, unit, self.stream or sys.stderr, self.verbose)
+
+
+_current: Reporter = SilentReporter()
+
+
+def reporter_for(*, quiet: bool, verbose: bool, tty: bool | None = None) -> Reporter:
+    """The reporter for a command's ``-q``/``-v`` and whether stderr is a terminal."""
+    if quiet:
+        return SilentReporter()
+    if tty is None:
+        tty = sys.stderr.isatty()
+    return BarReporter() if tty else LineReporter(verbose=verbose)
+
+
+@contextlib.contextmanager
+def reporting(reporter: Reporter) -> Iterator[Reporter]:
+    """Show the library's progress with ``reporter`` inside the block."""
+    global _current
+    previous, _current = _current, reporter
+    try:
+        yield reporter
+    finally:
+        _current = previous
+
+
+@contextlib.contextmanager
+def task(label: str, total: float | None = None, unit: str = "it") -> Iterator[Task]:
+    """Report a unit of long work to whoever is watching (see the module's docstring)."""
+    handle = _current.start(label, total, unit)
+    try:
+        yield handle
+    except BaseException:
+        handle.close(ok=False)
+        raise
+    handle.close(ok=True)
+
+
+def tracked(items: Iterable[T], label: str, total: float | None, unit: str = "it", *,
+            every: int = 1) -> Iterator[T]:
+    """Yield ``items``, reporting one unit each (in steps of ``every``, to keep a hot loop
+    cheap) as the task ``label``."""
+    with task(label, total, unit) as bar:
+        pending = 0
+        for item in items:
+            yield item
+            pending += 1
+            if pending >= every:
+                bar.advance(pending)
+                pending = 0
+        bar.advance(pending)
+
+
+class _Timed(Protocol):
+    @property
+    def t(self) -> float: ...
+
+
+S = TypeVar("S", bound=_Timed)
+
+
+def tracked_by_time(samples: Iterable[S], label: str, total_s: float, *,
+                    step_s: float = 0.1) -> Iterator[S]:
+    """Yield time-ordered ``samples`` (each with ``.t`` in s), reporting trial seconds done
+    as the task ``label`` (the rate is then the speed against real time)."""
+    with task(label, total_s, "s") as bar:
+        reported = 0.0
+        for sample in samples:
+            if sample.t - reported >= step_s:
+                bar.advance(sample.t - reported)
+                reported = sample.t
+            yield sample
+        bar.advance(max(0.0, total_s - reported))
