@@ -53,12 +53,18 @@ def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
 
 def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict[str, Any]:
     phases = iter(PHASES)
+    phase_s: dict[str, float] = {}  # wall time of each phase, s
+    current = [""]
+    mark = [time.perf_counter()]
 
     def phase() -> None:
         """The previous phase is done, the next begins."""
-        if (name := next(phases)) != PHASES[0]:
+        now = time.perf_counter()
+        if current[0]:
+            phase_s[current[0]] = now - mark[0]
             bar.advance()
-        bar.describe(name)
+        current[0], mark[0] = next(phases), now
+        bar.describe(current[0])
 
     start = time.perf_counter()
     folder = _folder(out_dir)
@@ -121,7 +127,10 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict
     pdf = folder / "report.pdf"
     made = make_report([circles["sosm-friction"], circles["sosm"]], pdf)
     results["report"] = str(pdf)
+    phase_s[current[0]] = time.perf_counter() - mark[0]
     bar.advance()
+    results["phase_s"] = phase_s
+    results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({len(made.pages)} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
          f"vsctl info {folder}/circle-sosm.mcap")
