@@ -37,7 +37,8 @@ def test_files_merge_over_defaults_in_order(tmp_path: Path):
 
 @pytest.mark.parametrize("override, message", [
     ("robot.m=[-1, 2]", "config key robot.m[0]: got -1, expected a positive number (kg)"),
-    ("rates.control_hz=0", "config key rates.control_hz: got 0, expected a positive number (Hz)"),
+    ("rates.control_hz=0", "config key rates.control_hz: got 0, expected a number in [1, 100000] "
+                           "(Hz)"),
     ("controller.gamma_s2=[nan, 1]", "config key controller.gamma_s2[0]: got nan, expected a "
                                      "finite number ≥ 0"),
     ("controller.kd=[1]", "config key controller.kd: got [1], expected a list of 2 values"),
@@ -78,3 +79,78 @@ def test_every_configuration_key_is_documented():
     assert len(keys) > 50
     for key in keys:
         assert f"`{key}`" in text, f"{key} is not in docs/configuration.md"
+
+
+@pytest.mark.parametrize("override, message", [  # issue #17 item 11: each escaped validation
+    ("rates.control_hz=1e300", "config key rates.control_hz: got 1e+300, expected a number in "
+                               "[1, 100000] (Hz)"),
+    ("rates.camera_hz=1e-300", "config key rates.camera_hz: got 1e-300, expected a number in "
+                               "[0.1, 10000] (Hz)"),
+    ("sim.seed=99999999999999999999", "config key sim.seed: got 99999999999999999999, expected "
+                                      "an integer in [0, 4294967295]"),
+    ("camera.latency_s=1e9", "config key camera.latency_s: got 1000000000.0, expected a number "
+                             "≥ 0 ≤ 1 (s)"),
+    ("camera.width=1000000000000", "config key camera.width: got 1000000000000, expected an "
+                                   "integer in [1, 65536] (px)"),
+    ("encoder.cpr=4611686018427387904", "config key encoder.cpr: got 4611686018427387904, "
+                                        "expected an integer in [4, 67108864] (counts)"),
+    ('rig.id="lab\\u0007\\u001b[2J"', "config key rig.id: got 'lab\\x07\\x1b[2J', expected "
+                                     "printable text (no control characters)"),
+    ("rig.id=" + "x" * 300, "expected at most 200 characters"),
+    ("robot.m=[1e400, 1]", "config key robot.m[0]: got inf, expected a finite positive number"),
+    ("controller.gamma=[" + ", ".join(["1"] * 100) + "]", "config key controller.gamma: got a "
+                                                           "list of 100 values, expected at "
+                                                           "most 64"),
+    ("robot.m=[1, 1e9]", "config key robot.m[1]: got 1000000000.0, expected a positive number "
+                         "≤ 1000 (kg)"),
+    ("controller.kd=" + "[" * 600 + "]" * 600, "--set controller.kd: the value"),
+])
+def test_every_key_has_a_physical_range(override, message):
+    with pytest.raises(ConfigError) as err:
+        load_config(overrides=[override])
+    assert message in str(err.value)
+    assert "\n" not in str(err.value)
+
+
+def test_every_numeric_key_declares_a_bounded_range():
+    import dataclasses
+    import math
+    import typing
+
+    def walk(cls: type, prefix: str) -> typing.Iterator[tuple[str, object, object]]:
+        hints = typing.get_type_hints(cls)
+        for fld in dataclasses.fields(cls):  # type: ignore[arg-type]
+            if dataclasses.is_dataclass(hints[fld.name]):
+                yield from walk(hints[fld.name], f"{prefix}{fld.name}.")
+            else:
+                yield f"{prefix}{fld.name}", hints[fld.name], fld.metadata.get("check")
+
+    numeric = [(k, check) for k, hint, check in walk(RigConfig, "")
+               if hint not in (str, bool)]
+    assert len(numeric) > 60
+    for key, check in numeric:
+        assert check is not None, key
+        assert math.isfinite(check.lo) and math.isfinite(check.hi), key  # type: ignore[attr-defined]
+
+
+def test_a_table_nested_600_deep_is_one_line(tmp_path: Path):
+    deep = tmp_path / "deep.toml"
+    deep.write_text("[" + ".".join(["a"] * 600) + "]\nx = 1\n")
+    with pytest.raises(ConfigError, match=r"deep.toml: tables or lists nested 9 deep; the "
+                                          r"configuration nests at most 8"):
+        load_config([deep])
+    inline = tmp_path / "inline.toml"
+    inline.write_text("x = " + "[" * 600 + "]" * 600 + "\n")
+    with pytest.raises(ConfigError, match=r"inline\.toml: "):
+        load_config([inline])
+
+
+def test_config_files_are_size_capped_before_parsing(tmp_path: Path):
+    with pytest.raises(ConfigError, match="config file /dev/zero: not a regular file"):
+        load_config([Path("/dev/zero")])
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"# padding\n" * 200_000)
+    with pytest.raises(ConfigError, match=r"big\.toml: larger than 1048576 bytes"):
+        load_config([big])
+    with pytest.raises(ConfigError, match="is a directory"):
+        load_config([tmp_path])

@@ -12,6 +12,7 @@ import dataclasses
 import math
 import types
 import typing
+import unicodedata
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
@@ -25,26 +26,51 @@ Check = Callable[[float], bool]
 
 @dataclass(frozen=True)
 class Constraint:
-    """A predicate on a (scalar or element) value and the words that describe it."""
+    """A physical range for a (scalar or element) value: ``lo`` ≤ v ≤ ``hi`` (``lo`` itself
+    excluded when ``open_lo``), and the words that describe it. Every numeric configuration
+    key has one, so no value escapes as 1e300, 1e-300 or 2^62."""
 
-    test: Check
-    expected: str
+    lo: float
+    hi: float
+    open_lo: bool = False
+    bounded_below_only: bool = False  # positive / non-negative: say so when v is too small
+
+    def test(self, v: float) -> bool:
+        return (self.lo < v if self.open_lo else self.lo <= v) and v <= self.hi
+
+    def expected_for(self, v: float) -> str:
+        """What was expected, worded for the side ``v`` is on (finite ``v``)."""
+        if self.bounded_below_only:
+            low = "a positive number" if self.open_lo else "a number ≥ 0"
+            return low if v <= self.hi else f"{low} ≤ {_g(self.hi)}"
+        return f"a number in {'(' if self.open_lo else '['}{_g(self.lo)}, {_g(self.hi)}]"
+
+    @property
+    def expected(self) -> str:
+        return self.expected_for(self.lo)
 
 
-def positive() -> Constraint:
-    return Constraint(lambda v: v > 0, "a positive number")
+def _g(x: float) -> str:
+    return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
 
 
-def non_negative() -> Constraint:
-    return Constraint(lambda v: v >= 0, "a number ≥ 0")
+def positive(hi: float) -> Constraint:
+    """0 < v ≤ ``hi``."""
+    return Constraint(0.0, hi, open_lo=True, bounded_below_only=True)
 
 
-def finite() -> Constraint:
-    return Constraint(lambda _v: True, "a finite number")
+def non_negative(hi: float) -> Constraint:
+    """0 ≤ v ≤ ``hi``."""
+    return Constraint(0.0, hi, bounded_below_only=True)
 
 
 def in_range(lo: float, hi: float) -> Constraint:
-    return Constraint(lambda v: lo <= v <= hi, f"a number in [{lo}, {hi}]")
+    """``lo`` ≤ v ≤ ``hi``."""
+    return Constraint(lo, hi)
+
+
+MAX_TEXT = 200  # characters of a free-text value (rig.id)
+MAX_LIST = 64  # elements of a variable-length list (controller.gamma, ...)
 
 
 def param(doc: str, unit: str = "", check: Constraint | None = None,
@@ -80,23 +106,30 @@ def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any
                                                   else ""))
         if choices and value not in choices:
             raise _fail(key, value, "one of " + ", ".join(choices))
+        if len(value) > MAX_TEXT:
+            raise _fail(key, value[:40] + "…", f"at most {MAX_TEXT} characters")
+        if any(unicodedata.category(c)[0] == "C" for c in value):
+            raise _fail(key, value, "printable text (no control characters)")
         return value
+    if check is None:
+        raise TypeError(f"config field {key} has no physical range")
     if kind is int:
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(key, value, "an integer" + unit)
-        if check is not None and not check.test(value):
-            raise _fail(key, value, check.expected.replace("number", "integer") + unit)
+        if not check.test(value):
+            raise _fail(key, value, check.expected_for(value).replace("a number", "an integer")
+                        .replace("number", "integer")
+                        + unit)
         return value
     if kind is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(key, value, (check.expected if check else "a number") + unit)
-        number = float(value)
-        if not math.isfinite(number):
-            raise _fail(key, value, (check.expected if check else "a finite number")
-                        .replace("a number", "a finite number")
-                        .replace("a positive", "a finite positive") + unit)
-        if check is not None and not check.test(number):
             raise _fail(key, value, check.expected + unit)
+        number = float(value) if abs(value) < 1e308 else math.inf
+        if not math.isfinite(number):
+            raise _fail(key, value, check.expected.replace("a number", "a finite number")
+                        .replace("a positive", "a finite positive") + unit)
+        if not check.test(number):
+            raise _fail(key, value, check.expected_for(number) + unit)
         return number
     raise TypeError(f"unsupported config field type {kind!r} for {key}")
 
@@ -119,6 +152,9 @@ def _convert(key: str, value: object, annotation: Any, meta: Mapping[str, Any]) 
                         f"{'joint' if length == 2 else 'element'}")
         if length is None and not value:
             raise _fail(key, value, "a non-empty list")
+        if length is None and len(value) > MAX_LIST:
+            raise ConfigError(f"config key {key}: got a list of {len(value)} values, expected "
+                              f"at most {MAX_LIST}")
         return tuple(_scalar(f"{key}[{i}]", v, inner, meta) for i, v in enumerate(value))
     if origin is types.UnionType or origin is typing.Union:
         raise TypeError("unions are not used in configuration sections")

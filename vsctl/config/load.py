@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import copy
+import os
 import re
+import stat
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import resources
@@ -26,20 +28,67 @@ def default_table() -> dict[str, Any]:
     return tomllib.loads(default_config_text())
 
 
+MAX_CONFIG_BYTES = 1 << 20  # a rig configuration is a few kB; refuse to parse more than 1 MiB
+MAX_DEPTH = 8  # the configuration nests tables 2 deep (experiments.friction_sweep)
+
+
 def read_toml(path: Path) -> dict[str, Any]:
-    """Parse a TOML file, turning every failure into one ConfigError line."""
+    """Parse a TOML file, turning every failure into one ConfigError line. Only a regular file
+    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` is refused, not read)."""
     try:
-        text = path.read_text("utf-8")
+        with open(path, "rb") as stream:
+            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
+                raise ConfigError(f"config file {path}: not a regular file")
+            data = stream.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path}: not found") from None
+    except IsADirectoryError:
+        raise ConfigError(f"config file {path}: is a directory") from None
     except OSError as err:
         raise ConfigError(f"config file {path}: cannot be read ({err.strerror})") from None
+    if len(data) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"config file {path}: larger than {MAX_CONFIG_BYTES} bytes; a rig "
+                          "configuration is a few kB")
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError(f"config file {path}: not a UTF-8 text file") from None
+    return parse_toml(text, f"config file {path}")
+
+
+def parse_toml(text: str, what: str) -> dict[str, Any]:
+    """``tomllib.loads`` with its failures, and tables nested deeper than :data:`MAX_DEPTH`,
+    as one ConfigError line starting with ``what``."""
     try:
-        return tomllib.loads(text)
+        table = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
-        raise ConfigError(f"config file {path}: not valid TOML ({err})") from None
+        raise ConfigError(f"{what}: not valid TOML ({err})") from None
+    except RecursionError:
+        raise ConfigError(f"{what}: values nested too deep to parse") from None
+    depth = _depth(table)
+    if depth > MAX_DEPTH:
+        raise ConfigError(f"{what}: tables or lists nested {depth} deep; the configuration "
+                          f"nests at most {MAX_DEPTH}")
+    return table
+
+
+def _depth(value: object) -> int:
+    """How deep tables and lists nest (iterative: a hostile file must not exhaust the stack)."""
+    deepest = 0
+    stack: list[tuple[object, int]] = [(value, 0)]
+    while stack:
+        node, depth = stack.pop()
+        if isinstance(node, Mapping):
+            children: Iterable[object] = node.values()
+        elif isinstance(node, list):
+            children = node
+        else:
+            continue
+        deepest = max(deepest, depth + 1)
+        if deepest > MAX_DEPTH:
+            return deepest  # no need to walk further
+        stack.extend((child, depth + 1) for child in children)
+    return deepest
 
 
 def merge(base: Mapping[str, Any], top: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -69,11 +118,15 @@ def parse_override(text: str) -> tuple[list[str], Any]:
         raise ConfigError(f"--set {text!r}: the key {key!r} has an empty part")
     try:
         value = tomllib.loads(f"v = {raw}")["v"]
+    except RecursionError:
+        raise ConfigError(f"--set {key}: the value is nested too deep to parse") from None
     except tomllib.TOMLDecodeError:
         if not _BARE_WORD.match(raw):
             raise ConfigError(f"--set {key}={raw}: the value is not valid TOML "
                               "(quote strings, write lists as [a, b])") from None
         value = raw
+    if _depth(value) > MAX_DEPTH:
+        raise ConfigError(f"--set {key}: the value nests lists {_depth(value)} deep")
     return parts, value
 
 

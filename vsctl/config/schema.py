@@ -9,7 +9,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from vsctl.config.fields import (
-    finite,
     in_range,
     non_negative,
     param,
@@ -30,103 +29,106 @@ class RigSection:
 
 @dataclass(frozen=True)
 class Rates:
-    control_hz: float = param("torque-loop rate", "Hz", positive())
-    camera_hz: float = param("camera frame rate", "Hz", positive())
+    control_hz: float = param("torque-loop rate", "Hz", in_range(1.0, 1e5))
+    camera_hz: float = param("camera frame rate", "Hz", in_range(0.1, 1e4))
 
 
 @dataclass(frozen=True)
 class Encoder:
-    cpr: int = param("counts per revolution after ×4 quadrature decoding", "counts", positive())
+    cpr: int = param("counts per revolution after ×4 quadrature decoding", "counts",
+                     in_range(4, 1 << 26))
 
 
 @dataclass(frozen=True)
 class Dac:
     bits: int = param("DAC resolution", "bit", in_range(2, 24))
-    full_scale_v: float = param("DAC output range is ±full_scale_v", "V", positive())
-    volts_per_nm: Pair = param("servopack torque-reference gain per joint", "V/(N·m)", positive())
+    full_scale_v: float = param("DAC output range is ±full_scale_v", "V", positive(100.0))
+    volts_per_nm: Pair = param("servopack torque-reference gain per joint", "V/(N·m)",
+                               positive(1e3))
 
 
 @dataclass(frozen=True)
 class Robot:
     plane: str = param("plane the arm moves in", choices=("horizontal", "vertical"))
     gravity: float = param("gravitational acceleration (used in the vertical plane)", "m/s²",
-                           non_negative())
-    m: Pair = param("link masses", "kg", positive())
-    l: Pair = param("link lengths", "m", positive())
-    lc: Pair = param("distance from each joint to its link's centre of mass", "m", positive())
-    inertia: Pair = param("link inertias about their centres of mass", "kg·m²", positive())
-    tau_max: Pair = param("torque limits per joint (drives saturate here)", "N·m", positive())
-    q_min: Pair = param("lower joint limits", "rad", finite())
-    q_max: Pair = param("upper joint limits", "rad", finite())
-    qd_max: Pair = param("joint speed limits", "rad/s", positive())
+                           non_negative(100.0))
+    m: Pair = param("link masses", "kg", positive(1e3))
+    l: Pair = param("link lengths", "m", positive(10.0))
+    lc: Pair = param("distance from each joint to its link's centre of mass", "m", positive(10.0))
+    inertia: Pair = param("link inertias about their centres of mass", "kg·m²", positive(1e3))
+    tau_max: Pair = param("torque limits per joint (drives saturate here)", "N·m", positive(1e4))
+    q_min: Pair = param("lower joint limits", "rad", in_range(-1e3, 1e3))
+    q_max: Pair = param("upper joint limits", "rad", in_range(-1e3, 1e3))
+    qd_max: Pair = param("joint speed limits", "rad/s", positive(1e4))
 
 
 @dataclass(frozen=True)
 class Friction:
     """LuGre parameters per joint (paper eq. 35, g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²))."""
 
-    sigma0: Pair = param("bristle stiffness σ0", "N·m/rad", positive())
-    sigma1: Pair = param("bristle damping σ1", "N·m·s/rad", non_negative())
-    sigma2: Pair = param("viscous friction σ2", "N·m·s/rad", non_negative())
-    fc: Pair = param("Coulomb friction Fc = α0", "N·m", positive())
-    fs: Pair = param("static friction Fs = α0 + α1 (≥ Fc)", "N·m", positive())
-    vs: Pair = param("Stribeck velocity q̇s", "rad/s", positive())
+    sigma0: Pair = param("bristle stiffness σ0", "N·m/rad", positive(1e8))
+    sigma1: Pair = param("bristle damping σ1", "N·m·s/rad", non_negative(1e5))
+    sigma2: Pair = param("viscous friction σ2", "N·m·s/rad", non_negative(1e4))
+    fc: Pair = param("Coulomb friction Fc = α0", "N·m", positive(1e4))
+    fs: Pair = param("static friction Fs = α0 + α1 (≥ Fc)", "N·m", positive(1e4))
+    vs: Pair = param("Stribeck velocity q̇s", "rad/s", positive(1e3))
 
 
 @dataclass(frozen=True)
 class Camera:
-    alpha: float = param("camera scale α of xs = α·R(θ)·xb + β", "px/m", positive())
-    theta: float = param("camera rotation θ about the optical axis", "rad", finite())
-    beta: Pair = param("image offset β", "px", finite())
-    width: int = param("image width", "px", positive())
-    height: int = param("image height", "px", positive())
+    alpha: float = param("camera scale α of xs = α·R(θ)·xb + β", "px/m", positive(1e7))
+    theta: float = param("camera rotation θ about the optical axis", "rad", in_range(-7.0, 7.0))
+    beta: Pair = param("image offset β", "px", in_range(-1e6, 1e6))
+    width: int = param("image width", "px", in_range(1, 1 << 16))
+    height: int = param("image height", "px", in_range(1, 1 << 16))
     latency_s: float = param("time from capture to the frame reaching the controller", "s",
-                             non_negative())
+                             non_negative(1.0))
     pixel_noise_px: float = param("standard deviation of centroid noise before rounding", "px",
-                                  non_negative())
+                                  non_negative(100.0))
 
 
 @dataclass(frozen=True)
 class VelocityFilter:
     order: int = param("Butterworth order of the rig's velocity filter", "", in_range(1, 8))
-    cutoff_hz: float = param("cutoff of the rig's velocity filter", "Hz", positive())
+    cutoff_hz: float = param("cutoff of the rig's velocity filter", "Hz", positive(1e5))
 
 
 @dataclass(frozen=True)
 class Trajectory:
     kind: str = param("desired trajectory", choices=("circle",))
-    center: Pair = param("circle centre in the robot base frame", "m", finite())
-    radius: float = param("circle radius", "m", positive())
-    omega: float = param("angular rate along the circle", "rad/s", finite())
+    center: Pair = param("circle centre in the robot base frame", "m", in_range(-100.0, 100.0))
+    radius: float = param("circle radius", "m", positive(100.0))
+    omega: float = param("angular rate along the circle", "rad/s", in_range(-1e3, 1e3))
     pd_init_s: float = param("PD initialisation to the trajectory start before servoing", "s",
-                             non_negative())
-    duration_s: float = param("whole trial length, PD initialisation included", "s", positive())
+                             non_negative(3600.0))
+    duration_s: float = param("whole trial length, PD initialisation included", "s",
+                              positive(3600.0))
 
 
 @dataclass(frozen=True)
 class Controller:
     kind: str = param("controller: sosm (Theorem 1) or sosm-friction (Theorem 2)",
                       choices=CONTROLLER_KINDS)
-    kd: Pair = param("Kd, joint damping gain per joint (eq. 25/43)", "N·m·s/rad", positive())
-    gamma_s1: Pair = param("γs1 per image axis (eq. 14)", "1/s", non_negative())
+    kd: Pair = param("Kd, joint damping gain per joint (eq. 25/43)", "N·m·s/rad", positive(1e4))
+    gamma_s1: Pair = param("γs1 per image axis (eq. 14)", "1/s", non_negative(1e4))
     gamma_s2: Pair = param("γs2 per image axis, sign-term gain (eq. 14)", "px/s²",
-                           non_negative())
+                           non_negative(1e6))
     alpha: Pair = param("α per image axis, slope of the error surface Ss (not the camera scale)",
-                        "1/s", positive())
+                        "1/s", positive(1e4))
     kappa_s: Pair = param("κs per image axis, decay of Ssd = Ss(t0)·exp(−κs t)", "1/s",
-                          positive())
+                          positive(1e4))
     gamma: tuple[float, ...] = param(
         "Γ of the rigid-body parameters θb (eq. 26/44): one value, or one per parameter "
-        "(3 horizontal, 5 vertical)", "", positive())
+        "(3 horizontal, 5 vertical)", "", positive(1e6))
     gamma_f: tuple[float, ...] = param(
         "Γ of the friction parameters Θf (eq. 44, sosm-friction only): one value, or 4 "
-        "([|q̇1|, 1] terms of joint 1, then joint 2)", "", positive())
-    tanh_slope: float = param("slope vs of tanh(vs·Ssδ) in eq. 22", "s/px", positive())
-    xi_f: float = param("ξf of the friction regressor tanh(ξf·Ŝq) (eq. 39)", "s/rad", positive())
+        "([|q̇1|, 1] terms of joint 1, then joint 2)", "", positive(1e6))
+    tanh_slope: float = param("slope vs of tanh(vs·Ssδ) in eq. 22", "s/px", positive(1e4))
+    xi_f: float = param("ξf of the friction regressor tanh(ξf·Ŝq) (eq. 39)", "s/rad", positive(1e4))
     visual_flow: str = param("source of the visual flow used by the controller",
                              choices=("calibrated", "jacobian", "frame-difference"))
     calibration_memory_s: float = param("memory of the online flow calibration (visual_flow = "
-                                        "calibrated)", "s", positive())
+                                        "calibrated)", "s", positive(1e5))
     image_position: str = param("image position between frames: hold the last frame, or "
                                 "predict it from the encoders since capture",
                                 choices=("predict", "hold"))
@@ -135,21 +137,21 @@ class Controller:
         "per joint (sosm-friction only; eq. 40 as printed drops it)")
     gamma_v: tuple[float, ...] = param(
         "Γ of the viscous parameters σ12 (controller.viscous_regressor): one value, or 2 "
-        "(joint 1, joint 2)", "", positive())
+        "(joint 1, joint 2)", "", positive(1e6))
     adaptation_law: str = param(
         "update law of Θ̂: gradient (eq. 26/44 as printed), normalized "
         "(Γ Yᵀ Ŝq / (1 + ν‖Y‖²)) or sigma-modification (−Γ Yᵀ Ŝq − σ Θ̂, Ioannou & Kokotović)",
         choices=ADAPTATION_LAWS)
     adaptation_nu: float = param("ν of the normalized law (‖Y‖² in SI units of the regressor)",
-                                 "", non_negative())
+                                 "", non_negative(1e6))
     adaptation_sigma: float = param("σ of the sigma-modification law (leakage rate)", "1/s",
-                                    non_negative())
+                                    non_negative(1e4))
     calibration_p0: float = param("prior covariance of the online flow calibration's RLS "
-                                  "(visual_flow = calibrated)", "1/px²", positive())
+                                  "(visual_flow = calibrated)", "1/px²", positive(1e6))
     calibration_min_px: float = param("encoder-predicted frame-to-frame motion below which the "
-                                      "flow calibration does not update", "px", non_negative())
-    pd_kp: Pair = param("PD initialisation stiffness", "N·m/rad", positive())
-    pd_kv: Pair = param("PD initialisation damping", "N·m·s/rad", non_negative())
+                                      "flow calibration does not update", "px", non_negative(1e3))
+    pd_kp: Pair = param("PD initialisation stiffness", "N·m/rad", positive(1e6))
+    pd_kv: Pair = param("PD initialisation damping", "N·m·s/rad", non_negative(1e5))
     pd_ramp_fraction: float = param("share of trajectory.pd_init_s the PD's minimum-jerk path to "
                                     "the start takes (it holds the start for the rest)", "",
                                     in_range(0.0, 1.0))
@@ -159,55 +161,56 @@ class Controller:
 class Estimates:
     """What the controller believes; never the true plant (uncalibrated control)."""
 
-    l: Pair = param("estimated link lengths used in Ĵ(q)", "m", positive())
-    alpha: float = param("estimated camera scale α̂", "px/m", positive())
-    theta: float = param("estimated camera rotation θ̂", "rad", finite())
+    l: Pair = param("estimated link lengths used in Ĵ(q)", "m", positive(10.0))
+    alpha: float = param("estimated camera scale α̂", "px/m", positive(1e7))
+    theta: float = param("estimated camera rotation θ̂", "rad", in_range(-7.0, 7.0))
 
 
 @dataclass(frozen=True)
 class Sim:
-    q0: Pair = param("initial joint angles of the simulated arm", "rad", finite())
+    q0: Pair = param("initial joint angles of the simulated arm", "rad", in_range(-1e3, 1e3))
     plant_substeps: int = param("plant integration sub-steps per control tick", "",
                                 in_range(1, 1000))
-    seed: int = param("random seed of the simulated sensors", "", non_negative())
-    cogging_nm: Pair = param("cogging torque amplitude per joint", "N·m", non_negative())
-    cogging_cycles: tuple[int, int] = param("cogging periods per revolution", "", positive())
+    seed: int = param("random seed of the simulated sensors", "", in_range(0, 2**32 - 1))
+    cogging_nm: Pair = param("cogging torque amplitude per joint", "N·m", non_negative(1e3))
+    cogging_cycles: tuple[int, int] = param("cogging periods per revolution", "",
+                                            in_range(1, 10_000))
     torque_noise_nm: Pair = param("white torque noise per control tick (standard deviation)",
-                                  "N·m", non_negative())
+                                  "N·m", non_negative(1e3))
 
 
 @dataclass(frozen=True)
 class FrictionSweep:
     speeds: int = param("plateau speeds per direction, log-spaced", "", in_range(2, 200))
     v_min_factor: float = param("lowest plateau speed as a multiple of friction.vs", "",
-                                positive())
+                                in_range(1e-3, 1e3))
     v_max_fraction: float = param("highest plateau speed as a fraction of robot.qd_max", "",
                                   in_range(0.01, 1.0))
     min_counts: int = param("encoder counts each plateau's steady part travels at least",
-                            "counts", positive())
+                            "counts", in_range(1, 1_000_000))
     settle_s: float = param("transition into a plateau before its steady part", "s",
-                            positive())
-    hold_s: float = param("shortest steady part of a plateau", "s", positive())
+                            positive(3600.0))
+    hold_s: float = param("shortest steady part of a plateau", "s", positive(3600.0))
     pose: Pair = param("joint angles the sweep starts from and holds the idle joint at", "rad",
-                       finite())
-    kp: Pair = param("experiment PID: stiffness", "N·m/rad", positive())
-    ki: Pair = param("experiment PID: integral gain", "N·m/(rad·s)", non_negative())
-    kv: Pair = param("experiment PID: damping", "N·m·s/rad", non_negative())
+                       in_range(-1e3, 1e3))
+    kp: Pair = param("experiment PID: stiffness", "N·m/rad", positive(1e6))
+    ki: Pair = param("experiment PID: integral gain", "N·m/(rad·s)", non_negative(1e6))
+    kv: Pair = param("experiment PID: damping", "N·m·s/rad", non_negative(1e5))
 
 
 @dataclass(frozen=True)
 class Presliding:
     peak_fraction: float = param("peak of the torque ramps as a fraction of friction.fs", "",
                                  in_range(0.05, 0.99))
-    ramp_s: float = param("one ramp cycle 0 → +peak → 0 → −peak → 0", "s", positive())
+    ramp_s: float = param("one ramp cycle 0 → +peak → 0 → −peak → 0", "s", positive(3600.0))
     cycles: int = param("ramp cycles per joint", "", in_range(1, 100))
-    settle_s: float = param("PD hold before each joint's ramps", "s", positive())
+    settle_s: float = param("PD hold before each joint's ramps", "s", positive(3600.0))
 
 
 @dataclass(frozen=True)
 class PdHold:
-    pose: Pair = param("joint angles held", "rad", finite())
-    duration_s: float = param("default length of a pd-hold trial", "s", positive())
+    pose: Pair = param("joint angles held", "rad", in_range(-1e3, 1e3))
+    duration_s: float = param("default length of a pd-hold trial", "s", positive(3600.0))
 
 
 @dataclass(frozen=True)
