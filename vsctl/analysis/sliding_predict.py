@@ -275,7 +275,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     toggles = tuple(TOGGLES) if opts.limits else ()
     first = [(BASELINE, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
-    with _executor(opts, workers) as (pool, client):
+    with _Workers(opts, workers) as (pool, client):
         runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, client,
                          progress)
         search = _search(runner, BASELINE, g_max, short, opts, first)
@@ -307,7 +307,7 @@ def _log_servo_s(log: TrialLog) -> float:
     return float((mode == "visual-servo").sum()) / log.config.rates.control_hz
 
 
-class _executor:
+class _Workers:
     """A process pool (``workers`` > 1), in-process (1), or a Dask client (``scheduler``)."""
 
     def __init__(self, opts: PredictOptions, workers: int) -> None:
