@@ -1,4 +1,9 @@
-"""Output files: never overwrite without ``--force``, always write atomically."""
+"""Output files: never overwrite without ``--force``, only regular files, always atomically.
+
+A failure while writing — a full or read-only file system, a missing permission — is one
+:class:`OutputError` line naming the path and the reason, and leaves nothing behind: the
+temporary file beside the output is removed and the output is untouched.
+"""
 
 from __future__ import annotations
 
@@ -10,26 +15,76 @@ from pathlib import Path
 from vsctl.errors import OutputExistsError, VsctlError
 
 
+class OutputError(VsctlError):
+    """An output cannot be written (file system full or read-only, permissions, a device)."""
+
+
 def check_output(path: Path, force: bool) -> None:
-    """Refuse an existing output unless forced; refuse a missing output folder."""
+    """Refuse an existing output unless forced, anything but a regular file even when forced
+    (``-o /dev/sda --force`` must not replace a device node), and a missing output folder."""
     if path.is_dir():
-        raise VsctlError(f"{path}: is a directory, expected an output file name")
+        raise OutputError(f"{path}: is a directory, expected an output file name")
+    if path.exists() and not path.is_file():
+        raise OutputError(f"{path}: exists and is not a regular file (a device, pipe or "
+                          "socket); vsctl writes regular files only")
     if path.exists() and not force:
         raise OutputExistsError(f"{path}: exists; pass --force to overwrite it")
     if not path.parent.exists():
-        raise VsctlError(f"{path.parent}: output folder does not exist")
+        raise OutputError(f"{path.parent}: output folder does not exist")
+
+
+def write_failure(path: Path, err: OSError, *temporaries: Path) -> OutputError:
+    """One line for an OSError met while writing ``path`` (or its temporary files)."""
+    reason = err.strerror or type(err).__name__
+    mine = {str(path), *(str(t) for t in temporaries)}
+    if err.filename is not None and str(err.filename) not in mine:
+        return OutputError(f"{err.filename}: {reason} (while writing {path})")
+    return OutputError(f"{path}: cannot be written ({reason})")
+
+
+def remove_quietly(path: Path) -> None:
+    with contextlib.suppress(OSError):
+        path.unlink()
 
 
 @contextlib.contextmanager
 def atomic_output(path: Path, force: bool, suffix: str = ".partial") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; it replaces ``path`` only if the block ends
-    without an exception, and is removed otherwise."""
+    without an exception, and is removed otherwise. An OSError in the block or in the final
+    rename becomes one :class:`OutputError` line."""
     check_output(path, force)
     tmp = path.with_name(path.name + suffix)
     try:
         yield tmp
+        os.replace(tmp, path)
+    except OSError as err:
+        remove_quietly(tmp)
+        raise write_failure(path, err, tmp) from None
     except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
+        remove_quietly(tmp)
         raise
-    os.replace(tmp, path)
+
+
+@contextlib.contextmanager
+def atomic_outputs(paths: list[Path], force: bool, suffix: str = ".partial"
+                   ) -> Iterator[list[Path]]:
+    """Several outputs as one: temporary paths for all, renamed into place only when every
+    one was written; on any failure none is (``vsctl export``: all tables or none)."""
+    for path in paths:
+        check_output(path, force)
+    tmps = [p.with_name(p.name + suffix) for p in paths]
+    try:
+        yield tmps
+        for tmp in tmps:
+            if not tmp.is_file():
+                raise OutputError(f"{tmp}: was not written")
+        for tmp, path in zip(tmps, paths, strict=True):
+            os.replace(tmp, path)
+    except OSError as err:
+        for tmp in tmps:
+            remove_quietly(tmp)
+        raise write_failure(paths[0].parent, err, *paths, *tmps) from None
+    except BaseException:
+        for tmp in tmps:
+            remove_quietly(tmp)
+        raise

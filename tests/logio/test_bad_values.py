@@ -93,7 +93,7 @@ def test_the_copy_without_a_change_reads_like_the_original(short_log, tmp_path):
 
 @pytest.mark.parametrize("args", [
     ["info"], ["replay"], ["velocity"], ["check-sliding"], ["calibrate-camera"],
-    ["report", "-o", "{tmp}/r.pdf"], ["export", "-o", "{tmp}/tables"],
+    ["report", "-o", "{tmp}/r.pdf"], ["export", "-O", "{tmp}/tables"],
 ])
 def test_reading_commands_answer_a_bad_value_in_one_line(args, bad_logs, tmp_path, capsys):
     path = bad_logs[0]  # null in /rig/encoder q

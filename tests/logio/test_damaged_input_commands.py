@@ -41,7 +41,7 @@ def _one_warning(err: str, path: Path) -> str:
 
 @pytest.mark.parametrize("args", [
     ["info"], ["replay"], ["velocity"], ["check-sliding"], ["calibrate-camera"],
-    ["export", "-o", "{tmp}/tables"], ["report", "-o", "{tmp}/r.pdf"],
+    ["export", "-O", "{tmp}/tables"], ["report", "-o", "{tmp}/r.pdf"],
     ["batch", "info", "--workers", "1", "-o", "{tmp}/b.csv"],
 ], ids=lambda a: a[0] if a[0] != "batch" else "batch-info")
 def test_a_reading_command_on_a_cut_log_warns_once_and_exits_3(args, truncated, tmp_path,
@@ -55,7 +55,7 @@ def test_a_reading_command_on_a_cut_log_warns_once_and_exits_3(args, truncated, 
 
 @pytest.mark.parametrize("args, code", [
     (["info"], 3), (["check-sliding"], 3), (["calibrate-camera"], 3),
-    (["export", "-o", "{tmp}/tables"], 3),
+    (["export", "-O", "{tmp}/tables"], 3),
     # a chunk missing in the middle is a gap these refuse, after the warning
     (["replay"], 2), (["velocity"], 2), (["identify-friction"], 2),
 ], ids=lambda a: a[0] if isinstance(a, list) else str(a))

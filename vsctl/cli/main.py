@@ -121,4 +121,8 @@ def _main(argv: list[str] | None) -> None:
         sys.exit(130)
     except BrokenPipeError:
         sys.exit(0)
+    except OSError as err:  # the file system said no (full, read-only, permissions): not a bug
+        where = f"{err.filename}: " if err.filename else ""
+        click.echo(f"vsctl: error: {where}{err.strerror or err}", err=True)
+        sys.exit(2)
     sys.exit(0)

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
 from vsctl.errors import VsctlError
 from vsctl.logio.reader import TrialLog
 from vsctl.logio.tables import field_units, with_units
-from vsctl.outputs import atomic_output
+from vsctl.outputs import atomic_outputs, write_failure
 
 
 @dataclass(frozen=True)
@@ -44,14 +45,26 @@ def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -
         clash = [p for p in planned.values() if p.exists()]
         if clash:
             raise VsctlError(f"{clash[0]}: exists; pass --force to overwrite it")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    created = not out_dir.exists()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise write_failure(out_dir, err) from None
     rows = {}
-    for topic, path in planned.items():
-        frame = with_units(log.channels[topic].frame(), field_units(topic))
-        with atomic_output(path, force=True, suffix=f".partial.{fmt}") as tmp:
-            if fmt == "csv":
-                frame.to_csv(tmp, index=False)
-            else:
-                frame.to_parquet(tmp, index=False)
-        rows[topic] = len(frame)
+    try:
+        # every table is written to a temporary file first; all are renamed into place only
+        # when all were written, so a failure leaves no table (and no new folder) behind
+        with atomic_outputs(list(planned.values()), force, suffix=f".partial.{fmt}") as tmps:
+            for (topic, _), tmp in zip(planned.items(), tmps, strict=True):
+                frame = with_units(log.channels[topic].frame(), field_units(topic))
+                if fmt == "csv":
+                    frame.to_csv(tmp, index=False)
+                else:
+                    frame.to_parquet(tmp, index=False)
+                rows[topic] = len(frame)
+    except BaseException:
+        if created:
+            with contextlib.suppress(OSError):
+                out_dir.rmdir()
+        raise
     return ExportResult(planned, rows)

@@ -35,7 +35,9 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
     total = sum(len(ch.data) for ch in raw.channels.values())
     if total == 0 and not raw.metadata:
         raise LogError(f"{broken}: nothing recoverable (no complete chunk, no metadata)")
-    trial = raw.metadata.get(S.TRIAL_METADATA)
+    if raw.metadata.get(S.TRIAL_METADATA) is None:  # refused before anything is written
+        raise LogError(f"{broken}: not a vsctl-log/1 file (no {S.TRIAL_METADATA} metadata); "
+                       f"nothing written to {out}")
     with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
         w = McapSink(stream, profile=raw.header.profile if raw.header else "",
                      library=raw.header.library if raw.header else "")
@@ -58,9 +60,6 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
             if ch.publish_time:
                 last = max(last or 0, max(ch.publish_time))
         w.finish()
-    if trial is None:
-        raise LogError(f"{broken}: salvaged {total} messages into {out}, but it is not a "
-                       "vsctl-log/1 file (no vsctl.trial metadata)")
     rig_time = None
     enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and c.data), None)
     if last is not None and enc is not None:  # publish time is rig time mapped onto the epoch
