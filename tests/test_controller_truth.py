@@ -14,9 +14,12 @@ from tests.helpers import run
 from vsctl.config import load_config
 from vsctl.config.load import ADDED_KEYS, config_from_table, config_to_table
 from vsctl.control import sosm
+from vsctl.control.trial import make_controller
 from vsctl.logio import read_log
+from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.replay import open_loop, replay_config, torque_terms
-from vsctl.sim.trial import simulate_to_file
+from vsctl.sim.rig import run_trial
+from vsctl.sim.trial import sim_topics, simulate_to_file
 
 # values away from the defaults for every key that #13 moved out of the code
 NON_DEFAULT = ["controller.calibration_p0=0.8", "controller.calibration_min_px=0.1",
@@ -66,10 +69,20 @@ def test_a_log_without_the_new_keys_reads_as_the_old_constants():
     assert not c.viscous_regressor and c.adaptation_law == "gradient"
 
 
-def test_the_old_firmware_logs_still_replay_exactly():
-    # written by vsctl 0.1.0, before the keys existed
-    log_path = Path(__file__).resolve().parents[1] / "firmware_logs" / "sim-circle-sosm.mcap"
-    log = read_log(log_path)
+def test_a_log_written_before_the_keys_existed_replays_exactly(tmp_path):
+    # a trial as vsctl 0.1.0 logged it: its rig_config has none of the keys added since
+    config = load_config(overrides=["trajectory.pd_init_s=0.5"])
+    table = config_to_table(config)
+    for dotted in ADDED_KEYS:
+        section, name = dotted.split(".")
+        del table[section][name]
+    controller = make_controller(config, "visual-servo")
+    meta = TrialMetadata(experiment="visual-servo", source="sim", rig_id="old",
+                         rig_config=table, experiment_params=controller.params_record(),
+                         started_at_ns=0)
+    path = tmp_path / "old.mcap"
+    write_trial(path, run_trial(config, 2.0, controller), meta, topics=sim_topics(controller))
+    log = read_log(path)
     assert "calibration_p0" not in log.rig_config_table["controller"]
     result = open_loop(log, replay_config(log))
     assert result.divergence is None and max(result.tau_max_abs_error) == 0.0

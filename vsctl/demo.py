@@ -84,6 +84,11 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict
              f"{s.rms_px:.2f} px, last 10 s {s.rms_last10_px:.2f} px, mean peak at velocity "
              f"reversals {rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
              f"{s.max_abs_tau[1]:.2f} N·m, {s.saturated_ticks} saturated ticks")
+    th2, th1 = results["sosm-friction"], results["sosm"]
+    echo("  friction compensation (Theorem 2 against Theorem 1): worst error of the last 10 s "
+         f"{th2['max_last10_px']:.2f} vs {th1['max_last10_px']:.2f} px, mean peak at reversals "
+         f"{th2['reversal_peak_px']:.2f} vs {th1['reversal_peak_px']:.2f} px, RMS of the last "
+         f"10 s {th2['rms_last10_px']:.2f} vs {th1['rms_last10_px']:.2f} px")
     log = circles["sosm-friction"]
     phase()
     rep = open_loop(log, replay_config(log))
