@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 
+from vsctl import progress
 from vsctl.analysis.sliding import check_sliding
 from vsctl.analysis.sliding_predict import PredictOptions, predict
 from vsctl.analysis.sliding_whatif import (
@@ -14,7 +15,6 @@ from vsctl.analysis.sliding_whatif import (
     run_whatif,
     toggled,
 )
-from vsctl.cli.render_sliding import ProgressLine
 from vsctl.config.load import config_to_table, load_config
 from vsctl.logio import read_log
 from vsctl.sim.trial import simulate_to_file
@@ -60,18 +60,6 @@ def test_unrounded_frames_change_the_trial_and_the_rig_is_restored_after():
     assert a.verdict.estimator is not None and a.duration_s == 1.5
 
 
-def test_progress_prints_one_line_per_trial_off_a_terminal():
-    cfg = load_config(overrides=["trajectory.pd_init_s=0.5"])
-    trial = run_whatif(cfg, BASELINE, 20.0, 1.5, 7.5)
-    out = io.StringIO()
-    line = ProgressLine(out)
-    line(1, 3, trial)
-    line(2, 3, trial)
-    line.close()
-    text = out.getvalue().splitlines()
-    assert len(text) == 2 and "what-if trial 2 of up to 3" in text[1] and "\r" not in text[1]
-
-
 def test_the_prediction_holds_at_gamma_star_and_not_at_half_of_it(tmp_path):
     """docs/sliding.md, item 5 of the validation, on short trials: predict γs2* from a trial
     at γs2 = 20 on the fast-inner-loop rig, then run the rig at γs2* and at γs2*/2."""
@@ -79,8 +67,12 @@ def test_the_prediction_holds_at_gamma_star_and_not_at_half_of_it(tmp_path):
     low = tmp_path / "low.mcap"
     simulate_to_file(rig, low, duration_s=4.0)
     assert not check_sliding(read_log(low)).holds
-    pred = predict(read_log(low), PredictOptions(trial_s=2.0, grid=3, rounds=1, confirm_s=3.0,
-                                                 limits=False, workers=2))
+    lines = io.StringIO()
+    with progress.reporting(progress.LineReporter(lines, verbose=True)):
+        pred = predict(read_log(low), PredictOptions(trial_s=2.0, grid=3, rounds=1,
+                                                     confirm_s=3.0, limits=False, workers=2))
+    shown = [x for x in lines.getvalue().splitlines() if "as logged, γs2" in x]
+    assert len(shown) == pred.trials  # a line per trial off a terminal with -v
     assert pred.gamma_star is not None and pred.gamma_star < pred.gamma_max
     verdicts = {}
     for name, g in (("star", pred.gamma_star), ("half", pred.gamma_star / 2)):

@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from vsctl import progress
 from vsctl.analysis.camera_fit import CameraFit
 from vsctl.analysis.sliding import (
     CameraModel,
@@ -60,7 +61,6 @@ MAX_CONFIRM_S = 30.0  # confirmation trials are as long as the log's servoing, a
 CONFIRM_STEP = math.sqrt(2.0)  # γs2 steps of the confirmation trials
 CONFIRM_ROUNDS = 2
 Task = tuple[str, float, float]  # (scenario, γs2, duration incl. PD initialisation, s)
-Progress = Callable[[int, int, WhatIfTrial], None]
 
 
 @dataclass(frozen=True)
@@ -165,15 +165,16 @@ class _Runner:
     """Runs batches of (scenario, γs2, duration) trials on processes or Dask, reporting each."""
 
     def __init__(self, configs: dict[str, RigConfig], cutoff_hz: float, workers: int,
-                 pool: Executor | None, client: Any, progress: Progress | None) -> None:
+                 pool: Executor | None, client: Any, bar: progress.Task) -> None:
         self.configs, self.cutoff_hz, self.workers = configs, cutoff_hz, workers
-        self.pool, self.client, self.progress = pool, client, progress
+        self.pool, self.client, self.bar = pool, client, bar
         self.done: dict[Task, WhatIfTrial] = {}
         self.planned = 0
 
     def run(self, tasks: Sequence[Task], planned_more: int = 0) -> list[WhatIfTrial]:
         todo = [t for t in dict.fromkeys(tasks) if t not in self.done]
         self.planned = max(self.planned, len(self.done) + len(todo) + planned_more)
+        self.bar.set_total(self.planned)
         fc = self.cutoff_hz
         if self.client is not None:
             from dask.distributed import as_completed as dask_completed
@@ -194,8 +195,12 @@ class _Runner:
 
     def _finish(self, task: Task, trial: WhatIfTrial) -> None:
         self.done[task] = trial
-        if self.progress is not None:
-            self.progress(len(self.done), self.planned, trial)
+        v = trial.verdict
+        self.bar.advance(1)
+        self.bar.describe(f"{trial.scenario}, γs2 {trial.gamma_s2:.0f}, "
+                          f"{trial.duration_s:g} s: "
+                          + ("holds" if v.holds else
+                             f"no (sup {v.eps4_sup[0]:.0f}, {v.eps4_sup[1]:.0f})"))
 
     def trials(self, scenario: str, duration_s: float) -> list[WhatIfTrial]:
         return sorted((v for (s, _, d), v in self.done.items()
@@ -248,9 +253,10 @@ def _confirm(runner: _Runner, g_short: float, g_max: float, duration_s: float
 
 def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
             config_files: Sequence[Path] = (), overrides: Sequence[str] = (),
-            progress: Progress | None = None, fit: CameraFit | None = None) -> Prediction:
+            fit: CameraFit | None = None) -> Prediction:
     """Predict the smallest γs2 for which the sliding condition holds on the log's rig
-    (``fit``: the camera already fitted from the log)."""
+    (``fit``: the camera already fitted from the log). Reports each trial through
+    :mod:`vsctl.progress` as the task "what-if trials"."""
     start = time.perf_counter()
     base, fit = rig_from_log(log, config_files, overrides, fit)
     g_trial = float(max(base.controller.gamma_s2))
@@ -275,9 +281,10 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     toggles = tuple(TOGGLES) if opts.limits else ()
     first = [(BASELINE, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
-    with _Workers(opts, workers) as (pool, client):
+    with _Workers(opts, workers) as (pool, client), \
+            progress.task("what-if trials", None, "trial") as bar:
         runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, client,
-                         progress)
+                         bar)
         search = _search(runner, BASELINE, g_max, short, opts, first)
         limit_searches = ({k: _search(runner, k, g_max, short, opts, [(k, g_trial, short)])
                            for k in toggles} if opts.search_limits else {})
@@ -362,8 +369,8 @@ class SlidingResult:
 
 def check_and_predict(log: TrialLog, *, static_gamma_s2: tuple[float, float] | None = None,
                       predict_opts: PredictOptions | None = None,
-                      config_files: Sequence[Path] = (), overrides: Sequence[str] = (),
-                      progress: Progress | None = None) -> SlidingResult:
+                      config_files: Sequence[Path] = (), overrides: Sequence[str] = ()
+                      ) -> SlidingResult:
     """The verdict on the log, a static re-reading if asked, and (unless ``predict_opts`` is
     None) the prediction. ``config_files``/``overrides`` set the what-if rig only."""
     if predict_opts is None and (config_files or overrides):
@@ -375,6 +382,6 @@ def check_and_predict(log: TrialLog, *, static_gamma_s2: tuple[float, float] | N
         sig = signals_from_log(log)
         static, _ = judge(sig, CameraModel(check.camera.alpha, check.camera.theta,
                                            check.camera.beta), static_gamma_s2)
-    pred = (predict(log, predict_opts, config_files, overrides, progress, check.camera)
+    pred = (predict(log, predict_opts, config_files, overrides, check.camera)
             if predict_opts is not None else None)
     return SlidingResult(check, static, pred)

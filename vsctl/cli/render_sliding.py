@@ -1,10 +1,8 @@
-"""Text rendering of ``vsctl check-sliding`` results, and its progress line."""
+"""Text rendering of ``vsctl check-sliding`` results."""
 
 from __future__ import annotations
 
-import sys
-import time
-from typing import TYPE_CHECKING, TextIO
+from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # render only
     from vsctl.analysis.sliding import Verdict
@@ -124,28 +122,3 @@ def render_sliding(res: SlidingResult) -> str:
     else:
         lines.append("prediction: not run (--no-predict)")
     return "\n".join(lines)
-
-
-class ProgressLine:
-    """Progress of the what-if trials on stderr: one updating line on a terminal, one line
-    per trial otherwise."""
-
-    def __init__(self, stream: TextIO | None = None) -> None:
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = self.stream.isatty()
-        self.start = time.perf_counter()
-
-    def __call__(self, n: int, total: int, trial: WhatIfTrial) -> None:
-        elapsed = time.perf_counter() - self.start
-        text = (f"what-if trial {n} of up to {total}: {trial.scenario}, {_trial_word(trial)} "
-                f"[{elapsed:.0f} s]")
-        if self.tty:
-            self.stream.write(f"\r\033[K{text}")
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.tty:
-            self.stream.write("\n")
-            self.stream.flush()

@@ -88,6 +88,7 @@ def parse_gamma(text: str | None) -> tuple[float, float] | None:
                    "prediction is what the what-if trials say.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print JSON (also when the condition does not hold).")
+@progress_options
 def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...],
                   no_predict: bool, trial_s: float, grid: int, rounds: int,
                   confirm_s: float | None, g_max: float | None, search_limits: bool,
@@ -95,23 +96,19 @@ def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[st
                   static: str | None, as_json: bool) -> None:
     """The sliding condition γs2 > sup |ε4| of Theorems 1 and 2 on a logged trial, and the
     γs2 that would make it hold, predicted by what-if closed-loop trials on the simulated rig
-    built from the log (-c/--set: a better plant for those trials). Progress on stderr.
+    built from the log (-c/--set: a better plant for those trials). Progress on stderr
+    (-v: a line per what-if trial off a terminal).
 
     Exit status 0 when the condition held on the trial, 1 when it did not (the text or
     --json is written either way), 2 for bad input."""
     from vsctl.analysis.sliding_predict import PredictOptions, check_and_predict
-    from vsctl.cli.render_sliding import ProgressLine, render_sliding
+    from vsctl.cli.render_sliding import render_sliding
 
     opts = None if no_predict else PredictOptions(trial_s, grid, rounds, g_max, search_limits,
                                                   confirm_s, not no_limits, workers,
                                                   scheduler)
-    progress = None if opts is None else ProgressLine()
-    try:
-        result = check_and_predict(_read(log), static_gamma_s2=parse_gamma(static),
-                                   predict_opts=opts, config_files=config_files,
-                                   overrides=overrides, progress=progress)
-    finally:
-        if progress is not None:
-            progress.close()
+    result = check_and_predict(_read(log), static_gamma_s2=parse_gamma(static),
+                               predict_opts=opts, config_files=config_files,
+                               overrides=overrides)
     echo_json(result.as_dict()) if as_json else click.echo(render_sliding(result))
     sys.exit(0 if result.holds else 1)
