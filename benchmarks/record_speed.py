@@ -53,7 +53,7 @@ def blaster(frames: bytes, finished: bytes) -> int:
     def serve() -> None:
         conn, _ = listener.accept()
         framer = P.BlockingFramer.over(conn)
-        framer.send(P.control({"type": "hello", "protocol": "vsctl-rig", "versions": [1],
+        framer.send(P.control({"type": "hello", "protocol": "vsctl-rig", "versions": [P.VERSION],
                                "auth": "none", "simulated": True, "nonce": "0" * 32}))
         while True:
             got = framer.recv()

@@ -3,8 +3,14 @@
 The recorder connects, checks the protocol version, validates the trial locally before anything
 moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (flushing every
 100 ms of rig time, into ``OUT.partial`` until the trial ends), sends heartbeats, survives a lost
-connection by reconnecting and resuming from the last sequence of every stream, and counts what
-was really lost. SIGINT/SIGTERM stop the trial on the rig and finish the file properly.
+connection by reconnecting and resuming (with the trial's secret) from the last sequence of every
+stream, and counts what was really lost. A link that brings nothing for ``inactivity_s`` (not
+even the replies to heartbeats) is taken as lost. SIGINT/SIGTERM stop the trial on the rig and
+finish the file properly.
+
+The result says what happened: the trial's reason (``complete`` or why it ended early), the
+ticks planned, produced by the rig and received; every outcome but a complete trial is an
+error (exit 1), a complete trial with samples lost in transit exits 3.
 """
 
 from __future__ import annotations
@@ -26,7 +32,7 @@ from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
 from vsctl.control.trajectory import circle_from_config, desired_image
 from vsctl.control.trial import make_controller
-from vsctl.errors import VsctlError
+from vsctl.errors import OutputExistsError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.outputs import check_output
@@ -39,8 +45,10 @@ TOPIC_OF = {P.STREAM_ENCODER: S.TOPIC_ENCODER, P.STREAM_TORQUE: S.TOPIC_TORQUE,
             P.STREAM_CAMERA: S.TOPIC_CAMERA, P.STREAM_STATE: S.TOPIC_STATE,
             P.STREAM_EVENTS: S.TOPIC_EVENTS, P.STREAM_TRUTH: S.TOPIC_TRUTH}
 HEARTBEAT_S = 0.25
-RECONNECT_S = 5.0
+RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to reconnect
 WATCHDOG_S = 2.0
+INACTIVITY_S = 3.0  # nothing (not even a heartbeat's reply) for this long, and for twice
+# watchdog_s: the link is taken as lost
 
 
 @dataclass
@@ -53,19 +61,52 @@ class Progress:
     state: str
 
 
+WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this recorder for "
+                   "{watchdog_s:g} s; torque zeroed)",
+       "stopped": "the trial was stopped on the rig by another client",
+       "interrupted": "interrupted by {signal}: the trial was stopped on the rig",
+       "link-lost": "the link to the rig was lost and not regained within {reconnect_s:g} s",
+       "joint-limit": "the rig's joint-limit stop ended the trial (torque zeroed)",
+       "shutdown": "the rig daemon shut down during the trial",
+       "error": "the rig reported a failure and ended the trial (torque zeroed)"}
+
+
 @dataclass
 class RecordResult:
     path: Path
     counts: dict[str, int]
-    lost: int
-    reason: str  # complete, stopped, watchdog, interrupted
+    lost: int  # produced by the rig, never received
+    reason: str  # complete, or a key of WHY (or a reason the rig named)
     reconnects: int
     wall_s: float
     lost_by_stream: dict[str, int] = field(default_factory=dict)
+    planned_ticks: int = 0
+    produced_ticks: int | None = None  # None: the rig never said (it never finished the trial)
+    received_ticks: int = 0
+    rig_time: float = 0.0
+    planned_s: float = 0.0
+    detail: dict[str, Any] = field(default_factory=dict)
 
     @property
     def exit_code(self) -> int:
+        if self.reason != "complete":
+            return 1
         return 3 if self.lost else 0
+
+    def outcome(self) -> str:
+        """One line on what happened to the trial when it did not complete ('' if it did)."""
+        if self.reason == "complete":
+            return ""
+        why = WHY.get(self.reason, f"the trial ended: {self.reason}").format(**self.detail)
+        if self.produced_ticks is None:
+            made = (f"the rig did not say how many of the {self.planned_ticks} planned ticks it "
+                    "produced")
+        else:
+            made = (f"{self.planned_ticks - self.produced_ticks} of {self.planned_ticks} "
+                    "planned ticks never produced")
+        lost = f", {self.lost} samples lost in transit" if self.lost else ""
+        return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
+                f"{lost}; {self.path} keeps the {self.received_ticks} ticks that arrived")
 
 
 class _InProcessRig:
@@ -103,7 +144,8 @@ class Recorder:
                  out: Path, *, rig: tuple[str, int] | None, token: bytes | None, arm: bool,
                  confirm: Callable[[str], bool] | None, speed: str = "1",
                  progress: Callable[[Progress], None] | None = None,
-                 rig_toml: str | None = None, force: bool = False) -> None:
+                 rig_toml: str | None = None, force: bool = False,
+                 watchdog_s: float = WATCHDOG_S) -> None:
         self.config, self.experiment, self.out = config, experiment, out
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
         self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
@@ -112,8 +154,20 @@ class Recorder:
         self.duration = controller.duration if duration_s is None else duration_s
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise VsctlError(f"--duration {duration_s}: expected a positive length in s")
+        low, high = P.WATCHDOG_RANGE_S
+        if not (math.isfinite(watchdog_s) and low <= watchdog_s <= high):
+            raise VsctlError(f"--watchdog {watchdog_s:g}: expected {low:g} to {high:g} s "
+                             "(docs/rig-protocol.md, Watchdog)")
+        self.watchdog_s = watchdog_s
+        self.reconnect_s = RECONNECT_S + watchdog_s
+        self.inactivity_s = max(INACTIVITY_S, 2 * watchdog_s)
         check_output(out, force)
         self.partial = out.with_name(out.name + ".partial")
+        if self.partial.exists() and not force:
+            raise OutputExistsError(f"{self.partial}: exists and may hold an interrupted "
+                                    f"recording; salvage it with `vsctl recover "
+                                    f"{self.partial} -o FILE`, or pass --force to overwrite "
+                                    "it")
         self.expected: dict[int, int] = {}
         self.lost: dict[int, int] = {}
         self.finished: dict[str, Any] | None = None
@@ -122,7 +176,10 @@ class Recorder:
         self.rig_time = 0.0
         self.last_pixel_error: float | None = None
         self.stop_requested = False
+        self.stop_signal = ""
         self.trial_id = ""
+        self.secret = ""
+        self.planned_ticks = 0
         self.reconnects = 0
         self._circle = circle_from_config(config) if experiment == "visual-servo" else None
 
@@ -196,8 +253,11 @@ class Recorder:
                                  "--arm (or a confirmation on a terminal)")
         reply = client.request({"cmd": "configure", "trial": {
             "experiment": self.experiment, "duration_s": self.duration,
-            "rig_config": config_to_table(self.config), "watchdog_s": WATCHDOG_S}})
+            "rig_config": config_to_table(self.config), "watchdog_s": self.watchdog_s}})
         self.trial_id = str(reply["trial_id"])
+        self.secret = str(reply.get("secret", ""))
+        self.planned_ticks = int(reply.get("ticks") or round(self.duration *
+                                                             self.config.rates.control_hz))
         topics = [S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_EVENTS]
         if reply.get("publishes_state"):
             topics.append(S.TOPIC_STATE)
@@ -217,21 +277,31 @@ class Recorder:
             client.request({"cmd": "arm"})
             client.request({"cmd": "start"})
             reason = self._stream(client, host, port)
+            self._recorder_event("info" if reason == "complete" else "error", "recording-end",
+                                 f"recording ended: {reason}", {"reason": reason})
             self.writer.finish()
         finally:
             stream.close()
         os.replace(self.partial, self.out)
         counts = dict(self.writer.counts)
         lost = sum(self.lost.values())
+        produced = None
+        if self.finished is not None:
+            produced = int(self.finished.get("next_seq", {}).get(str(P.STREAM_ENCODER), 0))
         return RecordResult(self.out, counts, lost, reason, self.reconnects,
                             time.perf_counter() - start,
-                            {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v})
+                            {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v},
+                            self.planned_ticks, produced, counts.get(S.TOPIC_ENCODER, 0),
+                            self.rig_time, self.duration,
+                            {"watchdog_s": self.watchdog_s, "reconnect_s": self.reconnect_s,
+                             "signal": self.stop_signal or "a signal"})
 
     def _stream(self, client: RigClient, host: str, port: int) -> str:
         previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
 
         def on_signal(signum: int, frame: Any) -> None:
             self.stop_requested = True
+            self.stop_signal = self.stop_signal or signal.Signals(signum).name
 
         in_main = threading.current_thread() is threading.main_thread()
         if in_main:
@@ -259,11 +329,17 @@ class Recorder:
                     client.send({"cmd": "heartbeat"})
                     last_beat = now
                 client.pump()
+                if time.monotonic() - client.last_rx > self.inactivity_s:
+                    raise P.ConnectionLost(f"nothing from the rig for {self.inactivity_s:g} s")
             except P.ConnectionLost as err:
                 if self.finished is not None:
                     break
                 client.close()
-                client = self._reconnect(host, port, str(err))
+                got = self._reconnect(host, port, str(err))
+                if got is None:
+                    self._count_unreceived()
+                    return "link-lost"
+                client = got
                 continue
             if now > stop_deadline:
                 self._recorder_event("error", "stop-timeout", "the rig did not confirm the "
@@ -273,6 +349,16 @@ class Recorder:
                 self.progress(self._progress("recording"))
                 last_progress = now
         assert self.finished is not None
+        self._count_unreceived()
+        if self.progress is not None:
+            self.progress(self._progress("done"))
+        reason = str(self.finished.get("reason", "complete"))
+        return "interrupted" if stop_sent and reason == "stopped" else reason
+
+    def _count_unreceived(self) -> None:
+        """Samples the rig produced (its trial-finished ``next_seq``) that never arrived."""
+        if self.finished is None:
+            return
         for key, total in self.finished.get("next_seq", {}).items():
             stream = int(key)
             missing = int(total) - self.expected.get(stream, 0)
@@ -281,29 +367,41 @@ class Recorder:
                 self._recorder_event("warning", "samples-lost", f"{missing} "
                                      f"{P.STREAM_NAMES[stream]} samples lost at the end",
                                      {"stream": P.STREAM_NAMES[stream]})
-        if self.progress is not None:
-            self.progress(self._progress("done"))
-        reason = str(self.finished.get("reason", "complete"))
-        return "interrupted" if stop_sent and reason == "stopped" else reason
 
-    def _reconnect(self, host: str, port: int, why: str) -> RigClient:
+    def _reconnect(self, host: str, port: int, why: str) -> RigClient | None:
+        """A new session resuming the trial, or None when the rig stays out of reach for
+        ``reconnect_s`` (what arrived is kept; the rig's watchdog has zeroed the torque)."""
         self._recorder_event("warning", "connection-lost", f"connection to the rig lost: {why}")
-        deadline = time.monotonic() + RECONNECT_S
+        deadline = time.monotonic() + self.reconnect_s
         last_err = why
         while time.monotonic() < deadline:
             try:
                 client = self._connect(host, port)
-                reply = client.request({"cmd": "resume", "trial_id": self.trial_id,
-                                        "from": {str(k): v for k, v in self.expected.items()}})
-                self.reconnects += 1
-                self._recorder_event("info", "resumed", f"resumed after reconnecting "
-                                     f"({reply.get('resent', 0)} buffered samples re-sent)")
-                return client
             except (P.ConnectionLost, OSError) as err:
                 last_err = str(err)
                 time.sleep(0.1)
-        raise P.ConnectionLost(f"lost the rig and could not reconnect within {RECONNECT_S:g} s "
-                               f"({last_err}); what arrived is in {self.partial}")
+                continue
+            try:
+                reply = client.request({"cmd": "resume", "trial_id": self.trial_id,
+                                        "secret": self.secret,
+                                        "from": {str(k): v for k, v in self.expected.items()}})
+            except (P.ConnectionLost, OSError) as err:
+                client.close()
+                last_err = str(err)
+                time.sleep(0.1)
+                continue
+            except P.ProtocolError as err:  # the rig refused: this trial cannot be resumed
+                client.close()
+                last_err = str(err)
+                break
+            self.reconnects += 1
+            self._recorder_event("info", "resumed", f"resumed after reconnecting "
+                                 f"({reply.get('resent', 0)} buffered samples re-sent)")
+            return client
+        self._recorder_event("error", "link-lost", f"the rig stayed out of reach for "
+                             f"{self.reconnect_s:g} s ({last_err}): recording ended with what "
+                             "arrived")
+        return None
 
     def _progress(self, state: str) -> Progress:
         return Progress(self.rig_time, self.duration, self.samples, sum(self.lost.values()),

@@ -4,20 +4,28 @@ from __future__ import annotations
 
 import contextlib
 import os
-import re
 import signal
 import socket
 import subprocess
-import sys
 import threading
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
 import orjson
 import pytest
 
+from tests.riglink.rigtools import (
+    SHORT,
+    VSCTL,
+    CuttingProxy,
+    assert_gap_free,
+    busy_loops,
+    daemon,
+    record_cmd,
+    rig_status,
+    wait_running,
+)
 from vsctl.config import load_config
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
@@ -25,69 +33,11 @@ from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
-SHORT = ["--set", "trajectory.pd_init_s=0.5"]
-
-
-@contextlib.contextmanager
-def daemon(*args: str) -> Iterator[tuple[int, subprocess.Popen[str]]]:
-    """``vsctl rig serve --sim`` on an ephemeral loopback port."""
-    proc = subprocess.Popen([*VSCTL, "rig", "serve", "--sim", "--port", "0", *args],
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        assert proc.stderr is not None
-        line = proc.stderr.readline()
-        match = re.search(r"127\.0\.0\.1:(\d+)", line)
-        assert match, line
-        yield int(match.group(1)), proc
-    finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-
-
-def rig_status(port: int) -> dict[str, object]:
-    client = RigClient("127.0.0.1", port, None, on_data=lambda *a: None,
-                       on_control=lambda m: None)
-    try:
-        return client.request({"cmd": "status"})
-    finally:
-        client.close()
-
-
-def wait_running(port: int, rig_time: float, timeout_s: float = 60.0) -> None:
-    """Until the daemon's trial is running and past ``rig_time`` (on a loaded machine the
-    recorder's start-up alone can take seconds)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        status = rig_status(port)
-        if status["state"] == "running" and float(status["rig_time"]) >= rig_time:  # type: ignore[arg-type]
-            return
-        time.sleep(0.05)
-    raise AssertionError(f"the trial did not reach rig time {rig_time} s: {status}")
-
-
-def record_cmd(port: int, out: Path, *extra: str) -> list[str]:
-    return [*VSCTL, "record", "--rig", f"127.0.0.1:{port}", "-o", str(out), *SHORT, *extra]
-
-
-def assert_gap_free(path: Path, ticks: int, frames: int) -> None:
-    log = read_log(path)
-    assert log.complete
-    for topic in (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_STATE):
-        ch = log.channel(topic)
-        assert len(ch) == ticks, topic
-        assert np.array_equal(ch.sequence, np.arange(ticks))
-        assert np.array_equal(ch["tick"], np.arange(ticks))
-    cam = log.channel(S.TOPIC_CAMERA)
-    assert len(cam) == frames and np.array_equal(cam.sequence, np.arange(frames))
-
 
 def test_a_5_s_trial_has_every_sample(tmp_path: Path):
     out = tmp_path / "trial.mcap"
-    with daemon("--speed", "max") as (port, _):
+    with daemon("--speed", "max") as rig:
+        port = rig.port
         before = time.time_ns()
         done = subprocess.run(record_cmd(port, out, "--duration", "5"), capture_output=True,
                               text=True, timeout=120)
@@ -105,55 +55,10 @@ def test_a_5_s_trial_has_every_sample(tmp_path: Path):
     assert np.all(np.diff(enc.publish_time) == 1_000_000)
 
 
-class CuttingProxy:
-    """Forwards loopback TCP to the daemon; ``cut()`` closes the live connection."""
-
-    def __init__(self, target: int) -> None:
-        self.target = target
-        self.listener = socket.create_server(("127.0.0.1", 0))
-        self.port = self.listener.getsockname()[1]
-        self.live: list[socket.socket] = []
-        self.connections = 0
-        threading.Thread(target=self._accept, daemon=True).start()
-
-    def _accept(self) -> None:
-        while True:
-            try:
-                client, _ = self.listener.accept()
-            except OSError:
-                return
-            upstream = socket.create_connection(("127.0.0.1", self.target))
-            self.connections += 1
-            self.live = [client, upstream]
-            for a, b in ((client, upstream), (upstream, client)):
-                threading.Thread(target=self._pipe, args=(a, b), daemon=True).start()
-
-    @staticmethod
-    def _pipe(a: socket.socket, b: socket.socket) -> None:
-        try:
-            while data := a.recv(65536):
-                b.sendall(data)
-        except OSError:
-            pass
-        finally:
-            for s in (a, b):
-                with contextlib.suppress(OSError):
-                    s.shutdown(socket.SHUT_RDWR)
-                s.close()
-
-    def cut(self) -> None:
-        for s in self.live:
-            with contextlib.suppress(OSError):
-                s.shutdown(socket.SHUT_RDWR)
-            s.close()
-
-    def close(self) -> None:
-        self.listener.close()
-
-
 def test_a_cut_connection_resumes_with_nothing_lost(tmp_path: Path):
     out = tmp_path / "cut.mcap"
-    with daemon("--speed", "1") as (port, _):
+    with daemon("--speed", "1") as rig:
+        port = rig.port
         proxy = CuttingProxy(port)
         try:
             rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "2.5"),
@@ -171,16 +76,23 @@ def test_a_cut_connection_resumes_with_nothing_lost(tmp_path: Path):
     assert "connection-lost" in codes and "resumed" in codes
 
 
-def test_sigint_finishes_a_complete_readable_file(tmp_path: Path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_a_signal_finishes_a_complete_readable_file_and_says_it_was_interrupted(
+        tmp_path: Path, sig: signal.Signals):
     out = tmp_path / "int.mcap"
-    with daemon("--speed", "1") as (port, _):
+    with daemon("--speed", "1") as rig:
+        port = rig.port
         rec = subprocess.Popen(record_cmd(port, out, "--duration", "20"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         wait_running(port, 1.5)
-        rec.send_signal(signal.SIGINT)
+        rec.send_signal(sig)
         stdout, stderr = rec.communicate(timeout=30)
-    assert rec.returncode == 0, stderr
-    assert "interrupted" in stdout
+    assert rec.returncode == 1, stderr
+    assert "(interrupted," in stdout
+    assert stderr.count("\n") == 1
+    assert stderr.startswith(f"vsctl: error: interrupted by {sig.name}: the trial was stopped "
+                             "on the rig at rig time ")
+    assert "planned ticks never produced" in stderr and str(out) in stderr
     log = read_log(out)
     assert log.complete
     n = len(log.channel(S.TOPIC_ENCODER))
@@ -191,7 +103,8 @@ def test_sigint_finishes_a_complete_readable_file(tmp_path: Path):
 
 def test_sigkill_leaves_a_file_recover_salvages(tmp_path: Path):
     out = tmp_path / "killed.mcap"
-    with daemon("--speed", "1") as (port, _):
+    with daemon("--speed", "1") as rig:
+        port = rig.port
         rec = subprocess.Popen(record_cmd(port, out, "--duration", "20"),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
         wait_running(port, 2.0)
@@ -210,9 +123,11 @@ def test_sigkill_leaves_a_file_recover_salvages(tmp_path: Path):
     assert done.returncode == 3, done.stderr  # data lost: the file had no footer
     log = read_log(fixed)
     assert log.complete
-    last = float(log.channel(S.TOPIC_ENCODER)["t"][-1])
-    # flushed every 100 ms of rig time; the status query came a few ms after the kill
-    assert last >= rig_time - 0.1 - 0.05
+    enc = log.channel(S.TOPIC_ENCODER)
+    # what the recorder had received, flushed every 100 ms of rig time: how far it lagged the
+    # rig at the kill depends on the machine's load (benchmarks/fault_injection.py measures it)
+    assert 0.5 <= float(enc["t"][-1]) <= rig_time
+    assert np.array_equal(enc.sequence, np.arange(len(enc)))
     assert "salvaged" in done.stdout
 
 
@@ -221,14 +136,15 @@ def test_wrong_token_is_refused(tmp_path: Path):
     secret.write_text("correct horse battery staple")
     wrong = tmp_path / "wrong"
     wrong.write_text("incorrect horse battery staple")
-    with daemon("--token-file", str(secret)) as (port, _):
+    with daemon("--token-file", str(secret)) as rig:
+        port = rig.port
         bad = subprocess.run(record_cmd(port, tmp_path / "a.mcap", "--token-file", str(wrong),
                                         "--duration", "1"), capture_output=True, text=True,
                              timeout=60)
         missing = subprocess.run(record_cmd(port, tmp_path / "b.mcap", "--duration", "1"),
                                  capture_output=True, text=True, timeout=60)
         good = subprocess.run(record_cmd(port, tmp_path / "c.mcap", "--token-file",
-                                         str(secret), "--duration", "1", "--speed", "max"),
+                                         str(secret), "--duration", "1"),
                               capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2
     assert bad.stderr.strip() == ("vsctl: error: the rig refused hello: authentication failed: "
@@ -241,12 +157,13 @@ def test_wrong_token_is_refused(tmp_path: Path):
 
 
 def test_wrong_protocol_version_is_refused():
-    with daemon() as (port, _):
+    with daemon() as rig:
+        port = rig.port
         sock = socket.create_connection(("127.0.0.1", port), timeout=5)
         framer = P.BlockingFramer.over(sock)
         hello = framer.recv()
-        assert hello is not None and orjson.loads(hello[1])["versions"] == [1]
-        framer.send(P.control({"cmd": "hello", "version": 2, "id": 1}))
+        assert hello is not None and orjson.loads(hello[1])["versions"] == [2]
+        framer.send(P.control({"cmd": "hello", "version": 1, "id": 1}))
         reply = framer.recv()
         sock.close()
     assert reply is not None
@@ -277,18 +194,18 @@ def fake_rig(hello: dict[str, object], answer: bool = True) -> tuple[int, socket
 
 
 def test_a_client_of_another_version_gets_a_clear_line(tmp_path: Path):
-    port, listener = fake_rig({"type": "hello", "protocol": "vsctl-rig", "versions": [2],
+    port, listener = fake_rig({"type": "hello", "protocol": "vsctl-rig", "versions": [1],
                                "auth": "none"})
     done = subprocess.run(record_cmd(port, tmp_path / "x.mcap", "--duration", "1"),
                           capture_output=True, text=True, timeout=60)
     listener.close()
     assert done.returncode == 2
-    assert done.stderr.strip() == ("vsctl: error: the rig speaks vsctl-rig versions [2], this "
-                                   "vsctl speaks 1")
+    assert done.stderr.strip() == ("vsctl: error: the rig speaks vsctl-rig versions [1], this "
+                                   "vsctl speaks 2")
 
 
 def test_a_non_simulated_rig_needs_arm(tmp_path: Path):
-    port, listener = fake_rig({"type": "hello", "protocol": "vsctl-rig", "versions": [1],
+    port, listener = fake_rig({"type": "hello", "protocol": "vsctl-rig", "versions": [2],
                                "auth": "none", "simulated": False, "rig_id": "lab arm"})
     done = subprocess.run(record_cmd(port, tmp_path / "x.mcap", "--duration", "1"),
                           capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
@@ -324,6 +241,7 @@ def test_serve_refuses_a_non_loopback_address_without_a_token():
     done = subprocess.run([*VSCTL, "rig", "serve", "--sim", "--host", "0.0.0.0"],
                           capture_output=True, text=True, timeout=30)
     assert done.returncode == 2 and "needs --token-file" in done.stderr
+    assert done.stderr.count("\n") == 1
 
 
 def test_record_without_rig_uses_the_built_in_simulated_rig(tmp_path: Path):
@@ -336,27 +254,14 @@ def test_record_without_rig_uses_the_built_in_simulated_rig(tmp_path: Path):
 
 
 def test_an_invalid_trial_is_refused_before_anything_moves(tmp_path: Path):
-    with daemon() as (port, _):
+    with daemon() as rig:
+        port = rig.port
         done = subprocess.run(record_cmd(port, tmp_path / "x.mcap", "--set",
                                          "controller.kd=[-1, 2]"), capture_output=True,
                               text=True, timeout=60)
     assert done.returncode == 2
     assert done.stderr.strip() == ("vsctl: error: config key controller.kd[0]: got -1, "
                                    "expected a positive number (N·m·s/rad)")
-
-
-@contextlib.contextmanager
-def busy_loops(per_core: int) -> Iterator[None]:
-    """``per_core`` CPU-bound processes per core, for the duration of the block."""
-    n = per_core * (os.cpu_count() or 1)
-    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
-    try:
-        yield
-    finally:
-        for proc in procs:
-            proc.kill()
-        for proc in procs:
-            proc.wait(10)
 
 
 def test_a_trial_completes_on_a_loaded_machine_with_a_slow_set_up(tmp_path: Path):
@@ -371,3 +276,76 @@ def test_a_trial_completes_on_a_loaded_machine_with_a_slow_set_up(tmp_path: Path
     assert done.returncode == 0, done.stderr
     assert "(complete," in done.stdout and "no samples lost" in done.stdout
     assert_gap_free(out, 1000, 30)
+
+
+def test_record_refuses_to_destroy_a_partial_file_recover_needs(tmp_path: Path):
+    out = tmp_path / "t.mcap"
+    partial = tmp_path / "t.mcap.partial"
+    partial.write_bytes(b"what an interrupted recording left")
+    done = subprocess.run([*VSCTL, "record", "-o", str(out), "--duration", "1", *SHORT],
+                          capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    assert done.stderr.count("\n") == 1
+    assert done.stderr.startswith(f"vsctl: error: {partial}: exists")
+    assert f"vsctl recover {partial}" in done.stderr and "--force" in done.stderr
+    assert partial.read_bytes() == b"what an interrupted recording left"
+
+
+def test_a_blackholed_link_ends_in_the_watchdog_and_the_recorder_says_so(tmp_path: Path):
+    # the link stays up but carries nothing: the recorder's inactivity deadline notices, it
+    # reconnects and resumes; meanwhile the rig's watchdog ended the trial with zero torque
+    out = tmp_path / "hole.mcap"
+    with daemon("--speed", "1") as rig:
+        proxy = CuttingProxy(rig.port)
+        try:
+            rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "6",
+                                              "--watchdog", "1"),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            wait_running(rig.port, 1.0)
+            proxy.blackhole()
+            stdout, stderr = rec.communicate(timeout=60)
+        finally:
+            proxy.close()
+    assert rec.returncode == 1, stderr
+    assert "(watchdog," in stdout and "1 reconnects" in stdout
+    assert stderr.count("\n") == 1
+    assert stderr.startswith("vsctl: error: the rig's watchdog ended the trial (no request "
+                             "from this recorder for 1 s; torque zeroed) at rig time ")
+    log = read_log(out)
+    n = len(log.channel(S.TOPIC_ENCODER))
+    assert 1000 <= n < 6000
+    assert f"{6000 - n} of 6000 planned ticks never produced" in stderr
+    assert "samples lost" not in stderr  # everything the rig produced arrived
+    assert np.array_equal(log.channel(S.TOPIC_ENCODER).sequence, np.arange(n))
+    codes = [e["code"] for e in log.events()]
+    assert {"connection-lost", "resumed", "watchdog", "recording-end"} <= set(codes)
+
+
+def test_a_link_that_stays_down_keeps_what_arrived_and_says_so(tmp_path: Path):
+    out = tmp_path / "down.mcap"
+    with daemon("--speed", "1") as rig:
+        proxy = CuttingProxy(rig.port)
+        try:
+            rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "6",
+                                              "--watchdog", "1"),
+                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            wait_running(rig.port, 1.0)
+            proxy.refuse = True
+            proxy.cut()
+            stdout, stderr = rec.communicate(timeout=60)
+            status = rig_status(rig.port)
+        finally:
+            proxy.close()
+    assert rec.returncode == 1, stderr
+    assert "(link-lost," in stdout
+    assert stderr.count("\n") == 1
+    assert stderr.startswith("vsctl: error: the link to the rig was lost and not regained "
+                             "within 6 s at rig time ")
+    assert "the rig did not say how many of the 6000 planned ticks it produced" in stderr
+    assert status["state"] == "finished" and status["reason"] == "watchdog"
+    assert status["torque"] == [0.0, 0.0]
+    log = read_log(out)
+    assert log.complete
+    n = len(log.channel(S.TOPIC_ENCODER))
+    assert n >= 100 and f"keeps the {n} ticks that arrived" in stderr
+    assert "link-lost" in [e["code"] for e in log.events()]

@@ -68,14 +68,20 @@ def _reporter(bar: Task) -> Callable[[Progress], None]:
               help="Shared secret for a rig beyond loopback (challenge-response).")
 @click.option("--speed", type=click.Choice(["1", "max"]), default="1", show_default=True,
               help="Built-in simulated rig only: real time, or as fast as possible.")
+@click.option("--watchdog", "watchdog_s", type=float, help="Seconds without a request from "
+              "the recorder after which the rig ends the trial with zero torque, 0.5 to 10 "
+              "(default 2).")
 @click.option("--json", "as_json", is_flag=True, help="Print the outcome as JSON.")
 @progress_options
 def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str, ...],
            experiment: str, duration: float | None, output: Path, force: bool, arm: bool,
-           token_file: Path | None, speed: str, as_json: bool) -> None:
-    """Run a trial on the rig and record it as vsctl-log/1 (exit 3: samples were lost)."""
+           token_file: Path | None, speed: str, watchdog_s: float | None,
+           as_json: bool) -> None:
+    """Run a trial on the rig and record it as vsctl-log/1 (exit 3: samples were lost; exit
+    1: the trial did not complete, one line says what happened and the log keeps what
+    arrived)."""
     from vsctl import progress
-    from vsctl.record import Recorder
+    from vsctl.record import WATCHDOG_S, Recorder
 
     if rig and speed != "1":
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
@@ -88,16 +94,24 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
         recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
                             arm=arm, confirm=(lambda q: click.confirm(q, err=True))
                             if interactive else None, speed=speed, progress=_reporter(bar),
-                            rig_toml=user_toml(config_files), force=force)
+                            rig_toml=user_toml(config_files), force=force,
+                            watchdog_s=WATCHDOG_S if watchdog_s is None else watchdog_s)
         result = recorder.run()
     by_stream = ", ".join(f"{k} {v}" for k, v in result.lost_by_stream.items())
     lost = "no samples lost" if not result.lost else f"{result.lost} samples LOST ({by_stream})"
+    if result.reason != "complete":
+        lost = f"{result.received_ticks} of {result.planned_ticks} planned ticks, {lost}"
     counts = ", ".join(f"{t} {n}" for t, n in result.counts.items())
     if as_json:
         echo_json({"output": str(output), "reason": result.reason, "wall_s": result.wall_s,
                    "reconnects": result.reconnects, "lost": result.lost,
-                   "lost_by_stream": result.lost_by_stream, "counts": result.counts})
-        sys.exit(result.exit_code)
-    click.echo(f"recorded {output} ({result.reason}, {result.wall_s:.1f} s, "
-               f"{result.reconnects} reconnects, {lost}): {counts}")
+                   "lost_by_stream": result.lost_by_stream, "counts": result.counts,
+                   "planned_ticks": result.planned_ticks,
+                   "produced_ticks": result.produced_ticks,
+                   "received_ticks": result.received_ticks, "outcome": result.outcome()})
+    else:
+        click.echo(f"recorded {output} ({result.reason}, {result.wall_s:.1f} s, "
+                   f"{result.reconnects} reconnects, {lost}): {counts}")
+    if result.outcome():
+        click.echo(f"vsctl: error: {result.outcome()}", err=True)
     sys.exit(result.exit_code)

@@ -13,7 +13,7 @@ from vsctl.errors import ConfigError
 
 @click.group()
 def rig() -> None:
-    """The rig side of vsctl-rig/1."""
+    """The rig side of vsctl-rig/2."""
 
 
 def _log(text: str) -> None:
@@ -31,14 +31,21 @@ def _log(text: str) -> None:
               help="Real-time pacing, or as fast as the client reads.")
 @click.option("--token-file", type=click.Path(path_type=Path, dir_okay=False),
               help="Shared secret: clients must prove they know it (challenge-response).")
-def serve(sim: bool, host: str, port: int, speed: str, token_file: Path | None) -> None:
+@click.option("--idle-timeout", "idle_s", type=click.FloatRange(0.1, 86400), default=60.0,
+              show_default=True, help="Close a connection that sends no request for this "
+              "many seconds.")
+@click.option("--max-connections", type=click.IntRange(1, 1024), default=32,
+              show_default=True, help="Connections served at once; more are refused.")
+def serve(sim: bool, host: str, port: int, speed: str, token_file: Path | None,
+          idle_s: float, max_connections: int) -> None:
     """Run the simulated rig daemon until stopped (Ctrl-C); one trial after another."""
     from vsctl.riglink.server import SimRigDaemon
 
     if not sim:
         raise ConfigError("vsctl rig serve needs --sim: the real rig runs its own daemon")
     token = read_token(token_file) if token_file else None
-    daemon = SimRigDaemon(host, port, speed, token, log=_log)
+    daemon = SimRigDaemon(host, port, speed, token, log=_log, idle_s=idle_s,
+                          max_connections=max_connections)
     import asyncio
 
     try:

@@ -1,1 +1,1 @@
-"""vsctl-rig/1: the rig link (protocol, simulated daemon, client)."""
+"""vsctl-rig/2: the rig link (protocol, simulated daemon, client)."""

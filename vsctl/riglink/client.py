@@ -1,4 +1,4 @@
-"""The recorder's side of vsctl-rig/1: connect, authenticate, send requests, receive samples."""
+"""The recorder's side of vsctl-rig/2: connect, authenticate, send requests, receive samples."""
 
 from __future__ import annotations
 
@@ -49,6 +49,7 @@ class RigClient:
         self.framer = P.BlockingFramer.over(self.sock)
         self.on_data, self.on_control = on_data, on_control
         self._ids = itertools.count(1)
+        self.last_rx = time.monotonic()  # when the last frame arrived: the link's liveness
         self.hello = self._handshake(token, timeout_s)
         self.sock.settimeout(0.2)
 
@@ -62,6 +63,7 @@ class RigClient:
             got = self.framer.recv()
             if got is None:
                 continue
+            self.last_rx = time.monotonic()
             kind, payload = got
             if kind == P.KIND_CONTROL:
                 return dict(orjson.loads(payload))
@@ -117,15 +119,18 @@ class RigClient:
         """Send a command without waiting (heartbeats); its reply arrives via on_control."""
         self.framer.send(P.control({**msg, "id": next(self._ids)}))
 
-    def pump(self) -> None:
-        """Receive whatever arrived (up to one socket timeout) and dispatch it."""
+    def pump(self, budget_s: float = 0.05) -> None:
+        """Receive whatever arrived (up to one socket timeout) and dispatch it; return after
+        about ``budget_s`` even while data keeps coming, so the caller's heartbeats go out."""
+        deadline = time.monotonic() + budget_s
         got = self.framer.recv()
         while got is not None:
+            self.last_rx = time.monotonic()
             kind, payload = got
             if kind == P.KIND_CONTROL:
                 self.on_control(dict(orjson.loads(payload)))
             else:
                 self._data(kind, payload)
-            if self.framer.buffered < 5:
+            if self.framer.buffered < 5 or time.monotonic() > deadline:
                 break
             got = self.framer.recv()

@@ -1,4 +1,4 @@
-"""vsctl-rig/1: the wire protocol between ``vsctl record`` and a rig's acquisition daemon.
+"""vsctl-rig/2: the wire protocol between ``vsctl record`` and a rig's acquisition daemon.
 
 Documented for implementers in docs/rig-protocol.md; this module is the reference. TCP; every
 frame is ``length u32 BE | kind u8 | payload`` (length counts kind + payload). Kind 1 is a
@@ -30,8 +30,9 @@ from vsctl.samples import (
 )
 
 PROTOCOL = "vsctl-rig"
-VERSION = 1
+VERSION = 2  # 2: a trial belongs to the connection that configured it (its secret), watchdog_s
 MAX_FRAME = 1 << 20
+WATCHDOG_RANGE_S = (0.5, 10.0)  # accepted watchdog_s; why these bounds: docs/rig-protocol.md
 
 KIND_CONTROL = 1
 KIND_BINARY = 2

@@ -69,6 +69,7 @@ class TrialRun:
         self._wake = threading.Event()
         self._consumed = 0  # furthest global index any connection has read
         self._progress = threading.Event()
+        self._seen, self._since = 0, time.monotonic()  # the client's progress, for max speed
         self._thread: threading.Thread | None = None
 
     # --- control, from any thread --------------------------------------------------------
@@ -161,16 +162,16 @@ class TrialRun:
         return stream, seq, P.encode_sample(stream, seq, sample)
 
     def _wait_for_client(self) -> None:
-        """--speed max: wait while a client that makes progress is far behind."""
-        last, since = self._consumed, time.monotonic()
+        """--speed max: wait while a client that makes progress is far behind; one that has
+        made none for ``watchdog_s`` is not waited for."""
         while self._end_request is None and self.total - self._consumed > MAX_AHEAD:
+            now = time.monotonic()
+            if self._consumed != self._seen:
+                self._seen, self._since = self._consumed, now
+            elif now - self._since > self.watchdog_s:
+                return
             self._progress.wait(0.05)
             self._progress.clear()
-            now = time.monotonic()
-            if self._consumed != last:
-                last, since = self._consumed, now
-            elif now - since > self.watchdog_s:
-                return  # this client does not read: the rig does not wait for it
 
     def _run(self) -> None:
         batch: list[tuple[int, int, bytes]] = []
@@ -178,6 +179,7 @@ class TrialRun:
         samples = None
         ran_out = False
         try:
+            began = time.monotonic()
             if self.setup_stall_s > 0:
                 self._wake.wait(self.setup_stall_s)
             samples = run_trial(self.config, self.duration_s, self.controller)
@@ -196,6 +198,7 @@ class TrialRun:
                 batch.append(self._encode(sample))
                 if wall0 is None:
                     wall0 = time.monotonic()  # rig time 0: the trial is set up
+                    self.log(f"{self.trial_id}: set up in {wall0 - began:.2f} s")
                 if self.rig_time >= next_pace:
                     next_pace = self.rig_time + PACE_S
                     self._append(batch)

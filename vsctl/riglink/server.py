@@ -1,4 +1,4 @@
-"""The simulated acquisition daemon: vsctl's simulated rig behind the vsctl-rig/1 protocol.
+"""The simulated acquisition daemon: vsctl's simulated rig behind the vsctl-rig/2 protocol.
 
 The network runs in one asyncio loop; the trial runs apart from it, in its own thread
 (:mod:`vsctl.riglink.runner`), so neither waits on the other. Each streaming connection has a
@@ -15,6 +15,7 @@ import asyncio
 import contextlib
 import os
 import time
+import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -24,7 +25,7 @@ import orjson
 from vsctl import __version__
 from vsctl.config.load import config_from_table, config_to_table
 from vsctl.control.trial import EXPERIMENTS, make_controller
-from vsctl.errors import VsctlError
+from vsctl.errors import ConfigError, VsctlError
 from vsctl.riglink import protocol as P
 from vsctl.riglink.runner import Cursor, TrialRun
 from vsctl.sim.rig import true_plant
@@ -32,6 +33,8 @@ from vsctl.sim.rig import true_plant
 Log = Callable[[str], None]
 SEND_HIGH = 1 << 20  # bytes a sender lets wait in a connection's send buffer
 REPLY_CAP = 8 << 20  # a connection whose send buffer passes this does not read: closed
+MAX_REQUEST = 1 << 16  # bytes: the largest frame a client may send (a configure is ~5 KiB)
+FRAME_S = 10.0  # s: a frame once begun must be complete within this
 SETUP_STALL_ENV = "VSCTL_TEST_SETUP_STALL_S"  # test hook: seconds of extra trial set-up
 
 
@@ -48,22 +51,31 @@ class RequestError(Exception):
         self.kind = kind
 
 
+class BadFrame(ConnectionError):
+    """A client's frame is malformed beyond reply: the connection closes."""
+
+
 class SimRigDaemon:
     def __init__(self, host: str = "127.0.0.1", port: int = 0, speed: str = "1",
                  token: bytes | None = None, buffer_s: float = 10.0,
-                 log: Log = lambda s: None) -> None:
+                 log: Log = lambda s: None, idle_s: float = 60.0,
+                 max_connections: int = 32) -> None:
         if token is None and not P.is_loopback(host):
-            raise VsctlError(f"refusing to serve on {host}: a non-loopback address needs "
+            raise ConfigError(f"refusing to serve on {host}: a non-loopback address needs "
                              "--token-file (clients authenticate by challenge-response)")
         if speed not in ("1", "max"):
-            raise VsctlError(f"--speed {speed!r}: expected 1 (real time) or max")
+            raise ConfigError(f"--speed {speed!r}: expected 1 (real time) or max")
         self.host, self.port, self.speed = host, port, speed
         self.token = token
         self.buffer_s = buffer_s
         self.log = log
+        self.idle_s, self.max_connections = idle_s, max_connections
+        self._connections = 0
         self.setup_stall_s = float(os.environ.get(SETUP_STALL_ENV, "0") or 0)
         self.trial: TrialRun | None = None
         self._sink: Conn | None = None
+        self._owner: Conn | None = None  # the connection the trial belongs to
+        self._secret = ""  # the trial's secret, returned by configure, required by resume
         self._counter = 0
         self._last_request = time.monotonic()
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -116,6 +128,21 @@ class SimRigDaemon:
     async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         conn = Conn(writer, writer.get_extra_info("peername"))
         writer.transport.set_write_buffer_limits(high=SEND_HIGH)
+        if self._connections >= self.max_connections:
+            self._reply(conn, None, error=("busy", f"this rig serves at most "
+                                                   f"{self.max_connections} connections"))
+            self.log(f"refused {conn.peer}: {self.max_connections} connections already")
+            with contextlib.suppress(Exception):
+                writer.close()
+            return
+        self._connections += 1
+        try:
+            await self._session(reader, conn)
+        finally:
+            self._connections -= 1
+
+    async def _session(self, reader: asyncio.StreamReader, conn: Conn) -> None:
+        writer = conn.writer
         nonce = P.new_nonce()
         writer.write(P.control({"type": "hello", "protocol": P.PROTOCOL,
                                 "versions": [P.VERSION], "server": f"vsctl {__version__}",
@@ -127,7 +154,11 @@ class SimRigDaemon:
                 return
             self.log(f"client {conn.peer} connected")
             while True:
-                got = await self._read_frame(reader)
+                try:
+                    got = await asyncio.wait_for(self._read_frame(reader), self.idle_s)
+                except TimeoutError:
+                    self.log(f"client {conn.peer} idle for {self.idle_s:g} s: closed")
+                    break
                 if got is None:
                     break
                 kind, payload = got
@@ -136,13 +167,17 @@ class SimRigDaemon:
                                                    "clients send control frames only"))
                     continue
                 self._dispatch(conn, payload)
-        except (ConnectionError, asyncio.IncompleteReadError, TimeoutError):
-            pass
+        except (ConnectionError, asyncio.IncompleteReadError, TimeoutError) as err:
+            if isinstance(err, BadFrame):
+                self._reply(conn, None, error=("bad-request", str(err)))
+                self.log(f"client {conn.peer}: {err}: closed")
         except asyncio.CancelledError:
             pass  # the daemon is shutting down (returning keeps asyncio's stream callback quiet)
         finally:
             if self._sink is conn:
                 self._sink = None
+            if self._owner is conn:
+                self._owner = None  # the trial waits for a resume with its secret
             if conn.sender is not None:
                 conn.sender.cancel()
             self.log(f"client {conn.peer} disconnected")
@@ -155,9 +190,10 @@ class SimRigDaemon:
         except asyncio.IncompleteReadError:
             return None
         length, kind = int.from_bytes(head[:4], "big"), head[4]
-        if not 1 <= length <= P.MAX_FRAME:
-            raise ConnectionError("bad frame length")
-        return kind, await reader.readexactly(length - 1)
+        if not 1 <= length <= MAX_REQUEST:
+            raise BadFrame(f"frame length {length}: expected 1 to {MAX_REQUEST} from a "
+                           "client")
+        return kind, await asyncio.wait_for(reader.readexactly(length - 1), FRAME_S)
 
     def _reply(self, conn: Conn, rid: Any, *, error: tuple[str, str] | None = None,
                **fields: Any) -> None:
@@ -212,7 +248,8 @@ class SimRigDaemon:
         return True
 
     def _dispatch(self, conn: Conn, payload: bytes) -> None:
-        self._last_request = time.monotonic()
+        if conn is self._owner:  # only the owner's requests feed the watchdog
+            self._last_request = time.monotonic()
         rid: Any = None
         try:
             try:
@@ -232,6 +269,9 @@ class SimRigDaemon:
             self._reply(conn, rid, **fields)
         except RequestError as err:
             self._reply(conn, rid, error=(err.kind, str(err)))
+        except Exception as err:  # a bug: this request fails, the daemon and the trial go on
+            self.log(f"bug: request from {conn.peer} failed:\n{traceback.format_exc()}")
+            self._reply(conn, rid, error=("internal-error", f"{type(err).__name__}: {err}"))
 
     # --- commands --------------------------------------------------------------------------
 
@@ -241,6 +281,19 @@ class SimRigDaemon:
             raise RequestError("wrong-state", f"the rig is {now}; this needs "
                                f"{' or '.join(states)}")
         return self.trial
+
+    def _own(self, conn: Conn, msg: dict[str, Any]) -> None:
+        """Refuse a request about the trial from a connection that does not own it (unless it
+        proves it knows the trial's secret, and then it becomes the owner)."""
+        if conn is self._owner:
+            return
+        secret = msg.get("secret")
+        if isinstance(secret, str) and self._secret and P.proofs_match(secret, self._secret):
+            self._owner = conn
+            self._last_request = time.monotonic()
+            return
+        raise RequestError("not-owner", "this trial belongs to another connection: "
+                           "requests about it need the secret its configure returned")
 
     def _configure(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         if self.trial is not None and self.trial.state in ("armed", "running"):
@@ -266,27 +319,36 @@ class SimRigDaemon:
         except (TypeError, ValueError):
             raise RequestError("invalid-trial", "duration_s and watchdog_s must be numbers"
                                ) from None
-        if not (duration > 0 and watchdog > 0):
-            raise RequestError("invalid-trial", "duration_s and watchdog_s must be positive")
+        if not 0 < duration < 86400:
+            raise RequestError("invalid-trial", f"duration_s {duration!r}: expected a "
+                               "positive length in s, under a day")
+        low, high = P.WATCHDOG_RANGE_S
+        if not low <= watchdog <= high:
+            raise RequestError("invalid-trial", f"watchdog_s {watchdog!r}: expected {low:g} "
+                               f"to {high:g} s")
         self._counter += 1
         trial_id = f"sim-{self._counter}-{P.new_nonce()[:8]}"
         self.trial = TrialRun(trial_id, controller, config, duration, watchdog,
                               speed=self.speed, buffer_s=self.buffer_s, notify=self._notify,
                               log=self.log, setup_stall_s=self.setup_stall_s)
+        self._owner, self._secret = conn, P.new_nonce()
         ticks = round(duration * config.rates.control_hz)
         self.log(f"configured {trial_id}: {experiment}, {duration:g} s")
-        return {"trial_id": trial_id, "ticks": ticks,
+        return {"trial_id": trial_id, "secret": self._secret, "ticks": ticks,
+                "watchdog_s": watchdog,
                 "experiment_params": {**controller.params_record(), "duration_s": duration},
                 "truth": true_plant(config), "rig_config": config_to_table(config),
                 "publishes_state": controller.publishes_state}
 
     def _arm(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self._need(("configured",))
+        self._own(conn, msg)
         trial.state = "armed"
         return {"trial_id": trial.trial_id}
 
     def _start(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self._need(("armed",))
+        self._own(conn, msg)
         self._last_request = time.monotonic()
         trial.start()
         self._stream_to(conn, trial, trial.cursor_live())
@@ -296,6 +358,7 @@ class SimRigDaemon:
 
     def _stop(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         trial = self._need(("configured", "armed", "running", "finished"))
+        self._own(conn, msg)
         trial.request_end("stopped")
         return {"trial_id": trial.trial_id}
 
@@ -317,16 +380,22 @@ class SimRigDaemon:
         if trial.state in ("configured", "armed"):
             raise RequestError("wrong-state", f"trial {trial.trial_id} is {trial.state}, not "
                                "started")
+        secret = msg.get("secret")
+        if not (isinstance(secret, str) and P.proofs_match(secret, self._secret)):
+            raise RequestError("not-owner", f"resume of {trial.trial_id} needs the secret its "
+                               "configure returned")
         wanted = msg.get("from", {})
         if not isinstance(wanted, dict):
             raise RequestError("bad-request", "resume: from is an object {stream: first_seq}")
         first: dict[int, int] = {}
-        for key, value in wanted.items():
+        for key, value in wanted.items():  # checked before the trial changes hands
             if (not key.isdigit() or int(key) not in P.STREAM_NAMES
                     or not isinstance(value, int) or isinstance(value, bool) or value < 0):
                 raise RequestError("bad-request", f"resume: from[{key!r}] = {value!r}: "
                                    "expected a stream number and a sequence number ≥ 0")
             first[int(key)] = value
+        self._owner = conn
+        self._last_request = time.monotonic()
         cursor, resent = trial.cursor_from(first)
         self._stream_to(conn, trial, cursor)
         self.log(f"client resumed {trial.trial_id}: {resent} buffered samples re-sent")
@@ -384,16 +453,32 @@ class SimRigDaemon:
                 self._sink = None
 
     async def _watchdog(self, trial: TrialRun) -> None:
+        """End the trial when the owner has been silent for ``watchdog_s``. Silence is
+        counted only while the daemon itself can listen: a late tick of this timer (the
+        daemon's own stall: load, the trial thread holding the interpreter) counts as one
+        period, and before firing the requests waiting in the sockets are read."""
         period = min(0.05, trial.watchdog_s / 10)
+        last_tick = heard = self._last_request
+        silence = stalled = 0.0
         while trial.state == "running":
             await asyncio.sleep(period)
-            if time.monotonic() - self._last_request <= trial.watchdog_s:
+            now = time.monotonic()
+            dt, last_tick = now - last_tick, now
+            if self._last_request != heard:
+                heard = self._last_request
+                silence, stalled = now - heard, 0.0
                 continue
-            for _ in range(5):  # first read the requests waiting in the sockets: a stall of
-                await asyncio.sleep(0)  # the daemon is not a silence of the client
-            silent = time.monotonic() - self._last_request
-            if silent > trial.watchdog_s and trial.state == "running":
-                self.log(f"{trial.trial_id}: watchdog, no request for {silent:.2f} s")
+            counted = min(dt, 2 * period)
+            silence += counted
+            stalled += dt - counted
+            if silence <= trial.watchdog_s:
+                continue
+            for _ in range(5):  # read what waits in the sockets first
+                await asyncio.sleep(0)
+            if self._last_request == heard and trial.state == "running":
+                self.log(f"{trial.trial_id}: watchdog, no request for "
+                         f"{time.monotonic() - heard:.2f} s ({stalled:.2f} s of it the daemon "
+                         "itself was stalled, not counted)")
                 trial.request_end("watchdog")
                 return
 

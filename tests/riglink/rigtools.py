@@ -1,0 +1,266 @@
+"""What the rig-link tests share: a daemon subprocess, a raw protocol client, load, proxies."""
+
+from __future__ import annotations
+
+import contextlib
+import itertools
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import orjson
+
+from vsctl.config import load_config
+from vsctl.config.load import config_to_table
+from vsctl.logio import read_log
+from vsctl.logio import schemas as S
+from vsctl.riglink import protocol as P
+from vsctl.riglink.client import RigClient
+
+VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+SHORT = ["--set", "trajectory.pd_init_s=0.5"]
+
+
+class Daemon:
+    """``vsctl rig serve --sim`` in a subprocess; its log is read continuously (a full pipe
+    would block the daemon) and kept in ``lines``."""
+
+    def __init__(self, proc: subprocess.Popen[str], port: int) -> None:
+        self.proc, self.port = proc, port
+        self.lines: list[str] = []
+        threading.Thread(target=self._drain, daemon=True).start()
+
+    def _drain(self) -> None:
+        assert self.proc.stderr is not None
+        for line in self.proc.stderr:
+            self.lines.append(line)
+
+    @property
+    def log(self) -> str:
+        return "".join(self.lines)
+
+
+@contextlib.contextmanager
+def daemon(*args: str) -> Iterator[Daemon]:
+    """``vsctl rig serve --sim`` on an ephemeral loopback port."""
+    proc = subprocess.Popen([*VSCTL, "rig", "serve", "--sim", "--port", "0", *args],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        line = proc.stderr.readline()
+        match = re.search(r"127\.0\.0\.1:(\d+)", line)
+        assert match, line
+        yield Daemon(proc, int(match.group(1)))
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
+def rig_status(port: int) -> dict[str, Any]:
+    client = RigClient("127.0.0.1", port, None, on_data=lambda *a: None,
+                       on_control=lambda m: None)
+    try:
+        return client.request({"cmd": "status"})
+    finally:
+        client.close()
+
+
+def wait_running(port: int, rig_time: float, timeout_s: float = 60.0) -> None:
+    """Until the daemon's trial is running and past ``rig_time`` (on a loaded machine the
+    recorder's start-up alone can take seconds)."""
+    deadline = time.monotonic() + timeout_s
+    status: dict[str, Any] = {}
+    while time.monotonic() < deadline:
+        status = rig_status(port)
+        if status["state"] == "running" and float(status["rig_time"]) >= rig_time:
+            return
+        time.sleep(0.05)
+    raise AssertionError(f"the trial did not reach rig time {rig_time} s: {status}")
+
+
+def record_cmd(port: int, out: Path, *extra: str) -> list[str]:
+    return [*VSCTL, "record", "--rig", f"127.0.0.1:{port}", "-o", str(out), *SHORT, *extra]
+
+
+def assert_gap_free(path: Path, ticks: int, frames: int) -> None:
+    log = read_log(path)
+    assert log.complete
+    for topic in (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_STATE):
+        ch = log.channel(topic)
+        assert len(ch) == ticks, topic
+        assert np.array_equal(ch.sequence, np.arange(ticks))
+        assert np.array_equal(ch["tick"], np.arange(ticks))
+    cam = log.channel(S.TOPIC_CAMERA)
+    assert len(cam) == frames and np.array_equal(cam.sequence, np.arange(frames))
+
+
+def trial_spec(duration_s: float, watchdog_s: float) -> dict[str, Any]:
+    config = load_config(overrides=["trajectory.pd_init_s=0.5"])
+    return {"experiment": "visual-servo", "duration_s": duration_s,
+            "watchdog_s": watchdog_s, "rig_config": config_to_table(config)}
+
+
+class RawClient:
+    """A protocol session driven by hand: nothing is read or sent unless the test says so.
+    ``rcvbuf`` shrinks the socket's receive buffer, so a client that does not read makes the
+    daemon's send buffer fill up quickly."""
+
+    def __init__(self, port: int, rcvbuf: int | None = None, hello: bool = True) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        if rcvbuf is not None:
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
+        self.sock.settimeout(10)
+        self.sock.connect(("127.0.0.1", port))
+        self.framer = P.BlockingFramer.over(self.sock)
+        self.ids = itertools.count(1)
+        self.seqs: dict[int, list[int]] = {}
+        self.events: list[dict[str, Any]] = []
+        self.torque_t: list[float] = []
+        self.rig_time = 0.0
+        self.finished: dict[str, Any] | None = None
+        self.hello = self.next_control()
+        if hello:
+            reply = self.request({"cmd": "hello", "version": P.VERSION})
+            assert reply["ok"], reply
+
+    def close(self) -> None:
+        self.sock.close()
+
+    def send(self, msg: dict[str, Any]) -> int:
+        rid = next(self.ids)
+        self.framer.send(P.control({**msg, "id": rid}))
+        return rid
+
+    def next_control(self, timeout_s: float = 10.0) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            got = self.framer.recv()
+            if got is None:
+                continue
+            kind, payload = got
+            if kind == P.KIND_CONTROL:
+                msg = dict(orjson.loads(payload))
+                if msg.get("type") == "trial-finished":
+                    self.finished = msg
+                return msg
+            stream, seq, t, obj, _ = P.decode_record(kind, payload)
+            self.seqs.setdefault(stream, []).append(seq)
+            self.rig_time = max(self.rig_time, t)
+            if stream == P.STREAM_EVENTS:
+                self.events.append(obj)
+            elif stream == P.STREAM_TORQUE:
+                self.torque_t.append(t)
+        raise AssertionError(f"no control message within {timeout_s} s")
+
+    def request(self, msg: dict[str, Any], timeout_s: float = 10.0) -> dict[str, Any]:
+        rid = self.send(msg)
+        deadline = time.monotonic() + timeout_s
+        while True:
+            reply = self.next_control(max(0.1, deadline - time.monotonic()))
+            if reply.get("type") == "reply" and reply.get("id") == rid:
+                return reply
+
+    def start_trial(self, duration_s: float, watchdog_s: float) -> dict[str, Any]:
+        conf = self.request({"cmd": "configure", "trial": trial_spec(duration_s, watchdog_s)})
+        assert conf["ok"], conf
+        assert self.request({"cmd": "arm"})["ok"]
+        assert self.request({"cmd": "start"})["ok"]
+        return conf
+
+    def read_until_finished(self, timeout_s: float, heartbeat_s: float | None = None
+                            ) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout_s
+        last = 0.0
+        self.sock.settimeout(0.05)
+        while self.finished is None:
+            now = time.monotonic()
+            assert now < deadline, f"trial not finished within {timeout_s} s"
+            if heartbeat_s is not None and now - last >= heartbeat_s:
+                self.send({"cmd": "heartbeat"})
+                last = now
+            with contextlib.suppress(AssertionError):
+                self.next_control(0.05)
+        return self.finished
+
+
+@contextlib.contextmanager
+def busy_loops(per_core: int) -> Iterator[None]:
+    """``per_core`` CPU-bound processes per core, for the duration of the block."""
+    n = per_core * (os.cpu_count() or 1)
+    procs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(n)]
+    try:
+        yield
+    finally:
+        for proc in procs:
+            proc.kill()
+        for proc in procs:
+            proc.wait(10)
+
+
+class CuttingProxy:
+    """Forwards loopback TCP to the daemon. ``cut()`` closes the live connection;
+    ``blackhole()`` keeps it open but forwards nothing more on it; ``refuse`` turns new
+    connections away."""
+
+    def __init__(self, target: int) -> None:
+        self.target = target
+        self.listener = socket.create_server(("127.0.0.1", 0))
+        self.port = self.listener.getsockname()[1]
+        self.live: list[socket.socket] = []
+        self.connections = 0
+        self.refuse = False
+        self.holes: set[int] = set()
+        threading.Thread(target=self._accept, daemon=True).start()
+
+    def _accept(self) -> None:
+        while True:
+            try:
+                client, _ = self.listener.accept()
+            except OSError:
+                return
+            if self.refuse:
+                client.close()
+                continue
+            upstream = socket.create_connection(("127.0.0.1", self.target))
+            self.connections += 1
+            self.live = [client, upstream]
+            n = self.connections
+            for a, b in ((client, upstream), (upstream, client)):
+                threading.Thread(target=self._pipe, args=(a, b, n), daemon=True).start()
+
+    def _pipe(self, a: socket.socket, b: socket.socket, n: int) -> None:
+        try:
+            while data := a.recv(65536):
+                if n not in self.holes:
+                    b.sendall(data)
+        except OSError:
+            pass
+        finally:
+            for s in (a, b):
+                with contextlib.suppress(OSError):
+                    s.shutdown(socket.SHUT_RDWR)
+                s.close()
+
+    def cut(self) -> None:
+        for s in self.live:
+            with contextlib.suppress(OSError):
+                s.shutdown(socket.SHUT_RDWR)
+            s.close()
+
+    def blackhole(self) -> None:
+        self.holes.add(self.connections)
+
+    def close(self) -> None:
+        self.listener.close()
