@@ -63,7 +63,7 @@ class Progress:
 
 WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this recorder for "
                    "{watchdog_s:g} s; torque zeroed)",
-       "stopped": "the trial was stopped on the rig by another client",
+       "stopped": "the trial was stopped on the rig (not by this recorder)",
        "interrupted": "interrupted by {signal}: the trial was stopped on the rig",
        "link-lost": "the link to the rig was lost and not regained within {reconnect_s:g} s",
        "joint-limit": "the rig's joint-limit stop ended the trial (torque zeroed)",

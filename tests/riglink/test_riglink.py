@@ -34,6 +34,12 @@ from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 
 
+def error_lines(stderr: str) -> int:
+    """Lines of the ``vsctl:`` kind (progress lines aside), checking the last is one."""
+    assert stderr.splitlines()[-1].startswith("vsctl: error: "), stderr
+    return sum(1 for line in stderr.splitlines() if line.startswith("vsctl:"))
+
+
 def test_a_5_s_trial_has_every_sample(tmp_path: Path):
     out = tmp_path / "trial.mcap"
     with daemon("--speed", "max") as rig:
@@ -89,9 +95,9 @@ def test_a_signal_finishes_a_complete_readable_file_and_says_it_was_interrupted(
         stdout, stderr = rec.communicate(timeout=30)
     assert rec.returncode == 1, stderr
     assert "(interrupted," in stdout
-    assert stderr.count("\n") == 1
-    assert stderr.startswith(f"vsctl: error: interrupted by {sig.name}: the trial was stopped "
-                             "on the rig at rig time ")
+    assert error_lines(stderr) == 1
+    assert stderr.splitlines()[-1].startswith(f"vsctl: error: interrupted by {sig.name}: the "
+                                              "trial was stopped on the rig at rig time ")
     assert "planned ticks never produced" in stderr and str(out) in stderr
     log = read_log(out)
     assert log.complete
@@ -308,9 +314,10 @@ def test_a_blackholed_link_ends_in_the_watchdog_and_the_recorder_says_so(tmp_pat
             proxy.close()
     assert rec.returncode == 1, stderr
     assert "(watchdog," in stdout and "1 reconnects" in stdout
-    assert stderr.count("\n") == 1
-    assert stderr.startswith("vsctl: error: the rig's watchdog ended the trial (no request "
-                             "from this recorder for 1 s; torque zeroed) at rig time ")
+    assert error_lines(stderr) == 1
+    assert stderr.splitlines()[-1].startswith(
+        "vsctl: error: the rig's watchdog ended the trial (no request from this recorder for 1 "
+        "s; torque zeroed) at rig time ")
     log = read_log(out)
     n = len(log.channel(S.TOPIC_ENCODER))
     assert 1000 <= n < 6000
@@ -338,9 +345,9 @@ def test_a_link_that_stays_down_keeps_what_arrived_and_says_so(tmp_path: Path):
             proxy.close()
     assert rec.returncode == 1, stderr
     assert "(link-lost," in stdout
-    assert stderr.count("\n") == 1
-    assert stderr.startswith("vsctl: error: the link to the rig was lost and not regained "
-                             "within 6 s at rig time ")
+    assert error_lines(stderr) == 1
+    assert stderr.splitlines()[-1].startswith(
+        "vsctl: error: the link to the rig was lost and not regained within 6 s at rig time ")
     assert "the rig did not say how many of the 6000 planned ticks it produced" in stderr
     assert status["state"] == "finished" and status["reason"] == "watchdog"
     assert status["torque"] == [0.0, 0.0]

@@ -37,8 +37,8 @@ def test_the_watchdog_ends_the_trial_with_zero_torque_when_heartbeats_stop(rig: 
         owner.start_trial(duration_s=20, watchdog_s=0.5)
         while owner.rig_time < 0.6:  # reading and heartbeating: the trial runs
             owner.request({"cmd": "heartbeat"})
+        last_request = time.monotonic()  # before the daemon gets it: silence is not shorter
         running = owner.request({"cmd": "status"})
-        last_request = time.monotonic()
         assert running["state"] == "running" and running["torque"] != [0.0, 0.0]
         owner.sock.settimeout(0.05)
         while owner.finished is None:  # still reading, no request any more
