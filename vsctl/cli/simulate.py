@@ -17,6 +17,7 @@ from vsctl.cli.common import (
     progress_options,
     user_toml,
 )
+from vsctl.cli.live_options import live_options, live_view, parse_speed
 from vsctl.cli.render import render_tracking
 from vsctl.errors import ConfigError
 
@@ -33,14 +34,15 @@ from vsctl.errors import ConfigError
 @output_option("Output log (.mcap).", stream=False, suffixes=(".mcap",), required=True)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
+@live_options
 @progress_options
 def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experiment: str,
              controller: str | None, duration: float | None, output: Path, force: bool,
-             as_json: bool) -> None:
+             as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
     from vsctl.analysis.tracking import tracking_summary
     from vsctl.logio.reader import read_log
-    from vsctl.sim.trial import simulate_to_file
+    from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
@@ -50,8 +52,11 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
     if duration is not None and not duration > least:
         raise ConfigError(f"--duration {duration}: expected more than {least:g} s"
                           + (" (the PD initialisation)" if servo else ""))
-    result = simulate_to_file(config, output, duration_s=duration, experiment=experiment,
-                              force=force, rig_toml=user_toml(config_files))
+    speed = parse_speed(live, live_speed)
+    with live_view(live, SIM_TOPICS) as view:
+        result = simulate_to_file(config, output, duration_s=duration, experiment=experiment,
+                                  force=force, rig_toml=user_toml(config_files), live=view,
+                                  speed=speed)
     summary = tracking_summary(read_log(output)) if servo else None
     if as_json:
         echo_json({"output": str(output), "experiment": experiment,

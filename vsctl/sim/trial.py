@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from vsctl import progress
 from vsctl.config.load import config_to_table
@@ -14,6 +15,9 @@ from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.outputs import atomic_output
 from vsctl.sim.rig import run_trial, true_plant
+
+if TYPE_CHECKING:
+    from vsctl.live.server import LiveView
 
 SIM_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_STATE, S.TOPIC_EVENTS,
               S.TOPIC_TRUTH)
@@ -33,8 +37,11 @@ def sim_topics(controller: TrialController) -> tuple[str, ...]:
 
 def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None = None,
                      experiment: str = "visual-servo", force: bool = False,
-                     rig_toml: str | None = None) -> SimulationResult:
-    """Simulate a trial of ``experiment`` on the built-in rig and write it atomically."""
+                     rig_toml: str | None = None, live: LiveView | None = None,
+                     speed: float | None = 1.0) -> SimulationResult:
+    """Simulate a trial of ``experiment`` on the built-in rig and write it atomically; with
+    ``live``, also serve it there as it runs, paced at ``speed`` × real time (None: as fast
+    as it goes). The file is the same either way."""
     controller = make_controller(config, experiment)
     duration = controller.duration if duration_s is None else duration_s
     meta = TrialMetadata(experiment=experiment, source="sim", rig_id=config.rig.id,
@@ -44,8 +51,12 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
     with atomic_output(out, force) as tmp:
-        samples = progress.tracked_by_time(run_trial(config, duration, controller),
-                                           f"simulating {experiment}", duration)
+        samples = run_trial(config, duration, controller)
+        if live is not None:
+            from vsctl.live.server import live_samples
+
+            samples = live_samples(samples, live, meta.started_at_ns, speed)
+        samples = progress.tracked_by_time(samples, f"simulating {experiment}", duration)
         counts = write_trial(tmp, samples, meta,
                              rig_toml=rig_toml, truth=true_plant(config),
                              topics=sim_topics(controller))

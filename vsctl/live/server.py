@@ -1,0 +1,135 @@
+"""A trial's channels served live over the Foxglove WebSocket protocol.
+
+The server is the official Foxglove SDK's (``foxglove-sdk``, the optional extra ``vsctl[live]``)
+in a context of its own, so nothing else in the process logs to it. Every channel carries the
+log's own JSON Schema (:mod:`vsctl.logio.schemas`) under the same schema name, and every message
+is the same JSON object the log file gets, stamped with the same log time — a live trial and its
+file look the same in Foxglove.
+
+The SDK's server cannot authenticate clients, so it is served on a loopback address only; any
+other address is refused with one line (the rig port's token rule cannot be kept).
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import time
+from collections.abc import Iterable, Iterator
+from typing import Any
+
+import orjson
+
+from vsctl.errors import ConfigError, VsctlError
+from vsctl.logio import schemas as S
+from vsctl.logio.writer import sample_message, seconds_to_ns
+from vsctl.samples import Sample
+
+DEFAULT_PORT = 8765
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """``[HOST:]PORT`` → (host, port); HOST defaults to 127.0.0.1 and must be loopback."""
+    host, sep, port_text = text.rpartition(":")
+    if not sep:
+        host, port_text = "127.0.0.1", text
+    host = host.strip("[]") or "127.0.0.1"
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ConfigError(f"--live {text}: expected [HOST:]PORT, e.g. 8765 or "
+                          "127.0.0.1:8765") from None
+    if not 0 <= port <= 65535:
+        raise ConfigError(f"--live {text}: port {port} is not in 0–65535")
+    if host != "localhost":
+        try:
+            loopback = ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            raise ConfigError(f"--live {text}: {host!r} is not an IP address") from None
+        if not loopback:
+            raise ConfigError(f"--live {text}: the Foxglove SDK's server cannot authenticate "
+                              "clients, so vsctl serves live views on loopback only (reach it "
+                              "from another machine through an SSH tunnel)")
+    return ("127.0.0.1" if host == "localhost" else host), port
+
+
+class LiveView:
+    """A Foxglove WebSocket server publishing vsctl-log/1 channels."""
+
+    def __init__(self, address: str, topics: Iterable[str], *, name: str = "vsctl") -> None:
+        host, port = parse_address(address)
+        try:
+            import foxglove
+        except ImportError:
+            raise VsctlError("the live view needs the Foxglove SDK: pip install "
+                             "'vsctl[live]'") from None
+        self._context = foxglove.Context()
+        try:
+            self._server = foxglove.start_server(name=name, host=host, port=port,
+                                                 context=self._context)
+        except Exception as err:  # the SDK raises its own RuntimeError on a busy port
+            raise VsctlError(f"--live {address}: cannot serve there ({err})") from None
+        self.host = host
+        self._channels: dict[str, Any] = {}
+        for topic in topics:
+            schema_name, _ = S.SCHEMAS[topic]
+            schema = foxglove.Schema(name=schema_name, encoding="jsonschema",
+                                     data=S.schema_bytes(topic))
+            self._channels[topic] = foxglove.Channel(topic, schema=schema,
+                                                     message_encoding="json",
+                                                     context=self._context)
+
+    @property
+    def port(self) -> int:
+        return int(self._server.port)
+
+    @property
+    def url(self) -> str:
+        return f"ws://{self.host}:{self.port}"
+
+    def publish(self, topic: str, log_time_ns: int, message: dict[str, Any] | bytes) -> None:
+        """Send one message (a JSON object, or its encoded bytes) on ``topic``."""
+        channel = self._channels.get(topic)
+        if channel is None:
+            return
+        data = message if isinstance(message, bytes) else orjson.dumps(message)
+        channel.log(data, log_time=log_time_ns)
+
+    def close(self) -> None:
+        for channel in self._channels.values():
+            channel.close()
+        self._server.stop()
+
+    def __enter__(self) -> LiveView:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class Pacer:
+    """Holds a stream to ``speed`` × real time: :meth:`wait` returns when rig time ``t`` (s)
+    is due on the wall clock. ``speed = None`` does not wait."""
+
+    def __init__(self, speed: float | None) -> None:
+        self.speed = speed
+        self._start = time.perf_counter()
+
+    def wait(self, t: float) -> None:
+        if self.speed is None:
+            return
+        due = self._start + t / self.speed
+        ahead = due - time.perf_counter()
+        if ahead > 0:
+            time.sleep(ahead)
+
+
+def live_samples(samples: Iterable[Sample], view: LiveView, t0_ns: int,
+                 speed: float | None) -> Iterator[Sample]:
+    """Pass ``samples`` through unchanged, publishing each on ``view`` at its rig time
+    (``t0_ns`` + t, the log time a simulated trial's file gets), paced at ``speed``."""
+    pacer = Pacer(speed)
+    for sample in samples:
+        topic, t, obj = sample_message(sample)
+        pacer.wait(t)
+        view.publish(topic, t0_ns + seconds_to_ns(t), obj)
+        yield sample
