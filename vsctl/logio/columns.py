@@ -10,6 +10,8 @@ traceback further on.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
+from operator import itemgetter
 from typing import Any
 
 import numpy as np
@@ -75,7 +77,7 @@ def _ok_array(kind: FieldKind, value: object, length: int | None) -> bool:
     return all((v is None and kind.nullable) or _ok_scalar(kind.items, v) for v in value)
 
 
-def column(topic: str, key: str, values: list[Any], kind: FieldKind,
+def column(topic: str, key: str, values: Sequence[Any], kind: FieldKind,
            sequence: NDArray[np.int64]) -> NDArray[Any]:
     """One field of every message as a column: float64 / int64 / bool, ``(n, k)`` for arrays,
     object for strings and objects."""
@@ -107,27 +109,32 @@ def column(topic: str, key: str, values: list[Any], kind: FieldKind,
         len(values[0]) if values and type(values[0]) is list else 0)
     if set(map(type, values)) != {list} or set(map(len, values)) != {length}:
         raise first_bad(lambda v: type(v) is list and len(v) == length)
-    flat = list(itertools.chain.from_iterable(values))
     allowed = _ALLOWED[kind.items] | ({_NONE} if kind.nullable else set())
-    if not set(map(type, flat)) <= allowed:
+    if not set(map(type, itertools.chain.from_iterable(values))) <= allowed:
         raise first_bad(lambda v: _ok_array(kind, v, length))
     if kind.items == INTEGER:
+        flat = list(itertools.chain.from_iterable(values))
         return _ints(flat, first_bad).reshape(len(values), length)
-    col = np.array(flat, dtype=np.float64).reshape(len(values), length)
+    if kind.nullable:
+        col = np.array(list(itertools.chain.from_iterable(values)), dtype=np.float64)
+    else:  # every element is an int or a float (checked above): no object list needed
+        col = np.fromiter(itertools.chain.from_iterable(values), dtype=np.float64,
+                          count=len(values) * length)
+    col = col.reshape(len(values), length)
     finite = np.isfinite(col) | (np.isnan(col) if kind.nullable else False)
     if not np.all(finite):
         raise first_bad(lambda v: _ok_array(kind, v, length))
     return col
 
 
-def _ints(values: list[Any], first_bad: Any) -> NDArray[np.int64]:
+def _ints(values: Sequence[Any], first_bad: Any) -> NDArray[np.int64]:
     try:
         return np.array(values, dtype=np.int64)
     except OverflowError:
         raise first_bad(lambda v: -2**63 <= v < 2**63) from None
 
 
-def _inferred(values: list[Any]) -> NDArray[Any]:
+def _inferred(values: Sequence[Any]) -> NDArray[Any]:
     """A column of a channel vsctl-log/1 does not define: its type guessed from the values."""
     first = values[0]
     try:
@@ -158,13 +165,18 @@ def columns(topic: str, messages: list[dict[str, Any]],
         return {}
     kinds = field_kinds(topic) or {}
     keys = list(dict.fromkeys([*kinds, *messages[0]]))
+    try:  # one pass over the messages: every field's values, transposed in C
+        table = list(zip(*map(itemgetter(*keys), messages), strict=True)) if len(keys) > 1 \
+            else [[m[keys[0]] for m in messages]]
+    except KeyError:
+        for key in keys:
+            for i, m in enumerate(messages):
+                if key not in m:
+                    raise LogError(f"{topic}: {_where(i, sequence)} has no field {key!r}"
+                                   ) from None
+        raise
     cols: dict[str, NDArray[Any]] = {}
-    for key in keys:
-        try:
-            values = [m[key] for m in messages]
-        except KeyError:
-            i = next(i for i, m in enumerate(messages) if key not in m)
-            raise LogError(f"{topic}: {_where(i, sequence)} has no field {key!r}") from None
+    for key, values in zip(keys, table, strict=True):
         kind = kinds.get(key)
         cols[key] = (column(topic, key, values, kind, sequence) if kind is not None
                      else _inferred(values))
