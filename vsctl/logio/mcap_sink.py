@@ -16,6 +16,7 @@ import zlib
 from collections import defaultdict
 from typing import IO
 
+import numpy as np
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
@@ -36,6 +37,10 @@ from mcap.records import (
 )
 
 MAGIC = b"\x89MCAP0\r\n"
+# zstd level 1 with one reused compression context: on a 30 s trial's 100 ms chunks about a
+# third of the CPU of a fresh level-3 context per chunk, for a file of about the same size
+# (benchmarks/speed.py prints both)
+ZSTD_LEVEL = 1
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
 
 
@@ -48,6 +53,7 @@ class McapSink:
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
         self._chunk = bytearray()
+        self._compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
         self._index: dict[int, list[tuple[int, int]]] = defaultdict(list)
         self._chunk_start = self._chunk_end = 0
         self._chunk_indexes: list[ChunkIndex] = []
@@ -129,7 +135,7 @@ class McapSink:
         stream."""
         if self._chunk:
             raw = bytes(self._chunk)
-            compressed = zstandard.compress(raw)
+            compressed = self._compressor.compress(raw)
             chunk = Chunk(compression="zstd", data=compressed,
                           message_start_time=self._chunk_start,
                           message_end_time=self._chunk_end,
@@ -144,11 +150,10 @@ class McapSink:
             pos = index_start
             for cid, records in self._index.items():
                 offsets[cid] = pos
-                flat = [x for pair in records for x in pair]
                 n = len(records)
                 # a Message Index record (opcode 0x07): channel, byte length, (time, offset)s
-                part = struct.pack(f"<BQHI{2 * n}Q", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid,
-                                   16 * n, *flat)
+                part = (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n)
+                        + np.array(records, dtype="<u8").tobytes())
                 parts.append(part)
                 pos += len(part)
             index_length = pos - index_start

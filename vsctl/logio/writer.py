@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import datetime as dt
 import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
@@ -56,37 +57,33 @@ class TrialMetadata:
         }
 
 
+# The vsctl-log/1 message of each sample type: its topic and its JSON object (arrays as tuples,
+# which orjson writes as JSON arrays).
+_MESSAGES: dict[type, tuple[str, Callable[[Any], dict[str, Any]]]] = {
+    EncoderSample: (S.TOPIC_ENCODER, lambda s: {
+        "tick": s.tick, "t": s.t, "counts": s.counts, "q": s.q, "qd": s.qd}),
+    TorqueSample: (S.TOPIC_TORQUE, lambda s: {
+        "tick": s.tick, "t": s.t, "tau": s.tau, "tau_demand": s.tau_demand, "dac": s.dac}),
+    ControllerStateSample: (S.TOPIC_STATE, lambda s: {
+        "tick": s.tick, "t": s.t, "mode": s.mode, "xsd": s.xsd, "xsd_dot": s.xsd_dot,
+        "xs_hat": s.xs_hat, "xs_dot_hat": s.xs_dot_hat, "s_sdelta": s.s_sdelta,
+        "sq_hat": s.sq_hat, "xr_dot": s.xr_dot, "theta_hat": s.theta_hat}),
+    PixelSample: (S.TOPIC_CAMERA, lambda s: {
+        "frame": s.frame, "t": s.t, "tick": s.tick, "xs": s.xs, "valid": s.valid}),
+    TruthSample: (S.TOPIC_TRUTH, lambda s: {
+        "tick": s.tick, "t": s.t, "q": s.q, "qd": s.qd, "z": s.z, "xs": s.xs}),
+    Event: (S.TOPIC_EVENTS, lambda s: {
+        "t": s.t, "level": s.level, "code": s.code, "text": s.text, "data": s.data}),
+}
+
+
 def sample_message(sample: Sample) -> tuple[str, float, dict[str, Any]]:
     """(topic, rig time in s, JSON object) of a sample."""
-    if isinstance(sample, EncoderSample):
-        return S.TOPIC_ENCODER, sample.t, {"tick": sample.tick, "t": sample.t,
-                                           "counts": list(sample.counts), "q": list(sample.q),
-                                           "qd": list(sample.qd)}
-    if isinstance(sample, TorqueSample):
-        return S.TOPIC_TORQUE, sample.t, {"tick": sample.tick, "t": sample.t,
-                                          "tau": list(sample.tau),
-                                          "tau_demand": list(sample.tau_demand),
-                                          "dac": list(sample.dac)}
-    if isinstance(sample, ControllerStateSample):
-        return S.TOPIC_STATE, sample.t, {
-            "tick": sample.tick, "t": sample.t, "mode": sample.mode, "xsd": list(sample.xsd),
-            "xsd_dot": list(sample.xsd_dot), "xs_hat": list(sample.xs_hat),
-            "xs_dot_hat": list(sample.xs_dot_hat), "s_sdelta": list(sample.s_sdelta),
-            "sq_hat": list(sample.sq_hat), "xr_dot": list(sample.xr_dot),
-            "theta_hat": list(sample.theta_hat)}
-    if isinstance(sample, PixelSample):
-        return S.TOPIC_CAMERA, sample.t, {"frame": sample.frame, "t": sample.t,
-                                          "tick": sample.tick, "xs": list(sample.xs),
-                                          "valid": sample.valid}
-    if isinstance(sample, TruthSample):
-        return S.TOPIC_TRUTH, sample.t, {"tick": sample.tick, "t": sample.t,
-                                         "q": list(sample.q), "qd": list(sample.qd),
-                                         "z": list(sample.z), "xs": list(sample.xs)}
-    if isinstance(sample, Event):
-        return S.TOPIC_EVENTS, sample.t, {"t": sample.t, "level": sample.level,
-                                          "code": sample.code, "text": sample.text,
-                                          "data": sample.data}
-    raise TypeError(f"not a sample: {sample!r}")
+    entry = _MESSAGES.get(type(sample))
+    if entry is None:
+        raise TypeError(f"not a sample: {sample!r}")
+    topic, obj = entry
+    return topic, sample.t, obj(sample)
 
 
 class LogWriter:
@@ -123,6 +120,29 @@ class LogWriter:
     @property
     def t0_ns(self) -> int:
         return self._t0_ns
+
+    def write_samples(self, samples: Iterable[Sample]) -> None:
+        """:meth:`write` for every sample (the same bytes), in one loop with the per-message
+        work inlined: the simulated trial's path, ~120 000 messages per 30 s."""
+        channels, seqs, counts, sink = self._channels, self._seq, self.counts, self._mcap
+        t0, dumps = self._t0_ns, orjson.dumps
+        for sample in samples:
+            entry = _MESSAGES.get(type(sample))
+            if entry is None:
+                raise TypeError(f"not a sample: {sample!r}")
+            topic, obj = entry
+            channel = channels.get(topic)
+            if channel is None:
+                raise KeyError(f"topic {topic} was not registered with this writer")
+            t = sample.t
+            publish = t0 + round(t * NS)
+            seq = seqs[topic]
+            seqs[topic] = seq + 1
+            sink.add_message(channel, publish, dumps(obj(sample)), publish, seq)
+            counts[topic] += 1
+            if t >= self._next_flush:
+                sink.flush()
+                self._next_flush = t + self._flush_every
 
     def write(self, sample: Sample, log_time_ns: int | None = None) -> None:
         topic, t, obj = sample_message(sample)
@@ -164,7 +184,6 @@ def write_trial(path: Path, samples: Any, metadata: TrialMetadata, *,
         kwargs["topics"] = topics
     with open(path, "wb") as stream:
         writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth, **kwargs)
-        for sample in samples:
-            writer.write(sample)
+        writer.write_samples(samples)
         writer.finish()
     return writer.counts
