@@ -42,6 +42,7 @@ class Mutant:
     replacement: str
     tests: tuple[str, ...]  # test files (or node ids) that should catch it
     count: int = 1  # how many times the anchor occurs (all are replaced)
+    select: str = ""  # pytest -k expression within ``tests`` (e.g. the one behaviour it breaks)
     required: bool = False  # one of the 15 #20 asks for
 
 
@@ -69,7 +70,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("watchdog-never-fires", "vsctl/riglink/server.py",
            'if silent > trial.watchdog_s and trial.state == "running":',
            'if False and silent > trial.watchdog_s and trial.state == "running":',
-           ("tests/riglink/test_riglink.py",), required=True),
+           ("tests/riglink/test_riglink.py",), select="watchdog", required=True),
     Mutant("chunk-record-length-unchecked", "vsctl/logio/chunks.py",
            "            if pos > end:\n"
            '                raise ChunkDamage("has a record running past its end")',
@@ -156,18 +157,21 @@ def check_anchors(mutants: tuple[Mutant, ...]) -> list[str]:
     return problems
 
 
-def run_tests(repo: Path, tests: tuple[str, ...], timeout: float) -> tuple[int, float, str]:
+def run_tests(repo: Path, tests: tuple[str, ...], timeout: float, select: str = ""
+              ) -> tuple[int, float, str]:
     env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
            "NUMBA_CACHE_DIR": str(repo.parent / "numba-cache")}
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests]
+    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests,
+           *(["-k", select] if select else [])]
     start = time.perf_counter()
     try:
         proc = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True,
                               timeout=timeout, check=False)
     except subprocess.TimeoutExpired:
         return -1, time.perf_counter() - start, "timeout"
-    tail = (proc.stdout.strip().splitlines() or [""])[-1]
-    return proc.returncode, time.perf_counter() - start, tail
+    lines = proc.stdout.strip().splitlines() or [""]
+    failed = [ln for ln in lines if ln.startswith(("FAILED", "ERROR"))]
+    return proc.returncode, time.perf_counter() - start, "; ".join([*failed[:1], lines[-1]])
 
 
 def main() -> int:
@@ -198,15 +202,32 @@ def main() -> int:
 
     with tempfile.TemporaryDirectory(prefix="vsctl-mutants-") as tmp:
         repo = copy_repo(Path(tmp))
+        untested: set[str] = set()
         if not args.no_baseline:
-            tests = tuple(dict.fromkeys(t for m in chosen for t in m.tests))
-            code, wall, tail = run_tests(repo, tests, args.timeout)
-            print(f"baseline (no mutant): {tail} [{wall:.0f} s]", flush=True)
-            if code != 0:
-                print("mutation_check: error: the tests fail without a mutant", file=sys.stderr)
-                return 2
+            # the unselected test files together, each -k selection apart
+            runs = [(tuple(dict.fromkeys(t for m in chosen if not m.select for t in m.tests)),
+                     "")]
+            runs += list(dict.fromkeys((m.tests, m.select) for m in chosen if m.select))
+            for tests, select in runs:
+                if not tests:
+                    continue
+                code, wall, tail = run_tests(repo, tests, args.timeout, select)
+                what = " ".join(tests) + (f" -k {select}" if select else "")
+                print(f"baseline (no mutant) {what}: {tail} [{wall:.0f} s]", flush=True)
+                if code == 5:  # no test selected: those mutants cannot be caught
+                    untested |= {m.name for m in chosen if (m.tests, m.select) ==
+                                 (tests, select)}
+                elif code != 0:
+                    print("mutation_check: error: the tests fail without a mutant",
+                          file=sys.stderr)
+                    return 2
         rows = []
         for m in chosen:
+            if m.name in untested:
+                rows.append((m, "NOT caught (no test)", ""))
+                print(f"{m.name:34s} NOT caught: no test selected by -k {m.select}",
+                      flush=True)
+                continue
             target = repo / m.path
             original = target.read_text("utf-8")
             target.write_text(original.replace(m.anchor, m.replacement), "utf-8")
@@ -214,17 +235,20 @@ def main() -> int:
                 code, wall, tail = run_tests(repo, m.tests, args.timeout)
             finally:
                 target.write_text(original, "utf-8")
-            verdict = {1: "caught", 0: "NOT caught"}.get(code, f"error (exit {code})")
-            rows.append((m, verdict, wall))
+            verdict = {1: "caught", 0: "NOT caught", 5: "NOT caught (no test)"}.get(
+                code, f"error (exit {code})")
+            first = tail.split("; ")[0].removeprefix("FAILED ") if code == 1 else ""
+            rows.append((m, verdict, first.split("[")[0].removeprefix("tests/")))
             print(f"{m.name:34s} {verdict:12s} {wall:5.0f} s  {tail}", flush=True)
 
     caught = sum(v == "caught" for _, v, _ in rows)
     print()
-    print("| mutant | file | #20 list | caught by | result |")
-    print("|---|---|---|---|---|")
-    for m, v, _ in rows:
+    print("| mutant | file | #20 list | tests run | first failing test | result |")
+    print("|---|---|---|---|---|---|")
+    for m, v, first in rows:
+        sel = f" -k {m.select}" if m.select else ""
         print(f"| {m.name} | `{m.path}` | {'yes' if m.required else ''} | "
-              f"{', '.join(t.removeprefix('tests/') for t in m.tests)} | {v} |")
+              f"{', '.join(t.removeprefix('tests/') for t in m.tests)}{sel} | {first} | {v} |")
     print()
     print(f"score: {caught}/{len(rows)} mutants caught")
     return 0 if caught == len(rows) else 1
