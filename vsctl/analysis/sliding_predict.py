@@ -260,10 +260,15 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     start = time.perf_counter()
     base, fit = rig_from_log(log, config_files, overrides, fit)
     g_trial = float(max(base.controller.gamma_s2))
-    notes: tuple[str, ...] = ()
+    notes: list[str] = []
     if base.controller.gamma_s2[0] != base.controller.gamma_s2[1]:
-        notes = (f"the log's γs2 differs per axis {list(base.controller.gamma_s2)}; the "
-                 f"replica and the toggles run at {g_trial:g} on both",)
+        notes.append(f"the log's γs2 differs per axis {list(base.controller.gamma_s2)}; the "
+                     f"replica and the toggles run at {g_trial:g} on both")
+    if not fit.latency_determined:
+        lo, hi = fit.latency_interval_s
+        notes.append(f"the camera fit did not determine the latency (95 % {1e3 * lo:.1f}–"
+                     f"{1e3 * hi:.1f} ms); the simulated rig uses its best estimate "
+                     f"{1e3 * base.camera.latency_s:.1f} ms")
     if opts.gamma_max is not None:
         g_max, basis = opts.gamma_max, "given"
     else:
@@ -303,7 +308,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     return Prediction(opts.trial_s, pd, g_max, basis, fit,
                       tuple(str(p) for p in config_files), replica, search, limits,
                       confirmed, confirm_s if confirm else None, confirm, workers,
-                      len(runner.done), time.perf_counter() - start, notes)
+                      len(runner.done), time.perf_counter() - start, tuple(notes))
 
 
 def _log_servo_s(log: TrialLog) -> float:
