@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import orjson
 
@@ -40,6 +40,9 @@ from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 from vsctl.riglink.server import SimRigDaemon
 from vsctl.samples import Event
+
+if TYPE_CHECKING:
+    from vsctl.live.server import LiveView
 
 TOPIC_OF = {P.STREAM_ENCODER: S.TOPIC_ENCODER, P.STREAM_TORQUE: S.TOPIC_TORQUE,
             P.STREAM_CAMERA: S.TOPIC_CAMERA, P.STREAM_STATE: S.TOPIC_STATE,
@@ -145,10 +148,11 @@ class Recorder:
                  confirm: Callable[[str], bool] | None, speed: str = "1",
                  progress: Callable[[Progress], None] | None = None,
                  rig_toml: str | None = None, force: bool = False,
-                 watchdog_s: float = WATCHDOG_S) -> None:
+                 watchdog_s: float = WATCHDOG_S, live: LiveView | None = None) -> None:
         self.config, self.experiment, self.out = config, experiment, out
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
         self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
+        self.live = live  # each sample is also served there as it is written (--live)
         # validate the trial before anything moves: configuration, experiment plan, limits
         controller = make_controller(config, experiment)
         self.duration = controller.duration if duration_s is None else duration_s
@@ -202,8 +206,11 @@ class Recorder:
         topic = TOPIC_OF[stream]
         data = raw if raw is not None else orjson.dumps(obj)
         # events are renumbered: the recorder adds its own to the same channel
-        self.writer.write_raw(topic, t, data, log_time_ns=time.time_ns(),
+        received_ns = time.time_ns()
+        self.writer.write_raw(topic, t, data, log_time_ns=received_ns,
                               sequence=None if stream == P.STREAM_EVENTS else seq)
+        if self.live is not None:
+            self.live.publish(topic, received_ns, data)
         self.samples += 1
         if t > self.rig_time:
             self.rig_time = t

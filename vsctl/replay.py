@@ -16,7 +16,7 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,12 +30,15 @@ from vsctl.control import sosm
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog, read_log
-from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message, seconds_to_ns
 from vsctl.models.camera import capture_tick
 from vsctl.models.sensors import dac_code, dac_params_from_config, dac_torque, saturate
 from vsctl.outputs import atomic_output
 from vsctl.samples import ControllerStateSample, TorqueSample
 from vsctl.sim.trial import simulate_to_file
+
+if TYPE_CHECKING:
+    from vsctl.live.server import LiveView
 
 Array = NDArray[np.float64]
 
@@ -157,8 +160,10 @@ def _replayed(config: RigConfig, inp: _Inputs) -> Iterator[tuple[int, sosm.Contr
 
 
 def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
-              output: Path | None = None, force: bool = False) -> OpenLoopResult:
-    """Replay a log open loop and compare with its logged torques."""
+              output: Path | None = None, force: bool = False, live: LiveView | None = None,
+              speed: float | None = 1.0) -> OpenLoopResult:
+    """Replay a log open loop and compare with its logged torques; ``output`` writes the
+    replayed trial, ``live`` then streams it there at ``speed`` × real time."""
     start = time.perf_counter()
     inp = _inputs(log)
     torque = log.channel(S.TOPIC_TORQUE, "replay (the torques to compare with)")
@@ -172,7 +177,7 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     demand = np.empty((n, 2))
     samples: list[TorqueSample] = []  # kept for -o only
     outputs: list[sosm.ControllerOutput] = []
-    keep_outputs = output is not None
+    keep_outputs = output is not None or live is not None
     divergence: Divergence | None = None
     collector = TermCollector(n)
     replayed = progress.tracked(_replayed(config, inp), "replaying", len(inp.q), "tick",
@@ -193,6 +198,8 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     derr = demand - logged_demand
     if output is not None:
         _write_replayed(log, config, output, force, outputs, samples)
+    if live is not None:
+        _stream_replayed(log, live, speed, outputs, samples)
     return OpenLoopResult(
         n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
         _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start,
@@ -222,21 +229,45 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
     params["replay"] = {"of": str(log.path), "mode": "open-loop"}
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
-    copied = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
+    copied = _copied_topics(log)
     with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
         writer = LogWriter(stream, meta, topics=(*copied, S.TOPIC_TORQUE, S.TOPIC_STATE))
-        rows: list[tuple[float, str, dict[str, Any]]] = []
-        for topic in copied:
-            ch = log.channels[topic]
-            rows.extend((float(m["t"]), topic, m) for m in ch.messages)
-        for out, torque in zip(outputs, torques, strict=True):
-            rows.append((torque.t, S.TOPIC_TORQUE, _sample_obj(torque)))
-            rows.append((torque.t, S.TOPIC_STATE,
-                         _sample_obj(sosm.state_sample(out, torque.tick, torque.t))))
-        rows.sort(key=lambda r: r[0])
-        for t, topic, obj in rows:
+        for t, topic, obj in _replayed_rows(log, outputs, torques):
             writer.write_message(topic, t, obj)
         writer.finish()
+
+
+def _copied_topics(log: TrialLog) -> list[str]:
+    """The measurement channels a replayed trial keeps from its log."""
+    return [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
+
+
+def _replayed_rows(log: TrialLog, outputs: list[sosm.ControllerOutput],
+                   torques: list[TorqueSample]) -> list[tuple[float, str, dict[str, Any]]]:
+    """The replayed trial's messages in time order: the log's measurements, the replayed
+    torque and controller state."""
+    rows: list[tuple[float, str, dict[str, Any]]] = []
+    for topic in _copied_topics(log):
+        rows.extend((float(m["t"]), topic, m) for m in log.channels[topic].messages)
+    for out, torque in zip(outputs, torques, strict=True):
+        rows.append((torque.t, S.TOPIC_TORQUE, _sample_obj(torque)))
+        rows.append((torque.t, S.TOPIC_STATE,
+                     _sample_obj(sosm.state_sample(out, torque.tick, torque.t))))
+    rows.sort(key=lambda r: r[0])
+    return rows
+
+
+def _stream_replayed(log: TrialLog, live: LiveView, speed: float | None,
+                     outputs: list[sosm.ControllerOutput], torques: list[TorqueSample]) -> None:
+    """Serve the replayed trial live, at the log's own times, paced at ``speed``."""
+    from vsctl.live.server import Pacer
+
+    rows = _replayed_rows(log, outputs, torques)
+    pacer = Pacer(speed)
+    for t, topic, obj in progress.tracked(rows, "streaming the replay", len(rows), "message",
+                                          every=1000):
+        pacer.wait(t)
+        live.publish(topic, log.t0_ns + seconds_to_ns(t), obj)
 
 
 def _sample_obj(sample: TorqueSample | ControllerStateSample) -> dict[str, Any]:
@@ -257,7 +288,8 @@ class ClosedLoopResult:
 
 
 def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence[str],
-                friction: Path | None, output: Path, *, force: bool = False) -> ClosedLoopResult:
+                friction: Path | None, output: Path, *, force: bool = False,
+                live: LiveView | None = None, speed: float | None = 1.0) -> ClosedLoopResult:
     """Re-simulate the trial from its initial joint angles on the simulated plant."""
     start = time.perf_counter()
     inp = _inputs(log)
@@ -271,7 +303,7 @@ def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence
     q0 = [float(inp.q[0, 0]), float(inp.q[0, 1])]
     config = load_config(config_files, [*overrides, f"sim.q0={q0}"], base=base)
     duration = len(inp.tick) / config.rates.control_hz
-    simulate_to_file(config, output, duration_s=duration, force=force)
+    simulate_to_file(config, output, duration_s=duration, force=force, live=live, speed=speed)
     original = tracking_summary(log)
     replayed = tracking_summary(read_log(output))
     return ClosedLoopResult(output, original, replayed, time.perf_counter() - start)

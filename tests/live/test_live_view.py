@@ -94,3 +94,29 @@ def test_only_loopback_addresses_are_served():
     for bad in ("0.0.0.0:8765", "192.168.1.5:8765", "example.org:1", "x", "127.0.0.1:70000"):
         with pytest.raises(ConfigError):
             parse_address(bad)
+
+
+def test_the_shipped_layout_is_the_reference_rigs_and_shows_the_papers_figures():
+    from vsctl.live.layout import LIMITS_TOPIC, build_layout, shipped_layout_text
+
+    shipped = orjson.loads(shipped_layout_text())
+    assert shipped == build_layout(load_config())  # regenerate: vsctl layout -o FILE
+    text = shipped_layout_text()
+    for path in ("/rig/camera.xs[0]", "/controller/state.xsd[1]", "/vsctl/pixel_error.norm",
+                 "/rig/encoder.q[0]", "/rig/torque.tau[1]", f"{LIMITS_TOPIC}.upper[0]",
+                 "/controller/state.sq_hat[0]", "/controller/state.s_sdelta[1]"):
+        assert path in text, path
+    assert "[7.16, 3.82]" in text  # the reference rig's torque limits
+
+
+def test_vsctl_layout_writes_the_file_and_bakes_in_another_rigs_limits(tmp_path, capsys):
+    from tests.helpers import run
+
+    out = tmp_path / "layout.json"
+    code, _, _ = run(["layout", "-o", str(out)], capsys)
+    assert code == 0 and orjson.loads(out.read_text()) == orjson.loads(
+        __import__("vsctl.live.layout", fromlist=["x"]).shipped_layout_text())
+    code, _, err = run(["layout", "-o", str(out)], capsys)
+    assert code == 2 and "exists" in err
+    code, out_text, _ = run(["layout", "--set", "robot.tau_max=[5.0, 2.5]", "-o", "-"], capsys)
+    assert code == 0 and "[5.0, 2.5]" in out_text

@@ -30,6 +30,7 @@ COMMANDS = {
     "export": "export",
     "identify-friction": "identify_friction",
     "info": "info",
+    "layout": "layout",
     "record": "record",
     "recover": "recover",
     "replay": "replay",

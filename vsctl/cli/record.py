@@ -20,6 +20,7 @@ from vsctl.cli.common import (
     read_token,
     user_toml,
 )
+from vsctl.cli.live_options import live_view
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -72,16 +73,19 @@ def _reporter(bar: Task) -> Callable[[Progress], None]:
               "the recorder after which the rig ends the trial with zero torque, 0.5 to 10 "
               "(default 2).")
 @click.option("--json", "as_json", is_flag=True, help="Print the outcome as JSON.")
+@click.option("--live", "live", metavar="[HOST:]PORT",
+              help="Also serve the trial live over the Foxglove WebSocket protocol as it is "
+                   "recorded (loopback only; needs vsctl[live]).")
 @progress_options
 def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str, ...],
            experiment: str, duration: float | None, output: Path, force: bool, arm: bool,
            token_file: Path | None, speed: str, watchdog_s: float | None,
-           as_json: bool) -> None:
+           as_json: bool, live: str | None) -> None:
     """Run a trial on the rig and record it as vsctl-log/1 (exit 3: samples were lost; exit
     1: the trial did not complete, one line says what happened and the log keeps what
     arrived)."""
     from vsctl import progress
-    from vsctl.record import WATCHDOG_S, Recorder
+    from vsctl.record import TOPIC_OF, WATCHDOG_S, Recorder
 
     if rig and speed != "1":
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
@@ -90,12 +94,14 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None
     interactive = sys.stdin.isatty() and sys.stderr.isatty()
-    with progress.task("recording", duration, "s") as bar:
+    with live_view(live, TOPIC_OF.values()) as view, \
+            progress.task("recording", duration, "s") as bar:
         recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
                             arm=arm, confirm=(lambda q: click.confirm(q, err=True))
                             if interactive else None, speed=speed, progress=_reporter(bar),
                             rig_toml=user_toml(config_files), force=force,
-                            watchdog_s=WATCHDOG_S if watchdog_s is None else watchdog_s)
+                            watchdog_s=WATCHDOG_S if watchdog_s is None else watchdog_s,
+                            live=view)
         result = recorder.run()
     by_stream = ", ".join(f"{k} {v}" for k, v in result.lost_by_stream.items())
     lost = "no samples lost" if not result.lost else f"{result.lost} samples LOST ({by_stream})"

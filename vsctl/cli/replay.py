@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from vsctl.cli.common import config_options, echo_json, output_option, progress_options
+from vsctl.cli.live_options import live_options, live_view, parse_speed
 from vsctl.cli.render import render_closed_loop, render_open_loop
 from vsctl.errors import ConfigError
 
@@ -26,20 +27,26 @@ from vsctl.errors import ConfigError
                "--closed-loop).", stream=False, suffixes=(".mcap",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
+@live_options
 @progress_options
 def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...], closed: bool,
            friction: Path | None, tolerance: float, output: Path | None, force: bool,
-           as_json: bool) -> None:
+           as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Re-run the controller on a log: reproduce the firmware, or ask what-if (open loop:
     exit 1 when the replayed torques diverge from the logged ones)."""
     from vsctl import replay as rp
     from vsctl.logio.reader import read_log
 
+    speed = parse_speed(live, live_speed)
     trial = read_log(log, topics=rp.REPLAY_TOPICS)
     if closed:
         if output is None:
             raise ConfigError("--closed-loop writes a new trial: give it -o OUT.mcap")
-        result = rp.closed_loop(trial, config_files, overrides, friction, output, force=force)
+        from vsctl.sim.trial import SIM_TOPICS
+
+        with live_view(live, SIM_TOPICS) as view:
+            result = rp.closed_loop(trial, config_files, overrides, friction, output,
+                                    force=force, live=view, speed=speed)
         echo_json(result.as_dict()) if as_json else click.echo(render_closed_loop(result))
         return
     if friction is not None:
@@ -47,6 +54,11 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
     if not tolerance > 0:
         raise ConfigError(f"--tolerance {tolerance}: expected a positive torque in N·m")
     config = rp.replay_config(trial, config_files, overrides)
-    res = rp.open_loop(trial, config, tolerance=tolerance, output=output, force=force)
+    from vsctl.logio import schemas as S
+
+    with live_view(live, (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS, S.TOPIC_TORQUE,
+                          S.TOPIC_STATE)) as view:
+        res = rp.open_loop(trial, config, tolerance=tolerance, output=output, force=force,
+                           live=view, speed=speed)
     echo_json(res.as_dict()) if as_json else click.echo(render_open_loop(res, output))
     sys.exit(0 if res.divergence is None else 1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -14,6 +15,7 @@ from vsctl.control.trial import TrialController, make_controller
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.outputs import atomic_output
+from vsctl.samples import Sample
 from vsctl.sim.rig import run_trial, true_plant
 
 if TYPE_CHECKING:
@@ -51,7 +53,7 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
     with atomic_output(out, force) as tmp:
-        samples = run_trial(config, duration, controller)
+        samples: Iterator[Sample] = run_trial(config, duration, controller)
         if live is not None:
             from vsctl.live.server import live_samples
 
