@@ -31,21 +31,24 @@ def spec_file(tmp: Path, body: str) -> Path:
 
 def test_a_local_sweep_writes_every_case_and_resumes(tmp_path, capsys):
     out = tmp_path / "results.csv"
-    code, text, err = run(["sweep", str(FIXTURE), "-o", str(out), "--workers", "2"], capsys)
+    plot = tmp_path / "plot.png"
+    code, text, err = run(["sweep", str(FIXTURE), "-o", str(out), "--workers", "2", "--plot",
+                           str(plot)], capsys)
     assert code == 0, err
     table = pd.read_csv(out)
     assert len(table) == 4 and table["case_id"].is_unique
     assert table["error"].isna().all()
     assert {"rms_px", "max_abs_tau_1", "controller.kd_1", "estimates.alpha"} <= set(table)
-    assert (tmp_path / "results.png").exists()
+    assert plot.exists() and f"plot: {plot}" in text
     assert "best 4 by rms_px" in text
     code, text, err = run(["sweep", str(FIXTURE), "-o", str(out), "--resume"], capsys)
     assert code == 0 and "0 cases run" in text and "4 already done" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["plot.png", "results.csv"]
     code, _, err = run(["sweep", str(FIXTURE), "-o", str(out)], capsys)
     assert code == 2 and "--resume" in err
 
 
-def test_a_failing_case_is_recorded_and_does_not_stop_the_sweep(tmp_path, capsys):
+def test_a_failing_case_is_recorded_does_not_stop_the_sweep_and_exits_1(tmp_path, capsys):
     spec = spec_file(tmp_path, """
 [sweep]
 duration_s = 1.5
@@ -55,8 +58,9 @@ metrics = ["rms_px"]
 "sim.plant_substeps" = [2]
 """)
     out = tmp_path / "r.csv"
-    code, _text, err = run(["sweep", str(spec), "-o", str(out), "--workers", "1"], capsys)
-    assert code == 0, err
+    code, text, err = run(["sweep", str(spec), "-o", str(out), "--workers", "1"], capsys)
+    assert code == 1, err
+    assert "1 failed" in text and not list(tmp_path.glob("*.png"))  # no plot unless asked
     table = pd.read_csv(out)
     assert len(table) == 2
     errors = table["error"]

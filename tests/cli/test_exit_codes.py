@@ -204,3 +204,43 @@ def test_json_on_every_command_that_prints_results():
         command = cli.get_command(ctx, name)
         assert command is not None
         assert "--json" in {o for p in command.params for o in p.opts}, name
+
+
+def test_record_on_the_built_in_rig_exits_0_and_prints_json(tmp_path, capsys):
+    import orjson
+
+    out = tmp_path / "r.mcap"
+    code, text, err = run(["record", "-o", str(out), "--duration", "1.5", "--speed", "max",
+                           "--json", "-q", *SHORT], capsys)
+    assert code == 0, err
+    doc = orjson.loads(text)
+    assert doc["reason"] == "complete" and doc["lost"] == 0
+    assert doc["counts"]["/rig/encoder"] == 1500 and out.exists()
+
+
+def test_recover_exits_3_when_data_was_lost(short_log, tmp_path, capsys):
+    cut = tmp_path / "cut.mcap"
+    data = short_log.read_bytes()
+    cut.write_bytes(data[: len(data) // 2])
+    code, text, err = run(["recover", str(cut), "-o", str(tmp_path / "fixed.mcap"), "--json"],
+                          capsys)
+    assert code == 3, err
+    import orjson
+
+    assert orjson.loads(text)["complete"] is False
+
+
+def test_identify_friction_writes_its_toml_fragment_to_stdout(sweep_log, tmp_path, capsys,
+                                                              monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(["identify-friction", str(sweep_log), "-o", "-", "-q"], capsys)
+    assert code == 0, err
+    assert out.startswith("# LuGre friction identified by vsctl identify-friction")
+    assert "[friction]" in out and not (tmp_path / "-").exists()
+
+
+def test_info_shows_the_event_texts(short_log, capsys):
+    code, out, _ = run(["info", str(short_log)], capsys)
+    assert code == 0
+    start = next(line for line in out.splitlines() if "trial-start" in line)
+    assert "simulated trial of 3 s" in start and start.split()[:2] == ["0.000", "s"]

@@ -107,7 +107,7 @@ class ResultsFile:
         if self.path.suffix == ".parquet":
             frame.to_parquet(tmp, index=False)
         else:
-            frame.to_csv(tmp, index=False, float_format="%.17g")
+            frame.to_csv(tmp, index=False)  # floats as repr: shortest exact round trip
         os.replace(tmp, self.path)
 
 
