@@ -161,11 +161,6 @@ def reporter_for(*, quiet: bool, verbose: bool, tty: bool | None = None) -> Repo
     return BarReporter() if tty else LineReporter(verbose=verbose)
 
 
-def shown() -> bool:
-    """Whether progress is shown at all now (False in library calls, tests and with -q)."""
-    return not isinstance(_current, SilentReporter)
-
-
 @contextlib.contextmanager
 def reporting(reporter: Reporter) -> Iterator[Reporter]:
     """Show the library's progress with ``reporter`` inside the block."""
