@@ -64,8 +64,9 @@ class LazyGroup(click.Group):
         command = getattr(importlib.import_module(f"vsctl.cli.{module}"),
                           cmd_name.replace("-", "_"))  # the function is named like the command
         assert isinstance(command, click.Command)
-        if command.epilog is None:
-            command.epilog = EXIT_EPILOG
+        for each in [command, *getattr(command, "commands", {}).values()]:  # rig serve too
+            if each.epilog is None:
+                each.epilog = EXIT_EPILOG
         return command
 
 
