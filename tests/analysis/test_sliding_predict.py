@@ -2,6 +2,7 @@
 validation of docs/sliding.md on the fast-inner-loop rig (short trials)."""
 
 import io
+import re
 from pathlib import Path
 
 import pytest
@@ -71,7 +72,7 @@ def test_the_prediction_holds_at_gamma_star_and_not_at_half_of_it(tmp_path):
     with progress.reporting(progress.LineReporter(lines, verbose=True)):
         pred = predict(read_log(low), PredictOptions(trial_s=2.0, grid=3, rounds=1,
                                                      confirm_s=3.0, limits=False, workers=2))
-    shown = [x for x in lines.getvalue().splitlines() if "as logged, γs2" in x]
+    shown = [x for x in lines.getvalue().splitlines() if re.match(r"what-if trials: .*γs2", x)]
     assert len(shown) == pred.trials  # a line per trial off a terminal with -v
     assert pred.gamma_star is not None and pred.gamma_star < pred.gamma_max
     verdicts = {}

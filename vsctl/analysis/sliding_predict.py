@@ -45,6 +45,7 @@ from vsctl.analysis.sliding import (
 )
 from vsctl.analysis.sliding_whatif import (
     BASELINE,
+    OTHER_SEED,
     TOGGLES,
     WhatIfTrial,
     gamma_ceiling,
@@ -114,6 +115,12 @@ class Limit:
     sup_norm: float
     holds: bool
     search: Search | None
+    spread: float  # the trial-to-trial spread of sup ‖ε4‖ (relative), from another seed
+
+    @property
+    def significant(self) -> bool:
+        """The change is larger than the spread between two noise seeds of the baseline."""
+        return abs(self.reduction) > self.spread
 
     @property
     def reduction(self) -> float:
@@ -123,7 +130,8 @@ class Limit:
     def as_dict(self) -> dict[str, Any]:
         return {"toggle": self.toggle, "what": self.what, "gamma_s2": self.gamma_s2,
                 "baseline_sup_norm": self.baseline_sup_norm, "sup_norm": self.sup_norm,
-                "reduction": self.reduction, "holds": self.holds,
+                "reduction": self.reduction, "significant": self.significant,
+                "holds": self.holds,
                 "gamma_star": self.search.gamma_star if self.search else None,
                 "search": self.search.as_dict() if self.search else None}
 
@@ -139,6 +147,7 @@ class Prediction:
     camera: CameraFit
     config_files: tuple[str, ...]
     replica: WhatIfTrial  # at the log's γs2
+    other_seed: WhatIfTrial  # the replica with other sensor noise
     search: Search  # short trials
     limits: tuple[Limit, ...]
     gamma_star: float | None  # the prediction: held on a confirmation trial (or the search's)
@@ -149,6 +158,12 @@ class Prediction:
     wall_s: float
     notes: tuple[str, ...] = field(default=())
 
+    @property
+    def spread(self) -> float:
+        """Trial-to-trial spread of sup ‖ε4‖: |other seed / replica − 1|."""
+        a, b = self.replica.verdict.eps4_sup_norm, self.other_seed.verdict.eps4_sup_norm
+        return abs(b / a - 1.0) if a > 0 else 0.0
+
     def as_dict(self) -> dict[str, Any]:
         return {"trial_s": self.trial_s, "pd_init_s": self.pd_init_s,
                 "gamma_max": self.gamma_max, "gamma_max_basis": self.gamma_max_basis,
@@ -156,7 +171,8 @@ class Prediction:
                 "search_below": self.search.below, "confirm_s": self.confirm_s,
                 "confirm": [t.as_dict() for t in self.confirm],
                 "camera_fit": self.camera.as_dict(), "config_files": list(self.config_files),
-                "replica": self.replica.as_dict(), "search": self.search.as_dict(),
+                "replica": self.replica.as_dict(), "other_seed": self.other_seed.as_dict(),
+                "spread": self.spread, "search": self.search.as_dict(),
                 "limits": [x.as_dict() for x in self.limits], "workers": self.workers,
                 "trials": self.trials, "wall_s": self.wall_s, "notes": list(self.notes)}
 
@@ -277,14 +293,14 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
                  "some pose of the circle")
     if not math.isfinite(g_max):
         raise AnalysisError("the torque-limited γs2 ceiling is not finite; give --g-max")
-    configs = {BASELINE: base, **{k: toggled(base, k) for k in TOGGLES}}
+    configs = {BASELINE: base, **{k: toggled(base, k) for k in (OTHER_SEED, *TOGGLES)}}
     pd = base.trajectory.pd_init_s
     short = pd + opts.trial_s
     confirm_s = _log_servo_s(log) if opts.confirm_s is None else opts.confirm_s
     confirm_s = min(confirm_s, MAX_CONFIRM_S)
     workers = opts.workers or os.cpu_count() or 1
     toggles = tuple(TOGGLES) if opts.limits else ()
-    first = [(BASELINE, g_trial, short),
+    first = [(BASELINE, g_trial, short), (OTHER_SEED, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
     with _Workers(opts, workers) as (pool, client), \
             progress.task("what-if trials", None, "trial") as bar:
@@ -300,13 +316,15 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
         elif search.gamma_star is not None:
             confirmed = search.gamma_star
     replica = runner.done[(BASELINE, g_trial, short)]
+    other = runner.done[(OTHER_SEED, g_trial, short)]
+    sup0 = replica.verdict.eps4_sup_norm
+    spread = abs(other.verdict.eps4_sup_norm / sup0 - 1.0) if sup0 > 0 else 0.0
     limits = tuple(
-        Limit(k, TOGGLES[k], g_trial, replica.verdict.eps4_sup_norm,
-              runner.done[(k, g_trial, short)].verdict.eps4_sup_norm,
-              runner.done[(k, g_trial, short)].verdict.holds, limit_searches.get(k))
+        Limit(k, TOGGLES[k], g_trial, sup0, runner.done[(k, g_trial, short)].verdict.eps4_sup_norm,
+              runner.done[(k, g_trial, short)].verdict.holds, limit_searches.get(k), spread)
         for k in toggles)
     return Prediction(opts.trial_s, pd, g_max, basis, fit,
-                      tuple(str(p) for p in config_files), replica, search, limits,
+                      tuple(str(p) for p in config_files), replica, other, search, limits,
                       confirmed, confirm_s if confirm else None, confirm, workers,
                       len(runner.done), time.perf_counter() - start, tuple(notes))
 

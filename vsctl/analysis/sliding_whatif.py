@@ -32,6 +32,8 @@ from vsctl.samples import ControllerStateSample, EncoderSample, Event, TorqueSam
 Vec2 = tuple[float, float]
 
 BASELINE = "as logged"
+# the baseline with other sensor noise: the trial-to-trial spread
+OTHER_SEED = "as logged, seed + 1"
 # name → what it changes (each removes one factor; the numbers are the project's choices)
 TOGGLES: dict[str, str] = {
     "no-rounding": "frames not rounded to whole pixels (centroid noise kept)",
@@ -68,7 +70,9 @@ def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
 def toggled(config: RigConfig, toggle: str) -> RigConfig:
     """The rig with one limiting factor removed (``no-rounding`` acts in the trial itself)."""
     t = config_to_table(config)
-    if toggle == "fast-camera":
+    if toggle == OTHER_SEED:
+        t["sim"]["seed"] = config.sim.seed + 1
+    elif toggle == "fast-camera":
         t["rates"]["camera_hz"] = 4 * config.rates.camera_hz
         t["camera"]["latency_s"] = config.camera.latency_s / 4
     elif toggle == "fast-inner-loop":

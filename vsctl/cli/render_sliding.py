@@ -61,6 +61,9 @@ def _prediction_lines(p: Prediction, log_sup_norm: float) -> list[str]:
         f"px/s² (the log: {log_sup_norm:.0f}), "
         + ("holds" if r.holds else "does not hold"),
     ]
+    lines.append(f"  trial-to-trial spread: with other sensor noise (seed + 1) sup ‖ε4‖ "
+                 f"{p.other_seed.verdict.eps4_sup_norm:.0f} against {r.eps4_sup_norm:.0f} "
+                 f"(±{100 * p.spread:.0f} %)")
     if r.estimator is not None:
         e = r.estimator
         lines.append(
@@ -99,6 +102,7 @@ def _prediction_lines(p: Prediction, log_sup_norm: float) -> list[str]:
             need = (f"; needs γs2 {x.search.gamma_star:.0f}" if x.search.gamma_star is not None
                     else f"; none up to {x.search.gamma_max:.0f}")
         lines.append(f"    {x.toggle:<16} sup ‖ε4‖ {x.sup_norm:7.0f} ({-100 * x.reduction:+.0f} %)"
+                     f"{'' if x.significant else ', within the spread'}"
                      f", {'holds' if x.holds else 'does not hold'}{need} — {x.what}")
     lines.extend(f"  note: {n}" for n in p.notes)
     return lines
