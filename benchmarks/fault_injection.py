@@ -89,8 +89,12 @@ class Client:
         self.framer.send(P.control({**msg, "id": rid}))
         return rid
 
-    def next_control(self) -> dict[str, Any]:
+    def next_control(self, budget_s: float = 1e9) -> dict[str, Any]:
+        """The next control message; TimeoutError after ``budget_s`` of data only."""
+        deadline = time.monotonic() + budget_s
         while True:
+            if time.monotonic() > deadline:
+                raise TimeoutError
             got = self.framer.recv()
             if got is None:
                 raise TimeoutError
@@ -245,7 +249,7 @@ def scenario_slow(tmp: Path) -> dict[str, Any]:
             c.send({"cmd": "heartbeat"})
             last = time.monotonic()
         with contextlib.suppress(TimeoutError):
-            c.next_control()
+            c.next_control(budget_s=0.05)
     produced = sum(v for k, v in c.finished["next_seq"].items() if int(k) != P.STREAM_EVENTS)
     received = sum(v for k, v in c.seqs.items() if k != P.STREAM_EVENTS)
     c.sock.close()
@@ -284,16 +288,20 @@ def main() -> None:
         rows.append(("slow client", scenario_slow(tmp)))
         rows.append(("hijack", scenario_hijack(tmp)))
     print(f"{'scenario':<12} {'exit':>4}  {'reason':<38} {'planned':>7} {'produced':>8} "
-          f"{'in file':>7} {'lost':>5}  {'said':<4} {'tracebacks':>10}")
+          f"{'in file':>7} {'lost':>5}  {'said':<4} {'tracebacks':>10}  watchdog fired")
     for name, r in rows:
-        said = "yes" if r["stderr"].startswith("vsctl: error:") else "—"
+        lines = r["stderr"].splitlines()
+        said = "yes" if lines and lines[-1].startswith("vsctl: error:") else "—"
+        fired = re.search(r"watchdog, (no request for [\d.]+ s \([\d.]+ s of it)",
+                          r["daemon_log"])
+        when = fired.group(1) + " stalled)" if fired else "—"
         tracebacks = r["stderr"].count("Traceback") + r["daemon_log"].count("Traceback")
         produced = r.get("produced_ticks")
         made = "?" if produced is None else str(produced)
         print(f"{name:<12} {r['exit']!s:>4}  {r.get('reason', '?')!s:<38} "
               f"{r.get('planned_ticks', '?')!s:>7} {made:>8} "
               f"{r.get('received_ticks', '?')!s:>7} {r.get('lost', '?')!s:>5}  {said:<4} "
-              f"{tracebacks:>10}")
+              f"{tracebacks:>10}  {when}")
 
 
 if __name__ == "__main__":

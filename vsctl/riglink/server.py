@@ -455,8 +455,10 @@ class SimRigDaemon:
     async def _watchdog(self, trial: TrialRun) -> None:
         """End the trial when the owner has been silent for ``watchdog_s``. Silence is
         counted only while the daemon itself can listen: a late tick of this timer (the
-        daemon's own stall: load, the trial thread holding the interpreter) counts as one
-        period, and before firing the requests waiting in the sockets are read."""
+        daemon's own stall: load, the trial thread holding the interpreter) counts as two
+        periods, and before firing the requests waiting in the sockets are read. The
+        daemon's stalls delay the watchdog by at most ``watchdog_s``: it fires at the latest
+        2 × ``watchdog_s`` after the owner's last request."""
         period = min(0.05, trial.watchdog_s / 10)
         last_tick = heard = self._last_request
         silence = stalled = 0.0
@@ -471,7 +473,7 @@ class SimRigDaemon:
             counted = min(dt, 2 * period)
             silence += counted
             stalled += dt - counted
-            if silence <= trial.watchdog_s:
+            if silence <= trial.watchdog_s and now - heard <= 2 * trial.watchdog_s:
                 continue
             for _ in range(5):  # read what waits in the sockets first
                 await asyncio.sleep(0)
