@@ -1,0 +1,234 @@
+"""Every row of the speed issue's table (#19), measured now in one run, against its goal.
+
+Whole commands run as subprocesses of the installed ``vsctl`` (so they include Python start-up,
+imports and loading the compiled kernels from the JIT cache); the in-process rows time the
+library calls. Each figure is the minimum of ``--repeat`` runs, wall time, with the CPU time
+(user + system) in brackets: the machine is shared, and under load the wall time counts other
+people's work (the load average is printed before and after). The goal column is the issue's;
+"now/goal" above 1 means the goal is not met. The JIT's first-run cost is measured with an
+empty cache directory.
+
+    python benchmarks/speed.py [--repeat N] [--quick]   # --quick: no demo, no record rows
+"""
+
+from __future__ import annotations
+
+import argparse
+import cProfile
+import io
+import os
+import platform
+import pstats
+import re
+import resource
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vsctl.config import load_config
+from vsctl.logio import read_log
+from vsctl.logio import schemas as S
+from vsctl.logio.writer import LogWriter, TrialMetadata
+from vsctl.sim.rig import run_trial
+
+ROOT = Path(__file__).resolve().parent.parent
+EXE = shutil.which("vsctl", path=str(Path(sys.executable).parent)) or "vsctl"
+
+
+CPU: dict[str, float] = {}  # the CPU time of the last measurement, s
+
+
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def best(fn: Callable[[], Any], repeat: int) -> float:
+    """Minimum wall time of ``repeat`` calls; the minimum CPU time into CPU["last"]."""
+    walls, cpus = [], []
+    for _ in range(repeat):
+        start, cpu0, child0 = time.perf_counter(), time.process_time(), _children_cpu()
+        fn()
+        walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu0 + _children_cpu() - child0)
+    CPU["last"] = min(cpus)
+    return min(walls)
+
+
+def command(args: list[str], repeat: int, env: dict[str, str] | None = None) -> float:
+    def run() -> None:
+        subprocess.run([EXE, *args], check=True, capture_output=True,
+                       env={**os.environ, **(env or {})})
+    return best(run, repeat)
+
+
+def cpu() -> str:
+    return f"(cpu {CPU['last']:.2f})"
+
+
+def row(what: str, now: str, goal: str, ratio: float | None) -> None:
+    shown = f"{ratio:5.2f}" if ratio is not None else "    -"
+    print(f"{what:<46} {now:<44} {goal:<24} {shown}", flush=True)
+
+
+def load() -> str:
+    return " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def simulate_rows(tmp: Path, repeat: int) -> Path:
+    config = load_config()
+    duration = config.trajectory.duration_s
+    out = tmp / "sim.mcap"
+    wall = command(["simulate", "-o", str(out), "--force", "-q"], repeat)
+    row("vsctl simulate, 30 s paper trial, command", f"{wall:.2f} s {cpu()} {duration / wall:.0f}x",
+        "<= 0.5 s", wall / 0.5)
+    samples: list[Any] = []
+
+    def simulate() -> None:
+        samples[:] = run_trial(config)
+    loop = best(simulate, repeat)
+    loop_cpu = CPU["last"]
+    ticks = round(duration * config.rates.control_hz)
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in run_trial(config, 2.0):
+        pass
+    prof.disable()
+    calls = pstats.Stats(prof).total_calls / 2000  # type: ignore[attr-defined]
+    row("simulate loop alone (run_trial)",
+        f"{loop:.2f} s (cpu {loop_cpu:.2f}), {1e6 * loop / ticks:.0f} us/tick, "
+        f"{calls:.0f} calls/tick",
+        "<= 3 us/tick (300x)", 1e6 * loop / ticks / 3.0)
+    meta = TrialMetadata("visual-servo", "sim", "bench", {}, started_at_ns=1)
+
+    def write() -> None:
+        w = LogWriter(io.BytesIO(), meta, topics=tuple(S.SCHEMAS))
+        w.write_samples(samples)
+        w.finish()
+    wall = best(write, repeat)
+    row("writing the trial (LogWriter.write_samples)", f"{wall:.2f} s {cpu()}, "
+        f"{len(samples)} messages",
+        "<= 0.2 s", wall / 0.2)
+    return out
+
+
+def replay_rows(tmp: Path, log30: Path, repeat: int) -> None:
+    from vsctl.replay import REPLAY_TOPICS, open_loop, replay_config
+    fw = ROOT / "firmware_logs" / "sim-circle-sosm-friction.mcap"
+    wall = command(["replay", str(fw)], repeat)
+    used = cpu()
+    log = read_log(fw, topics=REPLAY_TOPICS)
+    result = open_loop(log, replay_config(log))
+    per_tick = 1e6 * result.wall_s / result.ticks
+    row("open-loop replay, 30 s firmware log, command", f"{wall:.2f} s {used} {30 / wall:.0f}x",
+        "<= 0.5 s", wall / 0.5)
+    row("open-loop replay loop", f"{per_tick:.1f} us/tick ({1e6 / per_tick / 1000:.0f}x)",
+        "<= 3.3 us/tick (300x)", per_tick / 3.33)
+    wall = command(["replay", str(fw), "--closed-loop", "-o", str(tmp / "cl.mcap"), "--force",
+                    "-q"], repeat)
+    row("closed-loop replay with output, 30 s log", f"{wall:.2f} s {cpu()} {30 / wall:.0f}x",
+        ">= 60x (<= 0.5 s)", wall / 0.5)
+    wall = best(lambda: read_log(log30), repeat)
+    used = cpu()
+    n = sum(len(c) for c in read_log(log30).channels.values())
+    row("reading a 30 s log into columns", f"{wall:.2f} s {used} {n / wall / 1e3:.0f} k msg/s",
+        "<= 0.3 s", wall / 0.3)
+
+
+def report_rows(tmp: Path, log30: Path, repeat: int) -> None:
+    from vsctl.analysis.velocity import encoder_data
+    from vsctl.velocity import offline
+    other = ROOT / "firmware_logs" / "sim-circle-sosm.mcap"
+    one = command(["report", str(log30), "-o", str(tmp / "r1.pdf"), "--force", "-q"], repeat)
+    one_cpu = CPU["last"]
+    two = command(["report", str(log30), str(other), "-o", str(tmp / "r2.pdf"), "--force",
+                   "-q"], repeat)
+    row("vsctl report, one 30 s trial / two",
+        f"{one:.2f} / {two:.2f} s (cpu {one_cpu:.2f} / {CPU['last']:.2f})", "<= 2 s / 3 s",
+        max(one / 2.0, two / 3.0))
+    data = encoder_data(read_log(log30))
+    params = offline.KalmanParams(quantum_rad=2 * np.pi / data.cpr)
+    wall = best(lambda: offline.kalman_rts(data.q, data.fs, params), repeat)
+    row("  kalman_rts of a 30 s log (compiled)", f"{1e3 * wall:.1f} ms", "(filterpy: ~1.7 s/11 s)",
+        None)
+
+
+def start_rows(repeat: int) -> None:
+    top = command(["--help"], repeat)
+    top_cpu = CPU["last"]
+    info = command(["info", "--help"], repeat)
+    row("vsctl --help / info --help",
+        f"{top:.2f} / {info:.2f} s (cpu {top_cpu:.2f} / {CPU['last']:.2f})", "<= 0.3 s",
+        top / 0.3)
+
+
+def jit_rows(tmp: Path) -> None:
+    cold = tmp / "cold-cache"
+    wall_cold = command(["simulate", "-o", str(tmp / "c.mcap"), "--force", "-q"], 1,
+                        {"NUMBA_CACHE_DIR": str(cold)})
+    cpu_cold = CPU["last"]
+    wall_warm = command(["simulate", "-o", str(tmp / "c.mcap"), "--force", "-q"], 1,
+                        {"NUMBA_CACHE_DIR": str(cold)})
+    row("JIT first run: simulate, empty cache / cached",
+        f"{wall_cold:.2f} / {wall_warm:.2f} s (cpu {cpu_cold:.2f} / {CPU['last']:.2f})",
+        "(compile cost, once)", None)
+
+
+def demo_row(tmp: Path) -> None:
+    wall = command(["demo", "-O", str(tmp / "demo"), "-q"], 1)
+    row("vsctl demo", f"{wall:.1f} s {cpu()}", "<= 15 s", wall / 15.0)
+
+
+def record_row(tmp: Path) -> None:
+    daemon = subprocess.Popen([EXE, "rig", "serve", "--sim", "--port", "0", "--speed", "max"],
+                              stderr=subprocess.PIPE, text=True)
+    try:
+        assert daemon.stderr is not None
+        found = re.search(r"127\.0\.0\.1:(\d+)", daemon.stderr.readline())
+        if found is None:
+            raise RuntimeError("rig serve did not print its address")
+        start = time.perf_counter()
+        subprocess.run([EXE, "record", "--rig", f"127.0.0.1:{found.group(1)}", "-o",
+                        str(tmp / "rec.mcap"), "--duration", "10", "-q"], check=True,
+                       capture_output=True)
+        via_daemon = 10.0 / (time.perf_counter() - start)
+    finally:
+        daemon.send_signal(signal.SIGTERM)
+        daemon.wait(10)
+    wall = command(["record", "-o", str(tmp / "rec2.mcap"), "--duration", "10", "--speed", "max",
+                    "--force", "-q"], 1)
+    row("record --speed max via rig serve --sim / in-process",
+        f"{via_daemon:.1f}x / {10.0 / wall:.1f}x real time", ">= 50x", 50.0 / via_daemon)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="skip the demo and record rows")
+    args = ap.parse_args()
+    print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
+          f"{platform.python_version()}, load average {load()} (1, 5, 15 min)")
+    print(f"{'what':<46} {'now':<44} {'goal':<24} now/goal")
+    with tempfile.TemporaryDirectory() as name:
+        tmp = Path(name)
+        start_rows(args.repeat)
+        log30 = simulate_rows(tmp, args.repeat)
+        jit_rows(tmp)
+        replay_rows(tmp, log30, args.repeat)
+        report_rows(tmp, log30, args.repeat)
+        if not args.quick:
+            record_row(tmp)
+            demo_row(tmp)
+    print(f"load average at the end {load()}")
+
+
+if __name__ == "__main__":
+    main()
