@@ -163,6 +163,10 @@ ADDED_KEYS: dict[str, Any] = {
     "controller.calibration_p0": 0.05,
     "controller.calibration_min_px": 0.5,
     "controller.pd_ramp_fraction": 0.75,
+    "experiments.move_s": 2.0,
+    "experiments.settle_after_move_s": 0.5,
+    "experiments.transition_torque_share": 0.5,
+    "experiments.integral_limit_share": 0.5,
 }
 
 

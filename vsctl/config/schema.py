@@ -215,6 +215,17 @@ class PdHold:
 
 @dataclass(frozen=True)
 class Experiments:
+    move_s: float = param("the joint-space experiments' first move from the measured start to "
+                          "their pose (minimum jerk)", "s", in_range(0.1, 60.0))
+    settle_after_move_s: float = param("hold after that move (and after each joint's "
+                                       "plateaus) before the next part starts", "s",
+                                       in_range(0.0, 60.0))
+    transition_torque_share: float = param("share of each joint's torque limit the sweep's "
+                                           "speed transitions may use for acceleration", "",
+                                           in_range(0.01, 1.0))
+    integral_limit_share: float = param("clamp of the experiment PID's integral term as a "
+                                        "share of each joint's torque limit", "",
+                                        in_range(0.0, 1.0))
     friction_sweep: FrictionSweep = param("friction-sweep experiment")
     presliding: Presliding = param("presliding experiment")
     pd_hold: PdHold = param("pd-hold experiment")

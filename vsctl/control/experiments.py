@@ -25,8 +25,6 @@ from vsctl.errors import ConfigError
 
 Vec2 = tuple[float, float]
 
-MOVE_S = 2.0  # the initial move to the experiment pose
-SETTLE_AFTER_MOVE_S = 0.5
 
 
 class Segment(NamedTuple):
@@ -110,9 +108,10 @@ class SweepPlan:
         return {"plateaus": [p._asdict() for p in self.plateaus]}
 
 
-def transition_accel(config: RigConfig, torque_share: float = 0.5) -> Vec2:
-    """Acceleration allowed in transitions: ``torque_share`` of each joint's torque limit over
-    its largest inertia (H11 with the arm stretched, H22), rad/s²."""
+def transition_accel(config: RigConfig) -> Vec2:
+    """Acceleration allowed in transitions: ``experiments.transition_torque_share`` of each
+    joint's torque limit over its largest inertia (H11 with the arm stretched, H22), rad/s²."""
+    torque_share = config.experiments.transition_torque_share
     r = config.robot
     th1 = r.inertia[0] + r.inertia[1] + r.m[0] * r.lc[0] ** 2 + r.m[1] * (r.l[0] ** 2
                                                                         + r.lc[1] ** 2)
@@ -121,8 +120,8 @@ def transition_accel(config: RigConfig, torque_share: float = 0.5) -> Vec2:
     return (torque_share * r.tau_max[0] / (th1 + 2 * th2), torque_share * r.tau_max[1] / th3)
 
 
-def _move(t0: float, frm: float, to: float) -> Segment:
-    return Segment(t0, MOVE_S, 0.0, 0.0, to - frm)
+def move_to(config: RigConfig, t0: float, frm: float, to: float) -> Segment:
+    return Segment(t0, config.experiments.move_s, 0.0, 0.0, to - frm)
 
 
 def sweep_speeds(config: RigConfig, joint: int) -> list[float]:
@@ -143,8 +142,10 @@ def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (
     delta = 2 * math.pi / config.encoder.cpr
     pose = fs.pose
     a_max = transition_accel(config)
-    segs: list[list[Segment]] = [[_move(0.0, q0[0], pose[0])], [_move(0.0, q0[1], pose[1])]]
-    t = MOVE_S + SETTLE_AFTER_MOVE_S
+    move_s, settle_s = config.experiments.move_s, config.experiments.settle_after_move_s
+    segs: list[list[Segment]] = [[move_to(config, 0.0, q0[0], pose[0])],
+                                 [move_to(config, 0.0, q0[1], pose[1])]]
+    t = move_s + settle_s
     plateaus: list[Plateau] = []
     for j in joints:
         v_prev = 0.0
@@ -161,12 +162,12 @@ def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (
                 v_prev = signed
         blend = max(fs.settle_s, math.pi / 2 * abs(v_prev) / a_max[j])
         segs[j].append(Segment(t, blend, v_prev, 0.0, 0.0))
-        t += blend + SETTLE_AFTER_MOVE_S
+        t += blend + settle_s
         # return the joint to its pose before the next joint's sweep
         ref = JointReference.build(q0[j], segs[j])
         q_end, _ = ref.at(t)
-        segs[j].append(_move(t, q_end, pose[j]))
-        t += MOVE_S + SETTLE_AFTER_MOVE_S
+        segs[j].append(move_to(config, t, q_end, pose[j]))
+        t += move_s + settle_s
     refs = (JointReference.build(q0[0], segs[0]), JointReference.build(q0[1], segs[1]))
     for j, ref in enumerate(refs):
         lo, hi = ref.extremes()
@@ -209,9 +210,9 @@ class PreslidingPlan:
 def presliding_plan(config: RigConfig, q0: Vec2) -> PreslidingPlan:
     ps = config.experiments.presliding
     pose = config.experiments.friction_sweep.pose
-    refs = (JointReference.build(q0[0], [_move(0.0, q0[0], pose[0])]),
-            JointReference.build(q0[1], [_move(0.0, q0[1], pose[1])]))
-    t = MOVE_S + SETTLE_AFTER_MOVE_S
+    refs = (JointReference.build(q0[0], [move_to(config, 0.0, q0[0], pose[0])]),
+            JointReference.build(q0[1], [move_to(config, 0.0, q0[1], pose[1])]))
+    t = config.experiments.move_s + config.experiments.settle_after_move_s
     ramps = []
     for j in range(2):
         t += ps.settle_s

@@ -73,7 +73,8 @@ class VisualServo(TrialController):
 
 def _pid_gains(config: RigConfig) -> ex.PidGains:
     fs = config.experiments.friction_sweep
-    limit = (0.5 * config.robot.tau_max[0], 0.5 * config.robot.tau_max[1])
+    share = config.experiments.integral_limit_share
+    limit = (share * config.robot.tau_max[0], share * config.robot.tau_max[1])
     return ex.PidGains(fs.kp, fs.ki, fs.kv, limit)
 
 
@@ -151,7 +152,8 @@ class PdHold(TrialController):
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
         pose = config.experiments.pd_hold.pose
-        self.refs = tuple(ex.JointReference.build(q0[j], [ex._move(0.0, q0[j], pose[j])])
+        self.refs = tuple(ex.JointReference.build(q0[j], [ex.move_to(config, 0.0, q0[j],
+                                                                      pose[j])])
                           for j in range(2))
         c = config.controller
         self.gains = ex.PidGains(c.pd_kp, (0.0, 0.0), c.pd_kv, (0.0, 0.0))
