@@ -7,6 +7,8 @@ matches its doc is an error too (the sentence was reworded: update the entry wit
 
     python benchmarks/docs_figures.py          # exit 0 when every quoted figure holds
 
+``tests/test_docs_figures.py`` runs the same check on the test session's paper trial.
+
 Covered: docs/replay.md (closed-loop replay of the paper's trial) and docs/sliding.md (the
 camera fit). docs/testing.md says how to add more.
 """
@@ -58,9 +60,9 @@ FIGURES = (
            ("lat_ms", "lat_err_ms", "lat_lo_ms", "lat_hi_ms", "corr", "rms"),
            (0.01, 0.01, 0.01, 0.01, 0.01, 0.01)),
     Figure("docs/sliding.md",
-           r"steady\s+circle \(8 s on\), the interval is ([\d.]+)–([\d.]+) ms with correlation "
-           r"([+−-][\d.]+)",
-           ("circle_lo_ms", "circle_hi_ms", "circle_corr"), (0.1, 0.1, 0.01)),
+           r"steady circle \(8 s on\), the fit gives ([\d.]+) ms, the interval is "
+           r"([\d.]+)–([\d.]+) ms with correlation ([+−-][\d.]+)",
+           ("circle_ms", "circle_lo_ms", "circle_hi_ms", "circle_corr"), (0.1, 0.1, 0.1, 0.01)),
 )
 
 
@@ -74,9 +76,12 @@ def _camera(fit: CameraFit, prefix: str = "") -> Measured:
             f"{prefix}corr": fit.latency_theta_corr, f"{prefix}rms": fit.residual_rms_px}
 
 
-def measure(tmp: Path) -> Measured:
-    paper = tmp / "paper.mcap"
-    simulate_to_file(load_config(), paper)
+def measure(tmp: Path, paper: Path | None = None) -> Measured:
+    """The figures, from ``paper`` (the paper's trial with the shipped configuration; simulated
+    into ``tmp`` if not given)."""
+    if paper is None:
+        paper = tmp / "paper.mcap"
+        simulate_to_file(load_config(), paper)
     out: Measured = {}
     cl = closed_loop(read_log(paper), (), (), None, tmp / "same.mcap")
     out.update(orig_rms=cl.original.rms_px, rep_rms=cl.replayed.rms_px,
@@ -86,14 +91,17 @@ def measure(tmp: Path) -> Measured:
     cam = log.channel(S.TOPIC_CAMERA)
     cam["valid"][np.asarray(cam["t"]) < 8.0] = False
     circle = _camera(fit_camera(log))
-    out.update(circle_lo_ms=circle["lat_lo_ms"], circle_hi_ms=circle["lat_hi_ms"],
+    out.update(circle_ms=circle["lat_ms"], circle_lo_ms=circle["lat_lo_ms"],
+               circle_hi_ms=circle["lat_hi_ms"],
                circle_corr=circle["corr"])
     return out
 
 
-def check(measured: Measured, read: Callable[[str], str]) -> tuple[list[str], bool]:
+def check(measured: Measured, read: Callable[[str], str],
+          figures: tuple[Figure, ...] = FIGURES) -> tuple[list[str], bool]:
+    """One line a quoted figure and whether all hold; ``read`` gives a doc's text."""
     lines, ok = [], True
-    for fig in FIGURES:
+    for fig in figures:
         m = re.search(fig.pattern.replace(" ", r"\s+"), read(fig.doc))  # any line break
         if m is None:
             lines.append(f"{fig.doc}: pattern not found: {fig.pattern!r} — ERROR")

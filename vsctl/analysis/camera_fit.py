@@ -44,7 +44,7 @@ GRID_TICKS = 0.5  # grid step of the latency search, control ticks
 LATENCY_TOLERANCE_TICKS = 2.0  # 95 % half-width above which the latency is not determined
 # |corr(L, θ)| above which the frames determine mostly θ − ωL: the latency then rests on small
 # departures from a uniform circle, where unmodelled effects bias it by more than its interval
-# (measured: frames of a steady circle alone put it 2.5 ms off with corr 0.96, docs/sliding.md)
+# (measured: frames of a steady circle alone put it 4.3 ms off with corr 0.96, docs/sliding.md)
 MAX_THETA_CORR = 0.9
 CHI2_68 = 1.0  # χ²₁ quantiles: one-σ and 95 % profile intervals
 CHI2_95 = 3.841
