@@ -68,9 +68,10 @@ MUTANTS: tuple[Mutant, ...] = (
            "k_arr = arrival_tick(t_cap, latency, fs) + 1",
            (*TRIALS, "tests/analysis/test_camera_fit.py"), required=True),
     Mutant("watchdog-never-fires", "vsctl/riglink/server.py",
-           'if silent > trial.watchdog_s and trial.state == "running":',
-           'if False and silent > trial.watchdog_s and trial.state == "running":',
-           ("tests/riglink/test_riglink.py",), select="watchdog", required=True),
+           'if self._last_request == heard and trial.state == "running":',
+           'if False and self._last_request == heard and trial.state == "running":',
+           ("tests/riglink/test_server.py", "tests/riglink/test_riglink.py"),
+           select="watchdog", required=True),
     Mutant("chunk-record-length-unchecked", "vsctl/logio/chunks.py",
            "            if pos > end:\n"
            '                raise ChunkDamage("has a record running past its end")',
