@@ -119,8 +119,11 @@ class Limit:
 
     @property
     def significant(self) -> bool:
-        """The change is larger than the spread between two noise seeds of the baseline."""
-        return abs(self.reduction) > self.spread
+        """The change is more than twice the spread between two noise seeds of the baseline
+        (one extra seed only estimates the spread roughly: a toggle that changes nothing
+        physical, no-torque-limit without saturation, moved sup ‖ε4‖ by 25 % against an
+        18 % spread on the example log)."""
+        return abs(self.reduction) > 2.0 * self.spread
 
     @property
     def reduction(self) -> float:

@@ -102,7 +102,7 @@ def _prediction_lines(p: Prediction, log_sup_norm: float) -> list[str]:
             need = (f"; needs γs2 {x.search.gamma_star:.0f}" if x.search.gamma_star is not None
                     else f"; none up to {x.search.gamma_max:.0f}")
         lines.append(f"    {x.toggle:<16} sup ‖ε4‖ {x.sup_norm:7.0f} ({-100 * x.reduction:+.0f} %)"
-                     f"{'' if x.significant else ', within the spread'}"
+                     f"{'' if x.significant else ', within twice the spread'}"
                      f", {'holds' if x.holds else 'does not hold'}{need} — {x.what}")
     lines.extend(f"  note: {n}" for n in p.notes)
     return lines
