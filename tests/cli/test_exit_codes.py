@@ -244,3 +244,14 @@ def test_info_shows_the_event_texts(short_log, capsys):
     assert code == 0
     start = next(line for line in out.splitlines() if "trial-start" in line)
     assert "simulated trial of 3 s" in start and start.split()[:2] == ["0.000", "s"]
+
+
+def test_identify_friction_on_a_cut_sweep_warns_and_exits_3(tmp_path, capsys):
+    sweep = Path(__file__).parents[2] / "firmware_logs" / "sim-friction-sweep.mcap"
+    cut = tmp_path / "cut.mcap"
+    data = sweep.read_bytes()
+    cut.write_bytes(data[: len(data) * 7 // 10])  # joint 1's plateaus come first and survive
+    code, out, err = run(["identify-friction", str(cut), "--joint", "1", "-q"], capsys)
+    assert code == 3, err
+    assert err.startswith(f"vsctl: warning: {cut} is damaged") and err.count("\n") == 1
+    assert "joint 1:" in out
