@@ -62,7 +62,7 @@ def parse_gamma(text: str | None) -> tuple[float, float] | None:
               help="Only the verdict on the trial; skip the what-if trials.")
 @click.option("--trial-s", type=float, default=4.0, show_default=True,
               help="Seconds of circle per search trial, after the log's PD initialisation "
-                   "(short trials keep the prediction near half a minute on 2 cores).")
+                   "(short, so that the default prediction is about ten trials).")
 @click.option("--grid", type=click.IntRange(2, 50), default=3, show_default=True,
               help="Log-spaced γs2 values of the first search round, G_max/64 … G_max.")
 @click.option("--rounds", type=click.IntRange(0, 20), default=2, show_default=True,
@@ -96,8 +96,9 @@ def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[st
                   static: str | None, as_json: bool) -> None:
     """The sliding condition γs2 > sup |ε4| of Theorems 1 and 2 on a logged trial, and the
     γs2 that would make it hold, predicted by what-if closed-loop trials on the simulated rig
-    built from the log (-c/--set: a better plant for those trials). Progress on stderr
-    (-v: a line per what-if trial off a terminal).
+    built from the log (-c/--set: a better plant for those trials, over the log's
+    configuration and the camera fitted from it). Progress on stderr (-v: a line per what-if
+    trial off a terminal).
 
     Exit status 0 when the condition held on the trial, 1 when it did not (the text or
     --json is written either way), 2 for bad input."""
