@@ -41,8 +41,8 @@ def render_info(i: LogInfo) -> str:
         f"  format      {i.format}  (written by {i.library})",
         f"  experiment  {i.experiment}   source {i.source}   rig {i.rig_id}",
         f"  started     {i.started_at}   duration {i.duration_s:.3f} s",
-        f"  file        {'complete' if i.complete else 'INCOMPLETE (no footer)'}"
-        + (f" — read stopped at: {i.damage}" if i.damage else ""),
+        f"  file        {'complete' if i.complete else 'DAMAGED'}"
+        + (f" — {i.damage}" if i.damage else ""),
         "  topic                 count     rate      gaps  schema",
     ]
     for t in i.topics:

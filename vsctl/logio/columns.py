@@ -35,7 +35,7 @@ def decode(topic: str, raw: list[bytes], sequence: NDArray[np.int64]) -> list[di
     """Every payload as a JSON object; one LogError naming the first that is not."""
     loads = orjson.loads
     try:
-        out = [loads(d) for d in raw]
+        out = list(map(loads, raw))
     except orjson.JSONDecodeError:
         for i, d in enumerate(raw):
             try:

@@ -78,7 +78,7 @@ def summary_page(pdf: PdfPages, reps: list[TrialReport]) -> None:
             (f"controller {r.controller}   "
              + "   ".join(f"{k} {v}" for k, v in r.gains.items()), None),
             (f"duration {r.info.duration_s:.2f} s   file "
-             f"{'complete' if r.info.complete else 'INCOMPLETE'}   lost samples "
+             f"{'complete' if r.info.complete else 'DAMAGED'}   lost samples "
              f"{r.lost_samples}   warnings {r.warnings}", None),
         ]
         for text, weight in lines:
