@@ -12,7 +12,9 @@ never received), whether the stderr line named the outcome, and tracebacks in an
   the salvaged file lacks — the recorder's lag and its unflushed last 100 ms);
 - slow client: a hand-driven client that sends heartbeats but reads nothing for 3 s, then reads;
 - hijack: while a recording runs, another connection tries ``resume`` without the trial's
-  secret and with a guessed one, and ``stop``.
+  secret and with a guessed one, and ``stop``;
+- partial frames: 150 connections each announce a frame of 1 MiB and send 64 KiB of it; the
+  daemon's resident memory before, while they are open, and after they closed.
 
 Run: python benchmarks/fault_injection.py  (about 3 minutes on an idle 2-core machine)
 """
@@ -277,6 +279,36 @@ def scenario_hijack(tmp: Path) -> dict[str, Any]:
     return row
 
 
+def rss_mb(pid: int) -> float:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024
+    raise RuntimeError("no VmRSS")
+
+
+def scenario_partial_frames() -> str:
+    rig = Rig()
+    time.sleep(0.5)
+    before = rss_mb(rig.proc.pid)
+    socks = []
+    for _ in range(150):
+        s = socket.create_connection(("127.0.0.1", rig.port), timeout=5)
+        s.sendall((1 << 20).to_bytes(4, "big") + bytes([P.KIND_CONTROL]))
+        with contextlib.suppress(OSError):
+            s.sendall(b"x" * (1 << 16))
+        socks.append(s)
+    time.sleep(1.0)
+    during = rss_mb(rig.proc.pid)
+    for s in socks:
+        s.close()
+    time.sleep(1.0)
+    after = rss_mb(rig.proc.pid)
+    log = rig.close()
+    return (f"partial frames: daemon RSS {before:.0f} MB before, {during:.0f} MB with 150 "
+            f"connections announcing 1 MiB frames, {after:.0f} MB after they closed; "
+            f"tracebacks {log.count('Traceback')}")
+
+
 def main() -> None:
     rows: list[tuple[str, dict[str, Any]]] = []
     with tempfile.TemporaryDirectory() as d:
@@ -302,6 +334,7 @@ def main() -> None:
               f"{r.get('planned_ticks', '?')!s:>7} {made:>8} "
               f"{r.get('received_ticks', '?')!s:>7} {r.get('lost', '?')!s:>5}  {said:<4} "
               f"{tracebacks:>10}  {when}")
+    print(scenario_partial_frames())
 
 
 if __name__ == "__main__":

@@ -68,6 +68,8 @@ WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this rec
                    "{watchdog_s:g} s; torque zeroed)",
        "stopped": "the trial was stopped on the rig (not by this recorder)",
        "interrupted": "interrupted by {signal}: the trial was stopped on the rig",
+       "stop-unconfirmed": "interrupted by {signal}, but the rig did not confirm the stop "
+                           "within 5 s (its watchdog ends the trial)",
        "link-lost": "the link to the rig was lost and not regained within {reconnect_s:g} s",
        "joint-limit": "the rig's joint-limit stop ended the trial (torque zeroed)",
        "shutdown": "the rig daemon shut down during the trial",
@@ -351,7 +353,7 @@ class Recorder:
             if now > stop_deadline:
                 self._recorder_event("error", "stop-timeout", "the rig did not confirm the "
                                      "stop within 5 s")
-                return "interrupted"
+                return "stop-unconfirmed"
             if self.progress is not None and now - last_progress >= 0.25:
                 self.progress(self._progress("recording"))
                 last_progress = now

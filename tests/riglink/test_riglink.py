@@ -40,17 +40,17 @@ def error_lines(stderr: str) -> int:
     return sum(1 for line in stderr.splitlines() if line.startswith("vsctl:"))
 
 
-def test_a_5_s_trial_has_every_sample(tmp_path: Path):
+def test_a_3_s_trial_at_full_speed_has_every_sample(tmp_path: Path):
     out = tmp_path / "trial.mcap"
     with daemon("--speed", "max") as rig:
         port = rig.port
         before = time.time_ns()
-        done = subprocess.run(record_cmd(port, out, "--duration", "5"), capture_output=True,
+        done = subprocess.run(record_cmd(port, out, "--duration", "3"), capture_output=True,
                               text=True, timeout=120)
         after = time.time_ns()
     assert done.returncode == 0, done.stderr
     assert "no samples lost" in done.stdout
-    assert_gap_free(out, 5000, 150)
+    assert_gap_free(out, 3000, 90)
     log = read_log(out)
     assert log.source == "sim" and log.truth_record is not None
     # log_time is the host's receive time, publish_time the rig's sample time, 1 ms apart

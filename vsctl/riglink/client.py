@@ -73,6 +73,10 @@ class RigClient:
 
     def _handshake(self, token: bytes | None, timeout_s: float) -> Hello:
         hello = self._next_control(timeout_s)
+        if hello.get("type") == "reply" and hello.get("ok") is False:  # e.g. busy
+            err = hello.get("error") or {}
+            raise P.ProtocolError(f"the rig at {self.host}:{self.port} refused the connection: "
+                                  f"{err.get('message', '?')} ({err.get('type', '?')})")
         if hello.get("type") != "hello" or hello.get("protocol") != P.PROTOCOL:
             raise P.ProtocolError(f"{self.host}:{self.port} is not a vsctl-rig daemon")
         if P.VERSION not in hello.get("versions", []):
