@@ -76,7 +76,8 @@ def test_a_joint_that_never_moves_is_refused(tmp_path, capsys):
     simulate_to_file(load_config(overrides=["sim.q0=[0.0, 1.0]",
                                             "experiments.pd_hold.pose=[0.0, 1.0]"]), path,
                      experiment="pd-hold", duration_s=1.0)
-    code, _, err = run(["identify-friction", str(path), "--joint", "1"], capsys)
+    # -q: a loaded machine may take over a second to read it, and say so on stderr
+    code, _, err = run(["identify-friction", str(path), "--joint", "1", "-q"], capsys)
     assert code == 2 and "never moves" in err and err.count("\n") == 1
 
 

@@ -59,3 +59,10 @@ def test_the_bar_shows_rate_and_time_left():
         bar.bar.refresh()  # type: ignore[attr-defined]
         shown = stream.getvalue()
     assert "sweep" in shown and "2/4" in shown and "case/s" in shown and "<" in shown
+
+
+def test_a_step_without_units_says_only_how_long_it_took():
+    stream = io.StringIO()
+    with reporting(LineReporter(stream, verbose=True)), progress.task("drawing", None, ""):
+        pass
+    assert stream.getvalue().startswith("drawing: done in ") and stream.getvalue().count("\n") == 1

@@ -70,9 +70,15 @@ class _Bar:
     def __init__(self, label: str, total: float | None, unit: str, stream: TextIO) -> None:
         from tqdm import tqdm  # only when a bar is shown: tqdm costs ~20 ms to import
 
+        if total is not None:
+            shape = None  # tqdm's bar: done/total, elapsed<left, rate
+        elif unit:
+            shape = "{desc}: {n_fmt} {unit} [{elapsed}]"  # a count, no end known
+        else:
+            shape = "{desc} …"  # one step of unknown length (it is not updated)
         self.bar: Any = tqdm(total=total, desc=label, unit=unit, unit_scale=unit in ("s", "tick"),
                              file=stream, leave=False, dynamic_ncols=True, mininterval=0.2,
-                             bar_format=None if total is not None else "{desc} [{elapsed}]")
+                             bar_format=shape)
         self.label = label
 
     def advance(self, n: float = 1) -> None:
@@ -132,7 +138,9 @@ class _Lines:
 
     def close(self, ok: bool) -> None:
         elapsed = time.perf_counter() - self.start
-        if ok and (elapsed >= 1.0 or self.verbose):
+        if ok and (elapsed >= 1.0 or self.verbose) and not self.unit:
+            self._line(f"done in {elapsed:.1f} s")
+        elif ok and (elapsed >= 1.0 or self.verbose):
             rate = f", {self.done / elapsed:.4g} {self.unit}/s" if elapsed > 0 else ""
             self._line(f"{self.done:g} {self.unit} in {elapsed:.1f} s{rate}")
 

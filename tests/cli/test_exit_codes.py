@@ -54,7 +54,7 @@ def test_a_bad_choice_is_one_line_and_exit_2(capsys):
                                      "report", "identify-friction"])
 def test_set_applies_over_the_logs_configuration_and_a_bad_value_exits_2(command, short_log,
                                                                          tmp_path, capsys):
-    code, _, err = run([command, str(short_log), *BAD_SET], capsys)
+    code, _, err = run([command, str(short_log), *BAD_SET, "-q"], capsys)  # -q: no progress
     assert code == 2 and one_error_line(err)
     assert "config key robot.m[0]: got -1, expected a positive number (kg)" in err
 

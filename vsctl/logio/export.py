@@ -6,6 +6,7 @@ import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from vsctl import progress
 from vsctl.errors import VsctlError
 from vsctl.logio.reader import TrialLog
 from vsctl.logio.tables import field_units, with_units
@@ -55,7 +56,8 @@ def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -
         # every table is written to a temporary file first; all are renamed into place only
         # when all were written, so a failure leaves no table (and no new folder) behind
         with atomic_outputs(list(planned.values()), force, suffix=f".partial.{fmt}") as tmps:
-            for (topic, _), tmp in zip(planned.items(), tmps, strict=True):
+            pairs = zip(planned, tmps, strict=True)
+            for topic, tmp in progress.tracked(pairs, "writing tables", len(planned), "table"):
                 frame = with_units(log.channels[topic].frame(), field_units(topic))
                 if fmt == "csv":
                     frame.to_csv(tmp, index=False)

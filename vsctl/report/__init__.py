@@ -32,6 +32,6 @@ def make_report(logs: list[TrialLog], out: Path, *, force: bool = False) -> Repo
     reps = [trial_report(log, label) for log, label in
             progress.tracked(zip(logs, labels, strict=True), "analysing", len(logs), "trial")]
     with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
-          progress.task("drawing the report", None, "page")):
+          progress.task("drawing the report", None, "")):
         pages = write_pdf(tmp, reps)
     return ReportResult(out, pages, time.perf_counter() - start)
