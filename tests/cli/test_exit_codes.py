@@ -255,3 +255,30 @@ def test_identify_friction_on_a_cut_sweep_warns_and_exits_3(tmp_path, capsys):
     assert code == 3, err
     assert err.startswith(f"vsctl: warning: {cut} is damaged") and err.count("\n") == 1
     assert "joint 1:" in out
+
+
+def test_calibrate_camera_exits_0_on_a_complete_log(short_log, capsys):
+    code, out, err = run(["calibrate-camera", str(short_log), "--json", "-q"], capsys)
+    assert code == 0, err
+    import orjson
+
+    assert orjson.loads(out)["frames"] > 0
+
+
+def test_rig_serve_stopped_by_ctrl_c_exits_0():
+    import re
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import main; main()",
+                             "rig", "serve", "--sim", "--port", "0"], stderr=subprocess.PIPE,
+                            text=True)
+    try:
+        assert proc.stderr is not None
+        assert re.search(r"127\.0\.0\.1:\d+", proc.stderr.readline())
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+        assert "Traceback" not in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
