@@ -184,3 +184,24 @@ def test_a_decoding_bug_is_a_bug_not_a_partial_read(short_log, monkeypatch):
     monkeypatch.setattr(reader, "read_chunk", broken)
     with pytest.raises(TypeError, match="a bug in the decoder"):
         scan(short_log)
+
+
+def test_the_data_section_crc_is_checked_when_the_writer_wrote_one(tmp_path):
+    from mcap.writer import Writer
+
+    path = tmp_path / "with-data-crc.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, enable_data_crcs=True)
+        w.start()
+        w.add_metadata("vsctl.trial", {"format": "vsctl-log/1", "rig_config": '{"a": 1}'})
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/x", "json", sid)
+        w.add_message(cid, log_time=1, data=b'{"t": 0.0}', publish_time=1)
+        w.finish()
+    assert scan(path).quality.complete
+    data = path.read_bytes()
+    at = data.index(b'{"a": 1}') + 6  # the 1 inside the metadata's JSON text: still valid JSON
+    bad = damaged_copy(path, tmp_path / "meta-flip.mcap", at, 0x01)
+    raw = scan(bad)
+    assert raw.metadata["vsctl.trial"]["rig_config"] == '{"a": 0}'  # altered, yet readable
+    assert raw.quality.crc_failures == ["the data section fails its CRC"]
