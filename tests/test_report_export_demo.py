@@ -1,6 +1,5 @@
-"""``vsctl report``, ``vsctl export`` and ``vsctl demo``."""
-
-from pathlib import Path
+"""``vsctl report`` on bad input, ``vsctl export`` and ``vsctl demo`` (the report's pages are
+tested in tests/report/)."""
 
 import pandas as pd
 from pypdf import PdfReader
@@ -8,34 +7,6 @@ from pypdf import PdfReader
 from tests.helpers import run
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
-
-
-def pdf_text(path: Path) -> list[str]:
-    return [page.extract_text() for page in PdfReader(path).pages]
-
-
-def test_report_of_two_trials_has_every_page(paper_log, paper_log_sosm, tmp_path, capsys):
-    out = tmp_path / "cmp.pdf"
-    code, _text, err = run(["report", str(paper_log), str(paper_log_sosm), "-o", str(out)],
-                          capsys)
-    assert code == 0, err
-    pages = pdf_text(out)
-    titles = ["Trial summary", "Image plane", "Pixel error", "Joints", "Torques and velocity",
-              "Controller internals", "Sliding condition"]
-    assert len(pages) == len(titles)
-    for page, title in zip(pages, titles, strict=True):
-        assert title in page
-    assert "RMS pixel error, last 10 s (px)" in pages[0]
-    assert "sosm-friction" in pages[0] and "paper-sosm" in pages[0]
-    assert "u (px)" in pages[1] and "t (s)" in pages[2]
-
-
-def test_report_of_a_friction_sweep(sweep_log, tmp_path, capsys):
-    out = tmp_path / "sweep.pdf"
-    code, _, err = run(["report", str(sweep_log), "-o", str(out)], capsys)
-    assert code == 0, err
-    pages = pdf_text(out)
-    assert "Friction sweep" in pages[-1] and "rejected" in pages[-1]
 
 
 def test_bad_log_leaves_no_pdf(tmp_path, capsys):
@@ -69,11 +40,17 @@ def test_export_writes_one_table_per_channel_with_units(short_log, tmp_path, cap
     assert len(pd.read_parquet(out / "rig_torque.parquet")) == len(enc)
 
 
-def test_demo_runs_end_to_end(tmp_path, capsys):
-    code, out, err = run(["demo", "-O", str(tmp_path)], capsys)
+def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, capsys):
+    code, out, err = run(["demo", "--short", "-O", str(tmp_path)], capsys)
     assert code == 0, err
     folder = next(tmp_path.iterdir())
     names = {p.name for p in folder.iterdir()}
     assert {"circle-sosm-friction.mcap", "circle-sosm.mcap", "friction-sweep.mcap",
             "presliding.mcap", "friction.toml", "report.pdf"} <= names
     assert "reproduces the firmware" in out and "report.pdf" in out
+    reader = PdfReader(folder / "report.pdf")
+    titles = [item.title for item in reader.outline]
+    assert {"Summary", "Sliding condition", "Torque terms", "Static friction map",
+            "Pre-sliding fit"} <= set(titles)
+    summary = reader.pages[0].extract_text()
+    assert "Identified friction" in summary and "better" in summary

@@ -23,7 +23,7 @@ from vsctl.config.load import load_config
 from vsctl.errors import VsctlError
 from vsctl.logio.reader import read_log
 from vsctl.replay import open_loop, replay_config
-from vsctl.report import make_report
+from vsctl.report import Computed, make_report
 from vsctl.sim.trial import simulate_to_file
 
 
@@ -41,17 +41,25 @@ def _folder(out_dir: Path) -> Path:
     return folder
 
 
+# ``short``: the same steps on shorter experiments (8 s circles, a 5-speed sweep of 60-count
+# plateaus, 2 s ramps) — for tests of the pipeline, not for the figures
+SHORT_CIRCLE_S = 8.0
+SHORT = ["experiments.friction_sweep.speeds=5", "experiments.friction_sweep.min_counts=60",
+         "experiments.presliding.ramp_s=2.0"]
+
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
           "report")
 
 
-def run_demo(out_dir: Path, *, echo: Callable[[str], None]) -> dict[str, Any]:
+def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False
+             ) -> dict[str, Any]:
     with progress.task("demo", len(PHASES), "phase") as bar:
-        return _run(out_dir, echo, bar)
+        return _run(out_dir, echo, bar, short)
 
 
-def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict[str, Any]:
+def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: bool
+         ) -> dict[str, Any]:
     phases = iter(PHASES)
     phase_s: dict[str, float] = {}  # wall time of each phase, s
     current = [""]
@@ -74,7 +82,8 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict
     for kind in ("sosm-friction", "sosm"):
         phase()
         path = folder / f"circle-{kind}.mcap"
-        sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path)
+        sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path,
+                               duration_s=SHORT_CIRCLE_S if short else None)
         log = read_log(path)
         s = tracking_summary(log)
         rev = reversal_errors(log)
@@ -108,15 +117,16 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict
                                       f"{100 * sl.sliding_fraction:.0f} % of the time)"))
     sweep = folder / "friction-sweep.mcap"
     pre = folder / "presliding.mcap"
-    config = load_config()
+    config = load_config(overrides=SHORT if short else [])
     phase()
     simulate_to_file(config, sweep, experiment="friction-sweep")
     phase()
     simulate_to_file(config, pre, experiment="presliding")
     phase()
-    friction = identify([read_log(sweep), read_log(pre)])
+    friction_logs = [read_log(sweep), read_log(pre)]
+    friction = identify(friction_logs)
     fragment = folder / "friction.toml"
-    fragment.write_text(friction_fragment(friction, read_log(sweep), [str(sweep), str(pre)]),
+    fragment.write_text(friction_fragment(friction, friction_logs[0], [str(sweep), str(pre)]),
                         "utf-8")
     results["friction"] = friction.as_dict()
     for j in friction.joints:
@@ -130,7 +140,10 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task) -> dict
              f"[{p['sigma0'].status}]")
     phase()
     pdf = folder / "report.pdf"
-    made = make_report([circles["sosm-friction"], circles["sosm"]], pdf)
+    # the report shows what was computed above (sliding check, friction) without recomputing
+    made = make_report([circles["sosm-friction"], circles["sosm"]], pdf,
+                       computed=Computed(sliding={log.path: sl}, friction=friction,
+                                         friction_logs=friction_logs))
     results["report"] = str(pdf)
     phase_s[current[0]] = time.perf_counter() - mark[0]
     bar.advance()

@@ -15,12 +15,16 @@ from vsctl.cli.common import echo_json, progress_options
               help="Parent folder; the demo writes into a new demo-<time>/ folder inside.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print every figure as JSON instead of the lines.")
+@click.option("--short", is_flag=True,
+              help="Shorter experiments (8 s circles, a 5-speed sweep): checks the pipeline "
+                   "in a fraction of the time; the figures are not the paper's.")
 @progress_options
-def demo(output_dir: Path, as_json: bool) -> None:
+def demo(output_dir: Path, as_json: bool, short: bool) -> None:
     """The paper's experiment end to end on the simulated rig: record both controllers,
     replay, identify friction, write a report."""
     from vsctl.demo import run_demo
 
-    results = run_demo(output_dir, echo=(lambda s: None) if as_json else click.echo)
+    results = run_demo(output_dir, echo=(lambda s: None) if as_json else click.echo,
+                       short=short)
     if as_json:
         echo_json(results)

@@ -25,7 +25,8 @@ from vsctl.cli.common import (
 @progress_options
 def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
            output: Path | None, force: bool, as_json: bool) -> None:
-    """A PDF report of one trial, or two overlaid for comparison (-c/--set change the logs'
+    """A PDF report: one visual-servo trial or two compared; friction-sweep and presliding
+    logs identified together; or one pd-hold trial (-c/--set change the logs'
     configuration)."""
     from vsctl import progress
     from vsctl.logio.reader import read_log

@@ -1,14 +1,34 @@
-"""PDF reports of trials: :func:`make_report`."""
+"""PDF reports of trials: :func:`make_report`.
+
+What a report holds depends on its logs: one visual-servo trial, or two compared; friction
+experiments (friction-sweep and presliding logs, identified together); or one pd-hold trial.
+Every analysis is computed first (:mod:`vsctl.report.data`, :mod:`vsctl.report.friction_data`),
+then the pages are drawn from the results (:mod:`vsctl.report.pdf`).
+"""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
+from vsctl.errors import VsctlError
 from vsctl.logio.reader import TrialLog
 from vsctl.outputs import atomic_output, check_output
+
+if TYPE_CHECKING:
+    from vsctl.analysis.friction import FrictionResult
+    from vsctl.analysis.sliding import SlidingCheck
+    from vsctl.report.pdf import PageRecord
+
+FRICTION_EXPERIMENTS = ("friction-sweep", "presliding")
+
+
+class ReportError(VsctlError):
+    """The logs given cannot make one report."""
 
 
 @dataclass(frozen=True)
@@ -16,22 +36,85 @@ class ReportResult:
     path: Path
     pages: list[str]
     wall_s: float
+    records: list[PageRecord]
 
 
-def make_report(logs: list[TrialLog], out: Path, *, force: bool = False) -> ReportResult:
-    """Compute every analysis for ``logs`` (one, or two to compare), then draw the PDF
-    atomically: a failure leaves no PDF behind."""
-    from vsctl.report.data import trial_report  # matplotlib is imported only for reports
-    from vsctl.report.pages import write_pdf
+@dataclass(frozen=True)
+class Computed:
+    """Results the caller has computed already (``vsctl demo``): the report shows them and
+    does not compute them again. Keys of ``sliding`` are the logs' paths."""
+
+    sliding: Mapping[Path, SlidingCheck] | None = None
+    friction: FrictionResult | None = None
+    friction_logs: Sequence[TrialLog] = ()
+
+
+def _labels(logs: Sequence[TrialLog]) -> list[str]:
+    labels = [log.path.stem for log in logs]
+    if len(set(labels)) < len(labels):
+        labels = [f"{label} ({i + 1})" for i, label in enumerate(labels)]
+    return labels
+
+
+def kind_of(logs: Sequence[TrialLog]) -> str:
+    """``servo``, ``friction`` or ``hold``, or a :class:`ReportError` for a mix."""
+    exps = [log.experiment for log in logs]
+    if all(e == "visual-servo" for e in exps) and len(exps) <= 2:
+        return "servo"
+    if all(e in FRICTION_EXPERIMENTS for e in exps):
+        return "friction"
+    if exps == ["pd-hold"]:
+        return "hold"
+    raise ReportError(f"cannot report {', '.join(exps)} together: give one or two "
+                      "visual-servo logs (two are compared), friction-sweep and presliding "
+                      "logs (identified together), or one pd-hold log")
+
+
+def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Any:
+    """Every result the report shows (a :class:`vsctl.report.pdf.Report`)."""
+    from vsctl.analysis.friction import identify
+    from vsctl.report.data import trial_report
+    from vsctl.report.friction_data import friction_report
+    from vsctl.report.pdf import Report
+
+    computed = computed or Computed()
+    kind = kind_of(logs)
+    trials = []
+    for log, label in progress.tracked(zip(logs, _labels(logs), strict=True), "analysing",
+                                       len(logs), "trial"):
+        trials.append(trial_report(log, label,
+                                   sliding=(computed.sliding or {}).get(log.path)))
+    notes = [n for t in trials for n in t.notes]
+    friction = None
+    if kind == "friction":
+        try:
+            friction = friction_report(identify(list(logs)), list(logs))
+        except VsctlError as err:
+            friction = friction_report(None, list(logs), f"friction not identified: {err}")
+    elif computed.friction is not None:
+        friction = friction_report(computed.friction, list(computed.friction_logs))
+    if friction is not None:
+        notes += friction.notes
+    if kind == "servo" and friction is None:
+        notes.append("no friction pages: the report's logs hold no friction experiment")
+    if kind != "servo":
+        notes.append(f"no image-plane, pixel-error, controller or sliding pages: a {kind} "
+                     "experiment has no visual servoing")
+    titles = {"servo": "Visual-servo trial" if len(logs) == 1 else "Visual-servo comparison",
+              "friction": "Friction identification", "hold": "PD hold"}
+    return Report(titles[kind], trials, friction, notes)
+
+
+def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,
+                computed: Computed | None = None) -> ReportResult:
+    """Compute every analysis for ``logs``, then draw the PDF atomically: a failure leaves no
+    PDF behind."""
+    from vsctl.report.pdf import write_pdf  # matplotlib is imported only for reports
 
     check_output(out, force)
     start = time.perf_counter()
-    labels = [log.path.stem for log in logs]
-    if len(labels) == 2 and labels[0] == labels[1]:
-        labels = [f"{labels[0]} (1)", f"{labels[1]} (2)"]
-    reps = [trial_report(log, label) for log, label in
-            progress.tracked(zip(logs, labels, strict=True), "analysing", len(logs), "trial")]
+    rep = build(logs, computed)
     with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
           progress.task("drawing the report", None, "")):
-        pages = write_pdf(tmp, reps)
-    return ReportResult(out, pages, time.perf_counter() - start)
+        records = write_pdf(tmp, rep)
+    return ReportResult(out, [r.title for r in records], time.perf_counter() - start, records)

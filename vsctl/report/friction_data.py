@@ -1,0 +1,195 @@
+"""What the friction pages show: the identification's result and the curves its parameters
+define, evaluated once here so the pages only draw.
+
+The static map and the plateau residuals use the identified values as the result holds them
+(Fc, Fs, vs, σ2, the fit's J and common offset); the pre-sliding page drives the identified
+one-joint LuGre model with the logged torque, from the state the holding controller left (as the
+identification's output-error fit does), and compares its angle with the encoder's.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.analysis.friction import FrictionResult, JointFit, configured_inertia, simulate_joint
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog
+from vsctl.models.lugre import LugreParams
+from vsctl.report.data import Provenance, provenance
+from vsctl.velocity import offline
+
+Array = NDArray[np.float64]
+STATIC = ("fc", "fs", "vs", "sigma2")
+
+
+def value(fit: JointFit, name: str) -> float | None:
+    """A parameter's value when the result gives one (identified, bound or assumed)."""
+    est = fit.params.get(name)
+    if est is None or est.value is None or not math.isfinite(est.value):
+        return None
+    return float(est.value)
+
+
+@dataclass(frozen=True)
+class StaticMap:
+    """The fitted map per direction, as a magnitude against speed: |τ| = g(|v|) + σ2|v| ± c."""
+
+    speed: Array  # rad/s, log-spaced over the plateaus' speeds
+    positive: Array  # N·m, moving in +q
+    negative: Array  # N·m, moving in −q (magnitude)
+    band_lo: Array | None  # ±2 standard errors of Fc and Fs (positive direction)
+    band_hi: Array | None
+
+
+@dataclass(frozen=True)
+class PlateauPoint:
+    velocity: float  # rad/s
+    torque: float  # N·m
+    used: bool
+    reason: str | None
+    residual: float | None  # N·m: torque − (static map + J·ā + offset)
+
+
+@dataclass(frozen=True)
+class PreslidingRamp:
+    joint: int
+    t: Array  # s from the ramp's start
+    tau: Array  # N·m sent
+    counts: Array  # encoder angle from the ramp's start, counts
+    model: Array | None  # the identified model's angle, counts (offset matched after the peak)
+    model_note: str  # what the model is, or why there is none
+
+
+@dataclass(frozen=True)
+class JointFriction:
+    fit: JointFit
+    points: list[PlateauPoint]
+    static: StaticMap | None
+    static_note: str
+
+
+@dataclass
+class FrictionReport:
+    result: FrictionResult | None
+    sources: list[Provenance]
+    joints: list[JointFriction]
+    ramps: list[PreslidingRamp] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _g(fc: float, fs: float, vs: float, speed: Array) -> Array:
+    return np.asarray(fc + (fs - fc) * np.exp(-((speed / vs) ** 2)))
+
+
+def static_map(fit: JointFit) -> tuple[StaticMap | None, str]:
+    vals = {k: value(fit, k) for k in STATIC}
+    missing = [k for k, v in vals.items() if v is None]
+    if missing or not fit.plateaus:
+        return None, f"no fitted curve: {', '.join(missing) or 'plateaus'} not determined"
+    fc, fs, vs, s2 = (float(vals[k]) for k in STATIC)  # type: ignore[arg-type]
+    speeds = [abs(p.velocity) for p in fit.plateaus if p.velocity != 0]
+    lo, hi = min(speeds), max(speeds)
+    speed = np.geomspace(lo / 1.5, hi * 1.2, 300)
+    off = fit.torque_offset.value if fit.torque_offset and fit.torque_offset.value else 0.0
+    g = _g(fc, fs, vs, speed)
+    band_lo = band_hi = None
+    efc, efs = fit.params["fc"].stderr, fit.params["fs"].stderr
+    if efc is not None and efs is not None and math.isfinite(efc) and math.isfinite(efs):
+        band_lo = _g(fc - 2 * efc, fs - 2 * efs, vs, speed) + s2 * speed + off
+        band_hi = _g(fc + 2 * efc, fs + 2 * efs, vs, speed) + s2 * speed + off
+    note = "fit: g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²), |τ| = g + σ2|v| ± c (eq. 35 at steady v)"
+    return StaticMap(speed, g + s2 * speed + off, g + s2 * speed - off, band_lo, band_hi), note
+
+
+def plateau_points(fit: JointFit) -> list[PlateauPoint]:
+    vals = {k: value(fit, k) for k in STATIC}
+    known = all(v is not None for v in vals.values())
+    off = fit.torque_offset.value if fit.torque_offset and fit.torque_offset.value else 0.0
+    inertia = fit.inertia or 0.0
+    out = []
+    for p in fit.plateaus:
+        res = None
+        if known and p.rejected is None:
+            fc, fs, vs, s2 = (float(vals[k]) for k in STATIC)  # type: ignore[arg-type]
+            g = float(_g(fc, fs, vs, np.array([abs(p.velocity)]))[0])
+            model = math.copysign(g, p.velocity) + s2 * p.velocity + inertia * p.accel + off
+            res = p.torque - model
+        out.append(PlateauPoint(p.velocity, p.torque, p.rejected is None, p.rejected, res))
+    return out
+
+
+def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, t1: float,
+                    why: str = "") -> PreslidingRamp | None:
+    """One ramp's data (joint 1-based) and the identified model's angle over it; without a
+    fit (``why`` says why) the data alone."""
+    enc = log.channel(S.TOPIC_ENCODER)
+    tq = log.channel(S.TOPIC_TORQUE)
+    table = log.rig_config_table
+    cpr = int(table["encoder"]["cpr"])
+    fs_hz = float(table["rates"]["control_hz"])
+    delta = 2 * math.pi / cpr
+    t = np.asarray(enc["t"], dtype=np.float64)
+    j = joint - 1
+    w = np.nonzero((t >= t0) & (t < t1))[0]
+    if len(w) < 100:
+        return None
+    q = np.asarray(enc["counts"], dtype=np.float64)[:, j] * delta
+    tau = np.asarray(tq["tau"], dtype=np.float64)[:, j]
+    counts = (q[w] - q[w[0]]) / delta
+    model = None
+    if fit is None:
+        return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, None,
+                              f"no model curve: {why}")
+    s0 = fit.params.get("sigma0")
+    s1 = value(fit, "sigma1")
+    static = [value(fit, k) for k in STATIC]
+    if s0 is None or s0.status != "identified" or s1 is None or None in static:
+        why = "not identified" if s0 is None else s0.status
+        note = f"no model curve: σ0 is {why} (the model needs an identified σ0)"
+    else:
+        fc, fsn, vs, s2 = (float(x) for x in static)  # type: ignore[arg-type]
+        inertia = configured_inertia(log, j) or fit.inertia or 0.0
+        sigma0 = float(s0.value)
+        hold = max(1, int(0.05 * fs_hz))
+        z_force = float(np.mean(tau[max(0, w[0] - hold):w[0]])) if w[0] > 0 else 0.0
+        f_max = max(fsn, fc)
+        q_both = np.asarray(enc["counts"], dtype=np.float64) * delta
+        v0 = float(offline.zero_phase(q_both, fs_hz)[w[0], j])
+        p = LugreParams(sigma0, s1, s2, fc, f_max, vs)
+        z0 = float(np.clip(z_force, -f_max, f_max)) / sigma0
+        pred = simulate_joint(p, inertia, tau[w], 1.0 / fs_hz, z0, v0=v0) / delta
+        first = int(np.argmax(np.abs(tau[w]) >= 0.95 * np.max(np.abs(tau[w]))))
+        model = pred + float(np.mean((counts - pred)[first:]))
+        note = (f"model: J {inertia:.3g} kg·m², σ0 {sigma0:.4g} N·m/rad (identified), "
+                f"σ1 {s1:.3g} N·m·s/rad (assumed)")
+    return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, model, note)
+
+
+def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: str = ""
+                    ) -> FrictionReport:
+    """The friction pages' data: ``result`` identified from ``logs`` (None, with ``why``, when
+    the identification failed: the pre-sliding data are still shown)."""
+    joints = []
+    for fit in result.joints if result is not None else []:
+        curve, note = static_map(fit)
+        joints.append(JointFriction(fit, plateau_points(fit), curve, note))
+    rep = FrictionReport(result, [provenance(log) for log in logs], joints)
+    ramp_logs = [log for log in logs if isinstance(log.experiment_params.get("ramps"), list)]
+    for log in ramp_logs[:1]:
+        for r in log.experiment_params["ramps"]:
+            joint = int(r.get("joint", 0))
+            found = next((f for f in result.joints if f.joint == joint), None) if result else None
+            ramp = presliding_ramp(log, joint, found, float(r["t_start"]), float(r["t_end"]),
+                                   why or f"joint {joint} not identified")
+            if ramp is not None:
+                rep.ramps.append(ramp)
+    if not ramp_logs:
+        rep.notes.append("no pre-sliding page: no presliding experiment among the logs "
+                         "(σ0 needs one: vsctl simulate --experiment presliding)")
+    if not joints:
+        rep.notes.append(f"no static-map page: {why or 'no joint identified'}")
+    return rep

@@ -1,0 +1,246 @@
+"""The summary page: the reader's first question answered in one table.
+
+Rows are built by :func:`headline_rows` (plain values, testable without drawing); the page
+draws them with the configuration beside and, when friction was identified, its parameters
+below. With two trials the table has a difference column and the better value in bold.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from matplotlib.figure import Figure
+from matplotlib.transforms import Bbox
+
+from vsctl.report import style as st
+from vsctl.report.data import TrialReport
+from vsctl.report.friction_data import FrictionReport
+
+UNITS = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad", "sigma1": "N·m·s/rad",
+         "sigma2": "N·m·s/rad"}
+SYMBOLS = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma0": "σ0", "sigma1": "σ1", "sigma2": "σ2"}
+
+
+@dataclass(frozen=True)
+class Row:
+    name: str
+    unit: str
+    cells: list[str]
+    values: list[float | None]  # what the better-marking compares (None: not comparable)
+    lower_is_better: bool | None = None  # None: no "better" (a count or a description)
+
+    @property
+    def better(self) -> int | None:
+        """Index of the better trial when two differ; None when equal or not comparable."""
+        v = self.values
+        if self.lower_is_better is None or len(v) != 2 or v[0] is None or v[1] is None:
+            return None
+        if not (math.isfinite(v[0]) and math.isfinite(v[1])) or v[0] == v[1]:
+            return None
+        first_lower = v[0] < v[1]
+        return 0 if first_lower == self.lower_is_better else 1
+
+    def difference(self) -> str:
+        v = self.values
+        if len(v) != 2 or v[0] is None or v[1] is None or self.lower_is_better is None:
+            return ""
+        d = v[1] - v[0]
+        if not math.isfinite(d):
+            return ""
+        rel = f" ({100 * d / abs(v[0]):+.1f} %)" if v[0] not in (0.0,) else ""
+        return f"{d:+.3g}{rel}"
+
+
+def _row(reps: list[TrialReport], name: str, unit: str,
+         get: Callable[[TrialReport], float | None], spec: str = ".3f",
+         lower: bool | None = True) -> Row:
+    vals = [get(r) for r in reps]
+    return Row(name, unit, [st.fmt(v, spec) for v in vals], vals, lower)
+
+
+def _text_row(reps: list[TrialReport], name: str, unit: str,
+              get: Callable[[TrialReport], str]) -> Row:
+    return Row(name, unit, [get(r) for r in reps], [None for _ in reps])
+
+
+def _sliding(r: TrialReport) -> str:
+    sc = r.sliding
+    if sc is None:
+        return "not determined"
+    if sc.holds:
+        return "holds"
+    return f"does not hold ({100 * sc.sliding_fraction:.0f} % in layer)"
+
+
+def _shares(r: TrialReport, name: str) -> str:
+    terms = r.terms
+    if terms is None or not terms.determined:
+        return "not determined"
+    s = terms.shares()[name]
+    return f"{100 * s[0]:.0f} / {100 * s[1]:.0f}"
+
+
+def servo_rows(reps: list[TrialReport]) -> list[Row]:
+    def tr(fn: Callable[[Any], float | None]) -> Callable[[TrialReport], float | None]:
+        return lambda r: fn(r.tracking) if r.tracking is not None else None
+
+    rows = [
+        _row(reps, "RMS pixel error, last 10 s", "px", tr(lambda t: t.rms_last10_px)),
+        _row(reps, "worst pixel error, last 10 s", "px", tr(lambda t: t.max_last10_px)),
+        _row(reps, "RMS pixel error, whole servo phase", "px", tr(lambda t: t.rms_px)),
+        _row(reps, "error within 2 px from", "s", tr(lambda t: t.convergence_s), ".2f"),
+        _row(reps, "mean peak error at velocity reversals", "px",
+             lambda r: r.reversals.mean_peak_px if r.reversals else None),
+        _row(reps, "saturated ticks", "ticks", tr(lambda t: float(t.saturated_ticks)), ".0f"),
+        _row(reps, "max |τ1| (limit)", "N·m", tr(lambda t: t.max_abs_tau[0]), lower=None),
+        _row(reps, "max |τ2| (limit)", "N·m", tr(lambda t: t.max_abs_tau[1]), lower=None),
+        _text_row(reps, "sliding condition (γs2 > ε4 p99)", "", _sliding),
+        _row(reps, "ε4 p99, u axis", "px/s²",
+             lambda r: r.sliding.eps4_p99[0] if r.sliding else None, ".0f", None),
+        _row(reps, "ε4 p99, v axis", "px/s²",
+             lambda r: r.sliding.eps4_p99[1] if r.sliding else None, ".0f", None),
+    ]
+    for i, row in enumerate(rows):  # the limits beside the maxima
+        if row.name.startswith("max |τ"):
+            k = 0 if "τ1" in row.name else 1
+            cells = [f"{c} ({r.tracking.tau_max[k]:g})" if r.tracking else c
+                     for c, r in zip(row.cells, reps, strict=True)]
+            rows[i] = Row(row.name, row.unit, cells, row.values, None)
+    if any(r.terms is not None for r in reps):
+        from vsctl.analysis.torque_terms import TERM_LABELS
+        for name, label in TERM_LABELS.items():
+            rows.append(Row(f"share of τ: {label} (joint 1 / 2)", "%",
+                            [_shares(r, name) for r in reps], [None for _ in reps]))
+    return rows
+
+
+def common_rows(reps: list[TrialReport]) -> list[Row]:
+    return [
+        _text_row(reps, "experiment", "", lambda r: r.experiment),
+        _row(reps, "duration", "s", lambda r: r.info.duration_s, ".2f", None),
+        _text_row(reps, "file", "", lambda r: "complete" if r.info.complete else
+                  f"DAMAGED ({r.info.damage})"),
+        _row(reps, "lost samples", "", lambda r: float(r.lost_samples), ".0f", None),
+        _row(reps, "warnings and errors", "events", lambda r: float(r.warnings), ".0f", None),
+    ]
+
+
+def hold_rows(reps: list[TrialReport]) -> list[Row]:
+    def h(k: int, rms: bool) -> Callable[[TrialReport], float | None]:
+        return lambda r: (r.hold.rms_mrad[k] if rms else r.hold.max_mrad[k]) if r.hold else None
+
+    return [_row(reps, f"q{k + 1} − pose, RMS after settling", "mrad", h(k, True))
+            for k in range(2)] + [_row(reps, f"q{k + 1} − pose, worst after settling", "mrad",
+                                      h(k, False)) for k in range(2)]
+
+
+def torque_rows(reps: list[TrialReport]) -> list[Row]:
+    """Peak torque against the limit, and saturation, from the torque channel (experiments
+    without a tracking summary)."""
+    rows = []
+    for k in range(2):
+        vals = [float(abs(r.joints.tau[:, k]).max()) if r.joints is not None else None
+                for r in reps]
+        cells = [f"{st.fmt(v, '.3f')} ({r.joints.tau_max[k]:g})" if r.joints else "—"
+                 for v, r in zip(vals, reps, strict=True)]
+        rows.append(Row(f"max |τ{k + 1}| (limit)", "N·m", cells, vals))
+    sat = [float(r.joints.saturated.any(axis=1).sum()) if r.joints is not None else None
+           for r in reps]
+    rows.append(Row("saturated ticks", "ticks", [st.fmt(v, ".0f") for v in sat], sat))
+    return rows
+
+
+def headline_rows(reps: list[TrialReport]) -> list[Row]:
+    rows: list[Row] = []
+    if any(r.experiment == "visual-servo" for r in reps):
+        rows += servo_rows(reps)
+    else:
+        rows += torque_rows(reps)
+    if any(r.hold is not None for r in reps):
+        rows += hold_rows(reps)
+    return rows + common_rows(reps)
+
+
+def friction_rows(fr: FrictionReport) -> tuple[list[str], list[list[str]]]:
+    """Header and one row per joint: each parameter with its status."""
+    header = ["joint"] + [f"{SYMBOLS[k]} ({UNITS[k]})" for k in SYMBOLS] + ["plateaus used"]
+    rows = []
+    for jf in fr.joints:
+        fit = jf.fit
+        cells = [str(fit.joint)]
+        for k in SYMBOLS:
+            est = fit.params.get(k)
+            if est is None or est.value is None or not math.isfinite(est.value):
+                cells.append("not determined")
+                continue
+            mark = {"identified": "", "bound": " ≥ bound", "assumed": " assumed"}.get(
+                est.status, f" {est.status}")
+            prefix = "≥ " if est.status == "bound" else ""
+            cells.append(f"{prefix}{est.value:.4g}{mark.replace(' ≥ bound', ' (bound)')}")
+        cells.append(f"{len(fit.used)} of {len(fit.plateaus)}")
+        rows.append(cells)
+    return header, rows
+
+
+def _table(fig: Figure, rect: tuple[float, float, float, float], header: list[str],
+           body: list[list[str]], widths: list[float], bold: Sequence[tuple[int, int]] = (),
+           font: float = 9.0) -> None:
+    ax = fig.add_axes(rect)
+    ax.axis("off")
+    tab = ax.table(cellText=body, colLabels=header, bbox=Bbox.from_bounds(0.0, 0.0, 1.0, 1.0),
+                   cellLoc="left", colLoc="left", colWidths=widths)
+    tab.auto_set_font_size(False)
+    tab.set_fontsize(font)
+    for (r, c), cell in tab.get_celld().items():
+        cell.set_edgecolor("0.75")
+        cell.set_linewidth(0.5)
+        if r == 0:
+            cell.get_text().set_fontweight("bold")
+            cell.set_facecolor("0.92")
+        if (r - 1, c) in bold:
+            cell.get_text().set_fontweight("bold")
+
+
+def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
+         notes: list[str]) -> None:
+    rows = headline_rows(reps)
+    two = len(reps) == 2 and all(r.experiment == "visual-servo" for r in reps)
+    header = ["", "unit"] + [r.label for r in reps] + (["difference (2 − 1)", "better"]
+                                                       if two else [])
+    body, bold = [], []
+    for i, row in enumerate(rows):
+        cells = [row.name, row.unit, *row.cells]
+        if two:
+            b = row.better
+            cells += [row.difference(), reps[b].label if b is not None else ""]
+            if b is not None:
+                bold.append((i, 2 + b))
+        body.append(cells)
+    widths = [0.25, 0.06] + [0.19] * len(reps) + ([0.13, 0.18] if two else [])
+    total = sum(widths)
+    widths = [w / total for w in widths]
+    height = 0.028 * (len(body) + 1)
+    top = 0.885
+    _table(fig, (st.LEFT, top - height, st.RIGHT - st.LEFT if two else 0.6, height), header,
+           body, widths, bold)
+    y = top - height - 0.03
+    if friction is not None and friction.joints:
+        fh, fb = friction_rows(friction)
+        fig.text(st.LEFT, y, "Identified friction (LuGre, eq. 35), per joint", fontsize=10.5,
+                 fontweight="bold", va="top")
+        h = 0.03 * (len(fb) + 1)
+        _table(fig, (st.LEFT, y - 0.02 - h, st.RIGHT - st.LEFT, h), fh, fb,
+               [0.06, 0.13, 0.13, 0.13, 0.14, 0.14, 0.14, 0.13])
+        y = y - 0.05 - h
+    for r in [r for r in reps if r.gains]:
+        text = "   ".join(f"{s} {v}{' ' + u if u else ''}" for s, v, u in r.gains)
+        fig.text(st.LEFT, y, f"{r.label}: controller {r.controller}", fontsize=9.5,
+                 fontweight="bold", va="top")
+        fig.text(st.LEFT, y - 0.024, text, fontsize=8.5, va="top")
+        y -= 0.06
+    for i, note in enumerate(notes[:6]):
+        fig.text(st.LEFT, y - 0.022 * i, "• " + note[:170], fontsize=8.5, color="0.25",
+                 va="top")
