@@ -26,7 +26,7 @@ from vsctl.analysis.tracking import (
     pixel_errors,
     reversal_errors,
 )
-from vsctl.analysis.velocity import BEST, encoder_data, estimate
+from vsctl.analysis.velocity import BEST, encoder_data, log_velocity
 from vsctl.control.trajectory import circle_from_config, desired_image_array
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
@@ -237,7 +237,7 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
     return JointSeries(t, data.q, np.asarray(tq["tau"], dtype=np.float64),
                        np.asarray(tq["tau_demand"], dtype=np.float64),
                        (float(tau_max[0]), float(tau_max[1])), data.qd_logged,
-                       estimate(data, method), method, t_des, q_des, q_err)
+                       log_velocity(log, method), method, t_des, q_des, q_err)
 
 
 def controller_series(log: TrialLog) -> ControllerSeries:

@@ -177,8 +177,8 @@ def velocity(reps: list[TrialReport], footer: str) -> Figure:
 
 def internals(reps: list[TrialReport], footer: str) -> Figure:
     fig = st.new_page("Controller internals", "the visual error surface Ssδ, the joint surface "
-                      "Ŝq (eq. 17) and the adapted parameters Θ̂ = [Θ̂b, Θ̂f] (eq. 44; "
-                      "θ̂(0) = 0); dotted: the end of the PD initialisation", footer)
+                      "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0); dotted: servo "
+                      "start", footer)
     friction = any(r.internals is not None and r.internals.theta_hat.shape[1] >
                    r.internals.rigid for r in reps)
     axes = st.grid(fig, 5 if friction else 3, len(reps))
@@ -222,9 +222,9 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def sliding(reps: list[TrialReport], footer: str) -> Figure:
-    fig = st.new_page("Sliding condition", "|ε4| (eq. 34, equivalent-control view, "
-                      "docs/sliding.md) against γs2, per image axis: the condition holds when "
-                      "γs2 exceeds the 99th percentile of |ε4|", footer)
+    fig = st.new_page("Sliding condition", "|ε4| (eq. 34, docs/sliding.md) against γs2 per "
+                      "image axis: the condition holds when γs2 exceeds sup |ε4| after reaching",
+                      footer)
     axes = st.grid(fig, 2, len(reps))
     top = [0.0, 0.0]
     for c, r in enumerate(reps):
@@ -234,32 +234,38 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
         color = st.TRIAL_COLORS[c % 2]
         for k in range(2):
             ax = axes[k, c]
-            ax.fill_between(env.t, 0.0, env.peak[:, k], color=color, alpha=0.25, lw=0)
+            v = sc.verdict
+            ax.axvspan(float(env.t[0]), v.from_s, color=st.GREY, alpha=0.12, lw=0, zorder=0)
+            ax.fill_between(env.t, 0.0, env.peak[:, k], color=color, alpha=0.3, lw=0)
             st.hline(ax, sc.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
+            st.hline(ax, sc.eps4_sup[k], color=color, ls="-", lw=1.4, zorder=6)
             st.hline(ax, sc.eps4_p99[k], color=color, ls=":", lw=1.6, zorder=6)
-            ax.text(0.99, 0.96, f"γs2 {sc.gamma_s2[k]:g} px/s², ε4 p99 {sc.eps4_p99[k]:.0f} "
-                    f"px/s²: {'holds' if sc.gamma_s2[k] > sc.eps4_p99[k] else 'does not hold'}",
+            ok = sc.gamma_s2[k] > sc.eps4_sup[k]
+            ax.text(0.99, 0.97, f"γs2 {sc.gamma_s2[k]:g}, sup |ε4| {sc.eps4_sup[k]:.0f}, p99 "
+                    f"{sc.eps4_p99[k]:.0f} px/s²: {'holds' if ok else 'does not hold'}",
                     transform=ax.transAxes, ha="right", va="top", fontsize=8.5,
                     bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85})
-            top[k] = max(top[k], sc.gamma_s2[k], sc.eps4_p99[k])
+            top[k] = max(top[k], sc.gamma_s2[k], sc.eps4_sup[k])
             if c == 0:
                 ax.set_ylabel(f"|ε4|, {'uv'[k]} axis (px/s²)")
         axes[1, c].set_xlabel("t (s)")
     for k in range(2):
-        axes[k, 0].set_ylim(0.0, 1.6 * top[k])  # peaks above are clipped: the p99 line is read
+        axes[k, 0].set_ylim(0.0, 1.25 * top[k])  # only peaks before reaching are clipped
     st.column_titles(axes, _cols(reps))
-    st.legend_above(fig, [st.patch(st.GREY, "|ε4|, largest in 20 ms (clipped above)"),
-                          st.line(st.GREY, "|ε4|, 99th percentile of the trial", ":"),
-                          st.line(st.BLACK, "γs2", "--", lw=2.0)])
+    st.legend_above(fig, [st.patch(st.GREY, "|ε4|, largest in 20 ms"),
+                          st.line(st.GREY, "sup |ε4| after reaching"),
+                          st.line(st.GREY, "99th percentile", ":"),
+                          st.line(st.BLACK, "γs2", "--", lw=2.0),
+                          st.patch(st.GREY, "reaching (not judged)", 0.12)])
     return fig
 
 
 def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
     from vsctl.analysis.torque_terms import TERM_LABELS
 
-    fig = st.new_page("Torque terms", "the torque demand of the visual-servo phase term by term "
-                      "(eq. 25/43), as the controller computed it: open-loop replay of the log, "
-                      "which reproduces its demand", footer)
+    fig = st.new_page("Torque terms", "the demand of the visual-servo phase term by term "
+                      "(eq. 25/43), as the controller computed it (open-loop replay of the log)",
+                      footer)
     axes = st.grid(fig, 2, len(reps))
     colors = dict(zip(TERM_LABELS, (st.ORANGE, st.BLUE, st.GREEN, st.PURPLE), strict=False))
     for c, r in enumerate(reps):

@@ -50,7 +50,7 @@ class Row:
         d = v[1] - v[0]
         if not math.isfinite(d):
             return ""
-        rel = f" ({100 * d / abs(v[0]):+.1f} %)" if v[0] not in (0.0,) else ""
+        rel = f" ({100 * d / abs(v[0]):+.2g} %)" if v[0] != 0.0 else ""
         return f"{d:+.3g}{rel}"
 
 
@@ -75,6 +75,20 @@ def _sliding(r: TrialReport) -> str:
     return f"does not hold ({100 * sc.sliding_fraction:.0f} % in layer)"
 
 
+def _pair(r: TrialReport, get: Callable[[Any], tuple[float, float] | None],
+          spec: str = ".0f") -> str:
+    v = get(r.sliding) if r.sliding is not None else None
+    return "—" if v is None else f"{st.fmt(v[0], spec)} / {st.fmt(v[1], spec)}"
+
+
+def _reach(r: TrialReport) -> str:
+    if r.sliding is None:
+        return "—"
+    v = r.sliding.verdict
+    return (f"{st.fmt(v.reach_observed_s, '.2f')} / "
+            f"{st.fmt(v.reach_predicted_s, '.2f')}")
+
+
 def _shares(r: TrialReport, name: str) -> str:
     terms = r.terms
     if terms is None or not terms.determined:
@@ -97,11 +111,13 @@ def servo_rows(reps: list[TrialReport]) -> list[Row]:
         _row(reps, "saturated ticks", "ticks", tr(lambda t: float(t.saturated_ticks)), ".0f"),
         _row(reps, "max |τ1| (limit)", "N·m", tr(lambda t: t.max_abs_tau[0]), lower=None),
         _row(reps, "max |τ2| (limit)", "N·m", tr(lambda t: t.max_abs_tau[1]), lower=None),
-        _text_row(reps, "sliding condition (γs2 > ε4 p99)", "", _sliding),
-        _row(reps, "ε4 p99, u axis", "px/s²",
-             lambda r: r.sliding.eps4_p99[0] if r.sliding else None, ".0f", None),
-        _row(reps, "ε4 p99, v axis", "px/s²",
-             lambda r: r.sliding.eps4_p99[1] if r.sliding else None, ".0f", None),
+        _text_row(reps, "sliding condition (γs2 > sup |ε4|)", "", _sliding),
+        _text_row(reps, "γs2, u / v", "px/s²", lambda r: _pair(r, lambda s: s.gamma_s2, "g")),
+        _text_row(reps, "sup |ε4| after reaching, u / v", "px/s²",
+                  lambda r: _pair(r, lambda s: s.eps4_sup)),
+        _text_row(reps, "|ε4| p99 after reaching, u / v", "px/s²",
+                  lambda r: _pair(r, lambda s: s.eps4_p99)),
+        _text_row(reps, "reaching time, seen / eq. 34", "s", _reach),
     ]
     for i, row in enumerate(rows):  # the limits beside the maxima
         if row.name.startswith("max |τ"):
@@ -219,7 +235,7 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
             if b is not None:
                 bold.append((i, 2 + b))
         body.append(cells)
-    widths = [0.25, 0.06] + [0.19] * len(reps) + ([0.13, 0.18] if two else [])
+    widths = [0.25, 0.05] + [0.19] * len(reps) + ([0.15, 0.17] if two else [])
     total = sum(widths)
     widths = [w / total for w in widths]
     height = 0.028 * (len(body) + 1)
