@@ -41,11 +41,11 @@ def _folder(out_dir: Path) -> Path:
     return folder
 
 
-# ``short``: the same steps on shorter experiments (8 s circles, a 5-speed sweep of 60-count
-# plateaus, 2 s ramps) — for tests of the pipeline, not for the figures
+# ``short``: the same steps on shorter experiments (8 s circles, a 5-speed sweep, 2 s ramps) —
+# for tests of the pipeline, not for the figures (plateaus keep their 150 counts: the settling
+# skip takes up to 60 of them)
 SHORT_CIRCLE_S = 8.0
-SHORT = ["experiments.friction_sweep.speeds=5", "experiments.friction_sweep.min_counts=60",
-         "experiments.presliding.ramp_s=2.0"]
+SHORT = ["experiments.friction_sweep.speeds=5", "experiments.presliding.ramp_s=2.0"]
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
@@ -89,8 +89,8 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
         rev = reversal_errors(log)
         circles[kind] = log
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px}
-        echo(f"  recorded the 30 s circle with {kind:<13} ({sim.wall_s:.1f} s): RMS "
-             f"{s.rms_px:.2f} px, last 10 s {s.rms_last10_px:.2f} px, mean peak at velocity "
+        echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} ({sim.wall_s:.1f} s): "
+             f"RMS {s.rms_px:.2f} px, last 10 s {s.rms_last10_px:.2f} px, mean peak at velocity "
              f"reversals {rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
              f"{s.max_abs_tau[1]:.2f} N·m, {s.saturated_ticks} saturated ticks")
     th2, th1 = results["sosm-friction"], results["sosm"]

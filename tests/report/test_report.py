@@ -12,7 +12,6 @@ from pypdf import PdfReader
 from tests.helpers import run
 from vsctl import __version__
 from vsctl.logio import read_log
-from vsctl.report import build
 from vsctl.report import style as st
 from vsctl.report.data import config_hash
 from vsctl.report.pdf import EmptyAxesError, _check
@@ -90,10 +89,10 @@ def test_summary_figures_equal_vsctl_info_json(reports, kind, capsys):
 
 
 def test_two_trials_have_their_difference_and_the_better_one_marked(reports):
-    result, logs = reports["compared"]
+    result, _ = reports["compared"]
     summary = texts(result.path)[0]
     assert "difference (2 − 1)" in summary and "better" in summary
-    rep = build([read_log(p) for p in logs])
+    rep = result.content
     rms = next(r for r in headline_rows(rep.trials) if r.name.startswith("RMS pixel error, last"))
     a, b = rms.values
     assert a is not None and b is not None and a != b
@@ -111,11 +110,10 @@ def test_a_friction_report_shows_friction_and_nothing_of_a_servo_trial(reports):
     assert "no image-plane, pixel-error, controller or sliding pages" in summary
 
 
-def test_the_static_map_is_scaled_by_its_data_not_by_the_band(reports, sweep_log,
-                                                              presliding_log):
+def test_the_static_map_is_scaled_by_its_data_not_by_the_band(reports):
     from vsctl.report.friction_pages import static_map
 
-    rep = build([read_log(sweep_log), read_log(presliding_log)])
+    rep = reports["friction"][0].content
     assert rep.friction is not None
     fig = static_map(rep.friction, "footer")
     maps = [ax for ax in fig.axes if ax.get_xscale() == "log" and "steady" in ax.get_ylabel()]

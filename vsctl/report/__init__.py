@@ -12,7 +12,7 @@ import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from vsctl import progress
 from vsctl.errors import VsctlError
@@ -22,7 +22,7 @@ from vsctl.outputs import atomic_output, check_output
 if TYPE_CHECKING:
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.sliding import SlidingCheck
-    from vsctl.report.pdf import PageRecord
+    from vsctl.report.pdf import PageRecord, Report
 
 FRICTION_EXPERIMENTS = ("friction-sweep", "presliding")
 
@@ -36,7 +36,8 @@ class ReportResult:
     path: Path
     pages: list[str]
     wall_s: float
-    records: list[PageRecord]
+    records: list[PageRecord]  # what each page held, as checked before it was saved
+    content: Report  # every result the report shows
 
 
 @dataclass(frozen=True)
@@ -70,8 +71,8 @@ def kind_of(logs: Sequence[TrialLog]) -> str:
                       "logs (identified together), or one pd-hold log")
 
 
-def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Any:
-    """Every result the report shows (a :class:`vsctl.report.pdf.Report`)."""
+def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
+    """Every result the report shows."""
     from vsctl.analysis.friction import identify
     from vsctl.report.data import trial_report
     from vsctl.report.friction_data import friction_report
@@ -117,4 +118,5 @@ def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,
     with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
           progress.task("drawing the report", None, "")):
         records = write_pdf(tmp, rep)
-    return ReportResult(out, [r.title for r in records], time.perf_counter() - start, records)
+    return ReportResult(out, [r.title for r in records], time.perf_counter() - start, records,
+                        rep)

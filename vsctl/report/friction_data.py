@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from vsctl.analysis.friction import FrictionResult, JointFit, configured_inertia, simulate_joint
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
-from vsctl.models.lugre import LugreParams
+from vsctl.models.lugre import LugreParams, steady_friction_array
 from vsctl.report.data import Provenance, provenance
 from vsctl.velocity import offline
 
@@ -34,6 +34,35 @@ def value(fit: JointFit, name: str) -> float | None:
     return float(est.value)
 
 
+def known(fit: JointFit, name: str) -> float | None:
+    """The value when it stands for the parameter: identified or assumed (not a bound)."""
+    est = fit.params.get(name)
+    if est is None or est.status not in ("identified", "assumed"):
+        return None
+    return value(fit, name)
+
+
+def bound_side(fit: JointFit, name: str) -> str | None:
+    """``lower`` or ``upper`` for a bound, else None."""
+    est = fit.params.get(name)
+    if est is None or est.status != "bound":
+        return None
+    return str(getattr(est, "side", None) or "lower")
+
+
+def estimate_text(fit: JointFit, name: str, spec: str = ".3g") -> str:
+    """A parameter as the report prints it: the value; "≥ v (bound)"; "v (assumed)";
+    "not determined"."""
+    est = fit.params.get(name)
+    v = value(fit, name)
+    if est is None or v is None:
+        return "not determined"
+    side = bound_side(fit, name)
+    if side is not None:
+        return f"{'≥' if side == 'lower' else '≤'} {v:{spec}} (bound)"
+    return f"{v:{spec}}" + ("" if est.status == "identified" else f" ({est.status})")
+
+
 @dataclass(frozen=True)
 class StaticMap:
     """The fitted map per direction, as a magnitude against speed: |τ| = g(|v|) + σ2|v| ± c."""
@@ -43,6 +72,8 @@ class StaticMap:
     negative: Array  # N·m, moving in −q (magnitude)
     band_lo: Array | None  # ±2 standard errors of Fc and Fs (positive direction)
     band_hi: Array | None
+    stribeck: bool  # False: Fs or vs not determined, the curve is Fc + σ2|v| only
+    fs_bound: float | None  # a lower bound of Fs the data guarantee, N·m
 
 
 @dataclass(frozen=True)
@@ -81,43 +112,57 @@ class FrictionReport:
     notes: list[str] = field(default_factory=list)
 
 
-def _g(fc: float, fs: float, vs: float, speed: Array) -> Array:
-    return np.asarray(fc + (fs - fc) * np.exp(-((speed / vs) ** 2)))
+def _static(fit: JointFit) -> tuple[float, float, float, float, bool] | None:
+    """(Fc, Fs, vs, σ2, whether the Stribeck part is known) when Fc and σ2 are; without Fs or
+    vs the map is drawn without its Stribeck part (Fs = Fc)."""
+    fc, fs, vs, s2 = (known(fit, k) for k in STATIC)
+    if fc is None or s2 is None:
+        return None
+    if fs is None or vs is None:
+        return fc, fc, 1.0, s2, False
+    return fc, fs, vs, s2, True
+
+
+def _offset(fit: JointFit) -> float:
+    off = fit.torque_offset
+    return float(off.value) if off is not None and off.value is not None else 0.0
 
 
 def static_map(fit: JointFit) -> tuple[StaticMap | None, str]:
-    vals = {k: value(fit, k) for k in STATIC}
-    missing = [k for k, v in vals.items() if v is None]
-    if missing or not fit.plateaus:
-        return None, f"no fitted curve: {', '.join(missing) or 'plateaus'} not determined"
-    fc, fs, vs, s2 = (float(vals[k]) for k in STATIC)  # type: ignore[arg-type]
+    """The fitted map at steady speed, eq. 35: τ = sign(v)·g(v) + σ2·v + c, as a magnitude per
+    direction (models.lugre's steady friction, the formula the fit uses)."""
+    params = _static(fit)
     speeds = [abs(p.velocity) for p in fit.plateaus if p.velocity != 0]
-    lo, hi = min(speeds), max(speeds)
-    speed = np.geomspace(lo / 1.5, hi * 1.2, 300)
-    off = fit.torque_offset.value if fit.torque_offset and fit.torque_offset.value else 0.0
-    g = _g(fc, fs, vs, speed)
+    if params is None or not speeds:
+        return None, "no fitted curve: Fc or σ2 not determined"
+    fc, fs, vs, s2, stribeck = params
+    speed = np.geomspace(min(speeds) / 1.5, max(speeds) * 1.2, 300)
+    off = _offset(fit)
+    steady = steady_friction_array(s2, fc, fs, vs, speed)
     band_lo = band_hi = None
     efc, efs = fit.params["fc"].stderr, fit.params["fs"].stderr
-    if efc is not None and efs is not None and math.isfinite(efc) and math.isfinite(efs):
-        band_lo = _g(fc - 2 * efc, fs - 2 * efs, vs, speed) + s2 * speed + off
-        band_hi = _g(fc + 2 * efc, fs + 2 * efs, vs, speed) + s2 * speed + off
-    note = "fit: g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²), |τ| = g + σ2|v| ± c (eq. 35 at steady v)"
-    return StaticMap(speed, g + s2 * speed + off, g + s2 * speed - off, band_lo, band_hi), note
+    if stribeck and efc is not None and efs is not None and math.isfinite(efc + efs):
+        band_lo = steady_friction_array(s2, fc - 2 * efc, fs - 2 * efs, vs, speed) + off
+        band_hi = steady_friction_array(s2, fc + 2 * efc, fs + 2 * efs, vs, speed) + off
+    fs_bound = value(fit, "fs") if bound_side(fit, "fs") == "lower" else None
+    note = ("fit: |τ| = Fc + (Fs − Fc)·exp(−(v/vs)²) + σ2|v| ± c (eq. 35 at steady speed)"
+            if stribeck else "Fs or vs not determined: the curve is Fc + σ2|v| ± c only")
+    return StaticMap(speed, steady + off, steady - off, band_lo, band_hi, stribeck,
+                     fs_bound), note
 
 
 def plateau_points(fit: JointFit) -> list[PlateauPoint]:
-    vals = {k: value(fit, k) for k in STATIC}
-    known = all(v is not None for v in vals.values())
-    off = fit.torque_offset.value if fit.torque_offset and fit.torque_offset.value else 0.0
+    """Each plateau, with what the fitted map (and the fit's J·ā and offset) leaves of it."""
+    params = _static(fit)
+    off = _offset(fit)
     inertia = fit.inertia or 0.0
     out = []
     for p in fit.plateaus:
         res = None
-        if known and p.rejected is None:
-            fc, fs, vs, s2 = (float(vals[k]) for k in STATIC)  # type: ignore[arg-type]
-            g = float(_g(fc, fs, vs, np.array([abs(p.velocity)]))[0])
-            model = math.copysign(g, p.velocity) + s2 * p.velocity + inertia * p.accel + off
-            res = p.torque - model
+        if params is not None and params[4] and p.rejected is None:
+            fc, fs, vs, s2, _ = params
+            model = float(steady_friction_array(s2, fc, fs, vs, np.array([p.velocity]))[0])
+            res = p.torque - (model + inertia * p.accel + off)
         out.append(PlateauPoint(p.velocity, p.torque, p.rejected is None, p.rejected, res))
     return out
 
@@ -145,13 +190,14 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
         return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, None,
                               f"no model curve: {why}")
     s0 = fit.params.get("sigma0")
-    s1 = value(fit, "sigma1")
-    static = [value(fit, k) for k in STATIC]
-    if s0 is None or s0.status != "identified" or s1 is None or None in static:
+    s1 = known(fit, "sigma1")
+    static = _static(fit)
+    if s0 is None or s0.status != "identified" or s1 is None or static is None:
         why = "not identified" if s0 is None else s0.status
-        note = f"no model curve: σ0 is {why} (the model needs an identified σ0)"
+        note = (f"no model curve: σ0 is {why}, σ1 {'known' if s1 is not None else 'unknown'} "
+                "(the model needs an identified σ0 and the static map)")
     else:
-        fc, fsn, vs, s2 = (float(x) for x in static)  # type: ignore[arg-type]
+        fc, fsn, vs, s2, _ = static
         inertia = configured_inertia(log, j) or fit.inertia or 0.0
         sigma0 = float(s0.value)
         hold = max(1, int(0.05 * fs_hz))

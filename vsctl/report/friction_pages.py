@@ -8,7 +8,7 @@ from matplotlib.figure import Figure
 
 from vsctl.report import style as st
 from vsctl.report.data import TrialReport
-from vsctl.report.friction_data import FrictionReport
+from vsctl.report.friction_data import FrictionReport, estimate_text
 
 
 def sweep_series(rep: TrialReport, fr: FrictionReport | None, footer: str) -> Figure:
@@ -35,8 +35,10 @@ def sweep_series(rep: TrialReport, fr: FrictionReport | None, footer: str) -> Fi
                                    color=st.GREEN if p.rejected is None else st.ORANGE)
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
         axes[2, k].set_xlabel("t (s)")
-    st.legend_above(fig, [st.line(st.BLUE, "measured"), st.patch(st.GREEN, "plateau used"),
-                          st.patch(st.ORANGE, "plateau rejected")])
+    identified = fr is not None and bool(fr.joints)
+    st.legend_above(fig, [st.line(st.BLUE, "measured")] + (
+        [st.patch(st.GREEN, "plateau used"), st.patch(st.ORANGE, "plateau rejected")]
+        if identified else []))
     return fig
 
 
@@ -80,6 +82,13 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
             ax.plot(m.speed, m.negative, color=st.VERMILLION, lw=1.2, ls="--")
             handles["fit"] = st.line(st.BLACK, "fitted map (+q solid, −q dashed)")
             ys += list(m.positive) + list(m.negative)
+            if m.fs_bound is not None:
+                st.hline(ax, m.fs_bound, color=st.PURPLE, ls="-.", lw=1.2)
+                handles["fs"] = st.line(st.PURPLE, "Fs lower bound (data)", "-.")
+                ys.append(m.fs_bound)
+            if not m.stribeck:
+                ax.text(0.5, 0.04, jf.static_note, transform=ax.transAxes, ha="center",
+                        fontsize=8)
             if m.band_lo is not None and m.band_hi is not None:
                 ax.fill_between(m.speed, m.band_lo, m.band_hi, color=st.GREY, alpha=0.2, lw=0)
                 handles["band"] = st.patch(st.GREY, "±2σ of Fc, Fs", 0.2)
@@ -91,10 +100,8 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
             ax.set_ylim(min(0.0, lo - pad), hi + pad)
         st.hline(res_ax, 0.0, color=st.GREY, lw=0.8)
         ax.set_xscale("log")
-        e = fit.params
-        parts = [f"{sym} {e[k].value:.3g}{'' if e[k].status == 'identified' else ' ' + e[k].status}"
-                 for k, sym in (("fc", "Fc"), ("fs", "Fs"), ("vs", "vs"), ("sigma2", "σ2"))
-                 if k in e and e[k].value is not None]
+        parts = [f"{sym} {estimate_text(fit, k)}"
+                 for k, sym in (("fc", "Fc"), ("fs", "Fs"), ("vs", "vs"), ("sigma2", "σ2"))]
         ax.set_title(f"joint {fit.joint}: " + ", ".join(parts), fontsize=9.5)
         ax.set_ylabel(f"|τ{fit.joint}| at steady speed (N·m)")
         res_ax.set_ylabel("residual (mN·m)")

@@ -17,7 +17,7 @@ from matplotlib.transforms import Bbox
 
 from vsctl.report import style as st
 from vsctl.report.data import TrialReport
-from vsctl.report.friction_data import FrictionReport
+from vsctl.report.friction_data import FrictionReport, estimate_text
 
 UNITS = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad", "sigma1": "N·m·s/rad",
          "sigma2": "N·m·s/rad"}
@@ -186,16 +186,7 @@ def friction_rows(fr: FrictionReport) -> tuple[list[str], list[list[str]]]:
     rows = []
     for jf in fr.joints:
         fit = jf.fit
-        cells = [str(fit.joint)]
-        for k in SYMBOLS:
-            est = fit.params.get(k)
-            if est is None or est.value is None or not math.isfinite(est.value):
-                cells.append("not determined")
-                continue
-            mark = {"identified": "", "bound": " ≥ bound", "assumed": " assumed"}.get(
-                est.status, f" {est.status}")
-            prefix = "≥ " if est.status == "bound" else ""
-            cells.append(f"{prefix}{est.value:.4g}{mark.replace(' ≥ bound', ' (bound)')}")
+        cells = [str(fit.joint)] + [estimate_text(fit, k, ".4g") for k in SYMBOLS]
         cells.append(f"{len(fit.used)} of {len(fit.plateaus)}")
         rows.append(cells)
     return header, rows
@@ -238,25 +229,32 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
     widths = [0.25, 0.05] + [0.19] * len(reps) + ([0.15, 0.17] if two else [])
     total = sum(widths)
     widths = [w / total for w in widths]
-    height = 0.028 * (len(body) + 1)
-    top = 0.885
+    fr_rows = friction_rows(friction) if friction is not None and friction.joints else None
+    gained = [r for r in reps if r.gains]
+    notes = notes[:5]
+    # fit everything between the title block and the footer: rows shrink if they must
+    top, bottom = 0.885, 0.075
+    fixed = (0.03 + (0.045 if fr_rows else 0.0) + 0.03 * len(gained) + 0.021 * len(notes)
+             + 0.02)
+    rows_n = len(body) + 1 + (len(fr_rows[1]) + 1 if fr_rows else 0)
+    row_h = min(0.028, max(0.017, (top - bottom - fixed) / max(rows_n, 1)))
+    font = 9.0 if row_h >= 0.024 else 8.0
+    height = row_h * (len(body) + 1)
     _table(fig, (st.LEFT, top - height, st.RIGHT - st.LEFT if two else 0.6, height), header,
-           body, widths, bold)
+           body, widths, bold, font)
     y = top - height - 0.03
-    if friction is not None and friction.joints:
-        fh, fb = friction_rows(friction)
-        fig.text(st.LEFT, y, "Identified friction (LuGre, eq. 35), per joint", fontsize=10.5,
+    if fr_rows is not None:
+        fh, fb = fr_rows
+        fig.text(st.LEFT, y, "Identified friction (LuGre, eq. 35), per joint", fontsize=10,
                  fontweight="bold", va="top")
-        h = 0.03 * (len(fb) + 1)
-        _table(fig, (st.LEFT, y - 0.02 - h, st.RIGHT - st.LEFT, h), fh, fb,
-               [0.06, 0.13, 0.13, 0.13, 0.14, 0.14, 0.14, 0.13])
-        y = y - 0.05 - h
-    for r in [r for r in reps if r.gains]:
+        h = row_h * (len(fb) + 1)
+        _table(fig, (st.LEFT, y - 0.025 - h, st.RIGHT - st.LEFT, h), fh, fb,
+               [0.06, 0.13, 0.13, 0.13, 0.14, 0.14, 0.14, 0.13], font=font)
+        y = y - 0.045 - h
+    for r in gained:
         text = "   ".join(f"{s} {v}{' ' + u if u else ''}" for s, v, u in r.gains)
-        fig.text(st.LEFT, y, f"{r.label}: controller {r.controller}", fontsize=9.5,
-                 fontweight="bold", va="top")
-        fig.text(st.LEFT, y - 0.024, text, fontsize=8.5, va="top")
-        y -= 0.06
-    for i, note in enumerate(notes[:6]):
-        fig.text(st.LEFT, y - 0.022 * i, "• " + note[:170], fontsize=8.5, color="0.25",
+        fig.text(st.LEFT, y, f"{r.label} ({r.controller}):  {text}", fontsize=8.5, va="top")
+        y -= 0.03
+    for i, note in enumerate(notes):
+        fig.text(st.LEFT, y - 0.021 * i, "• " + note[:170], fontsize=8.5, color="0.25",
                  va="top")
