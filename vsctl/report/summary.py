@@ -118,6 +118,9 @@ def servo_rows(reps: list[TrialReport]) -> list[Row]:
         _text_row(reps, "|ε4| p99 after reaching, u / v", "px/s²",
                   lambda r: _pair(r, lambda s: s.eps4_p99)),
         _text_row(reps, "reaching time, seen / eq. 34", "s", _reach),
+        _row(reps, "open-loop replay: max |τ − logged τ|", "N·m",
+             lambda r: r.terms.reproduction_error if r.terms is not None else None, ".1e",
+             None),
     ]
     for i, row in enumerate(rows):  # the limits beside the maxima
         if row.name.startswith("max |τ"):
@@ -253,7 +256,7 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
         y = y - 0.045 - h
     for r in gained:
         text = "   ".join(f"{s} {v}{' ' + u if u else ''}" for s, v, u in r.gains)
-        fig.text(st.LEFT, y, f"{r.label} ({r.controller}):  {text}", fontsize=8.5, va="top")
+        fig.text(st.LEFT, y, f"{r.label} ({r.controller}):  {text}", fontsize=7.8, va="top")
         y -= 0.03
     for i, note in enumerate(notes):
         fig.text(st.LEFT, y - 0.021 * i, "• " + note[:170], fontsize=8.5, color="0.25",
