@@ -146,8 +146,9 @@ def table() -> None:
             print(row, flush=True)
 
 
-def _full_trial(g: float, seed: int, tmp: Path) -> str:
-    path = tmp / "full.mcap"
+def _full_trial(args: tuple[float, int, Path]) -> str:
+    g, seed, tmp = args
+    path = tmp / f"full-{g:.0f}-{seed}.mcap"
     simulate_to_file(load_config([FAST], [f"controller.gamma_s2=[{g},{g}]", f"sim.seed={seed}"]),
                      path, duration_s=31.0, force=True)
     v = check_sliding(read_log(path)).verdict
@@ -174,10 +175,13 @@ def validate() -> None:
                   f"{pred.gamma_star}", flush=True)
             if pred.gamma_star is None:
                 continue
-            for label, g in (("γs2*", pred.gamma_star), ("γs2*/2", pred.gamma_star / 2)):
-                for seed in (1, 2):
-                    print(f"  30 s trial, seed {seed}, at {label} = {g:.0f}: "
-                          f"{_full_trial(g, seed, tmp)}", flush=True)
+            jobs = [(label, g, seed) for label, g in (("γs2*", pred.gamma_star),
+                                                      ("γs2*/2", pred.gamma_star / 2))
+                    for seed in (1, 2)]
+            with ProcessPoolExecutor() as pool:
+                rows = pool.map(_full_trial, [(g, seed, tmp) for _, g, seed in jobs])
+                for (label, g, seed), row in zip(jobs, rows, strict=True):
+                    print(f"  30 s trial, seed {seed}, at {label} = {g:.0f}: {row}", flush=True)
 
 
 def limits() -> None:
