@@ -104,7 +104,9 @@ def test_compiled_kernels_give_the_numbers_of_their_python_source(p, v, z, h):
         assert fn(*args) == getattr(fn, "py_func", fn)(*args)
 
 
+# no deadline: the first call may compile the kernels (a cold JIT cache, as in CI)
 @given(params, velocity)
+@settings(deadline=None)
 def test_steady_state_equals_the_stribeck_curve(p, v):
     z = 0.0
     for _ in range(50):  # long steps (50 time constants each): the exact update reaches z_ss
@@ -114,12 +116,14 @@ def test_steady_state_equals_the_stribeck_curve(p, v):
 
 
 @given(params, velocity)
+@settings(deadline=None)
 def test_friction_is_odd_in_velocity(p, v):
     assert math.isclose(steady_state_friction(p, -v), -steady_state_friction(p, v),
                         rel_tol=1e-12, abs_tol=1e-15)
 
 
 @given(params, velocity, st.floats(1e-6, 1e3), st.floats(-1, 1))
+@settings(deadline=None)
 def test_z_update_stays_bounded_at_any_step(p, v, h, z0_frac):
     bound = p.fs / p.sigma0
     z = z0_frac * bound
