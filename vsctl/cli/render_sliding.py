@@ -124,5 +124,7 @@ def render_sliding(res: SlidingResult) -> str:
                      if g is not None else
                      "suggested γs2: none (no γs2 up to G_max held on the simulated rig)")
     else:
-        lines.append("prediction: not run (--no-predict)")
+        lines.append("prediction: not run (--no-predict); the estimator's error is measured on "
+                     "the prediction's simulated replica of the log, so it is not determined "
+                     "here either")
     return "\n".join(lines)
