@@ -129,3 +129,39 @@ def test_nullable_pairs_read_as_nan_and_integers_as_int64():
     assert enc is not None
     counts = column(S.TOPIC_ENCODER, "counts", [[1, -2], [3, 4]], enc["counts"], np.arange(2))
     assert counts.dtype == np.int64 and counts.shape == (2, 2)
+
+
+def test_the_fast_numeric_path_equals_the_checked_path(short_log):
+    from vsctl.logio.columns import columns, decode, numeric_columns
+
+    log = read_log(short_log)
+    fast_channels = 0
+    for topic, ch in log.channels.items():
+        fast = numeric_columns(topic, ch.raw)
+        if fast is None:
+            continue
+        fast_channels += 1
+        slow = columns(topic, decode(topic, ch.raw, ch.sequence), ch.sequence)
+        assert list(fast) == list(slow), topic
+        for key, col in slow.items():
+            assert fast[key].dtype == col.dtype and fast[key].shape == col.shape, (topic, key)
+            assert np.array_equal(fast[key], col), (topic, key)
+    assert fast_channels >= 3  # encoder, torque, truth at least
+
+
+@pytest.mark.parametrize("payloads", [
+    [b'{"t":0.5,"q":[1,2]}', b'{"t":"0.5","q":[1,2]}'],
+    [b'{"t":0.5,"q":[1,2]}', b'{"t":null,"q":[1,2]}'],
+    [b'{"t":0.5,"q":[1,2]}', b'{"q":[1,2],"t":0.5}'],
+    [b'{"t":0.5,"q":[1,2]}', b'{"t":0.5,"q":[1,2,3]}'],
+    [b'{"t":0.5,"q":[1,2]}', b'{"t":1-2,"q":[1,2]}'],
+    [b'{"t":0.5,"q":[1,2]}', b'{"tee":0.5,"q":[1,2]}'],
+])
+def test_the_fast_path_leaves_anything_unusual_to_the_checked_path(payloads):
+    from vsctl.logio.columns import numeric_columns
+
+    assert numeric_columns("/sim/truth-like", payloads) is None  # not a vsctl topic
+    kinds_topic = S.TOPIC_TRUTH
+    body = [p.replace(b"}", b',"tick":1,"qd":[0,0],"z":[0,0],"xs":[0,0]}') for p in payloads]
+    assert numeric_columns(kinds_topic, body[:1]) is not None
+    assert numeric_columns(kinds_topic, body) is None

@@ -181,3 +181,78 @@ def columns(topic: str, messages: list[dict[str, Any]],
         cols[key] = (column(topic, key, values, kind, sequence) if kind is not None
                      else _inferred(values))
     return cols
+
+
+_NUMBER_BYTES = b"0123456789+-.eE"
+_BRACKETS = b"{}[]"
+_EXACT_INT = 2.0**53
+
+
+def numeric_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | None:
+    """The fast path for a channel whose values are all numbers laid out exactly like its
+    first message (vsctl's writer: same keys in the same order, fixed-length lists): one C
+    pass checks the layout of every message at once, one ``orjson.loads`` of a flat array
+    parses every number, no Python object per message. None when the channel is not like that
+    (a string, a bool or a null anywhere, a different layout): :func:`columns` then checks it
+    message by message and names what is wrong."""
+    kinds = field_kinds(topic)
+    if not raw or kinds is None:
+        return None
+    first = raw[0]
+    try:
+        layout = loads_object(first)
+    except orjson.JSONDecodeError:
+        return None
+    widths: list[int] = []
+    for key, value in layout.items():
+        kind = kinds.get(key)
+        if type(value) in (int, float):
+            if kind is not None and (kind.items is not None or kind.kind not in (NUMBER,
+                                                                                   INTEGER)):
+                return None
+            widths.append(0)
+        elif type(value) is list and value and all(type(v) in (int, float) for v in value):
+            if kind is not None and (kind.items not in (NUMBER, INTEGER) or (
+                    kind.length is not None and kind.length != len(value))):
+                return None
+            widths.append(len(value))
+        else:
+            return None
+    if not set(kinds) <= set(layout):
+        return None
+    blob = b",".join(raw)
+    skeleton = first.translate(None, _NUMBER_BYTES)
+    if blob.translate(None, _NUMBER_BYTES) != b",".join([skeleton] * len(raw)):
+        return None  # some message differs from the first in more than its numbers
+    flat = blob
+    for key in layout:
+        flat = flat.replace(orjson.dumps(key) + b":", b"")
+    try:
+        numbers = orjson.loads(b"[" + flat.translate(None, _BRACKETS) + b"]")
+    except orjson.JSONDecodeError:
+        return None  # e.g. "1-2" is no number: the strict path names it
+    per_message = sum(max(w, 1) for w in widths)
+    if len(numbers) != per_message * len(raw):
+        return None
+    table = np.array(numbers, dtype=np.float64).reshape(len(raw), per_message)
+    cols: dict[str, NDArray[Any]] = {}
+    at = 0
+    for (key, value), width in zip(layout.items(), widths, strict=True):
+        block = table[:, at:at + max(width, 1)]
+        at += max(width, 1)
+        kind = kinds.get(key)
+        integer = (kind.items == INTEGER or kind.kind == INTEGER) if kind is not None else (
+            all(type(v) is int for v in value) if width else type(value) is int)
+        if integer:
+            if not (np.all(block == np.rint(block)) and np.all(np.abs(block) < _EXACT_INT)):
+                return None
+            block = block.astype(np.int64)
+        cols[key] = block.copy() if width else block[:, 0].copy()
+    return cols
+
+
+def loads_object(data: bytes) -> dict[str, Any]:
+    obj = orjson.loads(data)
+    if not isinstance(obj, dict):
+        raise orjson.JSONDecodeError("not an object", "", 0)
+    return obj

@@ -35,7 +35,7 @@ from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
-from vsctl.logio.columns import columns, decode
+from vsctl.logio.columns import columns, decode, numeric_columns
 from vsctl.logio.quality import ReadQuality, notice
 
 NS = 1_000_000_000
@@ -337,6 +337,10 @@ class ChannelData:
 
     @cached_property
     def columns(self) -> dict[str, NDArray[Any]]:
+        with gc_paused():
+            fast = numeric_columns(self.topic, self.raw)
+        if fast is not None:
+            return fast
         decoded = self._decoded
         with gc_paused(), self._named():
             return columns(self.topic, decoded, self.sequence)
