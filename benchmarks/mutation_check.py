@@ -124,7 +124,7 @@ MUTANTS: tuple[Mutant, ...] = (
            ("tests/models/test_camera_sensors.py", *TRIALS)),
     Mutant("pd-init-damping-sign", "vsctl/control/sosm.py",
            "params.pd_kv[j] * (qd_ref - qd[j])", "params.pd_kv[j] * (qd[j] - qd_ref)",
-           (*TRIALS,)),
+           (*CONTROL, *TRIALS)),
     Mutant("ssd-grows", "vsctl/control/sosm.py",
            "ssd = (state.ss0[0] * math.exp(-params.kappa_s[0] * tt),",
            "ssd = (state.ss0[0] * math.exp(params.kappa_s[0] * tt),", CONTROL),

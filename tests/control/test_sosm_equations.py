@@ -447,3 +447,34 @@ def test_theorem_1_has_no_friction_block_and_theorem_2_adds_four_parameters() ->
     assert len(sosm.initial_state(p1).theta) == 3
     assert len(sosm.initial_state(p2).theta) == 3 + 4
     assert all(v == 0.0 for v in sosm.initial_state(p2).theta)  # 100 % uncertainty, §IX
+
+
+@given(s=st.floats(0.0, 1.3), q=st.tuples(st.floats(-1.0, 1.0), st.floats(0.3, 2.0)),
+       qd=pair(-2.0, 2.0), q0=st.tuples(st.floats(-1.0, 1.0), st.floats(0.3, 2.0)))
+@TICK
+def test_the_pd_initialisation_follows_a_minimum_jerk_path_to_the_circle_start(
+        s: float, q: tuple[float, float], qd: tuple[float, float], q0: tuple[float, float]
+) -> None:
+    """§IX: a PD brings the arm to the start; τ = Kp(q_ref − q) + Kv(q̇_ref − q̇) on the
+    minimum-jerk path q0 → q_start over pd_ramp_fraction·pd_init_s, q_start the elbow-up
+    inverse kinematics of the circle's start with the estimated link lengths."""
+    config, params = SETUPS["shipped"]
+    c, traj, est = config.controller, config.trajectory, config.estimates
+    ramp = c.pd_ramp_fraction * traj.pd_init_s
+    t = min(s * ramp, traj.pd_init_s - 1e-3)
+    state = sosm.initial_state(params)._replace(q_init=q0)
+    out, new = sosm.step(params, state, t, q, qd, None)
+    assert out.mode == "pd-init" and new.theta == state.theta
+    # elbow-up inverse kinematics of (cx + r, cy)
+    x, y = traj.center[0] + traj.radius, traj.center[1]
+    l1, l2 = est.l
+    q2 = math.acos((x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2))
+    q1 = math.atan2(y, x) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
+    span = np.array([q1, q2]) - np.array(q0)
+    u = t / ramp
+    blend = 10 * u**3 - 15 * u**4 + 6 * u**5 if u < 1 else 1.0
+    rate = 30 * u**2 * (1 - u) ** 2 / ramp if u < 1 else 0.0
+    q_ref, qd_ref = np.array(q0) + span * blend, span * rate
+    expected = (np.array(c.pd_kp) * (q_ref - np.array(q)) + np.array(c.pd_kv) *
+                (qd_ref - np.array(qd)))
+    close(out.tau, expected)
