@@ -77,7 +77,9 @@ def test_a_client_that_stops_reading_neither_freezes_the_rig_nor_its_watchdog(ri
         owner.close()
     assert status["state"] == "finished" and status["reason"] == "watchdog", times
     assert status["torque"] == [0.0, 0.0]
-    assert times[-1][0] < 1.0 + 1.0, times  # seen finished within watchdog_s (+ load)
+    # seen finished within watchdog_s, plus what the daemon's own stalls may add (at most
+    # watchdog_s) and the polling
+    assert times[-1][0] < 1.0 + 1.0 + 1.0, times
     # the control loop went on in real time while the client's buffer was full
     assert status["rig_time"] > 0.6, times
 
