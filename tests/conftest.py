@@ -12,6 +12,16 @@ from vsctl.sim.trial import simulate_to_file
 SHORT = ["trajectory.pd_init_s=0.5"]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def _warm_jit_cache() -> None:
+    """Compile (or load from the JIT cache) the numba kernels once, before any test: with a cold
+    cache, as in CI's fresh clone, compiling inside a timed test or a rig subprocess with a
+    watchdog would count against it."""
+    from vsctl.jit import warm_up
+
+    warm_up()
+
+
 @pytest.fixture(scope="session")
 def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A 3 s simulated visual-servo trial with the reference rig."""

@@ -49,3 +49,39 @@ JIT_DISABLED: bool = bool(_config.DISABLE_JIT)
 def kernel(fn: F) -> F:
     """Compile ``fn`` with numba (nopython, cached); the function itself when the JIT is off."""
     return cast(F, numba.njit(cache=True)(fn))
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels the commands use, for the argument types
+    they use: once after installing, or before timed work (the test session does it first)."""
+    import numpy as np
+
+    from vsctl.config import load_config
+    from vsctl.models.arm import arm_params_from_config
+    from vsctl.models.lugre import (
+        friction_force,
+        lugre_params_from_config,
+        steady_friction_array,
+        steady_state_friction,
+        step_z,
+        stribeck_array,
+        stribeck_g,
+    )
+    from vsctl.sim.plant import Plant, PlantState, substeps
+    from vsctl.velocity.offline import kalman_rts
+    from vsctl.velocity.rig import rig_filter, rig_velocity
+
+    config = load_config()
+    plant = Plant(arm_params_from_config(config.robot), lugre_params_from_config(config.friction))
+    p = plant.friction[0]
+    substeps(plant, PlantState((0.0, 1.0), (0.1, 0.0), (0.0, 0.0)), (0.1, 0.0), 1e-4, 2)
+    for v in (0.1, 0.0):
+        stribeck_g(p, v)
+        friction_force(p, 0.0, v)
+        step_z(p, 0.0, v, 1e-4)
+        steady_state_friction(p, v)
+    stribeck_array(p.fc, p.fs, p.vs, np.zeros(2))
+    steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, np.zeros(2))
+    q = np.cumsum(np.full((8, 2), 1e-3), axis=0)
+    rig_velocity(rig_filter(2, 20.0, 1000.0), q)
+    kalman_rts(q, 1000.0)

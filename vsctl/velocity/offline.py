@@ -20,7 +20,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from vsctl.errors import AnalysisError
 from vsctl.jit import kernel
@@ -60,6 +59,8 @@ def _check(q: Array, need: int, what: str) -> Array:
 
 def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams()) -> Array:
     """Central difference + zero-phase Butterworth (forward–backward)."""
+    from scipy import signal  # ~0.5 s to import: only where a scipy filter is used
+
     b, a = signal.butter(params.order, params.cutoff_hz, fs=fs)
     pad = 3 * max(len(a), len(b))
     q = _check(q, max(pad + 1, 3), "zero-phase velocity")
@@ -69,6 +70,8 @@ def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams())
 
 def savgol(q: Array, fs: float, params: SavgolParams = SavgolParams()) -> Array:
     """Savitzky–Golay differentiator of position (window centred on each tick)."""
+    from scipy import signal
+
     window = round(params.window_s * fs) | 1
     q = _check(q, window, "Savitzky–Golay velocity")
     return np.asarray(signal.savgol_filter(q, window, params.polyorder, deriv=1,
