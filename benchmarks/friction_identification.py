@@ -1,33 +1,52 @@
-"""Friction identification on simulated sweeps with random LuGre parameters.
+"""Friction identification on simulated rigs with random LuGre parameters: errors and calibration.
 
-Draws N parameter sets (default 20) per joint from ranges around the published sets of
-facts.md scaled to this rig, simulates a friction-sweep and a presliding experiment with the
-rig's noise (encoder quantisation, cogging, torque noise, the PD sweep controller), identifies,
-and prints error statistics per parameter (median and worst |relative error|), and for σ0 how
-often it was identified and whether every reported bound was correct.
+Draws N rigs (default 20) with LuGre parameters per joint over the plausible range (facts.md's
+published sets scaled to this rig, passive σ1), simulates on each a friction-sweep and a
+presliding experiment with the rig's disturbances (encoder quantisation, cogging, torque noise,
+the PD sweep controller that stick-slips at the slowest plateaus), identifies, and prints per
+parameter:
 
-    .venv/bin/python benchmarks/friction_identification.py [N] [SEED]
+- for values reported ``identified``: the coverage of the ±2σ interval (share of cases with the
+  truth inside value ± 2·stderr; goal ≥ 90 %), the share within ±3σ, and the median and worst
+  relative error;
+- for values reported as a ``bound``: how many and the share that hold (goal 100 %), and how
+  tight they are (median of |bound/truth − 1|);
+- how many were not determined.
+
+    .venv/bin/python benchmarks/friction_identification.py [N] [SEED] [--logs DIR]
+
+``--logs DIR`` keeps the simulated logs there and reuses them on the next run with the same
+N and SEED (the simulation is most of the time; re-identifying 20 rigs takes ~2 min).
+``tests/test_identify_friction.py`` runs the same harness on seeds this script does not use.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import math
-import sys
 import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from vsctl.analysis.friction import identify
+from vsctl.analysis.friction import FrictionResult, identify
 from vsctl.config import load_config
 from vsctl.errors import VsctlError
 from vsctl.logio import read_log
 from vsctl.sim.trial import simulate_to_file
 
 DELTA = 2 * math.pi / 8192
+PARAMS = ("fc", "fs", "vs", "sigma2", "sigma0", "sigma1")
 
 
 def draw(rng: np.random.Generator) -> dict[str, list[float]]:
+    """One rig's LuGre parameters for joints 1 and 2: Fc 0.15–0.5 / 0.06–0.25 N·m, Fs/Fc
+    1.15–1.6, vs 0.03–0.1 rad/s, σ2 0.05–0.5 / 0.02–0.2 N·m·s/rad, σ0 for a pre-sliding span
+    Fs/σ0 of 2–12 encoder counts, σ1 half the passivity limit σ2·Fc/(Fs − Fc)."""
     fc = [rng.uniform(0.15, 0.5), rng.uniform(0.06, 0.25)]
     ratio = [rng.uniform(1.15, 1.6) for _ in range(2)]
     fs = [fc[j] * ratio[j] for j in range(2)]
@@ -39,51 +58,135 @@ def draw(rng: np.random.Generator) -> dict[str, list[float]]:
     return {"fc": fc, "fs": fs, "vs": vs, "sigma2": s2, "sigma0": s0, "sigma1": s1}
 
 
+def simulate_case(truth: dict[str, list[float]], seed: int, folder: Path,
+                  extra: Sequence[str] = (), sweep_s: float | None = None) -> list[Path]:
+    """A friction sweep and a presliding experiment on the rig ``truth``; reuses logs already
+    in ``folder`` that were made from the same parameters."""
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp = folder / "truth.json"
+    paths = [folder / "sweep.mcap", folder / "presliding.mcap"]
+    key = {"truth": truth, "seed": seed, "extra": list(extra), "sweep_s": sweep_s}
+    if stamp.exists() and json.loads(stamp.read_text()) == key and all(
+            p.exists() for p in paths):
+        return paths
+    overrides = [f"friction.{k}={v}" for k, v in truth.items()] + [f"sim.seed={seed}",
+                                                                   *extra]
+    cfg = load_config(overrides=overrides)
+    simulate_to_file(cfg, paths[0], experiment="friction-sweep", force=True, duration_s=sweep_s)
+    simulate_to_file(cfg, paths[1], experiment="presliding", force=True)
+    stamp.write_text(json.dumps(key))
+    return paths
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """One parameter of one joint of one rig, as reported, against the truth."""
+
+    case: int
+    joint: int
+    param: str
+    status: str
+    value: float | None
+    stderr: float | None
+    side: str | None
+    truth: float
+
+    @property
+    def z(self) -> float:
+        """(value − truth)/stderr for an identified value."""
+        assert self.value is not None and self.stderr is not None
+        return (self.value - self.truth) / self.stderr if self.stderr > 0 else math.inf
+
+    @property
+    def rel(self) -> float:
+        assert self.value is not None
+        return abs(self.value / self.truth - 1.0)
+
+    @property
+    def holds(self) -> bool:
+        """A bound on the side it names."""
+        assert self.value is not None
+        return self.value <= self.truth if self.side == "lower" else self.value >= self.truth
+
+
+def score(case: int, result: FrictionResult, truth: dict[str, list[float]]) -> list[Outcome]:
+    out = []
+    for j in result.joints:
+        for key in PARAMS:
+            e = j.params[key]
+            out.append(Outcome(case, j.joint, key, e.status, e.value, e.stderr, e.side,
+                               truth[key][j.joint - 1]))
+    return out
+
+
+def summary(outcomes: list[Outcome]) -> str:
+    head = (f"{'parameter':<9} {'identified':>10} {'±2σ cover':>10} {'±3σ':>6} "
+            f"{'median err':>10} {'worst err':>10} {'bounds':>7} {'hold':>6} "
+            f"{'bound gap':>9} {'not det.':>8}")
+    lines = [head]
+    for key in PARAMS:
+        rows = [o for o in outcomes if o.param == key]
+        ident = [o for o in rows if o.status == "identified"]
+        bounds = [o for o in rows if o.status == "bound"]
+        nd = sum(o.status == "not determined" for o in rows)
+        if ident:
+            z = np.array([abs(o.z) for o in ident])
+            errs = np.array([o.rel for o in ident])
+            part = (f"{len(ident):>10} {100 * np.mean(z <= 2):9.0f}% {100 * np.mean(z <= 3):5.0f}% "
+                    f"{100 * np.median(errs):9.2f}% {100 * np.max(errs):9.2f}%")
+        else:
+            part = f"{0:>10} {'—':>10} {'—':>6} {'—':>10} {'—':>10}"
+        if bounds:
+            gap = np.median([o.rel for o in bounds])
+            bpart = (f"{len(bounds):>7} {100 * np.mean([o.holds for o in bounds]):5.0f}% "
+                     f"{100 * gap:8.1f}%")
+        else:
+            bpart = f"{0:>7} {'—':>6} {'—':>9}"
+        lines.append(f"{key:<9} {part} {bpart} {nd:>8}")
+    return "\n".join(lines)
+
+
+def misses(outcomes: list[Outcome]) -> list[str]:
+    """Identified values outside ±3σ and bounds that do not hold, one line each."""
+    out = []
+    for o in outcomes:
+        if o.status == "identified" and abs(o.z) > 3:
+            out.append(f"case {o.case} joint {o.joint} {o.param}: {o.value:.5g} ± "
+                       f"{o.stderr:.2g}, truth {o.truth:.5g} (z = {o.z:+.1f})")
+        elif o.status == "bound" and not o.holds:
+            out.append(f"case {o.case} joint {o.joint} {o.param}: {o.side} bound "
+                       f"{o.value:.5g}, truth {o.truth:.5g}")
+    return out
+
+
 def main() -> None:
-    n = int(sys.argv[1]) if len(sys.argv) > 1 else 20
-    rng = np.random.default_rng(int(sys.argv[2]) if len(sys.argv) > 2 else 7)
-    errors: dict[str, list[float]] = {k: [] for k in ("fc", "fs", "vs", "sigma2", "sigma0")}
-    s0_identified = s0_bounds = s0_bad_bounds = failures = 0
-    s0_small_identified = 0  # identified although the true pre-sliding is < 5 counts
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("n", nargs="?", type=int, default=20)
+    ap.add_argument("seed", nargs="?", type=int, default=7)
+    ap.add_argument("--logs", type=Path, help="keep (and reuse) the simulated logs here")
+    args = ap.parse_args()
+    rng = np.random.default_rng(args.seed)
+    outcomes: list[Outcome] = []
+    failures = 0
+    start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
-        for case in range(n):
+        root = args.logs if args.logs is not None else Path(tmp)
+        for case in range(args.n):
             truth = draw(rng)
-            overrides = [f"friction.{k}={v}" for k, v in truth.items()]
-            overrides.append(f"sim.seed={case}")
             try:
-                cfg = load_config(overrides=overrides)
-                sweep, pre = Path(tmp) / "s.mcap", Path(tmp) / "p.mcap"
-                simulate_to_file(cfg, sweep, experiment="friction-sweep", force=True)
-                simulate_to_file(cfg, pre, experiment="presliding", force=True)
-                result = identify([read_log(sweep), read_log(pre)])
+                paths = simulate_case(truth, case, root / f"seed{args.seed}-case{case:02d}")
+                result = identify([read_log(p) for p in paths])
             except VsctlError as err:
                 failures += 1
                 print(f"case {case}: failed: {err}", flush=True)
                 continue
-            for j in result.joints:
-                i = j.joint - 1
-                for key in ("fc", "fs", "vs", "sigma2"):
-                    errors[key].append(abs(j.params[key].value / truth[key][i] - 1))
-                s0 = j.params["sigma0"]
-                true_counts = truth["fs"][i] / truth["sigma0"][i] / DELTA
-                if s0.status == "identified" and true_counts >= 5:
-                    s0_identified += 1
-                    errors["sigma0"].append(abs(s0.value / truth["sigma0"][i] - 1))
-                elif s0.status == "identified":
-                    s0_small_identified += 1
-                elif s0.status == "bound":
-                    s0_bounds += 1
-                    s0_bad_bounds += int(s0.value > truth["sigma0"][i])
-            print(f"case {case}: done", flush=True)
-    print(f"\n{n} cases x 2 joints ({failures} failed)")
-    print(f"{'parameter':<10} {'median |err|':>12} {'worst |err|':>12} {'cases':>6}")
-    for key, errs in errors.items():
-        if errs:
-            print(f"{key:<10} {100 * np.median(errs):11.2f}% {100 * np.max(errs):11.2f}% "
-                  f"{len(errs):6d}")
-    print(f"σ0: identified {s0_identified} with ≥ 5 counts of true pre-sliding (errors above), "
-          f"{s0_small_identified} identified with < 5, bound {s0_bounds} "
-          f"(bounds above the truth: {s0_bad_bounds})")
+            outcomes += score(case, result, truth)
+            print(f"case {case}: done ({time.perf_counter() - start:.0f} s)", flush=True)
+    print(f"\n{args.n} rigs × 2 joints, seed {args.seed} ({failures} failed), "
+          f"{time.perf_counter() - start:.0f} s")
+    print(summary(outcomes))
+    for line in misses(outcomes):
+        print("  miss:", line)
 
 
 if __name__ == "__main__":

@@ -1,15 +1,22 @@
 """``vsctl identify-friction`` on simulated experiments, other controllers, and bad input."""
 
 
+import math
+import re
+import tomllib
+from pathlib import Path
+
 import orjson
 import pytest
 
 from tests.helpers import run
 from vsctl.analysis.friction import (
     Estimate,
+    FrictionResult,
     JointFit,
     configured_inertia,
     fit_sigma0,
+    friction_fragment,
     identify,
     joint_data,
 )
@@ -39,7 +46,7 @@ def test_identifies_the_static_map_and_sigma0(sweep_log, presliding_log, tmp_pat
         assert j["vs"]["status"] == "identified" and rel(j["vs"]["value"], TRUTH.vs[i]) < 0.15
         assert j["sigma0"]["status"] == "identified"
         assert rel(j["sigma0"]["value"], TRUTH.sigma0[i]) < 0.2
-        assert j["sigma1"]["status"] == "assumed"
+        assert j["sigma1"]["status"] == "not determined" and j["sigma1"]["value"] is None
         assert j["plateaus_rejected"] > 0  # the slowest plateaus stick-slip
     # the fragment is accepted by -c on top of the reference rig
     cfg = load_config([out])
@@ -66,8 +73,8 @@ def test_too_little_presliding_gives_a_bound(sweep_log, tmp_path):
                      experiment="presliding")
     result = identify([read_log(sweep_log), read_log(path)], joints=(1,))
     s0 = result.joints[0].params["sigma0"]
-    assert s0.status == "bound"
-    assert s0.value < TRUTH.sigma0[1]  # a correct lower bound
+    assert s0.status == "bound" and s0.side == "lower"
+    assert s0.value is not None and s0.value < TRUTH.sigma0[1]  # a correct lower bound
     assert any("σ0 not identified" in w for w in result.joints[0].warnings)
 
 
@@ -122,10 +129,105 @@ def test_sigma0_from_a_ringing_presliding_response(tmp_path):
     log = read_log(path)
     d = joint_data(log)
     fit = JointFit(1)
-    for k in ("fc", "fs", "vs", "sigma2"):
-        fit.params[k] = Estimate(light[k], None, "identified")
     ramps = [(float(r["t_start"]), float(r["t_end"])) for r in log.experiment_params["ramps"]
              if r["joint"] == 1]
-    fit_sigma0(d, 0, fit, ramps, configured_inertia(log, 0))
+    static = (light["fc"], light["fs"], light["vs"], light["sigma2"])
+    fit_sigma0(d, 0, fit, ramps, static, configured_inertia(log, 0))
     s0 = fit.params["sigma0"]
-    assert s0.status == "identified" and rel(s0.value, light["sigma0"]) < 0.1
+    assert s0.status == "identified" and s0.value is not None
+    assert rel(s0.value, light["sigma0"]) < 0.1
+
+
+EXAMPLE = Path(__file__).parent.parent / "firmware_logs" / "sim-friction-sweep.mcap"
+
+
+@pytest.fixture(scope="module")
+def example_toml(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
+    """The fragment identify-friction writes from the shipped example sweep (too short for
+    Fs), and the result as JSON."""
+    out = tmp_path_factory.mktemp("example") / "friction.toml"
+    log = read_log(EXAMPLE)
+    result = identify([log])
+    out.write_text(friction_fragment(result, log, [str(EXAMPLE)]))
+    return out, orjson.loads(orjson.dumps(result.as_dict()))
+
+
+def test_on_the_example_sweep_every_bound_is_on_the_right_side_of_the_truth(example_toml):
+    """The example's true Fs = 0.5 / 0.22 N·m: the sweep is too short to identify it, so Fs is
+    a lower bound below the truth, vs and σ0 are not determined, and no value is NaN."""
+    _, doc = example_toml
+    for j in doc["joints"]:
+        i = j["joint"] - 1
+        fs = j["fs"]
+        assert fs["status"] == "bound" and fs["side"] == "lower"
+        assert 0 < fs["value"] <= TRUTH.fs[i]
+        assert j["vs"] == {"value": None, "stderr": None, "status": "not determined",
+                           "note": j["vs"]["note"]}
+        for key in ("fc", "fs", "vs", "sigma0", "sigma1", "sigma2"):
+            e = j[key]
+            assert e["value"] is None or math.isfinite(e["value"])
+            if e["status"] == "identified":
+                assert e["stderr"] < e["value"]
+                assert abs(e["value"] - getattr(TRUTH, key)[i]) < 3 * e["stderr"]
+            if e["status"] == "bound":
+                assert (e["value"] <= getattr(TRUTH, key)[i]) == (e["side"] == "lower")
+
+
+def test_the_example_fragment_writes_only_identified_values_and_runs_in_simulate(
+        example_toml, tmp_path, capsys):
+    out, _ = example_toml
+    table = tomllib.loads(out.read_text())["friction"]
+    assert set(table) == {"fc", "sigma2"}  # identified; the rest is left to the rig
+    text = out.read_text()
+    assert "fs_min" in text and not re.search(r"\bnan\b", text, re.IGNORECASE)
+    cfg = load_config([out])
+    assert cfg.friction.fs == TRUTH.fs  # the rig's own
+    code, _, err = run(["simulate", "-c", str(out), "--experiment", "pd-hold",
+                        "--duration", "0.2", "-o", str(tmp_path / "s.mcap")], capsys)
+    assert code == 0, err
+
+
+def test_fill_assumed_chooses_a_passive_sigma1_and_says_where_from(tmp_path, capsys):
+    out = tmp_path / "filled.toml"
+    code, text, err = run(["identify-friction", str(EXAMPLE), "--joint", "2", "--json",
+                           "--fill-assumed", "-o", str(out)], capsys)
+    assert code == 0, err
+    j = orjson.loads(text)["joints"][0]
+    assert all(j[k]["status"] in ("identified", "assumed") for k in
+               ("fc", "fs", "vs", "sigma0", "sigma1", "sigma2"))
+    assert "passivity limit" in j["sigma1"]["note"]
+    assert "configuration" in j["fs"]["note"] and "≥" in j["fs"]["note"]
+    s1, s2, fc, fs = (j[k]["value"] for k in ("sigma1", "sigma2", "fc", "fs"))
+    assert s2 > s1 * (fs - fc) / fc * 1.9  # half the limit: a margin of 2
+    cfg = load_config([out])
+    assert cfg.friction.sigma1[1] == pytest.approx(s1)
+
+
+def _fit(**values: float) -> JointFit:
+    fit = JointFit(1)
+    for k, v in values.items():
+        fit.params[k] = Estimate(v, 0.01 * v, "identified")
+    return fit
+
+
+def test_a_non_passive_set_is_refused_unless_allowed(example_toml):
+    log = read_log(EXAMPLE)
+    values = {"fc": 0.35, "fs": 0.5, "vs": 0.05, "sigma0": 100.0, "sigma2": 0.3}
+    non_passive = FrictionResult([_fit(**values, sigma1=1.0)])  # limit σ2·Fc/(Fs−Fc) = 0.7
+    with pytest.raises(AnalysisError, match=r"not passive.*--allow-nonpassive"):
+        friction_fragment(non_passive, log, ["x"])
+    text = friction_fragment(non_passive, log, ["x"], allow_nonpassive=True)
+    assert tomllib.loads(text)["friction"]["sigma1"] == [1.0, 0.15]
+    passive = FrictionResult([_fit(**values, sigma1=0.6)])
+    assert "sigma1 = [0.6, 0.15]" in friction_fragment(passive, log, ["x"])
+
+
+def test_a_fragment_that_would_break_the_configuration_is_refused():
+    """An identified Fc above the configured Fs with Fs left to the rig: Fs < Fc is no
+    configuration, so the fragment is refused rather than written."""
+    log = read_log(EXAMPLE)
+    fit = _fit(fc=0.6)
+    for k in ("fs", "vs", "sigma0", "sigma1", "sigma2"):
+        fit.params[k] = Estimate(None, None, "not determined", note="test")
+    with pytest.raises(AnalysisError, match="not a valid configuration"):
+        friction_fragment(FrictionResult([fit]), log, ["x"])

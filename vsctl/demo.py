@@ -15,8 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from vsctl import progress
-from vsctl.analysis.friction import identify
-from vsctl.analysis.friction_toml import friction_fragment
+from vsctl.analysis.friction import Estimate, friction_fragment, identify
 from vsctl.analysis.sliding import check_sliding
 from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.config.load import load_config
@@ -133,11 +132,10 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
         p = j.params
         truth = config.friction
         i = j.joint - 1
-        echo(f"  identified joint {j.joint} friction: Fc {p['fc'].value:.3f} (true "
-             f"{truth.fc[i]:g}), Fs {p['fs'].value:.3f} ({truth.fs[i]:g}), vs "
-             f"{p['vs'].value:.3f} ({truth.vs[i]:g}), σ2 {p['sigma2'].value:.3f} "
-             f"({truth.sigma2[i]:g}), σ0 {p['sigma0'].value:.0f} ({truth.sigma0[i]:g}) "
-             f"[{p['sigma0'].status}]")
+        echo(f"  identified joint {j.joint} friction: Fc {_est(p['fc'], '.3f')} (true "
+             f"{truth.fc[i]:g}), Fs {_est(p['fs'], '.3f')} ({truth.fs[i]:g}), vs "
+             f"{_est(p['vs'], '.3f')} ({truth.vs[i]:g}), σ2 {_est(p['sigma2'], '.3f')} "
+             f"({truth.sigma2[i]:g}), σ0 {_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:g})")
     phase()
     pdf = folder / "report.pdf"
     # the report shows what was computed above (sliding check, friction) without recomputing
@@ -153,3 +151,12 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
          f"vsctl info {folder}/circle-sosm.mcap")
     return results
+
+
+def _est(e: Estimate, spec: str) -> str:
+    """A friction estimate as the demo prints it: the value, its status unless identified."""
+    if e.value is None:
+        return e.status
+    text = format(e.value, spec)
+    side = f", {e.side}" if e.side else ""
+    return text if e.status == "identified" else f"{text} [{e.status}{side}]"

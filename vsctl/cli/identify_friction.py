@@ -27,17 +27,22 @@ from vsctl.errors import ConfigError
               default="both", show_default=True, help="Fit one direction of motion only.")
 @output_option("Write a [friction] TOML fragment that -c accepts.", stream=True,
                suffixes=(".toml",))
+@click.option("--fill-assumed", is_flag=True,
+              help="Give parameters the data leave open assumed values (σ1 inside the "
+              "passivity region, the rest from the log's configuration), marked as such.")
+@click.option("--allow-nonpassive", is_flag=True,
+              help="Write the fragment even if its LuGre set is not passive.")
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
 @progress_options
 def identify_friction(logs: tuple[Path, ...], config_files: tuple[Path, ...],
                       overrides: tuple[str, ...], joint: int | None, direction: str,
-                      output: Path | None, force: bool, as_json: bool) -> None:
+                      output: Path | None, fill_assumed: bool, allow_nonpassive: bool,
+                      force: bool, as_json: bool) -> None:
     """Identify LuGre friction parameters from friction-sweep and presliding logs (or any
     log with encoder and torque channels); -c/--set change the logs' configuration."""
     from vsctl import progress
-    from vsctl.analysis.friction import identify
-    from vsctl.analysis.friction_toml import friction_fragment
+    from vsctl.analysis.friction import friction_fragment, identify
     from vsctl.logio import schemas as S
     from vsctl.logio.reader import read_log
     from vsctl.outputs import atomic_output, check_output
@@ -50,9 +55,10 @@ def identify_friction(logs: tuple[Path, ...], config_files: tuple[Path, ...],
     trials = [with_config(read_log(p, topics=topics), config_files, overrides)
               for p in progress.tracked(logs, "reading", len(logs), "log")]
     joints = (joint - 1,) if joint else (0, 1)
-    result = identify(trials, joints, direction)
+    result = identify(trials, joints, direction, fill_assumed)
     if output is not None:
-        text = friction_fragment(result, trials[0], [str(p) for p in logs])
+        text = friction_fragment(result, trials[0], [str(p) for p in logs],
+                                 allow_nonpassive)
         if is_stdout(output):
             sys.stdout.write(text)
             return

@@ -162,6 +162,15 @@ def render_friction(r: FrictionResult) -> str:
                      f"{d['plateaus_rejected']} rejected")
         for key in ("fc", "fs", "vs", "sigma2", "sigma0", "sigma1"):
             e = d[key]
+            if e["value"] is None:
+                lines.append(f"  {names[key]:<3} {'—':>10} {'':<10} {units[key]:<10} "
+                             f"{e['status']}")
+                continue
+            if e["status"] == "bound":
+                sign = "≥" if e.get("side") == "lower" else "≤"
+                lines.append(f"  {names[key]:<3} {sign} {e['value']:<8.4g} {'':<10} "
+                             f"{units[key]:<10} bound ({e.get('side')})")
+                continue
             err = f"± {e['stderr']:.2g}" if e["stderr"] is not None else ""
             lines.append(f"  {names[key]:<3} {e['value']:>10.4g} {err:<10} {units[key]:<10} "
                          f"{e['status']}")

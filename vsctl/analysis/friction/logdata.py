@@ -1,0 +1,93 @@
+"""A log's encoder and torque as the arrays friction identification works on."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.errors import LogError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog
+from vsctl.velocity import offline
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class JointData:
+    t: Array  # (T,) s
+    q: Array  # (T, 2) rad, from counts
+    v: Array  # (T, 2) rad/s, offline zero-phase velocity
+    tau: Array  # (T, 2) N·m, sent
+    saturated: NDArray[np.bool_]  # (T, 2)
+    delta: float  # rad per encoder count
+    fs: float  # control rate, Hz
+    source: str
+    log: TrialLog
+
+    @cached_property
+    def v_avg(self) -> Array:
+        """The offline velocity's 0.1 s moving average (T, 2): steady enough to tell a plateau
+        and a reversal from quantisation dither."""
+        n = max(3, int(0.1 * self.fs))
+        kernel = np.ones(n) / n
+        return np.column_stack([np.convolve(self.v[:, j], kernel, mode="same")
+                                for j in range(self.v.shape[1])])
+
+
+def joint_data(log: TrialLog) -> JointData:
+    enc = log.channel(S.TOPIC_ENCODER, "friction identification")
+    tq = log.channel(S.TOPIC_TORQUE, "friction identification")
+    table = log.rig_config_table
+    try:
+        cpr = int(table["encoder"]["cpr"])
+        fs = float(table["rates"]["control_hz"])
+        tau_max = np.asarray(table["robot"]["tau_max"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        raise LogError(f"{log.path}: rig_config lacks encoder.cpr, rates.control_hz or "
+                       "robot.tau_max, which friction identification needs") from None
+    if len(enc) != len(tq):
+        raise LogError(f"{log.path}: /rig/encoder ({len(enc)}) and /rig/torque ({len(tq)}) "
+                       "have different sample counts")
+    counts = np.asarray(enc["counts"], dtype=np.float64)
+    tau = np.asarray(tq["tau"], dtype=np.float64)
+    demand = np.asarray(tq["tau_demand"], dtype=np.float64)
+    if not (np.isfinite(counts).all() and np.isfinite(tau).all()):
+        raise LogError(f"{log.path}: NaN samples in /rig/encoder or /rig/torque")
+    delta = 2 * math.pi / cpr
+    q = counts * delta
+    v = offline.zero_phase(q, fs)
+    return JointData(np.asarray(enc["t"], dtype=np.float64), q, v, tau,
+                     np.abs(demand) >= tau_max * (1 - 1e-9), delta, fs, str(log.path), log)
+
+
+def listed_plateaus(log: TrialLog) -> list[tuple[int, float, float]] | None:
+    """(joint 0-based, t_start, t_end) of the plateaus in the log's experiment_params."""
+    raw = log.experiment_params.get("plateaus")
+    if not isinstance(raw, list):
+        return None
+    out = []
+    for p in raw:
+        try:
+            out.append((int(p["joint"]) - 1, float(p["t_start"]), float(p["t_end"])))
+        except (KeyError, TypeError, ValueError):
+            raise LogError(f"{log.path}: experiment_params.plateaus entries need joint, "
+                           "t_start and t_end") from None
+    return out
+
+
+def listed_ramps(log: TrialLog, joint: int) -> list[tuple[float, float]] | None:
+    """(t_start, t_end) of the pre-sliding ramps of ``joint`` (0-based) listed in the log."""
+    raw = log.experiment_params.get("ramps")
+    if not isinstance(raw, list):
+        return None
+    try:
+        return [(float(x["t_start"]), float(x["t_end"])) for x in raw
+                if int(x.get("joint", 0)) == joint + 1]
+    except (KeyError, TypeError, ValueError):
+        raise LogError(f"{log.path}: experiment_params.ramps entries need joint, t_start "
+                       "and t_end") from None

@@ -1,0 +1,188 @@
+"""σ0 from pre-sliding torque ramps: an output-error fit of the encoder angle.
+
+A first estimate comes from the quasi-static model (:func:`presliding_displacement`,
+x = x0 + X(τ)/σ0, linear least squares). Then :func:`.joint_sim.simulate_joint` — one joint with
+the inertia J, LuGre with the static map just fitted, driven by the logged torque from the
+bristle deflection the holding torque left — predicts the angle, and σ0 (with σ1, and J when the
+log has no robot model, as nuisance parameters) minimises its error: the pre-sliding spring
+rings against the inertia (lightly damped: passivity keeps σ1 small) where the torque changes
+fast — at the release from the holding PD above all — which the quasi-static model misreads as
+a softer spring. Identified only when the pre-sliding spans enough counts and the model follows
+the angle; otherwise the lower bound the data guarantee.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import optimize
+
+from vsctl.analysis.friction.joint_sim import simulate_joint
+from vsctl.analysis.friction.logdata import Array, JointData
+from vsctl.analysis.friction.result import (
+    BOUND,
+    IDENTIFIED,
+    Estimate,
+    JointFit,
+    not_determined,
+)
+from vsctl.analysis.friction.uncertainty import correlation_length, covariance, stderrs
+from vsctl.errors import AnalysisError
+from vsctl.models.lugre import LugreParams
+
+MIN_PRESLIDING_COUNTS = 5
+# residual RMS of the pre-sliding fit beyond which the joint did not stay in pre-sliding
+# (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
+MAX_PRESLIDING_MISFIT = 1.5
+StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
+
+
+def presliding_displacement(tau: Array, fs_nm: float) -> Array:
+    """Quasi-static LuGre pre-sliding: the displacement times σ0 produced by a torque history.
+
+    Stuck and slow, F ≈ σ0 z = τ, and ż = ẋ(1 − sign(ẋ)·σ0 z / Fs) (g(v) → Fs at v → 0), so
+    dx = dτ / (σ0 (1 − sign(dτ)·τ/Fs)): σ0·x is a function of the torque alone — the loading
+    branch −Fs·ln(1 − τ/Fs), the unloading branch Fs·ln(1 + τ/Fs), and the creep between them.
+    """
+    dtau = np.diff(tau, prepend=tau[0])
+    ratio = np.clip(np.sign(dtau) * tau / fs_nm, -0.999, 0.999)
+    return np.asarray(np.cumsum(dtau / (1.0 - ratio)))
+
+
+def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float, float]],
+               static: StaticMap, inertia: float | None = None) -> None:
+    """σ0 by an output-error fit of the encoder angle on the pre-sliding ramps (``static``:
+    the fitted Fc, Fs, vs, σ2, used as they are whatever their status), or the lower bound the
+    data guarantee when the motion spans too few counts or does not follow the model. Fills
+    ``fit.params["sigma0"]``."""
+    windows = [np.nonzero((d.t >= t0) & (d.t < t1))[0] for t0, t1 in ramps]
+    windows = [w for w in windows if len(w) > 100]
+    if not windows:
+        fit.params["sigma0"] = not_determined("no pre-sliding data (record a presliding "
+                                              "experiment)")
+        fit.warnings.append("σ0 not determined: no pre-sliding data (record a presliding "
+                            "experiment)")
+        return
+    span = max(float(np.ptp(d.q[w, joint])) / d.delta for w in windows)
+    peak = max(float(np.max(np.abs(d.tau[w, joint]))) for w in windows)
+    # the joint stayed stuck under the ramps, so Fs exceeds their peak: a bound the data give
+    # even when the sweep's Fs is biased low (the model diverges as τ → Fs)
+    fs_nm = max(static[1], peak / 0.95)
+
+    def report_bound(why: str) -> None:
+        """σ0 ≥ the peak torque over one count more than the joint moved: under a ramp to the
+        peak the bristles deflect at least peak/σ0 (the loading branch lies above τ/σ0), and
+        the encoder shows the angle's range to within one count."""
+        bound = peak / ((span + 1.0) * d.delta)
+        fit.params["sigma0"] = Estimate(bound, None, BOUND, side="lower", note=(
+            f"a torque of {peak:.3g} N·m moved the joint less than {span + 1:.0f} counts"))
+        fit.warnings.append(f"σ0 not identified: {why}; the data give the lower bound "
+                            f"σ0 ≥ {bound:.4g} N·m/rad (a torque of {peak:.3g} N·m moved the "
+                            f"joint less than {span + 1:.0f} counts)")
+
+    if span < MIN_PRESLIDING_COUNTS:
+        report_bound(f"pre-sliding spans {span:.1f} encoder counts (< "
+                     f"{MIN_PRESLIDING_COUNTS})")
+        return
+    rows_x, rows_a, rows_y = [], [], []
+    for i, w in enumerate(windows):
+        x = presliding_displacement(d.tau[w, joint], fs_nm)
+        onehot = np.zeros((len(w), len(windows)))
+        onehot[:, i] = 1.0
+        rows_x.append(x)
+        rows_a.append(onehot)
+        # the encoder truncates: the angle is on average half a count above its reading
+        rows_y.append(d.q[w, joint] + 0.5 * d.delta)
+    design = np.column_stack([np.concatenate(rows_x), np.vstack(rows_a)])
+    y = np.concatenate(rows_y)
+    coef, *_ = np.linalg.lstsq(design, y, rcond=None)
+    inv_s0 = float(coef[0])
+    resid = y - design @ coef
+    if not inv_s0 > 0:
+        raise AnalysisError(f"joint {fit.joint}: the pre-sliding fit did not converge (the "
+                            "angle does not follow the torque ramps)")
+    s0 = 1.0 / inv_s0
+    cov = covariance(design, resid, correlation_length(resid))
+    stderr = float(stderrs(cov)[0]) * s0**2
+    misfit = math.sqrt(float(resid @ resid) / len(resid)) / d.delta
+    method = "quasi-static pre-sliding model"
+    dynamic = fit_dynamic(d, joint, fit, windows, static, s0, inertia)
+    if dynamic is not None:
+        # σ1 is fitted too, as the ringing's damping, but not reported: the torque noise and
+        # cogging that also excite the ringing bias it by up to 20× in the benchmark
+        s0, stderr, misfit = dynamic
+        method = "output-error fit of the joint's dynamics"
+    if misfit > MAX_PRESLIDING_MISFIT:
+        report_bound(f"the angle does not follow the pre-sliding model (residual "
+                     f"{misfit:.1f} counts RMS, > {MAX_PRESLIDING_MISFIT:g}): the joint slipped "
+                     "or vibrated under the ramps; lower experiments.presliding.peak_fraction")
+        return
+    deflection = fs_nm / s0 / d.delta  # pre-sliding span Fs/σ0 in counts
+    if deflection < MIN_PRESLIDING_COUNTS:
+        report_bound(f"the fitted pre-sliding span Fs/σ0 is {deflection:.1f} encoder counts "
+                     f"(< {MIN_PRESLIDING_COUNTS}; the rest of the motion was creep)")
+        return
+    if not stderr < s0:
+        report_bound(f"the fit leaves it uncertain ({s0:.3g} ± {stderr:.2g} N·m/rad)")
+        return
+    fit.params["sigma0"] = Estimate(s0, stderr, IDENTIFIED, note=(
+        f"{method} on {len(windows)} pre-sliding ramp windows spanning {span:.0f} counts "
+        f"(residual {misfit:.2f} counts RMS)"))
+
+
+def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[np.int64]],
+                static: StaticMap, s0_guess: float, inertia: float | None
+                ) -> tuple[float, float, float] | None:
+    """(σ0, its stderr, residual RMS in counts) of the output-error fit, or None when it does
+    not converge."""
+    fc, fs, vs, s2 = static
+    dt = 1.0 / d.fs
+    hold = max(1, int(0.05 * d.fs))
+    # the state the holding controller left: the bristles carry its mean torque, the joint
+    # moves at the offline velocity
+    z_force = [float(np.mean(d.tau[max(0, w[0] - hold):w[0], joint])) if w[0] > 0 else 0.0
+               for w in windows]
+    v_start = [float(d.v[w[0], joint]) for w in windows]
+    ys = [d.q[w, joint] - d.q[w[0], joint] for w in windows]
+    # compare from each window's first torque peak on: by then the loading has wiped out most
+    # of the start state's memory (the holding PD may have left the joint chattering)
+    firsts = [int(np.argmax(np.abs(d.tau[w, joint]) >= 0.95 * np.max(np.abs(d.tau[w, joint]))))
+              for w in windows]
+    fit_j = inertia is None or not inertia > 0
+    j0 = inertia if inertia is not None and inertia > 0 else max(fit.inertia or 0.0, 0.01)
+    f_max = max(fs, fc)
+
+    def residual(x: Array) -> Array:
+        s0, s1 = x[0], x[1]
+        jj = x[2] if fit_j else j0
+        p = LugreParams(s0, s1, s2, fc, f_max, vs)
+        parts = []
+        for w, y, zf, v0, k in zip(windows, ys, z_force, v_start, firsts, strict=True):
+            z0 = float(np.clip(zf, -f_max, f_max)) / s0
+            pred = simulate_joint(p, jj, d.tau[w, joint], dt, z0, substeps=2, v0=v0)
+            r = (y - pred)[k:]
+            parts.append(r - r.mean())  # the offset within a count is free
+        return np.concatenate(parts) / d.delta
+
+    crit = 2.0 * math.sqrt(s0_guess * j0)  # critical damping of the pre-sliding spring
+    x0 = [s0_guess, 0.1 * crit] + ([j0] if fit_j else [])
+    lo = [0.2 * s0_guess, 0.0] + ([1e-4] if fit_j else [])
+    hi = [5.0 * s0_guess, 10.0 * crit] + ([100.0] if fit_j else [])
+    if fit.presliding_x is not None and len(fit.presliding_x) == len(x0):
+        x0 = list(fit.presliding_x)  # the previous pass's solution
+    x0 = list(np.clip(x0, np.array(lo) * (1 + 1e-9), np.array(hi) * (1 - 1e-9)))
+    try:
+        sol = optimize.least_squares(residual, np.array(x0), bounds=(lo, hi),
+                                     x_scale="jac", max_nfev=100)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not sol.success or not np.all(np.isfinite(sol.x)):
+        return None
+    fit.presliding_x = tuple(float(x) for x in sol.x)
+    # the residuals are correlated over many ticks (ringing, quantisation steps): count one
+    # independent sample per correlation length
+    err = stderrs(covariance(sol.jac, sol.fun, correlation_length(sol.fun)))
+    misfit = math.sqrt(float(sol.fun @ sol.fun) / len(sol.fun))
+    return float(sol.x[0]), float(err[0]), misfit

@@ -1,0 +1,138 @@
+"""The ``[friction]`` TOML fragment written by ``vsctl identify-friction -o``: safe to use.
+
+Only values with status identified (or assumed, when the user asked ``--fill-assumed``) are
+keys; a bound is a comment (``fs_min``), and a parameter the data leave open is not written,
+so the rig's configuration keeps it, with a comment why. A key holds both joints: where one
+joint's value is open (or that joint was not fitted), the pair carries the log's configured
+value for it, marked. The fragment is checked before it is returned: merged over the log's
+configuration and over the reference rig (what ``vsctl simulate -c fragment`` uses) it must be a
+valid configuration and, unless ``allow_nonpassive``, passive (σ2 > σ1 (Fs − Fc)/Fc,
+Barabanov & Ortega 2000).
+"""
+
+from __future__ import annotations
+
+import textwrap
+import tomllib
+from typing import Any
+
+from vsctl.analysis.friction.result import ASSUMED, BOUND, IDENTIFIED, FrictionResult
+from vsctl.config.load import config_from_table, default_table, merge
+from vsctl.errors import AnalysisError, ConfigError
+from vsctl.logio.reader import TrialLog
+from vsctl.models.lugre import lugre_params_from_config, passivity_warning
+
+KEYS = ("fc", "sigma2", "fs", "vs", "sigma0", "sigma1")
+UNITS = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad", "sigma1": "N·m·s/rad",
+         "sigma2": "N·m·s/rad"}
+
+
+def friction_fragment(result: FrictionResult, log: TrialLog, sources: list[str],
+                      allow_nonpassive: bool = False) -> str:
+    """The fragment's text; raises AnalysisError when it would not be a valid configuration,
+    or not passive without ``allow_nonpassive``."""
+    fitted = {j.joint: j for j in result.joints}
+    config = log.rig_config_table.get("friction", {})
+    lines = [f"# LuGre friction identified by vsctl identify-friction from {', '.join(sources)}",
+             "# Keys are values the data identify (± one standard error in the comment) or, "
+             "where",
+             "# marked, assumed (--fill-assumed). Bounds are comments. A parameter not written "
+             "is left",
+             "# to the rig's configuration (-c rig.toml, or the reference rig).",
+             "[friction]"]
+    body: list[str] = []
+    for key in KEYS:
+        values: list[float | None] = []
+        notes: list[str] = []
+        for joint in (1, 2):
+            fit = fitted.get(joint)
+            if fit is None:
+                values.append(None)
+                notes.append(f"joint {joint}: not fitted")
+                continue
+            e = fit.params[key]
+            if e.status == IDENTIFIED and e.value is not None:
+                values.append(e.value)
+                notes.append(f"joint {joint}: identified ± {e.stderr:.2g}")
+            elif e.status == ASSUMED and e.value is not None:
+                values.append(e.value)
+                notes.append(f"joint {joint}: assumed, {e.note}")
+            elif e.status == BOUND and e.value is not None:
+                values.append(None)
+                sign = "≥" if e.side == "lower" else "≤"
+                notes.append(f"joint {joint}: a {e.side} bound only, {key} {sign} "
+                             f"{e.value:.6g}")
+            else:
+                values.append(None)
+                notes.append(f"joint {joint}: not determined ({e.note})")
+        if all(v is None for v in values):
+            body += _comment(f"{key} not written, left to the rig's configuration: "
+                             + _joined(notes))
+            continue
+        pair = []
+        for i, v in enumerate(values):
+            if v is None:
+                v = _configured(config, key, i)
+                notes[i] += " — the log's configured value written for it"
+            pair.append(v)
+        body += _comment(f"{key}: {UNITS[key]}; " + _joined(notes))
+        body.append(f"{key} = [{pair[0]!r}, {pair[1]!r}]")
+    bounds = _bounds(result)
+    text = "\n".join(lines + body + bounds) + "\n"
+    _check(text, log, allow_nonpassive)
+    return text
+
+
+def _bounds(result: FrictionResult) -> list[str]:
+    """One comment per bounded parameter, named by its side (fs_min = [...])."""
+    out = []
+    for key in KEYS:
+        per = {j.joint: j.params[key] for j in result.joints
+               if j.params[key].status == BOUND and j.params[key].value is not None}
+        if not per:
+            continue
+        side = {e.side or "?" for e in per.values()}
+        suffix = "min" if side == {"lower"} else "max" if side == {"upper"} else "bound"
+        shown = ", ".join(f"joint {j}: {e.value:.6g}" for j, e in sorted(per.items()))
+        out += _comment(f"{key}_{suffix}: {shown} {UNITS[key]} (a {'/'.join(sorted(side))} "
+                        "bound the data guarantee, not a value of the parameter)")
+    return out
+
+
+def _joined(notes: list[str]) -> str:
+    """Per-joint notes, once for both joints when they say the same."""
+    rest = [n.split(": ", 1)[1] for n in notes]
+    if len(rest) == 2 and rest[0] == rest[1]:
+        return f"both joints: {rest[0]}"
+    return "; ".join(notes)
+
+
+def _comment(text: str) -> list[str]:
+    return textwrap.wrap(text, 98, initial_indent="# ", subsequent_indent="#   ")
+
+
+def _configured(config: dict[str, Any], key: str, i: int) -> float:
+    try:
+        return float(config[key][i])
+    except (KeyError, IndexError, TypeError, ValueError):
+        raise AnalysisError(f"joint {i + 1}: friction.{key} was not identified and the log's "
+                            "configuration has no value for it; cannot write the pair") from None
+
+
+def _check(text: str, log: TrialLog, allow_nonpassive: bool) -> None:
+    top = tomllib.loads(text)
+    for name, base in (("the log's configuration", log.rig_config_table),
+                       ("the reference rig", default_table())):
+        try:
+            cfg = config_from_table(merge(base, top))
+        except ConfigError as err:
+            raise AnalysisError(f"the friction fragment merged over {name} is not a valid "
+                                f"configuration ({err}); --fill-assumed writes every "
+                                "parameter") from None
+        if allow_nonpassive:
+            continue
+        for j, p in enumerate(lugre_params_from_config(cfg.friction)):
+            w = passivity_warning(p, j + 1)
+            if w:
+                raise AnalysisError(f"the friction fragment merged over {name}: {w}; "
+                                    "--allow-nonpassive writes it anyway")
