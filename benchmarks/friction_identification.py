@@ -13,7 +13,7 @@ parameter:
   tight they are (median of |bound/truth − 1|);
 - how many were not determined.
 
-    .venv/bin/python benchmarks/friction_identification.py [N] [SEED] [--logs DIR]
+    .venv/bin/python benchmarks/friction_identification.py [N] [SEED] [--logs DIR] [--jobs J]
 
 ``--logs DIR`` keeps the simulated logs there and reuses them on the next run with the same
 N and SEED (the simulation is most of the time; re-identifying 20 rigs takes ~2 min).
@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
 import tempfile
 import time
 from collections.abc import Sequence
@@ -159,29 +160,42 @@ def misses(outcomes: list[Outcome]) -> list[str]:
     return out
 
 
+def run_case(args: tuple[int, dict[str, list[float]], Path]) -> tuple[int, list[Outcome], str]:
+    """Simulate (or reuse) and identify one rig: (case, outcomes, error text or "")."""
+    case, truth, folder = args
+    try:
+        paths = simulate_case(truth, case, folder)
+        result = identify([read_log(p) for p in paths])
+    except VsctlError as err:
+        return case, [], str(err)
+    return case, score(case, result, truth), ""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("n", nargs="?", type=int, default=20)
     ap.add_argument("seed", nargs="?", type=int, default=7)
     ap.add_argument("--logs", type=Path, help="keep (and reuse) the simulated logs here")
+    ap.add_argument("--jobs", type=int, default=1, help="rigs run in parallel processes")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
+    truths = [draw(rng) for _ in range(args.n)]
     outcomes: list[Outcome] = []
     failures = 0
     start = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         root = args.logs if args.logs is not None else Path(tmp)
-        for case in range(args.n):
-            truth = draw(rng)
-            try:
-                paths = simulate_case(truth, case, root / f"seed{args.seed}-case{case:02d}")
-                result = identify([read_log(p) for p in paths])
-            except VsctlError as err:
-                failures += 1
-                print(f"case {case}: failed: {err}", flush=True)
-                continue
-            outcomes += score(case, result, truth)
-            print(f"case {case}: done ({time.perf_counter() - start:.0f} s)", flush=True)
+        work = [(case, truth, root / f"seed{args.seed}-case{case:02d}")
+                for case, truth in enumerate(truths)]
+        with multiprocessing.get_context("spawn").Pool(args.jobs) as pool:
+            for case, got, error in pool.imap_unordered(run_case, work):
+                if error:
+                    failures += 1
+                    print(f"case {case}: failed: {error}", flush=True)
+                    continue
+                outcomes += got
+                print(f"case {case}: done ({time.perf_counter() - start:.0f} s)", flush=True)
+    outcomes.sort(key=lambda o: (o.case, o.joint))
     print(f"\n{args.n} rigs × 2 joints, seed {args.seed} ({failures} failed), "
           f"{time.perf_counter() - start:.0f} s")
     print(summary(outcomes))

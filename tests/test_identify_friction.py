@@ -6,6 +6,7 @@ import re
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import orjson
 import pytest
 
@@ -231,3 +232,22 @@ def test_a_fragment_that_would_break_the_configuration_is_refused():
         fit.params[k] = Estimate(None, None, "not determined", note="test")
     with pytest.raises(AnalysisError, match="not a valid configuration"):
         friction_fragment(FrictionResult([fit]), log, ["x"])
+
+
+SHORT_SWEEP = ("experiments.friction_sweep.speeds=6", "experiments.presliding.cycles=1")
+
+
+@pytest.mark.parametrize("seed", [101, 102, 103])  # the benchmark draws from seed 7
+def test_on_random_rigs_every_bound_holds_and_every_identified_truth_is_within_3_sigma(
+        seed, tmp_path):
+    """The calibration benchmark's harness on a rig it does not draw: random LuGre parameters
+    over the plausible range, a short sweep (6 speeds a direction) and one pre-sliding cycle."""
+    from benchmarks.friction_identification import draw, misses, score, simulate_case
+
+    truth = draw(np.random.default_rng(seed))
+    paths = simulate_case(truth, 1000 + seed, tmp_path, extra=SHORT_SWEEP)
+    outcomes = score(seed, identify([read_log(p) for p in paths]), truth)
+    assert not misses(outcomes)
+    assert any(o.status == "identified" for o in outcomes if o.param in ("fc", "sigma2"))
+    for o in outcomes:
+        assert o.status != "identified" or (o.stderr is not None and o.stderr < o.value)

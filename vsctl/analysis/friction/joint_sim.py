@@ -2,38 +2,39 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from vsctl.analysis.friction.logdata import Array
-from vsctl.models.lugre import LugreParams
+from vsctl.jit import kernel
+from vsctl.models.lugre import LugreParams, bristle_step, friction
+
+
+@kernel
+def _simulate(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: float, vs: float,
+              inertia: float, tau: Array, h: float, substeps: int, z0: float, v0: float,
+              out: Array) -> None:
+    x = 0.0
+    v = v0
+    z = z0
+    for k in range(tau.size):
+        out[k] = x
+        u = tau[k]
+        for _ in range(substeps):
+            v += h * (u - friction(sigma0, sigma1, sigma2, fc, fs, vs, z, v)) / inertia
+            z = bristle_step(sigma0, fc, fs, vs, z, v, h)
+            x += h * v
 
 
 def simulate_joint(p: LugreParams, inertia: float, tau: Array, dt: float, z0: float,
                    substeps: int = 4, v0: float = 0.0) -> Array:
-    """The angle (from 0) of one joint of inertia J under LuGre friction, driven by a torque
-    held over each tick; bristle state from z0, velocity from v0. Semi-implicit Euler, exact
-    bristle update with the velocity frozen over a sub-step (as the simulated rig's plant):
-    models.lugre's ``friction_force`` and ``step_z`` fused into one loop, the pre-sliding fit's
-    hot path, and tested against them."""
-    h = dt / substeps
-    s0, s1, s2, fc, fs, vs = p.sigma0, p.sigma1, p.sigma2, p.fc, p.fs, p.vs
-    x = 0.0
-    v = v0
-    z = z0
-    out = np.empty(len(tau))
-    exp = math.exp
-    for k, u in enumerate(tau.tolist()):
-        out[k] = x
-        for _ in range(substeps):
-            r = v / vs
-            g = fc + (fs - fc) * exp(-r * r)
-            zdot = v - s0 * abs(v) * z / g
-            v += h * (u - s0 * z - s1 * zdot - s2 * v) / inertia
-            if v != 0.0:
-                g = fc + (fs - fc) * exp(-(v / vs) ** 2)
-                z_ss = g / s0 if v > 0 else -g / s0
-                z = z_ss + (z - z_ss) * exp(-s0 * abs(v) / g * h)
-            x += h * v
+    """The angle (rad, from 0) of one joint of inertia J (kg·m²) under LuGre friction, driven
+    by a torque (N·m) held over each tick of ``dt`` s; bristle state from z0, velocity from v0.
+    Semi-implicit Euler with the exact bristle update for the velocity frozen over a sub-step,
+    as the simulated rig's plant: a compiled loop over models.lugre's ``friction`` and
+    ``bristle_step``."""
+    t = np.ascontiguousarray(tau, dtype=np.float64)
+    out = np.empty(len(t))
+    _simulate(float(p.sigma0), float(p.sigma1), float(p.sigma2), float(p.fc), float(p.fs),
+              float(p.vs), float(inertia), t, dt / substeps, int(substeps), float(z0),
+              float(v0), out)
     return out

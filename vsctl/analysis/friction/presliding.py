@@ -28,7 +28,14 @@ from vsctl.analysis.friction.result import (
     JointFit,
     not_determined,
 )
-from vsctl.analysis.friction.uncertainty import correlation_length, covariance, stderrs
+from vsctl.analysis.friction.uncertainty import (
+    correlation_length,
+    covariance,
+    jackknife_cov,
+    stderrs,
+    widen,
+    with_model_error,
+)
 from vsctl.errors import AnalysisError
 from vsctl.models.lugre import LugreParams
 
@@ -36,6 +43,7 @@ MIN_PRESLIDING_COUNTS = 5
 # residual RMS of the pre-sliding fit beyond which the joint did not stay in pre-sliding
 # (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
 MAX_PRESLIDING_MISFIT = 1.5
+JACKKNIFE_BLOCKS = 8  # time blocks of the pre-sliding residuals for the σ0 jackknife
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
@@ -105,7 +113,7 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
                             "angle does not follow the torque ramps)")
     s0 = 1.0 / inv_s0
     cov = covariance(design, resid, correlation_length(resid))
-    stderr = float(stderrs(cov)[0]) * s0**2
+    stderr = with_model_error(float(stderrs(cov)[0]) * s0**2, s0, "sigma0")
     misfit = math.sqrt(float(resid @ resid) / len(resid)) / d.delta
     method = "quasi-static pre-sliding model"
     dynamic = fit_dynamic(d, joint, fit, windows, static, s0, inertia)
@@ -183,6 +191,29 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     fit.presliding_x = tuple(float(x) for x in sol.x)
     # the residuals are correlated over many ticks (ringing, quantisation steps): count one
     # independent sample per correlation length
-    err = stderrs(covariance(sol.jac, sol.fun, correlation_length(sol.fun)))
+    cov = covariance(sol.jac, sol.fun, correlation_length(sol.fun))
+    # and at least the spread of the fit over time blocks: leave one block of the residuals
+    # out at a time (the whole window is still simulated, so the state stays continuous)
+    n = len(sol.fun)
+    blocks = np.array_split(np.arange(n), JACKKNIFE_BLOCKS)
+    refits = []
+    for b in blocks:
+        keep = np.ones(n, dtype=bool)
+        keep[b] = False
+
+        def partial(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
+            return residual(x)[keep]
+
+        try:
+            r = optimize.least_squares(partial, sol.x, bounds=(lo, hi), x_scale="jac",
+                                       max_nfev=50)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if np.all(np.isfinite(r.x)):
+            refits.append(np.asarray(r.x, dtype=np.float64))
+    if len(refits) == len(blocks):
+        cov = widen(cov, stderrs(jackknife_cov(refits)))
+    err = stderrs(cov)
     misfit = math.sqrt(float(sol.fun @ sol.fun) / len(sol.fun))
-    return float(sol.x[0]), float(err[0]), misfit
+    s0 = float(sol.x[0])
+    return s0, with_model_error(float(err[0]), s0, "sigma0"), misfit

@@ -14,10 +14,12 @@ is not determined.
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import optimize
 
 from vsctl.analysis.friction.logdata import Array
@@ -32,11 +34,16 @@ from vsctl.analysis.friction.result import (
 )
 from vsctl.analysis.friction.uncertainty import (
     covariance,
+    jackknife_cov,
     jacobian,
     one_sided_margin,
+    speed_groups,
     stderrs,
+    widen,
+    with_model_error,
 )
 from vsctl.errors import AnalysisError
+from vsctl.models.lugre import stribeck_array
 
 FC, FS, VS, S2, J, C = range(6)  # parameter order of the static fit
 
@@ -66,7 +73,7 @@ class Transient:
 def static_model(x: Array, v: Array, a: Array, transient: Transient | None = None) -> Array:
     """Mean plateau torque predicted by x = (Fc, Fs, vs, σ2, J, c), N·m."""
     fc, fs, vs, s2, inertia, offset = x
-    g = fc + (fs - fc) * np.exp(-((v / vs) ** 2))
+    g = stribeck_array(fc, fs, vs, v)
     if transient is not None:
         g = g * (1.0 - transient.deficit(g))
     out: Array = np.sign(v) * g + s2 * v + inertia * a + offset
@@ -129,7 +136,26 @@ def solve_static(used: list[PlateauResult], joint: int, prior_vs: float,
     if not both:
         jac[:, C] = 0.0  # the offset is pinned at 0 for one direction
     resid = -residual(x)
-    return StaticSolution(x, covariance(jac, resid), resid, v, tau, a)
+    cov = covariance(jac, resid)
+    groups = speed_groups(v)
+    if len(groups) >= 5:
+        refits = []
+        for g in groups:
+            keep = np.ones(len(v), dtype=bool)
+            keep[g] = False
+
+            def partial(xx: Array, keep: NDArray[np.bool_] = keep) -> Array:
+                return residual(xx)[keep]
+
+            with contextlib.suppress(ValueError, np.linalg.LinAlgError):
+                r = optimize.least_squares(partial, x, bounds=(lo, hi), method="trf",
+                                           loss="soft_l1", f_scale=0.02 * scale,
+                                           x_scale="jac", max_nfev=200)
+                if np.all(np.isfinite(r.x)):
+                    refits.append(np.asarray(r.x, dtype=np.float64))
+        if len(refits) == len(groups):
+            cov = widen(cov, stderrs(jackknife_cov(refits)))
+    return StaticSolution(x, cov, resid, v, tau, a)
 
 
 def fit_static_map(plateaus: list[PlateauResult], fit: JointFit, prior_vs: float,
@@ -151,6 +177,8 @@ def fit_static_map(plateaus: list[PlateauResult], fit: JointFit, prior_vs: float
     sol = solve_static(used, fit.joint, prior_vs, transient)
     fc, fs, vs, s2, inertia, offset = (float(x) for x in sol.x)
     err = stderrs(sol.cov)
+    for key, i in (("fc", FC), ("fs", FS), ("vs", VS), ("sigma2", S2)):
+        err[i] = with_model_error(float(err[i]), float(sol.x[i]), key)
     speed = np.abs(sol.v)
     both = bool((sol.v > 0).any() and (sol.v < 0).any())
     fit.inertia = inertia

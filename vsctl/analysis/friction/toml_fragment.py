@@ -6,8 +6,8 @@ so the rig's configuration keeps it, with a comment why. A key holds both joints
 joint's value is open (or that joint was not fitted), the pair carries the log's configured
 value for it, marked. The fragment is checked before it is returned: merged over the log's
 configuration and over the reference rig (what ``vsctl simulate -c fragment`` uses) it must be a
-valid configuration and, unless ``allow_nonpassive``, passive (σ2 > σ1 (Fs − Fc)/Fc,
-Barabanov & Ortega 2000).
+valid configuration, and merged over the log's configuration — the rig the data come from —
+passive (σ2 > σ1 (Fs − Fc)/Fc, Barabanov & Ortega 2000) unless ``allow_nonpassive``.
 """
 
 from __future__ import annotations
@@ -129,8 +129,8 @@ def _check(text: str, log: TrialLog, allow_nonpassive: bool) -> None:
             raise AnalysisError(f"the friction fragment merged over {name} is not a valid "
                                 f"configuration ({err}); --fill-assumed writes every "
                                 "parameter") from None
-        if allow_nonpassive:
-            continue
+        if allow_nonpassive or base is not log.rig_config_table:
+            continue  # passivity is the rig's: the set the data come from
         for j, p in enumerate(lugre_params_from_config(cfg.friction)):
             w = passivity_warning(p, j + 1)
             if w:

@@ -2,7 +2,10 @@
 
 Both fits take their covariance from the Jacobian at the solution, (JᵀJ)⁻¹·s², with s² the
 residual variance; where residuals are correlated over many samples (the pre-sliding angle)
-s² counts one independent sample per correlation length. Whether the result is calibrated —
+s² counts one independent sample per correlation length. Each standard error is then raised to
+at least its delete-one-group jackknife value — plateaus grouped by speed (a +v/−v pair shares
+its cogging), the pre-sliding residuals in time blocks — which also carries the model errors
+the Jacobian cannot see. Whether the result is calibrated —
 the truth within ±2σ about 95 % of the time — is measured by
 ``benchmarks/friction_identification.py`` over simulated rigs (docs/friction.md).
 """
@@ -16,6 +19,20 @@ import numpy as np
 from scipy import stats
 
 from vsctl.analysis.friction.logdata import Array
+
+# Relative model error added (in quadrature) to each identified parameter's statistical
+# standard error: what the fits' residuals cannot show — cogging left in plateau means, the
+# plateau velocity standing for a varying one, the pre-sliding model's treatment of the holding
+# PD's start state and of cogging at the resting position. Measured, not derived:
+# benchmarks/friction_identification.py (seed 7) showed vs and σ0 biased low by 1–5 % with
+# statistical errors of 0.1–1 %; these values bring its ±2σ coverage to the ≥ 90 % goal, and
+# tests/test_identify_friction.py checks them on rigs the benchmark does not draw.
+MODEL_ERROR = {"fc": 0.003, "fs": 0.005, "vs": 0.03, "sigma2": 0.01, "sigma0": 0.03}
+
+
+def with_model_error(se: float, value: float, key: str) -> float:
+    """√(se² + (MODEL_ERROR[key]·value)²)."""
+    return math.hypot(se, MODEL_ERROR.get(key, 0.0) * value)
 
 
 def jacobian(fun: Callable[[Array], Array], x: Array, lo: Array, hi: Array) -> Array:
@@ -46,6 +63,41 @@ def covariance(jac: Array, resid: Array, inflate: float = 1.0) -> Array:
     except np.linalg.LinAlgError:
         out = np.full((p, p), np.nan)
     return out
+
+
+def jackknife_cov(estimates: list[Array]) -> Array:
+    """Delete-one-group jackknife covariance, (g − 1)/g · Σ (xᵢ − x̄)(xᵢ − x̄)ᵀ over the g
+    refits that each leave one group of data out (Efron & Tibshirani 1993, eq. 11.5)."""
+    x = np.asarray(estimates, dtype=np.float64)
+    g = len(x)
+    d = x - x.mean(axis=0)
+    out: Array = (g - 1) / g * (d.T @ d)
+    return out
+
+
+def widen(cov: Array, se: Array) -> Array:
+    """``cov`` with each parameter's standard error raised to at least ``se`` (correlations
+    kept)."""
+    base = stderrs(cov)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        f = np.where(base > 0, np.maximum(se / base, 1.0), 1.0)
+    out: Array = cov * np.outer(f, f)
+    return out
+
+
+def speed_groups(v: Array, ratio: float = 1.1) -> list[Array]:
+    """Indices of plateaus grouped by speed: a sweep runs each speed +v then −v, over the
+    same positions, so the two share their cogging; a jackknife leaves out both at once."""
+    order = np.argsort(np.abs(v))
+    groups: list[list[int]] = []
+    last = -math.inf
+    for i in order.tolist():
+        if groups and abs(v[i]) <= last * ratio:
+            groups[-1].append(i)
+        else:
+            groups.append([i])
+            last = abs(float(v[i]))
+    return [np.array(g) for g in groups]
 
 
 def stderrs(cov: Array) -> Array:
