@@ -192,7 +192,8 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
     s0 = fit.params.get("sigma0")
     s1 = known(fit, "sigma1")
     static = _static(fit)
-    if s0 is None or s0.status != "identified" or s1 is None or static is None:
+    if s0 is None or s0.status != "identified" or s0.value is None or s1 is None or \
+            static is None:
         why = "not identified" if s0 is None else s0.status
         note = (f"no model curve: σ0 is {why}, σ1 {'known' if s1 is not None else 'unknown'} "
                 "(the model needs an identified σ0 and the static map)")
