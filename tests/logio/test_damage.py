@@ -61,8 +61,10 @@ def test_a_chunk_whose_crc_is_wrong_is_skipped_and_reported(short_log, tmp_path)
     log = read_log(bad)
     assert not log.complete
     assert log.quality.chunks_read == len(chunks) - 1 == log.quality.chunks_expected - 1
-    assert log.quality.crc_failures == [f"chunk at byte {pos} fails its CRC"]
-    assert "1 CRC failure" in (log.damage or "")
+    # the chunk, and (since the writer carries it) the data section's CRC over its bytes
+    assert log.quality.crc_failures == [f"chunk at byte {pos} fails its CRC",
+                                        "the data section fails its CRC"]
+    assert "2 CRC failures" in (log.damage or "")
     # the chunk's messages are missing, the rest kept
     full, got = read_log(short_log), log
     assert 0 < len(got.channel("/rig/encoder")) < len(full.channel("/rig/encoder"))
@@ -85,7 +87,8 @@ def test_a_corrupted_attachment_is_damage(tmp_path):
               if op == Opcode.ATTACHMENT)
     bad = damaged_copy(path, tmp_path / "att.mcap", pos + 9 + n - 10)  # inside the TOML text
     q = scan(bad).quality
-    assert q.crc_failures == [f"attachment at byte {pos} fails its CRC"]
+    assert q.crc_failures == [f"attachment at byte {pos} fails its CRC",
+                              "the data section fails its CRC"]
     assert "rig.toml" not in scan(bad).attachments
 
 

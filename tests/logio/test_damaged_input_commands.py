@@ -64,7 +64,8 @@ def test_a_reading_command_on_a_log_with_a_bad_crc_warns_once(args, code, crc_da
     argv = [a.format(tmp=tmp_path) for a in args]
     got, _out, err = run([*argv, str(crc_damaged)], capsys)
     line = _one_warning(err, crc_damaged)
-    assert "1 CRC failure" in line
+    # the chunk's own CRC and the data section's, which covers its bytes too
+    assert "2 CRC failures" in line and "fails its CRC" in line
     assert got == code, err
 
 

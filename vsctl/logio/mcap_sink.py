@@ -48,7 +48,8 @@ class McapSink:
     def __init__(self, stream: IO[bytes], *, profile: str, library: str) -> None:
         self._stream = stream
         self._rb = RecordBuilder()
-        stream.write(MAGIC)
+        self._data_crc = 0  # CRC-32 of the data section so far: the magic and every record
+        self._write(MAGIC)
         Header(profile=profile, library=library).write(self._rb)
         self._schemas: dict[int, Schema] = {}
         self._channels: dict[int, Channel] = {}
@@ -64,8 +65,14 @@ class McapSink:
         self._start_time = self._end_time = 0
         self._flush_records()
 
+    def _write(self, data: bytes) -> None:
+        """Write data-section bytes, carrying the data section's CRC (the DataEnd record's
+        data_section_crc, as the mcap package's writer computes it with enable_data_crcs)."""
+        self._data_crc = zlib.crc32(data, self._data_crc)
+        self._stream.write(data)
+
     def _flush_records(self) -> None:
-        self._stream.write(self._rb.end())  # type: ignore[no-untyped-call]
+        self._write(self._rb.end())  # type: ignore[no-untyped-call]
 
     # --- structure ---------------------------------------------------------------------
 
@@ -157,7 +164,7 @@ class McapSink:
                 parts.append(part)
                 pos += len(part)
             index_length = pos - index_start
-            self._stream.write(b"".join(parts))
+            self._write(b"".join(parts))
             self._chunk_indexes.append(ChunkIndex(
                 message_start_time=self._chunk_start, message_end_time=self._chunk_end,
                 chunk_start_offset=start, chunk_length=chunk_length,
@@ -171,8 +178,8 @@ class McapSink:
     def finish(self) -> None:
         """Write the last chunk, the summary section and the footer."""
         self.flush()
-        DataEnd(data_section_crc=0).write(self._rb)
-        self._flush_records()
+        DataEnd(data_section_crc=self._data_crc).write(self._rb)
+        self._stream.write(self._rb.end())  # type: ignore[no-untyped-call]
         summary_start = self._stream.tell()
         sb = RecordBuilder()
         groups: list[SummaryOffset] = []
