@@ -191,6 +191,10 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
                               f"no model curve: {why}")
     s0 = fit.params.get("sigma0")
     s1 = known(fit, "sigma1")
+    s1_how = "assumed"
+    if s1 is None and fit.presliding_x is not None and len(fit.presliding_x) >= 2:
+        # σ1 not determined: the output-error fit's own nuisance value, as that fit used it
+        s1, s1_how = float(fit.presliding_x[1]), "the σ0 fit's nuisance value, not identified"
     static = _static(fit)
     if s0 is None or s0.status != "identified" or s0.value is None or s1 is None or \
             static is None:
@@ -212,7 +216,7 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
         first = int(np.argmax(np.abs(tau[w]) >= 0.95 * np.max(np.abs(tau[w]))))
         model = pred + float(np.mean((counts - pred)[first:]))
         note = (f"model: J {inertia:.3g} kg·m², σ0 {sigma0:.4g} N·m/rad (identified), "
-                f"σ1 {s1:.3g} N·m·s/rad (assumed)")
+                f"σ1 {s1:.3g} N·m·s/rad ({s1_how})")
     return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, model, note)
 
 
