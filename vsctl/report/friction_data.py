@@ -192,18 +192,21 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
     s0 = fit.params.get("sigma0")
     s1 = known(fit, "sigma1")
     s1_how = "assumed"
-    if s1 is None and fit.presliding_x is not None and len(fit.presliding_x) >= 2:
+    x = fit.presliding_x  # the output-error fit's solution: σ0, σ1 (and J without a robot model)
+    if s1 is None and x is not None and len(x) >= 2:
         # σ1 not determined: the output-error fit's own nuisance value, as that fit used it
-        s1, s1_how = float(fit.presliding_x[1]), "the σ0 fit's nuisance value, not identified"
-    static = _static(fit)
+        s1, s1_how = float(x[1]), "the σ0 fit's nuisance value, not identified"
+    # the static map as the σ0 fit used it: the values the result holds, bounds included
+    static = [value(fit, k) for k in STATIC]
     if s0 is None or s0.status != "identified" or s0.value is None or s1 is None or \
-            static is None:
+            None in static:
         why = "not identified" if s0 is None else s0.status
-        note = (f"no model curve: σ0 is {why}, σ1 {'known' if s1 is not None else 'unknown'} "
-                "(the model needs an identified σ0 and the static map)")
+        note = (f"no model curve: σ0 is {why} (the model needs an identified σ0, σ1 and the "
+                "static map's values)")
     else:
-        fc, fsn, vs, s2, _ = static
-        inertia = configured_inertia(log, j) or fit.inertia or 0.0
+        fc, fsn, vs, s2 = (float(x) for x in static if x is not None)
+        inertia = (float(x[2]) if x is not None and len(x) >= 3 else
+                   configured_inertia(log, j) or fit.inertia or 0.0)
         sigma0 = float(s0.value)
         hold = max(1, int(0.05 * fs_hz))
         z_force = float(np.mean(tau[max(0, w[0] - hold):w[0]])) if w[0] > 0 else 0.0

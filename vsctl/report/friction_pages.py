@@ -108,8 +108,8 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
         res_ax.set_xlabel(f"|q̇{fit.joint}| (rad/s, log scale)")
         if not n_res:
             res_ax.axis("off")
-            res_ax.text(0.5, 0.5, "no residuals: the map is not determined",
-                        transform=res_ax.transAxes, ha="center")
+            res_ax.text(0.5, 0.5, "no residuals: the Stribeck part of the map is not "
+                        "determined", transform=res_ax.transAxes, ha="center")
     st.legend_above(fig, list(handles.values()))
     return fig
 
