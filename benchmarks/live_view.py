@@ -61,6 +61,8 @@ async def _client(url: str, stop: threading.Event, counts: list[int]) -> None:
                 frame = await asyncio.wait_for(ws.recv(), 0.2)
             except TimeoutError:
                 continue
+            except websockets.ConnectionClosed:
+                return  # the recording ended and its server closed
             if isinstance(frame, str):
                 msg = orjson.loads(frame)
                 if msg.get("op") == "advertise" and not subscribed:
