@@ -71,8 +71,8 @@ def run_case(overrides: list[str]) -> dict[str, Any]:
         theta = np.asarray(st["theta_hat"][-1], dtype=np.float64)
         rev = reversal_errors(log)
         terms = torque_terms(log, config)
-    p = len(base_parameters(arm_params_from_config(config.robot)))
     true_b = np.asarray(base_parameters(arm_params_from_config(config.robot)))
+    p = len(true_b)
     rms = terms.rms()
     diverged = (not np.isfinite(theta).all() or "joint-limit" in events
                 or s.saturated_ticks > 0 or not math.isfinite(s.max_last10_px)
