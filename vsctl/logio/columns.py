@@ -9,8 +9,10 @@ traceback further on.
 
 from __future__ import annotations
 
+import gc
 import itertools
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from operator import itemgetter
 from typing import Any
 
@@ -29,6 +31,19 @@ _ALLOWED: dict[str, frozenset[type]] = {
     OBJECT: frozenset({dict, type(None)}),
 }
 _NONE = type(None)
+
+
+@contextmanager
+def gc_paused() -> Iterator[None]:
+    """Pause the cyclic garbage collector: decoding allocates ~10^5 objects that hold no
+    cycles, and the collector's passes over them cost several times the decoding itself."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def decode(topic: str, raw: list[bytes], sequence: NDArray[np.int64]) -> list[dict[str, Any]]:

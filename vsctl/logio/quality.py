@@ -22,8 +22,10 @@ class ReadQuality:
 
     path: str
     footer: bool = False  # the file ends with its footer (not cut short)
-    chunks_read: int = 0
+    chunks_read: int = 0  # decompressed and checked (CRC, framing)
     chunks_expected: int | None = None
+    chunks_skipped: int = 0  # not decompressed: no selected message can be in them
+    selection_note: str | None = None  # why a selective read read more than it needed
     crc_failures: list[str] = field(default_factory=list)  # what failed, one phrase each
     problems: list[str] = field(default_factory=list)  # other damage: torn records, mismatches
     stopped_at: str | None = None  # why the read ended before the footer
@@ -32,10 +34,12 @@ class ReadQuality:
 
     @property
     def complete(self) -> bool:
-        """The whole file was read and every check passed."""
+        """The whole file was read and every check passed; with a selection, every chunk the
+        selection needs was read (the others are covered by the data section's CRC only)."""
         return (self.footer and not self.crc_failures and not self.problems
                 and self.stopped_at is None
-                and (self.chunks_expected is None or self.chunks_read == self.chunks_expected))
+                and (self.chunks_expected is None
+                     or self.chunks_read + self.chunks_skipped == self.chunks_expected))
 
     def damage(self) -> str | None:
         """What is wrong with the file, as one phrase (None when complete)."""
@@ -54,9 +58,16 @@ class ReadQuality:
         return "; ".join(parts)
 
     def chunks_phrase(self) -> str:
+        skipped = (f" ({self.chunks_skipped} not read: outside the selection)"
+                   if self.chunks_skipped else "")
         if self.chunks_expected is not None:
-            return f"recovered {self.chunks_read} of {self.chunks_expected} chunks"
-        return f"recovered {self.chunks_read} chunks (total unknown)"
+            return f"recovered {self.chunks_read} of {self.chunks_expected} chunks{skipped}"
+        return f"recovered {self.chunks_read} chunks (total unknown){skipped}"
+
+    def read_phrase(self) -> str:
+        """How many chunks were read: ``read 12 of 299 chunks``."""
+        total = "?" if self.chunks_expected is None else str(self.chunks_expected)
+        return f"read {self.chunks_read} of {total} chunks"
 
     def warning(self) -> str:
         """The one line a command prints about a damaged input."""

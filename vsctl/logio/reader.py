@@ -1,42 +1,41 @@
-"""The reader facade: a vsctl-log/1 file into numpy arrays and pandas frames.
+"""The reader: a vsctl-log/1 file into a :class:`~vsctl.logio.trial.TrialLog`.
 
-One linear pass over the file (``mcap.stream_reader.StreamReader``), so a file whose writer
+One linear pass over the file's records, checking every CRC it carries, so a file whose writer
 died — no footer, no summary — is read up to its last complete chunk, and the result says so
-(``complete`` is False). Analysis code uses :class:`TrialLog`, never ``mcap`` itself.
+(``complete`` is False). A :class:`~vsctl.logio.select.Selection` (topics, a rig-time window)
+decompresses only the chunks that can hold a selected message, found through the summary's
+chunk index (:mod:`vsctl.logio.index`); the records between them are still walked and the data
+section's CRC still checked, so damage anywhere in the file is still found. Analysis code uses
+:class:`TrialLog`, never ``mcap`` itself.
 """
 
 from __future__ import annotations
 
-import gc
 import struct
 import zlib
-from collections import defaultdict
-from collections.abc import Callable, Container, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable, Container
 from dataclasses import dataclass, field
-from functools import cached_property
 from io import BytesIO
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, BinaryIO, TypeVar
+from typing import BinaryIO, TypeVar
 
 import numpy as np
-import orjson
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Header, Metadata, Schema, Statistics
-from numpy.typing import NDArray
 
-if TYPE_CHECKING:
-    import pandas as pd
-
-from vsctl.config.load import config_from_table
-from vsctl.config.schema import RigConfig
-from vsctl.errors import ConfigError, LogError
+from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
-from vsctl.logio.columns import columns, decode, numeric_columns
+from vsctl.logio.columns import gc_paused
+from vsctl.logio.index import ChunkPlan
 from vsctl.logio.quality import ReadQuality, notice
+from vsctl.logio.select import Selection, Window
+from vsctl.logio.trial import ChannelData, TrialLog, group_events
+
+__all__ = ["ChannelData", "RawChannel", "ScanResult", "TrialLog", "gc_paused", "group_events",
+           "read_log", "scan"]
 
 NS = 1_000_000_000
 MAGIC = b"\x89MCAP0\r\n"
@@ -72,28 +71,18 @@ class ScanResult:
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: dict[str, bytes] = field(default_factory=dict)
     quality: ReadQuality = field(default_factory=lambda: ReadQuality(""))
+    window: Window | None = None  # the rig-time window read (None: the whole trial)
+    selected: frozenset[str] | None = None  # the topics read (None: every topic)
 
     @property
     def complete(self) -> bool:
-        """The whole file was read and every CRC and count matched."""
+        """The whole file (or every chunk the selection needs) was read and every CRC and
+        count matched."""
         return self.quality.complete
 
     @property
     def damage(self) -> str | None:
         return self.quality.damage()
-
-
-@contextmanager
-def gc_paused() -> Iterator[None]:
-    """Pause the cyclic garbage collector: decoding allocates ~10^5 objects that hold no
-    cycles, and the collector's passes over them cost several times the decoding itself."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def _parse(record_type: Callable[[ReadDataStream], R], body: bytes | memoryview) -> R:
@@ -122,11 +111,15 @@ def _open(path: Path) -> BinaryIO:
         raise LogError(f"{path}: cannot be read ({err.strerror})") from None
 
 
-def scan(path: Path, topics: Container[str] | None = None) -> ScanResult:
+def scan(path: Path, topics: Container[str] | None = None,
+         select: Selection | None = None) -> ScanResult:
     """Read every record of an MCAP file, checking every CRC it carries, stopping cleanly at a
     torn record. Chunks that fail a check are skipped and counted; messages of channels whose
     topic is not in ``topics`` (None: all) are skipped undecoded; message indexes are not
-    parsed (the reader does not need them). What was found is in ``result.quality``."""
+    parsed (the reader does not need them). ``select`` narrows the topics further (globs) and
+    to a rig-time window: only the chunks that can hold a selected message are decompressed
+    (through the summary's chunk index, when the file has an intact one). What was found is in
+    ``result.quality``."""
     stream = _open(path)
     with stream:
         try:
@@ -134,10 +127,15 @@ def scan(path: Path, topics: Container[str] | None = None) -> ScanResult:
         except OSError as err:
             raise LogError(f"{path}: cannot be read ({err.strerror})") from None
     with gc_paused():
-        return _scan(path, memoryview(data), len(data), topics)
+        if select is None or select.everything:
+            return scan_records(path, memoryview(data), len(data), topics)
+        from vsctl.logio.selective import read_selected
+
+        return read_selected(path, memoryview(data), topics, select)
 
 
-def _scan(path: Path, buf: memoryview, size: int, topics: Container[str] | None) -> ScanResult:
+def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] | None,
+          chunk_plan: ChunkPlan | None = None) -> ScanResult:
     out = ScanResult(quality=ReadQuality(str(path)))
     q = out.quality
     if bytes(buf[:8]) != MAGIC:
@@ -187,9 +185,18 @@ def _scan(path: Path, buf: memoryview, size: int, topics: Container[str] | None)
             if opcode == Opcode.CHUNK:
                 if in_summary:
                     q.problems.append(f"a chunk after the data section at {where}")
+                decoded = None if chunk_plan is None else chunk_plan.decoded.get(pos)
                 try:
-                    read_chunk(body, wanted, columns, on_schema, on_channel)
-                    q.chunks_read += 1
+                    if chunk_plan is not None and decoded is None and pos not in chunk_plan.offsets:
+                        q.chunks_skipped += 1  # not needed by the selection: not decompressed
+                    elif decoded is None:
+                        read_chunk(body, wanted, columns, on_schema, on_channel)
+                        q.chunks_read += 1
+                    elif isinstance(decoded, ChunkDamage):
+                        raise decoded
+                    else:
+                        _merge(decoded, wanted, columns)
+                        q.chunks_read += 1
                 except ChunkDamage as err:
                     (q.crc_failures if err.crc else q.problems).append(f"chunk at {where} {err}")
             elif opcode == Opcode.MESSAGE_INDEX:
@@ -265,12 +272,35 @@ def _scan(path: Path, buf: memoryview, size: int, topics: Container[str] | None)
         pos = end
     if out.header is None:
         raise LogError(f"{path}: not an MCAP file")
-    _cross_check(out, stats, summary_channels, summary_schemas, chunk_indexes, topics)
+    _cross_check(out, stats, summary_channels, summary_schemas, chunk_indexes, topics,
+                 None if chunk_plan is None else chunk_plan.counted)
+    if chunk_plan is not None:
+        q.selection_note = chunk_plan.note
+    count_read(out)
+    return out
+
+
+def count_read(out: ScanResult) -> None:
+    q = out.quality
     q.messages_read = sum(len(ch.data) for ch in out.channels.values())
     times = [t for ch in out.channels.values() if ch.log_time
              for t in (min(ch.log_time), max(ch.log_time))]
     q.seconds_read = (max(times) - min(times)) / NS if times else None
-    return out
+
+
+def _merge(decoded: dict[int, Columns], wanted: Container[int] | None,
+           columns: dict[int, Columns]) -> None:
+    """Append a chunk decoded while planning to the columns of the wanted channels."""
+    for cid, cols in decoded.items():
+        if wanted is not None and cid not in wanted:
+            continue
+        target = columns.get(cid)
+        if target is None:
+            if cols[0]:
+                raise ChunkDamage(f"has a message on unknown channel {cid}")
+            continue
+        for into, part in zip(target, cols, strict=True):
+            into.extend(part)  # type: ignore[attr-defined]
 
 
 def _name(opcode: int) -> str:
@@ -282,7 +312,8 @@ def _name(opcode: int) -> str:
 
 def _cross_check(out: ScanResult, stats: Statistics | None,
                  summary_channels: dict[int, Channel], summary_schemas: dict[int, Schema],
-                 chunk_indexes: int, topics: Container[str] | None) -> None:
+                 chunk_indexes: int, topics: Container[str] | None,
+                 counted: set[int] | None) -> None:
     """Compare what was read with what the (CRC-checked) summary says the file holds."""
     q = out.quality
     if not q.footer:
@@ -304,172 +335,26 @@ def _cross_check(out: ScanResult, stats: Statistics | None,
                    for ch in out.channels.values()):
             q.problems.append(f"schema {sid} ({ss.name}) differs between the data section "
                               "and the summary")
-    if stats is not None and q.chunks_read == q.chunks_expected:
+    if stats is not None and (q.chunks_read == q.chunks_expected or counted is not None):
         for cid, count in stats.channel_message_counts.items():
             ch = out.channels.get(cid)
             if ch is None or (topics is not None and ch.topic not in topics):
                 continue
+            if counted is not None and cid not in counted:
+                continue  # some of its chunks were not read (the selection)
             if len(ch.data) != count:
                 q.problems.append(f"channel {ch.topic}: read {len(ch.data)} messages, the "
                                   f"summary counts {count}")
 
 
-@dataclass
-class ChannelData:
-    """One channel: MCAP times and sequences, and its JSON fields as columns (decoded and
-    checked against the channel's schema on first use; a bad value is one LogError)."""
-
-    topic: str
-    schema_name: str
-    log_time: NDArray[np.int64]
-    publish_time: NDArray[np.int64]
-    sequence: NDArray[np.int64]
-    raw: list[bytes]  # JSON payloads, decoded on first use
-    path: str = ""  # the file, named in errors
-
-    def __len__(self) -> int:
-        return len(self.raw)
-
-    @cached_property
-    def _decoded(self) -> list[dict[str, Any]]:
-        with gc_paused(), self._named():
-            return decode(self.topic, self.raw, self.sequence)
-
-    @cached_property
-    def columns(self) -> dict[str, NDArray[Any]]:
-        with gc_paused():
-            fast = numeric_columns(self.topic, self.raw)
-        if fast is not None:
-            return fast
-        decoded = self._decoded
-        with gc_paused(), self._named():
-            return columns(self.topic, decoded, self.sequence)
-
-    @contextmanager
-    def _named(self) -> Iterator[None]:
-        try:
-            yield
-        except LogError as err:
-            raise LogError(f"{self.path}: {err}" if self.path else str(err)) from None
-
-    @property
-    def messages(self) -> list[dict[str, Any]]:
-        """The decoded JSON objects, after their fields passed the schema check."""
-        _ = self.columns
-        return self._decoded
-
-    def __getitem__(self, key: str) -> NDArray[Any]:
-        try:
-            return self.columns[key]
-        except KeyError:
-            raise LogError(f"channel {self.topic}: no field {key!r}") from None
-
-    def frame(self) -> pd.DataFrame:
-        """A pandas table: array fields ``x[i]`` become columns ``x_1, x_2, ...``."""
-        import pandas as pd
-
-        data: dict[str, Any] = {"log_time_ns": self.log_time, "publish_time_ns": self.publish_time,
-                                "sequence": self.sequence}
-        for key, col in self.columns.items():
-            if col.ndim == 2:
-                for i in range(col.shape[1]):
-                    data[f"{key}_{i + 1}"] = col[:, i]
-            else:
-                data[key] = col if col.dtype != object else [
-                    orjson.dumps(v).decode() if isinstance(v, dict | list) else v for v in col]
-        return pd.DataFrame(data)
-
-
-@dataclass
-class TrialLog:
-    path: Path
-    library: str
-    metadata: dict[str, str]
-    truth_record: dict[str, str] | None
-    attachments: dict[str, bytes]
-    channels: dict[str, ChannelData]
-    quality: ReadQuality
-
-    @property
-    def complete(self) -> bool:
-        """The whole file was read and every check passed."""
-        return self.quality.complete
-
-    @property
-    def damage(self) -> str | None:
-        """What is wrong with the file (None when complete)."""
-        return self.quality.damage()
-
-    @property
-    def experiment(self) -> str:
-        return self.metadata.get("experiment", "")
-
-    @property
-    def source(self) -> str:
-        return self.metadata.get("source", "")
-
-    @cached_property
-    def rig_config_table(self) -> dict[str, Any]:
-        raw = self.metadata.get("rig_config")
-        if raw is None:
-            raise LogError(f"{self.path}: the log has no rig_config in its vsctl.trial metadata")
-        try:
-            table = orjson.loads(raw)
-        except orjson.JSONDecodeError:
-            raise LogError(f"{self.path}: rig_config metadata is not valid JSON") from None
-        if not isinstance(table, dict):
-            raise LogError(f"{self.path}: rig_config metadata is not a JSON object")
-        return table
-
-    @cached_property
-    def config(self) -> RigConfig:
-        """The trial's configuration, validated; LogError if incomplete for vsctl."""
-        try:
-            return config_from_table(self.rig_config_table)
-        except ConfigError as err:
-            raise LogError(f"{self.path}: the log's rig_config is not a complete vsctl "
-                           f"configuration ({err})") from None
-
-    @cached_property
-    def experiment_params(self) -> dict[str, Any]:
-        raw = self.metadata.get("experiment_params", "{}")
-        try:
-            value = orjson.loads(raw)
-        except orjson.JSONDecodeError:
-            raise LogError(f"{self.path}: experiment_params metadata is not valid JSON") from None
-        return value if isinstance(value, dict) else {}
-
-    def has(self, topic: str) -> bool:
-        return topic in self.channels and len(self.channels[topic]) > 0
-
-    def channel(self, topic: str, needed_for: str = "this command") -> ChannelData:
-        """A channel with at least one message, or one clear LogError."""
-        ch = self.channels.get(topic)
-        if ch is None or len(ch) == 0:
-            raise LogError(f"{self.path}: the log has no {topic} channel, which {needed_for} "
-                           "needs")
-        return ch
-
-    def events(self) -> list[dict[str, Any]]:
-        ch = self.channels.get(S.TOPIC_EVENTS)
-        return list(ch.messages) if ch else []
-
-    @property
-    def t0_ns(self) -> int:
-        """Epoch ns of the trial start (publish_time of rig time 0)."""
-        for topic in (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA):
-            ch = self.channels.get(topic)
-            if ch is not None and len(ch):
-                return int(ch.publish_time[0]) - round(float(ch["t"][0]) * NS)
-        return 0
-
-
-def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLog:
+def read_log(path: Path | str, topics: tuple[str, ...] | None = None,
+             select: Selection | None = None) -> TrialLog:
     """Load a vsctl-log/1 file; LogError (one line) if it is missing, empty, foreign or broken.
 
-    ``topics`` restricts which channels are decoded (all by default)."""
+    ``topics`` restricts which channels are decoded (all by default): the ones a command
+    needs. ``select`` is what the user asked for (``--topics``, ``--from/--to``)."""
     path = Path(path)
-    raw = scan(path, topics)
+    raw = scan(path, topics, select)
     notice(raw.quality)  # every damaged read is told to the user (the CLI watches)
     trial = raw.metadata.get(S.TRIAL_METADATA)
     if trial is None:
@@ -478,7 +363,8 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLo
         raise LogError(f"{path}: format {trial.get('format')!r} is not {S.FORMAT}")
     channels: dict[str, ChannelData] = {}
     for ch in raw.channels.values():
-        if topics is not None and ch.topic not in topics:
+        if (topics is not None and ch.topic not in topics) or (
+                raw.selected is not None and ch.topic not in raw.selected):
             continue  # skipped undecoded by scan
         if ch.message_encoding != "json":
             raise LogError(f"{path}: channel {ch.topic} has message encoding "
@@ -495,11 +381,4 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None) -> TrialLo
                                          data, str(path))
     library = raw.header.library if raw.header else ""
     return TrialLog(path, library, trial, raw.metadata.get(S.TRUTH_METADATA), raw.attachments,
-                    channels, raw.quality)
-
-
-def group_events(events: list[dict[str, Any]]) -> dict[str, int]:
-    out: dict[str, int] = defaultdict(int)
-    for e in events:
-        out[str(e.get("level", "?"))] += 1
-    return dict(out)
+                    channels, raw.quality, raw.window, raw.selected)

@@ -1,0 +1,236 @@
+"""A read restricted to a :class:`~vsctl.logio.select.Selection`: topics and a rig-time window.
+
+With an intact summary, the chunk index says where each chunk is and which channels it holds;
+:func:`vsctl.logio.index.plan` finds the chunks that can hold the window, decoding only the ones
+it looks at (the first chunk gives the trial's start, the last chunk of each channel its end,
+the chunks of ``/rig/events`` its events). Every other chunk is skipped undecompressed; the
+records between them are still walked by the linear reader, which checks the data section's
+CRC over the whole file. Without an intact summary the whole file is read and then cut.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections.abc import Container, Iterable
+from pathlib import Path
+
+import numpy as np
+import orjson
+from mcap.records import Channel
+
+from vsctl.errors import LogError
+from vsctl.logio import index as ix
+from vsctl.logio import schemas as S
+from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
+from vsctl.logio.index import ChunkPlan
+from vsctl.logio.reader import RawChannel, ScanResult, count_read, scan_records
+from vsctl.logio.select import Selection, TrialTimes, Window, resolve
+
+NS = 1_000_000_000
+
+
+def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
+                  select: Selection) -> ScanResult:
+    """A read restricted to ``select``: through the chunk index when the file has an intact
+    summary, otherwise a whole linear read whose messages are then cut to the selection."""
+    summary = ix.read_summary(buf)
+    if summary is None:
+        out = scan_records(path, buf, len(buf), topics)
+        chosen = _chosen(out.channels.values(), topics, select, path)
+        _keep_topics(out, chosen)
+        if select.windowed:
+            every = {cid: (ch.topic, ch.columns) for cid, ch in out.channels.items()}
+            out.window, lo, hi = _window(every, out.metadata, select, path)
+            _cut(out, lo, hi)
+        out.selected = frozenset(chosen)
+        out.quality.selection_note = ("the file has no intact summary: every chunk read, "
+                                      "then cut to the selection")
+        count_read(out)
+        return out
+    available = sorted(set(summary.channels.values()))
+    chosen = select.matching(available, str(path))
+    if topics is not None:
+        chosen = {t for t in chosen if t in topics}
+    wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
+    decoded: dict[int, dict[int, Columns] | ChunkDamage] = {}
+
+    def decode(k: int) -> dict[int, Columns] | None:
+        offset = summary.chunks[k].offset
+        if offset not in decoded:
+            decoded[offset] = _decode_chunk(buf, offset, summary.channels)
+        got = decoded[offset]
+        return None if isinstance(got, ChunkDamage) else got
+
+    holding = [k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)]
+    keep = set(holding)
+    window: Window | None = None
+    lo = hi = 0
+    note = None
+    if select.windowed:
+        probes = _probe_chunks(summary)
+        raw: dict[int, tuple[str, Columns]] = {}
+        for k in probes:
+            got = decode(k)
+            for cid, cols in (got or {}).items():
+                topic = summary.channels.get(cid, "")
+                into = raw.setdefault(cid, (topic, ([], [], [], [])))[1]
+                for a, b in zip(into, cols, strict=True):
+                    a.extend(b)  # type: ignore[attr-defined]
+        metadata = ix.prelude_metadata(buf, summary.first_chunk)
+        window, lo, hi = _window(raw, metadata, select, path)
+        dlo, dhi = _delays(raw)
+        try:
+            keep = ix.plan(summary, wanted, lo, hi, lambda k: _spans(decode(k)),
+                           lambda c: c.end_ns >= lo + dlo and c.start_ns <= hi + dhi)
+        except ix.CannotPlan as why:
+            note = f"every chunk of the selected topics read ({why})"
+    offsets = {summary.chunks[k].offset for k in keep}
+    read = offsets | set(decoded)
+    counted = {cid for cid in wanted
+               if all(c.offset in read for c in summary.chunks if c.holds(cid))}
+    out = scan_records(path, buf, len(buf), chosen, ChunkPlan(offsets, decoded, counted, note))
+    _keep_topics(out, chosen)
+    if window is not None:
+        _cut(out, lo, hi)
+        out.window = window
+    out.selected = frozenset(chosen)
+    count_read(out)
+    return out
+
+
+def _decode_chunk(buf: memoryview, offset: int,
+                  channels: dict[int, str]) -> dict[int, Columns] | ChunkDamage:
+    head = struct.unpack_from("<BQ", buf, offset)
+    body = buf[offset + 9:offset + 9 + head[1]]
+    cols: dict[int, Columns] = {cid: ([], [], [], []) for cid in channels}
+
+    def in_chunk(record: Channel) -> None:
+        raise ChunkDamage("holds a channel record: read in order, not by the index")
+
+    try:
+        read_chunk(body, None, cols, lambda _schema: None, in_chunk)
+    except ChunkDamage as err:
+        return err
+    return cols
+
+
+def _spans(cols: dict[int, Columns] | None) -> dict[int, ix.Span] | None:
+    if cols is None:
+        return None
+    out: dict[int, ix.Span] = {}
+    for cid, c in cols.items():
+        if c[1]:
+            pub = np.asarray(c[1], dtype=np.int64)
+            out[cid] = (int(pub.min()), int(pub.max()), bool(np.all(np.diff(pub) >= 0)))
+    return out
+
+
+def _probe_chunks(summary: ix.Summary) -> list[int]:
+    """The chunks that give the trial's start (the first), its end (the last of each channel)
+    and its events (every chunk of /rig/events)."""
+    chunks = summary.chunks
+    ks = {0, len(chunks) - 1}
+    for cid, topic in summary.channels.items():
+        holding = [k for k, c in enumerate(chunks) if c.holds(cid)]
+        if holding:
+            ks.add(holding[-1])
+            if topic == S.TOPIC_EVENTS:
+                ks.update(holding)
+    return sorted(ks)
+
+
+def _delays(raw: dict[int, tuple[str, Columns]]) -> tuple[int, int]:
+    """The least and greatest log time − publish time seen (0, 0 for simulated trials)."""
+    lo = hi = 0
+    for _, cols in raw.values():
+        if cols[0]:
+            d = np.asarray(cols[0], dtype=np.int64) - np.asarray(cols[1], dtype=np.int64)
+            lo, hi = min(lo, int(d.min())), max(hi, int(d.max()))
+    return lo, hi
+
+
+_T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
+
+
+def _window(raw: dict[int, tuple[str, Columns]], metadata: dict[str, dict[str, str]],
+            select: Selection, path: Path) -> tuple[Window, int, int]:
+    """The window on this trial, and its ends as publish times (epoch ns)."""
+    by_topic = {topic: cols for topic, cols in raw.values() if cols[1]}
+    t0 = None
+    for topic in (*_T0_TOPICS, *sorted(by_topic)):
+        cols = by_topic.get(topic)
+        if cols is not None:
+            i = int(np.argmin(np.asarray(cols[1], dtype=np.int64)))
+            t = _field_t(cols[3][i])
+            if t is not None:
+                t0 = cols[1][i] - round(t * NS)
+                break
+    if t0 is None:
+        raise LogError(f"{path}: no message with a rig time t: a window cannot be placed")
+    last = max(max(cols[1]) for cols in by_topic.values())
+    events: list[tuple[float, str]] = []
+    for data in by_topic.get(S.TOPIC_EVENTS, ([], [], [], []))[3]:
+        try:
+            obj = orjson.loads(data)
+            events.append((float(obj["t"]), str(obj["code"])))
+        except (orjson.JSONDecodeError, KeyError, TypeError, ValueError):
+            raise LogError(f"{path}: an event on {S.TOPIC_EVENTS} has no rig time t and "
+                           "code: a window cannot be placed by events") from None
+    trial = metadata.get(S.TRIAL_METADATA, {})
+    times = TrialTimes((last - t0) / NS, tuple(sorted(events)), _pd_end(trial),
+                       trial.get("experiment", "?"))
+    window = resolve(select, times, str(path))
+    return window, t0 + round(window.from_s * NS), t0 + round(window.to_s * NS)
+
+
+def _field_t(data: bytes) -> float | None:
+    try:
+        t = orjson.loads(data).get("t")
+    except (orjson.JSONDecodeError, AttributeError):
+        return None
+    return float(t) if isinstance(t, int | float) and not isinstance(t, bool) else None
+
+
+def _pd_end(trial: dict[str, str]) -> float | None:
+    """``trajectory.pd_init_s`` of the trial's own configuration (visual-servo trials)."""
+    if trial.get("experiment") != "visual-servo":
+        return None
+    try:
+        value = orjson.loads(trial.get("rig_config", "{}"))["trajectory"]["pd_init_s"]
+    except (orjson.JSONDecodeError, KeyError, TypeError):
+        return None
+    return float(value) if isinstance(value, int | float) else None
+
+
+def _chosen(channels: Iterable[RawChannel], topics: Container[str] | None,
+            select: Selection, path: Path) -> set[str]:
+    available = sorted({ch.topic for ch in channels})
+    chosen = select.matching(available, str(path))
+    return {t for t in chosen if topics is None or t in topics}
+
+
+def _keep_topics(out: ScanResult, chosen: set[str]) -> None:
+    for ch in out.channels.values():
+        if ch.topic not in chosen:
+            ch.log_time, ch.publish_time, ch.sequence, ch.data = [], [], [], []
+
+
+def _cut(out: ScanResult, lo: int, hi: int) -> None:
+    """Keep the messages with publish time in [lo, hi] (the window, closed)."""
+    for ch in out.channels.values():
+        if not ch.publish_time:
+            continue
+        pub = np.asarray(ch.publish_time, dtype=np.int64)
+        idx = np.flatnonzero((pub >= lo) & (pub <= hi))
+        if len(idx) == len(pub):
+            continue
+        if len(idx) and idx[-1] - idx[0] + 1 == len(idx):
+            part = slice(int(idx[0]), int(idx[-1]) + 1)
+            ch.log_time, ch.publish_time = ch.log_time[part], ch.publish_time[part]
+            ch.sequence, ch.data = ch.sequence[part], ch.data[part]
+        else:
+            keep = idx.tolist()
+            ch.log_time = [ch.log_time[i] for i in keep]
+            ch.publish_time = [ch.publish_time[i] for i in keep]
+            ch.sequence = [ch.sequence[i] for i in keep]
+            ch.data = [ch.data[i] for i in keep]
