@@ -167,7 +167,7 @@ static const char *state_name(int st) {
 static cJSON *next_seq_json(vsrig_server *s) {
     cJSON *o = cJSON_CreateObject();
     for (int k = 1; k <= VSRIG_NSTREAMS; k++) {
-        char key[4];
+        char key[12];
         snprintf(key, sizeof key, "%d", k);
         cJSON_AddNumberToObject(o, key, s->rings[k].slots ? (double)ring_head(&s->rings[k])
                                                           : 0.0);
@@ -675,10 +675,10 @@ static void read_conn(vsrig_server *s, conn *c, double now) {
         const char *payload = (const char *)h + 5;
         size_t n = len - 1;
         off += 4 + (size_t)len;
+        c->last_req = now;
         if (!c->authed) {
             handshake(s, c, payload, n);
         } else {
-            c->last_req = now;
             if (kind != 1)
                 reply(s, c, NULL, "bad-request", "clients send control frames only", NULL);
             else
