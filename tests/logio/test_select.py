@@ -108,8 +108,9 @@ def test_a_torn_file_is_read_whole_and_then_cut(short_log, tmp_path):
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"start": "5", "end": "2"}, r"the window is empty: --from 5 \(5\.000 s\) is not before "
-                                 r"--to 2 \(2\.000 s\)"),
+    ({"start": "2", "end": "1"}, r"the window is empty: --from 2 \(2\.000 s\) is not before "
+                                 r"--to 1 \(1\.000 s\)"),
+    ({"start": "3"}, r"--from 3 is 3\.000 s, not before the trial's end \(3\.000 s\)"),
     ({"start": "-1"}, r"--from -1 is -1\.000 s, before the trial start"),
     ({"end": "4"}, r"--to 4 is 4\.000 s, after the trial's end \(3\.000 s\)"),
     ({"start": "landing"}, r"--from landing: no event 'landing' in the log \(names: start, "

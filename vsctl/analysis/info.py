@@ -12,6 +12,7 @@ from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog, group_events
+from vsctl.logio.select import Window
 
 NS = 1_000_000_000
 
@@ -47,6 +48,12 @@ class LogInfo:
     torque_terms_unavailable: str | None
     # every event in time order: (rig time in s, level, code, text)
     events: tuple[tuple[float, str, str, str], ...] = ()
+    window: Window | None = None  # the rig-time window read (None: the whole trial)
+    selected: tuple[str, ...] | None = None  # the topics read (None: every topic)
+    chunks_read: int = 0  # decompressed and checked
+    chunks_total: int | None = None  # in the file, from its summary (None: unknown)
+    chunks_skipped: int = 0  # not decompressed: outside the selection
+    read_note: str | None = None  # why a selective read read more than it needed
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -64,6 +71,10 @@ class LogInfo:
             "tracking_unavailable": self.tracking_unavailable,
             "torque_terms": (self.torque_terms.as_dict() if self.torque_terms is not None
                              else {"determined": False, "why": self.torque_terms_unavailable}),
+            "read": {"window": self.window.as_dict() if self.window else None,
+                     "topics": list(self.selected) if self.selected is not None else None,
+                     "chunks_read": self.chunks_read, "chunks_total": self.chunks_total,
+                     "chunks_skipped": self.chunks_skipped, "note": self.read_note},
         }
 
 
@@ -90,6 +101,8 @@ def log_info(log: TrialLog) -> LogInfo:
         duration = len(enc) / fs
     else:
         duration = max((t.last_s or 0.0 for t in topics), default=0.0)
+    if log.window is not None:
+        duration = log.window.duration_s
     tracking: TrackingSummary | None = None
     terms: TorqueTerms | None = None
     why: str | None = None
@@ -99,19 +112,29 @@ def log_info(log: TrialLog) -> LogInfo:
             tracking = tracking_summary(log)
         except VsctlError as err:
             why = str(err)
-        from vsctl.replay import torque_terms  # runs the controller: imported only here
+        if not log.from_start:
+            assert log.window is not None
+            terms_why = (f"the open-loop replay runs the controller from the trial's first "
+                         f"tick, and the window starts at {log.window.from_s:.3f} s")
+        else:
+            from vsctl.replay import torque_terms  # runs the controller: imported only here
 
-        try:
-            terms = torque_terms(log)
-        except VsctlError as err:
-            terms_why = str(err)
+            try:
+                terms = torque_terms(log)
+            except VsctlError as err:
+                terms_why = str(err)
     else:
         why = f"experiment {log.experiment!r} is not a visual-servo trial"
         terms_why = why
     m = log.metadata
+    q = log.quality
     return LogInfo(str(log.path), m.get("format", ""), log.library, log.experiment, log.source,
                    m.get("rig_id", ""), m.get("started_at", ""), duration, log.complete,
                    log.damage, topics, group_events(log.events()), tracking, why, terms,
                    terms_why, events=tuple(
                        (float(e.get("t", 0.0)), str(e.get("level", "?")), str(e.get("code", "")),
-                        str(e.get("text", ""))) for e in log.events()))
+                        str(e.get("text", ""))) for e in log.events()),
+                   window=log.window,
+                   selected=None if log.selected is None else tuple(sorted(log.selected)),
+                   chunks_read=q.chunks_read, chunks_total=q.chunks_expected,
+                   chunks_skipped=q.chunks_skipped, read_note=q.selection_note)

@@ -402,6 +402,10 @@ def check_and_predict(log: TrialLog, *, static_gamma_s2: tuple[float, float] | N
     if predict_opts is None and (config_files or overrides):
         raise ConfigError("-c/--set change the simulated rig of the prediction; they have no "
                           "effect with --no-predict")
+    if predict_opts is not None and log.window is not None and not log.window.whole:
+        raise ConfigError("the prediction's what-if trials are whole trials built from the "
+                          "whole log (camera fit, servo length): with --from/--to give "
+                          "--no-predict, for the verdict on the window")
     check = check_sliding(log)
     static = None
     if static_gamma_s2 is not None:

@@ -74,8 +74,11 @@ def encoder_data(log: TrialLog) -> EncoderData:
                        cutoff)
 
 
-def estimate(data: EncoderData, method: str) -> Array:
-    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS`."""
+def estimate(data: EncoderData, method: str, *, from_rest: bool = False) -> Array:
+    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS`. ``rig`` is the rig's
+    estimate only on a record that starts at tick 0 (its filter starts from rest there); on
+    a later start (a --from window) it is refused unless ``from_rest`` (the caller discards
+    the start-up)."""
     estimators: dict[str, Callable[[], Array]] = {
         "rig": lambda: rig_velocity(rig_filter(data.filter_order, data.filter_cutoff_hz,
                                                data.fs), data.q)[0],
@@ -89,6 +92,10 @@ def estimate(data: EncoderData, method: str) -> Array:
                        f"{', '.join(METHODS)}")
     if method == "rig" and len(data.q) < 2:
         raise LogError("the log has fewer than 2 encoder samples: too short for the filter")
+    if method == "rig" and not from_rest and len(data.tick) and data.tick[0] != 0:
+        raise LogError(f"the rig's filter runs from rest at tick 0 and this record starts at "
+                       f"tick {int(data.tick[0])} (t = {data.t[0]:.3f} s): the rig method "
+                       "needs the window to start at the trial start (--from start)")
     return estimators[method]()
 
 
@@ -180,7 +187,9 @@ def compare(log: TrialLog, skip_s: float = 0.5) -> Comparison:
     velocity of a simulated log, else :data:`BEST`) the RMS error, the noise at constant speed
     and the lag. The first ``skip_s`` (filter start-up from rest) is left out of the scores."""
     data = encoder_data(log)
-    estimates = {m: log_velocity(log, m) for m in METHODS}
+    late = len(data.tick) > 0 and data.tick[0] != 0  # a window: rig from rest at its start
+    estimates = {m: estimate(data, m, from_rest=True) if m == "rig" and late
+                 else log_velocity(log, m) for m in METHODS}
     truth = true_velocity(log, data.tick)
     ref_name = "truth" if truth is not None else BEST
     ref = truth if truth is not None else estimates[BEST]

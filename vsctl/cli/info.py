@@ -3,22 +3,29 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
 from vsctl.cli.common import echo_json
 from vsctl.cli.render import render_info
+from vsctl.cli.select_options import select_options
+
+if TYPE_CHECKING:
+    from vsctl.logio.select import Selection
 
 
 @click.command()
 @click.argument("log", type=click.Path(path_type=Path))
 @click.option("--json", "as_json", is_flag=True, help="Print JSON.")
-def info(log: Path, as_json: bool) -> None:
-    """Format, experiment, channels, gaps, events and tracking summary of a log."""
+@select_options
+def info(log: Path, as_json: bool, select: Selection | None) -> None:
+    """Format, experiment, channels, gaps, events and tracking summary of a log (or of the
+    selected topics and window: how many chunks were read is shown)."""
     from vsctl.analysis.info import log_info
     from vsctl.logio.reader import read_log
 
-    result = log_info(read_log(log))
+    result = log_info(read_log(log, select=select))
     if as_json:
         echo_json(result.as_dict())
     else:

@@ -17,13 +17,16 @@ if TYPE_CHECKING:  # render only; importing the analyses here would slow every c
     from vsctl.replay import ClosedLoopResult, OpenLoopResult
 
 
-def render_tracking(s: TrackingSummary) -> str:
+def render_tracking(s: TrackingSummary, windowed: bool = False) -> str:
+    """``windowed``: the summary is of a window of the trial (--from/--to), and says so."""
     conv = fmt(s.convergence_s, ".2f", "s") if s.convergence_s is not None else "never"
+    part, last = (("visual-servo part of the window", "last 10 s of the window") if windowed
+                  else ("whole visual-servo part", "last 10 s"))
     return "\n".join([
         "tracking (frames against the desired image position at capture time):",
-        f"  RMS pixel error        {s.rms_px:7.3f} px  (whole visual-servo part)",
-        f"  RMS, last 10 s         {s.rms_last10_px:7.3f} px",
-        f"  max, last 10 s         {s.max_last10_px:7.3f} px",
+        f"  RMS pixel error        {s.rms_px:7.3f} px  ({part})",
+        f"  RMS, {last:<17} {s.rms_last10_px:7.3f} px",
+        f"  max, {last:<17} {s.max_last10_px:7.3f} px",
         f"  within 2 px from       {conv}",
         f"  frames used / invalid  {s.frames_used} / {s.frames_invalid}",
         f"  max |τ|                {s.max_abs_tau[0]:.3f}, {s.max_abs_tau[1]:.3f} N·m "
@@ -40,11 +43,22 @@ def render_info(i: LogInfo) -> str:
         f"{i.path}",
         f"  format      {i.format}  (written by {i.library})",
         f"  experiment  {i.experiment}   source {i.source}   rig {i.rig_id}",
-        f"  started     {i.started_at}   duration {i.duration_s:.3f} s",
+        f"  started     {i.started_at}   duration {i.duration_s:.3f} s"
+        + (" (the window's)" if i.window is not None else ""),
         f"  file        {'complete' if i.complete else 'DAMAGED'}"
         + (f" — {i.damage}" if i.damage else ""),
-        "  topic                 count     rate      gaps  schema",
     ]
+    total = "?" if i.chunks_total is None else str(i.chunks_total)
+    lines.append(f"  read        {i.chunks_read} of {total} chunks"
+                 + (f", {i.chunks_skipped} skipped (outside the selection)"
+                    if i.chunks_skipped else ""))
+    if i.window is not None:
+        lines.append(f"  window      {i.window.label()}")
+    if i.selected is not None:
+        lines.append(f"  topics      {', '.join(i.selected)} (--topics)")
+    if i.read_note:
+        lines.append(f"  note        {i.read_note}")
+    lines.append("  topic                 count     rate      gaps  schema")
     for t in i.topics:
         rate = f"{t.rate_hz:8.2f} Hz" if t.rate_hz else "       — "
         lines.append(f"  {t.topic:<20} {t.count:6d}  {rate}  {t.gaps:4d}  {t.schema}")
@@ -56,7 +70,7 @@ def render_info(i: LogInfo) -> str:
     if len(i.events) > len(shown):
         lines.append(f"    … {len(i.events) - len(shown)} more (--json lists them all)")
     if i.tracking is not None:
-        lines.append(render_tracking(i.tracking))
+        lines.append(render_tracking(i.tracking, windowed=i.window is not None))
     elif i.tracking_unavailable:
         lines.append(f"  no tracking summary: {i.tracking_unavailable}")
     if i.torque_terms is not None:

@@ -14,11 +14,14 @@ def _s(x: float | None) -> str:
     return f"{x:.3f} s" if x is not None else "—"
 
 
-def _verdict_lines(v: Verdict, label: str) -> list[str]:
+def _verdict_lines(v: Verdict, label: str, late_s: float | None = None) -> list[str]:
+    """``late_s``: the data is a window that starts this long after the servo start, so its
+    first ticks are not the reaching phase, and the lines say so."""
     word = "HOLDS" if v.holds else "does NOT hold"
+    start = "the servo start" if late_s is None else "the window start"
     lines = [
         f"{label}, γs2 = {v.gamma_s2[0]:g}, {v.gamma_s2[1]:g} px/s², ε4 resolved at "
-        f"{v.cutoff_hz:g} Hz, from {v.from_s:.2f} s after the servo start:",
+        f"{v.cutoff_hz:g} Hz, from {v.from_s:.2f} s after {start}:",
         f"  sup |ε4|  {v.eps4_sup[0]:9.1f}, {v.eps4_sup[1]:9.1f} px/s²   (norm "
         f"{v.eps4_sup_norm:.1f})",
         f"  p99 |ε4|  {v.eps4_p99[0]:9.1f}, {v.eps4_p99[1]:9.1f} px/s²   (norm "
@@ -36,6 +39,13 @@ def _verdict_lines(v: Verdict, label: str) -> list[str]:
            f"{_s(v.reach_bound_s)}" if v.holds else
            ", eq. 34 predicts nothing (the condition does not hold)"),
     ]
+    if late_s is not None:
+        lines[-2] = lines[-2].replace("after reaching", "after that entry")
+        lines[-1] = (f"  reaching: not determined — the window starts {late_s:.3f} s after the "
+                     "servo start; the verdict is judged from the window's first entry into "
+                     "the boundary layer (after "
+                     + (_s(v.reach_observed_s) if v.reach_observed_s is not None else "none")
+                     + ")")
     return lines
 
 
@@ -108,9 +118,11 @@ def _prediction_lines(p: Prediction, log_sup_norm: float) -> list[str]:
     return lines
 
 
-def render_sliding(res: SlidingResult) -> str:
+def render_sliding(res: SlidingResult, late_s: float | None = None,
+                   label: str = "sliding condition on the trial") -> str:
+    """``late_s``: the log read is a window starting this long after the servo start."""
     c = res.check
-    lines = _verdict_lines(c.verdict, "sliding condition on the trial")
+    lines = _verdict_lines(c.verdict, label, late_s)
     lines.append(f"  camera fit: α {c.camera.alpha:.2f} px/m, θ {c.camera.theta:.4f} rad, "
                  f"latency {1e3 * c.camera.latency_s:.1f} ms, residual "
                  f"{c.camera.residual_rms_px:.2f} px")

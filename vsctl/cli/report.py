@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
@@ -13,6 +14,10 @@ from vsctl.cli.common import (
     progress_options,
     with_config,
 )
+from vsctl.cli.select_options import select_options
+
+if TYPE_CHECKING:
+    from vsctl.logio.select import Selection
 
 
 @click.command()
@@ -22,12 +27,14 @@ from vsctl.cli.common import (
                suffixes=(".pdf",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
+@select_options
 @progress_options
 def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
-           output: Path | None, force: bool, as_json: bool) -> None:
+           output: Path | None, force: bool, as_json: bool, select: Selection | None) -> None:
     """A PDF report: one visual-servo trial or two compared; friction-sweep and presliding
     logs identified together; or one pd-hold trial (-c/--set change the logs'
-    configuration)."""
+    configuration; --from/--to: a report of that window of each visual-servo or pd-hold
+    trial, its figures labelled so)."""
     from vsctl import progress
     from vsctl.logio.reader import read_log
     from vsctl.report import make_report
@@ -35,7 +42,7 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
     if len(logs) > 2:
         raise click.UsageError("give one log, or two to compare")
     out = output or Path("reports") / f"{logs[0].stem}.pdf"
-    trials = [with_config(read_log(p), config_files, overrides)
+    trials = [with_config(read_log(p, select=select), config_files, overrides)
               for p in progress.tracked(logs, "reading", len(logs), "log")]
     result = make_report(trials, out, force=force)
     if as_json:

@@ -10,21 +10,23 @@ import click
 
 from vsctl.cli.common import config_options, echo_json, progress_options, with_config
 from vsctl.cli.render import render_camera
+from vsctl.cli.select_options import select_options
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:
     from vsctl.logio.reader import TrialLog
+    from vsctl.logio.select import Selection
 
 
 def _read(log: Path, config_files: tuple[Path, ...] = (),
-          overrides: tuple[str, ...] = ()) -> TrialLog:
+          overrides: tuple[str, ...] = (), select: Selection | None = None) -> TrialLog:
     """The channels the camera fit and the sliding check use, with -c/--set (when given)
     applied over the log's configuration."""
     from vsctl.logio import schemas as S
     from vsctl.logio.reader import read_log
 
     trial = read_log(log, topics=(S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_STATE,
-                                  S.TOPIC_EVENTS, S.TOPIC_TORQUE))
+                                  S.TOPIC_EVENTS, S.TOPIC_TORQUE), select=select)
     return with_config(trial, config_files, overrides)
 
 
@@ -88,17 +90,22 @@ def parse_gamma(text: str | None) -> tuple[float, float] | None:
                    "prediction is what the what-if trials say.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print JSON (also when the condition does not hold).")
+@select_options
 @progress_options
 def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...],
                   no_predict: bool, trial_s: float, grid: int, rounds: int,
                   confirm_s: float | None, g_max: float | None, search_limits: bool,
                   no_limits: bool, workers: int | None, scheduler: str | None,
-                  static: str | None, as_json: bool) -> None:
+                  static: str | None, as_json: bool, select: Selection | None) -> None:
     """The sliding condition γs2 > sup |ε4| of Theorems 1 and 2 on a logged trial, and the
     γs2 that would make it hold, predicted by what-if closed-loop trials on the simulated rig
     built from the log (-c/--set: a better plant for those trials, over the log's
     configuration and the camera fitted from it). Progress on stderr (-v: a line per what-if
     trial off a terminal).
+
+    With --from/--to the verdict is on that window of the trial (camera fitted from it, ε4
+    within it); the prediction's what-if trials are whole trials built from the whole log,
+    so a window needs --no-predict.
 
     Exit status 0 when the condition held on the trial, 1 when it did not (the text or
     --json is written either way), 2 for bad input."""
@@ -108,8 +115,17 @@ def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[st
     opts = None if no_predict else PredictOptions(trial_s, grid, rounds, g_max, search_limits,
                                                   confirm_s, not no_limits, workers,
                                                   scheduler)
-    result = check_and_predict(_read(log), static_gamma_s2=parse_gamma(static),
+    trial = _read(log, select=select)
+    result = check_and_predict(trial, static_gamma_s2=parse_gamma(static),
                                predict_opts=opts, config_files=config_files,
                                overrides=overrides)
-    echo_json(result.as_dict()) if as_json else click.echo(render_sliding(result))
+    if as_json:
+        echo_json({**result.as_dict(),
+                   "window": trial.window.as_dict() if trial.window else None})
+    else:
+        w = trial.window
+        late = None if w is None else w.from_s - trial.config.trajectory.pd_init_s
+        click.echo(render_sliding(result, late if late is not None and late > 0 else None,
+                                  "sliding condition on the trial" if w is None else
+                                  f"sliding condition on the window {w.label()}"))
     sys.exit(0 if result.holds else 1)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import click
 
@@ -16,7 +17,11 @@ from vsctl.cli.common import (
     with_config,
 )
 from vsctl.cli.render import render_velocity_comparison
+from vsctl.cli.select_options import select_options
 from vsctl.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vsctl.logio.select import Selection
 
 
 @click.command()
@@ -32,12 +37,13 @@ from vsctl.errors import ConfigError
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @click.option("--compare", "do_compare", is_flag=True,
               help="Score every method (RMS against the logged qd, noise, lag).")
+@select_options
 @progress_options
 def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...],
              method: str, output: Path | None, force: bool, as_json: bool,
-             do_compare: bool) -> None:
+             do_compare: bool, select: Selection | None) -> None:
     """Joint velocity from a log's encoder counts (-c/--set change the log's configuration,
-    e.g. the rig filter)."""
+    e.g. the rig filter). With --from/--to the estimators run on the window's counts alone."""
     import numpy as np
 
     from vsctl.analysis.velocity import compare, encoder_data, estimate
@@ -50,7 +56,7 @@ def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ..
                           "--json or --compare")
     if output is not None and not is_stdout(output):
         check_output(output, force)  # before the work, not after
-    trial = with_config(read_log(log), config_files, overrides)
+    trial = with_config(read_log(log, select=select), config_files, overrides)
     data = encoder_data(trial)
     qd = estimate(data, method)
     if output is not None:
@@ -61,7 +67,8 @@ def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ..
     summary: dict[str, object] = {
         "method": method, "ticks": len(qd), "rms_vs_logged_qd": diff.tolist(),
         "max_abs_vs_logged_qd": np.max(np.abs(qd - data.qd_logged), axis=0).tolist(),
-        "output": str(output) if output else None}
+        "output": str(output) if output else None,
+        "window": trial.window.as_dict() if trial.window else None}
     comparison = compare(trial) if do_compare else None
     if as_json:
         if comparison is not None:
@@ -69,6 +76,7 @@ def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ..
         echo_json(summary)
         return
     click.echo(f"{method}: {len(qd)} ticks; RMS difference from the logged qd "
-               f"{diff[0]:.3g}, {diff[1]:.3g} rad/s" + (f"; wrote {output}" if output else ""))
+               f"{diff[0]:.3g}, {diff[1]:.3g} rad/s" + (f"; wrote {output}" if output else "")
+               + (f" (window {trial.window.label()})" if trial.window else ""))
     if comparison is not None:
         click.echo(render_velocity_comparison(comparison))

@@ -159,6 +159,9 @@ def resolve(sel: Selection, times: TrialTimes, path: str) -> Window:
     shown_b = sel.end.shown() if sel.end else "the trial end"
     if a < 0.0:
         raise LogError(f"{path}: {shown_a} is {a:.3f} s, before the trial start (0 s)")
+    if a >= times.end_s:
+        raise LogError(f"{path}: {shown_a} is {a:.3f} s, not before the trial's end "
+                       f"({times.end_s:.3f} s)")
     if b > times.end_s + 1e-9:
         raise LogError(f"{path}: {shown_b} is {b:.3f} s, after the trial's end "
                        f"({times.end_s:.3f} s)")

@@ -42,7 +42,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
             every = {cid: (ch.topic, ch.columns) for cid, ch in out.channels.items()}
             out.window, lo, hi = _window(every, out.metadata, select, path)
             _cut(out, lo, hi)
-        out.selected = frozenset(chosen)
+        out.selected = frozenset(chosen) if select.topics else None
         out.quality.selection_note = ("the file has no intact summary: every chunk read, "
                                       "then cut to the selection")
         count_read(out)
@@ -93,7 +93,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     if window is not None:
         _cut(out, lo, hi)
         out.window = window
-    out.selected = frozenset(chosen)
+    out.selected = frozenset(chosen) if select.topics else None
     count_read(out)
     return out
 

@@ -51,7 +51,8 @@ class Computed:
 
 
 def _labels(logs: Sequence[TrialLog]) -> list[str]:
-    labels = [log.path.stem for log in logs]
+    labels = [log.path.stem + (f" [{log.window.from_s:g}–{log.window.to_s:g} s]"
+                               if log.window is not None else "") for log in logs]
     if len(set(labels)) < len(labels):
         labels = [f"{label} ({i + 1})" for i, label in enumerate(labels)]
     return labels
@@ -80,12 +81,20 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
 
     computed = computed or Computed()
     kind = kind_of(logs)
+    windows = [log for log in logs if log.window is not None]
+    if windows and kind == "friction":
+        raise ReportError("friction-sweep and presliding logs are identified from the whole "
+                          "experiment: --from/--to apply to visual-servo and pd-hold reports")
     trials = []
     for log, label in progress.tracked(zip(logs, _labels(logs), strict=True), "analysing",
                                        len(logs), "trial"):
         trials.append(trial_report(log, label,
                                    sliding=(computed.sliding or {}).get(log.path)))
-    notes = [n for t in trials for n in t.notes]
+    notes = [f"{t.label}: only {log.window.label()} was read; every figure covers this "
+             "window ('last 10 s' is the window's last 10 s; the torque terms, which replay "
+             "the controller from the first tick, need a window from the trial start)"
+             for t, log in zip(trials, logs, strict=True) if log.window is not None]
+    notes += [n for t in trials for n in t.notes]
     friction = None
     if kind == "friction":
         try:
