@@ -89,6 +89,19 @@ static double best_ns(vsrig_server *s, int which) {
     return best;
 }
 
+/* a protocol-thread stand-in: reads the newest encoder entries as fast as it can */
+static atomic_int reader_stop;
+static void *reader(void *arg) {
+    vsrig_server *s = arg;
+    rec_encoder e;
+    uint64_t got = 0;
+    while (!atomic_load_explicit(&reader_stop, memory_order_relaxed)) {
+        uint64_t h = ring_head(&s->rings[VSRIG_ENCODER]);
+        if (h > 0 && ring_read(&s->rings[VSRIG_ENCODER], h - 1, &e) == RING_OK) got++;
+    }
+    return (void *)(uintptr_t)got;
+}
+
 static int cmp(const void *a, const void *b) {
     double x = *(const double *)a, y = *(const double *)b;
     return x < y ? -1 : x > y;
@@ -121,6 +134,14 @@ int main(int argc, char **argv) {
     static const char *names[] = {"encoder", "torque", "camera", "state", "event", "truth"};
     for (int w = 0; w < 6; w++)
         printf("publish_%-8s %6.1f ns per call (best of 5 x 10^6)\n", names[w], best_ns(s, w));
+
+    pthread_t th;
+    atomic_store(&reader_stop, 0);
+    pthread_create(&th, NULL, reader, s);
+    printf("publish_%-8s %6.1f ns per call with a reader thread copying the newest entries\n",
+           "encoder", best_ns(s, 0));
+    atomic_store(&reader_stop, 1);
+    pthread_join(th, NULL);
 
     /* firmware tick cost on the simulated HAL, unpaced */
     long ticks = 10000;

@@ -6,6 +6,11 @@
 
 #include "internal.h"
 
+/* "no locks": the atomics the real-time side uses must be lock-free on this target */
+_Static_assert(ATOMIC_INT_LOCK_FREE == 2, "atomic int must be lock-free");
+_Static_assert(ATOMIC_LONG_LOCK_FREE == 2 && ATOMIC_LLONG_LOCK_FREE == 2,
+               "64-bit atomics must be lock-free");
+
 static inline uint64_t bits_of(double x) {
     uint64_t u;
     memcpy(&u, &x, sizeof u);

@@ -15,6 +15,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 #include "fw.h"
@@ -246,6 +247,9 @@ int main(int argc, char **argv) {
                 "(a lab links libvsctl_rig.a with its own vsrig_hal; docs/rig-side.md)\n");
         return 2;
     }
+    if (d.rt_priority > 0 && mlockall(MCL_CURRENT | MCL_FUTURE) != 0)
+        fprintf(stderr, "vsctl-rigd: warning: mlockall failed (%s): pages may fault in the "
+                "trial thread\n", strerror(errno));
     static const vsrig_firmware_ops ops = {configure, NULL, start, NULL, join};
     o.ops = &ops;
     o.user = &d;

@@ -10,6 +10,8 @@ int ring_init(ring *r, size_t slot_size, uint64_t min_entries) {
     while (cap - 1 < min_entries) cap <<= 1;
     r->slots = calloc(cap, slot_size);
     if (r->slots == NULL) return -1;
+    /* touch every page now (non-RT): the real-time side must never take a page fault */
+    memset(r->slots, 0, cap * slot_size);
     r->slot_size = slot_size;
     r->cap = cap;
     r->mask = cap - 1;
