@@ -18,6 +18,7 @@ from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.velocity import offline
+from vsctl.velocity import settings as vs
 from vsctl.velocity.rig import rig_filter, rig_velocity
 
 Array = NDArray[np.float64]
@@ -36,6 +37,7 @@ class EncoderData:
     cpr: int
     filter_order: int
     filter_cutoff_hz: float
+    counts: NDArray[np.int64]
 
 
 def _config_value(log: TrialLog, dotted: str) -> Any:
@@ -71,51 +73,163 @@ def encoder_data(log: TrialLog) -> EncoderData:
                        "estimators need a gap-free record (recover or re-record the trial)")
     q = counts * (2.0 * np.pi / cpr)
     return EncoderData(ticks, np.asarray(enc["t"], dtype=np.float64), q, qd, fs, cpr, order,
-                       cutoff)
+                       cutoff, counts.astype(np.int64))
 
 
-def estimate(data: EncoderData, method: str, *, from_rest: bool = False) -> Array:
-    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS`. ``rig`` is the rig's
-    estimate only on a record that starts at tick 0 (its filter starts from rest there); on
-    a later start (a --from window) it is refused unless ``from_rest`` (the caller discards
-    the start-up)."""
-    estimators: dict[str, Callable[[], Array]] = {
-        "rig": lambda: rig_velocity(rig_filter(data.filter_order, data.filter_cutoff_hz,
-                                               data.fs), data.q)[0],
-        "zero-phase": lambda: offline.zero_phase(data.q, data.fs),
-        "kalman": lambda: offline.kalman_rts(
-            data.q, data.fs, offline.KalmanParams(quantum_rad=2 * np.pi / data.cpr)),
-        "savgol": lambda: offline.savgol(data.q, data.fs),
-    }
-    if method not in estimators:
+@dataclass(frozen=True)
+class SettingsRequest:
+    """How the offline estimators' settings are chosen: ``fixed`` — the former defaults for every
+    rig (cell measurements, q_c = 0.02, 20 Hz, 61 ms); otherwise from the log
+    (:mod:`vsctl.velocity.settings`), except the values given here."""
+    fixed: bool = False
+    accel_psd: float | None = None
+    cutoff_hz: float | None = None
+    window_s: float | None = None
+
+
+FIXED = (offline.KalmanParams(), offline.ZeroPhaseParams(), offline.SavgolParams())
+
+
+class Estimators:
+    """The estimators of one encoder record, their settings chosen once and shared: the
+    zero-phase and Savitzky–Golay settings are matched to the Kalman estimate, so they need it."""
+
+    def __init__(self, data: EncoderData, request: SettingsRequest = SettingsRequest()) -> None:
+        self.data = data
+        self.request = request
+        self._quantum: vs.Quantum | None = None
+        self._choices: dict[str, vs.Choice] = {}
+        self._v: dict[str, Array] = {}
+
+    def quantum(self) -> vs.Quantum:
+        if self._quantum is None:
+            self._quantum = vs.encoder_quantum(self.data.counts, self.data.cpr)
+        return self._quantum
+
+    def _given(self, value: float, flag: str) -> vs.Choice:
+        return vs.Choice((value, value), f"given ({flag})")
+
+    def choice(self, name: str) -> vs.Choice:
+        """The setting ``accel_psd``, ``cutoff_hz`` or ``window_s``, with how it was chosen."""
+        if name in self._choices:
+            return self._choices[name]
+        req, d = self.request, self.data
+        given = getattr(req, name)
+        if given is not None:
+            c = self._given(float(given), "--" + name.replace("_", "-"))
+        elif req.fixed:
+            k, zp, sg = FIXED
+            value = {"accel_psd": k.accel_psd, "cutoff_hz": zp.cutoff_hz,
+                     "window_s": sg.window_s}[name]
+            c = vs.Choice((value, value), "fixed default (the same for every rig)")
+        elif name == "accel_psd":
+            c = vs.ml_accel_psd(d.counts, self.quantum(), d.fs)
+        elif name == "cutoff_hz":
+            c = vs.matched_cutoff(d.q, d.fs, self.velocity("kalman"))
+        else:
+            c = vs.matched_window(d.q, d.fs, self.velocity("kalman"))
+        self._choices[name] = c
+        return c
+
+    def settings(self, method: str) -> dict[str, Any]:
+        """What ``method`` used, and how each setting was chosen (JSON-ready)."""
+        _check_method(method)
+        if method == "rig":
+            return {"filter": {"order": self.data.filter_order,
+                               "cutoff_hz": self.data.filter_cutoff_hz,
+                               "how": "the log's velocity_filter (the firmware's own)"}}
+        out: dict[str, Any] = {"settings": "fixed" if self.request.fixed else "log"}
+        if method == "kalman":
+            quantum = (vs.Quantum(2 * np.pi / self.data.cpr, 1, "2π/cpr (configuration)")
+                       if self.request.fixed else self.quantum())
+            out["quantum"] = quantum.as_dict()
+            out["measurements"] = ("the angle every tick, R = Δ²/12" if self.request.fixed else
+                                   "count boundaries and cells (quantised_measurements)")
+        name = {"kalman": "accel_psd", "zero-phase": "cutoff_hz", "savgol": "window_s"}[method]
+        out[name] = self.choice(name).as_dict()
+        return out
+
+    def velocity(self, method: str, *, from_rest: bool = False) -> Array:
+        """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS`. ``rig`` is the rig's
+        estimate only on a record that starts at tick 0 (its filter starts from rest there); on
+        a later start (a --from window) it is refused unless ``from_rest`` (the caller discards
+        the start-up)."""
+        _check_method(method)
+        d = self.data
+        if method == "rig" and not from_rest and len(d.tick) and d.tick[0] != 0:
+            raise LogError(f"the rig's filter runs from rest at tick 0 and this record starts "
+                           f"at tick {int(d.tick[0])} (t = {d.t[0]:.3f} s): the rig method "
+                           "needs the window to start at the trial start (--from start)")
+        if method not in self._v:
+            self._v[method] = self._compute(method)
+        return self._v[method]
+
+    def _compute(self, method: str) -> Array:
+        d = self.data
+        if method == "rig":
+            if len(d.q) < 2:
+                raise LogError("the log has fewer than 2 encoder samples: too short for the "
+                               "filter")
+            return rig_velocity(rig_filter(d.filter_order, d.filter_cutoff_hz, d.fs), d.q)[0]
+        if method == "kalman":
+            q_c = self.choice("accel_psd").value
+            if self.request.fixed:
+                quantum = 2 * np.pi / d.cpr
+                return _per_joint(lambda x: offline.kalman_rts(
+                    d.q, d.fs, offline.KalmanParams(x, quantum)), q_c)
+            qu = self.quantum()
+            return offline.kalman_quantised(d.counts // qu.steps, qu.rad, d.fs, q_c)
+        if method == "zero-phase":
+            fc = self.choice("cutoff_hz").value
+            return _per_joint(lambda x: offline.zero_phase(
+                d.q, d.fs, offline.ZeroPhaseParams(cutoff_hz=x)), fc)
+        w = self.choice("window_s").value
+        return _per_joint(lambda x: offline.savgol(d.q, d.fs, offline.SavgolParams(window_s=x)),
+                          w)
+
+
+def _per_joint(run: Callable[[float], Array], values: tuple[float, float]) -> Array:
+    first = run(values[0])
+    if values[1] == values[0]:
+        return first
+    out = first.copy()
+    out[:, 1] = run(values[1])[:, 1]
+    return out
+
+
+def _check_method(method: str) -> None:
+    if method not in METHODS:
         raise LogError(f"unknown velocity method {method!r}; expected one of "
                        f"{', '.join(METHODS)}")
-    if method == "rig" and len(data.q) < 2:
-        raise LogError("the log has fewer than 2 encoder samples: too short for the filter")
-    if method == "rig" and not from_rest and len(data.tick) and data.tick[0] != 0:
-        raise LogError(f"the rig's filter runs from rest at tick 0 and this record starts at "
-                       f"tick {int(data.tick[0])} (t = {data.t[0]:.3f} s): the rig method "
-                       "needs the window to start at the trial start (--from start)")
-    return estimators[method]()
 
 
-_SHARED: dict[int, dict[str, Array]] = {}
+def estimate(data: EncoderData, method: str,
+             request: SettingsRequest = SettingsRequest(), *, from_rest: bool = False) -> Array:
+    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS` (settings from the log unless
+    ``request`` says otherwise; ``from_rest``: :meth:`Estimators.velocity`)."""
+    return Estimators(data, request).velocity(method, from_rest=from_rest)
+
+
+_SHARED: dict[int, Estimators] = {}
+
+
+def log_estimators(log: TrialLog) -> Estimators:
+    """The :class:`Estimators` of ``log``'s encoder record with the settings chosen from the log,
+    made once per loaded log and shared by everything that analyses it (report, velocity
+    comparison, sliding check)."""
+    key = id(log)
+    if key not in _SHARED:
+        _SHARED[key] = Estimators(encoder_data(log))
+        weakref.finalize(log, _SHARED.pop, key, None)
+    return _SHARED[key]
 
 
 def log_velocity(log: TrialLog, method: str = BEST) -> Array:
-    """:func:`estimate` for the encoder record of ``log``, computed once per log and method and
-    shared by everything that analyses the same loaded log (report, velocity comparison, sliding
-    check). The array is read-only."""
-    key = id(log)
-    if key not in _SHARED:
-        _SHARED[key] = {}
-        weakref.finalize(log, _SHARED.pop, key, None)
-    per_log = _SHARED[key]
-    if method not in per_log:
-        v = estimate(encoder_data(log), method)
-        v.setflags(write=False)
-        per_log[method] = v
-    return per_log[method]
+    """The velocity of ``log`` by ``method`` (:func:`log_estimators`), computed once per loaded
+    log and method; the array is read-only."""
+    v = log_estimators(log).velocity(method)
+    v.setflags(write=False)
+    return v
 
 
 def lag_seconds(v: Array, ref: Array, fs: float, max_lag_s: float = 0.05) -> float:
@@ -161,10 +275,12 @@ class Comparison:
     reference: str  # "truth" or the method used as reference
     ticks: int
     scores: list[MethodScore]
+    settings: dict[str, dict[str, Any]]  # per method, Estimators.settings
 
     def as_dict(self) -> dict[str, Any]:
         return {"reference": self.reference, "ticks": self.ticks,
-                "methods": {s.method: s.as_dict() for s in self.scores}}
+                "methods": {s.method: {**s.as_dict(), "settings": self.settings[s.method]}
+                            for s in self.scores}}
 
 
 def _rms(x: Array) -> tuple[float, float]:
@@ -182,14 +298,15 @@ def true_velocity(log: TrialLog, ticks: NDArray[np.int64]) -> Array | None:
     return np.asarray(truth["qd"], dtype=np.float64)
 
 
-def compare(log: TrialLog, skip_s: float = 0.5) -> Comparison:
+def compare(log: TrialLog, skip_s: float = 0.5,
+            request: SettingsRequest | None = None) -> Comparison:
     """Score every method: RMS difference from the logged qd; against the reference (the true
     velocity of a simulated log, else :data:`BEST`) the RMS error, the noise at constant speed
-    and the lag. The first ``skip_s`` (filter start-up from rest) is left out of the scores."""
-    data = encoder_data(log)
-    late = len(data.tick) > 0 and data.tick[0] != 0  # a window: rig from rest at its start
-    estimates = {m: estimate(data, m, from_rest=True) if m == "rig" and late
-                 else log_velocity(log, m) for m in METHODS}
+    and the lag. The first ``skip_s`` (filter start-up from rest) is left out of the scores.
+    Settings chosen from the log (shared, :func:`log_estimators`) unless ``request`` is given."""
+    est = log_estimators(log) if request is None else Estimators(encoder_data(log), request)
+    data = est.data
+    estimates = {m: est.velocity(m, from_rest=True) for m in METHODS}
     truth = true_velocity(log, data.tick)
     ref_name = "truth" if truth is not None else BEST
     ref = truth if truth is not None else estimates[BEST]
@@ -214,4 +331,4 @@ def compare(log: TrialLog, skip_s: float = 0.5) -> Comparison:
             lags.append(1e3 * lag_seconds(v[keep, j], ref[keep, j], data.fs))
         scores.append(MethodScore(m, vs_logged, _rms(err), (noise[0], noise[1]),
                                   (lags[0], lags[1])))
-    return Comparison(ref_name, len(data.q), scores)
+    return Comparison(ref_name, len(data.q), scores, {m: est.settings(m) for m in METHODS})

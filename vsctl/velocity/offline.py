@@ -16,6 +16,7 @@ quantised them) and the control rate ``fs`` (Hz), and returns velocity per tick 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,21 +80,22 @@ def savgol(q: Array, fs: float, params: SavgolParams = SavgolParams()) -> Array:
 
 
 @kernel
-def kalman_rts_kernel(z: Array, dt: float, q00: float, q01: float, q11: float, r: float,
-                      v: Array) -> None:
-    """Velocity (into ``v``) of one joint's angles ``z`` (rad) sampled every dt seconds.
+def kalman_pass(z: Array, h: Array, r: Array, dt: float, q00: float, q01: float, q11: float,
+                xs: Array, ps: Array) -> float:
+    """Kalman filter of one joint: the filtered states into ``xs`` (n, 2) and covariances into
+    ``ps`` (n, 2, 2); returns the negative log-likelihood of the innovations,
+    ½ Σ (ln 2π S_k + y_k²/S_k).
 
     Model x = (angle, velocity): x⁺ = F x + w, F = [[1, dt], [0, 1]], Cov w = Q = [[q00, q01],
-    [q01, q11]]; measurement z = x₀ + e, Var e = r. Start x = (z₀, 0), P = diag(r, 1). Each sample:
-    predict (x = F x, P = F P Fᵀ + Q), update with the Joseph form (K = P Hᵀ/S, S = P₀₀ + r,
-    P = (I − K H) P (I − K H)ᵀ + K r Kᵀ); then the RTS pass from the end:
-    Pp = F P_k Fᵀ + Q, G = P_k Fᵀ Pp⁻¹, x_k += G (x_{k+1} − F x_k), P_k += G (P_{k+1} − Pp) Gᵀ.
+    [q01, q11]]; measurement z_k = x₀ + h_k x₁ + e, Var e = r_k (h_k = 0: the angle at the
+    tick). Start x = (z₀, 0), P = diag(r₀, 1). Each sample: predict (x = F x,
+    P = F P Fᵀ + Q), update with the Joseph form (H = [1, h_k], S = H P Hᵀ + r_k, K = P Hᵀ/S,
+    P = (I − K H) P (I − K H)ᵀ + K r_k Kᵀ) — filterpy's ``KalmanFilter`` arithmetic.
     """
     n = z.size
-    xs = np.empty((n, 2))
-    ps = np.empty((n, 2, 2))
     x0, x1 = z[0], 0.0
-    p00, p01, p10, p11 = r, 0.0, 0.0, 1.0
+    p00, p01, p10, p11 = r[0], 0.0, 0.0, 1.0
+    nll = 0.0
     for k in range(n):
         # predict
         x0 = x0 + dt * x1
@@ -103,23 +105,40 @@ def kalman_rts_kernel(z: Array, dt: float, q00: float, q01: float, q11: float, r
         p01 = a01 + q01
         p10 = p10 + p11 * dt + q01
         p11 = p11 + q11
-        # update (Joseph form)
-        s = p00 + r
-        k0 = p00 / s
-        k1 = p10 / s
-        y = z[k] - x0
+        # update (Joseph form), H = [1, hk]
+        hk = h[k]
+        rk = r[k]
+        ph0 = p00 + p01 * hk
+        ph1 = p10 + p11 * hk
+        s = ph0 + hk * ph1 + rk
+        k0 = ph0 / s
+        k1 = ph1 / s
+        y = z[k] - (x0 + hk * x1)
+        nll += 0.5 * (math.log(2.0 * math.pi * s) + y * y / s)
         x0 += k0 * y
         x1 += k1 * y
-        b00 = (1.0 - k0) * p00
-        b01 = (1.0 - k0) * p01
-        b10 = p10 - k1 * p00
-        b11 = p11 - k1 * p01
-        p00 = b00 * (1.0 - k0) + r * k0 * k0
-        p01 = b01 - b00 * k1 + r * k0 * k1
-        p10 = b10 * (1.0 - k0) + r * k1 * k0
-        p11 = b11 - b10 * k1 + r * k1 * k1
+        i00 = 1.0 - k0
+        i01 = -k0 * hk
+        i11 = 1.0 - k1 * hk
+        b00 = i00 * p00 + i01 * p10
+        b01 = i00 * p01 + i01 * p11
+        b10 = i11 * p10 - k1 * p00
+        b11 = i11 * p11 - k1 * p01
+        p00 = b00 * i00 + b01 * i01 + rk * k0 * k0
+        p01 = b01 * i11 - b00 * k1 + rk * k0 * k1
+        p10 = b10 * i00 + b11 * i01 + rk * k1 * k0
+        p11 = b11 * i11 - b10 * k1 + rk * k1 * k1
         xs[k, 0], xs[k, 1] = x0, x1
         ps[k, 0, 0], ps[k, 0, 1], ps[k, 1, 0], ps[k, 1, 1] = p00, p01, p10, p11
+    return nll
+
+
+@kernel
+def rts_pass(dt: float, q00: float, q01: float, q11: float, xs: Array, ps: Array) -> None:
+    """Rauch–Tung–Striebel smoother over :func:`kalman_pass`'s output, in place, from the end:
+    Pp = F P_k Fᵀ + Q, G = P_k Fᵀ Pp⁻¹, x_k += G (x_{k+1} − F x_k), P_k += G (P_{k+1} − Pp) Gᵀ
+    (filterpy's ``rts_smoother``)."""
+    n = xs.shape[0]
     for k in range(n - 2, -1, -1):
         p00, p01, p10, p11 = ps[k, 0, 0], ps[k, 0, 1], ps[k, 1, 0], ps[k, 1, 1]
         # P_k Fᵀ and Pp = F P_k Fᵀ + Q
@@ -150,20 +169,104 @@ def kalman_rts_kernel(z: Array, dt: float, q00: float, q01: float, q11: float, r
         ps[k, 0, 1] = p01 + h00 * g10 + h01 * g11
         ps[k, 1, 0] = p10 + h10 * g00 + h11 * g01
         ps[k, 1, 1] = p11 + h10 * g10 + h11 * g11
-    for k in range(n):
-        v[k] = xs[k, 1]
+
+
+def smoothed_velocity(z: Array, h: Array, r: Array, fs: float, accel_psd: float) -> Array:
+    """Velocity (rad/s) of one joint from the measurements (z, h, r) of :func:`kalman_pass`:
+    Kalman filter with white-acceleration process noise of spectral density ``accel_psd``
+    ((rad/s²)²/Hz: Q = q_c [[dt³/3, dt²/2], [dt²/2, dt]]), then the RTS smoother."""
+    dt = 1.0 / fs
+    q00, q01, q11 = process_noise(accel_psd, dt)
+    n = z.size
+    xs = np.empty((n, 2))
+    ps = np.empty((n, 2, 2))
+    kalman_pass(z, h, r, dt, q00, q01, q11, xs, ps)
+    rts_pass(dt, q00, q01, q11, xs, ps)
+    return xs[:, 1].copy()
+
+
+def negative_log_likelihood(z: Array, h: Array, r: Array, fs: float, accel_psd: float) -> float:
+    """The innovations' negative log-likelihood of the filter of :func:`smoothed_velocity`."""
+    dt = 1.0 / fs
+    n = z.size
+    return float(kalman_pass(z, h, r, dt, *process_noise(accel_psd, dt), np.empty((n, 2)),
+                             np.empty((n, 2, 2))))
+
+
+def process_noise(accel_psd: float, dt: float) -> tuple[float, float, float]:
+    """Q of white acceleration (density q_c) over one tick: q_c·(dt³/3, dt²/2, dt)."""
+    return accel_psd * (dt**3 / 3), accel_psd * (dt**2 / 2), accel_psd * dt
 
 
 def kalman_rts(q: Array, fs: float, params: KalmanParams = KalmanParams()) -> Array:
-    """Constant-velocity Kalman filter and RTS smoother, per joint (:func:`kalman_rts_kernel`)."""
+    """Constant-velocity Kalman filter and RTS smoother, per joint, every tick measuring the
+    angle with the quantisation variance R = Δ²/12 (:func:`kalman_pass`, :func:`rts_pass`)."""
     q = _check(q, 3, "Kalman velocity")
-    dt = 1.0 / fs
-    qc = params.accel_psd
-    r = params.quantum_rad**2 / 12.0
+    r = np.full(len(q), params.quantum_rad**2 / 12.0)
+    h = np.zeros(len(q))
     out = np.empty_like(q)
     for j in range(2):
-        v = np.empty(len(q))
-        kalman_rts_kernel(np.ascontiguousarray(q[:, j]), dt, qc * (dt**3 / 3), qc * (dt**2 / 2),
-                          qc * dt, r, v)
-        out[:, j] = v
+        out[:, j] = smoothed_velocity(np.ascontiguousarray(q[:, j]), h, r, fs, params.accel_psd)
+    return out
+
+
+
+DWELL_VARIANCE_FACTOR = 4.0  # r = 4·Δ²/12 at ticks without a count change (docs/velocity.md)
+
+
+def quantised_measurements(counts: NDArray[np.int64], quantum_rad: float, fs: float,
+                           dwell_factor: float = DWELL_VARIANCE_FACTOR
+                           ) -> tuple[Array, Array, Array]:
+    """Measurements (z, h, r) for :func:`kalman_pass` from one joint's encoder counts, read as
+    a floor quantiser does (count c: the angle is in [cΔ, (c + 1)Δ)):
+
+    * a change by one count: the boundary b = max(c_k, c_{k−1})·Δ was crossed during the last
+      tick, at a time uniform over it — a measurement of the angle half a tick before the tick
+      (z = b, h = −dt/2) with the variance of that timing, (v·dt)²/12, where v·dt ≈ Δ/g and g is
+      the number of ticks since the previous count change (the local speed in counts per tick);
+    * a change by two counts or more, and the first tick: the cell centre (c + ½)Δ, h = 0,
+      r = Δ²/12;
+    * no change: the cell centre with r = ``dwell_factor``·Δ²/12 — consecutive ticks in one
+      cell share one quantisation error, so each carries less than an independent Δ²/12.
+    """
+    c = np.asarray(counts, dtype=np.int64)
+    n = len(c)
+    cell = quantum_rad**2 / 12.0
+    z = (c.astype(np.float64) + 0.5) * quantum_rad
+    h = np.zeros(n)
+    r = np.full(n, dwell_factor * cell)
+    if n == 0:
+        return z, h, r
+    dc = np.zeros(n, dtype=np.int64)
+    dc[1:] = np.diff(c)
+    changes = np.flatnonzero(dc)
+    gap = np.ones(n)
+    if len(changes):
+        gap[changes] = np.diff(changes, prepend=0).astype(np.float64)
+    one = np.abs(dc) == 1
+    prev = np.concatenate((c[:1], c[:-1]))
+    z[one] = np.maximum(c, prev)[one] * quantum_rad
+    h[one] = -0.5 / fs
+    r[one] = (quantum_rad / gap[one]) ** 2 / 12.0
+    r[np.abs(dc) >= 2] = cell
+    r[0] = cell
+    return z, h, r
+
+
+def kalman_quantised(counts: NDArray[np.int64], quantum_rad: float, fs: float,
+                     accel_psd: tuple[float, float],
+                     dwell_factor: float = DWELL_VARIANCE_FACTOR) -> Array:
+    """Kalman filter + RTS smoother of the encoder counts (T, 2), in units of the quantum
+    Δ = ``quantum_rad``, with the measurements of :func:`quantised_measurements` and
+    process-noise density ``accel_psd`` per joint."""
+    c = np.asarray(counts)
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise AnalysisError(f"Kalman velocity: expected counts of shape (T, 2), got {c.shape}")
+    if len(c) < 3:
+        raise AnalysisError(f"Kalman velocity: the log is too short for the filter ({len(c)} "
+                            "encoder samples, at least 3 needed)")
+    out = np.empty((len(c), 2))
+    for j in range(2):
+        z, h, r = quantised_measurements(c[:, j], quantum_rad, fs, dwell_factor)
+        out[:, j] = smoothed_velocity(z, h, r, fs, accel_psd[j])
     return out
