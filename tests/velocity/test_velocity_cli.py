@@ -108,3 +108,43 @@ def test_bad_logs_get_one_line(tmp_path, capsys, kind, message):
     code, _, err = run(["velocity", str(path), "--method", "zero-phase"], capsys)
     assert code == 2
     assert message in err and err.count("\n") == 1
+
+
+def test_the_settings_chosen_from_the_log_are_in_the_output(tmp_path, capsys):
+    from vsctl.analysis.velocity import encoder_data
+    from vsctl.velocity import settings as vs
+
+    log = rig_style_log(tmp_path / "rig.mcap")
+    code, out, _ = run(["velocity", str(log), "--json"], capsys)
+    assert code == 0
+    s = orjson.loads(out)["settings"]
+    data = encoder_data(read_log(log))
+    ml = vs.ml_accel_psd(data.counts, vs.encoder_quantum(data.counts, 8192), 1000.0)
+    assert s["settings"] == "log" and s["accel_psd"] == {"value": list(ml.value), "how": ml.how}
+    assert s["quantum"]["rad"] == 2 * np.pi / 8192
+    code, out, _ = run(["velocity", str(log)], capsys)
+    assert "accel_psd:" in out and "maximum likelihood" in out
+
+
+@pytest.mark.parametrize("args, name, value, how", [
+    (["--accel-psd", "0.3"], "accel_psd", 0.3, "given (--accel-psd)"),
+    (["--settings", "fixed"], "accel_psd", 0.02, "fixed default"),
+    (["--method", "zero-phase", "--cutoff-hz", "12"], "cutoff_hz", 12.0, "given (--cutoff-hz)"),
+    (["--method", "savgol", "--settings", "fixed", "--window-s", "0.05"], "window_s", 0.05,
+     "given (--window-s)"),
+])
+def test_explicit_settings_override_the_log(tmp_path, capsys, args, name, value, how):
+    log = rig_style_log(tmp_path / "rig.mcap", n=1500)
+    code, out, _ = run(["velocity", str(log), "--json", *args], capsys)
+    assert code == 0
+    s = orjson.loads(out)["settings"][name]
+    assert s["value"] == [value, value] and s["how"].startswith(how)
+
+
+def test_compare_reports_each_methods_settings(short_log, capsys):
+    code, out, _ = run(["velocity", str(short_log), "--compare", "--json"], capsys)
+    assert code == 0
+    methods = orjson.loads(out)["compare"]["methods"]
+    assert methods["zero-phase"]["settings"]["cutoff_hz"]["how"].startswith("matched")
+    assert methods["savgol"]["settings"]["window_s"]["how"].startswith("matched")
+    assert methods["rig"]["settings"]["filter"]["cutoff_hz"] == 20.0

@@ -143,8 +143,10 @@ class Estimators:
             quantum = (vs.Quantum(2 * np.pi / self.data.cpr, 1, "2π/cpr (configuration)")
                        if self.request.fixed else self.quantum())
             out["quantum"] = quantum.as_dict()
-            out["measurements"] = ("the angle every tick, R = Δ²/12" if self.request.fixed else
-                                   "count boundaries and cells (quantised_measurements)")
+            out["measurements"] = (
+                "the angle every tick, R = Δ²/12" if self.request.fixed else
+                "count boundaries at one-count changes (timing variance), cells (Δ²/12) at "
+                "larger changes, cells (4·Δ²/12) while a count dwells")
         name = {"kalman": "accel_psd", "zero-phase": "cutoff_hz", "savgol": "window_s"}[method]
         out[name] = self.choice(name).as_dict()
         return out

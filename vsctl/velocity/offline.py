@@ -8,9 +8,13 @@ quantised them) and the control rate ``fs`` (Hz), and returns velocity per tick 
   (``scipy.signal.filtfilt``): no lag, squared magnitude response.
 * :func:`kalman_rts` — constant-velocity Kalman filter with measurement noise the
   quantisation variance R = Δ²/12, white-acceleration process noise, then the
-  Rauch–Tung–Striebel smoother: a compiled kernel doing filterpy's ``KalmanFilter.batch_filter``
-  and ``rts_smoother`` arithmetic written out for the 2-state model (filterpy is the reference
-  in the tests, within 1e-12 rad/s).
+  Rauch–Tung–Striebel smoother: compiled kernels (:func:`kalman_pass`, :func:`rts_pass`) doing
+  filterpy's ``KalmanFilter.batch_filter`` and ``rts_smoother`` arithmetic written out for the
+  2-state model (filterpy is the reference in the tests, within 1e-11 rad/s).
+* :func:`kalman_quantised` — the same smoother on measurements read from the counts as a
+  quantiser makes them (:func:`quantised_measurements`: count boundaries when one count
+  changes, cells otherwise), process noise per joint; its settings are chosen from the log in
+  :mod:`vsctl.velocity.settings` (q_c by maximum likelihood, :func:`negative_log_likelihood`).
 * :func:`savgol` — Savitzky–Golay fit of position, differentiated.
 """
 
