@@ -1,29 +1,60 @@
-"""Speed of ``vsctl report`` on one 30 s simulated visual-servo trial (target ≤ 5 s).
+"""Speed of ``vsctl report`` (target: one 30 s trial ≤ 5 s on a 2-core machine).
 
-Prints the whole command (a subprocess of the installed ``vsctl``: start-up, imports, reading,
-analyses, drawing), best of 3, and the in-process parts of one report: reading the log, each
-analysis the report runs, and drawing. On a shared machine compare the parts as shares of one
-run; a CPU-bound reference loop timed in the same run says how loaded the machine was.
+For one 30 s simulated visual-servo trial, and for two compared, prints
+
+- the whole command — a fresh ``vsctl report`` process: start-up, imports, reading, analyses,
+  drawing, writing — best of ``--repeat`` runs after one warm-up, as wall time and as CPU time
+  (the CPU time of the process and of the one that draws half the pages);
+- its phases, timed inside one fresh process the way the command runs them: import, load
+  (``read_log``), compute (``vsctl.report.build``: every analysis, with the modules it imports
+  on first use), draw (the pages saved as PDF) and write (outline, metadata, the parts put
+  together);
+- with ``--baseline REV``: the whole command of the vsctl of git revision REV (extracted with
+  ``git archive`` into a temporary folder), its runs alternating with this tree's so both see
+  the same load, and the ratio of the two.
+
+The machine is shared: the load average and a CPU-bound reference loop timed in the same run
+say how loaded it was; compare ratios within one run.
 """
 
 from __future__ import annotations
 
-import shutil
+import argparse
+import json
+import os
+import resource
 import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
-from typing import TypeVar
 
 from vsctl.config import load_config
 from vsctl.sim.trial import simulate_to_file
 
-T = TypeVar("T")
+ROOT = Path(__file__).resolve().parents[1]
+ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+
+# run in a fresh process: the phases of one report as vsctl.report.make_report runs them
+PHASES = r"""
+import json, sys, time
+from pathlib import Path
+t0 = time.perf_counter()
+from vsctl.logio.reader import read_log
+from vsctl.report import build
+from vsctl.report.pdf import write_pdf
+t1 = time.perf_counter()
+logs = [read_log(Path(p)) for p in sys.argv[2:]]
+t2 = time.perf_counter()
+rep = build(logs)
+t3 = time.perf_counter()
+timings = {}
+write_pdf(Path(sys.argv[1]), rep, timings=timings)
+print(json.dumps({"import": t1 - t0, "load": t2 - t1, "compute": t3 - t2, **timings}))
+"""
 
 
-def _reference_loop() -> float:
+def reference_loop() -> float:
     """Seconds for a fixed pure-Python loop (≈ 0.1 s on an idle core of this class)."""
     start = time.perf_counter()
     x = 0
@@ -32,44 +63,82 @@ def _reference_loop() -> float:
     return time.perf_counter() - start
 
 
+def run_command(logs: list[Path], out: Path, env: dict[str, str]) -> tuple[float, float]:
+    """(wall, CPU) seconds of one ``vsctl report`` process (CPU: it and its children)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run([*ENTRY, "report", *map(str, logs), "-o", str(out), "--force", "-q"],
+                   env=env, check=True, capture_output=True)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return wall, cpu
+
+
+def phases(logs: list[Path], out: Path, env: dict[str, str]) -> dict[str, float]:
+    done = subprocess.run([sys.executable, "-c", PHASES, str(out), *map(str, logs)], env=env,
+                          check=True, capture_output=True, text=True)
+    return dict(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def baseline_tree(rev: str, into: Path) -> Path:
+    """The ``vsctl`` package of git revision ``rev``, extracted under ``into``."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "vsctl"], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into
+
+
 def main() -> None:
-    exe = shutil.which("vsctl", path=str(Path(sys.executable).parent)) or "vsctl"
-    with tempfile.TemporaryDirectory() as tmp:
-        log_path = Path(tmp) / "trial.mcap"
-        simulate_to_file(load_config(), log_path)
-        walls = []
-        for i in range(3):
-            start = time.perf_counter()
-            subprocess.run([exe, "report", str(log_path), "-o", str(Path(tmp) / f"r{i}.pdf")],
-                           check=True, capture_output=True)
-            walls.append(time.perf_counter() - start)
-        ref = _reference_loop()
-
-        from vsctl.analysis.info import log_info
-        from vsctl.analysis.sliding import check_sliding
-        from vsctl.logio import read_log
-        from vsctl.report import build
-        from vsctl.report.data import joint_series
-        from vsctl.report.pdf import write_pdf
-
-        parts: list[tuple[str, float]] = []
-
-        def timed(name: str, fn: Callable[[], T]) -> T:
-            start = time.perf_counter()
-            out = fn()
-            parts.append((name, time.perf_counter() - start))
-            return out
-
-        log = timed("read the log", lambda: read_log(log_path))
-        timed("  info (tracking, torque terms by open-loop replay)", lambda: log_info(log))
-        timed("  joint series (offline velocity)", lambda: joint_series(log, desired=True))
-        timed("  sliding check", lambda: check_sliding(log))
-        rep = timed("build every result (the three above and the rest)", lambda: build([log]))
-        timed("draw and write the PDF", lambda: write_pdf(Path(tmp) / "inproc.pdf", rep))
-    print(f"vsctl report of one 30 s visual-servo trial: whole command {min(walls):.2f} s "
-          f"(best of 3; target ≤ 5 s); reference loop {ref:.3f} s (≈ 0.1 s idle)")
-    for name, s in parts:
-        print(f"  {name:<55} {s:6.2f} s")
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="timed runs of each command")
+    parser.add_argument("--baseline", metavar="REV", help="also time vsctl at git revision REV")
+    args = parser.parse_args()
+    here = {**os.environ, "PYTHONPATH": str(ROOT)}
+    with tempfile.TemporaryDirectory() as tmp_s:
+        tmp = Path(tmp_s)
+        one = [tmp / "circle-sosm-friction.mcap"]
+        two = [*one, tmp / "circle-sosm.mcap"]
+        simulate_to_file(load_config(), one[0])
+        simulate_to_file(load_config(overrides=["controller.kind=sosm"]), two[1])
+        envs = {"this tree": here}
+        if args.baseline:
+            base = baseline_tree(args.baseline, tmp / "baseline")
+            envs[f"baseline {args.baseline}"] = {**os.environ, "PYTHONPATH": str(base)}
+        cases = {"one trial": one, "two trials": two}
+        best: dict[tuple[str, str], tuple[float, float]] = {}
+        load_before = os.getloadavg()
+        ref = [reference_loop()]
+        for case, logs in cases.items():
+            for env in envs.values():  # warm-up: .pyc files, compiled kernels, disk cache
+                run_command(logs, tmp / "warm.pdf", env)
+            for _ in range(args.repeat):
+                for name, env in envs.items():  # alternating: both see the same load
+                    got = run_command(logs, tmp / "r.pdf", env)
+                    key = (case, name)
+                    best[key] = min(best.get(key, got), got)
+            ref.append(reference_loop())
+        parts = {case: phases(logs, tmp / "p.pdf", here) for case, logs in cases.items()}
+        ref.append(reference_loop())
+        load_after = os.getloadavg()
+    print(f"vsctl report, 30 s simulated visual-servo trials; {os.cpu_count()} cores; load "
+          f"average {load_before[0]:.1f} → {load_after[0]:.1f} (1 min); reference loop "
+          f"{min(ref):.3f}–{max(ref):.3f} s (≈ 0.1 s on an idle core)")
+    print(f"{'':52}{'one trial':>12}{'two trials':>12}")
+    for name in envs:
+        print(f"  {name}: whole command, wall (best of {args.repeat}){'':<8}"[:52]
+              + "".join(f"{best[(c, name)][0]:11.2f}s" for c in cases))
+        print(f"  {name}: whole command, CPU{'':<30}"[:52]
+              + "".join(f"{best[(c, name)][1]:11.2f}s" for c in cases))
+    if args.baseline:
+        b = f"baseline {args.baseline}"
+        print(f"  {'ratio baseline / this tree, wall':<50}"
+              + "".join(f"{best[(c, b)][0] / best[(c, 'this tree')][0]:11.2f}×" for c in cases))
+    print("  phases of this tree, one process:")
+    for phase in ("import", "load", "compute", "draw", "write"):
+        print(f"    {phase:<48}" + "".join(f"{parts[c][phase]:11.2f}s" for c in cases))
+    print(f"    {'sum':<48}" + "".join(f"{sum(parts[c].values()):11.2f}s" for c in cases))
+    print("target: one trial ≤ 5 s (whole command, wall)")
 
 
 if __name__ == "__main__":

@@ -40,9 +40,24 @@ def test_export_writes_one_table_per_channel_with_units(short_log, tmp_path, cap
     assert len(pd.read_parquet(out / "rig_torque.parquet")) == len(enc)
 
 
-def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, capsys):
+def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, capsys,
+                                                                   monkeypatch):
+    import vsctl.demo
+    import vsctl.replay
+
+    replayed: list[str] = []  # every open-loop replay, by log name
+    real = vsctl.replay.open_loop
+
+    def counted(log, *args, **kwargs):
+        replayed.append(log.path.name)
+        return real(log, *args, **kwargs)
+
+    monkeypatch.setattr(vsctl.replay, "open_loop", counted)
+    monkeypatch.setattr(vsctl.demo, "open_loop", counted)
     code, out, err = run(["demo", "--short", "-O", str(tmp_path)], capsys)
     assert code == 0, err
+    # the report uses the demo's replay of the first circle: each circle is replayed once
+    assert sorted(replayed) == ["circle-sosm-friction.mcap", "circle-sosm.mcap"]
     folder = next(tmp_path.iterdir())
     names = {p.name for p in folder.iterdir()}
     assert {"circle-sosm-friction.mcap", "circle-sosm.mcap", "friction-sweep.mcap",

@@ -138,10 +138,11 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
              f"({truth.sigma2[i]:g}), σ0 {_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:g})")
     phase()
     pdf = folder / "report.pdf"
-    # the report shows what was computed above (sliding check, friction) without recomputing
+    # the report shows what was computed above (the replay's torque terms, the sliding check,
+    # the friction) without computing it again
     made = make_report([circles["sosm-friction"], circles["sosm"]], pdf,
-                       computed=Computed(sliding={log.path: sl}, friction=friction,
-                                         friction_logs=friction_logs))
+                       computed=Computed(sliding={log.path: sl}, terms={log.path: rep.terms},
+                                         friction=friction, friction_logs=friction_logs))
     results["report"] = str(pdf)
     phase_s[current[0]] = time.perf_counter() - mark[0]
     bar.advance()

@@ -138,3 +138,19 @@ def test_logs_of_different_kinds_are_refused_in_one_line(short_log, hold_log, tm
     code, _, err = run(["report", str(short_log), str(hold_log), "-o", str(out)], capsys)
     assert code == 2 and err.startswith("vsctl: error: cannot report") and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_torque_terms_the_caller_computed_are_shown_not_replayed_again(short_log,
+                                                                      monkeypatch):
+    import vsctl.replay
+    from vsctl.report import Computed, build
+
+    log = read_log(short_log)
+    terms = vsctl.replay.open_loop(log, vsctl.replay.replay_config(log)).terms
+
+    def no_replay(*args, **kwargs):
+        raise AssertionError("the report replayed the log again")
+
+    monkeypatch.setattr(vsctl.replay, "torque_terms", no_replay)
+    rep = build([log], Computed(terms={log.path: terms}))
+    assert rep.trials[0].terms is terms and rep.trials[0].info.torque_terms is terms

@@ -93,7 +93,10 @@ def _topic_info(log: TrialLog, topic: str) -> TopicInfo:
     return TopicInfo(topic, ch.schema_name, n, rate, gaps, first, last)
 
 
-def log_info(log: TrialLog) -> LogInfo:
+def log_info(log: TrialLog, *, torque_terms: TorqueTerms | None = None) -> LogInfo:
+    """What ``log`` holds; ``torque_terms``: the terms of its open-loop replay with its own
+    configuration when the caller has them (:attr:`vsctl.replay.OpenLoopResult.terms`), so
+    the replay does not run twice."""
     topics = [_topic_info(log, t) for t in sorted(log.channels)]
     enc = log.channels.get(S.TOPIC_ENCODER)
     if enc is not None and len(enc):
@@ -104,7 +107,7 @@ def log_info(log: TrialLog) -> LogInfo:
     if log.window is not None:
         duration = log.window.duration_s
     tracking: TrackingSummary | None = None
-    terms: TorqueTerms | None = None
+    terms: TorqueTerms | None = torque_terms
     why: str | None = None
     terms_why: str | None = None
     if log.experiment == "visual-servo":
@@ -112,15 +115,15 @@ def log_info(log: TrialLog) -> LogInfo:
             tracking = tracking_summary(log)
         except VsctlError as err:
             why = str(err)
-        if not log.from_start:
+        if terms is None and not log.from_start:
             assert log.window is not None
             terms_why = (f"the open-loop replay runs the controller from the trial's first "
                          f"tick, and the window starts at {log.window.from_s:.3f} s")
-        else:
-            from vsctl.replay import torque_terms  # runs the controller: imported only here
+        elif terms is None:  # else the caller's replay of this log, not run twice
+            from vsctl.replay import torque_terms as replay_terms  # runs the controller
 
             try:
-                terms = torque_terms(log)
+                terms = replay_terms(log)
             except VsctlError as err:
                 terms_why = str(err)
     else:

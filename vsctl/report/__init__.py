@@ -22,6 +22,8 @@ from vsctl.outputs import atomic_output, check_output
 if TYPE_CHECKING:
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.sliding import SlidingCheck
+    from vsctl.analysis.torque_terms import TorqueTerms
+    from vsctl.report.friction_data import FrictionReport
     from vsctl.report.pdf import PageRecord, Report
 
 FRICTION_EXPERIMENTS = ("friction-sweep", "presliding")
@@ -43,9 +45,12 @@ class ReportResult:
 @dataclass(frozen=True)
 class Computed:
     """Results the caller has computed already (``vsctl demo``): the report shows them and
-    does not compute them again. Keys of ``sliding`` are the logs' paths."""
+    does not compute them again. Keys of ``sliding`` and ``terms`` are the logs' paths;
+    ``terms`` are the torque terms of an open-loop replay of that log with its own
+    configuration (:attr:`vsctl.replay.OpenLoopResult.terms`)."""
 
     sliding: Mapping[Path, SlidingCheck] | None = None
+    terms: Mapping[Path, TorqueTerms] | None = None
     friction: FrictionResult | None = None
     friction_logs: Sequence[TrialLog] = ()
 
@@ -74,9 +79,7 @@ def kind_of(logs: Sequence[TrialLog]) -> str:
 
 def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
     """Every result the report shows."""
-    from vsctl.analysis.friction import identify
     from vsctl.report.data import trial_report
-    from vsctl.report.friction_data import friction_report
     from vsctl.report.pdf import Report
 
     computed = computed or Computed()
@@ -88,8 +91,8 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
     trials = []
     for log, label in progress.tracked(zip(logs, _labels(logs), strict=True), "analysing",
                                        len(logs), "trial"):
-        trials.append(trial_report(log, label,
-                                   sliding=(computed.sliding or {}).get(log.path)))
+        trials.append(trial_report(log, label, sliding=(computed.sliding or {}).get(log.path),
+                                   terms=(computed.terms or {}).get(log.path)))
     notes = [f"{t.label}: only {log.window.label()} was read; every figure covers this "
              "window ('last 10 s' is the window's last 10 s; the torque terms, which replay "
              "the controller from the first tick, need a window from the trial start)"
@@ -97,12 +100,9 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
     notes += [n for t in trials for n in t.notes]
     friction = None
     if kind == "friction":
-        try:
-            friction = friction_report(identify(list(logs)), list(logs))
-        except VsctlError as err:
-            friction = friction_report(None, list(logs), f"friction not identified: {err}")
+        friction = _friction(logs, None)
     elif computed.friction is not None:
-        friction = friction_report(computed.friction, list(computed.friction_logs))
+        friction = _friction(computed.friction_logs, computed.friction)
     if friction is not None:
         notes += friction.notes
     if kind == "servo" and friction is None:
@@ -113,6 +113,21 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
     titles = {"servo": "Visual-servo trial" if len(logs) == 1 else "Visual-servo comparison",
               "friction": "Friction identification", "hold": "PD hold"}
     return Report(titles[kind], trials, friction, notes)
+
+
+def _friction(logs: Sequence[TrialLog], result: FrictionResult | None) -> FrictionReport:
+    """The friction pages' data: the identification ``result`` the caller made from
+    ``logs``, or (None) identified from ``logs`` here. The identification is imported only
+    here: it loads scipy.optimize and scipy.stats."""
+    from vsctl.analysis.friction import identify
+    from vsctl.report.friction_data import friction_report
+
+    if result is not None:
+        return friction_report(result, list(logs))
+    try:
+        return friction_report(identify(list(logs)), list(logs))
+    except VsctlError as err:
+        return friction_report(None, list(logs), f"friction not identified: {err}")
 
 
 def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,

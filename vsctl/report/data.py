@@ -263,11 +263,12 @@ def hold_series(log: TrialLog, joints: JointSeries) -> HoldSeries:
     return HoldSeries(pose, settle, (float(rms[0]), float(rms[1])), (float(mx[0]), float(mx[1])))
 
 
-def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = None
-                 ) -> TrialReport:
-    """Every analysis of one log that its experiment supports; ``sliding`` when the caller
-    has computed it already (it is not computed again)."""
-    info = log_info(log)
+def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = None,
+                 terms: TorqueTerms | None = None) -> TrialReport:
+    """Every analysis of one log that its experiment supports; ``sliding`` and ``terms`` (the
+    torque terms of its open-loop replay) when the caller has computed them already (they are
+    not computed again)."""
+    info = log_info(log, torque_terms=terms)
     kind, gains = _gains(log.rig_config_table)
     servo = log.experiment == "visual-servo"
     rep = TrialReport(label, info, provenance(log), kind, gains if servo else [])

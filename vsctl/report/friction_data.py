@@ -11,16 +11,19 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.analysis.friction import FrictionResult, JointFit, configured_inertia, simulate_joint
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.lugre import LugreParams, steady_friction_array
 from vsctl.report.data import Provenance, provenance
 from vsctl.velocity import offline
+
+if TYPE_CHECKING:  # the identification is imported where it runs (it loads scipy.optimize)
+    from vsctl.analysis.friction import FrictionResult, JointFit
 
 Array = NDArray[np.float64]
 STATIC = ("fc", "fs", "vs", "sigma2")
@@ -204,6 +207,8 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
         note = (f"no model curve: σ0 is {why} (the model needs an identified σ0, σ1 and the "
                 "static map's values)")
     else:
+        from vsctl.analysis.friction import configured_inertia, simulate_joint
+
         fc, fsn, vs, s2 = (float(x) for x in static if x is not None)
         inertia = (float(x[2]) if x is not None and len(x) >= 3 else
                    configured_inertia(log, j) or fit.inertia or 0.0)

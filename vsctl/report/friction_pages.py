@@ -100,6 +100,7 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
             ax.set_ylim(min(0.0, lo - pad), hi + pad)
         st.hline(res_ax, 0.0, color=st.GREY, lw=0.8)
         ax.set_xscale("log")
+        st.plain_log_ticks(ax, "x")
         parts = [f"{sym} {estimate_text(fit, k)}"
                  for k, sym in (("fc", "Fc"), ("fs", "Fs"), ("vs", "vs"), ("sigma2", "σ2"))]
         ax.set_title(f"joint {fit.joint}: " + ", ".join(parts), fontsize=9.5)

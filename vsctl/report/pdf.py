@@ -3,8 +3,13 @@ bookmark a page) and metadata (title, subject, the logs' trial ids) with pypdf."
 
 from __future__ import annotations
 
+import multiprocessing as mp
+import os
+import tempfile
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -103,19 +108,22 @@ def _check(fig: Figure, title: str) -> list[int]:
     return items
 
 
-def write_pdf(path: Path, rep: Report) -> list[PageRecord]:
-    """Draw the summary and every page of :func:`plan` into ``path``; returns what each page
-    held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise)."""
-    foot = footer(rep.sources)
-    pages = plan(rep)
-    records: list[PageRecord] = []
-    with PdfPages(path) as pdf:
+def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
+    """(title, draw) of every page in reading order, the summary first."""
+    def draw_summary(foot: str) -> Figure:
         fig = st.new_page(rep.title, "; ".join(f"{s.log_file} ({s.experiment}, {s.source})"
                                                 for s in rep.sources), foot)
         summary.draw(fig, rep.trials, rep.friction, rep.notes)
-        records.append(PageRecord("Summary", _check(fig, "Summary")))
-        pdf.savefig(fig)
-        plt.close(fig)
+        return fig
+
+    return [("Summary", draw_summary), *plan(rep)]
+
+
+def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
+                ) -> list[PageRecord]:
+    """Draw ``pages`` into one PDF at ``path``, each checked before it is saved."""
+    records: list[PageRecord] = []
+    with PdfPages(path) as pdf:
         for title, draw in pages:
             fig = draw(foot)
             try:
@@ -123,14 +131,104 @@ def write_pdf(path: Path, rep: Report) -> list[PageRecord]:
                 pdf.savefig(fig)
             finally:
                 plt.close(fig)
-    _outline(path, rep, [r.title for r in records])
     return records
 
 
-def _outline(path: Path, rep: Report, titles: list[str]) -> None:
+def drawing_jobs(n_pages: int) -> int:
+    """Processes that draw a report's pages: two where the system can fork a process and has
+    two cores (matplotlib draws on one core; each page is independent), else one."""
+    if n_pages < 4 or "fork" not in mp.get_all_start_methods():
+        return 1
+    return 2 if (os.cpu_count() or 1) >= 2 else 1
+
+
+def _child(conn: Connection, path: Path, pages: list[tuple[str, Callable[[str], Figure]]],
+           foot: str) -> None:
+    try:
+        conn.send(("ok", _draw_pages(path, pages, foot)))
+    except BaseException as err:  # handed to the parent, which raises it
+        try:
+            conn.send(("error", err))
+        except Exception:  # an error that cannot be pickled: its text
+            conn.send(("error", RuntimeError(f"{type(err).__name__}: {err}")))
+    finally:
+        conn.close()
+
+
+def write_pdf(path: Path, rep: Report, jobs: int | None = None,
+              timings: dict[str, float] | None = None) -> list[PageRecord]:
+    """Draw the summary and every page of :func:`plan` into ``path``; returns what each page
+    held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
+
+    With ``jobs`` = 2 (the default on a machine of two cores, :func:`drawing_jobs`) a forked
+    process draws every other page into a PDF of its own while this one draws the rest; the
+    pages are then put together in reading order. The pages are the same either way.
+    ``timings``, if given, receives the seconds spent drawing (``draw``: the pages saved as
+    PDF) and writing (``write``: the pages put together with outline and metadata)."""
+    foot = footer(rep.sources)
+    pages = pages_of(rep)
+    jobs = drawing_jobs(len(pages)) if jobs is None else jobs
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="vsctl-report-") as tmp:
+        parts = [Path(tmp) / "part1.pdf", Path(tmp) / "part2.pdf"]
+        if jobs <= 1:
+            records = _draw_pages(parts[0], pages, foot)
+            order = [list(range(len(records)))]
+        else:
+            records, order = _draw_two(parts, pages, foot)
+        drawn = time.perf_counter()
+        _outline(parts[:len(order)], order, path, rep, [r.title for r in records])
+    if timings is not None:
+        timings.update(draw=drawn - start, write=time.perf_counter() - drawn)
+    return records
+
+
+def _draw_two(parts: list[Path], pages: list[tuple[str, Callable[[str], Figure]]], foot: str
+              ) -> tuple[list[PageRecord], list[list[int]]]:
+    """Pages 0, 2, 4, … drawn here into ``parts[0]``, the others by a forked process into
+    ``parts[1]``: the records in reading order, and each part's page numbers."""
+    mine, theirs = list(range(0, len(pages), 2)), list(range(1, len(pages), 2))
+    ctx = mp.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    child = ctx.Process(target=_child, daemon=True,
+                        args=(send, parts[1], [pages[i] for i in theirs], foot))
+    child.start()
+    send.close()
+    done = False
+    try:
+        own = _draw_pages(parts[0], [pages[i] for i in mine], foot)
+        try:
+            status, got = recv.recv()
+        except EOFError:
+            raise RuntimeError("the process drawing half of the report's pages ended "
+                               f"without a result (exit code {child.exitcode})") from None
+        if status != "ok":
+            raise got
+        done = True
+    finally:
+        if not done:
+            child.terminate()
+        child.join()
+        recv.close()
+    by_index = dict(zip(mine, own, strict=True)) | dict(zip(theirs, got, strict=True))
+    return [by_index[i] for i in range(len(pages))], [mine, theirs]
+
+
+def _outline(parts: list[Path], order: list[list[int]], path: Path, rep: Report,
+             titles: list[str]) -> None:
+    """Write ``path`` from the pages of ``parts`` (``order[k]``: the report page number of
+    each page of ``parts[k]``), with one bookmark a page and the report's metadata."""
     from pypdf import PdfReader, PdfWriter
 
-    writer = PdfWriter(clone_from=PdfReader(path))
+    if len(parts) == 1:
+        writer = PdfWriter(clone_from=PdfReader(parts[0]))
+    else:
+        at = {n: (k, j) for k, numbers in enumerate(order) for j, n in enumerate(numbers)}
+        readers = [PdfReader(p) for p in parts]
+        writer = PdfWriter()
+        for n in range(len(at)):
+            k, j = at[n]
+            writer.add_page(readers[k].pages[j])
     for i, title in enumerate(titles):
         writer.add_outline_item(title=title, page_number=i)
     writer.page_mode = "/UseOutlines"

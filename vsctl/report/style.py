@@ -27,7 +27,11 @@ from matplotlib.table import Table
 from numpy.typing import NDArray
 
 A4 = (11.69, 8.27)  # inches, landscape
-MAX_POINTS = 3000  # a line is decimated to this many points for drawing (extremes kept)
+# a line is decimated to this many points for drawing, each bucket by its minimum and maximum:
+# 1000 buckets across a panel at most 10.5 in wide are 0.01 in each, about one line width
+# (0.7–1 pt), so the drawn line covers the same ink as the full one and every spike survives
+MAX_POINTS = 2000
+SUBTITLE_PT = 9.5
 
 # Okabe & Ito (2008), "Color universal design": distinguishable with every common colour-vision
 # deficiency. Trials are blue and vermillion; references black; limits and warnings orange.
@@ -49,6 +53,7 @@ plt.rcParams.update({
     "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6, "lines.linewidth": 1.0,
     "axes.prop_cycle": cycler(color=list(SERIES)), "pdf.fonttype": 42,
     "axes.spines.top": False, "axes.spines.right": False, "axes.titlelocation": "left",
+    "axes.formatter.useoffset": False,  # tick labels are the values, never value − offset
 })
 
 # the panel area of every page (figure fractions): title block above, footer below
@@ -63,11 +68,61 @@ def new_page(title: str, subtitle: str, footer: str) -> Figure:
     fig = plt.figure(figsize=A4)
     fig.text(LEFT, 0.955, title, fontsize=15, fontweight="bold", va="top")
     if subtitle:
-        fig.text(LEFT, 0.915, subtitle, fontsize=9.5, color="0.25", va="top", wrap=True)
+        fig.text(LEFT, 0.915, wrap_line(subtitle, (1.0 - LEFT - 0.02) * A4[0] * 72.0,
+                                        SUBTITLE_PT),
+                 fontsize=SUBTITLE_PT, color="0.25", va="top")
     fig.text(LEFT, 0.012, footer, fontsize=7.5, color="0.35", va="bottom", linespacing=1.4)
     fig.subplots_adjust(left=LEFT, right=RIGHT, top=TOP, bottom=BOTTOM, hspace=0.35,
                         wspace=0.18)
     return fig
+
+
+def text_width_pt(text: str, size_pt: float) -> float:
+    """Width of one line of text in the default font, points (a FreeType measurement, the
+    one matplotlib makes when it lays the text out)."""
+    from matplotlib.font_manager import FontProperties, findfont, get_font
+
+    font = get_font(findfont(FontProperties()))
+    font.set_size(size_pt, 72.0)
+    font.set_text(text, 0.0)
+    return float(font.get_width_height()[0]) / 64.0
+
+
+def wrap_line(text: str, width_pt: float, size_pt: float) -> str:
+    """``text`` broken at spaces into lines no wider than ``width_pt``: matplotlib's
+    ``wrap=True`` gives the same lines but measures every prefix of every line again at each
+    draw; this measures the text once and each line it proposes."""
+    if text_width_pt(text, size_pt) <= width_pt:
+        return text
+    words = text.split(" ")
+    lines: list[str] = []
+    while words:
+        # the longest prefix of the remaining words that fits (at least one word)
+        lo, hi = 1, len(words)
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if text_width_pt(" ".join(words[:mid]), size_pt) <= width_pt:
+                lo = mid
+            else:
+                hi = mid - 1
+        lines.append(" ".join(words[:lo]))
+        words = words[lo:]
+    return "\n".join(lines)
+
+
+def plain_log_ticks(ax: Axes, axis: str = "y") -> None:
+    """Label a log axis in plain numbers (0.01, 0.1, 1, 10) instead of matplotlib's 10^k in
+    mathtext, whose first use costs about half a second; minor ticks are labelled as
+    matplotlib labels them (only when the axis spans less than a decade or so)."""
+    from matplotlib.ticker import LogFormatter
+
+    class Plain(LogFormatter):
+        def _num_to_string(self, x: float, vmin: float, vmax: float) -> str:
+            return f"{x:.6g}"
+
+    target = ax.yaxis if axis == "y" else ax.xaxis
+    target.set_major_formatter(Plain(labelOnlyBase=False))
+    target.set_minor_formatter(Plain(labelOnlyBase=False, minor_thresholds=(1, 0.4)))
 
 
 def grid(fig: Figure, rows: int, cols: int, *, sharex: bool = True,
@@ -108,8 +163,15 @@ def decimate(t: NDArray[Any], y: NDArray[Any], n: int = MAX_POINTS
         return t, y
     k = math.ceil(len(t) / (n // 2))
     m = (len(t) // k) * k
-    tb = t[:m].reshape(-1, k)
-    yb = y[:m].reshape(-1, k)
+    tt, yy = _extremes(t[:m].reshape(-1, k), y[:m].reshape(-1, k))
+    if m < len(t):  # the last, shorter bucket
+        tl, yl = _extremes(t[None, m:], y[None, m:])
+        tt, yy = np.concatenate([tt, tl]), np.concatenate([yy, yl])
+    return tt, yy
+
+
+def _extremes(tb: NDArray[Any], yb: NDArray[Any]) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Each row's minimum and maximum, in time order."""
     lo = np.argmin(yb, axis=1)
     hi = np.argmax(yb, axis=1)
     rows = np.arange(len(yb))
@@ -118,6 +180,33 @@ def decimate(t: NDArray[Any], y: NDArray[Any], n: int = MAX_POINTS
     tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
     yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
     return tt, yy
+
+
+def thin_marks(t: NDArray[Any], mask: NDArray[Any], side: NDArray[Any], n: int = MAX_POINTS // 2
+               ) -> NDArray[np.intp]:
+    """Indices of the ticks in ``mask`` to mark, one per 1/n of the time span and ``side``:
+    markers at the same place drawn once (a 5 pt marker covers many such buckets, so the page
+    looks the same as with a marker on every tick)."""
+    idx = np.flatnonzero(mask)
+    if len(idx) < 2 or len(t) < 2:
+        return idx
+    span = float(t[-1] - t[0]) or 1.0
+    bucket = np.floor((t[idx] - t[0]) / span * n).astype(np.int64) * 2 + (side[idx] > 0)
+    _, first = np.unique(bucket, return_index=True)
+    return idx[np.sort(first)]
+
+
+SUPERSCRIPT = str.maketrans("-0123456789", "⁻⁰¹²³⁴⁵⁶⁷⁸⁹")
+
+
+def unit_scale(peak: float) -> tuple[float, str]:
+    """(factor, prefix) that draws values up to ``peak`` in a power of 1000 of their unit as
+    numbers from 1 to 1000 — e.g. (1e-6, "10⁻⁶ ") for 2.6e-4, values drawn as 260 —, so no
+    axis needs matplotlib's offset label ("1e−5" above the axis). (1, "") from 0.01 up."""
+    if not math.isfinite(peak) or peak <= 0.0 or 0.01 <= peak < 1e4:
+        return 1.0, ""
+    e = 3 * math.floor(math.log10(peak) / 3)
+    return 10.0**e, f"10{str(e).translate(SUPERSCRIPT)} "
 
 
 def fmt(x: float | None, spec: str = ".3g", unit: str = "") -> str:

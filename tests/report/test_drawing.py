@@ -1,0 +1,88 @@
+"""What the pages are drawn with: decimated lines that keep every extreme, thinned markers,
+plain units, wrapped subtitles, and pages drawn by two processes put back in reading order."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.figure import Figure
+from pypdf import PdfReader
+
+from vsctl.report import style as st
+from vsctl.report.pdf import EmptyAxesError, PageRecord, _draw_two
+
+
+def test_a_decimated_line_keeps_every_buckets_extremes_and_its_last_samples():
+    rng = np.random.default_rng(1)
+    t = np.arange(30_001) / 1000.0
+    y = rng.normal(size=len(t))
+    y[12_345] = 40.0  # a one-tick spike
+    y[-1] = -50.0  # in the last, shorter bucket
+    tt, yy = st.decimate(t, y)
+    assert len(tt) <= st.MAX_POINTS + 2
+    assert np.all(np.diff(tt) >= 0)  # still in time order
+    assert 40.0 in yy and -50.0 in yy and tt[-1] == t[-1]
+    assert yy.max() == y.max() and yy.min() == y.min()
+
+
+def test_saturated_ticks_are_marked_once_per_place_and_side():
+    t = np.arange(30_000) / 1000.0
+    mask = np.zeros(len(t), dtype=bool)
+    mask[1000:1600] = True  # 0.6 s saturated: 600 ticks
+    side = np.where(t < 1.3, 1.0, -1.0)
+    idx = st.thin_marks(t, mask, side)
+    assert 0 < len(idx) < 100
+    assert idx[0] == 1000 and set(np.sign(side[idx])) == {1.0, -1.0}
+    apart = np.zeros(len(t), dtype=bool)
+    apart[[5, 7, 9000]] = True  # 5 and 7 are 2 ms apart: one place on the page
+    assert list(st.thin_marks(t, apart, side)) == [5, 9000]
+
+
+@pytest.mark.parametrize(("peak", "factor", "prefix"), [
+    (2.6e-4, 1e-6, "10⁻⁶ "), (1.2e-5, 1e-6, "10⁻⁶ "), (3e-3, 1e-3, "10⁻³ "), (0.02, 1.0, ""),
+    (5.0, 1.0, ""), (0.0, 1.0, "")])
+def test_small_values_are_drawn_in_a_scaled_unit(peak, factor, prefix):
+    assert st.unit_scale(peak) == (factor, prefix)
+    if factor != 1.0:
+        assert 1.0 <= peak / factor < 1000.0
+
+
+def test_a_long_subtitle_is_wrapped_to_the_page_width():
+    text = " ".join(["the visual error surface Ssδ and the joint surface Ŝq"] * 6)
+    width = 500.0
+    wrapped = st.wrap_line(text, width, 9.5)
+    lines = wrapped.split("\n")
+    assert len(lines) > 1 and " ".join(lines) == text
+    assert all(st.text_width_pt(line, 9.5) <= width for line in lines)
+    assert st.wrap_line("short", width, 9.5) == "short"
+
+
+def _page(n: int, empty: bool = False):
+    def draw(foot: str) -> Figure:
+        fig = st.new_page(f"page {n}", "", foot)
+        ax = fig.add_subplot(1, 1, 1)
+        if not empty:
+            ax.plot([0, 1], [0, n])
+        return fig
+    return (f"page {n}", draw)
+
+
+def test_pages_drawn_by_two_processes_come_back_in_reading_order(tmp_path: Path):
+    parts = [tmp_path / "a.pdf", tmp_path / "b.pdf"]
+    records, order = _draw_two(parts, [_page(n) for n in range(5)], "footer")
+    assert [r.title for r in records] == [f"page {n}" for n in range(5)]
+    assert all(isinstance(r, PageRecord) and r.axes_items == [2] for r in records)
+    assert order == [[0, 2, 4], [1, 3]]
+    for part, numbers in zip(parts, order, strict=True):
+        texts = [p.extract_text() for p in PdfReader(part).pages]
+        assert all(f"page {n}" in t for n, t in zip(numbers, texts, strict=True))
+
+
+def test_an_empty_axes_in_the_other_process_stops_the_report(tmp_path: Path):
+    pages = [_page(0), _page(1, empty=True), _page(2)]
+    with pytest.raises(EmptyAxesError, match="page 1"):
+        _draw_two([tmp_path / "a.pdf", tmp_path / "b.pdf"], pages, "footer")
+    plt.close("all")
