@@ -8,7 +8,11 @@
    shipped configuration; ``--trial-s``, default 30 s, the paper's trial) and ``vsctl replay``
    of it open loop: max |Δτ| per joint (sent and demanded) and the first diverging tick.
 
-Usage: python benchmarks/rigd_cost.py [--trial-s 30] [--jitter-s 5]
+3. With ``--friction``: the whole friction sweep (205 s) and the pre-sliding ramps (21.5 s)
+   recorded from the C rig, and ``vsctl identify-friction`` of both: the C plant's LuGre
+   parameters as vsctl identifies them, against the configuration's (the truth).
+
+Usage: python benchmarks/rigd_cost.py [--trial-s 30] [--jitter-s 5] [--friction]
 Needs the build dependencies of docs/rig-side.md (apt-get install -y libcjson-dev libssl-dev).
 """
 
@@ -42,19 +46,38 @@ def bench(config_json: Path, jitter_s: float) -> None:
         print(*[line for line in out.splitlines() if line.startswith("tick jitter")], sep="\n")
 
 
-def replay_figures(tmp: Path, trial_s: float) -> None:
+def record(out: Path, *args: str) -> None:
+    """One trial from a fresh ``vsctl-rigd --sim-hal``, recorded by ``vsctl record --rig``."""
     daemon = subprocess.Popen([str(RIGD / "build" / "vsctl-rigd"), "--sim-hal", "--port", "0"],
                               stderr=subprocess.PIPE, text=True)
     try:
         assert daemon.stderr is not None
         match = re.search(r"127\.0\.0\.1:(\d+)", daemon.stderr.readline())
         assert match is not None
-        out = tmp / "c-rig.mcap"
         subprocess.run([*VSCTL, "record", "--rig", f"127.0.0.1:{match.group(1)}", "-o",
-                        str(out), "--duration", str(trial_s), "-q"], check=True)
+                        str(out), "-q", *args], check=True)
     finally:
         daemon.send_signal(signal.SIGTERM)
         daemon.wait(30)
+
+
+def friction(tmp: Path) -> None:
+    sweep, ramps = tmp / "sweep.mcap", tmp / "presliding.mcap"
+    record(sweep, "--experiment", "friction-sweep")
+    record(ramps, "--experiment", "presliding")
+    done = subprocess.run([*VSCTL, "identify-friction", str(sweep), str(ramps), "-q"],
+                          capture_output=True, text=True)
+    truth = load_config().friction
+    print("identify-friction of the C rig's sweep and pre-sliding ramps (truth: "
+          + "; ".join(f"joint {j + 1} Fc {truth.fc[j]}, Fs {truth.fs[j]}, vs {truth.vs[j]}, "
+                      f"σ2 {truth.sigma2[j]}, σ0 {truth.sigma0[j]}" for j in range(2)) + "):")
+    print("\n".join(line for line in done.stdout.splitlines()
+                    if "rejected plateau" not in line))
+
+
+def replay_figures(tmp: Path, trial_s: float) -> None:
+    out = tmp / "c-rig.mcap"
+    record(out, "--duration", str(trial_s))
     done = subprocess.run([*VSCTL, "replay", str(out), "--json", "-q"], capture_output=True,
                           text=True)
     r = json.loads(done.stdout)
@@ -73,6 +96,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--trial-s", type=float, default=30.0)
     ap.add_argument("--jitter-s", type=float, default=5.0)
+    ap.add_argument("--friction", action="store_true", help="also the friction experiments")
     args = ap.parse_args()
     subprocess.run(["make", "-s", "-C", str(RIGD)], check=True)
     with tempfile.TemporaryDirectory() as d:
@@ -82,6 +106,8 @@ def main() -> None:
         print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
         bench(config_json, args.jitter_s)
         replay_figures(tmp, args.trial_s)
+        if args.friction:
+            friction(tmp)
 
 
 if __name__ == "__main__":

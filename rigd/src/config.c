@@ -262,6 +262,13 @@ vsrig_config *vsrig_config_parse(const char *json, char *err, size_t errlen) {
     if (s && !cJSON_IsObject(ph)) bad(&x, "[experiments.pd_hold]: missing");
     pair(&x, ph, "experiments.pd_hold", "pose", c->hold_pose, -BIG, BIG, 0);
     c->hold_duration_s = num(&x, ph, "experiments.pd_hold", "duration_s", 0, 86400, 1);
+    const cJSON *ps = s ? cJSON_GetObjectItemCaseSensitive(s, "presliding") : NULL;
+    if (s && !cJSON_IsObject(ps)) bad(&x, "[experiments.presliding]: missing");
+    const char *psn = "experiments.presliding";
+    c->ps_peak_fraction = num(&x, ps, psn, "peak_fraction", 0, 10, 1);
+    c->ps_ramp_s = num(&x, ps, psn, "ramp_s", 0, 1e5, 1);
+    c->ps_cycles = integer(&x, ps, psn, "cycles", 1, 1000);
+    c->ps_settle_s = num(&x, ps, psn, "settle_s", 0, 1e5, 0);
     for (int j = 0; !x.failed && j < 2; j++) {
         if (c->q_min[j] >= c->q_max[j]) bad(&x, "robot.q_min[%d] not below q_max", j);
         if (c->fs[j] < c->fc[j]) bad(&x, "friction.fs[%d] below fc", j);

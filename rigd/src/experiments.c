@@ -144,8 +144,10 @@ full:
 void fw_pid_step(const double kp[2], const double ki[2], const double kv[2],
                  const double i_limit[2], double integral[2], double dt,
                  const double q_ref[2], const double qd_ref[2], const double q[2],
-                 const double qd[2], double tau[2]) {
+                 const double qd[2], const int *active, double tau[2]) {
     for (int j = 0; j < 2; j++) {
+        tau[j] = 0.0;
+        if (active != NULL && !active[j]) continue;
         double e = q_ref[j] - q[j];
         if (ki[j] > 0) {
             integral[j] += e * dt;
@@ -155,4 +157,37 @@ void fw_pid_step(const double kp[2], const double ki[2], const double kv[2],
         }
         tau[j] = kp[j] * e + ki[j] * integral[j] + kv[j] * (qd_ref[j] - qd[j]);
     }
+}
+
+void fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_presliding_plan *p) {
+    memset(p, 0, sizeof *p);
+    for (int j = 0; j < 2; j++) {
+        fw_joint_ref *r = &p->refs[j];
+        r->n = 1;
+        r->seg[0] = (fw_segment){0.0, c->move_s, 0.0, 0.0, c->sw_pose[j] - q0[j]};
+        ref_build(r, q0[j]);
+    }
+    double t = c->move_s + c->settle_after_move_s;
+    for (int j = 0; j < 2; j++) {
+        t += c->ps_settle_s;
+        double length = c->ps_cycles * c->ps_ramp_s;
+        p->ramps[j] = (fw_ramp){j + 1, t, t + length, c->ps_peak_fraction * c->fs[j]};
+        t += length;
+    }
+    p->ramp_s = c->ps_ramp_s;
+    p->duration = t + c->ps_settle_s;
+}
+
+int fw_presliding_torque(const fw_presliding_plan *p, double t, double *tau) {
+    for (int i = 0; i < 2; i++) {
+        const fw_ramp *r = &p->ramps[i];
+        if (r->t_start <= t && t < r->t_end) {
+            double phase = fmod((t - r->t_start) / p->ramp_s, 1.0);
+            double tri = phase < 0.25 ? 4 * phase
+                                      : (phase < 0.75 ? 2 - 4 * phase : 4 * phase - 4);
+            *tau = r->peak_nm * tri;
+            return r->joint - 1;
+        }
+    }
+    return -1;
 }

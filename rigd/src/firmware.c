@@ -29,6 +29,8 @@ struct vsrig_firmware {
     fw_sosm_state ss;
     fw_sweep_plan *plan;      /* friction sweep */
     fw_joint_ref *hold;       /* pd-hold: two references */
+    fw_presliding_plan *ramps; /* presliding */
+    int active_ramp;          /* joint index of the ramp running, -1 none */
     double integral[2], i_limit[2];
     int next_plateau;
     double qh[QHIST][2];
@@ -44,11 +46,6 @@ vsrig_firmware *vsrig_firmware_new(const vsrig_config *c, const char *experiment
     if (ex < 0) {
         snprintf(err, errlen, "experiment '%.40s': expected one of visual-servo, "
                  "friction-sweep, presliding, pd-hold", experiment);
-        return NULL;
-    }
-    if (ex == EX_PRESLIDING) {
-        snprintf(err, errlen, "experiment 'presliding' is not implemented by the C reference "
-                 "firmware (visual-servo, friction-sweep and pd-hold are)");
         return NULL;
     }
     double frame_period = 1.0 / c->camera_hz;
@@ -90,6 +87,16 @@ vsrig_firmware *vsrig_firmware_new(const vsrig_config *c, const char *experiment
         }
         for (int j = 0; j < 2; j++) fw->i_limit[j] = c->integral_limit_share * c->tau_max[j];
         planned = fw->plan->duration;
+    } else if (ex == EX_PRESLIDING) {
+        fw->ramps = malloc(sizeof *fw->ramps);
+        if (fw->ramps == NULL) {
+            vsrig_firmware_free(fw);
+            return NULL;
+        }
+        fw_presliding_plan_of(c, q0, fw->ramps);
+        for (int j = 0; j < 2; j++) fw->i_limit[j] = c->integral_limit_share * c->tau_max[j];
+        fw->active_ramp = -1;
+        planned = fw->ramps->duration;
     } else {
         fw->hold = calloc(2, sizeof *fw->hold);
         if (fw->hold == NULL) {
@@ -114,6 +121,7 @@ void vsrig_firmware_free(vsrig_firmware *fw) {
     if (fw == NULL) return;
     free(fw->plan);
     free(fw->hold);
+    free(fw->ramps);
     free(fw);
 }
 
@@ -146,6 +154,18 @@ char *vsrig_firmware_params_json(const vsrig_firmware *fw) {
             cJSON_AddItemToArray(a, e);
         }
         cJSON_AddItemToObject(o, "pose", cJSON_CreateDoubleArray(c->sw_pose, 2));
+    } else if (fw->experiment == EX_PRESLIDING) {
+        cJSON *a = cJSON_AddArrayToObject(o, "ramps");
+        for (int i = 0; i < 2; i++) {
+            const fw_ramp *r = &fw->ramps->ramps[i];
+            cJSON *e = cJSON_CreateObject();
+            cJSON_AddNumberToObject(e, "joint", r->joint);
+            cJSON_AddNumberToObject(e, "t_start", r->t_start);
+            cJSON_AddNumberToObject(e, "t_end", r->t_end);
+            cJSON_AddNumberToObject(e, "peak_nm", r->peak_nm);
+            cJSON_AddItemToArray(a, e);
+        }
+        cJSON_AddNumberToObject(o, "ramp_s", fw->ramps->ramp_s);
     } else {
         cJSON_AddItemToObject(o, "pose", cJSON_CreateDoubleArray(c->hold_pose, 2));
     }
@@ -217,7 +237,7 @@ int vsrig_firmware_tick(vsrig_firmware *fw, vsrig_hal *hal, vsrig_server *s, lon
         fw_joint_ref_at(&fw->plan->refs[0], t, &qr[0], &qdr[0]);
         fw_joint_ref_at(&fw->plan->refs[1], t, &qr[1], &qdr[1]);
         fw_pid_step(c->sw_kp, c->sw_ki, c->sw_kv, fw->i_limit, fw->integral, fw->dt, qr, qdr, q,
-                    qd, demand);
+                    qd, NULL, demand);
         while (fw->next_plateau < fw->plan->n_plateaus &&
                fw->plan->plateaus[fw->next_plateau].t_start <= t + 1e-12) {
             const fw_plateau *p = &fw->plan->plateaus[fw->next_plateau];
@@ -230,12 +250,27 @@ int vsrig_firmware_tick(vsrig_firmware *fw, vsrig_hal *hal, vsrig_server *s, lon
             vsrig_publish_event(s, &ev);
             fw->next_plateau++;
         }
+    } else if (fw->experiment == EX_PRESLIDING) {
+        double qr[2], qdr[2], ramp_tau = 0.0;
+        fw_joint_ref_at(&fw->ramps->refs[0], t, &qr[0], &qdr[0]);
+        fw_joint_ref_at(&fw->ramps->refs[1], t, &qr[1], &qdr[1]);
+        int joint = fw_presliding_torque(fw->ramps, t, &ramp_tau);
+        int active[2] = {joint != 0, joint != 1};
+        fw_pid_step(c->sw_kp, c->sw_ki, c->sw_kv, fw->i_limit, fw->integral, fw->dt, qr, qdr, q,
+                    qd, active, demand);
+        if (joint != fw->active_ramp && joint >= 0) {
+            vsrig_event_init(&ev, t, "info", "ramp-start", "a joint's torque ramps");
+            vsrig_event_int(&ev, "joint", joint + 1);
+            vsrig_publish_event(s, &ev);
+        }
+        fw->active_ramp = joint;
+        if (joint >= 0) demand[joint] = ramp_tau;
     } else {
         double qr[2], qdr[2];
         const double zero[2] = {0.0, 0.0};
         fw_joint_ref_at(&fw->hold[0], t, &qr[0], &qdr[0]);
         fw_joint_ref_at(&fw->hold[1], t, &qr[1], &qdr[1]);
-        fw_pid_step(c->pd_kp, zero, c->pd_kv, zero, fw->integral, fw->dt, qr, qdr, q, qd,
+        fw_pid_step(c->pd_kp, zero, c->pd_kv, zero, fw->integral, fw->dt, qr, qdr, q, qd, NULL,
                     demand);
     }
     if (q[0] < c->q_min[0] || q[0] > c->q_max[0] || q[1] < c->q_min[1] || q[1] > c->q_max[1]) {

@@ -44,6 +44,8 @@ struct vsrig_config {
     double sw_v_min_factor, sw_v_max_fraction, sw_min_counts, sw_settle_s, sw_hold_s;
     double sw_pose[2], sw_kp[2], sw_ki[2], sw_kv[2];
     double hold_pose[2], hold_duration_s;
+    double ps_peak_fraction, ps_ramp_s, ps_settle_s;
+    int ps_cycles;
 };
 
 /* models (models.c) */
@@ -148,10 +150,23 @@ typedef struct {
 int fw_friction_sweep_plan(const vsrig_config *c, const double q0[2], fw_sweep_plan *plan,
                            char *err, size_t errlen);
 void fw_joint_ref_at(const fw_joint_ref *r, double t, double *q, double *qd);
+/* active: which joints the PID drives (NULL: both); an inactive joint gets zero torque */
 void fw_pid_step(const double kp[2], const double ki[2], const double kv[2],
                  const double i_limit[2], double integral[2], double dt,
                  const double q_ref[2], const double qd_ref[2], const double q[2],
-                 const double qd[2], double tau[2]);
+                 const double qd[2], const int *active, double tau[2]);
+typedef struct {
+    int joint;  /* 1-based */
+    double t_start, t_end, peak_nm;
+} fw_ramp;
+typedef struct {
+    fw_joint_ref refs[2];
+    fw_ramp ramps[2];
+    double ramp_s, duration;
+} fw_presliding_plan;
+void fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_presliding_plan *p);
+/* (joint index, open-loop torque) when a ramp is active: returns the joint index or -1 */
+int fw_presliding_torque(const fw_presliding_plan *p, double t, double *tau);
 /* the measured start of the simulated rig: its true start, quantised */
 void fw_measured_start(const vsrig_config *c, double q0[2]);
 

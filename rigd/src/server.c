@@ -36,6 +36,7 @@
 #define FRAME_S 10.0
 #define HANDSHAKE_S 10.0
 #define POLL_MS 2
+#define KERNEL_SNDBUF (256 * 1024)
 
 typedef union {
     rec_encoder enc;
@@ -56,7 +57,7 @@ typedef struct conn {
     int authed;
     int dead;          /* close now */
     int closing;       /* close once the output is flushed */
-    double opened, last_req, frame_began;
+    double opened, last_req, frame_began, closing_since;
     char nonce[33];
     unsigned char *in;
     size_t in_len;
@@ -689,7 +690,9 @@ static void read_conn(vsrig_server *s, conn *c, double now) {
         memmove(c->in, c->in + off, c->in_len - off);
         c->in_len -= off;
     }
-    c->frame_began = c->in_len > 0 ? (c->frame_began > 0 ? c->frame_began : now) : 0.0;
+    /* the 10 s limit runs from the start of the frame now waiting (if any) */
+    if (c->in_len == 0) c->frame_began = 0.0;
+    else if (off > 0 || c->frame_began == 0.0) c->frame_began = now;
 }
 
 static void write_conn(conn *c) {
@@ -724,6 +727,10 @@ static void accept_conns(vsrig_server *s, double now) {
         fcntl(fd, F_SETFL, fcntl(fd, F_GETFL) | O_NONBLOCK);
         int one = 1;
         setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, sizeof one);
+        /* a fixed kernel send buffer (no autotuning to 4 MiB): what a slow client can hold is
+         * the 1 MiB of SEND_HIGH plus this, the rest waits in the rings */
+        int sndbuf = KERNEL_SNDBUF;
+        setsockopt(fd, SOL_SOCKET, SO_SNDBUF, &sndbuf, sizeof sndbuf);
         conn *c = calloc(1, sizeof *c);
         if (c == NULL || (c->in = malloc(4 + MAX_REQUEST)) == NULL) {
             free(c);
@@ -766,7 +773,12 @@ static void accept_conns(vsrig_server *s, double now) {
 }
 
 static void timers(vsrig_server *s, conn *c, double now) {
-    if (c->dead || c->closing) return;
+    if (c->dead) return;
+    if (c->closing) {  /* its last reply waits for a client that does not read: give up */
+        if (c->closing_since == 0.0) c->closing_since = now;
+        if (now - c->closing_since > FRAME_S) c->dead = 1;
+        return;
+    }
     if (!c->authed && now - c->opened > HANDSHAKE_S) {
         logf_(s, "client %s: no handshake within %g s: closed", c->peer, HANDSHAKE_S);
         c->dead = 1;

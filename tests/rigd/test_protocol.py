@@ -275,3 +275,32 @@ def test_without_a_token_the_daemon_serves_loopback_only(rigd_binary: Path):
                           capture_output=True, text=True, timeout=10)
     assert done.returncode == 2
     assert "non-loopback address needs a token" in done.stderr
+
+
+def test_a_client_too_slow_for_the_buffer_loses_the_oldest_samples_counted_never_a_tick(
+        rigd_binary: Path):
+    """With a 0.3 s resume buffer and a client that reads nothing for 3.5 s, the 3 s trial
+    still ends on time and complete; the client gets the newest samples and the count of the
+    rest (what it could not hold: 1 MiB in the daemon's send buffer, the kernel's 256 KiB)."""
+    with rigd(rigd_binary, "--buffer-s", "0.3") as small:
+        client = RawClient(small.port, rcvbuf=4096)
+        try:
+            client.start_trial(duration_s=3.0, watchdog_s=2.0)
+            started = time.monotonic()
+            for _ in range(14):
+                client.send({"cmd": "heartbeat"})
+                time.sleep(0.25)
+            after = client.request({"cmd": "status"})
+            waited = time.monotonic() - started
+            finished = client.read_until_finished(30, heartbeat_s=0.25)
+        finally:
+            client.close()
+    assert after["state"] == "finished" and after["reason"] == "complete"  # on time
+    assert waited < 5.0
+    assert finished["reason"] == "complete" and finished["next_seq"]["1"] == 3000
+    encoder = client.seqs[P.STREAM_ENCODER]
+    assert encoder[-1] == 2999 and len(encoder) < 3000  # the newest arrived, the oldest lost
+    assert encoder == sorted(set(encoder))
+    received = sum(len(v) for v in client.seqs.values())
+    produced = sum(finished["next_seq"].values())
+    assert finished["dropped"] == produced - received > 0

@@ -16,7 +16,7 @@ from tests.rigd.conftest import Rigd, rigd
 from tests.riglink.rigtools import VSCTL, CuttingProxy, RawClient, record_cmd, wait_running
 from vsctl.config import load_config
 from vsctl.config.load import config_to_table
-from vsctl.control.experiments import friction_sweep_plan
+from vsctl.control.experiments import friction_sweep_plan, presliding_plan
 from vsctl.control.trial import measured_start
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
@@ -149,6 +149,23 @@ def test_the_friction_sweep_plan_is_vsctls(daemon: Rigd):
         for key in ("velocity", "t_start", "t_end"):
             assert g[key] == pytest.approx(w[key], rel=1e-12, abs=1e-12)
     assert reply["ticks"] == round(reply["experiment_params"]["duration_s"] * 1000)
+
+
+def test_the_presliding_ramps_are_vsctls(daemon: Rigd):
+    config = load_config()
+    want = presliding_plan(config, measured_start(config)).record()
+    client = RawClient(daemon.port)
+    try:
+        reply = client.request({"cmd": "configure", "trial": {
+            "experiment": "presliding", "watchdog_s": 2.0,
+            "rig_config": config_to_table(config)}})
+    finally:
+        client.close()
+    assert reply["ok"], reply
+    got = reply["experiment_params"]
+    assert got["ramp_s"] == want["ramp_s"]
+    assert [{k: pytest.approx(v, rel=1e-12) for k, v in r.items()} for r in want["ramps"]] \
+        == got["ramps"]
 
 
 def test_vsctl_records_a_friction_sweep_from_the_c_rig(daemon: Rigd, tmp_path: Path):
