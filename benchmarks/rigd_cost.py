@@ -46,8 +46,15 @@ def bench(config_json: Path, jitter_s: float) -> None:
         print(*[line for line in out.splitlines() if line.startswith("tick jitter")], sep="\n")
 
 
-def record(out: Path, *args: str) -> None:
-    """One trial from a fresh ``vsctl-rigd --sim-hal``, recorded by ``vsctl record --rig``."""
+def cpu_s(pid: int) -> float:
+    """User + system CPU time of a process so far, s (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def record(out: Path, *args: str) -> float:
+    """One trial from a fresh ``vsctl-rigd --sim-hal``, recorded by ``vsctl record --rig``;
+    the daemon's CPU time over it (protocol thread and trial thread), s."""
     daemon = subprocess.Popen([str(RIGD / "build" / "vsctl-rigd"), "--sim-hal", "--port", "0"],
                               stderr=subprocess.PIPE, text=True)
     try:
@@ -56,6 +63,7 @@ def record(out: Path, *args: str) -> None:
         assert match is not None
         subprocess.run([*VSCTL, "record", "--rig", f"127.0.0.1:{match.group(1)}", "-o",
                         str(out), "-q", *args], check=True)
+        return cpu_s(daemon.pid)
     finally:
         daemon.send_signal(signal.SIGTERM)
         daemon.wait(30)
@@ -77,7 +85,9 @@ def friction(tmp: Path) -> None:
 
 def replay_figures(tmp: Path, trial_s: float) -> None:
     out = tmp / "c-rig.mcap"
-    record(out, "--duration", str(trial_s))
+    used = record(out, "--duration", str(trial_s))
+    print(f"vsctl-rigd used {used:.2f} s of CPU for the {trial_s:g} s trial (trial thread and "
+          f"protocol thread): {100 * used / trial_s:.1f} % of a core")
     done = subprocess.run([*VSCTL, "replay", str(out), "--json", "-q"], capture_output=True,
                           text=True)
     r = json.loads(done.stdout)

@@ -36,6 +36,7 @@
 #define FRAME_S 10.0
 #define HANDSHAKE_S 10.0
 #define POLL_MS 2
+#define IDLE_POLL_MS 50
 #define KERNEL_SNDBUF (256 * 1024)
 
 typedef union {
@@ -812,7 +813,11 @@ static void *serve(void *arg) {
             if (pending(c) > 0) ev |= POLLOUT;
             fds[i] = (struct pollfd){.fd = c->fd, .events = ev};
         }
-        poll(fds, (nfds_t)i, POLL_MS);
+        /* the rings are polled every 2 ms while a trial runs or a client catches up (the real-
+         * time side never makes the system call a wake-up would need); otherwise only the
+         * timers need the loop */
+        int busy = s->state == T_RUNNING || (s->sink != NULL && !s->sink->finished_sent);
+        poll(fds, (nfds_t)i, busy ? POLL_MS : IDLE_POLL_MS);
         double now = vsrig_mono();
         if (fds[0].revents & POLLIN) accept_conns(s, now);
         if (fds[1].revents & POLLIN) {

@@ -20,6 +20,7 @@ from vsctl.control.experiments import friction_sweep_plan, presliding_plan
 from vsctl.control.trial import measured_start
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
+from vsctl.replay import open_loop, replay_config
 from vsctl.velocity.rig import rig_filter_from_config, rig_velocity
 
 REPLAY_TOLERANCE_NM = 1e-9  # documented in docs/rig-side.md; measured: 0 (bit for bit)
@@ -92,12 +93,11 @@ def test_vsctl_replay_reproduces_the_c_firmware_torques(recorded: Path):
 
 
 def test_replay_of_the_c_log_with_other_gains_diverges(recorded: Path):
-    """The comparison can fail: another Kd is not what the C firmware computed."""
-    done = subprocess.run([*VSCTL, "replay", str(recorded), "--json",
-                           "--set", "controller.kd=[19,1.65]"],
-                          capture_output=True, text=True, timeout=120)
-    assert done.returncode == 1, done.stderr
-    assert orjson.loads(done.stdout)["first_divergence_tick"] is not None
+    """The comparison can fail: another Kd is not what the C firmware computed (from the end
+    of the PD initialisation on)."""
+    log = read_log(recorded)
+    result = open_loop(log, replay_config(log, overrides=["controller.kd=[19,1.65]"]))
+    assert result.divergence is not None and result.divergence.tick >= 500
 
 
 def test_the_rig_velocity_follows_the_firmware_contract(recorded: Path):
