@@ -110,7 +110,7 @@ def test_vsctl_record_authenticates_with_the_token(rig: Rigd, token_file: Path,
 def test_hostile_frames_close_their_connection_and_the_trial_runs_on(rig: Rigd):
     owner = authed(rig.port)
     try:
-        conf = owner.start_trial(duration_s=2.0, watchdog_s=5.0)
+        conf = owner.start_trial(duration_s=2.0, watchdog_s=10.0)  # no heartbeats meanwhile
         # a length beyond the client limit: refused from the header, nothing buffered
         big = RawClient(rig.port, hello=False)
         big.framer.send((1 << 20).to_bytes(4, "big") + bytes([P.KIND_CONTROL]))
