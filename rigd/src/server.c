@@ -796,7 +796,20 @@ static void *serve(void *arg) {
     vsrig_server *s = arg;
     struct pollfd *fds = NULL;
     size_t fds_cap = 0;
-    while (!atomic_load(&s->quit)) {
+    double quit_by = 0.0;
+    for (;;) {
+        if (atomic_load(&s->quit)) {
+            /* shutting down: end the trial (torque to zero) and let the streaming client have
+             * its last samples and trial-finished ("shutdown"), for at most 5 s */
+            double now = vsrig_mono();
+            if (quit_by == 0.0) {
+                quit_by = now + 5.0;
+                request_end(s, VSRIG_SHUTDOWN);
+            }
+            int drained = s->sink == NULL || s->sink->dead ||
+                          (s->sink->finished_sent && pending(s->sink) == 0);
+            if (now > quit_by || (s->state != T_RUNNING && drained)) break;
+        }
         size_t n = 2 + (size_t)s->n_conns;
         if (n > fds_cap) {
             fds_cap = n * 2;

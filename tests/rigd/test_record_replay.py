@@ -4,6 +4,7 @@ controller, and replay must reproduce its torques (docs/rig-side.md)."""
 
 from __future__ import annotations
 
+import signal
 import subprocess
 from collections.abc import Iterator
 from pathlib import Path
@@ -182,3 +183,22 @@ def test_vsctl_records_a_friction_sweep_from_the_c_rig(daemon: Rigd, tmp_path: P
     q = np.asarray(enc["q"], dtype=float)
     pose = load_config().experiments.friction_sweep.pose
     assert np.abs(q[-1] - np.asarray(pose)).max() < 0.02  # moved to the pose in move_s = 2 s
+
+
+def test_a_daemon_shutdown_ends_the_trial_and_the_recorder_says_so(rigd_binary: Path,
+                                                                   tmp_path: Path):
+    out = tmp_path / "shutdown.mcap"
+    with rigd(rigd_binary) as d:
+        rec = subprocess.Popen(record_cmd(d.port, out, "--duration", "20"),
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        wait_running(d.port, 0.8)
+        d.proc.send_signal(signal.SIGTERM)
+        _, stderr = rec.communicate(timeout=60)
+    assert rec.returncode == 1, stderr
+    assert "the rig daemon shut down during the trial" in stderr.splitlines()[-1]
+    log = read_log(out)
+    codes = [e["code"] for e in log.events()]
+    assert "stopped" in codes and "trial-end" in codes
+    n = len(log.channel(S.TOPIC_ENCODER))
+    assert 800 <= n < 20000
+    assert np.array_equal(log.channel(S.TOPIC_ENCODER).sequence, np.arange(n))
