@@ -128,6 +128,8 @@ def measure(name: str, experiment: str, overrides: list[str], tmp: Path) -> dict
         out[mode] = {m: _both(s.rms_vs_reference) for m, s in scores.items()
                      if s.rms_vs_reference is not None}
         out[f"{mode}_settings"] = c.settings
+        out[f"{mode}_lag"] = max(abs(x) for m, s in scores.items() if m != "rig"
+                                 for x in (s.lag_ms or ()))
         out["ticks"] = c.ticks
     log_scores = out["log"]
     assert isinstance(log_scores, dict)
@@ -158,6 +160,8 @@ def show(r: dict[str, object]) -> None:
           + " (rad/s²)²/Hz, cutoff " + ", ".join(f"{x:.3g}" for x in zp["cutoff_hz"]["value"])
           + " Hz, window " + ", ".join(f"{1e3 * x:.0f}" for x in sg["window_s"]["value"])
           + " ms")
+    print(f"  largest |lag| of the offline estimators: {r['fixed_lag']:.2f} ms fixed, "
+          f"{r['log_lag']:.2f} ms log-chosen")
     err, when = r["slow"]  # type: ignore[misc]
     print(f"  below one count per 20 ticks: {100 * when:.0f} % of the time, {100 * err:.0f} % "
           "of the log-chosen Kalman estimate's squared error")

@@ -120,7 +120,10 @@ def test_the_settings_chosen_from_the_log_are_in_the_output(tmp_path, capsys):
     s = orjson.loads(out)["settings"]
     data = encoder_data(read_log(log))
     ml = vs.ml_accel_psd(data.counts, vs.encoder_quantum(data.counts, 8192), 1000.0)
-    assert s["settings"] == "log" and s["accel_psd"] == {"value": list(ml.value), "how": ml.how}
+    assert s["settings"] == "log"
+    assert s["accel_psd_maximum_likelihood"] == {"value": list(ml.value), "how": ml.how}
+    assert s["accel_psd"]["value"] == pytest.approx([x / 3 for x in ml.value], rel=1e-15)
+    assert s["accel_psd"]["how"].startswith("a third of the maximum-likelihood q_c")
     assert s["quantum"]["rad"] == 2 * np.pi / 8192
     code, out, _ = run(["velocity", str(log)], capsys)
     assert "accel_psd:" in out and "maximum likelihood" in out

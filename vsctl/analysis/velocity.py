@@ -110,12 +110,15 @@ class Estimators:
         return vs.Choice((value, value), f"given ({flag})")
 
     def choice(self, name: str) -> vs.Choice:
-        """The setting ``accel_psd``, ``cutoff_hz`` or ``window_s``, with how it was chosen."""
+        """The setting ``accel_psd``, ``cutoff_hz`` or ``window_s``, with how it was chosen
+        (``accel_psd_ml``: the maximum-likelihood q_c that ``accel_psd`` is a third of)."""
         if name in self._choices:
             return self._choices[name]
         req, d = self.request, self.data
-        given = getattr(req, name)
-        if given is not None:
+        given = getattr(req, name, None)
+        if name == "accel_psd_ml":
+            c = vs.ml_accel_psd(d.counts, self.quantum(), d.fs)
+        elif given is not None:
             c = self._given(float(given), "--" + name.replace("_", "-"))
         elif req.fixed:
             k, zp, sg = FIXED
@@ -123,7 +126,9 @@ class Estimators:
                      "window_s": sg.window_s}[name]
             c = vs.Choice((value, value), "fixed default (the same for every rig)")
         elif name == "accel_psd":
-            c = vs.ml_accel_psd(d.counts, self.quantum(), d.fs)
+            ml = self.choice("accel_psd_ml")
+            c = vs.Choice((ml.value[0] * vs.ML_SCALE, ml.value[1] * vs.ML_SCALE),
+                          f"a third of the maximum-likelihood q_c ({vs.ML_SCALE_WHY})")
         elif name == "cutoff_hz":
             c = vs.matched_cutoff(d.q, d.fs, self.velocity("kalman"))
         else:
@@ -149,6 +154,8 @@ class Estimators:
                 "larger changes, cells (4·Δ²/12) while a count dwells")
         name = {"kalman": "accel_psd", "zero-phase": "cutoff_hz", "savgol": "window_s"}[method]
         out[name] = self.choice(name).as_dict()
+        if method == "kalman" and "accel_psd_ml" in self._choices:
+            out["accel_psd_maximum_likelihood"] = self._choices["accel_psd_ml"].as_dict()
         return out
 
     def velocity(self, method: str, *, from_rest: bool = False) -> Array:

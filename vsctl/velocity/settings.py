@@ -2,9 +2,10 @@
 
 * the encoder quantum: Δ = 2π/cpr from the configuration, times the greatest common divisor of
   the logged count changes (an encoder whose counts move in steps of g has the quantum gΔ);
-* the Kalman smoother's process-noise density q_c per joint, by maximum likelihood: the
+* the Kalman smoother's process-noise density q_c per joint from maximum likelihood: the
   negative log-likelihood of the filter's innovations (:func:`offline.negative_log_likelihood`)
-  on a grid of log₁₀ q_c, then a parabola through the best grid point and its neighbours;
+  on a grid of log₁₀ q_c, then a parabola through the best grid point and its neighbours; the
+  smoother uses :data:`ML_SCALE` (a third) of it;
 * the zero-phase cutoff and the Savitzky–Golay window per joint, matched to that Kalman
   estimate: the grid value whose estimate differs least (RMS) from it.
 
@@ -27,6 +28,13 @@ from vsctl.velocity import offline
 
 Array = NDArray[np.float64]
 
+# The Kalman smoother uses a third of the maximum-likelihood q_c: maximum likelihood fits the
+# one-tick prediction of the angle, and on the tuned benchmark rigs (the paper circle and the
+# friction sweep) the q_c of least velocity error was a third (sweep) to a quarter (circle) of
+# it (benchmarks/velocity_estimators.py, docs/velocity.md). Not a likelihood: a measured factor.
+ML_SCALE = 1.0 / 3.0
+ML_SCALE_WHY = ("the factor of least velocity error on the tuned benchmark rigs; maximum "
+                "likelihood fits the angle's one-tick prediction, not the velocity")
 LOG10_Q_GRID = np.arange(-6.0, 4.0 + 1e-9, 0.25)  # (rad/s²)²/Hz, 1e-6 … 1e4
 CUTOFF_GRID_HZ = np.round(10.0 ** np.arange(0.0, 2.5 + 1e-9, 0.05), 3)  # 1 … 316 Hz
 WINDOW_GRID_S = np.round(10.0 ** np.arange(-2.3, -0.3 + 1e-9, 0.04), 4)  # 5 ms … 0.5 s
