@@ -82,6 +82,9 @@ def warm_up() -> None:
         steady_state_friction(p, v)
     stribeck_array(p.fc, p.fs, p.vs, np.zeros(2))
     steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, np.zeros(2))
+    from vsctl.logio import kernels as reader_kernels
+
+    reader_kernels.warm_up()
     q = np.cumsum(np.full((8, 2), 1e-3), axis=0)
     rig_velocity(rig_filter(2, 20.0, 1000.0), q)
     kalman_rts(q, 1000.0)

@@ -94,12 +94,18 @@ def chunk_payload(body: bytes | memoryview) -> bytes:
 
 def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
                channels: dict[int, Columns], on_schema: Callable[[Schema], None],
-               on_channel: Callable[[Channel], None]) -> int:
+               on_channel: Callable[[Channel], None], compiled: bool = False) -> int:
     """Decode one Chunk record's body into ``channels`` (channel id → columns, created by
     ``on_channel`` for known channels); returns the number of messages kept. ``wanted`` is a
     container of channel ids to keep (None: all), consulted after the chunk's own channel
-    records are delivered. On :class:`ChunkDamage` nothing of the chunk is kept."""
+    records are delivered. On :class:`ChunkDamage` nothing of the chunk is kept. ``compiled``:
+    frame the records with the compiled kernel (a chunk of message records only; any other
+    record and the chunk is walked here, in Python, record by record)."""
     data = chunk_payload(body)
+    if compiled:
+        kept = _read_messages_compiled(data, wanted, channels)
+        if kept is not None:
+            return kept
     end = len(data)
     pos = 0
     head = _HEAD.unpack_from
@@ -151,4 +157,43 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
                 for column in cols:
                     del column[mark:]
         raise
+    return kept
+
+
+_DAMAGE = {1: "has a record header cut off at its end", 2: "has a record running past its end",
+           3: "has a message record shorter than a message header"}
+
+
+def _read_messages_compiled(data: bytes, wanted: Container[int] | None,
+                            channels: dict[int, Columns]) -> int | None:
+    """:func:`read_chunk` for a chunk of message records only, framed by
+    :func:`vsctl.logio.kernels.frame_messages`; None when the chunk holds another record."""
+    import numpy as np
+
+    from vsctl.logio import kernels as K
+
+    arr = np.frombuffer(data, dtype=np.uint8)
+    cap = len(data) // K.MIN_MESSAGE_RECORD + 1
+    chan, seq, log_t, pub_t, start, stop = (np.empty(cap, dtype=np.int64) for _ in range(6))
+    status, n, _ = K.frame_messages(arr, chan, seq, log_t, pub_t, start, stop)
+    if status == K.OTHER_RECORD:
+        return None
+    if status != K.OK:
+        raise ChunkDamage(_DAMAGE[status])
+    chan = chan[:n]
+    present = np.unique(chan).tolist()
+    keep = [cid for cid in present if wanted is None or cid in wanted]
+    for cid in keep:
+        if cid not in channels:
+            raise ChunkDamage(f"has a message on unknown channel {cid}")
+    kept = 0
+    for cid in keep:
+        idx = np.arange(n) if len(present) == 1 else np.flatnonzero(chan == cid)
+        cols = channels[cid]
+        cols[0].extend(log_t[idx].tolist())
+        cols[1].extend(pub_t[idx].tolist())
+        cols[2].extend(seq[idx].tolist())
+        cols[3].extend([data[a:b] for a, b in zip(start[idx].tolist(), stop[idx].tolist(),
+                                                    strict=True)])
+        kept += int(idx.size)
     return kept

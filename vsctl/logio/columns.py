@@ -271,3 +271,133 @@ def loads_object(data: bytes) -> dict[str, Any]:
     if not isinstance(obj, dict):
         raise orjson.JSONDecodeError("not an object", "", 0)
     return obj
+
+
+def compiled_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | None:
+    """The columns of :func:`columns`, from the compiled tokenizer (:mod:`vsctl.logio.kernels`):
+    no Python object per message or per number (except the few numbers Clinger's fast path
+    does not convert exactly, parsed by one ``orjson.loads``). None when the channel is not a
+    vsctl-log/1 channel laid out like its first message with every value what its schema
+    wants — the checked path then decodes it and names what is wrong."""
+    from vsctl.logio import kernels as K
+
+    kinds = field_kinds(topic)
+    if not raw or kinds is None:
+        return None
+    try:
+        layout = loads_object(raw[0])
+    except orjson.JSONDecodeError:
+        return None
+    if set(layout) != set(kinds):
+        return None  # a field missing or one vsctl-log/1 does not define: the checked path
+    widths: dict[str, int] = {}  # 0: a scalar; k > 0: a list of k scalars
+    for key, value in layout.items():
+        if type(value) is list:
+            if not value or any(type(x) in (list, dict) for x in value):
+                return None
+            widths[key] = len(value)
+        elif type(value) is dict:
+            return None
+        else:
+            widths[key] = 0
+    n = len(raw)
+    blob = b"".join(raw)
+    lens = np.fromiter(map(len, raw), dtype=np.int64, count=n)
+    ends = np.cumsum(lens)
+    starts = ends - lens
+    buf = np.frombuffer(blob, dtype=np.uint8)
+    skel = np.empty(len(raw[0]) + 1, dtype=np.uint8)
+    none8, nonef, noneb, nonei = (np.empty(0, np.int8), np.empty(0, np.float64),
+                                  np.empty(0, np.uint8), np.empty(0, np.int64))
+    status, _, skel_len, nvals, _ = K.tokenize(buf, starts, ends, skel, 0, 0, none8, nonef,
+                                               noneb, nonei, nonei, nonei, True)
+    if status != K.T_OK or nvals != sum(max(w, 1) for w in widths.values()):
+        return None
+    size = n * nvals
+    kind = np.empty(size, dtype=np.int8)
+    values = np.empty(size, dtype=np.float64)
+    text = np.empty(len(blob) + size + 1, dtype=np.uint8)
+    slots = np.empty(size, dtype=np.int64)
+    str_start = np.empty(size, dtype=np.int64)
+    str_end = np.empty(size, dtype=np.int64)
+    status, _, text_len, nslots, _ = K.tokenize(buf, starts, ends, skel, skel_len, nvals, kind,
+                                                values, text, slots, str_start, str_end, False)
+    if status != K.T_OK:
+        return None
+    if nslots:
+        try:
+            parsed = orjson.loads(b"[" + text[:text_len - 1].tobytes() + b"]")
+            values[slots[:nslots]] = np.array(parsed, dtype=np.float64)
+        except (orjson.JSONDecodeError, OverflowError):
+            return None
+    kind2 = kind.reshape(n, nvals)
+    values2 = values.reshape(n, nvals)
+    at: dict[str, int] = {}
+    pos = 0
+    for key, w in widths.items():
+        at[key] = pos
+        pos += max(w, 1)
+    cols: dict[str, NDArray[Any]] = {}
+    for key, fk in kinds.items():
+        w = widths[key]
+        a = at[key]
+        k = kind2[:, a:a + max(w, 1)]
+        v = values2[:, a:a + max(w, 1)]
+        col = _compiled_column(fk, w, k, v, blob, str_start.reshape(n, nvals)[:, a],
+                               str_end.reshape(n, nvals)[:, a])
+        if col is None:
+            return None
+        cols[key] = col
+    return cols
+
+
+def _compiled_column(fk: FieldKind, width: int, k: NDArray[np.int8], v: NDArray[np.float64],
+                     blob: bytes, s: NDArray[np.int64], e: NDArray[np.int64]
+                     ) -> NDArray[Any] | None:
+    """One field from the tokenizer's kinds and values, held to its schema as the checked path
+    holds it; None where the checked path must decide (and name the problem)."""
+    from vsctl.logio import kernels as K
+
+    numeric = (k == K.K_INT) | (k == K.K_FLOAT)
+    if fk.items is None:
+        if width:
+            return None
+        k1, v1 = k[:, 0], v[:, 0]
+        if fk.kind == NUMBER:
+            return v1.copy() if bool(np.all(numeric[:, 0])) and bool(
+                np.all(np.isfinite(v1))) else None
+        if fk.kind == INTEGER:
+            return _exact_ints(k1, v1)
+        if fk.kind == BOOLEAN:
+            ok = np.all((k1 == K.K_TRUE) | (k1 == K.K_FALSE))
+            return (k1 == K.K_TRUE) if ok else None
+        if fk.kind == STRING and bool(np.all(k1 == K.K_STR)):
+            spans = [blob[a:b] for a, b in zip(s.tolist(), e.tolist(), strict=True)]
+            try:
+                text = {raw: raw.decode("utf-8") for raw in set(spans)}
+            except UnicodeDecodeError:
+                return None
+            if fk.choices and not set(text.values()) <= set(fk.choices):
+                return None
+            out = np.empty(len(spans), dtype=object)
+            out[:] = [text[x] for x in spans]
+            return out
+        return None
+    if not width or (fk.length is not None and fk.length != width):
+        return None
+    if fk.items == INTEGER:
+        return _exact_ints(k, v)
+    if fk.items != NUMBER:
+        return None
+    ok = numeric | ((k == K.K_NULL) if fk.nullable else False)
+    if not bool(np.all(ok)) or not bool(np.all(np.isfinite(v) | (k == K.K_NULL))):
+        return None
+    return v.copy()
+
+
+def _exact_ints(k: NDArray[np.int8], v: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    from vsctl.logio import kernels as K
+
+    if not bool(np.all(k == K.K_INT)) or not bool(np.all(np.abs(v) < _EXACT_INT)):
+        return None
+    return v.astype(np.int64)

@@ -29,6 +29,7 @@ from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
 from vsctl.logio.columns import gc_paused
+from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.quality import ReadQuality, notice
 from vsctl.logio.select import Selection, Window
@@ -141,6 +142,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     if bytes(buf[:8]) != MAGIC:
         raise LogError(f"{path}: not an MCAP file (no MCAP magic at its start)")
     schemas: dict[int, Schema] = {}
+    compiled = use_compiled(size // 100)  # ≈ 100 bytes a message, compressed
     wanted: set[int] | None = None if topics is None else set()
     columns: dict[int, Columns] = {}
     summary_channels: dict[int, Channel] = {}
@@ -190,7 +192,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                     if chunk_plan is not None and decoded is None and pos not in chunk_plan.offsets:
                         q.chunks_skipped += 1  # not needed by the selection: not decompressed
                     elif decoded is None:
-                        read_chunk(body, wanted, columns, on_schema, on_channel)
+                        read_chunk(body, wanted, columns, on_schema, on_channel, compiled)
                         q.chunks_read += 1
                     elif isinstance(decoded, ChunkDamage):
                         raise decoded

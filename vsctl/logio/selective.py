@@ -22,6 +22,7 @@ from vsctl.errors import LogError
 from vsctl.logio import index as ix
 from vsctl.logio import schemas as S
 from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
+from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.reader import RawChannel, ScanResult, count_read, scan_records
 from vsctl.logio.select import Selection, TrialTimes, Window, resolve
@@ -57,7 +58,8 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     def decode(k: int) -> dict[int, Columns] | None:
         offset = summary.chunks[k].offset
         if offset not in decoded:
-            decoded[offset] = _decode_chunk(buf, offset, summary.channels)
+            decoded[offset] = _decode_chunk(buf, offset, summary.channels,
+                                            use_compiled(len(buf) // 100))
         got = decoded[offset]
         return None if isinstance(got, ChunkDamage) else got
 
@@ -98,8 +100,8 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     return out
 
 
-def _decode_chunk(buf: memoryview, offset: int,
-                  channels: dict[int, str]) -> dict[int, Columns] | ChunkDamage:
+def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
+                  compiled: bool) -> dict[int, Columns] | ChunkDamage:
     head = struct.unpack_from("<BQ", buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, Columns] = {cid: ([], [], [], []) for cid in channels}
@@ -108,7 +110,7 @@ def _decode_chunk(buf: memoryview, offset: int,
         raise ChunkDamage("holds a channel record: read in order, not by the index")
 
     try:
-        read_chunk(body, None, cols, lambda _schema: None, in_chunk)
+        read_chunk(body, None, cols, lambda _schema: None, in_chunk, compiled)
     except ChunkDamage as err:
         return err
     return cols

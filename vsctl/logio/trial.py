@@ -25,7 +25,8 @@ from vsctl.config.load import config_from_table
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.columns import columns, decode, gc_paused, numeric_columns
+from vsctl.logio.columns import columns, compiled_columns, decode, gc_paused, numeric_columns
+from vsctl.logio.compiled import use_compiled
 from vsctl.logio.quality import ReadQuality
 from vsctl.logio.select import Window
 
@@ -55,8 +56,12 @@ class ChannelData:
 
     @cached_property
     def columns(self) -> dict[str, NDArray[Any]]:
+        """Every field as a column: for a channel laid out as vsctl writes it, the compiled
+        tokenizer's (or, where it does not pay or the JIT is off, the numeric fast path's);
+        else the checked path's, which names the first bad value. All give the same columns."""
         with gc_paused():
-            fast = numeric_columns(self.topic, self.raw)
+            fast = (compiled_columns(self.topic, self.raw) if use_compiled(len(self.raw))
+                    else numeric_columns(self.topic, self.raw))
         if fast is not None:
             return fast
         decoded = self._decoded

@@ -1,0 +1,29 @@
+"""When the reader uses its compiled kernels (:mod:`vsctl.logio.kernels`).
+
+Importing numba costs a few tenths of a second, more than the kernels save on a small log;
+so the reader uses them for a channel or a chunk large enough (``MIN_MESSAGES``) or once numba
+is loaded anyway, and never under ``NUMBA_DISABLE_JIT=1`` (the kernels would run as Python
+byte loops; the pure-Python paths are faster there). Every path gives the same result (tests).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+MIN_MESSAGES = 5000  # a 5 s channel at 1 kHz: where the compiled path saves its import
+
+
+def jit_disabled() -> bool:
+    if "numba" in sys.modules:
+        from vsctl.jit import JIT_DISABLED
+
+        return JIT_DISABLED
+    return os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0")
+
+
+def use_compiled(messages: int) -> bool:
+    """Whether to decode ``messages`` messages with the compiled kernels."""
+    if jit_disabled():
+        return False
+    return messages >= MIN_MESSAGES or "numba" in sys.modules
