@@ -151,3 +151,12 @@ def test_compare_reports_each_methods_settings(short_log, capsys):
     assert methods["zero-phase"]["settings"]["cutoff_hz"]["how"].startswith("matched")
     assert methods["savgol"]["settings"]["window_s"]["how"].startswith("matched")
     assert methods["rig"]["settings"]["filter"]["cutoff_hz"] == 20.0
+
+
+def test_a_joint_that_never_moves_has_its_process_noise_not_determined(tmp_path, capsys):
+    log = rig_style_log(tmp_path / "rig.mcap", n=40)  # joint 2 stays on one count
+    code, out, _ = run(["velocity", str(log), "--json"], capsys)
+    assert code == 0
+    s = orjson.loads(out)["settings"]
+    assert "joint 2 at the search bound" in s["accel_psd_maximum_likelihood"]["how"]
+    assert "not determined" in s["accel_psd"]["how"]

@@ -127,8 +127,11 @@ class Estimators:
             c = vs.Choice((value, value), "fixed default (the same for every rig)")
         elif name == "accel_psd":
             ml = self.choice("accel_psd_ml")
-            c = vs.Choice((ml.value[0] * vs.ML_SCALE, ml.value[1] * vs.ML_SCALE),
-                          f"a third of the maximum-likelihood q_c ({vs.ML_SCALE_WHY})")
+            how = f"a third of the maximum-likelihood q_c ({vs.ML_SCALE_WHY})"
+            if "not determined" in ml.how:
+                how += ("; not determined for a joint whose maximum likelihood is at the search "
+                        "bound (accel_psd_maximum_likelihood)")
+            c = vs.Choice((ml.value[0] * vs.ML_SCALE, ml.value[1] * vs.ML_SCALE), how)
         elif name == "cutoff_hz":
             c = vs.matched_cutoff(d.q, d.fs, self.velocity("kalman"))
         else:
