@@ -15,16 +15,37 @@ integrals are closed-form, so the position reference is exact at any tick.
 
 from __future__ import annotations
 
-import bisect
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
+import numpy as np
+from numpy.typing import NDArray
+
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
+from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
 
+
+
+@kernel
+def segment_velocity(t0: float, T: float, v0: float, v1: float, span: float, tau: float
+                     ) -> float:
+    """v(τ) of a segment starting at t0 (unused here) lasting T, rad/s."""
+    return (v0 + (v1 - v0) * (1 - math.cos(math.pi * tau / T)) / 2
+            + (span / T) * (1 - math.cos(2 * math.pi * tau / T)))
+
+
+@kernel
+def segment_displacement(t0: float, T: float, v0: float, v1: float, span: float, tau: float
+                         ) -> float:
+    """∫₀^τ v of a segment, rad (closed form)."""
+    return (v0 * tau
+            + (v1 - v0) / 2 * (tau - T / math.pi * math.sin(math.pi * tau / T))
+            + (span / T) * (tau - T / (2 * math.pi) * math.sin(2 * math.pi * tau / T)))
 
 
 class Segment(NamedTuple):
@@ -35,15 +56,28 @@ class Segment(NamedTuple):
     span: float  # rad added by a raised-cosine bump (a move)
 
     def velocity(self, tau: float) -> float:
-        T = self.duration
-        return (self.v0 + (self.v1 - self.v0) * (1 - math.cos(math.pi * tau / T)) / 2
-                + (self.span / T) * (1 - math.cos(2 * math.pi * tau / T)))
+        return float(segment_velocity(*self, tau))
 
     def displacement(self, tau: float) -> float:
-        T = self.duration
-        return (self.v0 * tau
-                + (self.v1 - self.v0) / 2 * (tau - T / math.pi * math.sin(math.pi * tau / T))
-                + (self.span / T) * (tau - T / (2 * math.pi) * math.sin(2 * math.pi * tau / T)))
+        return float(segment_displacement(*self, tau))
+
+
+@kernel
+def reference_at(table: NDArray[np.float64], q_start: float, t: float) -> tuple[float, float]:
+    """(q_ref rad, qd_ref rad/s) at trial time t of a joint reference given as a table
+    (:attr:`JointReference.table`: a row per segment, t0, T, v0, v1, span, q at t0); held
+    after the last segment."""
+    i = np.searchsorted(table[:, 0], t, side="right") - 1
+    if i < 0:
+        return q_start, 0.0
+    t0, T, v0, v1, span, q_at = (table[i, 0], table[i, 1], table[i, 2], table[i, 3],
+                                 table[i, 4], table[i, 5])
+    tau = min(t - t0, T)
+    if t - t0 > T:
+        return (q_at + segment_displacement(t0, T, v0, v1, span, T),
+                segment_velocity(t0, T, v0, v1, span, T))
+    return (q_at + segment_displacement(t0, T, v0, v1, span, tau),
+            segment_velocity(t0, T, v0, v1, span, tau))
 
 
 @dataclass(frozen=True)
@@ -70,16 +104,17 @@ class JointReference:
         last = self.segments[-1]
         return last.t0 + last.duration
 
+    @functools.cached_property
+    def table(self) -> NDArray[np.float64]:
+        """The reference as :func:`reference_at` takes it: a row per segment (t0, T, v0, v1,
+        span, q at t0)."""
+        rows = [(*seg, q) for seg, q in zip(self.segments, self.q_at, strict=True)]
+        return np.array(rows, dtype=np.float64).reshape(len(rows), 6)
+
     def at(self, t: float) -> tuple[float, float]:
         """(q_ref rad, qd_ref rad/s) at trial time t; held after the last segment."""
-        i = bisect.bisect_right(self.starts, t) - 1
-        if i < 0:
-            return self.q_start, 0.0
-        seg = self.segments[i]
-        tau = min(t - seg.t0, seg.duration)
-        if t - seg.t0 > seg.duration:
-            return self.q_at[i] + seg.displacement(seg.duration), seg.velocity(seg.duration)
-        return self.q_at[i] + seg.displacement(tau), seg.velocity(tau)
+        q, qd = reference_at(self.table, self.q_start, float(t))
+        return float(q), float(qd)
 
     def extremes(self, step: float = 0.01) -> tuple[float, float]:
         lo = hi = self.q_start
@@ -196,15 +231,31 @@ class PreslidingPlan:
     def record(self) -> dict[str, Any]:
         return {"ramps": [r._asdict() for r in self.ramps], "ramp_s": self.ramp_s}
 
+    @functools.cached_property
+    def table(self) -> NDArray[np.float64]:
+        """The ramps as :func:`ramp_torque` takes them: a row per ramp (joint index, start,
+        end, peak N·m)."""
+        rows = [(r.joint - 1, r.t_start, r.t_end, r.peak_nm) for r in self.ramps]
+        return np.array(rows, dtype=np.float64).reshape(len(rows), 4)
+
     def torque(self, t: float) -> tuple[int, float] | None:
         """(joint index, open-loop torque) when a ramp is active, else None."""
-        for r in self.ramps:
-            if r.t_start <= t < r.t_end:
-                phase = ((t - r.t_start) / self.ramp_s) % 1.0
-                tri = 4 * phase if phase < 0.25 else (2 - 4 * phase if phase < 0.75
-                                                       else 4 * phase - 4)
-                return r.joint - 1, r.peak_nm * tri
-        return None
+        joint, tau = ramp_torque(self.table, self.ramp_s, float(t))
+        return None if joint < 0 else (joint, float(tau))
+
+
+@kernel
+def ramp_torque(table: NDArray[np.float64], ramp_s: float, t: float) -> tuple[int, float]:
+    """(joint index, open-loop torque N·m) of the ramp active at t — triangles 0 → +P → 0 →
+    −P → 0 of ``ramp_s`` each — or (−1, 0) between ramps."""
+    for i in range(table.shape[0]):
+        t_start, t_end = table[i, 1], table[i, 2]
+        if t_start <= t < t_end:
+            phase = ((t - t_start) / ramp_s) % 1.0
+            tri = 4 * phase if phase < 0.25 else (2 - 4 * phase if phase < 0.75
+                                                  else 4 * phase - 4)
+            return int(table[i, 0]), table[i, 3] * tri
+    return -1, 0.0
 
 
 def presliding_plan(config: RigConfig, q0: Vec2) -> PreslidingPlan:
@@ -233,19 +284,26 @@ class PidState(NamedTuple):
     integral: Vec2  # ∫(q_ref − q) dt, rad·s
 
 
+@kernel
+def pid_joint(kp: float, ki: float, kv: float, i_limit: float, dt: float, q_ref: float,
+              qd_ref: float, q: float, qd: float, integral: float) -> tuple[float, float]:
+    """One joint's PID on position with velocity damping toward the reference velocity (on
+    the rig's qd), the integral clamped to ``i_limit`` N·m (anti-windup): (τ, new ∫e dt)."""
+    e = q_ref - q
+    if ki > 0:
+        integral += e * dt
+        lim = i_limit / ki
+        integral = max(-lim, min(lim, integral))
+    return kp * e + ki * integral + kv * (qd_ref - qd), integral
+
+
 def pid_step(g: PidGains, s: PidState, dt: float, q_ref: Vec2, qd_ref: Vec2, q: Vec2,
              qd: Vec2, active: tuple[bool, bool] = (True, True)) -> tuple[Vec2, PidState]:
-    """Joint PID on position with velocity damping toward the reference velocity (on the
-    rig's qd); the integral term is clamped (anti-windup). Inactive joints get zero torque."""
+    """:func:`pid_joint` for both joints; inactive joints get zero torque."""
     tau = [0.0, 0.0]
     integ = [s.integral[0], s.integral[1]]
     for j in range(2):
-        if not active[j]:
-            continue
-        e = q_ref[j] - q[j]
-        if g.ki[j] > 0:
-            integ[j] += e * dt
-            lim = g.i_limit[j] / g.ki[j]
-            integ[j] = max(-lim, min(lim, integ[j]))
-        tau[j] = g.kp[j] * e + g.ki[j] * integ[j] + g.kv[j] * (qd_ref[j] - qd[j])
+        if active[j]:
+            tau[j], integ[j] = pid_joint(g.kp[j], g.ki[j], g.kv[j], g.i_limit[j], dt,
+                                         q_ref[j], qd_ref[j], q[j], qd[j], integ[j])
     return (tau[0], tau[1]), PidState((integ[0], integ[1]))

@@ -1,16 +1,21 @@
-"""What runs in the torque loop for each experiment: one object per trial holding the pure
-kernels' parameters and state (:mod:`vsctl.control.sosm`, :mod:`vsctl.control.experiments`)."""
+"""What runs in the torque loop for each experiment: one object per trial holding the
+parameters of the kernels the compiled trial loop runs (:mod:`vsctl.sim.loop`: the visual
+servo of :mod:`vsctl.control.sosm`, or a joint PID on the references and ramps of
+:mod:`vsctl.control.experiments`) and raising the experiment's events."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
 
 from vsctl.config.schema import RigConfig
 from vsctl.control import experiments as ex
 from vsctl.control import sosm
 from vsctl.errors import ConfigError
 from vsctl.models.sensors import counts_to_angle, encoder_counts
-from vsctl.samples import ControllerStateSample, Event
+from vsctl.samples import Event
 
 Vec2 = tuple[float, float]
 
@@ -24,11 +29,27 @@ def measured_start(config: RigConfig) -> Vec2:
             counts_to_angle(encoder_counts(config.sim.q0[1], cpr), cpr))
 
 
+CONTROL_SOSM, CONTROL_PID, CONTROL_PRESLIDING = 0, 1, 2  # what the trial loop runs
+NO_TABLE = np.zeros((0, 6))
+
+
+class JointTables(NamedTuple):
+    """A joint-space experiment as the compiled trial loop takes it."""
+
+    refs: tuple[NDArray[np.float64], NDArray[np.float64]]  # JointReference.table per joint
+    q0: Vec2  # each reference's start
+    gains: ex.PidGains
+    ramps: NDArray[np.float64]  # PreslidingPlan.table (0 rows: no ramps)
+    ramp_s: float
+
+
 class TrialController:
-    """Base: ``step`` returns (torque demand, controller-state sample or None, events)."""
+    """Base: what the torque loop runs (``control``: the visual servo's kernel, or a joint PID
+    on :meth:`tables`) and the events it raises."""
 
     experiment = ""
     publishes_state = False
+    control = CONTROL_PID
 
     def __init__(self, config: RigConfig) -> None:
         self.config = config
@@ -41,19 +62,24 @@ class TrialController:
     def params_record(self) -> dict[str, Any]:
         raise NotImplementedError
 
-    def step(self, k: int, t: float, q: Vec2, qd: Vec2, frame: sosm.FrameInput | None
-             ) -> tuple[Vec2, ControllerStateSample | None, list[Event]]:
+    def tables(self) -> JointTables:
         raise NotImplementedError
+
+    def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
+               ) -> list[tuple[int, Event]]:
+        """The experiment's events in a block of ticks at times t, as (row, event); called on
+        consecutive blocks in order."""
+        return []
 
 
 class VisualServo(TrialController):
     experiment = "visual-servo"
     publishes_state = True
+    control = CONTROL_SOSM
 
     def __init__(self, config: RigConfig) -> None:
         super().__init__(config)
         self.params = sosm.controller_params(config)
-        self.state = sosm.initial_state(self.params)
 
     @property
     def duration(self) -> float:
@@ -65,10 +91,9 @@ class VisualServo(TrialController):
                                "omega": t.omega, "pd_init_s": t.pd_init_s},
                 "controller": self.config.controller.kind}
 
-    def step(self, k: int, t: float, q: Vec2, qd: Vec2, frame: sosm.FrameInput | None
-             ) -> tuple[Vec2, ControllerStateSample | None, list[Event]]:
-        out, self.state = sosm.step(self.params, self.state, t, q, qd, frame)
-        return out.tau, sosm.state_sample(out, k, t), []
+    def tables(self) -> JointTables:
+        zero = ex.PidGains((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
+        return JointTables((NO_TABLE, NO_TABLE), (0.0, 0.0), zero, np.zeros((0, 4)), 1.0)
 
 
 def _pid_gains(config: RigConfig) -> ex.PidGains:
@@ -78,14 +103,18 @@ def _pid_gains(config: RigConfig) -> ex.PidGains:
     return ex.PidGains(fs.kp, fs.ki, fs.kv, limit)
 
 
+def _ref_tables(refs: tuple[ex.JointReference, ex.JointReference], gains: ex.PidGains,
+                ramps: NDArray[np.float64] | None = None, ramp_s: float = 1.0) -> JointTables:
+    return JointTables((refs[0].table, refs[1].table), (refs[0].q_start, refs[1].q_start),
+                       gains, np.zeros((0, 4)) if ramps is None else ramps, ramp_s)
+
+
 class FrictionSweep(TrialController):
     experiment = "friction-sweep"
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
         self.plan = ex.friction_sweep_plan(config, q0)
-        self.gains = _pid_gains(config)
-        self.state = ex.PidState((0.0, 0.0))
         self._next = 0
 
     @property
@@ -95,31 +124,35 @@ class FrictionSweep(TrialController):
     def params_record(self) -> dict[str, Any]:
         return {**self.plan.record(), "pose": list(self.config.experiments.friction_sweep.pose)}
 
-    def step(self, k: int, t: float, q: Vec2, qd: Vec2, frame: sosm.FrameInput | None
-             ) -> tuple[Vec2, ControllerStateSample | None, list[Event]]:
-        r1, r2 = self.plan.refs[0].at(t), self.plan.refs[1].at(t)
-        tau, self.state = ex.pid_step(self.gains, self.state, self.dt, (r1[0], r2[0]),
-                                      (r1[1], r2[1]), q, qd)
-        events = []
+    def tables(self) -> JointTables:
+        return _ref_tables(self.plan.refs, _pid_gains(self.config))
+
+    def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
+               ) -> list[tuple[int, Event]]:
+        """A plateau-start event at the first tick of each plateau's steady part."""
+        out = []
         plateaus = self.plan.plateaus
-        while self._next < len(plateaus) and plateaus[self._next].t_start <= t + 1e-12:
+        reached = t + 1e-12
+        while self._next < len(plateaus):
             p = plateaus[self._next]
-            events.append(Event(t, "info", "plateau-start", f"joint {p.joint} plateau at "
-                                f"{p.velocity:+.4g} rad/s", {"index": self._next,
-                                                             **p._asdict()}))
+            row = int(np.searchsorted(reached, p.t_start, side="left"))
+            if row == len(t):
+                break
+            out.append((row, Event(float(t[row]), "info", "plateau-start",
+                                   f"joint {p.joint} plateau at {p.velocity:+.4g} rad/s",
+                                   {"index": self._next, **p._asdict()})))
             self._next += 1
-        return tau, None, events
+        return out
 
 
 class PreslidingRamps(TrialController):
     experiment = "presliding"
+    control = CONTROL_PRESLIDING
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
         self.plan = ex.presliding_plan(config, q0)
-        self.gains = _pid_gains(config)
-        self.state = ex.PidState((0.0, 0.0))
-        self._active: int | None = None
+        self._active = -1
 
     @property
     def duration(self) -> float:
@@ -128,22 +161,20 @@ class PreslidingRamps(TrialController):
     def params_record(self) -> dict[str, Any]:
         return self.plan.record()
 
-    def step(self, k: int, t: float, q: Vec2, qd: Vec2, frame: sosm.FrameInput | None
-             ) -> tuple[Vec2, ControllerStateSample | None, list[Event]]:
-        r1, r2 = self.plan.refs[0].at(t), self.plan.refs[1].at(t)
-        ramp = self.plan.torque(t)
-        active = (True, True) if ramp is None else (ramp[0] != 0, ramp[0] != 1)
-        tau, self.state = ex.pid_step(self.gains, self.state, self.dt, (r1[0], r2[0]),
-                                      (r1[1], r2[1]), q, qd, active)
-        events = []
-        joint = None if ramp is None else ramp[0]
-        if joint != self._active and joint is not None:
-            events.append(Event(t, "info", "ramp-start", f"joint {joint + 1} torque ramps",
-                                {"joint": joint + 1}))
-        self._active = joint
-        if ramp is not None:
-            tau = (ramp[1], tau[1]) if ramp[0] == 0 else (tau[0], ramp[1])
-        return tau, None, events
+    def tables(self) -> JointTables:
+        return _ref_tables(self.plan.refs, _pid_gains(self.config), self.plan.table,
+                           self.plan.ramp_s)
+
+    def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
+               ) -> list[tuple[int, Event]]:
+        """A ramp-start event where a joint's torque ramps begin."""
+        prev = np.concatenate(([self._active], ramp_joint[:-1]))
+        rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
+        if len(ramp_joint):
+            self._active = int(ramp_joint[-1])
+        return [(int(i), Event(float(t[i]), "info", "ramp-start",
+                               f"joint {int(ramp_joint[i]) + 1} torque ramps",
+                               {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
 class PdHold(TrialController):
@@ -152,12 +183,10 @@ class PdHold(TrialController):
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
         pose = config.experiments.pd_hold.pose
-        self.refs = tuple(ex.JointReference.build(q0[j], [ex.move_to(config, 0.0, q0[j],
-                                                                      pose[j])])
-                          for j in range(2))
+        self.refs = (ex.JointReference.build(q0[0], [ex.move_to(config, 0.0, q0[0], pose[0])]),
+                     ex.JointReference.build(q0[1], [ex.move_to(config, 0.0, q0[1], pose[1])]))
         c = config.controller
         self.gains = ex.PidGains(c.pd_kp, (0.0, 0.0), c.pd_kv, (0.0, 0.0))
-        self.state = ex.PidState((0.0, 0.0))
 
     @property
     def duration(self) -> float:
@@ -166,12 +195,8 @@ class PdHold(TrialController):
     def params_record(self) -> dict[str, Any]:
         return {"pose": list(self.config.experiments.pd_hold.pose)}
 
-    def step(self, k: int, t: float, q: Vec2, qd: Vec2, frame: sosm.FrameInput | None
-             ) -> tuple[Vec2, ControllerStateSample | None, list[Event]]:
-        r1, r2 = self.refs[0].at(t), self.refs[1].at(t)
-        tau, self.state = ex.pid_step(self.gains, self.state, self.dt, (r1[0], r2[0]),
-                                      (r1[1], r2[1]), q, qd)
-        return tau, None, []
+    def tables(self) -> JointTables:
+        return _ref_tables(self.refs, self.gains)
 
 
 def make_controller(config: RigConfig, experiment: str, q0: Vec2 | None = None

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.config.schema import Camera
+from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
 
@@ -60,26 +61,33 @@ def project_array(alpha: float, theta: float, beta: Vec2, xb: NDArray[np.float64
                             alpha * (s * xb[:, 0] + c * xb[:, 1]) + beta[1]])
 
 
+@kernel
 def in_view(xs: Vec2, width: int, height: int) -> bool:
     return 0.0 <= xs[0] <= width - 1 and 0.0 <= xs[1] <= height - 1
 
 
-def measure_frame(xs_true: Vec2, noise: Vec2, width: int, height: int) -> tuple[Vec2, bool]:
-    """What the vision process reports: centroid plus noise, rounded to whole pixels, and
-    whether the landmark was found. ``noise`` is the centroid noise sample, px. An invalid
-    frame reports xs = (−1, −1)."""
-    xs = (float(round(xs_true[0] + noise[0])), float(round(xs_true[1] + noise[1])))
+@kernel
+def measure_frame(xs_true: Vec2, noise: Vec2, width: int, height: int,
+                  round_px: bool = True) -> tuple[Vec2, bool]:
+    """What the vision process reports: centroid plus noise, rounded to whole pixels (unless
+    ``round_px`` is false: a what-if camera), and whether the landmark was found. ``noise`` is
+    the centroid noise sample, px. An invalid frame reports xs = (−1, −1)."""
+    xs = (xs_true[0] + noise[0], xs_true[1] + noise[1])
+    if round_px:
+        xs = (float(round(xs[0])), float(round(xs[1])))
     if not in_view(xs, width, height):
         return (-1.0, -1.0), False
     return xs, True
 
 
+@kernel
 def arrival_tick(t_capture: float, latency_s: float, control_hz: float) -> int:
     """The first control tick at or after capture + latency: when the frame reaches the
     torque loop through shared memory."""
     return math.ceil((t_capture + latency_s) * control_hz - 1e-9)
 
 
+@kernel
 def capture_tick(t_capture: float, control_hz: float) -> int:
     """The control tick nearest to a frame's capture time (encoder latch for prediction)."""
     return round(t_capture * control_hz)

@@ -7,39 +7,30 @@ reaching the controller ``camera.latency_s`` later (:func:`vsctl.models.camera.a
 Encoder counts are quantised (×4 decoding), torques saturated at ``robot.tau_max`` and
 quantised by the DAC. Leaving the joint limits ends the trial with zero torque.
 
-:func:`run_trial` yields the samples of every vsctl-log/1 channel in time order.
+The ticks run in the compiled loop of :mod:`vsctl.sim.loop`, a block of ``BLOCK_TICKS`` at a
+time: :func:`simulate` yields the blocks' arrays (what sweeps and the sliding prediction read),
+:func:`run_trial` the samples of every vsctl-log/1 channel in time order (what the writer, the
+live view and the rig daemon take).
 """
 
 from __future__ import annotations
 
 import math
-from collections import deque
-from collections.abc import Generator
+from collections.abc import Generator, Iterator
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vsctl.config.schema import RigConfig
-from vsctl.control.sosm import FrameInput
+from vsctl.control import sosm
 from vsctl.control.trial import TrialController, VisualServo
-from vsctl.models.arm import arm_params_from_config, forward_kinematics
-from vsctl.models.camera import (
-    arrival_tick,
-    camera_params_from_config,
-    capture_tick,
-    measure_frame,
-    project,
-)
+from vsctl.models.arm import arm_params_from_config
 from vsctl.models.lugre import lugre_params_from_config
-from vsctl.models.sensors import (
-    counts_to_angle,
-    dac_code,
-    dac_params_from_config,
-    dac_torque,
-    encoder_counts,
-    saturate,
-)
+from vsctl.models.sensors import dac_params_from_config
 from vsctl.samples import (
+    ControllerStateSample,
     EncoderSample,
     Event,
     PixelSample,
@@ -47,10 +38,13 @@ from vsctl.samples import (
     TorqueSample,
     TruthSample,
 )
-from vsctl.sim.plant import Plant, PlantState, substeps
+from vsctl.sim import loop as L
+from vsctl.sim.plant import Plant, plant_vector
 from vsctl.velocity import rig as rigvel
 
 Vec2 = tuple[float, float]
+Array = NDArray[np.float64]
+BLOCK_TICKS = 1000
 
 
 def true_plant(config: RigConfig) -> dict[str, Any]:
@@ -68,110 +62,232 @@ def true_plant(config: RigConfig) -> dict[str, Any]:
     }
 
 
-def run_trial(config: RigConfig, duration_s: float | None = None,
-              controller: TrialController | None = None) -> Generator[Sample, None, None]:
-    """Simulate a trial and yield its samples in time order.
+def rig_vector(config: RigConfig, controller: TrialController, round_pixels: bool = True
+               ) -> Array:
+    """The rig's constants as :func:`vsctl.sim.loop.run_block` takes them (slots ``R_*``)."""
+    fs = config.rates.control_hz
+    dt = 1.0 / fs
+    latency, frame_period = config.camera.latency_s, 1.0 / config.rates.camera_hz
+    vfilter = rigvel.rig_filter_from_config(config)
+    order = len(vfilter.a) - 1
+    if order > L.MAX_ORDER:
+        raise ValueError(f"velocity filter of order {order}: the trial loop holds up to "
+                         f"{L.MAX_ORDER}")
+    dac = dac_params_from_config(config)
+    tables = controller.tables()
+    r = np.zeros(L.R_SIZE)
+    pairs = ((L.R_TAU_MAX, config.robot.tau_max), (L.R_Q_MIN, config.robot.q_min),
+             (L.R_Q_MAX, config.robot.q_max), (L.R_VPN, dac.volts_per_nm),
+             (L.R_COG_A, config.sim.cogging_nm), (L.R_COG_N, config.sim.cogging_cycles),
+             (L.R_NOISE_NM, config.sim.torque_noise_nm), (L.R_PID_KP, tables.gains.kp),
+             (L.R_PID_KI, tables.gains.ki), (L.R_PID_KV, tables.gains.kv),
+             (L.R_PID_ILIM, tables.gains.i_limit), (L.R_REF_Q0, tables.q0))
+    for slot, pair in pairs:
+        r[slot:slot + 2] = pair
+    cam = config.camera
+    r[[L.R_DT, L.R_NSUB, L.R_H, L.R_CPR, L.R_FS, L.R_CAM_ALPHA, L.R_CAM_COS, L.R_CAM_SIN,
+       L.R_CAM_BU, L.R_CAM_BV, L.R_WIDTH, L.R_HEIGHT, L.R_NOISE_PX, L.R_LATENCY,
+       L.R_FRAME_PERIOD, L.R_L1, L.R_L2, L.R_DAC_LSB, L.R_DAC_MIN, L.R_DAC_MAX, L.R_CONTROL,
+       L.R_RAMP_S, L.R_HIST, L.R_ROUND_PX, L.R_FORDER]] = (
+        dt, config.sim.plant_substeps, dt / config.sim.plant_substeps, config.encoder.cpr, fs,
+        cam.alpha, math.cos(cam.theta), math.sin(cam.theta), cam.beta[0], cam.beta[1],
+        cam.width, cam.height, cam.pixel_noise_px, latency, frame_period, config.robot.l[0],
+        config.robot.l[1], dac.lsb_v, dac.code_min, dac.code_max, controller.control,
+        tables.ramp_s, max(8, round((latency + 2 * frame_period) * fs) + 4), round_pixels,
+        order)
+    r[L.R_FB:L.R_FB + order + 1] = vfilter.b
+    r[L.R_FA:L.R_FA + order + 1] = vfilter.a
+    return r
+
+
+@dataclass(frozen=True)
+class Block:
+    """Ticks ``k0 …`` of a simulated trial: row i of every per-tick array is tick k0 + i.
+
+    ``ticks`` rows are complete; a block that ends the trial at the joint limits has one more
+    row of ``truth`` and of the encoder angles (``limit``). ``frames`` are the camera frames
+    delivered in the block (columns of :data:`vsctl.sim.loop.FRAME_COLUMNS`), ``events`` the
+    controller's (row, event)."""
+
+    k0: int
+    ticks: int
+    limit: bool
+    t: Array
+    truth: Array
+    counts: NDArray[np.int64]
+    encoder: Array  # q (2), qd (2)
+    torque: Array  # tau (2), tau_demand (2)
+    dac: NDArray[np.int64]
+    controller: Array | None  # sosm output vectors (visual servo)
+    n_theta: int  # adapted parameters in the controller's output
+    frames: Array
+    events: list[tuple[int, Event]]
+    undelivered: list[PixelSample]  # the last block: frames captured, not yet delivered
+
+
+@dataclass
+class _Loop:
+    """The arrays the compiled loop carries from block to block."""
+
+    r: Array
+    plant: Array
+    cp: Array
+    cx: Array
+    cy: Array
+    s: Array
+    hist: Array
+    pend: Array
+    refs: tuple[Array, Array]
+    ramps: Array
+    pixel_noise: Array
+
+
+def _start(config: RigConfig, ctrl: TrialController, n_ticks: int, round_pixels: bool
+           ) -> _Loop:
+    r = rig_vector(config, ctrl, round_pixels)
+    plant = plant_vector(Plant(arm_params_from_config(config.robot),
+                               lugre_params_from_config(config.friction)))
+    if isinstance(ctrl, VisualServo):
+        cp = sosm.controller_vector(ctrl.params)
+        cx = sosm.state_vector(sosm.initial_state(ctrl.params))
+    else:
+        cp, cx = np.zeros(sosm.P_SIZE), np.zeros(sosm.X_SIZE)
+    s = np.zeros(L.S_SIZE)
+    s[L.S_Q:L.S_Q + 2] = config.sim.q0
+    noise_px = config.camera.pixel_noise_px
+    n_frames = int(n_ticks * r[L.R_DT] / r[L.R_FRAME_PERIOD]) + 2
+    rng = np.random.default_rng(config.sim.seed)
+    pixel_noise = (rng.normal(0.0, noise_px, (n_frames, 2)) if noise_px > 0
+                   else np.zeros((n_frames, 2)))
+    tables = ctrl.tables()
+    return _Loop(r, plant, cp, cx, np.zeros((2, sosm.MAX_THETA)), s,
+                 np.zeros((int(r[L.R_HIST]), 2)), np.zeros((L.PENDING, 6)),
+                 (np.ascontiguousarray(tables.refs[0]), np.ascontiguousarray(tables.refs[1])),
+                 np.ascontiguousarray(tables.ramps), pixel_noise)
+
+
+def simulate(config: RigConfig, duration_s: float | None = None,
+             controller: TrialController | None = None, *, round_pixels: bool = True,
+             block_ticks: int = BLOCK_TICKS) -> Iterator[Block]:
+    """Simulate a trial in the compiled loop and yield its blocks of ticks in order.
 
     ``controller`` (default: the visual servo) is what runs in the torque loop;
     ``duration_s`` (default: the experiment's) is the whole recorded trial, PD initialisation
-    included; the trial has round(duration_s · control_hz) control ticks."""
+    included; the trial has round(duration_s · control_hz) control ticks. ``round_pixels``
+    false gives a what-if camera without rounding to whole pixels."""
+    ctrl = VisualServo(config) if controller is None else controller
+    duration = ctrl.duration if duration_s is None else duration_s
+    n_ticks = round(duration * config.rates.control_hz)
+    lp = _start(config, ctrl, n_ticks, round_pixels)
+    torque_rng = np.random.default_rng([config.sim.seed, 1])
+    dt = float(lp.r[L.R_DT])
+    n_theta = len(ctrl.params.gamma) if isinstance(ctrl, VisualServo) else 0
+    for k0 in range(0, n_ticks, block_ticks):
+        b = min(block_ticks, n_ticks - k0)
+        truth = np.zeros((b, L.TRUTH_COLUMNS))
+        counts = np.zeros((b, 2), dtype=np.int64)
+        enc = np.zeros((b, L.ENCODER_COLUMNS))
+        torque = np.zeros((b, L.TORQUE_COLUMNS))
+        dac = np.zeros((b, 2), dtype=np.int64)
+        out = np.zeros((b, sosm.O_SIZE))
+        ramp_joint = np.zeros(b, dtype=np.int64)
+        frames = np.zeros((b + L.PENDING, L.FRAME_COLUMNS))
+        done, n_frames = L.run_block(
+            lp.r, lp.plant, lp.cp, lp.cx, lp.cy, lp.s, lp.hist, lp.pend, lp.refs[0],
+            lp.refs[1], lp.ramps, k0, k0 + b, torque_rng.normal(0.0, 1.0, (b, 2)),
+            lp.pixel_noise, truth, counts, enc, torque, dac, out, ramp_joint, frames)
+        limit = bool(lp.s[L.S_LIMIT])
+        rows = done + (1 if limit else 0)
+        t = np.arange(k0, k0 + rows) * dt
+        last = limit or k0 + b == n_ticks
+        yield Block(k0, done, limit, t, truth[:rows], counts[:done], enc[:rows],
+                    torque[:done], dac[:done],
+                    out[:done] if ctrl.publishes_state else None, n_theta, frames[:n_frames],
+                    ctrl.events(t, ramp_joint[:rows]), _undelivered(lp) if last else [])
+        if limit:
+            return
+
+
+def _undelivered(lp: _Loop) -> list[PixelSample]:
+    head, count = int(lp.s[L.S_PEND_HEAD]), int(lp.s[L.S_PEND_COUNT])
+    return [_pixel(lp.pend[(head + i) % L.PENDING]) for i in range(count)]
+
+
+def _pixel(row: Array) -> PixelSample:
+    return PixelSample(int(row[0]), float(row[1]), int(row[2]), (float(row[3]), float(row[4])),
+                       bool(row[5]))
+
+
+def run_trial(config: RigConfig, duration_s: float | None = None,
+              controller: TrialController | None = None) -> Generator[Sample, None, None]:
+    """Simulate a trial and yield its samples in time order (see :func:`simulate`)."""
     ctrl = VisualServo(config) if controller is None else controller
     duration = ctrl.duration if duration_s is None else duration_s
     fs = config.rates.control_hz
-    dt = 1.0 / fs
     n_ticks = round(duration * fs)
-    n_sub = config.sim.plant_substeps
-    h = dt / n_sub
-    cpr = config.encoder.cpr
-    cam = camera_params_from_config(config.camera)
-    width, height = config.camera.width, config.camera.height
-    noise_px = config.camera.pixel_noise_px
-    latency = config.camera.latency_s
-    frame_period = 1.0 / config.rates.camera_hz
-    plant = Plant(arm_params_from_config(config.robot), lugre_params_from_config(config.friction))
-    l1, l2 = config.robot.l
-    tau_max = config.robot.tau_max
-    q_min, q_max = config.robot.q_min, config.robot.q_max
-    dac = dac_params_from_config(config)
-    vfilter = rigvel.rig_filter_from_config(config)
-    vstate = rigvel.initial_state(vfilter)
-    rng = np.random.default_rng(config.sim.seed)
-    torque_rng = np.random.default_rng([config.sim.seed, 1])
-    cog_a, cog_n = config.sim.cogging_nm, config.sim.cogging_cycles
-    noise_nm = config.sim.torque_noise_nm
-
-    s = PlantState(config.sim.q0, (0.0, 0.0), (0.0, 0.0))
-    q_hist: deque[Vec2] = deque(maxlen=max(8, round((latency + 2 * frame_period) * fs) + 4))
-    pending: deque[tuple[int, PixelSample]] = deque()
-    frame_no = 0
-    next_capture = 0.0
-    saturated = False
-    invalid = False
     what = (f"controller {config.controller.kind}" if ctrl.experiment == "visual-servo"
             else ctrl.experiment)
     yield Event(0.0, "info", "trial-start", f"simulated trial of {duration:g} s, {what}",
                 {"ticks": n_ticks, "experiment": ctrl.experiment})
+    flags = [False, False]  # saturated at the last tick, the last frame was invalid
+    for block in simulate(config, duration, ctrl):
+        yield from _block_samples(block, config.robot.tau_max, flags)
+        yield from block.undelivered  # captured during the trial, delivered after its end
+    yield Event(n_ticks * (1.0 / fs), "info", "trial-end", "trial complete",
+                {"ticks": n_ticks})
 
-    for k in range(n_ticks):
-        t = k * dt
-        counts = (encoder_counts(s.q[0], cpr), encoder_counts(s.q[1], cpr))
-        q = (counts_to_angle(counts[0], cpr), counts_to_angle(counts[1], cpr))
-        q_hist.append(q)
-        qd, vstate = rigvel.rig_velocity_step(vfilter, vstate, q)
-        yield TruthSample(k, t, s.q, s.qd, s.z, project(cam, forward_kinematics(l1, l2, s.q)))
 
-        frame_in: FrameInput | None = None
-        while pending and pending[0][0] <= k:
-            _, px = pending.popleft()
-            k_cap = capture_tick(px.t, fs)
-            q_cap = q_hist[len(q_hist) - 1 - (k - k_cap)]
-            frame_in = FrameInput(px.xs, px.valid, px.t, q_cap)
-            yield px
-            if not px.valid and not invalid:
-                yield Event(t, "warning", "invalid-frame", f"landmark not found in frame "
-                            f"{px.frame}", {"frame": px.frame})
-            invalid = not px.valid
-
-        demand, state_sample, events = ctrl.step(k, t, q, qd, frame_in)
-        yield from events
-        if q[0] < q_min[0] or q[0] > q_max[0] or q[1] < q_min[1] or q[1] > q_max[1]:
-            yield Event(t, "error", "joint-limit", "joint limit reached: torque zeroed, trial "
-                        "ended", {"q": list(q)})
-            break
-        codes = (dac_code(dac, 0, saturate(demand[0], tau_max[0])),
-                 dac_code(dac, 1, saturate(demand[1], tau_max[1])))
-        tau = (dac_torque(dac, 0, codes[0]), dac_torque(dac, 1, codes[1]))
+def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sample]:
+    """A block's samples in the order the rig produces them, tick by tick: truth, the frames
+    delivered, the controller's events, then encoder, torque and controller state."""
+    t = b.t.tolist()
+    truth = b.truth.tolist()
+    counts = b.counts.tolist()
+    enc = b.encoder.tolist()
+    torque = b.torque.tolist()
+    dac = b.dac.tolist()
+    ctrl = None if b.controller is None else b.controller.tolist()
+    frames = b.frames.tolist()
+    events: dict[int, list[Event]] = {}
+    for row, ev in b.events:
+        events.setdefault(row, []).append(ev)
+    f = 0
+    for i in range(len(t)):
+        k, ti = b.k0 + i, t[i]
+        tr = truth[i]
+        yield TruthSample(k, ti, (tr[0], tr[1]), (tr[2], tr[3]), (tr[4], tr[5]), (tr[6], tr[7]))
+        while f < len(frames) and frames[f][6] == k:
+            fr = frames[f]
+            valid = fr[5] != 0.0
+            yield PixelSample(int(fr[0]), fr[1], int(fr[2]), (fr[3], fr[4]), valid)
+            if not valid and not flags[1]:
+                yield Event(ti, "warning", "invalid-frame", f"landmark not found in frame "
+                            f"{int(fr[0])}", {"frame": int(fr[0])})
+            flags[1] = not valid
+            f += 1
+        yield from events.get(i, ())
+        if i == b.ticks:  # left the joint limits
+            yield Event(ti, "error", "joint-limit", "joint limit reached: torque zeroed, trial "
+                        "ended", {"q": enc[i][:2]})
+            return
+        e, tq = enc[i], torque[i]
+        demand = (tq[2], tq[3])
         sat = abs(demand[0]) > tau_max[0] or abs(demand[1]) > tau_max[1]
-        if sat and not saturated:
-            yield Event(t, "warning", "saturation", "torque demand beyond the limit",
+        if sat and not flags[0]:
+            yield Event(ti, "warning", "saturation", "torque demand beyond the limit",
                         {"tau_demand": list(demand), "tau_max": list(tau_max)})
-        saturated = sat
+        flags[0] = sat
+        yield EncoderSample(k, ti, (counts[i][0], counts[i][1]), (e[0], e[1]), (e[2], e[3]))
+        yield TorqueSample(k, ti, (tq[0], tq[1]), demand, (dac[i][0], dac[i][1]))
+        if ctrl is not None:
+            yield _state_sample(k, ti, ctrl[i], b.n_theta)
 
-        yield EncoderSample(k, t, counts, q, qd)
-        yield TorqueSample(k, t, tau, demand, codes)
-        if state_sample is not None:
-            yield state_sample
 
-        # Drive disturbances, held over the tick: cogging at the tick's angle, torque noise.
-        n1, n2 = torque_rng.normal(0.0, 1.0, 2)
-        dist = (cog_a[0] * math.sin(cog_n[0] * s.q[0]) + noise_nm[0] * float(n1),
-                cog_a[1] * math.sin(cog_n[1] * s.q[1]) + noise_nm[1] * float(n2))
-        # Plant sub-steps; a capture falls on the sub-step boundary nearest its time.
-        i_cap = math.ceil((next_capture - t) / h - 0.5)
-        if i_cap < n_sub:
-            s = substeps(plant, s, tau, h, i_cap, dist)
-            true_xs = project(cam, forward_kinematics(l1, l2, s.q))
-            nu, nv = rng.normal(0.0, noise_px, 2) if noise_px > 0 else (0.0, 0.0)
-            xs, valid = measure_frame(true_xs, (float(nu), float(nv)), width, height)
-            t_cap = frame_no * frame_period
-            k_arr = arrival_tick(t_cap, latency, fs)
-            pending.append((k_arr, PixelSample(frame_no, t_cap, k_arr, xs, valid)))
-            frame_no += 1
-            next_capture = frame_no * frame_period
-            s = substeps(plant, s, tau, h, n_sub - i_cap, dist)
-        else:
-            s = substeps(plant, s, tau, h, n_sub, dist)
-
-    for _, px in pending:  # captured during the trial, delivered after its last tick
-        yield px
-    yield Event(n_ticks * dt, "info", "trial-end", "trial complete", {"ticks": n_ticks})
+def _state_sample(k: int, t: float, o: list[float], n_theta: int) -> ControllerStateSample:
+    """The ``/controller/state`` record of one output vector (slots ``sosm.O_*``)."""
+    return ControllerStateSample(
+        k, t, sosm.MODES[int(o[sosm.O_MODE])], (o[sosm.O_XSD], o[sosm.O_XSD + 1]),
+        (o[sosm.O_XSD_DOT], o[sosm.O_XSD_DOT + 1]), (o[sosm.O_XS_HAT], o[sosm.O_XS_HAT + 1]),
+        (o[sosm.O_XS_DOT], o[sosm.O_XS_DOT + 1]), (o[sosm.O_SD], o[sosm.O_SD + 1]),
+        (o[sosm.O_SQ], o[sosm.O_SQ + 1]), (o[sosm.O_XR_DOT], o[sosm.O_XR_DOT + 1]),
+        tuple(o[sosm.O_THETA:sosm.O_THETA + n_theta]))

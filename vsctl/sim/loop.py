@@ -1,0 +1,221 @@
+"""The simulated rig's trial loop, compiled: sensors, controller and plant, tick by tick.
+
+One numba kernel, :func:`run_block`, runs a block of control ticks of what the real rig does —
+encoder quantisation (×4 decoding), the rig's Euler + Butterworth velocity, camera frames
+reaching the controller ``camera.latency_s`` after capture, the controller (the visual servo's
+:func:`vsctl.control.sosm.tick`, or the joint PID of the joint-space experiments on their
+references), saturation and DAC quantisation, drive disturbances, and the plant sub-steps
+(:func:`vsctl.sim.plant.substeps_kernel`) with the capture on the sub-step nearest its time —
+and writes every channel into preallocated arrays: no Python object per tick. The loop's
+state lives in flat arrays carried from block to block, so a trial of any length runs in
+constant memory and a block can be streamed (to the log writer, a live view or a rig client)
+as soon as it is computed. :mod:`vsctl.sim.rig` builds the arrays and turns blocks into
+samples.
+
+Random numbers are drawn by numpy, in the order the rig draws them (per tick two torque-noise
+normals; per frame two pixel-noise normals), before the block runs.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.control import sosm
+from vsctl.control.experiments import pid_joint, ramp_torque, reference_at
+from vsctl.control.trial import CONTROL_PRESLIDING, CONTROL_SOSM
+from vsctl.jit import kernel
+from vsctl.models.camera import arrival_tick, capture_tick, measure_frame
+from vsctl.models.sensors import counts_to_angle, dac_code_value, encoder_counts, saturate
+from vsctl.sim.plant import substeps_kernel
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+MAX_ORDER = 8  # of the rig's Butterworth filter
+PENDING = 64  # frames captured and not yet delivered (latency / frame period, with margin)
+
+# Rig constants (rig_vector).
+R_DT, R_NSUB, R_H, R_CPR, R_FS = 0, 1, 2, 3, 4
+R_CAM_ALPHA, R_CAM_COS, R_CAM_SIN, R_CAM_BU, R_CAM_BV = 5, 6, 7, 8, 9
+R_WIDTH, R_HEIGHT, R_NOISE_PX, R_LATENCY, R_FRAME_PERIOD, R_L1, R_L2 = 10, 11, 12, 13, 14, 15, 16
+R_TAU_MAX, R_Q_MIN, R_Q_MAX = 17, 19, 21
+R_DAC_LSB, R_DAC_MIN, R_DAC_MAX, R_VPN = 23, 24, 25, 26
+R_COG_A, R_COG_N, R_NOISE_NM = 28, 30, 32
+R_CONTROL, R_PID_KP, R_PID_KI, R_PID_KV, R_PID_ILIM, R_RAMP_S, R_REF_Q0 = 34, 35, 37, 39, 41, 43, 44
+R_HIST, R_ROUND_PX, R_FORDER, R_FB, R_FA = 46, 47, 48, 49, 49 + MAX_ORDER + 1
+R_SIZE = R_FA + MAX_ORDER + 1
+
+# Loop state (carried across blocks).
+S_Q, S_QD, S_Z, S_HAS_PREV, S_Q_PREV, S_FZ = 0, 2, 4, 6, 7, 9
+S_FRAME_NO, S_NEXT_CAPTURE, S_PID_I, S_PEND_HEAD, S_PEND_COUNT, S_LIMIT = (
+    9 + 2 * MAX_ORDER, 10 + 2 * MAX_ORDER, 11 + 2 * MAX_ORDER, 13 + 2 * MAX_ORDER,
+    14 + 2 * MAX_ORDER, 15 + 2 * MAX_ORDER)
+S_SIZE = S_LIMIT + 1
+
+# Columns of the block outputs.
+TRUTH_COLUMNS = 8  # q (2), q̇ (2), z (2), xs (2)
+ENCODER_COLUMNS = 4  # q (2), qd (2)
+TORQUE_COLUMNS = 4  # tau (2), tau_demand (2)
+FRAME_COLUMNS = 7  # frame, t_capture, arrival tick, u, v, valid, tick delivered
+
+
+@kernel
+def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
+              hist: Array, pend: Array, refs1: Array, refs2: Array, ramps: Array,
+              k0: int, k1: int, torque_noise: Array, pixel_noise: Array,
+              truth: Array, counts: IntArray, enc: Array, torque: Array, codes: IntArray,
+              ctrl: Array, ramp_joint: IntArray, frames: Array) -> tuple[int, int]:
+    """Ticks k0 ≤ k < k1 of a trial; row i of each output is tick k0 + i. Returns (complete
+    ticks, frames delivered into ``frames``). A tick that leaves the joint limits sets
+    ``s[S_LIMIT]`` and ends the trial: its truth row, delivered frames and encoder angles are
+    written, its torque is not (zero torque from then on)."""
+    dt, n_sub, h, cpr, fs = r[R_DT], int(r[R_NSUB]), r[R_H], int(r[R_CPR]), r[R_FS]
+    l1, l2 = r[R_L1], r[R_L2]
+    ca, cc, cs, bu, bv = r[R_CAM_ALPHA], r[R_CAM_COS], r[R_CAM_SIN], r[R_CAM_BU], r[R_CAM_BV]
+    order = int(r[R_FORDER])
+    control = int(r[R_CONTROL])
+    n_hist = int(r[R_HIST])
+    n_frames = 0
+    for k in range(k0, k1):
+        i = k - k0
+        t = k * dt
+        # Encoders (×4 decoding) and the rig's velocity: Euler difference, then Butterworth
+        # in direct form II transposed (vsctl.velocity.rig).
+        c1, c2 = encoder_counts(s[S_Q], cpr), encoder_counts(s[S_Q + 1], cpr)
+        q1, q2 = counts_to_angle(c1, cpr), counts_to_angle(c2, cpr)
+        hist[k % n_hist, 0], hist[k % n_hist, 1] = q1, q2
+        if s[S_HAS_PREV] == 0.0:
+            v1 = v2 = 0.0
+        else:
+            v1, v2 = (q1 - s[S_Q_PREV]) * fs, (q2 - s[S_Q_PREV + 1]) * fs
+        s[S_HAS_PREV], s[S_Q_PREV], s[S_Q_PREV + 1] = 1.0, q1, q2
+        w1 = _df2t_step(r, s, S_FZ, order, v1)
+        w2 = _df2t_step(r, s, S_FZ + MAX_ORDER, order, v2)
+        enc[i, 0], enc[i, 1], enc[i, 2], enc[i, 3] = q1, q2, w1, w2
+        x_true, y_true = (l1 * math.cos(s[S_Q]) + l2 * math.cos(s[S_Q] + s[S_Q + 1]),
+                          l1 * math.sin(s[S_Q]) + l2 * math.sin(s[S_Q] + s[S_Q + 1]))
+        truth[i, 0:6] = s[S_Q:S_Q + 6]
+        truth[i, 6] = ca * (cc * x_true - cs * y_true) + bu
+        truth[i, 7] = ca * (cs * x_true + cc * y_true) + bv
+
+        # Frames whose latency has passed reach the controller; the last one is used.
+        got = False
+        fu = fv = ft = fq1 = fq2 = 0.0
+        fvalid = False
+        while s[S_PEND_COUNT] > 0 and pend[int(s[S_PEND_HEAD]), 2] <= k:
+            row = pend[int(s[S_PEND_HEAD])]
+            s[S_PEND_HEAD] = (s[S_PEND_HEAD] + 1) % PENDING
+            s[S_PEND_COUNT] -= 1
+            k_cap = capture_tick(row[1], fs)
+            got, fu, fv, ft, fvalid = True, row[3], row[4], row[1], row[5] != 0.0
+            fq1, fq2 = hist[k_cap % n_hist, 0], hist[k_cap % n_hist, 1]
+            frames[n_frames, 0:6] = row[0:6]
+            frames[n_frames, 6] = k
+            n_frames += 1
+
+        # The controller's torque demand.
+        ramp_joint[i] = -1
+        if control == CONTROL_SOSM:
+            sosm.tick(cp, cx, ctrl[i], cy, t, q1, q2, w1, w2, got, fu, fv, fvalid, ft, fq1,
+                      fq2)
+            d1, d2 = ctrl[i, sosm.O_TAU], ctrl[i, sosm.O_TAU + 1]
+        else:
+            a1 = a2 = True
+            ramp = 0.0
+            if control == CONTROL_PRESLIDING:
+                joint, ramp = ramp_torque(ramps, r[R_RAMP_S], t)
+                ramp_joint[i] = joint
+                a1, a2 = joint != 0, joint != 1
+            d1 = d2 = 0.0
+            if a1:
+                rq, rqd = reference_at(refs1, r[R_REF_Q0], t)
+                d1, s[S_PID_I] = pid_joint(r[R_PID_KP], r[R_PID_KI], r[R_PID_KV],
+                                           r[R_PID_ILIM], dt, rq, rqd, q1, w1, s[S_PID_I])
+            if a2:
+                rq, rqd = reference_at(refs2, r[R_REF_Q0 + 1], t)
+                d2, s[S_PID_I + 1] = pid_joint(r[R_PID_KP + 1], r[R_PID_KI + 1],
+                                               r[R_PID_KV + 1], r[R_PID_ILIM + 1], dt, rq,
+                                               rqd, q2, w2, s[S_PID_I + 1])
+            if ramp_joint[i] == 0:
+                d1 = ramp
+            elif ramp_joint[i] == 1:
+                d2 = ramp
+        if (q1 < r[R_Q_MIN] or q1 > r[R_Q_MAX] or q2 < r[R_Q_MIN + 1]
+                or q2 > r[R_Q_MAX + 1]):
+            s[S_LIMIT] = 1.0
+            return i, n_frames
+
+        # Saturation and the DAC.
+        e1 = dac_code_value(r[R_DAC_LSB], int(r[R_DAC_MIN]), int(r[R_DAC_MAX]), r[R_VPN],
+                            saturate(d1, r[R_TAU_MAX]))
+        e2 = dac_code_value(r[R_DAC_LSB], int(r[R_DAC_MIN]), int(r[R_DAC_MAX]), r[R_VPN + 1],
+                            saturate(d2, r[R_TAU_MAX + 1]))
+        tau1 = e1 * r[R_DAC_LSB] / r[R_VPN]
+        tau2 = e2 * r[R_DAC_LSB] / r[R_VPN + 1]
+        counts[i, 0], counts[i, 1] = c1, c2
+        torque[i, 0], torque[i, 1], torque[i, 2], torque[i, 3] = tau1, tau2, d1, d2
+        codes[i, 0], codes[i, 1] = e1, e2
+
+        # Drive disturbances, held over the tick: cogging at the tick's angle, torque noise.
+        u1 = tau1 + (r[R_COG_A] * math.sin(r[R_COG_N] * s[S_Q])
+                     + r[R_NOISE_NM] * torque_noise[i, 0])
+        u2 = tau2 + (r[R_COG_A + 1] * math.sin(r[R_COG_N + 1] * s[S_Q + 1])
+                     + r[R_NOISE_NM + 1] * torque_noise[i, 1])
+        # Plant sub-steps; a capture falls on the sub-step boundary nearest its time.
+        i_cap = math.ceil((s[S_NEXT_CAPTURE] - t) / h - 0.5)
+        if i_cap < n_sub:
+            _substeps(plant, s, u1, u2, h, i_cap)
+            _capture(r, s, pend, pixel_noise)
+            _substeps(plant, s, u1, u2, h, n_sub - i_cap)
+        else:
+            _substeps(plant, s, u1, u2, h, n_sub)
+    return k1 - k0, n_frames
+
+
+@kernel
+def _df2t_step(r: Array, s: Array, z: int, order: int, x: float) -> float:
+    """One sample of the rig's Butterworth filter, delay line s[z:z + order] (as
+    :func:`vsctl.velocity.rig.df2t_chunk`, operation for operation)."""
+    b, a = R_FB, R_FA
+    y = r[b] * x + s[z]
+    for j in range(order - 1):
+        s[z + j] = r[b + j + 1] * x + s[z + j + 1] - r[a + j + 1] * y
+    s[z + order - 1] = r[b + order] * x - r[a + order] * y
+    return y
+
+
+@kernel
+def _substeps(plant: Array, s: Array, u1: float, u2: float, h: float, n: int) -> None:
+    s[S_Q], s[S_Q + 1], s[S_QD], s[S_QD + 1], s[S_Z], s[S_Z + 1] = substeps_kernel(
+        plant, s[S_Q], s[S_Q + 1], s[S_QD], s[S_QD + 1], s[S_Z], s[S_Z + 1], u1, u2, h, n)
+
+
+@kernel
+def _capture(r: Array, s: Array, pend: Array, pixel_noise: Array) -> None:
+    """The camera captures the true landmark now: noise, rounding, the out-of-view rule; the
+    frame is queued for its arrival tick."""
+    l1, l2 = r[R_L1], r[R_L2]
+    q1, q12 = s[S_Q], s[S_Q] + s[S_Q + 1]
+    x, y = l1 * math.cos(q1) + l2 * math.cos(q12), l1 * math.sin(q1) + l2 * math.sin(q12)
+    ca, cc, cs = r[R_CAM_ALPHA], r[R_CAM_COS], r[R_CAM_SIN]
+    xs_u = ca * (cc * x - cs * y) + r[R_CAM_BU]
+    xs_v = ca * (cs * x + cc * y) + r[R_CAM_BV]
+    frame_no = int(s[S_FRAME_NO])
+    if frame_no >= pixel_noise.shape[0]:
+        raise IndexError("trial loop: more camera frames than pixel-noise samples drawn")
+    nu = nv = 0.0
+    if r[R_NOISE_PX] > 0:
+        nu, nv = pixel_noise[frame_no, 0], pixel_noise[frame_no, 1]
+    (u, v), valid = measure_frame((xs_u, xs_v), (nu, nv), int(r[R_WIDTH]), int(r[R_HEIGHT]),
+                                  r[R_ROUND_PX] != 0.0)
+    t_cap = frame_no * r[R_FRAME_PERIOD]
+    slot = int((s[S_PEND_HEAD] + s[S_PEND_COUNT]) % PENDING)
+    pend[slot, 0], pend[slot, 1] = frame_no, t_cap
+    pend[slot, 2] = arrival_tick(t_cap, r[R_LATENCY], r[R_FS])
+    pend[slot, 3], pend[slot, 4], pend[slot, 5] = u, v, 1.0 if valid else 0.0
+    s[S_PEND_COUNT] += 1
+    s[S_FRAME_NO] = frame_no + 1
+    s[S_NEXT_CAPTURE] = (frame_no + 1) * r[R_FRAME_PERIOD]
