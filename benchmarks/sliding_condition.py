@@ -86,13 +86,7 @@ def jitter_peak(cfg: RigConfig, joint: int, no_rounding: bool = False
                 ) -> tuple[float, float, float]:
     """The true joint velocity jitter (above 3 Hz) of a 6 s trial: spectral peak (Hz), damping
     ratio from the peak's half-power width (Δf / 2f0), RMS (rad/s)."""
-    if no_rounding:
-        from vsctl.analysis.sliding_whatif import _unrounded_frames
-
-        with _unrounded_frames():
-            sig = signals_from_trial(cfg, 6.0)
-    else:
-        sig = signals_from_trial(cfg, 6.0)
+    sig = signals_from_trial(cfg, 6.0, round_pixels=not no_rounding)
     assert sig.qd_true is not None
     b, a = signal.butter(2, 3.0, "high", fs=cfg.rates.control_hz)
     jit = signal.filtfilt(b, a, sig.qd_true[:, joint - 1])

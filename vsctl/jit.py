@@ -88,3 +88,28 @@ def warm_up() -> None:
     q = np.cumsum(np.full((8, 2), 1e-3), axis=0)
     rig_velocity(rig_filter(2, 20.0, 1000.0), q)
     kalman_rts(q, 1000.0)
+    warm_up_loops(config)
+
+
+def warm_up_loops(config: Any) -> None:
+    """The compiled trial loop (:func:`vsctl.sim.loop.run_block`, both controller kinds) and
+    open-loop replay (:func:`vsctl.sim.loop.replay_block`), on a few ticks."""
+    import numpy as np
+
+    from vsctl.control import sosm
+    from vsctl.control.trial import make_controller
+    from vsctl.sim import loop
+    from vsctl.sim.rig import simulate
+
+    for experiment in ("visual-servo", "pd-hold"):
+        for _ in simulate(config, 0.003, make_controller(config, experiment)):
+            pass
+    params = sosm.controller_params(config)
+    n = 2
+    loop.replay_block(sosm.controller_vector(params),
+                      sosm.state_vector(sosm.initial_state(params)),
+                      np.zeros((2, sosm.MAX_THETA)), 1000.0, np.ones(7), np.zeros(n),
+                      np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, dtype=np.bool_),
+                      np.zeros((n, 2)), np.zeros(n, dtype=np.bool_), np.zeros(n),
+                      np.zeros((n, sosm.O_SIZE)), np.zeros((n, 2)),
+                      np.zeros((n, 2), dtype=np.int64))

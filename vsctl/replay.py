@@ -3,8 +3,9 @@
 *Open loop* feeds the logged measurements to the controller tick by tick, exactly as the rig
 received them — the encoder angles and the rig's ``qd`` as logged, each camera frame at the tick
 it reached the controller, the encoder angle latched at its capture tick — and compares the
-recomputed torques with the logged ones. It runs :func:`vsctl.control.sosm.step`, the kernel the
-simulated rig runs, so a simulated trial is reproduced to rounding.
+recomputed torques with the logged ones. It runs :func:`vsctl.sim.loop.replay_block`, the
+controller kernel :func:`vsctl.control.sosm.tick` in a compiled loop — the kernel the simulated
+rig runs — so a simulated trial is reproduced to the last bit.
 
 *Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles,
 with the plant of the (possibly overridden) configuration.
@@ -13,7 +14,7 @@ with the plant of the (possibly overridden) configuration.
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -22,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl import progress
-from vsctl.analysis.torque_terms import TermCollector, TorqueTerms
+from vsctl.analysis.torque_terms import TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, merge, read_toml
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -31,10 +32,10 @@ from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog, read_log
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message, seconds_to_ns
-from vsctl.models.camera import capture_tick
-from vsctl.models.sensors import dac_code, dac_params_from_config, dac_torque, saturate
+from vsctl.models.sensors import dac_params_from_config
 from vsctl.outputs import atomic_output
 from vsctl.samples import ControllerStateSample, TorqueSample
+from vsctl.sim import loop
 from vsctl.sim.trial import simulate_to_file
 
 if TYPE_CHECKING:
@@ -131,32 +132,45 @@ def _inputs(log: TrialLog) -> _Inputs:
     return _Inputs(tick, np.asarray(enc["t"], dtype=np.float64), q, qd, frames)
 
 
-def _replayed(config: RigConfig, inp: _Inputs) -> Iterator[tuple[int, sosm.ControllerOutput,
-                                                                 tuple[float, float],
-                                                                 tuple[int, int]]]:
-    """Run the controller over the logged inputs: (tick, output, tau sent, DAC codes)."""
+@dataclass(frozen=True)
+class _Replayed:
+    """The controller's outputs over a log (one row a tick, slots ``sosm.O_*``), the torque
+    sent after saturation and the DAC, and the DAC codes."""
+
+    out: Array
+    n_theta: int
+    tau: Array
+    codes: NDArray[np.int64]
+
+    def output(self, k: int) -> sosm.ControllerOutput:
+        return sosm.output_from_vector(self.out[k], self.n_theta)
+
+
+def _replayed(config: RigConfig, inp: _Inputs) -> _Replayed:
+    """Run the controller over the logged inputs (the compiled :func:`loop.replay_block`)."""
     params = sosm.controller_params(config)
-    state = sosm.initial_state(params)
     dac = dac_params_from_config(config)
-    tau_max = config.robot.tau_max
-    fs = config.rates.control_hz
-    q_rows = inp.q.tolist()
-    qd_rows = inp.qd.tolist()
-    t_rows = inp.t.tolist()
-    frames = inp.frames
-    for k in range(len(q_rows)):
-        q = (q_rows[k][0], q_rows[k][1])
-        frame_in = None
-        got = frames.get(k)
-        if got is not None:
-            xs, valid, t_cap = got
-            k_cap = min(max(capture_tick(t_cap, fs), 0), k)
-            frame_in = sosm.FrameInput(xs, valid, t_cap, (q_rows[k_cap][0], q_rows[k_cap][1]))
-        out, state = sosm.step(params, state, t_rows[k], q, (qd_rows[k][0], qd_rows[k][1]),
-                               frame_in)
-        codes = (dac_code(dac, 0, saturate(out.tau[0], tau_max[0])),
-                 dac_code(dac, 1, saturate(out.tau[1], tau_max[1])))
-        yield k, out, (dac_torque(dac, 0, codes[0]), dac_torque(dac, 1, codes[1])), codes
+    n = len(inp.t)
+    frame = np.zeros(n, dtype=np.bool_)
+    xs = np.zeros((n, 2))
+    valid = np.zeros(n, dtype=np.bool_)
+    t_cap = np.zeros(n)
+    for k, (pos, ok, t) in inp.frames.items():
+        if 0 <= k < n:
+            frame[k], xs[k], valid[k], t_cap[k] = True, pos, ok, t
+    out = np.zeros((n, sosm.O_SIZE))
+    tau = np.zeros((n, 2))
+    codes = np.zeros((n, 2), dtype=np.int64)
+    loop.replay_block(sosm.controller_vector(params),
+                      sosm.state_vector(sosm.initial_state(params)),
+                      np.zeros((2, sosm.MAX_THETA)), float(config.rates.control_hz),
+                      np.array([dac.lsb_v, dac.code_min, dac.code_max, *dac.volts_per_nm,
+                                *config.robot.tau_max], dtype=np.float64),
+                      np.ascontiguousarray(inp.t, dtype=np.float64),
+                      np.ascontiguousarray(inp.q, dtype=np.float64),
+                      np.ascontiguousarray(inp.qd, dtype=np.float64), frame, xs, valid, t_cap,
+                      out, tau, codes)
+    return _Replayed(out, len(params.gamma), tau, codes)
 
 
 def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
@@ -173,37 +187,32 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     logged_tau = np.asarray(torque["tau"], dtype=np.float64)
     logged_demand = np.asarray(torque["tau_demand"], dtype=np.float64)
     n = len(inp.tick)
-    tau = np.empty((n, 2))
-    demand = np.empty((n, 2))
-    samples: list[TorqueSample] = []  # kept for -o only
-    outputs: list[sosm.ControllerOutput] = []
-    keep_outputs = output is not None or live is not None
-    divergence: Divergence | None = None
-    collector = TermCollector(n)
-    replayed = progress.tracked(_replayed(config, inp), "replaying", len(inp.q), "tick",
-                                every=500)
-    for k, out, sent, codes in replayed:
-        collector.add(k, out)
-        tau[k] = sent
-        demand[k] = out.tau
-        if keep_outputs:
-            outputs.append(out)
-            samples.append(TorqueSample(k, float(inp.t[k]), sent, out.tau, codes))
-        if divergence is None and (abs(sent[0] - logged_tau[k, 0]) > tolerance
-                                   or abs(sent[1] - logged_tau[k, 1]) > tolerance):
-            divergence = Divergence(k, float(inp.t[k]), (float(logged_tau[k, 0]),
-                                                         float(logged_tau[k, 1])),
-                                    sent, _output_dict(out))
+    rep = _replayed(config, inp)
+    tau = rep.tau
+    demand = rep.out[:, sosm.O_TAU:sosm.O_TAU + 2]
     err = tau - logged_tau
     derr = demand - logged_demand
+    divergence: Divergence | None = None
+    off = np.nonzero(np.any(np.abs(err) > tolerance, axis=1))[0]
+    if len(off):
+        k = int(off[0])
+        divergence = Divergence(k, float(inp.t[k]), (float(logged_tau[k, 0]),
+                                                     float(logged_tau[k, 1])),
+                                (float(tau[k, 0]), float(tau[k, 1])),
+                                _output_dict(rep.output(k)))
     if output is not None:
-        _write_replayed(log, config, output, force, outputs, samples)
+        _write_replayed(log, config, output, force, inp, rep)
     if live is not None:
-        _stream_replayed(log, live, speed, outputs, samples)
+        _stream_replayed(log, live, speed, inp, rep)
+    terms = TorqueTerms(np.asarray(inp.t, dtype=np.float64),
+                        rep.out[:, sosm.O_MODE] == 1.0,
+                        {name: rep.out[:, slot:slot + 2].copy()
+                         for name, slot in zip(sosm.TERM_NAMES, sosm.TERM_SLOTS, strict=True)},
+                        demand.copy(), logged_demand)
     return OpenLoopResult(
         n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
         _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start,
-        collector.result(inp.t, logged_demand))
+        terms)
 
 
 def torque_terms(log: TrialLog, config: RigConfig | None = None) -> TorqueTerms:
@@ -223,7 +232,7 @@ def _output_dict(out: sosm.ControllerOutput) -> dict[str, Any]:
 
 
 def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
-                    outputs: list[sosm.ControllerOutput], torques: list[TorqueSample]) -> None:
+                    inp: _Inputs, rep: _Replayed) -> None:
     """A vsctl-log/1 file: the log's measurements, with the replayed torque and state."""
     params = dict(log.experiment_params)
     params["replay"] = {"of": str(log.path), "mode": "open-loop"}
@@ -232,7 +241,7 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
     copied = _copied_topics(log)
     with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
         writer = LogWriter(stream, meta, topics=(*copied, S.TOPIC_TORQUE, S.TOPIC_STATE))
-        for t, topic, obj in _replayed_rows(log, outputs, torques):
+        for t, topic, obj in _replayed_rows(log, inp, rep):
             writer.write_message(topic, t, obj)
         writer.finish()
 
@@ -242,27 +251,34 @@ def _copied_topics(log: TrialLog) -> list[str]:
     return [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
 
 
-def _replayed_rows(log: TrialLog, outputs: list[sosm.ControllerOutput],
-                   torques: list[TorqueSample]) -> list[tuple[float, str, dict[str, Any]]]:
+def _replayed_rows(log: TrialLog, inp: _Inputs, rep: _Replayed
+                   ) -> list[tuple[float, str, dict[str, Any]]]:
     """The replayed trial's messages in time order: the log's measurements, the replayed
     torque and controller state."""
     rows: list[tuple[float, str, dict[str, Any]]] = []
     for topic in _copied_topics(log):
         rows.extend((float(m["t"]), topic, m) for m in log.channels[topic].messages)
-    for out, torque in zip(outputs, torques, strict=True):
-        rows.append((torque.t, S.TOPIC_TORQUE, _sample_obj(torque)))
-        rows.append((torque.t, S.TOPIC_STATE,
-                     _sample_obj(sosm.state_sample(out, torque.tick, torque.t))))
+    t_rows = inp.t.tolist()
+    out_rows = rep.out.tolist()
+    tau_rows = rep.tau.tolist()
+    code_rows = rep.codes.tolist()
+    for k, t in enumerate(t_rows):
+        o = out_rows[k]
+        demand = (o[sosm.O_TAU], o[sosm.O_TAU + 1])
+        rows.append((t, S.TOPIC_TORQUE, _sample_obj(TorqueSample(
+            k, t, (tau_rows[k][0], tau_rows[k][1]), demand,
+            (code_rows[k][0], code_rows[k][1])))))
+        rows.append((t, S.TOPIC_STATE, _sample_obj(sosm.state_record(k, t, o, rep.n_theta))))
     rows.sort(key=lambda r: r[0])
     return rows
 
 
-def _stream_replayed(log: TrialLog, live: LiveView, speed: float | None,
-                     outputs: list[sosm.ControllerOutput], torques: list[TorqueSample]) -> None:
+def _stream_replayed(log: TrialLog, live: LiveView, speed: float | None, inp: _Inputs,
+                     rep: _Replayed) -> None:
     """Serve the replayed trial live, at the log's own times, paced at ``speed``."""
     from vsctl.live.server import Pacer
 
-    rows = _replayed_rows(log, outputs, torques)
+    rows = _replayed_rows(log, inp, rep)
     pacer = Pacer(speed)
     for t, topic, obj in progress.tracked(rows, "streaming the replay", len(rows), "message",
                                           every=1000):

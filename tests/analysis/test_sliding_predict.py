@@ -49,15 +49,13 @@ def test_each_toggle_changes_what_it_names():
     assert toggled(base, "no-rounding") == base  # acts inside the trial
 
 
-def test_unrounded_frames_change_the_trial_and_the_rig_is_restored_after():
-    import vsctl.sim.rig as rig
-
+def test_unrounded_frames_change_the_trial_and_only_that_trial():
     cfg = load_config(overrides=["trajectory.pd_init_s=0.5"])
-    before = rig.measure_frame
     a = run_whatif(cfg, BASELINE, 20.0, 1.5, 7.5)
     b = run_whatif(cfg, "no-rounding", 20.0, 1.5, 7.5)
-    assert rig.measure_frame is before
+    again = run_whatif(cfg, BASELINE, 20.0, 1.5, 7.5)
     assert a.verdict.eps4_sup != b.verdict.eps4_sup
+    assert again.verdict.eps4_sup == a.verdict.eps4_sup
     assert a.verdict.estimator is not None and a.duration_s == 1.5
 
 

@@ -4,15 +4,15 @@ closed-loop trial judged by :func:`vsctl.analysis.sliding.judge` (docs/sliding.m
 
 The rig is the log's configuration with the camera (α, θ, β, latency) fitted from the log
 (:func:`vsctl.analysis.camera_fit.fit_camera`), then the user's ``-c`` files and ``--set``
-overrides on top (a better plant). Each trial runs :func:`vsctl.sim.rig.run_trial` unchanged.
+overrides on top (a better plant). Each trial runs the simulated rig's compiled loop
+(:func:`vsctl.sim.rig.simulate`) unchanged.
 """
 
 from __future__ import annotations
 
-import contextlib
 import math
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -26,8 +26,6 @@ from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import arm_params_from_config, inertia_matrix, inverse_kinematics, jacobian
-from vsctl.models.camera import in_view
-from vsctl.samples import ControllerStateSample, EncoderSample, Event, TorqueSample, TruthSample
 
 Vec2 = tuple[float, float]
 
@@ -117,25 +115,6 @@ def gamma_ceiling(config: RigConfig, points: int = 72) -> float:
     return best
 
 
-@contextlib.contextmanager
-def _unrounded_frames() -> Iterator[None]:
-    """The simulated rig's camera without rounding to whole pixels, for one trial (the rig
-    module's ``measure_frame`` swapped and restored; the noise and out-of-view rule kept)."""
-    import vsctl.sim.rig as rig
-
-    original = getattr(rig, "measure_frame")  # noqa: B009 (rig's own import, swapped)
-
-    def measure(xs_true: Vec2, noise: Vec2, width: int, height: int) -> tuple[Vec2, bool]:
-        xs = (xs_true[0] + noise[0], xs_true[1] + noise[1])
-        return (xs, True) if in_view(xs, width, height) else ((-1.0, -1.0), False)
-
-    setattr(rig, "measure_frame", measure)  # noqa: B010
-    try:
-        yield
-    finally:
-        setattr(rig, "measure_frame", original)  # noqa: B010
-
-
 @dataclass(frozen=True)
 class WhatIfTrial:
     """One simulated trial of the prediction and its verdict."""
@@ -170,48 +149,41 @@ def run_whatif(config: RigConfig, scenario: str, gamma_s2: float, duration_s: fl
     for a faster camera (runs on a worker process)."""
     start = time.perf_counter()
     cfg = with_gamma(config, gamma_s2)
-    guard = _unrounded_frames() if scenario == "no-rounding" else contextlib.nullcontext()
-    with guard:
-        sig = signals_from_trial(cfg, duration_s)
+    sig = signals_from_trial(cfg, duration_s, round_pixels=scenario != "no-rounding")
     verdict, _ = judge(sig, CameraModel(cfg.camera.alpha, cfg.camera.theta, cfg.camera.beta),
                        cutoff_hz=cutoff_hz)
     return WhatIfTrial(scenario, gamma_s2, duration_s, verdict, time.perf_counter() - start)
 
 
-def signals_from_trial(config: RigConfig, duration_s: float) -> TrialSignals:
-    """Run the simulated rig and keep what the verdict needs (and the truth), servo ticks."""
-    from vsctl.sim.rig import run_trial
+def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bool = True
+                       ) -> TrialSignals:
+    """Run the simulated rig and keep what the verdict needs (and the truth), servo ticks;
+    ``round_pixels`` false: the what-if camera without rounding to whole pixels."""
+    from vsctl.control import sosm
+    from vsctl.sim.rig import simulate
 
-    n = round(duration_s * config.rates.control_hz)
+    blocks = list(simulate(config, duration_s, round_pixels=round_pixels))
+    left = bool(blocks) and blocks[-1].limit
+    n = sum(b.ticks for b in blocks)
+
+    def cat(pick: Any) -> np.ndarray:
+        return np.concatenate([pick(b) for b in blocks]) if blocks else np.zeros((0, 2))
+
+    out = cat(lambda b: b.controller)
+    truth = cat(lambda b: b.truth[:b.ticks])
+    servo = out[:, sosm.O_MODE] == 1.0 if n else np.zeros(0, dtype=bool)
+    idx = np.nonzero(servo)[0]
+    t = cat(lambda b: b.t[:b.ticks])
+    counts = cat(lambda b: b.counts)
+    demand = cat(lambda b: b.torque[:, 2:4])
     cpr = config.encoder.cpr
-    counts = np.zeros((n, 2))
-    q_true = np.zeros((n, 2))
-    qd_true = np.zeros((n, 2))
-    demand = np.zeros((n, 2))
-    sd = np.zeros((n, 2))
-    xr = np.zeros((n, 2))
-    xs_hat = np.zeros((n, 2))
-    t = np.zeros(n)
-    servo = np.zeros(n, dtype=bool)
-    last = -1
-    left = False
-    for smp in run_trial(config, duration_s):
-        if isinstance(smp, ControllerStateSample):
-            k = smp.tick
-            servo[k] = smp.mode == "visual-servo"
-            t[k], sd[k], xr[k], xs_hat[k] = smp.t, smp.s_sdelta, smp.xr_dot, smp.xs_hat
-            last = k
-        elif isinstance(smp, EncoderSample):
-            counts[smp.tick] = smp.counts
-        elif isinstance(smp, TruthSample):
-            q_true[smp.tick], qd_true[smp.tick] = smp.q, smp.qd
-        elif isinstance(smp, TorqueSample):
-            demand[smp.tick] = smp.tau_demand
-        elif isinstance(smp, Event) and smp.code == "joint-limit":
-            left = True
-    idx = np.nonzero(servo[: last + 1])[0]
+
+    def pair(slot: int) -> np.ndarray:
+        return out[idx, slot:slot + 2]
+
     c = config.controller
     return TrialSignals(
-        t[idx], counts[idx] * (2 * math.pi / cpr), sd[idx], xr[idx], xs_hat[idx], demand[idx],
-        c.gamma_s2, c.alpha, config.robot.l, config.robot.tau_max, config.rates.control_hz,
-        config.rates.camera_hz, left, q_true[idx], qd_true[idx])
+        t[idx], counts[idx] * (2 * math.pi / cpr), pair(sosm.O_SD), pair(sosm.O_XR_DOT),
+        pair(sosm.O_XS_HAT), demand[idx], c.gamma_s2, c.alpha, config.robot.l,
+        config.robot.tau_max, config.rates.control_hz, config.rates.camera_hz, left,
+        truth[idx, 0:2], truth[idx, 2:4])

@@ -36,7 +36,6 @@ estimates (Ĵ from estimated link lengths, α̂, θ̂), never the true camera or
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import NamedTuple
 
@@ -462,6 +461,16 @@ def state_sample(out: ControllerOutput, tick: int, t: float) -> ControllerStateS
     return ControllerStateSample(tick, t, *out[1:10])
 
 
+def state_record(k: int, t: float, o: list[float], n_theta: int) -> ControllerStateSample:
+    """The ``/controller/state`` record of tick k from its output vector (slots ``O_*``, as a
+    list: ``tolist()`` of a row)."""
+    return ControllerStateSample(
+        k, t, MODES[int(o[O_MODE])], (o[O_XSD], o[O_XSD + 1]), (o[O_XSD_DOT], o[O_XSD_DOT + 1]),
+        (o[O_XS_HAT], o[O_XS_HAT + 1]), (o[O_XS_DOT], o[O_XS_DOT + 1]), (o[O_SD], o[O_SD + 1]),
+        (o[O_SQ], o[O_SQ + 1]), (o[O_XR_DOT], o[O_XR_DOT + 1]),
+        tuple(o[O_THETA:O_THETA + n_theta]))
+
+
 def controller_params(config: RigConfig) -> ControllerParams:
     """The controller's parameters from a configuration; only estimates enter Ĵ, α̂, θ̂."""
     c = config.controller
@@ -492,9 +501,9 @@ def controller_params(config: RigConfig) -> ControllerParams:
         pd_ramp_s=c.pd_ramp_fraction * config.trajectory.pd_init_s)
 
 
-@functools.lru_cache(maxsize=64)
 def controller_vector(params: ControllerParams) -> Array:
-    """The parameters as :func:`tick` takes them (slots ``P_*``); read-only, once per params."""
+    """The parameters as :func:`tick` takes them (slots ``P_*``), a fresh array (writable, as
+    every array the compiled loop takes, so that it is compiled once for one set of types)."""
     v = np.zeros(P_SIZE)
     for slot, pair in ((P_KD, params.kd), (P_GS1, params.gamma_s1), (P_GS2, params.gamma_s2),
                        (P_ALPHA, params.alpha), (P_KAPPA, params.kappa_s),
@@ -513,7 +522,6 @@ def controller_vector(params: ControllerParams) -> Array:
         c.radius, c.omega, c.t0, cam.alpha, math.cos(cam.theta), math.sin(cam.theta),
         cam.beta_u, cam.beta_v, params.pd_ramp_s, len(params.gamma))
     v[P_GAMMA:P_GAMMA + len(params.gamma)] = params.gamma
-    v.setflags(write=False)
     return v
 
 

@@ -29,11 +29,22 @@ from vsctl.jit import kernel
 Array = NDArray[np.float64]
 
 
+# Below this, exp(x) is +0.0 in IEEE double: the C library's underflow path, several times
+# slower than a normal exp, is skipped for the same result (|v| ≫ vs in eq. 35 all the time).
+EXP_ZERO_BELOW = -745.2
+
+
+@kernel
+def exp_or_zero(x: float) -> float:
+    """math.exp(x), bit for bit, without calling it where the result underflows to 0."""
+    return 0.0 if x < EXP_ZERO_BELOW else math.exp(x)
+
+
 @kernel
 def stribeck(fc: float, fs: float, vs: float, v: float) -> float:
     """g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²), N·m (eq. 35's α0 + α1 exp(−(q̇/q̇s)²))."""
     r = v / vs
-    return fc + (fs - fc) * math.exp(-r * r)
+    return fc + (fs - fc) * exp_or_zero(-r * r)
 
 
 @kernel
@@ -61,7 +72,7 @@ def bristle_step(sigma0: float, fc: float, fs: float, vs: float, z: float, v: fl
         return z
     g = stribeck(fc, fs, vs, v)
     zs = g / sigma0 if v > 0.0 else -g / sigma0
-    return zs + (z - zs) * math.exp(-h * sigma0 * abs(v) / g)
+    return zs + (z - zs) * exp_or_zero(-h * sigma0 * abs(v) / g)
 
 
 @kernel

@@ -180,7 +180,7 @@ def _df2t_step(r: Array, s: Array, z: int, order: int, x: float) -> float:
     """One sample of the rig's Butterworth filter, delay line s[z:z + order] (as
     :func:`vsctl.velocity.rig.df2t_chunk`, operation for operation)."""
     b, a = R_FB, R_FA
-    y = r[b] * x + s[z]
+    y: float = r[b] * x + s[z]
     for j in range(order - 1):
         s[z + j] = r[b + j + 1] * x + s[z + j + 1] - r[a + j + 1] * y
     s[z + order - 1] = r[b + order] * x - r[a + order] * y
@@ -219,3 +219,25 @@ def _capture(r: Array, s: Array, pend: Array, pixel_noise: Array) -> None:
     s[S_PEND_COUNT] += 1
     s[S_FRAME_NO] = frame_no + 1
     s[S_NEXT_CAPTURE] = (frame_no + 1) * r[R_FRAME_PERIOD]
+
+
+@kernel
+def replay_block(cp: Array, cx: Array, cy: Array, fs: float, dac: Array, t: Array, q: Array,
+                 qd: Array, frame: NDArray[np.bool_], xs: Array, valid: NDArray[np.bool_],
+                 t_cap: Array, ctrl: Array, tau: Array, codes: IntArray) -> None:
+    """Open-loop replay: the controller over logged inputs, tick by tick as the rig ran it —
+    the logged encoder angles and the rig's qd, each frame at the tick it reached the
+    controller with the encoder angle latched at its capture tick — then saturation and the
+    DAC. ``dac``: lsb (V), code min, code max, V/N·m (2), τmax (2)."""
+    for k in range(t.size):
+        qc1 = qc2 = 0.0
+        if frame[k]:
+            k_cap = min(max(capture_tick(t_cap[k], fs), 0), k)
+            qc1, qc2 = q[k_cap, 0], q[k_cap, 1]
+        sosm.tick(cp, cx, ctrl[k], cy, t[k], q[k, 0], q[k, 1], qd[k, 0], qd[k, 1], frame[k],
+                  xs[k, 0], xs[k, 1], valid[k], t_cap[k], qc1, qc2)
+        for j in range(2):
+            code = dac_code_value(dac[0], int(dac[1]), int(dac[2]), dac[3 + j],
+                                  saturate(ctrl[k, sosm.O_TAU + j], dac[5 + j]))
+            codes[k, j] = code
+            tau[k, j] = code * dac[0] / dac[3 + j]

@@ -30,7 +30,6 @@ from vsctl.models.arm import arm_params_from_config
 from vsctl.models.lugre import lugre_params_from_config
 from vsctl.models.sensors import dac_params_from_config
 from vsctl.samples import (
-    ControllerStateSample,
     EncoderSample,
     Event,
     PixelSample,
@@ -198,7 +197,7 @@ def simulate(config: RigConfig, duration_s: float | None = None,
             lp.pixel_noise, truth, counts, enc, torque, dac, out, ramp_joint, frames)
         limit = bool(lp.s[L.S_LIMIT])
         rows = done + (1 if limit else 0)
-        t = np.arange(k0, k0 + rows) * dt
+        t = np.arange(k0, k0 + rows, dtype=np.float64) * dt
         last = limit or k0 + b == n_ticks
         yield Block(k0, done, limit, t, truth[:rows], counts[:done], enc[:rows],
                     torque[:done], dac[:done],
@@ -280,14 +279,4 @@ def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sampl
         yield EncoderSample(k, ti, (counts[i][0], counts[i][1]), (e[0], e[1]), (e[2], e[3]))
         yield TorqueSample(k, ti, (tq[0], tq[1]), demand, (dac[i][0], dac[i][1]))
         if ctrl is not None:
-            yield _state_sample(k, ti, ctrl[i], b.n_theta)
-
-
-def _state_sample(k: int, t: float, o: list[float], n_theta: int) -> ControllerStateSample:
-    """The ``/controller/state`` record of one output vector (slots ``sosm.O_*``)."""
-    return ControllerStateSample(
-        k, t, sosm.MODES[int(o[sosm.O_MODE])], (o[sosm.O_XSD], o[sosm.O_XSD + 1]),
-        (o[sosm.O_XSD_DOT], o[sosm.O_XSD_DOT + 1]), (o[sosm.O_XS_HAT], o[sosm.O_XS_HAT + 1]),
-        (o[sosm.O_XS_DOT], o[sosm.O_XS_DOT + 1]), (o[sosm.O_SD], o[sosm.O_SD + 1]),
-        (o[sosm.O_SQ], o[sosm.O_SQ + 1]), (o[sosm.O_XR_DOT], o[sosm.O_XR_DOT + 1]),
-        tuple(o[sosm.O_THETA:sosm.O_THETA + n_theta]))
+            yield sosm.state_record(k, ti, ctrl[i], b.n_theta)
