@@ -14,11 +14,9 @@ empty cache directory.
 from __future__ import annotations
 
 import argparse
-import cProfile
 import io
 import os
 import platform
-import pstats
 import re
 import resource
 import shutil
@@ -37,7 +35,7 @@ from vsctl.config import load_config
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata
-from vsctl.sim.rig import run_trial
+from vsctl.sim.rig import BLOCK_TICKS, run_trial, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 EXE = shutil.which("vsctl", path=str(Path(sys.executable).parent)) or "vsctl"
@@ -92,21 +90,23 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
         "<= 0.5 s", wall / 0.5)
     samples: list[Any] = []
 
-    def simulate() -> None:
-        samples[:] = run_trial(config)
-    loop = best(simulate, repeat)
+    def loop_only() -> None:
+        for _ in simulate(config):
+            pass
+    loop = best(loop_only, repeat)
     loop_cpu = CPU["last"]
     ticks = round(duration * config.rates.control_hz)
-    prof = cProfile.Profile()
-    prof.enable()
-    for _ in run_trial(config, 2.0):
-        pass
-    prof.disable()
-    calls = pstats.Stats(prof).total_calls / 2000  # type: ignore[attr-defined]
-    row("simulate loop alone (run_trial)",
-        f"{loop:.2f} s (cpu {loop_cpu:.2f}), {1e6 * loop / ticks:.0f} us/tick, "
-        f"{calls:.0f} calls/tick",
+    blocks = -(-ticks // BLOCK_TICKS)
+    row("simulate loop alone (compiled, sim.rig.simulate)",
+        f"{loop:.3f} s (cpu {loop_cpu:.3f}), {1e6 * loop / ticks:.1f} us/tick, "
+        f"{duration / loop:.0f}x, {blocks} Python calls",
         "<= 3 us/tick (300x)", 1e6 * loop / ticks / 3.0)
+
+    def to_samples() -> None:
+        samples[:] = run_trial(config)
+    wall = best(to_samples, repeat)
+    row("the loop's samples (run_trial: NamedTuples)", f"{wall:.2f} s {cpu()}, "
+        f"{len(samples)} samples", "(writer's input)", None)
     meta = TrialMetadata("visual-servo", "sim", "bench", {}, started_at_ns=1)
 
     def write() -> None:
@@ -121,16 +121,19 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
 
 
 def replay_rows(tmp: Path, log30: Path, repeat: int) -> None:
-    from vsctl.replay import REPLAY_TOPICS, open_loop, replay_config
+    from vsctl.replay import REPLAY_TOPICS, _inputs, _replayed, replay_config
     fw = ROOT / "firmware_logs" / "sim-circle-sosm-friction.mcap"
     wall = command(["replay", str(fw)], repeat)
     used = cpu()
     log = read_log(fw, topics=REPLAY_TOPICS)
-    result = open_loop(log, replay_config(log))
-    per_tick = 1e6 * result.wall_s / result.ticks
+    config = replay_config(log)
+    inputs = _inputs(log)
+    loop = best(lambda: _replayed(config, inputs), repeat)
+    ticks = len(inputs.t)
+    per_tick = 1e6 * loop / ticks
     row("open-loop replay, 30 s firmware log, command", f"{wall:.2f} s {used} {30 / wall:.0f}x",
         "<= 0.5 s", wall / 0.5)
-    row("open-loop replay loop", f"{per_tick:.1f} us/tick ({1e6 / per_tick / 1000:.0f}x)",
+    row("open-loop replay loop (compiled)", f"{per_tick:.2f} us/tick ({1e6 / per_tick / 1000:.0f}x)",
         "<= 3.3 us/tick (300x)", per_tick / 3.33)
     wall = command(["replay", str(fw), "--closed-loop", "-o", str(tmp / "cl.mcap"), "--force",
                     "-q"], repeat)
