@@ -52,20 +52,20 @@ TRIALS = ("tests/control/test_reference_trials.py",)
 MUTANTS: tuple[Mutant, ...] = (
     # --- the seven the #20 audit found uncaught ---------------------------------------------
     Mutant("eq22-switching-sign", "vsctl/control/sosm.py",
-           "ssd_dot[0] - g1 * sd[0] - k1 * math.tanh(vs * sd[0]),\n"
-           "               xsd_ddot[1] - a2 * dxd[1] + ssd_dot[1] - g2 * sd[1] - k2 * "
-           "math.tanh(vs * sd[1]))",
-           "ssd_dot[0] - g1 * sd[0] + k1 * math.tanh(vs * sd[0]),\n"
-           "               xsd_ddot[1] - a2 * dxd[1] + ssd_dot[1] - g2 * sd[1] + k2 * "
-           "math.tanh(vs * sd[1]))", CONTROL, required=True),
+           "- g1 * sd1 - k1 * math.tanh(vs * sd1)\n"
+           "    xrr2 = xsddd2 - a2 * dxd2 + ssdd2 - g2 * sd2 - k2 * math.tanh(vs * sd2)",
+           "- g1 * sd1 + k1 * math.tanh(vs * sd1)\n"
+           "    xrr2 = xsddd2 - a2 * dxd2 + ssdd2 - g2 * sd2 + k2 * math.tanh(vs * sd2)",
+           CONTROL, required=True),
     Mutant("eq39-speed-not-magnitude", "vsctl/control/sosm.py",
-           "row1 = (*row1, abs(qd[0]) * t1, t1, 0.0, 0.0)\n"
-           "        row2 = (*row2, 0.0, 0.0, abs(qd[1]) * t2, t2)",
-           "row1 = (*row1, qd[0] * t1, t1, 0.0, 0.0)\n"
-           "        row2 = (*row2, 0.0, 0.0, qd[1] * t2, t2)", CONTROL, required=True),
-    Mutant("camera-latency-one-tick-late", "vsctl/sim/rig.py",
-           "k_arr = arrival_tick(t_cap, latency, fs)",
-           "k_arr = arrival_tick(t_cap, latency, fs) + 1",
+           "= abs(w1) * t1, t1, 0.0, 0.0\n"
+           "        y[1, i], y[1, i + 1], y[1, i + 2], y[1, i + 3] = 0.0, 0.0, abs(w2) * t2, t2",
+           "= w1 * t1, t1, 0.0, 0.0\n"
+           "        y[1, i], y[1, i + 1], y[1, i + 2], y[1, i + 3] = 0.0, 0.0, w2 * t2, t2",
+           CONTROL, required=True),
+    Mutant("camera-latency-one-tick-late", "vsctl/sim/loop.py",
+           "pend[slot, 2] = arrival_tick(t_cap, r[R_LATENCY], r[R_FS])",
+           "pend[slot, 2] = arrival_tick(t_cap, r[R_LATENCY], r[R_FS]) + 1",
            (*TRIALS, "tests/analysis/test_camera_fit.py"), required=True),
     Mutant("watchdog-never-fires", "vsctl/riglink/server.py",
            'if self._last_request == heard and trial.state == "running":',
@@ -79,8 +79,8 @@ MUTANTS: tuple[Mutant, ...] = (
            '                raise ChunkDamage("has a record running past its end")',
            ("tests/logio/test_damage.py", "tests/logio/test_chunks.py"), required=True),
     Mutant("stribeck-exponent-abs", "vsctl/models/lugre.py",
-           "    r = v / vs\n    return fc + (fs - fc) * math.exp(-r * r)",
-           "    r = v / vs\n    return fc + (fs - fc) * math.exp(-abs(r))",
+           "    r = v / vs\n    return fc + (fs - fc) * exp_or_zero(-r * r)",
+           "    r = v / vs\n    return fc + (fs - fc) * exp_or_zero(-abs(r))",
            ("tests/models/test_lugre.py", "tests/test_friction_kernels.py"), required=True),
     Mutant("reader-swallows-decoding-bugs", "vsctl/logio/reader.py",
            "        except _RECORD_ERRORS as err:",
@@ -88,15 +88,15 @@ MUTANTS: tuple[Mutant, ...] = (
            ("tests/logio/test_damage.py",), required=True),
     # --- eight more of the audit's kind, in the kernels -----------------------------------
     Mutant("eq14-integral-sign", "vsctl/control/sosm.py",
-           "xr_dot = (xsd_dot[0] - a1 * dx[0] + ssd[0] - g1 * int_s[0] - k1 * int_sign[0],",
-           "xr_dot = (xsd_dot[0] - a1 * dx[0] + ssd[0] + g1 * int_s[0] - k1 * int_sign[0],",
+           "xr1 = xsdd1 - a1 * dx1 + ssd1 - g1 * is1 - k1 * ig1",
+           "xr1 = xsdd1 - a1 * dx1 + ssd1 + g1 * is1 - k1 * ig1",
            CONTROL, required=True),
     Mutant("eq16-rotation-not-transposed", "vsctl/control/sosm.py",
-           "u1 = (c_hat * xr_dot[0] + s_hat * xr_dot[1]) / a_hat",
-           "u1 = (c_hat * xr_dot[0] - s_hat * xr_dot[1]) / a_hat", CONTROL, required=True),
+           "u1 = (c_hat * xr1 + s_hat * xr2) / a_hat",
+           "u1 = (c_hat * xr1 - s_hat * xr2) / a_hat", CONTROL, required=True),
     Mutant("eq26-adaptation-sign", "vsctl/control/sosm.py",
-           "return tuple(th - dt * g * (y1 * sq[0] + y2 * sq[1]) for th, g, y1, y2 in terms)",
-           "return tuple(th + dt * g * (y1 * sq[0] + y2 * sq[1]) for th, g, y1, y2 in terms)",
+           "x[X_THETA + j] = th - dt * g * grad",
+           "x[X_THETA + j] = th + dt * g * grad",
            CONTROL, required=True),
     Mutant("plant-coriolis-sign", "vsctl/sim/plant.py",
            "r2 = u2 - f2 - hs * w1 * w1", "r2 = u2 - f2 + hs * w1 * w1",
@@ -106,16 +106,18 @@ MUTANTS: tuple[Mutant, ...] = (
            "return sigma0 * z + sigma2 * v",
            ("tests/models/test_lugre.py", "tests/sim/test_plant.py"), required=True),
     Mutant("camera-rotation-sign", "vsctl/models/camera.py",
-           "return (c * x[0] - s * x[1], s * x[0] + c * x[1])",
-           "return (c * x[0] + s * x[1], -s * x[0] + c * x[1])",
+           "return (alpha * (cos_theta * x - sin_theta * y) + beta_u,\n"
+           "            alpha * (sin_theta * x + cos_theta * y) + beta_v)",
+           "return (alpha * (cos_theta * x + sin_theta * y) + beta_u,\n"
+           "            alpha * (-sin_theta * x + cos_theta * y) + beta_v)",
            ("tests/models/test_camera_sensors.py", *TRIALS), required=True),
     Mutant("rig-filter-feedback-sign", "vsctl/velocity/rig.py",
-           "new[i] = b[i + 1] * x + z[i + 1] - a[i + 1] * y",
-           "new[i] = b[i + 1] * x + z[i + 1] + a[i + 1] * y",
+           "z[i] = b[i + 1] * x + z[i + 1] - a[i + 1] * y",
+           "z[i] = b[i + 1] * x + z[i + 1] + a[i + 1] * y",
            ("tests/velocity/test_rig_filter.py",), required=True),
     Mutant("dac-truncates", "vsctl/models/sensors.py",
-           "code = round(tau * dac.volts_per_nm[joint] / dac.lsb_v)",
-           "code = int(tau * dac.volts_per_nm[joint] / dac.lsb_v)",
+           "code = round(tau * volts_per_nm / lsb_v)",
+           "code = int(tau * volts_per_nm / lsb_v)",
            ("tests/models/test_camera_sensors.py", *TRIALS), required=True),
     # --- beyond the fifteen -------------------------------------------------------------------
     Mutant("encoder-rounds", "vsctl/models/sensors.py",
@@ -123,14 +125,14 @@ MUTANTS: tuple[Mutant, ...] = (
            "return round(q * cpr / (2.0 * math.pi))",
            ("tests/models/test_camera_sensors.py", *TRIALS)),
     Mutant("pd-init-damping-sign", "vsctl/control/sosm.py",
-           "params.pd_kv[j] * (qd_ref - qd[j])", "params.pd_kv[j] * (qd[j] - qd_ref)",
+           "p[P_PDKV + j] * (qd_ref - wj)", "p[P_PDKV + j] * (wj - qd_ref)",
            (*CONTROL, *TRIALS)),
     Mutant("ssd-grows", "vsctl/control/sosm.py",
-           "ssd = (state.ss0[0] * math.exp(-params.kappa_s[0] * tt),",
-           "ssd = (state.ss0[0] * math.exp(params.kappa_s[0] * tt),", CONTROL),
+           "ssd1 = x[X_SS0] * math.exp(-k1s * tt)",
+           "ssd1 = x[X_SS0] * math.exp(k1s * tt)", CONTROL),
     Mutant("calibration-gain-update-sign", "vsctl/control/sosm.py",
-           "m_new = (m[0] + k[0] * e0, m[1] + k[1] * e0, m[2] + k[0] * e1, m[3] + k[1] * e1)",
-           "m_new = (m[0] - k[0] * e0, m[1] + k[1] * e0, m[2] + k[0] * e1, m[3] + k[1] * e1)",
+           "x[m], x[m + 1], x[m + 2], x[m + 3] = (x[m] + k1 * e0,",
+           "x[m], x[m + 1], x[m + 2], x[m + 3] = (x[m] - k1 * e0,",
            (*TRIALS,)),
 )
 

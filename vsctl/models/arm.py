@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.config.schema import Robot
+from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
 Mat2 = tuple[tuple[float, float], tuple[float, float]]
@@ -105,10 +106,18 @@ def forward_dynamics(p: ArmParams, q: Vec2, qd: Vec2, tau: Vec2) -> Vec2:
     return ((h22 * r1 - h12 * r2) / det, (h11 * r2 - h12 * r1) / det)
 
 
+@kernel
+def end_effector(l1: float, l2: float, q1: float, q2: float) -> tuple[float, float]:
+    """End-effector position xb = f(q) in the base frame (eq. 7), m: the one implementation
+    (the simulated rig's loop and :func:`forward_kinematics` use it)."""
+    q12 = q1 + q2
+    return l1 * math.cos(q1) + l2 * math.cos(q12), l1 * math.sin(q1) + l2 * math.sin(q12)
+
+
 def forward_kinematics(l1: float, l2: float, q: Vec2) -> Vec2:
     """End-effector position xb = f(q) in the base frame (eq. 7), m."""
-    q12 = q[0] + q[1]
-    return (l1 * math.cos(q[0]) + l2 * math.cos(q12), l1 * math.sin(q[0]) + l2 * math.sin(q12))
+    x, y = end_effector(float(l1), float(l2), float(q[0]), float(q[1]))
+    return (float(x), float(y))
 
 
 def forward_kinematics_array(l1: float, l2: float, q: NDArray[np.float64]

@@ -36,10 +36,20 @@ def rotate(theta: float, x: Vec2) -> Vec2:
     return (c * x[0] - s * x[1], s * x[0] + c * x[1])
 
 
+@kernel
+def image_point(alpha: float, cos_theta: float, sin_theta: float, beta_u: float,
+                beta_v: float, x: float, y: float) -> tuple[float, float]:
+    """xs = α·R(θ)·xb + β (eq. 9) of the base-frame point (x, y) m, with R given by cos θ,
+    sin θ; px. The one projection: the simulated camera and :func:`project` use it."""
+    return (alpha * (cos_theta * x - sin_theta * y) + beta_u,
+            alpha * (sin_theta * x + cos_theta * y) + beta_v)
+
+
 def project(cam: CameraParams, xb: Vec2) -> Vec2:
     """Image position xs of a base-frame point xb (eq. 9), px."""
-    u, v = rotate(cam.theta, xb)
-    return (cam.alpha * u + cam.beta_u, cam.alpha * v + cam.beta_v)
+    u, v = image_point(cam.alpha, math.cos(cam.theta), math.sin(cam.theta), cam.beta_u,
+                       cam.beta_v, float(xb[0]), float(xb[1]))
+    return (float(u), float(v))
 
 
 def unproject(cam: CameraParams, xs: Vec2) -> Vec2:

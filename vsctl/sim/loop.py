@@ -27,9 +27,11 @@ from vsctl.control import sosm
 from vsctl.control.experiments import pid_joint, ramp_torque, reference_at
 from vsctl.control.trial import CONTROL_PRESLIDING, CONTROL_SOSM
 from vsctl.jit import kernel
-from vsctl.models.camera import arrival_tick, capture_tick, measure_frame
+from vsctl.models.arm import end_effector
+from vsctl.models.camera import arrival_tick, capture_tick, image_point, measure_frame
 from vsctl.models.sensors import counts_to_angle, dac_code_value, encoder_counts, saturate
 from vsctl.sim.plant import substeps_kernel
+from vsctl.velocity.rig import df2t_sample
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -92,14 +94,13 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
         else:
             v1, v2 = (q1 - s[S_Q_PREV]) * fs, (q2 - s[S_Q_PREV + 1]) * fs
         s[S_HAS_PREV], s[S_Q_PREV], s[S_Q_PREV + 1] = 1.0, q1, q2
-        w1 = _df2t_step(r, s, S_FZ, order, v1)
-        w2 = _df2t_step(r, s, S_FZ + MAX_ORDER, order, v2)
+        fb, fa = r[R_FB:R_FB + order + 1], r[R_FA:R_FA + order + 1]
+        w1 = df2t_sample(fb, fa, s[S_FZ:S_FZ + order], v1)
+        w2 = df2t_sample(fb, fa, s[S_FZ + MAX_ORDER:S_FZ + MAX_ORDER + order], v2)
         enc[i, 0], enc[i, 1], enc[i, 2], enc[i, 3] = q1, q2, w1, w2
-        x_true, y_true = (l1 * math.cos(s[S_Q]) + l2 * math.cos(s[S_Q] + s[S_Q + 1]),
-                          l1 * math.sin(s[S_Q]) + l2 * math.sin(s[S_Q] + s[S_Q + 1]))
+        x_true, y_true = end_effector(l1, l2, s[S_Q], s[S_Q + 1])
         truth[i, 0:6] = s[S_Q:S_Q + 6]
-        truth[i, 6] = ca * (cc * x_true - cs * y_true) + bu
-        truth[i, 7] = ca * (cs * x_true + cc * y_true) + bv
+        truth[i, 6], truth[i, 7] = image_point(ca, cc, cs, bu, bv, x_true, y_true)
 
         # Frames whose latency has passed reach the controller; the last one is used.
         got = False
@@ -176,18 +177,6 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
 
 
 @kernel
-def _df2t_step(r: Array, s: Array, z: int, order: int, x: float) -> float:
-    """One sample of the rig's Butterworth filter, delay line s[z:z + order] (as
-    :func:`vsctl.velocity.rig.df2t_chunk`, operation for operation)."""
-    b, a = R_FB, R_FA
-    y: float = r[b] * x + s[z]
-    for j in range(order - 1):
-        s[z + j] = r[b + j + 1] * x + s[z + j + 1] - r[a + j + 1] * y
-    s[z + order - 1] = r[b + order] * x - r[a + order] * y
-    return y
-
-
-@kernel
 def _substeps(plant: Array, s: Array, u1: float, u2: float, h: float, n: int) -> None:
     s[S_Q], s[S_Q + 1], s[S_QD], s[S_QD + 1], s[S_Z], s[S_Z + 1] = substeps_kernel(
         plant, s[S_Q], s[S_Q + 1], s[S_QD], s[S_QD + 1], s[S_Z], s[S_Z + 1], u1, u2, h, n)
@@ -197,12 +186,9 @@ def _substeps(plant: Array, s: Array, u1: float, u2: float, h: float, n: int) ->
 def _capture(r: Array, s: Array, pend: Array, pixel_noise: Array) -> None:
     """The camera captures the true landmark now: noise, rounding, the out-of-view rule; the
     frame is queued for its arrival tick."""
-    l1, l2 = r[R_L1], r[R_L2]
-    q1, q12 = s[S_Q], s[S_Q] + s[S_Q + 1]
-    x, y = l1 * math.cos(q1) + l2 * math.cos(q12), l1 * math.sin(q1) + l2 * math.sin(q12)
-    ca, cc, cs = r[R_CAM_ALPHA], r[R_CAM_COS], r[R_CAM_SIN]
-    xs_u = ca * (cc * x - cs * y) + r[R_CAM_BU]
-    xs_v = ca * (cs * x + cc * y) + r[R_CAM_BV]
+    x, y = end_effector(r[R_L1], r[R_L2], s[S_Q], s[S_Q + 1])
+    xs_u, xs_v = image_point(r[R_CAM_ALPHA], r[R_CAM_COS], r[R_CAM_SIN], r[R_CAM_BU],
+                             r[R_CAM_BV], x, y)
     frame_no = int(s[S_FRAME_NO])
     if frame_no >= pixel_noise.shape[0]:
         raise IndexError("trial loop: more camera frames than pixel-noise samples drawn")

@@ -3,10 +3,11 @@
 v_k = (q_k − q_{k−1})·f_s with v_0 = 0, then a Butterworth low-pass (order and cutoff from the
 configuration, bilinear design ``scipy.signal.butter(order, cutoff, fs=f_s)``) run causally in
 direct form II transposed from zero initial state at tick 0 — the arithmetic of
-``scipy.signal.lfilter``. :func:`rig_velocity_step` is the per-tick kernel the simulated rig
-runs; :func:`rig_velocity` filters a chunk of samples (compiled) and gives the same numbers, bit
-for bit. :func:`butterworth` designs the filter as ``scipy.signal.butter`` does, step by step in
-numpy (the same coefficients to the last bit, tested), so the rig loop never imports scipy.signal.
+``scipy.signal.lfilter``. :func:`df2t_sample` is the per-tick kernel the simulated rig's loop
+runs (:func:`rig_velocity_step` is it on named tuples); :func:`rig_velocity` filters a chunk of
+samples (compiled) and gives the same numbers, bit for bit. :func:`butterworth` designs the
+filter as ``scipy.signal.butter`` does, step by step in numpy (the same coefficients to the last
+bit, tested), so the rig loop never imports scipy.signal.
 """
 
 from __future__ import annotations
@@ -87,15 +88,18 @@ def initial_state(f: RigFilter) -> RigFilterState:
     return RigFilterState(None, (zero, zero))
 
 
-def _df2t(b: tuple[float, ...], a: tuple[float, ...], z: tuple[float, ...],
-          x: float) -> tuple[float, tuple[float, ...]]:
-    y = b[0] * x + z[0]
-    n = len(z)
-    new = [0.0] * n
+@kernel
+def df2t_sample(b: NDArray[np.float64], a: NDArray[np.float64], z: NDArray[np.float64],
+                x: float) -> float:
+    """One sample x through the filter (b, a) in direct form II transposed, delay line z
+    (len(a) − 1 values) updated in place: the rig's arithmetic, one implementation (the
+    simulated rig's loop, :func:`rig_velocity_step` and :func:`df2t_chunk` use it)."""
+    n = z.size
+    y: float = b[0] * x + z[0]
     for i in range(n - 1):
-        new[i] = b[i + 1] * x + z[i + 1] - a[i + 1] * y
-    new[n - 1] = b[n] * x - a[n] * y
-    return y, tuple(new)
+        z[i] = b[i + 1] * x + z[i + 1] - a[i + 1] * y
+    z[n - 1] = b[n] * x - a[n] * y
+    return y
 
 
 def rig_velocity_step(f: RigFilter, state: RigFilterState, q: Vec2) -> tuple[Vec2, RigFilterState]:
@@ -105,24 +109,18 @@ def rig_velocity_step(f: RigFilter, state: RigFilterState, q: Vec2) -> tuple[Vec
     else:
         v1 = (q[0] - state.q_prev[0]) * f.fs
         v2 = (q[1] - state.q_prev[1]) * f.fs
-    y1, z1 = _df2t(f.b, f.a, state.z[0], v1)
-    y2, z2 = _df2t(f.b, f.a, state.z[1], v2)
-    return (y1, y2), RigFilterState(q, (z1, z2))
+    b, a = np.asarray(f.b, dtype=np.float64), np.asarray(f.a, dtype=np.float64)
+    z1, z2 = np.array(state.z[0], dtype=np.float64), np.array(state.z[1], dtype=np.float64)
+    y1, y2 = float(df2t_sample(b, a, z1, v1)), float(df2t_sample(b, a, z2, v2))
+    return (y1, y2), RigFilterState(q, (tuple(z1.tolist()), tuple(z2.tolist())))
 
 
 @kernel
 def df2t_chunk(b: NDArray[np.float64], a: NDArray[np.float64], z: NDArray[np.float64],
                x: NDArray[np.float64], y: NDArray[np.float64]) -> None:
-    """Direct form II transposed over the samples x into y, delay line z updated in place:
-    the arithmetic of :func:`rig_velocity_step`, operation for operation."""
-    n = z.size
+    """:func:`df2t_sample` over the samples x into y, delay line z updated in place."""
     for k in range(x.size):
-        xk = x[k]
-        yk = b[0] * xk + z[0]
-        for i in range(n - 1):
-            z[i] = b[i + 1] * xk + z[i + 1] - a[i + 1] * yk
-        z[n - 1] = b[n] * xk - a[n] * yk
-        y[k] = yk
+        y[k] = df2t_sample(b, a, z, x[k])
 
 
 def rig_velocity(f: RigFilter, q: NDArray[np.float64],
