@@ -133,7 +133,8 @@ def replay_rows(tmp: Path, log30: Path, repeat: int) -> None:
     per_tick = 1e6 * loop / ticks
     row("open-loop replay, 30 s firmware log, command", f"{wall:.2f} s {used} {30 / wall:.0f}x",
         "<= 0.5 s", wall / 0.5)
-    row("open-loop replay loop (compiled)", f"{per_tick:.2f} us/tick ({1e6 / per_tick / 1000:.0f}x)",
+    row("open-loop replay loop (compiled)",
+        f"{per_tick:.2f} us/tick ({1e6 / per_tick / 1000:.0f}x)",
         "<= 3.3 us/tick (300x)", per_tick / 3.33)
     wall = command(["replay", str(fw), "--closed-loop", "-o", str(tmp / "cl.mcap"), "--force",
                     "-q"], repeat)

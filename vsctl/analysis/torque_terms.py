@@ -14,8 +14,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.control.sosm import TERM_NAMES, ControllerOutput
-
 Array = NDArray[np.float64]
 
 TERM_LABELS = {"kd": "−Kd Ŝq", "rigid": "Yr Θ̂b", "friction": "Yf Θ̂f", "viscous": "Yv σ̂12"}
@@ -89,23 +87,3 @@ def _rms(a: Array) -> tuple[float, float]:
         return (0.0, 0.0)
     r = np.sqrt(np.mean(a**2, axis=0))
     return (float(r[0]), float(r[1]))
-
-
-class TermCollector:
-    """Gathers the kernel's outputs tick by tick into :class:`TorqueTerms`."""
-
-    def __init__(self, n: int) -> None:
-        self._terms = np.zeros((len(TERM_NAMES), n, 2))
-        self._demand = np.zeros((n, 2))
-        self._servo = np.zeros(n, dtype=np.bool_)
-
-    def add(self, k: int, out: ControllerOutput) -> None:
-        for i, term in enumerate(out.terms):
-            self._terms[i, k] = term
-        self._demand[k] = out.tau
-        self._servo[k] = out.mode == "visual-servo"
-
-    def result(self, t: Array, logged_demand: Array) -> TorqueTerms:
-        return TorqueTerms(np.asarray(t, dtype=np.float64), self._servo,
-                           {name: self._terms[i] for i, name in enumerate(TERM_NAMES)},
-                           self._demand, np.asarray(logged_demand, dtype=np.float64))
