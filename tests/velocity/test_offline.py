@@ -1,3 +1,7 @@
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from filterpy.kalman import KalmanFilter
@@ -50,3 +54,27 @@ def test_the_smoother_sees_a_ramp_exactly():
     q = np.column_stack([0.25 * t, -0.1 * t])
     v = offline.kalman_rts(q, 1000.0, offline.KalmanParams(quantum_rad=1e-6))
     assert np.allclose(v[200:], [0.25, -0.1], atol=1e-6)
+
+
+KERNEL_RUN = """
+import os
+import subprocess
+import sys
+
+import numpy as np
+from vsctl.velocity import offline
+rng = np.random.default_rng(4)
+counts = np.cumsum(rng.integers(-1, 2, (600, 2)), axis=0)
+v = offline.kalman_quantised(counts, 2 * np.pi / 4096, 1000.0, (0.05, 2.0))
+z, h, r = offline.quantised_measurements(counts[:, 0], 2 * np.pi / 4096, 1000.0)
+nll = offline.negative_log_likelihood(z, h, r, 1000.0, 0.05)
+print(*[float(x).hex() for x in (*v[::37].ravel(), nll)])
+"""
+
+
+def test_the_kalman_kernels_give_the_same_bits_with_the_jit_disabled():
+    def run(env: dict[str, str]) -> str:
+        return subprocess.run([sys.executable, "-c", KERNEL_RUN], env={**os.environ, **env},
+                              capture_output=True, text=True, check=True).stdout
+
+    assert run({}) == run({"NUMBA_DISABLE_JIT": "1"})

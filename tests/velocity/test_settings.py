@@ -113,4 +113,4 @@ def test_the_quantised_smoother_is_filterpys():
                                         Rs=[np.array([[x]]) for x in r],
                                         Hs=[np.array([[1.0, x]]) for x in h])
     smoothed, _, _, _ = kf.rts_smoother(means, covs)
-    assert np.max(np.abs(ours - smoothed[:, 1, 0])) < 1e-9  # rad/s, on speeds ~1 rad/s
+    assert np.max(np.abs(ours - smoothed[:, 1, 0])) < 1e-12  # rad/s (measured 1.7e-14), on ~1 rad/s
