@@ -106,7 +106,8 @@ static int configure(void *user, const char *trial_json, vsrig_trial_info *info,
     info->rate_hz[VSRIG_ENCODER] = info->rate_hz[VSRIG_TORQUE] = fs;
     info->rate_hz[VSRIG_STATE] = info->rate_hz[VSRIG_TRUTH] = fs;
     info->rate_hz[VSRIG_CAMERA] = d->cfg->camera_hz;
-    info->rate_hz[VSRIG_EVENTS] = 100.0;
+    /* events at their worst: a saturation onset every other tick, an invalid frame each */
+    info->rate_hz[VSRIG_EVENTS] = fs / 2 + d->cfg->camera_hz;
     info->publishes_state = vsrig_firmware_publishes_state(d->fw);
     info->experiment_params = vsrig_firmware_params_json(d->fw);
     info->rig_config = strdup(d->cfg->json);
