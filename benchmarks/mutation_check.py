@@ -51,13 +51,13 @@ TRIALS = ("tests/control/test_reference_trials.py",)
 
 MUTANTS: tuple[Mutant, ...] = (
     # --- the seven the #20 audit found uncaught ---------------------------------------------
-    Mutant("eq22-switching-sign", "vsctl/control/sosm.py",
+    Mutant("eq22-switching-sign", "vsctl/control/sosm_kernel.py",
            "- g1 * sd1 - k1 * math.tanh(vs * sd1)\n"
            "    xrr2 = xsddd2 - a2 * dxd2 + ssdd2 - g2 * sd2 - k2 * math.tanh(vs * sd2)",
            "- g1 * sd1 + k1 * math.tanh(vs * sd1)\n"
            "    xrr2 = xsddd2 - a2 * dxd2 + ssdd2 - g2 * sd2 + k2 * math.tanh(vs * sd2)",
            CONTROL, required=True),
-    Mutant("eq39-speed-not-magnitude", "vsctl/control/sosm.py",
+    Mutant("eq39-speed-not-magnitude", "vsctl/control/sosm_kernel.py",
            "= abs(w1) * t1, t1, 0.0, 0.0\n"
            "        y[1, i], y[1, i + 1], y[1, i + 2], y[1, i + 3] = 0.0, 0.0, abs(w2) * t2, t2",
            "= w1 * t1, t1, 0.0, 0.0\n"
@@ -87,14 +87,14 @@ MUTANTS: tuple[Mutant, ...] = (
            "        except Exception as err:",
            ("tests/logio/test_damage.py",), required=True),
     # --- eight more of the audit's kind, in the kernels -----------------------------------
-    Mutant("eq14-integral-sign", "vsctl/control/sosm.py",
+    Mutant("eq14-integral-sign", "vsctl/control/sosm_kernel.py",
            "xr1 = xsdd1 - a1 * dx1 + ssd1 - g1 * is1 - k1 * ig1",
            "xr1 = xsdd1 - a1 * dx1 + ssd1 + g1 * is1 - k1 * ig1",
            CONTROL, required=True),
-    Mutant("eq16-rotation-not-transposed", "vsctl/control/sosm.py",
+    Mutant("eq16-rotation-not-transposed", "vsctl/control/sosm_kernel.py",
            "u1 = (c_hat * xr1 + s_hat * xr2) / a_hat",
            "u1 = (c_hat * xr1 - s_hat * xr2) / a_hat", CONTROL, required=True),
-    Mutant("eq26-adaptation-sign", "vsctl/control/sosm.py",
+    Mutant("eq26-adaptation-sign", "vsctl/control/sosm_kernel.py",
            "x[X_THETA + j] = th - dt * g * grad",
            "x[X_THETA + j] = th + dt * g * grad",
            CONTROL, required=True),
@@ -124,13 +124,13 @@ MUTANTS: tuple[Mutant, ...] = (
            "return math.floor(q * cpr / (2.0 * math.pi))",
            "return round(q * cpr / (2.0 * math.pi))",
            ("tests/models/test_camera_sensors.py", *TRIALS)),
-    Mutant("pd-init-damping-sign", "vsctl/control/sosm.py",
+    Mutant("pd-init-damping-sign", "vsctl/control/sosm_kernel.py",
            "p[P_PDKV + j] * (qd_ref - wj)", "p[P_PDKV + j] * (wj - qd_ref)",
            (*CONTROL, *TRIALS)),
-    Mutant("ssd-grows", "vsctl/control/sosm.py",
+    Mutant("ssd-grows", "vsctl/control/sosm_kernel.py",
            "ssd1 = x[X_SS0] * math.exp(-k1s * tt)",
            "ssd1 = x[X_SS0] * math.exp(k1s * tt)", CONTROL),
-    Mutant("calibration-gain-update-sign", "vsctl/control/sosm.py",
+    Mutant("calibration-gain-update-sign", "vsctl/control/sosm_kernel.py",
            "x[m], x[m + 1], x[m + 2], x[m + 3] = (x[m] + k1 * e0,",
            "x[m], x[m + 1], x[m + 2], x[m + 3] = (x[m] - k1 * e0,",
            (*TRIALS,)),

@@ -97,6 +97,7 @@ def warm_up_loops(config: Any) -> None:
     import numpy as np
 
     from vsctl.control import sosm
+    from vsctl.control import sosm_kernel as K
     from vsctl.control.trial import make_controller
     from vsctl.sim import loop
     from vsctl.sim.rig import simulate
@@ -108,8 +109,8 @@ def warm_up_loops(config: Any) -> None:
     n = 2
     loop.replay_block(sosm.controller_vector(params),
                       sosm.state_vector(sosm.initial_state(params)),
-                      np.zeros((2, sosm.MAX_THETA)), 1000.0, np.ones(7), np.zeros(n),
+                      np.zeros((2, K.MAX_THETA)), 1000.0, np.ones(7), np.zeros(n),
                       np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, dtype=np.bool_),
                       np.zeros((n, 2)), np.zeros(n, dtype=np.bool_), np.zeros(n),
-                      np.zeros((n, sosm.O_SIZE)), np.zeros((n, 2)),
+                      np.zeros((n, K.O_SIZE)), np.zeros((n, 2)),
                       np.zeros((n, 2), dtype=np.int64))

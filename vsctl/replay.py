@@ -4,7 +4,7 @@
 received them — the encoder angles and the rig's ``qd`` as logged, each camera frame at the tick
 it reached the controller, the encoder angle latched at its capture tick — and compares the
 recomputed torques with the logged ones. It runs :func:`vsctl.sim.loop.replay_block`, the
-controller kernel :func:`vsctl.control.sosm.tick` in a compiled loop — the kernel the simulated
+controller kernel :func:`vsctl.control.K.tick` in a compiled loop — the kernel the simulated
 rig runs — so a simulated trial is reproduced to the last bit.
 
 *Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles,
@@ -28,6 +28,7 @@ from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, merge, read_toml
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.control import sosm
+from vsctl.control import sosm_kernel as K
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog, read_log
@@ -158,12 +159,12 @@ def _replayed(config: RigConfig, inp: _Inputs) -> _Replayed:
     for k, (pos, ok, t) in inp.frames.items():
         if 0 <= k < n:
             frame[k], xs[k], valid[k], t_cap[k] = True, pos, ok, t
-    out = np.zeros((n, sosm.O_SIZE))
+    out = np.zeros((n, K.O_SIZE))
     tau = np.zeros((n, 2))
     codes = np.zeros((n, 2), dtype=np.int64)
     loop.replay_block(sosm.controller_vector(params),
                       sosm.state_vector(sosm.initial_state(params)),
-                      np.zeros((2, sosm.MAX_THETA)), float(config.rates.control_hz),
+                      np.zeros((2, K.MAX_THETA)), float(config.rates.control_hz),
                       np.array([dac.lsb_v, dac.code_min, dac.code_max, *dac.volts_per_nm,
                                 *config.robot.tau_max], dtype=np.float64),
                       np.ascontiguousarray(inp.t, dtype=np.float64),
@@ -189,7 +190,7 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     n = len(inp.tick)
     rep = _replayed(config, inp)
     tau = rep.tau
-    demand = rep.out[:, sosm.O_TAU:sosm.O_TAU + 2]
+    demand = rep.out[:, K.O_TAU:K.O_TAU + 2]
     err = tau - logged_tau
     derr = demand - logged_demand
     divergence: Divergence | None = None
@@ -205,7 +206,7 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     if live is not None:
         _stream_replayed(log, live, speed, inp, rep)
     terms = TorqueTerms(np.asarray(inp.t, dtype=np.float64),
-                        rep.out[:, sosm.O_MODE] == 1.0,
+                        rep.out[:, K.O_MODE] == 1.0,
                         {name: rep.out[:, slot:slot + 2].copy()
                          for name, slot in zip(sosm.TERM_NAMES, sosm.TERM_SLOTS, strict=True)},
                         demand.copy(), logged_demand)
@@ -264,7 +265,7 @@ def _replayed_rows(log: TrialLog, inp: _Inputs, rep: _Replayed
     code_rows = rep.codes.tolist()
     for k, t in enumerate(t_rows):
         o = out_rows[k]
-        demand = (o[sosm.O_TAU], o[sosm.O_TAU + 1])
+        demand = (o[K.O_TAU], o[K.O_TAU + 1])
         rows.append((t, S.TOPIC_TORQUE, _sample_obj(TorqueSample(
             k, t, (tau_rows[k][0], tau_rows[k][1]), demand,
             (code_rows[k][0], code_rows[k][1])))))

@@ -159,7 +159,7 @@ def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bo
                        ) -> TrialSignals:
     """Run the simulated rig and keep what the verdict needs (and the truth), servo ticks;
     ``round_pixels`` false: the what-if camera without rounding to whole pixels."""
-    from vsctl.control import sosm
+    from vsctl.control import sosm_kernel as K
     from vsctl.sim.rig import simulate
 
     blocks = list(simulate(config, duration_s, round_pixels=round_pixels))
@@ -171,7 +171,7 @@ def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bo
 
     out = cat(lambda b: b.controller)
     truth = cat(lambda b: b.truth[:b.ticks])
-    servo = out[:, sosm.O_MODE] == 1.0 if n else np.zeros(0, dtype=bool)
+    servo = out[:, K.O_MODE] == 1.0 if n else np.zeros(0, dtype=bool)
     idx = np.nonzero(servo)[0]
     t = cat(lambda b: b.t[:b.ticks])
     counts = cat(lambda b: b.counts)
@@ -183,7 +183,7 @@ def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bo
 
     c = config.controller
     return TrialSignals(
-        t[idx], counts[idx] * (2 * math.pi / cpr), pair(sosm.O_SD), pair(sosm.O_XR_DOT),
-        pair(sosm.O_XS_HAT), demand[idx], c.gamma_s2, c.alpha, config.robot.l,
+        t[idx], counts[idx] * (2 * math.pi / cpr), pair(K.O_SD), pair(K.O_XR_DOT),
+        pair(K.O_XS_HAT), demand[idx], c.gamma_s2, c.alpha, config.robot.l,
         config.robot.tau_max, config.rates.control_hz, config.rates.camera_hz, left,
         truth[idx, 0:2], truth[idx, 2:4])

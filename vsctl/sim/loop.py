@@ -3,7 +3,7 @@
 One numba kernel, :func:`run_block`, runs a block of control ticks of what the real rig does —
 encoder quantisation (×4 decoding), the rig's Euler + Butterworth velocity, camera frames
 reaching the controller ``camera.latency_s`` after capture, the controller (the visual servo's
-:func:`vsctl.control.sosm.tick`, or the joint PID of the joint-space experiments on their
+:func:`vsctl.control.K.tick`, or the joint PID of the joint-space experiments on their
 references), saturation and DAC quantisation, drive disturbances, and the plant sub-steps
 (:func:`vsctl.sim.plant.substeps_kernel`) with the capture on the sub-step nearest its time —
 and writes every channel into preallocated arrays: no Python object per tick. The loop's
@@ -23,7 +23,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.control import sosm
+from vsctl.control import sosm_kernel as K
 from vsctl.control.experiments import pid_joint, ramp_torque, reference_at
 from vsctl.control.trial import CONTROL_PRESLIDING, CONTROL_SOSM
 from vsctl.jit import kernel
@@ -120,9 +120,9 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
         # The controller's torque demand.
         ramp_joint[i] = -1
         if control == CONTROL_SOSM:
-            sosm.tick(cp, cx, ctrl[i], cy, t, q1, q2, w1, w2, got, fu, fv, fvalid, ft, fq1,
+            K.tick(cp, cx, ctrl[i], cy, t, q1, q2, w1, w2, got, fu, fv, fvalid, ft, fq1,
                       fq2)
-            d1, d2 = ctrl[i, sosm.O_TAU], ctrl[i, sosm.O_TAU + 1]
+            d1, d2 = ctrl[i, K.O_TAU], ctrl[i, K.O_TAU + 1]
         else:
             a1 = a2 = True
             ramp = 0.0
@@ -220,10 +220,10 @@ def replay_block(cp: Array, cx: Array, cy: Array, fs: float, dac: Array, t: Arra
         if frame[k]:
             k_cap = min(max(capture_tick(t_cap[k], fs), 0), k)
             qc1, qc2 = q[k_cap, 0], q[k_cap, 1]
-        sosm.tick(cp, cx, ctrl[k], cy, t[k], q[k, 0], q[k, 1], qd[k, 0], qd[k, 1], frame[k],
+        K.tick(cp, cx, ctrl[k], cy, t[k], q[k, 0], q[k, 1], qd[k, 0], qd[k, 1], frame[k],
                   xs[k, 0], xs[k, 1], valid[k], t_cap[k], qc1, qc2)
         for j in range(2):
             code = dac_code_value(dac[0], int(dac[1]), int(dac[2]), dac[3 + j],
-                                  saturate(ctrl[k, sosm.O_TAU + j], dac[5 + j]))
+                                  saturate(ctrl[k, K.O_TAU + j], dac[5 + j]))
             codes[k, j] = code
             tau[k, j] = code * dac[0] / dac[3 + j]

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
+from vsctl.control import sosm_kernel as K
 from vsctl.control.trial import TrialController, VisualServo
 from vsctl.models.arm import arm_params_from_config
 from vsctl.models.lugre import lugre_params_from_config
@@ -150,7 +151,7 @@ def _start(config: RigConfig, ctrl: TrialController, n_ticks: int, round_pixels:
         cp = sosm.controller_vector(ctrl.params)
         cx = sosm.state_vector(sosm.initial_state(ctrl.params))
     else:
-        cp, cx = np.zeros(sosm.P_SIZE), np.zeros(sosm.X_SIZE)
+        cp, cx = np.zeros(K.P_SIZE), np.zeros(K.X_SIZE)
     s = np.zeros(L.S_SIZE)
     s[L.S_Q:L.S_Q + 2] = config.sim.q0
     noise_px = config.camera.pixel_noise_px
@@ -159,7 +160,7 @@ def _start(config: RigConfig, ctrl: TrialController, n_ticks: int, round_pixels:
     pixel_noise = (rng.normal(0.0, noise_px, (n_frames, 2)) if noise_px > 0
                    else np.zeros((n_frames, 2)))
     tables = ctrl.tables()
-    return _Loop(r, plant, cp, cx, np.zeros((2, sosm.MAX_THETA)), s,
+    return _Loop(r, plant, cp, cx, np.zeros((2, K.MAX_THETA)), s,
                  np.zeros((int(r[L.R_HIST]), 2)), np.zeros((L.PENDING, 6)),
                  (np.ascontiguousarray(tables.refs[0]), np.ascontiguousarray(tables.refs[1])),
                  np.ascontiguousarray(tables.ramps), pixel_noise)
@@ -188,7 +189,7 @@ def simulate(config: RigConfig, duration_s: float | None = None,
         enc = np.zeros((b, L.ENCODER_COLUMNS))
         torque = np.zeros((b, L.TORQUE_COLUMNS))
         dac = np.zeros((b, 2), dtype=np.int64)
-        out = np.zeros((b, sosm.O_SIZE))
+        out = np.zeros((b, K.O_SIZE))
         ramp_joint = np.zeros(b, dtype=np.int64)
         frames = np.zeros((b + L.PENDING, L.FRAME_COLUMNS))
         done, n_frames = L.run_block(
