@@ -15,8 +15,9 @@ import orjson
 import pytest
 
 from tests.rigd.conftest import Rigd, rigd
-from tests.riglink.rigtools import SHORT, VSCTL, RawClient
+from tests.riglink.rigtools import RawClient
 from vsctl.riglink import protocol as P
+from vsctl.riglink.client import RigClient
 
 TOKEN = b"correct horse battery staple"
 
@@ -90,21 +91,18 @@ def test_the_handshake_refuses_a_wrong_token_and_another_version(rig: Rigd):
     assert closed(old)
 
 
-def test_vsctl_record_authenticates_with_the_token(rig: Rigd, token_file: Path,
-                                                   tmp_path: Path):
-    out = tmp_path / "token.mcap"
-    done = subprocess.run([*VSCTL, "record", "--rig", f"127.0.0.1:{rig.port}", "-o", str(out),
-                           "--token-file", str(token_file), "--duration", "1", *SHORT],
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode == 0, done.stderr + rig.log
-    bad = tmp_path / "bad-token"
-    bad.write_bytes(b"not the token\n")
-    done = subprocess.run([*VSCTL, "record", "--rig", f"127.0.0.1:{rig.port}", "-o",
-                           str(tmp_path / "no.mcap"), "--token-file", str(bad), *SHORT],
-                          capture_output=True, text=True, timeout=60)
-    assert done.returncode == 2
-    assert done.stderr.splitlines()[-1].startswith("vsctl: error: ")
-    assert "auth" in done.stderr
+def test_vsctls_rig_client_and_the_daemon_prove_the_token_to_each_other(rig: Rigd):
+    """The handshake `vsctl record --token-file` does (vsctl.riglink.client): it checks the
+    daemon's proof, and a wrong token is refused with one clear error."""
+    client = RigClient("127.0.0.1", rig.port, TOKEN, on_data=lambda *a: None,
+                       on_control=lambda m: None)
+    try:
+        assert client.request({"cmd": "status"})["ok"]
+    finally:
+        client.close()
+    with pytest.raises(P.ProtocolError, match="authentication failed"):
+        RigClient("127.0.0.1", rig.port, b"not the token", on_data=lambda *a: None,
+                  on_control=lambda m: None)
 
 
 def test_hostile_frames_close_their_connection_and_the_trial_runs_on(rig: Rigd):

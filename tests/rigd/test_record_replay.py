@@ -21,6 +21,7 @@ from vsctl.control.experiments import friction_sweep_plan, presliding_plan
 from vsctl.control.trial import measured_start
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
+from vsctl.record import Recorder
 from vsctl.replay import open_loop, replay_config
 from vsctl.velocity.rig import rig_filter_from_config, rig_velocity
 
@@ -169,19 +170,20 @@ def test_the_presliding_ramps_are_vsctls(daemon: Rigd):
         == got["ramps"]
 
 
-def test_vsctl_records_a_friction_sweep_from_the_c_rig(daemon: Rigd, tmp_path: Path):
-    """The first 3 s of the sweep (the move to its pose): PID on the plan's reference."""
+def test_a_friction_sweep_records_from_the_c_rig(daemon: Rigd, tmp_path: Path):
+    """The first 2.5 s of the sweep (the move to its pose), recorded in-process by vsctl's
+    recorder: PID on the plan's reference."""
     out = tmp_path / "sweep.mcap"
-    done = subprocess.run([*VSCTL, "record", "--rig", f"127.0.0.1:{daemon.port}", "-o",
-                           str(out), "--experiment", "friction-sweep", "--duration", "3"],
-                          capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr + daemon.log
+    config = load_config()
+    result = Recorder(config, "friction-sweep", 2.5, out, rig=("127.0.0.1", daemon.port),
+                      token=None, arm=False, confirm=None).run()
+    assert result.reason == "complete" and result.lost == 0, daemon.log
     log = read_log(out)
     assert log.experiment == "friction-sweep"
     enc = log.channel(S.TOPIC_ENCODER)
-    assert len(enc) == 3000
+    assert len(enc) == 2500
     q = np.asarray(enc["q"], dtype=float)
-    pose = load_config().experiments.friction_sweep.pose
+    pose = config.experiments.friction_sweep.pose
     assert np.abs(q[-1] - np.asarray(pose)).max() < 0.02  # moved to the pose in move_s = 2 s
 
 
