@@ -1,8 +1,9 @@
 """Random hostile input against ``vsctl-rigd`` (by default its AddressSanitizer + UBSan build):
 frames of random length and kind, byte-flipped and type-swapped JSON requests (hello, configure,
-resume, ...), truncated frames, all while a trial runs. Prints how many connections and frames
-were sent, whether the trial completed with every sample, and whether the daemon exited cleanly
-with no sanitizer report (goal: yes, yes).
+resume, ...), truncated frames, while a trial runs; then, the trial over, mutated configures
+(random types and values in the configuration table) for a third of that time. Prints how many
+connections and frames were sent, whether the trial completed with every sample, and whether
+the daemon exited cleanly with no sanitizer report (goal: yes, yes).
 
 Usage: python benchmarks/rigd_fuzz.py [--seconds 20] [--seed 0] [--binary PATH]
 (default PATH: rigd/build/asan/vsctl-rigd, `make -C rigd asan`)
@@ -42,16 +43,19 @@ def mutate(rng: random.Random, value: Any, depth: int = 0) -> Any:
     return rng.choice(choices) if rng.random() < 0.7 else value
 
 
-def requests(rng: random.Random, trial_id: str, secret: str) -> bytes:
+def requests(rng: random.Random, trial_id: str, secret: str, configure_only: bool) -> bytes:
+    """A mutated request. During the trial every command is sent (a connection that does not
+    own the trial cannot arm, start or stop it, and configure is refused while it runs);
+    afterwards only configures, so that mutated configurations reach the firmware's parser."""
     spec = trial_spec(1.0, 2.0)
     msgs: list[dict[str, Any]] = [
         {"cmd": "configure", "trial": spec}, {"cmd": "arm"}, {"cmd": "start"},
         {"cmd": "stop"}, {"cmd": "status"}, {"cmd": "heartbeat"},
         {"cmd": "resume", "trial_id": trial_id, "secret": secret, "from": {"1": 5, "3": 0}},
         {"cmd": "hello", "version": 2}]
-    msg = mutate(rng, rng.choice(msgs))
-    if isinstance(msg, dict) and msg.get("cmd") in ("stop", "configure", "arm", "start"):
-        msg["cmd"] = "status"  # never end the running trial ourselves: that is the owner's
+    msg = mutate(rng, rng.choice(msgs) if not configure_only else msgs[0])
+    if configure_only and isinstance(msg, dict):
+        msg["cmd"] = "configure"
     data = orjson.dumps(msg, option=orjson.OPT_NON_STR_KEYS)
     if rng.random() < 0.2:
         pos = rng.randrange(len(data))
@@ -60,7 +64,7 @@ def requests(rng: random.Random, trial_id: str, secret: str) -> bytes:
 
 
 def attack(port: int, rng: random.Random, stop: threading.Event, counts: dict[str, int],
-           trial: dict[str, str]) -> None:
+           trial: dict[str, str], configure_only: threading.Event) -> None:
     while not stop.is_set():
         counts["connections"] += 1
         try:
@@ -73,7 +77,8 @@ def attack(port: int, rng: random.Random, stop: threading.Event, counts: dict[st
                     r = rng.random()
                     if r < 0.6:
                         frame = P.frame(P.KIND_CONTROL,
-                                        requests(rng, trial["id"], trial["secret"]))
+                                        requests(rng, trial["id"], trial["secret"],
+                                                 configure_only.is_set()))
                     elif r < 0.8:
                         n = rng.choice([0, 1, 5, 65536, 65537, 1 << 20, 2**32 - 1])
                         frame = n.to_bytes(4, "big") + bytes([rng.randrange(256)])
@@ -83,7 +88,9 @@ def attack(port: int, rng: random.Random, stop: threading.Event, counts: dict[st
                     s.sendall(frame)
                     counts["frames"] += 1
                     with contextlib.suppress(OSError):
-                        s.recv(65536)
+                        reply = s.recv(65536)
+                        if b'"secret"' in reply and configure_only.is_set():
+                            counts["accepted"] += 1
         except OSError:
             pass
 
@@ -105,14 +112,18 @@ def main() -> None:
     owner = RawClient(port)
     conf = owner.start_trial(duration_s=args.seconds, watchdog_s=5.0)
     trial = {"id": conf["trial_id"], "secret": conf["secret"][:16] + "0" * 16}
-    stop = threading.Event()
-    counts = {"connections": 0, "frames": 0}
+    stop, configure_only = threading.Event(), threading.Event()
+    counts = {"connections": 0, "frames": 0, "accepted": 0}
     attackers = [threading.Thread(target=attack, args=(port, random.Random(args.seed + i), stop,
-                                                      counts, trial)) for i in range(4)]
+                                                      counts, trial, configure_only))
+                 for i in range(4)]
     for t in attackers:
         t.start()
     try:
         finished = owner.read_until_finished(args.seconds + 60, heartbeat_s=0.25)
+        during = dict(counts)
+        configure_only.set()  # then mutated configurations, with no trial running
+        time.sleep(args.seconds / 3)
     finally:
         stop.set()
         for t in attackers:
@@ -127,9 +138,12 @@ def main() -> None:
                                          "runtime error:"))
     ticks = round(args.seconds * 1000)
     every = owner.seqs.get(P.STREAM_ENCODER) == list(range(ticks))
-    print(f"{counts['connections']} hostile connections, {counts['frames']} frames in "
-          f"{args.seconds:g} s; trial {finished['reason']}, every encoder sample: {every}, "
-          f"dropped {finished['dropped']}; daemon exit {code}, sanitizer reports {reports}")
+    print(f"during the trial {during['connections']} hostile connections, {during['frames']} "
+          f"frames in {args.seconds:g} s; trial {finished['reason']}, every encoder sample: "
+          f"{every}, dropped {finished['dropped']}; then "
+          f"{counts['frames'] - during['frames']} frames of mutated configures in "
+          f"{args.seconds / 3:g} s ({counts['accepted']} accepted); daemon exit {code}, "
+          f"sanitizer reports {reports}")
     if reports:
         print(log[-4000:])
 

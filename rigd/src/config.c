@@ -144,7 +144,8 @@ vsrig_config *vsrig_config_parse(const char *json, char *err, size_t errlen) {
     }
     const cJSON *s;
     s = section(&x, root, "rig");
-    const cJSON *id = s ? cJSON_GetObjectItemCaseSensitive(s, "id") : NULL;
+    const cJSON *id = item(&x, s, "rig", "id");
+    if (id != NULL && !cJSON_IsString(id)) bad(&x, "rig.id: expected a string");
     snprintf(c->rig_id, sizeof c->rig_id, "%s", cJSON_IsString(id) ? id->valuestring : "rig");
     s = section(&x, root, "rates");
     c->control_hz = num(&x, s, "rates", "control_hz", 0, 1e5, 1);
