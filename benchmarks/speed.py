@@ -117,7 +117,31 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
     row("writing the trial (LogWriter.write_samples)", f"{wall:.2f} s {cpu()}, "
         f"{len(samples)} messages",
         "<= 0.2 s", wall / 0.2)
+    writer_parts(samples, repeat)
     return out
+
+
+def writer_parts(samples: list[Any], repeat: int) -> None:
+    """Where the writer's time goes: the JSON objects alone, orjson alone, zstd alone."""
+    import orjson
+    import zstandard
+
+    from vsctl.logio.writer import sample_message
+    objs: list[Any] = []
+
+    def build() -> None:
+        objs[:] = [sample_message(s)[2] for s in samples]
+    t_build = best(build, repeat)
+    datas: list[bytes] = []
+
+    def encode() -> None:
+        datas[:] = [orjson.dumps(o) for o in objs]
+    t_json = best(encode, repeat)
+    raw = b"".join(datas)
+    t_zstd = best(lambda: zstandard.ZstdCompressor(level=1).compress(raw), repeat)
+    row("  writer parts: objects / orjson / zstd",
+        f"{t_build:.2f} / {t_json:.2f} / {t_zstd:.2f} s, {len(raw) / 1e6:.0f} MB of JSON",
+        "(the floor)", None)
 
 
 def replay_rows(tmp: Path, log30: Path, repeat: int) -> None:
