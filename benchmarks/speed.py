@@ -98,8 +98,8 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
     ticks = round(duration * config.rates.control_hz)
     blocks = -(-ticks // BLOCK_TICKS)
     row("simulate loop alone (compiled, sim.rig.simulate)",
-        f"{loop:.3f} s (cpu {loop_cpu:.3f}), {1e6 * loop / ticks:.1f} us/tick, "
-        f"{duration / loop:.0f}x, {blocks} Python calls",
+        f"{loop:.3f} s (cpu {loop_cpu:.3f}), {1e6 * loop / ticks:.1f} us/tick "
+        f"(cpu {1e6 * loop_cpu / ticks:.1f}), {duration / loop:.0f}x, {blocks} Python calls",
         "<= 3 us/tick (300x)", 1e6 * loop / ticks / 3.0)
 
     def to_samples() -> None:
