@@ -13,7 +13,7 @@ from mcap.opcode import Opcode
 
 from vsctl.errors import LogError
 from vsctl.logio import reader
-from vsctl.logio.chunks import ChunkDamage, read_chunk
+from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
 from vsctl.logio.quality import DamageWatch
 from vsctl.logio.reader import read_log, scan
 from vsctl.logio.writer import write_trial
@@ -157,27 +157,28 @@ def _message(channel: int, data: bytes, length: int | None = None) -> bytes:
     return struct.pack("<BQHIQQ", Opcode.MESSAGE, n, channel, 0, 1, 1) + data
 
 
+@pytest.mark.parametrize("compiled", [False, True])
 @pytest.mark.parametrize("bad, what", [
     (_message(0, b'{"t":1}', length=22 + 7 + 5), "running past its end"),
     (_message(0, b"", length=10) + b"\0" * 10, "shorter than a message header"),
     (b"\x05\x01", "cut off"),
 ])
-def test_a_chunk_record_with_a_wrong_length_is_damage_and_keeps_nothing(bad, what):
-    columns: dict[int, tuple[list[int], list[int], list[int], list[bytes]]] = {
-        0: ([], [], [], [])}
+def test_a_chunk_record_with_a_wrong_length_is_damage_and_keeps_nothing(bad, what, compiled):
+    parts: dict[int, list[Part]] = {0: []}
     body = _chunk(_message(0, b'{"t":0}') + bad)
     with pytest.raises(ChunkDamage, match=what) as err:
-        read_chunk(body, None, columns, lambda s: None, lambda c: None)
+        read_chunk(body, None, parts, lambda s: None, lambda c: None, compiled)
     assert not err.value.crc
-    assert columns[0] == ([], [], [], [])  # the good message before the bad one is not kept
+    assert parts[0] == []  # the good message before the bad one is not kept
 
 
-def test_a_well_framed_chunk_is_read_whole():
-    columns: dict[int, tuple[list[int], list[int], list[int], list[bytes]]] = {
-        0: ([], [], [], [])}
+@pytest.mark.parametrize("compiled", [False, True])
+def test_a_well_framed_chunk_is_read_whole(compiled):
+    parts: dict[int, list[Part]] = {0: []}
     body = _chunk(_message(0, b'{"t":0}') + _message(0, b'{"t":1}'))
-    assert read_chunk(body, None, columns, lambda s: None, lambda c: None) == 2
-    assert columns[0][3] == [b'{"t":0}', b'{"t":1}']
+    assert read_chunk(body, None, parts, lambda s: None, lambda c: None, compiled) == 2
+    (part,) = parts[0]
+    assert [part.payload(i) for i in range(len(part))] == [b'{"t":0}', b'{"t":1}']
 
 
 def test_a_decoding_bug_is_a_bug_not_a_partial_read(short_log, monkeypatch):

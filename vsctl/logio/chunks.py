@@ -16,13 +16,16 @@ from __future__ import annotations
 import struct
 import zlib
 from collections.abc import Callable, Container
+from dataclasses import dataclass
 from io import BytesIO
 
+import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Schema
+from numpy.typing import NDArray
 
 _HEAD = struct.Struct("<BQ")  # opcode, record length
 _MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
@@ -31,8 +34,31 @@ _U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 MAX_CHUNK_BYTES = 1 << 30  # a chunk claiming more than this decompressed is damaged, not big
 
-# one channel's columns of MCAP fields: log times, publish times, sequences, payloads
-Columns = tuple[list[int], list[int], list[int], list[bytes]]
+
+
+@dataclass(frozen=True)
+class Part:
+    """One chunk's messages of one channel: MCAP times and sequences, and where each payload is
+    in ``data`` (the decompressed chunk, or a message record): ``data[start[i]:end[i]]``."""
+
+    data: bytes
+    log_time: NDArray[np.int64]
+    publish_time: NDArray[np.int64]
+    sequence: NDArray[np.int64]
+    start: NDArray[np.int64]
+    end: NDArray[np.int64]
+
+    def __len__(self) -> int:
+        return len(self.start)
+
+    def payload(self, i: int) -> bytes:
+        return self.data[int(self.start[i]):int(self.end[i])]
+
+
+def part_of(data: bytes, rows: list[tuple[int, int, int, int, int]]) -> Part:
+    """A Part from (log time, publish time, sequence, start, end) rows."""
+    arr = np.array(rows, dtype=np.int64).reshape(len(rows), 5)
+    return Part(data, *(np.ascontiguousarray(arr[:, k]) for k in range(5)))
 
 
 class ChunkDamage(Exception):
@@ -93,14 +119,15 @@ def chunk_payload(body: bytes | memoryview) -> bytes:
 
 
 def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
-               channels: dict[int, Columns], on_schema: Callable[[Schema], None],
+               channels: dict[int, list[Part]], on_schema: Callable[[Schema], None],
                on_channel: Callable[[Channel], None], compiled: bool = False) -> int:
-    """Decode one Chunk record's body into ``channels`` (channel id → columns, created by
-    ``on_channel`` for known channels); returns the number of messages kept. ``wanted`` is a
-    container of channel ids to keep (None: all), consulted after the chunk's own channel
-    records are delivered. On :class:`ChunkDamage` nothing of the chunk is kept. ``compiled``:
-    frame the records with the compiled kernel (a chunk of message records only; any other
-    record and the chunk is walked here, in Python, record by record)."""
+    """Decode one Chunk record's body into ``channels`` (channel id → its parts, created by
+    ``on_channel`` for known channels): one :class:`Part` per channel with messages here.
+    Returns the number of messages kept. ``wanted`` is a container of channel ids to keep
+    (None: all), consulted after the chunk's own channel records are delivered. On
+    :class:`ChunkDamage` nothing of the chunk is kept. ``compiled``: frame the records with the
+    compiled kernel (a chunk of message records only; any other record and the chunk is walked
+    here, in Python, record by record)."""
     data = chunk_payload(body)
     if compiled:
         kept = _read_messages_compiled(data, wanted, channels)
@@ -111,53 +138,41 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
     head = _HEAD.unpack_from
     msg = _MSG.unpack_from
     message_op = Opcode.MESSAGE
-    marks = {cid: len(cols[0]) for cid, cols in channels.items()}
-    kept = 0
-    try:
-        while pos < end:
-            if pos + 9 > end:
-                raise ChunkDamage("has a record header cut off at its end")
-            opcode, length = head(data, pos)
-            body_at = pos + 9
-            pos = body_at + length
-            if pos > end:
-                raise ChunkDamage("has a record running past its end")
-            if opcode == message_op:
-                if length < 22:
-                    raise ChunkDamage("has a message record shorter than a message header")
-                channel_id, seq, log_time, publish_time = msg(data, body_at)
-                if wanted is None or channel_id in wanted:
-                    cols = channels.get(channel_id)
-                    if cols is None:
-                        raise ChunkDamage(f"has a message on unknown channel {channel_id}")
-                    cols[0].append(log_time)
-                    cols[1].append(publish_time)
-                    cols[2].append(seq)
-                    cols[3].append(data[body_at + 22:pos])
-                    kept += 1
-            elif opcode == Opcode.SCHEMA or opcode == Opcode.CHANNEL:
-                stream = ReadDataStream(BytesIO(data[body_at:pos]))
-                try:
-                    record = (Schema.read(stream) if opcode == Opcode.SCHEMA
-                              else Channel.read(stream))
-                except (McapError, struct.error, UnicodeDecodeError):
-                    raise ChunkDamage("has an unreadable schema or channel record") from None
-                if isinstance(record, Schema):
-                    on_schema(record)
-                else:
-                    on_channel(record)
-                    marks.setdefault(record.id, 0)
+    rows: dict[int, list[tuple[int, int, int, int, int]]] = {}
+    while pos < end:
+        if pos + 9 > end:
+            raise ChunkDamage("has a record header cut off at its end")
+        opcode, length = head(data, pos)
+        body_at = pos + 9
+        pos = body_at + length
+        if pos > end:
+            raise ChunkDamage("has a record running past its end")
+        if opcode == message_op:
+            if length < 22:
+                raise ChunkDamage("has a message record shorter than a message header")
+            channel_id, seq, log_time, publish_time = msg(data, body_at)
+            if wanted is None or channel_id in wanted:
+                if channel_id not in channels:
+                    raise ChunkDamage(f"has a message on unknown channel {channel_id}")
+                rows.setdefault(channel_id, []).append(
+                    (log_time, publish_time, seq, body_at + 22, pos))
+        elif opcode == Opcode.SCHEMA or opcode == Opcode.CHANNEL:
+            stream = ReadDataStream(BytesIO(data[body_at:pos]))
+            try:
+                record = (Schema.read(stream) if opcode == Opcode.SCHEMA
+                          else Channel.read(stream))
+            except (McapError, struct.error, UnicodeDecodeError):
+                raise ChunkDamage("has an unreadable schema or channel record") from None
+            if isinstance(record, Schema):
+                on_schema(record)
             else:
-                raise ChunkDamage(f"holds a record of opcode 0x{opcode:02x}, which chunks "
-                                  "may not hold")
-    except ChunkDamage:
-        for cid, mark in marks.items():
-            cols = channels.get(cid)
-            if cols is not None:
-                for column in cols:
-                    del column[mark:]
-        raise
-    return kept
+                on_channel(record)
+        else:
+            raise ChunkDamage(f"holds a record of opcode 0x{opcode:02x}, which chunks "
+                              "may not hold")
+    for cid, r in rows.items():
+        channels[cid].append(part_of(data, r))
+    return sum(len(r) for r in rows.values())
 
 
 _DAMAGE = {1: "has a record header cut off at its end", 2: "has a record running past its end",
@@ -165,11 +180,9 @@ _DAMAGE = {1: "has a record header cut off at its end", 2: "has a record running
 
 
 def _read_messages_compiled(data: bytes, wanted: Container[int] | None,
-                            channels: dict[int, Columns]) -> int | None:
+                            channels: dict[int, list[Part]]) -> int | None:
     """:func:`read_chunk` for a chunk of message records only, framed by
     :func:`vsctl.logio.kernels.frame_messages`; None when the chunk holds another record."""
-    import numpy as np
-
     from vsctl.logio import kernels as K
 
     arr = np.frombuffer(data, dtype=np.uint8)
@@ -188,12 +201,13 @@ def _read_messages_compiled(data: bytes, wanted: Container[int] | None,
             raise ChunkDamage(f"has a message on unknown channel {cid}")
     kept = 0
     for cid in keep:
-        idx = np.arange(n) if len(present) == 1 else np.flatnonzero(chan == cid)
-        cols = channels[cid]
-        cols[0].extend(log_t[idx].tolist())
-        cols[1].extend(pub_t[idx].tolist())
-        cols[2].extend(seq[idx].tolist())
-        cols[3].extend([data[a:b] for a, b in zip(start[idx].tolist(), stop[idx].tolist(),
-                                                    strict=True)])
+        if len(present) == 1:
+            channels[cid].append(Part(data, log_t[:n], pub_t[:n], seq[:n], start[:n],
+                                      stop[:n]))
+            kept += n
+            continue
+        idx = np.flatnonzero(chan == cid)
+        channels[cid].append(Part(data, log_t[idx], pub_t[idx], seq[idx], start[idx],
+                                  stop[idx]))
         kept += int(idx.size)
     return kept

@@ -273,7 +273,9 @@ def loads_object(data: bytes) -> dict[str, Any]:
     return obj
 
 
-def compiled_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | None:
+def compiled_columns(topic: str, payloads: list[bytes] | tuple[bytes, NDArray[np.int64],
+                                                                NDArray[np.int64]]
+                     ) -> dict[str, NDArray[Any]] | None:
     """The columns of :func:`columns`, from the compiled tokenizer (:mod:`vsctl.logio.kernels`):
     no Python object per message or per number (except the few numbers Clinger's fast path
     does not convert exactly, parsed by one ``orjson.loads``). None when the channel is not a
@@ -282,10 +284,19 @@ def compiled_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | 
     from vsctl.logio import kernels as K
 
     kinds = field_kinds(topic)
-    if not raw or kinds is None:
+    if isinstance(payloads, tuple):  # (buffer, start, end): one buffer, no object a message
+        blob, starts, ends = payloads
+    else:
+        blob = b"".join(payloads)
+        lens = np.fromiter(map(len, payloads), dtype=np.int64, count=len(payloads))
+        ends = np.cumsum(lens)
+        starts = ends - lens
+    n = len(starts)
+    if not n or kinds is None:
         return None
+    first = blob[int(starts[0]):int(ends[0])]
     try:
-        layout = loads_object(raw[0])
+        layout = loads_object(first)
     except orjson.JSONDecodeError:
         return None
     if set(layout) != set(kinds):
@@ -300,13 +311,8 @@ def compiled_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | 
             return None
         else:
             widths[key] = 0
-    n = len(raw)
-    blob = b"".join(raw)
-    lens = np.fromiter(map(len, raw), dtype=np.int64, count=n)
-    ends = np.cumsum(lens)
-    starts = ends - lens
     buf = np.frombuffer(blob, dtype=np.uint8)
-    skel = np.empty(len(raw[0]) + 1, dtype=np.uint8)
+    skel = np.empty(len(first) + 1, dtype=np.uint8)
     none8, nonef, noneb, nonei = (np.empty(0, np.int8), np.empty(0, np.float64),
                                   np.empty(0, np.uint8), np.empty(0, np.int64))
     status, _, skel_len, nvals, _ = K.tokenize(buf, starts, ends, skel, 0, 0, none8, nonef,
@@ -316,7 +322,7 @@ def compiled_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | 
     size = n * nvals
     kind = np.empty(size, dtype=np.int8)
     values = np.empty(size, dtype=np.float64)
-    text = np.empty(len(blob) + size + 1, dtype=np.uint8)
+    text = np.empty(int((ends - starts).sum()) + size + 1, dtype=np.uint8)
     slots = np.empty(size, dtype=np.int64)
     str_start = np.empty(size, dtype=np.int64)
     str_end = np.empty(size, dtype=np.int64)

@@ -24,7 +24,7 @@ from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Metadata, Statistics
 
-from vsctl.logio.chunks import ChunkDamage, Columns
+from vsctl.logio.chunks import ChunkDamage, Part
 
 _HEAD = struct.Struct("<BQ")
 _FOOTER = struct.Struct("<QQI")
@@ -117,7 +117,7 @@ class ChunkPlan:
     read (their message counts are checked against the summary)."""
 
     offsets: set[int]
-    decoded: dict[int, dict[int, Columns] | ChunkDamage]
+    decoded: dict[int, dict[int, list[Part]] | ChunkDamage]
     counted: set[int]
     note: str | None = None  # why chunks could not be skipped, when they could not
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Callable, Container
+from collections.abc import Callable, Container, Iterable
 from dataclasses import dataclass, field
 from io import BytesIO
 from pathlib import Path
@@ -24,16 +24,17 @@ from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Header, Metadata, Schema, Statistics
+from numpy.typing import NDArray
 
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
+from vsctl.logio.chunks import ChunkDamage, Part, part_of, read_chunk
 from vsctl.logio.columns import gc_paused
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.quality import ReadQuality, notice
 from vsctl.logio.select import Selection, Window
-from vsctl.logio.trial import ChannelData, TrialLog, group_events
+from vsctl.logio.trial import ChannelData, Payload, TrialLog, group_events
 
 __all__ = ["ChannelData", "RawChannel", "ScanResult", "TrialLog", "gc_paused", "group_events",
            "read_log", "scan"]
@@ -48,21 +49,70 @@ _KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
 R = TypeVar("R")
 
 
+def _none() -> NDArray[np.int64]:
+    return np.empty(0, dtype=np.int64)
+
+
 @dataclass
 class RawChannel:
+    """One channel as read: its parts while reading (one per chunk), then, after
+    :func:`finish`, its MCAP fields as arrays and its payloads as spans of one buffer."""
+
     topic: str
     schema_name: str
     message_encoding: str
     schema_encoding: str
     schema_data: bytes
-    log_time: list[int] = field(default_factory=list)
-    publish_time: list[int] = field(default_factory=list)
-    sequence: list[int] = field(default_factory=list)
-    data: list[bytes] = field(default_factory=list)
+    parts: list[Part] = field(default_factory=list)
+    log_time: NDArray[np.int64] = field(default_factory=_none)
+    publish_time: NDArray[np.int64] = field(default_factory=_none)
+    sequence: NDArray[np.int64] = field(default_factory=_none)
+    start: NDArray[np.int64] = field(default_factory=_none)
+    end: NDArray[np.int64] = field(default_factory=_none)
+    buffer: bytes = b""
+
+    def __len__(self) -> int:
+        return len(self.start)
 
     @property
-    def columns(self) -> Columns:
-        return self.log_time, self.publish_time, self.sequence, self.data
+    def data(self) -> list[bytes]:
+        """Every payload as bytes (one object per message: for tests and recovery)."""
+        b = self.buffer
+        return [b[s:e] for s, e in zip(self.start.tolist(), self.end.tolist(), strict=True)]
+
+    def payload(self, i: int) -> bytes:
+        return self.buffer[int(self.start[i]):int(self.end[i])]
+
+    def keep(self, which: slice | NDArray[np.int64]) -> None:
+        """Keep only the messages ``which`` selects."""
+        self.log_time, self.publish_time = self.log_time[which], self.publish_time[which]
+        self.sequence, self.start, self.end = self.sequence[which], self.start[which], \
+            self.end[which]
+
+
+def finish(channels: Iterable[RawChannel]) -> None:
+    """Join the parts of every channel: one buffer of every chunk read (shared), arrays."""
+    chans = list(channels)
+    datas: dict[int, bytes] = {}
+    for ch in chans:
+        for part in ch.parts:
+            datas.setdefault(id(part.data), part.data)
+    buffer = b"".join(datas.values())
+    base: dict[int, int] = {}
+    at = 0
+    for key, data in datas.items():
+        base[key] = at
+        at += len(data)
+    for ch in chans:
+        parts, ch.parts = ch.parts, []
+        if not parts:
+            continue
+        ch.buffer = buffer
+        ch.log_time = np.concatenate([p.log_time for p in parts])
+        ch.publish_time = np.concatenate([p.publish_time for p in parts])
+        ch.sequence = np.concatenate([p.sequence for p in parts])
+        ch.start = np.concatenate([p.start + base[id(p.data)] for p in parts])
+        ch.end = np.concatenate([p.end + base[id(p.data)] for p in parts])
 
 
 @dataclass
@@ -144,7 +194,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     schemas: dict[int, Schema] = {}
     compiled = use_compiled(size // 100)  # ≈ 100 bytes a message, compressed
     wanted: set[int] | None = None if topics is None else set()
-    columns: dict[int, Columns] = {}
+    columns: dict[int, list[Part]] = {}
     summary_channels: dict[int, Channel] = {}
     summary_schemas: dict[int, Schema] = {}
     stats: Statistics | None = None
@@ -162,7 +212,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
         ch = RawChannel(record.topic, sc.name if sc else "", record.message_encoding,
                         sc.encoding if sc else "", sc.data if sc else b"")
         out.channels[record.id] = ch
-        columns[record.id] = ch.columns
+        columns[record.id] = ch.parts
         if wanted is not None and topics is not None and record.topic in topics:
             wanted.add(record.id)
 
@@ -206,14 +256,12 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
             elif opcode == Opcode.MESSAGE:
                 channel_id, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
                 if wanted is None or channel_id in wanted:
-                    cols = columns.get(channel_id)
-                    if cols is None:
+                    parts = columns.get(channel_id)
+                    if parts is None:
                         q.problems.append(f"a message on unknown channel {channel_id} at {where}")
                     else:
-                        cols[0].append(log_time)
-                        cols[1].append(publish_time)
-                        cols[2].append(seq)
-                        cols[3].append(bytes(body[22:]))
+                        parts.append(part_of(bytes(body), [(log_time, publish_time, seq, 22,
+                                                            len(body))]))
             elif opcode == Opcode.SCHEMA:
                 schema = _parse(Schema.read, body)
                 if in_summary:
@@ -274,6 +322,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
         pos = end
     if out.header is None:
         raise LogError(f"{path}: not an MCAP file")
+    finish(out.channels.values())
     _cross_check(out, stats, summary_channels, summary_schemas, chunk_indexes, topics,
                  None if chunk_plan is None else chunk_plan.counted)
     if chunk_plan is not None:
@@ -284,25 +333,24 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
 
 def count_read(out: ScanResult) -> None:
     q = out.quality
-    q.messages_read = sum(len(ch.data) for ch in out.channels.values())
-    times = [t for ch in out.channels.values() if ch.log_time
-             for t in (min(ch.log_time), max(ch.log_time))]
+    q.messages_read = sum(len(ch) for ch in out.channels.values())
+    times = [t for ch in out.channels.values() if len(ch)
+             for t in (int(ch.log_time.min()), int(ch.log_time.max()))]
     q.seconds_read = (max(times) - min(times)) / NS if times else None
 
 
-def _merge(decoded: dict[int, Columns], wanted: Container[int] | None,
-           columns: dict[int, Columns]) -> None:
-    """Append a chunk decoded while planning to the columns of the wanted channels."""
-    for cid, cols in decoded.items():
+def _merge(decoded: dict[int, list[Part]], wanted: Container[int] | None,
+           columns: dict[int, list[Part]]) -> None:
+    """Append a chunk decoded while planning to the parts of the wanted channels."""
+    for cid, parts in decoded.items():
         if wanted is not None and cid not in wanted:
             continue
         target = columns.get(cid)
         if target is None:
-            if cols[0]:
+            if parts:
                 raise ChunkDamage(f"has a message on unknown channel {cid}")
             continue
-        for into, part in zip(target, cols, strict=True):
-            into.extend(part)  # type: ignore[attr-defined]
+        target.extend(parts)
 
 
 def _name(opcode: int) -> str:
@@ -344,8 +392,8 @@ def _cross_check(out: ScanResult, stats: Statistics | None,
                 continue
             if counted is not None and cid not in counted:
                 continue  # some of its chunks were not read (the selection)
-            if len(ch.data) != count:
-                q.problems.append(f"channel {ch.topic}: read {len(ch.data)} messages, the "
+            if len(ch) != count:
+                q.problems.append(f"channel {ch.topic}: read {len(ch)} messages, the "
                                   f"summary counts {count}")
 
 
@@ -371,16 +419,11 @@ def read_log(path: Path | str, topics: tuple[str, ...] | None = None,
         if ch.message_encoding != "json":
             raise LogError(f"{path}: channel {ch.topic} has message encoding "
                            f"{ch.message_encoding!r}, vsctl-log/1 requires json")
-        seq = np.array(ch.sequence, dtype=np.int64)
-        log_time = np.array(ch.log_time, dtype=np.int64)
-        publish_time = np.array(ch.publish_time, dtype=np.int64)
-        data = ch.data
-        if np.any(np.diff(seq) < 0):  # a writer may interleave; analyses want sequence order
-            order = np.argsort(seq, kind="stable")
-            seq, log_time, publish_time = seq[order], log_time[order], publish_time[order]
-            data = [data[i] for i in order]
-        channels[ch.topic] = ChannelData(ch.topic, ch.schema_name, log_time, publish_time, seq,
-                                         data, str(path))
+        if np.any(np.diff(ch.sequence) < 0):  # a writer may interleave; analyses want
+            ch.keep(np.argsort(ch.sequence, kind="stable"))  # sequence order
+        channels[ch.topic] = ChannelData(ch.topic, ch.schema_name, ch.log_time,
+                                         ch.publish_time, ch.sequence,
+                                         Payload(ch.buffer, ch.start, ch.end), str(path))
     library = raw.header.library if raw.header else ""
     return TrialLog(path, library, trial, raw.metadata.get(S.TRUTH_METADATA), raw.attachments,
                     channels, raw.quality, raw.window, raw.selected)

@@ -32,7 +32,7 @@ class RecoverResult:
 
 def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
     raw = scan(broken)
-    total = sum(len(ch.data) for ch in raw.channels.values())
+    total = sum(len(ch) for ch in raw.channels.values())
     if total == 0 and not raw.metadata:
         raise LogError(f"{broken}: nothing recoverable (no complete chunk, no metadata)")
     if raw.metadata.get(S.TRIAL_METADATA) is None:  # refused before anything is written
@@ -54,16 +54,17 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
                 schema_ids[key] = w.register_schema(ch.schema_name, ch.schema_encoding,
                                                     ch.schema_data)
             cid = w.register_channel(ch.topic, ch.message_encoding, schema_ids[key])
-            for lt, pt, seq, data in zip(ch.log_time, ch.publish_time, ch.sequence, ch.data,
-                                         strict=True):
+            for lt, pt, seq, data in zip(ch.log_time.tolist(), ch.publish_time.tolist(),
+                                         ch.sequence.tolist(), ch.data, strict=True):
                 w.add_message(cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
-            if ch.publish_time:
-                last = max(last or 0, max(ch.publish_time))
+            if len(ch):
+                last = max(last or 0, int(ch.publish_time.max()))
         w.finish()
     rig_time = None
-    enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and c.data), None)
+    enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and len(c)),
+               None)
     if last is not None and enc is not None:  # publish time is rig time mapped onto the epoch
-        first_t = float(orjson.loads(enc.data[0])["t"])
-        rig_time = (last - enc.publish_time[0]) / NS + first_t
-    return RecoverResult(out, raw.complete, {c.topic: len(c.data) for c in
+        first_t = float(orjson.loads(enc.payload(0))["t"])
+        rig_time = (last - int(enc.publish_time[0])) / NS + first_t
+    return RecoverResult(out, raw.complete, {c.topic: len(c) for c in
                                              raw.channels.values()}, rig_time, raw.damage)

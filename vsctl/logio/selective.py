@@ -21,10 +21,10 @@ from mcap.records import Channel
 from vsctl.errors import LogError
 from vsctl.logio import index as ix
 from vsctl.logio import schemas as S
-from vsctl.logio.chunks import ChunkDamage, Columns, read_chunk
+from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
-from vsctl.logio.reader import RawChannel, ScanResult, count_read, scan_records
+from vsctl.logio.reader import RawChannel, ScanResult, count_read, finish, scan_records
 from vsctl.logio.select import Selection, TrialTimes, Window, resolve
 
 NS = 1_000_000_000
@@ -40,8 +40,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
         chosen = _chosen(out.channels.values(), topics, select, path)
         _keep_topics(out, chosen)
         if select.windowed:
-            every = {cid: (ch.topic, ch.columns) for cid, ch in out.channels.items()}
-            out.window, lo, hi = _window(every, out.metadata, select, path)
+            out.window, lo, hi = _window(out.channels, out.metadata, select, path)
             _cut(out, lo, hi)
         out.selected = frozenset(chosen) if select.topics else None
         out.quality.selection_note = ("the file has no intact summary: every chunk read, "
@@ -53,9 +52,9 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     if topics is not None:
         chosen = {t for t in chosen if t in topics}
     wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
-    decoded: dict[int, dict[int, Columns] | ChunkDamage] = {}
+    decoded: dict[int, dict[int, list[Part]] | ChunkDamage] = {}
 
-    def decode(k: int) -> dict[int, Columns] | None:
+    def decode(k: int) -> dict[int, list[Part]] | None:
         offset = summary.chunks[k].offset
         if offset not in decoded:
             decoded[offset] = _decode_chunk(buf, offset, summary.channels,
@@ -70,14 +69,13 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     note = None
     if select.windowed:
         probes = _probe_chunks(summary)
-        raw: dict[int, tuple[str, Columns]] = {}
+        raw: dict[int, RawChannel] = {}
         for k in probes:
             got = decode(k)
-            for cid, cols in (got or {}).items():
+            for cid, parts in (got or {}).items():
                 topic = summary.channels.get(cid, "")
-                into = raw.setdefault(cid, (topic, ([], [], [], [])))[1]
-                for a, b in zip(into, cols, strict=True):
-                    a.extend(b)  # type: ignore[attr-defined]
+                raw.setdefault(cid, RawChannel(topic, "", "", "", b"")).parts.extend(parts)
+        finish(raw.values())
         metadata = ix.prelude_metadata(buf, summary.first_chunk)
         window, lo, hi = _window(raw, metadata, select, path)
         dlo, dhi = _delays(raw)
@@ -101,10 +99,10 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
 
 
 def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
-                  compiled: bool) -> dict[int, Columns] | ChunkDamage:
+                  compiled: bool) -> dict[int, list[Part]] | ChunkDamage:
     head = struct.unpack_from("<BQ", buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
-    cols: dict[int, Columns] = {cid: ([], [], [], []) for cid in channels}
+    cols: dict[int, list[Part]] = {cid: [] for cid in channels}
 
     def in_chunk(record: Channel) -> None:
         raise ChunkDamage("holds a channel record: read in order, not by the index")
@@ -116,13 +114,13 @@ def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
     return cols
 
 
-def _spans(cols: dict[int, Columns] | None) -> dict[int, ix.Span] | None:
+def _spans(cols: dict[int, list[Part]] | None) -> dict[int, ix.Span] | None:
     if cols is None:
         return None
     out: dict[int, ix.Span] = {}
-    for cid, c in cols.items():
-        if c[1]:
-            pub = np.asarray(c[1], dtype=np.int64)
+    for cid, parts in cols.items():
+        if parts:
+            pub = np.concatenate([p.publish_time for p in parts])
             out[cid] = (int(pub.min()), int(pub.max()), bool(np.all(np.diff(pub) >= 0)))
     return out
 
@@ -141,12 +139,12 @@ def _probe_chunks(summary: ix.Summary) -> list[int]:
     return sorted(ks)
 
 
-def _delays(raw: dict[int, tuple[str, Columns]]) -> tuple[int, int]:
+def _delays(raw: dict[int, RawChannel]) -> tuple[int, int]:
     """The least and greatest log time − publish time seen (0, 0 for simulated trials)."""
     lo = hi = 0
-    for _, cols in raw.values():
-        if cols[0]:
-            d = np.asarray(cols[0], dtype=np.int64) - np.asarray(cols[1], dtype=np.int64)
+    for ch in raw.values():
+        if len(ch):
+            d = ch.log_time - ch.publish_time
             lo, hi = min(lo, int(d.min())), max(hi, int(d.max()))
     return lo, hi
 
@@ -154,24 +152,25 @@ def _delays(raw: dict[int, tuple[str, Columns]]) -> tuple[int, int]:
 _T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
 
 
-def _window(raw: dict[int, tuple[str, Columns]], metadata: dict[str, dict[str, str]],
+def _window(raw: dict[int, RawChannel], metadata: dict[str, dict[str, str]],
             select: Selection, path: Path) -> tuple[Window, int, int]:
     """The window on this trial, and its ends as publish times (epoch ns)."""
-    by_topic = {topic: cols for topic, cols in raw.values() if cols[1]}
+    by_topic = {ch.topic: ch for ch in raw.values() if len(ch)}
     t0 = None
     for topic in (*_T0_TOPICS, *sorted(by_topic)):
-        cols = by_topic.get(topic)
-        if cols is not None:
-            i = int(np.argmin(np.asarray(cols[1], dtype=np.int64)))
-            t = _field_t(cols[3][i])
+        ch = by_topic.get(topic)
+        if ch is not None:
+            i = int(np.argmin(ch.publish_time))
+            t = _field_t(ch.payload(i))
             if t is not None:
-                t0 = cols[1][i] - round(t * NS)
+                t0 = int(ch.publish_time[i]) - round(t * NS)
                 break
     if t0 is None:
         raise LogError(f"{path}: no message with a rig time t: a window cannot be placed")
-    last = max(max(cols[1]) for cols in by_topic.values())
+    last = max(int(ch.publish_time.max()) for ch in by_topic.values())
     events: list[tuple[float, str]] = []
-    for data in by_topic.get(S.TOPIC_EVENTS, ([], [], [], []))[3]:
+    ev = by_topic.get(S.TOPIC_EVENTS)
+    for data in ev.data if ev is not None else []:
         try:
             obj = orjson.loads(data)
             events.append((float(obj["t"]), str(obj["code"])))
@@ -214,25 +213,11 @@ def _chosen(channels: Iterable[RawChannel], topics: Container[str] | None,
 def _keep_topics(out: ScanResult, chosen: set[str]) -> None:
     for ch in out.channels.values():
         if ch.topic not in chosen:
-            ch.log_time, ch.publish_time, ch.sequence, ch.data = [], [], [], []
+            ch.keep(slice(0, 0))
 
 
 def _cut(out: ScanResult, lo: int, hi: int) -> None:
     """Keep the messages with publish time in [lo, hi] (the window, closed)."""
     for ch in out.channels.values():
-        if not ch.publish_time:
-            continue
-        pub = np.asarray(ch.publish_time, dtype=np.int64)
-        idx = np.flatnonzero((pub >= lo) & (pub <= hi))
-        if len(idx) == len(pub):
-            continue
-        if len(idx) and idx[-1] - idx[0] + 1 == len(idx):
-            part = slice(int(idx[0]), int(idx[-1]) + 1)
-            ch.log_time, ch.publish_time = ch.log_time[part], ch.publish_time[part]
-            ch.sequence, ch.data = ch.sequence[part], ch.data[part]
-        else:
-            keep = idx.tolist()
-            ch.log_time = [ch.log_time[i] for i in keep]
-            ch.publish_time = [ch.publish_time[i] for i in keep]
-            ch.sequence = [ch.sequence[i] for i in keep]
-            ch.data = [ch.data[i] for i in keep]
+        if len(ch):
+            ch.keep(np.flatnonzero((ch.publish_time >= lo) & (ch.publish_time <= hi)))

@@ -12,7 +12,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import orjson
@@ -33,6 +33,14 @@ from vsctl.logio.select import Window
 NS = 1_000_000_000
 
 
+class Payload(NamedTuple):
+    """A channel's JSON payloads: ``buffer[start[i]:end[i]]`` is message i's."""
+
+    buffer: bytes
+    start: NDArray[np.int64]
+    end: NDArray[np.int64]
+
+
 @dataclass
 class ChannelData:
     """One channel: MCAP times and sequences, and its JSON fields as columns (decoded and
@@ -43,11 +51,17 @@ class ChannelData:
     log_time: NDArray[np.int64]
     publish_time: NDArray[np.int64]
     sequence: NDArray[np.int64]
-    raw: list[bytes]  # JSON payloads, decoded on first use
+    payload: Payload  # the JSON payloads, decoded on first use
     path: str = ""  # the file, named in errors
 
     def __len__(self) -> int:
-        return len(self.raw)
+        return len(self.payload.start)
+
+    @cached_property
+    def raw(self) -> list[bytes]:
+        """Every JSON payload as bytes (one object per message: the checked path's input)."""
+        b, s, e = self.payload
+        return [b[i:j] for i, j in zip(s.tolist(), e.tolist(), strict=True)]
 
     @cached_property
     def _decoded(self) -> list[dict[str, Any]]:
@@ -60,7 +74,7 @@ class ChannelData:
         tokenizer's (or, where it does not pay or the JIT is off, the numeric fast path's);
         else the checked path's, which names the first bad value. All give the same columns."""
         with gc_paused():
-            fast = (compiled_columns(self.topic, self.raw) if use_compiled(len(self.raw))
+            fast = (compiled_columns(self.topic, self.payload) if use_compiled(len(self))
                     else numeric_columns(self.topic, self.raw))
         if fast is not None:
             return fast
