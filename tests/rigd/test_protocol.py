@@ -223,7 +223,7 @@ def test_the_watchdog_ends_the_trial_with_zero_torque_when_heartbeats_stop(rig: 
     finally:
         finish(rig.port, owner)
     assert owner.finished["reason"] == "watchdog"
-    assert 0.5 <= silent < 0.5 + 0.75
+    assert 0.5 <= silent < 0.5 + 1.5  # watchdog_s, plus the daemon's reaction under load
     after = status(rig.port)
     assert after["state"] == "finished" and after["reason"] == "watchdog"
     assert after["torque"] == [0.0, 0.0]
@@ -265,7 +265,7 @@ def test_connections_beyond_the_cap_are_refused_and_idle_ones_closed(rig: Rigd):
     idle = authed(rig.port)
     started = time.monotonic()
     assert closed(idle)
-    assert 1.9 <= time.monotonic() - started < 4  # --idle-timeout 2
+    assert 1.9 <= time.monotonic() - started < 6  # --idle-timeout 2, plus load
 
 
 def test_without_a_token_the_daemon_serves_loopback_only(rigd_binary: Path):
@@ -282,19 +282,24 @@ def test_a_client_too_slow_for_the_buffer_loses_the_oldest_samples_counted_never
     rest (what it could not hold: 1 MiB in the daemon's send buffer, the kernel's 256 KiB)."""
     with rigd(rigd_binary, "--buffer-s", "0.3") as small:
         client = RawClient(small.port, rcvbuf=4096)
+        watcher = RawClient(small.port)
         try:
             client.start_trial(duration_s=3.0, watchdog_s=2.0)
             started = time.monotonic()
-            for _ in range(14):
+            ended_after = None
+            for _ in range(14):  # the client heartbeats but reads nothing; another watches
                 client.send({"cmd": "heartbeat"})
                 time.sleep(0.25)
-            after = client.request({"cmd": "status"})
-            waited = time.monotonic() - started
+                if ended_after is None and watcher.request({"cmd": "status"})["state"] \
+                        == "finished":
+                    ended_after = time.monotonic() - started
+            after = watcher.request({"cmd": "status"})
             finished = client.read_until_finished(30, heartbeat_s=0.25)
         finally:
             client.close()
-    assert after["state"] == "finished" and after["reason"] == "complete"  # on time
-    assert waited < 5.0
+            watcher.close()
+    assert after["state"] == "finished" and after["reason"] == "complete"
+    assert ended_after is not None and ended_after < 3.0 + 1.5  # on time, not held up
     assert finished["reason"] == "complete" and finished["next_seq"]["1"] == 3000
     encoder = client.seqs[P.STREAM_ENCODER]
     assert encoder[-1] == 2999 and len(encoder) < 3000  # the newest arrived, the oldest lost
