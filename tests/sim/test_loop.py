@@ -83,3 +83,11 @@ def test_leaving_the_joint_limits_ends_the_trial_with_no_torque_after() -> None:
     assert limit[0].data is not None and limit[0].data["q"][1] > 1.2
     assert not any(isinstance(s, (EncoderSample, TorqueSample)) for s in samples[stop:])
     assert samples[-1].code == "trial-end"  # type: ignore[union-attr]
+
+
+def test_more_frames_in_flight_than_the_loop_holds_is_a_config_error() -> None:
+    from vsctl.errors import ConfigError
+
+    config = load_config(overrides=["camera.latency_s=1.0", "rates.camera_hz=120"])
+    with pytest.raises(ConfigError, match="frames in flight"):
+        next(simulate(config, 0.1))

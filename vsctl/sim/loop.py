@@ -120,8 +120,7 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
         # The controller's torque demand.
         ramp_joint[i] = -1
         if control == CONTROL_SOSM:
-            K.tick(cp, cx, ctrl[i], cy, t, q1, q2, w1, w2, got, fu, fv, fvalid, ft, fq1,
-                      fq2)
+            K.tick(cp, cx, ctrl[i], cy, t, q1, q2, w1, w2, got, fu, fv, fvalid, ft, fq1, fq2)
             d1, d2 = ctrl[i, K.O_TAU], ctrl[i, K.O_TAU + 1]
         else:
             a1 = a2 = True

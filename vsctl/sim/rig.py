@@ -27,6 +27,7 @@ from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
 from vsctl.control.trial import TrialController, VisualServo
+from vsctl.errors import ConfigError
 from vsctl.models.arm import arm_params_from_config
 from vsctl.models.lugre import lugre_params_from_config
 from vsctl.models.sensors import dac_params_from_config
@@ -71,8 +72,13 @@ def rig_vector(config: RigConfig, controller: TrialController, round_pixels: boo
     vfilter = rigvel.rig_filter_from_config(config)
     order = len(vfilter.a) - 1
     if order > L.MAX_ORDER:
-        raise ValueError(f"velocity filter of order {order}: the trial loop holds up to "
-                         f"{L.MAX_ORDER}")
+        raise ConfigError(f"velocity_filter.order = {order}: the simulated rig's loop holds "
+                          f"up to {L.MAX_ORDER}")
+    in_flight = math.ceil(latency / frame_period) + 2
+    if in_flight > L.PENDING:
+        raise ConfigError(f"camera.latency_s = {latency:g} s keeps {in_flight} frames in flight "
+                          f"at {config.rates.camera_hz:g} Hz; the simulated rig holds up to "
+                          f"{L.PENDING}")
     dac = dac_params_from_config(config)
     tables = controller.tables()
     r = np.zeros(L.R_SIZE)
