@@ -46,7 +46,7 @@ def rigd_binary() -> Path:
         if os.environ.get("VSCTL_REQUIRE_RIGD") == "1":
             pytest.fail(f"VSCTL_REQUIRE_RIGD=1 but {reason}")
         pytest.skip(reason)
-    done = subprocess.run(["nice", "-n", "10", "make", "-s", "-C", str(RIGD)],
+    done = subprocess.run(["nice", "-n", "10", "make", "-s", "-j2", "-C", str(RIGD)],
                           capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     chosen = os.environ.get("VSCTL_RIGD")
