@@ -6,7 +6,7 @@ WARN = -std=c11 -Wall -Wextra -Werror -pthread
 CPPFLAGS += -Iinclude $(shell pkg-config --cflags libcjson 2>/dev/null)
 LDLIBS = $(shell pkg-config --libs libcjson 2>/dev/null || echo -lcjson) -lcrypto -lm -pthread
 
-LIB_SRC = src/ring.c src/publish.c src/encode.c src/auth.c src/server.c \
+LIB_SRC = src/ring.c src/publish.c src/encode.c src/jsonnum.c src/auth.c src/server.c \
           src/config.c src/models.c src/velocity.c src/sosm.c src/experiments.c \
           src/simhal.c src/firmware.c
 HDRS = include/vsctl_rig.h src/internal.h src/fw.h

@@ -217,6 +217,10 @@ typedef struct vsrig_config vsrig_config;  /* the parts of a vsctl configuration
 /* Non-RT.  Parse and validate a vsctl configuration table (JSON text, as `configure` carries
  * it); NULL with a message in err on failure.  Free with vsrig_config_free. */
 vsrig_config *vsrig_config_parse(const char *rig_config_json, char *err, size_t errlen);
+/* Non-RT.  The same from a whole trial definition (the JSON text the configure callback gets):
+ * its "rig_config" table.  Use it rather than printing the table yourself: cJSON's printer can
+ * drop the last bit of a number, this keeps every one (the echo is what the rig runs). */
+vsrig_config *vsrig_config_from_trial(const char *trial_json, char *err, size_t errlen);
 void vsrig_config_free(vsrig_config *c);
 
 /* Non-RT.  The simulated HAL of a configuration (allocates; free with vsrig_sim_hal_free). */

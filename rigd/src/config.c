@@ -10,6 +10,7 @@
 #include <string.h>
 
 #include "fw.h"
+#include "internal.h"
 
 typedef struct {
     char *err;
@@ -128,17 +129,33 @@ static int boolean(ctx *x, const cJSON *sec, const char *sname, const char *key)
 
 #define BIG 1e12
 
+static vsrig_config *parse_table(cJSON *root, char *err, size_t errlen);
+
 vsrig_config *vsrig_config_parse(const char *json, char *err, size_t errlen) {
-    ctx x = {err, errlen, 0};
     cJSON *root = cJSON_Parse(json);
+    vsrig_config *c = parse_table(root, err, errlen);
+    cJSON_Delete(root);
+    return c;
+}
+
+vsrig_config *vsrig_config_from_trial(const char *trial_json, char *err, size_t errlen) {
+    cJSON *trial = cJSON_Parse(trial_json);
+    cJSON *table = cJSON_IsObject(trial) ? cJSON_GetObjectItemCaseSensitive(trial, "rig_config")
+                                         : NULL;
+    vsrig_config *c = parse_table(table, err, errlen);
+    cJSON_Delete(trial);
+    return c;
+}
+
+/* root: the table (kept by the caller; its numbers become raw items as it is echoed) */
+static vsrig_config *parse_table(cJSON *root, char *err, size_t errlen) {
+    ctx x = {err, errlen, 0};
     if (!cJSON_IsObject(root)) {
         snprintf(err, errlen, "rig_config: expected a table (JSON object)");
-        cJSON_Delete(root);
         return NULL;
     }
     vsrig_config *c = calloc(1, sizeof *c);
     if (c == NULL) {
-        cJSON_Delete(root);
         snprintf(err, errlen, "out of memory");
         return NULL;
     }
@@ -275,12 +292,11 @@ vsrig_config *vsrig_config_parse(const char *json, char *err, size_t errlen) {
         if (c->fs[j] < c->fc[j]) bad(&x, "friction.fs[%d] below fc", j);
     }
     if (x.failed) {
-        cJSON_Delete(root);
         free(c);
         return NULL;
     }
+    vsrig_json_exact(root);
     c->json = cJSON_PrintUnformatted(root);
-    cJSON_Delete(root);
     return c;
 }
 
@@ -315,6 +331,7 @@ char *vsrig_truth_json(const vsrig_config *c) {
         cJSON_AddNumberToObject(f, "vs", c->vs[j]);
         cJSON_AddItemToArray(fr, f);
     }
+    vsrig_json_exact(o);
     char *text = cJSON_PrintUnformatted(o);
     cJSON_Delete(o);
     return text;

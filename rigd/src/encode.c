@@ -24,7 +24,11 @@ static void put_be32(unsigned char *p, uint32_t v) {
     p[2] = (unsigned char)(v >> 8), p[3] = (unsigned char)v;
 }
 
-static cJSON *pair(const double v[2]) { return cJSON_CreateDoubleArray(v, 2); }
+static cJSON *pair(const double v[2]) { return vsrig_json_pair(v); }
+
+static void add_num(cJSON *o, const char *key, double d) {
+    cJSON_AddItemToObject(o, key, vsrig_json_number(d));
+}
 
 static cJSON *json_of(int stream, const void *rec) {
     cJSON *o = cJSON_CreateObject();
@@ -33,7 +37,7 @@ static cJSON *json_of(int stream, const void *rec) {
         const rec_state *r = rec;
         const vsrig_state *s = &r->st;
         cJSON_AddNumberToObject(o, "tick", r->tick);
-        cJSON_AddNumberToObject(o, "t", r->t);
+        add_num(o, "t", r->t);
         cJSON_AddStringToObject(o, "mode", s->mode ? s->mode : "");
         cJSON_AddItemToObject(o, "xsd", pair(s->xsd));
         cJSON_AddItemToObject(o, "xsd_dot", pair(s->xsd_dot));
@@ -42,11 +46,12 @@ static cJSON *json_of(int stream, const void *rec) {
         cJSON_AddItemToObject(o, "s_sdelta", pair(s->s_sdelta));
         cJSON_AddItemToObject(o, "sq_hat", pair(s->sq_hat));
         cJSON_AddItemToObject(o, "xr_dot", pair(s->xr_dot));
-        cJSON_AddItemToObject(o, "theta_hat", cJSON_CreateDoubleArray(s->theta_hat,
-                                                                      s->n_theta));
+        cJSON *th = cJSON_AddArrayToObject(o, "theta_hat");
+        for (int i = 0; th != NULL && i < s->n_theta; i++)
+            cJSON_AddItemToArray(th, vsrig_json_number(s->theta_hat[i]));
     } else if (stream == VSRIG_EVENTS) {
         const vsrig_event *e = &((const rec_event *)rec)->e;
-        cJSON_AddNumberToObject(o, "t", e->t);
+        add_num(o, "t", e->t);
         cJSON_AddStringToObject(o, "level", e->level ? e->level : "info");
         cJSON_AddStringToObject(o, "code", e->code ? e->code : "");
         cJSON_AddStringToObject(o, "text", e->text);
@@ -59,7 +64,7 @@ static cJSON *json_of(int stream, const void *rec) {
                 const char *k = f->key ? f->key : "?";
                 switch (f->type) {
                 case VSRIG_F_INT: cJSON_AddNumberToObject(d, k, (double)f->i); break;
-                case VSRIG_F_NUM: cJSON_AddNumberToObject(d, k, f->d[0]); break;
+                case VSRIG_F_NUM: add_num(d, k, f->d[0]); break;
                 case VSRIG_F_PAIR: cJSON_AddItemToObject(d, k, pair(f->d)); break;
                 case VSRIG_F_STR: cJSON_AddStringToObject(d, k, f->s ? f->s : ""); break;
                 default: cJSON_AddNullToObject(d, k); break;
@@ -69,7 +74,7 @@ static cJSON *json_of(int stream, const void *rec) {
     } else {
         const rec_truth *r = rec;
         cJSON_AddNumberToObject(o, "tick", r->tick);
-        cJSON_AddNumberToObject(o, "t", r->t);
+        add_num(o, "t", r->t);
         cJSON_AddItemToObject(o, "q", pair(r->q));
         cJSON_AddItemToObject(o, "qd", pair(r->qd));
         cJSON_AddItemToObject(o, "z", pair(r->z));

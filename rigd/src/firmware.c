@@ -11,6 +11,7 @@
 #include <string.h>
 
 #include "fw.h"
+#include "internal.h"
 
 #define QHIST 4096
 
@@ -170,6 +171,7 @@ char *vsrig_firmware_params_json(const vsrig_firmware *fw) {
         cJSON_AddItemToObject(o, "pose", cJSON_CreateDoubleArray(c->hold_pose, 2));
     }
     cJSON_AddNumberToObject(o, "duration_s", fw->duration);
+    vsrig_json_exact(o);
     char *text = cJSON_PrintUnformatted(o);
     cJSON_Delete(o);
     return text;

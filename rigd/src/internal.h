@@ -136,6 +136,12 @@ size_t encode_record(int stream, uint64_t seq, const void *rec, unsigned char *o
                      size_t cap);
 #define MAX_SAMPLE_FRAME 4096
 
+/* jsonnum.c: exact numbers in the JSON the daemon writes */
+struct cJSON;
+struct cJSON *vsrig_json_number(double d);
+struct cJSON *vsrig_json_pair(const double v[2]);
+void vsrig_json_exact(struct cJSON *tree);  /* every number of the tree, in place */
+
 /* auth.c */
 int vsrig_nonce(char out[33]);
 void vsrig_proof(const unsigned char *token, size_t token_len, const char *server_nonce,

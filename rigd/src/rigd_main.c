@@ -91,9 +91,7 @@ static int configure(void *user, const char *trial_json, vsrig_trial_info *info,
         snprintf(err, errlen, "rig_config: expected a table (JSON object)");
         goto out;
     }
-    char *text = cJSON_PrintUnformatted(rc_json);
-    cfg = vsrig_config_parse(text, err, errlen);
-    free(text);
+    cfg = vsrig_config_from_trial(trial_json, err, errlen);
     if (cfg == NULL) goto out;
     fw = vsrig_firmware_new(cfg, experiment, duration, err, errlen);
     if (fw == NULL) goto out;

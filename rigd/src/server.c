@@ -111,6 +111,7 @@ static unsigned char *out_reserve(conn *c, size_t n) {
 
 static void send_json(vsrig_server *s, conn *c, cJSON *msg) {
     if (c->dead) return;
+    vsrig_json_exact(msg);
     char *text = cJSON_PrintUnformatted(msg);
     if (text == NULL) return;
     size_t n = strlen(text);
@@ -355,7 +356,10 @@ static cJSON *cmd_configure(vsrig_server *s, conn *c, const cJSON *msg, req_erro
         fail(e, "invalid-trial", "watchdog_s %g: expected 0.5 to 10 s", watchdog);
         return NULL;
     }
-    char *text = cJSON_PrintUnformatted(spec);
+    cJSON *exact = cJSON_Duplicate(spec, 1);
+    vsrig_json_exact(exact);
+    char *text = cJSON_PrintUnformatted(exact);
+    cJSON_Delete(exact);
     vsrig_trial_info info;
     memset(&info, 0, sizeof info);
     char err_type[32] = "";

@@ -4,6 +4,7 @@ controller, and replay must reproduce its torques (docs/rig-side.md)."""
 
 from __future__ import annotations
 
+import math
 import signal
 import subprocess
 from collections.abc import Iterator
@@ -14,7 +15,14 @@ import orjson
 import pytest
 
 from tests.rigd.conftest import Rigd, rigd
-from tests.riglink.rigtools import VSCTL, CuttingProxy, RawClient, record_cmd, wait_running
+from tests.riglink.rigtools import (
+    VSCTL,
+    CuttingProxy,
+    RawClient,
+    record_cmd,
+    trial_spec,
+    wait_running,
+)
 from vsctl.config import load_config
 from vsctl.config.load import config_to_table
 from vsctl.control.experiments import friction_sweep_plan, presliding_plan
@@ -151,6 +159,23 @@ def test_the_friction_sweep_plan_is_vsctls(daemon: Rigd):
         for key in ("velocity", "t_start", "t_end"):
             assert g[key] == pytest.approx(w[key], rel=1e-12, abs=1e-12)
     assert reply["ticks"] == round(reply["experiment_params"]["duration_s"] * 1000)
+
+
+def test_the_configuration_comes_back_bit_for_bit(daemon: Rigd):
+    """`rig_config` in the configure reply is the rig's configuration to the last bit (what the
+    log keeps and replay runs): cJSON's own printer would round 0.1 + 1 ulp to 0.1."""
+    spec = trial_spec(1.0, 2.0)
+    odd = math.nextafter(0.1, 1.0)
+    spec["rig_config"]["camera"]["theta"] = odd
+    spec["rig_config"]["sim"]["q0"] = [math.nextafter(-0.2, 0.0), 1.0]
+    client = RawClient(daemon.port)
+    try:
+        reply = client.request({"cmd": "configure", "trial": spec})
+    finally:
+        client.close()
+    assert reply["ok"], reply
+    assert reply["rig_config"] == spec["rig_config"]
+    assert reply["truth"]["camera"]["theta"] == odd
 
 
 def test_the_presliding_ramps_are_vsctls(daemon: Rigd):
