@@ -84,3 +84,25 @@ def test_check_sliding_on_a_window_judges_the_window_and_needs_no_predict(short_
     assert code in (0, 1)
     assert out.startswith("sliding condition on the window 1.000–3.000 s of a 3.000 s trial")
     assert "reaching: not determined — the window starts 0.500 s after the servo start" in out
+
+
+def test_a_report_of_a_window_says_what_its_rows_mean(short_log):
+    from vsctl.logio.reader import read_log
+    from vsctl.logio.select import selection
+    from vsctl.report import _window_notes
+
+    late = read_log(short_log, select=selection(start="1", end="2.5"))
+    notes = _window_notes("short", late)
+    assert notes[0].startswith("short: only 1.000–2.500 s of the 3.000 s trial read")
+    assert "'reaching' is the window's first entry" in notes[1]
+    assert all(len(n) <= 170 for n in notes)  # what the summary page shows of a note
+    early = read_log(short_log, select=selection(end="2"))
+    assert len(_window_notes("short", early)) == 1  # from the start: the reaching is the trial's
+    assert _window_notes("short", read_log(short_log)) == []
+
+
+def test_a_report_refuses_a_window_on_friction_logs(sweep_log, tmp_path, capsys):
+    code, _, err = run(["report", str(sweep_log), "-q", "--from", "1", "-o",
+                        str(tmp_path / "f.pdf")], capsys)
+    assert code == 2 and one_error_line(err)
+    assert "identified from the whole experiment" in err

@@ -63,6 +63,21 @@ def _labels(logs: Sequence[TrialLog]) -> list[str]:
     return labels
 
 
+def _window_notes(label: str, log: TrialLog) -> list[str]:
+    """What a --from/--to window means for the report's rows (each note ≤ 170 characters,
+    what the summary page shows of a note)."""
+    w = log.window
+    if w is None:
+        return []
+    notes = [f"{label}: only {w.from_s:.3f}–{w.to_s:.3f} s of the {w.trial_end_s:.3f} s trial "
+             "read: every figure and row is of this window ('whole servo phase', 'last 10 s': "
+             "the window's)"]
+    if log.experiment == "visual-servo" and w.from_s > log.config.trajectory.pd_init_s:
+        notes.append(f"{label}: the window starts after the servo start: 'reaching' is the "
+                     "window's first entry into the boundary layer, not the reaching phase")
+    return notes
+
+
 def kind_of(logs: Sequence[TrialLog]) -> str:
     """``servo``, ``friction`` or ``hold``, or a :class:`ReportError` for a mix."""
     exps = [log.experiment for log in logs]
@@ -93,10 +108,7 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
                                        len(logs), "trial"):
         trials.append(trial_report(log, label, sliding=(computed.sliding or {}).get(log.path),
                                    terms=(computed.terms or {}).get(log.path)))
-    notes = [f"{t.label}: only {log.window.label()} was read; every figure covers this "
-             "window ('last 10 s' is the window's last 10 s; the torque terms, which replay "
-             "the controller from the first tick, need a window from the trial start)"
-             for t, log in zip(trials, logs, strict=True) if log.window is not None]
+    notes = [n for t, log in zip(trials, logs, strict=True) for n in _window_notes(t.label, log)]
     notes += [n for t in trials for n in t.notes]
     friction = None
     if kind == "friction":
