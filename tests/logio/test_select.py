@@ -135,3 +135,31 @@ def test_times_parse_as_seconds_or_a_name_with_an_offset():
     assert split_globs(["/rig/*,/sim/truth", "/rig/*"]) == ("/rig/*", "/sim/truth")
     with pytest.raises(ConfigError, match="empty topic pattern"):
         split_globs(["/rig/*,"])
+
+
+@pytest.mark.parametrize("clock", ["speed max", "lagging recorder"])
+def test_a_recorded_log_whose_log_times_are_not_rig_times_is_cut_exactly(tmp_path, clock):
+    """log time is when the recorder received a message: at --speed max far behind rig time
+    (here 8× faster), with a lagging recorder later by up to 0.4 s; the window is rig time."""
+    from vsctl.logio.writer import LogWriter
+
+    from .test_roundtrip import META
+
+    path = tmp_path / "recorded.mcap"
+    t0 = META.started_at_ns
+    with open(path, "wb") as f:
+        w = LogWriter(f, META, topics=(S.TOPIC_EVENTS, S.TOPIC_TORQUE), flush_interval_s=0.1)
+        for k in range(3000):
+            t = k / 1000
+            recv = t / 8 if clock == "speed max" else t + 0.4 * (k % 7) / 7
+            w.write_message(S.TOPIC_TORQUE, t, {"tick": k, "t": t, "tau": [0.0, 0.0],
+                                                "tau_demand": [0.0, 0.0], "dac": [k, 0]},
+                            log_time_ns=t0 + round(recv * NS))
+        w.finish()
+    whole = read_log(path)
+    log = read_log(path, select=selection(start="1", end="1.5"))
+    q = log.quality
+    assert q.complete and q.selection_note is None
+    assert q.chunks_read < 0.5 * (q.chunks_expected or 0)
+    assert rows(log, S.TOPIC_TORQUE) == cut(whole, S.TOPIC_TORQUE, 1.0, 1.5)
+    assert log.channels[S.TOPIC_TORQUE]["tick"].tolist() == list(range(1000, 1501))
