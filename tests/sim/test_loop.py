@@ -82,7 +82,10 @@ def test_leaving_the_joint_limits_ends_the_trial_with_no_torque_after() -> None:
     assert torques[-1].tick == last_encoder.tick < round(3.0 * config.rates.control_hz) - 1
     assert limit[0].data is not None and limit[0].data["q"][1] > 1.2
     assert not any(isinstance(s, (EncoderSample, TorqueSample)) for s in samples[stop:])
-    assert samples[-1].code == "trial-end"  # type: ignore[union-attr]
+    end = samples[-1]
+    assert isinstance(end, Event) and end.code == "trial-end" and end.data is not None
+    assert end.data["ticks"] == torques[-1].tick + 1 < end.data["planned_ticks"]
+    assert "joint limits" in end.text
 
 
 def test_more_frames_in_flight_than_the_loop_holds_is_a_config_error() -> None:

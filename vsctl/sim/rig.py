@@ -236,11 +236,17 @@ def run_trial(config: RigConfig, duration_s: float | None = None,
     yield Event(0.0, "info", "trial-start", f"simulated trial of {duration:g} s, {what}",
                 {"ticks": n_ticks, "experiment": ctrl.experiment})
     flags = [False, False]  # saturated at the last tick, the last frame was invalid
+    done, limit = 0, False
     for block in simulate(config, duration, ctrl):
         yield from _block_samples(block, config.robot.tau_max, flags)
         yield from block.undelivered  # captured during the trial, delivered after its end
-    yield Event(n_ticks * (1.0 / fs), "info", "trial-end", "trial complete",
-                {"ticks": n_ticks})
+        done, limit = block.k0 + block.ticks, block.limit
+    if limit:
+        yield Event(done * (1.0 / fs), "info", "trial-end", f"trial ended at the joint limits "
+                    f"after {done} of {n_ticks} ticks", {"ticks": done, "planned_ticks": n_ticks})
+    else:
+        yield Event(n_ticks * (1.0 / fs), "info", "trial-end", "trial complete",
+                    {"ticks": n_ticks})
 
 
 def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sample]:
