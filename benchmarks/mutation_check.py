@@ -73,10 +73,10 @@ MUTANTS: tuple[Mutant, ...] = (
            ("tests/riglink/test_server.py", "tests/riglink/test_riglink.py"),
            select="watchdog", required=True),
     Mutant("chunk-record-length-unchecked", "vsctl/logio/chunks.py",
-           "            if pos > end:\n"
-           '                raise ChunkDamage("has a record running past its end")',
-           "            if False:\n"
-           '                raise ChunkDamage("has a record running past its end")',
+           "        if pos > end:\n"
+           '            raise ChunkDamage("has a record running past its end")',
+           "        if False:\n"
+           '            raise ChunkDamage("has a record running past its end")',
            ("tests/logio/test_damage.py", "tests/logio/test_chunks.py"), required=True),
     Mutant("stribeck-exponent-abs", "vsctl/models/lugre.py",
            "    r = v / vs\n    return fc + (fs - fc) * exp_or_zero(-r * r)",
