@@ -37,22 +37,38 @@ ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
 
 # run in a fresh process: the phases of one report as vsctl.report.make_report runs them
 PHASES = r"""
-import json, sys, time
+import inspect, json, resource, sys, time
 from pathlib import Path
-t0 = time.perf_counter()
+clock = {"wall": time.perf_counter, "cpu": lambda: time.process_time() + sum(
+    getattr(resource.getrusage(resource.RUSAGE_CHILDREN), f) for f in ("ru_utime", "ru_stime"))}
+marks = [{k: c() for k, c in clock.items()}]
+def mark():
+    marks.append({k: c() for k, c in clock.items()})
 from vsctl.logio.reader import read_log
 from vsctl.report import build
 from vsctl.report.pdf import write_pdf
-t1 = time.perf_counter()
-logs = [read_log(Path(p)) for p in sys.argv[2:]]
-t2 = time.perf_counter()
+mark()
+logs = [read_log(Path(p)) for p in sys.argv[3:]]
+mark()
 rep = build(logs)
-t3 = time.perf_counter()
-timings = {}
-write_pdf(Path(sys.argv[1]), rep, timings=timings)
-print(json.dumps({"import": t1 - t0, "load": t2 - t1, "compute": t3 - t2, **timings}))
+mark()
+if "timings" in inspect.signature(write_pdf).parameters:
+    timings = {}
+    jobs = int(sys.argv[2]) or None
+    write_pdf(Path(sys.argv[1]), rep, jobs=jobs, timings=timings)
+    mark()
+    split = timings["draw"] / (timings["draw"] + timings["write"])
+else:  # an older vsctl: drawing and writing timed together
+    write_pdf(Path(sys.argv[1]), rep)
+    mark()
+    split = 1.0
+out = {}
+for kind in clock:
+    d = [b[kind] - a[kind] for a, b in zip(marks, marks[1:])]
+    out[kind] = {"import": d[0], "load": d[1], "compute": d[2], "draw": d[3] * split,
+                 "write": d[3] * (1 - split)}
+print(json.dumps(out))
 """
-
 
 def reference_loop() -> float:
     """Seconds for a fixed pure-Python loop (≈ 0.1 s on an idle core of this class)."""
@@ -75,16 +91,27 @@ def run_command(logs: list[Path], out: Path, env: dict[str, str]) -> tuple[float
     return wall, cpu
 
 
-def phases(logs: list[Path], out: Path, env: dict[str, str]) -> dict[str, float]:
-    done = subprocess.run([sys.executable, "-c", PHASES, str(out), *map(str, logs)], env=env,
-                          check=True, capture_output=True, text=True)
+def phases(logs: list[Path], out: Path, env: dict[str, str], jobs: int = 0
+           ) -> dict[str, dict[str, float]]:
+    """{"wall": {phase: s}, "cpu": {phase: s}} of one report in a fresh process (CPU: the
+    process and the one that draws half the pages); ``jobs``: drawing processes (0: the
+    default)."""
+    done = subprocess.run([sys.executable, "-c", PHASES, str(out), str(jobs), *map(str, logs)],
+                          env=env, check=True, capture_output=True, text=True)
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
+
+
+def best_of(runs: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, float]]:
+    """Each phase's smallest wall and CPU time over ``runs`` (the least disturbed)."""
+    return {kind: {phase: min(r[kind][phase] for r in runs) for phase in runs[0][kind]}
+            for kind in runs[0]}
 
 
 def baseline_tree(rev: str, into: Path) -> Path:
     """The ``vsctl`` package of git revision ``rev``, extracted under ``into``."""
     archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "vsctl"], check=True,
                              capture_output=True).stdout
+    into.mkdir(parents=True, exist_ok=True)
     subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
     return into
 
@@ -93,6 +120,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="timed runs of each command")
     parser.add_argument("--baseline", metavar="REV", help="also time vsctl at git revision REV")
+    parser.add_argument("--trials", choices=("1", "2", "both"), default="both",
+                        help="report one trial, two compared, or both (default)")
     args = parser.parse_args()
     here = {**os.environ, "PYTHONPATH": str(ROOT)}
     with tempfile.TemporaryDirectory() as tmp_s:
@@ -106,6 +135,9 @@ def main() -> None:
             base = baseline_tree(args.baseline, tmp / "baseline")
             envs[f"baseline {args.baseline}"] = {**os.environ, "PYTHONPATH": str(base)}
         cases = {"one trial": one, "two trials": two}
+        if args.trials != "both":
+            cases = {k: v for k, v in cases.items() if k.startswith(
+                "one" if args.trials == "1" else "two")}
         best: dict[tuple[str, str], tuple[float, float]] = {}
         load_before = os.getloadavg()
         ref = [reference_loop()]
@@ -118,26 +150,60 @@ def main() -> None:
                     key = (case, name)
                     best[key] = min(best.get(key, got), got)
             ref.append(reference_loop())
-        parts = {case: phases(logs, tmp / "p.pdf", here) for case, logs in cases.items()}
+        # phases, best of --repeat, alternating; this tree also drawing in one process
+        variants = {name: (env, 0) for name, env in envs.items()}
+        variants["this tree, one drawing process"] = (here, 1)
+        runs: dict[tuple[str, str], list[dict[str, dict[str, float]]]] = {}
+        for _ in range(args.repeat):
+            for case, logs in cases.items():
+                for name, (env, jobs) in variants.items():
+                    runs.setdefault((case, name), []).append(
+                        phases(logs, tmp / "p.pdf", env, jobs))
+        parts = {key: best_of(got) for key, got in runs.items()}
         ref.append(reference_loop())
         load_after = os.getloadavg()
     print(f"vsctl report, 30 s simulated visual-servo trials; {os.cpu_count()} cores; load "
           f"average {load_before[0]:.1f} → {load_after[0]:.1f} (1 min); reference loop "
           f"{min(ref):.3f}–{max(ref):.3f} s (≈ 0.1 s on an idle core)")
-    print(f"{'':52}{'one trial':>12}{'two trials':>12}")
+    head = "".join(f"{c:>12}" for c in cases)
+    print(f"{'':52}{head}")
     for name in envs:
         print(f"  {name}: whole command, wall (best of {args.repeat}){'':<8}"[:52]
               + "".join(f"{best[(c, name)][0]:11.2f}s" for c in cases))
         print(f"  {name}: whole command, CPU{'':<30}"[:52]
               + "".join(f"{best[(c, name)][1]:11.2f}s" for c in cases))
+    base = f"baseline {args.baseline}"
     if args.baseline:
-        b = f"baseline {args.baseline}"
         print(f"  {'ratio baseline / this tree, wall':<50}"
-              + "".join(f"{best[(c, b)][0] / best[(c, 'this tree')][0]:11.2f}×" for c in cases))
-    print("  phases of this tree, one process:")
-    for phase in ("import", "load", "compute", "draw", "write"):
-        print(f"    {phase:<48}" + "".join(f"{parts[c][phase]:11.2f}s" for c in cases))
-    print(f"    {'sum':<48}" + "".join(f"{sum(parts[c].values()):11.2f}s" for c in cases))
+              + "".join(f"{best[(c, base)][0] / best[(c, 'this tree')][0]:11.2f}×"
+                        for c in cases))
+    for name in variants:
+        for kind in ("wall", "cpu"):
+            print(f"  phases, {name}, {kind} (best of {args.repeat}):")
+            for phase in ("import", "load", "compute", "draw", "write"):
+                print(f"    {phase:<48}"
+                      + "".join(f"{parts[(c, name)][kind][phase]:11.2f}s" for c in cases))
+            print(f"    {'sum':<48}"
+                  + "".join(f"{sum(parts[(c, name)][kind].values()):11.2f}s" for c in cases))
+    if args.baseline:
+        print("  ratio baseline / this tree, CPU of each phase (best of each):")
+
+        def cpu(case: str, name: str, phase: str) -> float:
+            got = parts[(case, name)]["cpu"]
+            return got["draw"] + got["write"] if phase == "draw and write" else got[phase]
+
+        for phase in ("import", "load", "compute", "draw and write"):
+            print(f"    {phase:<48}" + "".join(
+                f"{cpu(c, base, phase) / cpu(c, 'this tree', phase):11.2f}×" for c in cases))
+        print("  ratio baseline / this tree, wall of drawing and writing (best of each):")
+
+        def wall(case: str, name: str) -> float:
+            got = parts[(case, name)]["wall"]
+            return got["draw"] + got["write"]
+
+        for name in ("this tree", "this tree, one drawing process"):
+            print(f"    {name:<48}" + "".join(
+                f"{wall(c, base) / wall(c, name):11.2f}×" for c in cases))
     print("target: one trial ≤ 5 s (whole command, wall)")
 
 

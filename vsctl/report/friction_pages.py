@@ -98,7 +98,6 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
             lo, hi = min(ys), max(ys)
             pad = 0.08 * (hi - lo or abs(hi) or 1.0)
             ax.set_ylim(min(0.0, lo - pad), hi + pad)
-        st.hline(res_ax, 0.0, color=st.GREY, lw=0.8)
         ax.set_xscale("log")
         st.plain_log_ticks(ax, "x")
         parts = [f"{sym} {estimate_text(fit, k)}"
@@ -107,7 +106,9 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
         ax.set_ylabel(f"|τ{fit.joint}| at steady speed (N·m)")
         res_ax.set_ylabel("residual (mN·m)")
         res_ax.set_xlabel(f"|q̇{fit.joint}| (rad/s, log scale)")
-        if not n_res:
+        if n_res:
+            st.hline(res_ax, 0.0, color=st.GREY, lw=0.8)
+        else:
             res_ax.axis("off")
             res_ax.text(0.5, 0.5, "no residuals: the Stribeck part of the map is not "
                         "determined", transform=res_ax.transAxes, ha="center")

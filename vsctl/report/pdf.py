@@ -135,11 +135,15 @@ def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], fo
 
 
 def drawing_jobs(n_pages: int) -> int:
-    """Processes that draw a report's pages: two where the system can fork a process and has
-    two cores (matplotlib draws on one core; each page is independent), else one."""
-    if n_pages < 4 or "fork" not in mp.get_all_start_methods():
+    """Processes that draw a report's pages: two where the system can fork and a second core
+    is free (1-minute load average at most the cores less one), else one. matplotlib draws on
+    one core and each page is independent, so a free core halves the drawing; on a machine
+    whose cores are busy a second process only adds its own start-up (measured:
+    docs/report.md)."""
+    cores = os.cpu_count() or 1
+    if n_pages < 4 or cores < 2 or "fork" not in mp.get_all_start_methods():
         return 1
-    return 2 if (os.cpu_count() or 1) >= 2 else 1
+    return 2 if os.getloadavg()[0] <= cores - 1 else 1
 
 
 def _child(conn: Connection, path: Path, pages: list[tuple[str, Callable[[str], Figure]]],
@@ -160,7 +164,7 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
     """Draw the summary and every page of :func:`plan` into ``path``; returns what each page
     held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
 
-    With ``jobs`` = 2 (the default on a machine of two cores, :func:`drawing_jobs`) a forked
+    With ``jobs`` = 2 (the default when a second core is free, :func:`drawing_jobs`) a forked
     process draws every other page into a PDF of its own while this one draws the rest; the
     pages are then put together in reading order. The pages are the same either way.
     ``timings``, if given, receives the seconds spent drawing (``draw``: the pages saved as

@@ -167,7 +167,7 @@ def velocity(reps: list[TrialReport], footer: str) -> Figure:
             axes[2 + k, c].plot(*st.decimate(j.t, j.qd_rig[:, k] - j.qd_best[:, k]),
                                 color=st.BLACK, lw=0.6)
     return _finish(fig, axes, reps, ["q̇1 (rad/s)", "q̇2 (rad/s)",
-                                     "Δq̇1 rig − offline (rad/s)", "Δq̇2 rig − offline (rad/s)"],
+                                     "Δq̇1 (rad/s)\nrig − offline", "Δq̇2 (rad/s)\nrig − offline"],
                    [st.line(st.ORANGE, "rig estimate (logged)"),
                     st.line(st.BLUE, f"offline ({method})"), st.line(st.BLACK, "rig − offline")])
 
