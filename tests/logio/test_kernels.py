@@ -100,3 +100,13 @@ def test_the_compiled_chunk_framing_yields_what_the_python_walk_yields(short_log
 
     fast, slow = messages(True), messages(False)
     assert fast == slow and sum(map(len, fast.values())) > 10_000
+
+
+@pytest.mark.parametrize("text", ["0.00001286092425898014", "100.5", "1e5", "-0", "0.0", "-0.0",
+                                  "1E-7", "2.5e+3", "123456789012345678", "9007199254740993",
+                                  "1234567890123456789012", "0.1000000000000000055511151231257827",
+                                  "4.9406564584124654e-324", "1.7976931348623157e308"])
+def test_a_number_written_any_way_json_allows_reads_as_orjson_reads_it(text):
+    raw = [(f'{{"tick":{k},"t":{text},"counts":[{k},{-k}],"q":[0.5,{text}],'
+            f'"qd":[0.0,-0.0]}}').encode() for k in range(12)]
+    assert_same(compiled_columns(S.TOPIC_ENCODER, raw), checked(S.TOPIC_ENCODER, raw), text)
