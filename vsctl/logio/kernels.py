@@ -105,41 +105,47 @@ def _is_digit(b: int) -> bool:
 
 @_inline
 def _number(buf: NDArray[np.uint8], i: int, e: int) -> tuple[int, int, int, int, int]:
-    """A JSON number at buf[i]: (end, kind, significand or -1, power of ten, sign); end = -1
-    for text that is not a JSON number. The significand is exact when it has at most 18
-    significant digits and is at most 2^53 (else -1: the caller leaves the number to orjson);
-    longer digit runs wrap in the accumulator but are then discarded."""
+    """A JSON number at buf[i]: (end, kind, significand or -1 if beyond 2^53 / 19 digits,
+    power of ten, sign). end = -1 for invalid JSON."""
     sign = 1
-    if buf[i] == 45:  # '-'
+    if i < e and buf[i] == 45:  # '-'
         sign = -1
         i += 1
-    if i >= e or buf[i] < 48 or buf[i] > 57:
+    if i >= e or not _is_digit(buf[i]):
         return -1, 0, 0, 0, 0
-    kind = K_INT
-    first = i
     w = 0
-    while i < e and 48 <= buf[i] <= 57:
-        w = w * 10 + (int(buf[i]) - 48)
-        i += 1
-    if buf[first] == 48 and i - first > 1:  # '0' may not be followed by digits
-        return -1, 0, 0, 0, 0
-    digits = i - first if w > 0 else 0  # significant digits so far
+    digits = 0
     exp10 = 0
+    kind = K_INT
+    if buf[i] == 48:  # '0' may not be followed by digits
+        i += 1
+        if i < e and _is_digit(buf[i]):
+            return -1, 0, 0, 0, 0
+    else:
+        while i < e and _is_digit(buf[i]):
+            if digits < 19:
+                w = w * 10 + int(buf[i]) - 48
+                if w > 0:
+                    digits += 1
+            else:
+                exp10 += 1
+                if buf[i] != 48:
+                    digits = 99  # significant digits beyond 19: not exact here
+            i += 1
     if i < e and buf[i] == 46:  # '.'
         kind = K_FLOAT
         i += 1
-        if i >= e or buf[i] < 48 or buf[i] > 57:
+        if i >= e or not _is_digit(buf[i]):
             return -1, 0, 0, 0, 0
-        if w == 0:  # leading zeros of the fraction are not significant
-            while i < e and buf[i] == 48:
-                i += 1
+        while i < e and _is_digit(buf[i]):
+            if digits < 19:
+                w = w * 10 + int(buf[i]) - 48
                 exp10 -= 1
-        f0 = i
-        while i < e and 48 <= buf[i] <= 57:
-            w = w * 10 + (int(buf[i]) - 48)
+                if w > 0:
+                    digits += 1
+            elif buf[i] != 48:
+                digits = 99
             i += 1
-        digits += i - f0
-        exp10 -= i - f0
     if i < e and (buf[i] == 101 or buf[i] == 69):  # 'e' 'E'
         kind = K_FLOAT
         i += 1
@@ -148,15 +154,15 @@ def _number(buf: NDArray[np.uint8], i: int, e: int) -> tuple[int, int, int, int,
             if buf[i] == 45:
                 esign = -1
             i += 1
-        if i >= e or buf[i] < 48 or buf[i] > 57:
+        if i >= e or not _is_digit(buf[i]):
             return -1, 0, 0, 0, 0
         ev = 0
-        while i < e and 48 <= buf[i] <= 57:
+        while i < e and _is_digit(buf[i]):
             if ev < 100000:
-                ev = ev * 10 + (int(buf[i]) - 48)
+                ev = ev * 10 + int(buf[i]) - 48
             i += 1
         exp10 += esign * ev
-    if digits > 18 or w > _MAX_EXACT:
+    if digits > 19 or w > _MAX_EXACT:
         w = -1
     return i, kind, w, exp10, sign
 
