@@ -106,3 +106,8 @@ def test_a_report_refuses_a_window_on_friction_logs(sweep_log, tmp_path, capsys)
                         str(tmp_path / "f.pdf")], capsys)
     assert code == 2 and one_error_line(err)
     assert "identified from the whole experiment" in err
+
+
+def test_info_does_not_call_unread_events_none(short_log, capsys):
+    code, out, _ = run(["info", str(short_log), "--topics", "/rig/encoder"], capsys)
+    assert code == 0 and "events      not read (--topics)" in out

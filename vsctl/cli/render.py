@@ -62,7 +62,9 @@ def render_info(i: LogInfo) -> str:
     for t in i.topics:
         rate = f"{t.rate_hz:8.2f} Hz" if t.rate_hz else "       — "
         lines.append(f"  {t.topic:<20} {t.count:6d}  {rate}  {t.gaps:4d}  {t.schema}")
-    ev = ", ".join(f"{k} {v}" for k, v in sorted(i.events_by_level.items())) or "none"
+    ev = ", ".join(f"{k} {v}" for k, v in sorted(i.events_by_level.items())) or (
+        "not read (--topics)" if i.selected is not None and "/rig/events" not in i.selected
+        else "none")
     lines.append(f"  events      {ev}")
     shown = i.events[:MAX_EVENTS]
     for at, level, code, text in shown:
