@@ -164,7 +164,10 @@ def replay_rows(tmp: Path, log30: Path, repeat: int) -> None:
                     "-q"], repeat)
     row("closed-loop replay with output, 30 s log", f"{wall:.2f} s {cpu()} {30 / wall:.0f}x",
         ">= 60x (<= 0.5 s)", wall / 0.5)
-    wall = best(lambda: read_log(log30), repeat)
+    def read_columns() -> None:
+        for channel in read_log(log30).channels.values():
+            _ = channel.columns  # decoded lazily: every column, as an analysis pays
+    wall = best(read_columns, repeat)
     used = cpu()
     n = sum(len(c) for c in read_log(log30).channels.values())
     row("reading a 30 s log into columns", f"{wall:.2f} s {used} {n / wall / 1e3:.0f} k msg/s",
