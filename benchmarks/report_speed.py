@@ -165,6 +165,9 @@ def main() -> None:
     print(f"vsctl report, 30 s simulated visual-servo trials; {os.cpu_count()} cores; load "
           f"average {load_before[0]:.1f} → {load_after[0]:.1f} (1 min); reference loop "
           f"{min(ref):.3f}–{max(ref):.3f} s (≈ 0.1 s on an idle core)")
+    print("  this tree draws in two processes when a second core is free (1-min load average "
+          "≤ cores − 1): at the load at the end of this run, "
+          + ("two" if load_after[0] <= (os.cpu_count() or 1) - 1 else "one"))
     head = "".join(f"{c:>12}" for c in cases)
     print(f"{'':52}{head}")
     for name in envs:
