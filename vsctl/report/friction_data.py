@@ -203,9 +203,16 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
     static = [value(fit, k) for k in STATIC]
     if s0 is None or s0.status != "identified" or s0.value is None or s1 is None or \
             None in static:
-        why = "not identified" if s0 is None else s0.status
-        note = (f"no model curve: σ0 is {why} (the model needs an identified σ0, σ1 and the "
-                "static map's values)")
+        missing = []  # what the model lacks, so the note names it
+        if s0 is None or s0.status != "identified" or s0.value is None:
+            missing.append(f"σ0 is {'not identified' if s0 is None else s0.status}")
+        if s1 is None:
+            missing.append("σ1 is not determined")
+        names = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma2": "σ2"}
+        missing += [f"{names[k]} has no value" for k, v in zip(STATIC, static, strict=True)
+                    if v is None]
+        note = (f"no model curve: {', '.join(missing)} (the model needs an identified σ0, σ1 "
+                "and the static map's values)")
     else:
         from vsctl.analysis.friction import configured_inertia, simulate_joint
 
