@@ -123,13 +123,12 @@ def state_sample(out: ControllerOutput, tick: int, t: float) -> ControllerStateS
 def state_record(k: int, t: float, o: list[float], n_theta: int) -> ControllerStateSample:
     """The ``/controller/state`` record of tick k from its output vector (slots ``O_*``, as a
     list: ``tolist()`` of a row)."""
-    def pair(slot: int) -> Vec2:
-        return (o[slot], o[slot + 1])
-
+    xsd, xsd_dot, xs_hat, xs_dot, sd, sq, xr = (K.O_XSD, K.O_XSD_DOT, K.O_XS_HAT, K.O_XS_DOT,
+                                                K.O_SD, K.O_SQ, K.O_XR_DOT)
     return ControllerStateSample(
-        k, t, MODES[int(o[K.O_MODE])], pair(K.O_XSD), pair(K.O_XSD_DOT), pair(K.O_XS_HAT),
-        pair(K.O_XS_DOT), pair(K.O_SD), pair(K.O_SQ), pair(K.O_XR_DOT),
-        tuple(o[K.O_THETA:K.O_THETA + n_theta]))
+        k, t, MODES[int(o[K.O_MODE])], (o[xsd], o[xsd + 1]), (o[xsd_dot], o[xsd_dot + 1]),
+        (o[xs_hat], o[xs_hat + 1]), (o[xs_dot], o[xs_dot + 1]), (o[sd], o[sd + 1]),
+        (o[sq], o[sq + 1]), (o[xr], o[xr + 1]), tuple(o[K.O_THETA:K.O_THETA + n_theta]))
 
 
 def controller_params(config: RigConfig) -> ControllerParams:

@@ -258,7 +258,8 @@ def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sampl
     enc = b.encoder.tolist()
     torque = b.torque.tolist()
     dac = b.dac.tolist()
-    ctrl = None if b.controller is None else b.controller.tolist()
+    # the state record's slots only (the torque terms after them are not written)
+    ctrl = None if b.controller is None else b.controller[:, :K.O_THETA + b.n_theta].tolist()
     frames = b.frames.tolist()
     events: dict[int, list[Event]] = {}
     for row, ev in b.events:
