@@ -17,7 +17,7 @@ def _warm_jit_cache() -> None:
     """Compile (or load from the JIT cache) the numba kernels once, before any test: with a cold
     cache, as in CI's fresh clone, compiling inside a timed test or a rig subprocess with a
     watchdog would count against it."""
-    from vsctl.jit import warm_up
+    from vsctl.warmup import warm_up
 
     warm_up()
 

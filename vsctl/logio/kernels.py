@@ -298,15 +298,3 @@ def tokenize(buf: NDArray[np.uint8], starts: NDArray[np.int64], ends: NDArray[np
     if template:
         return T_OK, 0, sk, v, 0
     return T_OK, n, tpos, nslots, 0
-
-
-
-def warm_up() -> None:
-    """Compile (or load from the cache) both kernels for the argument types the reader uses."""
-    from vsctl.logio.columns import compiled_columns
-
-    record = bytes([MESSAGE_OPCODE]) + (22 + 2).to_bytes(8, "little") + bytes(22) + b"{}"
-    z = [np.empty(2, dtype=np.int64) for _ in range(6)]
-    frame_messages(np.frombuffer(record, dtype=np.uint8), *z)
-    compiled_columns("/rig/encoder", [b'{"tick":0,"t":0.0,"counts":[0,0],"q":[0.5,0.0],'
-                                      b'"qd":[0.0,-1e-300]}'])

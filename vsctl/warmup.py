@@ -1,0 +1,85 @@
+"""Compile (or load from the cache) every kernel the commands use, for the argument types they
+use: once after installing, or before timed work (the test session does it first). Kept apart
+from :mod:`vsctl.jit`, which every kernel module imports, so that ``jit`` imports none of them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) the kernels the commands use, for the argument types
+    they use: once after installing, or before timed work (the test session does it first)."""
+    import numpy as np
+
+    from vsctl.config import load_config
+    from vsctl.models.arm import arm_params_from_config
+    from vsctl.models.lugre import (
+        friction_force,
+        lugre_params_from_config,
+        steady_friction_array,
+        steady_state_friction,
+        step_z,
+        stribeck_array,
+        stribeck_g,
+    )
+    from vsctl.sim.plant import Plant, PlantState, substeps
+    from vsctl.velocity.offline import kalman_rts
+    from vsctl.velocity.rig import rig_filter, rig_velocity
+
+    config = load_config()
+    plant = Plant(arm_params_from_config(config.robot), lugre_params_from_config(config.friction))
+    p = plant.friction[0]
+    substeps(plant, PlantState((0.0, 1.0), (0.1, 0.0), (0.0, 0.0)), (0.1, 0.0), 1e-4, 2)
+    for v in (0.1, 0.0):
+        stribeck_g(p, v)
+        friction_force(p, 0.0, v)
+        step_z(p, 0.0, v, 1e-4)
+        steady_state_friction(p, v)
+    stribeck_array(p.fc, p.fs, p.vs, np.zeros(2))
+    steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, np.zeros(2))
+    warm_up_reader()
+    q = np.cumsum(np.full((8, 2), 1e-3), axis=0)
+    rig_velocity(rig_filter(2, 20.0, 1000.0), q)
+    kalman_rts(q, 1000.0)
+    warm_up_loops(config)
+
+
+def warm_up_loops(config: Any) -> None:
+    """The compiled trial loop (:func:`vsctl.sim.loop.run_block`, both controller kinds) and
+    open-loop replay (:func:`vsctl.sim.loop.replay_block`), on a few ticks."""
+    import numpy as np
+
+    from vsctl.control import sosm
+    from vsctl.control import sosm_kernel as K
+    from vsctl.control.trial import make_controller
+    from vsctl.sim import loop
+    from vsctl.sim.rig import simulate
+
+    for experiment in ("visual-servo", "pd-hold"):
+        for _ in simulate(config, 0.003, make_controller(config, experiment)):
+            pass
+    params = sosm.controller_params(config)
+    n = 2
+    loop.replay_block(sosm.controller_vector(params),
+                      sosm.state_vector(sosm.initial_state(params)),
+                      np.zeros((2, K.MAX_THETA)), 1000.0, np.ones(7), np.zeros(n),
+                      np.zeros((n, 2)), np.zeros((n, 2)), np.zeros(n, dtype=np.bool_),
+                      np.zeros((n, 2)), np.zeros(n, dtype=np.bool_), np.zeros(n),
+                      np.zeros((n, K.O_SIZE)), np.zeros((n, 2)),
+                      np.zeros((n, 2), dtype=np.int64))
+
+
+def warm_up_reader() -> None:
+    """The reader's kernels (:mod:`vsctl.logio.kernels`) for the argument types it uses."""
+    import numpy as np
+
+    from vsctl.logio.columns import compiled_columns
+    from vsctl.logio.kernels import MESSAGE_OPCODE, frame_messages
+
+    record = bytes([MESSAGE_OPCODE]) + (22 + 2).to_bytes(8, "little") + bytes(22) + b"{}"
+    z = [np.empty(2, dtype=np.int64) for _ in range(6)]
+    frame_messages(np.frombuffer(record, dtype=np.uint8), *z)
+    compiled_columns("/rig/encoder", [b'{"tick":0,"t":0.0,"counts":[0,0],"q":[0.5,0.0],'
+                                      b'"qd":[0.0,-1e-300]}'])
