@@ -280,10 +280,6 @@ class PidGains(NamedTuple):
     i_limit: Vec2  # clamp of the integral term, N·m
 
 
-class PidState(NamedTuple):
-    integral: Vec2  # ∫(q_ref − q) dt, rad·s
-
-
 @kernel
 def pid_joint(kp: float, ki: float, kv: float, i_limit: float, dt: float, q_ref: float,
               qd_ref: float, q: float, qd: float, integral: float) -> tuple[float, float]:
@@ -295,15 +291,3 @@ def pid_joint(kp: float, ki: float, kv: float, i_limit: float, dt: float, q_ref:
         lim = i_limit / ki
         integral = max(-lim, min(lim, integral))
     return kp * e + ki * integral + kv * (qd_ref - qd), integral
-
-
-def pid_step(g: PidGains, s: PidState, dt: float, q_ref: Vec2, qd_ref: Vec2, q: Vec2,
-             qd: Vec2, active: tuple[bool, bool] = (True, True)) -> tuple[Vec2, PidState]:
-    """:func:`pid_joint` for both joints; inactive joints get zero torque."""
-    tau = [0.0, 0.0]
-    integ = [s.integral[0], s.integral[1]]
-    for j in range(2):
-        if active[j]:
-            tau[j], integ[j] = pid_joint(g.kp[j], g.ki[j], g.kv[j], g.i_limit[j], dt,
-                                         q_ref[j], qd_ref[j], q[j], qd[j], integ[j])
-    return (tau[0], tau[1]), PidState((integ[0], integ[1]))

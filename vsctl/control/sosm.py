@@ -114,12 +114,6 @@ class ControllerOutput(NamedTuple):
     terms: TorqueTerms
 
 
-def state_sample(out: ControllerOutput, tick: int, t: float) -> ControllerStateSample:
-    """The ``/controller/state`` record of a tick's output (every field but the torque and
-    its terms)."""
-    return ControllerStateSample(tick, t, *out[1:10])
-
-
 def state_record(k: int, t: float, o: list[float], n_theta: int) -> ControllerStateSample:
     """The ``/controller/state`` record of tick k from its output vector (slots ``O_*``, as a
     list: ``tolist()`` of a row)."""

@@ -57,4 +57,10 @@ def dac_code_value(lsb_v: float, code_min: int, code_max: int, volts_per_nm: flo
 
 def dac_torque(dac: DacParams, joint: int, code: int) -> float:
     """Torque the servopack is asked for by a DAC code, N·m."""
-    return code * dac.lsb_v / dac.volts_per_nm[joint]
+    return float(dac_torque_value(dac.lsb_v, dac.volts_per_nm[joint], code))
+
+
+@kernel
+def dac_torque_value(lsb_v: float, volts_per_nm: float, code: int) -> float:
+    """:func:`dac_torque` on flat arguments (the compiled trial loop's form)."""
+    return code * lsb_v / volts_per_nm

@@ -29,7 +29,13 @@ from vsctl.control.trial import CONTROL_PRESLIDING, CONTROL_SOSM
 from vsctl.jit import kernel
 from vsctl.models.arm import end_effector
 from vsctl.models.camera import arrival_tick, capture_tick, image_point, measure_frame
-from vsctl.models.sensors import counts_to_angle, dac_code_value, encoder_counts, saturate
+from vsctl.models.sensors import (
+    counts_to_angle,
+    dac_code_value,
+    dac_torque_value,
+    encoder_counts,
+    saturate,
+)
 from vsctl.sim.plant import substeps_kernel
 from vsctl.velocity.rig import df2t_sample
 
@@ -153,8 +159,8 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
                             saturate(d1, r[R_TAU_MAX]))
         e2 = dac_code_value(r[R_DAC_LSB], int(r[R_DAC_MIN]), int(r[R_DAC_MAX]), r[R_VPN + 1],
                             saturate(d2, r[R_TAU_MAX + 1]))
-        tau1 = e1 * r[R_DAC_LSB] / r[R_VPN]
-        tau2 = e2 * r[R_DAC_LSB] / r[R_VPN + 1]
+        tau1 = dac_torque_value(r[R_DAC_LSB], r[R_VPN], e1)
+        tau2 = dac_torque_value(r[R_DAC_LSB], r[R_VPN + 1], e2)
         counts[i, 0], counts[i, 1] = c1, c2
         torque[i, 0], torque[i, 1], torque[i, 2], torque[i, 3] = tau1, tau2, d1, d2
         codes[i, 0], codes[i, 1] = e1, e2
@@ -225,4 +231,4 @@ def replay_block(cp: Array, cx: Array, cy: Array, fs: float, dac: Array, t: Arra
             code = dac_code_value(dac[0], int(dac[1]), int(dac[2]), dac[3 + j],
                                   saturate(ctrl[k, K.O_TAU + j], dac[5 + j]))
             codes[k, j] = code
-            tau[k, j] = code * dac[0] / dac[3 + j]
+            tau[k, j] = dac_torque_value(dac[0], dac[3 + j], code)

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
-from vsctl.control.trial import TrialController, VisualServo
+from vsctl.control.trial import JointTables, TrialController, VisualServo
 from vsctl.errors import ConfigError
 from vsctl.models.arm import arm_params_from_config
 from vsctl.models.lugre import lugre_params_from_config
@@ -63,8 +63,8 @@ def true_plant(config: RigConfig) -> dict[str, Any]:
     }
 
 
-def rig_vector(config: RigConfig, controller: TrialController, round_pixels: bool = True
-               ) -> Array:
+def rig_vector(config: RigConfig, controller: TrialController, tables: JointTables,
+               round_pixels: bool = True) -> Array:
     """The rig's constants as :func:`vsctl.sim.loop.run_block` takes them (slots ``R_*``)."""
     fs = config.rates.control_hz
     dt = 1.0 / fs
@@ -80,7 +80,6 @@ def rig_vector(config: RigConfig, controller: TrialController, round_pixels: boo
                           f"at {config.rates.camera_hz:g} Hz; the simulated rig holds up to "
                           f"{L.PENDING}")
     dac = dac_params_from_config(config)
-    tables = controller.tables()
     r = np.zeros(L.R_SIZE)
     pairs = ((L.R_TAU_MAX, config.robot.tau_max), (L.R_Q_MIN, config.robot.q_min),
              (L.R_Q_MAX, config.robot.q_max), (L.R_VPN, dac.volts_per_nm),
@@ -150,7 +149,8 @@ class _Loop:
 
 def _start(config: RigConfig, ctrl: TrialController, n_ticks: int, round_pixels: bool
            ) -> _Loop:
-    r = rig_vector(config, ctrl, round_pixels)
+    tables = ctrl.tables()
+    r = rig_vector(config, ctrl, tables, round_pixels)
     plant = plant_vector(Plant(arm_params_from_config(config.robot),
                                lugre_params_from_config(config.friction)))
     if isinstance(ctrl, VisualServo):
@@ -165,7 +165,6 @@ def _start(config: RigConfig, ctrl: TrialController, n_ticks: int, round_pixels:
     rng = np.random.default_rng(config.sim.seed)
     pixel_noise = (rng.normal(0.0, noise_px, (n_frames, 2)) if noise_px > 0
                    else np.zeros((n_frames, 2)))
-    tables = ctrl.tables()
     return _Loop(r, plant, cp, cx, np.zeros((2, K.MAX_THETA)), s,
                  np.zeros((int(r[L.R_HIST]), 2)), np.zeros((L.PENDING, 6)),
                  (np.ascontiguousarray(tables.refs[0]), np.ascontiguousarray(tables.refs[1])),
