@@ -82,7 +82,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "    r = v / vs\n    return fc + (fs - fc) * exp_or_zero(-r * r)",
            "    r = v / vs\n    return fc + (fs - fc) * exp_or_zero(-abs(r))",
            ("tests/models/test_lugre.py", "tests/test_friction_kernels.py"), required=True),
-    Mutant("reader-swallows-decoding-bugs", "vsctl/logio/reader.py",
+    Mutant("reader-swallows-decoding-bugs", "vsctl/logio/scanner.py",
            "        except _RECORD_ERRORS as err:",
            "        except Exception as err:",
            ("tests/logio/test_damage.py",), required=True),

@@ -12,7 +12,7 @@ import zstandard
 from mcap.opcode import Opcode
 
 from vsctl.errors import LogError
-from vsctl.logio import reader
+from vsctl.logio import scanner
 from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
 from vsctl.logio.quality import DamageWatch
 from vsctl.logio.reader import read_log, scan
@@ -185,7 +185,7 @@ def test_a_decoding_bug_is_a_bug_not_a_partial_read(short_log, monkeypatch):
     def broken(*args: object) -> int:
         raise TypeError("a bug in the decoder")
 
-    monkeypatch.setattr(reader, "read_chunk", broken)
+    monkeypatch.setattr(scanner, "read_chunk", broken)
     with pytest.raises(TypeError, match="a bug in the decoder"):
         scan(short_log)
 

@@ -11,7 +11,7 @@ import orjson
 import pytest
 
 from vsctl.jit import JIT_DISABLED
-from vsctl.logio import reader
+from vsctl.logio import scanner
 from vsctl.logio import schemas as S
 from vsctl.logio.columns import columns, compiled_columns, decode
 from vsctl.logio.reader import read_log, scan
@@ -94,7 +94,7 @@ def test_strings_choices_and_nulls_of_the_controller_state(short_log):
 
 def test_the_compiled_chunk_framing_yields_what_the_python_walk_yields(short_log, monkeypatch):
     def messages(compiled: bool) -> dict[str, list[tuple[int, int, int, bytes]]]:
-        monkeypatch.setattr(reader, "use_compiled", lambda n: compiled)
+        monkeypatch.setattr(scanner, "use_compiled", lambda n: compiled)
         return {ch.topic: list(zip(ch.sequence, ch.log_time, ch.publish_time, ch.data,
                                    strict=True)) for ch in scan(short_log).channels.values()}
 

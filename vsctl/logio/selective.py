@@ -24,7 +24,7 @@ from vsctl.logio import schemas as S
 from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
-from vsctl.logio.reader import RawChannel, ScanResult, count_read, finish, scan_records
+from vsctl.logio.scanner import RawChannel, ScanResult, count_read, finish, scan_records
 from vsctl.logio.select import Selection, TrialTimes, Window, resolve
 
 NS = 1_000_000_000
