@@ -15,7 +15,11 @@ import orjson
 import pytest
 
 from tests.rigd.conftest import Rigd, rigd
-from tests.riglink.rigtools import RawClient
+from tests.riglink.rigtools import (
+    RawClient,
+    check_connections_beyond_the_cap_are_refused,
+    check_the_watchdog_ends_the_trial,
+)
 from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 
@@ -207,31 +211,8 @@ def _spec(duration_s: float, watchdog_s: float) -> dict[str, object]:
 
 def test_the_watchdog_ends_the_trial_with_zero_torque_when_heartbeats_stop(rig: Rigd):
     owner = authed(rig.port)
-    try:
-        owner.start_trial(duration_s=20, watchdog_s=0.5)
-        while owner.rig_time < 0.6:  # reading and heartbeating: the trial runs
-            owner.request({"cmd": "heartbeat"})
-        last_request = time.monotonic()
-        running = owner.request({"cmd": "status"})
-        assert running["state"] == "running" and running["torque"] != [0.0, 0.0]
-        owner.sock.settimeout(0.05)
-        while owner.finished is None:  # still reading, no request any more
-            assert time.monotonic() - last_request < 5, "the watchdog never fired"
-            with contextlib.suppress(AssertionError):
-                owner.next_control(0.05)
-        silent = time.monotonic() - last_request
-    finally:
-        finish(rig.port, owner)
-    assert owner.finished["reason"] == "watchdog"
-    assert 0.5 <= silent < 0.5 + 1.5  # watchdog_s, plus the daemon's reaction under load
-    after = status(rig.port)
-    assert after["state"] == "finished" and after["reason"] == "watchdog"
-    assert after["torque"] == [0.0, 0.0]
-    watchdog = [e for e in owner.events if e["code"] == "watchdog"]
-    assert len(watchdog) == 1 and watchdog[0]["level"] == "error"
-    end = [e for e in owner.events if e["code"] == "trial-end"]
-    assert end[-1]["data"] == {"reason": "watchdog", "tau": [0.0, 0.0]}
-    assert max(owner.torque_t) <= watchdog[0]["t"]  # no torque command after it
+    check_the_watchdog_ends_the_trial(owner, lambda: status(rig.port),
+                                      lambda: finish(rig.port, owner), slack_s=1.5)
 
 
 def test_a_slow_reader_gets_every_sample_from_the_buffer(rig: Rigd):
@@ -252,16 +233,7 @@ def test_a_slow_reader_gets_every_sample_from_the_buffer(rig: Rigd):
 
 
 def test_connections_beyond_the_cap_are_refused_and_idle_ones_closed(rig: Rigd):
-    held = [socket.create_connection(("127.0.0.1", rig.port), timeout=5) for _ in range(8)]
-    try:
-        time.sleep(0.2)
-        extra = RawClient(rig.port, hello=False)
-        assert extra.hello["ok"] is False and extra.hello["error"]["type"] == "busy"
-        extra.close()
-    finally:
-        for s in held:
-            s.close()
-    time.sleep(0.3)
+    check_connections_beyond_the_cap_are_refused(rig.port, cap=8)
     idle = authed(rig.port)
     started = time.monotonic()
     assert closed(idle)

@@ -12,7 +12,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -193,6 +193,54 @@ class RawClient:
             with contextlib.suppress(AssertionError):
                 self.next_control(0.05)
         return self.finished
+
+
+# --- the protocol's contract, checked the same way against either daemon ------------------
+
+def check_the_watchdog_ends_the_trial(owner: RawClient, status: Callable[[], dict[str, Any]],
+                                      finish: Callable[[], None], slack_s: float) -> None:
+    """Heartbeat a 20 s trial (watchdog 0.5 s) for 0.6 s of rig time, then go on reading but
+    send nothing: the watchdog ends the trial with zero torque, once, within 0.5 s plus
+    ``slack_s`` (the daemon's reaction under load), and no torque is commanded after it."""
+    try:
+        owner.start_trial(duration_s=20, watchdog_s=0.5)
+        while owner.rig_time < 0.6:  # reading and heartbeating: the trial runs
+            owner.request({"cmd": "heartbeat"})
+        last_request = time.monotonic()  # before the daemon gets it: silence is not shorter
+        running = owner.request({"cmd": "status"})
+        assert running["state"] == "running" and running["torque"] != [0.0, 0.0]
+        owner.sock.settimeout(0.05)
+        while owner.finished is None:  # still reading, no request any more
+            assert time.monotonic() - last_request < 5, "the watchdog never fired"
+            with contextlib.suppress(AssertionError):  # nothing within 0.05 s
+                owner.next_control(0.05)
+        silent = time.monotonic() - last_request
+    finally:
+        finish()
+    assert owner.finished["reason"] == "watchdog"
+    assert 0.5 <= silent < 0.5 + slack_s
+    after = status()
+    assert after["state"] == "finished" and after["reason"] == "watchdog"
+    assert after["torque"] == [0.0, 0.0]
+    watchdog = [e for e in owner.events if e["code"] == "watchdog"]
+    assert len(watchdog) == 1 and watchdog[0]["level"] == "error"
+    end = [e for e in owner.events if e["code"] == "trial-end"]
+    assert end[-1]["data"] == {"reason": "watchdog", "tau": [0.0, 0.0]}
+    assert max(owner.torque_t) <= watchdog[0]["t"]  # no torque command after it
+
+
+def check_connections_beyond_the_cap_are_refused(port: int, cap: int) -> None:
+    """With ``cap`` connections held open, one more gets a "busy" hello and is closed."""
+    held = [socket.create_connection(("127.0.0.1", port), timeout=5) for _ in range(cap)]
+    try:
+        time.sleep(0.2)
+        extra = RawClient(port, hello=False)
+        assert extra.hello["ok"] is False and extra.hello["error"]["type"] == "busy"
+        extra.close()
+    finally:
+        for s in held:
+            s.close()
+    time.sleep(0.3)
 
 
 @contextlib.contextmanager

@@ -4,15 +4,20 @@ One daemon (real-time pace) serves the whole module, one trial after another."""
 
 from __future__ import annotations
 
-import contextlib
-import socket
 import time
 from collections.abc import Iterator
 
 import orjson
 import pytest
 
-from tests.riglink.rigtools import Daemon, RawClient, daemon, rig_status
+from tests.riglink.rigtools import (
+    Daemon,
+    RawClient,
+    check_connections_beyond_the_cap_are_refused,
+    check_the_watchdog_ends_the_trial,
+    daemon,
+    rig_status,
+)
 from vsctl.riglink import protocol as P
 
 
@@ -33,31 +38,8 @@ def finish(port: int, client: RawClient) -> None:
 
 def test_the_watchdog_ends_the_trial_with_zero_torque_when_heartbeats_stop(rig: Daemon):
     owner = RawClient(rig.port)
-    try:
-        owner.start_trial(duration_s=20, watchdog_s=0.5)
-        while owner.rig_time < 0.6:  # reading and heartbeating: the trial runs
-            owner.request({"cmd": "heartbeat"})
-        last_request = time.monotonic()  # before the daemon gets it: silence is not shorter
-        running = owner.request({"cmd": "status"})
-        assert running["state"] == "running" and running["torque"] != [0.0, 0.0]
-        owner.sock.settimeout(0.05)
-        while owner.finished is None:  # still reading, no request any more
-            assert time.monotonic() - last_request < 5, "the watchdog never fired"
-            with contextlib.suppress(AssertionError):  # nothing within 0.05 s
-                owner.next_control(0.05)
-        silent = time.monotonic() - last_request
-    finally:
-        finish(rig.port, owner)
-    assert owner.finished["reason"] == "watchdog"
-    assert 0.5 <= silent < 0.5 + 0.75  # watchdog_s, plus the daemon's reaction under load
-    after = rig_status(rig.port)
-    assert after["state"] == "finished" and after["reason"] == "watchdog"
-    assert after["torque"] == [0.0, 0.0]
-    watchdog = [e for e in owner.events if e["code"] == "watchdog"]
-    assert len(watchdog) == 1 and watchdog[0]["level"] == "error"
-    end = [e for e in owner.events if e["code"] == "trial-end"]
-    assert end[-1]["data"] == {"reason": "watchdog", "tau": [0.0, 0.0]}
-    assert max(owner.torque_t) <= watchdog[0]["t"]  # no torque command after it
+    check_the_watchdog_ends_the_trial(owner, lambda: rig_status(rig.port),
+                                      lambda: finish(rig.port, owner), slack_s=0.75)
 
 
 def test_a_client_that_stops_reading_neither_freezes_the_rig_nor_its_watchdog(rig: Daemon):
@@ -185,16 +167,7 @@ def test_an_idle_connection_is_closed_after_the_handshake(rig: Daemon):
 
 
 def test_connections_beyond_the_cap_are_refused_and_big_frames_dropped(rig: Daemon):
-    held = [socket.create_connection(("127.0.0.1", rig.port), timeout=5) for _ in range(8)]
-    try:
-        time.sleep(0.2)
-        extra = RawClient(rig.port, hello=False)
-        assert extra.hello["ok"] is False and extra.hello["error"]["type"] == "busy"
-        extra.close()
-    finally:
-        for s in held:
-            s.close()
-    time.sleep(0.3)
+    check_connections_beyond_the_cap_are_refused(rig.port, cap=8)
     client = RawClient(rig.port)
     try:
         # a 1 MiB request is refused from its header: nothing of it is buffered
