@@ -44,6 +44,21 @@ def warm_up() -> None:
     rig_velocity(rig_filter(2, 20.0, 1000.0), q)
     kalman_rts(q, 1000.0)
     warm_up_loops(config)
+    warm_up_writer(config)
+
+
+def warm_up_writer(config: Any) -> None:
+    """The bulk writer's kernels (:mod:`vsctl.logio.bulk_kernels`), on a few ticks."""
+    import io
+
+    from vsctl.logio import schemas as S
+    from vsctl.logio.writer import LogWriter, TrialMetadata
+    from vsctl.sim.log_blocks import write_simulated
+
+    writer = LogWriter(io.BytesIO(), TrialMetadata("visual-servo", "sim", "", {}, started_at_ns=1),
+                       topics=tuple(S.SCHEMAS))
+    write_simulated(writer, config, 0.003)
+    writer.finish()
 
 
 def warm_up_loops(config: Any) -> None:

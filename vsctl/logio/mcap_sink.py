@@ -14,7 +14,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import zstandard
@@ -35,6 +35,7 @@ from mcap.records import (
     Statistics,
     SummaryOffset,
 )
+from numpy.typing import NDArray
 
 MAGIC = b"\x89MCAP0\r\n"
 # zstd level 1 with one reused compression context: on a 30 s trial's 100 ms chunks about a
@@ -42,6 +43,24 @@ MAGIC = b"\x89MCAP0\r\n"
 # (benchmarks/speed.py prints both)
 ZSTD_LEVEL = 1
 _MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+
+
+def _index_entries(records: list[Any]) -> bytes:
+    """A channel's message index entries (little-endian u64 pairs) from its tuples and arrays
+    of (log time, offset), in order."""
+    parts: list[bytes] = []
+    run: list[tuple[int, int]] = []
+    for r in records:
+        if isinstance(r, np.ndarray):
+            if run:
+                parts.append(np.array(run, dtype="<u8").tobytes())
+                run = []
+            parts.append(r.tobytes())
+        else:
+            run.append(r)
+    if run:
+        parts.append(np.array(run, dtype="<u8").tobytes())
+    return b"".join(parts)
 
 
 class McapSink:
@@ -55,7 +74,10 @@ class McapSink:
         self._channels: dict[int, Channel] = {}
         self._chunk = bytearray()
         self._compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
-        self._index: dict[int, list[tuple[int, int]]] = defaultdict(list)
+        # per channel of the open chunk, its (log time, offset) entries: tuples from
+        # add_message, arrays of them from add_packed (then _packed is set)
+        self._index: dict[int, list[Any]] = defaultdict(list)
+        self._packed = False
         self._chunk_start = self._chunk_end = 0
         self._chunk_indexes: list[ChunkIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
@@ -137,6 +159,38 @@ class McapSink:
         if log_time > self._end_time:
             self._end_time = log_time
 
+    def add_packed(self, records: bytes | memoryview, channels: NDArray[np.int64],
+                   log_times: NDArray[np.int64], offsets: NDArray[np.int64]) -> None:
+        """Append Message records already packed (opcode 0x05, log time = publish time, as
+        :meth:`add_message` writes them): record i is on channel ``channels[i]`` at
+        ``log_times[i]`` and starts ``offsets[i]`` bytes into ``records``. The chunk, its
+        message index and the statistics become what :meth:`add_message` per record gives."""
+        n = len(channels)
+        if n == 0:
+            return
+        chunk = self._chunk
+        lo, hi = int(log_times.min()), int(log_times.max())
+        if not chunk:
+            self._chunk_start, self._chunk_end = lo, hi
+        self._chunk_start, self._chunk_end = min(self._chunk_start, lo), max(self._chunk_end, hi)
+        if self._message_count == 0:
+            self._start_time, self._end_time = lo, hi
+        self._start_time, self._end_time = min(self._start_time, lo), max(self._end_time, hi)
+        self._message_count += n
+        # index entries per channel, the channels in order of first appearance (the order
+        # add_message gives the message index records)
+        ids, first = np.unique(channels, return_index=True)
+        base = len(chunk)
+        for cid in ids[np.argsort(first)].tolist():
+            mine = channels == cid
+            entries = np.empty((int(np.count_nonzero(mine)), 2), dtype="<u8")
+            entries[:, 0] = log_times[mine]
+            entries[:, 1] = offsets[mine] + base
+            self._index[cid].append(entries)
+            self._counts[cid] += len(entries)
+        self._packed = True
+        chunk += records
+
     def flush(self) -> None:
         """End the open chunk (if it has messages), write it and its indexes, flush the
         stream."""
@@ -157,10 +211,12 @@ class McapSink:
             pos = index_start
             for cid, records in self._index.items():
                 offsets[cid] = pos
-                n = len(records)
+                entries = _index_entries(records) if self._packed else np.array(
+                    records, dtype="<u8").tobytes()
+                n = len(entries) // 16
                 # a Message Index record (opcode 0x07): channel, byte length, (time, offset)s
                 part = (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n)
-                        + np.array(records, dtype="<u8").tobytes())
+                        + entries)
                 parts.append(part)
                 pos += len(part)
             index_length = pos - index_start
@@ -173,6 +229,7 @@ class McapSink:
                 uncompressed_size=len(raw)))
             self._chunk = bytearray()
             self._index = defaultdict(list)
+            self._packed = False
         self._stream.flush()
 
     def finish(self) -> None:

@@ -12,8 +12,9 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, TYPE_CHECKING, Any
 
+import numpy as np
 import orjson
 
 from vsctl import __version__
@@ -28,6 +29,9 @@ from vsctl.samples import (
     TorqueSample,
     TruthSample,
 )
+
+if TYPE_CHECKING:
+    from vsctl.logio.bulk import TickBlock, TickEncoder
 
 NS = 1_000_000_000
 
@@ -115,6 +119,7 @@ class LogWriter:
         self._flush_every = flush_interval_s
         self._next_flush = flush_interval_s
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
+        self._ticks: tuple[Any, TickEncoder] | None = None
         self._mcap.flush()
 
     @property
@@ -143,6 +148,48 @@ class LogWriter:
             if t >= self._next_flush:
                 sink.flush()
                 self._next_flush = t + self._flush_every
+
+    def write_ticks(self, block: TickBlock, irregular: list[tuple[int, Sample]],
+                    n_theta: int | None = None, modes: tuple[str, ...] = ()) -> None:
+        """Write a block of ticks from arrays (:mod:`vsctl.logio.bulk`): the bytes
+        :meth:`write_samples` writes for the same samples in the rig's order — per tick its
+        truth, the ``irregular`` samples of that row (``(row, sample)``, in order), then
+        encoder, torque and, with ``n_theta`` (θ̂'s length), the controller state whose
+        mode is ``modes[block.mode[i]]``."""
+        from vsctl.logio.bulk import TickEncoder
+
+        key = (n_theta, modes)
+        if self._ticks is None or self._ticks[0] != key:
+            self._ticks = (key, TickEncoder(self._channels, n_theta, modes))
+        encoder = self._ticks[1]
+        messages = []
+        for row, sample in irregular:
+            topic, t, obj = sample_message(sample)
+            if topic not in self._channels:
+                raise KeyError(f"topic {topic} was not registered with this writer")
+            messages.append((row, topic, t, orjson.dumps(obj)))
+        ids = {cid: topic for topic, cid in self._channels.items()}
+        seqs = np.zeros(max(ids) + 1, dtype=np.int64)
+        for cid, topic in ids.items():
+            seqs[cid] = self._seq[topic]
+        packed, self._next_flush = encoder.pack(block, messages, self._channels, seqs,
+                                                self._t0_ns, self._next_flush,
+                                                self._flush_every)
+        for cid, topic in ids.items():
+            self.counts[topic] += int(seqs[cid]) - self._seq[topic]
+            self._seq[topic] = int(seqs[cid])
+        data = packed.data.data
+        first = 0
+        for last in [*(np.flatnonzero(packed.flush[:packed.count]) + 1).tolist(), packed.count]:
+            if last > first:
+                end = packed.size if last == packed.count else int(packed.offset[last])
+                begin = int(packed.offset[first])
+                self._mcap.add_packed(data[begin:end], packed.channel[first:last],
+                                      packed.time[first:last],
+                                      packed.offset[first:last] - begin)
+                if packed.flush[last - 1]:
+                    self._mcap.flush()
+            first = last
 
     def write(self, sample: Sample, log_time_ns: int | None = None) -> None:
         topic, t, obj = sample_message(sample)

@@ -230,22 +230,49 @@ def run_trial(config: RigConfig, duration_s: float | None = None,
     duration = ctrl.duration if duration_s is None else duration_s
     fs = config.rates.control_hz
     n_ticks = round(duration * fs)
-    what = (f"controller {config.controller.kind}" if ctrl.experiment == "visual-servo"
-            else ctrl.experiment)
-    yield Event(0.0, "info", "trial-start", f"simulated trial of {duration:g} s, {what}",
-                {"ticks": n_ticks, "experiment": ctrl.experiment})
+    yield trial_start_event(config, ctrl, duration, n_ticks)
     flags = [False, False]  # saturated at the last tick, the last frame was invalid
     done, limit = 0, False
     for block in simulate(config, duration, ctrl):
         yield from _block_samples(block, config.robot.tau_max, flags)
         yield from block.undelivered  # captured during the trial, delivered after its end
         done, limit = block.k0 + block.ticks, block.limit
-    if limit:
-        yield Event(done * (1.0 / fs), "info", "trial-end", f"trial ended at the joint limits "
-                    f"after {done} of {n_ticks} ticks", {"ticks": done, "planned_ticks": n_ticks})
-    else:
-        yield Event(n_ticks * (1.0 / fs), "info", "trial-end", "trial complete",
-                    {"ticks": n_ticks})
+    yield trial_end_event(done if limit else None, n_ticks, fs)
+
+
+def trial_start_event(config: RigConfig, ctrl: TrialController, duration: float,
+                      n_ticks: int) -> Event:
+    """The first event of a simulated trial of ``duration`` s (``n_ticks`` ticks)."""
+    what = (f"controller {config.controller.kind}" if ctrl.experiment == "visual-servo"
+            else ctrl.experiment)
+    return Event(0.0, "info", "trial-start", f"simulated trial of {duration:g} s, {what}",
+                 {"ticks": n_ticks, "experiment": ctrl.experiment})
+
+
+def trial_end_event(limit_ticks: int | None, n_ticks: int, fs: float) -> Event:
+    """The last event: the trial complete, or ended at the joint limits after
+    ``limit_ticks``."""
+    if limit_ticks is not None:
+        return Event(limit_ticks * (1.0 / fs), "info", "trial-end", f"trial ended at the joint "
+                     f"limits after {limit_ticks} of {n_ticks} ticks",
+                     {"ticks": limit_ticks, "planned_ticks": n_ticks})
+    return Event(n_ticks * (1.0 / fs), "info", "trial-end", "trial complete",
+                 {"ticks": n_ticks})
+
+
+def invalid_frame_event(t: float, frame: int) -> Event:
+    return Event(t, "warning", "invalid-frame", f"landmark not found in frame {frame}",
+                 {"frame": frame})
+
+
+def joint_limit_event(t: float, q: list[float]) -> Event:
+    return Event(t, "error", "joint-limit", "joint limit reached: torque zeroed, trial ended",
+                 {"q": q})
+
+
+def saturation_event(t: float, demand: list[float], tau_max: Vec2) -> Event:
+    return Event(t, "warning", "saturation", "torque demand beyond the limit",
+                 {"tau_demand": demand, "tau_max": list(tau_max)})
 
 
 def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sample]:
@@ -273,21 +300,18 @@ def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sampl
             valid = fr[5] != 0.0
             yield PixelSample(int(fr[0]), fr[1], int(fr[2]), (fr[3], fr[4]), valid)
             if not valid and not flags[1]:
-                yield Event(ti, "warning", "invalid-frame", f"landmark not found in frame "
-                            f"{int(fr[0])}", {"frame": int(fr[0])})
+                yield invalid_frame_event(ti, int(fr[0]))
             flags[1] = not valid
             f += 1
         yield from events.get(i, ())
         if i == b.ticks:  # left the joint limits
-            yield Event(ti, "error", "joint-limit", "joint limit reached: torque zeroed, trial "
-                        "ended", {"q": enc[i][:2]})
+            yield joint_limit_event(ti, enc[i][:2])
             return
         e, tq = enc[i], torque[i]
         demand = (tq[2], tq[3])
         sat = abs(demand[0]) > tau_max[0] or abs(demand[1]) > tau_max[1]
         if sat and not flags[0]:
-            yield Event(ti, "warning", "saturation", "torque demand beyond the limit",
-                        {"tau_demand": list(demand), "tau_max": list(tau_max)})
+            yield saturation_event(ti, list(demand), tau_max)
         flags[0] = sat
         yield EncoderSample(k, ti, (counts[i][0], counts[i][1]), (e[0], e[1]), (e[2], e[3]))
         yield TorqueSample(k, ti, (tq[0], tq[1]), demand, (dac[i][0], dac[i][1]))

@@ -1,0 +1,100 @@
+"""The bulk writer (a simulated trial written from the loop's blocks) writes the bytes of the
+per-sample writer: the same JSON, message order, sequences, times, chunks and indexes."""
+
+from __future__ import annotations
+
+import io
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from vsctl.config import load_config
+from vsctl.control.trial import make_controller
+from vsctl.logio.writer import LogWriter, TrialMetadata
+from vsctl.samples import Event, Sample
+from vsctl.sim.log_blocks import write_simulated
+from vsctl.sim.rig import run_trial
+from vsctl.sim.trial import sim_topics
+
+META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
+                     started_at_ns=1_765_000_000_123_456_789)
+SERVO = ["trajectory.pd_init_s=0.1"]
+# experiment, seconds, overrides, the events the trial must contain
+TRIALS = {
+    "visual servo, frames out of view, saturation": (
+        "visual-servo", 1.5, [*SERVO, "camera.width=300"], {"invalid-frame", "saturation"}),
+    "visual servo stopped at the joint limits": (
+        "visual-servo", 3.0, [*SERVO, "robot.q_max=[3.0, 1.2]"], {"joint-limit"}),
+    "friction sweep (no controller state)": (
+        "friction-sweep", 3.0, ["experiments.friction_sweep.settle_s=0.2",
+                                "experiments.friction_sweep.hold_s=0.2"], {"plateau-start"}),
+    "pre-sliding ramps": (
+        "presliding", 3.0, ["experiments.presliding.ramp_s=0.5",
+                            "experiments.presliding.settle_s=0.3"], {"ramp-start"}),
+}
+
+
+def per_sample(experiment: str, seconds: float, overrides: list[str]
+               ) -> tuple[bytes, list[Sample]]:
+    """The reference: ``write_samples(run_trial(...))``."""
+    config = load_config(overrides=overrides)
+    controller = make_controller(config, experiment)
+    samples = list(run_trial(config, seconds, controller))
+    buf = io.BytesIO()
+    writer = LogWriter(buf, META, topics=sim_topics(controller))
+    writer.write_samples(samples)
+    writer.finish()
+    return buf.getvalue(), samples
+
+
+def bulk(experiment: str, seconds: float, overrides: list[str], block_ticks: int = 1000
+         ) -> tuple[bytes, dict[str, int]]:
+    config = load_config(overrides=overrides)
+    controller = make_controller(config, experiment)
+    buf = io.BytesIO()
+    writer = LogWriter(buf, META, topics=sim_topics(controller))
+    write_simulated(writer, config, seconds, controller, block_ticks=block_ticks)
+    writer.finish()
+    return buf.getvalue(), writer.counts
+
+
+@pytest.mark.parametrize("name", list(TRIALS))
+def test_a_trial_written_from_its_blocks_is_byte_for_byte_the_per_sample_file(name: str) -> None:
+    experiment, seconds, overrides, codes = TRIALS[name]
+    reference, samples = per_sample(experiment, seconds, overrides)
+    assert codes <= {s.code for s in samples if isinstance(s, Event)}
+    data, counts = bulk(experiment, seconds, overrides)
+    assert len(data) == len(reference)
+    assert data == reference
+    assert sum(counts.values()) == len(samples)
+
+
+def test_blocks_of_any_size_give_the_same_file() -> None:
+    """Chunks (every 100 ms of rig time) span the blocks' edges wherever these fall."""
+    experiment, seconds, overrides, _ = TRIALS["visual servo, frames out of view, saturation"]
+    reference, _ = per_sample(experiment, seconds, overrides)
+    assert bulk(experiment, seconds, overrides, block_ticks=137)[0] == reference
+
+
+SCRIPT = """
+import sys
+from tests.logio.test_bulk import bulk
+open(sys.argv[1], "wb").write(bulk("visual-servo", 0.4, ["trajectory.pd_init_s=0.1",
+                                                          "camera.width=300"])[0])
+"""
+
+
+def test_the_bulk_kernels_write_the_same_bytes_with_the_jit_disabled(tmp_path: Path) -> None:
+    out = tmp_path / "plain.mcap"
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1",
+           "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
+    subprocess.run([sys.executable, "-c", SCRIPT, str(out)], check=True, env=env, cwd=root,
+                   timeout=600)
+    reference, samples = per_sample("visual-servo", 0.4, ["trajectory.pd_init_s=0.1",
+                                                          "camera.width=300"])
+    assert any(isinstance(s, Event) and s.code == "invalid-frame" for s in samples)
+    assert out.read_bytes() == reference

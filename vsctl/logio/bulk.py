@@ -1,0 +1,229 @@
+"""The bulk writer: a block of ticks of the one-per-tick channels, from arrays, in one pass.
+
+:meth:`vsctl.logio.writer.LogWriter.write_ticks` writes what ``write_samples`` writes for the
+same samples — the same JSON text (keys in the order of the writer's ``_MESSAGES``, orjson's
+number format), sequences, log and publish times, chunk boundaries and indexes — without a
+Python object per message: the block's floats are formatted by one ``orjson`` call, and the
+compiled :func:`vsctl.logio.bulk_kernels.pack_ticks` assembles the Message records. The few
+messages that are not one per tick (frames, events) are encoded one by one as before and
+placed at their tick.
+
+A tick's messages are, in order: ``/sim/truth``; the irregular messages of that tick;
+``/rig/encoder``, ``/rig/torque`` and (when given) ``/controller/state`` — the order in which
+the simulated rig produces them (:func:`vsctl.sim.rig.run_trial`).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import orjson
+from numpy.typing import NDArray
+
+from vsctl.logio import bulk_kernels as BK
+from vsctl.logio import schemas as S
+
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+NS = 1_000_000_000
+
+# Columns of a block's float matrix (one row per tick; orjson formats it in one call) and of
+# its integer matrix.
+F_T, F_TRUTH, F_ENCODER, F_TORQUE, F_STATE = 0, 1, 9, 13, 17
+I_COUNTS, I_DAC, I_MODE = 0, 2, 4
+INT_COLUMNS = 5
+STATE_PAIRS = ("xsd", "xsd_dot", "xs_hat", "xs_dot_hat", "s_sdelta", "sq_hat", "xr_dot")
+
+# A field's value: ("tick",), ("f", float column), ("i", int column), ("s", int column of a
+# string's index), or a list of values (a JSON array).
+Value = tuple[str] | tuple[str, int] | list[Any]
+
+
+def _pair(kind: str, col: int) -> list[Any]:
+    return [(kind, col), (kind, col + 1)]
+
+
+def channel_fields(n_theta: int) -> dict[str, list[tuple[str, Value]]]:
+    """Each one-per-tick channel's JSON fields in the writer's order (``_MESSAGES``) and
+    where their values are in a block's matrices."""
+    state: list[tuple[str, Value]] = [("tick", ("tick",)), ("t", ("f", F_T)),
+                                      ("mode", ("s", I_MODE))]
+    state += [(name, _pair("f", F_STATE + 2 * k)) for k, name in enumerate(STATE_PAIRS)]
+    state.append(("theta_hat", [("f", F_STATE + 14 + k) for k in range(n_theta)]))
+    return {
+        S.TOPIC_TRUTH: [("tick", ("tick",)), ("t", ("f", F_T)), ("q", _pair("f", F_TRUTH)),
+                        ("qd", _pair("f", F_TRUTH + 2)), ("z", _pair("f", F_TRUTH + 4)),
+                        ("xs", _pair("f", F_TRUTH + 6))],
+        S.TOPIC_ENCODER: [("tick", ("tick",)), ("t", ("f", F_T)),
+                          ("counts", _pair("i", I_COUNTS)), ("q", _pair("f", F_ENCODER)),
+                          ("qd", _pair("f", F_ENCODER + 2))],
+        S.TOPIC_TORQUE: [("tick", ("tick",)), ("t", ("f", F_T)), ("tau", _pair("f", F_TORQUE)),
+                         ("tau_demand", _pair("f", F_TORQUE + 2)), ("dac", _pair("i", I_DAC))],
+        S.TOPIC_STATE: state,
+    }
+
+
+_KINDS = {"tick": BK.OP_TICK, "f": BK.OP_FLOAT, "i": BK.OP_INT, "s": BK.OP_STRING}
+
+
+class _Program:
+    """Operations (literal, value) that write a channel's JSON object, all channels' literals
+    in one byte string."""
+
+    def __init__(self) -> None:
+        self.lits = bytearray()
+        self.ops: list[tuple[int, int, int, int]] = []
+        self.pending = b""
+
+    def literal(self, text: bytes) -> None:
+        self.pending += text
+
+    def value(self, kind: int, col: int) -> None:
+        self.ops.append((len(self.lits), len(self.pending), kind, col))
+        self.lits += self.pending
+        self.pending = b""
+
+    def fields(self, fields: list[tuple[str, Value]]) -> None:
+        self.literal(b"{")
+        for n, (key, value) in enumerate(fields):
+            self.literal((b"," if n else b"") + orjson.dumps(key) + b":")
+            if isinstance(value, list):
+                self.literal(b"[")
+                for e, (kind, col) in enumerate(value):
+                    self.literal(b"," if e else b"")
+                    self.value(_KINDS[kind], col)
+                self.literal(b"]")
+            else:
+                self.value(_KINDS[value[0]], value[1] if len(value) > 1 else 0)
+        self.literal(b"}")
+        self.value(BK.OP_LITERAL, 0)
+
+
+@dataclass(frozen=True)
+class TickBlock:
+    """Ticks ``k0 …`` of the one-per-tick channels: row i of every array is tick k0 + i.
+
+    ``t``, ``truth`` (q, q̇, z, xs: 8 columns) and ``encoder`` (q, qd) have ``rows`` rows;
+    ``counts``, ``torque`` (tau, tau_demand), ``dac`` and the state have ``full`` ≤ rows rows
+    (a tick that ends the trial at the joint limits has truth, its irregular messages and
+    nothing more). ``state`` is the ``/controller/state`` record's floats (the seven pairs of
+    :data:`STATE_PAIRS`, then θ̂), ``mode`` the index of its mode string; both None without
+    that channel."""
+
+    k0: int
+    t: Array
+    truth: Array
+    counts: IntArray
+    encoder: Array
+    torque: Array
+    dac: IntArray
+    state: Array | None = None
+    mode: IntArray | None = None
+
+
+@dataclass
+class Packed:
+    """A block's Message records: ``data[:size]``, and per message (``count``) its channel,
+    log time, offset in ``data``, and whether the chunk ends after it."""
+
+    data: NDArray[np.uint8]
+    size: int
+    channel: IntArray
+    time: IntArray
+    offset: IntArray
+    flush: NDArray[np.bool_]
+    count: int
+
+
+class TickEncoder:
+    """Packs blocks of ticks for one writer: its channel ids, the state record's θ̂ length and
+    mode strings."""
+
+    def __init__(self, channels: dict[str, int], n_theta: int | None,
+                 modes: tuple[str, ...] = ()) -> None:
+        topics = [S.TOPIC_TRUTH, S.TOPIC_ENCODER, S.TOPIC_TORQUE]
+        if n_theta is not None:
+            topics.append(S.TOPIC_STATE)
+        for topic in topics:
+            if topic not in channels:
+                raise KeyError(f"topic {topic} was not registered with this writer")
+        fields = channel_fields(n_theta or 0)
+        program = _Program()
+        bounds = [0]
+        for topic in topics:
+            program.fields(fields[topic])
+            bounds.append(len(program.ops))
+        self.n_theta = n_theta
+        self.n_cols = F_STATE + 14 + n_theta if n_theta is not None else F_STATE
+        self.channels = np.array([channels[t] for t in topics], dtype=np.int64)
+        self.programs = np.array(bounds, dtype=np.int64)
+        strings = np.zeros((max(1, len(modes)), 2), dtype=np.int64)
+        for k, mode in enumerate(modes):
+            strings[k] = len(program.lits), len(orjson.dumps(mode))
+            program.lits += orjson.dumps(mode)
+        self.strings = strings
+        self.ops = np.array(program.ops, dtype=np.int64).reshape(-1, 4)
+        self.lits = np.frombuffer(bytes(program.lits), dtype=np.uint8)
+        # bytes of a tick's messages beyond their numbers: headers, literals, integers (at
+        # most 20 characters) and strings
+        kinds = self.ops[:, 2]
+        values = (20 * np.count_nonzero((kinds == BK.OP_TICK) | (kinds == BK.OP_INT))
+                  + int(strings[:, 1].max()) * np.count_nonzero(kinds == BK.OP_STRING))
+        self.per_tick = BK.HEAD * len(topics) + int(self.ops[:, 1].sum()) + int(values)
+
+    def matrices(self, b: TickBlock) -> tuple[Array, IntArray]:
+        """The block's float and integer matrices (rows beyond ``full`` padded with 0)."""
+        rows, full = len(b.t), len(b.counts)
+        f = np.zeros((rows, self.n_cols))
+        f[:, F_T] = b.t
+        f[:, F_TRUTH:F_TRUTH + 8] = b.truth
+        f[:, F_ENCODER:F_ENCODER + 4] = b.encoder
+        f[:full, F_TORQUE:F_TORQUE + 4] = b.torque
+        ints = np.zeros((rows, INT_COLUMNS), dtype=np.int64)
+        ints[:full, I_COUNTS:I_COUNTS + 2] = b.counts
+        ints[:full, I_DAC:I_DAC + 2] = b.dac
+        if self.n_theta is not None:
+            if b.state is None or b.mode is None:
+                raise ValueError("this writer's ticks carry /controller/state: state and mode "
+                                 "are needed")
+            f[:full, F_STATE:] = b.state
+            ints[:full, I_MODE] = b.mode
+        return f, ints
+
+    def pack(self, b: TickBlock, irregular: list[tuple[int, str, float, bytes]],
+             channels: dict[str, int], seqs: IntArray, t0_ns: int, next_flush: float,
+             every: float) -> tuple[Packed, float]:
+        """The Message records of a block, with ``irregular`` messages (row, topic, rig time,
+        JSON), sorted by row, placed after their row's truth (rows ≥ the block's after it).
+        ``seqs`` (per channel id) is updated. Returns the records and the next flush time."""
+        rows, full = len(b.t), len(b.counts)
+        f, ints = self.matrices(b)
+        text = np.frombuffer(orjson.dumps(f.ravel(), option=orjson.OPT_SERIALIZE_NUMPY),
+                             dtype=np.uint8)
+        starts = np.empty(f.size, dtype=np.int64)
+        ends = np.empty(f.size, dtype=np.int64)
+        found = BK.number_bounds(text, starts, ends)
+        if found != f.size:
+            raise AssertionError(f"orjson wrote {found} numbers for {f.size}")
+        t_ns = t0_ns + np.rint(b.t * NS).astype(np.int64)
+        n_irr = len(irregular)
+        blob = b"".join(m[3] for m in irregular)
+        irr_len = np.array([len(m[3]) for m in irregular], dtype=np.int64)
+        irr_start = np.cumsum(irr_len) - irr_len
+        irr_t = np.array([m[2] for m in irregular], dtype=np.float64)
+        capacity = len(text) + rows * self.per_tick + len(blob) + BK.HEAD * n_irr
+        count = rows * len(self.channels) + n_irr
+        packed = Packed(np.empty(capacity, dtype=np.uint8), 0, np.empty(count, dtype=np.int64),
+                        np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64),
+                        np.empty(count, dtype=np.bool_), 0)
+        packed.count, packed.size, next_flush = BK.pack_ticks(
+            text, starts, ends, self.n_cols, rows, full, b.k0, ints, np.ascontiguousarray(b.t),
+            t_ns, self.ops, self.programs, self.channels, self.lits, self.strings,
+            np.array([m[0] for m in irregular], dtype=np.int64),
+            np.array([channels[m[1]] for m in irregular], dtype=np.int64), irr_t,
+            np.array([t0_ns + round(t * NS) for t in irr_t.tolist()], dtype=np.int64),
+            irr_start, irr_len, np.frombuffer(blob, dtype=np.uint8), seqs, next_flush, every,
+            packed.data, packed.channel, packed.time, packed.offset, packed.flush)
+        return packed, next_flush

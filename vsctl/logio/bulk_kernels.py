@@ -1,0 +1,203 @@
+"""Compiled kernels of the bulk writer: MCAP message records of a block of ticks, assembled
+byte by byte into one preallocated buffer.
+
+The numbers are formatted by ``orjson`` (one call per block on a flat float array, so the
+text is orjson's own); :func:`number_bounds` finds where each number starts and ends in that
+text, and :func:`pack_ticks` copies them into each message's JSON following a *program*: per
+channel, a list of operations (literal bytes, then one value: the tick, a float number, an
+integer, or one of a few strings), built by :mod:`vsctl.logio.bulk` from the channel's field
+list. Integers are written here in decimal (what ``orjson`` writes for an ``int``). Messages
+that are not one per tick (frames, events) come already encoded and are copied in at their row.
+
+Each message is an MCAP Message record (opcode 0x05: record length, channel id u16, sequence
+u32, log time u64, publish time u64 — both the same here — then the JSON), little-endian. The
+100 ms flush rule of :class:`vsctl.logio.writer.LogWriter` is applied per message: a message at
+rig time ``t ≥ next_flush`` ends the open chunk after it, and ``next_flush = t + every``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.jit import kernel
+
+F = TypeVar("F", bound=Callable[..., Any])
+Bytes = NDArray[np.uint8]
+Ints = NDArray[np.int64]
+
+# program operations: literal bytes, then one value of this kind
+OP_LITERAL, OP_TICK, OP_FLOAT, OP_INT, OP_STRING = 0, 1, 2, 3, 4
+HEAD = 31  # opcode (1), record length (8), channel (2), sequence (4), log (8), publish (8)
+MESSAGE_OPCODE = 0x05
+
+
+def _inline(fn: F) -> F:
+    """A helper compiled into its callers; the function itself when the JIT is off."""
+    return cast(F, numba.njit(inline="always", cache=True)(fn))
+
+
+@kernel
+def number_bounds(text: Bytes, starts: Ints, ends: Ints) -> int:
+    """Where each number of a flat JSON array of numbers (``[n0,n1,…]``, no spaces: what
+    ``orjson`` writes) starts and ends; returns how many there are (``starts`` and ``ends`` hold
+    at least that many)."""
+    size = text.shape[0]
+    if size <= 2:
+        return 0
+    n = 0
+    starts[0] = 1
+    for p in range(1, size - 1):
+        if text[p] == 44:  # ','
+            ends[n] = p
+            n += 1
+            starts[n] = p + 1
+    ends[n] = size - 1
+    return n + 1
+
+
+@_inline
+def _put_le(buf: Bytes, pos: int, value: int, width: int) -> None:
+    """``value`` as a little-endian unsigned integer of ``width`` bytes."""
+    for k in range(width):
+        buf[pos + k] = (value >> (8 * k)) & 0xFF
+
+
+@_inline
+def _put_bytes(buf: Bytes, pos: int, src: Bytes, start: int, length: int) -> int:
+    for k in range(length):
+        buf[pos + k] = src[start + k]
+    return pos + length
+
+
+@_inline
+def _put_int(buf: Bytes, pos: int, value: int) -> int:
+    """``value`` in decimal, as JSON (and ``orjson``) write an integer."""
+    if value < 0:
+        buf[pos] = 45  # '-'
+        pos += 1
+        value = -value
+    digits = 1
+    rest = value // 10
+    while rest > 0:
+        digits += 1
+        rest //= 10
+    for k in range(digits):
+        buf[pos + digits - 1 - k] = 48 + value % 10
+        value //= 10
+    return pos + digits
+
+
+@_inline
+def _put_head(buf: Bytes, pos: int, channel: int, sequence: int, time_ns: int,
+              length: int) -> None:
+    """The Message record's header before ``length`` bytes of JSON at ``pos + HEAD``."""
+    buf[pos] = MESSAGE_OPCODE
+    _put_le(buf, pos + 1, 22 + length, 8)
+    _put_le(buf, pos + 9, channel, 2)
+    _put_le(buf, pos + 11, sequence, 4)
+    _put_le(buf, pos + 15, time_ns, 8)
+    _put_le(buf, pos + 23, time_ns, 8)
+
+
+@_inline
+def _run_program(buf: Bytes, pos: int, ops: Ints, first: int, last: int, lits: Bytes,
+                 strings: Ints, text: Bytes, starts: Ints, ends: Ints, row0: int, tick: int,
+                 ints: Ints, row: int) -> int:
+    """One message's JSON: operations ``first ≤ o < last`` for row ``row`` (its numbers are
+    ``row0 …`` of the text); returns the position after it."""
+    for o in range(first, last):
+        pos = _put_bytes(buf, pos, lits, ops[o, 0], ops[o, 1])
+        kind, col = ops[o, 2], ops[o, 3]
+        if kind == OP_TICK:
+            pos = _put_int(buf, pos, tick)
+        elif kind == OP_FLOAT:
+            pos = _put_bytes(buf, pos, text, starts[row0 + col], ends[row0 + col]
+                             - starts[row0 + col])
+        elif kind == OP_INT:
+            pos = _put_int(buf, pos, ints[row, col])
+        elif kind == OP_STRING:
+            s = ints[row, col]
+            pos = _put_bytes(buf, pos, lits, strings[s, 0], strings[s, 1])
+    return pos
+
+
+@_inline
+def _record(buf: Bytes, pos: int, m: int, channel: int, length: int, time_ns: int, t: float,
+            seqs: Ints, next_flush: float, every: float, msg_channel: Ints, msg_time: Ints,
+            msg_offset: Ints, msg_flush: NDArray[np.bool_]) -> tuple[int, float]:
+    """Close message ``m``, whose ``length`` bytes of JSON are at ``pos + HEAD``: its header,
+    its index entry, the flush rule (at rig time ``t``). Returns (the position after it, the
+    next flush time)."""
+    _put_head(buf, pos, channel, seqs[channel], time_ns, length)
+    seqs[channel] += 1
+    msg_channel[m], msg_time[m], msg_offset[m] = channel, time_ns, pos
+    msg_flush[m] = t >= next_flush
+    if msg_flush[m]:
+        next_flush = t + every
+    return pos + HEAD + length, next_flush
+
+
+@_inline
+def _copy(buf: Bytes, pos: int, m: int, j: int, irr_channel: Ints, irr_t: NDArray[np.float64],
+          irr_ns: Ints, irr_start: Ints, irr_len: Ints, blob: Bytes, seqs: Ints,
+          next_flush: float, every: float, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
+          msg_flush: NDArray[np.bool_]) -> tuple[int, float]:
+    """Message ``m``: irregular message ``j``, already encoded in ``blob``."""
+    length = irr_len[j]
+    _put_bytes(buf, pos + HEAD, blob, irr_start[j], length)
+    return _record(buf, pos, m, irr_channel[j], length, irr_ns[j], irr_t[j], seqs, next_flush,
+                   every, msg_channel, msg_time, msg_offset, msg_flush)
+
+
+@kernel
+def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, full: int,
+               k0: int, ints: Ints, t_s: NDArray[np.float64], t_ns: Ints,
+               ops: Ints, programs: Ints, channels: Ints, lits: Bytes, strings: Ints,
+               irr_row: Ints, irr_channel: Ints, irr_t: NDArray[np.float64], irr_ns: Ints,
+               irr_start: Ints, irr_len: Ints, blob: Bytes,
+               seqs: Ints, next_flush: float, every: float,
+               buf: Bytes, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
+               msg_flush: NDArray[np.bool_]) -> tuple[int, int, float]:
+    """The Message records of ``rows`` ticks (tick k0 + i at row i), in the rig's order: per
+    row, program 0's message (truth), the irregular messages of that row (``irr_*``, sorted
+    by row, their JSON in ``blob``), then — for the first ``full`` rows only — programs 1 …
+    (``programs[p] … programs[p + 1]`` are program p's operations, ``channels[p]`` its
+    channel). Irregular messages of a row ≥ ``rows`` follow the last row.
+
+    Row i's numbers are ``i · n_cols …`` of ``text``; its integers (and string indexes) are
+    ``ints[i]``; its time is ``t_s[i]`` s, ``t_ns[i]`` ns of log time. ``seqs`` (per channel
+    id) are the channels' next sequence numbers, updated. Fills ``buf`` and, per message, its
+    channel, log time, offset in ``buf`` and whether the chunk ends after it; returns
+    (messages, bytes, the next flush time)."""
+    n_prog = programs.shape[0] - 1
+    n_irr = irr_row.shape[0]
+    pos = m = j = 0
+    for i in range(rows):
+        for p in range(n_prog):
+            end = _run_program(buf, pos + HEAD, ops, programs[p], programs[p + 1], lits,
+                               strings, text, starts, ends, i * n_cols, k0 + i, ints, i)
+            pos, next_flush = _record(buf, pos, m, channels[p], end - pos - HEAD, t_ns[i],
+                                      t_s[i], seqs, next_flush, every, msg_channel, msg_time,
+                                      msg_offset, msg_flush)
+            m += 1
+            if p == 0:  # the tick's truth is followed by its irregular messages
+                while j < n_irr and irr_row[j] == i:
+                    pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns,
+                                            irr_start, irr_len, blob, seqs, next_flush, every,
+                                            msg_channel, msg_time, msg_offset, msg_flush)
+                    m += 1
+                    j += 1
+                if i >= full:  # the tick that left the joint limits: nothing more
+                    break
+    while j < n_irr:  # after the last row
+        pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns, irr_start,
+                                irr_len, blob, seqs, next_flush, every, msg_channel, msg_time,
+                                msg_offset, msg_flush)
+        m += 1
+        j += 1
+    return m, pos, next_flush

@@ -1,0 +1,104 @@
+"""A simulated trial written straight from the loop's blocks (no sample objects).
+
+:func:`write_simulated` writes, through :meth:`vsctl.logio.writer.LogWriter.write_ticks`, the
+bytes that ``write_samples(run_trial(...))`` writes for the same trial: the one-per-tick
+channels from the block's arrays, and the few messages that are not one per tick — camera
+frames (with the invalid-frame event), the controller's events, the joint-limit and the
+(edge-triggered) saturation event — as samples at their tick, in the order of
+:func:`vsctl.sim.rig._block_samples`. ``run_trial`` stays the reference (and the path of the
+live view and the rig daemon); the tests compare the two files byte for byte.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from vsctl.config.schema import RigConfig
+from vsctl.control import sosm
+from vsctl.control import sosm_kernel as K
+from vsctl.control.trial import TrialController, VisualServo
+from vsctl.logio.bulk import TickBlock
+from vsctl.logio.writer import LogWriter
+from vsctl.samples import PixelSample, Sample
+from vsctl.sim.rig import (
+    BLOCK_TICKS,
+    Block,
+    Vec2,
+    invalid_frame_event,
+    joint_limit_event,
+    saturation_event,
+    simulate,
+    trial_end_event,
+    trial_start_event,
+)
+
+# the order of a tick's irregular messages (after its truth)
+_FRAMES, _CONTROLLER, _LIMIT, _SATURATION = 0, 1, 2, 3
+
+
+def tick_block(b: Block) -> TickBlock:
+    """The block's one-per-tick channels as the writer takes them."""
+    state = mode = None
+    if b.controller is not None:
+        o = b.controller
+        state = np.concatenate((o[:, K.O_XSD:K.O_XR_DOT + 2],
+                                o[:, K.O_THETA:K.O_THETA + b.n_theta]), axis=1)
+        mode = o[:, K.O_MODE].astype(np.int64)
+    return TickBlock(b.k0, b.t, b.truth, b.counts, b.encoder, b.torque, b.dac, state, mode)
+
+
+def irregular_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> list[tuple[int, Sample]]:
+    """The block's samples that are not one per tick, as (row, sample) in the rig's order.
+    ``flags``: saturated at the last tick, the last frame was invalid (carried across blocks,
+    updated)."""
+    keyed: list[tuple[int, int, int, Sample]] = []
+    t = b.t.tolist()
+    for n, fr in enumerate(b.frames.tolist()):
+        row = int(fr[6]) - b.k0
+        valid = fr[5] != 0.0
+        keyed.append((row, _FRAMES, 2 * n, PixelSample(int(fr[0]), fr[1], int(fr[2]),
+                                                       (fr[3], fr[4]), valid)))
+        if not valid and not flags[1]:
+            keyed.append((row, _FRAMES, 2 * n + 1, invalid_frame_event(t[row], int(fr[0]))))
+        flags[1] = not valid
+    for n, (row, event) in enumerate(b.events):
+        keyed.append((row, _CONTROLLER, n, event))
+    if b.limit:
+        keyed.append((b.ticks, _LIMIT, 0, joint_limit_event(t[b.ticks],
+                                                            b.encoder[b.ticks, :2].tolist())))
+    demand = b.torque[:, 2:4]
+    sat = (np.abs(demand[:, 0]) > tau_max[0]) | (np.abs(demand[:, 1]) > tau_max[1])
+    if len(sat):
+        starts = np.flatnonzero(sat & ~np.concatenate(([flags[0]], sat[:-1])))
+        for row in starts.tolist():
+            keyed.append((row, _SATURATION, 0, saturation_event(t[row],
+                                                                demand[row].tolist(), tau_max)))
+        flags[0] = bool(sat[-1])
+    keyed.sort(key=lambda m: m[:3])
+    return [(row, sample) for row, _, _, sample in keyed]
+
+
+def write_simulated(writer: LogWriter, config: RigConfig, duration_s: float | None = None,
+                    controller: TrialController | None = None,
+                    on_block: Callable[[float], None] | None = None, *,
+                    block_ticks: int = BLOCK_TICKS) -> None:
+    """Simulate a trial (:func:`vsctl.sim.rig.simulate`, blocks of ``block_ticks``) and write
+    it with ``writer``; ``on_block(s)`` after each block with the trial seconds it covered."""
+    ctrl = VisualServo(config) if controller is None else controller
+    duration = ctrl.duration if duration_s is None else duration_s
+    fs = config.rates.control_hz
+    n_ticks = round(duration * fs)
+    writer.write_samples([trial_start_event(config, ctrl, duration, n_ticks)])
+    flags = [False, False]
+    done, limit = 0, False
+    for b in simulate(config, duration, ctrl, block_ticks=block_ticks):
+        irregular = irregular_samples(b, config.robot.tau_max, flags)
+        irregular += [(len(b.t), frame) for frame in b.undelivered]
+        writer.write_ticks(tick_block(b), irregular,
+                           None if b.controller is None else b.n_theta, sosm.MODES)
+        done, limit = b.k0 + b.ticks, b.limit
+        if on_block is not None:
+            on_block(len(b.t) / fs)
+    writer.write_samples([trial_end_event(done if limit else None, n_ticks, fs)])
