@@ -13,9 +13,10 @@ from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
 from vsctl.control.trial import TrialController, make_controller
 from vsctl.logio import schemas as S
-from vsctl.logio.writer import TrialMetadata, write_trial
+from vsctl.logio.writer import LogWriter, TrialMetadata, write_trial
 from vsctl.outputs import atomic_output
 from vsctl.samples import Sample
+from vsctl.sim.log_blocks import write_simulated
 from vsctl.sim.rig import run_trial, true_plant
 
 if TYPE_CHECKING:
@@ -52,14 +53,35 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
                                             "duration_s": duration},
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
+    label = f"simulating {experiment}"
     with atomic_output(out, force) as tmp:
-        samples: Iterator[Sample] = run_trial(config, duration, controller)
-        if live is not None:
+        if live is None:  # no one takes the samples: written from the loop's blocks
+            counts = _write_blocks(tmp, config, controller, duration, meta, rig_toml, label)
+        else:
             from vsctl.live.server import live_samples
 
-            samples = live_samples(samples, live, meta.started_at_ns, speed)
-        samples = progress.tracked_by_time(samples, f"simulating {experiment}", duration)
-        counts = write_trial(tmp, samples, meta,
-                             rig_toml=rig_toml, truth=true_plant(config),
-                             topics=sim_topics(controller))
+            samples: Iterator[Sample] = live_samples(run_trial(config, duration, controller),
+                                                     live, meta.started_at_ns, speed)
+            counts = write_trial(tmp, progress.tracked_by_time(samples, label, duration), meta,
+                                 rig_toml=rig_toml, truth=true_plant(config),
+                                 topics=sim_topics(controller))
     return SimulationResult(out, counts, time.perf_counter() - start, duration)
+
+
+def _write_blocks(path: Path, config: RigConfig, controller: TrialController, duration: float,
+                  meta: TrialMetadata, rig_toml: str | None, label: str) -> dict[str, int]:
+    """The trial written by :func:`vsctl.sim.log_blocks.write_simulated` (the bytes
+    ``write_trial`` writes from ``run_trial``'s samples), reporting trial seconds per block."""
+    with progress.task(label, duration, "s") as bar, open(path, "wb") as stream:
+        writer = LogWriter(stream, meta, rig_toml=rig_toml, truth=true_plant(config),
+                           topics=sim_topics(controller))
+        done = [0.0]
+
+        def advance(seconds: float) -> None:
+            bar.advance(seconds)
+            done[0] += seconds
+
+        write_simulated(writer, config, duration, controller, advance)
+        writer.finish()
+        bar.advance(max(0.0, duration - done[0]))
+    return writer.counts
