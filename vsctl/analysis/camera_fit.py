@@ -29,8 +29,9 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import optimize, signal
 
+from vsctl.analysis.filters import savgol_filter
+from vsctl.analysis.search1d import bracketed_root, minimize_bounded
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -127,7 +128,7 @@ def smooth_encoder(t: Array, q: Array, fs: float) -> Array:
     breaks = np.nonzero(np.diff(t) > 1.5 / fs)[0] + 1
     for run in np.split(np.arange(len(t)), breaks):
         if len(run) >= SMOOTH_TICKS:
-            out[run] = signal.savgol_filter(q[run], SMOOTH_TICKS, 3, axis=0)
+            out[run] = savgol_filter(q[run], SMOOTH_TICKS, 3)
     return out
 
 
@@ -192,9 +193,8 @@ def fit_camera(log: TrialLog) -> CameraFit:
         return similarity_fit(base_points(lat), xs).rss
 
     lo_k, hi_k = grid[max(k - 1, 0)], grid[min(k + 1, len(grid) - 1)]
-    ref = optimize.minimize_scalar(rss_at, bounds=(float(lo_k), float(hi_k)), method="bounded",
-                                   options={"xatol": 1e-7})
-    lat = float(ref.x) if ref.fun <= prof[k] else float(grid[k])
+    ref_x, ref_fun = minimize_bounded(rss_at, float(lo_k), float(hi_k), xatol=1e-7)
+    lat = ref_x if ref_fun <= prof[k] else float(grid[k])
     best = similarity_fit(base_points(lat), xs)
     alpha, theta = math.hypot(best.a, best.b), math.atan2(best.b, best.a)
     n = len(xs)
@@ -219,7 +219,7 @@ def fit_camera(log: TrialLog) -> CameraFit:
             inner = lat if i == k else float(grid[i])
             outer = float(grid[j])
             f_in, f_out = rss_at(inner) - thr, rss_at(outer) - thr
-            ends.append(optimize.brentq(lambda x: rss_at(x) - thr, inner, outer)
+            ends.append(bracketed_root(lambda x: rss_at(x) - thr, inner, outer)
                         if f_in < 0.0 < f_out else inner)
         lo, hi = min(ends), max(ends)
         connected = not bool(np.any(under & ((grid < lo - step) | (grid > hi + step))))

@@ -26,14 +26,15 @@ from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import signal
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
+from vsctl.analysis.filters import filtfilt, savgol_filter
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import cartesian_velocity_array, forward_kinematics_array
 from vsctl.models.camera import project_array
+from vsctl.velocity.rig import butterworth
 
 Array = NDArray[np.float64]
 Pair = tuple[float, float]
@@ -225,9 +226,9 @@ def epsilon4(sig: TrialSignals, cam: CameraModel, cutoff_hz: float,
     xs_true = project_array(cam.alpha, cam.theta, cam.beta, forward_kinematics_array(l1, l2, q))
     if np.isfinite(sig.xs_hat).all():
         xr0 = xr0 + np.asarray(sig.ctrl_alpha) * (sig.xs_hat - xs_true)
-    b, a = signal.butter(2, cutoff_hz, fs=fs)
-    y = signal.filtfilt(b, a, flow - xr0, axis=0)
-    u_eq = signal.filtfilt(b, a, sgn, axis=0)
+    b, a = butterworth(2, cutoff_hz, fs)
+    y = filtfilt(b, a, flow - xr0)
+    u_eq = filtfilt(b, a, sgn)
     return np.asarray(np.gradient(y, dt, axis=0) + g_run * u_eq)
 
 
@@ -253,7 +254,7 @@ def judge(sig: TrialSignals, cam: CameraModel, gamma_s2: Pair | None = None,
     sd = sig.s_sdelta
     # boundary layer: one tick of switching plus the measurement noise of Ssδ
     window = round(2 * fs / sig.camera_hz) | 1
-    noise = np.std(sd - signal.savgol_filter(sd, window, 3, axis=0), axis=0)
+    noise = np.std(sd - savgol_filter(sd, window, 3), axis=0)
     layer = g_run * dt + 3.0 * noise
     inside = np.all(np.abs(sd) <= layer, axis=1)
     search = sig.t - sig.t[0] <= REACH_SEARCH_S
