@@ -6,7 +6,8 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vsctl.analysis.friction import Transient, simulate_joint, trapezoid
+from vsctl.analysis.friction import JointData, Transient, simulate_joint, trapezoid
+from vsctl.analysis.friction.plateaus import last_below
 from vsctl.models.lugre import LugreParams, friction_force, step_z
 
 
@@ -82,4 +83,37 @@ def test_the_joint_simulator_is_the_lugre_kernels_fused():
             v += h * (u - friction_force(p, z, v)) / inertia
             z = step_z(p, z, v, h)
             x += h * v
-    assert np.allclose(fused, ref, rtol=0, atol=1e-12)
+    assert np.array_equal(fused, ref)  # bit for bit
+
+
+def _joint_data(t: np.ndarray) -> JointData:
+    zeros = np.zeros((len(t), 2))
+    return JointData(t, zeros, zeros, zeros, zeros.astype(bool), 1e-3, 1000.0, "test", None)  # type: ignore[arg-type]
+
+
+@given(st.integers(0, 2**31 - 1), st.booleans(), st.booleans())
+@settings(max_examples=60, deadline=None)
+def test_a_window_s_ticks_are_the_ones_its_mask_selects(seed, closed, shuffled):
+    """JointData.ticks (bisection on sorted times) gives np.nonzero of t0 ≤ t ≤ t1 (or < t1),
+    repeated times, windows past either end and unsorted times included."""
+    rng = np.random.default_rng(seed)
+    t = np.round(np.sort(rng.uniform(0.0, 10.0, int(rng.integers(0, 300)))), 2)
+    if shuffled:
+        rng.shuffle(t)
+    d = _joint_data(t)
+    for _ in range(10):
+        t0, t1 = np.sort(np.round(rng.uniform(-1.0, 11.0, 2), 2))
+        upper = t <= t1 if closed else t < t1
+        assert np.array_equal(d.ticks(float(t0), float(t1), closed),
+                              np.nonzero((t >= t0) & upper)[0])
+
+
+@given(st.integers(0, 2**31 - 1), st.floats(-0.9, 0.9), st.sampled_from([1.0, -1.0]))
+@settings(max_examples=60, deadline=None)
+def test_the_last_turning_point_search_finds_the_mask_s_last_index(seed, limit, sign):
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(-1.0, 1.0, int(rng.integers(0, 20000)))
+    k = int(rng.integers(0, len(x) + 1))
+    hits = np.nonzero(x[:k] * sign < limit)[0]
+    expected = int(hits[-1]) if len(hits) else None
+    assert last_below(x, sign, limit, k, block=int(rng.integers(1, 5000))) == expected

@@ -20,6 +20,7 @@ from vsctl.analysis.sliding import check_sliding
 from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.config.load import load_config
 from vsctl.errors import VsctlError
+from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
 from vsctl.replay import open_loop, replay_config
 from vsctl.report import Computed, make_report
@@ -45,6 +46,8 @@ def _folder(out_dir: Path) -> Path:
 # skip takes up to 60 of them)
 SHORT_CIRCLE_S = 8.0
 SHORT = ["experiments.friction_sweep.speeds=5", "experiments.presliding.ramp_s=2.0"]
+
+FRICTION_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
@@ -122,7 +125,9 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
     phase()
     simulate_to_file(config, pre, experiment="presliding")
     phase()
-    friction_logs = [read_log(sweep), read_log(pre)]
+    # what the identification and the report's friction pages read of them (the simulated
+    # truth and the camera frames are most of a sweep's file)
+    friction_logs = [read_log(path, topics=FRICTION_TOPICS) for path in (sweep, pre)]
     friction = identify(friction_logs)
     fragment = folder / "friction.toml"
     fragment.write_text(friction_fragment(friction, friction_logs[0], [str(sweep), str(pre)]),

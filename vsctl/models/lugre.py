@@ -48,16 +48,39 @@ def stribeck(fc: float, fs: float, vs: float, v: float) -> float:
 
 
 @kernel
+def z_rate_at(sigma0: float, g: float, z: float, v: float) -> float:
+    """ż = v − σ0 |v| z / g, rad/s (eq. 35), with g = g(v) already computed."""
+    return v - sigma0 * abs(v) * z / g
+
+
+@kernel
 def z_rate(sigma0: float, fc: float, fs: float, vs: float, z: float, v: float) -> float:
     """ż = v − σ0 |v| z / g(v), rad/s (eq. 35)."""
-    return v - sigma0 * abs(v) * z / stribeck(fc, fs, vs, v)
+    return z_rate_at(sigma0, stribeck(fc, fs, vs, v), z, v)
+
+
+@kernel
+def friction_at(sigma0: float, sigma1: float, sigma2: float, g: float, z: float,
+                v: float) -> float:
+    """:func:`friction` with g = g(v) already computed (a loop that needs g(v) twice at one
+    velocity computes it once), N·m."""
+    return sigma0 * z + sigma1 * z_rate_at(sigma0, g, z, v) + sigma2 * v
 
 
 @kernel
 def friction(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: float, vs: float,
              z: float, v: float) -> float:
     """F = σ0 z + σ1 ż + σ2 v, N·m (eq. 35), at bristle deflection z (rad) and velocity v."""
-    return sigma0 * z + sigma1 * z_rate(sigma0, fc, fs, vs, z, v) + sigma2 * v
+    return friction_at(sigma0, sigma1, sigma2, stribeck(fc, fs, vs, v), z, v)
+
+
+@kernel
+def bristle_step_at(sigma0: float, g: float, z: float, v: float, h: float) -> float:
+    """:func:`bristle_step` with g = g(v) already computed, rad."""
+    if v == 0.0:
+        return z
+    zs = g / sigma0 if v > 0.0 else -g / sigma0
+    return zs + (z - zs) * exp_or_zero(-h * sigma0 * abs(v) / g)
 
 
 @kernel
@@ -70,9 +93,7 @@ def bristle_step(sigma0: float, fc: float, fs: float, vs: float, z: float, v: fl
     """
     if v == 0.0:
         return z
-    g = stribeck(fc, fs, vs, v)
-    zs = g / sigma0 if v > 0.0 else -g / sigma0
-    return zs + (z - zs) * exp_or_zero(-h * sigma0 * abs(v) / g)
+    return bristle_step_at(sigma0, stribeck(fc, fs, vs, v), z, v, h)
 
 
 @kernel

@@ -6,7 +6,7 @@ import numpy as np
 
 from vsctl.analysis.friction.logdata import Array
 from vsctl.jit import kernel
-from vsctl.models.lugre import LugreParams, bristle_step, friction
+from vsctl.models.lugre import LugreParams, bristle_step_at, friction_at, stribeck
 
 
 @kernel
@@ -16,12 +16,14 @@ def _simulate(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: float,
     x = 0.0
     v = v0
     z = z0
+    g = stribeck(fc, fs, vs, v)  # g(v) at the current v: friction's now, the bristles' next
     for k in range(tau.size):
         out[k] = x
         u = tau[k]
         for _ in range(substeps):
-            v += h * (u - friction(sigma0, sigma1, sigma2, fc, fs, vs, z, v)) / inertia
-            z = bristle_step(sigma0, fc, fs, vs, z, v, h)
+            v += h * (u - friction_at(sigma0, sigma1, sigma2, g, z, v)) / inertia
+            g = stribeck(fc, fs, vs, v)
+            z = bristle_step_at(sigma0, g, z, v, h)
             x += h * v
 
 
@@ -31,7 +33,8 @@ def simulate_joint(p: LugreParams, inertia: float, tau: Array, dt: float, z0: fl
     by a torque (N·m) held over each tick of ``dt`` s; bristle state from z0, velocity from v0.
     Semi-implicit Euler with the exact bristle update for the velocity frozen over a sub-step,
     as the simulated rig's plant: a compiled loop over models.lugre's ``friction`` and
-    ``bristle_step``."""
+    ``bristle_step`` (g(v) computed once per sub-step: the friction of one sub-step and the
+    bristle update of the one before share their velocity)."""
     t = np.ascontiguousarray(tau, dtype=np.float64)
     out = np.empty(len(t))
     _simulate(float(p.sigma0), float(p.sigma1), float(p.sigma2), float(p.fc), float(p.fs),

@@ -38,6 +38,22 @@ class JointData:
         return np.column_stack([np.convolve(self.v[:, j], kernel, mode="same")
                                 for j in range(self.v.shape[1])])
 
+    @cached_property
+    def t_sorted(self) -> bool:
+        """The tick times never decrease (as a log read in sequence order has them)."""
+        return bool(np.all(np.diff(self.t) >= 0))
+
+    def ticks(self, t0: float, t1: float, closed: bool = True) -> NDArray[np.intp]:
+        """Indices of the ticks with t0 ≤ t ≤ t1 (t < t1 unless ``closed``), ascending: the
+        ``np.nonzero`` of that mask, found by bisection when the times are sorted (a plateau
+        or ramp window of a long sweep would otherwise compare every tick of the log)."""
+        if not self.t_sorted:
+            upper = self.t <= t1 if closed else self.t < t1
+            return np.nonzero((self.t >= t0) & upper)[0]
+        lo = int(np.searchsorted(self.t, t0, side="left"))
+        hi = int(np.searchsorted(self.t, t1, side="right" if closed else "left"))
+        return np.arange(lo, max(lo, hi))
+
 
 def joint_data(log: TrialLog) -> JointData:
     enc = log.channel(S.TOPIC_ENCODER, "friction identification")

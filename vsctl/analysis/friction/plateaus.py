@@ -59,17 +59,16 @@ def measure_plateau(d: JointData, joint: int, t0: float, t1: float,
     time, so a slow plateau entered from the opposite direction still has its friction building
     up long after the velocity is steady."""
     t_skip = t0 + 0.2 * (t1 - t0)
-    span = (d.t >= t0) & (d.t <= t1)
-    if span.any():
+    span = d.ticks(t0, t1)
+    if len(span):
         q = d.q[span, joint]
         moved = np.abs(q - q[0]) >= settle_counts * d.delta
         if moved.any():
-            t_skip = max(t_skip, float(d.t[span][int(np.argmax(moved))]))
+            t_skip = max(t_skip, float(d.t[span[int(np.argmax(moved))]]))
         else:
             t_skip = t1
     t0 = t_skip
-    m = (d.t >= t0) & (d.t <= t1)
-    idx = np.nonzero(m)[0]
+    idx = d.ticks(t0, t1)
     if len(idx) < 10:
         return PlateauResult(joint + 1, t0, t1, 0.0, 0.0, 0.0, 0.0, "shorter than 10 ticks",
                              d.source)
@@ -115,11 +114,25 @@ def distance_from_reversal(d: JointData, joint: int, k: int, vel: float) -> floa
     """How far the joint is at tick k past its last turning point: the extreme position since
     it last moved the other way (faster than a quarter of |vel|). None when it never did."""
     sign = math.copysign(1.0, vel)
-    before = np.nonzero(d.v_avg[:k, joint] * sign < -0.25 * abs(vel))[0]
-    if not len(before):
+    last = last_below(d.v_avg[:, joint], sign, -0.25 * abs(vel), k)
+    if last is None:
         return None
-    turn = float(np.min(d.q[before[-1]:k + 1, joint] * sign))
+    turn = float(np.min(d.q[last:k + 1, joint] * sign))
     return float(d.q[k, joint] * sign - turn)
+
+
+def last_below(x: Array, sign: float, limit: float, k: int, block: int = 4096) -> int | None:
+    """The last index i < k with x[i]·sign < limit (None if none), searched back from k in
+    doubling blocks: the last turning point is usually a plateau or two back, not at the
+    start of the log. The same index as ``np.nonzero(x[:k] * sign < limit)[0][-1]``."""
+    end = k
+    while end > 0:
+        start = max(0, end - block)
+        hits = np.flatnonzero(x[start:end] * sign < limit)
+        if len(hits):
+            return start + int(hits[-1])
+        end, block = start, 2 * block
+    return None
 
 
 def measure_all(spans: list[tuple[JointData, list[tuple[float, float]]]], joint: int,

@@ -44,6 +44,7 @@ MIN_PRESLIDING_COUNTS = 5
 # (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
 MAX_PRESLIDING_MISFIT = 1.5
 JACKKNIFE_BLOCKS = 8  # time blocks of the pre-sliding residuals for the σ0 jackknife
+RESIDUALS_KEPT = 64  # simulated residual vectors kept for reuse (≈ 64 kB each for 8 s ramps)
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
@@ -65,7 +66,7 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
     the fitted Fc, Fs, vs, σ2, used as they are whatever their status), or the lower bound the
     data guarantee when the motion spans too few counts or does not follow the model. Fills
     ``fit.params["sigma0"]``."""
-    windows = [np.nonzero((d.t >= t0) & (d.t < t1))[0] for t0, t1 in ramps]
+    windows = [d.ticks(t0, t1, closed=False) for t0, t1 in ramps]
     windows = [w for w in windows if len(w) > 100]
     if not windows:
         fit.params["sigma0"] = not_determined("no pre-sliding data (record a presliding "
@@ -162,7 +163,22 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     j0 = inertia if inertia is not None and inertia > 0 else max(fit.inertia or 0.0, 0.01)
     f_max = max(fs, fc)
 
+    # the last residuals by parameter vector: each jackknife refit starts from the fit's
+    # solution, where the residual and its difference Jacobian were simulated already (a pure
+    # function of x: a hit returns the same numbers, only sooner)
+    seen: dict[bytes, Array] = {}
+
     def residual(x: Array) -> Array:
+        key = np.asarray(x, dtype=np.float64).tobytes()
+        r = seen.pop(key, None)
+        if r is None:
+            r = simulated_residual(x)
+            if len(seen) >= RESIDUALS_KEPT:
+                del seen[next(iter(seen))]  # the least recently used
+        seen[key] = r
+        return r.copy()
+
+    def simulated_residual(x: Array) -> Array:
         s0, s1 = x[0], x[1]
         jj = x[2] if fit_j else j0
         p = LugreParams(s0, s1, s2, fc, f_max, vs)
