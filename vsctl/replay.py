@@ -24,7 +24,7 @@ from numpy.typing import NDArray
 
 from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
-from vsctl.analysis.tracking import TrackingSummary, tracking_summary
+from vsctl.analysis.tracking import TRACKING_TOPICS, TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, merge, read_toml
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.control import sosm
@@ -322,5 +322,5 @@ def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence
     duration = len(inp.tick) / config.rates.control_hz
     simulate_to_file(config, output, duration_s=duration, force=force, live=live, speed=speed)
     original = tracking_summary(log)
-    replayed = tracking_summary(read_log(output))
+    replayed = tracking_summary(read_log(output, TRACKING_TOPICS))
     return ClosedLoopResult(output, original, replayed, time.perf_counter() - start)

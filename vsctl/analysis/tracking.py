@@ -80,6 +80,9 @@ def _rms(x: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
 
 
+TRACKING_TOPICS = (S.TOPIC_CAMERA, S.TOPIC_TORQUE)  # what tracking_summary reads
+
+
 def tracking_summary(log: TrialLog) -> TrackingSummary:
     pe = pixel_errors(log)
     if len(pe.t) == 0:
