@@ -16,7 +16,6 @@ the simulated rig produces them (:func:`vsctl.sim.rig.run_trial`).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import orjson
@@ -36,36 +35,31 @@ I_COUNTS, I_DAC, I_MODE = 0, 2, 4
 INT_COLUMNS = 5
 STATE_PAIRS = ("xsd", "xsd_dot", "xs_hat", "xs_dot_hat", "s_sdelta", "sq_hat", "xr_dot")
 
-# A field's value: ("tick",), ("f", float column), ("i", int column), ("s", int column of a
-# string's index), or a list of values (a JSON array).
-Value = tuple[str] | tuple[str, int] | list[Any]
-
-
-def _pair(kind: str, col: int) -> list[Any]:
-    return [(kind, col), (kind, col + 1)]
+# A field's value (kind, column, count): "tick" (the tick number), "f" (the float in that
+# column), "floats" (a JSON array of the floats in ``count`` consecutive columns), "ints" (of
+# integers), "s" (the string whose index is in that integer column).
+Value = tuple[str, int, int]
+TICK: Value = ("tick", 0, 1)
+T: Value = ("f", F_T, 1)
 
 
 def channel_fields(n_theta: int) -> dict[str, list[tuple[str, Value]]]:
     """Each one-per-tick channel's JSON fields in the writer's order (``_MESSAGES``) and
     where their values are in a block's matrices."""
-    state: list[tuple[str, Value]] = [("tick", ("tick",)), ("t", ("f", F_T)),
-                                      ("mode", ("s", I_MODE))]
-    state += [(name, _pair("f", F_STATE + 2 * k)) for k, name in enumerate(STATE_PAIRS)]
-    state.append(("theta_hat", [("f", F_STATE + 14 + k) for k in range(n_theta)]))
+    state: list[tuple[str, Value]] = [("tick", TICK), ("t", T), ("mode", ("s", I_MODE, 1))]
+    state += [(name, ("floats", F_STATE + 2 * k, 2)) for k, name in enumerate(STATE_PAIRS)]
+    state.append(("theta_hat", ("floats", F_STATE + 14, n_theta)))
     return {
-        S.TOPIC_TRUTH: [("tick", ("tick",)), ("t", ("f", F_T)), ("q", _pair("f", F_TRUTH)),
-                        ("qd", _pair("f", F_TRUTH + 2)), ("z", _pair("f", F_TRUTH + 4)),
-                        ("xs", _pair("f", F_TRUTH + 6))],
-        S.TOPIC_ENCODER: [("tick", ("tick",)), ("t", ("f", F_T)),
-                          ("counts", _pair("i", I_COUNTS)), ("q", _pair("f", F_ENCODER)),
-                          ("qd", _pair("f", F_ENCODER + 2))],
-        S.TOPIC_TORQUE: [("tick", ("tick",)), ("t", ("f", F_T)), ("tau", _pair("f", F_TORQUE)),
-                         ("tau_demand", _pair("f", F_TORQUE + 2)), ("dac", _pair("i", I_DAC))],
+        S.TOPIC_TRUTH: [("tick", TICK), ("t", T), ("q", ("floats", F_TRUTH, 2)),
+                        ("qd", ("floats", F_TRUTH + 2, 2)), ("z", ("floats", F_TRUTH + 4, 2)),
+                        ("xs", ("floats", F_TRUTH + 6, 2))],
+        S.TOPIC_ENCODER: [("tick", TICK), ("t", T), ("counts", ("ints", I_COUNTS, 2)),
+                          ("q", ("floats", F_ENCODER, 2)), ("qd", ("floats", F_ENCODER + 2, 2))],
+        S.TOPIC_TORQUE: [("tick", TICK), ("t", T), ("tau", ("floats", F_TORQUE, 2)),
+                         ("tau_demand", ("floats", F_TORQUE + 2, 2)),
+                         ("dac", ("ints", I_DAC, 2))],
         S.TOPIC_STATE: state,
     }
-
-
-_KINDS = {"tick": BK.OP_TICK, "f": BK.OP_FLOAT, "i": BK.OP_INT, "s": BK.OP_STRING}
 
 
 class _Program:
@@ -74,31 +68,42 @@ class _Program:
 
     def __init__(self) -> None:
         self.lits = bytearray()
-        self.ops: list[tuple[int, int, int, int]] = []
+        self.ops: list[tuple[int, int, int, int, int]] = []
         self.pending = b""
 
     def literal(self, text: bytes) -> None:
         self.pending += text
 
-    def value(self, kind: int, col: int) -> None:
-        self.ops.append((len(self.lits), len(self.pending), kind, col))
+    def value(self, kind: int, col: int = 0, count: int = 1) -> None:
+        self.ops.append((len(self.lits), len(self.pending), kind, col, count))
         self.lits += self.pending
         self.pending = b""
 
     def fields(self, fields: list[tuple[str, Value]]) -> None:
         self.literal(b"{")
-        for n, (key, value) in enumerate(fields):
+        for n, (key, (kind, col, count)) in enumerate(fields):
             self.literal((b"," if n else b"") + orjson.dumps(key) + b":")
-            if isinstance(value, list):
+            if kind == "tick":
+                self.value(BK.OP_TICK)
+            elif kind == "f":
+                self.value(BK.OP_FLOATS, col)
+            elif kind == "s":
+                self.value(BK.OP_STRING, col)
+            elif kind == "floats":
                 self.literal(b"[")
-                for e, (kind, col) in enumerate(value):
+                if count:
+                    self.value(BK.OP_FLOATS, col, count)
+                self.literal(b"]")
+            elif kind == "ints":
+                self.literal(b"[")
+                for e in range(count):
                     self.literal(b"," if e else b"")
-                    self.value(_KINDS[kind], col)
+                    self.value(BK.OP_INT, col + e)
                 self.literal(b"]")
             else:
-                self.value(_KINDS[value[0]], value[1] if len(value) > 1 else 0)
+                raise ValueError(f"field {key}: unknown value kind {kind!r}")
         self.literal(b"}")
-        self.value(BK.OP_LITERAL, 0)
+        self.value(BK.OP_LITERAL)
 
 
 @dataclass(frozen=True)
@@ -164,7 +169,7 @@ class TickEncoder:
             strings[k] = len(program.lits), len(orjson.dumps(mode))
             program.lits += orjson.dumps(mode)
         self.strings = strings
-        self.ops = np.array(program.ops, dtype=np.int64).reshape(-1, 4)
+        self.ops = np.array(program.ops, dtype=np.int64).reshape(-1, 5)
         self.lits = np.frombuffer(bytes(program.lits), dtype=np.uint8)
         # bytes of a tick's messages beyond their numbers: headers, literals, integers (at
         # most 20 characters) and strings

@@ -179,15 +179,16 @@ class McapSink:
         self._message_count += n
         # index entries per channel, the channels in order of first appearance (the order
         # add_message gives the message index records)
-        ids, first = np.unique(channels, return_index=True)
-        base = len(chunk)
-        for cid in ids[np.argsort(first)].tolist():
-            mine = channels == cid
-            entries = np.empty((int(np.count_nonzero(mine)), 2), dtype="<u8")
-            entries[:, 0] = log_times[mine]
-            entries[:, 1] = offsets[mine] + base
-            self._index[cid].append(entries)
-            self._counts[cid] += len(entries)
+        ids, first, counts = np.unique(channels, return_index=True, return_counts=True)
+        order = np.argsort(channels, kind="stable")
+        entries = np.empty((n, 2), dtype="<u8")
+        entries[:, 0] = log_times[order]
+        entries[:, 1] = offsets[order] + len(chunk)
+        ends = np.cumsum(counts).tolist()
+        for k in np.argsort(first).tolist():
+            cid, count = int(ids[k]), int(counts[k])
+            self._index[cid].append(entries[ends[k] - count:ends[k]])
+            self._counts[cid] += count
         self._packed = True
         chunk += records
 
@@ -195,7 +196,7 @@ class McapSink:
         """End the open chunk (if it has messages), write it and its indexes, flush the
         stream."""
         if self._chunk:
-            raw = bytes(self._chunk)
+            raw = self._chunk  # compressed and checksummed in place (a new one follows)
             compressed = self._compressor.compress(raw)
             chunk = Chunk(compression="zstd", data=compressed,
                           message_start_time=self._chunk_start,
