@@ -3,10 +3,12 @@
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsctl.analysis.friction import JointData, Transient, simulate_joint, trapezoid
+from vsctl.analysis.friction.joint_sim import simulate_joint_sens
 from vsctl.analysis.friction.plateaus import last_below
 from vsctl.models.lugre import LugreParams, friction_force, step_z
 
@@ -84,6 +86,33 @@ def test_the_joint_simulator_is_the_lugre_kernels_fused():
             z = step_z(p, z, v, h)
             x += h * v
     assert np.array_equal(fused, ref)  # bit for bit
+
+
+@pytest.mark.parametrize("peak", [0.15, 0.3])  # stuck throughout; slipping past Fs = 0.22
+def test_the_joint_simulator_s_sensitivities_are_its_own_derivatives(peak):
+    """simulate_joint_sens gives simulate_joint's angle bit for bit, and ∂x/∂(σ0, σ1, J) equal
+    to central differences of simulate_joint (the start deflection z0 = τ_hold/σ0 moving with
+    σ0), within the differences' own error."""
+    p = LugreParams(sigma0=60.0, sigma1=0.3, sigma2=0.1, fc=0.15, fs=0.22, vs=0.05)
+    rng = np.random.default_rng(4)
+    n, dt, inertia, hold = 3000, 1e-3, 0.05, 0.02
+    tau = peak * np.sin(np.linspace(0.0, 3 * math.pi, n)) ** 2 + rng.normal(0.0, 0.002, n)
+
+    def angle(s0: float, s1: float, j: float) -> np.ndarray:
+        return simulate_joint(p._replace(sigma0=s0, sigma1=s1), j, tau, dt, hold / s0,
+                              substeps=2, v0=0.001)
+
+    x, dx = simulate_joint_sens(p, inertia, tau, dt, hold / p.sigma0, -hold / p.sigma0**2,
+                                substeps=2, v0=0.001)
+    assert np.array_equal(x, angle(p.sigma0, p.sigma1, inertia))
+    theta = np.array([p.sigma0, p.sigma1, inertia])
+    for i in range(3):
+        step = 1e-6 * theta[i]
+        up, down = theta.copy(), theta.copy()
+        up[i] += step
+        down[i] -= step
+        fd = (angle(*up) - angle(*down)) / (2 * step)
+        assert np.max(np.abs(dx[:, i] - fd)) <= 1e-5 * np.max(np.abs(fd)), i
 
 
 def _joint_data(t: np.ndarray) -> JointData:

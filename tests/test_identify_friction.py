@@ -54,6 +54,45 @@ def test_identifies_the_static_map_and_sigma0(sweep_log, presliding_log, tmp_pat
     assert cfg.friction.fc != TRUTH.fc
 
 
+def _same_within(fast: object, slow: object, rtol: float, where: str = "") -> None:
+    """Equal texts, statuses and structure; floats within rtol (relative)."""
+    if isinstance(slow, dict):
+        assert isinstance(fast, dict) and fast.keys() == slow.keys(), where
+        for k in slow:
+            _same_within(fast[k], slow[k], rtol, f"{where}.{k}")
+    elif isinstance(slow, list):
+        assert isinstance(fast, list) and len(fast) == len(slow), where
+        for i, (a, b) in enumerate(zip(fast, slow, strict=True)):
+            _same_within(a, b, rtol, f"{where}[{i}]")
+    elif isinstance(slow, float):
+        assert isinstance(fast, float) and math.isclose(fast, slow, rel_tol=rtol), where
+    else:
+        assert fast == slow, where
+
+
+def test_the_fits_analytic_jacobians_identify_what_finite_differences_did(
+        sweep_log, presliding_log, monkeypatch):
+    """The pre-sliding fit's Jacobian is the joint simulator's forward sensitivity; with
+    least_squares' own finite differences instead (the implementation before it), every
+    status, note and bound is the same and every number within 1e-5 (the differences' own
+    error moves the optimiser's last steps: 4e-9 on σ0, 1e-6 on its standard error, on the
+    demo's logs)."""
+    from scipy import optimize
+
+    logs = [read_log(sweep_log), read_log(presliding_log)]
+    fast = orjson.loads(orjson.dumps(identify(logs).as_dict()))
+    real = optimize.least_squares
+
+    def differences(*args, **kwargs):
+        kwargs.pop("jac", None)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(optimize, "least_squares", differences)
+    slow = orjson.loads(orjson.dumps(identify(logs).as_dict()))
+    assert fast != slow  # the Jacobians did differ
+    _same_within(fast, slow, 1e-5)
+
+
 def test_holds_on_logs_from_a_different_experiment_controller(tmp_path):
     """Softer PID position ramps with integral action: more stick-slip at low speed."""
     path = tmp_path / "other.mcap"

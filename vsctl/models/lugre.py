@@ -48,6 +48,13 @@ def stribeck(fc: float, fs: float, vs: float, v: float) -> float:
 
 
 @kernel
+def stribeck_slope(fc: float, fs: float, vs: float, v: float) -> float:
+    """dg/dv = −2 (Fs − Fc)·(v/vs²)·exp(−(v/vs)²), N·m·s/rad: the slope of :func:`stribeck`."""
+    r = v / vs
+    return -2.0 * (fs - fc) * (r / vs) * exp_or_zero(-r * r)
+
+
+@kernel
 def z_rate_at(sigma0: float, g: float, z: float, v: float) -> float:
     """ż = v − σ0 |v| z / g, rad/s (eq. 35), with g = g(v) already computed."""
     return v - sigma0 * abs(v) * z / g

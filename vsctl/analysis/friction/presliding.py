@@ -7,8 +7,10 @@ bristle deflection the holding torque left — predicts the angle, and σ0 (with
 log has no robot model, as nuisance parameters) minimises its error: the pre-sliding spring
 rings against the inertia (lightly damped: passivity keeps σ1 small) where the torque changes
 fast — at the release from the holding PD above all — which the quasi-static model misreads as
-a softer spring. Identified only when the pre-sliding spans enough counts and the model follows
-the angle; otherwise the lower bound the data guarantee.
+a softer spring. The fit's Jacobian is the simulation's own forward sensitivity
+(:func:`.joint_sim.simulate_joint_sens`), not finite differences. Identified only when the
+pre-sliding spans enough counts and the model follows the angle; otherwise the lower bound the
+data guarantee.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import optimize
 
-from vsctl.analysis.friction.joint_sim import simulate_joint
+from vsctl.analysis.friction.joint_sim import simulate_joint_sens
 from vsctl.analysis.friction.logdata import Array, JointData
 from vsctl.analysis.friction.result import (
     BOUND,
@@ -44,7 +46,7 @@ MIN_PRESLIDING_COUNTS = 5
 # (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
 MAX_PRESLIDING_MISFIT = 1.5
 JACKKNIFE_BLOCKS = 8  # time blocks of the pre-sliding residuals for the σ0 jackknife
-RESIDUALS_KEPT = 64  # simulated residual vectors kept for reuse (≈ 64 kB each for 8 s ramps)
+RESIDUALS_KEPT = 32  # simulated residuals and Jacobians kept for reuse (≈ 0.2 MB each)
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
@@ -163,32 +165,45 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     j0 = inertia if inertia is not None and inertia > 0 else max(fit.inertia or 0.0, 0.01)
     f_max = max(fs, fc)
 
-    # the last residuals by parameter vector: each jackknife refit starts from the fit's
-    # solution, where the residual and its difference Jacobian were simulated already (a pure
-    # function of x: a hit returns the same numbers, only sooner)
-    seen: dict[bytes, Array] = {}
+    cols = [0, 1, 2] if fit_j else [0, 1]  # of simulate_joint_sens's (σ0, σ1, J)
+    # the last residuals and Jacobians by parameter vector: least_squares asks for the
+    # Jacobian where it just asked for the residual, and every jackknife refit starts from
+    # the fit's solution (a pure function of x: a hit gives the same numbers, only sooner)
+    seen: dict[bytes, tuple[Array, Array]] = {}
 
-    def residual(x: Array) -> Array:
+    def evaluated(x: Array) -> tuple[Array, Array]:
         key = np.asarray(x, dtype=np.float64).tobytes()
-        r = seen.pop(key, None)
-        if r is None:
-            r = simulated_residual(x)
+        got = seen.pop(key, None)
+        if got is None:
+            got = simulated(x)
             if len(seen) >= RESIDUALS_KEPT:
                 del seen[next(iter(seen))]  # the least recently used
-        seen[key] = r
-        return r.copy()
+        seen[key] = got
+        return got
 
-    def simulated_residual(x: Array) -> Array:
+    def simulated(x: Array) -> tuple[Array, Array]:
+        """The residual (counts) and its Jacobian by x, from one sensitivity simulation per
+        window: the residual is y − x_sim, less its mean, so its Jacobian is −∂x_sim/∂θ less
+        the column means."""
         s0, s1 = x[0], x[1]
         jj = x[2] if fit_j else j0
         p = LugreParams(s0, s1, s2, fc, f_max, vs)
-        parts = []
+        parts, jacs = [], []
         for w, y, zf, v0, k in zip(windows, ys, z_force, v_start, firsts, strict=True):
-            z0 = float(np.clip(zf, -f_max, f_max)) / s0
-            pred = simulate_joint(p, jj, d.tau[w, joint], dt, z0, substeps=2, v0=v0)
+            z0 = float(np.clip(zf, -f_max, f_max)) / s0  # ∂z0/∂σ0 = −z0/σ0
+            pred, dpred = simulate_joint_sens(p, jj, d.tau[w, joint], dt, z0, -z0 / s0,
+                                              substeps=2, v0=v0)
             r = (y - pred)[k:]
             parts.append(r - r.mean())  # the offset within a count is free
-        return np.concatenate(parts) / d.delta
+            dr = dpred[k:, cols]
+            jacs.append(dr.mean(axis=0) - dr)
+        return np.concatenate(parts) / d.delta, np.vstack(jacs) / d.delta
+
+    def residual(x: Array) -> Array:
+        return evaluated(x)[0].copy()
+
+    def jac(x: Array) -> Array:
+        return evaluated(x)[1].copy()
 
     crit = 2.0 * math.sqrt(s0_guess * j0)  # critical damping of the pre-sliding spring
     x0 = [s0_guess, 0.1 * crit] + ([j0] if fit_j else [])
@@ -198,7 +213,7 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
         x0 = list(fit.presliding_x)  # the previous pass's solution
     x0 = list(np.clip(x0, np.array(lo) * (1 + 1e-9), np.array(hi) * (1 - 1e-9)))
     try:
-        sol = optimize.least_squares(residual, np.array(x0), bounds=(lo, hi),
+        sol = optimize.least_squares(residual, np.array(x0), jac=jac, bounds=(lo, hi),
                                      x_scale="jac", max_nfev=100)
     except (ValueError, np.linalg.LinAlgError):
         return None
@@ -218,11 +233,14 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
         keep[b] = False
 
         def partial(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
-            return residual(x)[keep]
+            return evaluated(x)[0][keep]
+
+        def partial_jac(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
+            return evaluated(x)[1][keep]
 
         try:
-            r = optimize.least_squares(partial, sol.x, bounds=(lo, hi), x_scale="jac",
-                                       max_nfev=50)
+            r = optimize.least_squares(partial, sol.x, jac=partial_jac, bounds=(lo, hi),
+                                       x_scale="jac", max_nfev=50)
         except (ValueError, np.linalg.LinAlgError):
             continue
         if np.all(np.isfinite(r.x)):
