@@ -9,6 +9,7 @@ people's work (the load average is printed before and after). The goal column is
 empty cache directory.
 
     python benchmarks/speed.py [--repeat N] [--quick]   # --quick: no demo, no record rows
+    python benchmarks/speed.py --writer                 # only the simulate and writer rows
 """
 
 from __future__ import annotations
@@ -118,7 +119,48 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
         f"{len(samples)} messages",
         "<= 0.2 s", wall / 0.2)
     writer_parts(samples, repeat)
+    samples.clear()
+    bulk_rows(config, repeat, loop, loop_cpu)
     return out
+
+
+def bulk_rows(config: Any, repeat: int, loop: float, loop_cpu: float) -> None:
+    """The bulk writer (the trial written from the loop's blocks) against the per-sample path
+    (``run_trial``'s samples into ``write_samples``) on the same 30 s trial, run in turn in
+    this run; both write the same bytes (checked here)."""
+    from vsctl.sim.log_blocks import write_simulated
+    meta = TrialMetadata("visual-servo", "sim", "bench", {}, started_at_ns=1)
+    files: dict[str, bytes] = {}
+
+    def per_sample() -> None:
+        buf = io.BytesIO()
+        w = LogWriter(buf, meta, topics=tuple(S.SCHEMAS))
+        w.write_samples(run_trial(config))
+        w.finish()
+        files["per sample"] = buf.getvalue()
+
+    def from_blocks() -> None:
+        buf = io.BytesIO()
+        w = LogWriter(buf, meta, topics=tuple(S.SCHEMAS))
+        write_simulated(w, config)
+        w.finish()
+        files["bulk"] = buf.getvalue()
+    walls: dict[str, list[float]] = {"per sample": [], "bulk": []}
+    cpus: dict[str, list[float]] = {"per sample": [], "bulk": []}
+    for _ in range(repeat):  # in turn, so that both see the same machine
+        for name, fn in (("per sample", per_sample), ("bulk", from_blocks)):
+            walls[name].append(best(fn, 1))
+            cpus[name].append(CPU["last"])
+    if files["per sample"] != files["bulk"]:
+        raise RuntimeError("the bulk writer's file differs from the per-sample path's")
+    ps, bulk = min(walls["per sample"]), min(walls["bulk"])
+    ps_cpu, bulk_cpu = min(cpus["per sample"]), min(cpus["bulk"])
+    row("simulate + write, per sample (run_trial)", f"{ps:.2f} s (cpu {ps_cpu:.2f}), "
+        f"{len(files['bulk']) / 1e6:.1f} MB file", "(the reference)", None)
+    row("simulate + write from the blocks (bulk)", f"{bulk:.2f} s (cpu {bulk_cpu:.2f}), same "
+        f"bytes, {ps_cpu / bulk_cpu:.1f}x less cpu", "", None)
+    row("writing the trial, bulk (minus the loop)",
+        f"{bulk - loop:.2f} s (cpu {bulk_cpu - loop_cpu:.2f})", "<= 0.2 s", (bulk - loop) / 0.2)
 
 
 def writer_parts(samples: list[Any], repeat: int) -> None:
@@ -244,18 +286,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="skip the demo and record rows")
+    ap.add_argument("--writer", action="store_true", help="only the simulate and writer rows")
     args = ap.parse_args()
     print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}, load average {load()} (1, 5, 15 min)")
     print(f"{'what':<46} {'now':<44} {'goal':<24} now/goal")
     with tempfile.TemporaryDirectory() as name:
         tmp = Path(name)
-        start_rows(args.repeat)
+        if not args.writer:
+            start_rows(args.repeat)
         log30 = simulate_rows(tmp, args.repeat)
-        jit_rows(tmp)
-        replay_rows(tmp, log30, args.repeat)
-        report_rows(tmp, log30, args.repeat)
-        if not args.quick:
+        if not args.writer:
+            jit_rows(tmp)
+            replay_rows(tmp, log30, args.repeat)
+            report_rows(tmp, log30, args.repeat)
+        if not (args.quick or args.writer):
             record_row(tmp)
             demo_row(tmp)
     print(f"load average at the end {load()}")

@@ -207,3 +207,33 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
         m += 1
         j += 1
     return m, pos, next_flush
+
+
+@kernel
+def group_by_channel(channels: Ints, times: Ints, offsets: Ints, base: int,
+                     entries: NDArray[np.uint64], ids: Ints, counts: Ints) -> int:
+    """The message index entries of packed records: (log time, ``base`` + offset) in
+    ``entries``, grouped by channel in order of the channels' first appearance and in record
+    order within a channel (what per-message indexing gives). ``ids[c]``/``counts[c]`` are
+    the c-th channel's id and entries (capacity: the largest id + 1); returns how many
+    channels."""
+    n = channels.shape[0]
+    slot = np.full(ids.shape[0], -1, dtype=np.int64)  # a channel id's group
+    n_ids = 0
+    for i in range(n):
+        c = channels[i]
+        if slot[c] < 0:
+            slot[c] = n_ids
+            ids[n_ids] = c
+            counts[n_ids] = 0
+            n_ids += 1
+        counts[slot[c]] += 1
+    start = np.zeros(n_ids, dtype=np.int64)
+    for g in range(1, n_ids):
+        start[g] = start[g - 1] + counts[g - 1]
+    for i in range(n):
+        g = slot[channels[i]]
+        entries[start[g], 0] = times[i]
+        entries[start[g], 1] = base + offsets[i]
+        start[g] += 1
+    return n_ids

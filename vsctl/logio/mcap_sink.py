@@ -179,16 +179,17 @@ class McapSink:
         self._message_count += n
         # index entries per channel, the channels in order of first appearance (the order
         # add_message gives the message index records)
-        ids, first, counts = np.unique(channels, return_index=True, return_counts=True)
-        order = np.argsort(channels, kind="stable")
+        from vsctl.logio.bulk_kernels import group_by_channel
+
         entries = np.empty((n, 2), dtype="<u8")
-        entries[:, 0] = log_times[order]
-        entries[:, 1] = offsets[order] + len(chunk)
-        ends = np.cumsum(counts).tolist()
-        for k in np.argsort(first).tolist():
-            cid, count = int(ids[k]), int(counts[k])
-            self._index[cid].append(entries[ends[k] - count:ends[k]])
+        size = int(channels.max()) + 1
+        ids, counts = np.empty(size, dtype=np.int64), np.empty(size, dtype=np.int64)
+        n_ids = group_by_channel(channels, log_times, offsets, len(chunk), entries, ids, counts)
+        end = 0
+        for cid, count in zip(ids[:n_ids].tolist(), counts[:n_ids].tolist(), strict=True):
+            self._index[cid].append(entries[end:end + count])
             self._counts[cid] += count
+            end += count
         self._packed = True
         chunk += records
 
