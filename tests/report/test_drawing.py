@@ -86,3 +86,35 @@ def test_an_empty_axes_in_the_other_process_stops_the_report(tmp_path: Path):
     with pytest.raises(EmptyAxesError, match="page 1"):
         _draw_two([tmp_path / "a.pdf", tmp_path / "b.pdf"], pages, "footer")
     plt.close("all")
+
+
+def _embedded_font_tables(pdf: Path) -> dict[str, set[str]]:
+    """Base font name → the tables of its embedded TrueType file, for every font of ``pdf``."""
+    from io import BytesIO
+
+    from fontTools.ttLib import TTFont
+
+    out: dict[str, set[str]] = {}
+    for page in PdfReader(pdf).pages:
+        for font in page["/Resources"]["/Font"].values():
+            font = font.get_object()
+            for desc in font.get("/DescendantFonts", []):
+                fd = desc.get_object()["/FontDescriptor"].get_object()
+                data = fd["/FontFile2"].get_object().get_data()
+                out[str(font["/BaseFont"])] = set(TTFont(BytesIO(data)).keys())
+    return out
+
+
+def test_embedded_fonts_leave_out_the_layout_tables_and_keep_the_glyphs(tmp_path: Path):
+    from fontTools import subset
+
+    from vsctl.report.pdf import LAYOUT_TABLES, _draw_pages
+
+    before = list(subset.Options._drop_tables_default)
+    _draw_pages(tmp_path / "a.pdf", [_page(1)], "footer θ̂b (10⁻⁶ kg·m²) fi")
+    assert subset.Options._drop_tables_default == before  # restored after the report
+    tables = _embedded_font_tables(tmp_path / "a.pdf")
+    assert tables and all(not t & set(LAYOUT_TABLES) for t in tables.values())
+    assert all({"glyf", "hmtx", "loca", "cmap"} <= t for t in tables.values())
+    text = PdfReader(tmp_path / "a.pdf").pages[0].extract_text()
+    assert "page 1" in text and "kg·m²" in text

@@ -7,7 +7,8 @@ import multiprocessing as mp
 import os
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
@@ -119,11 +120,35 @@ def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
     return [("Summary", draw_summary), *plan(rep)]
 
 
+# OpenType layout tables: a PDF viewer never reads them from an embedded TrueType font (the
+# glyphs and their positions are in the page's text operators, shaped when matplotlib laid the
+# text out), but fontTools spends most of a font's subsetting in them (DejaVu Sans: 0.33 →
+# 0.09 s a font, and a report embeds three)
+LAYOUT_TABLES = ("GSUB", "GPOS", "GDEF", "kern", "MATH")
+
+
+@contextmanager
+def layout_free_font_subsets() -> Iterator[None]:
+    """While open, the fonts matplotlib subsets for a PDF (at ``PdfPages`` close) leave out
+    :data:`LAYOUT_TABLES`: the same glyphs, outlines, hinting, metrics and text, drawn the same
+    (checked page by page as PNG, docs/report.md). fontTools takes the tables to drop from
+    ``subset.Options._drop_tables_default`` (fontTools ≥ 3; checked by the tests)."""
+    from fontTools import subset  # type: ignore[import-untyped]
+
+    options = subset.Options
+    saved = list(options._drop_tables_default)
+    options._drop_tables_default = saved + [t for t in LAYOUT_TABLES if t not in saved]
+    try:
+        yield
+    finally:
+        options._drop_tables_default = saved
+
+
 def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
                 ) -> list[PageRecord]:
     """Draw ``pages`` into one PDF at ``path``, each checked before it is saved."""
     records: list[PageRecord] = []
-    with PdfPages(path) as pdf:
+    with layout_free_font_subsets(), PdfPages(path) as pdf:
         for title, draw in pages:
             fig = draw(foot)
             try:
