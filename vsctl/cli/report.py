@@ -35,16 +35,20 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
     logs identified together; or one pd-hold trial (-c/--set change the logs'
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
     trial, its figures labelled so)."""
-    from vsctl import progress
-    from vsctl.logio.reader import read_log
-    from vsctl.report import make_report
+    from vsctl.report.drawer import drawing_process
 
     if len(logs) > 2:
         raise click.UsageError("give one log, or two to compare")
     out = output or Path("reports") / f"{logs[0].stem}.pdf"
-    trials = [with_config(read_log(p, select=select), config_files, overrides)
-              for p in progress.tracked(logs, "reading", len(logs), "log")]
-    result = make_report(trials, out, force=force)
+    # started first: it imports matplotlib while the logs are read and analysed here
+    with drawing_process() as drawer:
+        from vsctl import progress
+        from vsctl.logio.reader import read_log
+        from vsctl.report import make_report
+
+        trials = [with_config(read_log(p, select=select), config_files, overrides)
+                  for p in progress.tracked(logs, "reading", len(logs), "log")]
+        result = make_report(trials, out, force=force, drawer=drawer)
     if as_json:
         echo_json({"output": str(result.path), "pages": result.pages, "wall_s": result.wall_s})
         return

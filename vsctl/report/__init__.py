@@ -23,8 +23,9 @@ if TYPE_CHECKING:
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.torque_terms import TorqueTerms
+    from vsctl.report.content import PageRecord, Report
+    from vsctl.report.drawer import DrawingProcess
     from vsctl.report.friction_data import FrictionReport
-    from vsctl.report.pdf import PageRecord, Report
 
 FRICTION_EXPERIMENTS = ("friction-sweep", "presliding")
 
@@ -94,8 +95,8 @@ def kind_of(logs: Sequence[TrialLog]) -> str:
 
 def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
     """Every result the report shows."""
+    from vsctl.report.content import Report
     from vsctl.report.data import trial_report
-    from vsctl.report.pdf import Report
 
     computed = computed or Computed()
     kind = kind_of(logs)
@@ -143,16 +144,21 @@ def _friction(logs: Sequence[TrialLog], result: FrictionResult | None) -> Fricti
 
 
 def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,
-                computed: Computed | None = None) -> ReportResult:
+                computed: Computed | None = None, drawer: DrawingProcess | None = None
+                ) -> ReportResult:
     """Compute every analysis for ``logs``, then draw the PDF atomically: a failure leaves no
-    PDF behind."""
-    from vsctl.report.pdf import write_pdf  # matplotlib is imported only for reports
-
+    PDF behind. ``drawer``: a drawing process started before the logs were read
+    (:func:`vsctl.report.drawer.drawing_process`), which draws it; else it is drawn here."""
     check_output(out, force)
     start = time.perf_counter()
     rep = build(logs, computed)
     with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
           progress.task("drawing the report", None, "")):
-        records = write_pdf(tmp, rep)
+        if drawer is not None:
+            records = drawer.draw(tmp, rep)
+        else:
+            from vsctl.report.pdf import write_pdf  # matplotlib is imported only to draw
+
+            records = write_pdf(tmp, rep)
     return ReportResult(out, [r.title for r in records], time.perf_counter() - start, records,
                         rep)

@@ -4,12 +4,10 @@ bookmark a page) and metadata (title, subject, the logs' trial ids) with pypdf."
 from __future__ import annotations
 
 import multiprocessing as mp
-import os
 import tempfile
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
 
@@ -20,32 +18,8 @@ from matplotlib.figure import Figure
 from vsctl import __version__
 from vsctl.report import friction_pages, servo_pages, summary
 from vsctl.report import style as st
-from vsctl.report.data import Provenance, TrialReport
-from vsctl.report.friction_data import FrictionReport
-
-
-@dataclass(frozen=True)
-class PageRecord:
-    title: str
-    axes_items: list[int]  # data items of each visible axes, as checked before saving
-
-
-@dataclass
-class Report:
-    """Everything a report shows: the trials, the friction identification (if any) and the
-    lines saying which pages were left out and why."""
-
-    title: str
-    trials: list[TrialReport]
-    friction: FrictionReport | None = None
-    notes: list[str] = field(default_factory=list)
-
-    @property
-    def sources(self) -> list[Provenance]:
-        seen = [t.provenance for t in self.trials]
-        if self.friction is not None:
-            seen += [p for p in self.friction.sources if p.path not in {s.path for s in seen}]
-        return seen
+from vsctl.report.content import PageRecord, Report
+from vsctl.report.data import Provenance
 
 
 class EmptyAxesError(RuntimeError):
@@ -161,14 +135,31 @@ def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], fo
 
 def drawing_jobs(n_pages: int) -> int:
     """Processes that draw a report's pages: two where the system can fork and a second core
-    is free (1-minute load average at most the cores less one), else one. matplotlib draws on
-    one core and each page is independent, so a free core halves the drawing; on a machine
-    whose cores are busy a second process only adds its own start-up (measured:
-    docs/report.md)."""
-    cores = os.cpu_count() or 1
-    if n_pages < 4 or cores < 2 or "fork" not in mp.get_all_start_methods():
-        return 1
-    return 2 if os.getloadavg()[0] <= cores - 1 else 1
+    is free (:func:`vsctl.report.drawer.second_core_free`), else one. matplotlib draws on one
+    core and each page is independent, so a free core halves the drawing; on a machine whose
+    cores are busy a second process only adds its own start-up (measured: docs/report.md)."""
+    from vsctl.report.drawer import second_core_free
+
+    return 2 if n_pages >= 4 and second_core_free() else 1
+
+
+def warm_up() -> None:
+    """Draw a throw-away page into memory: the fonts loaded and cached, matplotlib's lazy
+    imports done, pypdf imported (a drawing process started early does this while the report
+    is computed, :mod:`vsctl.report.drawer`). Changes no page drawn later."""
+    import io
+
+    import pypdf  # noqa: F401  (the pages are put together with it)
+
+    fig = st.new_page("warm-up", "θ̂ ·", "warm-up")
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot([0.0, 1.0], [0.0, 1.0])
+    ax.set_xlabel("t (s)")
+    try:
+        with layout_free_font_subsets(), PdfPages(io.BytesIO()) as pdf:
+            pdf.savefig(fig)
+    finally:
+        plt.close(fig)
 
 
 def _child(conn: Connection, path: Path, pages: list[tuple[str, Callable[[str], Figure]]],
@@ -190,8 +181,9 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
     held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
 
     With ``jobs`` = 2 (the default when a second core is free, :func:`drawing_jobs`) a forked
-    process draws every other page into a PDF of its own while this one draws the rest; the
-    pages are then put together in reading order. The pages are the same either way.
+    process draws about half the pages (:func:`split_pages`) into a PDF of its own while this
+    one draws the rest; the pages are then put together in reading order. The pages are the
+    same either way.
     ``timings``, if given, receives the seconds spent drawing (``draw``: the pages saved as
     PDF) and writing (``write``: the pages put together with outline and metadata)."""
     foot = footer(rep.sources)
@@ -212,11 +204,31 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
     return records
 
 
+# drawing cost of a page kind relative to a page of one joint angles panel pair, measured
+# (one 30 s trial, CPU of building and saving each page, docs/report.md); other pages 1.0
+PAGE_COST = {"Summary": 1.3, "Image plane": 0.6, "Pixel error": 1.2, "Joint angles": 1.0,
+             "Torques": 0.8, "Joint velocity": 1.1, "Controller internals": 2.0,
+             "Sliding condition": 1.0, "Torque terms": 0.9}
+
+
+def split_pages(titles: list[str]) -> tuple[list[int], list[int]]:
+    """Page numbers for two drawing processes, each list in reading order, their
+    :data:`PAGE_COST` totals as even as the greedy rule makes them (each page, dearest first,
+    to the process with less to draw; ties to the first)."""
+    loads = [0.0, 0.0]
+    sides: list[list[int]] = [[], []]
+    for i in sorted(range(len(titles)), key=lambda i: (-PAGE_COST.get(titles[i], 1.0), i)):
+        k = 0 if loads[0] <= loads[1] else 1
+        sides[k].append(i)
+        loads[k] += PAGE_COST.get(titles[i], 1.0)
+    return sorted(sides[0]), sorted(sides[1])
+
+
 def _draw_two(parts: list[Path], pages: list[tuple[str, Callable[[str], Figure]]], foot: str
               ) -> tuple[list[PageRecord], list[list[int]]]:
-    """Pages 0, 2, 4, … drawn here into ``parts[0]``, the others by a forked process into
-    ``parts[1]``: the records in reading order, and each part's page numbers."""
-    mine, theirs = list(range(0, len(pages), 2)), list(range(1, len(pages), 2))
+    """The pages of :func:`split_pages` drawn here into ``parts[0]`` and by a forked process
+    into ``parts[1]``: the records in reading order, and each part's page numbers."""
+    mine, theirs = split_pages([title for title, _ in pages])
     ctx = mp.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
     child = ctx.Process(target=_child, daemon=True,

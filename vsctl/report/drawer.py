@@ -1,0 +1,127 @@
+"""A drawing process started before the logs are read, when a second core is free.
+
+``vsctl report`` spends 1.5–2 s of CPU importing matplotlib, its PDF backend and pypdf before
+it can draw a page, and 3–4 s reading the logs and computing the analyses, which need none of
+them. :func:`drawing_process` forks a process at once that imports the drawing modules and
+draws a throw-away page (the fonts loaded, matplotlib's lazy imports done) while this process
+reads and computes; given the report it draws it with :func:`vsctl.report.pdf.write_pdf`
+(which may split the pages with a process of its own) and hands back what each page held. The
+process that computes then never imports matplotlib. On a machine whose cores are busy none is
+started (:func:`second_core_free`) and the report is drawn where it was computed: there the
+second process would only add its own start-up (docs/report.md).
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+from collections.abc import Iterator
+from contextlib import contextmanager
+from multiprocessing.connection import Connection
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from vsctl.errors import ConfigError
+
+if TYPE_CHECKING:
+    from vsctl.report.content import PageRecord, Report
+
+
+JOBS_ENV = "VSCTL_REPORT_JOBS"  # 1: draw where computed; 2: two drawing processes; unset: the rule
+
+
+def second_core_free() -> bool:
+    """Whether the report is drawn by other processes than the one that computes it: the
+    system can fork and, unless ``VSCTL_REPORT_JOBS`` says 1 or 2, has two cores or more and
+    a 1-minute load average of at most the cores less one."""
+    forced = os.environ.get(JOBS_ENV, "")
+    if forced not in ("", "1", "2"):
+        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (draw in one process) or 2 (in "
+                          "two, whatever the load)")
+    if forced == "1" or "fork" not in mp.get_all_start_methods():
+        return False
+    if forced == "2":
+        return True
+    cores = os.cpu_count() or 1
+    return cores >= 2 and os.getloadavg()[0] <= cores - 1
+
+
+class DrawingProcess:
+    """A forked process that imports the drawing modules now and draws one report later."""
+
+    def __init__(self) -> None:
+        ctx = mp.get_context("fork")
+        self._conn, child_end = ctx.Pipe()
+        # not a daemon: it may fork the second drawing process of write_pdf
+        self._proc = ctx.Process(target=_serve, args=(child_end, self._conn),
+                                 name="vsctl-report-drawer")
+        self._proc.start()
+        child_end.close()
+        self._sent = False
+
+    def draw(self, path: Path, rep: Report) -> list[PageRecord]:
+        """Draw ``rep`` into ``path`` there (:func:`vsctl.report.pdf.write_pdf`): what each
+        page held, or the error the drawing raised."""
+        if self._sent:
+            raise RuntimeError("a drawing process draws one report")
+        self._sent = True
+        self._conn.send((path, rep))
+        try:
+            status, got = self._conn.recv()
+        except EOFError:
+            raise RuntimeError("the process drawing the report ended without a result (exit "
+                               f"code {self._proc.exitcode})") from None
+        if status != "ok":
+            raise got
+        records: list[PageRecord] = got
+        return records
+
+    def close(self) -> None:
+        """End the process: stopped at once if it was given nothing to draw (it has only
+        imported and written nothing), else once it has answered."""
+        if self._sent:
+            self._proc.join(timeout=60.0)
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join()
+        self._conn.close()
+
+
+@contextmanager
+def drawing_process() -> Iterator[DrawingProcess | None]:
+    """A :class:`DrawingProcess` while a second core is free at the start, else None; ended
+    when the block ends, however it ends."""
+    if not second_core_free():
+        yield None
+        return
+    proc = DrawingProcess()
+    try:
+        yield proc
+    except BaseException:
+        if proc._sent and proc._proc.is_alive():  # interrupted while it draws
+            proc._proc.terminate()
+        raise
+    finally:
+        proc.close()
+
+
+def _serve(conn: Connection, parent_end: Connection) -> None:
+    """The drawing process: imports, a throw-away page, then one report."""
+    parent_end.close()  # so that the parent's exit reads as the end of the pipe here
+    try:
+        from vsctl.report import pdf
+
+        pdf.warm_up()
+        msg: Any = conn.recv()
+        path, rep = msg
+        try:
+            conn.send(("ok", pdf.write_pdf(path, rep)))
+        except Exception as err:  # handed to the parent, which raises it
+            try:
+                conn.send(("error", err))
+            except Exception:  # an error that cannot be pickled: its text
+                conn.send(("error", RuntimeError(f"{type(err).__name__}: {err}")))
+    except (EOFError, OSError, KeyboardInterrupt):  # the parent has gone or was interrupted
+        return
+    finally:
+        conn.close()
