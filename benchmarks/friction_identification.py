@@ -14,9 +14,16 @@ parameter:
 - how many were not determined.
 
     .venv/bin/python benchmarks/friction_identification.py [N] [SEED] [--logs DIR] [--jobs J]
+        [--baseline REV]
 
 ``--logs DIR`` keeps the simulated logs there and reuses them on the next run with the same
 N and SEED (the simulation is most of the time; re-identifying 20 rigs takes ~2 min).
+``--baseline REV`` then identifies every rig's logs again with this tree and with the vsctl of
+git revision REV (``git archive``), in two long-lived processes taking the rigs in turn (so
+both see the same machine load), and prints the time of each — reading, decoding the encoder
+and torque columns, identifying — as CPU seconds and as the ratio REV / this tree, and how far
+the two trees' results differ (statuses and notes, the largest relative difference of a value
+and of a standard error).
 ``tests/test_identify_friction.py`` runs the same harness on seeds this script does not use.
 """
 
@@ -26,6 +33,9 @@ import argparse
 import json
 import math
 import multiprocessing
+import os
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Sequence
@@ -171,12 +181,132 @@ def run_case(args: tuple[int, dict[str, list[float]], Path]) -> tuple[int, list[
     return case, score(case, result, truth), ""
 
 
+ROOT = Path(__file__).resolve().parents[1]
+
+# one tree's identification, timed: a process that reads {"paths": [...]} lines on stdin and
+# answers each with a line of CPU times and the result (only public API, so that an earlier
+# revision runs it too)
+WORKER = """
+import json, sys, time
+from vsctl.analysis.friction import identify
+from vsctl.logio import read_log
+for line in sys.stdin:
+    paths = json.loads(line)["paths"]
+    c0 = time.process_time()
+    logs = [read_log(p, topics=("/rig/encoder", "/rig/torque", "/rig/events")) for p in paths]
+    c1 = time.process_time()
+    for log in logs:
+        for topic in ("/rig/encoder", "/rig/torque"):
+            log.channel(topic).columns
+    c2 = time.process_time()
+    try:
+        result, error = identify(logs).as_dict(), ""
+    except Exception as err:  # a VsctlError of either tree: compared, not raised
+        result, error = None, str(err)
+    c3 = time.process_time()
+    print(json.dumps({"read": c1 - c0, "decode": c2 - c1, "identify": c3 - c2,
+                      "result": result, "error": error}), flush=True)
+"""
+PHASES = ("read", "decode", "identify")
+
+
+def baseline_tree(rev: str, into: Path) -> Path:
+    """The ``vsctl`` package of git revision ``rev``, extracted under ``into``."""
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "vsctl"], check=True,
+                             capture_output=True).stdout
+    into.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
+    return into
+
+
+class Worker:
+    """A :data:`WORKER` process on one source tree."""
+
+    def __init__(self, tree: Path) -> None:
+        env = {**os.environ, "PYTHONPATH": str(tree)}
+        # run in the tree: ``python -c`` puts the working directory first on sys.path
+        self.proc = subprocess.Popen([sys.executable, "-c", WORKER], env=env, text=True,
+                                     cwd=tree, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+
+    def identify(self, paths: list[Path]) -> dict[str, object]:
+        assert self.proc.stdin is not None and self.proc.stdout is not None
+        self.proc.stdin.write(json.dumps({"paths": [str(p.resolve()) for p in paths]}) + "\n")
+        self.proc.stdin.flush()
+        line = self.proc.stdout.readline()
+        if not line:
+            raise SystemExit(f"identification worker exited {self.proc.wait()}")
+        return dict(json.loads(line))
+
+    def close(self) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.close()
+        self.proc.wait()
+
+
+def differences(a: object, b: object, out: dict[str, float], key: str = "") -> list[str]:
+    """Where two results differ in anything but a float (paths), and into ``out`` the largest
+    relative difference of a value and of a standard error."""
+    if isinstance(a, dict) and isinstance(b, dict) and a.keys() == b.keys():
+        return [d for k in a for d in differences(a[k], b[k], out, k if k in (
+            "stderr", "value") else key)]
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        return [d for x, y in zip(a, b, strict=True) for d in differences(x, y, out, key)]
+    if isinstance(a, float) and isinstance(b, float):
+        kind = "stderr" if key == "stderr" else "value"
+        rel = abs(a - b) / max(abs(b), 1e-300)
+        out[kind] = max(out.get(kind, 0.0), rel)
+        return []
+    return [] if a == b else [f"{str(a)[:60]} / {str(b)[:60]}"]
+
+
+def compare_trees(rev: str, cases: list[list[Path]]) -> None:
+    """Identify each case's logs with this tree and with revision ``rev`` in turn; print the
+    CPU times, their ratios and the results' differences."""
+    with tempfile.TemporaryDirectory() as tmp:
+        trees = {"this tree": ROOT, rev: baseline_tree(rev, Path(tmp) / "baseline")}
+        workers = {name: Worker(tree) for name, tree in trees.items()}
+        try:
+            for w in workers.values():
+                w.identify(cases[0])  # compile or load each tree's kernels, import scipy
+            times: dict[str, dict[str, list[float]]] = {
+                name: {ph: [] for ph in PHASES} for name in workers}
+            worst: dict[str, float] = {}
+            unequal = 0
+            for i, paths in enumerate(cases):
+                order = list(workers) if i % 2 == 0 else list(workers)[::-1]
+                got = {name: workers[name].identify(paths) for name in order}
+                for name, g in got.items():
+                    for ph in PHASES:
+                        times[name][ph].append(float(g[ph]))  # type: ignore[arg-type]
+                diff = differences(got["this tree"]["result"], got[rev]["result"], worst)
+                diff += differences(got["this tree"]["error"], got[rev]["error"], worst)
+                if diff:
+                    unequal += 1
+                    print(f"case {i}: results differ: {diff[:3]}")
+        finally:
+            for w in workers.values():
+                w.close()
+    print(f"\nidentification CPU time per rig, this tree against {rev} (median [min–max] of "
+          f"{len(cases)} rigs, the two trees in turn in one run)")
+    for ph in PHASES:
+        a, b = np.array(times["this tree"][ph]), np.array(times[rev][ph])
+        ratio = b / a
+        print(f"  {ph:<9} this tree {np.median(a):6.2f} s [{a.min():.2f}–{a.max():.2f}]   "
+              f"{rev} {np.median(b):6.2f} s   ratio {np.median(ratio):5.2f}× "
+              f"[{ratio.min():.2f}–{ratio.max():.2f}]")
+    print(f"  results: statuses, notes and bounds' sides equal on {len(cases) - unequal} of "
+          f"{len(cases)} rigs; largest relative difference of a value "
+          f"{worst.get('value', 0.0):.1e}, of a standard error {worst.get('stderr', 0.0):.1e}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("n", nargs="?", type=int, default=20)
     ap.add_argument("seed", nargs="?", type=int, default=7)
     ap.add_argument("--logs", type=Path, help="keep (and reuse) the simulated logs here")
     ap.add_argument("--jobs", type=int, default=1, help="rigs run in parallel processes")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="also time the identification against git revision REV")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     truths = [draw(rng) for _ in range(args.n)]
@@ -195,12 +325,15 @@ def main() -> None:
                     continue
                 outcomes += got
                 print(f"case {case}: done ({time.perf_counter() - start:.0f} s)", flush=True)
-    outcomes.sort(key=lambda o: (o.case, o.joint))
-    print(f"\n{args.n} rigs × 2 joints, seed {args.seed} ({failures} failed), "
-          f"{time.perf_counter() - start:.0f} s")
-    print(summary(outcomes))
-    for line in misses(outcomes):
-        print("  miss:", line)
+        outcomes.sort(key=lambda o: (o.case, o.joint))
+        print(f"\n{args.n} rigs × 2 joints, seed {args.seed} ({failures} failed), "
+              f"{time.perf_counter() - start:.0f} s")
+        print(summary(outcomes))
+        for line in misses(outcomes):
+            print("  miss:", line)
+        if args.baseline:
+            pairs = [[w[2] / "sweep.mcap", w[2] / "presliding.mcap"] for w in work]
+            compare_trees(args.baseline, [p for p in pairs if all(x.exists() for x in p)])
 
 
 if __name__ == "__main__":

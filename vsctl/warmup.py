@@ -45,6 +45,17 @@ def warm_up() -> None:
     kalman_rts(q, 1000.0)
     warm_up_loops(config)
     warm_up_writer(config)
+    warm_up_friction(p)
+
+
+def warm_up_friction(p: Any) -> None:
+    """The friction identification's joint simulator and its sensitivities (LuGre ``p``)."""
+    import numpy as np
+
+    from vsctl.analysis.friction.joint_sim import simulate_joint, simulate_joint_sens
+
+    simulate_joint(p, 0.1, np.zeros(2), 1e-3, 0.0, substeps=2)
+    simulate_joint_sens(p, 0.1, np.zeros(2), 1e-3, 0.0, 0.0, substeps=2)
 
 
 def warm_up_writer(config: Any) -> None:

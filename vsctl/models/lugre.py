@@ -48,10 +48,12 @@ def stribeck(fc: float, fs: float, vs: float, v: float) -> float:
 
 
 @kernel
-def stribeck_slope(fc: float, fs: float, vs: float, v: float) -> float:
-    """dg/dv = −2 (Fs − Fc)·(v/vs²)·exp(−(v/vs)²), N·m·s/rad: the slope of :func:`stribeck`."""
+def stribeck_with_slope(fc: float, fs: float, vs: float, v: float) -> tuple[float, float]:
+    """(g(v), dg/dv) from one exponential: :func:`stribeck`'s g bit for bit, and its slope
+    −2 (Fs − Fc)·(v/vs²)·exp(−(v/vs)²), N·m·s/rad (for sensitivities)."""
     r = v / vs
-    return -2.0 * (fs - fc) * (r / vs) * exp_or_zero(-r * r)
+    e = exp_or_zero(-r * r)
+    return fc + (fs - fc) * e, -2.0 * (fs - fc) * (r / vs) * e
 
 
 @kernel

@@ -12,7 +12,7 @@ from vsctl.models.lugre import (
     exp_or_zero,
     friction_at,
     stribeck,
-    stribeck_slope,
+    stribeck_with_slope,
 )
 
 SENSITIVITIES = ("sigma0", "sigma1", "inertia")  # the columns of simulate_joint_sens's ∂x/∂θ
@@ -56,15 +56,14 @@ def simulate_joint(p: LugreParams, inertia: float, tau: Array, dt: float, z0: fl
 def _simulate_sens(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: float,
                    vs: float, inertia: float, tau: Array, h: float, substeps: int, z0: float,
                    dz0: float, v0: float, out: Array, dout: Array) -> None:
-    """:func:`_simulate` (the same angle, bit for bit: the same kernels in the same order) and
+    """:func:`_simulate` (the same angle, bit for bit: the same expressions in the same order) and
     its forward sensitivities dout[k, i] = ∂x_k/∂θ_i, θ = (σ0, σ1, J), the scheme's own
     derivative (not the ODE's): each sub-step's v⁺, z⁺, x⁺ differentiated by the chain rule
     through eq. 35's F, the exact bristle update and g(v). ``dz0`` = ∂z0/∂σ0."""
     x = 0.0
     v = v0
     z = z0
-    g = stribeck(fc, fs, vs, v)
-    gv = stribeck_slope(fc, fs, vs, v)
+    g, gv = stribeck_with_slope(fc, fs, vs, v)
     hj = h / inertia  # the derivatives use reciprocals (the angle itself does not)
     inv_s0 = 1.0 / sigma0
     xd0 = xd1 = xd2 = 0.0  # ∂x/∂(σ0, σ1, J)
@@ -93,15 +92,15 @@ def _simulate_sens(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: f
             vd0 -= hj * df0
             vd1 -= hj * df1
             vd2 -= hj * df2
-            g = stribeck(fc, fs, vs, v)
-            gv = stribeck_slope(fc, fs, vs, v)
+            g, gv = stribeck_with_slope(fc, fs, vs, v)
             if v != 0.0:
-                # z⁺ = zs + (z − zs)·E, zs = sign(v) g/σ0, E = exp(−h σ0 |v| / g)
+                # z⁺ = zs + (z − zs)·E, zs = sign(v) g/σ0, E = exp(−h σ0 |v| / g): the
+                # expressions of models.lugre.bristle_step_at, written out for E
                 s = 1.0 if v > 0.0 else -1.0
                 av = abs(v)
                 ig = 1.0 / g
-                zs = s * g * inv_s0
-                e = exp_or_zero(-h * sigma0 * av * ig)
+                zs = g / sigma0 if v > 0.0 else -g / sigma0
+                e = exp_or_zero(-h * sigma0 * abs(v) / g)
                 ev = -e * h * sigma0 * (s - av * gv * ig) * ig  # ∂E/∂v
                 e0 = -e * h * av * ig  # ∂E/∂σ0 (explicit)
                 zsv = s * gv * inv_s0  # ∂zs/∂v
@@ -111,7 +110,7 @@ def _simulate_sens(sigma0: float, sigma1: float, sigma2: float, fc: float, fs: f
                 zd0 = c * (zsv * vd0 - zs * inv_s0) + e * zd0 + d * (ev * vd0 + e0)
                 zd1 = c * zsv * vd1 + e * zd1 + d * ev * vd1
                 zd2 = c * zsv * vd2 + e * zd2 + d * ev * vd2
-                z = bristle_step_at(sigma0, g, z, v, h)
+                z = zs + (z - zs) * e
             x += h * v
             xd0 += h * vd0
             xd1 += h * vd1

@@ -165,7 +165,7 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     j0 = inertia if inertia is not None and inertia > 0 else max(fit.inertia or 0.0, 0.01)
     f_max = max(fs, fc)
 
-    cols = [0, 1, 2] if fit_j else [0, 1]  # of simulate_joint_sens's (σ0, σ1, J)
+    cols = 3 if fit_j else 2  # the first columns of simulate_joint_sens's ∂x/∂(σ0, σ1, J)
     # the last residuals and Jacobians by parameter vector: least_squares asks for the
     # Jacobian where it just asked for the residual, and every jackknife refit starts from
     # the fit's solution (a pure function of x: a hit gives the same numbers, only sooner)
@@ -195,7 +195,7 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
                                               substeps=2, v0=v0)
             r = (y - pred)[k:]
             parts.append(r - r.mean())  # the offset within a count is free
-            dr = dpred[k:, cols]
+            dr = dpred[k:, :cols]
             jacs.append(dr.mean(axis=0) - dr)
         return np.concatenate(parts) / d.delta, np.vstack(jacs) / d.delta
 
