@@ -102,7 +102,7 @@ MUTANTS: tuple[Mutant, ...] = (
            "r2 = u2 - f2 - hs * w1 * w1", "r2 = u2 - f2 + hs * w1 * w1",
            ("tests/sim/test_plant.py", *TRIALS), required=True),
     Mutant("lugre-damping-dropped", "vsctl/models/lugre.py",
-           "return sigma0 * z + sigma1 * z_rate(sigma0, fc, fs, vs, z, v) + sigma2 * v",
+           "return sigma0 * z + sigma1 * z_rate_at(sigma0, g, z, v) + sigma2 * v",
            "return sigma0 * z + sigma2 * v",
            ("tests/models/test_lugre.py", "tests/sim/test_plant.py"), required=True),
     Mutant("camera-rotation-sign", "vsctl/models/camera.py",
