@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from vsctl.analysis.friction import JointData, Transient, simulate_joint, trapezoid
 from vsctl.analysis.friction.joint_sim import simulate_joint_sens
 from vsctl.analysis.friction.plateaus import last_below
+from vsctl.analysis.friction.static_fit import static_jacobian, static_model
 from vsctl.models.lugre import LugreParams, friction_force, step_z
 
 
@@ -113,6 +114,31 @@ def test_the_joint_simulator_s_sensitivities_are_its_own_derivatives(peak):
         down[i] -= step
         fd = (angle(*up) - angle(*down)) / (2 * step)
         assert np.max(np.abs(dx[:, i] - fd)) <= 1e-5 * np.max(np.abs(fd)), i
+
+
+@pytest.mark.parametrize("with_transient", [False, True])
+def test_the_static_map_s_jacobian_is_its_derivative(with_transient):
+    """static_jacobian against central differences of static_model at plateaus of both signs
+    from the Stribeck region to fast sliding, with the bristle transient after reversals (one
+    plateau without a reversal before it)."""
+    rng = np.random.default_rng(11)
+    v = np.concatenate([s * np.geomspace(0.01, 1.0, 9) for s in (1.0, -1.0)])
+    a = rng.normal(0.0, 0.01, len(v))
+    transient = None
+    if with_transient:
+        start = rng.uniform(0.0, 0.02, len(v))
+        start[3] = math.inf
+        transient = Transient(80.0, start, rng.uniform(0.005, 0.05, len(v)))
+    x = np.array([0.3, 0.45, 0.05, 0.2, 0.4, 0.003])
+    jac = static_jacobian(x, v, a, transient)
+    for i in range(6):
+        step = 1e-6 * max(abs(x[i]), 1e-3)
+        up, down = x.copy(), x.copy()
+        up[i] += step
+        down[i] -= step
+        fd = (static_model(up, v, a, transient) - static_model(down, v, a, transient)) / (
+            2 * step)
+        assert np.allclose(jac[:, i], fd, rtol=1e-6, atol=1e-9), i
 
 
 def _joint_data(t: np.ndarray) -> JointData:

@@ -3,9 +3,10 @@
     τ̄ = sign(v)·g(v)·(1 − d) + σ2·v + J·ā + c,   g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²)
 
 by bounded robust least squares (``scipy.optimize.least_squares``, trf, soft-L1,
-x_scale="jac"): Fc, Fs, vs, σ2 — with J absorbing plateaus not quite at steady speed, c a torque
-offset common to both directions, and d the share of the bristle transient after a reversal
-left in the mean (:class:`Transient`, once σ0 is known).
+x_scale="jac", the model's analytic Jacobian :func:`static_jacobian`): Fc, Fs, vs, σ2 — with J
+absorbing plateaus not quite at steady speed, c a torque offset common to both directions, and
+d the share of the bristle transient after a reversal left in the mean (:class:`Transient`,
+once σ0 is known).
 
 Fs and vs are identified only when the plateaus reach into the Stribeck region and resolve the
 drop; otherwise Fs gets the lower bound the plateaus guarantee (:func:`fs_lower_bound`) and vs
@@ -69,6 +70,18 @@ class Transient:
                                                - np.exp(-(self.start + self.length) / xc))
         return out
 
+    def deficit_slope(self, g: Array) -> Array:
+        """d(deficit)/dg, 1/N·m: (2/(σ0 L))·[(e1 − e2) + (S e1 − (S + L) e2)/xc] with
+        e1 = e^{−S/xc}, e2 = e^{−(S+L)/xc}; 0 where no reversal precedes the plateau."""
+        xc = g / self.sigma0
+        finite = np.isfinite(self.start)
+        start = np.where(finite, self.start, 0.0)
+        e1 = np.where(finite, np.exp(-start / xc), 0.0)
+        e2 = np.where(finite, np.exp(-(start + self.length) / xc), 0.0)
+        out: Array = 2.0 / (self.sigma0 * self.length) * (
+            (e1 - e2) + (start * e1 - (start + self.length) * e2) / xc)
+        return out
+
 
 def static_model(x: Array, v: Array, a: Array, transient: Transient | None = None) -> Array:
     """Mean plateau torque predicted by x = (Fc, Fs, vs, σ2, J, c), N·m."""
@@ -77,6 +90,20 @@ def static_model(x: Array, v: Array, a: Array, transient: Transient | None = Non
     if transient is not None:
         g = g * (1.0 - transient.deficit(g))
     out: Array = np.sign(v) * g + s2 * v + inertia * a + offset
+    return out
+
+
+def static_jacobian(x: Array, v: Array, a: Array, transient: Transient | None = None
+                    ) -> Array:
+    """∂(static_model)/∂x (n, 6), analytically: g's derivatives by Fc, Fs and vs, through the
+    transient's factor 1 − d(g) when there is one, and v, ā and 1 for σ2, J and c."""
+    fc, fs, vs, _, _, _ = x
+    e = np.exp(-((v / vs) ** 2))
+    dg = np.column_stack([1.0 - e, e, (fs - fc) * e * 2.0 * v**2 / vs**3])
+    if transient is not None:
+        g = stribeck_array(fc, fs, vs, v)
+        dg = dg * (1.0 - transient.deficit(g) - g * transient.deficit_slope(g))[:, None]
+    out: Array = np.column_stack([np.sign(v)[:, None] * dg, v, a, np.ones_like(v)])
     return out
 
 
@@ -122,8 +149,14 @@ def solve_static(used: list[PlateauResult], joint: int, prior_vs: float,
         r = static_model(x, v, a, transient) - tau
         return np.where(np.isfinite(r), r, 1e3 * scale)
 
+    def residual_jac(x: Array) -> Array:
+        """∂residual/∂x: the model's (0 on rows the residual replaces)."""
+        out = static_jacobian(x, v, a, transient)
+        finite = np.isfinite(static_model(x, v, a, transient)) & np.isfinite(out).all(axis=1)
+        return np.where(finite[:, None], out, 0.0)
+
     try:
-        sol = optimize.least_squares(residual, x0, bounds=(lo, hi), method="trf",
+        sol = optimize.least_squares(residual, x0, jac=residual_jac, bounds=(lo, hi), method="trf",
                                      loss="soft_l1", f_scale=0.02 * scale, x_scale="jac",
                                      max_nfev=2000)
     except (ValueError, np.linalg.LinAlgError) as failure:
@@ -147,9 +180,12 @@ def solve_static(used: list[PlateauResult], joint: int, prior_vs: float,
             def partial(xx: Array, keep: NDArray[np.bool_] = keep) -> Array:
                 return residual(xx)[keep]
 
+            def partial_jac(xx: Array, keep: NDArray[np.bool_] = keep) -> Array:
+                return residual_jac(xx)[keep]
+
             with contextlib.suppress(ValueError, np.linalg.LinAlgError):
-                r = optimize.least_squares(partial, x, bounds=(lo, hi), method="trf",
-                                           loss="soft_l1", f_scale=0.02 * scale,
+                r = optimize.least_squares(partial, x, jac=partial_jac, bounds=(lo, hi),
+                                           method="trf", loss="soft_l1", f_scale=0.02 * scale,
                                            x_scale="jac", max_nfev=200)
                 if np.all(np.isfinite(r.x)):
                     refits.append(np.asarray(r.x, dtype=np.float64))
