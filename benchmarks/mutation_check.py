@@ -16,7 +16,7 @@ pass every test file used (else "caught" would mean nothing).
 Exit status 0 when every mutant run was caught, 1 otherwise, 2 when an anchor is missing or the
 baseline fails. docs/testing.md records the last score. The list holds the 15 mutants #20 asks
 for — the 7 its audit found uncaught, then 8 more in the kernels (controller, plant, LuGre, camera,
-rig filter, DAC) — and a few beyond. The numba cache of the runs lives in the temporary copy.
+rig filter, DAC) — and a few beyond (two in the bulk writer's kernels). The numba cache of the runs lives in the temporary copy.
 """
 
 from __future__ import annotations
@@ -134,6 +134,13 @@ MUTANTS: tuple[Mutant, ...] = (
            "x[m], x[m + 1], x[m + 2], x[m + 3] = (x[m] + k1 * e0,",
            "x[m], x[m + 1], x[m + 2], x[m + 3] = (x[m] - k1 * e0,",
            (*TRIALS,)),
+    Mutant("bulk-flush-strict", "vsctl/logio/bulk_kernels.py",
+           "msg_flush[m] = t >= next_flush", "msg_flush[m] = t > next_flush",
+           ("tests/logio/test_bulk.py",)),
+    Mutant("bulk-int-last-digit-dropped", "vsctl/logio/bulk_kernels.py",
+           "    for k in range(digits):\n        buf[pos + digits - 1 - k] = 48 + value % 10",
+           "    for k in range(digits - 1):\n        buf[pos + digits - 1 - k] = 48 + value % 10",
+           ("tests/logio/test_bulk.py",)),
 )
 
 
