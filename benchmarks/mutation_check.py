@@ -16,7 +16,8 @@ pass every test file used (else "caught" would mean nothing).
 Exit status 0 when every mutant run was caught, 1 otherwise, 2 when an anchor is missing or the
 baseline fails. docs/testing.md records the last score. The list holds the 15 mutants #20 asks
 for — the 7 its audit found uncaught, then 8 more in the kernels (controller, plant, LuGre, camera,
-rig filter, DAC) — and a few beyond (two in the bulk writer's kernels). The numba cache of the runs lives in the temporary copy.
+rig filter, DAC) — and a few beyond (two of them in the bulk writer's kernels). The numba
+cache of the runs lives in the temporary copy.
 """
 
 from __future__ import annotations
