@@ -78,3 +78,21 @@ def test_the_kalman_kernels_give_the_same_bits_with_the_jit_disabled():
                               capture_output=True, text=True, check=True).stdout
 
     assert run({}) == run({"NUMBA_DISABLE_JIT": "1"})
+
+
+@pytest.mark.parametrize("order, cutoff", [(2, 20.0), (2, 5.0), (4, 60.0), (1, 150.0)])
+def test_zero_phase_is_scipys_butter_and_filtfilt_to_the_last_bit(order, cutoff):
+    """zero_phase without scipy.signal gives what scipy's design and filtfilt give, on
+    quantised encoder angles (a slow sweep and a chattering stop) at the control rate."""
+    from scipy import signal
+
+    rng = np.random.default_rng(3)
+    t = np.arange(6000) / 1000.0
+    angle = np.column_stack([0.3 * np.sin(0.7 * t), 0.02 * t + 1e-4 * rng.normal(size=len(t))])
+    q = np.floor(angle / (2 * np.pi / 8192)) * (2 * np.pi / 8192)
+    b, a = signal.butter(order, cutoff, fs=1000.0)
+    pad = 3 * max(len(a), len(b))
+    want = signal.filtfilt(b, a, np.gradient(q, 1e-3, axis=0), axis=0, padtype="odd",
+                           padlen=pad)
+    got = offline.zero_phase(q, 1000.0, offline.ZeroPhaseParams(order, cutoff))
+    np.testing.assert_array_equal(got, want)

@@ -63,14 +63,19 @@ def _check(q: Array, need: int, what: str) -> Array:
 
 
 def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams()) -> Array:
-    """Central difference + zero-phase Butterworth (forward–backward)."""
-    from scipy import signal  # ~0.5 s to import: only where a scipy filter is used
+    """Central difference + zero-phase Butterworth (forward–backward): what
+    ``scipy.signal.filtfilt(*butter(order, cutoff, fs=fs), v, axis=0, padtype="odd",
+    padlen=3·max(len a, len b))`` gives, bit for bit (tested), without importing scipy.signal
+    (0.3–0.5 s): the design of :func:`vsctl.velocity.rig.butterworth`, the passes of
+    :func:`vsctl.analysis.filters.filtfilt`."""
+    from vsctl.analysis.filters import filtfilt
+    from vsctl.velocity.rig import butterworth
 
-    b, a = signal.butter(params.order, params.cutoff_hz, fs=fs)
+    b, a = butterworth(params.order, params.cutoff_hz, fs)
     pad = 3 * max(len(a), len(b))
     q = _check(q, max(pad + 1, 3), "zero-phase velocity")
     v = np.gradient(q, 1.0 / fs, axis=0)
-    return np.asarray(signal.filtfilt(b, a, v, axis=0, padtype="odd", padlen=pad))
+    return np.asarray(filtfilt(b, a, v, padlen=pad))
 
 
 def savgol(q: Array, fs: float, params: SavgolParams = SavgolParams()) -> Array:
