@@ -4,7 +4,10 @@ For one 30 s simulated visual-servo trial, and for two compared, prints
 
 - the whole command — a fresh ``vsctl report`` process: start-up, imports, reading, analyses,
   drawing, writing — best of ``--repeat`` runs after one warm-up, as wall time and as CPU time
-  (the CPU time of the process and of the one that draws half the pages);
+  (the CPU time of the process and of the ones that draw): as this tree decides by the load
+  average, and forced with ``VSCTL_REPORT_JOBS=1`` (everything in one process) and ``=2`` (a
+  drawing process started before the logs are read, drawing with a second one; what the
+  command does on a quiet 2-core machine);
 - its phases, timed inside one fresh process the way the command runs them: import, load
   (``read_log``), compute (``vsctl.report.build``: every analysis, with the modules it imports
   on first use), draw (the pages saved as PDF) and write (outline, metadata, the parts put
@@ -130,10 +133,13 @@ def main() -> None:
         two = [*one, tmp / "circle-sosm.mcap"]
         simulate_to_file(load_config(), one[0])
         simulate_to_file(load_config(overrides=["controller.kind=sosm"]), two[1])
-        envs = {"this tree": here}
+        base = f"baseline {args.baseline}"
+        envs = {"this tree": here,
+                "this tree, VSCTL_REPORT_JOBS=1": {**here, "VSCTL_REPORT_JOBS": "1"},
+                "this tree, VSCTL_REPORT_JOBS=2": {**here, "VSCTL_REPORT_JOBS": "2"}}
         if args.baseline:
-            base = baseline_tree(args.baseline, tmp / "baseline")
-            envs[f"baseline {args.baseline}"] = {**os.environ, "PYTHONPATH": str(base)}
+            base_tree = baseline_tree(args.baseline, tmp / "baseline")
+            envs[base] = {**os.environ, "PYTHONPATH": str(base_tree)}
         cases = {"one trial": one, "two trials": two}
         if args.trials != "both":
             cases = {k: v for k, v in cases.items() if k.startswith(
@@ -150,9 +156,12 @@ def main() -> None:
                     key = (case, name)
                     best[key] = min(best.get(key, got), got)
             ref.append(reference_loop())
-        # phases, best of --repeat, alternating; this tree also drawing in one process
-        variants = {name: (env, 0) for name, env in envs.items()}
-        variants["this tree, one drawing process"] = (here, 1)
+        # phases, best of --repeat, alternating: each tree drawing in one process (the CPU of
+        # each phase compared), and this tree in two
+        one, two = "this tree, one drawing process", "this tree, two drawing processes"
+        variants = {one: (here, 1), two: (here, 2)}
+        if args.baseline:
+            variants[f"baseline {args.baseline}, one drawing process"] = (envs[base], 1)
         runs: dict[tuple[str, str], list[dict[str, dict[str, float]]]] = {}
         for _ in range(args.repeat):
             for case, logs in cases.items():
@@ -165,21 +174,21 @@ def main() -> None:
     print(f"vsctl report, 30 s simulated visual-servo trials; {os.cpu_count()} cores; load "
           f"average {load_before[0]:.1f} → {load_after[0]:.1f} (1 min); reference loop "
           f"{min(ref):.3f}–{max(ref):.3f} s (≈ 0.1 s on an idle core)")
-    print("  this tree draws in two processes when a second core is free (1-min load average "
+    print("  this tree draws in other processes when a second core is free (1-min load average "
           "≤ cores − 1): at the load at the end of this run, "
-          + ("two" if load_after[0] <= (os.cpu_count() or 1) - 1 else "one"))
+          + ("yes" if load_after[0] <= (os.cpu_count() or 1) - 1 else "no"))
     head = "".join(f"{c:>12}" for c in cases)
-    print(f"{'':52}{head}")
+    print(f"{'':60}{head}")
     for name in envs:
-        print(f"  {name}: whole command, wall (best of {args.repeat}){'':<8}"[:52]
+        print(f"  whole command, wall (best of {args.repeat}), {name}{'':<60}"[:60]
               + "".join(f"{best[(c, name)][0]:11.2f}s" for c in cases))
-        print(f"  {name}: whole command, CPU{'':<30}"[:52]
+        print(f"  whole command, CPU, {name}{'':<60}"[:60]
               + "".join(f"{best[(c, name)][1]:11.2f}s" for c in cases))
-    base = f"baseline {args.baseline}"
     if args.baseline:
-        print(f"  {'ratio baseline / this tree, wall':<50}"
-              + "".join(f"{best[(c, base)][0] / best[(c, 'this tree')][0]:11.2f}×"
-                        for c in cases))
+        for name in (n for n in envs if n.startswith("this tree")):
+            print(f"  ratio baseline / {name}, wall{'':<60}"[:60]
+                  + "".join(f"{best[(c, base)][0] / best[(c, name)][0]:11.2f}×"
+                            for c in cases))
     for name in variants:
         for kind in ("wall", "cpu"):
             print(f"  phases, {name}, {kind} (best of {args.repeat}):")
@@ -189,7 +198,9 @@ def main() -> None:
             print(f"    {'sum':<48}"
                   + "".join(f"{sum(parts[(c, name)][kind].values()):11.2f}s" for c in cases))
     if args.baseline:
-        print("  ratio baseline / this tree, CPU of each phase (best of each):")
+        base_one = f"baseline {args.baseline}, one drawing process"
+        print("  ratio baseline / this tree, CPU of each phase, one drawing process each (best "
+              "of each):")
 
         def cpu(case: str, name: str, phase: str) -> float:
             got = parts[(case, name)]["cpu"]
@@ -197,16 +208,17 @@ def main() -> None:
 
         for phase in ("import", "load", "compute", "draw and write"):
             print(f"    {phase:<48}" + "".join(
-                f"{cpu(c, base, phase) / cpu(c, 'this tree', phase):11.2f}×" for c in cases))
-        print("  ratio baseline / this tree, wall of drawing and writing (best of each):")
+                f"{cpu(c, base_one, phase) / cpu(c, one, phase):11.2f}×" for c in cases))
+        print("  ratio baseline (one drawing process) / this tree, wall of drawing and writing "
+              "(best of each):")
 
         def wall(case: str, name: str) -> float:
             got = parts[(case, name)]["wall"]
             return got["draw"] + got["write"]
 
-        for name in ("this tree", "this tree, one drawing process"):
+        for name in (one, two):
             print(f"    {name:<48}" + "".join(
-                f"{wall(c, base) / wall(c, name):11.2f}×" for c in cases))
+                f"{wall(c, base_one) / wall(c, name):11.2f}×" for c in cases))
     print("target: one trial ≤ 5 s (whole command, wall)")
 
 
