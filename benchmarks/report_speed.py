@@ -37,6 +37,17 @@ from vsctl.sim.trial import simulate_to_file
 
 ROOT = Path(__file__).resolve().parents[1]
 ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# `python -c` puts the working directory first on sys.path, before PYTHONPATH: run from the
+# repository root, every tree would import the root's vsctl. The subprocesses run here instead
+# (and vsctl_of checks which vsctl each imports).
+NEUTRAL = Path(tempfile.gettempdir())
+
+
+def vsctl_of(env: dict[str, str]) -> str:
+    """The folder of the vsctl package a subprocess with ``env`` imports."""
+    done = subprocess.run([sys.executable, "-c", "import vsctl; print(vsctl.__file__)"],
+                          env=env, cwd=NEUTRAL, check=True, capture_output=True, text=True)
+    return str(Path(done.stdout.strip()).parent)
 
 # run in a fresh process: the phases of one report as vsctl.report.make_report runs them
 PHASES = r"""
@@ -87,7 +98,7 @@ def run_command(logs: list[Path], out: Path, env: dict[str, str]) -> tuple[float
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([*ENTRY, "report", *map(str, logs), "-o", str(out), "--force", "-q"],
-                   env=env, check=True, capture_output=True)
+                   env=env, cwd=NEUTRAL, check=True, capture_output=True)
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -100,7 +111,7 @@ def phases(logs: list[Path], out: Path, env: dict[str, str], jobs: int = 0
     process and the one that draws half the pages); ``jobs``: drawing processes (0: the
     default)."""
     done = subprocess.run([sys.executable, "-c", PHASES, str(out), str(jobs), *map(str, logs)],
-                          env=env, check=True, capture_output=True, text=True)
+                          env=env, cwd=NEUTRAL, check=True, capture_output=True, text=True)
     return dict(json.loads(done.stdout.strip().splitlines()[-1]))
 
 
@@ -140,6 +151,11 @@ def main() -> None:
         if args.baseline:
             base_tree = baseline_tree(args.baseline, tmp / "baseline")
             envs[base] = {**os.environ, "PYTHONPATH": str(base_tree)}
+        for name, env in envs.items():
+            where = vsctl_of(env)
+            want = base_tree if name == base else ROOT
+            if Path(where) != want / "vsctl":
+                raise SystemExit(f"report_speed: {name} imports vsctl from {where}")
         cases = {"one trial": one, "two trials": two}
         if args.trials != "both":
             cases = {k: v for k, v in cases.items() if k.startswith(
