@@ -98,3 +98,17 @@ def test_the_bulk_kernels_write_the_same_bytes_with_the_jit_disabled(tmp_path: P
                                                           "camera.width=300"])
     assert any(isinstance(s, Event) and s.code == "invalid-frame" for s in samples)
     assert out.read_bytes() == reference
+
+
+def test_irregular_messages_out_of_row_order_are_refused() -> None:
+    import numpy as np
+
+    from vsctl.logio import schemas as S
+    from vsctl.logio.bulk import TickBlock
+
+    writer = LogWriter(io.BytesIO(), META, topics=tuple(S.SCHEMAS))
+    block = TickBlock(0, np.zeros(3), np.zeros((3, 8)), np.zeros((3, 2), dtype=np.int64),
+                      np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 2), dtype=np.int64))
+    late, early = Event(0.002, "info", "a", "a"), Event(0.001, "info", "b", "b")
+    with pytest.raises(ValueError, match="sorted by row"):
+        writer.write_ticks(block, [(2, late), (1, early)])

@@ -218,6 +218,9 @@ class TickEncoder:
         irr_len = np.array([len(m[3]) for m in irregular], dtype=np.int64)
         irr_start = np.cumsum(irr_len) - irr_len
         irr_t = np.array([m[2] for m in irregular], dtype=np.float64)
+        irr_row = np.array([m[0] for m in irregular], dtype=np.int64)
+        if n_irr and (irr_row[0] < 0 or np.any(np.diff(irr_row) < 0)):
+            raise ValueError(f"irregular messages must come sorted by row, rows ≥ 0: {irr_row}")
         capacity = len(text) + rows * self.per_tick + len(blob) + BK.HEAD * n_irr
         count = rows * len(self.channels) + n_irr
         packed = Packed(np.empty(capacity, dtype=np.uint8), 0, np.empty(count, dtype=np.int64),
@@ -225,8 +228,7 @@ class TickEncoder:
                         np.empty(count, dtype=np.bool_), 0)
         packed.count, packed.size, next_flush = BK.pack_ticks(
             text, starts, ends, self.n_cols, rows, full, b.k0, ints, np.ascontiguousarray(b.t),
-            t_ns, self.ops, self.programs, self.channels, self.lits, self.strings,
-            np.array([m[0] for m in irregular], dtype=np.int64),
+            t_ns, self.ops, self.programs, self.channels, self.lits, self.strings, irr_row,
             np.array([channels[m[1]] for m in irregular], dtype=np.int64), irr_t,
             np.array([t0_ns + round(t * NS) for t in irr_t.tolist()], dtype=np.int64),
             irr_start, irr_len, np.frombuffer(blob, dtype=np.uint8), seqs, next_flush, every,
