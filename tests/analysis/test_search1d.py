@@ -1,4 +1,5 @@
-"""Brent's bounded minimisation and root finding give scipy.optimize's answers."""
+"""Brent's bounded minimisation and root finding give scipy.optimize's answers, to the last bit
+on the tested functions (docs/report.md states it so)."""
 
 import math
 
@@ -6,6 +7,7 @@ import pytest
 from scipy import optimize
 
 from vsctl.analysis.search1d import bracketed_root, minimize_bounded
+from vsctl.errors import AnalysisError
 
 MINIMA = {
     "parabola": (lambda x: (x - 0.3) ** 2, 0.0, 1.0),
@@ -19,13 +21,11 @@ MINIMA = {
 
 @pytest.mark.parametrize("name", MINIMA)
 @pytest.mark.parametrize("xatol", [1e-5, 1e-7])
-def test_the_bounded_minimum_is_scipys(name, xatol):
+def test_the_bounded_minimum_is_scipys_to_the_last_bit(name, xatol):
     f, lo, hi = MINIMA[name]
     ref = optimize.minimize_scalar(f, bounds=(lo, hi), method="bounded",
                                    options={"xatol": xatol})
-    x, fx = minimize_bounded(f, lo, hi, xatol)
-    assert x == pytest.approx(ref.x, abs=xatol)
-    assert fx <= ref.fun + 1e-12 * abs(ref.fun) or fx == pytest.approx(ref.fun, abs=1e-12)
+    assert minimize_bounded(f, lo, hi, xatol) == (ref.x, ref.fun)
 
 
 def test_an_empty_interval_is_refused():
@@ -43,14 +43,20 @@ ROOTS = {
 
 
 @pytest.mark.parametrize("name", ROOTS)
-def test_the_bracketed_root_is_scipys_within_the_tolerance(name):
+def test_the_bracketed_root_is_scipys_to_the_last_bit(name):
     f, a, b = ROOTS[name]
-    ref = optimize.brentq(f, a, b, xtol=2e-12)
     x = bracketed_root(f, a, b, xtol=2e-12)
-    assert abs(x - ref) <= 4e-12 + 8 * 2.2e-16 * abs(ref)
+    assert x == optimize.brentq(f, a, b, xtol=2e-12)
     assert abs(f(x)) <= abs(f(x + 1e-9)) + abs(f(x - 1e-9))
 
 
 def test_no_sign_change_is_refused():
     with pytest.raises(ValueError, match="one sign"):
         bracketed_root(lambda x: x * x + 1.0, -1.0, 1.0)
+
+
+def test_searches_that_run_out_of_iterations_are_analysis_errors_not_answers():
+    with pytest.raises(AnalysisError, match="not converged in 3 iterations"):
+        minimize_bounded(math.cos, 2.0, 4.5, 1e-7, maxiter=3)
+    with pytest.raises(AnalysisError, match="not converged in 3 iterations"):
+        bracketed_root(lambda x: x**3 - 2.0, 0.0, 3.0, maxiter=3)

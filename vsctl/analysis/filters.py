@@ -15,8 +15,8 @@ loads scipy.stats, optimize, interpolate and ndimage; docs/report.md).
   last ``window // 2`` samples from the polynomial fitted to the first and last ``window``
   samples — ``scipy.signal.savgol_filter(..., mode="interp")``.
 
-Both agree with scipy to within a few units in the last place (the tests compare with scipy,
-which stays their reference, on several signals, orders, windows and edges: relative 1e-12).
+Both give scipy's numbers bit for bit on the tested signals, filter orders, padding lengths,
+windows, derivatives and edges (tests/analysis/test_filters.py; scipy stays the reference).
 Arrays have time on axis 0.
 """
 

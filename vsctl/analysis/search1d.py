@@ -11,15 +11,21 @@ sliding check do not import ``scipy.optimize`` (about 0.4 s of CPU beyond scipy.
   compare the two).
 * :func:`bracketed_root` — Brent's root finder on a sign change (ch. 4, ``zero``; ``zeroin`` in
   Forsythe, Malcolm & Moler): inverse quadratic or linear interpolation while it shrinks the
-  bracket fast enough, bisection otherwise; the root to within ``xtol + 4ε·|x|`` as
-  ``scipy.optimize.brentq`` gives it (its variant of the method differs in the steps taken, not
-  in the guarantee).
+  bracket fast enough, bisection otherwise; the root to within ``xtol + 4ε·|x|``, the steps
+  of ``scipy.optimize.brentq``.
+
+Both give scipy's numbers bit for bit on the functions of tests/analysis/test_search1d.py
+(scipy stays their reference). Either raises :class:`vsctl.errors.AnalysisError` when it has
+not converged within ``maxiter`` iterations (as ``brentq`` raises), rather than returning its
+last point as if it were the answer.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+
+from vsctl.errors import AnalysisError
 
 EPS = 2.220446049250313e-16
 GOLDEN = 0.5 * (3.0 - math.sqrt(5.0))  # 0.381966…: the golden-section fraction
@@ -35,12 +41,15 @@ def minimize_bounded(f: Callable[[float], float], lo: float, hi: float, xatol: f
     x = w = v = a + GOLDEN * (b - a)
     fx = fw = fv = f(x)
     d = e = 0.0
-    for _ in range(maxiter):
+    for done in range(maxiter + 1):
         xm = 0.5 * (a + b)
         tol1 = sqrt_eps * abs(x) + xatol / 3.0
         tol2 = 2.0 * tol1
         if abs(x - xm) <= tol2 - 0.5 * (b - a):
             break
+        if done == maxiter:
+            raise AnalysisError(f"bounded minimisation on [{lo}, {hi}]: not converged in "
+                                f"{maxiter} iterations (bracket [{a}, {b}] around {x})")
         golden = True
         if abs(e) > tol1:  # a parabola through x, w, v
             r = (x - w) * (fx - fv)
@@ -93,7 +102,7 @@ def bracketed_root(f: Callable[[float], float], a: float, b: float, xtol: float 
         raise ValueError(f"bracketed_root: f({a}) = {fa} and f({b}) = {fb} have one sign")
     c, fc = a, fa
     d = e = b - a
-    for _ in range(maxiter):
+    for done in range(maxiter + 1):
         if (fb > 0.0) == (fc > 0.0):  # keep the root between b and c
             c, fc = a, fa
             d = e = b - a
@@ -104,6 +113,8 @@ def bracketed_root(f: Callable[[float], float], a: float, b: float, xtol: float 
         m = 0.5 * (c - b)
         if abs(m) <= tol or fb == 0.0:
             return b
+        if done == maxiter:
+            break
         if abs(e) < tol or abs(fa) <= abs(fb):
             d = e = m  # bisection
         else:
@@ -127,4 +138,5 @@ def bracketed_root(f: Callable[[float], float], a: float, b: float, xtol: float 
         a, fa = b, fb
         b += d if abs(d) > tol else math.copysign(tol, m)
         fb = f(b)
-    return b
+    raise AnalysisError(f"root finding between {a} and {c}: not converged in {maxiter} "
+                        f"iterations (at {b}, f = {fb})")
