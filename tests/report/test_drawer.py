@@ -99,3 +99,23 @@ def _env() -> dict[str, str]:
     import os
 
     return dict(os.environ)
+
+
+def test_a_process_with_other_threads_draws_in_itself_unless_told(
+        monkeypatch: pytest.MonkeyPatch):
+    import threading
+
+    monkeypatch.delenv(drawer.JOBS_ENV, raising=False)
+    monkeypatch.setattr(drawer.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(drawer.os, "cpu_count", lambda: 2)
+    assert drawer.second_core_free() is (threading.active_count() == 1)
+    stop = threading.Event()
+    other = threading.Thread(target=stop.wait)
+    other.start()
+    try:
+        assert not drawer.second_core_free()
+        monkeypatch.setenv(drawer.JOBS_ENV, "2")
+        assert drawer.second_core_free()
+    finally:
+        stop.set()
+        other.join()

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from multiprocessing.connection import Connection
@@ -32,8 +33,10 @@ JOBS_ENV = "VSCTL_REPORT_JOBS"  # 1: draw where computed; 2: two drawing process
 
 def second_core_free() -> bool:
     """Whether the report is drawn by other processes than the one that computes it: the
-    system can fork and, unless ``VSCTL_REPORT_JOBS`` says 1 or 2, has two cores or more and
-    a 1-minute load average of at most the cores less one."""
+    system can fork and, unless ``VSCTL_REPORT_JOBS`` says 1 or 2, this process runs one thread
+    (a fork copies no other thread, so a lock another thread holds would stay held in the
+    child: a library embedding vsctl with threads draws in its own process), and the machine
+    has two cores or more and a 1-minute load average of at most the cores less one."""
     forced = os.environ.get(JOBS_ENV, "")
     if forced not in ("", "1", "2"):
         raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (draw in one process) or 2 (in "
@@ -43,7 +46,8 @@ def second_core_free() -> bool:
     if forced == "2":
         return True
     cores = os.cpu_count() or 1
-    return cores >= 2 and os.getloadavg()[0] <= cores - 1
+    return (threading.active_count() == 1 and cores >= 2
+            and os.getloadavg()[0] <= cores - 1)
 
 
 class DrawingProcess:
