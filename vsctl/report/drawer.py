@@ -2,11 +2,12 @@
 
 ``vsctl report`` spends 1.5–2 s of CPU importing matplotlib, its PDF backend and pypdf before
 it can draw a page, and 3–4 s reading the logs and computing the analyses, which need none of
-them. :func:`drawing_process` forks a process at once that imports the drawing modules and
-draws a throw-away page (the fonts loaded, matplotlib's lazy imports done) while this process
-reads and computes; given the report it draws it with :func:`vsctl.report.pdf.write_pdf`
-(which may split the pages with a process of its own) and hands back what each page held. The
-process that computes then never imports matplotlib. On a machine whose cores are busy none is
+them. :func:`drawing_process` forks a process at once (after the modules the report's results
+are made of, which both need) that imports the drawing modules and draws a throw-away page
+(the fonts loaded, matplotlib's lazy imports done) while this process reads and computes;
+given the report it draws it with :func:`vsctl.report.pdf.write_pdf` (which may split the
+pages with a process of its own) and hands back what each page held. The process that
+computes then never imports matplotlib. On a machine whose cores are busy none is
 started (:func:`second_core_free`) and the report is drawn where it was computed: there the
 second process would only add its own start-up (docs/report.md).
 """
@@ -98,6 +99,11 @@ def drawing_process() -> Iterator[DrawingProcess | None]:
     if not second_core_free():
         yield None
         return
+    # the modules a report's results are made of (numpy, numba, the analyses: this process
+    # needs them anyway), imported before the fork so that the drawing process, which unpickles
+    # the results, does not import them again (about 1 s of CPU)
+    import vsctl.report.content  # noqa: F401
+
     proc = DrawingProcess()
     try:
         yield proc
