@@ -4,6 +4,7 @@ The arm is held still (q̇ = 0, so ẋs = 0 and x̂s is the true image position)
 then what the controller would compute, ẋr = ẋr⁰ − γs2∫sign(Ssδ), and ε4 = −d/dt ẋr⁰ + γs2 sign.
 """
 
+import dataclasses
 import math
 
 import numpy as np
@@ -84,3 +85,12 @@ def test_a_static_check_compares_the_same_eps4_with_another_gamma():
     other, eps_other = judge(sig, CAM, (30.0, 30.0))
     np.testing.assert_array_equal(eps_own, eps_other)
     assert own.holds and not other.holds and other.static_check and not own.static_check
+
+
+def test_a_camera_at_the_control_rate_gets_a_verdict():
+    """Two camera periods are then 2 ticks: the noise estimate's cubic still gets 5."""
+    n, amp, w = 6000, 10.0, 2 * math.pi * 1.0
+    t = np.arange(n) / FS
+    xr0 = np.column_stack([-amp * np.sin(w * t), 0.5 * amp * np.sin(w * t)])
+    v, _ = judge(dataclasses.replace(synthetic(xr0, chattering(n), 100.0), camera_hz=FS), CAM)
+    assert v.holds and v.eps4_sup[0] == pytest.approx(amp * w, rel=0.05)

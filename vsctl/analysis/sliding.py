@@ -232,6 +232,9 @@ def epsilon4(sig: TrialSignals, cam: CameraModel, cutoff_hz: float,
     return np.asarray(np.gradient(y, dt, axis=0) + g_run * u_eq)
 
 
+SMOOTHING_MIN_TICKS = 5  # the noise estimate's smallest Savitzky–Golay window (cubic)
+
+
 def default_cutoff(camera_hz: float) -> float:
     return CUTOFF_PER_CAMERA_HZ * camera_hz
 
@@ -252,8 +255,10 @@ def judge(sig: TrialSignals, cam: CameraModel, gamma_s2: Pair | None = None,
     g_run = np.asarray(sig.gamma_s2)
     g = g_run if gamma_s2 is None else np.asarray(gamma_s2, dtype=np.float64)
     sd = sig.s_sdelta
-    # boundary layer: one tick of switching plus the measurement noise of Ssδ
-    window = round(2 * fs / sig.camera_hz) | 1
+    # boundary layer: one tick of switching plus the measurement noise of Ssδ (its residual
+    # from a cubic over two camera periods; at least 5 ticks, the fewest a cubic leaves a
+    # residual on, for a camera at more than two thirds of the control rate)
+    window = max(round(2 * fs / sig.camera_hz) | 1, SMOOTHING_MIN_TICKS)
     noise = np.std(sd - savgol_filter(sd, window, 3), axis=0)
     layer = g_run * dt + 3.0 * noise
     inside = np.all(np.abs(sd) <= layer, axis=1)
