@@ -94,6 +94,21 @@ def test_an_existing_output_needs_force_exit_2(short_log, tmp_path, capsys):
     assert out.read_text() == "mine"
 
 
+@pytest.mark.parametrize("command", [["report"], ["replay"], ["replay", "--closed-loop"]])
+def test_an_existing_output_is_refused_before_the_log_is_read(command, short_log, tmp_path,
+                                                               capsys, monkeypatch):
+    out = tmp_path / ("r.pdf" if command == ["report"] else "r.mcap")
+    out.write_bytes(b"mine")
+
+    def unread(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the log was read before the output was checked")
+
+    monkeypatch.setattr("vsctl.logio.reader.read_log", unread)
+    code, _, err = run([command[0], str(short_log), *command[1:], "-o", str(out)], capsys)
+    assert code == 2 and err == f"vsctl: error: {out}: exists; pass --force to overwrite it\n"
+    assert out.read_bytes() == b"mine"
+
+
 # ---- outputs: extensions and stdout ----
 
 def test_report_refuses_a_png_name_before_any_work(short_log, tmp_path, capsys):

@@ -36,8 +36,11 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
     exit 1 when the replayed torques diverge from the logged ones)."""
     from vsctl import replay as rp
     from vsctl.logio.reader import read_log
+    from vsctl.outputs import check_output
 
     speed = parse_speed(live, live_speed)
+    if output is not None:
+        check_output(output, force)  # before the work, not after
     trial = read_log(log, topics=rp.REPLAY_TOPICS)
     if closed:
         if output is None:

@@ -35,11 +35,13 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
     logs identified together; or one pd-hold trial (-c/--set change the logs'
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
     trial, its figures labelled so)."""
+    from vsctl.outputs import check_output
     from vsctl.report.drawer import drawing_process
 
     if len(logs) > 2:
         raise click.UsageError("give one log, or two to compare")
     out = output or Path("reports") / f"{logs[0].stem}.pdf"
+    check_output(out, force)  # before the work, not after
     # started first: it imports matplotlib while the logs are read and analysed here
     with drawing_process() as drawer:
         from vsctl import progress
