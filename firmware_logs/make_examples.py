@@ -1,4 +1,5 @@
-"""Regenerate the example logs of this folder (all simulated): ``python firmware_logs/make_examples.py``.
+"""Regenerate the example logs of this folder (all simulated):
+``python firmware_logs/make_examples.py``.
 """
 
 from __future__ import annotations
