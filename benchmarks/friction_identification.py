@@ -43,6 +43,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from trees import baseline_tree
 
 from vsctl.analysis.friction import FrictionResult, identify
 from vsctl.config import load_config
@@ -208,15 +209,6 @@ for line in sys.stdin:
                       "result": result, "error": error}), flush=True)
 """
 PHASES = ("read", "decode", "identify")
-
-
-def baseline_tree(rev: str, into: Path) -> Path:
-    """The ``vsctl`` package of git revision ``rev``, extracted under ``into``."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "vsctl"], check=True,
-                             capture_output=True).stdout
-    into.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
-    return into
 
 
 class Worker:

@@ -32,6 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from trees import baseline_tree
+
 from vsctl.config import load_config
 from vsctl.sim.trial import simulate_to_file
 
@@ -119,15 +121,6 @@ def best_of(runs: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, floa
     """Each phase's smallest wall and CPU time over ``runs`` (the least disturbed)."""
     return {kind: {phase: min(r[kind][phase] for r in runs) for phase in runs[0][kind]}
             for kind in runs[0]}
-
-
-def baseline_tree(rev: str, into: Path) -> Path:
-    """The ``vsctl`` package of git revision ``rev``, extracted under ``into``."""
-    archive = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "vsctl"], check=True,
-                             capture_output=True).stdout
-    into.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(into)], input=archive, check=True)
-    return into
 
 
 def main() -> None:
