@@ -43,7 +43,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from trees import baseline_tree
 
 from vsctl.analysis.friction import FrictionResult, identify
 from vsctl.config import load_config
@@ -254,6 +253,10 @@ def differences(a: object, b: object, out: dict[str, float], key: str = "") -> l
 def compare_trees(rev: str, cases: list[list[Path]]) -> None:
     """Identify each case's logs with this tree and with revision ``rev`` in turn; print the
     CPU times, their ratios and the results' differences."""
+    # imported here, not at the top: the tests import this file as ``benchmarks.friction_
+    # identification``, where the sibling ``trees`` is not on sys.path; run as a script it is
+    from trees import baseline_tree
+
     with tempfile.TemporaryDirectory() as tmp:
         trees = {"this tree": ROOT, rev: baseline_tree(rev, Path(tmp) / "baseline")}
         workers = {name: Worker(tree) for name, tree in trees.items()}
