@@ -31,3 +31,77 @@ def test_kernels_are_cached_in_the_users_cache_directory(tmp_path):
                           check=True, env={**env, "NUMBA_CACHE_DIR": str(tmp_path / "own")}
                           ).stdout.strip()
     assert mine.startswith(str(tmp_path / "own") + os.sep)
+
+
+def _run(code: str, **env: str) -> list[str]:
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          timeout=300, check=True, env={**os.environ, **env})
+    return done.stdout.split()
+
+
+FIRST_CALL = """
+import sys
+import numpy as np
+import vsctl.jit
+from vsctl.logio.kernels import frame_messages, MESSAGE_OPCODE
+record = bytes([MESSAGE_OPCODE]) + (22 + 2).to_bytes(8, "little") + bytes(22) + b"{}"
+z = [np.empty(2, dtype=np.int64) for _ in range(6)]
+status, n, _ = frame_messages(np.frombuffer(record, dtype=np.uint8), *z)
+import numba.np.arraymath
+blas = sys.modules["scipy.linalg.cython_blas"]
+print(status, n, "scipy.linalg" in sys.modules, numba.np.arraymath._HAVE_BLAS,
+      blas.__file__.endswith(".so") and "dgemm" in blas.__pyx_capi__)
+"""
+
+
+def test_a_cached_kernel_loads_without_importing_scipy_linalg():
+    """numba's first call finds scipy's BLAS extension loaded on its own: the kernel runs,
+    numba sees BLAS, and scipy.linalg's package was never imported."""
+    assert _run(FIRST_CALL) == ["0", "1", "False", "True", "True"]
+
+
+NP_DOT = """
+import sys
+import numba
+import numpy as np
+import vsctl.jit
+
+@numba.njit
+def products(a, b, x):
+    return np.dot(a, b), np.dot(a, x), np.dot(x, x)
+
+rng = np.random.default_rng(3)
+a, b, x = rng.normal(size=(40, 30)), rng.normal(size=(30, 20)), rng.normal(size=30)
+ab, ax, xx = products(a, b, x)
+linalg_then = "scipy.linalg" in sys.modules
+import scipy.linalg
+blas = sys.modules["scipy.linalg.cython_blas"]
+print(linalg_then, np.allclose(ab, a @ b, rtol=1e-13, atol=1e-13),
+      np.allclose(ax, a @ x, rtol=1e-13, atol=1e-13), np.isclose(xx, x @ x, rtol=1e-13),
+      scipy.linalg.cython_blas is blas, float(scipy.linalg.solve([[2.0]], [1.0])[0]))
+"""
+
+
+def test_np_dot_in_compiled_code_calls_blas_through_the_module_loaded_alone():
+    """np.dot in an njit function (BLAS dgemm, dgemv, ddot through numba's helpers) gives
+    numpy's products; scipy.linalg imported afterwards works and holds the same extension."""
+    assert _run(NP_DOT) == ["False", "True", "True", "True", "True", "0.5"]
+
+
+FAILING = """
+import importlib.util
+def broken(spec):  # the import system's own imports do not call this name
+    raise ImportError("cannot load " + spec.name)
+importlib.util.module_from_spec = broken
+""" + FIRST_CALL
+
+
+def test_if_loading_blas_alone_fails_numba_imports_scipy_linalg_as_before():
+    assert _run(FAILING) == ["0", "1", "True", "True", "True"]
+
+
+def test_with_the_jit_disabled_nothing_is_loaded_ahead():
+    code = "import sys, vsctl.jit; print(any(type(f).__name__ == '_BlasFirst' " \
+           "for f in sys.meta_path))"
+    assert _run(code, NUMBA_DISABLE_JIT="1") == ["False"]
+    assert _run(code) == ["True"]
