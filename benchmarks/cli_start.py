@@ -1,8 +1,10 @@
 """How long ``vsctl --help`` and ``vsctl CMD --help`` take (target: under 0.3 s each).
 
-Each is run as a fresh process, 5 times, and the median wall time printed, with and without
-bytecode caching (``PYTHONDONTWRITEBYTECODE=1`` stops Python writing ``.pyc`` files, so a
-machine that sets it compiles vsctl's modules on every start). ``python -c pass`` and
+Each is run as a fresh process, 5 times, and the median wall time printed, from bytecode (as an
+install starts: vsctl's ``.pyc`` files written first, ``trees.with_bytecode``) and compiling
+every vsctl module from source (a copy of the package without ``__pycache__`` and
+``PYTHONDONTWRITEBYTECODE=1``: what a fresh tree in a shell that sets it pays on every start;
+other packages from their bytecode either way). ``python -c pass`` and
 ``python -c "import click"`` are timed alongside as the floor on this machine: the machine is
 shared, so read the ratios as much as the seconds.
 """
@@ -10,10 +12,14 @@ shared, so read the ratios as much as the seconds.
 from __future__ import annotations
 
 import os
+import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+
+from trees import ROOT, with_bytecode
 
 from vsctl.cli.main import COMMANDS
 
@@ -25,16 +31,25 @@ def median_s(argv: list[str], env: dict[str, str]) -> float:
     times = []
     for _ in range(REPEATS):
         start = time.perf_counter()
+        # run outside the repository: ``python -c`` puts the working directory first on sys.path
         subprocess.run(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                       check=False)
+                       check=False, cwd=env["CLI_START_CWD"])
         times.append(time.perf_counter() - start)
     return statistics.median(times)
 
 
 def main() -> None:
-    cached = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
-    uncached = {**cached, "PYTHONDONTWRITEBYTECODE": "1"}
-    median_s([*ENTRY, "--help"], cached)  # warm the .pyc files and the disk cache
+    with tempfile.TemporaryDirectory() as tmp:
+        source = os.path.join(tmp, "source")
+        shutil.copytree(with_bytecode(ROOT) / "vsctl", os.path.join(source, "vsctl"),
+                        ignore=shutil.ignore_patterns("__pycache__"))
+        table({**os.environ, "PYTHONPATH": str(ROOT), "CLI_START_CWD": tmp},
+              {**os.environ, "PYTHONPATH": source, "PYTHONDONTWRITEBYTECODE": "1",
+               "CLI_START_CWD": tmp})
+
+
+def table(cached: dict[str, str], uncached: dict[str, str]) -> None:
+    median_s([*ENTRY, "--help"], cached)  # warm the disk cache
     rows: list[tuple[str, list[str]]] = [
         ("python -c pass", [sys.executable, "-c", "pass"]),
         ("python -c 'import click'", [sys.executable, "-c", "import click"]),
@@ -42,7 +57,7 @@ def main() -> None:
         ("vsctl --version", [*ENTRY, "--version"]),
         *((f"vsctl {c} --help", [*ENTRY, c, "--help"]) for c in sorted(COMMANDS)),
     ]
-    print(f"median of {REPEATS} runs, s        .pyc cached   PYTHONDONTWRITEBYTECODE=1")
+    print(f"median of {REPEATS} runs, s        from .pyc     from source")
     worst = 0.0
     for name, argv in rows:
         a, b = median_s(argv, cached), median_s(argv, uncached)

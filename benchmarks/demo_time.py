@@ -15,9 +15,11 @@ import tempfile
 import time
 
 import orjson
+from trees import with_bytecode
 
 
 def main() -> None:
+    with_bytecode()  # the demo starts as an install starts it: from bytecode
     with tempfile.TemporaryDirectory(prefix="vsctl-demo-") as tmp:
         load = os.getloadavg()[0]
         start = time.perf_counter()

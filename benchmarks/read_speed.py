@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 import orjson
 from mcap.reader import make_reader
+from trees import with_bytecode
 
 from vsctl.config import load_config
 from vsctl.logio.reader import read_log, scan
@@ -109,6 +110,8 @@ def main() -> None:
         i = args.index("--against")
         against = args[i + 1]
         del args[i:i + 2]
+        with_bytecode(Path(against))  # both trees' fresh processes import from bytecode
+    with_bytecode()
     if args:
         measure(Path(args[0]), against)
         return

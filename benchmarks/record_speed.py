@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import orjson
+from trees import with_bytecode
 
 from vsctl.config import load_config
 from vsctl.record import Recorder
@@ -97,6 +98,7 @@ def max_rate(tmp: Path) -> tuple[float, float]:
 
 
 def main() -> None:
+    with_bytecode()  # the daemon and the recorder start as an install starts them
     with tempfile.TemporaryDirectory() as tmp:
         share, wall = cpu_share(Path(tmp))
         print(f"real-time recording of a 10 s trial ({wall:.1f} s): recorder CPU "

@@ -10,6 +10,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from trees import with_bytecode
+
 from vsctl.config import load_config
 from vsctl.logio import read_log
 from vsctl.replay import REPLAY_TOPICS, open_loop, replay_config
@@ -17,6 +19,7 @@ from vsctl.sim.trial import simulate_to_file
 
 
 def main() -> None:
+    with_bytecode()  # the command starts as an install starts it: from bytecode
     exe = shutil.which("vsctl", path=str(Path(sys.executable).parent)) or "vsctl"
     with tempfile.TemporaryDirectory() as tmp:
         log_path = Path(tmp) / "trial.mcap"

@@ -32,7 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from trees import baseline_tree
+from trees import baseline_tree, with_bytecode
 
 from vsctl.config import load_config
 from vsctl.sim.trial import simulate_to_file
@@ -130,7 +130,7 @@ def main() -> None:
     parser.add_argument("--trials", choices=("1", "2", "both"), default="both",
                         help="report one trial, two compared, or both (default)")
     args = parser.parse_args()
-    here = {**os.environ, "PYTHONPATH": str(ROOT)}
+    here = {**os.environ, "PYTHONPATH": str(with_bytecode(ROOT))}
     with tempfile.TemporaryDirectory() as tmp_s:
         tmp = Path(tmp_s)
         one = [tmp / "circle-sosm-friction.mcap"]

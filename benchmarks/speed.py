@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from trees import with_bytecode
 
 from vsctl.config import load_config
 from vsctl.logio import read_log
@@ -288,6 +289,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="skip the demo and record rows")
     ap.add_argument("--writer", action="store_true", help="only the simulate and writer rows")
     args = ap.parse_args()
+    with_bytecode()  # the commands start as an install starts them: from bytecode
     print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
           f"{platform.python_version()}, load average {load()} (1, 5, 15 min)")
     print(f"{'what':<46} {'now':<44} {'goal':<24} now/goal")
