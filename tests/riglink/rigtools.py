@@ -231,15 +231,17 @@ def check_the_watchdog_ends_the_trial(owner: RawClient, status: Callable[[], dic
 
 def check_connections_beyond_the_cap_are_refused(port: int, cap: int) -> None:
     """With ``cap`` connections held open, one more gets a "busy" hello and is closed."""
-    held = [socket.create_connection(("127.0.0.1", port), timeout=5) for _ in range(cap)]
+    # each held connection waits for the server's greeting, so all ``cap`` are accepted (not
+    # merely queued in the listen backlog) before the extra one connects, however slow the server
+    held = [RawClient(port, hello=False) for _ in range(cap)]
     try:
-        time.sleep(0.2)
+        assert all("ok" not in h.hello for h in held), [h.hello for h in held]
         extra = RawClient(port, hello=False)
         assert extra.hello["ok"] is False and extra.hello["error"]["type"] == "busy"
         extra.close()
     finally:
-        for s in held:
-            s.close()
+        for h in held:
+            h.close()
     time.sleep(0.3)
 
 
