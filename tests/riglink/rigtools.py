@@ -242,7 +242,13 @@ def check_connections_beyond_the_cap_are_refused(port: int, cap: int) -> None:
     finally:
         for h in held:
             h.close()
-    time.sleep(0.3)
+    deadline = time.monotonic() + 10  # until the server has seen the closes and serves again
+    while True:
+        probe = RawClient(port, hello=False)
+        probe.close()
+        if "ok" not in probe.hello or time.monotonic() > deadline:
+            break
+        time.sleep(0.05)
 
 
 @contextlib.contextmanager
