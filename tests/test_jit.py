@@ -105,3 +105,9 @@ def test_with_the_jit_disabled_nothing_is_loaded_ahead():
            "for f in sys.meta_path))"
     assert _run(code, NUMBA_DISABLE_JIT="1") == ["False"]
     assert _run(code) == ["True"]
+
+
+def test_numbas_modules_are_left_out_of_the_collectors_full_passes():
+    code = "import gc; n = gc.get_freeze_count(); import vsctl.jit; " \
+           "print(n == 0, gc.get_freeze_count() > 20000)"
+    assert _run(code) == ["True", "True"]

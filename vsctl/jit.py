@@ -11,6 +11,7 @@ own vectorised ``exp``, which differs from it in the last bit for some arguments
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import importlib.abc
 import importlib.machinery
@@ -117,6 +118,12 @@ class _BlasFirst(importlib.abc.MetaPathFinder):
 
 if not JIT_DISABLED and "numba.np.arraymath" not in sys.modules:
     sys.meta_path.insert(0, _BlasFirst())
+
+# What is alive now — numpy's, numba's and scipy's modules, classes and functions (about 50 000
+# objects the collector tracks) — lives as long as the process: moved out of the collector's
+# generations, so that its full collections no longer walk them (0.15-0.25 s of CPU a report,
+# tests/test_jit.py). Objects made later are collected as before.
+gc.freeze()
 
 
 def kernel(fn: F) -> F:
