@@ -108,7 +108,8 @@ def _embedded_font_tables(pdf: Path) -> dict[str, set[str]]:
 def test_embedded_fonts_leave_out_the_layout_tables_and_keep_the_glyphs(tmp_path: Path):
     from fontTools import subset
 
-    from vsctl.report.pdf import LAYOUT_TABLES, _draw_pages
+    from vsctl.report.fonts import LAYOUT_TABLES
+    from vsctl.report.pdf import _draw_pages
 
     before = list(subset.Options._drop_tables_default)
     _draw_pages(tmp_path / "a.pdf", [_page(1)], "footer θ̂b (10⁻⁶ kg·m²) fi")
@@ -118,3 +119,62 @@ def test_embedded_fonts_leave_out_the_layout_tables_and_keep_the_glyphs(tmp_path
     assert all({"glyf", "hmtx", "loca", "cmap"} <= t for t in tables.values())
     text = PdfReader(tmp_path / "a.pdf").pages[0].extract_text()
     assert "page 1" in text and "kg·m²" in text
+
+
+def _text_page(foot: str) -> Figure:
+    fig = st.new_page("θ̂ fi fl", "τ1 (N·m), |ε4| px/s², −0.25", foot)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot([-1.5, 30.0], [-0.02, 0.3])
+    ax.set_xlabel("t (s)")
+    ax.set_ylabel("Θ̂b (10⁻⁶ kg·m²)")
+    ax.text(0.5, 0.5, "max |τ1| 1.92 N·m = 27 % of the limit", transform=ax.transAxes)
+    return fig
+
+
+def _contents(pdf: Path) -> list[bytes]:
+    return [page.get_contents().get_data() for page in PdfReader(pdf).pages]
+
+
+def test_cached_text_gives_the_same_pdf_pages_as_matplotlib(tmp_path: Path):
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from vsctl.report import fonts
+
+    with PdfPages(tmp_path / "plain.pdf") as pdf:
+        pdf.savefig(_text_page("footer · trial"))
+    fonts._extents.clear()
+    fonts._layouts.clear()
+    with fonts.text_cache(), PdfPages(tmp_path / "cached.pdf") as pdf:
+        pdf.savefig(_text_page("footer · trial"))  # filled
+        pdf.savefig(_text_page("footer · trial"))  # every text from the cache
+    assert fonts._extents and fonts._layouts
+    plain, cached = _contents(tmp_path / "plain.pdf"), _contents(tmp_path / "cached.pdf")
+    assert cached == [plain[0], plain[0]]
+    from matplotlib import _text_helpers
+    from matplotlib.backends import _backend_pdf_ps
+
+    assert _text_helpers.layout.__module__ == "matplotlib._text_helpers"  # restored
+    assert _backend_pdf_ps.RendererPDFPSBase._get_font_ttf.__module__.startswith("matplotlib")
+
+
+def test_ticks_are_placed_inside_the_view_only_and_the_page_is_the_same(tmp_path: Path):
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    fig = _text_page("f")
+    ax = fig.axes[0]
+    ax.set_yscale("log")
+    ax.set_ylim(0.01, 0.3)
+    ax.set_xlim(-1.5, 30.0)
+    outside = list(ax.xaxis.get_major_locator()())
+    with PdfPages(tmp_path / "plain.pdf") as pdf:
+        pdf.savefig(fig)
+    st.ticks_in_view(fig)
+    st.ticks_in_view(fig)  # once wrapped, left as it is
+    assert isinstance(ax.xaxis.get_major_locator(), st.InView)
+    assert not isinstance(ax.xaxis.get_major_locator().inner, st.InView)
+    inside = list(ax.xaxis.get_major_locator()())
+    assert inside == [x for x in outside if -1.5 <= x <= 30.0] and len(inside) < len(outside)
+    assert all(0.01 <= y <= 0.3 * (1 + 1e-12) for y in ax.yaxis.get_minor_locator()())
+    with PdfPages(tmp_path / "in-view.pdf") as pdf:
+        pdf.savefig(fig)
+    assert _contents(tmp_path / "in-view.pdf") == _contents(tmp_path / "plain.pdf")

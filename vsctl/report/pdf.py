@@ -6,12 +6,10 @@ from __future__ import annotations
 import multiprocessing as mp
 import tempfile
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
@@ -20,6 +18,7 @@ from vsctl.report import friction_pages, servo_pages, summary
 from vsctl.report import style as st
 from vsctl.report.content import PageRecord, Report
 from vsctl.report.data import Provenance
+from vsctl.report.fonts import layout_free_font_subsets, text_cache
 
 
 class EmptyAxesError(RuntimeError):
@@ -94,42 +93,16 @@ def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
     return [("Summary", draw_summary), *plan(rep)]
 
 
-# OpenType layout tables: a PDF viewer never reads them from an embedded TrueType font (the
-# glyphs and their positions are in the page's text operators, shaped when matplotlib laid the
-# text out), but fontTools spends most of a font's subsetting in them (DejaVu Sans: 0.33 →
-# 0.09 s a font, and a report embeds three)
-LAYOUT_TABLES = ("GSUB", "GPOS", "GDEF", "kern", "MATH")
-
-
-@contextmanager
-def layout_free_font_subsets() -> Iterator[None]:
-    """While open, the fonts matplotlib subsets for a PDF (at ``PdfPages`` close) leave out
-    :data:`LAYOUT_TABLES`: the same glyphs, outlines, hinting, metrics and text, drawn the same
-    (checked page by page as PNG, docs/report.md). fontTools takes the tables to drop from
-    ``subset.Options._drop_tables_default`` (fontTools ≥ 3; checked by the tests)."""
-    from fontTools import subset  # type: ignore[import-untyped]
-
-    options = subset.Options
-    saved = list(options._drop_tables_default)
-    options._drop_tables_default = saved + [t for t in LAYOUT_TABLES if t not in saved]
-    try:
-        yield
-    finally:
-        options._drop_tables_default = saved
-
-
 def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
                 ) -> list[PageRecord]:
     """Draw ``pages`` into one PDF at ``path``, each checked before it is saved."""
     records: list[PageRecord] = []
-    with layout_free_font_subsets(), PdfPages(path) as pdf:
+    with layout_free_font_subsets(), text_cache(), PdfPages(path) as pdf:
         for title, draw in pages:
             fig = draw(foot)
-            try:
-                records.append(PageRecord(title, _check(fig, title)))
-                pdf.savefig(fig)
-            finally:
-                plt.close(fig)
+            records.append(PageRecord(title, _check(fig, title)))
+            st.ticks_in_view(fig)
+            pdf.savefig(fig)
     return records
 
 
@@ -155,11 +128,8 @@ def warm_up() -> None:
     ax = fig.add_subplot(1, 1, 1)
     ax.plot([0.0, 1.0], [0.0, 1.0])
     ax.set_xlabel("t (s)")
-    try:
-        with layout_free_font_subsets(), PdfPages(io.BytesIO()) as pdf:
-            pdf.savefig(fig)
-    finally:
-        plt.close(fig)
+    with layout_free_font_subsets(), text_cache(), PdfPages(io.BytesIO()) as pdf:
+        pdf.savefig(fig)
 
 
 def _child(conn: Connection, path: Path, pages: list[tuple[str, Callable[[str], Figure]]],

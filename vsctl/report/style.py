@@ -11,10 +11,7 @@ import math
 from collections.abc import Sequence
 from typing import Any
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
+import matplotlib as mpl
 import numpy as np
 from cycler import cycler
 from matplotlib.axes import Axes
@@ -24,6 +21,7 @@ from matplotlib.image import AxesImage
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.table import Table
+from matplotlib.ticker import Locator, NullLocator
 from numpy.typing import NDArray
 
 A4 = (11.69, 8.27)  # inches, landscape
@@ -47,7 +45,7 @@ TRIAL_COLORS = (BLUE, VERMILLION)
 SERIES = (BLUE, VERMILLION, GREEN, PURPLE, ORANGE, SKY, BLACK)
 GREY = "0.45"
 
-plt.rcParams.update({
+mpl.rcParams.update({
     "font.size": 9.5, "axes.titlesize": 10, "axes.labelsize": 9.5, "xtick.labelsize": 8.5,
     "ytick.labelsize": 8.5, "legend.fontsize": 9, "figure.titlesize": 14,
     "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6, "lines.linewidth": 1.0,
@@ -65,7 +63,7 @@ RIGHT = 0.975
 
 def new_page(title: str, subtitle: str, footer: str) -> Figure:
     """An empty A4 landscape page with its title, a one-line subtitle and the footer."""
-    fig = plt.figure(figsize=A4)
+    fig = Figure(figsize=A4)
     fig.text(LEFT, 0.955, title, fontsize=15, fontweight="bold", va="top")
     if subtitle:
         fig.text(LEFT, 0.915, wrap_line(subtitle, (1.0 - LEFT - 0.02) * A4[0] * 72.0,
@@ -247,3 +245,56 @@ def reference(line_: Line2D) -> Line2D:
 
 def hline(ax: Axes, y: float, **kw: Any) -> Line2D:
     return reference(ax.axhline(y, **kw))
+
+
+class InView(Locator):
+    """The tick locations of ``inner`` inside the view interval. matplotlib's locators add a
+    location beyond each end of the axis (to support autoscaling) and matplotlib makes a
+    tick object — two marks, a grid line, two labels, about 1.5 ms — for each location
+    before it drops those outside the view; on the report's pages that was 170 of 430 ticks.
+    Inside the view, the same locations (matplotlib's own test: within 1e-10 of the
+    interval's length, on the axis's scale), so the page is the same."""
+
+    def __init__(self, inner: Locator) -> None:
+        self.inner = inner
+
+    def set_axis(self, axis: Any) -> None:
+        super().set_axis(axis)
+        self.inner.set_axis(axis)
+
+    def __call__(self) -> Any:
+        return self._inside(np.asarray(self.inner(), dtype=float))
+
+    def tick_values(self, vmin: float, vmax: float) -> Any:
+        return self._inside(np.asarray(self.inner.tick_values(vmin, vmax), dtype=float))
+
+    def nonsingular(self, v0: float, v1: float) -> tuple[float, float]:
+        return self.inner.nonsingular(v0, v1)
+
+    def view_limits(self, vmin: float, vmax: float) -> tuple[float, float]:
+        return self.inner.view_limits(vmin, vmax)
+
+    def _inside(self, locs: NDArray[Any]) -> NDArray[Any]:
+        axis: Any = self.axis
+        if axis is None or not len(locs):
+            return locs
+        transform = axis.get_transform()
+        lo, hi = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
+        tol = (hi - lo) * 1e-10
+        with np.errstate(invalid="ignore", divide="ignore"):
+            at = transform.transform(locs)
+        inside: NDArray[Any] = locs[(at >= lo - tol) & (at <= hi + tol)]
+        return inside
+
+
+def ticks_in_view(fig: Figure) -> None:
+    """Every axis of ``fig`` places its ticks inside its view only (:class:`InView`): called
+    when the page is complete, before it is drawn."""
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            for ticker in (axis.major, axis.minor):
+                if ticker.locator is not None and not isinstance(ticker.locator,
+                                                                 InView | NullLocator):
+                    wrapped = InView(ticker.locator)
+                    wrapped.set_axis(axis)
+                    ticker.locator = wrapped

@@ -12,8 +12,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.transforms import Bbox
+from matplotlib.patches import Rectangle
 
 from vsctl.report import style as st
 from vsctl.report.data import TrialReport
@@ -195,23 +196,42 @@ def friction_rows(fr: FrictionReport) -> tuple[list[str], list[list[str]]]:
     return header, rows
 
 
+# a cell's text starts this fraction of the cell's width in (matplotlib's Table.PAD)
+CELL_PAD = 0.1
+
+
 def _table(fig: Figure, rect: tuple[float, float, float, float], header: list[str],
            body: list[list[str]], widths: list[float], bold: Sequence[tuple[int, int]] = (),
            font: float = 9.0) -> None:
-    ax = fig.add_axes(rect)
-    ax.axis("off")
-    tab = ax.table(cellText=body, colLabels=header, bbox=Bbox.from_bounds(0.0, 0.0, 1.0, 1.0),
-                   cellLoc="left", colLoc="left", colWidths=widths)
-    tab.auto_set_font_size(False)
-    tab.set_fontsize(font)
-    for (r, c), cell in tab.get_celld().items():
-        cell.set_edgecolor("0.75")
-        cell.set_linewidth(0.5)
-        if r == 0:
-            cell.get_text().set_fontweight("bold")
-            cell.set_facecolor("0.92")
-        if (r - 1, c) in bold:
-            cell.get_text().set_fontweight("bold")
+    """A ruled table in ``rect`` (figure fractions: left, bottom, width, height), the
+    header row bold on grey, ``widths`` the columns' shares of the width, each text left
+    in its cell and centred on its row. Drawn as one set of rules and one text a cell:
+    what matplotlib's ``Table`` draws, without a rectangle artist a cell and without
+    measuring every cell's text at each draw (0.4 s of a report)."""
+    left, bottom, width, height = rect
+    rows = [header, *body]
+    row_h = height / len(rows)
+    total = sum(widths)
+    xs = [left]
+    for w in widths:
+        xs.append(xs[-1] + width * w / total)
+    top = bottom + height
+    fig.add_artist(Rectangle((left, top - row_h), width, row_h, transform=fig.transFigure,
+                             facecolor="0.92", edgecolor="none", zorder=1))
+    rules = [[(left, top - i * row_h), (left + width, top - i * row_h)]
+             for i in range(len(rows) + 1)]
+    rules += [[(x, bottom), (x, top)] for x in xs]
+    fig.add_artist(LineCollection(rules, colors="0.75", linewidths=0.5,
+                                  transform=fig.transFigure, zorder=2))
+    bold_cells = set(bold)
+    for r, cells in enumerate(rows):
+        y = top - (r + 0.5) * row_h
+        for c, text in enumerate(cells):
+            if not text:
+                continue
+            heavy = r == 0 or (r - 1, c) in bold_cells
+            fig.text(xs[c] + CELL_PAD * (xs[c + 1] - xs[c]), y, text, fontsize=font,
+                     ha="left", va="center", fontweight="bold" if heavy else "normal")
 
 
 def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
