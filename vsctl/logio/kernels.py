@@ -52,6 +52,10 @@ OK, HEADER_CUT, PAST_END, SHORT_MESSAGE, OTHER_RECORD = 0, 1, 2, 3, 4
 T_OK, T_LAYOUT, T_SYNTAX, T_TOO_MANY = 0, 1, 2, 3
 
 _POW10 = np.array([10.0**k for k in range(23)], dtype=np.float64)  # exact doubles
+# Array indexes in the tokenizer are cast to unsigned (``a[_U(i)]``, the same bits: every index
+# there is ≥ 0): compiled, a signed index costs a wrap-around check for a negative value at each
+# access; without them ``tokenize`` runs about twice as fast (docs/speed.md).
+_U = np.uint64
 _MAX_EXACT = 2**53
 
 
@@ -108,58 +112,58 @@ def _number(buf: NDArray[np.uint8], i: int, e: int) -> tuple[int, int, int, int,
     """A JSON number at buf[i]: (end, kind, significand or -1 if beyond 2^53 / 19 digits,
     power of ten, sign). end = -1 for invalid JSON."""
     sign = 1
-    if i < e and buf[i] == 45:  # '-'
+    if i < e and buf[_U(i)] == 45:  # '-'
         sign = -1
         i += 1
-    if i >= e or not _is_digit(buf[i]):
+    if i >= e or not _is_digit(buf[_U(i)]):
         return -1, 0, 0, 0, 0
     w = 0
     digits = 0
     exp10 = 0
     kind = K_INT
-    if buf[i] == 48:  # '0' may not be followed by digits
+    if buf[_U(i)] == 48:  # '0' may not be followed by digits
         i += 1
-        if i < e and _is_digit(buf[i]):
+        if i < e and _is_digit(buf[_U(i)]):
             return -1, 0, 0, 0, 0
     else:
-        while i < e and _is_digit(buf[i]):
+        while i < e and _is_digit(buf[_U(i)]):
             if digits < 19:
-                w = w * 10 + int(buf[i]) - 48
+                w = w * 10 + int(buf[_U(i)]) - 48
                 if w > 0:
                     digits += 1
             else:
                 exp10 += 1
-                if buf[i] != 48:
+                if buf[_U(i)] != 48:
                     digits = 99  # significant digits beyond 19: not exact here
             i += 1
-    if i < e and buf[i] == 46:  # '.'
+    if i < e and buf[_U(i)] == 46:  # '.'
         kind = K_FLOAT
         i += 1
-        if i >= e or not _is_digit(buf[i]):
+        if i >= e or not _is_digit(buf[_U(i)]):
             return -1, 0, 0, 0, 0
-        while i < e and _is_digit(buf[i]):
+        while i < e and _is_digit(buf[_U(i)]):
             if digits < 19:
-                w = w * 10 + int(buf[i]) - 48
+                w = w * 10 + int(buf[_U(i)]) - 48
                 exp10 -= 1
                 if w > 0:
                     digits += 1
-            elif buf[i] != 48:
+            elif buf[_U(i)] != 48:
                 digits = 99
             i += 1
-    if i < e and (buf[i] == 101 or buf[i] == 69):  # 'e' 'E'
+    if i < e and (buf[_U(i)] == 101 or buf[_U(i)] == 69):  # 'e' 'E'
         kind = K_FLOAT
         i += 1
         esign = 1
-        if i < e and (buf[i] == 43 or buf[i] == 45):
-            if buf[i] == 45:
+        if i < e and (buf[_U(i)] == 43 or buf[_U(i)] == 45):
+            if buf[_U(i)] == 45:
                 esign = -1
             i += 1
-        if i >= e or not _is_digit(buf[i]):
+        if i >= e or not _is_digit(buf[_U(i)]):
             return -1, 0, 0, 0, 0
         ev = 0
-        while i < e and _is_digit(buf[i]):
+        while i < e and _is_digit(buf[_U(i)]):
             if ev < 100000:
-                ev = ev * 10 + int(buf[i]) - 48
+                ev = ev * 10 + int(buf[_U(i)]) - 48
             i += 1
         exp10 += esign * ev
     if digits > 19 or w > _MAX_EXACT:
@@ -173,7 +177,7 @@ def _literal(buf: NDArray[np.uint8], i: int, e: int, word: NDArray[np.uint8]) ->
     if i + n > e:
         return False
     for k in range(n):  # noqa: SIM110 - a loop numba compiles
-        if buf[i + k] != word[k]:
+        if buf[_U(i + k)] != word[_U(k)]:
             return False
     return True
 
@@ -202,36 +206,36 @@ def tokenize(buf: NDArray[np.uint8], starts: NDArray[np.int64], ends: NDArray[np
     sk = 0
     v = 0
     for m in range(n):
-        i = starts[m]
-        e = ends[m]
+        i = starts[_U(m)]
+        e = ends[_U(m)]
         sk = 0
         v = 0
         base = m * nvals
         while i < e:
-            b = int(buf[i])
+            b = int(buf[_U(i)])
             value_kind = -1
             if b == 34:  # '"': a key (followed by ':') or a string value
                 j = i + 1
-                while j < e and buf[j] != 34:
-                    if buf[j] == 92 or buf[j] < 32:  # an escape or a control byte
+                while j < e and buf[_U(j)] != 34:
+                    if buf[_U(j)] == 92 or buf[_U(j)] < 32:  # an escape or a control byte
                         return T_SYNTAX, m, 0, 0, 0
                     j += 1
                 if j >= e:
                     return T_SYNTAX, m, 0, 0, 0
-                if j + 1 < e and buf[j + 1] == 58:  # ':' — a key: part of the skeleton
+                if j + 1 < e and buf[_U(j + 1)] == 58:  # ':' — a key: part of the skeleton
                     for k in range(i, j + 1):
                         if template:
-                            skel[sk] = buf[k]
-                        elif sk >= skel_len or skel[sk] != buf[k]:
+                            skel[_U(sk)] = buf[_U(k)]
+                        elif sk >= skel_len or skel[_U(sk)] != buf[_U(k)]:
                             return T_LAYOUT, m, 0, 0, 0
                         sk += 1
                     i = j + 1
                     continue
                 value_kind = K_STR
                 if not template:
-                    str_start[base + v] = i + 1
-                    str_end[base + v] = j
-                    values[base + v] = 0.0
+                    str_start[_U(base + v)] = i + 1
+                    str_end[_U(base + v)] = j
+                    values[_U(base + v)] = 0.0
                 i = j + 1
             elif b == 45 or _is_digit(b):
                 end, kind, w, exp10, sign = _number(buf, i, e)
@@ -240,57 +244,57 @@ def tokenize(buf: NDArray[np.uint8], starts: NDArray[np.int64], ends: NDArray[np
                 value_kind = kind
                 if not template:
                     if w >= 0 and kind == K_INT and exp10 == 0:
-                        values[base + v] = float(sign * w)  # "-0" is the integer 0
+                        values[_U(base + v)] = float(sign * w)  # "-0" is the integer 0
                     elif w >= 0 and -22 <= exp10 <= 22:
                         x = float(w)
-                        x = x * _POW10[exp10] if exp10 >= 0 else x / _POW10[-exp10]
-                        values[base + v] = sign * x
+                        x = x * _POW10[_U(exp10)] if exp10 >= 0 else x / _POW10[_U(-exp10)]
+                        values[_U(base + v)] = sign * x
                     else:  # left to orjson: copied out as text
                         for k in range(i, end):
-                            text[tpos] = buf[k]
+                            text[_U(tpos)] = buf[_U(k)]
                             tpos += 1
-                        text[tpos] = 44  # ','
+                        text[_U(tpos)] = 44  # ','
                         tpos += 1
-                        slots[nslots] = base + v
+                        slots[_U(nslots)] = base + v
                         nslots += 1
-                        values[base + v] = 0.0
+                        values[_U(base + v)] = 0.0
                 i = end
             elif b == 110:
                 if not _literal(buf, i, e, nulls):
                     return T_SYNTAX, m, 0, 0, 0
                 value_kind = K_NULL
                 if not template:
-                    values[base + v] = np.nan
+                    values[_U(base + v)] = np.nan
                 i += 4
             elif b == 116:
                 if not _literal(buf, i, e, trues):
                     return T_SYNTAX, m, 0, 0, 0
                 value_kind = K_TRUE
                 if not template:
-                    values[base + v] = 1.0
+                    values[_U(base + v)] = 1.0
                 i += 4
             elif b == 102:
                 if not _literal(buf, i, e, falses):
                     return T_SYNTAX, m, 0, 0, 0
                 value_kind = K_FALSE
                 if not template:
-                    values[base + v] = 0.0
+                    values[_U(base + v)] = 0.0
                 i += 5
             else:  # structure: { } [ ] , : and whitespace
                 if template:
-                    skel[sk] = b
-                elif sk >= skel_len or skel[sk] != b:
+                    skel[_U(sk)] = b
+                elif sk >= skel_len or skel[_U(sk)] != b:
                     return T_LAYOUT, m, 0, 0, 0
                 sk += 1
                 i += 1
                 continue
             # a value: a placeholder in the skeleton
             if template:
-                skel[sk] = PLACEHOLDER
+                skel[_U(sk)] = PLACEHOLDER
             else:
-                if sk >= skel_len or skel[sk] != PLACEHOLDER or v >= nvals:
+                if sk >= skel_len or skel[_U(sk)] != PLACEHOLDER or v >= nvals:
                     return T_LAYOUT, m, 0, 0, 0
-                kinds[base + v] = value_kind
+                kinds[_U(base + v)] = value_kind
             sk += 1
             v += 1
         if not template and (sk != skel_len or v != nvals):
