@@ -10,6 +10,8 @@ empty cache directory.
 
     python benchmarks/speed.py [--repeat N] [--quick]   # --quick: no demo, no record rows
     python benchmarks/speed.py --writer                 # only the simulate and writer rows
+    python benchmarks/speed.py --baseline REV           # and the fixed costs against REV
+                                                        # (fixed_cost.py), in the same run
 """
 
 from __future__ import annotations
@@ -288,6 +290,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--quick", action="store_true", help="skip the demo and record rows")
     ap.add_argument("--writer", action="store_true", help="only the simulate and writer rows")
+    ap.add_argument("--baseline", metavar="REV",
+                    help="also every command's fixed cost against git revision REV")
     args = ap.parse_args()
     with_bytecode()  # the commands start as an install starts them: from bytecode
     print(f"machine: {os.cpu_count()} cores, {platform.python_implementation()} "
@@ -302,6 +306,9 @@ def main() -> None:
             jit_rows(tmp)
             replay_rows(tmp, log30, args.repeat)
             report_rows(tmp, log30, args.repeat)
+            if args.baseline:
+                from fixed_cost import measure
+                measure(log30, args.baseline, args.repeat)
         if not (args.quick or args.writer):
             record_row(tmp)
             demo_row(tmp)
