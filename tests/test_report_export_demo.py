@@ -42,8 +42,14 @@ def test_export_writes_one_table_per_channel_with_units(short_log, tmp_path, cap
 
 def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, capsys,
                                                                    monkeypatch):
-    import vsctl.demo
+    """With its friction branch in a process of its own (as on a machine with a free core);
+    tests/test_demo.py has its failures and interrupts, and the demo in one process."""
     import vsctl.replay
+    from vsctl.analysis.friction import friction_fragment, identify
+    from vsctl.demo import FRICTION_TOPICS
+    from vsctl.report.drawer import JOBS_ENV
+
+    monkeypatch.setenv(JOBS_ENV, "2")
 
     replayed: list[str] = []  # every open-loop replay, by log name
     real = vsctl.replay.open_loop
@@ -53,7 +59,6 @@ def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, ca
         return real(log, *args, **kwargs)
 
     monkeypatch.setattr(vsctl.replay, "open_loop", counted)
-    monkeypatch.setattr(vsctl.demo, "open_loop", counted)
     code, out, err = run(["demo", "--short", "-O", str(tmp_path)], capsys)
     assert code == 0, err
     # the report uses the demo's replay of the first circle: each circle is replayed once
@@ -69,3 +74,8 @@ def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, ca
             "Pre-sliding fit"} <= set(titles)
     summary = reader.pages[0].extract_text()
     assert "Identified friction" in summary and "better" in summary
+    # the other process identified what this one identifies from the logs it wrote
+    sweep, pre = folder / "friction-sweep.mcap", folder / "presliding.mcap"
+    logs = [read_log(p, topics=FRICTION_TOPICS) for p in (sweep, pre)]
+    assert (folder / "friction.toml").read_text("utf-8") == friction_fragment(
+        identify(logs), logs[0], [str(sweep), str(pre)])

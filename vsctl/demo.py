@@ -4,27 +4,38 @@ Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one
 show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
 and pre-sliding ramps and identifies the friction from them, and writes one comparison report.
 Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten.
+
+Two branches need nothing of each other: the circles (with their replays and sliding checks)
+and the friction experiments (with the identification). When a second core is free
+(:func:`vsctl.report.drawer.second_core_free`, the report's rule: ``VSCTL_REPORT_JOBS=1``
+keeps the demo in one process too) the friction branch runs in a forked process
+(:mod:`vsctl.branch`) while this one records the circles; this process alone prints, and its
+lines come in the order of the one-process run. The report is drawn by a drawing process
+started while the friction branch still runs (:func:`vsctl.report.drawer.drawing_process`).
+The heavy modules are imported where they are used, after the fork, so that each process
+imports only its own branch's (the identification's scipy.optimize and scipy.stats are
+imported by the friction branch alone).
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
-from vsctl.analysis.friction import Estimate, friction_fragment, identify
-from vsctl.analysis.sliding import check_sliding
-from vsctl.analysis.tracking import reversal_errors, tracking_summary
-from vsctl.config.load import load_config
+from vsctl.branch import Branch, Send
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
-from vsctl.logio.reader import read_log
-from vsctl.replay import open_loop, replay_config
-from vsctl.report import Computed, make_report
-from vsctl.sim.trial import simulate_to_file
+from vsctl.outputs import atomic_output
+
+if TYPE_CHECKING:
+    from vsctl.analysis.friction import Estimate, FrictionResult
+    from vsctl.logio.reader import TrialLog
 
 
 def _folder(out_dir: Path) -> Path:
@@ -54,41 +65,126 @@ PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "report")
 
 
+class _Phases:
+    """The demo's bar: the phases running now (one per branch) beside it, each phase's wall
+    time as the process that ran it measured it."""
+
+    def __init__(self, bar: progress.Task) -> None:
+        self.bar = bar
+        self.running: dict[str, float] = {}  # phase → its start, s
+        self.seconds: dict[str, float] = {}
+
+    def on_event(self, event: tuple[Any, ...]) -> None:
+        """("begin", phase) or ("end", phase, seconds), from either branch."""
+        if event[0] == "begin":
+            self.running[event[1]] = time.perf_counter()
+        else:
+            self.running.pop(event[1], None)
+            self.seconds[event[1]] = event[2]
+            self.bar.advance()
+        self.bar.describe(" · ".join(self.running))
+
+    @contextmanager
+    def phase(self, name: str, send: Send | None = None) -> Iterator[None]:
+        """One phase of this process (``send``: told to the process that shows the bar)."""
+        report = send or self.on_event
+        report(("begin", name))
+        start = time.perf_counter()
+        yield
+        report(("end", name, time.perf_counter() - start))
+
+
+@dataclass(frozen=True)
+class FrictionBranch:
+    """What the friction branch hands back: the identification, the logs it was made from
+    (as read, their channels decoded), the lines it prints."""
+
+    result: FrictionResult
+    logs: list[TrialLog]
+    lines: list[str]
+
+
 def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False
              ) -> dict[str, Any]:
     with progress.task("demo", len(PHASES), "phase") as bar:
-        return _run(out_dir, echo, bar, short)
+        return _run(out_dir, echo, _Phases(bar), short)
 
 
-def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: bool
+def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: bool
          ) -> dict[str, Any]:
-    phases = iter(PHASES)
-    phase_s: dict[str, float] = {}  # wall time of each phase, s
-    current = [""]
-    mark = [time.perf_counter()]
-
-    def phase() -> None:
-        """The previous phase is done, the next begins."""
-        now = time.perf_counter()
-        if current[0]:
-            phase_s[current[0]] = now - mark[0]
-            bar.advance()
-        current[0], mark[0] = next(phases), now
-        bar.describe(current[0])
+    from vsctl.report.drawer import second_core_free
 
     start = time.perf_counter()
     folder = _folder(out_dir)
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
-    results: dict[str, Any] = {"folder": str(folder)}
+    branch = None
+    if second_core_free():
+        branch = Branch("friction branch",
+                        lambda send: _friction_branch(folder, short, phases, send))
+    try:
+        results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None}
+        servo = _servo_branch(folder, short, echo, phases, results, branch)
+        from vsctl.report.drawer import drawing_process
+
+        # started while the friction branch runs: it imports matplotlib meanwhile
+        with drawing_process() as drawer:
+            if branch is None:
+                friction = _friction_branch(folder, short, phases, None)
+            else:
+                friction = branch.result(phases.on_event)
+            for line in friction.lines:
+                echo(line)
+            results["friction"] = friction.result.as_dict()
+            with phases.phase("report"):
+                pdf, pages = _report(folder, servo, friction, drawer)
+    finally:
+        if branch is not None:
+            branch.stop()
+    results["report"] = str(pdf)
+    results["phase_s"] = {name: phases.seconds[name] for name in PHASES}
+    results["wall_s"] = time.perf_counter() - start
+    echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
+    echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
+         f"vsctl info {folder}/circle-sosm.mcap")
+    return results
+
+
+@dataclass(frozen=True)
+class _Servo:
+    """The circles as the report takes them: the logs, their sliding checks and the torque
+    terms of their open-loop replays (by path)."""
+
+    logs: list[TrialLog]
+    sliding: dict[Path, Any]
+    terms: dict[Path, Any]
+
+
+def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases: _Phases,
+                  results: dict[str, Any], branch: Branch | None) -> _Servo:
+    """Both circles recorded and summarised, each replayed open loop and its sliding condition
+    checked (the first one's figures printed; the second's are the report's)."""
+    from vsctl import replay
+    from vsctl.analysis.sliding import check_sliding
+    from vsctl.analysis.tracking import reversal_errors, tracking_summary
+    from vsctl.config.load import load_config
+    from vsctl.logio.reader import read_log
+    from vsctl.sim.trial import simulate_to_file
+
+    def news() -> None:  # what the friction branch did meanwhile (its error raised here)
+        if branch is not None:
+            for event in branch.events():
+                phases.on_event(event)
+
     circles = {}
     for kind in ("sosm-friction", "sosm"):
-        phase()
-        path = folder / f"circle-{kind}.mcap"
-        sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path,
-                               duration_s=SHORT_CIRCLE_S if short else None)
-        log = read_log(path)
-        s = tracking_summary(log)
-        rev = reversal_errors(log)
+        news()
+        with phases.phase(f"circle with {kind}"), _watching(news):
+            path = folder / f"circle-{kind}.mcap"
+            sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path,
+                                   duration_s=SHORT_CIRCLE_S if short else None)
+            log = read_log(path)
+            s = tracking_summary(log)
+            rev = reversal_errors(log)
         circles[kind] = log
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px}
         echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} ({sim.wall_s:.1f} s): "
@@ -100,16 +196,23 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
          f"{th2['max_last10_px']:.2f} vs {th1['max_last10_px']:.2f} px, mean peak at reversals "
          f"{th2['reversal_peak_px']:.2f} vs {th1['reversal_peak_px']:.2f} px, RMS of the last "
          f"10 s {th2['rms_last10_px']:.2f} vs {th1['rms_last10_px']:.2f} px")
-    log = circles["sosm-friction"]
-    phase()
-    rep = open_loop(log, replay_config(log))
+    logs = [circles["sosm-friction"], circles["sosm"]]
+    log = logs[0]
+    news()
+    # the second circle's replay and sliding check are the report's (it shows them and does
+    # not compute them again): computed here, while the friction branch runs
+    with phases.phase("open-loop replay"), _watching(news):
+        replays = [replay.open_loop(one, replay.replay_config(one)) for one in logs]
+    rep = replays[0]
     results["replay"] = rep.as_dict()
     echo(f"  replayed it open loop ({rep.wall_s:.1f} s): max torque difference "
          f"{max(rep.tau_max_abs_error):.1e} N·m — "
          + ("reproduces the firmware" if rep.divergence is None else
             f"diverges at tick {rep.divergence.tick}"))
-    phase()
-    sl = check_sliding(log)
+    news()
+    with phases.phase("sliding condition"), _watching(news):
+        checks = [check_sliding(one) for one in logs]
+    sl = checks[0]
     results["sliding"] = sl.as_dict()
     echo(f"  checked the sliding condition: camera fitted to {sl.camera.residual_rms_px:.2f} px "
          f"(α {sl.camera.alpha:.1f} px/m, θ {sl.camera.theta:.4f} rad, latency "
@@ -117,46 +220,97 @@ def _run(out_dir: Path, echo: Callable[[str], None], bar: progress.Task, short: 
          f"{sl.eps4_p99[1]:.0f} px/s² against γs2 {sl.gamma_s2[0]:g} → "
          + ("holds" if sl.holds else f"does not hold (in the boundary layer "
                                       f"{100 * sl.sliding_fraction:.0f} % of the time)"))
+    news()
+    return _Servo(logs, {one.path: c for one, c in zip(logs, checks, strict=True)},
+                  {one.path: r.terms for one, r in zip(logs, replays, strict=True)})
+
+
+def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | None
+                     ) -> FrictionBranch:
+    """The friction sweep and the pre-sliding ramps recorded and identified, the ``[friction]``
+    fragment written; ``send``: this runs in a process of its own and tells the demo's
+    process its phases."""
+    from vsctl.config.load import load_config
+    from vsctl.logio.reader import read_log
+    from vsctl.sim.trial import simulate_to_file
+
     sweep = folder / "friction-sweep.mcap"
     pre = folder / "presliding.mcap"
     config = load_config(overrides=SHORT if short else [])
-    phase()
-    simulate_to_file(config, sweep, experiment="friction-sweep")
-    phase()
-    simulate_to_file(config, pre, experiment="presliding")
-    phase()
-    # what the identification and the report's friction pages read of them (the simulated
-    # truth and the camera frames are most of a sweep's file)
-    friction_logs = [read_log(path, topics=FRICTION_TOPICS) for path in (sweep, pre)]
-    friction = identify(friction_logs)
-    fragment = folder / "friction.toml"
-    fragment.write_text(friction_fragment(friction, friction_logs[0], [str(sweep), str(pre)]),
-                        "utf-8")
-    results["friction"] = friction.as_dict()
+    with phases.phase("friction sweep", send):
+        simulate_to_file(config, sweep, experiment="friction-sweep")
+    with phases.phase("pre-sliding ramps", send):
+        simulate_to_file(config, pre, experiment="presliding")
+    with phases.phase("friction identification", send):
+        from vsctl.analysis.friction import friction_fragment, identify
+
+        # what the identification and the report's friction pages read of them (the simulated
+        # truth and the camera frames are most of a sweep's file)
+        logs = [read_log(path, topics=FRICTION_TOPICS) for path in (sweep, pre)]
+        friction = identify(logs)
+        text = friction_fragment(friction, logs[0], [str(sweep), str(pre)])
+        with atomic_output(folder / "friction.toml", False) as tmp:
+            tmp.write_text(text, "utf-8")
+    lines = []
     for j in friction.joints:
         p = j.params
         truth = config.friction
         i = j.joint - 1
-        echo(f"  identified joint {j.joint} friction: Fc {_est(p['fc'], '.3f')} (true "
-             f"{truth.fc[i]:g}), Fs {_est(p['fs'], '.3f')} ({truth.fs[i]:g}), vs "
-             f"{_est(p['vs'], '.3f')} ({truth.vs[i]:g}), σ2 {_est(p['sigma2'], '.3f')} "
-             f"({truth.sigma2[i]:g}), σ0 {_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:g})")
-    phase()
+        lines.append(f"  identified joint {j.joint} friction: Fc {_est(p['fc'], '.3f')} (true "
+                     f"{truth.fc[i]:g}), Fs {_est(p['fs'], '.3f')} ({truth.fs[i]:g}), vs "
+                     f"{_est(p['vs'], '.3f')} ({truth.vs[i]:g}), σ2 "
+                     f"{_est(p['sigma2'], '.3f')} ({truth.sigma2[i]:g}), σ0 "
+                     f"{_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:g})")
+    return FrictionBranch(friction, logs, lines)
+
+
+def _report(folder: Path, servo: _Servo, friction: FrictionBranch, drawer: Any
+            ) -> tuple[Path, int]:
+    """The comparison report: it shows what was computed above (the replays' torque terms,
+    the sliding checks, the friction) without computing it again."""
+    from vsctl.report import Computed, make_report
+
     pdf = folder / "report.pdf"
-    # the report shows what was computed above (the replay's torque terms, the sliding check,
-    # the friction) without computing it again
-    made = make_report([circles["sosm-friction"], circles["sosm"]], pdf,
-                       computed=Computed(sliding={log.path: sl}, terms={log.path: rep.terms},
-                                         friction=friction, friction_logs=friction_logs))
-    results["report"] = str(pdf)
-    phase_s[current[0]] = time.perf_counter() - mark[0]
-    bar.advance()
-    results["phase_s"] = phase_s
-    results["wall_s"] = time.perf_counter() - start
-    echo(f"  wrote the comparison report: {pdf} ({len(made.pages)} pages)")
-    echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
-         f"vsctl info {folder}/circle-sosm.mcap")
-    return results
+    made = make_report(servo.logs, pdf, drawer=drawer,
+                       computed=Computed(sliding=servo.sliding, terms=servo.terms,
+                                         friction=friction.result, friction_logs=friction.logs))
+    return pdf, len(made.pages)
+
+
+class _Watched:
+    """A progress handle of this process's work that also reads the friction branch's news at
+    every step (cheap: a poll of its pipe), so the bar names what both branches do now."""
+
+    def __init__(self, handle: Any, news: Callable[[], None]) -> None:
+        self.handle, self.news = handle, news
+
+    def advance(self, n: float = 1) -> None:
+        self.handle.advance(n)
+        self.news()
+
+    def describe(self, text: str) -> None:
+        self.handle.describe(text)
+
+    def set_total(self, total: float) -> None:
+        self.handle.set_total(total)
+
+    def close(self, ok: bool) -> None:
+        self.handle.close(ok)
+
+
+class _Watching:
+    def __init__(self, outer: progress.Reporter, news: Callable[[], None]) -> None:
+        self.outer, self.news = outer, news
+
+    def start(self, label: str, total: float | None, unit: str) -> Any:
+        return _Watched(self.outer.start(label, total, unit), self.news)
+
+
+@contextmanager
+def _watching(news: Callable[[], None]) -> Iterator[None]:
+    """Inside the block, this process's progress steps also read the branch's news."""
+    with progress.reporting(_Watching(progress.current(), news)):
+        yield
 
 
 def _est(e: Estimate, spec: str) -> str:

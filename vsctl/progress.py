@@ -169,6 +169,11 @@ def reporter_for(*, quiet: bool, verbose: bool, tty: bool | None = None) -> Repo
     return BarReporter() if tty else LineReporter(verbose=verbose)
 
 
+def current() -> Reporter:
+    """The reporter that shows the library's progress now."""
+    return _current
+
+
 @contextlib.contextmanager
 def reporting(reporter: Reporter) -> Iterator[Reporter]:
     """Show the library's progress with ``reporter`` inside the block."""
