@@ -69,8 +69,8 @@ def _writing(path: Path, cleanup_s: float = 0.0,  # type: ignore[no-untyped-def]
     def target(send):  # type: ignore[no-untyped-def]
         with atomic_output(path, False) as tmp:
             tmp.write_text("half")
-            send(("writing",))
             try:
+                send(("writing",))
                 time.sleep(60)
             finally:
                 time.sleep(cleanup_s)

@@ -80,6 +80,7 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
     assert not list(tmp_path.rglob("friction-sweep.mcap"))
 
 
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process group from /proc")
 def test_ctrl_c_at_the_terminal_stops_both_processes_and_leaves_nothing_half_written(
         tmp_path: Path):
     """SIGINT to the command's process group, as a terminal sends it, while the friction
@@ -92,17 +93,39 @@ def test_ctrl_c_at_the_terminal_stops_both_processes_and_leaves_nothing_half_wri
     try:
         deadline = time.monotonic() + 120
         while not list(tmp_path.rglob("friction-sweep.mcap.partial")):
-            assert proc.poll() is None and time.monotonic() < deadline
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the friction branch never wrote its sweep"
             time.sleep(0.005)
         os.killpg(proc.pid, signal.SIGINT)
         _, err = proc.communicate(timeout=60)
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert proc.returncode == 130 and err.strip() == "vsctl: aborted"
-    assert "Traceback" not in err and _leftovers(tmp_path) == []
-    with pytest.raises(ProcessLookupError):  # no process of the group is left
-        os.killpg(proc.pid, 0)
+    assert (proc.returncode, err.strip()) == (130, "vsctl: aborted")
+    assert _leftovers(tmp_path) == []
+    left = [p for p in _group(proc.pid) if _state(p) != "Z"]  # zombies: exited, unreaped
+    assert left == [], f"processes of the demo's group still running: {left}"
+
+
+def _group(pgid: int) -> list[int]:
+    """The processes of process group ``pgid`` (from /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[2]) == pgid:
+                found.append(int(entry.name))
+    return found
+
+
+def _state(pid: int) -> str:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return "gone"
 
 
 def test_on_a_busy_machine_the_demo_runs_in_one_process(tmp_path: Path,

@@ -49,7 +49,12 @@ class Branch:
         self._conn, child_end = ctx.Pipe(duplex=False)
         self._proc = ctx.Process(target=_serve, args=(child_end, self._conn, target, name),
                                  name=f"vsctl-{name}", daemon=True)
-        self._proc.start()
+        # SIGINT blocked across the fork: the branch takes it only once its handler is set
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            self._proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         child_end.close()
         self._done = False
         self._value: Any = None
@@ -130,6 +135,7 @@ def _serve(conn: Connection, parent_end: Connection, target: Callable[[Send], An
            name: str) -> None:
     """The branch's process: the target, silently, then its value or error."""
     signal.signal(signal.SIGINT, _interrupted)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # one pending now arrives
     parent_end.close()
 
     def send(event: tuple[Any, ...]) -> None:
