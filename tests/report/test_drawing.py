@@ -4,14 +4,17 @@ plain units, wrapped subtitles, and pages drawn by two processes put back in rea
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from numpy.typing import NDArray
 from pypdf import PdfReader
 
 from vsctl.report import style as st
+from vsctl.report import ticks
 from vsctl.report.pdf import EmptyAxesError, PageRecord, _draw_two
 
 
@@ -157,24 +160,54 @@ def test_cached_text_gives_the_same_pdf_pages_as_matplotlib(tmp_path: Path):
     assert _backend_pdf_ps.RendererPDFPSBase._get_font_ttf.__module__.startswith("matplotlib")
 
 
-def test_ticks_are_placed_inside_the_view_only_and_the_page_is_the_same(tmp_path: Path):
-    from matplotlib.backends.backend_pdf import PdfPages
-
+def test_ticks_are_placed_inside_the_view_only(tmp_path: Path):
     fig = _text_page("f")
     ax = fig.axes[0]
     ax.set_yscale("log")
     ax.set_ylim(0.01, 0.3)
     ax.set_xlim(-1.5, 30.0)
     outside = list(ax.xaxis.get_major_locator()())
-    with PdfPages(tmp_path / "plain.pdf") as pdf:
-        pdf.savefig(fig)
-    st.ticks_in_view(fig)
-    st.ticks_in_view(fig)  # once wrapped, left as it is
-    assert isinstance(ax.xaxis.get_major_locator(), st.InView)
-    assert not isinstance(ax.xaxis.get_major_locator().inner, st.InView)
+    ticks.prepare(fig)
+    ticks.prepare(fig)  # once prepared, left as it is
+    assert isinstance(ax.xaxis.get_major_locator(), ticks.InView)
+    assert not isinstance(ax.xaxis.get_major_locator().inner, ticks.InView)
+    assert sum(isinstance(a, ticks.Rules) for a in ax.artists) == 1
     inside = list(ax.xaxis.get_major_locator()())
     assert inside == [x for x in outside if -1.5 <= x <= 30.0] and len(inside) < len(outside)
     assert all(0.01 <= y <= 0.3 * (1 + 1e-12) for y in ax.yaxis.get_minor_locator()())
-    with PdfPages(tmp_path / "in-view.pdf") as pdf:
-        pdf.savefig(fig)
-    assert _contents(tmp_path / "in-view.pdf") == _contents(tmp_path / "plain.pdf")
+
+
+def _panels() -> Figure:
+    fig = st.new_page("panels", "", "f")
+    axes = st.grid(fig, 2, 1)
+    for k, ax in enumerate(axes[:, 0]):
+        ax.plot([0.0, 30.0], [-0.2 * k, 1.7])
+    axes[1, 0].set_yscale("log")
+    return fig
+
+
+def _pixels(fig: Figure) -> NDArray[Any]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba(), dtype=float)
+
+
+def test_grid_lines_and_tick_marks_drawn_by_one_artist_look_as_matplotlibs():
+    plain = _pixels(_panels())
+    fig = _panels()
+    ticks.prepare(fig)
+    top, bottom = fig.axes
+    prepared = _pixels(fig)
+    # drawn at the same places: differing only where lines cross, by a little
+    assert np.mean(np.abs(prepared - plain)) < 0.01
+    assert np.count_nonzero(np.abs(prepared - plain).max(axis=2) > 40) < 10
+    # no tick objects beyond the first where a tick has no label (the upper x axis)
+    assert len(top.xaxis.majorTicks) == 1
+    assert len(bottom.xaxis.majorTicks) > 3 and len(bottom.yaxis.minorTicks) > 3
+    blank = _panels()
+    for ax in blank.axes:
+        ax.grid(False)
+        ax.tick_params(which="both", bottom=False, left=False)
+    assert np.mean(np.abs(_pixels(blank) - plain)) > 0.05  # the test sees grid and marks

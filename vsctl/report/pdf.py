@@ -3,10 +3,12 @@ bookmark a page) and metadata (title, subject, the logs' trial ids) with pypdf."
 
 from __future__ import annotations
 
+import gc
 import multiprocessing as mp
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from multiprocessing.connection import Connection
 from pathlib import Path
 
@@ -14,7 +16,7 @@ from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from vsctl import __version__
-from vsctl.report import friction_pages, servo_pages, summary
+from vsctl.report import friction_pages, servo_pages, summary, ticks
 from vsctl.report import style as st
 from vsctl.report.content import PageRecord, Report
 from vsctl.report.data import Provenance
@@ -93,15 +95,32 @@ def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
     return [("Summary", draw_summary), *plan(rep)]
 
 
+@contextmanager
+def gc_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off while the pages are drawn, as it was after:
+    matplotlib makes tens of thousands of objects a page, so the collector ran about 180
+    times during a report (0.2–0.3 s of CPU) and found little to free until a page is
+    dropped. The pages' cycles are collected after the block, when the collector runs
+    again. (The collector is the process's: its other threads, if any, run without it
+    meanwhile.)"""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
 def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
                 ) -> list[PageRecord]:
     """Draw ``pages`` into one PDF at ``path``, each checked before it is saved."""
     records: list[PageRecord] = []
-    with layout_free_font_subsets(), text_cache(), PdfPages(path) as pdf:
+    with gc_paused(), layout_free_font_subsets(), text_cache(), PdfPages(path) as pdf:
         for title, draw in pages:
             fig = draw(foot)
             records.append(PageRecord(title, _check(fig, title)))
-            st.ticks_in_view(fig)
+            ticks.prepare(fig)
             pdf.savefig(fig)
     return records
 

@@ -21,7 +21,6 @@ from matplotlib.image import AxesImage
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.table import Table
-from matplotlib.ticker import Locator, NullLocator
 from numpy.typing import NDArray
 
 A4 = (11.69, 8.27)  # inches, landscape
@@ -52,6 +51,9 @@ mpl.rcParams.update({
     "axes.prop_cycle": cycler(color=list(SERIES)), "pdf.fonttype": 42,
     "axes.spines.top": False, "axes.spines.right": False, "axes.titlelocation": "left",
     "axes.formatter.useoffset": False,  # tick labels are the values, never value − offset
+    # zlib level 1 for the page streams: 0.1–0.2 s less of a report's CPU than the default 6,
+    # the PDF 12 % larger (one 30 s trial: 0.47 → 0.53 MB of streams, measured)
+    "pdf.compression": 1,
 })
 
 # the panel area of every page (figure fractions): title block above, footer below
@@ -246,55 +248,3 @@ def reference(line_: Line2D) -> Line2D:
 def hline(ax: Axes, y: float, **kw: Any) -> Line2D:
     return reference(ax.axhline(y, **kw))
 
-
-class InView(Locator):
-    """The tick locations of ``inner`` inside the view interval. matplotlib's locators add a
-    location beyond each end of the axis (to support autoscaling) and matplotlib makes a
-    tick object — two marks, a grid line, two labels, about 1.5 ms — for each location
-    before it drops those outside the view; on the report's pages that was 170 of 430 ticks.
-    Inside the view, the same locations (matplotlib's own test: within 1e-10 of the
-    interval's length, on the axis's scale), so the page is the same."""
-
-    def __init__(self, inner: Locator) -> None:
-        self.inner = inner
-
-    def set_axis(self, axis: Any) -> None:
-        super().set_axis(axis)
-        self.inner.set_axis(axis)
-
-    def __call__(self) -> Any:
-        return self._inside(np.asarray(self.inner(), dtype=float))
-
-    def tick_values(self, vmin: float, vmax: float) -> Any:
-        return self._inside(np.asarray(self.inner.tick_values(vmin, vmax), dtype=float))
-
-    def nonsingular(self, v0: float, v1: float) -> tuple[float, float]:
-        return self.inner.nonsingular(v0, v1)
-
-    def view_limits(self, vmin: float, vmax: float) -> tuple[float, float]:
-        return self.inner.view_limits(vmin, vmax)
-
-    def _inside(self, locs: NDArray[Any]) -> NDArray[Any]:
-        axis: Any = self.axis
-        if axis is None or not len(locs):
-            return locs
-        transform = axis.get_transform()
-        lo, hi = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
-        tol = (hi - lo) * 1e-10
-        with np.errstate(invalid="ignore", divide="ignore"):
-            at = transform.transform(locs)
-        inside: NDArray[Any] = locs[(at >= lo - tol) & (at <= hi + tol)]
-        return inside
-
-
-def ticks_in_view(fig: Figure) -> None:
-    """Every axis of ``fig`` places its ticks inside its view only (:class:`InView`): called
-    when the page is complete, before it is drawn."""
-    for ax in fig.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            for ticker in (axis.major, axis.minor):
-                if ticker.locator is not None and not isinstance(ticker.locator,
-                                                                 InView | NullLocator):
-                    wrapped = InView(ticker.locator)
-                    wrapped.set_axis(axis)
-                    ticker.locator = wrapped
