@@ -211,3 +211,43 @@ def test_grid_lines_and_tick_marks_drawn_by_one_artist_look_as_matplotlibs():
         ax.grid(False)
         ax.tick_params(which="both", bottom=False, left=False)
     assert np.mean(np.abs(_pixels(blank) - plain)) > 0.05  # the test sees grid and marks
+
+
+def _text_places(pdf: Path) -> list[tuple[str, float, float]]:
+    """Every piece of text on the first page with where it is drawn (x, y in pt)."""
+    found: list[tuple[str, float, float]] = []
+
+    def visit(text: str, cm: Any, tm: Any, font: Any, size: Any) -> None:
+        if text.strip():
+            found.append((text, round(float(cm[4] + tm[4]), 2), round(float(cm[5] + tm[5]), 2)))
+
+    PdfReader(pdf).pages[0].extract_text(visitor_text=visit)
+    return sorted(found)
+
+
+def test_legends_are_laid_out_as_matplotlibs(tmp_path: Path):
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    handles = [st.line(st.BLUE, "rig estimate (logged)"), st.line(st.BLACK, "desired", "--"),
+               st.line(st.VERMILLION, "frames", "", marker="."),
+               st.patch(st.SKY, "last 10 s", 0.25), st.line(st.GREY, "±1 px", ":"),
+               st.line(st.ORANGE, "Θ̂b (10⁻⁶ kg·m²)"), st.line(st.GREEN, "θf,1|q̇|")]
+    labels = [str(h.get_label()) for h in handles]
+    ours, theirs = st.new_page("t", "", "f"), st.new_page("t", "", "f")
+    st.legend_above(ours, handles)
+    theirs.legend(handles, labels, loc="lower left", bbox_to_anchor=(st.LEFT, 0.86), ncol=5,
+                  frameon=False, borderaxespad=0.0, handlelength=2.2, columnspacing=1.6)
+    for fig in (ours, theirs):  # and one beside an axes, as the Θ̂ panels have
+        ax = fig.add_axes((0.1, 0.1, 0.6, 0.3))
+        lines = [ax.plot([0, 1], [0, k], label=f"θ{k}")[0] for k in (1, 2, 3)]
+        if fig is ours:
+            st.legend_beside(fig, ax, lines)
+        else:
+            ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+    for name, fig in (("ours", ours), ("theirs", theirs)):
+        with PdfPages(tmp_path / f"{name}.pdf") as pdf:
+            pdf.savefig(fig)
+    got = _text_places(tmp_path / "ours.pdf")
+    assert got == _text_places(tmp_path / "theirs.pdf")
+    assert {"desired", "frames", "last 10 s"} <= {text.strip() for text, _, _ in got}
+    assert sum(1 for a in ours.artists if isinstance(a, st.Line2D)) == len(handles) - 1 + 3

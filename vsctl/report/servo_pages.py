@@ -189,6 +189,7 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     scales = [st.unit_scale(max((float(np.max(np.abs(ci.theta_hat[:, pick(ci)])))
                                  for ci in series if pick(ci)), default=0.0))
               for pick, _ in rows]
+    beside: list[tuple[Axes, list[Any]]] = []  # Θ̂ panels and their lines, named beside
     for c, r, ci, _ in _columns(axes, reps, lambda r: r.internals):
         for row, y in enumerate((ci.s_sdelta, ci.sq_hat)):
             for k in range(2):
@@ -201,10 +202,10 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
                 ax.text(0.5, 0.5, f"{r.controller}: no friction compensation (no Θ̂f)",
                         ha="center", va="center", transform=ax.transAxes, fontsize=9)
                 continue
-            for n, p in enumerate(cols):
-                ax.plot(*st.decimate(ci.t, ci.theta_hat[:, p] / factor),
-                        color=st.SERIES[n % 7], lw=1.1, label=ci.theta_names[p])
-            ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
+            beside.append((ax, [ax.plot(*st.decimate(ci.t, ci.theta_hat[:, p] / factor),
+                                        color=st.SERIES[n % 7], lw=1.1,
+                                        label=ci.theta_names[p])[0]
+                                for n, p in enumerate(cols)]))
         for ax in axes[:, c]:
             if ax.axison:
                 st.reference(ax.axvline(ci.servo_start, color=st.GREY, ls=":", lw=1))
@@ -215,6 +216,8 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     _finish(fig, axes, reps, ylabels, [st.line(st.SERIES[0], "u axis / joint 1"),
                                        st.line(st.SERIES[2], "v axis / joint 2")])
     fig.subplots_adjust(right=0.9)
+    for ax, lines in beside:
+        st.legend_beside(fig, ax, lines)
     return fig
 
 

@@ -29,6 +29,7 @@ A4 = (11.69, 8.27)  # inches, landscape
 # (0.7–1 pt), so the drawn line covers the same ink as the full one and every spike survives
 MAX_POINTS = 2000
 SUBTITLE_PT = 9.5
+LEGEND_PT = 9.0
 
 # Okabe & Ito (2008), "Color universal design": distinguishable with every common colour-vision
 # deficiency. Trials are blue and vermillion; references black; limits and warnings orange.
@@ -137,13 +138,22 @@ def grid(fig: Figure, rows: int, cols: int, *, sharex: bool = True,
 def legend_above(fig: Figure, handles: Sequence[Any], labels: Sequence[str] | None = None,
                  ncol: int | None = None) -> None:
     """One legend for the page, between the title block and the panels."""
+    from vsctl.report import legend
+
     if labels is None:
         labels = [str(h.get_label()) for h in handles]
-    if not handles:
-        return
-    fig.legend(handles, labels, loc="lower left", bbox_to_anchor=(LEFT, 0.86),
-               ncol=ncol or min(len(handles), 5), frameon=False, borderaxespad=0.0,
-               handlelength=2.2, columnspacing=1.6)
+    legend.place(fig, handles, labels, (LEFT, 0.86), "lower left", ncol or min(len(handles), 5),
+                 LEGEND_PT, handle_length=2.2, column_spacing=1.6, pad=0.0)
+
+
+def legend_beside(fig: Figure, ax: Axes, handles: Sequence[Any], size_pt: float = 8.0) -> None:
+    """A legend of ``handles`` (their labels) right of ``ax``, centred on it: call once the
+    page's layout is final."""
+    from vsctl.report import legend
+
+    box = ax.get_position()
+    legend.place(fig, handles, [str(h.get_label()) for h in handles],
+                 (box.x1, (box.y0 + box.y1) / 2), "center left", 1, size_pt)
 
 
 def line(color: str, label: str, ls: str = "-", lw: float = 1.5, marker: str = "") -> Line2D:
