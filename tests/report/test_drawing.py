@@ -154,9 +154,9 @@ def test_cached_text_gives_the_same_pdf_pages_as_matplotlib(tmp_path: Path):
     plain, cached = _contents(tmp_path / "plain.pdf"), _contents(tmp_path / "cached.pdf")
     assert cached == [plain[0], plain[0]]
     from matplotlib import _text_helpers
-    from matplotlib.backends import _backend_pdf_ps
+    from matplotlib.backends import _backend_pdf_ps, backend_pdf
 
-    assert _text_helpers.layout.__module__ == "matplotlib._text_helpers"  # restored
+    assert vars(backend_pdf)["_text_helpers"] is _text_helpers  # restored
     assert _backend_pdf_ps.RendererPDFPSBase._get_font_ttf.__module__.startswith("matplotlib")
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
+from types import SimpleNamespace
 from typing import Any
 
 # OpenType layout tables: a PDF viewer never reads them from an embedded TrueType font (the
@@ -59,20 +60,25 @@ class _Glyph:
 
 @contextmanager
 def text_cache() -> Iterator[None]:
-    """While open, the PDF renderer measures each distinct text once per process and lays
-    each out once: ``get_text_width_height_descent`` keyed by the text, a copy of its font
-    properties and whether it is math (the renderer's own per-page cache keys on the same),
-    and ``_text_helpers.layout`` keyed by the font file, face, size (the size the renderer
-    set from the text's properties just before), text, features and language. A text with
-    a glyph from a fallback font is not cached. The PDF is the same (tested). Outside the
-    block matplotlib is as it was."""
-    from matplotlib import _text_helpers
-    from matplotlib.backends import _backend_pdf_ps
+    """While open, matplotlib's PDF renderer measures each distinct text once per process
+    and lays each out once: ``get_text_width_height_descent`` keyed by the text, a copy of
+    its font properties and whether it is math (the renderer's own per-page cache keys on
+    the same), and the layout its ``draw_text`` asks ``_text_helpers.layout`` for keyed by
+    the font file, face, size (the size the renderer set from the text's properties just
+    before), text, features and language. That layout is FreeType's shaping alone: the
+    glyphs ``_text_helpers.layout`` also loads one by one are read only by text drawn as
+    paths, never by the PDF renderer's text (which names glyphs; the fonts are embedded
+    from their files). A text with a glyph from a fallback font is laid out as matplotlib
+    does. The PDF is the same (tested). Outside the block matplotlib is as it was."""
+    from matplotlib.backends import _backend_pdf_ps, backend_pdf
+    from matplotlib.ft2font import LoadFlags
 
     base = _backend_pdf_ps.RendererPDFPSBase
     measure: Any = base.get_text_width_height_descent
     font_ttf: Any = base._get_font_ttf
-    layout: Any = _text_helpers.layout
+    names = vars(backend_pdf)  # its globals: _text_helpers is the module, as it names it
+    helpers: Any = names["_text_helpers"]
+    layout: Any = helpers.layout
     sizes: dict[Any, float] = {}  # font → the size its last _get_font_ttf set
 
     def cached_measure(self: Any, s: str, prop: Any, ismath: Any) -> tuple[float, float, float]:
@@ -98,12 +104,13 @@ def text_cache() -> Iterator[None]:
         key = (font.fname, font.face_index, size, string, features, language)
         got = _layouts.get(key)
         if got is None:
-            items = list(layout(string, font, features=features, language=language))
-            got = [(i.char, i.glyph_index, i.x, i.y, i.prev_kern) for i in items]
+            items = font._layout(string, LoadFlags.NO_HINTING, features=features,
+                                 language=language)
             if any(i.ft_object is not font for i in items):  # a fallback font's glyph
-                yield from items
+                yield from layout(string, font, features=features, language=language)
                 return
-            _layouts[key] = got
+            got = _layouts[key] = [(i.char, i.glyph_index, i.x, i.y, i.prev_kern)
+                                   for i in items]
         for char, glyph, x, y, kern in got:
             yield _Glyph(font, char, glyph, x, y, kern)
 
@@ -112,10 +119,10 @@ def text_cache() -> Iterator[None]:
         _layouts.clear()
     base.get_text_width_height_descent = cached_measure  # type: ignore[method-assign]
     base._get_font_ttf = cached_font_ttf  # type: ignore[method-assign]
-    _text_helpers.layout = cached_layout
+    names["_text_helpers"] = SimpleNamespace(layout=cached_layout)
     try:
         yield
     finally:
         base.get_text_width_height_descent = measure  # type: ignore[method-assign]
         base._get_font_ttf = font_ttf  # type: ignore[method-assign]
-        _text_helpers.layout = layout
+        names["_text_helpers"] = helpers

@@ -193,11 +193,12 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
     return records
 
 
-# drawing cost of a page kind relative to a page of one joint angles panel pair, measured
-# (one 30 s trial, CPU of building and saving each page, docs/report.md); other pages 1.0
-PAGE_COST = {"Summary": 1.3, "Image plane": 0.6, "Pixel error": 1.2, "Joint angles": 1.0,
-             "Torques": 0.8, "Joint velocity": 1.1, "Controller internals": 2.0,
-             "Sliding condition": 1.0, "Torque terms": 0.9}
+# drawing cost of a page kind relative to the joint angles page, measured (one 30 s trial,
+# CPU of building and saving each page, best of 4 in one process, with the text cache, the
+# ticks' rules and the plain legends; docs/report.md); other pages 1.0
+PAGE_COST = {"Summary": 1.3, "Image plane": 0.9, "Pixel error": 1.55, "Joint angles": 1.0,
+             "Torques": 1.05, "Joint velocity": 1.3, "Controller internals": 1.75,
+             "Sliding condition": 1.25, "Torque terms": 1.1}
 
 
 def split_pages(titles: list[str]) -> tuple[list[int], list[int]]:
