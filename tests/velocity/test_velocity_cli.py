@@ -1,5 +1,7 @@
 """``vsctl velocity`` on simulated and rig-style logs."""
 
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -160,3 +162,13 @@ def test_a_joint_that_never_moves_has_its_process_noise_not_determined(tmp_path,
     s = orjson.loads(out)["settings"]
     assert "joint 2 at the search bound" in s["accel_psd_maximum_likelihood"]["how"]
     assert "not determined" in s["accel_psd"]["how"]
+
+
+def test_a_velocity_summary_without_a_table_does_not_import_pandas(short_log):
+    """pandas (about half a second to import) is needed only to write the CSV."""
+    code = ("import sys; from vsctl.cli.main import main\n"
+            "try:\n    main(['velocity', sys.argv[1]])\nexcept SystemExit:\n    pass\n"
+            "print('pandas' in sys.modules)")
+    done = subprocess.run([sys.executable, "-c", code, str(short_log)], capture_output=True,
+                          text=True, timeout=300, check=True)
+    assert done.stdout.split()[-1] == "False", done.stdout

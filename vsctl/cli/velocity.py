@@ -60,7 +60,6 @@ def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ..
 
     from vsctl.analysis.velocity import Estimators, SettingsRequest, compare, encoder_data
     from vsctl.logio.reader import read_log
-    from vsctl.logio.tables import write_velocity_csv
     from vsctl.outputs import check_output
 
     if is_stdout(output) and (as_json or do_compare):
@@ -74,6 +73,8 @@ def velocity(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ..
     data = estimators.data
     qd = estimators.velocity(method)
     if output is not None:
+        from vsctl.logio.tables import write_velocity_csv  # pandas: only to write the table
+
         write_velocity_csv(output, data.tick, data.t, qd, force=force)
         if is_stdout(output):
             return  # stdout holds the table
