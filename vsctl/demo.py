@@ -12,18 +12,18 @@ keeps the demo in one process too) the friction branch runs in a forked process
 (:mod:`vsctl.branch`) while this one records the circles; this process alone prints, and its
 lines come in the order of the one-process run. The report is drawn by a drawing process
 started while the friction branch still runs (:func:`vsctl.report.drawer.drawing_process`).
-The heavy modules are imported where they are used, after the fork, so that each process
-imports only its own branch's (the identification's scipy.optimize and scipy.stats are
-imported by the friction branch alone).
+What both processes need, and what the friction branch needs (its process is the longest
+path), is imported before the fork, once; the circles' own modules after it.
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import resource
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -97,11 +97,12 @@ class _Phases:
 @dataclass(frozen=True)
 class FrictionBranch:
     """What the friction branch hands back: the identification, the logs it was made from
-    (as read, their channels decoded), the lines it prints."""
+    (as read), the lines it prints."""
 
     result: FrictionResult
     logs: list[TrialLog]
     lines: list[str]
+    cpu_s: float  # CPU time of the branch's work (of its process when it has one), s
 
 
 def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False
@@ -117,10 +118,14 @@ def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: boo
     start = time.perf_counter()
     folder = _folder(out_dir)
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
+    _shared_start()
     branch = None
     if second_core_free():
-        branch = Branch("friction branch",
-                        lambda send: _friction_branch(folder, short, phases, send))
+        # it hands back the identification and its lines, not the logs (pickling the sweep
+        # as read, 120 MB of JSON, costs more than reading it again here)
+        branch = Branch("friction branch", lambda send: replace(
+            _friction_branch(folder, short, phases, send), logs=[],
+            cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
     try:
         results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None}
         servo = _servo_branch(folder, short, echo, phases, results, branch)
@@ -131,7 +136,7 @@ def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: boo
             if branch is None:
                 friction = _friction_branch(folder, short, phases, None)
             else:
-                friction = branch.result(phases.on_event)
+                friction = _meanwhile(branch, folder, phases)
             for line in friction.lines:
                 echo(line)
             results["friction"] = friction.result.as_dict()
@@ -142,11 +147,39 @@ def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: boo
             branch.stop()
     results["report"] = str(pdf)
     results["phase_s"] = {name: phases.seconds[name] for name in PHASES}
+    results["cpu_s"] = _cpu(branch, friction)
     results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
          f"vsctl info {folder}/circle-sosm.mcap")
     return results
+
+
+def _cpu(branch: Branch | None, friction: FrictionBranch) -> dict[str, float]:
+    """CPU time, s: of this process, of the friction branch (its process's, or its work's in
+    this one) and of the processes that drew the report (0 when it was drawn here)."""
+    me = resource.getrusage(resource.RUSAGE_SELF)
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the ones ended and waited for
+    others = children.ru_utime + children.ru_stime
+    if branch is not None:
+        others -= friction.cpu_s
+    return {"this process": me.ru_utime + me.ru_stime, "friction branch": friction.cpu_s,
+            "drawing processes": max(0.0, others)}
+
+
+def _shared_start() -> None:
+    """Before the fork: the modules both branches use, and the friction branch's own (its
+    process is the demo's longest path and would import them anyway; the report's friction
+    pages are made of the identification's classes, which the drawing process unpickles), and
+    numba's first compiled call (its typing registries: about 0.5 s of CPU, paid once per
+    process whatever the kernel) — so that each is paid once, not once per process."""
+    import vsctl.analysis.friction
+    import vsctl.logio.reader
+    import vsctl.sim.trial  # noqa: F401
+    from vsctl.config.load import load_config
+    from vsctl.models.lugre import lugre_params_from_config, stribeck_g
+
+    stribeck_g(lugre_params_from_config(load_config().friction)[0], 0.0)
 
 
 @dataclass(frozen=True)
@@ -234,6 +267,7 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     from vsctl.logio.reader import read_log
     from vsctl.sim.trial import simulate_to_file
 
+    cpu = time.process_time()
     sweep = folder / "friction-sweep.mcap"
     pre = folder / "presliding.mcap"
     config = load_config(overrides=SHORT if short else [])
@@ -261,7 +295,25 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
                      f"{_est(p['vs'], '.3f')} ({truth.vs[i]:g}), σ2 "
                      f"{_est(p['sigma2'], '.3f')} ({truth.sigma2[i]:g}), σ0 "
                      f"{_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:g})")
-    return FrictionBranch(friction, logs, lines)
+    return FrictionBranch(friction, logs, lines, time.process_time() - cpu)
+
+
+def _meanwhile(branch: Branch, folder: Path, phases: _Phases) -> FrictionBranch:
+    """The friction branch's result, with the logs it wrote as this process reads them, each
+    once it is written (while the branch identifies): what the report's friction pages use."""
+    from vsctl.logio.reader import read_log
+
+    unread = {"friction sweep": folder / "friction-sweep.mcap",
+              "pre-sliding ramps": folder / "presliding.mcap"}
+    logs: dict[str, TrialLog] = {}
+    while unread:
+        for name in [n for n in unread if n in phases.seconds or branch.done]:  # written
+            logs[name] = read_log(unread.pop(name), topics=FRICTION_TOPICS)
+        if unread:
+            for event in branch.events(wait=True):
+                phases.on_event(event)
+    got: FrictionBranch = branch.result(phases.on_event)
+    return replace(got, logs=[logs["friction sweep"], logs["pre-sliding ramps"]])
 
 
 def _report(folder: Path, servo: _Servo, friction: FrictionBranch, drawer: Any
