@@ -101,15 +101,14 @@ class Rules(Artist):
                 continue
             major = np.asarray(axis.get_majorticklocs(), dtype=float)
             minor = (np.asarray(axis.get_minorticklocs(), dtype=float)
-                     if not isinstance(axis.get_minor_locator(), NullLocator)
-                     else np.empty(0))
+                     if "minor" in styles else np.empty(0))
             grid = styles["grid"]
             if grid.visible and len(major):
                 a, b = self._ends(trans("grid"), name, major, 0.0, 1.0)
                 self._stroke(renderer, a, b, grid)
             for which, locs in (("major", major), ("minor", minor)):
-                mark = styles[which]
-                if mark.visible and len(locs) and mark.size > 0.0:
+                mark = styles.get(which)
+                if mark is not None and mark.visible and len(locs) and mark.size > 0.0:
                     a, _ = self._ends(trans("tick1"), name, locs, 0.0, 1.0)
                     b = a.copy()
                     b[:, 1 if name == "x" else 0] -= mark.size * px  # outwards
@@ -160,10 +159,14 @@ def prepare(fig: Figure) -> None:
         for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
             if not axis.get_visible():
                 continue
-            first, first_minor = axis.majorTicks[0], axis.minorTicks[0]
+            # minor ticks only where the axis has them (a log axis): matplotlib makes none
+            # where the minor locator is null, and reading their style would make one
+            minor = not isinstance(axis.get_minor_locator(), NullLocator)
+            first = axis.majorTicks[0]
             styles[name] = {"grid": _Style(first.gridline, False),
-                            "major": _Style(first.tick1line, True),
-                            "minor": _Style(first_minor.tick1line, True)}
-            axis.set_tick_params(which="both", gridOn=False, tick1On=False, tick2On=False,
-                                 label2On=False)
+                            "major": _Style(first.tick1line, True)}
+            if minor:
+                styles[name]["minor"] = _Style(axis.minorTicks[0].tick1line, True)
+            axis.set_tick_params(which="both" if minor else "major", gridOn=False,
+                                 tick1On=False, tick2On=False, label2On=False)
         ax.add_artist(Rules(ax, styles))
