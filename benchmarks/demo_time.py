@@ -49,6 +49,7 @@ class Run:
     process_s: float  # the whole process, start-up and imports included
     cpu_s: float  # CPU of the process and of the processes it started
     parallel: bool | None  # the friction branch ran in a process of its own (None: not said)
+    cpu_of: dict[str, float]  # CPU by process, as the demo counts it (empty: not said)
 
 
 def run_demo(env: dict[str, str], out: Path, *, short: bool = False) -> Run:
@@ -62,7 +63,8 @@ def run_demo(env: dict[str, str], out: Path, *, short: bool = False) -> Run:
     if done.returncode != 0:
         sys.exit(f"vsctl demo exited {done.returncode}: {done.stderr.strip()}")
     doc = orjson.loads(done.stdout)
-    return Run(doc["phase_s"], doc["wall_s"], wall, cpu, doc.get("parallel"))
+    return Run(doc["phase_s"], doc["wall_s"], wall, cpu, doc.get("parallel"),
+               doc.get("cpu_s", {}))
 
 
 def vsctl_of(env: dict[str, str]) -> Path:
@@ -115,6 +117,10 @@ def main() -> None:
                        ("the whole process", [best[n].process_s for n in names]),
                        ("CPU, all its processes", [best[n].cpu_s for n in names])):
         print(f"  {label:<28}" + "".join(f"{x:24.1f} s" for x in row))
+    for part in ("this process", "friction branch", "drawing processes"):
+        print(f"  {'  CPU, ' + part:<28}" + "".join(
+            f"{best[n].cpu_of[part]:24.1f} s" if part in best[n].cpu_of else f"{'not said':>26}"
+            for n in names))
     print(f"  {'friction branch forked':<28}" + "".join(
         f"{'not said' if best[n].parallel is None else str(best[n].parallel).lower():>26}"
         for n in names))
