@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 from pypdf import PdfReader
 
+import vsctl.report as report_pkg
 from tests.helpers import run
 from vsctl.errors import ConfigError
 from vsctl.logio import read_log
@@ -47,6 +48,56 @@ def test_an_error_in_the_drawing_process_is_raised_here_and_leaves_no_pdf(
             make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
     assert not list(tmp_path.iterdir())
     assert proc._proc.exitcode == 0
+
+
+def test_the_modules_it_is_told_to_prepare_are_imported_there_before_the_report(
+        short_log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    assert "json.tool" not in sys.modules  # so that the fork cannot have inherited it
+
+    def telling(path: Path, rep: object) -> None:
+        raise RuntimeError(f"json.tool imported: {'json.tool' in sys.modules}")
+
+    monkeypatch.setattr(report_pdf, "write_pdf", telling)  # the fork inherits it
+    with _forced(monkeypatch) as proc:
+        assert proc is not None
+        proc.prepare(["json.tool"])
+        with pytest.raises(RuntimeError, match=r"json\.tool imported: True"):
+            make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
+    assert "json.tool" not in sys.modules
+
+
+def test_a_module_it_cannot_prepare_is_raised_here_when_the_report_is_drawn(
+        short_log: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
+    with _forced(monkeypatch) as proc:
+        assert proc is not None
+        proc.prepare(["vsctl.no_such_module"])
+        with pytest.raises(ModuleNotFoundError, match=r"vsctl\.no_such_module"):
+            make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
+    assert not list(tmp_path.iterdir())
+    assert proc._proc.exitcode == 0
+
+
+@pytest.mark.parametrize("friction", [True, False])
+def test_friction_pages_have_the_drawing_process_import_the_identification_first(
+        friction: bool, short_log: Path, presliding_log: Path, tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch):
+    """Their classes are unpickled there: imported while this process identifies."""
+    calls: list[str] = []
+
+    class Spy:
+        def prepare(self, modules: list[str]) -> None:
+            calls.append(f"prepare {modules}")
+
+        def draw(self, path: Path, rep: object) -> list[object]:
+            calls.append("draw")
+            path.write_bytes(b"")
+            return []
+
+    monkeypatch.setattr(report_pkg, "build", lambda logs, computed: calls.append("build"))
+    log = read_log(presliding_log if friction else short_log)
+    make_report([log], tmp_path / "r.pdf", drawer=Spy())  # type: ignore[arg-type]
+    prepared = ["prepare ['vsctl.analysis.friction']"] if friction else []
+    assert calls == [*prepared, "build", "draw"]
 
 
 def _forced(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]

@@ -151,6 +151,9 @@ def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,
     (:func:`vsctl.report.drawer.drawing_process`), which draws it; else it is drawn here."""
     check_output(out, force)
     start = time.perf_counter()
+    if drawer is not None and (kind_of(logs) == "friction"
+                               or (computed is not None and computed.friction is not None)):
+        drawer.prepare(["vsctl.analysis.friction"])  # the friction pages' classes
     rep = build(logs, computed)
     with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
           progress.task("drawing the report", None, "")):

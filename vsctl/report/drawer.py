@@ -14,6 +14,7 @@ second process would only add its own start-up (docs/report.md).
 
 from __future__ import annotations
 
+import importlib
 import multiprocessing as mp
 import os
 import threading
@@ -21,7 +22,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from multiprocessing.connection import Connection
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from vsctl.errors import ConfigError
 
@@ -64,13 +65,22 @@ class DrawingProcess:
         child_end.close()
         self._sent = False
 
+    def prepare(self, modules: list[str]) -> None:
+        """Have the process import ``modules`` now, while this one computes: the modules the
+        report's results will be unpickled from, which the process did not inherit (the
+        friction identification's, with scipy.optimize and scipy.stats: 1.7–2.7 s of CPU
+        that would otherwise wait for the report)."""
+        if self._sent:
+            raise RuntimeError("a drawing process prepares before it draws")
+        self._conn.send(("import", modules))
+
     def draw(self, path: Path, rep: Report) -> list[PageRecord]:
         """Draw ``rep`` into ``path`` there (:func:`vsctl.report.pdf.write_pdf`): what each
         page held, or the error the drawing raised."""
         if self._sent:
             raise RuntimeError("a drawing process draws one report")
         self._sent = True
-        self._conn.send((path, rep))
+        self._conn.send(("draw", (path, rep)))
         try:
             status, got = self._conn.recv()
         except EOFError:
@@ -122,9 +132,19 @@ def _serve(conn: Connection, parent_end: Connection) -> None:
         from vsctl.report import pdf
 
         pdf.warm_up()
-        msg: Any = conn.recv()
-        path, rep = msg
+        kind, msg = conn.recv()
+        failed: Exception | None = None
+        while kind == "import":  # modules the report will be unpickled from
+            try:
+                for name in msg:
+                    importlib.import_module(name)
+            except Exception as err:  # answered when the report is asked for
+                failed = failed or err
+            kind, msg = conn.recv()
         try:
+            if failed is not None:
+                raise failed
+            path, rep = msg
             conn.send(("ok", pdf.write_pdf(path, rep)))
         except Exception as err:  # handed to the parent, which raises it
             try:
