@@ -6,8 +6,12 @@ from pathlib import Path
 
 import pytest
 
-from vsctl.config import load_config
-from vsctl.sim.trial import simulate_to_file
+from vsctl.cli import speedups
+
+speedups.set_up()  # the test session's kernels: the vsctl program's cache, before numba loads
+
+from vsctl.config import load_config  # noqa: E402
+from vsctl.sim.trial import simulate_to_file  # noqa: E402
 
 SHORT = ["trajectory.pd_init_s=0.5"]
 

@@ -1,36 +1,132 @@
+"""The kernels' compile cache and what the vsctl program does to its own process for speed
+(vsctl.cli.speedups): none of it at import."""
+
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
-from vsctl.jit import source_stamp
+import vsctl
+from vsctl.cli import speedups
+
+VSCTL = Path(vsctl.__file__).parent
+
+UNTOUCHED = """
+import gc, importlib, os, pkgutil, sys
+import numba, numpy
+before = (dict(os.environ), list(sys.meta_path), gc.isenabled(), gc.get_freeze_count(),
+          gc.get_threshold(), numba.config.CACHE_DIR, numba.config.CACHE_LOCATOR_CLASSES)
+modules = set(sys.modules)
+import vsctl
+for m in pkgutil.walk_packages(vsctl.__path__, "vsctl."):
+    importlib.import_module(m.name)
+from vsctl.models.lugre import stribeck
+stribeck(1.0, 2.0, 0.1, 0.05)  # numba's first compiled call (its own imports follow)
+after = (dict(os.environ), list(sys.meta_path), gc.isenabled(), gc.get_freeze_count(),
+         gc.get_threshold(), numba.config.CACHE_DIR, numba.config.CACHE_LOCATOR_CLASSES)
+names = ("os.environ", "sys.meta_path", "gc.isenabled", "gc.get_freeze_count",
+         "gc.get_threshold", "numba.config.CACHE_DIR", "numba.config.CACHE_LOCATOR_CLASSES")
+changed = [n for n, a, b in zip(names, before, after) if a != b]
+# a module imported the normal way has its parent package imported
+orphans = [m for m in set(sys.modules) - modules
+           if "." in m and m.rpartition(".")[0] not in sys.modules]
+print("changed:", changed, "orphans:", sorted(orphans))
+"""
 
 
-def test_the_cache_key_changes_when_any_module_changes(tmp_path):
-    """A cached kernel that inlines another module's kernel must not outlive that module."""
-    (tmp_path / "sub").mkdir()
-    a, b = tmp_path / "a.py", tmp_path / "sub" / "b.py"
-    a.write_text("x = 1\n")
-    b.write_text("y = 2\n")
-    first = source_stamp(str(tmp_path))
-    assert source_stamp(str(tmp_path)) == first
-    st = os.stat(b)
-    os.utime(b, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
-    second = source_stamp(str(tmp_path))
+def test_importing_vsctl_changes_nothing_outside_vsctl():
+    """Every module of vsctl imported and a kernel called: the environment, the import hooks,
+    the collector's state and numba's cache settings are as they were, and every module that
+    came in was imported the normal way (no module registered by hand)."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CACHE")}
+    done = subprocess.run([sys.executable, "-c", UNTOUCHED], capture_output=True, text=True,
+                          timeout=600, env=env)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split("\n")[-2] == "changed: [] orphans: []"
+
+
+def _copy_vsctl(to: Path, mtime: float) -> Path:
+    """vsctl's source installed at ``to`` (as pip would: new paths, new modification times)."""
+    shutil.copytree(VSCTL, to / "vsctl", ignore=shutil.ignore_patterns("__pycache__"))
+    for path in (to / "vsctl").rglob("*.py"):
+        os.utime(path, (mtime, mtime))
+    return to
+
+
+CALL = """
+from vsctl.cli import speedups
+speedups.set_up()
+from vsctl.models.lugre import stribeck
+stribeck(1.0, 2.0, 0.1, 0.05)
+print(stribeck.stats.cache_hits[stribeck.signatures[0]], speedups.content_key())
+"""
+
+
+def test_a_reinstall_of_the_same_source_keeps_the_compiled_kernels(tmp_path):
+    """The same source at another path with other modification times (pip install . then
+    pip install -e .) loads the kernels the first install compiled."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache")
+    runs = []
+    for name, mtime in (("first", 1.7e9), ("second", 1.8e9)):
+        root = _copy_vsctl(tmp_path / name, mtime)
+        done = subprocess.run([sys.executable, "-c", CALL], capture_output=True, text=True,
+                              timeout=600, env={**env, "PYTHONPATH": str(root)},
+                              cwd=tmp_path)
+        assert done.returncode == 0, done.stderr
+        runs.append(done.stdout.split())
+    assert runs[0][0] == "0" and runs[1][0] == "1", runs  # compiled, then loaded
+    assert runs[0][1] == runs[1][1]
+    assert (tmp_path / "cache" / runs[0][1] / "vsctl.models").is_dir()
+
+
+def test_the_key_follows_the_kernels_text_not_file_stamps(tmp_path):
+    root = _copy_vsctl(tmp_path, 1.7e9) / "vsctl"
+    key = speedups.content_key.__wrapped__
+    first = key(root)
+    for path in root.rglob("*.py"):
+        os.utime(path, (1.9e9, 1.9e9))
+    assert key(root) == first  # new stamps, same text
+    main = root / "cli" / "main.py"
+    main.write_text(main.read_text() + "# a comment\n")
+    assert key(root) == first  # the command line is no kernel's
+    schema = root / "config" / "schema.py"  # the kernels' parameters are read from it
+    schema.write_text(schema.read_text() + "# a comment\n")
+    second = key(root)
     assert second != first
-    (tmp_path / "notes.txt").write_text("not source")
-    assert source_stamp(str(tmp_path)) == second
+    lugre = root / "models" / "lugre.py"
+    lugre.write_text(lugre.read_text().replace("return fc + (fs - fc)", "return fc + (fs - fc)"
+                                               " * 1.0", 1))
+    assert key(root) != second
+    sources = {p.relative_to(root).as_posix() for p in speedups.kernel_sources(root)}
+    assert {"jit.py", "models/lugre.py", "sim/plant.py", "logio/kernels.py"} <= sources
+    assert not any(s.startswith(("cli/", "report/")) for s in sources)
 
 
-def test_kernels_are_cached_in_the_users_cache_directory(tmp_path):
-    code = "import vsctl.jit, numba; print(numba.config.CACHE_DIR)"
-    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                         env={**env, "XDG_CACHE_HOME": str(tmp_path)}).stdout.strip()
-    assert out.startswith(str(tmp_path / "vsctl" / "numba") + os.sep)
-    mine = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                          check=True, env={**env, "NUMBA_CACHE_DIR": str(tmp_path / "own")}
-                          ).stdout.strip()
-    assert mine.startswith(str(tmp_path / "own") + os.sep)
+COMPILE_ONCE = """
+import sys
+from vsctl.cli import speedups
+speedups.set_up()
+import vsctl.warmup
+vsctl.warmup.warm_up = lambda: print("warm_up", file=sys.stderr)
+speedups.compile_once()
+speedups.compile_once()
+"""
+
+
+def test_the_first_command_says_it_compiles_once(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    lines = []
+    for _ in range(2):
+        done = subprocess.run([sys.executable, "-c", COMPILE_ONCE], capture_output=True,
+                              text=True, timeout=300, env=env, check=True)
+        lines.append(done.stderr.splitlines())
+    assert lines[0][0] == (f"vsctl: compiling vsctl's kernels, once: about "
+                           f"{speedups.COMPILE_ESTIMATE_S} s")
+    assert lines[0][1] == "warm_up" and lines[0][2].startswith("vsctl: compiled in ")
+    assert len(lines[0]) == 3 and lines[1] == []
 
 
 def _run(code: str, **env: str) -> list[str]:
@@ -42,6 +138,8 @@ def _run(code: str, **env: str) -> list[str]:
 FIRST_CALL = """
 import sys
 import numpy as np
+from vsctl.cli import speedups
+speedups.set_up()
 import vsctl.jit
 from vsctl.logio.kernels import frame_messages, MESSAGE_OPCODE
 record = bytes([MESSAGE_OPCODE]) + (22 + 2).to_bytes(8, "little") + bytes(22) + b"{}"
@@ -64,6 +162,8 @@ NP_DOT = """
 import sys
 import numba
 import numpy as np
+from vsctl.cli import speedups
+speedups.set_up()
 import vsctl.jit
 
 @numba.njit
@@ -101,13 +201,14 @@ def test_if_loading_blas_alone_fails_numba_imports_scipy_linalg_as_before():
 
 
 def test_with_the_jit_disabled_nothing_is_loaded_ahead():
-    code = "import sys, vsctl.jit; print(any(type(f).__name__ == '_BlasFirst' " \
-           "for f in sys.meta_path))"
+    code = "import sys; from vsctl.cli import speedups; speedups.set_up(); " \
+           "print(any(type(f).__name__ == '_BlasFirst' for f in sys.meta_path))"
     assert _run(code, NUMBA_DISABLE_JIT="1") == ["False"]
     assert _run(code) == ["True"]
 
 
-def test_numbas_modules_are_left_out_of_the_collectors_full_passes():
-    code = "import gc; n = gc.get_freeze_count(); import vsctl.jit; " \
-           "print(n == 0, gc.get_freeze_count() > 20000)"
+def test_the_program_freezes_numbas_modules_out_of_the_collectors_full_passes():
+    code = "import gc; n = gc.get_freeze_count(); from vsctl.cli import speedups; " \
+           "speedups.set_up(); from vsctl.models.lugre import stribeck; " \
+           "stribeck(1.0, 2.0, 0.1, 0.05); print(n == 0, gc.get_freeze_count() > 20000)"
     assert _run(code) == ["True", "True"]

@@ -11,8 +11,12 @@ Exit codes, the same for every command (docs/cli.md):
 
 from __future__ import annotations
 
+import functools
 import importlib
+import os
 import sys
+from collections.abc import Callable, Iterable
+from typing import Any
 
 import click
 
@@ -53,11 +57,24 @@ EXIT_CODES = {
 EXIT_EPILOG = "\b\nExit codes:\n" + "\n".join(f"  {k}  {v}" for k, v in EXIT_CODES.items())
 
 
+NO_KERNELS = {"help", "layout"}  # commands that never call a compiled kernel
+
+
+def did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """`` (did you mean 'X'?)`` for the closest of ``choices`` to ``word``, or ''."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
 class LazyGroup(click.Group):
     def list_commands(self, ctx: click.Context) -> list[str]:
-        return sorted(COMMANDS)
+        return sorted([*COMMANDS, "help"])
 
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name == "help":
+            return help_command
         module = COMMANDS.get(cmd_name)
         if module is None:
             return None
@@ -67,7 +84,37 @@ class LazyGroup(click.Group):
         for each in [command, *getattr(command, "commands", {}).values()]:  # rig serve too
             if each.epilog is None:
                 each.epilog = EXIT_EPILOG
+            if cmd_name not in NO_KERNELS and each.callback is not None \
+                    and not hasattr(each.callback, "compiles_first"):
+                each.callback = _compiled_first(each.callback)
         return command
+
+    def resolve_command(self, ctx: click.Context, args: list[str]
+                        ) -> tuple[str | None, click.Command | None, list[str]]:
+        name = click.utils.make_str(args[0])
+        if not name.startswith("-") and self.get_command(ctx, name) is None:
+            ctx.fail(f"no such command {name!r}{did_you_mean(name, self.list_commands(ctx))}")
+        return super().resolve_command(ctx, args)
+
+
+_PROGRAM = False  # set by program(): this process is the vsctl program
+
+
+def _compiled_first(callback: Callable[..., Any]) -> Callable[..., Any]:
+    """``callback`` run once the kernels are compiled, if the ``vsctl`` program has never
+    compiled this source (:func:`vsctl.cli.speedups.compile_once`); in-process calls of
+    :func:`main` (the tests') leave compiling to numba."""
+
+    @functools.wraps(callback)
+    def run(*args: Any, **kwargs: Any) -> Any:
+        if _PROGRAM:
+            from vsctl.cli.speedups import compile_once
+
+            compile_once()
+        return callback(*args, **kwargs)
+
+    run.compiles_first = True  # type: ignore[attr-defined]
+    return run
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]},
@@ -75,6 +122,47 @@ class LazyGroup(click.Group):
 @click.version_option(__version__, prog_name="vsctl")
 def cli() -> None:
     """Record, replay and analyse visual-servoing trials (vsctl-log/1 MCAP logs)."""
+
+
+@click.command("help")
+@click.argument("command", nargs=-1)
+@click.pass_context
+def help_command(ctx: click.Context, command: tuple[str, ...]) -> None:
+    """Show the help of vsctl, or of COMMAND (e.g. vsctl help rig serve)."""
+    assert ctx.parent is not None
+    target: click.Command = cli
+    target_ctx = ctx.parent
+    for name in command:
+        if not isinstance(target, click.Group):
+            raise click.UsageError(f"{target_ctx.command_path} has no subcommands",
+                                   target_ctx)
+        found = target.get_command(target_ctx, name)
+        if found is None:
+            known = target.list_commands(target_ctx)
+            raise click.UsageError(f"no such command {name!r}{did_you_mean(name, known)}",
+                                   target_ctx)
+        target = found
+        target_ctx = click.Context(found, info_name=name, parent=target_ctx)
+    click.echo(target.get_help(target_ctx))
+
+
+def program() -> None:
+    """The ``vsctl`` console script: this process set up for speed
+    (:mod:`vsctl.cli.speedups`, the one place that does so), then :func:`main` on sys.argv."""
+    global _PROGRAM
+    from vsctl.cli import speedups
+
+    speedups.set_up()
+    _PROGRAM = True
+    main()
+
+
+def invoked_as() -> str:
+    """The command as the user typed it (``.venv/bin/vsctl``, ``vsctl``), for closing hints the
+    user can copy; ``vsctl`` when run otherwise (``python -c``, the tests)."""
+    if sys.argv and os.path.basename(sys.argv[0]) == "vsctl":
+        return sys.argv[0]
+    return "vsctl"
 
 
 def usage_line(err: click.ClickException) -> str:
@@ -105,7 +193,7 @@ def main(argv: list[str] | None = None) -> None:
 
 def _main(argv: list[str] | None) -> None:
     try:
-        cli.main(args=argv, prog_name="vsctl", standalone_mode=False)
+        cli.main(args=argv, prog_name=invoked_as(), standalone_mode=False)
     except VsctlError as err:
         click.echo(f"vsctl: error: {err}", err=True)
         sys.exit(err.exit_code)

@@ -1,0 +1,276 @@
+"""What the ``vsctl`` program does to its own process for speed — and nothing else does.
+
+Importing vsctl (a notebook, a test, a script) changes nothing outside vsctl: no environment
+variable, no import hook, no module registered by hand, no collector setting. The program
+(:func:`vsctl.cli.main.program`, the ``vsctl`` console script) calls :func:`set_up` first,
+before anything imports numba, and that is the one place where the process is tuned:
+
+* **A compile cache keyed by content** (:class:`ContentKeyedLocator`, chosen through numba's
+  documented ``NUMBA_CACHE_LOCATOR_CLASSES``): vsctl's kernels are cached in
+  ``$NUMBA_CACHE_DIR`` or ``~/.cache/vsctl/numba``, in a folder named by a hash of vsctl's
+  source *text* and the numba, llvmlite and Python versions — not by the files' paths or
+  modification times, so a reinstall of the same source (``pip install .`` then
+  ``pip install -e .``) finds the kernels compiled before. The key covers every module of
+  vsctl, so a kernel that inlines another module's kernel never keeps stale code.
+* **Compiling once, said once** (:func:`compile_once`): the first command that needs the
+  kernels with a key never seen compiles all of them (:func:`vsctl.warmup.warm_up`), saying so
+  on stderr, and marks the folder complete; later commands, and their Dask workers and forked
+  processes (which inherit the environment), load them.
+* **scipy's BLAS loaded alone** (:func:`blas_first`) and **the start-up objects frozen out of
+  the collector** (``gc.freeze``) at numba's first compiled call: what each buys is measured
+  by ``benchmarks/speedups.py`` and quoted in docs/speed.md.
+"""
+
+from __future__ import annotations
+
+import functools
+import gc
+import hashlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import os
+import re
+import sys
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+import click
+
+LOCATOR_ENV = "NUMBA_CACHE_LOCATOR_CLASSES"
+# numba's own locators, in numba's order, after ours: a function outside vsctl is cached
+# exactly as it would be without vsctl
+LOCATORS = ("vsctl.cli.speedups.ContentKeyedLocator", "UserProvidedCacheLocator",
+            "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
+            "ZipCacheLocator")
+COMPLETE = "complete"  # the marker file of a key's folder once every kernel is in it
+COMPILE_ESTIMATE_S = 50  # warm_up() from an empty cache on a 2-core machine (first_install.py)
+
+PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the vsctl package as imported
+
+
+def set_up() -> None:
+    """The program's process set up for speed (see the module's docstring). Leaves alone
+    what the user has set: ``NUMBA_CACHE_LOCATOR_CLASSES``, ``NUMBA_DISABLE_JIT``."""
+    if LOCATOR_ENV not in os.environ:
+        os.environ[LOCATOR_ENV] = ",".join(LOCATORS)
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0") and \
+            "numba.np.arraymath" not in sys.modules:
+        sys.meta_path.insert(0, _BlasFirst())
+
+
+def cache_base() -> Path:
+    """Where vsctl's compiled kernels are kept: the user's ``NUMBA_CACHE_DIR`` if set, else
+    ``$XDG_CACHE_HOME/vsctl/numba`` or ``~/.cache/vsctl/numba``."""
+    chosen = os.environ.get("NUMBA_CACHE_DIR", "")
+    if chosen:
+        return Path(chosen)
+    home = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
+    return Path(home) / "vsctl" / "numba"
+
+
+_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+(vsctl[\w.]*)[ \t]+import[ \t]+\(?([\w \t,]*)"
+                     r"|import[ \t]+(vsctl[\w.]*))", re.M)
+
+
+def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
+    """The modules of vsctl that its kernels are made of: every module that imports
+    :mod:`vsctl.jit`, and every vsctl module those import (at their top or in a function),
+    transitively, with their packages' ``__init__``: what numba may compile or inline."""
+
+    def file_of(module: str) -> Path | None:
+        parts = module.split(".")[1:]
+        for path in (root.joinpath(*parts).with_suffix(".py"), root.joinpath(*parts, "__init__.py")):
+            if path.is_file():
+                return path
+        return None
+
+    def imports(path: Path) -> list[tuple[str, list[str]]]:
+        found = []
+        for m in _IMPORT.finditer(path.read_text("utf-8")):
+            names = [n.split()[0] for n in (m.group(2) or "").split(",") if n.strip()]
+            found.append((m.group(1) or m.group(3), names))
+        return found
+
+    read = {path: imports(path) for path in root.rglob("*.py")}
+    todo = [path for path, found in read.items()
+            if any(module == "vsctl.jit" or (module == "vsctl" and "jit" in names)
+                   for module, names in found)]
+    seen: set[Path] = set()
+    while todo:
+        path = todo.pop()
+        if path in seen:
+            continue
+        seen.add(path)
+        for folder in path.relative_to(root).parents:
+            init = root / folder / "__init__.py"
+            if init.is_file():
+                todo.append(init)
+        for module, names in read.get(path) or imports(path):
+            for each in [module, *(f"{module}.{n}" for n in names)]:
+                dependency = file_of(each)
+                if dependency is not None:
+                    todo.append(dependency)
+    return sorted(seen)
+
+
+@functools.lru_cache(maxsize=None)
+def content_key(root: Path = PACKAGE_ROOT) -> str:
+    """A hash of the text of the kernels' modules (:func:`kernel_sources`: relative path and
+    bytes) and of the numba, llvmlite and Python versions: the same for a reinstall of the same
+    source, different after any change of a kernel, of what a kernel uses, or of the compiler;
+    a change elsewhere in vsctl (the command line, the report) keeps it."""
+    from importlib.metadata import version  # not numba's import: commands that need no
+                                            # kernel do not pay for it
+    h = hashlib.blake2b(digest_size=10)
+    h.update(f"numba {version('numba')}; llvmlite {version('llvmlite')}; "
+             f"python {sys.version_info[:3]}; {sys.implementation.cache_tag}\n".encode())
+    for path in kernel_sources(root):
+        h.update(f"{path.relative_to(root).as_posix()}\0".encode())
+        h.update(hashlib.blake2b(path.read_bytes(), digest_size=16).digest())
+    return h.hexdigest()
+
+
+def key_folder() -> Path:
+    return cache_base() / content_key()
+
+
+def _inside(path: str, root: Path) -> bool:
+    return os.path.abspath(path).startswith(str(root) + os.sep)
+
+
+def _make_locator() -> type:
+    from numba.core.caching import InTreeCacheLocator
+
+    class ContentKeyedLocator(InTreeCacheLocator):  # type: ignore[misc]
+        """numba's cache locator for vsctl's kernels: the folder of :func:`key_folder`, one
+        sub-folder per package of vsctl, and the content key as every index's freshness
+        stamp (numba's own stamp is the file's: its modification time, or with newer numba
+        its text). Functions outside vsctl are left to numba's next locator."""
+
+        def __init__(self, py_func: Any, py_file: str) -> None:
+            super().__init__(py_func, py_file)
+            package = Path(os.path.abspath(py_file)).parent.relative_to(PACKAGE_ROOT.parent)
+            self._cache_path = str(key_folder() / ".".join(package.parts))
+
+        def get_cache_path(self) -> str:
+            return self._cache_path
+
+        def get_source_stamp(self) -> str:
+            return content_key()
+
+        @classmethod
+        def from_function(cls, py_func: Any, py_file: str) -> Any:
+            if not _inside(py_file, PACKAGE_ROOT):
+                return None
+            return super().from_function(py_func, py_file)
+
+    ContentKeyedLocator.__module__ = __name__
+    return ContentKeyedLocator
+
+
+def __getattr__(name: str) -> Any:
+    """``ContentKeyedLocator``, made on first use: numba imports it by name (through
+    ``NUMBA_CACHE_LOCATOR_CLASSES``) when it makes a kernel's cache, and it subclasses a locator
+    of numba's, so this module does not import numba before :func:`set_up` has run."""
+    if name == "ContentKeyedLocator":
+        made = _make_locator()
+        globals()[name] = made
+        return made
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def compile_once(echo: Callable[[str], None] | None = None) -> None:
+    """Compile every kernel the commands use if this source and compiler have never been
+    compiled here (its folder lacks the marker), saying so on stderr; nothing otherwise, and
+    nothing when the JIT is disabled or the cache folder cannot be written."""
+    say = echo or (lambda s: click.echo(s, err=True))
+    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
+        return
+    folder = key_folder()
+    if (folder / COMPLETE).exists():
+        return
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError:
+        return  # numba falls back to its own locators; each process compiles what it needs
+    from vsctl.warmup import warm_up
+
+    say(f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s")
+    start = time.perf_counter()
+    warm_up()
+    seconds = time.perf_counter() - start
+    try:
+        (folder / COMPLETE).write_text(f"{seconds:.1f} s\n", "utf-8")
+    except OSError:
+        return
+    say(f"vsctl: compiled in {seconds:.0f} s (kept in {folder})")
+
+
+BLAS = "scipy.linalg.cython_blas"
+
+
+def load_blas_alone() -> ModuleType | None:
+    """scipy's Cython BLAS extension (``scipy.linalg.cython_blas``) loaded on its own, without
+    running ``scipy/linalg/__init__``; None (and nothing changed) if anything fails.
+
+    numba's first compiled call (cached or not) imports ``numba.np.arraymath``, which asks at
+    module level whether BLAS is there (``import scipy.linalg.cython_blas``). That import runs
+    ``scipy.linalg``'s package first, which imports most of scipy.linalg and scipy's array-API
+    layer, which no vsctl kernel needs. Found and loaded here the way the import system would
+    (``PathFinder`` on scipy/linalg, the same extension file and loader) and registered under
+    its full name, numba's import finds it in ``sys.modules``; numba's C helpers fetch the BLAS
+    function pointers from that module object, so ``np.dot`` in compiled code calls the same
+    BLAS (tests/test_jit.py)."""
+    if BLAS in sys.modules or "scipy.linalg" in sys.modules:
+        return None
+    try:
+        import scipy  # the package numba's ``import scipy.linalg.cython_blas`` binds anyway
+
+        spec = importlib.machinery.PathFinder.find_spec(
+            BLAS, [os.path.join(os.path.dirname(scipy.__file__ or ""), "linalg")])
+        if spec is None or not isinstance(spec.loader, importlib.machinery.ExtensionFileLoader):
+            return None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[BLAS] = module
+        try:
+            spec.loader.exec_module(module)
+        except BaseException:
+            del sys.modules[BLAS]
+            raise
+    except Exception:  # any failure: numba imports scipy.linalg as it always did
+        return None
+    return module
+
+
+class _BlasFirst(importlib.abc.MetaPathFinder):
+    """Just before numba imports ``numba.np.arraymath`` (numba's first compiled call: a command
+    that never calls a kernel does not pay for it): scipy's BLAS loaded alone
+    (:func:`load_blas_alone`), and what is alive then — numpy's, numba's and scipy's modules,
+    classes and functions, which live as long as the process — frozen out of the collector's
+    generations (``gc.freeze``), so that its full collections no longer walk them. If
+    ``scipy.linalg`` is imported later, makes ``scipy.linalg.cython_blas`` its attribute as the
+    import system would have. Finds nothing itself."""
+
+    def __init__(self) -> None:
+        self.loaded: ModuleType | None = None
+        self.done = False
+
+    def find_spec(self, fullname: str, path: Sequence[str] | None = None,
+                  target: ModuleType | None = None) -> None:
+        if self.done:
+            return None
+        if fullname == "numba.np.arraymath":
+            self.loaded = load_blas_alone()
+            gc.freeze()
+            self.done = self.loaded is None
+        elif self.loaded is not None and fullname.startswith("scipy.linalg."):
+            parent = sys.modules.get("scipy.linalg")
+            if parent is not None:
+                if not hasattr(parent, "cython_blas"):
+                    parent.cython_blas = self.loaded  # type: ignore[attr-defined]
+                self.done = True
+        return None
