@@ -1,5 +1,7 @@
-"""``vsctl demo`` with its friction branch in a process of its own: a failure in either branch
-is one error line, an interrupt stops both, and neither leaves a half-written output."""
+"""``vsctl demo``: with its friction branch in a process of its own, a failure in either branch
+is one error line, an interrupt stops both; stopped or failed, in one process or two, it leaves
+nothing behind (a process killed outright leaves its folder marked INCOMPLETE); its headlines
+fit the trial and say what they mean."""
 
 import multiprocessing as mp
 import os
@@ -14,7 +16,7 @@ import pytest
 import vsctl.sim.trial
 from tests.helpers import run
 from vsctl.errors import LogError
-from vsctl.report.drawer import JOBS_ENV
+from vsctl.demo import INCOMPLETE, JOBS_ENV
 
 REAL_SIMULATE = vsctl.sim.trial.simulate_to_file
 
@@ -34,8 +36,11 @@ def _failing(experiment: str):  # type: ignore[no-untyped-def]
 
 
 def _leftovers(tmp_path: Path) -> list[str]:
-    """Files a demo left half-written."""
-    return sorted(p.name for p in tmp_path.rglob("*") if "partial" in p.name)
+    """What a stopped demo left in its parent folder (nothing: it removes its own folder)."""
+    return sorted(p.name for p in tmp_path.rglob("*"))
+
+
+REMOVED = "vsctl demo: stopped before the end; removed its folder "
 
 
 def test_a_failure_in_the_friction_process_is_one_error_line(
@@ -43,9 +48,10 @@ def test_a_failure_in_the_friction_process_is_one_error_line(
         capsys: pytest.CaptureFixture[str]):
     monkeypatch.setattr(vsctl.sim.trial, "simulate_to_file", _failing("friction-sweep"))
     code, out, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
-    assert (code, err) == (2, "vsctl: error: friction-sweep.mcap: the rig fell over\n")
-    folder = next(tmp_path.iterdir())
-    assert not (folder / "report.pdf").exists() and _leftovers(tmp_path) == []
+    lines = err.splitlines()
+    assert code == 2 and lines[0].startswith(REMOVED) and len(lines) == 2
+    assert lines[1] == "vsctl: error: friction-sweep.mcap: the rig fell over"
+    assert _leftovers(tmp_path) == []
     assert "identified" not in out and mp.active_children() == []
 
 
@@ -54,10 +60,9 @@ def test_a_failure_beside_the_friction_process_stops_it_and_leaves_nothing_half_
         capsys: pytest.CaptureFixture[str]):
     monkeypatch.setattr(vsctl.sim.trial, "simulate_to_file", _failing("visual-servo"))
     code, _, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
-    assert (code, err) == (2, "vsctl: error: circle-sosm-friction.mcap: the rig fell over\n")
+    assert code == 2 and err.splitlines()[0].startswith(REMOVED)
+    assert err.splitlines()[1] == "vsctl: error: circle-sosm-friction.mcap: the rig fell over"
     assert _leftovers(tmp_path) == [] and mp.active_children() == []
-    folder = next(tmp_path.iterdir())
-    assert not (folder / "friction.toml").exists()  # stopped before it identified
 
 
 def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
@@ -75,9 +80,10 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
 
     monkeypatch.setattr(vsctl.analysis.tracking, "tracking_summary", interrupted)
     code, _, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
-    assert (code, err.strip()) == (130, "vsctl: aborted")  # click's word for Ctrl-C
+    lines = [ln for ln in err.splitlines() if ln]  # click ends the ^C line first
+    assert code == 130 and lines[0].startswith(REMOVED)
+    assert lines[1:] == ["vsctl: aborted"]  # click's word for Ctrl-C
     assert _leftovers(tmp_path) == [] and mp.active_children() == []
-    assert not list(tmp_path.rglob("friction-sweep.mcap"))
 
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process group from /proc")
@@ -101,7 +107,7 @@ def test_ctrl_c_at_the_terminal_stops_both_processes_and_leaves_nothing_half_wri
     finally:
         if proc.poll() is None:
             proc.kill()
-    assert (proc.returncode, err.strip()) == (130, "vsctl: aborted")
+    assert proc.returncode == 130 and err.splitlines()[-1] == "vsctl: aborted", err
     assert _leftovers(tmp_path) == []
     left = [p for p in _group(proc.pid) if _state(p) != "Z"]  # zombies: exited, unreaped
     assert left == [], f"processes of the demo's group still running: {left}"
@@ -140,8 +146,92 @@ def test_on_a_busy_machine_the_demo_runs_in_one_process(tmp_path: Path,
     monkeypatch.setattr(vsctl.demo, "Branch", no_fork)
     monkeypatch.setattr(vsctl.sim.trial, "simulate_to_file", _failing("friction-sweep"))
     code, out, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
-    assert (code, err) == (2, "vsctl: error: friction-sweep.mcap: the rig fell over\n")
+    assert err.splitlines()[1:] == ["vsctl: error: friction-sweep.mcap: the rig fell over"]
     assert "checked the sliding condition" in out  # the circles first, then the friction
-    folder = next(tmp_path.iterdir())
-    assert {p.name for p in folder.iterdir()} == {"circle-sosm-friction.mcap",
-                                                  "circle-sosm.mcap"}
+    assert code == 2 and _leftovers(tmp_path) == []
+
+
+def test_the_reports_knob_does_not_govern_the_demo(monkeypatch: pytest.MonkeyPatch):
+    import vsctl.demo
+    from vsctl.errors import ConfigError
+    from vsctl.report.drawer import JOBS_ENV as REPORT_JOBS
+
+    monkeypatch.setattr(vsctl.report.drawer, "core_free", lambda: False)
+    monkeypatch.setenv(REPORT_JOBS, "2")
+    monkeypatch.delenv(JOBS_ENV, raising=False)
+    assert not vsctl.demo.friction_beside()  # a busy machine, whatever the report's knob
+    monkeypatch.setenv(JOBS_ENV, "2")
+    assert vsctl.demo.friction_beside()
+    monkeypatch.setenv(REPORT_JOBS, "1")
+    assert vsctl.demo.friction_beside()
+    monkeypatch.setenv(JOBS_ENV, "many")
+    with pytest.raises(ConfigError, match="VSCTL_DEMO_JOBS='many': expected 1"):
+        vsctl.demo.friction_beside()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process group from /proc")
+def test_a_demo_killed_outright_leaves_its_folder_marked_incomplete(tmp_path: Path):
+    env = {**os.environ, JOBS_ENV: "1"}
+    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import main; main()",
+                             "demo", "--short", "-q", "-O", str(tmp_path)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not list(tmp_path.rglob("circle-sosm-friction.mcap*")):
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline, "the demo never began its first circle"
+            time.sleep(0.005)
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    (folder,) = tmp_path.iterdir()
+    assert "did not finish" in (folder / INCOMPLETE).read_text("utf-8")
+
+
+def test_the_short_demos_headlines_fit_its_trial_and_say_what_they_mean(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]):
+    import vsctl.demo
+
+    monkeypatch.setenv(JOBS_ENV, "1")
+    monkeypatch.setattr(sys, "argv", ["/home/me/clone/.venv/bin/vsctl", "demo"])
+    seen: list[str] = []
+
+    def stop(folder, short, phases, send):  # type: ignore[no-untyped-def]
+        raise KeyboardInterrupt  # the circles are what is checked here
+
+    monkeypatch.setattr(vsctl.demo, "_friction_branch", stop)
+    monkeypatch.setattr(vsctl.demo, "_report", lambda *a: seen.append("report"))
+    code, out, _ = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
+    assert code == 130
+    assert "last 10 s" not in out  # an 8 s circle: 6 s of tracking after the PD start
+    assert out.count("over the last 3 s (the second half of the tracking)") == 2
+    (compare,) = [ln for ln in out.splitlines() if "Theorem 2 against Theorem 1" in ln]
+    assert "with the compensation" in compare  # the controllers' difference, in words
+    (sliding,) = [ln for ln in out.splitlines() if "checked the sliding condition" in ln]
+    assert "does not hold: sup |ε4| ≥ γs2 after reaching" in sliding
+    assert "(joint 1)" in sliding and "as expected for the reference rig's gains" in sliding
+    assert sliding.endswith("see docs/sliding.md")
+
+
+def test_the_closing_hint_is_the_command_the_user_ran(tmp_path: Path,
+                                                      monkeypatch: pytest.MonkeyPatch):
+    import vsctl.demo
+
+    def no_work(folder, echo, phases, short, beside, vsctl):  # type: ignore[no-untyped-def]
+        echo(f"{vsctl} info {folder}/circle-sosm.mcap")
+        return {}
+
+    lines: list[str] = []
+    monkeypatch.setattr(vsctl.demo, "_run", no_work)
+    monkeypatch.setattr(sys, "argv", [".venv/bin/vsctl", "demo"])
+    from vsctl.cli.main import invoked_as
+
+    vsctl.demo.run_demo(tmp_path, echo=lines.append, vsctl=invoked_as())
+    assert lines[0].startswith(".venv/bin/vsctl info ")
+    monkeypatch.setattr(sys, "argv", ["/usr/lib/python3/pytest", "demo"])
+    assert invoked_as() == "vsctl"
+    assert [p.name for p in tmp_path.iterdir()][0].startswith("demo-")
+    assert not list(tmp_path.rglob(INCOMPLETE))

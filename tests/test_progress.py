@@ -18,7 +18,8 @@ def test_plain_lines_report_a_long_task_when_it_ends():
             bar.advance()
         bar.start = 0.0  # type: ignore[attr-defined]  # pretend it ran long
     line = stream.getvalue()
-    assert line.startswith("work: 10 case in ") and line.count("\n") == 1
+    assert line.startswith("work: 10 cases in ") and line.count("\n") == 1
+    assert line.rstrip().endswith("cases/s")
 
 
 def test_a_short_task_says_nothing_unless_verbose():
@@ -30,7 +31,7 @@ def test_a_short_task_says_nothing_unless_verbose():
     assert quiet_stream.getvalue() == ""
     lines = verbose_stream.getvalue().splitlines()
     assert [ln.split()[1] for ln in lines[:10]] == [str(p) for p in range(10, 101, 10)]
-    assert lines[-1].startswith("quick: 100 tick in ")
+    assert lines[-1].startswith("quick: 100 ticks in ")
 
 
 def test_tracked_by_time_reports_trial_seconds():
@@ -43,7 +44,7 @@ def test_tracked_by_time_reports_trial_seconds():
         samples = list(progress.tracked_by_time((Sample(k / 10) for k in range(31)),
                                                 "simulating", 3.0))
     assert len(samples) == 31
-    assert stream.getvalue().splitlines()[-1].startswith("simulating: 3 s in ")
+    assert stream.getvalue().splitlines()[-1].startswith("simulating: 3 s of trial in ")
 
 
 def test_quiet_wins_and_a_terminal_gets_a_bar():
@@ -66,3 +67,15 @@ def test_a_step_without_units_says_only_how_long_it_took():
     with reporting(LineReporter(stream, verbose=True)), progress.task("drawing", None, ""):
         pass
     assert stream.getvalue().startswith("drawing: done in ") and stream.getvalue().count("\n") == 1
+
+
+def test_counts_read_as_english():
+    assert [progress.count(n, u) for n, u in ((8, "phase"), (1, "phase"), (2, "log"),
+                                             (6, "table"), (4, "case"), (2.5, "s"), (0, "log"))
+            ] == ["8 phases", "1 phase", "2 logs", "6 tables", "4 cases", "2.5 s", "0 logs"]
+    stream = io.StringIO()
+    with reporting(LineReporter(stream)), progress.task("demo", 8, "phase") as bar:
+        bar.advance(8)
+        bar.start = 0.0  # type: ignore[attr-defined]  # pretend it ran long
+    assert stream.getvalue().startswith("demo: 8 phases in ")
+    assert "/s" not in stream.getvalue()  # eight phases: no rate

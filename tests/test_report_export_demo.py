@@ -47,7 +47,7 @@ def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, ca
     import vsctl.replay
     from vsctl.analysis.friction import friction_fragment, identify
     from vsctl.demo import FRICTION_TOPICS
-    from vsctl.report.drawer import JOBS_ENV
+    from vsctl.demo import JOBS_ENV
 
     monkeypatch.setenv(JOBS_ENV, "2")
 
@@ -67,6 +67,7 @@ def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, ca
     names = {p.name for p in folder.iterdir()}
     assert {"circle-sosm-friction.mcap", "circle-sosm.mcap", "friction-sweep.mcap",
             "presliding.mcap", "friction.toml", "report.pdf"} <= names
+    assert "INCOMPLETE" not in names  # the mark of an unfinished demo, removed at its end
     assert "reproduces the firmware" in out and "report.pdf" in out
     reader = PdfReader(folder / "report.pdf")
     titles = [item.title for item in reader.outline]

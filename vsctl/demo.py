@@ -3,15 +3,18 @@
 Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
 show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
 and pre-sliding ramps and identifies the friction from them, and writes one comparison report.
-Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten.
+Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten. The
+folder holds a file ``INCOMPLETE`` until the demo has finished; a demo that is stopped (Ctrl-C)
+or fails removes its folder — everything in it was simulated by this run, and is made again by
+running the demo again — and only a process killed outright leaves it, marked so.
 
 Two branches need nothing of each other: the circles (with their replays and sliding checks)
 and the friction experiments (with the identification). When a second core is free
-(:func:`vsctl.report.drawer.second_core_free`, the report's rule: ``VSCTL_REPORT_JOBS=1``
-keeps the demo in one process too) the friction branch runs in a forked process
-(:mod:`vsctl.branch`) while this one records the circles; this process alone prints, and its
-lines come in the order of the one-process run. The report is drawn by a drawing process
-started while the friction branch still runs (:func:`vsctl.report.drawer.drawing_process`).
+(:func:`vsctl.report.drawer.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
+demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
+a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
+prints, and its lines come in the order of the one-process run. The report is drawn by a
+drawing process started while the friction branch still runs (:func:`vsctl.report.drawer.drawing_process`).
 What both processes need, and what the friction branch needs (its process is the longest
 path), is imported before the fork, once; the circles' own modules after it.
 """
@@ -19,7 +22,10 @@ path), is imported before the fork, once; the circles' own modules after it.
 from __future__ import annotations
 
 import datetime as dt
+import multiprocessing as mp
+import os
 import resource
+import shutil
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -29,9 +35,10 @@ from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
 from vsctl.branch import Branch, Send
-from vsctl.errors import VsctlError
+from vsctl.errors import ConfigError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
+from vsctl.progress import count
 
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
@@ -47,9 +54,32 @@ def _folder(out_dir: Path) -> Path:
         folder = out_dir / f"demo-{stamp}-{n}"
     try:
         folder.mkdir(parents=True)
+        (folder / INCOMPLETE).write_text(INCOMPLETE_TEXT, "utf-8")
     except OSError as err:
         raise VsctlError(f"{folder}: cannot create the demo folder ({err.strerror})") from None
     return folder
+
+
+INCOMPLETE = "INCOMPLETE"
+INCOMPLETE_TEXT = ("This demo did not finish: its process was killed before the end. What is "
+                   "here is partial and was all simulated; remove the folder and run the demo "
+                   "again.\n")
+
+JOBS_ENV = "VSCTL_DEMO_JOBS"  # 1: one process; 2: the friction branch beside; unset: the load
+
+
+def friction_beside() -> bool:
+    """Whether the friction branch runs in a second process: ``VSCTL_DEMO_JOBS`` if set (1 or
+    2), else when a core is free (:func:`vsctl.report.drawer.core_free`)."""
+    from vsctl.report.drawer import core_free
+
+    forced = os.environ.get(JOBS_ENV, "")
+    if forced not in ("", "1", "2"):
+        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (the demo in one process) or 2 "
+                          "(the friction experiments in a second one, whatever the load)")
+    if forced == "1" or "fork" not in mp.get_all_start_methods():
+        return False
+    return forced == "2" or core_free()
 
 
 # ``short``: the same steps on shorter experiments (8 s circles, a 5-speed sweep, 2 s ramps) —
@@ -105,22 +135,36 @@ class FrictionBranch:
     cpu_s: float  # CPU time of the branch's work (of its process when it has one), s
 
 
-def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False
+def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False,
+             warn: Callable[[str], None] | None = None, vsctl: str = "vsctl"
              ) -> dict[str, Any]:
-    with progress.task("demo", len(PHASES), "phase") as bar:
-        return _run(out_dir, echo, _Phases(bar), short)
-
-
-def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: bool
-         ) -> dict[str, Any]:
-    from vsctl.report.drawer import second_core_free
-
-    start = time.perf_counter()
+    """The demo (see the module's docstring); ``echo`` prints its lines, ``warn`` the one that
+    says its folder was removed when it is stopped or fails, ``vsctl``: the command as the
+    user runs it, for the closing hint."""
+    beside = friction_beside()
     folder = _folder(out_dir)
+    try:
+        with progress.task("demo", len(PHASES), "phase") as bar:
+            results = _run(folder, echo, _Phases(bar), short, beside, vsctl)
+    except BaseException:
+        # every process that wrote into it has ended (the branch and the drawing processes
+        # are stopped and waited for on the way out of _run)
+        shutil.rmtree(folder, ignore_errors=True)
+        if warn is not None:
+            warn(f"vsctl demo: stopped before the end; removed its folder {folder}/ (all "
+                 "simulated: run the demo again)")
+        raise
+    (folder / INCOMPLETE).unlink()
+    return results
+
+
+def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool,
+         beside: bool, vsctl: str) -> dict[str, Any]:
+    start = time.perf_counter()
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
     _shared_start()
     branch = None
-    if second_core_free():
+    if beside:
         # it hands back the identification and its lines, not the logs (pickling the sweep
         # as read, 120 MB of JSON, costs more than reading it again here)
         branch = Branch("friction branch", lambda send: replace(
@@ -151,7 +195,7 @@ def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: boo
     results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
-         f"vsctl info {folder}/circle-sosm.mcap")
+         f"{vsctl} info {folder}/circle-sosm.mcap")
     return results
 
 
@@ -213,22 +257,28 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
         news()
         with phases.phase(f"circle with {kind}"), _watching(news):
             path = folder / f"circle-{kind}.mcap"
-            sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path,
+            config = load_config(overrides=[f"controller.kind={kind}"])
+            sim = simulate_to_file(config, path,
                                    duration_s=SHORT_CIRCLE_S if short else None)
             log = read_log(path)
             s = tracking_summary(log)
             rev = reversal_errors(log)
+            window = _window(log, sim.duration_s - config.trajectory.pd_init_s)
         circles[kind] = log
-        results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px}
-        echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} ({sim.wall_s:.1f} s): "
-             f"RMS {s.rms_px:.2f} px, last 10 s {s.rms_last10_px:.2f} px, mean peak at velocity "
-             f"reversals {rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
-             f"{s.max_abs_tau[1]:.2f} N·m, {s.saturated_ticks} saturated ticks")
+        results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px,
+                         "window": window.as_dict()}
+        echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} (simulated in "
+             f"{sim.wall_s:.1f} s): RMS {s.rms_px:.2f} px over the tracking, "
+             f"{window.rms_px:.2f} px over the {window.label}, mean peak at velocity reversals "
+             f"{rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
+             f"{s.max_abs_tau[1]:.2f} N·m, {count(s.saturated_ticks, 'saturated tick')}")
     th2, th1 = results["sosm-friction"], results["sosm"]
-    echo("  friction compensation (Theorem 2 against Theorem 1): worst error of the last 10 s "
-         f"{th2['max_last10_px']:.2f} vs {th1['max_last10_px']:.2f} px, mean peak at reversals "
-         f"{th2['reversal_peak_px']:.2f} vs {th1['reversal_peak_px']:.2f} px, RMS of the last "
-         f"10 s {th2['rms_last10_px']:.2f} vs {th1['rms_last10_px']:.2f} px")
+    w2, w1 = th2["window"], th1["window"]
+    echo(f"  friction compensation (Theorem 2 against Theorem 1), {w2['label']}: RMS "
+         f"{w2['rms_px']:.2f} vs {w1['rms_px']:.2f} px ({_change(w2['rms_px'], w1['rms_px'])}),"
+         f" worst {w2['max_px']:.2f} vs {w1['max_px']:.2f} px; mean peak at velocity "
+         f"reversals {th2['reversal_peak_px']:.2f} vs {th1['reversal_peak_px']:.2f} px "
+         f"({_change(th2['reversal_peak_px'], th1['reversal_peak_px'])})")
     logs = [circles["sosm-friction"], circles["sosm"]]
     log = logs[0]
     news()
@@ -249,13 +299,67 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
     results["sliding"] = sl.as_dict()
     echo(f"  checked the sliding condition: camera fitted to {sl.camera.residual_rms_px:.2f} px "
          f"(α {sl.camera.alpha:.1f} px/m, θ {sl.camera.theta:.4f} rad, latency "
-         f"{1e3 * sl.camera.latency_s:.1f} ms); ε4 p99 {sl.eps4_p99[0]:.0f} / "
-         f"{sl.eps4_p99[1]:.0f} px/s² against γs2 {sl.gamma_s2[0]:g} → "
-         + ("holds" if sl.holds else f"does not hold (in the boundary layer "
-                                      f"{100 * sl.sliding_fraction:.0f} % of the time)"))
+         f"{1e3 * sl.camera.latency_s:.1f} ms); {verdict_line(sl.verdict)}")
     news()
     return _Servo(logs, {one.path: c for one, c in zip(logs, checks, strict=True)},
                   {one.path: r.terms for one, r in zip(logs, replays, strict=True)})
+
+
+@dataclass(frozen=True)
+class _Window:
+    """The pixel error over the end of a circle: the last 10 s, or on a circle too short for
+    that (``--short``) the second half of its tracking, so that the transient after the PD
+    initialisation — the same for both controllers — is left out."""
+
+    seconds: float
+    label: str
+    rms_px: float
+    max_px: float
+
+    def as_dict(self) -> dict[str, Any]:
+        return {"seconds": self.seconds, "label": self.label, "rms_px": self.rms_px,
+                "max_px": self.max_px}
+
+
+WINDOW_S = 10.0
+
+
+def _window(log: TrialLog, tracking_s: float) -> _Window:
+    import numpy as np
+
+    from vsctl.analysis.tracking import pixel_errors
+
+    pe = pixel_errors(log)
+    if tracking_s >= 2 * WINDOW_S:
+        seconds, label = WINDOW_S, f"last {WINDOW_S:g} s"
+    else:
+        seconds = tracking_s / 2
+        label = f"last {seconds:g} s (the second half of the tracking)"
+    n = pe.norm[pe.t >= pe.t[-1] - seconds]
+    return _Window(seconds, label, float(np.sqrt(np.mean(n**2))), float(n.max()))
+
+
+def _change(ours: float, theirs: float) -> str:
+    """How ``ours`` (sosm-friction's) compares with ``theirs`` (sosm's), in words."""
+    if abs(ours - theirs) < 0.005:
+        return "the same"
+    return (f"{100 * abs(ours - theirs) / theirs:.0f} % "
+            f"{'lower' if ours < theirs else 'higher'} with the compensation")
+
+
+def verdict_line(v: Any) -> str:
+    """The sliding condition's verdict (a :class:`vsctl.analysis.sliding.Verdict`) in one
+    line that says what it means."""
+    per_joint = ", ".join(
+        f"{sup:.0f} {'<' if sup < g else '≥'} {g:g} (joint {j})"
+        for j, (sup, g) in enumerate(zip(v.eps4_sup, v.gamma_s2, strict=True), start=1))
+    layer = f"in the boundary layer {100 * v.sliding_fraction:.0f} % of the time"
+    if v.holds:
+        return (f"holds: sup |ε4| < γs2 after reaching, {per_joint} px/s², {layer}: the "
+                "sliding variable stays on its surface (docs/sliding.md)")
+    return (f"does not hold: sup |ε4| ≥ γs2 after reaching, {per_joint} px/s², {layer} — as "
+            "expected for the reference rig's gains: no γs2 within its torque limits holds "
+            "there; see docs/sliding.md")
 
 
 def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | None

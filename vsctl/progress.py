@@ -124,8 +124,9 @@ class _Lines:
         self.done += n
         if self.verbose and self.total:
             while self.next_tenth <= 10 and self.done >= self.total * self.next_tenth / 10:
-                self._line(f"{10 * self.next_tenth} % ({self.done:g} / {self.total:g} "
-                           f"{self.unit}, {time.perf_counter() - self.start:.1f} s)")
+                self._line(f"{10 * self.next_tenth} % ({self.done:g} / "
+                           f"{count(self.total, self.unit)}, "
+                           f"{time.perf_counter() - self.start:.1f} s)")
                 self.next_tenth += 1
 
     def describe(self, text: str) -> None:
@@ -138,11 +139,33 @@ class _Lines:
 
     def close(self, ok: bool) -> None:
         elapsed = time.perf_counter() - self.start
-        if ok and (elapsed >= 1.0 or self.verbose) and not self.unit:
+        if not ok or (elapsed < 1.0 and not self.verbose):
+            return
+        if not self.unit:
             self._line(f"done in {elapsed:.1f} s")
-        elif ok and (elapsed >= 1.0 or self.verbose):
-            rate = f", {self.done / elapsed:.4g} {self.unit}/s" if elapsed > 0 else ""
-            self._line(f"{self.done:g} {self.unit} in {elapsed:.1f} s{rate}")
+        elif self.unit == "s":  # trial seconds: the rate is the speed against real time
+            rate = f", {self.done / elapsed:.3g}× real time" if elapsed > 0 else ""
+            self._line(f"{self.done:g} s of trial in {elapsed:.1f} s{rate}")
+        else:
+            rate = (f", {self.done / elapsed:.4g} {plural(2, self.unit)}/s"
+                    if elapsed > 0 and self.done >= RATE_FROM else "")
+            self._line(f"{count(self.done, self.unit)} in {elapsed:.1f} s{rate}")
+
+
+RATE_FROM = 10  # below this many units a rate says nothing the count and the time do not
+
+
+def plural(n: float, unit: str) -> str:
+    """``unit`` as English counts ``n`` of it: "1 phase", "8 phases", "2 logs"; symbols and
+    tqdm's "it" are invariant."""
+    if n == 1 or unit in ("s", "it", "px", "Hz", "B"):
+        return unit
+    return unit + ("es" if unit.endswith(("s", "x", "ch", "sh")) else "s")
+
+
+def count(n: float, unit: str) -> str:
+    """``n`` and its unit in English: "8 phases", "1 log", "2.5 s"."""
+    return f"{n:g} {plural(n, unit)}"
 
 
 class LineReporter:

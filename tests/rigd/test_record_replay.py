@@ -133,7 +133,7 @@ def test_a_cut_connection_resumes_with_nothing_lost(daemon: Rigd, tmp_path: Path
         proxy.close()
     assert rec.returncode == 0, stderr + daemon.log
     assert proxy.connections == 2
-    assert "1 reconnects, no samples lost" in stdout
+    assert "1 reconnect, no samples lost" in stdout
     assert_every_sample(out, 2500)
     codes = [e["code"] for e in read_log(out).events()]
     assert "connection-lost" in codes and "resumed" in codes

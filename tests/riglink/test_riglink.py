@@ -76,7 +76,7 @@ def test_a_cut_connection_resumes_with_nothing_lost(tmp_path: Path):
             proxy.close()
     assert rec.returncode == 0, stderr
     assert proxy.connections == 2
-    assert "1 reconnects, no samples lost" in stdout
+    assert "1 reconnect, no samples lost" in stdout
     assert_gap_free(out, 2500, 75)
     codes = [e["code"] for e in read_log(out).events()]
     assert "connection-lost" in codes and "resumed" in codes
@@ -96,7 +96,7 @@ def test_a_signal_finishes_a_complete_readable_file_and_says_it_was_interrupted(
     assert rec.returncode == 1, stderr
     assert "(interrupted," in stdout
     assert error_lines(stderr) == 1
-    assert stderr.splitlines()[-1].startswith(f"vsctl: error: interrupted by {sig.name}: the "
+    assert stderr.splitlines()[-1].startswith(f"vsctl: incomplete: interrupted by {sig.name}: the "
                                               "trial was stopped on the rig at rig time ")
     assert "planned ticks never produced" in stderr and str(out) in stderr
     log = read_log(out)
@@ -313,11 +313,11 @@ def test_a_blackholed_link_ends_in_the_watchdog_and_the_recorder_says_so(tmp_pat
         finally:
             proxy.close()
     assert rec.returncode == 1, stderr
-    assert "(watchdog," in stdout and "1 reconnects" in stdout
+    assert "(watchdog," in stdout and "1 reconnect," in stdout
     assert error_lines(stderr) == 1
     assert stderr.splitlines()[-1].startswith(
-        "vsctl: error: the rig's watchdog ended the trial (no request from this recorder for 1 "
-        "s; torque zeroed) at rig time ")
+        "vsctl: incomplete: the rig's watchdog ended the trial (no request from this recorder "
+        "for 1 s; torque zeroed) at rig time ")
     log = read_log(out)
     n = len(log.channel(S.TOPIC_ENCODER))
     assert 1000 <= n < 6000
@@ -347,7 +347,7 @@ def test_a_link_that_stays_down_keeps_what_arrived_and_says_so(tmp_path: Path):
     assert "(link-lost," in stdout
     assert error_lines(stderr) == 1
     assert stderr.splitlines()[-1].startswith(
-        "vsctl: error: the link to the rig was lost and not regained within 6 s at rig time ")
+        "vsctl: incomplete: the link to the rig was lost and not regained within 6 s at rig time ")
     assert "the rig did not say how many of the 6000 planned ticks it produced" in stderr
     assert status["state"] == "finished" and status["reason"] == "watchdog"
     assert status["torque"] == [0.0, 0.0]

@@ -22,9 +22,10 @@ from vsctl.cli.common import echo_json, progress_options
 def demo(output_dir: Path, as_json: bool, short: bool) -> None:
     """The paper's experiment end to end on the simulated rig: record both controllers,
     replay, identify friction, write a report."""
+    from vsctl.cli.main import invoked_as
     from vsctl.demo import run_demo
 
     results = run_demo(output_dir, echo=(lambda s: None) if as_json else click.echo,
-                       short=short)
+                       short=short, warn=lambda s: click.echo(s, err=True), vsctl=invoked_as())
     if as_json:
         echo_json(results)

@@ -83,7 +83,8 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
 
     def file_of(module: str) -> Path | None:
         parts = module.split(".")[1:]
-        for path in (root.joinpath(*parts).with_suffix(".py"), root.joinpath(*parts, "__init__.py")):
+        for path in (root.joinpath(*parts).with_suffix(".py"),
+                     root.joinpath(*parts, "__init__.py")):
             if path.is_file():
                 return path
         return None
@@ -117,7 +118,7 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
     return sorted(seen)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def content_key(root: Path = PACKAGE_ROOT) -> str:
     """A hash of the text of the kernels' modules (:func:`kernel_sources`: relative path and
     bytes) and of the numba, llvmlite and Python versions: the same for a reinstall of the same

@@ -42,6 +42,7 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
     from vsctl.sweep.spec import load_spec
     from vsctl.sweep.summary import plot_sweep, summary_text
 
+    need_dask("sweep")
     plan = load_spec(spec)
     if plot is not None:
         check_output(plot, force)  # before the work, not after
@@ -54,13 +55,27 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
                    "failed": outcome.failed, "wall_s": outcome.wall_s,
                    "plot": str(png) if png else None})
     else:
-        click.echo(f"{outcome.done} cases run in {outcome.wall_s:.1f} s ({outcome.skipped} "
-                   f"skipped, {outcome.failed} failed) → {output}")
+        from vsctl.progress import count
+
+        click.echo(f"{count(outcome.done, 'case')} run in {outcome.wall_s:.1f} s "
+                   f"({outcome.skipped} skipped, {outcome.failed} failed) → {output}")
         click.echo(summary_text(outcome.table, plan.metrics))
         if plot is not None:
             click.echo(f"plot: {png}" if png else "plot: nothing to draw (no case succeeded "
                        "or nothing numeric was swept)")
     sys.exit(1 if outcome.failed else 0)
+
+
+def need_dask(command: str) -> None:
+    """A clear error, naming the extra, when Dask is not installed (before any work)."""
+    import importlib.util
+
+    from vsctl.errors import VsctlError
+
+    if importlib.util.find_spec("dask") is None or importlib.util.find_spec("distributed") is None:
+        raise VsctlError(f"vsctl {command} runs on Dask, an optional extra that is not "
+                         "installed: install vsctl with its dask extra (in the clone: "
+                         "pip install -e '.[dask]')")
 
 
 @click.command()
@@ -80,6 +95,7 @@ def batch(command: str, logs: tuple[Path, ...], scheduler: str | None, workers: 
     from vsctl.sweep.batch import run_batch
     from vsctl.sweep.summary import ok_rows
 
+    need_dask("batch")
     table = run_batch(command, list(logs), output, scheduler=scheduler, workers=workers,
                       force=force)
     ok = ok_rows(table)
@@ -87,5 +103,7 @@ def batch(command: str, logs: tuple[Path, ...], scheduler: str | None, workers: 
     if as_json:
         echo_json({"output": str(output), "logs": len(table), "failed": failed})
     else:
-        click.echo(f"{len(table)} logs, {len(failed)} failed → {output}")
+        from vsctl.progress import count
+
+        click.echo(f"{count(len(table), 'log')}, {len(failed)} failed → {output}")
     sys.exit(1 if failed else 0)

@@ -130,6 +130,14 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return parts, value
 
 
+def _did_you_mean(word: str, choices: Iterable[str]) -> str:
+    """``, did you mean 'X'?`` for the closest of ``choices``, or ''."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
+
 def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
     out = copy.deepcopy(dict(table))
     for text in overrides:
@@ -139,12 +147,16 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
             child = node.get(part)
             if not isinstance(child, dict):
                 where = ".".join(parts[: depth + 1])
+                tables = sorted(k for k, v in node.items() if isinstance(v, dict))
+                inside = f" in {'.'.join(parts[:depth])}" if depth else ""
                 raise ConfigError(f"--set {'.'.join(parts)}: {where} is not a configuration "
-                                  "table")
+                                  f"table{_did_you_mean(part, tables)} (tables{inside}: "
+                                  f"{', '.join(tables) or 'none'})")
             node = child
         if parts[-1] not in node:
             where = ".".join(parts[:-1]) or "the top level"
-            raise ConfigError(f"config key {'.'.join(parts)}: unknown key (known keys in "
+            raise ConfigError(f"config key {'.'.join(parts)}: unknown key"
+                              f"{_did_you_mean(parts[-1], node)} (known keys in "
                               f"{where}: {', '.join(sorted(node))})")
         node[parts[-1]] = value
     return out

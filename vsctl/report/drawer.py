@@ -47,6 +47,12 @@ def second_core_free() -> bool:
         return False
     if forced == "2":
         return True
+    return core_free()
+
+
+def core_free() -> bool:
+    """The load rule alone: this process runs one thread, and the machine has two cores or
+    more and a 1-minute load average of at most the cores less one."""
     cores = os.cpu_count() or 1
     return (threading.active_count() == 1 and cores >= 2
             and os.getloadavg()[0] <= cores - 1)
