@@ -23,7 +23,8 @@ def _warm_jit_cache() -> None:
     watchdog would count against it."""
     from vsctl.warmup import warm_up
 
-    warm_up()
+    speedups.compile_once()  # as the vsctl program's first command does, marking the cache
+    warm_up()  # and if the mark was there but not the kernels
 
 
 @pytest.fixture(scope="session")

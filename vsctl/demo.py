@@ -288,7 +288,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
         replays = [replay.open_loop(one, replay.replay_config(one)) for one in logs]
     rep = replays[0]
     results["replay"] = rep.as_dict()
-    echo(f"  replayed it open loop ({rep.wall_s:.1f} s): max torque difference "
+    echo(f"  replayed it open loop in {rep.wall_s:.1f} s: max torque difference "
          f"{max(rep.tau_max_abs_error):.1e} N·m — "
          + ("reproduces the firmware" if rep.divergence is None else
             f"diverges at tick {rep.divergence.tick}"))

@@ -40,7 +40,8 @@ def test_a_missing_argument_is_one_line_and_exit_2(args, capsys):
 
 def test_an_unknown_command_is_one_line_and_exit_2(capsys):
     code, _, err = run(["simulat"], capsys)
-    assert code == 2 and one_error_line(err) and "No such command 'simulat'" in err
+    assert code == 2 and one_error_line(err)
+    assert "no such command 'simulat' (did you mean 'simulate'?)" in err
 
 
 def test_a_bad_choice_is_one_line_and_exit_2(capsys):
@@ -165,10 +166,12 @@ def test_sweep_and_batch_without_dask_say_how_to_install_it(short_log, tmp_path,
     monkeypatch.setitem(sys.modules, "dask.distributed", None)
     spec = Path(__file__).parents[2] / "fixtures" / "sweep-small.toml"
     code, _, err = run(["sweep", str(spec), "-o", str(tmp_path / "s.csv")], capsys)
-    assert code == 2 and err == ("vsctl: error: sweeps need dask.distributed: pip install "
-                                 "'vsctl[dask]'\n")
+    assert code == 2 and err == ("vsctl: error: vsctl sweep runs on Dask, an optional extra that "
+                                 "is not installed: install vsctl with its dask extra (in the "
+                                 "clone: pip install -e '.[dask]')\n")
     code, _, err = run(["batch", "info", str(short_log), "-o", str(tmp_path / "b.csv")], capsys)
-    assert code == 2 and "pip install 'vsctl[dask]'" in err and one_error_line(err)
+    assert code == 2 and one_error_line(err)
+    assert err.startswith("vsctl: error: vsctl batch runs on Dask") and "'.[dask]'" in err
 
 
 # ---- 0 and 1 ----

@@ -52,7 +52,10 @@ def live_view(live: str | None, topics: Iterable[str]) -> Iterator[LiveView | No
         return
     from vsctl.live.server import LiveView
 
+    from vsctl.cli.main import invoked_as
+
     with LiveView(live, topics) as view:
         click.echo(f"live view on {view.url} — open it in Foxglove (Open connection → "
-                   "Foxglove WebSocket), layout: vsctl layout -o vsctl-layout.json", err=True)
+                   f"Foxglove WebSocket), layout: {invoked_as()} layout -o vsctl-layout.json",
+                   err=True)
         yield view

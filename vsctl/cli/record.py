@@ -88,8 +88,10 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     from vsctl.record import TOPIC_OF, WATCHDOG_S, Recorder
 
     if rig and speed != "1":
+        from vsctl.cli.main import invoked_as
+
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
-                          "its own pace (vsctl rig serve --sim --speed max)")
+                          f"its own pace ({invoked_as()} rig serve --sim --speed max)")
     config = build_config(config_files, overrides)
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None

@@ -1,0 +1,84 @@
+"""What a newcomer meets in the first hour: help, suggestions, counts in English, closing hints
+that name the command as it was run, and one meaning per kind of line."""
+
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import run
+from vsctl.cli.main import COMMANDS, invoked_as
+
+DOCS = Path(__file__).parents[2] / "docs"
+
+
+def test_vsctl_help_shows_the_commands_and_help_command_shows_one(capsys):
+    code, out, _ = run(["help"], capsys)
+    assert code == 0 and "Commands:" in out
+    assert all(name in out for name in COMMANDS)
+    code, out, _ = run(["help", "info"], capsys)
+    assert code == 0 and out.startswith("Usage: vsctl info [OPTIONS] LOG")
+    code, out, _ = run(["help", "rig", "serve"], capsys)
+    assert code == 0 and out.startswith("Usage: vsctl rig serve [OPTIONS]")
+    code, _, err = run(["help", "simlate"], capsys)
+    assert code == 2 and err == ("vsctl: error: no such command 'simlate' (did you mean "
+                                 "'simulate'?) (see vsctl --help)\n")
+
+
+def test_a_mistyped_command_gets_a_suggestion(capsys):
+    code, _, err = run(["simlate"], capsys)
+    assert code == 2 and err == ("vsctl: error: no such command 'simlate' (did you mean "
+                                 "'simulate'?) (see vsctl --help)\n")
+    code, _, err = run(["zzz"], capsys)
+    assert code == 2 and err == "vsctl: error: no such command 'zzz' (see vsctl --help)\n"
+
+
+def test_a_mistyped_table_lists_the_tables_and_suggests_one(tmp_path, capsys):
+    code, _, err = run(["simulate", "-o", str(tmp_path / "x.mcap"), "--set",
+                        "controler.kd=[10,1]"], capsys)
+    assert code == 2 and err.count("\n") == 1
+    assert err.startswith("vsctl: error: --set controler.kd: controler is not a configuration "
+                          "table; did you mean 'controller'? (tables: camera, controller, ")
+    code, _, err = run(["simulate", "-o", str(tmp_path / "x.mcap"), "--set",
+                        "controller.kdd=[10,1]"], capsys)
+    assert code == 2 and "unknown key; did you mean 'kd'? (known keys in controller: " in err
+    code, _, err = run(["simulate", "-o", str(tmp_path / "x.mcap"), "--set",
+                        "experiments.friction_swep.speeds=5"], capsys)
+    assert "did you mean 'friction_sweep'? (tables in experiments: friction_sweep," in err
+
+
+def test_records_summary_labels_its_wall_time_and_counts_in_english(tmp_path, capsys):
+    code, out, err = run(["record", "-o", str(tmp_path / "r.mcap"), "--duration", "1.5",
+                          "--speed", "max", "-q", "--set", "trajectory.pd_init_s=0.5"], capsys)
+    assert code == 0, err
+    assert re.search(r"\(complete, wall time \d+\.\d s, 0 reconnects, no samples lost\)", out)
+
+
+def test_the_docs_tie_each_kind_of_line_to_its_exit_code():
+    """exit 2: ``vsctl: error:``; exit 1 of an early recording: ``vsctl: incomplete:``."""
+    text = (DOCS / "cli.md").read_text("utf-8")
+    (row2,) = [ln for ln in text.splitlines() if ln.startswith("| 2 |")]
+    (row1,) = [ln for ln in text.splitlines() if ln.startswith("| 1 |")]
+    assert "`vsctl: error: ...`" in row2 and "`vsctl: incomplete: ...`" in row1
+    assert "vsctl: error" not in row1
+
+
+def test_closing_hints_name_the_command_as_it_was_run(monkeypatch, capsys):
+    monkeypatch.setattr(sys, "argv", [".venv/bin/vsctl", "record"])
+    assert invoked_as() == ".venv/bin/vsctl"
+    code, _, err = run(["record", "--rig", "127.0.0.1:7411", "--speed", "max", "-o", "x.mcap"],
+                       capsys)
+    assert code == 2 and "(.venv/bin/vsctl rig serve --sim --speed max)" in err
+    code, _, err = run(["simlate"], capsys)
+    assert err.endswith("(see .venv/bin/vsctl --help)\n")
+    monkeypatch.setattr(sys, "argv", ["/usr/bin/python3", "-c"])
+    assert invoked_as() == "vsctl"
+
+
+@pytest.mark.parametrize("unit, n, text", [("phase", 8, "8 phases"), ("log", 2, "2 logs"),
+                                           ("table", 6, "6 tables"), ("case", 1, "1 case")])
+def test_progress_counts_are_english(unit, n, text):
+    from vsctl.progress import count
+
+    assert count(n, unit) == text
