@@ -55,7 +55,7 @@ def main() -> None:
                     default=ROOT / "firmware_logs" / "sim-circle-sosm-friction.mcap")
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
-    with_bytecode(ROOT / "vsctl")
+    with_bytecode(ROOT)
     log = str(args.log.resolve())
     with tempfile.TemporaryDirectory() as tmp:
         commands = {"info": ["info", log], "check-sliding --no-predict":

@@ -22,7 +22,8 @@ import numba
 
 F = TypeVar("F", bound=Callable[..., Any])
 
-JIT_DISABLED: bool = bool(numba.config.DISABLE_JIT)
+_config: Any = numba.config  # read only
+JIT_DISABLED: bool = bool(_config.DISABLE_JIT)
 
 
 def kernel(fn: F) -> F:

@@ -82,3 +82,20 @@ def test_progress_counts_are_english(unit, n, text):
     from vsctl.progress import count
 
     assert count(n, unit) == text
+
+
+def test_the_readme_installs_twice_at_the_top_and_never_in_the_tour():
+    """Two set-up commands, both complete; the tour needs no third install (the second's
+    [test] extra brings the optional extras the tour uses)."""
+    text = (DOCS.parent / "README.md").read_text("utf-8")
+    installs = [ln for ln in text.splitlines() if "pip install" in ln and "apt-get" not in ln]
+    assert installs == [
+        "python3 -m venv .venv && .venv/bin/pip install . && .venv/bin/vsctl demo",
+        "python3 -m venv .venv && .venv/bin/pip install -e '.[test]' && .venv/bin/python -m "
+        "pytest"]
+    import tomllib
+
+    extras = tomllib.loads((DOCS.parent / "pyproject.toml").read_text("utf-8"))[
+        "project"]["optional-dependencies"]
+    test_extra = " ".join(extras["test"])
+    assert all(dep.split(">")[0] in test_extra for dep in extras["dask"] + extras["live"])

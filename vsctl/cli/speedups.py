@@ -146,14 +146,14 @@ def _inside(path: str, root: Path) -> bool:
 def _make_locator() -> type:
     from numba.core.caching import InTreeCacheLocator
 
-    class ContentKeyedLocator(InTreeCacheLocator):  # type: ignore[misc]
+    class ContentKeyedLocator(InTreeCacheLocator):
         """numba's cache locator for vsctl's kernels: the folder of :func:`key_folder`, one
         sub-folder per package of vsctl, and the content key as every index's freshness
         stamp (numba's own stamp is the file's: its modification time, or with newer numba
         its text). Functions outside vsctl are left to numba's next locator."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
-            super().__init__(py_func, py_file)
+            super().__init__(py_func, py_file)  # type: ignore[no-untyped-call]
             package = Path(os.path.abspath(py_file)).parent.relative_to(PACKAGE_ROOT.parent)
             self._cache_path = str(key_folder() / ".".join(package.parts))
 
@@ -167,7 +167,7 @@ def _make_locator() -> type:
         def from_function(cls, py_func: Any, py_file: str) -> Any:
             if not _inside(py_file, PACKAGE_ROOT):
                 return None
-            return super().from_function(py_func, py_file)
+            return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
 
     ContentKeyedLocator.__module__ = __name__
     return ContentKeyedLocator
