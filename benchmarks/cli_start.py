@@ -24,7 +24,9 @@ from trees import ROOT, with_bytecode
 from vsctl.cli.main import COMMANDS
 
 REPEATS = 5
-ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+ENTRY = [sys.executable, "-c", PROGRAM]
 
 
 def median_s(argv: list[str], env: dict[str, str]) -> float:

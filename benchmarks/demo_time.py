@@ -32,7 +32,9 @@ from pathlib import Path
 import orjson
 from trees import ROOT, baseline_tree, with_bytecode
 
-ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+ENTRY = [sys.executable, "-c", PROGRAM]
 # `python -c` puts the working directory first on sys.path: run elsewhere than the repository
 NEUTRAL = Path(tempfile.gettempdir())
 

@@ -42,7 +42,9 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.riglink import protocol as P
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+VSCTL = [sys.executable, "-c", PROGRAM]
 SHORT = ["--set", "trajectory.pd_init_s=0.5"]
 DURATION = 6.0
 

@@ -24,7 +24,9 @@ from pathlib import Path
 
 from trees import ROOT, baseline_tree, with_bytecode
 
-ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+ENTRY = [sys.executable, "-c", PROGRAM]
 
 # a fresh process: CPU of each phase, as the report's computing process runs them
 PHASES = r"""

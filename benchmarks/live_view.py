@@ -30,7 +30,9 @@ import numpy as np
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+VSCTL = [sys.executable, "-c", PROGRAM]
 
 
 def _free_port() -> int:

@@ -28,7 +28,9 @@ from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
 from vsctl.sim.rig import run_trial
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+VSCTL = [sys.executable, "-c", PROGRAM]
 
 
 def cpu_share(tmp: Path) -> tuple[float, float]:

@@ -38,7 +38,9 @@ from vsctl.config import load_config
 from vsctl.sim.trial import simulate_to_file
 
 ROOT = Path(__file__).resolve().parents[1]
-ENTRY = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+ENTRY = [sys.executable, "-c", PROGRAM]
 # `python -c` puts the working directory first on sys.path, before PYTHONPATH: run from the
 # repository root, every tree would import the root's vsctl. The subprocesses run here instead
 # (and vsctl_of checks which vsctl each imports).

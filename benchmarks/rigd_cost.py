@@ -33,7 +33,9 @@ from vsctl.config.load import config_to_table
 
 ROOT = Path(__file__).resolve().parents[1]
 RIGD = ROOT / "rigd"
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+VSCTL = [sys.executable, "-c", PROGRAM]
 
 
 def bench(config_json: Path, jitter_s: float) -> None:

@@ -15,8 +15,8 @@ import pytest
 
 import vsctl.sim.trial
 from tests.helpers import run
-from vsctl.errors import LogError
 from vsctl.demo import INCOMPLETE, JOBS_ENV
+from vsctl.errors import LogError
 
 REAL_SIMULATE = vsctl.sim.trial.simulate_to_file
 
@@ -92,7 +92,7 @@ def test_ctrl_c_at_the_terminal_stops_both_processes_and_leaves_nothing_half_wri
     """SIGINT to the command's process group, as a terminal sends it, while the friction
     process writes its sweep."""
     env = {**os.environ, JOBS_ENV: "2"}
-    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import main; main()",
+    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import program; program()",
                              "demo", "--short", "-q", "-O", str(tmp_path)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -172,7 +172,7 @@ def test_the_reports_knob_does_not_govern_the_demo(monkeypatch: pytest.MonkeyPat
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="reads the process group from /proc")
 def test_a_demo_killed_outright_leaves_its_folder_marked_incomplete(tmp_path: Path):
     env = {**os.environ, JOBS_ENV: "1"}
-    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import main; main()",
+    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import program; program()",
                              "demo", "--short", "-q", "-O", str(tmp_path)], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -233,5 +233,5 @@ def test_the_closing_hint_is_the_command_the_user_ran(tmp_path: Path,
     assert lines[0].startswith(".venv/bin/vsctl info ")
     monkeypatch.setattr(sys, "argv", ["/usr/lib/python3/pytest", "demo"])
     assert invoked_as() == "vsctl"
-    assert [p.name for p in tmp_path.iterdir()][0].startswith("demo-")
+    assert next(p.name for p in tmp_path.iterdir()).startswith("demo-")
     assert not list(tmp_path.rglob(INCOMPLETE))

@@ -46,8 +46,7 @@ def test_demo_runs_end_to_end_and_its_report_holds_what_it_computed(tmp_path, ca
     tests/test_demo.py has its failures and interrupts, and the demo in one process."""
     import vsctl.replay
     from vsctl.analysis.friction import friction_fragment, identify
-    from vsctl.demo import FRICTION_TOPICS
-    from vsctl.demo import JOBS_ENV
+    from vsctl.demo import FRICTION_TOPICS, JOBS_ENV
 
     monkeypatch.setenv(JOBS_ENV, "2")
 

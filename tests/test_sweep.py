@@ -18,7 +18,7 @@ from tests.helpers import run
 from vsctl.errors import ConfigError
 from vsctl.sweep.spec import load_spec
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+VSCTL = [sys.executable, "-c", "from vsctl.cli.main import program; program()"]
 DASK = str(Path(sys.executable).parent / "dask")
 FIXTURE = Path(__file__).resolve().parents[1] / "fixtures" / "sweep-small.toml"
 

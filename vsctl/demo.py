@@ -14,9 +14,10 @@ and the friction experiments (with the identification). When a second core is fr
 demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
 a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
 prints, and its lines come in the order of the one-process run. The report is drawn by a
-drawing process started while the friction branch still runs (:func:`vsctl.report.drawer.drawing_process`).
-What both processes need, and what the friction branch needs (its process is the longest
-path), is imported before the fork, once; the circles' own modules after it.
+drawing process started while the friction branch still runs
+(:func:`vsctl.report.drawer.drawing_process`). What both processes need, and what the friction
+branch needs (its process is the longest path), is imported before the fork, once; the
+circles' own modules after it.
 """
 
 from __future__ import annotations

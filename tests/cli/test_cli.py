@@ -26,7 +26,7 @@ def run(args: list[str]) -> tuple[int, str, str]:
 
 def vsctl_exe() -> list[str]:
     exe = shutil.which("vsctl", path=str(Path(sys.executable).parent))
-    return [exe] if exe else [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+    return [exe] if exe else [sys.executable, "-c", "from vsctl.cli.main import program; program()"]
 
 
 def test_main_turns_errors_into_one_line_and_exit_code(capsys, tmp_path: Path):

@@ -288,7 +288,7 @@ def test_rig_serve_stopped_by_ctrl_c_exits_0():
     import signal
     import subprocess
 
-    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import main; main()",
+    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import program; program()",
                              "rig", "serve", "--sim", "--port", "0"], stderr=subprocess.PIPE,
                             text=True)
     try:

@@ -26,7 +26,7 @@ from vsctl.logio import schemas as S
 from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+VSCTL = [sys.executable, "-c", "from vsctl.cli.main import program; program()"]
 SHORT = ["--set", "trajectory.pd_init_s=0.5"]
 
 

@@ -35,8 +35,9 @@ from vsctl.riglink.client import RigClient
 
 
 def error_lines(stderr: str) -> int:
-    """Lines of the ``vsctl:`` kind (progress lines aside), checking the last is one."""
-    assert stderr.splitlines()[-1].startswith("vsctl: error: "), stderr
+    """Lines of the ``vsctl:`` kind (progress lines aside), checking the last is one: an error
+    (exit 2) or an incomplete recording (exit 1)."""
+    assert stderr.splitlines()[-1].startswith(("vsctl: error: ", "vsctl: incomplete: ")), stderr
     return sum(1 for line in stderr.splitlines() if line.startswith("vsctl:"))
 
 

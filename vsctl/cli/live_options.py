@@ -50,9 +50,8 @@ def live_view(live: str | None, topics: Iterable[str]) -> Iterator[LiveView | No
     if live is None:
         yield None
         return
-    from vsctl.live.server import LiveView
-
     from vsctl.cli.main import invoked_as
+    from vsctl.live.server import LiveView
 
     with LiveView(live, topics) as view:
         click.echo(f"live view on {view.url} — open it in Foxglove (Open connection → "
