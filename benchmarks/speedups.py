@@ -5,7 +5,8 @@ the same 30 s log — run the way the ``vsctl`` program runs them (``program()``
 speed-up taken away at a time: scipy's BLAS extension loaded alone at numba's first call, and
 ``gc.freeze()`` there; and with both taken away. CPU time (user + system of the process and its
 children), the minimum of ``--repeat`` runs, the variants taking turns so that all see the same
-load. Also the cost of the cache's content key (hashing the kernels' sources) in one process.
+load. Also the cost of the cache's content key (hashing the kernels' sources) in a fresh
+process (``--key``: that alone).
 Both variants load the kernels from the same warm cache (warmed here first).
 
     python benchmarks/speedups.py [LOG.mcap] [--repeat N]
@@ -54,7 +55,11 @@ def main() -> None:
     ap.add_argument("log", type=Path, nargs="?",
                     default=ROOT / "firmware_logs" / "sim-circle-sosm-friction.mcap")
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--key", action="store_true", help="only the content key's cost")
     args = ap.parse_args()
+    if args.key:
+        key_cost(args.repeat)
+        return
     with_bytecode(ROOT)
     log = str(args.log.resolve())
     with tempfile.TemporaryDirectory() as tmp:
@@ -83,12 +88,20 @@ def main() -> None:
         print(f"  {cname:<26} {best[(cname, 'without BLAS loaded alone')] - both:+.2f} / "
               f"{best[(cname, 'without gc.freeze')] - both:+.2f} / "
               f"{best[(cname, 'without either')] - both:+.2f}")
-    code = ("import time; t = time.perf_counter(); from vsctl.cli import speedups; "
-            "speedups.content_key(); print(time.perf_counter() - t)")
-    keys = [float(subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                                 check=True).stdout) for _ in range(args.repeat)]
-    print(f"the cache's content key (import speedups + hash the kernels' sources): "
-          f"{1e3 * min(keys):.0f} ms wall, minimum of {args.repeat}")
+    key_cost(args.repeat)
+
+
+def key_cost(repeat: int) -> None:
+    """The content key's cost in a fresh process: CPU and wall, minimum of ``repeat``."""
+    code = ("import time; from vsctl.cli import speedups; c, w = time.process_time(), "
+            "time.perf_counter(); speedups.content_key(); "
+            "print(time.process_time() - c, time.perf_counter() - w)")
+    runs = [[float(x) for x in subprocess.run([sys.executable, "-c", code], capture_output=True,
+                                              text=True, check=True).stdout.split()]
+            for _ in range(repeat)]
+    print(f"the cache's content key (hashing the kernels' sources) a command: "
+          f"{1e3 * min(r[0] for r in runs):.0f} ms CPU, {1e3 * min(r[1] for r in runs):.0f} ms "
+          f"wall, minimum of {repeat}")
 
 
 if __name__ == "__main__":

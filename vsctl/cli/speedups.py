@@ -80,42 +80,67 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
     """The modules of vsctl that its kernels are made of: every module that imports
     :mod:`vsctl.jit`, and every vsctl module those import (at their top or in a function),
     transitively, with their packages' ``__init__``: what numba may compile or inline."""
+    files: set[str] = set()  # relative paths, "models/lugre.py"
+    for folder, dirs, names in os.walk(root):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        rel = os.path.relpath(folder, root)
+        prefix = "" if rel == "." else rel.replace(os.sep, "/") + "/"
+        files.update(prefix + n for n in names if n.endswith(".py"))
 
-    def file_of(module: str) -> Path | None:
-        parts = module.split(".")[1:]
-        for path in (root.joinpath(*parts).with_suffix(".py"),
-                     root.joinpath(*parts, "__init__.py")):
-            if path.is_file():
-                return path
+    def file_of(module: str) -> str | None:
+        base = "/".join(module.split(".")[1:])
+        for rel in (f"{base}.py", f"{base}/__init__.py" if base else "__init__.py"):
+            if rel in files:
+                return rel
         return None
 
-    def imports(path: Path) -> list[tuple[str, list[str]]]:
+    def imports(rel: str) -> list[tuple[str, list[str]]]:
         found = []
-        for m in _IMPORT.finditer(path.read_text("utf-8")):
-            names = [n.split()[0] for n in (m.group(2) or "").split(",") if n.strip()]
-            found.append((m.group(1) or m.group(3), names))
+        with open(os.path.join(root, rel), encoding="utf-8") as f:
+            for m in _IMPORT.finditer(f.read()):
+                names = [n.split()[0] for n in (m.group(2) or "").split(",") if n.strip()]
+                found.append((m.group(1) or m.group(3), names))
         return found
 
-    read = {path: imports(path) for path in root.rglob("*.py")}
-    todo = [path for path, found in read.items()
-            if any(module == "vsctl.jit" or (module == "vsctl" and "jit" in names)
-                   for module, names in found)]
-    seen: set[Path] = set()
+    def imports_jit(rel: str) -> bool:
+        with open(os.path.join(root, rel), "rb") as f:
+            text = f.read()
+        return (b"vsctl.jit" in text or b"import jit" in text) and any(
+            module == "vsctl.jit" or (module == "vsctl" and "jit" in names)
+            for module, names in imports(rel))
+
+    todo = [rel for rel in files if imports_jit(rel)]
+    seen: set[str] = set()
     while todo:
-        path = todo.pop()
-        if path in seen:
+        rel = todo.pop()
+        if rel in seen:
             continue
-        seen.add(path)
-        for folder in path.relative_to(root).parents:
-            init = root / folder / "__init__.py"
-            if init.is_file():
+        seen.add(rel)
+        parts = rel.split("/")[:-1]
+        for depth in range(len(parts) + 1):
+            init = "/".join([*parts[:depth], "__init__.py"])
+            if init in files:
                 todo.append(init)
-        for module, names in read.get(path) or imports(path):
+        for module, names in imports(rel):
             for each in [module, *(f"{module}.{n}" for n in names)]:
                 dependency = file_of(each)
                 if dependency is not None:
                     todo.append(dependency)
-    return sorted(seen)
+    return [root / rel for rel in sorted(seen)]
+
+
+def version(package: str) -> str:
+    """An installed package's version, without importing it: from its ``*.dist-info`` folder's
+    name beside it (importlib.metadata as the fallback, which costs some 20 ms of imports)."""
+    spec = importlib.util.find_spec(package)
+    if spec is not None and spec.origin:
+        site = Path(spec.origin).parent.parent
+        found = sorted(site.glob(f"{package}-*.dist-info"))
+        if len(found) == 1:
+            return found[0].name[len(package) + 1:-len(".dist-info")]
+    from importlib.metadata import version as installed
+
+    return installed(package)
 
 
 @functools.cache
@@ -124,8 +149,6 @@ def content_key(root: Path = PACKAGE_ROOT) -> str:
     bytes) and of the numba, llvmlite and Python versions: the same for a reinstall of the same
     source, different after any change of a kernel, of what a kernel uses, or of the compiler;
     a change elsewhere in vsctl (the command line, the report) keeps it."""
-    from importlib.metadata import version  # not numba's import: commands that need no
-                                            # kernel do not pay for it
     h = hashlib.blake2b(digest_size=10)
     h.update(f"numba {version('numba')}; llvmlite {version('llvmlite')}; "
              f"python {sys.version_info[:3]}; {sys.implementation.cache_tag}\n".encode())
