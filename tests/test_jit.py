@@ -200,6 +200,43 @@ def test_if_loading_blas_alone_fails_numba_imports_scipy_linalg_as_before():
     assert _run(FAILING) == ["0", "1", "True", "True", "True"]
 
 
+FIRST_COMMAND = """
+import sys
+from vsctl.cli import speedups
+speedups.set_up()
+import vsctl.warmup
+vsctl.warmup.warm_up = lambda: print("warm_up", file=sys.stderr)
+from vsctl.models.lugre import stribeck
+stribeck(1.0, 2.0, 0.1, 0.05)
+stribeck(1.0, 2.0, 0.1, 0.06)
+print("the command's output", file=sys.stderr)
+speedups.finish_compiling()
+"""
+
+
+def test_the_first_command_that_compiles_says_so_once_and_compiles_the_rest_at_its_end(
+        tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    runs = [subprocess.run([sys.executable, "-c", FIRST_COMMAND], capture_output=True,
+                           text=True, timeout=300, env=env, check=True).stderr.splitlines()
+            for _ in range(2)]
+    assert runs[0][:3] == [speedups.COMPILING, "the command's output", "warm_up"]
+    assert runs[0][3].startswith("vsctl: compiled in ") and len(runs[0]) == 4
+    assert runs[1] == ["the command's output"]  # marked: nothing said, nothing compiled
+
+
+def test_a_mistake_before_any_kernel_compiles_nothing(tmp_path):
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_")}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path)
+    done = subprocess.run([sys.executable, "-c", "from vsctl.cli.main import program; "
+                           "program()", "simulate", "--set", "controler.kd=1", "-o",
+                           str(tmp_path / "x.mcap")], capture_output=True, text=True,
+                          timeout=300, env=env)
+    assert done.returncode == 2 and done.stderr.count("\n") == 1, done.stderr
+    assert not list(tmp_path.rglob("*.nbi"))
+
+
 def test_with_the_jit_disabled_nothing_is_loaded_ahead():
     code = "import sys; from vsctl.cli import speedups; speedups.set_up(); " \
            "print(any(type(f).__name__ == '_BlasFirst' for f in sys.meta_path))"

@@ -101,17 +101,24 @@ _PROGRAM = False  # set by program(): this process is the vsctl program
 
 
 def _compiled_first(callback: Callable[..., Any]) -> Callable[..., Any]:
-    """``callback`` run once the kernels are compiled, if the ``vsctl`` program has never
-    compiled this source (:func:`vsctl.cli.speedups.compile_once`); in-process calls of
-    :func:`main` (the tests') leave compiling to numba."""
+    """``callback``, and after it, if it compiled kernels the cache did not have (the first
+    command after installing), the rest of them (:func:`vsctl.cli.speedups.finish_compiling`);
+    in-process calls of :func:`main` (the tests') leave compiling to numba."""
 
     @functools.wraps(callback)
     def run(*args: Any, **kwargs: Any) -> Any:
-        if _PROGRAM:
-            from vsctl.cli.speedups import compile_once
+        if not _PROGRAM:
+            return callback(*args, **kwargs)
+        from vsctl.cli.speedups import finish_compiling
 
-            compile_once()
-        return callback(*args, **kwargs)
+        try:
+            result = callback(*args, **kwargs)
+        except SystemExit as stop:
+            if stop.code in (0, 1, 3, None):  # it did its work (the analysis may say no)
+                finish_compiling()
+            raise
+        finish_compiling()
+        return result
 
     run.compiles_first = True  # type: ignore[attr-defined]
     return run

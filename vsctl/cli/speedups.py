@@ -12,10 +12,10 @@ before anything imports numba, and that is the one place where the process is tu
   modification times, so a reinstall of the same source (``pip install .`` then
   ``pip install -e .``) finds the kernels compiled before. The key covers every module of
   vsctl, so a kernel that inlines another module's kernel never keeps stale code.
-* **Compiling once, said once** (:func:`compile_once`): the first command that needs the
-  kernels with a key never seen compiles all of them (:func:`vsctl.warmup.warm_up`), saying so
-  on stderr, and marks the folder complete; later commands, and their Dask workers and forked
-  processes (which inherit the environment), load them.
+* **Compiling once, said once** (:class:`_Compiles`): the first command that compiles a kernel
+  with a key never marked complete says so on stderr, compiles what it needs as it runs, and at
+  its end the rest (:func:`vsctl.warmup.warm_up`), marking the folder complete; later commands,
+  and their Dask workers and forked processes (which inherit the environment), load them.
 * **scipy's BLAS loaded alone** (:func:`blas_first`) and **the start-up objects frozen out of
   the collector** (``gc.freeze``) at numba's first compiled call: what each buys is measured
   by ``benchmarks/speedups.py`` and quoted in docs/speed.md.
@@ -207,31 +207,93 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+def _say(text: str) -> None:
+    click.echo(text, err=True)
+
+
 def compile_once(echo: Callable[[str], None] | None = None) -> None:
-    """Compile every kernel the commands use if this source and compiler have never been
+    """Compile every kernel the commands use now if this source and compiler have never been
     compiled here (its folder lacks the marker), saying so on stderr; nothing otherwise, and
-    nothing when the JIT is disabled or the cache folder cannot be written."""
-    say = echo or (lambda s: click.echo(s, err=True))
-    if os.environ.get("NUMBA_DISABLE_JIT", "0") not in ("", "0"):
-        return
+    nothing when the JIT is disabled or the cache folder cannot be written (the test session
+    calls it first)."""
+    say = echo or _say
     folder = key_folder()
-    if (folder / COMPLETE).exists():
+    if not _jit_on() or (folder / COMPLETE).exists():
         return
+    say(COMPILING)
+    _complete(folder, time.perf_counter(), 0.0, say)
+
+
+COMPILING = f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s"
+
+
+def _jit_on() -> bool:
+    return os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
+
+
+def _complete(folder: Path, start: float, before_s: float, say: Callable[[str], None]) -> None:
+    """The kernels not compiled yet, compiled (:func:`vsctl.warmup.warm_up`), and ``folder``
+    marked complete; ``before_s``: compiling already done in this process, s."""
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
         return  # numba falls back to its own locators; each process compiles what it needs
     from vsctl.warmup import warm_up
 
-    say(f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s")
-    start = time.perf_counter()
     warm_up()
-    seconds = time.perf_counter() - start
+    seconds = before_s + time.perf_counter() - start
     try:
         (folder / COMPLETE).write_text(f"{seconds:.1f} s\n", "utf-8")
     except OSError:
         return
     say(f"vsctl: compiled in {seconds:.0f} s (kept in {folder})")
+
+
+class _Compiles:
+    """Watches numba compile in the program's process (numba's event API, ``numba:compile``)
+    while the cache's folder lacks its marker: the first compile says so, once; at the end of
+    the command :func:`finish_compiling` compiles what it did not need and marks the folder.
+    A command that stops on bad input before it calls a kernel compiles nothing."""
+
+    def __init__(self) -> None:
+        self.depth = 0
+        self.started: float | None = None
+        self.seconds = 0.0  # top-level compiles so far
+
+    def on_start(self, event: Any) -> None:
+        if self.started is None:
+            _say(COMPILING)
+        if self.depth == 0:
+            self.started = time.perf_counter()
+        self.depth += 1
+
+    def on_end(self, event: Any) -> None:
+        self.depth -= 1
+        if self.depth == 0 and self.started is not None:
+            self.seconds += time.perf_counter() - self.started
+
+
+_watch: _Compiles | None = None
+
+
+def _watch_compiles() -> None:
+    """Called at numba's first compiled call in the program's process (numba is imported)."""
+    global _watch
+    if _watch is not None or not _jit_on() or (key_folder() / COMPLETE).exists():
+        return
+    from numba.core import event
+
+    listener = type("CompileListener", (_Compiles, event.Listener), {})()
+    event.register("numba:compile", listener)  # type: ignore[no-untyped-call]
+    _watch = listener
+
+
+def finish_compiling() -> None:
+    """At the end of a command that compiled kernels (the cache had none for this source): the
+    rest compiled and the folder marked, so that the next command compiles nothing."""
+    if _watch is not None and _watch.started is not None and _watch.depth == 0:
+        _complete(key_folder(), time.perf_counter(), _watch.seconds, _say)
+        _watch.started = None
 
 
 BLAS = "scipy.linalg.cython_blas"
@@ -288,6 +350,7 @@ class _BlasFirst(importlib.abc.MetaPathFinder):
         if self.done:
             return None
         if fullname == "numba.np.arraymath":
+            _watch_compiles()
             self.loaded = load_blas_alone()
             gc.freeze()
             self.done = self.loaded is None

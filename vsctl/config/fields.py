@@ -19,6 +19,14 @@ from typing import Any, TypeVar
 
 from vsctl.errors import ConfigError
 
+
+def did_you_mean(word: str, choices: typing.Iterable[str]) -> str:
+    """``; did you mean 'X'?`` for the closest of ``choices`` to a mistyped name, or ''."""
+    import difflib
+
+    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
+
 T = TypeVar("T")
 
 Check = Callable[[float], bool]
@@ -174,9 +182,10 @@ def build_section(cls: type[T], table: object, prefix: str) -> T:
     for name in table:
         if name not in known:
             where = f"[{prefix}]" if prefix else "the top level"
+            what = "table" if isinstance(table[name], Mapping) else "key"
             raise ConfigError(
-                f"config key {_join(prefix, name)}: unknown key (known keys in {where}: "
-                f"{', '.join(sorted(known))})")
+                f"config key {_join(prefix, name)}: unknown {what}{did_you_mean(name, known)} "
+                f"(known keys in {where}: {', '.join(sorted(known))})")
     values: dict[str, Any] = {}
     for name, fld in known.items():
         key = _join(prefix, name)

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vsctl.config.fields import build_section, section_to_dict
+from vsctl.config.fields import build_section, did_you_mean, section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 
@@ -130,14 +130,6 @@ def parse_override(text: str) -> tuple[list[str], Any]:
     return parts, value
 
 
-def _did_you_mean(word: str, choices: Iterable[str]) -> str:
-    """``, did you mean 'X'?`` for the closest of ``choices``, or ''."""
-    import difflib
-
-    close = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
-    return f"; did you mean {close[0]!r}?" if close else ""
-
-
 def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[str, Any]:
     out = copy.deepcopy(dict(table))
     for text in overrides:
@@ -150,13 +142,13 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
                 tables = sorted(k for k, v in node.items() if isinstance(v, dict))
                 inside = f" in {'.'.join(parts[:depth])}" if depth else ""
                 raise ConfigError(f"--set {'.'.join(parts)}: {where} is not a configuration "
-                                  f"table{_did_you_mean(part, tables)} (tables{inside}: "
+                                  f"table{did_you_mean(part, tables)} (tables{inside}: "
                                   f"{', '.join(tables) or 'none'})")
             node = child
         if parts[-1] not in node:
             where = ".".join(parts[:-1]) or "the top level"
             raise ConfigError(f"config key {'.'.join(parts)}: unknown key"
-                              f"{_did_you_mean(parts[-1], node)} (known keys in "
+                              f"{did_you_mean(parts[-1], node)} (known keys in "
                               f"{where}: {', '.join(sorted(node))})")
         node[parts[-1]] = value
     return out
