@@ -41,6 +41,7 @@ def test_a_local_sweep_writes_every_case_and_resumes(tmp_path, capsys):
     assert {"rms_px", "max_abs_tau_1", "controller.kd_1", "estimates.alpha"} <= set(table)
     assert plot.exists() and f"plot: {plot}" in text
     assert "best 4 by rms_px" in text
+    assert "4 cases run in " in text and "sweep: 4 cases in " in err  # the same words
     code, text, err = run(["sweep", str(FIXTURE), "-o", str(out), "--resume"], capsys)
     assert code == 0 and "0 cases run" in text and "4 already done" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["plot.png", "results.csv"]
