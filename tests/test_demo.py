@@ -205,7 +205,7 @@ def test_the_short_demos_headlines_fit_its_trial_and_say_what_they_mean(
     monkeypatch.setattr(vsctl.demo, "_friction_branch", stop)
     monkeypatch.setattr(vsctl.demo, "_report", lambda *a: seen.append("report"))
     code, out, _ = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
-    assert code == 130
+    assert code == 130 and _leftovers(tmp_path) == []  # stopped in one process: no folder
     assert "last 10 s" not in out  # an 8 s circle: 6 s of tracking after the PD start
     assert out.count("over the last 3 s (the second half of the tracking)") == 2
     (compare,) = [ln for ln in out.splitlines() if "Theorem 2 against Theorem 1" in ln]
