@@ -25,10 +25,6 @@ from __future__ import annotations
 
 import functools
 import gc
-import hashlib
-import importlib.abc
-import importlib.machinery
-import importlib.util
 import os
 import re
 import sys
@@ -132,6 +128,8 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
 def version(package: str) -> str:
     """An installed package's version, without importing it: from its ``*.dist-info`` folder's
     name beside it (importlib.metadata as the fallback, which costs some 20 ms of imports)."""
+    import importlib.util
+
     spec = importlib.util.find_spec(package)
     if spec is not None and spec.origin:
         site = Path(spec.origin).parent.parent
@@ -149,6 +147,8 @@ def content_key(root: Path = PACKAGE_ROOT) -> str:
     bytes) and of the numba, llvmlite and Python versions: the same for a reinstall of the same
     source, different after any change of a kernel, of what a kernel uses, or of the compiler;
     a change elsewhere in vsctl (the command line, the report) keeps it."""
+    import hashlib
+
     h = hashlib.blake2b(digest_size=10)
     h.update(f"numba {version('numba')}; llvmlite {version('llvmlite')}; "
              f"python {sys.version_info[:3]}; {sys.implementation.cache_tag}\n".encode())
@@ -313,6 +313,9 @@ def load_blas_alone() -> ModuleType | None:
     BLAS (tests/test_jit.py)."""
     if BLAS in sys.modules or "scipy.linalg" in sys.modules:
         return None
+    import importlib.machinery
+    import importlib.util
+
     try:
         import scipy  # the package numba's ``import scipy.linalg.cython_blas`` binds anyway
 
@@ -332,7 +335,7 @@ def load_blas_alone() -> ModuleType | None:
     return module
 
 
-class _BlasFirst(importlib.abc.MetaPathFinder):
+class _BlasFirst:  # a sys.meta_path finder (importlib.abc.MetaPathFinder's one method)
     """Just before numba imports ``numba.np.arraymath`` (numba's first compiled call: a command
     that never calls a kernel does not pay for it): scipy's BLAS loaded alone
     (:func:`load_blas_alone`), and what is alive then — numpy's, numba's and scipy's modules,
