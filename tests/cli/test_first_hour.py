@@ -99,3 +99,11 @@ def test_the_readme_installs_twice_at_the_top_and_never_in_the_tour():
         "project"]["optional-dependencies"]
     test_extra = " ".join(extras["test"])
     assert all(dep.split(">")[0] in test_extra for dep in extras["dask"] + extras["live"])
+
+
+def test_a_mistyped_table_in_a_file_gets_a_suggestion(tmp_path, capsys):
+    bad = tmp_path / "rig.toml"
+    bad.write_text("[controler]\nkd = [10, 1]\n")
+    code, _, err = run(["simulate", "-c", str(bad), "-o", str(tmp_path / "x.mcap")], capsys)
+    assert code == 2 and err.startswith("vsctl: error: config key controler: unknown key; did "
+                                        "you mean 'controller'? (known keys in the top level: ")

@@ -43,7 +43,7 @@ LOCATORS = ("vsctl.cli.speedups.ContentKeyedLocator", "UserProvidedCacheLocator"
             "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
             "ZipCacheLocator")
 COMPLETE = "complete"  # the marker file of a key's folder once every kernel is in it
-COMPILE_ESTIMATE_S = 50  # warm_up() from an empty cache on a 2-core machine (first_install.py)
+COMPILE_ESTIMATE_S = 50  # an empty cache on this 2-core machine at a load of 2-3 (docs/speed.md)
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the vsctl package as imported
 
@@ -224,7 +224,8 @@ def compile_once(echo: Callable[[str], None] | None = None) -> None:
     _complete(folder, time.perf_counter(), 0.0, say)
 
 
-COMPILING = f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s"
+COMPILING = (f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s "
+             "(longer on a busy machine)")
 
 
 def _jit_on() -> bool:

@@ -182,9 +182,8 @@ def build_section(cls: type[T], table: object, prefix: str) -> T:
     for name in table:
         if name not in known:
             where = f"[{prefix}]" if prefix else "the top level"
-            what = "table" if isinstance(table[name], Mapping) else "key"
             raise ConfigError(
-                f"config key {_join(prefix, name)}: unknown {what}{did_you_mean(name, known)} "
+                f"config key {_join(prefix, name)}: unknown key{did_you_mean(name, known)} "
                 f"(known keys in {where}: {', '.join(sorted(known))})")
     values: dict[str, Any] = {}
     for name, fld in known.items():
