@@ -6,7 +6,10 @@ moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (flu
 connection by reconnecting and resuming (with the trial's secret) from the last sequence of every
 stream, and counts what was really lost. A link that brings nothing for ``inactivity_s`` (not
 even the replies to heartbeats) is taken as lost. SIGINT/SIGTERM stop the trial on the rig and
-finish the file properly.
+finish the file properly. A file that cannot be written (a full or failing disk) stops the
+trial on the rig at once, as a signal does; ``OUT.partial`` keeps what reached the disk (its
+complete chunks: ``vsctl recover`` salvages them) and the result names the file, the rig time
+and the ticks kept.
 
 The result says what happened: the trial's reason (``complete`` or why it ended early), the
 ticks planned, produced by the rig and received; every outcome but a complete trial is an
@@ -16,6 +19,7 @@ error (exit 1), a complete trial with samples lost in transit exits 3.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import os
 import signal
@@ -24,7 +28,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import orjson
 
@@ -34,6 +38,7 @@ from vsctl.control.trajectory import circle_from_config, desired_image
 from vsctl.control.trial import make_controller
 from vsctl.errors import OutputExistsError, VsctlError
 from vsctl.logio import schemas as S
+from vsctl.logio.reader import scan
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.outputs import check_output
 from vsctl.riglink import protocol as P
@@ -73,7 +78,13 @@ WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this rec
        "link-lost": "the link to the rig was lost and not regained within {reconnect_s:g} s",
        "joint-limit": "the rig's joint-limit stop ended the trial (torque zeroed)",
        "shutdown": "the rig daemon shut down during the trial",
-       "error": "the rig reported a failure and ended the trial (torque zeroed)"}
+       "error": "the rig reported a failure and ended the trial (torque zeroed)",
+       "write-failed": "{write}: the trial was stopped on the rig",
+       "write-failed-unconfirmed": "{write}: the trial was stopped on the rig, but the rig "
+                                   "did not confirm the stop within 5 s (its watchdog ends "
+                                   "the trial)",
+       "write-failed-late": "{write}; the trial had ended ({ended})"}
+WRITE_FAILED = ("write-failed", "write-failed-unconfirmed", "write-failed-late")
 
 
 @dataclass
@@ -110,6 +121,10 @@ class RecordResult:
             made = (f"{self.planned_ticks - self.produced_ticks} of {self.planned_ticks} "
                     "planned ticks never produced")
         lost = f", {self.lost} samples lost in transit" if self.lost else ""
+        if self.reason in WRITE_FAILED:
+            return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
+                    f"{lost}; {self.path} keeps {self.received_ticks} ticks (salvage them with "
+                    f"`vsctl recover {self.path} -o FILE`)")
         return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
                 f"{lost}; {self.path} keeps the {self.received_ticks} ticks that arrived")
 
@@ -150,11 +165,15 @@ class Recorder:
                  confirm: Callable[[str], bool] | None, speed: str = "1",
                  progress: Callable[[Progress], None] | None = None,
                  rig_toml: str | None = None, force: bool = False,
-                 watchdog_s: float = WATCHDOG_S, live: LiveView | None = None) -> None:
+                 watchdog_s: float = WATCHDOG_S, live: LiveView | None = None,
+                 open_output: Callable[[Path], IO[bytes]] | None = None) -> None:
         self.config, self.experiment, self.out = config, experiment, out
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
         self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
         self.live = live  # each sample is also served there as it is written (--live)
+        # how OUT.partial is opened (a test gives a stream whose disk fills up)
+        self.open_output = open_output or (lambda path: open(path, "wb"))  # noqa: SIM115
+        self.write_error: OSError | None = None  # the file stopped being writable
         # validate the trial before anything moves: configuration, experiment plan, limits
         controller = make_controller(config, experiment)
         self.duration = controller.duration if duration_s is None else duration_s
@@ -209,8 +228,12 @@ class Recorder:
         data = raw if raw is not None else orjson.dumps(obj)
         # events are renumbered: the recorder adds its own to the same channel
         received_ns = time.time_ns()
-        self.writer.write_raw(topic, t, data, log_time_ns=received_ns,
-                              sequence=None if stream == P.STREAM_EVENTS else seq)
+        if self.write_error is None:
+            try:
+                self.writer.write_raw(topic, t, data, log_time_ns=received_ns,
+                                      sequence=None if stream == P.STREAM_EVENTS else seq)
+            except OSError as err:
+                self._cannot_write(err)
         if self.live is not None:
             self.live.publish(topic, received_ns, data)
         self.samples += 1
@@ -227,10 +250,18 @@ class Recorder:
 
     def _recorder_event(self, level: str, code: str, text: str,
                         data: dict[str, Any] | None = None) -> None:
-        if self.writer is not None:
+        if self.writer is not None and self.write_error is None:
             _, _, obj = sample_message(Event(self.rig_time, level, code, text, data))
-            self.writer.write_message(S.TOPIC_EVENTS, self.rig_time, obj,
-                                      log_time_ns=time.time_ns())
+            try:
+                self.writer.write_message(S.TOPIC_EVENTS, self.rig_time, obj,
+                                          log_time_ns=time.time_ns())
+            except OSError as err:
+                self._cannot_write(err)
+
+    def _cannot_write(self, err: OSError) -> None:
+        """The file stopped taking data: stop the trial on the rig now (as a signal does)."""
+        self.write_error = err
+        self.stop_requested = True
 
     # --- the session ---------------------------------------------------------------------
 
@@ -279,31 +310,60 @@ class Recorder:
                                                      config_to_table(self.config)),
                              dict(reply.get("experiment_params", {})),
                              started_at_ns=time.time_ns())
-        stream = open(self.partial, "wb")  # noqa: SIM115 - closed in finally below
         try:
+            stream = self.open_output(self.partial)
             self.writer = LogWriter(stream, meta, rig_toml=self.rig_toml, truth=truth,
                                     topics=tuple(topics))
+        except OSError as err:
+            if "stream" in locals():
+                with contextlib.suppress(OSError):
+                    stream.close()
+            raise VsctlError(f"{self.partial}: cannot be written ({err.strerror or err}): the "
+                             "trial was not started") from None
+        try:
             client.request({"cmd": "arm"})
             client.request({"cmd": "start"})
             reason = self._stream(client, host, port)
             self._recorder_event("info" if reason == "complete" else "error", "recording-end",
                                  f"recording ended: {reason}", {"reason": reason})
-            self.writer.finish()
+            if self.write_error is None:
+                try:
+                    self.writer.finish()
+                except OSError as err:
+                    self._cannot_write(err)
         finally:
-            stream.close()
-        os.replace(self.partial, self.out)
-        counts = dict(self.writer.counts)
+            with contextlib.suppress(OSError):  # what did not reach the disk is gone anyway
+                stream.close()
+        detail: dict[str, Any] = {"watchdog_s": self.watchdog_s,
+                                  "reconnect_s": self.reconnect_s,
+                                  "signal": self.stop_signal or "a signal"}
+        if self.write_error is None:
+            os.replace(self.partial, self.out)
+            path, counts = self.out, dict(self.writer.counts)
+        else:  # the partial file keeps its complete chunks: what recover salvages
+            path, counts = self.partial, self._kept()
+            detail["write"] = (f"{self.partial}: cannot be written "
+                               f"({self.write_error.strerror or self.write_error})")
+            if reason not in WRITE_FAILED:  # the trial had ended when the writing failed
+                reason, detail["ended"] = "write-failed-late", WHY.get(reason, reason).format(
+                    **detail) if reason != "complete" else "complete"
         lost = sum(self.lost.values())
         produced = None
         if self.finished is not None:
             produced = int(self.finished.get("next_seq", {}).get(str(P.STREAM_ENCODER), 0))
-        return RecordResult(self.out, counts, lost, reason, self.reconnects,
+        return RecordResult(path, counts, lost, reason, self.reconnects,
                             time.perf_counter() - start,
                             {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v},
                             self.planned_ticks, produced, counts.get(S.TOPIC_ENCODER, 0),
-                            self.rig_time, self.duration,
-                            {"watchdog_s": self.watchdog_s, "reconnect_s": self.reconnect_s,
-                             "signal": self.stop_signal or "a signal"})
+                            self.rig_time, self.duration, detail)
+
+    def _kept(self) -> dict[str, int]:
+        """The messages of each channel in the partial file's complete chunks."""
+        try:
+            raw = scan(self.partial)
+        except VsctlError:
+            return {}
+        return {ch.topic: len(ch) for ch in raw.channels.values()}
 
     def _stream(self, client: RigClient, host: str, port: int) -> str:
         previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -353,7 +413,8 @@ class Recorder:
             if now > stop_deadline:
                 self._recorder_event("error", "stop-timeout", "the rig did not confirm the "
                                      "stop within 5 s")
-                return "stop-unconfirmed"
+                return ("write-failed-unconfirmed" if self.write_error is not None
+                        else "stop-unconfirmed")
             if self.progress is not None and now - last_progress >= 0.25:
                 self.progress(self._progress("recording"))
                 last_progress = now
@@ -362,6 +423,8 @@ class Recorder:
         if self.progress is not None:
             self.progress(self._progress("done"))
         reason = str(self.finished.get("reason", "complete"))
+        if self.write_error is not None and stop_sent and reason == "stopped":
+            return "write-failed"
         return "interrupted" if stop_sent and reason == "stopped" else reason
 
     def _count_unreceived(self) -> None:

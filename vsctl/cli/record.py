@@ -109,14 +109,14 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
         lost = f"{result.received_ticks} of {result.planned_ticks} planned ticks, {lost}"
     counts = ", ".join(f"{t} {n}" for t, n in result.counts.items())
     if as_json:
-        echo_json({"output": str(output), "reason": result.reason, "wall_s": result.wall_s,
+        echo_json({"output": str(result.path), "reason": result.reason, "wall_s": result.wall_s,
                    "reconnects": result.reconnects, "lost": result.lost,
                    "lost_by_stream": result.lost_by_stream, "counts": result.counts,
                    "planned_ticks": result.planned_ticks,
                    "produced_ticks": result.produced_ticks,
                    "received_ticks": result.received_ticks, "outcome": result.outcome()})
     else:
-        click.echo(f"recorded {output} ({result.reason}, {result.wall_s:.1f} s, "
+        click.echo(f"recorded {result.path} ({result.reason}, {result.wall_s:.1f} s, "
                    f"{result.reconnects} reconnects, {lost}): {counts}")
     if result.outcome():
         click.echo(f"vsctl: error: {result.outcome()}", err=True)
