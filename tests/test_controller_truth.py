@@ -18,7 +18,7 @@ from vsctl.control.trial import make_controller
 from vsctl.logio import read_log
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.replay import open_loop, replay_config, torque_terms
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import sim_topics, simulate_to_file
 
 # values away from the defaults for every key that #13 moved out of the code
@@ -81,7 +81,7 @@ def test_a_log_written_before_the_keys_existed_replays_exactly(tmp_path):
                          rig_config=table, experiment_params=controller.params_record(),
                          started_at_ns=0)
     path = tmp_path / "old.mcap"
-    write_trial(path, run_trial(config, 2.0, controller), meta, topics=sim_topics(controller))
+    write_trial(path, trial_blocks(config, 2.0, controller), meta, topics=sim_topics(controller))
     log = read_log(path)
     assert "calibration_p0" not in log.rig_config_table["controller"]
     result = open_loop(log, replay_config(log))

@@ -138,11 +138,12 @@ def test_too_few_plateaus_are_refused(tmp_path):
 
 def test_a_log_without_torque_is_refused(tmp_path, capsys):
     from vsctl.logio.writer import TrialMetadata, write_trial
-    from vsctl.samples import EncoderSample
+    from vsctl.samples import EncoderSample, TickBlock
 
     path = tmp_path / "enc.mcap"
-    write_trial(path, [EncoderSample(k, k / 1000, (k, 0), (0.0, 0.0), (0.0, 0.0))
-                       for k in range(100)], TrialMetadata("friction-sweep", "rig", "lab", {}))
+    write_trial(path, [TickBlock.of([EncoderSample(k, k / 1000, (k, 0), (0.0, 0.0), (0.0, 0.0))
+                                     for k in range(100)])],
+                TrialMetadata("friction-sweep", "rig", "lab", {}))
     code, _, err = run(["identify-friction", str(path)], capsys)
     assert code == 2 and "no /rig/torque channel" in err
 

@@ -13,7 +13,7 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.replay import open_loop, replay_config
-from vsctl.samples import EncoderSample, TorqueSample
+from vsctl.samples import EncoderSample, TickBlock, TorqueSample
 
 
 def test_open_loop_reproduces_every_logged_torque(paper_log, capsys):
@@ -75,7 +75,7 @@ def _log_without_camera(path: Path, config: dict) -> Path:  # type: ignore[type-
     """A rig-style visual-servo log whose firmware recorded encoders and torques only."""
     samples = [EncoderSample(k, k / 1000, (0, 0), (0.0, 0.0), (0.0, 0.0)) for k in range(10)]
     samples += [TorqueSample(k, k / 1000, (0.0, 0.0), (0.0, 0.0), (0, 0)) for k in range(10)]
-    write_trial(path, samples, TrialMetadata("visual-servo", "rig", "lab", config))
+    write_trial(path, [TickBlock.of(samples)], TrialMetadata("visual-servo", "rig", "lab", config))
     return path
 
 

@@ -198,10 +198,9 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
     checked (the first one's figures printed; the second's are the report's)."""
     from vsctl import replay
     from vsctl.analysis.sliding import check_sliding
-    from vsctl.analysis.tracking import reversal_errors, tracking_summary
+    from vsctl.analysis.tracking import reversal_errors
     from vsctl.config.load import load_config
-    from vsctl.logio.reader import read_log
-    from vsctl.sim.trial import simulate_to_file
+    from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     def news() -> None:  # what the friction branch did meanwhile (its error raised here)
         if branch is not None:
@@ -214,9 +213,11 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
         with phases.phase(f"circle with {kind}"), _watching(news):
             path = folder / f"circle-{kind}.mcap"
             sim = simulate_to_file(load_config(overrides=[f"controller.kind={kind}"]), path,
-                                   duration_s=SHORT_CIRCLE_S if short else None)
-            log = read_log(path)
-            s = tracking_summary(log)
+                                   duration_s=SHORT_CIRCLE_S if short else None,
+                                   keep=SIM_TOPICS)
+            log = sim.log  # the trial as written, kept in memory: not read back
+            s = sim.tracking()
+            assert log is not None and s is not None
             rev = reversal_errors(log)
         circles[kind] = log
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px}
@@ -264,7 +265,6 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     fragment written; ``send``: this runs in a process of its own and tells the demo's
     process its phases."""
     from vsctl.config.load import load_config
-    from vsctl.logio.reader import read_log
     from vsctl.sim.trial import simulate_to_file
 
     cpu = time.process_time()
@@ -272,15 +272,18 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     pre = folder / "presliding.mcap"
     config = load_config(overrides=SHORT if short else [])
     with phases.phase("friction sweep", send):
-        simulate_to_file(config, sweep, experiment="friction-sweep")
+        # kept: what the identification and the report's friction pages read of them (the
+        # simulated truth and the camera frames are most of a sweep's file)
+        swept = simulate_to_file(config, sweep, experiment="friction-sweep",
+                                 keep=FRICTION_TOPICS).log
     with phases.phase("pre-sliding ramps", send):
-        simulate_to_file(config, pre, experiment="presliding")
+        ramps = simulate_to_file(config, pre, experiment="presliding",
+                                 keep=FRICTION_TOPICS).log
     with phases.phase("friction identification", send):
         from vsctl.analysis.friction import friction_fragment, identify
 
-        # what the identification and the report's friction pages read of them (the simulated
-        # truth and the camera frames are most of a sweep's file)
-        logs = [read_log(path, topics=FRICTION_TOPICS) for path in (sweep, pre)]
+        assert swept is not None and ramps is not None  # kept in memory: not read back
+        logs = [swept, ramps]
         friction = identify(logs)
         text = friction_fragment(friction, logs[0], [str(sweep), str(pre)])
         with atomic_output(folder / "friction.toml", False) as tmp:

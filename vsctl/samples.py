@@ -1,14 +1,27 @@
-"""Sample records, one type per vsctl-log/1 channel, as the rig (real or simulated) produces them.
+"""What flows from a trial's source to its sinks: :class:`TickBlock`, a block of ticks of the
+one-per-tick channels as arrays plus the block's irregular samples (camera frames, events), and
+the sample records, one type per vsctl-log/1 channel.
+
+A source (the simulated rig's loop, :func:`vsctl.sim.log_blocks.trial_blocks`) yields blocks;
+a :class:`Sink` takes them one by one (:func:`pipe`): the log writer
+(:meth:`vsctl.logio.writer.LogWriter.take`), the running summaries (tracking, progress).
 
 Times are float seconds since trial start (rig clock); the log writer converts them to integer
-nanoseconds in one place. Pairs are [joint 1, joint 2] or [u, v].
+nanoseconds in one place. Pairs are [joint 1, joint 2] or [u, v]; time is on axis 0.
 """
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any, NamedTuple, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
 
 Vec2 = tuple[float, float]
+Array = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 class EncoderSample(NamedTuple):
@@ -69,3 +82,57 @@ class Event(NamedTuple):
 
 
 Sample = EncoderSample | TorqueSample | PixelSample | ControllerStateSample | TruthSample | Event
+
+
+@dataclass(frozen=True)
+class TickBlock:
+    """Ticks ``k0 …`` of a trial: row i of every array is tick k0 + i, in the rig's order.
+
+    ``t`` (s), ``truth`` (q, q̇, z, xs: 8 columns) and ``encoder`` (q, qd: 4) have ``rows``
+    rows; ``counts``, ``torque`` (tau, tau_demand: 4), ``dac`` and the state have ``full`` ≤
+    rows rows (a tick that ends the trial at the joint limits has truth, its irregular samples
+    and nothing more). ``state`` is the ``/controller/state`` record's floats (its seven pairs,
+    then θ̂), ``mode`` the index of its mode string in ``modes``; both None without that
+    channel. ``irregular``: the samples that are not one per tick, as (row, sample) sorted by
+    row — after that row's truth; a row ≥ ``rows`` places it after the block's last tick.
+    A block of no ticks carries samples only (:meth:`of`)."""
+
+    k0: int
+    t: Array
+    truth: Array
+    counts: IntArray
+    encoder: Array
+    torque: Array
+    dac: IntArray
+    state: Array | None = None
+    mode: IntArray | None = None
+    irregular: Sequence[tuple[int, Sample]] = ()
+    modes: tuple[str, ...] = ()
+
+    @property
+    def rows(self) -> int:
+        return len(self.t)
+
+    @property
+    def full(self) -> int:
+        return len(self.counts)
+
+    @classmethod
+    def of(cls, samples: Iterable[Sample]) -> TickBlock:
+        """A block of no ticks carrying ``samples``, in order."""
+        empty, ints = np.zeros((0, 8)), np.zeros((0, 2), dtype=np.int64)
+        return cls(0, np.zeros(0), empty, ints, empty[:, :4], empty[:, :4], ints,
+                   irregular=[(0, sample) for sample in samples])
+
+
+class Sink(Protocol):
+    """What takes a trial's blocks, in order."""
+
+    def take(self, block: TickBlock) -> None: ...
+
+
+def pipe(blocks: Iterable[TickBlock], *sinks: Sink) -> None:
+    """Each block of ``blocks`` to every sink, in order."""
+    for block in blocks:
+        for sink in sinks:
+            sink.take(block)

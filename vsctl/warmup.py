@@ -64,11 +64,12 @@ def warm_up_writer(config: Any) -> None:
 
     from vsctl.logio import schemas as S
     from vsctl.logio.writer import LogWriter, TrialMetadata
-    from vsctl.sim.log_blocks import write_simulated
+    from vsctl.samples import pipe
+    from vsctl.sim.log_blocks import trial_blocks
 
     writer = LogWriter(io.BytesIO(), TrialMetadata("visual-servo", "sim", "", {}, started_at_ns=1),
                        topics=tuple(S.SCHEMAS))
-    write_simulated(writer, config, 0.003)
+    pipe(trial_blocks(config, 0.003), writer)
     writer.finish()
 
 

@@ -1,5 +1,7 @@
-"""The bulk writer (a simulated trial written from the loop's blocks) writes the bytes of the
-per-sample writer: the same JSON, message order, sequences, times, chunks and indexes."""
+"""The bulk writer (a simulated trial written from its blocks) writes the bytes of writing the
+rig daemon's samples of the same trial (:func:`vsctl.sim.rig.run_trial`) one message at a time
+(:meth:`LogWriter.write_message`, each JSON by ``orjson``): the same JSON, message order,
+sequences, times, chunks and indexes."""
 
 from __future__ import annotations
 
@@ -13,9 +15,9 @@ import pytest
 
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
-from vsctl.logio.writer import LogWriter, TrialMetadata
-from vsctl.samples import Event, Sample
-from vsctl.sim.log_blocks import write_simulated
+from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.samples import Event, Sample, TickBlock, pipe
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import run_trial
 from vsctl.sim.trial import sim_topics
 
@@ -39,13 +41,14 @@ TRIALS = {
 
 def per_sample(experiment: str, seconds: float, overrides: list[str]
                ) -> tuple[bytes, list[Sample]]:
-    """The reference: ``write_samples(run_trial(...))``."""
+    """The reference: ``run_trial``'s samples, one ``write_message`` each."""
     config = load_config(overrides=overrides)
     controller = make_controller(config, experiment)
     samples = list(run_trial(config, seconds, controller))
     buf = io.BytesIO()
     writer = LogWriter(buf, META, topics=sim_topics(controller))
-    writer.write_samples(samples)
+    for sample in samples:
+        writer.write_message(*sample_message(sample))
     writer.finish()
     return buf.getvalue(), samples
 
@@ -56,7 +59,7 @@ def bulk(experiment: str, seconds: float, overrides: list[str], block_ticks: int
     controller = make_controller(config, experiment)
     buf = io.BytesIO()
     writer = LogWriter(buf, META, topics=sim_topics(controller))
-    write_simulated(writer, config, seconds, controller, block_ticks=block_ticks)
+    pipe(trial_blocks(config, seconds, controller, block_ticks=block_ticks), writer)
     writer.finish()
     return buf.getvalue(), writer.counts
 
@@ -70,6 +73,17 @@ def test_a_trial_written_from_its_blocks_is_byte_for_byte_the_per_sample_file(na
     assert len(data) == len(reference)
     assert data == reference
     assert sum(counts.values()) == len(samples)
+
+
+def test_a_block_of_samples_only_writes_the_bytes_of_writing_them_one_by_one() -> None:
+    experiment, seconds, overrides, _ = TRIALS["visual servo stopped at the joint limits"]
+    reference, samples = per_sample(experiment, seconds, overrides)
+    buf = io.BytesIO()
+    writer = LogWriter(buf, META, topics=sim_topics(make_controller(load_config(
+        overrides=overrides), experiment)))
+    writer.take(TickBlock.of(samples))
+    writer.finish()
+    assert buf.getvalue() == reference
 
 
 def test_blocks_of_any_size_give_the_same_file() -> None:
@@ -104,11 +118,10 @@ def test_irregular_messages_out_of_row_order_are_refused() -> None:
     import numpy as np
 
     from vsctl.logio import schemas as S
-    from vsctl.logio.bulk import TickBlock
-
     writer = LogWriter(io.BytesIO(), META, topics=tuple(S.SCHEMAS))
-    block = TickBlock(0, np.zeros(3), np.zeros((3, 8)), np.zeros((3, 2), dtype=np.int64),
-                      np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 2), dtype=np.int64))
     late, early = Event(0.002, "info", "a", "a"), Event(0.001, "info", "b", "b")
+    block = TickBlock(0, np.zeros(3), np.zeros((3, 8)), np.zeros((3, 2), dtype=np.int64),
+                      np.zeros((3, 4)), np.zeros((3, 4)), np.zeros((3, 2), dtype=np.int64),
+                      irregular=[(2, late), (1, early)])
     with pytest.raises(ValueError, match="sorted by row"):
-        writer.write_ticks(block, [(2, late), (1, early)])
+        writer.take(block)

@@ -17,6 +17,7 @@ from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
 from vsctl.logio.quality import DamageWatch
 from vsctl.logio.reader import read_log, scan
 from vsctl.logio.writer import write_trial
+from vsctl.samples import TickBlock
 
 from .test_roundtrip import META, _samples
 
@@ -81,7 +82,7 @@ def test_a_corrupted_summary_crc_is_damage(short_log, tmp_path):
 
 def test_a_corrupted_attachment_is_damage(tmp_path):
     path = tmp_path / "with-toml.mcap"
-    write_trial(path, _samples(50), META, rig_toml="[rates]\ncontrol_hz = 1000.0\n")
+    write_trial(path, [TickBlock.of(_samples(50))], META, rig_toml="[rates]\ncontrol_hz = 1000.0\n")
     assert read_log(path).attachments["rig.toml"].startswith(b"[rates]")
     pos, n = next((pos, n) for op, pos, n in records(path.read_bytes())
               if op == Opcode.ATTACHMENT)

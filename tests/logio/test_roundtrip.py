@@ -9,7 +9,7 @@ from vsctl.errors import LogError
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
-from vsctl.samples import EncoderSample, Event, PixelSample, TorqueSample
+from vsctl.samples import EncoderSample, Event, PixelSample, TickBlock, TorqueSample
 
 META = TrialMetadata("pd-hold", "rig", "test-rig", {"rates": {"control_hz": 1000.0}},
                      {"note": "round trip"}, started_at_ns=1_700_000_000_000_000_000)
@@ -27,7 +27,7 @@ def _samples(n: int):  # type: ignore[no-untyped-def]
 
 def test_round_trip_preserves_every_value(tmp_path: Path):
     path = tmp_path / "rt.mcap"
-    counts = write_trial(path, _samples(500), META, rig_toml="[rig]\nid = 'x'\n")
+    counts = write_trial(path, [TickBlock.of(_samples(500))], META, rig_toml="[rig]\nid = 'x'\n")
     log = read_log(path)
     assert log.complete and log.damage is None
     assert {t: len(c) for t, c in log.channels.items() if len(c)} == {
@@ -44,7 +44,7 @@ def test_round_trip_preserves_every_value(tmp_path: Path):
 
 def test_truncated_log_reads_up_to_its_last_complete_chunk(tmp_path: Path):
     path = tmp_path / "full.mcap"
-    write_trial(path, _samples(3000), META)
+    write_trial(path, [TickBlock.of(_samples(3000))], META)
     data = path.read_bytes()
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(data[: len(data) * 2 // 3])

@@ -1,4 +1,5 @@
-"""The writer's fast path writes what the per-sample path writes."""
+"""The writer's block path (:meth:`LogWriter.take`) writes what writing message by message
+(:meth:`LogWriter.write_message`, the recorder's path) writes."""
 
 import io
 
@@ -9,7 +10,7 @@ from mcap.reader import make_reader
 from vsctl.config import load_config
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
-from vsctl.samples import Event
+from vsctl.samples import Event, TickBlock
 from vsctl.sim.rig import run_trial
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
@@ -26,15 +27,15 @@ def _write(samples: list, bulk: bool) -> bytes:  # type: ignore[type-arg]
     buf = io.BytesIO()
     w = LogWriter(buf, META, topics=tuple(S.SCHEMAS))
     if bulk:
-        w.write_samples(samples)
+        w.take(TickBlock.of(samples))
     else:
         for s in samples:
-            w.write(s)
+            w.write_message(*sample_message(s))
     w.finish()
     return buf.getvalue()
 
 
-def test_write_samples_gives_the_bytes_of_writing_sample_by_sample(samples):
+def test_a_block_of_samples_gives_the_bytes_of_writing_them_message_by_message(samples):
     assert {type(s).__name__ for s in samples} >= {"EncoderSample", "TorqueSample", "Event",
                                                     "PixelSample", "TruthSample",
                                                     "ControllerStateSample"}
@@ -57,9 +58,9 @@ def test_chunks_still_close_every_100_ms_of_rig_time(samples):
 def test_a_foreign_object_or_an_unregistered_topic_is_refused():
     w = LogWriter(io.BytesIO(), META, topics=(S.TOPIC_EVENTS,))
     with pytest.raises(TypeError, match="not a sample"):
-        w.write_samples([object()])  # type: ignore[list-item]
+        w.take(TickBlock.of([object()]))  # type: ignore[list-item]
     with pytest.raises(TypeError, match="not a sample"):
         sample_message(object())  # type: ignore[arg-type]
-    w.write_samples([Event(0.0, "info", "x", "text", {"a": [1, 2]})])
+    w.take(TickBlock.of([Event(0.0, "info", "x", "text", {"a": [1, 2]})]))
     with pytest.raises(KeyError, match="not registered"):
-        w.write_samples(list(run_trial(load_config(), 0.002))[1:2])
+        w.take(TickBlock.of(list(run_trial(load_config(), 0.002))[1:2]))

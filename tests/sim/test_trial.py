@@ -1,29 +1,36 @@
-"""simulate_to_file: written from the loop's blocks without a live view, from the samples with
-one — the same file either way — and its progress reported per block."""
+"""simulate_to_file: the simulated rig's blocks piped into the writer, the progress and the
+tracking summary — the bytes of the rig daemon's samples written one by one, the bytes main
+wrote before — and the trial kept in memory equal to the log read back."""
 
 from __future__ import annotations
 
+import hashlib
 import io
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from vsctl.analysis.tracking import tracking_summary
 from vsctl.config import load_config
 from vsctl.config.load import config_to_table
 from vsctl.control.trial import make_controller
-from vsctl.logio.writer import TrialMetadata, write_trial
+from vsctl.errors import AnalysisError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import read_log
+from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.progress import LineReporter, reporting
 from vsctl.sim.rig import run_trial, true_plant
-from vsctl.sim.trial import sim_topics, simulate_to_file
+from vsctl.sim.trial import SIM_TOPICS, sim_topics, simulate_to_file
 
 STARTED = 1_765_000_000_987_654_321
 OVERRIDES = ["trajectory.pd_init_s=0.1"]
 
 
-def test_simulate_to_file_writes_the_file_of_the_per_sample_path(tmp_path: Path,
-                                                                  monkeypatch: pytest.MonkeyPatch
-                                                                  ) -> None:
+def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     config = load_config(overrides=OVERRIDES)
     monkeypatch.setattr(time, "time_ns", lambda: STARTED)
     stream = io.StringIO()
@@ -35,14 +42,97 @@ def test_simulate_to_file_writes_the_file_of_the_per_sample_path(tmp_path: Path,
                          rig_config=config_to_table(config),
                          experiment_params={**controller.params_record(), "duration_s": 2.5},
                          started_at_ns=STARTED)
-    counts = write_trial(tmp_path / "samples.mcap", run_trial(config, 2.5, controller), meta,
-                         rig_toml="[rig]\n", truth=true_plant(config),
-                         topics=sim_topics(controller))
+    with open(tmp_path / "samples.mcap", "wb") as out:
+        writer = LogWriter(out, meta, rig_toml="[rig]\n", truth=true_plant(config),
+                           topics=sim_topics(controller))
+        for sample in run_trial(config, 2.5, controller):
+            writer.write_message(*sample_message(sample))
+        writer.finish()
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "samples.mcap").read_bytes()
-    assert result.counts == counts
+    assert result.counts == writer.counts
     # reported per block of 1000 ticks (1 s): 1 s, 2 s, then the whole 2.5 s
     done = [ln.split("(")[1].split(" /")[0] for ln in stream.getvalue().splitlines()[:-1]]
     assert sorted(set(done), key=float) == ["1", "2", "2.5"]
+
+
+# sha256 of the files the reference trials (tests/control/reference_trials.py, their
+# configurations and lengths; and a pre-sliding run and a trial stopped at the joint limits)
+# write with the clock at STARTED and rig_toml "[rig]\n": the bytes main wrote before the
+# blocks became the one path (the per-sample writer and the bulk writer gave these same bytes)
+PINNED = {
+    ("visual-servo", ("trajectory.pd_init_s=0.5",), 3.0):
+        "aa2b1257f7022c59c929f2a4001b80a2b4355807fb27c2df2e09de2ee3fcd999",
+    ("visual-servo", ("trajectory.pd_init_s=0.5", "controller.kind=sosm"), 3.0):
+        "920da225b5dd08bcf73036b20656d567f22c78bbf300225ff22199f6d4dd6176",
+    ("friction-sweep", (), 3.0):
+        "840b67b13447f09d70ae9c62ac4b2c7baf86e448b7d82bcbacc2ac01f51bdbbe",
+    ("presliding", (), 3.0):
+        "7b82e56f162c2dfb1508d63129b983b02086919e49ce6f9fd83ad842ebd6e96b",
+    ("visual-servo", ("trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]"), 2.5):
+        "a0eff3373688e47ca084240a2184622d9ec4350a05c878e6a261b858b27ce2fd",
+}
+
+
+@pytest.mark.parametrize("trial", list(PINNED), ids=lambda t: f"{t[0]} {' '.join(t[1])}")
+def test_the_reference_trials_files_keep_their_bytes(
+        trial: tuple[str, tuple[str, ...], float], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    experiment, overrides, seconds = trial
+    monkeypatch.setattr(time, "time_ns", lambda: STARTED)
+    out = tmp_path / "trial.mcap"
+    simulate_to_file(load_config(overrides=list(overrides)), out, duration_s=seconds,
+                     experiment=experiment, rig_toml="[rig]\n")
+    assert hashlib.sha256(out.read_bytes()).hexdigest() == PINNED[trial]
+
+
+@pytest.mark.parametrize("experiment, overrides, seconds", [
+    ("visual-servo", [*OVERRIDES, "camera.width=300"], 2.0),
+    ("visual-servo", [*OVERRIDES, "robot.q_max=[3.0, 1.2]"], 3.0),
+    ("friction-sweep", [], 1.5)])
+def test_the_trial_kept_in_memory_is_the_log_read_back(
+        experiment: str, overrides: list[str], seconds: float, tmp_path: Path) -> None:
+    out = tmp_path / "trial.mcap"
+    result = simulate_to_file(load_config(overrides=overrides), out, duration_s=seconds,
+                              experiment=experiment, rig_toml="[rig]\n", keep=SIM_TOPICS)
+    kept, read = result.log, read_log(out)
+    assert kept is not None and kept.complete and kept.path == out
+    assert kept.metadata == read.metadata and kept.truth_record == read.truth_record
+    assert kept.attachments == read.attachments and kept.library == read.library
+    assert set(kept.channels) == set(read.channels)
+    for topic, ch in read.channels.items():
+        mine = kept.channels[topic]
+        assert mine.schema_name == ch.schema_name
+        for field in ("log_time", "publish_time", "sequence"):
+            assert np.array_equal(getattr(mine, field), getattr(ch, field)), (topic, field)
+        assert mine.raw == ch.raw, topic
+        assert mine.columns.keys() == ch.columns.keys()
+        for key, col in ch.columns.items():
+            assert mine.columns[key].dtype == col.dtype, (topic, key)
+            np.testing.assert_array_equal(mine.columns[key], col, err_msg=f"{topic} {key}")
+    # the running summary is the one of the file read back
+    if experiment == "visual-servo":
+        assert _outcome(result.tracking) == _outcome(lambda: tracking_summary(read))
+    else:
+        assert result.tracking() is None
+
+
+def _outcome(summary: Callable[[], object]) -> object:
+    """A summary, or the one line of the AnalysisError it raised."""
+    try:
+        return summary()
+    except AnalysisError as err:
+        return str(err)
+
+
+def test_a_trial_kept_for_some_topics_holds_those_only(tmp_path: Path) -> None:
+    out = tmp_path / "sweep.mcap"
+    topics = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
+    result = simulate_to_file(load_config(), out, duration_s=1.0, experiment="friction-sweep",
+                              keep=topics)
+    assert result.log is not None and set(result.log.channels) == set(topics)
+    read = read_log(out, topics)
+    for topic in topics:
+        assert result.log.channels[topic].raw == read.channels[topic].raw
 
 
 def test_the_progress_of_a_trial_ended_at_the_joint_limits_still_reaches_its_end(

@@ -13,7 +13,7 @@ from tests.helpers import run
 from vsctl.analysis.velocity import compare
 from vsctl.logio import read_log
 from vsctl.logio.writer import TrialMetadata, write_trial
-from vsctl.samples import EncoderSample, TorqueSample
+from vsctl.samples import EncoderSample, TickBlock, TorqueSample
 from vsctl.velocity.rig import initial_state, rig_filter, rig_velocity_step
 
 RIG_CONFIG = {"rates": {"control_hz": 1000.0, "camera_hz": 30.0}, "encoder": {"cpr": 8192},
@@ -42,7 +42,7 @@ def rig_style_log(path: Path, n: int = 3000, nan_at: int | None = None,
                 yield EncoderSample(k, t, counts, q, qd)
             yield TorqueSample(k, t, (0.1, 0.0), (0.1, 0.0), (100, 0))
 
-    write_trial(path, samples(), TrialMetadata("pd-hold", "rig", "lab", RIG_CONFIG))
+    write_trial(path, [TickBlock.of(samples())], TrialMetadata("pd-hold", "rig", "lab", RIG_CONFIG))
     return path
 
 

@@ -9,14 +9,17 @@ through the nominal camera), so a log without ``/controller/state`` is measured 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.schema import RigConfig
 from vsctl.control.trajectory import circle_from_config, desired_image_array
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
+from vsctl.samples import PixelSample, TickBlock
 
 
 @dataclass(frozen=True)
@@ -57,23 +60,20 @@ class TrackingSummary:
 
 def pixel_errors(log: TrialLog) -> PixelErrors:
     cam = log.channel(S.TOPIC_CAMERA, "the tracking summary")
-    config = log.config
-    t = cam["t"].astype(np.float64)
-    valid = cam["valid"].astype(bool)
+    return _pixel_errors(cam["t"], cam["xs"], cam["valid"], log.config)
+
+
+def _pixel_errors(t_cap: NDArray[Any], xs_all: NDArray[Any], valid_all: NDArray[Any],
+                  config: RigConfig) -> PixelErrors:
+    """The errors of the valid frames captured after the PD initialisation (capture times
+    ``t_cap`` s, pixels ``xs_all`` (N, 2), ``valid_all``)."""
+    t = t_cap.astype(np.float64)
+    valid = valid_all.astype(bool)
     keep = valid & (t >= config.trajectory.pd_init_s)
-    xs = cam["xs"].astype(np.float64)[keep]
+    xs = xs_all.astype(np.float64)[keep]
     circle = circle_from_config(config)
     xsd = desired_image_array(circle, t[keep])
     return PixelErrors(t[keep], xs - xsd, xs, xsd)
-
-
-def saturation(log: TrialLog) -> tuple[NDArray[np.bool_], NDArray[np.float64]]:
-    """Per tick, whether any joint's demand exceeded its limit; and |τ| (T, 2)."""
-    tq = log.channel(S.TOPIC_TORQUE, "the tracking summary")
-    tau_max = np.asarray(log.config.robot.tau_max)
-    demand = tq["tau_demand"].astype(np.float64)
-    sat = np.any(np.abs(demand) > tau_max, axis=1)
-    return sat, np.abs(tq["tau"].astype(np.float64))
 
 
 def _rms(x: NDArray[np.float64]) -> float:
@@ -84,9 +84,44 @@ TRACKING_TOPICS = (S.TOPIC_CAMERA, S.TOPIC_TORQUE)  # what tracking_summary read
 
 
 def tracking_summary(log: TrialLog) -> TrackingSummary:
-    pe = pixel_errors(log)
+    cam = log.channel(S.TOPIC_CAMERA, "the tracking summary")
+    tq = log.channel(S.TOPIC_TORQUE, "the tracking summary")
+    return _summary(str(log.path), cam["t"], cam["xs"], cam["valid"], tq["tau_demand"],
+                    tq["tau"], log.config)
+
+
+class TrackingTally:
+    """The tracking summary as a running sink (:class:`vsctl.samples.Sink`): it takes a
+    trial's blocks as they are produced and gives :func:`tracking_summary`'s result for the
+    log they make, without reading the log."""
+
+    def __init__(self, config: RigConfig, name: str) -> None:
+        self.config, self.name = config, name
+        self._frames: list[tuple[float, float, float, bool]] = []
+        self._torque: list[NDArray[np.float64]] = []
+
+    def take(self, block: TickBlock) -> None:
+        for _, sample in block.irregular:
+            if isinstance(sample, PixelSample):
+                self._frames.append((sample.t, sample.xs[0], sample.xs[1], sample.valid))
+        if len(block.torque):
+            self._torque.append(block.torque)
+
+    def summary(self) -> TrackingSummary:
+        frames = np.array(self._frames, dtype=np.float64).reshape(-1, 4)
+        torque = (np.concatenate(self._torque) if self._torque
+                  else np.zeros((0, 4)))
+        return _summary(self.name, frames[:, 0], frames[:, 1:3], frames[:, 3] != 0.0,
+                        torque[:, 2:4], torque[:, :2], self.config)
+
+
+def _summary(name: str, t_cap: NDArray[Any], xs: NDArray[Any], valid: NDArray[Any],
+             demand: NDArray[Any], tau: NDArray[Any], config: RigConfig) -> TrackingSummary:
+    """The summary of a trial's frames (capture time s, pixels, valid) and torques (demand
+    and sent, N·m, (T, 2)) under ``config``."""
+    pe = _pixel_errors(t_cap, xs, valid, config)
     if len(pe.t) == 0:
-        raise AnalysisError(f"{log.path}: no valid camera frame after the PD initialisation; "
+        raise AnalysisError(f"{name}: no valid camera frame after the PD initialisation; "
                             "no tracking error can be measured")
     n = pe.norm
     t_end = float(pe.t[-1])
@@ -102,16 +137,17 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
         conv = float(pe.t[above[-1] + 1])
     else:
         conv = None
-    sat, tau_abs = saturation(log)
-    cam = log.channel(S.TOPIC_CAMERA)
+    tau_max = np.asarray(config.robot.tau_max)
+    sat = np.any(np.abs(demand.astype(np.float64)) > tau_max, axis=1)
+    tau_abs = np.abs(tau.astype(np.float64))
     return TrackingSummary(
         rms_px=_rms(n), rms_last10_px=_rms(n[last]), max_last10_px=float(n[last].max()),
         max_px=float(n.max()), convergence_s=conv, frames_used=len(n),
-        frames_invalid=int((~cam["valid"].astype(bool)).sum()),
+        frames_invalid=int((~valid.astype(bool)).sum()),
         saturated_fraction=float(sat.mean()) if len(sat) else 0.0,
         saturated_ticks=int(sat.sum()),
         max_abs_tau=(float(tau_abs[:, 0].max()), float(tau_abs[:, 1].max())),
-        tau_max=log.config.robot.tau_max)
+        tau_max=config.robot.tau_max)
 
 
 REVERSAL_SETTLE_S = 2.0  # reversals this soon after the servo starts belong to the transient

@@ -40,8 +40,6 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
              controller: str | None, duration: float | None, output: Path, force: bool,
              as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
-    from vsctl.analysis.tracking import TRACKING_TOPICS, tracking_summary
-    from vsctl.logio.reader import read_log
     from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     if controller:
@@ -57,7 +55,7 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
         result = simulate_to_file(config, output, duration_s=duration, experiment=experiment,
                                   force=force, rig_toml=user_toml(config_files), live=view,
                                   speed=speed)
-    summary = tracking_summary(read_log(output, TRACKING_TOPICS)) if servo else None
+    summary = result.tracking()  # from the blocks as they were written, not the file
     if as_json:
         echo_json({"output": str(output), "experiment": experiment,
                    "duration_s": result.duration_s, "wall_s": result.wall_s,

@@ -14,15 +14,19 @@ from __future__ import annotations
 
 import ipaddress
 import time
-from collections.abc import Iterable, Iterator
-from typing import Any
+from collections.abc import Iterable
+from typing import TYPE_CHECKING, Any
 
 import orjson
 
 from vsctl.errors import ConfigError, VsctlError
 from vsctl.logio import schemas as S
-from vsctl.logio.writer import sample_message, seconds_to_ns
-from vsctl.samples import Sample
+from vsctl.logio.bulk_kernels import HEAD
+
+if TYPE_CHECKING:
+    from vsctl.logio.bulk import Packed
+
+NS = 1_000_000_000
 
 DEFAULT_PORT = 8765
 
@@ -123,13 +127,20 @@ class Pacer:
             time.sleep(ahead)
 
 
-def live_samples(samples: Iterable[Sample], view: LiveView, t0_ns: int,
-                 speed: float | None) -> Iterator[Sample]:
-    """Pass ``samples`` through unchanged, publishing each on ``view`` at its rig time
-    (``t0_ns`` + t, the log time a simulated trial's file gets), paced at ``speed``."""
-    pacer = Pacer(speed)
-    for sample in samples:
-        topic, t, obj = sample_message(sample)
-        pacer.wait(t)
-        view.publish(topic, t0_ns + seconds_to_ns(t), obj)
-        yield sample
+class LiveTap:
+    """Serves a trial as its writer packs it (a :class:`vsctl.logio.writer.RecordTap`): each
+    Message record's JSON on ``view`` at its log time, paced at ``speed`` × real time from the
+    trial's start ``t0_ns`` — the messages and log times the file gets."""
+
+    def __init__(self, view: LiveView, t0_ns: int, speed: float | None) -> None:
+        self.view, self.t0_ns = view, t0_ns
+        self.pacer = Pacer(speed)
+
+    def records(self, packed: Packed, topics: dict[int, str]) -> None:
+        data = packed.data[:packed.size].tobytes()
+        offsets = [*packed.offset[:packed.count].tolist(), packed.size]
+        for i, (cid, log_time) in enumerate(zip(packed.channel[:packed.count].tolist(),
+                                                packed.time[:packed.count].tolist(),
+                                                strict=True)):
+            self.pacer.wait((log_time - self.t0_ns) / NS)
+            self.view.publish(topics[cid], log_time, data[offsets[i] + HEAD:offsets[i + 1]])

@@ -1,16 +1,16 @@
-"""The bulk writer: a block of ticks of the one-per-tick channels, from arrays, in one pass.
+"""The bulk encoder: a :class:`~vsctl.samples.TickBlock` into MCAP Message records, in one pass.
 
-:meth:`vsctl.logio.writer.LogWriter.write_ticks` writes what ``write_samples`` writes for the
-same samples — the same JSON text (keys in the order of the writer's ``_MESSAGES``, orjson's
-number format), sequences, log and publish times, chunk boundaries and indexes — without a
-Python object per message: the block's floats are formatted by one ``orjson`` call, and the
+What :meth:`vsctl.logio.writer.LogWriter.take` writes: per message the JSON text of the
+writer's ``_MESSAGES`` (keys in that order, orjson's number format), its sequence, log and
+publish time, and the 100 ms chunk rule — without a Python object per message of the
+one-per-tick channels: the block's floats are formatted by one ``orjson`` call, and the
 compiled :func:`vsctl.logio.bulk_kernels.pack_ticks` assembles the Message records. The few
-messages that are not one per tick (frames, events) are encoded one by one as before and
-placed at their tick.
+messages that are not one per tick (frames, events) are encoded one by one and placed at
+their tick.
 
 A tick's messages are, in order: ``/sim/truth``; the irregular messages of that tick;
 ``/rig/encoder``, ``/rig/torque`` and (when given) ``/controller/state`` — the order in which
-the simulated rig produces them (:func:`vsctl.sim.rig.run_trial`).
+the simulated rig produces them.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from numpy.typing import NDArray
 
 from vsctl.logio import bulk_kernels as BK
 from vsctl.logio import schemas as S
+from vsctl.samples import TickBlock
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -106,28 +107,6 @@ class _Program:
         self.value(BK.OP_LITERAL)
 
 
-@dataclass(frozen=True)
-class TickBlock:
-    """Ticks ``k0 …`` of the one-per-tick channels: row i of every array is tick k0 + i.
-
-    ``t``, ``truth`` (q, q̇, z, xs: 8 columns) and ``encoder`` (q, qd) have ``rows`` rows;
-    ``counts``, ``torque`` (tau, tau_demand), ``dac`` and the state have ``full`` ≤ rows rows
-    (a tick that ends the trial at the joint limits has truth, its irregular messages and
-    nothing more). ``state`` is the ``/controller/state`` record's floats (the seven pairs of
-    :data:`STATE_PAIRS`, then θ̂), ``mode`` the index of its mode string; both None without
-    that channel."""
-
-    k0: int
-    t: Array
-    truth: Array
-    counts: IntArray
-    encoder: Array
-    torque: Array
-    dac: IntArray
-    state: Array | None = None
-    mode: IntArray | None = None
-
-
 @dataclass
 class Packed:
     """A block's Message records: ``data[:size]``, and per message (``count``) its channel,
@@ -142,14 +121,19 @@ class Packed:
     count: int
 
 
+def state_theta(b: TickBlock) -> int | None:
+    """θ̂'s length in a block's state records (None: the block has no state)."""
+    return None if b.state is None else b.state.shape[1] - 2 * len(STATE_PAIRS)
+
+
 class TickEncoder:
-    """Packs blocks of ticks for one writer: its channel ids, the state record's θ̂ length and
-    mode strings."""
+    """Packs blocks for one writer: its channel ids, the state record's θ̂ length and mode
+    strings; ``ticks`` False: blocks of samples only (no tick rows; no channel needed)."""
 
     def __init__(self, channels: dict[str, int], n_theta: int | None,
-                 modes: tuple[str, ...] = ()) -> None:
-        topics = [S.TOPIC_TRUTH, S.TOPIC_ENCODER, S.TOPIC_TORQUE]
-        if n_theta is not None:
+                 modes: tuple[str, ...] = (), *, ticks: bool = True) -> None:
+        topics = [S.TOPIC_TRUTH, S.TOPIC_ENCODER, S.TOPIC_TORQUE] if ticks else []
+        if n_theta is not None and ticks:
             topics.append(S.TOPIC_STATE)
         for topic in topics:
             if topic not in channels:
@@ -160,6 +144,7 @@ class TickEncoder:
         for topic in topics:
             program.fields(fields[topic])
             bounds.append(len(program.ops))
+        self.ticks = ticks
         self.n_theta = n_theta
         self.n_cols = F_STATE + 14 + n_theta if n_theta is not None else F_STATE
         self.channels = np.array([channels[t] for t in topics], dtype=np.int64)
@@ -204,6 +189,8 @@ class TickEncoder:
         JSON), sorted by row, placed after their row's truth (rows ≥ the block's after it).
         ``seqs`` (per channel id) is updated. Returns the records and the next flush time."""
         rows, full = len(b.t), len(b.counts)
+        if rows and not self.ticks:
+            raise ValueError("this encoder packs blocks of samples only (no ticks)")
         f, ints = self.matrices(b)
         text = np.frombuffer(orjson.dumps(f.ravel(), option=orjson.OPT_SERIALIZE_NUMPY),
                              dtype=np.uint8)

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import datetime as dt
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO, TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 import orjson
@@ -26,12 +26,13 @@ from vsctl.samples import (
     Event,
     PixelSample,
     Sample,
+    TickBlock,
     TorqueSample,
     TruthSample,
 )
 
 if TYPE_CHECKING:
-    from vsctl.logio.bulk import TickBlock, TickEncoder
+    from vsctl.logio.bulk import Packed, TickEncoder
 
 NS = 1_000_000_000
 
@@ -90,22 +91,34 @@ def sample_message(sample: Sample) -> tuple[str, float, dict[str, Any]]:
     return topic, sample.t, obj(sample)
 
 
+class RecordTap(Protocol):
+    """Takes the Message records :meth:`LogWriter.take` packs, as it packs them (the live
+    view, the log kept in memory): ``topics`` names each channel id."""
+
+    def records(self, packed: Packed, topics: dict[int, str]) -> None: ...
+
+
 class LogWriter:
-    """Write one trial. Use :meth:`write` per sample (or :meth:`write_message`), then
-    :meth:`finish`. ``stream`` is an open binary file."""
+    """Write one trial: :meth:`take` per block (a trial's source: its blocks), or
+    :meth:`write_message`/:meth:`write_raw` per message (a recorder's received samples);
+    then :meth:`finish`. ``stream`` is an open binary file."""
 
     def __init__(self, stream: IO[bytes], metadata: TrialMetadata, *,
                  rig_toml: str | None = None, truth: dict[str, Any] | None = None,
                  topics: tuple[str, ...] = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA,
                                             S.TOPIC_STATE, S.TOPIC_EVENTS),
-                 flush_interval_s: float = 0.1) -> None:
+                 flush_interval_s: float = 0.1, taps: Sequence[RecordTap] = ()) -> None:
         self._stream = stream
+        self._taps = tuple(taps)
         self._mcap = McapSink(stream, profile="", library=f"vsctl {__version__}")
         self._t0_ns = metadata.started_at_ns or time.time_ns()
         self._metadata = metadata
-        self._mcap.add_metadata(S.TRIAL_METADATA, metadata.record(self._t0_ns))
-        if truth is not None:
-            self._mcap.add_metadata(S.TRUTH_METADATA, {"plant": orjson.dumps(truth).decode()})
+        self.library = f"vsctl {__version__}"
+        self.metadata_record = metadata.record(self._t0_ns)  # the vsctl.trial record
+        self._mcap.add_metadata(S.TRIAL_METADATA, self.metadata_record)
+        self.truth_record = None if truth is None else {"plant": orjson.dumps(truth).decode()}
+        if self.truth_record is not None:
+            self._mcap.add_metadata(S.TRUTH_METADATA, self.truth_record)
         if rig_toml is not None:
             self._mcap.add_attachment(self._t0_ns, self._t0_ns, "rig.toml", "application/toml",
                                       rig_toml.encode("utf-8"))
@@ -119,6 +132,7 @@ class LogWriter:
         self._flush_every = flush_interval_s
         self._next_flush = flush_interval_s
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
+        self._topics = {cid: topic for topic, cid in self._channels.items()}
         self._ticks: tuple[Any, TickEncoder] | None = None
         self._mcap.flush()
 
@@ -126,49 +140,26 @@ class LogWriter:
     def t0_ns(self) -> int:
         return self._t0_ns
 
-    def write_samples(self, samples: Iterable[Sample]) -> None:
-        """:meth:`write` for every sample (the same bytes), in one loop with the per-message
-        work inlined: the simulated trial's path, ~120 000 messages per 30 s."""
-        channels, seqs, counts, sink = self._channels, self._seq, self.counts, self._mcap
-        t0, dumps = self._t0_ns, orjson.dumps
-        for sample in samples:
-            entry = _MESSAGES.get(type(sample))
-            if entry is None:
-                raise TypeError(f"not a sample: {sample!r}")
-            topic, obj = entry
-            channel = channels.get(topic)
-            if channel is None:
-                raise KeyError(f"topic {topic} was not registered with this writer")
-            t = sample.t
-            publish = t0 + round(t * NS)
-            seq = seqs[topic]
-            seqs[topic] = seq + 1
-            sink.add_message(channel, publish, dumps(obj(sample)), publish, seq)
-            counts[topic] += 1
-            if t >= self._next_flush:
-                sink.flush()
-                self._next_flush = t + self._flush_every
+    def take(self, block: TickBlock) -> None:
+        """Write a block (:class:`vsctl.samples.TickBlock`, packed by
+        :class:`vsctl.logio.bulk.TickEncoder`): per tick its truth, the block's irregular
+        samples of that row (in order), then encoder, torque and, when the block has them, the
+        controller state; a block of no ticks writes its samples. The records also go to the
+        writer's ``taps``, as they are packed."""
+        from vsctl.logio.bulk import TickEncoder, state_theta
 
-    def write_ticks(self, block: TickBlock, irregular: list[tuple[int, Sample]],
-                    n_theta: int | None = None, modes: tuple[str, ...] = ()) -> None:
-        """Write a block of ticks from arrays (:mod:`vsctl.logio.bulk`): the bytes
-        :meth:`write_samples` writes for the same samples in the rig's order — per tick its
-        truth, the ``irregular`` samples of that row (``(row, sample)``, in order), then
-        encoder, torque and, with ``n_theta`` (θ̂'s length), the controller state whose
-        mode is ``modes[block.mode[i]]``."""
-        from vsctl.logio.bulk import TickEncoder
-
-        key = (n_theta, modes)
+        ticks = len(block.t) > 0
+        key = (state_theta(block), block.modes, ticks)
         if self._ticks is None or self._ticks[0] != key:
-            self._ticks = (key, TickEncoder(self._channels, n_theta, modes))
+            self._ticks = (key, TickEncoder(self._channels, key[0], block.modes, ticks=ticks))
         encoder = self._ticks[1]
         messages = []
-        for row, sample in irregular:
+        for row, sample in block.irregular:
             topic, t, obj = sample_message(sample)
             if topic not in self._channels:
                 raise KeyError(f"topic {topic} was not registered with this writer")
             messages.append((row, topic, t, orjson.dumps(obj)))
-        ids = {cid: topic for topic, cid in self._channels.items()}
+        ids = self._topics
         seqs = np.zeros(max(ids) + 1, dtype=np.int64)
         for cid, topic in ids.items():
             seqs[cid] = self._seq[topic]
@@ -190,10 +181,8 @@ class LogWriter:
                 if packed.flush[last - 1]:
                     self._mcap.flush()
             first = last
-
-    def write(self, sample: Sample, log_time_ns: int | None = None) -> None:
-        topic, t, obj = sample_message(sample)
-        self.write_message(topic, t, obj, log_time_ns)
+        for tap in self._taps:
+            tap.records(packed, ids)
 
     def write_message(self, topic: str, t: float, obj: dict[str, Any],
                       log_time_ns: int | None = None, sequence: int | None = None) -> None:
@@ -222,15 +211,16 @@ class LogWriter:
         self._stream.flush()
 
 
-def write_trial(path: Path, samples: Any, metadata: TrialMetadata, *,
+def write_trial(path: Path, blocks: Iterable[TickBlock], metadata: TrialMetadata, *,
                 rig_toml: str | None = None, truth: dict[str, Any] | None = None,
                 topics: tuple[str, ...] | None = None) -> dict[str, int]:
-    """Write an iterable of samples to ``path`` (opened here); returns message counts."""
+    """Write a trial's blocks to ``path`` (opened here); returns message counts."""
     kwargs: dict[str, Any] = {}
     if topics is not None:
         kwargs["topics"] = topics
     with open(path, "wb") as stream:
         writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth, **kwargs)
-        writer.write_samples(samples)
+        for block in blocks:
+            writer.take(block)
         writer.finish()
     return writer.counts

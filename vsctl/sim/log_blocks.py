@@ -1,17 +1,15 @@
-"""A simulated trial written straight from the loop's blocks (no sample objects).
+"""The simulated rig as a source: a trial's :class:`~vsctl.samples.TickBlock` stream.
 
-:func:`write_simulated` writes, through :meth:`vsctl.logio.writer.LogWriter.write_ticks`, the
-bytes that ``write_samples(run_trial(...))`` writes for the same trial: the one-per-tick
-channels from the block's arrays, and the few messages that are not one per tick — camera
-frames (with the invalid-frame event), the controller's events, the joint-limit and the
-(edge-triggered) saturation event — as samples at their tick, in the order of
-:func:`vsctl.sim.rig._block_samples`. ``run_trial`` stays the reference (and the path of the
-live view and the rig daemon); the tests compare the two files byte for byte.
+:func:`trial_blocks` yields the trial-start event, then per block of the compiled loop
+(:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
+are not one per tick — camera frames (with the invalid-frame event), the controller's events,
+the joint-limit and the (edge-triggered) saturation event — at their tick, in the rig's order
+(that of :func:`vsctl.sim.rig.run_trial`, the rig daemon's samples), then the trial-end event.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -19,9 +17,7 @@ from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
 from vsctl.control.trial import TrialController, VisualServo
-from vsctl.logio.bulk import TickBlock
-from vsctl.logio.writer import LogWriter
-from vsctl.samples import PixelSample, Sample
+from vsctl.samples import PixelSample, Sample, TickBlock
 from vsctl.sim.rig import (
     BLOCK_TICKS,
     Block,
@@ -38,15 +34,16 @@ from vsctl.sim.rig import (
 _FRAMES, _CONTROLLER, _LIMIT, _SATURATION = 0, 1, 2, 3
 
 
-def tick_block(b: Block) -> TickBlock:
-    """The block's one-per-tick channels as the writer takes them."""
+def tick_block(b: Block, irregular: list[tuple[int, Sample]]) -> TickBlock:
+    """The loop's block as sinks take it, with its ``irregular`` samples."""
     state = mode = None
     if b.controller is not None:
         o = b.controller
         state = np.concatenate((o[:, K.O_XSD:K.O_XR_DOT + 2],
                                 o[:, K.O_THETA:K.O_THETA + b.n_theta]), axis=1)
         mode = o[:, K.O_MODE].astype(np.int64)
-    return TickBlock(b.k0, b.t, b.truth, b.counts, b.encoder, b.torque, b.dac, state, mode)
+    return TickBlock(b.k0, b.t, b.truth, b.counts, b.encoder, b.torque, b.dac, state, mode,
+                     irregular, sosm.MODES if state is not None else ())
 
 
 def irregular_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> list[tuple[int, Sample]]:
@@ -80,25 +77,21 @@ def irregular_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> list[tuple[
     return [(row, sample) for row, _, _, sample in keyed]
 
 
-def write_simulated(writer: LogWriter, config: RigConfig, duration_s: float | None = None,
-                    controller: TrialController | None = None,
-                    on_block: Callable[[float], None] | None = None, *,
-                    block_ticks: int = BLOCK_TICKS) -> None:
-    """Simulate a trial (:func:`vsctl.sim.rig.simulate`, blocks of ``block_ticks``) and write
-    it with ``writer``; ``on_block(s)`` after each block with the trial seconds it covered."""
+def trial_blocks(config: RigConfig, duration_s: float | None = None,
+                 controller: TrialController | None = None, *,
+                 block_ticks: int = BLOCK_TICKS) -> Iterator[TickBlock]:
+    """Simulate a trial (:func:`vsctl.sim.rig.simulate`, blocks of ``block_ticks``) and yield
+    its blocks: the start event alone, the loop's blocks, the end event alone."""
     ctrl = VisualServo(config) if controller is None else controller
     duration = ctrl.duration if duration_s is None else duration_s
     fs = config.rates.control_hz
     n_ticks = round(duration * fs)
-    writer.write_samples([trial_start_event(config, ctrl, duration, n_ticks)])
+    yield TickBlock.of([trial_start_event(config, ctrl, duration, n_ticks)])
     flags = [False, False]
     done, limit = 0, False
     for b in simulate(config, duration, ctrl, block_ticks=block_ticks):
         irregular = irregular_samples(b, config.robot.tau_max, flags)
         irregular += [(len(b.t), frame) for frame in b.undelivered]
-        writer.write_ticks(tick_block(b), irregular,
-                           None if b.controller is None else b.n_theta, sosm.MODES)
+        yield tick_block(b, irregular)
         done, limit = b.k0 + b.ticks, b.limit
-        if on_block is not None:
-            on_block(len(b.t) / fs)
-    writer.write_samples([trial_end_event(done if limit else None, n_ticks, fs)])
+    yield TickBlock.of([trial_end_event(done if limit else None, n_ticks, fs)])

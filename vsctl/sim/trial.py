@@ -1,9 +1,10 @@
-"""Run a simulated trial and write it as vsctl-log/1."""
+"""A simulated trial: the simulated rig's blocks piped into the log writer and the running
+summaries (progress, tracking), and into a live view when one is given."""
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Collection
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -13,14 +14,17 @@ from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
 from vsctl.control.trial import TrialController, make_controller
 from vsctl.logio import schemas as S
-from vsctl.logio.writer import LogWriter, TrialMetadata, write_trial
+from vsctl.logio.writer import LogWriter, RecordTap, TrialMetadata
 from vsctl.outputs import atomic_output
-from vsctl.samples import Sample
-from vsctl.sim.log_blocks import write_simulated
-from vsctl.sim.rig import run_trial, true_plant
+from vsctl.samples import Sink, TickBlock, pipe
+from vsctl.sim.log_blocks import trial_blocks
+from vsctl.sim.rig import true_plant
 
 if TYPE_CHECKING:
+    from vsctl.analysis.tracking import TrackingSummary, TrackingTally
     from vsctl.live.server import LiveView
+    from vsctl.logio.memory import KeptLog
+    from vsctl.logio.trial import TrialLog
 
 SIM_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_STATE, S.TOPIC_EVENTS,
               S.TOPIC_TRUTH)
@@ -32,19 +36,43 @@ class SimulationResult:
     counts: dict[str, int]
     wall_s: float
     duration_s: float
+    tally: TrackingTally | None = None  # visual servo: the running tracking summary
+    log: TrialLog | None = None  # with ``keep``: the trial as read_log would give it
+
+    def tracking(self) -> TrackingSummary | None:
+        """The tracking summary of a visual-servo trial (AnalysisError without a valid frame
+        after the PD initialisation), None for other experiments."""
+        return None if self.tally is None else self.tally.summary()
 
 
 def sim_topics(controller: TrialController) -> tuple[str, ...]:
     return tuple(t for t in SIM_TOPICS if t != S.TOPIC_STATE or controller.publishes_state)
 
 
+class _Progress:
+    """Reports trial seconds per block."""
+
+    def __init__(self, bar: progress.Task, fs: float) -> None:
+        self.bar, self.fs, self.done = bar, fs, 0.0
+
+    def take(self, block: TickBlock) -> None:
+        if len(block.t):
+            self.bar.advance(len(block.t) / self.fs)
+            self.done += len(block.t) / self.fs
+
+
 def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None = None,
                      experiment: str = "visual-servo", force: bool = False,
                      rig_toml: str | None = None, live: LiveView | None = None,
-                     speed: float | None = 1.0) -> SimulationResult:
+                     speed: float | None = 1.0, keep: Collection[str] | None = None
+                     ) -> SimulationResult:
     """Simulate a trial of ``experiment`` on the built-in rig and write it atomically; with
     ``live``, also serve it there as it runs, paced at ``speed`` × real time (None: as fast
-    as it goes). The file is the same either way."""
+    as it goes) — the same messages the file gets. ``keep`` (topics): the result also holds
+    the trial's channels of those topics as a :class:`~vsctl.logio.trial.TrialLog` — what
+    ``read_log(out, keep)`` would give, without reading the file."""
+    from vsctl.analysis.tracking import TrackingTally
+
     controller = make_controller(config, experiment)
     duration = controller.duration if duration_s is None else duration_s
     meta = TrialMetadata(experiment=experiment, source="sim", rig_id=config.rig.id,
@@ -53,35 +81,29 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
                                             "duration_s": duration},
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
-    label = f"simulating {experiment}"
-    with atomic_output(out, force) as tmp:
-        if live is None:  # no one takes the samples: written from the loop's blocks
-            counts = _write_blocks(tmp, config, controller, duration, meta, rig_toml, label)
-        else:
-            from vsctl.live.server import live_samples
+    taps: list[RecordTap] = []
+    if live is not None:
+        from vsctl.live.server import LiveTap
 
-            samples: Iterator[Sample] = live_samples(run_trial(config, duration, controller),
-                                                     live, meta.started_at_ns, speed)
-            counts = write_trial(tmp, progress.tracked_by_time(samples, label, duration), meta,
-                                 rig_toml=rig_toml, truth=true_plant(config),
-                                 topics=sim_topics(controller))
-    return SimulationResult(out, counts, time.perf_counter() - start, duration)
+        taps.append(LiveTap(live, meta.started_at_ns, speed))
+    kept: KeptLog | None = None
+    if keep is not None:
+        from vsctl.logio.memory import KeptLog
 
-
-def _write_blocks(path: Path, config: RigConfig, controller: TrialController, duration: float,
-                  meta: TrialMetadata, rig_toml: str | None, label: str) -> dict[str, int]:
-    """The trial written by :func:`vsctl.sim.log_blocks.write_simulated` (the bytes
-    ``write_trial`` writes from ``run_trial``'s samples), reporting trial seconds per block."""
-    with progress.task(label, duration, "s") as bar, open(path, "wb") as stream:
-        writer = LogWriter(stream, meta, rig_toml=rig_toml, truth=true_plant(config),
-                           topics=sim_topics(controller))
-        done = [0.0]
-
-        def advance(seconds: float) -> None:
-            bar.advance(seconds)
-            done[0] += seconds
-
-        write_simulated(writer, config, duration, controller, advance)
+        kept = KeptLog(keep)
+        taps.append(kept)
+    tally = TrackingTally(config, str(out)) if experiment == "visual-servo" else None
+    truth = true_plant(config)
+    with atomic_output(out, force) as tmp, progress.task(f"simulating {experiment}", duration,
+                                                         "s") as bar, open(tmp, "wb") as stream:
+        writer = LogWriter(stream, meta, rig_toml=rig_toml, truth=truth,
+                           topics=sim_topics(controller), taps=taps)
+        sinks: list[Sink] = [writer, done := _Progress(bar, config.rates.control_hz)]
+        if tally is not None:
+            sinks.append(tally)
+        pipe(trial_blocks(config, duration, controller), *sinks)
         writer.finish()
-        bar.advance(max(0.0, duration - done[0]))
-    return writer.counts
+        bar.advance(max(0.0, duration - done.done))  # a trial ended at the joint limits
+    log = None if kept is None else kept.trial_log(out, writer, rig_toml)
+    return SimulationResult(out, writer.counts, time.perf_counter() - start, duration, tally,
+                            log)

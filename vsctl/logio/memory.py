@@ -1,0 +1,92 @@
+"""A trial kept in memory as the writer writes it: the :class:`~vsctl.logio.trial.TrialLog`
+that reading the file back would give, without reading it.
+
+:class:`KeptLog` is a tap of :class:`vsctl.logio.writer.LogWriter` (``taps=``): it keeps the
+Message records the writer packs — the very bytes the file's chunks get — and, at the end,
+points each channel's payloads into them. Columns are decoded from those payloads on first
+use, as for a read log.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Collection
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.logio import schemas as S
+from vsctl.logio.bulk_kernels import HEAD
+from vsctl.logio.quality import ReadQuality
+from vsctl.logio.trial import ChannelData, Payload, TrialLog
+
+if TYPE_CHECKING:
+    from vsctl.logio.bulk import Packed
+    from vsctl.logio.writer import LogWriter
+
+
+class KeptLog:
+    """The Message records of a trial, as packed (see the module's docstring)."""
+
+    def __init__(self, topics: Collection[str] | None = None) -> None:
+        self._wanted = topics  # the channels kept (None: every one)
+        self._parts: list[bytes] = []
+        self._channel: list[NDArray[np.int64]] = []
+        self._time: list[NDArray[np.int64]] = []
+        self._start: list[NDArray[np.int64]] = []
+        self._end: list[NDArray[np.int64]] = []
+        self._size = 0
+        self._topics: dict[int, str] = {}
+
+    def records(self, packed: Packed, topics: dict[int, str]) -> None:
+        n = packed.count
+        if self._wanted is not None:
+            topics = {cid: t for cid, t in topics.items() if t in self._wanted}
+        self._topics = topics
+        if n == 0:
+            return
+        start = packed.offset[:n]
+        end = np.append(start[1:], packed.size)
+        data = packed.data[:packed.size]
+        channel = packed.channel[:n]
+        keep = np.isin(channel, np.fromiter(topics, dtype=np.int64, count=len(topics)))
+        if not keep.all():  # the kept records' bytes only
+            length = (end - start)[keep]
+            data = data[np.repeat(keep, end - start)]
+            end = np.cumsum(length)
+            start = end - length
+        else:
+            start, end = start.copy(), end.copy()
+        self._parts.append(data.tobytes())
+        self._channel.append(channel[keep].copy())
+        self._time.append(packed.time[:n][keep].copy())
+        self._start.append(self._size + start)
+        self._end.append(self._size + end)
+        self._size += len(data)
+
+    def trial_log(self, path: Path, writer: LogWriter, rig_toml: str | None) -> TrialLog:
+        """The trial as :func:`vsctl.logio.reader.read_log` reads ``path`` once ``writer``
+        has finished it (``rig_toml``: its attachment)."""
+        buffer = b"".join(self._parts)
+        raw = np.frombuffer(buffer, dtype=np.uint8)
+        channel = np.concatenate(self._channel) if self._channel else np.zeros(0, np.int64)
+        log_time = np.concatenate(self._time) if self._time else np.zeros(0, np.int64)
+        start = np.concatenate(self._start) if self._start else np.zeros(0, np.int64)
+        end = np.concatenate(self._end) if self._end else np.zeros(0, np.int64)
+        # the record's sequence: u32 little-endian, 11 bytes into its header
+        seq = np.zeros(len(start), dtype=np.int64)
+        for k in range(4):
+            seq |= raw[start + 11 + k].astype(np.int64) << (8 * k)
+        channels: dict[str, ChannelData] = {}
+        for cid, topic in self._topics.items():
+            mine = np.flatnonzero(channel == cid)
+            channels[topic] = ChannelData(
+                topic, S.SCHEMAS[topic][0], log_time[mine], log_time[mine].copy(), seq[mine],
+                Payload(buffer, start[mine] + HEAD, end[mine]), str(path))
+        span = (float(log_time.max() - log_time.min()) / 1e9) if len(log_time) else None
+        quality = ReadQuality(str(path), footer=True, messages_read=len(start),
+                              seconds_read=span)
+        attachments = {} if rig_toml is None else {"rig.toml": rig_toml.encode("utf-8")}
+        return TrialLog(path, writer.library, dict(writer.metadata_record),
+                        writer.truth_record, attachments, channels, quality)
