@@ -26,7 +26,7 @@ from trees import with_bytecode
 from vsctl.config import load_config
 from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import run_trial
 
 VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
 

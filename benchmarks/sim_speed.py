@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from vsctl.config import load_config
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import run_trial
 from vsctl.sim.trial import simulate_to_file
 
 

@@ -39,7 +39,9 @@ from vsctl.config import load_config
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata
-from vsctl.sim.rig import BLOCK_TICKS, run_trial, simulate
+from vsctl.samples import TickBlock
+from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.rig import BLOCK_TICKS, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
 EXE = shutil.which("vsctl", path=str(Path(sys.executable).parent)) or "vsctl"
@@ -115,10 +117,10 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
 
     def write() -> None:
         w = LogWriter(io.BytesIO(), meta, topics=tuple(S.SCHEMAS))
-        w.write_samples(samples)
+        w.take(TickBlock.of(samples))
         w.finish()
     wall = best(write, repeat)
-    row("writing the trial (LogWriter.write_samples)", f"{wall:.2f} s {cpu()}, "
+    row("writing the samples (LogWriter.take, one block)", f"{wall:.2f} s {cpu()}, "
         f"{len(samples)} messages",
         "<= 0.2 s", wall / 0.2)
     writer_parts(samples, repeat)
@@ -128,24 +130,25 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
 
 
 def bulk_rows(config: Any, repeat: int, loop: float, loop_cpu: float) -> None:
-    """The bulk writer (the trial written from the loop's blocks) against the per-sample path
-    (``run_trial``'s samples into ``write_samples``) on the same 30 s trial, run in turn in
-    this run; both write the same bytes (checked here)."""
-    from vsctl.sim.log_blocks import write_simulated
+    """The trial written from the loop's blocks (the one path) against the rig daemon's
+    samples (``run_trial``) packed as one block of samples, on the same 30 s trial, run in turn
+    in this run; both write the same bytes (checked here)."""
+    from vsctl.samples import pipe
+    from vsctl.sim.log_blocks import trial_blocks
     meta = TrialMetadata("visual-servo", "sim", "bench", {}, started_at_ns=1)
     files: dict[str, bytes] = {}
 
     def per_sample() -> None:
         buf = io.BytesIO()
         w = LogWriter(buf, meta, topics=tuple(S.SCHEMAS))
-        w.write_samples(run_trial(config))
+        w.take(TickBlock.of(run_trial(config)))
         w.finish()
         files["per sample"] = buf.getvalue()
 
     def from_blocks() -> None:
         buf = io.BytesIO()
         w = LogWriter(buf, meta, topics=tuple(S.SCHEMAS))
-        write_simulated(w, config)
+        pipe(trial_blocks(config), w)
         w.finish()
         files["bulk"] = buf.getvalue()
     walls: dict[str, list[float]] = {"per sample": [], "bulk": []}

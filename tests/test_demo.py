@@ -65,7 +65,7 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
         capsys: pytest.CaptureFixture[str]):
     import vsctl.analysis.tracking
 
-    def interrupted(log):  # type: ignore[no-untyped-def]
+    def interrupted(tally):  # type: ignore[no-untyped-def]
         """Ctrl-C here once the other process is writing its sweep."""
         deadline = time.monotonic() + 60
         while not list(tmp_path.rglob("friction-sweep.mcap.partial")):
@@ -73,7 +73,8 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
             time.sleep(0.005)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(vsctl.analysis.tracking, "tracking_summary", interrupted)
+    # the first circle's tracking summary, as its trial ends
+    monkeypatch.setattr(vsctl.analysis.tracking.TrackingTally, "summary", interrupted)
     code, _, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
     assert (code, err.strip()) == (130, "vsctl: aborted")  # click's word for Ctrl-C
     assert _leftovers(tmp_path) == [] and mp.active_children() == []

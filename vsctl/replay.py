@@ -24,14 +24,14 @@ from numpy.typing import NDArray
 
 from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
-from vsctl.analysis.tracking import TRACKING_TOPICS, TrackingSummary, tracking_summary
+from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, merge, read_toml
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.reader import TrialLog, read_log
+from vsctl.logio.reader import TrialLog
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message, seconds_to_ns
 from vsctl.models.sensors import dac_params_from_config
 from vsctl.outputs import atomic_output
@@ -320,7 +320,9 @@ def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence
     q0 = [float(inp.q[0, 0]), float(inp.q[0, 1])]
     config = load_config(config_files, [*overrides, f"sim.q0={q0}"], base=base)
     duration = len(inp.tick) / config.rates.control_hz
-    simulate_to_file(config, output, duration_s=duration, force=force, live=live, speed=speed)
+    sim = simulate_to_file(config, output, duration_s=duration, force=force, live=live,
+                           speed=speed)
     original = tracking_summary(log)
-    replayed = tracking_summary(read_log(output, TRACKING_TOPICS))
+    replayed = sim.tracking()  # summarised as it was written, not read back
+    assert replayed is not None  # a visual-servo trial
     return ClosedLoopResult(output, original, replayed, time.perf_counter() - start)

@@ -1,5 +1,6 @@
-"""The bulk writer (a simulated trial written from its blocks) writes the bytes of writing the
-rig daemon's samples of the same trial (:func:`vsctl.sim.rig.run_trial`) one message at a time
+"""The bulk writer (a simulated trial written from its blocks, the compiled kernel writing the
+JSON of the one-per-tick channels) writes the bytes of writing the same trial sample by sample
+(:func:`vsctl.sim.log_blocks.run_trial`, what the rig daemon streams) one message at a time
 (:meth:`LogWriter.write_message`, each JSON by ``orjson``): the same JSON, message order,
 sequences, times, chunks and indexes."""
 
@@ -17,8 +18,7 @@ from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.samples import Event, Sample, TickBlock, pipe
-from vsctl.sim.log_blocks import trial_blocks
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import run_trial, trial_blocks
 from vsctl.sim.trial import sim_topics
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},

@@ -11,7 +11,7 @@ from vsctl.config import load_config
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.samples import Event, TickBlock
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import run_trial
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)

@@ -15,7 +15,8 @@ import pytest
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.samples import EncoderSample, Event, TorqueSample
-from vsctl.sim.rig import Block, run_trial, simulate
+from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.rig import Block, simulate
 
 SHORT = ["trajectory.pd_init_s=0.1"]  # the servo starts within a short trial
 FIELDS = ("truth", "counts", "encoder", "torque", "dac", "controller", "frames")

@@ -22,7 +22,8 @@ from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.progress import LineReporter, reporting
-from vsctl.sim.rig import run_trial, true_plant
+from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.rig import true_plant
 from vsctl.sim.trial import SIM_TOPICS, sim_topics, simulate_to_file
 
 STARTED = 1_765_000_000_987_654_321

@@ -80,9 +80,6 @@ def _rms(x: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(x**2))) if len(x) else float("nan")
 
 
-TRACKING_TOPICS = (S.TOPIC_CAMERA, S.TOPIC_TORQUE)  # what tracking_summary reads
-
-
 def tracking_summary(log: TrialLog) -> TrackingSummary:
     cam = log.channel(S.TOPIC_CAMERA, "the tracking summary")
     tq = log.channel(S.TOPIC_TORQUE, "the tracking summary")

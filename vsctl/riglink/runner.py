@@ -1,6 +1,6 @@
 """A trial on the simulated rig, run in its own thread, apart from the network.
 
-The runner steps :func:`vsctl.sim.rig.run_trial` (set-up included: lazy imports, filter design),
+The runner steps :func:`vsctl.sim.log_blocks.run_trial` (set-up included: imports, filter design),
 paces it in real time (``speed="1"``) or as fast as the client reads (``speed="max"``), encodes
 every sample once and appends it to a ring holding the last ``buffer_s`` seconds of rig time.
 Connections read that ring at their own pace (:class:`Cursor`); the runner never waits on a
@@ -27,7 +27,7 @@ from typing import Any
 
 from vsctl.riglink import protocol as P
 from vsctl.samples import Event, TorqueSample
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import run_trial
 
 Notify = Callable[[], None]
 Log = Callable[[str], None]

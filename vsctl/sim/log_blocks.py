@@ -3,13 +3,14 @@
 :func:`trial_blocks` yields the trial-start event, then per block of the compiled loop
 (:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
 are not one per tick — camera frames (with the invalid-frame event), the controller's events,
-the joint-limit and the (edge-triggered) saturation event — at their tick, in the rig's order
-(that of :func:`vsctl.sim.rig.run_trial`, the rig daemon's samples), then the trial-end event.
+the joint-limit and the (edge-triggered) saturation event — at their tick, in the rig's order,
+then the trial-end event. :func:`run_trial` is the same stream sample by sample (what the rig
+daemon sends, one frame per sample).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+from collections.abc import Generator, Iterator
 
 import numpy as np
 
@@ -95,3 +96,11 @@ def trial_blocks(config: RigConfig, duration_s: float | None = None,
         yield tick_block(b, irregular)
         done, limit = b.k0 + b.ticks, b.limit
     yield TickBlock.of([trial_end_event(done if limit else None, n_ticks, fs)])
+
+
+def run_trial(config: RigConfig, duration_s: float | None = None,
+              controller: TrialController | None = None) -> Generator[Sample, None, None]:
+    """The trial of :func:`trial_blocks`, sample by sample in time order
+    (:meth:`vsctl.samples.TickBlock.samples`)."""
+    for block in trial_blocks(config, duration_s, controller):
+        yield from block.samples()

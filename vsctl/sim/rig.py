@@ -8,15 +8,15 @@ Encoder counts are quantised (×4 decoding), torques saturated at ``robot.tau_ma
 quantised by the DAC. Leaving the joint limits ends the trial with zero torque.
 
 The ticks run in the compiled loop of :mod:`vsctl.sim.loop`, a block of ``BLOCK_TICKS`` at a
-time: :func:`simulate` yields the blocks' arrays (what sweeps and the sliding prediction read),
-:func:`run_trial` the samples of every vsctl-log/1 channel in time order (what the writer, the
-live view and the rig daemon take).
+time: :func:`simulate` yields the blocks' arrays (what sweeps and the sliding prediction read);
+:mod:`vsctl.sim.log_blocks` turns them into the trial's stream of
+:class:`~vsctl.samples.TickBlock` (what the writer, the live view and the rig daemon take).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Generator, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -31,14 +31,7 @@ from vsctl.errors import ConfigError
 from vsctl.models.arm import arm_params_from_config
 from vsctl.models.lugre import lugre_params_from_config
 from vsctl.models.sensors import dac_params_from_config
-from vsctl.samples import (
-    EncoderSample,
-    Event,
-    PixelSample,
-    Sample,
-    TorqueSample,
-    TruthSample,
-)
+from vsctl.samples import Event, PixelSample
 from vsctl.sim import loop as L
 from vsctl.sim.plant import Plant, plant_vector
 from vsctl.velocity import rig as rigvel
@@ -223,23 +216,6 @@ def _pixel(row: Array) -> PixelSample:
                        bool(row[5]))
 
 
-def run_trial(config: RigConfig, duration_s: float | None = None,
-              controller: TrialController | None = None) -> Generator[Sample, None, None]:
-    """Simulate a trial and yield its samples in time order (see :func:`simulate`)."""
-    ctrl = VisualServo(config) if controller is None else controller
-    duration = ctrl.duration if duration_s is None else duration_s
-    fs = config.rates.control_hz
-    n_ticks = round(duration * fs)
-    yield trial_start_event(config, ctrl, duration, n_ticks)
-    flags = [False, False]  # saturated at the last tick, the last frame was invalid
-    done, limit = 0, False
-    for block in simulate(config, duration, ctrl):
-        yield from _block_samples(block, config.robot.tau_max, flags)
-        yield from block.undelivered  # captured during the trial, delivered after its end
-        done, limit = block.k0 + block.ticks, block.limit
-    yield trial_end_event(done if limit else None, n_ticks, fs)
-
-
 def trial_start_event(config: RigConfig, ctrl: TrialController, duration: float,
                       n_ticks: int) -> Event:
     """The first event of a simulated trial of ``duration`` s (``n_ticks`` ticks)."""
@@ -273,47 +249,3 @@ def joint_limit_event(t: float, q: list[float]) -> Event:
 def saturation_event(t: float, demand: list[float], tau_max: Vec2) -> Event:
     return Event(t, "warning", "saturation", "torque demand beyond the limit",
                  {"tau_demand": demand, "tau_max": list(tau_max)})
-
-
-def _block_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> Iterator[Sample]:
-    """A block's samples in the order the rig produces them, tick by tick: truth, the frames
-    delivered, the controller's events, then encoder, torque and controller state."""
-    t = b.t.tolist()
-    truth = b.truth.tolist()
-    counts = b.counts.tolist()
-    enc = b.encoder.tolist()
-    torque = b.torque.tolist()
-    dac = b.dac.tolist()
-    # the state record's slots only (the torque terms after them are not written)
-    ctrl = None if b.controller is None else b.controller[:, :K.O_THETA + b.n_theta].tolist()
-    frames = b.frames.tolist()
-    events: dict[int, list[Event]] = {}
-    for row, ev in b.events:
-        events.setdefault(row, []).append(ev)
-    f = 0
-    for i in range(len(t)):
-        k, ti = b.k0 + i, t[i]
-        tr = truth[i]
-        yield TruthSample(k, ti, (tr[0], tr[1]), (tr[2], tr[3]), (tr[4], tr[5]), (tr[6], tr[7]))
-        while f < len(frames) and frames[f][6] == k:
-            fr = frames[f]
-            valid = fr[5] != 0.0
-            yield PixelSample(int(fr[0]), fr[1], int(fr[2]), (fr[3], fr[4]), valid)
-            if not valid and not flags[1]:
-                yield invalid_frame_event(ti, int(fr[0]))
-            flags[1] = not valid
-            f += 1
-        yield from events.get(i, ())
-        if i == b.ticks:  # left the joint limits
-            yield joint_limit_event(ti, enc[i][:2])
-            return
-        e, tq = enc[i], torque[i]
-        demand = (tq[2], tq[3])
-        sat = abs(demand[0]) > tau_max[0] or abs(demand[1]) > tau_max[1]
-        if sat and not flags[0]:
-            yield saturation_event(ti, list(demand), tau_max)
-        flags[0] = sat
-        yield EncoderSample(k, ti, (counts[i][0], counts[i][1]), (e[0], e[1]), (e[2], e[3]))
-        yield TorqueSample(k, ti, (tq[0], tq[1]), demand, (dac[i][0], dac[i][1]))
-        if ctrl is not None:
-            yield sosm.state_record(k, ti, ctrl[i], b.n_theta)
