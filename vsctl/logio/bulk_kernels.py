@@ -240,3 +240,12 @@ def group_by_channel(channels: Ints, times: Ints, offsets: Ints, base: int,
         entries[start[g], 1] = base + offsets[i]
         start[g] += 1
     return n_ids
+
+
+@kernel
+def gather(data: Bytes, starts: Ints, ends: Ints, out: Bytes) -> None:
+    """``data[starts[i]:ends[i]]`` for every i, one after the other, into ``out`` (exactly
+    their total length)."""
+    pos = 0
+    for i in range(starts.shape[0]):
+        pos = _put_bytes(out, pos, data, starts[i], ends[i] - starts[i])

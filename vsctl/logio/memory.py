@@ -17,7 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.logio import schemas as S
-from vsctl.logio.bulk_kernels import HEAD
+from vsctl.logio.bulk_kernels import HEAD, gather
 from vsctl.logio.quality import ReadQuality
 from vsctl.logio.trial import ChannelData, Payload, TrialLog
 
@@ -51,16 +51,18 @@ class KeptLog:
         data = packed.data[:packed.size]
         channel = packed.channel[:n]
         keep = np.isin(channel, np.fromiter(topics, dtype=np.int64, count=len(topics)))
-        if not keep.all():  # the kept records' bytes only
-            length = (end - start)[keep]
-            data = data[np.repeat(keep, end - start)]
+        if keep.all():
+            start, end = start.copy(), end.copy()
+        else:  # the kept records' bytes only
+            start, end = start[keep], end[keep]
+            length = end - start
+            data = np.empty(int(length.sum()), dtype=np.uint8)
+            gather(packed.data, start, end, data)
             end = np.cumsum(length)
             start = end - length
-        else:
-            start, end = start.copy(), end.copy()
         self._parts.append(data.tobytes())
-        self._channel.append(channel[keep].copy())
-        self._time.append(packed.time[:n][keep].copy())
+        self._channel.append(channel[keep])
+        self._time.append(packed.time[:n][keep])
         self._start.append(self._size + start)
         self._end.append(self._size + end)
         self._size += len(data)
