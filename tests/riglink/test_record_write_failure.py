@@ -10,6 +10,7 @@ import os
 import shutil
 import subprocess
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -28,15 +29,17 @@ SHORT = ["trajectory.pd_init_s=0.5"]
 
 
 class FullDisk(io.FileIO):
-    """A file on a disk with ``capacity`` bytes free: the write that does not fit writes what
-    fits and raises ENOSPC, as a full filesystem does."""
+    """A file on a disk with ``capacity`` bytes free (none once ``full()``): the write that
+    does not fit writes what fits and raises ENOSPC, as a full filesystem does."""
 
-    def __init__(self, path: Path, capacity: int) -> None:
+    def __init__(self, path: Path, capacity: int, full: Callable[[], bool] = bool) -> None:
         super().__init__(path, "wb")
-        self.left = capacity
+        self.left, self.full = capacity, full
 
     def write(self, data: bytes | bytearray | memoryview) -> int:  # type: ignore[override]
         view = memoryview(data).cast("B")
+        if self.full():
+            self.left = 0
         if len(view) > self.left:
             super().write(view[:self.left])
             self.left = 0
@@ -79,6 +82,23 @@ def test_a_full_disk_stops_the_trial_on_the_rig_at_once_and_keeps_the_partial_fi
                            "trial was stopped on the rig at rig time "
                            f"{result.rig_time:.2f} s of 10 s")
     assert f"{partial} keeps {result.received_ticks} ticks" in line
+
+
+def test_a_disk_that_fills_as_the_trial_ends_keeps_the_partial_and_says_the_trial_ended(
+        tmp_path: Path) -> None:
+    out = tmp_path / "trial.mcap"
+    rec = Recorder(load_config(overrides=SHORT), "visual-servo", 1.0, out, rig=None,
+                   token=None, arm=False, confirm=None, speed="max",
+                   open_output=lambda path: FullDisk(path, 1 << 40,
+                                                     lambda: rec.finished is not None))
+    result = rec.run()
+    partial = out.with_name(out.name + ".partial")
+    assert result.reason == "write-failed-late" and result.exit_code == 1
+    assert rec.finished is not None and rec.finished["reason"] == "complete"
+    assert result.path == partial and partial.exists() and not out.exists()
+    assert result.outcome().startswith(f"{partial}: cannot be written (No space left on "
+                                       "device); the trial had ended (complete) at rig time ")
+    assert 0 < result.received_ticks <= 1000
 
 
 def test_a_disk_full_before_the_trial_starts_is_one_line_and_nothing_moves(
