@@ -190,13 +190,24 @@ def config_from_table(table: Mapping[str, Any]) -> RigConfig:
     return build_section(RigConfig, with_added_keys(table), "")
 
 
+# A plant file (``vsctl calibrate-rig -o``) carries its provenance in a ``[calibration]``
+# table beside the plant tables: metadata, not configuration, so it is set aside on loading.
+METADATA_TABLES = ("calibration",)
+
+
+def without_metadata(table: Mapping[str, Any]) -> dict[str, Any]:
+    """``table`` without the :data:`METADATA_TABLES` a plant file carries."""
+    return {k: v for k, v in table.items() if k not in METADATA_TABLES}
+
+
 def load_config(paths: Sequence[Path] = (), overrides: Iterable[str] = (),
                 base: Mapping[str, Any] | None = None) -> RigConfig:
     """Build the configuration: ``base`` (default: the shipped reference rig), each file in
-    ``paths`` merged on top in order, then each ``--set`` override."""
+    ``paths`` merged on top in order (a plant file's ``[calibration]`` table set aside), then
+    each ``--set`` override."""
     table = with_added_keys(base) if base is not None else default_table()
     for path in paths:
-        table = merge(table, read_toml(path))
+        table = merge(table, without_metadata(read_toml(path)))
     table = apply_overrides(table, overrides)
     return config_from_table(table)
 
