@@ -1,0 +1,163 @@
+"""The rigid-body base parameters θb = (θ1, θ2, θ3) of the horizontal two-link arm by least
+squares on the logged torques (paper eqs. 1, 4; the Slotine–Li regressor of
+:func:`vsctl.models.arm.regressor`).
+
+Per joint j and tick, τj − Fj(q̇j) = Yj(q, q̇, q̇, q̈)·θb, with F the identified LuGre steady
+friction (the static map Fc + (Fs − Fc)·exp(−(v/vs)²) + σ2·v, eq. 35 at steady state). The
+map holds while the joint slides, so only ticks where the joint moves faster than
+``SLIDING_FACTOR``·vs (and at least ``MIN_SPEED``), ``GUARD_S`` away from a slower or saturated
+tick, are used: a held or reversing joint's pre-sliding friction is not in the model. Both
+sides are filtered alike (parallel filtering): q̇ and q̈ are central differences through the
+zero-phase Butterworth ``FILTER``, the torque and the friction through the same filter applied
+as often, so the visual servo's sliding-mode chatter and the encoder quantisation leave the
+equation balanced. Rows are weighted by their joint's residual spread (two passes); the
+standard errors count one independent residual per correlation length.
+
+The friction sweep excites θ1 + 2θ2·cos q2 (joint 1 moving, q2 held) and θ3 (joint 2
+moving); the visual-servo trial's coupled motion separates θ2.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from vsctl.analysis.filters import filtfilt
+from vsctl.analysis.friction.uncertainty import correlation_length
+from vsctl.errors import AnalysisError
+from vsctl.logio import schemas as S
+from vsctl.logio.reader import TrialLog
+from vsctl.models.lugre import LugreParams
+from vsctl.velocity.rig import butterworth
+
+Array = NDArray[np.float64]
+FILTER = (2, 4.0)  # order, cutoff Hz of the zero-phase low-pass applied to every signal
+SLIDING_FACTOR = 3.0  # a row counts where |q̇j| > SLIDING_FACTOR·vs_j ...
+MIN_SPEED = 0.04  # ... and > this, rad/s
+GUARD_S = 0.1  # ... and no slow or saturated tick within this many seconds
+MIN_ROWS = 200
+
+
+@dataclass(frozen=True)
+class BaseParams:
+    """θb (kg·m²) with its covariance, and what the fit used."""
+
+    theta: tuple[float, float, float]
+    se: tuple[float, float, float]
+    cov: tuple[tuple[float, ...], ...]
+    rows: tuple[int, int]  # per joint
+    residual_rms_nm: tuple[float, float]
+    correlation_ticks: float
+
+
+@dataclass(frozen=True)
+class MotionData:
+    """One log's filtered signals: q, q̇, q̈ (T, 2), the torque and the saturation flags."""
+
+    q: Array
+    v: Array
+    a: Array
+    tau: Array
+    v_raw: Array  # q̇ filtered once (for the friction map)
+    saturated: NDArray[np.bool_]
+    fs: float
+
+
+def motion_data(log: TrialLog) -> MotionData:
+    enc = log.channel(S.TOPIC_ENCODER, "the rigid-body fit")
+    tq = log.channel(S.TOPIC_TORQUE, "the rigid-body fit")
+    table = log.rig_config_table
+    try:
+        fs = float(table["rates"]["control_hz"])
+        cpr = int(table["encoder"]["cpr"])
+        tau_max = np.asarray(table["robot"]["tau_max"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError):
+        raise AnalysisError(f"{log.path}: rig_config lacks rates.control_hz, encoder.cpr or "
+                            "robot.tau_max, which the rigid-body fit needs") from None
+    if len(enc) != len(tq):
+        raise AnalysisError(f"{log.path}: /rig/encoder and /rig/torque have different "
+                            "sample counts")
+    q = (np.asarray(enc["counts"], dtype=np.float64) + 0.5) * (2 * math.pi / cpr)
+    tau = np.asarray(tq["tau"], dtype=np.float64)
+    demand = np.asarray(tq["tau_demand"], dtype=np.float64)
+    b, a = butterworth(FILTER[0], FILTER[1], fs)
+    v1 = filtfilt(b, a, np.gradient(q, 1.0 / fs, axis=0))
+    acc = filtfilt(b, a, np.gradient(v1, 1.0 / fs, axis=0))
+    return MotionData(filtfilt(b, a, filtfilt(b, a, q)), filtfilt(b, a, v1), acc,
+                      filtfilt(b, a, filtfilt(b, a, tau)), v1,
+                      np.abs(demand) >= tau_max * (1 - 1e-9), fs)
+
+
+def steady_friction(p: LugreParams, v: Array) -> Array:
+    """LuGre's steady-state friction at velocity v (eq. 35 with ż = 0), N·m."""
+    return np.asarray(np.sign(v) * (p.fc + (p.fs - p.fc) * np.exp(-(v / p.vs) ** 2))
+                      + p.sigma2 * v, dtype=np.float64)
+
+
+def regressor_rows(q: Array, v: Array, a: Array) -> tuple[Array, Array]:
+    """Yr(q, q̇, q̇, q̈) rows of joint 1 and joint 2 (each (T, 3)): the horizontal-plane
+    regressor of :func:`vsctl.models.arm.regressor`, vectorised."""
+    c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
+    row1 = np.column_stack([a[:, 0],
+                            c2 * (2 * a[:, 0] + a[:, 1])
+                            - s2 * (v[:, 1] * v[:, 0] + (v[:, 0] + v[:, 1]) * v[:, 1]),
+                            a[:, 1]])
+    row2 = np.column_stack([np.zeros(len(q)), c2 * a[:, 0] + s2 * v[:, 0] * v[:, 0],
+                            a[:, 0] + a[:, 1]])
+    return row1, row2
+
+
+def _usable(d: MotionData, joint: int, vs: float) -> NDArray[np.bool_]:
+    fast = np.abs(d.v[:, joint]) > max(SLIDING_FACTOR * vs, MIN_SPEED)
+    bad = ~fast | d.saturated[:, joint]
+    guard = max(1, int(GUARD_S * d.fs))
+    near_bad = np.convolve(bad.astype(np.float64), np.ones(2 * guard + 1), mode="same") > 0
+    keep = ~near_bad
+    keep[:guard] = keep[-guard:] = False  # the filter's edges
+    return keep
+
+
+def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugreParams]
+                    ) -> BaseParams:
+    """θb from the logs' filtered motion with the friction ``friction`` taken out."""
+    b_, a_ = butterworth(FILTER[0], FILTER[1], data[0].fs)
+    rows: list[list[Array]] = [[], []]
+    rhs: list[list[Array]] = [[], []]
+    for d in data:
+        y1, y2 = regressor_rows(d.q, d.v, d.a)
+        for j, y in enumerate((y1, y2)):
+            f = filtfilt(b_, a_, filtfilt(b_, a_, steady_friction(friction[j], d.v_raw[:, j])))
+            keep = _usable(d, j, friction[j].vs)
+            rows[j].append(y[keep])
+            rhs[j].append(d.tau[keep, j] - f[keep])
+    ys = [np.vstack(r) for r in rows]
+    bs = [np.concatenate(r) for r in rhs]
+    counts = (len(bs[0]), len(bs[1]))
+    if min(counts) < MIN_ROWS:
+        raise AnalysisError(f"the logs hold {counts[0]} / {counts[1]} ticks of sliding motion "
+                            f"of joint 1 / 2; the rigid-body fit needs {MIN_ROWS} of each "
+                            "(record a friction sweep and a visual-servo trial)")
+    w = [1.0, 1.0]
+    for _ in range(2):
+        design = np.vstack([ys[0] * w[0], ys[1] * w[1]])
+        target = np.concatenate([bs[0] * w[0], bs[1] * w[1]])
+        theta, *_ = np.linalg.lstsq(design, target, rcond=None)
+        res = [bs[j] - ys[j] @ theta for j in range(2)]
+        w = [1.0 / max(float(np.std(r)), 1e-9) for r in res]
+    design = np.vstack([ys[0] * w[0], ys[1] * w[1]])
+    target = np.concatenate([bs[0] * w[0], bs[1] * w[1]])
+    theta, *_ = np.linalg.lstsq(design, target, rcond=None)
+    r = target - design @ theta
+    corr = max(correlation_length(res[0]), correlation_length(res[1]))
+    var = float(r @ r) / max(len(r) - 3, 1) * corr
+    cov = np.linalg.pinv(design.T @ design) * var
+    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    res = [bs[j] - ys[j] @ theta for j in range(2)]
+    return BaseParams((float(theta[0]), float(theta[1]), float(theta[2])),
+                      (float(se[0]), float(se[1]), float(se[2])),
+                      tuple(tuple(float(x) for x in row) for row in cov), counts,
+                      (float(np.sqrt(np.mean(res[0] ** 2))), float(np.sqrt(np.mean(res[1] ** 2)))),
+                      corr)
