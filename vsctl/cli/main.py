@@ -24,6 +24,7 @@ from vsctl.errors import VsctlError
 # for ``vsctl --help`` costs milliseconds (benchmarks/cli_start.py).
 COMMANDS = {
     "batch": "sweep",
+    "calibrate-rig": "calibrate_rig",
     "calibrate-camera": "sliding",
     "check-sliding": "sliding",
     "demo": "demo",
