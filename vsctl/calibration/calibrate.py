@@ -34,7 +34,6 @@ from vsctl.calibration.values import (
     ASSUMED,
     BOUND,
     IDENTIFIED,
-    NOT_DETERMINED,
     CalValue,
     not_determined,
     uniform,
@@ -108,7 +107,8 @@ def _by_experiment(logs: Sequence[TrialLog]) -> dict[str, list[TrialLog]]:
     return out
 
 
-def _friction_used(result: FrictionResult, nominal: RigConfig) -> tuple[LugreParams, ...]:
+def _friction_used(result: FrictionResult, nominal: RigConfig
+                   ) -> tuple[LugreParams, LugreParams]:
     """Each joint's LuGre set for the rigid-body fit: the identified static map, the nominal
     value where a parameter is not identified (Fs at least Fc)."""
     out = []
@@ -119,7 +119,7 @@ def _friction_used(result: FrictionResult, nominal: RigConfig) -> tuple[LugrePar
                 for k, e in ((k, fit.params[k]) for k in FRICTION_KEYS)}
         vals["fs"] = max(vals["fs"], vals["fc"])
         out.append(LugreParams(**vals))
-    return tuple(out)
+    return out[0], out[1]
 
 
 def _friction_values(result: FrictionResult, nominal: RigConfig
@@ -181,7 +181,7 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
     pose = sweeps[0].experiment_params.get("pose", list(nominal.experiments.friction_sweep.pose))
     th1, th2, th3 = base.theta
     inertia = (th1 + 2.0 * th2 * math.cos(float(pose[1])), th3)
-    friction = identify([*sweeps, *ramps], inertia=inertia)
+    friction = identify([*sweeps, *ramps], pose_inertia=inertia)
 
     r = nominal.robot
     links = decompose(base.theta, lengths, LinkParams(r.m, r.lc, r.inertia))

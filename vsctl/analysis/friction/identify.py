@@ -50,11 +50,11 @@ def configured_inertia(log: TrialLog, joint: int) -> float | None:
 
 def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
              direction: str = "both", fill_assumed: bool = False,
-             inertia: tuple[float, float] | None = None) -> FrictionResult:
+             pose_inertia: tuple[float, float] | None = None) -> FrictionResult:
     """Identify LuGre parameters of ``joints`` (0-based) from one or more logs. With
     ``fill_assumed``, every parameter the data do not identify gets an assumed value (σ1 inside
     the passivity region, the rest from the first log's configuration), marked as such.
-    ``inertia`` gives each joint's inertia at the experiment's pose (kg·m², e.g. from a
+    ``pose_inertia`` gives each joint's inertia at the experiment's pose (kg·m², e.g. from a
     rigid-body fit) for the pre-sliding fit, instead of the configured robot's."""
     data = [joint_data(log) for log in logs]
     out = []
@@ -87,8 +87,8 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
                                 "record a friction-sweep experiment")
         before = list(fit.warnings)
         sol = fit_static_map(fit.plateaus, fit, prior_vs)
-        known_inertia = (configured_inertia(data[0].log, j) if inertia is None
-                         else float(inertia[j]))
+        known_inertia = (configured_inertia(data[0].log, j) if pose_inertia is None
+                         else float(pose_inertia[j]))
         if ramps:
             d, windows = ramps[0]
             static = (float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), float(sol.x[3]))
