@@ -92,12 +92,14 @@ def test_calibration_recovers_each_identified_value_within_three_standard_errors
 def test_the_scale_convention_is_stated_and_the_lengths_follow_from_it(
         calibration: Calibration) -> None:
     alpha = calibration.value("camera.alpha")
-    assert alpha.status == ("assumed",) and alpha.value == (800.0,)  # the logs' nominal α
-    assert "α·l only" in alpha.note
+    assert alpha.status == ("assumed",)
+    assert "α·l only" in alpha.note and "reach l1 + l2" in alpha.note
     lengths = calibration.value("robot.l")
     assert lengths.status == ("assumed", "assumed")
+    assert sum(lengths.value) == pytest.approx(0.7)  # the logs' nominal reach
     products = calibration.value("camera.alpha_l").value
-    assert lengths.value == pytest.approx((products[0] / 800.0, products[1] / 800.0))
+    a = alpha.value[0]
+    assert lengths.value == pytest.approx((products[0] / a, products[1] / a))
 
 
 def test_the_plant_file_holds_plant_tables_and_reproduces_the_identified_dynamics(

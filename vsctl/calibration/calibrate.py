@@ -3,8 +3,9 @@ and pre-sliding ramps (docs/twin.md).
 
 1. Camera and link lengths together from the visual-servo trial's frames
    (:mod:`.camera_geometry`): α·l1, α·l2, θ, β identified, the latency from the logged
-   capture and arrival times. The frames cannot tell α from l: α is held at the logs'
-   configured value (assumed) and l = α·l / α follows from it (assumed, as the convention).
+   capture and arrival times. The frames cannot tell α from l: the arm's reach l1 + l2 is
+   held at the logs' configured value, and α and l follow from it (both assumed: the
+   convention, not the data, sets the scale).
 2. The static friction map per joint from the sweep (:func:`vsctl.analysis.friction.identify`).
 3. The base parameters θb from the sweep's and the trial's sliding motion with that friction
    taken out (:mod:`.base_params`), and one physically consistent arm that has them
@@ -172,7 +173,8 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
     ramps = groups.get("presliding", [])
 
     cam = fit_camera_geometry(servo[0])
-    alpha = nominal.camera.alpha
+    reach = nominal.robot.l[0] + nominal.robot.l[1]
+    alpha = (cam.alpha_l[0] + cam.alpha_l[1]) / reach
     lengths = (cam.alpha_l[0] / alpha, cam.alpha_l[1] / alpha)
 
     static = identify(sweeps)
@@ -186,8 +188,9 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
     r = nominal.robot
     links = decompose(base.theta, lengths, LinkParams(r.m, r.lc, r.inertia))
     fvalues, ftable, warnings = _friction_values(friction, nominal)
-    scale_note = ("the frames observe α·l only; the scale is resolved by holding α at the "
-                  f"logs' configured camera.alpha = {alpha:g} px/m")
+    scale_note = ("the frames observe α·l only; the scale is resolved by holding the arm's "
+                  f"reach l1 + l2 at the logs' configured {reach:g} m (α = (α·l1 + α·l2) / "
+                  "reach, l = α·l / α)")
     decomposition = ("one physically consistent arm with the identified θb (robot.theta_b) "
                      "and these lengths, closest to the nominal one: the motion determines θb "
                      "only")
@@ -195,8 +198,7 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
         uniform("camera.alpha_l", cam.alpha_l, cam.alpha_l_se, IDENTIFIED, "px",
                 "α·l1, α·l2 from the frames against the encoder angles"),
         uniform("camera.alpha", (alpha,), (math.nan,), ASSUMED, "px/m", scale_note),
-        uniform("robot.l", lengths, (math.nan, math.nan), ASSUMED, "m",
-                "α·l over the assumed α; " + scale_note),
+        uniform("robot.l", lengths, (math.nan, math.nan), ASSUMED, "m", scale_note),
         uniform("camera.theta", (cam.theta,), (cam.theta_se,), IDENTIFIED, "rad"),
         uniform("camera.beta", cam.beta, cam.beta_se, IDENTIFIED, "px"),
         uniform("camera.latency_s", (cam.latency_s,), (cam.latency_se,), IDENTIFIED, "s",
