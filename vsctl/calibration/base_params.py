@@ -11,7 +11,8 @@ sides are filtered alike (parallel filtering): q̇ and q̈ are central differenc
 zero-phase Butterworth ``FILTER``, the torque and the friction through the same filter applied
 as often, so the visual servo's sliding-mode chatter and the encoder quantisation leave the
 equation balanced. Rows are weighted by their joint's residual spread (two passes); the
-standard errors count one independent residual per correlation length.
+standard errors count one independent residual per correlation length, raised to at least
+the delete-one-block jackknife's over ``JACKKNIFE_BLOCKS`` time blocks of the rows.
 
 The friction sweep excites θ1 + 2θ2·cos q2 (joint 1 moving, q2 held) and θ3 (joint 2
 moving); the visual-servo trial's coupled motion separates θ2.
@@ -26,7 +27,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.analysis.filters import filtfilt
-from vsctl.analysis.friction.uncertainty import correlation_length
+from vsctl.analysis.friction.uncertainty import (
+    correlation_length,
+    jackknife_cov,
+    stderrs,
+    widen,
+)
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -39,6 +45,7 @@ SLIDING_FACTOR = 3.0  # a row counts where |q̇j| > SLIDING_FACTOR·vs_j ...
 MIN_SPEED = 0.04  # ... and > this, rad/s
 GUARD_S = 0.1  # ... and no slow or saturated tick within this many seconds
 MIN_ROWS = 200
+JACKKNIFE_BLOCKS = 10  # time blocks of each joint's rows left out in turn
 
 
 @dataclass(frozen=True)
@@ -154,7 +161,19 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
     corr = max(correlation_length(res[0]), correlation_length(res[1]))
     var = float(r @ r) / max(len(r) - 3, 1) * corr
     cov = np.linalg.pinv(design.T @ design) * var
-    se = np.sqrt(np.clip(np.diag(cov), 0.0, None))
+    # at least the spread of the fit over time blocks: what the residuals' correlation does
+    # not show (the friction map's own errors, slow drifts of the two logs' conditions)
+    blocks = [np.array_split(np.arange(len(bs[j])), JACKKNIFE_BLOCKS) for j in range(2)]
+    refits = []
+    for b in range(JACKKNIFE_BLOCKS):
+        keep = [np.ones(len(bs[j]), dtype=bool) for j in range(2)]
+        for j in range(2):
+            keep[j][blocks[j][b]] = False
+        d_b = np.vstack([ys[0][keep[0]] * w[0], ys[1][keep[1]] * w[1]])
+        t_b = np.concatenate([bs[0][keep[0]] * w[0], bs[1][keep[1]] * w[1]])
+        refits.append(np.linalg.lstsq(d_b, t_b, rcond=None)[0])
+    cov = widen(cov, stderrs(jackknife_cov(refits)))
+    se = stderrs(cov)
     res = [bs[j] - ys[j] @ theta for j in range(2)]
     return BaseParams((float(theta[0]), float(theta[1]), float(theta[2])),
                       (float(se[0]), float(se[1]), float(se[2])),
