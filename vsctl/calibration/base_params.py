@@ -166,11 +166,11 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
     blocks = [np.array_split(np.arange(len(bs[j])), JACKKNIFE_BLOCKS) for j in range(2)]
     refits = []
     for b in range(JACKKNIFE_BLOCKS):
-        keep = [np.ones(len(bs[j]), dtype=bool) for j in range(2)]
+        kept = [np.ones(len(bs[j]), dtype=bool) for j in range(2)]
         for j in range(2):
-            keep[j][blocks[j][b]] = False
-        d_b = np.vstack([ys[0][keep[0]] * w[0], ys[1][keep[1]] * w[1]])
-        t_b = np.concatenate([bs[0][keep[0]] * w[0], bs[1][keep[1]] * w[1]])
+            kept[j][blocks[j][b]] = False
+        d_b = np.vstack([ys[0][kept[0]] * w[0], ys[1][kept[1]] * w[1]])
+        t_b = np.concatenate([bs[0][kept[0]] * w[0], bs[1][kept[1]] * w[1]])
         refits.append(np.linalg.lstsq(d_b, t_b, rcond=None)[0])
     cov = widen(cov, stderrs(jackknife_cov(refits)))
     se = stderrs(cov)

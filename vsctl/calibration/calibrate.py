@@ -35,6 +35,7 @@ from vsctl.calibration.values import (
     ASSUMED,
     BOUND,
     IDENTIFIED,
+    NOT_DETERMINED,
     CalValue,
     not_determined,
     uniform,
@@ -154,7 +155,13 @@ def _friction_values(result: FrictionResult, nominal: RigConfig
     if fs is not None and fc is not None:
         table["fs"] = [max(a, b) for a, b in zip(fs, fc, strict=True)]
     for fit in result.joints:
-        warnings += [f"joint {fit.joint}: {w}" for w in fit.warnings]
+        # identify-friction's σ1 line points at its own --fill-assumed; here σ1 is left to
+        # the configuration the plant file is merged over
+        warnings += [f"joint {fit.joint}: {w}" for w in fit.warnings if "--fill-assumed" not in w]
+        if fit.params["sigma1"].status == NOT_DETERMINED:
+            warnings.append(f"joint {fit.joint}: σ1 not determined (the sweep and the ramps do "
+                            "not excite the bristle resonance); the plant file leaves it to "
+                            "the configuration")
     return values, table, warnings
 
 
