@@ -6,8 +6,8 @@ inertias within ±20 %, LuGre per joint over the literature ranges of facts.md (
 benchmarks/friction_identification.py: passive σ1, pre-sliding spans of 2–12 counts), camera
 α ±15 %, θ −0.1…0.3 rad, latency 20–60 ms, β aiming the camera at the task (the circle's
 centre within ±10 px of the image centre; the lengths redrawn until the arm reaches
-``REACH_M``, so that the firmware's circle seen through the true camera is reachable), cogging and drive noise — and records on
-each, as a lab would (:func:`vsctl.calibration.lab_logs.write_lab_log`: the plant simulated,
+``REACH_M``, so that the firmware's circle seen through the true camera is reachable),
+cogging and drive noise — and records on each, as a lab would (:func:`vsctl.calibration.lab_logs.write_lab_log`: the plant simulated,
 the NOMINAL reference configuration written into the log and run by the firmware, the plant
 only in the log's ``vsctl.truth`` record, which calibration never reads), the training logs:
 a visual-servo trial, a friction sweep and the pre-sliding ramps. It calibrates from those
@@ -49,8 +49,13 @@ from vsctl.analysis.filters import filtfilt
 from vsctl.calibration.calibrate import Calibration, calibrate_rig
 from vsctl.calibration.lab_logs import write_lab_log
 from vsctl.calibration.values import BOUND, IDENTIFIED
-from vsctl.config.load import config_from_table, default_table, merge, parse_toml, \
-    without_metadata
+from vsctl.config.load import (
+    config_from_table,
+    default_table,
+    merge,
+    parse_toml,
+    without_metadata,
+)
 from vsctl.config.schema import RigConfig
 from vsctl.control.trial import VisualServo
 from vsctl.logio import schemas as S
