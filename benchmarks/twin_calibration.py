@@ -7,10 +7,11 @@ benchmarks/friction_identification.py: passive σ1, pre-sliding spans of 2–12 
 α ±15 %, θ −0.1…0.3 rad, latency 20–60 ms, β aiming the camera at the task (the circle's
 centre within ±10 px of the image centre; the lengths redrawn until the arm reaches
 ``REACH_M``, so that the firmware's circle seen through the true camera is reachable),
-cogging and drive noise — and records on each, as a lab would (:func:`vsctl.calibration.lab_logs.write_lab_log`: the plant simulated,
-the NOMINAL reference configuration written into the log and run by the firmware, the plant
-only in the log's ``vsctl.truth`` record, which calibration never reads), the training logs:
-a visual-servo trial, a friction sweep and the pre-sliding ramps. It calibrates from those
+cogging and drive noise — and records on each, as a lab would
+(:func:`vsctl.calibration.lab_logs.write_lab_log`: the plant simulated, the NOMINAL reference
+configuration written into the log and run by the firmware, the plant only in the log's
+``vsctl.truth`` record, which calibration never reads), the training logs: a visual-servo
+trial, a friction sweep and the pre-sliding ramps. It calibrates from those
 alone (``calibrate_rig``, timed) and prints per plant
 
 - the ±2σ coverage of every identified value against the truth, and how many bounds are on
@@ -118,17 +119,22 @@ def truth_values(plant: dict[str, Any]) -> dict[str, tuple[float, ...]]:
 
 
 def coverage(cal: Calibration, truth: dict[str, tuple[float, ...]]
-             ) -> tuple[int, int, int, int, list[str]]:
-    """(identified, within ±2σ, bounds, bounds on their side, misses)."""
+             ) -> tuple[int, int, int, int, list[str], dict[str, list[int]]]:
+    """(identified, within ±2σ, bounds, bounds on their side, misses, per key [identified,
+    within ±2σ, bounds, held, not determined])."""
     n = inside = nb = held = 0
     misses = []
+    per_key: dict[str, list[int]] = {}
     for key, true in truth.items():
         v = cal.value(key)
+        tally = per_key.setdefault(key, [0, 0, 0, 0, 0])
         for i, t in enumerate(true):
             if v.status[i] == IDENTIFIED:
                 n += 1
                 ok = abs(v.value[i] - t) <= 2 * v.se[i]
                 inside += ok
+                tally[0] += 1
+                tally[1] += ok
                 if not ok:
                     misses.append(f"{key}[{i}] {v.value[i]:.5g} ± {v.se[i]:.2g} vs "
                                   f"{t:.5g} ({(v.value[i] - t) / v.se[i]:+.1f}σ)")
@@ -137,9 +143,13 @@ def coverage(cal: Calibration, truth: dict[str, tuple[float, ...]]
                 lower = v.side[i] == "lower"
                 ok = t >= v.value[i] if lower else t <= v.value[i]
                 held += ok
+                tally[2] += 1
+                tally[3] += ok
                 if not ok:
                     misses.append(f"{key}[{i}] bound {v.value[i]:.5g} broken by {t:.5g}")
-    return n, inside, nb, held, misses
+            else:
+                tally[4] += 1
+    return n, inside, nb, held, misses, per_key
 
 
 def replay(plant: RigConfig, firmware: RigConfig, duration: float
@@ -180,7 +190,7 @@ def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
     t0 = time.perf_counter()
     cal = calibrate_rig(logs)
     calib_s = time.perf_counter() - t0
-    n, inside, nb, held, misses = coverage(cal, truth_values(plant_t))
+    n, inside, nb, held, misses, per_key = coverage(cal, truth_values(plant_t))
 
     # validation: other gains, a faster circle, on the same plant
     kd = firmware.controller.kd
@@ -208,7 +218,7 @@ def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
         out[name] = {"q_mrad": (1e3 * gq).tolist(), "tau_nm": gt.tolist()}
     ratio = [out["calibrated"]["q_mrad"][j] / out["floor"]["q_mrad"][j] for j in range(2)]
     return {"plant": index, "identified": n, "inside_2se": inside, "bounds": nb,
-            "bounds_held": held, "misses": misses, "record_s": record_s,
+            "bounds_held": held, "misses": misses, "per_key": per_key, "record_s": record_s,
             "calibrate_s": calib_s, "gaps": out, "ratio": ratio}
 
 
@@ -249,6 +259,10 @@ def main() -> None:
     print(f"  ±2σ coverage of identified values: {inside}/{n} = {100 * inside / max(n, 1):.1f} % "
           "(goal ≥ 90 %)")
     print(f"  bounds on their stated side: {held}/{nb}")
+    print("  per value: identified (within ±2σ), bounds (on their side), not determined")
+    for key in results[0]["per_key"]:
+        t = np.sum([r["per_key"][key] for r in results], axis=0)
+        print(f"    {key:18s} {t[0]:3d} ({t[1]:3d})   {t[2]:3d} ({t[3]:3d})   {t[4]:3d}")
     print(f"  calibrated joint-angle gap ≤ {GOAL_RATIO:g}× the noise floor (both joints): "
           f"{good}/{len(results)} plants = {100 * good / len(results):.0f} % (goal ≥ 90 %)")
     print(f"  calibration time: median {np.median(times):.1f} s, max {max(times):.1f} s "
