@@ -12,7 +12,8 @@ zero-phase Butterworth ``FILTER``, the torque and the friction through the same 
 as often, so the visual servo's sliding-mode chatter and the encoder quantisation leave the
 equation balanced. Rows are weighted by their joint's residual spread (two passes); the
 standard errors count one independent residual per correlation length, raised to at least
-the delete-one-block jackknife's over ``JACKKNIFE_BLOCKS`` time blocks of the rows.
+the delete-one-block jackknife's over ``JACKKNIFE_BLOCKS`` time blocks of the rows, plus the
+model error :data:`SPLIT_ERROR` along the direction the sweep leaves open.
 
 The friction sweep excites θ1 + 2θ2·cos q2 (joint 1 moving, q2 held) and θ3 (joint 2
 moving); the visual-servo trial's coupled motion separates θ2.
@@ -46,6 +47,12 @@ MIN_SPEED = 0.04  # ... and > this, rad/s
 GUARD_S = 0.1  # ... and no slow or saturated tick within this many seconds
 MIN_ROWS = 200
 JACKKNIFE_BLOCKS = 10  # time blocks of each joint's rows left out in turn
+# Relative model error of θ2 along the direction the sweep leaves open (θ1 + 2θ2·cos q2 fixed):
+# the split of θ1 + 2θ2 rests on the visual-servo trial's slow coupled motion, where the
+# static friction map's errors are not in the residuals. Measured, not derived:
+# benchmarks/twin_calibration.py (seed 2027, --short) had θ1, θ2 off by 2–5σ on 3 of 10
+# plants without it, θ2 off by up to 8 %.
+SPLIT_ERROR = 0.08
 
 
 @dataclass(frozen=True)
@@ -127,9 +134,10 @@ def _usable(d: MotionData, joint: int, vs: float) -> NDArray[np.bool_]:
     return keep
 
 
-def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugreParams]
-                    ) -> BaseParams:
-    """θb from the logs' filtered motion with the friction ``friction`` taken out."""
+def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugreParams],
+                    sweep_q2: float = 0.0) -> BaseParams:
+    """θb from the logs' filtered motion with the friction ``friction`` taken out;
+    ``sweep_q2`` (rad) is where the friction sweep held joint 2 (see :data:`SPLIT_ERROR`)."""
     b_, a_ = butterworth(FILTER[0], FILTER[1], data[0].fs)
     rows: list[list[Array]] = [[], []]
     rhs: list[list[Array]] = [[], []]
@@ -173,6 +181,8 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
         t_b = np.concatenate([bs[0][kept[0]] * w[0], bs[1][kept[1]] * w[1]])
         refits.append(np.linalg.lstsq(d_b, t_b, rcond=None)[0])
     cov = widen(cov, stderrs(jackknife_cov(refits)))
+    split = np.array([-2.0 * math.cos(sweep_q2), 1.0, 0.0])
+    cov = cov + (SPLIT_ERROR * abs(float(theta[1]))) ** 2 * np.outer(split, split)
     se = stderrs(cov)
     res = [bs[j] - ys[j] @ theta for j in range(2)]
     return BaseParams((float(theta[0]), float(theta[1]), float(theta[2])),

@@ -185,9 +185,9 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
     lengths = (cam.alpha_l[0] / alpha, cam.alpha_l[1] / alpha)
 
     static = identify(sweeps)
-    base = fit_base_params([motion_data(log) for log in (*servo, *sweeps)],
-                           _friction_used(static, nominal))
     pose = sweeps[0].experiment_params.get("pose", list(nominal.experiments.friction_sweep.pose))
+    base = fit_base_params([motion_data(log) for log in (*servo, *sweeps)],
+                           _friction_used(static, nominal), float(pose[1]))
     th1, th2, th3 = base.theta
     inertia = (th1 + 2.0 * th2 * math.cos(float(pose[1])), th3)
     friction = identify([*sweeps, *ramps], pose_inertia=inertia)
