@@ -1,7 +1,7 @@
 """Calibrate the simulated rig to a rig from its logs: a visual-servo trial, a friction sweep
 and pre-sliding ramps (docs/twin.md).
 
-1. Camera and link lengths together from the visual-servo trial's frames
+1. Camera and link lengths together from the (first) visual-servo trial's frames
    (:mod:`.camera_geometry`): α·l1, α·l2, θ, β identified, the latency from the logged
    capture and arrival times. The frames cannot tell α from l: the arm's reach l1 + l2 is
    held at the logs' configured value, and α and l follow from it (both assumed: the
