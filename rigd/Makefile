@@ -8,8 +8,8 @@ LDLIBS = $(shell pkg-config --libs libcjson 2>/dev/null || echo -lcjson) -lcrypt
 
 LIB_SRC = src/ring.c src/publish.c src/encode.c src/jsonnum.c src/auth.c src/server.c \
           src/config.c src/models.c src/velocity.c src/sosm.c src/experiments.c \
-          src/simhal.c src/firmware.c
-HDRS = include/vsctl_rig.h src/internal.h src/fw.h
+          src/simhal.c src/firmware.c src/contract.c
+HDRS = include/vsctl_rig.h src/internal.h src/fw.h src/trial_schema.h
 
 all: build/libvsctl_rig.a build/vsctl-rigd build/rigd-bench
 

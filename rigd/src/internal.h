@@ -136,6 +136,11 @@ size_t encode_record(int stream, uint64_t seq, const void *rec, unsigned char *o
                      size_t cap);
 #define MAX_SAMPLE_FRAME 4096
 
+/* contract.c: 0 when a configure's trial object satisfies the contract (trial_schema.h);
+ * else -1 with "trial.<key>: got <value>, expected <what>" in err */
+struct cJSON;
+int vsrig_trial_check(const struct cJSON *trial, char *err, size_t errlen);
+
 /* jsonnum.c: exact numbers in the JSON the daemon writes */
 struct cJSON;
 struct cJSON *vsrig_json_number(double d);

@@ -62,37 +62,14 @@ static int configure(void *user, const char *trial_json, vsrig_trial_info *info,
     vsrig_config *cfg = NULL;
     vsrig_firmware *fw = NULL;
     const cJSON *ex = cJSON_GetObjectItemCaseSensitive(spec, "experiment");
-    const cJSON *rc_json = cJSON_GetObjectItemCaseSensitive(spec, "rig_config");
     const cJSON *dur = cJSON_GetObjectItemCaseSensitive(spec, "duration_s");
     const char *experiment = "visual-servo";
     strcpy(err_type, "invalid-trial");
-    if (ex != NULL && !cJSON_IsNull(ex)) {
-        if (!cJSON_IsString(ex)) {
-            snprintf(err, errlen, "experiment: expected one of visual-servo, friction-sweep, "
-                     "presliding, pd-hold");
-            goto out;
-        }
-        experiment = ex->valuestring;
-    }
-    double duration = 0.0;
-    if (dur != NULL && !cJSON_IsNull(dur)) {
-        if (!cJSON_IsNumber(dur)) {
-            snprintf(err, errlen, "duration_s and watchdog_s must be numbers");
-            goto out;
-        }
-        duration = dur->valuedouble;
-        if (duration != 0.0 && !(duration > 0 && duration < 86400)) {
-            snprintf(err, errlen, "duration_s %g: expected a positive length in s, under a day",
-                     duration);
-            goto out;
-        }
-    }
-    if (!cJSON_IsObject(rc_json)) {
-        snprintf(err, errlen, "rig_config: expected a table (JSON object)");
-        goto out;
-    }
+    /* the contract (types and ranges of every key, the rules between keys) first */
     cfg = vsrig_config_from_trial(trial_json, err, errlen);
     if (cfg == NULL) goto out;
+    if (cJSON_IsString(ex)) experiment = ex->valuestring;
+    double duration = cJSON_IsNumber(dur) ? dur->valuedouble : 0.0;  /* 0: the planned length */
     fw = vsrig_firmware_new(cfg, experiment, duration, err, errlen);
     if (fw == NULL) goto out;
     drop_trial(d);  /* the previous trial has ended (the library refuses otherwise) */

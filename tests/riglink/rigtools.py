@@ -68,6 +68,36 @@ def daemon(*args: str) -> Iterator[Daemon]:
             proc.kill()
 
 
+@contextlib.contextmanager
+def daemon_in_process(**options: Any) -> Iterator[int]:
+    """A :class:`SimRigDaemon` built with ``options`` (e.g. ``setup_stall_s``), served by this
+    process in a thread of its own; yields its port."""
+    import asyncio
+
+    from vsctl.riglink.server import SimRigDaemon
+
+    rig = SimRigDaemon(port=0, **options)
+    loop = asyncio.new_event_loop()
+    started = threading.Event()
+    stop = asyncio.Event()
+
+    async def serve() -> None:
+        await rig.start()
+        started.set()
+        await stop.wait()
+        await rig.close()
+
+    thread = threading.Thread(target=loop.run_until_complete, args=(serve(),), daemon=True)
+    thread.start()
+    assert started.wait(60), "the in-process daemon did not start"
+    try:
+        yield rig.port
+    finally:
+        loop.call_soon_threadsafe(stop.set)
+        thread.join(30)
+        loop.close()
+
+
 def rig_status(port: int) -> dict[str, Any]:
     client = RigClient("127.0.0.1", port, None, on_data=lambda *a: None,
                        on_control=lambda m: None)

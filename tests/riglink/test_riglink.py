@@ -22,6 +22,7 @@ from tests.riglink.rigtools import (
     assert_gap_free,
     busy_loops,
     daemon,
+    daemon_in_process,
     record_cmd,
     rig_status,
     wait_running,
@@ -274,11 +275,9 @@ def test_a_trial_completes_on_a_loaded_machine_with_a_slow_set_up(tmp_path: Path
     # the trial runs apart from the network and the watchdog hears the client's heartbeats,
     # not the daemon's own stalls: two busy loops per core and 1 s more of trial set-up
     out = tmp_path / "loaded.mcap"
-    env = {**os.environ, "VSCTL_TEST_SETUP_STALL_S": "1.0"}
-    with busy_loops(2):
-        done = subprocess.run([*VSCTL, "record", "-o", str(out), "--duration", "1", "--speed",
-                               "max", *SHORT], capture_output=True, text=True, timeout=300,
-                              env=env)
+    with daemon_in_process(speed="max", setup_stall_s=1.0) as port, busy_loops(2):
+        done = subprocess.run(record_cmd(port, out, "--duration", "1"), capture_output=True,
+                              text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "(complete," in done.stdout and "no samples lost" in done.stdout
     assert_gap_free(out, 1000, 30)

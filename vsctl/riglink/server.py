@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
-import os
 import time
 import traceback
 from collections.abc import Callable
@@ -24,8 +23,9 @@ import orjson
 
 from vsctl import __version__
 from vsctl.config.load import config_from_table, config_to_table
-from vsctl.control.trial import EXPERIMENTS, make_controller
+from vsctl.control.trial import make_controller
 from vsctl.errors import ConfigError, VsctlError
+from vsctl.riglink import contract
 from vsctl.riglink import protocol as P
 from vsctl.riglink.runner import Cursor, TrialRun
 from vsctl.sim.rig import true_plant
@@ -35,7 +35,6 @@ SEND_HIGH = 1 << 20  # bytes a sender lets wait in a connection's send buffer
 REPLY_CAP = 8 << 20  # a connection whose send buffer passes this does not read: closed
 MAX_REQUEST = 1 << 16  # bytes: the largest frame a client may send (a configure is ~5 KiB)
 FRAME_S = 10.0  # s: a frame once begun must be complete within this
-SETUP_STALL_ENV = "VSCTL_TEST_SETUP_STALL_S"  # test hook: seconds of extra trial set-up
 
 
 @dataclass
@@ -59,7 +58,9 @@ class SimRigDaemon:
     def __init__(self, host: str = "127.0.0.1", port: int = 0, speed: str = "1",
                  token: bytes | None = None, buffer_s: float = 10.0,
                  log: Log = lambda s: None, idle_s: float = 60.0,
-                 max_connections: int = 32) -> None:
+                 max_connections: int = 32, setup_stall_s: float = 0.0) -> None:
+        """``setup_stall_s``: seconds the trial thread waits before its first tick, beyond its
+        own set-up (tests set it to show a slow set-up costs no sample)."""
         if token is None and not P.is_loopback(host):
             raise ConfigError(f"refusing to serve on {host}: a non-loopback address needs "
                              "--token-file (clients authenticate by challenge-response)")
@@ -71,7 +72,7 @@ class SimRigDaemon:
         self.log = log
         self.idle_s, self.max_connections = idle_s, max_connections
         self._connections = 0
-        self.setup_stall_s = float(os.environ.get(SETUP_STALL_ENV, "0") or 0)
+        self.setup_stall_s = setup_stall_s
         self.trial: TrialRun | None = None
         self._sink: Conn | None = None
         self._owner: Conn | None = None  # the connection the trial belongs to
@@ -301,31 +302,18 @@ class SimRigDaemon:
         spec = msg.get("trial")
         if not isinstance(spec, dict):
             raise RequestError("bad-request", "configure needs a trial object")
-        experiment = spec.get("experiment", "visual-servo")
-        if experiment not in EXPERIMENTS:
-            raise RequestError("invalid-trial", f"experiment {experiment!r}: expected one of "
-                               f"{', '.join(EXPERIMENTS)}")
+        try:  # the contract first (docs/rig-trial.schema.json), then the cross-key rules
+            contract.check(spec)
+        except contract.ContractError as err:
+            raise RequestError("invalid-trial", str(err)) from None
+        experiment = str(spec.get("experiment", "visual-servo"))
         try:
-            table = spec.get("rig_config", {})
-            if not isinstance(table, dict):
-                raise VsctlError("rig_config: expected a table (JSON object)")
-            config = config_from_table(table)
+            config = config_from_table(spec["rig_config"])
             controller = make_controller(config, experiment)
         except VsctlError as err:
             raise RequestError("invalid-trial", str(err)) from None
-        try:
-            duration = float(spec.get("duration_s") or controller.duration)
-            watchdog = float(spec.get("watchdog_s", 1.0))
-        except (TypeError, ValueError):
-            raise RequestError("invalid-trial", "duration_s and watchdog_s must be numbers"
-                               ) from None
-        if not 0 < duration < 86400:
-            raise RequestError("invalid-trial", f"duration_s {duration!r}: expected a "
-                               "positive length in s, under a day")
-        low, high = P.WATCHDOG_RANGE_S
-        if not low <= watchdog <= high:
-            raise RequestError("invalid-trial", f"watchdog_s {watchdog!r}: expected {low:g} "
-                               f"to {high:g} s")
+        duration = float(spec.get("duration_s", controller.duration))
+        watchdog = float(spec.get("watchdog_s", 1.0))
         self._counter += 1
         trial_id = f"sim-{self._counter}-{P.new_nonce()[:8]}"
         self.trial = TrialRun(trial_id, controller, config, duration, watchdog,
