@@ -253,6 +253,11 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                 if bytes(buf[end:end + 8]) != MAGIC:
                     q.problems.append("the file does not end with the MCAP magic after its "
                                       "footer")
+                elif end + 8 != size:  # a read ends exactly at the closing magic
+                    extra = size - end - 8
+                    q.problems.append(f"{extra} byte{'s' if extra != 1 else ''} after the "
+                                      f"closing magic (from byte {end + 8}), where the file "
+                                      "should end")
                 if summary_crc != 0 and summary_start and (
                         summary_start > pos
                         or zlib.crc32(buf[summary_start:body_at + 16]) != summary_crc):
