@@ -8,6 +8,7 @@
 #define _GNU_SOURCE
 #include <cjson/cJSON.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <pthread.h>
 #include <sched.h>
@@ -16,7 +17,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "fw.h"
 
@@ -170,15 +173,40 @@ static void usage(void) {
             "                  [--rt-priority N]\n");
 }
 
-static int read_token(const char *path, unsigned char **tok, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) return -1;
+/* 0, or -1 (errno set), -2 (empty), -3 (not a regular file: *kind says what).  The file is
+ * opened non-blocking and checked on its descriptor before a byte is read: a FIFO named as
+ * the token file is refused, not waited on. */
+static int read_token(const char *path, unsigned char **tok, size_t *len, const char **kind) {
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) return -1;
+    struct stat st;
+    if (fstat(fd, &st) != 0) {
+        close(fd);
+        return -1;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        *kind = S_ISDIR(st.st_mode)    ? "a directory"
+                : S_ISFIFO(st.st_mode) ? "a named pipe (FIFO)"
+                : S_ISCHR(st.st_mode)  ? "a character device"
+                : S_ISBLK(st.st_mode)  ? "a block device"
+                : S_ISSOCK(st.st_mode) ? "a socket"
+                                       : "not a regular file";
+        close(fd);
+        return -3;
+    }
     unsigned char buf[4096];
-    size_t n = fread(buf, 1, sizeof buf, f);
-    fclose(f);
+    ssize_t got = read(fd, buf, sizeof buf);
+    int saved = errno;
+    close(fd);
+    if (got < 0) {
+        errno = saved;
+        return -1;
+    }
+    size_t n = (size_t)got;
     while (n > 0 && (buf[n - 1] == '\n' || buf[n - 1] == '\r' || buf[n - 1] == ' ')) n--;
     if (n == 0) return -2;
     *tok = malloc(n);
+    if (*tok == NULL) return -1;
     memcpy(*tok, buf, n);
     *len = n;
     return 0;
@@ -205,7 +233,13 @@ int main(int argc, char **argv) {
         else if (strcmp(a, "--max-connections") == 0 && v) o.max_connections = atoi(v), i++;
         else if (strcmp(a, "--rt-priority") == 0 && v) d.rt_priority = atoi(v), i++;
         else if (strcmp(a, "--token-file") == 0 && v) {
-            int rc = read_token(v, &token, &o.token_len);
+            const char *kind = "";
+            int rc = read_token(v, &token, &o.token_len, &kind);
+            if (rc == -3) {
+                fprintf(stderr, "vsctl-rigd: error: --token-file %s: not a regular file (%s)\n",
+                        v, kind);
+                return 2;
+            }
             if (rc != 0) {
                 fprintf(stderr, "vsctl-rigd: error: --token-file %s: %s\n", v,
                         rc == -1 ? strerror(errno) : "empty");

@@ -4,6 +4,7 @@ both, in tests/riglink/test_conformance.py."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -52,3 +53,14 @@ def test_a_client_too_slow_for_the_buffer_loses_the_oldest_samples_counted_never
     received = sum(len(v) for v in client.seqs.values())
     produced = sum(finished["next_seq"].values())
     assert finished["dropped"] == produced - received > 0
+
+
+def test_a_token_file_that_is_a_fifo_is_refused_not_waited_on(rigd_binary: Path,
+                                                              tmp_path: Path):
+    fifo = tmp_path / "token"
+    os.mkfifo(fifo)
+    done = subprocess.run([str(rigd_binary), "--sim-hal", "--port", "0", "--token-file",
+                           str(fifo)], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 2
+    assert done.stderr == (f"vsctl-rigd: error: --token-file {fifo}: not a regular file (a "
+                           "named pipe (FIFO))\n")

@@ -89,8 +89,13 @@ def read_token(path: Path) -> bytes:
     """The shared secret of a token file (surrounding whitespace ignored)."""
     from vsctl.errors import ConfigError
 
+    from vsctl.inputs import NotRegularFile, open_regular
+
     try:
-        token = path.read_bytes().strip()
+        with open_regular(path) as stream:
+            token = stream.read(1 << 16).strip()
+    except NotRegularFile as err:
+        raise ConfigError(f"--token-file {path}: not a regular file ({err.kind})") from None
     except OSError as err:
         raise ConfigError(f"--token-file {path}: cannot be read ({err.strerror})") from None
     if len(token) < 16:

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import copy
-import os
 import re
-import stat
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import resources
@@ -15,6 +13,7 @@ from typing import Any
 from vsctl.config.fields import build_section, section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
+from vsctl.inputs import NotRegularFile, open_regular
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
 
@@ -34,16 +33,16 @@ MAX_DEPTH = 8  # the configuration nests tables 2 deep (experiments.friction_swe
 
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into one ConfigError line. Only a regular file
-    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` is refused, not read)."""
+    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` or a FIFO is refused, not
+    read nor waited on)."""
     try:
-        with open(path, "rb") as stream:
-            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
-                raise ConfigError(f"config file {path}: not a regular file")
+        with open_regular(path) as stream:
             data = stream.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path}: not found") from None
-    except IsADirectoryError:
-        raise ConfigError(f"config file {path}: is a directory") from None
+    except NotRegularFile as err:
+        what = "is a directory" if err.kind == "a directory" else f"not a regular file ({err.kind})"
+        raise ConfigError(f"config file {path}: {what}") from None
     except OSError as err:
         raise ConfigError(f"config file {path}: cannot be read ({err.strerror})") from None
     if len(data) > MAX_CONFIG_BYTES:

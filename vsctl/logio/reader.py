@@ -11,6 +11,7 @@ section's CRC still checked, so damage anywhere in the file is still found. Anal
 
 from __future__ import annotations
 
+import os
 from collections.abc import Container
 from pathlib import Path
 from typing import BinaryIO
@@ -18,6 +19,7 @@ from typing import BinaryIO
 import numpy as np
 
 from vsctl.errors import LogError
+from vsctl.inputs import NotRegularFile, open_regular
 from vsctl.logio import schemas as S
 from vsctl.logio.columns import gc_paused
 from vsctl.logio.quality import notice
@@ -30,22 +32,23 @@ __all__ = ["ChannelData", "RawChannel", "ScanResult", "TrialLog", "gc_paused", "
            "read_log", "scan"]
 
 def _open(path: Path) -> BinaryIO:
+    """The log opened for reading: a regular, non-empty file, checked before a byte is read
+    and without blocking (a FIFO is refused, not waited on)."""
     try:
-        size = path.stat().st_size
+        stream = open_regular(path)
     except FileNotFoundError:
         raise LogError(f"{path}: no such file") from None
+    except NotRegularFile as err:
+        if err.kind == "a directory":
+            raise LogError(f"{path}: is a directory, expected an MCAP log file") from None
+        raise LogError(f"{path}: not a regular file ({err.kind}), expected an MCAP log file"
+                       ) from None
     except OSError as err:
         raise LogError(f"{path}: cannot be read ({err.strerror})") from None
-    if path.is_dir():
-        raise LogError(f"{path}: is a directory, expected an MCAP log file")
-    if not path.is_file():
-        raise LogError(f"{path}: not a regular file, expected an MCAP log file")
-    if size == 0:
+    if os.fstat(stream.fileno()).st_size == 0:
+        stream.close()
         raise LogError(f"{path}: empty file, expected an MCAP log")
-    try:
-        return open(path, "rb")
-    except OSError as err:
-        raise LogError(f"{path}: cannot be read ({err.strerror})") from None
+    return stream
 
 
 def scan(path: Path, topics: Container[str] | None = None,
