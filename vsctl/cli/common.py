@@ -88,7 +88,6 @@ def fmt(x: float | None, spec: str = ".3f", unit: str = "") -> str:
 def read_token(path: Path) -> bytes:
     """The shared secret of a token file (surrounding whitespace ignored)."""
     from vsctl.errors import ConfigError
-
     from vsctl.inputs import NotRegularFile, open_regular
 
     try:
