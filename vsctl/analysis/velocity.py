@@ -67,10 +67,20 @@ def encoder_data(log: TrialLog) -> EncoderData:
                            f"{int(bad.sum())} samples (first at tick "
                            f"{int(enc['tick'][np.argmax(bad)])})")
     ticks = np.asarray(enc["tick"], dtype=np.int64)
-    if len(ticks) > 1 and np.any(np.diff(ticks) != 1):
-        missing = int(np.sum(np.diff(ticks) - 1))
-        raise LogError(f"{log.path}: /rig/encoder misses {missing} ticks; the velocity "
-                       "estimators need a gap-free record (recover or re-record the trial)")
+    steps = np.diff(ticks)
+    need = "the velocity estimators need a gap-free record in tick order"
+    if np.any(steps < 1):  # out of order or repeated: not a gap, a scrambled record
+        back = np.nonzero(steps < 1)[0]
+        i = int(back[0])
+        raise LogError(f"{log.path}: /rig/encoder ticks are out of order or repeated at "
+                       f"{len(back)} of {len(ticks)} samples (first: tick {int(ticks[i])} followed by "
+                       f"{int(ticks[i + 1])}); {need}")
+    if np.any(steps > 1):
+        gaps = np.nonzero(steps > 1)[0]
+        missing = int(np.sum(steps[gaps] - 1))
+        raise LogError(f"{log.path}: /rig/encoder misses {missing} ticks in {len(gaps)} "
+                       f"gap{'s' if len(gaps) != 1 else ''} (first after tick {int(ticks[gaps[0]])}); {need} (recover or "
+                       "re-record the trial)")
     q = counts * (2.0 * np.pi / cpr)
     return EncoderData(ticks, np.asarray(enc["t"], dtype=np.float64), q, qd, fs, cpr, order,
                        cutoff, counts.astype(np.int64))

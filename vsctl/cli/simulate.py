@@ -19,7 +19,7 @@ from vsctl.cli.common import (
 )
 from vsctl.cli.live_options import live_options, live_view, parse_speed
 from vsctl.cli.render import render_tracking
-from vsctl.errors import ConfigError
+from vsctl.errors import AnalysisError, ConfigError
 
 
 @click.command()
@@ -57,14 +57,24 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
         result = simulate_to_file(config, output, duration_s=duration, experiment=experiment,
                                   force=force, rig_toml=user_toml(config_files), live=view,
                                   speed=speed)
-    summary = tracking_summary(read_log(output, TRACKING_TOPICS)) if servo else None
+    # the log is written and complete: a tracking error that cannot be measured (no valid
+    # frame after the PD initialisation) is "not determined", not a failure of the command
+    summary, not_determined = None, None
+    if servo:
+        try:
+            summary = tracking_summary(read_log(output, TRACKING_TOPICS))
+        except AnalysisError as err:
+            not_determined = str(err).removeprefix(f"{output}: ")
     if as_json:
         echo_json({"output": str(output), "experiment": experiment,
                    "duration_s": result.duration_s, "wall_s": result.wall_s,
                    "counts": result.counts,
-                   "tracking": summary.as_dict() if summary else None})
+                   "tracking": summary.as_dict() if summary else None,
+                   **({"tracking_not_determined": not_determined} if not_determined else {})})
         return
     click.echo(f"wrote {output}: {experiment}, {result.duration_s:g} s simulated in "
                f"{result.wall_s:.2f} s ({result.duration_s / result.wall_s:.0f}× real time)")
     if summary is not None:
         click.echo(render_tracking(summary))
+    elif not_determined is not None:
+        click.echo(f"tracking: not determined ({not_determined})")
