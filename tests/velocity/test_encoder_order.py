@@ -4,9 +4,8 @@ never a negative number of ticks missing."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import orjson

@@ -73,14 +73,15 @@ def encoder_data(log: TrialLog) -> EncoderData:
         back = np.nonzero(steps < 1)[0]
         i = int(back[0])
         raise LogError(f"{log.path}: /rig/encoder ticks are out of order or repeated at "
-                       f"{len(back)} of {len(ticks)} samples (first: tick {int(ticks[i])} followed by "
-                       f"{int(ticks[i + 1])}); {need}")
+                       f"{len(back)} of {len(ticks)} samples (first: tick {int(ticks[i])} "
+                       f"followed by {int(ticks[i + 1])}); {need}")
     if np.any(steps > 1):
         gaps = np.nonzero(steps > 1)[0]
         missing = int(np.sum(steps[gaps] - 1))
+        plural = "s" if len(gaps) != 1 else ""
         raise LogError(f"{log.path}: /rig/encoder misses {missing} ticks in {len(gaps)} "
-                       f"gap{'s' if len(gaps) != 1 else ''} (first after tick {int(ticks[gaps[0]])}); {need} (recover or "
-                       "re-record the trial)")
+                       f"gap{plural} (first after tick {int(ticks[gaps[0]])}); {need} "
+                       "(recover or re-record the trial)")
     q = counts * (2.0 * np.pi / cpr)
     return EncoderData(ticks, np.asarray(enc["t"], dtype=np.float64), q, qd, fs, cpr, order,
                        cutoff, counts.astype(np.int64))
