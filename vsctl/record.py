@@ -34,6 +34,7 @@ from vsctl.control.trajectory import circle_from_config, desired_image
 from vsctl.control.trial import make_controller
 from vsctl.errors import OutputExistsError, VsctlError
 from vsctl.logio import schemas as S
+from vsctl.logio.clock import remap_rig_clock
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.outputs import check_output
 from vsctl.riglink import protocol as P
@@ -291,6 +292,7 @@ class Recorder:
             self.writer.finish()
         finally:
             stream.close()
+        remap_rig_clock(self.partial)  # the rig clock, from the whole trial's arrivals
         os.replace(self.partial, self.out)
         counts = dict(self.writer.counts)
         lost = sum(self.lost.values())

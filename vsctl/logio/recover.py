@@ -9,7 +9,7 @@ import orjson
 
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.mcap_sink import McapSink
+from vsctl.logio.clock import clock_shift_ns, write_remapped
 from vsctl.logio.reader import scan
 from vsctl.outputs import atomic_output
 
@@ -38,28 +38,11 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
     if raw.metadata.get(S.TRIAL_METADATA) is None:  # refused before anything is written
         raise LogError(f"{broken}: not a vsctl-log/1 file (no {S.TRIAL_METADATA} metadata); "
                        f"nothing written to {out}")
+    shift = clock_shift_ns(raw)  # the rig clock from the arrivals salvaged (vsctl.logio.clock)
     with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
-        w = McapSink(stream, profile=raw.header.profile if raw.header else "",
-                     library=raw.header.library if raw.header else "")
-        for name, record in raw.metadata.items():
-            w.add_metadata(name, record)
-        for name, data in raw.attachments.items():
-            w.add_attachment(0, 0, name, "application/toml" if name.endswith(".toml")
-                             else "application/octet-stream", data)
-        schema_ids: dict[tuple[str, str, bytes], int] = {}
-        last: int | None = None
-        for ch in raw.channels.values():
-            key = (ch.schema_name, ch.schema_encoding, ch.schema_data)
-            if key not in schema_ids:
-                schema_ids[key] = w.register_schema(ch.schema_name, ch.schema_encoding,
-                                                    ch.schema_data)
-            cid = w.register_channel(ch.topic, ch.message_encoding, schema_ids[key])
-            for lt, pt, seq, data in zip(ch.log_time.tolist(), ch.publish_time.tolist(),
-                                         ch.sequence.tolist(), ch.data, strict=True):
-                w.add_message(cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
-            if len(ch):
-                last = max(last or 0, int(ch.publish_time.max()))
-        w.finish()
+        write_remapped(raw, stream, shift)
+    last = max((int(ch.publish_time.max()) for ch in raw.channels.values() if len(ch)),
+               default=None)
     rig_time = None
     enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and len(c)),
                None)
