@@ -71,7 +71,7 @@ MUTANTS: tuple[Mutant, ...] = (
     Mutant("watchdog-never-fires", "vsctl/riglink/server.py",
            'if self._last_request == heard and trial.state == "running":',
            'if False and self._last_request == heard and trial.state == "running":',
-           ("tests/riglink/test_server.py", "tests/riglink/test_riglink.py"),
+           ("tests/riglink/test_conformance.py", "tests/riglink/test_riglink.py"),
            select="watchdog", required=True),
     Mutant("chunk-record-length-unchecked", "vsctl/logio/chunks.py",
            "        if pos > end:\n"
