@@ -33,9 +33,9 @@ from pathlib import Path
 from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the suite's cases and helpers
-from tests.rigd.conftest import RIGD, rigd  # noqa: E402
-from tests.riglink.rigtools import VSCTL, daemon, trial_spec  # noqa: E402
-from tests.riglink.test_conformance import REFUSED, TOKEN, _configure  # noqa: E402
+from tests.rigd.conftest import RIGD, rigd
+from tests.riglink.rigtools import VSCTL, daemon, trial_spec
+from tests.riglink.test_conformance import REFUSED, TOKEN, _configure
 
 
 def _verdict(reply: dict[str, Any]) -> str:
