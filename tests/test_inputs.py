@@ -11,7 +11,6 @@ from pathlib import Path
 import pytest
 
 from tests.riglink.rigtools import VSCTL
-from vsctl.inputs import NotRegularFile, open_regular
 
 
 @pytest.fixture
@@ -36,6 +35,8 @@ def _one_error_line(done: subprocess.CompletedProcess[str], *words: str) -> None
 
 def test_open_regular_refuses_a_fifo_a_device_and_a_directory_without_blocking(
         fifo: Path, tmp_path: Path):
+    from vsctl.inputs import NotRegularFile, open_regular
+
     for path, kind in ((fifo, "a named pipe (FIFO)"), (Path("/dev/null"), "a character device"),
                        (tmp_path, "a directory")):
         with pytest.raises(NotRegularFile) as err:
