@@ -42,7 +42,7 @@ def _verdict(reply: dict[str, Any]) -> str:
     return "accepted" if reply.get("ok") else str(reply.get("error", {}).get("type"))
 
 
-def _mutant(rng: random.Random, spec: dict[str, Any]) -> dict[str, Any]:
+def _mutant(rng: random.Random, spec: dict[str, Any]) -> tuple[dict[str, Any], str]:
     """The trial with one leaf (or a trial key) replaced by a value of another type or range."""
     out = copy.deepcopy(spec)
     node: Any = out
@@ -55,15 +55,17 @@ def _mutant(rng: random.Random, spec: dict[str, Any]) -> dict[str, Any]:
         node = node[key]
     values: list[Any] = [None, True, False, 0, -1, 0.0, 1e308, -1e-300, 2**40, "10", "",
                          [], [0], [0, 0], [-1, -1], [1, 2, 3], {}, {"zzz": 1}]
-    node[path[-1]] = rng.choice(values)
-    return out
+    value = rng.choice(values)
+    node[path[-1]] = value
+    return out, f"{'.'.join(path)} = {value!r}"
 
 
 def configures(burst: int, seed: int, token_file: Path) -> None:
     options = ("--token-file", str(token_file))
     verdicts: dict[str, dict[str, str]] = {}
     rng = random.Random(seed)
-    mutants = [_mutant(rng, trial_spec(1.0, 2.0)) for _ in range(burst)]
+    mutants, changes = zip(*(_mutant(rng, trial_spec(1.0, 2.0)) for _ in range(burst)),
+                           strict=True)
     mutant_verdicts: dict[str, list[str]] = {}
     for kind in ("python", "rigd"):
         context = daemon(*options) if kind == "python" else rigd(RIGD / "build" / "vsctl-rigd",
@@ -83,8 +85,12 @@ def configures(burst: int, seed: int, token_file: Path) -> None:
               f"{burst} random mutants in {elapsed:.1f} s: "
               f"{dict(Counter(mutant_verdicts[kind]))}; tracebacks in its log: {tracebacks}")
     differ = [c for c, v in verdicts.items() if v["python"] != v["rigd"]]
-    mdiffer = sum(a != b for a, b in zip(mutant_verdicts["python"], mutant_verdicts["rigd"],
-                                         strict=True))
+    mdiffer = 0
+    for change, a, b in zip(changes, mutant_verdicts["python"], mutant_verdicts["rigd"],
+                            strict=True):
+        if a != b:
+            mdiffer += 1
+            print(f"  decided differently: {change}: python {a}, rigd {b}")
     print(f"configures: campaign cases decided differently by the two daemons: {len(differ)} "
           f"{differ}; random mutants decided differently: {mdiffer} of {burst} (goal 0, 0)")
 

@@ -316,7 +316,8 @@ def test_both_daemons_refuse_a_trial_the_contract_does_not_allow(rig: Rig, case:
 
 
 @pytest.mark.parametrize("case", ["as sent", "robot.q_min [-1,-1]", "gamma one bare value",
-                                  "duration_s an integer", "no duration_s", "no experiment"])
+                                  "duration_s an integer", "no duration_s", "no experiment",
+                                  "sim.seed an integral float"])
 def test_both_daemons_accept_a_trial_within_the_contract(rig: Rig, case: str):
     spec = trial_spec(1.0, 2.0)
     change = {"as sent": lambda s: None,
@@ -324,7 +325,8 @@ def test_both_daemons_accept_a_trial_within_the_contract(rig: Rig, case: str):
               "gamma one bare value": _set("rig_config.controller.gamma", 2.0),
               "duration_s an integer": _set("duration_s", 2),
               "no duration_s": lambda s: s.pop("duration_s"),
-              "no experiment": lambda s: s.pop("experiment")}[case]
+              "no experiment": lambda s: s.pop("experiment"),
+              "sim.seed an integral float": _set("rig_config.sim.seed", 0.0)}[case]
     change(spec)
     reply = _configure(rig.port, copy.deepcopy(spec))
     assert reply["ok"] is True, reply

@@ -114,6 +114,8 @@ def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any
     if check is None:
         raise TypeError(f"config field {key} has no physical range")
     if kind is int:
+        if isinstance(value, float) and value.is_integer() and abs(value) < 2**53:
+            value = int(value)  # 8192.0 is the integer 8192, as JSON Schema counts it
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(key, value, "an integer" + unit)
         if not check.test(value):

@@ -143,7 +143,8 @@ _TYPES: dict[str, typing.Callable[[object], bool]] = {
     "array": lambda v: isinstance(v, list),
     "string": lambda v: isinstance(v, str),
     "boolean": lambda v: isinstance(v, bool),
-    "integer": lambda v: isinstance(v, int) and not isinstance(v, bool),
+    "integer": lambda v: (isinstance(v, int) and not isinstance(v, bool))
+    or (isinstance(v, float) and v.is_integer()),  # JSON Schema: 5.0 is an integer
     "number": lambda v: isinstance(v, int | float) and not isinstance(v, bool)
     and math.isfinite(v),
 }
