@@ -36,8 +36,15 @@ ML_SCALE = 1.0 / 3.0
 ML_SCALE_WHY = ("the factor of least velocity error on the tuned benchmark rigs; maximum "
                 "likelihood fits the angle's one-tick prediction, not the velocity")
 LOG10_Q_GRID = np.arange(-6.0, 4.0 + 1e-9, 0.25)  # (rad/s²)²/Hz, 1e-6 … 1e4
-CUTOFF_GRID_HZ = np.round(10.0 ** np.arange(0.0, 2.5 + 1e-9, 0.05), 3)  # 1 … 316 Hz
-WINDOW_GRID_S = np.round(10.0 ** np.arange(-2.3, -0.3 + 1e-9, 0.04), 4)  # 5 ms … 0.5 s
+
+
+def _log_grid(lo: float, hi: float, step: float, decimals: int) -> Array:
+    """10**x for x from ``lo`` to ``hi`` in ``step``s, rounded to ``decimals``."""
+    return np.round(10.0 ** np.arange(lo, hi + 1e-9, step), decimals).astype(np.float64)
+
+
+CUTOFF_GRID_HZ = _log_grid(0.0, 2.5, 0.05, 3)  # 1 … 316 Hz
+WINDOW_GRID_S = _log_grid(-2.3, -0.3, 0.04, 4)  # 5 ms … 0.5 s
 
 
 @dataclass(frozen=True)

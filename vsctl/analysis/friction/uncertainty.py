@@ -16,6 +16,7 @@ import math
 from collections.abc import Callable
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import stats
 
 from vsctl.analysis.friction.logdata import Array
@@ -85,7 +86,7 @@ def widen(cov: Array, se: Array) -> Array:
     return out
 
 
-def speed_groups(v: Array, ratio: float = 1.1) -> list[Array]:
+def speed_groups(v: Array, ratio: float = 1.1) -> list[NDArray[np.intp]]:
     """Indices of plateaus grouped by speed: a sweep runs each speed +v then −v, over the
     same positions, so the two share their cogging; a jackknife leaves out both at once."""
     order = np.argsort(np.abs(v))
@@ -97,7 +98,7 @@ def speed_groups(v: Array, ratio: float = 1.1) -> list[Array]:
         else:
             groups.append([i])
             last = abs(float(v[i]))
-    return [np.array(g) for g in groups]
+    return [np.array(g, dtype=np.intp) for g in groups]
 
 
 def stderrs(cov: Array) -> Array:
