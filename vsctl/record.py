@@ -38,6 +38,7 @@ from vsctl.control.trajectory import circle_from_config, desired_image
 from vsctl.control.trial import make_controller
 from vsctl.errors import OutputExistsError, VsctlError
 from vsctl.logio import schemas as S
+from vsctl.logio.clock import remap_rig_clock
 from vsctl.logio.reader import scan
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.outputs import check_output
@@ -334,6 +335,11 @@ class Recorder:
         finally:
             with contextlib.suppress(OSError):  # what did not reach the disk is gone anyway
                 stream.close()
+        if self.write_error is None:
+            try:  # the rig clock, from the whole trial's arrivals (the partial kept on failure)
+                remap_rig_clock(self.partial)
+            except OSError as err:
+                self._cannot_write(err)
         detail: dict[str, Any] = {"watchdog_s": self.watchdog_s,
                                   "reconnect_s": self.reconnect_s,
                                   "signal": self.stop_signal or "a signal"}
