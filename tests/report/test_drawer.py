@@ -33,7 +33,7 @@ def test_a_report_drawn_by_the_early_process_has_the_same_pages(short_log: Path,
     assert there.records == here.records and there.pages == here.pages
     assert _texts(tmp_path / "there.pdf") == _texts(tmp_path / "here.pdf")
     assert len(PdfReader(tmp_path / "there.pdf").outline) == len(here.pages)
-    assert proc._proc.exitcode == 0
+    assert proc.exitcode == 0
 
 
 def test_an_error_in_the_drawing_process_is_raised_here_and_leaves_no_pdf(
@@ -47,7 +47,7 @@ def test_an_error_in_the_drawing_process_is_raised_here_and_leaves_no_pdf(
         with pytest.raises(report_pdf.EmptyAxesError, match="Torques"):
             make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
     assert not list(tmp_path.iterdir())
-    assert proc._proc.exitcode == 0
+    assert proc.exitcode == 0
 
 
 def test_the_modules_it_is_told_to_prepare_are_imported_there_before_the_report(
@@ -74,7 +74,7 @@ def test_a_module_it_cannot_prepare_is_raised_here_when_the_report_is_drawn(
         with pytest.raises(ModuleNotFoundError, match=r"vsctl\.no_such_module"):
             make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
     assert not list(tmp_path.iterdir())
-    assert proc._proc.exitcode == 0
+    assert proc.exitcode == 0
 
 
 @pytest.mark.parametrize("friction", [True, False])
@@ -109,7 +109,7 @@ def test_a_drawing_process_given_nothing_ends_with_the_block(monkeypatch: pytest
     with pytest.raises(ValueError, match="bad log"), _forced(monkeypatch) as proc:
         assert proc is not None
         raise ValueError("bad log")
-    assert proc._proc.exitcode is not None and not proc._proc.is_alive()
+    assert proc.exitcode is not None
 
 
 @pytest.mark.parametrize(("value", "parallel"), [("1", False), ("2", True)])

@@ -6,7 +6,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
@@ -88,40 +87,6 @@ def test_an_empty_axes_in_the_other_process_stops_the_report(tmp_path: Path):
     pages = [_page(0), _page(1, empty=True), _page(2)]
     with pytest.raises(EmptyAxesError, match="page 1"):
         _draw_two([tmp_path / "a.pdf", tmp_path / "b.pdf"], pages, "footer")
-    plt.close("all")
-
-
-def _embedded_font_tables(pdf: Path) -> dict[str, set[str]]:
-    """Base font name → the tables of its embedded TrueType file, for every font of ``pdf``."""
-    from io import BytesIO
-
-    from fontTools.ttLib import TTFont
-
-    out: dict[str, set[str]] = {}
-    for page in PdfReader(pdf).pages:
-        for font in page["/Resources"]["/Font"].values():
-            font = font.get_object()
-            for desc in font.get("/DescendantFonts", []):
-                fd = desc.get_object()["/FontDescriptor"].get_object()
-                data = fd["/FontFile2"].get_object().get_data()
-                out[str(font["/BaseFont"])] = set(TTFont(BytesIO(data)).keys())
-    return out
-
-
-def test_embedded_fonts_leave_out_the_layout_tables_and_keep_the_glyphs(tmp_path: Path):
-    from fontTools import subset
-
-    from vsctl.report.fonts import LAYOUT_TABLES
-    from vsctl.report.pdf import _draw_pages
-
-    before = list(subset.Options._drop_tables_default)
-    _draw_pages(tmp_path / "a.pdf", [_page(1)], "footer θ̂b (10⁻⁶ kg·m²) fi")
-    assert subset.Options._drop_tables_default == before  # restored after the report
-    tables = _embedded_font_tables(tmp_path / "a.pdf")
-    assert tables and all(not t & set(LAYOUT_TABLES) for t in tables.values())
-    assert all({"glyf", "hmtx", "loca", "cmap"} <= t for t in tables.values())
-    text = PdfReader(tmp_path / "a.pdf").pages[0].extract_text()
-    assert "page 1" in text and "kg·m²" in text
 
 
 def _text_page(foot: str) -> Figure:
@@ -134,34 +99,9 @@ def _text_page(foot: str) -> Figure:
     return fig
 
 
-def _contents(pdf: Path) -> list[bytes]:
-    return [page.get_contents().get_data() for page in PdfReader(pdf).pages]
-
-
-def test_cached_text_gives_the_same_pdf_pages_as_matplotlib(tmp_path: Path):
-    from matplotlib.backends.backend_pdf import PdfPages
-
-    from vsctl.report import fonts
-
-    with PdfPages(tmp_path / "plain.pdf") as pdf:
-        pdf.savefig(_text_page("footer · trial"))
-    fonts._extents.clear()
-    fonts._layouts.clear()
-    with fonts.text_cache(), PdfPages(tmp_path / "cached.pdf") as pdf:
-        pdf.savefig(_text_page("footer · trial"))  # filled
-        pdf.savefig(_text_page("footer · trial"))  # every text from the cache
-    assert fonts._extents and fonts._layouts
-    plain, cached = _contents(tmp_path / "plain.pdf"), _contents(tmp_path / "cached.pdf")
-    assert cached == [plain[0], plain[0]]
-    from matplotlib import _text_helpers
-    from matplotlib.backends import _backend_pdf_ps, backend_pdf
-
-    assert vars(backend_pdf)["_text_helpers"] is _text_helpers  # restored
-    assert _backend_pdf_ps.RendererPDFPSBase._get_font_ttf.__module__.startswith("matplotlib")
-
-
 def test_ticks_are_placed_inside_the_view_only(tmp_path: Path):
-    fig = _text_page("f")
+    with st.report_style():  # grid lines on
+        fig = _text_page("f")
     ax = fig.axes[0]
     ax.set_yscale("log")
     ax.set_ylim(0.01, 0.3)
@@ -171,7 +111,9 @@ def test_ticks_are_placed_inside_the_view_only(tmp_path: Path):
     ticks.prepare(fig)  # once prepared, left as it is
     assert isinstance(ax.xaxis.get_major_locator(), ticks.InView)
     assert not isinstance(ax.xaxis.get_major_locator().inner, ticks.InView)
-    assert sum(isinstance(a, ticks.Rules) for a in ax.artists) == 1
+    rules = [a for a in ax.get_children() if a.get_gid() == ticks.RULES_GID]
+    # per axis a grid and the major marks, and the log axis' minor marks
+    assert len(rules) == 5
     inside = list(ax.xaxis.get_major_locator()())
     assert inside == [x for x in outside if -1.5 <= x <= 30.0] and len(inside) < len(outside)
     assert all(0.01 <= y <= 0.3 * (1 + 1e-12) for y in ax.yaxis.get_minor_locator()())
@@ -194,18 +136,17 @@ def _pixels(fig: Figure) -> NDArray[Any]:
     return np.asarray(canvas.buffer_rgba(), dtype=float)
 
 
-def test_grid_lines_and_tick_marks_drawn_by_one_artist_look_as_matplotlibs():
+@st.report_style()
+def test_grid_lines_and_tick_marks_drawn_as_collections_look_as_matplotlibs():
     plain = _pixels(_panels())
     fig = _panels()
     ticks.prepare(fig)
-    top, bottom = fig.axes
+    bottom = fig.axes[1]
     prepared = _pixels(fig)
     # drawn at the same places: differing only where lines cross, by a little
     assert np.mean(np.abs(prepared - plain)) < 0.01
     assert np.count_nonzero(np.abs(prepared - plain).max(axis=2) > 40) < 10
-    # no tick objects beyond the first where a tick has no label (the upper x axis)
-    assert len(top.xaxis.majorTicks) == 1
-    assert len(bottom.xaxis.majorTicks) > 3 and len(bottom.yaxis.minorTicks) > 3
+    assert len(bottom.xaxis.get_majorticklocs()) > 3
     blank = _panels()
     for ax in blank.axes:
         ax.grid(False)
@@ -213,41 +154,27 @@ def test_grid_lines_and_tick_marks_drawn_by_one_artist_look_as_matplotlibs():
     assert np.mean(np.abs(_pixels(blank) - plain)) > 0.05  # the test sees grid and marks
 
 
-def _text_places(pdf: Path) -> list[tuple[str, float, float]]:
-    """Every piece of text on the first page with where it is drawn (x, y in pt)."""
-    found: list[tuple[str, float, float]] = []
-
-    def visit(text: str, cm: Any, tm: Any, font: Any, size: Any) -> None:
-        if text.strip():
-            found.append((text, round(float(cm[4] + tm[4]), 2), round(float(cm[5] + tm[5]), 2)))
-
-    PdfReader(pdf).pages[0].extract_text(visitor_text=visit)
-    return sorted(found)
-
-
-def test_legends_are_laid_out_as_matplotlibs(tmp_path: Path):
-    from matplotlib.backends.backend_pdf import PdfPages
+def test_the_legend_above_sits_between_the_title_block_and_the_panels():
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
 
     handles = [st.line(st.BLUE, "rig estimate (logged)"), st.line(st.BLACK, "desired", "--"),
                st.line(st.VERMILLION, "frames", "", marker="."),
                st.patch(st.SKY, "last 10 s", 0.25), st.line(st.GREY, "±1 px", ":"),
                st.line(st.ORANGE, "Θ̂b (10⁻⁶ kg·m²)"), st.line(st.GREEN, "θf,1|q̇|")]
-    labels = [str(h.get_label()) for h in handles]
-    ours, theirs = st.new_page("t", "", "f"), st.new_page("t", "", "f")
-    st.legend_above(ours, handles)
-    theirs.legend(handles, labels, loc="lower left", bbox_to_anchor=(st.LEFT, 0.86), ncol=5,
-                  frameon=False, borderaxespad=0.0, handlelength=2.2, columnspacing=1.6)
-    for fig in (ours, theirs):  # and one beside an axes, as the Θ̂ panels have
-        ax = fig.add_axes((0.1, 0.1, 0.6, 0.3))
+    with st.report_style():
+        fig = st.new_page("t", "a subtitle", "f")
+        st.legend_above(fig, handles)
+        ax = fig.add_axes((0.1, 0.3, 0.6, 0.3))
         lines = [ax.plot([0, 1], [0, k], label=f"θ{k}")[0] for k in (1, 2, 3)]
-        if fig is ours:
-            st.legend_beside(fig, ax, lines)
-        else:
-            ax.legend(loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=8, frameon=False)
-    for name, fig in (("ours", ours), ("theirs", theirs)):
-        with PdfPages(tmp_path / f"{name}.pdf") as pdf:
-            pdf.savefig(fig)
-    got = _text_places(tmp_path / "ours.pdf")
-    assert got == _text_places(tmp_path / "theirs.pdf")
-    assert {"desired", "frames", "last 10 s"} <= {text.strip() for text, _, _ in got}
-    assert sum(1 for a in ours.artists if isinstance(a, st.Line2D)) == len(handles) - 1 + 3
+        st.legend_beside(fig, ax, lines)
+        canvas = FigureCanvasAgg(fig)
+        canvas.draw()
+    renderer = canvas.get_renderer()
+    above, beside = fig.legends[0], ax.get_legend()
+    box = above.get_window_extent(renderer).transformed(fig.transFigure.inverted())
+    assert [t.get_text() for t in above.get_texts()] == [h.get_label() for h in handles]
+    assert box.y0 >= 0.86 - 1e-3 and box.y1 < 0.915 and box.x0 >= st.LEFT - 1e-3
+    assert box.x1 <= 1.0 and not above.get_frame_on()
+    side = beside.get_window_extent(renderer).transformed(fig.transFigure.inverted())
+    assert side.x0 >= 0.7 - 1e-3 and side.y0 > 0.3 and side.y1 < 0.6
+    assert [t.get_text() for t in beside.get_texts()] == ["θ1", "θ2", "θ3"]

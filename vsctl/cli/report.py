@@ -19,11 +19,14 @@ from vsctl.cli.select_options import select_options
 if TYPE_CHECKING:
     from vsctl.logio.select import Selection
 
+DEFAULT_FOLDER = "reports"  # in the working directory: where a report goes without -o
+
 
 @click.command()
 @click.argument("logs", nargs=-1, required=True, type=click.Path(path_type=Path))
 @config_options
-@output_option("PDF to write (default: reports/<first log's name>.pdf).", stream=False,
+@output_option("PDF to write (default: reports/<first log's name>.pdf in the working "
+               "directory; the reports folder is made if it is missing).", stream=False,
                suffixes=(".pdf",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
@@ -36,12 +39,26 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
     trial, its figures labelled so)."""
     from vsctl.outputs import check_output
-    from vsctl.report.drawer import drawing_process
 
     if len(logs) > 2:
         raise click.UsageError("give one log, or two to compare")
-    out = output or Path("reports") / f"{logs[0].stem}.pdf"
-    check_output(out, force)  # before the work, not after
+    out = output or Path(DEFAULT_FOLDER) / f"{logs[0].stem}.pdf"
+    made = output is None and not out.parent.exists()
+    if made:
+        out.parent.mkdir()  # an OSError is the CLI's one error line
+    try:
+        check_output(out, force)  # before the work, not after
+        _report(logs, config_files, overrides, out, force, as_json, select)
+    except BaseException:
+        if made and not any(out.parent.iterdir()):  # the folder made for a report not written
+            out.parent.rmdir()
+        raise
+
+
+def _report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
+            out: Path, force: bool, as_json: bool, select: Selection | None) -> None:
+    from vsctl.report.drawer import drawing_process
+
     # started first: it imports matplotlib while the logs are read and analysed here
     with drawing_process() as drawer:
         from vsctl import progress

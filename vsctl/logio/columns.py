@@ -9,10 +9,8 @@ traceback further on.
 
 from __future__ import annotations
 
-import gc
 import itertools
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
 from operator import itemgetter
 from typing import Any
 
@@ -22,6 +20,7 @@ from numpy.typing import NDArray
 
 from vsctl.errors import LogError
 from vsctl.logio.schemas import BOOLEAN, INTEGER, NUMBER, OBJECT, STRING, FieldKind, field_kinds
+from vsctl.processes import gc_paused as gc_paused  # this module's name for it
 
 _ALLOWED: dict[str, frozenset[type]] = {
     NUMBER: frozenset({float, int}),
@@ -31,19 +30,6 @@ _ALLOWED: dict[str, frozenset[type]] = {
     OBJECT: frozenset({dict, type(None)}),
 }
 _NONE = type(None)
-
-
-@contextmanager
-def gc_paused() -> Iterator[None]:
-    """Pause the cyclic garbage collector: decoding allocates ~10^5 objects that hold no
-    cycles, and the collector's passes over them cost several times the decoding itself."""
-    enabled = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if enabled:
-            gc.enable()
 
 
 def decode(topic: str, raw: list[bytes], sequence: NDArray[np.int64]) -> list[dict[str, Any]]:

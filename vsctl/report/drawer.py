@@ -8,61 +8,33 @@ are made of, which both need) that imports the drawing modules and draws a throw
 given the report it draws it with :func:`vsctl.report.pdf.write_pdf` (which may split the
 pages with a process of its own) and hands back what each page held. The process that
 computes then never imports matplotlib. On a machine whose cores are busy none is
-started (:func:`second_core_free`) and the report is drawn where it was computed: there the
-second process would only add its own start-up (docs/report.md).
+started (:func:`vsctl.processes.second_core_free`) and the report is drawn where it was
+computed: there the second process would only add its own start-up (docs/report.md). The
+process, its errors and its stopping: :class:`vsctl.processes.Forked`.
 """
 
 from __future__ import annotations
 
 import importlib
-import multiprocessing as mp
-import os
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
-from multiprocessing.connection import Connection
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vsctl.errors import ConfigError
+from vsctl.processes import JOBS_ENV, Channel, Forked, second_core_free
 
 if TYPE_CHECKING:
     from vsctl.report.content import PageRecord, Report
 
-
-JOBS_ENV = "VSCTL_REPORT_JOBS"  # 1: draw where computed; 2: two drawing processes; unset: the rule
-
-
-def second_core_free() -> bool:
-    """Whether the report is drawn by other processes than the one that computes it: the
-    system can fork and, unless ``VSCTL_REPORT_JOBS`` says 1 or 2, this process runs one thread
-    (a fork copies no other thread, so a lock another thread holds would stay held in the
-    child: a library embedding vsctl with threads draws in its own process), and the machine
-    has two cores or more and a 1-minute load average of at most the cores less one."""
-    forced = os.environ.get(JOBS_ENV, "")
-    if forced not in ("", "1", "2"):
-        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (draw in one process) or 2 (in "
-                          "two, whatever the load)")
-    if forced == "1" or "fork" not in mp.get_all_start_methods():
-        return False
-    if forced == "2":
-        return True
-    cores = os.cpu_count() or 1
-    return (threading.active_count() == 1 and cores >= 2
-            and os.getloadavg()[0] <= cores - 1)
+__all__ = ["JOBS_ENV", "DrawingProcess", "drawing_process", "second_core_free"]
 
 
 class DrawingProcess:
     """A forked process that imports the drawing modules now and draws one report later."""
 
     def __init__(self) -> None:
-        ctx = mp.get_context("fork")
-        self._conn, child_end = ctx.Pipe()
         # not a daemon: it may fork the second drawing process of write_pdf
-        self._proc = ctx.Process(target=_serve, args=(child_end, self._conn),
-                                 name="vsctl-report-drawer")
-        self._proc.start()
-        child_end.close()
+        self._proc = Forked("report drawing", _serve, daemon=False)
         self._sent = False
 
     def prepare(self, modules: list[str]) -> None:
@@ -72,7 +44,7 @@ class DrawingProcess:
         that would otherwise wait for the report)."""
         if self._sent:
             raise RuntimeError("a drawing process prepares before it draws")
-        self._conn.send(("import", modules))
+        self._proc.request(("import", modules))
 
     def draw(self, path: Path, rep: Report) -> list[PageRecord]:
         """Draw ``rep`` into ``path`` there (:func:`vsctl.report.pdf.write_pdf`): what each
@@ -80,26 +52,18 @@ class DrawingProcess:
         if self._sent:
             raise RuntimeError("a drawing process draws one report")
         self._sent = True
-        self._conn.send(("draw", (path, rep)))
-        try:
-            status, got = self._conn.recv()
-        except EOFError:
-            raise RuntimeError("the process drawing the report ended without a result (exit "
-                               f"code {self._proc.exitcode})") from None
-        if status != "ok":
-            raise got
-        records: list[PageRecord] = got
+        self._proc.request(("draw", (path, rep)))
+        records: list[PageRecord] = self._proc.result()
         return records
 
+    @property
+    def exitcode(self) -> int | None:
+        return self._proc.exitcode
+
     def close(self) -> None:
-        """End the process: stopped at once if it was given nothing to draw (it has only
-        imported and written nothing), else once it has answered."""
-        if self._sent:
-            self._proc.join(timeout=60.0)
-        if self._proc.is_alive():
-            self._proc.terminate()
-        self._proc.join()
-        self._conn.close()
+        """End the process: waited for once it has answered, else interrupted (it has
+        written nothing that stays) and waited for."""
+        self._proc.stop()
 
 
 @contextmanager
@@ -117,41 +81,25 @@ def drawing_process() -> Iterator[DrawingProcess | None]:
     proc = DrawingProcess()
     try:
         yield proc
-    except BaseException:
-        if proc._sent and proc._proc.is_alive():  # interrupted while it draws
-            proc._proc.terminate()
-        raise
     finally:
         proc.close()
 
 
-def _serve(conn: Connection, parent_end: Connection) -> None:
+def _serve(channel: Channel) -> list[PageRecord]:
     """The drawing process: imports, a throw-away page, then one report."""
-    parent_end.close()  # so that the parent's exit reads as the end of the pipe here
-    try:
-        from vsctl.report import pdf
+    from vsctl.report import pdf
 
-        pdf.warm_up()
-        kind, msg = conn.recv()
-        failed: Exception | None = None
-        while kind == "import":  # modules the report will be unpickled from
-            try:
-                for name in msg:
-                    importlib.import_module(name)
-            except Exception as err:  # answered when the report is asked for
-                failed = failed or err
-            kind, msg = conn.recv()
+    pdf.warm_up()
+    kind, msg = channel.receive()
+    failed: Exception | None = None
+    while kind == "import":  # modules the report will be unpickled from
         try:
-            if failed is not None:
-                raise failed
-            path, rep = msg
-            conn.send(("ok", pdf.write_pdf(path, rep)))
-        except Exception as err:  # handed to the parent, which raises it
-            try:
-                conn.send(("error", err))
-            except Exception:  # an error that cannot be pickled: its text
-                conn.send(("error", RuntimeError(f"{type(err).__name__}: {err}")))
-    except (EOFError, OSError, KeyboardInterrupt):  # the parent has gone or was interrupted
-        return
-    finally:
-        conn.close()
+            for name in msg:
+                importlib.import_module(name)
+        except Exception as err:  # raised when the report is asked for
+            failed = failed or err
+        kind, msg = channel.receive()
+    if failed is not None:
+        raise failed
+    path, rep = msg
+    return pdf.write_pdf(path, rep)

@@ -3,24 +3,20 @@ bookmark a page) and metadata (title, subject, the logs' trial ids) with pypdf."
 
 from __future__ import annotations
 
-import gc
-import multiprocessing as mp
 import tempfile
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from multiprocessing.connection import Connection
+from collections.abc import Callable
 from pathlib import Path
 
 from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from vsctl import __version__
+from vsctl.processes import Channel, Forked, gc_paused, second_core_free
 from vsctl.report import friction_pages, servo_pages, summary, ticks
 from vsctl.report import style as st
 from vsctl.report.content import PageRecord, Report
 from vsctl.report.data import Provenance
-from vsctl.report.fonts import layout_free_font_subsets, text_cache
 
 
 class EmptyAxesError(RuntimeError):
@@ -95,28 +91,14 @@ def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
     return [("Summary", draw_summary), *plan(rep)]
 
 
-@contextmanager
-def gc_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector off while the pages are drawn, as it was after:
-    matplotlib makes tens of thousands of objects a page, so the collector ran about 180
-    times during a report (0.2–0.3 s of CPU) and found little to free until a page is
-    dropped. The pages' cycles are collected after the block, when the collector runs
-    again. (The collector is the process's: its other threads, if any, run without it
-    meanwhile.)"""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
-
-
 def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
                 ) -> list[PageRecord]:
-    """Draw ``pages`` into one PDF at ``path``, each checked before it is saved."""
+    """Draw ``pages`` into one PDF at ``path``, each checked before it is saved, in the
+    report's style (:func:`vsctl.report.style.report_style`) with the garbage collector
+    paused (matplotlib makes tens of thousands of objects a page; the collector ran about
+    180 times during a report, 0.2–0.3 s of CPU, and found little to free)."""
     records: list[PageRecord] = []
-    with gc_paused(), layout_free_font_subsets(), text_cache(), PdfPages(path) as pdf:
+    with gc_paused(), st.report_style(), PdfPages(path) as pdf:
         for title, draw in pages:
             fig = draw(foot)
             records.append(PageRecord(title, _check(fig, title)))
@@ -127,11 +109,9 @@ def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], fo
 
 def drawing_jobs(n_pages: int) -> int:
     """Processes that draw a report's pages: two where the system can fork and a second core
-    is free (:func:`vsctl.report.drawer.second_core_free`), else one. matplotlib draws on one
+    is free (:func:`vsctl.processes.second_core_free`), else one. matplotlib draws on one
     core and each page is independent, so a free core halves the drawing; on a machine whose
     cores are busy a second process only adds its own start-up (measured: docs/report.md)."""
-    from vsctl.report.drawer import second_core_free
-
     return 2 if n_pages >= 4 and second_core_free() else 1
 
 
@@ -143,25 +123,14 @@ def warm_up() -> None:
 
     import pypdf  # noqa: F401  (the pages are put together with it)
 
-    fig = st.new_page("warm-up", "θ̂ ·", "warm-up")
-    ax = fig.add_subplot(1, 1, 1)
-    ax.plot([0.0, 1.0], [0.0, 1.0])
-    ax.set_xlabel("t (s)")
-    with layout_free_font_subsets(), text_cache(), PdfPages(io.BytesIO()) as pdf:
+    with st.report_style(), PdfPages(io.BytesIO()) as pdf:
+        fig = st.new_page("warm-up", "θ̂ ·", "warm-up")
+        ax = fig.add_subplot(1, 1, 1)
+        ax.plot([0.0, 1.0], [0.0, 1.0])
+        ax.set_xlabel("t (s)")
+        st.legend_above(fig, ax.get_lines())
+        ticks.prepare(fig)
         pdf.savefig(fig)
-
-
-def _child(conn: Connection, path: Path, pages: list[tuple[str, Callable[[str], Figure]]],
-           foot: str) -> None:
-    try:
-        conn.send(("ok", _draw_pages(path, pages, foot)))
-    except BaseException as err:  # handed to the parent, which raises it
-        try:
-            conn.send(("error", err))
-        except Exception:  # an error that cannot be pickled: its text
-            conn.send(("error", RuntimeError(f"{type(err).__name__}: {err}")))
-    finally:
-        conn.close()
 
 
 def write_pdf(path: Path, rep: Report, jobs: int | None = None,
@@ -219,28 +188,16 @@ def _draw_two(parts: list[Path], pages: list[tuple[str, Callable[[str], Figure]]
     """The pages of :func:`split_pages` drawn here into ``parts[0]`` and by a forked process
     into ``parts[1]``: the records in reading order, and each part's page numbers."""
     mine, theirs = split_pages([title for title, _ in pages])
-    ctx = mp.get_context("fork")
-    recv, send = ctx.Pipe(duplex=False)
-    child = ctx.Process(target=_child, daemon=True,
-                        args=(send, parts[1], [pages[i] for i in theirs], foot))
-    child.start()
-    send.close()
-    done = False
+
+    def draw_theirs(channel: Channel) -> list[PageRecord]:
+        return _draw_pages(parts[1], [pages[i] for i in theirs], foot)
+
+    other = Forked("second report drawing", draw_theirs)
     try:
         own = _draw_pages(parts[0], [pages[i] for i in mine], foot)
-        try:
-            status, got = recv.recv()
-        except EOFError:
-            raise RuntimeError("the process drawing half of the report's pages ended "
-                               f"without a result (exit code {child.exitcode})") from None
-        if status != "ok":
-            raise got
-        done = True
+        got: list[PageRecord] = other.result()
     finally:
-        if not done:
-            child.terminate()
-        child.join()
-        recv.close()
+        other.stop()
     by_index = dict(zip(mine, own, strict=True)) | dict(zip(theirs, got, strict=True))
     return [by_index[i] for i in range(len(pages))], [mine, theirs]
 

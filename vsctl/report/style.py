@@ -2,13 +2,16 @@
 legend above the panels (never on the data), one column per compared trial with each row's
 y-limits shared across the trials, a footer naming the log, and a check that no axes is empty.
 
-Sizes are chosen to read at 100 % on A4 landscape: 9–10 pt text, 8 pt at the smallest.
+Sizes are chosen to read at 100 % on A4 landscape: 9–10 pt text, 8 pt at the smallest. The
+pages are built and saved inside :func:`report_style` (matplotlib's ``rc_context``): importing
+this module changes nothing in matplotlib, and matplotlib is as it was after a report.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from typing import Any
 
 import matplotlib as mpl
@@ -45,7 +48,8 @@ TRIAL_COLORS = (BLUE, VERMILLION)
 SERIES = (BLUE, VERMILLION, GREEN, PURPLE, ORANGE, SKY, BLACK)
 GREY = "0.45"
 
-mpl.rcParams.update({
+# the report's matplotlib settings, in force while its pages are built and saved
+RC: dict[Any, Any] = {
     "font.size": 9.5, "axes.titlesize": 10, "axes.labelsize": 9.5, "xtick.labelsize": 8.5,
     "ytick.labelsize": 8.5, "legend.fontsize": 9, "figure.titlesize": 14,
     "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6, "lines.linewidth": 1.0,
@@ -55,7 +59,15 @@ mpl.rcParams.update({
     # zlib level 1 for the page streams: 0.1–0.2 s less of a report's CPU than the default 6,
     # the PDF 12 % larger (one 30 s trial: 0.47 → 0.53 MB of streams, measured)
     "pdf.compression": 1,
-})
+}
+
+
+@contextmanager
+def report_style() -> Iterator[None]:
+    """While open, matplotlib builds and saves figures with :data:`RC` (its ``rc_context``:
+    the settings before are back after the block, however it ends)."""
+    with mpl.rc_context(RC):
+        yield
 
 # the panel area of every page (figure fractions): title block above, footer below
 TOP = 0.81
@@ -118,8 +130,10 @@ def plain_log_ticks(ax: Axes, axis: str = "y") -> None:
     from matplotlib.ticker import LogFormatter
 
     class Plain(LogFormatter):
-        def _num_to_string(self, x: float, vmin: float, vmax: float) -> str:
-            return f"{x:.6g}"
+        """matplotlib's choice of which ticks to label, each label the plain number."""
+
+        def __call__(self, x: float, pos: int | None = None) -> str:
+            return f"{x:.6g}" if super().__call__(x, pos) else ""
 
     target = ax.yaxis if axis == "y" else ax.xaxis
     target.set_major_formatter(Plain(labelOnlyBase=False))
@@ -137,23 +151,23 @@ def grid(fig: Figure, rows: int, cols: int, *, sharex: bool = True,
 
 def legend_above(fig: Figure, handles: Sequence[Any], labels: Sequence[str] | None = None,
                  ncol: int | None = None) -> None:
-    """One legend for the page, between the title block and the panels."""
-    from vsctl.report import legend
-
+    """One legend for the page, between the title block and the panels (frameless, its
+    lower-left corner at the panels' left edge)."""
+    if not handles:
+        return
     if labels is None:
         labels = [str(h.get_label()) for h in handles]
-    legend.place(fig, handles, labels, (LEFT, 0.86), "lower left", ncol or min(len(handles), 5),
-                 LEGEND_PT, handle_length=2.2, column_spacing=1.6, pad=0.0)
+    fig.legend(list(handles), list(labels), loc="lower left", bbox_to_anchor=(LEFT, 0.86),
+               ncol=ncol or min(len(handles), 5), fontsize=LEGEND_PT, frameon=False,
+               borderaxespad=0.0, handlelength=2.2, columnspacing=1.6)
 
 
 def legend_beside(fig: Figure, ax: Axes, handles: Sequence[Any], size_pt: float = 8.0) -> None:
-    """A legend of ``handles`` (their labels) right of ``ax``, centred on it: call once the
-    page's layout is final."""
-    from vsctl.report import legend
-
-    box = ax.get_position()
-    legend.place(fig, handles, [str(h.get_label()) for h in handles],
-                 (box.x1, (box.y0 + box.y1) / 2), "center left", 1, size_pt)
+    """A legend of ``handles`` (their labels) right of ``ax``, centred on it."""
+    if not handles:
+        return
+    ax.legend(list(handles), [str(h.get_label()) for h in handles], loc="center left",
+              bbox_to_anchor=(1.0, 0.5), fontsize=size_pt, frameon=False)
 
 
 def line(color: str, label: str, ls: str = "-", lw: float = 1.5, marker: str = "") -> Line2D:
@@ -239,7 +253,7 @@ def data_items(ax: Axes) -> int:
     than two points, collections, images, tables, patches beyond the axes background."""
     n = 0
     for artist in ax.get_children():
-        if isinstance(artist, Line2D) and not getattr(artist, "_vsctl_reference", False):
+        if isinstance(artist, Line2D) and artist.get_gid() != REFERENCE_GID:
             n += int(np.size(np.asarray(artist.get_xdata())))
         elif isinstance(artist, Collection):
             n += len(artist.get_paths()) or int(np.size(np.asarray(artist.get_offsets())))
@@ -249,9 +263,13 @@ def data_items(ax: Axes) -> int:
     return n
 
 
+REFERENCE_GID = "vsctl-reference"  # the id (matplotlib's gid) of a line that is no data
+
+
 def reference(line_: Line2D) -> Line2D:
-    """Mark a constant line (a limit, a floor) as a reference, not data."""
-    line_._vsctl_reference = True  # type: ignore[attr-defined]
+    """Mark a constant line (a limit, a floor) as a reference, not data (by its gid, which
+    the PDF does not show)."""
+    line_.set_gid(REFERENCE_GID)
     return line_
 
 

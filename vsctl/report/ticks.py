@@ -4,23 +4,26 @@ matplotlib makes a tick object for every tick location of every axis — two mar
 line and two labels, about 1.5 ms each — and draws each grid line and each mark as an
 artist of its own (about 0.7 ms each). A report page is complete before it is drawn, so
 :func:`prepare` changes how, not what, is drawn: tick locations inside the view only
-(:class:`InView`), and each axes' grid lines and tick marks drawn by one artist
-(:class:`Rules`) as one path a style, in the style matplotlib's ticks had. Tick objects
-remain only where a tick has a label to draw.
+(:class:`InView`), and each axis' grid lines drawn as one line collection and its tick marks
+of a kind as one line of markers, in the style matplotlib's ticks had (matplotlib's public
+artists and getters). matplotlib's ticks then keep only their labels.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
-from matplotlib.path import Path
+from matplotlib.lines import Line2D
 from matplotlib.ticker import Locator, NullLocator
-from matplotlib.transforms import IdentityTransform
 from numpy.typing import NDArray
+
+GRID_ZORDER = 1.5  # where matplotlib draws an axis (grid and ticks) below the lines
+RULES_GID = "vsctl-rules"  # the id (matplotlib's gid) of the artists that draw an axes' rules
 
 
 class InView(Locator):
@@ -64,109 +67,72 @@ class InView(Locator):
 
 
 
-class _Style:
-    """How one kind of line of an axis was to be drawn (read from its first tick)."""
-
-    def __init__(self, line: Any, marker: bool) -> None:
-        self.visible = bool(line.get_visible())
-        self.color = line.get_markeredgecolor() if marker else line.get_color()
-        self.alpha = line.get_alpha()
-        self.width = float(line.get_markeredgewidth() if marker else line.get_linewidth())
-        self.size = float(line.get_markersize()) if marker else 0.0
-        self.dashes = line._dash_pattern if not marker else (0.0, None)
-        self.cap = "butt" if marker else line.get_solid_capstyle()
-
-
-class Rules(Artist):
-    """The grid lines and the tick marks of both axes of one axes, drawn at the tick
-    locations of the view (:meth:`matplotlib.axis.Axis.get_majorticklocs`, minor ones
-    without those on a major location), in the style of the ticks they replace: one path
-    for the grid lines and one a kind of mark (matplotlib strokes each alone)."""
-
-    def __init__(self, ax: Axes, styles: dict[str, dict[str, _Style]]) -> None:
-        super().__init__()
-        self.ax = ax
-        self.styles = styles  # "x"/"y" → {"grid", "major", "minor"} → style
-        self.set_zorder(1.5)  # where matplotlib draws an axis below the lines
-
-    def draw(self, renderer: Any) -> None:
-        if not self.get_visible():
-            return
-        ax = self.ax
-        px = renderer.points_to_pixels(1.0)
-        for name, axis, trans in (("x", ax.xaxis, ax.get_xaxis_transform),
-                                  ("y", ax.yaxis, ax.get_yaxis_transform)):
-            styles = self.styles.get(name)
-            if styles is None:
-                continue
-            major = np.asarray(axis.get_majorticklocs(), dtype=float)
-            minor = (np.asarray(axis.get_minorticklocs(), dtype=float)
-                     if "minor" in styles else np.empty(0))
-            grid = styles["grid"]
-            if grid.visible and len(major):
-                a, b = self._ends(trans("grid"), name, major, 0.0, 1.0)
-                self._stroke(renderer, a, b, grid)
-            for which, locs in (("major", major), ("minor", minor)):
-                mark = styles.get(which)
-                if mark is not None and mark.visible and len(locs) and mark.size > 0.0:
-                    a, _ = self._ends(trans("tick1"), name, locs, 0.0, 1.0)
-                    b = a.copy()
-                    b[:, 1 if name == "x" else 0] -= mark.size * px  # outwards
-                    self._stroke(renderer, a, b, mark)
-
-    @staticmethod
-    def _ends(trans: Any, name: str, locs: NDArray[Any], lo: float, hi: float
-              ) -> tuple[NDArray[Any], NDArray[Any]]:
-        """Display coordinates of each location at the axes fractions ``lo`` and ``hi``."""
-        ones = np.ones_like(locs)
-        pairs = [(locs, lo * ones), (locs, hi * ones)] if name == "x" else [
-            (lo * ones, locs), (hi * ones, locs)]
-        a, b = (trans.transform(np.column_stack(p)) for p in pairs)
-        return a, b
-
-    def _stroke(self, renderer: Any, a: NDArray[Any], b: NDArray[Any], style: _Style) -> None:
-        verts = np.empty((2 * len(a), 2))
-        verts[0::2], verts[1::2] = a, b
-        codes = np.tile([Path.MOVETO, Path.LINETO], len(a)).astype(Path.code_type)
-        gc = renderer.new_gc()
-        gc.set_foreground(style.color)
-        gc.set_alpha(style.alpha)
-        gc.set_linewidth(style.width)
-        gc.set_dashes(*style.dashes)
-        gc.set_capstyle(style.cap)
-        gc.set_antialiased(True)
-        renderer.draw_path(gc, Path(verts, codes), IdentityTransform())
-        gc.restore()
+def _rules(ax: Axes, name: str, axis: Any, minor: bool) -> list[Artist]:
+    """The grid lines and tick marks of ``axis`` at its tick locations in the view, as one
+    line collection and one line of markers a kind of tick, in the style of its first tick
+    (read with matplotlib's getters: colour, alpha, width, line style, marker, size)."""
+    first = axis.get_major_ticks(1)[0]
+    major = np.asarray(axis.get_majorticklocs(), dtype=float)
+    trans = ax.get_xaxis_transform if name == "x" else ax.get_yaxis_transform
+    out: list[Artist] = []
+    grid = first.gridline
+    if grid.get_visible() and len(major):
+        ends = np.zeros((len(major), 2, 2))
+        ends[:, :, 0 if name == "x" else 1] = major[:, None]
+        ends[:, 1, 1 if name == "x" else 0] = 1.0
+        lines = LineCollection(list(ends), colors=[grid.get_color()], alpha=grid.get_alpha(),
+                               linewidths=[grid.get_linewidth()],
+                               linestyles=[grid.get_linestyle()],
+                               capstyle=grid.get_solid_capstyle(),
+                               transform=trans(which="grid"), zorder=GRID_ZORDER)
+        out.append(lines)
+    marks = [(first.tick1line, major)]
+    if minor:
+        marks.append((axis.get_minor_ticks(1)[0].tick1line,
+                      np.asarray(axis.get_minorticklocs(), dtype=float)))
+    for mark, locs in marks:
+        if not (mark.get_visible() and len(locs) and mark.get_markersize() > 0.0):
+            continue
+        zeros = np.zeros_like(locs)
+        xy = (locs, zeros) if name == "x" else (zeros, locs)
+        out.append(Line2D(*xy, linestyle="none", marker=mark.get_marker(),
+                          markersize=mark.get_markersize(),
+                          markeredgewidth=mark.get_markeredgewidth(),
+                          markeredgecolor=mark.get_markeredgecolor(), alpha=mark.get_alpha(),
+                          transform=trans(which="tick1"), clip_on=False, zorder=GRID_ZORDER,
+                          gid=RULES_GID))
+    return out
 
 
 def prepare(fig: Figure) -> None:
     """Ready a complete page for drawing: every axis places its ticks inside its view only
-    (:class:`InView`), and each visible axes' grid lines and tick marks are drawn by one
-    :class:`Rules` in the style its ticks had, its ticks keeping only their labels. Once per
-    page, before it is drawn."""
+    (:class:`InView`), and each visible axis' grid lines and tick marks are drawn by a line
+    collection and lines of markers in the style its ticks had, its ticks keeping only their
+    labels. Once per page, before it is drawn (the tick locations are the view's then)."""
     for ax in fig.axes:
         for axis in (ax.xaxis, ax.yaxis):
-            for ticker in (axis.major, axis.minor):
-                if ticker.locator is not None and not isinstance(ticker.locator,
-                                                                 InView | NullLocator):
-                    wrapped = InView(ticker.locator)
-                    wrapped.set_axis(axis)
-                    ticker.locator = wrapped
-        if not (ax.get_visible() and ax.axison) or any(isinstance(a, Rules)
-                                                       for a in ax.artists):
+            for get, put in ((axis.get_major_locator, axis.set_major_locator),
+                             (axis.get_minor_locator, axis.set_minor_locator)):
+                locator = get()
+                if not isinstance(locator, InView | NullLocator):  # a shared axis: once
+                    put(InView(locator))
+        if not (ax.get_visible() and ax.axison) or any(
+                a.get_gid() == RULES_GID for a in ax.get_children()):
             continue
-        styles: dict[str, dict[str, _Style]] = {}
-        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+        rules: list[Artist] = []
+        sides: tuple[tuple[Literal["x", "y"], Any, dict[str, bool]], ...] = (
+            ("x", ax.xaxis, {"bottom": False, "top": False, "labeltop": False}),
+            ("y", ax.yaxis, {"left": False, "right": False, "labelright": False}))
+        for name, axis, off in sides:
             if not axis.get_visible():
                 continue
             # minor ticks only where the axis has them (a log axis): matplotlib makes none
             # where the minor locator is null, and reading their style would make one
             minor = not isinstance(axis.get_minor_locator(), NullLocator)
-            first = axis.majorTicks[0]
-            styles[name] = {"grid": _Style(first.gridline, False),
-                            "major": _Style(first.tick1line, True)}
-            if minor:
-                styles[name]["minor"] = _Style(axis.minorTicks[0].tick1line, True)
-            axis.set_tick_params(which="both" if minor else "major", gridOn=False,
-                                 tick1On=False, tick2On=False, label2On=False)
-        ax.add_artist(Rules(ax, styles))
+            rules += _rules(ax, name, axis, minor)
+            which: Literal["major", "both"] = "both" if minor else "major"
+            ax.grid(False, which=which, axis=name)
+            ax.tick_params(axis=name, which=which, **off)  # the marks: the rules draw them
+        for artist in rules:
+            artist.set_gid(RULES_GID)
+            ax.add_artist(artist)

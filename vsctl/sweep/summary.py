@@ -32,19 +32,20 @@ def summary_text(table: pd.DataFrame, metrics: tuple[str, ...], top: int = 8) ->
 
 def plot_sweep(table: pd.DataFrame, metrics: tuple[str, ...], swept: list[str],
                out: Path) -> Path | None:
-    """Scatter of every metric against every swept column; None if nothing to draw."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    """Scatter of every metric against every swept column; None if nothing to draw. Drawn
+    on a figure of its own by matplotlib's Agg canvas (no pyplot: matplotlib's backend and
+    figures stay as they were)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
     ok = table[ok_rows(table)]
     xcols = [c for c in ok.columns if any(c == s or c.startswith(s + "_") for s in swept)
              and pd.api.types.is_numeric_dtype(ok[c])]
     if len(ok) == 0 or not xcols or not metrics:
         return None
-    fig, axes = plt.subplots(len(metrics), len(xcols), squeeze=False,
-                             figsize=(3.2 * len(xcols) + 1, 2.6 * len(metrics) + 0.5))
+    fig = Figure(figsize=(3.2 * len(xcols) + 1, 2.6 * len(metrics) + 0.5))
+    FigureCanvasAgg(fig)  # the figure draws on it
+    axes = fig.subplots(len(metrics), len(xcols), squeeze=False)
     for i, m in enumerate(metrics):
         for j, x in enumerate(xcols):
             ax = axes[i][j]
@@ -54,6 +55,5 @@ def plot_sweep(table: pd.DataFrame, metrics: tuple[str, ...], swept: list[str],
             ax.grid(alpha=0.3)
     fig.tight_layout()
     with atomic_output(out, force=True, suffix=".partial.png") as tmp:
-        fig.savefig(tmp)
-    plt.close(fig)
+        fig.savefig(tmp, format="png")
     return out

@@ -1,0 +1,238 @@
+"""Work in a second process: when it is worth one, the forked process and its exchange, and
+the garbage collector paused around work that makes many objects.
+
+:class:`Forked` forks a process at once that runs ``target(channel)`` and hands back its value,
+or the exception it raised, which :meth:`Forked.result` raises here: a failure over there reads
+as the same error it would here. An error that cannot be pickled arrives as its text; a bug (an
+error that is not a :class:`~vsctl.errors.VsctlError`) carries the other process's traceback as
+a note. The channel carries events from the process to this one (:meth:`Channel.send`, read
+with :meth:`Forked.events`) and requests from this one to the process (:meth:`Forked.request`,
+read with :meth:`Channel.receive`). The forked process shows no progress of its own: this one
+alone writes to the terminal, so two processes never write lines into one another.
+
+Stopping: :meth:`Forked.stop` (called however the caller's block ends) interrupts the process
+as Ctrl-C would — ``SIGINT``, so that its atomic outputs (:mod:`vsctl.outputs`) remove their
+temporary files as the ``KeyboardInterrupt`` unwinds — and waits for it. A Ctrl-C at the
+terminal reaches both processes at once; the forked one takes the first interrupt and ignores
+any later one, so a second ``SIGINT`` cannot cut its clean-up short.
+
+Whether work is worth a process: :func:`second_core_free`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import gc
+import multiprocessing as mp
+import os
+import pickle
+import signal
+import threading
+import traceback
+from collections.abc import Callable, Iterator
+from types import FrameType
+from typing import TYPE_CHECKING, Any
+
+from vsctl import progress
+from vsctl.errors import ConfigError, VsctlError
+
+if TYPE_CHECKING:
+    from multiprocessing.connection import Connection
+
+JOBS_ENV = "VSCTL_REPORT_JOBS"  # 1: one process; 2: two, whatever the load; unset: the rule
+STOP_WAIT_S = 30.0  # how long a stopped process gets to clean up before it is terminated
+
+
+class ForkedError(VsctlError):
+    """A forked process ended without a result and without an error of its own (killed)."""
+
+
+def second_core_free() -> bool:
+    """Whether work is worth a second process: the system can fork and, unless
+    ``VSCTL_REPORT_JOBS`` says 1 or 2, this process runs one thread (a fork copies no other
+    thread, so a lock another thread holds would stay held in the child: a library embedding
+    vsctl with threads works in its own process), and the machine has two cores or more and a
+    1-minute load average of at most the cores less one (on a busy machine a second process
+    only adds its own start-up: docs/report.md)."""
+    forced = os.environ.get(JOBS_ENV, "")
+    if forced not in ("", "1", "2"):
+        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (draw in one process) or 2 (in "
+                          "two, whatever the load)")
+    if forced == "1" or "fork" not in mp.get_all_start_methods():
+        return False
+    if forced == "2":
+        return True
+    cores = os.cpu_count() or 1
+    return (threading.active_count() == 1 and cores >= 2
+            and os.getloadavg()[0] <= cores - 1)
+
+
+@contextlib.contextmanager
+def gc_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector off during the block, as it was after: for work that
+    makes many objects holding few cycles (decoding a log's messages: ~10⁵ objects; drawing a
+    report page: tens of thousands), where the collector's passes cost more than the work and
+    find little to free. Cycles made meanwhile are collected once the collector runs again.
+    (The collector is the process's: its other threads, if any, run without it meanwhile.)"""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+class Channel:
+    """The forked process's end of the pipe, as its target sees it."""
+
+    def __init__(self, conn: Connection) -> None:
+        self._conn = conn
+
+    def send(self, event: Any) -> None:
+        """Pass ``event`` (picklable) to the parent, which reads it with :meth:`Forked.events`."""
+        self._conn.send(("event", event))
+
+    def receive(self) -> Any:
+        """The parent's next request (:meth:`Forked.request`), waited for; ``EOFError`` if the
+        parent has gone."""
+        return self._conn.recv()
+
+
+class Forked:
+    """``target(channel)`` running in a forked process named ``name`` (started at once).
+    ``daemon``: ended with this process (a daemon cannot fork a process of its own)."""
+
+    def __init__(self, name: str, target: Callable[[Channel], Any], *,
+                 daemon: bool = True) -> None:
+        self.name = name
+        ctx = mp.get_context("fork")
+        self._conn, child_end = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child_end, self._conn, target, name),
+                                 name=f"vsctl-{name}", daemon=daemon)
+        # SIGINT blocked across the fork: the process takes it only once its handler is set
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            self._proc.start()
+        finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        child_end.close()
+        self._done = False
+        self._value: Any = None
+        self._error: BaseException | None = None
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid
+
+    @property
+    def exitcode(self) -> int | None:
+        return self._proc.exitcode
+
+    @property
+    def done(self) -> bool:
+        """The process's value (or error) has arrived."""
+        return self._done
+
+    def request(self, message: Any) -> None:
+        """Send ``message`` (picklable) to the process (:meth:`Channel.receive`). If it has
+        ended already, its error (or its end without one) is raised here."""
+        try:
+            self._conn.send(message)
+        except OSError:  # it has closed its end: its answer, if any, is in the pipe
+            self.result()
+            raise ForkedError(f"the {self.name} process ended before it was asked for "
+                              "its work") from None
+
+    def events(self, wait: bool = False) -> list[Any]:
+        """The events the process has sent since the last call (``wait``: at least one, or
+        its end). Its error is raised here as soon as it arrives."""
+        got: list[Any] = []
+        while not self._done and (self._conn.poll() or (wait and not got)):
+            try:
+                msg: tuple[Any, ...] = self._conn.recv()
+            except EOFError:
+                self._done = True
+                self._error = ForkedError(f"the {self.name} process ended without a result "
+                                          f"(exit code {self._exitcode()})")
+                break
+            if msg[0] == "event":
+                got.append(msg[1])
+                continue
+            self._done = True
+            if msg[0] == "ok":
+                self._value = msg[1]
+            elif msg[0] == "interrupted":  # Ctrl-C reached it: this process too
+                self._error = KeyboardInterrupt()
+            else:
+                self._error = msg[1]
+        if self._error is not None:
+            raise self._error
+        return got
+
+    def result(self, on_event: Callable[[Any], None] | None = None) -> Any:
+        """Wait for the process's value (each event on the way to ``on_event``); its error is
+        raised here."""
+        while not self._done:
+            for event in self.events(wait=True):
+                if on_event is not None:
+                    on_event(event)
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+    def _exitcode(self) -> int | None:
+        self._proc.join(timeout=STOP_WAIT_S)
+        return self._proc.exitcode
+
+    def stop(self) -> None:
+        """End the process: waited for if it has sent its result, else interrupted (it removes
+        what it was writing) and waited for; terminated if it does not end in time."""
+        if self._proc.is_alive() and not self._done and self._proc.pid is not None:
+            with contextlib.suppress(ProcessLookupError):  # it has just ended
+                os.kill(self._proc.pid, signal.SIGINT)
+        self._proc.join(timeout=STOP_WAIT_S)
+        if self._proc.is_alive():
+            self._proc.terminate()
+            self._proc.join()
+        self._conn.close()
+
+
+def _interrupted(signum: int, frame: FrameType | None) -> None:
+    """The forked process's first SIGINT: a KeyboardInterrupt; later ones are ignored, so the
+    clean-up the first one started finishes."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    raise KeyboardInterrupt
+
+
+def _serve(conn: Connection, parent_end: Connection, target: Callable[[Channel], Any],
+           name: str) -> None:
+    """The forked process: the target, silently, then its value or error."""
+    signal.signal(signal.SIGINT, _interrupted)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # one pending now arrives
+    parent_end.close()  # so that the parent's end reads as the end of the pipe here
+    try:
+        with progress.reporting(progress.SilentReporter()):
+            value = target(Channel(conn))
+        conn.send(("ok", value))
+    except KeyboardInterrupt:  # stopped (Ctrl-C, or the parent): its outputs are cleaned up
+        with contextlib.suppress(OSError):  # the parent may have gone
+            conn.send(("interrupted",))
+    except BaseException as err:  # handed to the parent, which raises it
+        with contextlib.suppress(OSError):
+            conn.send(("error", _portable(err, name)))
+    finally:
+        conn.close()
+
+
+def _portable(err: BaseException, name: str) -> BaseException:
+    """``err`` as the parent can unpickle it: a bug (not a VsctlError) carries the process's
+    traceback as a note; an error that does not survive pickling becomes its text."""
+    if not isinstance(err, VsctlError):
+        err.add_note(f"raised in the {name} process:\n"
+                     + "".join(traceback.format_exception(err)).rstrip())
+    try:
+        pickle.loads(pickle.dumps(err))
+    except Exception:
+        return RuntimeError(f"{type(err).__name__}: {err} (in the {name} process)")
+    return err
