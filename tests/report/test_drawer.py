@@ -12,6 +12,7 @@ from pypdf import PdfReader
 
 import vsctl.report as report_pkg
 from tests.helpers import run
+from vsctl import processes
 from vsctl.errors import ConfigError
 from vsctl.logio import read_log
 from vsctl.report import build, drawer, make_report
@@ -157,8 +158,8 @@ def test_a_process_with_other_threads_draws_in_itself_unless_told(
     import threading
 
     monkeypatch.delenv(drawer.JOBS_ENV, raising=False)
-    monkeypatch.setattr(drawer.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    monkeypatch.setattr(drawer.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(processes.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(processes.os, "cpu_count", lambda: 2)
     assert drawer.second_core_free() is (threading.active_count() == 1)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
