@@ -137,12 +137,14 @@ class Forked:
     def request(self, message: Any) -> None:
         """Send ``message`` (picklable) to the process (:meth:`Channel.receive`). If it has
         ended already, its error (or its end without one) is raised here."""
-        try:
-            self._conn.send(message)
-        except OSError:  # it has closed its end: its answer, if any, is in the pipe
-            self.result()
-            raise ForkedError(f"the {self.name} process ended before it was asked for "
-                              "its work") from None
+        if not self._done:
+            try:
+                self._conn.send(message)
+                return
+            except OSError:  # it has closed its end: its answer, if any, is in the pipe
+                pass
+        self.result()
+        raise ForkedError(f"the {self.name} process has ended: it takes no more requests")
 
     def events(self, wait: bool = False) -> list[Any]:
         """The events the process has sent since the last call (``wait``: at least one, or

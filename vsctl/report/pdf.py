@@ -163,11 +163,11 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
 
 
 # drawing cost of a page kind relative to the joint angles page, measured (one 30 s trial,
-# CPU of building and saving each page, best of 4 in one process, with the text cache, the
-# ticks' rules and the plain legends; docs/report.md); other pages 1.0
-PAGE_COST = {"Summary": 1.3, "Image plane": 0.9, "Pixel error": 1.55, "Joint angles": 1.0,
-             "Torques": 1.05, "Joint velocity": 1.3, "Controller internals": 1.75,
-             "Sliding condition": 1.25, "Torque terms": 1.1}
+# CPU of building, checking, preparing and saving each page, best of 3 in one process:
+# benchmarks/report_pages.py); other pages 1.0
+PAGE_COST = {"Summary": 1.15, "Image plane": 0.7, "Pixel error": 1.2, "Joint angles": 1.0,
+             "Torques": 0.9, "Joint velocity": 1.15, "Controller internals": 1.5,
+             "Sliding condition": 1.0, "Torque terms": 0.95}
 
 
 def split_pages(titles: list[str]) -> tuple[list[int], list[int]]:

@@ -1,0 +1,61 @@
+"""CPU of drawing each page kind of ``vsctl report``, relative to the joint angles page: the
+page costs the two drawing processes are split by (``vsctl.report.pdf.PAGE_COST``).
+
+For one 30 s simulated visual-servo trial (the reference configuration, as
+``firmware_logs/sim-circle-sosm-friction.mcap``), every page is built, checked, prepared and
+saved as PDF into memory, in one process after a throw-away page, ``--repeat`` times; the
+best CPU time of each page is printed, with its ratio to the joint angles page and the ratio
+``PAGE_COST`` holds. The machine is shared: compare the ratios, not the seconds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import tempfile
+import time
+from pathlib import Path
+
+from matplotlib.backends.backend_pdf import PdfPages
+
+from vsctl.config import load_config
+from vsctl.logio.reader import read_log
+from vsctl.report import build, ticks
+from vsctl.report import pdf as report_pdf
+from vsctl.report import style as st
+from vsctl.sim.trial import simulate_to_file
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeat", type=int, default=3, help="timed drawings of each page")
+    args = parser.parse_args()
+    with tempfile.TemporaryDirectory() as tmp:
+        log = Path(tmp) / "circle-sosm-friction.mcap"
+        simulate_to_file(load_config(), log)
+        rep = build([read_log(log)])
+    pages = report_pdf.pages_of(rep)
+    foot = report_pdf.footer(rep.sources)
+    report_pdf.warm_up()
+    best: dict[str, float] = {}
+    for _ in range(args.repeat):
+        for title, draw in pages:
+            with st.report_style(), PdfPages(io.BytesIO()) as out:
+                start = time.process_time()
+                fig = draw(foot)
+                report_pdf._check(fig, title)
+                ticks.prepare(fig)
+                out.savefig(fig)
+                took = time.process_time() - start
+            best[title] = min(best.get(title, took), took)
+    unit = best["Joint angles"]
+    print(f"CPU of each page, best of {args.repeat}, one process (the fonts' embedding at the "
+          "PDF's close is not counted)")
+    print(f"  {'page':<24}{'CPU':>9}{'ratio':>8}{'PAGE_COST':>11}")
+    for title, took in best.items():
+        print(f"  {title:<24}{took:8.3f}s{took / unit:8.2f}"
+              f"{report_pdf.PAGE_COST.get(title, 1.0):11.2f}")
+
+
+if __name__ == "__main__":
+    main()
