@@ -8,6 +8,7 @@
 #define _GNU_SOURCE
 #include <cjson/cJSON.h>
 #include <errno.h>
+#include <fcntl.h>
 #include <math.h>
 #include <pthread.h>
 #include <sched.h>
@@ -16,7 +17,9 @@
 #include <stdlib.h>
 #include <string.h>
 #include <sys/mman.h>
+#include <sys/stat.h>
 #include <time.h>
+#include <unistd.h>
 
 #include "fw.h"
 
@@ -62,37 +65,14 @@ static int configure(void *user, const char *trial_json, vsrig_trial_info *info,
     vsrig_config *cfg = NULL;
     vsrig_firmware *fw = NULL;
     const cJSON *ex = cJSON_GetObjectItemCaseSensitive(spec, "experiment");
-    const cJSON *rc_json = cJSON_GetObjectItemCaseSensitive(spec, "rig_config");
     const cJSON *dur = cJSON_GetObjectItemCaseSensitive(spec, "duration_s");
     const char *experiment = "visual-servo";
     strcpy(err_type, "invalid-trial");
-    if (ex != NULL && !cJSON_IsNull(ex)) {
-        if (!cJSON_IsString(ex)) {
-            snprintf(err, errlen, "experiment: expected one of visual-servo, friction-sweep, "
-                     "presliding, pd-hold");
-            goto out;
-        }
-        experiment = ex->valuestring;
-    }
-    double duration = 0.0;
-    if (dur != NULL && !cJSON_IsNull(dur)) {
-        if (!cJSON_IsNumber(dur)) {
-            snprintf(err, errlen, "duration_s and watchdog_s must be numbers");
-            goto out;
-        }
-        duration = dur->valuedouble;
-        if (duration != 0.0 && !(duration > 0 && duration < 86400)) {
-            snprintf(err, errlen, "duration_s %g: expected a positive length in s, under a day",
-                     duration);
-            goto out;
-        }
-    }
-    if (!cJSON_IsObject(rc_json)) {
-        snprintf(err, errlen, "rig_config: expected a table (JSON object)");
-        goto out;
-    }
+    /* the contract (types and ranges of every key, the rules between keys) first */
     cfg = vsrig_config_from_trial(trial_json, err, errlen);
     if (cfg == NULL) goto out;
+    if (cJSON_IsString(ex)) experiment = ex->valuestring;
+    double duration = cJSON_IsNumber(dur) ? dur->valuedouble : 0.0;  /* 0: the planned length */
     fw = vsrig_firmware_new(cfg, experiment, duration, err, errlen);
     if (fw == NULL) goto out;
     drop_trial(d);  /* the previous trial has ended (the library refuses otherwise) */
@@ -193,15 +173,40 @@ static void usage(void) {
             "                  [--rt-priority N]\n");
 }
 
-static int read_token(const char *path, unsigned char **tok, size_t *len) {
-    FILE *f = fopen(path, "rb");
-    if (f == NULL) return -1;
+/* 0, or -1 (errno set), -2 (empty), -3 (not a regular file: *kind says what).  The file is
+ * opened non-blocking and checked on its descriptor before a byte is read: a FIFO named as
+ * the token file is refused, not waited on. */
+static int read_token(const char *path, unsigned char **tok, size_t *len, const char **kind) {
+    int fd = open(path, O_RDONLY | O_NONBLOCK | O_CLOEXEC);
+    if (fd < 0) return -1;
+    struct stat st;
+    if (fstat(fd, &st) != 0) {
+        close(fd);
+        return -1;
+    }
+    if (!S_ISREG(st.st_mode)) {
+        *kind = S_ISDIR(st.st_mode)    ? "a directory"
+                : S_ISFIFO(st.st_mode) ? "a named pipe (FIFO)"
+                : S_ISCHR(st.st_mode)  ? "a character device"
+                : S_ISBLK(st.st_mode)  ? "a block device"
+                : S_ISSOCK(st.st_mode) ? "a socket"
+                                       : "not a regular file";
+        close(fd);
+        return -3;
+    }
     unsigned char buf[4096];
-    size_t n = fread(buf, 1, sizeof buf, f);
-    fclose(f);
+    ssize_t got = read(fd, buf, sizeof buf);
+    int saved = errno;
+    close(fd);
+    if (got < 0) {
+        errno = saved;
+        return -1;
+    }
+    size_t n = (size_t)got;
     while (n > 0 && (buf[n - 1] == '\n' || buf[n - 1] == '\r' || buf[n - 1] == ' ')) n--;
     if (n == 0) return -2;
     *tok = malloc(n);
+    if (*tok == NULL) return -1;
     memcpy(*tok, buf, n);
     *len = n;
     return 0;
@@ -228,7 +233,13 @@ int main(int argc, char **argv) {
         else if (strcmp(a, "--max-connections") == 0 && v) o.max_connections = atoi(v), i++;
         else if (strcmp(a, "--rt-priority") == 0 && v) d.rt_priority = atoi(v), i++;
         else if (strcmp(a, "--token-file") == 0 && v) {
-            int rc = read_token(v, &token, &o.token_len);
+            const char *kind = "";
+            int rc = read_token(v, &token, &o.token_len, &kind);
+            if (rc == -3) {
+                fprintf(stderr, "vsctl-rigd: error: --token-file %s: not a regular file (%s)\n",
+                        v, kind);
+                return 2;
+            }
             if (rc != 0) {
                 fprintf(stderr, "vsctl-rigd: error: --token-file %s: %s\n", v,
                         rc == -1 ? strerror(errno) : "empty");

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import copy
-import os
 import re
-import stat
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import resources
@@ -15,6 +13,7 @@ from typing import Any
 from vsctl.config.fields import build_section, section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
+from vsctl.inputs import NotRegularFile, open_regular
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
 
@@ -34,16 +33,16 @@ MAX_DEPTH = 8  # the configuration nests tables 2 deep (experiments.friction_swe
 
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into one ConfigError line. Only a regular file
-    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` is refused, not read)."""
+    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` or a FIFO is refused, not
+    read nor waited on)."""
     try:
-        with open(path, "rb") as stream:
-            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
-                raise ConfigError(f"config file {path}: not a regular file")
+        with open_regular(path) as stream:
             data = stream.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path}: not found") from None
-    except IsADirectoryError:
-        raise ConfigError(f"config file {path}: is a directory") from None
+    except NotRegularFile as err:
+        what = "is a directory" if err.kind == "a directory" else f"not a regular file ({err.kind})"
+        raise ConfigError(f"config file {path}: {what}") from None
     except OSError as err:
         raise ConfigError(f"config file {path}: cannot be read ({err.strerror})") from None
     if len(data) > MAX_CONFIG_BYTES:
@@ -190,13 +189,24 @@ def config_from_table(table: Mapping[str, Any]) -> RigConfig:
     return build_section(RigConfig, with_added_keys(table), "")
 
 
+# A plant file (``vsctl calibrate-rig -o``) carries its provenance in a ``[calibration]``
+# table beside the plant tables: metadata, not configuration, so it is set aside on loading.
+METADATA_TABLES = ("calibration",)
+
+
+def without_metadata(table: Mapping[str, Any]) -> dict[str, Any]:
+    """``table`` without the :data:`METADATA_TABLES` a plant file carries."""
+    return {k: v for k, v in table.items() if k not in METADATA_TABLES}
+
+
 def load_config(paths: Sequence[Path] = (), overrides: Iterable[str] = (),
                 base: Mapping[str, Any] | None = None) -> RigConfig:
     """Build the configuration: ``base`` (default: the shipped reference rig), each file in
-    ``paths`` merged on top in order, then each ``--set`` override."""
+    ``paths`` merged on top in order (a plant file's ``[calibration]`` table set aside), then
+    each ``--set`` override."""
     table = with_added_keys(base) if base is not None else default_table()
     for path in paths:
-        table = merge(table, read_toml(path))
+        table = merge(table, without_metadata(read_toml(path)))
     table = apply_overrides(table, overrides)
     return config_from_table(table)
 
