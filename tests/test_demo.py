@@ -70,7 +70,7 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
         capsys: pytest.CaptureFixture[str]):
     import vsctl.analysis.tracking
 
-    def interrupted(log):  # type: ignore[no-untyped-def]
+    def interrupted(tally):  # type: ignore[no-untyped-def]
         """Ctrl-C here once the other process is writing its sweep."""
         deadline = time.monotonic() + 60
         while not list(tmp_path.rglob("friction-sweep.mcap.partial")):
@@ -78,7 +78,8 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
             time.sleep(0.005)
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(vsctl.analysis.tracking, "tracking_summary", interrupted)
+    # the first circle's tracking summary, as its trial ends
+    monkeypatch.setattr(vsctl.analysis.tracking.TrackingTally, "summary", interrupted)
     code, _, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
     lines = [ln for ln in err.splitlines() if ln]  # click ends the ^C line first
     assert code == 130 and lines[0].startswith(REMOVED)
@@ -153,10 +154,11 @@ def test_on_a_busy_machine_the_demo_runs_in_one_process(tmp_path: Path,
 
 def test_the_reports_knob_does_not_govern_the_demo(monkeypatch: pytest.MonkeyPatch):
     import vsctl.demo
+    import vsctl.processes
     from vsctl.errors import ConfigError
     from vsctl.report.drawer import JOBS_ENV as REPORT_JOBS
 
-    monkeypatch.setattr(vsctl.report.drawer, "core_free", lambda: False)
+    monkeypatch.setattr(vsctl.processes, "core_free", lambda: False)
     monkeypatch.setenv(REPORT_JOBS, "2")
     monkeypatch.delenv(JOBS_ENV, raising=False)
     assert not vsctl.demo.friction_beside()  # a busy machine, whatever the report's knob

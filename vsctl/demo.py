@@ -10,7 +10,7 @@ running the demo again — and only a process killed outright leaves it, marked 
 
 Two branches need nothing of each other: the circles (with their replays and sliding checks)
 and the friction experiments (with the identification). When a second core is free
-(:func:`vsctl.report.drawer.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
+(:func:`vsctl.processes.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
 demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
 a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
 prints, and its lines come in the order of the one-process run. The report is drawn by a
@@ -71,8 +71,8 @@ JOBS_ENV = "VSCTL_DEMO_JOBS"  # 1: one process; 2: the friction branch beside; u
 
 def friction_beside() -> bool:
     """Whether the friction branch runs in a second process: ``VSCTL_DEMO_JOBS`` if set (1 or
-    2), else when a core is free (:func:`vsctl.report.drawer.core_free`)."""
-    from vsctl.report.drawer import core_free
+    2), else when a core is free (:func:`vsctl.processes.core_free`)."""
+    from vsctl.processes import core_free
 
     forced = os.environ.get(JOBS_ENV, "")
     if forced not in ("", "1", "2"):
@@ -243,10 +243,9 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
     checked (the first one's figures printed; the second's are the report's)."""
     from vsctl import replay
     from vsctl.analysis.sliding import check_sliding
-    from vsctl.analysis.tracking import reversal_errors, tracking_summary
+    from vsctl.analysis.tracking import reversal_errors
     from vsctl.config.load import load_config
-    from vsctl.logio.reader import read_log
-    from vsctl.sim.trial import simulate_to_file
+    from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     def news() -> None:  # what the friction branch did meanwhile (its error raised here)
         if branch is not None:
@@ -259,10 +258,11 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
         with phases.phase(f"circle with {kind}"), _watching(news):
             path = folder / f"circle-{kind}.mcap"
             config = load_config(overrides=[f"controller.kind={kind}"])
-            sim = simulate_to_file(config, path,
-                                   duration_s=SHORT_CIRCLE_S if short else None)
-            log = read_log(path)
-            s = tracking_summary(log)
+            sim = simulate_to_file(config, path, duration_s=SHORT_CIRCLE_S if short else None,
+                                   keep=SIM_TOPICS)
+            log = sim.log  # the trial as written, kept in memory: not read back
+            s = sim.tracking()
+            assert log is not None and s is not None
             rev = reversal_errors(log)
             window = _window(log, sim.duration_s - config.trajectory.pd_init_s)
         circles[kind] = log
@@ -369,7 +369,6 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     fragment written; ``send``: this runs in a process of its own and tells the demo's
     process its phases."""
     from vsctl.config.load import load_config
-    from vsctl.logio.reader import read_log
     from vsctl.sim.trial import simulate_to_file
 
     cpu = time.process_time()
@@ -377,15 +376,18 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     pre = folder / "presliding.mcap"
     config = load_config(overrides=SHORT if short else [])
     with phases.phase("friction sweep", send):
-        simulate_to_file(config, sweep, experiment="friction-sweep")
+        # kept: what the identification and the report's friction pages read of them (the
+        # simulated truth and the camera frames are most of a sweep's file)
+        swept = simulate_to_file(config, sweep, experiment="friction-sweep",
+                                 keep=FRICTION_TOPICS).log
     with phases.phase("pre-sliding ramps", send):
-        simulate_to_file(config, pre, experiment="presliding")
+        ramps = simulate_to_file(config, pre, experiment="presliding",
+                                 keep=FRICTION_TOPICS).log
     with phases.phase("friction identification", send):
         from vsctl.analysis.friction import friction_fragment, identify
 
-        # what the identification and the report's friction pages read of them (the simulated
-        # truth and the camera frames are most of a sweep's file)
-        logs = [read_log(path, topics=FRICTION_TOPICS) for path in (sweep, pre)]
+        assert swept is not None and ramps is not None  # kept in memory: not read back
+        logs = [swept, ramps]
         friction = identify(logs)
         text = friction_fragment(friction, logs[0], [str(sweep), str(pre)])
         with atomic_output(folder / "friction.toml", False) as tmp:

@@ -111,7 +111,7 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
         lost = f"{result.received_ticks} of {result.planned_ticks} planned ticks, {lost}"
     counts = ", ".join(f"{t} {n}" for t, n in result.counts.items())
     if as_json:
-        echo_json({"output": str(output), "reason": result.reason, "wall_s": result.wall_s,
+        echo_json({"output": str(result.path), "reason": result.reason, "wall_s": result.wall_s,
                    "reconnects": result.reconnects, "lost": result.lost,
                    "lost_by_stream": result.lost_by_stream, "counts": result.counts,
                    "planned_ticks": result.planned_ticks,
@@ -120,7 +120,7 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     else:
         from vsctl.progress import count
 
-        click.echo(f"recorded {output} ({result.reason}, wall time {result.wall_s:.1f} s, "
+        click.echo(f"recorded {result.path} ({result.reason}, wall time {result.wall_s:.1f} s, "
                    f"{count(result.reconnects, 'reconnect')}, {lost}): {counts}")
     if result.outcome():  # exit 1: the trial ended early; not an error (docs/cli.md)
         click.echo(f"vsctl: incomplete: {result.outcome()}", err=True)
