@@ -133,7 +133,7 @@ def test_record_rig_onto_a_full_tmpfs_exits_1_with_one_line(tmp_path: Path) -> N
     assert done.returncode == 1, done.stderr
     errors = [ln for ln in done.stderr.splitlines() if ln.startswith("vsctl:")]
     assert len(errors) == 1, done.stderr
-    assert errors[0].startswith(f"vsctl: error: {out}.partial: cannot be written (No space "
+    assert errors[0].startswith(f"vsctl: incomplete: {out}.partial: cannot be written (No space "
                                 "left on device): the trial was stopped on the rig at rig "
                                 "time ")
     assert " keeps " in errors[0] and " ticks (salvage them with `vsctl recover " in errors[0]
