@@ -7,16 +7,17 @@ before anything imports numba, and that is the one place where the process is tu
 
 * **A compile cache keyed by content** (:class:`ContentKeyedLocator`, chosen through numba's
   documented ``NUMBA_CACHE_LOCATOR_CLASSES``): vsctl's kernels are cached in
-  ``$NUMBA_CACHE_DIR`` or ``~/.cache/vsctl/numba``, in a folder named by a hash of vsctl's
-  source *text* and the numba, llvmlite and Python versions — not by the files' paths or
-  modification times, so a reinstall of the same source (``pip install .`` then
-  ``pip install -e .``) finds the kernels compiled before. The key covers every module of
-  vsctl, so a kernel that inlines another module's kernel never keeps stale code.
+  ``$NUMBA_CACHE_DIR`` or ``~/.cache/vsctl/numba``, in a folder named by a hash of the
+  *text* of the kernels' modules (:func:`kernel_sources`) and the numba, llvmlite and Python
+  versions — not by the files' paths or modification times, so a reinstall of the same source
+  (``pip install .`` then ``pip install -e .``) finds the kernels compiled before. The key
+  covers every module a kernel may inline or read a constant from, so a kernel that inlines
+  another module's kernel never keeps stale code.
 * **Compiling once, said once** (:class:`_Compiles`): the first command that compiles a kernel
   with a key never marked complete says so on stderr, compiles what it needs as it runs, and at
   its end the rest (:func:`vsctl.warmup.warm_up`), marking the folder complete; later commands,
   and their Dask workers and forked processes (which inherit the environment), load them.
-* **scipy's BLAS loaded alone** (:func:`blas_first`) and **the start-up objects frozen out of
+* **scipy's BLAS loaded alone** (:func:`load_blas_alone`) and **the start-up objects frozen out of
   the collector** (``gc.freeze``) at numba's first compiled call: what each buys is measured
   by ``benchmarks/speedups.py`` and quoted in docs/speed.md.
 """
@@ -163,7 +164,7 @@ def key_folder() -> Path:
 
 
 def _inside(path: str, root: Path) -> bool:
-    return os.path.abspath(path).startswith(str(root) + os.sep)
+    return os.path.realpath(path).startswith(str(root) + os.sep)
 
 
 def _make_locator() -> type:
@@ -177,7 +178,7 @@ def _make_locator() -> type:
 
         def __init__(self, py_func: Any, py_file: str) -> None:
             super().__init__(py_func, py_file)  # type: ignore[no-untyped-call]
-            package = Path(os.path.abspath(py_file)).parent.relative_to(PACKAGE_ROOT.parent)
+            package = Path(os.path.realpath(py_file)).parent.relative_to(PACKAGE_ROOT.parent)
             self._cache_path = str(key_folder() / ".".join(package.parts))
 
         def get_cache_path(self) -> str:
