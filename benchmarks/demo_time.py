@@ -5,7 +5,8 @@ folder and prints the wall time of each phase, as the demo measures them (in the
 ran the phase), of all of them together and of the whole process (Python's start and imports
 included), and the CPU time of the process and of the ones it started.
 
-This tree runs twice per round: with ``VSCTL_REPORT_JOBS=2`` (a second core taken as free: the
+This tree runs twice per round: with ``VSCTL_REPORT_JOBS=2`` and ``VSCTL_DEMO_JOBS=2`` (the
+demo's own knob; an earlier tree reads the first for both) (a second core taken as free: the
 friction branch in a process of its own, the report drawn by drawing processes — what the demo
 does on a quiet 2-core machine) and ``=1`` (everything in one process: what it does on a busy
 one). With ``--baseline REV`` the vsctl of git revision REV (``git archive``, kept in the
@@ -95,7 +96,8 @@ def main() -> None:
             sys.exit(f"demo_time: {name} imports vsctl from {vsctl_of(env)}")
         with_bytecode(tree)  # each demo starts as an install starts it: from bytecode
         for jobs in ("2", "1"):
-            variants[f"{name}, VSCTL_REPORT_JOBS={jobs}"] = {**env, "VSCTL_REPORT_JOBS": jobs}
+            variants[f"{name}, VSCTL_REPORT_JOBS={jobs}"] = {**env, "VSCTL_REPORT_JOBS": jobs,
+                                                          "VSCTL_DEMO_JOBS": jobs}
     best: dict[str, Run] = {}
     with tempfile.TemporaryDirectory(prefix="vsctl-demo-") as tmp:
         for name in trees:  # untimed: kernels compiled or loaded
