@@ -50,9 +50,11 @@ TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_EVENTS)
 FRICTION_KEYS = ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs")
 FRICTION_UNITS = {"sigma0": "N·m/rad", "sigma1": "N·m·s/rad", "sigma2": "N·m·s/rad",
                   "fc": "N·m", "fs": "N·m", "vs": "rad/s"}
-NOISE_WHY = ("not determined: a sweep, ramps and a visual-servo trial do not separate the "
-             "drives' {what} from the controller's own torque variations; the configuration's "
-             "value is kept")
+COGGING_WHY = ("not determined: each sweep plateau covers about 0.1 rad around the same pose, "
+               "too little angle to resolve the cogging period, and the ripple the controller "
+               "commands there is not the drive's alone; the configuration's value is kept")
+NOISE_WHY = ("not determined: the drives' torque noise acts inside the plant and is not in the "
+             "logged (commanded) torque; the configuration's value is kept")
 
 
 @dataclass(frozen=True)
@@ -222,8 +224,8 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
         uniform("robot.inertia", links.inertia, (math.nan,) * 2, ASSUMED, "kg·m²",
                 decomposition),
         *fvalues,
-        not_determined("sim.cogging_nm", 2, "N·m", NOISE_WHY.format(what="cogging")),
-        not_determined("sim.torque_noise_nm", 2, "N·m", NOISE_WHY.format(what="torque noise")),
+        not_determined("sim.cogging_nm", 2, "N·m", COGGING_WHY),
+        not_determined("sim.torque_noise_nm", 2, "N·m", NOISE_WHY),
     ]
     plant: dict[str, dict[str, Any]] = {
         "robot": {"plane": r.plane, "gravity": r.gravity, "m": list(links.m),
