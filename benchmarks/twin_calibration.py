@@ -29,6 +29,10 @@ than the one the log was recorded with (a real rig's noise is not the simulator'
 
     .venv/bin/python benchmarks/twin_calibration.py [--plants N] [--seed S] [--short]
 
+``--redesign`` records the pre-sliding ramps a second time after the first calibration, their
+peak set from the friction it identified (the plant file's ``[friction]`` over the nominal
+configuration) rather than from the nominal Fs, and calibrates again from the trial, the sweep
+and the new ramps (the time printed is the second calibration's).
 ``--short`` records a 15 s trial and a 10-speed sweep (the validation trial is 15 s too);
 the default run records the paper's 30 s trial and the shipped 14-speed sweep. ``--plants 3``
 is a smoke run.
@@ -173,7 +177,7 @@ def gaps(logged_q: np.ndarray, logged_tau: np.ndarray, q: np.ndarray, tau: np.nd
 
 
 def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
-              rng: np.random.Generator) -> dict[str, Any]:
+              rng: np.random.Generator, redesign: bool = False) -> dict[str, Any]:
     nominal = default_table()
     plant = config_from_table(merge(nominal, plant_t))
     fw_t = merge(nominal, {"sim": {"seed": int(rng.integers(1 << 30))}})
@@ -190,6 +194,17 @@ def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
     t0 = time.perf_counter()
     cal = calibrate_rig(logs)
     calib_s = time.perf_counter() - t0
+    first_s0 = cal.value("friction.sigma0").status
+    if redesign:
+        # the ramps again, their peak now set from the friction just identified (the plant
+        # file's [friction] over the nominal configuration), and the calibration again
+        identified = parse_toml(cal.text, "plant").get("friction", {})
+        ramps_fw = config_from_table(merge(fw_t, {"friction": identified}))
+        logs[2] = write_lab_log(plant, ramps_fw, "presliding", folder / "ramps2.mcap",
+                                force=True)
+        t0 = time.perf_counter()
+        cal = calibrate_rig(logs)
+        calib_s = time.perf_counter() - t0
     n, inside, nb, held, misses, per_key = coverage(cal, truth_values(plant_t))
 
     # validation: other gains, a faster circle, on the same plant
@@ -219,7 +234,9 @@ def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
     ratio = [out["calibrated"]["q_mrad"][j] / out["floor"]["q_mrad"][j] for j in range(2)]
     return {"plant": index, "identified": n, "inside_2se": inside, "bounds": nb,
             "bounds_held": held, "misses": misses, "per_key": per_key, "record_s": record_s,
-            "calibrate_s": calib_s, "gaps": out, "ratio": ratio}
+            "calibrate_s": calib_s, "gaps": out, "ratio": ratio,
+            "sigma0_first": list(first_s0),
+            "sigma0_final": list(cal.value("friction.sigma0").status)}
 
 
 def main() -> None:
@@ -227,6 +244,9 @@ def main() -> None:
     parser.add_argument("--plants", type=int, default=10)
     parser.add_argument("--seed", type=int, default=2027)
     parser.add_argument("--short", action="store_true")
+    parser.add_argument("--redesign", action="store_true",
+                        help="record the ramps a second time, designed from the first "
+                             "calibration's friction, and calibrate again")
     parser.add_argument("--json", type=Path, help="also write the results as JSON here")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
@@ -234,7 +254,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.plants):
             plant_t = draw_plant(rng)
-            res = run_plant(i, plant_t, Path(tmp), args.short, rng)
+            res = run_plant(i, plant_t, Path(tmp), args.short, rng, args.redesign)
             results.append(res)
             g = res["gaps"]
             print(f"plant {i}: coverage {res['inside_2se']}/{res['identified']} within ±2σ, "
@@ -247,6 +267,9 @@ def main() -> None:
             print(f"    calibrated / floor: {res['ratio'][0]:.2f} / {res['ratio'][1]:.2f}"
                   f"   nominal / floor: {g['nominal']['q_mrad'][0] / g['floor']['q_mrad'][0]:.1f}"
                   f" / {g['nominal']['q_mrad'][1] / g['floor']['q_mrad'][1]:.1f}")
+            if args.redesign:
+                print(f"    σ0 with the nominal ramps: {', '.join(res['sigma0_first'])}; "
+                      f"with the redesigned ramps: {', '.join(res['sigma0_final'])}")
             for m in res["misses"]:
                 print(f"    outside: {m}")
     n = sum(r["identified"] for r in results)
