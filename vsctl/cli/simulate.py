@@ -40,8 +40,6 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
              controller: str | None, duration: float | None, output: Path, force: bool,
              as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
-    from vsctl.analysis.tracking import TRACKING_TOPICS, tracking_summary
-    from vsctl.logio.reader import read_log
     from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     if controller:
@@ -62,7 +60,7 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
     summary, not_determined = None, None
     if servo:
         try:
-            summary = tracking_summary(read_log(output, TRACKING_TOPICS))
+            summary = result.tracking()  # from the blocks as written, not the file
         except AnalysisError as err:
             not_determined = str(err).removeprefix(f"{output}: ")
     if as_json:
