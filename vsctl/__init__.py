@@ -1,11 +1,34 @@
-"""vsctl: record, replay and analyse visual-servoing trials (vsctl-log/1)."""
+"""vsctl: record, replay and analyse visual-servoing trials (vsctl-log/1).
 
-import os
+The Python API (:mod:`vsctl.api`, docs/python-api.md) is reachable from here: ``vsctl.read_log``,
+``vsctl.simulate``, ``vsctl.replay``, ... each imported on first use, so ``import vsctl`` loads
+nothing else and changes nothing outside vsctl.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
-# Compiled kernels (vsctl.jit) are cached in the user's cache directory, once per installed
-# source: set before numba is first imported, and only when the user has not chosen a place.
-if "NUMBA_CACHE_DIR" not in os.environ:
-    _cache_home = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
-    os.environ["NUMBA_CACHE_DIR"] = os.path.join(_cache_home, "vsctl", "numba")
+if TYPE_CHECKING:
+    from vsctl.api import (
+        calibrate_rig,
+        check_sliding,
+        identify_friction,
+        load_config,
+        read_log,
+        replay,
+        simulate,
+    )
+
+__all__ = ["__version__", "calibrate_rig", "check_sliding", "identify_friction", "load_config",
+           "read_log", "replay", "simulate"]
+_API = frozenset(__all__) - {"__version__"}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        return getattr(importlib.import_module("vsctl.api"), name)
+    raise AttributeError(f"module 'vsctl' has no attribute {name!r}")
