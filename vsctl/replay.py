@@ -7,8 +7,9 @@ recomputed torques with the logged ones. It runs :func:`vsctl.sim.loop.replay_bl
 controller kernel :func:`vsctl.control.K.tick` in a compiled loop — the kernel the simulated
 rig runs — so a simulated trial is reproduced to the last bit.
 
-*Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles,
-with the plant of the (possibly overridden) configuration.
+*Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles:
+the log's firmware (its configuration, with the user's what-ifs) on the log's nominal plant or
+on a plant file (:mod:`vsctl.config.plant`).
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from numpy.typing import NDArray
 from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
 from vsctl.analysis.tracking import TRACKING_TOPICS, TrackingSummary, tracking_summary
-from vsctl.config.load import config_to_table, load_config, merge, read_toml
+from vsctl.config.load import config_to_table, load_config, read_toml
+from vsctl.config.plant import PlantSource, Rig, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
@@ -297,30 +299,55 @@ class ClosedLoopResult:
     original: TrackingSummary
     replayed: TrackingSummary
     wall_s: float
+    plant: PlantSource
 
     def as_dict(self) -> dict[str, Any]:
         return {"mode": "closed-loop", "output": str(self.output),
+                "plant": self.plant.as_dict(),
                 "original": self.original.as_dict(), "replayed": self.replayed.as_dict(),
                 "wall_s": self.wall_s}
 
 
-def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence[str],
-                friction: Path | None, output: Path, *, force: bool = False,
-                live: LiveView | None = None, speed: float | None = 1.0) -> ClosedLoopResult:
-    """Re-simulate the trial from its initial joint angles on the simulated plant."""
-    start = time.perf_counter()
-    inp = _inputs(log)
-    base = log.rig_config_table
+def closed_loop_rig(log: TrialLog, config_files: Sequence[Path] = (),
+                    overrides: Sequence[str] = (), friction: Path | None = None,
+                    plant: Path | None = None) -> Rig:
+    """The firmware and the plant of a closed-loop replay: the firmware is the log's
+    configuration with ``-c`` files and ``--set`` overrides; the plant the log's nominal one,
+    or the plant file ``plant``, with the plant keys of ``friction`` (a friction fragment),
+    the files and the overrides on top; the trial starts from the log's first encoder angle."""
+    return _closed_loop_rig(log, _inputs(log), config_files, overrides, friction, plant)
+
+
+def _closed_loop_rig(log: TrialLog, inp: _Inputs, config_files: Sequence[Path],
+                     overrides: Sequence[str], friction: Path | None, plant: Path | None
+                     ) -> Rig:
+    files = list(config_files)
     if friction is not None:
+        if plant is not None:
+            raise ConfigError("--friction and --plant both give the plant's friction: give one "
+                              "(a plant file holds the whole plant)")
         fragment = read_toml(friction)
         if set(fragment) - {"friction"}:
             raise ConfigError(f"{friction}: a friction file holds only a [friction] table "
                               f"(found {', '.join(sorted(set(fragment) - {'friction'}))})")
-        base = merge(base, fragment)
+        files.insert(0, friction)
     q0 = [float(inp.q[0, 0]), float(inp.q[0, 1])]
-    config = load_config(config_files, [*overrides, f"sim.q0={q0}"], base=base)
-    duration = len(inp.tick) / config.rates.control_hz
-    simulate_to_file(config, output, duration_s=duration, force=force, live=live, speed=speed)
+    return build_rig(log.rig_config_table, files, [*overrides, f"sim.q0={q0}"], plant)
+
+
+def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence[str],
+                friction: Path | None, output: Path, *, force: bool = False,
+                live: LiveView | None = None, speed: float | None = 1.0,
+                plant: Path | None = None) -> ClosedLoopResult:
+    """Re-simulate the trial from its initial joint angles: the log's firmware on the
+    simulated plant of :func:`closed_loop_rig`."""
+    start = time.perf_counter()
+    inp = _inputs(log)
+    rig = _closed_loop_rig(log, inp, config_files, overrides, friction, plant)
+    duration = len(inp.tick) / rig.plant.rates.control_hz
+    simulate_to_file(rig.plant, output, duration_s=duration, force=force, live=live,
+                     speed=speed, firmware=rig.firmware, plant_record=rig.source.as_dict())
     original = tracking_summary(log)
     replayed = tracking_summary(read_log(output, TRACKING_TOPICS))
-    return ClosedLoopResult(output, original, replayed, time.perf_counter() - start)
+    return ClosedLoopResult(output, original, replayed, time.perf_counter() - start,
+                            rig.source)

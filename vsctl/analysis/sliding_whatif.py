@@ -21,7 +21,7 @@ import numpy as np
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
-from vsctl.config.load import config_to_table, load_config, merge
+from vsctl.config.load import config_to_table, load_config, merge, with_added_keys
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio.reader import TrialLog
@@ -48,7 +48,9 @@ def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
     """The simulated rig of a log: its configuration, the camera fitted from it (or ``fit``,
     already fitted from it), then ``-c`` files and ``--set`` overrides."""
     fit = fit_camera(log) if fit is None else fit
-    table = log.rig_config_table
+    # the fitted camera replaces the plant's only: the task camera of a log written before
+    # the plant/firmware split is its [camera] as logged (with_added_keys)
+    table = with_added_keys(log.rig_config_table)
     kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
                                                                   dict) else None
     if kind is not None and kind not in CONTROLLER_KINDS:

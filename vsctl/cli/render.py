@@ -161,6 +161,7 @@ def render_closed_loop(r: ClosedLoopResult) -> str:
                   _v(list(r.replayed.max_abs_tau))))
     w = max(10, *(max(len(x), len(y)) for _, x, y in cells))  # every cell fits its column
     lines = [f"closed-loop replay written to {r.output} in {r.wall_s:.1f} s",
+             f"  {r.plant.describe()}",
              f"  {'':<22} {'original':>{w}} {'replayed':>{w}}"]
     lines += [f"  {name:<22} {x:>{w}} {y:>{w}}" for name, x, y in cells]
     return "\n".join(lines)

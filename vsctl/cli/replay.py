@@ -21,6 +21,9 @@ from vsctl.errors import ConfigError
                    "logged measurements.")
 @click.option("--friction", type=click.Path(path_type=Path, dir_okay=False),
               help="Friction parameters for the closed-loop plant (identify-friction -o).")
+@click.option("--plant", "plant", type=click.Path(path_type=Path, dir_okay=False),
+              help="Closed loop: simulate this plant file (calibrate-rig -o) instead of the "
+                   "log's nominal plant; the firmware stays the log's.")
 @click.option("--tolerance", type=float, default=1e-6, show_default=True,
               help="Open loop: torque difference (N·m) that counts as diverging.")
 @output_option("Write the replayed trial as vsctl-log/1 (.mcap; required with "
@@ -30,7 +33,7 @@ from vsctl.errors import ConfigError
 @live_options
 @progress_options
 def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...], closed: bool,
-           friction: Path | None, tolerance: float, output: Path | None, force: bool,
+           friction: Path | None, plant: Path | None, tolerance: float, output: Path | None, force: bool,
            as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Re-run the controller on a log: reproduce the firmware, or ask what-if (open loop:
     exit 1 when the replayed torques diverge from the logged ones)."""
@@ -49,11 +52,12 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
 
         with live_view(live, SIM_TOPICS) as view:
             result = rp.closed_loop(trial, config_files, overrides, friction, output,
-                                    force=force, live=view, speed=speed)
+                                    force=force, live=view, speed=speed, plant=plant)
         echo_json(result.as_dict()) if as_json else click.echo(render_closed_loop(result))
         return
-    if friction is not None:
-        raise ConfigError("--friction sets the simulated plant: it needs --closed-loop")
+    if friction is not None or plant is not None:
+        raise ConfigError(f"{'--friction' if friction is not None else '--plant'} sets the "
+                          "simulated plant: it needs --closed-loop")
     if not tolerance > 0:
         raise ConfigError(f"--tolerance {tolerance}: expected a positive torque in N·m")
     config = rp.replay_config(trial, config_files, overrides)

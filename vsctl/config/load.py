@@ -170,10 +170,24 @@ ADDED_KEYS: dict[str, Any] = {
 }
 
 
+# Tables added after vsctl 0.1.0 whose values a table written before holds under another
+# name: (new table, old table, keys). A log written before the plant/firmware split mapped its
+# task through the one [camera]; the firmware's task camera of such a log is that camera
+# (docs/log-format.md).
+MOVED_KEYS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("task_camera", "camera", ("alpha", "theta", "beta")),
+)
+
+
 def with_added_keys(table: Mapping[str, Any]) -> dict[str, Any]:
-    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in (tables it lacks
-    are left missing, so an incomplete table is still refused)."""
+    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in, and every table of
+    :data:`MOVED_KEYS` it lacks taken from its old place (tables it lacks otherwise are left
+    missing, so an incomplete table is still refused)."""
     out = copy.deepcopy(dict(table))
+    for new, old, keys in MOVED_KEYS:
+        source = out.get(old)
+        if new not in out and isinstance(source, dict):
+            out[new] = {key: copy.deepcopy(source[key]) for key in keys if key in source}
     for dotted, value in ADDED_KEYS.items():
         *path, name = dotted.split(".")
         node: Any = out

@@ -7,9 +7,11 @@ Units are SI (rad, rad/s, N·m, kg, m, s) and pixels (px). Per-joint values are 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 from vsctl.config.fields import (
     in_range,
+    iter_field_docs,
     non_negative,
     param,
     positive,
@@ -85,6 +87,19 @@ class Camera:
                              non_negative(1.0))
     pixel_noise_px: float = param("standard deviation of centroid noise before rounding", "px",
                                   non_negative(100.0))
+
+
+@dataclass(frozen=True)
+class TaskCamera:
+    """The firmware's camera model for the task: the circle of [trajectory] is mapped into the
+    desired image path through it. What the lab believes, never the plant's [camera]."""
+
+    alpha: float = param("camera scale the task's circle is mapped into the image with", "px/m",
+                         positive(1e7))
+    theta: float = param("camera rotation the task's circle is mapped into the image with",
+                         "rad", in_range(-7.0, 7.0))
+    beta: Pair = param("image offset the task's circle is mapped into the image with", "px",
+                       in_range(-1e6, 1e6))
 
 
 @dataclass(frozen=True)
@@ -239,9 +254,10 @@ class RigConfig:
     dac: Dac = param("analog torque outputs")
     robot: Robot = param("arm")
     friction: Friction = param("LuGre friction per joint")
-    camera: Camera = param("camera (nominal model; the simulated plant's true camera)")
+    camera: Camera = param("the plant's camera (the simulated truth; the firmware never reads it)")
     velocity_filter: VelocityFilter = param("the rig's velocity estimator")
     trajectory: Trajectory = param("desired trajectory")
+    task_camera: TaskCamera = param("the firmware's camera model of the task's image path")
     controller: Controller = param("controller and gains")
     estimates: Estimates = param("the controller's uncalibrated estimates")
     sim: Sim = param("simulated rig")
@@ -296,3 +312,35 @@ def _check_consistency(c: RigConfig) -> None:
 def n_rigid_parameters(plane: str) -> int:
     """Number of rigid-body parameters θb of the planar two-link regressor."""
     return 3 if plane == "horizontal" else 5
+
+
+# Which side of the rig each key belongs to (docs/configuration.md, "Plant and firmware").
+PLANT_TABLES = ("robot", "friction", "camera")
+PLANT_SIM_KEYS = ("cogging_nm", "cogging_cycles", "torque_noise_nm")
+SIMULATION_KEYS = ("sim.q0", "sim.plant_substeps", "sim.seed")
+
+Role = Literal["plant", "firmware", "simulation"]
+
+
+def key_role(key: str) -> Role:
+    """The side of the rig a dotted configuration key (or table) belongs to.
+
+    ``plant``: what the simulator simulates and the firmware never knows — the arm (``[robot]``),
+    its friction, the camera and the drives' disturbances (``sim.cogging_nm``,
+    ``sim.cogging_cycles``, ``sim.torque_noise_nm``); a plant file holds exactly these.
+    ``simulation``: how the simulator runs a trial (``sim.q0``, ``sim.plant_substeps``,
+    ``sim.seed``). ``firmware``: everything else — rates, encoders, DAC, the velocity filter,
+    the task and its camera model, the gains, the estimates, the experiments."""
+    head, _, rest = key.partition(".")
+    if head in PLANT_TABLES:
+        return "plant"
+    if head == "sim":
+        if rest.split(".")[0].split("[")[0] in PLANT_SIM_KEYS:
+            return "plant"
+        return "simulation"
+    return "firmware"
+
+
+def plant_keys() -> tuple[str, ...]:
+    """Every dotted key of the plant, in schema order."""
+    return tuple(key for key, _, _ in iter_field_docs(RigConfig, "") if key_role(key) == "plant")

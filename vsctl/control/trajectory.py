@@ -1,5 +1,6 @@
 """Desired trajectories: the paper's circle, given in Cartesian space and mapped into the image
-through the configured (nominal) camera (paper §IX)."""
+through the firmware's camera model of the task, ``[task_camera]`` (paper §IX) — never through
+the plant's ``[camera]``, which the firmware of a real rig cannot know."""
 
 from __future__ import annotations
 
@@ -27,13 +28,13 @@ class Circle(NamedTuple):
     radius: float  # m
     omega: float  # rad/s
     t0: float  # s, trial time at which the circle starts (end of PD initialisation)
-    camera: CameraParams  # nominal camera
+    camera: CameraParams  # the firmware's task camera
 
 
 def circle_from_config(config: RigConfig) -> Circle:
     t = config.trajectory
     return Circle(t.center[0], t.center[1], t.radius, t.omega, t.pd_init_s,
-                  camera_params_from_config(config.camera))
+                  camera_params_from_config(config.task_camera))
 
 
 def cartesian(c: Circle, tt: float) -> tuple[Vec2, Vec2, Vec2]:

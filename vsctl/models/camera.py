@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.config.schema import Camera
+from vsctl.config.schema import Camera, TaskCamera
 from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
@@ -27,7 +27,7 @@ class CameraParams(NamedTuple):
     beta_v: float  # px
 
 
-def camera_params_from_config(c: Camera) -> CameraParams:
+def camera_params_from_config(c: Camera | TaskCamera) -> CameraParams:
     return CameraParams(c.alpha, c.theta, c.beta[0], c.beta[1])
 
 

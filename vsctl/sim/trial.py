@@ -6,12 +6,12 @@ import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
 from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
-from vsctl.control.trial import TrialController, make_controller
+from vsctl.control.trial import TrialController, make_controller, measured_start
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata, write_trial
 from vsctl.outputs import atomic_output
@@ -41,16 +41,24 @@ def sim_topics(controller: TrialController) -> tuple[str, ...]:
 def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None = None,
                      experiment: str = "visual-servo", force: bool = False,
                      rig_toml: str | None = None, live: LiveView | None = None,
-                     speed: float | None = 1.0) -> SimulationResult:
+                     speed: float | None = 1.0, firmware: RigConfig | None = None,
+                     plant_record: dict[str, Any] | None = None) -> SimulationResult:
     """Simulate a trial of ``experiment`` on the built-in rig and write it atomically; with
     ``live``, also serve it there as it runs, paced at ``speed`` × real time (None: as fast
-    as it goes). The file is the same either way."""
-    controller = make_controller(config, experiment)
+    as it goes). The file is the same either way.
+
+    ``config`` is the simulated rig; ``firmware`` (default: ``config``) the configuration the
+    controller is built from and the log's ``rig_config`` holds, as on a real rig whose plant
+    differs from its nominal configuration (:class:`vsctl.config.plant.Rig`);
+    ``plant_record`` goes to ``experiment_params`` as ``plant`` (which plant it ran on)."""
+    fw = config if firmware is None else firmware
+    controller = make_controller(fw, experiment, measured_start(config))
     duration = controller.duration if duration_s is None else duration_s
-    meta = TrialMetadata(experiment=experiment, source="sim", rig_id=config.rig.id,
-                         rig_config=config_to_table(config),
-                         experiment_params={**controller.params_record(),
-                                            "duration_s": duration},
+    params: dict[str, Any] = {**controller.params_record(), "duration_s": duration}
+    if plant_record is not None:
+        params["plant"] = plant_record
+    meta = TrialMetadata(experiment=experiment, source="sim", rig_id=fw.rig.id,
+                         rig_config=config_to_table(fw), experiment_params=params,
                          started_at_ns=time.time_ns())
     start = time.perf_counter()
     label = f"simulating {experiment}"
