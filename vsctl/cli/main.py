@@ -38,6 +38,7 @@ COMMANDS = {
     "rig": "rig",
     "simulate": "simulate",
     "sweep": "sweep",
+    "validate-twin": "validate_twin",
     "velocity": "velocity",
 }
 

@@ -33,8 +33,8 @@ from vsctl.errors import ConfigError
 @live_options
 @progress_options
 def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...], closed: bool,
-           friction: Path | None, plant: Path | None, tolerance: float, output: Path | None, force: bool,
-           as_json: bool, live: str | None, live_speed: str | None) -> None:
+           friction: Path | None, plant: Path | None, tolerance: float, output: Path | None,
+           force: bool, as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Re-run the controller on a log: reproduce the firmware, or ask what-if (open loop:
     exit 1 when the replayed torques diverge from the logged ones)."""
     from vsctl import replay as rp

@@ -10,6 +10,7 @@ file. The firmware is built from :attr:`Rig.firmware`, the simulator from :attr:
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -178,3 +179,27 @@ def _set(table: dict[str, Any], key: str, value: Any) -> None:
     for part in path:
         node = node.setdefault(part, {})
     node[name] = value
+
+
+def plant_toml(config: RigConfig, comment: str = "") -> str:
+    """A plant file (no ``[calibration]`` record) holding the plant of ``config``: what the
+    simulator took as its plant, e.g. a configuration's nominal plant."""
+    table = config_to_table(config)
+    lines = [f"# {line}" for line in comment.splitlines()]
+    for name in (*PLANT_TABLES, "sim"):
+        keys = [k for k in plant_keys() if k.split(".")[0] == name]
+        lines += ["", f"[{name}]"]
+        lines += [f"{k.split('.', 1)[1]} = {_toml_value(_get(table, k))}" for k in keys]
+    return "\n".join(lines).lstrip("\n") + "\n"
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int | float):
+        return repr(value)
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)  # a TOML basic string
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    raise TypeError(f"plant value {value!r} has no TOML form here")
