@@ -118,6 +118,10 @@ def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: boo
     start = time.perf_counter()
     folder = _folder(out_dir)
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
+    from vsctl.config.plant import PlantSource
+
+    plant = PlantSource("config")  # the circles, sweep and ramps run on the reference rig
+    echo(f"  {plant.describe()} (the reference rig's)")
     _shared_start()
     branch = None
     if second_core_free():
@@ -127,7 +131,8 @@ def _run(out_dir: Path, echo: Callable[[str], None], phases: _Phases, short: boo
             _friction_branch(folder, short, phases, send), logs=[],
             cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
     try:
-        results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None}
+        results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None,
+                                   "plant": plant.as_dict()}
         servo = _servo_branch(folder, short, echo, phases, results, branch)
         from vsctl.report.drawer import drawing_process
 

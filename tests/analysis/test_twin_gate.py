@@ -105,8 +105,8 @@ def test_closed_loop_replay_on_a_plant_file_says_so_and_keeps_the_firmware(rigs,
                         str(tmp_path / "on-log.mcap"), "--set", "friction.fc=[0.3, 0.1]"],
                        capsys)
     assert code == 0
-    assert ("  plant: the log's nominal plant (its rig_config), not calibrated; changed on top "
-            "(-c, --set, --friction): friction.fc") in out.splitlines()
+    assert ("  plant: the log's nominal plant (its rig_config), not calibrated; changed on top: "
+            "friction.fc") in out.splitlines()
 
 
 def test_a_plant_file_needs_the_closed_loop(rigs, capsys):

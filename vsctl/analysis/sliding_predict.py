@@ -1,7 +1,7 @@
 """The γs2 that would make the sliding mode exist, predicted by what-if closed-loop trials
 (docs/sliding.md).
 
-From a log, the simulated rig (:func:`vsctl.analysis.sliding_whatif.rig_from_log`) runs short
+From a log, the simulated rig (:func:`vsctl.analysis.sliding_whatif.what_if_rig`) runs short
 trials — the log's PD initialisation then ``trial_s`` seconds of the circle — and each is judged
 by :func:`vsctl.analysis.sliding.judge`, the same verdict as the log's:
 
@@ -49,10 +49,11 @@ from vsctl.analysis.sliding_whatif import (
     TOGGLES,
     WhatIfTrial,
     gamma_ceiling,
-    rig_from_log,
     run_whatif,
     toggled,
+    what_if_rig,
 )
+from vsctl.config.plant import PlantSource
 from vsctl.config.schema import RigConfig
 from vsctl.errors import AnalysisError, ConfigError, VsctlError
 from vsctl.logio.reader import TrialLog
@@ -159,6 +160,7 @@ class Prediction:
     workers: int
     trials: int
     wall_s: float
+    plant: PlantSource  # which plant the what-if trials ran on
     notes: tuple[str, ...] = field(default=())
 
     @property
@@ -174,6 +176,7 @@ class Prediction:
                 "search_below": self.search.below, "confirm_s": self.confirm_s,
                 "confirm": [t.as_dict() for t in self.confirm],
                 "camera_fit": self.camera.as_dict(), "config_files": list(self.config_files),
+                "plant": self.plant.as_dict(),
                 "replica": self.replica.as_dict(), "other_seed": self.other_seed.as_dict(),
                 "spread": self.spread, "search": self.search.as_dict(),
                 "limits": [x.as_dict() for x in self.limits], "workers": self.workers,
@@ -272,18 +275,19 @@ def _confirm(runner: _Runner, g_short: float, g_max: float, duration_s: float
 
 def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
             config_files: Sequence[Path] = (), overrides: Sequence[str] = (),
-            fit: CameraFit | None = None) -> Prediction:
+            fit: CameraFit | None = None, plant: Path | None = None) -> Prediction:
     """Predict the smallest γs2 for which the sliding condition holds on the log's rig
-    (``fit``: the camera already fitted from the log). Reports each trial through
-    :mod:`vsctl.progress` as the task "what-if trials"."""
+    (``fit``: the camera already fitted from the log; ``plant``: a plant file to run the
+    what-if trials on instead, :func:`~vsctl.analysis.sliding_whatif.what_if_rig`). Reports
+    each trial through :mod:`vsctl.progress` as the task "what-if trials"."""
     start = time.perf_counter()
-    base, fit = rig_from_log(log, config_files, overrides, fit)
+    base, fit, source = what_if_rig(log, config_files, overrides, fit, plant)
     g_trial = float(max(base.controller.gamma_s2))
     notes: list[str] = []
     if base.controller.gamma_s2[0] != base.controller.gamma_s2[1]:
         notes.append(f"the log's γs2 differs per axis {list(base.controller.gamma_s2)}; the "
                      f"replica and the toggles run at {g_trial:g} on both")
-    if not fit.latency_determined:
+    if not fit.latency_determined and plant is None:
         lo, hi = fit.latency_interval_s
         notes.append(f"the camera fit did not determine the latency (95 % {1e3 * lo:.1f}–"
                      f"{1e3 * hi:.1f} ms); the simulated rig uses its best estimate "
@@ -329,7 +333,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     return Prediction(opts.trial_s, pd, g_max, basis, fit,
                       tuple(str(p) for p in config_files), replica, other, search, limits,
                       confirmed, confirm_s if confirm else None, confirm, workers,
-                      len(runner.done), time.perf_counter() - start, tuple(notes))
+                      len(runner.done), time.perf_counter() - start, source, tuple(notes))
 
 
 def _log_servo_s(log: TrialLog) -> float:
@@ -395,13 +399,13 @@ class SlidingResult:
 
 def check_and_predict(log: TrialLog, *, static_gamma_s2: tuple[float, float] | None = None,
                       predict_opts: PredictOptions | None = None,
-                      config_files: Sequence[Path] = (), overrides: Sequence[str] = ()
-                      ) -> SlidingResult:
+                      config_files: Sequence[Path] = (), overrides: Sequence[str] = (),
+                      plant: Path | None = None) -> SlidingResult:
     """The verdict on the log, a static re-reading if asked, and (unless ``predict_opts`` is
-    None) the prediction. ``config_files``/``overrides`` set the what-if rig only."""
-    if predict_opts is None and (config_files or overrides):
-        raise ConfigError("-c/--set change the simulated rig of the prediction; they have no "
-                          "effect with --no-predict")
+    None) the prediction. ``config_files``/``overrides``/``plant`` set the what-if rig only."""
+    if predict_opts is None and (config_files or overrides or plant is not None):
+        raise ConfigError("-c/--set/--plant change the simulated rig of the prediction; they "
+                          "have no effect with --no-predict")
     if predict_opts is not None and log.window is not None and not log.window.whole:
         raise ConfigError("the prediction's what-if trials are whole trials built from the "
                           "whole log (camera fit, servo length): with --from/--to give "
@@ -412,6 +416,6 @@ def check_and_predict(log: TrialLog, *, static_gamma_s2: tuple[float, float] | N
         sig = signals_from_log(log)
         static, _ = judge(sig, CameraModel(check.camera.alpha, check.camera.theta,
                                            check.camera.beta), static_gamma_s2)
-    pred = (predict(log, predict_opts, config_files, overrides, check.camera)
+    pred = (predict(log, predict_opts, config_files, overrides, check.camera, plant)
             if predict_opts is not None else None)
     return SlidingResult(check, static, pred)

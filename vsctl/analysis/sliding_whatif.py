@@ -22,7 +22,9 @@ import numpy as np
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
 from vsctl.config.load import config_to_table, load_config, merge, with_added_keys
+from vsctl.config.plant import PlantSource, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
+from vsctl.control import sosm
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import arm_params_from_config, inertia_matrix, inverse_kinematics, jacobian
@@ -40,6 +42,39 @@ TOGGLES: dict[str, str] = {
     "no-friction": "LuGre friction removed (Fc = Fs = 1 µN·m, σ1 = σ2 = 0)",
     "no-torque-limit": "torque limits × 1000 (DAC range × 1000 at the same resolution)",
 }
+
+
+FITTED_KEYS = ("camera.alpha", "camera.theta", "camera.beta", "camera.latency_s")
+
+
+def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
+                overrides: Sequence[str] = (), fit: CameraFit | None = None,
+                plant: Path | None = None) -> tuple[RigConfig, CameraFit, PlantSource]:
+    """The simulated rig of the prediction and which plant it is: :func:`rig_from_log`, or
+    with ``plant`` the log's firmware (with ``-c``/``--set``) on that plant file as it is (its
+    camera is the file's, not fitted)."""
+    fit = fit_camera(log) if fit is None else fit
+    if plant is None:
+        config, fit = rig_from_log(log, config_files, overrides, fit)
+        nominal = load_config(base=log.rig_config_table)
+        source = build_rig(log.rig_config_table, config_files, overrides).source
+        fitted = tuple(k for k in FITTED_KEYS if _value(config, k) != _value(nominal, k)
+                       and k not in source.modified)
+        return config, fit, replace(source, fitted=fitted)
+    rig = build_rig(log.rig_config_table, config_files, overrides, plant)
+    if not np.array_equal(sosm.controller_vector(sosm.controller_params(rig.plant)),
+                          sosm.controller_vector(sosm.controller_params(rig.firmware))):
+        raise ConfigError(f"plant file {plant}: robot.plane or robot.gravity differ from the "
+                          "log's, which the firmware's controller is built for; the what-if "
+                          "trials run one configuration")
+    return rig.plant, fit, rig.source
+
+
+def _value(config: RigConfig, key: str) -> Any:
+    node: Any = config_to_table(config)
+    for part in key.split("."):
+        node = node[part]
+    return node
 
 
 def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),

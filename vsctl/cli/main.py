@@ -45,7 +45,8 @@ COMMANDS = {
 EXIT_CODES = {
     0: "done",
     1: "the analysis says no: a condition that does not hold, a replay that\n"
-       "     diverged, failed batch items, a recording that ended early",
+       "     diverged, a twin that does not predict a log, failed batch items,\n"
+       "     a recording that ended early",
     2: "error: usage, configuration, or input that cannot be used",
     3: "damaged input, read only in part",
 }

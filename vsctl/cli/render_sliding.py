@@ -62,11 +62,13 @@ def _trial_word(t: WhatIfTrial) -> str:
 def _prediction_lines(p: Prediction, log_sup_norm: float) -> list[str]:
     r = p.replica.verdict
     lines = [
-        "prediction by what-if trials (the log's configuration with the fitted camera"
+        "prediction by what-if trials (the log's configuration"
+        + (" with the fitted camera" if p.plant.kind != "file" else "")
         + (f", {', '.join(p.config_files)}" if p.config_files else "")
         + f"; SHORT trials: {p.trial_s:g} s of circle after {p.pd_init_s:g} s of PD "
         f"initialisation, a small grid; {p.trials} trials on {p.workers} workers in "
         f"{p.wall_s:.0f} s):",
+        f"  {p.plant.describe()}",
         f"  replica at the log's γs2 {p.replica.gamma_s2:g}: sup ‖ε4‖ {r.eps4_sup_norm:.0f} "
         f"px/s² (the log: {log_sup_norm:.0f}), "
         + ("holds" if r.holds else "does not hold"),

@@ -88,6 +88,9 @@ def parse_gamma(text: str | None) -> tuple[float, float] | None:
               help="Also compare THIS trial's ε4 with another γs2, px/s². Not a prediction: "
                    "ε4 changes with γs2, so a trial run with G has a different ε4; the "
                    "prediction is what the what-if trials say.")
+@click.option("--plant", type=click.Path(path_type=Path, dir_okay=False),
+              help="Run the what-if trials on this plant file (calibrate-rig -o) with the "
+                   "log's firmware, instead of the log's plant with the fitted camera.")
 @click.option("--json", "as_json", is_flag=True,
               help="Print JSON (also when the condition does not hold).")
 @select_options
@@ -96,7 +99,8 @@ def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[st
                   no_predict: bool, trial_s: float, grid: int, rounds: int,
                   confirm_s: float | None, g_max: float | None, search_limits: bool,
                   no_limits: bool, workers: int | None, scheduler: str | None,
-                  static: str | None, as_json: bool, select: Selection | None) -> None:
+                  static: str | None, plant: Path | None, as_json: bool,
+                  select: Selection | None) -> None:
     """The sliding condition γs2 > sup |ε4| of Theorems 1 and 2 on a logged trial, and the
     γs2 that would make it hold, predicted by what-if closed-loop trials on the simulated rig
     built from the log (-c/--set: a better plant for those trials, over the log's
@@ -118,7 +122,7 @@ def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[st
     trial = _read(log, select=select)
     result = check_and_predict(trial, static_gamma_s2=parse_gamma(static),
                                predict_opts=opts, config_files=config_files,
-                               overrides=overrides)
+                               overrides=overrides, plant=plant)
     if as_json:
         echo_json({**result.as_dict(),
                    "window": trial.window.as_dict() if trial.window else None})

@@ -43,6 +43,7 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
     from vsctl.sweep.summary import plot_sweep, summary_text
 
     plan = load_spec(spec)
+    plant = plan.plant_source()
     if plot is not None:
         check_output(plot, force)  # before the work, not after
     outcome = run_sweep(plan, output, scheduler=scheduler, workers=workers, resume=resume,
@@ -52,10 +53,12 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
     if as_json:
         echo_json({"output": str(output), "done": outcome.done, "skipped": outcome.skipped,
                    "failed": outcome.failed, "wall_s": outcome.wall_s,
+                   "plant": plant.as_dict(),
                    "plot": str(png) if png else None})
     else:
         click.echo(f"{outcome.done} cases run in {outcome.wall_s:.1f} s ({outcome.skipped} "
                    f"skipped, {outcome.failed} failed) → {output}")
+        click.echo(plant.describe())
         click.echo(summary_text(outcome.table, plan.metrics))
         if plot is not None:
             click.echo(f"plot: {png}" if png else "plot: nothing to draw (no case succeeded "

@@ -92,6 +92,7 @@ class PlantSource:
     calibrated: bool = False
     logs: tuple[str, ...] = ()
     modified: tuple[str, ...] = ()
+    fitted: tuple[str, ...] = ()  # plant keys fitted from the log (check-sliding's camera)
 
     def describe(self) -> str:
         """One line: ``plant: ...``."""
@@ -104,15 +105,17 @@ class PlantSource:
             what = "the log's nominal plant (its rig_config), not calibrated"
         else:
             what = "the configuration's nominal plant, not calibrated"
+        if self.fitted:
+            what += f"; fitted from the log: {', '.join(self.fitted)}"
         if self.modified:
-            what += f"; changed on top (-c, --set, --friction): {', '.join(self.modified)}"
+            what += f"; changed on top: {', '.join(self.modified)}"
         return f"plant: {what}"
 
     def as_dict(self) -> dict[str, Any]:
         return {"source": self.kind, "file": None if self.path is None else str(self.path),
                 "name": None if self.path is None else self.path.name,
                 "calibrated": self.calibrated, "calibrated_from": list(self.logs),
-                "modified_keys": list(self.modified)}
+                "modified_keys": list(self.modified), "fitted_keys": list(self.fitted)}
 
 
 @dataclass(frozen=True)

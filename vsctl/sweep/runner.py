@@ -25,18 +25,20 @@ Echo = Callable[[str], None]
 
 
 def run_case(spec_base: str | None, overrides: list[str], duration_s: float | None,
-             metrics: tuple[str, ...]) -> dict[str, Any]:
-    """One closed-loop simulated trial scored with the library's metrics (runs on a worker)."""
+             metrics: tuple[str, ...], plant: str | None = None) -> dict[str, Any]:
+    """One closed-loop simulated trial scored with the library's metrics (runs on a worker);
+    ``plant``: the plant file it runs on (the firmware is the case's configuration)."""
     from vsctl.analysis.tracking import reversal_errors, tracking_summary
-    from vsctl.config.load import load_config
+    from vsctl.config.plant import build_rig
     from vsctl.logio.reader import read_log
     from vsctl.sim.trial import simulate_to_file
 
     start = time.perf_counter()
-    config = load_config([Path(spec_base)] if spec_base else [], overrides)
+    rig = build_rig(None, [Path(spec_base)] if spec_base else [], overrides,
+                    Path(plant) if plant else None, kind="config")
     with tempfile.TemporaryDirectory(prefix="vsctl-case-") as tmp:
         path = Path(tmp) / "case.mcap"
-        simulate_to_file(config, path, duration_s=duration_s)
+        simulate_to_file(rig.plant, path, duration_s=duration_s, firmware=rig.firmware)
         log = read_log(path)
         s = tracking_summary(log)
         values: dict[str, Any] = {
@@ -158,8 +160,10 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
             echo(plan)
             futures = {client.submit(_safe, run_case,
                                      str(spec.base) if spec.base else None, c.overrides(),
-                                     spec.duration_s, spec.metrics, key=f"vsctl-case-{c.case_id}",
-                                     pure=False): c for c in todo}
+                                     spec.duration_s, spec.metrics,
+                                     str(spec.plant) if spec.plant else None,
+                                     key=f"vsctl-case-{c.case_id}", pure=False): c
+                       for c in todo}
             for fut in as_completed(futures):  # type: ignore[no-untyped-call]
                 case = futures[fut]
                 result = fut.result()

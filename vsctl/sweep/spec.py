@@ -4,6 +4,8 @@ the metrics to collect; expanded into cases, each a set of ``--set`` overrides.
 ```toml
 [sweep]
 base = "rig.toml"          # optional, relative to this file; merged over the reference rig
+plant = "plant.toml"       # optional, relative to this file: simulate this plant file (the
+                           # firmware stays base + case); default: the configuration's plant
 duration_s = 10.0          # optional: the trial length (default: the trajectory's)
 samples = 20               # random draws (when [random] is given; default 1)
 seed = 0                   # seed of the random draws
@@ -31,12 +33,14 @@ from typing import Any
 import numpy as np
 import orjson
 
-from vsctl.config.load import load_config, read_toml
+from vsctl.config.load import read_toml
+from vsctl.config.plant import PlantSource, build_rig, read_plant_file
+from vsctl.config.schema import key_role
 from vsctl.errors import ConfigError
 
 METRICS = ("rms_px", "rms_last10_px", "max_last10_px", "max_px", "convergence_s",
            "saturated_fraction", "max_abs_tau_1", "max_abs_tau_2", "reversal_peak_px")
-SWEEP_KEYS = {"base", "duration_s", "samples", "seed", "metrics"}
+SWEEP_KEYS = {"base", "plant", "duration_s", "samples", "seed", "metrics"}
 
 
 @dataclass(frozen=True)
@@ -56,6 +60,15 @@ class SweepSpec:
     metrics: tuple[str, ...]
     cases: tuple[Case, ...]
     swept: tuple[str, ...]
+    plant: Path | None = None  # a plant file every case runs on (None: its configuration's)
+
+    def plant_source(self) -> PlantSource:
+        """Which plant the cases run on; ``modified``: the swept plant keys."""
+        swept = tuple(k for k in self.swept if key_role(k) == "plant")
+        if self.plant is None:
+            return PlantSource("config", modified=swept)
+        pf = read_plant_file(self.plant)
+        return PlantSource("file", self.plant, pf.calibrated, pf.logs, swept)
 
 
 def _toml_value(v: Any) -> str:
@@ -135,11 +148,12 @@ def load_spec(path: Path) -> SweepSpec:
             params = {**dict(zip(keys, combo, strict=True)), **draw}
             cases.append(Case(case_id(params), params))
     duration = sweep.get("duration_s")
+    plant = (path.parent / str(sweep["plant"])).resolve() if "plant" in sweep else None
     spec = SweepSpec(path, base, float(duration) if duration is not None else None, metrics,
-                     tuple(cases), (*keys, *rand))
+                     tuple(cases), (*keys, *rand), plant)
     # every key and value must make a valid configuration: check the first case now
     try:
-        load_config([base] if base else [], spec.cases[0].overrides())
+        build_rig(None, [base] if base else [], spec.cases[0].overrides(), plant)
     except ConfigError as err:
         raise ConfigError(f"sweep spec {path}: {err}") from None
     except tomllib.TOMLDecodeError as err:  # pragma: no cover - values come from TOML
