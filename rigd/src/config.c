@@ -201,6 +201,17 @@ static vsrig_config *parse_table(cJSON *root, char *err, size_t errlen) {
     c->height = integer(&x, s, "camera", "height", 1, 1 << 20);
     c->latency_s = num(&x, s, "camera", "latency_s", 0, 10, 0);
     c->pixel_noise_px = num(&x, s, "camera", "pixel_noise_px", 0, 1e3, 0);
+    /* the firmware's camera model of the task; a table written before [task_camera] existed
+       mapped its task through its one [camera] (docs/log-format.md) */
+    if (cJSON_GetObjectItemCaseSensitive(root, "task_camera") != NULL) {
+        s = section(&x, root, "task_camera");
+        c->task_alpha = num(&x, s, "task_camera", "alpha", 0, BIG, 1);
+        c->task_theta = num(&x, s, "task_camera", "theta", -10, 10, 0);
+        pair(&x, s, "task_camera", "beta", c->task_beta, -BIG, BIG, 0);
+    } else {
+        c->task_alpha = c->cam_alpha, c->task_theta = c->cam_theta;
+        c->task_beta[0] = c->cam_beta[0], c->task_beta[1] = c->cam_beta[1];
+    }
     s = section(&x, root, "velocity_filter");
     c->vf_order = integer(&x, s, "velocity_filter", "order", 1, FW_MAX_ORDER);
     c->vf_cutoff_hz = num(&x, s, "velocity_filter", "cutoff_hz", 0, 1e5, 1);

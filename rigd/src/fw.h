@@ -19,7 +19,8 @@ struct vsrig_config {
     int vertical;
     double gravity, m[2], l[2], lc[2], inertia[2], tau_max[2], q_min[2], q_max[2], qd_max[2];
     double sigma0[2], sigma1[2], sigma2[2], fc[2], fs[2], vs[2];
-    double cam_alpha, cam_theta, cam_beta[2];
+    double cam_alpha, cam_theta, cam_beta[2];  /* the plant's camera (simulated HAL only) */
+    double task_alpha, task_theta, task_beta[2];  /* [task_camera]: the desired path's */
     int width, height;
     double latency_s, pixel_noise_px;
     int vf_order;
@@ -103,7 +104,7 @@ typedef struct {
     double l_hat[2], alpha_hat, theta_hat, cos_hat, sin_hat;
     /* circle */
     double cx, cy, radius, omega, t0;
-    double cam_alpha, cam_theta, cam_beta[2];
+    double cam_alpha, cam_theta, cam_beta[2];  /* the task camera ([task_camera]) */
     double q_start[2], pd_kp[2], pd_kv[2], pd_ramp_s;
 } fw_sosm_params;
 

@@ -51,7 +51,7 @@ int fw_sosm_params_from(const vsrig_config *c, fw_sosm_params *p, char *err, siz
         p->kd[j] = c->kd[j], p->gamma_s1[j] = c->gamma_s1[j], p->gamma_s2[j] = c->gamma_s2[j];
         p->alpha[j] = c->alpha[j], p->kappa_s[j] = c->kappa_s[j];
         p->l_hat[j] = c->est_l[j], p->pd_kp[j] = c->pd_kp[j], p->pd_kv[j] = c->pd_kv[j];
-        p->cam_beta[j] = c->cam_beta[j];
+        p->cam_beta[j] = c->task_beta[j];
     }
     int nr = c->vertical ? 5 : 3;
     p->n_rigid = nr;
@@ -81,7 +81,7 @@ int fw_sosm_params_from(const vsrig_config *c, fw_sosm_params *p, char *err, siz
     p->sin_hat = sin(c->est_theta);
     p->cx = c->center[0], p->cy = c->center[1];
     p->radius = c->radius, p->omega = c->omega, p->t0 = c->pd_init_s;
-    p->cam_alpha = c->cam_alpha, p->cam_theta = c->cam_theta;
+    p->cam_alpha = c->task_alpha, p->cam_theta = c->task_theta;  /* [task_camera] */
     double x[2], xd[2], xdd[2];
     cartesian(p, 0.0, x, xd, xdd);
     if (fw_inverse_kinematics(c->est_l[0], c->est_l[1], x, 1.0, p->q_start) != 0) {

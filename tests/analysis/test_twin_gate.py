@@ -114,3 +114,40 @@ def test_a_plant_file_needs_the_closed_loop(rigs, capsys):
                         str(rigs["other.toml"])], capsys)
     assert code == 2
     assert err == "vsctl: error: --plant sets the simulated plant: it needs --closed-loop\n"
+
+
+def test_the_sliding_prediction_says_which_plant_its_trials_ran_on(rigs):
+    from vsctl.analysis.sliding_predict import PredictOptions, predict
+    from vsctl.analysis.sliding_whatif import what_if_rig
+
+    log = read_log(rigs["nominal.mcap"])
+    config, _, source = what_if_rig(log, plant=rigs["other.toml"])
+    assert source.kind == "file" and source.path == rigs["other.toml"]
+    assert config.robot.l == (0.42, 0.29) and config.camera == load_config().camera
+    config, fit, source = what_if_rig(log)
+    assert source.kind == "log" and config.camera.alpha == fit.alpha
+    assert set(source.fitted) <= {"camera.alpha", "camera.theta", "camera.beta",
+                                  "camera.latency_s"} and "camera.alpha" in source.fitted
+    opts = PredictOptions(trial_s=1.0, grid=2, rounds=0, confirm_s=0.0, limits=False,
+                          workers=1)
+    pred = predict(log, opts, plant=rigs["other.toml"])
+    assert pred.as_dict()["plant"]["name"] == "other.toml"
+
+
+def test_a_sweep_runs_its_cases_on_the_plant_file_it_names(rigs, tmp_path):
+    from vsctl.sweep.runner import run_case
+    from vsctl.sweep.spec import load_spec
+
+    spec = tmp_path / "sweep.toml"
+    spec.write_text(f'[sweep]\nplant = "{rigs["other.toml"]}"\nduration_s = 2.5\n'
+                    '[grid]\n"controller.kd" = [[20, 1.65]]\n"friction.fc" = [[0.3, 0.1]]\n')
+    plan = load_spec(spec)
+    source = plan.plant_source()
+    assert source.kind == "file" and source.modified == ("friction.fc",)
+    overrides = plan.cases[0].overrides()
+    on_file = run_case(None, overrides, 2.5, ("max_abs_tau_1",), str(rigs["other.toml"]))
+    on_config = run_case(None, overrides, 2.5, ("max_abs_tau_1",))
+    assert on_file["max_abs_tau_1"] != on_config["max_abs_tau_1"]
+    spec.write_text('[sweep]\nduration_s = 2.5\n[grid]\n"controller.kd" = [[20, 1.65]]\n')
+    assert load_spec(spec).plant_source().describe() == (
+        "plant: the configuration's nominal plant, not calibrated")
