@@ -151,3 +151,16 @@ def test_a_sweep_runs_its_cases_on_the_plant_file_it_names(rigs, tmp_path):
     spec.write_text('[sweep]\nduration_s = 2.5\n[grid]\n"controller.kd" = [[20, 1.65]]\n')
     assert load_spec(spec).plant_source().describe() == (
         "plant: the configuration's nominal plant, not calibrated")
+
+
+def test_simulate_on_a_plant_file_writes_a_log_as_a_lab_would(rigs, tmp_path, capsys):
+    out = tmp_path / "lab.mcap"
+    code, text, _ = run(["simulate", "--plant", str(rigs["other.toml"]), "--duration", "2.5",
+                         "-o", str(out), "--json"], capsys)
+    assert code == 0
+    assert orjson.loads(text)["plant"]["name"] == "other.toml"
+    log = read_log(out)
+    assert log.config.robot.l == (0.4, 0.3)  # rig_config: the lab's nominal configuration
+    assert log.truth_record is not None
+    assert orjson.loads(log.truth_record["plant"])["robot"]["l"] == [0.42, 0.29]
+    assert log.experiment_params["plant"]["source"] == "file"

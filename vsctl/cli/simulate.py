@@ -10,7 +10,6 @@ from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import (
     MAX_DURATION_S,
     Duration,
-    build_config,
     config_options,
     echo_json,
     output_option,
@@ -31,14 +30,18 @@ from vsctl.errors import ConfigError
 @click.option("--duration", type=Duration(), help="Whole trial length in s, PD "
               f"initialisation included, at most {MAX_DURATION_S:g} (default: the "
               "trajectory's).")
+@click.option("--plant", type=click.Path(path_type=Path, dir_okay=False),
+              help="Simulate this plant file instead of the configuration's plant; the log's "
+                   "rig_config stays the configuration (as a real rig's would).")
 @output_option("Output log (.mcap).", stream=False, suffixes=(".mcap",), required=True)
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
 @click.option("--json", "as_json", is_flag=True, help="Print a JSON summary.")
 @live_options
 @progress_options
 def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experiment: str,
-             controller: str | None, duration: float | None, output: Path, force: bool,
-             as_json: bool, live: str | None, live_speed: str | None) -> None:
+             controller: str | None, duration: float | None, plant: Path | None,
+             output: Path, force: bool, as_json: bool, live: str | None,
+             live_speed: str | None) -> None:
     """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
     from vsctl.analysis.tracking import TRACKING_TOPICS, tracking_summary
     from vsctl.logio.reader import read_log
@@ -46,7 +49,10 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
 
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
-    config = build_config(config_files, overrides)
+    from vsctl.config.plant import build_rig
+
+    rig = build_rig(None, config_files, overrides, plant, kind="config")
+    config = rig.firmware
     servo = experiment == "visual-servo"
     least = config.trajectory.pd_init_s if servo else 0.0
     if duration is not None and not duration > least:
@@ -54,17 +60,21 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
                           + (" (the PD initialisation)" if servo else ""))
     speed = parse_speed(live, live_speed)
     with live_view(live, SIM_TOPICS) as view:
-        result = simulate_to_file(config, output, duration_s=duration, experiment=experiment,
-                                  force=force, rig_toml=user_toml(config_files), live=view,
-                                  speed=speed)
+        result = simulate_to_file(rig.plant, output, duration_s=duration,
+                                  experiment=experiment, force=force,
+                                  rig_toml=user_toml(config_files), live=view, speed=speed,
+                                  firmware=rig.firmware,
+                                  plant_record=rig.source.as_dict() if plant else None)
     summary = tracking_summary(read_log(output, TRACKING_TOPICS)) if servo else None
     if as_json:
         echo_json({"output": str(output), "experiment": experiment,
                    "duration_s": result.duration_s, "wall_s": result.wall_s,
-                   "counts": result.counts,
+                   "counts": result.counts, "plant": rig.source.as_dict(),
                    "tracking": summary.as_dict() if summary else None})
         return
     click.echo(f"wrote {output}: {experiment}, {result.duration_s:g} s simulated in "
                f"{result.wall_s:.2f} s ({result.duration_s / result.wall_s:.0f}× real time)")
+    if plant is not None:
+        click.echo(rig.source.describe())
     if summary is not None:
         click.echo(render_tracking(summary))
