@@ -97,7 +97,7 @@ def test_closed_loop_replay_on_a_plant_file_says_so_and_keeps_the_firmware(rigs,
     doc = orjson.loads(out)
     assert doc["plant"] == {"source": "file", "file": str(rigs["other.toml"]),
                             "name": "other.toml", "calibrated": False, "calibrated_from": [],
-                            "modified_keys": []}
+                            "modified_keys": [], "fitted_keys": []}
     replayed = read_log(out_log)
     assert replayed.config.robot.l == (0.4, 0.3)  # rig_config: the firmware's, nominal
     assert replayed.experiment_params["plant"]["name"] == "other.toml"

@@ -4,7 +4,8 @@ Each test builds a controller state and the tick's inputs at a random point (hyp
 derandomised), runs one tick of :func:`vsctl.control.sosm.step`, and compares what it returns
 with the paper's formulas written out again here in numpy — not through the kernel's helpers:
 
-* the desired image: the §IX circle through the nominal camera, eq. 9;
+* the desired image: the §IX circle through the firmware's task camera, eq. 9 (never the
+  plant's camera, which one configuration sets apart);
 * the image estimate and flow from the estimates, eq. 11 (α̂R̂Ĵ(q)q̇, with M̂ when calibrated);
 * Ss = Δẋs + αΔxs, Ssd = Ss(t0)e^{−κs(t−t0)}, Ssδ = Ss − Ssd (eq. 14's manifold);
 * ẋr = ẋsd − αΔxs + Ssd − γs1∫Ssδ − γs2∫sign(Ssδ) (eq. 14);
@@ -44,7 +45,8 @@ Array = NDArray[np.float64]
 CONFIGS = {
     "shipped": [],
     "sosm-jacobian-hold": ["controller.kind=sosm", "controller.visual_flow=jacobian",
-                           "controller.image_position=hold", "estimates.theta=0.07"],
+                           "controller.image_position=hold", "estimates.theta=0.07",
+                           "camera.alpha=760", "camera.theta=0.2"],
     "friction-framediff-vertical": ["controller.visual_flow=frame-difference",
                                     "robot.plane=vertical"],
     "friction-viscous": ["controller.viscous_regressor=true"],
@@ -113,10 +115,11 @@ class Tick:
 def paper_tick(config: RigConfig, state: sosm.ControllerState, t: float, q: Array,
                qd: Array) -> Tick:
     """One visual-servo tick from the paper's equations and the configuration alone."""
-    c, est, cam, traj = config.controller, config.estimates, config.camera, config.trajectory
+    c, est, cam, traj = (config.controller, config.estimates, config.task_camera,
+                         config.trajectory)
     dt = 1.0 / config.rates.control_hz
     vertical = config.robot.plane == "vertical"
-    # desired image: the circle through the nominal camera (eq. 9, §IX)
+    # desired image: the circle through the firmware's task camera (eq. 9, §IX)
     tt = t - traj.pd_init_s
     ph = traj.omega * tt
     r, w = traj.radius, traj.omega
@@ -289,7 +292,7 @@ def recover_qr_ddot(name: str, p: Point) -> tuple[Array, Array]:
 @pytest.mark.parametrize("name", CONFIGS)
 @given(p=points)
 @TICK
-def test_the_desired_image_is_the_circle_through_the_nominal_camera(name: str, p: Point) -> None:
+def test_the_desired_image_is_the_circle_through_the_task_camera(name: str, p: Point) -> None:
     out, _, ref = run_tick(name, p)
     close(out.xsd, ref.xsd)
     close(out.xsd_dot, ref.xsd_dot)

@@ -203,6 +203,41 @@ def gate_log(log: TrialLog, plant_file: Path | None, *, seeds: int = DEFAULT_SEE
              config_files: Sequence[Path] = (), overrides: Sequence[str] = ()
              ) -> tuple[LogVerdict, PlantSource]:
     """One log against the plant file (None: the log's nominal plant)."""
+    verdict, source, _ = _gate(log, plant_file, seeds, factor, torque_cutoff_hz, config_files,
+                               overrides)
+    return verdict, source
+
+
+@dataclass(frozen=True)
+class TwinComparison:
+    """What the report's twin page draws of one log: tick times t (s, (n,)), the logged and
+    the predicted (the twin's first run) encoder angles (rad, (n, 2)) and torques low-passed
+    as the gate compares them (N·m, (n, 2)), and the gate's verdict."""
+
+    label: str
+    plant: PlantSource
+    t: Array
+    q_log: Array
+    q_twin: Array
+    tau_log: Array
+    tau_twin: Array
+    torque_cutoff_hz: float
+    verdict: LogVerdict
+
+
+def twin_comparison(log: TrialLog, plant_file: Path | None, label: str, *,
+                    seeds: int = DEFAULT_SEEDS) -> TwinComparison:
+    """The gate of one log and the traces it compared."""
+    verdict, source, (logged, twin, smooth) = _gate(log, plant_file, seeds, FACTOR,
+                                                    TORQUE_CUTOFF_HZ, (), ())
+    n = verdict.ticks
+    return TwinComparison(label, source, np.arange(n) / logged.fs, logged.q[:n], twin.q[:n],
+                          smooth[0], smooth[1], TORQUE_CUTOFF_HZ, verdict)
+
+
+def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
+          torque_cutoff_hz: float, config_files: Sequence[Path], overrides: Sequence[str]
+          ) -> tuple[LogVerdict, PlantSource, tuple[Traces, Traces, list[Array]]]:
     from vsctl.replay import closed_loop_rig
 
     logged = log_traces(log)
@@ -251,7 +286,7 @@ def gate_log(log: TrialLog, plant_file: Path | None, *, seeds: int = DEFAULT_SEE
         channels.append(ChannelGaps(name, gap[0], gap[1], floor_servo, floor_last,
                                     resolution[name], ratio, ok))
     return (LogVerdict(log.path, n, seed_list, servo_from, last_from, tuple(channels),
-                       tuple(reasons)), rig.source)
+                       tuple(reasons)), rig.source, (logged, runs[0], smooth))
 
 
 def _dac_step_nm(rig: Rig) -> float:

@@ -26,11 +26,15 @@ if TYPE_CHECKING:
 @output_option("PDF to write (default: reports/<first log's name>.pdf).", stream=False,
                suffixes=(".pdf",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option("--twin", "twin", type=click.Path(path_type=Path, dir_okay=False),
+              help="Add a twin page: each visual-servo log against what this plant file "
+                   "predicts for it (validate-twin's gate).")
 @click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
 @select_options
 @progress_options
 def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
-           output: Path | None, force: bool, as_json: bool, select: Selection | None) -> None:
+           output: Path | None, force: bool, twin: Path | None, as_json: bool,
+           select: Selection | None) -> None:
     """A PDF report: one visual-servo trial or two compared; friction-sweep and presliding
     logs identified together; or one pd-hold trial (-c/--set change the logs'
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
@@ -50,7 +54,7 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
 
         trials = [with_config(read_log(p, select=select), config_files, overrides)
                   for p in progress.tracked(logs, "reading", len(logs), "log")]
-        result = make_report(trials, out, force=force, drawer=drawer)
+        result = make_report(trials, out, force=force, drawer=drawer, twin_plant=twin)
     if as_json:
         echo_json({"output": str(result.path), "pages": result.pages, "wall_s": result.wall_s})
         return

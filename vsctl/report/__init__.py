@@ -23,7 +23,9 @@ if TYPE_CHECKING:
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.torque_terms import TorqueTerms
+    from vsctl.analysis.twin_gate import TwinComparison
     from vsctl.report.content import PageRecord, Report
+    from vsctl.report.data import TrialReport
     from vsctl.report.drawer import DrawingProcess
     from vsctl.report.friction_data import FrictionReport
 
@@ -93,8 +95,10 @@ def kind_of(logs: Sequence[TrialLog]) -> str:
                       "logs (identified together), or one pd-hold log")
 
 
-def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
-    """Every result the report shows."""
+def build(logs: Sequence[TrialLog], computed: Computed | None = None,
+          twin_plant: Path | None = None) -> Report:
+    """Every result the report shows; ``twin_plant``: a plant file, each visual-servo log
+    gated on it for the twin page (:func:`vsctl.analysis.twin_gate.twin_comparison`)."""
     from vsctl.report.content import Report
     from vsctl.report.data import trial_report
 
@@ -125,7 +129,19 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
                      "experiment has no visual servoing")
     titles = {"servo": "Visual-servo trial" if len(logs) == 1 else "Visual-servo comparison",
               "friction": "Friction identification", "hold": "PD hold"}
-    return Report(titles[kind], trials, friction, notes)
+    return Report(titles[kind], trials, friction, notes,
+                  _twin(logs, trials, twin_plant) if twin_plant is not None else [])
+
+
+def _twin(logs: Sequence[TrialLog], trials: Sequence[TrialReport], plant: Path
+          ) -> list[TwinComparison]:
+    """The twin page's data: each log gated on the plant file."""
+    from vsctl.analysis.twin_gate import twin_comparison
+
+    if kind_of(logs) != "servo" or any(log.window is not None for log in logs):
+        raise ReportError("--twin gates whole visual-servo trials: give one or two "
+                          "visual-servo logs without --from/--to")
+    return [twin_comparison(log, plant, t.label) for log, t in zip(logs, trials, strict=True)]
 
 
 def _friction(logs: Sequence[TrialLog], result: FrictionResult | None) -> FrictionReport:
@@ -144,8 +160,8 @@ def _friction(logs: Sequence[TrialLog], result: FrictionResult | None) -> Fricti
 
 
 def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,
-                computed: Computed | None = None, drawer: DrawingProcess | None = None
-                ) -> ReportResult:
+                computed: Computed | None = None, drawer: DrawingProcess | None = None,
+                twin_plant: Path | None = None) -> ReportResult:
     """Compute every analysis for ``logs``, then draw the PDF atomically: a failure leaves no
     PDF behind. ``drawer``: a drawing process started before the logs were read
     (:func:`vsctl.report.drawer.drawing_process`), which draws it; else it is drawn here."""
@@ -154,7 +170,7 @@ def make_report(logs: Sequence[TrialLog], out: Path, *, force: bool = False,
     if drawer is not None and (kind_of(logs) == "friction"
                                or (computed is not None and computed.friction is not None)):
         drawer.prepare(["vsctl.analysis.friction"])  # the friction pages' classes
-    rep = build(logs, computed)
+    rep = build(logs, computed, twin_plant)
     with (atomic_output(out, force, suffix=".partial.pdf") as tmp,
           progress.task("drawing the report", None, "")):
         if drawer is not None:

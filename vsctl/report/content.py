@@ -6,9 +6,13 @@ that only computes a report never imports matplotlib (the drawing may be done by
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from vsctl.report.data import Provenance, TrialReport
 from vsctl.report.friction_data import FrictionReport
+
+if TYPE_CHECKING:
+    from vsctl.analysis.twin_gate import TwinComparison
 
 
 @dataclass(frozen=True)
@@ -26,6 +30,7 @@ class Report:
     trials: list[TrialReport]
     friction: FrictionReport | None = None
     notes: list[str] = field(default_factory=list)
+    twin: list[TwinComparison] = field(default_factory=list)  # the twin page (report --twin)
 
     @property
     def sources(self) -> list[Provenance]:

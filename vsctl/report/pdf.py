@@ -16,7 +16,7 @@ from matplotlib.backends.backend_pdf import PdfPages
 from matplotlib.figure import Figure
 
 from vsctl import __version__
-from vsctl.report import friction_pages, servo_pages, summary, ticks
+from vsctl.report import friction_pages, servo_pages, summary, ticks, twin_page
 from vsctl.report import style as st
 from vsctl.report.content import PageRecord, Report
 from vsctl.report.data import Provenance
@@ -57,6 +57,8 @@ def plan(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
             add("Sliding condition", lambda f: servo_pages.sliding(servo, f))
         if all(t.terms is not None and t.terms.determined for t in servo):
             add("Torque terms", lambda f: servo_pages.torque_terms(servo, f))
+    if rep.twin:
+        add("Twin", lambda f: twin_page.twin(rep.twin, f))
     for t in trials:
         if t.experiment == "friction-sweep" and t.joints is not None:
             add("Friction sweep over time", _bind(friction_pages.sweep_series, t, rep.friction))
