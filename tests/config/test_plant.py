@@ -87,6 +87,7 @@ def test_a_calibration_record_makes_it_a_calibrated_plant(tmp_path):
     assert rig.source.calibrated and rig.source.logs == ("a.mcap", "b.mcap")
     assert rig.source.describe() == ("plant: calibrated plant " + str(tmp_path / "lab.toml")
                                      + ", calibrated from 2 logs")
+    assert rig.source.nominal == ()
     assert rig.source.as_dict()["name"] == "lab.toml"
 
 
@@ -105,15 +106,25 @@ def test_a_plant_file_with_anything_else_is_refused(tmp_path, extra, message):
     assert message in str(err.value)
 
 
-def test_a_plant_file_with_a_simulation_key_or_missing_keys_is_refused(tmp_path):
+def test_a_plant_file_with_a_simulation_key_is_refused(tmp_path):
     text = plant_toml(load_config())
     with pytest.raises(ConfigError, match=r"holds sim\.seed, a simulation key"):
         read_plant_file(_plant_file(tmp_path, text.replace("[sim]\n", "[sim]\nseed = 3\n")))
-    with pytest.raises(ConfigError, match=r"missing robot\.lc, camera\.latency_s \(a plant "
-                                          r"file holds the whole plant\)"):
-        read_plant_file(_plant_file(tmp_path, "\n".join(
-            line for line in text.splitlines()
-            if not line.startswith(("lc =", "latency_s =")))))
+
+
+def test_the_keys_a_plant_file_leaves_out_keep_the_nominal_value_and_are_named(tmp_path):
+    heavy = plant_toml(load_config(overrides=["robot.m=[8, 2.5]"]))
+    text = "\n".join(line for line in heavy.splitlines()
+                     if not line.startswith(("sigma1 =", "pixel_noise_px =")))
+    text = text.split("[sim]")[0]  # no [sim]: the drive noise was not determined
+    nominal = load_config(overrides=["friction.sigma1=[0.4, 0.1]"])
+    rig = build_rig(config_to_table(nominal), plant_file=_plant_file(tmp_path, text))
+    assert rig.plant.robot.m == (8.0, 2.5)
+    assert rig.plant.friction.sigma1 == (0.4, 0.1) and rig.plant.sim == nominal.sim
+    assert rig.source.nominal == ("friction.sigma1", "camera.pixel_noise_px", "sim.cogging_nm",
+                                  "sim.cogging_cycles", "sim.torque_noise_nm")
+    assert "not in the file, nominal: friction.sigma1, camera.pixel_noise_px" in \
+        rig.source.describe()
 
 
 def test_an_invalid_plant_is_refused_naming_the_file(tmp_path):

@@ -48,13 +48,21 @@ class PlantFile:
 
     @property
     def logs(self) -> tuple[str, ...]:
+        """The logs it was calibrated from (their file names)."""
         logs = self.calibration.get("logs", []) if self.calibration else []
-        return tuple(str(x) for x in logs) if isinstance(logs, list) else ()
+        if not isinstance(logs, list):
+            return ()
+        return tuple(str(x.get("name", "?")) if isinstance(x, dict) else str(x) for x in logs)
+
+    @property
+    def missing(self) -> tuple[str, ...]:
+        """The plant keys the file leaves out (a calibration that did not determine them)."""
+        return tuple(key for key in plant_keys() if _get(self.plant, key) is _MISSING)
 
 
 def read_plant_file(path: Path) -> PlantFile:
-    """Read a plant file; anything but the whole plant and a ``[calibration]`` record is
-    refused with one :class:`ConfigError` line."""
+    """Read a plant file; anything but plant keys and a ``[calibration]`` record is refused
+    with one :class:`ConfigError` line. Keys it leaves out are :attr:`PlantFile.missing`."""
     table = read_toml(path)
     what = f"plant file {path}"
     for name, value in table.items():
@@ -74,10 +82,6 @@ def read_plant_file(path: Path) -> PlantFile:
         raise ConfigError(f"{what}: [{CALIBRATION_TABLE}] format is "
                           f"{calibration.get('format')!r}, expected {PLANT_FORMAT!r}")
     plant = {name: table[name] for name in (*PLANT_TABLES, "sim") if name in table}
-    missing = [key for key in plant_keys() if _get(plant, key) is _MISSING]
-    if missing:
-        raise ConfigError(f"{what}: missing {', '.join(missing)} (a plant file holds the whole "
-                          "plant)")
     return PlantFile(path, plant, calibration)
 
 
@@ -85,7 +89,8 @@ def read_plant_file(path: Path) -> PlantFile:
 class PlantSource:
     """Which plant a prediction ran on: a plant file (``calibrated`` when it carries a
     vsctl-plant/1 record), the log's nominal plant (its ``rig_config``) or the configuration's
-    (no log); ``modified`` lists the plant keys ``-c`` files or ``--set`` changed on top."""
+    (no log); ``modified`` lists the plant keys ``-c`` files or ``--set`` changed on top,
+    ``nominal`` the plant keys a plant file leaves out (they keep the nominal value)."""
 
     kind: Literal["file", "log", "config"]
     path: Path | None = None
@@ -93,6 +98,7 @@ class PlantSource:
     logs: tuple[str, ...] = ()
     modified: tuple[str, ...] = ()
     fitted: tuple[str, ...] = ()  # plant keys fitted from the log (check-sliding's camera)
+    nominal: tuple[str, ...] = ()  # plant keys the plant file leaves out: nominal values
 
     def describe(self) -> str:
         """One line: ``plant: ...``."""
@@ -105,6 +111,8 @@ class PlantSource:
             what = "the log's nominal plant (its rig_config), not calibrated"
         else:
             what = "the configuration's nominal plant, not calibrated"
+        if self.nominal:
+            what += f"; not in the file, nominal: {', '.join(self.nominal)}"
         if self.fitted:
             what += f"; fitted from the log: {', '.join(self.fitted)}"
         if self.modified:
@@ -115,7 +123,8 @@ class PlantSource:
         return {"source": self.kind, "file": None if self.path is None else str(self.path),
                 "name": None if self.path is None else self.path.name,
                 "calibrated": self.calibrated, "calibrated_from": list(self.logs),
-                "modified_keys": list(self.modified), "fitted_keys": list(self.fitted)}
+                "modified_keys": list(self.modified), "fitted_keys": list(self.fitted),
+                "nominal_keys": list(self.nominal)}
 
 
 @dataclass(frozen=True)
@@ -133,9 +142,10 @@ def build_rig(base: Mapping[str, Any] | None, config_files: Sequence[Path] = (),
               overrides: Sequence[str] = (), plant_file: Path | None = None,
               kind: Literal["log", "config"] = "log") -> Rig:
     """The firmware: ``base`` (a log's ``rig_config``; None: the shipped reference rig) with
-    ``-c`` files and ``--set`` overrides; the plant: the same, with every plant key from
-    ``plant_file`` when given, then the plant keys the files and overrides changed (a what-if
-    of the plant, listed in :attr:`PlantSource.modified`)."""
+    ``-c`` files and ``--set`` overrides; the plant: the same, with every plant key
+    ``plant_file`` holds when given (the others keep the nominal value: listed in
+    :attr:`PlantSource.nominal`), then the plant keys the files and overrides changed (a
+    what-if of the plant, :attr:`PlantSource.modified`)."""
     nominal = load_config(base=base)
     firmware = load_config(config_files, overrides, base=base)
     fw_table = config_to_table(firmware)
@@ -152,15 +162,18 @@ def build_rig(base: Mapping[str, Any] | None, config_files: Sequence[Path] = (),
     except ConfigError as err:
         raise ConfigError(f"plant file {plant_file}: {err}") from None
     return Rig(firmware, plant, PlantSource("file", plant_file, pf.calibrated, pf.logs,
-                                            modified))
+                                            modified, nominal=pf.missing))
 
 
 def with_plant(table: Mapping[str, Any], plant: Mapping[str, Any]) -> dict[str, Any]:
-    """A configuration table with every plant key taken from ``plant`` (a plant file's)."""
+    """A configuration table with every plant key ``plant`` (a plant file's) holds taken from
+    it."""
     out = {name: dict(value) if isinstance(value, dict) else value
            for name, value in table.items()}
     for key in plant_keys():
-        _set(out, key, _get(plant, key))
+        value = _get(plant, key)
+        if value is not _MISSING:
+            _set(out, key, value)
     return out
 
 
