@@ -13,33 +13,17 @@ its tests and the demo's simulated lab.
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
-from vsctl.config.load import config_to_table
 from vsctl.config.schema import RigConfig
-from vsctl.control.trial import make_controller, measured_start
-from vsctl.logio.writer import LogWriter, TrialMetadata
-from vsctl.outputs import atomic_output
-from vsctl.sim.log_blocks import write_simulated
-from vsctl.sim.rig import true_plant
-from vsctl.sim.trial import sim_topics
+from vsctl.sim.trial import simulate_to_file
 
 
 def write_lab_log(plant: RigConfig, firmware: RigConfig, experiment: str, out: Path, *,
                   duration_s: float | None = None, force: bool = False) -> Path:
     """Simulate ``experiment`` with the controller of ``firmware`` on the plant of ``plant``
-    and write it atomically to ``out`` with ``firmware`` as the log's configuration."""
-    controller = make_controller(firmware, experiment, measured_start(plant))
-    duration = controller.duration if duration_s is None else duration_s
-    meta = TrialMetadata(experiment=experiment, source="sim", rig_id=firmware.rig.id,
-                         rig_config=config_to_table(firmware),
-                         experiment_params={**controller.params_record(),
-                                            "duration_s": duration},
-                         started_at_ns=time.time_ns())
-    with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
-        writer = LogWriter(stream, meta, truth=true_plant(plant),
-                           topics=sim_topics(controller))
-        write_simulated(writer, plant, duration, controller)
-        writer.finish()
+    and write it atomically to ``out`` with ``firmware`` as the log's configuration (the
+    simulated rig's one writer, :func:`vsctl.sim.trial.simulate_to_file`, given both)."""
+    simulate_to_file(plant, out, duration_s=duration_s, experiment=experiment, force=force,
+                     firmware=firmware)
     return out
