@@ -93,7 +93,8 @@ def test_friction_pages_have_the_drawing_process_import_the_identification_first
             path.write_bytes(b"")
             return []
 
-    monkeypatch.setattr(report_pkg, "build", lambda logs, computed: calls.append("build"))
+    monkeypatch.setattr(report_pkg, "build",
+                        lambda logs, computed, twin_plant=None: calls.append("build"))
     log = read_log(presliding_log if friction else short_log)
     make_report([log], tmp_path / "r.pdf", drawer=Spy())  # type: ignore[arg-type]
     prepared = ["prepare ['vsctl.analysis.friction']"] if friction else []
