@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
-from vsctl.analysis.tracking import TRACKING_TOPICS, TrackingSummary, tracking_summary
+from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, read_toml
 from vsctl.config.plant import PlantSource, Rig, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -33,7 +33,7 @@ from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.reader import TrialLog, read_log
+from vsctl.logio.reader import TrialLog
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message, seconds_to_ns
 from vsctl.models.sensors import dac_params_from_config
 from vsctl.outputs import atomic_output
@@ -345,9 +345,11 @@ def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence
     inp = _inputs(log)
     rig = _closed_loop_rig(log, inp, config_files, overrides, friction, plant)
     duration = len(inp.tick) / rig.plant.rates.control_hz
-    simulate_to_file(rig.plant, output, duration_s=duration, force=force, live=live,
-                     speed=speed, firmware=rig.firmware, plant_record=rig.source.as_dict())
+    sim = simulate_to_file(rig.plant, output, duration_s=duration, force=force, live=live,
+                           speed=speed, firmware=rig.firmware,
+                           plant_record=rig.source.as_dict())
     original = tracking_summary(log)
-    replayed = tracking_summary(read_log(output, TRACKING_TOPICS))
+    replayed = sim.tracking()  # summarised as it was written, not read back
+    assert replayed is not None  # a visual-servo trial
     return ClosedLoopResult(output, original, replayed, time.perf_counter() - start,
                             rig.source)

@@ -43,14 +43,11 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
              output: Path, force: bool, as_json: bool, live: str | None,
              live_speed: str | None) -> None:
     """Simulate a trial on the built-in rig and write it as vsctl-log/1."""
-    from vsctl.analysis.tracking import TRACKING_TOPICS, tracking_summary
-    from vsctl.logio.reader import read_log
+    from vsctl.config.plant import build_rig
     from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
-    from vsctl.config.plant import build_rig
-
     rig = build_rig(None, config_files, overrides, plant, kind="config")
     config = rig.firmware
     servo = experiment == "visual-servo"
@@ -70,7 +67,7 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
     summary, not_determined = None, None
     if servo:
         try:
-            summary = tracking_summary(read_log(output, TRACKING_TOPICS))
+            summary = result.tracking()  # from the blocks as written, not the file
         except AnalysisError as err:
             not_determined = str(err).removeprefix(f"{output}: ")
     if as_json:
