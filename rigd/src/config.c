@@ -204,6 +204,12 @@ static vsrig_config *parse_table(cJSON *root, char *err, size_t errlen) {
     c->height = integer(&x, s, "camera", "height");
     c->latency_s = num(&x, s, "camera", "latency_s");
     c->pixel_noise_px = num(&x, s, "camera", "pixel_noise_px");
+    /* the firmware's camera model of the task: the desired image path is mapped through it,
+       never through the plant's [camera] (which only the simulated HAL reads) */
+    s = section(&x, root, "task_camera");
+    c->task_alpha = num(&x, s, "task_camera", "alpha");
+    c->task_theta = num(&x, s, "task_camera", "theta");
+    pair(&x, s, "task_camera", "beta", c->task_beta);
     s = section(&x, root, "velocity_filter");
     c->vf_order = integer(&x, s, "velocity_filter", "order");
     c->vf_cutoff_hz = num(&x, s, "velocity_filter", "cutoff_hz");

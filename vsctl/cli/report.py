@@ -29,11 +29,15 @@ DEFAULT_FOLDER = "reports"  # in the working directory: where a report goes with
                "directory; the reports folder is made if it is missing).", stream=False,
                suffixes=(".pdf",))
 @click.option("--force", is_flag=True, help="Overwrite an existing output.")
+@click.option("--twin", "twin", type=click.Path(path_type=Path, dir_okay=False),
+              help="Add a twin page: each visual-servo log against what this plant file "
+                   "predicts for it (validate-twin's gate).")
 @click.option("--json", "as_json", is_flag=True, help="Print what was written as JSON.")
 @select_options
 @progress_options
 def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
-           output: Path | None, force: bool, as_json: bool, select: Selection | None) -> None:
+           output: Path | None, force: bool, twin: Path | None, as_json: bool,
+           select: Selection | None) -> None:
     """A PDF report: one visual-servo trial or two compared; friction-sweep and presliding
     logs identified together; or one pd-hold trial (-c/--set change the logs'
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
@@ -48,7 +52,7 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
         out.parent.mkdir()  # an OSError is the CLI's one error line
     try:
         check_output(out, force)  # before the work, not after
-        _report(logs, config_files, overrides, out, force, as_json, select)
+        _report(logs, config_files, overrides, out, force, as_json, select, twin)
     except BaseException:
         if made and not any(out.parent.iterdir()):  # the folder made for a report not written
             out.parent.rmdir()
@@ -56,7 +60,8 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
 
 
 def _report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
-            out: Path, force: bool, as_json: bool, select: Selection | None) -> None:
+            out: Path, force: bool, as_json: bool, select: Selection | None,
+            twin: Path | None) -> None:
     from vsctl.report.drawer import drawing_process
 
     # started first: it imports matplotlib while the logs are read and analysed here
@@ -67,7 +72,7 @@ def _report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: t
 
         trials = [with_config(read_log(p, select=select), config_files, overrides)
                   for p in progress.tracked(logs, "reading", len(logs), "log")]
-        result = make_report(trials, out, force=force, drawer=drawer)
+        result = make_report(trials, out, force=force, drawer=drawer, twin_plant=twin)
     if as_json:
         echo_json({"output": str(result.path), "pages": result.pages, "wall_s": result.wall_s})
         return
