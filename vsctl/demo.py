@@ -2,7 +2,16 @@
 
 Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
 show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
-and pre-sliding ramps and identifies the friction from them, and writes one comparison report.
+and pre-sliding ramps and identifies the friction from them, calibrates a twin of the simulated
+rig from the first circle, the sweep and the ramps and validates it on the second circle, and
+writes one comparison report.
+
+The simulated rig is a lab's rig: its plant (arm, friction, camera, drives) is drawn at random
+once per demo (:func:`vsctl.calibration.draw.draw_plant`, seeded by ``seed``), unlike the
+nominal configuration its firmware runs from and every log carries (as a lab's log carries
+the lab's nominal model); the drawn values are only in the logs' ``vsctl.truth`` record, which
+the calibration never reads. The validation replays the second circle closed loop on the
+nominal plant and on the calibrated one (:func:`vsctl.analysis.twin_gate.gate_log`).
 Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten. The
 folder holds a file ``INCOMPLETE`` until the demo has finished; a demo that is stopped (Ctrl-C)
 or fails removes its folder — everything in it was simulated by this run, and is made again by
@@ -36,13 +45,15 @@ from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
 from vsctl.branch import Branch, Send
-from vsctl.errors import ConfigError, VsctlError
+from vsctl.errors import AnalysisError, ConfigError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
 from vsctl.progress import count
 
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
+    from vsctl.analysis.twin_gate import LogVerdict
+    from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
 
 
@@ -93,7 +104,52 @@ FRICTION_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
-          "report")
+          "rig calibration", "twin validation", "report")
+
+# the drawn plant's seed unless --seed says otherwise (the README's figures): one whose
+# identified friction, with the nominal σ1 the experiments cannot identify, is passive, so that
+# friction.toml is written (on many drawn plants it is not, and the demo says so)
+DEFAULT_SEED = 28
+GATE_SEEDS = 2  # the twin's runs per prediction: the prediction and one for the noise floor
+
+
+@dataclass(frozen=True)
+class Lab:
+    """The demo's simulated rig: the plant drawn with ``seed`` (a configuration fragment,
+    :func:`vsctl.calibration.draw.draw_plant`) under the nominal configuration's firmware."""
+
+    seed: int
+    drawn: dict[str, Any]
+
+    @classmethod
+    def draw(cls, seed: int) -> Lab:
+        import numpy as np
+
+        from vsctl.calibration.draw import draw_plant
+
+        return cls(seed, draw_plant(np.random.default_rng(seed)))
+
+    def rig(self, overrides: list[str]) -> tuple[RigConfig, RigConfig]:
+        """(firmware, plant): the nominal configuration with ``overrides``, and the same with
+        the drawn plant over it."""
+        from vsctl.config.load import config_from_table, config_to_table, load_config, merge
+
+        firmware = load_config(overrides=overrides)
+        return firmware, config_from_table(merge(config_to_table(firmware), self.drawn))
+
+    def record(self) -> dict[str, Any]:
+        """What a log's ``experiment_params.plant`` says of it (the values are in its truth
+        record only)."""
+        return {"source": "drawn", "seed": self.seed,
+                "drawn_by": "vsctl.calibration.draw.draw_plant"}
+
+    def describe(self) -> str:
+        cam, r = self.drawn["camera"], self.drawn["robot"]
+        return (f"the simulated rig: a plant drawn with seed {self.seed} (α {cam['alpha']:.0f} "
+                f"px/m, θ {cam['theta']:.3f} rad, latency {1e3 * cam['latency_s']:.0f} ms, "
+                f"l {r['l'][0]:.3f} / {r['l'][1]:.3f} m, ...), unlike the nominal "
+                "configuration its firmware runs from and every log carries; the calibration "
+                "does not see it")
 
 
 class _Phases:
@@ -137,16 +193,17 @@ class FrictionBranch:
 
 
 def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False,
-             warn: Callable[[str], None] | None = None, vsctl: str = "vsctl"
-             ) -> dict[str, Any]:
+             warn: Callable[[str], None] | None = None, vsctl: str = "vsctl",
+             seed: int = DEFAULT_SEED) -> dict[str, Any]:
     """The demo (see the module's docstring); ``echo`` prints its lines, ``warn`` the one that
     says its folder was removed when it is stopped or fails, ``vsctl``: the command as the
-    user runs it, for the closing hint."""
+    user runs it, for the closing hint; ``seed``: the simulated rig's plant's."""
     beside = friction_beside()
+    lab = Lab.draw(seed)
     folder = _folder(out_dir)
     try:
         with progress.task("demo", len(PHASES), "phase") as bar:
-            results = _run(folder, echo, _Phases(bar), short, beside, vsctl)
+            results = _run(folder, echo, _Phases(bar), short, beside, vsctl, lab)
     except BaseException:
         # every process that wrote into it has ended (the branch and the drawing processes
         # are stopped and waited for on the way out of _run)
@@ -160,36 +217,34 @@ def run_demo(out_dir: Path, *, echo: Callable[[str], None], short: bool = False,
 
 
 def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool,
-         beside: bool, vsctl: str) -> dict[str, Any]:
+         beside: bool, vsctl: str, lab: Lab) -> dict[str, Any]:
     start = time.perf_counter()
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
-    from vsctl.config.plant import PlantSource
-
-    plant = PlantSource("config")  # the circles, sweep and ramps run on the reference rig
-    echo(f"  {plant.describe()} (the reference rig's)")
+    echo(f"  {lab.describe()}")
     _shared_start()
     branch = None
     if beside:
         # it hands back the identification and its lines, not the logs (pickling the sweep
         # as read, 120 MB of JSON, costs more than reading it again here)
         branch = Branch("friction branch", lambda send: replace(
-            _friction_branch(folder, short, phases, send), logs=[],
+            _friction_branch(folder, short, phases, send, lab), logs=[],
             cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
     try:
         results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None,
-                                   "plant": plant.as_dict()}
-        servo = _servo_branch(folder, short, echo, phases, results, branch)
+                                   "plant": lab.record()}
+        servo = _servo_branch(folder, short, echo, phases, results, branch, lab)
         from vsctl.report.drawer import drawing_process
 
         # started while the friction branch runs: it imports matplotlib meanwhile
         with drawing_process() as drawer:
             if branch is None:
-                friction = _friction_branch(folder, short, phases, None)
+                friction = _friction_branch(folder, short, phases, None, lab)
             else:
                 friction = _meanwhile(branch, folder, phases)
             for line in friction.lines:
                 echo(line)
             results["friction"] = friction.result.as_dict()
+            results["twin"] = _twin(folder, servo.logs[1], phases, echo)
             with phases.phase("report"):
                 pdf, pages = _report(folder, servo, friction, drawer)
     finally:
@@ -243,13 +298,12 @@ class _Servo:
 
 
 def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases: _Phases,
-                  results: dict[str, Any], branch: Branch | None) -> _Servo:
+                  results: dict[str, Any], branch: Branch | None, lab: Lab) -> _Servo:
     """Both circles recorded and summarised, each replayed open loop and its sliding condition
     checked (the first one's figures printed; the second's are the report's)."""
-    from vsctl import replay
+    import vsctl.replay as replay
     from vsctl.analysis.sliding import check_sliding
     from vsctl.analysis.tracking import reversal_errors
-    from vsctl.config.load import load_config
     from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     def news() -> None:  # what the friction branch did meanwhile (its error raised here)
@@ -262,9 +316,10 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
         news()
         with phases.phase(f"circle with {kind}"), _watching(news):
             path = folder / f"circle-{kind}.mcap"
-            config = load_config(overrides=[f"controller.kind={kind}"])
-            sim = simulate_to_file(config, path, duration_s=SHORT_CIRCLE_S if short else None,
-                                   keep=SIM_TOPICS)
+            config, plant = lab.rig([f"controller.kind={kind}"])
+            sim = simulate_to_file(plant, path, duration_s=SHORT_CIRCLE_S if short else None,
+                                   keep=SIM_TOPICS, firmware=config,
+                                   plant_record=lab.record())
             log = sim.log  # the trial as written, kept in memory: not read back
             s = sim.tracking()
             assert log is not None and s is not None
@@ -368,46 +423,122 @@ def verdict_line(v: Any) -> str:
             "there; see docs/sliding.md")
 
 
-def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | None
+def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | None, lab: Lab
                      ) -> FrictionBranch:
     """The friction sweep and the pre-sliding ramps recorded and identified, the ``[friction]``
     fragment written; ``send``: this runs in a process of its own and tells the demo's
     process its phases."""
-    from vsctl.config.load import load_config
     from vsctl.sim.trial import simulate_to_file
 
     cpu = time.process_time()
     sweep = folder / "friction-sweep.mcap"
     pre = folder / "presliding.mcap"
-    config = load_config(overrides=SHORT if short else [])
+    # designed from the nominal configuration (the firmware's), run on the drawn plant
+    config, plant = lab.rig(SHORT if short else [])
     with phases.phase("friction sweep", send):
         # kept: what the identification and the report's friction pages read of them (the
         # simulated truth and the camera frames are most of a sweep's file)
-        swept = simulate_to_file(config, sweep, experiment="friction-sweep",
-                                 keep=FRICTION_TOPICS).log
+        swept = simulate_to_file(plant, sweep, experiment="friction-sweep",
+                                 keep=FRICTION_TOPICS, firmware=config,
+                                 plant_record=lab.record()).log
     with phases.phase("pre-sliding ramps", send):
-        ramps = simulate_to_file(config, pre, experiment="presliding",
-                                 keep=FRICTION_TOPICS).log
+        ramps = simulate_to_file(plant, pre, experiment="presliding", keep=FRICTION_TOPICS,
+                                 firmware=config, plant_record=lab.record()).log
     with phases.phase("friction identification", send):
         from vsctl.analysis.friction import friction_fragment, identify
 
         assert swept is not None and ramps is not None  # kept in memory: not read back
         logs = [swept, ramps]
         friction = identify(logs)
-        text = friction_fragment(friction, logs[0], [str(sweep), str(pre)])
-        with atomic_output(folder / "friction.toml", False) as tmp:
-            tmp.write_text(text, "utf-8")
+        sources = [str(sweep), str(pre)]
+        unwritten = []
+        try:
+            text = friction_fragment(friction, logs[0], sources)
+        except AnalysisError as err:
+            # a rig unlike its nominal configuration: the identified values with the
+            # configured ones where the data leave a value open can be a non-passive set
+            # (identify-friction refuses it too); any other reason is raised again here
+            friction_fragment(friction, logs[0], sources, allow_nonpassive=True)
+            unwritten.append(f"  friction.toml not written: {err} (plant.toml, below, "
+                             "holds the calibrated friction)")
+        else:
+            with atomic_output(folder / "friction.toml", False) as tmp:
+                tmp.write_text(text, "utf-8")
     lines = []
     for j in friction.joints:
         p = j.params
-        truth = config.friction
+        truth = plant.friction  # the drawn plant's: the demo knows it, the fit does not
         i = j.joint - 1
         lines.append(f"  identified joint {j.joint} friction: Fc {_est(p['fc'], '.3f')} (true "
-                     f"{truth.fc[i]:g}), Fs {_est(p['fs'], '.3f')} ({truth.fs[i]:g}), vs "
-                     f"{_est(p['vs'], '.3f')} ({truth.vs[i]:g}), σ2 "
-                     f"{_est(p['sigma2'], '.3f')} ({truth.sigma2[i]:g}), σ0 "
-                     f"{_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:g})")
-    return FrictionBranch(friction, logs, lines, time.process_time() - cpu)
+                     f"{truth.fc[i]:.3f}), Fs {_est(p['fs'], '.3f')} ({truth.fs[i]:.3f}), vs "
+                     f"{_est(p['vs'], '.3f')} ({truth.vs[i]:.3f}), σ2 "
+                     f"{_est(p['sigma2'], '.3f')} ({truth.sigma2[i]:.3f}), σ0 "
+                     f"{_est(p['sigma0'], '.0f')} ({truth.sigma0[i]:.0f})")
+    return FrictionBranch(friction, logs, lines + unwritten, time.process_time() - cpu)
+
+
+TRAINING = ("circle-sosm-friction.mcap", "friction-sweep.mcap", "presliding.mcap")
+
+
+def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[str], None]
+          ) -> dict[str, Any]:
+    """The twin: calibrated from the first circle, the sweep and the ramps (their files, as
+    ``vsctl calibrate-rig`` reads them), written to ``plant.toml``, and validated on the
+    second circle, which the calibration did not see: its closed-loop replay on the log's
+    nominal plant and on the calibrated one, against the noise floor."""
+    from vsctl.analysis.twin_gate import gate_log
+    from vsctl.calibration.calibrate import calibrate_rig
+
+    training = [folder / name for name in TRAINING]
+    plant_file = folder / "plant.toml"
+    with phases.phase("rig calibration"):
+        cal = calibrate_rig(training)
+        with atomic_output(plant_file, False) as tmp:
+            tmp.write_text(cal.text, "utf-8")
+    statuses = [s for v in cal.values for s in v.status]
+    tally = ", ".join(f"{statuses.count(status)} {status}" for status in (
+        "identified", "bound", "assumed", "not determined"))
+    echo(f"  calibrated the rig's twin from {', '.join(TRAINING)} in {cal.wall_s:.1f} s "
+         f"(values: {tally}; its [calibration] table says which) → {plant_file}")
+    with phases.phase("twin validation"):
+        nominal, nominal_plant = gate_log(validation, None, seeds=GATE_SEEDS)
+        calibrated, calibrated_plant = gate_log(validation, plant_file, seeds=GATE_SEEDS)
+    before = nominal.channel("joint_angle").gap_last.rms
+    after = calibrated.channel("joint_angle")
+    floor = after.floor_last.rms
+    end_s = calibrated.ticks / validation.config.rates.control_hz
+    window = (f"the servo phase ({end_s - calibrated.servo_from_s:g} s)"
+              if calibrated.last_from_s <= calibrated.servo_from_s
+              else f"the last {end_s - calibrated.last_from_s:g} s")
+    echo(f"  validated the twin on {validation.path.name} (not used by the calibration), "
+         f"joint-angle gap RMS over {window}, joint 1 / 2: nominal plant "
+         f"{_mrad(before)}, calibrated plant {_mrad(after.gap_last.rms)}, noise floor "
+         f"{_mrad(floor)} mrad — {_verdict(calibrated)}")
+    return {"plant_file": str(plant_file), "trained_on": list(TRAINING),
+            "validated_on": validation.path.name, "window": window,
+            "joint_angle_gap_rms_rad": {"nominal": list(before),
+                                        "calibrated": list(after.gap_last.rms),
+                                        "noise_floor": list(floor)},
+            "predicts": calibrated.predicts,
+            "predictions": {"nominal": {"plant": nominal_plant.as_dict(),
+                                        "gate": nominal.as_dict()},
+                            "calibrated": {"plant": calibrated_plant.as_dict(),
+                                           "gate": calibrated.as_dict()}},
+            "calibration": cal.as_dict()}
+
+
+def _mrad(rms: tuple[float, ...]) -> str:
+    return " / ".join(f"{1e3 * x:.2f}" for x in rms)
+
+
+def _verdict(v: LogVerdict) -> str:
+    """The replay gate's verdict on the calibrated twin, in words."""
+    from vsctl.analysis.twin_gate import FACTOR
+
+    if v.predicts:
+        return (f"the twin predicts the circle (every gap within {FACTOR:g}× its noise floor, "
+                "validate-twin's gate)")
+    return f"the twin does not predict the circle (validate-twin's gate): {v.reasons[0]}"
 
 
 def _meanwhile(branch: Branch, folder: Path, phases: _Phases) -> FrictionBranch:

@@ -18,14 +18,18 @@ from vsctl.cli.common import echo_json, progress_options
 @click.option("--short", is_flag=True,
               help="Shorter experiments (8 s circles, a 5-speed sweep): checks the pipeline "
                    "in a fraction of the time; the figures are not the paper's.")
+@click.option("--seed", type=click.IntRange(0), default=None,
+              help="The seed the simulated rig's plant is drawn with (unlike the nominal "
+                   "configuration; the demo calibrates a twin of it). [default: 28]")
 @progress_options
-def demo(output_dir: Path, as_json: bool, short: bool) -> None:
+def demo(output_dir: Path, as_json: bool, short: bool, seed: int | None) -> None:
     """The paper's experiment end to end on the simulated rig: record both controllers,
-    replay, identify friction, write a report."""
+    replay, identify friction, calibrate the rig's twin and validate it, write a report."""
     from vsctl.cli.main import invoked_as
-    from vsctl.demo import run_demo
+    from vsctl.demo import DEFAULT_SEED, run_demo
 
     results = run_demo(output_dir, echo=(lambda s: None) if as_json else click.echo,
-                       short=short, warn=lambda s: click.echo(s, err=True), vsctl=invoked_as())
+                       short=short, warn=lambda s: click.echo(s, err=True), vsctl=invoked_as(),
+                       seed=DEFAULT_SEED if seed is None else seed)
     if as_json:
         echo_json(results)
