@@ -237,3 +237,73 @@ def test_the_closing_hint_is_the_command_the_user_ran(tmp_path: Path,
     assert invoked_as() == "vsctl"
     assert next(p.name for p in tmp_path.iterdir()).startswith("demo-")
     assert not list(tmp_path.rglob(INCOMPLETE))
+
+
+def test_the_drawn_plant_differs_from_the_nominal_configuration():
+    """The demo's rig: a plant drawn per seed, within the calibration benchmark's ranges,
+    under the nominal firmware — the same controller, task and experiments."""
+    from vsctl.config.load import config_to_table, load_config
+    from vsctl.demo import DEFAULT_SEED, Lab
+
+    nominal = config_to_table(load_config())
+    lab = Lab.draw(DEFAULT_SEED)
+    firmware, plant = (config_to_table(c) for c in lab.rig([]))
+    assert firmware == nominal  # what every log carries
+    for table, key in (("robot", "m"), ("robot", "l"), ("robot", "inertia"), ("camera", "alpha"),
+                       ("camera", "theta"), ("camera", "latency_s"), ("friction", "fc"),
+                       ("friction", "sigma0")):
+        assert plant[table][key] != nominal[table][key], f"{table}.{key}"
+    assert 0.8 <= plant["robot"]["l"][0] / nominal["robot"]["l"][0] <= 1.2
+    assert 0.85 <= plant["camera"]["alpha"] / nominal["camera"]["alpha"] <= 1.15
+    assert 0.02 <= plant["camera"]["latency_s"] <= 0.06
+    for table in ("controller", "trajectory", "experiments", "rates"):
+        assert plant[table] == nominal[table]
+    assert Lab.draw(DEFAULT_SEED).drawn == lab.drawn  # seeded: the same rig again
+    assert Lab.draw(DEFAULT_SEED + 1).drawn["robot"] != lab.drawn["robot"]
+
+
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_the_short_demo_calibrates_its_twin_and_validates_it_on_the_second_circle(
+        jobs: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]):
+    import json
+
+    from vsctl.config.load import config_to_table, load_config
+    from vsctl.config.plant import read_plant_file
+    from vsctl.logio.reader import read_log
+
+    monkeypatch.setenv(JOBS_ENV, jobs)
+    code, out, err = run(["demo", "--short", "--json", "-q", "-O", str(tmp_path)], capsys)
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["parallel"] is (jobs == "2")
+    folder = Path(doc["folder"])
+    plant = read_plant_file(folder / "plant.toml")
+    # calibrated from the first circle, the sweep and the ramps: never the second circle
+    assert plant.calibrated and sorted(plant.logs) == sorted(
+        ["circle-sosm-friction.mcap", "friction-sweep.mcap", "presliding.mcap"])
+    nominal = config_to_table(load_config())
+    for name in ("circle-sosm-friction.mcap", "circle-sosm.mcap"):
+        logged = read_log(folder / name).rig_config_table
+        assert logged["robot"] == nominal["robot"] and logged["camera"] == nominal["camera"]
+    assert doc["plant"] == {"source": "drawn", "seed": 28,
+                            "drawn_by": "vsctl.calibration.draw.draw_plant"}
+    twin = doc["twin"]
+    assert twin["validated_on"] == "circle-sosm.mcap" and twin["plant_file"] == str(
+        folder / "plant.toml")
+    gaps = twin["joint_angle_gap_rms_rad"]
+    for j in range(2):
+        assert gaps["calibrated"][j] < gaps["nominal"][j] / 10  # the nominal plant is far off
+        assert gaps["noise_floor"][j] > 0
+    used = twin["predictions"]
+    assert used["nominal"]["plant"]["source"] == "log"
+    assert not used["nominal"]["plant"]["calibrated"]
+    assert used["calibrated"]["plant"]["source"] == "file"
+    assert used["calibrated"]["plant"]["calibrated"]
+    assert used["calibrated"]["plant"]["name"] == "plant.toml"
+    assert twin["predicts"] == used["calibrated"]["gate"]["predicts"]
+    assert twin["window"] == "the servo phase (6 s)"  # an 8 s circle: no last 10 s
+    ja = used["calibrated"]["gate"]["channels"]["joint_angle"]
+    assert ja["gap_last"]["rms"] == gaps["calibrated"]
+    assert ja["floor_last"]["rms"] == gaps["noise_floor"]
+    assert set(doc["phase_s"]) >= {"rig calibration", "twin validation"}
