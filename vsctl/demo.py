@@ -110,7 +110,9 @@ PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
 # identified friction, with the nominal σ1 the experiments cannot identify, is passive, so that
 # friction.toml is written (on many drawn plants it is not, and the demo says so)
 DEFAULT_SEED = 28
-GATE_SEEDS = 2  # the twin's runs per prediction: the prediction and one for the noise floor
+# the nominal plant's runs of the twin (the gate's least: its floor is not shown); the calibrated
+# plant's are validate-twin's default, so that the demo's verdict is the command's
+NOMINAL_SEEDS = 2
 
 
 @dataclass(frozen=True)
@@ -501,8 +503,8 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
     echo(f"  calibrated the rig's twin from {', '.join(TRAINING)} in {cal.wall_s:.1f} s "
          f"(values: {tally}; its [calibration] table says which) → {plant_file}")
     with phases.phase("twin validation"):
-        nominal, nominal_plant = gate_log(validation, None, seeds=GATE_SEEDS)
-        calibrated, calibrated_plant = gate_log(validation, plant_file, seeds=GATE_SEEDS)
+        nominal, nominal_plant = gate_log(validation, None, seeds=NOMINAL_SEEDS)
+        calibrated, calibrated_plant = gate_log(validation, plant_file)
     before = nominal.channel("joint_angle").gap_last.rms
     after = calibrated.channel("joint_angle")
     floor = after.floor_last.rms
@@ -536,9 +538,9 @@ def _verdict(v: LogVerdict) -> str:
     from vsctl.analysis.twin_gate import FACTOR
 
     if v.predicts:
-        return (f"the twin predicts the circle (every gap within {FACTOR:g}× its noise floor, "
-                "validate-twin's gate)")
-    return f"the twin does not predict the circle (validate-twin's gate): {v.reasons[0]}"
+        return (f"the twin predicts the circle (every gap within {FACTOR:g}× its noise floor: "
+                "validate-twin's verdict)")
+    return f"the twin does not predict the circle (validate-twin's verdict): {v.reasons[0]}"
 
 
 def _meanwhile(branch: Branch, folder: Path, phases: _Phases) -> FrictionBranch:
