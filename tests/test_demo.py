@@ -201,7 +201,7 @@ def test_the_short_demos_headlines_fit_its_trial_and_say_what_they_mean(
     monkeypatch.setattr(sys, "argv", ["/home/me/clone/.venv/bin/vsctl", "demo"])
     seen: list[str] = []
 
-    def stop(folder, short, phases, send):  # type: ignore[no-untyped-def]
+    def stop(folder, short, phases, send, lab):  # type: ignore[no-untyped-def]
         raise KeyboardInterrupt  # the circles are what is checked here
 
     monkeypatch.setattr(vsctl.demo, "_friction_branch", stop)
@@ -222,7 +222,7 @@ def test_the_closing_hint_is_the_command_the_user_ran(tmp_path: Path,
                                                       monkeypatch: pytest.MonkeyPatch):
     import vsctl.demo
 
-    def no_work(folder, echo, phases, short, beside, vsctl):  # type: ignore[no-untyped-def]
+    def no_work(folder, echo, phases, short, beside, vsctl, lab):  # type: ignore[no-untyped-def]
         echo(f"{vsctl} info {folder}/circle-sosm.mcap")
         return {}
 
@@ -260,6 +260,10 @@ def test_the_drawn_plant_differs_from_the_nominal_configuration():
         assert plant[table] == nominal[table]
     assert Lab.draw(DEFAULT_SEED).drawn == lab.drawn  # seeded: the same rig again
     assert Lab.draw(DEFAULT_SEED + 1).drawn["robot"] != lab.drawn["robot"]
+    from vsctl.cli.demo import demo
+
+    seed = next(p for p in demo.params if p.name == "seed")
+    assert f"[default: {DEFAULT_SEED}]" in (seed.help or "")  # the help says the default
 
 
 @pytest.mark.parametrize("jobs", ["1", "2"])
