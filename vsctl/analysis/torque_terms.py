@@ -1,5 +1,10 @@
 """Each term's share of the commanded torque (eq. 25/43): τ = −Kd Ŝq + Yr Θ̂b + Yf Θ̂f + Yv σ̂12.
 
+A term's share is its projection onto the demand over the visual-servo phase,
+⟨term, τ⟩ / ⟨τ, τ⟩ per joint: since the terms add up to τ, the shares add up to 1 (to the
+terms' rounding, :attr:`TorqueTerms.sum_error`); a negative share is a term that opposes the
+demand on the whole. Each term's RMS says how large it is, whatever its direction.
+
 The terms are what the controller kernel computed at each tick
 (:class:`vsctl.control.sosm.TorqueTerms`), collected while a log is replayed open loop
 (:func:`vsctl.replay.torque_terms`), so they are the firmware's own terms wherever the replay
@@ -8,6 +13,7 @@ reproduces the logged torque — and "not determined" where it does not.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -57,12 +63,36 @@ class TorqueTerms:
         return _rms(self.demand[self.servo])
 
     def shares(self) -> dict[str, tuple[float, float]]:
-        """Each term's RMS over the demand's RMS in the visual-servo phase (terms can oppose
-        each other, so the shares need not add up to 1)."""
-        total = self.demand_rms()
-        return {name: (r[0] / total[0] if total[0] > 0 else float("nan"),
-                       r[1] / total[1] if total[1] > 0 else float("nan"))
-                for name, r in self.rms().items()}
+        """Each term's projection onto the demand in the visual-servo phase, per joint,
+        Σ term·τ / Σ τ² (nan for a joint whose demand is 0 throughout): they add up to 1."""
+        d = self.demand[self.servo]
+        norm = np.sum(d**2, axis=0)
+        out = {}
+        for name, v in self.terms.items():
+            dot = np.sum(v[self.servo] * d, axis=0)
+            out[name] = (float(dot[0] / norm[0]) if norm[0] > 0 else float("nan"),
+                         float(dot[1] / norm[1]) if norm[1] > 0 else float("nan"))
+        return out
+
+    def percent_shares(self) -> dict[str, tuple[float, float]]:
+        """:meth:`shares` in per cent, rounded to 0.1 % so that each joint's printed shares add
+        up to exactly 100.0 (the largest-remainder rule: the rounding is spread over the
+        terms whose tenths were cut most)."""
+        raw = self.shares()
+        names = list(raw)
+        cols = []
+        for k in range(2):
+            tenths = [1000.0 * raw[n][k] for n in names]
+            if not all(np.isfinite(tenths)):
+                cols.append([float("nan")] * len(names))
+                continue
+            low = [math.floor(x) for x in tenths]
+            short = 1000 - sum(low)  # tenths still to hand out (the shares add up to 1)
+            order = sorted(range(len(names)), key=lambda i: low[i] - tenths[i])
+            for i in order[:max(0, short)]:
+                low[i] += 1
+            cols.append([x / 10.0 for x in low])
+        return {n: (cols[0][i], cols[1][i]) for i, n in enumerate(names)}
 
     def as_dict(self) -> dict[str, Any]:
         if not self.determined:
@@ -72,11 +102,14 @@ class TorqueTerms:
                             f"{self.reproduction_error:.3g} N·m"),
                     "reproduction_error_nm": self.reproduction_error}
         shares = self.shares()
-        return {"determined": True, "phase": "visual-servo",
+        percent = self.percent_shares()
+        return {"determined": True, "share_is": "projection onto the demand, Σ term·τ / Σ τ²",
+                "phase": "visual-servo",
                 "ticks": int(self.servo.sum()),
                 "demand_rms_nm": list(self.demand_rms()),
                 "terms": {name: {"label": TERM_LABELS[name], "rms_nm": list(r),
-                                 "share": list(shares[name])}
+                                 "share": list(shares[name]),
+                                 "share_percent": list(percent[name])}
                           for name, r in self.rms().items()},
                 "sum_error_nm": self.sum_error,
                 "reproduction_error_nm": self.reproduction_error}

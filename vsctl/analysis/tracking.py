@@ -8,11 +8,13 @@ through the nominal camera), so a log without ``/controller/state`` is measured 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config import RigConfig
 from vsctl.control.trajectory import circle_from_config, desired_image_array
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
@@ -37,13 +39,16 @@ class TrackingSummary:
     rms_last10_px: float
     max_last10_px: float
     max_px: float
-    convergence_s: float | None  # from when the 0.5 s running RMS error stays ≤ 2 px
+    # s after the servo start (the end of the PD initialisation) from which the 0.5 s running
+    # RMS error stays ≤ 2 px; None: it never does
+    convergence_s: float | None
     frames_used: int
     frames_invalid: int
     saturated_fraction: float
     saturated_ticks: int
     max_abs_tau: tuple[float, float]
     tau_max: tuple[float, float]
+    servo_start_s: float = 0.0  # trial time of the servo start, s
 
     def as_dict(self) -> dict[str, object]:
         return {"rms_px": self.rms_px, "rms_last10_px": self.rms_last10_px,
@@ -52,7 +57,7 @@ class TrackingSummary:
                 "frames_invalid": self.frames_invalid,
                 "saturated_fraction": self.saturated_fraction,
                 "saturated_ticks": self.saturated_ticks, "max_abs_tau": list(self.max_abs_tau),
-                "tau_max": list(self.tau_max)}
+                "tau_max": list(self.tau_max), "servo_start_s": self.servo_start_s}
 
 
 def pixel_errors(log: TrialLog) -> PixelErrors:
@@ -96,10 +101,11 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
     win = max(1, round(0.5 * len(n) / max(pe.t[-1] - pe.t[0], 1e-9)))
     running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
     above = np.nonzero(running > 2.0)[0]
+    start = float(log.config.trajectory.pd_init_s)
     if len(above) == 0:
-        conv: float | None = float(pe.t[0])
+        conv: float | None = float(pe.t[0]) - start
     elif above[-1] + 1 < len(n):
-        conv = float(pe.t[above[-1] + 1])
+        conv = float(pe.t[above[-1] + 1]) - start
     else:
         conv = None
     sat, tau_abs = saturation(log)
@@ -111,50 +117,83 @@ def tracking_summary(log: TrialLog) -> TrackingSummary:
         saturated_fraction=float(sat.mean()) if len(sat) else 0.0,
         saturated_ticks=int(sat.sum()),
         max_abs_tau=(float(tau_abs[:, 0].max()), float(tau_abs[:, 1].max())),
-        tau_max=log.config.robot.tau_max)
+        tau_max=log.config.robot.tau_max, servo_start_s=start)
 
 
-REVERSAL_SETTLE_S = 2.0  # reversals this soon after the servo starts belong to the transient
+def desired_joint_path(config: RigConfig, t: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The joint angles the trajectory asks for at trial times ``t`` (T, 2), rad: the circle in
+    the base frame (before its start, its start point) through the inverse kinematics of the
+    configured links, elbow up (q2 > 0). :class:`AnalysisError` when the circle leaves the
+    reach."""
+    tr = config.trajectory
+    tt = np.maximum(np.asarray(t, dtype=np.float64) - tr.pd_init_s, 0.0)
+    x = tr.center[0] + tr.radius * np.cos(tr.omega * tt)
+    y = tr.center[1] + tr.radius * np.sin(tr.omega * tt)
+    l1, l2 = config.robot.l
+    c2 = (x**2 + y**2 - l1**2 - l2**2) / (2.0 * l1 * l2)
+    if np.any(np.abs(c2) > 1.0):
+        raise AnalysisError("the desired circle leaves the configured arm's reach "
+                            f"(links {l1:g} m, {l2:g} m): no desired joint angles")
+    q2 = np.arccos(c2)
+    q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+    return np.column_stack([q1, q2])
 
 
-def velocity_reversals(log: TrialLog, min_gap_s: float = 0.5) -> list[tuple[int, float]]:
-    """Joint velocity reversals in the tracking phase: (joint 1-based, time in s), from the
-    sign changes of the rig's velocity estimate, from ``REVERSAL_SETTLE_S`` after the servo
-    starts, ignoring sign flickers closer than ``min_gap_s`` to the previous reversal of the
-    same joint."""
-    enc = log.channel(S.TOPIC_ENCODER, "reversal detection")
-    t = enc["t"].astype(np.float64)
-    qd = enc["qd"].astype(np.float64)
-    start = log.config.trajectory.pd_init_s + REVERSAL_SETTLE_S
+def trajectory_reversals(config: RigConfig, t_end: float) -> list[tuple[int, float]]:
+    """The velocity reversals the trajectory asks for: (joint 1-based, trial time in s) of each
+    sign change of a desired joint velocity between the servo start and ``t_end``, in time
+    order. The desired velocity is the circle's, so the reversals are the trajectory's own,
+    whatever the controller did (1 ms grid; a crossing's time is interpolated linearly)."""
+    start = float(config.trajectory.pd_init_s)
+    if t_end <= start:
+        return []
+    t = np.arange(start, t_end, 1e-3)
+    q = desired_joint_path(config, t)
+    qd = np.diff(q, axis=0)  # velocity × 1 ms, at the midpoints
+    tm = 0.5 * (t[1:] + t[:-1])
     out: list[tuple[int, float]] = []
     for j in range(2):
-        s = np.sign(qd[:, j])
-        idx = np.nonzero((s[1:] * s[:-1] < 0) & (t[1:] >= start))[0] + 1
-        last = -np.inf
+        v = qd[:, j]
+        idx = np.nonzero(v[1:] * v[:-1] < 0)[0]
         for i in idx:
-            if t[i] - last >= min_gap_s:
-                out.append((j + 1, float(t[i])))
-            last = t[i]
+            out.append((j + 1, float(tm[i] + (tm[i + 1] - tm[i]) * v[i] / (v[i] - v[i + 1]))))
     return sorted(out, key=lambda r: r[1])
 
 
 @dataclass(frozen=True)
 class ReversalErrors:
-    count: int
-    rms_px: float  # over all frames within ±window of a reversal
-    mean_peak_px: float  # mean over reversals of the largest error within ±window
+    """Pixel error after each velocity reversal of the trajectory, where friction dominates."""
+
+    joints: tuple[int, ...]  # the joint (1-based) of each reversal
+    times: tuple[float, ...]  # s, trial time of each reversal
+    peaks_px: tuple[float, ...]  # largest |error| within ``window_s`` after each (nan: no frame)
+    window_s: float
+    rms_px: float  # over every frame within ``window_s`` after a reversal
+
+    @property
+    def count(self) -> int:
+        return len(self.times)
+
+    @property
+    def mean_peak_px(self) -> float:
+        """Mean of the peaks over the reversals with frames after them."""
+        p = [x for x in self.peaks_px if math.isfinite(x)]
+        return float(np.mean(p)) if p else float("nan")
 
 
 def reversal_errors(log: TrialLog, window_s: float = 0.5) -> ReversalErrors:
-    """Pixel error around joint velocity reversals, where friction dominates."""
+    """The largest pixel error within ``window_s`` after each of the trajectory's velocity
+    reversals (:func:`trajectory_reversals`), over the trial's servo phase."""
     pe = pixel_errors(log)
+    if len(pe.t) == 0:
+        raise AnalysisError(f"{log.path}: no valid camera frame after the PD initialisation; "
+                            "no error at the reversals can be measured")
+    reversals = trajectory_reversals(log.config, float(pe.t[-1]))
     near = np.zeros(len(pe.t), dtype=bool)
     peaks = []
-    reversals = velocity_reversals(log)
     for _, tr in reversals:
-        here = np.abs(pe.t - tr) <= window_s
+        here = (pe.t >= tr) & (pe.t <= tr + window_s)
         near |= here
-        if here.any():
-            peaks.append(float(pe.norm[here].max()))
-    return ReversalErrors(len(reversals), _rms(pe.norm[near]),
-                          float(np.mean(peaks)) if peaks else float("nan"))
+        peaks.append(float(pe.norm[here].max()) if here.any() else float("nan"))
+    return ReversalErrors(tuple(j for j, _ in reversals), tuple(t for _, t in reversals),
+                          tuple(peaks), window_s, _rms(pe.norm[near]))

@@ -19,7 +19,8 @@ if TYPE_CHECKING:  # render only; importing the analyses here would slow every c
 
 def render_tracking(s: TrackingSummary, windowed: bool = False) -> str:
     """``windowed``: the summary is of a window of the trial (--from/--to), and says so."""
-    conv = fmt(s.convergence_s, ".2f", "s") if s.convergence_s is not None else "never"
+    conv = (fmt(s.convergence_s, ".2f", "s after the servo start") if s.convergence_s is not None
+            else "never")
     part, last = (("visual-servo part of the window", "last 10 s of the window") if windowed
                   else ("whole visual-servo part", "last 10 s"))
     return "\n".join([
@@ -126,7 +127,8 @@ def render_open_loop(r: OpenLoopResult, output: Path | None) -> str:
 
 def render_torque_terms(terms: TorqueTerms, title: str, *,
                         require_reproduction: bool = True) -> str:
-    """Each term's RMS and share of the demand's RMS over the visual-servo phase."""
+    """Each term's RMS and share of the demand (its projection onto it: the shares add up to
+    100 %) over the visual-servo phase."""
     from vsctl.analysis.torque_terms import TERM_LABELS
 
     if not terms.servo.any():
@@ -135,13 +137,14 @@ def render_torque_terms(terms: TorqueTerms, title: str, *,
         return (f"  {title}: not determined (open-loop replay differs from the logged demand "
                 f"by {terms.reproduction_error:.3g} N·m)")
     total = terms.demand_rms()
-    shares = terms.shares()
-    lines = [f"  {title} (visual-servo phase, RMS N·m and share of the demand's RMS):",
+    shares = terms.percent_shares()
+    lines = [f"  {title} (visual-servo phase, RMS N·m and share of the demand: its projection "
+             "Σ term·τ / Σ τ², the shares add up to 100 %):",
              f"    {'term':<9} {'joint 1':>16} {'joint 2':>16}"]
     for name, r in terms.rms().items():
         sh = shares[name]
-        lines.append(f"    {name:<9} {r[0]:8.4f} {100 * sh[0]:5.1f} %  {r[1]:8.4f} "
-                     f"{100 * sh[1]:5.1f} %   {TERM_LABELS[name]}")
+        lines.append(f"    {name:<9} {r[0]:8.4f} {sh[0]:5.1f} %  {r[1]:8.4f} "
+                     f"{sh[1]:5.1f} %   {TERM_LABELS[name]}")
     lines.append(f"    {'demand':<9} {total[0]:8.4f}          {total[1]:8.4f}")
     return "\n".join(lines)
 

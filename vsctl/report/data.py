@@ -23,16 +23,15 @@ from vsctl.analysis.tracking import (
     PixelErrors,
     ReversalErrors,
     TrackingSummary,
+    desired_joint_path,
     pixel_errors,
     reversal_errors,
 )
 from vsctl.analysis.velocity import BEST, encoder_data, log_velocity
 from vsctl.control.trajectory import circle_from_config, desired_image_array
-from vsctl.errors import VsctlError
+from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
-from vsctl.models.arm import inverse_kinematics
-from vsctl.models.camera import camera_params_from_config, unproject
 
 Array = NDArray[np.float64]
 
@@ -137,6 +136,49 @@ def sliding_envelope(sc: SlidingCheck, bucket_s: float = 0.02) -> SlidingEnvelop
                            e[:m].reshape(-1, k, 2).max(axis=1))
 
 
+@dataclass(frozen=True)
+class ThetaReference:
+    """What the adapted Θ̂ = [Θ̂b, Θ̂f] are drawn against: one value a column (None: no reference
+    for it) and what the values are. Θ̂b's reference is the arm's θb (paper notes, two-link
+    regressor); Θ̂f's are the LuGre coefficients the regressor (39) stands for, σ2 for the
+    |q̇i|·tanh column and Fc for the tanh column (the adaptation need not converge to them: they
+    show the scale, not a target)."""
+
+    values: tuple[float | None, ...]
+    source: str  # "true (simulated plant)" or "configured (rig_config)"
+
+
+@dataclass(frozen=True)
+class FrictionCompare:
+    """The compensator's torque Yf Θ̂f against the friction it should cancel, over the
+    visual-servo phase, N·m (T, 2)."""
+
+    t: Array  # s
+    friction: Array
+    compensation: Array
+    source: str  # what ``friction`` is: the simulated plant's, or a model's
+    is_model: bool
+
+    def rms_residual(self) -> tuple[float, float]:
+        r = np.sqrt(np.mean((self.friction - self.compensation) ** 2, axis=0))
+        return float(r[0]), float(r[1])
+
+    def rms_friction(self) -> tuple[float, float]:
+        r = np.sqrt(np.mean(self.friction**2, axis=0))
+        return float(r[0]), float(r[1])
+
+
+@dataclass(frozen=True)
+class PhasePortrait:
+    """The sliding variables Ssδ against their rate in the visual-servo phase, one point a
+    camera frame period (the rate a central difference over one period), per image axis."""
+
+    s: Array  # (N, 2) px/s
+    sdot: Array  # (N, 2) px/s²
+    layer: tuple[float, float] | None  # the boundary layer's half-width, px/s
+    reaching_points: int  # the points of the first REACHING_S after the servo start
+
+
 @dataclass
 class TrialReport:
     label: str
@@ -152,6 +194,12 @@ class TrialReport:
     sliding: SlidingCheck | None = None
     envelope: SlidingEnvelope | None = None
     hold: HoldSeries | None = None
+    servo_start: float = 0.0  # s, the end of the PD initialisation (visual-servo trials)
+    t_end: float = 0.0  # s, the last encoder sample's trial time
+    theta_reference: ThetaReference | None = None
+    friction_compare: FrictionCompare | None = None
+    phase: PhasePortrait | None = None
+    is_simulated: bool = False
     notes: list[str] = field(default_factory=list)  # pages left out, and why
 
     @property
@@ -176,22 +224,6 @@ class TrialReport:
             "error", 0)
 
 
-def _desired_joints(log: TrialLog, t: Array) -> Array | None:
-    """Desired joint angles: xsd(t) → nominal camera → base frame → IK with the configured
-    link lengths (elbow as at the trajectory start); None if the path leaves the reach."""
-    cfg = log.config
-    xsd = desired_image_array(circle_from_config(cfg), t)
-    cam = camera_params_from_config(cfg.camera)
-    l1, l2 = cfg.robot.l
-    out = np.empty_like(xsd)
-    for i, (u, v) in enumerate(xsd):
-        try:
-            out[i] = inverse_kinematics(l1, l2, unproject(cam, (float(u), float(v))), elbow=1.0)
-        except ValueError:
-            return None
-    return out
-
-
 def theta_names(rigid: int, friction: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
     """Names and units of Θ̂ = [Θ̂b, Θ̂f] as the paper writes them: θ1..θ3 (kg·m²; θ4, θ5 in
     kg·m in the vertical plane, §Two-link regressor), then per joint i the friction regressor's
@@ -204,6 +236,12 @@ def theta_names(rigid: int, friction: int) -> tuple[tuple[str, ...], tuple[str, 
     return tuple(names), tuple(units)
 
 
+def _number(v: object) -> str:
+    """A gain as the report prints it; a value that is not a number as it is (the log's
+    configuration is validated before, :func:`trial_report`, so only a caller's table has one)."""
+    return f"{v:g}" if isinstance(v, int | float) and not isinstance(v, bool) else repr(v)
+
+
 def _gains(table: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
     ctrl = table.get("controller", {})
     if not isinstance(ctrl, dict):
@@ -212,8 +250,9 @@ def _gains(table: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
     for key, symbol, unit in GAINS:
         if key in ctrl and not (key == "gamma_f" and ctrl.get("kind") != "sosm-friction"):
             value = ctrl[key]
-            text = ", ".join(f"{v:g}" for v in value) if isinstance(value, list) else f"{value:g}"
-            out.append((symbol, f"[{text}]" if isinstance(value, list) else text, unit))
+            text = (f"[{', '.join(_number(v) for v in value)}]" if isinstance(value, list)
+                    else _number(value))
+            out.append((symbol, text, unit))
     return str(ctrl.get("kind", "?")), out
 
 
@@ -229,11 +268,11 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
     if desired:
         step = max(1, len(t) // 3000)
         t_des = t[::step]
-        q_des = _desired_joints(log, t_des)
-        if q_des is None:
-            t_des = None
-        else:
+        try:
+            q_des = desired_joint_path(log.config, t_des)
             q_err = data.q[::step] - q_des
+        except AnalysisError:  # the circle leaves the reach: no desired angles
+            t_des = None
     return JointSeries(t, data.q, np.asarray(tq["tau"], dtype=np.float64),
                        np.asarray(tq["tau_demand"], dtype=np.float64),
                        (float(tau_max[0]), float(tau_max[1])), data.qd_logged,
@@ -263,48 +302,188 @@ def hold_series(log: TrialLog, joints: JointSeries) -> HoldSeries:
     return HoldSeries(pose, settle, (float(rms[0]), float(rms[1])), (float(mx[0]), float(mx[1])))
 
 
+def _plant(log: TrialLog) -> dict[str, Any] | None:
+    """The simulated plant a log's truth record holds, or None (a rig log)."""
+    rec = log.truth_record
+    if not rec or "plant" not in rec:
+        return None
+    try:
+        plant = json.loads(rec["plant"])
+    except ValueError as err:
+        raise LogError(f"{log.path}: the vsctl.truth record's plant is not valid JSON "
+                       f"({err})") from err
+    return plant if isinstance(plant, dict) else None
+
+
+def theta_reference(log: TrialLog, columns: int, rigid: int) -> ThetaReference:
+    """θb of the simulated plant (true) or of the configured robot, and the LuGre Fc and σ2 a
+    joint of the plant's friction (simulated logs only)."""
+    from vsctl.models.arm import ArmParams, arm_params_from_config, base_parameters
+
+    plant = _plant(log)
+    cfg = log.config
+    arm: ArmParams = arm_params_from_config(cfg.robot)
+    source = "configured (rig_config)"
+    fc: list[float | None] = [None, None]
+    s2: list[float | None] = [None, None]
+    if plant is not None and isinstance(plant.get("robot"), dict):
+        r = plant["robot"]
+        try:
+            arm = ArmParams(float(r["m"][0]), float(r["m"][1]), float(r["l"][0]),
+                            float(r["l"][1]), float(r["lc"][0]), float(r["lc"][1]),
+                            float(r["inertia"][0]), float(r["inertia"][1]),
+                            r.get("plane", "horizontal") == "vertical", arm.gravity)
+        except (KeyError, IndexError, TypeError, ValueError) as err:
+            raise LogError(f"{log.path}: the vsctl.truth record's robot is incomplete "
+                           f"({err!r})") from err
+        source = "true (simulated plant)"
+        for f in plant.get("friction", []):
+            j = int(f.get("joint", 0)) - 1
+            if j in (0, 1):
+                fc[j], s2[j] = float(f["fc"]), float(f["sigma2"])
+    # a rig log: θb of the configured arm (the controller's model); the configuration's friction
+    # section is the simulator's, not the rig's, so Θ̂f has no reference there
+    values: list[float | None] = []
+    values += [float(v) for v in base_parameters(arm)][:rigid]
+    values += [None] * (rigid - len(values))
+    for j in range((columns - rigid) // 2):
+        values += [s2[j] if j < 2 else None, fc[j] if j < 2 else None]
+    return ThetaReference(tuple(values[:columns]), source)
+
+
+def _lugre_friction(params: list[tuple[float, ...]], z: Array, v: Array) -> Array:
+    """F = σ0 z + σ1 ż + σ2 v per joint (eq. 35), ż = v − σ0|v| z / g(v), N·m (T, 2);
+    ``params`` (σ0, σ1, σ2, Fc, Fs, vs) per joint."""
+    out = np.empty_like(v)
+    for j, (s0, s1, s2, fc, fs, vs) in enumerate(params):
+        g = fc + (fs - fc) * np.exp(-((v[:, j] / vs) ** 2))
+        zdot = v[:, j] - s0 * np.abs(v[:, j]) * z[:, j] / g
+        out[:, j] = s0 * z[:, j] + s1 * zdot + s2 * v[:, j]
+    return out
+
+
+def truth_friction(log: TrialLog, terms: TorqueTerms) -> FrictionCompare | None:
+    """The simulated plant's friction torque at each tick (its LuGre model at the true bristle
+    state and velocity, /sim/truth) against the compensator's Yf Θ̂f; None for a rig log or a
+    trial without a friction term."""
+    plant = _plant(log)
+    comp = terms.terms.get("friction")
+    if plant is None or comp is None or not comp.any() or not log.has(S.TOPIC_TRUTH):
+        return None
+    truth = log.channel(S.TOPIC_TRUTH)
+    if len(truth) != len(terms.t):
+        raise LogError(f"{log.path}: /sim/truth has {len(truth)} samples and the replay "
+                       f"{len(terms.t)} ticks")
+    params: list[tuple[float, ...]] = [(), ()]
+    for f in plant.get("friction", []):
+        params[int(f["joint"]) - 1] = tuple(float(f[k]) for k in
+                                            ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs"))
+    if any(len(p) != 6 for p in params):
+        return None
+    fr = _lugre_friction(params, np.asarray(truth["z"], dtype=np.float64),
+                         np.asarray(truth["qd"], dtype=np.float64))
+    keep = terms.servo
+    return FrictionCompare(terms.t[keep], fr[keep], comp[keep], "true friction torque "
+                           "(simulated plant, /sim/truth)", False)
+
+
+def model_friction(t: Array, v: Array, servo: NDArray[np.bool_], comp: Array,
+                   params: list[tuple[float, ...]], dt: float) -> FrictionCompare:
+    """The identified LuGre model driven by the measured velocity ``v`` (T, 2) from rest (z
+    integrated exactly with v held over each tick, :func:`vsctl.models.lugre.bristle_step`),
+    against the compensator's Yf Θ̂f: a model of the friction, not the friction."""
+    from vsctl.models.lugre import bristle_step
+
+    z = np.zeros_like(v)
+    for j, (s0, _, _, fc, fs, vs) in enumerate(params):
+        zj = 0.0
+        for i in range(len(v)):
+            z[i, j] = zj
+            zj = float(bristle_step(s0, fc, fs, vs, zj, float(v[i, j]), dt))
+    fr = _lugre_friction(params, z, v)
+    return FrictionCompare(t[servo], fr[servo], comp[servo], "identified LuGre model driven "
+                           "by the measured velocity (a model, not measured)", True)
+
+
+REACHING_S = 0.5  # the phase portrait's first part, drawn as a line
+
+
+def phase_portrait(ci: ControllerSeries, camera_hz: float, control_hz: float,
+                   layer: tuple[float, float] | None) -> PhasePortrait | None:
+    h = max(1, round(control_hz / camera_hz))
+    keep = ci.t >= ci.servo_start
+    s = ci.s_sdelta[keep]
+    if len(s) < 4 * h:
+        return None
+    idx = np.arange(h, len(s) - h, h)
+    rate = (s[idx + h] - s[idx - h]) / (2.0 * h / control_hz)
+    return PhasePortrait(s[idx], rate, layer, int(REACHING_S * camera_hz))
+
+
+def _require(log: TrialLog) -> None:
+    """What every report needs of a log, refused as the other commands refuse it: a valid
+    configuration, the encoder and torque channels (decoded), the camera channel of a
+    visual-servo trial, and an encoder record without gaps."""
+    _ = log.config  # LogError: not a complete vsctl configuration
+    what = f"the report of a {log.experiment} trial"
+    needed = [S.TOPIC_ENCODER, S.TOPIC_TORQUE]
+    if log.experiment == "visual-servo":
+        needed.append(S.TOPIC_CAMERA)
+    for topic in needed:
+        ch = log.channel(topic, what)
+        _ = ch.columns  # LogError: a message that does not decode
+    encoder_data(log)  # LogError: gaps, or counts that are not numbers
+
+
 def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = None,
                  terms: TorqueTerms | None = None) -> TrialReport:
     """Every analysis of one log that its experiment supports; ``sliding`` and ``terms`` (the
     torque terms of its open-loop replay) when the caller has computed them already (they are
-    not computed again)."""
+    not computed again). A log the analyses cannot read (:func:`_require`) raises
+    :class:`LogError`, as the other commands do; what one analysis cannot determine from an
+    intact log is a note."""
+    _require(log)
     info = log_info(log, torque_terms=terms)
     kind, gains = _gains(log.rig_config_table)
     servo = log.experiment == "visual-servo"
     rep = TrialReport(label, info, provenance(log), kind, gains if servo else [])
+    rep.is_simulated = log.truth_record is not None
+    enc_t = np.asarray(log.channel(S.TOPIC_ENCODER)["t"], dtype=np.float64)
+    rep.t_end = float(enc_t[-1]) if len(enc_t) else 0.0
+    cfg = log.config
     if servo:
+        rep.servo_start = float(cfg.trajectory.pd_init_s)
         if info.tracking is None:
             rep.notes.append(f"no tracking pages: {info.tracking_unavailable}")
         else:
             rep.pixels = pixel_errors(log)
-            cfg = log.config
             t_dense = np.arange(cfg.trajectory.pd_init_s, cfg.trajectory.duration_s, 0.02)
             rep.desired_path = desired_image_array(circle_from_config(cfg), t_dense)
             try:
                 rep.reversals = reversal_errors(log)
-            except VsctlError as err:
+            except AnalysisError as err:
                 rep.notes.append(f"no reversal errors: {err}")
-    if log.has(S.TOPIC_ENCODER) and log.has(S.TOPIC_TORQUE):
-        try:
-            # joint-space experiments: the zero-phase estimate friction identification uses
-            rep.joints = joint_series(log, desired=servo,
-                                      method=BEST if servo else "zero-phase")
-        except VsctlError as err:
-            rep.notes.append(f"no joint pages: {err}")
-    elif servo:
-        rep.notes.append("no joint pages: the log has no /rig/encoder or /rig/torque")
+    # joint-space experiments: the zero-phase estimate friction identification uses
+    rep.joints = joint_series(log, desired=servo, method=BEST if servo else "zero-phase")
     if servo and log.has(S.TOPIC_STATE):
         rep.internals = controller_series(log)
+        rep.theta_reference = theta_reference(log, rep.internals.theta_hat.shape[1],
+                                              rep.internals.rigid)
         try:
             rep.sliding = sliding if sliding is not None else check_sliding(log)
             rep.envelope = sliding_envelope(rep.sliding)
-        except VsctlError as err:
+        except AnalysisError as err:
             rep.notes.append(f"no sliding-condition page: {err}")
+        layer = rep.sliding.verdict.boundary_layer if rep.sliding is not None else None
+        rep.phase = phase_portrait(rep.internals, float(cfg.rates.camera_hz),
+                                   float(cfg.rates.control_hz), layer)
         if info.torque_terms is None or not info.torque_terms.determined:
             why = (info.torque_terms_unavailable if info.torque_terms is None else
                    f"open-loop replay differs from the logged demand by "
                    f"{info.torque_terms.reproduction_error:.3g} N·m")
             rep.notes.append(f"{label}: torque terms not determined ({why})")
+        else:
+            rep.friction_compare = truth_friction(log, info.torque_terms)
     elif servo:
         rep.notes.append("no controller pages: the log has no /controller/state")
     if log.experiment == "pd-hold" and rep.joints is not None:

@@ -53,7 +53,10 @@ def bound_side(fit: JointFit, name: str) -> str | None:
     return str(getattr(est, "side", None) or "lower")
 
 
-def estimate_text(fit: JointFit, name: str, spec: str = ".3g") -> str:
+SPEC = ".4g"  # every friction parameter, on every page: one rounding rule
+
+
+def estimate_text(fit: JointFit, name: str, spec: str = SPEC) -> str:
     """A parameter as the report prints it: the value; "≥ v (bound)"; "v (assumed)";
     "not determined"."""
     est = fit.params.get(name)
@@ -85,7 +88,9 @@ class PlateauPoint:
     torque: float  # N·m
     used: bool
     reason: str | None
-    residual: float | None  # N·m: torque − (static map + J·ā + offset)
+    # N·m, as a magnitude (sign(v)·(torque − map − J·ā − offset)): what the drawn map (the
+    # identified parameters; without the Stribeck term when Fs or vs is not determined) leaves
+    residual: float | None
 
 
 @dataclass(frozen=True)
@@ -104,6 +109,8 @@ class JointFriction:
     points: list[PlateauPoint]
     static: StaticMap | None
     static_note: str
+    left_out: str = ""  # what the drawn map leaves out, and what that leaves of the plateaus
+    rejections: tuple[str, ...] = ()  # each rejection reason once, with its plateaus
 
 
 @dataclass
@@ -155,19 +162,50 @@ def static_map(fit: JointFit) -> tuple[StaticMap | None, str]:
 
 
 def plateau_points(fit: JointFit) -> list[PlateauPoint]:
-    """Each plateau, with what the fitted map (and the fit's J·ā and offset) leaves of it."""
+    """Each plateau, with what the drawn map (and the fit's J·ā and offset) leaves of it."""
     params = _static(fit)
     off = _offset(fit)
     inertia = fit.inertia or 0.0
     out = []
     for p in fit.plateaus:
         res = None
-        if params is not None and params[4] and p.rejected is None:
+        if params is not None and p.velocity != 0.0:
             fc, fs, vs, s2, _ = params
             model = float(steady_friction_array(s2, fc, fs, vs, np.array([p.velocity]))[0])
-            res = p.torque - (model + inertia * p.accel + off)
+            res = math.copysign(1.0, p.velocity) * (p.torque - (model + inertia * p.accel + off))
         out.append(PlateauPoint(p.velocity, p.torque, p.rejected is None, p.rejected, res))
     return out
+
+
+def left_out(fit: JointFit, points: list[PlateauPoint]) -> str:
+    """What the drawn map leaves out, and the largest plateau residual it leaves."""
+    params = _static(fit)
+    if params is None:
+        return ""
+    with_res = [p for p in points if p.residual is not None]
+    worst = max(with_res, key=lambda p: abs(p.residual or 0.0), default=None)
+    tail = ""
+    if worst is not None and worst.residual is not None:
+        tail = (f"; largest residual {worst.residual * 1e3:+.0f} mN·m at "
+                f"{abs(worst.velocity):.3g} rad/s ({'used' if worst.used else 'rejected'})")
+    if params[4]:
+        return "drawn: the identified Fc, Fs, vs, σ2 and offset" + tail
+    why = ("Fs is only bounded" if bound_side(fit, "fs") else "Fs not determined")
+    why += ", vs not determined" if known(fit, "vs") is None else ""
+    return (f"drawn: Fc + σ2|v| ± c as identified; left out: the Stribeck term ({why})"
+            + tail)
+
+
+def rejections(fit: JointFit) -> tuple[str, ...]:
+    """Each rejection reason once, with the plateaus it rejected (their speed, or their start
+    time when they have none)."""
+    by: dict[str, list[str]] = {}
+    for p in fit.plateaus:
+        if p.rejected is None:
+            continue
+        where = (f"{p.velocity:+.3g} rad/s" if p.velocity != 0.0 else f"at {p.t_start:.2f} s")
+        by.setdefault(p.rejected, []).append(where)
+    return tuple(f"{len(w)} × {reason}: {', '.join(w)}" for reason, w in by.items())
 
 
 def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, t1: float,
@@ -194,11 +232,13 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
                               f"no model curve: {why}")
     s0 = fit.params.get("sigma0")
     s1 = known(fit, "sigma1")
-    s1_how = "assumed"
+    s1_text = f"σ1 {s1:{SPEC}} N·m·s/rad ({fit.params['sigma1'].status})" if s1 is not None \
+        else ""
     x = fit.presliding_x  # the output-error fit's solution: σ0, σ1 (and J without a robot model)
     if s1 is None and x is not None and len(x) >= 2:
-        # σ1 not determined: the output-error fit's own nuisance value, as that fit used it
-        s1, s1_how = float(x[1]), "the σ0 fit's nuisance value, not identified"
+        # σ1 not determined: the curve uses the output-error fit's own nuisance value, as that
+        # fit did; a nuisance value is never printed as a result
+        s1, s1_text = float(x[1]), "σ1 the σ0 fit's nuisance value (not determined)"
     # the static map as the σ0 fit used it: the values the result holds, bounds included
     static = [value(fit, k) for k in STATIC]
     if s0 is None or s0.status != "identified" or s0.value is None or s1 is None or \
@@ -217,7 +257,8 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
         from vsctl.analysis.friction import configured_inertia, simulate_joint
 
         fc, fsn, vs, s2 = (float(x) for x in static if x is not None)
-        inertia = (float(x[2]) if x is not None and len(x) >= 3 else
+        nuisance_j = x is not None and len(x) >= 3
+        inertia = (float(x[2]) if x is not None and nuisance_j else
                    configured_inertia(log, j) or fit.inertia or 0.0)
         sigma0 = float(s0.value)
         hold = max(1, int(0.05 * fs_hz))
@@ -230,8 +271,9 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
         pred = simulate_joint(p, inertia, tau[w], 1.0 / fs_hz, z0, v0=v0) / delta
         first = int(np.argmax(np.abs(tau[w]) >= 0.95 * np.max(np.abs(tau[w]))))
         model = pred + float(np.mean((counts - pred)[first:]))
-        note = (f"model: J {inertia:.3g} kg·m², σ0 {sigma0:.4g} N·m/rad (identified), "
-                f"σ1 {s1:.3g} N·m·s/rad ({s1_how})")
+        j_text = ("J the σ0 fit's nuisance value (not determined)" if nuisance_j
+                  else f"J {inertia:{SPEC}} kg·m² (configured)")
+        note = f"model: σ0 {sigma0:{SPEC}} N·m/rad (identified); {j_text}; {s1_text}"
     return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, model, note)
 
 
@@ -242,7 +284,9 @@ def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: st
     joints = []
     for fit in result.joints if result is not None else []:
         curve, note = static_map(fit)
-        joints.append(JointFriction(fit, plateau_points(fit), curve, note))
+        points = plateau_points(fit)
+        joints.append(JointFriction(fit, points, curve, note, left_out(fit, points),
+                                    rejections(fit)))
     rep = FrictionReport(result, [provenance(log) for log in logs], joints)
     ramp_logs = [log for log in logs if isinstance(log.experiment_params.get("ramps"), list)]
     for log in ramp_logs[:1]:

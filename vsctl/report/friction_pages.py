@@ -43,77 +43,86 @@ def sweep_series(rep: TrialReport, fr: FrictionReport | None, footer: str) -> Fi
 
 
 def static_map(fr: FrictionReport, footer: str) -> Figure:
-    fig = st.new_page("Static friction map", "plateau torque against speed, each direction as "
-                      "a magnitude, and the fitted map; below, what the fit leaves of each "
-                      "plateau used", footer)
-    gs = fig.add_gridspec(2, len(fr.joints), height_ratios=(2.2, 1.0), hspace=0.3,
+    fig = st.new_page("Static friction map", "plateau torque against speed (each direction as a "
+                      "magnitude) and the map drawn from the identified values; below, what it "
+                      "leaves of each plateau", footer)
+    gs = fig.add_gridspec(2, len(fr.joints), height_ratios=(2.0, 1.2), hspace=0.12,
                           wspace=0.18)
     handles: dict[str, object] = {}
     for c, jf in enumerate(fr.joints):
         ax = fig.add_subplot(gs[0, c])
         res_ax = fig.add_subplot(gs[1, c], sharex=ax)
+        ax.tick_params(labelbottom=False)
         fit = jf.fit
         ys: list[float] = []
-        n_res = 0
-        for direction, color, marker, name in ((1, st.BLUE, "o", "+q"),
-                                               (-1, st.VERMILLION, "s", "−q")):
+        for direction, col, marker, name in ((1, st.BLUE, "o", "+q"),
+                                             (-1, st.VERMILLION, "s", "−q")):
             pts = [p for p in jf.points if np.sign(p.velocity) == direction]
             used = [p for p in pts if p.used]
             rej = [p for p in pts if not p.used]
             if used:
                 ax.plot([abs(p.velocity) for p in used], [direction * p.torque for p in used],
-                        marker, ms=5, color=color, ls="none")
-                handles[f"plateaus, {name}"] = st.line(color, f"plateaus moving {name}", "",
+                        marker, ms=5, color=col, ls="none")
+                handles[f"plateaus, {name}"] = st.line(col, f"plateaus moving {name}", "",
                                                        marker=marker)
                 ys += [direction * p.torque for p in used]
             if rej:
                 ax.plot([abs(p.velocity) for p in rej], [direction * p.torque for p in rej],
-                        "x", ms=6, color=color, ls="none")
+                        "x", ms=6, color=col, ls="none")
                 handles["rejected"] = st.line(st.GREY, "rejected plateaus", "", marker="x")
                 ys += [direction * p.torque for p in rej]
-            res = [(abs(p.velocity), 1e3 * p.residual) for p in used
-                   if p.residual is not None]
-            if res:
-                n_res += len(res)
-                res_ax.plot(*zip(*res, strict=True), marker, ms=4, color=color, ls="none")
+            for group, mk in ((used, marker), (rej, "x")):
+                res = [(abs(p.velocity), 1e3 * p.residual) for p in group
+                       if p.residual is not None]
+                if res:
+                    res_ax.plot(*zip(*res, strict=True), mk, ms=5, color=col, ls="none")
         m = jf.static
         if m is not None:
             ax.plot(m.speed, m.positive, color=st.BLUE, lw=1.2)
             ax.plot(m.speed, m.negative, color=st.VERMILLION, lw=1.2, ls="--")
-            handles["fit"] = st.line(st.BLACK, "fitted map (+q solid, −q dashed)")
+            handles["fit"] = st.line(st.BLACK, "map drawn (+q solid, −q dashed)")
             ys += list(m.positive) + list(m.negative)
             if m.fs_bound is not None:
                 st.hline(ax, m.fs_bound, color=st.PURPLE, ls="-.", lw=1.2)
                 handles["fs"] = st.line(st.PURPLE, "Fs lower bound (data)", "-.")
                 ys.append(m.fs_bound)
-            if not m.stribeck:
-                ax.text(0.5, 0.04, jf.static_note, transform=ax.transAxes, ha="center",
-                        fontsize=8)
             if m.band_lo is not None and m.band_hi is not None:
                 ax.fill_between(m.speed, m.band_lo, m.band_hi, color=st.GREY, alpha=0.2, lw=0)
                 handles["band"] = st.patch(st.GREY, "±2σ of Fc, Fs", 0.2)
-        else:
-            ax.text(0.5, 0.05, jf.static_note, transform=ax.transAxes, ha="center", fontsize=8)
+        ax.text(0.02, 0.97, _lines(jf.left_out or jf.static_note), transform=ax.transAxes,
+                ha="left", va="top", fontsize=7.8,
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85})
         if ys:  # the data and the fit set the scale, never the band
             lo, hi = min(ys), max(ys)
             pad = 0.08 * (hi - lo or abs(hi) or 1.0)
-            ax.set_ylim(min(0.0, lo - pad), hi + pad)
+            ax.set_ylim(min(0.0, lo - pad), hi + 3 * pad)
         ax.set_xscale("log")
         st.plain_log_ticks(ax, "x")
         parts = [f"{sym} {estimate_text(fit, k)}"
                  for k, sym in (("fc", "Fc"), ("fs", "Fs"), ("vs", "vs"), ("sigma2", "σ2"))]
         ax.set_title(f"joint {fit.joint}: " + ", ".join(parts), fontsize=9.5)
         ax.set_ylabel(f"|τ{fit.joint}| at steady speed (N·m)")
-        res_ax.set_ylabel("residual (mN·m)")
+        res_ax.set_ylabel("|τ| − map (mN·m)")
         res_ax.set_xlabel(f"|q̇{fit.joint}| (rad/s, log scale)")
-        if n_res:
-            st.hline(res_ax, 0.0, color=st.GREY, lw=0.8)
-        else:
-            res_ax.axis("off")
-            res_ax.text(0.5, 0.5, "no residuals: the Stribeck part of the map is not "
-                        "determined", transform=res_ax.transAxes, ha="center")
+        st.hline(res_ax, 0.0, color=st.GREY, lw=0.8)
+        if not res_ax.get_lines()[:-1]:
+            res_ax.plot([], [])
+            res_ax.text(0.5, 0.5, "no residuals: no map drawn (Fc or σ2 not determined)",
+                        transform=res_ax.transAxes, ha="center", fontsize=8.5)
+        if jf.rejections:
+            ax.text(0.98, 0.03, "rejected plateaus:\n" + "\n".join(
+                _lines(r, 60) for r in jf.rejections[:4]), transform=ax.transAxes,
+                fontsize=7.2, va="bottom", ha="right", color="0.2",
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85})
     st.legend_above(fig, list(handles.values()))
     return fig
+
+
+def _lines(text: str, width: int = 70) -> str:
+    """``text`` broken at spaces into lines of at most ``width`` characters (a panel's note)."""
+    import textwrap
+
+    return "\n".join(textwrap.wrap(text, width)) or text
 
 
 def presliding(fr: FrictionReport, footer: str) -> Figure:

@@ -28,9 +28,12 @@ class EmptyAxesError(RuntimeError):
 
 
 def footer(sources: list[Provenance]) -> str:
+    """Every log of the report by name: the first two with trial and configuration, the
+    others on one line (their trial ids are in the PDF's metadata)."""
     parts = [f"{s.log_file} · trial {s.trial_id} · config {s.config_hash}" for s in sources]
     if len(parts) > 2:
-        parts = [*parts[:2], f"and {len(sources) - 2} more"]
+        parts = [*parts[:2], "also " + ", ".join(f"{s.log_file} (config {s.config_hash})"
+                                                 for s in sources[2:])]
     return "\n".join([*parts[:-1], parts[-1] + f"   |   report by vsctl {__version__}"])
 
 
@@ -51,12 +54,18 @@ def plan(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
             add("Joint angles", lambda f: servo_pages.joints(servo, f))
             add("Torques", lambda f: servo_pages.torques(servo, f))
             add("Joint velocity", lambda f: servo_pages.velocity(servo, f))
+        if all(t.reversals is not None and t.reversals.count for t in servo):
+            add("Velocity reversals", lambda f: servo_pages.reversals(servo, f))
         if all(t.internals is not None for t in servo):
             add("Controller internals", lambda f: servo_pages.internals(servo, f))
         if all(t.sliding is not None for t in servo):
             add("Sliding condition", lambda f: servo_pages.sliding(servo, f))
+        if all(t.phase is not None for t in servo):
+            add("Sliding variables", lambda f: servo_pages.sliding_variables(servo, f))
         if all(t.terms is not None and t.terms.determined for t in servo):
             add("Torque terms", lambda f: servo_pages.torque_terms(servo, f))
+        if any(t.friction_compare is not None for t in servo):
+            add("Friction compensation", lambda f: servo_pages.friction_compensation(servo, f))
     for t in trials:
         if t.experiment == "friction-sweep" and t.joints is not None:
             add("Friction sweep over time", _bind(friction_pages.sweep_series, t, rep.friction))

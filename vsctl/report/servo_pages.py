@@ -1,6 +1,12 @@
 """Pages of visual-servo trials, one function each: (trials, footer) → Figure.
 
-One column per trial; every row shares its y-limits across the columns (style.grid)."""
+Rules every page keeps: a trial has one colour on every page (``TRIAL_COLORS``: blue the
+first, vermillion the second; no other series is drawn in either), so compared trials are
+overlaid on shared axes wherever one quantity of both is drawn, with a difference panel
+(second − first) where the difference is the point; pages of what happens inside one
+controller (velocity estimates, internals, sliding) keep one column a trial. Every time axis
+is trial time from 0 to the longest trial's end, the servo start (end of the PD
+initialisation) dotted; every axis is labelled with its unit."""
 
 from __future__ import annotations
 
@@ -17,11 +23,34 @@ from vsctl.report import style as st
 from vsctl.report.data import SlidingEnvelope, TrialReport
 
 LAST_S = 10.0  # the summary's "last 10 s" window, shaded where errors are drawn
+# series inside one trial (joints, image axes, parameters): never a trial's colour
+AXIS_COLORS = (st.BLACK, st.GREEN)  # u axis / joint 1, v axis / joint 2
+PARAM_COLORS = (st.BLACK, st.GREEN, st.PURPLE, st.SKY, st.YELLOW)
+ZOOM_BEFORE_S, ZOOM_AFTER_S = 0.3, 0.8  # a reversal's zoom window
+MAX_ZOOMS = 6
 T = TypeVar("T")
+
+
+def color(c: int) -> str:
+    """The colour of the trial in column / position ``c`` on every page."""
+    return st.TRIAL_COLORS[c % 2]
 
 
 def _cols(reps: list[TrialReport]) -> list[str]:
     return [r.label for r in reps]
+
+
+def time_span(reps: Sequence[TrialReport]) -> tuple[float, float]:
+    """The span of every time axis: trial time from 0 to the longest trial's end."""
+    return 0.0, max((r.t_end for r in reps), default=1.0) or 1.0
+
+
+def _time_axis(ax: Axes, reps: Sequence[TrialReport], label: bool = True) -> None:
+    ax.set_xlim(*time_span(reps))
+    for start in sorted({r.servo_start for r in reps if r.servo_start > 0}):
+        st.reference(ax.axvline(start, color=st.GREY, ls=":", lw=1))
+    if label:
+        ax.set_xlabel("trial time t (s)")
 
 
 def _page(title: str, subtitle: str, footer: str, rows: int, reps: list[TrialReport]
@@ -31,16 +60,30 @@ def _page(title: str, subtitle: str, footer: str, rows: int, reps: list[TrialRep
     return fig, st.grid(fig, rows, len(reps))
 
 
+def _stack(title: str, subtitle: str, footer: str, rows: int,
+           ratios: Sequence[float] | None = None) -> tuple[Figure, list[Axes]]:
+    """A page of ``rows`` panels one above the other sharing the time axis (trials overlaid)."""
+    fig = st.new_page(title, subtitle, footer)
+    gs = fig.add_gridspec(rows, 1, height_ratios=ratios, hspace=0.3)
+    axes: list[Axes] = []
+    for k in range(rows):
+        axes.append(fig.add_subplot(gs[k, 0], sharex=axes[0] if axes else None))
+    for ax in axes[:-1]:
+        ax.tick_params(labelbottom=False)
+    return fig, axes
+
+
 def _columns(axes: NDArray[Any], reps: list[TrialReport], get: Callable[[TrialReport], T | None]
              ) -> Iterator[tuple[int, TrialReport, T, str]]:
     """(column, trial, its data, its colour) of each trial that has the data; each column's
-    bottom panel is labelled with time."""
+    panels get the common time axis, the bottom one labelled."""
     for c, r in enumerate(reps):
         data = get(r)
         if data is None:
             continue
-        yield c, r, data, st.TRIAL_COLORS[c % 2]
-        axes[-1, c].set_xlabel("t (s)")
+        yield c, r, data, color(c)
+        for ax in axes[:, c]:
+            _time_axis(ax, reps, label=ax is axes[-1, c])
 
 
 def _finish(fig: Figure, axes: NDArray[Any], reps: list[TrialReport], ylabels: Sequence[str],
@@ -54,130 +97,211 @@ def _finish(fig: Figure, axes: NDArray[Any], reps: list[TrialReport], ylabels: S
 
 
 def _trial_lines(reps: list[TrialReport]) -> list[Any]:
-    return [st.line(st.TRIAL_COLORS[c % 2], r.label) for c, r in enumerate(reps)]
+    return [st.line(color(c), r.label) for c, r in enumerate(reps)]
+
+
+def _servo_handle() -> Any:
+    return st.line(st.GREY, "servo start", ":", lw=1.0)
 
 
 def _last_window(ax: Axes, t_end: float) -> None:
     ax.axvspan(t_end - LAST_S, t_end, color=st.SKY, alpha=0.12, lw=0, zorder=0)
 
 
+def _difference(t1: NDArray[Any], y1: NDArray[Any], t2: NDArray[Any], y2: NDArray[Any]
+                ) -> tuple[NDArray[Any], NDArray[Any]]:
+    """y2 − y1 at the first trial's times inside both trials' spans (the second trial's values
+    interpolated linearly; frames of one camera rate fall on the same times)."""
+    keep = (t1 >= t2[0]) & (t1 <= t2[-1])
+    return t1[keep], np.interp(t1[keep], t2, y2) - y1[keep]
+
+
 def image_plane(reps: list[TrialReport], footer: str) -> Figure:
-    fig = st.new_page("Image plane", "the landmark as the camera saw it, each valid frame of "
-                      "the visual-servo phase, against the desired circle (v grows downwards)",
-                      footer)
-    axes = st.grid(fig, 1, len(reps), sharey_rows=True)
+    fig = st.new_page("Image plane", "each valid frame of the visual-servo phase against the "
+                      "desired circle (v grows downwards); right: u and v over time", footer)
+    gs = fig.add_gridspec(2, 2, width_ratios=(1.0, 1.35), wspace=0.22, hspace=0.3)
+    plane = fig.add_subplot(gs[:, 0])
+    series = [fig.add_subplot(gs[0, 1])]
+    series.append(fig.add_subplot(gs[1, 1], sharex=series[0]))
+    series[0].tick_params(labelbottom=False)
     for c, r in enumerate(reps):
-        ax = axes[0, c]
-        if r.desired_path is not None:
-            ax.plot(r.desired_path[:, 0], r.desired_path[:, 1], color=st.BLACK, ls="--", lw=1.2)
-        if r.pixels is not None:
-            ax.plot(r.pixels.xs[:, 0], r.pixels.xs[:, 1], ".", ms=2.5,
-                    color=st.TRIAL_COLORS[c % 2])
-        ax.set_xlabel("u (px)")
-        ax.set_aspect("equal", adjustable="box")
-    axes[0, 0].set_ylabel("v (px)")
-    axes[0, 0].invert_yaxis()
-    st.column_titles(axes, _cols(reps))
-    st.legend_above(fig, [st.line(st.BLACK, "desired", "--")] + [
-        st.line(st.TRIAL_COLORS[c % 2], f"{r.label}: frames", "", marker=".")
-        for c, r in enumerate(reps)])
+        if r.pixels is None:
+            continue
+        plane.plot(r.pixels.xs[:, 0], r.pixels.xs[:, 1], ".", ms=2.5, color=color(c))
+        for k in range(2):
+            series[k].plot(r.pixels.t, r.pixels.xs[:, k], color=color(c), lw=0.9)
+    first = next(r for r in reps if r.pixels is not None)
+    if first.desired_path is not None:
+        plane.plot(first.desired_path[:, 0], first.desired_path[:, 1], color=st.BLACK,
+                   ls="--", lw=1.2)
+    assert first.pixels is not None
+    for k in range(2):
+        series[k].plot(first.pixels.t, first.pixels.xsd[:, k], color=st.BLACK, ls="--", lw=1.0)
+        series[k].set_ylabel(f"{'uv'[k]} (px)")
+        _time_axis(series[k], reps, label=k == 1)
+    plane.set_xlabel("u (px)")
+    plane.set_ylabel("v (px)")
+    plane.set_aspect("equal", adjustable="datalim")
+    plane.invert_yaxis()
+    series[1].invert_yaxis()
+    st.legend_above(fig, [st.line(st.BLACK, "desired", "--")]
+                    + [st.line(color(c), f"{r.label}: frames", "", marker=".")
+                       for c, r in enumerate(reps)] + [_servo_handle()])
     return fig
 
 
 def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
-    fig, axes = _page("Pixel error", "each valid frame against the desired position at its "
-                      f"capture time; shaded: the last {LAST_S:g} s the summary reports; dotted: "
-                      "the 1-pixel floor", footer, 3, reps)
-    for c, _, p, color in _columns(axes, reps, lambda r: r.pixels):
+    two = len(reps) == 2 and all(r.pixels is not None for r in reps)
+    fig, axes = _stack("Pixel error", "each valid frame against the desired position at its "
+                       f"capture time; shaded: the last {LAST_S:g} s"
+                       + ("; bottom: |error| of trial 2 less trial 1's" if two else ""),
+                       footer, 4 if two else 3,
+                       (1.0, 1.0, 1.2, 0.9) if two else None)
+    for c, r in enumerate(reps):
+        p = r.pixels
+        if p is None:
+            continue
         for row, y in enumerate((p.error[:, 0], p.error[:, 1], p.norm)):
-            ax = axes[row, c]
-            _last_window(ax, float(p.t[-1]))
-            ax.plot(*st.decimate(p.t, y), color=color, lw=0.9)
-            st.hline(ax, 1.0, color=st.GREY, ls=":", lw=1)
-            if row < 2:
-                st.hline(ax, -1.0, color=st.GREY, ls=":", lw=1)
-        axes[2, c].set_yscale("log")
-        st.plain_log_ticks(axes[2, c])
-    return _finish(fig, axes, reps, ["u error (px)", "v error (px)", "|error| (px)"],
-                   [*_trial_lines(reps), st.line(st.GREY, "±1 px", ":"),
-                    st.patch(st.SKY, f"last {LAST_S:g} s", 0.25)])
+            axes[row].plot(*st.decimate(p.t, y), color=color(c), lw=0.9)
+        _last_window(axes[2], float(p.t[-1]))
+    for row, ax in enumerate(axes[:3]):
+        st.hline(ax, 1.0, color=st.GREY, ls=":", lw=1)
+        if row < 2:
+            st.hline(ax, -1.0, color=st.GREY, ls=":", lw=1)
+    axes[2].set_yscale("log")
+    st.plain_log_ticks(axes[2])
+    labels = ["u error (px)", "v error (px)", "|error| (px)"]
+    if two:
+        p1, p2 = reps[0].pixels, reps[1].pixels
+        assert p1 is not None and p2 is not None
+        td, d = _difference(p1.t, p1.norm, p2.t, p2.norm)
+        axes[3].plot(*st.decimate(td, d), color=st.BLACK, lw=0.8)
+        st.hline(axes[3], 0.0, color=st.GREY, lw=0.8)
+        labels.append("|error| 2 − 1 (px)")
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        _time_axis(ax, reps, label=ax is axes[-1])
+    handles = [*_trial_lines(reps), st.line(st.GREY, "±1 px", ":"),
+               st.patch(st.SKY, f"last {LAST_S:g} s", 0.25), _servo_handle()]
+    if two:
+        handles.insert(len(reps), st.line(st.BLACK, f"{reps[1].label} − {reps[0].label}"))
+    st.legend_above(fig, handles)
+    return fig
 
 
 def joints(reps: list[TrialReport], footer: str) -> Figure:
-    fig, axes = _page("Joint angles", "measured (encoder) against the desired angles: the "
-                      "image trajectory through the nominal camera and inverse kinematics",
-                      footer, 4, reps)
-    for c, _, j, color in _columns(axes, reps, lambda r: r.joints):
+    desired = [r for r in reps if r.joints is not None and r.joints.q_error is not None]
+    two = len(reps) == 2 and len(desired) == 2
+    rows = 2 + (2 if desired else 0) + (1 if two else 0)
+    fig, axes = _stack("Joint angles", "encoder against the desired angles (the circle through "
+                       "the configured arm's inverse kinematics)" + ("; bottom: the second "
+                                                                      "trial's |error| less the "
+                                                                      "first's" if two else "")
+                       + ("" if desired else "; no desired angles: the circle leaves the "
+                          "configured arm's reach"), footer, rows)
+    for c, r in enumerate(reps):
+        j = r.joints
+        if j is None:
+            continue
         for k in range(2):
-            ax, err = axes[k, c], axes[2 + k, c]
-            ax.plot(*st.decimate(j.t, j.q[:, k]), color=color)
-            if j.q_desired is not None and j.t_desired is not None and j.q_error is not None:
-                ax.plot(j.t_desired, j.q_desired[:, k], color=st.BLACK, ls="--", lw=1)
-                err.plot(j.t_desired, 1e3 * j.q_error[:, k], color=color)
-                st.hline(err, 0.0, color=st.GREY, lw=0.8)
-            else:
-                err.axis("off")
-                err.text(0.5, 0.5, "desired angles not determined: the desired path leaves "
-                         "the configured arm's reach", ha="center", transform=err.transAxes)
-    return _finish(fig, axes, reps, ["q1 (rad)", "q2 (rad)", "q1 − q1,d (mrad)",
-                                     "q2 − q2,d (mrad)"],
-                   [*_trial_lines(reps), st.line(st.BLACK, "desired", "--")])
+            axes[k].plot(*st.decimate(j.t, j.q[:, k]), color=color(c))
+            if j.t_desired is not None and j.q_error is not None and desired:
+                axes[2 + k].plot(j.t_desired, 1e3 * j.q_error[:, k], color=color(c), lw=0.9)
+    ref = desired[0].joints if desired else None
+    labels = ["q1 (rad)", "q2 (rad)"]
+    if ref is not None and ref.t_desired is not None and ref.q_desired is not None:
+        for k in range(2):
+            axes[k].plot(ref.t_desired, ref.q_desired[:, k], color=st.BLACK, ls="--", lw=1)
+            st.hline(axes[2 + k], 0.0, color=st.GREY, lw=0.8)
+        labels += ["q1 − q1,d (mrad)", "q2 − q2,d (mrad)"]
+    if two:
+        a, b = desired[0].joints, desired[1].joints
+        assert a is not None and b is not None
+        assert a.t_desired is not None and b.t_desired is not None
+        assert a.q_error is not None and b.q_error is not None
+        for k in range(2):
+            td, d = _difference(a.t_desired, np.abs(a.q_error[:, k]), b.t_desired,
+                                np.abs(b.q_error[:, k]))
+            axes[4].plot(td, 1e3 * d, color=AXIS_COLORS[k], lw=0.8)
+        st.hline(axes[4], 0.0, color=st.GREY, lw=0.8)
+        labels.append("|error| 2 − 1 (mrad)")
+    for ax, label in zip(axes, labels, strict=True):
+        ax.set_ylabel(label)
+        _time_axis(ax, reps, label=ax is axes[-1])
+    handles = [*_trial_lines(reps), st.line(st.BLACK, "desired", "--"), _servo_handle()]
+    if two:
+        handles += [st.line(AXIS_COLORS[k], f"joint {k + 1}: 2 − 1") for k in range(2)]
+    st.legend_above(fig, handles)
+    return fig
 
 
 def torques(reps: list[TrialReport], footer: str) -> Figure:
-    fig, axes = _page("Torques", "torque sent to each joint, on the scale of its limit "
-                      "(dashed); ticks whose demand exceeded the limit are marked on the limit",
-                      footer, 2, reps)
+    fig, axes = _stack("Torques", "torque sent to each joint on the scale of its limit (dashed); "
+                       "ticks whose demand exceeded the limit are marked on the limit", footer, 2)
     any_sat = False
-    for c, _, j, color in _columns(axes, reps, lambda r: r.joints):
+    boxes: list[list[str]] = [[], []]
+    lims = [0.0, 0.0]
+    for c, r in enumerate(reps):
+        j = r.joints
+        if j is None:
+            continue
         sat = j.saturated
         for k in range(2):
-            ax = axes[k, c]
+            ax = axes[k]
             lim = j.tau_max[k]
-            ax.plot(*st.decimate(j.t, j.tau[:, k]), color=color, lw=0.8)
-            for s in (1.0, -1.0):
-                st.hline(ax, s * lim, color=st.ORANGE, ls="--", lw=1.4)
+            lims[k] = max(lims[k], lim)
+            ax.plot(*st.decimate(j.t, j.tau[:, k]), color=color(c), lw=0.8)
             if sat[:, k].any():
                 any_sat = True
                 idx = st.thin_marks(j.t, sat[:, k], np.sign(j.tau_demand[:, k]))
                 ax.plot(j.t[idx], np.sign(j.tau_demand[idx, k]) * lim, "v", ms=5,
-                        color=st.BLACK, zorder=5)
+                        color=color(c), mec=st.BLACK, zorder=5)
             peak = float(np.max(np.abs(j.tau[:, k])))
-            ax.text(0.01, 0.98, f"max |τ{k + 1}| {peak:.3g} N·m = {100 * peak / lim:.0f} % "
-                    f"of the limit {lim:g} N·m; {int(sat[:, k].sum())} saturated ticks",
-                    transform=ax.transAxes, fontsize=8.5, va="top",
-                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
-            ax.set_ylim(-1.3 * lim, 1.3 * lim)
-    handles = [*_trial_lines(reps), st.line(st.ORANGE, "torque limit ±τmax", "--")]
+            boxes[k].append(f"{r.label}: max |τ{k + 1}| {st.fmt(peak, '.3f')} N·m = "
+                            f"{100 * peak / lim:.0f} % of {lim:g} N·m; "
+                            f"{int(sat[:, k].sum())} saturated ticks")
+    for k, ax in enumerate(axes):
+        for s in (1.0, -1.0):
+            st.hline(ax, s * lims[k], color=st.ORANGE, ls="--", lw=1.4)
+        ax.text(0.01, 0.98, "\n".join(boxes[k]), transform=ax.transAxes, fontsize=8.5,
+                va="top", bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+        ax.set_ylim(-1.3 * lims[k], 1.3 * lims[k])
+        ax.set_ylabel(f"τ{k + 1} (N·m)")
+        _time_axis(ax, reps, label=k == 1)
+    handles = [*_trial_lines(reps), st.line(st.ORANGE, "torque limit ±τmax", "--"),
+               _servo_handle()]
     if any_sat:
-        handles.append(st.line(st.BLACK, "saturated tick", "", marker="v"))
-    return _finish(fig, axes, reps, ["τ1 (N·m)", "τ2 (N·m)"], handles)
+        handles.append(st.line(st.GREY, "saturated tick", "", marker="v"))
+    st.legend_above(fig, handles)
+    return fig
 
 
 def velocity(reps: list[TrialReport], footer: str) -> Figure:
     method = next(r.joints.best_method for r in reps if r.joints is not None)
-    fig, axes = _page("Joint velocity", "the rig's causal estimate (logged q̇) against the "
-                      f"offline {method} smoother of the encoder counts, and their difference",
-                      footer, 4, reps)
-    for c, _, j, _ in _columns(axes, reps, lambda r: r.joints):
+    fig, axes = _page("Joint velocity", "the rig's causal estimate (logged q̇, black) against "
+                      f"the offline {method} smoother of the encoder counts, and their "
+                      "difference", footer, 4, reps)
+    for c, _, j, col in _columns(axes, reps, lambda r: r.joints):
         for k in range(2):
             ax = axes[k, c]
-            ax.plot(*st.decimate(j.t, j.qd_rig[:, k]), color=st.ORANGE, lw=0.9)
-            ax.plot(*st.decimate(j.t, j.qd_best[:, k]), color=st.BLUE, lw=0.9)
+            ax.plot(*st.decimate(j.t, j.qd_rig[:, k]), color=st.BLACK, lw=0.9, alpha=0.6)
+            ax.plot(*st.decimate(j.t, j.qd_best[:, k]), color=col, lw=0.9)
             axes[2 + k, c].plot(*st.decimate(j.t, j.qd_rig[:, k] - j.qd_best[:, k]),
-                                color=st.BLACK, lw=0.6)
+                                color=st.GREY, lw=0.6)
     return _finish(fig, axes, reps, ["q̇1 (rad/s)", "q̇2 (rad/s)",
                                      "Δq̇1 (rad/s)\nrig − offline", "Δq̇2 (rad/s)\nrig − offline"],
-                   [st.line(st.ORANGE, "rig estimate (logged)"),
-                    st.line(st.BLUE, f"offline ({method})"), st.line(st.BLACK, "rig − offline")])
+                   [st.line(st.BLACK, "rig estimate (logged)"),
+                    *[st.line(color(c), f"{r.label}: offline ({method})")
+                      for c, r in enumerate(reps)],
+                    st.line(st.GREY, "rig − offline"), _servo_handle()])
 
 
 def internals(reps: list[TrialReport], footer: str) -> Figure:
     friction = any(r.internals is not None and r.internals.theta_hat.shape[1] >
                    r.internals.rigid for r in reps)
     fig, axes = _page("Controller internals", "the visual error surface Ssδ, the joint surface "
-                      "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0); dotted: servo "
-                      "start", footer, 5 if friction else 3, reps)
+                      "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0) against their "
+                      "references (dashed)", footer, 5 if friction else 3, reps)
     series = [r.internals for r in reps if r.internals is not None]
     units = series[0].theta_units
     # Θ̂ rows: (columns of Θ̂ of a trial, unit); each row drawn in one power of 1000 of its unit
@@ -193,87 +317,283 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     for c, r, ci, _ in _columns(axes, reps, lambda r: r.internals):
         for row, y in enumerate((ci.s_sdelta, ci.sq_hat)):
             for k in range(2):
-                axes[row, c].plot(*st.decimate(ci.t, y[:, k]), color=st.SERIES[2 * k], lw=0.7)
-        for row, ((pick, _), (factor, _)) in enumerate(zip(rows, scales, strict=True),
-                                                        start=2):
+                axes[row, c].plot(*st.decimate(ci.t, y[:, k]), color=AXIS_COLORS[k], lw=0.7)
+        ref = r.theta_reference
+        for row, ((pick, unit), (factor, _)) in enumerate(zip(rows, scales, strict=True),
+                                                               start=2):
             ax, cols = axes[row, c], pick(ci)
             if not cols:
                 ax.axis("off")
                 ax.text(0.5, 0.5, f"{r.controller}: no friction compensation (no Θ̂f)",
                         ha="center", va="center", transform=ax.transAxes, fontsize=9)
                 continue
-            beside.append((ax, [ax.plot(*st.decimate(ci.t, ci.theta_hat[:, p] / factor),
-                                        color=st.SERIES[n % 7], lw=1.1,
-                                        label=ci.theta_names[p])[0]
-                                for n, p in enumerate(cols)]))
-        for ax in axes[:, c]:
-            if ax.axison:
-                st.reference(ax.axvline(ci.servo_start, color=st.GREY, ls=":", lw=1))
+            lines = []
+            off_scale = []
+            peak = max(float(np.max(np.abs(ci.theta_hat[:, p]))) for p in cols) / factor
+            for n, p in enumerate(cols):
+                col = PARAM_COLORS[n % len(PARAM_COLORS)]
+                lines.append(ax.plot(*st.decimate(ci.t, ci.theta_hat[:, p] / factor),
+                                     color=col, lw=1.1, label=ci.theta_names[p])[0])
+                value = ref.values[p] if ref is not None and p < len(ref.values) else None
+                if value is None:
+                    continue
+                scaled = value / factor
+                both = row > 2  # Θ̂f: the friction's scale on either sign (Yf acts on Ŝq)
+                if abs(scaled) <= 3.0 * max(peak, 1e-30):
+                    for sign in ((1.0, -1.0) if both else (1.0,)):
+                        st.hline(ax, sign * scaled, color=col, ls="--", lw=0.9)
+                else:
+                    off_scale.append(f"{'±' if both else ''}{st.fmt(value, '.3g')}")
+            if ref is not None:
+                what = {2: "θb of the arm", 3: "σ2 of each joint's friction",
+                        4: "Fc of each joint's friction"}[row]
+                text = f"dashed: {ref.source} {what}"
+                if off_scale:
+                    text += (f"; off scale (> 3× the estimates): {', '.join(off_scale)} {unit}")
+                ax.text(0.01, 0.97, text, transform=ax.transAxes, fontsize=7.5, va="top",
+                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+            beside.append((ax, lines))
     names = ["Θ̂b", "Θ̂f, |q̇|", "Θ̂f, const."]
     ylabels = ["Ssδ (px/s)", "Ŝq (rad/s)"] + [
         f"{name} ({prefix}{unit})" for name, (_, unit), (_, prefix)
         in zip(names, rows, scales, strict=False)]
-    _finish(fig, axes, reps, ylabels, [st.line(st.SERIES[0], "u axis / joint 1"),
-                                       st.line(st.SERIES[2], "v axis / joint 2")])
+    _finish(fig, axes, reps, ylabels, [st.line(AXIS_COLORS[0], "u axis / joint 1"),
+                                       st.line(AXIS_COLORS[1], "v axis / joint 2"),
+                                       _servo_handle()])
     fig.subplots_adjust(right=0.9)
     for ax, lines in beside:
         st.legend_beside(fig, ax, lines)
     return fig
 
 
+def reversals(reps: list[TrialReport], footer: str) -> Figure:
+    """The trajectory's velocity reversals: marked on the error, zoomed, and scored."""
+    first = next(r.reversals for r in reps if r.reversals is not None)
+    window = first.window_s
+    fig = st.new_page("Velocity reversals", "|pixel error| at the trajectory's joint velocity "
+                      f"reversals (marked; middle: the first {MAX_ZOOMS} zoomed); bottom: the "
+                      f"largest error in the {window:g} s after each, per trial", footer)
+    zooms = min(MAX_ZOOMS, first.count)
+    gs = fig.add_gridspec(3, max(zooms, 1), height_ratios=(1.1, 1.0, 1.0), hspace=0.45,
+                          wspace=0.12)
+    top = fig.add_subplot(gs[0, :])
+    score = fig.add_subplot(gs[2, :], sharex=top)
+    for c, r in enumerate(reps):
+        if r.pixels is None:
+            continue
+        top.plot(*st.decimate(r.pixels.t, r.pixels.norm), color=color(c), lw=0.8)
+    hi = max(float(np.max(r.pixels.norm)) for r in reps if r.pixels is not None)
+    for joint, t in zip(first.joints, first.times, strict=True):
+        st.reference(top.axvline(t, color=st.GREY, lw=0.6, ls="-"))
+        top.plot([t], [hi * 1.3], "^" if joint == 1 else "v", color=st.GREY, ms=5)
+    top.set_yscale("log")
+    st.plain_log_ticks(top)
+    top.set_ylabel("|error| (px)")
+    _time_axis(top, reps)
+    shared = None
+    for z in range(zooms):
+        ax = fig.add_subplot(gs[1, z], sharey=shared)
+        shared = shared or ax
+        t0 = first.times[z]
+        for c, r in enumerate(reps):
+            if r.pixels is None:
+                continue
+            keep = (r.pixels.t >= t0 - ZOOM_BEFORE_S) & (r.pixels.t <= t0 + ZOOM_AFTER_S)
+            ax.plot(r.pixels.t[keep] - t0, r.pixels.norm[keep], ".-", ms=3, lw=0.8,
+                    color=color(c))
+        ax.axvspan(0.0, window, color=st.GREY, alpha=0.12, lw=0, zorder=0)
+        st.reference(ax.axvline(0.0, color=st.BLACK, lw=0.8))
+        ax.set_title(f"joint {first.joints[z]}, t = {first.times[z]:.2f} s", fontsize=8.5)
+        ax.set_xlabel("t − reversal (s)")
+        if z == 0:
+            ax.set_ylabel("|error| (px)")
+        else:
+            ax.tick_params(labelleft=False)
+    scored = []
+    for c, r in enumerate(reps):
+        rv = r.reversals
+        if rv is None:
+            continue
+        score.plot(rv.times, rv.peaks_px, "o-", ms=5, lw=0.8, color=color(c))
+        scored.append(st.line(color(c), f"{r.label}: mean {st.fmt(rv.mean_peak_px, '.3f')} px "
+                              f"over {rv.count} reversals", "-", marker="o"))
+    score.set_ylabel(f"peak |error|,\n{window:g} s after (px)")
+    _time_axis(score, reps)
+    handles = [*scored, st.patch(st.GREY, f"the {window:g} s scored", 0.12),
+               st.line(st.GREY, "reversal (▲ joint 1, ▼ joint 2)", "-", lw=0.8)]
+    st.legend_above(fig, handles, ncol=2)
+    return fig
+
+
 def sliding(reps: list[TrialReport], footer: str) -> Figure:
-    fig, axes = _page("Sliding condition", "|ε4| (eq. 34, docs/sliding.md) against γs2 per "
-                      "image axis: the condition holds when γs2 exceeds sup |ε4| after reaching",
+    fig, axes = _page("Sliding condition", "|ε4| (eq. 34) against γs2 per image axis, on a log "
+                      "scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
                       footer, 2, reps)
-    top = [0.0, 0.0]
-    for c, _, (sc, env), color in _columns(axes, reps, _sliding_data):
+    lo, hi = [np.inf, np.inf], [0.0, 0.0]
+    for c, _, (sc, env), col in _columns(axes, reps, _sliding_data):
+        start = float(sc.t[0])
         for k in range(2):
             ax = axes[k, c]
-            ax.axvspan(float(env.t[0]), sc.verdict.from_s, color=st.GREY, alpha=0.12, lw=0,
+            ax.axvspan(start, start + sc.verdict.from_s, color=st.GREY, alpha=0.25, lw=0,
                        zorder=0)
-            ax.fill_between(env.t, 0.0, env.peak[:, k], color=color, alpha=0.3, lw=0)
+            floor = max(1e-3, 0.3 * min(sc.gamma_s2[k], float(np.percentile(env.peak[:, k], 5))
+                                       or sc.gamma_s2[k]))
+            ax.fill_between(env.t, floor, np.maximum(env.peak[:, k], floor), color=col,
+                            alpha=0.3, lw=0)
             st.hline(ax, sc.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
-            st.hline(ax, sc.eps4_sup[k], color=color, ls="-", lw=1.4, zorder=6)
-            st.hline(ax, sc.eps4_p99[k], color=color, ls=":", lw=1.6, zorder=6)
+            st.hline(ax, sc.eps4_sup[k], color=col, ls="-", lw=1.4, zorder=6)
+            st.hline(ax, sc.eps4_p99[k], color=col, ls=":", lw=1.6, zorder=6)
             ok = sc.gamma_s2[k] > sc.eps4_sup[k]
             ax.text(0.99, 0.97, f"γs2 {sc.gamma_s2[k]:g}, sup |ε4| {sc.eps4_sup[k]:.0f}, p99 "
-                    f"{sc.eps4_p99[k]:.0f} px/s²: {'holds' if ok else 'does not hold'}",
-                    transform=ax.transAxes, ha="right", va="top", fontsize=8.5,
-                    bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85})
-            top[k] = max(top[k], sc.gamma_s2[k], sc.eps4_sup[k])
+                    f"{sc.eps4_p99[k]:.0f} px/s²: {'holds' if ok else 'does not hold'}; "
+                    f"reached {st.fmt(sc.verdict.reach_observed_s, '.2f')} s after the "
+                    "servo start", transform=ax.transAxes, ha="right", va="top",
+                    fontsize=8.5, bbox={"facecolor": "white", "edgecolor": "none",
+                                        "alpha": 0.85})
+            lo[k] = min(lo[k], floor)
+            hi[k] = max(hi[k], sc.gamma_s2[k], float(np.max(env.peak[:, k])))
     for k in range(2):
-        axes[k, 0].set_ylim(0.0, 1.25 * top[k])  # only peaks before reaching are clipped
+        axes[k, 0].set_yscale("log")
+        axes[k, 0].set_ylim(lo[k], 3.0 * hi[k])  # nothing clipped, the spike at the start too
+        st.plain_log_ticks(axes[k, 0])
     return _finish(fig, axes, reps, [f"|ε4|, {a} axis (px/s²)" for a in "uv"],
                    [st.patch(st.GREY, "|ε4|, largest in 20 ms"),
                     st.line(st.GREY, "sup |ε4| after reaching"),
                     st.line(st.GREY, "99th percentile", ":"),
                     st.line(st.BLACK, "γs2", "--", lw=2.0),
-                    st.patch(st.GREY, "reaching (not judged)", 0.12)])
+                    st.patch(st.GREY, "reaching and filter settling (not judged)", 0.25),
+                    _servo_handle()])
 
 
 def _sliding_data(r: TrialReport) -> tuple[SlidingCheck, SlidingEnvelope] | None:
     return None if r.sliding is None or r.envelope is None else (r.sliding, r.envelope)
 
 
+def sliding_variables(reps: list[TrialReport], footer: str) -> Figure:
+    fig = st.new_page("Sliding variables", "Ssδ against its rate per image axis, visual-servo "
+                      "phase: line the first 0.5 s (reaching), dots after; dashed: the boundary "
+                      "layer", footer)
+    axes = st.grid(fig, 1, 2, sharex=False, sharey_rows=False)[0]
+    for c, r in enumerate(reps):
+        ph = r.phase
+        if ph is None:
+            continue
+        n = ph.reaching_points
+        for k in range(2):
+            axes[k].plot(ph.s[n:, k], ph.sdot[n:, k], ".", color=color(c), ms=1.5, alpha=0.5)
+            axes[k].plot(ph.s[:n + 1, k], ph.sdot[:n + 1, k], color=color(c), lw=1.0)
+            axes[k].plot(ph.s[:1, k], ph.sdot[:1, k], "o", color=color(c), ms=5)
+            if ph.layer is not None:
+                for sign in (1.0, -1.0):
+                    st.reference(axes[k].axvline(sign * ph.layer[k], color=color(c), ls="--",
+                                                 lw=1.0))
+    for k in range(2):
+        ax = axes[k]
+        st.hline(ax, 0.0, color=st.GREY, lw=0.8)
+        st.reference(ax.axvline(0.0, color=st.GREY, lw=0.8))
+        pts = np.concatenate([r.phase.sdot[:, k] for r in reps if r.phase is not None])
+        lim = float(np.percentile(np.abs(pts), 99.5)) * 1.2 or 1.0
+        ax.set_ylim(-lim, lim)  # the reaching phase's largest rates may leave the view
+        ax.set_xlabel(f"Ssδ,{'uv'[k]} (px/s)")
+        ax.set_ylabel(f"dSsδ,{'uv'[k]}/dt (px/s²)")
+        ax.set_title(f"{'uv'[k]} axis", fontweight="bold")
+    st.legend_above(fig, [*_trial_lines(reps),
+                          st.line(st.GREY, "servo start (first point)", "", marker="o"),
+                          st.line(st.GREY, "boundary layer ±", "--", lw=1.0)])
+    return fig
+
+
+def _envelope(ax: Axes, t: NDArray[Any], y: NDArray[Any], col: str, n: int = 600,
+              alpha: float = 0.45) -> None:
+    """A decimated envelope: the minimum and maximum of ``y`` in each of ``n`` buckets filled,
+    their mean drawn (a dense oscillating term reads as its band, not as a smear)."""
+    if len(t) <= 2 * n:
+        ax.plot(t, y, color=col, lw=0.8)
+        return
+    k = len(t) // n
+    m = k * n
+    tb = t[:m].reshape(n, k).mean(axis=1)
+    yb = y[:m].reshape(n, k)
+    ax.fill_between(tb, yb.min(axis=1), yb.max(axis=1), color=col, alpha=alpha, lw=0)
+    ax.plot(tb, yb.mean(axis=1), color=col, lw=0.8)
+
+
 def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
     from vsctl.analysis.torque_terms import TERM_LABELS
 
-    fig, axes = _page("Torque terms", "the demand of the visual-servo phase term by term "
-                      "(eq. 25/43), as the controller computed it (open-loop replay of the log)",
-                      footer, 2, reps)
-    colors = dict(zip(TERM_LABELS, (st.ORANGE, st.BLUE, st.GREEN, st.PURPLE), strict=False))
-    for c, _, terms, _ in _columns(axes, reps, lambda r: r.terms):
-        servo = terms.servo
-        t = terms.t[servo]
+    drawn = [n for n in TERM_LABELS if any(
+        r.terms is not None and r.terms.terms[n][r.terms.servo].any() for r in reps)]
+    rows = ["demand", *drawn]
+    fig = st.new_page("Torque terms", "the demand and each non-zero term (eq. 25/43, open-loop "
+                      "replay of the log); band: the range in each 1/600 of the time, line: its "
+                      "mean", footer)
+    axes = st.grid(fig, len(rows), 2, sharey_rows=False)
+    for c, r in enumerate(reps):
+        terms = r.terms
+        if terms is None:
+            continue
+        t = terms.t[terms.servo]
+        for row, name in enumerate(rows):
+            values = terms.demand if name == "demand" else terms.terms[name]
+            for k in range(2):
+                _envelope(axes[row, k], t, values[terms.servo, k], color(c),
+                          alpha=0.45 if len(reps) == 1 else 0.3)
+    for row, name in enumerate(rows):
+        axes[row, 0].set_ylabel(("τ demand" if name == "demand" else TERM_LABELS[name])
+                                + " (N·m)")
         for k in range(2):
-            ax = axes[k, c]
-            for name, values in terms.terms.items():
-                if name == "friction" and not values.any():
-                    continue  # sosm: no Yf Θ̂f term
-                ax.plot(*st.decimate(t, values[servo, k]), color=colors.get(name, st.GREY),
-                        lw=0.8)
-            ax.plot(*st.decimate(t, terms.demand[servo, k]), color=st.BLACK, lw=0.6,
-                    alpha=0.7)
-    return _finish(fig, axes, reps, [f"joint {k} torque (N·m)" for k in (1, 2)],
-                   [st.line(colors[n], label) for n, label in TERM_LABELS.items()]
-                   + [st.line(st.BLACK, "demand τ (their sum)")])
+            _time_axis(axes[row, k], reps, label=row == len(rows) - 1)
+            st.hline(axes[row, k], 0.0, color=st.GREY, lw=0.6)
+    for k in range(2):
+        axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
+    st.legend_above(fig, [*_trial_lines(reps), _servo_handle()])
+    return fig
+
+
+def friction_compensation(reps: list[TrialReport], footer: str) -> Figure:
+    shown = [(c, r) for c, r in enumerate(reps) if r.friction_compare is not None]
+    fc0 = shown[0][1].friction_compare
+    assert fc0 is not None
+    model = any(r.friction_compare is not None and r.friction_compare.is_model for _, r in shown)
+    fig = st.new_page("Friction compensation", "Yf Θ̂f (eq. 39/43) against the friction it should "
+                      f"cancel: {fc0.source}; middle: the joint's first reversal; bottom: their "
+                      "difference",
+                      footer)
+    axes = st.grid(fig, 3, 2, sharex=False, sharey_rows=False)
+    for c, r in shown:
+        f = r.friction_compare
+        assert f is not None
+        rv = r.reversals
+        res = f.rms_residual()
+        rms = f.rms_friction()
+        for k in range(2):
+            _envelope(axes[0, k], f.t, f.friction[:, k], st.BLACK, alpha=0.25)
+            _envelope(axes[0, k], f.t, f.compensation[:, k], color(c), alpha=0.35)
+            _envelope(axes[2, k], f.t, f.friction[:, k] - f.compensation[:, k], color(c),
+                      alpha=0.35)
+            axes[2, k].text(0.01, 0.96 - 0.1 * c, f"{r.label}: RMS friction "
+                            f"{st.fmt(rms[k], '.3f')}, RMS friction − Yf Θ̂f "
+                            f"{st.fmt(res[k], '.3f')} N·m", transform=axes[2, k].transAxes,
+                            fontsize=8, va="top", color=color(c),
+                            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
+            times = [t for j, t in zip(rv.joints, rv.times, strict=True) if j == k + 1] \
+                if rv is not None else []
+            t0 = times[0] if times else float(f.t[len(f.t) // 2])
+            keep = (f.t >= t0 - 0.5) & (f.t <= t0 + 1.0)
+            axes[1, k].plot(f.t[keep], f.friction[keep, k], color=st.BLACK, lw=1.0)
+            axes[1, k].plot(f.t[keep], f.compensation[keep, k], color=color(c), lw=1.0)
+            st.reference(axes[1, k].axvline(t0, color=st.GREY, lw=0.8))
+            axes[1, k].set_xlabel(f"trial time t (s), reversal of joint {k + 1} at {t0:.2f} s"
+                                  if times else "trial time t (s)")
+    for k in range(2):
+        for row in (0, 2):
+            _time_axis(axes[row, k], reps, label=row == 2)
+            st.hline(axes[row, k], 0.0, color=st.GREY, lw=0.6)
+        axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
+        axes[0, k].set_ylabel(f"τ{k + 1} (N·m)")
+        axes[1, k].set_ylabel(f"τ{k + 1} (N·m)")
+        axes[2, k].set_ylabel("friction − Yf Θ̂f (N·m)")
+    handles = [st.line(st.BLACK, "friction (model)" if model else "friction (true)")]
+    handles += [st.line(color(c), f"{r.label}: Yf Θ̂f") for c, r in shown]
+    st.legend_above(fig, [*handles, _servo_handle()])
+    return fig

@@ -91,11 +91,17 @@ def _reach(r: TrialReport) -> str:
 
 
 def _shares(r: TrialReport, name: str) -> str:
+    """A term's projection onto the demand, per joint, in the per cent ``vsctl info`` prints
+    (rounded so that a joint's shares add up to 100.0)."""
     terms = r.terms
     if terms is None or not terms.determined:
         return "not determined"
-    s = terms.shares()[name]
-    return f"{100 * s[0]:.0f} / {100 * s[1]:.0f}"
+    s = terms.percent_shares()[name]
+    return f"{s[0]:.1f} / {s[1]:.1f}"
+
+
+def _reversal_count(r: TrialReport) -> float | None:
+    return float(r.reversals.count) if r.reversals is not None else None
 
 
 def servo_rows(reps: list[TrialReport]) -> list[Row]:
@@ -106,8 +112,10 @@ def servo_rows(reps: list[TrialReport]) -> list[Row]:
         _row(reps, "RMS pixel error, last 10 s", "px", tr(lambda t: t.rms_last10_px)),
         _row(reps, "worst pixel error, last 10 s", "px", tr(lambda t: t.max_last10_px)),
         _row(reps, "RMS pixel error, whole servo phase", "px", tr(lambda t: t.rms_px)),
-        _row(reps, "error within 2 px from", "s", tr(lambda t: t.convergence_s), ".2f"),
-        _row(reps, "mean peak error at velocity reversals", "px",
+        _row(reps, "within 2 px from (after servo start)", "s",
+             tr(lambda t: t.convergence_s), ".2f"),
+        _row(reps, "velocity reversals (trajectory's)", "", _reversal_count, ".0f", None),
+        _row(reps, "mean peak error after a reversal", "px",
              lambda r: r.reversals.mean_peak_px if r.reversals else None),
         _row(reps, "saturated ticks", "ticks", tr(lambda t: float(t.saturated_ticks)), ".0f"),
         _row(reps, "max |τ1| (limit)", "N·m", tr(lambda t: t.max_abs_tau[0]), lower=None),
@@ -132,9 +140,24 @@ def servo_rows(reps: list[TrialReport]) -> list[Row]:
     if any(r.terms is not None for r in reps):
         from vsctl.analysis.torque_terms import TERM_LABELS
         for name, label in TERM_LABELS.items():
-            rows.append(Row(f"share of τ: {label} (joint 1 / 2)", "%",
+            rows.append(Row(f"share of τ: {label}, joint 1 / 2", "%",
                             [_shares(r, name) for r in reps], [None for _ in reps]))
     return rows
+
+
+def definitions(rows: list[Row]) -> list[str]:
+    """What the rows' less obvious figures are, printed under the table."""
+    names = [r.name for r in rows]
+    out = []
+    if any(n.startswith("share of τ") for n in names):
+        out.append("share of τ: the term's projection onto the demand over the visual-servo "
+                   "phase, Σ term·τ / Σ τ² per joint — a joint's shares add up to 100 %; a "
+                   "negative share opposes the demand")
+    if any("reversal" in n for n in names):
+        out.append("reversals: sign changes of the desired joint velocities (the trajectory's); "
+                   "peak: the largest |error| in the 0.5 s after each; times are seconds after "
+                   "the servo start (the end of the PD initialisation)")
+    return out
 
 
 def common_rows(reps: list[TrialReport]) -> list[Row]:
@@ -190,7 +213,7 @@ def friction_rows(fr: FrictionReport) -> tuple[list[str], list[list[str]]]:
     rows = []
     for jf in fr.joints:
         fit = jf.fit
-        cells = [str(fit.joint)] + [estimate_text(fit, k, ".4g") for k in SYMBOLS]
+        cells = [str(fit.joint)] + [estimate_text(fit, k) for k in SYMBOLS]
         cells.append(f"{len(fit.used)} of {len(fit.plateaus)}")
         rows.append(cells)
     return header, rows
@@ -249,7 +272,7 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
             if b is not None:
                 bold.append((i, 2 + b))
         body.append(cells)
-    widths = [0.25, 0.05] + [0.19] * len(reps) + ([0.15, 0.17] if two else [])
+    widths = [0.27, 0.05] + [0.19] * len(reps) + ([0.15, 0.17] if two else [])
     total = sum(widths)
     widths = [w / total for w in widths]
     fr_rows = friction_rows(friction) if friction is not None and friction.joints else None
@@ -258,7 +281,7 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
     # fit everything between the title block and the footer: rows shrink if they must
     top, bottom = 0.885, 0.075
     fixed = (0.03 + (0.045 if fr_rows else 0.0) + 0.03 * len(gained) + 0.021 * len(notes)
-             + 0.02)
+             + 0.021 * len(definitions(rows)) + 0.02)
     rows_n = len(body) + 1 + (len(fr_rows[1]) + 1 if fr_rows else 0)
     row_h = min(0.028, max(0.017, (top - bottom - fixed) / max(rows_n, 1)))
     font = 9.0 if row_h >= 0.024 else 8.0
@@ -278,6 +301,9 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
         text = "   ".join(f"{s} {v}{' ' + u if u else ''}" for s, v, u in r.gains)
         fig.text(st.LEFT, y, f"{r.label} ({r.controller}):  {text}", fontsize=7.8, va="top")
         y -= 0.03
+    for line in definitions(rows):
+        fig.text(st.LEFT, y, line, fontsize=7.8, color="0.25", va="top")
+        y -= 0.021
     for i, note in enumerate(notes):
         fig.text(st.LEFT, y - 0.021 * i, "• " + note[:170], fontsize=8.5, color="0.25",
                  va="top")
