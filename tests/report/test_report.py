@@ -18,7 +18,8 @@ from vsctl.report.pdf import EmptyAxesError, _check
 from vsctl.report.summary import headline_rows
 
 SERVO = ["Summary", "Image plane", "Pixel error", "Joint angles", "Torques", "Joint velocity",
-         "Controller internals", "Sliding condition", "Torque terms"]
+         "Velocity reversals", "Controller internals", "Sliding condition", "Sliding variables",
+         "Torque terms", "Friction compensation"]
 TITLES = {"servo": SERVO, "compared": SERVO,
           "friction": ["Summary", "Friction sweep over time", "Static friction map",
                        "Pre-sliding fit"],
@@ -83,8 +84,8 @@ def test_summary_figures_equal_vsctl_info_json(reports, kind, capsys):
             assert f"{tr[key]:.3f}" in summary, key
         shares = info["torque_terms"]["terms"]
         for term in shares.values():
-            s = term["share"]
-            assert f"{100 * s[0]:.0f} / {100 * s[1]:.0f}" in summary
+            s = term["share_percent"]
+            assert f"{s[0]:.1f} / {s[1]:.1f}" in summary
     assert "sliding condition" in summary and ("holds" in summary or "does not hold" in summary)
 
 

@@ -539,11 +539,13 @@ def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
                 _envelope(axes[row, k], t, values[terms.servo, k], color(c),
                           alpha=0.45 if len(reps) == 1 else 0.3)
     for row, name in enumerate(rows):
-        axes[row, 0].set_ylabel(("τ demand" if name == "demand" else TERM_LABELS[name])
-                                + " (N·m)")
-        for k in range(2):
+        for k in range(2):  # each panel its own scale, so each its label
+            axes[row, k].set_ylabel(("τ demand" if name == "demand" else TERM_LABELS[name])
+                                    + f", joint {k + 1} (N·m)")
             _time_axis(axes[row, k], reps, label=row == len(rows) - 1)
             st.hline(axes[row, k], 0.0, color=st.GREY, lw=0.6)
+            if row < len(rows) - 1:
+                axes[row, k].tick_params(labelbottom=False)
     for k in range(2):
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
     st.legend_above(fig, [*_trial_lines(reps), _servo_handle()])
@@ -587,7 +589,7 @@ def friction_compensation(reps: list[TrialReport], footer: str) -> Figure:
                                   if times else "trial time t (s)")
     for k in range(2):
         for row in (0, 2):
-            _time_axis(axes[row, k], reps, label=row == 2)
+            _time_axis(axes[row, k], reps)
             st.hline(axes[row, k], 0.0, color=st.GREY, lw=0.6)
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
         axes[0, k].set_ylabel(f"τ{k + 1} (N·m)")
