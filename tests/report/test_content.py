@@ -207,14 +207,18 @@ def test_the_footer_names_every_log():
 def _copy(src: Path, dst: Path, *, topics: Callable[[str], bool] = lambda t: True,
           keep: Callable[[str, int], bool] = lambda t, i: True,
           data: Callable[[str, bytes], bytes] = lambda t, d: d,
-          meta: Callable[[str, dict[str, str]], dict[str, str]] = lambda n, m: m) -> Path:
-    """``src`` rewritten (CRCs right) with topics, messages, payloads or metadata changed."""
+          meta: Callable[[str, dict[str, str]], dict[str, str] | None] = lambda n, m: m
+          ) -> Path:
+    """``src`` rewritten (CRCs right) with topics, messages, payloads or metadata changed
+    (``meta`` returning None drops the record)."""
     raw = scan(src)
     with open(dst, "wb") as stream:
         sink = McapSink(stream, profile=raw.header.profile if raw.header else "",
                         library="test")
         for name, record in raw.metadata.items():
-            sink.add_metadata(name, meta(name, dict(record)))
+            changed = meta(name, dict(record))
+            if changed is not None:
+                sink.add_metadata(name, changed)
         for ch in raw.channels.values():
             if not topics(ch.topic):
                 continue
@@ -272,3 +276,35 @@ def test_a_log_the_other_commands_refuse_is_refused_by_the_report(case, short_lo
     # the same fault named: the topic the other command names
     topic = re.search(r"/(rig|controller|sim)/[a-z]+", err_other)
     assert topic is not None and topic.group(0) in line
+
+
+def _rig_copy(src: Path, dst: Path) -> Path:
+    """``src`` as a rig would have recorded it: no /sim/truth, no truth record."""
+    return _copy(src, dst, topics=lambda t: t != S.TOPIC_TRUTH,
+                 meta=lambda n, m: m if n != S.TRUTH_METADATA else None)
+
+
+def test_a_rig_trial_is_compared_with_the_identified_map_labelled_a_model(
+        short_log, reports, tmp_path):
+    from vsctl.report import Computed, build
+
+    fr_result, fr_logs = reports["friction"]
+    assert fr_result.content.friction is not None
+    friction = fr_result.content.friction.result
+    assert friction is not None
+    log = read_log(_rig_copy(short_log, tmp_path / "rig.mcap"))
+    assert log.truth_record is None and not log.has(S.TOPIC_TRUTH)
+    alone = build([log])
+    assert alone.trials[0].friction_compare is None
+    assert any("no friction-compensation page" in n for n in alone.notes)
+    rep = build([log], Computed(friction=friction, friction_logs=[read_log(p) for p in fr_logs]))
+    fc = rep.trials[0].friction_compare
+    assert fc is not None and fc.is_model and "a model" in fc.source
+    terms = rep.trials[0].terms
+    assert terms is not None
+    assert np.array_equal(fc.compensation, terms.terms["friction"][terms.servo])
+    # odd in velocity, as friction is: the map at −v is minus the map at v
+    j = rep.trials[0].joints
+    assert j is not None
+    moving = np.abs(j.qd_best[terms.servo, 0]) > 0.05
+    assert np.all(np.sign(fc.friction[moving, 0]) == np.sign(j.qd_best[terms.servo, 0][moving]))

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.torque_terms import TorqueTerms
     from vsctl.report.content import PageRecord, Report
+    from vsctl.report.data import TrialReport
     from vsctl.report.drawer import DrawingProcess
     from vsctl.report.friction_data import FrictionReport
 
@@ -118,6 +119,7 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
         friction = _friction(computed.friction_logs, computed.friction)
     if friction is not None:
         notes += friction.notes
+    notes += _friction_models(trials, friction)
     if kind == "servo" and friction is None:
         notes.append("no friction pages: the report's logs hold no friction experiment")
     if kind != "servo":
@@ -126,6 +128,27 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None) -> Report:
     titles = {"servo": "Visual-servo trial" if len(logs) == 1 else "Visual-servo comparison",
               "friction": "Friction identification", "hold": "PD hold"}
     return Report(titles[kind], trials, friction, notes)
+
+
+def _friction_models(trials: Sequence[TrialReport], friction: FrictionReport | None
+                     ) -> list[str]:
+    """A trial with friction compensation but no true friction (a rig log) is compared with the
+    identified map, when friction was identified alongside; else a line says why it is not."""
+    from vsctl.report.data import model_friction
+    from vsctl.report.friction_data import static_parameters
+
+    maps = static_parameters(friction) if friction is not None else {}
+    notes = []
+    for t in trials:
+        if t.experiment != "visual-servo" or t.friction_compare is not None:
+            continue
+        if t.terms is None or not t.terms.determined or not t.terms.terms["friction"].any():
+            continue
+        t.friction_compare = model_friction(t, maps)
+        if t.friction_compare is None:
+            notes.append(f"{t.label}: no friction-compensation page: no true friction (not a "
+                         "simulated log) and no friction map identified for both joints")
+    return notes
 
 
 def _friction(logs: Sequence[TrialLog], result: FrictionResult | None) -> FrictionReport:

@@ -371,38 +371,46 @@ def truth_friction(log: TrialLog, terms: TorqueTerms) -> FrictionCompare | None:
     if plant is None or comp is None or not comp.any() or not log.has(S.TOPIC_TRUTH):
         return None
     truth = log.channel(S.TOPIC_TRUTH)
-    if len(truth) != len(terms.t):
-        raise LogError(f"{log.path}: /sim/truth has {len(truth)} samples and the replay "
-                       f"{len(terms.t)} ticks")
+    # the truth sample of each replayed tick, by trial time (a cut log may hold a sample more)
+    t_truth = np.asarray(truth["t"], dtype=np.float64)
+    at = np.searchsorted(t_truth, terms.t)
+    if np.any(at >= len(t_truth)) or not np.allclose(t_truth[np.minimum(at, len(t_truth) - 1)],
+                                                     terms.t, rtol=0.0, atol=1e-7):
+        raise LogError(f"{log.path}: /sim/truth has no sample at some ticks of the replay "
+                       f"({len(truth)} samples, {len(terms.t)} ticks)")
     params: list[tuple[float, ...]] = [(), ()]
     for f in plant.get("friction", []):
         params[int(f["joint"]) - 1] = tuple(float(f[k]) for k in
                                             ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs"))
     if any(len(p) != 6 for p in params):
         return None
-    fr = _lugre_friction(params, np.asarray(truth["z"], dtype=np.float64),
-                         np.asarray(truth["qd"], dtype=np.float64))
+    fr = _lugre_friction(params, np.asarray(truth["z"], dtype=np.float64)[at],
+                         np.asarray(truth["qd"], dtype=np.float64)[at])
     keep = terms.servo
     return FrictionCompare(terms.t[keep], fr[keep], comp[keep], "true friction torque "
                            "(simulated plant, /sim/truth)", False)
 
 
-def model_friction(t: Array, v: Array, servo: NDArray[np.bool_], comp: Array,
-                   params: list[tuple[float, ...]], dt: float) -> FrictionCompare:
-    """The identified LuGre model driven by the measured velocity ``v`` (T, 2) from rest (z
-    integrated exactly with v held over each tick, :func:`vsctl.models.lugre.bristle_step`),
-    against the compensator's Yf Θ̂f: a model of the friction, not the friction."""
-    from vsctl.models.lugre import bristle_step
+def model_friction(rep: TrialReport, maps: dict[int, tuple[float, float, float, float]]
+                   ) -> FrictionCompare | None:
+    """The identified static friction map (eq. 35 at steady speed: g(v)·sign(v) + σ2 v, with
+    ``maps`` joint → (Fc, Fs, vs, σ2)) driven by the trial's offline velocity estimate, against
+    the compensator's Yf Θ̂f: a model of the friction (its pre-sliding dynamics left out), not
+    the friction. None without both joints' maps, the torque terms or a friction term."""
+    from vsctl.models.lugre import steady_friction_array
 
-    z = np.zeros_like(v)
-    for j, (s0, _, _, fc, fs, vs) in enumerate(params):
-        zj = 0.0
-        for i in range(len(v)):
-            z[i, j] = zj
-            zj = float(bristle_step(s0, fc, fs, vs, zj, float(v[i, j]), dt))
-    fr = _lugre_friction(params, z, v)
-    return FrictionCompare(t[servo], fr[servo], comp[servo], "identified LuGre model driven "
-                           "by the measured velocity (a model, not measured)", True)
+    terms, j = rep.terms, rep.joints
+    comp = terms.terms.get("friction") if terms is not None else None
+    if (terms is None or j is None or comp is None or not comp.any() or set(maps) != {1, 2}
+            or len(j.t) != len(terms.t)):
+        return None
+    fr = np.column_stack([steady_friction_array(maps[k + 1][3], maps[k + 1][0], maps[k + 1][1],
+                                                maps[k + 1][2], j.qd_best[:, k])
+                          for k in range(2)])
+    keep = terms.servo
+    return FrictionCompare(terms.t[keep], fr[keep], comp[keep], "the identified static map "
+                           f"driven by the {j.best_method} velocity (a model: pre-sliding "
+                           "dynamics left out)", True)
 
 
 REACHING_S = 0.5  # the phase portrait's first part, drawn as a line

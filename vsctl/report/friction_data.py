@@ -133,6 +133,17 @@ def _static(fit: JointFit) -> tuple[float, float, float, float, bool] | None:
     return fc, fs, vs, s2, True
 
 
+def static_parameters(fr: FrictionReport) -> dict[int, tuple[float, float, float, float]]:
+    """joint → (Fc, Fs, vs, σ2) of each joint whose static map is drawn (Fs = Fc without the
+    Stribeck part, as the map is drawn)."""
+    out = {}
+    for jf in fr.joints:
+        p = _static(jf.fit)
+        if p is not None:
+            out[jf.fit.joint] = (p[0], p[1], p[2], p[3])
+    return out
+
+
 def _offset(fit: JointFit) -> float:
     off = fit.torque_offset
     return float(off.value) if off is not None and off.value is not None else 0.0
