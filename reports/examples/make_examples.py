@@ -3,7 +3,7 @@
 
 Kinds: a visual-servo trial alone and two compared (the example logs in firmware_logs/), a
 friction identification from the example sweep with simulated pre-sliding ramps, and a pd-hold
-trial. Each page becomes ``<kind>-<page number>-<title>.png`` at 50 dpi.
+trial. Each page becomes ``<kind>-<page number>-<title>.png`` at 60 dpi.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from vsctl.sim.trial import simulate_to_file
 
 HERE = Path(__file__).resolve().parent
 LOGS = HERE.parent.parent / "firmware_logs"
-DPI = 50
+DPI = 60
 
 
 def main() -> None:

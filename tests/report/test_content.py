@@ -308,3 +308,32 @@ def test_a_rig_trial_is_compared_with_the_identified_map_labelled_a_model(
     assert j is not None
     moving = np.abs(j.qd_best[terms.servo, 0]) > 0.05
     assert np.all(np.sign(fc.friction[moving, 0]) == np.sign(j.qd_best[terms.servo, 0][moving]))
+
+
+def test_the_reaching_band_starts_at_the_servo_start_and_ends_where_judging_starts(figures,
+                                                                                   reports):
+    rep = reports["servo"][0].content
+    sc = rep.trials[0].sliding
+    assert sc is not None
+    start = rep.trials[0].servo_start
+    fig = next(f for title, f in figures["servo"] if title == "Sliding condition")
+    for ax in fig.axes[:2]:
+        band = ax.patches[0]
+        xy = ax.transData.inverted().transform(
+            band.get_transform().transform(band.get_path().vertices))
+        assert xy[:, 0].min() == pytest.approx(start, abs=1e-6)
+        assert xy[:, 0].max() == pytest.approx(start + sc.verdict.from_s, abs=1e-6)
+
+
+def test_a_friction_parameter_is_printed_alike_on_every_page(reports):
+    from vsctl.report.friction_data import estimate_text
+
+    rep = reports["friction"][0]
+    pages = [p.extract_text() for p in PdfReader(rep.path).pages]
+    fr = rep.content.friction
+    assert fr is not None
+    static = next(p for p in pages if "Static friction map" in p)
+    for jf in fr.joints:
+        for name in ("fc", "sigma2"):
+            text = estimate_text(jf.fit, name)
+            assert text in pages[0] and text in static, (name, text)

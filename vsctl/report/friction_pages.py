@@ -175,8 +175,8 @@ def hold(rep: TrialReport, footer: str) -> Figure:
         keep = j.t >= h.settle_s
         lim = max(float(np.max(np.abs(err[keep]))) * 1.3, 1e-3)
         axes[1, k].set_ylim(-lim, lim)
-        axes[1, k].text(0.99, 0.95, f"after settling: RMS {h.rms_mrad[k]:.3g} mrad, worst "
-                        f"{h.max_mrad[k]:.3g} mrad", transform=axes[1, k].transAxes,
+        axes[1, k].text(0.99, 0.95, f"after settling: RMS {h.rms_mrad[k]:.3f} mrad, worst "
+                        f"{h.max_mrad[k]:.3f} mrad", transform=axes[1, k].transAxes,
                         ha="right", va="top", fontsize=8.5)
         for s in (1.0, -1.0):
             st.hline(axes[2, k], s * j.tau_max[k], color=st.ORANGE, ls="--", lw=1.2)
