@@ -182,9 +182,11 @@ def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
         ax.set_ylabel(label)
         _time_axis(ax, reps, label=ax is axes[-1])
     handles = [*_trial_lines(reps), st.line(st.GREY, "±1 px", ":"),
-               st.patch(st.SKY, f"last {LAST_S:g} s", 0.25), _servo_handle()]
+               st.patch(st.SKY, f"last {LAST_S:g} s", 0.25)]
     if two:
-        handles.insert(len(reps), st.line(st.BLACK, f"{reps[1].label} − {reps[0].label}"))
+        handles.insert(len(reps), st.line(st.BLACK, "2 − 1"))
+    else:
+        handles.append(_servo_handle())
     st.legend_above(fig, handles)
     return fig
 
@@ -228,9 +230,11 @@ def joints(reps: list[TrialReport], footer: str) -> Figure:
     for ax, label in zip(axes, labels, strict=True):
         ax.set_ylabel(label)
         _time_axis(ax, reps, label=ax is axes[-1])
-    handles = [*_trial_lines(reps), st.line(st.BLACK, "desired", "--"), _servo_handle()]
+    handles = [*_trial_lines(reps), st.line(st.BLACK, "desired", "--")]
     if two:
         handles += [st.line(AXIS_COLORS[k], f"joint {k + 1}: 2 − 1") for k in range(2)]
+    else:
+        handles.append(_servo_handle())
     st.legend_above(fig, handles)
     return fig
 
@@ -353,6 +357,9 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
                 ax.text(0.01, 0.97, text, transform=ax.transAxes, fontsize=7.5, va="top",
                         bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
             beside.append((ax, lines))
+    for row in range(2, 2 + len(rows)):  # a strip above the data for the references' note
+        lo, hi = axes[row, 0].get_ylim()
+        axes[row, 0].set_ylim(lo, hi + 0.35 * (hi - lo))
     names = ["Θ̂b", "Θ̂f, |q̇|", "Θ̂f, const."]
     ylabels = ["Ssδ (px/s)", "Ŝq (rad/s)"] + [
         f"{name} ({prefix}{unit})" for name, (_, unit), (_, prefix)
@@ -409,19 +416,22 @@ def reversals(reps: list[TrialReport], footer: str) -> Figure:
             ax.set_ylabel("|error| (px)")
         else:
             ax.tick_params(labelleft=False)
-    scored = []
+    means = []
     for c, r in enumerate(reps):
         rv = r.reversals
         if rv is None:
             continue
         score.plot(rv.times, rv.peaks_px, "o-", ms=5, lw=0.8, color=color(c))
-        scored.append(st.line(color(c), f"{r.label}: mean {st.fmt(rv.mean_peak_px, '.3f')} px "
-                              f"over {rv.count} reversals", "-", marker="o"))
+        means.append(f"{r.label}: mean {st.fmt(rv.mean_peak_px, '.3f')} px over {rv.count} "
+                     "reversals")
+    score.text(0.99, 0.96, "\n".join(means), transform=score.transAxes, ha="right", va="top",
+               fontsize=8.5, bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85})
     score.set_ylabel(f"peak |error|,\n{window:g} s after (px)")
     _time_axis(score, reps)
-    handles = [*scored, st.patch(st.GREY, f"the {window:g} s scored", 0.12),
+    handles = [*[st.line(color(c), r.label, "-", marker="o") for c, r in enumerate(reps)],
+               st.patch(st.GREY, f"the {window:g} s scored", 0.12),
                st.line(st.GREY, "reversal (▲ joint 1, ▼ joint 2)", "-", lw=0.8)]
-    st.legend_above(fig, handles, ncol=2)
+    st.legend_above(fig, handles)
     return fig
 
 
@@ -430,14 +440,17 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
                       "scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
                       footer, 2, reps)
     lo, hi = [np.inf, np.inf], [0.0, 0.0]
+    data = [d for d in (_sliding_data(r) for r in reps) if d is not None]
+    floors = [max(1e-3, 0.3 * min(min(sc.gamma_s2[k] for sc, _ in data),
+                                  min(float(np.percentile(env.peak[:, k], 5)) for _, env in data)
+                                  or 1.0)) for k in range(2)]
     for c, _, (sc, env), col in _columns(axes, reps, _sliding_data):
         start = float(sc.t[0])
         for k in range(2):
             ax = axes[k, c]
             ax.axvspan(start, start + sc.verdict.from_s, color=st.GREY, alpha=0.25, lw=0,
                        zorder=0)
-            floor = max(1e-3, 0.3 * min(sc.gamma_s2[k], float(np.percentile(env.peak[:, k], 5))
-                                       or sc.gamma_s2[k]))
+            floor = floors[k]  # one floor for every trial: the fills compare
             ax.fill_between(env.t, floor, np.maximum(env.peak[:, k], floor), color=col,
                             alpha=0.3, lw=0)
             st.hline(ax, sc.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
@@ -461,8 +474,7 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
                     st.line(st.GREY, "sup |ε4| after reaching"),
                     st.line(st.GREY, "99th percentile", ":"),
                     st.line(st.BLACK, "γs2", "--", lw=2.0),
-                    st.patch(st.GREY, "reaching and filter settling (not judged)", 0.25),
-                    _servo_handle()])
+                    st.patch(st.GREY, "reaching and filter settling (not judged)", 0.25)])
 
 
 def _sliding_data(r: TrialReport) -> tuple[SlidingCheck, SlidingEnvelope] | None:
