@@ -337,3 +337,15 @@ def test_a_friction_parameter_is_printed_alike_on_every_page(reports):
         for name in ("fc", "sigma2"):
             text = estimate_text(jf.fit, name)
             assert text in pages[0] and text in static, (name, text)
+
+
+@pytest.mark.parametrize("kind", ["servo", "compared", "friction", "hold"])
+def test_every_time_axis_spans_the_trial_from_0(figures, reports, kind):
+    rep = reports[kind][0].content
+    end = max(t.t_end for t in rep.trials)
+    axes = [ax for _, fig in figures[kind] for ax in fig.axes
+            if ax.get_xlabel().startswith("trial time") and ax.get_xlabel().endswith("(s)")]
+    assert axes
+    for ax in axes:
+        lo, hi = ax.get_xlim()
+        assert lo == 0.0 and hi == pytest.approx(end), ax.get_xlabel()

@@ -34,7 +34,8 @@ def sweep_series(rep: TrialReport, fr: FrictionReport | None, footer: str) -> Fi
                         ax.axvspan(p.t_start, p.t_end, lw=0, alpha=0.25, zorder=0,
                                    color=st.GREEN if p.rejected is None else st.ORANGE)
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
-        axes[2, k].set_xlabel("t (s)")
+        axes[2, k].set_xlabel("trial time t (s)")
+        axes[2, k].set_xlim(0.0, rep.t_end or float(j.t[-1]))  # every time axis: 0 to the end
     identified = fr is not None and bool(fr.joints)
     st.legend_above(fig, [st.line(st.BLUE, "measured")] + (
         [st.patch(st.GREEN, "plateau used"), st.patch(st.ORANGE, "plateau rejected")]
@@ -182,7 +183,8 @@ def hold(rep: TrialReport, footer: str) -> Figure:
             st.hline(axes[2, k], s * j.tau_max[k], color=st.ORANGE, ls="--", lw=1.2)
         axes[2, k].set_ylim(-1.2 * j.tau_max[k], 1.2 * j.tau_max[k])
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
-        axes[2, k].set_xlabel("t (s)")
+        axes[2, k].set_xlabel("trial time t (s)")
+        axes[2, k].set_xlim(0.0, rep.t_end or float(j.t[-1]))
     st.legend_above(fig, [st.line(st.BLUE, "measured"), st.line(st.BLACK, "pose", "--"),
                           st.line(st.ORANGE, "torque limit ±τmax", "--"),
                           st.patch(st.GREY, "settling (not in the statistics)", 0.15)])
