@@ -598,7 +598,8 @@ def friction_compensation(reps: list[TrialReport], footer: str) -> Figure:
             axes[1, k].plot(f.t[keep], f.compensation[keep, k], color=color(c), lw=1.0)
             st.reference(axes[1, k].axvline(t0, color=st.GREY, lw=0.8))
             axes[1, k].set_xlabel(f"trial time t (s), reversal of joint {k + 1} at {t0:.2f} s"
-                                  if times else "trial time t (s)")
+                                  if times else f"trial time t (s), no reversal of joint {k + 1}:"
+                                  f" around {t0:.2f} s")
     for k in range(2):
         for row in (0, 2):
             _time_axis(axes[row, k], reps)
