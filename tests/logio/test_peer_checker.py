@@ -97,3 +97,25 @@ def test_a_recovered_simulated_log_is_clean(short_log: Path, tmp_path: Path):
 def test_a_recovered_recorded_log_is_clean(recorded: Path, tmp_path: Path):
     found = assert_clean(_recovered(recorded, tmp_path))
     assert found[("info", "NON_MONOTONIC_LOG_TIME")] == 0, found
+
+
+def test_a_remap_that_cannot_write_keeps_the_recorded_log_and_says_so(recorded: Path,
+                                                                     tmp_path: Path,
+                                                                     monkeypatch):
+    import errno
+
+    from vsctl.errors import LogError
+    from vsctl.logio import clock
+
+    log = tmp_path / "t.mcap.partial"
+    log.write_bytes(recorded.read_bytes())
+
+    def full(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(clock, "write_remapped", full)
+    with pytest.raises(LogError, match=r"complete but could not be rewritten .*No space left "
+                                       r"on device.*vsctl recover"):
+        clock.remap_rig_clock(log)
+    assert log.read_bytes() == recorded.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.mcap.partial"]

@@ -25,6 +25,7 @@ from typing import BinaryIO
 
 import numpy as np
 
+from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.mcap_sink import McapSink
 from vsctl.logio.scanner import ScanResult
@@ -109,6 +110,10 @@ def remap_rig_clock(path: Path) -> int:
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(tmp, path)
+    except OSError as err:  # the recorded log stays as it was written: complete, kept
+        raise LogError(f"{path}: the recorded log is complete but could not be rewritten "
+                       f"with its rig clock mapped ({err.strerror or err}); `vsctl recover "
+                       f"{path}` does it") from None
     finally:
         with contextlib.suppress(FileNotFoundError):
             tmp.unlink()
