@@ -21,7 +21,8 @@ from vsctl.config.schema import RigConfig
 from vsctl.control.trial import make_controller, measured_start
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.outputs import atomic_output
-from vsctl.sim.log_blocks import write_simulated
+from vsctl.samples import pipe
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import true_plant
 from vsctl.sim.trial import sim_topics
 
@@ -40,6 +41,6 @@ def write_lab_log(plant: RigConfig, firmware: RigConfig, experiment: str, out: P
     with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
         writer = LogWriter(stream, meta, truth=true_plant(plant),
                            topics=sim_topics(controller))
-        write_simulated(writer, plant, duration, controller)
+        pipe(trial_blocks(plant, duration, controller), writer)
         writer.finish()
     return out
