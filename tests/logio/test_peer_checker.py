@@ -8,6 +8,7 @@ from __future__ import annotations
 import collections
 import shutil
 import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,8 +21,9 @@ from tests.riglink.rigtools import daemon, record_cmd
 from vsctl.logio import read_log
 from vsctl.logio.recover import recover
 
-DOCTOR = shutil.which("pymcap-cli") or str(Path(__file__).parents[2] / ".venv" / "bin" /
-                                           "pymcap-cli")
+# the test extra's checker, beside the interpreter running the suite (or on PATH)
+_BESIDE = Path(sys.executable).parent / "pymcap-cli"
+DOCTOR = str(_BESIDE) if _BESIDE.exists() else shutil.which("pymcap-cli") or "pymcap-cli"
 
 
 def doctor(path: Path) -> collections.Counter[tuple[str, str]]:
