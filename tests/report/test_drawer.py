@@ -12,6 +12,7 @@ from pypdf import PdfReader
 
 import vsctl.report as report_pkg
 from tests.helpers import run
+from vsctl import processes
 from vsctl.errors import ConfigError
 from vsctl.logio import read_log
 from vsctl.report import build, drawer, make_report
@@ -33,7 +34,7 @@ def test_a_report_drawn_by_the_early_process_has_the_same_pages(short_log: Path,
     assert there.records == here.records and there.pages == here.pages
     assert _texts(tmp_path / "there.pdf") == _texts(tmp_path / "here.pdf")
     assert len(PdfReader(tmp_path / "there.pdf").outline) == len(here.pages)
-    assert proc._proc.exitcode == 0
+    assert proc.exitcode == 0
 
 
 def test_an_error_in_the_drawing_process_is_raised_here_and_leaves_no_pdf(
@@ -47,7 +48,7 @@ def test_an_error_in_the_drawing_process_is_raised_here_and_leaves_no_pdf(
         with pytest.raises(report_pdf.EmptyAxesError, match="Torques"):
             make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
     assert not list(tmp_path.iterdir())
-    assert proc._proc.exitcode == 0
+    assert proc.exitcode == 0
 
 
 def test_the_modules_it_is_told_to_prepare_are_imported_there_before_the_report(
@@ -74,7 +75,7 @@ def test_a_module_it_cannot_prepare_is_raised_here_when_the_report_is_drawn(
         with pytest.raises(ModuleNotFoundError, match=r"vsctl\.no_such_module"):
             make_report([read_log(short_log)], tmp_path / "r.pdf", drawer=proc)
     assert not list(tmp_path.iterdir())
-    assert proc._proc.exitcode == 0
+    assert proc.exitcode == 0
 
 
 @pytest.mark.parametrize("friction", [True, False])
@@ -93,7 +94,8 @@ def test_friction_pages_have_the_drawing_process_import_the_identification_first
             path.write_bytes(b"")
             return []
 
-    monkeypatch.setattr(report_pkg, "build", lambda logs, computed: calls.append("build"))
+    monkeypatch.setattr(report_pkg, "build",
+                        lambda logs, computed, twin_plant=None: calls.append("build"))
     log = read_log(presliding_log if friction else short_log)
     make_report([log], tmp_path / "r.pdf", drawer=Spy())  # type: ignore[arg-type]
     prepared = ["prepare ['vsctl.analysis.friction']"] if friction else []
@@ -109,7 +111,7 @@ def test_a_drawing_process_given_nothing_ends_with_the_block(monkeypatch: pytest
     with pytest.raises(ValueError, match="bad log"), _forced(monkeypatch) as proc:
         assert proc is not None
         raise ValueError("bad log")
-    assert proc._proc.exitcode is not None and not proc._proc.is_alive()
+    assert proc.exitcode is not None
 
 
 @pytest.mark.parametrize(("value", "parallel"), [("1", False), ("2", True)])
@@ -157,8 +159,8 @@ def test_a_process_with_other_threads_draws_in_itself_unless_told(
     import threading
 
     monkeypatch.delenv(drawer.JOBS_ENV, raising=False)
-    monkeypatch.setattr(drawer.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
-    monkeypatch.setattr(drawer.os, "cpu_count", lambda: 2)
+    monkeypatch.setattr(processes.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
+    monkeypatch.setattr(processes.os, "cpu_count", lambda: 2)
     assert drawer.second_core_free() is (threading.active_count() == 1)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
