@@ -40,7 +40,7 @@ def test_the_configuration_is_the_reference_rig_with_overrides_and_files(tmp_pat
 
 
 def test_replay_of_a_firmware_log_reproduces_its_torques() -> None:
-    result = api.replay(api.read_log(FIRMWARE_LOG))
+    result = api.replay_open_loop(api.read_log(FIRMWARE_LOG))
     assert result.divergence is None
     assert max(result.tau_max_abs_error) == 0.0
     assert result.ticks == 30_000
@@ -59,7 +59,7 @@ def test_simulate_then_read_then_check(tmp_path: Path) -> None:
     assert len(log.channel("/rig/encoder")) == 3000
     check = api.check_sliding(log)
     assert isinstance(check.verdict.holds, bool)
-    assert api.replay(log).divergence is None
+    assert api.replay_open_loop(log).divergence is None
 
 
 def test_a_missing_log_is_one_log_error(tmp_path: Path) -> None:
@@ -72,3 +72,15 @@ def test_the_api_is_reachable_from_the_package() -> None:
 
     for name in api.__all__:
         assert getattr(vsctl, name) is getattr(api, name)
+
+
+def test_no_api_name_shadows_a_vsctl_module() -> None:
+    """``from vsctl import replay`` must import the module vsctl/replay.py, not an API function
+    that the package's lazy ``__getattr__`` would hand back first."""
+    import pkgutil
+
+    import vsctl
+
+    modules = {m.name for m in pkgutil.iter_modules(vsctl.__path__)}
+    assert "replay" in modules
+    assert not modules & set(api.__all__)

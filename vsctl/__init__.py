@@ -1,8 +1,8 @@
 """vsctl: record, replay and analyse visual-servoing trials (vsctl-log/1).
 
-The Python API (:mod:`vsctl.api`, docs/python-api.md) is reachable from here: ``vsctl.read_log``,
-``vsctl.simulate``, ``vsctl.replay``, ... each imported on first use, so ``import vsctl`` loads
-nothing else and changes nothing outside vsctl.
+The Python API (:mod:`vsctl.api`, docs/python-api.md) is reachable from here:
+``vsctl.read_log``, ``vsctl.simulate``, ``vsctl.replay_open_loop``, ... each imported on first
+use, so ``import vsctl`` loads nothing else and changes nothing outside vsctl.
 """
 
 from __future__ import annotations
@@ -19,12 +19,12 @@ if TYPE_CHECKING:
         identify_friction,
         load_config,
         read_log,
-        replay,
+        replay_open_loop,
         simulate,
     )
 
 __all__ = ["__version__", "calibrate_rig", "check_sliding", "identify_friction", "load_config",
-           "read_log", "replay", "simulate"]
+           "read_log", "replay_open_loop", "simulate"]
 _API = frozenset(__all__) - {"__version__"}
 
 

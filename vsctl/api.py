@@ -28,7 +28,7 @@ if TYPE_CHECKING:
     from vsctl.sim.trial import SimulationResult
 
 __all__ = ["calibrate_rig", "check_sliding", "identify_friction", "load_config", "read_log",
-           "replay", "simulate"]
+           "replay_open_loop", "simulate"]
 
 StrPath = str | PathLike[str]
 
@@ -69,7 +69,7 @@ def simulate(output: StrPath, config: RigConfig | None = None, *,
                             force=force, speed=None)
 
 
-def replay(log: TrialLog, config: RigConfig | None = None, *,
+def replay_open_loop(log: TrialLog, config: RigConfig | None = None, *,
            tolerance: float = 1e-6) -> OpenLoopResult:
     """Re-run the controller open loop on a logged visual-servo trial (its encoder angles and
     camera frames) with the log's configuration, or ``config``: the torques it computes, each
