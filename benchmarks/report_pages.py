@@ -38,23 +38,28 @@ def main() -> None:
     foot = report_pdf.footer(rep.sources)
     report_pdf.warm_up()
     best: dict[str, float] = {}
+    closing: dict[str, float] = {}  # the PDF's close: the fonts the page uses embedded
     for _ in range(args.repeat):
         for title, draw in pages:
-            with st.report_style(), PdfPages(io.BytesIO()) as out:
+            with st.report_style():
+                out = PdfPages(io.BytesIO())
                 start = time.process_time()
                 fig = draw(foot)
                 report_pdf._check(fig, title)
                 ticks.prepare(fig)
                 out.savefig(fig)
-                took = time.process_time() - start
-            best[title] = min(best.get(title, took), took)
+                drawn = time.process_time()
+                out.close()
+                closed = time.process_time()
+            best[title] = min(best.get(title, drawn - start), drawn - start)
+            closing[title] = min(closing.get(title, closed - drawn), closed - drawn)
     unit = best["Joint angles"]
-    print(f"CPU of each page, best of {args.repeat}, one process (the fonts' embedding at the "
-          "PDF's close is not counted)")
-    print(f"  {'page':<24}{'CPU':>9}{'ratio':>8}{'PAGE_COST':>11}")
+    print(f"CPU of each page, best of {args.repeat}, one process; and of closing a PDF of that "
+          "page alone (embedding the subsets of the fonts it uses)")
+    print(f"  {'page':<24}{'CPU':>9}{'ratio':>8}{'PAGE_COST':>11}{'close':>9}")
     for title, took in best.items():
         print(f"  {title:<24}{took:8.3f}s{took / unit:8.2f}"
-              f"{report_pdf.PAGE_COST.get(title, 1.0):11.2f}")
+              f"{report_pdf.PAGE_COST.get(title, 1.0):11.2f}{closing[title]:8.3f}s")
 
 
 if __name__ == "__main__":
