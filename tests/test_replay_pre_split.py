@@ -13,7 +13,7 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.replay import REPLAY_TOPICS, closed_loop, open_loop, replay_config
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import SIM_TOPICS
 
 LOGS = Path(__file__).resolve().parents[1] / "firmware_logs"
@@ -59,7 +59,7 @@ def test_an_old_log_of_another_camera_maps_its_task_through_that_camera(tmp_path
     table = config_to_table(config)
     del table["task_camera"]
     path = tmp_path / "old.mcap"
-    write_trial(path, run_trial(config, 1.5),
+    write_trial(path, trial_blocks(config, 1.5),
                 TrialMetadata("visual-servo", "sim", config.rig.id, table), topics=SIM_TOPICS)
     log = read_log(path)
     assert replay_config(log).task_camera == config.task_camera

@@ -59,18 +59,21 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
 # sha256 of the files the reference trials (tests/control/reference_trials.py, their
 # configurations and lengths; and a pre-sliding run and a trial stopped at the joint limits)
 # write with the clock at STARTED and rig_toml "[rig]\n": the bytes main wrote before the
-# blocks became the one path (the per-sample writer and the bulk writer gave these same bytes)
+# blocks became the one path (the per-sample writer and the bulk writer gave these same bytes);
+# since the configuration holds [task_camera] (the firmware's camera model of the task, equal
+# to [camera] here) its rig_config metadata has that table more: every message, the truth
+# record and the other metadata are those bytes, record by record (checked when re-pinned)
 PINNED = {
     ("visual-servo", ("trajectory.pd_init_s=0.5",), 3.0):
-        "aa2b1257f7022c59c929f2a4001b80a2b4355807fb27c2df2e09de2ee3fcd999",
+        "bfa57e163376ef18e5ac08a41ccc368e59119f6c825f782cb0605aa5a24ccfb9",
     ("visual-servo", ("trajectory.pd_init_s=0.5", "controller.kind=sosm"), 3.0):
-        "920da225b5dd08bcf73036b20656d567f22c78bbf300225ff22199f6d4dd6176",
+        "5d3dc7ae74f2c34e52b4684505e68653a206aa2f0e46be850acff5e09bdceba8",
     ("friction-sweep", (), 3.0):
-        "840b67b13447f09d70ae9c62ac4b2c7baf86e448b7d82bcbacc2ac01f51bdbbe",
+        "e8e36f8ab0729dc1f1a4fc025c247241358bbccaf5cc33aea771d03f31af338a",
     ("presliding", (), 3.0):
-        "7b82e56f162c2dfb1508d63129b983b02086919e49ce6f9fd83ad842ebd6e96b",
+        "dd174395c8319ac2c2d6f60ba0c474ab873191eda4c82d1b172ea6131588b498",
     ("visual-servo", ("trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]"), 2.5):
-        "a0eff3373688e47ca084240a2184622d9ec4350a05c878e6a261b858b27ce2fd",
+        "5ea8b5acb54c01319f4c701d617363787bd38471d3740f026c924cdb1a06f7c2",
 }
 
 
