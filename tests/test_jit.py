@@ -123,8 +123,8 @@ def test_the_first_command_says_it_compiles_once(tmp_path):
         done = subprocess.run([sys.executable, "-c", COMPILE_ONCE], capture_output=True,
                               text=True, timeout=300, env=env, check=True)
         lines.append(done.stderr.splitlines())
-    assert lines[0][0] == (f"vsctl: compiling vsctl's kernels, once: about "
-                           f"{speedups.COMPILE_ESTIMATE_S} s")
+    assert lines[0][0] == speedups.COMPILING
+    assert lines[0][0].startswith("vsctl: compiling vsctl's kernels, once: about ")
     assert lines[0][1] == "warm_up" and lines[0][2].startswith("vsctl: compiled in ")
     assert len(lines[0]) == 3 and lines[1] == []
 
