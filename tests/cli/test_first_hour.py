@@ -107,3 +107,16 @@ def test_a_mistyped_table_in_a_file_gets_a_suggestion(tmp_path, capsys):
     code, _, err = run(["simulate", "-c", str(bad), "-o", str(tmp_path / "x.mcap")], capsys)
     assert code == 2 and err.startswith("vsctl: error: config key controler: unknown key; did "
                                         "you mean 'controller'? (known keys in the top level: ")
+
+
+def test_the_tour_s_replay_runs_in_a_fresh_process():
+    """``vsctl replay`` as the README's tour runs it, in a process that has imported nothing
+    of vsctl before (vsctl's package lends its Python API's names, ``replay`` among them)."""
+    import subprocess
+
+    log = DOCS.parent / "firmware_logs" / "sim-circle-sosm-friction.mcap"
+    done = subprocess.run([sys.executable, "-c", "from vsctl.cli.main import program; "
+                           "program()", "replay", str(log), "--json"], capture_output=True,
+                          text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "Traceback" not in done.stderr
