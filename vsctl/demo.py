@@ -246,7 +246,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
                   results: dict[str, Any], branch: Branch | None) -> _Servo:
     """Both circles recorded and summarised, each replayed open loop and its sliding condition
     checked (the first one's figures printed; the second's are the report's)."""
-    import vsctl.replay as replay  # the module: "from vsctl import replay" is the API function
+    import vsctl.replay as replay
     from vsctl.analysis.sliding import check_sliding
     from vsctl.analysis.tracking import reversal_errors
     from vsctl.config.load import load_config

@@ -37,7 +37,7 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
            force: bool, as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Re-run the controller on a log: reproduce the firmware, or ask what-if (open loop:
     exit 1 when the replayed torques diverge from the logged ones)."""
-    import vsctl.replay as rp  # the module ("from vsctl import replay" is the API function)
+    import vsctl.replay as rp
     from vsctl.logio.reader import read_log
     from vsctl.outputs import check_output
 
