@@ -25,7 +25,9 @@ from pathlib import Path
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import scan
 
-VSCTL = [sys.executable, "-c", "from vsctl.cli.main import main; main()"]
+# the vsctl program as the console script runs it (an earlier tree: its main)
+PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
+VSCTL = [sys.executable, "-c", PROGRAM]
 SIZES_KB = (150, 300, 600, 1200)
 LINE = re.compile(r"vsctl: error: (\S+): cannot be written \(No space left on device\): the "
                   r"trial was stopped on the rig at rig time ([0-9.]+) s of 10 s: .* keeps "

@@ -88,8 +88,10 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     from vsctl.record import TOPIC_OF, WATCHDOG_S, Recorder
 
     if rig and speed != "1":
+        from vsctl.cli.main import invoked_as
+
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
-                          "its own pace (vsctl rig serve --sim --speed max)")
+                          f"its own pace ({invoked_as()} rig serve --sim --speed max)")
     config = build_config(config_files, overrides)
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None
@@ -116,8 +118,10 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
                    "produced_ticks": result.produced_ticks,
                    "received_ticks": result.received_ticks, "outcome": result.outcome()})
     else:
-        click.echo(f"recorded {result.path} ({result.reason}, {result.wall_s:.1f} s, "
-                   f"{result.reconnects} reconnects, {lost}): {counts}")
-    if result.outcome():
-        click.echo(f"vsctl: error: {result.outcome()}", err=True)
+        from vsctl.progress import count
+
+        click.echo(f"recorded {result.path} ({result.reason}, wall time {result.wall_s:.1f} s, "
+                   f"{count(result.reconnects, 'reconnect')}, {lost}): {counts}")
+    if result.outcome():  # exit 1: the trial ended early; not an error (docs/cli.md)
+        click.echo(f"vsctl: incomplete: {result.outcome()}", err=True)
     sys.exit(result.exit_code)
