@@ -8,6 +8,7 @@ from __future__ import annotations
 import collections
 import shutil
 import subprocess
+import sys
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -20,8 +21,9 @@ from tests.riglink.rigtools import daemon, record_cmd
 from vsctl.logio import read_log
 from vsctl.logio.recover import recover
 
-DOCTOR = shutil.which("pymcap-cli") or str(Path(__file__).parents[2] / ".venv" / "bin" /
-                                           "pymcap-cli")
+# the test extra's checker, beside the interpreter running the suite (or on PATH)
+_BESIDE = Path(sys.executable).parent / "pymcap-cli"
+DOCTOR = str(_BESIDE) if _BESIDE.exists() else shutil.which("pymcap-cli") or "pymcap-cli"
 
 
 def doctor(path: Path) -> collections.Counter[tuple[str, str]]:
@@ -97,3 +99,25 @@ def test_a_recovered_simulated_log_is_clean(short_log: Path, tmp_path: Path):
 def test_a_recovered_recorded_log_is_clean(recorded: Path, tmp_path: Path):
     found = assert_clean(_recovered(recorded, tmp_path))
     assert found[("info", "NON_MONOTONIC_LOG_TIME")] == 0, found
+
+
+def test_a_remap_that_cannot_write_keeps_the_recorded_log_and_says_so(recorded: Path,
+                                                                     tmp_path: Path,
+                                                                     monkeypatch):
+    import errno
+
+    from vsctl.errors import LogError
+    from vsctl.logio import clock
+
+    log = tmp_path / "t.mcap.partial"
+    log.write_bytes(recorded.read_bytes())
+
+    def full(*args: object, **kwargs: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(clock, "write_remapped", full)
+    with pytest.raises(LogError, match=r"complete but could not be rewritten .*No space left "
+                                       r"on device.*vsctl recover"):
+        clock.remap_rig_clock(log)
+    assert log.read_bytes() == recorded.read_bytes()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.mcap.partial"]
