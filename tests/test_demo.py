@@ -311,3 +311,20 @@ def test_the_short_demo_calibrates_its_twin_and_validates_it_on_the_second_circl
     assert ja["gap_last"]["rms"] == gaps["calibrated"]
     assert ja["floor_last"]["rms"] == gaps["noise_floor"]
     assert set(doc["phase_s"]) >= {"rig calibration", "twin validation"}
+
+
+def test_a_non_passive_identified_friction_is_not_written_and_the_demo_says_why(
+        tmp_path: Path):
+    """Seed 27's plant: its identified joint-2 friction with the nominal σ1 (which the
+    experiments do not identify) is not passive; friction.toml is refused, as
+    identify-friction refuses it, and the demo's line says why."""
+    from vsctl.demo import Lab, _friction_branch, _Phases
+    from vsctl.progress import task
+
+    with task("test", 3, "phase") as bar:
+        got = _friction_branch(tmp_path, True, _Phases(bar), None, Lab.draw(27))
+    assert not (tmp_path / "friction.toml").exists()
+    assert (tmp_path / "friction-sweep.mcap").exists()
+    (line,) = [ln for ln in got.lines if "friction.toml" in ln]
+    assert line.startswith("  friction.toml not written: ") and "not passive" in line
+    assert line.endswith("(plant.toml, below, holds the calibrated friction)")
