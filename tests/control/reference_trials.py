@@ -42,6 +42,45 @@ TRIALS = (
     Trial("friction-sweep", "friction-sweep", (), 3.0),
 )
 
+# Trials on asymmetric configurations: every per-joint and per-axis pair of the configuration
+# differs between its two entries (and each per-parameter gain between its entries), so a joint
+# or image axis mixed up in the loop changes the recording. Low, unequal torque limits make each
+# trial saturate each joint; together the servo trials run the PD initialisation, both theorems
+# and each visual-flow estimator, the sweep trial the joint PID with its integral on both joints.
+ASYMMETRIC = (
+    "robot.q_min=[-2.6,-2.5]", "robot.q_max=[2.6,2.5]", "robot.qd_max=[3.0,3.5]",
+    "friction.vs=[0.05,0.04]", "trajectory.center=[0.55,0.02]",
+    "controller.alpha=[5.0,6.5]", "controller.gamma_s1=[10.0,13.0]",
+    "controller.gamma_s2=[20.0,27.0]", "controller.kappa_s=[10.0,7.0]",
+    "controller.gamma=[0.001,0.0015,0.0008]", "controller.gamma_f=[0.05,0.04,0.06,0.03]",
+    "controller.gamma_v=[0.5,0.3]", "sim.cogging_cycles=[72,64]",
+    "experiments.friction_sweep.pose=[0.1,-0.15]", "experiments.friction_sweep.ki=[3.0,0.4]",
+)
+SERVO = (*ASYMMETRIC, "trajectory.pd_init_s=0.6", "robot.tau_max=[2.0,0.5]")
+SWEEP = (*ASYMMETRIC, "robot.tau_max=[3.0,0.5]", "experiments.move_s=0.6",
+         "experiments.settle_after_move_s=0.2", "experiments.friction_sweep.speeds=2",
+         "experiments.friction_sweep.v_min_factor=1.0",
+         "experiments.friction_sweep.v_max_fraction=0.15",
+         "experiments.friction_sweep.min_counts=30", "experiments.friction_sweep.settle_s=0.25",
+         "experiments.friction_sweep.hold_s=0.3")
+
+ASYMMETRIC_TRIALS = (
+    # Theorem 2, calibrated flow, predicted image position (the shipped choices)
+    Trial("asym-sosm-friction", "visual-servo", SERVO, 1.6),
+    # Theorem 1, the estimated Jacobian's flow, θ̂ ≠ 0, σ-modification of the adaptation
+    Trial("asym-sosm-jacobian", "visual-servo",
+          (*SERVO, "controller.kind=sosm", "controller.visual_flow=jacobian",
+           "estimates.theta=0.07", "controller.adaptation_law=sigma-modification",
+           "controller.adaptation_sigma=0.2"), 1.6),
+    # Theorem 2 with the frame-difference flow, the viscous columns and the normalized law
+    Trial("asym-sosm-friction-framediff", "visual-servo",
+          (*SERVO, "controller.visual_flow=frame-difference", "controller.viscous_regressor=true",
+           "controller.adaptation_law=normalized"), 1.6),
+    # a whole (short) friction sweep, both joints: moves, plateaus, returns
+    Trial("asym-friction-sweep", "friction-sweep", SWEEP, 9.8),
+)
+ALL_TRIALS = TRIALS + ASYMMETRIC_TRIALS
+
 STATE_FIELDS = ("s_sdelta", "sq_hat", "xr_dot", "theta_hat")
 
 
