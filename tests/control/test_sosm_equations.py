@@ -36,18 +36,28 @@ from vsctl.control import sosm
 
 Array = NDArray[np.float64]
 
-# Configurations the tick is checked under: the shipped one (Theorem 2, calibrated flow,
+# Configurations the tick is checked under: the shipped choices (Theorem 2, calibrated flow,
 # predicted image position), Theorem 1 with the estimated Jacobian, a held frame and a non-zero
-# estimated camera rotation θ̂ (the shipped θ̂ = 0 would hide R̂ against R̂ᵀ), and the
+# estimated camera rotation θ̂ (the shipped θ̂ = 0 would hide R̂ against R̂ᵀ), the
 # frame-difference flow on a vertical-plane arm (gravity columns), and Theorem 2 with the
-# viscous σ12·q̇r columns of eqs. 36–38 (off by default).
+# viscous σ12·q̇r columns of eqs. 36–38 (off by default). Each runs with asymmetric gains: the
+# shipped α, γs1, γs2 and κs are equal on both image axes and Γ, Γf, Γv one value for all
+# parameters, which would hide an axis, joint or parameter index mixed up in the kernel.
+ASYMMETRIC = ["controller.alpha=[5.0,6.5]", "controller.gamma_s1=[10.0,13.0]",
+              "controller.gamma_s2=[20.0,27.0]", "controller.kappa_s=[10.0,7.0]",
+              "controller.gamma_f=[0.05,0.04,0.06,0.03]", "controller.gamma_v=[0.5,0.3]",
+              "trajectory.center=[0.55,0.02]"]
+GAMMA_HORIZONTAL = "controller.gamma=[0.001,0.0015,0.0008]"
+GAMMA_VERTICAL = "controller.gamma=[0.001,0.0015,0.0008,0.0012,0.0009]"
 CONFIGS = {
-    "shipped": [],
-    "sosm-jacobian-hold": ["controller.kind=sosm", "controller.visual_flow=jacobian",
-                           "controller.image_position=hold", "estimates.theta=0.07"],
-    "friction-framediff-vertical": ["controller.visual_flow=frame-difference",
+    "shipped-choices": [*ASYMMETRIC, GAMMA_HORIZONTAL],
+    "sosm-jacobian-hold": [*ASYMMETRIC, GAMMA_HORIZONTAL, "controller.kind=sosm",
+                           "controller.visual_flow=jacobian", "controller.image_position=hold",
+                           "estimates.theta=0.07"],
+    "friction-framediff-vertical": [*ASYMMETRIC, GAMMA_VERTICAL,
+                                    "controller.visual_flow=frame-difference",
                                     "robot.plane=vertical"],
-    "friction-viscous": ["controller.viscous_regressor=true"],
+    "friction-viscous": [*ASYMMETRIC, GAMMA_HORIZONTAL, "controller.viscous_regressor=true"],
 }
 
 # Derandomised (the same examples every run). No shrinking: these are exact comparisons that a
@@ -344,12 +354,13 @@ def test_qr_ddot_is_eq22_through_the_estimated_inverse_jacobian(name: str, p: Po
 @given(p=points)
 @TICK
 def test_the_switching_term_of_eq22_pulls_qr_ddot_against_s_sdelta(p: Point) -> None:
-    """Raising γs2 by δ changes ẍr by −δ·tanh(vs Ssδ) only (∫sign enters ẋr, not ẍr)."""
+    """Raising γs2 by δ (per axis) changes ẍr by −δ·tanh(vs Ssδ) only (∫sign enters ẋr, not
+    ẍr)."""
     config, _ = SETUPS["sosm-jacobian-hold"]
-    delta = 7.0
+    delta = np.array([7.0, 4.0])  # unequal: an axis mix-up of γs2 moves the other axis
     up = load_config(overrides=[*CONFIGS["sosm-jacobian-hold"],
-                                f"controller.gamma_s2=[{config.controller.gamma_s2[0] + delta},"
-                                f"{config.controller.gamma_s2[1] + delta}]"])
+                                f"controller.gamma_s2=[{config.controller.gamma_s2[0] + delta[0]},"
+                                f"{config.controller.gamma_s2[1] + delta[1]}]"])
     params_up = sosm.controller_params(up)
     state, t, q, qd = state_at(up, params_up, p)
     th = [0.0] * len(state.theta)
@@ -386,7 +397,7 @@ def test_the_switching_term_of_eq22_pulls_qr_ddot_against_s_sdelta(p: Point) -> 
 def test_the_friction_regressor_of_eq39_uses_the_speed_magnitude(p: Point) -> None:
     """With only the friction block of Θ̂ non-zero, τ + Kd Ŝq = Yf Θ̂f, per joint
     |q̇i|·tanh(ξf Ŝq,i)·θ̂a,i + tanh(ξf Ŝq,i)·θ̂b,i — even for q̇i < 0."""
-    config, params = SETUPS["shipped"]
+    config, params = SETUPS["shipped-choices"]
     state, t, q, qd = state_at(config, params, p)
     n = len(state.theta)
     rng = np.random.default_rng(p.theta_seed)
@@ -399,7 +410,8 @@ def test_the_friction_regressor_of_eq39_uses_the_speed_magnitude(p: Point) -> No
                          abs(qd[1]) * tf[1] * thf[2] + tf[1] * thf[3]])
     close(np.array(out.tau) + np.array(config.controller.kd) * sq, expected)
     # its adaptation (eq. 44): θ̂f⁺ = θ̂f − dt Γf Yfᵀ Ŝq
-    dt, gf = 1.0 / config.rates.control_hz, config.controller.gamma_f[0]
+    dt, gf = 1.0 / config.rates.control_hz, np.array(config.controller.gamma_f)
+    assert len(gf) == 4 and len(set(gf.tolist())) == 4  # one gain a parameter, all different
     yf_sq = np.array([abs(qd[0]) * tf[0] * sq[0], tf[0] * sq[0],
                       abs(qd[1]) * tf[1] * sq[1], tf[1] * sq[1]])
     close(np.array(new.theta[n - 4:]), thf - dt * gf * yf_sq)
@@ -458,7 +470,7 @@ def test_the_pd_initialisation_follows_a_minimum_jerk_path_to_the_circle_start(
     """§IX: a PD brings the arm to the start; τ = Kp(q_ref − q) + Kv(q̇_ref − q̇) on the
     minimum-jerk path q0 → q_start over pd_ramp_fraction·pd_init_s, q_start the elbow-up
     inverse kinematics of the circle's start with the estimated link lengths."""
-    config, params = SETUPS["shipped"]
+    config, params = SETUPS["shipped-choices"]
     c, traj, est = config.controller, config.trajectory, config.estimates
     ramp = c.pd_ramp_fraction * traj.pd_init_s
     t = min(s * ramp, traj.pd_init_s - 1e-3)
@@ -478,3 +490,16 @@ def test_the_pd_initialisation_follows_a_minimum_jerk_path_to_the_circle_start(
     expected = (np.array(c.pd_kp) * (q_ref - np.array(q)) + np.array(c.pd_kv) *
                 (qd_ref - np.array(qd)))
     close(out.tau, expected)
+
+
+@pytest.mark.parametrize("name", CONFIGS)
+def test_every_pair_the_tick_is_checked_under_differs_between_its_entries(name: str) -> None:
+    config, _ = SETUPS[name]
+    c = config.controller
+    pairs = {"alpha": c.alpha, "gamma_s1": c.gamma_s1, "gamma_s2": c.gamma_s2,
+             "kappa_s": c.kappa_s, "kd": c.kd, "pd_kp": c.pd_kp, "pd_kv": c.pd_kv,
+             "gamma": c.gamma, "gamma_f": c.gamma_f, "gamma_v": c.gamma_v,
+             "estimates.l": config.estimates.l, "camera.beta": config.camera.beta,
+             "trajectory.center": config.trajectory.center}
+    for key, values in pairs.items():
+        assert len(values) >= 2 and len(set(values)) == len(values), f"{key} = {values}"
