@@ -14,7 +14,20 @@ pass every test file used (else "caught" would mean nothing).
     python benchmarks/mutation_check.py --only stribeck-exponent --only dac-rounding
 
 Exit status 0 when every mutant run was caught, 1 otherwise, 2 when an anchor is missing or the
-baseline fails. docs/testing.md records the last score. The list holds the 15 mutants #20 asks
+baseline fails.
+
+``--cosmic-ray MODULE`` (repeatable; ``--cosmic-ray all`` for every module of
+:data:`COSMIC_RAY`) runs the maintained mutation tool cosmic-ray instead: every mutant its
+operators make of the module (arithmetic, comparison, unary and boolean operators, constants,
+loops, exceptions; the operators excluded in :data:`EXCLUDED_OPERATORS` say why), each run
+against that module's own fast tests with the JIT disabled (``NUMBA_DISABLE_JIT=1``: a compiled
+kernel would be recompiled per mutant), in a temporary copy of the tree. It prints per module
+the killed fraction and every surviving mutant (line, operator, diff); docs/testing.md keeps the
+last figures and says for each survivor why it is equivalent or which test now kills it.
+
+    python benchmarks/mutation_check.py --cosmic-ray vsctl/models/sensors.py
+
+docs/testing.md records the last score. The list holds the 15 mutants #20 asks
 for — the 7 its audit found uncaught, then 8 more in the kernels (controller, plant, LuGre, camera,
 rig filter, DAC) — and a few beyond (two of them in the bulk writer's kernels). The numba
 cache of the runs lives in the temporary copy.
@@ -149,6 +162,85 @@ MUTANTS: tuple[Mutant, ...] = (
 )
 
 
+# cosmic-ray: each module with the fast tests that cover it (seconds a run with the JIT off)
+COSMIC_RAY: dict[str, tuple[str, ...]] = {
+    "vsctl/models/sensors.py": ("tests/models/test_dac.py", "tests/models/test_camera_sensors.py"),
+    "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
+    "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
+}
+# Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
+# division operator (on float code a TypeError or a mutant that the arithmetic ones already
+# stand for: many runs, no information); comparisons replaced by identity (``is`` on numbers is
+# not a plausible slip); the random variable replacer/inserter; removing a decorator (removing
+# ``@kernel`` is the JIT switch, equivalent by design, tests/test_jit.py).
+EXCLUDED_OPERATORS = (
+    r"core/ReplaceBinaryOperator_.*_(BitOr|BitAnd|BitXor|LShift|RShift|Mod|FloorDiv)$",
+    r"core/ReplaceBinaryOperator_(BitOr|BitAnd|BitXor|LShift|RShift|Mod|FloorDiv)_.*",
+    r"core/ReplaceComparisonOperator_.*_(Is|IsNot)$",
+    r"core/ReplaceComparisonOperator_(Is|IsNot)_.*",
+    r"core/VariableReplacer", r"core/VariableInserter", r"core/RemoveDecorator",
+)
+
+
+def cosmic_ray(module: str, tests: tuple[str, ...], timeout: float) -> tuple[int, int, list[str]]:
+    """Run cosmic-ray over ``module`` with ``tests``; (killed, total, survivors' reports)."""
+    import json
+
+    bindir = Path(sys.executable).parent
+    with tempfile.TemporaryDirectory(prefix="vsctl-cosmic-ray-") as tmp:
+        repo = copy_repo(Path(tmp))
+        env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
+               "NUMBA_DISABLE_JIT": "1"}
+        command = " ".join([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                            "-o", "addopts=", *tests])
+        excluded = ", ".join(json.dumps(x) for x in EXCLUDED_OPERATORS)
+        config = Path(tmp) / "cosmic-ray.toml"
+        config.write_text(f"""[cosmic-ray]
+module-path = {json.dumps(module)}
+timeout = {timeout}
+excluded-modules = []
+test-command = {json.dumps(command)}
+
+[cosmic-ray.distributor]
+name = "local"
+
+[cosmic-ray.filters.operators-filter]
+exclude-operators = [{excluded}]
+""", "utf-8")
+        session = Path(tmp) / "session.sqlite"
+
+        def run(*cmd: str) -> str:
+            proc = subprocess.run(cmd, cwd=repo, env=env, capture_output=True, text=True,
+                                  check=False)
+            if proc.returncode != 0:
+                raise SystemExit(f"mutation_check: error: {' '.join(cmd[:2])} failed:\n"
+                                 f"{proc.stdout}{proc.stderr}")
+            return proc.stdout
+
+        run(str(bindir / "cosmic-ray"), "init", str(config), str(session))
+        run(str(bindir / "cr-filter-operators"), str(session), str(config))
+        run(str(bindir / "cosmic-ray"), "baseline", str(config))
+        start = time.perf_counter()
+        run(str(bindir / "cosmic-ray"), "exec", str(config), str(session))
+        wall = time.perf_counter() - start
+        killed = total = 0
+        survivors: list[str] = []
+        for line in run(str(bindir / "cosmic-ray"), "dump", str(session)).splitlines():
+            item, result = json.loads(line)
+            if result is None or result.get("worker_outcome") == "skipped":
+                continue  # excluded by the operator filter
+            total += 1
+            if result["test_outcome"] == "killed":
+                killed += 1
+                continue
+            for mut in item["mutations"]:
+                where = f"{mut['module_path']}:{mut['start_pos'][0]}"
+                survivors.append(f"{where} {mut['operator_name']} #{mut['occurrence']} "
+                                 f"({result['test_outcome']})\n{result.get('diff') or ''}")
+        print(f"{module}: {killed}/{total} killed in {wall:.0f} s", flush=True)
+    return killed, total, survivors
+
+
 def copy_repo(dest: Path) -> Path:
     """The working tree without VCS data, environments, caches and outputs."""
     ignore = shutil.ignore_patterns(".git", ".venv", "__pycache__", ".pytest_cache",
@@ -197,7 +289,31 @@ def main() -> int:
     ap.add_argument("--timeout", type=float, default=600.0, help="per test run, s")
     ap.add_argument("--no-baseline", action="store_true",
                     help="skip the unmutated run (only if it was just run and passed)")
+    ap.add_argument("--cosmic-ray", action="append", default=[], metavar="MODULE",
+                    help="run cosmic-ray over MODULE with its fast tests ('all': every module "
+                         "configured)")
     args = ap.parse_args()
+    if args.cosmic_ray:
+        modules = list(COSMIC_RAY) if args.cosmic_ray == ["all"] else args.cosmic_ray
+        unknown_modules = [m for m in modules if m not in COSMIC_RAY]
+        if unknown_modules:
+            print(f"mutation_check: no tests configured for {', '.join(unknown_modules)} "
+                  f"(known: {', '.join(COSMIC_RAY)})", file=sys.stderr)
+            return 2
+        all_killed = True
+        table = []
+        for module in modules:
+            killed, total, survivors = cosmic_ray(module, COSMIC_RAY[module], args.timeout)
+            table.append((module, killed, total))
+            all_killed &= killed == total
+            for text in survivors:
+                print(f"  survived: {text}")
+        print()
+        print("| module | killed | mutants | killed fraction |")
+        print("|---|---|---|---|")
+        for module, killed, total in table:
+            print(f"| `{module}` | {killed} | {total} | {100 * killed / max(total, 1):.0f} % |")
+        return 0 if all_killed else 1
     names = {m.name for m in MUTANTS}
     unknown = [n for n in args.only if n not in names]
     if unknown:
