@@ -25,7 +25,7 @@ import math
 
 import numpy as np
 import pytest
-from scipy import stats
+from scipy import signal, stats
 
 from vsctl.analysis.friction.result import PlateauResult
 from vsctl.analysis.friction.static_fit import (
@@ -36,12 +36,16 @@ from vsctl.analysis.friction.static_fit import (
     static_model,
 )
 from vsctl.analysis.friction.uncertainty import (
+    MODEL_ERROR,
+    correlation_length,
     covariance,
     jackknife_cov,
+    jacobian,
     one_sided_margin,
     speed_groups,
     stderrs,
     widen,
+    with_model_error,
 )
 
 # --- the formulas ---------------------------------------------------------------------------
@@ -65,6 +69,56 @@ def test_covariance_is_the_linear_least_squares_covariance_from_a_qr_decompositi
     assert np.all(wide[2] == 0) and np.all(wide[:, 2] == 0)
     np.testing.assert_allclose(wide[np.ix_([0, 1, 3], [0, 1, 3])],
                                expected * (n - p) / (n - p - 1), rtol=1e-10)
+
+
+def test_covariance_of_a_fit_with_no_spare_residual_and_of_a_broken_jacobian():
+    """n = p: s² is Σr² over one degree of freedom; a Jacobian pinv cannot take gives NaN."""
+    jac = np.array([[1.0, 0.0], [0.0, 2.0]])
+    np.testing.assert_allclose(covariance(jac, np.array([0.3, 0.4])),
+                               0.25 * np.diag([1.0, 0.25]), rtol=1e-12)
+    assert np.isnan(covariance(np.full((3, 2), np.nan), np.ones(3))).all()
+
+
+def fun(x: np.ndarray) -> np.ndarray:
+    return np.array([x[0] ** 2 + 3 * x[1], math.sin(x[0]) * x[1], math.exp(x[1])])
+
+
+def analytic(x: np.ndarray) -> np.ndarray:
+    return np.array([[2 * x[0], 3.0], [math.cos(x[0]) * x[1], math.sin(x[0])],
+                     [0.0, math.exp(x[1])]])
+
+
+def test_the_jacobian_is_the_derivative_central_or_one_sided_at_a_bound():
+    x = np.array([0.7, -1.3])
+    wide = np.array([-10.0, -10.0]), np.array([10.0, 10.0])
+    np.testing.assert_allclose(jacobian(fun, x, *wide), analytic(x), rtol=1e-7, atol=1e-9)
+    # x0 on its upper bound, x1 on its lower: one-sided differences, still the derivative
+    at_bounds = np.array([-10.0, -1.3]), np.array([0.7, 10.0])
+    np.testing.assert_allclose(jacobian(fun, x, *at_bounds), analytic(x), rtol=1e-5, atol=1e-6)
+    # a parameter pinned (lower = upper bound) has a zero column
+    pinned = jacobian(fun, x, np.array([0.7, -10.0]), np.array([0.7, 10.0]))
+    assert np.all(pinned[:, 0] == 0.0)
+    np.testing.assert_allclose(pinned[:, 1], analytic(x)[:, 1], rtol=1e-7)
+    # the step scales with |x| (a tiny x gets a tiny step, not a fixed one)
+    tiny = np.array([3e-9, 2e-9])
+    np.testing.assert_allclose(jacobian(lambda z: np.array([z[0] * z[1] * 1e9]), tiny,
+                                        *wide), [[2.0, 3.0]], rtol=1e-6)
+
+
+def test_the_correlation_length_of_an_ar1_series_is_where_phi_to_the_k_falls_below_1_over_e():
+    rng = np.random.default_rng(8)
+    for phi, expected in ((0.8, 5), (0.95, 20)):  # ⌈−1/ln φ⌉: 4.48 → 5, 19.5 → 20
+        r = signal.lfilter([1.0], [1.0, -phi], rng.normal(size=100_000))
+        assert correlation_length(r + 7.0) == expected  # the mean removed first
+    assert correlation_length(rng.normal(size=5000)) == 1.0
+    assert correlation_length(np.full(100, 3.0)) == 1.0 and correlation_length(np.ones(3)) == 1.0
+    assert correlation_length(np.array([1.0, 2.0, 3.0])) == 1.0  # fewer than 4 samples
+
+
+def test_the_model_error_is_added_in_quadrature_relative_to_the_value():
+    assert with_model_error(0.003, 2.0, "vs") == pytest.approx(
+        math.sqrt(0.003**2 + (MODEL_ERROR["vs"] * 2.0) ** 2), rel=1e-12)
+    assert with_model_error(0.003, 2.0, "not-a-parameter") == 0.003
 
 
 def test_linear_fits_cover_their_truth_at_the_normal_rate():
