@@ -246,3 +246,19 @@ def test_the_fs_lower_bound_holds_and_is_tight_on_random_rigs(random_rigs):
     gaps_a = np.array(gaps)
     assert np.mean(gaps_a < 0) <= 2 / 60  # holds (risk 1 % each)
     assert 2.0 < np.median(gaps_a) < 8.0, np.median(gaps_a)
+
+
+def test_the_model_error_allowances_are_the_ones_docs_friction_md_quotes():
+    """docs/friction.md states them (and how they were measured); a change of either must
+    be made in both."""
+    import re
+    from pathlib import Path
+
+    text = " ".join((Path(__file__).resolve().parents[2] / "docs" / "friction.md")
+                    .read_text("utf-8").split())
+    quoted = re.search(r"`uncertainty\.MODEL_ERROR`: ([^)]*)\)", text)
+    assert quoted, "docs/friction.md no longer quotes uncertainty.MODEL_ERROR"
+    names = {"Fc": "fc", "Fs": "fs", "vs": "vs", "σ2": "sigma2", "σ0": "sigma0"}
+    stated = {names[n]: float(v) / 100 for n, v in
+              re.findall(r"(Fc|Fs|vs|σ2|σ0) ([\d.]+) %", quoted.group(1))}
+    assert stated == pytest.approx(MODEL_ERROR, rel=1e-12)
