@@ -115,6 +115,18 @@ def test_the_correlation_length_of_an_ar1_series_is_where_phi_to_the_k_falls_bel
     assert correlation_length(np.array([1.0, 2.0, 3.0])) == 1.0  # fewer than 4 samples
 
 
+def test_the_correlation_length_is_the_non_circular_autocorrelation_s():
+    """On short random walks (whose circular autocorrelation would differ at small lags) it
+    is the first lag where Σ r_i r_(i+k) / Σ r_i² (mean removed, no wrap-around) < 1/e."""
+    rng = np.random.default_rng(4)
+    for n in (12, 20, 35, 60, 90):
+        r = np.cumsum(rng.normal(size=n))
+        d = r - r.mean()
+        ac = np.array([d[: n - k] @ d[k:] for k in range(n)])
+        below = np.nonzero(ac / ac[0] < math.exp(-1.0))[0]
+        assert correlation_length(r) == (float(below[0]) if len(below) else float(n))
+
+
 def test_the_model_error_is_added_in_quadrature_relative_to_the_value():
     assert with_model_error(0.003, 2.0, "vs") == pytest.approx(
         math.sqrt(0.003**2 + (MODEL_ERROR["vs"] * 2.0) ** 2), rel=1e-12)
