@@ -99,10 +99,12 @@ def test_the_jacobian_is_the_derivative_central_or_one_sided_at_a_bound():
     pinned = jacobian(fun, x, np.array([0.7, -10.0]), np.array([0.7, 10.0]))
     assert np.all(pinned[:, 0] == 0.0)
     np.testing.assert_allclose(pinned[:, 1], analytic(x)[:, 1], rtol=1e-7)
-    # the step scales with |x| (a tiny x gets a tiny step, not a fixed one)
+    # the step is 1e-6 of max(|x|, 1e-6): at x ≈ 3e-9 a step of 1e-12, small against the
+    # 1e-8 scale on which this function bends (a step of 1e-6/|x| would be 1)
     tiny = np.array([3e-9, 2e-9])
-    np.testing.assert_allclose(jacobian(lambda z: np.array([z[0] * z[1] * 1e9]), tiny,
-                                        *wide), [[2.0, 3.0]], rtol=1e-6)
+    np.testing.assert_allclose(
+        jacobian(lambda z: np.array([math.sin(1e8 * z[0]) + 1e8 * z[1]]), tiny, *wide),
+        [[1e8 * math.cos(0.3), 1e8]], rtol=1e-6)
 
 
 def test_the_correlation_length_of_an_ar1_series_is_where_phi_to_the_k_falls_below_1_over_e():
