@@ -168,6 +168,12 @@ def test_widen_raises_each_error_to_its_floor_and_keeps_the_correlations():
     assert out[0, 1] / math.sqrt(out[0, 0] * out[1, 1]) == pytest.approx(corr, rel=1e-12)
 
 
+def test_a_variance_rounded_below_zero_is_a_zero_standard_error_not_nan():
+    """pinv of a near-singular JᵀJ can leave a diagonal entry at −1e-20."""
+    cov = np.diag([4.0, -1e-20, 0.25])
+    np.testing.assert_array_equal(stderrs(cov), [2.0, 0.0, 0.5])
+
+
 def test_speed_groups_pair_each_speed_with_its_reverse():
     v = np.array([0.1, -0.1, 0.2, -0.21, 0.5, -0.5, 0.105])
     groups = sorted(sorted(g.tolist()) for g in speed_groups(v))
