@@ -162,8 +162,8 @@ def test_the_jackknife_of_leave_one_out_means_is_the_variance_of_the_mean():
 
 def test_widen_raises_each_error_to_its_floor_and_keeps_the_correlations():
     cov = np.array([[4.0, 1.2, 0.0], [1.2, 1.0, 0.0], [0.0, 0.0, 0.0]])
-    out = widen(cov, np.array([1.0, 3.0, 5.0]))
-    np.testing.assert_allclose(stderrs(out), [2.0, 3.0, 0.0])  # 2 > 1 kept; 1 → 3; 0 stays
+    out = widen(cov, np.array([1.5, 3.0, 5.0]))
+    np.testing.assert_allclose(stderrs(out), [2.0, 3.0, 0.0])  # 2 > 1.5 kept; 1 → 3; 0 stays
     corr = cov[0, 1] / math.sqrt(cov[0, 0] * cov[1, 1])
     assert out[0, 1] / math.sqrt(out[0, 0] * out[1, 1]) == pytest.approx(corr, rel=1e-12)
 
