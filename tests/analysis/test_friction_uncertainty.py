@@ -95,10 +95,17 @@ def test_the_jacobian_is_the_derivative_central_or_one_sided_at_a_bound():
     # x0 on its upper bound, x1 on its lower: one-sided differences, still the derivative
     at_bounds = np.array([-10.0, -1.3]), np.array([0.7, 10.0])
     np.testing.assert_allclose(jacobian(fun, x, *at_bounds), analytic(x), rtol=1e-5, atol=1e-6)
-    # a parameter pinned (lower = upper bound) has a zero column
-    pinned = jacobian(fun, x, np.array([0.7, -10.0]), np.array([0.7, 10.0]))
-    assert np.all(pinned[:, 0] == 0.0)
-    np.testing.assert_allclose(pinned[:, 1], analytic(x)[:, 1], rtol=1e-7)
+    # a parameter pinned (lower = upper bound) has a zero column, and the columns after it
+    # are still computed (a shape not used before: np.empty must not hand back old values)
+    x3 = np.array([0.7, -1.3, 0.4])
+
+    def fun3(z: np.ndarray) -> np.ndarray:
+        return np.append(fun(z[:2]) * z[2], z[2] ** 3)
+
+    pinned = jacobian(fun3, x3, np.array([0.7, -10.0, -10.0]), np.array([0.7, 10.0, 10.0]))
+    assert pinned.shape == (4, 3) and np.all(pinned[:, 0] == 0.0)
+    np.testing.assert_allclose(pinned[:3, 1], analytic(x)[:, 1] * 0.4, rtol=1e-7)
+    np.testing.assert_allclose(pinned[:, 2], [*fun(x), 3 * 0.4**2], rtol=1e-7)
     # the step is 1e-6 of max(|x|, 1e-6): at x ≈ 3e-9 a step of 1e-12, small against the
     # 1e-8 scale on which this function bends (a step of 1e-6/|x| would be 1)
     tiny = np.array([3e-9, 2e-9])
@@ -178,6 +185,9 @@ def test_speed_groups_pair_each_speed_with_its_reverse():
     v = np.array([0.1, -0.1, 0.2, -0.21, 0.5, -0.5, 0.105])
     groups = sorted(sorted(g.tolist()) for g in speed_groups(v))
     assert groups == [[0, 1, 6], [2, 3], [4, 5]]
+    # the ratio's edge belongs to the group: 1.0 · 1.1 == 1.1 exactly
+    assert [g.tolist() for g in speed_groups(np.array([1.0, -1.1]))] == [[0, 1]]
+    assert [g.tolist() for g in speed_groups(np.array([1.0, -1.1000001]))] == [[0], [1]]
 
 
 def test_the_one_sided_margin_is_the_bonferroni_normal_quantile():
