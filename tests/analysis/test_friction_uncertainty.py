@@ -95,6 +95,10 @@ def test_the_jacobian_is_the_derivative_central_or_one_sided_at_a_bound():
     # x0 on its upper bound, x1 on its lower: one-sided differences, still the derivative
     at_bounds = np.array([-10.0, -1.3]), np.array([0.7, 10.0])
     np.testing.assert_allclose(jacobian(fun, x, *at_bounds), analytic(x), rtol=1e-5, atol=1e-6)
+    # a parameter at exactly 0 (an offset's start, a bound at 0) still gets a step of 1e-12
+    zero = np.array([0.0, -1.3])
+    np.testing.assert_allclose(jacobian(fun, zero, *wide), analytic(zero), rtol=1e-6,
+                               atol=1e-9)
     # a parameter pinned (lower = upper bound) has a zero column, and the columns after it
     # are still computed (a shape not used before: np.empty must not hand back old values)
     x3 = np.array([0.7, -1.3, 0.4])
