@@ -3,18 +3,17 @@
 from __future__ import annotations
 
 import copy
-import os
 import re
-import stat
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vsctl.config.fields import build_section, section_to_dict
+from vsctl.config.fields import build_section, did_you_mean, section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
+from vsctl.inputs import NotRegularFile, open_regular
 
 _BARE_WORD = re.compile(r"^[A-Za-z_][A-Za-z0-9_.-]*$")
 
@@ -34,16 +33,16 @@ MAX_DEPTH = 8  # the configuration nests tables 2 deep (experiments.friction_swe
 
 def read_toml(path: Path) -> dict[str, Any]:
     """Parse a TOML file, turning every failure into one ConfigError line. Only a regular file
-    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` is refused, not read)."""
+    of at most :data:`MAX_CONFIG_BYTES` is read (``-c /dev/zero`` or a FIFO is refused, not
+    read nor waited on)."""
     try:
-        with open(path, "rb") as stream:
-            if not stat.S_ISREG(os.fstat(stream.fileno()).st_mode):
-                raise ConfigError(f"config file {path}: not a regular file")
+        with open_regular(path) as stream:
             data = stream.read(MAX_CONFIG_BYTES + 1)
     except FileNotFoundError:
         raise ConfigError(f"config file {path}: not found") from None
-    except IsADirectoryError:
-        raise ConfigError(f"config file {path}: is a directory") from None
+    except NotRegularFile as err:
+        what = "is a directory" if err.kind == "a directory" else f"not a regular file ({err.kind})"
+        raise ConfigError(f"config file {path}: {what}") from None
     except OSError as err:
         raise ConfigError(f"config file {path}: cannot be read ({err.strerror})") from None
     if len(data) > MAX_CONFIG_BYTES:
@@ -139,12 +138,16 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
             child = node.get(part)
             if not isinstance(child, dict):
                 where = ".".join(parts[: depth + 1])
+                tables = sorted(k for k, v in node.items() if isinstance(v, dict))
+                inside = f" in {'.'.join(parts[:depth])}" if depth else ""
                 raise ConfigError(f"--set {'.'.join(parts)}: {where} is not a configuration "
-                                  "table")
+                                  f"table{did_you_mean(part, tables)} (tables{inside}: "
+                                  f"{', '.join(tables) or 'none'})")
             node = child
         if parts[-1] not in node:
             where = ".".join(parts[:-1]) or "the top level"
-            raise ConfigError(f"config key {'.'.join(parts)}: unknown key (known keys in "
+            raise ConfigError(f"config key {'.'.join(parts)}: unknown key"
+                              f"{did_you_mean(parts[-1], node)} (known keys in "
                               f"{where}: {', '.join(sorted(node))})")
         node[parts[-1]] = value
     return out
@@ -170,10 +173,24 @@ ADDED_KEYS: dict[str, Any] = {
 }
 
 
+# Tables added after vsctl 0.1.0 whose values a table written before holds under another
+# name: (new table, old table, keys). A log written before the plant/firmware split mapped its
+# task through the one [camera]; the firmware's task camera of such a log is that camera
+# (docs/log-format.md).
+MOVED_KEYS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("task_camera", "camera", ("alpha", "theta", "beta")),
+)
+
+
 def with_added_keys(table: Mapping[str, Any]) -> dict[str, Any]:
-    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in (tables it lacks
-    are left missing, so an incomplete table is still refused)."""
+    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in, and every table of
+    :data:`MOVED_KEYS` it lacks taken from its old place (tables it lacks otherwise are left
+    missing, so an incomplete table is still refused)."""
     out = copy.deepcopy(dict(table))
+    for new, old, keys in MOVED_KEYS:
+        source = out.get(old)
+        if new not in out and isinstance(source, dict):
+            out[new] = {key: copy.deepcopy(source[key]) for key in keys if key in source}
     for dotted, value in ADDED_KEYS.items():
         *path, name = dotted.split(".")
         node: Any = out
@@ -190,13 +207,24 @@ def config_from_table(table: Mapping[str, Any]) -> RigConfig:
     return build_section(RigConfig, with_added_keys(table), "")
 
 
+# A plant file (``vsctl calibrate-rig -o``) carries its provenance in a ``[calibration]``
+# table beside the plant tables: metadata, not configuration, so it is set aside on loading.
+METADATA_TABLES = ("calibration",)
+
+
+def without_metadata(table: Mapping[str, Any]) -> dict[str, Any]:
+    """``table`` without the :data:`METADATA_TABLES` a plant file carries."""
+    return {k: v for k, v in table.items() if k not in METADATA_TABLES}
+
+
 def load_config(paths: Sequence[Path] = (), overrides: Iterable[str] = (),
                 base: Mapping[str, Any] | None = None) -> RigConfig:
     """Build the configuration: ``base`` (default: the shipped reference rig), each file in
-    ``paths`` merged on top in order, then each ``--set`` override."""
+    ``paths`` merged on top in order (a plant file's ``[calibration]`` table set aside), then
+    each ``--set`` override."""
     table = with_added_keys(base) if base is not None else default_table()
     for path in paths:
-        table = merge(table, read_toml(path))
+        table = merge(table, without_metadata(read_toml(path)))
     table = apply_overrides(table, overrides)
     return config_from_table(table)
 
