@@ -21,7 +21,7 @@ from vsctl.config import config_to_table
 from vsctl.config.schema import CONTROLLER_KINDS
 from vsctl.control.trial import make_controller
 from vsctl.samples import ControllerStateSample
-from vsctl.sim.rig import run_trial
+from vsctl.sim.log_blocks import run_trial
 
 IDS = [t.name for t in ASYMMETRIC_TRIALS]
 SERVO_TRIALS = [t for t in ASYMMETRIC_TRIALS if t.experiment == "visual-servo"]

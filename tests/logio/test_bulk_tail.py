@@ -15,14 +15,15 @@ import numpy as np
 import pytest
 
 from vsctl.logio import schemas as S
-from vsctl.logio.bulk import STATE_PAIRS, TickBlock
-from vsctl.logio.writer import LogWriter, TrialMetadata
+from vsctl.logio.bulk import STATE_PAIRS
+from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.samples import (
     ControllerStateSample,
     EncoderSample,
     Event,
     PixelSample,
     Sample,
+    TickBlock,
     TorqueSample,
     TruthSample,
 )
@@ -48,7 +49,6 @@ def case(with_state: bool, seed: int) -> tuple[TickBlock, list[tuple[int, Sample
     dac = rng.integers(-8192, 8191, size=(FULL, 2))
     state = rng.normal(size=(FULL, 14 + N_THETA)) if with_state else None
     mode = np.array([0, 0, 1, 1])[:FULL] if with_state else None
-    block = TickBlock(K0, t, truth, counts, encoder, torque, dac, state, mode)
     irregular: list[tuple[int, Sample]] = [
         (1, PixelSample(3, float(t[1]) - 0.035, K0 + 1, (301.25, 188.0), True)),
         (1, Event(float(t[1]), "warning", "saturation", "joint 2 saturated", {"joint": 2})),
@@ -56,6 +56,8 @@ def case(with_state: bool, seed: int) -> tuple[TickBlock, list[tuple[int, Sample
         (ROWS, Event(float(t[-1]) + 0.0005, "info", "trial-end", "after the last row")),
         (ROWS + 3, Event(float(t[-1]) + 0.002, "info", "stopped", "later still")),
     ]
+    block = TickBlock(K0, t, truth, counts, encoder, torque, dac, state, mode, irregular,
+                      MODES if with_state else ())
     samples: list[Sample] = []
     j = 0
     for i in range(ROWS):
@@ -84,14 +86,15 @@ def case(with_state: bool, seed: int) -> tuple[TickBlock, list[tuple[int, Sample
 @pytest.mark.parametrize("seed", [0, 1])
 def test_the_last_tick_and_the_messages_after_the_rows_are_the_per_sample_bytes(
         with_state: bool, seed: int) -> None:
-    block, irregular, samples = case(with_state, seed)
+    block, _, samples = case(with_state, seed)
     assert len([s for s in samples if isinstance(s, Event)]) == 4  # all four placed
     per_sample, bulk = io.BytesIO(), io.BytesIO()
     a = LogWriter(per_sample, META, topics=tuple(S.SCHEMAS))
-    a.write_samples(samples)
+    for sample in samples:
+        a.write_message(*sample_message(sample))
     a.finish()
     b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
-    b.write_ticks(block, irregular, N_THETA if with_state else None, MODES)
+    b.take(block)
     b.finish()
     assert b.counts == a.counts
     assert b.counts[S.TOPIC_TRUTH] == ROWS and b.counts[S.TOPIC_ENCODER] == FULL
