@@ -6,6 +6,9 @@
   near its pose), joined by raised-cosine blends (smooth, no acceleration steps).
 * ``presliding`` — per joint, slow open-loop triangle torque ramps 0 → +P → 0 → −P → 0 with
   P = ``peak_fraction·Fs`` (below breakaway), the other joint held by PID.
+* ``bristle`` — per joint, open-loop small-amplitude stepped sines through the bristle
+  resonance ω_n = √(σ0/J), the other joint held by PID (:func:`bristle_plan`): σ1's
+  experiment.
 * ``pd-hold`` — PD holds a pose.
 
 Every experiment starts with a smooth move from where the arm is to its pose. References are
@@ -26,6 +29,7 @@ from numpy.typing import NDArray
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.jit import kernel
+from vsctl.models.arm import arm_params_from_config, inertia_matrix
 
 Vec2 = tuple[float, float]
 
@@ -247,10 +251,15 @@ class PreslidingPlan:
 @kernel
 def ramp_torque(table: NDArray[np.float64], ramp_s: float, t: float) -> tuple[int, float]:
     """(joint index, open-loop torque N·m) of the ramp active at t — triangles 0 → +P → 0 →
-    −P → 0 of ``ramp_s`` each — or (−1, 0) between ramps."""
+    −P → 0 of ``ramp_s`` each — or (−1, 0) between ramps. A table with a fifth column (the
+    bristle experiment's :attr:`BristlePlan.table`) gives a sine P·sin 2πf(t − t_start) of
+    f = that column's Hz instead, where it is positive."""
     for i in range(table.shape[0]):
         t_start, t_end = table[i, 1], table[i, 2]
         if t_start <= t < t_end:
+            if table.shape[1] > 4 and table[i, 4] > 0:
+                return int(table[i, 0]), table[i, 3] * math.sin(
+                    2 * math.pi * table[i, 4] * (t - t_start))
             phase = ((t - t_start) / ramp_s) % 1.0
             tri = 4 * phase if phase < 0.25 else (2 - 4 * phase if phase < 0.75
                                                   else 4 * phase - 4)
@@ -271,6 +280,168 @@ def presliding_plan(config: RigConfig, q0: Vec2) -> PreslidingPlan:
         ramps.append(Ramp(j + 1, t, t + length, ps.peak_fraction * config.friction.fs[j]))
         t += length
     return PreslidingPlan(refs, tuple(ramps), ps.ramp_s, t + ps.settle_s)
+
+
+@dataclass(frozen=True)
+class BristleDesign:
+    """How the bristle experiment is shaped (:func:`bristle_plan`); dimensionless unless said.
+
+    ``deflection`` is the bristle deflection the sines aim at, as a fraction of Fc/σ0, for the
+    least damping the joint can have (σ1 = 0, only σ2): with the true σ1 the deflection is
+    smaller, so σ0·z stays below ``deflection``·Fc < Fs whatever σ1 is, and the bristles never
+    break away. ``torque_fraction`` caps every sine's peak at that fraction of Fc.
+    """
+
+    deflection: float = 0.8
+    torque_fraction: float = 0.8
+    band: tuple[float, float] = (0.6, 1.5)  # the steps' frequencies as multiples of ω_n
+    steps: int = 10  # frequencies per joint, linearly spaced over ``band``
+    cycles: int = 6  # whole cycles a step lasts at least ...
+    min_step_s: float = 1.5  # ... and at least this long (rounded up to whole cycles)
+    settle_s: float = 1.0  # PID hold before each joint's sines
+    min_cycle_ticks: int = 20  # control ticks per cycle at the highest frequency, at least
+
+    def __post_init__(self) -> None:
+        lo, hi = self.band
+        if not (0 < self.deflection < 1 and 0 < self.torque_fraction < 1 and 0 < lo < hi
+                and self.steps >= 2 and self.cycles >= 1 and self.min_step_s > 0
+                and self.settle_s > 0 and self.min_cycle_ticks >= 4):
+            raise ConfigError(f"bristle design {self}: expected 0 < deflection < 1, "
+                              "0 < torque_fraction < 1, 0 < band[0] < band[1], steps ≥ 2, "
+                              "cycles ≥ 1, positive durations, min_cycle_ticks ≥ 4")
+
+
+class BristleTarget(NamedTuple):
+    """What the bristle experiment is designed from, for one joint (the identification result
+    when the configuration carries one)."""
+
+    fc: float  # Coulomb level, N·m
+    sigma0: float  # bristle stiffness, N·m/rad
+    sigma2: float  # viscous coefficient, N·m·s/rad
+    inertia: float  # the joint's inertia H_jj at the pose, kg·m²
+
+    @property
+    def omega_n(self) -> float:
+        """The bristle resonance √(σ0/J), rad/s."""
+        return math.sqrt(self.sigma0 / self.inertia)
+
+    @property
+    def zeta_min(self) -> float:
+        """The damping ratio with σ1 = 0: σ2 / (2√(σ0 J))."""
+        return self.sigma2 / (2 * math.sqrt(self.sigma0 * self.inertia))
+
+
+class BristleStep(NamedTuple):
+    joint: int  # 1-based
+    t_start: float  # s
+    t_end: float  # s, a whole number of cycles after t_start
+    peak_nm: float
+    freq_hz: float
+
+
+def bristle_pose(config: RigConfig) -> Vec2:
+    """Where the bristle experiment holds the arm: joint 1 at the sweep's pose, joint 2 where
+    the inertial coupling H12 = θ3 + θ2 cos q2 (eq. 1) vanishes, cos q2 = −θ3/θ2 (the sign of
+    the sweep's q2), so each joint rings alone and none of its energy leaks into the held one
+    (which, held by the PID far more softly than by its bristles at the other's resonance,
+    would add its own damping to the one measured). From ``[robot]``: the calibrated arm when
+    the configuration carries a plant file. Where θ3 ≥ θ2 no pose decouples the joints and the
+    least coupled one, q2 = ±π, is taken."""
+    r = config.robot
+    sweep = config.experiments.friction_sweep.pose
+    th2 = r.m[1] * r.l[0] * r.lc[1]
+    th3 = r.inertia[1] + r.m[1] * r.lc[1] ** 2
+    q2 = math.acos(max(-1.0, -th3 / th2)) if th2 > 0 else math.pi / 2
+    q2 = math.copysign(q2, sweep[1]) if sweep[1] != 0 else q2
+    if not r.q_min[1] < q2 < r.q_max[1]:
+        raise ConfigError(f"bristle experiment: the decoupled pose q2 = {q2:.3f} rad lies "
+                          f"outside joint 2's limits [{r.q_min[1]}, {r.q_max[1]}]")
+    return (sweep[0], q2)
+
+
+def bristle_targets(config: RigConfig) -> tuple[BristleTarget, BristleTarget]:
+    """Each joint's target from the configuration: ``[friction]`` fc, sigma0, sigma2 and the
+    ``[robot]`` inertia H_jj at :func:`bristle_pose` (eq. 1)."""
+    pose = bristle_pose(config)
+    h = inertia_matrix(arm_params_from_config(config.robot), (pose[0], pose[1]))
+    f = config.friction
+    return (BristleTarget(f.fc[0], f.sigma0[0], f.sigma2[0], float(h[0][0])),
+            BristleTarget(f.fc[1], f.sigma0[1], f.sigma2[1], float(h[1][1])))
+
+
+@dataclass(frozen=True)
+class BristlePlan:
+    refs: tuple[JointReference, JointReference]
+    pose: Vec2
+    steps: tuple[BristleStep, ...]
+    targets: tuple[BristleTarget, BristleTarget]
+    duration: float
+
+    def record(self) -> dict[str, Any]:
+        return {"pose": list(self.pose), "bristle_steps": [s._asdict() for s in self.steps],
+                "bristle_targets": [t._asdict() for t in self.targets]}
+
+    @functools.cached_property
+    def table(self) -> NDArray[np.float64]:
+        """The sines as :func:`ramp_torque` takes them: a row per step (joint index, start,
+        end, peak N·m, frequency Hz)."""
+        rows = [(s.joint - 1, s.t_start, s.t_end, s.peak_nm, s.freq_hz) for s in self.steps]
+        return np.array(rows, dtype=np.float64).reshape(len(rows), 5)
+
+
+def bristle_plan(config: RigConfig, q0: Vec2, design: BristleDesign | None = None,
+                 targets: tuple[BristleTarget, BristleTarget] | None = None) -> BristlePlan:
+    """The bristle experiment: move to :func:`bristle_pose`, then per joint — the other held by
+    the experiment PID — open-loop sines P·sin 2πft stepped through ``design.band``·ω_n, each
+    a whole number of cycles (it starts and ends at zero torque), back to back.
+
+    Designed from ``targets`` (default :func:`bristle_targets` of ``config``): give the
+    configuration the identification result — ``-c`` the ``[friction]`` fragment
+    ``identify-friction`` writes, or the plant file ``calibrate-rig`` writes (its inertia, Fc,
+    σ0 and σ2 from the sweep, the ramps and the servo trial) — and the sines sit on that rig's
+    resonance √(σ0/J) with amplitudes from its Fc, not the nominal model's. A step at ω has
+    the peak min(deflection·Fc·|1 − r² + 2jζ_min r|, torque_fraction·Fc), r = ω/ω_n: in the
+    linear pre-sliding model J θ̈ + (σ1 + σ2) θ̇ + σ0 θ = τ (facts.md) that drives the bristles
+    to ``deflection``·Fc/σ0 at most for any σ1 ≥ 0. Raises ConfigError when the resonance is
+    too fast for the control rate, a peak would reach the torque limit (the joint
+    itself moves only its bristle deflection about the pose, which lies within its limits)."""
+    design = design or BristleDesign()
+    if config.robot.plane != "horizontal":
+        raise ConfigError("bristle experiment: the excited joint runs open loop, so it needs "
+                          "robot.plane = \"horizontal\" (no gravity torque to hold)")
+    targets = targets or bristle_targets(config)
+    pose = bristle_pose(config)
+    refs = (JointReference.build(q0[0], [move_to(config, 0.0, q0[0], pose[0])]),
+            JointReference.build(q0[1], [move_to(config, 0.0, q0[1], pose[1])]))
+    fs = config.rates.control_hz
+    t = config.experiments.move_s + config.experiments.settle_after_move_s
+    steps: list[BristleStep] = []
+    lo, hi = design.band
+    for j, tg in enumerate(targets):
+        if not (tg.fc > 0 and tg.sigma0 > 0 and tg.sigma2 >= 0 and tg.inertia > 0):
+            raise ConfigError(f"bristle experiment, joint {j + 1}: Fc, σ0 and J must be "
+                              f"positive and σ2 non-negative, got {tg}")
+        f_top = hi * tg.omega_n / (2 * math.pi)
+        if f_top * design.min_cycle_ticks > fs:
+            raise ConfigError(
+                f"bristle experiment, joint {j + 1}: the resonance √(σ0/J) = "
+                f"{tg.omega_n / (2 * math.pi):.3g} Hz needs sines up to {f_top:.3g} Hz, more "
+                f"than rates.control_hz/{design.min_cycle_ticks} = "
+                f"{fs / design.min_cycle_ticks:.3g} Hz")
+        t += design.settle_s
+        for i in range(design.steps):
+            r = lo + (hi - lo) * i / (design.steps - 1)
+            f_hz = r * tg.omega_n / (2 * math.pi)
+            gain = math.hypot(1 - r * r, 2 * tg.zeta_min * r)
+            peak = min(design.deflection * tg.fc * gain, design.torque_fraction * tg.fc)
+            if peak >= config.robot.tau_max[j]:
+                raise ConfigError(f"bristle experiment, joint {j + 1}: a peak of {peak:.3g} "
+                                  f"N·m reaches robot.tau_max = {config.robot.tau_max[j]}")
+            n = max(design.cycles, math.ceil(design.min_step_s * f_hz))
+            length = n / f_hz
+            steps.append(BristleStep(j + 1, t, t + length, peak, f_hz))
+            t += length
+    return BristlePlan(refs, pose, tuple(steps), targets, t + design.settle_s)
 
 
 class PidGains(NamedTuple):

@@ -19,7 +19,7 @@ from vsctl.samples import Event
 
 Vec2 = tuple[float, float]
 
-EXPERIMENTS = ("visual-servo", "friction-sweep", "presliding", "pd-hold")
+EXPERIMENTS = ("visual-servo", "friction-sweep", "presliding", "bristle", "pd-hold")
 
 
 def measured_start(config: RigConfig) -> Vec2:
@@ -177,6 +177,40 @@ class PreslidingRamps(TrialController):
                                {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
+class BristleSines(TrialController):
+    """The bristle experiment (:func:`.experiments.bristle_plan`): its sines run through the
+    presliding experiment's open-loop torque path (sine rows of the same table)."""
+
+    experiment = "bristle"
+    control = CONTROL_PRESLIDING
+
+    def __init__(self, config: RigConfig, q0: Vec2) -> None:
+        super().__init__(config)
+        self.plan = ex.bristle_plan(config, q0)
+        self._active = -1
+
+    @property
+    def duration(self) -> float:
+        return self.plan.duration
+
+    def params_record(self) -> dict[str, Any]:
+        return self.plan.record()
+
+    def tables(self) -> JointTables:
+        return _ref_tables(self.plan.refs, _pid_gains(self.config), self.plan.table, 1.0)
+
+    def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
+               ) -> list[tuple[int, Event]]:
+        """A bristle-start event where a joint's sines begin."""
+        prev = np.concatenate(([self._active], ramp_joint[:-1]))
+        rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
+        if len(ramp_joint):
+            self._active = int(ramp_joint[-1])
+        return [(int(i), Event(float(t[i]), "info", "bristle-start",
+                               f"joint {int(ramp_joint[i]) + 1} bristle sines",
+                               {"joint": int(ramp_joint[i]) + 1})) for i in rows]
+
+
 class PdHold(TrialController):
     experiment = "pd-hold"
 
@@ -210,6 +244,8 @@ def make_controller(config: RigConfig, experiment: str, q0: Vec2 | None = None
         return FrictionSweep(config, start)
     if experiment == "presliding":
         return PreslidingRamps(config, start)
+    if experiment == "bristle":
+        return BristleSines(config, start)
     if experiment == "pd-hold":
         return PdHold(config, start)
     raise ConfigError(f"experiment {experiment!r}: expected one of {', '.join(EXPERIMENTS)}")

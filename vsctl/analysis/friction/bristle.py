@@ -1,0 +1,196 @@
+"""σ1 from the bristle experiment: an output-error fit of the encoder angle through the
+bristle resonance.
+
+Below breakaway a joint is a mass on the bristle spring: J θ̈ + (σ1 + σ2) θ̇ + σ0 θ = τ
+(eq. 35 linearised at z, v → 0; facts.md), resonant at ω_n = √(σ0/J) with the damping
+(σ1 + σ2)/J. The ``bristle`` experiment (:func:`vsctl.control.experiments.bristle_plan`) drives
+it with open-loop sines stepped through ω_n; :func:`.joint_sim.simulate_joint_sens` — the full
+LuGre joint, so the bristles' hysteresis near Fs is in the model, not in σ1 — predicts the
+angle from the logged torque, and σ0, σ1 (and J when no inertia is given) minimise its error
+in counts, with the static map (Fc, Fs, vs, σ2) from the sweep held as fitted. The damping the
+data measure is σ1 + σ2, so σ1's standard error carries σ2's as well as the fit's.
+
+Identified only when the data resolve it: the response spans enough encoder counts, the model
+follows the angle (the joint stayed in pre-sliding), the fitted resonance lies well below the
+loop's Nyquist frequency, and the standard error is below half the value. Otherwise
+"not determined", with the reason and what excitation or encoder would resolve it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import optimize
+
+from vsctl.analysis.friction.joint_sim import simulate_joint_sens
+from vsctl.analysis.friction.logdata import Array, JointData
+from vsctl.analysis.friction.result import IDENTIFIED, Estimate, not_determined
+from vsctl.analysis.friction.uncertainty import (
+    correlation_length,
+    covariance,
+    jackknife_cov,
+    stderrs,
+    widen,
+)
+from vsctl.models.lugre import LugreParams
+
+MIN_RESPONSE_COUNTS = 5  # peak-to-peak response of the joint over the sines, at least
+MAX_MISFIT = 1.0  # residual RMS in counts beyond which the joint did not stay in pre-sliding
+MAX_RELATIVE_SE = 0.5  # σ1 is identified only with se < half its value
+MIN_CYCLE_TICKS = 10  # control ticks per cycle of the fitted resonance, at least
+JACKKNIFE_BLOCKS = 8
+StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
+
+
+@dataclass(frozen=True)
+class BristleFit:
+    """What the fit found, whatever σ1's status (for reports and the benchmark)."""
+
+    sigma0: float  # N·m/rad
+    sigma1: float  # N·m·s/rad
+    inertia: float  # kg·m², fitted or as given
+    se_sigma1: float  # the fit's alone, without σ2's
+    misfit_counts: float  # residual RMS
+    span_counts: float  # peak-to-peak response
+    resonance_hz: float  # √(σ0/J)/2π of the fit
+
+
+def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: StaticMap,
+                inertia: float | None, s0_start: float) -> BristleFit | None:
+    """The output-error fit over the back-to-back sines of ``joint`` (0-based) whose start
+    and end times (trial time, s) are ``step_edges`` (the first start, each start after it,
+    the last end), or None when it does not converge."""
+    fc, fs, vs, s2 = static
+    w = d.ticks(step_edges[0], step_edges[-1], closed=False)
+    if len(w) < 200:
+        return None
+    dt = 1.0 / d.fs
+    hold = max(1, int(0.05 * d.fs))
+    # the state the holding PID left: its mean torque on the bristles, the offline velocity
+    z_force = float(np.mean(d.tau[max(0, w[0] - hold):w[0], joint])) if w[0] > 0 else 0.0
+    v0 = float(d.v[w[0], joint])
+    y = d.q[w, joint] - d.q[w[0], joint]
+    tau = d.tau[w, joint]
+    skip = max(1, int(0.02 * d.fs))  # the release tick's quantised start
+    fit_j = inertia is None or not inertia > 0
+    j0 = float(inertia) if inertia is not None and inertia > 0 else 0.05
+    f_max = max(fs, fc)
+    cols = 3 if fit_j else 2
+
+    # an offset and a slope per step are free: a constant torque the model lacks (cogging at
+    # the pose, a DAC offset) makes the bristles creep slowly under the sines, which says
+    # nothing about the resonance; what is left is the response at the sines' frequencies
+    t_rel = d.t[w][skip:] - d.t[w][skip]
+    edges = [int(np.searchsorted(t_rel, b - d.t[w][skip])) for b in step_edges[1:-1]]
+    pieces = np.split(np.arange(len(t_rel)), edges)
+    bases = []
+    for idx in pieces:
+        tt = t_rel[idx] - t_rel[idx].mean() if len(idx) else t_rel[idx]
+        b = np.column_stack([np.ones(len(idx)), tt])
+        bases.append((idx, b, np.linalg.pinv(b)))
+
+    def detrended(a: Array) -> Array:
+        out = np.empty_like(a)
+        for idx, b, bp in bases:
+            out[idx] = a[idx] - b @ (bp @ a[idx])
+        return out
+
+    def simulated(x: Array) -> tuple[Array, Array]:
+        s0, s1 = float(x[0]), float(x[1])
+        jj = float(x[2]) if fit_j else j0
+        p = LugreParams(s0, s1, s2, fc, f_max, vs)
+        z0 = float(np.clip(z_force, -0.99 * f_max, 0.99 * f_max)) / s0
+        pred, dpred = simulate_joint_sens(p, jj, tau, dt, z0, -z0 / s0, substeps=2, v0=v0)
+        r = detrended((y - pred)[skip:])
+        dr = -detrended(dpred[skip:, :cols])
+        return r / d.delta, dr / d.delta
+
+    cache: dict[bytes, tuple[Array, Array]] = {}
+
+    def evaluated(x: Array) -> tuple[Array, Array]:
+        key = np.asarray(x, dtype=np.float64).tobytes()
+        if key not in cache:
+            if len(cache) > 64:
+                cache.clear()
+            cache[key] = simulated(x)
+        return cache[key]
+
+    crit = 2.0 * math.sqrt(s0_start * j0)
+    x0 = np.array([s0_start, 0.2 * crit] + ([j0] if fit_j else []))
+    lo = np.array([0.2 * s0_start, 0.0] + ([1e-4] if fit_j else []))
+    hi = np.array([5.0 * s0_start, 5.0 * crit] + ([100.0] if fit_j else []))
+    try:
+        sol = optimize.least_squares(lambda x: evaluated(x)[0].copy(), x0,
+                                     jac=lambda x: evaluated(x)[1].copy(), bounds=(lo, hi),
+                                     x_scale="jac", max_nfev=100)
+    except (ValueError, np.linalg.LinAlgError):
+        return None
+    if not sol.success or not np.all(np.isfinite(sol.x)):
+        return None
+    cov = covariance(sol.jac, sol.fun, correlation_length(sol.fun))
+    # and at least the spread over time blocks (leave one out; the whole window is simulated)
+    n = len(sol.fun)
+    refits = []
+    for b in np.array_split(np.arange(n), JACKKNIFE_BLOCKS):
+        keep = np.ones(n, dtype=bool)
+        keep[b] = False
+        try:
+            r = optimize.least_squares(lambda x, k=keep: evaluated(x)[0][k], sol.x,
+                                       jac=lambda x, k=keep: evaluated(x)[1][k],
+                                       bounds=(lo, hi), x_scale="jac", max_nfev=10)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if np.all(np.isfinite(r.x)):
+            refits.append(np.asarray(r.x, dtype=np.float64))
+    if len(refits) == JACKKNIFE_BLOCKS:
+        cov = widen(cov, stderrs(jackknife_cov(refits)))
+    se = stderrs(cov)
+    jj = float(sol.x[2]) if fit_j else j0
+    return BristleFit(float(sol.x[0]), float(sol.x[1]), jj, float(se[1]),
+                      math.sqrt(float(sol.fun @ sol.fun) / n), float(np.ptp(y)) / d.delta,
+                      math.sqrt(float(sol.x[0]) / jj) / (2 * math.pi))
+
+
+def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,
+                    static: StaticMap, sigma2: Estimate, inertia: float | None,
+                    s0_start: float) -> tuple[Estimate, BristleFit | None]:
+    """σ1 of ``joint`` (0-based) with its status, from the bristle sines;
+    ``step_edges`` as :func:`fit_bristle` takes them; ``sigma2`` is the sweep's estimate (its standard error adds to σ1's), ``s0_start`` where
+    the σ0 search starts (the identified σ0, or the configuration's)."""
+    if step_edges is None:
+        return not_determined("no bristle data (record a bristle experiment: small-amplitude "
+                              "sines through the resonance √(σ0/J))"), None
+    bf = fit_bristle(d, joint, step_edges, static, inertia, s0_start)
+    if bf is None:
+        return not_determined("the output-error fit of the bristle sines did not "
+                              "converge"), None
+    se2 = sigma2.stderr if sigma2.stderr is not None else 0.0
+    se = math.hypot(bf.se_sigma1, se2)
+    if bf.span_counts < MIN_RESPONSE_COUNTS:
+        why = (f"the bristle sines moved the joint {bf.span_counts:.0f} encoder counts peak to "
+               f"peak (< {MIN_RESPONSE_COUNTS}): quantisation hides the resonance")
+    elif bf.misfit_counts > MAX_MISFIT:
+        why = (f"the angle does not follow the pre-sliding model (residual "
+               f"{bf.misfit_counts:.2f} counts RMS, > {MAX_MISFIT:g}): the bristles broke "
+               "away or the joint vibrated; lower the sines' deflection")
+    elif bf.resonance_hz * MIN_CYCLE_TICKS > d.fs:
+        why = (f"the fitted resonance {bf.resonance_hz:.3g} Hz is not resolved by the "
+               f"{d.fs:g} Hz loop (< {MIN_CYCLE_TICKS} ticks a cycle)")
+    elif not (bf.sigma1 > 0 and se < MAX_RELATIVE_SE * bf.sigma1):
+        # the fit's error is set by the quantised response: k× more counts of response (a
+        # larger deflection, up to Fs/σ0, or an encoder of k× the counts) shrinks it ≈ k×
+        k = bf.se_sigma1 / (MAX_RELATIVE_SE * max(bf.sigma1, 1e-12))
+        limit = (" σ2's own error alone exceeds that: a sweep resolving σ2 better is needed"
+                 if se2 >= MAX_RELATIVE_SE * max(bf.sigma1, 0.0) else
+                 f" about {k:.2g}× more counts of response (a larger deflection within "
+                 "Fs/σ0, or a finer encoder) would resolve it")
+        why = (f"the data leave it uncertain (σ1 = {bf.sigma1:.3g} ± {se:.2g} N·m·s/rad, "
+               f"σ2's error included; > {MAX_RELATIVE_SE:.0%} of the value);{limit}")
+    else:
+        return Estimate(bf.sigma1, se, IDENTIFIED, note=(
+            f"output-error fit of the bristle sines: resonance {bf.resonance_hz:.3g} Hz, "
+            f"response {bf.span_counts:.0f} counts peak to peak, residual "
+            f"{bf.misfit_counts:.2f} counts RMS; σ1 = fitted damping − σ2")), bf
+    return not_determined(why), bf
