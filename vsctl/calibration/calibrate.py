@@ -1,5 +1,5 @@
-"""Calibrate the simulated rig to a rig from its logs: a visual-servo trial, a friction sweep
-and pre-sliding ramps (docs/twin.md).
+"""Calibrate the simulated rig to a rig from its logs: a visual-servo trial, a friction sweep,
+pre-sliding ramps and, for σ1, the bristle experiment's sines (docs/twin.md).
 
 1. Camera and link lengths together from the (first) visual-servo trial's frames
    (:mod:`.camera_geometry`): α·l1, α·l2, θ, β identified, the latency from the logged
@@ -11,7 +11,9 @@ and pre-sliding ramps (docs/twin.md).
    taken out (:mod:`.base_params`), and one physically consistent arm that has them
    (:mod:`.consistent`).
 4. All six LuGre parameters per joint from the sweep and the ramps again, the pre-sliding fit
-   now with the inertia of the fitted θb at the experiment's pose (not the nominal arm's).
+   now with the inertia of the fitted θb at the experiment's pose (not the nominal arm's);
+   σ1 from a bristle log when one is given (:mod:`vsctl.analysis.friction.bristle`, its
+   inertia fitted with it), else not determined.
 5. Drive noise and cogging: not determined by these experiments (left to the configuration).
 """
 
@@ -104,10 +106,10 @@ def _by_experiment(logs: Sequence[TrialLog]) -> dict[str, list[TrialLog]]:
         if need not in out:
             raise AnalysisError(f"calibration needs {what}; the logs hold "
                                 f"{', '.join(sorted(out)) or 'no experiment'}")
-    other = set(out) - {"visual-servo", "friction-sweep", "presliding"}
+    other = set(out) - {"visual-servo", "friction-sweep", "presliding", "bristle"}
     if other:
-        raise AnalysisError(f"calibration takes visual-servo, friction-sweep and presliding "
-                            f"logs; got {', '.join(sorted(other))}")
+        raise AnalysisError(f"calibration takes visual-servo, friction-sweep, presliding and "
+                            f"bristle logs; got {', '.join(sorted(other))}")
     return out
 
 
@@ -161,9 +163,9 @@ def _friction_values(result: FrictionResult, nominal: RigConfig
         # the configuration the plant file is merged over
         warnings += [f"joint {fit.joint}: {w}" for w in fit.warnings if "--fill-assumed" not in w]
         if fit.params["sigma1"].status == NOT_DETERMINED:
-            warnings.append(f"joint {fit.joint}: σ1 not determined (the sweep and the ramps do "
-                            "not excite the bristle resonance); the plant file leaves it to "
-                            "the configuration")
+            warnings.append(f"joint {fit.joint}: σ1 not determined "
+                            f"({fit.params['sigma1'].note}); the plant file leaves it to the "
+                            "configuration")
     return values, table, warnings
 
 
@@ -180,6 +182,7 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
                  for p, log in zip(paths, logs, strict=True))
     servo, sweeps = groups["visual-servo"], groups["friction-sweep"]
     ramps = groups.get("presliding", [])
+    bristle = groups.get("bristle", [])
 
     cam = fit_camera_geometry(servo[0])
     reach = nominal.robot.l[0] + nominal.robot.l[1]
@@ -192,7 +195,7 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
                            _friction_used(static, nominal), float(pose[1]))
     th1, th2, th3 = base.theta
     inertia = (th1 + 2.0 * th2 * math.cos(float(pose[1])), th3)
-    friction = identify([*sweeps, *ramps], pose_inertia=inertia)
+    friction = identify([*sweeps, *ramps, *bristle], pose_inertia=inertia)
 
     r = nominal.robot
     links = decompose(base.theta, lengths, LinkParams(r.m, r.lc, r.inertia))

@@ -41,6 +41,11 @@ MAX_MISFIT = 1.0  # residual RMS in counts beyond which the joint did not stay i
 MAX_RELATIVE_SE = 0.5  # σ1 is identified only with se < half its value
 MIN_CYCLE_TICKS = 10  # control ticks per cycle of the fitted resonance, at least
 JACKKNIFE_BLOCKS = 8
+# relative model error of σ1 added to the fit's: what the fit does not model (the held joint's
+# residual coupling where the arm is not the configured one, drive noise, the DAC), calibrated
+# by benchmarks/bristle_sigma1.py (fitted errors of 1–34 %, 1–21 % with the model error left
+# out at 2σ on seed 1)
+MODEL_ERROR = 0.10
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
@@ -149,16 +154,18 @@ def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: Stati
     se = stderrs(cov)
     jj = float(sol.x[2]) if fit_j else j0
     return BristleFit(float(sol.x[0]), float(sol.x[1]), jj, float(se[1]),
-                      math.sqrt(float(sol.fun @ sol.fun) / n), float(np.ptp(y)) / d.delta,
+                      math.sqrt(float(sol.fun @ sol.fun) / n), float(round(np.ptp(y) / d.delta)),
                       math.sqrt(float(sol.x[0]) / jj) / (2 * math.pi))
 
 
 def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,
                     static: StaticMap, sigma2: Estimate, inertia: float | None,
                     s0_start: float) -> tuple[Estimate, BristleFit | None]:
-    """σ1 of ``joint`` (0-based) with its status, from the bristle sines;
-    ``step_edges`` as :func:`fit_bristle` takes them; ``sigma2`` is the sweep's estimate (its standard error adds to σ1's), ``s0_start`` where
-    the σ0 search starts (the identified σ0, or the configuration's)."""
+    """σ1 of ``joint`` (0-based) with its status, and the fit, from the bristle sines at
+    ``step_edges`` (as :func:`fit_bristle` takes them; None: no bristle data). ``sigma2`` is
+    the sweep's estimate (its standard error adds to σ1's); ``s0_start`` where the σ0 search
+    starts (the identified σ0, or the configuration's); ``inertia`` J at the pose, or None to
+    fit it."""
     if step_edges is None:
         return not_determined("no bristle data (record a bristle experiment: small-amplitude "
                               "sines through the resonance √(σ0/J))"), None
@@ -167,7 +174,7 @@ def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,
         return not_determined("the output-error fit of the bristle sines did not "
                               "converge"), None
     se2 = sigma2.stderr if sigma2.stderr is not None else 0.0
-    se = math.hypot(bf.se_sigma1, se2)
+    se = math.sqrt(bf.se_sigma1**2 + se2**2 + (MODEL_ERROR * max(bf.sigma1, 0.0))**2)
     if bf.span_counts < MIN_RESPONSE_COUNTS:
         why = (f"the bristle sines moved the joint {bf.span_counts:.0f} encoder counts peak to "
                f"peak (< {MIN_RESPONSE_COUNTS}): quantisation hides the resonance")

@@ -8,7 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from vsctl.analysis.friction.logdata import JointData, joint_data, listed_plateaus, listed_ramps
+from vsctl.analysis.friction.bristle import sigma1_estimate
+from vsctl.analysis.friction.logdata import (
+    JointData,
+    joint_data,
+    listed_bristle,
+    listed_plateaus,
+    listed_ramps,
+)
 from vsctl.analysis.friction.plateaus import SETTLE_COUNTS, detect_plateaus, measure_all
 from vsctl.analysis.friction.presliding import fit_sigma0
 from vsctl.analysis.friction.result import (
@@ -29,12 +36,11 @@ SETTLE_LENGTHS = 5.0  # with σ0 identified: skip five bristle lengths Fs/σ0 of
 # --fill-assumed: σ1 at this fraction of the passivity limit σ2·Fc/(Fs − Fc)
 PASSIVITY_MARGIN = 0.5
 DAMPING_RATIO = 1.0  # ... and at most the σ1 that damps the stick dynamics critically
-SIGMA1_WHY = ("not identifiable from a sweep and pre-sliding ramps: below breakaway it only "
-              "damps the bristle spring's ringing, which the torque noise and cogging excite "
-              "as much as the ramps do (the output-error fit's σ1 is off by up to 20× in the "
-              "benchmark); a small-amplitude torque frequency sweep through the pre-sliding "
-              "resonance √(σ0/J) would measure it, from the resonance's width "
-              "(σ1 + σ2)/J — not recorded here")
+SIGMA1_WHY = ("no bristle data: below breakaway σ1 only damps the bristle spring's ringing, "
+              "which the sweep and the slow ramps do not excite above the torque noise and "
+              "cogging (the ramps' output-error fit's σ1 is off by up to 20× in the "
+              "benchmark); record a bristle experiment (small-amplitude sines through the "
+              "resonance √(σ0/J)) to measure it")
 
 
 def configured_inertia(log: TrialLog, joint: int) -> float | None:
@@ -70,8 +76,8 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
             listed = listed_plateaus(d.log)
             if listed is not None:
                 spans = [(jj, a, b) for jj, a, b in listed if jj == j]
-            elif d.log.experiment == "presliding":
-                spans = []  # ramps below breakaway: no sliding plateaus by design
+            elif d.log.experiment in ("presliding", "bristle"):
+                spans = []  # ramps or sines below breakaway: no sliding plateaus by design
             else:
                 spans = detect_plateaus(d, j)
             plateau_spans.append((d, [(a, b) for _, a, b in spans]))
@@ -112,17 +118,28 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
                                                   "experiment)")
             fit.warnings.append("σ0 not determined: no pre-sliding data (record a presliding "
                                 "experiment)")
-        fit.params["sigma1"] = not_determined(SIGMA1_WHY)
+        bristle = next(((d, e) for d in data if (e := listed_bristle(d.log, j)) is not None),
+                       None)
+        if bristle is None:
+            fit.params["sigma1"] = not_determined(SIGMA1_WHY)
+        else:
+            s0_known = fit.params["sigma0"].known
+            s0_start = s0_known if s0_known is not None else _configured_sigma0(bristle[0], j)
+            # J is fitted with σ0 and σ1: the resonance and its width give all three, and
+            # the nominal inertia at the bristle pose would bias σ1 on a rig unlike it
+            fit.params["sigma1"], _ = sigma1_estimate(
+                bristle[0], j, bristle[1], (float(sol.x[0]), float(sol.x[1]),
+                                            float(sol.x[2]), float(sol.x[3])),
+                fit.params["sigma2"], None, s0_start)
         if fill_assumed:
             inertia = known_inertia
             if inertia is None and fit.inertia and fit.inertia > 1e-4:
                 inertia = fit.inertia
             fill(fit, data[0].log.rig_config_table.get("friction", {}), inertia)
         elif fit.params["sigma1"].status != IDENTIFIED:
-            fit.warnings.append("σ1 not determined: not identifiable from a sweep and "
-                                "pre-sliding ramps (docs/friction.md); left to the rig's "
-                                "configuration (--fill-assumed chooses one inside the "
-                                "passivity region)")
+            fit.warnings.append(f"σ1 not determined: {fit.params['sigma1'].note} "
+                                "(docs/friction.md); left to the rig's configuration "
+                                "(--fill-assumed chooses one inside the passivity region)")
         p = complete_set(fit)
         if p is not None:
             w = passivity_warning(p, j + 1)
@@ -130,6 +147,17 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
                 fit.warnings.append(w)
         out.append(fit)
     return FrictionResult(out)
+
+
+def _configured_sigma0(d: JointData, joint: int) -> float:
+    """The log's configured σ0 of ``joint``, where the bristle fit starts without an
+    identified one."""
+    try:
+        return float(d.log.rig_config_table["friction"]["sigma0"][joint])
+    except (KeyError, IndexError, TypeError, ValueError):
+        raise AnalysisError(f"joint {joint + 1}: σ0 is not identified and the bristle log's "
+                            "configuration has no friction.sigma0 to start the σ1 fit "
+                            "from") from None
 
 
 def complete_set(fit: JointFit) -> LugreParams | None:
@@ -170,6 +198,8 @@ def fill(fit: JointFit, config: dict[str, Any], inertia: float | None) -> None:
     if fc is not None and fs is not None and fs < fc:
         est["fs"] = Estimate(fc, None, ASSUMED, note=f"Fc (the assumed Fs {fs:.4g} was below "
                                                      "the identified Fc)")
+    if est["sigma1"].status == IDENTIFIED:
+        return  # measured by the bristle experiment
     fc, fs, s2, s0 = (est[k].value for k in ("fc", "fs", "sigma2", "sigma0"))
     assert fc is not None and fs is not None and s2 is not None and s0 is not None
     limit = s2 * fc / (fs - fc) if fs > fc else math.inf

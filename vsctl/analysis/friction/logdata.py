@@ -107,3 +107,20 @@ def listed_ramps(log: TrialLog, joint: int) -> list[tuple[float, float]] | None:
     except (KeyError, TypeError, ValueError):
         raise LogError(f"{log.path}: experiment_params.ramps entries need joint, t_start "
                        "and t_end") from None
+
+
+def listed_bristle(log: TrialLog, joint: int) -> list[float] | None:
+    """The bristle experiment's step edges of ``joint`` (0-based) listed in the log: each
+    sine's start and the last one's end (trial time, s), or None without them."""
+    raw = log.experiment_params.get("bristle_steps")
+    if not isinstance(raw, list):
+        return None
+    try:
+        steps = [(float(x["t_start"]), float(x["t_end"])) for x in raw
+                 if int(x["joint"]) == joint + 1]
+    except (KeyError, TypeError, ValueError):
+        raise LogError(f"{log.path}: experiment_params.bristle_steps entries need joint, "
+                       "t_start and t_end") from None
+    if not steps:
+        return None
+    return [a for a, _ in steps] + [steps[-1][1]]

@@ -1,0 +1,169 @@
+"""The bristle experiment and σ1 from it: the plan stays in pre-sliding, σ1 is recovered on a
+simulated rig and on the analytic second-order response, and a wrong model is caught."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from vsctl.analysis.friction.bristle import fit_bristle, sigma1_estimate
+from vsctl.analysis.friction.logdata import JointData, joint_data, listed_bristle
+from vsctl.analysis.friction.result import IDENTIFIED, NOT_DETERMINED, Estimate
+from vsctl.config import load_config
+from vsctl.config.load import config_from_table, default_table, merge
+from vsctl.control import experiments as ex
+from vsctl.control.trial import measured_start
+from vsctl.errors import ConfigError
+from vsctl.logio.reader import read_log
+from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.sim.trial import simulate_to_file
+
+
+def plan_torque(plan: ex.BristlePlan, joint: int, fs: float) -> tuple[np.ndarray, list[float]]:
+    """The plan's open-loop torque of ``joint`` (0-based) at the control ticks of its sines,
+    and the step edges relative to the first."""
+    steps = [s for s in plan.steps if s.joint == joint + 1]
+    t = np.arange(steps[0].t_start, steps[-1].t_end, 1.0 / fs)
+    tau = np.array([ex.ramp_torque(plan.table, 1.0, float(x))[1] for x in t])
+    edges = [s.t_start - steps[0].t_start for s in steps] + [steps[-1].t_end - steps[0].t_start]
+    return tau, edges
+
+
+def test_the_plan_stays_inside_presliding_and_the_limits() -> None:
+    config = load_config()
+    design = ex.BristleDesign()
+    plan = ex.bristle_plan(config, measured_start(config), design)
+    pose = plan.pose
+    h = inertia_matrix(arm_params_from_config(config.robot), pose)
+    assert abs(h[0][1]) < 1e-9  # the pose decouples the joints
+    for j in range(2):
+        assert config.robot.q_min[j] < pose[j] < config.robot.q_max[j]
+    for s in plan.steps:
+        tg = plan.targets[s.joint - 1]
+        assert 0 < s.peak_nm <= design.torque_fraction * tg.fc < config.robot.tau_max[s.joint - 1]
+        # linear pre-sliding model with σ1 = 0 (the least damping): the bristle deflection
+        # at this frequency stays within the design's share of Fc/σ0
+        r = 2 * math.pi * s.freq_hz / tg.omega_n
+        deflection = s.peak_nm / (tg.sigma0 * abs(complex(1 - r * r, 2 * tg.zeta_min * r)))
+        assert deflection <= design.deflection * tg.fc / tg.sigma0 * (1 + 1e-9)
+        cycles = (s.t_end - s.t_start) * s.freq_hz
+        assert abs(cycles - round(cycles)) < 1e-9  # starts and ends at zero torque
+        assert s.freq_hz * design.min_cycle_ticks <= config.rates.control_hz
+    # the sines of both joints bracket their resonance
+    for j, tg in enumerate(plan.targets):
+        f = [s.freq_hz for s in plan.steps if s.joint == j + 1]
+        assert min(f) < tg.omega_n / (2 * math.pi) < max(f)
+
+
+def test_the_plan_follows_the_identified_friction_not_the_nominal() -> None:
+    base = default_table()
+    stiffer = merge(base, {"friction": {"sigma0": [400.0, 160.0]}})
+    a = ex.bristle_plan(config_from_table(base), (0.0, 1.0))
+    b = ex.bristle_plan(config_from_table(stiffer), (0.0, 1.0))
+    for sa, sb in zip(a.steps, b.steps, strict=True):
+        assert sb.freq_hz == pytest.approx(2 * sa.freq_hz)  # √(4σ0/J)
+
+
+def test_a_resonance_the_loop_cannot_resolve_is_refused() -> None:
+    table = merge(default_table(), {"friction": {"sigma0": [1e7, 40.0]}})
+    with pytest.raises(ConfigError, match="resonance"):
+        ex.bristle_plan(config_from_table(table), (0.0, 1.0))
+
+
+def linear_response(tau: np.ndarray, fs: float, inertia: float, damping: float,
+                    sigma0: float) -> np.ndarray:
+    """J θ̈ + c θ̇ + σ0 θ = τ (zero-order-hold torque), from rest: scipy's exact
+    discretisation, independent of vsctl's LuGre kernel."""
+    sys = signal.cont2discrete(([1.0], [inertia, damping, sigma0]), 1.0 / fs, method="zoh")
+    _, y = signal.dlsim(sys, tau)
+    return np.asarray(y).ravel()
+
+
+def synthetic(theta: np.ndarray, tau: np.ndarray, fs: float, cpr: int) -> JointData:
+    """A joint's data as the encoder shows ``theta``: truncated to counts; the other joint
+    still."""
+    delta = 2 * math.pi / cpr
+    q = np.floor(theta / delta) * delta
+    n = len(q)
+    zeros = np.zeros(n)
+    return JointData(np.arange(n) / fs, np.column_stack([q, zeros]), np.zeros((n, 2)),
+                     np.column_stack([tau, zeros]), np.zeros((n, 2), dtype=bool), delta, fs,
+                     "synthetic", None)  # type: ignore[arg-type]
+
+
+# joint 2 of the reference rig: J, σ0, Fc, Fs, vs
+J2, S0, FC, FS, VS = 0.0445, 40.0, 0.15, 0.22, 0.05
+
+
+@pytest.mark.parametrize(("sigma1", "sigma2"), [(0.3, 0.05), (0.05, 0.3)])
+def test_sigma1_from_the_analytic_second_order_response_and_not_when_swapped(
+        sigma1: float, sigma2: float) -> None:
+    config = load_config()
+    plan = ex.bristle_plan(config, (0.0, 1.0))
+    fs = config.rates.control_hz
+    tau, edges = plan_torque(plan, 1, fs)
+    # a deflection of ~0.1 % of Fs/σ0, where LuGre's hysteresis (which dissipates ∝ the
+    # amplitude more than the viscous terms do) is negligible, on a fine encoder: the linear
+    # model is the plant
+    small = 1e-3 * tau
+    theta = linear_response(small, fs, J2, sigma1 + sigma2, S0)
+    d = synthetic(theta, small, fs, 1 << 34)
+    bf = fit_bristle(d, 0, edges, (FC, FS, VS, sigma2), None, 0.8 * S0)
+    assert bf is not None
+    assert abs(bf.sigma1 - sigma1) <= 2 * bf.se_sigma1 + 0.01 * sigma1
+    assert abs(bf.sigma1 - sigma2) > 10 * bf.se_sigma1  # σ1 and σ2 swapped is told apart
+    assert bf.inertia == pytest.approx(J2, rel=0.02)
+    assert bf.sigma0 == pytest.approx(S0, rel=0.02)
+    # and the fit of a model with σ2 where σ1 is (the damping split the other way) misses
+    wrong = fit_bristle(d, 0, edges, (FC, FS, VS, sigma1), None, 0.8 * S0)
+    assert wrong is not None and abs(wrong.sigma1 - sigma1) > 10 * bf.se_sigma1
+
+
+def test_quantisation_that_hides_the_resonance_leaves_sigma1_not_determined() -> None:
+    config = load_config()
+    plan = ex.bristle_plan(config, (0.0, 1.0))
+    fs = config.rates.control_hz
+    tau, edges = plan_torque(plan, 1, fs)
+    small = 0.05 * tau  # a response of about one count on the 8192-count encoder
+    d = synthetic(linear_response(small, fs, J2, 0.25, S0), small, fs, 8192)
+    est, _ = sigma1_estimate(d, 0, edges, (FC, FS, VS, 0.1), Estimate(0.1, 0.003, IDENTIFIED),
+                             None, S0)
+    assert est.status == NOT_DETERMINED and est.value is None
+    assert "counts" in est.note
+    none, _ = sigma1_estimate(d, 0, None, (FC, FS, VS, 0.1), Estimate(0.1, 0.003, IDENTIFIED),
+                              None, S0)
+    assert none.status == NOT_DETERMINED and "bristle experiment" in none.note
+
+
+@pytest.fixture(scope="module")
+def bristle_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bristle") / "bristle.mcap"
+    simulate_to_file(load_config(), out, experiment="bristle", speed=None)
+    return out
+
+
+def test_sigma1_is_recovered_on_the_simulated_rig_within_its_error(bristle_log: Path) -> None:
+    """The whole rig: PID on the held joint, DAC, quantised encoder, torque noise, cogging."""
+    log = read_log(bristle_log)
+    config = log.config
+    d = joint_data(log)
+    for j in range(2):
+        f = config.friction
+        q = d.q[:, j]
+        pose = log.experiment_params["pose"][j]
+        # the joint never leaves pre-sliding: within a few bristle lengths of the pose
+        steps = listed_bristle(log, j)
+        assert steps is not None
+        w = d.ticks(steps[0], steps[-1])
+        assert np.max(np.abs(q[w] - pose)) < 3 * f.fs[j] / f.sigma0[j] + 2 * d.delta
+        s2 = Estimate(f.sigma2[j], 0.02 * f.sigma2[j], IDENTIFIED)
+        est, _ = sigma1_estimate(d, j, steps, (f.fc[j], f.fs[j], f.vs[j], f.sigma2[j]), s2,
+                                  None, 0.8 * f.sigma0[j])
+        assert est.status == IDENTIFIED, est.note
+        assert est.value is not None and est.stderr is not None
+        assert abs(est.value - f.sigma1[j]) <= 2 * est.stderr
+        assert est.stderr < 0.5 * est.value
