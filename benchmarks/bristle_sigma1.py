@@ -5,15 +5,17 @@ Draws N plants (default 6): LuGre per joint as benchmarks/friction_identificatio
 centres of mass and inertias ±20 % of the reference rig. Each is recorded as a lab would
 (:func:`vsctl.calibration.lab_logs.write_lab_log`): the plant simulated (quantised encoder,
 DAC, torque noise, cogging), the bristle experiment designed from the firmware's
-configuration — the NOMINAL arm and an "identified" friction, the plant's Fc, σ0, σ2 each off
-by a random 5 % (an identification result, not the truth). σ1 is then fitted
-(:func:`vsctl.analysis.friction.bristle.sigma1_estimate`) with the static map the sweep would
-give: the true Fc, Fs, vs and a σ2 off by a random 3 % with that as its standard error.
+configuration — an "identified" arm and friction: the plant's masses, centres of mass and
+inertias each off by a random 2 % (as calibrate-rig's rigid-body fit leaves them; with
+``--nominal-arm`` the reference rig's instead), its Fc, σ0, σ2 each off by a random 5 %.
+σ1 is then fitted (:func:`vsctl.analysis.friction.bristle.sigma1_estimate`) with the static
+map the sweep would give: the true Fc, Fs, vs and a σ2 off by a random 3 %, that its
+standard error.
 
 Prints per joint the truth, the estimate ± se, (estimate − truth)/se and the status, then the
 ±2σ coverage of the identified values and their median relative error.
 
-    .venv/bin/python benchmarks/bristle_sigma1.py [--plants N] [--seed S]
+    .venv/bin/python benchmarks/bristle_sigma1.py [--plants N] [--seed S] [--nominal-arm]
 """
 
 from __future__ import annotations
@@ -56,16 +58,20 @@ def draw_robot(rng: np.random.Generator, nominal: dict[str, Any]) -> dict[str, l
     return {"m": scaled("m"), "lc": lc, "inertia": scaled("inertia")}
 
 
-def run_plant(i: int, rng: np.random.Generator, folder: Path) -> list[dict[str, Any]]:
+def run_plant(i: int, rng: np.random.Generator, folder: Path, nominal_arm: bool
+              ) -> list[dict[str, Any]]:
     base = default_table()
     truth = draw_friction(rng)
-    plant = config_from_table(merge(base, {"friction": truth,
-                                           "robot": draw_robot(rng, base["robot"]),
+    robot = draw_robot(rng, base["robot"])
+    plant = config_from_table(merge(base, {"friction": truth, "robot": robot,
                                            "sim": {"seed": int(rng.integers(1 << 30))}}))
     identified = {k: [v * (1 + 0.05 * rng.standard_normal()) for v in truth[k]]
                   for k in ("fc", "sigma0", "sigma2")}
     identified["fs"] = [max(a, b) for a, b in zip(truth["fs"], identified["fc"], strict=True)]
-    firmware = config_from_table(merge(base, {"friction": {**truth, **identified}}))
+    arm = {k: [v * (1 + 0.02 * rng.standard_normal()) for v in robot[k]] for k in robot}
+    arm["lc"] = [min(a, b) for a, b in zip(arm["lc"], base["robot"]["l"], strict=True)]
+    firmware = config_from_table(merge(base, {"friction": {**truth, **identified},
+                                              **({} if nominal_arm else {"robot": arm})}))
     path = folder / f"bristle-{i}.mcap"
     start = time.perf_counter()
     write_lab_log(plant, firmware, "bristle", path)
@@ -93,12 +99,14 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--plants", type=int, default=6)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--nominal-arm", action="store_true",
+                    help="design the experiment from the nominal arm, not an identified one")
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     rows: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.plants):
-            for r in run_plant(i, rng, Path(tmp)):
+            for r in run_plant(i, rng, Path(tmp), args.nominal_arm):
                 e: Estimate = r["est"]
                 z = ((e.value - r["truth"]) / e.stderr
                      if e.value is not None and e.stderr else math.nan)
