@@ -10,7 +10,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vsctl.config.fields import build_section, section_to_dict
+from vsctl.config.fields import build_section, did_you_mean, section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.inputs import NotRegularFile, open_regular
@@ -138,12 +138,16 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
             child = node.get(part)
             if not isinstance(child, dict):
                 where = ".".join(parts[: depth + 1])
+                tables = sorted(k for k, v in node.items() if isinstance(v, dict))
+                inside = f" in {'.'.join(parts[:depth])}" if depth else ""
                 raise ConfigError(f"--set {'.'.join(parts)}: {where} is not a configuration "
-                                  "table")
+                                  f"table{did_you_mean(part, tables)} (tables{inside}: "
+                                  f"{', '.join(tables) or 'none'})")
             node = child
         if parts[-1] not in node:
             where = ".".join(parts[:-1]) or "the top level"
-            raise ConfigError(f"config key {'.'.join(parts)}: unknown key (known keys in "
+            raise ConfigError(f"config key {'.'.join(parts)}: unknown key"
+                              f"{did_you_mean(parts[-1], node)} (known keys in "
                               f"{where}: {', '.join(sorted(node))})")
         node[parts[-1]] = value
     return out
@@ -169,10 +173,24 @@ ADDED_KEYS: dict[str, Any] = {
 }
 
 
+# Tables added after vsctl 0.1.0 whose values a table written before holds under another
+# name: (new table, old table, keys). A log written before the plant/firmware split mapped its
+# task through the one [camera]; the firmware's task camera of such a log is that camera
+# (docs/log-format.md).
+MOVED_KEYS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
+    ("task_camera", "camera", ("alpha", "theta", "beta")),
+)
+
+
 def with_added_keys(table: Mapping[str, Any]) -> dict[str, Any]:
-    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in (tables it lacks
-    are left missing, so an incomplete table is still refused)."""
+    """``table`` with every key of :data:`ADDED_KEYS` it lacks filled in, and every table of
+    :data:`MOVED_KEYS` it lacks taken from its old place (tables it lacks otherwise are left
+    missing, so an incomplete table is still refused)."""
     out = copy.deepcopy(dict(table))
+    for new, old, keys in MOVED_KEYS:
+        source = out.get(old)
+        if new not in out and isinstance(source, dict):
+            out[new] = {key: copy.deepcopy(source[key]) for key in keys if key in source}
     for dotted, value in ADDED_KEYS.items():
         *path, name = dotted.split(".")
         node: Any = out
