@@ -41,11 +41,11 @@ MAX_MISFIT = 1.0  # residual RMS in counts beyond which the joint did not stay i
 MAX_RELATIVE_SE = 0.5  # σ1 is identified only with se < half its value
 MIN_CYCLE_TICKS = 10  # control ticks per cycle of the fitted resonance, at least
 JACKKNIFE_BLOCKS = 8
-# relative model error of σ1 added to the fit's: what the fit does not model (the held joint's
-# residual coupling where the arm is not the configured one, drive noise, the DAC), calibrated
-# by benchmarks/bristle_sigma1.py (fitted errors of 1–34 %, 1–21 % with the model error left
-# out at 2σ on seed 1)
-MODEL_ERROR = 0.10
+# relative model error of σ1 added to the fit's: what the single-joint model leaves out (the
+# held joint's residual coupling where the arm is not exactly the one the pose was designed
+# from, drive noise, the DAC). Set from benchmarks/bristle_sigma1.py, seeds 1 and 2 (23
+# identified joints: the truth within ±2σ of each with it, 15 of 19 with 10 %)
+MODEL_ERROR = 0.20
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
