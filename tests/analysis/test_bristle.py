@@ -167,3 +167,25 @@ def test_sigma1_is_recovered_on_the_simulated_rig_within_its_error(bristle_log: 
         assert est.value is not None and est.stderr is not None
         assert abs(est.value - f.sigma1[j]) <= 2 * est.stderr
         assert est.stderr < 0.5 * est.value
+
+
+def test_identify_friction_takes_sigma1_from_a_bristle_log_and_keeps_it_when_filling(
+        bristle_log: Path, tmp_path: Path) -> None:
+    from vsctl.analysis.friction import identify
+
+    config = load_config()
+    sweep = tmp_path / "sweep.mcap"
+    simulate_to_file(config_from_table(merge(default_table(), {
+        "experiments": {"friction_sweep": {"speeds": 6}}})), sweep,
+        experiment="friction-sweep", speed=None)
+    logs = [read_log(sweep), read_log(bristle_log)]
+    result = identify(logs, fill_assumed=True)
+    for fit in result.joints:
+        est = fit.params["sigma1"]
+        truth = config.friction.sigma1[fit.joint - 1]
+        assert est.status == IDENTIFIED, est.note
+        assert est.value is not None and est.stderr is not None
+        assert abs(est.value - truth) <= 2 * est.stderr
+    without = identify(logs[:1])
+    assert all(f.params["sigma1"].status == NOT_DETERMINED and "bristle" in
+               f.params["sigma1"].note for f in without.joints)

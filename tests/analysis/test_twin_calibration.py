@@ -63,7 +63,7 @@ def lab_logs(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     firmware = config_from_table(merge(default_table(), FIRMWARE))
     out = []
     for experiment, duration in (("visual-servo", TRIAL_S), ("friction-sweep", None),
-                                 ("presliding", None)):
+                                 ("presliding", None), ("bristle", None)):
         out.append(write_lab_log(plant, firmware, experiment, folder / f"{experiment}.mcap",
                                  duration_s=duration))
     return out
