@@ -18,7 +18,8 @@ from vsctl.cli.common import echo_json, output_option, progress_options
 @progress_options
 def calibrate_rig(logs: tuple[Path, ...], output: Path, force: bool, as_json: bool) -> None:
     """Calibrate the simulated rig's plant (arm, friction, camera) from a rig's visual-servo,
-    friction-sweep and presliding logs, and write it as a plant file (docs/twin.md)."""
+    friction-sweep and presliding logs (and a bristle log for σ1), and write it as a plant file
+    (docs/twin.md)."""
     from vsctl.calibration.calibrate import calibrate_rig as calibrate
     from vsctl.cli.render_calibration import render_calibration
     from vsctl.outputs import atomic_output, check_output

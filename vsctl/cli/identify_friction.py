@@ -39,8 +39,8 @@ def identify_friction(logs: tuple[Path, ...], config_files: tuple[Path, ...],
                       overrides: tuple[str, ...], joint: int | None, direction: str,
                       output: Path | None, fill_assumed: bool, allow_nonpassive: bool,
                       force: bool, as_json: bool) -> None:
-    """Identify LuGre friction parameters from friction-sweep and presliding logs (or any
-    log with encoder and torque channels); -c/--set change the logs' configuration."""
+    """Identify LuGre friction parameters from friction-sweep, presliding and bristle logs (or
+    any log with encoder and torque channels); -c/--set change the logs' configuration."""
     from vsctl import progress
     from vsctl.analysis.friction import friction_fragment, identify
     from vsctl.logio import schemas as S
