@@ -108,11 +108,13 @@ def test_the_plant_file_holds_plant_tables_and_reproduces_the_identified_dynamic
     assert set(table) <= {"robot", "friction", "camera", "sim", "calibration"}
     assert table["calibration"]["format"] == "vsctl-plant/1"
     assert [log["name"] for log in table["calibration"]["logs"]] == [
-        "visual-servo.mcap", "friction-sweep.mcap", "presliding.mcap"]
+        "visual-servo.mcap", "friction-sweep.mcap", "presliding.mcap", "bristle.mcap"]
     assert all(len(log["sha256"]) == 64 for log in table["calibration"]["logs"])
-    assert "sigma1" not in table["friction"]  # not determined: left to the configuration
-    assert table["calibration"]["values"]["friction.sigma1"]["status"] == [
-        "not determined", "not determined"]
+    # σ1 from the bristle log: identified, in [calibration.values] and the [friction] table
+    sigma1 = table["calibration"]["values"]["friction.sigma1"]
+    assert sigma1["status"] == ["identified", "identified"]
+    assert table["friction"]["sigma1"] == pytest.approx(sigma1["value"])
+    assert all(se < 0.5 * v for se, v in zip(sigma1["se"], sigma1["value"], strict=True))
     r = table["robot"]
     arm = ArmParams(*r["m"], *r["l"], *r["lc"], *r["inertia"], False, 9.81)
     assert base_parameters(arm) == pytest.approx(calibration.value("robot.theta_b").value,
