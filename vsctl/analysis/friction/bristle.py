@@ -43,8 +43,9 @@ MIN_CYCLE_TICKS = 10  # control ticks per cycle of the fitted resonance, at leas
 JACKKNIFE_BLOCKS = 8
 # relative model error of σ1 added to the fit's: what the single-joint model leaves out (the
 # held joint's residual coupling where the arm is not exactly the one the pose was designed
-# from, drive noise, the DAC). Set from benchmarks/bristle_sigma1.py seeds 1 and 2 (21
-# identified joints: 15 within ±2σ with 10 %, 20 with 20 %); checked on seed 3 (11 of 11)
+# from, drive noise, the DAC). Set from benchmarks/bristle_sigma1.py: seed 1 run without it
+# left 4 of 10 identified joints outside ±2σ, seed 2 with 10 % 2 of 11; seed 3, run with
+# 20 % after it was set, had 11 of 11 inside
 MODEL_ERROR = 0.20
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
