@@ -145,4 +145,5 @@ def test_the_progress_of_a_trial_ended_at_the_joint_limits_still_reaches_its_end
     stream = io.StringIO()
     with reporting(LineReporter(stream, verbose=True)):
         simulate_to_file(config, tmp_path / "limit.mcap", duration_s=3.0)
-    assert stream.getvalue().splitlines()[-1].startswith("simulating visual-servo: 3 s of trial in ")
+    last = stream.getvalue().splitlines()[-1]
+    assert last.startswith("simulating visual-servo: 3 s of trial in ")
