@@ -88,3 +88,20 @@ def test_the_collector_is_paused_in_the_block_and_as_it_was_after(enabled: bool)
         assert gc.isenabled() is enabled
     finally:
         (gc.enable if was else gc.disable)()
+
+
+def test_a_process_stopped_as_it_starts_ends_quietly(capfd: pytest.CaptureFixture[str]):
+    """A parent that fails at once (a report of a log that is a FIFO) stops its drawing process
+    before that process has reached its work: the SIGINT pending since the fork arrives inside
+    the exchange, so no KeyboardInterrupt traceback reaches the user's terminal."""
+    import time
+
+    def target(channel: Channel) -> None:
+        time.sleep(5)
+
+    for _ in range(3):
+        proc = Forked("test", target)
+        proc.stop()
+        assert proc.exitcode == 0
+    err = capfd.readouterr().err
+    assert "Traceback" not in err and "KeyboardInterrupt" not in err

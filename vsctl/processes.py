@@ -218,9 +218,11 @@ def _serve(conn: Connection, parent_end: Connection, target: Callable[[Channel],
            name: str) -> None:
     """The forked process: the target, silently, then its value or error."""
     signal.signal(signal.SIGINT, _interrupted)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # one pending now arrives
     parent_end.close()  # so that the parent's end reads as the end of the pipe here
     try:
+        # one pending now arrives, inside the try: a process stopped as it starts (the parent
+        # failed at once) ends quietly instead of printing a KeyboardInterrupt traceback
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
         with progress.reporting(progress.SilentReporter()):
             value = target(Channel(conn))
         conn.send(("ok", value))
