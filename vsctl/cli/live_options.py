@@ -50,9 +50,11 @@ def live_view(live: str | None, topics: Iterable[str]) -> Iterator[LiveView | No
     if live is None:
         yield None
         return
+    from vsctl.cli.main import invoked_as
     from vsctl.live.server import LiveView
 
     with LiveView(live, topics) as view:
         click.echo(f"live view on {view.url} — open it in Foxglove (Open connection → "
-                   "Foxglove WebSocket), layout: vsctl layout -o vsctl-layout.json", err=True)
+                   f"Foxglove WebSocket), layout: {invoked_as()} layout -o vsctl-layout.json",
+                   err=True)
         yield view

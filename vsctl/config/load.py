@@ -10,7 +10,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from vsctl.config.fields import build_section, section_to_dict
+from vsctl.config.fields import build_section, did_you_mean, section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.inputs import NotRegularFile, open_regular
@@ -138,12 +138,16 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
             child = node.get(part)
             if not isinstance(child, dict):
                 where = ".".join(parts[: depth + 1])
+                tables = sorted(k for k, v in node.items() if isinstance(v, dict))
+                inside = f" in {'.'.join(parts[:depth])}" if depth else ""
                 raise ConfigError(f"--set {'.'.join(parts)}: {where} is not a configuration "
-                                  "table")
+                                  f"table{did_you_mean(part, tables)} (tables{inside}: "
+                                  f"{', '.join(tables) or 'none'})")
             node = child
         if parts[-1] not in node:
             where = ".".join(parts[:-1]) or "the top level"
-            raise ConfigError(f"config key {'.'.join(parts)}: unknown key (known keys in "
+            raise ConfigError(f"config key {'.'.join(parts)}: unknown key"
+                              f"{did_you_mean(parts[-1], node)} (known keys in "
                               f"{where}: {', '.join(sorted(node))})")
         node[parts[-1]] = value
     return out
