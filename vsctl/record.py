@@ -103,6 +103,7 @@ class RecordResult:
     rig_time: float = 0.0
     planned_s: float = 0.0
     detail: dict[str, Any] = field(default_factory=dict)
+    program: str = "vsctl"  # the command as the user typed it, for the hint they copy
 
     @property
     def exit_code(self) -> int:
@@ -125,7 +126,7 @@ class RecordResult:
         if self.reason in WRITE_FAILED:
             return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
                     f"{lost}; {self.path} keeps {self.received_ticks} ticks (salvage them with "
-                    f"`vsctl recover {self.path} -o FILE`)")
+                    f"`{self.program} recover {self.path} -o FILE`)")
         return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
                 f"{lost}; {self.path} keeps the {self.received_ticks} ticks that arrived")
 
@@ -167,8 +168,10 @@ class Recorder:
                  progress: Callable[[Progress], None] | None = None,
                  rig_toml: str | None = None, force: bool = False,
                  watchdog_s: float = WATCHDOG_S, live: LiveView | None = None,
-                 open_output: Callable[[Path], IO[bytes]] | None = None) -> None:
+                 open_output: Callable[[Path], IO[bytes]] | None = None,
+                 program: str = "vsctl") -> None:
         self.config, self.experiment, self.out = config, experiment, out
+        self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
         self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
         self.live = live  # each sample is also served there as it is written (--live)
@@ -191,7 +194,7 @@ class Recorder:
         self.partial = out.with_name(out.name + ".partial")
         if self.partial.exists() and not force:
             raise OutputExistsError(f"{self.partial}: exists and may hold an interrupted "
-                                    f"recording; salvage it with `vsctl recover "
+                                    f"recording; salvage it with `{program} recover "
                                     f"{self.partial} -o FILE`, or pass --force to overwrite "
                                     "it")
         self.expected: dict[int, int] = {}
@@ -361,7 +364,7 @@ class Recorder:
                             time.perf_counter() - start,
                             {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v},
                             self.planned_ticks, produced, counts.get(S.TOPIC_ENCODER, 0),
-                            self.rig_time, self.duration, detail)
+                            self.rig_time, self.duration, detail, self.program)
 
     def _kept(self) -> dict[str, int]:
         """The messages of each channel in the partial file's complete chunks."""

@@ -120,3 +120,20 @@ def test_the_tour_s_replay_runs_in_a_fresh_process():
                           text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_the_recorders_salvage_hints_name_the_command_as_it_was_run(monkeypatch, capsys,
+                                                                     tmp_path):
+    from pathlib import Path
+
+    from vsctl.record import WRITE_FAILED, RecordResult
+
+    monkeypatch.setattr(sys, "argv", [".venv/bin/vsctl", "record"])
+    out = tmp_path / "trial.mcap"
+    out.with_name("trial.mcap.partial").write_bytes(b"kept")
+    code, _, err = run(["record", "-o", str(out)], capsys)
+    assert code == 2 and f"`.venv/bin/vsctl recover {out}.partial -o FILE`" in err
+    result = RecordResult(Path("t.mcap.partial"), {}, 0, next(iter(WRITE_FAILED)), 0, 1.0,
+                          planned_ticks=10, produced_ticks=5, received_ticks=5, rig_time=0.5,
+                          planned_s=1.0, detail={"write": "disk full"}, program=".venv/bin/vsctl")
+    assert "`.venv/bin/vsctl recover t.mcap.partial -o FILE`" in result.outcome()

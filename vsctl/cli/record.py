@@ -85,11 +85,10 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     1: the trial did not complete, one line says what happened and the log keeps what
     arrived)."""
     from vsctl import progress
+    from vsctl.cli.main import invoked_as
     from vsctl.record import TOPIC_OF, WATCHDOG_S, Recorder
 
     if rig and speed != "1":
-        from vsctl.cli.main import invoked_as
-
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
                           f"its own pace ({invoked_as()} rig serve --sim --speed max)")
     config = build_config(config_files, overrides)
@@ -103,7 +102,7 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
                             if interactive else None, speed=speed, progress=_reporter(bar),
                             rig_toml=user_toml(config_files), force=force,
                             watchdog_s=WATCHDOG_S if watchdog_s is None else watchdog_s,
-                            live=view)
+                            live=view, program=invoked_as())
         result = recorder.run()
     by_stream = ", ".join(f"{k} {v}" for k, v in result.lost_by_stream.items())
     lost = "no samples lost" if not result.lost else f"{result.lost} samples LOST ({by_stream})"
