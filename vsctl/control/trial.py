@@ -168,13 +168,9 @@ class PreslidingRamps(TrialController):
     def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
                ) -> list[tuple[int, Event]]:
         """A ramp-start event where a joint's torque ramps begin."""
-        prev = np.concatenate(([self._active], ramp_joint[:-1]))
-        rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
-        if len(ramp_joint):
-            self._active = int(ramp_joint[-1])
-        return [(int(i), Event(float(t[i]), "info", "ramp-start",
-                               f"joint {int(ramp_joint[i]) + 1} torque ramps",
-                               {"joint": int(ramp_joint[i]) + 1})) for i in rows]
+        self._active, out = _joint_starts(self._active, t, ramp_joint, "ramp-start",
+                                          "torque ramps")
+        return out
 
 
 class BristleSines(TrialController):
@@ -202,13 +198,23 @@ class BristleSines(TrialController):
     def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
                ) -> list[tuple[int, Event]]:
         """A bristle-start event where a joint's sines begin."""
-        prev = np.concatenate(([self._active], ramp_joint[:-1]))
-        rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
-        if len(ramp_joint):
-            self._active = int(ramp_joint[-1])
-        return [(int(i), Event(float(t[i]), "info", "bristle-start",
-                               f"joint {int(ramp_joint[i]) + 1} bristle sines",
-                               {"joint": int(ramp_joint[i]) + 1})) for i in rows]
+        self._active, out = _joint_starts(self._active, t, ramp_joint, "bristle-start",
+                                          "bristle sines")
+        return out
+
+
+def _joint_starts(active: int, t: NDArray[np.float64], ramp_joint: NDArray[np.int64],
+                  code: str, what: str) -> tuple[int, list[tuple[int, Event]]]:
+    """Events ``code`` at the rows of a block where the open-loop joint (``ramp_joint``, -1
+    for none) changes to a joint, given the joint ``active`` at the end of the last block;
+    returns the joint active at this block's end and the events."""
+    prev = np.concatenate(([active], ramp_joint[:-1]))
+    rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
+    if len(ramp_joint):
+        active = int(ramp_joint[-1])
+    return active, [(int(i), Event(float(t[i]), "info", code,
+                                   f"joint {int(ramp_joint[i]) + 1} {what}",
+                                   {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
 class PdHold(TrialController):
