@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.analysis.filters import filtfilt
+from vsctl.analysis.friction.logdata import encoder_torque
 from vsctl.analysis.friction.uncertainty import (
     correlation_length,
     jackknife_cov,
@@ -35,7 +36,6 @@ from vsctl.analysis.friction.uncertainty import (
     widen,
 )
 from vsctl.errors import AnalysisError
-from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.lugre import LugreParams
 from vsctl.velocity.rig import butterworth
@@ -81,28 +81,15 @@ class MotionData:
 
 
 def motion_data(log: TrialLog) -> MotionData:
-    enc = log.channel(S.TOPIC_ENCODER, "the rigid-body fit")
-    tq = log.channel(S.TOPIC_TORQUE, "the rigid-body fit")
-    table = log.rig_config_table
-    try:
-        fs = float(table["rates"]["control_hz"])
-        cpr = int(table["encoder"]["cpr"])
-        tau_max = np.asarray(table["robot"]["tau_max"], dtype=np.float64)
-    except (KeyError, TypeError, ValueError):
-        raise AnalysisError(f"{log.path}: rig_config lacks rates.control_hz, encoder.cpr or "
-                            "robot.tau_max, which the rigid-body fit needs") from None
-    if len(enc) != len(tq):
-        raise AnalysisError(f"{log.path}: /rig/encoder and /rig/torque have different "
-                            "sample counts")
-    q = (np.asarray(enc["counts"], dtype=np.float64) + 0.5) * (2 * math.pi / cpr)
-    tau = np.asarray(tq["tau"], dtype=np.float64)
-    demand = np.asarray(tq["tau_demand"], dtype=np.float64)
+    d = encoder_torque(log, "the rigid-body fit")
+    fs, tau = d.fs, d.tau
+    q = (d.counts + 0.5) * (2 * math.pi / d.cpr)
     b, a = butterworth(FILTER[0], FILTER[1], fs)
     v1 = filtfilt(b, a, np.gradient(q, 1.0 / fs, axis=0))
     acc = filtfilt(b, a, np.gradient(v1, 1.0 / fs, axis=0))
     return MotionData(filtfilt(b, a, filtfilt(b, a, q)), filtfilt(b, a, v1), acc,
                       filtfilt(b, a, filtfilt(b, a, tau)), v1,
-                      np.abs(demand) >= tau_max * (1 - 1e-9), fs)
+                      d.saturated, fs)
 
 
 def steady_friction(p: LugreParams, v: Array) -> Array:

@@ -55,9 +55,24 @@ class JointData:
         return np.arange(lo, max(lo, hi))
 
 
-def joint_data(log: TrialLog) -> JointData:
-    enc = log.channel(S.TOPIC_ENCODER, "friction identification")
-    tq = log.channel(S.TOPIC_TORQUE, "friction identification")
+@dataclass(frozen=True)
+class EncoderTorque:
+    """A log's encoder counts and torques, checked: what every joint-space fit reads."""
+
+    t: Array  # (T,) s
+    counts: Array  # (T, 2) encoder counts
+    tau: Array  # (T, 2) N·m, sent
+    demand: Array  # (T, 2) N·m, before saturation
+    saturated: NDArray[np.bool_]  # (T, 2): the demand at the torque limit
+    cpr: int  # encoder counts a revolution
+    fs: float  # control rate, Hz
+
+
+def encoder_torque(log: TrialLog, needed_for: str) -> EncoderTorque:
+    """The encoder and torque channels of ``log`` with the configuration keys they need; one
+    LogError naming ``needed_for`` when a channel, a key or a finite sample is missing."""
+    enc = log.channel(S.TOPIC_ENCODER, needed_for)
+    tq = log.channel(S.TOPIC_TORQUE, needed_for)
     table = log.rig_config_table
     try:
         cpr = int(table["encoder"]["cpr"])
@@ -65,7 +80,7 @@ def joint_data(log: TrialLog) -> JointData:
         tau_max = np.asarray(table["robot"]["tau_max"], dtype=np.float64)
     except (KeyError, TypeError, ValueError):
         raise LogError(f"{log.path}: rig_config lacks encoder.cpr, rates.control_hz or "
-                       "robot.tau_max, which friction identification needs") from None
+                       f"robot.tau_max, which {needed_for} needs") from None
     if len(enc) != len(tq):
         raise LogError(f"{log.path}: /rig/encoder ({len(enc)}) and /rig/torque ({len(tq)}) "
                        "have different sample counts")
@@ -74,11 +89,16 @@ def joint_data(log: TrialLog) -> JointData:
     demand = np.asarray(tq["tau_demand"], dtype=np.float64)
     if not (np.isfinite(counts).all() and np.isfinite(tau).all()):
         raise LogError(f"{log.path}: NaN samples in /rig/encoder or /rig/torque")
-    delta = 2 * math.pi / cpr
-    q = counts * delta
-    v = offline.zero_phase(q, fs)
-    return JointData(np.asarray(enc["t"], dtype=np.float64), q, v, tau,
-                     np.abs(demand) >= tau_max * (1 - 1e-9), delta, fs, str(log.path), log)
+    return EncoderTorque(np.asarray(enc["t"], dtype=np.float64), counts, tau, demand,
+                         np.abs(demand) >= tau_max * (1 - 1e-9), cpr, fs)
+
+
+def joint_data(log: TrialLog) -> JointData:
+    d = encoder_torque(log, "friction identification")
+    delta = 2 * math.pi / d.cpr
+    q = d.counts * delta
+    v = offline.zero_phase(q, d.fs)
+    return JointData(d.t, q, v, d.tau, d.saturated, delta, d.fs, str(log.path), log)
 
 
 def listed_plateaus(log: TrialLog) -> list[tuple[int, float, float]] | None:
