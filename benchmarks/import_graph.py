@@ -62,7 +62,7 @@ class Graph:
     units: list[str] = field(default_factory=list)
 
     def unit(self, module: str) -> str:
-        """The top-level unit a module belongs to (``vsctl.analysis.info`` -> ``vsctl.analysis``)."""
+        """The top-level unit of a module (``vsctl.analysis.info``: ``vsctl.analysis``)."""
         return ".".join(module.split(".")[:2])
 
 

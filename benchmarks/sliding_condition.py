@@ -28,14 +28,14 @@ import numpy as np
 from scipy import signal
 
 from vsctl.analysis.sliding import check_sliding
-from vsctl.analysis.sliding_predict import PredictOptions, predict
-from vsctl.analysis.sliding_whatif import BASELINE, run_whatif, signals_from_trial
 from vsctl.config import load_config
 from vsctl.config.schema import RigConfig
 from vsctl.control.sosm import controller_params
 from vsctl.logio import read_log
 from vsctl.models.arm import arm_params_from_config, inertia_matrix
 from vsctl.sim.trial import simulate_to_file
+from vsctl.sweep.sliding_predict import PredictOptions, predict
+from vsctl.sweep.sliding_whatif import BASELINE, run_whatif, signals_from_trial
 from vsctl.velocity.rig import rig_filter_from_config
 
 ROOT = Path(__file__).resolve().parents[1]

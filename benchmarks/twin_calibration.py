@@ -50,7 +50,6 @@ from typing import Any
 
 import numpy as np
 
-from vsctl.analysis.filters import filtfilt
 from vsctl.calibration.calibrate import Calibration, calibrate_rig
 from vsctl.calibration.draw import draw_plant
 from vsctl.calibration.lab_logs import write_lab_log
@@ -68,6 +67,7 @@ from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
 from vsctl.models.arm import ArmParams, base_parameters
 from vsctl.sim.rig import simulate
+from vsctl.velocity.filters import filtfilt
 from vsctl.velocity.rig import butterworth
 
 LAST_S = 10.0

@@ -17,7 +17,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from vsctl.analysis.twin_gate import FACTOR, gate_log
+from vsctl.calibration.twin_gate import FACTOR, gate_log
 from vsctl.config import load_config
 from vsctl.config.plant import plant_toml
 from vsctl.logio.reader import read_log

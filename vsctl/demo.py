@@ -11,7 +11,7 @@ once per demo (:func:`vsctl.calibration.draw.draw_plant`, seeded by ``seed``), u
 nominal configuration its firmware runs from and every log carries (as a lab's log carries
 the lab's nominal model); the drawn values are only in the logs' ``vsctl.truth`` record, which
 the calibration never reads. The validation replays the second circle closed loop on the
-nominal plant and on the calibrated one (:func:`vsctl.analysis.twin_gate.gate_log`).
+nominal plant and on the calibrated one (:func:`vsctl.calibration.twin_gate.gate_log`).
 Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten. The
 folder holds a file ``INCOMPLETE`` until the demo has finished; a demo that is stopped (Ctrl-C)
 or fails removes its folder — everything in it was simulated by this run, and is made again by
@@ -52,7 +52,7 @@ from vsctl.progress import count
 
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
-    from vsctl.analysis.twin_gate import LogVerdict
+    from vsctl.calibration.twin_gate import LogVerdict
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
 
@@ -488,8 +488,8 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
     ``vsctl calibrate-rig`` reads them), written to ``plant.toml``, and validated on the
     second circle, which the calibration did not see: its closed-loop replay on the log's
     nominal plant and on the calibrated one, against the noise floor."""
-    from vsctl.analysis.twin_gate import gate_log
     from vsctl.calibration.calibrate import calibrate_rig
+    from vsctl.calibration.twin_gate import gate_log
 
     training = [folder / name for name in TRAINING]
     plant_file = folder / "plant.toml"
@@ -535,7 +535,7 @@ def _mrad(rms: tuple[float, ...]) -> str:
 
 def _verdict(v: LogVerdict) -> str:
     """The replay gate's verdict on the calibrated twin, in words."""
-    from vsctl.analysis.twin_gate import FACTOR
+    from vsctl.calibration.twin_gate import FACTOR
 
     if v.predicts:
         return (f"the twin predicts the circle (every gap within {FACTOR:g}× its noise floor: "

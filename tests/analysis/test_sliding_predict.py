@@ -1,4 +1,4 @@
-"""The prediction of vsctl.analysis.sliding_predict: the what-if rig and its toggles, and the
+"""The prediction of vsctl.sweep.sliding_predict: the what-if rig and its toggles, and the
 validation of docs/sliding.md on the fast-inner-loop rig (short trials)."""
 
 import io
@@ -9,16 +9,16 @@ import pytest
 
 from vsctl import progress
 from vsctl.analysis.sliding import check_sliding
-from vsctl.analysis.sliding_predict import PredictOptions, predict
-from vsctl.analysis.sliding_whatif import (
+from vsctl.config.load import config_to_table, load_config
+from vsctl.logio import read_log
+from vsctl.sim.trial import simulate_to_file
+from vsctl.sweep.sliding_predict import PredictOptions, predict
+from vsctl.sweep.sliding_whatif import (
     BASELINE,
     gamma_ceiling,
     run_whatif,
     toggled,
 )
-from vsctl.config.load import config_to_table, load_config
-from vsctl.logio import read_log
-from vsctl.sim.trial import simulate_to_file
 
 FAST_RIG = Path(__file__).resolve().parents[2] / "fixtures" / "fast-inner-loop.toml"
 

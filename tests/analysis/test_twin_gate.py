@@ -58,7 +58,7 @@ def test_the_same_log_passes_on_its_own_plant(rigs, capsys):
 
 
 def test_the_gate_floor_comes_from_other_noise_of_the_twin(rigs):
-    from vsctl.analysis.twin_gate import gate_log
+    from vsctl.calibration.twin_gate import gate_log
 
     verdict, source = gate_log(read_log(rigs["other.mcap"]), rigs["other.toml"], seeds=2)
     assert verdict.predicts and source.kind == "file"
@@ -117,8 +117,8 @@ def test_a_plant_file_needs_the_closed_loop(rigs, capsys):
 
 
 def test_the_sliding_prediction_says_which_plant_its_trials_ran_on(rigs):
-    from vsctl.analysis.sliding_predict import PredictOptions, predict
-    from vsctl.analysis.sliding_whatif import what_if_rig
+    from vsctl.sweep.sliding_predict import PredictOptions, predict
+    from vsctl.sweep.sliding_whatif import what_if_rig
 
     log = read_log(rigs["nominal.mcap"])
     config, _, source = what_if_rig(log, plant=rigs["other.toml"])

@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vsctl.analysis.twin_gate import twin_comparison
+from vsctl.calibration.twin_gate import twin_comparison
 from vsctl.config import load_config
 from vsctl.config.plant import plant_toml
 from vsctl.logio import read_log

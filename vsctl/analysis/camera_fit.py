@@ -30,12 +30,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.analysis.filters import savgol_filter
 from vsctl.analysis.search1d import bracketed_root, minimize_bounded
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import forward_kinematics_array
+from vsctl.velocity.filters import savgol_filter
 
 Array = NDArray[np.float64]
 

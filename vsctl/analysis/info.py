@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -93,10 +94,13 @@ def _topic_info(log: TrialLog, topic: str) -> TopicInfo:
     return TopicInfo(topic, ch.schema_name, n, rate, gaps, first, last)
 
 
-def log_info(log: TrialLog, *, torque_terms: TorqueTerms | None = None) -> LogInfo:
-    """What ``log`` holds; ``torque_terms``: the terms of its open-loop replay with its own
-    configuration when the caller has them (:attr:`vsctl.replay.OpenLoopResult.terms`), so
-    the replay does not run twice."""
+def log_info(log: TrialLog, *,
+             torque_terms: TorqueTerms | Callable[[TrialLog], TorqueTerms]) -> LogInfo:
+    """What ``log`` holds. ``torque_terms``: the terms of its open-loop replay with its own
+    configuration when the caller has them (:attr:`vsctl.replay.OpenLoopResult.terms`, so
+    that the replay does not run twice), or the function that replays a log for them
+    (:func:`vsctl.replay.torque_terms`), called for a visual-servo log read from its start; a
+    :class:`VsctlError` it raises is why the terms are not determined."""
     topics = [_topic_info(log, t) for t in sorted(log.channels)]
     enc = log.channels.get(S.TOPIC_ENCODER)
     if enc is not None and len(enc):
@@ -107,7 +111,7 @@ def log_info(log: TrialLog, *, torque_terms: TorqueTerms | None = None) -> LogIn
     if log.window is not None:
         duration = log.window.duration_s
     tracking: TrackingSummary | None = None
-    terms: TorqueTerms | None = torque_terms
+    terms: TorqueTerms | None = torque_terms if isinstance(torque_terms, TorqueTerms) else None
     why: str | None = None
     terms_why: str | None = None
     if log.experiment == "visual-servo":
@@ -120,10 +124,9 @@ def log_info(log: TrialLog, *, torque_terms: TorqueTerms | None = None) -> LogIn
             terms_why = (f"the open-loop replay runs the controller from the trial's first "
                          f"tick, and the window starts at {log.window.from_s:.3f} s")
         elif terms is None:  # else the caller's replay of this log, not run twice
-            from vsctl.replay import torque_terms as replay_terms  # runs the controller
-
+            assert callable(torque_terms)
             try:
-                terms = replay_terms(log)
+                terms = torque_terms(log)  # runs the controller
             except VsctlError as err:
                 terms_why = str(err)
     else:

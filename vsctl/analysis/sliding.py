@@ -28,12 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
-from vsctl.analysis.filters import filtfilt, savgol_filter
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import cartesian_velocity_array, forward_kinematics_array
 from vsctl.models.camera import project_array
+from vsctl.velocity.filters import filtfilt, savgol_filter
 from vsctl.velocity.rig import butterworth
 
 Array = NDArray[np.float64]

@@ -27,7 +27,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.analysis.filters import filtfilt
 from vsctl.analysis.friction.logdata import encoder_torque
 from vsctl.analysis.friction.uncertainty import (
     correlation_length,
@@ -38,6 +37,7 @@ from vsctl.analysis.friction.uncertainty import (
 from vsctl.errors import AnalysisError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.lugre import LugreParams
+from vsctl.velocity.filters import filtfilt
 from vsctl.velocity.rig import butterworth
 
 Array = NDArray[np.float64]

@@ -24,8 +24,9 @@ def info(log: Path, as_json: bool, select: Selection | None) -> None:
     selected topics and window: how many chunks were read is shown)."""
     from vsctl.analysis.info import log_info
     from vsctl.logio.reader import read_log
+    from vsctl.replay import torque_terms
 
-    result = log_info(read_log(log, select=select))
+    result = log_info(read_log(log, select=select), torque_terms=torque_terms)
     if as_json:
         echo_json(result.as_dict())
     else:

@@ -6,8 +6,8 @@ from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # render only
     from vsctl.analysis.sliding import Verdict
-    from vsctl.analysis.sliding_predict import Prediction, SlidingResult
-    from vsctl.analysis.sliding_whatif import WhatIfTrial
+    from vsctl.sweep.sliding_predict import Prediction, SlidingResult
+    from vsctl.sweep.sliding_whatif import WhatIfTrial
 
 
 def _s(x: float | None) -> str:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from vsctl.analysis.twin_gate import LAST_S, GateResult, LogVerdict, Stat
+from vsctl.calibration.twin_gate import LAST_S, GateResult, LogVerdict, Stat
 
 _NAMES = {"joint_angle": "joint angle", "torque": "torque (filtered)", "pixel": "pixel"}
 _SCALE = {"joint_angle": (1e3, "mrad"), "torque": (1.0, "N·m"), "pixel": (1.0, "px")}

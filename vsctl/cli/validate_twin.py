@@ -26,7 +26,7 @@ def validate_twin(plant: Path, logs: tuple[Path, ...], config_files: tuple[Path,
     the noise floor (docs/twin.md). -c/--set: what-ifs over each log's configuration.
 
     Exit status 0 when the twin predicts every log, 1 when it does not, 2 for bad input."""
-    from vsctl.analysis.twin_gate import validate_twin as gate
+    from vsctl.calibration.twin_gate import validate_twin as gate
     from vsctl.cli.render_twin import render_gate
 
     result = gate(plant, logs, seeds=seeds, config_files=config_files, overrides=overrides)

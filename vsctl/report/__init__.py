@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from vsctl.analysis.friction import FrictionResult
     from vsctl.analysis.sliding import SlidingCheck
     from vsctl.analysis.torque_terms import TorqueTerms
-    from vsctl.analysis.twin_gate import TwinComparison
+    from vsctl.calibration.twin_gate import TwinComparison
     from vsctl.report.content import PageRecord, Report
     from vsctl.report.data import TrialReport
     from vsctl.report.drawer import DrawingProcess
@@ -98,7 +98,7 @@ def kind_of(logs: Sequence[TrialLog]) -> str:
 def build(logs: Sequence[TrialLog], computed: Computed | None = None,
           twin_plant: Path | None = None) -> Report:
     """Every result the report shows; ``twin_plant``: a plant file, each visual-servo log
-    gated on it for the twin page (:func:`vsctl.analysis.twin_gate.twin_comparison`)."""
+    gated on it for the twin page (:func:`vsctl.calibration.twin_gate.twin_comparison`)."""
     from vsctl.report.content import Report
     from vsctl.report.data import trial_report
 
@@ -137,7 +137,7 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None,
 def _twin(logs: Sequence[TrialLog], trials: Sequence[TrialReport], plant: Path
           ) -> list[TwinComparison]:
     """The twin page's data: each log gated on the plant file."""
-    from vsctl.analysis.twin_gate import twin_comparison
+    from vsctl.calibration.twin_gate import twin_comparison
 
     if kind_of(logs) != "servo" or any(log.window is not None for log in logs):
         raise ReportError("--twin gates whole visual-servo trials: give one or two "

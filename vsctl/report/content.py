@@ -12,7 +12,7 @@ from vsctl.report.data import Provenance, TrialReport
 from vsctl.report.friction_data import FrictionReport
 
 if TYPE_CHECKING:
-    from vsctl.analysis.twin_gate import TwinComparison
+    from vsctl.calibration.twin_gate import TwinComparison
 
 
 @dataclass(frozen=True)

@@ -443,6 +443,14 @@ def _require(log: TrialLog) -> None:
     encoder_data(log)  # LogError: gaps, or counts that are not numbers
 
 
+def _replayed_terms(log: TrialLog) -> TorqueTerms:
+    """The torque terms of the log's open-loop replay (:func:`vsctl.replay.torque_terms`; the
+    replay is imported when a log needs it)."""
+    from vsctl.replay import torque_terms
+
+    return torque_terms(log)
+
+
 def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = None,
                  terms: TorqueTerms | None = None) -> TrialReport:
     """Every analysis of one log that its experiment supports; ``sliding`` and ``terms`` (the
@@ -451,7 +459,7 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
     :class:`LogError`, as the other commands do; what one analysis cannot determine from an
     intact log is a note."""
     _require(log)
-    info = log_info(log, torque_terms=terms)
+    info = log_info(log, torque_terms=terms if terms is not None else _replayed_terms)
     kind, gains = _gains(log.rig_config_table)
     servo = log.experiment == "visual-servo"
     rep = TrialReport(label, info, provenance(log), kind, gains if servo else [])

@@ -1,5 +1,5 @@
 """The twin page: a log's joint angles and torques against what the twin predicted for it
-(:func:`vsctl.analysis.twin_gate.twin_comparison`, computed before drawing; docs/twin.md).
+(:func:`vsctl.calibration.twin_gate.twin_comparison`, computed before drawing; docs/twin.md).
 
 One column per log: the logged and the predicted joint angles, their difference in mrad, and
 the torques low-passed as the gate compares them. The subtitle says which plant predicted."""
@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 from vsctl.report import style as st
 
 if TYPE_CHECKING:
-    from vsctl.analysis.twin_gate import TwinComparison
+    from vsctl.calibration.twin_gate import TwinComparison
 
 LOGGED, PREDICTED = st.BLUE, st.VERMILLION
 

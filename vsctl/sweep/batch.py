@@ -37,7 +37,8 @@ def analyse(command: str, path: str) -> dict[str, Any]:
     doc: dict[str, Any]
     if command == "info":
         from vsctl.analysis.info import log_info
-        doc = log_info(log).as_dict()
+        from vsctl.replay import torque_terms
+        doc = log_info(log, torque_terms=torque_terms).as_dict()
         doc.pop("topics", None)
     elif command == "identify-friction":
         from vsctl.analysis.friction import identify

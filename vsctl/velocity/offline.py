@@ -67,8 +67,8 @@ def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams())
     ``scipy.signal.filtfilt(*butter(order, cutoff, fs=fs), v, axis=0, padtype="odd",
     padlen=3·max(len a, len b))`` gives, bit for bit (tested), without importing scipy.signal
     (0.3–0.5 s): the design of :func:`vsctl.velocity.rig.butterworth`, the passes of
-    :func:`vsctl.analysis.filters.filtfilt`."""
-    from vsctl.analysis.filters import filtfilt
+    :func:`vsctl.velocity.filters.filtfilt`."""
+    from vsctl.velocity.filters import filtfilt
     from vsctl.velocity.rig import butterworth
 
     b, a = butterworth(params.order, params.cutoff_hz, fs)

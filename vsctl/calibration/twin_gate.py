@@ -34,11 +34,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.analysis.filters import filtfilt
 from vsctl.config.plant import PlantSource, Rig, read_plant_file
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog, read_log
+from vsctl.velocity.filters import filtfilt
 from vsctl.velocity.rig import butterworth
 
 Array = NDArray[np.float64]

@@ -1,14 +1,14 @@
 """The γs2 that would make the sliding mode exist, predicted by what-if closed-loop trials
 (docs/sliding.md).
 
-From a log, the simulated rig (:func:`vsctl.analysis.sliding_whatif.what_if_rig`) runs short
+From a log, the simulated rig (:func:`vsctl.sweep.sliding_whatif.what_if_rig`) runs short
 trials — the log's PD initialisation then ``trial_s`` seconds of the circle — and each is judged
 by :func:`vsctl.analysis.sliding.judge`, the same verdict as the log's:
 
 * a replica at the log's own γs2 (how well the simulated rig stands for the log, and the
   estimator's error against its simulated truth);
 * a search over γs2 ∈ [G_max/64, G_max], G_max the torque-limited ceiling
-  (:func:`~vsctl.analysis.sliding_whatif.gamma_ceiling`): a log-spaced grid, then rounds of
+  (:func:`~vsctl.sweep.sliding_whatif.gamma_ceiling`): a log-spaced grid, then rounds of
   log-scale bisection (as many points a round as there are workers) between the largest γs2
   that did not hold below the smallest that held. A trial that saturates or leaves the joint
   limits does not hold. The answer is the smallest γs2 that held, or none up to G_max;
@@ -43,7 +43,11 @@ from vsctl.analysis.sliding import (
     judge,
     signals_from_log,
 )
-from vsctl.analysis.sliding_whatif import (
+from vsctl.config.plant import PlantSource
+from vsctl.config.schema import RigConfig
+from vsctl.errors import AnalysisError, ConfigError, VsctlError
+from vsctl.logio.reader import TrialLog
+from vsctl.sweep.sliding_whatif import (
     BASELINE,
     OTHER_SEED,
     TOGGLES,
@@ -53,10 +57,6 @@ from vsctl.analysis.sliding_whatif import (
     toggled,
     what_if_rig,
 )
-from vsctl.config.plant import PlantSource
-from vsctl.config.schema import RigConfig
-from vsctl.errors import AnalysisError, ConfigError, VsctlError
-from vsctl.logio.reader import TrialLog
 
 LOW_RATIO = 64.0  # the search starts at G_max / 64
 MAX_CONFIRM_S = 30.0  # confirmation trials are as long as the log's servoing, at most this
@@ -278,7 +278,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
             fit: CameraFit | None = None, plant: Path | None = None) -> Prediction:
     """Predict the smallest γs2 for which the sliding condition holds on the log's rig
     (``fit``: the camera already fitted from the log; ``plant``: a plant file to run the
-    what-if trials on instead, :func:`~vsctl.analysis.sliding_whatif.what_if_rig`). Reports
+    what-if trials on instead, :func:`~vsctl.sweep.sliding_whatif.what_if_rig`). Reports
     each trial through :mod:`vsctl.progress` as the task "what-if trials"."""
     start = time.perf_counter()
     base, fit, source = what_if_rig(log, config_files, overrides, fit, plant)

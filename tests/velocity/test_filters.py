@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from scipy import ndimage, signal
 
-from vsctl.analysis import filters as F
 from vsctl.errors import AnalysisError
+from vsctl.velocity import filters as F
 from vsctl.velocity.rig import butterworth
 
 

@@ -16,7 +16,7 @@ loads scipy.stats, optimize, interpolate and ndimage; docs/report.md).
   samples — ``scipy.signal.savgol_filter(..., mode="interp")``.
 
 Both give scipy's numbers bit for bit on the tested signals, filter orders, padding lengths,
-windows, derivatives and edges (tests/analysis/test_filters.py; scipy stays the reference).
+windows, derivatives and edges (tests/velocity/test_filters.py; scipy stays the reference).
 Arrays have time on axis 0.
 """
 
