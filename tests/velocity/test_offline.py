@@ -96,3 +96,20 @@ def test_zero_phase_is_scipys_butter_and_filtfilt_to_the_last_bit(order, cutoff)
                            padlen=pad)
     got = offline.zero_phase(q, 1000.0, offline.ZeroPhaseParams(order, cutoff))
     np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("window_s, polyorder", [(0.061, 3), (0.005, 2), (0.121, 4)])
+def test_savgol_is_scipys_savgol_filter_to_the_last_bit(window_s, polyorder):
+    """The Savitzky–Golay estimator without scipy.signal gives scipy's savgol_filter
+    (interpolated edges) on quantised encoder angles at the control rate."""
+    from scipy import signal
+
+    rng = np.random.default_rng(4)
+    t = np.arange(6000) / 1000.0
+    angle = np.column_stack([0.3 * np.sin(0.7 * t), 0.02 * t + 1e-4 * rng.normal(size=len(t))])
+    q = np.floor(angle / (2 * np.pi / 8192)) * (2 * np.pi / 8192)
+    window = round(window_s * 1000.0) | 1
+    want = signal.savgol_filter(q, window, polyorder, deriv=1, delta=1e-3, axis=0,
+                                mode="interp")
+    got = offline.savgol(q, 1000.0, offline.SavgolParams(window_s, polyorder))
+    np.testing.assert_array_equal(got, want)

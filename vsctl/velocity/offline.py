@@ -5,7 +5,7 @@ estimator takes joint angles ``q`` (shape (T, 2), rad, one row per control tick 
 quantised them) and the control rate ``fs`` (Hz), and returns velocity per tick (T, 2), rad/s.
 
 * :func:`zero_phase` — central difference, then a Butterworth low-pass run forward and backward
-  (``scipy.signal.filtfilt``): no lag, squared magnitude response.
+  (``scipy.signal.filtfilt``'s passes): no lag, squared magnitude response.
 * :func:`kalman_rts` — constant-velocity Kalman filter with measurement noise the
   quantisation variance R = Δ²/12, white-acceleration process noise, then the
   Rauch–Tung–Striebel smoother: compiled kernels (:func:`kalman_pass`, :func:`rts_pass`) doing
@@ -16,6 +16,9 @@ quantised them) and the control rate ``fs`` (Hz), and returns velocity per tick 
   changes, cells otherwise), process noise per joint; its settings are chosen from the log in
   :mod:`vsctl.velocity.settings` (q_c by maximum likelihood, :func:`negative_log_likelihood`).
 * :func:`savgol` — Savitzky–Golay fit of position, differentiated.
+
+The filters are :mod:`vsctl.velocity.filters`' (scipy.signal's numbers, bit for bit, without
+its import).
 """
 
 from __future__ import annotations
@@ -79,13 +82,15 @@ def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams())
 
 
 def savgol(q: Array, fs: float, params: SavgolParams = SavgolParams()) -> Array:
-    """Savitzky–Golay differentiator of position (window centred on each tick)."""
-    from scipy import signal
+    """Savitzky–Golay differentiator of position (window centred on each tick): what
+    ``scipy.signal.savgol_filter(q, window, polyorder, deriv=1, delta=1/fs, axis=0,
+    mode="interp")`` gives, bit for bit (tested), by :func:`vsctl.velocity.filters.savgol_filter`
+    — the filter the camera fit and the sliding check use, without importing scipy.signal."""
+    from vsctl.velocity.filters import savgol_filter
 
     window = round(params.window_s * fs) | 1
     q = _check(q, window, "Savitzky–Golay velocity")
-    return np.asarray(signal.savgol_filter(q, window, params.polyorder, deriv=1,
-                                           delta=1.0 / fs, axis=0, mode="interp"))
+    return savgol_filter(q, window, params.polyorder, deriv=1, delta=1.0 / fs)
 
 
 @kernel
