@@ -18,6 +18,10 @@ first read, best of ``--repeat``; *cold*: a fresh process (from bytecode), its w
 interpreter, the reader's import and its first read (vsctl's including numba's start and its
 cached kernels' loading), best of ``--repeat`` fresh processes run in turn.
 
+Writing — the log's messages written again from their JSON (the container's work: records,
+chunks, indexes, CRCs, zstd), by the mcap library's ``Writer`` and by vsctl's ``McapSink``, and
+zstd alone on the same bytes (the library compresses at zstd's level 3, vsctl at level 1).
+
 Damage — copies of the log with one fault each, read by each reader:
 
 * truncated — the file cut at 60 % of its length (a recorder killed mid-trial);
@@ -158,6 +162,84 @@ def cold(path: Path, repeat: int) -> dict[str, float]:
     return best
 
 
+def _messages(path: Path) -> tuple[list[Any], list[Any], list[tuple[int, int, int, int, bytes]]]:
+    """The log's schemas, channels and messages (channel id, log time, publish time,
+    sequence, JSON bytes) in file order."""
+    schemas: dict[int, Any] = {}
+    channels: dict[int, Any] = {}
+    msgs = []
+    with open(path, "rb") as f:
+        for schema, channel, m in NonSeekingReader(f).iter_messages():
+            if schema is not None:
+                schemas[schema.id] = schema
+            channels[channel.id] = channel
+            msgs.append((channel.id, m.log_time, m.publish_time, m.sequence, m.data))
+    return list(schemas.values()), list(channels.values()), msgs
+
+
+def write_cpu(path: Path, repeat: int) -> dict[str, float]:
+    """CPU of writing the log's messages again, their JSON given (the container's work only):
+    with the mcap library's ``Writer`` (chunks of the log's mean uncompressed size, its zstd
+    at the library's level, which it does not let a caller choose; chunk and data CRCs) and
+    with vsctl's ``McapSink`` (a chunk every 100 ms of log time, zstd level ``ZSTD_LEVEL``);
+    and zstd alone on the same bytes at both levels, to tell the containers' work from the
+    compressor's."""
+    import io
+
+    import zstandard
+    from mcap.writer import CompressionType, Writer
+
+    from vsctl.logio.mcap_sink import ZSTD_LEVEL, McapSink
+
+    schemas, channels, msgs = _messages(path)
+    raw = sum(len(m[4]) + 31 for m in msgs)
+    chunk_size = raw // max(1, len(_chunks(path.read_bytes())))
+
+    def with_mcap() -> None:
+        w = Writer(io.BytesIO(), chunk_size=chunk_size, compression=CompressionType.ZSTD,
+                   enable_data_crcs=True)
+        w.start(profile="", library="bench")
+        sid = {sc.id: w.register_schema(sc.name, sc.encoding, sc.data) for sc in schemas}
+        ids = {ch.id: w.register_channel(ch.topic, ch.message_encoding, sid[ch.schema_id])
+               for ch in channels}
+        for cid, lt, pt, seq, data in msgs:
+            w.add_message(ids[cid], lt, data, pt, seq)
+        w.finish()
+
+    def with_vsctl() -> None:
+        sink = McapSink(io.BytesIO(), profile="", library="bench")
+        sid = {sc.id: sink.register_schema(sc.name, sc.encoding, sc.data) for sc in schemas}
+        ids = {ch.id: sink.register_channel(ch.topic, ch.message_encoding, sid[ch.schema_id])
+               for ch in channels}
+        start = None
+        for cid, lt, pt, seq, data in msgs:
+            if start is None:
+                start = lt
+            elif lt - start >= 100_000_000:
+                sink.flush()
+                start = lt
+            sink.add_message(ids[cid], lt, data, pt, seq)
+        sink.finish()
+
+    blob = b"".join(m[4] for m in msgs)
+    parts = [blob[i:i + chunk_size] for i in range(0, len(blob), chunk_size)]
+
+    def zstd_at(level: int) -> Callable[[], None]:
+        c = zstandard.ZstdCompressor(level=level)
+        return lambda: [c.compress(p) for p in parts] and None
+
+    jobs = {"mcap Writer": with_mcap, "vsctl McapSink": with_vsctl,
+            f"zstd alone, level {ZSTD_LEVEL} (vsctl's)": zstd_at(ZSTD_LEVEL),
+            "zstd alone, level 3 (zstandard's default)": zstd_at(3)}
+    best = dict.fromkeys(jobs, float("inf"))
+    for _ in range(repeat):
+        for name, job in jobs.items():
+            t = time.process_time()
+            job()
+            best[name] = min(best[name], time.process_time() - t)
+    return best
+
+
 def _chunks(data: bytes) -> list[tuple[int, int]]:
     """(offset, length) of every chunk record, from the summary's chunk indexes."""
     import io
@@ -250,6 +332,11 @@ def main() -> int:
           f"read), best of {args.repeat} (s):")
     for name, s in c.items():
         print(f"  {name:36s} {s:6.3f}  {s / base:5.2f}×")
+    wr = write_cpu(args.log, args.repeat)
+    print(f"writing the log's messages again, their JSON given, CPU best of "
+          f"{args.repeat} (s):")
+    for name, s in wr.items():
+        print(f"  {name:42s} {s:6.3f}")
     print(f"load {os.getloadavg()[0]:.1f}")
     print("\ndamage (what each reader does):")
     last = None
