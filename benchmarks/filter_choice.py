@@ -6,7 +6,7 @@ Prints, in one run:
 * **import** — CPU of importing ``scipy.signal`` and of importing ``vsctl.velocity.filters``
   (the design is in ``vsctl.velocity.rig``, which it imports), each in a fresh process after
   numpy and numba (which every command that runs a kernel has imported), best of ``--repeat``;
-* **compute** — in-process, best of ``--repeat``: the design of the 2nd-order 20 Hz low-pass at
+* **compute** — in-process, CPU best of ``--repeat``: the design of the 2nd-order 20 Hz low-pass at
   1 kHz, a zero-phase pass over the 30 s log's joint velocities (30 000 × 2, what ``vsctl
   velocity``'s zero-phase estimator and the sliding check run) and a 31-tick Savitzky–Golay
   pass over them, vsctl's and scipy's;
@@ -46,11 +46,12 @@ print(time.process_time() - t)
 _COMMAND = """
 import sys
 from vsctl.cli.main import cli
+code = 0
 try:
     cli.main(sys.argv[1:], standalone_mode=False)
-except SystemExit:
-    pass
-print("scipy.signal" in sys.modules, "scipy.optimize" in sys.modules,
+except SystemExit as stop:
+    code = stop.code
+print(code, "scipy.signal" in sys.modules, "scipy.optimize" in sys.modules,
       "scipy.stats" in sys.modules)
 """
 
@@ -68,9 +69,9 @@ def best_of(fn: Callable[[], Any], repeat: int) -> float:
     fn()
     best = float("inf")
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best = min(best, time.process_time() - t)
     return best
 
 
@@ -113,7 +114,7 @@ def main() -> int:
          np.max(np.abs(F.savgol_filter(v, 31, 3)
                        - signal.savgol_filter(v, 31, 3, axis=0, mode="interp")))),
     ]
-    print(f"\ncompute, in-process, best of {args.repeat} (ms), and the largest difference:")
+    print(f"\ncompute, in-process, CPU best of {args.repeat} (ms), and the largest difference:")
     for name, ours, theirs, diff in rows:
         o, t = best_of(ours, args.repeat), best_of(theirs, args.repeat)
         print(f"  {name:42s} vsctl {1e3 * o:8.3f}  scipy {1e3 * t:8.3f}  "
@@ -129,9 +130,9 @@ def main() -> int:
         for name, argv in commands.items():
             out = subprocess.run([sys.executable, "-c", _COMMAND, *argv], capture_output=True,
                                  text=True, env={**os.environ, "VSCTL_REPORT_JOBS": "1"})
-            flags = out.stdout.split()[-3:] if out.stdout else ["?"] * 3
-            print(f"  {name:28s} scipy.signal {flags[0]:5s}  optimize {flags[1]:5s}  "
-                  f"stats {flags[2]}")
+            flags = out.stdout.split()[-4:] if out.stdout else ["?"] * 4
+            print(f"  {name:28s} exit {flags[0]}  scipy.signal {flags[1]:5s}  "
+                  f"optimize {flags[2]:5s}  stats {flags[3]}")
     print(f"load {os.getloadavg()[0]:.1f}")
     return 0
 
