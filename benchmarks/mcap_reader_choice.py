@@ -10,6 +10,8 @@ read into numpy columns, every field of every channel:
   the summary and its chunk indexes), ``iter_messages(log_time_order=False)``, one
   ``orjson.loads`` a message, then ``numpy.asarray`` of each field's values: no value checked
   against a schema;
+* **mcap, parsed** — the seeking reader with chunk CRCs, each message parsed, no columns made
+  (what "iterates and parses every message" costs);
 * **mcap, streaming** — ``mcap.reader.NonSeekingReader`` (reads the file front to back, as
   vsctl does; with ``validate_crcs=True`` the chunk and data-section CRCs are checked).
 
@@ -99,12 +101,21 @@ def mcap_streaming(path: Path, crcs: bool, rows: dict[str, list[Any]] | None = N
                                 {} if rows is None else rows))
 
 
+def mcap_parsed(path: Path, rows: dict[str, list[Any]] | None = None) -> dict[str, list[Any]]:
+    """The messages iterated and parsed, no columns: the seeking reader with chunk CRCs."""
+    with open(path, "rb") as f:
+        return _rows(make_reader(f, validate_crcs=True).iter_messages(log_time_order=False),
+                     {} if rows is None else rows)
+
+
 READERS: dict[str, Callable[..., Any]] = {
     "vsctl read_log + columns": vsctl_columns,
     "mcap seeking, CRCs not checked": lambda p, rows=None: mcap_seeking(p, False, rows),
     "mcap seeking, chunk CRCs checked": lambda p, rows=None: mcap_seeking(p, True, rows),
     "mcap streaming, CRCs checked": lambda p, rows=None: mcap_streaming(p, True, rows),
 }
+# timed, not put through the damage (the same reader as "seeking, chunk CRCs checked")
+PARSED = "mcap seeking, CRCs, parsed (no columns)"
 
 # a fresh process: import the reader, read once (what a command pays the first time)
 _COLD = """
@@ -137,11 +148,12 @@ print(time.process_time())  # CPU of the whole process: interpreter, imports, th
 
 def warm(path: Path, repeat: int) -> dict[str, float]:
     """Best of ``repeat`` in-process reads of each reader, taken in turn."""
-    for read in READERS.values():
+    readers = {**READERS, PARSED: mcap_parsed}
+    for read in readers.values():
         read(path)  # first read: imports, numba's kernels loaded
-    best = dict.fromkeys(READERS, float("inf"))
+    best = dict.fromkeys(readers, float("inf"))
     for _ in range(repeat):
-        for name, read in READERS.items():
+        for name, read in readers.items():
             t = time.process_time()
             read(path)
             best[name] = min(best[name], time.process_time() - t)
@@ -325,13 +337,13 @@ def main() -> int:
     base = w["vsctl read_log + columns"]
     print(f"\nwarm, in-process, CPU best of {args.repeat} (s, and against vsctl):")
     for name, s in w.items():
-        print(f"  {name:36s} {s:6.3f}  {s / base:5.2f}×")
+        print(f"  {name:40s} {s:6.3f}  {s / base:5.2f}×")
     c = cold(args.log, args.repeat)
     base = c["vsctl read_log + columns"]
     print(f"cold, a fresh process: CPU of the whole process (interpreter, import, first "
           f"read), best of {args.repeat} (s):")
     for name, s in c.items():
-        print(f"  {name:36s} {s:6.3f}  {s / base:5.2f}×")
+        print(f"  {name:40s} {s:6.3f}  {s / base:5.2f}×")
     wr = write_cpu(args.log, args.repeat)
     print(f"writing the log's messages again, their JSON given, CPU best of "
           f"{args.repeat} (s):")
@@ -344,7 +356,7 @@ def main() -> int:
         if fault != last:
             print(f"  {fault}:")
             last = fault
-        print(f"    {name:36s} {outcome}")
+        print(f"    {name:40s} {outcome}")
     return 0
 
 
