@@ -13,7 +13,8 @@ read into numpy columns, every field of every channel:
 * **mcap, parsed** — the seeking reader with chunk CRCs, each message parsed, no columns made
   (what "iterates and parses every message" costs);
 * **mcap, streaming** — ``mcap.reader.NonSeekingReader`` (reads the file front to back, as
-  vsctl does; with ``validate_crcs=True`` the chunk and data-section CRCs are checked).
+  vsctl does; with ``validate_crcs=True`` the chunk and data-section CRCs are checked), also in
+  file order (``log_time_order=False``: in log-time order it would hold every message first).
 
 CPU times (the machine is shared: wall times follow the load). *warm*: in one process after a
 first read, best of ``--repeat``; *cold*: a fresh process (from bytecode), its whole CPU: the
@@ -97,7 +98,8 @@ def mcap_seeking(path: Path, crcs: bool, rows: dict[str, list[Any]] | None = Non
 def mcap_streaming(path: Path, crcs: bool, rows: dict[str, list[Any]] | None = None
                    ) -> Columns:
     with open(path, "rb") as f:
-        return columns_of(_rows(NonSeekingReader(f, validate_crcs=crcs).iter_messages(),
+        return columns_of(_rows(NonSeekingReader(f, validate_crcs=crcs)
+                                .iter_messages(log_time_order=False),
                                 {} if rows is None else rows))
 
 
@@ -135,8 +137,7 @@ else:
         with open(p, "rb") as f:
             reader = (make_reader(f, validate_crcs=True) if kind == "seeking"
                       else NonSeekingReader(f, validate_crcs=True))
-            for _s, ch, m in reader.iter_messages(**({"log_time_order": False}
-                                                     if kind == "seeking" else {})):
+            for _s, ch, m in reader.iter_messages(log_time_order=False):
                 rows.setdefault(ch.topic, []).append(orjson.loads(m.data))
         for msgs in rows.values():
             for k in msgs[0]:
