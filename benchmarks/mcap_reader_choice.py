@@ -17,7 +17,9 @@ read into numpy columns, every field of every channel:
   file order (``log_time_order=False``: in log-time order it would hold every message first).
 
 CPU times (the machine is shared: wall times follow the load). *warm*: in one process after a
-first read, best of ``--repeat``; *cold*: a fresh process (from bytecode), its whole CPU: the
+first read, the collector then frozen (``gc.freeze()``, as the vsctl program does after numba's
+first call: without it every collection of the library's 120 902 message dicts walks numba's
+objects too), best of ``--repeat``; *cold*: a fresh process (from bytecode), its whole CPU: the
 interpreter, the reader's import and its first read (vsctl's including numba's start and its
 cached kernels' loading), best of ``--repeat`` fresh processes run in turn.
 
@@ -41,6 +43,7 @@ or the messages it read and whether they equal the intact file's).
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import subprocess
 import sys
@@ -152,6 +155,10 @@ def warm(path: Path, repeat: int) -> dict[str, float]:
     readers = {**READERS, PARSED: mcap_parsed}
     for read in readers.values():
         read(path)  # first read: imports, numba's kernels loaded
+    # as the vsctl program does after numba's first call: the collector no longer walks
+    # numba's objects on each pass, which would otherwise tax the library's 120 902 dicts
+    gc.collect()
+    gc.freeze()
     best = dict.fromkeys(readers, float("inf"))
     for _ in range(repeat):
         for name, read in readers.items():
@@ -329,28 +336,37 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("log", nargs="?", type=Path, default=LOG)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--parts", default="warm,cold,write,damage",
+                    help="which to run, comma-separated (default: all)")
     args = ap.parse_args()
+    parts = set(args.parts.split(","))
     with_bytecode(ROOT)
     size = args.log.stat().st_size
     print(f"{args.log} ({size / 1e6:.1f} MB), load {os.getloadavg()[0]:.1f}, "
           f"{os.cpu_count()} cores")
-    w = warm(args.log, args.repeat)
-    base = w["vsctl read_log + columns"]
-    print(f"\nwarm, in-process, CPU best of {args.repeat} (s, and against vsctl):")
-    for name, s in w.items():
-        print(f"  {name:40s} {s:6.3f}  {s / base:5.2f}×")
-    c = cold(args.log, args.repeat)
-    base = c["vsctl read_log + columns"]
-    print(f"cold, a fresh process: CPU of the whole process (interpreter, import, first "
-          f"read), best of {args.repeat} (s):")
-    for name, s in c.items():
-        print(f"  {name:40s} {s:6.3f}  {s / base:5.2f}×")
-    wr = write_cpu(args.log, args.repeat)
-    print(f"writing the log's messages again, their JSON given, CPU best of "
-          f"{args.repeat} (s):")
-    for name, s in wr.items():
-        print(f"  {name:42s} {s:6.3f}")
+    if "cold" in parts:  # first: a fresh process each, before this one holds anything
+        c = cold(args.log, args.repeat)
+        base = c["vsctl read_log + columns"]
+        print(f"cold, a fresh process: CPU of the whole process (interpreter, import, first "
+              f"read), best of {args.repeat} (s):")
+        for name, s in c.items():
+            print(f"  {name:40s} {s:6.3f}  {s / base:5.2f}×")
+    if "write" in parts:
+        wr = write_cpu(args.log, args.repeat)
+        print(f"writing the log's messages again, their JSON given, CPU best of "
+              f"{args.repeat} (s):")
+        for name, s in wr.items():
+            print(f"  {name:42s} {s:6.3f}")
+    if "warm" in parts:
+        w = warm(args.log, args.repeat)
+        base = w["vsctl read_log + columns"]
+        print(f"warm, in-process (collector frozen after the first reads), CPU best of "
+              f"{args.repeat} (s, and against vsctl):")
+        for name, s in w.items():
+            print(f"  {name:40s} {s:6.3f}  {s / base:5.2f}×")
     print(f"load {os.getloadavg()[0]:.1f}")
+    if "damage" not in parts:
+        return 0
     print("\ndamage (what each reader does):")
     last = None
     for fault, name, outcome in damage(args.log):
