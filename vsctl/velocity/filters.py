@@ -1,6 +1,7 @@
-"""Offline smoothing filters of the analyses, in numpy and the compiled rig filter — so that the
-report and the sliding check do not import ``scipy.signal`` (1.7–2.6 s of CPU to import: it
-loads scipy.stats, optimize, interpolate and ndimage; docs/report.md).
+"""Offline smoothing filters of the analyses and the offline velocity estimators, in numpy and the
+compiled rig filter — so that the report, the sliding check and ``vsctl velocity`` do not
+import ``scipy.signal`` (1.1–1.4 s of CPU after numpy and numba: it loads scipy.stats,
+optimize, interpolate and ndimage; docs/speed.md, benchmarks/filter_choice.py).
 
 * :func:`filtfilt` — a filter (b, a) run forward then backward over the signal extended at
   each end by its odd reflection, each pass started from the filter's step-response steady
