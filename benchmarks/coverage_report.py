@@ -1,0 +1,163 @@
+"""Branch coverage of vsctl, measured in shards that finish on this machine (docs/testing.md).
+
+The whole suite under coverage with ``NUMBA_DISABLE_JIT=1`` does not finish in useful time (the
+compiled kernels run as Python under a tracer: the paper's 30 s trials and the report tests take
+hours). With the JIT on, though, coverage.py cannot see inside a compiled kernel — its body runs
+as machine code — so the measurement is made of two kinds of shard, combined:
+
+* **JIT on**: the whole suite, one shard a test folder (and one for the top-level test files),
+  so a shard that fails or is stopped loses only its own data. It measures everything but the
+  bodies of the ``@kernel`` functions. numba's own coverage hook (``NUMBA_JIT_COVERAGE``, off by
+  default) is kept off: it marks the lines the *compiler* visited, not the ones that ran.
+* **JIT off**: the tests of the modules with compiled kernels (:data:`KERNEL_MODULES`), whose
+  kernels then run as Python and are traced.
+
+``coverage combine`` takes the union of the arcs; ``tests/coverage_by_package.py`` prints the
+table per package and, with ``--missing``, every branch not taken. Each shard is run under
+``nice -n 19`` (the machine is shared).
+
+    .venv/bin/python benchmarks/coverage_report.py                  # all shards, then the table
+    .venv/bin/python benchmarks/coverage_report.py --list           # the shards
+    .venv/bin/python benchmarks/coverage_report.py --shard jit-off  # one shard (repeatable)
+    .venv/bin/python benchmarks/coverage_report.py --report-only    # the table from the data kept
+
+The data is kept in ``--data`` (default ``/tmp/vsctl-coverage``); a shard run again replaces its
+own data only. Prints each shard's time and pytest's exit status; exit status 1 when a shard's
+tests failed (its data is still combined, and the table says so).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "tests" / "coverage.ini"
+
+#: The modules with ``@kernel`` functions (numba-compiled; invisible to coverage with the JIT on).
+KERNEL_MODULES = (
+    "vsctl/control/sosm_kernel.py", "vsctl/control/experiments.py",
+    "vsctl/models/arm.py", "vsctl/models/camera.py", "vsctl/models/lugre.py",
+    "vsctl/models/sensors.py", "vsctl/sim/plant.py", "vsctl/sim/loop.py",
+    "vsctl/velocity/rig.py", "vsctl/velocity/offline.py",
+    "vsctl/analysis/friction/joint_sim.py", "vsctl/logio/kernels.py",
+    "vsctl/logio/bulk_kernels.py",
+)
+
+#: Their tests, run with the JIT off: the unit tests of each kernel module, the reference
+#: trials (the loop, controller and experiments end to end), the pre-sliding identification
+#: (the loop's joint-2 ramp), the replay (the loop's open-loop replay kernel).
+JIT_OFF_TESTS = (
+    "tests/models", "tests/control", "tests/sim", "tests/velocity",
+    "tests/test_friction_kernels.py", "tests/logio/test_kernels.py", "tests/logio/test_bulk.py",
+    "tests/logio/test_bulk_tail.py",
+)
+
+
+@dataclass(frozen=True)
+class Shard:
+    name: str
+    tests: tuple[str, ...]
+    jit: bool
+
+
+def shards() -> list[Shard]:
+    """One JIT-on shard a test folder, one for the top-level test files, then the JIT-off one."""
+    tests = ROOT / "tests"
+    folders = sorted(p for p in tests.iterdir() if p.is_dir() and (p / "__init__.py").exists())
+    top = sorted(str(p.relative_to(ROOT)) for p in tests.glob("test_*.py"))
+    out = [Shard(f"jit-on-{p.name}", (str(p.relative_to(ROOT)),), True) for p in folders]
+    out.append(Shard("jit-on-top", tuple(top), True))
+    present = tuple(t for t in JIT_OFF_TESTS if (ROOT / t).exists())
+    out.append(Shard("jit-off", present, False))
+    return out
+
+
+def run_shard(shard: Shard, data: Path) -> tuple[int, float]:
+    """Run one shard's tests under coverage; its data files go to ``data/<shard>/``."""
+    where = data / shard.name
+    shutil.rmtree(where, ignore_errors=True)
+    where.mkdir(parents=True)
+    env = dict(os.environ)
+    env["COVERAGE_FILE"] = str(where / ".coverage")  # absolute: subprocesses add to it
+    env["NUMBA_JIT_COVERAGE"] = "0"  # compiled lines are not executed lines
+    env.pop("NUMBA_DISABLE_JIT", None)
+    if not shard.jit:
+        env["NUMBA_DISABLE_JIT"] = "1"
+    cmd = ["nice", "-n", "19", sys.executable, "-m", "coverage", "run",
+           f"--rcfile={CONFIG}", "-m", "pytest", *shard.tests, "-q", "-p", "no:cacheprovider"]
+    start = time.perf_counter()
+    with open(where / "pytest.log", "w") as log:
+        rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
+                            check=False).returncode
+    elapsed = time.perf_counter() - start
+    (where / "status").write_text(f"{rc} {elapsed:.0f}\n")
+    return rc, elapsed
+
+
+def combine(data: Path) -> Path:
+    """Every shard's data files combined (kept) into ``data/.coverage``."""
+    files = [str(p) for p in sorted(data.glob("*/.coverage*"))]
+    if not files:
+        raise SystemExit(f"coverage_report: no coverage data under {data}")
+    out = data / ".coverage"
+    out.unlink(missing_ok=True)
+    subprocess.run([sys.executable, "-m", "coverage", "combine", "--keep", "-q",
+                    f"--rcfile={CONFIG}", f"--data-file={out}", *files],
+                   cwd=ROOT, check=True)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--data", type=Path, default=Path("/tmp/vsctl-coverage"))
+    ap.add_argument("--shard", action="append", default=[], help="run only this shard")
+    ap.add_argument("--list", action="store_true", help="list the shards and exit")
+    ap.add_argument("--report-only", action="store_true", help="combine and report only")
+    ap.add_argument("--missing", nargs="*", metavar="PKG",
+                    default=["control/", "models/", "sim/", "analysis/", "logio/", "record.py"],
+                    help="packages whose branches not taken are listed")
+    args = ap.parse_args()
+    every = shards()
+    if args.list:
+        for s in every:
+            print(f"{s.name:24} JIT {'on ' if s.jit else 'off'} {' '.join(s.tests)}")
+        return 0
+    names = {s.name for s in every}
+    unknown = [n for n in args.shard if n not in names]
+    if unknown:
+        raise SystemExit(f"coverage_report: no shard {unknown[0]!r} (--list names them)")
+    chosen = [s for s in every if not args.shard or s.name in args.shard]
+    data = args.data.resolve()
+    data.mkdir(parents=True, exist_ok=True)
+    total = time.perf_counter()
+    if not args.report_only:
+        for s in chosen:
+            print(f"{s.name}: running {len(s.tests)} test path(s), JIT {'on' if s.jit else 'off'}",
+                  flush=True)
+            rc, elapsed = run_shard(s, data)
+            print(f"{s.name}: pytest exit {rc}, {elapsed:.0f} s", flush=True)
+        print(f"shards run in {time.perf_counter() - total:.0f} s", flush=True)
+    failed = 0
+    for s in every:
+        status = data / s.name / "status"
+        if not status.exists():
+            print(f"{s.name}: not run (its branches are missing from the table)")
+            continue
+        rc, secs = status.read_text().split()
+        failed += rc != "0"
+        print(f"{s.name}: pytest exit {rc}, {secs} s")
+    out = combine(data)
+    subprocess.run([sys.executable, str(ROOT / "tests" / "coverage_by_package.py"), str(out),
+                    "--missing", *args.missing], cwd=ROOT, check=True)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
