@@ -59,6 +59,14 @@ JIT_OFF_TESTS = (
     "tests/logio/test_bulk_tail.py",
 )
 
+#: Tests that cannot pass under coverage, left out of every shard, and why.
+NOT_UNDER_COVERAGE = {
+    "tests/logio/test_outputs.py::test_a_full_disk_is_one_line_and_leaves_nothing":
+        "its subprocess runs under a 20 kB file-size limit (a full disk), which coverage's own "
+        "data file in that subprocess exceeds: an extra warning line on stderr, and the "
+        "subprocess's coverage is lost anyway",
+}
+
 
 @dataclass(frozen=True)
 class Shard:
@@ -91,7 +99,8 @@ def run_shard(shard: Shard, data: Path) -> tuple[int, float]:
     if not shard.jit:
         env["NUMBA_DISABLE_JIT"] = "1"
     cmd = ["nice", "-n", "19", sys.executable, "-m", "coverage", "run",
-           f"--rcfile={CONFIG}", "-m", "pytest", *shard.tests, "-q", "-p", "no:cacheprovider"]
+           f"--rcfile={CONFIG}", "-m", "pytest", *shard.tests, "-q", "-p", "no:cacheprovider",
+           *(f"--deselect={t}" for t in NOT_UNDER_COVERAGE)]
     start = time.perf_counter()
     with open(where / "pytest.log", "w") as log:
         rc = subprocess.run(cmd, cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
@@ -128,6 +137,8 @@ def main() -> int:
     if args.list:
         for s in every:
             print(f"{s.name:24} JIT {'on ' if s.jit else 'off'} {' '.join(s.tests)}")
+        for t, why in NOT_UNDER_COVERAGE.items():
+            print(f"left out: {t}: {why}")
         return 0
     names = {s.name for s in every}
     unknown = [n for n in args.shard if n not in names]

@@ -5,8 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from hypothesis import settings
 
 from vsctl.cli import speedups
+
+# Hypothesis' per-example deadline (200 ms by default) times the machine, not the code: on the
+# shared 2-core machine under load, or under coverage, examples of correct kernels ran longer
+# (tests/models/test_arm.py's skew-symmetry property). Every property still runs all its examples.
+settings.register_profile("vsctl", deadline=None)
+settings.load_profile("vsctl")
 
 speedups.set_up()  # the test session's kernels: the vsctl program's cache, before numba loads
 

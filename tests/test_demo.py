@@ -40,6 +40,10 @@ def _leftovers(tmp_path: Path) -> list[str]:
     return sorted(p.name for p in tmp_path.rglob("*"))
 
 
+# s: a hang guard, not a speed limit (a loaded machine has taken longer than the 60–120 s these
+# waits allowed to reach the friction sweep); each wait also ends as soon as what it waits for
+# happens or the demo ends
+HANG = 900
 REMOVED = "vsctl demo: stopped before the end; removed its folder "
 
 
@@ -72,7 +76,7 @@ def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
 
     def interrupted(tally):  # type: ignore[no-untyped-def]
         """Ctrl-C here once the other process is writing its sweep."""
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + HANG
         while not list(tmp_path.rglob("friction-sweep.mcap.partial")):
             assert time.monotonic() < deadline, "the friction branch never wrote its sweep"
             time.sleep(0.005)
@@ -98,13 +102,13 @@ def test_ctrl_c_at_the_terminal_stops_both_processes_and_leaves_nothing_half_wri
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             start_new_session=True)
     try:
-        deadline = time.monotonic() + 120
+        deadline = time.monotonic() + HANG
         while not list(tmp_path.rglob("friction-sweep.mcap.partial")):
             assert proc.poll() is None, proc.communicate()
             assert time.monotonic() < deadline, "the friction branch never wrote its sweep"
             time.sleep(0.005)
         os.killpg(proc.pid, signal.SIGINT)
-        _, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=HANG)
     finally:
         if proc.poll() is None:
             proc.kill()

@@ -11,6 +11,8 @@ from click.testing import CliRunner
 
 from vsctl.cli.main import cli, main
 
+HANG = 900  # s: a subprocess still running then has hung (see its use)
+
 
 def run(args: list[str]) -> tuple[int, str, str]:
     """Run ``main`` like the console script: exit code, stdout, stderr."""
@@ -61,16 +63,18 @@ def test_info_json_reports_counts_and_tracking(short_log):
 def test_installed_vsctl_simulates_and_refuses_to_overwrite(tmp_path: Path):
     out = tmp_path / "trial.mcap"
     cmd = vsctl_exe()
+    # a hang guard, not a speed limit: a fresh process loads (or compiles) the kernels, which
+    # on a loaded machine has taken longer than the 120 s this used to allow
     done = subprocess.run([*cmd, "simulate", "--duration", "1", "--set",
                            "trajectory.pd_init_s=0.5", "-o", str(out), "--json"],
-                          capture_output=True, text=True, timeout=120)
+                          capture_output=True, text=True, timeout=HANG)
     assert done.returncode == 0, done.stderr
     doc = orjson.loads(done.stdout)
     assert doc["counts"]["/rig/encoder"] == 1000
     assert out.exists() and not out.with_name(out.name + ".partial").exists()
     again = subprocess.run([*cmd, "simulate", "--duration", "1", "--set",
                             "trajectory.pd_init_s=0.5", "-o", str(out)],
-                           capture_output=True, text=True, timeout=120)
+                           capture_output=True, text=True, timeout=HANG)
     assert again.returncode == 2
     assert again.stderr.strip() == f"vsctl: error: {out}: exists; pass --force to overwrite it"
     assert "Traceback" not in again.stderr

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -179,15 +180,18 @@ def test_wrong_protocol_version_is_refused():
     assert doc["ok"] is False and doc["error"]["type"] == "unsupported-version"
 
 
-def fake_rig(hello: dict[str, object], answer: bool = True) -> tuple[int, socket.socket]:
-    """A listener that sends ``hello`` and accepts the handshake (or says nothing)."""
+def fake_rig(hello: dict[str, object], answer: bool = True,
+             hold: threading.Event | None = None) -> tuple[int, socket.socket]:
+    """A listener that sends ``hello`` and accepts the handshake (or says nothing, keeping the
+    connection open until ``hold`` is set)."""
     listener = socket.create_server(("127.0.0.1", 0))
 
     def serve() -> None:
         with contextlib.suppress(OSError, P.ConnectionLost):
             conn, _ = listener.accept()
             if not answer:
-                time.sleep(10)
+                (hold or threading.Event()).wait(600)
+                conn.close()
                 return
             framer = P.BlockingFramer.over(conn)
             framer.send(P.control(hello))
@@ -226,17 +230,28 @@ def test_an_unreachable_rig_is_one_line_not_a_hang(tmp_path: Path):
     closed = socket.create_server(("127.0.0.1", 0))
     port = closed.getsockname()[1]
     closed.close()
-    start = time.monotonic()
+    # The timeouts of these runs only stop a hang: a loaded machine may take long to start
+    # vsctl, so no wall-clock limit stands for "not a hang". The silent rig keeps the
+    # connection open until the recorder has finished, so only the recorder's own handshake
+    # timeout can end its wait (a recorder that waits for the peer runs into the 300 s).
     done = subprocess.run(record_cmd(port, tmp_path / "x.mcap"), capture_output=True,
-                          text=True, timeout=60)
+                          text=True, timeout=300)
     assert done.returncode == 2 and done.stderr.count("\n") == 1
     assert "cannot connect to the rig" in done.stderr
-    silent, listener = fake_rig({}, answer=False)
-    done = subprocess.run(record_cmd(silent, tmp_path / "y.mcap"), capture_output=True,
-                          text=True, timeout=60)
-    listener.close()
-    assert done.returncode == 2 and "did not reply within" in done.stderr
-    assert time.monotonic() - start < 20
+    hold = threading.Event()
+    silent, listener = fake_rig({}, answer=False, hold=hold)
+    try:
+        start = time.monotonic()
+        done = subprocess.run(record_cmd(silent, tmp_path / "y.mcap"), capture_output=True,
+                              text=True, timeout=300)
+        waited = time.monotonic() - start
+    finally:
+        hold.set()
+        listener.close()
+    assert done.returncode == 2 and done.stderr.count("\n") == 1
+    said = re.search(r"did not reply within ([0-9.]+) s", done.stderr)
+    assert said, done.stderr
+    assert waited >= float(said[1])  # it waited its timeout out before giving up
 
 
 def test_a_non_loopback_rig_needs_a_token(tmp_path: Path):
