@@ -18,7 +18,7 @@ table per package and, with ``--missing``, every branch not taken. Each shard is
 
     .venv/bin/python benchmarks/coverage_report.py                  # all shards, then the table
     .venv/bin/python benchmarks/coverage_report.py --list           # the shards
-    .venv/bin/python benchmarks/coverage_report.py --shard jit-off  # one shard (repeatable)
+    .venv/bin/python benchmarks/coverage_report.py --shard jit-off-units  # one (repeatable)
     .venv/bin/python benchmarks/coverage_report.py --report-only    # the table from the data kept
 
 The data is kept in ``--data`` (default ``/tmp/vsctl-coverage``); a shard run again replaces its
@@ -50,14 +50,20 @@ KERNEL_MODULES = (
     "vsctl/logio/bulk_kernels.py",
 )
 
-#: Their tests, run with the JIT off: the unit tests of each kernel module, the reference
-#: trials (the loop, controller and experiments end to end), the pre-sliding identification
-#: (the loop's joint-2 ramp), the replay (the loop's open-loop replay kernel).
-JIT_OFF_TESTS = (
-    "tests/models", "tests/control", "tests/sim", "tests/velocity",
-    "tests/test_friction_kernels.py", "tests/logio/test_kernels.py", "tests/logio/test_bulk.py",
-    "tests/logio/test_bulk_tail.py",
-)
+#: Their tests, run with the JIT off, in two shards: the controller, plant and loop kernels
+#: (their unit tests and the reference trials, which run the loop, controller and experiments
+#: end to end), and the other kernels' unit tests. Tests that read simulated logs (the velocity
+#: command's, the shared estimates') are left to the JIT-on shards: with the JIT off, simulating
+#: their 30 s session logs alone would take most of an hour here.
+JIT_OFF_TESTS = {
+    "jit-off-control-models-sim": ("tests/models", "tests/control", "tests/sim"),
+    "jit-off-units": (
+        "tests/velocity/test_rig_filter.py", "tests/velocity/test_offline.py",
+        "tests/velocity/test_quantised_threshold.py", "tests/velocity/test_settings.py",
+        "tests/test_friction_kernels.py", "tests/logio/test_kernels.py",
+        "tests/logio/test_bulk.py", "tests/logio/test_bulk_tail.py",
+    ),
+}
 
 #: Tests that cannot pass under coverage, left out of every shard, and why.
 NOT_UNDER_COVERAGE = {
@@ -76,14 +82,14 @@ class Shard:
 
 
 def shards() -> list[Shard]:
-    """One JIT-on shard a test folder, one for the top-level test files, then the JIT-off one."""
+    """One JIT-on shard a test folder, one for the top-level test files, then the JIT-off ones."""
     tests = ROOT / "tests"
     folders = sorted(p for p in tests.iterdir() if p.is_dir() and (p / "__init__.py").exists())
     top = sorted(str(p.relative_to(ROOT)) for p in tests.glob("test_*.py"))
     out = [Shard(f"jit-on-{p.name}", (str(p.relative_to(ROOT)),), True) for p in folders]
     out.append(Shard("jit-on-top", tuple(top), True))
-    present = tuple(t for t in JIT_OFF_TESTS if (ROOT / t).exists())
-    out.append(Shard("jit-off", present, False))
+    for name, paths in JIT_OFF_TESTS.items():
+        out.append(Shard(name, paths, False))
     return out
 
 
