@@ -52,15 +52,18 @@ KERNEL_MODULES = (
 
 #: Their tests, run with the JIT off, in two shards: the controller, plant and loop kernels
 #: (their unit tests and the reference trials, which run the loop, controller and experiments
-#: end to end), and the other kernels' unit tests. Tests that read simulated logs (the velocity
-#: command's, the shared estimates') are left to the JIT-on shards: with the JIT off, simulating
-#: their 30 s session logs alone would take most of an hour here.
+#: end to end), and the other kernels' unit tests (logio/test_kernels.py skips itself with the
+#: JIT off; logio/test_cov_kernels.py runs the tokenizer's cases at a size Python affords).
+#: Tests that read simulated logs (the velocity command's, the shared estimates') are left to
+#: the JIT-on shards: with the JIT off, simulating their 30 s session logs alone would take
+#: most of an hour here.
 JIT_OFF_TESTS = {
     "jit-off-control-models-sim": ("tests/models", "tests/control", "tests/sim"),
     "jit-off-units": (
         "tests/velocity/test_rig_filter.py", "tests/velocity/test_offline.py",
         "tests/velocity/test_quantised_threshold.py", "tests/velocity/test_settings.py",
         "tests/test_friction_kernels.py", "tests/logio/test_kernels.py",
+        "tests/logio/test_cov_kernels.py",
         "tests/logio/test_bulk.py", "tests/logio/test_bulk_tail.py",
     ),
 }
