@@ -63,7 +63,9 @@ JIT_OFF_TESTS = {
         "tests/velocity/test_rig_filter.py", "tests/velocity/test_offline.py",
         "tests/velocity/test_quantised_threshold.py", "tests/velocity/test_settings.py",
         "tests/test_friction_kernels.py", "tests/logio/test_kernels.py",
-        "tests/logio/test_cov_kernels.py",
+        "tests/logio/test_cov_kernels.py", "tests/logio/test_cov_chunks.py",
+        "tests/logio/test_damage.py::test_a_chunk_record_with_a_wrong_length_is_damage_and_keeps_nothing",
+        "tests/logio/test_damage.py::test_a_well_framed_chunk_is_read_whole",
         "tests/logio/test_bulk.py", "tests/logio/test_bulk_tail.py",
     ),
 }
