@@ -1,14 +1,11 @@
 """Branch coverage of vsctl per package, from a coverage.py data file (docs/testing.md).
 
-    COVERAGE_FILE=/tmp/cov/.coverage NUMBA_DISABLE_JIT=1 .venv/bin/python -m pytest --cov \\
-        --cov-branch --cov-config=tests/coverage.ini --cov-report= -p no:cacheprovider
-    .venv/bin/python -m coverage combine --rcfile=tests/coverage.ini --data-file=/tmp/cov/.coverage
-    .venv/bin/python tests/coverage_by_package.py /tmp/cov/.coverage [--missing PKG ...]
+    .venv/bin/python benchmarks/coverage_report.py     # runs the shards, combines, calls this
+    .venv/bin/python tests/coverage_by_package.py /tmp/vsctl-coverage/.coverage [--missing PKG ...]
 
 Prints a table of statements and branches covered per package (``vsctl/<package>/`` or a
 top-level module), the line-and-branch figure coverage.py reports, and with ``--missing`` the
-partial branches (line → destination not taken) of the packages named. Not a test module.
-"""
+partial branches (line → destination not taken) of the packages named. Not a test module."""
 
 from __future__ import annotations
 
