@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from tests.helpers import run
 from vsctl.analysis.friction.bristle import fit_bristle, sigma1_estimate
 from vsctl.analysis.friction.logdata import JointData, joint_data, listed_bristle
 from vsctl.analysis.friction.result import IDENTIFIED, NOT_DETERMINED, Estimate
@@ -35,8 +36,8 @@ def plan_torque(plan: ex.BristlePlan, joint: int, fs: float) -> tuple[np.ndarray
 
 def test_the_plan_stays_inside_presliding_and_the_limits() -> None:
     config = load_config()
-    design = ex.BristleDesign()
-    plan = ex.bristle_plan(config, measured_start(config), design)
+    design = config.experiments.bristle
+    plan = ex.bristle_plan(config, measured_start(config))
     pose = plan.pose
     h = inertia_matrix(arm_params_from_config(config.robot), pose)
     assert abs(h[0][1]) < 1e-9  # the pose decouples the joints
@@ -66,6 +67,66 @@ def test_the_plan_follows_the_identified_friction_not_the_nominal() -> None:
     b = ex.bristle_plan(config_from_table(stiffer), (0.0, 1.0))
     for sa, sb in zip(a.steps, b.steps, strict=True):
         assert sb.freq_hz == pytest.approx(2 * sa.freq_hz)  # √(4σ0/J)
+
+
+def test_the_bristle_table_shapes_the_plan() -> None:
+    config = load_config(overrides=["experiments.bristle.steps=4",
+                                    "experiments.bristle.band=[0.8, 1.2]",
+                                    "experiments.bristle.cycles=3",
+                                    "experiments.bristle.min_step_s=0.5",
+                                    "experiments.bristle.deflection=0.4",
+                                    "experiments.bristle.torque_fraction=0.3",
+                                    "experiments.bristle.settle_s=2.0"])
+    plan = ex.bristle_plan(config, (0.0, 1.0))
+    start = config.experiments.move_s + config.experiments.settle_after_move_s
+    for j, tg in enumerate(plan.targets):
+        steps = [s for s in plan.steps if s.joint == j + 1]
+        ratios = [2 * math.pi * s.freq_hz / tg.omega_n for s in steps]
+        assert ratios == pytest.approx([0.8, 0.8 + 0.4 / 3, 1.2 - 0.4 / 3, 1.2])
+        for s in steps:
+            r = 2 * math.pi * s.freq_hz / tg.omega_n
+            gain = abs(complex(1 - r * r, 2 * tg.zeta_min * r))
+            assert s.peak_nm == pytest.approx(min(0.4 * tg.fc * gain, 0.3 * tg.fc))
+            cycles = (s.t_end - s.t_start) * s.freq_hz
+            assert round(cycles) == max(3, math.ceil(0.5 * s.freq_hz))
+        # each joint's sines start after its own 2 s hold
+        assert steps[0].t_start == pytest.approx(
+            start + 2.0 if j == 0 else plan.steps[3].t_end + 2.0)
+    assert plan.duration == pytest.approx(plan.steps[-1].t_end + 2.0)
+
+
+@pytest.mark.parametrize(("setting", "line"), [
+    ("experiments.bristle.band=[1.5, 0.6]",
+     "config key experiments.bristle.band[0]: got 1.5, expected below "
+     "experiments.bristle.band[1] = 0.6"),
+    ("experiments.bristle.deflection=1.0",
+     "config key experiments.bristle.deflection: got 1.0, expected a number in [0.05, 0.95]"),
+    ("experiments.bristle.steps=1",
+     "config key experiments.bristle.steps: got 1, expected an integer in [2, 200]"),
+])
+def test_a_bad_bristle_setting_is_one_line_and_exit_2(setting: str, line: str,
+                                                      tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    out = tmp_path / "bristle.mcap"
+    code, _, err = run(["simulate", "--experiment", "bristle", "--set", setting, "-o",
+                        str(out)], capsys)
+    assert (code, err) == (2, f"vsctl: error: {line}\n")
+    assert not out.exists()
+
+
+def test_a_configuration_written_before_the_bristle_table_reads_with_its_constants() -> None:
+    table = default_table()
+    del table["experiments"]["bristle"]
+    assert config_from_table(table).experiments.bristle == ex_defaults()
+
+
+def ex_defaults() -> object:
+    """The design the bristle experiment used as constants before it was a table."""
+    from vsctl.config.schema import Bristle
+
+    return Bristle(deflection=0.8, torque_fraction=0.8, band=(0.6, 1.5), steps=10, cycles=6,
+                   min_step_s=1.5, settle_s=1.0, min_cycle_ticks=20)
 
 
 def test_a_resonance_the_loop_cannot_resolve_is_refused() -> None:

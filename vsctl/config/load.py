@@ -170,6 +170,10 @@ ADDED_KEYS: dict[str, Any] = {
     "experiments.settle_after_move_s": 0.5,
     "experiments.transition_torque_share": 0.5,
     "experiments.integral_limit_share": 0.5,
+    # the bristle experiment's design, a set of constants before it was a table
+    "experiments.bristle": {"deflection": 0.8, "torque_fraction": 0.8, "band": [0.6, 1.5],
+                            "steps": 10, "cycles": 6, "min_step_s": 1.5, "settle_s": 1.0,
+                            "min_cycle_ticks": 20},
 }
 
 

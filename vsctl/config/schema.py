@@ -223,6 +223,29 @@ class Presliding:
 
 
 @dataclass(frozen=True)
+class Bristle:
+    """The bristle experiment's stepped sines (:func:`vsctl.control.experiments.bristle_plan`),
+    designed from the configuration's friction and arm: its resonance ω_n = √(σ0/J) at the
+    decoupled pose, its Fc and σ2."""
+
+    deflection: float = param("bristle deflection each sine aims at, as a fraction of "
+                              "friction.fc/σ0, with σ1 = 0 (the least damping: a real σ1 only "
+                              "lowers it)", "", in_range(0.05, 0.95))
+    torque_fraction: float = param("cap of every sine's peak torque as a fraction of "
+                                   "friction.fc", "", in_range(0.05, 0.95))
+    band: Pair = param("lowest and highest sine frequency as multiples of the bristle "
+                       "resonance √(σ0/J)", "", in_range(0.05, 20.0))
+    steps: int = param("sine frequencies per joint, evenly spaced over band", "",
+                       in_range(2, 200))
+    cycles: int = param("whole cycles each frequency lasts at least", "", in_range(1, 1000))
+    min_step_s: float = param("shortest time a frequency lasts (rounded up to whole cycles)",
+                              "s", positive(3600.0))
+    settle_s: float = param("PID hold before each joint's sines", "s", positive(3600.0))
+    min_cycle_ticks: int = param("control ticks per cycle of the highest frequency, at least "
+                                 "(a faster resonance is refused)", "", in_range(4, 10_000))
+
+
+@dataclass(frozen=True)
 class PdHold:
     pose: Pair = param("joint angles held", "rad", in_range(-1e3, 1e3))
     duration_s: float = param("default length of a pd-hold trial", "s", positive(3600.0))
@@ -243,6 +266,7 @@ class Experiments:
                                         in_range(0.0, 1.0))
     friction_sweep: FrictionSweep = param("friction-sweep experiment")
     presliding: Presliding = param("presliding experiment")
+    bristle: Bristle = param("bristle experiment (σ1)")
     pd_hold: PdHold = param("pd-hold experiment")
 
 
@@ -293,6 +317,9 @@ def _check_consistency(c: RigConfig) -> None:
         for j in range(2):
             _require(c.robot.q_min[j] <= pose[j] <= c.robot.q_max[j], f"{name}[{j}]", pose[j],
                      f"within the joint limits [{c.robot.q_min[j]}, {c.robot.q_max[j]}]")
+    band = c.experiments.bristle.band
+    _require(band[0] < band[1], "experiments.bristle.band[0]", band[0],
+             f"below experiments.bristle.band[1] = {band[1]}")
     _require(c.trajectory.pd_init_s < c.trajectory.duration_s, "trajectory.pd_init_s",
              c.trajectory.pd_init_s, f"shorter than trajectory.duration_s = "
              f"{c.trajectory.duration_s} s")

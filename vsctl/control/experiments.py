@@ -282,35 +282,6 @@ def presliding_plan(config: RigConfig, q0: Vec2) -> PreslidingPlan:
     return PreslidingPlan(refs, tuple(ramps), ps.ramp_s, t + ps.settle_s)
 
 
-@dataclass(frozen=True)
-class BristleDesign:
-    """How the bristle experiment is shaped (:func:`bristle_plan`); dimensionless unless said.
-
-    ``deflection`` is the bristle deflection the sines aim at, as a fraction of Fc/σ0, for the
-    least damping the joint can have (σ1 = 0, only σ2): with the true σ1 the deflection is
-    smaller, so σ0·z stays below ``deflection``·Fc < Fs whatever σ1 is, and the bristles never
-    break away. ``torque_fraction`` caps every sine's peak at that fraction of Fc.
-    """
-
-    deflection: float = 0.8
-    torque_fraction: float = 0.8
-    band: tuple[float, float] = (0.6, 1.5)  # the steps' frequencies as multiples of ω_n
-    steps: int = 10  # frequencies per joint, linearly spaced over ``band``
-    cycles: int = 6  # whole cycles a step lasts at least ...
-    min_step_s: float = 1.5  # ... and at least this long (rounded up to whole cycles)
-    settle_s: float = 1.0  # PID hold before each joint's sines
-    min_cycle_ticks: int = 20  # control ticks per cycle at the highest frequency, at least
-
-    def __post_init__(self) -> None:
-        lo, hi = self.band
-        if not (0 < self.deflection < 1 and 0 < self.torque_fraction < 1 and 0 < lo < hi
-                and self.steps >= 2 and self.cycles >= 1 and self.min_step_s > 0
-                and self.settle_s > 0 and self.min_cycle_ticks >= 4):
-            raise ConfigError(f"bristle design {self}: expected 0 < deflection < 1, "
-                              "0 < torque_fraction < 1, 0 < band[0] < band[1], steps ≥ 2, "
-                              "cycles ≥ 1, positive durations, min_cycle_ticks ≥ 4")
-
-
 class BristleTarget(NamedTuple):
     """What the bristle experiment is designed from, for one joint (the identification result
     when the configuration carries one)."""
@@ -389,11 +360,13 @@ class BristlePlan:
         return np.array(rows, dtype=np.float64).reshape(len(rows), 5)
 
 
-def bristle_plan(config: RigConfig, q0: Vec2, design: BristleDesign | None = None,
+def bristle_plan(config: RigConfig, q0: Vec2,
                  targets: tuple[BristleTarget, BristleTarget] | None = None) -> BristlePlan:
     """The bristle experiment: move to :func:`bristle_pose`, then per joint — the other held by
-    the experiment PID — open-loop sines P·sin 2πft stepped through ``design.band``·ω_n, each
-    a whole number of cycles (it starts and ends at zero torque), back to back.
+    the experiment PID — open-loop sines P·sin 2πft stepped through ``band``·ω_n, each a whole
+    number of cycles (it starts and ends at zero torque), back to back; ``band``,
+    ``deflection``, ``torque_fraction`` and the steps' counts and lengths are the keys of
+    ``[experiments.bristle]`` (docs/configuration.md).
 
     Designed from ``targets`` (default :func:`bristle_targets` of ``config``): give the
     configuration the identification result — ``-c`` the ``[friction]`` fragment
@@ -405,7 +378,7 @@ def bristle_plan(config: RigConfig, q0: Vec2, design: BristleDesign | None = Non
     to ``deflection``·Fc/σ0 at most for any σ1 ≥ 0. Raises ConfigError when the resonance is
     too fast for the control rate, a peak would reach the torque limit (the joint
     itself moves only its bristle deflection about the pose, which lies within its limits)."""
-    design = design or BristleDesign()
+    design = config.experiments.bristle
     if config.robot.plane != "horizontal":
         raise ConfigError("bristle experiment: the excited joint runs open loop, so it needs "
                           "robot.plane = \"horizontal\" (no gravity torque to hold)")
@@ -426,8 +399,8 @@ def bristle_plan(config: RigConfig, q0: Vec2, design: BristleDesign | None = Non
             raise ConfigError(
                 f"bristle experiment, joint {j + 1}: the resonance √(σ0/J) = "
                 f"{tg.omega_n / (2 * math.pi):.3g} Hz needs sines up to {f_top:.3g} Hz, more "
-                f"than rates.control_hz/{design.min_cycle_ticks} = "
-                f"{fs / design.min_cycle_ticks:.3g} Hz")
+                f"than rates.control_hz / experiments.bristle.min_cycle_ticks = "
+                f"{fs:g}/{design.min_cycle_ticks} = {fs / design.min_cycle_ticks:.3g} Hz")
         t += design.settle_s
         for i in range(design.steps):
             r = lo + (hi - lo) * i / (design.steps - 1)
