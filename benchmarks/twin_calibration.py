@@ -12,8 +12,11 @@ a lab would
 (:func:`vsctl.calibration.lab_logs.write_lab_log`: the plant simulated, the NOMINAL reference
 configuration written into the log and run by the firmware, the plant only in the log's
 ``vsctl.truth`` record, which calibration never reads), the training logs: a visual-servo
-trial, a friction sweep and the pre-sliding ramps. It calibrates from those
-alone (``calibrate_rig``, timed) and prints per plant
+trial, a friction sweep and the pre-sliding ramps. It calibrates from those, then records the
+bristle experiment designed from that calibration (the firmware given the plant file as ``-c
+plant.toml`` gives it: the sines on the calibrated σ0/J, at the pose that decouples the
+calibrated arm) and calibrates again from all four logs (``calibrate_rig``, timed; the time
+printed is this calibration's) — σ1 from the bristle sines — and prints per plant
 
 - the ±2σ coverage of every identified value against the truth, and how many bounds are on
   their stated side;
@@ -30,7 +33,8 @@ than the one the log was recorded with (a real rig's noise is not the simulator'
 
     .venv/bin/python benchmarks/twin_calibration.py [--plants N] [--seed S] [--short]
 
-``--redesign`` records the pre-sliding ramps a second time after the first calibration, their
+``--no-bristle`` leaves the bristle experiment out (one calibration, from the first three logs:
+σ1 not determined). ``--redesign`` records the pre-sliding ramps a second time after the first calibration, their
 peak set from the friction it identified (the plant file's ``[friction]`` over the nominal
 configuration) rather than from the nominal Fs, and calibrates again from the trial, the sweep
 and the new ramps (the time printed is the second calibration's).
@@ -63,6 +67,7 @@ from vsctl.config.load import (
     without_metadata,
 )
 from vsctl.config.schema import RigConfig
+from vsctl.errors import ConfigError
 from vsctl.control.trial import VisualServo
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
@@ -140,7 +145,8 @@ def gaps(logged_q: np.ndarray, logged_tau: np.ndarray, q: np.ndarray, tau: np.nd
 
 
 def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
-              rng: np.random.Generator, redesign: bool = False) -> dict[str, Any]:
+              rng: np.random.Generator, redesign: bool = False, bristle: bool = True
+              ) -> dict[str, Any]:
     nominal = default_table()
     plant = config_from_table(merge(nominal, plant_t))
     fw_t = merge(nominal, {"sim": {"seed": int(rng.integers(1 << 30))}})
@@ -168,6 +174,21 @@ def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
         t0 = time.perf_counter()
         cal = calibrate_rig(logs)
         calib_s = time.perf_counter() - t0
+    first_s = calib_s
+    refused = ""
+    if bristle:
+        # the bristle experiment designed from the calibration so far (-c plant.toml), and
+        # the calibration again with it
+        calibrated_fw = merge(fw_t, without_metadata(parse_toml(cal.text, "plant")))
+        try:
+            logs.append(write_lab_log(plant, config_from_table(calibrated_fw), "bristle",
+                                      folder / "bristle.mcap", force=True))
+        except ConfigError as err:
+            refused = str(err)
+        else:
+            t0 = time.perf_counter()
+            cal = calibrate_rig(logs)
+            calib_s = time.perf_counter() - t0
     n, inside, nb, held, misses, per_key = coverage(cal, truth_values(plant_t))
 
     # validation: other gains, a faster circle, on the same plant
@@ -197,7 +218,10 @@ def run_plant(index: int, plant_t: dict[str, Any], folder: Path, short: bool,
     ratio = [out["calibrated"]["q_mrad"][j] / out["floor"]["q_mrad"][j] for j in range(2)]
     return {"plant": index, "identified": n, "inside_2se": inside, "bounds": nb,
             "bounds_held": held, "misses": misses, "per_key": per_key, "record_s": record_s,
-            "calibrate_s": calib_s, "gaps": out, "ratio": ratio,
+            "calibrate_s": calib_s, "first_calibrate_s": first_s, "gaps": out,
+            "ratio": ratio, "bristle_refused": refused,
+            "sigma1": {"status": list(cal.value("friction.sigma1").status),
+                       "note": cal.value("friction.sigma1").note},
             "sigma0_first": list(first_s0),
             "sigma0_final": list(cal.value("friction.sigma0").status)}
 
@@ -210,6 +234,8 @@ def main() -> None:
     parser.add_argument("--redesign", action="store_true",
                         help="record the ramps a second time, designed from the first "
                              "calibration's friction, and calibrate again")
+    parser.add_argument("--no-bristle", action="store_true",
+                        help="leave the bristle experiment out (σ1 not determined)")
     parser.add_argument("--json", type=Path, help="also write the results as JSON here")
     args = parser.parse_args()
     rng = np.random.default_rng(args.seed)
@@ -217,12 +243,19 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.plants):
             plant_t = draw_plant(rng)
-            res = run_plant(i, plant_t, Path(tmp), args.short, rng, args.redesign)
+            res = run_plant(i, plant_t, Path(tmp), args.short, rng, args.redesign,
+                            not args.no_bristle)
             results.append(res)
             g = res["gaps"]
             print(f"plant {i}: coverage {res['inside_2se']}/{res['identified']} within ±2σ, "
                   f"bounds {res['bounds_held']}/{res['bounds']} on their side; calibrated in "
                   f"{res['calibrate_s']:.1f} s (recorded in {res['record_s']:.1f} s)", flush=True)
+            if not args.no_bristle:
+                print("    σ1: " + ", ".join(res["sigma1"]["status"])
+                      + (f" — {res['sigma1']['note']}" if "not determined" in
+                         res["sigma1"]["status"] else "")
+                      + (f"; bristle experiment refused: {res['bristle_refused']}"
+                         if res["bristle_refused"] else ""))
             for name in ("nominal", "calibrated", "floor"):
                 q, t = g[name]["q_mrad"], g[name]["tau_nm"]
                 print(f"    {name:10s} joint gap {q[0]:8.2f} / {q[1]:8.2f} mrad   filtered "
@@ -241,7 +274,8 @@ def main() -> None:
     held = sum(r["bounds_held"] for r in results)
     good = sum(max(r["ratio"]) <= GOAL_RATIO for r in results)
     times = [r["calibrate_s"] for r in results]
-    print(f"\n{args.plants} plants (seed {args.seed}{', short' if args.short else ''}):")
+    print(f"\n{args.plants} plants (seed {args.seed}{', short' if args.short else ''}"
+          f"{', no bristle experiment' if args.no_bristle else ', with the bristle experiment'}):")
     print(f"  ±2σ coverage of identified values: {inside}/{n} = {100 * inside / max(n, 1):.1f} % "
           "(goal ≥ 90 %)")
     print(f"  bounds on their stated side: {held}/{nb}")
