@@ -283,9 +283,27 @@ def test_the_short_demo_calibrates_its_twin_and_validates_it_on_the_second_circl
     assert doc["parallel"] is (jobs == "2")
     folder = Path(doc["folder"])
     plant = read_plant_file(folder / "plant.toml")
-    # calibrated from the first circle, the sweep and the ramps: never the second circle
+    # calibrated from the first circle, the sweep, the ramps and the bristle sines: never the
+    # second circle
     assert plant.calibrated and sorted(plant.logs) == sorted(
+        ["circle-sosm-friction.mcap", "friction-sweep.mcap", "presliding.mcap", "bristle.mcap"])
+    # the bristle sines designed from the first calibration (its arm and friction), not from
+    # the nominal configuration
+    first = read_plant_file(folder / "plant-first.toml")
+    assert sorted(first.logs) == sorted(
         ["circle-sosm-friction.mcap", "friction-sweep.mcap", "presliding.mcap"])
+    bristle = read_log(folder / "bristle.mcap")
+    assert bristle.experiment == "bristle"
+    designed = bristle.rig_config_table
+    first_table = config_to_table(load_config([folder / "plant-first.toml"]))
+    assert designed["robot"] == first_table["robot"] != config_to_table(load_config())["robot"]
+    assert designed["friction"] == first_table["friction"]
+    targets = bristle.experiment_params["bristle_targets"]
+    assert [t["sigma0"] for t in targets] == designed["friction"]["sigma0"]
+    # σ1 from the sines: each joint identified with its error, or not determined with why
+    sigma1 = doc["twin"]["calibration"]["values"]["friction.sigma1"]
+    assert set(sigma1["status"]) <= {"identified", "not determined"}
+    assert "identified" in sigma1["status"]  # seed 28: the sines resolve σ1 on joint 1 at least
     nominal = config_to_table(load_config())
     for name in ("circle-sosm-friction.mcap", "circle-sosm.mcap"):
         logged = read_log(folder / name).rig_config_table
@@ -310,7 +328,8 @@ def test_the_short_demo_calibrates_its_twin_and_validates_it_on_the_second_circl
     ja = used["calibrated"]["gate"]["channels"]["joint_angle"]
     assert ja["gap_last"]["rms"] == gaps["calibrated"]
     assert ja["floor_last"]["rms"] == gaps["noise_floor"]
-    assert set(doc["phase_s"]) >= {"rig calibration", "twin validation"}
+    assert set(doc["phase_s"]) >= {"rig calibration", "bristle sines", "calibration with σ1",
+                                   "twin validation"}
 
 
 def test_a_non_passive_identified_friction_is_not_written_and_the_demo_says_why(

@@ -53,6 +53,7 @@ from vsctl.progress import count
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
     from vsctl.analysis.twin_gate import LogVerdict
+    from vsctl.calibration.calibrate import Calibration
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
 
@@ -104,7 +105,8 @@ FRICTION_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
-          "rig calibration", "twin validation", "report")
+          "rig calibration", "bristle sines", "calibration with σ1", "twin validation",
+          "report")
 
 # the drawn plant's seed unless --seed says otherwise (the README's figures): one whose
 # identified friction, with the nominal σ1 the experiments cannot identify, is passive, so that
@@ -246,7 +248,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             for line in friction.lines:
                 echo(line)
             results["friction"] = friction.result.as_dict()
-            results["twin"] = _twin(folder, servo.logs[1], phases, echo)
+            results["twin"] = _twin(folder, servo.logs[1], phases, echo, lab, short)
             with phases.phase("report"):
                 pdf, pages = _report(folder, servo, friction, drawer)
     finally:
@@ -480,28 +482,47 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
 
 
 TRAINING = ("circle-sosm-friction.mcap", "friction-sweep.mcap", "presliding.mcap")
+BRISTLE = "bristle.mcap"
+FIRST_PLANT = "plant-first.toml"  # the calibration before the bristle sines: their design
 
 
-def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[str], None]
-          ) -> dict[str, Any]:
+def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[str], None],
+          lab: Lab, short: bool) -> dict[str, Any]:
     """The twin: calibrated from the first circle, the sweep and the ramps (their files, as
-    ``vsctl calibrate-rig`` reads them), written to ``plant.toml``, and validated on the
-    second circle, which the calibration did not see: its closed-loop replay on the log's
-    nominal plant and on the calibrated one, against the noise floor."""
+    ``vsctl calibrate-rig`` reads them) into ``plant-first.toml``; the bristle experiment
+    recorded with that plant file as its ``-c`` (designed from the calibrated arm and
+    friction, as a lab would: docs/twin.md) and the calibration made again with it, σ1 from
+    its sines, written to ``plant.toml``; validated on the second circle, which the
+    calibration did not see: its closed-loop replay on the log's nominal plant and on the
+    calibrated one, against the noise floor."""
     from vsctl.analysis.twin_gate import gate_log
     from vsctl.calibration.calibrate import calibrate_rig
+    from vsctl.config.load import load_config
+    from vsctl.sim.trial import simulate_to_file
 
     training = [folder / name for name in TRAINING]
-    plant_file = folder / "plant.toml"
+    first_file, plant_file = folder / FIRST_PLANT, folder / "plant.toml"
     with phases.phase("rig calibration"):
-        cal = calibrate_rig(training)
+        first = calibrate_rig(training)
+        with atomic_output(first_file, False) as tmp:
+            tmp.write_text(first.text, "utf-8")
+    with phases.phase("bristle sines"):
+        designed = load_config([first_file], SHORT if short else [])
+        _, plant = lab.rig(SHORT if short else [])
+        simulate_to_file(plant, folder / BRISTLE, experiment="bristle", firmware=designed,
+                         rig_toml=first.text, plant_record=lab.record())
+    with phases.phase("calibration with σ1"):
+        cal = calibrate_rig([*training, folder / BRISTLE])
         with atomic_output(plant_file, False) as tmp:
             tmp.write_text(cal.text, "utf-8")
     statuses = [s for v in cal.values for s in v.status]
     tally = ", ".join(f"{statuses.count(status)} {status}" for status in (
         "identified", "bound", "assumed", "not determined"))
-    echo(f"  calibrated the rig's twin from {', '.join(TRAINING)} in {cal.wall_s:.1f} s "
-         f"(values: {tally}; its [calibration] table says which) → {plant_file}")
+    echo(f"  calibrated the rig's twin from {', '.join(TRAINING)} in {first.wall_s:.1f} s → "
+         f"{first_file}; recorded the bristle sines designed from it and calibrated again "
+         f"with {BRISTLE} in {cal.wall_s:.1f} s (values: {tally}; its [calibration] table "
+         f"says which) → {plant_file}")
+    echo(f"  σ1 from the bristle sines, joint 1 / 2: {_sigma1(cal, plant)}")
     with phases.phase("twin validation"):
         nominal, nominal_plant = gate_log(validation, None, seeds=NOMINAL_SEEDS)
         calibrated, calibrated_plant = gate_log(validation, plant_file)
@@ -516,7 +537,8 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
          f"joint-angle gap RMS over {window}, joint 1 / 2: nominal plant "
          f"{_mrad(before)}, calibrated plant {_mrad(after.gap_last.rms)}, noise floor "
          f"{_mrad(floor)} mrad — {_verdict(calibrated)}")
-    return {"plant_file": str(plant_file), "trained_on": list(TRAINING),
+    return {"plant_file": str(plant_file), "trained_on": [*TRAINING, BRISTLE],
+            "first_plant_file": str(first_file), "bristle_designed_from": FIRST_PLANT,
             "validated_on": validation.path.name, "window": window,
             "joint_angle_gap_rms_rad": {"nominal": list(before),
                                         "calibrated": list(after.gap_last.rms),
@@ -526,7 +548,21 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
                                         "gate": nominal.as_dict()},
                             "calibrated": {"plant": calibrated_plant.as_dict(),
                                            "gate": calibrated.as_dict()}},
-            "calibration": cal.as_dict()}
+            "calibration": cal.as_dict(), "first_calibration": first.as_dict()}
+
+
+def _sigma1(cal: Calibration, plant: RigConfig) -> str:
+    """The calibration's σ1 per joint: the value ± its standard error and the drawn plant's
+    (the demo knows it, the calibration does not), or its status and why."""
+    out = []
+    for fit in cal.friction.joints:
+        e = fit.params["sigma1"]
+        true = f"(true {plant.friction.sigma1[fit.joint - 1]:.3f})"
+        if e.status == "identified" and e.value is not None and e.stderr is not None:
+            out.append(f"{e.value:.3f} ± {e.stderr:.3f} N·m·s/rad {true}")
+        else:
+            out.append(f"{e.status} {true}: {e.note}")
+    return " / ".join(out)
 
 
 def _mrad(rms: tuple[float, ...]) -> str:
