@@ -34,10 +34,10 @@ than the one the log was recorded with (a real rig's noise is not the simulator'
     .venv/bin/python benchmarks/twin_calibration.py [--plants N] [--seed S] [--short]
 
 ``--no-bristle`` leaves the bristle experiment out (one calibration, from the first three logs:
-σ1 not determined). ``--redesign`` records the pre-sliding ramps a second time after the first calibration, their
-peak set from the friction it identified (the plant file's ``[friction]`` over the nominal
-configuration) rather than from the nominal Fs, and calibrates again from the trial, the sweep
-and the new ramps (the time printed is the second calibration's).
+σ1 not determined). ``--redesign`` records the pre-sliding ramps a second time after the first
+calibration, their peak set from the friction it identified (the plant file's ``[friction]``
+over the nominal configuration) rather than from the nominal Fs, and calibrates again from the
+trial, the sweep and the new ramps (the time printed is the second calibration's).
 ``--short`` records a 15 s trial and a 10-speed sweep (the validation trial is 15 s too);
 the default run records the paper's 30 s trial and the shipped 14-speed sweep. ``--plants 3``
 is a smoke run.
@@ -67,8 +67,8 @@ from vsctl.config.load import (
     without_metadata,
 )
 from vsctl.config.schema import RigConfig
-from vsctl.errors import ConfigError
 from vsctl.control.trial import VisualServo
+from vsctl.errors import ConfigError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
 from vsctl.models.arm import ArmParams, base_parameters

@@ -38,14 +38,15 @@ DEFAULT_FOLDER = "reports"  # in the working directory: where a report goes with
 def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
            output: Path | None, force: bool, twin: Path | None, as_json: bool,
            select: Selection | None) -> None:
-    """A PDF report: one visual-servo trial or two compared; friction-sweep and presliding
-    logs identified together; or one pd-hold trial (-c/--set change the logs'
+    """A PDF report: one visual-servo trial or two compared; friction-sweep, presliding and
+    bristle logs identified together; or one pd-hold trial (-c/--set change the logs'
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
     trial, its figures labelled so)."""
     from vsctl.outputs import check_output
 
-    if len(logs) > 2:
-        raise click.UsageError("give one log, or two to compare")
+    if len(logs) > 3:
+        raise click.UsageError("give one log, two to compare, or a sweep, its ramps and its "
+                               "bristle sines")
     out = output or Path(DEFAULT_FOLDER) / f"{logs[0].stem}.pdf"
     made = output is None and not out.parent.exists()
     if made:

@@ -1,7 +1,8 @@
 """PDF reports of trials: :func:`make_report`.
 
 What a report holds depends on its logs: one visual-servo trial, or two compared; friction
-experiments (friction-sweep and presliding logs, identified together); or one pd-hold trial.
+experiments (friction-sweep, presliding and bristle logs, identified together); or one pd-hold
+trial.
 Every analysis is computed first (:mod:`vsctl.report.data`, :mod:`vsctl.report.friction_data`),
 then the pages are drawn from the results (:mod:`vsctl.report.pdf`).
 """
@@ -29,7 +30,7 @@ if TYPE_CHECKING:
     from vsctl.report.drawer import DrawingProcess
     from vsctl.report.friction_data import FrictionReport
 
-FRICTION_EXPERIMENTS = ("friction-sweep", "presliding")
+FRICTION_EXPERIMENTS = ("friction-sweep", "presliding", "bristle")
 
 
 class ReportError(VsctlError):
@@ -91,8 +92,8 @@ def kind_of(logs: Sequence[TrialLog]) -> str:
     if exps == ["pd-hold"]:
         return "hold"
     raise ReportError(f"cannot report {', '.join(exps)} together: give one or two "
-                      "visual-servo logs (two are compared), friction-sweep and presliding "
-                      "logs (identified together), or one pd-hold log")
+                      "visual-servo logs (two are compared), friction-sweep, presliding and "
+                      "bristle logs (identified together), or one pd-hold log")
 
 
 def build(logs: Sequence[TrialLog], computed: Computed | None = None,
@@ -106,8 +107,9 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None,
     kind = kind_of(logs)
     windows = [log for log in logs if log.window is not None]
     if windows and kind == "friction":
-        raise ReportError("friction-sweep and presliding logs are identified from the whole "
-                          "experiment: --from/--to apply to visual-servo and pd-hold reports")
+        raise ReportError("friction-sweep, presliding and bristle logs are identified from the "
+                          "whole experiment: --from/--to apply to visual-servo and pd-hold "
+                          "reports")
     trials = []
     for log, label in progress.tracked(zip(logs, _labels(logs), strict=True), "analysing",
                                        len(logs), "trial"):

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.lugre import LugreParams, steady_friction_array
+from vsctl.report.bristle_data import BristleJoint, bristle_joints
 from vsctl.report.data import Provenance, provenance
 from vsctl.velocity import offline
 
@@ -120,6 +121,7 @@ class FrictionReport:
     joints: list[JointFriction]
     ramps: list[PreslidingRamp] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    bristle: list[BristleJoint] = field(default_factory=list)  # the bristle sines, per joint
 
 
 def _static(fit: JointFit) -> tuple[float, float, float, float, bool] | None:
@@ -311,6 +313,7 @@ def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: st
     if not ramp_logs:
         rep.notes.append("no pre-sliding page: no presliding experiment among the logs "
                          "(σ0 needs one: vsctl simulate --experiment presliding)")
+    rep.bristle = bristle_joints(result, logs, why)
     if not joints:
         rep.notes.append(f"no static-map page: {why or 'no joint identified'}")
     return rep

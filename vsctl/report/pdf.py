@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from vsctl import __version__
 from vsctl.processes import Channel, Forked, gc_paused, second_core_free
-from vsctl.report import friction_pages, servo_pages, summary, ticks, twin_page
+from vsctl.report import bristle_page, friction_pages, servo_pages, summary, ticks, twin_page
 from vsctl.report import style as st
 from vsctl.report.content import PageRecord, Report
 from vsctl.report.data import Provenance
@@ -76,6 +76,9 @@ def plan(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
         fitted = any(r.model is not None for r in fr.ramps)
         add("Pre-sliding fit" if fitted else "Pre-sliding ramps",
             lambda f: friction_pages.presliding(fr, f))
+    if fr is not None and fr.bristle:
+        fitted = any(b.model is not None for b in fr.bristle)
+        add("Bristle fit" if fitted else "Bristle sines", lambda f: bristle_page.bristle(fr, f))
     return pages
 
 

@@ -19,12 +19,14 @@ loop's Nyquist frequency, and the standard error is below half the value. Otherw
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 from scipy import optimize
 
-from vsctl.analysis.friction.joint_sim import simulate_joint_sens
+from vsctl.analysis.friction.joint_sim import simulate_joint, simulate_joint_sens
 from vsctl.analysis.friction.logdata import Array, JointData
 from vsctl.analysis.friction.result import IDENTIFIED, Estimate, not_determined
 from vsctl.analysis.friction.uncertainty import (
@@ -61,6 +63,7 @@ class BristleFit:
     misfit_counts: float  # residual RMS
     span_counts: float  # peak-to-peak response
     resonance_hz: float  # √(σ0/J)/2π of the fit
+    static: StaticMap  # the sweep's Fc, Fs, vs, σ2 the fit held
 
 
 def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: StaticMap,
@@ -69,17 +72,11 @@ def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: Stati
     and end times (trial time, s) are ``step_edges`` (the first start, each start after it,
     the last end), or None when it does not converge."""
     fc, fs, vs, s2 = static
-    w = d.ticks(step_edges[0], step_edges[-1], closed=False)
-    if len(w) < 200:
+    got = _window(d, joint, step_edges)
+    if got is None:
         return None
+    w, y, tau, z_force, v0, skip = got
     dt = 1.0 / d.fs
-    hold = max(1, int(0.05 * d.fs))
-    # the state the holding PID left: its mean torque on the bristles, the offline velocity
-    z_force = float(np.mean(d.tau[max(0, w[0] - hold):w[0], joint])) if w[0] > 0 else 0.0
-    v0 = float(d.v[w[0], joint])
-    y = d.q[w, joint] - d.q[w[0], joint]
-    tau = d.tau[w, joint]
-    skip = max(1, int(0.02 * d.fs))  # the release tick's quantised start
     fit_j = inertia is None or not inertia > 0
     j0 = float(inertia) if inertia is not None and inertia > 0 else 0.05
     f_max = max(fs, fc)
@@ -88,26 +85,13 @@ def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: Stati
     # an offset and a slope per step are free: a constant torque the model lacks (cogging at
     # the pose, a DAC offset) makes the bristles creep slowly under the sines, which says
     # nothing about the resonance; what is left is the response at the sines' frequencies
-    t_rel = d.t[w][skip:] - d.t[w][skip]
-    edges = [int(np.searchsorted(t_rel, b - d.t[w][skip])) for b in step_edges[1:-1]]
-    pieces = np.split(np.arange(len(t_rel)), edges)
-    bases = []
-    for idx in pieces:
-        tt = t_rel[idx] - t_rel[idx].mean() if len(idx) else t_rel[idx]
-        b = np.column_stack([np.ones(len(idx)), tt])
-        bases.append((idx, b, np.linalg.pinv(b)))
-
-    def detrended(a: Array) -> Array:
-        out = np.empty_like(a)
-        for idx, b, bp in bases:
-            out[idx] = a[idx] - b @ (bp @ a[idx])
-        return out
+    detrended = _detrender(d.t[w][skip:], step_edges)
 
     def simulated(x: Array) -> tuple[Array, Array]:
         s0, s1 = float(x[0]), float(x[1])
         jj = float(x[2]) if fit_j else j0
         p = LugreParams(s0, s1, s2, fc, f_max, vs)
-        z0 = float(np.clip(z_force, -0.99 * f_max, 0.99 * f_max)) / s0
+        z0 = _z0(z_force, f_max, s0)
         pred, dpred = simulate_joint_sens(p, jj, tau, dt, z0, -z0 / s0, substeps=2, v0=v0)
         r = detrended((y - pred)[skip:])
         dr = -detrended(dpred[skip:, :cols])
@@ -156,7 +140,79 @@ def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: Stati
     jj = float(sol.x[2]) if fit_j else j0
     return BristleFit(float(sol.x[0]), float(sol.x[1]), jj, float(se[1]),
                       math.sqrt(float(sol.fun @ sol.fun) / n), float(round(np.ptp(y) / d.delta)),
-                      math.sqrt(float(sol.x[0]) / jj) / (2 * math.pi))
+                      math.sqrt(float(sol.x[0]) / jj) / (2 * math.pi), static)
+
+
+def _window(d: JointData, joint: int, step_edges: list[float]
+            ) -> tuple[NDArray[np.intp], Array, Array, float, float, int] | None:
+    """The sines' ticks of ``joint``, the angle from their start (rad), the torque sent, the
+    state the holding PID left (its mean torque on the bristles, N·m, and the offline
+    velocity, rad/s) and the ticks skipped at the release; None when too short to fit."""
+    w = d.ticks(step_edges[0], step_edges[-1], closed=False)
+    if len(w) < 200:
+        return None
+    hold = max(1, int(0.05 * d.fs))
+    z_force = float(np.mean(d.tau[max(0, w[0] - hold):w[0], joint])) if w[0] > 0 else 0.0
+    v0 = float(d.v[w[0], joint])
+    skip = max(1, int(0.02 * d.fs))  # the release tick's quantised start
+    return w, d.q[w, joint] - d.q[w[0], joint], d.tau[w, joint], z_force, v0, skip
+
+
+def _z0(z_force: float, f_max: float, sigma0: float) -> float:
+    """The bristle deflection that carries the holding torque, rad (within breakaway)."""
+    return float(np.clip(z_force, -0.99 * f_max, 0.99 * f_max)) / sigma0
+
+
+def _detrender(t: Array, step_edges: list[float]) -> Callable[[Array], Array]:
+    """``a`` less its own offset and slope over each step (times ``t``, s, from the sines'
+    start after the release skip): an offset and a slope per step are free in the fit."""
+    t_rel = t - t[0]
+    edges = [int(np.searchsorted(t_rel, b - t[0])) for b in step_edges[1:-1]]
+    bases = []
+    for idx in np.split(np.arange(len(t_rel)), edges):
+        tt = t_rel[idx] - t_rel[idx].mean() if len(idx) else t_rel[idx]
+        b = np.column_stack([np.ones(len(idx)), tt])
+        bases.append((idx, b, np.linalg.pinv(b)))
+
+    def detrended(a: Array) -> Array:
+        out = np.empty_like(a)
+        for idx, b, bp in bases:
+            out[idx] = a[idx] - b @ (bp @ a[idx])
+        return out
+
+    return detrended
+
+
+@dataclass(frozen=True)
+class BristleCurve:
+    """The fitted model's angle over a joint's sines beside the encoder's, as the fit compares
+    them (for the report): each step's offset and slope, free in the fit, matched."""
+
+    t: Array  # trial time, s, from the sines' first tick after the release skip
+    counts: Array  # the encoder angle from the sines' start, counts
+    model: Array | None  # the fitted model's, counts (None: no fit)
+
+
+def bristle_curve(d: JointData, joint: int, step_edges: list[float], fit: BristleFit | None
+                  ) -> BristleCurve | None:
+    """The encoder over ``joint``'s sines and the model of ``fit`` driven by the logged torque
+    (as :func:`fit_bristle` simulates it; None: the data alone), or None when the window is
+    too short."""
+    got = _window(d, joint, step_edges)
+    if got is None:
+        return None
+    w, y, tau, z_force, v0, skip = got
+    t, data = d.t[w][skip:], y[skip:]
+    if fit is None:
+        return BristleCurve(t, data / d.delta, None)
+    fc, fs, vs, s2 = fit.static
+    f_max = max(fs, fc)
+    p = LugreParams(fit.sigma0, fit.sigma1, s2, fc, f_max, vs)
+    z0 = _z0(z_force, f_max, fit.sigma0)
+    model = simulate_joint(p, fit.inertia, tau, 1.0 / d.fs, z0, substeps=2, v0=v0)[skip:]
+    # the model with the trend the fit leaves free: data − (data − model) detrended
+    matched = data - _detrender(t, step_edges)(data - model)
+    return BristleCurve(t, data / d.delta, matched / d.delta)
 
 
 def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,

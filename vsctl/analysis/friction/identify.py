@@ -127,7 +127,7 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
             s0_start = s0_known if s0_known is not None else _configured_sigma0(bristle[0], j)
             # J is fitted with σ0 and σ1: the resonance and its width give all three, and
             # the nominal inertia at the bristle pose would bias σ1 on a rig unlike it
-            fit.params["sigma1"], _ = sigma1_estimate(
+            fit.params["sigma1"], fit.bristle = sigma1_estimate(
                 bristle[0], j, bristle[1], (float(sol.x[0]), float(sol.x[1]),
                                             float(sol.x[2]), float(sol.x[3])),
                 fit.params["sigma2"], None, s0_start)

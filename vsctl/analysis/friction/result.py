@@ -13,7 +13,10 @@ Statuses (docs/friction.md):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from vsctl.analysis.friction.bristle import BristleFit
 
 IDENTIFIED = "identified"
 BOUND = "bound"
@@ -75,6 +78,7 @@ class JointFit:
     torque_offset: Estimate | None = None  # N·m, common to both directions
     presliding_x: tuple[float, ...] | None = None  # last output-error solution (a start)
     direction: str = "both"
+    bristle: BristleFit | None = None  # the bristle sines' fit σ1 came from (for the report)
 
     @property
     def used(self) -> list[PlateauResult]:
