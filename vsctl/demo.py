@@ -226,7 +226,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
     echo(f"  {lab.describe()}")
     _shared_start()
-    branch = None
+    branch = twin_branch = None
     if beside:
         # it hands back the identification and its lines, not the logs (pickling the sweep
         # as read, 120 MB of JSON, costs more than reading it again here)
@@ -248,15 +248,28 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             for line in friction.lines:
                 echo(line)
             results["friction"] = friction.result.as_dict()
-            results["twin"] = _twin(folder, servo.logs[1], phases, echo, lab, short)
+            # the twin (two calibrations, the bristle sines between, the validation) needs
+            # nothing of the report nor the report of it: beside it when a core is free
+            if branch is None:
+                twin = _twin(folder, servo.logs[1], phases, None, lab, short)
+            else:
+                twin_branch = Branch("twin branch", lambda send: replace(
+                    _twin(folder, servo.logs[1], phases, send, lab, short),
+                    cpu_s=time.process_time()))  # the whole (forked) process's
             with phases.phase("report"):
                 pdf, pages = _report(folder, servo, friction, drawer)
+            if twin_branch is not None:
+                twin = twin_branch.result(phases.on_event)
+            for line in twin.lines:
+                echo(line)
+            results["twin"] = twin.result
     finally:
-        if branch is not None:
-            branch.stop()
+        for forked in (branch, twin_branch):
+            if forked is not None:
+                forked.stop()
     results["report"] = str(pdf)
     results["phase_s"] = {name: phases.seconds[name] for name in PHASES}
-    results["cpu_s"] = _cpu(branch, friction)
+    results["cpu_s"] = _cpu(branch, friction, twin_branch, twin)
     results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
@@ -264,16 +277,20 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     return results
 
 
-def _cpu(branch: Branch | None, friction: FrictionBranch) -> dict[str, float]:
-    """CPU time, s: of this process, of the friction branch (its process's, or its work's in
-    this one) and of the processes that drew the report (0 when it was drawn here)."""
+def _cpu(branch: Branch | None, friction: FrictionBranch, twin_branch: Branch | None,
+         twin: TwinBranch) -> dict[str, float]:
+    """CPU time, s: of this process, of the friction branch and of the twin's phases (each its
+    process's, or its work's in this one) and of the processes that drew the report (0 when it
+    was drawn here)."""
     me = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the ones ended and waited for
     others = children.ru_utime + children.ru_stime
     if branch is not None:
         others -= friction.cpu_s
+    if twin_branch is not None:
+        others -= twin.cpu_s
     return {"this process": me.ru_utime + me.ru_stime, "friction branch": friction.cpu_s,
-            "drawing processes": max(0.0, others)}
+            "twin": twin.cpu_s, "drawing processes": max(0.0, others)}
 
 
 def _shared_start() -> None:
@@ -486,8 +503,18 @@ BRISTLE = "bristle.mcap"
 FIRST_PLANT = "plant-first.toml"  # the calibration before the bristle sines: their design
 
 
-def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[str], None],
-          lab: Lab, short: bool) -> dict[str, Any]:
+@dataclass(frozen=True)
+class TwinBranch:
+    """What the twin's phases hand back: the figures (``results["twin"]``), the lines they
+    print, and the CPU time of their work (of its process when it has one), s."""
+
+    result: dict[str, Any]
+    lines: list[str]
+    cpu_s: float
+
+
+def _twin(folder: Path, validation: TrialLog, phases: _Phases, send: Send | None, lab: Lab,
+          short: bool) -> TwinBranch:
     """The twin: calibrated from the first circle, the sweep and the ramps (their files, as
     ``vsctl calibrate-rig`` reads them) into ``plant-first.toml``; the bristle experiment
     recorded with that plant file as its ``-c`` (designed from the calibrated arm and
@@ -500,30 +527,32 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
     from vsctl.config.load import load_config
     from vsctl.sim.trial import simulate_to_file
 
+    cpu = time.process_time()
+    lines: list[str] = []
     training = [folder / name for name in TRAINING]
     first_file, plant_file = folder / FIRST_PLANT, folder / "plant.toml"
-    with phases.phase("rig calibration"):
+    with phases.phase("rig calibration", send):
         first = calibrate_rig(training)
         with atomic_output(first_file, False) as tmp:
             tmp.write_text(first.text, "utf-8")
-    with phases.phase("bristle sines"):
+    with phases.phase("bristle sines", send):
         designed = load_config([first_file], SHORT if short else [])
         _, plant = lab.rig(SHORT if short else [])
         simulate_to_file(plant, folder / BRISTLE, experiment="bristle", firmware=designed,
                          rig_toml=first.text, plant_record=lab.record())
-    with phases.phase("calibration with σ1"):
+    with phases.phase("calibration with σ1", send):
         cal = calibrate_rig([*training, folder / BRISTLE])
         with atomic_output(plant_file, False) as tmp:
             tmp.write_text(cal.text, "utf-8")
     statuses = [s for v in cal.values for s in v.status]
     tally = ", ".join(f"{statuses.count(status)} {status}" for status in (
         "identified", "bound", "assumed", "not determined"))
-    echo(f"  calibrated the rig's twin from {', '.join(TRAINING)} in {first.wall_s:.1f} s → "
-         f"{first_file}; recorded the bristle sines designed from it and calibrated again "
-         f"with {BRISTLE} in {cal.wall_s:.1f} s (values: {tally}; its [calibration] table "
-         f"says which) → {plant_file}")
-    echo(f"  σ1 from the bristle sines, joint 1 / 2: {_sigma1(cal, plant)}")
-    with phases.phase("twin validation"):
+    lines.append(f"  calibrated the rig's twin from {', '.join(TRAINING)} in "
+                 f"{first.wall_s:.1f} s → {first_file}; recorded the bristle sines designed "
+                 f"from it and calibrated again with {BRISTLE} in {cal.wall_s:.1f} s (values: "
+                 f"{tally}; its [calibration] table says which) → {plant_file}")
+    lines.append(f"  σ1 from the bristle sines, joint 1 / 2: {_sigma1(cal, plant)}")
+    with phases.phase("twin validation", send):
         nominal, nominal_plant = gate_log(validation, None, seeds=NOMINAL_SEEDS)
         calibrated, calibrated_plant = gate_log(validation, plant_file)
     before = nominal.channel("joint_angle").gap_last.rms
@@ -533,22 +562,23 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
     window = (f"the servo phase ({end_s - calibrated.servo_from_s:g} s)"
               if calibrated.last_from_s <= calibrated.servo_from_s
               else f"the last {end_s - calibrated.last_from_s:g} s")
-    echo(f"  validated the twin on {validation.path.name} (not used by the calibration), "
-         f"joint-angle gap RMS over {window}, joint 1 / 2: nominal plant "
-         f"{_mrad(before)}, calibrated plant {_mrad(after.gap_last.rms)}, noise floor "
-         f"{_mrad(floor)} mrad — {_verdict(calibrated)}")
-    return {"plant_file": str(plant_file), "trained_on": [*TRAINING, BRISTLE],
-            "first_plant_file": str(first_file), "bristle_designed_from": FIRST_PLANT,
-            "validated_on": validation.path.name, "window": window,
-            "joint_angle_gap_rms_rad": {"nominal": list(before),
-                                        "calibrated": list(after.gap_last.rms),
-                                        "noise_floor": list(floor)},
-            "predicts": calibrated.predicts,
-            "predictions": {"nominal": {"plant": nominal_plant.as_dict(),
-                                        "gate": nominal.as_dict()},
-                            "calibrated": {"plant": calibrated_plant.as_dict(),
-                                           "gate": calibrated.as_dict()}},
-            "calibration": cal.as_dict(), "first_calibration": first.as_dict()}
+    lines.append(f"  validated the twin on {validation.path.name} (not used by the calibration), "
+                 f"joint-angle gap RMS over {window}, joint 1 / 2: nominal plant "
+                 f"{_mrad(before)}, calibrated plant {_mrad(after.gap_last.rms)}, noise floor "
+                 f"{_mrad(floor)} mrad — {_verdict(calibrated)}")
+    result = {"plant_file": str(plant_file), "trained_on": [*TRAINING, BRISTLE],
+              "first_plant_file": str(first_file), "bristle_designed_from": FIRST_PLANT,
+              "validated_on": validation.path.name, "window": window,
+              "joint_angle_gap_rms_rad": {"nominal": list(before),
+                                          "calibrated": list(after.gap_last.rms),
+                                          "noise_floor": list(floor)},
+              "predicts": calibrated.predicts,
+              "predictions": {"nominal": {"plant": nominal_plant.as_dict(),
+                                          "gate": nominal.as_dict()},
+                              "calibrated": {"plant": calibrated_plant.as_dict(),
+                                             "gate": calibrated.as_dict()}},
+              "calibration": cal.as_dict(), "first_calibration": first.as_dict()}
+    return TwinBranch(result, lines, time.process_time() - cpu)
 
 
 def _sigma1(cal: Calibration, plant: RigConfig) -> str:
