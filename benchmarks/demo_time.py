@@ -121,7 +121,7 @@ def main() -> None:
                        ("the whole process", [best[n].process_s for n in names]),
                        ("CPU, all its processes", [best[n].cpu_s for n in names])):
         print(f"  {label:<28}" + "".join(f"{x:24.1f} s" for x in row))
-    for part in ("this process", "friction branch", "drawing processes"):
+    for part in ("this process", "friction branch", "twin", "drawing processes"):
         print(f"  {'  CPU, ' + part:<28}" + "".join(
             f"{best[n].cpu_of[part]:24.1f} s" if part in best[n].cpu_of else f"{'not said':>26}"
             for n in names))
