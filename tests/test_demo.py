@@ -65,6 +65,22 @@ def test_a_failure_beside_the_friction_process_stops_it_and_leaves_nothing_half_
     assert _leftovers(tmp_path) == [] and mp.active_children() == []
 
 
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_a_failure_in_the_twins_phases_is_one_error_line_and_leaves_nothing(
+        jobs: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+        capsys: pytest.CaptureFixture[str]):
+    """The bristle sines are recorded among the twin's phases (beside the report when forked):
+    their failure reads as in one process."""
+    monkeypatch.setenv(JOBS_ENV, jobs)
+    monkeypatch.setattr(vsctl.sim.trial, "simulate_to_file", _failing("bristle"))
+    code, out, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
+    lines = err.splitlines()
+    assert code == 2 and lines[0].startswith(REMOVED) and len(lines) == 2
+    assert lines[1] == "vsctl: error: bristle.mcap: the rig fell over"
+    assert _leftovers(tmp_path) == [] and mp.active_children() == []
+    assert "validated the twin" not in out
+
+
 def test_an_interrupt_here_stops_the_friction_process_as_it_writes(
         parallel: None, tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
         capsys: pytest.CaptureFixture[str]):
