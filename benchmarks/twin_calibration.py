@@ -249,7 +249,10 @@ def main() -> None:
             g = res["gaps"]
             print(f"plant {i}: coverage {res['inside_2se']}/{res['identified']} within ±2σ, "
                   f"bounds {res['bounds_held']}/{res['bounds']} on their side; calibrated in "
-                  f"{res['calibrate_s']:.1f} s (recorded in {res['record_s']:.1f} s)", flush=True)
+                  f"{res['calibrate_s']:.1f} s (recorded in {res['record_s']:.1f} s"
+                  + ("" if args.no_bristle else
+                     f"; before the bristle sines, from three logs, in "
+                     f"{res['first_calibrate_s']:.1f} s") + ")", flush=True)
             if not args.no_bristle:
                 print("    σ1: " + ", ".join(res["sigma1"]["status"])
                       + (f" — {res['sigma1']['note']}" if "not determined" in
@@ -287,6 +290,10 @@ def main() -> None:
           f"{good}/{len(results)} plants = {100 * good / len(results):.0f} % (goal ≥ 90 %)")
     print(f"  calibration time: median {np.median(times):.1f} s, max {max(times):.1f} s "
           "(goal ≤ 60 s)")
+    if not args.no_bristle:
+        first = [r["first_calibrate_s"] for r in results]
+        print(f"  before the bristle sines (three logs): median {np.median(first):.1f} s, max "
+              f"{max(first):.1f} s")
     if args.json:
         args.json.write_text(json.dumps(results, indent=2))
 
