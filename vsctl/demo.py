@@ -3,8 +3,9 @@
 Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
 show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
 and pre-sliding ramps and identifies the friction from them, calibrates a twin of the simulated
-rig from the first circle, the sweep and the ramps and validates it on the second circle, and
-writes one comparison report.
+rig from the first circle, the sweep and the ramps, records the bristle sines designed from
+that calibration and calibrates again with them (σ1 from data), validates the twin on the
+second circle, and writes one comparison report.
 
 The simulated rig is a lab's rig: its plant (arm, friction, camera, drives) is drawn at random
 once per demo (:func:`vsctl.calibration.draw.draw_plant`, seeded by ``seed``), unlike the
@@ -24,9 +25,10 @@ demo in one process, ``=2`` uses the second one whatever the load) the friction 
 a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
 prints, and its lines come in the order of the one-process run. The report is drawn by a
 drawing process started while the friction branch still runs
-(:func:`vsctl.report.drawer.drawing_process`). What both processes need, and what the friction
-branch needs (its process is the longest path), is imported before the fork, once; the
-circles' own modules after it.
+(:func:`vsctl.report.drawer.drawing_process`), and the twin's phases, which the report does not
+need, run in another forked process while this one builds it. What both processes need, and
+what the friction branch needs (its process is the longest path), is imported before the fork,
+once; the circles' own modules after it.
 """
 
 from __future__ import annotations
