@@ -6,6 +6,7 @@ the JIT off), and each rule the experiment is refused by."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -26,13 +27,17 @@ def test_a_sine_row_gives_its_sine_and_a_ramp_row_its_triangle():
     assert ex.ramp_torque(table, 0.4, 3.0) == (-1, 0.0)  # after the last row: none
 
 
-@pytest.mark.parametrize("bad", [dict(deflection=1.0), dict(torque_fraction=0.0),
-                                 dict(band=(1.5, 0.6)), dict(steps=1), dict(cycles=0),
-                                 dict(min_step_s=0.0), dict(settle_s=-1.0),
-                                 dict(min_cycle_ticks=3)])
-def test_a_bristle_design_out_of_its_ranges_is_refused(bad):
-    with pytest.raises(ConfigError, match=r"bristle design .*: expected 0 < deflection < 1"):
-        ex.BristleDesign(**bad)
+@pytest.mark.parametrize(("override", "key"), [
+    ("experiments.bristle.deflection=1.0", "experiments.bristle.deflection"),
+    ("experiments.bristle.torque_fraction=0.0", "experiments.bristle.torque_fraction"),
+    ("experiments.bristle.band=[1.5, 0.6]", "experiments.bristle.band[0]"),
+    ("experiments.bristle.steps=1", "experiments.bristle.steps"),
+    ("experiments.bristle.cycles=0", "experiments.bristle.cycles"),
+    ("experiments.bristle.min_cycle_ticks=3", "experiments.bristle.min_cycle_ticks"),
+])
+def test_a_bristle_design_out_of_its_ranges_is_refused(override, key):
+    with pytest.raises(ConfigError, match=rf"config key {re.escape(key)}: got "):
+        load_config(overrides=[override])
 
 
 def test_a_vertical_arm_cannot_run_the_bristle_experiment():
@@ -61,11 +66,10 @@ def test_a_target_without_friction_or_inertia_is_refused():
 
 def test_a_sine_peak_at_the_torque_limit_is_refused():
     config = load_config()
-    design = ex.BristleDesign()
     targets = ex.bristle_targets(config)
-    top = design.torque_fraction * targets[1].fc  # no sine's peak exceeds this
+    top = config.experiments.bristle.torque_fraction * targets[1].fc  # no peak exceeds this
     low = load_config(overrides=[f"robot.tau_max=[7.16, {top * 0.99}]"])
     with pytest.raises(ConfigError, match=r"joint 2: a peak of .* N·m reaches robot.tau_max"):
-        ex.bristle_plan(low, (0.0, 1.0), design, targets)
+        ex.bristle_plan(low, (0.0, 1.0), targets)
     ex.bristle_plan(load_config(overrides=[f"robot.tau_max=[7.16, {top * 1.01}]"]), (0.0, 1.0),
-                    design, targets)  # above every peak: planned
+                    targets)  # above every peak: planned
