@@ -18,8 +18,11 @@ Two graphs are printed:
   circle (fewest import statements, an import inside a function lighter than one at the top
   level) are cut, one at a time, until none is left, and the cut ones are printed with their
   files and lines.
-* **modules** — every module; a circle of modules that import each other (however lazily) is
-  printed with its edges.
+* **modules** — every module; a circle of modules that import each other when they run (at the
+  top level or inside a function, however lazily) is printed with its edges. An import under
+  ``if TYPE_CHECKING:`` never runs, so it closes no circle of modules (the usual way for two
+  modules' types to name each other); between units it still counts, as a dependency of the
+  types.
 
     python benchmarks/import_graph.py [SRC]     # SRC: the directory holding vsctl/ (default:
                                                 # this repository)
@@ -217,7 +220,8 @@ def analyse(graph: Graph) -> Analysis:
     unit_edges: dict[tuple[str, str], list[Import]] = defaultdict(list)
     module_edges: dict[str, set[str]] = defaultdict(set)
     for imp in graph.imports:
-        module_edges[imp.source].add(imp.target)
+        if not imp.typing_only:  # never runs: it cannot close a circle at import
+            module_edges[imp.source].add(imp.target)
         a, b = graph.unit(imp.source), graph.unit(imp.target)
         if a != b and a != PACKAGE and b != PACKAGE:
             unit_edges[(a, b)].append(imp)
@@ -277,7 +281,7 @@ def render(an: Analysis) -> str:
         members = set(circle)
         lines.append("  " + " <-> ".join(circle))
         for i in g.imports:
-            if i.source in members and i.target in members:
+            if i.source in members and i.target in members and not i.typing_only:
                 lines.append(f"    {i.source} -> {i.target}  {_where([i])}")
     lines.append(f"imports that run back up (close a circle of units): {len(an.upward)}")
     for a, b in an.upward:

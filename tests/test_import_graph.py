@@ -48,6 +48,18 @@ def test_a_circle_of_two_modules_is_found_however_lazy_the_import(tmp_path):
     assert not an.upward  # one unit: no import between units
 
 
+def test_an_import_for_types_only_closes_no_circle_of_modules(tmp_path):
+    src = _tree(tmp_path, {
+        "vsctl/friction/bristle.py": "from vsctl.friction.result import Estimate\n",
+        "vsctl/friction/result.py": ("from typing import TYPE_CHECKING\n"
+                                     "if TYPE_CHECKING:\n"
+                                     "    from vsctl.friction.bristle import BristleFit\n"),
+    })
+    an = analyse(read_graph(src))
+    assert an.module_circles == []
+    assert [i.typing_only for i in an.graph.imports] == [False, True]
+
+
 def test_the_lighter_import_of_a_circle_of_units_is_the_one_running_back_up(tmp_path):
     src = _tree(tmp_path, {
         "vsctl/__init__.py": "__version__ = '0'\n",
