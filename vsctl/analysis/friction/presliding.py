@@ -45,6 +45,13 @@ MIN_PRESLIDING_COUNTS = 5
 # residual RMS of the pre-sliding fit beyond which the joint did not stay in pre-sliding
 # (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
 MAX_PRESLIDING_MISFIT = 1.5
+# share of the ramps' rise time (0 to peak) from which on the fitted relaxation time
+# (σ1 + σ2)/σ0 makes the response a creep, not a bristle spring (fit_dynamic). Measured
+# (drawn plants of vsctl.calibration.draw, seeds 1–28, and the reference rig, 1 s rise): the
+# 30 joints the fit identified within ±2σ relax in at most 0.19 s; the one it identified 10σ
+# off (seed 28's joint 2, shaken by the other joint) in 1.16 s
+MAX_RELAXATION_SHARE = 0.4
+EDGE_TOLERANCE = 1e-6  # share of σ0's search range within which a solution is on its edge
 JACKKNIFE_BLOCKS = 8  # time blocks of the pre-sliding residuals for the σ0 jackknife
 RESIDUALS_KEPT = 32  # simulated residuals and Jacobians kept for reuse (≈ 0.2 MB each)
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
@@ -123,7 +130,10 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
     if dynamic is not None:
         # σ1 is fitted too, as the ringing's damping, but not reported: the torque noise and
         # cogging that also excite the ringing bias it by up to 20× in the benchmark
-        s0, stderr, misfit = dynamic
+        s0, stderr, misfit, unresolved = dynamic
+        if unresolved:
+            report_bound(unresolved)
+            return
         method = "output-error fit of the joint's dynamics"
     if misfit > MAX_PRESLIDING_MISFIT:
         report_bound(f"the angle does not follow the pre-sliding model (residual "
@@ -145,9 +155,16 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
 
 def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[np.int64]],
                 static: StaticMap, s0_guess: float, inertia: float | None
-                ) -> tuple[float, float, float] | None:
-    """(σ0, its stderr, residual RMS in counts) of the output-error fit, or None when it does
-    not converge."""
+                ) -> tuple[float, float, float, str] | None:
+    """(σ0, its stderr, residual RMS in counts, why the solution does not resolve σ0 or
+    "") of the output-error fit, or None when it does not converge.
+
+    A solution does not resolve σ0 when σ0 ends on the edge of its search range (the data
+    push it out of the range rather than pin it inside) or when its relaxation time
+    (σ1 + σ2)/σ0 is a sizeable share of the ramps' rise (:func:`unresolved`): the fit then
+    follows a creep of the angle — a joint shaken under the ramps, e.g. by the other joint's
+    holding controller through the inertial coupling, slides a little at every shake — with
+    a heavily damped soft spring, and any softer σ0 with a larger σ1 follows it as well."""
     fc, fs, vs, s2 = static
     dt = 1.0 / d.fs
     hold = max(1, int(0.05 * d.fs))
@@ -250,4 +267,30 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     err = stderrs(cov)
     misfit = math.sqrt(float(sol.fun @ sol.fun) / len(sol.fun))
     s0 = float(sol.x[0])
-    return s0, with_model_error(float(err[0]), s0, "sigma0"), misfit
+    rise_s = min(firsts) / d.fs  # each window's start to its first torque peak
+    return s0, with_model_error(float(err[0]), s0, "sigma0"), misfit, unresolved(
+        sol.x, lo, hi, s2, rise_s)
+
+
+def unresolved(x: Array, lo: list[float], hi: list[float], sigma2: float, rise_s: float
+               ) -> str:
+    """Why the output-error solution ``x`` = (σ0, σ1[, J]) inside the box ``lo``…``hi`` does
+    not resolve σ0 ("" when it does): a creep response — the fitted relaxation time
+    (σ1 + σ2)/σ0 at least :data:`MAX_RELAXATION_SHARE` of ``rise_s``, the ramps' rise from 0
+    to their peak (:func:`fit_dynamic`) — or σ0 on the box's edge."""
+    s0, s1 = float(x[0]), float(x[1])
+    relax = (s1 + sigma2) / s0
+    if relax >= MAX_RELAXATION_SHARE * rise_s:
+        return (f"the pre-sliding fit follows the angle as a creep, not a bristle spring: its "
+                f"relaxation time (σ1 + σ2)/σ0 = {relax:.3g} s (σ1 + σ2 = {s1 + sigma2:.3g} "
+                f"N·m·s/rad at σ0 = {s0:.3g}) is {relax / rise_s:.2g} of the ramps' "
+                f"{rise_s:.3g} s rise (at most {MAX_RELAXATION_SHARE:g}), so a softer σ0 with "
+                "more damping follows it as well (a joint shaken under the ramps — e.g. by "
+                "the other joint's holding controller through the inertial coupling — "
+                "creeps)")
+    edge = EDGE_TOLERANCE * (hi[0] - lo[0])
+    if s0 <= lo[0] + edge or s0 >= hi[0] - edge:
+        side = "lower" if s0 <= lo[0] + edge else "upper"
+        return (f"the pre-sliding fit ran to the {side} end of its σ0 range ({s0:.4g} in "
+                f"{lo[0]:.4g}…{hi[0]:.4g} N·m/rad): the angle does not pin σ0")
+    return ""
