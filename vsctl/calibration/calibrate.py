@@ -13,12 +13,15 @@ pre-sliding ramps and, for σ1, the bristle experiment's sines (docs/twin.md).
 4. All six LuGre parameters per joint from the sweep and the ramps again, the pre-sliding fit
    now with the inertia of the fitted θb at the experiment's pose (not the nominal arm's);
    σ1 from a bristle log when one is given (:mod:`vsctl.analysis.friction.bristle`, its
-   inertia fitted with it), else not determined.
+   inertia fitted with it), else not determined. Where σ0 is only a lower bound, the plant
+   file's σ0 is the candidate whose closed-loop replay of the trial follows its low-passed
+   torque closest (:mod:`.stiffness`); the value stays a bound.
 5. Drive noise and cogging: not determined by these experiments (left to the configuration).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import time
@@ -33,6 +36,7 @@ from vsctl.calibration.base_params import BaseParams, fit_base_params, motion_da
 from vsctl.calibration.camera_geometry import CameraGeometry, fit_camera_geometry
 from vsctl.calibration.consistent import LinkParams, decompose
 from vsctl.calibration.plant_file import LogRef, check_plant, plant_text
+from vsctl.calibration.stiffness import PlantText, choose_sigma0
 from vsctl.calibration.values import (
     ASSUMED,
     BOUND,
@@ -169,6 +173,28 @@ def _friction_values(result: FrictionResult, nominal: RigConfig
     return values, table, warnings
 
 
+def _stiffer_where_bounded(servo: TrialLog, plant: dict[str, dict[str, Any]],
+                           values: list[CalValue], friction: FrictionResult, cpr: int,
+                           nominal_fs: tuple[float, float], make_text: PlantText
+                           ) -> list[CalValue]:
+    """Where σ0 is only a lower bound, the plant's σ0 of that joint chosen by replaying the
+    visual-servo trial (:func:`.stiffness.choose_sigma0`; ``plant`` changed in place); the
+    values with the choice in σ0's note (its status stays a bound)."""
+    notes = []
+    for fit in friction.joints:
+        j, e = fit.joint - 1, fit.params["sigma0"]
+        if e.status != BOUND or e.side != "lower" or e.value is None:
+            continue
+        fs_nm = float(plant["friction"].get("fs", nominal_fs)[j])
+        s0, note = choose_sigma0(servo, plant, j, e.value, fs_nm, 2 * math.pi / cpr, make_text)
+        plant["friction"]["sigma0"][j] = s0
+        notes.append(f"joint {fit.joint}: {note}")
+    if not notes:
+        return values
+    return [dataclasses.replace(v, note="; ".join([v.note, *notes]))
+            if v.key == "friction.sigma0" else v for v in values]
+
+
 def calibrate_rig(paths: Sequence[Path]) -> Calibration:
     """Calibrate the plant from the logs at ``paths`` (see the module docstring)."""
     start = time.perf_counter()
@@ -253,6 +279,9 @@ def calibrate_rig(paths: Sequence[Path]) -> Calibration:
               "[calibration] has each value's",
               "standard error and status (identified / bound / assumed / not determined), "
               "docs/twin.md."]
+    values = _stiffer_where_bounded(servo[0], plant, values, friction, nominal.encoder.cpr,
+                                    nominal.friction.fs,
+                                    lambda p: plant_text(p, refs, values, header))
     text = plant_text(plant, refs, values, header)
     check_plant(text, logs[0].rig_config_table)
     return Calibration(tuple(values), text, refs, cam, base, friction, tuple(warnings),
