@@ -64,7 +64,7 @@ def test_a_bounded_sigma0_is_chosen_stiffer_than_the_nominal(servo):
     fs = drawn["friction"]["fs"][1]
     s0, note = stiffness.choose_sigma0(log, plant, 1, 17.2, fs, DELTA, text_of)
     true = drawn["friction"]["sigma0"][1]
-    # the candidates are Fs/(n·Δ), n = 0.5 … 5 counts, and 40: within a factor 2 of the truth
+    # the candidates are Fs/(n·Δ), n = 0.5 … 12 counts, and 40: within a factor 2 of the truth
     assert true / 2 <= s0 <= 2 * true
     assert s0 in [40.0, *(fs / (n * DELTA) for n in stiffness.SPANS)]
     assert "bound σ0 only (≥ 17.2)" in note and "40 → " in note

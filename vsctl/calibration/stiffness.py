@@ -31,8 +31,10 @@ from vsctl.logio.reader import TrialLog
 from vsctl.velocity.rig import butterworth
 
 # pre-sliding spans Fs/σ0 (encoder counts) of the candidates: from stiffer than the encoder
-# shows to the 5 counts below which the ramps cannot identify σ0 (friction.md)
-SPANS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 5.0)
+# shows (half a count) to 12 counts, the softest of the literature ranges the calibration
+# benchmark draws σ0 from (vsctl.calibration.draw; a bound also comes from a joint that crept
+# or slipped under its ramps, whatever its span)
+SPANS = (0.5, 1.0, 1.5, 2.0, 3.0, 4.0, 6.0, 8.0, 12.0)
 PlantText = Callable[[Mapping[str, Mapping[str, Any]]], str]
 
 
