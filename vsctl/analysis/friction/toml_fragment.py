@@ -23,6 +23,8 @@ from vsctl.logio.reader import TrialLog
 from vsctl.models.lugre import lugre_params_from_config, passivity_warning
 
 KEYS = ("fc", "sigma2", "fs", "vs", "sigma0", "sigma1")
+PASSIVITY_KEYS = ("sigma1", "sigma2", "fs", "fc")  # σ2 > σ1 (Fs − Fc)/Fc
+SYMBOLS = {"sigma1": "σ1", "sigma2": "σ2", "fs": "Fs", "fc": "Fc"}
 UNITS = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad", "sigma1": "N·m·s/rad",
          "sigma2": "N·m·s/rad"}
 
@@ -79,7 +81,12 @@ def friction_fragment(result: FrictionResult, log: TrialLog, sources: list[str],
         body.append(f"{key} = [{pair[0]!r}, {pair[1]!r}]")
     bounds = _bounds(result)
     text = "\n".join(lines + body + bounds) + "\n"
-    _check(text, log, allow_nonpassive)
+    # per joint, the parameters of the passivity condition the fragment takes from the log's
+    # configuration (not identified or assumed): a refusal names them
+    configured = {j: [k for k in PASSIVITY_KEYS
+                      if (f := fitted.get(j)) is None or f.params[k].known is None]
+                  for j in (1, 2)}
+    _check(text, log, allow_nonpassive, configured)
     return text
 
 
@@ -119,7 +126,8 @@ def _configured(config: dict[str, Any], key: str, i: int) -> float:
                             "configuration has no value for it; cannot write the pair") from None
 
 
-def _check(text: str, log: TrialLog, allow_nonpassive: bool) -> None:
+def _check(text: str, log: TrialLog, allow_nonpassive: bool,
+           configured: dict[int, list[str]]) -> None:
     top = tomllib.loads(text)
     for name, base in (("the log's configuration", log.rig_config_table),
                        ("the reference rig", default_table())):
@@ -134,5 +142,10 @@ def _check(text: str, log: TrialLog, allow_nonpassive: bool) -> None:
         for j, p in enumerate(lugre_params_from_config(cfg.friction)):
             w = passivity_warning(p, j + 1)
             if w:
-                raise AnalysisError(f"the friction fragment merged over {name}: {w}; "
+                open_keys = configured.get(j + 1, [])
+                why = (f" ({', '.join(SYMBOLS[k] for k in open_keys)} of joint {j + 1} the "
+                       f"log's configured value{'s' if len(open_keys) > 1 else ''}, not "
+                       "identified; --fill-assumed chooses a passive σ1)" if open_keys else
+                       "")
+                raise AnalysisError(f"the friction fragment merged over {name}: {w}{why}; "
                                     "--allow-nonpassive writes it anyway")
