@@ -1,0 +1,108 @@
+"""The bytes ``vsctl record`` writes, pinned: a fake rig in a thread streams the frames of a
+simulated trial (truth, state, events, encoder, torque, camera; some frames dropped, so the
+recorder counts and logs the gaps) with the host clock stepping 1 µs a call; the file as
+written while the trial ran (the clock remap left out) and the file after the remap."""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import socket
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import orjson
+import pytest
+
+import vsctl.record
+from vsctl.config import load_config
+from vsctl.logio import read_log
+from vsctl.logio import schemas as S
+from vsctl.record import Recorder
+from vsctl.riglink import protocol as P
+from vsctl.sim.log_blocks import run_trial
+
+OVERRIDES = ["trajectory.pd_init_s=0.5"]
+DROP = {P.STREAM_ENCODER: {300, 301, 302, 1498, 1499}, P.STREAM_CAMERA: {7},
+        P.STREAM_STATE: {900}}
+# sha256 of the recorded file before the recorder's samples went to the writer in blocks
+# (written one message at a time): as written (no remap), and remapped
+PINNED_WRITTEN = "761b60d314ebba436ccbb9cb224b144465fcf63008ebc557949f7ecf79ebe575"
+PINNED_REMAPPED = "265d21f05a265653648073f87d1305425422f70f5e08aa09d3aa45f898183010"
+
+
+def _frames() -> tuple[bytes, dict[int, int]]:
+    """The rig's frames of a 1.5 s trial (the DROP ones left out) and its next sequences."""
+    seq: dict[int, int] = {}
+    chunks = []
+    for sample in run_trial(load_config(overrides=OVERRIDES), 1.5):
+        stream = P.stream_of(sample)
+        n = seq.get(stream, 0)
+        seq[stream] = n + 1
+        if n not in DROP.get(stream, ()):
+            chunks.append(P.encode_sample(stream, n, sample))
+    return b"".join(chunks), seq
+
+
+def _fake_rig(frames: bytes, next_seq: dict[int, int]) -> int:
+    """A loopback rig that answers every command and streams ``frames`` on start."""
+    listener = socket.create_server(("127.0.0.1", 0))
+    config = load_config(overrides=OVERRIDES)
+
+    def serve() -> None:
+        conn, _ = listener.accept()
+        framer = P.BlockingFramer.over(conn)
+        framer.send(P.control({"type": "hello", "protocol": "vsctl-rig",
+                               "versions": [P.VERSION], "auth": "none", "simulated": True,
+                               "nonce": "0" * 32}))
+        while True:
+            got = framer.recv()
+            if got is None:
+                continue
+            msg = orjson.loads(got[1])
+            reply: dict[str, Any] = {"type": "reply", "id": msg.get("id"), "ok": True}
+            if msg.get("cmd") == "configure":
+                reply.update(trial_id="pinned", ticks=1500, experiment_params={"k": 1},
+                             rig_config=msg["trial"]["rig_config"], publishes_state=True,
+                             truth={"plant": "pinned", "fs": config.rates.control_hz})
+            framer.send(P.control(reply))
+            if msg.get("cmd") == "start":
+                conn.sendall(frames + P.control({
+                    "type": "trial-finished", "trial_id": "pinned", "reason": "complete",
+                    "next_seq": {str(k): v for k, v in next_seq.items()}}))
+                time.sleep(2)
+                conn.close()
+                return
+
+    threading.Thread(target=serve, daemon=True).start()
+    return int(listener.getsockname()[1])
+
+
+def _record(out: Path, monkeypatch: pytest.MonkeyPatch, remap: bool) -> Recorder:
+    frames, next_seq = _frames()
+    port = _fake_rig(frames, next_seq)
+    clock = itertools.count(1_765_000_000_000_000_000, 1000)
+    if not remap:
+        monkeypatch.setattr(vsctl.record, "remap_rig_clock", lambda path: 0)
+    monkeypatch.setattr(time, "time_ns", lambda: next(clock))
+    recorder = Recorder(load_config(overrides=OVERRIDES), "visual-servo", 1.5, out,
+                        rig=("127.0.0.1", port), token=None, arm=True, confirm=None,
+                        rig_toml="[rig]\n")
+    result = recorder.run()
+    monkeypatch.undo()
+    assert result.reason == "complete" and result.exit_code == 3
+    assert result.lost_by_stream == {"encoder": 5, "camera": 1, "state": 1}
+    return recorder
+
+
+@pytest.mark.parametrize("remap", [False, True], ids=["as written", "remapped"])
+def test_a_recorded_trial_keeps_its_bytes(remap: bool, tmp_path: Path,
+                                          monkeypatch: pytest.MonkeyPatch) -> None:
+    out = tmp_path / "rec.mcap"
+    _record(out, monkeypatch, remap)
+    log = read_log(out)
+    assert log.complete and len(log.channel(S.TOPIC_ENCODER)) == 1495
+    digest = hashlib.sha256(out.read_bytes()).hexdigest()
+    assert digest == (PINNED_REMAPPED if remap else PINNED_WRITTEN)
