@@ -1,8 +1,9 @@
 """``vsctl record``: run a trial on a rig (real, or the built-in simulated one) and write it.
 
 The recorder connects, checks the protocol version, validates the trial locally before anything
-moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (flushing every
-100 ms of rig time, into ``OUT.partial`` until the trial ends), sends heartbeats, survives a lost
+moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (what each poll of
+the link brought, as one block of received messages into the log writer; a chunk every 100 ms
+of rig time, into ``OUT.partial`` until the trial ends), sends heartbeats, survives a lost
 connection by reconnecting and resuming (with the trial's secret) from the last sequence of every
 stream, and counts what was really lost. A link that brings nothing for ``inactivity_s`` (not
 even the replies to heartbeats) is taken as lost. SIGINT/SIGTERM stop the trial on the rig and
@@ -45,7 +46,7 @@ from vsctl.outputs import check_output
 from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
 from vsctl.riglink.server import SimRigDaemon
-from vsctl.samples import Event
+from vsctl.samples import Event, Received, TickBlock
 
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
@@ -201,6 +202,7 @@ class Recorder:
         self.lost: dict[int, int] = {}
         self.finished: dict[str, Any] | None = None
         self.writer: LogWriter | None = None
+        self.arrived: list[Received] = []  # received, not yet handed to the writer
         self.samples = 0
         self.rig_time = 0.0
         self.last_pixel_error: float | None = None
@@ -227,17 +229,13 @@ class Recorder:
                                  {"stream": P.STREAM_NAMES[stream], "first": expected,
                                   "last": seq - 1})
         self.expected[stream] = seq + 1
-        assert self.writer is not None
         topic = TOPIC_OF[stream]
         data = raw if raw is not None else orjson.dumps(obj)
-        # events are renumbered: the recorder adds its own to the same channel
         received_ns = time.time_ns()
         if self.write_error is None:
-            try:
-                self.writer.write_raw(topic, t, data, log_time_ns=received_ns,
-                                      sequence=None if stream == P.STREAM_EVENTS else seq)
-            except OSError as err:
-                self._cannot_write(err)
+            # events are renumbered: the recorder adds its own to the same channel
+            self.arrived.append(Received(topic, t, data, received_ns,
+                                         None if stream == P.STREAM_EVENTS else seq))
         if self.live is not None:
             self.live.publish(topic, received_ns, data)
         self.samples += 1
@@ -256,11 +254,19 @@ class Recorder:
                         data: dict[str, Any] | None = None) -> None:
         if self.writer is not None and self.write_error is None:
             _, _, obj = sample_message(Event(self.rig_time, level, code, text, data))
-            try:
-                self.writer.write_message(S.TOPIC_EVENTS, self.rig_time, obj,
-                                          log_time_ns=time.time_ns())
-            except OSError as err:
-                self._cannot_write(err)
+            self.arrived.append(Received(S.TOPIC_EVENTS, self.rig_time, orjson.dumps(obj),
+                                         time.time_ns()))
+
+    def _write_arrived(self) -> None:
+        """What arrived since the last call, as one block into the writer (in arrival order,
+        the recorder's own events among the rig's samples)."""
+        block, self.arrived = TickBlock.arrived(self.arrived), []
+        if self.writer is None or self.write_error is not None or not block.received:
+            return
+        try:
+            self.writer.take(block)
+        except OSError as err:
+            self._cannot_write(err)
 
     def _cannot_write(self, err: OSError) -> None:
         """The file stopped taking data: stop the trial on the rig now (as a signal does)."""
@@ -330,12 +336,14 @@ class Recorder:
             reason = self._stream(client, host, port)
             self._recorder_event("info" if reason == "complete" else "error", "recording-end",
                                  f"recording ended: {reason}", {"reason": reason})
+            self._write_arrived()
             if self.write_error is None:
                 try:
                     self.writer.finish()
                 except OSError as err:
                     self._cannot_write(err)
         finally:
+            self._write_arrived()  # what arrived before a failure (nothing after the above)
             with contextlib.suppress(OSError):  # what did not reach the disk is gone anyway
                 stream.close()
         if self.write_error is None:
@@ -388,6 +396,7 @@ class Recorder:
         try:
             return self._loop(client, host, port)
         finally:
+            self._write_arrived()
             if in_main:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
@@ -397,6 +406,7 @@ class Recorder:
         stop_sent = False
         stop_deadline = math.inf
         while self.finished is None:
+            self._write_arrived()  # what the last poll (or the requests before) brought
             now = time.monotonic()
             try:
                 if self.stop_requested and not stop_sent:

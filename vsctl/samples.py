@@ -1,10 +1,12 @@
 """What flows from a trial's source to its sinks: :class:`TickBlock`, a block of ticks of the
-one-per-tick channels as arrays plus the block's irregular samples (camera frames, events), and
-the sample records, one type per vsctl-log/1 channel.
+one-per-tick channels as arrays plus the block's irregular samples (camera frames, events) and
+the messages a rig link delivered (:class:`Received`), and the sample records, one type per
+vsctl-log/1 channel.
 
-A source (the simulated rig's loop, :func:`vsctl.sim.log_blocks.trial_blocks`) yields blocks;
-a :class:`Sink` takes them one by one (:func:`pipe`): the log writer
-(:meth:`vsctl.logio.writer.LogWriter.take`), the running summaries (tracking, progress).
+A source (the simulated rig's loop, :func:`vsctl.sim.log_blocks.trial_blocks`; the open-loop
+replay; the recorder's rig link) yields blocks; a :class:`Sink` takes them one by one
+(:func:`pipe`): the log writer (:meth:`vsctl.logio.writer.LogWriter.take`), the running
+summaries (tracking, progress).
 
 Times are float seconds since trial start (rig clock); the log writer converts them to integer
 nanoseconds in one place. Pairs are [joint 1, joint 2] or [u, v]; time is on axis 0.
@@ -84,6 +86,19 @@ class Event(NamedTuple):
 Sample = EncoderSample | TorqueSample | PixelSample | ControllerStateSample | TruthSample | Event
 
 
+class Received(NamedTuple):
+    """A message as a rig link delivered it, written as it came: its vsctl-log/1 channel
+    (``topic``), rig time ``t`` (s), JSON ``data``, when it arrived (``log_time_ns``, epoch
+    ns of the host clock) and the rig's ``sequence`` of it (None: its channel's next, for a
+    message of the recorder's own)."""
+
+    topic: str
+    t: float
+    data: bytes
+    log_time_ns: int
+    sequence: int | None = None
+
+
 @dataclass(frozen=True)
 class TickBlock:
     """Ticks ``k0 …`` of a trial: row i of every array is tick k0 + i, in the rig's order.
@@ -95,7 +110,9 @@ class TickBlock:
     then θ̂), ``mode`` the index of its mode string in ``modes``; both None without that
     channel. ``irregular``: the samples that are not one per tick, as (row, sample) sorted by
     row — after that row's truth; a row ≥ ``rows`` places it after the block's last tick.
-    A block of no ticks carries samples only (:meth:`of`)."""
+    ``received``: messages as a rig link delivered them (:class:`Received`), after all the
+    rest. A block of no ticks carries samples only (:meth:`of`) or received messages only
+    (:meth:`arrived`)."""
 
     k0: int
     t: Array
@@ -108,6 +125,7 @@ class TickBlock:
     mode: IntArray | None = None
     irregular: Sequence[tuple[int, Sample]] = ()
     modes: tuple[str, ...] = ()
+    received: Sequence[Received] = ()
 
     @property
     def rows(self) -> int:
@@ -120,7 +138,8 @@ class TickBlock:
     def samples(self) -> Iterator[Sample]:
         """The block sample by sample, in the order the writer writes them: per tick its
         truth, its irregular samples, its encoder, torque and state; then the irregular
-        samples after the last tick (what the rig link streams, one frame each)."""
+        samples after the last tick (what the rig link streams, one frame each); not the
+        ``received`` messages, which are JSON already."""
         t, truth, enc = self.t.tolist(), self.truth.tolist(), self.encoder.tolist()
         counts, torque, dac = self.counts.tolist(), self.torque.tolist(), self.dac.tolist()
         state = None if self.state is None else self.state.tolist()
@@ -153,6 +172,13 @@ class TickBlock:
         empty, ints = np.zeros((0, 8)), np.zeros((0, 2), dtype=np.int64)
         return cls(0, np.zeros(0), empty, ints, empty[:, :4], empty[:, :4], ints,
                    irregular=[(0, sample) for sample in samples])
+
+    @classmethod
+    def arrived(cls, messages: Sequence[Received]) -> TickBlock:
+        """A block of no ticks carrying the ``messages`` a rig link delivered, in order."""
+        empty, ints = np.zeros((0, 8)), np.zeros((0, 2), dtype=np.int64)
+        return cls(0, np.zeros(0), empty, ints, empty[:, :4], empty[:, :4], ints,
+                   received=messages)
 
 
 class Sink(Protocol):

@@ -1,8 +1,8 @@
 """The bulk writer (a simulated trial written from its blocks, the compiled kernel writing the
 JSON of the one-per-tick channels) writes the bytes of writing the same trial sample by sample
 (:func:`vsctl.sim.log_blocks.run_trial`, what the rig daemon streams) one message at a time
-(:meth:`LogWriter.write_message`, each JSON by ``orjson``): the same JSON, message order,
-sequences, times, chunks and indexes."""
+(:class:`tests.logio.per_message.PerMessageWriter`, each JSON by ``orjson``): the same JSON,
+message order, sequences, times, chunks and indexes."""
 
 from __future__ import annotations
 
@@ -16,10 +16,12 @@ import pytest
 
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
-from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import Event, Sample, TickBlock, pipe
 from vsctl.sim.log_blocks import run_trial, trial_blocks
 from vsctl.sim.trial import sim_topics
+
+from .per_message import PerMessageWriter
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
@@ -41,14 +43,13 @@ TRIALS = {
 
 def per_sample(experiment: str, seconds: float, overrides: list[str]
                ) -> tuple[bytes, list[Sample]]:
-    """The reference: ``run_trial``'s samples, one ``write_message`` each."""
+    """The reference: ``run_trial``'s samples, one message written at a time."""
     config = load_config(overrides=overrides)
     controller = make_controller(config, experiment)
     samples = list(run_trial(config, seconds, controller))
     buf = io.BytesIO()
-    writer = LogWriter(buf, META, topics=sim_topics(controller))
-    for sample in samples:
-        writer.write_message(*sample_message(sample))
+    writer = PerMessageWriter(buf, META, topics=sim_topics(controller))
+    writer.write_samples(samples)
     writer.finish()
     return buf.getvalue(), samples
 

@@ -16,7 +16,7 @@ import pytest
 
 from vsctl.logio import schemas as S
 from vsctl.logio.bulk import STATE_PAIRS
-from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import (
     ControllerStateSample,
     EncoderSample,
@@ -27,6 +27,8 @@ from vsctl.samples import (
     TorqueSample,
     TruthSample,
 )
+
+from .per_message import PerMessageWriter
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
@@ -89,9 +91,8 @@ def test_the_last_tick_and_the_messages_after_the_rows_are_the_per_sample_bytes(
     block, _, samples = case(with_state, seed)
     assert len([s for s in samples if isinstance(s, Event)]) == 4  # all four placed
     per_sample, bulk = io.BytesIO(), io.BytesIO()
-    a = LogWriter(per_sample, META, topics=tuple(S.SCHEMAS))
-    for sample in samples:
-        a.write_message(*sample_message(sample))
+    a = PerMessageWriter(per_sample, META, topics=tuple(S.SCHEMAS))
+    a.write_samples(samples)
     a.finish()
     b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
     b.take(block)

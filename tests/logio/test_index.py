@@ -14,6 +14,7 @@ from vsctl.logio.index import _first
 from vsctl.logio.reader import read_log
 from vsctl.logio.select import selection
 from vsctl.logio.writer import LogWriter
+from vsctl.samples import Event, TickBlock, TorqueSample
 
 from .test_roundtrip import META
 
@@ -36,15 +37,14 @@ def test_a_channel_out_of_time_order_is_read_whole(tmp_path: Path):
     path = tmp_path / "shuffled.mcap"
     with open(path, "wb") as f:
         w = LogWriter(f, META, topics=(S.TOPIC_EVENTS, S.TOPIC_TORQUE), flush_interval_s=0.1)
+        samples: list[TorqueSample | Event] = []
         for k in range(2000):
             t = k / 1000
-            w.write_message(S.TOPIC_TORQUE, t, {"tick": k, "t": t, "tau": [0.0, 0.0],
-                                                "tau_demand": [0.0, 0.0], "dac": [0, 0]})
+            samples.append(TorqueSample(k, t, (0.0, 0.0), (0.0, 0.0), (0, 0)))
             if k % 500 == 0:  # events at 0, 0.5, 1 s, then one stamped 0.3 s written at 1.5 s
                 te = t - 1.2 if k == 1500 else t
-                w.write_message(S.TOPIC_EVENTS, te, {"t": te, "level": "info",
-                                                     "code": f"e{k}", "text": "",
-                                                     "data": None})
+                samples.append(Event(te, "info", f"e{k}", ""))
+        w.take(TickBlock.of(samples))
         w.finish()
     whole = read_log(path)
     log = read_log(path, select=selection(start="0.2", end="0.4"))

@@ -141,7 +141,10 @@ def test_times_parse_as_seconds_or_a_name_with_an_offset():
 def test_a_recorded_log_whose_log_times_are_not_rig_times_is_cut_exactly(tmp_path, clock):
     """log time is when the recorder received a message: at --speed max far behind rig time
     (here 8× faster), with a lagging recorder later by up to 0.4 s; the window is rig time."""
+    import orjson
+
     from vsctl.logio.writer import LogWriter
+    from vsctl.samples import Received, TickBlock
 
     from .test_roundtrip import META
 
@@ -149,12 +152,14 @@ def test_a_recorded_log_whose_log_times_are_not_rig_times_is_cut_exactly(tmp_pat
     t0 = META.started_at_ns
     with open(path, "wb") as f:
         w = LogWriter(f, META, topics=(S.TOPIC_EVENTS, S.TOPIC_TORQUE), flush_interval_s=0.1)
+        received = []
         for k in range(3000):
             t = k / 1000
             recv = t / 8 if clock == "speed max" else t + 0.4 * (k % 7) / 7
-            w.write_message(S.TOPIC_TORQUE, t, {"tick": k, "t": t, "tau": [0.0, 0.0],
-                                                "tau_demand": [0.0, 0.0], "dac": [k, 0]},
-                            log_time_ns=t0 + round(recv * NS))
+            received.append(Received(S.TOPIC_TORQUE, t, orjson.dumps({
+                "tick": k, "t": t, "tau": [0.0, 0.0], "tau_demand": [0.0, 0.0],
+                "dac": [k, 0]}), t0 + round(recv * NS), k))
+        w.take(TickBlock.arrived(received))
         w.finish()
     whole = read_log(path)
     log = read_log(path, select=selection(start="1", end="1.5"))

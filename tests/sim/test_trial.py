@@ -20,11 +20,13 @@ from vsctl.control.trial import make_controller
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
-from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
+from vsctl.logio.writer import TrialMetadata
 from vsctl.progress import LineReporter, reporting
 from vsctl.sim.log_blocks import run_trial
 from vsctl.sim.rig import true_plant
 from vsctl.sim.trial import SIM_TOPICS, sim_topics, simulate_to_file
+
+from ..logio.per_message import PerMessageWriter
 
 STARTED = 1_765_000_000_987_654_321
 OVERRIDES = ["trajectory.pd_init_s=0.1"]
@@ -44,10 +46,9 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
                          experiment_params={**controller.params_record(), "duration_s": 2.5},
                          started_at_ns=STARTED)
     with open(tmp_path / "samples.mcap", "wb") as out:
-        writer = LogWriter(out, meta, rig_toml="[rig]\n", truth=true_plant(config),
-                           topics=sim_topics(controller))
-        for sample in run_trial(config, 2.5, controller):
-            writer.write_message(*sample_message(sample))
+        writer = PerMessageWriter(out, meta, rig_toml="[rig]\n", truth=true_plant(config),
+                                  topics=sim_topics(controller))
+        writer.write_samples(run_trial(config, 2.5, controller))
         writer.finish()
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "samples.mcap").read_bytes()
     assert result.counts == writer.counts

@@ -107,6 +107,11 @@ class _Program:
         self.value(BK.OP_LITERAL)
 
 
+# an irregular message: row, topic, rig time (s), JSON, log time (ns; None: its publish time),
+# sequence (None: its channel's next)
+Irregular = tuple[int, str, float, bytes, int | None, int | None]
+
+
 @dataclass
 class Packed:
     """A block's Message records: ``data[:size]``, and per message (``count``) its channel,
@@ -182,12 +187,13 @@ class TickEncoder:
             ints[:full, I_MODE] = b.mode
         return f, ints
 
-    def pack(self, b: TickBlock, irregular: list[tuple[int, str, float, bytes]],
-             channels: dict[str, int], seqs: IntArray, t0_ns: int, next_flush: float,
-             every: float) -> tuple[Packed, float]:
+    def pack(self, b: TickBlock, irregular: list[Irregular], channels: dict[str, int],
+             seqs: IntArray, t0_ns: int, next_flush: float, every: float
+             ) -> tuple[Packed, float]:
         """The Message records of a block, with ``irregular`` messages (row, topic, rig time,
-        JSON), sorted by row, placed after their row's truth (rows ≥ the block's after it).
-        ``seqs`` (per channel id) is updated. Returns the records and the next flush time."""
+        JSON, log time or None: the publish time, sequence or None: the channel's next),
+        sorted by row, placed after their row's truth (rows ≥ the block's after it). ``seqs``
+        (per channel id) is updated. Returns the records and the next flush time."""
         rows, full = len(b.t), len(b.counts)
         if rows and not self.ticks:
             raise ValueError("this encoder packs blocks of samples only (no ticks)")
@@ -206,6 +212,10 @@ class TickEncoder:
         irr_start = np.cumsum(irr_len) - irr_len
         irr_t = np.array([m[2] for m in irregular], dtype=np.float64)
         irr_row = np.array([m[0] for m in irregular], dtype=np.int64)
+        irr_ns = np.array([t0_ns + round(t * NS) for t in irr_t.tolist()], dtype=np.int64)
+        irr_log = np.array([ns if m[4] is None else m[4] for m, ns in
+                            zip(irregular, irr_ns.tolist(), strict=True)], dtype=np.int64)
+        irr_seq = np.array([-1 if m[5] is None else m[5] for m in irregular], dtype=np.int64)
         if n_irr and (irr_row[0] < 0 or np.any(np.diff(irr_row) < 0)):
             raise ValueError(f"irregular messages must come sorted by row, rows ≥ 0: {irr_row}")
         capacity = len(text) + rows * self.per_tick + len(blob) + BK.HEAD * n_irr
@@ -216,8 +226,8 @@ class TickEncoder:
         packed.count, packed.size, next_flush = BK.pack_ticks(
             text, starts, ends, self.n_cols, rows, full, b.k0, ints, np.ascontiguousarray(b.t),
             t_ns, self.ops, self.programs, self.channels, self.lits, self.strings, irr_row,
-            np.array([channels[m[1]] for m in irregular], dtype=np.int64), irr_t,
-            np.array([t0_ns + round(t * NS) for t in irr_t.tolist()], dtype=np.int64),
-            irr_start, irr_len, np.frombuffer(blob, dtype=np.uint8), seqs, next_flush, every,
-            packed.data, packed.channel, packed.time, packed.offset, packed.flush)
+            np.array([channels[m[1]] for m in irregular], dtype=np.int64), irr_t, irr_ns,
+            irr_log, irr_seq, irr_start, irr_len, np.frombuffer(blob, dtype=np.uint8), seqs,
+            next_flush, every, packed.data, packed.channel, packed.time, packed.offset,
+            packed.flush)
         return packed, next_flush

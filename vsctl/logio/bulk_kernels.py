@@ -10,9 +10,10 @@ list. Integers are written here in decimal (what ``orjson`` writes for an ``int`
 that are not one per tick (frames, events) come already encoded and are copied in at their row.
 
 Each message is an MCAP Message record (opcode 0x05: record length, channel id u16, sequence
-u32, log time u64, publish time u64 — both the same here — then the JSON), little-endian. The
-100 ms flush rule of :class:`vsctl.logio.writer.LogWriter` is applied per message: a message at
-rig time ``t ≥ next_flush`` ends the open chunk after it, and ``next_flush = t + every``.
+u32, log time u64, publish time u64 — the same for a tick's messages — then the JSON),
+little-endian. The 100 ms flush rule of :class:`vsctl.logio.writer.LogWriter` is applied per
+message: a message at rig time ``t ≥ next_flush`` ends the open chunk after it, and
+``next_flush = t + every``.
 """
 
 from __future__ import annotations
@@ -101,15 +102,15 @@ def _put_int(buf: Bytes, pos: int, value: int) -> int:
 
 
 @_inline
-def _put_head(buf: Bytes, pos: int, channel: int, sequence: int, time_ns: int,
+def _put_head(buf: Bytes, pos: int, channel: int, sequence: int, log_ns: int, publish_ns: int,
               length: int) -> None:
     """The Message record's header before ``length`` bytes of JSON at ``pos + HEAD``."""
     buf[pos] = MESSAGE_OPCODE
     _put_le(buf, pos + 1, 22 + length, 8)
     _put_le(buf, pos + 9, channel, 2)
     _put_le(buf, pos + 11, sequence, 4)
-    _put_le(buf, pos + 15, time_ns, 8)
-    _put_le(buf, pos + 23, time_ns, 8)
+    _put_le(buf, pos + 15, log_ns, 8)
+    _put_le(buf, pos + 23, publish_ns, 8)
 
 
 @_inline
@@ -136,15 +137,16 @@ def _run_program(buf: Bytes, pos: int, ops: Ints, first: int, last: int, lits: B
 
 
 @_inline
-def _record(buf: Bytes, pos: int, m: int, channel: int, length: int, time_ns: int, t: float,
-            seqs: Ints, next_flush: float, every: float, msg_channel: Ints, msg_time: Ints,
-            msg_offset: Ints, msg_flush: NDArray[np.bool_]) -> tuple[int, float]:
-    """Close message ``m``, whose ``length`` bytes of JSON are at ``pos + HEAD``: its header,
-    its index entry, the flush rule (at rig time ``t``). Returns (the position after it, the
-    next flush time)."""
-    _put_head(buf, pos, channel, seqs[channel], time_ns, length)
-    seqs[channel] += 1
-    msg_channel[m], msg_time[m], msg_offset[m] = channel, time_ns, pos
+def _record(buf: Bytes, pos: int, m: int, channel: int, length: int, sequence: int,
+            log_ns: int, publish_ns: int, t: float, seqs: Ints, next_flush: float,
+            every: float, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
+            msg_flush: NDArray[np.bool_]) -> tuple[int, float]:
+    """Close message ``m``, whose ``length`` bytes of JSON are at ``pos + HEAD``: its header
+    (``sequence``, after which its channel counts on), its index entry, the flush rule (at
+    rig time ``t``). Returns (the position after it, the next flush time)."""
+    _put_head(buf, pos, channel, sequence, log_ns, publish_ns, length)
+    seqs[channel] = sequence + 1
+    msg_channel[m], msg_time[m], msg_offset[m] = channel, log_ns, pos
     msg_flush[m] = t >= next_flush
     if msg_flush[m]:
         next_flush = t + every
@@ -153,14 +155,18 @@ def _record(buf: Bytes, pos: int, m: int, channel: int, length: int, time_ns: in
 
 @_inline
 def _copy(buf: Bytes, pos: int, m: int, j: int, irr_channel: Ints, irr_t: NDArray[np.float64],
-          irr_ns: Ints, irr_start: Ints, irr_len: Ints, blob: Bytes, seqs: Ints,
-          next_flush: float, every: float, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
-          msg_flush: NDArray[np.bool_]) -> tuple[int, float]:
-    """Message ``m``: irregular message ``j``, already encoded in ``blob``."""
+          irr_ns: Ints, irr_log: Ints, irr_seq: Ints, irr_start: Ints, irr_len: Ints,
+          blob: Bytes, seqs: Ints, next_flush: float, every: float, msg_channel: Ints,
+          msg_time: Ints, msg_offset: Ints, msg_flush: NDArray[np.bool_]) -> tuple[int, float]:
+    """Message ``m``: irregular message ``j``, already encoded in ``blob``, published at
+    ``irr_ns[j]`` and logged at ``irr_log[j]``, its sequence ``irr_seq[j]`` (< 0: its
+    channel's next)."""
     length = irr_len[j]
     _put_bytes(buf, pos + HEAD, blob, irr_start[j], length)
-    return _record(buf, pos, m, irr_channel[j], length, irr_ns[j], irr_t[j], seqs, next_flush,
-                   every, msg_channel, msg_time, msg_offset, msg_flush)
+    channel = irr_channel[j]
+    sequence = irr_seq[j] if irr_seq[j] >= 0 else seqs[channel]
+    return _record(buf, pos, m, channel, length, sequence, irr_log[j], irr_ns[j], irr_t[j],
+                   seqs, next_flush, every, msg_channel, msg_time, msg_offset, msg_flush)
 
 
 @kernel
@@ -168,15 +174,17 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
                k0: int, ints: Ints, t_s: NDArray[np.float64], t_ns: Ints,
                ops: Ints, programs: Ints, channels: Ints, lits: Bytes, strings: Ints,
                irr_row: Ints, irr_channel: Ints, irr_t: NDArray[np.float64], irr_ns: Ints,
-               irr_start: Ints, irr_len: Ints, blob: Bytes,
+               irr_log: Ints, irr_seq: Ints, irr_start: Ints, irr_len: Ints, blob: Bytes,
                seqs: Ints, next_flush: float, every: float,
                buf: Bytes, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
                msg_flush: NDArray[np.bool_]) -> tuple[int, int, float]:
     """The Message records of ``rows`` ticks (tick k0 + i at row i), in the rig's order: per
     row, program 0's message (truth), the irregular messages of that row (``irr_*``, sorted
-    by row, their JSON in ``blob``), then — for the first ``full`` rows only — programs 1 …
-    (``programs[p] … programs[p + 1]`` are program p's operations, ``channels[p]`` its
-    channel). Irregular messages of a row ≥ ``rows`` follow the last row.
+    by row, their JSON in ``blob``, published at ``irr_ns``, logged at ``irr_log``, their
+    sequences ``irr_seq`` — those < 0 numbered by their channel), then — for the first
+    ``full`` rows only — programs 1 … (``programs[p] … programs[p + 1]`` are program p's
+    operations, ``channels[p]`` its channel). Irregular messages of a row ≥ ``rows`` follow
+    the last row.
 
     Row i's numbers are ``i · n_cols …`` of ``text``; its integers (and string indexes) are
     ``ints[i]``; its time is ``t_s[i]`` s, ``t_ns[i]`` ns of log time. ``seqs`` (per channel
@@ -190,23 +198,25 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
         for p in range(n_prog):
             end = _run_program(buf, pos + HEAD, ops, programs[p], programs[p + 1], lits,
                                strings, text, starts, ends, i * n_cols, k0 + i, ints, i)
-            pos, next_flush = _record(buf, pos, m, channels[p], end - pos - HEAD, t_ns[i],
-                                      t_s[i], seqs, next_flush, every, msg_channel, msg_time,
-                                      msg_offset, msg_flush)
+            channel = channels[p]
+            pos, next_flush = _record(buf, pos, m, channel, end - pos - HEAD, seqs[channel],
+                                      t_ns[i], t_ns[i], t_s[i], seqs, next_flush, every,
+                                      msg_channel, msg_time, msg_offset, msg_flush)
             m += 1
             if p == 0:  # the tick's truth is followed by its irregular messages
                 while j < n_irr and irr_row[j] == i:
                     pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns,
-                                            irr_start, irr_len, blob, seqs, next_flush, every,
-                                            msg_channel, msg_time, msg_offset, msg_flush)
+                                            irr_log, irr_seq, irr_start, irr_len, blob, seqs,
+                                            next_flush, every, msg_channel, msg_time,
+                                            msg_offset, msg_flush)
                     m += 1
                     j += 1
                 if i >= full:  # the tick that left the joint limits: nothing more
                     break
     while j < n_irr:  # after the last row
-        pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns, irr_start,
-                                irr_len, blob, seqs, next_flush, every, msg_channel, msg_time,
-                                msg_offset, msg_flush)
+        pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns, irr_log, irr_seq,
+                                irr_start, irr_len, blob, seqs, next_flush, every, msg_channel,
+                                msg_time, msg_offset, msg_flush)
         m += 1
         j += 1
     return m, pos, next_flush

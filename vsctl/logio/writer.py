@@ -32,7 +32,7 @@ from vsctl.samples import (
 )
 
 if TYPE_CHECKING:
-    from vsctl.logio.bulk import Packed, TickEncoder
+    from vsctl.logio.bulk import Irregular, Packed, TickEncoder
 
 NS = 1_000_000_000
 
@@ -99,9 +99,8 @@ class RecordTap(Protocol):
 
 
 class LogWriter:
-    """Write one trial: :meth:`take` per block (a trial's source: its blocks), or
-    :meth:`write_message`/:meth:`write_raw` per message (a recorder's received samples);
-    then :meth:`finish`. ``stream`` is an open binary file."""
+    """Write one trial: :meth:`take` per block of its source (the simulated rig's, a replay's,
+    the recorder's rig link), then :meth:`finish`. ``stream`` is an open binary file."""
 
     def __init__(self, stream: IO[bytes], metadata: TrialMetadata, *,
                  rig_toml: str | None = None, truth: dict[str, Any] | None = None,
@@ -144,8 +143,9 @@ class LogWriter:
         """Write a block (:class:`vsctl.samples.TickBlock`, packed by
         :class:`vsctl.logio.bulk.TickEncoder`): per tick its truth, the block's irregular
         samples of that row (in order), then encoder, torque and, when the block has them, the
-        controller state; a block of no ticks writes its samples. The records also go to the
-        writer's ``taps``, as they are packed."""
+        controller state; then the block's ``received`` messages as they arrived (their JSON,
+        arrival time as log time and the rig's sequences). A block of no ticks writes its
+        samples. The records also go to the writer's ``taps``, as they are packed."""
         from vsctl.logio.bulk import TickEncoder, state_theta
 
         ticks = len(block.t) > 0
@@ -153,12 +153,15 @@ class LogWriter:
         if self._ticks is None or self._ticks[0] != key:
             self._ticks = (key, TickEncoder(self._channels, key[0], block.modes, ticks=ticks))
         encoder = self._ticks[1]
-        messages = []
+        messages: list[Irregular] = []
         for row, sample in block.irregular:
             topic, t, obj = sample_message(sample)
-            if topic not in self._channels:
-                raise KeyError(f"topic {topic} was not registered with this writer")
-            messages.append((row, topic, t, orjson.dumps(obj)))
+            messages.append((row, topic, t, orjson.dumps(obj), None, None))
+        after = len(block.t)
+        messages += [(after, *m) for m in block.received]
+        for m in messages:
+            if m[1] not in self._channels:
+                raise KeyError(f"topic {m[1]} was not registered with this writer")
         ids = self._topics
         seqs = np.zeros(max(ids) + 1, dtype=np.int64)
         for cid, topic in ids.items():
@@ -166,8 +169,9 @@ class LogWriter:
         packed, self._next_flush = encoder.pack(block, messages, self._channels, seqs,
                                                 self._t0_ns, self._next_flush,
                                                 self._flush_every)
+        written = np.bincount(packed.channel[:packed.count], minlength=len(seqs)).tolist()
         for cid, topic in ids.items():
-            self.counts[topic] += int(seqs[cid]) - self._seq[topic]
+            self.counts[topic] += written[cid]
             self._seq[topic] = int(seqs[cid])
         data = packed.data.data
         first = 0
@@ -183,28 +187,6 @@ class LogWriter:
             first = last
         for tap in self._taps:
             tap.records(packed, ids)
-
-    def write_message(self, topic: str, t: float, obj: dict[str, Any],
-                      log_time_ns: int | None = None, sequence: int | None = None) -> None:
-        """Write one message; ``sequence`` defaults to the channel's next counter (pass the
-        rig's own sequence when samples may have been lost)."""
-        self.write_raw(topic, t, orjson.dumps(obj), log_time_ns, sequence)
-
-    def write_raw(self, topic: str, t: float, data: bytes, log_time_ns: int | None = None,
-                  sequence: int | None = None) -> None:
-        """Write one message whose JSON is already encoded (``data``)."""
-        channel = self._channels.get(topic)
-        if channel is None:
-            raise KeyError(f"topic {topic} was not registered with this writer")
-        publish = self._t0_ns + seconds_to_ns(t)
-        seq = self._seq[topic] if sequence is None else sequence
-        self._seq[topic] = seq + 1
-        self._mcap.add_message(channel, log_time=publish if log_time_ns is None else log_time_ns,
-                               data=data, publish_time=publish, sequence=seq)
-        self.counts[topic] += 1
-        if t >= self._next_flush:
-            self._mcap.flush()
-            self._next_flush = t + self._flush_every
 
     def finish(self) -> None:
         self._mcap.finish()
