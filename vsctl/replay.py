@@ -14,8 +14,9 @@ on a plant file (:mod:`vsctl.config.plant`).
 
 from __future__ import annotations
 
+import io
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -34,11 +35,13 @@ from vsctl.control import sosm_kernel as K
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
-from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message, seconds_to_ns
+from vsctl.logio.writer import LogWriter, RecordTap, TrialMetadata
 from vsctl.models.sensors import dac_params_from_config
 from vsctl.outputs import atomic_output
-from vsctl.samples import ControllerStateSample, TorqueSample
+from vsctl.samples import Event, PixelSample, Sample, TickBlock, pipe
 from vsctl.sim import loop
+from vsctl.sim.log_blocks import controller_state
+from vsctl.sim.rig import BLOCK_TICKS
 from vsctl.sim.trial import simulate_to_file
 
 if TYPE_CHECKING:
@@ -110,6 +113,7 @@ class _Inputs:
     q: Array
     qd: Array
     frames: dict[int, tuple[tuple[float, float], bool, float]]  # arrival tick → last frame
+    counts: NDArray[np.int64]  # the encoder's counts
 
 
 def _inputs(log: TrialLog) -> _Inputs:
@@ -132,7 +136,8 @@ def _inputs(log: TrialLog) -> _Inputs:
         xs = m["xs"]
         frames[int(m["tick"])] = ((float(xs[0]), float(xs[1])), bool(m["valid"]),
                                   float(m["t"]))
-    return _Inputs(tick, np.asarray(enc["t"], dtype=np.float64), q, qd, frames)
+    return _Inputs(tick, np.asarray(enc["t"], dtype=np.float64), q, qd, frames,
+                   np.asarray(enc["counts"], dtype=np.int64))
 
 
 @dataclass(frozen=True)
@@ -203,10 +208,8 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
                                                      float(logged_tau[k, 1])),
                                 (float(tau[k, 0]), float(tau[k, 1])),
                                 _output_dict(rep.output(k)))
-    if output is not None:
-        _write_replayed(log, config, output, force, inp, rep)
-    if live is not None:
-        _stream_replayed(log, live, speed, inp, rep)
+    if output is not None or live is not None:
+        _write_replayed(log, config, output, force, inp, rep, live, speed)
     terms = TorqueTerms(np.asarray(inp.t, dtype=np.float64),
                         rep.out[:, K.O_MODE] == 1.0,
                         {name: rep.out[:, slot:slot + 2].copy()
@@ -234,19 +237,45 @@ def _output_dict(out: sosm.ControllerOutput) -> dict[str, Any]:
     return {k: list(v) if isinstance(v, tuple) else v for k, v in d.items()}
 
 
-def _write_replayed(log: TrialLog, config: RigConfig, output: Path, force: bool,
-                    inp: _Inputs, rep: _Replayed) -> None:
-    """A vsctl-log/1 file: the log's measurements, with the replayed torque and state."""
+def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force: bool,
+                    inp: _Inputs, rep: _Replayed, live: LiveView | None,
+                    speed: float | None) -> None:
+    """The replayed trial (:func:`replayed_blocks`) into the log writer: a vsctl-log/1 file at
+    ``output``, and with ``live`` served there as it is written, at the log's own times paced
+    at ``speed`` × real time (without ``output``, the file's bytes go nowhere)."""
     params = dict(log.experiment_params)
     params["replay"] = {"of": str(log.path), "mode": "open-loop"}
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
-    copied = _copied_topics(log)
-    with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
-        writer = LogWriter(stream, meta, topics=(*copied, S.TOPIC_TORQUE, S.TOPIC_STATE))
-        for t, topic, obj in _replayed_rows(log, inp, rep):
-            writer.write_message(topic, t, obj)
+    topics = (*_copied_topics(log), S.TOPIC_TORQUE, S.TOPIC_STATE)
+    taps: list[RecordTap] = []
+    if live is not None:
+        from vsctl.live.server import LiveTap
+
+        taps.append(LiveTap(live, log.t0_ns, speed))
+    blocks = replayed_blocks(log, inp, rep)
+    if output is None:
+        writer = LogWriter(io.BytesIO(), meta, topics=topics, taps=taps)
+        with progress.task("streaming the replay", float(inp.t[-1]), "s") as bar:
+            pipe(blocks, writer, _Progress(bar))
         writer.finish()
+        return
+    with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
+        writer = LogWriter(stream, meta, topics=topics, taps=taps)
+        pipe(blocks, writer)
+        writer.finish()
+
+
+class _Progress:
+    """Reports the replayed trial's seconds per block."""
+
+    def __init__(self, bar: progress.Task) -> None:
+        self.bar, self.done = bar, 0.0
+
+    def take(self, block: TickBlock) -> None:
+        if len(block.t):
+            self.bar.advance(float(block.t[-1]) - self.done)
+            self.done = float(block.t[-1])
 
 
 def _copied_topics(log: TrialLog) -> list[str]:
@@ -254,43 +283,41 @@ def _copied_topics(log: TrialLog) -> list[str]:
     return [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
 
 
-def _replayed_rows(log: TrialLog, inp: _Inputs, rep: _Replayed
-                   ) -> list[tuple[float, str, dict[str, Any]]]:
-    """The replayed trial's messages in time order: the log's measurements, the replayed
-    torque and controller state."""
-    rows: list[tuple[float, str, dict[str, Any]]] = []
-    for topic in _copied_topics(log):
-        rows.extend((float(m["t"]), topic, m) for m in log.channels[topic].messages)
-    t_rows = inp.t.tolist()
-    out_rows = rep.out.tolist()
-    tau_rows = rep.tau.tolist()
-    code_rows = rep.codes.tolist()
-    for k, t in enumerate(t_rows):
-        o = out_rows[k]
-        demand = (o[K.O_TAU], o[K.O_TAU + 1])
-        rows.append((t, S.TOPIC_TORQUE, _sample_obj(TorqueSample(
-            k, t, (tau_rows[k][0], tau_rows[k][1]), demand,
-            (code_rows[k][0], code_rows[k][1])))))
-        rows.append((t, S.TOPIC_STATE, _sample_obj(sosm.state_record(k, t, o, rep.n_theta))))
-    rows.sort(key=lambda r: r[0])
-    return rows
-
-
-def _stream_replayed(log: TrialLog, live: LiveView, speed: float | None, inp: _Inputs,
-                     rep: _Replayed) -> None:
-    """Serve the replayed trial live, at the log's own times, paced at ``speed``."""
-    from vsctl.live.server import Pacer
-
-    rows = _replayed_rows(log, inp, rep)
-    pacer = Pacer(speed)
-    for t, topic, obj in progress.tracked(rows, "streaming the replay", len(rows), "message",
-                                          every=1000):
-        pacer.wait(t)
-        live.publish(topic, log.t0_ns + seconds_to_ns(t), obj)
-
-
-def _sample_obj(sample: TorqueSample | ControllerStateSample) -> dict[str, Any]:
-    return sample_message(sample)[2]
+def replayed_blocks(log: TrialLog, inp: _Inputs, rep: _Replayed,
+                    block_ticks: int = BLOCK_TICKS) -> Iterator[TickBlock]:
+    """The replayed trial as blocks of ``block_ticks``: per tick the log's encoder sample and
+    the replayed torque and controller state; the log's camera frames at the tick they reached
+    the controller (their ``tick``) and its events at the first tick at or after their time,
+    each before that tick's encoder — where the rig produced them — and those later than the
+    last tick after it. No truth: a replay knows only what the log measured."""
+    n = len(inp.t)
+    irregular: list[tuple[int, int, int, Sample]] = []
+    for m in log.channel(S.TOPIC_CAMERA).messages:
+        xs = m["xs"]
+        irregular.append((min(max(int(m["tick"]), 0), n), 0, len(irregular), PixelSample(
+            int(m["frame"]), float(m["t"]), int(m["tick"]), (float(xs[0]), float(xs[1])),
+            bool(m["valid"]))))
+    if log.has(S.TOPIC_EVENTS):
+        events = log.channels[S.TOPIC_EVENTS].messages
+        rows = np.searchsorted(inp.t, [float(m["t"]) for m in events]).tolist()
+        for row, m in zip(rows, events, strict=True):
+            irregular.append((row, 1, len(irregular), Event(float(m["t"]), str(m["level"]),
+                                                            str(m["code"]), str(m["text"]),
+                                                            m.get("data"))))
+    irregular.sort(key=lambda e: e[:3])
+    rows_of = np.array([e[0] for e in irregular], dtype=np.int64)
+    state, mode = controller_state(rep.out, rep.n_theta)
+    tau, demand = rep.tau, rep.out[:, K.O_TAU:K.O_TAU + 2]
+    for k0 in range(0, n, block_ticks):
+        k1 = min(k0 + block_ticks, n)
+        lo = int(np.searchsorted(rows_of, k0))
+        hi = int(np.searchsorted(rows_of, k1)) if k1 < n else len(irregular)
+        yield TickBlock(k0, inp.t[k0:k1], None, inp.counts[k0:k1],
+                        np.concatenate((inp.q[k0:k1], inp.qd[k0:k1]), axis=1),
+                        np.concatenate((tau[k0:k1], demand[k0:k1]), axis=1), rep.codes[k0:k1],
+                        state[k0:k1], mode[k0:k1],
+                        [(row - k0, sample) for row, _, _, sample in irregular[lo:hi]],
+                        sosm.MODES)
 
 
 @dataclass(frozen=True)

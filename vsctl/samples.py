@@ -103,20 +103,21 @@ class Received(NamedTuple):
 class TickBlock:
     """Ticks ``k0 …`` of a trial: row i of every array is tick k0 + i, in the rig's order.
 
-    ``t`` (s), ``truth`` (q, q̇, z, xs: 8 columns) and ``encoder`` (q, qd: 4) have ``rows``
-    rows; ``counts``, ``torque`` (tau, tau_demand: 4), ``dac`` and the state have ``full`` ≤
+    ``t`` (s), ``truth`` (q, q̇, z, xs: 8 columns; None: the block's source has no truth, a
+    replay of a log) and ``encoder`` (q, qd: 4) have ``rows`` rows; ``counts``, ``torque`` (tau, tau_demand: 4), ``dac`` and the state have ``full`` ≤
     rows rows (a tick that ends the trial at the joint limits has truth, its irregular samples
     and nothing more). ``state`` is the ``/controller/state`` record's floats (its seven pairs,
     then θ̂), ``mode`` the index of its mode string in ``modes``; both None without that
     channel. ``irregular``: the samples that are not one per tick, as (row, sample) sorted by
-    row — after that row's truth; a row ≥ ``rows`` places it after the block's last tick.
+    row — after that row's truth (before its encoder without truth); a row ≥ ``rows`` places
+    it after the block's last tick.
     ``received``: messages as a rig link delivered them (:class:`Received`), after all the
     rest. A block of no ticks carries samples only (:meth:`of`) or received messages only
     (:meth:`arrived`)."""
 
     k0: int
     t: Array
-    truth: Array
+    truth: Array | None
     counts: IntArray
     encoder: Array
     torque: Array
@@ -140,16 +141,18 @@ class TickBlock:
         truth, its irregular samples, its encoder, torque and state; then the irregular
         samples after the last tick (what the rig link streams, one frame each); not the
         ``received`` messages, which are JSON already."""
-        t, truth, enc = self.t.tolist(), self.truth.tolist(), self.encoder.tolist()
+        t, enc = self.t.tolist(), self.encoder.tolist()
+        truth = None if self.truth is None else self.truth.tolist()
         counts, torque, dac = self.counts.tolist(), self.torque.tolist(), self.dac.tolist()
         state = None if self.state is None else self.state.tolist()
         mode = None if self.mode is None else self.mode.tolist()
         irregular, j, full = self.irregular, 0, len(counts)
         for i, ti in enumerate(t):
             k = self.k0 + i
-            tr = truth[i]
-            yield TruthSample(k, ti, (tr[0], tr[1]), (tr[2], tr[3]), (tr[4], tr[5]),
-                              (tr[6], tr[7]))
+            if truth is not None:
+                tr = truth[i]
+                yield TruthSample(k, ti, (tr[0], tr[1]), (tr[2], tr[3]), (tr[4], tr[5]),
+                                  (tr[6], tr[7]))
             while j < len(irregular) and irregular[j][0] == i:
                 yield irregular[j][1]
                 j += 1

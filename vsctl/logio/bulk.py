@@ -133,11 +133,14 @@ def state_theta(b: TickBlock) -> int | None:
 
 class TickEncoder:
     """Packs blocks for one writer: its channel ids, the state record's θ̂ length and mode
-    strings; ``ticks`` False: blocks of samples only (no tick rows; no channel needed)."""
+    strings; ``ticks`` False: blocks of samples only (no tick rows; no channel needed);
+    ``truth`` False: ticks without ``/sim/truth`` (a row's irregular messages then lead it)."""
 
     def __init__(self, channels: dict[str, int], n_theta: int | None,
-                 modes: tuple[str, ...] = (), *, ticks: bool = True) -> None:
-        topics = [S.TOPIC_TRUTH, S.TOPIC_ENCODER, S.TOPIC_TORQUE] if ticks else []
+                 modes: tuple[str, ...] = (), *, ticks: bool = True, truth: bool = True
+                 ) -> None:
+        topics = ([S.TOPIC_TRUTH] if truth else []) + [S.TOPIC_ENCODER, S.TOPIC_TORQUE]
+        topics = topics if ticks else []
         if n_theta is not None and ticks:
             topics.append(S.TOPIC_STATE)
         for topic in topics:
@@ -150,6 +153,7 @@ class TickEncoder:
             program.fields(fields[topic])
             bounds.append(len(program.ops))
         self.ticks = ticks
+        self.truth = truth
         self.n_theta = n_theta
         self.n_cols = F_STATE + 14 + n_theta if n_theta is not None else F_STATE
         self.channels = np.array([channels[t] for t in topics], dtype=np.int64)
@@ -173,7 +177,10 @@ class TickEncoder:
         rows, full = len(b.t), len(b.counts)
         f = np.zeros((rows, self.n_cols))
         f[:, F_T] = b.t
-        f[:, F_TRUTH:F_TRUTH + 8] = b.truth
+        if self.truth:
+            if b.truth is None:
+                raise ValueError("this writer's ticks carry /sim/truth: truth is needed")
+            f[:, F_TRUTH:F_TRUTH + 8] = b.truth
         f[:, F_ENCODER:F_ENCODER + 4] = b.encoder
         f[:full, F_TORQUE:F_TORQUE + 4] = b.torque
         ints = np.zeros((rows, INT_COLUMNS), dtype=np.int64)
@@ -197,6 +204,9 @@ class TickEncoder:
         rows, full = len(b.t), len(b.counts)
         if rows and not self.ticks:
             raise ValueError("this encoder packs blocks of samples only (no ticks)")
+        if full < rows and not self.truth:
+            raise ValueError("a tick without encoder and torque has only its truth to write: "
+                             "ticks without truth are all full")
         f, ints = self.matrices(b)
         text = np.frombuffer(orjson.dumps(f.ravel(), option=orjson.OPT_SERIALIZE_NUMPY),
                              dtype=np.uint8)
@@ -228,6 +238,6 @@ class TickEncoder:
             t_ns, self.ops, self.programs, self.channels, self.lits, self.strings, irr_row,
             np.array([channels[m[1]] for m in irregular], dtype=np.int64), irr_t, irr_ns,
             irr_log, irr_seq, irr_start, irr_len, np.frombuffer(blob, dtype=np.uint8), seqs,
-            next_flush, every, packed.data, packed.channel, packed.time, packed.offset,
+            next_flush, every, not self.truth, packed.data, packed.channel, packed.time, packed.offset,
             packed.flush)
         return packed, next_flush

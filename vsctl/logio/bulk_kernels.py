@@ -175,7 +175,7 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
                ops: Ints, programs: Ints, channels: Ints, lits: Bytes, strings: Ints,
                irr_row: Ints, irr_channel: Ints, irr_t: NDArray[np.float64], irr_ns: Ints,
                irr_log: Ints, irr_seq: Ints, irr_start: Ints, irr_len: Ints, blob: Bytes,
-               seqs: Ints, next_flush: float, every: float,
+               seqs: Ints, next_flush: float, every: float, lead: bool,
                buf: Bytes, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
                msg_flush: NDArray[np.bool_]) -> tuple[int, int, float]:
     """The Message records of ``rows`` ticks (tick k0 + i at row i), in the rig's order: per
@@ -184,7 +184,8 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
     sequences ``irr_seq`` — those < 0 numbered by their channel), then — for the first
     ``full`` rows only — programs 1 … (``programs[p] … programs[p + 1]`` are program p's
     operations, ``channels[p]`` its channel). Irregular messages of a row ≥ ``rows`` follow
-    the last row.
+    the last row. ``lead`` (the ticks have no truth): a row's irregular messages come before
+    its first message instead (and every row is full).
 
     Row i's numbers are ``i · n_cols …`` of ``text``; its integers (and string indexes) are
     ``ints[i]``; its time is ``t_s[i]`` s, ``t_ns[i]`` ns of log time. ``seqs`` (per channel
@@ -195,6 +196,12 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
     n_irr = irr_row.shape[0]
     pos = m = j = 0
     for i in range(rows):
+        while lead and j < n_irr and irr_row[j] == i:
+            pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns, irr_log,
+                                    irr_seq, irr_start, irr_len, blob, seqs, next_flush, every,
+                                    msg_channel, msg_time, msg_offset, msg_flush)
+            m += 1
+            j += 1
         for p in range(n_prog):
             end = _run_program(buf, pos + HEAD, ops, programs[p], programs[p + 1], lits,
                                strings, text, starts, ends, i * n_cols, k0 + i, ints, i)
@@ -203,7 +210,7 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
                                       t_ns[i], t_ns[i], t_s[i], seqs, next_flush, every,
                                       msg_channel, msg_time, msg_offset, msg_flush)
             m += 1
-            if p == 0:  # the tick's truth is followed by its irregular messages
+            if p == 0 and not lead:  # the tick's truth is followed by its irregular messages
                 while j < n_irr and irr_row[j] == i:
                     pos, next_flush = _copy(buf, pos, m, j, irr_channel, irr_t, irr_ns,
                                             irr_log, irr_seq, irr_start, irr_len, blob, seqs,

@@ -143,15 +143,17 @@ class LogWriter:
         """Write a block (:class:`vsctl.samples.TickBlock`, packed by
         :class:`vsctl.logio.bulk.TickEncoder`): per tick its truth, the block's irregular
         samples of that row (in order), then encoder, torque and, when the block has them, the
-        controller state; then the block's ``received`` messages as they arrived (their JSON,
+        controller state (a block without truth: the row's irregular samples first); then the block's ``received`` messages as they arrived (their JSON,
         arrival time as log time and the rig's sequences). A block of no ticks writes its
         samples. The records also go to the writer's ``taps``, as they are packed."""
         from vsctl.logio.bulk import TickEncoder, state_theta
 
         ticks = len(block.t) > 0
-        key = (state_theta(block), block.modes, ticks)
+        truth = block.truth is not None
+        key = (state_theta(block), block.modes, ticks, truth)
         if self._ticks is None or self._ticks[0] != key:
-            self._ticks = (key, TickEncoder(self._channels, key[0], block.modes, ticks=ticks))
+            self._ticks = (key, TickEncoder(self._channels, key[0], block.modes, ticks=ticks,
+                                            truth=truth))
         encoder = self._ticks[1]
         messages: list[Irregular] = []
         for row, sample in block.irregular:

@@ -13,6 +13,7 @@ from __future__ import annotations
 from collections.abc import Generator, Iterator
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
@@ -35,14 +36,21 @@ from vsctl.sim.rig import (
 _FRAMES, _CONTROLLER, _LIMIT, _SATURATION = 0, 1, 2, 3
 
 
+def controller_state(o: NDArray[np.float64], n_theta: int
+                     ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """A block's ``/controller/state`` floats (its seven pairs, then θ̂: one row a tick) and
+    mode indexes (into :data:`vsctl.control.sosm.MODES`) from the controller's outputs
+    (slots ``K.O_*``, one row a tick)."""
+    state = np.concatenate((o[:, K.O_XSD:K.O_XR_DOT + 2], o[:, K.O_THETA:K.O_THETA + n_theta]),
+                           axis=1)
+    return state, o[:, K.O_MODE].astype(np.int64)
+
+
 def tick_block(b: Block, irregular: list[tuple[int, Sample]]) -> TickBlock:
     """The loop's block as sinks take it, with its ``irregular`` samples."""
     state = mode = None
     if b.controller is not None:
-        o = b.controller
-        state = np.concatenate((o[:, K.O_XSD:K.O_XR_DOT + 2],
-                                o[:, K.O_THETA:K.O_THETA + b.n_theta]), axis=1)
-        mode = o[:, K.O_MODE].astype(np.int64)
+        state, mode = controller_state(b.controller, b.n_theta)
     return TickBlock(b.k0, b.t, b.truth, b.counts, b.encoder, b.torque, b.dac, state, mode,
                      irregular, sosm.MODES if state is not None else ())
 
