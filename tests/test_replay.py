@@ -104,3 +104,31 @@ def test_incomplete_configuration_is_refused(tmp_path, capsys):
 def test_closed_loop_needs_an_output(short_log, capsys):
     code, _, err = run(["replay", str(short_log), "--closed-loop"], capsys)
     assert code == 2 and "-o OUT.mcap" in err
+
+
+class _Collecting:
+    """A live view that keeps what it is served."""
+
+    def __init__(self) -> None:
+        self.served: list[tuple[str, int, bytes]] = []
+
+    def publish(self, topic: str, log_time_ns: int, message: bytes) -> None:
+        self.served.append((topic, log_time_ns, message))
+
+
+@pytest.mark.parametrize("to_file", [True, False], ids=["with -o", "live only"])
+def test_a_live_replay_serves_the_messages_the_replayed_file_gets(short_log, tmp_path: Path,
+                                                                  to_file: bool):
+    from mcap.reader import make_reader
+
+    log = read_log(short_log)
+    out = tmp_path / "replayed.mcap"
+    open_loop(log, replay_config(log), output=out)
+    view = _Collecting()
+    open_loop(log, replay_config(log), output=tmp_path / "again.mcap" if to_file else None,
+              live=view, speed=None)  # type: ignore[arg-type]
+    with open(out, "rb") as f:
+        written = [(c.topic, m.log_time, m.data)
+                   for _, c, m in make_reader(f).iter_messages(log_time_order=False)]
+    assert view.served == written and len(written) > 3 * 3000
+    assert (tmp_path / "again.mcap").exists() == to_file

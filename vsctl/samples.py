@@ -104,16 +104,16 @@ class TickBlock:
     """Ticks ``k0 …`` of a trial: row i of every array is tick k0 + i, in the rig's order.
 
     ``t`` (s), ``truth`` (q, q̇, z, xs: 8 columns; None: the block's source has no truth, a
-    replay of a log) and ``encoder`` (q, qd: 4) have ``rows`` rows; ``counts``, ``torque`` (tau, tau_demand: 4), ``dac`` and the state have ``full`` ≤
-    rows rows (a tick that ends the trial at the joint limits has truth, its irregular samples
-    and nothing more). ``state`` is the ``/controller/state`` record's floats (its seven pairs,
-    then θ̂), ``mode`` the index of its mode string in ``modes``; both None without that
-    channel. ``irregular``: the samples that are not one per tick, as (row, sample) sorted by
-    row — after that row's truth (before its encoder without truth); a row ≥ ``rows`` places
-    it after the block's last tick.
-    ``received``: messages as a rig link delivered them (:class:`Received`), after all the
-    rest. A block of no ticks carries samples only (:meth:`of`) or received messages only
-    (:meth:`arrived`)."""
+    replay of a log) and ``encoder`` (q, qd: 4) have ``rows`` rows; ``counts``, ``torque``
+    (tau, tau_demand: 4), ``dac`` and the state have ``full`` ≤ rows rows (a tick that ends
+    the trial at the joint limits has truth, its irregular samples and nothing more).
+    ``state`` is the ``/controller/state`` record's floats (its seven pairs, then θ̂),
+    ``mode`` the index of its mode string in ``modes``; both None without that channel.
+    ``irregular``: the samples that are not one per tick, as (row, sample) sorted by row —
+    after that row's truth (before its encoder without truth); a row ≥ ``rows`` places it
+    after the block's last tick. ``received``: messages as a rig link delivered them
+    (:class:`Received`), after all the rest. A block of no ticks carries samples only
+    (:meth:`of`) or received messages only (:meth:`arrived`)."""
 
     k0: int
     t: Array
@@ -170,18 +170,17 @@ class TickBlock:
             yield sample
 
     @classmethod
-    def of(cls, samples: Iterable[Sample]) -> TickBlock:
-        """A block of no ticks carrying ``samples``, in order."""
+    def of(cls, samples: Iterable[Sample] = (), received: Sequence[Received] = ()
+           ) -> TickBlock:
+        """A block of no ticks carrying ``samples``, then ``received``, in order."""
         empty, ints = np.zeros((0, 8)), np.zeros((0, 2), dtype=np.int64)
         return cls(0, np.zeros(0), empty, ints, empty[:, :4], empty[:, :4], ints,
-                   irregular=[(0, sample) for sample in samples])
+                   irregular=[(0, sample) for sample in samples], received=received)
 
     @classmethod
     def arrived(cls, messages: Sequence[Received]) -> TickBlock:
         """A block of no ticks carrying the ``messages`` a rig link delivered, in order."""
-        empty, ints = np.zeros((0, 8)), np.zeros((0, 2), dtype=np.int64)
-        return cls(0, np.zeros(0), empty, ints, empty[:, :4], empty[:, :4], ints,
-                   received=messages)
+        return cls.of(received=messages)
 
 
 class Sink(Protocol):

@@ -11,7 +11,7 @@ from typing import Any
 
 import orjson
 
-from vsctl.logio.writer import LogWriter, sample_message, seconds_to_ns
+from vsctl.logio.writer import NS, LogWriter, sample_message
 from vsctl.samples import Sample
 
 
@@ -36,7 +36,7 @@ class PerMessageWriter(LogWriter):
         channel = self._channels.get(topic)
         if channel is None:
             raise KeyError(f"topic {topic} was not registered with this writer")
-        publish = self.t0_ns + seconds_to_ns(t)
+        publish = self.t0_ns + round(t * NS)
         seq = self._seq[topic] if sequence is None else sequence
         self._seq[topic] = seq + 1
         self._mcap.add_message(channel, log_time=publish if log_time_ns is None else log_time_ns,

@@ -18,7 +18,6 @@ from vsctl.config.schema import ADAPTATION_LAWS, RigConfig, n_rigid_parameters
 from vsctl.control import sosm_kernel as K
 from vsctl.control.trajectory import Circle, cartesian, circle_from_config
 from vsctl.models.arm import inverse_kinematics
-from vsctl.samples import ControllerStateSample
 
 Vec2 = tuple[float, float]
 Array = NDArray[np.float64]
@@ -112,17 +111,6 @@ class ControllerOutput(NamedTuple):
     xr_dot: Vec2
     theta_hat: tuple[float, ...]
     terms: TorqueTerms
-
-
-def state_record(k: int, t: float, o: list[float], n_theta: int) -> ControllerStateSample:
-    """The ``/controller/state`` record of tick k from its output vector (slots ``O_*``, as a
-    list: ``tolist()`` of a row)."""
-    xsd, xsd_dot, xs_hat, xs_dot, sd, sq, xr = (K.O_XSD, K.O_XSD_DOT, K.O_XS_HAT, K.O_XS_DOT,
-                                                K.O_SD, K.O_SQ, K.O_XR_DOT)
-    return ControllerStateSample(
-        k, t, MODES[int(o[K.O_MODE])], (o[xsd], o[xsd + 1]), (o[xsd_dot], o[xsd_dot + 1]),
-        (o[xs_hat], o[xs_hat + 1]), (o[xs_dot], o[xs_dot + 1]), (o[sd], o[sd + 1]),
-        (o[sq], o[sq + 1]), (o[xr], o[xr + 1]), tuple(o[K.O_THETA:K.O_THETA + n_theta]))
 
 
 def controller_params(config: RigConfig) -> ControllerParams:

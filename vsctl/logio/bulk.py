@@ -238,6 +238,6 @@ class TickEncoder:
             t_ns, self.ops, self.programs, self.channels, self.lits, self.strings, irr_row,
             np.array([channels[m[1]] for m in irregular], dtype=np.int64), irr_t, irr_ns,
             irr_log, irr_seq, irr_start, irr_len, np.frombuffer(blob, dtype=np.uint8), seqs,
-            next_flush, every, not self.truth, packed.data, packed.channel, packed.time, packed.offset,
-            packed.flush)
+            next_flush, every, not self.truth, packed.data, packed.channel, packed.time,
+            packed.offset, packed.flush)
         return packed, next_flush

@@ -37,11 +37,6 @@ if TYPE_CHECKING:
 NS = 1_000_000_000
 
 
-def seconds_to_ns(t: float) -> int:
-    """Float seconds → integer nanoseconds: the one conversion used for log times."""
-    return round(t * NS)
-
-
 @dataclass(frozen=True)
 class TrialMetadata:
     experiment: str
@@ -143,9 +138,10 @@ class LogWriter:
         """Write a block (:class:`vsctl.samples.TickBlock`, packed by
         :class:`vsctl.logio.bulk.TickEncoder`): per tick its truth, the block's irregular
         samples of that row (in order), then encoder, torque and, when the block has them, the
-        controller state (a block without truth: the row's irregular samples first); then the block's ``received`` messages as they arrived (their JSON,
-        arrival time as log time and the rig's sequences). A block of no ticks writes its
-        samples. The records also go to the writer's ``taps``, as they are packed."""
+        controller state (a block without truth: the row's irregular samples first); then the
+        block's ``received`` messages as they arrived (their JSON, arrival time as log time
+        and the rig's sequences). A block of no ticks writes its samples. The records also go
+        to the writer's ``taps``, as they are packed."""
         from vsctl.logio.bulk import TickEncoder, state_theta
 
         ticks = len(block.t) > 0
