@@ -5,7 +5,9 @@ logs through the fork's pipe (pickled by the branch, on its path, unpickled here
 The friction sweep and the pre-sliding ramps of the shipped configuration are simulated once
 (the demo's own experiments; its lab's drawn plant makes no difference to the sizes), kept in
 memory as the branch keeps them; then, best of 3 each: ``read_log(path, FRICTION_TOPICS)`` of
-both files, and ``pickle.dumps`` / ``pickle.loads`` of both kept logs.
+both files; ``pickle.dumps`` / ``pickle.loads`` of both kept logs; a forked branch
+(:class:`vsctl.branch.Branch`) handing both kept logs back, from its start to this process
+holding them; and the friction identification on them (what the parent's reading overlaps).
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from vsctl.analysis.friction import identify
+from vsctl.branch import Branch
 from vsctl.config import load_config
 from vsctl.demo import FRICTION_TOPICS
 from vsctl.logio.reader import read_log
@@ -42,6 +46,16 @@ def main() -> None:
         dumps_s = best(lambda: blobs.__setitem__(slice(None), [
             pickle.dumps(log, protocol=pickle.HIGHEST_PROTOCOL) for log in kept]))
         loads_s = best(lambda: [pickle.loads(b) for b in blobs])
+
+        def handed_back() -> None:
+            branch = Branch("friction logs", lambda send: kept)
+            try:
+                branch.result()
+            finally:
+                branch.stop()
+
+        branch_s = best(handed_back)
+        identify_s = best(lambda: identify(kept))
         size = sum(p.stat().st_size for p in paths)
     mb = sum(len(b) for b in blobs) / 1e6
     print(f"the friction branch's two logs ({size / 1e6:.1f} MB of files), best of 3:")
@@ -49,6 +63,8 @@ def main() -> None:
           f"{read_s:.3f} s, in the parent, while the branch identifies")
     print(f"  through the pipe: pickled by the branch {dumps_s:.3f} s (on its path), "
           f"{mb:.1f} MB through the pipe, unpickled by the parent {loads_s:.3f} s")
+    print(f"  a forked branch handing both back, fork to held: {branch_s:.3f} s")
+    print(f"  the friction identification on them (what the reading overlaps) {identify_s:.3f} s")
 
 
 if __name__ == "__main__":
