@@ -14,12 +14,13 @@ on a plant file (:mod:`vsctl.config.plant`).
 
 from __future__ import annotations
 
+import contextlib
 import io
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import IO, TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -38,11 +39,11 @@ from vsctl.logio.reader import TrialLog
 from vsctl.logio.writer import LogWriter, RecordTap, TrialMetadata
 from vsctl.models.sensors import dac_params_from_config
 from vsctl.outputs import atomic_output
-from vsctl.samples import Event, PixelSample, Sample, TickBlock, pipe
+from vsctl.samples import Event, PixelSample, Sample, Sink, TickBlock, pipe
 from vsctl.sim import loop
 from vsctl.sim.log_blocks import controller_state
 from vsctl.sim.rig import BLOCK_TICKS
-from vsctl.sim.trial import simulate_to_file
+from vsctl.sim.trial import TrialProgress, simulate_to_file
 
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
@@ -248,34 +249,24 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
     topics = (*_copied_topics(log), S.TOPIC_TORQUE, S.TOPIC_STATE)
+    fs = config.rates.control_hz
     taps: list[RecordTap] = []
     if live is not None:
         from vsctl.live.server import LiveTap
 
         taps.append(LiveTap(live, log.t0_ns, speed))
-    blocks = replayed_blocks(log, inp, rep)
-    if output is None:
-        writer = LogWriter(io.BytesIO(), meta, topics=topics, taps=taps)
-        with progress.task("streaming the replay", float(inp.t[-1]), "s") as bar:
-            pipe(blocks, writer, _Progress(bar))
-        writer.finish()
-        return
-    with atomic_output(output, force) as tmp, open(tmp, "wb") as stream:
+    with contextlib.ExitStack() as stack:
+        stream: IO[bytes] = io.BytesIO()  # without a file, its bytes go nowhere
+        if output is not None:
+            stream = stack.enter_context(open(stack.enter_context(atomic_output(output, force)),
+                                              "wb"))
         writer = LogWriter(stream, meta, topics=topics, taps=taps)
-        pipe(blocks, writer)
+        sinks: list[Sink] = [writer]
+        if live is not None:  # served at its pace: how far it is
+            sinks.append(TrialProgress(stack.enter_context(progress.task(
+                "streaming the replay", len(inp.t) / fs, "s")), fs))
+        pipe(replayed_blocks(log, inp, rep), *sinks)
         writer.finish()
-
-
-class _Progress:
-    """Reports the replayed trial's seconds per block."""
-
-    def __init__(self, bar: progress.Task) -> None:
-        self.bar, self.done = bar, 0.0
-
-    def take(self, block: TickBlock) -> None:
-        if len(block.t):
-            self.bar.advance(float(block.t[-1]) - self.done)
-            self.done = float(block.t[-1])
 
 
 def _copied_topics(log: TrialLog) -> list[str]:

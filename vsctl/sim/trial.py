@@ -49,8 +49,8 @@ def sim_topics(controller: TrialController) -> tuple[str, ...]:
     return tuple(t for t in SIM_TOPICS if t != S.TOPIC_STATE or controller.publishes_state)
 
 
-class _Progress:
-    """Reports trial seconds per block."""
+class TrialProgress:
+    """Reports a trial's seconds per block (``fs``: its control rate, Hz)."""
 
     def __init__(self, bar: progress.Task, fs: float) -> None:
         self.bar, self.fs, self.done = bar, fs, 0.0
@@ -107,7 +107,7 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
                                                          "s") as bar, open(tmp, "wb") as stream:
         writer = LogWriter(stream, meta, rig_toml=rig_toml, truth=truth,
                            topics=sim_topics(controller), taps=taps)
-        sinks: list[Sink] = [writer, done := _Progress(bar, config.rates.control_hz)]
+        sinks: list[Sink] = [writer, done := TrialProgress(bar, config.rates.control_hz)]
         if tally is not None:
             sinks.append(tally)
         pipe(trial_blocks(config, duration, controller), *sinks)
