@@ -36,7 +36,7 @@ from vsctl.control.sosm import controller_params
 from vsctl.logio import read_log
 from vsctl.models.arm import arm_params_from_config, inertia_matrix
 from vsctl.sim.trial import simulate_to_file
-from vsctl.velocity.rig import rig_filter_from_config
+from vsctl.velocity.rig import rig_filter
 
 ROOT = Path(__file__).resolve().parents[1]
 FAST = ROOT / "fixtures" / "fast-inner-loop.toml"
@@ -53,7 +53,7 @@ def loop_modes(cfg: RigConfig) -> list[tuple[float, float, int]]:
     of τ = −Kd q̇_rig."""
     fs = cfg.rates.control_hz
     dt = 1.0 / fs
-    f = rig_filter_from_config(cfg)
+    f = rig_filter(cfg.velocity_filter.order, cfg.velocity_filter.cutoff_hz, fs)
     b, a = np.asarray(f.b), np.asarray(f.a)
     m = len(a) - 1
     hinv = np.linalg.inv(np.asarray(inertia_matrix(arm_params_from_config(cfg.robot),

@@ -31,7 +31,7 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.record import Recorder
 from vsctl.replay import open_loop, replay_config
-from vsctl.velocity.rig import rig_filter_from_config, rig_velocity
+from vsctl.velocity.rig import rig_filter, rig_velocity
 
 REPLAY_TOLERANCE_NM = 1e-9  # documented in docs/rig-side.md; measured: 0 (bit for bit)
 
@@ -116,7 +116,8 @@ def test_the_rig_velocity_follows_the_firmware_contract(recorded: Path):
     config = load_config()
     enc = log.channel(S.TOPIC_ENCODER)
     q = np.asarray(enc["counts"], dtype=float) * (2 * np.pi / config.encoder.cpr)
-    qd, _ = rig_velocity(rig_filter_from_config(config), q)
+    vf = config.velocity_filter
+    qd, _ = rig_velocity(rig_filter(vf.order, vf.cutoff_hz, config.rates.control_hz), q)
     assert np.abs(qd - np.asarray(enc["qd"], dtype=float)).max() <= 1e-9
 
 

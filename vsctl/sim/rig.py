@@ -62,7 +62,8 @@ def rig_vector(config: RigConfig, controller: TrialController, tables: JointTabl
     fs = config.rates.control_hz
     dt = 1.0 / fs
     latency, frame_period = config.camera.latency_s, 1.0 / config.rates.camera_hz
-    vfilter = rigvel.rig_filter_from_config(config)
+    vf = config.velocity_filter
+    vfilter = rigvel.rig_filter(vf.order, vf.cutoff_hz, fs)
     order = len(vfilter.a) - 1
     if order > L.MAX_ORDER:
         raise ConfigError(f"velocity_filter.order = {order}: the simulated rig's loop holds "

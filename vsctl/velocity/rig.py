@@ -17,7 +17,6 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.jit import kernel
 
@@ -78,9 +77,6 @@ def rig_filter(order: int, cutoff_hz: float, fs: float) -> RigFilter:
     return RigFilter(tuple(float(x) for x in b / a[0]), tuple(float(x) for x in a / a[0]), fs)
 
 
-def rig_filter_from_config(config: RigConfig) -> RigFilter:
-    vf = config.velocity_filter
-    return rig_filter(vf.order, vf.cutoff_hz, config.rates.control_hz)
 
 
 def initial_state(f: RigFilter) -> RigFilterState:
