@@ -100,3 +100,44 @@ def test_the_last_tick_and_the_messages_after_the_rows_are_the_per_sample_bytes(
     assert b.counts == a.counts
     assert b.counts[S.TOPIC_TRUTH] == ROWS and b.counts[S.TOPIC_ENCODER] == FULL
     assert bulk.getvalue() == per_sample.getvalue()
+
+
+@pytest.mark.parametrize("with_state", [False, True], ids=["no-state", "state"])
+def test_ticks_without_truth_lead_each_row_with_its_irregular_messages(with_state: bool) -> None:
+    """A replay's blocks: no /sim/truth, every tick full; a row's frames and events come
+    before its encoder sample, those beyond the rows after the last."""
+    rng = np.random.default_rng(5)
+    t = (K0 + np.arange(ROWS)) / 1000.0
+    encoder, torque = rng.normal(size=(ROWS, 4)), rng.normal(size=(ROWS, 4))
+    counts, dac = rng.integers(-5000, 5000, size=(ROWS, 2)), rng.integers(-99, 99, (ROWS, 2))
+    state = rng.normal(size=(ROWS, 14 + N_THETA)) if with_state else None
+    mode = np.array([0, 0, 1, 1, 0]) if with_state else None
+    irregular: list[tuple[int, Sample]] = [
+        (0, Event(float(t[0]), "info", "trial-start", "first")),
+        (2, PixelSample(3, float(t[2]) - 0.035, K0 + 2, (301.25, 188.0), False)),
+        (2, Event(float(t[2]), "warning", "invalid-frame", "out of view")),
+        (ROWS, Event(float(t[-1]) + 0.0005, "info", "trial-end", "after the last row")),
+    ]
+    block = TickBlock(K0, t, None, counts, encoder, torque, dac, state, mode, irregular,
+                      MODES if with_state else ())
+    samples = list(block.samples())
+    assert not any(isinstance(s, TruthSample) for s in samples)
+    assert [type(s).__name__ for s in samples[:3]] == ["Event", "EncoderSample",
+                                                       "TorqueSample"]
+    ref, bulk = io.BytesIO(), io.BytesIO()
+    a = PerMessageWriter(ref, META, topics=tuple(S.SCHEMAS))
+    a.write_samples(samples)
+    a.finish()
+    b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
+    b.take(block)
+    b.finish()
+    assert b.counts == a.counts and b.counts[S.TOPIC_TRUTH] == 0
+    assert bulk.getvalue() == ref.getvalue()
+
+
+def test_a_tick_without_truth_cannot_be_cut_short() -> None:
+    block, _, _ = case(False, 0)
+    cut = TickBlock(block.k0, block.t, None, block.counts, block.encoder, block.torque,
+                    block.dac)
+    with pytest.raises(ValueError, match="ticks without truth are all full"):
+        LogWriter(io.BytesIO(), META, topics=tuple(S.SCHEMAS)).take(cut)
