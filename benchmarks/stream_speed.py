@@ -1,7 +1,8 @@
 """The three sources into the one writer, this tree against an earlier revision in one run:
 ``vsctl simulate`` of the paper's 30 s trial to a file, the open-loop replay of that trial
 with ``-o`` (the replayed file written), and the recorder as fast as it goes (a daemon
-replaying pre-encoded frames of the 30 s trial, :func:`record_speed.max_rate`).
+replaying pre-encoded frames of the 30 s trial, :func:`record_speed.max_rate`); and the
+writer alone on the simulated trial's blocks held in memory (best of 3 in the process).
 
 Each measurement runs in a fresh process of the tree's own ``vsctl`` (``PYTHONPATH``), in
 process (imports and start-up left out); the trees alternate round by round, so both see the
@@ -14,6 +15,7 @@ same load, and the best of ``--repeat`` rounds is printed with the ratio baselin
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import subprocess
 import sys
@@ -29,15 +31,27 @@ HERE = Path(__file__).resolve().parent
 
 
 def measure() -> dict[str, float]:
-    """This process's tree: the three times, in s."""
+    """This process's tree: the four times, in s."""
     from record_speed import max_rate
 
     from vsctl.config import load_config
     from vsctl.logio import read_log
+    from vsctl.logio.writer import LogWriter, TrialMetadata
     from vsctl.replay import open_loop, replay_config
-    from vsctl.sim.trial import simulate_to_file
+    from vsctl.sim.log_blocks import trial_blocks
+    from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     config = load_config()
+    blocks = list(trial_blocks(config))
+    write_s = float("inf")
+    for _ in range(3):  # the writer alone, on the simulated trial's blocks held in memory
+        writer = LogWriter(io.BytesIO(), TrialMetadata("visual-servo", "sim", "bench", {}),
+                           topics=SIM_TOPICS)
+        start = time.perf_counter()
+        for block in blocks:
+            writer.take(block)
+        writer.finish()
+        write_s = min(write_s, time.perf_counter() - start)
     with tempfile.TemporaryDirectory() as tmp:
         log_path = Path(tmp) / "trial.mcap"
         start = time.perf_counter()
@@ -50,7 +64,7 @@ def measure() -> dict[str, float]:
         replay_s = time.perf_counter() - start
         _, record_s = max_rate(Path(tmp))
     return {"simulate 30 s to a file": simulate_s, "replay open loop with -o": replay_s,
-            "record as fast as it goes": record_s}
+            "record as fast as it goes": record_s, "writing the 30 s trial's blocks": write_s}
 
 
 def run(tree: Path) -> dict[str, float]:
