@@ -27,10 +27,12 @@ from vsctl.sim.log_blocks import run_trial
 OVERRIDES = ["trajectory.pd_init_s=0.5"]
 DROP = {P.STREAM_ENCODER: {300, 301, 302, 1498, 1499}, P.STREAM_CAMERA: {7},
         P.STREAM_STATE: {900}}
-# sha256 of the recorded file before the recorder's samples went to the writer in blocks
-# (written one message at a time): as written (no remap), and remapped
-PINNED_WRITTEN = "761b60d314ebba436ccbb9cb224b144465fcf63008ebc557949f7ecf79ebe575"
-PINNED_REMAPPED = "265d21f05a265653648073f87d1305425422f70f5e08aa09d3aa45f898183010"
+# sha256 of the recorded file as main's recorder wrote it one message at a time, before its
+# samples went to the writer in blocks (main at cf79852, whose configuration holds
+# [experiments.bristle]; the same test with the same code before that gave the same bytes as
+# the blocks did then): as written (no remap), and remapped
+PINNED_WRITTEN = "6d10839e48ed829ea9f62a3595e304743fd322db2b8a136c22932e5729108950"
+PINNED_REMAPPED = "e58b829f9ae4a0666d9c49b3fdeae95606f70e9ebb2e42ac6d5ebd85cac6fbf7"
 
 
 def _frames() -> tuple[bytes, dict[int, int]]:

@@ -23,7 +23,8 @@ from vsctl.replay import open_loop, replay_config
 LOGS = Path(__file__).resolve().parents[1] / "firmware_logs"
 
 # sha256 of each channel's messages (log time, publish time, sequence, length, JSON; in
-# order) as the replay wrote them one by one, and of the file as written from blocks
+# order) as the replay wrote them one by one, and of the file as written from blocks (its
+# rig_config metadata with [experiments.bristle], the configuration's since main at cf79852)
 CHANNELS = {
     "sim-circle-sosm-friction.mcap": {
         S.TOPIC_STATE: "ea1ddb3a3d9e6e183bf6054ebeae48411bc80bdbc44029e73ad8b6012142e47e",
@@ -40,8 +41,8 @@ CHANNELS = {
 }
 FILES = {
     "sim-circle-sosm-friction.mcap":
-        "2911a7cb60b723a1de41ae747d6175dd874422304324b44fc27e2887ae028efd",
-    "sim-circle-sosm.mcap": "bacd4b48c48468214e753fecba630b7a76bc4ecd443928bce8c0526705e36dd8",
+        "56fdb2056a920b9fe9260f5c761ebff63175755acd81b180bc7d1f651f6a7c18",
+    "sim-circle-sosm.mcap": "c8ce61200456b564fceb864917826f7ae1f0d7edd6ca844df57dc29f192cf8a3",
 }
 
 

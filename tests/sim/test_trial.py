@@ -63,18 +63,21 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
 # blocks became the one path (the per-sample writer and the bulk writer gave these same bytes);
 # since the configuration holds [task_camera] (the firmware's camera model of the task, equal
 # to [camera] here) its rig_config metadata has that table more: every message, the truth
-# record and the other metadata are those bytes, record by record (checked when re-pinned)
+# record and the other metadata are those bytes, record by record (checked when re-pinned);
+# since the bristle design's ranges are configuration keys ([experiments.bristle]) the
+# rig_config metadata holds them too: re-pinned to what main at cf79852 writes (its own code,
+# checked against it), which this branch gives byte for byte
 PINNED = {
     ("visual-servo", ("trajectory.pd_init_s=0.5",), 3.0):
-        "bfa57e163376ef18e5ac08a41ccc368e59119f6c825f782cb0605aa5a24ccfb9",
+        "1e7a545f2a4b324bb633e802f24cd7582702252ec3f09636e923471acef73cf6",
     ("visual-servo", ("trajectory.pd_init_s=0.5", "controller.kind=sosm"), 3.0):
-        "5d3dc7ae74f2c34e52b4684505e68653a206aa2f0e46be850acff5e09bdceba8",
+        "f63280f6168ed05663a835df181d5b728925d45d0c403b443530017006c20bc8",
     ("friction-sweep", (), 3.0):
-        "e8e36f8ab0729dc1f1a4fc025c247241358bbccaf5cc33aea771d03f31af338a",
+        "9cfda95640d8d48fb68c13e777c84324b2702f0023f287fb1ba0f95b32860ce7",
     ("presliding", (), 3.0):
-        "dd174395c8319ac2c2d6f60ba0c474ab873191eda4c82d1b172ea6131588b498",
+        "97a64c61628c77b7f2cef44380e8d6eb845e25fc41a803907e6f48530e880618",
     ("visual-servo", ("trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]"), 2.5):
-        "5ea8b5acb54c01319f4c701d617363787bd38471d3740f026c924cdb1a06f7c2",
+        "7cee66ab972c888cf0af15d80805e475dce5a214db40c1618c14111bef8109c6",
 }
 
 
