@@ -42,8 +42,9 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -165,6 +166,13 @@ MUTANTS: tuple[Mutant, ...] = (
 # cosmic-ray: each module with the fast tests that cover it (seconds a run with the JIT off)
 COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/models/sensors.py": ("tests/models/test_dac.py", "tests/models/test_camera_sensors.py"),
+    "vsctl/models/lugre.py": ("tests/models/test_lugre.py",),
+    "vsctl/models/arm.py": ("tests/models/test_arm.py",),
+    "vsctl/models/camera.py": ("tests/models/test_camera_sensors.py",),
+    "vsctl/control/sosm_kernel.py": ("tests/control/test_sosm_equations.py",),
+    "vsctl/control/sosm.py": ("tests/control/test_sosm_equations.py",),
+    "vsctl/control/trajectory.py": ("tests/control/test_sosm_equations.py",),
+    "vsctl/sim/plant.py": ("tests/sim/test_plant.py",),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
 }
@@ -182,17 +190,54 @@ EXCLUDED_OPERATORS = (
 )
 
 
-def cosmic_ray(module: str, tests: tuple[str, ...], timeout: float) -> tuple[int, int, list[str]]:
-    """Run cosmic-ray over ``module`` with ``tests``; (killed, total, survivors' reports)."""
+@dataclass
+class CosmicRayRun:
+    """One module's cosmic-ray figures: mutants after the operator filter, how many ran (all,
+    or a random sample), and their outcomes."""
+
+    module: str
+    mutants: int = 0
+    ran: int = 0
+    killed: int = 0  # the tests failed
+    timeout: int = 0  # the tests ran past the timeout (cosmic-ray counts it as killed)
+    incompetent: int = 0  # the mutant could not be run (cosmic-ray's own verdict)
+    survivors: list[str] = field(default_factory=list)  # line, operator, diff
+
+    @property
+    def survived(self) -> int:
+        return self.ran - self.killed - self.timeout - self.incompetent
+
+
+def _sample(session: Path, n: int, seed: int) -> None:
+    """Mark all but a random ``n`` of the session's pending mutants as skipped."""
+    import random
+
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        pending = sorted(item.job_id for item in db.pending_work_items)
+        keep = set(random.Random(seed).sample(pending, min(n, len(pending))))
+        db.set_multiple_results([j for j in pending if j not in keep],
+                                WorkResult(output="not sampled",
+                                           worker_outcome=WorkerOutcome.SKIPPED))
+
+
+def cosmic_ray(module: str, tests: tuple[str, ...], timeout: float, sample: int = 0,
+               seed: int = 1, keep: Path | None = None) -> CosmicRayRun:
+    """Run cosmic-ray over ``module`` with the pytest arguments ``tests``; ``sample`` > 0 runs
+    that many mutants drawn at random (``seed``) from those the operator filter leaves;
+    ``keep``: copy the session database there (to look at the survivors again)."""
     import json
+    import shlex
 
     bindir = Path(sys.executable).parent
     with tempfile.TemporaryDirectory(prefix="vsctl-cosmic-ray-") as tmp:
         repo = copy_repo(Path(tmp))
         env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
                "NUMBA_DISABLE_JIT": "1"}
-        command = " ".join([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-                            "-o", "addopts=", *tests])
+        command = shlex.join([sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                              "no:cacheprovider", "-o", "addopts=", *tests])
         excluded = ", ".join(json.dumps(x) for x in EXCLUDED_OPERATORS)
         config = Path(tmp) / "cosmic-ray.toml"
         config.write_text(f"""[cosmic-ray]
@@ -217,28 +262,46 @@ exclude-operators = [{excluded}]
                                  f"{proc.stdout}{proc.stderr}")
             return proc.stdout
 
+        def dump() -> list[tuple[dict[str, Any], dict[str, Any] | None]]:
+            return [tuple(json.loads(line)) for line in  # type: ignore[misc]
+                    run(str(bindir / "cosmic-ray"), "dump", str(session)).splitlines()]
+
         run(str(bindir / "cosmic-ray"), "init", str(config), str(session))
         run(str(bindir / "cr-filter-operators"), str(session), str(config))
+        result = CosmicRayRun(module)
+        result.mutants = sum(r is None for _, r in dump())
+        if sample:
+            _sample(session, sample, seed)
         run(str(bindir / "cosmic-ray"), "baseline", str(config))
         start = time.perf_counter()
-        run(str(bindir / "cosmic-ray"), "exec", str(config), str(session))
+        try:
+            run(str(bindir / "cosmic-ray"), "exec", str(config), str(session))
+        finally:
+            if keep is not None:
+                shutil.copyfile(session, keep)
         wall = time.perf_counter() - start
-        killed = total = 0
-        survivors: list[str] = []
-        for line in run(str(bindir / "cosmic-ray"), "dump", str(session)).splitlines():
-            item, result = json.loads(line)
-            if result is None or result.get("worker_outcome") == "skipped":
-                continue  # excluded by the operator filter
-            total += 1
-            if result["test_outcome"] == "killed":
-                killed += 1
+        for item, outcome in dump():
+            if outcome is None or outcome.get("worker_outcome") == "skipped":
+                continue  # excluded by the operator filter, or not in the sample
+            result.ran += 1
+            if outcome["test_outcome"] == "killed":
+                if outcome.get("output") == "timeout":
+                    result.timeout += 1
+                else:
+                    result.killed += 1
+                continue
+            if outcome["test_outcome"] == "incompetent":
+                result.incompetent += 1
                 continue
             for mut in item["mutations"]:
                 where = f"{mut['module_path']}:{mut['start_pos'][0]}"
-                survivors.append(f"{where} {mut['operator_name']} #{mut['occurrence']} "
-                                 f"({result['test_outcome']})\n{result.get('diff') or ''}")
-        print(f"{module}: {killed}/{total} killed in {wall:.0f} s", flush=True)
-    return killed, total, survivors
+                result.survivors.append(
+                    f"{where} {mut['operator_name']} #{mut['occurrence']} "
+                    f"({outcome['test_outcome']})\n{outcome.get('diff') or ''}")
+        print(f"{module}: {result.killed} killed, {result.timeout} timeout, "
+              f"{result.incompetent} incompetent, {result.survived} survived of {result.ran} "
+              f"run ({result.mutants} mutants) in {wall:.0f} s", flush=True)
+    return result
 
 
 def copy_repo(dest: Path) -> Path:
@@ -292,6 +355,12 @@ def main() -> int:
     ap.add_argument("--cosmic-ray", action="append", default=[], metavar="MODULE",
                     help="run cosmic-ray over MODULE with its fast tests ('all': every module "
                          "configured)")
+    ap.add_argument("--sample", type=int, default=0, metavar="N",
+                    help="with --cosmic-ray: run N mutants drawn at random from each module's "
+                         "(0: all)")
+    ap.add_argument("--seed", type=int, default=1, help="the sample's seed")
+    ap.add_argument("--keep", type=Path, metavar="DIR",
+                    help="with --cosmic-ray: keep each module's session database in DIR")
     args = ap.parse_args()
     if args.cosmic_ray:
         modules = list(COSMIC_RAY) if args.cosmic_ray == ["all"] else args.cosmic_ray
@@ -300,20 +369,23 @@ def main() -> int:
             print(f"mutation_check: no tests configured for {', '.join(unknown_modules)} "
                   f"(known: {', '.join(COSMIC_RAY)})", file=sys.stderr)
             return 2
-        all_killed = True
         table = []
         for module in modules:
-            killed, total, survivors = cosmic_ray(module, COSMIC_RAY[module], args.timeout)
-            table.append((module, killed, total))
-            all_killed &= killed == total
-            for text in survivors:
+            keep = (args.keep / (module.replace("/", "_") + ".sqlite")) if args.keep else None
+            run = cosmic_ray(module, COSMIC_RAY[module], args.timeout, args.sample,
+                             args.seed, keep)
+            table.append(run)
+            for text in run.survivors:
                 print(f"  survived: {text}")
         print()
-        print("| module | killed | mutants | killed fraction |")
-        print("|---|---|---|---|")
-        for module, killed, total in table:
-            print(f"| `{module}` | {killed} | {total} | {100 * killed / max(total, 1):.0f} % |")
-        return 0 if all_killed else 1
+        print("| module | mutants | run | killed | timeout | incompetent | survived | "
+              "killed fraction |")
+        print("|---|---|---|---|---|---|---|---|")
+        for r in table:
+            done = r.killed + r.timeout
+            print(f"| `{r.module}` | {r.mutants} | {r.ran} | {r.killed} | {r.timeout} | "
+                  f"{r.incompetent} | {r.survived} | {100 * done / max(r.ran, 1):.0f} % |")
+        return 0 if all(r.survived == 0 for r in table) else 1
     names = {m.name for m in MUTANTS}
     unknown = [n for n in args.only if n not in names]
     if unknown:
