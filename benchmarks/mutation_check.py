@@ -26,6 +26,12 @@ the killed fraction and every surviving mutant (line, operator, diff); docs/test
 last figures and says for each survivor why it is equivalent or which test now kills it.
 
     python benchmarks/mutation_check.py --cosmic-ray vsctl/models/sensors.py
+    python benchmarks/mutation_check.py --cosmic-ray vsctl/control/sosm_kernel.py --sample 80
+
+``--sample N`` runs N mutants drawn at random (``--seed``, default 1) from those the operator
+filter leaves — for modules with more mutants than this machine can run (sosm_kernel.py has
+about 2400); the rest are marked skipped in the session. ``--keep DIR`` keeps each module's
+session database (``cosmic-ray dump`` reads it; the survivors' diffs are in it).
 
 docs/testing.md records the last score. The list holds the 15 mutants #20 asks
 for — the 7 its audit found uncaught, then 8 more in the kernels (controller, plant, LuGre, camera,
