@@ -222,7 +222,12 @@ def _sample(session: Path, n: int, seed: int) -> None:
     from cosmic_ray.work_item import WorkerOutcome, WorkResult
 
     with use_db(str(session), WorkDB.Mode.open) as db:
-        pending = sorted(item.job_id for item in db.pending_work_items)
+        # in the order of the mutations, not of the job ids (random at each init), so that
+        # the same seed draws the same mutants of the same code
+        items = sorted(db.pending_work_items, key=lambda item: [
+            (str(m.module_path), tuple(m.start_pos), m.operator_name, m.occurrence)
+            for m in item.mutations])
+        pending = [item.job_id for item in items]
         keep = set(random.Random(seed).sample(pending, min(n, len(pending))))
         db.set_multiple_results([j for j in pending if j not in keep],
                                 WorkResult(output="not sampled",
