@@ -11,6 +11,8 @@ import pytest
 from vsctl.models.lugre import (
     EXP_ZERO_BELOW,
     LugreParams,
+    bristle_step,
+    bristle_step_at,
     exp_or_zero,
     passivity_warning,
     stribeck,
@@ -68,3 +70,15 @@ def test_the_passivity_bound_is_strict_at_its_edge() -> None:
     assert passivity_warning(at_edge._replace(sigma2=0.3, sigma1=0.7), 1) is not None  # 0.35
     assert passivity_warning(at_edge._replace(sigma2=0.3, fs=0.85), 1) is not None  # 0.35
     assert passivity_warning(at_edge._replace(sigma2=0.3, fc=0.45, fs=0.75), 1) is not None
+
+
+@pytest.mark.parametrize("v", [1.0, -1.0, 0.5, -2.0])
+def test_the_bristle_update_with_g_given_relaxes_at_any_nonzero_speed(v: float) -> None:
+    """z⁺ = z_ss + (z − z_ss) e^{−h σ0 |v| / g}, z_ss = sign(v) g/σ0 (eq. 35, v frozen)."""
+    sigma0, z, h = 260.0, 2.0e-4, 1.0e-3
+    g = stribeck(FC, FS, VS, v)
+    z_ss = math.copysign(g / sigma0, v)
+    expected = z_ss + (z - z_ss) * math.exp(-h * sigma0 * abs(v) / g)
+    assert math.isclose(bristle_step_at(sigma0, g, z, v, h), expected, rel_tol=1e-13)
+    assert math.isclose(bristle_step(sigma0, FC, FS, VS, z, v, h), expected, rel_tol=1e-13)
+    assert bristle_step_at(sigma0, g, z, 0.0, h) == z  # at rest z stays, bit for bit
