@@ -151,3 +151,20 @@ def test_the_robust_adaptation_laws_are_the_gradient_law_normalized_or_with_leak
     else:
         expected = theta - dt * (gamma * grad + 0.3 * theta)
     close(new.theta, expected, scale=p.theta_scale)
+
+
+def test_the_pd_initialisation_runs_until_t0_and_then_until_the_first_frame() -> None:
+    """§IX: the servo starts at t0 and needs a frame; before t0 a frame already held does not
+    start it, and after t0 the PD keeps the arm until a frame has arrived."""
+    config = load_config(overrides=CONFIGS["shipped-choices"])
+    params = sosm.controller_params(config)
+    t0 = config.trajectory.pd_init_s
+    q, qd = (0.3, 1.2), (0.05, -0.1)
+    held = _state_with_frame(config, params, (300.0, 250.0), q, (1.0, 0.0, 0.0, 1.0),
+                             sosm.initial_state(params).cal_p)
+    empty = sosm.initial_state(params)._replace(q_init=(0.0, 0.0))
+    for state, t, mode in ((held, t0 - 0.01, "pd-init"), (empty, t0 + 0.01, "pd-init"),
+                           (held, t0 + 0.01, "visual-servo")):
+        out, new = sosm.step(params, state, t, q, qd, None)
+        assert out.mode == mode, (t - t0, state.frame_xs)
+        assert new.servo is (mode == "visual-servo")
