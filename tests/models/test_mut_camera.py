@@ -9,9 +9,11 @@ import math
 import numpy as np
 import pytest
 
+from vsctl.config import load_config
 from vsctl.models.camera import (
     CameraParams,
     arrival_tick,
+    camera_params_from_config,
     capture_tick,
     image_velocity,
     in_view,
@@ -80,3 +82,12 @@ def test_the_capture_tick_is_the_nearest_tick() -> None:
     assert capture_tick(0.0336, 1000.0) == 34
     assert capture_tick(0.0336, 500.0) == 17
     assert capture_tick(0.0, 1000.0) == 0
+
+
+def test_the_camera_parameters_take_each_axis_own_offset() -> None:
+    config = load_config(overrides=["camera.alpha=790.0", "camera.theta=0.12",
+                                    "camera.beta=[312.0,-27.0]", "task_camera.alpha=805.0",
+                                    "task_camera.theta=0.09", "task_camera.beta=[305.0,-20.0]"])
+    assert camera_params_from_config(config.camera) == CameraParams(790.0, 0.12, 312.0, -27.0)
+    assert camera_params_from_config(config.task_camera) == CameraParams(805.0, 0.09, 305.0,
+                                                                         -20.0)
