@@ -5,6 +5,8 @@ flow calibration's recursive least squares — and the normalized and σ-modific
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -23,6 +25,7 @@ from tests.control.test_sosm_equations import (
 )
 from vsctl.config import load_config
 from vsctl.control import sosm
+from vsctl.control import sosm_kernel as K
 
 Array = np.ndarray
 
@@ -168,3 +171,27 @@ def test_the_pd_initialisation_runs_until_t0_and_then_until_the_first_frame() ->
         out, new = sosm.step(params, state, t, q, qd, None)
         assert out.mode == mode, (t - t0, state.frame_xs)
         assert new.servo is (mode == "visual-servo")
+
+
+@pytest.mark.parametrize("name", CONFIGS)
+@pytest.mark.parametrize("servo", [False, True])
+def test_the_kernel_writes_every_output_slot_whatever_the_buffer_held(name: str,
+                                                                     servo: bool) -> None:
+    """``tick`` writes the tick's whole output: a buffer full of NaN (a caller reusing its
+    rows) gives the outputs of a zeroed one, in PD initialisation and in the servo."""
+    config = load_config(overrides=CONFIGS[name])
+    params = sosm.controller_params(config)
+    t0 = config.trajectory.pd_init_s
+    state = _state_with_frame(config, params, (300.0, 250.0), (0.3, 1.2),
+                              (1.05, 0.02, -0.03, 0.97), (2e-3, 1e-4, 1e-3))
+    theta = tuple(0.1 * (i + 1) for i in range(len(state.theta)))
+    state = state._replace(servo=servo, theta=theta)
+    p, n = sosm.controller_vector(params), len(params.gamma)
+    outs = []
+    for fill in (0.0, math.nan):
+        x, out = sosm.state_vector(state), np.full(K.O_SIZE, fill)
+        K.tick(p, x, out, np.full((2, K.MAX_THETA), fill), t0 + 0.2 if servo else t0 - 0.2,
+               0.31, 1.18, 0.05, -0.1, False, 0.0, 0.0, False, 0.0, 0.0, 0.0)
+        outs.append(out[:K.O_THETA + n])
+    assert outs[1][K.O_MODE] == (1.0 if servo else 0.0)
+    np.testing.assert_array_equal(outs[1], outs[0])
