@@ -195,3 +195,25 @@ def test_the_kernel_writes_every_output_slot_whatever_the_buffer_held(name: str,
         outs.append(out[:K.O_THETA + n])
     assert outs[1][K.O_MODE] == (1.0 if servo else 0.0)
     np.testing.assert_array_equal(outs[1], outs[0])
+
+
+@pytest.mark.parametrize(("r", "updated"), [
+    ((0.5, 3.0), True), ((3.0, 0.5), True), ((1.5, 1.5), True),  # |r| = 3.04, 3.04, 2.12 px
+    ((1.2, 1.5), False), ((1.9, 0.0), False), ((0.0, -1.9), False),  # |r| < 2 px
+])
+def test_the_calibration_updates_only_when_the_predicted_motion_reaches_its_threshold(
+        r: tuple[float, float], updated: bool) -> None:
+    """M̂ is updated on a frame pair whose encoder-predicted image motion ‖r‖ (both axes) is at
+    least ``calibration_min_px``."""
+    config = load_config(overrides=["controller.visual_flow=calibrated",
+                                    "controller.calibration_min_px=2.0"])
+    params = sosm.controller_params(config)
+    qc = (0.3, 1.2)
+    pn = _image(config, np.array(qc))
+    state = sosm.initial_state(params)._replace(
+        q_init=(0.0, 0.0), frame_xs=(300.0, 250.0), frame_t=0.6,
+        frame_p=(float(pn[0] - r[0]), float(pn[1] - r[1])))
+    _, new = sosm.step(params, state, 0.7, qc, (0.0, 0.0),
+                       sosm.FrameInput((303.0, 248.0), True, 0.65, qc))
+    assert (new.cal_m != state.cal_m) is updated
+    assert (new.cal_p != state.cal_p) is updated
