@@ -4,8 +4,11 @@ survived the arm's tests)."""
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
+
 from vsctl.config import load_config
-from vsctl.models.arm import ArmParams, arm_params_from_config
+from vsctl.models.arm import ArmParams, arm_params_from_config, base_parameters, mat_vec
 
 UNEQUAL = ["robot.m=[2.1,1.3]", "robot.l=[0.41,0.37]", "robot.lc=[0.19,0.16]",
            "robot.inertia=[0.071,0.023]", "robot.gravity=9.79"]
@@ -17,3 +20,22 @@ def test_the_arm_parameters_take_each_link_s_own_entry() -> None:
                             i2=0.023, vertical=False, gravity=9.79)
     vertical = load_config(overrides=[*UNEQUAL, 'robot.plane="vertical"']).robot
     assert arm_params_from_config(vertical) == arm._replace(vertical=True)
+
+
+def test_the_base_parameters_are_those_of_paper_notes() -> None:
+    """θ1 = I1 + I2 + m1 lc1² + m2 (l1² + lc2²), θ2 = m2 l1 lc2, θ3 = I2 + m2 lc2²,
+    θ4 = m1 lc1 + m2 l1, θ5 = m2 lc2, with the numbers of :data:`UNEQUAL` worked out by hand."""
+    arm = arm_params_from_config(load_config(overrides=UNEQUAL).robot)
+    # 0.071 + 0.023 + 2.1·0.0361 + 1.3·(0.1681 + 0.0256) = 0.42162; 1.3·0.41·0.16 = 0.08528;
+    # 0.023 + 1.3·0.0256 = 0.05628; 2.1·0.19 + 1.3·0.41 = 0.932; 1.3·0.16 = 0.208
+    expected = (0.42162, 0.08528, 0.05628)
+    assert base_parameters(arm) == pytest.approx(expected, rel=1e-14)
+    assert base_parameters(arm._replace(vertical=True)) == pytest.approx(
+        (*expected, 0.932, 0.208), rel=1e-14)
+
+
+def test_mat_vec_is_the_matrix_vector_product() -> None:
+    m = ((1.5, -0.25), (0.75, 2.0))
+    assert mat_vec(m, (0.4, -1.1)) == pytest.approx(tuple(np.array(m) @ [0.4, -1.1]),
+                                                    rel=1e-15)
+    assert mat_vec(m, (0.4, -1.1)) == pytest.approx((0.875, -1.9), rel=1e-15)
