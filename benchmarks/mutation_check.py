@@ -169,16 +169,20 @@ MUTANTS: tuple[Mutant, ...] = (
 )
 
 
-# cosmic-ray: each module with the fast tests that cover it (seconds a run with the JIT off)
+# cosmic-ray: each module with the fast tests that cover it (seconds a run with the JIT off);
+# the test_mut_* files kill the survivors of the runs docs/testing.md reports
 COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/models/sensors.py": ("tests/models/test_dac.py", "tests/models/test_camera_sensors.py"),
-    "vsctl/models/lugre.py": ("tests/models/test_lugre.py",),
-    "vsctl/models/arm.py": ("tests/models/test_arm.py",),
-    "vsctl/models/camera.py": ("tests/models/test_camera_sensors.py",),
-    "vsctl/control/sosm_kernel.py": ("tests/control/test_sosm_equations.py",),
-    "vsctl/control/sosm.py": ("tests/control/test_sosm_equations.py",),
+    "vsctl/models/lugre.py": ("tests/models/test_lugre.py", "tests/models/test_mut_lugre.py"),
+    "vsctl/models/arm.py": ("tests/models/test_arm.py", "tests/models/test_mut_arm.py"),
+    "vsctl/models/camera.py": ("tests/models/test_camera_sensors.py",
+                               "tests/models/test_mut_camera.py"),
+    "vsctl/control/sosm_kernel.py": ("tests/control/test_sosm_equations.py",
+                                     "tests/control/test_mut_sosm.py"),
+    "vsctl/control/sosm.py": ("tests/control/test_sosm_equations.py",
+                              "tests/control/test_mut_sosm.py"),
     "vsctl/control/trajectory.py": ("tests/control/test_sosm_equations.py",),
-    "vsctl/sim/plant.py": ("tests/sim/test_plant.py",),
+    "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
 }
