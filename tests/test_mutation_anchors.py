@@ -32,3 +32,11 @@ def test_every_mutant_names_test_files_that_exist():
     for mutant in check.MUTANTS:
         for test in mutant.tests:
             assert (ROOT / test.split("::")[0]).is_file(), (mutant.name, test)
+
+
+def test_every_module_configured_for_cosmic_ray_and_its_tests_exist():
+    check = _mutation_check()
+    for module, tests in check.COSMIC_RAY.items():
+        assert (ROOT / module).is_file(), module
+        for test in tests:
+            assert (ROOT / test.split("::")[0]).is_file(), (module, test)
