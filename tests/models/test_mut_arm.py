@@ -4,11 +4,19 @@ survived the arm's tests)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from vsctl.config import load_config
-from vsctl.models.arm import ArmParams, arm_params_from_config, base_parameters, mat_vec
+from vsctl.models.arm import (
+    ArmParams,
+    arm_params_from_config,
+    base_parameters,
+    mat_vec,
+    regressor,
+)
 
 UNEQUAL = ["robot.m=[2.1,1.3]", "robot.l=[0.41,0.37]", "robot.lc=[0.19,0.16]",
            "robot.inertia=[0.071,0.023]", "robot.gravity=9.79"]
@@ -39,3 +47,10 @@ def test_mat_vec_is_the_matrix_vector_product() -> None:
     assert mat_vec(m, (0.4, -1.1)) == pytest.approx(tuple(np.array(m) @ [0.4, -1.1]),
                                                     rel=1e-15)
     assert mat_vec(m, (0.4, -1.1)) == pytest.approx((0.875, -1.9), rel=1e-15)
+
+
+def test_the_regressor_s_gravity_defaults_to_9_81() -> None:
+    q, qd, v, a = (0.3, 1.1), (0.2, -0.4), (0.1, 0.5), (-0.7, 0.9)
+    assert regressor(q, qd, v, a, vertical=True) == regressor(q, qd, v, a, True, 9.81)
+    assert regressor(q, qd, v, a, vertical=True)[1][4] == pytest.approx(9.81 * math.cos(1.4),
+                                                                        rel=1e-15)
