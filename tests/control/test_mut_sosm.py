@@ -217,3 +217,17 @@ def test_the_calibration_updates_only_when_the_predicted_motion_reaches_its_thre
                        sosm.FrameInput((303.0, 248.0), True, 0.65, qc))
     assert (new.cal_m != state.cal_m) is updated
     assert (new.cal_p != state.cal_p) is updated
+
+
+def test_a_pd_ramp_of_zero_holds_the_start_from_the_first_tick() -> None:
+    """pd_ramp_fraction = 0 (allowed): no path, τ = Kp(q_start − q) − Kv q̇ at once."""
+    config = load_config(overrides=[*CONFIGS["shipped-choices"], "controller.pd_ramp_fraction=0"])
+    params = sosm.controller_params(config)
+    assert params.pd_ramp_s == 0.0
+    q, qd = (0.1, 0.9), (0.3, -0.2)
+    state = sosm.initial_state(params)._replace(q_init=(0.4, 1.5))
+    for t in (0.0, 0.1):
+        out, _ = sosm.step(params, state, t, q, qd, None)
+        expected = (np.array(config.controller.pd_kp) * (np.array(params.q_start) - np.array(q))
+                    - np.array(config.controller.pd_kv) * np.array(qd))
+        close(out.tau, expected)
