@@ -1,6 +1,6 @@
 """The arm's parameters from a configuration, each field from its own entry (docs/testing.md,
-"Mutation testing": with the shipped lc the same on both links, reading lc[1] for lc[0]
-survived the arm's tests)."""
+"Mutation testing": reading lc[1] for lc[0] survived the arm's tests, which use the
+configuration only in identities that hold for any parameters)."""
 
 from __future__ import annotations
 
