@@ -31,7 +31,9 @@ last figures and says for each survivor why it is equivalent or which test now k
 ``--sample N`` runs N mutants drawn at random (``--seed``, default 1) from those the operator
 filter leaves — for modules with more mutants than this machine can run (sosm_kernel.py has
 about 2400); the rest are marked skipped in the session. ``--keep DIR`` keeps each module's
-session database (``cosmic-ray dump`` reads it; the survivors' diffs are in it).
+session database (``cosmic-ray dump`` reads it; the survivors' diffs are in it), and
+``--recheck DIR`` runs the survivors of those sessions again with each module's tests as they
+are now (cosmic-ray's ``mutate-and-test``): which the new tests kill.
 
 docs/testing.md records the last score. The list holds the 15 mutants #20 asks
 for — the 7 its audit found uncaught, then 8 more in the kernels (controller, plant, LuGre, camera,
@@ -319,6 +321,42 @@ exclude-operators = [{excluded}]
     return result
 
 
+def recheck(module: str, tests: tuple[str, ...], session: Path, timeout: float) -> list[str]:
+    """Run each mutant that survived in a kept ``session`` again, with the module's tests as
+    they are now (cosmic-ray's own ``mutate-and-test``, in a temporary copy of the tree); the
+    survivors that still survive, as 'line operator #occurrence'."""
+    import json
+    import shlex
+
+    bindir = Path(sys.executable).parent
+    dump = subprocess.run([str(bindir / "cosmic-ray"), "dump", str(session)], capture_output=True,
+                          text=True, check=True).stdout
+    alive: list[str] = []
+    with tempfile.TemporaryDirectory(prefix="vsctl-cosmic-ray-") as tmp:
+        repo = copy_repo(Path(tmp))
+        env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
+               "NUMBA_DISABLE_JIT": "1"}
+        command = shlex.join([sys.executable, "-m", "pytest", "-x", "-q", "-p",
+                              "no:cacheprovider", "-o", "addopts=", *tests])
+        for line in dump.splitlines():
+            item, outcome = json.loads(line)
+            if outcome is None or outcome.get("test_outcome") != "survived":
+                continue
+            for mut in item["mutations"]:
+                where = f"{mut['start_pos'][0]} {mut['operator_name']} #{mut['occurrence']}"
+                proc = subprocess.run(
+                    [str(bindir / "cosmic-ray"), "mutate-and-test", mut["module_path"],
+                     mut["operator_name"], str(mut["occurrence"]), command],
+                    cwd=repo, env=env, capture_output=True, text=True, timeout=timeout,
+                    check=False)
+                result = json.loads(proc.stdout.strip().splitlines()[-1])
+                verdict = result.get("test_outcome")
+                print(f"{module}:{where}: {verdict}", flush=True)
+                if verdict != "killed":
+                    alive.append(where)
+    return alive
+
+
 def copy_repo(dest: Path) -> Path:
     """The working tree without VCS data, environments, caches and outputs."""
     ignore = shutil.ignore_patterns(".git", ".venv", "__pycache__", ".pytest_cache",
@@ -376,6 +414,9 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1, help="the sample's seed")
     ap.add_argument("--keep", type=Path, metavar="DIR",
                     help="with --cosmic-ray: keep each module's session database in DIR")
+    ap.add_argument("--recheck", type=Path, metavar="DIR",
+                    help="with --cosmic-ray: run the survivors of the sessions kept in DIR "
+                         "again with each module's tests as they are now")
     args = ap.parse_args()
     if args.cosmic_ray:
         modules = list(COSMIC_RAY) if args.cosmic_ray == ["all"] else args.cosmic_ray
@@ -384,6 +425,15 @@ def main() -> int:
             print(f"mutation_check: no tests configured for {', '.join(unknown_modules)} "
                   f"(known: {', '.join(COSMIC_RAY)})", file=sys.stderr)
             return 2
+        if args.recheck:
+            still = 0
+            for module in modules:
+                db = args.recheck / (module.replace("/", "_") + ".sqlite")
+                alive = recheck(module, COSMIC_RAY[module], db, args.timeout)
+                print(f"{module}: {len(alive)} of the kept survivors still survive"
+                      + (f": {', '.join(alive)}" if alive else ""))
+                still += len(alive)
+            return 0 if still == 0 else 1
         table = []
         for module in modules:
             keep = (args.keep / (module.replace("/", "_") + ".sqlite")) if args.keep else None
