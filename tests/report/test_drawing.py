@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 from pypdf import PdfReader
 
+from vsctl.report import pdf as report_pdf
 from vsctl.report import style as st
 from vsctl.report import ticks
 from vsctl.report.pdf import EmptyAxesError, PageRecord, _draw_two
@@ -77,10 +78,30 @@ def test_pages_drawn_by_two_processes_come_back_in_reading_order(tmp_path: Path)
     records, order = _draw_two(parts, [_page(n) for n in range(5)], "footer")
     assert [r.title for r in records] == [f"page {n}" for n in range(5)]
     assert all(isinstance(r, PageRecord) and r.axes_items == [2] for r in records)
-    assert order == [[0, 2, 4], [1, 3]]
+    # each page drawn once, by whichever process took it
+    assert sorted(order[0] + order[1]) == list(range(5))
     for part, numbers in zip(parts, order, strict=True):
+        if not numbers:  # the other process took every page: this part was never written
+            assert not part.exists()
+            continue
         texts = [p.extract_text() for p in PdfReader(part).pages]
+        assert len(texts) == len(numbers)
         assert all(f"page {n}" in t for n, t in zip(numbers, texts, strict=True))
+
+
+def test_two_processes_take_the_dearest_page_left_each_page_once(monkeypatch):
+    monkeypatch.setattr(report_pdf, "PAGE_COST", {"b": 3.0, "c": 2.0})
+    assert report_pdf.dearest_first(["a", "b", "c", "d"]) == [1, 2, 0, 3]
+    queue = report_pdf.PageQueue(list(range(300)))
+    try:
+        takers = [queue.take(), queue.take()]
+        got: list[list[int]] = [[], []]
+        for n in range(300):  # two takers in turn share one queue, as two processes do
+            got[n % 2].append(next(takers[n % 2]))
+        assert sorted(got[0] + got[1]) == list(range(300))
+        assert all(next(t, None) is None for t in takers)  # none left for either
+    finally:
+        queue.close()
 
 
 def test_an_empty_axes_in_the_other_process_stops_the_report(tmp_path: Path):

@@ -3,9 +3,11 @@ bookmark a page) and metadata (title, subject, the logs' trial ids) with pypdf."
 
 from __future__ import annotations
 
+import os
+import struct
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 from matplotlib.backends.backend_pdf import PdfPages
@@ -104,18 +106,27 @@ def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
 
 def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
                 ) -> list[PageRecord]:
-    """Draw ``pages`` into one PDF at ``path``, each checked before it is saved, in the
-    report's style (:func:`vsctl.report.style.report_style`) with the garbage collector
-    paused (matplotlib makes tens of thousands of objects a page; the collector ran about
-    180 times during a report, 0.2–0.3 s of CPU, and found little to free)."""
-    records: list[PageRecord] = []
+    """Draw ``pages`` into one PDF at ``path``, each checked before it is saved: what each
+    page held, in the order of ``pages``."""
+    return [record for _, record in _draw_into(path, pages, foot, iter(range(len(pages))))]
+
+
+def _draw_into(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str,
+               numbers: Iterator[int]) -> list[tuple[int, PageRecord]]:
+    """Draw the pages ``numbers`` gives, in that order, into one PDF at ``path``: (page
+    number, what it held) of each. Each page is checked before it is saved, in the report's
+    style (:func:`vsctl.report.style.report_style`) with the garbage collector paused
+    (matplotlib makes tens of thousands of objects a page; the collector ran about 180 times
+    during a report, 0.2–0.3 s of CPU, and found little to free)."""
+    drawn: list[tuple[int, PageRecord]] = []
     with gc_paused(), st.report_style(), PdfPages(path) as pdf:
-        for title, draw in pages:
+        for n in numbers:
+            title, draw = pages[n]
             fig = draw(foot)
-            records.append(PageRecord(title, _check(fig, title)))
+            drawn.append((n, PageRecord(title, _check(fig, title))))
             ticks.prepare(fig)
             pdf.savefig(fig)
-    return records
+    return drawn
 
 
 def drawing_jobs(n_pages: int) -> int:
@@ -150,9 +161,9 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
     held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
 
     With ``jobs`` = 2 (the default when a second core is free, :func:`drawing_jobs`) a forked
-    process draws about half the pages (:func:`split_pages`) into a PDF of its own while this
-    one draws the rest; the pages are then put together in reading order. The pages are the
-    same either way.
+    process draws pages into a PDF of its own while this one draws the others, each taking the
+    dearest page left (:func:`_draw_two`); the pages are then put together in reading order.
+    The pages are the same either way.
     ``timings``, if given, receives the seconds spent drawing (``draw``: the pages saved as
     PDF) and writing (``write``: the pages put together with outline and metadata)."""
     foot = footer(rep.sources)
@@ -175,59 +186,88 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
 
 # drawing cost of a page kind relative to the joint angles page, measured (one 30 s trial,
 # CPU of building, checking, preparing and saving each page, best of 3 in one process:
-# benchmarks/report_pages.py); other pages 1.0
-PAGE_COST = {"Summary": 1.15, "Image plane": 0.7, "Pixel error": 1.2, "Joint angles": 1.0,
-             "Torques": 0.9, "Joint velocity": 1.15, "Controller internals": 1.5,
-             "Sliding condition": 1.0, "Torque terms": 0.95}
+# benchmarks/report_pages.py); other pages 1.0. Only the order matters: the two drawing
+# processes take the dearest page left, whichever is free first (:class:`PageQueue`)
+PAGE_COST = {"Summary": 0.9, "Image plane": 0.85, "Pixel error": 0.8, "Joint angles": 1.0,
+             "Torques": 0.7, "Joint velocity": 1.0, "Velocity reversals": 2.4,
+             "Controller internals": 1.4, "Sliding condition": 0.95, "Sliding variables": 1.0,
+             "Torque terms": 1.85, "Friction compensation": 1.9}
 
 
-def split_pages(titles: list[str]) -> tuple[list[int], list[int]]:
-    """Page numbers for two drawing processes, each list in reading order, their
-    :data:`PAGE_COST` totals as even as the greedy rule makes them (each page, dearest first,
-    to the process with less to draw; ties to the first)."""
-    loads = [0.0, 0.0]
-    sides: list[list[int]] = [[], []]
-    for i in sorted(range(len(titles)), key=lambda i: (-PAGE_COST.get(titles[i], 1.0), i)):
-        k = 0 if loads[0] <= loads[1] else 1
-        sides[k].append(i)
-        loads[k] += PAGE_COST.get(titles[i], 1.0)
-    return sorted(sides[0]), sorted(sides[1])
+def dearest_first(titles: list[str]) -> list[int]:
+    """Page numbers by their :data:`PAGE_COST`, the dearest first (ties in reading order)."""
+    return sorted(range(len(titles)), key=lambda i: (-PAGE_COST.get(titles[i], 1.0), i))
+
+
+class PageQueue:
+    """Page numbers shared by processes forked after it is made: each :meth:`take` hands the
+    next number to whichever process asks first, so two processes drawing from one queue,
+    dearest page first, end within about the cheapest page of each other whatever the pages
+    cost on this machine (a fixed split by measured costs ended 0.3–0.6 s apart). The numbers
+    are written into a pipe before the fork, two bytes each; a read of two bytes from a pipe
+    is atomic, so no number is taken twice, and the pipe reads as ended once all are taken."""
+
+    def __init__(self, numbers: list[int]) -> None:
+        if any(not 0 <= n < 1 << 16 for n in numbers) or len(numbers) > 16_000:
+            raise ValueError(f"{len(numbers)} page numbers: a queue holds up to 16000 below "
+                             "65536")
+        self._read, write = os.pipe()
+        try:
+            os.write(write, b"".join(struct.pack("<H", n) for n in numbers))
+        finally:
+            os.close(write)  # all written: the pipe ends when the last number is read
+
+    def take(self) -> Iterator[int]:
+        """The numbers this process takes, one at a time, until none is left."""
+        while got := os.read(self._read, 2):
+            yield struct.unpack("<H", got)[0]
+
+    def close(self) -> None:
+        os.close(self._read)
 
 
 def _draw_two(parts: list[Path], pages: list[tuple[str, Callable[[str], Figure]]], foot: str
               ) -> tuple[list[PageRecord], list[list[int]]]:
-    """The pages of :func:`split_pages` drawn here into ``parts[0]`` and by a forked process
-    into ``parts[1]``: the records in reading order, and each part's page numbers."""
-    mine, theirs = split_pages([title for title, _ in pages])
+    """The pages drawn here into ``parts[0]`` and by a forked process into ``parts[1]``, each
+    taking the dearest page left from one :class:`PageQueue`: the records in reading order,
+    and each part's page numbers in the order its pages were drawn."""
+    queue = PageQueue(dearest_first([title for title, _ in pages]))
 
-    def draw_theirs(channel: Channel) -> list[PageRecord]:
-        return _draw_pages(parts[1], [pages[i] for i in theirs], foot)
+    def draw_theirs(channel: Channel) -> list[tuple[int, PageRecord]]:
+        return _draw_into(parts[1], pages, foot, queue.take())
 
-    other = Forked("second report drawing", draw_theirs)
     try:
-        own = _draw_pages(parts[0], [pages[i] for i in mine], foot)
-        got: list[PageRecord] = other.result()
+        other = Forked("second report drawing", draw_theirs)
+        try:
+            own = _draw_into(parts[0], pages, foot, queue.take())
+            got: list[tuple[int, PageRecord]] = other.result()
+        finally:
+            other.stop()
     finally:
-        other.stop()
-    by_index = dict(zip(mine, own, strict=True)) | dict(zip(theirs, got, strict=True))
-    return [by_index[i] for i in range(len(pages))], [mine, theirs]
+        queue.close()
+    by_index = dict(own) | dict(got)
+    return [by_index[i] for i in range(len(pages))], [[n for n, _ in own], [n for n, _ in got]]
 
 
 def _outline(parts: list[Path], order: list[list[int]], path: Path, rep: Report,
              titles: list[str]) -> None:
     """Write ``path`` from the pages of ``parts`` (``order[k]``: the report page number of
-    each page of ``parts[k]``), with one bookmark a page and the report's metadata."""
+    each page of ``parts[k]``; a part without pages was not written), with one bookmark a
+    page and the report's metadata."""
     from pypdf import PdfReader, PdfWriter
 
     if len(parts) == 1:
         writer = PdfWriter(clone_from=PdfReader(parts[0]))
     else:
         at = {n: (k, j) for k, numbers in enumerate(order) for j, n in enumerate(numbers)}
-        readers = [PdfReader(p) for p in parts]
+        readers = [PdfReader(p) if numbers else None for p, numbers in zip(parts, order,
+                                                                            strict=True)]
         writer = PdfWriter()
         for n in range(len(at)):
             k, j = at[n]
-            writer.add_page(readers[k].pages[j])
+            reader = readers[k]
+            assert reader is not None  # it holds page n
+            writer.add_page(reader.pages[j])
     for i, title in enumerate(titles):
         writer.add_outline_item(title=title, page_number=i)
     writer.page_mode = "/UseOutlines"

@@ -59,6 +59,11 @@ RC: dict[Any, Any] = {
     # zlib level 1 for the page streams: 0.1–0.2 s less of a report's CPU than the default 6,
     # the PDF 12 % larger (one 30 s trial: 0.47 → 0.53 MB of streams, measured)
     "pdf.compression": 1,
+    # titles at the top of their axes (where matplotlib's automatic placement puts them on
+    # these pages: no axes has tick labels or an axis label above it), not placed again at
+    # each draw by measuring the axes' decorations: 0.05-0.1 s of a report's CPU, the pages
+    # the same to the pixel (compared as PNG)
+    "axes.titley": 1.0,
 }
 
 
