@@ -1,11 +1,14 @@
 """CPU of drawing each page kind of ``vsctl report``, relative to the joint angles page: the
-page costs the two drawing processes are split by (``vsctl.report.pdf.PAGE_COST``).
+page costs by which the two drawing processes take the pages, dearest first
+(``vsctl.report.pdf.PAGE_COST``).
 
 For one 30 s simulated visual-servo trial (the reference configuration, as
 ``firmware_logs/sim-circle-sosm-friction.mcap``), every page is built, checked, prepared and
 saved as PDF into memory, in one process after a throw-away page, ``--repeat`` times; the
 best CPU time of each page is printed, with its ratio to the joint angles page and the ratio
-``PAGE_COST`` holds. The machine is shared: compare the ratios, not the seconds.
+``PAGE_COST`` holds, and what each of the two drawing processes would draw, each taking the
+dearest page left when it is free. The machine is shared: compare the ratios, not the
+seconds.
 """
 
 from __future__ import annotations
@@ -53,6 +56,12 @@ def main() -> None:
                 closed = time.process_time()
             best[title] = min(best.get(title, drawn - start), drawn - start)
             closing[title] = min(closing.get(title, closed - drawn), closed - drawn)
+    # the two drawing processes as the queue runs them, were each page to cost what it cost
+    # here: each takes the dearest page left (PAGE_COST's order) when it is free
+    ends = [0.0, 0.0]
+    for n in report_pdf.dearest_first([title for title, _ in pages]):
+        free = ends.index(min(ends))
+        ends[free] += best[pages[n][0]]
     unit = best["Joint angles"]
     print(f"CPU of each page, best of {args.repeat}, one process; and of closing a PDF of that "
           "page alone (embedding the subsets of the fonts it uses)")
@@ -60,6 +69,8 @@ def main() -> None:
     for title, took in best.items():
         print(f"  {title:<24}{took:8.3f}s{took / unit:8.2f}"
               f"{report_pdf.PAGE_COST.get(title, 1.0):11.2f}{closing[title]:8.3f}s")
+    print(f"  all pages {sum(best.values()):.3f}s; two drawing processes taking the dearest page "
+          f"left: {max(ends):.3f}s and {min(ends):.3f}s of pages (each also closes its PDF)")
 
 
 if __name__ == "__main__":
