@@ -15,6 +15,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
@@ -390,9 +391,15 @@ def reversals(reps: list[TrialReport], footer: str) -> Figure:
             continue
         top.plot(*st.decimate(r.pixels.t, r.pixels.norm), color=color(c), lw=0.8)
     hi = max(float(np.max(r.pixels.norm)) for r in reps if r.pixels is not None)
-    for joint, t in zip(first.joints, first.times, strict=True):
-        st.reference(top.axvline(t, color=st.GREY, lw=0.6, ls="-"))
-        top.plot([t], [hi * 1.3], "^" if joint == 1 else "v", color=st.GREY, ms=5)
+    # every reversal's line as one collection and each joint's marks as one line of markers
+    # (a line and a mark a reversal drew the same, as 2 artists a reversal)
+    marks = LineCollection([[(t, 0.0), (t, 1.0)] for t in first.times], colors=st.GREY,
+                           linewidths=0.6, transform=top.get_xaxis_transform(), zorder=2)
+    top.add_collection(marks, autolim=False)
+    for joint, marker in ((1, "^"), (2, "v")):
+        at = [t for j, t in zip(first.joints, first.times, strict=True) if j == joint]
+        if at:
+            top.plot(at, [hi * 1.3] * len(at), marker, color=st.GREY, ms=5, ls="none")
     top.set_yscale("log")
     st.plain_log_ticks(top)
     top.set_ylabel("|error| (px)")
