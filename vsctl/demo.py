@@ -3,8 +3,9 @@
 Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
 show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
 and pre-sliding ramps and identifies the friction from them, calibrates a twin of the simulated
-rig from the first circle, the sweep and the ramps and validates it on the second circle, and
-writes one comparison report.
+rig from the first circle, the sweep and the ramps, records the bristle sines designed from
+that calibration and calibrates again with them (σ1 from data), validates the twin on the
+second circle, and writes one comparison report.
 
 The simulated rig is a lab's rig: its plant (arm, friction, camera, drives) is drawn at random
 once per demo (:func:`vsctl.calibration.draw.draw_plant`, seeded by ``seed``), unlike the
@@ -24,9 +25,10 @@ demo in one process, ``=2`` uses the second one whatever the load) the friction 
 a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
 prints, and its lines come in the order of the one-process run. The report is drawn by a
 drawing process started while the friction branch still runs
-(:func:`vsctl.report.drawer.drawing_process`). What both processes need, and what the friction
-branch needs (its process is the longest path), is imported before the fork, once; the
-circles' own modules after it.
+(:func:`vsctl.report.drawer.drawing_process`), and the twin's phases, which the report does not
+need, run in another forked process while this one builds it. What both processes need, and
+what the friction branch needs (its process is the longest path), is imported before the fork,
+once; the circles' own modules after it.
 """
 
 from __future__ import annotations
@@ -53,6 +55,7 @@ from vsctl.progress import count
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
     from vsctl.analysis.twin_gate import LogVerdict
+    from vsctl.calibration.calibrate import Calibration
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
 
@@ -104,7 +107,8 @@ FRICTION_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
-          "rig calibration", "twin validation", "report")
+          "rig calibration", "bristle sines", "calibration with σ1", "twin validation",
+          "report")
 
 # the drawn plant's seed unless --seed says otherwise (the README's figures): one whose
 # identified friction, with the nominal σ1 the experiments cannot identify, is passive, so that
@@ -224,7 +228,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     echo(f"vsctl demo: the paper's experiment on the built-in simulated rig → {folder}/")
     echo(f"  {lab.describe()}")
     _shared_start()
-    branch = None
+    branch = twin_branch = None
     if beside:
         # it hands back the identification and its lines, not the logs (pickling the sweep
         # as read, 120 MB of JSON, costs more than reading it again here)
@@ -246,15 +250,28 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             for line in friction.lines:
                 echo(line)
             results["friction"] = friction.result.as_dict()
-            results["twin"] = _twin(folder, servo.logs[1], phases, echo)
+            # the twin (two calibrations, the bristle sines between, the validation) needs
+            # nothing of the report nor the report of it: beside it when a core is free
+            if branch is None:
+                twin = _twin(folder, servo.logs[1], phases, None, lab, short)
+            else:
+                twin_branch = Branch("twin branch", lambda send: replace(
+                    _twin(folder, servo.logs[1], phases, send, lab, short),
+                    cpu_s=time.process_time()))  # the whole (forked) process's
             with phases.phase("report"):
                 pdf, pages = _report(folder, servo, friction, drawer)
+            if twin_branch is not None:
+                twin = twin_branch.result(phases.on_event)
+            for line in twin.lines:
+                echo(line)
+            results["twin"] = twin.result
     finally:
-        if branch is not None:
-            branch.stop()
+        for forked in (branch, twin_branch):
+            if forked is not None:
+                forked.stop()
     results["report"] = str(pdf)
     results["phase_s"] = {name: phases.seconds[name] for name in PHASES}
-    results["cpu_s"] = _cpu(branch, friction)
+    results["cpu_s"] = _cpu(branch, friction, twin_branch, twin)
     results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
@@ -262,16 +279,20 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     return results
 
 
-def _cpu(branch: Branch | None, friction: FrictionBranch) -> dict[str, float]:
-    """CPU time, s: of this process, of the friction branch (its process's, or its work's in
-    this one) and of the processes that drew the report (0 when it was drawn here)."""
+def _cpu(branch: Branch | None, friction: FrictionBranch, twin_branch: Branch | None,
+         twin: TwinBranch) -> dict[str, float]:
+    """CPU time, s: of this process, of the friction branch and of the twin's phases (each its
+    process's, or its work's in this one) and of the processes that drew the report (0 when it
+    was drawn here)."""
     me = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the ones ended and waited for
     others = children.ru_utime + children.ru_stime
     if branch is not None:
         others -= friction.cpu_s
+    if twin_branch is not None:
+        others -= twin.cpu_s
     return {"this process": me.ru_utime + me.ru_stime, "friction branch": friction.cpu_s,
-            "drawing processes": max(0.0, others)}
+            "twin": twin.cpu_s, "drawing processes": max(0.0, others)}
 
 
 def _shared_start() -> None:
@@ -480,29 +501,60 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
 
 
 TRAINING = ("circle-sosm-friction.mcap", "friction-sweep.mcap", "presliding.mcap")
+BRISTLE = "bristle.mcap"
+FIRST_PLANT = "plant-first.toml"  # the calibration before the bristle sines: their design
 
 
-def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[str], None]
-          ) -> dict[str, Any]:
+@dataclass(frozen=True)
+class TwinBranch:
+    """What the twin's phases hand back: the figures (``results["twin"]``), the lines they
+    print, and the CPU time of their work (of its process when it has one), s."""
+
+    result: dict[str, Any]
+    lines: list[str]
+    cpu_s: float
+
+
+def _twin(folder: Path, validation: TrialLog, phases: _Phases, send: Send | None, lab: Lab,
+          short: bool) -> TwinBranch:
     """The twin: calibrated from the first circle, the sweep and the ramps (their files, as
-    ``vsctl calibrate-rig`` reads them), written to ``plant.toml``, and validated on the
-    second circle, which the calibration did not see: its closed-loop replay on the log's
-    nominal plant and on the calibrated one, against the noise floor."""
+    ``vsctl calibrate-rig`` reads them) into ``plant-first.toml``; the bristle experiment
+    recorded with that plant file as its ``-c`` (designed from the calibrated arm and
+    friction, as a lab would: docs/twin.md) and the calibration made again with it, σ1 from
+    its sines, written to ``plant.toml``; validated on the second circle, which the
+    calibration did not see: its closed-loop replay on the log's nominal plant and on the
+    calibrated one, against the noise floor."""
     from vsctl.analysis.twin_gate import gate_log
     from vsctl.calibration.calibrate import calibrate_rig
+    from vsctl.config.load import load_config
+    from vsctl.sim.trial import simulate_to_file
 
+    cpu = time.process_time()
+    lines: list[str] = []
     training = [folder / name for name in TRAINING]
-    plant_file = folder / "plant.toml"
-    with phases.phase("rig calibration"):
-        cal = calibrate_rig(training)
+    first_file, plant_file = folder / FIRST_PLANT, folder / "plant.toml"
+    with phases.phase("rig calibration", send):
+        first = calibrate_rig(training)
+        with atomic_output(first_file, False) as tmp:
+            tmp.write_text(first.text, "utf-8")
+    with phases.phase("bristle sines", send):
+        designed = load_config([first_file], SHORT if short else [])
+        _, plant = lab.rig(SHORT if short else [])
+        simulate_to_file(plant, folder / BRISTLE, experiment="bristle", firmware=designed,
+                         rig_toml=first.text, plant_record=lab.record())
+    with phases.phase("calibration with σ1", send):
+        cal = calibrate_rig([*training, folder / BRISTLE])
         with atomic_output(plant_file, False) as tmp:
             tmp.write_text(cal.text, "utf-8")
     statuses = [s for v in cal.values for s in v.status]
     tally = ", ".join(f"{statuses.count(status)} {status}" for status in (
         "identified", "bound", "assumed", "not determined"))
-    echo(f"  calibrated the rig's twin from {', '.join(TRAINING)} in {cal.wall_s:.1f} s "
-         f"(values: {tally}; its [calibration] table says which) → {plant_file}")
-    with phases.phase("twin validation"):
+    lines.append(f"  calibrated the rig's twin from {', '.join(TRAINING)} in "
+                 f"{first.wall_s:.1f} s → {first_file}; recorded the bristle sines designed "
+                 f"from it and calibrated again with {BRISTLE} in {cal.wall_s:.1f} s (values: "
+                 f"{tally}; its [calibration] table says which) → {plant_file}")
+    lines.append(f"  σ1 from the bristle sines, joint 1 / 2: {_sigma1(cal, plant)}")
+    with phases.phase("twin validation", send):
         nominal, nominal_plant = gate_log(validation, None, seeds=NOMINAL_SEEDS)
         calibrated, calibrated_plant = gate_log(validation, plant_file)
     before = nominal.channel("joint_angle").gap_last.rms
@@ -512,21 +564,37 @@ def _twin(folder: Path, validation: TrialLog, phases: _Phases, echo: Callable[[s
     window = (f"the servo phase ({end_s - calibrated.servo_from_s:g} s)"
               if calibrated.last_from_s <= calibrated.servo_from_s
               else f"the last {end_s - calibrated.last_from_s:g} s")
-    echo(f"  validated the twin on {validation.path.name} (not used by the calibration), "
-         f"joint-angle gap RMS over {window}, joint 1 / 2: nominal plant "
-         f"{_mrad(before)}, calibrated plant {_mrad(after.gap_last.rms)}, noise floor "
-         f"{_mrad(floor)} mrad — {_verdict(calibrated)}")
-    return {"plant_file": str(plant_file), "trained_on": list(TRAINING),
-            "validated_on": validation.path.name, "window": window,
-            "joint_angle_gap_rms_rad": {"nominal": list(before),
-                                        "calibrated": list(after.gap_last.rms),
-                                        "noise_floor": list(floor)},
-            "predicts": calibrated.predicts,
-            "predictions": {"nominal": {"plant": nominal_plant.as_dict(),
-                                        "gate": nominal.as_dict()},
-                            "calibrated": {"plant": calibrated_plant.as_dict(),
-                                           "gate": calibrated.as_dict()}},
-            "calibration": cal.as_dict()}
+    lines.append(f"  validated the twin on {validation.path.name} (not used by the calibration), "
+                 f"joint-angle gap RMS over {window}, joint 1 / 2: nominal plant "
+                 f"{_mrad(before)}, calibrated plant {_mrad(after.gap_last.rms)}, noise floor "
+                 f"{_mrad(floor)} mrad — {_verdict(calibrated)}")
+    result = {"plant_file": str(plant_file), "trained_on": [*TRAINING, BRISTLE],
+              "first_plant_file": str(first_file), "bristle_designed_from": FIRST_PLANT,
+              "validated_on": validation.path.name, "window": window,
+              "joint_angle_gap_rms_rad": {"nominal": list(before),
+                                          "calibrated": list(after.gap_last.rms),
+                                          "noise_floor": list(floor)},
+              "predicts": calibrated.predicts,
+              "predictions": {"nominal": {"plant": nominal_plant.as_dict(),
+                                          "gate": nominal.as_dict()},
+                              "calibrated": {"plant": calibrated_plant.as_dict(),
+                                             "gate": calibrated.as_dict()}},
+              "calibration": cal.as_dict(), "first_calibration": first.as_dict()}
+    return TwinBranch(result, lines, time.process_time() - cpu)
+
+
+def _sigma1(cal: Calibration, plant: RigConfig) -> str:
+    """The calibration's σ1 per joint: the value ± its standard error and the drawn plant's
+    (the demo knows it, the calibration does not), or its status and why."""
+    out = []
+    for fit in cal.friction.joints:
+        e = fit.params["sigma1"]
+        true = f"(true {plant.friction.sigma1[fit.joint - 1]:.3f})"
+        if e.status == "identified" and e.value is not None and e.stderr is not None:
+            out.append(f"{e.value:.3f} ± {e.stderr:.3f} N·m·s/rad {true}")
+        else:
+            out.append(f"{e.status} {true}: {e.note}")
+    return " / ".join(out)
 
 
 def _mrad(rms: tuple[float, ...]) -> str:
