@@ -1,4 +1,4 @@
-"""Speed of ``vsctl report`` (target: one 30 s trial ≤ 5 s on a 2-core machine).
+"""Speed of ``vsctl report`` (target: one 30 s trial ≤ 3 s on a quiet 2-core machine).
 
 For one 30 s simulated visual-servo trial, and for two compared, prints
 
@@ -230,7 +230,7 @@ def main() -> None:
         for name in (one, two):
             print(f"    {name:<48}" + "".join(
                 f"{wall(c, base_one) / wall(c, name):11.2f}×" for c in cases))
-    print("target: one trial ≤ 5 s (whole command, wall)")
+    print("target: one trial ≤ 3 s on a quiet 2-core machine (whole command, wall)")
 
 
 if __name__ == "__main__":
