@@ -45,7 +45,7 @@ def test_a_mistyped_table_lists_the_tables_and_suggests_one(tmp_path, capsys):
     assert code == 2 and "unknown key; did you mean 'kd'? (known keys in controller: " in err
     code, _, err = run(["simulate", "-o", str(tmp_path / "x.mcap"), "--set",
                         "experiments.friction_swep.speeds=5"], capsys)
-    assert "did you mean 'friction_sweep'? (tables in experiments: friction_sweep," in err
+    assert "did you mean 'friction_sweep'? (tables in experiments: bristle, friction_sweep," in err
 
 
 def test_records_summary_labels_its_wall_time_and_counts_in_english(tmp_path, capsys):
