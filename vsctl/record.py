@@ -248,6 +248,9 @@ class Recorder:
 
     def _on_control(self, msg: dict[str, Any]) -> None:
         if msg.get("type") == "trial-finished":
+            # what arrived before the rig said the trial ended is written before the recorder
+            # knows it ended, however many samples one poll brought with the message
+            self._write_arrived()
             self.finished = msg
 
     def _recorder_event(self, level: str, code: str, text: str,
