@@ -240,21 +240,28 @@ def _sample(session: Path, n: int, seed: int) -> None:
                                            worker_outcome=WorkerOutcome.SKIPPED))
 
 
+def _cosmic_ray_tests(repo: Path, tests: tuple[str, ...]) -> tuple[dict[str, str], str]:
+    """The environment and the shell command with which cosmic-ray runs ``tests`` on the copy
+    ``repo`` (the JIT off: a mutant needs no compilation)."""
+    import shlex
+
+    env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
+           "NUMBA_DISABLE_JIT": "1"}
+    return env, shlex.join([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
+                            "-o", "addopts=", *tests])
+
+
 def cosmic_ray(module: str, tests: tuple[str, ...], timeout: float, sample: int = 0,
                seed: int = 1, keep: Path | None = None) -> CosmicRayRun:
     """Run cosmic-ray over ``module`` with the pytest arguments ``tests``; ``sample`` > 0 runs
     that many mutants drawn at random (``seed``) from those the operator filter leaves;
     ``keep``: copy the session database there (to look at the survivors again)."""
     import json
-    import shlex
 
     bindir = Path(sys.executable).parent
     with tempfile.TemporaryDirectory(prefix="vsctl-cosmic-ray-") as tmp:
         repo = copy_repo(Path(tmp))
-        env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
-               "NUMBA_DISABLE_JIT": "1"}
-        command = shlex.join([sys.executable, "-m", "pytest", "-x", "-q", "-p",
-                              "no:cacheprovider", "-o", "addopts=", *tests])
+        env, command = _cosmic_ray_tests(repo, tests)
         excluded = ", ".join(json.dumps(x) for x in EXCLUDED_OPERATORS)
         config = Path(tmp) / "cosmic-ray.toml"
         config.write_text(f"""[cosmic-ray]
@@ -326,7 +333,6 @@ def recheck(module: str, tests: tuple[str, ...], session: Path, timeout: float) 
     they are now (cosmic-ray's own ``mutate-and-test``, in a temporary copy of the tree); the
     survivors that still survive, as 'line operator #occurrence'."""
     import json
-    import shlex
 
     bindir = Path(sys.executable).parent
     dump = subprocess.run([str(bindir / "cosmic-ray"), "dump", str(session)], capture_output=True,
@@ -334,10 +340,7 @@ def recheck(module: str, tests: tuple[str, ...], session: Path, timeout: float) 
     alive: list[str] = []
     with tempfile.TemporaryDirectory(prefix="vsctl-cosmic-ray-") as tmp:
         repo = copy_repo(Path(tmp))
-        env = {**os.environ, "PYTHONPATH": str(repo), "PYTHONDONTWRITEBYTECODE": "1",
-               "NUMBA_DISABLE_JIT": "1"}
-        command = shlex.join([sys.executable, "-m", "pytest", "-x", "-q", "-p",
-                              "no:cacheprovider", "-o", "addopts=", *tests])
+        env, command = _cosmic_ray_tests(repo, tests)
         for line in dump.splitlines():
             item, outcome = json.loads(line)
             if outcome is None or outcome.get("test_outcome") != "survived":
