@@ -145,13 +145,20 @@ class FrictionSweep(TrialController):
         return out
 
 
-class PreslidingRamps(TrialController):
-    experiment = "presliding"
-    control = CONTROL_PRESLIDING
+class _TorqueRows(TrialController):
+    """Open-loop torque rows on the presliding experiment's path (the rows of ``plan.table``,
+    each rising over ``rise_s``), the joint PID holding the other joint: the plan's duration
+    and record, and a ``start_code`` event where a joint's rows begin."""
 
-    def __init__(self, config: RigConfig, q0: Vec2) -> None:
+    control = CONTROL_PRESLIDING
+    start_code = ""
+    start_what = ""
+
+    def __init__(self, config: RigConfig, plan: ex.PreslidingPlan | ex.BristlePlan,
+                 rise_s: float) -> None:
         super().__init__(config)
-        self.plan = ex.presliding_plan(config, q0)
+        self.plan = plan
+        self._rise_s = rise_s
         self._active = -1
 
     @property
@@ -163,44 +170,37 @@ class PreslidingRamps(TrialController):
 
     def tables(self) -> JointTables:
         return _ref_tables(self.plan.refs, _pid_gains(self.config), self.plan.table,
-                           self.plan.ramp_s)
+                           self._rise_s)
 
     def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
                ) -> list[tuple[int, Event]]:
-        """A ramp-start event where a joint's torque ramps begin."""
-        self._active, out = _joint_starts(self._active, t, ramp_joint, "ramp-start",
-                                          "torque ramps")
+        self._active, out = _joint_starts(self._active, t, ramp_joint, self.start_code,
+                                          self.start_what)
         return out
 
 
-class BristleSines(TrialController):
-    """The bristle experiment (:func:`.experiments.bristle_plan`): its sines run through the
-    presliding experiment's open-loop torque path (sine rows of the same table)."""
+class PreslidingRamps(_TorqueRows):
+    """The pre-sliding torque ramps (:func:`.experiments.presliding_plan`); a ramp-start event
+    where a joint's ramps begin."""
 
-    experiment = "bristle"
-    control = CONTROL_PRESLIDING
+    experiment = "presliding"
+    start_code, start_what = "ramp-start", "torque ramps"
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
-        super().__init__(config)
-        self.plan = ex.bristle_plan(config, q0)
-        self._active = -1
+        plan = ex.presliding_plan(config, q0)
+        super().__init__(config, plan, plan.ramp_s)
 
-    @property
-    def duration(self) -> float:
-        return self.plan.duration
 
-    def params_record(self) -> dict[str, Any]:
-        return self.plan.record()
+class BristleSines(_TorqueRows):
+    """The bristle experiment (:func:`.experiments.bristle_plan`): its sines run through the
+    presliding experiment's open-loop torque path (sine rows of the same table); a
+    bristle-start event where a joint's sines begin."""
 
-    def tables(self) -> JointTables:
-        return _ref_tables(self.plan.refs, _pid_gains(self.config), self.plan.table, 1.0)
+    experiment = "bristle"
+    start_code, start_what = "bristle-start", "bristle sines"
 
-    def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
-               ) -> list[tuple[int, Event]]:
-        """A bristle-start event where a joint's sines begin."""
-        self._active, out = _joint_starts(self._active, t, ramp_joint, "bristle-start",
-                                          "bristle sines")
-        return out
+    def __init__(self, config: RigConfig, q0: Vec2) -> None:
+        super().__init__(config, ex.bristle_plan(config, q0), 1.0)
 
 
 def _joint_starts(active: int, t: NDArray[np.float64], ramp_joint: NDArray[np.int64],
