@@ -186,7 +186,10 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/control/trajectory.py": ("tests/control/test_sosm_equations.py",),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
-    "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
+    "vsctl/analysis/friction/static_fit.py": ("tests/test_friction_kernels.py",
+                                              "tests/analysis/test_friction_uncertainty.py"),
+    "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",
+                                            "tests/test_friction_kernels.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
