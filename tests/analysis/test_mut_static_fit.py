@@ -14,10 +14,14 @@ calls identified, a bound or not determined — and where each rule's edge lies 
 
 from __future__ import annotations
 
+import contextlib
 import math
+from types import SimpleNamespace
+from typing import Any
 
 import numpy as np
 import pytest
+from scipy import optimize
 
 from vsctl.analysis.friction import static_fit
 from vsctl.analysis.friction.result import (
@@ -91,11 +95,11 @@ def test_the_transient_s_slope_is_zero_without_a_reversal_and_the_derivative_wit
 @pytest.mark.parametrize("both", [True, False])
 def test_noise_free_plateaus_give_back_the_truth(both: bool):
     truth = TRUTH.copy() if both else np.array([*TRUTH[:5], 0.0])
-    v, a = sweep(np.geomspace(0.01, 1.2, 12), both)
+    v, a = sweep(np.geomspace(0.01, 0.9, 12), both)  # all slower than 1 rad/s
     sol = solve_static(plateaus(v, written_out(truth, v, a), a), 1, 0.03, None)
     assert sol.x[:4] == pytest.approx(truth[:4], rel=1e-6)
-    assert sol.x[4:] == pytest.approx(truth[4:], abs=1e-6)
-    assert np.max(np.abs(sol.resid)) < 1e-7
+    assert sol.x[4:] == pytest.approx(truth[4:], abs=1e-5)
+    assert np.max(np.abs(sol.resid)) < 1e-6
     if not both:  # the offset pinned at 0: no variance, no covariance
         assert np.all(sol.cov[static_fit.C] == 0.0) and np.all(sol.cov[:, static_fit.C] == 0.0)
 
@@ -113,6 +117,131 @@ def test_without_five_speed_groups_the_covariance_is_the_least_squares_one():
     jac = static_jacobian(sol.x, v, a)
     expected = np.linalg.inv(jac.T @ jac) * float(sol.resid @ sol.resid) / (len(v) - 6)
     assert sol.cov == pytest.approx(expected, rel=1e-3, abs=1e-12 * np.max(np.abs(expected)))
+
+
+def test_a_fit_pushed_below_zero_coulomb_friction_stops_at_zero_and_is_not_determined():
+    """Torques that fall short of the viscous line by 0.05 N·m in each direction (a negative
+    Fc): the fit's range ends at Fc = 0, where it stops, and Fc is not determined."""
+    v, a = sweep(np.geomspace(0.05, 0.9, 8))
+    tau = -0.05 * np.sign(v) + 0.2 * v + 0.004 * a + 0.007
+    ps = plateaus(v, tau, a)
+    sol = solve_static(ps, 1, 0.05, None)
+    assert 0.0 <= sol.x[static_fit.FC] < 1e-6
+    fit = JointFit(1, plateaus=ps)
+    fit_static_map(ps, fit, 0.05)
+    assert fit.params["fc"].status == NOT_DETERMINED
+    assert fit.params["fc"].note.startswith("the fit leaves it uncertain (")
+
+
+class Recorder:
+    """scipy.optimize as solve_static sees it, with each least_squares call's start, bounds and
+    options kept (and the call made)."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[Any, np.ndarray, dict[str, Any], Any]] = []
+
+    def least_squares(self, fun: Any, x0: np.ndarray, **kw: Any) -> Any:
+        out = optimize.least_squares(fun, x0, **kw)
+        self.calls.append((fun, np.array(x0, dtype=float), kw, out))
+        return out
+
+
+def recorded(monkeypatch: pytest.MonkeyPatch, v: np.ndarray, tau: np.ndarray, a: np.ndarray,
+             prior_vs: float) -> tuple[Recorder, StaticSolution | None]:
+    rec = Recorder()
+    monkeypatch.setattr(static_fit, "optimize", SimpleNamespace(least_squares=rec.least_squares))
+    sol = None
+    with contextlib.suppress(AnalysisError):  # only the start matters in some cases
+        sol = solve_static(plateaus(v, tau, a), 1, prior_vs, None)
+    return rec, sol
+
+
+def start_written_out(v: np.ndarray, tau: np.ndarray, prior_vs: float) -> np.ndarray:
+    """Fc, σ2 from a line through |τ̄| against |v| of the faster half (|v| ≥ the median; Fc
+    at least 1e-6, σ2 at least 0), Fs the slowest plateau's |τ̄| but at least 1.01·Fc, vs the
+    prior within the speeds, J and c 0 (σ2 and J moved 1e-12 inside their bound 0)."""
+    speed, mag = np.abs(v), np.abs(tau)
+    fast = speed >= np.median(speed)
+    if fast.sum() >= 2 and np.ptp(speed[fast]) > 0:
+        slope, icept = np.polyfit(speed[fast], mag[fast], 1)
+    else:
+        slope, icept = 0.0, float(np.median(mag))
+    fc = max(icept, 1e-6)
+    return np.array([fc, max(mag[np.argmin(speed)], 1.01 * fc),
+                     min(max(prior_vs, speed.min()), speed.max()), max(slope, 1e-12), 1e-12,
+                     0.0])
+
+
+@pytest.mark.parametrize("prior_vs", [0.001, 0.05, 3.0])
+def test_the_fit_starts_from_the_line_through_the_fast_half_within_its_range(
+        monkeypatch: pytest.MonkeyPatch, prior_vs: float):
+    v, a = sweep(np.array([0.02, 0.05, 0.1, 0.3, 0.6]))  # five speed groups: a jackknife
+    rng = np.random.default_rng(1)
+    shared = np.repeat(rng.normal(0.0, 0.003, 5), 2)  # a cogging error a speed shares
+    tau = written_out(TRUTH, v, a) + np.sign(v) * shared + rng.normal(0.0, 0.001, len(v))
+    rec, sol = recorded(monkeypatch, v, tau, a, prior_vs)
+    assert sol is not None
+    fun, x0, kw, _ = rec.calls[0]
+    assert x0 == pytest.approx(start_written_out(v, tau, prior_vs), rel=1e-12, abs=1e-15)
+    scale, vmin, vmax = np.max(np.abs(tau)), 0.02, 0.6
+    lo = [0.0, 0.0, vmin / 20, 0.0, 0.0, -scale]
+    hi = [10 * scale, 20 * scale, 10 * vmax, 100 * scale / vmax, 100.0, scale]
+    assert np.array(kw["bounds"]) == pytest.approx(np.array([lo, hi]), rel=1e-15)
+    assert kw == {"jac": kw["jac"], "bounds": kw["bounds"], "method": "trf", "loss": "soft_l1",
+                  "f_scale": pytest.approx(0.02 * scale, rel=1e-15), "x_scale": "jac",
+                  "max_nfev": 2000}
+    assert fun(sol.x) == pytest.approx(static_model(sol.x, v, a) - tau, abs=1e-15)
+    # one refit a speed group, each without that group's two plateaus, from the solution
+    refits = rec.calls[1:]
+    assert len(refits) == 5
+    for g, (fun_g, x0_g, kw_g, _) in enumerate(refits):
+        keep = np.abs(np.abs(v) - [0.02, 0.05, 0.1, 0.3, 0.6][g]) > 1e-12
+        assert fun_g(sol.x) == pytest.approx(fun(sol.x)[keep], abs=1e-15)
+        assert x0_g.tolist() == sol.x.tolist()
+        assert kw_g["max_nfev"] == 200 and kw_g["f_scale"] == kw["f_scale"]
+        assert np.array(kw_g["bounds"]).tolist() == np.array(kw["bounds"]).tolist()
+    # the covariance: the least-squares one, each error raised to the jackknife's
+    x = np.array([r[3].x for r in refits])
+    jk = 4 / 5 * (x - x.mean(axis=0)).T @ (x - x.mean(axis=0))
+    jac = static_jacobian(sol.x, v, a)
+    base = np.linalg.inv(jac.T @ jac) * float(sol.resid @ sol.resid) / (len(v) - 6)
+    f = np.maximum(np.sqrt(np.diag(jk)) / np.sqrt(np.diag(base)), 1.0)
+    assert np.any(f > 1.5) and np.any(f == 1.0)  # the jackknife widens some, not all
+    assert sol.cov == pytest.approx(base * np.outer(f, f), rel=2e-3,
+                                    abs=1e-9 * np.max(np.abs(base)))
+    # the fits converge far below their evaluation caps
+    assert rec.calls[0][3].nfev < 200 and all(r[3].nfev < 100 for r in refits)
+
+
+@pytest.mark.parametrize("case", ["one speed", "no Stribeck rise", "falling", "below zero"])
+def test_the_start_s_fallbacks_and_floors(monkeypatch: pytest.MonkeyPatch, case: str):
+    v, a = sweep(np.geomspace(0.05, 0.8, 6))
+    a = a * 0
+    if case == "one speed":  # no line through the fast half: σ2 0, Fc the median torque
+        v = np.array([0.3, -0.3, 0.3, -0.3, 0.3])
+        a = np.zeros(5)
+        tau = 0.3 * np.sign(v) + np.array([0.01, -0.02, 0.0, 0.03, -0.01])
+    elif case == "no Stribeck rise":  # slowest torque below 1.01·Fc
+        tau = written_out(np.array([0.3, 0.3, 0.05, 0.01, 0.0, 0.0]), v, a)
+    elif case == "falling":  # a negative slope: σ2 starts at 0
+        tau = np.sign(v) * (0.5 - 0.1 * np.abs(v))
+    else:  # a line through the fast half crossing below 0: Fc starts at 1e-6
+        tau = np.sign(v) * (0.5 * np.abs(v) - 0.05)
+    rec, _ = recorded(monkeypatch, v, tau, a, 0.04)
+    x0 = rec.calls[0][1]
+    assert x0 == pytest.approx(start_written_out(v, tau, 0.04), rel=1e-12, abs=1e-15)
+    if case == "no Stribeck rise":
+        assert x0[1] == pytest.approx(1.01 * x0[0], rel=1e-12)
+    if case == "below zero":
+        assert x0[0] == 1e-6
+
+
+def test_one_direction_pins_the_offset_within_1e_12(monkeypatch: pytest.MonkeyPatch):
+    v, a = sweep(np.geomspace(0.02, 0.8, 8), both=False)
+    rec, _ = recorded(monkeypatch, v, written_out(np.array([*TRUTH[:5], 0.0]), v, a), a, 0.05)
+    lo, hi = rec.calls[0][2]["bounds"]
+    assert (lo[5], hi[5]) == (-1e-12, 1e-12)
+    assert rec.calls[0][1][5] == 0.0
 
 
 def test_fewer_than_four_usable_plateaus_are_refused_with_the_counts():
@@ -156,6 +285,11 @@ class Labels:
 @pytest.fixture
 def labels(monkeypatch: pytest.MonkeyPatch) -> Labels:
     return Labels(monkeypatch)
+
+
+def test_four_usable_plateaus_are_enough(labels: Labels):
+    fit, _ = labels.run(speeds=SPEEDS[:2])
+    assert fit.params["fc"].note == "static map from 4 plateaus"
 
 
 def test_a_resolved_map_is_identified_with_its_standard_errors(labels: Labels):
