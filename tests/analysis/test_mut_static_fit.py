@@ -183,7 +183,7 @@ def test_the_fit_starts_from_the_line_through_the_fast_half_within_its_range(
     assert sol is not None
     fun, x0, kw, _ = rec.calls[0]
     assert x0 == pytest.approx(start_written_out(v, tau, prior_vs), rel=1e-12, abs=1e-15)
-    scale, vmin, vmax = np.max(np.abs(tau)), 0.02, 0.6
+    scale, vmin, vmax = float(np.max(np.abs(tau))), 0.02, 0.6
     lo = [0.0, 0.0, vmin / 20, 0.0, 0.0, -scale]
     hi = [10 * scale, 20 * scale, 10 * vmax, 100 * scale / vmax, 100.0, scale]
     assert np.array(kw["bounds"]) == pytest.approx(np.array([lo, hi]), rel=1e-15)
@@ -191,6 +191,12 @@ def test_the_fit_starts_from_the_line_through_the_fast_half_within_its_range(
                   "f_scale": pytest.approx(0.02 * scale, rel=1e-15), "x_scale": "jac",
                   "max_nfev": 2000}
     assert fun(sol.x) == pytest.approx(static_model(sol.x, v, a) - tau, abs=1e-15)
+    assert kw["jac"](sol.x) == pytest.approx(static_jacobian(sol.x, v, a), rel=1e-15)
+    # where the model is not finite (Fs infinite: ∞·e^{−(v/vs)²}, or ∞·0), the residual is
+    # 1000 times the largest torque and its Jacobian 0
+    huge = np.array([0.3, math.inf, 0.05, 0.2, 0.0, 0.0])
+    assert np.all(fun(huge) == 1e3 * scale)
+    assert np.all(kw["jac"](huge) == 0.0)
     # one refit a speed group, each without that group's two plateaus, from the solution
     refits = rec.calls[1:]
     assert len(refits) == 5
