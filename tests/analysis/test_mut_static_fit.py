@@ -15,6 +15,7 @@ calls identified, a bound or not determined — and where each rule's edge lies 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 from types import SimpleNamespace
 from typing import Any
@@ -317,6 +318,19 @@ def test_one_direction_takes_the_offset_as_zero(labels: Labels):
     assert fit.torque_offset == static_fit.Estimate(0.0, None, static_fit.ASSUMED,
                                                     note="one direction only: taken as 0")
     assert fit.params["fs"].status == IDENTIFIED
+    # both directions, every speed below 1 rad/s: the offset is the fit's
+    fit, _ = labels.run(speeds=np.array([1.5 * VS_, 0.25, 0.5, 0.75]))
+    assert fit.torque_offset == static_fit.Estimate(0.003, 2**-8, IDENTIFIED,
+                                                    note="common to both directions")
+
+
+def test_the_transient_and_the_solution_are_frozen():
+    t = Transient(50.0, np.zeros(2), np.ones(2))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        t.sigma0 = 60.0  # type: ignore[misc]
+    sol = StaticSolution(TRUTH, np.eye(6), np.zeros(2), np.ones(2), np.ones(2), np.zeros(2))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        sol.x = TRUTH  # type: ignore[misc]
 
 
 @pytest.mark.parametrize("key,i", [("fc", 0), ("sigma2", 3)])
