@@ -187,7 +187,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/static_fit.py": ("tests/test_friction_kernels.py",
-                                              "tests/analysis/test_friction_uncertainty.py"),
+                                              "tests/analysis/test_friction_uncertainty.py",
+                                              "tests/analysis/test_mut_static_fit.py"),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",
                                             "tests/test_friction_kernels.py"),
 }

@@ -318,6 +318,10 @@ def test_one_direction_takes_the_offset_as_zero(labels: Labels):
     assert fit.torque_offset == static_fit.Estimate(0.0, None, static_fit.ASSUMED,
                                                     note="one direction only: taken as 0")
     assert fit.params["fs"].status == IDENTIFIED
+    fit, _ = labels.run(speeds=-SPEEDS, both=False)  # the negative direction only
+    assert fit.torque_offset is not None and fit.torque_offset.status == static_fit.ASSUMED
+    fit, _ = labels.run(speeds=-SPEEDS / 4, both=False)  # … and slower than 1 rad/s
+    assert fit.torque_offset is not None and fit.torque_offset.status == static_fit.ASSUMED
     # both directions, every speed below 1 rad/s: the offset is the fit's
     fit, _ = labels.run(speeds=np.array([1.5 * VS_, 0.25, 0.5, 0.75]))
     assert fit.torque_offset == static_fit.Estimate(0.003, 2**-8, IDENTIFIED,
@@ -426,6 +430,8 @@ def test_given_sigma0_the_fit_models_the_transient_of_each_plateau(
     for sigma0 in (None, 0.0, -5.0, math.nan, math.inf):
         fit_static_map(ps, JointFit(2, plateaus=ps), 0.04, sigma0, delta)
     assert seen == [None] * 5
+    fit_static_map(ps, JointFit(2, plateaus=ps), 0.04, 0.5, delta)  # any σ0 > 0
+    assert seen[-1] is not None and seen[-1].sigma0 == 0.5
     fit_static_map(ps, JointFit(2, plateaus=ps), 0.04, 60.0, delta)
     t = seen[-1]
     assert t is not None and t.sigma0 == 60.0
