@@ -68,6 +68,17 @@ def test_plateaus_are_found_from_their_first_to_their_last_step_and_to_the_log_s
     assert found(stretches()) == [(1, 0.5, 1.45), (1, 2.4, 2.95)]
 
 
+def test_by_default_a_plateau_lasts_0_4_s_within_8_percent():
+    v = stretches()
+    v[1000:1050] = 0.26  # 4 % off: within
+    d = data(np.zeros(N), v, v_avg2=v)
+    assert detect_plateaus(d, 1) == [(1, 0.5, 1.45), (1, 2.4, 2.95)]
+    v[1000:1050] = 0.28  # 12 % off: beyond (and what follows it, 1.05–1.45, under 0.4 s)
+    v[1800:2250] = -0.1  # now 0.4 s from its first step to its last
+    d = data(np.zeros(N), v, v_avg2=v)
+    assert detect_plateaus(d, 1) == [(1, 0.5, 0.95), (1, 1.8, 2.2), (1, 2.4, 2.95)]
+
+
 def test_a_step_exactly_rel_tol_off_the_reference_stays_and_one_past_it_splits():
     v = stretches()
     v[1000:1050] = math.nextafter(0.28125, 1.0)
