@@ -236,3 +236,30 @@ def test_the_plateaus_of_every_span_are_measured_in_order_and_filtered_by_direct
     assert every[0].t_start != measure_plateau(a, 1, 0.1, 0.9).t_start  # settle 100 used
     assert measure_all(spans, 1, "positive", 100.0) == [every[1]]
     assert measure_all(spans, 1, "negative", 100.0) == [every[0], every[2]]
+
+
+def test_at_its_own_turning_point_the_joint_is_no_distance_past_it():
+    assert distance_from_reversal(v_shape(1.0), 1, 1000, V) == 0.0  # q[1000] is the minimum
+    assert distance_from_reversal(v_shape(-1.0), 1, 1000, -V) == 0.0
+
+
+def square(low: float, high: float) -> JointData:
+    """Joint 2 at exactly 0.25 rad/s (ticks of 1/1024 s, angles multiples of 2⁻¹²: all exact),
+    its offline velocity alternating low·0.25, high·0.25 tick by tick."""
+    t = np.arange(N) / 1024.0
+    q = np.column_stack([0.35 * t, 0.25 * t])
+    v = np.column_stack([np.full(N, 0.35), np.where(np.arange(N) % 2 == 0, high, low) * 0.25])
+    tau = np.column_stack([np.full(N, -0.4), np.full(N, 0.2)])
+    log: Any = None
+    return JointData(t, q, v, tau, np.zeros((N, 2), dtype=bool), DELTA, 1024.0, "square", log)
+
+
+def test_a_velocity_std_of_exactly_a_quarter_of_the_speed_is_still_steady():
+    d = square(0.75, 1.25)  # std exactly 0.0625 = 0.25 · 0.25
+    p = measure_plateau(d, 1, 0.5, 2.5 - 1 / 1024)  # an even number of ticks
+    idx = d.ticks(p.t_start, p.t_end)
+    assert p.velocity == 0.25 and len(idx) % 2 == 0
+    assert np.std(d.v[idx, 1]) == 0.0625
+    assert p.rejected is None
+    wide = measure_plateau(square(0.4, 1.6), 1, 0.5, 2.5)  # 60 %
+    assert wide.rejected == "not at steady speed (velocity std 60 % of the mean)"
