@@ -190,7 +190,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                               "tests/analysis/test_friction_uncertainty.py",
                                               "tests/analysis/test_mut_static_fit.py"),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",
-                                            "tests/test_friction_kernels.py"),
+                                            "tests/test_friction_kernels.py",
+                                            "tests/analysis/test_mut_plateaus.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
