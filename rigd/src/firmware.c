@@ -283,6 +283,16 @@ int vsrig_firmware_tick(vsrig_firmware *fw, vsrig_hal *hal, vsrig_server *s, lon
         vsrig_publish_event(s, &ev);
         return VSRIG_JOINT_LIMIT;
     }
+    if (fabs(qd[0]) > c->qd_max[0] || fabs(qd[1]) > c->qd_max[1]) {
+        zero_dac(hal);
+        vsrig_event_init(&ev, t, "error", "joint-limit", "joint speed limit reached (the rig's "
+                         "velocity beyond robot.qd_max): torque zeroed, trial ended");
+        vsrig_event_pair(&ev, "q", q[0], q[1]);
+        vsrig_event_pair(&ev, "qd", qd[0], qd[1]);
+        vsrig_event_pair(&ev, "qd_max", c->qd_max[0], c->qd_max[1]);
+        vsrig_publish_event(s, &ev);
+        return VSRIG_JOINT_LIMIT;
+    }
     int32_t codes[2] = {fw_dac_code(c, 0, fw_saturate(demand[0], c->tau_max[0])),
                         fw_dac_code(c, 1, fw_saturate(demand[1], c->tau_max[1]))};
     double tau[2] = {fw_dac_torque(c, 0, codes[0]), fw_dac_torque(c, 1, codes[1])};

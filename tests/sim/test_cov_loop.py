@@ -84,7 +84,8 @@ def test_pixel_noise_is_each_frames_own_draw_and_a_noise_free_camera_adds_none()
 def test_the_open_loop_replay_of_a_servo_log_reproduces_every_torque(tmp_path: Path):
     """Frames arrive during the servo part of the log, so the replay kernel takes each one at
     the tick it reached the controller."""
-    config = load_config(overrides=["trajectory.pd_init_s=0.1"])
+    config = load_config(overrides=["trajectory.pd_init_s=0.1",  # a fast PD move: above
+                                    "robot.qd_max=[20.0, 20.0]"])  # the default speed stop
     path = tmp_path / "servo.mcap"
     simulate_to_file(config, path, duration_s=0.4)
     log = read_log(path)

@@ -3,7 +3,7 @@
 :func:`trial_blocks` yields the trial-start event, then per block of the compiled loop
 (:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
 are not one per tick — camera frames (with the invalid-frame event), the controller's events,
-the joint-limit and the (edge-triggered) saturation event — at their tick, in the rig's order,
+the joint-limit (angle or speed) and the (edge-triggered) saturation event — at their tick, in the rig's order,
 then the trial-end event. :func:`run_trial` is the same stream sample by sample (what the rig
 daemon sends, one frame per sample).
 """
@@ -26,6 +26,7 @@ from vsctl.sim.rig import (
     Vec2,
     invalid_frame_event,
     joint_limit_event,
+    joint_speed_event,
     saturation_event,
     simulate,
     trial_end_event,
@@ -55,7 +56,8 @@ def tick_block(b: Block, irregular: list[tuple[int, Sample]]) -> TickBlock:
                      irregular, sosm.MODES if state is not None else ())
 
 
-def irregular_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> list[tuple[int, Sample]]:
+def irregular_samples(b: Block, tau_max: Vec2, qd_max: Vec2, flags: list[bool]
+                      ) -> list[tuple[int, Sample]]:
     """The block's samples that are not one per tick, as (row, sample) in the rig's order.
     ``flags``: saturated at the last tick, the last frame was invalid (carried across blocks,
     updated)."""
@@ -72,8 +74,10 @@ def irregular_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> list[tuple[
     for n, (row, event) in enumerate(b.events):
         keyed.append((row, _CONTROLLER, n, event))
     if b.limit:
-        keyed.append((b.ticks, _LIMIT, 0, joint_limit_event(t[b.ticks],
-                                                            b.encoder[b.ticks, :2].tolist())))
+        q, qd = b.encoder[b.ticks, :2].tolist(), b.encoder[b.ticks, 2:4].tolist()
+        stop = (joint_speed_event(t[b.ticks], q, qd, qd_max) if b.over_speed
+                else joint_limit_event(t[b.ticks], q))
+        keyed.append((b.ticks, _LIMIT, 0, stop))
     demand = b.torque[:, 2:4]
     sat = (np.abs(demand[:, 0]) > tau_max[0]) | (np.abs(demand[:, 1]) > tau_max[1])
     if len(sat):
@@ -97,13 +101,15 @@ def trial_blocks(config: RigConfig, duration_s: float | None = None,
     n_ticks = round(duration * fs)
     yield TickBlock.of([trial_start_event(config, ctrl, duration, n_ticks)])
     flags = [False, False]
-    done, limit = 0, False
+    done, limit, over_speed = 0, False, False
+    robot = config.robot
     for b in simulate(config, duration, ctrl, block_ticks=block_ticks):
-        irregular = irregular_samples(b, config.robot.tau_max, flags)
+        irregular = irregular_samples(b, robot.tau_max, robot.qd_max, flags)
         irregular += [(len(b.t), frame) for frame in b.undelivered]
         yield tick_block(b, irregular)
-        done, limit = b.k0 + b.ticks, b.limit
-    yield TickBlock.of([trial_end_event(done if limit else None, n_ticks, fs)])
+        done, limit, over_speed = b.k0 + b.ticks, b.limit, b.over_speed
+    yield TickBlock.of([trial_end_event(done if limit else None, n_ticks, fs,
+                                        over_speed=over_speed)])
 
 
 def run_trial(config: RigConfig, duration_s: float | None = None,

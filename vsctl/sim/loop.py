@@ -54,7 +54,8 @@ R_DAC_LSB, R_DAC_MIN, R_DAC_MAX, R_VPN = 23, 24, 25, 26
 R_COG_A, R_COG_N, R_NOISE_NM = 28, 30, 32
 R_CONTROL, R_PID_KP, R_PID_KI, R_PID_KV, R_PID_ILIM, R_RAMP_S, R_REF_Q0 = 34, 35, 37, 39, 41, 43, 44
 R_HIST, R_ROUND_PX, R_FORDER, R_FB, R_FA = 46, 47, 48, 49, 49 + MAX_ORDER + 1
-R_SIZE = R_FA + MAX_ORDER + 1
+R_QD_MAX = R_FA + MAX_ORDER + 1
+R_SIZE = R_QD_MAX + 2
 
 # Loop state (carried across blocks).
 S_Q, S_QD, S_Z, S_HAS_PREV, S_Q_PREV, S_FZ = 0, 2, 4, 6, 7, 9
@@ -62,6 +63,9 @@ S_FRAME_NO, S_NEXT_CAPTURE, S_PID_I, S_PEND_HEAD, S_PEND_COUNT, S_LIMIT = (
     9 + 2 * MAX_ORDER, 10 + 2 * MAX_ORDER, 11 + 2 * MAX_ORDER, 13 + 2 * MAX_ORDER,
     14 + 2 * MAX_ORDER, 15 + 2 * MAX_ORDER)
 S_SIZE = S_LIMIT + 1
+
+# Why the loop stopped the trial (``s[S_LIMIT]``): the rig's limit stop.
+LIMIT_NONE, LIMIT_ANGLE, LIMIT_SPEED = 0.0, 1.0, 2.0
 
 # Columns of the block outputs.
 TRUTH_COLUMNS = 8  # q (2), q̇ (2), z (2), xs (2)
@@ -77,9 +81,11 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
               truth: Array, counts: IntArray, enc: Array, torque: Array, codes: IntArray,
               ctrl: Array, ramp_joint: IntArray, frames: Array) -> tuple[int, int]:
     """Ticks k0 ≤ k < k1 of a trial; row i of each output is tick k0 + i. Returns (complete
-    ticks, frames delivered into ``frames``). A tick that leaves the joint limits sets
-    ``s[S_LIMIT]`` and ends the trial: its truth row, delivered frames and encoder angles are
-    written, its torque is not (zero torque from then on)."""
+    ticks, frames delivered into ``frames``). A tick that leaves the joint limits
+    (``robot.q_min``/``q_max``), or whose velocity estimate — the rig's own, the one the
+    controller sees — exceeds ``robot.qd_max`` on a joint, sets ``s[S_LIMIT]`` (to
+    :data:`LIMIT_ANGLE` or :data:`LIMIT_SPEED`) and ends the trial: its truth row, delivered
+    frames and encoder row are written, its torque is not (zero torque from then on)."""
     dt, n_sub, h, cpr, fs = r[R_DT], int(r[R_NSUB]), r[R_H], int(r[R_CPR]), r[R_FS]
     l1, l2 = r[R_L1], r[R_L2]
     ca, cc, cs, bu, bv = r[R_CAM_ALPHA], r[R_CAM_COS], r[R_CAM_SIN], r[R_CAM_BU], r[R_CAM_BV]
@@ -151,7 +157,10 @@ def run_block(r: Array, plant: Array, cp: Array, cx: Array, cy: Array, s: Array,
                 d2 = ramp
         if (q1 < r[R_Q_MIN] or q1 > r[R_Q_MAX] or q2 < r[R_Q_MIN + 1]
                 or q2 > r[R_Q_MAX + 1]):
-            s[S_LIMIT] = 1.0
+            s[S_LIMIT] = LIMIT_ANGLE
+            return i, n_frames
+        if abs(w1) > r[R_QD_MAX] or abs(w2) > r[R_QD_MAX + 1]:
+            s[S_LIMIT] = LIMIT_SPEED
             return i, n_frames
 
         # Saturation and the DAC.

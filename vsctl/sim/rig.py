@@ -5,7 +5,8 @@ inside it under a zero-order-held torque; camera captures every 1/camera_hz at t
 nearest the capture time, with pixel noise, rounding and out-of-view frames, each frame
 reaching the controller ``camera.latency_s`` later (:func:`vsctl.models.camera.arrival_tick`).
 Encoder counts are quantised (×4 decoding), torques saturated at ``robot.tau_max`` and
-quantised by the DAC. Leaving the joint limits ends the trial with zero torque.
+quantised by the DAC. Leaving the joint limits, or exceeding a joint's speed limit
+(``robot.qd_max``, on the rig's own velocity estimate), ends the trial with zero torque.
 
 The ticks run in the compiled loop of :mod:`vsctl.sim.loop`, a block of ``BLOCK_TICKS`` at a
 time: :func:`simulate` yields the blocks' arrays (what sweeps and the sliding prediction read);
@@ -76,7 +77,7 @@ def rig_vector(config: RigConfig, controller: TrialController, tables: JointTabl
     dac = dac_params_from_config(config)
     r = np.zeros(L.R_SIZE)
     pairs = ((L.R_TAU_MAX, config.robot.tau_max), (L.R_Q_MIN, config.robot.q_min),
-             (L.R_Q_MAX, config.robot.q_max), (L.R_VPN, dac.volts_per_nm),
+             (L.R_Q_MAX, config.robot.q_max), (L.R_QD_MAX, config.robot.qd_max), (L.R_VPN, dac.volts_per_nm),
              (L.R_COG_A, config.sim.cogging_nm), (L.R_COG_N, config.sim.cogging_cycles),
              (L.R_NOISE_NM, config.sim.torque_noise_nm), (L.R_PID_KP, tables.gains.kp),
              (L.R_PID_KI, tables.gains.ki), (L.R_PID_KV, tables.gains.kv),
@@ -104,13 +105,15 @@ class Block:
     """Ticks ``k0 …`` of a simulated trial: row i of every per-tick array is tick k0 + i.
 
     ``ticks`` rows are complete; a block that ends the trial at the joint limits has one more
-    row of ``truth`` and of the encoder angles (``limit``). ``frames`` are the camera frames
+    row of ``truth`` and of the encoder (``limit``; ``over_speed`` when it was the speed
+    limit). ``frames`` are the camera frames
     delivered in the block (columns of :data:`vsctl.sim.loop.FRAME_COLUMNS`), ``events`` the
     controller's (row, event)."""
 
     k0: int
     ticks: int
     limit: bool
+    over_speed: bool
     t: Array
     truth: Array
     counts: NDArray[np.int64]
@@ -199,7 +202,8 @@ def simulate(config: RigConfig, duration_s: float | None = None,
         rows = done + (1 if limit else 0)
         t = np.arange(k0, k0 + rows, dtype=np.float64) * dt
         last = limit or k0 + b == n_ticks
-        yield Block(k0, done, limit, t, truth[:rows], counts[:done], enc[:rows],
+        over_speed = bool(lp.s[L.S_LIMIT] == L.LIMIT_SPEED)
+        yield Block(k0, done, limit, over_speed, t, truth[:rows], counts[:done], enc[:rows],
                     torque[:done], dac[:done],
                     out[:done] if ctrl.publishes_state else None, n_theta, frames[:n_frames],
                     ctrl.events(t, ramp_joint[:rows]), _undelivered(lp) if last else [])
@@ -226,12 +230,14 @@ def trial_start_event(config: RigConfig, ctrl: TrialController, duration: float,
                  {"ticks": n_ticks, "experiment": ctrl.experiment})
 
 
-def trial_end_event(limit_ticks: int | None, n_ticks: int, fs: float) -> Event:
-    """The last event: the trial complete, or ended at the joint limits after
-    ``limit_ticks``."""
+def trial_end_event(limit_ticks: int | None, n_ticks: int, fs: float, *,
+                    over_speed: bool = False) -> Event:
+    """The last event: the trial complete, or ended at the joint limits (``over_speed``: the
+    speed limits) after ``limit_ticks``."""
     if limit_ticks is not None:
+        which = "speed limits" if over_speed else "limits"
         return Event(limit_ticks * (1.0 / fs), "info", "trial-end", f"trial ended at the joint "
-                     f"limits after {limit_ticks} of {n_ticks} ticks",
+                     f"{which} after {limit_ticks} of {n_ticks} ticks",
                      {"ticks": limit_ticks, "planned_ticks": n_ticks})
     return Event(n_ticks * (1.0 / fs), "info", "trial-end", "trial complete",
                  {"ticks": n_ticks})
@@ -245,6 +251,15 @@ def invalid_frame_event(t: float, frame: int) -> Event:
 def joint_limit_event(t: float, q: list[float]) -> Event:
     return Event(t, "error", "joint-limit", "joint limit reached: torque zeroed, trial ended",
                  {"q": q})
+
+
+def joint_speed_event(t: float, q: list[float], qd: list[float], qd_max: Vec2) -> Event:
+    """The rig's speed stop: code ``joint-limit`` too (what ends the trial is the same stop,
+    and every reader of the log that looks for it finds it), told apart by its text and
+    ``data.qd_max``."""
+    return Event(t, "error", "joint-limit", "joint speed limit reached (the rig's velocity "
+                 "beyond robot.qd_max): torque zeroed, trial ended",
+                 {"q": q, "qd": qd, "qd_max": list(qd_max)})
 
 
 def saturation_event(t: float, demand: list[float], tau_max: Vec2) -> Event:
