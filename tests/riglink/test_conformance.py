@@ -334,6 +334,44 @@ def test_both_daemons_accept_a_trial_within_the_contract(rig: Rig, case: str):
     assert reply["ticks"] == want
 
 
+# --- the rig's limit stops ----------------------------------------------------------------
+
+@pytest.mark.parametrize("limit", ["angle", "speed"])
+def test_both_daemons_stop_the_trial_at_a_joint_limit_with_zero_torque(rig: Rig, limit: str):
+    """Joint 2 starts at 1.0 rad, passes 0.1 rad/s in the PD initialisation's first 0.1 s and
+    rises through 1.2 rad on the circle at 2.6 s: a speed limit of 0.1 rad/s, or an upper limit
+    of 1.2 rad, must end the trial there (torque zeroed, reason "joint-limit", the stop's event
+    saying which limit and where)."""
+    spec = trial_spec(3.0, 5.0)
+    robot = spec["rig_config"]["robot"]
+    if limit == "angle":
+        robot["q_max"] = [3.0, 1.2]
+    else:
+        robot["qd_max"] = [3.0, 0.1]
+    owner = authed(rig.port)
+    try:
+        assert owner.request({"cmd": "configure", "trial": spec})["ok"]
+        assert owner.request({"cmd": "arm"})["ok"] and owner.request({"cmd": "start"})["ok"]
+        finished = owner.read_until_finished(30, heartbeat_s=0.25)
+        after = status(rig.port)
+    finally:
+        finish(rig.port, owner)
+    assert finished["reason"] == "joint-limit", finished
+    assert after["torque"] == [0.0, 0.0]
+    stops = [e for e in owner.events if e["code"] == "joint-limit"]
+    assert len(stops) == 1, owner.events
+    stop = stops[0]
+    assert stop["level"] == "error" and "torque zeroed" in stop["text"]
+    assert 0.0 < owner.rig_time < 3.0  # it ended early
+    if limit == "angle":
+        assert "speed" not in stop["text"] and stop["data"]["q"][1] > 1.2
+    else:
+        assert "joint speed limit" in stop["text"]
+        assert stop["data"]["qd_max"] == [3.0, 0.1]
+        assert abs(stop["data"]["qd"][1]) > 0.1 and abs(stop["data"]["qd"][0]) <= 3.0
+        assert stop["data"]["q"][1] < 1.2  # long before the angle limit
+
+
 # --- ownership ----------------------------------------------------------------------------
 
 def test_a_trial_belongs_to_the_connection_that_configured_it(rig: Rig):
