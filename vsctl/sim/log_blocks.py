@@ -3,9 +3,9 @@
 :func:`trial_blocks` yields the trial-start event, then per block of the compiled loop
 (:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
 are not one per tick — camera frames (with the invalid-frame event), the controller's events,
-the joint-limit (angle or speed) and the (edge-triggered) saturation event — at their tick, in the rig's order,
-then the trial-end event. :func:`run_trial` is the same stream sample by sample (what the rig
-daemon sends, one frame per sample).
+the joint-limit (angle or speed) and the (edge-triggered) saturation event — at their tick, in
+the rig's order, then the trial-end event. :func:`run_trial` is the same stream sample by
+sample (what the rig daemon sends, one frame per sample).
 """
 
 from __future__ import annotations

@@ -77,7 +77,8 @@ def rig_vector(config: RigConfig, controller: TrialController, tables: JointTabl
     dac = dac_params_from_config(config)
     r = np.zeros(L.R_SIZE)
     pairs = ((L.R_TAU_MAX, config.robot.tau_max), (L.R_Q_MIN, config.robot.q_min),
-             (L.R_Q_MAX, config.robot.q_max), (L.R_QD_MAX, config.robot.qd_max), (L.R_VPN, dac.volts_per_nm),
+             (L.R_Q_MAX, config.robot.q_max), (L.R_QD_MAX, config.robot.qd_max),
+             (L.R_VPN, dac.volts_per_nm),
              (L.R_COG_A, config.sim.cogging_nm), (L.R_COG_N, config.sim.cogging_cycles),
              (L.R_NOISE_NM, config.sim.torque_noise_nm), (L.R_PID_KP, tables.gains.kp),
              (L.R_PID_KI, tables.gains.ki), (L.R_PID_KV, tables.gains.kv),
