@@ -56,6 +56,20 @@ void fw_joint_ref_at(const fw_joint_ref *r, double t, double *q, double *qd) {
     *qd = seg_velocity(s, tau);
 }
 
+int fw_move(const vsrig_config *c, int j, double t0, double span, fw_segment *out, char *err,
+            size_t errlen) {
+    double peak = 2 * fabs(span) / c->move_s;
+    if (peak > c->qd_max[j]) {
+        snprintf(err, errlen, "experiments.move_s = %g s: joint %d's move of %.3g rad would "
+                 "reach %.3g rad/s, above robot.qd_max = %g rad/s (the rig's speed stop would "
+                 "end the trial); lengthen experiments.move_s to at least %.2f s", c->move_s,
+                 j + 1, fabs(span), peak, c->qd_max[j], 2 * fabs(span) / c->qd_max[j]);
+        return -1;
+    }
+    *out = (fw_segment){t0, c->move_s, 0.0, 0.0, span};
+    return 0;
+}
+
 static int push(fw_joint_ref *r, fw_segment s) {
     if (r->n >= FW_MAX_SEGMENTS) return -1;
     r->seg[r->n++] = s;
@@ -74,8 +88,10 @@ int fw_friction_sweep_plan(const vsrig_config *c, const double q0[2], fw_sweep_p
     double a_max[2] = {share * c->tau_max[0] / (th1 + 2 * th2), share * c->tau_max[1] / th3};
     double move_s = c->move_s, settle_s = c->settle_after_move_s;
     for (int j = 0; j < 2; j++) {
+        fw_segment move;
         plan->refs[j].n = 0;
-        push(&plan->refs[j], (fw_segment){0.0, move_s, 0.0, 0.0, c->sw_pose[j] - q0[j]});
+        if (fw_move(c, j, 0.0, c->sw_pose[j] - q0[j], &move, err, errlen)) return -1;
+        push(&plan->refs[j], move);
     }
     double t = move_s + settle_s;
     for (int j = 0; j < 2; j++) {
@@ -113,7 +129,9 @@ int fw_friction_sweep_plan(const vsrig_config *c, const double q0[2], fw_sweep_p
         ref_build(r, q0[j]);
         double q_end, qd_end;
         fw_joint_ref_at(r, t, &q_end, &qd_end);
-        if (push(r, (fw_segment){t, move_s, 0.0, 0.0, c->sw_pose[j] - q_end})) goto full;
+        fw_segment back;
+        if (fw_move(c, j, t, c->sw_pose[j] - q_end, &back, err, errlen)) return -1;
+        if (push(r, back)) goto full;
         t += move_s + settle_s;
     }
     for (int j = 0; j < 2; j++) {
@@ -159,12 +177,13 @@ void fw_pid_step(const double kp[2], const double ki[2], const double kv[2],
     }
 }
 
-void fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_presliding_plan *p) {
+int fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_presliding_plan *p,
+                          char *err, size_t errlen) {
     memset(p, 0, sizeof *p);
     for (int j = 0; j < 2; j++) {
         fw_joint_ref *r = &p->refs[j];
         r->n = 1;
-        r->seg[0] = (fw_segment){0.0, c->move_s, 0.0, 0.0, c->sw_pose[j] - q0[j]};
+        if (fw_move(c, j, 0.0, c->sw_pose[j] - q0[j], &r->seg[0], err, errlen)) return -1;
         ref_build(r, q0[j]);
     }
     double t = c->move_s + c->settle_after_move_s;
@@ -176,6 +195,7 @@ void fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_preslid
     }
     p->ramp_s = c->ps_ramp_s;
     p->duration = t + c->ps_settle_s;
+    return 0;
 }
 
 int fw_presliding_torque(const fw_presliding_plan *p, double t, double *tau) {

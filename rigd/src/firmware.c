@@ -90,11 +90,10 @@ vsrig_firmware *vsrig_firmware_new(const vsrig_config *c, const char *experiment
         planned = fw->plan->duration;
     } else if (ex == EX_PRESLIDING) {
         fw->ramps = malloc(sizeof *fw->ramps);
-        if (fw->ramps == NULL) {
+        if (fw->ramps == NULL || fw_presliding_plan_of(c, q0, fw->ramps, err, errlen) != 0) {
             vsrig_firmware_free(fw);
             return NULL;
         }
-        fw_presliding_plan_of(c, q0, fw->ramps);
         for (int j = 0; j < 2; j++) fw->i_limit[j] = c->integral_limit_share * c->tau_max[j];
         fw->active_ramp = -1;
         planned = fw->ramps->duration;
@@ -106,7 +105,10 @@ vsrig_firmware *vsrig_firmware_new(const vsrig_config *c, const char *experiment
         }
         for (int j = 0; j < 2; j++) {
             fw->hold[j].n = 1;
-            fw->hold[j].seg[0] = (fw_segment){0.0, c->move_s, 0.0, 0.0, c->hold_pose[j] - q0[j]};
+            if (fw_move(c, j, 0.0, c->hold_pose[j] - q0[j], &fw->hold[j].seg[0], err, errlen)) {
+                vsrig_firmware_free(fw);
+                return NULL;
+            }
             fw->hold[j].q_start = q0[j];
             fw->hold[j].starts[0] = 0.0;
             fw->hold[j].q_at[0] = q0[j];

@@ -165,7 +165,12 @@ typedef struct {
     fw_ramp ramps[2];
     double ramp_s, duration;
 } fw_presliding_plan;
-void fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_presliding_plan *p);
+int fw_presliding_plan_of(const vsrig_config *c, const double q0[2], fw_presliding_plan *p,
+                          char *err, size_t errlen);
+/* joint j's move of span rad from t0 in experiments.move_s; -1 (err says why) when its peak
+ * speed 2|span|/move_s passes robot.qd_max */
+int fw_move(const vsrig_config *c, int j, double t0, double span, fw_segment *out, char *err,
+            size_t errlen);
 /* (joint index, open-loop torque) when a ramp is active: returns the joint index or -1 */
 int fw_presliding_torque(const fw_presliding_plan *p, double t, double *tau);
 /* the measured start of the simulated rig: its true start, quantised */

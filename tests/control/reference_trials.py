@@ -57,7 +57,7 @@ ASYMMETRIC = (
     "experiments.friction_sweep.pose=[0.1,-0.15]", "experiments.friction_sweep.ki=[3.0,0.4]",
 )
 SERVO = (*ASYMMETRIC, "trajectory.pd_init_s=0.6", "robot.tau_max=[2.0,0.5]")
-SWEEP = (*ASYMMETRIC, "robot.tau_max=[3.0,0.5]", "experiments.move_s=0.6",
+SWEEP = (*ASYMMETRIC, "robot.tau_max=[2.5,0.5]", "experiments.move_s=0.7",
          "experiments.settle_after_move_s=0.2", "experiments.friction_sweep.speeds=2",
          "experiments.friction_sweep.v_min_factor=1.0",
          "experiments.friction_sweep.v_max_fraction=0.15",
@@ -77,7 +77,7 @@ ASYMMETRIC_TRIALS = (
           (*SERVO, "controller.visual_flow=frame-difference", "controller.viscous_regressor=true",
            "controller.adaptation_law=normalized"), 1.6),
     # a whole (short) friction sweep, both joints: moves, plateaus, returns
-    Trial("asym-friction-sweep", "friction-sweep", SWEEP, 9.8),
+    Trial("asym-friction-sweep", "friction-sweep", SWEEP, 10.5),
 )
 ALL_TRIALS = TRIALS + ASYMMETRIC_TRIALS
 

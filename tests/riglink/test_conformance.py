@@ -372,6 +372,26 @@ def test_both_daemons_stop_the_trial_at_a_joint_limit_with_zero_torque(rig: Rig,
         assert stop["data"]["q"][1] < 1.2  # long before the angle limit
 
 
+@pytest.mark.parametrize("experiment", ["friction-sweep", "presliding", "pd-hold"])
+def test_both_daemons_refuse_a_move_faster_than_the_speed_limit(rig: Rig, experiment: str):
+    """A joint-space experiment's first move from the start to its pose peaks at
+    2·|span|/move_s: past robot.qd_max it is refused before the trial, with the same words
+    on both daemons, naming the move time that would do."""
+    spec = trial_spec(1.0, 2.0)
+    spec["experiment"] = experiment
+    spec["rig_config"]["experiments"]["move_s"] = 0.3
+    spec["rig_config"]["robot"]["qd_max"] = [3.0, 2.0]
+    spec["rig_config"]["experiments"]["pd_hold"]["pose"] = [0.0, 0.0]  # as the sweep's
+    reply = _configure(rig.port, spec)
+    assert reply["ok"] is False and reply["error"]["type"] == "invalid-trial", reply
+    assert reply["error"]["message"] == (  # the measured start: 0.999 rad, quantised
+        "experiments.move_s = 0.3 s: joint 2's move of 0.999 rad would reach 6.66 rad/s, above "
+        "robot.qd_max = 2 rad/s (the rig's speed stop would end the trial); lengthen "
+        "experiments.move_s to at least 1.00 s")
+    spec["rig_config"]["experiments"]["move_s"] = 1.0
+    assert _configure(rig.port, spec)["ok"] is True
+
+
 # --- ownership ----------------------------------------------------------------------------
 
 def test_a_trial_belongs_to_the_connection_that_configured_it(rig: Rig):

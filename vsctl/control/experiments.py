@@ -159,8 +159,26 @@ def transition_accel(config: RigConfig) -> Vec2:
     return (torque_share * r.tau_max[0] / (th1 + 2 * th2), torque_share * r.tau_max[1] / th3)
 
 
-def move_to(config: RigConfig, t0: float, frm: float, to: float) -> Segment:
-    return Segment(t0, config.experiments.move_s, 0.0, 0.0, to - frm)
+def move_to(config: RigConfig, t0: float, frm: float, to: float, joint: int) -> Segment:
+    """Joint ``joint`` (0-based) from ``frm`` to ``to`` in ``experiments.move_s``: a raised-cosine
+    velocity bump peaking at 2·|to − frm|/move_s, refused when that passes ``robot.qd_max`` (the
+    rig's speed stop would end the trial)."""
+    move_s = config.experiments.move_s
+    span = to - frm
+    peak, qd_max = 2 * abs(span) / move_s, config.robot.qd_max[joint]
+    if peak > qd_max:
+        raise ConfigError(f"experiments.move_s = {move_s:g} s: joint {joint + 1}'s move of "
+                          f"{abs(span):.3g} rad would reach {peak:.3g} rad/s, above "
+                          f"robot.qd_max = {qd_max:g} rad/s (the rig's speed stop would end "
+                          f"the trial); lengthen experiments.move_s to at least "
+                          f"{2 * abs(span) / qd_max:.2f} s")
+    return Segment(t0, move_s, 0.0, 0.0, span)
+
+
+def moves_to(config: RigConfig, q0: Vec2, pose: Vec2) -> tuple[JointReference, JointReference]:
+    """Both joints' references of a move from ``q0`` to ``pose`` at trial time 0."""
+    return (JointReference.build(q0[0], [move_to(config, 0.0, q0[0], pose[0], 0)]),
+            JointReference.build(q0[1], [move_to(config, 0.0, q0[1], pose[1], 1)]))
 
 
 def sweep_speeds(config: RigConfig, joint: int) -> list[float]:
@@ -182,8 +200,8 @@ def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (
     pose = fs.pose
     a_max = transition_accel(config)
     move_s, settle_s = config.experiments.move_s, config.experiments.settle_after_move_s
-    segs: list[list[Segment]] = [[move_to(config, 0.0, q0[0], pose[0])],
-                                 [move_to(config, 0.0, q0[1], pose[1])]]
+    segs: list[list[Segment]] = [[move_to(config, 0.0, q0[0], pose[0], 0)],
+                                 [move_to(config, 0.0, q0[1], pose[1], 1)]]
     t = move_s + settle_s
     plateaus: list[Plateau] = []
     for j in joints:
@@ -205,7 +223,7 @@ def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (
         # return the joint to its pose before the next joint's sweep
         ref = JointReference.build(q0[j], segs[j])
         q_end, _ = ref.at(t)
-        segs[j].append(move_to(config, t, q_end, pose[j]))
+        segs[j].append(move_to(config, t, q_end, pose[j], j))
         t += move_s + settle_s
     refs = (JointReference.build(q0[0], segs[0]), JointReference.build(q0[1], segs[1]))
     for j, ref in enumerate(refs):
@@ -270,8 +288,7 @@ def ramp_torque(table: NDArray[np.float64], ramp_s: float, t: float) -> tuple[in
 def presliding_plan(config: RigConfig, q0: Vec2) -> PreslidingPlan:
     ps = config.experiments.presliding
     pose = config.experiments.friction_sweep.pose
-    refs = (JointReference.build(q0[0], [move_to(config, 0.0, q0[0], pose[0])]),
-            JointReference.build(q0[1], [move_to(config, 0.0, q0[1], pose[1])]))
+    refs = moves_to(config, q0, pose)
     t = config.experiments.move_s + config.experiments.settle_after_move_s
     ramps = []
     for j in range(2):
@@ -384,8 +401,7 @@ def bristle_plan(config: RigConfig, q0: Vec2,
                           "robot.plane = \"horizontal\" (no gravity torque to hold)")
     targets = targets or bristle_targets(config)
     pose = bristle_pose(config)
-    refs = (JointReference.build(q0[0], [move_to(config, 0.0, q0[0], pose[0])]),
-            JointReference.build(q0[1], [move_to(config, 0.0, q0[1], pose[1])]))
+    refs = moves_to(config, q0, pose)
     fs = config.rates.control_hz
     t = config.experiments.move_s + config.experiments.settle_after_move_s
     steps: list[BristleStep] = []

@@ -223,8 +223,7 @@ class PdHold(TrialController):
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
         pose = config.experiments.pd_hold.pose
-        self.refs = (ex.JointReference.build(q0[0], [ex.move_to(config, 0.0, q0[0], pose[0])]),
-                     ex.JointReference.build(q0[1], [ex.move_to(config, 0.0, q0[1], pose[1])]))
+        self.refs = ex.moves_to(config, q0, pose)
         c = config.controller
         self.gains = ex.PidGains(c.pd_kp, (0.0, 0.0), c.pd_kv, (0.0, 0.0))
 
