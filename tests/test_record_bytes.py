@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import orjson
 import pytest
 
@@ -22,7 +23,7 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 
 OVERRIDES = ["trajectory.pd_init_s=0.5"]
 DROP = {P.STREAM_ENCODER: {300, 301, 302, 1498, 1499}, P.STREAM_CAMERA: {7},
@@ -37,15 +38,16 @@ PINNED_REMAPPED = "e58b829f9ae4a0666d9c49b3fdeae95606f70e9ebb2e42ac6d5ebd85cac6f
 
 def _frames() -> tuple[bytes, dict[int, int]]:
     """The rig's frames of a 1.5 s trial (the DROP ones left out) and its next sequences."""
-    seq: dict[int, int] = {}
+    encoder = P.BlockEncoder()
     chunks = []
-    for sample in run_trial(load_config(overrides=OVERRIDES), 1.5):
-        stream = P.stream_of(sample)
-        n = seq.get(stream, 0)
-        seq[stream] = n + 1
-        if n not in DROP.get(stream, ()):
-            chunks.append(P.encode_sample(stream, n, sample))
-    return b"".join(chunks), seq
+    for block in trial_blocks(load_config(overrides=OVERRIDES), 1.5):
+        frames = encoder.encode(block)
+        start = np.concatenate(([0], frames.end[:-1]))
+        for stream, seq, a, b in zip(frames.stream.tolist(), frames.seq.tolist(),
+                                     start.tolist(), frames.end.tolist(), strict=True):
+            if seq not in DROP.get(stream, ()):
+                chunks.append(frames.data[a:b])
+    return b"".join(chunks), encoder.seq
 
 
 def _fake_rig(frames: bytes, next_seq: dict[int, int]) -> int:

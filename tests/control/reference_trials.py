@@ -2,7 +2,7 @@
 implementation of the closed loop (a compiled controller or plant) must reproduce.
 
 Each trial is the shipped configuration plus a few overrides, run through
-:func:`vsctl.sim.log_blocks.run_trial`. What is kept per control tick: the torque demand and DAC
+:func:`vsctl.sim.log_blocks.trial_blocks`. What is kept per control tick: the torque demand and DAC
 codes, the encoder counts and the rig's velocity, and (visual servo) Ssδ, Ŝq, ẋr and Θ̂; per camera
 frame its arrival tick and pixels. The whole configuration is stored with the trial (as JSON),
 so a later change of a shipped default does not change what the trial means; keys added to the
@@ -22,7 +22,7 @@ from vsctl.config import RigConfig, config_from_table, config_to_table, load_con
 from vsctl.config.load import default_table, merge
 from vsctl.control.trial import make_controller
 from vsctl.samples import ControllerStateSample, EncoderSample, PixelSample, TorqueSample
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 
 DIRECTORY = Path(__file__).resolve().parents[2] / "fixtures" / "reference-trials"
 
@@ -95,7 +95,7 @@ def record(config: RigConfig, trial: Trial) -> dict[str, NDArray[Any]]:
     ctrl = make_controller(config, trial.experiment)
     cols: dict[str, list[Any]] = {k: [] for k in ("tau_demand", "dac", "counts", "qd",
                                                   "frame_tick", "frame_xs", *STATE_FIELDS)}
-    for s in run_trial(config, trial.duration_s, ctrl):
+    for s in (s for b in trial_blocks(config, trial.duration_s, ctrl) for s in b.samples()):
         if isinstance(s, TorqueSample):
             cols["tau_demand"].append(s.tau_demand)
             cols["dac"].append(s.dac)

@@ -21,7 +21,7 @@ from vsctl.config import config_to_table
 from vsctl.config.schema import CONTROLLER_KINDS
 from vsctl.control.trial import make_controller
 from vsctl.samples import ControllerStateSample
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 
 IDS = [t.name for t in ASYMMETRIC_TRIALS]
 SERVO_TRIALS = [t for t in ASYMMETRIC_TRIALS if t.experiment == "visual-servo"]
@@ -83,8 +83,8 @@ def test_the_servo_trials_run_each_branch_of_the_controller() -> None:
         with np.load(DIRECTORY / f"{trial.name}.npz") as ref:
             config = config_of(str(ref["config_json"]))
         ctrl = make_controller(config, trial.experiment)
-        modes = [s.mode for s in run_trial(config, trial.duration_s, ctrl)
-                 if isinstance(s, ControllerStateSample)]
+        modes = [s.mode for b in trial_blocks(config, trial.duration_s, ctrl)
+                 for s in b.samples() if isinstance(s, ControllerStateSample)]
         pd = round(config.trajectory.pd_init_s * config.rates.control_hz)
         assert modes[:pd] == ["pd-init"] * pd and set(modes[pd:]) == {"visual-servo"}
         kinds.add(config.controller.kind)

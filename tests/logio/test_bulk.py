@@ -1,8 +1,8 @@
 """The bulk writer (a simulated trial written from its blocks, the compiled kernel writing the
 JSON of the one-per-tick channels) writes the bytes of writing the same trial sample by sample
-(:func:`vsctl.sim.log_blocks.run_trial`, what the rig daemon streams) one message at a time
-(:class:`tests.logio.per_message.PerMessageWriter`, each JSON by ``orjson``): the same JSON,
-message order, sequences, times, chunks and indexes."""
+(:meth:`vsctl.samples.TickBlock.samples` of the blocks, the samples the rig daemon streams) one
+message at a time (:class:`tests.logio.per_message.PerMessageWriter`, each JSON by
+``orjson``): the same JSON, message order, sequences, times, chunks and indexes."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import Event, Sample, TickBlock, pipe
-from vsctl.sim.log_blocks import run_trial, trial_blocks
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import sim_topics
 
 from .per_message import PerMessageWriter
@@ -43,10 +43,10 @@ TRIALS = {
 
 def per_sample(experiment: str, seconds: float, overrides: list[str]
                ) -> tuple[bytes, list[Sample]]:
-    """The reference: ``run_trial``'s samples, one message written at a time."""
+    """The reference: the blocks' samples, one message written at a time."""
     config = load_config(overrides=overrides)
     controller = make_controller(config, experiment)
-    samples = list(run_trial(config, seconds, controller))
+    samples = [s for b in trial_blocks(config, seconds, controller) for s in b.samples()]
     buf = io.BytesIO()
     writer = PerMessageWriter(buf, META, topics=sim_topics(controller))
     writer.write_samples(samples)

@@ -13,7 +13,7 @@ from vsctl.config import load_config
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.samples import Event, Received, TickBlock
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 
 from .per_message import PerMessageWriter
 
@@ -24,7 +24,7 @@ META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000
 @pytest.fixture(scope="module")
 def samples() -> list:  # type: ignore[type-arg]
     config = load_config(overrides=['trajectory.pd_init_s=0.5'])
-    return list(run_trial(config, 1.5))
+    return [s for b in trial_blocks(config, 1.5) for s in b.samples()]
 
 
 def _write(samples: list, bulk: bool) -> bytes:  # type: ignore[type-arg]
@@ -67,7 +67,8 @@ def test_a_foreign_object_or_an_unregistered_topic_is_refused():
         sample_message(object())  # type: ignore[arg-type]
     w.take(TickBlock.of([Event(0.0, "info", "x", "text", {"a": [1, 2]})]))
     with pytest.raises(KeyError, match="not registered"):
-        w.take(TickBlock.of(list(run_trial(load_config(), 0.002))[1:2]))
+        truth = next([*trial_blocks(load_config(), 0.002)][1].samples())
+        w.take(TickBlock.of([truth]))
 
 
 def test_received_messages_keep_their_json_arrival_times_and_the_rigs_sequences(samples):

@@ -15,7 +15,7 @@ import pytest
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.samples import EncoderSample, Event, TorqueSample
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import Block, simulate
 
 SHORT = ["trajectory.pd_init_s=0.1"]  # the servo starts within a short trial
@@ -74,7 +74,7 @@ def test_blocks_carry_the_whole_loop_state() -> None:
 
 def test_leaving_the_joint_limits_ends_the_trial_with_no_torque_after() -> None:
     config = load_config(overrides=[*SHORT, "robot.q_max=[3.0, 1.2]"])
-    samples = list(run_trial(config, 3.0))
+    samples = [s for b in trial_blocks(config, 3.0) for s in b.samples()]
     limit = [s for s in samples if isinstance(s, Event) and s.code == "joint-limit"]
     assert len(limit) == 1
     stop = samples.index(limit[0])

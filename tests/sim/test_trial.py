@@ -22,7 +22,7 @@ from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
 from vsctl.logio.writer import TrialMetadata
 from vsctl.progress import LineReporter, reporting
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import true_plant
 from vsctl.sim.trial import SIM_TOPICS, sim_topics, simulate_to_file
 
@@ -48,7 +48,8 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
     with open(tmp_path / "samples.mcap", "wb") as out:
         writer = PerMessageWriter(out, meta, rig_toml="[rig]\n", truth=true_plant(config),
                                   topics=sim_topics(controller))
-        writer.write_samples(run_trial(config, 2.5, controller))
+        writer.write_samples(s for b in trial_blocks(config, 2.5, controller)
+                             for s in b.samples())
         writer.finish()
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "samples.mcap").read_bytes()
     assert result.counts == writer.counts

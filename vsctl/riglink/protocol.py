@@ -10,24 +10,32 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import math
 import secrets
 import socket
 import struct
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+import numpy as np
 import orjson
+from numpy.typing import NDArray
 
 from vsctl.errors import VsctlError
+from vsctl.logio import schemas as S
 from vsctl.samples import (
     ControllerStateSample,
     EncoderSample,
     Event,
     PixelSample,
     Sample,
+    TickBlock,
     TorqueSample,
     TruthSample,
 )
+
+if TYPE_CHECKING:
+    from vsctl.logio.bulk import Irregular, TickEncoder
 
 PROTOCOL = "vsctl-rig"
 VERSION = 2  # 2: a trial belongs to the connection that configured it (its secret), watchdog_s
@@ -52,6 +60,13 @@ _SAMPLE_HEAD = struct.Struct("<BI")  # stream, sequence
 _ENCODER = struct.Struct("<Id2i2d2d")  # tick, t, counts, q, qd
 _TORQUE = struct.Struct("<Id2d2d2i")  # tick, t, tau, tau_demand, dac
 _CAMERA = struct.Struct("<IdI2dB")  # frame, t, tick, xs, valid
+# the same frames as numpy records (a block's frames at once): head, then the sample
+_FRAME_HEAD = [("length", ">u4"), ("kind", "u1"), ("stream", "u1"), ("seq", "<u4")]
+_HEAD_RECORD = np.dtype(_FRAME_HEAD)
+_ENCODER_RECORD = np.dtype([*_FRAME_HEAD, ("tick", "<u4"), ("t", "<f8"), ("counts", "<i4", 2),
+                            ("q", "<f8", 2), ("qd", "<f8", 2)])
+_TORQUE_RECORD = np.dtype([*_FRAME_HEAD, ("tick", "<u4"), ("t", "<f8"), ("tau", "<f8", 2),
+                           ("tau_demand", "<f8", 2), ("dac", "<i4", 2)])
 
 
 class ProtocolError(VsctlError):
@@ -88,18 +103,170 @@ def stream_of(sample: Sample) -> int:
     raise TypeError(f"not a sample: {sample!r}")
 
 
-def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
-    head = _SAMPLE_HEAD.pack(stream, seq)
+def _payload(s: Sample) -> tuple[int, bytes]:
+    """A sample's frame kind and its payload after the (stream, sequence) head."""
     if isinstance(s, EncoderSample):
-        return frame(KIND_BINARY, head + _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd))
+        return KIND_BINARY, _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd)
     if isinstance(s, TorqueSample):
-        return frame(KIND_BINARY, head + _TORQUE.pack(s.tick, s.t, *s.tau, *s.tau_demand,
-                                                      *s.dac))
+        return KIND_BINARY, _TORQUE.pack(s.tick, s.t, *s.tau, *s.tau_demand, *s.dac)
     if isinstance(s, PixelSample):
-        return frame(KIND_BINARY, head + _CAMERA.pack(s.frame, s.t, s.tick, *s.xs,
-                                                      int(s.valid)))
+        return KIND_BINARY, _CAMERA.pack(s.frame, s.t, s.tick, *s.xs, int(s.valid))
     body: dict[str, Any] = s._asdict()
-    return frame(KIND_JSON, head + orjson.dumps(body))
+    return KIND_JSON, orjson.dumps(body)
+
+
+def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
+    kind, payload = _payload(s)
+    return frame(kind, _SAMPLE_HEAD.pack(stream, seq) + payload)
+
+
+# --- a block's frames at once (the simulated rig) ------------------------------------------
+
+# the block encoder packs a block's messages with the log writer's packer, its channel ids
+# the stream numbers
+_TOPICS = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
+           STREAM_CAMERA: S.TOPIC_CAMERA, STREAM_STATE: S.TOPIC_STATE,
+           STREAM_EVENTS: S.TOPIC_EVENTS, STREAM_TRUTH: S.TOPIC_TRUTH}
+_CHANNELS = {topic: stream for stream, topic in _TOPICS.items()}
+_RECORD_SEQ = 11  # a packed Message record's sequence (u32) is at this offset in it
+_I32 = 2**31 - 1
+_BINARY_STREAMS = (STREAM_ENCODER, STREAM_TORQUE, STREAM_CAMERA)
+
+
+@dataclass(frozen=True)
+class Frames:
+    """A block's frames back to back in ``data``; per frame, where it ends in ``data``, its
+    stream, its sequence and its sample's rig time ``t`` (s)."""
+
+    data: bytes
+    end: NDArray[np.int64]
+    stream: NDArray[np.int64]
+    seq: NDArray[np.int64]
+    t: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return len(self.end)
+
+    def head(self, n: int) -> Frames:
+        """The first ``n`` frames."""
+        size = int(self.end[n - 1]) if n else 0
+        return Frames(self.data[:size], self.end[:n], self.stream[:n], self.seq[:n],
+                      self.t[:n])
+
+
+class BlockEncoder:
+    """A trial's blocks (:class:`vsctl.samples.TickBlock`) as frames: one frame per sample, in
+    the order of :meth:`~vsctl.samples.TickBlock.samples`, the bytes :func:`encode_sample`
+    gives sample by sample. ``seq`` is each stream's next sequence number, across blocks.
+
+    The block's messages are packed once by the log writer's packer
+    (:class:`vsctl.logio.bulk.TickEncoder`; so a JSON frame carries the log's JSON, which the
+    recorder writes as it is), with the stream numbers as channel ids; each Message record is
+    longer than its frame, which is written into it — a JSON or irregular frame's head over
+    the record header's last ten bytes, an encoder or torque frame (binary, from the block's
+    arrays) over its start — and the frames are then gathered."""
+
+    def __init__(self) -> None:
+        self.seq: dict[int, int] = dict.fromkeys(STREAM_NAMES, 0)
+        self._packer: tuple[tuple[Any, ...], TickEncoder] | None = None
+
+    def encode(self, block: TickBlock) -> Frames:
+        from vsctl.logio import bulk_kernels as BK
+        from vsctl.logio.bulk import TickEncoder, state_theta
+
+        if block.received:
+            raise ValueError("a block's received messages are a rig link's: not re-encoded")
+        rows, full, truth = block.rows, block.full, block.truth is not None
+        if rows > full + 1:
+            raise ValueError(f"a block of {rows} ticks of which {full} full: at most one tick "
+                             "(the last) without encoder and torque")
+        if full and max(int(np.abs(block.counts).max()), int(np.abs(block.dac).max())) > _I32:
+            raise ProtocolError("encoder counts or DAC codes beyond 32 bits")
+        key = (state_theta(block), block.modes, rows > 0, truth)
+        if self._packer is None or self._packer[0] != key:
+            self._packer = key, TickEncoder(_CHANNELS, key[0], block.modes, ticks=rows > 0,
+                                            truth=truth)
+        packer = self._packer[1]
+        irregular: list[Irregular] = [(row, _TOPICS[stream_of(s)], s.t, _payload(s)[1], None,
+                                       None) for row, s in block.irregular]
+        seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
+        seqs[list(self.seq)] = list(self.seq.values())
+        seq0 = seqs.copy()
+        packed, _ = packer.pack(block, irregular, _CHANNELS, seqs, 0, math.inf, math.inf)
+        self.seq.update((stream, int(seqs[stream])) for stream in self.seq)
+        n = packed.count
+        start = packed.offset[:n]
+        end = np.append(start[1:], packed.size)
+        stream = packed.channel[:n]
+        seq = np.zeros(n, dtype=np.int64)
+        for sid in self.seq:
+            where = np.flatnonzero(stream == sid)
+            seq[where] = seq0[sid] + np.arange(len(where))
+
+        # where the irregular samples' records are: per row (rows: after the last tick) its
+        # one-per-tick records (truth first, unless there is none) and its irregular ones
+        irr_row = np.minimum(np.array([r for r, _ in block.irregular], dtype=np.int64), rows)
+        per_row = np.zeros(rows + 1, dtype=np.int64)
+        per_row[:full] = len(packer.channels)
+        per_row[full:rows] = 1
+        per_row += np.bincount(irr_row, minlength=rows + 1)
+        first = np.cumsum(per_row) - per_row
+        rank = np.arange(len(irr_row)) - np.searchsorted(irr_row, irr_row)
+        at = first[irr_row] + rank + (truth & (irr_row < rows))
+        if int(per_row.sum()) != n:
+            raise AssertionError(f"packed {n} records for {int(per_row.sum())} samples")
+        t = np.append(block.t, 0.0)[np.repeat(np.arange(rows + 1), per_row)]
+        t[at] = [s.t for _, s in block.irregular]
+
+        # each frame from one or two pieces of ``src``: a binary tick frame (from the arrays),
+        # or a head and the record's JSON (or the irregular sample's payload)
+        ticked = np.ones(n, dtype=np.bool_)
+        ticked[at] = False
+        pieces, size = [packed.data[:packed.size]], packed.size
+        piece_start = start + BK.HEAD  # the JSON's (payload's) start, or the binary frame's
+        piece_end = end.copy()
+        binary = np.zeros(n, dtype=np.bool_)
+        for sid, dtype in ((STREAM_ENCODER, _ENCODER_RECORD), (STREAM_TORQUE, _TORQUE_RECORD)):
+            where = np.flatnonzero(ticked & (stream == sid))
+            if len(where) != full:
+                raise AssertionError(f"{len(where)} stream-{sid} records for {full} ticks")
+            rec = np.zeros(full, dtype=dtype)
+            rec["length"], rec["kind"], rec["stream"] = dtype.itemsize - 4, KIND_BINARY, sid
+            rec["seq"], rec["tick"] = seq[where], block.k0 + np.arange(full)
+            rec["t"] = block.t[:full]
+            if sid == STREAM_ENCODER:
+                rec["counts"], rec["q"], rec["qd"] = (block.counts, block.encoder[:full, :2],
+                                                      block.encoder[:full, 2:])
+            else:
+                rec["tau"], rec["tau_demand"], rec["dac"] = (block.torque[:, :2],
+                                                             block.torque[:, 2:], block.dac)
+            piece_start[where] = size + dtype.itemsize * np.arange(full)
+            piece_end[where] = piece_start[where] + dtype.itemsize
+            binary[where] = True
+            pieces.append(rec.view(np.uint8))
+            size += rec.nbytes
+        headed = np.flatnonzero(~binary)
+        head = np.zeros(len(headed), dtype=_HEAD_RECORD)
+        head["length"] = end[headed] - piece_start[headed] + _HEAD_RECORD.itemsize - 4
+        sids = stream[headed]
+        head["kind"] = np.where(np.isin(sids, _BINARY_STREAMS), KIND_BINARY, KIND_JSON)
+        head["stream"], head["seq"] = sids, seq[headed]
+        pieces.append(head.view(np.uint8))
+        # the pieces in order: per frame its head (if any), then its body
+        count = 1 + ~binary
+        slot = np.cumsum(count) - count
+        starts = np.empty(int(count.sum()), dtype=np.int64)
+        ends = np.empty_like(starts)
+        starts[slot[headed]] = size + _HEAD_RECORD.itemsize * np.arange(len(headed))
+        ends[slot[headed]] = starts[slot[headed]] + _HEAD_RECORD.itemsize
+        body = slot + ~binary
+        starts[body], ends[body] = piece_start, piece_end
+        sizes = piece_end - piece_start + ~binary * _HEAD_RECORD.itemsize
+        if np.any(sizes - 4 > MAX_FRAME):
+            raise ProtocolError(f"a frame of more than {MAX_FRAME} bytes")
+        out = np.empty(int(sizes.sum()), dtype=np.uint8)
+        BK.gather(np.concatenate(pieces), starts, ends, out)
+        return Frames(out.tobytes(), np.cumsum(sizes), stream.astype(np.int64), seq, t)
 
 
 def decode_record(kind: int, payload: bytes) -> tuple[int, int, float, dict[str, Any],

@@ -1,22 +1,26 @@
 """A trial on the simulated rig, run in its own thread, apart from the network.
 
-The runner steps :func:`vsctl.sim.log_blocks.run_trial` (set-up included: imports, filter design),
-paces it in real time (``speed="1"``) or as fast as the client reads (``speed="max"``), encodes
-every sample once and appends it to a ring holding the last ``buffer_s`` seconds of rig time.
-Connections read that ring at their own pace (:class:`Cursor`); the runner never waits on a
-connection at real-time pace, and at ``--speed max`` waits for a client only while that client
-makes progress (no progress for ``watchdog_s``: it carries on). A client more than ``buffer_s``
-behind loses the samples that left the ring; they are counted (``dropped``).
+The runner takes the simulated rig's blocks (:func:`vsctl.sim.log_blocks.trial_blocks`, set-up
+included: imports, filter design), encodes each block's frames at once
+(:class:`vsctl.riglink.protocol.BlockEncoder`) and publishes them, ``PACE_S`` of rig time at a
+time, paced in real time (``speed="1"``) or as fast as the client reads (``speed="max"``), into
+a ring holding at least the last ``buffer_s`` seconds of rig time. Connections read that ring
+at their own pace (:class:`Cursor`); the runner never waits on a connection at real-time pace,
+and at ``--speed max`` waits for a client only while that client makes progress (no progress
+for ``watchdog_s``: it carries on). A client more than ``buffer_s`` behind loses the samples
+that left the ring; they are counted (``dropped``).
 
 The trial ends when the plant's run ends ("complete", or "joint-limit" when the rig's limit
 stop fired), or at once when :meth:`TrialRun.request_end` is called from any thread
-("watchdog", "stopped", "shutdown"): the runner checks before every sample, closes the trial
-(the simulated drives get no torque from then on: ``torque`` reads zero) and appends the
-``watchdog``/``stopped`` and ``trial-end`` events.
+("watchdog", "stopped", "shutdown"): the runner checks before publishing each ``PACE_S`` of rig
+time, drops the block's frames it has not published (their sequence numbers are not used),
+closes the trial (the simulated drives get no torque from then on: ``torque`` reads zero) and
+appends the ``watchdog``/``stopped`` and ``trial-end`` events.
 """
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import threading
 import time
@@ -25,9 +29,11 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from vsctl.riglink import protocol as P
-from vsctl.samples import Event, TorqueSample
-from vsctl.sim.log_blocks import run_trial
+from vsctl.samples import Event, TickBlock
+from vsctl.sim.log_blocks import trial_blocks
 
 Notify = Callable[[], None]
 Log = Callable[[str], None]
@@ -45,6 +51,13 @@ class Cursor:
     skip_below: dict[int, int] = field(default_factory=dict)
     dropped: int = 0  # entries that left the ring before this connection read them
 
+    def keeps(self, frames: P.Frames) -> np.ndarray[Any, np.dtype[np.bool_]]:
+        """Which of ``frames`` this connection is sent."""
+        below = np.zeros(len(P.STREAM_NAMES) + 1, dtype=np.int64)
+        for stream, seq in self.skip_below.items():
+            below[stream] = min(seq, 1 << 62)
+        return frames.seq >= below[frames.stream]
+
 
 class TrialRun:
     def __init__(self, trial_id: str, controller: Any, config: Any, duration_s: float,
@@ -59,13 +72,16 @@ class TrialRun:
         self.finished_reason: str | None = None
         self.rig_time = 0.0
         self.torque: tuple[float, float] = (0.0, 0.0)  # the command the drives hold now
-        self.seq: dict[int, int] = {s: 0 for s in P.STREAM_NAMES}
+        self._encoder = P.BlockEncoder()
+        self.seq: dict[int, int] = self._encoder.seq  # each stream's next sequence number
         self.dropped = 0
         self._lock = threading.Lock()
-        self._entries: list[tuple[int, int, bytes]] = []  # (stream, seq, frame)
-        self._base = 0  # global index of _entries[0]
-        self._marks: list[tuple[float, int]] = []  # (rig time, global end index) per batch
+        self._blocks: list[P.Frames] = []  # the ring, block by block
+        self._firsts: list[int] = []  # global index of each block's first entry
+        self._latest: list[float] = []  # each block's latest rig time
+        self._total = 0  # entries published: global indexes below this
         self._end_request: str | None = None
+        self._next_pace = PACE_S  # the rig time at which the runner publishes next
         self._wake = threading.Event()
         self._consumed = 0  # furthest global index any connection has read
         self._progress = threading.Event()
@@ -95,7 +111,7 @@ class TrialRun:
 
     @property
     def total(self) -> int:
-        return self._base + len(self._entries)
+        return self._total
 
     # --- reading, from the network side --------------------------------------------------
 
@@ -103,33 +119,48 @@ class TrialRun:
         """A cursor re-sending every buffered sample with ``seq >= wanted[stream]``, and how
         many entries that is."""
         with self._lock:
-            resent = sum(1 for stream, seq, _ in self._entries if seq >= wanted.get(stream, 0))
-            return Cursor(self._base, dict(wanted)), resent
+            cursor = Cursor(self._firsts[0] if self._firsts else self._total, dict(wanted))
+            resent = sum(int(np.count_nonzero(cursor.keeps(frames)[:self._total - first]))
+                         for first, frames in zip(self._firsts, self._blocks, strict=True))
+            return cursor, resent
 
     def cursor_live(self) -> Cursor:
         with self._lock:
-            return Cursor(self._base)
+            return Cursor(self._firsts[0] if self._firsts else self._total)
 
     def take(self, cursor: Cursor, max_bytes: int) -> bytes:
-        """The frames after ``cursor`` (at most about ``max_bytes``), advancing it."""
+        """The frames after ``cursor`` (at most about ``max_bytes``: the frame that reaches it
+        is the last), advancing it."""
         out: list[bytes] = []
         size = 0
         with self._lock:
-            if cursor.index < self._base:
-                cursor.dropped += self._base - cursor.index
-                self.dropped += self._base - cursor.index
-                cursor.index = self._base
-            i = cursor.index - self._base
-            n = len(self._entries)
-            skip = cursor.skip_below
-            while i < n and size < max_bytes:
-                stream, seq, data = self._entries[i]
-                i += 1
-                if skip and seq < skip.get(stream, 0):
-                    continue
-                out.append(data)
-                size += len(data)
-            cursor.index = self._base + i
+            base = self._firsts[0] if self._firsts else self._total
+            if cursor.index < base:
+                cursor.dropped += base - cursor.index
+                self.dropped += base - cursor.index
+                cursor.index = base
+            k = bisect.bisect_right(self._firsts, cursor.index) - 1
+            while 0 <= k < len(self._blocks) and cursor.index < self._total and size < max_bytes:
+                first, frames = self._firsts[k], self._blocks[k]
+                i, stop = cursor.index - first, min(len(frames), self._total - first)
+                begin = int(frames.end[i - 1]) if i else 0
+                if cursor.skip_below:
+                    keep = cursor.keeps(frames)[i:stop]
+                    lengths = np.diff(frames.end[i:stop], prepend=begin)
+                    j = i + min(int(np.searchsorted(np.cumsum(lengths * keep), max_bytes - size)),
+                                stop - i - 1)
+                    n = j + 1 - i
+                    data = np.frombuffer(frames.data, dtype=np.uint8,
+                                         count=int(frames.end[j]) - begin, offset=begin)
+                    piece = data[np.repeat(keep[:n], lengths[:n])].tobytes()
+                else:
+                    j = min(int(np.searchsorted(frames.end, begin + max_bytes - size, "left")),
+                            stop - 1)
+                    piece = frames.data[begin:int(frames.end[j])]
+                out.append(piece)
+                size += len(piece)
+                cursor.index = first + j + 1
+                k += 1
             if cursor.index > self._consumed:
                 self._consumed = cursor.index
                 self._progress.set()
@@ -140,26 +171,41 @@ class TrialRun:
 
     # --- the trial thread ----------------------------------------------------------------
 
-    def _append(self, batch: list[tuple[int, int, bytes]]) -> None:
+    def _add(self, frames: P.Frames) -> None:
+        """Put a block's frames in the ring, unpublished."""
+        if len(frames):
+            with self._lock:
+                self._firsts.append(self._firsts[-1] + len(self._blocks[-1]) if self._blocks
+                                    else self._total)
+                self._blocks.append(frames)
+                self._latest.append(float(frames.t.max()))
+
+    def _publish(self, upto: int) -> None:
+        """Publish the ring's entries below global index ``upto``; drop the blocks wholly
+        older than ``buffer_s`` of rig time."""
         with self._lock:
-            self._entries.extend(batch)
-            self._marks.append((self.rig_time, self._base + len(self._entries)))
+            self._total = upto
             horizon = self.rig_time - self.buffer_s
-            if self._marks[0][0] < horizon - 1.0:  # trim about once a second of rig time
-                cut = 0
-                while cut < len(self._marks) and self._marks[cut][0] < horizon:
-                    cut += 1
-                end = self._marks[cut - 1][1]
-                del self._entries[:end - self._base]
-                del self._marks[:cut]
-                self._base = end
+            while (len(self._blocks) > 1 and self._firsts[1] <= upto
+                   and self._latest[0] < horizon):
+                del self._blocks[0], self._firsts[0], self._latest[0]
         self.notify()
 
-    def _encode(self, sample: Any) -> tuple[int, int, bytes]:
-        stream = P.stream_of(sample)
-        seq = self.seq[stream]
-        self.seq[stream] = seq + 1
-        return stream, seq, P.encode_sample(stream, seq, sample)
+    def _unpublished(self, reason: str) -> None:
+        """Drop the last block's entries that were not published: their sequence numbers go
+        back to their streams."""
+        with self._lock:
+            if not self._blocks or self._firsts[-1] + len(self._blocks[-1]) <= self._total:
+                return
+            frames, kept = self._blocks[-1], self._total - self._firsts[-1]
+            for stream, seq in zip(frames.stream[kept:].tolist(), frames.seq[kept:].tolist(),
+                                   strict=True):
+                self.seq[stream] = min(self.seq[stream], seq)
+            if kept:
+                self._blocks[-1] = frames.head(kept)
+            else:
+                del self._blocks[-1], self._firsts[-1], self._latest[-1]
+        self.log(f"{self.trial_id}: {len(frames) - kept} computed samples not sent ({reason})")
 
     def _wait_for_client(self) -> None:
         """--speed max: wait while a client that makes progress is far behind; one that has
@@ -173,73 +219,95 @@ class TrialRun:
             self._progress.wait(0.05)
             self._progress.clear()
 
+    def _play(self, frames: P.Frames, block: TickBlock, first: int, wall0: float) -> bool:
+        """Publish a block's ``frames`` (global indexes from ``first``) every ``PACE_S`` of
+        rig time, paced; False when an end request stopped it."""
+        t = np.maximum.accumulate(np.maximum(frames.t, self.rig_time))
+        torque_at = np.flatnonzero(frames.stream == P.STREAM_TORQUE)
+        i = 0
+        while i < len(frames):
+            if self._end_request is not None:
+                return False
+            j = min(int(np.searchsorted(t, self._next_pace)), len(frames) - 1)
+            if t[j] < self._next_pace and j == len(frames) - 1:
+                self.rig_time = float(t[j])  # the block ends before the next pace time
+                self._publish(first + len(frames))
+                return True
+            self.rig_time = float(t[j])
+            self._next_pace = self.rig_time + PACE_S
+            n = int(np.searchsorted(torque_at, j, "right"))  # the block's torque rows sent
+            if n:
+                tau = block.torque[n - 1, :2].tolist()
+                self.torque = (tau[0], tau[1])
+            self._publish(first + j + 1)
+            i = j + 1
+            if self.speed == "1":
+                lag = self.rig_time - (time.monotonic() - wall0)
+                if lag > PACE_S:
+                    self._wake.wait(lag)
+            else:
+                self._wait_for_client()
+        return True
+
     def _run(self) -> None:
-        batch: list[tuple[int, int, bytes]] = []
         reason = "complete"
-        samples = None
+        blocks = None
         ran_out = False
         try:
             began = time.monotonic()
             if self.setup_stall_s > 0:
                 self._wake.wait(self.setup_stall_s)
-            samples = run_trial(self.config, self.duration_s, self.controller)
+            blocks = trial_blocks(self.config, self.duration_s, self.controller)
             wall0: float | None = None
-            next_pace = PACE_S
-            for sample in samples:  # the first step sets the trial up
+            for block in blocks:  # the first step sets the trial up
                 if self._end_request is not None:
                     break
-                t = float(sample.t)
-                if t > self.rig_time:
-                    self.rig_time = t
-                if isinstance(sample, TorqueSample):
-                    self.torque = sample.tau
-                elif isinstance(sample, Event) and sample.code == "joint-limit":
-                    reason = "joint-limit"
-                batch.append(self._encode(sample))
+                frames = self._encoder.encode(block)
+                first = self.total
+                self._add(frames)
                 if wall0 is None:
                     wall0 = time.monotonic()  # rig time 0: the trial is set up
                     self.log(f"{self.trial_id}: set up in {wall0 - began:.2f} s")
-                if self.rig_time >= next_pace:
-                    next_pace = self.rig_time + PACE_S
-                    self._append(batch)
-                    batch = []
-                    if self.speed == "1":
-                        lag = self.rig_time - (time.monotonic() - wall0)
-                        if lag > PACE_S:
-                            self._wake.wait(lag)
-                    else:
-                        self._wait_for_client()
+                if not self._play(frames, block, first, wall0):
+                    break
+                if any(isinstance(s, Event) and s.code == "joint-limit"
+                       for _, s in block.irregular):
+                    reason = "joint-limit"
             else:
                 ran_out = True  # the plant's run ended by itself, with its trial-end event
         except Exception:  # a bug in the simulation: end the trial, say so, keep serving
             reason = "error"
             self.log(f"{self.trial_id}: the simulation failed:\n{traceback.format_exc()}")
         finally:
-            if samples is not None:
+            if blocks is not None:
                 with contextlib.suppress(Exception):
-                    samples.close()  # the simulated drives get zero torque from here on
+                    blocks.close()  # the simulated drives get zero torque from here on
             self.torque = (0.0, 0.0)
             if not ran_out and reason != "error":
                 reason = self._end_request or reason
-            self._finish(batch, reason, ran_out)
+            self._finish(reason, ran_out)
 
-    def _finish(self, batch: list[tuple[int, int, bytes]], reason: str, ran_out: bool) -> None:
+    def _finish(self, reason: str, ran_out: bool) -> None:
+        self._unpublished(reason)
         t = self.rig_time
+        events = []
         if reason == "watchdog":
-            batch.append(self._encode(Event(t, "error", "watchdog", f"no request from the "
-                                            f"client for {self.watchdog_s:g} s: trial ended, "
-                                            "torque zeroed", {"watchdog_s": self.watchdog_s})))
+            events.append(Event(t, "error", "watchdog", f"no request from the client for "
+                                f"{self.watchdog_s:g} s: trial ended, torque zeroed",
+                                {"watchdog_s": self.watchdog_s}))
         elif reason in ("stopped", "shutdown"):
-            batch.append(self._encode(Event(t, "warning", "stopped", f"{reason} on request: "
-                                            "torque zeroed")))
+            events.append(Event(t, "warning", "stopped", f"{reason} on request: torque zeroed"))
         elif reason == "error":
-            batch.append(self._encode(Event(t, "error", "rig-error", "the simulation failed: "
-                                            "trial ended, torque zeroed")))
+            events.append(Event(t, "error", "rig-error", "the simulation failed: trial ended, "
+                                "torque zeroed"))
         if not ran_out:
-            batch.append(self._encode(Event(t, "info", "trial-end", f"trial {reason}",
-                                            {"reason": reason, "tau": [0.0, 0.0]})))
+            events.append(Event(t, "info", "trial-end", f"trial {reason}",
+                                {"reason": reason, "tau": [0.0, 0.0]}))
+        frames = self._encoder.encode(TickBlock.of(events))
+        first = self.total
+        self._add(frames)
         self.finished_reason = reason
-        self._append(batch)
+        self._publish(first + len(frames))
         self.state = "finished"
         self.log(f"{self.trial_id} finished ({reason}) at rig time {t:.3f} s")
         self.notify()

@@ -4,13 +4,12 @@
 (:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
 are not one per tick — camera frames (with the invalid-frame event), the controller's events,
 the joint-limit and the (edge-triggered) saturation event — at their tick, in the rig's order,
-then the trial-end event. :func:`run_trial` is the same stream sample by sample (what the rig
-daemon sends, one frame per sample).
+then the trial-end event.
 """
 
 from __future__ import annotations
 
-from collections.abc import Generator, Iterator
+from collections.abc import Generator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -88,7 +87,7 @@ def irregular_samples(b: Block, tau_max: Vec2, flags: list[bool]) -> list[tuple[
 
 def trial_blocks(config: RigConfig, duration_s: float | None = None,
                  controller: TrialController | None = None, *,
-                 block_ticks: int = BLOCK_TICKS) -> Iterator[TickBlock]:
+                 block_ticks: int = BLOCK_TICKS) -> Generator[TickBlock, None, None]:
     """Simulate a trial (:func:`vsctl.sim.rig.simulate`, blocks of ``block_ticks``) and yield
     its blocks: the start event alone, the loop's blocks, the end event alone."""
     ctrl = VisualServo(config) if controller is None else controller
@@ -105,10 +104,3 @@ def trial_blocks(config: RigConfig, duration_s: float | None = None,
         done, limit = b.k0 + b.ticks, b.limit
     yield TickBlock.of([trial_end_event(done if limit else None, n_ticks, fs)])
 
-
-def run_trial(config: RigConfig, duration_s: float | None = None,
-              controller: TrialController | None = None) -> Generator[Sample, None, None]:
-    """The trial of :func:`trial_blocks`, sample by sample in time order
-    (:meth:`vsctl.samples.TickBlock.samples`)."""
-    for block in trial_blocks(config, duration_s, controller):
-        yield from block.samples()
