@@ -59,17 +59,21 @@ def warm_up_friction(p: Any) -> None:
 
 
 def warm_up_writer(config: Any) -> None:
-    """The bulk writer's kernels (:mod:`vsctl.logio.bulk_kernels`), on a few ticks."""
+    """The bulk writer's kernels (:mod:`vsctl.logio.bulk_kernels`) and the simulated rig's
+    block encoder, which packs with them, on a few ticks."""
     import io
 
     from vsctl.logio import schemas as S
     from vsctl.logio.writer import LogWriter, TrialMetadata
-    from vsctl.samples import pipe
+    from vsctl.riglink.protocol import BlockEncoder
     from vsctl.sim.log_blocks import trial_blocks
 
     writer = LogWriter(io.BytesIO(), TrialMetadata("visual-servo", "sim", "", {}, started_at_ns=1),
                        topics=tuple(S.SCHEMAS))
-    pipe(trial_blocks(config, 0.003), writer)
+    encoder = BlockEncoder()
+    for block in trial_blocks(config, 0.003):
+        writer.take(block)
+        encoder.encode(block)
     writer.finish()
 
 

@@ -65,3 +65,27 @@ def test_an_end_request_ends_the_trial_at_once_with_zero_torque():
     assert run.state == "finished" and run.finished_reason == "watchdog"
     assert run.torque == (0.0, 0.0)
     assert run.seq[P.STREAM_ENCODER] < 30000
+
+
+def test_what_an_ended_trial_computed_but_did_not_send_leaves_no_gap_in_the_sequences():
+    """The end comes in the middle of a block (from the runner's own notify, after 1.5 s of
+    rig time were published): the rest of the block is not sent and its sequence numbers
+    are not used."""
+    config = load_config(overrides=["trajectory.pd_init_s=0.5"])
+
+    def notify() -> None:
+        if run.rig_time >= 1.5:
+            run.request_end("stopped")
+
+    logged: list[str] = []
+    run = TrialRun("t", make_controller(config, "visual-servo"), config, 30.0, 0.5,
+                   speed="max", buffer_s=60.0, notify=notify, log=logged.append)
+    cursor = run.cursor_live()
+    run.start()
+    run.join(300)
+    got = frames(run.take(cursor, 1 << 30))
+    assert run.finished_reason == "stopped" and run.at_end(cursor)
+    for stream in P.STREAM_NAMES:
+        assert [q for s, q in got if s == stream] == list(range(run.seq[stream]))
+    assert 1500 <= run.seq[P.STREAM_ENCODER] < 1600
+    assert any("computed samples not sent" in line for line in logged)
