@@ -222,25 +222,27 @@ class TrialRun:
     def _play(self, frames: P.Frames, block: TickBlock, first: int, wall0: float) -> bool:
         """Publish a block's ``frames`` (global indexes from ``first``) every ``PACE_S`` of
         rig time, paced; False when an end request stopped it."""
-        t = np.maximum.accumulate(np.maximum(frames.t, self.rig_time))
-        torque_at = np.flatnonzero(frames.stream == P.STREAM_TORQUE)
-        i = 0
-        while i < len(frames):
+        t = np.maximum.accumulate(np.maximum(frames.t, self.rig_time)).tolist()
+        torque_at = np.flatnonzero(frames.stream == P.STREAM_TORQUE).tolist()
+        tau = block.torque[:, :2].tolist()  # row r: the block's torque frame r
+        i, n = 0, len(t)
+        while i < n:
             if self._end_request is not None:
                 return False
-            j = min(int(np.searchsorted(t, self._next_pace)), len(frames) - 1)
-            if t[j] < self._next_pace and j == len(frames) - 1:
-                self.rig_time = float(t[j])  # the block ends before the next pace time
-                self._publish(first + len(frames))
-                return True
-            self.rig_time = float(t[j])
-            self._next_pace = self.rig_time + PACE_S
-            n = int(np.searchsorted(torque_at, j, "right"))  # the block's torque rows sent
-            if n:
-                tau = block.torque[n - 1, :2].tolist()
-                self.torque = (tau[0], tau[1])
+            j = bisect.bisect_left(t, self._next_pace, i)
+            paced = j < n
+            if paced:
+                self._next_pace = t[j] + PACE_S
+            else:  # the block ends before the next pace time: its rest is published now
+                j = n - 1
+            self.rig_time = t[j]
+            sent = bisect.bisect_right(torque_at, j)
+            if sent:
+                self.torque = (tau[sent - 1][0], tau[sent - 1][1])
             self._publish(first + j + 1)
             i = j + 1
+            if not paced:
+                break
             if self.speed == "1":
                 lag = self.rig_time - (time.monotonic() - wall0)
                 if lag > PACE_S:
