@@ -26,7 +26,7 @@ from trees import with_bytecode
 from vsctl.config import load_config
 from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 
 # the vsctl program as the console script runs it (an earlier tree: its main)
 PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
@@ -81,7 +81,7 @@ def max_rate(tmp: Path) -> tuple[float, float]:
     config = load_config()
     seq: dict[int, int] = {}
     chunks = []
-    for sample in run_trial(config):
+    for sample in (s for block in trial_blocks(config) for s in block.samples()):
         stream = P.stream_of(sample)
         if stream == P.STREAM_TRUTH:
             continue

@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from vsctl.config import load_config
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import simulate_to_file
 
 
@@ -17,14 +17,14 @@ def main() -> None:
     best_loop = float("inf")
     for _ in range(3):
         start = time.perf_counter()
-        n = sum(1 for _ in run_trial(config))
+        n = sum(len(b.t) for b in trial_blocks(config))
         best_loop = min(best_loop, time.perf_counter() - start)
     best_file = float("inf")
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(3):
             result = simulate_to_file(config, Path(tmp) / f"t{i}.mcap")
             best_file = min(best_file, result.wall_s)
-    print(f"simulated trial: {duration:g} s, {n} samples, best of 3")
+    print(f"simulated trial: {duration:g} s, {n} ticks, best of 3")
     print(f"  closed loop only      {best_loop:6.2f} s  = {best_loop / duration:.3f} of real time"
           f"  ({duration / best_loop:.1f}x faster)")
     print(f"  with vsctl-log/1 file {best_file:6.2f} s  = {best_file / duration:.3f} of real time"

@@ -40,7 +40,7 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import TickBlock
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import BLOCK_TICKS, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -109,9 +109,9 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
         "<= 3 us/tick (300x)", 1e6 * loop / ticks / 3.0)
 
     def to_samples() -> None:
-        samples[:] = run_trial(config)
+        samples[:] = (s for b in trial_blocks(config) for s in b.samples())
     wall = best(to_samples, repeat)
-    row("the loop's samples (run_trial: NamedTuples)", f"{wall:.2f} s {cpu()}, "
+    row("the loop's samples (the blocks' samples: NamedTuples)", f"{wall:.2f} s {cpu()}, "
         f"{len(samples)} samples", "(writer's input)", None)
     meta = TrialMetadata("visual-servo", "sim", "bench", {}, started_at_ns=1)
 
@@ -130,18 +130,17 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
 
 
 def bulk_rows(config: Any, repeat: int, loop: float, loop_cpu: float) -> None:
-    """The trial written from the loop's blocks (the one path) against the rig daemon's
-    samples (``run_trial``) packed as one block of samples, on the same 30 s trial, run in turn
-    in this run; both write the same bytes (checked here)."""
+    """The trial written from the loop's blocks (the one path) against the blocks' samples
+    one by one packed as one block of samples, on the same 30 s trial, run in turn in this
+    run; both write the same bytes (checked here)."""
     from vsctl.samples import pipe
-    from vsctl.sim.log_blocks import trial_blocks
     meta = TrialMetadata("visual-servo", "sim", "bench", {}, started_at_ns=1)
     files: dict[str, bytes] = {}
 
     def per_sample() -> None:
         buf = io.BytesIO()
         w = LogWriter(buf, meta, topics=tuple(S.SCHEMAS))
-        w.take(TickBlock.of(run_trial(config)))
+        w.take(TickBlock.of(s for b in trial_blocks(config) for s in b.samples()))
         w.finish()
         files["per sample"] = buf.getvalue()
 
@@ -161,7 +160,7 @@ def bulk_rows(config: Any, repeat: int, loop: float, loop_cpu: float) -> None:
         raise RuntimeError("the bulk writer's file differs from the per-sample path's")
     ps, bulk = min(walls["per sample"]), min(walls["bulk"])
     ps_cpu, bulk_cpu = min(cpus["per sample"]), min(cpus["bulk"])
-    row("simulate + write, per sample (run_trial)", f"{ps:.2f} s (cpu {ps_cpu:.2f}), "
+    row("simulate + write, per sample", f"{ps:.2f} s (cpu {ps_cpu:.2f}), "
         f"{len(files['bulk']) / 1e6:.1f} MB file", "(the reference)", None)
     row("simulate + write from the blocks (bulk)", f"{bulk:.2f} s (cpu {bulk_cpu:.2f}), same "
         f"bytes, {ps_cpu / bulk_cpu:.1f}x less cpu", "", None)

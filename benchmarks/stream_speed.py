@@ -1,8 +1,10 @@
 """The three sources into the one writer, this tree against an earlier revision in one run:
 ``vsctl simulate`` of the paper's 30 s trial to a file, the open-loop replay of that trial
 with ``-o`` (the replayed file written), and the recorder as fast as it goes (a daemon
-replaying pre-encoded frames of the 30 s trial, :func:`record_speed.max_rate`); and the
-writer alone on the simulated trial's blocks held in memory (best of 3 in the process).
+replaying pre-encoded frames of the 30 s trial, :func:`record_speed.max_rate`); the writer
+alone on the simulated trial's blocks held in memory and the recorder's clock remap of the
+log it recorded (best of 3 in the process); the simulated rig daemon's trial runner at
+``--speed max`` drained by a reader in the process.
 
 Each measurement runs in a fresh process of the tree's own ``vsctl`` (``PYTHONPATH``), in
 process (imports and start-up left out); the trees alternate round by round, so both see the
@@ -63,8 +65,44 @@ def measure() -> dict[str, float]:
         open_loop(log, replay_config(log), output=Path(tmp) / "replayed.mcap")
         replay_s = time.perf_counter() - start
         _, record_s = max_rate(Path(tmp))
+        remap_s = remap(Path(tmp) / "max.mcap")
     return {"simulate 30 s to a file": simulate_s, "replay open loop with -o": replay_s,
-            "record as fast as it goes": record_s, "writing the 30 s trial's blocks": write_s}
+            "record as fast as it goes": record_s, "writing the 30 s trial's blocks": write_s,
+            "clock remap of the recorded log": remap_s, "rig daemon --speed max, 30 s": rig_s()}
+
+
+def remap(path: Path) -> float:
+    """The recorder's clock remap of the 30 s log it recorded: the rewrite alone (the log
+    scanned before), best of 3."""
+    from vsctl.logio.clock import clock_shift_ns, write_remapped
+    from vsctl.logio.reader import scan
+
+    raw = scan(path)
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        write_remapped(raw, io.BytesIO(), clock_shift_ns(raw))
+        best = min(best, time.perf_counter() - start)
+    return best
+
+
+def rig_s() -> float:
+    """The simulated rig daemon's trial runner at ``--speed max`` (a 30 s trial, set-up
+    included) drained by one reader in this process, as the daemon's sender takes it."""
+    from vsctl.config import load_config
+    from vsctl.control.trial import make_controller
+    from vsctl.riglink.runner import TrialRun
+
+    config = load_config()
+    run = TrialRun("bench", make_controller(config, "visual-servo"), config, 30.0, 2.0,
+                   speed="max", buffer_s=10.0, notify=lambda: None, log=lambda line: None)
+    cursor = run.cursor_live()
+    start = time.perf_counter()
+    run.start()
+    while not run.at_end(cursor):
+        if not run.take(cursor, 1 << 18):
+            time.sleep(0.001)
+    return time.perf_counter() - start
 
 
 def run(tree: Path) -> dict[str, float]:

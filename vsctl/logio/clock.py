@@ -17,6 +17,7 @@ rewrite itself (``vsctl recover`` uses it too).
 
 from __future__ import annotations
 
+import bisect
 import contextlib
 import datetime as dt
 import os
@@ -24,11 +25,12 @@ from pathlib import Path
 from typing import BinaryIO
 
 import numpy as np
+from numpy.typing import NDArray
 
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.mcap_sink import McapSink
-from vsctl.logio.scanner import ScanResult
+from vsctl.logio.scanner import RawChannel, ScanResult
 
 NS = 1_000_000_000
 CHUNK_NS = 100_000_000  # a chunk holds 100 ms of log time, as the recorder's writer does
@@ -52,7 +54,9 @@ def _started_at(t0_ns: int) -> str:
 def write_remapped(raw: ScanResult, stream: BinaryIO, shift_ns: int) -> None:
     """Write everything ``raw`` holds to ``stream`` as one MCAP file: its metadata (the trial's
     start moved by ``shift_ns``), attachments, schemas and channels, then every message in
-    log-time order (a channel's own order kept), each publish time moved by ``shift_ns``."""
+    log-time order (a channel's own order kept), each publish time moved by ``shift_ns``, in
+    chunks of ``CHUNK_NS`` of log time — packed at once, through the writer's bulk path
+    (:meth:`McapSink.add_packed`)."""
     w = McapSink(stream, profile=raw.header.profile if raw.header else "",
                  library=raw.header.library if raw.header else "")
     for name, record in raw.metadata.items():
@@ -74,23 +78,80 @@ def write_remapped(raw: ScanResult, stream: BinaryIO, shift_ns: int) -> None:
             schema_ids[key] = w.register_schema(ch.schema_name, ch.schema_encoding,
                                                 ch.schema_data)
         ids.append(w.register_channel(ch.topic, ch.message_encoding, schema_ids[key]))
-    which = np.concatenate([np.full(len(ch), k, dtype=np.int64)
-                            for k, ch in enumerate(channels)] or [np.empty(0, np.int64)])
-    index = np.concatenate([np.arange(len(ch), dtype=np.int64) for ch in channels]
-                           or [np.empty(0, np.int64)])
-    log_time = np.concatenate([ch.log_time for ch in channels] or [np.empty(0, np.int64)])
-    order = np.lexsort((index, which, log_time))  # by log time, then channel, then its order
-    next_flush = int(log_time[order[0]]) + CHUNK_NS if len(order) else 0
-    for k, i, lt in zip(which[order].tolist(), index[order].tolist(),
-                        log_time[order].tolist(), strict=True):
-        ch = channels[k]
-        if lt >= next_flush:
+    records, channel, log_time, offset = _records(channels, np.array(ids, dtype=np.int64),
+                                                  shift_ns)
+    n = len(log_time)
+    for first, last in _chunks(log_time.tolist()):
+        if first:
             w.flush()
-            next_flush = lt + CHUNK_NS
-        w.add_message(ids[k], log_time=lt, data=ch.payload(i),
-                      publish_time=int(ch.publish_time[i]) + shift_ns,
-                      sequence=int(ch.sequence[i]))
+        end = offset[last] if last < n else len(records)
+        w.add_packed(records[offset[first]:end], channel[first:last], log_time[first:last],
+                     offset[first:last] - offset[first])
     w.finish()
+
+
+# a Message record's header: opcode, record length, channel id, sequence, log and publish time
+_MESSAGE_HEAD = np.dtype([("opcode", "u1"), ("length", "<u8"), ("channel", "<u2"),
+                          ("sequence", "<u4"), ("log_time", "<u8"), ("publish_time", "<u8")])
+_OPCODE_MESSAGE = 0x05
+
+
+def _records(channels: list[RawChannel], ids: NDArray[np.int64], shift_ns: int
+             ) -> tuple[memoryview, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
+    """Every message of ``channels`` as a Message record (channel ``ids[k]``, publish time
+    moved by ``shift_ns``), in log-time order (then by channel, then in its channel's order),
+    back to back: the records, and per record its channel id, log time and offset."""
+    from vsctl.logio.bulk_kernels import gather
+
+    buffers: dict[int, tuple[int, bytes]] = {}
+    for ch in channels:
+        if id(ch.buffer) not in buffers:
+            buffers[id(ch.buffer)] = (sum(len(b) for _, b in buffers.values()), ch.buffer)
+
+    def column(values: list[NDArray[np.int64]]) -> NDArray[np.int64]:
+        return np.concatenate(values) if values else np.empty(0, dtype=np.int64)
+
+    which = column([np.full(len(ch), k, dtype=np.int64) for k, ch in enumerate(channels)])
+    index = column([np.arange(len(ch), dtype=np.int64) for ch in channels])
+    log_time = column([ch.log_time for ch in channels])
+    order = np.lexsort((index, which, log_time))  # by log time, then channel, then its order
+    base = column([np.full(len(ch), buffers[id(ch.buffer)][0], dtype=np.int64)
+                   for ch in channels])
+    start = (column([ch.start for ch in channels]) + base)[order]
+    end = (column([ch.end for ch in channels]) + base)[order]
+    n = len(order)
+    head = np.zeros(n, dtype=_MESSAGE_HEAD)
+    head["opcode"], head["length"] = _OPCODE_MESSAGE, 22 + end - start
+    head["channel"], head["sequence"] = ids[which[order]], column(
+        [ch.sequence for ch in channels])[order]
+    head["log_time"] = log_time[order]
+    head["publish_time"] = column([ch.publish_time for ch in channels])[order] + shift_ns
+    payloads = b"".join(b for _, b in buffers.values())
+    # record i: its head (after the payloads), then its payload
+    starts = np.empty(2 * n, dtype=np.int64)
+    starts[0::2] = len(payloads) + _MESSAGE_HEAD.itemsize * np.arange(n)
+    starts[1::2] = start
+    ends = starts.copy()
+    ends[0::2] += _MESSAGE_HEAD.itemsize
+    ends[1::2] = end
+    sizes = _MESSAGE_HEAD.itemsize + end - start
+    out = np.empty(int(sizes.sum()), dtype=np.uint8)
+    gather(np.concatenate((np.frombuffer(payloads, dtype=np.uint8), head.view(np.uint8))),
+           starts, ends, out)
+    return (out.data, ids[which[order]], log_time[order],
+            np.cumsum(sizes) - sizes)
+
+
+def _chunks(log_time: list[int]) -> list[tuple[int, int]]:
+    """The chunks of messages in log-time order, as (first, end) indexes: a message logged
+    ``CHUNK_NS`` or more after its chunk's first message (the one that opened it) starts the
+    next."""
+    out, first = [], 0
+    while first < len(log_time):
+        last = bisect.bisect_left(log_time, log_time[first] + CHUNK_NS, first)
+        out.append((first, last))
+        first = last
+    return out
 
 
 def remap_rig_clock(path: Path) -> int:
