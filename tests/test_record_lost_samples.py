@@ -9,8 +9,6 @@ streams (the recorder sees the sequence jump) and the last two encoder samples (
 
 from __future__ import annotations
 
-import contextlib
-import socket
 import struct
 import subprocess
 from pathlib import Path
@@ -26,44 +24,31 @@ HEAD = struct.Struct(">IB")  # frame: length (kind + payload), kind
 SAMPLE = struct.Struct("<BI")  # a sample's payload starts with stream, sequence
 
 
-class DroppingProxy(CuttingProxy):
-    """Forwards the rig's frames to the recorder except the samples in ``drop``
-    ({stream: sequences}); the recorder's own frames pass untouched."""
+class FrameDropper:
+    """A proxy's hook on the rig's stream (one connection): passes its frames on except the
+    samples in ``drop`` ({stream: sequences}), which it keeps in ``dropped``."""
 
-    def __init__(self, target: int, drop: dict[int, set[int]]) -> None:
+    def __init__(self, drop: dict[int, set[int]]) -> None:
         self.drop = drop
         self.dropped: dict[int, list[int]] = {s: [] for s in drop}
-        super().__init__(target)
+        self.buf = b""
 
-    def _pipe(self, a: socket.socket, b: socket.socket, n: int) -> None:
-        if a.getpeername()[1] != self.target:  # recorder → rig
-            super()._pipe(a, b, n)
-            return
-        buf = b""
-        try:
-            while data := a.recv(65536):
-                buf += data
-                out = bytearray()
-                while len(buf) >= HEAD.size:
-                    length, kind = HEAD.unpack_from(buf)
-                    end = 4 + length
-                    if len(buf) < end:
-                        break
-                    whole, buf = buf[:end], buf[end:]
-                    if kind in (P.KIND_BINARY, P.KIND_JSON):
-                        stream, seq = SAMPLE.unpack_from(whole, HEAD.size)
-                        if seq in self.drop.get(stream, ()):
-                            self.dropped[stream].append(seq)
-                            continue
-                    out += whole
-                b.sendall(bytes(out))
-        except OSError:
-            pass
-        finally:
-            for s in (a, b):
-                with contextlib.suppress(OSError):
-                    s.shutdown(socket.SHUT_RDWR)
-                s.close()
+    def __call__(self, data: bytes) -> bytes:
+        self.buf += data
+        out = bytearray()
+        while len(self.buf) >= HEAD.size:
+            length, kind = HEAD.unpack_from(self.buf)
+            end = 4 + length
+            if len(self.buf) < end:
+                break
+            whole, self.buf = self.buf[:end], self.buf[end:]
+            if kind in (P.KIND_BINARY, P.KIND_JSON):
+                stream, seq = SAMPLE.unpack_from(whole, HEAD.size)
+                if seq in self.drop.get(stream, ()):
+                    self.dropped[stream].append(seq)
+                    continue
+            out += whole
+        return bytes(out)
 
 
 def test_samples_missing_mid_stream_and_at_the_end_are_counted_and_exit_3(tmp_path: Path):
@@ -71,15 +56,15 @@ def test_samples_missing_mid_stream_and_at_the_end_are_counted_and_exit_3(tmp_pa
     middle = set(range(700, 705))
     tail = {2498, 2499}
     with daemon("--speed", "max") as rig:
-        proxy = DroppingProxy(rig.port, {P.STREAM_ENCODER: middle | tail,
-                                         P.STREAM_CAMERA: {20}})
+        dropper = FrameDropper({P.STREAM_ENCODER: middle | tail, P.STREAM_CAMERA: {20}})
+        proxy = CuttingProxy(rig.port, from_rig=dropper)
         try:
             done = subprocess.run(record_cmd(proxy.port, out, "--duration", "2.5"),
                                   capture_output=True, text=True, timeout=120)
         finally:
             proxy.close()
-    assert sorted(proxy.dropped[P.STREAM_ENCODER]) == sorted(middle | tail)
-    assert proxy.dropped[P.STREAM_CAMERA] == [20]
+    assert sorted(dropper.dropped[P.STREAM_ENCODER]) == sorted(middle | tail)
+    assert dropper.dropped[P.STREAM_CAMERA] == [20]
     assert done.returncode == 3, done.stderr
     assert "no samples lost" not in done.stdout
     assert "8 samples LOST (encoder 7, camera 1)" in done.stdout, done.stdout

@@ -84,12 +84,9 @@ def case(with_state: bool, seed: int) -> tuple[TickBlock, list[tuple[int, Sample
     return block, irregular, samples
 
 
-@pytest.mark.parametrize("with_state", [False, True], ids=["no-state", "state"])
-@pytest.mark.parametrize("seed", [0, 1])
-def test_the_last_tick_and_the_messages_after_the_rows_are_the_per_sample_bytes(
-        with_state: bool, seed: int) -> None:
-    block, _, samples = case(with_state, seed)
-    assert len([s for s in samples if isinstance(s, Event)]) == 4  # all four placed
+def written(block: TickBlock, samples: list[Sample]) -> tuple[dict[str, int], dict[str, int]]:
+    """The block by the bulk writer and its samples one message at a time: each one's
+    message counts (bulk, per sample), its bytes checked equal."""
     per_sample, bulk = io.BytesIO(), io.BytesIO()
     a = PerMessageWriter(per_sample, META, topics=tuple(S.SCHEMAS))
     a.write_samples(samples)
@@ -97,9 +94,19 @@ def test_the_last_tick_and_the_messages_after_the_rows_are_the_per_sample_bytes(
     b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
     b.take(block)
     b.finish()
-    assert b.counts == a.counts
-    assert b.counts[S.TOPIC_TRUTH] == ROWS and b.counts[S.TOPIC_ENCODER] == FULL
     assert bulk.getvalue() == per_sample.getvalue()
+    return b.counts, a.counts
+
+
+@pytest.mark.parametrize("with_state", [False, True], ids=["no-state", "state"])
+@pytest.mark.parametrize("seed", [0, 1])
+def test_the_last_tick_and_the_messages_after_the_rows_are_the_per_sample_bytes(
+        with_state: bool, seed: int) -> None:
+    block, _, samples = case(with_state, seed)
+    assert len([s for s in samples if isinstance(s, Event)]) == 4  # all four placed
+    bulk, per_sample = written(block, samples)
+    assert bulk == per_sample
+    assert bulk[S.TOPIC_TRUTH] == ROWS and bulk[S.TOPIC_ENCODER] == FULL
 
 
 @pytest.mark.parametrize("with_state", [False, True], ids=["no-state", "state"])
@@ -124,15 +131,8 @@ def test_ticks_without_truth_lead_each_row_with_its_irregular_messages(with_stat
     assert not any(isinstance(s, TruthSample) for s in samples)
     assert [type(s).__name__ for s in samples[:3]] == ["Event", "EncoderSample",
                                                        "TorqueSample"]
-    ref, bulk = io.BytesIO(), io.BytesIO()
-    a = PerMessageWriter(ref, META, topics=tuple(S.SCHEMAS))
-    a.write_samples(samples)
-    a.finish()
-    b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
-    b.take(block)
-    b.finish()
-    assert b.counts == a.counts and b.counts[S.TOPIC_TRUTH] == 0
-    assert bulk.getvalue() == ref.getvalue()
+    bulk, per_sample = written(block, samples)
+    assert bulk == per_sample and bulk[S.TOPIC_TRUTH] == 0
 
 
 def test_a_tick_without_truth_cannot_be_cut_short() -> None:

@@ -298,10 +298,12 @@ def busy_loops(per_core: int) -> Iterator[None]:
 class CuttingProxy:
     """Forwards loopback TCP to the daemon. ``cut()`` closes the live connection;
     ``blackhole()`` keeps it open but forwards nothing more on it; ``refuse`` turns new
-    connections away."""
+    connections away; ``from_rig`` (given) is handed every piece of the rig's stream and
+    forwards what it returns (a hook that drops frames)."""
 
-    def __init__(self, target: int) -> None:
+    def __init__(self, target: int, from_rig: Callable[[bytes], bytes] | None = None) -> None:
         self.target = target
+        self.from_rig = from_rig
         self.listener = socket.create_server(("127.0.0.1", 0))
         self.port = self.listener.getsockname()[1]
         self.live: list[socket.socket] = []
@@ -323,13 +325,16 @@ class CuttingProxy:
             self.connections += 1
             self.live = [client, upstream]
             n = self.connections
-            for a, b in ((client, upstream), (upstream, client)):
-                threading.Thread(target=self._pipe, args=(a, b, n), daemon=True).start()
+            for a, b, hook in ((client, upstream, None), (upstream, client, self.from_rig)):
+                threading.Thread(target=self._pipe, args=(a, b, n, hook), daemon=True).start()
 
-    def _pipe(self, a: socket.socket, b: socket.socket, n: int) -> None:
+    def _pipe(self, a: socket.socket, b: socket.socket, n: int,
+              hook: Callable[[bytes], bytes] | None) -> None:
         try:
             while data := a.recv(65536):
-                if n not in self.holes:
+                if hook is not None:
+                    data = hook(data)
+                if n not in self.holes and data:
                     b.sendall(data)
         except OSError:
             pass
