@@ -44,6 +44,7 @@ from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import BLOCK_TICKS, simulate
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path.append(str(ROOT))  # the suite's per-sample reference, tests/logio/per_message.py
 EXE = shutil.which("vsctl", path=str(Path(sys.executable).parent)) or "vsctl"
 
 
@@ -109,7 +110,9 @@ def simulate_rows(tmp: Path, repeat: int) -> Path:
         "<= 3 us/tick (300x)", 1e6 * loop / ticks / 3.0)
 
     def to_samples() -> None:
-        samples[:] = (s for b in trial_blocks(config) for s in b.samples())
+        from tests.logio.per_message import trial_samples
+
+        samples[:] = trial_samples(trial_blocks(config))
     wall = best(to_samples, repeat)
     row("the loop's samples (the blocks' samples: NamedTuples)", f"{wall:.2f} s {cpu()}, "
         f"{len(samples)} samples", "(writer's input)", None)
@@ -140,7 +143,9 @@ def bulk_rows(config: Any, repeat: int, loop: float, loop_cpu: float) -> None:
     def per_sample() -> None:
         buf = io.BytesIO()
         w = LogWriter(buf, meta, topics=tuple(S.SCHEMAS))
-        w.take(TickBlock.of(s for b in trial_blocks(config) for s in b.samples()))
+        from tests.logio.per_message import trial_samples
+
+        w.take(TickBlock.of(trial_samples(trial_blocks(config))))
         w.finish()
         files["per sample"] = buf.getvalue()
 

@@ -14,7 +14,7 @@ nanoseconds in one place. Pairs are [joint 1, joint 2] or [u, v]; time is on axi
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple, Protocol
 
@@ -135,39 +135,6 @@ class TickBlock:
     @property
     def full(self) -> int:
         return len(self.counts)
-
-    def samples(self) -> Iterator[Sample]:
-        """The block sample by sample, in the order the writer writes them: per tick its
-        truth, its irregular samples, its encoder, torque and state; then the irregular
-        samples after the last tick (what the rig link streams, one frame each); not the
-        ``received`` messages, which are JSON already."""
-        t, enc = self.t.tolist(), self.encoder.tolist()
-        truth = None if self.truth is None else self.truth.tolist()
-        counts, torque, dac = self.counts.tolist(), self.torque.tolist(), self.dac.tolist()
-        state = None if self.state is None else self.state.tolist()
-        mode = None if self.mode is None else self.mode.tolist()
-        irregular, j, full = self.irregular, 0, len(counts)
-        for i, ti in enumerate(t):
-            k = self.k0 + i
-            if truth is not None:
-                tr = truth[i]
-                yield TruthSample(k, ti, (tr[0], tr[1]), (tr[2], tr[3]), (tr[4], tr[5]),
-                                  (tr[6], tr[7]))
-            while j < len(irregular) and irregular[j][0] == i:
-                yield irregular[j][1]
-                j += 1
-            if i >= full:  # the tick that left the joint limits: nothing more
-                break
-            e, tq = enc[i], torque[i]
-            yield EncoderSample(k, ti, (counts[i][0], counts[i][1]), (e[0], e[1]), (e[2], e[3]))
-            yield TorqueSample(k, ti, (tq[0], tq[1]), (tq[2], tq[3]), (dac[i][0], dac[i][1]))
-            if state is not None and mode is not None:
-                o = state[i]
-                yield ControllerStateSample(
-                    k, ti, self.modes[mode[i]], (o[0], o[1]), (o[2], o[3]), (o[4], o[5]),
-                    (o[6], o[7]), (o[8], o[9]), (o[10], o[11]), (o[12], o[13]), tuple(o[14:]))
-        for _, sample in irregular[j:]:
-            yield sample
 
     @classmethod
     def of(cls, samples: Iterable[Sample] = (), received: Sequence[Received] = ()

@@ -18,6 +18,7 @@ import numpy as np
 import orjson
 from numpy.typing import NDArray
 
+from tests.logio.per_message import trial_samples
 from vsctl.config import RigConfig, config_from_table, config_to_table, load_config
 from vsctl.config.load import default_table, merge
 from vsctl.control.trial import make_controller
@@ -95,7 +96,7 @@ def record(config: RigConfig, trial: Trial) -> dict[str, NDArray[Any]]:
     ctrl = make_controller(config, trial.experiment)
     cols: dict[str, list[Any]] = {k: [] for k in ("tau_demand", "dac", "counts", "qd",
                                                   "frame_tick", "frame_xs", *STATE_FIELDS)}
-    for s in (s for b in trial_blocks(config, trial.duration_s, ctrl) for s in b.samples()):
+    for s in trial_samples(trial_blocks(config, trial.duration_s, ctrl)):
         if isinstance(s, TorqueSample):
             cols["tau_demand"].append(s.tau_demand)
             cols["dac"].append(s.dac)

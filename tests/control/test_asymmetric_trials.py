@@ -17,6 +17,7 @@ import pytest
 
 import tests.control.test_reference_trials as base
 from tests.control.reference_trials import ASYMMETRIC_TRIALS, DIRECTORY, Trial, config_of
+from tests.logio.per_message import trial_samples
 from vsctl.config import config_to_table
 from vsctl.config.schema import CONTROLLER_KINDS
 from vsctl.control.trial import make_controller
@@ -83,8 +84,8 @@ def test_the_servo_trials_run_each_branch_of_the_controller() -> None:
         with np.load(DIRECTORY / f"{trial.name}.npz") as ref:
             config = config_of(str(ref["config_json"]))
         ctrl = make_controller(config, trial.experiment)
-        modes = [s.mode for b in trial_blocks(config, trial.duration_s, ctrl)
-                 for s in b.samples() if isinstance(s, ControllerStateSample)]
+        modes = [s.mode for s in trial_samples(trial_blocks(config, trial.duration_s, ctrl))
+                 if isinstance(s, ControllerStateSample)]
         pd = round(config.trajectory.pd_init_s * config.rates.control_hz)
         assert modes[:pd] == ["pd-init"] * pd and set(modes[pd:]) == {"visual-servo"}
         kinds.add(config.controller.kind)

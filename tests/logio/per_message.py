@@ -6,13 +6,60 @@ writer's own; only the messages are written here, through the writer's sink."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import Any
 
 import orjson
 
 from vsctl.logio.writer import NS, LogWriter, sample_message
-from vsctl.samples import Sample
+from vsctl.samples import (
+    ControllerStateSample,
+    EncoderSample,
+    Sample,
+    TickBlock,
+    TorqueSample,
+    TruthSample,
+)
+
+
+def block_samples(block: TickBlock) -> Iterator[Sample]:
+    """The block sample by sample, in the order the writer writes them (and the rig link
+    streams them, one frame each): per tick its truth, its irregular samples, its encoder,
+    torque and state; then the irregular samples after the last tick; not the ``received``
+    messages, which are JSON already."""
+    b = block
+    t, enc = b.t.tolist(), b.encoder.tolist()
+    truth = None if b.truth is None else b.truth.tolist()
+    counts, torque, dac = b.counts.tolist(), b.torque.tolist(), b.dac.tolist()
+    state = None if b.state is None else b.state.tolist()
+    mode = None if b.mode is None else b.mode.tolist()
+    irregular, j, full = b.irregular, 0, len(counts)
+    for i, ti in enumerate(t):
+        k = b.k0 + i
+        if truth is not None:
+            tr = truth[i]
+            yield TruthSample(k, ti, (tr[0], tr[1]), (tr[2], tr[3]), (tr[4], tr[5]),
+                              (tr[6], tr[7]))
+        while j < len(irregular) and irregular[j][0] == i:
+            yield irregular[j][1]
+            j += 1
+        if i >= full:  # the tick that left the joint limits: nothing more
+            break
+        e, tq = enc[i], torque[i]
+        yield EncoderSample(k, ti, (counts[i][0], counts[i][1]), (e[0], e[1]), (e[2], e[3]))
+        yield TorqueSample(k, ti, (tq[0], tq[1]), (tq[2], tq[3]), (dac[i][0], dac[i][1]))
+        if state is not None and mode is not None:
+            o = state[i]
+            yield ControllerStateSample(
+                k, ti, b.modes[mode[i]], (o[0], o[1]), (o[2], o[3]), (o[4], o[5]),
+                (o[6], o[7]), (o[8], o[9]), (o[10], o[11]), (o[12], o[13]), tuple(o[14:]))
+    for _, sample in irregular[j:]:
+        yield sample
+
+
+def trial_samples(blocks: Iterable[TickBlock]) -> list[Sample]:
+    """A trial's blocks sample by sample (:func:`block_samples`)."""
+    return [s for block in blocks for s in block_samples(block)]
 
 
 class PerMessageWriter(LogWriter):

@@ -1,6 +1,6 @@
 """The bulk writer (a simulated trial written from its blocks, the compiled kernel writing the
 JSON of the one-per-tick channels) writes the bytes of writing the same trial sample by sample
-(:meth:`vsctl.samples.TickBlock.samples` of the blocks, the samples the rig daemon streams) one
+(:func:`tests.logio.per_message.block_samples` of the blocks, what the rig daemon streams) one
 message at a time (:class:`tests.logio.per_message.PerMessageWriter`, each JSON by
 ``orjson``): the same JSON, message order, sequences, times, chunks and indexes."""
 
@@ -21,7 +21,7 @@ from vsctl.samples import Event, Sample, TickBlock, pipe
 from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import sim_topics
 
-from .per_message import PerMessageWriter
+from .per_message import PerMessageWriter, trial_samples
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
@@ -46,7 +46,7 @@ def per_sample(experiment: str, seconds: float, overrides: list[str]
     """The reference: the blocks' samples, one message written at a time."""
     config = load_config(overrides=overrides)
     controller = make_controller(config, experiment)
-    samples = [s for b in trial_blocks(config, seconds, controller) for s in b.samples()]
+    samples = trial_samples(trial_blocks(config, seconds, controller))
     buf = io.BytesIO()
     writer = PerMessageWriter(buf, META, topics=sim_topics(controller))
     writer.write_samples(samples)

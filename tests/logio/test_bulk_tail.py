@@ -28,7 +28,7 @@ from vsctl.samples import (
     TruthSample,
 )
 
-from .per_message import PerMessageWriter
+from .per_message import PerMessageWriter, block_samples
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
@@ -127,7 +127,7 @@ def test_ticks_without_truth_lead_each_row_with_its_irregular_messages(with_stat
     ]
     block = TickBlock(K0, t, None, counts, encoder, torque, dac, state, mode, irregular,
                       MODES if with_state else ())
-    samples = list(block.samples())
+    samples = list(block_samples(block))
     assert not any(isinstance(s, TruthSample) for s in samples)
     assert [type(s).__name__ for s in samples[:3]] == ["Event", "EncoderSample",
                                                        "TorqueSample"]

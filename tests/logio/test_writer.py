@@ -15,7 +15,7 @@ from vsctl.logio.writer import LogWriter, TrialMetadata, sample_message
 from vsctl.samples import Event, Received, TickBlock
 from vsctl.sim.log_blocks import trial_blocks
 
-from .per_message import PerMessageWriter
+from .per_message import PerMessageWriter, block_samples, trial_samples
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
@@ -24,7 +24,7 @@ META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000
 @pytest.fixture(scope="module")
 def samples() -> list:  # type: ignore[type-arg]
     config = load_config(overrides=['trajectory.pd_init_s=0.5'])
-    return [s for b in trial_blocks(config, 1.5) for s in b.samples()]
+    return trial_samples(trial_blocks(config, 1.5))
 
 
 def _write(samples: list, bulk: bool) -> bytes:  # type: ignore[type-arg]
@@ -67,7 +67,7 @@ def test_a_foreign_object_or_an_unregistered_topic_is_refused():
         sample_message(object())  # type: ignore[arg-type]
     w.take(TickBlock.of([Event(0.0, "info", "x", "text", {"a": [1, 2]})]))
     with pytest.raises(KeyError, match="not registered"):
-        truth = next([*trial_blocks(load_config(), 0.002)][1].samples())
+        truth = next(block_samples([*trial_blocks(load_config(), 0.002)][1]))
         w.take(TickBlock.of([truth]))
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.logio.per_message import block_samples
 from vsctl.config import load_config
 from vsctl.riglink import protocol as P
 from vsctl.samples import EncoderSample, Event, Received, TickBlock
@@ -18,7 +19,7 @@ def one_by_one(blocks: list[TickBlock]) -> tuple[list[bytes], list[int], list[in
     seq: dict[int, int] = {}
     frames, streams, seqs, times = [], [], [], []
     for block in blocks:
-        for sample in block.samples():
+        for sample in block_samples(block):
             stream = P.stream_of(sample)
             n = seq.get(stream, 0)
             seq[stream] = n + 1

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from tests.logio.per_message import block_samples
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.logio import read_log
@@ -106,7 +107,7 @@ def test_leaving_the_limits_at_a_blocks_first_tick_gives_the_same_trial():
     assert 10 < ticks < 100 and whole[2].rows == 0  # the start, one block, the end
     cut = list(trial_blocks(config, 0.3, block_ticks=ticks))
     assert [(b.k0, b.full) for b in cut[1:3]] == [(0, ticks), (ticks, 0)]
-    samples = [[repr(s) for b in run for s in b.samples()] for run in (whole, cut)]
+    samples = [[repr(s) for b in run for s in block_samples(b)] for run in (whole, cut)]
     assert samples[0] == samples[1]  # repr: NaN (no image estimate yet) equals NaN
-    limit = [s for b in cut for s in b.samples() if getattr(s, "code", "") == "joint-limit"]
+    limit = [s for b in cut for s in block_samples(b) if getattr(s, "code", "") == "joint-limit"]
     assert len(limit) == 1 and limit[0].data["q"][1] < 0.95

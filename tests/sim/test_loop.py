@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.logio.per_message import trial_samples
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.samples import EncoderSample, Event, TorqueSample
@@ -74,7 +75,7 @@ def test_blocks_carry_the_whole_loop_state() -> None:
 
 def test_leaving_the_joint_limits_ends_the_trial_with_no_torque_after() -> None:
     config = load_config(overrides=[*SHORT, "robot.q_max=[3.0, 1.2]"])
-    samples = [s for b in trial_blocks(config, 3.0) for s in b.samples()]
+    samples = trial_samples(trial_blocks(config, 3.0))
     limit = [s for s in samples if isinstance(s, Event) and s.code == "joint-limit"]
     assert len(limit) == 1
     stop = samples.index(limit[0])

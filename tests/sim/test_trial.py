@@ -26,7 +26,7 @@ from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import true_plant
 from vsctl.sim.trial import SIM_TOPICS, sim_topics, simulate_to_file
 
-from ..logio.per_message import PerMessageWriter
+from ..logio.per_message import PerMessageWriter, trial_samples
 
 STARTED = 1_765_000_000_987_654_321
 OVERRIDES = ["trajectory.pd_init_s=0.1"]
@@ -48,8 +48,7 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
     with open(tmp_path / "samples.mcap", "wb") as out:
         writer = PerMessageWriter(out, meta, rig_toml="[rig]\n", truth=true_plant(config),
                                   topics=sim_topics(controller))
-        writer.write_samples(s for b in trial_blocks(config, 2.5, controller)
-                             for s in b.samples())
+        writer.write_samples(trial_samples(trial_blocks(config, 2.5, controller)))
         writer.finish()
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "samples.mcap").read_bytes()
     assert result.counts == writer.counts

@@ -156,8 +156,9 @@ class Frames:
 
 class BlockEncoder:
     """A trial's blocks (:class:`vsctl.samples.TickBlock`) as frames: one frame per sample, in
-    the order of :meth:`~vsctl.samples.TickBlock.samples`, the bytes :func:`encode_sample`
-    gives sample by sample. ``seq`` is each stream's next sequence number, across blocks.
+    the writer's order (per tick its truth, its irregular samples, encoder, torque and state;
+    then the irregular samples after the last tick), the bytes :func:`encode_sample` gives
+    sample by sample. ``seq`` is each stream's next sequence number, across blocks.
 
     The block's messages are packed once by the log writer's packer
     (:class:`vsctl.logio.bulk.TickEncoder`; so a JSON frame carries the log's JSON, which the
