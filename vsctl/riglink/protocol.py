@@ -162,10 +162,10 @@ class BlockEncoder:
 
     The block's messages are packed once by the log writer's packer
     (:class:`vsctl.logio.bulk.TickEncoder`; so a JSON frame carries the log's JSON, which the
-    recorder writes as it is), with the stream numbers as channel ids; each Message record is
-    longer than its frame, which is written into it — a JSON or irregular frame's head over
-    the record header's last ten bytes, an encoder or torque frame (binary, from the block's
-    arrays) over its start — and the frames are then gathered."""
+    recorder writes as it is), with the stream numbers as channel ids, in the frames' order;
+    each frame is then gathered (one compiled copy for the block) from its pieces: a head and
+    the record's JSON (or an irregular sample's payload), or — an encoder or torque frame —
+    one binary record laid out from the block's arrays."""
 
     def __init__(self) -> None:
         self.seq: dict[int, int] = dict.fromkeys(STREAM_NAMES, 0)
@@ -219,8 +219,8 @@ class BlockEncoder:
         t = np.append(block.t, 0.0)[np.repeat(np.arange(rows + 1), per_row)]
         t[at] = [s.t for _, s in block.irregular]
 
-        # each frame from one or two pieces of ``src``: a binary tick frame (from the arrays),
-        # or a head and the record's JSON (or the irregular sample's payload)
+        # each frame from one or two pieces: a binary tick frame (from the arrays), or a head
+        # and the record's JSON (or the irregular sample's payload)
         ticked = np.ones(n, dtype=np.bool_)
         ticked[at] = False
         pieces, size = [packed.data[:packed.size]], packed.size
