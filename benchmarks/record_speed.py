@@ -28,6 +28,7 @@ from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
 from vsctl.sim.log_blocks import trial_blocks
 
+sys.path.append(str(Path(__file__).resolve().parents[1]))  # the suite's per-sample reference
 # the vsctl program as the console script runs it (an earlier tree: its main)
 PROGRAM = "from vsctl.cli import main as m; getattr(m, \"program\", m.main)()"
 VSCTL = [sys.executable, "-c", PROGRAM]
@@ -81,7 +82,9 @@ def max_rate(tmp: Path) -> tuple[float, float]:
     config = load_config()
     seq: dict[int, int] = {}
     chunks = []
-    for sample in (s for block in trial_blocks(config) for s in block.samples()):
+    from tests.logio.per_message import trial_samples
+
+    for sample in trial_samples(trial_blocks(config)):
         stream = P.stream_of(sample)
         if stream == P.STREAM_TRUTH:
             continue
