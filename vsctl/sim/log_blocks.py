@@ -4,13 +4,12 @@
 (:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
 are not one per tick — camera frames (with the invalid-frame event), the controller's events,
 the joint-limit (angle or speed) and the (edge-triggered) saturation event — at their tick, in
-the rig's order, then the trial-end event. :func:`run_trial` is the same stream sample by
-sample (what the rig daemon sends, one frame per sample).
+the rig's order, then the trial-end event.
 """
 
 from __future__ import annotations
 
-from collections.abc import Generator, Iterator
+from collections.abc import Generator
 
 import numpy as np
 from numpy.typing import NDArray
@@ -92,7 +91,7 @@ def irregular_samples(b: Block, tau_max: Vec2, qd_max: Vec2, flags: list[bool]
 
 def trial_blocks(config: RigConfig, duration_s: float | None = None,
                  controller: TrialController | None = None, *,
-                 block_ticks: int = BLOCK_TICKS) -> Iterator[TickBlock]:
+                 block_ticks: int = BLOCK_TICKS) -> Generator[TickBlock, None, None]:
     """Simulate a trial (:func:`vsctl.sim.rig.simulate`, blocks of ``block_ticks``) and yield
     its blocks: the start event alone, the loop's blocks, the end event alone."""
     ctrl = VisualServo(config) if controller is None else controller
@@ -111,10 +110,3 @@ def trial_blocks(config: RigConfig, duration_s: float | None = None,
     yield TickBlock.of([trial_end_event(done if limit else None, n_ticks, fs,
                                         over_speed=over_speed)])
 
-
-def run_trial(config: RigConfig, duration_s: float | None = None,
-              controller: TrialController | None = None) -> Generator[Sample, None, None]:
-    """The trial of :func:`trial_blocks`, sample by sample in time order
-    (:meth:`vsctl.samples.TickBlock.samples`)."""
-    for block in trial_blocks(config, duration_s, controller):
-        yield from block.samples()
