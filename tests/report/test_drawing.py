@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 from matplotlib.figure import Figure
+from matplotlib.text import Text
 from numpy.typing import NDArray
 from pypdf import PdfReader
 
@@ -120,32 +121,65 @@ def _text_page(foot: str) -> Figure:
     return fig
 
 
-def test_ticks_are_placed_inside_the_view_only(tmp_path: Path):
+def _drawn_ticks(ax: Any) -> dict[str, Any]:
+    """What :func:`ticks.prepare` added to ``ax``: its rules (grid lines and marks) and the
+    positions and texts of its tick labels per axis."""
+    added = [a for a in ax.get_children() if a.get_gid() == ticks.RULES_GID]
+    texts = [a for a in added if isinstance(a, Text)]
+    return {"rules": [a for a in added if not isinstance(a, Text | ticks.LabelPlacer)],
+            "x": [(t.get_position()[0], t.get_text()) for t in texts if t.get_va() == "top"],
+            "y": [(t.get_position()[1], t.get_text()) for t in texts if t.get_va() != "top"]}
+
+
+def test_ticks_are_placed_inside_the_view_only_and_labelled_once(tmp_path: Path):
     with st.report_style():  # grid lines on
         fig = _text_page("f")
     ax = fig.axes[0]
     ax.set_yscale("log")
+    st.plain_log_ticks(ax)
     ax.set_ylim(0.01, 0.3)
     ax.set_xlim(-1.5, 30.0)
     outside = list(ax.xaxis.get_major_locator()())
+    labels = [t.get_text() for t in ax.get_xticklabels()]
     ticks.prepare(fig)
     ticks.prepare(fig)  # once prepared, left as it is
-    assert isinstance(ax.xaxis.get_major_locator(), ticks.InView)
-    assert not isinstance(ax.xaxis.get_major_locator().inner, ticks.InView)
-    rules = [a for a in ax.get_children() if a.get_gid() == ticks.RULES_GID]
+    drawn = _drawn_ticks(ax)
     # per axis a grid and the major marks, and the log axis' minor marks
-    assert len(rules) == 5
-    inside = list(ax.xaxis.get_major_locator()())
-    assert inside == [x for x in outside if -1.5 <= x <= 30.0] and len(inside) < len(outside)
-    assert all(0.01 <= y <= 0.3 * (1 + 1e-12) for y in ax.yaxis.get_minor_locator()())
+    assert len(drawn["rules"]) == 5
+    inside = [x for x in outside if -1.5 <= x <= 30.0]
+    assert [x for x, _ in drawn["x"]] == inside and len(inside) < len(outside)
+    assert [text for _, text in drawn["x"]] == [
+        text for x, text in zip(outside, labels, strict=True) if -1.5 <= x <= 30.0]
+    assert all(0.01 <= y <= 0.3 * (1 + 1e-12) for y, _ in drawn["y"])
+    assert {"0.01", "0.1"} <= {text for _, text in drawn["y"]}  # plain log labels
+    # no tick objects left to make at each draw: the axes' locators are null
+    assert not len(ax.xaxis.get_majorticklocs()) and not len(ax.yaxis.get_minorticklocs())
 
 
 def _panels() -> Figure:
     fig = st.new_page("panels", "", "f")
-    axes = st.grid(fig, 2, 1)
+    axes = st.grid(fig, 2, 2)
     for k, ax in enumerate(axes[:, 0]):
         ax.plot([0.0, 30.0], [-0.2 * k, 1.7])
+        ax.set_ylabel("τ (N·m)" if k else "Θ̂b,1\n(10⁻⁶ kg·m²)")
+        axes[k, 1].plot([0.0, 30.0], [-1200.0 * k, 1.7])
     axes[1, 0].set_yscale("log")
+    axes[1, 0].set_xlabel("trial time t (s)")
+    axes[1, 1].set_xlabel("t (s)")
+    axes[0, 1].set_ylabel("q (rad)")
+    return fig
+
+
+def _circle() -> Figure:
+    """An axes of fixed aspect that adjusts its limits (the image plane's)."""
+    fig = st.new_page("plane", "", "f")
+    ax = fig.add_subplot(1, 2, 1)
+    t = np.linspace(0.0, 2 * np.pi, 200)
+    ax.plot(320 + 80 * np.cos(t), 240 + 80 * np.sin(t))
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.invert_yaxis()
+    ax.set_xlabel("u (px)")
+    ax.set_ylabel("v (px)")
     return fig
 
 
@@ -158,21 +192,33 @@ def _pixels(fig: Figure) -> NDArray[Any]:
 
 
 @st.report_style()
-def test_grid_lines_and_tick_marks_drawn_as_collections_look_as_matplotlibs():
-    plain = _pixels(_panels())
-    fig = _panels()
+@pytest.mark.parametrize("page", [_panels, _circle])
+def test_grid_lines_tick_marks_and_labels_drawn_once_look_as_matplotlibs(page):
+    plain = _pixels(page())
+    fig = page()
     ticks.prepare(fig)
-    bottom = fig.axes[1]
     prepared = _pixels(fig)
     # drawn at the same places: differing only where lines cross, by a little
     assert np.mean(np.abs(prepared - plain)) < 0.01
     assert np.count_nonzero(np.abs(prepared - plain).max(axis=2) > 40) < 10
-    assert len(bottom.xaxis.get_majorticklocs()) > 3
-    blank = _panels()
+    assert len(_drawn_ticks(fig.axes[0])["y"]) > 3 and len(_drawn_ticks(fig.axes[-1])["x"]) > 3
+    blank = page()
     for ax in blank.axes:
         ax.grid(False)
         ax.tick_params(which="both", bottom=False, left=False)
     assert np.mean(np.abs(_pixels(blank) - plain)) > 0.05  # the test sees grid and marks
+    moved = page()
+    for ax in moved.axes:
+        ax.xaxis.labelpad += 2.0  # an axis label 2 pt lower
+    assert np.count_nonzero(np.abs(_pixels(moved) - plain).max(axis=2) > 40) > 10
+
+
+@st.report_style()
+def test_an_axis_with_labels_on_its_far_side_is_refused():
+    fig = _panels()
+    fig.axes[0].tick_params(labelright=True)
+    with pytest.raises(ValueError, match="far side"):
+        ticks.prepare(fig)
 
 
 def test_the_legend_above_sits_between_the_title_block_and_the_panels():

@@ -1,12 +1,15 @@
-"""Ticks and grid lines at less cost, the same on the page.
+"""Ticks, tick labels and grid lines at less cost, the same on the page.
 
-matplotlib makes a tick object for every tick location of every axis — two marks, a grid
-line and two labels, about 1.5 ms each — and draws each grid line and each mark as an
-artist of its own (about 0.7 ms each). A report page is complete before it is drawn, so
-:func:`prepare` changes how, not what, is drawn: tick locations inside the view only
-(:class:`InView`), and each axis' grid lines drawn as one line collection and its tick marks
-of a kind as one line of markers, in the style matplotlib's ticks had (matplotlib's public
-artists and getters). matplotlib's ticks then keep only their labels.
+matplotlib makes a tick object for every tick location of every axis at every draw — two
+marks, a grid line and two labels, about 1.5 ms each — and draws each grid line and each mark
+as an artist of its own (about 0.7 ms each). A report page is complete before it is drawn, so
+:func:`prepare` changes how, not what, is drawn: the tick locations inside the view
+(:class:`InView`) and their labels are computed once, by the axis' own locator and formatter;
+each axis' grid lines are drawn as one line collection, its tick marks of a kind as one line
+of markers, and its tick labels as texts where matplotlib's ticks put them (the axes' own
+tick-label transforms, pads and font), and the axis label beside them as matplotlib places it
+(:class:`LabelPlacer`). The axes then have no tick objects at all (null locators):
+matplotlib's public artists, getters and transforms only.
 """
 
 from __future__ import annotations
@@ -19,7 +22,9 @@ from matplotlib.axes import Axes
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
+from matplotlib.text import Text
 from matplotlib.ticker import Locator, NullLocator
+from matplotlib.transforms import Bbox, IdentityTransform, blended_transform_factory
 from numpy.typing import NDArray
 
 GRID_ZORDER = 1.5  # where matplotlib draws an axis (grid and ticks) below the lines
@@ -104,22 +109,120 @@ def _rules(ax: Axes, name: str, axis: Any, minor: bool) -> list[Artist]:
     return out
 
 
+class LabelPlacer(Artist):
+    """Places an axes' axis labels at draw time as matplotlib would beside its tick labels:
+    the x label ``labelpad`` below the lowest of the tick labels' boxes and the bottom
+    spine with its tick marks, the y label ``labelpad`` left of the leftest of the tick
+    labels' boxes and the left spine with its tick marks (matplotlib's ``XAxis``/``YAxis``
+    rule and ``Spine.get_window_extent``'s padding for the marks outside, measured with the
+    renderer that draws). Drawn first in its axes (zorder below everything), it draws
+    nothing itself. ``marks_out``: per axis, the length of its tick marks outside the axes
+    (points; 0 without marks)."""
+
+    def __init__(self, ax: Axes, labels: dict[str, list[Text]], marks_out: dict[str, float]
+                 ) -> None:
+        super().__init__()
+        self.ax = ax
+        self.labels = labels
+        self.marks_out = marks_out
+        self.set_zorder(-1e9)
+        self.set_gid(RULES_GID)
+
+    def draw(self, renderer: Any) -> None:
+        ax = self.ax
+        for name, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            if not axis.get_label_text():
+                continue
+            side = "bottom" if name == "x" else "left"
+            spine = ax.spines.get(side)  # without it, the axes (and no marks' padding)
+            boxes = [t.get_window_extent(renderer) for t in self.labels[name]]
+            edge = (ax if spine is None else spine).get_window_extent(renderer).frozen()
+            out = 0.0 if spine is None else renderer.points_to_pixels(self.marks_out[name])
+            if name == "x":
+                edge.y0 -= out
+            else:
+                edge.x0 -= out
+            box = Bbox.union([*boxes, edge])
+            pad = renderer.points_to_pixels(axis.labelpad)  # matplotlib: labelpad · dpi / 72
+            x, y = axis.label.get_position()
+            if name == "x":
+                axis.set_label_coords(x, box.y0 - pad, blended_transform_factory(
+                    ax.transAxes, IdentityTransform()))
+            else:
+                axis.set_label_coords(box.x0 - pad, y, blended_transform_factory(
+                    IdentityTransform(), ax.transAxes))
+
+
+def _labels(ax: Axes, name: str, axis: Any, minor: bool) -> list[Text]:
+    """The tick labels of ``axis`` as texts where its ticks would put them (``label1``:
+    below an x axis, left of a y axis), in the style of its first tick's label, each label
+    the axis' formatter gives its location in the view (the minor ones only on an axis
+    with minor ticks; empty labels left out)."""
+    kinds = [(axis.get_major_ticks(1)[0], axis.get_majorticklocs(), axis.get_major_formatter())]
+    if minor:
+        kinds.append((axis.get_minor_ticks(1)[0], axis.get_minorticklocs(),
+                      axis.get_minor_formatter()))
+    out: list[Text] = []
+    for tick, locs, formatter in kinds:
+        if tick.label2.get_visible():
+            raise ValueError(f"a report axis with tick labels on its {name} axis' far side: "
+                             "vsctl.report.ticks draws the near side only")
+        if not (tick.label1.get_visible() and len(locs)):
+            continue
+        texts = formatter.format_ticks(np.asarray(locs, dtype=float))
+        if formatter.get_offset():  # the report's axes have none (axes.formatter.useoffset)
+            raise ValueError(f"a report axis with an offset label ({formatter.get_offset()!r})")
+        pad = tick.get_pad() + tick.get_tick_padding()
+        if name == "x":
+            trans, va, ha = ax.get_xaxis_text1_transform(pad)
+        else:
+            trans, va, ha = ax.get_yaxis_text1_transform(pad)
+        style = tick.label1
+        for loc, text in zip(locs, texts, strict=True):
+            if not text:
+                continue
+            x, y = (loc, 0.0) if name == "x" else (0.0, loc)
+            out.append(Text(x, y, text, transform=trans, va=va, ha=ha,
+                            fontproperties=style.get_fontproperties(),
+                            color=style.get_color(), rotation=style.get_rotation(),
+                            clip_on=False, zorder=GRID_ZORDER, gid=RULES_GID))
+    return out
+
+
+def _marks_out(axis: Any, minor: bool) -> float:
+    """How far the tick marks of ``axis`` reach outside the axes (points): the longest of its
+    kinds of tick with locations in the view and visible marks, as the spine's extent pads
+    for them."""
+    kinds = [(axis.get_major_ticks(1)[0], axis.get_majorticklocs())]
+    if minor:
+        kinds.append((axis.get_minor_ticks(1)[0], axis.get_minorticklocs()))
+    return max([float(tick.get_tick_padding()) for tick, locs in kinds
+                if len(locs) and tick.tick1line.get_visible()], default=0.0)
+
+
 def prepare(fig: Figure) -> None:
     """Ready a complete page for drawing: every axis places its ticks inside its view only
-    (:class:`InView`), and each visible axis' grid lines and tick marks are drawn by a line
-    collection and lines of markers in the style its ticks had, its ticks keeping only their
-    labels. Once per page, before it is drawn (the tick locations are the view's then)."""
-    for ax in fig.axes:
+    (:class:`InView`); each visible axis' grid lines, tick marks and tick labels are drawn by
+    a line collection, lines of markers and texts in the style its ticks had, its axis label
+    placed beside them (:class:`LabelPlacer`); then every axis' locators are null, so
+    matplotlib makes no tick objects. Once per page, before it is drawn (the tick locations
+    are the view's then: an axes with a fixed aspect has its limits applied first)."""
+    todo = [ax for ax in fig.axes if not any(a.get_gid() == RULES_GID for a in ax.get_children())]
+    for ax in todo:
+        ax.apply_aspect()
         for axis in (ax.xaxis, ax.yaxis):
             for get, put in ((axis.get_major_locator, axis.set_major_locator),
                              (axis.get_minor_locator, axis.set_minor_locator)):
                 locator = get()
                 if not isinstance(locator, InView | NullLocator):  # a shared axis: once
                     put(InView(locator))
-        if not (ax.get_visible() and ax.axison) or any(
-                a.get_gid() == RULES_GID for a in ax.get_children()):
+    added: list[tuple[Axes, list[Artist]]] = []
+    for ax in todo:  # everything read before any locator is made null (shared axes share them)
+        if not (ax.get_visible() and ax.axison):
             continue
         rules: list[Artist] = []
+        texts: dict[str, list[Text]] = {"x": [], "y": []}
+        marks_out = {"x": 0.0, "y": 0.0}
         sides: tuple[tuple[Literal["x", "y"], Any, dict[str, bool]], ...] = (
             ("x", ax.xaxis, {"bottom": False, "top": False, "labeltop": False}),
             ("y", ax.yaxis, {"left": False, "right": False, "labelright": False}))
@@ -130,9 +233,18 @@ def prepare(fig: Figure) -> None:
             # where the minor locator is null, and reading their style would make one
             minor = not isinstance(axis.get_minor_locator(), NullLocator)
             rules += _rules(ax, name, axis, minor)
+            texts[name] = _labels(ax, name, axis, minor)
+            marks_out[name] = _marks_out(axis, minor)
             which: Literal["major", "both"] = "both" if minor else "major"
             ax.grid(False, which=which, axis=name)
             ax.tick_params(axis=name, which=which, **off)  # the marks: the rules draw them
-        for artist in rules:
+        added.append((ax, [*rules, *texts["x"], *texts["y"],
+                           LabelPlacer(ax, texts, marks_out)]))
+    for ax in todo:
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_locator(NullLocator())
+            axis.set_minor_locator(NullLocator())
+    for ax, artists in added:
+        for artist in artists:
             artist.set_gid(RULES_GID)
             ax.add_artist(artist)
