@@ -136,12 +136,9 @@ class LabelPlacer(Artist):
             side = "bottom" if name == "x" else "left"
             spine = ax.spines.get(side)  # without it, the axes (and no marks' padding)
             boxes = [t.get_window_extent(renderer) for t in self.labels[name]]
-            edge = (ax if spine is None else spine).get_window_extent(renderer).frozen()
+            x0, y0, x1, y1 = (ax if spine is None else spine).get_window_extent(renderer).extents
             out = 0.0 if spine is None else renderer.points_to_pixels(self.marks_out[name])
-            if name == "x":
-                edge.y0 -= out
-            else:
-                edge.x0 -= out
+            edge = Bbox.from_extents(x0 - out * (name == "y"), y0 - out * (name == "x"), x1, y1)
             box = Bbox.union([*boxes, edge])
             pad = renderer.points_to_pixels(axis.labelpad)  # matplotlib: labelpad · dpi / 72
             x, y = axis.label.get_position()
