@@ -72,12 +72,32 @@ class InView(Locator):
 
 
 
-def _rules(ax: Axes, name: str, axis: Any, minor: bool) -> list[Artist]:
-    """The grid lines and tick marks of ``axis`` at its tick locations in the view, as one
-    line collection and one line of markers a kind of tick, in the style of its first tick
-    (read with matplotlib's getters: colour, alpha, width, line style, marker, size)."""
-    first = axis.get_major_ticks(1)[0]
-    major = np.asarray(axis.get_majorticklocs(), dtype=float)
+Kind = tuple[Any, NDArray[Any], Any]  # an axis' first tick of a kind, its locations, formatter
+
+
+def _kinds(axis: Any, minor: bool, seen: dict[tuple[int, bool, tuple[float, ...]], NDArray[Any]]
+           ) -> list[Kind]:
+    """The major (and with ``minor`` the minor) ticks of ``axis``: the first tick (its
+    style), the locations in the view and the formatter. Shared axes share their locator
+    (matplotlib's), so each locator is asked once per view (``seen``)."""
+    out: list[Kind] = []
+    for is_minor in (False, True)[:1 + minor]:
+        locator = axis.get_minor_locator() if is_minor else axis.get_major_locator()
+        key = (id(locator), is_minor, tuple(float(v) for v in axis.get_view_interval()))
+        if key not in seen:
+            seen[key] = np.asarray(locator(), dtype=float)
+        tick = axis.get_minor_ticks(1)[0] if is_minor else axis.get_major_ticks(1)[0]
+        out.append((tick, seen[key], axis.get_minor_formatter() if is_minor
+                    else axis.get_major_formatter()))
+    return out
+
+
+def _rules(ax: Axes, name: str, kinds: list[Kind]) -> list[Artist]:
+    """The grid lines and tick marks of an axis at its tick locations in the view
+    (:func:`_kinds`), as one line collection and one line of markers a kind of tick, in the
+    style of its first tick (read with matplotlib's getters: colour, alpha, width, line
+    style, marker, size)."""
+    first, major, _ = kinds[0]
     trans = ax.get_xaxis_transform if name == "x" else ax.get_yaxis_transform
     out: list[Artist] = []
     grid = first.gridline
@@ -91,11 +111,7 @@ def _rules(ax: Axes, name: str, axis: Any, minor: bool) -> list[Artist]:
                                capstyle=grid.get_solid_capstyle(),
                                transform=trans(which="grid"), zorder=GRID_ZORDER)
         out.append(lines)
-    marks = [(first.tick1line, major)]
-    if minor:
-        marks.append((axis.get_minor_ticks(1)[0].tick1line,
-                      np.asarray(axis.get_minorticklocs(), dtype=float)))
-    for mark, locs in marks:
+    for mark, locs in [(tick.tick1line, locs) for tick, locs, _ in kinds]:
         if not (mark.get_visible() and len(locs) and mark.get_markersize() > 0.0):
             continue
         zeros = np.zeros_like(locs)
@@ -150,15 +166,11 @@ class LabelPlacer(Artist):
                     IdentityTransform(), ax.transAxes))
 
 
-def _labels(ax: Axes, name: str, axis: Any, minor: bool) -> list[Text]:
-    """The tick labels of ``axis`` as texts where its ticks would put them (``label1``:
-    below an x axis, left of a y axis), in the style of its first tick's label, each label
-    the axis' formatter gives its location in the view (the minor ones only on an axis
-    with minor ticks; empty labels left out)."""
-    kinds = [(axis.get_major_ticks(1)[0], axis.get_majorticklocs(), axis.get_major_formatter())]
-    if minor:
-        kinds.append((axis.get_minor_ticks(1)[0], axis.get_minorticklocs(),
-                      axis.get_minor_formatter()))
+def _labels(ax: Axes, name: str, kinds: list[Kind]) -> list[Text]:
+    """The tick labels of an axis as texts in ``ax`` where its ticks would put them
+    (``label1``: below an x axis, left of a y axis), in the style of its first tick's label,
+    each label the axis' formatter gives its location in the view (:func:`_kinds`; empty
+    labels left out)."""
     out: list[Text] = []
     for tick, locs, formatter in kinds:
         if tick.label2.get_visible():
@@ -179,21 +191,19 @@ def _labels(ax: Axes, name: str, axis: Any, minor: bool) -> list[Text]:
             if not text:
                 continue
             x, y = (loc, 0.0) if name == "x" else (0.0, loc)
-            out.append(Text(x, y, text, transform=trans, va=va, ha=ha,
-                            fontproperties=style.get_fontproperties(),
-                            color=style.get_color(), rotation=style.get_rotation(),
-                            clip_on=False, zorder=GRID_ZORDER, gid=RULES_GID))
+            # Axes.text: unclipped, and without the clip path add_artist would give it
+            out.append(ax.text(x, y, text, transform=trans, va=va, ha=ha,
+                               fontproperties=style.get_fontproperties(),
+                               color=style.get_color(), rotation=style.get_rotation(),
+                               clip_on=False, zorder=GRID_ZORDER, gid=RULES_GID))
     return out
 
 
-def _marks_out(axis: Any, minor: bool) -> float:
-    """How far the tick marks of ``axis`` reach outside the axes (points): the longest of its
+def _marks_out(kinds: list[Kind]) -> float:
+    """How far the tick marks of an axis reach outside the axes (points): the longest of its
     kinds of tick with locations in the view and visible marks, as the spine's extent pads
     for them."""
-    kinds = [(axis.get_major_ticks(1)[0], axis.get_majorticklocs())]
-    if minor:
-        kinds.append((axis.get_minor_ticks(1)[0], axis.get_minorticklocs()))
-    return max([float(tick.get_tick_padding()) for tick, locs in kinds
+    return max([float(tick.get_tick_padding()) for tick, locs, _ in kinds
                 if len(locs) and tick.tick1line.get_visible()], default=0.0)
 
 
@@ -214,6 +224,7 @@ def prepare(fig: Figure) -> None:
                 if not isinstance(locator, InView | NullLocator):  # a shared axis: once
                     put(InView(locator))
     added: list[tuple[Axes, list[Artist]]] = []
+    seen: dict[tuple[int, bool, tuple[float, ...]], NDArray[Any]] = {}
     for ax in todo:  # everything read before any locator is made null (shared axes share them)
         if not (ax.get_visible() and ax.axison):
             continue
@@ -229,14 +240,14 @@ def prepare(fig: Figure) -> None:
             # minor ticks only where the axis has them (a log axis): matplotlib makes none
             # where the minor locator is null, and reading their style would make one
             minor = not isinstance(axis.get_minor_locator(), NullLocator)
-            rules += _rules(ax, name, axis, minor)
-            texts[name] = _labels(ax, name, axis, minor)
-            marks_out[name] = _marks_out(axis, minor)
+            kinds = _kinds(axis, minor, seen)
+            rules += _rules(ax, name, kinds)
+            texts[name] = _labels(ax, name, kinds)
+            marks_out[name] = _marks_out(kinds)
             which: Literal["major", "both"] = "both" if minor else "major"
             ax.grid(False, which=which, axis=name)
             ax.tick_params(axis=name, which=which, **off)  # the marks: the rules draw them
-        added.append((ax, [*rules, *texts["x"], *texts["y"],
-                           LabelPlacer(ax, texts, marks_out)]))
+        added.append((ax, [*rules, LabelPlacer(ax, texts, marks_out)]))
     for ax in todo:
         for axis in (ax.xaxis, ax.yaxis):
             axis.set_major_locator(NullLocator())
