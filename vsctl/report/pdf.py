@@ -189,8 +189,8 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
 
 # drawing cost of a page kind relative to the joint angles page, measured (one 30 s trial,
 # CPU of building, checking, preparing and saving each page, best of 2 in one process, two
-# runs at load 20: benchmarks/report_pages.py); other pages 1.0. Only the order matters: the two drawing
-# processes take the dearest page left, whichever is free first (:class:`PageQueue`)
+# runs at load 20: benchmarks/report_pages.py); other pages 1.0. Only the order matters: the
+# two drawing processes take the dearest page left, whichever is free first (:class:`PageQueue`)
 PAGE_COST = {"Summary": 1.4, "Image plane": 0.95, "Pixel error": 0.9, "Joint angles": 1.0,
              "Torques": 0.9, "Joint velocity": 0.95, "Velocity reversals": 1.8,
              "Controller internals": 1.6, "Sliding condition": 0.85, "Sliding variables": 1.0,
