@@ -2,7 +2,7 @@
 implementation of the closed loop (a compiled controller or plant) must reproduce.
 
 Each trial is the shipped configuration plus a few overrides, run through
-:func:`vsctl.sim.log_blocks.run_trial`. What is kept per control tick: the torque demand and DAC
+:func:`vsctl.sim.log_blocks.trial_blocks`. What is kept per control tick: the torque demand and DAC
 codes, the encoder counts and the rig's velocity, and (visual servo) Ssδ, Ŝq, ẋr and Θ̂; per camera
 frame its arrival tick and pixels. The whole configuration is stored with the trial (as JSON),
 so a later change of a shipped default does not change what the trial means; keys added to the
@@ -18,11 +18,12 @@ import numpy as np
 import orjson
 from numpy.typing import NDArray
 
+from tests.logio.per_message import trial_samples
 from vsctl.config import RigConfig, config_from_table, config_to_table, load_config
 from vsctl.config.load import default_table, merge
 from vsctl.control.trial import make_controller
 from vsctl.samples import ControllerStateSample, EncoderSample, PixelSample, TorqueSample
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 
 DIRECTORY = Path(__file__).resolve().parents[2] / "fixtures" / "reference-trials"
 
@@ -57,7 +58,7 @@ ASYMMETRIC = (
     "experiments.friction_sweep.pose=[0.1,-0.15]", "experiments.friction_sweep.ki=[3.0,0.4]",
 )
 SERVO = (*ASYMMETRIC, "trajectory.pd_init_s=0.6", "robot.tau_max=[2.0,0.5]")
-SWEEP = (*ASYMMETRIC, "robot.tau_max=[3.0,0.5]", "experiments.move_s=0.6",
+SWEEP = (*ASYMMETRIC, "robot.tau_max=[2.5,0.5]", "experiments.move_s=0.7",
          "experiments.settle_after_move_s=0.2", "experiments.friction_sweep.speeds=2",
          "experiments.friction_sweep.v_min_factor=1.0",
          "experiments.friction_sweep.v_max_fraction=0.15",
@@ -77,7 +78,7 @@ ASYMMETRIC_TRIALS = (
           (*SERVO, "controller.visual_flow=frame-difference", "controller.viscous_regressor=true",
            "controller.adaptation_law=normalized"), 1.6),
     # a whole (short) friction sweep, both joints: moves, plateaus, returns
-    Trial("asym-friction-sweep", "friction-sweep", SWEEP, 9.8),
+    Trial("asym-friction-sweep", "friction-sweep", SWEEP, 10.5),
 )
 ALL_TRIALS = TRIALS + ASYMMETRIC_TRIALS
 
@@ -95,7 +96,7 @@ def record(config: RigConfig, trial: Trial) -> dict[str, NDArray[Any]]:
     ctrl = make_controller(config, trial.experiment)
     cols: dict[str, list[Any]] = {k: [] for k in ("tau_demand", "dac", "counts", "qd",
                                                   "frame_tick", "frame_xs", *STATE_FIELDS)}
-    for s in run_trial(config, trial.duration_s, ctrl):
+    for s in trial_samples(trial_blocks(config, trial.duration_s, ctrl)):
         if isinstance(s, TorqueSample):
             cols["tau_demand"].append(s.tau_demand)
             cols["dac"].append(s.dac)
