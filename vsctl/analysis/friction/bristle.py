@@ -11,13 +11,17 @@ in counts, with the static map (Fc, Fs, vs, σ2) from the sweep held as fitted. 
 data measure is σ1 + σ2, so σ1's standard error carries σ2's as well as the fit's.
 
 Identified only when the data resolve it: the response spans enough encoder counts, the model
-follows the angle (the joint stayed in pre-sliding), the fitted resonance lies well below the
-loop's Nyquist frequency, and the standard error is below half the value. Otherwise
-"not determined", with the reason and what excitation or encoder would resolve it.
+follows the angle (the joint stayed in pre-sliding), the fitted resonance lies among the sines
+the logged torque played (σ1 sets the resonance's width, which only sines near it show: fitted
+from sines that all lie to one side, σ1 is an extrapolation), well below the loop's Nyquist
+frequency, and the standard error is below half the value. Otherwise "not determined", with
+the reason and what excitation or encoder would resolve it.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,12 +40,18 @@ from vsctl.analysis.friction.uncertainty import (
     stderrs,
     widen,
 )
+from vsctl.config.schema import Bristle
+from vsctl.errors import LogError
 from vsctl.models.lugre import LugreParams
 
 MIN_RESPONSE_COUNTS = 5  # peak-to-peak response of the joint over the sines, at least
 MAX_MISFIT = 1.0  # residual RMS in counts beyond which the joint did not stay in pre-sliding
 MAX_RELATIVE_SE = 0.5  # σ1 is identified only with se < half its value
 MIN_CYCLE_TICKS = 10  # control ticks per cycle of the fitted resonance, at least
+# the fitted resonance may lie beyond the lowest or highest sine played by this share of the
+# widest gap between two adjacent ones: then it is no farther from a sine than it could be
+# between two of them
+BAND_MARGIN = 0.5
 JACKKNIFE_BLOCKS = 8
 # relative model error of σ1 added to the fit's: what the single-joint model leaves out (the
 # held joint's residual coupling where the arm is not exactly the one the pose was designed
@@ -239,6 +249,8 @@ def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,
         why = (f"the angle does not follow the pre-sliding model (residual "
                f"{bf.misfit_counts:.2f} counts RMS, > {MAX_MISFIT:g}): the bristles broke "
                "away or the joint vibrated; lower the sines' deflection")
+    elif (missed := resonance_missed(d, joint, step_edges, bf.resonance_hz)) is not None:
+        why = missed
     elif bf.resonance_hz * MIN_CYCLE_TICKS > d.fs:
         why = (f"the fitted resonance {bf.resonance_hz:.3g} Hz is not resolved by the "
                f"{d.fs:g} Hz loop (< {MIN_CYCLE_TICKS} ticks a cycle)")
@@ -258,3 +270,73 @@ def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,
             f"response {bf.span_counts:.0f} counts peak to peak, residual "
             f"{bf.misfit_counts:.2f} counts RMS; σ1 = fitted damping − σ2")), bf
     return not_determined(why), bf
+
+
+def played_frequencies(d: JointData, joint: int, step_edges: list[float]) -> Array:
+    """Each sine's frequency as the logged torque of ``joint`` (0-based) played it, Hz, one per
+    step of ``step_edges`` (steps of fewer than 4 ticks left out): k/(step length) for the
+    strongest bin k ≥ 1 of the step's DFT — a step lasts a whole number of cycles, so its sine
+    falls on bin k = its cycle count."""
+    out = []
+    for a, b in itertools.pairwise(step_edges):
+        w = d.ticks(a, b, closed=False)
+        if len(w) < 4 or not b > a:
+            continue
+        x = d.tau[w, joint]
+        spectrum = np.abs(np.fft.rfft(x - x.mean()))
+        out.append((1 + int(np.argmax(spectrum[1:]))) / (b - a))
+    return np.array(out, dtype=np.float64)
+
+
+def resonance_missed(d: JointData, joint: int, step_edges: list[float], resonance_hz: float
+                     ) -> str | None:
+    """Why σ1 is not determined when the fitted resonance ``resonance_hz`` lies outside the
+    sines of ``joint`` (0-based) the logged torque played — beyond the lowest or the highest by
+    more than :data:`BAND_MARGIN` of the widest gap between two adjacent ones — and what would
+    resolve it; None when it lies among them."""
+    f = np.sort(played_frequencies(d, joint, step_edges))
+    if len(f) == 0:
+        return "the logged torque plays no sine over the bristle steps listed in the log"
+    margin = BAND_MARGIN * float(np.max(np.diff(f))) if len(f) > 1 else 0.0
+    lo, hi = float(f[0]), float(f[-1])
+    if lo - margin <= resonance_hz <= hi + margin:
+        return None
+    return (f"the fitted resonance {resonance_hz:.3g} Hz lies outside the sines played, "
+            f"{lo:.3g}–{hi:.3g} Hz, by more than half their widest spacing ({margin:.2g} Hz): "
+            "they did not excite the resonance whose width σ1 sets; "
+            + _rerun(d, joint, lo, resonance_hz))
+
+
+def _rerun(d: JointData, joint: int, played_lo: float, resonance_hz: float) -> str:
+    """The ``--set`` lines that record the bristle sines of ``joint`` again around
+    ``resonance_hz``, from the log's configuration (the one they were designed from: its
+    lowest sine, ``played_lo`` Hz, is band[0] × its design's resonance). The band is moved so
+    that the fitted resonance sits where the design's did in it (its geometric middle when the
+    band left the design's resonance out): every joint's sines by one factor; or the joint's σ0
+    so that its design's resonance moves by that factor alone."""
+    where = f"record the bristle experiment again with sines around {resonance_hz:.3g} Hz"
+    try:
+        config = d.log.config
+    except LogError as err:
+        return f"{where} (the log's configuration gives no design to start from: {err})"
+    design = config.experiments.bristle
+    lo, hi = design.band
+    anchor = 1.0 if lo < 1.0 < hi else math.sqrt(lo * hi)
+    scale = resonance_hz / (played_lo / lo) / anchor
+    sigma0 = list(config.friction.sigma0)
+    sigma0[joint] *= scale**2  # √(σ0/J) × scale at the same J
+    options = [f"--set friction.sigma0=[{sigma0[0]:.4g}, {sigma0[1]:.4g}] (joint "
+               f"{joint + 1}'s sines alone × {scale:.3g})"]
+    band = (lo * scale, hi * scale)
+    accepted = next(f for f in dataclasses.fields(Bristle) if f.name == "band").metadata["check"]
+    if accepted.lo <= band[0] and band[1] <= accepted.hi:
+        options.insert(0, f"--set experiments.bristle.band=[{band[0]:.3g}, {band[1]:.3g}] "
+                          f"(every joint's sines × {scale:.3g})")
+    text = (f"{where}: from the configuration these sines were designed from, with "
+            + " or ".join(options))
+    top = hi * scale * played_lo / lo
+    if top * design.min_cycle_ticks > config.rates.control_hz:
+        text += (f"; but the plan refuses sines up to {top:.3g} Hz at rates.control_hz = "
+                 f"{config.rates.control_hz:g} (experiments.bristle.min_cycle_ticks = "
+                 f"{design.min_cycle_ticks})")
+    return text
