@@ -59,6 +59,8 @@ RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to re
 WATCHDOG_S = 2.0
 INACTIVITY_S = 3.0  # nothing (not even a heartbeat's reply) for this long, and for twice
 # watchdog_s: the link is taken as lost
+CONNECT_TIMEOUT_S = 3.0  # for the rig to accept a connection and answer its handshake
+CONNECT_TIMEOUT_RANGE_S = (0.1, 600.0)
 
 
 @dataclass
@@ -170,7 +172,7 @@ class Recorder:
                  rig_toml: str | None = None, force: bool = False,
                  watchdog_s: float = WATCHDOG_S, live: LiveView | None = None,
                  open_output: Callable[[Path], IO[bytes]] | None = None,
-                 program: str = "vsctl") -> None:
+                 program: str = "vsctl", connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
         self.config, self.experiment, self.out = config, experiment, out
         self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
@@ -189,6 +191,13 @@ class Recorder:
             raise VsctlError(f"--watchdog {watchdog_s:g}: expected {low:g} to {high:g} s "
                              "(docs/rig-protocol.md, Watchdog)")
         self.watchdog_s = watchdog_s
+        low, high = CONNECT_TIMEOUT_RANGE_S
+        if not (math.isfinite(connect_timeout_s) and low <= connect_timeout_s <= high):
+            raise VsctlError(f"--connect-timeout {connect_timeout_s:g}: expected {low:g} to "
+                             f"{high:g} s")
+        # each connection, the first and every reconnection: how long the rig may take to
+        # accept it and answer the handshake (a rig on a loaded host answers late)
+        self.connect_timeout_s = connect_timeout_s
         self.reconnect_s = RECONNECT_S + watchdog_s
         self.inactivity_s = max(INACTIVITY_S, 2 * watchdog_s)
         check_output(out, force)
@@ -279,8 +288,8 @@ class Recorder:
     # --- the session ---------------------------------------------------------------------
 
     def _connect(self, host: str, port: int) -> RigClient:
-        return RigClient(host, port, self.token, on_data=self._on_data,
-                         on_control=self._on_control)
+        return RigClient(host, port, self.token, timeout_s=self.connect_timeout_s,
+                         on_data=self._on_data, on_control=self._on_control)
 
     def run(self) -> RecordResult:
         start = time.perf_counter()

@@ -98,21 +98,30 @@ def daemon_in_process(**options: Any) -> Iterator[int]:
         loop.close()
 
 
+STATUS_TIMEOUT_S = 60.0  # a daemon starved by a loaded machine answers a new session late
+
+
 def rig_status(port: int) -> dict[str, Any]:
-    client = RigClient("127.0.0.1", port, None, on_data=lambda *a: None,
-                       on_control=lambda m: None)
+    client = RigClient("127.0.0.1", port, None, timeout_s=STATUS_TIMEOUT_S,
+                       on_data=lambda *a: None, on_control=lambda m: None)
     try:
         return client.request({"cmd": "status"})
     finally:
         client.close()
 
 
-def wait_running(port: int, rig_time: float, timeout_s: float = 60.0) -> None:
+def wait_running(port: int, rig_time: float, timeout_s: float = 60.0,
+                 recorder: subprocess.Popen[Any] | None = None) -> None:
     """Until the daemon's trial is running and past ``rig_time`` (on a loaded machine the
-    recorder's start-up alone can take seconds)."""
+    recorder's start-up alone can take seconds); an AssertionError with its output at once
+    when ``recorder`` (the process starting the trial) exits first."""
     deadline = time.monotonic() + timeout_s
     status: dict[str, Any] = {}
     while time.monotonic() < deadline:
+        if recorder is not None and recorder.poll() is not None:
+            out, err = recorder.communicate()
+            raise AssertionError(f"the recorder exited ({recorder.returncode}) before the "
+                                 f"trial reached rig time {rig_time} s: {out!r} {err!r}")
         status = rig_status(port)
         if status["state"] == "running" and float(status["rig_time"]) >= rig_time:
             return

@@ -16,6 +16,7 @@ import numpy as np
 import orjson
 import pytest
 
+from tests.helpers import run
 from tests.riglink.rigtools import (
     SHORT,
     VSCTL,
@@ -29,11 +30,39 @@ from tests.riglink.rigtools import (
     wait_running,
 )
 from vsctl.config import load_config
+from vsctl.errors import VsctlError
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
+from vsctl.logio.reader import scan
 from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
-from vsctl.riglink.client import RigClient
+
+# the recorder's patience with the rig's answer to a connection (its first and every
+# reconnection): a daemon starved by a loaded machine answers late, which these tests are
+# not about (the default 3 s is test_an_unreachable_rig_is_one_line_not_a_hang's)
+PATIENT = ("--connect-timeout", "60")
+
+
+def wait_written(partial: Path, ticks: int, recorder: subprocess.Popen[bytes],
+                 timeout_s: float = 120.0) -> None:
+    """Until the ``recorder``'s ``partial`` file holds ``ticks`` encoder samples in complete
+    chunks (what recover salvages): the recorder's own progress, which on a loaded machine
+    lags the rig's. An AssertionError with its output at once when it exits first."""
+    deadline = time.monotonic() + timeout_s
+    n = 0
+    while time.monotonic() < deadline:
+        if recorder.poll() is not None:
+            out, err = recorder.communicate()
+            raise AssertionError(f"the recorder exited ({recorder.returncode}) with {n} "
+                                 f"encoder samples written: {out!r} {err!r}")
+        with contextlib.suppress(FileNotFoundError, VsctlError):  # not yet, or torn mid-write
+            n = sum(len(ch) for ch in scan(partial).channels.values()
+                    if ch.topic == S.TOPIC_ENCODER)
+            if n >= ticks:
+                return
+        time.sleep(0.05)
+    raise AssertionError(f"{partial}: {n} encoder samples written within {timeout_s} s, "
+                         f"not {ticks}")
 
 
 def error_lines(stderr: str) -> int:
@@ -70,9 +99,12 @@ def test_a_cut_connection_resumes_with_nothing_lost(tmp_path: Path):
         port = rig.port
         proxy = CuttingProxy(port)
         try:
-            rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "2.5"),
+            # the rig's watchdog is not what this test is about: 10 s for the reconnection
+            # rather than 2 s, which a starved daemon's handshake alone can take
+            rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "2.5", *PATIENT,
+                                              "--watchdog", "10"),
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            wait_running(port, 1.2)
+            wait_running(port, 1.2, recorder=rec)
             proxy.cut()
             stdout, stderr = rec.communicate(timeout=60)
         finally:
@@ -91,9 +123,9 @@ def test_a_signal_finishes_a_complete_readable_file_and_says_it_was_interrupted(
     out = tmp_path / "int.mcap"
     with daemon("--speed", "1") as rig:
         port = rig.port
-        rec = subprocess.Popen(record_cmd(port, out, "--duration", "20"),
+        rec = subprocess.Popen(record_cmd(port, out, "--duration", "20", *PATIENT),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        wait_running(port, 1.5)
+        wait_running(port, 1.5, recorder=rec)
         rec.send_signal(sig)
         stdout, stderr = rec.communicate(timeout=30)
     assert rec.returncode == 1, stderr
@@ -114,17 +146,14 @@ def test_sigkill_leaves_a_file_recover_salvages(tmp_path: Path):
     out = tmp_path / "killed.mcap"
     with daemon("--speed", "1") as rig:
         port = rig.port
-        rec = subprocess.Popen(record_cmd(port, out, "--duration", "20"),
+        rec = subprocess.Popen(record_cmd(port, out, "--duration", "20", *PATIENT),
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE)
-        wait_running(port, 2.0)
+        partial = out.with_name(out.name + ".partial")
+        wait_written(partial, 1000, rec)  # a second of the trial on disk, however far the rig is
         rec.kill()
         rec.wait(10)
         # where the rig was at the kill: ask it (a fresh session)
-        status = RigClient("127.0.0.1", port, None, on_data=lambda *a: None,
-                           on_control=lambda m: None)
-        rig_time = float(status.request({"cmd": "status"})["rig_time"])
-        status.close()
-    partial = out.with_name(out.name + ".partial")
+        rig_time = float(rig_status(port)["rig_time"])
     assert partial.exists() and not out.exists()
     fixed = tmp_path / "fixed.mcap"
     done = subprocess.run([*VSCTL, "recover", str(partial), "-o", str(fixed)],
@@ -254,6 +283,33 @@ def test_an_unreachable_rig_is_one_line_not_a_hang(tmp_path: Path):
     assert waited >= float(said[1])  # it waited its timeout out before giving up
 
 
+def test_the_connect_timeout_is_the_recorders_wait_for_the_handshake(tmp_path: Path):
+    hold = threading.Event()
+    silent, listener = fake_rig({}, answer=False, hold=hold)
+    try:
+        start = time.monotonic()
+        done = subprocess.run(record_cmd(silent, tmp_path / "y.mcap", "--connect-timeout",
+                                         "0.5"), capture_output=True, text=True, timeout=300)
+        waited = time.monotonic() - start
+    finally:
+        hold.set()
+        listener.close()
+    assert done.returncode == 2, done.stderr
+    assert done.stderr == (f"vsctl: error: the rig at 127.0.0.1:{silent} did not reply within "
+                           "0.5 s\n")
+    assert waited >= 0.5
+
+
+@pytest.mark.parametrize("value", ["0", "nan", "601"])
+def test_a_connect_timeout_out_of_range_is_one_line_and_exit_2(
+        value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    code, _, err = run(["record", "-o", str(tmp_path / "x.mcap"), "--connect-timeout", value],
+                       capsys)
+    assert (code, err) == (2, f"vsctl: error: --connect-timeout {float(value):g}: expected "
+                              "0.1 to 600 s\n")
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_a_non_loopback_rig_needs_a_token(tmp_path: Path):
     with pytest.raises(P.ProtocolError, match="needs --token-file"):
         Recorder(load_config(), "visual-servo", 1.0, tmp_path / "x.mcap", rig=("10.0.0.1", 1),
@@ -320,9 +376,9 @@ def test_a_blackholed_link_ends_in_the_watchdog_and_the_recorder_says_so(tmp_pat
         proxy = CuttingProxy(rig.port)
         try:
             rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "6",
-                                              "--watchdog", "1"),
+                                              "--watchdog", "1", *PATIENT),
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            wait_running(rig.port, 1.0)
+            wait_running(rig.port, 1.0, recorder=rec)
             proxy.blackhole()
             stdout, stderr = rec.communicate(timeout=60)
         finally:
@@ -351,7 +407,7 @@ def test_a_link_that_stays_down_keeps_what_arrived_and_says_so(tmp_path: Path):
             rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "6",
                                               "--watchdog", "1"),
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-            wait_running(rig.port, 1.0)
+            wait_running(rig.port, 1.0, recorder=rec)
             proxy.refuse = True
             proxy.cut()
             stdout, stderr = rec.communicate(timeout=60)
