@@ -60,7 +60,8 @@ WATCHDOG_S = 2.0
 INACTIVITY_S = 3.0  # nothing (not even a heartbeat's reply) for this long, and for twice
 # watchdog_s: the link is taken as lost
 CONNECT_TIMEOUT_S = 3.0  # for the rig to accept a connection and answer its handshake
-CONNECT_TIMEOUT_RANGE_S = (0.1, 600.0)
+REPLY_TIMEOUT_S = 5.0  # for the rig's reply to a command (configure, arm, start, resume, stop)
+TIMEOUT_RANGE_S = (0.1, 600.0)  # what --connect-timeout and --reply-timeout accept
 
 
 @dataclass
@@ -78,15 +79,15 @@ WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this rec
        "stopped": "the trial was stopped on the rig (not by this recorder)",
        "interrupted": "interrupted by {signal}: the trial was stopped on the rig",
        "stop-unconfirmed": "interrupted by {signal}, but the rig did not confirm the stop "
-                           "within 5 s (its watchdog ends the trial)",
+                           "within {reply_s:g} s (its watchdog ends the trial)",
        "link-lost": "the link to the rig was lost and not regained within {reconnect_s:g} s",
        "joint-limit": "the rig's joint-limit stop ended the trial (torque zeroed)",
        "shutdown": "the rig daemon shut down during the trial",
        "error": "the rig reported a failure and ended the trial (torque zeroed)",
        "write-failed": "{write}: the trial was stopped on the rig",
        "write-failed-unconfirmed": "{write}: the trial was stopped on the rig, but the rig "
-                                   "did not confirm the stop within 5 s (its watchdog ends "
-                                   "the trial)",
+                                   "did not confirm the stop within {reply_s:g} s (its "
+                                   "watchdog ends the trial)",
        "write-failed-late": "{write}; the trial had ended ({ended})"}
 WRITE_FAILED = ("write-failed", "write-failed-unconfirmed", "write-failed-late")
 
@@ -172,7 +173,8 @@ class Recorder:
                  rig_toml: str | None = None, force: bool = False,
                  watchdog_s: float = WATCHDOG_S, live: LiveView | None = None,
                  open_output: Callable[[Path], IO[bytes]] | None = None,
-                 program: str = "vsctl", connect_timeout_s: float = CONNECT_TIMEOUT_S) -> None:
+                 program: str = "vsctl", connect_timeout_s: float = CONNECT_TIMEOUT_S,
+                 reply_timeout_s: float = REPLY_TIMEOUT_S) -> None:
         self.config, self.experiment, self.out = config, experiment, out
         self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
@@ -191,13 +193,14 @@ class Recorder:
             raise VsctlError(f"--watchdog {watchdog_s:g}: expected {low:g} to {high:g} s "
                              "(docs/rig-protocol.md, Watchdog)")
         self.watchdog_s = watchdog_s
-        low, high = CONNECT_TIMEOUT_RANGE_S
-        if not (math.isfinite(connect_timeout_s) and low <= connect_timeout_s <= high):
-            raise VsctlError(f"--connect-timeout {connect_timeout_s:g}: expected {low:g} to "
-                             f"{high:g} s")
-        # each connection, the first and every reconnection: how long the rig may take to
-        # accept it and answer the handshake (a rig on a loaded host answers late)
-        self.connect_timeout_s = connect_timeout_s
+        low, high = TIMEOUT_RANGE_S
+        for option, value in (("--connect-timeout", connect_timeout_s),
+                              ("--reply-timeout", reply_timeout_s)):
+            if not (math.isfinite(value) and low <= value <= high):
+                raise VsctlError(f"{option} {value:g}: expected {low:g} to {high:g} s")
+        # how long the rig may take to accept a connection and answer the handshake (the first
+        # and every reconnection), and to reply to a command: a rig on a loaded host answers late
+        self.connect_timeout_s, self.reply_timeout_s = connect_timeout_s, reply_timeout_s
         self.reconnect_s = RECONNECT_S + watchdog_s
         self.inactivity_s = max(INACTIVITY_S, 2 * watchdog_s)
         check_output(out, force)
@@ -315,7 +318,8 @@ class Recorder:
                                  "--arm (or a confirmation on a terminal)")
         reply = client.request({"cmd": "configure", "trial": {
             "experiment": self.experiment, "duration_s": self.duration,
-            "rig_config": config_to_table(self.config), "watchdog_s": self.watchdog_s}})
+            "rig_config": config_to_table(self.config), "watchdog_s": self.watchdog_s}},
+            self.reply_timeout_s)
         self.trial_id = str(reply["trial_id"])
         self.secret = str(reply.get("secret", ""))
         self.planned_ticks = int(reply.get("ticks") or round(self.duration *
@@ -343,8 +347,8 @@ class Recorder:
             raise VsctlError(f"{self.partial}: cannot be written ({err.strerror or err}): the "
                              "trial was not started") from None
         try:
-            client.request({"cmd": "arm"})
-            client.request({"cmd": "start"})
+            client.request({"cmd": "arm"}, self.reply_timeout_s)
+            client.request({"cmd": "start"}, self.reply_timeout_s)
             reason = self._stream(client, host, port)
             self._recorder_event("info" if reason == "complete" else "error", "recording-end",
                                  f"recording ended: {reason}", {"reason": reason})
@@ -365,6 +369,7 @@ class Recorder:
                 self._cannot_write(err)
         detail: dict[str, Any] = {"watchdog_s": self.watchdog_s,
                                   "reconnect_s": self.reconnect_s,
+                                  "reply_s": self.reply_timeout_s,
                                   "signal": self.stop_signal or "a signal"}
         if self.write_error is None:
             os.replace(self.partial, self.out)
@@ -424,7 +429,7 @@ class Recorder:
                 if self.stop_requested and not stop_sent:
                     client.send({"cmd": "stop"})
                     stop_sent = True
-                    stop_deadline = now + 5.0
+                    stop_deadline = now + self.reply_timeout_s
                 if now - last_beat >= HEARTBEAT_S:
                     client.send({"cmd": "heartbeat"})
                     last_beat = now
@@ -443,7 +448,7 @@ class Recorder:
                 continue
             if now > stop_deadline:
                 self._recorder_event("error", "stop-timeout", "the rig did not confirm the "
-                                     "stop within 5 s")
+                                     f"stop within {self.reply_timeout_s:g} s")
                 return ("write-failed-unconfirmed" if self.write_error is not None
                         else "stop-unconfirmed")
             if self.progress is not None and now - last_progress >= 0.25:
@@ -487,7 +492,8 @@ class Recorder:
             try:
                 reply = client.request({"cmd": "resume", "trial_id": self.trial_id,
                                         "secret": self.secret,
-                                        "from": {str(k): v for k, v in self.expected.items()}})
+                                        "from": {str(k): v for k, v in self.expected.items()}},
+                                       self.reply_timeout_s)
             except (P.ConnectionLost, OSError) as err:
                 client.close()
                 last_err = str(err)

@@ -37,10 +37,11 @@ from vsctl.logio.reader import scan
 from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
 
-# the recorder's patience with the rig's answer to a connection (its first and every
-# reconnection): a daemon starved by a loaded machine answers late, which these tests are
-# not about (the default 3 s is test_an_unreachable_rig_is_one_line_not_a_hang's)
-PATIENT = ("--connect-timeout", "60")
+# the recorder's patience with the rig's answers (the handshake of its first and every
+# connection, the replies to its commands): a daemon starved by a loaded machine answers
+# late, which these tests are not about (the default 3 s handshake is
+# test_an_unreachable_rig_is_one_line_not_a_hang's)
+PATIENT = ("--connect-timeout", "60", "--reply-timeout", "60")
 
 
 def wait_written(partial: Path, ticks: int, recorder: subprocess.Popen[bytes],
@@ -300,13 +301,30 @@ def test_the_connect_timeout_is_the_recorders_wait_for_the_handshake(tmp_path: P
     assert waited >= 0.5
 
 
+def test_the_reply_timeout_is_the_recorders_wait_for_a_commands_reply(tmp_path: Path):
+    # a rig that completes the handshake and never replies to configure (it holds the
+    # connection 2 s more)
+    port, listener = fake_rig({"type": "hello", "protocol": "vsctl-rig", "versions": [2],
+                               "auth": "none", "simulated": False, "rig_id": "lab arm"})
+    try:
+        done = subprocess.run(record_cmd(port, tmp_path / "x.mcap", "--arm",
+                                         "--reply-timeout", "0.5"),
+                              capture_output=True, text=True, timeout=300)
+    finally:
+        listener.close()
+    assert done.returncode == 2, done.stderr
+    assert re.fullmatch(rf"vsctl: error: the rig at 127\.0\.0\.1:{port} did not reply within "
+                        r"0\.[45][0-9]* s\n", done.stderr), done.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("option", ["--connect-timeout", "--reply-timeout"])
 @pytest.mark.parametrize("value", ["0", "nan", "601"])
-def test_a_connect_timeout_out_of_range_is_one_line_and_exit_2(
-        value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]):
-    code, _, err = run(["record", "-o", str(tmp_path / "x.mcap"), "--connect-timeout", value],
-                       capsys)
-    assert (code, err) == (2, f"vsctl: error: --connect-timeout {float(value):g}: expected "
-                              "0.1 to 600 s\n")
+def test_a_timeout_out_of_range_is_one_line_and_exit_2(
+        option: str, value: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    code, _, err = run(["record", "-o", str(tmp_path / "x.mcap"), option, value], capsys)
+    assert (code, err) == (2, f"vsctl: error: {option} {float(value):g}: expected 0.1 to "
+                              "600 s\n")
     assert list(tmp_path.iterdir()) == []
 
 

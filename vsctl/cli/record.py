@@ -75,6 +75,9 @@ def _reporter(bar: Task) -> Callable[[Progress], None]:
 @click.option("--connect-timeout", "connect_timeout_s", type=float, help="Seconds the rig may "
               "take to accept a connection and answer the handshake, at the start and at each "
               "reconnection, 0.1 to 600 (default 3).")
+@click.option("--reply-timeout", "reply_timeout_s", type=float, help="Seconds the rig may "
+              "take to reply to a command (configure, arm, start, resume) and to confirm a "
+              "stop, 0.1 to 600 (default 5).")
 @click.option("--json", "as_json", is_flag=True, help="Print the outcome as JSON.")
 @click.option("--live", "live", metavar="[HOST:]PORT",
               help="Also serve the trial live over the Foxglove WebSocket protocol as it is "
@@ -83,13 +86,20 @@ def _reporter(bar: Task) -> Callable[[Progress], None]:
 def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str, ...],
            experiment: str, duration: float | None, output: Path, force: bool, arm: bool,
            token_file: Path | None, speed: str, watchdog_s: float | None,
-           connect_timeout_s: float | None, as_json: bool, live: str | None) -> None:
+           connect_timeout_s: float | None, reply_timeout_s: float | None, as_json: bool,
+           live: str | None) -> None:
     """Run a trial on the rig and record it as vsctl-log/1 (exit 3: samples were lost; exit
     1: the trial did not complete, one line says what happened and the log keeps what
     arrived)."""
     from vsctl import progress
     from vsctl.cli.main import invoked_as
-    from vsctl.record import CONNECT_TIMEOUT_S, TOPIC_OF, WATCHDOG_S, Recorder
+    from vsctl.record import (
+        CONNECT_TIMEOUT_S,
+        REPLY_TIMEOUT_S,
+        TOPIC_OF,
+        WATCHDOG_S,
+        Recorder,
+    )
 
     if rig and speed != "1":
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
@@ -107,7 +117,9 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
                             watchdog_s=WATCHDOG_S if watchdog_s is None else watchdog_s,
                             live=view, program=invoked_as(),
                             connect_timeout_s=CONNECT_TIMEOUT_S if connect_timeout_s is None
-                            else connect_timeout_s)
+                            else connect_timeout_s,
+                            reply_timeout_s=REPLY_TIMEOUT_S if reply_timeout_s is None
+                            else reply_timeout_s)
         result = recorder.run()
     by_stream = ", ".join(f"{k} {v}" for k, v in result.lost_by_stream.items())
     lost = "no samples lost" if not result.lost else f"{result.lost} samples LOST ({by_stream})"
