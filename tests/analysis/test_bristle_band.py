@@ -5,6 +5,7 @@ sines around it, which a plan designed with them does."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from types import SimpleNamespace
@@ -27,6 +28,7 @@ from vsctl.analysis.friction.result import IDENTIFIED, NOT_DETERMINED, Estimate
 from vsctl.config import load_config
 from vsctl.config.schema import RigConfig
 from vsctl.control import experiments as ex
+from vsctl.errors import LogError
 
 SIGMA1, SIGMA2 = 0.3, 0.05
 FC, FS, VS = 0.15, 0.22, 0.05
@@ -133,3 +135,38 @@ def test_a_resonance_within_half_the_sines_spacing_of_the_band_counts_as_reached
         assert resonance_missed(d, 0, edges, float(edge + out * 0.98 * margin)) is None
         why = resonance_missed(d, 0, edges, float(edge + out * 1.02 * margin))
         assert why is not None and "outside the sines played" in why
+
+
+class Unreadable:
+    """A log whose configuration cannot be read (as TrialLog.config raises it)."""
+
+    @property
+    def config(self) -> RigConfig:
+        raise LogError("x.mcap: the log's rig_config is not a complete vsctl configuration")
+
+
+def test_a_resonance_beyond_what_the_plan_allows_says_so_and_offers_no_band_out_of_range(
+        ) -> None:
+    config = load_config()
+    d, edges, _ = joint1_data(config, config.friction.sigma0[0])
+    far = 20 * float(played_frequencies(d, 0, edges).max())  # band × 27: beyond its 20
+    why = resonance_missed(d, 0, edges, far)
+    assert why is not None
+    assert "experiments.bristle.band" not in why and "--set friction.sigma0=[" in why
+    assert (f"but the plan refuses sines up to {1.5 * far:.3g} Hz at "
+            "rates.control_hz = 1000") in why
+
+
+def test_without_the_design_or_the_sines_it_says_what_is_missing() -> None:
+    config = load_config()
+    d, edges, _ = joint1_data(config, config.friction.sigma0[0])
+    blind = dataclasses.replace(d, log=Unreadable())
+    why = resonance_missed(blind, 0, edges, 100.0)
+    assert why is not None and why.endswith(
+        "record the bristle experiment again with sines around 100 Hz (the log's "
+        "configuration gives no design to start from: x.mcap: the log's rig_config is not a "
+        "complete vsctl configuration)")
+    still = dataclasses.replace(d, tau=np.zeros_like(d.tau))
+    assert len(played_frequencies(still, 0, edges)) == 0
+    assert resonance_missed(still, 0, edges, 2.0) == ("the logged torque plays no sine over "
+                                                      "the bristle steps listed in the log")

@@ -274,17 +274,19 @@ def sigma1_estimate(d: JointData, joint: int, step_edges: list[float] | None,
 
 def played_frequencies(d: JointData, joint: int, step_edges: list[float]) -> Array:
     """Each sine's frequency as the logged torque of ``joint`` (0-based) played it, Hz, one per
-    step of ``step_edges`` (steps of fewer than 4 ticks left out): k/(step length) for the
-    strongest bin k ≥ 1 of the step's DFT — a step lasts a whole number of cycles, so its sine
-    falls on bin k = its cycle count."""
+    step of ``step_edges`` (steps of fewer than 4 ticks, or whose torque is constant, left
+    out): k/(step length) for the strongest bin k ≥ 1 of the step's DFT — a step lasts a whole
+    number of cycles, so its sine falls on bin k = its cycle count."""
     out = []
     for a, b in itertools.pairwise(step_edges):
         w = d.ticks(a, b, closed=False)
         if len(w) < 4 or not b > a:
             continue
         x = d.tau[w, joint]
-        spectrum = np.abs(np.fft.rfft(x - x.mean()))
-        out.append((1 + int(np.argmax(spectrum[1:]))) / (b - a))
+        spectrum = np.abs(np.fft.rfft(x - x.mean()))[1:]
+        if not np.any(spectrum > 0):
+            continue  # no sine played
+        out.append((1 + int(np.argmax(spectrum))) / (b - a))
     return np.array(out, dtype=np.float64)
 
 
