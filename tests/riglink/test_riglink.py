@@ -389,12 +389,15 @@ def test_record_refuses_to_destroy_a_partial_file_recover_needs(tmp_path: Path):
 def test_a_blackholed_link_ends_in_the_watchdog_and_the_recorder_says_so(tmp_path: Path):
     # the link stays up but carries nothing: the recorder's inactivity deadline notices, it
     # reconnects and resumes; meanwhile the rig's watchdog ended the trial with zero torque
+    # (a 3 s watchdog: the recorder's heartbeats, 4 a second, starved for 1 s on a loaded
+    # machine ended the trial before the blackhole; 10 s of trial, so that it outlasts the
+    # blackhole and the watchdog however late the blackhole comes)
     out = tmp_path / "hole.mcap"
     with daemon("--speed", "1") as rig:
         proxy = CuttingProxy(rig.port)
         try:
-            rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "6",
-                                              "--watchdog", "1", *PATIENT),
+            rec = subprocess.Popen(record_cmd(proxy.port, out, "--duration", "10",
+                                              "--watchdog", "3", *PATIENT),
                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
             wait_running(rig.port, 1.0, recorder=rec)
             proxy.blackhole()
@@ -406,11 +409,11 @@ def test_a_blackholed_link_ends_in_the_watchdog_and_the_recorder_says_so(tmp_pat
     assert error_lines(stderr) == 1
     assert stderr.splitlines()[-1].startswith(
         "vsctl: incomplete: the rig's watchdog ended the trial (no request from this recorder "
-        "for 1 s; torque zeroed) at rig time ")
+        "for 3 s; torque zeroed) at rig time ")
     log = read_log(out)
     n = len(log.channel(S.TOPIC_ENCODER))
-    assert 1000 <= n < 6000
-    assert f"{6000 - n} of 6000 planned ticks never produced" in stderr
+    assert 1000 <= n < 10000
+    assert f"{10000 - n} of 10000 planned ticks never produced" in stderr
     assert "samples lost" not in stderr  # everything the rig produced arrived
     assert np.array_equal(log.channel(S.TOPIC_ENCODER).sequence, np.arange(n))
     codes = [e["code"] for e in log.events()]
