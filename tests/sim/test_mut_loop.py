@@ -153,8 +153,12 @@ def test_the_plant_is_stepped_over_each_tick_under_the_held_torque_and_disturban
                                    err_msg=f"tick {k + 1}")
 
 
-def test_each_frame_is_captured_on_the_nearest_substep_and_arrives_after_the_latency():
-    config, _, got = _pid_trial([], round_pixels=False)
+@pytest.mark.parametrize("latency", [0.021, 0.0])
+def test_each_frame_is_captured_on_the_nearest_substep_and_arrives_after_the_latency(
+        latency: float) -> None:
+    """Also with no latency: the pixel noise is added whatever the latency (a loop reading
+    the noise's size from the latency's slot adds none)."""
+    config, _, got = _pid_trial([f"camera.latency_s={latency}"], round_pixels=False)
     fs, nsub = config.rates.control_hz, config.sim.plant_substeps
     period, h = 1.0 / config.rates.camera_hz, 1.0 / fs / nsub
     u, truth, frames = _drive(config, got), got["truth"], got["frames"]
@@ -167,17 +171,20 @@ def test_each_frame_is_captured_on_the_nearest_substep_and_arrives_after_the_lat
         n = int(row[0])
         t_cap = n * period
         assert row[1] == t_cap
-        arrival = math.ceil((t_cap + config.camera.latency_s) * fs - 1e-9)
-        assert row[2] == row[6] == arrival  # delivered at the tick it arrives
         m = round(t_cap / h)  # the nearest sub-step of the whole trial
         k, i = divmod(m, nsub)
+        arrival = math.ceil((t_cap + config.camera.latency_s) * fs - 1e-9)
+        assert row[2] == arrival
+        # delivered at the tick it arrives, and never in the tick it was captured in (the
+        # tick's frames are taken before its sub-steps)
+        assert row[6] == max(arrival, k + 1)
         state = substeps_kernel(plant, *truth[k, 0:6], u[k, 0], u[k, 1], h, i)
         xs = _project(config, np.array([state[0:2]]))[0] + noise[n]
         np.testing.assert_allclose(row[3:5], xs, rtol=0, atol=1e-9, err_msg=f"frame {n}")
         assert row[5] == 1.0
     assert list(frames[:, 0]) == list(range(9))
     # rounded: the same frames in whole pixels
-    _, _, rounded = _pid_trial([])
+    _, _, rounded = _pid_trial([f"camera.latency_s={latency}"])
     np.testing.assert_array_equal(rounded["frames"][:, 3:5], np.round(frames[:, 3:5]))
     np.testing.assert_array_equal(rounded["frames"][:, [0, 1, 2, 5, 6]],
                                   frames[:, [0, 1, 2, 5, 6]])
