@@ -311,3 +311,37 @@ def test_the_trial_stops_at_the_first_tick_beyond_each_limit_and_not_on_it(
     assert len(cut["torque"]) == stop and len(cut["truth"]) == stop + 1
     np.testing.assert_array_equal(cut["encoder"], free["encoder"][:stop + 1])
     np.testing.assert_array_equal(cut["torque"], free["torque"][:stop])
+
+
+def test_a_ramping_joints_pid_rests_and_its_integral_holds_until_its_ramp_ends():
+    """The presliding experiment shrunk to 0.75 s (joint 1 ramps over 0.2–0.4 s, joint 2 over
+    0.45–0.65 s) with an integral in both joints' PID: each joint's demand is its open-loop
+    ramp while it ramps, and its PID elsewhere — with the integral it had when its ramp
+    began (the PID does not run under the ramp)."""
+    config = load_config(overrides=[
+        "experiments.friction_sweep.pose=[-0.2, 1.0]", "experiments.move_s=0.1",
+        "experiments.settle_after_move_s=0.05", "experiments.presliding.settle_s=0.05",
+        "experiments.presliding.cycles=1", "experiments.presliding.ramp_s=0.2",
+        "experiments.friction_sweep.ki=[40.0, 9.0]", "sim.q0=[-0.21, 0.985]"])
+    ctrl = make_controller(config, "presliding")
+    got = _whole(list(simulate(config, 0.75, ctrl)))
+    tables, dt = ctrl.tables(), 1.0 / config.rates.control_hz
+    kp, ki, kv, ilim = (np.asarray(g) for g in tables.gains)
+    t, enc, demand = got["t"], got["encoder"], got["torque"][:, 2:4]
+    integral = np.zeros(2)
+    ramps = {0: (0.2, 0.4), 1: (0.45, 0.65)}
+    peaks = 0.6 * np.asarray(config.friction.fs)
+    for k in range(len(demand)):
+        for j in range(2):
+            start, end = ramps[j]
+            if start - 1e-9 <= t[k] < end - 1e-9:
+                phase = (t[k] - start) / 0.2
+                want = peaks[j] * np.interp(phase, [0, 0.25, 0.75, 1], [0, 1, -1, 0])
+                assert demand[k, j] == pytest.approx(want, abs=1e-12), (k, j)
+                continue
+            q_ref, qd_ref = ex.reference_at(tables.refs[j], tables.q0[j], float(t[k]))
+            e = q_ref - enc[k, j]
+            integral[j] = min(max(integral[j] + e * dt, -ilim[j] / ki[j]), ilim[j] / ki[j])
+            want = kp[j] * e + ki[j] * integral[j] + kv[j] * (qd_ref - enc[k, 2 + j])
+            assert demand[k, j] == pytest.approx(want, rel=1e-12, abs=1e-12), (k, j)
+    assert np.all(integral != 0.0)
