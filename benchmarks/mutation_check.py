@@ -185,7 +185,11 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                               "tests/control/test_mut_sosm.py"),
     "vsctl/control/trajectory.py": ("tests/control/test_sosm_equations.py",),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
-    "vsctl/sim/loop.py": ("tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
+    "vsctl/sim/loop.py": ("tests/sim/test_mut_loop.py", "tests/sim/test_loop.py",
+                          "tests/sim/test_cov_loop.py"),
+    "vsctl/sim/rig.py": ("tests/sim/test_mut_rig.py", "tests/sim/test_mut_loop.py",
+                         "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
+    "vsctl/sim/trial.py": ("tests/sim/test_mut_trial.py",),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
 }

@@ -100,8 +100,10 @@ def _project(config: RigConfig, q: np.ndarray) -> np.ndarray:
                             a * (s * x + c * y) + config.camera.beta[1]])
 
 
-def test_the_encoders_and_the_rigs_velocity_are_the_true_angle_quantised_and_filtered():
-    config, _, got = _pid_trial([])
+@pytest.mark.parametrize("order", [2, 1])
+def test_the_encoders_and_the_rigs_velocity_are_the_true_angle_quantised_and_filtered(
+        order: int) -> None:
+    config, _, got = _pid_trial([f"velocity_filter.order={order}"])
     cpr = config.encoder.cpr
     q = got["truth"][:, 0:2]
     counts = np.floor(q * cpr / (2 * np.pi)).astype(np.int64)

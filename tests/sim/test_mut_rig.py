@@ -101,6 +101,7 @@ def test_the_rig_vector_holds_the_configuration_in_its_named_slots(round_pixels:
         assert r[slot] == pytest.approx(value, rel=1e-15, abs=0), f"slot {slot}"
     rest = [i for i in range(L.R_SIZE) if i not in want and i != L.R_HIST]
     np.testing.assert_array_equal(r[rest], 0.0)  # the filter's unused slots, the gaps
+    assert rig_vector(config, ctrl, tables)[L.R_ROUND_PX] == 1.0  # rounding by default
     # the encoder history reaches back over a frame's whole way to the controller
     assert r[L.R_HIST] >= math.ceil(0.05 * fs) + 2
 
