@@ -216,3 +216,14 @@ def test_the_trials_events_have_their_times_levels_codes_and_words():
     assert saturation_event(0.2, [8.0, -1.0], (7.16, 3.82)) == Event(
         0.2, "warning", "saturation", "torque demand beyond the limit",
         {"tau_demand": [8.0, -1.0], "tau_max": [7.16, 3.82]})
+
+
+def test_a_trial_runs_in_blocks_of_a_second_by_default_and_a_block_is_frozen():
+    """1000 ticks a block (what the progress reports and a live view receives at a time)."""
+    import dataclasses
+
+    config = load_config(overrides=UNEQUAL)
+    blocks = list(simulate(config, 1.1, _pid_hold(config)))
+    assert [(b.k0, b.ticks) for b in blocks] == [(0, 1000), (1000, 100)]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        blocks[0].ticks = 0  # type: ignore[misc]
