@@ -12,13 +12,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.logio.per_message import trial_samples
 from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.samples import EncoderSample, Event, TorqueSample
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import Block, simulate
 
-SHORT = ["trajectory.pd_init_s=0.1"]  # the servo starts within a short trial
+# the servo starts within a short trial; its 0.1 s PD move passes the default speed limits
+SHORT = ["trajectory.pd_init_s=0.1", "robot.qd_max=[20.0, 20.0]"]
 FIELDS = ("truth", "counts", "encoder", "torque", "dac", "controller", "frames")
 
 
@@ -74,7 +76,7 @@ def test_blocks_carry_the_whole_loop_state() -> None:
 
 def test_leaving_the_joint_limits_ends_the_trial_with_no_torque_after() -> None:
     config = load_config(overrides=[*SHORT, "robot.q_max=[3.0, 1.2]"])
-    samples = list(run_trial(config, 3.0))
+    samples = trial_samples(trial_blocks(config, 3.0))
     limit = [s for s in samples if isinstance(s, Event) and s.code == "joint-limit"]
     assert len(limit) == 1
     stop = samples.index(limit[0])
