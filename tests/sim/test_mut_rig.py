@@ -73,7 +73,8 @@ def test_the_truth_record_holds_each_joints_own_plant():
 
 @pytest.mark.parametrize("round_pixels", [True, False])
 def test_the_rig_vector_holds_the_configuration_in_its_named_slots(round_pixels: bool):
-    config = load_config(overrides=[*UNEQUAL, "velocity_filter.order=3"])
+    config = load_config(overrides=[*UNEQUAL, "velocity_filter.order=3",
+                                    "robot.qd_max=[3.0, 4.5]"])
     ctrl = _pid_hold(config)
     tables = ctrl.tables()
     r = rig_vector(config, ctrl, tables, round_pixels)
@@ -87,6 +88,7 @@ def test_the_rig_vector_holds_the_configuration_in_its_named_slots(round_pixels:
             L.R_CONTROL: CONTROL_PID, L.R_RAMP_S: tables.ramp_s,
             L.R_ROUND_PX: 1.0 if round_pixels else 0.0, L.R_FORDER: 3}
     pairs = {L.R_TAU_MAX: (7.16, 3.82), L.R_Q_MIN: (-2.6, -2.6), L.R_Q_MAX: (2.6, 2.6),
+             L.R_QD_MAX: (3.0, 4.5),
              L.R_VPN: (1.2552, 2.3622), L.R_COG_A: (0.01, 0.005), L.R_COG_N: (72, 50),
              L.R_NOISE_NM: (0.002, 0.001), L.R_PID_KP: (300.0, 40.0),
              L.R_PID_KI: (900.0, 150.0), L.R_PID_KV: (9.0, 0.8), L.R_PID_ILIM: (0.3, 0.04),
@@ -107,7 +109,7 @@ def test_the_rig_vector_holds_the_configuration_in_its_named_slots(round_pixels:
 
 
 def test_the_rig_vector_holds_the_kind_of_control_and_the_ramps_period():
-    config = load_config(overrides=UNEQUAL)
+    config = load_config(overrides=[*UNEQUAL, "experiments.move_s=1.0"])
     servo, ramps = VisualServo(config), make_controller(config, "presliding")
     assert rig_vector(config, servo, servo.tables())[L.R_CONTROL] == CONTROL_SOSM
     r = rig_vector(config, ramps, ramps.tables())

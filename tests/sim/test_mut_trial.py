@@ -24,7 +24,8 @@ from vsctl.logio.reader import read_log
 from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import SIM_TOPICS, TrialProgress, sim_topics, simulate_to_file
 
-SHORT = ["trajectory.pd_init_s=0.1", "experiments.move_s=0.1"]
+# short moves: the speed limits raised so that the rig's speed stop does not end them
+SHORT = ["trajectory.pd_init_s=0.1", "experiments.move_s=0.1", "robot.qd_max=[20.0, 20.0]"]
 
 
 class _Bar:
