@@ -184,3 +184,15 @@ def test_the_live_view_gets_every_message_paced_at_real_time_by_default(
     span = (max(view.times) - min(view.times)) / 1e9
     assert 0.19 < span < 0.21
     assert clock.now - 100.0 == pytest.approx(span, abs=2e-3)  # slept the trial's span
+
+
+def test_the_progress_never_moves_back_when_the_ticks_round_past_the_duration(
+        tmp_path: Path) -> None:
+    """0.2496 s is round(249.6) = 250 ticks: the bar gets the 0.25 s the ticks ran, then
+    nothing (not −0.4 ms to land on the duration)."""
+    reporter = _Reporter()
+    with progress.reporting(cast(progress.Reporter, reporter)):
+        simulate_to_file(load_config(overrides=SHORT), tmp_path / "t.mcap", duration_s=0.2496,
+                         experiment="pd-hold")
+    ((_, total, _, bar),) = reporter.tasks
+    assert total == 0.2496 and bar.steps == [0.25, 0.0]
