@@ -22,6 +22,9 @@ from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.samples import PixelSample, TickBlock
 
+#: The window of the running RMS pixel error whose staying within 2 px is the convergence, s.
+CONVERGENCE_WINDOW_S = 0.5
+
 
 @dataclass(frozen=True)
 class PixelErrors:
@@ -42,7 +45,8 @@ class TrackingSummary:
     max_last10_px: float
     max_px: float
     # s after the servo start (the end of the PD initialisation) from which the 0.5 s running
-    # RMS error stays ≤ 2 px; None: it never does
+    # RMS error stays ≤ 2 px; None: it never does, or (convergence_determined False) the frames
+    # span less than the 0.5 s the running RMS needs
     convergence_s: float | None
     frames_used: int
     frames_invalid: int
@@ -51,6 +55,7 @@ class TrackingSummary:
     max_abs_tau: tuple[float, float]
     tau_max: tuple[float, float]
     servo_start_s: float = 0.0  # trial time of the servo start, s
+    convergence_determined: bool = True
 
     def as_dict(self) -> dict[str, object]:
         return {"rms_px": self.rms_px, "rms_last10_px": self.rms_last10_px,
@@ -59,7 +64,8 @@ class TrackingSummary:
                 "frames_invalid": self.frames_invalid,
                 "saturated_fraction": self.saturated_fraction,
                 "saturated_ticks": self.saturated_ticks, "max_abs_tau": list(self.max_abs_tau),
-                "tau_max": list(self.tau_max), "servo_start_s": self.servo_start_s}
+                "tau_max": list(self.tau_max), "servo_start_s": self.servo_start_s,
+                "convergence_determined": self.convergence_determined}
 
 
 def pixel_errors(log: TrialLog) -> PixelErrors:
@@ -127,18 +133,8 @@ def _summary(name: str, t_cap: NDArray[Any], xs: NDArray[Any], valid: NDArray[An
     n = pe.norm
     t_end = float(pe.t[-1])
     last = pe.t >= t_end - 10.0
-    # convergence: the running RMS over 0.5 s (15 frames at 30 Hz) stays within 2 px, so one
-    # frame's rounding or a reversal's short peak does not reset it
-    win = max(1, round(0.5 * len(n) / max(pe.t[-1] - pe.t[0], 1e-9)))
-    running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
-    above = np.nonzero(running > 2.0)[0]
     start = float(config.trajectory.pd_init_s)
-    if len(above) == 0:
-        conv: float | None = float(pe.t[0]) - start
-    elif above[-1] + 1 < len(n):
-        conv = float(pe.t[above[-1] + 1]) - start
-    else:
-        conv = None
+    conv, determined = _convergence(pe, start)
     tau_max = np.asarray(config.robot.tau_max)
     sat = np.any(np.abs(demand.astype(np.float64)) > tau_max, axis=1)
     tau_abs = np.abs(tau.astype(np.float64))
@@ -149,7 +145,27 @@ def _summary(name: str, t_cap: NDArray[Any], xs: NDArray[Any], valid: NDArray[An
         saturated_fraction=float(sat.mean()) if len(sat) else 0.0,
         saturated_ticks=int(sat.sum()),
         max_abs_tau=(float(tau_abs[:, 0].max()), float(tau_abs[:, 1].max())),
-        tau_max=config.robot.tau_max, servo_start_s=start)
+        tau_max=config.robot.tau_max, servo_start_s=start, convergence_determined=determined)
+
+
+def _convergence(pe: PixelErrors, start: float) -> tuple[float | None, bool]:
+    """(s after the servo start ``start`` from which the running RMS pixel error over
+    :data:`CONVERGENCE_WINDOW_S` stays within 2 px, None if it never does; whether that is
+    determined). The running RMS keeps one frame's rounding or a reversal's short peak from
+    resetting it; frames spanning less than its window (a short window of a trial) hold no such
+    RMS, and the time is not determined."""
+    n = pe.norm
+    span = float(pe.t[-1] - pe.t[0])
+    if span < CONVERGENCE_WINDOW_S:
+        return None, False
+    win = max(1, round(CONVERGENCE_WINDOW_S * len(n) / span))
+    running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
+    above = np.nonzero(running > 2.0)[0]
+    if len(above) == 0:
+        return float(pe.t[0]) - start, True
+    if above[-1] + 1 < len(n):
+        return float(pe.t[above[-1] + 1]) - start, True
+    return None, True
 
 
 def desired_joint_path(config: RigConfig, t: NDArray[np.float64]) -> NDArray[np.float64]:
