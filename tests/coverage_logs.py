@@ -22,9 +22,12 @@ Meta = Callable[[str, dict[str, str]], dict[str, str] | None]
 
 
 def rewrite_log(src: Path, dst: Path, *, edit: Edit | None = None,
-                meta: Meta | None = None) -> Path:
+                meta: Meta | None = None,
+                extra: tuple[str, list[tuple[int, dict[str, Any]]]] | None = None) -> Path:
     """``src`` copied to ``dst`` with each JSON message passed through ``edit`` and each
-    metadata record through ``meta``; attachments, schemas and times kept."""
+    metadata record through ``meta``; attachments, schemas and times kept. ``extra``: a
+    channel (topic, [(publish time ns, message)]) added after the copied messages, its schema
+    an empty JSON Schema (a topic vsctl-log/1 does not define)."""
     with open(src, "rb") as f_in, open(dst, "wb") as f_out:
         reader = make_reader(f_in)
         w = Writer(f_out)
@@ -56,6 +59,12 @@ def rewrite_log(src: Path, dst: Path, *, edit: Edit | None = None,
                 data = json.dumps(body).encode()
             w.add_message(channels[channel.id], message.log_time, data,
                           message.publish_time, message.sequence)
+        if extra is not None:
+            topic, bodies = extra
+            cid = w.register_channel(topic, "json", w.register_schema("lab", "jsonschema",
+                                                                    b"{}"))
+            for seq, (when, body) in enumerate(bodies):
+                w.add_message(cid, when, json.dumps(body).encode(), when, seq)
         w.finish()
     return dst
 

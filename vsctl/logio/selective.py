@@ -53,12 +53,17 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
         chosen = {t for t in chosen if t in topics}
     wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
     decoded: dict[int, dict[int, list[Part]] | ChunkDamage] = {}
+    # chunks holding channel records (as the mcap library writes them): decoded to plan, then
+    # read again in order so that the read registers their channels
+    in_order: set[int] = set()
 
     def decode(k: int) -> dict[int, list[Part]] | None:
         offset = summary.chunks[k].offset
         if offset not in decoded:
-            decoded[offset] = _decode_chunk(buf, offset, summary.channels,
-                                            use_compiled(len(buf) // 100))
+            decoded[offset], records = _decode_chunk(buf, offset, summary.channels,
+                                                     use_compiled(len(buf) // 100))
+            if records:
+                in_order.add(offset)
         got = decoded[offset]
         return None if isinstance(got, ChunkDamage) else got
 
@@ -84,11 +89,12 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
                            lambda c: c.end_ns >= lo + dlo and c.start_ns <= hi + dhi)
         except ix.CannotPlan as why:
             note = f"every chunk of the selected topics read ({why})"
-    offsets = {summary.chunks[k].offset for k in keep}
+    offsets = {summary.chunks[k].offset for k in keep} | in_order
     read = offsets | set(decoded)
     counted = {cid for cid in wanted
                if all(c.offset in read for c in summary.chunks if c.holds(cid))}
-    out = scan_records(path, buf, len(buf), chosen, ChunkPlan(offsets, decoded, counted, note))
+    merge = {offset: got for offset, got in decoded.items() if offset not in in_order}
+    out = scan_records(path, buf, len(buf), chosen, ChunkPlan(offsets, merge, counted, note))
     _keep_topics(out, chosen)
     if window is not None:
         _cut(out, lo, hi)
@@ -99,19 +105,26 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
 
 
 def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
-                  compiled: bool) -> dict[int, list[Part]] | ChunkDamage:
+                  compiled: bool) -> tuple[dict[int, list[Part]] | ChunkDamage, bool]:
+    """The chunk at ``offset`` decoded onto the summary's ``channels`` (id → topic), and
+    whether it holds channel records (each must be the summary's channel of its id)."""
     head = struct.unpack_from("<BQ", buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, list[Part]] = {cid: [] for cid in channels}
+    records = False
 
     def in_chunk(record: Channel) -> None:
-        raise ChunkDamage("holds a channel record: read in order, not by the index")
+        nonlocal records
+        if channels.get(record.id) != record.topic:
+            raise ChunkDamage(f"holds channel {record.id} ({record.topic}), which the "
+                              "summary does not list")
+        records = True
 
     try:
         read_chunk(body, None, cols, lambda _schema: None, in_chunk, compiled)
     except ChunkDamage as err:
-        return err
-    return cols
+        return err, records
+    return cols, records
 
 
 def _spans(cols: dict[int, list[Part]] | None) -> dict[int, ix.Span] | None:
