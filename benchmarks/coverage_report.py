@@ -22,13 +22,19 @@ table per package and, with ``--missing``, every branch not taken. Each shard is
     .venv/bin/python benchmarks/coverage_report.py --report-only    # the table from the data kept
 
 The data is kept in ``--data`` (default ``/tmp/vsctl-coverage``); a shard run again replaces its
-own data only. Prints each shard's time and pytest's exit status; exit status 1 when a shard's
-tests failed (its data is still combined, and the table says so).
+own data only. Each shard keeps a fingerprint of every vsctl source file as it ran
+(``sources.json``); when combining, a shard's data of a file changed since is left out (its
+line numbers are no longer the file's), and the script prints which. ``--extra NAME --tests
+PATH…`` runs a shard of the given tests (JIT on), e.g. tests written after the shards ran.
+Prints each shard's time and pytest's exit status; exit status 1 when a shard's tests failed
+(its data is still combined, and the table says so).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 import os
 import shutil
 import subprocess
@@ -36,6 +42,8 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+
+import coverage
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "tests" / "coverage.ini"
@@ -98,11 +106,19 @@ def shards() -> list[Shard]:
     return out
 
 
+def fingerprints() -> dict[str, str]:
+    """sha256 of every vsctl source file, by its path under the repository."""
+    return {str(p.relative_to(ROOT)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted((ROOT / "vsctl").rglob("*.py"))}
+
+
 def run_shard(shard: Shard, data: Path) -> tuple[int, float]:
-    """Run one shard's tests under coverage; its data files go to ``data/<shard>/``."""
+    """Run one shard's tests under coverage; its data files go to ``data/<shard>/``, with the
+    sources' fingerprints as the shard starts."""
     where = data / shard.name
     shutil.rmtree(where, ignore_errors=True)
     where.mkdir(parents=True)
+    (where / "sources.json").write_text(json.dumps(fingerprints(), indent=0))
     env = dict(os.environ)
     env["COVERAGE_FILE"] = str(where / ".coverage")  # absolute: subprocesses add to it
     env["NUMBA_JIT_COVERAGE"] = "0"  # compiled lines are not executed lines
@@ -121,16 +137,48 @@ def run_shard(shard: Shard, data: Path) -> tuple[int, float]:
     return rc, elapsed
 
 
+def current_copies(data: Path, work: Path) -> list[str]:
+    """Copies (under ``work``) of every shard's data files without the files changed since the
+    shard ran; prints what was left out. A shard without fingerprints is taken as it is."""
+    now = fingerprints()
+    files = []
+    for shard_dir in sorted(p for p in data.iterdir() if p.is_dir() and p.name != work.name):
+        found = sorted(shard_dir.glob(".coverage*"))
+        if not found:
+            continue
+        sources = shard_dir / "sources.json"
+        then = json.loads(sources.read_text()) if sources.exists() else now
+        changed = sorted(f for f in now if then.get(f) != now[f])
+        if changed:
+            print(f"{shard_dir.name}: its data of {len(changed)} file(s) changed since left out: "
+                  f"{', '.join(c.removeprefix('vsctl/') for c in changed)}")
+        for k, f in enumerate(found):
+            copy = work / f"{shard_dir.name}.{k}"
+            shutil.copyfile(f, copy)
+            if changed:
+                cd = coverage.CoverageData(basename=str(copy))
+                cd.read()
+                cd.purge_files([str(ROOT / c) for c in changed])
+                cd.write()
+            files.append(str(copy))
+    return files
+
+
 def combine(data: Path) -> Path:
-    """Every shard's data files combined (kept) into ``data/.coverage``."""
-    files = [str(p) for p in sorted(data.glob("*/.coverage*"))]
-    if not files:
-        raise SystemExit(f"coverage_report: no coverage data under {data}")
+    """Every shard's data files, less those of files changed since, combined into
+    ``data/.coverage``."""
     out = data / ".coverage"
     out.unlink(missing_ok=True)
-    subprocess.run([sys.executable, "-m", "coverage", "combine", "--keep", "-q",
+    work = data / ".current"
+    shutil.rmtree(work, ignore_errors=True)
+    work.mkdir()
+    files = current_copies(data, work)
+    if not files:
+        raise SystemExit(f"coverage_report: no coverage data under {data}")
+    subprocess.run([sys.executable, "-m", "coverage", "combine", "-q",
                     f"--rcfile={CONFIG}", f"--data-file={out}", *files],
                    cwd=ROOT, check=True)
+    shutil.rmtree(work)
     return out
 
 
@@ -140,11 +188,21 @@ def main() -> int:
     ap.add_argument("--shard", action="append", default=[], help="run only this shard")
     ap.add_argument("--list", action="store_true", help="list the shards and exit")
     ap.add_argument("--report-only", action="store_true", help="combine and report only")
+    ap.add_argument("--extra", metavar="NAME", help="run a shard NAME of --tests (JIT on)")
+    ap.add_argument("--tests", nargs="+", default=[], metavar="PATH",
+                    help="the tests of the --extra shard")
     ap.add_argument("--missing", nargs="*", metavar="PKG",
                     default=["control/", "models/", "sim/", "analysis/", "logio/", "record.py"],
                     help="packages whose branches not taken are listed")
     args = ap.parse_args()
     every = shards()
+    if args.extra is not None:
+        if not args.tests or args.extra in {s.name for s in every}:
+            raise SystemExit("coverage_report: --extra needs a new shard name and --tests")
+        every.append(Shard(args.extra, tuple(args.tests), True))
+        args.shard.append(args.extra)
+    elif args.tests:
+        raise SystemExit("coverage_report: --tests goes with --extra NAME")
     if args.list:
         for s in every:
             print(f"{s.name:24} JIT {'on ' if s.jit else 'off'} {' '.join(s.tests)}")
@@ -167,14 +225,17 @@ def main() -> int:
             print(f"{s.name}: pytest exit {rc}, {elapsed:.0f} s", flush=True)
         print(f"shards run in {time.perf_counter() - total:.0f} s", flush=True)
     failed = 0
-    for s in every:
-        status = data / s.name / "status"
+    extras = sorted(p.name for p in data.iterdir()
+                    if p.is_dir() and (p / "status").exists() and p.name not in names)
+    for name in [s.name for s in every] + extras:
+        status = data / name / "status"
         if not status.exists():
-            print(f"{s.name}: not run (its branches are missing from the table)")
+            print(f"{name}: not run (its branches are missing from the table)")
             continue
         rc, secs = status.read_text().split()
         failed += rc != "0"
-        print(f"{s.name}: pytest exit {rc}, {secs} s")
+        extra = " (an --extra shard)" if name in extras else ""
+        print(f"{name}: pytest exit {rc}, {secs} s{extra}")
     out = combine(data)
     subprocess.run([sys.executable, str(ROOT / "tests" / "coverage_by_package.py"), str(out),
                     "--missing", *args.missing], cwd=ROOT, check=True)
