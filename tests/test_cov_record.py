@@ -6,6 +6,8 @@ refused with one line, and a rig that is not simulated started only once armed o
 from __future__ import annotations
 
 import contextlib
+import errno
+import io
 import socket
 import threading
 from pathlib import Path
@@ -23,9 +25,10 @@ HELLO = {"type": "hello", "protocol": "vsctl-rig", "versions": [P.VERSION], "aut
          "simulated": False, "rig_id": "lab arm"}
 
 
-def real_rig() -> tuple[int, list[str], socket.socket]:
+def real_rig(configure: bool = False) -> tuple[int, list[str], socket.socket]:
     """A rig that says it is not simulated: it accepts the handshake, notes each command it is
-    sent, and refuses ``configure`` (so that no trial can start here)."""
+    sent, and refuses ``configure`` (so that no trial can start here) — or with ``configure``
+    accepts it, and refuses every command after it (arm, start)."""
     listener = socket.create_server(("127.0.0.1", 0))
     seen: list[str] = []
 
@@ -40,8 +43,10 @@ def real_rig() -> tuple[int, list[str], socket.socket]:
                     continue
                 msg = orjson.loads(got[1])
                 seen.append(msg["cmd"])
-                ok = msg["cmd"] != "configure"
+                ok = (msg["cmd"] in ("hello", "configure") if configure
+                      else msg["cmd"] != "configure")
                 framer.send(P.control({"type": "reply", "id": msg["id"], "ok": ok,
+                                       "trial_id": "t-1",
                                        "error": {"type": "test", "message": "a test rig"}}))
 
     threading.Thread(target=serve, daemon=True).start()
@@ -109,3 +114,34 @@ def test_a_length_that_is_not_a_positive_number_of_seconds_is_refused(tmp_path, 
     with pytest.raises(VsctlError, match=r"--duration .*: expected a positive length in s"):
         Recorder(load_config(), "visual-servo", duration, tmp_path / "x.mcap",
                  rig=("127.0.0.1", 9), token=None, arm=False, confirm=None)
+
+
+class _FullDisk(io.BytesIO):
+    """A stream on a disk with no space left: every write fails."""
+
+    def write(self, data: object) -> int:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+
+@pytest.mark.parametrize("how", ["not opened", "full at once"])
+def test_an_output_that_cannot_be_written_starts_no_trial(tmp_path, how):
+    port, seen, listener = real_rig(configure=True)
+    streams: list[_FullDisk] = []
+
+    def open_output(path: Path) -> io.BytesIO:
+        if how == "not opened":
+            raise PermissionError(errno.EACCES, "Permission denied", str(path))
+        streams.append(_FullDisk())
+        return streams[-1]
+
+    why = "Permission denied" if how == "not opened" else "No space left on device"
+    try:
+        with pytest.raises(VsctlError) as refused:
+            recorder(tmp_path, port, arm=True, open_output=open_output).run()
+    finally:
+        listener.close()
+    assert str(refused.value) == (f"{tmp_path / 'x.mcap.partial'}: cannot be written ({why}): "
+                                  "the trial was not started")
+    assert seen == ["hello", "configure"]  # configured, never armed nor started
+    assert [s.closed for s in streams] == ([] if how == "not opened" else [True])
+    assert list(tmp_path.iterdir()) == []
