@@ -26,6 +26,8 @@ own data only. Each shard keeps a fingerprint of every vsctl source file as it r
 (``sources.json``); when combining, a shard's data of a file changed since is left out (its
 line numbers are no longer the file's), and the script prints which. ``--extra NAME --tests
 PATH…`` runs a shard of the given tests (JIT on), e.g. tests written after the shards ran.
+``--previous DIR --previous-root PATH --previous-since REV`` adds an earlier run's shards not
+run here (``prev-<shard>``), for the files no commit since REV touched.
 Prints each shard's time and pytest's exit status; exit status 1 when a shard's tests failed
 (its data is still combined, and the table says so).
 """
@@ -137,6 +139,22 @@ def run_shard(shard: Shard, data: Path) -> tuple[int, float]:
     return rc, elapsed
 
 
+def keep_only(data_file: Path, keep: set[str]) -> None:
+    """Rewrite a coverage data file keeping the arcs of the files in ``keep`` (absolute paths);
+    the other files of this tree stay measured with none (a file no shard measured as it is
+    now counts as not covered), files gone from it are dropped."""
+    cd = coverage.CoverageData(basename=str(data_file))
+    cd.read()
+    here = {str(ROOT / f) for f in fingerprints()}
+    measured = [f for f in cd.measured_files() if f in here]
+    arcs = {f: cd.arcs(f) or [] for f in measured if f in keep}
+    data_file.unlink()
+    out = coverage.CoverageData(basename=str(data_file))
+    out.add_arcs(arcs)
+    out.touch_files(measured)
+    out.write()
+
+
 def current_copies(data: Path, work: Path) -> list[str]:
     """Copies (under ``work``) of every shard's data files without the files changed since the
     shard ran; prints what was left out. A shard without fingerprints is taken as it is."""
@@ -156,10 +174,7 @@ def current_copies(data: Path, work: Path) -> list[str]:
             copy = work / f"{shard_dir.name}.{k}"
             shutil.copyfile(f, copy)
             if changed:
-                cd = coverage.CoverageData(basename=str(copy))
-                cd.read()
-                cd.purge_files([str(ROOT / c) for c in changed])
-                cd.write()
+                keep_only(copy, {str(ROOT / f) for f in now if f not in changed})
             files.append(str(copy))
     return files
 
@@ -182,6 +197,37 @@ def combine(data: Path) -> Path:
     return out
 
 
+def import_previous(data: Path, previous: Path, root: str, since: str) -> None:
+    """Each shard of an earlier run (``previous``, a ``--data`` folder of a tree at ``root``)
+    not run in ``data`` copied there as ``prev-<shard>``, its paths mapped onto this tree and
+    without every file a commit since ``since`` (or an uncommitted change) touched: what it
+    measured of the files unchanged since is still what they are."""
+    def git(*cmd: str) -> list[str]:
+        return subprocess.run(["git", *cmd], cwd=ROOT, check=True, capture_output=True,
+                              text=True).stdout.split()
+
+    touched = set(git("log", "--name-only", "--format=", f"{since}..HEAD", "--", "vsctl"))
+    touched |= set(git("diff", "--name-only", "HEAD", "--", "vsctl"))
+    for old in sorted(p for p in previous.iterdir() if (p / "status").exists()):
+        if (data / old.name / "status").exists() or not list(old.glob(".coverage*")):
+            continue
+        dest = data / f"prev-{old.name}"
+        shutil.rmtree(dest, ignore_errors=True)
+        dest.mkdir()
+        rc = dest / "paths.ini"
+        rc.write_text(f"[run]\nbranch = True\n[paths]\nsource =\n    {ROOT / 'vsctl'}\n"
+                      f"    {Path(root) / 'vsctl'}\n")
+        merged = dest / ".coverage.prev"
+        subprocess.run([sys.executable, "-m", "coverage", "combine", "--keep", "-q",
+                        f"--rcfile={rc}", f"--data-file={merged}",
+                        *map(str, old.glob(".coverage*"))], cwd=ROOT, check=True)
+        keep_only(merged, {str(ROOT / f) for f in fingerprints() if f not in touched})
+        (dest / "sources.json").write_text(json.dumps(fingerprints(), indent=0))
+        shutil.copyfile(old / "status", dest / "status")
+        print(f"prev-{old.name}: {old.name} of {previous}, without the {len(touched)} files "
+              f"touched since {since}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--data", type=Path, default=Path("/tmp/vsctl-coverage"))
@@ -191,6 +237,13 @@ def main() -> int:
     ap.add_argument("--extra", metavar="NAME", help="run a shard NAME of --tests (JIT on)")
     ap.add_argument("--tests", nargs="+", default=[], metavar="PATH",
                     help="the tests of the --extra shard")
+    ap.add_argument("--previous", type=Path, metavar="DIR",
+                    help="an earlier run's --data: its shards not run here, for the files "
+                         "unchanged since --previous-since")
+    ap.add_argument("--previous-root", metavar="PATH",
+                    help="the worktree the earlier run measured")
+    ap.add_argument("--previous-since", metavar="REV",
+                    help="a commit from before the earlier run started")
     ap.add_argument("--missing", nargs="*", metavar="PKG",
                     default=["control/", "models/", "sim/", "analysis/", "logio/", "record.py"],
                     help="packages whose branches not taken are listed")
@@ -216,6 +269,11 @@ def main() -> int:
     chosen = [s for s in every if not args.shard or s.name in args.shard]
     data = args.data.resolve()
     data.mkdir(parents=True, exist_ok=True)
+    if args.previous is not None:
+        if not (args.previous_root and args.previous_since):
+            raise SystemExit("coverage_report: --previous needs --previous-root and "
+                             "--previous-since")
+        import_previous(data, args.previous.resolve(), args.previous_root, args.previous_since)
     total = time.perf_counter()
     if not args.report_only:
         for s in chosen:
@@ -234,7 +292,8 @@ def main() -> int:
             continue
         rc, secs = status.read_text().split()
         failed += rc != "0"
-        extra = " (an --extra shard)" if name in extras else ""
+        extra = ("" if name not in extras else " (imported by --previous)"
+                 if name.startswith("prev-") else " (an --extra shard)")
         print(f"{name}: pytest exit {rc}, {secs} s{extra}")
     out = combine(data)
     subprocess.run([sys.executable, str(ROOT / "tests" / "coverage_by_package.py"), str(out),
