@@ -62,7 +62,7 @@ class TrialSignals:
     s_sdelta: Array  # px/s, as the controller computed it
     xr_dot: Array  # px/s, as the controller computed it
     xs_hat: Array  # px, the controller's image estimate
-    tau_demand: Array | None  # N·m
+    tau_demand: Array | None  # N·m; None: signals built without one (no saturation check)
     gamma_s2: Pair  # the trial's γs2, px/s²
     ctrl_alpha: Pair  # the controller's α (slope of Ss), 1/s
     link_l: Pair  # m, the configured kinematics
@@ -191,11 +191,11 @@ def signals_from_log(log: TrialLog) -> TrialSignals:
                             " s of visual servoing in the log")
     idx = np.nonzero(servo)[0]
     q = np.asarray(enc["counts"], dtype=np.float64) * (2 * math.pi / cfg.encoder.cpr)
-    demand = None
-    if log.has(S.TOPIC_TORQUE):
-        tq = log.channel(S.TOPIC_TORQUE)
-        if len(tq) == len(st):
-            demand = np.asarray(tq["tau_demand"], dtype=np.float64)[idx]
+    # the torque demand: without it no saturation can be ruled out, so nothing can hold
+    tq = log.channel(S.TOPIC_TORQUE, "the sliding check (a torque demand beyond the limits)")
+    if len(tq) != len(st):
+        raise LogError(f"{log.path}: /rig/torque and /controller/state differ in length")
+    demand = np.asarray(tq["tau_demand"], dtype=np.float64)[idx]
     left = any(e.get("code") == "joint-limit" for e in log.events())
     c = cfg.controller
     return TrialSignals(
