@@ -15,8 +15,8 @@ from mcap.reader import make_reader
 from mcap.writer import Writer
 
 #: ``edit(topic, n, message) -> message or None`` (n: the message's index in its channel;
-#: None leaves the message out).
-Edit = Callable[[str, int, dict[str, Any]], dict[str, Any] | None]
+#: None leaves the message out; bytes are written as the payload, as they are).
+Edit = Callable[[str, int, dict[str, Any]], dict[str, Any] | bytes | None]
 #: ``meta(name, values) -> values or None`` (None leaves the metadata record out).
 Meta = Callable[[str, dict[str, str]], dict[str, str] | None]
 
@@ -56,7 +56,7 @@ def rewrite_log(src: Path, dst: Path, *, edit: Edit | None = None,
                 body = edit(channel.topic, n, json.loads(data))
                 if body is None:
                     continue
-                data = json.dumps(body).encode()
+                data = body if isinstance(body, bytes) else json.dumps(body).encode()
             w.add_message(channels[channel.id], message.log_time, data,
                           message.publish_time, message.sequence)
         if extra is not None:
