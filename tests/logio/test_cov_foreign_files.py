@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 from mcap.opcode import Opcode
+from mcap.reader import make_reader
 
 from tests.coverage_logs import rewrite_log
 from tests.helpers import run
@@ -106,3 +107,37 @@ def test_info_on_a_window_of_a_log_written_by_the_mcap_library_warns_of_nothing(
     assert (code, err) == (0, "")
     assert "  file        complete\n" in out
     assert "  /rig/encoder            101   1000.00 Hz     0  vsctl.EncoderSample\n" in out
+
+
+def test_a_window_without_a_channels_messages_names_the_window(short_log: Path,
+                                                               tmp_path: Path,
+                                                               capsys) -> None:
+    hole = rewrite_log(short_log, tmp_path / "hole.mcap",
+                       edit=lambda topic, n, m: None if topic == "/rig/encoder"
+                       and 1.0 <= m["t"] < 2.0 else m)
+    code, out, err = run(["velocity", "--json", "--method", "savgol", "--from", "1.2",
+                          "--to", "1.3", str(hole)], capsys)
+    assert (code, out) == (2, "")
+    assert err == (f"vsctl: error: {hole}: no /rig/encoder message in the window 1.200–1.300 s "
+                   "of a 3.000 s trial (--from 1.2 --to 1.3), and velocity estimation needs "
+                   "it\n")
+
+
+def test_a_topic_vsctl_log_1_does_not_define_is_exported_without_units(short_log: Path,
+                                                                       tmp_path: Path,
+                                                                       capsys) -> None:
+    with open(short_log, "rb") as f:
+        stats = make_reader(f).get_summary()
+    assert stats is not None and stats.statistics is not None
+    t0 = stats.statistics.message_start_time
+    lab = [(t0 + k * 500_000_000, {"t": k * 0.5, "celsius": 21.0 + 0.25 * k})
+           for k in range(6)]
+    path = rewrite_log(short_log, tmp_path / "lab.mcap", extra=("/lab/temperature", lab))
+    code, out, _ = run(["export", "-O", str(tmp_path / "tables"), str(path)], capsys)
+    assert code == 0 and "/lab/temperature           6 rows → " in out
+    lines = (tmp_path / "tables" / "lab_temperature.csv").read_text().splitlines()
+    assert lines[0] == "log_time_ns,publish_time_ns,sequence,t,celsius"  # no [unit]
+    assert lines[1:] == [f"{t},{t},{k},{k * 0.5},{21.0 + 0.25 * k}"
+                         for k, (t, _) in enumerate(lab)]
+    encoder = (tmp_path / "tables" / "rig_encoder.csv").read_text().splitlines()[0]
+    assert "t [s]" in encoder  # the channels vsctl-log/1 defines keep theirs
