@@ -141,3 +141,18 @@ def test_a_topic_vsctl_log_1_does_not_define_is_exported_without_units(short_log
                          for k, (t, _) in enumerate(lab)]
     encoder = (tmp_path / "tables" / "rig_encoder.csv").read_text().splitlines()[0]
     assert "t [s]" in encoder  # the channels vsctl-log/1 defines keep theirs
+
+
+def test_a_window_of_a_log_without_rig_time_cannot_be_placed(short_log: Path, tmp_path: Path,
+                                                             capsys) -> None:
+    with open(short_log, "rb") as f:
+        stats = make_reader(f).get_summary()
+    assert stats is not None and stats.statistics is not None
+    t0 = stats.statistics.message_start_time
+    # the trial's metadata, and one foreign channel whose messages carry no rig time t
+    lab = [(t0 + k * 500_000_000, {"celsius": 21.0 + 0.25 * k}) for k in range(6)]
+    path = rewrite_log(short_log, tmp_path / "no-t.mcap", edit=lambda topic, n, m: None,
+                       extra=("/lab/temperature", lab))
+    assert run(["info", "--from", "1.0", "--to", "2.0", str(path)], capsys) == (
+        2, "", f"vsctl: error: {path}: no message with a rig time t: a window cannot be "
+               "placed\n")
