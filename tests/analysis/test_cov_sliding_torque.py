@@ -34,3 +34,13 @@ def test_torque_samples_missing_in_the_middle_are_refused(short_log: Path,
     with pytest.raises(LogError, match=r"/rig/torque and /controller/state differ in length$"):
         signals_from_log(read_log(log))
     assert signals_from_log(read_log(short_log)).tau_demand is not None  # the intact log
+
+
+def test_a_log_without_controller_state_is_not_judged(short_log: Path, tmp_path: Path,
+                                                      capsys) -> None:
+    log = rewrite_log(short_log, tmp_path / "no-state.mcap",
+                      edit=lambda topic, n, m: None if topic == "/controller/state" else m)
+    code, out, err = run(["check-sliding", "--no-predict", str(log)], capsys)
+    assert (code, out) == (2, "")
+    assert err == (f"vsctl: error: {log}: the log has no /controller/state channel, which the "
+                   "sliding check needs (Ssδ and ẋr as the controller computed them)\n")

@@ -7,9 +7,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import pytest
 
+from tests.coverage_logs import rewrite_log
 from tests.helpers import run
 from vsctl.analysis.tracking import CONVERGENCE_WINDOW_S
 
@@ -34,3 +36,21 @@ def test_the_time_to_within_2_px_is_determined_from_half_a_second_of_frames(
     if determined:  # within the window, counted from the servo start (0.5 s)
         assert 0.5 <= tracking["convergence_s"] <= float(to) - 0.5
     assert CONVERGENCE_WINDOW_S == 0.5
+
+
+def test_frames_off_by_more_than_2_px_to_the_end_are_never_within_2_px(
+        short_log: Path, tmp_path: Path, capsys) -> None:
+    def off(topic: str, n: int, m: dict[str, Any]) -> dict[str, Any]:
+        if topic == "/rig/camera":
+            m["xs"] = [m["xs"][0] + 40.0, m["xs"][1]]
+        return m
+
+    path = rewrite_log(short_log, tmp_path / "off.mcap", edit=off)
+    code, out, _ = run(["info", "--json", str(path)], capsys)
+    assert code == 0
+    tracking = json.loads(out)["tracking"]
+    assert tracking["convergence_determined"] is True
+    assert tracking["convergence_s"] is None
+    assert tracking["max_last10_px"] > 30.0
+    code, out, _ = run(["info", str(path)], capsys)
+    assert "  within 2 px from       never\n" in out
