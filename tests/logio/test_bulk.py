@@ -1,8 +1,8 @@
 """The bulk writer (a simulated trial written from its blocks, the compiled kernel writing the
 JSON of the one-per-tick channels) writes the bytes of writing the same trial sample by sample
-(:func:`vsctl.sim.log_blocks.run_trial`, what the rig daemon streams) one message at a time
-(:class:`tests.logio.per_message.PerMessageWriter`, each JSON by ``orjson``): the same JSON,
-message order, sequences, times, chunks and indexes."""
+(:func:`tests.logio.per_message.block_samples` of the blocks, what the rig daemon streams) one
+message at a time (:class:`tests.logio.per_message.PerMessageWriter`, each JSON by
+``orjson``): the same JSON, message order, sequences, times, chunks and indexes."""
 
 from __future__ import annotations
 
@@ -18,14 +18,14 @@ from vsctl.config import load_config
 from vsctl.control.trial import make_controller
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import Event, Sample, TickBlock, pipe
-from vsctl.sim.log_blocks import run_trial, trial_blocks
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.trial import sim_topics
 
-from .per_message import PerMessageWriter
+from .per_message import PerMessageWriter, trial_samples
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
-SERVO = ["trajectory.pd_init_s=0.1"]
+SERVO = ["trajectory.pd_init_s=0.1", "robot.qd_max=[20.0, 20.0]"]  # a fast PD move
 # experiment, seconds, overrides, the events the trial must contain
 TRIALS = {
     "visual servo, frames out of view, saturation": (
@@ -43,10 +43,10 @@ TRIALS = {
 
 def per_sample(experiment: str, seconds: float, overrides: list[str]
                ) -> tuple[bytes, list[Sample]]:
-    """The reference: ``run_trial``'s samples, one message written at a time."""
+    """The reference: the blocks' samples, one message written at a time."""
     config = load_config(overrides=overrides)
     controller = make_controller(config, experiment)
-    samples = list(run_trial(config, seconds, controller))
+    samples = trial_samples(trial_blocks(config, seconds, controller))
     buf = io.BytesIO()
     writer = PerMessageWriter(buf, META, topics=sim_topics(controller))
     writer.write_samples(samples)
@@ -98,7 +98,7 @@ SCRIPT = """
 import sys
 from tests.logio.test_bulk import bulk
 open(sys.argv[1], "wb").write(bulk("visual-servo", 0.4, ["trajectory.pd_init_s=0.1",
-                                                          "camera.width=300"])[0])
+    "robot.qd_max=[20.0, 20.0]", "camera.width=300"])[0])
 """
 
 
@@ -109,8 +109,7 @@ def test_the_bulk_kernels_write_the_same_bytes_with_the_jit_disabled(tmp_path: P
            "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
     subprocess.run([sys.executable, "-c", SCRIPT, str(out)], check=True, env=env, cwd=root,
                    timeout=600)
-    reference, samples = per_sample("visual-servo", 0.4, ["trajectory.pd_init_s=0.1",
-                                                          "camera.width=300"])
+    reference, samples = per_sample("visual-servo", 0.4, [*SERVO, "camera.width=300"])
     assert any(isinstance(s, Event) and s.code == "invalid-frame" for s in samples)
     assert out.read_bytes() == reference
 
