@@ -187,6 +187,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
+    "vsctl/logio/kernels.py": ("tests/logio/test_cov_kernels.py",
+                               "tests/logio/test_cov_chunks.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
