@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import io
 import struct
+import zlib
 
 import numpy as np
 import pytest
@@ -18,6 +19,9 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 
 from vsctl.logio import kernels as K
+from vsctl.logio import schemas as S
+from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
+from vsctl.logio.columns import compiled_columns
 
 
 def frame(data: bytes) -> tuple[int, list[tuple[int, int, int, int, bytes]], int]:
@@ -149,3 +153,180 @@ def test_another_record_stops_the_walk_where_it_starts(opcode):
 
 def test_an_empty_chunk_frames_no_message():
     assert frame(b"") == (K.OK, [], 0)
+
+
+def test_each_kind_of_chunk_damage_the_kernel_finds_is_damage_named_so():
+    """Through the reader's chunk decoding (its messages keyed by the kernel's status
+    numbers): each status the walk stops with is its own damage, none is taken for a whole
+    chunk."""
+    good = record(1, 0, 5, 6, b'{"a":1}')
+    cases = {"has a record header cut off at its end": good + good[:5],
+             "has a record running past its end": good + good[:-1],
+             "has a message record shorter than a message header":
+                 good + struct.pack("<BQ", K.MESSAGE_OPCODE, 21) + bytes(21)}
+    for what, data in cases.items():
+        channels: dict[int, list[Part]] = {1: []}
+        with pytest.raises(ChunkDamage, match=what):
+            read_chunk(plain_chunk(data), None, channels, lambda s: None, lambda c: None, True)
+        assert channels == {1: []}, what
+
+
+def test_a_chunk_of_empty_messages_fills_the_capacity_the_reader_allots():
+    """The shortest message record (31 bytes, no payload) many times: the reader's arrays,
+    sized from the shortest record, hold them all."""
+    data = b"".join(record(1, k, 10 + k, 20 + k, b"") for k in range(200))
+    channels: dict[int, list[Part]] = {1: []}
+    kept = read_chunk(plain_chunk(data), None, channels, lambda s: None, lambda c: None, True)
+    [part] = channels[1]
+    assert kept == 200 and part.sequence.tolist() == list(range(200))
+    assert part.log_time.tolist() == [10 + k for k in range(200)]
+    assert all(part.payload(k) == b"" for k in range(200))
+
+
+def plain_chunk(records: bytes) -> bytes:
+    """An uncompressed Chunk record's body holding ``records``."""
+    return (struct.pack("<QQQI", 0, 10, len(records), zlib.crc32(records))
+            + struct.pack("<I", 0) + struct.pack("<Q", len(records)) + records)
+
+
+# --- the tokenizer ------------------------------------------------------------------------
+
+def tokens(messages: list[bytes]) -> tuple[int, list[int], list[float], bytes, list[int]]:
+    """tokenize's two passes over ``messages`` (the first is the template): (status of the
+    second pass, kinds, values, the text of the numbers left to orjson, their slots). The
+    output arrays start filled with values the kernel never writes."""
+    blob = b"".join(messages)
+    lens = np.array([len(m) for m in messages], dtype=np.int64)
+    ends = np.cumsum(lens)
+    starts = ends - lens
+    buf = np.frombuffer(blob, dtype=np.uint8)
+    skel = np.zeros(len(messages[0]) + 1, dtype=np.uint8)
+    none8, nonef, noneb, nonei = (np.empty(0, np.int8), np.empty(0, np.float64),
+                                  np.empty(0, np.uint8), np.empty(0, np.int64))
+    status, _, skel_len, nvals, _ = K.tokenize(buf, starts, ends, skel, 0, 0, none8, nonef,
+                                               noneb, nonei, nonei, nonei, True)
+    assert status == K.T_OK
+    size = len(messages) * nvals
+    kinds = np.full(size, 99, dtype=np.int8)
+    values = np.full(size, -123.25)
+    text = np.full(len(blob) + size + 1, 0x7E, dtype=np.uint8)  # '~'
+    slots, s0, s1 = (np.full(size, -9, dtype=np.int64) for _ in range(3))
+    status, _, text_len, nslots, _ = K.tokenize(buf, starts, ends, skel, skel_len, nvals, kinds,
+                                                values, text, slots, s0, s1, False)
+    return (status, kinds.tolist(), values.tolist(), text[:text_len].tobytes(),
+            slots[:nslots].tolist())
+
+
+# converted in the kernel: a significand of at most 2^53 and a power of ten within ±22
+CONVERTED = ["0", "-0", "7", "-12", "123", "1.5", "-0.25", "1e22", "1e-22", "-3E+22",
+             "0.0000000000000000000001", "9007199254740992", "9007199254740.992e-9",
+             "4.5e-21"]
+# copied out as text for orjson: beyond 2^53, or a power of ten beyond ±22
+AS_TEXT = ["1e23", "1e-23", "12e-24", "9007199254740993", "12345678901234567890",
+           "0.1000000000000000055511151231257827", "4.9406564584124654e-324",
+           "1.7976931348623157e308", "18446744073709551621", "-9.5e-300"]
+
+
+@pytest.mark.parametrize("number", CONVERTED + AS_TEXT)
+def test_which_numbers_the_kernel_converts_and_which_it_leaves_as_text(number):
+    """A number within Clinger's fast path is converted in the kernel to the double Python's
+    float() (correctly rounded) gives; any other is copied out, exactly as written, for orjson
+    to convert — never converted here inexactly."""
+    first = b'{"a":[1,2.5]}'
+    status, kinds, values, text, slots = tokens([first, b'{"a":[1,%s]}' % number.encode()])
+    assert status == K.T_OK
+    assert kinds[2] == K.K_INT and values[2] == 1.0
+    is_int = all(c in "-0123456789" for c in number)
+    assert kinds[3] == (K.K_INT if is_int else K.K_FLOAT)
+    if number in CONVERTED:
+        assert (text, slots) == (b"", [])
+        assert values[3] == float(number)  # "-0" is the integer 0, without a sign
+        assert np.signbit(values[3]) == (number != "-0" and np.signbit(float(number)))
+    else:
+        assert (text, slots) == (number.encode() + b",", [3])
+        assert values[3] == 0.0
+
+
+def test_text_numbers_of_many_slots_are_listed_in_order():
+    messages = [b'{"a":[1,2,3]}', b'{"a":[1e23,4,9007199254740993]}', b'{"a":[5,1e-30,6]}']
+    status, _, values, text, slots = tokens(messages)
+    assert status == K.T_OK
+    assert text == b"1e23,9007199254740993,1e-30,"
+    assert slots == [3, 5, 7] and values[4] == 4.0 and values[6] == 5.0 and values[8] == 6.0
+
+
+def _camera_rows(valid: list[bytes]) -> list[bytes]:
+    return [b'{"frame":%d,"t":%r,"tick":%d,"xs":[320,240],"valid":%s}'
+            % (k, k / 30, k * 33, v) for k, v in enumerate(valid)]
+
+
+@pytest.mark.parametrize("word", [b"tRue", b"trUE", b"truE", b"fAlse", b"falsE", b"nulL"])
+def test_a_literal_with_a_letter_changed_is_not_taken_for_it(word):
+    """Only the exact bytes of true, false and null are those literals (a byte below or above
+    the right one alike)."""
+    raw = _camera_rows([b"true", b"false", word, b"true"])
+    assert compiled_columns(S.TOPIC_CAMERA, raw) is None
+    assert compiled_columns(S.TOPIC_CAMERA, _camera_rows([b"true", b"false", b"false",
+                                                          b"true"])) is not None
+
+
+def _encoder_rows(texts: list[bytes]) -> list[bytes]:
+    return [b'{"tick":%d,"t":%s,"counts":[%d,%d],"q":[0.5,1.5],"qd":[0.0,-0.0]}'
+            % (k, t, k, -k) for k, t in enumerate(texts)]
+
+
+@pytest.mark.parametrize("bad", [b"1e 5", b"1e,5", b"1e!5", b"1e*5", b"1e/5", b"1e--5",
+                                 b"1e+-5", b"1 e5"])
+def test_an_exponent_with_anything_but_one_sign_before_its_digits_is_not_json(bad):
+    raw = _encoder_rows([b"0.5", b"1e5", bad, b"1e-5"])
+    assert compiled_columns(S.TOPIC_ENCODER, raw) is None
+    got = compiled_columns(S.TOPIC_ENCODER, _encoder_rows([b"0.5", b"1e5", b"1e+5", b"1e-5"]))
+    assert got is not None and got["t"].tolist() == [0.5, 1e5, 1e5, 1e-5]
+
+
+@pytest.mark.parametrize("cut", [b'"t":1.', b'"t":1e', b'"t":1e-', b'"t":-', b'"t":tr'])
+def test_a_last_message_cut_inside_a_number_or_literal_is_left_to_the_checked_path(cut):
+    """The channel's last message ends (its buffer too) where a number or a literal is not
+    finished: the kernel stops there without reading past it."""
+    raw = _encoder_rows([b"0.5", b"0.25", b"0.125"])
+    raw[-1] = raw[-1][:raw[-1].index(b'"t":')] + cut
+    assert compiled_columns(S.TOPIC_ENCODER, raw) is None
+
+
+def test_a_last_message_cut_after_a_string_is_left_to_the_checked_path():
+    """The last message ends (its buffer too) with a string's closing quote: whether a ':'
+    follows (a key) is not read past the end."""
+    status, kinds, *_ = tokens([b'{"mode":"pd-init"}', b'{"mode":"visual-servo"}',
+                                b'{"mode":"pd-init"'])
+    assert status == K.T_LAYOUT and kinds[:2] == [K.K_STR, K.K_STR]
+    raw = _state_rows(3)
+    raw[-1] = raw[-1][:raw[-1].index(b',"xsd"')]
+    assert raw[-1].endswith(b'"visual-servo"')
+    assert compiled_columns(S.TOPIC_STATE, raw) is None
+    assert compiled_columns(S.TOPIC_STATE, _state_rows(3)) is not None
+
+
+def _state_rows(n: int) -> list[bytes]:
+    return [(f'{{"tick":{k},"t":{k / 1000},"mode":"visual-servo","xsd":[1.0,2.0],'
+             f'"xsd_dot":[0.0,0.0],"xs_hat":[3.0,4.0],"xs_dot_hat":[0.0,0.0],'
+             f'"s_sdelta":[0.0,0.0],"sq_hat":[0.0,0.0],"xr_dot":[0.0,0.0],'
+             f'"theta_hat":[0.1,0.2]}}').encode() for k in range(n)]
+
+
+def test_a_control_byte_outside_strings_never_stands_for_a_value():
+    """The skeleton marks a value with byte 0x01: a raw 0x01 in a message, with the values
+    around it shifted into the structure's places, is not that layout."""
+    raw = _encoder_rows([b"0.5", b"0.25", b"0.125"])
+    raw[1] = raw[1].replace(b'"counts":[1,-1]', b'"counts":[\x01-0-1]')
+    assert b"\x01" in raw[1]
+    assert compiled_columns(S.TOPIC_ENCODER, raw) is None
+    status, *_ = tokens(raw)
+    assert status == K.T_LAYOUT
+
+
+def test_a_twenty_digit_integer_is_not_wrapped_around_64_bits():
+    """2^64 + 5 has 20 digits: read into a 64-bit significand it would wrap to 5 (compiled);
+    it is left to orjson instead, which gives the double nearest to it."""
+    raw = _encoder_rows([b"0.5", b"18446744073709551621", b"0.18446744073709551621e20"])
+    got = compiled_columns(S.TOPIC_ENCODER, raw)
+    assert got is not None and got["t"].tolist() == [0.5, 2.0**64, 2.0**64]
