@@ -188,7 +188,9 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
     "vsctl/logio/kernels.py": ("tests/logio/test_cov_kernels.py",
-                               "tests/logio/test_cov_chunks.py"),
+                               "tests/logio/test_cov_chunks.py",
+                               "tests/logio/test_mut_kernels.py"),
+    "vsctl/logio/bulk_kernels.py": ("tests/logio/test_bulk_tail.py",),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already

@@ -330,3 +330,49 @@ def test_a_twenty_digit_integer_is_not_wrapped_around_64_bits():
     raw = _encoder_rows([b"0.5", b"18446744073709551621", b"0.18446744073709551621e20"])
     got = compiled_columns(S.TOPIC_ENCODER, raw)
     assert got is not None and got["t"].tolist() == [0.5, 2.0**64, 2.0**64]
+
+
+def _tokenize_pass(messages: list[bytes]) -> tuple[int, int, int, int, int]:
+    """tokenize's checking pass over ``messages`` against the first one's skeleton: its
+    whole return value."""
+    blob = b"".join(messages)
+    lens = np.array([len(m) for m in messages], dtype=np.int64)
+    ends = np.cumsum(lens)
+    starts = ends - lens
+    buf = np.frombuffer(blob, dtype=np.uint8)
+    skel = np.zeros(len(messages[0]) + 1, dtype=np.uint8)
+    e8, ef, eb, ei = (np.empty(0, np.int8), np.empty(0, np.float64), np.empty(0, np.uint8),
+                      np.empty(0, np.int64))
+    _, _, skel_len, nvals, _ = K.tokenize(buf, starts, ends, skel, 0, 0, e8, ef, eb, ei, ei,
+                                          ei, True)
+    size = len(messages) * nvals
+    return K.tokenize(buf, starts, ends, skel, skel_len, nvals, np.zeros(size, np.int8),
+                      np.zeros(size), np.zeros(len(blob) + size + 1, np.uint8),
+                      np.zeros(size, np.int64), np.zeros(size, np.int64),
+                      np.zeros(size, np.int64), False)
+
+
+GOOD = b'{"a":[1,2.5],"b":true,"c":"x"}'
+
+
+@pytest.mark.parametrize(("bad", "status"), [
+    (b'{"a":[1,2.5],"b":tru}', K.T_SYNTAX),  # a broken literal
+    (b'{"a":[1,2.],"b":true,"c":"x"}', K.T_SYNTAX),  # a point without digits
+    (b'{"a":[1,2.5],"b":true,"c":"\\u0078"}', K.T_SYNTAX),  # an escape
+    (b'{"a":[1,2.5,3],"b":true,"c":"x"}', K.T_LAYOUT),  # a longer array
+    (b'{"a":[1,2.5],"b":true,"d":"x"}', K.T_LAYOUT),  # another key
+    (b'{"a":7,"b":true,"c":"x"}', K.T_LAYOUT),  # a value where the template has a list
+    (b'{"a":[1,2.5],"b":true,"c":"x"', K.T_LAYOUT),  # cut after a complete string
+    (b'{"a":[1,2.5],"b":true', K.T_LAYOUT),  # cut after a complete literal
+    (b'{"a":[1,2.5],"b":true,"c":"x"} ', K.T_LAYOUT),  # a byte more
+])
+def test_tokenize_returns_the_status_and_the_message_it_stopped_at(bad, status):
+    """The documented return: (status, index of the message that stopped it, 0, 0, 0) — a
+    broken token is a syntax error, a well-formed message of another layout (or one cut after
+    a complete value) a layout error."""
+    assert _tokenize_pass([GOOD, GOOD, bad, GOOD]) == (status, 2, 0, 0, 0)
+
+
+def test_tokenize_returns_the_messages_text_length_and_slots_when_it_passes():
+    messages = [GOOD, b'{"a":[1e23,2.5],"b":false,"c":"yz"}', GOOD.replace(b"2.5", b"1e-40")]
+    assert _tokenize_pass(messages) == (K.T_OK, 3, len(b"1e23,1e-40,"), 2, 0)
