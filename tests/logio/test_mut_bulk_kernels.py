@@ -20,7 +20,7 @@ from mcap.stream_reader import StreamReader
 from vsctl.logio import bulk_kernels as BK
 from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata
-from vsctl.samples import Event, PixelSample, Sample, TickBlock
+from vsctl.samples import Event, PixelSample, Received, Sample, TickBlock
 
 from .per_message import PerMessageWriter
 
@@ -151,3 +151,34 @@ def test_gather_copies_each_range_one_after_the_other():
     BK.gather(data, starts, ends, out)
     raw = data.tobytes()
     assert out.tobytes() == b"".join(raw[a:b] for a, b in zip(starts, ends, strict=True))
+
+
+def test_received_messages_keep_the_rigs_sequences_zero_included():
+    """Messages a rig link delivered carry the rig's sequence — 0 as well as any other — and
+    their arrival as log time; one without (None) takes its channel's next."""
+    rows = 6
+    t = np.arange(rows) / 1000.0
+    counts = np.arange(2 * rows, dtype=np.int64).reshape(rows, 2)
+    frames: list[tuple[int, Sample]] = [
+        (k, PixelSample(k, float(t[k]) - 0.03, k, (300.0 + k, 200.5), True)) for k in (1, 3)]
+    late = orjson.dumps({"frame": 9, "t": 0.004, "tick": 5, "xs": [1.5, 2.5], "valid": False})
+    received = [Received(S.TOPIC_CAMERA, 0.004, late, META.started_at_ns + 10**9, 0),
+                Received(S.TOPIC_CAMERA, 0.0045, late, META.started_at_ns + 10**9 + 7, 41),
+                Received(S.TOPIC_CAMERA, 0.005, late, META.started_at_ns + 10**9 + 9, None)]
+    block = TickBlock(0, t, np.zeros((rows, 8)), counts, np.ones((rows, 4)),
+                      np.ones((rows, 4)), counts, irregular=frames, received=received)
+    ref, bulk = io.BytesIO(), io.BytesIO()
+    a = PerMessageWriter(ref, META, topics=tuple(S.SCHEMAS))
+    a.write_samples(block.samples())
+    for r in received:
+        a.write_raw(r.topic, r.t, r.data, r.log_time_ns, r.sequence)
+    a.finish()
+    b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
+    b.take(block)
+    b.finish()
+    assert bulk.getvalue() == ref.getvalue()
+    camera = [(m.sequence, m.log_time) for _, _, m in
+              make_reader(io.BytesIO(bulk.getvalue())).iter_messages(topics=[S.TOPIC_CAMERA])]
+    arrived = META.started_at_ns + 10**9
+    assert [s for s, _ in camera] == [0, 1, 0, 41, 42]  # the two frames, then as received
+    assert [lt for _, lt in camera[2:]] == [arrived, arrived + 7, arrived + 9]
