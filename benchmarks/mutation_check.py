@@ -187,10 +187,13 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
-    "vsctl/logio/kernels.py": ("tests/logio/test_cov_kernels.py",
+    # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
+    # fixture warms every kernel, with the JIT off in Python) a mutant's run starts sooner
+    "vsctl/logio/kernels.py": ("--noconftest", "tests/logio/test_cov_kernels.py",
                                "tests/logio/test_cov_chunks.py",
                                "tests/logio/test_mut_kernels.py"),
-    "vsctl/logio/bulk_kernels.py": ("tests/logio/test_bulk_tail.py",),
+    "vsctl/logio/bulk_kernels.py": ("--noconftest", "tests/logio/test_bulk_tail.py",
+                                    "tests/logio/test_mut_bulk_kernels.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
