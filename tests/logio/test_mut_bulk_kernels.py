@@ -22,7 +22,7 @@ from vsctl.logio import schemas as S
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import Event, PixelSample, Received, Sample, TickBlock
 
-from .per_message import PerMessageWriter
+from .per_message import PerMessageWriter, block_samples
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
@@ -42,7 +42,7 @@ def both(block: TickBlock, every: float = 0.1) -> tuple[bytes, bytes]:
     """The block written by the bulk writer and one message at a time."""
     ref, bulk = io.BytesIO(), io.BytesIO()
     a = PerMessageWriter(ref, META, topics=tuple(S.SCHEMAS), flush_interval_s=every)
-    a.write_samples(block.samples())
+    a.write_samples(block_samples(block))
     a.finish()
     b = LogWriter(bulk, META, topics=tuple(S.SCHEMAS), flush_interval_s=every)
     b.take(block)
@@ -169,7 +169,7 @@ def test_received_messages_keep_the_rigs_sequences_zero_included():
                       np.ones((rows, 4)), counts, irregular=frames, received=received)
     ref, bulk = io.BytesIO(), io.BytesIO()
     a = PerMessageWriter(ref, META, topics=tuple(S.SCHEMAS))
-    a.write_samples(block.samples())
+    a.write_samples(block_samples(block))
     for r in received:
         a.write_raw(r.topic, r.t, r.data, r.log_time_ns, r.sequence)
     a.finish()
