@@ -100,3 +100,15 @@ def test_a_chunk_of_message_records_is_framed_by_the_kernel_alone(monkeypatch):
     assert kept == 2 and channels[2][0].payload(0) == b'{"b":22}'
     with pytest.raises(AttributeError):
         decode(TWO, False)
+
+
+@pytest.mark.parametrize("short", [1, 4, 7, 8])
+def test_a_compression_name_that_leaves_less_than_the_records_length_is_damage(short):
+    """A name ending ``8 - short`` bytes before the record's end: the 8-byte records length
+    after it does not fit (by ``short`` bytes)."""
+    body = chunk(b"")
+    name_len = len(body) - 32 - 8 + short
+    damaged = body[:28] + struct.pack("<I", name_len) + body[32:]
+    assert 32 + name_len <= len(damaged) < 32 + name_len + 8
+    with pytest.raises(ChunkDamage, match="has a compression name running past the record"):
+        chunk_payload(damaged)
