@@ -194,7 +194,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                "tests/logio/test_mut_kernels.py"),
     "vsctl/logio/bulk_kernels.py": ("--noconftest", "tests/logio/test_bulk_tail.py",
                                     "tests/logio/test_mut_bulk_kernels.py"),
-    "vsctl/logio/chunks.py": ("--noconftest", "tests/logio/test_cov_chunks.py"),
+    "vsctl/logio/chunks.py": ("--noconftest", "tests/logio/test_cov_chunks.py",
+                              "tests/logio/test_mut_chunks.py", "tests/logio/test_mut_kernels.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
