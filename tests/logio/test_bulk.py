@@ -25,7 +25,7 @@ from .per_message import PerMessageWriter, trial_samples
 
 META = TrialMetadata("visual-servo", "sim", "sim", {"rates": {"control_hz": 1000.0}},
                      started_at_ns=1_765_000_000_123_456_789)
-SERVO = ["trajectory.pd_init_s=0.1"]
+SERVO = ["trajectory.pd_init_s=0.1", "robot.qd_max=[20.0, 20.0]"]  # a fast PD move
 # experiment, seconds, overrides, the events the trial must contain
 TRIALS = {
     "visual servo, frames out of view, saturation": (
@@ -98,7 +98,7 @@ SCRIPT = """
 import sys
 from tests.logio.test_bulk import bulk
 open(sys.argv[1], "wb").write(bulk("visual-servo", 0.4, ["trajectory.pd_init_s=0.1",
-                                                          "camera.width=300"])[0])
+    "robot.qd_max=[20.0, 20.0]", "camera.width=300"])[0])
 """
 
 
@@ -109,8 +109,7 @@ def test_the_bulk_kernels_write_the_same_bytes_with_the_jit_disabled(tmp_path: P
            "PYTHONPATH": os.pathsep.join([str(root), os.environ.get("PYTHONPATH", "")])}
     subprocess.run([sys.executable, "-c", SCRIPT, str(out)], check=True, env=env, cwd=root,
                    timeout=600)
-    reference, samples = per_sample("visual-servo", 0.4, ["trajectory.pd_init_s=0.1",
-                                                          "camera.width=300"])
+    reference, samples = per_sample("visual-servo", 0.4, [*SERVO, "camera.width=300"])
     assert any(isinstance(s, Event) and s.code == "invalid-frame" for s in samples)
     assert out.read_bytes() == reference
 

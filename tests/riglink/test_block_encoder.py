@@ -31,7 +31,8 @@ def one_by_one(blocks: list[TickBlock]) -> tuple[list[bytes], list[int], list[in
 
 
 @pytest.mark.parametrize("overrides", [
-    ["trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]"],  # ends at the joint limits
+    ["trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]",  # ends at the joint limits
+     "robot.qd_max=[20.0, 20.0]"],  # (its fast PD move passes the default speed limits)
     ["trajectory.pd_init_s=0.5", "controller.kind=sosm"],
 ])
 def test_a_trials_blocks_encoded_at_once_are_its_samples_frames_one_by_one(overrides):

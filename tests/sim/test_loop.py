@@ -19,7 +19,8 @@ from vsctl.samples import EncoderSample, Event, TorqueSample
 from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import Block, simulate
 
-SHORT = ["trajectory.pd_init_s=0.1"]  # the servo starts within a short trial
+# the servo starts within a short trial; its 0.1 s PD move passes the default speed limits
+SHORT = ["trajectory.pd_init_s=0.1", "robot.qd_max=[20.0, 20.0]"]
 FIELDS = ("truth", "counts", "encoder", "torque", "dac", "controller", "frames")
 
 
