@@ -183,7 +183,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                      "tests/control/test_mut_sosm.py"),
     "vsctl/control/sosm.py": ("tests/control/test_sosm_equations.py",
                               "tests/control/test_mut_sosm.py"),
-    "vsctl/control/trajectory.py": ("tests/control/test_sosm_equations.py",),
+    "vsctl/control/trajectory.py": ("tests/control/test_trajectory.py",),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
