@@ -184,6 +184,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/control/sosm.py": ("tests/control/test_sosm_equations.py",
                               "tests/control/test_mut_sosm.py"),
     "vsctl/control/trajectory.py": ("tests/control/test_trajectory.py",),
+    "vsctl/control/trial.py": ("tests/control/test_trial.py",
+                               "tests/control/test_rare_branches.py"),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",),
