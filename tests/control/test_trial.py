@@ -70,10 +70,11 @@ def test_the_visual_servo_runs_the_controller_of_the_configuration(config) -> No
         "trajectory": {"kind": t.kind, "center": list(t.center), "radius": t.radius,
                        "omega": t.omega, "pd_init_s": t.pd_init_s},
         "controller": config.controller.kind}
+    # no joint reference and no torque rows (the loop runs no PID under the visual servo, so
+    # the tables' gains and start are placeholders, not checked)
     tables = c.tables()
     assert tables.refs[0].shape == (0, 6) and tables.refs[1].shape == (0, 6)
-    assert tables.ramps.shape[0] == 0 and tables.q0 == (0.0, 0.0)
-    assert all(v == (0.0, 0.0) for v in tables.gains)
+    assert tables.ramps.shape == (0, 4)
 
 
 def test_the_joint_pid_has_the_sweeps_gains_and_its_integral_clamped_to_a_share_of_each_limit(
@@ -108,7 +109,8 @@ def test_the_torque_rows_hand_over_their_plan(config, name, planner) -> None:
     tables = c.tables()
     np.testing.assert_array_equal(tables.ramps, plan.table)
     assert tables.ramps.shape[0] > 0
-    assert tables.ramp_s == (plan.ramp_s if name == "presliding" else 1.0)
+    if name == "presliding":  # (the sines' rows have a frequency: no rise time is read)
+        assert tables.ramp_s == plan.ramp_s
     for j in (0, 1):
         np.testing.assert_array_equal(tables.refs[j], plan.refs[j].table)
     assert tables.q0 == Q0
