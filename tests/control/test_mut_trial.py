@@ -8,6 +8,7 @@ import pytest
 
 from vsctl.config import load_config
 from vsctl.control import trial as tr
+from vsctl.errors import ConfigError
 from vsctl.samples import Event
 
 
@@ -21,3 +22,12 @@ def test_a_joint_active_from_the_first_row_of_the_first_block_is_a_start(name, c
         c = tr.make_controller(load_config(), name, (-0.15, 0.9))
         assert c.events(np.array([3.0, 3.001]), np.array([joint, joint])) == [
             (0, Event(3.0, "info", code, f"joint {joint + 1} {what}", {"joint": joint + 1}))]
+
+
+@pytest.mark.parametrize("name", ["", "abc", "bristl", "Bristle", "pd", "visual"])
+def test_any_name_but_an_experiments_is_refused_whatever_it_sorts_next_to(name) -> None:
+    # names sorting before, at a prefix of, and between the experiments' names
+    with pytest.raises(ConfigError, match=rf"experiment {name!r}: expected one of "
+                                          r"visual-servo, friction-sweep, presliding, "
+                                          r"bristle, pd-hold"):
+        tr.make_controller(load_config(), name, (-0.15, 0.9))
