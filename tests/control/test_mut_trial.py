@@ -31,3 +31,12 @@ def test_any_name_but_an_experiments_is_refused_whatever_it_sorts_next_to(name) 
                                           r"visual-servo, friction-sweep, presliding, "
                                           r"bristle, pd-hold"):
         tr.make_controller(load_config(), name, (-0.15, 0.9))
+
+
+def test_the_three_things_the_loop_can_run_have_three_codes() -> None:
+    # one code each for the visual servo, the joint PID and the open-loop torque rows
+    codes = (tr.CONTROL_SOSM, tr.CONTROL_PID, tr.CONTROL_PRESLIDING)
+    assert len(set(codes)) == 3
+    runs = {tr.make_controller(load_config(), name, (-0.15, 0.9)).control
+            for name in tr.EXPERIMENTS}
+    assert runs == set(codes)
