@@ -22,14 +22,14 @@ from vsctl.logio import schemas as S
 from vsctl.logio.reader import read_log
 from vsctl.logio.writer import TrialMetadata
 from vsctl.progress import LineReporter, reporting
-from vsctl.sim.log_blocks import run_trial
+from vsctl.sim.log_blocks import trial_blocks
 from vsctl.sim.rig import true_plant
 from vsctl.sim.trial import SIM_TOPICS, sim_topics, simulate_to_file
 
-from ..logio.per_message import PerMessageWriter
+from ..logio.per_message import PerMessageWriter, trial_samples
 
 STARTED = 1_765_000_000_987_654_321
-OVERRIDES = ["trajectory.pd_init_s=0.1"]
+OVERRIDES = ["trajectory.pd_init_s=0.1", "robot.qd_max=[20.0, 20.0]"]  # a fast PD move
 
 
 def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
@@ -48,7 +48,7 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
     with open(tmp_path / "samples.mcap", "wb") as out:
         writer = PerMessageWriter(out, meta, rig_toml="[rig]\n", truth=true_plant(config),
                                   topics=sim_topics(controller))
-        writer.write_samples(run_trial(config, 2.5, controller))
+        writer.write_samples(trial_samples(trial_blocks(config, 2.5, controller)))
         writer.finish()
     assert (tmp_path / "bulk.mcap").read_bytes() == (tmp_path / "samples.mcap").read_bytes()
     assert result.counts == writer.counts
@@ -66,7 +66,10 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
 # record and the other metadata are those bytes, record by record (checked when re-pinned);
 # since the bristle design's ranges are configuration keys ([experiments.bristle]) the
 # rig_config metadata holds them too: re-pinned to what main at cf79852 writes (its own code,
-# checked against it), which this branch gives byte for byte
+# checked against it), which this branch gives byte for byte; since the firmware stops at the
+# speed limits the trial stopped at the joint limits raises them (its 0.1 s PD move passes
+# 3 rad/s): re-pinned to what main before the speed stop writes with the same overrides
+FAST = "robot.qd_max=[20.0, 20.0]"
 PINNED = {
     ("visual-servo", ("trajectory.pd_init_s=0.5",), 3.0):
         "1e7a545f2a4b324bb633e802f24cd7582702252ec3f09636e923471acef73cf6",
@@ -76,8 +79,8 @@ PINNED = {
         "9cfda95640d8d48fb68c13e777c84324b2702f0023f287fb1ba0f95b32860ce7",
     ("presliding", (), 3.0):
         "97a64c61628c77b7f2cef44380e8d6eb845e25fc41a803907e6f48530e880618",
-    ("visual-servo", ("trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]"), 2.5):
-        "7cee66ab972c888cf0af15d80805e475dce5a214db40c1618c14111bef8109c6",
+    ("visual-servo", ("trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]", FAST), 2.5):
+        "472d9d4bcb3c38814ef4aaf2bd14169af1671d845458869f2e13b02dd8da0508",
 }
 
 
