@@ -182,9 +182,18 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/control/sosm_kernel.py": ("tests/control/test_sosm_equations.py",
                                      "tests/control/test_mut_sosm.py"),
     "vsctl/control/sosm.py": ("tests/control/test_sosm_equations.py",
-                              "tests/control/test_mut_sosm.py"),
-    "vsctl/control/trajectory.py": ("tests/control/test_sosm_equations.py",),
+                              "tests/control/test_mut_sosm.py",
+                              "tests/control/test_mut_sosm_params.py"),
+    "vsctl/control/trajectory.py": ("tests/control/test_trajectory.py",),
+    "vsctl/control/trial.py": ("tests/control/test_trial.py",
+                               "tests/control/test_rare_branches.py",
+                               "tests/control/test_mut_trial.py"),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
+    "vsctl/sim/loop.py": ("tests/sim/test_mut_loop.py", "tests/sim/test_mut_rig.py",
+                          "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
+    "vsctl/sim/rig.py": ("tests/sim/test_mut_rig.py", "tests/sim/test_mut_loop.py",
+                         "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
+    "vsctl/sim/trial.py": ("tests/sim/test_mut_trial.py",),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/static_fit.py": ("tests/test_friction_kernels.py",
                                               "tests/analysis/test_friction_uncertainty.py",
@@ -192,6 +201,15 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",
                                             "tests/test_friction_kernels.py",
                                             "tests/analysis/test_mut_plateaus.py"),
+    # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
+    # fixture warms every kernel, with the JIT off in Python) a mutant's run starts sooner
+    "vsctl/logio/kernels.py": ("--noconftest", "tests/logio/test_cov_kernels.py",
+                               "tests/logio/test_cov_chunks.py",
+                               "tests/logio/test_mut_kernels.py"),
+    "vsctl/logio/bulk_kernels.py": ("--noconftest", "tests/logio/test_bulk_tail.py",
+                                    "tests/logio/test_mut_bulk_kernels.py"),
+    "vsctl/logio/chunks.py": ("--noconftest", "tests/logio/test_cov_chunks.py",
+                              "tests/logio/test_mut_chunks.py", "tests/logio/test_mut_kernels.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
