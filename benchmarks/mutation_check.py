@@ -201,6 +201,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",
                                             "tests/test_friction_kernels.py",
                                             "tests/analysis/test_mut_plateaus.py"),
+    "vsctl/analysis/friction/logdata.py": ("--noconftest",
+                                           "tests/analysis/test_mut_logdata.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
     # fixture warms every kernel, with the JIT off in Python) a mutant's run starts sooner
     "vsctl/logio/kernels.py": ("--noconftest", "tests/logio/test_cov_kernels.py",

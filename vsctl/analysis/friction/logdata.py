@@ -124,7 +124,7 @@ def listed_ramps(log: TrialLog, joint: int) -> list[tuple[float, float]] | None:
     try:
         return [(float(x["t_start"]), float(x["t_end"])) for x in raw
                 if int(x.get("joint", 0)) == joint + 1]
-    except (KeyError, TypeError, ValueError):
+    except (AttributeError, KeyError, TypeError, ValueError):  # AttributeError: not a mapping
         raise LogError(f"{log.path}: experiment_params.ramps entries need joint, t_start "
                        "and t_end") from None
 
