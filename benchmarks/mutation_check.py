@@ -201,6 +201,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/analysis/friction/plateaus.py": ("tests/analysis/test_plateaus.py",
                                             "tests/test_friction_kernels.py",
                                             "tests/analysis/test_mut_plateaus.py"),
+    "vsctl/analysis/friction/identify.py": ("--noconftest",
+                                            "tests/analysis/test_mut_identify.py"),
     "vsctl/analysis/friction/logdata.py": ("--noconftest",
                                            "tests/analysis/test_mut_logdata.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
