@@ -52,7 +52,8 @@ class FakeLog:
                  params: dict[str, Any] | None = None) -> None:
         self.channels = {S.TOPIC_ENCODER: enc, S.TOPIC_TORQUE: tq}
         self.rig_config_table = table if table is not None else {
-            "encoder": {"cpr": 4096}, "rates": {"control_hz": 500}, "robot": {"tau_max": [3.5, 1.25]}}
+            "encoder": {"cpr": 4096}, "rates": {"control_hz": 500},
+            "robot": {"tau_max": [3.5, 1.25]}}
         self.path = Path("/logs/constructed.mcap")
         self.experiment_params = params if params is not None else {}
 
