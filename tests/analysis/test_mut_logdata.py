@@ -12,6 +12,7 @@ on the one entry that breaks it.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from pathlib import Path
 from typing import Any
@@ -112,6 +113,13 @@ def test_the_smoothed_velocity_is_a_0_1_s_window_mean_of_each_joint_at_least_3_t
         np.testing.assert_allclose(got[:, j], window_means(v[:, j], n), rtol=1e-12, atol=1e-15)
 
 
+def test_joint_data_is_frozen_so_its_cached_smoothed_velocity_cannot_go_stale():
+    d = jd(np.arange(10) * 0.01)
+    _ = d.v_avg
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        d.v = np.ones((10, 2))  # type: ignore[misc]
+
+
 def test_times_with_equal_neighbours_are_sorted_and_one_step_back_is_not():
     assert jd(np.array([0.0, 0.1, 0.1, 0.2])).t_sorted
     assert not jd(np.array([0.0, 0.2, 0.1, 0.3])).t_sorted
@@ -165,6 +173,14 @@ def test_saturation_is_a_demand_at_its_own_joint_s_limit_either_sign():
     e = encoder_torque(FakeLog(enc, tq), "x")  # type: ignore[arg-type]
     assert e.saturated.tolist() == [[True, False], [True, True], [False, True],
                                     [False, True], [True, True], [False, False]]
+
+
+def test_a_demand_exactly_at_the_limit_s_tolerance_is_saturated():
+    enc, tq = channels(2)
+    edge = np.array([3.5, 1.25]) * (1 - 1e-9)  # the threshold itself, as the module computes it
+    tq.cols["tau_demand"] = np.array([edge, -np.nextafter(edge, 0.0)])
+    e = encoder_torque(FakeLog(enc, tq), "x")  # type: ignore[arg-type]
+    assert e.saturated.tolist() == [[True, True], [False, False]]
 
 
 @pytest.mark.parametrize("table", [
@@ -276,8 +292,9 @@ def test_listed_bristle_steps_are_each_sine_s_start_and_the_last_one_s_end():
     log = params_log({"bristle_steps": [{"joint": 1, "t_start": 0.0, "t_end": 2.0},
                                         {"joint": 2, "t_start": 10.0, "t_end": 11.0},
                                         {"joint": 1, "t_start": 2.0, "t_end": 4.5},
-                                        {"joint": 2, "t_start": 11.0, "t_end": "12.25"}]})
-    assert listed_bristle(log, 0) == [0.0, 2.0, 4.5]
+                                        {"joint": 2, "t_start": 11.0, "t_end": "12.25"},
+                                        {"joint": 1, "t_start": 4.5, "t_end": 5.75}]})
+    assert listed_bristle(log, 0) == [0.0, 2.0, 4.5, 5.75]
     assert listed_bristle(log, 1) == [10.0, 11.0, 12.25]
     assert listed_bristle(params_log({"bristle_steps": [
         {"joint": 2, "t_start": 0.0, "t_end": 1.0}]}), 0) is None
