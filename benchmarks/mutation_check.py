@@ -203,6 +203,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                             "tests/analysis/test_mut_plateaus.py"),
     "vsctl/analysis/friction/identify.py": ("--noconftest",
                                             "tests/analysis/test_mut_identify.py"),
+    "vsctl/analysis/friction/joint_sim.py": ("--noconftest",
+                                             "tests/analysis/test_mut_joint_sim.py"),
     "vsctl/analysis/friction/logdata.py": ("--noconftest",
                                            "tests/analysis/test_mut_logdata.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
