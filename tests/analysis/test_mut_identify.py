@@ -10,6 +10,7 @@ assumed value against its closed form (σ2·Fc/(Fs − Fc), 2ζ√(σ0 J) − σ
 
 from __future__ import annotations
 
+import importlib
 import math
 from pathlib import Path
 from typing import Any
@@ -49,6 +50,8 @@ TRUTH = ({"fc": 0.3, "fs": 0.45, "vs": 0.05, "sigma2": 0.2},
 OFFSET = (0.01, -0.02)  # a constant torque offset of each joint (gravity, a bias)
 SPEEDS = (0.01, 0.02, 0.035, 0.05, 0.08, 0.12, 0.2, 0.35, 0.6)
 SCALE = (1.0, 0.7)  # joint 2 runs at 0.7 of joint 1's speeds
+# the module itself (the package's ``identify`` is the function)
+identify_module = importlib.import_module("vsctl.analysis.friction.identify")
 CONFIG = {"fc": [0.25, 0.1], "fs": [0.5, 0.3], "vs": [0.04, 0.02], "sigma2": [0.3, 0.07],
           "sigma0": [900.0, 400.0], "sigma1": [1.0, 0.5]}
 
@@ -357,3 +360,138 @@ def test_a_complete_set_needs_every_parameter_known():
                      sigma1=Estimate(0.2, 0.01, IDENTIFIED))
         g.params[k] = Estimate(1.0, None, BOUND, side="lower")
         assert complete_set(g) is None, k
+
+
+# --- the pre-sliding and bristle branches, their fits replaced by recorders --------------------
+# (the fits themselves: tests/analysis/test_friction_presliding.py and test_bristle.py; here
+# what identify hands them and does with what they return)
+
+class Recorder:
+    def __init__(self, monkeypatch: pytest.MonkeyPatch, sigma0: float | None,
+                 sigma1: float | None = None) -> None:
+        self.sigma0_calls: list[tuple[Any, ...]] = []
+        self.sigma1_calls: list[tuple[Any, ...]] = []
+        self.settles: list[float] = []
+        self.static_calls: list[tuple[Any, ...]] = []
+        real_measure = identify_module.measure_all
+        real_static = identify_module.fit_static_map
+
+        def fit_sigma0(d: Any, j: int, fit: JointFit, windows: Any, static: Any,
+                       inertia: Any) -> None:
+            self.sigma0_calls.append((d, j, list(windows), static, inertia))
+            fit.params["sigma0"] = (Estimate(sigma0, sigma0 / 50, IDENTIFIED)
+                                    if sigma0 is not None else
+                                    Estimate(100.0, None, BOUND, side="lower"))
+
+        def measure_all(spans: Any, j: int, direction: str, settle: float) -> Any:
+            self.settles.append(settle)
+            return real_measure(spans, j, direction, settle)
+
+        def fit_static_map(plateaus: Any, fit: JointFit, prior_vs: float, *rest: Any) -> Any:
+            self.static_calls.append((prior_vs, *rest))
+            fit.warnings.append("static fit ran")
+            return real_static(plateaus, fit, prior_vs, *rest)
+
+        def sigma1_estimate(d: Any, j: int, edges: Any, static: Any, s2: Estimate,
+                            inertia: Any, s0_start: float) -> Any:
+            self.sigma1_calls.append((d, j, edges, static, s2, inertia, s0_start))
+            return Estimate(sigma1, 0.01, IDENTIFIED), None
+
+        for name, f in (("fit_sigma0", fit_sigma0), ("measure_all", measure_all),
+                        ("fit_static_map", fit_static_map),
+                        ("sigma1_estimate", sigma1_estimate)):
+            monkeypatch.setattr(identify_module, name, f)
+
+
+def with_ramps(log: SweepLog, joint: int = 1) -> SweepLog:
+    log.experiment_params["ramps"] = [{"joint": joint, "t_start": 0.5, "t_end": 1.5},
+                                      {"joint": joint, "t_start": 2.5, "t_end": 3.0}]
+    return log
+
+
+@pytest.mark.parametrize(("sigma0", "settle"), [
+    (900.0, 5.0 * 0.45 / 900.0 / DELTA),  # five bristle lengths Fs/σ0: 26 counts > 24
+    (3000.0, 24.0),  # 7.8 counts: the 24-count floor, no second measurement
+])
+def test_an_identified_sigma0_remeasures_the_plateaus_and_refits_the_map_with_it(
+        monkeypatch, sigma0, settle):
+    rec = Recorder(monkeypatch, sigma0)
+    log = with_ramps(SweepLog(friction={"vs": [0.07, 0.01]}))
+    f = identify([log], joints=(0,), pose_inertia=(0.25, 0.5)).joints[0]  # type: ignore[list-item]
+    assert rec.settles == ([24.0] if settle == 24.0 else [24.0, pytest.approx(settle, rel=2e-3)])
+    assert rec.static_calls[0] == (0.07,)  # the configured vs as the prior, joint 1's
+    assert rec.static_calls[1] == (0.07, sigma0, DELTA)
+    assert f.warnings.count("static fit ran") == 1  # the first fit's warnings replaced
+    assert len(rec.sigma0_calls) == 2
+    for d, j, windows, static, inertia in rec.sigma0_calls:
+        assert j == 0 and windows == [(0.5, 1.5), (2.5, 3.0)] and inertia == 0.25
+        assert d.log is log
+        assert static == pytest.approx((0.3, 0.45, 0.05, 0.2), rel=2e-3)
+    assert f.params["sigma0"].value == sigma0
+    assert f.params["fc"].value == pytest.approx(0.3, rel=2e-3)
+
+
+def test_a_sigma0_bound_is_not_refitted(monkeypatch):
+    rec = Recorder(monkeypatch, None)
+    f = identify([with_ramps(SweepLog())], joints=(0,)).joints[0]  # type: ignore[list-item]
+    assert rec.settles == [24.0] and len(rec.static_calls) == 1 and len(rec.sigma0_calls) == 1
+    assert rec.static_calls[0] == (0.02,)  # no configured vs: the default prior 0.02 rad/s
+    assert rec.sigma0_calls[0][4] is None  # no inertia given and no robot model
+    assert f.params["sigma0"].status == BOUND
+
+
+def test_the_ramps_of_the_other_joint_are_not_this_joint_s(monkeypatch):
+    rec = Recorder(monkeypatch, 900.0)
+    f = identify([with_ramps(SweepLog(), joint=2)], joints=(0,)).joints[0]  # type: ignore[list-item]
+    assert rec.sigma0_calls[0][2] == []  # listed, none of joint 1's: the fit says so
+    assert f.params["sigma0"].value == 900.0
+
+
+def bristle_log(friction: dict[str, Any] | None = None) -> SweepLog:
+    log = SweepLog(friction=friction)
+    log.experiment_params["bristle_steps"] = [
+        {"joint": 1, "t_start": 1.0, "t_end": 2.0}, {"joint": 2, "t_start": 3.0, "t_end": 4.0}]
+    return log
+
+
+def test_bristle_data_give_sigma1_started_from_the_identified_sigma0(monkeypatch):
+    rec = Recorder(monkeypatch, 900.0, sigma1=0.02)
+    log = with_ramps(bristle_log())
+    f = identify([log], joints=(0,), pose_inertia=(0.25, 0.5)).joints[0]  # type: ignore[list-item]
+    (d, j, edges, static, s2, inertia, s0_start), = rec.sigma1_calls
+    assert d.log is log and j == 0 and edges == [1.0, 2.0]
+    assert inertia is None  # J is fitted with σ0 and σ1
+    assert s0_start == 900.0 and s2 is f.params["sigma2"]
+    assert static == pytest.approx((0.3, 0.45, 0.05, 0.2), rel=2e-3)
+    assert f.params["sigma1"] == Estimate(0.02, 0.01, IDENTIFIED)
+    assert not any(w.startswith("σ1 not determined") for w in f.warnings)
+
+
+def test_without_sigma0_the_bristle_fit_starts_from_the_configured_one(monkeypatch):
+    rec = Recorder(monkeypatch, None, sigma1=0.02)
+    identify([bristle_log(CONFIG)], joints=(1,))  # type: ignore[list-item]
+    assert rec.sigma1_calls[0][6] == CONFIG["sigma0"][1]
+    with pytest.raises(AnalysisError, match=r"^joint 2: σ0 is not identified and the bristle "
+                                            r"log's configuration has no friction\.sigma0 to "
+                                            r"start the σ1 fit from$"):
+        identify([bristle_log({"sigma0": [1.0]})], joints=(1,))  # type: ignore[list-item]
+
+
+def test_a_bristle_log_among_others_is_found(monkeypatch):
+    rec = Recorder(monkeypatch, None, sigma1=0.02)
+    other = bristle_log(CONFIG)
+    identify([SweepLog(friction=CONFIG), other], joints=(0,))  # type: ignore[list-item]
+    assert rec.sigma1_calls[0][0].log is other
+
+
+def test_an_identified_non_passive_sigma1_is_warned_about(monkeypatch):
+    # joint 1: σ1 (Fs − Fc)/Fc = 0.5 σ1 ≥ σ2 = 0.2 from σ1 = 0.4 on
+    Recorder(monkeypatch, 900.0, sigma1=0.5)
+    f = identify([with_ramps(bristle_log(CONFIG))], joints=(0,),  # type: ignore[list-item]
+                 fill_assumed=True).joints[0]
+    assert f.params["sigma1"].value == 0.5 and f.params["sigma1"].status == IDENTIFIED
+    assert f.warnings[-1].startswith("joint 1: LuGre parameters are not passive: σ2 = 0.2")
+    Recorder(monkeypatch, 900.0, sigma1=0.3)
+    f = identify([with_ramps(bristle_log(CONFIG))], joints=(0,),  # type: ignore[list-item]
+                 fill_assumed=True).joints[0]
+    assert not any("not passive" in w for w in f.warnings)
