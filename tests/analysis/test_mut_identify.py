@@ -495,3 +495,47 @@ def test_an_identified_non_passive_sigma1_is_warned_about(monkeypatch):
     f = identify([with_ramps(bristle_log(CONFIG))], joints=(0,),  # type: ignore[list-item]
                  fill_assumed=True).joints[0]
     assert not any("not passive" in w for w in f.warnings)
+
+
+def test_a_sigma1_bound_is_open_and_gets_the_assumed_value():
+    # no experiment gives σ1 a bound today; fill's contract covers every status but identified
+    f = fit_with(sigma1=Estimate(0.01, None, BOUND, side="lower"))
+    fill(f, CONFIG, None)
+    assert f.params["sigma1"].status == ASSUMED
+    assert f.params["sigma1"].value == pytest.approx(0.5 * 0.06 * 0.1 / 0.05, rel=1e-14)
+
+
+@pytest.mark.parametrize(("fitted", "used"), [(1e-3, True), (2e-5, False), (1e-4, False)])
+def test_without_a_given_or_configured_inertia_the_static_fit_s_is_used_above_1e_4(
+        monkeypatch, fitted, used):
+    real = identify_module.fit_static_map
+
+    def fit_static_map(plateaus: Any, fit: JointFit, *rest: Any) -> Any:
+        sol = real(plateaus, fit, *rest)
+        fit.inertia = fitted
+        return sol
+
+    monkeypatch.setattr(identify_module, "fit_static_map", fit_static_map)
+    friction = dict(CONFIG, sigma0=[1.0, 1.0])  # 2√(σ0 J) − σ2 < 0 for any J ≤ 0.01
+    f = identify([SweepLog(friction=friction)], joints=(0,),  # type: ignore[list-item]
+                 fill_assumed=True).joints[0]
+    fc, fs, s2 = (f.params[k].value for k in ("fc", "fs", "sigma2"))
+    assert fc is not None and fs is not None and s2 is not None
+    if used:  # critical damping below zero: σ1 = 0
+        assert f.params["sigma1"].value == 0.0
+        assert f"J = {fitted:.4g} kg·m²" in f.params["sigma1"].note
+    else:  # no inertia: the passivity rule alone
+        assert f.params["sigma1"].value == pytest.approx(0.5 * s2 * fc / (fs - fc), rel=1e-12)
+
+
+def test_the_pre_sliding_fit_s_inertia_is_the_first_log_s_configured_one(monkeypatch):
+    rec = Recorder(monkeypatch, None)
+    first: Any = with_ramps(SweepLog(pose=[0.2, 1.3]))
+    first.with_config = True
+    second = SweepLog()  # no configuration
+    identify([first, second], joints=(1,))  # type: ignore[list-item]
+    want = configured_inertia(first, 1)
+    assert want is not None and rec.sigma0_calls[0][4] == want
+    rec.sigma0_calls.clear()
+    identify([second, first], joints=(1,))  # type: ignore[list-item]
+    assert rec.sigma0_calls[0][4] is None
