@@ -39,4 +39,7 @@ def test_every_module_configured_for_cosmic_ray_and_its_tests_exist():
     for module, tests in check.COSMIC_RAY.items():
         assert (ROOT / module).is_file(), module
         for test in tests:
+            if test.startswith("-"):  # a pytest option for the module's runs
+                assert test in ("--noconftest",), (module, test)
+                continue
             assert (ROOT / test.split("::")[0]).is_file(), (module, test)
