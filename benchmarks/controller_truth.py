@@ -27,9 +27,10 @@ import numpy as np
 
 from vsctl.analysis.tracking import reversal_errors, tracking_summary
 from vsctl.config import load_config
+from vsctl.config.params import arm_params_from_config
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
-from vsctl.models.arm import arm_params_from_config, base_parameters
+from vsctl.models.arm import base_parameters
 from vsctl.replay import torque_terms
 from vsctl.sim.trial import simulate_to_file
 

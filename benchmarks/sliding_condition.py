@@ -29,10 +29,11 @@ from scipy import signal
 
 from vsctl.analysis.sliding import check_sliding
 from vsctl.config import load_config
+from vsctl.config.params import arm_params_from_config
 from vsctl.config.schema import RigConfig
 from vsctl.control.sosm import controller_params
 from vsctl.logio import read_log
-from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.arm import inertia_matrix
 from vsctl.sim.trial import simulate_to_file
 from vsctl.sweep.sliding_predict import PredictOptions, predict
 from vsctl.sweep.sliding_whatif import BASELINE, run_whatif, signals_from_trial

@@ -305,7 +305,8 @@ def _shared_start() -> None:
     import vsctl.logio.reader
     import vsctl.sim.trial  # noqa: F401
     from vsctl.config.load import load_config
-    from vsctl.models.lugre import lugre_params_from_config, stribeck_g
+    from vsctl.config.params import lugre_params_from_config
+    from vsctl.models.lugre import stribeck_g
 
     stribeck_g(lugre_params_from_config(load_config().friction)[0], 0.0)
 

@@ -29,6 +29,7 @@ from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
 from vsctl.config.load import config_to_table, load_config, read_toml
+from vsctl.config.params import dac_params_from_config
 from vsctl.config.plant import PlantSource, Rig, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.control import sosm
@@ -37,7 +38,6 @@ from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.logio.writer import LogWriter, RecordTap, TrialMetadata
-from vsctl.models.sensors import dac_params_from_config
 from vsctl.outputs import atomic_output
 from vsctl.samples import Event, PixelSample, Sample, Sink, TickBlock, pipe
 from vsctl.sim import loop

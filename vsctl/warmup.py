@@ -14,10 +14,9 @@ def warm_up() -> None:
     import numpy as np
 
     from vsctl.config import load_config
-    from vsctl.models.arm import arm_params_from_config
+    from vsctl.config.params import arm_params_from_config, lugre_params_from_config
     from vsctl.models.lugre import (
         friction_force,
-        lugre_params_from_config,
         steady_friction_array,
         steady_state_friction,
         step_z,

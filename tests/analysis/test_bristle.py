@@ -16,11 +16,12 @@ from vsctl.analysis.friction.logdata import JointData, joint_data, listed_bristl
 from vsctl.analysis.friction.result import IDENTIFIED, NOT_DETERMINED, Estimate
 from vsctl.config import load_config
 from vsctl.config.load import config_from_table, default_table, merge
+from vsctl.config.params import arm_params_from_config
 from vsctl.control import experiments as ex
 from vsctl.control.trial import measured_start
 from vsctl.errors import ConfigError
 from vsctl.logio.reader import read_log
-from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.arm import inertia_matrix
 from vsctl.sim.trial import simulate_to_file
 
 

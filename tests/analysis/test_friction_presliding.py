@@ -14,8 +14,9 @@ from vsctl.analysis.friction.result import BOUND, IDENTIFIED, JointFit
 from vsctl.calibration.draw import draw_plant
 from vsctl.calibration.lab_logs import write_lab_log
 from vsctl.config.load import config_from_table, config_to_table, load_config, merge
+from vsctl.config.params import arm_params_from_config
 from vsctl.logio.reader import read_log
-from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.arm import inertia_matrix
 
 DEMO_SEED = 28  # `vsctl demo`'s default plant
 

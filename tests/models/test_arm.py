@@ -5,9 +5,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from vsctl.config import load_config
+from vsctl.config.params import arm_params_from_config
 from vsctl.models.arm import (
     ArmParams,
-    arm_params_from_config,
     base_parameters,
     cartesian_velocity_array,
     coriolis_matrix,

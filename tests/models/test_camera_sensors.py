@@ -5,6 +5,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from vsctl.config import load_config
+from vsctl.config.params import dac_params_from_config
 from vsctl.models.camera import (
     CameraParams,
     arrival_tick,
@@ -13,14 +14,7 @@ from vsctl.models.camera import (
     project,
     unproject,
 )
-from vsctl.models.sensors import (
-    counts_to_angle,
-    dac_code,
-    dac_params_from_config,
-    dac_torque,
-    encoder_counts,
-    saturate,
-)
+from vsctl.models.sensors import counts_to_angle, dac_code, dac_torque, encoder_counts, saturate
 
 cams = st.builds(CameraParams, st.floats(100, 2000), st.floats(-math.pi, math.pi),
                  st.floats(-500, 500), st.floats(-500, 500))

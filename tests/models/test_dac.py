@@ -13,7 +13,8 @@ from fractions import Fraction
 import pytest
 
 from vsctl.config import load_config
-from vsctl.models.sensors import dac_code, dac_params_from_config, dac_torque
+from vsctl.config.params import dac_params_from_config
+from vsctl.models.sensors import dac_code, dac_torque
 
 
 @pytest.mark.parametrize(("bits", "full_scale"), [(14, 10.0), (12, 5.0), (16, 10.0)])

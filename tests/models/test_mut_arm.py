@@ -10,13 +10,8 @@ import numpy as np
 import pytest
 
 from vsctl.config import load_config
-from vsctl.models.arm import (
-    ArmParams,
-    arm_params_from_config,
-    base_parameters,
-    mat_vec,
-    regressor,
-)
+from vsctl.config.params import arm_params_from_config
+from vsctl.models.arm import ArmParams, base_parameters, mat_vec, regressor
 
 UNEQUAL = ["robot.m=[2.1,1.3]", "robot.l=[0.41,0.37]", "robot.lc=[0.19,0.16]",
            "robot.inertia=[0.071,0.023]", "robot.gravity=9.79"]

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from vsctl.config import load_config
+from vsctl.config.params import camera_params_from_config
 from vsctl.models.camera import (
     CameraParams,
     arrival_tick,
-    camera_params_from_config,
     capture_tick,
     image_velocity,
     in_view,

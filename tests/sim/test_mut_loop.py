@@ -18,13 +18,12 @@ import pytest
 from scipy.signal import lfilter
 
 from vsctl.config import load_config
+from vsctl.config.params import arm_params_from_config, lugre_params_from_config
 from vsctl.config.schema import RigConfig
 from vsctl.control import experiments as ex
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
 from vsctl.control.trial import PdHold, VisualServo, make_controller
-from vsctl.models.arm import arm_params_from_config
-from vsctl.models.lugre import lugre_params_from_config
 from vsctl.sim import loop as L
 from vsctl.sim import rig
 from vsctl.sim.plant import Plant, plant_vector, substeps_kernel

@@ -5,8 +5,7 @@ import sys
 import numpy as np
 
 from vsctl.config import load_config
-from vsctl.models.arm import arm_params_from_config
-from vsctl.models.lugre import lugre_params_from_config
+from vsctl.config.params import arm_params_from_config, lugre_params_from_config
 from vsctl.sim.plant import Plant, PlantState, plant_substep, substeps
 
 
@@ -64,8 +63,7 @@ PINNED = {
 PINNED_RUN = """
 import numpy as np
 from vsctl.config import load_config
-from vsctl.models.arm import arm_params_from_config
-from vsctl.models.lugre import lugre_params_from_config
+from vsctl.config.params import arm_params_from_config, lugre_params_from_config
 from vsctl.sim.plant import Plant, PlantState, substeps
 for vertical in (False, True):
     c = load_config(overrides=['robot.plane="vertical"'] if vertical else [])

@@ -291,7 +291,7 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
 
 def _dac_step_nm(rig: Rig) -> float:
     """The torque of one DAC step, the finer joint's (N·m)."""
-    from vsctl.models.sensors import dac_params_from_config
+    from vsctl.config.params import dac_params_from_config
 
     dac = dac_params_from_config(rig.firmware)
     return min(dac.lsb_v / v for v in dac.volts_per_nm)

@@ -26,10 +26,11 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.params import arm_params_from_config
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.jit import kernel
-from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.arm import inertia_matrix
 
 Vec2 = tuple[float, float]
 

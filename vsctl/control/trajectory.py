@@ -10,14 +10,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.params import camera_params_from_config
 from vsctl.config.schema import RigConfig
-from vsctl.models.camera import (
-    CameraParams,
-    camera_params_from_config,
-    image_velocity,
-    project,
-    project_array,
-)
+from vsctl.models.camera import CameraParams, image_velocity, project, project_array
 
 Vec2 = tuple[float, float]
 

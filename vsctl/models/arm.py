@@ -17,7 +17,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.config.schema import Robot
 from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
@@ -38,11 +37,6 @@ class ArmParams(NamedTuple):
     vertical: bool
     gravity: float
 
-
-def arm_params_from_config(r: Robot) -> ArmParams:
-    """Build :class:`ArmParams` from a ``[robot]`` configuration section."""
-    return ArmParams(r.m[0], r.m[1], r.l[0], r.l[1], r.lc[0], r.lc[1],
-                     r.inertia[0], r.inertia[1], r.plane == "vertical", r.gravity)
 
 
 def base_parameters(p: ArmParams) -> tuple[float, ...]:

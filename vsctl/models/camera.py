@@ -14,7 +14,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.config.schema import Camera, TaskCamera
 from vsctl.jit import kernel
 
 Vec2 = tuple[float, float]
@@ -26,9 +25,6 @@ class CameraParams(NamedTuple):
     beta_u: float  # px
     beta_v: float  # px
 
-
-def camera_params_from_config(c: Camera | TaskCamera) -> CameraParams:
-    return CameraParams(c.alpha, c.theta, c.beta[0], c.beta[1])
 
 
 def rotate(theta: float, x: Vec2) -> Vec2:

@@ -23,7 +23,6 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from vsctl.config.schema import Friction
 from vsctl.jit import kernel
 
 Array = NDArray[np.float64]
@@ -157,11 +156,6 @@ class LugreParams(NamedTuple):
     fs: float
     vs: float
 
-
-def lugre_params_from_config(f: Friction) -> tuple[LugreParams, LugreParams]:
-    return tuple(  # type: ignore[return-value]
-        LugreParams(f.sigma0[j], f.sigma1[j], f.sigma2[j], f.fc[j], f.fs[j], f.vs[j])
-        for j in range(2))
 
 
 def stribeck_g(p: LugreParams, v: float) -> float:

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
-from vsctl.config.schema import RigConfig
 from vsctl.jit import kernel
 
 
@@ -34,11 +33,6 @@ class DacParams(NamedTuple):
     code_max: int
     volts_per_nm: tuple[float, float]
 
-
-def dac_params_from_config(config: RigConfig) -> DacParams:
-    d = config.dac
-    return DacParams(2.0 * d.full_scale_v / 2**d.bits, -(2 ** (d.bits - 1)),
-                     2 ** (d.bits - 1) - 1, d.volts_per_nm)
 
 
 def dac_code(dac: DacParams, joint: int, tau: float) -> int:

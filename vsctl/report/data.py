@@ -318,7 +318,8 @@ def _plant(log: TrialLog) -> dict[str, Any] | None:
 def theta_reference(log: TrialLog, columns: int, rigid: int) -> ThetaReference:
     """θb of the simulated plant (true) or of the configured robot, and the LuGre Fc and σ2 a
     joint of the plant's friction (simulated logs only)."""
-    from vsctl.models.arm import ArmParams, arm_params_from_config, base_parameters
+    from vsctl.config.params import arm_params_from_config
+    from vsctl.models.arm import ArmParams, base_parameters
 
     plant = _plant(log)
     cfg = log.config

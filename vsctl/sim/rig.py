@@ -24,14 +24,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.params import (
+    arm_params_from_config,
+    dac_params_from_config,
+    lugre_params_from_config,
+)
 from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
 from vsctl.control import sosm_kernel as K
 from vsctl.control.trial import JointTables, TrialController, VisualServo
 from vsctl.errors import ConfigError
-from vsctl.models.arm import arm_params_from_config
-from vsctl.models.lugre import lugre_params_from_config
-from vsctl.models.sensors import dac_params_from_config
 from vsctl.samples import Event, PixelSample
 from vsctl.sim import loop as L
 from vsctl.sim.plant import Plant, plant_vector

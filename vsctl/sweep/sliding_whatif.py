@@ -22,12 +22,13 @@ import numpy as np
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
 from vsctl.config.load import config_to_table, load_config, merge, with_added_keys
+from vsctl.config.params import arm_params_from_config
 from vsctl.config.plant import PlantSource, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
 from vsctl.control import sosm
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio.reader import TrialLog
-from vsctl.models.arm import arm_params_from_config, inertia_matrix, inverse_kinematics, jacobian
+from vsctl.models.arm import inertia_matrix, inverse_kinematics, jacobian
 
 Vec2 = tuple[float, float]
 

@@ -27,9 +27,10 @@ from vsctl.analysis.friction.result import (
     not_determined,
 )
 from vsctl.analysis.friction.static_fit import fit_static_map
+from vsctl.config.params import arm_params_from_config
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio.reader import TrialLog
-from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.arm import inertia_matrix
 from vsctl.models.lugre import LugreParams, passivity_warning
 
 SETTLE_LENGTHS = 5.0  # with σ0 identified: skip five bristle lengths Fs/σ0 of each plateau

@@ -18,9 +18,10 @@ from typing import Any
 
 from vsctl.analysis.friction.result import ASSUMED, BOUND, IDENTIFIED, FrictionResult
 from vsctl.config.load import config_from_table, default_table, merge
+from vsctl.config.params import lugre_params_from_config
 from vsctl.errors import AnalysisError, ConfigError
 from vsctl.logio.reader import TrialLog
-from vsctl.models.lugre import lugre_params_from_config, passivity_warning
+from vsctl.models.lugre import passivity_warning
 
 KEYS = ("fc", "sigma2", "fs", "vs", "sigma0", "sigma1")
 PASSIVITY_KEYS = ("sigma1", "sigma2", "fs", "fc")  # σ2 > σ1 (Fs − Fc)/Fc
