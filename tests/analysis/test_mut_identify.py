@@ -37,9 +37,10 @@ from vsctl.analysis.friction.result import (
     not_determined,
 )
 from vsctl.config import load_config
+from vsctl.config.params import arm_params_from_config
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
-from vsctl.models.arm import arm_params_from_config, inertia_matrix
+from vsctl.models.arm import inertia_matrix
 from vsctl.models.lugre import LugreParams
 
 FS = 500.0
