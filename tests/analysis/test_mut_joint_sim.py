@@ -134,3 +134,18 @@ def test_without_dz0_the_start_state_is_held_fixed():
 
     fd = central(f, 1e-6) / P.sigma0
     assert np.abs(dx[:, 0] - fd).max() <= 2e-6 * np.abs(fd).max()
+
+
+def test_held_at_rest_by_a_balanced_torque_the_bristles_stay_and_the_angle_is_the_same():
+    """u = σ0·z0 exactly: F = u and v stays exactly 0 with the bristles deflected. At v = 0
+    the bristles do not move (their update is skipped, not run with E = 1, which rounds z);
+    the sensitive simulation's angle stays simulate_joint's, bit for bit, through the hold
+    and the ramp after it."""
+    tau = np.r_[np.full(40, 0.0), np.linspace(0.0, 0.6, 100)]
+    for z0 in (1.5e-4, -2.7e-4, 3.1e-4, 1e-5):
+        tau[:40] = P.sigma0 * z0
+        tau[40:] = np.linspace(P.sigma0 * z0, 0.6, 100)
+        x, _ = simulate_joint_sens(P, J, tau, DT, z0, -z0 / P.sigma0)
+        assert not x[:41].any()  # at rest, exactly
+        np.testing.assert_array_equal(x, simulate_joint(P, J, tau, DT, z0))
+        np.testing.assert_array_equal(x, simulate_joint_sens(P, J, tau, DT, z0)[0])
