@@ -210,6 +210,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                     "tests/logio/test_mut_bulk_kernels.py"),
     "vsctl/logio/chunks.py": ("--noconftest", "tests/logio/test_cov_chunks.py",
                               "tests/logio/test_mut_chunks.py", "tests/logio/test_mut_kernels.py"),
+    "vsctl/logio/scanner.py": ("--noconftest", "tests/logio/test_cov_scanner.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
