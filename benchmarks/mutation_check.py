@@ -326,6 +326,7 @@ exclude-operators = [{excluded}]
             run(str(bindir / "cosmic-ray"), "exec", str(config), str(session))
         finally:
             if keep is not None:
+                keep.parent.mkdir(parents=True, exist_ok=True)  # not lose a run to a path
                 shutil.copyfile(session, keep)
         wall = time.perf_counter() - start
         for item, outcome in dump():
