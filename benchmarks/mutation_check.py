@@ -210,7 +210,10 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                     "tests/logio/test_mut_bulk_kernels.py"),
     "vsctl/logio/chunks.py": ("--noconftest", "tests/logio/test_cov_chunks.py",
                               "tests/logio/test_mut_chunks.py", "tests/logio/test_mut_kernels.py"),
-    "vsctl/logio/scanner.py": ("--noconftest", "tests/logio/test_cov_scanner.py"),
+    "vsctl/logio/scanner.py": ("--noconftest", "tests/logio/test_cov_scanner.py",
+                               "tests/logio/test_mut_scanner.py"),
+    "vsctl/logio/index.py": ("--noconftest", "tests/logio/test_index.py",
+                             "tests/logio/test_mut_index.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already

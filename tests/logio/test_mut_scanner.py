@@ -208,6 +208,10 @@ def test_an_attachment_is_checked_against_its_crc():
     assert raw.quality.crc_failures == [f"attachment at byte {at} fails its CRC"]
     assert raw.attachments == {}
     end = at + 9 + length
+    (crc,) = struct.unpack_from("<I", data, end - 4)
+    for wrong in ((crc - 1) % 2**32, (crc + 1) % 2**32):  # the bytes intact, the CRC one off
+        q = scanned(data[:end - 4] + struct.pack("<I", wrong) + data[end:]).quality
+        assert q.crc_failures == [f"attachment at byte {at} fails its CRC"]
     unchecked = bad[:end - 4] + b"\x00" * 4 + bad[end:]
     raw = scanned(unchecked)
     assert raw.quality.crc_failures == [] and raw.attachments == {"notes.txt": b"Attached bytes"}
@@ -232,6 +236,10 @@ def test_a_summary_crc_one_off_drops_the_summary():
         q = scanned(bad).quality
         assert q.crc_failures == ["the summary section fails its CRC"] and q.problems == []
         assert q.chunks_expected == chunks  # from the chunk indexes: the statistics dropped
+    data = written()
+    foot, _ = where(data, Opcode.FOOTER)
+    zero = data[:foot + 9 + 16] + struct.pack("<I", 0) + data[foot + 9 + 20:]
+    assert scanned(zero).quality.complete  # a CRC of 0: the writer wrote none
 
 
 def test_a_summary_start_past_the_footer_fails_the_crc():
@@ -263,9 +271,10 @@ def test_a_count_one_off_in_the_summary_is_told_per_channel():
         counts[cid] = (pos, n)
         pos += 10
     p, n = counts[ids["/b"]]
-    struct.pack_into("<Q", data, p + 2, n + 1)
-    q = scanned(resealed(bytes(data))).quality
-    assert q.problems == [f"channel /b: read {n} messages, the summary counts {n + 1}"]
+    for k in (n - 1, n + 1):
+        struct.pack_into("<Q", data, p + 2, k)
+        q = scanned(resealed(bytes(data))).quality
+        assert q.problems == [f"channel /b: read {n} messages, the summary counts {k}"]
 
 
 def test_a_summary_schema_unlike_the_data_sections_is_reported():
@@ -276,10 +285,11 @@ def test_a_summary_schema_unlike_the_data_sections_is_reported():
     assert q.problems == ["schema 1 (s) differs between the data section and the summary"]
 
 
-def test_a_summary_channel_of_other_encoding_is_reported():
+@pytest.mark.parametrize("other", [b"jzon", b"jaon"])  # sorting after json and before it
+def test_a_summary_channel_of_other_encoding_is_reported(other):
     data = written()
     at, length = where(data, Opcode.CHANNEL, nth=0)  # the summary's copy of /a
-    body = data[at:at + 9 + length].replace(b"json", b"jzon")
+    body = data[at:at + 9 + length].replace(b"json", other)
     q = scanned(resealed(data[:at] + body + data[at + 9 + length:])).quality
     assert q.problems == ["channel 1 (/a) differs between the data section and the summary"]
 
