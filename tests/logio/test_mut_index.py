@@ -275,3 +275,35 @@ def test_each_reason_a_plan_cannot_be_made():
             plan(s, {1}, 12, 14, lambda k, spans=spans: spans[k], lambda c: False)
     touching = [{1: (0, 9, True)}, {1: (9, 19, True)}, {1: (19, 29, True)}]  # equal is order
     assert plan(s, {1}, 9, 9, lambda k: touching[k], lambda c: False) == {0, 1}
+
+
+def test_records_of_other_opcodes_in_the_prelude_are_passed_over():
+    data = written(metadata=2)
+    metas = [p for p, op, _ in records(data) if op == Opcode.METADATA]
+    for opcode in (Opcode.METADATA_INDEX, Opcode.DATA_END, 0x7F):  # all above METADATA's
+        stray = HEAD.pack(opcode, 3) + b"xyz"
+        altered = data[:metas[1]] + stray + data[metas[1]:]
+        assert list(prelude_metadata(memoryview(altered), metas[1] + len(stray) + 9)) == [
+            "m0", "m1"], opcode
+
+
+def test_a_metadata_record_whose_map_overruns_it_by_a_byte_ends_the_prelude():
+    data = bytearray(written(metadata=3))
+    at = [p for p, op, _ in records(bytes(data)) if op == Opcode.METADATA][1]
+    length = HEAD.unpack_from(data, at)[1]
+    body = at + 9  # name "m1": u32 2 + 2 bytes; the map's byte length; "k"; the value "1"
+    struct.pack_into("<I", data, body + 6, struct.unpack_from("<I", data, body + 6)[0] + 1)
+    struct.pack_into("<I", data, body + length - 5, 2)  # the value claims 2 bytes, holds 1
+    assert prelude_metadata(memoryview(bytes(data)), len(data)) == {"m0": {"k": "0"}}
+
+
+def test_the_galloping_search_is_exact_everywhere_and_cheap_near_its_start():
+    for n in range(1, 34):
+        for cut in range(n + 1):
+            for start in range(-2, n + 3):
+                assert _first(n, start, lambda i, cut=cut: i >= cut) == cut, (n, cut, start)
+    for cut, start in [(1000, 1000), (1000, 999), (999, 1000), (3, 1020)]:
+        looked: list[int] = []
+        _first(1024, start, lambda i, cut=cut, looked=looked: looked.append(i) is None and i >= cut)
+        distance = abs(cut - start) + 1
+        assert len(looked) <= 2 * distance.bit_length() + 2, (cut, start, looked)
