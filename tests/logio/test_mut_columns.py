@@ -109,3 +109,28 @@ def test_a_wrong_value_is_named_by_the_checked_path_and_left_to_it(topic, key, v
                               f"expected {wants}")
     assert compiled_columns(topic, raw) is None
     assert numeric_columns(topic, raw) is None
+
+
+@pytest.mark.parametrize(("width", "shown"), [(58, '"' + "a" * 58 + '"'),
+                                               (59, '"' + "a" * 56 + "...")])
+def test_a_value_is_shown_whole_up_to_60_characters(width, shown):
+    rng = random.Random(5)
+    msgs = [message(S.TOPIC_ENCODER, i, rng) for i in range(3)]
+    msgs[1]["t"] = "a" * width  # shown with its quotes: 60 and 61 characters
+    raw = [json.dumps(m).encode() for m in msgs]
+    with pytest.raises(LogError, match=f"is {shown}, expected a finite number$"):
+        columns(S.TOPIC_ENCODER, decode(S.TOPIC_ENCODER, raw, SEQ), SEQ)
+
+
+@pytest.mark.parametrize("fast", [numeric_columns, compiled_columns])
+def test_the_fast_paths_take_integers_below_2_to_the_53_only(fast):
+    rng = random.Random(5)
+    msgs = [message(S.TOPIC_ENCODER, i, rng) for i in range(3)]
+    for tick, taken in [(2**53 - 1, True), (-(2**53 - 1), True), (2**53, False),
+                        (-(2**53), False)]:
+        msgs[1]["tick"] = tick
+        got = fast(S.TOPIC_ENCODER, [json.dumps(m).encode() for m in msgs])
+        if taken:
+            assert got is not None and got["tick"].tolist() == [0, tick, 2], tick
+        else:
+            assert got is None, tick
