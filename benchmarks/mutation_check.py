@@ -188,6 +188,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/control/trial.py": ("tests/control/test_trial.py",
                                "tests/control/test_rare_branches.py",
                                "tests/control/test_mut_trial.py"),
+    "vsctl/control/experiments.py": ("tests/control/test_mut_experiments.py",
+                                     "tests/control/test_cov_bristle_plan.py"),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/sim/loop.py": ("tests/sim/test_mut_loop.py", "tests/sim/test_mut_rig.py",
                           "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
