@@ -196,6 +196,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/sim/rig.py": ("tests/sim/test_mut_rig.py", "tests/sim/test_mut_loop.py",
                          "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
     "vsctl/sim/trial.py": ("tests/sim/test_mut_trial.py",),
+    "vsctl/sim/log_blocks.py": ("tests/sim/test_mut_log_blocks.py",),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/static_fit.py": ("tests/test_friction_kernels.py",
                                               "tests/analysis/test_friction_uncertainty.py",
