@@ -178,7 +178,8 @@ def test_a_trial_is_its_start_event_its_blocks_with_the_undelivered_frames_and_i
     assert second == [(4, late)]  # the saturation ran on: no event; the late frame after all
     assert out[1].k0 == 0 and out[2].k0 == 4
     end = out[3].irregular
-    assert end == [(0, Event(8 * (1.0 / 1000.0), "info", "trial-end", "trial complete", {"ticks": 8}))]
+    assert end == [(0, Event(8 * (1.0 / 1000.0), "info", "trial-end", "trial complete",
+                             {"ticks": 8}))]
 
 
 @pytest.mark.parametrize("over_speed", [False, True])
