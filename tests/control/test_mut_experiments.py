@@ -317,8 +317,9 @@ def test_a_resonance_too_fast_for_the_control_rate_is_refused_only_past_the_edge
                                           r"experiments\.bristle\.min_cycle_ticks = 1000/20 = "
                                           r"50 Hz"):
         ex.bristle_plan(config, (0.0, 1.0), (base, fast))
-    if top * 20 <= 1000.0:  # the rounding of σ0 left it at (or under) the edge: planned
-        ex.bristle_plan(config, (0.0, 1.0), (edge, base))
+    assert top * 20 == pytest.approx(1000.0, rel=1e-12)
+    slow = edge._replace(sigma0=edge.sigma0 * (1 - 1e-9))  # a shade under the edge: planned
+    ex.bristle_plan(config, (0.0, 1.0), (slow, base))
 
 
 def test_a_bristle_target_with_zero_viscosity_is_planned():
