@@ -143,6 +143,11 @@ def test_the_sweep_plans_each_joints_plateaus_blends_and_return_in_turn():
     a_max = ex.transition_accel(config)
     assert len(plan.plateaus) == 12
     assert [p.joint for p in plan.plateaus] == [1] * 6 + [2] * 6
+    for j in (0, 1):  # the first move: from q0 at 0 s to each joint's own pose at move_s
+        assert plan.refs[j].segments[0] == ex.Segment(0.0, 2.0, 0.0, 0.0,
+                                                      pytest.approx(fs.pose[j] - q0[j]))
+        q, qd = plan.refs[j].at(2.0)
+        assert q == pytest.approx(fs.pose[j], abs=1e-12) and qd == pytest.approx(0.0, abs=1e-12)
     t = 2.0 + 0.5  # the first move and its settle
     for j in (0, 1):
         ref, other = plan.refs[j], plan.refs[1 - j]
@@ -312,8 +317,10 @@ def test_a_resonance_too_fast_for_the_control_rate_is_refused_only_past_the_edge
     edge = base._replace(sigma0=wn * wn * 0.4)
     top = 1.5 * edge.omega_n / (2 * math.pi)
     fast = edge._replace(sigma0=edge.sigma0 * 1.001)
-    with pytest.raises(ConfigError, match=r"joint 2: the resonance .* Hz needs sines up to "
-                                          r".* Hz, more than rates\.control_hz / "
+    f_n = fast.omega_n / (2 * math.pi)
+    with pytest.raises(ConfigError, match=rf"joint 2: the resonance √\(σ0/J\) = {f_n:.3g} Hz "
+                                          rf"needs sines up to {1.5 * f_n:.3g} Hz, more than "
+                                          r"rates\.control_hz / "
                                           r"experiments\.bristle\.min_cycle_ticks = 1000/20 = "
                                           r"50 Hz"):
         ex.bristle_plan(config, (0.0, 1.0), (base, fast))
