@@ -203,3 +203,12 @@ def test_a_trial_of_a_given_controller_lasts_that_controllers_duration(monkeypat
     n = round(ctrl.duration * config.rates.control_hz)
     assert out[0].irregular[0][1].data == {"ticks": n, "experiment": "visual-servo"}
     assert out[-1].irregular[0][1].data == {"ticks": n}
+
+
+def test_frames_delivered_on_one_tick_keep_their_order_with_each_warning_after_its_frame():
+    b = block(frames=[frame(6, 102, False), frame(7, 102, True), frame(8, 102, False),
+                      frame(9, 102, False)])
+    out = lb.irregular_samples(b, TAU_MAX, QD_MAX, [False, False])
+    assert [(row, s.data["frame"] if isinstance(s, Event) else s.frame) for row, s in out] == [
+        (2, 6), (2, 6), (2, 7), (2, 8), (2, 8), (2, 9)]
+    assert [isinstance(s, Event) for _, s in out] == [False, True, False, False, True, False]
