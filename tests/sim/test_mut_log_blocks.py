@@ -212,3 +212,13 @@ def test_frames_delivered_on_one_tick_keep_their_order_with_each_warning_after_i
     assert [(row, s.data["frame"] if isinstance(s, Event) else s.frame) for row, s in out] == [
         (2, 6), (2, 6), (2, 7), (2, 8), (2, 8), (2, 9)]
     assert [isinstance(s, Event) for _, s in out] == [False, True, False, False, True, False]
+
+
+def test_controller_events_on_the_stop_tick_come_before_the_stop():
+    # the controller's events are computed over every row, the stop's row too (a plateau
+    # starting on the tick the rig stops at)
+    ev0, ev1 = Event(12.75, "info", "plateau-start", "a"), Event(12.75, "info", "ramp-start", "b")
+    b = block(ticks=2, limit=True, events=[(2, ev0), (2, ev1)])
+    out = lb.irregular_samples(b, TAU_MAX, QD_MAX, [False, False])
+    assert [s.code for _, s in out] == ["plateau-start", "ramp-start", "joint-limit"]
+    assert [row for row, _ in out] == [2, 2, 2]
