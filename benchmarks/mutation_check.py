@@ -327,7 +327,8 @@ exclude-operators = [{excluded}]
         try:
             run(str(bindir / "cosmic-ray"), "exec", str(config), str(session))
         finally:
-            if keep is not None:
+            if keep is not None:  # --keep DIR need not exist yet
+                keep.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(session, keep)
         wall = time.perf_counter() - start
         for item, outcome in dump():
