@@ -188,12 +188,15 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/control/trial.py": ("tests/control/test_trial.py",
                                "tests/control/test_rare_branches.py",
                                "tests/control/test_mut_trial.py"),
+    "vsctl/control/experiments.py": ("tests/control/test_mut_experiments.py",
+                                     "tests/control/test_cov_bristle_plan.py"),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
     "vsctl/sim/loop.py": ("tests/sim/test_mut_loop.py", "tests/sim/test_mut_rig.py",
                           "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
     "vsctl/sim/rig.py": ("tests/sim/test_mut_rig.py", "tests/sim/test_mut_loop.py",
                          "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
     "vsctl/sim/trial.py": ("tests/sim/test_mut_trial.py",),
+    "vsctl/sim/log_blocks.py": ("tests/sim/test_mut_log_blocks.py",),
     "vsctl/analysis/friction/uncertainty.py": ("tests/analysis/test_friction_uncertainty.py",),
     "vsctl/analysis/friction/static_fit.py": ("tests/test_friction_kernels.py",
                                               "tests/analysis/test_friction_uncertainty.py",
@@ -330,8 +333,8 @@ exclude-operators = [{excluded}]
         try:
             run(str(bindir / "cosmic-ray"), "exec", str(config), str(session))
         finally:
-            if keep is not None:
-                keep.parent.mkdir(parents=True, exist_ok=True)  # not lose a run to a path
+            if keep is not None:  # --keep DIR need not exist yet
+                keep.parent.mkdir(parents=True, exist_ok=True)
                 shutil.copyfile(session, keep)
         wall = time.perf_counter() - start
         for item, outcome in dump():
