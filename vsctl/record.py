@@ -81,7 +81,8 @@ WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this rec
        "stop-unconfirmed": "interrupted by {signal}, but the rig did not confirm the stop "
                            "within {reply_s:g} s (its watchdog ends the trial)",
        "link-lost": "the link to the rig was lost and not regained within {reconnect_s:g} s",
-       "joint-limit": "the rig's joint-limit stop ended the trial (torque zeroed)",
+       "joint-limit": "the rig's limit stop (a joint's angle or speed limit) ended the trial "
+                      "(torque zeroed)",
        "shutdown": "the rig daemon shut down during the trial",
        "error": "the rig reported a failure and ended the trial (torque zeroed)",
        "write-failed": "{write}: the trial was stopped on the rig",
