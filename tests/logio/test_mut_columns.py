@@ -134,3 +134,100 @@ def test_the_fast_paths_take_integers_below_2_to_the_53_only(fast):
             assert got is not None and got["tick"].tolist() == [0, tick, 2], tick
         else:
             assert got is None, tick
+
+
+# --- column() and the fast paths at the edges the mutation run's survivors stood on -----------
+
+NUMBERS2 = S.FieldKind("array", S.NUMBER, 2)
+
+
+def _column(values, kind):
+    from vsctl.logio.columns import column
+    return column("/x", "f", values, kind, SEQ)
+
+
+def test_a_wrong_element_is_named_in_its_own_message_not_in_a_good_one_before_it():
+    """The first message whose list holds a wrong element is named, though earlier messages'
+    lists hold finite numbers (each element is judged, finite numbers pass)."""
+    with pytest.raises(LogError, match=r"of message 1 \(sequence 11\) is \[1.0,\"x\"\]"):
+        _column([[1.0, 2.0], [1.0, "x"]], NUMBERS2)
+
+
+def test_an_array_without_a_schema_length_takes_the_first_messages_length():
+    kind = S.FieldKind("array", S.NUMBER)
+    assert _column([[1.0, 2.0], [3.0, 4.0]], kind).tolist() == [[1.0, 2.0], [3.0, 4.0]]
+    with pytest.raises(LogError, match=r"of message 1 \(sequence 11\) is \[1.0,2.0,3.0\], "
+                                       r"expected a list of numbers$"):
+        _column([[1.0, 2.0], [1.0, 2.0, 3.0]], kind)
+
+
+def test_a_value_that_is_not_a_list_in_an_array_field_is_named_not_a_crash():
+    with pytest.raises(LogError, match=r"of message 1 \(sequence 11\) is 5, expected a list "
+                                       r"of 2 numbers$"):
+        _column([[1.0, 2.0], 5], NUMBERS2)
+
+
+def test_nulls_in_a_nullable_array_are_nan_and_elsewhere_refused():
+    nullable = S.FieldKind("array", S.NUMBER, 2, nullable=True)
+    got = _column([[1.0, None], [2.0, 3.0]], nullable)
+    assert got.shape == (2, 2) and got[0, 0] == 1.0 and np.isnan(got[0, 1])
+    assert got[1].tolist() == [2.0, 3.0]
+    with pytest.raises(LogError, match=r"of message 0 \(sequence 10\) is \[1.0,null\]"):
+        _column([[1.0, None], [2.0, 3.0]], NUMBERS2)
+
+
+@pytest.mark.parametrize("first", [b"{", b"not json", b"[1, 2]"])
+def test_the_numeric_path_leaves_a_first_message_that_is_no_json_object_to_the_checked_one(
+        first):
+    rng = random.Random(5)
+    raw = [first] + [json.dumps(message(S.TOPIC_ENCODER, i, rng)).encode() for i in (1, 2)]
+    assert numeric_columns(S.TOPIC_ENCODER, raw) is None
+
+
+@pytest.mark.parametrize("data", [True, "text"])
+def test_an_object_field_holding_booleans_or_strings_is_left_to_the_checked_path(data):
+    """``data`` (an object or null) holding true, or a string, in every message: the compiled
+    path must not hand it over as a boolean or a string column; the checked path names it."""
+    rng = random.Random(5)
+    msgs = [message(S.TOPIC_EVENTS, i, rng) for i in range(4)]
+    for m in msgs:
+        m["data"] = data
+    raw = [json.dumps(m, ensure_ascii=False).encode() for m in msgs]  # no escapes: the
+    # compiled path reads every field (an escape would send the channel to the checked one)
+    assert compiled_columns(S.TOPIC_EVENTS, raw) is None
+    with pytest.raises(LogError, match=r"field 'data' of message 0 \(sequence 10\) is "
+                                       r".*, expected an object or null$"):
+        columns(S.TOPIC_EVENTS, decode(S.TOPIC_EVENTS, raw, SEQ), SEQ)
+
+
+def test_an_array_field_without_a_schema_length_names_a_non_list_in_a_later_message():
+    kind = S.FieldKind("array", S.NUMBER)
+    with pytest.raises(LogError, match=r"of message 1 \(sequence 11\) is 5, expected a list "
+                                       r"of numbers$"):
+        _column([[1.0, 2.0], 5], kind)
+
+
+def test_a_non_finite_number_is_named_before_a_later_wrong_type():
+    """Message 0 holds inf (not a finite number; shown as JSON shows it, null), message 1 a
+    string: message 0 is named."""
+    with pytest.raises(LogError, match=r"of message 0 \(sequence 10\) is \[null,1.0\]"):
+        _column([[float("inf"), 1.0], [1.0, "x"]], NUMBERS2)
+
+
+def test_the_compiled_path_takes_a_long_array_of_numbers_it_leaves_to_orjson():
+    """/controller/state's θ̂ has no schema length: 300 numbers of 24 significant digits each
+    (beyond what the tokenizer converts itself, so their text is copied out for orjson) in
+    every message, beside a string field — the compiled path's text buffer must hold them."""
+    long = "0.10000000000000000000001"
+    theta = "[" + ",".join([long] * 300) + "]"
+    raw = [(f'{{"tick":{i},"t":{i / 1000},"mode":"servo","xsd":[1.5,2.5],"xsd_dot":[0.5,0.25],'
+            f'"xs_hat":[3.5,null],"xs_dot_hat":[1.0,2.0],"s_sdelta":[0.5,1.5],'
+            f'"sq_hat":[0.125,0.25],"xr_dot":[2.0,4.0],"theta_hat":{theta}}}').encode()
+           for i in range(3)]
+    want = expected(S.TOPIC_STATE, [json.loads(r) for r in raw])
+    got = compiled_columns(S.TOPIC_STATE, raw)
+    assert got is not None
+    assert got["theta_hat"].shape == (3, 300) and np.all(got["theta_hat"] == 0.1)
+    for key in ("tick", "t", "xsd", "sq_hat"):
+        assert got[key].tolist() == want[key].tolist(), key
+    assert np.isnan(got["xs_hat"][:, 1]).all() and got["mode"].tolist() == ["servo"] * 3
