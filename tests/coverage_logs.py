@@ -22,10 +22,11 @@ Meta = Callable[[str, dict[str, str]], dict[str, str] | None]
 
 
 def rewrite_log(src: Path, dst: Path, *, edit: Edit | None = None,
-                meta: Meta | None = None,
+                drop: Callable[[str, int], bool] | None = None, meta: Meta | None = None,
                 extra: tuple[str, list[tuple[int, dict[str, Any]]]] | None = None) -> Path:
     """``src`` copied to ``dst`` with each JSON message passed through ``edit`` and each
-    metadata record through ``meta``; attachments, schemas and times kept. ``extra``: a
+    metadata record through ``meta``; attachments, schemas and times kept; ``drop(topic, n)``:
+    messages left out, the others' payloads kept byte for byte (without ``edit``). ``extra``: a
     channel (topic, [(publish time ns, message)]) added after the copied messages, its schema
     an empty JSON Schema (a topic vsctl-log/1 does not define)."""
     with open(src, "rb") as f_in, open(dst, "wb") as f_out:
@@ -51,6 +52,8 @@ def rewrite_log(src: Path, dst: Path, *, edit: Edit | None = None,
                                                           schemas[schema.id])
             n = seen.get(channel.id, 0)
             seen[channel.id] = n + 1
+            if drop is not None and drop(channel.topic, n):
+                continue
             data = message.data
             if edit is not None:
                 body = edit(channel.topic, n, json.loads(data))

@@ -9,9 +9,8 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
-from mcap.writer import Writer
 
+from tests.coverage_logs import rewrite_log
 from vsctl.analysis.friction.logdata import encoder_torque
 from vsctl.analysis.sliding import MIN_SERVO_TICKS, signals_from_log
 from vsctl.calibration.twin_gate import log_traces
@@ -21,33 +20,9 @@ from vsctl.logio import read_log
 
 def copy_without(src: Path, dst: Path, drop: Callable[[str, int], bool]) -> Path:
     """``src`` rewritten with the mcap library, without the messages ``drop(topic, n)`` names
-    (n: the message's index in its channel); metadata and attachments kept."""
-    with open(src, "rb") as f_in, open(dst, "wb") as f_out:
-        reader = make_reader(f_in)
-        w = Writer(f_out)
-        w.start()
-        for m in reader.iter_metadata():
-            w.add_metadata(m.name, dict(m.metadata))
-        for a in reader.iter_attachments():
-            w.add_attachment(a.log_time, a.create_time, a.name, a.media_type, a.data)
-        schemas: dict[int, int] = {}
-        channels: dict[int, int] = {}
-        seen: dict[int, int] = {}
-        for schema, channel, message in reader.iter_messages(log_time_order=False):
-            if channel.id not in channels:
-                if schema.id not in schemas:
-                    schemas[schema.id] = w.register_schema(schema.name, schema.encoding,
-                                                           schema.data)
-                channels[channel.id] = w.register_channel(channel.topic,
-                                                          channel.message_encoding,
-                                                          schemas[schema.id])
-            n = seen.get(channel.id, 0)
-            seen[channel.id] = n + 1
-            if not drop(channel.topic, n):
-                w.add_message(channels[channel.id], message.log_time, message.data,
-                              message.publish_time, message.sequence)
-        w.finish()
-    return dst
+    (n: the message's index in its channel); the other messages' bytes, metadata and
+    attachments kept."""
+    return rewrite_log(src, dst, drop=drop)
 
 
 def test_torque_samples_missing_at_the_end_are_refused_by_the_fits_and_the_gate(short_log,
