@@ -29,7 +29,8 @@ from vsctl.logio.index import (
     read_summary,
 )
 
-HEAD = struct.Struct("<BQ")
+from .test_mut_scanner import HEAD, records  # (start, opcode, body length) of each record
+
 MAGIC = b"\x89MCAP0\r\n"
 
 
@@ -47,15 +48,6 @@ def written(*, chunked: bool = True, metadata: int = 1) -> bytes:
     w.add_metadata("late", {"after": "chunks"})
     w.finish()
     return f.getvalue()
-
-
-def records(data: bytes) -> list[tuple[int, int, int]]:
-    pos, out = 8, []
-    while pos + 9 <= len(data):
-        op, length = HEAD.unpack_from(data, pos)
-        out.append((pos, op, length))
-        pos += 9 + length
-    return out
 
 
 def summary_of(data: bytes) -> Summary | None:
