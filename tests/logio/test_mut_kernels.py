@@ -191,10 +191,11 @@ def plain_chunk(records: bytes) -> bytes:
 
 # --- the tokenizer ------------------------------------------------------------------------
 
-def tokens(messages: list[bytes]) -> tuple[int, list[int], list[float], bytes, list[int]]:
-    """tokenize's two passes over ``messages`` (the first is the template): (status of the
-    second pass, kinds, values, the text of the numbers left to orjson, their slots). The
-    output arrays start filled with values the kernel never writes."""
+def _tokenize(messages: list[bytes]) -> tuple[tuple[int, int, int, int, int], np.ndarray,
+                                              np.ndarray, np.ndarray, np.ndarray]:
+    """tokenize's two passes over ``messages`` (the first is the template): the checking
+    pass's whole return value and its kinds, values, text and slots. The output arrays start
+    filled with values the kernel never writes."""
     blob = b"".join(messages)
     lens = np.array([len(m) for m in messages], dtype=np.int64)
     ends = np.cumsum(lens)
@@ -211,8 +212,16 @@ def tokens(messages: list[bytes]) -> tuple[int, list[int], list[float], bytes, l
     values = np.full(size, -123.25)
     text = np.full(len(blob) + size + 1, 0x7E, dtype=np.uint8)  # '~'
     slots, s0, s1 = (np.full(size, -9, dtype=np.int64) for _ in range(3))
-    status, _, text_len, nslots, _ = K.tokenize(buf, starts, ends, skel, skel_len, nvals, kinds,
-                                                values, text, slots, s0, s1, False)
+    status, stop, text_len, nslots, zero = K.tokenize(buf, starts, ends, skel, skel_len, nvals,
+                                                      kinds, values, text, slots, s0, s1, False)
+    return ((int(status), int(stop), int(text_len), int(nslots), int(zero)), kinds, values,
+            text, slots)
+
+
+def tokens(messages: list[bytes]) -> tuple[int, list[int], list[float], bytes, list[int]]:
+    """tokenize's two passes over ``messages``: (status of the second pass, kinds, values, the
+    text of the numbers left to orjson, their slots)."""
+    (status, _, text_len, nslots, _), kinds, values, text, slots = _tokenize(messages)
     return (status, kinds.tolist(), values.tolist(), text[:text_len].tobytes(),
             slots[:nslots].tolist())
 
@@ -335,21 +344,7 @@ def test_a_twenty_digit_integer_is_not_wrapped_around_64_bits():
 def _tokenize_pass(messages: list[bytes]) -> tuple[int, int, int, int, int]:
     """tokenize's checking pass over ``messages`` against the first one's skeleton: its
     whole return value."""
-    blob = b"".join(messages)
-    lens = np.array([len(m) for m in messages], dtype=np.int64)
-    ends = np.cumsum(lens)
-    starts = ends - lens
-    buf = np.frombuffer(blob, dtype=np.uint8)
-    skel = np.zeros(len(messages[0]) + 1, dtype=np.uint8)
-    e8, ef, eb, ei = (np.empty(0, np.int8), np.empty(0, np.float64), np.empty(0, np.uint8),
-                      np.empty(0, np.int64))
-    _, _, skel_len, nvals, _ = K.tokenize(buf, starts, ends, skel, 0, 0, e8, ef, eb, ei, ei,
-                                          ei, True)
-    size = len(messages) * nvals
-    return K.tokenize(buf, starts, ends, skel, skel_len, nvals, np.zeros(size, np.int8),
-                      np.zeros(size), np.zeros(len(blob) + size + 1, np.uint8),
-                      np.zeros(size, np.int64), np.zeros(size, np.int64),
-                      np.zeros(size, np.int64), False)
+    return _tokenize(messages)[0]
 
 
 GOOD = b'{"a":[1,2.5],"b":true,"c":"x"}'
