@@ -14,19 +14,19 @@ the plant tables, so the configuration the file is merged over keeps its value; 
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from vsctl.calibration.values import CalValue
 from vsctl.config.load import config_from_table, merge, parse_toml, without_metadata
+from vsctl.config.plant import PLANT_FORMAT
+from vsctl.config.plant import toml_value as _value
+from vsctl.config.schema import PLANT_SIM_KEYS
+from vsctl.config.schema import PLANT_TABLES as _TABLES
 from vsctl.errors import AnalysisError, ConfigError
 
-FORMAT = "vsctl-plant/1"
-PLANT_TABLES = ("robot", "friction", "camera", "sim")
-SIM_KEYS = ("cogging_nm", "cogging_cycles", "torque_noise_nm")
+PLANT_TABLES = (*_TABLES, "sim")
 
 
 @dataclass(frozen=True)
@@ -36,31 +36,13 @@ class LogRef:
     experiment: str
 
 
-def _value(x: object) -> str:
-    if isinstance(x, bool):
-        return "true" if x else "false"
-    if isinstance(x, int):
-        return str(x)
-    if isinstance(x, float):
-        if math.isnan(x):
-            return "nan"
-        if math.isinf(x):
-            return "inf" if x > 0 else "-inf"
-        return repr(x)
-    if isinstance(x, str):
-        return json.dumps(x, ensure_ascii=False)  # a JSON string is a TOML basic string
-    if isinstance(x, (list, tuple)):
-        return "[" + ", ".join(_value(v) for v in x) + "]"
-    raise TypeError(f"no TOML form for {type(x).__name__}")
-
-
 def plant_text(plant: Mapping[str, Mapping[str, Any]], logs: Sequence[LogRef],
                values: Sequence[CalValue], header: Sequence[str] = ()) -> str:
     """The plant file's TOML text (tables in :data:`PLANT_TABLES` order)."""
     unknown = set(plant) - set(PLANT_TABLES)
     if unknown:
         raise ValueError(f"not plant tables: {sorted(unknown)}")
-    extra = set(plant.get("sim", {})) - set(SIM_KEYS)
+    extra = set(plant.get("sim", {})) - set(PLANT_SIM_KEYS)
     if extra:
         raise ValueError(f"[sim] keys beyond the plant's: {sorted(extra)}")
     lines = [f"# {h}" for h in header]
@@ -69,7 +51,7 @@ def plant_text(plant: Mapping[str, Mapping[str, Any]], logs: Sequence[LogRef],
         if not table:
             continue
         lines += ["", f"[{name}]"] + [f"{k} = {_value(v)}" for k, v in table.items()]
-    lines += ["", "[calibration]", f"format = {_value(FORMAT)}",
+    lines += ["", "[calibration]", f"format = {_value(PLANT_FORMAT)}",
               "logs = [" + ", ".join(f"{{ name = {_value(r.name)}, sha256 = {_value(r.sha256)}"
                                      f", experiment = {_value(r.experiment)} }}"
                                      for r in logs) + "]"]
@@ -88,7 +70,7 @@ def check_plant(text: str, base: Mapping[str, Any]) -> None:
     configuration) is a valid configuration; AnalysisError otherwise (a bug, not bad input)."""
     try:
         table = parse_toml(text, "the plant file")
-        if table.get("calibration", {}).get("format") != FORMAT:
+        if table.get("calibration", {}).get("format") != PLANT_FORMAT:
             raise AnalysisError("the plant file lacks its format line")
         config_from_table(merge(base, without_metadata(table)))
     except ConfigError as err:

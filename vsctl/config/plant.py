@@ -205,17 +205,18 @@ def plant_toml(config: RigConfig, comment: str = "") -> str:
     for name in (*PLANT_TABLES, "sim"):
         keys = [k for k in plant_keys() if k.split(".")[0] == name]
         lines += ["", f"[{name}]"]
-        lines += [f"{k.split('.', 1)[1]} = {_toml_value(_get(table, k))}" for k in keys]
+        lines += [f"{k.split('.', 1)[1]} = {toml_value(_get(table, k))}" for k in keys]
     return "\n".join(lines).lstrip("\n") + "\n"
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
+    """A value as TOML text (the plant files and the sweep's ``--set`` overrides write it)."""
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int | float):
-        return repr(value)
+        return repr(float(value)) if isinstance(value, float) else repr(value)
     if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)  # a TOML basic string
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    raise TypeError(f"plant value {value!r} has no TOML form here")
+        return json.dumps(value, ensure_ascii=False)  # a JSON string is a TOML basic string
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"no TOML form for {type(value).__name__}")

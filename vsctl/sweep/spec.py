@@ -34,7 +34,7 @@ import numpy as np
 import orjson
 
 from vsctl.config.load import read_toml
-from vsctl.config.plant import PlantSource, build_rig, read_plant_file
+from vsctl.config.plant import PlantSource, build_rig, read_plant_file, toml_value
 from vsctl.config.schema import key_role
 from vsctl.errors import ConfigError
 
@@ -49,7 +49,7 @@ class Case:
     params: dict[str, Any]  # dotted key → value
 
     def overrides(self) -> list[str]:
-        return [f"{k}={_toml_value(v)}" for k, v in self.params.items()]
+        return [f"{k}={toml_value(v)}" for k, v in self.params.items()]
 
 
 @dataclass(frozen=True)
@@ -69,16 +69,6 @@ class SweepSpec:
             return PlantSource("config", modified=swept)
         pf = read_plant_file(self.plant)
         return PlantSource("file", self.plant, pf.calibrated, pf.logs, swept)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace('"', '\\"') + '"'
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return repr(float(v)) if isinstance(v, float) else repr(v)
 
 
 def case_id(params: dict[str, Any]) -> str:
