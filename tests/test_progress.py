@@ -25,26 +25,22 @@ def test_plain_lines_report_a_long_task_when_it_ends():
 def test_a_short_task_says_nothing_unless_verbose():
     quiet_stream, verbose_stream = io.StringIO(), io.StringIO()
     with reporting(LineReporter(quiet_stream)):
-        list(progress.tracked(range(100), "quick", 100, "tick", every=7))
+        list(progress.tracked(range(100), "quick", 100, "tick"))
     with reporting(LineReporter(verbose_stream, verbose=True)):
-        list(progress.tracked(range(100), "quick", 100, "tick", every=7))
+        list(progress.tracked(range(100), "quick", 100, "tick"))
     assert quiet_stream.getvalue() == ""
     lines = verbose_stream.getvalue().splitlines()
     assert [ln.split()[1] for ln in lines[:10]] == [str(p) for p in range(10, 101, 10)]
     assert lines[-1].startswith("quick: 100 ticks in ")
 
 
-def test_tracked_by_time_reports_trial_seconds():
-    class Sample:
-        def __init__(self, t: float) -> None:
-            self.t = t
-
+def test_a_task_in_trial_seconds_reports_its_speed_against_real_time():
     stream = io.StringIO()
-    with reporting(LineReporter(stream, verbose=True)):
-        samples = list(progress.tracked_by_time((Sample(k / 10) for k in range(31)),
-                                                "simulating", 3.0))
-    assert len(samples) == 31
-    assert stream.getvalue().splitlines()[-1].startswith("simulating: 3 s of trial in ")
+    with reporting(LineReporter(stream)), progress.task("simulating", 3.0, "s") as bar:
+        bar.advance(3.0)
+        bar.start = 0.0  # type: ignore[attr-defined]  # pretend it ran long
+    assert stream.getvalue().startswith("simulating: 3 s of trial in ")
+    assert stream.getvalue().rstrip().endswith("× real time")
 
 
 def test_quiet_wins_and_a_terminal_gets_a_bar():

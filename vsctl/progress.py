@@ -220,38 +220,10 @@ def task(label: str, total: float | None = None, unit: str = "it") -> Iterator[T
     handle.close(ok=True)
 
 
-def tracked(items: Iterable[T], label: str, total: float | None, unit: str = "it", *,
-            every: int = 1) -> Iterator[T]:
-    """Yield ``items``, reporting one unit each (in steps of ``every``, to keep a hot loop
-    cheap) as the task ``label``."""
+def tracked(items: Iterable[T], label: str, total: float | None, unit: str = "it"
+            ) -> Iterator[T]:
+    """Yield ``items``, reporting one unit each as the task ``label``."""
     with task(label, total, unit) as bar:
-        pending = 0
         for item in items:
             yield item
-            pending += 1
-            if pending >= every:
-                bar.advance(pending)
-                pending = 0
-        bar.advance(pending)
-
-
-class _Timed(Protocol):
-    @property
-    def t(self) -> float: ...
-
-
-S = TypeVar("S", bound=_Timed)
-
-
-def tracked_by_time(samples: Iterable[S], label: str, total_s: float, *,
-                    step_s: float = 0.1) -> Iterator[S]:
-    """Yield time-ordered ``samples`` (each with ``.t`` in s), reporting trial seconds done
-    as the task ``label`` (the rate is then the speed against real time)."""
-    with task(label, total_s, "s") as bar:
-        reported = 0.0
-        for sample in samples:
-            if sample.t - reported >= step_s:
-                bar.advance(sample.t - reported)
-                reported = sample.t
-            yield sample
-        bar.advance(max(0.0, total_s - reported))
+            bar.advance()
