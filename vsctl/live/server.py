@@ -28,8 +28,6 @@ if TYPE_CHECKING:
 
 NS = 1_000_000_000
 
-DEFAULT_PORT = 8765
-
 
 def parse_address(text: str) -> tuple[str, int]:
     """``[HOST:]PORT`` → (host, port); HOST defaults to 127.0.0.1 and must be loopback."""
@@ -110,31 +108,15 @@ class LiveView:
         self.close()
 
 
-class Pacer:
-    """Holds a stream to ``speed`` × real time: :meth:`wait` returns when rig time ``t`` (s)
-    is due on the wall clock. ``speed = None`` does not wait."""
-
-    def __init__(self, speed: float | None) -> None:
-        self.speed = speed
-        self._start = time.perf_counter()
-
-    def wait(self, t: float) -> None:
-        if self.speed is None:
-            return
-        due = self._start + t / self.speed
-        ahead = due - time.perf_counter()
-        if ahead > 0:
-            time.sleep(ahead)
-
-
 class LiveTap:
     """Serves a trial as its writer packs it (a :class:`vsctl.logio.writer.RecordTap`): each
     Message record's JSON on ``view`` at its log time, paced at ``speed`` × real time from the
-    trial's start ``t0_ns`` — the messages and log times the file gets."""
+    trial's start ``t0_ns`` (``speed`` None: not paced) — the messages and log times the file
+    gets."""
 
     def __init__(self, view: LiveView, t0_ns: int, speed: float | None) -> None:
-        self.view, self.t0_ns = view, t0_ns
-        self.pacer = Pacer(speed)
+        self.view, self.t0_ns, self.speed = view, t0_ns, speed
+        self._start = time.perf_counter()
 
     def records(self, packed: Packed, topics: dict[int, str]) -> None:
         data = packed.data[:packed.size].tobytes()
@@ -142,5 +124,8 @@ class LiveTap:
         for i, (cid, log_time) in enumerate(zip(packed.channel[:packed.count].tolist(),
                                                 packed.time[:packed.count].tolist(),
                                                 strict=True)):
-            self.pacer.wait((log_time - self.t0_ns) / NS)
+            if self.speed is not None:  # hold the stream until its rig time is due
+                due = self._start + (log_time - self.t0_ns) / NS / self.speed
+                if due > (now := time.perf_counter()):
+                    time.sleep(due - now)
             self.view.publish(topics[cid], log_time, data[offsets[i] + HEAD:offsets[i + 1]])
