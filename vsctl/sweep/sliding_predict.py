@@ -21,10 +21,11 @@ given, as ``vsctl sweep`` does.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -309,7 +310,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     toggles = tuple(TOGGLES) if opts.limits else ()
     first = [(BASELINE, g_trial, short), (OTHER_SEED, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
-    with _Workers(opts, workers) as (pool, client), \
+    with _workers(opts, workers) as (pool, client), \
             progress.task("what-if trials", None, "trial") as bar:
         runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, client,
                          bar)
@@ -344,30 +345,22 @@ def _log_servo_s(log: TrialLog) -> float:
     return float((mode == "visual-servo").sum()) / log.config.rates.control_hz
 
 
-class _Workers:
+@contextlib.contextmanager
+def _workers(opts: PredictOptions, workers: int) -> Iterator[tuple[Executor | None, Any]]:
     """A process pool (``workers`` > 1), in-process (1), or a Dask client (``scheduler``)."""
+    if opts.scheduler:
+        from vsctl.sweep.runner import dask_client
 
-    def __init__(self, opts: PredictOptions, workers: int) -> None:
-        self.opts, self.workers = opts, workers
-        self._ctx: Any = None
-        self._pool: ProcessPoolExecutor | None = None
-
-    def __enter__(self) -> tuple[Executor | None, Any]:
-        if self.opts.scheduler:
-            from vsctl.sweep.runner import dask_client
-
-            self._ctx = dask_client(self.opts.scheduler, self.opts.workers)
-            return None, self._ctx.__enter__()
-        if self.workers > 1:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
-            return self._pool, None
-        return None, None
-
-    def __exit__(self, *exc: object) -> None:
-        if self._ctx is not None:
-            self._ctx.__exit__(*exc)
-        if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
+        with dask_client(opts.scheduler, opts.workers) as client:
+            yield None, client
+    elif workers > 1:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        try:
+            yield pool, None
+        finally:
+            pool.shutdown(cancel_futures=True)
+    else:
+        yield None, None
 
 
 @dataclass(frozen=True)
