@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.load import MISSING, get_key
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -41,13 +42,11 @@ class EncoderData:
 
 
 def _config_value(log: TrialLog, dotted: str) -> Any:
-    node: Any = log.rig_config_table
-    for part in dotted.split("."):
-        if not isinstance(node, dict) or part not in node:
-            raise LogError(f"{log.path}: rig_config has no {dotted}, which the velocity "
-                           "estimators need")
-        node = node[part]
-    return node
+    value = get_key(log.rig_config_table, dotted)
+    if value is MISSING:
+        raise LogError(f"{log.path}: rig_config has no {dotted}, which the velocity "
+                       "estimators need")
+    return value
 
 
 def encoder_data(log: TrialLog) -> EncoderData:

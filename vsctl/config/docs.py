@@ -3,22 +3,13 @@
 
 from __future__ import annotations
 
-from typing import Any
-
 from vsctl.config.fields import iter_field_docs
-from vsctl.config.load import default_table
+from vsctl.config.load import default_table, get_key
 from vsctl.config.schema import RigConfig
 
 
 def key_table() -> str:
     table = default_table()
-
-    def get(key: str) -> Any:
-        node: Any = table
-        for part in key.split("."):
-            node = node[part]
-        return node
-
     lines: list[str] = []
     section = None
     for key, unit, doc in iter_field_docs(RigConfig, ""):
@@ -27,7 +18,7 @@ def key_table() -> str:
             lines += ["", f"### [{head}]", "", "| key | unit | default | meaning |",
                       "|---|---|---|---|"]
             section = head
-        lines.append(f"| `{key}` | {unit or '—'} | `{get(key)}` | {doc} |")
+        lines.append(f"| `{key}` | {unit or '—'} | `{get_key(table, key)}` | {doc} |")
     return "\n".join(lines)
 
 

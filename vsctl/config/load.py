@@ -90,6 +90,19 @@ def _depth(value: object) -> int:
     return deepest
 
 
+MISSING = object()  # what :func:`get_key` gives for a key a table does not hold
+
+
+def get_key(table: Mapping[str, Any], key: str) -> Any:
+    """The value at the dotted ``key`` of a nested table, or :data:`MISSING`."""
+    node: Any = table
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return MISSING
+        node = node[part]
+    return node
+
+
 def merge(base: Mapping[str, Any], top: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Deep-merge ``top`` onto ``base``: tables merge, any other value replaces."""
     out = copy.deepcopy(dict(base))

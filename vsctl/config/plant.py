@@ -16,7 +16,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from vsctl.config.load import config_from_table, config_to_table, load_config, read_toml
+from vsctl.config.load import (
+    MISSING,
+    config_from_table,
+    config_to_table,
+    get_key,
+    load_config,
+    read_toml,
+)
 from vsctl.config.schema import (
     PLANT_SIM_KEYS,
     PLANT_TABLES,
@@ -57,7 +64,7 @@ class PlantFile:
     @property
     def missing(self) -> tuple[str, ...]:
         """The plant keys the file leaves out (a calibration that did not determine them)."""
-        return tuple(key for key in plant_keys() if _get(self.plant, key) is _MISSING)
+        return tuple(key for key in plant_keys() if get_key(self.plant, key) is MISSING)
 
 
 def read_plant_file(path: Path) -> PlantFile:
@@ -150,13 +157,13 @@ def build_rig(base: Mapping[str, Any] | None, config_files: Sequence[Path] = (),
     firmware = load_config(config_files, overrides, base=base)
     fw_table = config_to_table(firmware)
     nominal_table = config_to_table(nominal)
-    modified = tuple(k for k in plant_keys() if _get(fw_table, k) != _get(nominal_table, k))
+    modified = tuple(k for k in plant_keys() if get_key(fw_table, k) != get_key(nominal_table, k))
     if plant_file is None:
         return Rig(firmware, firmware, PlantSource(kind, modified=modified))
     pf = read_plant_file(plant_file)
     table = with_plant(fw_table, pf.plant)
     for key in modified:
-        _set(table, key, _get(fw_table, key))
+        _set(table, key, get_key(fw_table, key))
     try:
         plant = config_from_table(table)
     except ConfigError as err:
@@ -171,22 +178,10 @@ def with_plant(table: Mapping[str, Any], plant: Mapping[str, Any]) -> dict[str, 
     out = {name: dict(value) if isinstance(value, dict) else value
            for name, value in table.items()}
     for key in plant_keys():
-        value = _get(plant, key)
-        if value is not _MISSING:
+        value = get_key(plant, key)
+        if value is not MISSING:
             _set(out, key, value)
     return out
-
-
-_MISSING = object()
-
-
-def _get(table: Mapping[str, Any], key: str) -> Any:
-    node: Any = table
-    for part in key.split("."):
-        if not isinstance(node, Mapping) or part not in node:
-            return _MISSING
-        node = node[part]
-    return node
 
 
 def _set(table: dict[str, Any], key: str, value: Any) -> None:
@@ -205,7 +200,7 @@ def plant_toml(config: RigConfig, comment: str = "") -> str:
     for name in (*PLANT_TABLES, "sim"):
         keys = [k for k in plant_keys() if k.split(".")[0] == name]
         lines += ["", f"[{name}]"]
-        lines += [f"{k.split('.', 1)[1]} = {toml_value(_get(table, k))}" for k in keys]
+        lines += [f"{k.split('.', 1)[1]} = {toml_value(get_key(table, k))}" for k in keys]
     return "\n".join(lines).lstrip("\n") + "\n"
 
 

@@ -21,7 +21,13 @@ import numpy as np
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
-from vsctl.config.load import config_to_table, load_config, merge, with_added_keys
+from vsctl.config.load import (
+    config_to_table,
+    get_key,
+    load_config,
+    merge,
+    with_added_keys,
+)
 from vsctl.config.params import arm_params_from_config
 from vsctl.config.plant import PlantSource, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -57,9 +63,10 @@ def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
     fit = fit_camera(log) if fit is None else fit
     if plant is None:
         config, fit = rig_from_log(log, config_files, overrides, fit)
-        nominal = load_config(base=log.rig_config_table)
+        have = config_to_table(config)
+        nominal = config_to_table(load_config(base=log.rig_config_table))
         source = build_rig(log.rig_config_table, config_files, overrides).source
-        fitted = tuple(k for k in FITTED_KEYS if _value(config, k) != _value(nominal, k)
+        fitted = tuple(k for k in FITTED_KEYS if get_key(have, k) != get_key(nominal, k)
                        and k not in source.modified)
         return config, fit, replace(source, fitted=fitted)
     rig = build_rig(log.rig_config_table, config_files, overrides, plant)
@@ -69,13 +76,6 @@ def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
                           "log's, which the firmware's controller is built for; the what-if "
                           "trials run one configuration")
     return rig.plant, fit, rig.source
-
-
-def _value(config: RigConfig, key: str) -> Any:
-    node: Any = config_to_table(config)
-    for part in key.split("."):
-        node = node[part]
-    return node
 
 
 def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
