@@ -15,6 +15,7 @@ velocity`` prints.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -99,16 +100,10 @@ def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
     c = np.asarray(counts, dtype=np.int64) // quantum.steps
     meas = [offline.quantised_measurements(c[:, j], quantum.rad, fs) for j in range(2)]
 
-    def nll(i: int) -> Array:
+    @functools.cache
+    def at(i: int) -> Array:  # the negative log-likelihood at grid point i, per joint
         return np.array([offline.negative_log_likelihood(*meas[j], fs, 10.0 ** grid[i])
                          for j in range(2)])
-
-    seen: dict[int, Array] = {}
-
-    def at(i: int) -> Array:
-        if i not in seen:
-            seen[i] = nll(i)
-        return seen[i]
 
     k = _grid_argmin(at, len(grid), stride=2)
     best: list[float] = []
@@ -138,13 +133,7 @@ def _core(n: int, fs: float) -> slice:
 def _grid_argmin(cost: Callable[[int], Array], n: int, stride: int = 4) -> tuple[int, int]:
     """Per joint, the grid index of the least cost (``cost(i)`` gives both joints): every
     ``stride``-th index first, then every index within a stride of each joint's best."""
-    seen: dict[int, Array] = {}
-
-    def at(i: int) -> Array:
-        if i not in seen:
-            seen[i] = cost(i)
-        return seen[i]
-
+    at = functools.cache(cost)
     coarse = sorted(set(range(0, n, stride)) | {n - 1})
     best = [min(coarse, key=lambda i: float(at(i)[j])) for j in range(2)]
     for j in range(2):
