@@ -6,6 +6,7 @@ Works on any vsctl-log/1 file with ``/rig/encoder``: it needs only ``encoder.cpr
 
 from __future__ import annotations
 
+import functools
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -107,17 +108,12 @@ class Estimators:
     def __init__(self, data: EncoderData, request: SettingsRequest = SettingsRequest()) -> None:
         self.data = data
         self.request = request
-        self._quantum: vs.Quantum | None = None
         self._choices: dict[str, vs.Choice] = {}
         self._v: dict[str, Array] = {}
 
+    @functools.cached_property
     def quantum(self) -> vs.Quantum:
-        if self._quantum is None:
-            self._quantum = vs.encoder_quantum(self.data.counts, self.data.cpr)
-        return self._quantum
-
-    def _given(self, value: float, flag: str) -> vs.Choice:
-        return vs.Choice((value, value), f"given ({flag})")
+        return vs.encoder_quantum(self.data.counts, self.data.cpr)
 
     def choice(self, name: str) -> vs.Choice:
         """The setting ``accel_psd``, ``cutoff_hz`` or ``window_s``, with how it was chosen
@@ -127,9 +123,9 @@ class Estimators:
         req, d = self.request, self.data
         given = getattr(req, name, None)
         if name == "accel_psd_ml":
-            c = vs.ml_accel_psd(d.counts, self.quantum(), d.fs)
+            c = vs.ml_accel_psd(d.counts, self.quantum, d.fs)
         elif given is not None:
-            c = self._given(float(given), "--" + name.replace("_", "-"))
+            c = vs.Choice((float(given),) * 2, f"given (--{name.replace('_', '-')})")
         elif req.fixed:
             k, zp, sg = FIXED
             value = {"accel_psd": k.accel_psd, "cutoff_hz": zp.cutoff_hz,
@@ -159,7 +155,7 @@ class Estimators:
         out: dict[str, Any] = {"settings": "fixed" if self.request.fixed else "log"}
         if method == "kalman":
             quantum = (vs.Quantum(2 * np.pi / self.data.cpr, 1, "2π/cpr (configuration)")
-                       if self.request.fixed else self.quantum())
+                       if self.request.fixed else self.quantum)
             out["quantum"] = quantum.as_dict()
             out["measurements"] = (
                 "the angle every tick, R = Δ²/12" if self.request.fixed else
@@ -199,7 +195,7 @@ class Estimators:
                 quantum = 2 * np.pi / d.cpr
                 return _per_joint(lambda x: offline.kalman_rts(
                     d.q, d.fs, offline.KalmanParams(x, quantum)), q_c)
-            qu = self.quantum()
+            qu = self.quantum
             return offline.kalman_quantised(d.counts // qu.steps, qu.rad, d.fs, q_c)
         if method == "zero-phase":
             fc = self.choice("cutoff_hz").value
