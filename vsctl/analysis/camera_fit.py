@@ -35,6 +35,7 @@ from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import forward_kinematics_array
+from vsctl.models.camera import project_array
 from vsctl.velocity.filters import savgol_filter
 
 Array = NDArray[np.float64]
@@ -198,7 +199,7 @@ def fit_camera(log: TrialLog) -> CameraFit:
     best = similarity_fit(base_points(lat), xs)
     alpha, theta = math.hypot(best.a, best.b), math.atan2(best.b, best.a)
     n = len(xs)
-    resid = _residuals(alpha, theta, best.beta, base_points(lat), xs)
+    resid = project_array(alpha, theta, best.beta, base_points(lat)) - xs
     sigma2 = best.rss / max(1, 2 * n - 5)
     tau = max(integrated_autocorrelation(resid[:, 0]), integrated_autocorrelation(resid[:, 1]))
 
@@ -270,14 +271,6 @@ def fit_camera(log: TrialLog) -> CameraFit:
                      latency_search_s=(float(grid[0]), float(grid[-1])),
                      latency_theta_corr=corr, theta_per_latency=dtheta, residual_tau=tau,
                      configured_latency_s=configured, warnings=tuple(warnings))
-
-
-def _residuals(alpha: float, theta: float, beta: tuple[float, float], xb: Array,
-               xs: Array) -> Array:
-    c, s = math.cos(theta), math.sin(theta)
-    pred = np.column_stack([alpha * (c * xb[:, 0] - s * xb[:, 1]) + beta[0],
-                            alpha * (s * xb[:, 0] + c * xb[:, 1]) + beta[1]])
-    return np.asarray(pred - xs, dtype=np.float64)
 
 
 def _theta_at(xb: Array, xs: Array) -> float:

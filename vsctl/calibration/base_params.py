@@ -64,7 +64,6 @@ class BaseParams:
     cov: tuple[tuple[float, ...], ...]
     rows: tuple[int, int]  # per joint
     residual_rms_nm: tuple[float, float]
-    correlation_ticks: float
 
 
 @dataclass(frozen=True)
@@ -175,5 +174,4 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
     return BaseParams((float(theta[0]), float(theta[1]), float(theta[2])),
                       (float(se[0]), float(se[1]), float(se[2])),
                       tuple(tuple(float(x) for x in row) for row in cov), counts,
-                      (float(np.sqrt(np.mean(res[0] ** 2))), float(np.sqrt(np.mean(res[1] ** 2)))),
-                      corr)
+                      (float(np.sqrt(np.mean(res[0] ** 2))), float(np.sqrt(np.mean(res[1] ** 2)))))

@@ -42,9 +42,6 @@ class CalValue:
             if s not in STATUSES:
                 raise ValueError(f"{self.key}: unknown status {s!r}")
 
-    def identified(self, i: int) -> bool:
-        return self.status[i] == IDENTIFIED
-
     def as_dict(self) -> dict[str, Any]:
         out: dict[str, Any] = {"value": [_num(v) for v in self.value],
                                "se": [_num(v) for v in self.se], "status": list(self.status)}

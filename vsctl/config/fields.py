@@ -13,7 +13,7 @@ import math
 import types
 import typing
 import unicodedata
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -28,8 +28,6 @@ def did_you_mean(word: str, choices: typing.Iterable[str]) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 T = TypeVar("T")
-
-Check = Callable[[float], bool]
 
 
 @dataclass(frozen=True)
@@ -87,17 +85,8 @@ def param(doc: str, unit: str = "", check: Constraint | None = None,
     return field(metadata={"doc": doc, "unit": unit, "check": check, "choices": choices})
 
 
-def _describe(value: object) -> str:
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, float) and math.isfinite(value) and value == int(value):
-        return repr(value)
-    return repr(value) if not isinstance(value, list) else "[" + ", ".join(
-        _describe(v) for v in value) + "]"
-
-
 def _fail(key: str, value: object, expected: str) -> ConfigError:
-    return ConfigError(f"config key {key}: got {_describe(value)}, expected {expected}")
+    return ConfigError(f"config key {key}: got {value!r}, expected {expected}")
 
 
 def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any:

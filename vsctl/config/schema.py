@@ -344,7 +344,6 @@ def n_rigid_parameters(plane: str) -> int:
 # Which side of the rig each key belongs to (docs/configuration.md, "Plant and firmware").
 PLANT_TABLES = ("robot", "friction", "camera")
 PLANT_SIM_KEYS = ("cogging_nm", "cogging_cycles", "torque_noise_nm")
-SIMULATION_KEYS = ("sim.q0", "sim.plant_substeps", "sim.seed")
 
 Role = Literal["plant", "firmware", "simulation"]
 

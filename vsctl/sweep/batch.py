@@ -49,12 +49,10 @@ def analyse(command: str, path: str) -> dict[str, Any]:
     elif command == "check-sliding":
         from vsctl.analysis.sliding import check_sliding
         doc = check_sliding(log).as_dict()
-    elif command == "replay":
+    else:  # replay (run_batch has checked the command)
         from vsctl.replay import open_loop, replay_config
         doc = open_loop(log, replay_config(log)).as_dict()
         doc.pop("divergence", None)
-    else:
-        raise VsctlError(f"batch command {command!r}: expected one of {', '.join(COMMANDS)}")
     row: dict[str, Any] = {"damage": log.damage or ""}
     _flatten("", doc, row)
     row[_QUALITY] = log.quality  # told to the user by run_batch, then dropped
