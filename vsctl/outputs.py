@@ -57,11 +57,10 @@ def atomic_output(path: Path, force: bool, suffix: str = ".partial") -> Iterator
     try:
         yield tmp
         os.replace(tmp, path)
-    except OSError as err:
+    except BaseException as err:
         remove_quietly(tmp)
-        raise write_failure(path, err, tmp) from None
-    except BaseException:
-        remove_quietly(tmp)
+        if isinstance(err, OSError):
+            raise write_failure(path, err, tmp) from None
         raise
 
 
@@ -80,11 +79,9 @@ def atomic_outputs(paths: list[Path], force: bool, suffix: str = ".partial"
                 raise OutputError(f"{tmp}: was not written")
         for tmp, path in zip(tmps, paths, strict=True):
             os.replace(tmp, path)
-    except OSError as err:
+    except BaseException as err:
         for tmp in tmps:
             remove_quietly(tmp)
-        raise write_failure(paths[0].parent, err, *paths, *tmps) from None
-    except BaseException:
-        for tmp in tmps:
-            remove_quietly(tmp)
+        if isinstance(err, OSError):
+            raise write_failure(paths[0].parent, err, *paths, *tmps) from None
         raise

@@ -11,7 +11,7 @@ import pandas as pd
 from vsctl import progress
 from vsctl.errors import VsctlError
 from vsctl.logio.quality import notice
-from vsctl.sweep.runner import ResultsFile, _safe, check_results_path, dask_client
+from vsctl.sweep.runner import _safe, check_results_path, dask_client, write_results
 
 COMMANDS = ("info", "identify-friction", "check-sliding", "replay")
 _QUALITY = "_read_quality"
@@ -87,5 +87,5 @@ def run_batch(command: str, logs: list[Path], out: Path, *, scheduler: str | Non
             rows.append({"log": str(p), **result})
     table = pd.DataFrame(rows)
     table["wall_s"] = time.perf_counter() - start
-    ResultsFile(out).write(table)
+    write_results(out, table)
     return table

@@ -90,27 +90,26 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         yield client
 
 
-@dataclass
-class ResultsFile:
-    path: Path
+def read_results(path: Path) -> pd.DataFrame:
+    """A results table (.csv or .parquet); empty when there is none yet."""
+    if not path.exists():
+        return pd.DataFrame()
+    try:
+        if path.suffix == ".parquet":
+            return pd.read_parquet(path)
+        return pd.read_csv(path)
+    except Exception as err:
+        raise VsctlError(f"{path}: cannot read the existing results ({err})") from None
 
-    def read(self) -> pd.DataFrame:
-        if not self.path.exists():
-            return pd.DataFrame()
-        try:
-            if self.path.suffix == ".parquet":
-                return pd.read_parquet(self.path)
-            return pd.read_csv(self.path)
-        except Exception as err:
-            raise VsctlError(f"{self.path}: cannot read the existing results ({err})") from None
 
-    def write(self, frame: pd.DataFrame) -> None:
-        tmp = self.path.with_name(self.path.name + ".partial")
-        if self.path.suffix == ".parquet":
-            frame.to_parquet(tmp, index=False)
-        else:
-            frame.to_csv(tmp, index=False)  # floats as repr: shortest exact round trip
-        os.replace(tmp, self.path)
+def write_results(path: Path, frame: pd.DataFrame) -> None:
+    """Write a results table atomically (beside it, then renamed into place)."""
+    tmp = path.with_name(path.name + ".partial")
+    if path.suffix == ".parquet":
+        frame.to_parquet(tmp, index=False)
+    else:
+        frame.to_csv(tmp, index=False)  # floats as repr: shortest exact round trip
+    os.replace(tmp, path)
 
 
 def check_results_path(path: Path, resume: bool, force: bool) -> None:
@@ -142,8 +141,7 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
               workers: int | None = None, resume: bool = False, force: bool = False,
               echo: Echo = lambda s: None) -> SweepOutcome:
     check_results_path(results, resume, force)
-    store = ResultsFile(results)
-    table = store.read() if resume else pd.DataFrame()
+    table = read_results(results) if resume else pd.DataFrame()
     finished = set(table["case_id"]) if "case_id" in table else set()
     todo = [c for c in spec.cases if c.case_id not in finished]
     plan = (f"{len(spec.cases)} cases, {len(spec.cases) - len(todo)} already done, "
@@ -169,7 +167,7 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
                 result = fut.result()
                 failed += bool(result.get("error"))
                 rows.append({"case_id": case.case_id, **_flat(case.params), **result})
-                store.write(pd.DataFrame(rows))
+                write_results(results, pd.DataFrame(rows))
                 bar.advance()
                 bar.describe(f"{failed} failed" if failed else "")
     else:
