@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from tests.helpers import run
-from vsctl.calibration.base_params import regressor_rows, steady_friction
+from vsctl.calibration.base_params import regressor_rows
 from vsctl.calibration.calibrate import Calibration, calibrate_rig
 from vsctl.calibration.camera_geometry import image_of, latency_from_times
 from vsctl.calibration.consistent import LinkParams, decompose, theta_b
@@ -27,7 +27,7 @@ from vsctl.models.arm import (
     mat_vec,
 )
 from vsctl.models.camera import CameraParams, project
-from vsctl.models.lugre import LugreParams
+from vsctl.models.lugre import LugreParams, steady_friction_array
 
 # A rig unlike the nominal one (masses, lengths, centres of mass, inertias, friction, camera
 # and drives all differ), recorded with the nominal configuration in its logs.
@@ -180,13 +180,14 @@ def test_base_parameters_no_arm_can_have_are_refused() -> None:
                                                              (0.296, 0.0153)))
 
 
-def test_steady_friction_is_the_stribeck_curve_and_odd() -> None:
+def test_the_steady_friction_the_fit_takes_out_is_the_stribeck_curve_odd_in_v() -> None:
     p = LugreParams(100.0, 0.5, 0.3, 0.35, 0.5, 0.05)
     v = np.array([0.01, 0.05, 0.3])
     want = 0.35 + 0.15 * np.exp(-(v / 0.05) ** 2) + 0.3 * v
-    assert steady_friction(p, v) == pytest.approx(want)
-    assert steady_friction(p, -v) == pytest.approx(-want)
-    assert math.isclose(float(steady_friction(p, np.array([1e-9]))[0]), 0.5, rel_tol=1e-6)
+    f = steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, np.concatenate([v, -v, [1e-9]]))
+    assert f[:3] == pytest.approx(want)
+    assert f[3:6] == pytest.approx(-want)
+    assert math.isclose(float(f[6]), 0.5, rel_tol=1e-6)
 
 
 def test_calibrate_rig_writes_a_plant_that_simulate_and_closed_loop_replay_take(

@@ -36,7 +36,7 @@ from vsctl.analysis.friction.uncertainty import (
 )
 from vsctl.errors import AnalysisError
 from vsctl.logio.reader import TrialLog
-from vsctl.models.lugre import LugreParams
+from vsctl.models.lugre import LugreParams, steady_friction_array
 from vsctl.velocity.filters import filtfilt
 from vsctl.velocity.rig import butterworth
 
@@ -91,12 +91,6 @@ def motion_data(log: TrialLog) -> MotionData:
                       d.saturated, fs)
 
 
-def steady_friction(p: LugreParams, v: Array) -> Array:
-    """LuGre's steady-state friction at velocity v (eq. 35 with ż = 0), N·m."""
-    return np.asarray(np.sign(v) * (p.fc + (p.fs - p.fc) * np.exp(-(v / p.vs) ** 2))
-                      + p.sigma2 * v, dtype=np.float64)
-
-
 def regressor_rows(q: Array, v: Array, a: Array) -> tuple[Array, Array]:
     """Yr(q, q̇, q̇, q̈) rows of joint 1 and joint 2 (each (T, 3)): the horizontal-plane
     regressor of :func:`vsctl.models.arm.regressor`, vectorised."""
@@ -130,7 +124,9 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
     for d in data:
         y1, y2 = regressor_rows(d.q, d.v, d.a)
         for j, y in enumerate((y1, y2)):
-            f = filtfilt(b_, a_, filtfilt(b_, a_, steady_friction(friction[j], d.v_raw[:, j])))
+            p = friction[j]
+            f = steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, d.v_raw[:, j])
+            f = filtfilt(b_, a_, filtfilt(b_, a_, f))
             keep = _usable(d, j, friction[j].vs)
             rows[j].append(y[keep])
             rhs[j].append(d.tau[keep, j] - f[keep])
