@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.analysis.search1d import bracketed_root, minimize_bounded
+from vsctl.config.fields import section_to_dict
 from vsctl.errors import AnalysisError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -72,17 +73,7 @@ class CameraFit:
     warnings: tuple[str, ...] = field(default_factory=tuple)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"alpha": self.alpha, "theta": self.theta, "beta": list(self.beta),
-                "latency_s": self.latency_s, "stderr": self.stderr,
-                "residual_rms_px": self.residual_rms_px, "frames": self.frames,
-                "latency_interval_s": list(self.latency_interval_s),
-                "latency_determined": self.latency_determined,
-                "latency_search_s": list(self.latency_search_s),
-                "latency_theta_corr": self.latency_theta_corr,
-                "theta_per_latency": self.theta_per_latency,
-                "residual_tau": self.residual_tau,
-                "configured_latency_s": self.configured_latency_s,
-                "warnings": list(self.warnings)}
+        return section_to_dict(self)
 
 
 @dataclass(frozen=True)

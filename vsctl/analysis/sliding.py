@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
+from vsctl.config.fields import section_to_dict
 from vsctl.errors import AnalysisError, LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -87,9 +88,7 @@ class EstimatorError:
     wide_cutoff_hz: float
 
     def as_dict(self) -> dict[str, Any]:
-        return {"error_sup": list(self.error_sup), "true_sup": list(self.true_sup),
-                "true_sup_wide": list(self.true_sup_wide),
-                "wide_cutoff_hz": self.wide_cutoff_hz}
+        return section_to_dict(self)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.fields import section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.control.trajectory import circle_from_config, desired_image_array
 from vsctl.errors import AnalysisError
@@ -58,14 +59,7 @@ class TrackingSummary:
     convergence_determined: bool = True
 
     def as_dict(self) -> dict[str, object]:
-        return {"rms_px": self.rms_px, "rms_last10_px": self.rms_last10_px,
-                "max_last10_px": self.max_last10_px, "max_px": self.max_px,
-                "convergence_s": self.convergence_s, "frames_used": self.frames_used,
-                "frames_invalid": self.frames_invalid,
-                "saturated_fraction": self.saturated_fraction,
-                "saturated_ticks": self.saturated_ticks, "max_abs_tau": list(self.max_abs_tau),
-                "tau_max": list(self.tau_max), "servo_start_s": self.servo_start_s,
-                "convergence_determined": self.convergence_determined}
+        return section_to_dict(self)
 
 
 def pixel_errors(log: TrialLog) -> PixelErrors:

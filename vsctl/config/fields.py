@@ -190,7 +190,8 @@ def build_section(cls: type[T], table: object, prefix: str) -> T:
 
 
 def section_to_dict(obj: object) -> dict[str, Any]:
-    """The TOML/JSON-able table of a configuration section (tuples become lists)."""
+    """The TOML/JSON-able table of a frozen dataclass — a configuration section, or a result
+    whose ``as_dict`` is its fields — in field order (tuples become lists)."""
     out: dict[str, Any] = {}
     for fld in dataclasses.fields(obj):  # type: ignore[arg-type]
         value = getattr(obj, fld.name)
