@@ -185,17 +185,11 @@ def validate_twin(plant_file: Path, logs: Sequence[Path], *, seeds: int = DEFAUL
         raise ConfigError(f"--seeds {seeds}: the noise floor needs at least 2 runs of the twin")
     if not logs:
         raise ConfigError("validate-twin needs at least one log")
-    source = read_plant_file(plant_file)  # refused before any log is read
-    verdicts = []
-    result_source: PlantSource | None = None
-    for path in logs:
-        verdict, src = gate_log(read_log(path, GATE_TOPICS), plant_file, seeds=seeds,
-                                factor=factor, torque_cutoff_hz=torque_cutoff_hz,
-                                config_files=config_files, overrides=overrides)
-        verdicts.append(verdict)
-        result_source = src
-    assert result_source is not None and result_source.path == source.path
-    return GateResult(result_source, tuple(verdicts), factor, torque_cutoff_hz)
+    read_plant_file(plant_file)  # refused before any log is read
+    gated = [gate_log(read_log(path, GATE_TOPICS), plant_file, seeds=seeds, factor=factor,
+                      torque_cutoff_hz=torque_cutoff_hz, config_files=config_files,
+                      overrides=overrides) for path in logs]
+    return GateResult(gated[-1][1], tuple(v for v, _ in gated), factor, torque_cutoff_hz)
 
 
 def gate_log(log: TrialLog, plant_file: Path | None, *, seeds: int = DEFAULT_SEEDS,

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import itertools
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -114,9 +113,7 @@ def load_spec(path: Path) -> SweepSpec:
     for m in metrics:
         if m not in METRICS:
             raise ConfigError(f"sweep spec metric {m!r}: expected one of {', '.join(METRICS)}")
-    base = None
-    if "base" in sweep:
-        base = (path.parent / str(sweep["base"])).resolve()
+    base = (path.parent / str(sweep["base"])).resolve() if "base" in sweep else None
     grid = table.get("grid", {})
     rand = table.get("random", {})
     for key, values in grid.items():
@@ -145,7 +142,5 @@ def load_spec(path: Path) -> SweepSpec:
     try:
         build_rig(None, [base] if base else [], spec.cases[0].overrides(), plant)
     except ConfigError as err:
-        raise ConfigError(f"sweep spec {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:  # pragma: no cover - values come from TOML
         raise ConfigError(f"sweep spec {path}: {err}") from None
     return spec
