@@ -18,7 +18,6 @@ from vsctl.models.arm import (
     inertia_matrix,
     inverse_kinematics,
     jacobian,
-    jacobian_dot,
     regressor,
 )
 
@@ -97,9 +96,6 @@ def test_kinematics_jacobian_and_inverse_kinematics_agree():
         xm = forward_kinematics(l1, l2, (q[0] - eps * qd[0], q[1] - eps * qd[1]))
         numeric = (np.array(xp) - np.array(xm)) / (2 * eps)
         assert np.allclose(np.array(jacobian(l1, l2, q)) @ qd, numeric, atol=1e-7)
-        jp = np.array(jacobian(l1, l2, (q[0] + eps * qd[0], q[1] + eps * qd[1])))
-        jm = np.array(jacobian(l1, l2, (q[0] - eps * qd[0], q[1] - eps * qd[1])))
-        assert np.allclose(jacobian_dot(l1, l2, q, qd), (jp - jm) / (2 * eps), atol=1e-6)
 
 
 def test_the_array_forms_match_the_scalar_kinematics():

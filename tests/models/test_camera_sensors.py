@@ -12,18 +12,12 @@ from vsctl.models.camera import (
     image_velocity,
     measure_frame,
     project,
-    unproject,
 )
 from vsctl.models.sensors import counts_to_angle, dac_code, dac_torque, encoder_counts, saturate
 
 cams = st.builds(CameraParams, st.floats(100, 2000), st.floats(-math.pi, math.pi),
                  st.floats(-500, 500), st.floats(-500, 500))
 coord = st.floats(-1, 1)
-
-
-@given(cams, coord, coord)
-def test_camera_model_round_trips(cam, x, y):
-    assert np.allclose(unproject(cam, project(cam, (x, y))), (x, y), atol=1e-9)
 
 
 @given(cams, coord, coord)

@@ -21,7 +21,6 @@ from vsctl.models.camera import (
     project,
     project_array,
     rotate,
-    unproject,
 )
 
 CAM = CameraParams(alpha=812.0, theta=0.3, beta_u=317.0, beta_v=-41.0)
@@ -35,7 +34,6 @@ def test_projection_is_alpha_r_x_plus_beta_on_both_axes() -> None:
     xb = np.array([0.43, -0.17])
     expected = 812.0 * _r(0.3) @ xb + np.array([317.0, -41.0])
     assert project(CAM, (0.43, -0.17)) == pytest.approx(tuple(expected), rel=1e-14)
-    assert unproject(CAM, tuple(expected)) == pytest.approx((0.43, -0.17), rel=1e-12)
     many = np.array([[0.43, -0.17], [-0.2, 0.61], [0.0, 0.0]])
     assert np.allclose(project_array(812.0, 0.3, (317.0, -41.0), many),
                        (812.0 * many @ _r(0.3).T) + np.array([317.0, -41.0]), rtol=1e-14)

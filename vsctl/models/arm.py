@@ -138,15 +138,6 @@ def jacobian(l1: float, l2: float, q: Vec2) -> Mat2:
     return ((-l1 * s1 - l2 * s12, -l2 * s12), (l1 * c1 + l2 * c12, l2 * c12))
 
 
-def jacobian_dot(l1: float, l2: float, q: Vec2, qd: Vec2) -> Mat2:
-    """dJ/dt along q̇."""
-    s1, c1 = math.sin(q[0]), math.cos(q[0])
-    s12, c12 = math.sin(q[0] + q[1]), math.cos(q[0] + q[1])
-    w1, w12 = qd[0], qd[0] + qd[1]
-    return ((-l1 * c1 * w1 - l2 * c12 * w12, -l2 * c12 * w12),
-            (-l1 * s1 * w1 - l2 * s12 * w12, -l2 * s12 * w12))
-
-
 def inverse_kinematics(l1: float, l2: float, x: Vec2, elbow: float = 1.0) -> Vec2:
     """Joint angles reaching ``x``; ``elbow`` = +1 picks q2 > 0. ValueError if out of reach."""
     r2 = x[0] ** 2 + x[1] ** 2

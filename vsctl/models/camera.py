@@ -48,11 +48,6 @@ def project(cam: CameraParams, xb: Vec2) -> Vec2:
     return (float(u), float(v))
 
 
-def unproject(cam: CameraParams, xs: Vec2) -> Vec2:
-    """Base-frame point of image position xs (inverse of eq. 9), m."""
-    return rotate(-cam.theta, ((xs[0] - cam.beta_u) / cam.alpha, (xs[1] - cam.beta_v) / cam.alpha))
-
-
 def image_velocity(cam: CameraParams, xb_dot: Vec2) -> Vec2:
     """Visual flow ẋs = α·R(θ)·ẋb (eq. 10), px/s."""
     u, v = rotate(cam.theta, xb_dot)

@@ -36,8 +36,6 @@ from vsctl.errors import ConfigError, LogError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import inertia_matrix, inverse_kinematics, jacobian
 
-Vec2 = tuple[float, float]
-
 BASELINE = "as logged"
 # the baseline with other sensor noise: the trial-to-trial spread
 OTHER_SEED = "as logged, seed + 1"
