@@ -153,6 +153,7 @@ class Prediction:
     config_files: tuple[str, ...]
     replica: WhatIfTrial  # at the log's γs2
     other_seed: WhatIfTrial  # the replica with other sensor noise
+    spread: float  # trial-to-trial spread of sup ‖ε4‖: |other seed / replica − 1|
     search: Search  # short trials
     limits: tuple[Limit, ...]
     gamma_star: float | None  # the prediction: held on a confirmation trial (or the search's)
@@ -163,12 +164,6 @@ class Prediction:
     wall_s: float
     plant: PlantSource  # which plant the what-if trials ran on
     notes: tuple[str, ...] = field(default=())
-
-    @property
-    def spread(self) -> float:
-        """Trial-to-trial spread of sup ‖ε4‖: |other seed / replica − 1|."""
-        a, b = self.replica.verdict.eps4_sup_norm, self.other_seed.verdict.eps4_sup_norm
-        return abs(b / a - 1.0) if a > 0 else 0.0
 
     def as_dict(self) -> dict[str, Any]:
         return {"trial_s": self.trial_s, "pd_init_s": self.pd_init_s,
@@ -332,7 +327,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
               runner.done[(k, g_trial, short)].verdict.holds, limit_searches.get(k), spread)
         for k in toggles)
     return Prediction(opts.trial_s, pd, g_max, basis, fit,
-                      tuple(str(p) for p in config_files), replica, other, search, limits,
+                      tuple(str(p) for p in config_files), replica, other, spread, search, limits,
                       confirmed, confirm_s if confirm else None, confirm, workers,
                       len(runner.done), time.perf_counter() - start, source, tuple(notes))
 
