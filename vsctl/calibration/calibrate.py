@@ -94,11 +94,8 @@ class Calibration:
 
 
 def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
     with open(path, "rb") as stream:
-        for chunk in iter(lambda: stream.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+        return hashlib.file_digest(stream, "sha256").hexdigest()
 
 
 def _by_experiment(logs: Sequence[TrialLog]) -> dict[str, list[TrialLog]]:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import types
 import typing
 import unicodedata
 from collections.abc import Mapping
@@ -155,8 +154,6 @@ def _convert(key: str, value: object, annotation: Any, meta: Mapping[str, Any]) 
             raise ConfigError(f"config key {key}: got a list of {len(value)} values, expected "
                               f"at most {MAX_LIST}")
         return tuple(_scalar(f"{key}[{i}]", v, inner, meta) for i, v in enumerate(value))
-    if origin is types.UnionType or origin is typing.Union:
-        raise TypeError("unions are not used in configuration sections")
     return _scalar(key, value, annotation, meta)
 
 

@@ -361,9 +361,7 @@ def key_role(key: str) -> Role:
     if head in PLANT_TABLES:
         return "plant"
     if head == "sim":
-        if rest.split(".")[0].split("[")[0] in PLANT_SIM_KEYS:
-            return "plant"
-        return "simulation"
+        return "plant" if rest.split(".")[0].split("[")[0] in PLANT_SIM_KEYS else "simulation"
     return "firmware"
 
 
