@@ -74,13 +74,11 @@ def run_batch(command: str, logs: list[Path], out: Path, *, scheduler: str | Non
 
         futures = client.map(_safe, [analyse] * len(logs), [command] * len(logs),
                              [str(p.resolve()) for p in logs], pure=False)
-        order = {fut.key: i for i, fut in enumerate(futures)}
-        results: list[dict[str, Any]] = [{} for _ in logs]
         with progress.task(f"batch {command}", len(logs), "log") as bar:
-            for fut in as_completed(futures):  # type: ignore[no-untyped-call]
-                results[order[fut.key]] = fut.result()
+            for _ in as_completed(futures):  # type: ignore[no-untyped-call]
                 bar.advance()
-        for p, result in zip(logs, results, strict=True):
+        for p, fut in zip(logs, futures, strict=True):
+            result = fut.result()
             quality = result.pop(_QUALITY, None)
             if quality is not None:
                 notice(quality)  # a damaged input is told as if read here
