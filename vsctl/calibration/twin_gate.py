@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.params import dac_params_from_config
 from vsctl.config.plant import PlantSource, Rig, read_plant_file
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
@@ -256,8 +257,9 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
     if logged.limit != runs[0].limit:
         reasons.append("the log ended at the joint limits and the twin did not" if logged.limit
                        else "the twin left the joint limits and the log did not")
+    dac = dac_params_from_config(fw)  # the torque of one DAC step, the finer joint's
     resolution = {"joint_angle": 2 * math.pi / fw.encoder.cpr,
-                  "torque": _dac_step_nm(rig), "pixel": 1.0}
+                  "torque": min(dac.lsb_v / v for v in dac.volts_per_nm), "pixel": 1.0}
     b, a = butterworth(TORQUE_ORDER, torque_cutoff_hz, logged.fs)
     smooth = [filtfilt(b, a, r.tau[:n]) for r in (logged, *runs)]
     channels = []
@@ -281,14 +283,6 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
                                     resolution[name], ratio, ok))
     return (LogVerdict(log.path, n, seed_list, servo_from, last_from, tuple(channels),
                        tuple(reasons)), rig.source, (logged, runs[0], smooth))
-
-
-def _dac_step_nm(rig: Rig) -> float:
-    """The torque of one DAC step, the finer joint's (N·m)."""
-    from vsctl.config.params import dac_params_from_config
-
-    dac = dac_params_from_config(rig.firmware)
-    return min(dac.lsb_v / v for v in dac.volts_per_nm)
 
 
 def _stat(diff: Array) -> Stat:

@@ -173,18 +173,13 @@ class WhatIfTrial:
                 "wall_s": self.wall_s}
 
 
-def with_gamma(config: RigConfig, gamma_s2: float) -> RigConfig:
-    return replace(config, controller=replace(config.controller,
-                                              gamma_s2=(gamma_s2, gamma_s2)))
-
-
 def run_whatif(config: RigConfig, scenario: str, gamma_s2: float, duration_s: float,
                cutoff_hz: float) -> WhatIfTrial:
     """Simulate one closed-loop trial of ``duration_s`` (PD initialisation included) with
     γs2 on both axes and judge it with ε4 resolved at ``cutoff_hz`` — the baseline's, also
     for a faster camera (runs on a worker process)."""
     start = time.perf_counter()
-    cfg = with_gamma(config, gamma_s2)
+    cfg = replace(config, controller=replace(config.controller, gamma_s2=(gamma_s2, gamma_s2)))
     sig = signals_from_trial(cfg, duration_s, round_pixels=scenario != "no-rounding")
     verdict, _ = judge(sig, CameraModel(cfg.camera.alpha, cfg.camera.theta, cfg.camera.beta),
                        cutoff_hz=cutoff_hz)
