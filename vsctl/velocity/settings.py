@@ -83,12 +83,10 @@ def encoder_quantum(counts: NDArray[np.int64], cpr: int) -> Quantum:
                                 f"change is a multiple of {g})")
 
 
-def _parabola_min(x: Array, y: Array, k: int) -> float:
-    if 0 < k < len(x) - 1:
-        den = y[k - 1] - 2 * y[k] + y[k + 1]
-        if den > 0:
-            return float(x[k] + 0.5 * (x[1] - x[0]) * (y[k - 1] - y[k + 1]) / den)
-    return float(x[k])
+def _parabola_min(x: Array, y: Array) -> float:
+    """The vertex of the parabola through three evenly spaced points (x[1] if it opens down)."""
+    den = y[0] - 2 * y[1] + y[2]
+    return float(x[1] + 0.5 * (x[1] - x[0]) * (y[0] - y[2]) / den) if den > 0 else float(x[1])
 
 
 def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
@@ -112,7 +110,7 @@ def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
         i = k[j]
         if 0 < i < len(grid) - 1:
             y = np.array([at(i - 1)[j], at(i)[j], at(i + 1)[j]])
-            best.append(10.0 ** _parabola_min(grid[i - 1:i + 2], y, 1))
+            best.append(10.0 ** _parabola_min(grid[i - 1:i + 2], y))
         else:
             best.append(10.0 ** grid[i])
             notes.append(f"joint {j + 1} at the search bound {10.0 ** grid[i]:.0e}")
