@@ -207,11 +207,9 @@ class Estimators:
 
 
 def _per_joint(run: Callable[[float], Array], values: tuple[float, float]) -> Array:
-    first = run(values[0])
-    if values[1] == values[0]:
-        return first
-    out = first.copy()
-    out[:, 1] = run(values[1])[:, 1]
+    out = run(values[0])
+    if values[1] != values[0]:
+        out[:, 1] = run(values[1])[:, 1]
     return out
 
 
@@ -258,18 +256,12 @@ def lag_seconds(v: Array, ref: Array, fs: float, max_lag_s: float = 0.05) -> flo
     if max_lag < 2:
         return float("nan")
     lags = np.arange(-max_lag, max_lag + 1)
-    cost = np.empty(len(lags))
     core = slice(max_lag, n - max_lag)
-    for i, lag in enumerate(lags):
-        shifted = np.roll(ref, lag, axis=0)
-        cost[i] = np.mean((v[core] - shifted[core]) ** 2)
+    cost = np.array([np.mean((v[core] - np.roll(ref, lag, axis=0)[core]) ** 2) for lag in lags])
     k = int(np.argmin(cost))
-    frac = 0.0
     if 0 < k < len(lags) - 1:
-        den = cost[k - 1] - 2 * cost[k] + cost[k + 1]
-        if den > 0:
-            frac = 0.5 * (cost[k - 1] - cost[k + 1]) / den
-    return float((lags[k] + frac) / fs)
+        return vs.parabola_min(lags[k - 1:k + 2], cost[k - 1:k + 2]) / fs
+    return float(lags[k] / fs)
 
 
 @dataclass(frozen=True)

@@ -83,7 +83,7 @@ def encoder_quantum(counts: NDArray[np.int64], cpr: int) -> Quantum:
                                 f"change is a multiple of {g})")
 
 
-def _parabola_min(x: Array, y: Array) -> float:
+def parabola_min(x: NDArray[Any], y: Array) -> float:
     """The vertex of the parabola through three evenly spaced points (x[1] if it opens down)."""
     den = y[0] - 2 * y[1] + y[2]
     return float(x[1] + 0.5 * (x[1] - x[0]) * (y[0] - y[2]) / den) if den > 0 else float(x[1])
@@ -110,7 +110,7 @@ def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
         i = k[j]
         if 0 < i < len(grid) - 1:
             y = np.array([at(i - 1)[j], at(i)[j], at(i + 1)[j]])
-            best.append(10.0 ** _parabola_min(grid[i - 1:i + 2], y))
+            best.append(10.0 ** parabola_min(grid[i - 1:i + 2], y))
         else:
             best.append(10.0 ** grid[i])
             notes.append(f"joint {j + 1} at the search bound {10.0 ** grid[i]:.0e}")
