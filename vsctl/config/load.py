@@ -209,10 +209,8 @@ def with_added_keys(table: Mapping[str, Any]) -> dict[str, Any]:
         if new not in out and isinstance(source, dict):
             out[new] = {key: copy.deepcopy(source[key]) for key in keys if key in source}
     for dotted, value in ADDED_KEYS.items():
-        *path, name = dotted.split(".")
-        node: Any = out
-        for part in path:
-            node = node.get(part) if isinstance(node, dict) else None
+        head, _, name = dotted.rpartition(".")
+        node = get_key(out, head)
         if isinstance(node, dict) and name not in node:
             node[name] = copy.deepcopy(value)
     return out
