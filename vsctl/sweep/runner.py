@@ -28,19 +28,19 @@ def run_case(spec_base: str | None, overrides: list[str], duration_s: float | No
              metrics: tuple[str, ...], plant: str | None = None) -> dict[str, Any]:
     """One closed-loop simulated trial scored with the library's metrics (runs on a worker);
     ``plant``: the plant file it runs on (the firmware is the case's configuration)."""
-    from vsctl.analysis.tracking import reversal_errors, tracking_summary
+    from vsctl.analysis.tracking import reversal_errors
     from vsctl.config.plant import build_rig
-    from vsctl.logio.reader import read_log
+    from vsctl.logio import schemas as S
     from vsctl.sim.trial import simulate_to_file
 
     start = time.perf_counter()
     rig = build_rig(None, [Path(spec_base)] if spec_base else [], overrides,
                     Path(plant) if plant else None, kind="config")
     with tempfile.TemporaryDirectory(prefix="vsctl-case-") as tmp:
-        path = Path(tmp) / "case.mcap"
-        simulate_to_file(rig.plant, path, duration_s=duration_s, firmware=rig.firmware)
-        log = read_log(path)
-        s = tracking_summary(log)
+        run = simulate_to_file(rig.plant, Path(tmp) / "case.mcap", duration_s=duration_s,
+                               firmware=rig.firmware, keep=(S.TOPIC_CAMERA,))
+        s, log = run.tracking(), run.log  # from the trial's blocks: the file is not read back
+        assert s is not None and log is not None  # a visual servo, its frames kept
         values: dict[str, Any] = {
             "rms_px": s.rms_px, "rms_last10_px": s.rms_last10_px,
             "max_last10_px": s.max_last10_px, "max_px": s.max_px,
