@@ -114,7 +114,6 @@ class _Lines:
         self.done = 0.0
         self.next_tenth = 1
         self.start = time.perf_counter()
-        self.phase = ""
 
     def _line(self, text: str) -> None:
         self.stream.write(f"{self.label}: {text}\n")
@@ -130,7 +129,6 @@ class _Lines:
                 self.next_tenth += 1
 
     def describe(self, text: str) -> None:
-        self.phase = text
         if self.verbose:
             self._line(text)
 

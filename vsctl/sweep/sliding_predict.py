@@ -261,12 +261,10 @@ def _confirm(runner: _Runner, g_short: float, g_max: float, duration_s: float
         gs = sorted({min(g_max, g_short * CONFIRM_STEP ** (r * width + i)) for i in range(width)})
         runner.run([(BASELINE, g, duration_s) for g in gs],
                    planned_more=(CONFIRM_ROUNDS - r - 1) * width)
-        held = [t.gamma_s2 for t in runner.trials(BASELINE, duration_s) if t.verdict.holds]
-        if held or gs[-1] >= g_max:
+        if _bracket(runner.trials(BASELINE, duration_s))[0] is not None or gs[-1] >= g_max:
             break
     trials = tuple(runner.trials(BASELINE, duration_s))
-    held = [t.gamma_s2 for t in trials if t.verdict.holds]
-    return (min(held) if held else None), trials
+    return _bracket(trials)[0], trials
 
 
 def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
