@@ -238,13 +238,10 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
     logged = log_traces(log)
     base_seed = log.config.sim.seed
     seed_list = tuple((base_seed + i) % 2**32 for i in range(1, seeds + 1))
-    runs: list[Traces] = []
-    rig: Rig | None = None
-    for seed in seed_list:
-        rig = closed_loop_rig(log, config_files, [*overrides, f"sim.seed={seed}"],
-                              plant=plant_file)
-        runs.append(twin_traces(rig, len(logged.q)))
-    assert rig is not None
+    rigs = [closed_loop_rig(log, config_files, [*overrides, f"sim.seed={seed}"], plant=plant_file)
+            for seed in seed_list]
+    runs = [twin_traces(rig, len(logged.q)) for rig in rigs]
+    rig = rigs[-1]  # the runs differ only in their seed
     fw = rig.firmware
     n = min(len(r.q) for r in (logged, *runs))
     t_end = n / logged.fs
