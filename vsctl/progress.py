@@ -45,7 +45,12 @@ class _Handle(Task, Protocol):
         """The task ended: normally (``ok``) or by an exception."""
 
 
-class _Silent:
+class SilentReporter:
+    """Shows nothing (the default, and ``-q``): each task it starts is itself, doing nothing."""
+
+    def start(self, label: str, total: float | None, unit: str) -> _Handle:
+        return self
+
     def advance(self, n: float = 1) -> None:
         pass
 
@@ -57,13 +62,6 @@ class _Silent:
 
     def close(self, ok: bool) -> None:
         pass
-
-
-class SilentReporter:
-    """Shows nothing (the default, and ``-q``)."""
-
-    def start(self, label: str, total: float | None, unit: str) -> _Handle:
-        return _Silent()
 
 
 class _Bar:
