@@ -78,10 +78,8 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         except (OSError, TimeoutError) as err:
             raise VsctlError(f"cannot reach the Dask scheduler at {scheduler} ({err})"
                              ) from None
-        try:
+        with client:
             yield client
-        finally:
-            client.close()  # type: ignore[no-untyped-call]
         return
     n = workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, threads_per_worker=1,  # type: ignore[no-untyped-call]
