@@ -30,7 +30,9 @@ last figures and says for each survivor why it is equivalent or which test now k
 
 ``--sample N`` runs N mutants drawn at random (``--seed``, default 1) from those the operator
 filter leaves — for modules with more mutants than this machine can run (sosm_kernel.py has
-about 2400); the rest are marked skipped in the session. ``--keep DIR`` keeps each module's
+about 2400); the rest are marked skipped in the session. ``--lines A-B[,C-D…]`` keeps only the
+mutants that start on those lines of the module (a part added after the module's run) and
+marks the rest skipped, before ``--sample`` draws. ``--keep DIR`` keeps each module's
 session database (``cosmic-ray dump`` reads it; the survivors' diffs are in it), and
 ``--recheck DIR`` runs the survivors of those sessions again with each module's tests as they
 are now (cosmic-ray's ``mutate-and-test``): which the new tests kill.
@@ -260,6 +262,42 @@ class CosmicRayRun:
         return self.ran - self.killed - self.timeout - self.incompetent
 
 
+LineRanges = tuple[tuple[int, int], ...]
+
+
+def parse_lines(text: str) -> LineRanges:
+    """``--lines``' ranges: ``A-B`` or ``A``, comma-separated (1-based, inclusive)."""
+    ranges = []
+    for part in text.split(","):
+        ends = part.strip().split("-")
+        try:
+            if len(ends) > 2:
+                raise ValueError(part)
+            lo, hi = int(ends[0]), int(ends[-1])
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r} is not a line or a range "
+                                             "A-B") from None
+        if not 1 <= lo <= hi:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r}: lines count from 1, A <= B")
+        ranges.append((lo, hi))
+    return tuple(ranges)
+
+
+def _restrict(session: Path, lines: LineRanges) -> None:
+    """Mark the session's pending mutants that start outside ``lines`` as skipped."""
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    def inside(line: int) -> bool:
+        return any(lo <= line <= hi for lo, hi in lines)
+
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        outside = [item.job_id for item in db.pending_work_items
+                   if not all(inside(m.start_pos[0]) for m in item.mutations)]
+        db.set_multiple_results(outside, WorkResult(output="outside --lines",
+                                                    worker_outcome=WorkerOutcome.SKIPPED))
+
+
 def _sample(session: Path, n: int, seed: int) -> None:
     """Mark all but a random ``n`` of the session's pending mutants as skipped."""
     import random
@@ -292,9 +330,11 @@ def _cosmic_ray_tests(repo: Path, tests: tuple[str, ...]) -> tuple[dict[str, str
 
 
 def cosmic_ray(module: str, tests: tuple[str, ...], timeout: float, sample: int = 0,
-               seed: int = 1, keep: Path | None = None) -> CosmicRayRun:
-    """Run cosmic-ray over ``module`` with the pytest arguments ``tests``; ``sample`` > 0 runs
-    that many mutants drawn at random (``seed``) from those the operator filter leaves;
+               seed: int = 1, keep: Path | None = None, lines: LineRanges = ()
+               ) -> CosmicRayRun:
+    """Run cosmic-ray over ``module`` with the pytest arguments ``tests``; ``lines``: only the
+    mutants that start on those lines (the rest skipped); ``sample`` > 0 runs that many
+    mutants drawn at random (``seed``) from those the operator filter (and ``lines``) leave;
     ``keep``: copy the session database there (to look at the survivors again)."""
     import json
 
@@ -332,6 +372,8 @@ exclude-operators = [{excluded}]
 
         run(str(bindir / "cosmic-ray"), "init", str(config), str(session))
         run(str(bindir / "cr-filter-operators"), str(session), str(config))
+        if lines:
+            _restrict(session, lines)
         result = CosmicRayRun(module)
         result.mutants = sum(r is None for _, r in dump())
         if sample:
@@ -347,7 +389,7 @@ exclude-operators = [{excluded}]
         wall = time.perf_counter() - start
         for item, outcome in dump():
             if outcome is None or outcome.get("worker_outcome") == "skipped":
-                continue  # excluded by the operator filter, or not in the sample
+                continue  # excluded by the operator filter or --lines, or not in the sample
             result.ran += 1
             if outcome["test_outcome"] == "killed":
                 if outcome.get("output") == "timeout":
@@ -456,6 +498,9 @@ def main() -> int:
                     help="with --cosmic-ray: run N mutants drawn at random from each module's "
                          "(0: all)")
     ap.add_argument("--seed", type=int, default=1, help="the sample's seed")
+    ap.add_argument("--lines", type=parse_lines, default=(), metavar="A-B[,C-D…]",
+                    help="with --cosmic-ray: only the mutants that start on these lines of the "
+                         "module (the rest skipped; before --sample draws)")
     ap.add_argument("--keep", type=Path, metavar="DIR",
                     help="with --cosmic-ray: keep each module's session database in DIR")
     ap.add_argument("--recheck", type=Path, metavar="DIR",
@@ -468,6 +513,10 @@ def main() -> int:
         if unknown_modules:
             print(f"mutation_check: no tests configured for {', '.join(unknown_modules)} "
                   f"(known: {', '.join(COSMIC_RAY)})", file=sys.stderr)
+            return 2
+        if args.lines and len(modules) != 1:
+            print("mutation_check: --lines names lines of one module; give one --cosmic-ray",
+                  file=sys.stderr)
             return 2
         if args.recheck:
             still = 0
@@ -482,7 +531,7 @@ def main() -> int:
         for module in modules:
             keep = (args.keep / (module.replace("/", "_") + ".sqlite")) if args.keep else None
             run = cosmic_ray(module, COSMIC_RAY[module], args.timeout, args.sample,
-                             args.seed, keep)
+                             args.seed, keep, args.lines)
             table.append(run)
             for text in run.survivors:
                 print(f"  survived: {text}")
