@@ -226,7 +226,11 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/logio/columns.py": ("--noconftest", "tests/logio/test_cov_columns.py",
                                "tests/logio/test_mut_columns.py"),
     "vsctl/logio/writer.py": ("--noconftest", "tests/logio/test_bulk_tail.py",
-                              "tests/logio/test_mut_bulk_kernels.py"),
+                              "tests/logio/test_mut_bulk_kernels.py",
+                              "tests/logio/test_mut_writer.py"),
+    "vsctl/logio/mcap_sink.py": ("--noconftest", "tests/logio/test_mut_mcap_sink.py",
+                                 "tests/logio/test_mut_writer.py"),
+    "vsctl/logio/clock.py": ("--noconftest", "tests/logio/test_mut_clock.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
