@@ -231,6 +231,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/logio/mcap_sink.py": ("--noconftest", "tests/logio/test_mut_mcap_sink.py",
                                  "tests/logio/test_mut_writer.py"),
     "vsctl/logio/clock.py": ("--noconftest", "tests/logio/test_mut_clock.py"),
+    "vsctl/logio/recover.py": ("--noconftest", "tests/logio/test_mut_recover.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
