@@ -356,3 +356,33 @@ def test_a_foreign_object_or_an_unregistered_topic_is_refused():
         w.take(TickBlock.of([PixelSample(0, 0.0, 0, (1.0, 2.0), True)]))
     with pytest.raises(KeyError, match="topic /rig/torque was not registered"):
         w.take(TickBlock.arrived([Received(S.TOPIC_TORQUE, 0.0, b"{}", T0)]))
+
+
+def test_chunks_of_100_ms_by_default():
+    block = block_of(0, 250, seed=17)
+    buf = io.BytesIO()
+    w = LogWriter(buf, META, topics=ALL)
+    w.take(block)
+    w.finish()
+    check_file(buf.getvalue(), expected(block), ALL, every=0.1)
+    assert len(chunked(buf.getvalue())) == 3
+
+
+def test_a_shorter_theta_after_a_longer_one():
+    blocks = [block_of(0, 10, seed=18, theta=5), block_of(10, 10, seed=19, theta=2),
+              block_of(20, 10, seed=20, theta=2, truth=False)]
+    _, data = written(blocks)  # each change of θ̂'s length or of truth: the block's own
+    want = [m for b in blocks for m in expected(b)]  # packing
+    check_file(data, want, ALL)
+    assert [len(m["theta_hat"]) for t, _, m in want if t == S.TOPIC_STATE] == [5] * 10 + [2] * 20
+    assert [t for t, _, _ in want].count(S.TOPIC_TRUTH) == 20
+
+
+def test_the_options_are_keywords_and_the_metadata_frozen():
+    buf = io.BytesIO()
+    w = LogWriter(stream=buf, metadata=META, topics=DEFAULT)  # stream and metadata by name
+    w.finish()
+    with pytest.raises(TypeError):
+        LogWriter(io.BytesIO(), META, "rig = 1")  # type: ignore[misc]
+    with pytest.raises(AttributeError):  # dataclasses.FrozenInstanceError
+        META.rig_id = "another"  # type: ignore[misc]
