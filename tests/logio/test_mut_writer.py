@@ -386,3 +386,13 @@ def test_the_options_are_keywords_and_the_metadata_frozen():
         LogWriter(io.BytesIO(), META, "rig = 1")  # type: ignore[misc]
     with pytest.raises(AttributeError):  # dataclasses.FrozenInstanceError
         META.rig_id = "another"  # type: ignore[misc]
+
+
+def test_a_writer_of_events_only_writes_blocks_of_events():
+    """A block of no ticks needs no tick channel: a writer of /rig/events alone takes it."""
+    ev = Event(0.5, "error", "stopped", "joint 1 limit", {"q": [1.25, -0.5]})
+    w, data = written([TickBlock.of([ev])], topics=(S.TOPIC_EVENTS,))
+    check_file(data, [(S.TOPIC_EVENTS, 0.5, {"t": 0.5, "level": "error", "code": "stopped",
+                                             "text": "joint 1 limit",
+                                             "data": {"q": [1.25, -0.5]}})], (S.TOPIC_EVENTS,))
+    assert w.counts == {S.TOPIC_EVENTS: 1}
