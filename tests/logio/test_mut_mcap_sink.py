@@ -15,6 +15,7 @@ import zlib
 from typing import Any
 
 import numpy as np
+import orjson
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
@@ -137,6 +138,8 @@ def check(data: bytes, chunks: list[list[MessageTuple]], *, schemas: list[Schema
                                                       max_output_size=chunk.uncompressed_size)
         assert chunk.compression == "zstd" and len(raw) == chunk.uncompressed_size
         assert zlib.crc32(raw) == chunk.uncompressed_crc
+        # zstd at level 1 (the level the module documents, measured by benchmarks/speed.py)
+        assert chunk.data == zstandard.ZstdCompressor(level=1).compress(raw)
         lo, hi = min(m[1] for m in want), max(m[1] for m in want)
         assert (chunk.message_start_time, chunk.message_end_time) == (lo, hi)
         i = next(k for k, r in enumerate(records) if r[0] == start)
@@ -284,3 +287,20 @@ def test_a_file_without_messages():
     buf = io.BytesIO()
     McapSink(buf, profile="", library="lib 1").finish()
     check(buf.getvalue(), [], schemas=[], channels=[], metadata=[], attachments=[])
+
+
+def test_a_chunk_of_a_trials_size():
+    """2000 messages of 100 ms of a trial in one chunk (large enough that zstd's levels give
+    different bytes), one channel's entries packed and the other's one by one."""
+    rng = np.random.default_rng(5)
+    buf = io.BytesIO()
+    sink = McapSink(buf, profile="", library="lib 1")
+    header = structure(sink)
+    msgs = [(i % 2, T + 50_000 * i, orjson.dumps(
+        {"tick": i, "t": i / 1000, "q": rng.uniform(-3, 3, 2).tolist()}), T + 50_000 * i, i // 2)
+        for i in range(2000)]
+    for m in msgs[:1000]:
+        sink.add_message(*m)
+    sink.add_packed(*packed(msgs[1000:]))
+    sink.finish()
+    check(buf.getvalue(), [msgs], **header)
