@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import orjson
+import pytest
 import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.reader import make_reader
@@ -304,3 +305,10 @@ def test_a_chunk_of_a_trials_size():
     sink.add_packed(*packed(msgs[1000:]))
     sink.finish()
     check(buf.getvalue(), [msgs], **header)
+
+
+def test_the_header_fields_are_keywords():
+    """``McapSink(stream, profile=…, library=…)``: the two strings cannot be swapped by
+    position."""
+    with pytest.raises(TypeError):
+        McapSink(io.BytesIO(), "", "lib 1")  # type: ignore[misc]
