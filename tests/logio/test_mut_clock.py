@@ -18,6 +18,7 @@ from vsctl.logio import clock
 from vsctl.logio.clock import CHUNK_NS, clock_shift_ns, remap_rig_clock, write_remapped
 from vsctl.logio.reader import scan
 
+from .test_mut_mcap_sink import message_indexes
 from .test_mut_writer import chunked
 
 T0 = 1_765_000_000_000_000_000
@@ -100,6 +101,10 @@ def test_the_remapped_log_in_log_time_order_in_100_ms_chunks(tmp_path: Path):
         sizes[-1] += 1
     assert sizes == [7, 2, 2]  # both later chunks opened by a message exactly 100 ms on
     assert [len(c) for c in chunked(data)] == sizes
+    # the message indexes (which mcap's readers do not use) point at each chunk's messages
+    assert [[(c, log - T0) for c, log, _ in chunk] for chunk in message_indexes(data)] == [
+        [(MESSAGES[i][0], MESSAGES[i][2]) for i in order[a:a + n]]
+        for a, n in zip([0, 7, 9], sizes, strict=True)]
     reader = make_reader(io.BytesIO(data), validate_crcs=True)
     header = reader.get_header()
     assert (header.profile, header.library) == ("prof", "rec 2")
@@ -186,3 +191,15 @@ def test_a_remap_that_cannot_write_keeps_the_log(tmp_path: Path, monkeypatch):
         remap_rig_clock(path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["a.mcap"]
+
+
+def test_a_log_of_raw_rig_time_mapped_onto_the_epoch(tmp_path: Path):
+    """Publish times in rig time from 0 (a recorder that did not map them): the shift is
+    then the epoch time of the start, 1.765e18 ns, and the trial's start moves by all of it."""
+    path = tmp_path / "a.mcap"
+    mcap_log(path, trial={"started_at": "1970-01-01T00:00:00Z"})
+    shift = T0 + 2_500_000  # as if every publish time had been logged T0 earlier
+    buf = io.BytesIO()
+    write_remapped(scan(path), buf, shift)
+    (got, _) = [m.metadata for m in make_reader(io.BytesIO(buf.getvalue())).iter_metadata()]
+    assert got == {"started_at": "2025-12-06T05:46:40.002500Z"}

@@ -312,3 +312,40 @@ def test_the_header_fields_are_keywords():
     position."""
     with pytest.raises(TypeError):
         McapSink(io.BytesIO(), "", "lib 1")  # type: ignore[misc]
+
+
+def message_indexes(data: bytes) -> list[list[tuple[int, int, int]]]:
+    """Per chunk of ``data``, its messages as (channel, log time, offset in the decompressed
+    chunk), taken from the records themselves, after checking that the chunk's Message Index
+    records (which mcap's readers do not use) hold exactly these entries, channel by channel
+    in order of first appearance, and that the chunk index points at them."""
+    records = walk(data)
+    summary_start = struct.unpack("<QQI", records[-1][3])[0]
+    indexes = [r for r in (record_at(data, p[0]) for p in walk(data, summary_start)[:-1])
+               if isinstance(r, ChunkIndex)]
+    out = []
+    chunk_at = [i for i, r in enumerate(records) if r[1] == 0x06]
+    assert len(chunk_at) == len(indexes)
+    for i, index in zip(chunk_at, indexes, strict=True):
+        chunk = record_at(data, records[i][0])
+        raw = zstandard.ZstdDecompressor().decompress(chunk.data,
+                                                      max_output_size=chunk.uncompressed_size)
+        found, pos = [], 0
+        while pos < len(raw):
+            op, length = struct.unpack_from("<BQ", raw, pos)
+            cid, _, log = struct.unpack_from("<HIQ", raw, pos + 9)
+            assert op == 0x05
+            found.append((cid, log, pos))
+            pos += 9 + length
+        mi = []
+        for pos, op, _, _ in records[i + 1:]:
+            if op != 0x07:
+                break
+            mi.append((pos, record_at(data, pos)))
+        assert [r.channel_id for _, r in mi] == list(dict.fromkeys(c for c, _, _ in found))
+        for _, r in mi:
+            assert r.records == [(log, off) for c, log, off in found if c == r.channel_id]
+        assert index.chunk_start_offset == records[i][0]
+        assert index.message_index_offsets == {r.channel_id: pos for pos, r in mi}
+        out.append(found)
+    return out
