@@ -18,10 +18,12 @@ from vsctl.logio.recover import recover
 
 T0 = 1_765_000_000_000_000_000
 ENC, TORQUE, EVENTS = "/rig/encoder", "/rig/torque", "/rig/events"
+STATE = "/controller/state"  # sorts before /rig/encoder
 
 
 def log(path: Path, messages: list[tuple[str, int, int, bytes]], *, trial: bool = True,
-        metadata: bool = True, chunk_size: int = 100) -> bytes:
+        metadata: bool = True, chunk_size: int = 100,
+        topics: tuple[str, ...] = (ENC, TORQUE, EVENTS)) -> bytes:
     """(topic, publish after T0, arrival after T0, data) written by mcap's Writer."""
     buf = io.BytesIO()
     w = Writer(buf, chunk_size=chunk_size, compression=CompressionType.ZSTD)
@@ -30,7 +32,7 @@ def log(path: Path, messages: list[tuple[str, int, int, bytes]], *, trial: bool 
         w.add_metadata("vsctl.trial" if trial else "other",
                        {"format": "vsctl-log/1", "started_at": "2025-12-06T05:46:40Z"})
     sid = w.register_schema("s", "jsonschema", b"{}")
-    ids = {t: w.register_channel(t, "json", sid) for t in (ENC, TORQUE, EVENTS)}
+    ids = {t: w.register_channel(t, "json", sid) for t in topics}
     seq = dict.fromkeys(ids, 0)
     for topic, pub, arr, data in messages:
         w.add_message(ids[topic], log_time=T0 + arr, data=data, publish_time=T0 + pub,
@@ -113,3 +115,15 @@ def test_refused_before_anything_is_written(tmp_path: Path):
     with pytest.raises(LogError, match="not a vsctl-log/1 file"):
         recover(src, out)
     assert not out.exists()
+
+
+def test_the_rig_time_is_the_encoders_not_another_channels(tmp_path: Path):
+    """A channel before the encoder (in the file and by name) whose first sample is at another
+    rig time: the last rig time is still counted from the encoder's first sample."""
+    src, out = tmp_path / "in.mcap", tmp_path / "out.mcap"
+    state = [(STATE, 1_000_000, 2_000_000, b'{"tick":249,"t":0.9}')]
+    log(src, state + TRIAL, topics=(STATE, ENC, TORQUE, EVENTS))
+    r = recover(src, out)
+    assert r.last_rig_time_s == pytest.approx(0.75, abs=1e-12)
+    log(src, state + [m for m in TRIAL if m[0] != ENC], topics=(STATE, ENC, TORQUE, EVENTS))
+    assert recover(src, out, force=True).last_rig_time_s is None
