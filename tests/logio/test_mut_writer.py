@@ -64,8 +64,9 @@ def expected(block: TickBlock) -> list[tuple[str, float, dict[str, Any]]]:
     out: list[tuple[str, float, dict[str, Any]]] = []
     irr = list(block.irregular)
 
-    def irregular_of(i: int) -> None:
-        while irr and irr[0][0] == i:
+    def irregular_of(i: int | None) -> None:
+        """Row i's irregular samples (None: all that are left, after the last tick)."""
+        while irr and (i is None or irr[0][0] == i):
             s = irr.pop(0)[1]
             if isinstance(s, Event):
                 out.append((S.TOPIC_EVENTS, s.t, {"t": s.t, "level": s.level, "code": s.code,
@@ -96,8 +97,7 @@ def expected(block: TickBlock) -> list[tuple[str, float, dict[str, Any]]]:
                 "tick": k, "t": t, "mode": MODES[int(block.mode[i])], "xsd": p[0],
                 "xsd_dot": p[1], "xs_hat": p[2], "xs_dot_hat": p[3], "s_sdelta": p[4],
                 "sq_hat": p[5], "xr_dot": p[6], "theta_hat": o[14:]}))
-    irr = [(-1, s) for _, s in irr]  # the samples after the last tick, in order
-    irregular_of(-1)
+    irregular_of(None)
     return out
 
 
