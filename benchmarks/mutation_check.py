@@ -30,7 +30,9 @@ last figures and says for each survivor why it is equivalent or which test now k
 
 ``--sample N`` runs N mutants drawn at random (``--seed``, default 1) from those the operator
 filter leaves — for modules with more mutants than this machine can run (sosm_kernel.py has
-about 2400); the rest are marked skipped in the session. ``--keep DIR`` keeps each module's
+about 2400); the rest are marked skipped in the session. ``--lines A-B[,C-D…]`` keeps only the
+mutants that start on those lines of the module (a part added after the module's run) and
+marks the rest skipped, before ``--sample`` draws. ``--keep DIR`` keeps each module's
 session database (``cosmic-ray dump`` reads it; the survivors' diffs are in it), and
 ``--recheck DIR`` runs the survivors of those sessions again with each module's tests as they
 are now (cosmic-ray's ``mutate-and-test``): which the new tests kill.
@@ -191,9 +193,12 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/control/experiments.py": ("tests/control/test_mut_experiments.py",
                                      "tests/control/test_cov_bristle_plan.py"),
     "vsctl/sim/plant.py": ("tests/sim/test_plant.py", "tests/sim/test_mut_plant.py"),
-    "vsctl/sim/loop.py": ("tests/sim/test_mut_loop.py", "tests/sim/test_mut_rig.py",
+    # the speed stop's tests first: its lines' run (--lines) stops at their first failure
+    "vsctl/sim/loop.py": ("tests/sim/test_mut_speed_stop.py", "tests/sim/test_speed_stop.py",
+                          "tests/sim/test_mut_loop.py", "tests/sim/test_mut_rig.py",
                           "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
-    "vsctl/sim/rig.py": ("tests/sim/test_mut_rig.py", "tests/sim/test_mut_loop.py",
+    "vsctl/sim/rig.py": ("tests/sim/test_mut_speed_stop.py", "tests/sim/test_speed_stop.py",
+                         "tests/sim/test_mut_rig.py", "tests/sim/test_mut_loop.py",
                          "tests/sim/test_loop.py", "tests/sim/test_cov_loop.py"),
     "vsctl/sim/trial.py": ("tests/sim/test_mut_trial.py",),
     "vsctl/sim/log_blocks.py": ("tests/sim/test_mut_log_blocks.py",),
@@ -210,6 +215,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                              "tests/analysis/test_mut_joint_sim.py"),
     "vsctl/analysis/friction/logdata.py": ("--noconftest",
                                            "tests/analysis/test_mut_logdata.py"),
+    "vsctl/analysis/friction/bristle.py": ("--noconftest",
+                                           "tests/analysis/test_mut_bristle.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
     # fixture warms every kernel, with the JIT off in Python) a mutant's run starts sooner
     "vsctl/logio/kernels.py": ("--noconftest", "tests/logio/test_cov_kernels.py",
@@ -225,6 +232,13 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                              "tests/logio/test_mut_index.py"),
     "vsctl/logio/columns.py": ("--noconftest", "tests/logio/test_cov_columns.py",
                                "tests/logio/test_mut_columns.py"),
+    "vsctl/logio/writer.py": ("--noconftest", "tests/logio/test_bulk_tail.py",
+                              "tests/logio/test_mut_bulk_kernels.py",
+                              "tests/logio/test_mut_writer.py"),
+    "vsctl/logio/mcap_sink.py": ("--noconftest", "tests/logio/test_mut_mcap_sink.py",
+                                 "tests/logio/test_mut_writer.py"),
+    "vsctl/logio/clock.py": ("--noconftest", "tests/logio/test_mut_clock.py"),
+    "vsctl/logio/recover.py": ("--noconftest", "tests/logio/test_mut_recover.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
@@ -256,6 +270,42 @@ class CosmicRayRun:
     @property
     def survived(self) -> int:
         return self.ran - self.killed - self.timeout - self.incompetent
+
+
+LineRanges = tuple[tuple[int, int], ...]
+
+
+def parse_lines(text: str) -> LineRanges:
+    """``--lines``' ranges: ``A-B`` or ``A``, comma-separated (1-based, inclusive)."""
+    ranges = []
+    for part in text.split(","):
+        ends = part.strip().split("-")
+        try:
+            if len(ends) > 2:
+                raise ValueError(part)
+            lo, hi = int(ends[0]), int(ends[-1])
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r} is not a line or a range "
+                                             "A-B") from None
+        if not 1 <= lo <= hi:
+            raise argparse.ArgumentTypeError(f"{part.strip()!r}: lines count from 1, A <= B")
+        ranges.append((lo, hi))
+    return tuple(ranges)
+
+
+def _restrict(session: Path, lines: LineRanges) -> None:
+    """Mark the session's pending mutants that start outside ``lines`` as skipped."""
+    from cosmic_ray.work_db import WorkDB, use_db
+    from cosmic_ray.work_item import WorkerOutcome, WorkResult
+
+    def inside(line: int) -> bool:
+        return any(lo <= line <= hi for lo, hi in lines)
+
+    with use_db(str(session), WorkDB.Mode.open) as db:
+        outside = [item.job_id for item in db.pending_work_items
+                   if not all(inside(m.start_pos[0]) for m in item.mutations)]
+        db.set_multiple_results(outside, WorkResult(output="outside --lines",
+                                                    worker_outcome=WorkerOutcome.SKIPPED))
 
 
 def _sample(session: Path, n: int, seed: int) -> None:
@@ -290,9 +340,11 @@ def _cosmic_ray_tests(repo: Path, tests: tuple[str, ...]) -> tuple[dict[str, str
 
 
 def cosmic_ray(module: str, tests: tuple[str, ...], timeout: float, sample: int = 0,
-               seed: int = 1, keep: Path | None = None) -> CosmicRayRun:
-    """Run cosmic-ray over ``module`` with the pytest arguments ``tests``; ``sample`` > 0 runs
-    that many mutants drawn at random (``seed``) from those the operator filter leaves;
+               seed: int = 1, keep: Path | None = None, lines: LineRanges = ()
+               ) -> CosmicRayRun:
+    """Run cosmic-ray over ``module`` with the pytest arguments ``tests``; ``lines``: only the
+    mutants that start on those lines (the rest skipped); ``sample`` > 0 runs that many
+    mutants drawn at random (``seed``) from those the operator filter (and ``lines``) leave;
     ``keep``: copy the session database there (to look at the survivors again)."""
     import json
 
@@ -330,6 +382,8 @@ exclude-operators = [{excluded}]
 
         run(str(bindir / "cosmic-ray"), "init", str(config), str(session))
         run(str(bindir / "cr-filter-operators"), str(session), str(config))
+        if lines:
+            _restrict(session, lines)
         result = CosmicRayRun(module)
         result.mutants = sum(r is None for _, r in dump())
         if sample:
@@ -345,7 +399,7 @@ exclude-operators = [{excluded}]
         wall = time.perf_counter() - start
         for item, outcome in dump():
             if outcome is None or outcome.get("worker_outcome") == "skipped":
-                continue  # excluded by the operator filter, or not in the sample
+                continue  # excluded by the operator filter or --lines, or not in the sample
             result.ran += 1
             if outcome["test_outcome"] == "killed":
                 if outcome.get("output") == "timeout":
@@ -454,6 +508,9 @@ def main() -> int:
                     help="with --cosmic-ray: run N mutants drawn at random from each module's "
                          "(0: all)")
     ap.add_argument("--seed", type=int, default=1, help="the sample's seed")
+    ap.add_argument("--lines", type=parse_lines, default=(), metavar="A-B[,C-D…]",
+                    help="with --cosmic-ray: only the mutants that start on these lines of the "
+                         "module (the rest skipped; before --sample draws)")
     ap.add_argument("--keep", type=Path, metavar="DIR",
                     help="with --cosmic-ray: keep each module's session database in DIR")
     ap.add_argument("--recheck", type=Path, metavar="DIR",
@@ -466,6 +523,10 @@ def main() -> int:
         if unknown_modules:
             print(f"mutation_check: no tests configured for {', '.join(unknown_modules)} "
                   f"(known: {', '.join(COSMIC_RAY)})", file=sys.stderr)
+            return 2
+        if args.lines and len(modules) != 1:
+            print("mutation_check: --lines names lines of one module; give one --cosmic-ray",
+                  file=sys.stderr)
             return 2
         if args.recheck:
             still = 0
@@ -480,7 +541,7 @@ def main() -> int:
         for module in modules:
             keep = (args.keep / (module.replace("/", "_") + ".sqlite")) if args.keep else None
             run = cosmic_ray(module, COSMIC_RAY[module], args.timeout, args.sample,
-                             args.seed, keep)
+                             args.seed, keep, args.lines)
             table.append(run)
             for text in run.survivors:
                 print(f"  survived: {text}")
