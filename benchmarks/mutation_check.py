@@ -227,6 +227,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                "tests/logio/test_mut_columns.py"),
     "vsctl/logio/reader.py": ("--noconftest", "tests/logio/test_cov_reader.py",
                               "tests/logio/test_mut_reader.py"),
+    "vsctl/logio/trial.py": ("--noconftest", "tests/logio/test_cov_reader.py",
+                             "tests/logio/test_mut_reader.py", "tests/logio/test_mut_trial.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already

@@ -102,7 +102,8 @@ class ChannelData:
             raise LogError(f"channel {self.topic}: no field {key!r}") from None
 
     def frame(self) -> pd.DataFrame:
-        """A pandas table: array fields ``x[i]`` become columns ``x_1, x_2, ...``."""
+        """A pandas table: array fields ``x[i]`` become columns ``x_1, x_2, ...``; objects and
+        nested lists are kept as their JSON text."""
         import pandas as pd
 
         data: dict[str, Any] = {"log_time_ns": self.log_time, "publish_time_ns": self.publish_time,
@@ -111,6 +112,8 @@ class ChannelData:
             if col.ndim == 2:
                 for i in range(col.shape[1]):
                     data[f"{key}_{i + 1}"] = col[:, i]
+            elif col.ndim > 2:  # a foreign channel's nested lists: each message's JSON text
+                data[key] = [orjson.dumps(m[key]).decode() for m in self.messages]
             else:
                 data[key] = col if col.dtype != object else [
                     orjson.dumps(v).decode() if isinstance(v, dict | list) else v for v in col]
