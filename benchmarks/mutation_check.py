@@ -229,6 +229,8 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                               "tests/logio/test_mut_reader.py"),
     "vsctl/logio/trial.py": ("--noconftest", "tests/logio/test_cov_reader.py",
                              "tests/logio/test_mut_reader.py", "tests/logio/test_mut_trial.py"),
+    "vsctl/logio/schemas.py": ("--noconftest", "tests/logio/test_mut_columns.py",
+                               "tests/logio/test_mut_schemas.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
