@@ -231,6 +231,9 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                              "tests/logio/test_mut_reader.py", "tests/logio/test_mut_trial.py"),
     "vsctl/logio/schemas.py": ("--noconftest", "tests/logio/test_mut_columns.py",
                                "tests/logio/test_mut_schemas.py"),
+    "vsctl/logio/quality.py": ("--noconftest", "tests/logio/test_cov_scanner.py",
+                               "tests/logio/test_mut_scanner.py",
+                               "tests/logio/test_mut_quality.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already

@@ -55,6 +55,10 @@ class ReadQuality:
             listed = "; ".join(self.crc_failures[:3]) + (", …" if n > 3 else "")
             parts.append(f"{n} CRC failure{'s' if n > 1 else ''} ({listed})")
         parts.extend(self.problems[:3])
+        if not parts:  # only the chunks found disagree with the summary's count
+            found = self.chunks_read + self.chunks_skipped
+            parts.append(f"found {found} chunk{'s' if found != 1 else ''}, the summary "
+                         f"counts {self.chunks_expected}")
         return "; ".join(parts)
 
     def chunks_phrase(self) -> str:
