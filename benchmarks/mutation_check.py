@@ -234,6 +234,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/logio/quality.py": ("--noconftest", "tests/logio/test_cov_scanner.py",
                                "tests/logio/test_mut_scanner.py",
                                "tests/logio/test_mut_quality.py"),
+    "vsctl/logio/memory.py": ("--noconftest", "tests/logio/test_mut_memory.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
