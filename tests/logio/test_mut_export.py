@@ -200,3 +200,12 @@ def test_the_csv_numbers_read_back_to_the_same_doubles(tmp_path):
     assert [float(r["q_1 [rad]"]) for r in back] == values
     assert [math.copysign(1, float(r["q_2 [rad]"])) for r in back] == [
         math.copysign(1, -v) for v in values]
+
+
+def test_of_several_tables_in_the_way_the_first_is_named(log_path, tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in ("rig_events.csv", "other_thing.csv", "rig_encoder.csv"):
+        (out / name).write_text("mine")
+    with pytest.raises(VsctlError, match=r"/out/rig_encoder\.csv: exists; pass --force"):
+        export_log(read_log(log_path), out, "csv")  # the log's first channel's table
