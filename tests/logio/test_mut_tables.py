@@ -88,3 +88,14 @@ def test_the_velocity_table(tmp_path):
         write_velocity_csv(path, tick, t, qd, force=False)
     write_velocity_csv(path, tick[:1], t[:1], qd[:1], force=True)
     assert len(io.StringIO(path.read_text()).readlines()) == 2
+
+
+def test_force_is_given_by_name_only(tmp_path):
+    # an overwrite is never a positional True slipped in by accident
+    one = np.zeros(1)
+    with pytest.raises(TypeError):
+        write_velocity_csv(tmp_path / "v.csv", one.astype(np.int64), one, np.zeros((1, 2)),
+                           True)  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        write_csv(tmp_path / "t.csv", pd.DataFrame({"a": [1]}), True)  # type: ignore[misc]
+    assert list(tmp_path.iterdir()) == []
