@@ -69,6 +69,8 @@ def test_the_damage_phrase_in_full():
                        ).damage() == "found 3 chunks, the summary counts 4"
     assert ReadQuality("a", footer=True, chunks_read=5, chunks_expected=4).damage() == (
         "found 5 chunks, the summary counts 4")
+    assert ReadQuality("a", footer=True, chunks_read=0, chunks_expected=2).damage() == (
+        "found 0 chunks, the summary counts 2")
 
 
 def test_the_chunks_and_read_phrases():
