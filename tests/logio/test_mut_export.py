@@ -174,7 +174,7 @@ def test_a_table_that_fails_leaves_no_table_and_no_new_folder(log_path, tmp_path
     with pytest.raises(VsctlError, match=r"/new/deep: cannot be written \(No space left on "
                                          r"device\)$"):
         export_log(log, tmp_path / "new" / "deep", "csv")
-    assert not (tmp_path / "new" / "deep").exists()
+    assert not (tmp_path / "new").exists()  # nor the parent made for it
     existing = tmp_path / "mine"
     existing.mkdir()
     (existing / "keep.txt").write_text("x")

@@ -46,7 +46,7 @@ def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -
         clash = [p for p in planned.values() if p.exists()]
         if clash:
             raise VsctlError(f"{clash[0]}: exists; pass --force to overwrite it")
-    created = not out_dir.exists()
+    created = [p for p in (out_dir, *out_dir.parents) if not p.exists()]  # deepest first
     try:
         out_dir.mkdir(parents=True, exist_ok=True)
     except OSError as err:
@@ -65,8 +65,8 @@ def export_log(log: TrialLog, out_dir: Path, fmt: str, *, force: bool = False) -
                     frame.to_parquet(tmp, index=False)
                 rows[topic] = len(frame)
     except BaseException:
-        if created:
+        for folder in created:  # the folders made here, the folder's parents too
             with contextlib.suppress(OSError):
-                out_dir.rmdir()
+                folder.rmdir()
         raise
     return ExportResult(planned, rows)
