@@ -34,8 +34,6 @@ once; the circles' own modules after it.
 from __future__ import annotations
 
 import datetime as dt
-import multiprocessing as mp
-import os
 import resource
 import shutil
 import time
@@ -47,7 +45,7 @@ from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
 from vsctl.branch import Branch, Send
-from vsctl.errors import AnalysisError, ConfigError, VsctlError
+from vsctl.errors import AnalysisError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
 from vsctl.progress import count
@@ -86,15 +84,10 @@ JOBS_ENV = "VSCTL_DEMO_JOBS"  # 1: one process; 2: the friction branch beside; u
 def friction_beside() -> bool:
     """Whether the friction branch runs in a second process: ``VSCTL_DEMO_JOBS`` if set (1 or
     2), else when a core is free (:func:`vsctl.processes.core_free`)."""
-    from vsctl.processes import core_free
+    from vsctl.processes import worth_forking
 
-    forced = os.environ.get(JOBS_ENV, "")
-    if forced not in ("", "1", "2"):
-        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (the demo in one process) or 2 "
-                          "(the friction experiments in a second one, whatever the load)")
-    if forced == "1" or "fork" not in mp.get_all_start_methods():
-        return False
-    return forced == "2" or core_free()
+    return worth_forking(JOBS_ENV, "the demo in one process",
+                    "the friction experiments in a second one, whatever the load")
 
 
 # ``short``: the same steps on shorter experiments (8 s circles, a 5-speed sweep, 2 s ramps) —

@@ -54,15 +54,18 @@ def second_core_free() -> bool:
     vsctl with threads works in its own process), and the machine has two cores or more and a
     1-minute load average of at most the cores less one (on a busy machine a second process
     only adds its own start-up: docs/report.md)."""
-    forced = os.environ.get(JOBS_ENV, "")
+    return worth_forking(JOBS_ENV, "draw in one process", "in two, whatever the load")
+
+
+def worth_forking(env: str, one: str, two: str) -> bool:
+    """Whether to fork, by the knob ``env`` (1: no, 2: yes, whatever the load; ``one`` and
+    ``two`` say what each means in its error) or, unset, by :func:`core_free`."""
+    forced = os.environ.get(env, "")
     if forced not in ("", "1", "2"):
-        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (draw in one process) or 2 (in "
-                          "two, whatever the load)")
+        raise ConfigError(f"{env}={forced!r}: expected 1 ({one}) or 2 ({two})")
     if forced == "1" or "fork" not in mp.get_all_start_methods():
         return False
-    if forced == "2":
-        return True
-    return core_free()
+    return forced == "2" or core_free()
 
 
 def core_free() -> bool:
