@@ -6,7 +6,7 @@ The friction sweep and the pre-sliding ramps of the shipped configuration are si
 (the demo's own experiments; its lab's drawn plant makes no difference to the sizes), kept in
 memory as the branch keeps them; then, best of 3 each: ``read_log(path, FRICTION_TOPICS)`` of
 both files; ``pickle.dumps`` / ``pickle.loads`` of both kept logs; a forked branch
-(:class:`vsctl.branch.Branch`) handing both kept logs back, from its start to this process
+(:class:`vsctl.processes.Forked`) handing both kept logs back, from its start to this process
 holding them; and the friction identification on them (what the parent's reading overlaps).
 """
 
@@ -18,10 +18,10 @@ import time
 from pathlib import Path
 
 from vsctl.analysis.friction import identify
-from vsctl.branch import Branch
 from vsctl.config import load_config
 from vsctl.demo import FRICTION_TOPICS
 from vsctl.logio.reader import read_log
+from vsctl.processes import Forked
 from vsctl.sim.trial import simulate_to_file
 
 
@@ -48,7 +48,7 @@ def main() -> None:
         loads_s = best(lambda: [pickle.loads(b) for b in blobs])
 
         def handed_back() -> None:
-            branch = Branch("friction logs", lambda send: kept)
+            branch = Forked("friction logs", lambda channel: kept)
             try:
                 branch.result()
             finally:

@@ -8,12 +8,18 @@ from pathlib import Path
 
 import pytest
 
-from vsctl.branch import Branch, BranchError
 from vsctl.errors import LogError
 from vsctl.outputs import atomic_output
+from vsctl.processes import Forked
+from vsctl.processes import ForkedError as BranchError
 
 
-def _first_event(branch: Branch) -> tuple[object, ...]:
+def Branch(name, target):  # type: ignore[no-untyped-def]
+    """A branch of work as the demo runs one: ``target(send)`` in a forked process."""
+    return Forked(name, lambda channel: target(channel.send))
+
+
+def _first_event(branch: Forked) -> tuple[object, ...]:
     got = branch.events(wait=True)
     assert got
     return got[0]

@@ -22,9 +22,9 @@ Two branches need nothing of each other: the circles (with their replays and sli
 and the friction experiments (with the identification). When a second core is free
 (:func:`vsctl.processes.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
 demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
-a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
-prints, and its lines come in the order of the one-process run. The report is drawn by a
-drawing process started while the friction branch still runs
+a forked process (:class:`vsctl.processes.Forked`) while this one records the circles; this
+process alone prints, and its lines come in the order of the one-process run. The report is
+drawn by a drawing process started while the friction branch still runs
 (:func:`vsctl.report.drawer.drawing_process`), and the twin's phases, which the report does not
 need, run in another forked process while this one builds it. What both processes need, and
 what the friction branch needs (its process is the longest path), is imported before the fork,
@@ -44,10 +44,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
-from vsctl.branch import Branch, Send
 from vsctl.errors import AnalysisError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
+from vsctl.processes import Forked
 from vsctl.progress import count
 
 if TYPE_CHECKING:
@@ -56,6 +56,8 @@ if TYPE_CHECKING:
     from vsctl.calibration.twin_gate import LogVerdict
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
+
+Send = Callable[[tuple[Any, ...]], None]  # tells the process that shows the bar a phase's news
 
 
 def _folder(out_dir: Path) -> Path:
@@ -225,8 +227,8 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     if beside:
         # it hands back the identification and its lines, not the logs (pickling the sweep
         # as read, 120 MB of JSON, costs more than reading it again here)
-        branch = Branch("friction branch", lambda send: replace(
-            _friction_branch(folder, short, phases, send, lab), logs=[],
+        branch = Forked("friction branch", lambda channel: replace(
+            _friction_branch(folder, short, phases, channel.send, lab), logs=[],
             cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
     try:
         results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None,
@@ -248,8 +250,8 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             if branch is None:
                 twin = _twin(folder, servo.logs[1], phases, None, lab, short)
             else:
-                twin_branch = Branch("twin branch", lambda send: replace(
-                    _twin(folder, servo.logs[1], phases, send, lab, short),
+                twin_branch = Forked("twin branch", lambda channel: replace(
+                    _twin(folder, servo.logs[1], phases, channel.send, lab, short),
                     cpu_s=time.process_time()))  # the whole (forked) process's
             with phases.phase("report"):
                 pdf, pages = _report(folder, servo, friction, drawer)
@@ -272,7 +274,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     return results
 
 
-def _cpu(branch: Branch | None, friction: FrictionBranch, twin_branch: Branch | None,
+def _cpu(branch: Forked | None, friction: FrictionBranch, twin_branch: Forked | None,
          twin: TwinBranch) -> dict[str, float]:
     """CPU time, s: of this process, of the friction branch and of the twin's phases (each its
     process's, or its work's in this one) and of the processes that drew the report (0 when it
@@ -315,7 +317,7 @@ class _Servo:
 
 
 def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases: _Phases,
-                  results: dict[str, Any], branch: Branch | None, lab: Lab) -> _Servo:
+                  results: dict[str, Any], branch: Forked | None, lab: Lab) -> _Servo:
     """Both circles recorded and summarised, each replayed open loop and its sliding condition
     checked (the first one's figures printed; the second's are the report's)."""
     import vsctl.replay as replay
@@ -605,7 +607,7 @@ def _verdict(v: LogVerdict) -> str:
     return f"the twin does not predict the circle (validate-twin's verdict): {v.reasons[0]}"
 
 
-def _meanwhile(branch: Branch, folder: Path, phases: _Phases) -> FrictionBranch:
+def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
     """The friction branch's result, with the logs it wrote as this process reads them, each
     once it is written (while the branch identifies): what the report's friction pages use."""
     from vsctl.logio.reader import read_log
