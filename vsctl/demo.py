@@ -649,14 +649,8 @@ class _Watched:
         self.handle.advance(n)
         self.news()
 
-    def describe(self, text: str) -> None:
-        self.handle.describe(text)
-
-    def set_total(self, total: float) -> None:
-        self.handle.set_total(total)
-
-    def close(self, ok: bool) -> None:
-        self.handle.close(ok)
+    def __getattr__(self, name: str) -> Any:  # describe, set_total, close: the handle's
+        return getattr(self.handle, name)
 
 
 class _Watching:

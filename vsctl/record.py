@@ -51,9 +51,6 @@ from vsctl.samples import Event, Received, TickBlock
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
 
-TOPIC_OF = {P.STREAM_ENCODER: S.TOPIC_ENCODER, P.STREAM_TORQUE: S.TOPIC_TORQUE,
-            P.STREAM_CAMERA: S.TOPIC_CAMERA, P.STREAM_STATE: S.TOPIC_STATE,
-            P.STREAM_EVENTS: S.TOPIC_EVENTS, P.STREAM_TRUTH: S.TOPIC_TRUTH}
 HEARTBEAT_S = 0.25
 RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to reconnect
 WATCHDOG_S = 2.0
@@ -242,7 +239,7 @@ class Recorder:
                                  {"stream": P.STREAM_NAMES[stream], "first": expected,
                                   "last": seq - 1})
         self.expected[stream] = seq + 1
-        topic = TOPIC_OF[stream]
+        topic = P.TOPIC_OF[stream]
         data = raw if raw is not None else orjson.dumps(obj)
         received_ns = time.time_ns()
         if self.write_error is None:
@@ -276,7 +273,7 @@ class Recorder:
     def _write_arrived(self) -> None:
         """What arrived since the last call, as one block into the writer (in arrival order,
         the recorder's own events among the rig's samples)."""
-        block, self.arrived = TickBlock.arrived(self.arrived), []
+        block, self.arrived = TickBlock.of(received=self.arrived), []
         if self.writer is None or self.write_error is not None or not block.received:
             return
         try:

@@ -113,7 +113,7 @@ class TickBlock:
     after that row's truth (before its encoder without truth); a row ≥ ``rows`` places it
     after the block's last tick. ``received``: messages as a rig link delivered them
     (:class:`Received`), after all the rest. A block of no ticks carries samples only
-    (:meth:`of`) or received messages only (:meth:`arrived`)."""
+    (:meth:`of`)."""
 
     k0: int
     t: Array
@@ -143,11 +143,6 @@ class TickBlock:
         empty, ints = np.zeros((0, 8)), np.zeros((0, 2), dtype=np.int64)
         return cls(0, np.zeros(0), empty, ints, empty[:, :4], empty[:, :4], ints,
                    irregular=[(0, sample) for sample in samples], received=received)
-
-    @classmethod
-    def arrived(cls, messages: Sequence[Received]) -> TickBlock:
-        """A block of no ticks carrying the ``messages`` a rig link delivered, in order."""
-        return cls.of(received=messages)
 
 
 class Sink(Protocol):

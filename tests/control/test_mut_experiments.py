@@ -41,7 +41,7 @@ def test_a_segment_is_its_raised_cosine_and_its_displacement_the_integral(tau):
 def test_the_reference_holds_before_runs_through_and_holds_after_its_segments():
     segs = [ex.Segment(1.0, 2.0, 0.0, 0.0, 0.6), ex.Segment(3.0, 1.5, 0.0, 0.4, 0.0)]
     ref = ex.JointReference.build(0.25, segs)
-    assert ref.q_at == (0.25, 0.85) and ref.starts == (1.0, 3.0) and ref.end == 4.5
+    assert ref.q_at == (0.25, 0.85) and ref.end == 4.5
     assert ref.table.shape == (2, 6)
     assert ref.table.tolist() == [[1.0, 2.0, 0.0, 0.0, 0.6, 0.25], [3.0, 1.5, 0.0, 0.4, 0.0, 0.85]]
     assert ref.at(0.0) == (0.25, 0.0) and ref.at(0.999) == (0.25, 0.0)

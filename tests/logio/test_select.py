@@ -159,7 +159,7 @@ def test_a_recorded_log_whose_log_times_are_not_rig_times_is_cut_exactly(tmp_pat
             received.append(Received(S.TOPIC_TORQUE, t, orjson.dumps({
                 "tick": k, "t": t, "tau": [0.0, 0.0], "tau_demand": [0.0, 0.0],
                 "dac": [k, 0]}), t0 + round(recv * NS), k))
-        w.take(TickBlock.arrived(received))
+        w.take(TickBlock.of(received=received))
         w.finish()
     whole = read_log(path)
     log = read_log(path, select=selection(start="1", end="1.5"))

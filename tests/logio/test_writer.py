@@ -90,7 +90,7 @@ def test_received_messages_keep_their_json_arrival_times_and_the_rigs_sequences(
     bulk, one = io.BytesIO(), io.BytesIO()
     w = LogWriter(bulk, META, topics=tuple(S.SCHEMAS))
     for start in range(0, len(received), 997):  # blocks of any size, the chunks across them
-        w.take(TickBlock.arrived(received[start:start + 997]))
+        w.take(TickBlock.of(received=received[start:start + 997]))
     w.finish()
     ref = PerMessageWriter(one, META, topics=tuple(S.SCHEMAS))
     for m in received:

@@ -72,7 +72,7 @@ def test_samples_of_a_one_per_tick_stream_in_a_block_of_samples_number_on_and_a_
 def test_received_messages_and_counts_beyond_32_bits_are_refused():
     encoder = P.BlockEncoder()
     with pytest.raises(ValueError, match="received"):
-        encoder.encode(TickBlock.arrived([Received("/rig/events", 0.0, b"{}", 0)]))
+        encoder.encode(TickBlock.of(received=[Received("/rig/events", 0.0, b"{}", 0)]))
     block = next(b for b in trial_blocks(load_config(), 0.01) if b.rows)
     counts = block.counts.copy()
     counts[0, 0] = 2**31

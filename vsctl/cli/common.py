@@ -13,9 +13,6 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
-if TYPE_CHECKING:
-    from vsctl.config.schema import RigConfig
-
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -51,12 +48,6 @@ def progress_options(func: F) -> F:
                             "terminal).")(run)
     run = click.option("-q", "--quiet", is_flag=True, help="No progress.")(run)
     return run  # type: ignore[return-value]
-
-
-def build_config(config_files: tuple[Path, ...], overrides: tuple[str, ...]) -> RigConfig:
-    from vsctl.config.load import load_config
-
-    return load_config(config_files, overrides)
 
 
 def user_toml(config_files: tuple[Path, ...]) -> str | None:

@@ -12,7 +12,6 @@ from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import (
     MAX_DURATION_S,
     Duration,
-    build_config,
     config_options,
     echo_json,
     output_option,
@@ -96,19 +95,21 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     from vsctl.record import (
         CONNECT_TIMEOUT_S,
         REPLY_TIMEOUT_S,
-        TOPIC_OF,
         WATCHDOG_S,
         Recorder,
     )
+    from vsctl.riglink import protocol as P
 
     if rig and speed != "1":
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
                           f"its own pace ({invoked_as()} rig serve --sim --speed max)")
-    config = build_config(config_files, overrides)
+    from vsctl.config.load import load_config
+
+    config = load_config(config_files, overrides)
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None
     interactive = sys.stdin.isatty() and sys.stderr.isatty()
-    with live_view(live, TOPIC_OF.values()) as view, \
+    with live_view(live, P.TOPIC_OF.values()) as view, \
             progress.task("recording", duration, "s") as bar:
         recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
                             arm=arm, confirm=(lambda q: click.confirm(q, err=True))

@@ -78,9 +78,6 @@ def reference_at(table: NDArray[np.float64], q_start: float, t: float) -> tuple[
     t0, T, v0, v1, span, q_at = (table[i, 0], table[i, 1], table[i, 2], table[i, 3],
                                  table[i, 4], table[i, 5])
     tau = min(t - t0, T)
-    if t - t0 > T:
-        return (q_at + segment_displacement(t0, T, v0, v1, span, T),
-                segment_velocity(t0, T, v0, v1, span, T))
     return (q_at + segment_displacement(t0, T, v0, v1, span, tau),
             segment_velocity(t0, T, v0, v1, span, tau))
 
@@ -91,7 +88,6 @@ class JointReference:
 
     q_start: float
     segments: tuple[Segment, ...]
-    starts: tuple[float, ...]  # segment start times
     q_at: tuple[float, ...]  # reference position at each segment start
 
     @staticmethod
@@ -101,8 +97,7 @@ class JointReference:
         for seg in segments:
             q_at.append(q)
             q += seg.displacement(seg.duration)
-        return JointReference(q_start, tuple(segments), tuple(s.t0 for s in segments),
-                              tuple(q_at))
+        return JointReference(q_start, tuple(segments), tuple(q_at))
 
     @property
     def end(self) -> float:
@@ -201,8 +196,7 @@ def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (
     pose = fs.pose
     a_max = transition_accel(config)
     move_s, settle_s = config.experiments.move_s, config.experiments.settle_after_move_s
-    segs: list[list[Segment]] = [[move_to(config, 0.0, q0[0], pose[0], 0)],
-                                 [move_to(config, 0.0, q0[1], pose[1], 1)]]
+    segs = [[move_to(config, 0.0, q0[j], pose[j], j)] for j in (0, 1)]
     t = move_s + settle_s
     plateaus: list[Plateau] = []
     for j in joints:

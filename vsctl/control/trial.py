@@ -174,9 +174,15 @@ class _TorqueRows(TrialController):
 
     def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
                ) -> list[tuple[int, Event]]:
-        self._active, out = _joint_starts(self._active, t, ramp_joint, self.start_code,
-                                          self.start_what)
-        return out
+        """Events ``start_code`` at the rows where the open-loop joint (``ramp_joint``, -1 for
+        none) changes to a joint, from the joint active at the end of the last block."""
+        prev = np.concatenate(([self._active], ramp_joint[:-1]))
+        rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
+        if len(ramp_joint):
+            self._active = int(ramp_joint[-1])
+        return [(int(i), Event(float(t[i]), "info", self.start_code,
+                               f"joint {int(ramp_joint[i]) + 1} {self.start_what}",
+                               {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
 class PreslidingRamps(_TorqueRows):
@@ -201,20 +207,6 @@ class BristleSines(_TorqueRows):
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config, ex.bristle_plan(config, q0), 1.0)
-
-
-def _joint_starts(active: int, t: NDArray[np.float64], ramp_joint: NDArray[np.int64],
-                  code: str, what: str) -> tuple[int, list[tuple[int, Event]]]:
-    """Events ``code`` at the rows of a block where the open-loop joint (``ramp_joint``, -1
-    for none) changes to a joint, given the joint ``active`` at the end of the last block;
-    returns the joint active at this block's end and the events."""
-    prev = np.concatenate(([active], ramp_joint[:-1]))
-    rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
-    if len(ramp_joint):
-        active = int(ramp_joint[-1])
-    return active, [(int(i), Event(float(t[i]), "info", code,
-                                   f"joint {int(ramp_joint[i]) + 1} {what}",
-                                   {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
 class PdHold(TrialController):

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 import sys
 import typing
 from pathlib import Path
@@ -205,14 +206,12 @@ def check(value: object, schema: dict[str, Any] | None = None, path: str = "tria
 
 def _check_range(v: float, schema: dict[str, Any], path: str) -> None:
     unit = f" {schema['description']}" if "description" in schema else ""
-    for key, words in (("minimum", "≥"), ("exclusiveMinimum", ">"), ("maximum", "≤"),
-                       ("exclusiveMaximum", "<")):
-        if key not in schema:
-            continue
-        b = schema[key]
-        ok = {"minimum": v >= b, "exclusiveMinimum": v > b, "maximum": v <= b,
-              "exclusiveMaximum": v < b}[key]
-        if not ok:
+    for key, words, holds in (("minimum", "≥", operator.ge),
+                              ("exclusiveMinimum", ">", operator.gt),
+                              ("maximum", "≤", operator.le),
+                              ("exclusiveMaximum", "<", operator.lt)):
+        b = schema.get(key)
+        if b is not None and not holds(v, b):
             raise ContractError(f"{path}: got {_describe(v)}, expected a number {words} "
                                 f"{b}{unit}")
 

@@ -122,12 +122,12 @@ def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
 
 # --- a block's frames at once (the simulated rig) ------------------------------------------
 
-# the block encoder packs a block's messages with the log writer's packer, its channel ids
-# the stream numbers
-_TOPICS = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
+# each stream's vsctl-log/1 channel; the block encoder packs a block's messages with the log
+# writer's packer, its channel ids the stream numbers
+TOPIC_OF = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
            STREAM_CAMERA: S.TOPIC_CAMERA, STREAM_STATE: S.TOPIC_STATE,
            STREAM_EVENTS: S.TOPIC_EVENTS, STREAM_TRUTH: S.TOPIC_TRUTH}
-_CHANNELS = {topic: stream for stream, topic in _TOPICS.items()}
+_CHANNELS = {topic: stream for stream, topic in TOPIC_OF.items()}
 _RECORD_SEQ = 11  # a packed Message record's sequence (u32) is at this offset in it
 _I32 = 2**31 - 1
 _BINARY_STREAMS = (STREAM_ENCODER, STREAM_TORQUE, STREAM_CAMERA)
@@ -188,7 +188,7 @@ class BlockEncoder:
             self._packer = key, TickEncoder(_CHANNELS, key[0], block.modes, ticks=rows > 0,
                                             truth=truth)
         packer = self._packer[1]
-        irregular: list[Irregular] = [(row, _TOPICS[stream_of(s)], s.t, _payload(s)[1], None,
+        irregular: list[Irregular] = [(row, TOPIC_OF[stream_of(s)], s.t, _payload(s)[1], None,
                                        None) for row, s in block.irregular]
         seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
         seqs[list(self.seq)] = list(self.seq.values())

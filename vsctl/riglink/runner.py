@@ -39,7 +39,6 @@ Notify = Callable[[], None]
 Log = Callable[[str], None]
 PACE_S = 0.002  # real-time pacing granularity: the runner publishes at least this often
 MAX_AHEAD = 4000  # --speed max: entries the runner may be ahead of a progressing client
-END_REASONS = ("complete", "joint-limit", "watchdog", "stopped", "shutdown", "error")
 
 
 @dataclass
