@@ -39,7 +39,7 @@ import shutil
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -346,7 +346,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
             window = _window(log, sim.duration_s - config.trajectory.pd_init_s)
         circles[kind] = log
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px,
-                         "window": window.as_dict()}
+                         "window": asdict(window)}
         echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} (simulated in "
              f"{sim.wall_s:.1f} s): RMS {s.rms_px:.2f} px over the tracking, "
              f"{window.rms_px:.2f} px over the {window.label}, mean peak at velocity reversals "
@@ -395,10 +395,6 @@ class _Window:
     label: str
     rms_px: float
     max_px: float
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"seconds": self.seconds, "label": self.label, "rms_px": self.rms_px,
-                "max_px": self.max_px}
 
 
 WINDOW_S = 10.0

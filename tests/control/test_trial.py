@@ -198,8 +198,8 @@ def test_a_joint_running_on_into_a_new_block_is_not_started_again(config) -> Non
 
 def test_the_base_controller_is_abstract_and_raises_no_events(config) -> None:
     base = tr.TrialController(config)
-    for attribute in ("duration", "params_record", "tables"):
-        with pytest.raises(NotImplementedError):
-            value = getattr(base, attribute)
-            value()
+    with pytest.raises(NotImplementedError):
+        base.tables()
+    base.plan = ex.presliding_plan(config, (0.0, 0.0))  # its duration and record: its plan's
+    assert base.duration == base.plan.duration and base.params_record() == base.plan.record()
     assert base.events(np.array([0.0]), np.array([0])) == []

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import click
 
@@ -92,12 +92,7 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     arrived)."""
     from vsctl import progress
     from vsctl.cli.main import invoked_as
-    from vsctl.record import (
-        CONNECT_TIMEOUT_S,
-        REPLY_TIMEOUT_S,
-        WATCHDOG_S,
-        Recorder,
-    )
+    from vsctl.record import Recorder
     from vsctl.riglink import protocol as P
 
     if rig and speed != "1":
@@ -109,18 +104,18 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None
     interactive = sys.stdin.isatty() and sys.stderr.isatty()
+    given: dict[str, Any] = {  # the options not given: the recorder's defaults
+        name: value for name, value in (("watchdog_s", watchdog_s),
+                                        ("connect_timeout_s", connect_timeout_s),
+                                        ("reply_timeout_s", reply_timeout_s))
+        if value is not None}
     with live_view(live, P.TOPIC_OF.values()) as view, \
             progress.task("recording", duration, "s") as bar:
         recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
                             arm=arm, confirm=(lambda q: click.confirm(q, err=True))
                             if interactive else None, speed=speed, progress=_reporter(bar),
-                            rig_toml=user_toml(config_files), force=force,
-                            watchdog_s=WATCHDOG_S if watchdog_s is None else watchdog_s,
-                            live=view, program=invoked_as(),
-                            connect_timeout_s=CONNECT_TIMEOUT_S if connect_timeout_s is None
-                            else connect_timeout_s,
-                            reply_timeout_s=REPLY_TIMEOUT_S if reply_timeout_s is None
-                            else reply_timeout_s)
+                            rig_toml=user_toml(config_files), force=force, live=view,
+                            program=invoked_as(), **given)
         result = recorder.run()
     by_stream = ", ".join(f"{k} {v}" for k, v in result.lost_by_stream.items())
     lost = "no samples lost" if not result.lost else f"{result.lost} samples LOST ({by_stream})"

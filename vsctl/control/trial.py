@@ -45,11 +45,13 @@ class JointTables(NamedTuple):
 
 class TrialController:
     """Base: what the torque loop runs (``control``: the visual servo's kernel, or a joint PID
-    on :meth:`tables`) and the events it raises."""
+    on :meth:`tables`) and the events it raises; the duration and the record are its
+    experiment plan's (:mod:`vsctl.control.experiments`) unless it says otherwise."""
 
     experiment = ""
     publishes_state = False
     control = CONTROL_PID
+    plan: Any = None
 
     def __init__(self, config: RigConfig) -> None:
         self.config = config
@@ -57,10 +59,10 @@ class TrialController:
 
     @property
     def duration(self) -> float:
-        raise NotImplementedError
+        return float(self.plan.duration)
 
     def params_record(self) -> dict[str, Any]:
-        raise NotImplementedError
+        return dict(self.plan.record())
 
     def tables(self) -> JointTables:
         raise NotImplementedError
@@ -117,10 +119,6 @@ class FrictionSweep(TrialController):
         self.plan = ex.friction_sweep_plan(config, q0)
         self._next = 0
 
-    @property
-    def duration(self) -> float:
-        return self.plan.duration
-
     def params_record(self) -> dict[str, Any]:
         return {**self.plan.record(), "pose": list(self.config.experiments.friction_sweep.pose)}
 
@@ -147,8 +145,8 @@ class FrictionSweep(TrialController):
 
 class _TorqueRows(TrialController):
     """Open-loop torque rows on the presliding experiment's path (the rows of ``plan.table``,
-    each rising over ``rise_s``), the joint PID holding the other joint: the plan's duration
-    and record, and a ``start_code`` event where a joint's rows begin."""
+    each rising over ``rise_s``), the joint PID holding the other joint, and a ``start_code``
+    event where a joint's rows begin."""
 
     control = CONTROL_PRESLIDING
     start_code = ""
@@ -160,13 +158,6 @@ class _TorqueRows(TrialController):
         self.plan = plan
         self._rise_s = rise_s
         self._active = -1
-
-    @property
-    def duration(self) -> float:
-        return self.plan.duration
-
-    def params_record(self) -> dict[str, Any]:
-        return self.plan.record()
 
     def tables(self) -> JointTables:
         return _ref_tables(self.plan.refs, _pid_gains(self.config), self.plan.table,

@@ -276,25 +276,22 @@ class SimRigDaemon:
 
     # --- commands --------------------------------------------------------------------------
 
-    def _need(self, states: tuple[str, ...]) -> TrialRun:
+    def _need(self, states: tuple[str, ...], conn: Conn, msg: dict[str, Any]) -> TrialRun:
+        """The trial, in one of ``states``; refused to a connection that does not own it
+        (unless it proves it knows the trial's secret, and then it becomes the owner)."""
         if self.trial is None or self.trial.state not in states:
             now = self.trial.state if self.trial else "idle"
             raise RequestError("wrong-state", f"the rig is {now}; this needs "
                                f"{' or '.join(states)}")
-        return self.trial
-
-    def _own(self, conn: Conn, msg: dict[str, Any]) -> None:
-        """Refuse a request about the trial from a connection that does not own it (unless it
-        proves it knows the trial's secret, and then it becomes the owner)."""
-        if conn is self._owner:
-            return
-        secret = msg.get("secret")
-        if isinstance(secret, str) and self._secret and P.proofs_match(secret, self._secret):
+        if conn is not self._owner:
+            secret = msg.get("secret")
+            if not (isinstance(secret, str) and self._secret
+                    and P.proofs_match(secret, self._secret)):
+                raise RequestError("not-owner", "this trial belongs to another connection: "
+                                   "requests about it need the secret its configure returned")
             self._owner = conn
             self._last_request = time.monotonic()
-            return
-        raise RequestError("not-owner", "this trial belongs to another connection: "
-                           "requests about it need the secret its configure returned")
+        return self.trial
 
     def _configure(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
         if self.trial is not None and self.trial.state in ("armed", "running"):
@@ -329,14 +326,12 @@ class SimRigDaemon:
                 "publishes_state": controller.publishes_state}
 
     def _arm(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
-        trial = self._need(("configured",))
-        self._own(conn, msg)
+        trial = self._need(("configured",), conn, msg)
         trial.state = "armed"
         return {"trial_id": trial.trial_id}
 
     def _start(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
-        trial = self._need(("armed",))
-        self._own(conn, msg)
+        trial = self._need(("armed",), conn, msg)
         self._last_request = time.monotonic()
         trial.start()
         self._stream_to(conn, trial, trial.cursor_live())
@@ -345,8 +340,7 @@ class SimRigDaemon:
         return {"trial_id": trial.trial_id, "started_at_ns": time.time_ns()}
 
     def _stop(self, conn: Conn, msg: dict[str, Any]) -> dict[str, Any]:
-        trial = self._need(("configured", "armed", "running", "finished"))
-        self._own(conn, msg)
+        trial = self._need(("configured", "armed", "running", "finished"), conn, msg)
         trial.request_end("stopped")
         return {"trial_id": trial.trial_id}
 
