@@ -80,7 +80,7 @@ class Client:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
         self.sock.settimeout(10)
         self.sock.connect(("127.0.0.1", port))
-        self.framer = P.BlockingFramer.over(self.sock)
+        self.framer = P.BlockingFramer(self.sock)
         self.ids = itertools.count(1)
         self.seqs: dict[int, int] = {}  # stream -> samples received
         self.gaps = 0

@@ -56,7 +56,7 @@ def blaster(frames: bytes, finished: bytes) -> int:
 
     def serve() -> None:
         conn, _ = listener.accept()
-        framer = P.BlockingFramer.over(conn)
+        framer = P.BlockingFramer(conn)
         framer.send(P.control({"type": "hello", "protocol": "vsctl-rig", "versions": [P.VERSION],
                                "auth": "none", "simulated": True, "nonce": "0" * 32}))
         while True:

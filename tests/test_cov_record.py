@@ -35,7 +35,7 @@ def real_rig(configure: bool = False) -> tuple[int, list[str], socket.socket]:
     def serve() -> None:
         with contextlib.suppress(OSError, P.ConnectionLost):
             conn, _ = listener.accept()
-            framer = P.BlockingFramer.over(conn)
+            framer = P.BlockingFramer(conn)
             framer.send(P.control(HELLO))
             while True:  # until the recorder closes the connection (ConnectionLost)
                 got = framer.recv()

@@ -57,7 +57,7 @@ def _fake_rig(frames: bytes, next_seq: dict[int, int]) -> int:
 
     def serve() -> None:
         conn, _ = listener.accept()
-        framer = P.BlockingFramer.over(conn)
+        framer = P.BlockingFramer(conn)
         framer.send(P.control({"type": "hello", "protocol": "vsctl-rig",
                                "versions": [P.VERSION], "auth": "none", "simulated": True,
                                "nonce": "0" * 32}))

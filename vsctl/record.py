@@ -176,7 +176,7 @@ class Recorder:
         self.config, self.experiment, self.out = config, experiment, out
         self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
-        self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
+        self.speed, self.progress, self.rig_toml = speed, progress, rig_toml
         self.live = live  # each sample is also served there as it is written (--live)
         # how OUT.partial is opened (a test gives a stream whose disk fills up)
         self.open_output = open_output or (lambda path: open(path, "wb"))  # noqa: SIM115

@@ -333,12 +333,7 @@ def closed_loop_rig(log: TrialLog, config_files: Sequence[Path] = (),
     configuration with ``-c`` files and ``--set`` overrides; the plant the log's nominal one,
     or the plant file ``plant``, with the plant keys of ``friction`` (a friction fragment),
     the files and the overrides on top; the trial starts from the log's first encoder angle."""
-    return _closed_loop_rig(log, _inputs(log), config_files, overrides, friction, plant)
-
-
-def _closed_loop_rig(log: TrialLog, inp: _Inputs, config_files: Sequence[Path],
-                     overrides: Sequence[str], friction: Path | None, plant: Path | None
-                     ) -> Rig:
+    inp = _inputs(log)
     files = list(config_files)
     if friction is not None:
         if plant is not None:
@@ -360,9 +355,8 @@ def closed_loop(log: TrialLog, config_files: Sequence[Path], overrides: Sequence
     """Re-simulate the trial from its initial joint angles: the log's firmware on the
     simulated plant of :func:`closed_loop_rig`."""
     start = time.perf_counter()
-    inp = _inputs(log)
-    rig = _closed_loop_rig(log, inp, config_files, overrides, friction, plant)
-    duration = len(inp.tick) / rig.plant.rates.control_hz
+    rig = closed_loop_rig(log, config_files, overrides, friction, plant)
+    duration = len(_inputs(log).tick) / rig.plant.rates.control_hz
     sim = simulate_to_file(rig.plant, output, duration_s=duration, force=force, live=live,
                            speed=speed, firmware=rig.firmware,
                            plant_record=rig.source.as_dict())

@@ -9,8 +9,8 @@ from typing import Any
 
 
 def warm_up() -> None:
-    """Compile (or load from the cache) the kernels the commands use, for the argument types
-    they use: once after installing, or before timed work (the test session does it first)."""
+    """Compile (or load from the cache) the kernels the commands use (see the module's
+    docstring)."""
     import numpy as np
 
     from vsctl.config import load_config

@@ -199,7 +199,7 @@ def test_wrong_protocol_version_is_refused():
     with daemon() as rig:
         port = rig.port
         sock = socket.create_connection(("127.0.0.1", port), timeout=5)
-        framer = P.BlockingFramer.over(sock)
+        framer = P.BlockingFramer(sock)
         hello = framer.recv()
         assert hello is not None and orjson.loads(hello[1])["versions"] == [2]
         framer.send(P.control({"cmd": "hello", "version": 1, "id": 1}))
@@ -223,7 +223,7 @@ def fake_rig(hello: dict[str, object], answer: bool = True,
                 (hold or threading.Event()).wait(600)
                 conn.close()
                 return
-            framer = P.BlockingFramer.over(conn)
+            framer = P.BlockingFramer(conn)
             framer.send(P.control(hello))
             got = framer.recv()
             if got:

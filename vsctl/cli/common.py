@@ -70,12 +70,6 @@ def echo_json(obj: Any) -> None:
                .decode())
 
 
-def fmt(x: float | None, spec: str = ".3f", unit: str = "") -> str:
-    if x is None:
-        return "—"
-    return f"{x:{spec}}{(' ' + unit) if unit else ''}"
-
-
 def read_token(path: Path) -> bytes:
     """The shared secret of a token file (surrounding whitespace ignored)."""
     from vsctl.errors import ConfigError

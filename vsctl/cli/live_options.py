@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import math
 from collections.abc import Callable, Iterable, Iterator
 from typing import TYPE_CHECKING, Any, TypeVar
 
@@ -38,8 +39,8 @@ def parse_speed(live: str | None, text: str | None) -> float | None:
     try:
         speed = float(text)
     except ValueError:
-        raise ConfigError(f"--speed {text}: expected a number > 0 or 'max'") from None
-    if not (speed > 0 and speed < float("inf")):
+        speed = math.nan
+    if not 0 < speed < math.inf:
         raise ConfigError(f"--speed {text}: expected a number > 0 or 'max'")
     return speed
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vsctl.cli.common import fmt
-
 if TYPE_CHECKING:  # render only; importing the analyses here would slow every command down
     from vsctl.analysis.camera_fit import CameraFit
     from vsctl.analysis.friction import FrictionResult
@@ -19,7 +17,7 @@ if TYPE_CHECKING:  # render only; importing the analyses here would slow every c
 
 def render_tracking(s: TrackingSummary, windowed: bool = False) -> str:
     """``windowed``: the summary is of a window of the trial (--from/--to), and says so."""
-    conv = (fmt(s.convergence_s, ".2f", "s after the servo start") if s.convergence_s is not None
+    conv = (f"{s.convergence_s:.2f} s after the servo start" if s.convergence_s is not None
             else "never" if s.convergence_determined
             else "not determined (the frames span less than the 0.5 s running RMS)")
     part, last = (("visual-servo part of the window", "last 10 s of the window") if windowed

@@ -14,7 +14,7 @@ def _cells(s: Stat, name: str) -> str:
         f"{k * v:.3g}" for v in s.max) + ")"
 
 
-def render_log(v: LogVerdict, factor: float) -> list[str]:
+def render_log(v: LogVerdict) -> list[str]:
     head = "predicts" if v.predicts else "does NOT predict"
     lines = [f"{v.path}: the twin {head} this log ({v.ticks} ticks, seeds "
              f"{', '.join(str(s) for s in v.seeds)})",
@@ -35,7 +35,7 @@ def render_log(v: LogVerdict, factor: float) -> list[str]:
 def render_gate(r: GateResult) -> str:
     lines = [r.plant.describe()]
     for v in r.logs:
-        lines += render_log(v, r.factor)
+        lines += render_log(v)
     n_ok = sum(v.predicts for v in r.logs)
     lines.append(f"verdict: the twin predicts {n_ok} of {len(r.logs)} log"
                  f"{'s' * (len(r.logs) != 1)} (rule: RMS gap over the last {LAST_S:g} s at most "

@@ -54,8 +54,7 @@ def set_up() -> None:
     what the user has set: ``NUMBA_CACHE_LOCATOR_CLASSES``, ``NUMBA_DISABLE_JIT``."""
     if LOCATOR_ENV not in os.environ:
         os.environ[LOCATOR_ENV] = ",".join(LOCATORS)
-    if os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0") and \
-            "numba.np.arraymath" not in sys.modules:
+    if _jit_on() and "numba.np.arraymath" not in sys.modules:
         sys.meta_path.insert(0, _BlasFirst())
 
 
@@ -163,10 +162,6 @@ def key_folder() -> Path:
     return cache_base() / content_key()
 
 
-def _inside(path: str, root: Path) -> bool:
-    return os.path.realpath(path).startswith(str(root) + os.sep)
-
-
 def _make_locator() -> type:
     from numba.core.caching import InTreeCacheLocator
 
@@ -189,7 +184,7 @@ def _make_locator() -> type:
 
         @classmethod
         def from_function(cls, py_func: Any, py_file: str) -> Any:
-            if not _inside(py_file, PACKAGE_ROOT):
+            if not os.path.realpath(py_file).startswith(str(PACKAGE_ROOT) + os.sep):
                 return None
             return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
 

@@ -30,10 +30,9 @@ from vsctl.config.params import arm_params_from_config
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.jit import kernel
-from vsctl.models.arm import inertia_matrix
+from vsctl.models.arm import base_parameters, inertia_matrix
 
 Vec2 = tuple[float, float]
-
 
 
 @kernel
@@ -148,10 +147,7 @@ def transition_accel(config: RigConfig) -> Vec2:
     joint's torque limit over its largest inertia (H11 with the arm stretched, H22), rad/s²."""
     torque_share = config.experiments.transition_torque_share
     r = config.robot
-    th1 = r.inertia[0] + r.inertia[1] + r.m[0] * r.lc[0] ** 2 + r.m[1] * (r.l[0] ** 2
-                                                                        + r.lc[1] ** 2)
-    th2 = r.m[1] * r.l[0] * r.lc[1]
-    th3 = r.inertia[1] + r.m[1] * r.lc[1] ** 2
+    th1, th2, th3 = base_parameters(arm_params_from_config(r))[:3]  # eq. 1
     return (torque_share * r.tau_max[0] / (th1 + 2 * th2), torque_share * r.tau_max[1] / th3)
 
 
@@ -332,8 +328,7 @@ def bristle_pose(config: RigConfig) -> Vec2:
     least coupled one, q2 = ±π, is taken."""
     r = config.robot
     sweep = config.experiments.friction_sweep.pose
-    th2 = r.m[1] * r.l[0] * r.lc[1]
-    th3 = r.inertia[1] + r.m[1] * r.lc[1] ** 2
+    _, th2, th3 = base_parameters(arm_params_from_config(r))[:3]
     q2 = math.acos(max(-1.0, -th3 / th2)) if th2 > 0 else math.pi / 2
     q2 = math.copysign(q2, sweep[1]) if sweep[1] != 0 else q2
     if not r.q_min[1] < q2 < r.q_max[1]:

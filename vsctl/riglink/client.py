@@ -46,7 +46,7 @@ class RigClient:
                                    f"({err.strerror or err})") from None
         self.sock.settimeout(timeout_s)
         self.sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-        self.framer = P.BlockingFramer.over(self.sock)
+        self.framer = P.BlockingFramer(self.sock)
         self.on_data, self.on_control = on_data, on_control
         self._ids = itertools.count(1)
         self.last_rx = time.monotonic()  # when the last frame arrived: the link's liveness
@@ -57,17 +57,22 @@ class RigClient:
         with contextlib.suppress(OSError):
             self.sock.close()
 
+    def _take(self, got: tuple[int, bytes]) -> dict[str, Any] | None:
+        """A frame that arrived: its control message, or None (a sample, handed to
+        ``on_data``)."""
+        self.last_rx = time.monotonic()
+        kind, payload = got
+        if kind == P.KIND_CONTROL:
+            return dict(orjson.loads(payload))
+        self.on_data(*P.decode_record(kind, payload))
+        return None
+
     def _next_control(self, timeout_s: float) -> dict[str, Any]:
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             got = self.framer.recv()
-            if got is None:
-                continue
-            self.last_rx = time.monotonic()
-            kind, payload = got
-            if kind == P.KIND_CONTROL:
-                return dict(orjson.loads(payload))
-            self._data(kind, payload)
+            if got is not None and (msg := self._take(got)) is not None:
+                return msg
         raise P.ConnectionLost(f"the rig at {self.host}:{self.port} did not reply within "
                                f"{timeout_s:g} s")
 
@@ -98,9 +103,6 @@ class RigClient:
         return Hello(bool(hello.get("simulated")), str(hello.get("rig_id", "")),
                      str(hello.get("server", "")))
 
-    def _data(self, kind: int, payload: bytes) -> None:
-        self.on_data(*P.decode_record(kind, payload))
-
     def request(self, msg: dict[str, Any], timeout_s: float = 5.0) -> dict[str, Any]:
         """Send a command and wait for its reply; data and other messages meanwhile are
         delivered to the callbacks. A refused command raises ProtocolError with the rig's
@@ -129,12 +131,9 @@ class RigClient:
         deadline = time.monotonic() + budget_s
         got = self.framer.recv()
         while got is not None:
-            self.last_rx = time.monotonic()
-            kind, payload = got
-            if kind == P.KIND_CONTROL:
-                self.on_control(dict(orjson.loads(payload)))
-            else:
-                self._data(kind, payload)
+            msg = self._take(got)
+            if msg is not None:
+                self.on_control(msg)
             if self.framer.buffered < 5 or time.monotonic() > deadline:
                 break
             got = self.framer.recv()

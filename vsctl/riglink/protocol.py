@@ -14,7 +14,7 @@ import math
 import secrets
 import socket
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -87,20 +87,16 @@ def control(msg: dict[str, Any]) -> bytes:
     return frame(KIND_CONTROL, orjson.dumps(msg))
 
 
+_STREAM_OF: dict[type, int] = {
+    EncoderSample: STREAM_ENCODER, TorqueSample: STREAM_TORQUE, PixelSample: STREAM_CAMERA,
+    ControllerStateSample: STREAM_STATE, Event: STREAM_EVENTS, TruthSample: STREAM_TRUTH}
+
+
 def stream_of(sample: Sample) -> int:
-    if isinstance(sample, EncoderSample):
-        return STREAM_ENCODER
-    if isinstance(sample, TorqueSample):
-        return STREAM_TORQUE
-    if isinstance(sample, PixelSample):
-        return STREAM_CAMERA
-    if isinstance(sample, ControllerStateSample):
-        return STREAM_STATE
-    if isinstance(sample, Event):
-        return STREAM_EVENTS
-    if isinstance(sample, TruthSample):
-        return STREAM_TRUTH
-    raise TypeError(f"not a sample: {sample!r}")
+    try:
+        return _STREAM_OF[type(sample)]
+    except KeyError:
+        raise TypeError(f"not a sample: {sample!r}") from None
 
 
 def _payload(s: Sample) -> tuple[int, bytes]:
@@ -330,12 +326,8 @@ def is_loopback(host: str) -> bool:
 @dataclass
 class BlockingFramer:
     sock: socket.socket
-    buffer: bytearray
+    buffer: bytearray = field(default_factory=bytearray)
     pos: int = 0  # start of the unread bytes in ``buffer``
-
-    @staticmethod
-    def over(sock: socket.socket) -> BlockingFramer:
-        return BlockingFramer(sock, bytearray())
 
     @property
     def buffered(self) -> int:

@@ -108,10 +108,6 @@ class TrialRun:
         if self._thread is not None:
             self._thread.join(timeout)
 
-    @property
-    def total(self) -> int:
-        return self._total
-
     # --- reading, from the network side --------------------------------------------------
 
     def cursor_from(self, wanted: dict[int, int]) -> tuple[Cursor, int]:
@@ -166,7 +162,7 @@ class TrialRun:
         return b"".join(out)
 
     def at_end(self, cursor: Cursor) -> bool:
-        return self.state == "finished" and cursor.index >= self.total
+        return self.state == "finished" and cursor.index >= self._total
 
     # --- the trial thread ----------------------------------------------------------------
 
@@ -209,7 +205,7 @@ class TrialRun:
     def _wait_for_client(self) -> None:
         """--speed max: wait while a client that makes progress is far behind; one that has
         made none for ``watchdog_s`` is not waited for."""
-        while self._end_request is None and self.total - self._consumed > MAX_AHEAD:
+        while self._end_request is None and self._total - self._consumed > MAX_AHEAD:
             now = time.monotonic()
             if self._consumed != self._seen:
                 self._seen, self._since = self._consumed, now
@@ -264,7 +260,7 @@ class TrialRun:
                 if self._end_request is not None:
                     break
                 frames = self._encoder.encode(block)
-                first = self.total
+                first = self._total
                 self._add(frames)
                 if wall0 is None:
                     wall0 = time.monotonic()  # rig time 0: the trial is set up
@@ -305,7 +301,7 @@ class TrialRun:
             events.append(Event(t, "info", "trial-end", f"trial {reason}",
                                 {"reason": reason, "tau": [0.0, 0.0]}))
         frames = self._encoder.encode(TickBlock.of(events))
-        first = self.total
+        first = self._total
         self._add(frames)
         self.finished_reason = reason
         self._publish(first + len(frames))

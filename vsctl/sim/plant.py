@@ -35,18 +35,14 @@ class Plant(NamedTuple):
     friction: tuple[LugreParams, LugreParams]
 
 
-def friction_torques(plant: Plant, s: PlantState) -> Vec2:
-    return (friction_force(plant.friction[0], s.z[0], s.qd[0]),
-            friction_force(plant.friction[1], s.z[1], s.qd[1]))
-
-
 def plant_substep(plant: Plant, s: PlantState, tau: Vec2, h: float,
                   disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
     """Advance the plant by h seconds under motor torque tau (N·m) plus a disturbance torque.
 
     The reference implementation, written with the model kernels; :func:`substeps` runs the
     same arithmetic fused for speed and is tested against it."""
-    f1, f2 = friction_torques(plant, s)
+    f1 = friction_force(plant.friction[0], s.z[0], s.qd[0])
+    f2 = friction_force(plant.friction[1], s.z[1], s.qd[1])
     acc = forward_dynamics(plant.arm, s.q, s.qd,
                            (tau[0] + disturbance[0] - f1, tau[1] + disturbance[1] - f2))
     v1 = s.qd[0] + h * acc[0]
