@@ -37,7 +37,7 @@ FEATURES: dict[str, tuple[str, ...]] = {
         "vsctl.demo:TwinBranch", "vsctl.demo:_Window", "vsctl.demo:_window",
         "vsctl.demo:verdict_line", "vsctl.demo:_verdict", "vsctl.demo:_change",
         "vsctl.demo:_mrad", "vsctl.demo:friction_beside", "vsctl.demo:_sigma1",
-        "vsctl.replay:_closed_loop_rig", "vsctl.replay:closed_loop_rig",
+        "vsctl.replay:closed_loop_rig",
         "vsctl.config.schema:TaskCamera", "vsctl.config.schema:key_role",
         "vsctl.config.schema:plant_keys", "vsctl.analysis.friction.identify:_configured_sigma0",
     ),
