@@ -165,8 +165,9 @@ class Forked:
                 msg: tuple[Any, ...] = self._conn.recv()
             except EOFError:
                 self._done = True
+                self._proc.join(timeout=STOP_WAIT_S)
                 self._error = ForkedError(f"the {self.name} process ended without a result "
-                                          f"(exit code {self._exitcode()})")
+                                          f"(exit code {self._proc.exitcode})")
                 break
             if msg[0] == "event":
                 got.append(msg[1])
@@ -192,10 +193,6 @@ class Forked:
         if self._error is not None:
             raise self._error
         return self._value
-
-    def _exitcode(self) -> int | None:
-        self._proc.join(timeout=STOP_WAIT_S)
-        return self._proc.exitcode
 
     def stop(self) -> None:
         """End the process: waited for if it has sent its result, else interrupted (it removes

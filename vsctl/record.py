@@ -481,23 +481,22 @@ class Recorder:
         deadline = time.monotonic() + self.reconnect_s
         last_err = why
         while time.monotonic() < deadline:
+            client = None
             try:
                 client = self._connect(host, port)
-            except (P.ConnectionLost, OSError) as err:
-                last_err = str(err)
-                time.sleep(0.1)
-                continue
-            try:
                 reply = client.request({"cmd": "resume", "trial_id": self.trial_id,
                                         "secret": self.secret,
                                         "from": {str(k): v for k, v in self.expected.items()}},
                                        self.reply_timeout_s)
             except (P.ConnectionLost, OSError) as err:
-                client.close()
+                if client is not None:
+                    client.close()
                 last_err = str(err)
                 time.sleep(0.1)
                 continue
             except P.ProtocolError as err:  # the rig refused: this trial cannot be resumed
+                if client is None:  # the handshake was refused: not the resume
+                    raise
                 client.close()
                 last_err = str(err)
                 break

@@ -170,8 +170,8 @@ def render_closed_loop(r: ClosedLoopResult) -> str:
 
 
 def render_friction(r: FrictionResult) -> str:
-    units = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad",
-             "sigma1": "N·m·s/rad", "sigma2": "N·m·s/rad"}
+    from vsctl.analysis.friction.toml_fragment import UNITS as units
+
     names = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma0": "σ0", "sigma1": "σ1",
              "sigma2": "σ2"}
     lines = []
