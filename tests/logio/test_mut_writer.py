@@ -235,7 +235,7 @@ def test_samples_only_then_ticks_then_received():
     w = LogWriter(buf, META, topics=DEFAULT)
     w.take(TickBlock.of(ev))
     w.take(ticks)
-    w.take(TickBlock.arrived(rx))
+    w.take(TickBlock.of(received=rx))
     w.take(TickBlock.of())
     w.finish()
     got = [(c.topic, m.log_time, m.sequence, m.data) for _, c, m in
@@ -355,7 +355,7 @@ def test_a_foreign_object_or_an_unregistered_topic_is_refused():
     with pytest.raises(KeyError, match="topic /rig/camera was not registered"):
         w.take(TickBlock.of([PixelSample(0, 0.0, 0, (1.0, 2.0), True)]))
     with pytest.raises(KeyError, match="topic /rig/torque was not registered"):
-        w.take(TickBlock.arrived([Received(S.TOPIC_TORQUE, 0.0, b"{}", T0)]))
+        w.take(TickBlock.of(received=[Received(S.TOPIC_TORQUE, 0.0, b"{}", T0)]))
 
 
 def test_chunks_of_100_ms_by_default():
