@@ -164,7 +164,7 @@ def test_on_a_busy_machine_the_demo_runs_in_one_process(tmp_path: Path,
         raise AssertionError("forked a branch on a busy machine")
 
     monkeypatch.setenv(JOBS_ENV, "1")
-    monkeypatch.setattr(vsctl.demo, "Branch", no_fork)
+    monkeypatch.setattr(vsctl.demo, "Forked", no_fork)
     monkeypatch.setattr(vsctl.sim.trial, "simulate_to_file", _failing("friction-sweep"))
     code, out, err = run(["demo", "--short", "-q", "-O", str(tmp_path)], capsys)
     assert err.splitlines()[1:] == ["vsctl: error: friction-sweep.mcap: the rig fell over"]
