@@ -117,7 +117,7 @@ def test_the_sequences_are_read_from_all_four_bytes(tmp_path):
         {"frame": k, "t": k / 1000, "tick": k, "xs": [1.5, 2.5], "valid": True}),
         META.started_at_ns + k * 1_000_000, s) for k, s in enumerate(seqs)]
     path = tmp_path / "seq.mcap"
-    kept, writer = write(path, (S.TOPIC_CAMERA,), source=[TickBlock.arrived(received)])
+    kept, writer = write(path, (S.TOPIC_CAMERA,), source=[TickBlock.of(received=received)])
     ch = kept.trial_log(path, writer, None).channels[S.TOPIC_CAMERA]
     assert [s for s, _, _, _ in by_mcap(path)[S.TOPIC_CAMERA]] == seqs
     assert ch.sequence.tolist() == seqs
