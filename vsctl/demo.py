@@ -22,9 +22,9 @@ Two branches need nothing of each other: the circles (with their replays and sli
 and the friction experiments (with the identification). When a second core is free
 (:func:`vsctl.processes.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
 demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
-a forked process (:mod:`vsctl.branch`) while this one records the circles; this process alone
-prints, and its lines come in the order of the one-process run. The report is drawn by a
-drawing process started while the friction branch still runs
+a forked process (:class:`vsctl.processes.Forked`) while this one records the circles; this
+process alone prints, and its lines come in the order of the one-process run. The report is
+drawn by a drawing process started while the friction branch still runs
 (:func:`vsctl.report.drawer.drawing_process`), and the twin's phases, which the report does not
 need, run in another forked process while this one builds it. What both processes need, and
 what the friction branch needs (its process is the longest path), is imported before the fork,
@@ -34,22 +34,20 @@ once; the circles' own modules after it.
 from __future__ import annotations
 
 import datetime as dt
-import multiprocessing as mp
-import os
 import resource
 import shutil
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass, replace
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from vsctl import progress
-from vsctl.branch import Branch, Send
-from vsctl.errors import AnalysisError, ConfigError, VsctlError
+from vsctl.errors import AnalysisError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
+from vsctl.processes import Forked
 from vsctl.progress import count
 
 if TYPE_CHECKING:
@@ -58,6 +56,8 @@ if TYPE_CHECKING:
     from vsctl.calibration.twin_gate import LogVerdict
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
+
+Send = Callable[[tuple[Any, ...]], None]  # tells the process that shows the bar a phase's news
 
 
 def _folder(out_dir: Path) -> Path:
@@ -86,15 +86,10 @@ JOBS_ENV = "VSCTL_DEMO_JOBS"  # 1: one process; 2: the friction branch beside; u
 def friction_beside() -> bool:
     """Whether the friction branch runs in a second process: ``VSCTL_DEMO_JOBS`` if set (1 or
     2), else when a core is free (:func:`vsctl.processes.core_free`)."""
-    from vsctl.processes import core_free
+    from vsctl.processes import worth_forking
 
-    forced = os.environ.get(JOBS_ENV, "")
-    if forced not in ("", "1", "2"):
-        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (the demo in one process) or 2 "
-                          "(the friction experiments in a second one, whatever the load)")
-    if forced == "1" or "fork" not in mp.get_all_start_methods():
-        return False
-    return forced == "2" or core_free()
+    return worth_forking(JOBS_ENV, "the demo in one process",
+                    "the friction experiments in a second one, whatever the load")
 
 
 # ``short``: the same steps on shorter experiments (8 s circles, a 5-speed sweep, 2 s ramps) —
@@ -232,8 +227,8 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     if beside:
         # it hands back the identification and its lines, not the logs (pickling the sweep
         # as read, 120 MB of JSON, costs more than reading it again here)
-        branch = Branch("friction branch", lambda send: replace(
-            _friction_branch(folder, short, phases, send, lab), logs=[],
+        branch = Forked("friction branch", lambda channel: replace(
+            _friction_branch(folder, short, phases, channel.send, lab), logs=[],
             cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
     try:
         results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None,
@@ -255,8 +250,8 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             if branch is None:
                 twin = _twin(folder, servo.logs[1], phases, None, lab, short)
             else:
-                twin_branch = Branch("twin branch", lambda send: replace(
-                    _twin(folder, servo.logs[1], phases, send, lab, short),
+                twin_branch = Forked("twin branch", lambda channel: replace(
+                    _twin(folder, servo.logs[1], phases, channel.send, lab, short),
                     cpu_s=time.process_time()))  # the whole (forked) process's
             with phases.phase("report"):
                 pdf, pages = _report(folder, servo, friction, drawer)
@@ -279,7 +274,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     return results
 
 
-def _cpu(branch: Branch | None, friction: FrictionBranch, twin_branch: Branch | None,
+def _cpu(branch: Forked | None, friction: FrictionBranch, twin_branch: Forked | None,
          twin: TwinBranch) -> dict[str, float]:
     """CPU time, s: of this process, of the friction branch and of the twin's phases (each its
     process's, or its work's in this one) and of the processes that drew the report (0 when it
@@ -322,7 +317,7 @@ class _Servo:
 
 
 def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases: _Phases,
-                  results: dict[str, Any], branch: Branch | None, lab: Lab) -> _Servo:
+                  results: dict[str, Any], branch: Forked | None, lab: Lab) -> _Servo:
     """Both circles recorded and summarised, each replayed open loop and its sliding condition
     checked (the first one's figures printed; the second's are the report's)."""
     import vsctl.replay as replay
@@ -351,7 +346,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
             window = _window(log, sim.duration_s - config.trajectory.pd_init_s)
         circles[kind] = log
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px,
-                         "window": window.as_dict()}
+                         "window": asdict(window)}
         echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} (simulated in "
              f"{sim.wall_s:.1f} s): RMS {s.rms_px:.2f} px over the tracking, "
              f"{window.rms_px:.2f} px over the {window.label}, mean peak at velocity reversals "
@@ -400,10 +395,6 @@ class _Window:
     label: str
     rms_px: float
     max_px: float
-
-    def as_dict(self) -> dict[str, Any]:
-        return {"seconds": self.seconds, "label": self.label, "rms_px": self.rms_px,
-                "max_px": self.max_px}
 
 
 WINDOW_S = 10.0
@@ -612,7 +603,7 @@ def _verdict(v: LogVerdict) -> str:
     return f"the twin does not predict the circle (validate-twin's verdict): {v.reasons[0]}"
 
 
-def _meanwhile(branch: Branch, folder: Path, phases: _Phases) -> FrictionBranch:
+def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
     """The friction branch's result, with the logs it wrote as this process reads them, each
     once it is written (while the branch identifies): what the report's friction pages use."""
     from vsctl.logio.reader import read_log
@@ -654,14 +645,8 @@ class _Watched:
         self.handle.advance(n)
         self.news()
 
-    def describe(self, text: str) -> None:
-        self.handle.describe(text)
-
-    def set_total(self, total: float) -> None:
-        self.handle.set_total(total)
-
-    def close(self, ok: bool) -> None:
-        self.handle.close(ok)
+    def __getattr__(self, name: str) -> Any:  # describe, set_total, close: the handle's
+        return getattr(self.handle, name)
 
 
 class _Watching:

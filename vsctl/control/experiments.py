@@ -30,10 +30,9 @@ from vsctl.config.params import arm_params_from_config
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError
 from vsctl.jit import kernel
-from vsctl.models.arm import inertia_matrix
+from vsctl.models.arm import base_parameters, inertia_matrix
 
 Vec2 = tuple[float, float]
-
 
 
 @kernel
@@ -78,9 +77,6 @@ def reference_at(table: NDArray[np.float64], q_start: float, t: float) -> tuple[
     t0, T, v0, v1, span, q_at = (table[i, 0], table[i, 1], table[i, 2], table[i, 3],
                                  table[i, 4], table[i, 5])
     tau = min(t - t0, T)
-    if t - t0 > T:
-        return (q_at + segment_displacement(t0, T, v0, v1, span, T),
-                segment_velocity(t0, T, v0, v1, span, T))
     return (q_at + segment_displacement(t0, T, v0, v1, span, tau),
             segment_velocity(t0, T, v0, v1, span, tau))
 
@@ -91,7 +87,6 @@ class JointReference:
 
     q_start: float
     segments: tuple[Segment, ...]
-    starts: tuple[float, ...]  # segment start times
     q_at: tuple[float, ...]  # reference position at each segment start
 
     @staticmethod
@@ -101,8 +96,7 @@ class JointReference:
         for seg in segments:
             q_at.append(q)
             q += seg.displacement(seg.duration)
-        return JointReference(q_start, tuple(segments), tuple(s.t0 for s in segments),
-                              tuple(q_at))
+        return JointReference(q_start, tuple(segments), tuple(q_at))
 
     @property
     def end(self) -> float:
@@ -153,10 +147,7 @@ def transition_accel(config: RigConfig) -> Vec2:
     joint's torque limit over its largest inertia (H11 with the arm stretched, H22), rad/s²."""
     torque_share = config.experiments.transition_torque_share
     r = config.robot
-    th1 = r.inertia[0] + r.inertia[1] + r.m[0] * r.lc[0] ** 2 + r.m[1] * (r.l[0] ** 2
-                                                                        + r.lc[1] ** 2)
-    th2 = r.m[1] * r.l[0] * r.lc[1]
-    th3 = r.inertia[1] + r.m[1] * r.lc[1] ** 2
+    th1, th2, th3 = base_parameters(arm_params_from_config(r))[:3]  # eq. 1
     return (torque_share * r.tau_max[0] / (th1 + 2 * th2), torque_share * r.tau_max[1] / th3)
 
 
@@ -201,8 +192,7 @@ def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (
     pose = fs.pose
     a_max = transition_accel(config)
     move_s, settle_s = config.experiments.move_s, config.experiments.settle_after_move_s
-    segs: list[list[Segment]] = [[move_to(config, 0.0, q0[0], pose[0], 0)],
-                                 [move_to(config, 0.0, q0[1], pose[1], 1)]]
+    segs = [[move_to(config, 0.0, q0[j], pose[j], j)] for j in (0, 1)]
     t = move_s + settle_s
     plateaus: list[Plateau] = []
     for j in joints:
@@ -338,8 +328,7 @@ def bristle_pose(config: RigConfig) -> Vec2:
     least coupled one, q2 = ±π, is taken."""
     r = config.robot
     sweep = config.experiments.friction_sweep.pose
-    th2 = r.m[1] * r.l[0] * r.lc[1]
-    th3 = r.inertia[1] + r.m[1] * r.lc[1] ** 2
+    _, th2, th3 = base_parameters(arm_params_from_config(r))[:3]
     q2 = math.acos(max(-1.0, -th3 / th2)) if th2 > 0 else math.pi / 2
     q2 = math.copysign(q2, sweep[1]) if sweep[1] != 0 else q2
     if not r.q_min[1] < q2 < r.q_max[1]:
