@@ -125,6 +125,16 @@ def ramp_data(peaks: tuple[float, ...] = (0.3, -0.25), length: int = 400, sigma0
     return d, ramps
 
 
+def rows_of(ramps: list[tuple[float, float]]) -> list[np.ndarray]:
+    """Each ramp's ticks (its end exclusive)."""
+    return [np.arange(round(a * FS), round(b * FS)) for a, b in ramps]
+
+
+def span_counts(d: JointData, ramps: list[tuple[float, float]]) -> float:
+    """The largest range of joint 2's angle over one ramp, in counts."""
+    return max(float(np.ptp(d.q[w, JOINT])) for w in rows_of(ramps)) / DELTA
+
+
 def no_dynamic(*_: Any) -> None:
     return None
 
@@ -139,7 +149,7 @@ def test_an_angle_on_the_quasi_static_model_gives_its_sigma0(monkeypatch):
     assert est.value == pytest.approx(SIGMA0, rel=1e-9)
     # exact data: the standard error is the model-error allowance alone, 3 % of σ0
     assert est.stderr == pytest.approx(0.03 * SIGMA0, rel=1e-6)
-    span = max(np.ptp(d.q[int(a * FS):int(b * FS), JOINT]) for a, b in ramps) / DELTA
+    span = span_counts(d, ramps)
     assert est.note == (f"quasi-static pre-sliding model on 2 pre-sliding ramp windows "
                         f"spanning {span:.0f} counts (residual 0.00 counts RMS)")
 
@@ -151,9 +161,9 @@ def test_the_quasi_static_error_is_the_least_squares_one(monkeypatch):
     fit_sigma0(d, JOINT, fit, ramps, STATIC)
     est = fit.params["sigma0"]
     # the regression written out: y = x0_i + X/σ0 with one offset per window
-    rows = [np.arange(int(round(a * FS)), int(round(b * FS))) for a, b in ramps]
+    rows = rows_of(ramps)
     cols = [np.concatenate([displacement_reference(d.tau[w, JOINT], STATIC[1]) for w in rows])]
-    for i, w in enumerate(rows):
+    for i in range(len(rows)):
         cols.append(np.concatenate([np.full(len(r), float(i == k)) for k, r in enumerate(rows)]))
     a = np.column_stack(cols)
     y = np.concatenate([d.q[w, JOINT] + 0.5 * DELTA for w in rows])
@@ -212,8 +222,7 @@ def bound_of(fit: JointFit) -> tuple[float, str]:
 def test_too_few_counts_give_the_bound_of_the_peak_over_one_count_more():
     # σ0 = 40000: the ramps move the joint 0.13 and 0.1 counts' worth of bristle
     d, ramps = ramp_data(sigma0=40000.0, peaks=(0.3, -0.35))
-    span = max(np.ptp(d.q[int(round(a * FS)):int(round(b * FS)), JOINT]) for a, b in ramps)
-    span /= DELTA
+    span = span_counts(d, ramps)
     assert span < MIN_PRESLIDING_COUNTS
     fit = JointFit(2)
     fit_sigma0(d, JOINT, fit, ramps, STATIC)
@@ -230,11 +239,9 @@ def test_five_counts_are_enough_to_fit(monkeypatch):
     monkeypatch.setattr(presliding, "fit_dynamic", no_dynamic)
     # scale σ0 so that the larger window spans exactly 5.0 counts
     d, ramps = ramp_data()
-    span = max(np.ptp(d.q[int(round(a * FS)):int(round(b * FS)), JOINT]) for a, b in ramps)
-    s0 = SIGMA0 * span / (5.0 * DELTA) * (1 - 1e-9)
+    s0 = SIGMA0 * span_counts(d, ramps) / 5.0 * (1 - 1e-9)
     d, ramps = ramp_data(sigma0=s0, peaks=(0.3, -0.25))
-    got = max(np.ptp(d.q[int(round(a * FS)):int(round(b * FS)), JOINT]) for a, b in ramps)
-    assert 5.0 <= got / DELTA < 5.0 + 1e-6
+    assert 5.0 <= span_counts(d, ramps) < 5.0 + 1e-6
     fit = JointFit(2)
     fit_sigma0(d, JOINT, fit, ramps, STATIC)
     est = fit.params["sigma0"]
