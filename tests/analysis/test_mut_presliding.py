@@ -12,7 +12,9 @@ data are constructed (joint 2's, with joint 1 carrying other numbers), so each a
 - :func:`fit_dynamic` on angles simulated by :func:`simulate_joint` from the start state the
   fit assumes (the bristles holding the mean torque of the last 0.05 s, the logged velocity),
   with the angle before each window's first torque peak and its offset disturbed: the fit must
-  return the simulated σ0;
+  return the simulated σ0; with noise added, its error must be the larger of the least-squares
+  error and the 8-block jackknife's, both computed here from simulate_joint alone (central
+  differences, the autocorrelation summed, scipy's least_squares for the refits);
 - :func:`unresolved` at the edges of its creep and range tests.
 """
 
@@ -24,6 +26,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from scipy import optimize
 
 from vsctl.analysis.friction.joint_sim import simulate_joint
 from vsctl.analysis.friction.logdata import JointData
@@ -465,3 +468,107 @@ def test_the_edge_of_the_range_is_a_millionth_of_it():
     assert high == ("the pre-sliding fit ran to the upper end of its σ0 range (250 in 10…250 "
                     "N·m/rad): the angle does not pin σ0")
     assert unresolved(np.array([HI[0] - 1.01 * edge, 0.0]), LO, HI, 0.0, 1.0) == ""
+
+
+@pytest.mark.parametrize("inertia", [-0.012, 0.0, math.nan])
+def test_an_inertia_that_is_not_positive_is_fitted(inertia):
+    d, windows, _ = simulated_ramps()
+    fit = JointFit(2)
+    fit.inertia = J
+    got = fit_dynamic(d, JOINT, fit, windows, STATIC, 0.8 * SIGMA0, inertia)
+    assert got is not None and got[0] == pytest.approx(SIGMA0, rel=1e-4)
+    assert fit.presliding_x is not None and len(fit.presliding_x) == 3
+    assert fit.presliding_x[2] == pytest.approx(J, rel=1e-3)
+
+
+def test_a_start_outside_the_range_starts_a_billionth_inside_its_edge():
+    # a previous solution below the range of σ0 (0.2…5 σ0 guess) and above σ1's: the fit starts
+    # from the edges moved 1e-9 inside, bit for bit as if that had been the previous solution
+    d, windows, _ = simulated_ramps()
+    crit = 2.0 * math.sqrt(SIGMA0 * J)
+    results = []
+    for start in ((0.1 * SIGMA0, 20.0 * crit),
+                  (0.2 * SIGMA0 * (1 + 1e-9), 10.0 * crit * (1 - 1e-9))):
+        fit = JointFit(2)
+        fit.presliding_x = start
+        got = fit_dynamic(d, JOINT, fit, windows, STATIC, SIGMA0, J)
+        results.append((got, fit.presliding_x))
+    assert results[0] == results[1]
+    assert results[0][0] is not None and results[0][0][0] == pytest.approx(SIGMA0, rel=1e-5)
+
+
+def noisy_ramps(power: int, rms: float, seed: int
+                ) -> tuple[JointData, list[np.ndarray], list[int]]:
+    """:func:`simulated_ramps` with white noise on the compared angle, its RMS ``rms`` counts
+    times the ``power`` of its sensitivity to σ0 (scaled to 1 at its largest): with a power
+    of 0 noise of one size, with a larger one noise where the angle pins σ0, which the
+    jackknife sees and the least-squares error, pooling it, does not."""
+    d, windows, firsts = simulated_ramps()
+    rng = np.random.default_rng(seed)
+    q = d.q.copy()
+    for w, k in zip(windows, firsts, strict=True):
+        z0 = float(np.mean(d.tau[w[0] - HOLD:w[0], JOINT]))
+        sens = [simulate_joint(LugreParams(s0, *list(P)[1:]), J, d.tau[w, JOINT], 1 / FS,
+                               z0 / s0, substeps=2, v0=float(d.v[w[0], JOINT]))
+                for s0 in (SIGMA0 * 1.001, SIGMA0 * 0.999)]
+        weight = np.abs(sens[0] - sens[1])[k:]
+        weight /= weight.max()
+        q[w[k:], JOINT] += rms * DELTA * weight**power * rng.standard_normal(len(w) - k)
+    return JointData(d.t, q, d.v, d.tau, d.saturated, d.delta, d.fs, d.source, None), windows, \
+        firsts
+
+
+def residual_of(d: JointData, windows: list[np.ndarray], firsts: list[int], x: np.ndarray
+                ) -> np.ndarray:
+    """The compared residual in counts, from simulate_joint alone: each window's angle from
+    its first peak on less the simulated one, less its mean."""
+    p = LugreParams(x[0], x[1], STATIC[3], STATIC[0], STATIC[1], STATIC[2])
+    parts = []
+    for w, k in zip(windows, firsts, strict=True):
+        z0 = float(np.mean(d.tau[w[0] - HOLD:w[0], JOINT])) / x[0]
+        sim = simulate_joint(p, J, d.tau[w, JOINT], 1 / FS, z0, substeps=2,
+                             v0=float(d.v[w[0], JOINT]))
+        r = (d.q[w, JOINT] - d.q[w[0], JOINT] - sim)[k:]
+        parts.append(r - r.mean())
+    return np.concatenate(parts) / DELTA
+
+
+@pytest.mark.parametrize(("power", "rms", "seed", "larger"), [(0, 4.0, 5, "least squares"),
+                                                             (4, 8.0, 3, "jackknife")])
+def test_the_error_of_sigma0_is_the_larger_of_its_least_squares_and_jackknife_errors(
+        power, rms, seed, larger):
+    d, windows, firsts = noisy_ramps(power, rms, seed)
+    fit = JointFit(2)
+    got = fit_dynamic(d, JOINT, fit, windows, STATIC, 0.8 * SIGMA0, J)
+    assert got is not None and fit.presliding_x is not None
+    s0, stderr, misfit, _ = got
+    x = np.array(fit.presliding_x)
+
+    def res(y: np.ndarray) -> np.ndarray:
+        return residual_of(d, windows, firsts, y)
+
+    r = res(x)
+    assert misfit == pytest.approx(math.sqrt(r @ r / len(r)), rel=1e-6)
+    steps = 1e-5 * np.abs(x)
+    jac = np.column_stack([(res(x + np.eye(2)[i] * steps[i]) - res(x - np.eye(2)[i] * steps[i]))
+                           / (2 * steps[i]) for i in range(2)])
+    rc = r - r.mean()
+    ac = np.array([rc[: len(rc) - k] @ rc[k:] for k in range(len(rc))])
+    length = float(np.nonzero(ac / ac[0] < math.exp(-1))[0][0])
+    se_ls = math.sqrt(np.linalg.inv(jac.T @ jac)[0, 0] * (r @ r) / (len(r) - 2) * length)
+    lo = [0.2 * 0.8 * SIGMA0, 0.0]
+    crit = 2.0 * math.sqrt(0.8 * SIGMA0 * J)
+    hi = [5.0 * 0.8 * SIGMA0, 10.0 * crit]
+    refits = []
+    for b in np.array_split(np.arange(len(r)), 8):
+        keep = np.ones(len(r), dtype=bool)
+        keep[b] = False
+        sol = optimize.least_squares(lambda y, keep=keep: res(y)[keep], x, bounds=(lo, hi),
+                                     x_scale="jac", xtol=1e-12, ftol=1e-12)
+        refits.append(sol.x[0])
+    jk = np.array(refits)
+    se_jk = math.sqrt(7 / 8 * np.sum((jk - jk.mean()) ** 2))
+    se = math.sqrt(stderr**2 - (0.03 * s0) ** 2)  # less the model-error allowance
+    assert se == pytest.approx(max(se_ls, se_jk), rel=1e-3)
+    # the data do what they were made for: one error clearly the larger
+    assert (se_ls > 1.2 * se_jk) if larger == "least squares" else (se_jk > 1.2 * se_ls)
