@@ -275,3 +275,19 @@ def test_bounds_are_named_by_their_side():
             "guarantee, not a\n#   value of the parameter)\n") in text
     assert "sigma1_" not in text
     assert "joint 2: not determined () — the log's\n#   configured value" in text
+
+
+@pytest.mark.parametrize("width", [98, 99])
+def test_a_comment_is_wrapped_past_98_characters(width):
+    head = "# sigma1: N·m·s/rad; both joints: assumed, "
+    word = "x" * (width - len(head) - len("from "))
+    line = f"{head}from {word}"  # ``width`` characters, its last word long
+    assert len(line) == width
+    fits = [full(1), full(2)]
+    for f in fits:
+        f.params["sigma1"] = Estimate(0.1, None, ASSUMED, note=f"from {word}")
+    lines = friction_fragment(FrictionResult(fits), log_of(), ["s"]).splitlines()
+    if width == 98:
+        assert line in lines
+    else:
+        assert f"{head}from" in lines and f"#   {word}" in lines
