@@ -214,6 +214,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                               "tests/analysis/test_mut_presliding.py"),
     "vsctl/analysis/friction/toml_fragment.py": ("--noconftest",
                                                  "tests/analysis/test_mut_toml_fragment.py"),
+    "vsctl/analysis/friction/result.py": ("--noconftest", "tests/analysis/test_mut_result.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
     # fixture warms every kernel, with the JIT off in Python) a mutant's run starts sooner
     "vsctl/logio/kernels.py": ("--noconftest", "tests/logio/test_cov_kernels.py",
