@@ -147,6 +147,14 @@ def test_one_direction_keeps_that_direction_s_plateaus(direction, sign):
     assert all(p.velocity * sign > 0 for p in f.plateaus)
 
 
+@pytest.mark.parametrize("direction", ["postive", "", "Both"])
+def test_an_unknown_direction_is_refused(direction):
+    with pytest.raises(AnalysisError) as err:
+        identify([SweepLog()], direction=direction)  # type: ignore[list-item]
+    assert str(err.value) == ("direction must be one of both, positive, negative, got "
+                              f"{direction!r}")
+
+
 def test_unlisted_plateaus_of_a_sweep_are_searched_for():
     r = identify([SweepLog(listed=False)], joints=(0,))  # type: ignore[list-item]
     f = r.joints[0]

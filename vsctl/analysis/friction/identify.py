@@ -33,6 +33,7 @@ from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import inertia_matrix
 from vsctl.models.lugre import LugreParams, passivity_warning
 
+DIRECTIONS = ("both", "positive", "negative")  # of motion whose plateaus a fit keeps
 SETTLE_LENGTHS = 5.0  # with σ0 identified: skip five bristle lengths Fs/σ0 of each plateau
 # --fill-assumed: σ1 at this fraction of the passivity limit σ2·Fc/(Fs − Fc)
 PASSIVITY_MARGIN = 0.5
@@ -62,7 +63,11 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
     ``fill_assumed``, every parameter the data do not identify gets an assumed value (σ1 inside
     the passivity region, the rest from the first log's configuration), marked as such.
     ``pose_inertia`` gives each joint's inertia at the experiment's pose (kg·m², e.g. from a
-    rigid-body fit) for the pre-sliding fit, instead of the configured robot's."""
+    rigid-body fit) for the pre-sliding fit, instead of the configured robot's.
+    ``direction``: ``both``, ``positive`` or ``negative`` (the plateaus kept)."""
+    if direction not in DIRECTIONS:
+        raise AnalysisError(f"direction must be one of {', '.join(DIRECTIONS)}, got "
+                            f"{direction!r}")
     data = [joint_data(log) for log in logs]
     out = []
     for j in joints:
