@@ -238,7 +238,7 @@ def test_too_few_counts_give_the_bound_of_the_peak_over_one_count_more():
                        f"0.35 N·m moved the joint less than {span + 1:.0f} counts)")
 
 
-def test_five_counts_are_enough_to_fit(monkeypatch):
+def test_five_counts_pass_the_span_test(monkeypatch):
     monkeypatch.setattr(presliding, "fit_dynamic", no_dynamic)
     # scale σ0 so that the larger window spans exactly 5.0 counts
     d, ramps = ramp_data()
