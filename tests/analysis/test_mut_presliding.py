@@ -223,7 +223,7 @@ def bound_of(fit: JointFit) -> tuple[float, str]:
 
 
 def test_too_few_counts_give_the_bound_of_the_peak_over_one_count_more():
-    # σ0 = 40000: the ramps move the joint 0.13 and 0.1 counts' worth of bristle
+    # σ0 = 40000: the ramps deflect the bristles by less than a fifth of a count
     d, ramps = ramp_data(sigma0=40000.0, peaks=(0.3, -0.35))
     span = span_counts(d, ramps)
     assert span < MIN_PRESLIDING_COUNTS
