@@ -572,3 +572,61 @@ def test_the_error_of_sigma0_is_the_larger_of_its_least_squares_and_jackknife_er
     assert se == pytest.approx(max(se_ls, se_jk), rel=1e-3)
     # the data do what they were made for: one error clearly the larger
     assert (se_ls > 1.2 * se_jk) if larger == "least squares" else (se_jk > 1.2 * se_ls)
+
+
+class Optimize:
+    """scipy.optimize as presliding calls it, recording each least_squares start and range."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[list[float], list[float], list[float], int]] = []
+
+    def least_squares(self, fun: Any, x0: np.ndarray, **kw: Any) -> Any:
+        lo, hi = kw["bounds"]
+        self.calls.append((list(x0), list(lo), list(hi), kw["max_nfev"]))
+        return optimize.least_squares(fun, x0, **kw)
+
+
+@pytest.mark.parametrize("inertia", [J, None])
+def test_the_fit_starts_at_a_tenth_of_critical_damping_inside_its_range(monkeypatch, inertia):
+    rec = Optimize()
+    monkeypatch.setattr(presliding, "optimize", rec)
+    d, windows, _ = simulated_ramps()
+    fit = JointFit(2)
+    fit.inertia = 0.015  # the start of J when none is given
+    guess = 0.8 * SIGMA0
+    assert fit_dynamic(d, JOINT, fit, windows, STATIC, guess, inertia) is not None
+    j0 = J if inertia is not None else 0.015
+    crit = 2.0 * math.sqrt(guess * j0)
+    x0, lo, hi, nfev = rec.calls[0]
+    extra = [] if inertia is not None else [j0]
+    assert x0 == pytest.approx([guess, 0.1 * crit, *extra], rel=1e-15)
+    assert lo == [0.2 * guess, 0.0] + ([] if inertia is not None else [1e-4])
+    assert hi == [5.0 * guess, 10.0 * crit] + ([] if inertia is not None else [100.0])
+    assert nfev == 100
+    # then one refit a jackknife block, from the solution, with at most 50 evaluations
+    assert len(rec.calls) == 9 and {c[3] for c in rec.calls[1:]} == {50}
+    assert all(c[0] == list(fit.presliding_x or ()) for c in rec.calls[1:])
+
+
+def test_a_joint_fit_without_an_inertia_starts_j_at_a_hundredth():
+    # no inertia configured and none from the static fit: J starts at 0.01 kg·m²
+    rec = Optimize()
+    d, windows, _ = simulated_ramps()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(presliding, "optimize", rec)
+        fit_dynamic(d, JOINT, JointFit(2), windows, STATIC, SIGMA0, None)
+    x0, _, hi, _ = rec.calls[0]
+    crit = 2.0 * math.sqrt(SIGMA0 * 0.01)
+    assert x0 == pytest.approx([SIGMA0, 0.1 * crit, 0.01], rel=1e-15)
+    assert hi[1] == pytest.approx(10.0 * crit, rel=1e-15)
+
+
+def test_a_previous_solution_of_other_parameters_is_not_the_start():
+    # a solution (σ0, σ1) of a pass with J given does not start a pass that fits J too
+    d, windows, _ = simulated_ramps()
+    fit = JointFit(2)
+    fit.inertia = J
+    fit.presliding_x = (SIGMA0, P.sigma1)
+    got = fit_dynamic(d, JOINT, fit, windows, STATIC, 0.8 * SIGMA0, None)
+    assert got is not None and got[0] == pytest.approx(SIGMA0, rel=1e-4)
+    assert fit.presliding_x is not None and len(fit.presliding_x) == 3
