@@ -202,6 +202,10 @@ def test_a_fragment_only_the_reference_rig_refuses_is_refused_naming_it():
         "the friction fragment merged over the reference rig is not a valid configuration "
         "(config key friction.fs[0]: got 0.34, expected at least friction.fc[0] = 0.35 N·m); "
         "--fill-assumed writes every parameter")
+    with pytest.raises(AnalysisError, match="merged over the reference rig is not a valid"):
+        # --allow-nonpassive waives passivity only, never validity
+        friction_fragment(FrictionResult(fits), log_of(fc=[0.2, 0.16]), ["s"],
+                          allow_nonpassive=True)
     fits[0].params["fs"] = ident(0.35, 0.01)  # exactly the reference rig's Fc: accepted
     assert "fs = [0.35, 0.24]" in friction_fragment(FrictionResult(fits), log_of(fc=[0.2, 0.16]),
                                                     ["s"])
