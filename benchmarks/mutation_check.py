@@ -215,6 +215,11 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                              "tests/analysis/test_mut_joint_sim.py"),
     "vsctl/analysis/friction/logdata.py": ("--noconftest",
                                            "tests/analysis/test_mut_logdata.py"),
+    "vsctl/analysis/friction/presliding.py": ("--noconftest",
+                                              "tests/analysis/test_mut_presliding.py"),
+    "vsctl/analysis/friction/toml_fragment.py": ("--noconftest",
+                                                 "tests/analysis/test_mut_toml_fragment.py"),
+    "vsctl/analysis/friction/result.py": ("--noconftest", "tests/analysis/test_mut_result.py"),
     "vsctl/analysis/friction/bristle.py": ("--noconftest",
                                            "tests/analysis/test_mut_bristle.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
