@@ -64,6 +64,30 @@ def test_a_long_subtitle_is_wrapped_to_the_page_width():
     assert st.wrap_line("short", width, 9.5) == "short"
 
 
+def test_every_character_of_a_page_stays_text_with_the_font_type_it_embeds(tmp_path: Path):
+    # Greek, a combining accent, the minus sign, a bold title: all past Latin-1 but the title;
+    # matplotlib before 3.11 draws a Type 3 font's characters past Latin-1 as pictures
+    label = "share of τ: Yr Θ̂b, q̇ −0.25 σ1 ε4 γs2"
+    path = tmp_path / "page.pdf"
+    report_pdf._draw_pages(path, [("Text", lambda foot: _label_page(label, foot))], "footer")
+    page = PdfReader(path).pages[0]
+    text = page.extract_text()
+    assert "Title in bold" in text and "footer" in text
+    # matplotlib 3.11 gives each glyph of a cluster (Θ̂) the whole cluster's characters
+    assert all(ch in text for ch in label)
+    fonts = [f.get_object() for f in page["/Resources"]["/Font"].values()]
+    want = "/Type3" if st.PDF_FONTTYPE == 3 else "/Type0"
+    assert fonts and all(f["/Subtype"] == want for f in fonts)
+
+
+def _label_page(label: str, foot: str) -> Figure:
+    fig = st.new_page("Title in bold", "", foot)
+    ax = fig.add_subplot(1, 1, 1)
+    ax.plot([0, 1], [0, 1])
+    ax.set_title(label)
+    return fig
+
+
 def _page(n: int, empty: bool = False):
     def draw(foot: str) -> Figure:
         fig = st.new_page(f"page {n}", "", foot)

@@ -48,12 +48,22 @@ TRIAL_COLORS = (BLUE, VERMILLION)
 SERIES = (BLUE, VERMILLION, GREEN, PURPLE, ORANGE, SKY, BLACK)
 GREY = "0.45"
 
+# How the fonts are embedded. Type 3 (matplotlib's default: each glyph's outline a PDF
+# procedure) from matplotlib 3.11 on, where a Type 3 font keeps every character as text (a
+# subset of 256 characters a font); TrueType (42) subsets are made by fontTools at each PDF's
+# close, parsing the font's layout tables again for each subset: 0.35-0.45 s of CPU for each
+# drawing process of a report (3 subsets) against 0.02 s, and drawing the text costs more
+# (measured: docs/report.md, Speed). The pages look the same either way (compared as PNG) and
+# their text is extracted alike. Before 3.11 matplotlib draws a Type 3 font's characters past
+# Latin-1 (τ, θ̂, −) as pictures, not text: there the report embeds TrueType.
+PDF_FONTTYPE = 3 if tuple(mpl.__version_info__[:2]) >= (3, 11) else 42
+
 # the report's matplotlib settings, in force while its pages are built and saved
 RC: dict[Any, Any] = {
     "font.size": 9.5, "axes.titlesize": 10, "axes.labelsize": 9.5, "xtick.labelsize": 8.5,
     "ytick.labelsize": 8.5, "legend.fontsize": 9, "figure.titlesize": 14,
     "axes.grid": True, "grid.alpha": 0.35, "grid.linewidth": 0.6, "lines.linewidth": 1.0,
-    "axes.prop_cycle": cycler(color=list(SERIES)), "pdf.fonttype": 42,
+    "axes.prop_cycle": cycler(color=list(SERIES)), "pdf.fonttype": PDF_FONTTYPE,
     "axes.spines.top": False, "axes.spines.right": False, "axes.titlelocation": "left",
     "axes.formatter.useoffset": False,  # tick labels are the values, never value − offset
     # zlib level 1 for the page streams: 0.1–0.2 s less of a report's CPU than the default 6,
