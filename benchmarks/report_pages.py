@@ -7,8 +7,10 @@ For one 30 s simulated visual-servo trial (the reference configuration, as
 saved as PDF into memory, in one process after a throw-away page, ``--repeat`` times; the
 best CPU time of each page is printed, with its ratio to the joint angles page and the ratio
 ``PAGE_COST`` holds, and what each of the two drawing processes would draw, each taking the
-dearest page left when it is free. The machine is shared: compare the ratios, not the
-seconds.
+dearest page left when it is free. With ``--fonttypes``: all pages into one PDF with the fonts
+embedded as Type 3 (the report's, from matplotlib 3.11 on) and as TrueType, in turn, and the
+ratio of their CPU (drawing the pages; closing the PDF, where TrueType fonts are subset). The
+machine is shared: compare the ratios, not the seconds.
 """
 
 from __future__ import annotations
@@ -17,9 +19,12 @@ import argparse
 import io
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
+import matplotlib as mpl
 from matplotlib.backends.backend_pdf import PdfPages
+from matplotlib.figure import Figure
 
 from vsctl.config import load_config
 from vsctl.logio.reader import read_log
@@ -32,6 +37,9 @@ from vsctl.sim.trial import simulate_to_file
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="timed drawings of each page")
+    parser.add_argument("--fonttypes", action="store_true",
+                        help="instead: all pages into one PDF with the fonts embedded as Type 3 "
+                             "and as TrueType (42), in turn, and their ratio")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "circle-sosm-friction.mcap"
@@ -40,6 +48,9 @@ def main() -> None:
     pages = report_pdf.pages_of(rep)
     foot = report_pdf.footer(rep.sources)
     report_pdf.warm_up()
+    if args.fonttypes:
+        font_types(pages, foot, args.repeat)
+        return
     best: dict[str, float] = {}
     closing: dict[str, float] = {}  # the PDF's close: the fonts the page uses embedded
     for _ in range(args.repeat):
@@ -71,6 +82,41 @@ def main() -> None:
               f"{report_pdf.PAGE_COST.get(title, 1.0):11.2f}{closing[title]:8.3f}s")
     print(f"  all pages {sum(best.values()):.3f}s; two drawing processes taking the dearest page "
           f"left: {max(ends):.3f}s and {min(ends):.3f}s of pages (each also closes its PDF)")
+
+
+def font_types(pages: list[tuple[str, Callable[[str], Figure]]], foot: str, repeat: int
+               ) -> None:
+    """Every page into one PDF in memory, as a drawing process draws them, with the fonts
+    embedded as Type 3 and as TrueType (``pdf.fonttype`` 3 and 42), in turn ``repeat`` times:
+    the best CPU of drawing the pages and of closing the PDF (TrueType: the fonts subset by
+    fontTools), and the ratio."""
+    best: dict[tuple[int, str], float] = {}
+    for _ in range(repeat):
+        for fonttype in (3, 42):
+            with st.report_style(), mpl.rc_context({"pdf.fonttype": fonttype}):
+                buf = io.BytesIO()
+                out = PdfPages(buf)
+                start = time.process_time()
+                for title, draw in pages:
+                    fig = draw(foot)
+                    report_pdf._check(fig, title)
+                    ticks.prepare(fig)
+                    out.savefig(fig)
+                drawn = time.process_time()
+                out.close()
+                closed = time.process_time()
+            for part, took in (("pages", drawn - start), ("close", closed - drawn)):
+                best[fonttype, part] = min(best.get((fonttype, part), took), took)
+            best[fonttype, "bytes"] = len(buf.getvalue())
+    print(f"all {len(pages)} pages into one PDF, CPU, best of {repeat}, the font types in turn")
+    print(f"  {'':<14}{'Type 3':>10}{'TrueType':>10}{'3 / 42':>8}")
+    for part in ("pages", "close"):
+        a, b = best[3, part], best[42, part]
+        print(f"  {part:<14}{a:9.3f}s{b:9.3f}s{a / b:8.2f}")
+    a = best[3, "pages"] + best[3, "close"]
+    b = best[42, "pages"] + best[42, "close"]
+    print(f"  {'both':<14}{a:9.3f}s{b:9.3f}s{a / b:8.2f}")
+    print(f"  {'PDF bytes':<14}{best[3, 'bytes']:10.0f}{best[42, 'bytes']:10.0f}")
 
 
 if __name__ == "__main__":
