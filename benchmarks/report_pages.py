@@ -8,9 +8,10 @@ saved as PDF into memory, in one process after a throw-away page, ``--repeat`` t
 best CPU time of each page is printed, with its ratio to the joint angles page and the ratio
 ``PAGE_COST`` holds, and what each of the two drawing processes would draw, each taking the
 dearest page left when it is free. With ``--fonttypes``: all pages into one PDF with the fonts
-embedded as Type 3 (the report's, from matplotlib 3.11 on) and as TrueType, in turn, and the
-ratio of their CPU (drawing the pages; closing the PDF, where TrueType fonts are subset). The
-machine is shared: compare the ratios, not the seconds.
+embedded as Type 3 (the report's, from matplotlib 3.11 on), as TrueType, and as Type 3 with the
+page streams not compressed, in turn, and the ratio of their CPU (drawing the pages; closing
+the PDF, where TrueType fonts are subset) and the PDF's size. The machine is shared: compare
+the ratios, not the seconds.
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--repeat", type=int, default=3, help="timed drawings of each page")
     parser.add_argument("--fonttypes", action="store_true",
-                        help="instead: all pages into one PDF with the fonts embedded as Type 3 "
-                             "and as TrueType (42), in turn, and their ratio")
+                        help="instead: all pages into one PDF with the fonts embedded as Type 3, "
+                             "as TrueType (42) and as Type 3 without stream compression, in turn")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         log = Path(tmp) / "circle-sosm-friction.mcap"
@@ -84,16 +85,21 @@ def main() -> None:
           f"left: {max(ends):.3f}s and {min(ends):.3f}s of pages (each also closes its PDF)")
 
 
+VARIANTS = {"Type 3": {"pdf.fonttype": 3}, "TrueType": {"pdf.fonttype": 42},
+            "Type 3, streams not compressed": {"pdf.fonttype": 3, "pdf.compression": 0}}
+
+
 def font_types(pages: list[tuple[str, Callable[[str], Figure]]], foot: str, repeat: int
                ) -> None:
     """Every page into one PDF in memory, as a drawing process draws them, with the fonts
-    embedded as Type 3 and as TrueType (``pdf.fonttype`` 3 and 42), in turn ``repeat`` times:
-    the best CPU of drawing the pages and of closing the PDF (TrueType: the fonts subset by
-    fontTools), and the ratio."""
-    best: dict[tuple[int, str], float] = {}
+    embedded as Type 3 and as TrueType (``pdf.fonttype`` 3 and 42), and as Type 3 without
+    compressing the page streams (``pdf.compression`` 0; the report's is 1), in turn ``repeat``
+    times: the best CPU of drawing the pages and of closing the PDF (TrueType: the fonts subset
+    by fontTools), each against Type 3, and the PDF's size."""
+    best: dict[tuple[str, str], float] = {}
     for _ in range(repeat):
-        for fonttype in (3, 42):
-            with st.report_style(), mpl.rc_context({"pdf.fonttype": fonttype}):
+        for name, rc in VARIANTS.items():
+            with st.report_style(), mpl.rc_context(rc):
                 buf = io.BytesIO()
                 out = PdfPages(buf)
                 start = time.process_time()
@@ -106,17 +112,15 @@ def font_types(pages: list[tuple[str, Callable[[str], Figure]]], foot: str, repe
                 out.close()
                 closed = time.process_time()
             for part, took in (("pages", drawn - start), ("close", closed - drawn)):
-                best[fonttype, part] = min(best.get((fonttype, part), took), took)
-            best[fonttype, "bytes"] = len(buf.getvalue())
-    print(f"all {len(pages)} pages into one PDF, CPU, best of {repeat}, the font types in turn")
-    print(f"  {'':<14}{'Type 3':>10}{'TrueType':>10}{'3 / 42':>8}")
-    for part in ("pages", "close"):
-        a, b = best[3, part], best[42, part]
-        print(f"  {part:<14}{a:9.3f}s{b:9.3f}s{a / b:8.2f}")
-    a = best[3, "pages"] + best[3, "close"]
-    b = best[42, "pages"] + best[42, "close"]
-    print(f"  {'both':<14}{a:9.3f}s{b:9.3f}s{a / b:8.2f}")
-    print(f"  {'PDF bytes':<14}{best[3, 'bytes']:10.0f}{best[42, 'bytes']:10.0f}")
+                best[name, part] = min(best.get((name, part), took), took)
+            best[name, "both"] = best[name, "pages"] + best[name, "close"]
+            best[name, "bytes"] = len(buf.getvalue())
+    print(f"all {len(pages)} pages into one PDF, CPU, best of {repeat}, the variants in turn "
+          "(ratio: to Type 3)")
+    for name in VARIANTS:
+        print(f"  {name}: " + ", ".join(
+            f"{part} {best[name, part]:.3f}s ({best[name, part] / best['Type 3', part]:.2f}x)"
+            for part in ("pages", "close", "both")) + f"; {best[name, 'bytes']:,} bytes")
 
 
 if __name__ == "__main__":
