@@ -14,7 +14,7 @@ import math
 import secrets
 import socket
 import struct
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -87,20 +87,16 @@ def control(msg: dict[str, Any]) -> bytes:
     return frame(KIND_CONTROL, orjson.dumps(msg))
 
 
+_STREAM_OF: dict[type, int] = {
+    EncoderSample: STREAM_ENCODER, TorqueSample: STREAM_TORQUE, PixelSample: STREAM_CAMERA,
+    ControllerStateSample: STREAM_STATE, Event: STREAM_EVENTS, TruthSample: STREAM_TRUTH}
+
+
 def stream_of(sample: Sample) -> int:
-    if isinstance(sample, EncoderSample):
-        return STREAM_ENCODER
-    if isinstance(sample, TorqueSample):
-        return STREAM_TORQUE
-    if isinstance(sample, PixelSample):
-        return STREAM_CAMERA
-    if isinstance(sample, ControllerStateSample):
-        return STREAM_STATE
-    if isinstance(sample, Event):
-        return STREAM_EVENTS
-    if isinstance(sample, TruthSample):
-        return STREAM_TRUTH
-    raise TypeError(f"not a sample: {sample!r}")
+    try:
+        return _STREAM_OF[type(sample)]
+    except KeyError:
+        raise TypeError(f"not a sample: {sample!r}") from None
 
 
 def _payload(s: Sample) -> tuple[int, bytes]:
@@ -122,12 +118,12 @@ def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
 
 # --- a block's frames at once (the simulated rig) ------------------------------------------
 
-# the block encoder packs a block's messages with the log writer's packer, its channel ids
-# the stream numbers
-_TOPICS = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
+# each stream's vsctl-log/1 channel; the block encoder packs a block's messages with the log
+# writer's packer, its channel ids the stream numbers
+TOPIC_OF = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
            STREAM_CAMERA: S.TOPIC_CAMERA, STREAM_STATE: S.TOPIC_STATE,
            STREAM_EVENTS: S.TOPIC_EVENTS, STREAM_TRUTH: S.TOPIC_TRUTH}
-_CHANNELS = {topic: stream for stream, topic in _TOPICS.items()}
+_CHANNELS = {topic: stream for stream, topic in TOPIC_OF.items()}
 _RECORD_SEQ = 11  # a packed Message record's sequence (u32) is at this offset in it
 _I32 = 2**31 - 1
 _BINARY_STREAMS = (STREAM_ENCODER, STREAM_TORQUE, STREAM_CAMERA)
@@ -188,7 +184,7 @@ class BlockEncoder:
             self._packer = key, TickEncoder(_CHANNELS, key[0], block.modes, ticks=rows > 0,
                                             truth=truth)
         packer = self._packer[1]
-        irregular: list[Irregular] = [(row, _TOPICS[stream_of(s)], s.t, _payload(s)[1], None,
+        irregular: list[Irregular] = [(row, TOPIC_OF[stream_of(s)], s.t, _payload(s)[1], None,
                                        None) for row, s in block.irregular]
         seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
         seqs[list(self.seq)] = list(self.seq.values())
@@ -330,12 +326,8 @@ def is_loopback(host: str) -> bool:
 @dataclass
 class BlockingFramer:
     sock: socket.socket
-    buffer: bytearray
+    buffer: bytearray = field(default_factory=bytearray)
     pos: int = 0  # start of the unread bytes in ``buffer``
-
-    @staticmethod
-    def over(sock: socket.socket) -> BlockingFramer:
-        return BlockingFramer(sock, bytearray())
 
     @property
     def buffered(self) -> int:
