@@ -330,8 +330,9 @@ def test_a_chunk_plan_skips_reads_and_merges():
     raw = scanned(data, plan=ChunkPlan(set(), {}, set(), note="why"))
     q = raw.quality
     assert q.chunks_skipped == len(chunks) and q.chunks_read == 0 and q.messages_read == 0
-    # no chunk read, so no channel record either: the summary's channels and schema are unmet
-    assert q.selection_note == "why" and all("differs" in p for p in q.problems)
+    # no chunk read, so no channel record either: the summary's channels, without messages
+    assert q.selection_note == "why" and q.problems == []
+    assert sorted((ch.topic, len(ch)) for ch in raw.channels.values()) == [("/a", 0), ("/b", 0)]
     # the first chunk read, the second handed over decoded (its /a part only wanted), the
     # third handed over as damaged
     first = scanned(data[:chunks[1]])  # the first chunk's messages, read whole

@@ -148,6 +148,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     chunk_indexes = 0
     in_summary = False
     data_crc: int | None = None  # the DataEnd record's data_section_crc, checked when not 0
+    schema_ids: set[int] = set()  # the schemas the data section's channels name
 
     def on_schema(record: Schema) -> None:
         schemas.setdefault(record.id, record)
@@ -155,6 +156,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     def on_channel(record: Channel) -> None:
         if record.id in out.channels:
             return
+        schema_ids.add(record.schema_id)
         sc = schemas.get(record.schema_id)
         ch = RawChannel(record.topic, sc.name if sc else "", record.message_encoding,
                         sc.encoding if sc else "", sc.data if sc else b"")
@@ -275,8 +277,8 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     if out.header is None:
         raise LogError(f"{path}: not an MCAP file")
     finish(out.channels.values())
-    _cross_check(out, stats, summary_channels, summary_schemas, chunk_indexes, topics,
-                 None if chunk_plan is None else chunk_plan.counted)
+    _cross_check(out, stats, summary_channels, summary_schemas, schemas, schema_ids,
+                 chunk_indexes, topics, None if chunk_plan is None else chunk_plan.counted)
     if chunk_plan is not None:
         q.selection_note = chunk_plan.note
     count_read(out)
@@ -314,9 +316,16 @@ def _name(opcode: int) -> str:
 
 def _cross_check(out: ScanResult, stats: Statistics | None,
                  summary_channels: dict[int, Channel], summary_schemas: dict[int, Schema],
+                 schemas: dict[int, Schema], schema_ids: set[int],
                  chunk_indexes: int, topics: Container[str] | None,
                  counted: set[int] | None) -> None:
-    """Compare what was read with what the (CRC-checked) summary says the file holds."""
+    """Compare what was read with what the (CRC-checked) summary says the file holds.
+
+    ``schemas`` are the data section's schema records by id, ``schema_ids`` the ids its channel
+    records name. A channel or schema the summary lists and the data section never mentions
+    (the mcap library writes them into the chunk of their first message: a channel without
+    messages is in the summary only) is no disagreement: the channel is added, without
+    messages, and the summary's message count for it is checked like any other."""
     q = out.quality
     if not q.footer:
         return
@@ -329,12 +338,19 @@ def _cross_check(out: ScanResult, stats: Statistics | None,
         q.chunks_expected = chunk_indexes
     for cid, sch in summary_channels.items():
         ch = out.channels.get(cid)
-        if ch is None or ch.topic != sch.topic or ch.message_encoding != sch.message_encoding:
+        if ch is None:
+            sc = schemas.get(sch.schema_id) or summary_schemas.get(sch.schema_id)
+            out.channels[cid] = RawChannel(sch.topic, sc.name if sc else "",
+                                           sch.message_encoding, sc.encoding if sc else "",
+                                           sc.data if sc else b"")
+        elif ch.topic != sch.topic or ch.message_encoding != sch.message_encoding:
             q.problems.append(f"channel {cid} ({sch.topic}) differs between the data section "
                               "and the summary")
     for sid, ss in summary_schemas.items():
-        if not any(ch.schema_name == ss.name and ch.schema_data == ss.data
-                   for ch in out.channels.values()):
+        ds = schemas.get(sid)
+        if ds is None and sid not in schema_ids:
+            continue  # never mentioned by the data section
+        if ds is None or (ds.name, ds.encoding, ds.data) != (ss.name, ss.encoding, ss.data):
             q.problems.append(f"schema {sid} ({ss.name}) differs between the data section "
                               "and the summary")
     if stats is not None and (q.chunks_read == q.chunks_expected or counted is not None):
