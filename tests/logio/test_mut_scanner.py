@@ -235,7 +235,9 @@ def test_a_summary_crc_one_off_drops_the_summary():
         bad = sealed[:foot + 9 + 16] + struct.pack("<I", wrong) + sealed[foot + 9 + 20:]
         q = scanned(bad).quality
         assert q.crc_failures == ["the summary section fails its CRC"] and q.problems == []
-        assert q.chunks_expected == chunks  # from the chunk indexes: the statistics dropped
+        # nor its chunk indexes: the chunks the data section holds are what there is
+        assert q.chunks_expected is None and q.chunks_read == chunks and not q.complete
+        assert q.chunks_phrase() == f"recovered {chunks} chunks (total unknown)"
     data = written()
     foot, _ = where(data, Opcode.FOOTER)
     zero = data[:foot + 9 + 16] + struct.pack("<I", 0) + data[foot + 9 + 20:]

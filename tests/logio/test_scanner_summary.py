@@ -170,3 +170,19 @@ def test_a_vsctl_log_of_the_mcap_library_is_complete_to_every_command(
     assert watch.damaged == [] and trial.quality.complete
     assert {t: len(c) for t, c in trial.channels.items()} == {
         t: len(c) if messages else 0 for t, c in read_log(short_log).channels.items()}
+
+
+def test_a_summary_failing_its_crc_is_not_trusted_for_the_chunk_count(
+        short_log: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]):
+    data = bytearray(short_log.read_bytes())
+    chunks = opcodes(bytes(data)).count(Opcode.CHUNK)
+    foot, _ = where(bytes(data), Opcode.FOOTER)
+    data[foot + 9 + 16] ^= 1  # the footer's summary CRC, one bit off
+    log = written_to(tmp_path, "summary.mcap", bytes(data))
+    q = scan(log).quality
+    assert (q.chunks_read, q.chunks_expected) == (chunks, None)
+    code, out, err = run(["info", str(log)], capsys)
+    assert code == 3
+    assert err.startswith(f"vsctl: warning: {log} is damaged: 1 CRC failure (the summary "
+                          f"section fails its CRC); recovered {chunks} chunks (total unknown), ")
+    assert f"  read        {chunks} of ? chunks\n" in out

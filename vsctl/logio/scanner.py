@@ -264,7 +264,8 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                         summary_start > pos
                         or zlib.crc32(buf[summary_start:body_at + 16]) != summary_crc):
                     q.crc_failures.append("the summary section fails its CRC")
-                    stats = None
+                    stats = None  # not evidence of anything: the chunks read are what there is
+                    chunk_indexes = 0
                     summary_channels.clear()
                     summary_schemas.clear()
                 break
@@ -319,7 +320,10 @@ def _cross_check(out: ScanResult, stats: Statistics | None,
                  schemas: dict[int, Schema], schema_ids: set[int],
                  chunk_indexes: int, topics: Container[str] | None,
                  counted: set[int] | None) -> None:
-    """Compare what was read with what the (CRC-checked) summary says the file holds.
+    """Compare what was read with what the summary says the file holds. A summary that fails
+    its CRC is not used at all (its statistics, chunk indexes, channels and schemas come here
+    empty): the file's chunk count is then unknown, and the CRC failure says the summary is
+    damaged. A summary whose footer carries no CRC (0) is used unchecked.
 
     ``schemas`` are the data section's schema records by id, ``schema_ids`` the ids its channel
     records name. A channel or schema the summary lists and the data section never mentions
