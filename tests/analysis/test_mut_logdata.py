@@ -13,6 +13,7 @@ on the one entry that breaks it.
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -269,17 +270,14 @@ def test_a_bad_listed_entry_is_one_log_error(entry):
     for key, f, what in (("plateaus", lambda lg: listed_plateaus(lg), "plateaus"),
                          ("ramps", lambda lg: listed_ramps(lg, 0), "ramps"),
                          ("bristle_steps", lambda lg: listed_bristle(lg, 0), "bristle_steps")):
-        if key == "ramps" and isinstance(entry, dict) and "joint" not in entry:
-            continue  # a ramp without a joint is no joint's (below)
         log = params_log({key: [entry]})
         with pytest.raises(LogError, match=rf"constructed\.mcap: experiment_params\.{what} "
                                            "entries need joint, t_start and t_end"):
             f(log)
 
 
-def test_listed_ramps_are_the_joint_s_own_and_a_ramp_without_a_joint_is_no_joint_s():
+def test_listed_ramps_are_the_joint_s_own():
     log = params_log({"ramps": [{"joint": 2, "t_start": 0.5, "t_end": 1.5},
-                                {"t_start": 2, "t_end": 3},
                                 {"joint": 1, "t_start": "4", "t_end": 5},
                                 {"joint": 2, "t_start": 6, "t_end": 7}]})
     assert listed_ramps(log, 0) == [(4.0, 5.0)]
@@ -299,3 +297,21 @@ def test_listed_bristle_steps_are_each_sine_s_start_and_the_last_one_s_end():
     assert listed_bristle(params_log({"bristle_steps": [
         {"joint": 2, "t_start": 0.0, "t_end": 1.0}]}), 0) is None
     assert listed_bristle(params_log({"bristle_steps": []}), 1) is None
+
+
+def test_identify_friction_refuses_a_ramp_without_its_joint_in_one_line(short_log, tmp_path,
+                                                                          capsys):
+    from tests.coverage_logs import rewrite_log
+    from tests.helpers import run
+
+    def meta(name: str, values: dict[str, str]) -> dict[str, str]:
+        if name == "vsctl.trial":
+            values["experiment_params"] = json.dumps(
+                {"ramps": [{"joint": 1, "t_start": 0.5, "t_end": 1.0},
+                           {"t_start": 1.5, "t_end": 2.0}]})
+        return values
+
+    log = rewrite_log(short_log, tmp_path / "ramps.mcap", meta=meta)
+    assert run(["identify-friction", str(log)], capsys) == (
+        2, "", f"vsctl: error: {log}: experiment_params.ramps entries need joint, t_start and "
+               "t_end\n")

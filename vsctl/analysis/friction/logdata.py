@@ -123,8 +123,8 @@ def listed_ramps(log: TrialLog, joint: int) -> list[tuple[float, float]] | None:
         return None
     try:
         return [(float(x["t_start"]), float(x["t_end"])) for x in raw
-                if int(x.get("joint", 0)) == joint + 1]
-    except (AttributeError, KeyError, TypeError, ValueError):  # AttributeError: not a mapping
+                if int(x["joint"]) == joint + 1]
+    except (KeyError, TypeError, ValueError):
         raise LogError(f"{log.path}: experiment_params.ramps entries need joint, t_start "
                        "and t_end") from None
 
