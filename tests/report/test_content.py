@@ -84,11 +84,13 @@ def test_the_time_to_within_2_px_is_counted_from_the_servo_start(short_log):
     s = tracking_summary(log)
     start = log.config.trajectory.pd_init_s
     assert s.servo_start_s == start
-    # independently: the first frame from which the 0.5 s running RMS stays within 2 px
+    # independently: the first frame from which the 0.5 s running RMS (each window over the
+    # frames it holds, cut short at the ends) stays within 2 px
     pe = pixel_errors(log)
     n = pe.norm
     win = max(1, round(0.5 * len(n) / (pe.t[-1] - pe.t[0])))
-    running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
+    running = np.sqrt([np.mean(n[max(0, i - win // 2):i + (win - 1) // 2 + 1] ** 2)
+                       for i in range(len(n))])
     above = np.nonzero(running > 2.0)[0]
     first = pe.t[0] if len(above) == 0 else pe.t[above[-1] + 1]
     assert s.convergence_s is not None

@@ -159,13 +159,21 @@ def _convergence(pe: PixelErrors, start: float) -> tuple[float | None, bool]:
     if span < CONVERGENCE_WINDOW_S:
         return None, False
     win = max(1, round(CONVERGENCE_WINDOW_S * len(n) / span))
-    running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
-    above = np.nonzero(running > 2.0)[0]
+    above = np.nonzero(running_rms(n, win) > 2.0)[0]
     if len(above) == 0:
         return float(pe.t[0]) - start, True
     if above[-1] + 1 < len(n):
         return float(pe.t[above[-1] + 1]) - start, True
     return None, True
+
+
+def running_rms(x: NDArray[np.float64], win: int) -> NDArray[np.float64]:
+    """The RMS of ``x`` (N,) over ``win`` ≤ N samples about each: samples i − win//2 …
+    i + (win − 1)//2 (``np.convolve``'s "same" centring). A window cut short by the ends
+    averages the samples it holds — no zeros that are not data."""
+    box = np.ones(win)
+    held = np.convolve(np.ones(len(x)), box, mode="same")
+    return np.asarray(np.sqrt(np.convolve(x**2, box, mode="same") / held))
 
 
 def desired_joint_path(config: RigConfig, t: NDArray[np.float64]) -> NDArray[np.float64]:
