@@ -215,6 +215,11 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                              "tests/analysis/test_mut_joint_sim.py"),
     "vsctl/analysis/friction/logdata.py": ("--noconftest",
                                            "tests/analysis/test_mut_logdata.py"),
+    "vsctl/analysis/friction/presliding.py": ("--noconftest",
+                                              "tests/analysis/test_mut_presliding.py"),
+    "vsctl/analysis/friction/toml_fragment.py": ("--noconftest",
+                                                 "tests/analysis/test_mut_toml_fragment.py"),
+    "vsctl/analysis/friction/result.py": ("--noconftest", "tests/analysis/test_mut_result.py"),
     "vsctl/analysis/friction/bristle.py": ("--noconftest",
                                            "tests/analysis/test_mut_bristle.py"),
     # logio/'s tests need none of tests/conftest.py's fixtures; without it (its session
@@ -239,6 +244,18 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                  "tests/logio/test_mut_writer.py"),
     "vsctl/logio/clock.py": ("--noconftest", "tests/logio/test_mut_clock.py"),
     "vsctl/logio/recover.py": ("--noconftest", "tests/logio/test_mut_recover.py"),
+    "vsctl/logio/reader.py": ("--noconftest", "tests/logio/test_cov_reader.py",
+                              "tests/logio/test_mut_reader.py"),
+    "vsctl/logio/trial.py": ("--noconftest", "tests/logio/test_cov_reader.py",
+                             "tests/logio/test_mut_reader.py", "tests/logio/test_mut_trial.py"),
+    "vsctl/logio/schemas.py": ("--noconftest", "tests/logio/test_mut_columns.py",
+                               "tests/logio/test_mut_schemas.py"),
+    "vsctl/logio/quality.py": ("--noconftest", "tests/logio/test_cov_scanner.py",
+                               "tests/logio/test_mut_scanner.py",
+                               "tests/logio/test_mut_quality.py"),
+    "vsctl/logio/memory.py": ("--noconftest", "tests/logio/test_mut_memory.py"),
+    "vsctl/logio/export.py": ("--noconftest", "tests/logio/test_mut_export.py"),
+    "vsctl/logio/tables.py": ("--noconftest", "tests/logio/test_mut_tables.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already

@@ -51,9 +51,6 @@ from vsctl.samples import Event, Received, TickBlock
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
 
-TOPIC_OF = {P.STREAM_ENCODER: S.TOPIC_ENCODER, P.STREAM_TORQUE: S.TOPIC_TORQUE,
-            P.STREAM_CAMERA: S.TOPIC_CAMERA, P.STREAM_STATE: S.TOPIC_STATE,
-            P.STREAM_EVENTS: S.TOPIC_EVENTS, P.STREAM_TRUTH: S.TOPIC_TRUTH}
 HEARTBEAT_S = 0.25
 RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to reconnect
 WATCHDOG_S = 2.0
@@ -179,7 +176,7 @@ class Recorder:
         self.config, self.experiment, self.out = config, experiment, out
         self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
-        self.speed, self.progress, self.rig_toml, self.force = speed, progress, rig_toml, force
+        self.speed, self.progress, self.rig_toml = speed, progress, rig_toml
         self.live = live  # each sample is also served there as it is written (--live)
         # how OUT.partial is opened (a test gives a stream whose disk fills up)
         self.open_output = open_output or (lambda path: open(path, "wb"))  # noqa: SIM115
@@ -242,7 +239,7 @@ class Recorder:
                                  {"stream": P.STREAM_NAMES[stream], "first": expected,
                                   "last": seq - 1})
         self.expected[stream] = seq + 1
-        topic = TOPIC_OF[stream]
+        topic = P.TOPIC_OF[stream]
         data = raw if raw is not None else orjson.dumps(obj)
         received_ns = time.time_ns()
         if self.write_error is None:
@@ -276,7 +273,7 @@ class Recorder:
     def _write_arrived(self) -> None:
         """What arrived since the last call, as one block into the writer (in arrival order,
         the recorder's own events among the rig's samples)."""
-        block, self.arrived = TickBlock.arrived(self.arrived), []
+        block, self.arrived = TickBlock.of(received=self.arrived), []
         if self.writer is None or self.write_error is not None or not block.received:
             return
         try:
@@ -484,23 +481,22 @@ class Recorder:
         deadline = time.monotonic() + self.reconnect_s
         last_err = why
         while time.monotonic() < deadline:
+            client = None
             try:
                 client = self._connect(host, port)
-            except (P.ConnectionLost, OSError) as err:
-                last_err = str(err)
-                time.sleep(0.1)
-                continue
-            try:
                 reply = client.request({"cmd": "resume", "trial_id": self.trial_id,
                                         "secret": self.secret,
                                         "from": {str(k): v for k, v in self.expected.items()}},
                                        self.reply_timeout_s)
             except (P.ConnectionLost, OSError) as err:
-                client.close()
+                if client is not None:
+                    client.close()
                 last_err = str(err)
                 time.sleep(0.1)
                 continue
             except P.ProtocolError as err:  # the rig refused: this trial cannot be resumed
+                if client is None:  # the handshake was refused: not the resume
+                    raise
                 client.close()
                 last_err = str(err)
                 break

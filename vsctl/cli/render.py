@@ -5,8 +5,6 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vsctl.cli.common import fmt
-
 if TYPE_CHECKING:  # render only; importing the analyses here would slow every command down
     from vsctl.analysis.camera_fit import CameraFit
     from vsctl.analysis.friction import FrictionResult
@@ -19,7 +17,7 @@ if TYPE_CHECKING:  # render only; importing the analyses here would slow every c
 
 def render_tracking(s: TrackingSummary, windowed: bool = False) -> str:
     """``windowed``: the summary is of a window of the trial (--from/--to), and says so."""
-    conv = (fmt(s.convergence_s, ".2f", "s after the servo start") if s.convergence_s is not None
+    conv = (f"{s.convergence_s:.2f} s after the servo start" if s.convergence_s is not None
             else "never" if s.convergence_determined
             else "not determined (the frames span less than the 0.5 s running RMS)")
     part, last = (("visual-servo part of the window", "last 10 s of the window") if windowed
@@ -172,8 +170,8 @@ def render_closed_loop(r: ClosedLoopResult) -> str:
 
 
 def render_friction(r: FrictionResult) -> str:
-    units = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad",
-             "sigma1": "N·m·s/rad", "sigma2": "N·m·s/rad"}
+    from vsctl.analysis.friction.toml_fragment import UNITS as units
+
     names = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma0": "σ0", "sigma1": "σ1",
              "sigma2": "σ2"}
     lines = []

@@ -45,11 +45,13 @@ class JointTables(NamedTuple):
 
 class TrialController:
     """Base: what the torque loop runs (``control``: the visual servo's kernel, or a joint PID
-    on :meth:`tables`) and the events it raises."""
+    on :meth:`tables`) and the events it raises; the duration and the record are its
+    experiment plan's (:mod:`vsctl.control.experiments`) unless it says otherwise."""
 
     experiment = ""
     publishes_state = False
     control = CONTROL_PID
+    plan: Any = None
 
     def __init__(self, config: RigConfig) -> None:
         self.config = config
@@ -57,10 +59,10 @@ class TrialController:
 
     @property
     def duration(self) -> float:
-        raise NotImplementedError
+        return float(self.plan.duration)
 
     def params_record(self) -> dict[str, Any]:
-        raise NotImplementedError
+        return dict(self.plan.record())
 
     def tables(self) -> JointTables:
         raise NotImplementedError
@@ -117,10 +119,6 @@ class FrictionSweep(TrialController):
         self.plan = ex.friction_sweep_plan(config, q0)
         self._next = 0
 
-    @property
-    def duration(self) -> float:
-        return self.plan.duration
-
     def params_record(self) -> dict[str, Any]:
         return {**self.plan.record(), "pose": list(self.config.experiments.friction_sweep.pose)}
 
@@ -147,8 +145,8 @@ class FrictionSweep(TrialController):
 
 class _TorqueRows(TrialController):
     """Open-loop torque rows on the presliding experiment's path (the rows of ``plan.table``,
-    each rising over ``rise_s``), the joint PID holding the other joint: the plan's duration
-    and record, and a ``start_code`` event where a joint's rows begin."""
+    each rising over ``rise_s``), the joint PID holding the other joint, and a ``start_code``
+    event where a joint's rows begin."""
 
     control = CONTROL_PRESLIDING
     start_code = ""
@@ -161,22 +159,21 @@ class _TorqueRows(TrialController):
         self._rise_s = rise_s
         self._active = -1
 
-    @property
-    def duration(self) -> float:
-        return self.plan.duration
-
-    def params_record(self) -> dict[str, Any]:
-        return self.plan.record()
-
     def tables(self) -> JointTables:
         return _ref_tables(self.plan.refs, _pid_gains(self.config), self.plan.table,
                            self._rise_s)
 
     def events(self, t: NDArray[np.float64], ramp_joint: NDArray[np.int64]
                ) -> list[tuple[int, Event]]:
-        self._active, out = _joint_starts(self._active, t, ramp_joint, self.start_code,
-                                          self.start_what)
-        return out
+        """Events ``start_code`` at the rows where the open-loop joint (``ramp_joint``, -1 for
+        none) changes to a joint, from the joint active at the end of the last block."""
+        prev = np.concatenate(([self._active], ramp_joint[:-1]))
+        rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
+        if len(ramp_joint):
+            self._active = int(ramp_joint[-1])
+        return [(int(i), Event(float(t[i]), "info", self.start_code,
+                               f"joint {int(ramp_joint[i]) + 1} {self.start_what}",
+                               {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
 class PreslidingRamps(_TorqueRows):
@@ -201,20 +198,6 @@ class BristleSines(_TorqueRows):
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config, ex.bristle_plan(config, q0), 1.0)
-
-
-def _joint_starts(active: int, t: NDArray[np.float64], ramp_joint: NDArray[np.int64],
-                  code: str, what: str) -> tuple[int, list[tuple[int, Event]]]:
-    """Events ``code`` at the rows of a block where the open-loop joint (``ramp_joint``, -1
-    for none) changes to a joint, given the joint ``active`` at the end of the last block;
-    returns the joint active at this block's end and the events."""
-    prev = np.concatenate(([active], ramp_joint[:-1]))
-    rows = np.nonzero((ramp_joint != prev) & (ramp_joint >= 0))[0]
-    if len(ramp_joint):
-        active = int(ramp_joint[-1])
-    return active, [(int(i), Event(float(t[i]), "info", code,
-                                   f"joint {int(ramp_joint[i]) + 1} {what}",
-                                   {"joint": int(ramp_joint[i]) + 1})) for i in rows]
 
 
 class PdHold(TrialController):
