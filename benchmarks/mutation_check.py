@@ -225,6 +225,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                              "tests/logio/test_mut_index.py"),
     "vsctl/logio/columns.py": ("--noconftest", "tests/logio/test_cov_columns.py",
                                "tests/logio/test_mut_columns.py"),
+    "vsctl/logio/selective.py": ("--noconftest", "tests/logio/test_mut_selective.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already

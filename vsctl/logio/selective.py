@@ -36,12 +36,14 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     summary, otherwise a whole linear read whose messages are then cut to the selection."""
     summary = ix.read_summary(buf)
     if summary is None:
-        out = scan_records(path, buf, len(buf), topics)
+        # a window is placed on the whole trial (its end, its events), as through the index:
+        # every topic is read for it, then cut to the selection
+        out = scan_records(path, buf, len(buf), None if select.windowed else topics)
         chosen = _chosen(out.channels.values(), topics, select, path)
-        _keep_topics(out, chosen)
         if select.windowed:
             out.window, lo, hi = _window(out.channels, out.metadata, select, path)
             _cut(out, lo, hi)
+        _keep_topics(out, chosen)
         out.selected = frozenset(chosen) if select.topics else None
         out.quality.selection_note = ("the file has no intact summary: every chunk read, "
                                       "then cut to the selection")
