@@ -171,6 +171,13 @@ class TickEncoder:
         values = (20 * np.count_nonzero((kinds == BK.OP_TICK) | (kinds == BK.OP_INT))
                   + int(strings[:, 1].max()) * np.count_nonzero(kinds == BK.OP_STRING))
         self.per_tick = BK.HEAD * len(topics) + int(self.ops[:, 1].sum()) + int(values)
+        # the float columns a tick's messages copy more than once (t, in every message), with
+        # how many copies beyond the one orjson's text holds
+        uses = np.zeros(self.n_cols, dtype=np.int64)
+        for _, _, kind, col, count in program.ops:
+            if kind == BK.OP_FLOATS:
+                uses[col:col + count] += 1
+        self.again = [(c, int(u) - 1) for c, u in enumerate(uses.tolist()) if u > 1]
 
     def matrices(self, b: TickBlock) -> tuple[Array, IntArray]:
         """The block's float and integer matrices (rows beyond ``full`` padded with 0)."""
@@ -228,7 +235,9 @@ class TickEncoder:
         irr_seq = np.array([-1 if m[5] is None else m[5] for m in irregular], dtype=np.int64)
         if n_irr and (irr_row[0] < 0 or np.any(np.diff(irr_row) < 0)):
             raise ValueError(f"irregular messages must come sorted by row, rows ≥ 0: {irr_row}")
-        capacity = len(text) + rows * self.per_tick + len(blob) + BK.HEAD * n_irr
+        widths = (ends - starts).reshape(rows, self.n_cols)
+        again = sum(n * int(widths[:, c].sum()) for c, n in self.again)
+        capacity = len(text) + rows * self.per_tick + again + len(blob) + BK.HEAD * n_irr
         count = rows * len(self.channels) + n_irr
         packed = Packed(np.empty(capacity, dtype=np.uint8), 0, np.empty(count, dtype=np.int64),
                         np.empty(count, dtype=np.int64), np.empty(count, dtype=np.int64),
