@@ -14,6 +14,7 @@ import fnmatch
 import io
 import json
 import struct
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +24,7 @@ from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
 from vsctl.errors import LogError
+from vsctl.logio import index as ix
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import scan
 from vsctl.logio.scanner import ScanResult
@@ -30,7 +32,7 @@ from vsctl.logio.select import selection
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import Received, TickBlock
 
-from .test_mut_scanner import where
+from .test_mut_scanner import records, where
 
 NS = 1_000_000_000
 T0 = 1_765_000_000_123_456_789
@@ -46,11 +48,14 @@ Row = tuple[int, int, int, bytes]  # log time, publish time, sequence, payload
 Message = tuple[str, float, int, int, int, bytes]  # topic, t, log, publish, sequence, payload
 
 
-def trial(offsets: dict[str, int] | None = None) -> list[Message]:
+def trial(offsets: dict[str, int] | None = None,
+          delay: dict[str, Callable[[int], int]] | None = None) -> list[Message]:
     """A 2 s trial's messages in rig-time order: encoder every 10 ms from 0 to 2 s, torque
     5 ms after each of the first 200, camera every 33 ms from 2 ms, and EVENTS. ``offsets``:
-    each topic's publish time − (T0 + t), 0 for a topic not named."""
+    each topic's publish time − (T0 + t), 0 for a topic not named; ``delay``: log time −
+    publish time of each topic's k-th message (DELAY by default)."""
     offsets = offsets or {}
+    delay = delay or DELAY
     rows: list[tuple[float, int, str, dict[str, Any]]] = []
     for k in range(201):
         rows.append((k / 100, 0, S.TOPIC_ENCODER, {"tick": 10 * k, "t": k / 100,
@@ -71,7 +76,7 @@ def trial(offsets: dict[str, int] | None = None) -> list[Message]:
         k = seen.get(topic, 0)
         seen[topic] = k + 1
         publish = T0 + round(t * NS) + offsets.get(topic, 0)
-        out.append((topic, t, publish + DELAY[topic](k), publish, 100 + k,
+        out.append((topic, t, publish + delay[topic](k), publish, 100 + k,
                     json.dumps(body).encode()))
     return out
 
@@ -356,3 +361,109 @@ def test_pd_end_is_the_trials_own_pd_init_an_integer_too(tmp_path):
     result = scan(path, select=selection((S.TOPIC_ENCODER,), "pd-end", "pd-end+0.25"))
     assert result.window is not None and (result.window.from_s, result.window.to_s) == (1, 1.25)
     assert got(result) == expected(path, (S.TOPIC_ENCODER,), 1.0, 1.25)
+
+
+def const(ms: float) -> Callable[[int], int]:
+    return lambda k: round(ms * 1_000_000)
+
+
+# every topic at its own constant delay, so the least and greatest are seen in any chunk
+LAGGING = {S.TOPIC_ENCODER: const(2), S.TOPIC_TORQUE: const(3), S.TOPIC_CAMERA: const(40),
+           S.TOPIC_EVENTS: const(1)}  # a recorder behind the rig: every delay > 0
+AHEAD = {S.TOPIC_ENCODER: const(-2), S.TOPIC_TORQUE: const(-3), S.TOPIC_CAMERA: const(-40),
+         S.TOPIC_EVENTS: const(-1)}  # log times before publish times: every delay < 0
+MIXED = {S.TOPIC_ENCODER: const(-2), S.TOPIC_TORQUE: const(3), S.TOPIC_CAMERA: const(40),
+         S.TOPIC_EVENTS: const(-5)}
+
+
+@pytest.mark.parametrize("delays", [LAGGING, AHEAD, MIXED], ids=["lagging", "ahead", "mixed"])
+@pytest.mark.parametrize("edge", ["start", "end"])
+def test_the_search_starts_at_the_chunks_the_index_log_times_put_in_the_window(
+        tmp_path, monkeypatch, delays, edge):
+    """The chunk search starts where the index's log times could hold the window: a chunk
+    whose log times meet [from + least delay, to + greatest delay], the delays (log − publish
+    time, and 0) of the messages; a window's end placed at a chunk's log-time edge."""
+    path = by_vsctl(tmp_path / "d.mcap", trial(delay=delays))
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    index = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    seen = [r[0] - r[1] for rows in mcap_rows(path).values() for r in rows]
+    dlo, dhi = min(0, *seen), max(0, *seen)
+    # the window's start exactly on the 8th chunk's last log time (the chunk is in), or its
+    # end 1 ns before the 12th chunk's first (the chunk is out)
+    if edge == "start":
+        lo = index[8].message_end_time - dlo
+        a, b = (lo - T0) / NS, 1.6
+        assert T0 + round(a * NS) == lo
+    else:
+        hi = index[12].message_start_time - dhi - 1
+        a, b = 0.3, (hi - T0) / NS
+        assert T0 + round(b * NS) == hi
+    calls = []
+    real = ix.plan
+
+    def plan(summary, wanted, lo_ns, hi_ns, decode, guess):
+        calls.append((lo_ns, hi_ns, [guess(c) for c in summary.chunks]))
+        return real(summary, wanted, lo_ns, hi_ns, decode, guess)
+
+    monkeypatch.setattr(ix, "plan", plan)
+    result = scan(path, select=selection((), str(a), str(b)))
+    assert got(result) == expected(path, (), a, b)
+    ((lo_ns, hi_ns, guessed),) = calls
+    assert (lo_ns, hi_ns) == (T0 + round(a * NS), T0 + round(b * NS))
+    want = [c.message_end_time >= lo_ns + dlo and c.message_start_time <= hi_ns + dhi
+            for c in index]
+    assert guessed == want
+    assert 0 < sum(want) < len(want)
+
+
+@pytest.mark.parametrize("nth", [0, -1], ids=["first", "last"])
+def test_a_damaged_chunk_the_search_decodes_is_named_as_a_whole_read_names_it(tmp_path, nth):
+    """A probed chunk (the first, the last) whose records length claims 40 bytes more than
+    its record holds: the same damage as the linear read finds, and the window placed on
+    what that read finds (the trial's end of the chunks before a damaged last one), the other
+    chunks' messages kept."""
+    path = by_vsctl(tmp_path / "v.mcap", trial())
+    data = bytearray(path.read_bytes())
+    at = [p for p, op, _ in records(bytes(data)) if op == Opcode.CHUNK][nth]
+    (name_len,) = struct.unpack_from("<I", data, at + 9 + 28)
+    length_at = at + 9 + 32 + name_len
+    (length,) = struct.unpack_from("<Q", data, length_at)
+    struct.pack_into("<Q", data, length_at, length + 40)
+    bad = tmp_path / "bad.mcap"
+    bad.write_bytes(bytes(data))
+    whole = scan(bad)
+    damage = [p for p in whole.quality.problems if p.startswith(f"chunk at byte {at} ")]
+    assert damage == [f"chunk at byte {at} has records running past the chunk record"]
+    result = scan(bad, select=selection((), "0.05", "end"))
+    q = result.quality
+    assert [p for p in q.problems if p.startswith("chunk at")] == damage
+    n = len([op for _, op, _ in records(bytes(data)) if op == Opcode.CHUNK])
+    assert q.selection_note == (f"chunk {nth % n}, which places the window, is damaged: every "
+                                "chunk read, then cut to the selection")
+    assert result.window is not None and whole.window is None
+    assert result.window.trial_end_s == (max(r[1] for rows in got(whole).values()
+                                             for r in rows) - T0) / NS
+    assert got(result) == {t: [r for r in rows if r[1] >= T0 + 50_000_000]
+                           for t, rows in got(whole).items()}
+
+
+def test_no_chunk_is_decompressed_twice(tmp_path, monkeypatch):
+    """Chunks decoded while planning are merged into the read, not decoded again (a log of
+    vsctl's writer: its channel records are before the first chunk)."""
+    from vsctl.logio import scanner, selective
+
+    path = by_vsctl(tmp_path / "v.mcap", trial())
+    bodies: list[bytes] = []
+    for module in (scanner, selective):
+        real = module.read_chunk
+
+        def counting(body, *args, real=real, **kwargs):
+            bodies.append(bytes(body[:24]))  # its start and end times and its size
+            return real(body, *args, **kwargs)
+
+        monkeypatch.setattr(module, "read_chunk", counting)
+    result = scan(path, select=selection((), "0.6", "1.3"))
+    assert len(bodies) == len(set(bodies)) == result.quality.chunks_read
+    assert got(result) == expected(path, (), 0.6, 1.3)

@@ -36,19 +36,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     summary, otherwise a whole linear read whose messages are then cut to the selection."""
     summary = ix.read_summary(buf)
     if summary is None:
-        # a window is placed on the whole trial (its end, its events), as through the index:
-        # every topic is read for it, then cut to the selection
-        out = scan_records(path, buf, len(buf), None if select.windowed else topics)
-        chosen = _chosen(out.channels.values(), topics, select, path)
-        if select.windowed:
-            out.window, lo, hi = _window(out.channels, out.metadata, select, path)
-            _cut(out, lo, hi)
-        _keep_topics(out, chosen)
-        out.selected = frozenset(chosen) if select.topics else None
-        out.quality.selection_note = ("the file has no intact summary: every chunk read, "
-                                      "then cut to the selection")
-        count_read(out)
-        return out
+        return _linear(path, buf, topics, select, "the file has no intact summary")
     available = sorted(set(summary.channels.values()))
     chosen = select.matching(available, str(path))
     if topics is not None:
@@ -79,6 +67,9 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
         raw: dict[int, RawChannel] = {}
         for k in probes:
             got = decode(k)
+            if got is None:  # the trial's start, end or events may be in it
+                return _linear(path, buf, topics, select, f"chunk {k}, which places the "
+                               "window, is damaged")
             for cid, parts in (got or {}).items():
                 topic = summary.channels.get(cid, "")
                 raw.setdefault(cid, RawChannel(topic, "", "", "", b"")).parts.extend(parts)
@@ -102,6 +93,22 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
         _cut(out, lo, hi)
         out.window = window
     out.selected = frozenset(chosen) if select.topics else None
+    count_read(out)
+    return out
+
+
+def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: Selection,
+            why: str) -> ScanResult:
+    """A whole linear read cut to ``select``. A window is placed on the whole trial (its end,
+    its events), as through the index: every topic is read for it."""
+    out = scan_records(path, buf, len(buf), None if select.windowed else topics)
+    chosen = _chosen(out.channels.values(), topics, select, path)
+    if select.windowed:
+        out.window, lo, hi = _window(out.channels, out.metadata, select, path)
+        _cut(out, lo, hi)
+    _keep_topics(out, chosen)
+    out.selected = frozenset(chosen) if select.topics else None
+    out.quality.selection_note = f"{why}: every chunk read, then cut to the selection"
     count_read(out)
     return out
 
