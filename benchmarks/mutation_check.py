@@ -226,6 +226,9 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/logio/columns.py": ("--noconftest", "tests/logio/test_cov_columns.py",
                                "tests/logio/test_mut_columns.py"),
     "vsctl/logio/selective.py": ("--noconftest", "tests/logio/test_mut_selective.py"),
+    "vsctl/logio/bulk.py": ("--noconftest", "tests/logio/test_mut_bulk.py",
+                            "tests/logio/test_bulk_tail.py",
+                            "tests/logio/test_mut_bulk_kernels.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
