@@ -217,6 +217,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
                                "tests/logio/test_mut_kernels.py"),
     "vsctl/logio/bulk_kernels.py": ("--noconftest", "tests/logio/test_bulk_tail.py",
                                     "tests/logio/test_mut_bulk_kernels.py"),
+    "vsctl/logio/select.py": ("--noconftest", "tests/logio/test_mut_select.py"),
     "vsctl/logio/chunks.py": ("--noconftest", "tests/logio/test_cov_chunks.py",
                               "tests/logio/test_mut_chunks.py", "tests/logio/test_mut_kernels.py"),
     "vsctl/logio/scanner.py": ("--noconftest", "tests/logio/test_cov_scanner.py",
