@@ -213,3 +213,28 @@ def test_state_theta_is_the_state_columns_beyond_the_seven_pairs():
     base = (0, t, np.zeros((1, 8)), ints, np.zeros((1, 4)), np.zeros((1, 4)), ints)
     assert state_theta(TickBlock(*base)) is None
     assert state_theta(TickBlock(*base, np.zeros((1, 21)), np.zeros(1, dtype=np.int64))) == 7
+
+
+@pytest.mark.parametrize("with_state", [False, True], ids=["no-state", "state"])
+def test_the_buffer_at_the_longest_values_has_no_room_beyond_what_is_worked_out(with_state):
+    """At the longest values (integers of 20 characters, ticks of 19 digits) the buffer's
+    only spare bytes are orjson's separators the messages do not copy — its brackets and the
+    commas between fields and rows (per row: the number of columns, less the commas inside
+    the arrays a tick's messages copy) — and one per tick field (19 digits of 20 allowed)."""
+    rows = 40
+    t = 1234567.1234567891 + np.arange(rows) * 2**-29
+    ints = np.full((rows, 2), LONGEST_INT, dtype=np.int64)
+    state = np.full((rows, 17), LONGEST_FLOAT) if with_state else None
+    mode = np.zeros(rows, dtype=np.int64) if with_state else None
+    block = TickBlock(9 * 10**18, t, np.full((rows, 8), LONGEST_FLOAT), ints,
+                      np.full((rows, 4), LONGEST_FLOAT), np.full((rows, 4), LONGEST_FLOAT),
+                      ints, state, mode, (), ("a-mode-of-some-length",) if with_state else ())
+    ids = {S.TOPIC_TRUTH: 0, S.TOPIC_ENCODER: 1, S.TOPIC_TORQUE: 2, S.TOPIC_STATE: 3}
+    encoder = TickEncoder(ids, 3 if with_state else None, block.modes)
+    packed, _ = encoder.pack(block, [], ids, np.zeros(4, dtype=np.int64), 0, 0.1, 0.1)
+    # columns: t, truth 8, encoder 4, torque 4 (, state 14 + θ̂ 3); commas copied: one in
+    # each pair (truth 4, encoder 2, torque 2, state 7) and θ̂'s 2; tick fields: one a message
+    columns, copied, ticks = (34, 17, 4) if with_state else (17, 8, 3)
+    spare = (rows * columns + 1) - rows * copied + rows * ticks
+    assert len(packed.data) - packed.size == spare
+    assert packed.count == rows * ticks
