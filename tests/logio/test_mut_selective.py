@@ -467,3 +467,38 @@ def test_no_chunk_is_decompressed_twice(tmp_path, monkeypatch):
     result = scan(path, select=selection((), "0.6", "1.3"))
     assert len(bodies) == len(set(bodies)) == result.quality.chunks_read
     assert got(result) == expected(path, (), 0.6, 1.3)
+
+
+@pytest.mark.parametrize("register", ["up front", "at its first message"])
+@pytest.mark.parametrize(("globs", "frm", "to"), [
+    ((S.TOPIC_CAMERA,), None, None), ((), "1.5", "1.8"), ((S.TOPIC_CAMERA,), "1.5", "1.8"),
+    ((S.TOPIC_ENCODER,), None, None)])
+def test_channels_whose_records_are_in_chunks_of_other_topics_are_read(tmp_path, register,
+                                                                        globs, frm, to):
+    """The mcap library writes schema and channel records into the open chunk: a camera
+    starting at 1 s has its record in the first chunk (registered up front, a chunk of
+    encoder messages only) or in a middle one — neither holds what the selection needs, and
+    both are read, so that every channel is known (no message lost, no channel reported as
+    differing from the summary)."""
+    f = io.BytesIO()
+    w = Writer(f, chunk_size=500, compression=CompressionType.NONE)
+    w.start(profile="", library="test-writer")
+    w.add_metadata(S.TRIAL_METADATA, trial_metadata())
+    sid = w.register_schema("s", "jsonschema", b"{}")
+    enc = w.register_channel(S.TOPIC_ENCODER, "json", sid)
+    cam = w.register_channel(S.TOPIC_CAMERA, "json", sid) if register == "up front" else None
+    for k in range(200):
+        at = T0 + k * 10_000_000
+        w.add_message(enc, at, json.dumps({"t": k / 100}).encode(), at, k)
+        if k >= 100:
+            if cam is None:
+                cam = w.register_channel(S.TOPIC_CAMERA, "json", sid)
+            w.add_message(cam, at, json.dumps({"t": k / 100, "frame": k}).encode(), at, k)
+    w.finish()
+    path = tmp_path / "late.mcap"
+    path.write_bytes(f.getvalue())
+    result = scan(path, select=selection(globs, frm, to))
+    q = result.quality
+    assert q.problems == [] and q.complete
+    assert got(result) == expected(path, globs, None if frm is None else float(frm),
+                                   None if to is None else float(to))

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 import orjson
-from mcap.records import Channel
+from mcap.opcode import Opcode
+from mcap.records import Channel, Schema
 
 from vsctl.errors import LogError
 from vsctl.logio import index as ix
@@ -43,20 +44,26 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
         chosen = {t for t in chosen if t in topics}
     wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
     decoded: dict[int, dict[int, list[Part]] | ChunkDamage] = {}
-    # chunks holding channel records (as the mcap library writes them): decoded to plan, then
-    # read again in order so that the read registers their channels
+    # chunks holding schema or channel records (as the mcap library writes them): decoded to
+    # plan, then read again in order so that the read registers their channels
     in_order: set[int] = set()
+    defined = _prelude_channels(buf, summary.first_chunk)  # channel ids with a record seen
 
     def decode(k: int) -> dict[int, list[Part]] | None:
         offset = summary.chunks[k].offset
         if offset not in decoded:
             decoded[offset], records = _decode_chunk(buf, offset, summary.channels,
-                                                     use_compiled(len(buf) // 100))
+                                                     use_compiled(len(buf) // 100), defined)
             if records:
                 in_order.add(offset)
         got = decoded[offset]
         return None if isinstance(got, ChunkDamage) else got
 
+    # every channel's record is read, wherever the writer put it (a chunk of other topics)
+    first = 0
+    while first < len(summary.chunks) and not defined.issuperset(summary.channels):
+        decode(first)
+        first += 1
     holding = [k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)]
     keep = set(holding)
     window: Window | None = None
@@ -113,10 +120,23 @@ def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: 
     return out
 
 
-def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
-                  compiled: bool) -> tuple[dict[int, list[Part]] | ChunkDamage, bool]:
+def _prelude_channels(buf: memoryview, end: int) -> set[int]:
+    """The ids of the Channel records before the first chunk (vsctl writes them there)."""
+    out: set[int] = set()
+    pos = 8
+    while pos + 9 <= end:
+        opcode, length = struct.unpack_from("<BQ", buf, pos)
+        if opcode == Opcode.CHANNEL and length >= 2 and pos + 11 <= end:
+            out.add(struct.unpack_from("<H", buf, pos + 9)[0])
+        pos += 9 + length
+    return out
+
+
+def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str], compiled: bool,
+                  defined: set[int]) -> tuple[dict[int, list[Part]] | ChunkDamage, bool]:
     """The chunk at ``offset`` decoded onto the summary's ``channels`` (id → topic), and
-    whether it holds channel records (each must be the summary's channel of its id)."""
+    whether it holds schema or channel records (each channel must be the summary's channel
+    of its id; their ids are added to ``defined``)."""
     head = struct.unpack_from("<BQ", buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, list[Part]] = {cid: [] for cid in channels}
@@ -128,9 +148,14 @@ def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
             raise ChunkDamage(f"holds channel {record.id} ({record.topic}), which the "
                               "summary does not list")
         records = True
+        defined.add(record.id)
+
+    def schema(_record: Schema) -> None:
+        nonlocal records
+        records = True
 
     try:
-        read_chunk(body, None, cols, lambda _schema: None, in_chunk, compiled)
+        read_chunk(body, None, cols, schema, in_chunk, compiled)
     except ChunkDamage as err:
         return err, records
     return cols, records
