@@ -469,17 +469,19 @@ def test_no_chunk_is_decompressed_twice(tmp_path, monkeypatch):
     assert got(result) == expected(path, (), 0.6, 1.3)
 
 
-@pytest.mark.parametrize("register", ["up front", "at its first message"])
+@pytest.mark.parametrize("start", [100, 104, 108, 112])  # the camera's first tick
+@pytest.mark.parametrize("register", ["up front", "at its first message", "its schema earlier"])
 @pytest.mark.parametrize(("globs", "frm", "to"), [
     ((S.TOPIC_CAMERA,), None, None), ((), "1.5", "1.8"), ((S.TOPIC_CAMERA,), "1.5", "1.8"),
     ((S.TOPIC_ENCODER,), None, None)])
-def test_channels_whose_records_are_in_chunks_of_other_topics_are_read(tmp_path, register,
-                                                                        globs, frm, to):
+def test_channels_whose_records_are_in_chunks_of_other_topics_are_read(tmp_path, start,
+                                                                        register, globs, frm,
+                                                                        to):
     """The mcap library writes schema and channel records into the open chunk: a camera
     starting at 1 s has its record in the first chunk (registered up front, a chunk of
     encoder messages only) or in a middle one — neither holds what the selection needs, and
     both are read, so that every channel is known (no message lost, no channel reported as
-    differing from the summary)."""
+    differing from the summary); so is a chunk holding only its schema's record."""
     f = io.BytesIO()
     w = Writer(f, chunk_size=500, compression=CompressionType.NONE)
     w.start(profile="", library="test-writer")
@@ -487,12 +489,15 @@ def test_channels_whose_records_are_in_chunks_of_other_topics_are_read(tmp_path,
     sid = w.register_schema("s", "jsonschema", b"{}")
     enc = w.register_channel(S.TOPIC_ENCODER, "json", sid)
     cam = w.register_channel(S.TOPIC_CAMERA, "json", sid) if register == "up front" else None
+    cam_sid = sid
     for k in range(200):
         at = T0 + k * 10_000_000
         w.add_message(enc, at, json.dumps({"t": k / 100}).encode(), at, k)
-        if k >= 100:
+        if k == 50 and register == "its schema earlier":
+            cam_sid = w.register_schema("camera", "jsonschema", b'{"type": "object"}')
+        if k >= start:
             if cam is None:
-                cam = w.register_channel(S.TOPIC_CAMERA, "json", sid)
+                cam = w.register_channel(S.TOPIC_CAMERA, "json", cam_sid)
             w.add_message(cam, at, json.dumps({"t": k / 100, "frame": k}).encode(), at, k)
     w.finish()
     path = tmp_path / "late.mcap"
@@ -502,3 +507,5 @@ def test_channels_whose_records_are_in_chunks_of_other_topics_are_read(tmp_path,
     assert q.problems == [] and q.complete
     assert got(result) == expected(path, globs, None if frm is None else float(frm),
                                    None if to is None else float(to))
+    camera = next(c for c in result.channels.values() if c.topic == S.TOPIC_CAMERA)
+    assert camera.schema_name == ("camera" if register == "its schema earlier" else "s")
