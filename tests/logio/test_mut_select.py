@@ -198,3 +198,14 @@ def test_the_selection_types_are_frozen():
         field = dataclasses.fields(value)[0].name
         with pytest.raises(dataclasses.FrozenInstanceError):
             setattr(value, field, None)
+
+
+def test_event_codes_sorting_before_and_after_the_named_times_are_events():
+    """An event whose code sorts before ``end``, ``pd-end`` or ``start`` is still an event."""
+    codes = ("abort", "drift", "enc", "endstop", "pd", "pd-end2", "stall", "start2")
+    times = TrialTimes(10.0, tuple((1.0 + k, c) for k, c in enumerate(codes)), 0.5,
+                       "visual-servo")
+    for k, code in enumerate(codes):
+        w = resolve(selection((), code, None), times, "t.mcap")
+        assert w.from_s == 1.0 + k, code
+    assert resolve(selection((), "end-1", "end"), times, "t.mcap").from_s == 9.0
