@@ -32,7 +32,7 @@ from vsctl.logio.select import selection
 from vsctl.logio.writer import LogWriter, TrialMetadata
 from vsctl.samples import Received, TickBlock
 
-from .test_mut_scanner import records, where
+from .test_mut_scanner import records, resealed, where
 
 NS = 1_000_000_000
 T0 = 1_765_000_000_123_456_789
@@ -509,3 +509,41 @@ def test_channels_whose_records_are_in_chunks_of_other_topics_are_read(tmp_path,
                                    None if to is None else float(to))
     camera = next(c for c in result.channels.values() if c.topic == S.TOPIC_CAMERA)
     assert camera.schema_name == ("camera" if register == "its schema earlier" else "s")
+
+
+def test_a_chunks_channel_record_the_summary_names_otherwise_is_damage(tmp_path):
+    """The summary's /rig/torque renamed /rig/torquf (sorting after it) and resealed: the
+    first chunk's channel record is not the summary's — the chunk is damaged for the search,
+    which gives way to a whole read, and the channel differs from the summary."""
+    path = by_library(tmp_path / "l.mcap", trial())
+    data = path.read_bytes()
+    start = struct.unpack_from("<Q", data, where(data, Opcode.FOOTER)[0] + 9)[0]
+    channel = next(p for p, op, _ in records(data)
+                   if op == Opcode.CHANNEL and p >= start and b"/rig/torque" in data[p:p + 40])
+    cid = struct.unpack_from("<H", data, channel + 9)[0]  # id, schema id, topic (length, text)
+    at = channel + 9 + 2 + 2 + 4
+    assert data[at:at + 11] == b"/rig/torque"
+    bad = tmp_path / "renamed.mcap"
+    bad.write_bytes(resealed(data[:at] + b"/rig/torquf" + data[at + 11:]))
+    differs = f"channel {cid} (/rig/torquf) differs between the data section and the summary"
+    topic_only = scan(bad, select=selection((S.TOPIC_ENCODER,)))
+    assert topic_only.quality.problems == [differs]
+    windowed = scan(bad, select=selection((), "0.5", "1.0"))
+    assert windowed.quality.selection_note == ("chunk 0, which places the window, is damaged: "
+                                               "every chunk read, then cut to the selection")
+    assert windowed.quality.problems == [differs]
+
+
+def test_the_trials_end_is_the_latest_last_message_of_any_channel(tmp_path):
+    """Camera frames written after the encoder's last message (they arrived late), with
+    earlier rig times: the file's last chunks hold only those, and the trial's end is the
+    encoder's last message, in its own last chunk."""
+    msgs = [m for m in trial() if m[0] != S.TOPIC_EVENTS or m[1] < 2.0]  # no event at the end
+    late = [m for m in msgs if m[0] == S.TOPIC_CAMERA and m[1] > 1.0]
+    msgs = [m for m in msgs if m not in late] + late
+    path = by_library(tmp_path / "late.mcap", msgs)
+    last = chunk_channels(path)
+    assert last[-1] == {S.TOPIC_CAMERA} and last[-2] == {S.TOPIC_CAMERA}
+    result = scan(path, select=selection((S.TOPIC_ENCODER,), "end-0.1", None))
+    assert result.window is not None and result.window.trial_end_s == 2.0
+    assert got(result) == expected(path, (S.TOPIC_ENCODER,), 1.9, 2.0)

@@ -12,10 +12,13 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Container, Iterable
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
 import orjson
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Schema
 
@@ -121,14 +124,19 @@ def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: 
 
 
 def _prelude_channels(buf: memoryview, end: int) -> set[int]:
-    """The ids of the Channel records before the first chunk (vsctl writes them there)."""
+    """The ids of the Channel records before the first chunk (vsctl writes them there), as
+    :func:`vsctl.logio.index.prelude_metadata` reads its metadata records."""
     out: set[int] = set()
     pos = 8
-    while pos + 9 <= end:
-        opcode, length = struct.unpack_from("<BQ", buf, pos)
-        if opcode == Opcode.CHANNEL and length >= 2 and pos + 11 <= end:
-            out.add(struct.unpack_from("<H", buf, pos + 9)[0])
-        pos += 9 + length
+    try:
+        while pos + 9 <= end:
+            opcode, length = struct.unpack_from("<BQ", buf, pos)
+            if opcode == Opcode.CHANNEL:
+                body = buf[pos + 9:pos + 9 + length]
+                out.add(Channel.read(ReadDataStream(BytesIO(body))).id)
+            pos += 9 + length
+    except (McapError, struct.error, UnicodeDecodeError, ValueError):
+        pass  # the linear read names the damage
     return out
 
 
