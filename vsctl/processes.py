@@ -54,15 +54,18 @@ def second_core_free() -> bool:
     vsctl with threads works in its own process), and the machine has two cores or more and a
     1-minute load average of at most the cores less one (on a busy machine a second process
     only adds its own start-up: docs/report.md)."""
-    forced = os.environ.get(JOBS_ENV, "")
+    return worth_forking(JOBS_ENV, "draw in one process", "in two, whatever the load")
+
+
+def worth_forking(env: str, one: str, two: str) -> bool:
+    """Whether to fork, by the knob ``env`` (1: no, 2: yes, whatever the load; ``one`` and
+    ``two`` say what each means in its error) or, unset, by :func:`core_free`."""
+    forced = os.environ.get(env, "")
     if forced not in ("", "1", "2"):
-        raise ConfigError(f"{JOBS_ENV}={forced!r}: expected 1 (draw in one process) or 2 (in "
-                          "two, whatever the load)")
+        raise ConfigError(f"{env}={forced!r}: expected 1 ({one}) or 2 ({two})")
     if forced == "1" or "fork" not in mp.get_all_start_methods():
         return False
-    if forced == "2":
-        return True
-    return core_free()
+    return forced == "2" or core_free()
 
 
 def core_free() -> bool:
@@ -162,8 +165,9 @@ class Forked:
                 msg: tuple[Any, ...] = self._conn.recv()
             except EOFError:
                 self._done = True
+                self._proc.join(timeout=STOP_WAIT_S)
                 self._error = ForkedError(f"the {self.name} process ended without a result "
-                                          f"(exit code {self._exitcode()})")
+                                          f"(exit code {self._proc.exitcode})")
                 break
             if msg[0] == "event":
                 got.append(msg[1])
@@ -189,10 +193,6 @@ class Forked:
         if self._error is not None:
             raise self._error
         return self._value
-
-    def _exitcode(self) -> int | None:
-        self._proc.join(timeout=STOP_WAIT_S)
-        return self._proc.exitcode
 
     def stop(self) -> None:
         """End the process: waited for if it has sent its result, else interrupted (it removes

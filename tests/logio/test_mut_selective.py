@@ -94,8 +94,8 @@ def by_vsctl(path: Path, messages: list[Message], experiment: str = "visual-serv
     topics = tuple(dict.fromkeys(m[0] for m in messages))
     with open(path, "wb") as f:
         w = LogWriter(f, meta, topics=topics, flush_interval_s=0.1)
-        w.take(TickBlock.arrived([Received(topic, t, data, log, seq)
-                                  for topic, t, log, _, seq, data in messages]))
+        w.take(TickBlock.of(received=[Received(topic, t, data, log, seq)
+                                      for topic, t, log, _, seq, data in messages]))
         w.finish()
     return path
 

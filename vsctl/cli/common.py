@@ -13,9 +13,6 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
-if TYPE_CHECKING:
-    from vsctl.config.schema import RigConfig
-
 F = TypeVar("F", bound=Callable[..., Any])
 
 
@@ -53,12 +50,6 @@ def progress_options(func: F) -> F:
     return run  # type: ignore[return-value]
 
 
-def build_config(config_files: tuple[Path, ...], overrides: tuple[str, ...]) -> RigConfig:
-    from vsctl.config.load import load_config
-
-    return load_config(config_files, overrides)
-
-
 def user_toml(config_files: tuple[Path, ...]) -> str | None:
     """The configuration text as the user wrote it (for the log's rig.toml attachment)."""
     if not config_files:
@@ -77,12 +68,6 @@ def echo_json(obj: Any) -> None:
 
     click.echo(orjson.dumps(obj, option=orjson.OPT_INDENT_2 | orjson.OPT_SERIALIZE_NUMPY)
                .decode())
-
-
-def fmt(x: float | None, spec: str = ".3f", unit: str = "") -> str:
-    if x is None:
-        return "—"
-    return f"{x:{spec}}{(' ' + unit) if unit else ''}"
 
 
 def read_token(path: Path) -> bytes:
