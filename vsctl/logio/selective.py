@@ -12,11 +12,15 @@ from __future__ import annotations
 
 import struct
 from collections.abc import Container, Iterable
+from io import BytesIO
 from pathlib import Path
 
 import numpy as np
 import orjson
-from mcap.records import Channel
+from mcap.data_stream import ReadDataStream
+from mcap.exceptions import McapError
+from mcap.opcode import Opcode
+from mcap.records import Channel, Schema
 
 from vsctl.errors import LogError
 from vsctl.logio import index as ix
@@ -36,37 +40,33 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     summary, otherwise a whole linear read whose messages are then cut to the selection."""
     summary = ix.read_summary(buf)
     if summary is None:
-        out = scan_records(path, buf, len(buf), topics)
-        chosen = _chosen(out.channels.values(), topics, select, path)
-        _keep_topics(out, chosen)
-        if select.windowed:
-            out.window, lo, hi = _window(out.channels, out.metadata, select, path)
-            _cut(out, lo, hi)
-        out.selected = frozenset(chosen) if select.topics else None
-        out.quality.selection_note = ("the file has no intact summary: every chunk read, "
-                                      "then cut to the selection")
-        count_read(out)
-        return out
+        return _linear(path, buf, topics, select, "the file has no intact summary")
     available = sorted(set(summary.channels.values()))
     chosen = select.matching(available, str(path))
     if topics is not None:
         chosen = {t for t in chosen if t in topics}
     wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
     decoded: dict[int, dict[int, list[Part]] | ChunkDamage] = {}
-    # chunks holding channel records (as the mcap library writes them): decoded to plan, then
-    # read again in order so that the read registers their channels
+    # chunks holding schema or channel records (as the mcap library writes them): decoded to
+    # plan, then read again in order so that the read registers their channels
     in_order: set[int] = set()
+    defined = _prelude_channels(buf, summary.first_chunk)  # channel ids with a record seen
 
     def decode(k: int) -> dict[int, list[Part]] | None:
         offset = summary.chunks[k].offset
         if offset not in decoded:
             decoded[offset], records = _decode_chunk(buf, offset, summary.channels,
-                                                     use_compiled(len(buf) // 100))
+                                                     use_compiled(len(buf) // 100), defined)
             if records:
                 in_order.add(offset)
         got = decoded[offset]
         return None if isinstance(got, ChunkDamage) else got
 
+    # every channel's record is read, wherever the writer put it (a chunk of other topics)
+    first = 0
+    while first < len(summary.chunks) and not defined.issuperset(summary.channels):
+        decode(first)
+        first += 1
     holding = [k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)]
     keep = set(holding)
     window: Window | None = None
@@ -77,6 +77,9 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
         raw: dict[int, RawChannel] = {}
         for k in probes:
             got = decode(k)
+            if got is None:  # the trial's start, end or events may be in it
+                return _linear(path, buf, topics, select, f"chunk {k}, which places the "
+                               "window, is damaged")
             for cid, parts in (got or {}).items():
                 topic = summary.channels.get(cid, "")
                 raw.setdefault(cid, RawChannel(topic, "", "", "", b"")).parts.extend(parts)
@@ -104,10 +107,44 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     return out
 
 
-def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
-                  compiled: bool) -> tuple[dict[int, list[Part]] | ChunkDamage, bool]:
+def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: Selection,
+            why: str) -> ScanResult:
+    """A whole linear read cut to ``select``. A window is placed on the whole trial (its end,
+    its events), as through the index: every topic is read for it."""
+    out = scan_records(path, buf, len(buf), None if select.windowed else topics)
+    chosen = _chosen(out.channels.values(), topics, select, path)
+    if select.windowed:
+        out.window, lo, hi = _window(out.channels, out.metadata, select, path)
+        _cut(out, lo, hi)
+    _keep_topics(out, chosen)
+    out.selected = frozenset(chosen) if select.topics else None
+    out.quality.selection_note = f"{why}: every chunk read, then cut to the selection"
+    count_read(out)
+    return out
+
+
+def _prelude_channels(buf: memoryview, end: int) -> set[int]:
+    """The ids of the Channel records before the first chunk (vsctl writes them there), as
+    :func:`vsctl.logio.index.prelude_metadata` reads its metadata records."""
+    out: set[int] = set()
+    pos = 8
+    try:
+        while pos + 9 <= end:
+            opcode, length = struct.unpack_from("<BQ", buf, pos)
+            if opcode == Opcode.CHANNEL:
+                body = buf[pos + 9:pos + 9 + length]
+                out.add(Channel.read(ReadDataStream(BytesIO(body))).id)
+            pos += 9 + length
+    except (McapError, struct.error, UnicodeDecodeError, ValueError):
+        pass  # the linear read names the damage
+    return out
+
+
+def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str], compiled: bool,
+                  defined: set[int]) -> tuple[dict[int, list[Part]] | ChunkDamage, bool]:
     """The chunk at ``offset`` decoded onto the summary's ``channels`` (id → topic), and
-    whether it holds channel records (each must be the summary's channel of its id)."""
+    whether it holds schema or channel records (each channel must be the summary's channel
+    of its id; their ids are added to ``defined``)."""
     head = struct.unpack_from("<BQ", buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, list[Part]] = {cid: [] for cid in channels}
@@ -119,9 +156,14 @@ def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str],
             raise ChunkDamage(f"holds channel {record.id} ({record.topic}), which the "
                               "summary does not list")
         records = True
+        defined.add(record.id)
+
+    def schema(_record: Schema) -> None:
+        nonlocal records
+        records = True
 
     try:
-        read_chunk(body, None, cols, lambda _schema: None, in_chunk, compiled)
+        read_chunk(body, None, cols, schema, in_chunk, compiled)
     except ChunkDamage as err:
         return err, records
     return cols, records
