@@ -31,9 +31,10 @@ DROP = {P.STREAM_ENCODER: {300, 301, 302, 1498, 1499}, P.STREAM_CAMERA: {7},
 # sha256 of the recorded file as main's recorder wrote it one message at a time, before its
 # samples went to the writer in blocks (main at cf79852, whose configuration holds
 # [experiments.bristle]; the same test with the same code before that gave the same bytes as
-# the blocks did then): as written (no remap), and remapped
-PINNED_WRITTEN = "6d10839e48ed829ea9f62a3595e304743fd322db2b8a136c22932e5729108950"
-PINNED_REMAPPED = "e58b829f9ae4a0666d9c49b3fdeae95606f70e9ebb2e42ac6d5ebd85cac6fbf7"
+# the blocks did then; re-pinned when the event schema's `level` got the description the
+# format requires, every message and metadata record the same): as written, and remapped
+PINNED_WRITTEN = "4a51d8adf56f4b31df91ef35b6265f8f15ea99083fed81b5cbb2fbd2694fe73e"
+PINNED_REMAPPED = "9c3bdae1e663f153ccf281ce9c77dfabe72f9d71883acfdacdc99cf1291a5b4f"
 
 
 def _frames() -> tuple[bytes, dict[int, int]]:

@@ -24,7 +24,9 @@ LOGS = Path(__file__).resolve().parents[1] / "firmware_logs"
 
 # sha256 of each channel's messages (log time, publish time, sequence, length, JSON; in
 # order) as the replay wrote them one by one, and of the file as written from blocks (its
-# rig_config metadata with [experiments.bristle], the configuration's since main at cf79852)
+# rig_config metadata with [experiments.bristle], the configuration's since main at cf79852;
+# re-pinned when the event schema's `level` got its description: the channels' digests
+# above did not change)
 CHANNELS = {
     "sim-circle-sosm-friction.mcap": {
         S.TOPIC_STATE: "ea1ddb3a3d9e6e183bf6054ebeae48411bc80bdbc44029e73ad8b6012142e47e",
@@ -41,8 +43,8 @@ CHANNELS = {
 }
 FILES = {
     "sim-circle-sosm-friction.mcap":
-        "56fdb2056a920b9fe9260f5c761ebff63175755acd81b180bc7d1f651f6a7c18",
-    "sim-circle-sosm.mcap": "c8ce61200456b564fceb864917826f7ae1f0d7edd6ca844df57dc29f192cf8a3",
+        "f0bf4c6a8c2977d98eb920f03432c194ea774d89a0b15d96b69238f9454cdad1",
+    "sim-circle-sosm.mcap": "839edeaeebff02e5050718a0f9ed7a3842435489252dd2e8b8c3190fa33d4727",
 }
 
 

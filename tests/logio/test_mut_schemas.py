@@ -86,11 +86,12 @@ def test_each_schema_text_is_the_formats_channel(topic):
         assert doc["properties"]["level"]["enum"] == ["info", "warning", "error"]
 
 
-@pytest.mark.xfail(strict=True, reason="the format requires a description of every field; the "
-                   "event's level has none, and adding one changes the bytes of every log "
-                   "(pinned by the recorder's and the replay's byte tests)")
-def test_the_events_level_has_a_description():
-    assert "description" in json.loads(schema_bytes(S.TOPIC_EVENTS))["properties"]["level"]
+@pytest.mark.parametrize("topic", sorted(S.SCHEMAS))
+def test_every_field_of_every_schema_has_a_description(topic):
+    # vsctl-log/1: "The JSON Schema text carries a description and the unit of every field."
+    doc = json.loads(schema_bytes(topic))
+    missing = [k for k, prop in doc["properties"].items() if not prop.get("description")]
+    assert missing == [], f"{topic}: fields without a description: {missing}"
 
 
 def test_the_schema_text_is_indented_json():

@@ -68,19 +68,21 @@ def test_simulate_to_file_writes_the_rig_daemons_samples_message_by_message(
 # rig_config metadata holds them too: re-pinned to what main at cf79852 writes (its own code,
 # checked against it), which this branch gives byte for byte; since the firmware stops at the
 # speed limits the trial stopped at the joint limits raises them (its 0.1 s PD move passes
-# 3 rad/s): re-pinned to what main before the speed stop writes with the same overrides
+# 3 rad/s): re-pinned to what main before the speed stop writes with the same overrides;
+# re-pinned when the event schema's `level` got the description the format requires (every
+# message, metadata and attachment record the same, checked)
 FAST = "robot.qd_max=[20.0, 20.0]"
 PINNED = {
     ("visual-servo", ("trajectory.pd_init_s=0.5",), 3.0):
-        "1e7a545f2a4b324bb633e802f24cd7582702252ec3f09636e923471acef73cf6",
+        "619bac5d2db87ae906f05c3ef651b1d03734224e77e7df51f6355f20e36afdb0",
     ("visual-servo", ("trajectory.pd_init_s=0.5", "controller.kind=sosm"), 3.0):
-        "f63280f6168ed05663a835df181d5b728925d45d0c403b443530017006c20bc8",
+        "80e426934d3621f67724fac56acad2cac33577af58c03b659c2071b1e65be386",
     ("friction-sweep", (), 3.0):
-        "9cfda95640d8d48fb68c13e777c84324b2702f0023f287fb1ba0f95b32860ce7",
+        "30adf2810b8f7b936e7399bbf40cbf6fdd79c8d822a63cfd3ab6a178a95e5684",
     ("presliding", (), 3.0):
-        "97a64c61628c77b7f2cef44380e8d6eb845e25fc41a803907e6f48530e880618",
+        "3919621e476ee59f4ba746a3b941a3b378ee2cb5f34be7ea2e7252fc22218f96",
     ("visual-servo", ("trajectory.pd_init_s=0.1", "robot.q_max=[3.0, 1.2]", FAST), 2.5):
-        "472d9d4bcb3c38814ef4aaf2bd14169af1671d845458869f2e13b02dd8da0508",
+        "4ccdb0ba30a4c55be8799a4b9caa0b874e269a3e87dc214da9e70d9e4bd46ca0",
 }
 
 

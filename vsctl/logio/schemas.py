@@ -87,7 +87,8 @@ SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
     TOPIC_EVENTS: ("vsctl.Event", _object(
         "vsctl.Event", "Things that happened during the trial", {
             "t": _T,
-            "level": {"type": "string", "enum": ["info", "warning", "error"]},
+            "level": {"type": "string", "enum": ["info", "warning", "error"],
+                      "description": "severity: info, warning or error"},
             "code": {"type": "string", "description": "short identifier, e.g. trial-start"},
             "text": {"type": "string", "description": "human-readable"},
             "data": {"type": ["object", "null"], "description": "optional details"},
