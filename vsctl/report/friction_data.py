@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.analysis.friction.logdata import listed_ramps
+from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.models.lugre import LugreParams, steady_friction_array
@@ -303,8 +305,13 @@ def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: st
     rep = FrictionReport(result, [provenance(log) for log in logs], joints)
     ramp_logs = [log for log in logs if isinstance(log.experiment_params.get("ramps"), list)]
     for log in ramp_logs[:1]:
+        try:
+            listed_ramps(log, 0)  # every entry names its joint, start and end, or one line
+        except LogError as err:
+            rep.notes.append(f"no pre-sliding page: {err}")
+            continue
         for r in log.experiment_params["ramps"]:
-            joint = int(r.get("joint", 0))
+            joint = int(r["joint"])
             found = next((f for f in result.joints if f.joint == joint), None) if result else None
             ramp = presliding_ramp(log, joint, found, float(r["t_start"]), float(r["t_end"]),
                                    why or f"joint {joint} not identified")
