@@ -1,16 +1,19 @@
 """The reference the log writer's one path (:meth:`LogWriter.take`, the bulk encoder and its
 compiled kernel) is checked against: each message written on its own — its JSON by
-``orjson.dumps`` of the sample's object, one ``McapSink.add_message`` each, the 100 ms chunk
+``orjson.dumps`` of the sample's object, one :func:`add_message` each, the 100 ms chunk
 rule applied per message. The header (metadata, truth, attachment, schemas, channels) is the
 writer's own; only the messages are written here, through the writer's sink."""
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterable, Iterator
 from typing import Any
 
+import numpy as np
 import orjson
 
+from vsctl.logio.mcap_sink import McapSink
 from vsctl.logio.writer import NS, LogWriter, sample_message
 from vsctl.samples import (
     ControllerStateSample,
@@ -20,6 +23,17 @@ from vsctl.samples import (
     TorqueSample,
     TruthSample,
 )
+
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+
+
+def add_message(sink: McapSink, channel_id: int, log_time: int, data: bytes, publish_time: int,
+                sequence: int) -> None:
+    """One Message record into ``sink``'s open chunk (through :meth:`McapSink.add_packed`)."""
+    record = _MESSAGE_HEAD.pack(0x05, 22 + len(data), channel_id, sequence, log_time,
+                                publish_time) + data
+    sink.add_packed(record, np.array([channel_id], dtype=np.int64),
+                    np.array([log_time], dtype=np.int64), np.zeros(1, dtype=np.int64))
 
 
 def block_samples(block: TickBlock) -> Iterator[Sample]:
@@ -84,10 +98,10 @@ class PerMessageWriter(LogWriter):
         if channel is None:
             raise KeyError(f"topic {topic} was not registered with this writer")
         publish = self.t0_ns + round(t * NS)
-        seq = self._seq[topic] if sequence is None else sequence
-        self._seq[topic] = seq + 1
-        self._mcap.add_message(channel, log_time=publish if log_time_ns is None else log_time_ns,
-                               data=data, publish_time=publish, sequence=seq)
+        seq = int(self._seqs[channel]) if sequence is None else sequence
+        self._seqs[channel] = seq + 1
+        add_message(self._mcap, channel, log_time=publish if log_time_ns is None else log_time_ns,
+                    data=data, publish_time=publish, sequence=seq)
         self.counts[topic] += 1
         if t >= self._next_flush:
             self._mcap.flush()

@@ -31,6 +31,7 @@ from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.mcap_sink import McapSink
 from vsctl.logio.scanner import RawChannel, ScanResult
+from vsctl.logio.writer import started_at
 
 NS = 1_000_000_000
 CHUNK_NS = 100_000_000  # a chunk holds 100 ms of log time, as the recorder's writer does
@@ -46,11 +47,6 @@ def clock_shift_ns(raw: ScanResult) -> int:
     return min(lows) if lows else 0
 
 
-def _started_at(t0_ns: int) -> str:
-    started = dt.datetime.fromtimestamp(t0_ns / NS, tz=dt.UTC)
-    return started.isoformat().replace("+00:00", "Z")
-
-
 def write_remapped(raw: ScanResult, stream: BinaryIO, shift_ns: int) -> None:
     """Write everything ``raw`` holds to ``stream`` as one MCAP file: its metadata (the trial's
     start moved by ``shift_ns``), attachments, schemas and channels, then every message in
@@ -64,7 +60,7 @@ def write_remapped(raw: ScanResult, stream: BinaryIO, shift_ns: int) -> None:
         if name == S.TRIAL_METADATA and shift_ns and "started_at" in record:
             with contextlib.suppress(ValueError):
                 old = dt.datetime.fromisoformat(record["started_at"].replace("Z", "+00:00"))
-                record["started_at"] = _started_at(round(old.timestamp() * NS) + shift_ns)
+                record["started_at"] = started_at(round(old.timestamp() * NS) + shift_ns)
         w.add_metadata(name, record)
     for name, data in raw.attachments.items():
         w.add_attachment(0, 0, name, "application/toml" if name.endswith(".toml")

@@ -49,7 +49,7 @@ PLACEHOLDER = 1  # the byte that stands for a value in a skeleton
 # framing status
 OK, HEADER_CUT, PAST_END, SHORT_MESSAGE, OTHER_RECORD = 0, 1, 2, 3, 4
 # tokenize status
-T_OK, T_LAYOUT, T_SYNTAX, T_TOO_MANY = 0, 1, 2, 3
+T_OK, T_LAYOUT, T_SYNTAX = 0, 1, 2
 
 _POW10 = np.array([10.0**k for k in range(23)], dtype=np.float64)  # exact doubles
 # Array indexes in the tokenizer are cast to unsigned (``a[_U(i)]``, the same bits: every index

@@ -35,6 +35,14 @@ if TYPE_CHECKING:
     from vsctl.logio.bulk import Irregular, Packed, TickEncoder
 
 NS = 1_000_000_000
+# the channels a writer registers unless told (a simulated trial adds /sim/truth)
+TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_STATE, S.TOPIC_EVENTS)
+
+
+def started_at(t0_ns: int) -> str:
+    """The ``started_at`` text (ISO 8601, UTC, ``Z``) of epoch ns ``t0_ns``."""
+    started = dt.datetime.fromtimestamp(t0_ns / NS, tz=dt.UTC)
+    return started.isoformat().replace("+00:00", "Z")
 
 
 @dataclass(frozen=True)
@@ -47,10 +55,9 @@ class TrialMetadata:
     started_at_ns: int = 0  # epoch ns of trial start (0: now)
 
     def record(self, t0_ns: int) -> dict[str, str]:
-        started = dt.datetime.fromtimestamp(t0_ns / NS, tz=dt.UTC)
         return {
             "format": S.FORMAT, "experiment": self.experiment, "source": self.source,
-            "rig_id": self.rig_id, "started_at": started.isoformat().replace("+00:00", "Z"),
+            "rig_id": self.rig_id, "started_at": started_at(t0_ns),
             "vsctl_version": __version__,
             "rig_config": orjson.dumps(self.rig_config).decode(),
             "experiment_params": orjson.dumps(self.experiment_params).decode(),
@@ -99,14 +106,12 @@ class LogWriter:
 
     def __init__(self, stream: IO[bytes], metadata: TrialMetadata, *,
                  rig_toml: str | None = None, truth: dict[str, Any] | None = None,
-                 topics: tuple[str, ...] = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA,
-                                            S.TOPIC_STATE, S.TOPIC_EVENTS),
+                 topics: tuple[str, ...] = TOPICS,
                  flush_interval_s: float = 0.1, taps: Sequence[RecordTap] = ()) -> None:
         self._stream = stream
         self._taps = tuple(taps)
         self._mcap = McapSink(stream, profile="", library=f"vsctl {__version__}")
         self._t0_ns = metadata.started_at_ns or time.time_ns()
-        self._metadata = metadata
         self.library = f"vsctl {__version__}"
         self.metadata_record = metadata.record(self._t0_ns)  # the vsctl.trial record
         self._mcap.add_metadata(S.TRIAL_METADATA, self.metadata_record)
@@ -117,12 +122,11 @@ class LogWriter:
             self._mcap.add_attachment(self._t0_ns, self._t0_ns, "rig.toml", "application/toml",
                                       rig_toml.encode("utf-8"))
         self._channels: dict[str, int] = {}
-        self._seq: dict[str, int] = {}
         for topic in topics:
             name, _ = S.SCHEMAS[topic]
             sid = self._mcap.register_schema(name, "jsonschema", S.schema_bytes(topic))
             self._channels[topic] = self._mcap.register_channel(topic, "json", sid)
-            self._seq[topic] = 0
+        self._seqs = np.zeros(len(topics), dtype=np.int64)  # per channel id, its next sequence
         self._flush_every = flush_interval_s
         self._next_flush = flush_interval_s
         self.counts: dict[str, int] = dict.fromkeys(topics, 0)
@@ -161,16 +165,12 @@ class LogWriter:
             if m[1] not in self._channels:
                 raise KeyError(f"topic {m[1]} was not registered with this writer")
         ids = self._topics
-        seqs = np.zeros(max(ids) + 1, dtype=np.int64)
-        for cid, topic in ids.items():
-            seqs[cid] = self._seq[topic]
-        packed, self._next_flush = encoder.pack(block, messages, self._channels, seqs,
+        packed, self._next_flush = encoder.pack(block, messages, self._channels, self._seqs,
                                                 self._t0_ns, self._next_flush,
                                                 self._flush_every)
-        written = np.bincount(packed.channel[:packed.count], minlength=len(seqs)).tolist()
+        written = np.bincount(packed.channel[:packed.count], minlength=len(ids)).tolist()
         for cid, topic in ids.items():
             self.counts[topic] += written[cid]
-            self._seq[topic] = int(seqs[cid])
         data = packed.data.data
         first = 0
         for last in [*(np.flatnonzero(packed.flush[:packed.count]) + 1).tolist(), packed.count]:
@@ -195,11 +195,9 @@ def write_trial(path: Path, blocks: Iterable[TickBlock], metadata: TrialMetadata
                 rig_toml: str | None = None, truth: dict[str, Any] | None = None,
                 topics: tuple[str, ...] | None = None) -> dict[str, int]:
     """Write a trial's blocks to ``path`` (opened here); returns message counts."""
-    kwargs: dict[str, Any] = {}
-    if topics is not None:
-        kwargs["topics"] = topics
     with open(path, "wb") as stream:
-        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth, **kwargs)
+        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth,
+                           topics=TOPICS if topics is None else topics)
         for block in blocks:
             writer.take(block)
         writer.finish()
