@@ -45,6 +45,7 @@ from __future__ import annotations
 import argparse
 import gc
 import os
+import struct
 import subprocess
 import sys
 import tempfile
@@ -201,7 +202,8 @@ def write_cpu(path: Path, repeat: int) -> dict[str, float]:
     """CPU of writing the log's messages again, their JSON given (the container's work only):
     with the mcap library's ``Writer`` (chunks of the log's mean uncompressed size, its zstd
     at the library's level, which it does not let a caller choose; chunk and data CRCs) and
-    with vsctl's ``McapSink`` (a chunk every 100 ms of log time, zstd level ``ZSTD_LEVEL``);
+    with vsctl's ``McapSink`` (a chunk every 100 ms of log time, its records packed here and
+    taken by ``add_packed``, as vsctl's writers give them; zstd level ``ZSTD_LEVEL``);
     and zstd alone on the same bytes at both levels, to tell the containers' work from the
     compressor's."""
     import io
@@ -231,14 +233,19 @@ def write_cpu(path: Path, repeat: int) -> dict[str, float]:
         sid = {sc.id: sink.register_schema(sc.name, sc.encoding, sc.data) for sc in schemas}
         ids = {ch.id: sink.register_channel(ch.topic, ch.message_encoding, sid[ch.schema_id])
                for ch in channels}
-        start = None
-        for cid, lt, pt, seq, data in msgs:
-            if start is None:
-                start = lt
-            elif lt - start >= 100_000_000:
-                sink.flush()
-                start = lt
-            sink.add_message(ids[cid], lt, data, pt, seq)
+        head = struct.Struct("<BQHIQQ").pack  # a Message record: opcode 0x05, length, …
+        first = 0
+        while first < len(msgs):  # a chunk per 100 ms of log time, its records packed here
+            last = first
+            while last < len(msgs) and msgs[last][1] - msgs[first][1] < 100_000_000:
+                last += 1
+            batch = msgs[first:last]
+            records = [head(0x05, 22 + len(d), ids[c], q, lt, pt) + d for c, lt, pt, q, d in batch]
+            sizes = np.array([len(r) for r in records], dtype=np.int64)
+            sink.add_packed(b"".join(records), np.array([ids[m[0]] for m in batch]),
+                            np.array([m[1] for m in batch]), np.cumsum(sizes) - sizes)
+            sink.flush()
+            first = last
         sink.finish()
 
     blob = b"".join(m[4] for m in msgs)

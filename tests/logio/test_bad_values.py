@@ -12,6 +12,7 @@ import orjson
 import pytest
 
 from tests.helpers import run
+from tests.logio.per_message import add_message
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.columns import column
@@ -37,7 +38,7 @@ def rewrite(src: Path, dst: Path, topic: str, index: int,
                     obj = orjson.loads(data)
                     out = change(obj)
                     data = out if isinstance(out, bytes) else orjson.dumps(obj)
-                sink.add_message(cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
+                add_message(sink, cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
             sink.flush()
         sink.finish()
     return dst

@@ -39,6 +39,7 @@ from mcap.records import (
 )
 from mcap.stream_reader import StreamReader
 
+from tests.logio.per_message import add_message
 from vsctl.logio.mcap_sink import MAGIC, McapSink
 
 OPCODE = {Header: 0x01, Schema: 0x03, Channel: 0x04, Message: 0x05, Chunk: 0x06,
@@ -232,7 +233,7 @@ def test_messages_one_by_one_out_of_order_in_three_chunks():
          (0, T + 200, b"1", T + 200, 9)]]
     for chunk in chunks:
         for m in chunk:
-            sink.add_message(*m)
+            add_message(sink, *m)
         sink.flush()
         sink.flush()  # an empty chunk is not written
     sink.finish()
@@ -240,7 +241,7 @@ def test_messages_one_by_one_out_of_order_in_three_chunks():
 
 
 def test_packed_records_and_single_messages_mixed_in_one_chunk():
-    """A channel's index entries from add_message and add_packed, interleaved."""
+    """A channel's index entries from single messages and packed blocks, interleaved."""
     buf = io.BytesIO()
     sink = McapSink(buf, profile="p", library="lib 2")
     header = structure(sink)
@@ -250,11 +251,11 @@ def test_packed_records_and_single_messages_mixed_in_one_chunk():
     last = [(0, T + 9, b"3", T + 9, 2)]
     second = [(2, T + 20, b"{}", T + 20, 2), (0, T + 30, b"{}", T + 30, 3)]
     for m in first:
-        sink.add_message(*m)
+        add_message(sink, *m)
     sink.add_packed(*packed(block))
     sink.add_packed(*packed([]))  # nothing
     for m in last:
-        sink.add_message(*m)
+        add_message(sink, *m)
     sink.flush()
     sink.add_packed(*packed(second))  # a chunk of packed records only
     sink.finish()
@@ -269,8 +270,8 @@ def test_a_packed_block_first_then_a_message_earlier_than_it():
     block = [(2, T + 40, b"{}", T + 40, 0), (2, T + 30, b"{}", T + 30, 1),
              (1, T + 50, b"{}", T + 50, 0)]
     sink.add_packed(*packed(block))
-    sink.add_message(0, T + 10, b"{}", T + 10, 0)
-    sink.add_message(0, T + 60, b"{}", T + 60, 1)
+    add_message(sink, 0, T + 10, b"{}", T + 10, 0)
+    add_message(sink, 0, T + 60, b"{}", T + 60, 1)
     sink.flush()
     block2 = [(1, T + 70, b"{}", T + 70, 1)]
     sink.add_packed(*packed(block2))
@@ -301,7 +302,7 @@ def test_a_chunk_of_a_trials_size():
         {"tick": i, "t": i / 1000, "q": rng.uniform(-3, 3, 2).tolist()}), T + 50_000 * i, i // 2)
         for i in range(2000)]
     for m in msgs[:1000]:
-        sink.add_message(*m)
+        add_message(sink, *m)
     sink.add_packed(*packed(msgs[1000:]))
     sink.finish()
     check(buf.getvalue(), [msgs], **header)

@@ -18,6 +18,7 @@ from matplotlib.figure import Figure
 from pypdf import PdfReader
 
 from tests.helpers import run
+from tests.logio.per_message import add_message
 from vsctl.analysis.tracking import pixel_errors, reversal_errors, tracking_summary
 from vsctl.logio import read_log
 from vsctl.logio import schemas as S
@@ -227,8 +228,8 @@ def _copy(src: Path, dst: Path, *, topics: Callable[[str], bool] = lambda t: Tru
             for i, (lt, pt, seq, payload) in enumerate(zip(ch.log_time, ch.publish_time,
                                                            ch.sequence, ch.data, strict=True)):
                 if keep(ch.topic, i):
-                    sink.add_message(cid, log_time=lt, data=data(ch.topic, payload),
-                                     publish_time=pt, sequence=seq)
+                    add_message(sink, cid, log_time=lt, data=data(ch.topic, payload),
+                                      publish_time=pt, sequence=seq)
             sink.flush()
         sink.finish()
     return dst

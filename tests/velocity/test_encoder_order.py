@@ -11,6 +11,7 @@ from typing import Any
 import orjson
 
 from tests.helpers import run
+from tests.logio.per_message import add_message
 from vsctl.logio import schemas as S
 from vsctl.logio.mcap_sink import McapSink
 from vsctl.logio.reader import scan
@@ -35,7 +36,7 @@ def rewrite(src: Path, dst: Path, change: Callable[[int, dict[str, Any]], bool])
                     if not change(i, obj):
                         continue
                     data = orjson.dumps(obj)
-                sink.add_message(cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
+                add_message(sink, cid, log_time=lt, data=data, publish_time=pt, sequence=seq)
             sink.flush()
         sink.finish()
     return dst

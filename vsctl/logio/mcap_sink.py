@@ -1,8 +1,8 @@
 """A chunked MCAP writer with a fast message path.
 
 The ``mcap`` package's ``Writer`` builds a record object and a byte stream per message (≈ 6 µs);
-a 1 kHz trial has ~120 000 messages. Here message records are packed straight into the open
-chunk with one ``struct.pack``; every structural record (header, schemas, channels, metadata,
+a 1 kHz trial has ~120 000 messages. Here message records, packed by the caller, go into the
+open chunk a block at a time; every structural record (header, schemas, channels, metadata,
 attachments, chunks, message indexes, statistics, summary, footer) is serialised by the ``mcap``
 package's own record classes, so the file layout is the library's. Schemas and channels are
 written in the data section before the first chunk (so a torn file keeps them) and repeated in
@@ -14,7 +14,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
-from typing import IO, Any
+from typing import IO
 
 import numpy as np
 import zstandard
@@ -42,25 +42,6 @@ MAGIC = b"\x89MCAP0\r\n"
 # third of the CPU of a fresh level-3 context per chunk, for a file of about the same size
 # (benchmarks/speed.py prints both)
 ZSTD_LEVEL = 1
-_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
-
-
-def _index_entries(records: list[Any]) -> bytes:
-    """A channel's message index entries (little-endian u64 pairs) from its tuples and arrays
-    of (log time, offset), in order."""
-    parts: list[bytes] = []
-    run: list[tuple[int, int]] = []
-    for r in records:
-        if isinstance(r, np.ndarray):
-            if run:
-                parts.append(np.array(run, dtype="<u8").tobytes())
-                run = []
-            parts.append(r.tobytes())
-        else:
-            run.append(r)
-    if run:
-        parts.append(np.array(run, dtype="<u8").tobytes())
-    return b"".join(parts)
 
 
 class McapSink:
@@ -74,10 +55,8 @@ class McapSink:
         self._channels: dict[int, Channel] = {}
         self._chunk = bytearray()
         self._compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL)
-        # per channel of the open chunk, its (log time, offset) entries: tuples from
-        # add_message, arrays of them from add_packed (then _packed is set)
-        self._index: dict[int, list[Any]] = defaultdict(list)
-        self._packed = False
+        # per channel of the open chunk, arrays of its (log time, offset) entries
+        self._index: dict[int, list[NDArray[np.uint64]]] = defaultdict(list)
         self._chunk_start = self._chunk_end = 0
         self._chunk_indexes: list[ChunkIndex] = []
         self._attachment_indexes: list[AttachmentIndex] = []
@@ -137,34 +116,11 @@ class McapSink:
 
     # --- messages ------------------------------------------------------------------------
 
-    def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
-                    sequence: int) -> None:
-        chunk = self._chunk
-        if not chunk:
-            self._chunk_start = self._chunk_end = log_time
-        elif log_time < self._chunk_start:
-            self._chunk_start = log_time
-        if log_time > self._chunk_end:
-            self._chunk_end = log_time
-        self._index[channel_id].append((log_time, len(chunk)))
-        chunk += _MESSAGE_HEAD.pack(Opcode.MESSAGE, 22 + len(data), channel_id, sequence,
-                                    log_time, publish_time)
-        chunk += data
-        self._counts[channel_id] += 1
-        if self._message_count == 0:
-            self._start_time = self._end_time = log_time
-        self._message_count += 1
-        if log_time < self._start_time:
-            self._start_time = log_time
-        if log_time > self._end_time:
-            self._end_time = log_time
-
     def add_packed(self, records: bytes | memoryview, channels: NDArray[np.int64],
                    log_times: NDArray[np.int64], offsets: NDArray[np.int64]) -> None:
-        """Append Message records already packed (opcode 0x05, log time = publish time, as
-        :meth:`add_message` writes them): record i is on channel ``channels[i]`` at
-        ``log_times[i]`` and starts ``offsets[i]`` bytes into ``records``. The chunk, its
-        message index and the statistics become what :meth:`add_message` per record gives."""
+        """Append Message records already packed (opcode 0x05): record i is on channel
+        ``channels[i]`` at ``log_times[i]`` and starts ``offsets[i]`` bytes into ``records``;
+        the chunk's message index and the statistics take them in."""
         n = len(channels)
         if n == 0:
             return
@@ -177,8 +133,8 @@ class McapSink:
             self._start_time, self._end_time = lo, hi
         self._start_time, self._end_time = min(self._start_time, lo), max(self._end_time, hi)
         self._message_count += n
-        # index entries per channel, the channels in order of first appearance (the order
-        # add_message gives the message index records)
+        # index entries per channel, the channels in order of first appearance (the order of
+        # the message index records)
         from vsctl.logio.bulk_kernels import group_by_channel
 
         entries = np.empty((n, 2), dtype="<u8")
@@ -190,7 +146,6 @@ class McapSink:
             self._index[cid].append(entries[end:end + count])
             self._counts[cid] += count
             end += count
-        self._packed = True
         chunk += records
 
     def flush(self) -> None:
@@ -213,8 +168,7 @@ class McapSink:
             pos = index_start
             for cid, records in self._index.items():
                 offsets[cid] = pos
-                entries = _index_entries(records) if self._packed else np.array(
-                    records, dtype="<u8").tobytes()
+                entries = b"".join(r.tobytes() for r in records)
                 n = len(entries) // 16
                 # a Message Index record (opcode 0x07): channel, byte length, (time, offset)s
                 part = (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n)
@@ -231,7 +185,6 @@ class McapSink:
                 uncompressed_size=len(raw)))
             self._chunk = bytearray()
             self._index = defaultdict(list)
-            self._packed = False
         self._stream.flush()
 
     def finish(self) -> None:
