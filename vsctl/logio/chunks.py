@@ -35,7 +35,6 @@ _U64 = struct.Struct("<Q")
 MAX_CHUNK_BYTES = 1 << 30  # a chunk claiming more than this decompressed is damaged, not big
 
 
-
 @dataclass(frozen=True)
 class Part:
     """One chunk's messages of one channel: MCAP times and sequences, and where each payload is

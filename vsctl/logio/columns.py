@@ -63,12 +63,10 @@ def _bad(topic: str, key: str, i: int, value: object, kind: FieldKind,
                     f"{kind.expected()}")
 
 
-def _ok_scalar(kind: str, value: object, choices: tuple[str, ...] = ()) -> bool:
+def _ok_scalar(kind: str, value: object) -> bool:
     if type(value) not in _ALLOWED[kind]:
         return False
-    if kind == NUMBER and not np.isfinite(float(value)):  # type: ignore[arg-type]
-        return False
-    return not choices or value in choices
+    return kind != NUMBER or bool(np.isfinite(float(value)))  # type: ignore[arg-type]
 
 
 def _ok_array(kind: FieldKind, value: object, length: int | None) -> bool:
