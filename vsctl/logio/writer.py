@@ -108,7 +108,6 @@ class LogWriter:
                  rig_toml: str | None = None, truth: dict[str, Any] | None = None,
                  topics: tuple[str, ...] = TOPICS,
                  flush_interval_s: float = 0.1, taps: Sequence[RecordTap] = ()) -> None:
-        self._stream = stream
         self._taps = tuple(taps)
         self._mcap = McapSink(stream, profile="", library=f"vsctl {__version__}")
         self._t0_ns = metadata.started_at_ns or time.time_ns()
@@ -187,8 +186,8 @@ class LogWriter:
             tap.records(packed, ids)
 
     def finish(self) -> None:
+        """Write the last chunk, the summary and the footer, and flush the stream."""
         self._mcap.finish()
-        self._stream.flush()
 
 
 def write_trial(path: Path, blocks: Iterable[TickBlock], metadata: TrialMetadata, *,
