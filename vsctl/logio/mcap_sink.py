@@ -14,7 +14,7 @@ from __future__ import annotations
 import struct
 import zlib
 from collections import defaultdict
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 import zstandard
@@ -75,14 +75,21 @@ class McapSink:
     def _flush_records(self) -> None:
         self._write(self._rb.end())  # type: ignore[no-untyped-call]
 
+    def _put(self, record: Any) -> tuple[int, int]:
+        """Write one of the ``mcap`` package's records; its offset and length in the file."""
+        offset = self._stream.tell()
+        record.write(self._rb)
+        length = self._rb.count
+        self._flush_records()
+        return offset, length
+
     # --- structure ---------------------------------------------------------------------
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         sid = len(self._schemas) + 1
         schema = Schema(id=sid, name=name, encoding=encoding, data=data)
         self._schemas[sid] = schema
-        schema.write(self._rb)
-        self._flush_records()
+        self._put(schema)
         return sid
 
     def register_channel(self, topic: str, message_encoding: str, schema_id: int) -> int:
@@ -90,26 +97,19 @@ class McapSink:
         channel = Channel(id=cid, topic=topic, message_encoding=message_encoding,
                           schema_id=schema_id, metadata={})
         self._channels[cid] = channel
-        channel.write(self._rb)
-        self._flush_records()
+        self._put(channel)
         return cid
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         self.flush()
-        offset = self._stream.tell()
-        Metadata(name=name, metadata=data).write(self._rb)
-        length = self._rb.count
-        self._flush_records()
+        offset, length = self._put(Metadata(name=name, metadata=data))
         self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
 
     def add_attachment(self, create_time: int, log_time: int, name: str, media_type: str,
                        data: bytes) -> None:
         self.flush()
-        offset = self._stream.tell()
-        Attachment(create_time=create_time, log_time=log_time, name=name,
-                   media_type=media_type, data=data).write(self._rb)
-        length = self._rb.count
-        self._flush_records()
+        offset, length = self._put(Attachment(create_time=create_time, log_time=log_time,
+                                              name=name, media_type=media_type, data=data))
         self._attachment_indexes.append(AttachmentIndex(
             offset=offset, length=length, create_time=create_time, log_time=log_time,
             data_size=len(data), name=name, media_type=media_type))
@@ -158,10 +158,7 @@ class McapSink:
                           message_start_time=self._chunk_start,
                           message_end_time=self._chunk_end,
                           uncompressed_crc=zlib.crc32(raw), uncompressed_size=len(raw))
-            start = self._stream.tell()
-            chunk.write(self._rb)
-            chunk_length = self._rb.count
-            self._flush_records()
+            start, chunk_length = self._put(chunk)
             index_start = self._stream.tell()
             offsets = {}
             parts = []
