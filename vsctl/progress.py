@@ -45,7 +45,12 @@ class _Handle(Task, Protocol):
         """The task ended: normally (``ok``) or by an exception."""
 
 
-class _Silent:
+class SilentReporter:
+    """Shows nothing (the default, and ``-q``): each task it starts is itself, doing nothing."""
+
+    def start(self, label: str, total: float | None, unit: str) -> _Handle:
+        return self
+
     def advance(self, n: float = 1) -> None:
         pass
 
@@ -57,13 +62,6 @@ class _Silent:
 
     def close(self, ok: bool) -> None:
         pass
-
-
-class SilentReporter:
-    """Shows nothing (the default, and ``-q``)."""
-
-    def start(self, label: str, total: float | None, unit: str) -> _Handle:
-        return _Silent()
 
 
 class _Bar:
@@ -114,7 +112,6 @@ class _Lines:
         self.done = 0.0
         self.next_tenth = 1
         self.start = time.perf_counter()
-        self.phase = ""
 
     def _line(self, text: str) -> None:
         self.stream.write(f"{self.label}: {text}\n")
@@ -130,7 +127,6 @@ class _Lines:
                 self.next_tenth += 1
 
     def describe(self, text: str) -> None:
-        self.phase = text
         if self.verbose:
             self._line(text)
 
@@ -220,38 +216,10 @@ def task(label: str, total: float | None = None, unit: str = "it") -> Iterator[T
     handle.close(ok=True)
 
 
-def tracked(items: Iterable[T], label: str, total: float | None, unit: str = "it", *,
-            every: int = 1) -> Iterator[T]:
-    """Yield ``items``, reporting one unit each (in steps of ``every``, to keep a hot loop
-    cheap) as the task ``label``."""
+def tracked(items: Iterable[T], label: str, total: float | None, unit: str = "it"
+            ) -> Iterator[T]:
+    """Yield ``items``, reporting one unit each as the task ``label``."""
     with task(label, total, unit) as bar:
-        pending = 0
         for item in items:
             yield item
-            pending += 1
-            if pending >= every:
-                bar.advance(pending)
-                pending = 0
-        bar.advance(pending)
-
-
-class _Timed(Protocol):
-    @property
-    def t(self) -> float: ...
-
-
-S = TypeVar("S", bound=_Timed)
-
-
-def tracked_by_time(samples: Iterable[S], label: str, total_s: float, *,
-                    step_s: float = 0.1) -> Iterator[S]:
-    """Yield time-ordered ``samples`` (each with ``.t`` in s), reporting trial seconds done
-    as the task ``label`` (the rate is then the speed against real time)."""
-    with task(label, total_s, "s") as bar:
-        reported = 0.0
-        for sample in samples:
-            if sample.t - reported >= step_s:
-                bar.advance(sample.t - reported)
-                reported = sample.t
-            yield sample
-        bar.advance(max(0.0, total_s - reported))
+            bar.advance()

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.fields import section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.control.trajectory import circle_from_config, desired_image_array
 from vsctl.errors import AnalysisError
@@ -58,14 +59,7 @@ class TrackingSummary:
     convergence_determined: bool = True
 
     def as_dict(self) -> dict[str, object]:
-        return {"rms_px": self.rms_px, "rms_last10_px": self.rms_last10_px,
-                "max_last10_px": self.max_last10_px, "max_px": self.max_px,
-                "convergence_s": self.convergence_s, "frames_used": self.frames_used,
-                "frames_invalid": self.frames_invalid,
-                "saturated_fraction": self.saturated_fraction,
-                "saturated_ticks": self.saturated_ticks, "max_abs_tau": list(self.max_abs_tau),
-                "tau_max": list(self.tau_max), "servo_start_s": self.servo_start_s,
-                "convergence_determined": self.convergence_determined}
+        return section_to_dict(self)
 
 
 def pixel_errors(log: TrialLog) -> PixelErrors:
@@ -159,13 +153,21 @@ def _convergence(pe: PixelErrors, start: float) -> tuple[float | None, bool]:
     if span < CONVERGENCE_WINDOW_S:
         return None, False
     win = max(1, round(CONVERGENCE_WINDOW_S * len(n) / span))
-    running = np.sqrt(np.convolve(n**2, np.ones(win) / win, mode="same"))
-    above = np.nonzero(running > 2.0)[0]
+    above = np.nonzero(running_rms(n, win) > 2.0)[0]
     if len(above) == 0:
         return float(pe.t[0]) - start, True
     if above[-1] + 1 < len(n):
         return float(pe.t[above[-1] + 1]) - start, True
     return None, True
+
+
+def running_rms(x: NDArray[np.float64], win: int) -> NDArray[np.float64]:
+    """The RMS of ``x`` (N,) over ``win`` ≤ N samples about each: samples i − win//2 …
+    i + (win − 1)//2 (``np.convolve``'s "same" centring). A window cut short by the ends
+    averages the samples it holds — no zeros that are not data."""
+    box = np.ones(win)
+    held = np.convolve(np.ones(len(x)), box, mode="same")
+    return np.asarray(np.sqrt(np.convolve(x**2, box, mode="same") / held))
 
 
 def desired_joint_path(config: RigConfig, t: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -6,6 +6,7 @@ Works on any vsctl-log/1 file with ``/rig/encoder``: it needs only ``encoder.cpr
 
 from __future__ import annotations
 
+import functools
 import weakref
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -14,6 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.load import MISSING, get_key
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -41,13 +43,11 @@ class EncoderData:
 
 
 def _config_value(log: TrialLog, dotted: str) -> Any:
-    node: Any = log.rig_config_table
-    for part in dotted.split("."):
-        if not isinstance(node, dict) or part not in node:
-            raise LogError(f"{log.path}: rig_config has no {dotted}, which the velocity "
-                           "estimators need")
-        node = node[part]
-    return node
+    value = get_key(log.rig_config_table, dotted)
+    if value is MISSING:
+        raise LogError(f"{log.path}: rig_config has no {dotted}, which the velocity "
+                       "estimators need")
+    return value
 
 
 def encoder_data(log: TrialLog) -> EncoderData:
@@ -108,17 +108,12 @@ class Estimators:
     def __init__(self, data: EncoderData, request: SettingsRequest = SettingsRequest()) -> None:
         self.data = data
         self.request = request
-        self._quantum: vs.Quantum | None = None
         self._choices: dict[str, vs.Choice] = {}
         self._v: dict[str, Array] = {}
 
+    @functools.cached_property
     def quantum(self) -> vs.Quantum:
-        if self._quantum is None:
-            self._quantum = vs.encoder_quantum(self.data.counts, self.data.cpr)
-        return self._quantum
-
-    def _given(self, value: float, flag: str) -> vs.Choice:
-        return vs.Choice((value, value), f"given ({flag})")
+        return vs.encoder_quantum(self.data.counts, self.data.cpr)
 
     def choice(self, name: str) -> vs.Choice:
         """The setting ``accel_psd``, ``cutoff_hz`` or ``window_s``, with how it was chosen
@@ -128,9 +123,9 @@ class Estimators:
         req, d = self.request, self.data
         given = getattr(req, name, None)
         if name == "accel_psd_ml":
-            c = vs.ml_accel_psd(d.counts, self.quantum(), d.fs)
+            c = vs.ml_accel_psd(d.counts, self.quantum, d.fs)
         elif given is not None:
-            c = self._given(float(given), "--" + name.replace("_", "-"))
+            c = vs.Choice((float(given),) * 2, f"given (--{name.replace('_', '-')})")
         elif req.fixed:
             k, zp, sg = FIXED
             value = {"accel_psd": k.accel_psd, "cutoff_hz": zp.cutoff_hz,
@@ -160,7 +155,7 @@ class Estimators:
         out: dict[str, Any] = {"settings": "fixed" if self.request.fixed else "log"}
         if method == "kalman":
             quantum = (vs.Quantum(2 * np.pi / self.data.cpr, 1, "2π/cpr (configuration)")
-                       if self.request.fixed else self.quantum())
+                       if self.request.fixed else self.quantum)
             out["quantum"] = quantum.as_dict()
             out["measurements"] = (
                 "the angle every tick, R = Δ²/12" if self.request.fixed else
@@ -200,7 +195,7 @@ class Estimators:
                 quantum = 2 * np.pi / d.cpr
                 return _per_joint(lambda x: offline.kalman_rts(
                     d.q, d.fs, offline.KalmanParams(x, quantum)), q_c)
-            qu = self.quantum()
+            qu = self.quantum
             return offline.kalman_quantised(d.counts // qu.steps, qu.rad, d.fs, q_c)
         if method == "zero-phase":
             fc = self.choice("cutoff_hz").value
@@ -212,11 +207,9 @@ class Estimators:
 
 
 def _per_joint(run: Callable[[float], Array], values: tuple[float, float]) -> Array:
-    first = run(values[0])
-    if values[1] == values[0]:
-        return first
-    out = first.copy()
-    out[:, 1] = run(values[1])[:, 1]
+    out = run(values[0])
+    if values[1] != values[0]:
+        out[:, 1] = run(values[1])[:, 1]
     return out
 
 
@@ -263,18 +256,12 @@ def lag_seconds(v: Array, ref: Array, fs: float, max_lag_s: float = 0.05) -> flo
     if max_lag < 2:
         return float("nan")
     lags = np.arange(-max_lag, max_lag + 1)
-    cost = np.empty(len(lags))
     core = slice(max_lag, n - max_lag)
-    for i, lag in enumerate(lags):
-        shifted = np.roll(ref, lag, axis=0)
-        cost[i] = np.mean((v[core] - shifted[core]) ** 2)
+    cost = np.array([np.mean((v[core] - np.roll(ref, lag, axis=0)[core]) ** 2) for lag in lags])
     k = int(np.argmin(cost))
-    frac = 0.0
     if 0 < k < len(lags) - 1:
-        den = cost[k - 1] - 2 * cost[k] + cost[k + 1]
-        if den > 0:
-            frac = 0.5 * (cost[k - 1] - cost[k + 1]) / den
-    return float((lags[k] + frac) / fs)
+        return vs.parabola_min(lags[k - 1:k + 2], cost[k - 1:k + 2]) / fs
+    return float(lags[k] / fs)
 
 
 @dataclass(frozen=True)

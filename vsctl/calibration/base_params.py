@@ -36,7 +36,7 @@ from vsctl.analysis.friction.uncertainty import (
 )
 from vsctl.errors import AnalysisError
 from vsctl.logio.reader import TrialLog
-from vsctl.models.lugre import LugreParams
+from vsctl.models.lugre import LugreParams, steady_friction_array
 from vsctl.velocity.filters import filtfilt
 from vsctl.velocity.rig import butterworth
 
@@ -64,7 +64,6 @@ class BaseParams:
     cov: tuple[tuple[float, ...], ...]
     rows: tuple[int, int]  # per joint
     residual_rms_nm: tuple[float, float]
-    correlation_ticks: float
 
 
 @dataclass(frozen=True)
@@ -90,12 +89,6 @@ def motion_data(log: TrialLog) -> MotionData:
     return MotionData(filtfilt(b, a, filtfilt(b, a, q)), filtfilt(b, a, v1), acc,
                       filtfilt(b, a, filtfilt(b, a, tau)), v1,
                       d.saturated, fs)
-
-
-def steady_friction(p: LugreParams, v: Array) -> Array:
-    """LuGre's steady-state friction at velocity v (eq. 35 with ż = 0), N·m."""
-    return np.asarray(np.sign(v) * (p.fc + (p.fs - p.fc) * np.exp(-(v / p.vs) ** 2))
-                      + p.sigma2 * v, dtype=np.float64)
 
 
 def regressor_rows(q: Array, v: Array, a: Array) -> tuple[Array, Array]:
@@ -131,7 +124,9 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
     for d in data:
         y1, y2 = regressor_rows(d.q, d.v, d.a)
         for j, y in enumerate((y1, y2)):
-            f = filtfilt(b_, a_, filtfilt(b_, a_, steady_friction(friction[j], d.v_raw[:, j])))
+            p = friction[j]
+            f = steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, d.v_raw[:, j])
+            f = filtfilt(b_, a_, filtfilt(b_, a_, f))
             keep = _usable(d, j, friction[j].vs)
             rows[j].append(y[keep])
             rhs[j].append(d.tau[keep, j] - f[keep])
@@ -175,5 +170,4 @@ def fit_base_params(data: list[MotionData], friction: tuple[LugreParams, LugrePa
     return BaseParams((float(theta[0]), float(theta[1]), float(theta[2])),
                       (float(se[0]), float(se[1]), float(se[2])),
                       tuple(tuple(float(x) for x in row) for row in cov), counts,
-                      (float(np.sqrt(np.mean(res[0] ** 2))), float(np.sqrt(np.mean(res[1] ** 2)))),
-                      corr)
+                      (float(np.sqrt(np.mean(res[0] ** 2))), float(np.sqrt(np.mean(res[1] ** 2)))))

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.params import dac_params_from_config
 from vsctl.config.plant import PlantSource, Rig, read_plant_file
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
@@ -185,17 +186,11 @@ def validate_twin(plant_file: Path, logs: Sequence[Path], *, seeds: int = DEFAUL
         raise ConfigError(f"--seeds {seeds}: the noise floor needs at least 2 runs of the twin")
     if not logs:
         raise ConfigError("validate-twin needs at least one log")
-    source = read_plant_file(plant_file)  # refused before any log is read
-    verdicts = []
-    result_source: PlantSource | None = None
-    for path in logs:
-        verdict, src = gate_log(read_log(path, GATE_TOPICS), plant_file, seeds=seeds,
-                                factor=factor, torque_cutoff_hz=torque_cutoff_hz,
-                                config_files=config_files, overrides=overrides)
-        verdicts.append(verdict)
-        result_source = src
-    assert result_source is not None and result_source.path == source.path
-    return GateResult(result_source, tuple(verdicts), factor, torque_cutoff_hz)
+    read_plant_file(plant_file)  # refused before any log is read
+    gated = [gate_log(read_log(path, GATE_TOPICS), plant_file, seeds=seeds, factor=factor,
+                      torque_cutoff_hz=torque_cutoff_hz, config_files=config_files,
+                      overrides=overrides) for path in logs]
+    return GateResult(gated[-1][1], tuple(v for v, _ in gated), factor, torque_cutoff_hz)
 
 
 def gate_log(log: TrialLog, plant_file: Path | None, *, seeds: int = DEFAULT_SEEDS,
@@ -243,13 +238,10 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
     logged = log_traces(log)
     base_seed = log.config.sim.seed
     seed_list = tuple((base_seed + i) % 2**32 for i in range(1, seeds + 1))
-    runs: list[Traces] = []
-    rig: Rig | None = None
-    for seed in seed_list:
-        rig = closed_loop_rig(log, config_files, [*overrides, f"sim.seed={seed}"],
-                              plant=plant_file)
-        runs.append(twin_traces(rig, len(logged.q)))
-    assert rig is not None
+    rigs = [closed_loop_rig(log, config_files, [*overrides, f"sim.seed={seed}"], plant=plant_file)
+            for seed in seed_list]
+    runs = [twin_traces(rig, len(logged.q)) for rig in rigs]
+    rig = rigs[-1]  # the runs differ only in their seed
     fw = rig.firmware
     n = min(len(r.q) for r in (logged, *runs))
     t_end = n / logged.fs
@@ -262,8 +254,9 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
     if logged.limit != runs[0].limit:
         reasons.append("the log ended at the joint limits and the twin did not" if logged.limit
                        else "the twin left the joint limits and the log did not")
+    dac = dac_params_from_config(fw)  # the torque of one DAC step, the finer joint's
     resolution = {"joint_angle": 2 * math.pi / fw.encoder.cpr,
-                  "torque": _dac_step_nm(rig), "pixel": 1.0}
+                  "torque": min(dac.lsb_v / v for v in dac.volts_per_nm), "pixel": 1.0}
     b, a = butterworth(TORQUE_ORDER, torque_cutoff_hz, logged.fs)
     smooth = [filtfilt(b, a, r.tau[:n]) for r in (logged, *runs)]
     channels = []
@@ -287,14 +280,6 @@ def _gate(log: TrialLog, plant_file: Path | None, seeds: int, factor: float,
                                     resolution[name], ratio, ok))
     return (LogVerdict(log.path, n, seed_list, servo_from, last_from, tuple(channels),
                        tuple(reasons)), rig.source, (logged, runs[0], smooth))
-
-
-def _dac_step_nm(rig: Rig) -> float:
-    """The torque of one DAC step, the finer joint's (N·m)."""
-    from vsctl.config.params import dac_params_from_config
-
-    dac = dac_params_from_config(rig.firmware)
-    return min(dac.lsb_v / v for v in dac.volts_per_nm)
 
 
 def _stat(diff: Array) -> Stat:

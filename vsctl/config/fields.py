@@ -10,10 +10,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import types
 import typing
 import unicodedata
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
@@ -28,8 +27,6 @@ def did_you_mean(word: str, choices: typing.Iterable[str]) -> str:
     return f"; did you mean {close[0]!r}?" if close else ""
 
 T = TypeVar("T")
-
-Check = Callable[[float], bool]
 
 
 @dataclass(frozen=True)
@@ -87,17 +84,8 @@ def param(doc: str, unit: str = "", check: Constraint | None = None,
     return field(metadata={"doc": doc, "unit": unit, "check": check, "choices": choices})
 
 
-def _describe(value: object) -> str:
-    if isinstance(value, str):
-        return repr(value)
-    if isinstance(value, float) and math.isfinite(value) and value == int(value):
-        return repr(value)
-    return repr(value) if not isinstance(value, list) else "[" + ", ".join(
-        _describe(v) for v in value) + "]"
-
-
 def _fail(key: str, value: object, expected: str) -> ConfigError:
-    return ConfigError(f"config key {key}: got {_describe(value)}, expected {expected}")
+    return ConfigError(f"config key {key}: got {value!r}, expected {expected}")
 
 
 def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any:
@@ -166,8 +154,6 @@ def _convert(key: str, value: object, annotation: Any, meta: Mapping[str, Any]) 
             raise ConfigError(f"config key {key}: got a list of {len(value)} values, expected "
                               f"at most {MAX_LIST}")
         return tuple(_scalar(f"{key}[{i}]", v, inner, meta) for i, v in enumerate(value))
-    if origin is types.UnionType or origin is typing.Union:
-        raise TypeError("unions are not used in configuration sections")
     return _scalar(key, value, annotation, meta)
 
 
@@ -201,7 +187,8 @@ def build_section(cls: type[T], table: object, prefix: str) -> T:
 
 
 def section_to_dict(obj: object) -> dict[str, Any]:
-    """The TOML/JSON-able table of a configuration section (tuples become lists)."""
+    """The TOML/JSON-able table of a frozen dataclass — a configuration section, or a result
+    whose ``as_dict`` is its fields — in field order (tuples become lists)."""
     out: dict[str, Any] = {}
     for fld in dataclasses.fields(obj):  # type: ignore[arg-type]
         value = getattr(obj, fld.name)

@@ -90,6 +90,19 @@ def _depth(value: object) -> int:
     return deepest
 
 
+MISSING = object()  # what :func:`get_key` gives for a key a table does not hold
+
+
+def get_key(table: Mapping[str, Any], key: str) -> Any:
+    """The value at the dotted ``key`` of a nested table, or :data:`MISSING`."""
+    node: Any = table
+    for part in key.split("."):
+        if not isinstance(node, Mapping) or part not in node:
+            return MISSING
+        node = node[part]
+    return node
+
+
 def merge(base: Mapping[str, Any], top: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     """Deep-merge ``top`` onto ``base``: tables merge, any other value replaces."""
     out = copy.deepcopy(dict(base))
@@ -196,10 +209,8 @@ def with_added_keys(table: Mapping[str, Any]) -> dict[str, Any]:
         if new not in out and isinstance(source, dict):
             out[new] = {key: copy.deepcopy(source[key]) for key in keys if key in source}
     for dotted, value in ADDED_KEYS.items():
-        *path, name = dotted.split(".")
-        node: Any = out
-        for part in path:
-            node = node.get(part) if isinstance(node, dict) else None
+        head, _, name = dotted.rpartition(".")
+        node = get_key(out, head)
         if isinstance(node, dict) and name not in node:
             node[name] = copy.deepcopy(value)
     return out

@@ -344,7 +344,6 @@ def n_rigid_parameters(plane: str) -> int:
 # Which side of the rig each key belongs to (docs/configuration.md, "Plant and firmware").
 PLANT_TABLES = ("robot", "friction", "camera")
 PLANT_SIM_KEYS = ("cogging_nm", "cogging_cycles", "torque_noise_nm")
-SIMULATION_KEYS = ("sim.q0", "sim.plant_substeps", "sim.seed")
 
 Role = Literal["plant", "firmware", "simulation"]
 
@@ -362,9 +361,7 @@ def key_role(key: str) -> Role:
     if head in PLANT_TABLES:
         return "plant"
     if head == "sim":
-        if rest.split(".")[0].split("[")[0] in PLANT_SIM_KEYS:
-            return "plant"
-        return "simulation"
+        return "plant" if rest.split(".")[0].split("[")[0] in PLANT_SIM_KEYS else "simulation"
     return "firmware"
 
 

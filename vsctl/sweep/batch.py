@@ -11,7 +11,7 @@ import pandas as pd
 from vsctl import progress
 from vsctl.errors import VsctlError
 from vsctl.logio.quality import notice
-from vsctl.sweep.runner import ResultsFile, _safe, check_results_path, dask_client
+from vsctl.sweep.runner import _safe, check_results_path, dask_client, write_results
 
 COMMANDS = ("info", "identify-friction", "check-sliding", "replay")
 _QUALITY = "_read_quality"
@@ -49,12 +49,10 @@ def analyse(command: str, path: str) -> dict[str, Any]:
     elif command == "check-sliding":
         from vsctl.analysis.sliding import check_sliding
         doc = check_sliding(log).as_dict()
-    elif command == "replay":
+    else:  # replay (run_batch has checked the command)
         from vsctl.replay import open_loop, replay_config
         doc = open_loop(log, replay_config(log)).as_dict()
         doc.pop("divergence", None)
-    else:
-        raise VsctlError(f"batch command {command!r}: expected one of {', '.join(COMMANDS)}")
     row: dict[str, Any] = {"damage": log.damage or ""}
     _flatten("", doc, row)
     row[_QUALITY] = log.quality  # told to the user by run_batch, then dropped
@@ -76,18 +74,16 @@ def run_batch(command: str, logs: list[Path], out: Path, *, scheduler: str | Non
 
         futures = client.map(_safe, [analyse] * len(logs), [command] * len(logs),
                              [str(p.resolve()) for p in logs], pure=False)
-        order = {fut.key: i for i, fut in enumerate(futures)}
-        results: list[dict[str, Any]] = [{} for _ in logs]
         with progress.task(f"batch {command}", len(logs), "log") as bar:
-            for fut in as_completed(futures):  # type: ignore[no-untyped-call]
-                results[order[fut.key]] = fut.result()
+            for _ in as_completed(futures):  # type: ignore[no-untyped-call]
                 bar.advance()
-        for p, result in zip(logs, results, strict=True):
+        for p, fut in zip(logs, futures, strict=True):
+            result = fut.result()
             quality = result.pop(_QUALITY, None)
             if quality is not None:
                 notice(quality)  # a damaged input is told as if read here
             rows.append({"log": str(p), **result})
     table = pd.DataFrame(rows)
     table["wall_s"] = time.perf_counter() - start
-    ResultsFile(out).write(table)
+    write_results(out, table)
     return table

@@ -28,19 +28,19 @@ def run_case(spec_base: str | None, overrides: list[str], duration_s: float | No
              metrics: tuple[str, ...], plant: str | None = None) -> dict[str, Any]:
     """One closed-loop simulated trial scored with the library's metrics (runs on a worker);
     ``plant``: the plant file it runs on (the firmware is the case's configuration)."""
-    from vsctl.analysis.tracking import reversal_errors, tracking_summary
+    from vsctl.analysis.tracking import reversal_errors
     from vsctl.config.plant import build_rig
-    from vsctl.logio.reader import read_log
+    from vsctl.logio import schemas as S
     from vsctl.sim.trial import simulate_to_file
 
     start = time.perf_counter()
     rig = build_rig(None, [Path(spec_base)] if spec_base else [], overrides,
                     Path(plant) if plant else None, kind="config")
     with tempfile.TemporaryDirectory(prefix="vsctl-case-") as tmp:
-        path = Path(tmp) / "case.mcap"
-        simulate_to_file(rig.plant, path, duration_s=duration_s, firmware=rig.firmware)
-        log = read_log(path)
-        s = tracking_summary(log)
+        run = simulate_to_file(rig.plant, Path(tmp) / "case.mcap", duration_s=duration_s,
+                               firmware=rig.firmware, keep=(S.TOPIC_CAMERA,))
+        s, log = run.tracking(), run.log  # from the trial's blocks: the file is not read back
+        assert s is not None and log is not None  # a visual servo, its frames kept
         values: dict[str, Any] = {
             "rms_px": s.rms_px, "rms_last10_px": s.rms_last10_px,
             "max_last10_px": s.max_last10_px, "max_px": s.max_px,
@@ -78,10 +78,8 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         except (OSError, TimeoutError) as err:
             raise VsctlError(f"cannot reach the Dask scheduler at {scheduler} ({err})"
                              ) from None
-        try:
+        with client:
             yield client
-        finally:
-            client.close()  # type: ignore[no-untyped-call]
         return
     n = workers or os.cpu_count() or 1
     with LocalCluster(n_workers=n, threads_per_worker=1,  # type: ignore[no-untyped-call]
@@ -90,27 +88,26 @@ def dask_client(scheduler: str | None, workers: int | None) -> Iterator[Any]:
         yield client
 
 
-@dataclass
-class ResultsFile:
-    path: Path
+def read_results(path: Path) -> pd.DataFrame:
+    """A results table (.csv or .parquet); empty when there is none yet."""
+    if not path.exists():
+        return pd.DataFrame()
+    try:
+        if path.suffix == ".parquet":
+            return pd.read_parquet(path)
+        return pd.read_csv(path)
+    except Exception as err:
+        raise VsctlError(f"{path}: cannot read the existing results ({err})") from None
 
-    def read(self) -> pd.DataFrame:
-        if not self.path.exists():
-            return pd.DataFrame()
-        try:
-            if self.path.suffix == ".parquet":
-                return pd.read_parquet(self.path)
-            return pd.read_csv(self.path)
-        except Exception as err:
-            raise VsctlError(f"{self.path}: cannot read the existing results ({err})") from None
 
-    def write(self, frame: pd.DataFrame) -> None:
-        tmp = self.path.with_name(self.path.name + ".partial")
-        if self.path.suffix == ".parquet":
-            frame.to_parquet(tmp, index=False)
-        else:
-            frame.to_csv(tmp, index=False)  # floats as repr: shortest exact round trip
-        os.replace(tmp, self.path)
+def write_results(path: Path, frame: pd.DataFrame) -> None:
+    """Write a results table atomically (beside it, then renamed into place)."""
+    tmp = path.with_name(path.name + ".partial")
+    if path.suffix == ".parquet":
+        frame.to_parquet(tmp, index=False)
+    else:
+        frame.to_csv(tmp, index=False)  # floats as repr: shortest exact round trip
+    os.replace(tmp, path)
 
 
 def check_results_path(path: Path, resume: bool, force: bool) -> None:
@@ -142,8 +139,7 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
               workers: int | None = None, resume: bool = False, force: bool = False,
               echo: Echo = lambda s: None) -> SweepOutcome:
     check_results_path(results, resume, force)
-    store = ResultsFile(results)
-    table = store.read() if resume else pd.DataFrame()
+    table = read_results(results) if resume else pd.DataFrame()
     finished = set(table["case_id"]) if "case_id" in table else set()
     todo = [c for c in spec.cases if c.case_id not in finished]
     plan = (f"{len(spec.cases)} cases, {len(spec.cases) - len(todo)} already done, "
@@ -169,7 +165,7 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
                 result = fut.result()
                 failed += bool(result.get("error"))
                 rows.append({"case_id": case.case_id, **_flat(case.params), **result})
-                store.write(pd.DataFrame(rows))
+                write_results(results, pd.DataFrame(rows))
                 bar.advance()
                 bar.describe(f"{failed} failed" if failed else "")
     else:

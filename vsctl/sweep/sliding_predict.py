@@ -21,10 +21,11 @@ given, as ``vsctl sweep`` does.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -152,6 +153,7 @@ class Prediction:
     config_files: tuple[str, ...]
     replica: WhatIfTrial  # at the log's γs2
     other_seed: WhatIfTrial  # the replica with other sensor noise
+    spread: float  # trial-to-trial spread of sup ‖ε4‖: |other seed / replica − 1|
     search: Search  # short trials
     limits: tuple[Limit, ...]
     gamma_star: float | None  # the prediction: held on a confirmation trial (or the search's)
@@ -162,12 +164,6 @@ class Prediction:
     wall_s: float
     plant: PlantSource  # which plant the what-if trials ran on
     notes: tuple[str, ...] = field(default=())
-
-    @property
-    def spread(self) -> float:
-        """Trial-to-trial spread of sup ‖ε4‖: |other seed / replica − 1|."""
-        a, b = self.replica.verdict.eps4_sup_norm, self.other_seed.verdict.eps4_sup_norm
-        return abs(b / a - 1.0) if a > 0 else 0.0
 
     def as_dict(self) -> dict[str, Any]:
         return {"trial_s": self.trial_s, "pd_init_s": self.pd_init_s,
@@ -265,12 +261,10 @@ def _confirm(runner: _Runner, g_short: float, g_max: float, duration_s: float
         gs = sorted({min(g_max, g_short * CONFIRM_STEP ** (r * width + i)) for i in range(width)})
         runner.run([(BASELINE, g, duration_s) for g in gs],
                    planned_more=(CONFIRM_ROUNDS - r - 1) * width)
-        held = [t.gamma_s2 for t in runner.trials(BASELINE, duration_s) if t.verdict.holds]
-        if held or gs[-1] >= g_max:
+        if _bracket(runner.trials(BASELINE, duration_s))[0] is not None or gs[-1] >= g_max:
             break
     trials = tuple(runner.trials(BASELINE, duration_s))
-    held = [t.gamma_s2 for t in trials if t.verdict.holds]
-    return (min(held) if held else None), trials
+    return _bracket(trials)[0], trials
 
 
 def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
@@ -309,7 +303,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     toggles = tuple(TOGGLES) if opts.limits else ()
     first = [(BASELINE, g_trial, short), (OTHER_SEED, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
-    with _Workers(opts, workers) as (pool, client), \
+    with _workers(opts, workers) as (pool, client), \
             progress.task("what-if trials", None, "trial") as bar:
         runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, client,
                          bar)
@@ -331,7 +325,7 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
               runner.done[(k, g_trial, short)].verdict.holds, limit_searches.get(k), spread)
         for k in toggles)
     return Prediction(opts.trial_s, pd, g_max, basis, fit,
-                      tuple(str(p) for p in config_files), replica, other, search, limits,
+                      tuple(str(p) for p in config_files), replica, other, spread, search, limits,
                       confirmed, confirm_s if confirm else None, confirm, workers,
                       len(runner.done), time.perf_counter() - start, source, tuple(notes))
 
@@ -344,30 +338,22 @@ def _log_servo_s(log: TrialLog) -> float:
     return float((mode == "visual-servo").sum()) / log.config.rates.control_hz
 
 
-class _Workers:
+@contextlib.contextmanager
+def _workers(opts: PredictOptions, workers: int) -> Iterator[tuple[Executor | None, Any]]:
     """A process pool (``workers`` > 1), in-process (1), or a Dask client (``scheduler``)."""
+    if opts.scheduler:
+        from vsctl.sweep.runner import dask_client
 
-    def __init__(self, opts: PredictOptions, workers: int) -> None:
-        self.opts, self.workers = opts, workers
-        self._ctx: Any = None
-        self._pool: ProcessPoolExecutor | None = None
-
-    def __enter__(self) -> tuple[Executor | None, Any]:
-        if self.opts.scheduler:
-            from vsctl.sweep.runner import dask_client
-
-            self._ctx = dask_client(self.opts.scheduler, self.opts.workers)
-            return None, self._ctx.__enter__()
-        if self.workers > 1:
-            self._pool = ProcessPoolExecutor(max_workers=self.workers)
-            return self._pool, None
-        return None, None
-
-    def __exit__(self, *exc: object) -> None:
-        if self._ctx is not None:
-            self._ctx.__exit__(*exc)
-        if self._pool is not None:
-            self._pool.shutdown(cancel_futures=True)
+        with dask_client(opts.scheduler, opts.workers) as client:
+            yield None, client
+    elif workers > 1:
+        pool = ProcessPoolExecutor(max_workers=workers)
+        try:
+            yield pool, None
+        finally:
+            pool.shutdown(cancel_futures=True)
+    else:
+        yield None, None
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,13 @@ import numpy as np
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
-from vsctl.config.load import config_to_table, load_config, merge, with_added_keys
+from vsctl.config.load import (
+    config_to_table,
+    get_key,
+    load_config,
+    merge,
+    with_added_keys,
+)
 from vsctl.config.params import arm_params_from_config
 from vsctl.config.plant import PlantSource, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -29,8 +35,6 @@ from vsctl.control import sosm
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import inertia_matrix, inverse_kinematics, jacobian
-
-Vec2 = tuple[float, float]
 
 BASELINE = "as logged"
 # the baseline with other sensor noise: the trial-to-trial spread
@@ -57,9 +61,10 @@ def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
     fit = fit_camera(log) if fit is None else fit
     if plant is None:
         config, fit = rig_from_log(log, config_files, overrides, fit)
-        nominal = load_config(base=log.rig_config_table)
+        have = config_to_table(config)
+        nominal = config_to_table(load_config(base=log.rig_config_table))
         source = build_rig(log.rig_config_table, config_files, overrides).source
-        fitted = tuple(k for k in FITTED_KEYS if _value(config, k) != _value(nominal, k)
+        fitted = tuple(k for k in FITTED_KEYS if get_key(have, k) != get_key(nominal, k)
                        and k not in source.modified)
         return config, fit, replace(source, fitted=fitted)
     rig = build_rig(log.rig_config_table, config_files, overrides, plant)
@@ -69,13 +74,6 @@ def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
                           "log's, which the firmware's controller is built for; the what-if "
                           "trials run one configuration")
     return rig.plant, fit, rig.source
-
-
-def _value(config: RigConfig, key: str) -> Any:
-    node: Any = config_to_table(config)
-    for part in key.split("."):
-        node = node[part]
-    return node
 
 
 def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
@@ -175,18 +173,13 @@ class WhatIfTrial:
                 "wall_s": self.wall_s}
 
 
-def with_gamma(config: RigConfig, gamma_s2: float) -> RigConfig:
-    return replace(config, controller=replace(config.controller,
-                                              gamma_s2=(gamma_s2, gamma_s2)))
-
-
 def run_whatif(config: RigConfig, scenario: str, gamma_s2: float, duration_s: float,
                cutoff_hz: float) -> WhatIfTrial:
     """Simulate one closed-loop trial of ``duration_s`` (PD initialisation included) with
     γs2 on both axes and judge it with ε4 resolved at ``cutoff_hz`` — the baseline's, also
     for a faster camera (runs on a worker process)."""
     start = time.perf_counter()
-    cfg = with_gamma(config, gamma_s2)
+    cfg = replace(config, controller=replace(config.controller, gamma_s2=(gamma_s2, gamma_s2)))
     sig = signals_from_trial(cfg, duration_s, round_pixels=scenario != "no-rounding")
     verdict, _ = judge(sig, CameraModel(cfg.camera.alpha, cfg.camera.theta, cfg.camera.beta),
                        cutoff_hz=cutoff_hz)

@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import hashlib
 import itertools
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -34,7 +33,7 @@ import numpy as np
 import orjson
 
 from vsctl.config.load import read_toml
-from vsctl.config.plant import PlantSource, build_rig, read_plant_file
+from vsctl.config.plant import PlantSource, build_rig, read_plant_file, toml_value
 from vsctl.config.schema import key_role
 from vsctl.errors import ConfigError
 
@@ -49,7 +48,7 @@ class Case:
     params: dict[str, Any]  # dotted key → value
 
     def overrides(self) -> list[str]:
-        return [f"{k}={_toml_value(v)}" for k, v in self.params.items()]
+        return [f"{k}={toml_value(v)}" for k, v in self.params.items()]
 
 
 @dataclass(frozen=True)
@@ -69,16 +68,6 @@ class SweepSpec:
             return PlantSource("config", modified=swept)
         pf = read_plant_file(self.plant)
         return PlantSource("file", self.plant, pf.calibrated, pf.logs, swept)
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, str):
-        return '"' + v.replace('"', '\\"') + '"'
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return repr(float(v)) if isinstance(v, float) else repr(v)
 
 
 def case_id(params: dict[str, Any]) -> str:
@@ -124,9 +113,7 @@ def load_spec(path: Path) -> SweepSpec:
     for m in metrics:
         if m not in METRICS:
             raise ConfigError(f"sweep spec metric {m!r}: expected one of {', '.join(METRICS)}")
-    base = None
-    if "base" in sweep:
-        base = (path.parent / str(sweep["base"])).resolve()
+    base = (path.parent / str(sweep["base"])).resolve() if "base" in sweep else None
     grid = table.get("grid", {})
     rand = table.get("random", {})
     for key, values in grid.items():
@@ -155,7 +142,5 @@ def load_spec(path: Path) -> SweepSpec:
     try:
         build_rig(None, [base] if base else [], spec.cases[0].overrides(), plant)
     except ConfigError as err:
-        raise ConfigError(f"sweep spec {path}: {err}") from None
-    except tomllib.TOMLDecodeError as err:  # pragma: no cover - values come from TOML
         raise ConfigError(f"sweep spec {path}: {err}") from None
     return spec

@@ -15,6 +15,7 @@ velocity`` prints.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -82,12 +83,10 @@ def encoder_quantum(counts: NDArray[np.int64], cpr: int) -> Quantum:
                                 f"change is a multiple of {g})")
 
 
-def _parabola_min(x: Array, y: Array, k: int) -> float:
-    if 0 < k < len(x) - 1:
-        den = y[k - 1] - 2 * y[k] + y[k + 1]
-        if den > 0:
-            return float(x[k] + 0.5 * (x[1] - x[0]) * (y[k - 1] - y[k + 1]) / den)
-    return float(x[k])
+def parabola_min(x: NDArray[Any], y: Array) -> float:
+    """The vertex of the parabola through three evenly spaced points (x[1] if it opens down)."""
+    den = y[0] - 2 * y[1] + y[2]
+    return float(x[1] + 0.5 * (x[1] - x[0]) * (y[0] - y[2]) / den) if den > 0 else float(x[1])
 
 
 def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
@@ -99,16 +98,10 @@ def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
     c = np.asarray(counts, dtype=np.int64) // quantum.steps
     meas = [offline.quantised_measurements(c[:, j], quantum.rad, fs) for j in range(2)]
 
-    def nll(i: int) -> Array:
+    @functools.cache
+    def at(i: int) -> Array:  # the negative log-likelihood at grid point i, per joint
         return np.array([offline.negative_log_likelihood(*meas[j], fs, 10.0 ** grid[i])
                          for j in range(2)])
-
-    seen: dict[int, Array] = {}
-
-    def at(i: int) -> Array:
-        if i not in seen:
-            seen[i] = nll(i)
-        return seen[i]
 
     k = _grid_argmin(at, len(grid), stride=2)
     best: list[float] = []
@@ -117,7 +110,7 @@ def ml_accel_psd(counts: NDArray[np.int64], quantum: Quantum, fs: float,
         i = k[j]
         if 0 < i < len(grid) - 1:
             y = np.array([at(i - 1)[j], at(i)[j], at(i + 1)[j]])
-            best.append(10.0 ** _parabola_min(grid[i - 1:i + 2], y, 1))
+            best.append(10.0 ** parabola_min(grid[i - 1:i + 2], y))
         else:
             best.append(10.0 ** grid[i])
             notes.append(f"joint {j + 1} at the search bound {10.0 ** grid[i]:.0e}")
@@ -138,13 +131,7 @@ def _core(n: int, fs: float) -> slice:
 def _grid_argmin(cost: Callable[[int], Array], n: int, stride: int = 4) -> tuple[int, int]:
     """Per joint, the grid index of the least cost (``cost(i)`` gives both joints): every
     ``stride``-th index first, then every index within a stride of each joint's best."""
-    seen: dict[int, Array] = {}
-
-    def at(i: int) -> Array:
-        if i not in seen:
-            seen[i] = cost(i)
-        return seen[i]
-
+    at = functools.cache(cost)
     coarse = sorted(set(range(0, n, stride)) | {n - 1})
     best = [min(coarse, key=lambda i: float(at(i)[j])) for j in range(2)]
     for j in range(2):
