@@ -261,6 +261,7 @@ COSMIC_RAY: dict[str, tuple[str, ...]] = {
     "vsctl/logio/memory.py": ("--noconftest", "tests/logio/test_mut_memory.py"),
     "vsctl/logio/export.py": ("--noconftest", "tests/logio/test_mut_export.py"),
     "vsctl/logio/tables.py": ("--noconftest", "tests/logio/test_mut_tables.py"),
+    "vsctl/logio/compiled.py": ("--noconftest", "tests/logio/test_mut_compiled.py"),
 }
 # Operators left out, and why: arithmetic replaced by a bitwise, shift, modulo or floor
 # division operator (on float code a TypeError or a mutant that the arithmetic ones already
