@@ -547,3 +547,79 @@ def test_the_trials_end_is_the_latest_last_message_of_any_channel(tmp_path):
     result = scan(path, select=selection((S.TOPIC_ENCODER,), "end-0.1", None))
     assert result.window is not None and result.window.trial_end_s == 2.0
     assert got(result) == expected(path, (S.TOPIC_ENCODER,), 1.9, 2.0)
+
+
+def test_the_prelude_walk_stops_at_the_first_chunk_not_at_the_summarys_channels(tmp_path):
+    """A small log of the mcap library's writer behind a 12 kB metadata record (its prelude
+    is a quarter of the file): the camera registered up front, its channel record in the
+    first chunk, which holds only encoder messages. The walk for channel records stops at
+    the first chunk; one running on would meet the summary's copies of the channel records
+    (as if seen), skip that chunk, and the camera's messages would have no channel."""
+    f = io.BytesIO()
+    w = Writer(f, chunk_size=500, compression=CompressionType.NONE)
+    w.start(profile="", library="test-writer")
+    w.add_metadata(S.TRIAL_METADATA, trial_metadata())
+    w.add_metadata("padding", {"x": "0" * 12_000})
+    sid = w.register_schema("s", "jsonschema", b"{}")
+    enc = w.register_channel(S.TOPIC_ENCODER, "json", sid)
+    cam = w.register_channel(S.TOPIC_CAMERA, "json", sid)
+    for k in range(200):
+        at = T0 + k * 10_000_000
+        w.add_message(enc, at, json.dumps({"t": k / 100}).encode(), at, k)
+        if k >= 100:
+            w.add_message(cam, at, json.dumps({"t": k / 100, "frame": k}).encode(), at, k)
+    w.finish()
+    path = tmp_path / "padded.mcap"
+    path.write_bytes(f.getvalue())
+    data = path.read_bytes()
+    first = next(p for p, op, _ in records(data) if op == Opcode.CHUNK)
+    summary = struct.unpack_from("<Q", data, where(data, Opcode.FOOTER)[0] + 9)[0]
+    assert summary < 8 * first  # 9 × the prelude's end reaches past the summary's start
+    assert chunk_channels(path)[0] == {S.TOPIC_ENCODER}
+    result = scan(path, select=selection((S.TOPIC_CAMERA,)))
+    q = result.quality
+    assert q.problems == [] and q.complete
+    assert got(result) == expected(path, (S.TOPIC_CAMERA,), None, None)
+    assert len(got(result)[S.TOPIC_CAMERA]) == 100
+
+
+def prelude_damaged(path: Path, kind: str) -> tuple[Path, int]:
+    """vsctl's log with its second prelude channel record damaged, the file's size and every
+    other record kept: its body cut after the id ("eof": the next field finds no byte) or one
+    byte into the schema id ("short"), the rest of the record an unknown-opcode record; or a
+    byte of its topic not UTF-8 ("utf8"). Returns the copy and the record's offset."""
+    data = bytearray(path.read_bytes())
+    first = next(p for p, op, _ in records(bytes(data)) if op == Opcode.CHUNK)
+    at, n = [(p, n) for p, op, n in records(bytes(data)) if op == Opcode.CHANNEL and p < first][1]
+    if kind == "utf8":
+        assert data[at + 9 + 8:at + 9 + 9] == b"/"
+        data[at + 9 + 8] = 0xFF  # the topic's first byte
+    else:
+        cut = {"eof": 2, "short": 3}[kind]
+        struct.pack_into("<BQ", data, at, Opcode.CHANNEL, cut)
+        struct.pack_into("<BQ", data, at + 9 + cut, 0x80, n - cut - 9)
+    out = path.with_name(f"{kind}.mcap")
+    out.write_bytes(bytes(data))
+    return out, at
+
+
+@pytest.mark.parametrize(("kind", "why"), [("eof", "EndOfFile"), ("short", "error"),
+                                           ("utf8", "UnicodeDecodeError")])
+def test_a_damaged_prelude_channel_record_is_named_not_raised(tmp_path, kind, why):
+    """A prelude channel record the mcap library cannot read (EndOfFile, struct.error,
+    UnicodeDecodeError): the selective read gives the whole read's result for it — the
+    record named, the data section's CRC failed, its channel's messages not read — and reads
+    every chunk to look for that channel's record."""
+    good = by_vsctl(tmp_path / "v.mcap", trial())
+    bad, at = prelude_damaged(good, kind)
+    named = f"an unreadable channel record at byte {at} ({why})"
+    assert named in scan(bad).quality.problems
+    for globs, frm, to, a, b in (((S.TOPIC_ENCODER,), None, None, None, None),
+                                 ((), "0.5", "1.0", 0.5, 1.0)):
+        result = scan(bad, select=selection(globs, frm, to))
+        q = result.quality
+        assert named in q.problems and q.crc_failures == ["the data section fails its CRC"]
+        assert q.chunks_skipped == 0
+        want = expected(good, globs, a, b)
+        want.pop(S.TOPIC_EVENTS, None)  # the damaged record's channel
+        assert got(result) == want
