@@ -585,13 +585,21 @@ def test_the_prelude_walk_stops_at_the_first_chunk_not_at_the_summarys_channels(
 
 def prelude_damaged(path: Path, kind: str) -> tuple[Path, int]:
     """vsctl's log with its second prelude channel record damaged, the file's size and every
-    other record kept: its body cut after the id ("eof": the next field finds no byte) or one
-    byte into the schema id ("short"), the rest of the record an unknown-opcode record; or a
-    byte of its topic not UTF-8 ("utf8"). Returns the copy and the record's offset."""
+    other record kept: its body cut after the id ("eof": the next field finds no byte), one
+    byte into the schema id ("short") or one byte short of its last field ("meta"), the rest
+    of the record an unknown-opcode record; or a byte of its topic not UTF-8 ("utf8").
+    Returns the copy and the record's offset."""
     data = bytearray(path.read_bytes())
     first = next(p for p, op, _ in records(bytes(data)) if op == Opcode.CHUNK)
     at, n = [(p, n) for p, op, n in records(bytes(data)) if op == Opcode.CHANNEL and p < first][1]
-    if kind == "utf8":
+    if kind == "meta":  # its id and schema id, an empty topic and encoding, 3 of the 4 bytes
+        # of its metadata's length; then a record of opcode 0x00, whose first byte would
+        # complete that length (as 0) for a read that runs past the record
+        body = bytes(data[at + 9:at + 13]) + bytes(4 + 4 + 3)
+        struct.pack_into("<BQ", data, at, Opcode.CHANNEL, len(body))
+        data[at + 9:at + 9 + len(body)] = body
+        struct.pack_into("<BQ", data, at + 9 + len(body), 0x00, n - len(body) - 9)
+    elif kind == "utf8":
         assert data[at + 9 + 8:at + 9 + 9] == b"/"
         data[at + 9 + 8] = 0xFF  # the topic's first byte
     else:
@@ -604,12 +612,13 @@ def prelude_damaged(path: Path, kind: str) -> tuple[Path, int]:
 
 
 @pytest.mark.parametrize(("kind", "why"), [("eof", "EndOfFile"), ("short", "error"),
-                                           ("utf8", "UnicodeDecodeError")])
+                                           ("meta", "error"), ("utf8", "UnicodeDecodeError")])
 def test_a_damaged_prelude_channel_record_is_named_not_raised(tmp_path, kind, why):
     """A prelude channel record the mcap library cannot read (EndOfFile, struct.error,
-    UnicodeDecodeError): the selective read gives the whole read's result for it — the
-    record named, the data section's CRC failed, its channel's messages not read — and reads
-    every chunk to look for that channel's record."""
+    UnicodeDecodeError; a body whose fields would read whole with one byte past the record):
+    the selective read names it as the whole read does, the data section's CRC failed, its
+    channel's messages not read, the others' as mcap reads the undamaged log — and it reads
+    every chunk to look for that channel's record (none is skipped)."""
     good = by_vsctl(tmp_path / "v.mcap", trial())
     bad, at = prelude_damaged(good, kind)
     named = f"an unreadable channel record at byte {at} ({why})"
