@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl.analysis.friction.logdata import listed_ramps
 from vsctl.errors import LogError
 from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
@@ -305,6 +304,10 @@ def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: st
     rep = FrictionReport(result, [provenance(log) for log in logs], joints)
     ramp_logs = [log for log in logs if isinstance(log.experiment_params.get("ramps"), list)]
     for log in ramp_logs[:1]:
+        # here, not at the top: the friction package imports scipy.optimize (0.8 s), which a
+        # report of trials without ramps never needs
+        from vsctl.analysis.friction.logdata import listed_ramps
+
         try:
             listed_ramps(log, 0)  # every entry names its joint, start and end, or one line
         except LogError as err:
