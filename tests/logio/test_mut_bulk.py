@@ -41,20 +41,25 @@ def both(block: TickBlock) -> tuple[bytes, bytes]:
     return bulk.getvalue(), ref.getvalue()
 
 
+def longest_block(with_state: bool, rows: int = 40) -> TickBlock:
+    """A block whose every value is as long as it can be: integers of 20 characters, floats of
+    24, a tick of 19 digits and a rig time of 18 characters."""
+    t = 1234567.1234567891 + np.arange(rows) * 2**-29
+    ints = np.full((rows, 2), LONGEST_INT, dtype=np.int64)
+    state = np.full((rows, 17), LONGEST_FLOAT) if with_state else None
+    mode = np.zeros(rows, dtype=np.int64) if with_state else None
+    return TickBlock(9 * 10**18, t, np.full((rows, 8), LONGEST_FLOAT), ints,
+                     np.full((rows, 4), LONGEST_FLOAT), np.full((rows, 4), LONGEST_FLOAT),
+                     ints, state, mode, (), ("a-mode-of-some-length",) if with_state else ())
+
+
 @pytest.mark.parametrize("with_state", [False, True], ids=["no-state", "state"])
 def test_ticks_whose_every_value_is_as_long_as_it_can_be_fit_the_buffer(with_state):
     """Every integer 20 characters, every float 24, the tick 19 digits, a rig time of 18
     characters that each of a tick's messages copies: the packed bytes are the per-message
     bytes (a buffer sized for one copy of t per tick was overrun — an IndexError with the JIT
     off, a corrupted heap with it on)."""
-    rows = 40
-    t = 1234567.1234567891 + np.arange(rows) * 2**-29
-    ints = np.full((rows, 2), LONGEST_INT, dtype=np.int64)
-    state = np.full((rows, 17), LONGEST_FLOAT) if with_state else None
-    mode = np.zeros(rows, dtype=np.int64) if with_state else None
-    block = TickBlock(9 * 10**18, t, np.full((rows, 8), LONGEST_FLOAT), ints,
-                      np.full((rows, 4), LONGEST_FLOAT), np.full((rows, 4), LONGEST_FLOAT),
-                      ints, state, mode, (), ("a-mode-of-some-length",) if with_state else ())
+    block = longest_block(with_state)
     bulk, ref = both(block)
     assert bulk == ref
 
@@ -222,13 +227,7 @@ def test_the_buffer_at_the_longest_values_has_no_room_beyond_what_is_worked_out(
     commas between fields and rows (per row: the number of columns, less the commas inside
     the arrays a tick's messages copy) — and one per tick field (19 digits of 20 allowed)."""
     rows = 40
-    t = 1234567.1234567891 + np.arange(rows) * 2**-29
-    ints = np.full((rows, 2), LONGEST_INT, dtype=np.int64)
-    state = np.full((rows, 17), LONGEST_FLOAT) if with_state else None
-    mode = np.zeros(rows, dtype=np.int64) if with_state else None
-    block = TickBlock(9 * 10**18, t, np.full((rows, 8), LONGEST_FLOAT), ints,
-                      np.full((rows, 4), LONGEST_FLOAT), np.full((rows, 4), LONGEST_FLOAT),
-                      ints, state, mode, (), ("a-mode-of-some-length",) if with_state else ())
+    block = longest_block(with_state, rows)
     ids = {S.TOPIC_TRUTH: 0, S.TOPIC_ENCODER: 1, S.TOPIC_TORQUE: 2, S.TOPIC_STATE: 3}
     encoder = TickEncoder(ids, 3 if with_state else None, block.modes)
     packed, _ = encoder.pack(block, [], ids, np.zeros(4, dtype=np.int64), 0, 0.1, 0.1)
