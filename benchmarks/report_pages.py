@@ -57,17 +57,9 @@ def main() -> None:
     for _ in range(args.repeat):
         for title, draw in pages:
             with st.report_style():
-                out = PdfPages(io.BytesIO())
-                start = time.process_time()
-                fig = draw(foot)
-                report_pdf._check(fig, title)
-                ticks.prepare(fig)
-                out.savefig(fig)
-                drawn = time.process_time()
-                out.close()
-                closed = time.process_time()
-            best[title] = min(best.get(title, drawn - start), drawn - start)
-            closing[title] = min(closing.get(title, closed - drawn), closed - drawn)
+                drawing, close, _ = draw_into_pdf([(title, draw)], foot)
+            best[title] = min(best.get(title, drawing), drawing)
+            closing[title] = min(closing.get(title, close), close)
     # the two drawing processes as the queue runs them, were each page to cost what it cost
     # here: each takes the dearest page left (PAGE_COST's order) when it is free
     ends = [0.0, 0.0]
@@ -85,6 +77,24 @@ def main() -> None:
           f"left: {max(ends):.3f}s and {min(ends):.3f}s of pages (each also closes its PDF)")
 
 
+def draw_into_pdf(pages: list[tuple[str, Callable[[str], Figure]]], foot: str
+                  ) -> tuple[float, float, int]:
+    """``pages`` drawn into one PDF in memory as a drawing process draws them: the CPU of
+    drawing them, of closing the PDF (the fonts embedded), and the PDF's bytes."""
+    buf = io.BytesIO()
+    out = PdfPages(buf)
+    start = time.process_time()
+    for title, draw in pages:
+        fig = draw(foot)
+        report_pdf._check(fig, title)
+        ticks.prepare(fig)
+        out.savefig(fig)
+    drawn = time.process_time()
+    out.close()
+    closed = time.process_time()
+    return drawn - start, closed - drawn, len(buf.getvalue())
+
+
 VARIANTS = {"Type 3": {"pdf.fonttype": 3}, "TrueType": {"pdf.fonttype": 42},
             "Type 3, streams not compressed": {"pdf.fonttype": 3, "pdf.compression": 0}}
 
@@ -100,21 +110,11 @@ def font_types(pages: list[tuple[str, Callable[[str], Figure]]], foot: str, repe
     for _ in range(repeat):
         for name, rc in VARIANTS.items():
             with st.report_style(), mpl.rc_context(rc):
-                buf = io.BytesIO()
-                out = PdfPages(buf)
-                start = time.process_time()
-                for title, draw in pages:
-                    fig = draw(foot)
-                    report_pdf._check(fig, title)
-                    ticks.prepare(fig)
-                    out.savefig(fig)
-                drawn = time.process_time()
-                out.close()
-                closed = time.process_time()
-            for part, took in (("pages", drawn - start), ("close", closed - drawn)):
+                drawing, close, size = draw_into_pdf(pages, foot)
+            for part, took in (("pages", drawing), ("close", close)):
                 best[name, part] = min(best.get((name, part), took), took)
             best[name, "both"] = best[name, "pages"] + best[name, "close"]
-            best[name, "bytes"] = len(buf.getvalue())
+            best[name, "bytes"] = size
     print(f"all {len(pages)} pages into one PDF, CPU, best of {repeat}, the variants in turn "
           "(ratio: to Type 3)")
     for name in VARIANTS:
