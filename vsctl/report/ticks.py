@@ -1,15 +1,13 @@
 """Ticks, tick labels and grid lines at less cost, the same on the page.
 
-matplotlib makes a tick object for every tick location of every axis at every draw — two
-marks, a grid line and two labels, about 1.5 ms each — and draws each grid line and each mark
-as an artist of its own (about 0.7 ms each). A report page is complete before it is drawn, so
-:func:`prepare` changes how, not what, is drawn: the tick locations inside the view
-(:class:`InView`) and their labels are computed once, by the axis' own locator and formatter;
-each axis' grid lines are drawn as one line collection, its tick marks of a kind as one line
-of markers, and its tick labels as texts where matplotlib's ticks put them (the axes' own
-tick-label transforms, pads and font), and the axis label beside them as matplotlib places it
-(:class:`LabelPlacer`). The axes then have no tick objects at all (null locators):
-matplotlib's public artists, getters and transforms only.
+matplotlib makes a tick object (two marks, a grid line, two labels) for every tick location
+at every draw and draws each grid line and mark as an artist of its own. A report page is
+complete before it is drawn, so :func:`prepare` changes how, not what, is drawn: the tick
+locations inside the view and their labels are computed once, by the axis' own locator and
+formatter, and drawn as one line collection of grid lines, one line of markers a kind of tick
+mark and texts where matplotlib's ticks put their labels, the axis label beside them
+(:class:`LabelPlacer`); the axes then have null locators, so no tick objects. matplotlib's
+public artists, getters and transforms only.
 """
 
 from __future__ import annotations
@@ -23,7 +21,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.text import Text
-from matplotlib.ticker import Locator, NullLocator
+from matplotlib.ticker import NullLocator
 from matplotlib.transforms import Bbox, IdentityTransform, blended_transform_factory
 from numpy.typing import NDArray
 
@@ -31,45 +29,19 @@ GRID_ZORDER = 1.5  # where matplotlib draws an axis (grid and ticks) below the l
 RULES_GID = "vsctl-rules"  # the id (matplotlib's gid) of the artists that draw an axes' rules
 
 
-class InView(Locator):
-    """The tick locations of ``inner`` inside the view interval. matplotlib's locators add a
-    location beyond each end of the axis (to support autoscaling) and matplotlib makes a
-    tick object — two marks, a grid line, two labels, about 1.5 ms — for each location
-    before it drops those outside the view; on the report's pages that was 170 of 430 ticks.
-    Inside the view, the same locations (matplotlib's own test: within 1e-10 of the
-    interval's length, on the axis's scale), so the page is the same."""
-
-    def __init__(self, inner: Locator) -> None:
-        self.inner = inner
-
-    def set_axis(self, axis: Any) -> None:
-        super().set_axis(axis)
-        self.inner.set_axis(axis)
-
-    def __call__(self) -> Any:
-        return self._inside(np.asarray(self.inner(), dtype=float))
-
-    def tick_values(self, vmin: float, vmax: float) -> Any:
-        return self._inside(np.asarray(self.inner.tick_values(vmin, vmax), dtype=float))
-
-    def nonsingular(self, v0: float, v1: float) -> tuple[float, float]:
-        return self.inner.nonsingular(v0, v1)
-
-    def view_limits(self, vmin: float, vmax: float) -> tuple[float, float]:
-        return self.inner.view_limits(vmin, vmax)
-
-    def _inside(self, locs: NDArray[Any]) -> NDArray[Any]:
-        axis: Any = self.axis
-        if axis is None or not len(locs):
-            return locs
-        transform = axis.get_transform()
-        lo, hi = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
-        tol = (hi - lo) * 1e-10
-        with np.errstate(invalid="ignore", divide="ignore"):
-            at = transform.transform(locs)
-        inside: NDArray[Any] = locs[(at >= lo - tol) & (at <= hi + tol)]
-        return inside
-
+def _inside(axis: Any, locs: NDArray[Any]) -> NDArray[Any]:
+    """The tick locations ``locs`` inside the view interval of ``axis`` (matplotlib's own
+    test: within 1e-10 of the interval's length, on the axis' scale); matplotlib's locators
+    add one beyond each end of the axis, for autoscaling."""
+    if not len(locs):
+        return locs
+    transform = axis.get_transform()
+    lo, hi = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
+    tol = (hi - lo) * 1e-10
+    with np.errstate(invalid="ignore", divide="ignore"):
+        at = transform.transform(locs)
+    inside: NDArray[Any] = locs[(at >= lo - tol) & (at <= hi + tol)]
+    return inside
 
 
 Kind = tuple[Any, NDArray[Any], Any]  # an axis' first tick of a kind, its locations, formatter
@@ -85,7 +57,7 @@ def _kinds(axis: Any, minor: bool, seen: dict[tuple[int, bool, tuple[float, ...]
         locator = axis.get_minor_locator() if is_minor else axis.get_major_locator()
         key = (id(locator), is_minor, tuple(float(v) for v in axis.get_view_interval()))
         if key not in seen:
-            seen[key] = np.asarray(locator(), dtype=float)
+            seen[key] = _inside(axis, np.asarray(locator(), dtype=float))
         tick = axis.get_minor_ticks(1)[0] if is_minor else axis.get_major_ticks(1)[0]
         out.append((tick, seen[key], axis.get_minor_formatter() if is_minor
                     else axis.get_major_formatter()))
@@ -208,21 +180,15 @@ def _marks_out(kinds: list[Kind]) -> float:
 
 
 def prepare(fig: Figure) -> None:
-    """Ready a complete page for drawing: every axis places its ticks inside its view only
-    (:class:`InView`); each visible axis' grid lines, tick marks and tick labels are drawn by
-    a line collection, lines of markers and texts in the style its ticks had, its axis label
-    placed beside them (:class:`LabelPlacer`); then every axis' locators are null, so
-    matplotlib makes no tick objects. Once per page, before it is drawn (the tick locations
-    are the view's then: an axes with a fixed aspect has its limits applied first)."""
+    """Ready a complete page for drawing: each visible axis' grid lines, tick marks and tick
+    labels at its tick locations inside the view are drawn by a line collection, lines of
+    markers and texts in the style its ticks had, its axis label placed beside them
+    (:class:`LabelPlacer`); then every axis' locators are null, so matplotlib makes no tick
+    objects. Once per page, before it is drawn (the tick locations are the view's then: an
+    axes with a fixed aspect has its limits applied first); a page prepared is left as it is."""
     todo = [ax for ax in fig.axes if not any(a.get_gid() == RULES_GID for a in ax.get_children())]
     for ax in todo:
         ax.apply_aspect()
-        for axis in (ax.xaxis, ax.yaxis):
-            for get, put in ((axis.get_major_locator, axis.set_major_locator),
-                             (axis.get_minor_locator, axis.set_minor_locator)):
-                locator = get()
-                if not isinstance(locator, InView | NullLocator):  # a shared axis: once
-                    put(InView(locator))
     added: list[tuple[Axes, list[Artist]]] = []
     seen: dict[tuple[int, bool, tuple[float, ...]], NDArray[Any]] = {}
     for ax in todo:  # everything read before any locator is made null (shared axes share them)
