@@ -48,14 +48,10 @@ TRIAL_COLORS = (BLUE, VERMILLION)
 SERIES = (BLUE, VERMILLION, GREEN, PURPLE, ORANGE, SKY, BLACK)
 GREY = "0.45"
 
-# How the fonts are embedded. Type 3 (matplotlib's default: each glyph's outline a PDF
-# procedure) from matplotlib 3.11 on, where a Type 3 font keeps every character as text (a
-# subset of 256 characters a font); TrueType (42) subsets are made by fontTools at each PDF's
-# close, parsing the font's layout tables again for each subset: 0.35-0.45 s of CPU for each
-# drawing process of a report (3 subsets) against 0.02 s, and drawing the text costs more
-# (measured: docs/report.md, Speed). The pages look the same either way (compared as PNG) and
-# their text is extracted alike. Before 3.11 matplotlib draws a Type 3 font's characters past
-# Latin-1 (τ, θ̂, −) as pictures, not text: there the report embeds TrueType.
+# How the fonts are embedded: Type 3 (matplotlib's default) from matplotlib 3.11 on, where a
+# Type 3 font keeps every character as text, and costs less than TrueType (42) subsetting at
+# each PDF's close (docs/report.md, Speed); before 3.11 a Type 3 font's characters past
+# Latin-1 (τ, θ̂, −) are drawn as pictures, not text, so there the report embeds TrueType.
 PDF_FONTTYPE = 3 if tuple(mpl.__version_info__[:2]) >= (3, 11) else 42
 
 # the report's matplotlib settings, in force while its pages are built and saved
@@ -66,13 +62,10 @@ RC: dict[Any, Any] = {
     "axes.prop_cycle": cycler(color=list(SERIES)), "pdf.fonttype": PDF_FONTTYPE,
     "axes.spines.top": False, "axes.spines.right": False, "axes.titlelocation": "left",
     "axes.formatter.useoffset": False,  # tick labels are the values, never value − offset
-    # zlib level 1 for the page streams: 0.1–0.2 s less of a report's CPU than the default 6,
-    # the PDF 12 % larger (one 30 s trial: 0.47 → 0.53 MB of streams, measured)
-    "pdf.compression": 1,
+    "pdf.compression": 1,  # zlib level 1 for the page streams: less CPU, a larger PDF
     # titles at the top of their axes (where matplotlib's automatic placement puts them on
     # these pages: no axes has tick labels or an axis label above it), not placed again at
-    # each draw by measuring the axes' decorations: 0.05-0.1 s of a report's CPU, the pages
-    # the same to the pixel (compared as PNG)
+    # each draw by measuring the axes' decorations
     "axes.titley": 1.0,
 }
 
@@ -164,25 +157,20 @@ def grid(fig: Figure, rows: int, cols: int, *, sharex: bool = True,
     return np.asarray(axes)
 
 
-def legend_above(fig: Figure, handles: Sequence[Any], labels: Sequence[str] | None = None,
-                 ncol: int | None = None) -> None:
-    """One legend for the page, between the title block and the panels (frameless, its
-    lower-left corner at the panels' left edge)."""
-    if not handles:
-        return
-    if labels is None:
-        labels = [str(h.get_label()) for h in handles]
-    fig.legend(list(handles), list(labels), loc="lower left", bbox_to_anchor=(LEFT, 0.86),
-               ncol=ncol or min(len(handles), 5), fontsize=LEGEND_PT, frameon=False,
-               borderaxespad=0.0, handlelength=2.2, columnspacing=1.6)
+def legend_above(fig: Figure, handles: Sequence[Any]) -> None:
+    """One legend of ``handles`` (their labels) for the page, between the title block and the
+    panels (frameless, its lower-left corner at the panels' left edge)."""
+    if handles:
+        fig.legend(list(handles), [str(h.get_label()) for h in handles], loc="lower left",
+                   bbox_to_anchor=(LEFT, 0.86), ncol=min(len(handles), 5), fontsize=LEGEND_PT,
+                   frameon=False, borderaxespad=0.0, handlelength=2.2, columnspacing=1.6)
 
 
-def legend_beside(fig: Figure, ax: Axes, handles: Sequence[Any], size_pt: float = 8.0) -> None:
-    """A legend of ``handles`` (their labels) right of ``ax``, centred on it."""
-    if not handles:
-        return
-    ax.legend(list(handles), [str(h.get_label()) for h in handles], loc="center left",
-              bbox_to_anchor=(1.0, 0.5), fontsize=size_pt, frameon=False)
+def legend_beside(fig: Figure, ax: Axes, handles: Sequence[Any]) -> None:
+    """A legend of ``handles`` (their labels, 8 pt) right of ``ax``, centred on it."""
+    if handles:
+        ax.legend(list(handles), [str(h.get_label()) for h in handles], loc="center left",
+                  bbox_to_anchor=(1.0, 0.5), fontsize=8.0, frameon=False)
 
 
 def line(color: str, label: str, ls: str = "-", lw: float = 1.5, marker: str = "") -> Line2D:
@@ -211,14 +199,9 @@ def decimate(t: NDArray[Any], y: NDArray[Any], n: int = MAX_POINTS
 
 def _extremes(tb: NDArray[Any], yb: NDArray[Any]) -> tuple[NDArray[Any], NDArray[Any]]:
     """Each row's minimum and maximum, in time order."""
-    lo = np.argmin(yb, axis=1)
-    hi = np.argmax(yb, axis=1)
-    rows = np.arange(len(yb))
-    first = np.minimum(lo, hi)
-    second = np.maximum(lo, hi)
-    tt = np.column_stack([tb[rows, first], tb[rows, second]]).ravel()
-    yy = np.column_stack([yb[rows, first], yb[rows, second]]).ravel()
-    return tt, yy
+    at = np.sort(np.column_stack([np.argmin(yb, axis=1), np.argmax(yb, axis=1)]), axis=1)
+    return (np.take_along_axis(tb, at, axis=1).ravel(),
+            np.take_along_axis(yb, at, axis=1).ravel())
 
 
 def thin_marks(t: NDArray[Any], mask: NDArray[Any], side: NDArray[Any], n: int = MAX_POINTS // 2
@@ -248,11 +231,9 @@ def unit_scale(peak: float) -> tuple[float, str]:
     return 10.0**e, f"10{str(e).translate(SUPERSCRIPT)} "
 
 
-def fmt(x: float | None, spec: str = ".3g", unit: str = "") -> str:
-    if x is None or not math.isfinite(x):
-        return "—"
-    text = format(x, spec)
-    return f"{text} {unit}" if unit else text
+def fmt(x: float | None, spec: str = ".3g") -> str:
+    """``x`` formatted by ``spec``; "—" for None or a value that is not finite."""
+    return "—" if x is None or not math.isfinite(x) else format(x, spec)
 
 
 def column_titles(axes: NDArray[Any], labels: Sequence[str]) -> None:

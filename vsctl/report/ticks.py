@@ -77,12 +77,11 @@ def _rules(ax: Axes, name: str, kinds: list[Kind]) -> list[Artist]:
         ends = np.zeros((len(major), 2, 2))
         ends[:, :, 0 if name == "x" else 1] = major[:, None]
         ends[:, 1, 1 if name == "x" else 0] = 1.0
-        lines = LineCollection(list(ends), colors=[grid.get_color()], alpha=grid.get_alpha(),
-                               linewidths=[grid.get_linewidth()],
-                               linestyles=[grid.get_linestyle()],
-                               capstyle=grid.get_solid_capstyle(),
-                               transform=trans(which="grid"), zorder=GRID_ZORDER)
-        out.append(lines)
+        out.append(LineCollection(list(ends), colors=[grid.get_color()],
+                                  alpha=grid.get_alpha(), linewidths=[grid.get_linewidth()],
+                                  linestyles=[grid.get_linestyle()],
+                                  capstyle=grid.get_solid_capstyle(),
+                                  transform=trans(which="grid"), zorder=GRID_ZORDER))
     for mark, locs in [(tick.tick1line, locs) for tick, locs, _ in kinds]:
         if not (mark.get_visible() and len(locs) and mark.get_markersize() > 0.0):
             continue
@@ -92,8 +91,7 @@ def _rules(ax: Axes, name: str, kinds: list[Kind]) -> list[Artist]:
                           markersize=mark.get_markersize(),
                           markeredgewidth=mark.get_markeredgewidth(),
                           markeredgecolor=mark.get_markeredgecolor(), alpha=mark.get_alpha(),
-                          transform=trans(which="tick1"), clip_on=False, zorder=GRID_ZORDER,
-                          gid=RULES_GID))
+                          transform=trans(which="tick1"), clip_on=False, zorder=GRID_ZORDER))
     return out
 
 
@@ -114,7 +112,6 @@ class LabelPlacer(Artist):
         self.labels = labels
         self.marks_out = marks_out
         self.set_zorder(-1e9)
-        self.set_gid(RULES_GID)
 
     def draw(self, renderer: Any) -> None:
         ax = self.ax
@@ -154,10 +151,8 @@ def _labels(ax: Axes, name: str, kinds: list[Kind]) -> list[Text]:
         if formatter.get_offset():  # the report's axes have none (axes.formatter.useoffset)
             raise ValueError(f"a report axis with an offset label ({formatter.get_offset()!r})")
         pad = tick.get_pad() + tick.get_tick_padding()
-        if name == "x":
-            trans, va, ha = ax.get_xaxis_text1_transform(pad)
-        else:
-            trans, va, ha = ax.get_yaxis_text1_transform(pad)
+        text1 = ax.get_xaxis_text1_transform if name == "x" else ax.get_yaxis_text1_transform
+        trans, va, ha = text1(pad)
         style = tick.label1
         for loc, text in zip(locs, texts, strict=True):
             if not text:
