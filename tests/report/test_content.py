@@ -201,8 +201,8 @@ def test_no_nuisance_value_is_printed_as_a_result(reports):
 
 
 def test_the_footer_names_every_log():
-    src = [Provenance(f"log{i}.mcap", f"/x/log{i}.mcap", f"rig t{i}", "presliding", "sim", "rig",
-                      "", "0", f"{i:012d}") for i in range(4)]
+    src = [Provenance(f"log{i}.mcap", f"/x/log{i}.mcap", f"rig t{i}", "presliding", "sim",
+                      f"{i:012d}") for i in range(4)]
     text = footer(src)
     assert all(f"log{i}.mcap" in text for i in range(4)) and "more" not in text
 

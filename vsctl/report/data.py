@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl import __version__
 from vsctl.analysis.info import LogInfo, log_info
 from vsctl.analysis.sliding import SlidingCheck, check_sliding
 from vsctl.analysis.torque_terms import TorqueTerms
@@ -51,11 +50,7 @@ class Provenance:
     trial_id: str  # the log's trial_id, or its rig id and start time (vsctl-log/1 has no id)
     experiment: str
     source: str
-    rig_id: str
-    started_at: str
-    written_by: str  # vsctl version that wrote the log
     config_hash: str  # sha256 of the configuration (canonical JSON), first 12 hex digits
-    report_version: str = __version__
 
 
 def config_hash(table: dict[str, Any]) -> str:
@@ -71,7 +66,6 @@ def provenance(log: TrialLog) -> Provenance:
     started = m.get("started_at", "")
     trial_id = m.get("trial_id") or f"{rig_id or 'unknown rig'} {started or '(no start time)'}"
     return Provenance(log.path.name, str(log.path), trial_id, log.experiment, log.source,
-                      rig_id, started, m.get("vsctl_version", "?"),
                       config_hash(log.rig_config_table))
 
 
@@ -199,7 +193,6 @@ class TrialReport:
     theta_reference: ThetaReference | None = None
     friction_compare: FrictionCompare | None = None
     phase: PhasePortrait | None = None
-    is_simulated: bool = False
     notes: list[str] = field(default_factory=list)  # pages left out, and why
 
     @property
@@ -236,22 +229,16 @@ def theta_names(rigid: int, friction: int) -> tuple[tuple[str, ...], tuple[str, 
     return tuple(names), tuple(units)
 
 
-def _number(v: object) -> str:
-    """A gain as the report prints it; a value that is not a number as it is (the log's
-    configuration is validated before, :func:`trial_report`, so only a caller's table has one)."""
-    return f"{v:g}" if isinstance(v, int | float) and not isinstance(v, bool) else repr(v)
-
-
 def _gains(table: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
+    """The controller's kind and (symbol, value, unit) of each gain its configuration table
+    sets, as the report prints them; the table is a log's, validated (:func:`_require`)."""
     ctrl = table.get("controller", {})
-    if not isinstance(ctrl, dict):
-        return "?", []
     out = []
     for key, symbol, unit in GAINS:
         if key in ctrl and not (key == "gamma_f" and ctrl.get("kind") != "sosm-friction"):
             value = ctrl[key]
-            text = (f"[{', '.join(_number(v) for v in value)}]" if isinstance(value, list)
-                    else _number(value))
+            text = (f"[{', '.join(f'{v:g}' for v in value)}]" if isinstance(value, list)
+                    else f"{value:g}")
             out.append((symbol, text, unit))
     return str(ctrl.get("kind", "?")), out
 
@@ -464,9 +451,6 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
     kind, gains = _gains(log.rig_config_table)
     servo = log.experiment == "visual-servo"
     rep = TrialReport(label, info, provenance(log), kind, gains if servo else [])
-    rep.is_simulated = log.truth_record is not None
-    enc_t = np.asarray(log.channel(S.TOPIC_ENCODER)["t"], dtype=np.float64)
-    rep.t_end = float(enc_t[-1]) if len(enc_t) else 0.0
     cfg = log.config
     if servo:
         rep.servo_start = float(cfg.trajectory.pd_init_s)
@@ -482,6 +466,7 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
                 rep.notes.append(f"no reversal errors: {err}")
     # joint-space experiments: the zero-phase estimate friction identification uses
     rep.joints = joint_series(log, desired=servo, method=BEST if servo else "zero-phase")
+    rep.t_end = float(rep.joints.t[-1]) if len(rep.joints.t) else 0.0
     if servo and log.has(S.TOPIC_STATE):
         rep.internals = controller_series(log)
         rep.theta_reference = theta_reference(log, rep.internals.theta_hat.shape[1],
@@ -503,6 +488,6 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
             rep.friction_compare = truth_friction(log, info.torque_terms)
     elif servo:
         rep.notes.append("no controller pages: the log has no /controller/state")
-    if log.experiment == "pd-hold" and rep.joints is not None:
+    if log.experiment == "pd-hold":
         rep.hold = hold_series(log, rep.joints)
     return rep

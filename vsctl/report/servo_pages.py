@@ -37,10 +37,6 @@ def color(c: int) -> str:
     return st.TRIAL_COLORS[c % 2]
 
 
-def _cols(reps: list[TrialReport]) -> list[str]:
-    return [r.label for r in reps]
-
-
 def time_span(reps: Sequence[TrialReport]) -> tuple[float, float]:
     """The span of every time axis: trial time from 0 to the longest trial's end."""
     return 0.0, max((r.t_end for r in reps), default=1.0) or 1.0
@@ -52,13 +48,6 @@ def _time_axis(ax: Axes, reps: Sequence[TrialReport], label: bool = True) -> Non
         st.reference(ax.axvline(start, color=st.GREY, ls=":", lw=1))
     if label:
         ax.set_xlabel("trial time t (s)")
-
-
-def _page(title: str, subtitle: str, footer: str, rows: int, reps: list[TrialReport]
-          ) -> tuple[Figure, NDArray[Any]]:
-    """A page of ``rows`` panels a trial, one column per trial, rows sharing their y-scale."""
-    fig = st.new_page(title, subtitle, footer)
-    return fig, st.grid(fig, rows, len(reps))
 
 
 def _stack(title: str, subtitle: str, footer: str, rows: int,
@@ -92,7 +81,7 @@ def _finish(fig: Figure, axes: NDArray[Any], reps: list[TrialReport], ylabels: S
     """Row labels on the first column, trial names above the columns, the page's legend."""
     for row, text in enumerate(ylabels):
         axes[row, 0].set_ylabel(text)
-    st.column_titles(axes, _cols(reps))
+    st.column_titles(axes, [r.label for r in reps])
     st.legend_above(fig, handles)
     return fig
 
@@ -103,10 +92,6 @@ def _trial_lines(reps: list[TrialReport]) -> list[Any]:
 
 def _servo_handle() -> Any:
     return st.line(st.GREY, "servo start", ":", lw=1.0)
-
-
-def _last_window(ax: Axes, t_end: float) -> None:
-    ax.axvspan(t_end - LAST_S, t_end, color=st.SKY, alpha=0.12, lw=0, zorder=0)
 
 
 def _difference(t1: NDArray[Any], y1: NDArray[Any], t2: NDArray[Any], y2: NDArray[Any]
@@ -164,7 +149,8 @@ def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
             continue
         for row, y in enumerate((p.error[:, 0], p.error[:, 1], p.norm)):
             axes[row].plot(*st.decimate(p.t, y), color=color(c), lw=0.9)
-        _last_window(axes[2], float(p.t[-1]))
+        axes[2].axvspan(float(p.t[-1]) - LAST_S, float(p.t[-1]), color=st.SKY, alpha=0.12, lw=0,
+                        zorder=0)
     for row, ax in enumerate(axes[:3]):
         st.hline(ax, 1.0, color=st.GREY, ls=":", lw=1)
         if row < 2:
@@ -283,9 +269,10 @@ def torques(reps: list[TrialReport], footer: str) -> Figure:
 
 def velocity(reps: list[TrialReport], footer: str) -> Figure:
     method = next(r.joints.best_method for r in reps if r.joints is not None)
-    fig, axes = _page("Joint velocity", "the rig's causal estimate (logged q̇, black) against "
+    fig = st.new_page("Joint velocity", "the rig's causal estimate (logged q̇, black) against "
                       f"the offline {method} smoother of the encoder counts, and their "
-                      "difference", footer, 4, reps)
+                      "difference", footer)
+    axes = st.grid(fig, 4, len(reps))
     for c, _, j, col in _columns(axes, reps, lambda r: r.joints):
         for k in range(2):
             ax = axes[k, c]
@@ -302,30 +289,32 @@ def velocity(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def internals(reps: list[TrialReport], footer: str) -> Figure:
-    friction = any(r.internals is not None and r.internals.theta_hat.shape[1] >
-                   r.internals.rigid for r in reps)
-    fig, axes = _page("Controller internals", "the visual error surface Ssδ, the joint surface "
-                      "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0) against their "
-                      "references (dashed)", footer, 5 if friction else 3, reps)
     series = [r.internals for r in reps if r.internals is not None]
-    units = series[0].theta_units
-    # Θ̂ rows: (columns of Θ̂ of a trial, unit); each row drawn in one power of 1000 of its unit
-    rows: list[tuple[Callable[[Any], list[int]], str]] = [
-        (lambda ci: list(range(ci.rigid)), units[0])]
+    friction = any(ci.theta_hat.shape[1] > ci.rigid for ci in series)
+    fig = st.new_page("Controller internals", "the visual error surface Ssδ, the joint surface "
+                      "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0) against their "
+                      "references (dashed)", footer)
+    axes = st.grid(fig, 5 if friction else 3, len(reps))
+    # Θ̂ rows: (columns of Θ̂ of a trial, unit, name, what the reference is); each row drawn in
+    # one power of 1000 of its unit
+    rows: list[tuple[Callable[[Any], list[int]], str, str, str]] = [
+        (lambda ci: list(range(ci.rigid)), series[0].theta_units[0], "Θ̂b", "θb of the arm")]
     if friction:
-        rows += [(lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[0::2], "N·m·s/rad"),
-                 (lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[1::2], "N·m")]
+        rows += [(lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[0::2], "N·m·s/rad",
+                  "Θ̂f, |q̇|", "σ2 of each joint's friction"),
+                 (lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[1::2], "N·m",
+                  "Θ̂f, const.", "Fc of each joint's friction")]
     scales = [st.unit_scale(max((float(np.max(np.abs(ci.theta_hat[:, pick(ci)])))
                                  for ci in series if pick(ci)), default=0.0))
-              for pick, _ in rows]
+              for pick, *_ in rows]
     beside: list[tuple[Axes, list[Any]]] = []  # Θ̂ panels and their lines, named beside
     for c, r, ci, _ in _columns(axes, reps, lambda r: r.internals):
         for row, y in enumerate((ci.s_sdelta, ci.sq_hat)):
             for k in range(2):
                 axes[row, c].plot(*st.decimate(ci.t, y[:, k]), color=AXIS_COLORS[k], lw=0.7)
         ref = r.theta_reference
-        for row, ((pick, unit), (factor, _)) in enumerate(zip(rows, scales, strict=True),
-                                                               start=2):
+        for row, ((pick, unit, _, what), (factor, _)) in enumerate(zip(rows, scales,
+                                                                       strict=True), start=2):
             ax, cols = axes[row, c], pick(ci)
             if not cols:
                 ax.axis("off")
@@ -350,8 +339,6 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
                 else:
                     off_scale.append(f"{'±' if both else ''}{st.fmt(value, '.3g')}")
             if ref is not None:
-                what = {2: "θb of the arm", 3: "σ2 of each joint's friction",
-                        4: "Fc of each joint's friction"}[row]
                 text = f"dashed: {ref.source} {what}"
                 if off_scale:
                     text += (f"; off scale (> 3× the estimates): {', '.join(off_scale)} {unit}")
@@ -361,10 +348,9 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     for row in range(2, 2 + len(rows)):  # a strip above the data for the references' note
         lo, hi = axes[row, 0].get_ylim()
         axes[row, 0].set_ylim(lo, hi + 0.35 * (hi - lo))
-    names = ["Θ̂b", "Θ̂f, |q̇|", "Θ̂f, const."]
     ylabels = ["Ssδ (px/s)", "Ŝq (rad/s)"] + [
-        f"{name} ({prefix}{unit})" for name, (_, unit), (_, prefix)
-        in zip(names, rows, scales, strict=False)]
+        f"{name} ({prefix}{unit})" for (_, unit, name, _), (_, prefix) in zip(rows, scales,
+                                                                               strict=True)]
     _finish(fig, axes, reps, ylabels, [st.line(AXIS_COLORS[0], "u axis / joint 1"),
                                        st.line(AXIS_COLORS[1], "v axis / joint 2"),
                                        _servo_handle()])
@@ -443,9 +429,10 @@ def reversals(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def sliding(reps: list[TrialReport], footer: str) -> Figure:
-    fig, axes = _page("Sliding condition", "|ε4| (eq. 34) against γs2 per image axis, on a log "
-                      "scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
-                      footer, 2, reps)
+    fig = st.new_page("Sliding condition", "|ε4| (eq. 34) against γs2 per image axis, on a "
+                      "log scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
+                      footer)
+    axes = st.grid(fig, 2, len(reps))
     lo, hi = [np.inf, np.inf], [0.0, 0.0]
     data = [d for d in (_sliding_data(r) for r in reps) if d is not None]
     floors = [max(1e-3, 0.3 * min(min(sc.gamma_s2[k] for sc, _ in data),
