@@ -70,6 +70,15 @@ def provenance(log: TrialLog) -> Provenance:
 
 
 @dataclass(frozen=True)
+class DesiredJoints:
+    """The angles the image trajectory asks for (via the nominal camera and IK), decimated."""
+
+    t: Array  # s
+    q: Array  # (N, 2) rad
+    error: Array  # (N, 2) rad, the encoder's angles less ``q`` at ``t``
+
+
+@dataclass(frozen=True)
 class JointSeries:
     t: Array
     q: Array  # (T, 2) rad
@@ -79,9 +88,7 @@ class JointSeries:
     qd_rig: Array  # (T, 2) rad/s, the rig's estimate as logged
     qd_best: Array  # (T, 2) rad/s, offline
     best_method: str
-    t_desired: Array | None = None  # decimated times of q_desired
-    q_desired: Array | None = None  # from the image trajectory via the nominal camera and IK
-    q_error: Array | None = None  # q − q_desired at t_desired, rad
+    desired: DesiredJoints | None = None
 
     @property
     def saturated(self) -> NDArray[np.bool_]:
@@ -251,19 +258,18 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
     data = encoder_data(log)
     tau_max = tuple(log.rig_config_table.get("robot", {}).get("tau_max", [np.inf, np.inf]))
     t = np.asarray(enc["t"], dtype=np.float64)
-    t_des = q_des = q_err = None
+    goal = None
     if desired:
         step = max(1, len(t) // 3000)
-        t_des = t[::step]
         try:
-            q_des = desired_joint_path(log.config, t_des)
-            q_err = data.q[::step] - q_des
+            q_des = desired_joint_path(log.config, t[::step])
+            goal = DesiredJoints(t[::step], q_des, data.q[::step] - q_des)
         except AnalysisError:  # the circle leaves the reach: no desired angles
-            t_des = None
+            pass
     return JointSeries(t, data.q, np.asarray(tq["tau"], dtype=np.float64),
                        np.asarray(tq["tau_demand"], dtype=np.float64),
                        (float(tau_max[0]), float(tau_max[1])), data.qd_logged,
-                       log_velocity(log, method), method, t_des, q_des, q_err)
+                       log_velocity(log, method), method, goal)
 
 
 def controller_series(log: TrialLog) -> ControllerSeries:

@@ -63,14 +63,20 @@ def _stack(title: str, subtitle: str, footer: str, rows: int,
     return fig, axes
 
 
+def _every(reps: Sequence[TrialReport], get: Callable[[TrialReport], T | None]) -> list[T]:
+    """``get`` of each trial: a page is planned only for trials that all have its data
+    (:func:`vsctl.report.pdf.plan`); ValueError if one has not (a bug)."""
+    data = [d for d in map(get, reps) if d is not None]
+    if len(data) != len(reps):
+        raise ValueError("a report page drawn for a trial without its data")
+    return data
+
+
 def _columns(axes: NDArray[Any], reps: list[TrialReport], get: Callable[[TrialReport], T | None]
              ) -> Iterator[tuple[int, TrialReport, T, str]]:
-    """(column, trial, its data, its colour) of each trial that has the data; each column's
+    """(column, trial, its data, its colour) of each trial (:func:`_every`); each column's
     panels get the common time axis, the bottom one labelled."""
-    for c, r in enumerate(reps):
-        data = get(r)
-        if data is None:
-            continue
+    for c, (r, data) in enumerate(zip(reps, _every(reps, get), strict=True)):
         yield c, r, data, color(c)
         for ax in axes[:, c]:
             _time_axis(ax, reps, label=ax is axes[-1, c])
@@ -110,19 +116,16 @@ def image_plane(reps: list[TrialReport], footer: str) -> Figure:
     series = [fig.add_subplot(gs[0, 1])]
     series.append(fig.add_subplot(gs[1, 1], sharex=series[0]))
     series[0].tick_params(labelbottom=False)
-    for c, r in enumerate(reps):
-        if r.pixels is None:
-            continue
-        plane.plot(r.pixels.xs[:, 0], r.pixels.xs[:, 1], ".", ms=2.5, color=color(c))
+    pixels = _every(reps, lambda r: r.pixels)
+    for c, p in enumerate(pixels):
+        plane.plot(p.xs[:, 0], p.xs[:, 1], ".", ms=2.5, color=color(c))
         for k in range(2):
-            series[k].plot(r.pixels.t, r.pixels.xs[:, k], color=color(c), lw=0.9)
-    first = next(r for r in reps if r.pixels is not None)
-    if first.desired_path is not None:
-        plane.plot(first.desired_path[:, 0], first.desired_path[:, 1], color=st.BLACK,
-                   ls="--", lw=1.2)
-    assert first.pixels is not None
+            series[k].plot(p.t, p.xs[:, k], color=color(c), lw=0.9)
+    path = reps[0].desired_path
+    if path is not None:
+        plane.plot(path[:, 0], path[:, 1], color=st.BLACK, ls="--", lw=1.2)
     for k in range(2):
-        series[k].plot(first.pixels.t, first.pixels.xsd[:, k], color=st.BLACK, ls="--", lw=1.0)
+        series[k].plot(pixels[0].t, pixels[0].xsd[:, k], color=st.BLACK, ls="--", lw=1.0)
         series[k].set_ylabel(f"{'uv'[k]} (px)")
         _time_axis(series[k], reps, label=k == 1)
     plane.set_xlabel("u (px)")
@@ -137,16 +140,14 @@ def image_plane(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
-    two = len(reps) == 2 and all(r.pixels is not None for r in reps)
+    pixels = _every(reps, lambda r: r.pixels)
+    two = len(reps) == 2
     fig, axes = _stack("Pixel error", "each valid frame against the desired position at its "
                        f"capture time; shaded: the last {LAST_S:g} s"
                        + ("; bottom: |error| of trial 2 less trial 1's" if two else ""),
                        footer, 4 if two else 3,
                        (1.0, 1.0, 1.2, 0.9) if two else None)
-    for c, r in enumerate(reps):
-        p = r.pixels
-        if p is None:
-            continue
+    for c, p in enumerate(pixels):
         for row, y in enumerate((p.error[:, 0], p.error[:, 1], p.norm)):
             axes[row].plot(*st.decimate(p.t, y), color=color(c), lw=0.9)
         axes[2].axvspan(float(p.t[-1]) - LAST_S, float(p.t[-1]), color=st.SKY, alpha=0.12, lw=0,
@@ -159,8 +160,7 @@ def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
     st.plain_log_ticks(axes[2])
     labels = ["u error (px)", "v error (px)", "|error| (px)"]
     if two:
-        p1, p2 = reps[0].pixels, reps[1].pixels
-        assert p1 is not None and p2 is not None
+        p1, p2 = pixels
         td, d = _difference(p1.t, p1.norm, p2.t, p2.norm)
         axes[3].plot(*st.decimate(td, d), color=st.BLACK, lw=0.8)
         st.hline(axes[3], 0.0, color=st.GREY, lw=0.8)
@@ -179,7 +179,8 @@ def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def joints(reps: list[TrialReport], footer: str) -> Figure:
-    desired = [r for r in reps if r.joints is not None and r.joints.q_error is not None]
+    series = _every(reps, lambda r: r.joints)
+    desired = [j.desired for j in series if j.desired is not None]
     two = len(reps) == 2 and len(desired) == 2
     rows = 2 + (2 if desired else 0) + (1 if two else 0)
     fig, axes = _stack("Joint angles", "encoder against the desired angles (the circle through "
@@ -188,29 +189,22 @@ def joints(reps: list[TrialReport], footer: str) -> Figure:
                                                                       "first's" if two else "")
                        + ("" if desired else "; no desired angles: the circle leaves the "
                           "configured arm's reach"), footer, rows)
-    for c, r in enumerate(reps):
-        j = r.joints
-        if j is None:
-            continue
+    for c, j in enumerate(series):
         for k in range(2):
             axes[k].plot(*st.decimate(j.t, j.q[:, k]), color=color(c))
-            if j.t_desired is not None and j.q_error is not None and desired:
-                axes[2 + k].plot(j.t_desired, 1e3 * j.q_error[:, k], color=color(c), lw=0.9)
-    ref = desired[0].joints if desired else None
+            if j.desired is not None:
+                axes[2 + k].plot(j.desired.t, 1e3 * j.desired.error[:, k], color=color(c),
+                                 lw=0.9)
     labels = ["q1 (rad)", "q2 (rad)"]
-    if ref is not None and ref.t_desired is not None and ref.q_desired is not None:
+    if desired:
         for k in range(2):
-            axes[k].plot(ref.t_desired, ref.q_desired[:, k], color=st.BLACK, ls="--", lw=1)
+            axes[k].plot(desired[0].t, desired[0].q[:, k], color=st.BLACK, ls="--", lw=1)
             st.hline(axes[2 + k], 0.0, color=st.GREY, lw=0.8)
         labels += ["q1 − q1,d (mrad)", "q2 − q2,d (mrad)"]
     if two:
-        a, b = desired[0].joints, desired[1].joints
-        assert a is not None and b is not None
-        assert a.t_desired is not None and b.t_desired is not None
-        assert a.q_error is not None and b.q_error is not None
+        a, b = desired
         for k in range(2):
-            td, d = _difference(a.t_desired, np.abs(a.q_error[:, k]), b.t_desired,
-                                np.abs(b.q_error[:, k]))
+            td, d = _difference(a.t, np.abs(a.error[:, k]), b.t, np.abs(b.error[:, k]))
             axes[4].plot(td, 1e3 * d, color=AXIS_COLORS[k], lw=0.8)
         st.hline(axes[4], 0.0, color=st.GREY, lw=0.8)
         labels.append("|error| 2 − 1 (mrad)")
@@ -232,10 +226,7 @@ def torques(reps: list[TrialReport], footer: str) -> Figure:
     any_sat = False
     boxes: list[list[str]] = [[], []]
     lims = [0.0, 0.0]
-    for c, r in enumerate(reps):
-        j = r.joints
-        if j is None:
-            continue
+    for c, (r, j) in enumerate(zip(reps, _every(reps, lambda r: r.joints), strict=True)):
         sat = j.saturated
         for k in range(2):
             ax = axes[k]
@@ -268,7 +259,7 @@ def torques(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def velocity(reps: list[TrialReport], footer: str) -> Figure:
-    method = next(r.joints.best_method for r in reps if r.joints is not None)
+    method = _every(reps, lambda r: r.joints)[0].best_method
     fig = st.new_page("Joint velocity", "the rig's causal estimate (logged q̇, black) against "
                       f"the offline {method} smoother of the encoder counts, and their "
                       "difference", footer)
@@ -289,7 +280,7 @@ def velocity(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def internals(reps: list[TrialReport], footer: str) -> Figure:
-    series = [r.internals for r in reps if r.internals is not None]
+    series = _every(reps, lambda r: r.internals)
     friction = any(ci.theta_hat.shape[1] > ci.rigid for ci in series)
     fig = st.new_page("Controller internals", "the visual error surface Ssδ, the joint surface "
                       "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0) against their "
@@ -434,7 +425,7 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
                       footer)
     axes = st.grid(fig, 2, len(reps))
     lo, hi = [np.inf, np.inf], [0.0, 0.0]
-    data = [d for d in (_sliding_data(r) for r in reps) if d is not None]
+    data = _every(reps, _sliding_data)
     floors = [max(1e-3, 0.3 * min(min(sc.gamma_s2[k] for sc, _ in data),
                                   min(float(np.percentile(env.peak[:, k], 5)) for _, env in data)
                                   or 1.0)) for k in range(2)]
@@ -527,17 +518,14 @@ def _envelope(ax: Axes, t: NDArray[Any], y: NDArray[Any], col: str, n: int = 600
 def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
     from vsctl.analysis.torque_terms import TERM_LABELS
 
-    drawn = [n for n in TERM_LABELS if any(
-        r.terms is not None and r.terms.terms[n][r.terms.servo].any() for r in reps)]
+    every = _every(reps, lambda r: r.terms)
+    drawn = [n for n in TERM_LABELS if any(tt.terms[n][tt.servo].any() for tt in every)]
     rows = ["demand", *drawn]
     fig = st.new_page("Torque terms", "the demand and each non-zero term (eq. 25/43, open-loop "
                       "replay of the log); band: the range in each 1/600 of the time, line: its "
                       "mean", footer)
     axes = st.grid(fig, len(rows), 2, sharey_rows=False)
-    for c, r in enumerate(reps):
-        terms = r.terms
-        if terms is None:
-            continue
+    for c, terms in enumerate(every):
         t = terms.t[terms.servo]
         for row, name in enumerate(rows):
             values = terms.demand if name == "demand" else terms.terms[name]
