@@ -84,10 +84,12 @@ def _columns(axes: NDArray[Any], reps: list[TrialReport], get: Callable[[TrialRe
 
 def _finish(fig: Figure, axes: NDArray[Any], reps: list[TrialReport], ylabels: Sequence[str],
             handles: Sequence[Any]) -> Figure:
-    """Row labels on the first column, trial names above the columns, the page's legend."""
+    """Row labels on the first column, trial names above the columns (when trials are
+    compared), the page's legend."""
     for row, text in enumerate(ylabels):
         axes[row, 0].set_ylabel(text)
-    st.column_titles(axes, [r.label for r in reps])
+    for c, r in enumerate(reps if len(reps) > 1 else []):
+        axes[0, c].set_title(r.label, color=color(c), fontweight="bold")
     st.legend_above(fig, handles)
     return fig
 
@@ -424,19 +426,20 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
                       "log scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
                       footer)
     axes = st.grid(fig, 2, len(reps))
-    lo, hi = [np.inf, np.inf], [0.0, 0.0]
     data = _every(reps, _sliding_data)
+    # one floor for every trial, so the fills compare, and a top that clips nothing
     floors = [max(1e-3, 0.3 * min(min(sc.gamma_s2[k] for sc, _ in data),
                                   min(float(np.percentile(env.peak[:, k], 5)) for _, env in data)
                                   or 1.0)) for k in range(2)]
+    tops = [3.0 * max(max(sc.gamma_s2[k], float(np.max(env.peak[:, k]))) for sc, env in data)
+            for k in range(2)]
     for c, _, (sc, env), col in _columns(axes, reps, _sliding_data):
         start = float(sc.t[0])
         for k in range(2):
             ax = axes[k, c]
             ax.axvspan(start, start + sc.verdict.from_s, color=st.GREY, alpha=0.25, lw=0,
                        zorder=0)
-            floor = floors[k]  # one floor for every trial: the fills compare
-            ax.fill_between(env.t, floor, np.maximum(env.peak[:, k], floor), color=col,
+            ax.fill_between(env.t, floors[k], np.maximum(env.peak[:, k], floors[k]), color=col,
                             alpha=0.3, lw=0)
             st.hline(ax, sc.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
             st.hline(ax, sc.eps4_sup[k], color=col, ls="-", lw=1.4, zorder=6)
@@ -448,11 +451,9 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
                     "servo start", transform=ax.transAxes, ha="right", va="top",
                     fontsize=8.5, bbox={"facecolor": "white", "edgecolor": "none",
                                         "alpha": 0.85})
-            lo[k] = min(lo[k], floor)
-            hi[k] = max(hi[k], sc.gamma_s2[k], float(np.max(env.peak[:, k])))
     for k in range(2):
         axes[k, 0].set_yscale("log")
-        axes[k, 0].set_ylim(lo[k], 3.0 * hi[k])  # nothing clipped, the spike at the start too
+        axes[k, 0].set_ylim(floors[k], tops[k])  # the spike at the start too
         st.plain_log_ticks(axes[k, 0])
     return _finish(fig, axes, reps, [f"|ε4|, {a} axis (px/s²)" for a in "uv"],
                    [st.patch(st.GREY, "|ε4|, largest in 20 ms"),
@@ -538,8 +539,6 @@ def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
                                     + f", joint {k + 1} (N·m)")
             _time_axis(axes[row, k], reps, label=row == len(rows) - 1)
             st.hline(axes[row, k], 0.0, color=st.GREY, lw=0.6)
-            if row < len(rows) - 1:
-                axes[row, k].tick_params(labelbottom=False)
     for k in range(2):
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
     st.legend_above(fig, [*_trial_lines(reps), _servo_handle()])

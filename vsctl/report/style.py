@@ -133,8 +133,8 @@ def wrap_line(text: str, width_pt: float, size_pt: float) -> str:
 
 def plain_log_ticks(ax: Axes, axis: str = "y") -> None:
     """Label a log axis in plain numbers (0.01, 0.1, 1, 10) instead of matplotlib's 10^k in
-    mathtext, whose first use costs about half a second; minor ticks are labelled as
-    matplotlib labels them (only when the axis spans less than a decade or so)."""
+    mathtext, slow to lay out; minor ticks are labelled as matplotlib labels them (only when
+    the axis spans less than a decade or so)."""
     from matplotlib.ticker import LogFormatter
 
     class Plain(LogFormatter):
@@ -182,13 +182,12 @@ def patch(color: str, label: str, alpha: float = 0.35) -> Patch:
     return Patch(facecolor=color, alpha=alpha, label=label)
 
 
-def decimate(t: NDArray[Any], y: NDArray[Any], n: int = MAX_POINTS
-             ) -> tuple[NDArray[Any], NDArray[Any]]:
-    """Min/max decimation for drawing: buckets of equal length, each drawn by its extremes in
-    time order, so peaks survive (the metrics are computed on the full data)."""
-    if len(t) <= n:
+def decimate(t: NDArray[Any], y: NDArray[Any]) -> tuple[NDArray[Any], NDArray[Any]]:
+    """Min/max decimation for drawing to :data:`MAX_POINTS`: buckets of equal length, each
+    drawn by its extremes in time order, so peaks survive (the metrics use the full data)."""
+    if len(t) <= MAX_POINTS:
         return t, y
-    k = math.ceil(len(t) / (n // 2))
+    k = math.ceil(len(t) / (MAX_POINTS // 2))
     m = (len(t) // k) * k
     tt, yy = _extremes(t[:m].reshape(-1, k), y[:m].reshape(-1, k))
     if m < len(t):  # the last, shorter bucket
@@ -204,11 +203,11 @@ def _extremes(tb: NDArray[Any], yb: NDArray[Any]) -> tuple[NDArray[Any], NDArray
             np.take_along_axis(yb, at, axis=1).ravel())
 
 
-def thin_marks(t: NDArray[Any], mask: NDArray[Any], side: NDArray[Any], n: int = MAX_POINTS // 2
-               ) -> NDArray[np.intp]:
-    """Indices of the ticks in ``mask`` to mark, one per 1/n of the time span and ``side``:
-    markers at the same place drawn once (a 5 pt marker covers many such buckets, so the page
-    looks the same as with a marker on every tick)."""
+def thin_marks(t: NDArray[Any], mask: NDArray[Any], side: NDArray[Any]) -> NDArray[np.intp]:
+    """Indices of the ticks in ``mask`` to mark, one per 1/n of the time span (n =
+    :data:`MAX_POINTS` / 2) and ``side``: markers at the same place drawn once (a 5 pt marker
+    covers many such buckets, so the page looks the same as with a marker on every tick)."""
+    n = MAX_POINTS // 2
     idx = np.flatnonzero(mask)
     if len(idx) < 2 or len(t) < 2:
         return idx
@@ -234,14 +233,6 @@ def unit_scale(peak: float) -> tuple[float, str]:
 def fmt(x: float | None, spec: str = ".3g") -> str:
     """``x`` formatted by ``spec``; "—" for None or a value that is not finite."""
     return "—" if x is None or not math.isfinite(x) else format(x, spec)
-
-
-def column_titles(axes: NDArray[Any], labels: Sequence[str]) -> None:
-    """Name each column by its trial (only when trials are compared)."""
-    if len(labels) < 2:
-        return
-    for col, label in enumerate(labels):
-        axes[0, col].set_title(label, color=TRIAL_COLORS[col % 2], fontweight="bold")
 
 
 def data_items(ax: Axes) -> int:

@@ -96,14 +96,10 @@ def _rules(ax: Axes, name: str, kinds: list[Kind]) -> list[Artist]:
 
 
 class LabelPlacer(Artist):
-    """Places an axes' axis labels at draw time as matplotlib would beside its tick labels:
-    the x label ``labelpad`` below the lowest of the tick labels' boxes and the bottom
-    spine with its tick marks, the y label ``labelpad`` left of the leftest of the tick
-    labels' boxes and the left spine with its tick marks (matplotlib's ``XAxis``/``YAxis``
-    rule and ``Spine.get_window_extent``'s padding for the marks outside, measured with the
-    renderer that draws). Drawn first in its axes (zorder below everything), it draws
-    nothing itself. ``marks_out``: per axis, the length of its tick marks outside the axes
-    (points; 0 without marks)."""
+    """Places an axes' axis labels at draw time as matplotlib would: ``labelpad`` beyond the
+    tick labels' boxes (``labels``) and the spine with its tick marks outside the axes
+    (``marks_out``, points, per axis), measured with the renderer that draws. Drawn first in its
+    axes, it draws nothing itself."""
 
     def __init__(self, ax: Axes, labels: dict[str, list[Text]], marks_out: dict[str, float]
                  ) -> None:
@@ -166,14 +162,6 @@ def _labels(ax: Axes, name: str, kinds: list[Kind]) -> list[Text]:
     return out
 
 
-def _marks_out(kinds: list[Kind]) -> float:
-    """How far the tick marks of an axis reach outside the axes (points): the longest of its
-    kinds of tick with locations in the view and visible marks, as the spine's extent pads
-    for them."""
-    return max([float(tick.get_tick_padding()) for tick, locs, _ in kinds
-                if len(locs) and tick.tick1line.get_visible()], default=0.0)
-
-
 def prepare(fig: Figure) -> None:
     """Ready a complete page for drawing: each visible axis' grid lines, tick marks and tick
     labels at its tick locations inside the view are drawn by a line collection, lines of
@@ -204,7 +192,9 @@ def prepare(fig: Figure) -> None:
             kinds = _kinds(axis, minor, seen)
             rules += _rules(ax, name, kinds)
             texts[name] = _labels(ax, name, kinds)
-            marks_out[name] = _marks_out(kinds)
+            # how far its visible marks reach outside the axes, as the spine's extent pads
+            marks_out[name] = max([float(tick.get_tick_padding()) for tick, locs, _ in kinds
+                                   if len(locs) and tick.tick1line.get_visible()], default=0.0)
             which: Literal["major", "both"] = "both" if minor else "major"
             ax.grid(False, which=which, axis=name)
             ax.tick_params(axis=name, which=which, **off)  # the marks: the rules draw them
