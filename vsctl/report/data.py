@@ -62,9 +62,8 @@ def config_hash(table: dict[str, Any]) -> str:
 
 def provenance(log: TrialLog) -> Provenance:
     m = log.metadata
-    rig_id = m.get("rig_id", "")
-    started = m.get("started_at", "")
-    trial_id = m.get("trial_id") or f"{rig_id or 'unknown rig'} {started or '(no start time)'}"
+    trial_id = m.get("trial_id") or (f"{m.get('rig_id') or 'unknown rig'} "
+                                     f"{m.get('started_at') or '(no start time)'}")
     return Provenance(log.path.name, str(log.path), trial_id, log.experiment, log.source,
                       config_hash(log.rig_config_table))
 

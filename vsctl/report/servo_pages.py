@@ -37,13 +37,9 @@ def color(c: int) -> str:
     return st.TRIAL_COLORS[c % 2]
 
 
-def time_span(reps: Sequence[TrialReport]) -> tuple[float, float]:
-    """The span of every time axis: trial time from 0 to the longest trial's end."""
-    return 0.0, max((r.t_end for r in reps), default=1.0) or 1.0
-
-
 def _time_axis(ax: Axes, reps: Sequence[TrialReport], label: bool = True) -> None:
-    ax.set_xlim(*time_span(reps))
+    """Every time axis: trial time from 0 to the longest trial's end, each servo start dotted."""
+    ax.set_xlim(0.0, max((r.t_end for r in reps), default=1.0) or 1.0)
     for start in sorted({r.servo_start for r in reps if r.servo_start > 0}):
         st.reference(ax.axvline(start, color=st.GREY, ls=":", lw=1))
     if label:
@@ -225,18 +221,16 @@ def joints(reps: list[TrialReport], footer: str) -> Figure:
 def torques(reps: list[TrialReport], footer: str) -> Figure:
     fig, axes = _stack("Torques", "torque sent to each joint on the scale of its limit (dashed); "
                        "ticks whose demand exceeded the limit are marked on the limit", footer, 2)
-    any_sat = False
+    series = _every(reps, lambda r: r.joints)
     boxes: list[list[str]] = [[], []]
-    lims = [0.0, 0.0]
-    for c, (r, j) in enumerate(zip(reps, _every(reps, lambda r: r.joints), strict=True)):
+    lims = [max(j.tau_max[k] for j in series) for k in range(2)]
+    for c, (r, j) in enumerate(zip(reps, series, strict=True)):
         sat = j.saturated
         for k in range(2):
             ax = axes[k]
             lim = j.tau_max[k]
-            lims[k] = max(lims[k], lim)
             ax.plot(*st.decimate(j.t, j.tau[:, k]), color=color(c), lw=0.8)
             if sat[:, k].any():
-                any_sat = True
                 idx = st.thin_marks(j.t, sat[:, k], np.sign(j.tau_demand[:, k]))
                 ax.plot(j.t[idx], np.sign(j.tau_demand[idx, k]) * lim, "v", ms=5,
                         color=color(c), mec=st.BLACK, zorder=5)
@@ -254,7 +248,7 @@ def torques(reps: list[TrialReport], footer: str) -> Figure:
         _time_axis(ax, reps, label=k == 1)
     handles = [*_trial_lines(reps), st.line(st.ORANGE, "torque limit ±τmax", "--"),
                _servo_handle()]
-    if any_sat:
+    if any(j.saturated.any() for j in series):
         handles.append(st.line(st.GREY, "saturated tick", "", marker="v"))
     st.legend_above(fig, handles)
     return fig
