@@ -10,8 +10,8 @@ this module changes nothing in matplotlib, and matplotlib is as it was after a r
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Sequence
+from contextlib import AbstractContextManager
 from typing import Any
 
 import matplotlib as mpl
@@ -27,9 +27,8 @@ from matplotlib.table import Table
 from numpy.typing import NDArray
 
 A4 = (11.69, 8.27)  # inches, landscape
-# a line is decimated to this many points for drawing, each bucket by its minimum and maximum:
-# 1000 buckets across a panel at most 10.5 in wide are 0.01 in each, about one line width
-# (0.7–1 pt), so the drawn line covers the same ink as the full one and every spike survives
+# a line is drawn from this many points, each bucket by its minimum and maximum: about one
+# line width a bucket across a panel (docs/report.md, Lines)
 MAX_POINTS = 2000
 SUBTITLE_PT = 9.5
 LEGEND_PT = 9.0
@@ -48,10 +47,8 @@ TRIAL_COLORS = (BLUE, VERMILLION)
 SERIES = (BLUE, VERMILLION, GREEN, PURPLE, ORANGE, SKY, BLACK)
 GREY = "0.45"
 
-# How the fonts are embedded: Type 3 (matplotlib's default) from matplotlib 3.11 on, where a
-# Type 3 font keeps every character as text, and costs less than TrueType (42) subsetting at
-# each PDF's close (docs/report.md, Speed); before 3.11 a Type 3 font's characters past
-# Latin-1 (τ, θ̂, −) are drawn as pictures, not text, so there the report embeds TrueType.
+# fonts as Type 3 from matplotlib 3.11 on (every character kept as text), as TrueType before
+# (docs/report.md, Fonts as Type 3)
 PDF_FONTTYPE = 3 if tuple(mpl.__version_info__[:2]) >= (3, 11) else 42
 
 # the report's matplotlib settings, in force while its pages are built and saved
@@ -70,12 +67,10 @@ RC: dict[Any, Any] = {
 }
 
 
-@contextmanager
-def report_style() -> Iterator[None]:
+def report_style() -> AbstractContextManager[None]:
     """While open, matplotlib builds and saves figures with :data:`RC` (its ``rc_context``:
     the settings before are back after the block, however it ends)."""
-    with mpl.rc_context(RC):
-        yield
+    return mpl.rc_context(RC)
 
 # the panel area of every page (figure fractions): title block above, footer below
 TOP = 0.81

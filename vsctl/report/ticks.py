@@ -1,13 +1,11 @@
 """Ticks, tick labels and grid lines at less cost, the same on the page.
 
-matplotlib makes a tick object (two marks, a grid line, two labels) for every tick location
-at every draw and draws each grid line and mark as an artist of its own. A report page is
-complete before it is drawn, so :func:`prepare` changes how, not what, is drawn: the tick
-locations inside the view and their labels are computed once, by the axis' own locator and
-formatter, and drawn as one line collection of grid lines, one line of markers a kind of tick
-mark and texts where matplotlib's ticks put their labels, the axis label beside them
-(:class:`LabelPlacer`); the axes then have null locators, so no tick objects. matplotlib's
-public artists, getters and transforms only.
+:func:`prepare` computes a complete page's tick locations inside the view and their labels
+once, by each axis' own locator and formatter, and draws them as one line collection of grid
+lines, a line of markers a kind of tick mark and texts where matplotlib's ticks put their
+labels, the axis label beside them (:class:`LabelPlacer`); the axes then have null locators,
+so matplotlib makes no tick objects when it draws. Its public artists, getters and transforms
+only.
 """
 
 from __future__ import annotations
