@@ -51,14 +51,12 @@ def _kinds(axis: Any, minor: bool, seen: dict[tuple[int, bool, tuple[float, ...]
     style), the locations in the view and the formatter. Shared axes share their locator
     (matplotlib's), so each locator is asked once per view (``seen``)."""
     out: list[Kind] = []
-    for is_minor in (False, True)[:1 + minor]:
-        locator = axis.get_minor_locator() if is_minor else axis.get_major_locator()
-        key = (id(locator), is_minor, tuple(float(v) for v in axis.get_view_interval()))
+    for is_minor, ticker in ((False, axis.major), (True, axis.minor))[:1 + minor]:
+        key = (id(ticker.locator), is_minor, tuple(float(v) for v in axis.get_view_interval()))
         if key not in seen:
-            seen[key] = _inside(axis, np.asarray(locator(), dtype=float))
-        tick = axis.get_minor_ticks(1)[0] if is_minor else axis.get_major_ticks(1)[0]
-        out.append((tick, seen[key], axis.get_minor_formatter() if is_minor
-                    else axis.get_major_formatter()))
+            seen[key] = _inside(axis, np.asarray(ticker.locator(), dtype=float))
+        tick = (axis.get_minor_ticks if is_minor else axis.get_major_ticks)(1)[0]
+        out.append((tick, seen[key], ticker.formatter))
     return out
 
 
