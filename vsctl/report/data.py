@@ -102,8 +102,7 @@ class ControllerSeries:
     s_sdelta: Array  # (T, 2) px/s
     sq_hat: Array  # (T, 2) rad/s
     theta_hat: Array  # (T, P)
-    theta_names: tuple[str, ...]
-    theta_units: tuple[str, ...]
+    theta_names: tuple[str, ...]  # :func:`theta_names`
     rigid: int  # the first ``rigid`` columns are Θ̂b, the rest Θ̂f
 
 
@@ -223,16 +222,14 @@ class TrialReport:
             "error", 0)
 
 
-def theta_names(rigid: int, friction: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Names and units of Θ̂ = [Θ̂b, Θ̂f] as the paper writes them: θ1..θ3 (kg·m²; θ4, θ5 in
-    kg·m in the vertical plane, §Two-link regressor), then per joint i the friction regressor's
-    (39) coefficients of |q̇i|·tanh(ξf Ŝq,i) (N·m·s/rad) and tanh(ξf Ŝq,i) (N·m)."""
+def theta_names(rigid: int, friction: int) -> tuple[str, ...]:
+    """Names of Θ̂ = [Θ̂b, Θ̂f] as the paper writes them: θ1..θ3 (kg·m²; θ4, θ5 in kg·m in the
+    vertical plane, §Two-link regressor), then per joint i the friction regressor's (39)
+    coefficients of |q̇i|·tanh(ξf Ŝq,i) (N·m·s/rad) and tanh(ξf Ŝq,i) (N·m)."""
     names = [f"θ{k + 1}" for k in range(rigid)]
-    units = ["kg·m²" if k < 3 else "kg·m" for k in range(rigid)]
     for j in range(friction // 2):
         names += [f"θf,{j + 1}|q̇|", f"θf,{j + 1}"]
-        units += ["N·m·s/rad", "N·m"]
-    return tuple(names), tuple(units)
+    return tuple(names)
 
 
 def _gains(table: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
@@ -275,12 +272,11 @@ def controller_series(log: TrialLog) -> ControllerSeries:
     st = log.channel(S.TOPIC_STATE)
     theta = np.asarray(st["theta_hat"], dtype=np.float64)
     rigid = 5 if log.config.robot.plane == "vertical" else 3
-    names, units = theta_names(rigid, theta.shape[1] - rigid)
     return ControllerSeries(np.asarray(st["t"], dtype=np.float64),
                             float(log.config.trajectory.pd_init_s),
                             np.asarray(st["s_sdelta"], dtype=np.float64),
-                            np.asarray(st["sq_hat"], dtype=np.float64), theta, names, units,
-                            rigid)
+                            np.asarray(st["sq_hat"], dtype=np.float64), theta,
+                            theta_names(rigid, theta.shape[1] - rigid), rigid)
 
 
 def hold_series(log: TrialLog, joints: JointSeries) -> HoldSeries:
@@ -431,8 +427,7 @@ def _require(log: TrialLog) -> None:
     if log.experiment == "visual-servo":
         needed.append(S.TOPIC_CAMERA)
     for topic in needed:
-        ch = log.channel(topic, what)
-        _ = ch.columns  # LogError: a message that does not decode
+        _ = log.channel(topic, what).columns  # LogError: a message that does not decode
     encoder_data(log)  # LogError: gaps, or counts that are not numbers
 
 

@@ -285,7 +285,7 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     # Θ̂ rows: (columns of Θ̂ of a trial, unit, name, what the reference is); each row drawn in
     # one power of 1000 of its unit
     rows: list[tuple[Callable[[Any], list[int]], str, str, str]] = [
-        (lambda ci: list(range(ci.rigid)), series[0].theta_units[0], "Θ̂b", "θb of the arm")]
+        (lambda ci: list(range(ci.rigid)), "kg·m²", "Θ̂b", "θb of the arm")]
     if friction:
         rows += [(lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[0::2], "N·m·s/rad",
                   "Θ̂f, |q̇|", "σ2 of each joint's friction"),
