@@ -16,6 +16,7 @@ from pypdf import PdfReader
 from vsctl.report import pdf as report_pdf
 from vsctl.report import style as st
 from vsctl.report import ticks
+from vsctl.report.content import Report
 from vsctl.report.pdf import EmptyAxesError, PageRecord, _draw_two
 
 
@@ -98,11 +99,13 @@ def _page(n: int, empty: bool = False):
     return (f"page {n}", draw)
 
 
-def test_pages_drawn_by_two_processes_come_back_in_reading_order(tmp_path: Path):
+def test_pages_drawn_by_two_processes_come_back_in_reading_order(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch):
     parts = [tmp_path / "a.pdf", tmp_path / "b.pdf"]
-    records, order = _draw_two(parts, [_page(n) for n in range(5)], "footer")
-    assert [r.title for r in records] == [f"page {n}" for n in range(5)]
-    assert all(isinstance(r, PageRecord) and r.axes_items == [2] for r in records)
+    drawn = _draw_two(parts, [_page(n) for n in range(5)], "footer")
+    order = [[n for n, _ in part] for part in drawn]
+    assert all(isinstance(r, PageRecord) and r.axes_items == [2]
+               for part in drawn for _, r in part)
     # each page drawn once, by whichever process took it
     assert sorted(order[0] + order[1]) == list(range(5))
     for part, numbers in zip(parts, order, strict=True):
@@ -112,6 +115,15 @@ def test_pages_drawn_by_two_processes_come_back_in_reading_order(tmp_path: Path)
         texts = [p.extract_text() for p in PdfReader(part).pages]
         assert len(texts) == len(numbers)
         assert all(f"page {n}" in t for n, t in zip(numbers, texts, strict=True))
+    # and put together in reading order, one bookmark a page
+    monkeypatch.setattr(report_pdf, "pages_of", lambda rep: [_page(n) for n in range(5)])
+    monkeypatch.setattr(report_pdf, "footer", lambda sources: "footer")
+    records = report_pdf.write_pdf(tmp_path / "r.pdf", Report("two", []), jobs=2)
+    assert [r.title for r in records] == [f"page {n}" for n in range(5)]
+    reader = PdfReader(tmp_path / "r.pdf")
+    assert [f"page {n}" in p.extract_text() for n, p in enumerate(reader.pages)] == [True] * 5
+    assert [(item.title, reader.get_destination_page_number(item)) for item in reader.outline
+            ] == [(f"page {n}", n) for n in range(5)]
 
 
 def test_two_processes_take_the_dearest_page_left_each_page_once(monkeypatch):

@@ -7,7 +7,7 @@ import os
 import struct
 import tempfile
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
 from matplotlib.backends.backend_pdf import PdfPages
@@ -18,7 +18,10 @@ from vsctl.processes import Channel, Forked, gc_paused, second_core_free
 from vsctl.report import bristle_page, friction_pages, servo_pages, summary, ticks, twin_page
 from vsctl.report import style as st
 from vsctl.report.content import PageRecord, Report
-from vsctl.report.data import Provenance
+from vsctl.report.data import Provenance, TrialReport
+
+Page = tuple[str, Callable[[str], Figure]]  # title, and its drawing given the footer
+Drawn = list[tuple[int, PageRecord]]  # (page number, what it held) of each page of one PDF
 
 
 class EmptyAxesError(RuntimeError):
@@ -35,58 +38,54 @@ def footer(sources: list[Provenance]) -> str:
     return "\n".join([*parts[:-1], parts[-1] + f"   |   report by vsctl {__version__}"])
 
 
-def plan(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
+# the visual-servo pages in reading order: title, drawing, whether a trial has its data (a
+# page is drawn when every visual-servo trial has)
+SERVO_PAGES: tuple[tuple[str, Callable[..., Figure], Callable[[TrialReport], bool]], ...] = (
+    ("Image plane", servo_pages.image_plane, lambda t: t.pixels is not None),
+    ("Pixel error", servo_pages.pixel_error, lambda t: t.pixels is not None),
+    ("Joint angles", servo_pages.joints, lambda t: t.joints is not None),
+    ("Torques", servo_pages.torques, lambda t: t.joints is not None),
+    ("Joint velocity", servo_pages.velocity, lambda t: t.joints is not None),
+    ("Velocity reversals", servo_pages.reversals,
+     lambda t: t.reversals is not None and t.reversals.count > 0),
+    ("Controller internals", servo_pages.internals, lambda t: t.internals is not None),
+    ("Sliding condition", servo_pages.sliding, lambda t: t.sliding is not None),
+    ("Sliding variables", servo_pages.sliding_variables, lambda t: t.phase is not None),
+    ("Torque terms", servo_pages.torque_terms,
+     lambda t: t.terms is not None and t.terms.determined),
+)
+
+
+def plan(rep: Report) -> list[Page]:
     """(title, draw) of every page that applies, in reading order."""
-    trials = rep.trials
-    servo = [t for t in trials if t.experiment == "visual-servo"]
-    pages: list[tuple[str, Callable[[str], Figure]]] = []
+    pages: list[Page] = []
 
-    def add(title: str, draw: Callable[[str], Figure]) -> None:
-        pages.append((title, draw))
+    def add(title: str, draw: Callable[..., Figure], *data: object) -> None:
+        pages.append((title, lambda foot: draw(*data, foot)))
 
-    if servo:
-        if all(t.pixels is not None for t in servo):
-            add("Image plane", lambda f: servo_pages.image_plane(servo, f))
-            add("Pixel error", lambda f: servo_pages.pixel_error(servo, f))
-        if all(t.joints is not None for t in servo):
-            add("Joint angles", lambda f: servo_pages.joints(servo, f))
-            add("Torques", lambda f: servo_pages.torques(servo, f))
-            add("Joint velocity", lambda f: servo_pages.velocity(servo, f))
-        if all(t.reversals is not None and t.reversals.count for t in servo):
-            add("Velocity reversals", lambda f: servo_pages.reversals(servo, f))
-        if all(t.internals is not None for t in servo):
-            add("Controller internals", lambda f: servo_pages.internals(servo, f))
-        if all(t.sliding is not None for t in servo):
-            add("Sliding condition", lambda f: servo_pages.sliding(servo, f))
-        if all(t.phase is not None for t in servo):
-            add("Sliding variables", lambda f: servo_pages.sliding_variables(servo, f))
-        if all(t.terms is not None and t.terms.determined for t in servo):
-            add("Torque terms", lambda f: servo_pages.torque_terms(servo, f))
-        if any(t.friction_compare is not None for t in servo):
-            add("Friction compensation", lambda f: servo_pages.friction_compensation(servo, f))
+    servo = [t for t in rep.trials if t.experiment == "visual-servo"]
+    for title, draw, has_data in SERVO_PAGES:
+        if servo and all(has_data(t) for t in servo):
+            add(title, draw, servo)
+    if any(t.friction_compare is not None for t in servo):
+        add("Friction compensation", servo_pages.friction_compensation, servo)
     if rep.twin:
-        add("Twin", lambda f: twin_page.twin(rep.twin, f))
-    for t in trials:
+        add("Twin", twin_page.twin, rep.twin)
+    for t in rep.trials:
         if t.experiment == "friction-sweep" and t.joints is not None:
-            add("Friction sweep over time", _bind(friction_pages.sweep_series, t, rep.friction))
+            add("Friction sweep over time", friction_pages.sweep_series, t, rep.friction)
         if t.hold is not None:
-            add("PD hold", _bind(friction_pages.hold, t))
+            add("PD hold", friction_pages.hold, t)
     fr = rep.friction
     if fr is not None and fr.joints:
-        add("Static friction map", lambda f: friction_pages.static_map(fr, f))
+        add("Static friction map", friction_pages.static_map, fr)
     if fr is not None and fr.ramps:
         fitted = any(r.model is not None for r in fr.ramps)
-        add("Pre-sliding fit" if fitted else "Pre-sliding ramps",
-            lambda f: friction_pages.presliding(fr, f))
+        add("Pre-sliding fit" if fitted else "Pre-sliding ramps", friction_pages.presliding, fr)
     if fr is not None and fr.bristle:
         fitted = any(b.model is not None for b in fr.bristle)
-        add("Bristle fit" if fitted else "Bristle sines", lambda f: bristle_page.bristle(fr, f))
+        add("Bristle fit" if fitted else "Bristle sines", bristle_page.bristle, fr)
     return pages
-
-
-def _bind(draw: Callable[..., Figure], *args: object) -> Callable[[str], Figure]:
-    """A page's draw function with its data bound: called with the footer."""
-    return lambda foot: draw(*args, foot)
 
 
 def _check(fig: Figure, title: str) -> list[int]:
@@ -96,7 +95,7 @@ def _check(fig: Figure, title: str) -> list[int]:
     return items
 
 
-def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
+def pages_of(rep: Report) -> list[Page]:
     """(title, draw) of every page in reading order, the summary first."""
     def draw_summary(foot: str) -> Figure:
         fig = st.new_page(rep.title, "; ".join(f"{s.log_file} ({s.experiment}, {s.source})"
@@ -107,23 +106,15 @@ def pages_of(rep: Report) -> list[tuple[str, Callable[[str], Figure]]]:
     return [("Summary", draw_summary), *plan(rep)]
 
 
-def _draw_pages(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str
-                ) -> list[PageRecord]:
-    """Draw ``pages`` into one PDF at ``path``, each checked before it is saved: what each
-    page held, in the order of ``pages``."""
-    return [record for _, record in _draw_into(path, pages, foot, iter(range(len(pages))))]
-
-
-def _draw_into(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foot: str,
-               numbers: Iterator[int]) -> list[tuple[int, PageRecord]]:
-    """Draw the pages ``numbers`` gives, in that order, into one PDF at ``path``: (page
-    number, what it held) of each. Each page is checked before it is saved, in the report's
-    style (:func:`vsctl.report.style.report_style`) with the garbage collector paused
-    (matplotlib makes tens of thousands of objects a page; the collector ran about 180 times
-    during a report, 0.2–0.3 s of CPU, and found little to free)."""
-    drawn: list[tuple[int, PageRecord]] = []
+def _draw_pages(path: Path, pages: list[Page], foot: str, numbers: Iterable[int] | None = None
+                ) -> Drawn:
+    """Draw the pages ``numbers`` gives (default: all), in that order, into one PDF at
+    ``path``: (page number, what it held) of each. Each page is checked before it is saved,
+    in the report's style (:func:`vsctl.report.style.report_style`) with the garbage
+    collector paused (matplotlib makes tens of thousands of objects a page, few to free)."""
+    drawn: Drawn = []
     with gc_paused(), st.report_style(), PdfPages(path) as pdf:
-        for n in numbers:
+        for n in range(len(pages)) if numbers is None else numbers:
             title, draw = pages[n]
             fig = draw(foot)
             drawn.append((n, PageRecord(title, _check(fig, title))))
@@ -133,10 +124,8 @@ def _draw_into(path: Path, pages: list[tuple[str, Callable[[str], Figure]]], foo
 
 
 def drawing_jobs(n_pages: int) -> int:
-    """Processes that draw a report's pages: two where the system can fork and a second core
-    is free (:func:`vsctl.processes.second_core_free`), else one. matplotlib draws on one
-    core and each page is independent, so a free core halves the drawing; on a machine whose
-    cores are busy a second process only adds its own start-up (measured: docs/report.md)."""
+    """Processes that draw a report's pages: two for four pages or more where a second core
+    is free (:func:`vsctl.processes.second_core_free`), else one."""
     return 2 if n_pages >= 4 and second_core_free() else 1
 
 
@@ -164,33 +153,33 @@ def write_pdf(path: Path, rep: Report, jobs: int | None = None,
     held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
 
     With ``jobs`` = 2 (the default when a second core is free, :func:`drawing_jobs`) a forked
-    process draws pages into a PDF of its own while this one draws the others, each taking the
-    dearest page left (:func:`_draw_two`); the pages are then put together in reading order.
-    The pages are the same either way.
-    ``timings``, if given, receives the seconds spent drawing (``draw``: the pages saved as
-    PDF) and writing (``write``: the pages put together with outline and metadata)."""
+    process draws pages into a PDF of its own while this one draws the others
+    (:func:`_draw_two`); the pages are then put together in reading order. The pages are the
+    same either way. ``timings``, if given, receives the seconds spent drawing (``draw``: the
+    pages saved as PDF) and writing (``write``: the pages put together with outline and
+    metadata)."""
     foot = footer(rep.sources)
     pages = pages_of(rep)
     jobs = drawing_jobs(len(pages)) if jobs is None else jobs
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="vsctl-report-") as tmp:
         parts = [Path(tmp) / "part1.pdf", Path(tmp) / "part2.pdf"]
-        if jobs <= 1:
-            records = _draw_pages(parts[0], pages, foot)
-            order = [list(range(len(records)))]
+        if jobs > 1:
+            drawn = _draw_two(parts, pages, foot)
         else:
-            records, order = _draw_two(parts, pages, foot)
-        drawn = time.perf_counter()
-        _outline(parts[:len(order)], order, path, rep, [r.title for r in records])
+            drawn = [_draw_pages(parts[0], pages, foot)]
+        done = time.perf_counter()
+        by_number = dict(page for part in drawn for page in part)
+        records = [by_number[n] for n in range(len(pages))]
+        _outline(parts, drawn, path, rep, [r.title for r in records])
     if timings is not None:
-        timings.update(draw=drawn - start, write=time.perf_counter() - drawn)
+        timings.update(draw=done - start, write=time.perf_counter() - done)
     return records
 
 
-# drawing cost of a page kind relative to the joint angles page, measured (one 30 s trial,
-# CPU of building, checking, preparing and saving each page, best of 2 in one process, two
-# runs at load 20: benchmarks/report_pages.py); other pages 1.0. Only the order matters: the
-# two drawing processes take the dearest page left, whichever is free first (:class:`PageQueue`)
+# drawing cost of a page kind relative to the joint angles page (benchmarks/report_pages.py
+# measures them); other pages 1.0. Only the order matters: the two drawing processes take the
+# dearest page left, whichever is free first (:class:`PageQueue`)
 PAGE_COST = {"Summary": 1.4, "Image plane": 0.95, "Pixel error": 0.9, "Joint angles": 1.0,
              "Torques": 0.9, "Joint velocity": 0.95, "Velocity reversals": 1.8,
              "Controller internals": 1.6, "Sliding condition": 0.85, "Sliding variables": 1.0,
@@ -206,9 +195,9 @@ class PageQueue:
     """Page numbers shared by processes forked after it is made: each :meth:`take` hands the
     next number to whichever process asks first, so two processes drawing from one queue,
     dearest page first, end within about the cheapest page of each other whatever the pages
-    cost on this machine (a fixed split by measured costs ended 0.3–0.6 s apart). The numbers
-    are written into a pipe before the fork, two bytes each; a read of two bytes from a pipe
-    is atomic, so no number is taken twice, and the pipe reads as ended once all are taken."""
+    cost on this machine. The numbers are written into a pipe before the fork, two bytes
+    each; a read of two bytes from a pipe is atomic, so no number is taken twice, and the pipe
+    reads as ended once all are taken."""
 
     def __init__(self, numbers: list[int]) -> None:
         if any(not 0 <= n < 1 << 16 for n in numbers) or len(numbers) > 16_000:
@@ -229,48 +218,41 @@ class PageQueue:
         os.close(self._read)
 
 
-def _draw_two(parts: list[Path], pages: list[tuple[str, Callable[[str], Figure]]], foot: str
-              ) -> tuple[list[PageRecord], list[list[int]]]:
+def _draw_two(parts: list[Path], pages: list[Page], foot: str) -> list[Drawn]:
     """The pages drawn here into ``parts[0]`` and by a forked process into ``parts[1]``, each
-    taking the dearest page left from one :class:`PageQueue`: the records in reading order,
-    and each part's page numbers in the order its pages were drawn."""
+    taking the dearest page left from one :class:`PageQueue`: what each part holds, in the
+    order its pages were drawn (a part without pages is not written)."""
     queue = PageQueue(dearest_first([title for title, _ in pages]))
 
-    def draw_theirs(channel: Channel) -> list[tuple[int, PageRecord]]:
-        return _draw_into(parts[1], pages, foot, queue.take())
+    def draw_theirs(channel: Channel) -> Drawn:
+        return _draw_pages(parts[1], pages, foot, queue.take())
 
     try:
         other = Forked("second report drawing", draw_theirs)
         try:
-            own = _draw_into(parts[0], pages, foot, queue.take())
-            got: list[tuple[int, PageRecord]] = other.result()
+            own = _draw_pages(parts[0], pages, foot, queue.take())
+            theirs: Drawn = other.result()
         finally:
             other.stop()
     finally:
         queue.close()
-    by_index = dict(own) | dict(got)
-    return [by_index[i] for i in range(len(pages))], [[n for n, _ in own], [n for n, _ in got]]
+    return [own, theirs]
 
 
-def _outline(parts: list[Path], order: list[list[int]], path: Path, rep: Report,
+def _outline(parts: list[Path], drawn: list[Drawn], path: Path, rep: Report,
              titles: list[str]) -> None:
-    """Write ``path`` from the pages of ``parts`` (``order[k]``: the report page number of
-    each page of ``parts[k]``; a part without pages was not written), with one bookmark a
-    page and the report's metadata."""
-    from pypdf import PdfReader, PdfWriter
+    """Write ``path`` from the pages of ``parts`` (``drawn[k]``: the pages of ``parts[k]``)
+    in reading order, with one bookmark a page and the report's metadata."""
+    from pypdf import PageObject, PdfReader, PdfWriter
 
-    if len(parts) == 1:
-        writer = PdfWriter(clone_from=PdfReader(parts[0]))
-    else:
-        at = {n: (k, j) for k, numbers in enumerate(order) for j, n in enumerate(numbers)}
-        readers = [PdfReader(p) if numbers else None for p, numbers in zip(parts, order,
-                                                                            strict=True)]
-        writer = PdfWriter()
-        for n in range(len(at)):
-            k, j = at[n]
-            reader = readers[k]
-            assert reader is not None  # it holds page n
-            writer.add_page(reader.pages[j])
+    placed: dict[int, PageObject] = {}
+    for part, numbers in zip(parts, drawn, strict=False):  # one part when one process drew
+        if numbers:
+            reader = PdfReader(part)
+            placed.update({n: reader.pages[j] for j, (n, _) in enumerate(numbers)})
+    writer = PdfWriter()
+    for n in sorted(placed):
+        writer.add_page(placed[n])
     for i, title in enumerate(titles):
         writer.add_outline_item(title=title, page_number=i)
     writer.page_mode = "/UseOutlines"
