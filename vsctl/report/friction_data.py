@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import partial
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -29,6 +30,10 @@ if TYPE_CHECKING:  # the identification is imported where it runs (it loads scip
 
 Array = NDArray[np.float64]
 STATIC = ("fc", "fs", "vs", "sigma2")
+# every friction parameter the report shows, in its order: its symbol and unit
+SYMBOLS = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma0": "σ0", "sigma1": "σ1", "sigma2": "σ2"}
+UNITS = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad", "sigma1": "N·m·s/rad",
+         "sigma2": "N·m·s/rad"}
 
 
 def value(fit: JointFit, name: str) -> float | None:
@@ -42,23 +47,20 @@ def value(fit: JointFit, name: str) -> float | None:
 def known(fit: JointFit, name: str) -> float | None:
     """The value when it stands for the parameter: identified or assumed (not a bound)."""
     est = fit.params.get(name)
-    if est is None or est.status not in ("identified", "assumed"):
-        return None
-    return value(fit, name)
+    stands = est is not None and est.status in ("identified", "assumed")
+    return value(fit, name) if stands else None
 
 
 def bound_side(fit: JointFit, name: str) -> str | None:
     """``lower`` or ``upper`` for a bound, else None."""
     est = fit.params.get(name)
-    if est is None or est.status != "bound":
-        return None
-    return str(getattr(est, "side", None) or "lower")
+    return (est.side or "lower") if est is not None and est.status == "bound" else None
 
 
 SPEC = ".4g"  # every friction parameter, on every page: one rounding rule
 
 
-def estimate_text(fit: JointFit, name: str, spec: str = SPEC) -> str:
+def estimate_text(fit: JointFit, name: str) -> str:
     """A parameter as the report prints it: the value; "≥ v (bound)"; "v (assumed)";
     "not determined"."""
     est = fit.params.get(name)
@@ -67,8 +69,8 @@ def estimate_text(fit: JointFit, name: str, spec: str = SPEC) -> str:
         return "not determined"
     side = bound_side(fit, name)
     if side is not None:
-        return f"{'≥' if side == 'lower' else '≤'} {v:{spec}} (bound)"
-    return f"{v:{spec}}" + ("" if est.status == "identified" else f" ({est.status})")
+        return f"{'≥' if side == 'lower' else '≤'} {v:{SPEC}} (bound)"
+    return f"{v:{SPEC}}" + ("" if est.status == "identified" else f" ({est.status})")
 
 
 @dataclass(frozen=True)
@@ -78,9 +80,7 @@ class StaticMap:
     speed: Array  # rad/s, log-spaced over the plateaus' speeds
     positive: Array  # N·m, moving in +q
     negative: Array  # N·m, moving in −q (magnitude)
-    band_lo: Array | None  # ±2 standard errors of Fc and Fs (positive direction)
-    band_hi: Array | None
-    stribeck: bool  # False: Fs or vs not determined, the curve is Fc + σ2|v| only
+    band: tuple[Array, Array] | None  # N·m, low and high: ±2 standard errors of Fc and Fs (+q)
     fs_bound: float | None  # a lower bound of Fs the data guarantee, N·m
 
 
@@ -89,7 +89,6 @@ class PlateauPoint:
     velocity: float  # rad/s
     torque: float  # N·m
     used: bool
-    reason: str | None
     # N·m, as a magnitude (sign(v)·(torque − map − J·ā − offset)): what the drawn map (the
     # identified parameters; without the Stribeck term when Fs or vs is not determined) leaves
     residual: float | None
@@ -110,7 +109,6 @@ class JointFriction:
     fit: JointFit
     points: list[PlateauPoint]
     static: StaticMap | None
-    static_note: str
     left_out: str = ""  # what the drawn map leaves out, and what that leaves of the plateaus
     rejections: tuple[str, ...] = ()  # each rejection reason once, with its plateaus
 
@@ -152,27 +150,25 @@ def _offset(fit: JointFit) -> float:
     return float(off.value) if off is not None and off.value is not None else 0.0
 
 
-def static_map(fit: JointFit) -> tuple[StaticMap | None, str]:
+def static_map(fit: JointFit) -> StaticMap | None:
     """The fitted map at steady speed, eq. 35: τ = sign(v)·g(v) + σ2·v + c, as a magnitude per
-    direction (models.lugre's steady friction, the formula the fit uses)."""
+    direction (models.lugre's steady friction, the formula the fit uses); without the
+    Stribeck term when Fs or vs is not determined. None without Fc and σ2 or plateaus."""
     params = _static(fit)
     speeds = [abs(p.velocity) for p in fit.plateaus if p.velocity != 0]
     if params is None or not speeds:
-        return None, "no fitted curve: Fc or σ2 not determined"
+        return None
     fc, fs, vs, s2, stribeck = params
     speed = np.geomspace(min(speeds) / 1.5, max(speeds) * 1.2, 300)
     off = _offset(fit)
     steady = steady_friction_array(s2, fc, fs, vs, speed)
-    band_lo = band_hi = None
+    band = None
     efc, efs = fit.params["fc"].stderr, fit.params["fs"].stderr
     if stribeck and efc is not None and efs is not None and math.isfinite(efc + efs):
-        band_lo = steady_friction_array(s2, fc - 2 * efc, fs - 2 * efs, vs, speed) + off
-        band_hi = steady_friction_array(s2, fc + 2 * efc, fs + 2 * efs, vs, speed) + off
+        band = (steady_friction_array(s2, fc - 2 * efc, fs - 2 * efs, vs, speed) + off,
+                steady_friction_array(s2, fc + 2 * efc, fs + 2 * efs, vs, speed) + off)
     fs_bound = value(fit, "fs") if bound_side(fit, "fs") == "lower" else None
-    note = ("fit: |τ| = Fc + (Fs − Fc)·exp(−(v/vs)²) + σ2|v| ± c (eq. 35 at steady speed)"
-            if stribeck else "Fs or vs not determined: the curve is Fc + σ2|v| ± c only")
-    return StaticMap(speed, steady + off, steady - off, band_lo, band_hi, stribeck,
-                     fs_bound), note
+    return StaticMap(speed, steady + off, steady - off, band, fs_bound)
 
 
 def plateau_points(fit: JointFit) -> list[PlateauPoint]:
@@ -187,7 +183,7 @@ def plateau_points(fit: JointFit) -> list[PlateauPoint]:
             fc, fs, vs, s2, _ = params
             model = float(steady_friction_array(s2, fc, fs, vs, np.array([p.velocity]))[0])
             res = math.copysign(1.0, p.velocity) * (p.torque - (model + inertia * p.accel + off))
-        out.append(PlateauPoint(p.velocity, p.torque, p.rejected is None, p.rejected, res))
+        out.append(PlateauPoint(p.velocity, p.torque, p.rejected is None, res))
     return out
 
 
@@ -225,29 +221,28 @@ def rejections(fit: JointFit) -> tuple[str, ...]:
 def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, t1: float,
                     why: str = "") -> PreslidingRamp | None:
     """One ramp's data (joint 1-based) and the identified model's angle over it; without a
-    fit (``why`` says why) the data alone."""
+    fit (``why`` says why) the data alone; None for a ramp of fewer than 100 ticks."""
     enc = log.channel(S.TOPIC_ENCODER)
-    tq = log.channel(S.TOPIC_TORQUE)
     table = log.rig_config_table
-    cpr = int(table["encoder"]["cpr"])
     fs_hz = float(table["rates"]["control_hz"])
-    delta = 2 * math.pi / cpr
+    delta = 2 * math.pi / int(table["encoder"]["cpr"])
     t = np.asarray(enc["t"], dtype=np.float64)
     j = joint - 1
     w = np.nonzero((t >= t0) & (t < t1))[0]
     if len(w) < 100:
         return None
-    q = np.asarray(enc["counts"], dtype=np.float64)[:, j] * delta
-    tau = np.asarray(tq["tau"], dtype=np.float64)[:, j]
-    counts = (q[w] - q[w[0]]) / delta
-    model = None
+    q_both = np.asarray(enc["counts"], dtype=np.float64) * delta
+    tau = np.asarray(log.channel(S.TOPIC_TORQUE)["tau"], dtype=np.float64)[:, j]
+    counts = (q_both[w, j] - q_both[w[0], j]) / delta
+    ramp = partial(PreslidingRamp, joint, t[w] - t[w[0]], tau[w], counts)
     if fit is None:
-        return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, None,
-                              f"no model curve: {why}")
+        return ramp(None, f"no model curve: {why}")
     s0 = fit.params.get("sigma0")
+    sigma0 = (float(s0.value) if s0 is not None and s0.status == "identified"
+              and s0.value is not None else None)
     s1 = known(fit, "sigma1")
-    s1_text = f"σ1 {s1:{SPEC}} N·m·s/rad ({fit.params['sigma1'].status})" if s1 is not None \
-        else ""
+    s1_text = (f"σ1 {s1:{SPEC}} {UNITS['sigma1']} ({fit.params['sigma1'].status})"
+               if s1 is not None else "")
     x = fit.presliding_x  # the output-error fit's solution: σ0, σ1 (and J without a robot model)
     if s1 is None and x is not None and len(x) >= 2:
         # σ1 not determined: the curve uses the output-error fit's own nuisance value, as that
@@ -255,40 +250,34 @@ def presliding_ramp(log: TrialLog, joint: int, fit: JointFit | None, t0: float, 
         s1, s1_text = float(x[1]), "σ1 the σ0 fit's nuisance value (not determined)"
     # the static map as the σ0 fit used it: the values the result holds, bounds included
     static = [value(fit, k) for k in STATIC]
-    if s0 is None or s0.status != "identified" or s0.value is None or s1 is None or \
-            None in static:
-        missing = []  # what the model lacks, so the note names it
-        if s0 is None or s0.status != "identified" or s0.value is None:
-            missing.append(f"σ0 is {'not identified' if s0 is None else s0.status}")
-        if s1 is None:
-            missing.append("σ1 is not determined")
-        names = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma2": "σ2"}
-        missing += [f"{names[k]} has no value" for k, v in zip(STATIC, static, strict=True)
-                    if v is None]
-        note = (f"no model curve: {', '.join(missing)} (the model needs an identified σ0, σ1 "
-                "and the static map's values)")
-    else:
-        from vsctl.analysis.friction import configured_inertia, simulate_joint
+    missing = []  # what the model lacks, so the note names it
+    if sigma0 is None:
+        missing.append(f"σ0 is {'not identified' if s0 is None else s0.status}")
+    if s1 is None:
+        missing.append("σ1 is not determined")
+    missing += [f"{SYMBOLS[k]} has no value" for k, v in zip(STATIC, static, strict=True)
+                if v is None]
+    if missing or sigma0 is None or s1 is None:  # (the last two for the type checker)
+        return ramp(None, f"no model curve: {', '.join(missing)} (the model needs an "
+                    "identified σ0, σ1 and the static map's values)")
+    from vsctl.analysis.friction import configured_inertia, simulate_joint
 
-        fc, fsn, vs, s2 = (float(x) for x in static if x is not None)
-        nuisance_j = x is not None and len(x) >= 3
-        inertia = (float(x[2]) if x is not None and nuisance_j else
-                   configured_inertia(log, j) or fit.inertia or 0.0)
-        sigma0 = float(s0.value)
-        hold = max(1, int(0.05 * fs_hz))
-        z_force = float(np.mean(tau[max(0, w[0] - hold):w[0]])) if w[0] > 0 else 0.0
-        f_max = max(fsn, fc)
-        q_both = np.asarray(enc["counts"], dtype=np.float64) * delta
-        v0 = float(offline.zero_phase(q_both, fs_hz)[w[0], j])
-        p = LugreParams(sigma0, s1, s2, fc, f_max, vs)
-        z0 = float(np.clip(z_force, -f_max, f_max)) / sigma0
-        pred = simulate_joint(p, inertia, tau[w], 1.0 / fs_hz, z0, v0=v0) / delta
-        first = int(np.argmax(np.abs(tau[w]) >= 0.95 * np.max(np.abs(tau[w]))))
-        model = pred + float(np.mean((counts - pred)[first:]))
-        j_text = ("J the σ0 fit's nuisance value (not determined)" if nuisance_j
-                  else f"J {inertia:{SPEC}} kg·m² (configured)")
-        note = f"model: σ0 {sigma0:{SPEC}} N·m/rad (identified); {j_text}; {s1_text}"
-    return PreslidingRamp(joint, t[w] - t[w[0]], tau[w], counts, model, note)
+    fc, fsn, vs, s2 = (float(v) for v in static if v is not None)
+    nuisance_j = x is not None and len(x) >= 3
+    inertia = (float(x[2]) if x is not None and nuisance_j else
+               configured_inertia(log, j) or fit.inertia or 0.0)
+    hold = max(1, int(0.05 * fs_hz))
+    z_force = float(np.mean(tau[max(0, w[0] - hold):w[0]])) if w[0] > 0 else 0.0
+    f_max = max(fsn, fc)
+    v0 = float(offline.zero_phase(q_both, fs_hz)[w[0], j])
+    p = LugreParams(sigma0, s1, s2, fc, f_max, vs)
+    z0 = float(np.clip(z_force, -f_max, f_max)) / sigma0
+    pred = simulate_joint(p, inertia, tau[w], 1.0 / fs_hz, z0, v0=v0) / delta
+    first = int(np.argmax(np.abs(tau[w]) >= 0.95 * np.max(np.abs(tau[w]))))
+    j_text = ("J the σ0 fit's nuisance value (not determined)" if nuisance_j
+              else f"J {inertia:{SPEC}} kg·m² (configured)")
+    return ramp(pred + float(np.mean((counts - pred)[first:])),
+                f"model: σ0 {sigma0:{SPEC}} N·m/rad (identified); {j_text}; {s1_text}")
 
 
 def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: str = ""
@@ -297,15 +286,14 @@ def friction_report(result: FrictionResult | None, logs: list[TrialLog], why: st
     the identification failed: the pre-sliding data are still shown)."""
     joints = []
     for fit in result.joints if result is not None else []:
-        curve, note = static_map(fit)
         points = plateau_points(fit)
-        joints.append(JointFriction(fit, points, curve, note, left_out(fit, points),
+        joints.append(JointFriction(fit, points, static_map(fit), left_out(fit, points),
                                     rejections(fit)))
     rep = FrictionReport(result, [provenance(log) for log in logs], joints)
     ramp_logs = [log for log in logs if isinstance(log.experiment_params.get("ramps"), list)]
     for log in ramp_logs[:1]:
-        # here, not at the top: the friction package imports scipy.optimize (0.8 s), which a
-        # report of trials without ramps never needs
+        # here: the friction package imports scipy.optimize, which a report without ramps
+        # never needs
         from vsctl.analysis.friction.logdata import listed_ramps
 
         try:

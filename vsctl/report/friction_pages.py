@@ -8,16 +8,15 @@ from matplotlib.figure import Figure
 
 from vsctl.report import style as st
 from vsctl.report.data import TrialReport
-from vsctl.report.friction_data import FrictionReport, estimate_text
+from vsctl.report.friction_data import STATIC, SYMBOLS, FrictionReport, estimate_text
 
 
 def sweep_series(rep: TrialReport, fr: FrictionReport | None, footer: str) -> Figure:
-    fig = st.new_page("Friction sweep over time", "joint angle, offline velocity "
-                      f"({rep.joints.best_method if rep.joints else '?'}) and torque "
-                      "sent; shaded: the constant-speed plateaus the identification used "
-                      "(green) and rejected (orange)", footer)
     j = rep.joints
     assert j is not None
+    fig = st.new_page("Friction sweep over time", "joint angle, offline velocity "
+                      f"({j.best_method}) and torque sent; shaded: the constant-speed "
+                      "plateaus the identification used (green) and rejected (orange)", footer)
     axes = st.grid(fig, 3, 2, sharey_rows=False)
     for k in range(2):
         for row, (y, label) in enumerate(((j.q[:, k], f"q{k + 1} (rad)"),
@@ -59,20 +58,16 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
         for direction, col, marker, name in ((1, st.BLUE, "o", "+q"),
                                              (-1, st.VERMILLION, "s", "−q")):
             pts = [p for p in jf.points if np.sign(p.velocity) == direction]
-            used = [p for p in pts if p.used]
-            rej = [p for p in pts if not p.used]
-            if used:
-                ax.plot([abs(p.velocity) for p in used], [direction * p.torque for p in used],
-                        marker, ms=5, color=col, ls="none")
-                handles[f"plateaus, {name}"] = st.line(col, f"plateaus moving {name}", "",
-                                                       marker=marker)
-                ys += [direction * p.torque for p in used]
-            if rej:
-                ax.plot([abs(p.velocity) for p in rej], [direction * p.torque for p in rej],
-                        "x", ms=6, color=col, ls="none")
-                handles["rejected"] = st.line(st.GREY, "rejected plateaus", "", marker="x")
-                ys += [direction * p.torque for p in rej]
-            for group, mk in ((used, marker), (rej, "x")):
+            for used, mk, ms, key, label, shown in (
+                    (True, marker, 5, f"plateaus, {name}", f"plateaus moving {name}", col),
+                    (False, "x", 6, "rejected", "rejected plateaus", st.GREY)):
+                group = [p for p in pts if p.used is used]
+                if group:
+                    ax.plot([abs(p.velocity) for p in group],
+                            [direction * p.torque for p in group], mk, ms=ms, color=col,
+                            ls="none")
+                    handles[key] = st.line(shown, label, "", marker=mk)
+                    ys += [direction * p.torque for p in group]
                 res = [(abs(p.velocity), 1e3 * p.residual) for p in group
                        if p.residual is not None]
                 if res:
@@ -87,10 +82,11 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
                 st.hline(ax, m.fs_bound, color=st.PURPLE, ls="-.", lw=1.2)
                 handles["fs"] = st.line(st.PURPLE, "Fs lower bound (data)", "-.")
                 ys.append(m.fs_bound)
-            if m.band_lo is not None and m.band_hi is not None:
-                ax.fill_between(m.speed, m.band_lo, m.band_hi, color=st.GREY, alpha=0.2, lw=0)
+            if m.band is not None:
+                ax.fill_between(m.speed, *m.band, color=st.GREY, alpha=0.2, lw=0)
                 handles["band"] = st.patch(st.GREY, "±2σ of Fc, Fs", 0.2)
-        ax.text(0.02, 0.97, _lines(jf.left_out or jf.static_note), transform=ax.transAxes,
+        note = jf.left_out or "no fitted curve: Fc or σ2 not determined"
+        ax.text(0.02, 0.97, _lines(note), transform=ax.transAxes,
                 ha="left", va="top", fontsize=7.8,
                 bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85})
         if ys:  # the data and the fit set the scale, never the band
@@ -99,8 +95,7 @@ def static_map(fr: FrictionReport, footer: str) -> Figure:
             ax.set_ylim(min(0.0, lo - pad), hi + 3 * pad)
         ax.set_xscale("log")
         st.plain_log_ticks(ax, "x")
-        parts = [f"{sym} {estimate_text(fit, k)}"
-                 for k, sym in (("fc", "Fc"), ("fs", "Fs"), ("vs", "vs"), ("sigma2", "σ2"))]
+        parts = [f"{SYMBOLS[k]} {estimate_text(fit, k)}" for k in STATIC]
         ax.set_title(f"joint {fit.joint}: " + ", ".join(parts), fontsize=9.5)
         ax.set_ylabel(f"|τ{fit.joint}| at steady speed (N·m)")
         res_ax.set_ylabel("|τ| − map (mN·m)")

@@ -12,17 +12,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from vsctl.report import style as st
 from vsctl.report.data import TrialReport
-from vsctl.report.friction_data import FrictionReport, estimate_text
-
-UNITS = {"fc": "N·m", "fs": "N·m", "vs": "rad/s", "sigma0": "N·m/rad", "sigma1": "N·m·s/rad",
-         "sigma2": "N·m·s/rad"}
-SYMBOLS = {"fc": "Fc", "fs": "Fs", "vs": "vs", "sigma0": "σ0", "sigma1": "σ1", "sigma2": "σ2"}
+from vsctl.report.friction_data import SYMBOLS, UNITS, FrictionReport, estimate_text
 
 
 @dataclass(frozen=True)
@@ -82,14 +79,6 @@ def _pair(r: TrialReport, get: Callable[[Any], tuple[float, float] | None],
     return "—" if v is None else f"{st.fmt(v[0], spec)} / {st.fmt(v[1], spec)}"
 
 
-def _reach(r: TrialReport) -> str:
-    if r.sliding is None:
-        return "—"
-    v = r.sliding.verdict
-    return (f"{st.fmt(v.reach_observed_s, '.2f')} / "
-            f"{st.fmt(v.reach_predicted_s, '.2f')}")
-
-
 def _shares(r: TrialReport, name: str) -> str:
     """A term's projection onto the demand, per joint, in the per cent ``vsctl info`` prints
     (rounded so that a joint's shares add up to 100.0)."""
@@ -118,25 +107,20 @@ def servo_rows(reps: list[TrialReport]) -> list[Row]:
         _row(reps, "mean peak error after a reversal", "px",
              lambda r: r.reversals.mean_peak_px if r.reversals else None),
         _row(reps, "saturated ticks", "ticks", tr(lambda t: float(t.saturated_ticks)), ".0f"),
-        _row(reps, "max |τ1| (limit)", "N·m", tr(lambda t: t.max_abs_tau[0]), lower=None),
-        _row(reps, "max |τ2| (limit)", "N·m", tr(lambda t: t.max_abs_tau[1]), lower=None),
+        *_peak_rows(reps, lambda r: (r.tracking.max_abs_tau, r.tracking.tau_max)
+                    if r.tracking is not None else None),
         _text_row(reps, "sliding condition (γs2 > sup |ε4|)", "", _sliding),
         _text_row(reps, "γs2, u / v", "px/s²", lambda r: _pair(r, lambda s: s.gamma_s2, "g")),
         _text_row(reps, "sup |ε4| after reaching, u / v", "px/s²",
                   lambda r: _pair(r, lambda s: s.eps4_sup)),
         _text_row(reps, "|ε4| p99 after reaching, u / v", "px/s²",
                   lambda r: _pair(r, lambda s: s.eps4_p99)),
-        _text_row(reps, "reaching time, seen / eq. 34", "s", _reach),
+        _text_row(reps, "reaching time, seen / eq. 34", "s", lambda r: _pair(
+            r, lambda s: (s.verdict.reach_observed_s, s.verdict.reach_predicted_s), ".2f")),
         _row(reps, "open-loop replay: max |τ − logged τ|", "N·m",
              lambda r: r.terms.reproduction_error if r.terms is not None else None, ".1e",
              None),
     ]
-    for i, row in enumerate(rows):  # the limits beside the maxima
-        if row.name.startswith("max |τ"):
-            k = 0 if "τ1" in row.name else 1
-            cells = [f"{c} ({r.tracking.tau_max[k]:g})" if r.tracking else c
-                     for c, r in zip(row.cells, reps, strict=True)]
-            rows[i] = Row(row.name, row.unit, cells, row.values, None)
     if any(r.terms is not None for r in reps):
         from vsctl.analysis.torque_terms import TERM_LABELS
         for name, label in TERM_LABELS.items():
@@ -180,28 +164,29 @@ def hold_rows(reps: list[TrialReport]) -> list[Row]:
                                       h(k, False)) for k in range(2)]
 
 
+def _peak_rows(reps: list[TrialReport], peaks: Callable[[TrialReport], tuple[Any, Any] | None]
+               ) -> list[Row]:
+    """Each joint's peak |τ| with its limit beside; ``peaks``: a trial's peaks and limits per
+    joint (N·m), or None."""
+    got = [peaks(r) for r in reps]
+    return [Row(f"max |τ{k + 1}| (limit)", "N·m",
+                [f"{st.fmt(float(g[0][k]), '.3f')} ({g[1][k]:g})" if g else "—" for g in got],
+                [float(g[0][k]) if g else None for g in got]) for k in range(2)]
+
+
 def torque_rows(reps: list[TrialReport]) -> list[Row]:
     """Peak torque against the limit, and saturation, from the torque channel (experiments
     without a tracking summary)."""
-    rows = []
-    for k in range(2):
-        vals = [float(abs(r.joints.tau[:, k]).max()) if r.joints is not None else None
-                for r in reps]
-        cells = [f"{st.fmt(v, '.3f')} ({r.joints.tau_max[k]:g})" if r.joints else "—"
-                 for v, r in zip(vals, reps, strict=True)]
-        rows.append(Row(f"max |τ{k + 1}| (limit)", "N·m", cells, vals))
     sat = [float(r.joints.saturated.any(axis=1).sum()) if r.joints is not None else None
            for r in reps]
-    rows.append(Row("saturated ticks", "ticks", [st.fmt(v, ".0f") for v in sat], sat))
-    return rows
+    return [*_peak_rows(reps, lambda r: (np.abs(r.joints.tau).max(axis=0), r.joints.tau_max)
+                        if r.joints is not None else None),
+            Row("saturated ticks", "ticks", [st.fmt(v, ".0f") for v in sat], sat)]
 
 
 def headline_rows(reps: list[TrialReport]) -> list[Row]:
-    rows: list[Row] = []
-    if any(r.experiment == "visual-servo" for r in reps):
-        rows += servo_rows(reps)
-    else:
-        rows += torque_rows(reps)
+    servo = any(r.experiment == "visual-servo" for r in reps)
+    rows = servo_rows(reps) if servo else torque_rows(reps)
     if any(r.hold is not None for r in reps):
         rows += hold_rows(reps)
     return rows + common_rows(reps)
@@ -230,7 +215,7 @@ def _table(fig: Figure, rect: tuple[float, float, float, float], header: list[st
     header row bold on grey, ``widths`` the columns' shares of the width, each text left
     in its cell and centred on its row. Drawn as one set of rules and one text a cell:
     what matplotlib's ``Table`` draws, without a rectangle artist a cell and without
-    measuring every cell's text at each draw (0.4 s of a report)."""
+    measuring every cell's text at each draw."""
     left, bottom, width, height = rect
     rows = [header, *body]
     row_h = height / len(rows)
@@ -273,8 +258,6 @@ def draw(fig: Figure, reps: list[TrialReport], friction: FrictionReport | None,
                 bold.append((i, 2 + b))
         body.append(cells)
     widths = [0.27, 0.05] + [0.19] * len(reps) + ([0.15, 0.17] if two else [])
-    total = sum(widths)
-    widths = [w / total for w in widths]
     fr_rows = friction_rows(friction) if friction is not None and friction.joints else None
     gained = [r for r in reps if r.gains]
     notes = notes[:5]
