@@ -29,6 +29,8 @@ def test_a_report_drawn_by_the_early_process_has_the_same_pages(short_log: Path,
     proc = drawer.DrawingProcess()
     try:
         there = make_report([read_log(short_log)], tmp_path / "there.pdf", drawer=proc)
+        with pytest.raises(processes.ForkedError, match="takes no more requests"):
+            proc.draw(tmp_path / "again.pdf", there.content)  # one report a process
     finally:
         proc.close()
     assert there.records == here.records and there.pages == here.pages

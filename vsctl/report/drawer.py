@@ -1,16 +1,10 @@
-"""A drawing process started before the logs are read, when a second core is free.
-
-``vsctl report`` spends 1.5–2 s of CPU importing matplotlib, its PDF backend and pypdf before
-it can draw a page, and 3–4 s reading the logs and computing the analyses, which need none of
-them. :func:`drawing_process` forks a process at once (after the modules the report's results
-are made of, which both need) that imports the drawing modules and draws a throw-away page
-(the fonts loaded, matplotlib's lazy imports done) while this process reads and computes;
-given the report it draws it with :func:`vsctl.report.pdf.write_pdf` (which may split the
-pages with a process of its own) and hands back what each page held. The process that
-computes then never imports matplotlib. On a machine whose cores are busy none is
-started (:func:`vsctl.processes.second_core_free`) and the report is drawn where it was
-computed: there the second process would only add its own start-up (docs/report.md). The
-process, its errors and its stopping: :class:`vsctl.processes.Forked`.
+"""A drawing process started before the logs are read, when a second core is free
+(:func:`vsctl.processes.second_core_free`): forked at once, it imports the drawing modules and
+draws a throw-away page while this process reads and computes, then draws the report with
+:func:`vsctl.report.pdf.write_pdf` and hands back what each page held, so the process that
+computes never imports matplotlib. On a busy machine none is started and the report is drawn
+where it was computed (docs/report.md). The process, its errors and its stopping:
+:class:`vsctl.processes.Forked`.
 """
 
 from __future__ import annotations
@@ -30,28 +24,22 @@ __all__ = ["JOBS_ENV", "DrawingProcess", "drawing_process", "second_core_free"]
 
 
 class DrawingProcess:
-    """A forked process that imports the drawing modules now and draws one report later."""
+    """A forked process that imports the drawing modules now and draws one report later
+    (a request after the report: :class:`vsctl.processes.ForkedError`)."""
 
     def __init__(self) -> None:
         # not a daemon: it may fork the second drawing process of write_pdf
         self._proc = Forked("report drawing", _serve, daemon=False)
-        self._sent = False
 
     def prepare(self, modules: list[str]) -> None:
         """Have the process import ``modules`` now, while this one computes: the modules the
         report's results will be unpickled from, which the process did not inherit (the
-        friction identification's, with scipy.optimize and scipy.stats: 1.7–2.7 s of CPU
-        that would otherwise wait for the report)."""
-        if self._sent:
-            raise RuntimeError("a drawing process prepares before it draws")
+        friction identification's, with scipy.optimize and scipy.stats)."""
         self._proc.request(("import", modules))
 
     def draw(self, path: Path, rep: Report) -> list[PageRecord]:
         """Draw ``rep`` into ``path`` there (:func:`vsctl.report.pdf.write_pdf`): what each
         page held, or the error the drawing raised."""
-        if self._sent:
-            raise RuntimeError("a drawing process draws one report")
-        self._sent = True
         self._proc.request(("draw", (path, rep)))
         records: list[PageRecord] = self._proc.result()
         return records
@@ -73,9 +61,8 @@ def drawing_process() -> Iterator[DrawingProcess | None]:
     if not second_core_free():
         yield None
         return
-    # the modules a report's results are made of (numpy, numba, the analyses: this process
-    # needs them anyway), imported before the fork so that the drawing process, which unpickles
-    # the results, does not import them again (about 1 s of CPU)
+    # the modules a report's results are made of (this process needs them anyway), imported
+    # before the fork so that the drawing process, which unpickles the results, inherits them
     import vsctl.report.content  # noqa: F401
 
     proc = DrawingProcess()
