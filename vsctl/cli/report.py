@@ -43,6 +43,7 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
     configuration; --from/--to: a report of that window of each visual-servo or pd-hold
     trial, its figures labelled so)."""
     from vsctl.outputs import check_output
+    from vsctl.report.drawer import drawing_process
 
     if len(logs) > 3:
         raise click.UsageError("give one log, two to compare, or a sweep, its ramps and its "
@@ -53,27 +54,19 @@ def report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tu
         out.parent.mkdir()  # an OSError is the CLI's one error line
     try:
         check_output(out, force)  # before the work, not after
-        _report(logs, config_files, overrides, out, force, as_json, select, twin)
+        # started first: it imports matplotlib while the logs are read and analysed here
+        with drawing_process() as drawer:
+            from vsctl import progress
+            from vsctl.logio.reader import read_log
+            from vsctl.report import make_report
+
+            trials = [with_config(read_log(p, select=select), config_files, overrides)
+                      for p in progress.tracked(logs, "reading", len(logs), "log")]
+            result = make_report(trials, out, force=force, drawer=drawer, twin_plant=twin)
     except BaseException:
         if made and not any(out.parent.iterdir()):  # the folder made for a report not written
             out.parent.rmdir()
         raise
-
-
-def _report(logs: tuple[Path, ...], config_files: tuple[Path, ...], overrides: tuple[str, ...],
-            out: Path, force: bool, as_json: bool, select: Selection | None,
-            twin: Path | None) -> None:
-    from vsctl.report.drawer import drawing_process
-
-    # started first: it imports matplotlib while the logs are read and analysed here
-    with drawing_process() as drawer:
-        from vsctl import progress
-        from vsctl.logio.reader import read_log
-        from vsctl.report import make_report
-
-        trials = [with_config(read_log(p, select=select), config_files, overrides)
-                  for p in progress.tracked(logs, "reading", len(logs), "log")]
-        result = make_report(trials, out, force=force, drawer=drawer, twin_plant=twin)
     if as_json:
         echo_json({"output": str(result.path), "pages": result.pages, "wall_s": result.wall_s})
         return

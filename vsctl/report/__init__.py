@@ -110,11 +110,10 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None,
         raise ReportError("friction-sweep, presliding and bristle logs are identified from the "
                           "whole experiment: --from/--to apply to visual-servo and pd-hold "
                           "reports")
-    trials = []
-    for log, label in progress.tracked(zip(logs, _labels(logs), strict=True), "analysing",
-                                       len(logs), "trial"):
-        trials.append(trial_report(log, label, sliding=(computed.sliding or {}).get(log.path),
-                                   terms=(computed.terms or {}).get(log.path)))
+    trials = [trial_report(log, label, sliding=(computed.sliding or {}).get(log.path),
+                           terms=(computed.terms or {}).get(log.path))
+              for log, label in progress.tracked(zip(logs, _labels(logs), strict=True),
+                                                 "analysing", len(logs), "trial")]
     notes = [n for t, log in zip(trials, logs, strict=True) for n in _window_notes(t.label, log)]
     notes += [n for t in trials for n in t.notes]
     friction = None

@@ -197,12 +197,10 @@ class PageQueue:
     dearest page first, end within about the cheapest page of each other whatever the pages
     cost on this machine. The numbers are written into a pipe before the fork, two bytes
     each; a read of two bytes from a pipe is atomic, so no number is taken twice, and the pipe
-    reads as ended once all are taken."""
+    reads as ended once all are taken. A queue holds what a pipe does before it is read: a
+    report's pages, not tens of thousands."""
 
     def __init__(self, numbers: list[int]) -> None:
-        if any(not 0 <= n < 1 << 16 for n in numbers) or len(numbers) > 16_000:
-            raise ValueError(f"{len(numbers)} page numbers: a queue holds up to 16000 below "
-                             "65536")
         self._read, write = os.pipe()
         try:
             os.write(write, b"".join(struct.pack("<H", n) for n in numbers))
