@@ -105,8 +105,7 @@ def build(logs: Sequence[TrialLog], computed: Computed | None = None,
 
     computed = computed or Computed()
     kind = kind_of(logs)
-    windows = [log for log in logs if log.window is not None]
-    if windows and kind == "friction":
+    if kind == "friction" and any(log.window is not None for log in logs):
         raise ReportError("friction-sweep, presliding and bristle logs are identified from the "
                           "whole experiment: --from/--to apply to visual-servo and pd-hold "
                           "reports")

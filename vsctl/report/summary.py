@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from itertools import accumulate
 from typing import Any
 
 import numpy as np
@@ -220,9 +221,7 @@ def _table(fig: Figure, rect: tuple[float, float, float, float], header: list[st
     rows = [header, *body]
     row_h = height / len(rows)
     total = sum(widths)
-    xs = [left]
-    for w in widths:
-        xs.append(xs[-1] + width * w / total)
+    xs = [left + width * w / total for w in accumulate(widths, initial=0.0)]
     top = bottom + height
     fig.add_artist(Rectangle((left, top - row_h), width, row_h, transform=fig.transFigure,
                              facecolor="0.92", edgecolor="none", zorder=1))
