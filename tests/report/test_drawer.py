@@ -32,7 +32,7 @@ def test_a_report_drawn_by_the_early_process_has_the_same_pages(short_log: Path,
         with pytest.raises(processes.ForkedError, match="takes no more requests"):
             proc.draw(tmp_path / "again.pdf", there.content)  # one report a process
     finally:
-        proc.close()
+        proc.stop()
     assert there.records == here.records and there.pages == here.pages
     assert _texts(tmp_path / "there.pdf") == _texts(tmp_path / "here.pdf")
     assert len(PdfReader(tmp_path / "there.pdf").outline) == len(here.pages)

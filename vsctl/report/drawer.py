@@ -23,35 +23,26 @@ if TYPE_CHECKING:
 __all__ = ["JOBS_ENV", "DrawingProcess", "drawing_process", "second_core_free"]
 
 
-class DrawingProcess:
-    """A forked process that imports the drawing modules now and draws one report later
-    (a request after the report: :class:`vsctl.processes.ForkedError`)."""
+class DrawingProcess(Forked):
+    """A forked process that imports the drawing modules now and draws one report later (a
+    request after the report: :class:`vsctl.processes.ForkedError`); ended by :meth:`stop`."""
 
     def __init__(self) -> None:
         # not a daemon: it may fork the second drawing process of write_pdf
-        self._proc = Forked("report drawing", _serve, daemon=False)
+        super().__init__("report drawing", _serve, daemon=False)
 
     def prepare(self, modules: list[str]) -> None:
         """Have the process import ``modules`` now, while this one computes: the modules the
         report's results will be unpickled from, which the process did not inherit (the
         friction identification's, with scipy.optimize and scipy.stats)."""
-        self._proc.request(("import", modules))
+        self.request(("import", modules))
 
     def draw(self, path: Path, rep: Report) -> list[PageRecord]:
         """Draw ``rep`` into ``path`` there (:func:`vsctl.report.pdf.write_pdf`): what each
         page held, or the error the drawing raised."""
-        self._proc.request(("draw", (path, rep)))
-        records: list[PageRecord] = self._proc.result()
+        self.request(("draw", (path, rep)))
+        records: list[PageRecord] = self.result()
         return records
-
-    @property
-    def exitcode(self) -> int | None:
-        return self._proc.exitcode
-
-    def close(self) -> None:
-        """End the process: waited for once it has answered, else interrupted (it has
-        written nothing that stays) and waited for."""
-        self._proc.stop()
 
 
 @contextmanager
@@ -69,7 +60,7 @@ def drawing_process() -> Iterator[DrawingProcess | None]:
     try:
         yield proc
     finally:
-        proc.close()
+        proc.stop()
 
 
 def _serve(channel: Channel) -> list[PageRecord]:
