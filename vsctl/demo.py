@@ -1,34 +1,19 @@
-"""The demo: the main job end to end on the built-in simulated rig.
+"""The demo: the main job end to end on the built-in simulated rig (docs/cli.md, "A second
+core: report and demo"; docs/twin.md, "The demo's twin").
 
-Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
-show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
-and pre-sliding ramps and identifies the friction from them, calibrates a twin of the simulated
-rig from the first circle, the sweep and the ramps, records the bristle sines designed from
-that calibration and calibrates again with them (σ1 from data), validates the twin on the
-second circle, and writes one comparison report.
+Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays the first open
+loop and checks its sliding condition, records a friction sweep and pre-sliding ramps and
+identifies the friction, calibrates a twin of the rig (σ1 from bristle sines designed from a
+first calibration), validates it on the second circle, and writes one comparison report — all
+into a new folder ``<out>/demo-<time>/``, marked :data:`INCOMPLETE` until the demo ends and
+removed when it is stopped or fails. The rig's plant is drawn once per demo (:class:`Lab`),
+unlike the nominal configuration its firmware runs from and every log carries.
 
-The simulated rig is a lab's rig: its plant (arm, friction, camera, drives) is drawn at random
-once per demo (:func:`vsctl.calibration.draw.draw_plant`, seeded by ``seed``), unlike the
-nominal configuration its firmware runs from and every log carries (as a lab's log carries
-the lab's nominal model); the drawn values are only in the logs' ``vsctl.truth`` record, which
-the calibration never reads. The validation replays the second circle closed loop on the
-nominal plant and on the calibrated one (:func:`vsctl.calibration.twin_gate.gate_log`).
-Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten. The
-folder holds a file ``INCOMPLETE`` until the demo has finished; a demo that is stopped (Ctrl-C)
-or fails removes its folder — everything in it was simulated by this run, and is made again by
-running the demo again — and only a process killed outright leaves it, marked so.
-
-Two branches need nothing of each other: the circles (with their replays and sliding checks)
-and the friction experiments (with the identification). When a second core is free
-(:func:`vsctl.processes.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
-demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
-a forked process (:class:`vsctl.processes.Forked`) while this one records the circles; this
-process alone prints, and its lines come in the order of the one-process run. The report is
-drawn by a drawing process started while the friction branch still runs
-(:func:`vsctl.report.drawer.drawing_process`), and the twin's phases, which the report does not
-need, run in another forked process while this one builds it. What both processes need, and
-what the friction branch needs (its process is the longest path), is imported before the fork,
-once; the circles' own modules after it.
+With a free core (:func:`friction_beside`) the friction branch runs in a forked process
+(:class:`vsctl.processes.Forked`) beside the circles, and the twin's phases beside the report;
+this process alone prints, in the one-process run's order. What both processes need, and
+what the friction branch needs (its process is the longest path), is imported before the
+fork, once.
 """
 
 from __future__ import annotations
@@ -225,8 +210,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     _shared_start()
     branch = twin_branch = None
     if beside:
-        # it hands back the identification and its lines, not the logs (pickling the sweep
-        # as read, 120 MB of JSON, costs more than reading it again here)
+        # it hands back the identification and its lines; the logs, cheaper read again here
         branch = Forked("friction branch", lambda channel: replace(
             _friction_branch(folder, short, phases, channel.send, lab), logs=[],
             cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
@@ -266,7 +250,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
                 forked.stop()
     results["report"] = str(pdf)
     results["phase_s"] = {name: phases.seconds[name] for name in PHASES}
-    results["cpu_s"] = _cpu(branch, friction, twin_branch, twin)
+    results["cpu_s"] = _cpu(beside, friction, twin)
     results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
@@ -274,28 +258,23 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     return results
 
 
-def _cpu(branch: Forked | None, friction: FrictionBranch, twin_branch: Forked | None,
-         twin: TwinBranch) -> dict[str, float]:
+def _cpu(beside: bool, friction: FrictionBranch, twin: TwinBranch) -> dict[str, float]:
     """CPU time, s: of this process, of the friction branch and of the twin's phases (each its
-    process's, or its work's in this one) and of the processes that drew the report (0 when it
-    was drawn here)."""
+    process's when ``beside``, or its work's in this one) and of the processes that drew the
+    report (0 when it was drawn here)."""
     me = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the ones ended and waited for
     others = children.ru_utime + children.ru_stime
-    if branch is not None:
-        others -= friction.cpu_s
-    if twin_branch is not None:
-        others -= twin.cpu_s
+    if beside:
+        others -= friction.cpu_s + twin.cpu_s
     return {"this process": me.ru_utime + me.ru_stime, "friction branch": friction.cpu_s,
             "twin": twin.cpu_s, "drawing processes": max(0.0, others)}
 
 
 def _shared_start() -> None:
-    """Before the fork: the modules both branches use, and the friction branch's own (its
-    process is the demo's longest path and would import them anyway; the report's friction
-    pages are made of the identification's classes, which the drawing process unpickles), and
-    numba's first compiled call (its typing registries: about 0.5 s of CPU, paid once per
-    process whatever the kernel) — so that each is paid once, not once per process."""
+    """Before the fork, so that each is paid once, not once per process: the modules both
+    branches use and the friction branch's own (the drawing process unpickles the
+    identification's classes), and numba's first compiled call (its typing registries)."""
     import vsctl.analysis.friction
     import vsctl.logio.reader
     import vsctl.sim.trial  # noqa: F401
@@ -330,10 +309,11 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
             for event in branch.events():
                 phases.on_event(event)
 
-    circles = {}
+    watching = _Watching(progress.current(), news)
+    logs = []
     for kind in ("sosm-friction", "sosm"):
         news()
-        with phases.phase(f"circle with {kind}"), _watching(news):
+        with phases.phase(f"circle with {kind}"), progress.reporting(watching):
             path = folder / f"circle-{kind}.mcap"
             config, plant = lab.rig([f"controller.kind={kind}"])
             sim = simulate_to_file(plant, path, duration_s=SHORT_CIRCLE_S if short else None,
@@ -344,7 +324,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
             assert log is not None and s is not None
             rev = reversal_errors(log)
             window = _window(log, sim.duration_s - config.trajectory.pd_init_s)
-        circles[kind] = log
+        logs.append(log)
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px,
                          "window": asdict(window)}
         echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} (simulated in "
@@ -359,12 +339,10 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
          f" worst {w2['max_px']:.2f} vs {w1['max_px']:.2f} px; mean peak at velocity "
          f"reversals {th2['reversal_peak_px']:.2f} vs {th1['reversal_peak_px']:.2f} px "
          f"({_change(th2['reversal_peak_px'], th1['reversal_peak_px'])})")
-    logs = [circles["sosm-friction"], circles["sosm"]]
-    log = logs[0]
     news()
     # the second circle's replay and sliding check are the report's (it shows them and does
     # not compute them again): computed here, while the friction branch runs
-    with phases.phase("open-loop replay"), _watching(news):
+    with phases.phase("open-loop replay"), progress.reporting(watching):
         replays = [replay.open_loop(one, replay.replay_config(one)) for one in logs]
     rep = replays[0]
     results["replay"] = rep.as_dict()
@@ -373,7 +351,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
          + ("reproduces the firmware" if rep.divergence is None else
             f"diverges at tick {rep.divergence.tick}"))
     news()
-    with phases.phase("sliding condition"), _watching(news):
+    with phases.phase("sliding condition"), progress.reporting(watching):
         checks = [check_sliding(one) for one in logs]
     sl = checks[0]
     results["sliding"] = sl.as_dict()
@@ -634,34 +612,23 @@ def _report(folder: Path, servo: _Servo, friction: FrictionBranch, drawer: Any
     return pdf, len(made.pages)
 
 
-class _Watched:
-    """A progress handle of this process's work that also reads the friction branch's news at
-    every step (cheap: a poll of its pipe), so the bar names what both branches do now."""
-
-    def __init__(self, handle: Any, news: Callable[[], None]) -> None:
-        self.handle, self.news = handle, news
-
-    def advance(self, n: float = 1) -> None:
-        self.handle.advance(n)
-        self.news()
-
-    def __getattr__(self, name: str) -> Any:  # describe, set_total, close: the handle's
-        return getattr(self.handle, name)
-
-
 class _Watching:
-    def __init__(self, outer: progress.Reporter, news: Callable[[], None]) -> None:
+    """This process's progress reporter, and each task it starts (``outer``: the task's
+    handle), reading the friction branch's news at every step (a poll of its pipe), so that
+    the bar names what both branches do now."""
+
+    def __init__(self, outer: Any, news: Callable[[], None]) -> None:
         self.outer, self.news = outer, news
 
     def start(self, label: str, total: float | None, unit: str) -> Any:
-        return _Watched(self.outer.start(label, total, unit), self.news)
+        return _Watching(self.outer.start(label, total, unit), self.news)
 
+    def advance(self, n: float = 1) -> None:
+        self.outer.advance(n)
+        self.news()
 
-@contextmanager
-def _watching(news: Callable[[], None]) -> Iterator[None]:
-    """Inside the block, this process's progress steps also read the branch's news."""
-    with progress.reporting(_Watching(progress.current(), news)):
-        yield
+    def __getattr__(self, name: str) -> Any:  # describe, set_total, close: the handle's
+        return getattr(self.outer, name)
 
 
 def _est(e: Estimate, spec: str) -> str:
