@@ -1,22 +1,16 @@
-"""Work in a second process: when it is worth one, the forked process and its exchange, and
-the garbage collector paused around work that makes many objects.
+"""Work in a second process: whether it is worth one (:func:`second_core_free`), the forked
+process and its exchange (:class:`Forked`), and the garbage collector paused around work that
+makes many objects (:func:`gc_paused`).
 
-:class:`Forked` forks a process at once that runs ``target(channel)`` and hands back its value,
-or the exception it raised, which :meth:`Forked.result` raises here: a failure over there reads
-as the same error it would here. An error that cannot be pickled arrives as its text; a bug (an
-error that is not a :class:`~vsctl.errors.VsctlError`) carries the other process's traceback as
-a note. The channel carries events from the process to this one (:meth:`Channel.send`, read
-with :meth:`Forked.events`) and requests from this one to the process (:meth:`Forked.request`,
-read with :meth:`Channel.receive`). The forked process shows no progress of its own: this one
-alone writes to the terminal, so two processes never write lines into one another.
-
-Stopping: :meth:`Forked.stop` (called however the caller's block ends) interrupts the process
-as Ctrl-C would — ``SIGINT``, so that its atomic outputs (:mod:`vsctl.outputs`) remove their
-temporary files as the ``KeyboardInterrupt`` unwinds — and waits for it. A Ctrl-C at the
-terminal reaches both processes at once; the forked one takes the first interrupt and ignores
-any later one, so a second ``SIGINT`` cannot cut its clean-up short.
-
-Whether work is worth a process: :func:`second_core_free`.
+:meth:`Forked.result` raises here what the process raised, so a failure over there reads as
+it would here: an error that cannot be pickled arrives as its text, and a bug (not a
+:class:`~vsctl.errors.VsctlError`) carries the process's traceback as a note. Events go from
+the process to this one (:meth:`Channel.send`, read with :meth:`Forked.events`), requests the
+other way (:meth:`Forked.request`, read with :meth:`Channel.receive`). The forked process
+shows no progress: this one alone writes to the terminal. :meth:`Forked.stop` interrupts it as
+Ctrl-C would (``SIGINT``: its atomic outputs, :mod:`vsctl.outputs`, remove their temporary
+files) and waits for it; it takes the first interrupt and ignores later ones, so a second
+Ctrl-C at the terminal cannot cut its clean-up short.
 """
 
 from __future__ import annotations
@@ -48,18 +42,15 @@ class ForkedError(VsctlError):
 
 
 def second_core_free() -> bool:
-    """Whether work is worth a second process: the system can fork and, unless
-    ``VSCTL_REPORT_JOBS`` says 1 or 2, this process runs one thread (a fork copies no other
-    thread, so a lock another thread holds would stay held in the child: a library embedding
-    vsctl with threads works in its own process), and the machine has two cores or more and a
-    1-minute load average of at most the cores less one (on a busy machine a second process
-    only adds its own start-up: docs/report.md)."""
+    """Whether the report's work is worth a second process: :func:`worth_forking` by
+    ``VSCTL_REPORT_JOBS`` (docs/report.md)."""
     return worth_forking(JOBS_ENV, "draw in one process", "in two, whatever the load")
 
 
 def worth_forking(env: str, one: str, two: str) -> bool:
-    """Whether to fork, by the knob ``env`` (1: no, 2: yes, whatever the load; ``one`` and
-    ``two`` say what each means in its error) or, unset, by :func:`core_free`."""
+    """Whether to fork: never where the system cannot; else by the knob ``env`` (1: no, 2: yes,
+    whatever the load; ``one`` and ``two`` say what each means in its error) or, unset, by
+    :func:`core_free`."""
     forced = os.environ.get(env, "")
     if forced not in ("", "1", "2"):
         raise ConfigError(f"{env}={forced!r}: expected 1 ({one}) or 2 ({two})")
@@ -69,9 +60,9 @@ def worth_forking(env: str, one: str, two: str) -> bool:
 
 
 def core_free() -> bool:
-    """The load rule alone (for work with a knob of its own, the demo's): this process runs
-    one thread, and the machine has two cores or more and a 1-minute load average of at most
-    the cores less one."""
+    """The load rule: this process runs one thread (a fork copies no other thread, so a lock
+    one holds would stay held in the child), and the machine has two cores or more and a
+    1-minute load average of at most the cores less one."""
     cores = os.cpu_count() or 1
     return (threading.active_count() == 1 and cores >= 2
             and os.getloadavg()[0] <= cores - 1)
@@ -79,11 +70,10 @@ def core_free() -> bool:
 
 @contextlib.contextmanager
 def gc_paused() -> Iterator[None]:
-    """Python's cyclic garbage collector off during the block, as it was after: for work that
-    makes many objects holding few cycles (decoding a log's messages: ~10⁵ objects; drawing a
-    report page: tens of thousands), where the collector's passes cost more than the work and
-    find little to free. Cycles made meanwhile are collected once the collector runs again.
-    (The collector is the process's: its other threads, if any, run without it meanwhile.)"""
+    """Python's cyclic garbage collector off during the block (the process's: for its other
+    threads too), as it was after: for work that makes many objects holding few cycles
+    (decoding a log's messages, drawing a report page), where the collector's passes cost more
+    than they free. Cycles made meanwhile are collected once it runs again."""
     was = gc.isenabled()
     gc.disable()
     try:
@@ -175,8 +165,6 @@ class Forked:
             self._done = True
             if msg[0] == "ok":
                 self._value = msg[1]
-            elif msg[0] == "interrupted":  # Ctrl-C reached it: this process too
-                self._error = KeyboardInterrupt()
             else:
                 self._error = msg[1]
         if self._error is not None:
@@ -226,9 +214,9 @@ def _serve(conn: Connection, parent_end: Connection, target: Callable[[Channel],
         with progress.reporting(progress.SilentReporter()):
             value = target(Channel(conn))
         conn.send(("ok", value))
-    except KeyboardInterrupt:  # stopped (Ctrl-C, or the parent): its outputs are cleaned up
+    except KeyboardInterrupt as err:  # stopped (Ctrl-C: this process's too, or the parent)
         with contextlib.suppress(OSError):  # the parent may have gone
-            conn.send(("interrupted",))
+            conn.send(("error", err))
     except BaseException as err:  # handed to the parent, which raises it
         with contextlib.suppress(OSError):
             conn.send(("error", _portable(err, name)))
