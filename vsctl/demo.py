@@ -41,6 +41,7 @@ if TYPE_CHECKING:
     from vsctl.calibration.twin_gate import LogVerdict
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
+    from vsctl.report import Computed
 
 Send = Callable[[tuple[Any, ...]], None]  # tells the process that shows the bar a phase's news
 
@@ -217,7 +218,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     try:
         results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None,
                                    "plant": lab.record()}
-        servo = _servo_branch(folder, short, echo, phases, results, branch, lab)
+        logs, computed = _servo_branch(folder, short, echo, phases, results, branch, lab)
         from vsctl.report.drawer import drawing_process
 
         # started while the friction branch runs: it imports matplotlib meanwhile
@@ -232,13 +233,14 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             # the twin (two calibrations, the bristle sines between, the validation) needs
             # nothing of the report nor the report of it: beside it when a core is free
             if branch is None:
-                twin = _twin(folder, servo.logs[1], phases, None, lab, short)
+                twin = _twin(folder, logs[1], phases, None, lab, short)
             else:
                 twin_branch = Forked("twin branch", lambda channel: replace(
-                    _twin(folder, servo.logs[1], phases, channel.send, lab, short),
+                    _twin(folder, logs[1], phases, channel.send, lab, short),
                     cpu_s=time.process_time()))  # the whole (forked) process's
             with phases.phase("report"):
-                pdf, pages = _report(folder, servo, friction, drawer)
+                pdf, pages = _report(folder, logs, replace(
+                    computed, friction=friction.result, friction_logs=friction.logs), drawer)
             if twin_branch is not None:
                 twin = twin_branch.result(phases.on_event)
             for line in twin.lines:
@@ -285,23 +287,16 @@ def _shared_start() -> None:
     stribeck_g(lugre_params_from_config(load_config().friction)[0], 0.0)
 
 
-@dataclass(frozen=True)
-class _Servo:
-    """The circles as the report takes them: the logs, their sliding checks and the torque
-    terms of their open-loop replays (by path)."""
-
-    logs: list[TrialLog]
-    sliding: dict[Path, Any]
-    terms: dict[Path, Any]
-
-
 def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases: _Phases,
-                  results: dict[str, Any], branch: Forked | None, lab: Lab) -> _Servo:
+                  results: dict[str, Any], branch: Forked | None, lab: Lab
+                  ) -> tuple[list[TrialLog], Computed]:
     """Both circles recorded and summarised, each replayed open loop and its sliding condition
-    checked (the first one's figures printed; the second's are the report's)."""
+    checked (the first one's figures printed; the second's are the report's): the logs, and
+    the checks and the replays' torque terms as the report takes them."""
     import vsctl.replay as replay
     from vsctl.analysis.sliding import check_sliding
     from vsctl.analysis.tracking import reversal_errors
+    from vsctl.report import Computed
     from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     def news() -> None:  # what the friction branch did meanwhile (its error raised here)
@@ -359,8 +354,8 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
          f"(α {sl.camera.alpha:.1f} px/m, θ {sl.camera.theta:.4f} rad, latency "
          f"{1e3 * sl.camera.latency_s:.1f} ms); {verdict_line(sl.verdict)}")
     news()
-    return _Servo(logs, {one.path: c for one, c in zip(logs, checks, strict=True)},
-                  {one.path: r.terms for one, r in zip(logs, replays, strict=True)})
+    return logs, Computed(sliding={one.path: c for one, c in zip(logs, checks, strict=True)},
+                          terms={one.path: r.terms for one, r in zip(logs, replays, strict=True)})
 
 
 @dataclass(frozen=True)
@@ -599,17 +594,14 @@ def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
     return replace(got, logs=[logs["friction sweep"], logs["pre-sliding ramps"]])
 
 
-def _report(folder: Path, servo: _Servo, friction: FrictionBranch, drawer: Any
+def _report(folder: Path, logs: list[TrialLog], computed: Computed, drawer: Any
             ) -> tuple[Path, int]:
     """The comparison report: it shows what was computed above (the replays' torque terms,
     the sliding checks, the friction) without computing it again."""
-    from vsctl.report import Computed, make_report
+    from vsctl.report import make_report
 
     pdf = folder / "report.pdf"
-    made = make_report(servo.logs, pdf, drawer=drawer,
-                       computed=Computed(sliding=servo.sliding, terms=servo.terms,
-                                         friction=friction.result, friction_logs=friction.logs))
-    return pdf, len(made.pages)
+    return pdf, len(make_report(logs, pdf, drawer=drawer, computed=computed).pages)
 
 
 class _Watching:
