@@ -5,16 +5,22 @@ from :mod:`vsctl.jit`, which every kernel module imports, so that ``jit`` import
 
 from __future__ import annotations
 
-from typing import Any
-
 
 def warm_up() -> None:
     """Compile (or load from the cache) the kernels the commands use (see the module's
     docstring)."""
+    import io
+
     import numpy as np
 
+    from vsctl.analysis.friction.joint_sim import simulate_joint, simulate_joint_sens
     from vsctl.config import load_config
     from vsctl.config.params import arm_params_from_config, lugre_params_from_config
+    from vsctl.control import sosm
+    from vsctl.control import sosm_kernel as K
+    from vsctl.control.trial import make_controller
+    from vsctl.logio import schemas as S
+    from vsctl.logio.writer import LogWriter, TrialMetadata
     from vsctl.models.lugre import (
         friction_force,
         steady_friction_array,
@@ -23,7 +29,11 @@ def warm_up() -> None:
         stribeck_array,
         stribeck_g,
     )
+    from vsctl.riglink.protocol import BlockEncoder
+    from vsctl.sim import loop
+    from vsctl.sim.log_blocks import trial_blocks
     from vsctl.sim.plant import Plant, PlantState, substeps
+    from vsctl.sim.rig import simulate
     from vsctl.velocity.offline import kalman_rts
     from vsctl.velocity.rig import rig_filter, rig_velocity
 
@@ -42,51 +52,8 @@ def warm_up() -> None:
     q = np.cumsum(np.full((8, 2), 1e-3), axis=0)
     rig_velocity(rig_filter(2, 20.0, 1000.0), q)
     kalman_rts(q, 1000.0)
-    warm_up_loops(config)
-    warm_up_writer(config)
-    warm_up_friction(p)
-
-
-def warm_up_friction(p: Any) -> None:
-    """The friction identification's joint simulator and its sensitivities (LuGre ``p``)."""
-    import numpy as np
-
-    from vsctl.analysis.friction.joint_sim import simulate_joint, simulate_joint_sens
-
-    simulate_joint(p, 0.1, np.zeros(2), 1e-3, 0.0, substeps=2)
-    simulate_joint_sens(p, 0.1, np.zeros(2), 1e-3, 0.0, 0.0, substeps=2)
-
-
-def warm_up_writer(config: Any) -> None:
-    """The bulk writer's kernels (:mod:`vsctl.logio.bulk_kernels`) and the simulated rig's
-    block encoder, which packs with them, on a few ticks."""
-    import io
-
-    from vsctl.logio import schemas as S
-    from vsctl.logio.writer import LogWriter, TrialMetadata
-    from vsctl.riglink.protocol import BlockEncoder
-    from vsctl.sim.log_blocks import trial_blocks
-
-    writer = LogWriter(io.BytesIO(), TrialMetadata("visual-servo", "sim", "", {}, started_at_ns=1),
-                       topics=tuple(S.SCHEMAS))
-    encoder = BlockEncoder()
-    for block in trial_blocks(config, 0.003):
-        writer.take(block)
-        encoder.encode(block)
-    writer.finish()
-
-
-def warm_up_loops(config: Any) -> None:
-    """The compiled trial loop (:func:`vsctl.sim.loop.run_block`, both controller kinds) and
-    open-loop replay (:func:`vsctl.sim.loop.replay_block`), on a few ticks."""
-    import numpy as np
-
-    from vsctl.control import sosm
-    from vsctl.control import sosm_kernel as K
-    from vsctl.control.trial import make_controller
-    from vsctl.sim import loop
-    from vsctl.sim.rig import simulate
-
+    # the compiled trial loop (:func:`vsctl.sim.loop.run_block`, both controller kinds) and
+    # open-loop replay (:func:`vsctl.sim.loop.replay_block`), on a few ticks
     for experiment in ("visual-servo", "pd-hold"):
         for _ in simulate(config, 0.003, make_controller(config, experiment)):
             pass
@@ -99,6 +66,18 @@ def warm_up_loops(config: Any) -> None:
                       np.zeros((n, 2)), np.zeros(n, dtype=np.bool_), np.zeros(n),
                       np.zeros((n, K.O_SIZE)), np.zeros((n, 2)),
                       np.zeros((n, 2), dtype=np.int64))
+    # the bulk writer's kernels (:mod:`vsctl.logio.bulk_kernels`) and the simulated rig's
+    # block encoder, which packs with them, on a few ticks
+    writer = LogWriter(io.BytesIO(), TrialMetadata("visual-servo", "sim", "", {}, started_at_ns=1),
+                       topics=tuple(S.SCHEMAS))
+    encoder = BlockEncoder()
+    for block in trial_blocks(config, 0.003):
+        writer.take(block)
+        encoder.encode(block)
+    writer.finish()
+    # the friction identification's joint simulator and its sensitivities
+    simulate_joint(p, 0.1, np.zeros(2), 1e-3, 0.0, substeps=2)
+    simulate_joint_sens(p, 0.1, np.zeros(2), 1e-3, 0.0, 0.0, substeps=2)
 
 
 def warm_up_reader() -> None:
