@@ -178,7 +178,7 @@ def test_the_reports_knob_does_not_govern_the_demo(monkeypatch: pytest.MonkeyPat
     from vsctl.errors import ConfigError
     from vsctl.report.drawer import JOBS_ENV as REPORT_JOBS
 
-    monkeypatch.setattr(vsctl.processes, "core_free", lambda: False)
+    monkeypatch.setattr(vsctl.processes.os, "getloadavg", lambda: (99.0, 99.0, 99.0))
     monkeypatch.setenv(REPORT_JOBS, "2")
     monkeypatch.delenv(JOBS_ENV, raising=False)
     assert not vsctl.demo.friction_beside()  # a busy machine, whatever the report's knob

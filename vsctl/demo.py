@@ -71,7 +71,7 @@ JOBS_ENV = "VSCTL_DEMO_JOBS"  # 1: one process; 2: the friction branch beside; u
 
 def friction_beside() -> bool:
     """Whether the friction branch runs in a second process: ``VSCTL_DEMO_JOBS`` if set (1 or
-    2), else when a core is free (:func:`vsctl.processes.core_free`)."""
+    2), else when a core is free (:func:`vsctl.processes.worth_forking`)."""
     from vsctl.processes import worth_forking
 
     return worth_forking(JOBS_ENV, "the demo in one process",

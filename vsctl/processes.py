@@ -49,23 +49,18 @@ def second_core_free() -> bool:
 
 def worth_forking(env: str, one: str, two: str) -> bool:
     """Whether to fork: never where the system cannot; else by the knob ``env`` (1: no, 2: yes,
-    whatever the load; ``one`` and ``two`` say what each means in its error) or, unset, by
-    :func:`core_free`."""
+    whatever the load; ``one`` and ``two`` say what each means in its error) or, unset, by the
+    load rule: this process runs one thread (a fork copies no other thread, so a lock one holds
+    would stay held in the child), and the machine has two cores or more and a 1-minute load
+    average of at most the cores less one."""
     forced = os.environ.get(env, "")
     if forced not in ("", "1", "2"):
         raise ConfigError(f"{env}={forced!r}: expected 1 ({one}) or 2 ({two})")
     if forced == "1" or "fork" not in mp.get_all_start_methods():
         return False
-    return forced == "2" or core_free()
-
-
-def core_free() -> bool:
-    """The load rule: this process runs one thread (a fork copies no other thread, so a lock
-    one holds would stay held in the child), and the machine has two cores or more and a
-    1-minute load average of at most the cores less one."""
     cores = os.cpu_count() or 1
-    return (threading.active_count() == 1 and cores >= 2
-            and os.getloadavg()[0] <= cores - 1)
+    return forced == "2" or (threading.active_count() == 1 and cores >= 2
+                             and os.getloadavg()[0] <= cores - 1)
 
 
 @contextlib.contextmanager
