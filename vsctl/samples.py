@@ -1,12 +1,8 @@
-"""What flows from a trial's source to its sinks: :class:`TickBlock`, a block of ticks of the
-one-per-tick channels as arrays plus the block's irregular samples (camera frames, events) and
-the messages a rig link delivered (:class:`Received`), and the sample records, one type per
-vsctl-log/1 channel.
-
-A source (the simulated rig's loop, :func:`vsctl.sim.log_blocks.trial_blocks`; the open-loop
-replay; the recorder's rig link) yields blocks; a :class:`Sink` takes them one by one
-(:func:`pipe`): the log writer (:meth:`vsctl.logio.writer.LogWriter.take`), the running
-summaries (tracking, progress).
+"""What flows from a trial's source to its sinks: :class:`TickBlock` (a block of ticks of the
+one-per-tick channels as arrays, plus the block's irregular samples and the messages a rig link
+delivered, :class:`Received`), and the sample records, one type per vsctl-log/1 channel.
+Sources (the simulated rig's loop, the open-loop replay, the recorder's rig link) yield blocks;
+:func:`pipe` hands each to every :class:`Sink` (the log writer, the running summaries).
 
 Times are float seconds since trial start (rig clock); the log writer converts them to integer
 nanoseconds in one place. Pairs are [joint 1, joint 2] or [u, v]; time is on axis 0.
