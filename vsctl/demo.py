@@ -33,7 +33,6 @@ from vsctl.errors import AnalysisError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
 from vsctl.processes import Forked
-from vsctl.progress import count
 
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
@@ -326,7 +325,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
              f"{sim.wall_s:.1f} s): RMS {s.rms_px:.2f} px over the tracking, "
              f"{window.rms_px:.2f} px over the {window.label}, mean peak at velocity reversals "
              f"{rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
-             f"{s.max_abs_tau[1]:.2f} N·m, {count(s.saturated_ticks, 'saturated tick')}")
+             f"{s.max_abs_tau[1]:.2f} N·m, {progress.count(s.saturated_ticks, 'saturated tick')}")
     th2, th1 = results["sosm-friction"], results["sosm"]
     w2, w1 = th2["window"], th1["window"]
     echo(f"  friction compensation (Theorem 2 against Theorem 1), {w2['label']}: RMS "

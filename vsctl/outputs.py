@@ -50,25 +50,18 @@ def remove_quietly(path: Path) -> None:
 @contextlib.contextmanager
 def atomic_output(path: Path, force: bool, suffix: str = ".partial") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; it replaces ``path`` only if the block ends
-    without an exception, and is removed otherwise. An OSError in the block or in the final
-    rename becomes one :class:`OutputError` line."""
-    check_output(path, force)
-    tmp = path.with_name(path.name + suffix)
-    try:
+    without an exception, and is removed otherwise (:func:`atomic_outputs` of one)."""
+    with atomic_outputs([path], force, suffix, failing=path) as (tmp,):
         yield tmp
-        os.replace(tmp, path)
-    except BaseException as err:
-        remove_quietly(tmp)
-        if isinstance(err, OSError):
-            raise write_failure(path, err, tmp) from None
-        raise
 
 
 @contextlib.contextmanager
-def atomic_outputs(paths: list[Path], force: bool, suffix: str = ".partial"
-                   ) -> Iterator[list[Path]]:
+def atomic_outputs(paths: list[Path], force: bool, suffix: str = ".partial",
+                   failing: Path | None = None) -> Iterator[list[Path]]:
     """Several outputs as one: temporary paths for all, renamed into place only when every
-    one was written; on any failure none is (``vsctl export``: all tables or none)."""
+    one was written; on any failure none is (``vsctl export``: all tables or none). An
+    OSError in the block or in the renames becomes one :class:`OutputError` line naming
+    ``failing`` (None: the outputs' folder)."""
     for path in paths:
         check_output(path, force)
     tmps = [p.with_name(p.name + suffix) for p in paths]
@@ -83,5 +76,5 @@ def atomic_outputs(paths: list[Path], force: bool, suffix: str = ".partial"
         for tmp in tmps:
             remove_quietly(tmp)
         if isinstance(err, OSError):
-            raise write_failure(paths[0].parent, err, *paths, *tmps) from None
+            raise write_failure(failing or paths[0].parent, err, *paths, *tmps) from None
         raise

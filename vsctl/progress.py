@@ -66,7 +66,7 @@ class SilentReporter:
 
 class _Bar:
     def __init__(self, label: str, total: float | None, unit: str, stream: TextIO) -> None:
-        from tqdm import tqdm  # only when a bar is shown: tqdm costs ~20 ms to import
+        from tqdm import tqdm  # imported only when a bar is shown
 
         if total is not None:
             shape = None  # tqdm's bar: done/total, elapsed<left, rate
