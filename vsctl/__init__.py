@@ -25,10 +25,9 @@ if TYPE_CHECKING:
 
 __all__ = ["__version__", "calibrate_rig", "check_sliding", "identify_friction", "load_config",
            "read_log", "replay_open_loop", "simulate"]
-_API = frozenset(__all__) - {"__version__"}
 
 
-def __getattr__(name: str) -> Any:
-    if name in _API:
+def __getattr__(name: str) -> Any:  # the API's functions (__version__ is defined above)
+    if name in __all__:
         return getattr(importlib.import_module("vsctl.api"), name)
     raise AttributeError(f"module 'vsctl' has no attribute {name!r}")
