@@ -1,14 +1,23 @@
-"""The one fork-and-pipe exchange (the report's drawing processes and the demo's branch use
-it): requests there, the value or the error back, an unpicklable error as its text, and the
-garbage collector paused and restored."""
+"""The one fork-and-pipe exchange (the report's drawing processes and the demo's branches use
+it): requests there, events and the value or the error back (a bug with the process's
+traceback, an unpicklable error as its text), stopping a process (what it was writing removed,
+its clean-up not cut short), and the garbage collector paused and restored."""
 
 from __future__ import annotations
 
 import gc
+import multiprocessing as mp
+import os
+import signal
 import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
 
 import pytest
 
+from vsctl.errors import LogError
+from vsctl.outputs import atomic_output
 from vsctl.processes import Channel, Forked, ForkedError, gc_paused
 
 
@@ -62,21 +71,6 @@ def test_a_request_to_a_process_that_has_failed_raises_its_error():
         proc.stop()
 
 
-def test_a_process_killed_without_a_word_is_a_forked_error():
-    def target(channel: Channel) -> None:
-        import os
-        import signal
-
-        os.kill(os.getpid(), signal.SIGKILL)
-
-    proc = Forked("test", target)
-    try:
-        with pytest.raises(ForkedError, match=r"exit code -9"):
-            proc.result()
-    finally:
-        proc.stop()
-
-
 @pytest.mark.parametrize("enabled", [True, False])
 def test_the_collector_is_paused_in_the_block_and_as_it_was_after(enabled: bool):
     was = gc.isenabled()
@@ -105,3 +99,113 @@ def test_a_process_stopped_as_it_starts_ends_quietly(capfd: pytest.CaptureFixtur
         assert proc.exitcode == 0
     err = capfd.readouterr().err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
+
+
+def _first_event(branch: Forked) -> tuple[object, ...]:
+    got = branch.events(wait=True)
+    assert got
+    return got[0]
+
+
+def test_a_branch_hands_back_its_value_and_its_events_in_order():
+    def target(channel: Channel) -> dict[str, int]:
+        channel.send(("begin", "a"))
+        channel.send(("end", "a", 0.5))
+        return {"answer": 42, "pid": os.getpid()}
+
+    branch = Forked("test branch", target)
+    events: list[tuple[object, ...]] = []
+    try:
+        value = branch.result(events.append)
+    finally:
+        branch.stop()
+    assert value["answer"] == 42 and value["pid"] not in (None, os.getpid())
+    assert events == [("begin", "a"), ("end", "a", 0.5)]
+    assert branch.done and mp.active_children() == []
+
+
+def test_a_branch_error_is_raised_here_as_the_same_error():
+    def target(channel: Channel) -> None:
+        raise LogError("sweep.mcap: no /rig/encoder")
+
+    branch = Forked("test branch", target)
+    try:
+        with pytest.raises(LogError, match=r"^sweep.mcap: no /rig/encoder$"):
+            branch.result()
+    finally:
+        branch.stop()
+
+
+def test_a_bug_in_a_branch_carries_the_branch_traceback():
+    def target(channel: Channel) -> object:
+        return {}["missing"]
+
+    branch = Forked("test branch", target)
+    try:
+        with pytest.raises(KeyError) as info:
+            branch.result()
+    finally:
+        branch.stop()
+    notes = "".join(getattr(info.value, "__notes__", []))
+    assert "raised in the test branch process" in notes and "return {}[\"missing\"]" in notes
+
+
+def _writing(path: Path, cleanup_s: float = 0.0, cleaned: Path | None = None
+             ) -> Callable[[Channel], None]:
+    """A target that writes ``path`` atomically and waits; its clean-up takes ``cleanup_s``,
+    then writes ``cleaned``."""
+    def target(channel: Channel) -> None:
+        with atomic_output(path, False) as tmp:
+            tmp.write_text("half")
+            try:
+                channel.send(("writing",))
+                time.sleep(60)
+            finally:
+                time.sleep(cleanup_s)
+                if cleaned is not None:
+                    cleaned.write_text("done")
+    return target
+
+
+def test_stopping_a_branch_interrupts_it_and_removes_what_it_was_writing(tmp_path: Path):
+    out = tmp_path / "out.txt"
+    branch = Forked("test branch", _writing(out))
+    assert _first_event(branch) == ("writing",)
+    assert (tmp_path / "out.txt.partial").exists()
+    start = time.perf_counter()
+    branch.stop()
+    assert time.perf_counter() - start < 10
+    assert list(tmp_path.iterdir()) == [] and mp.active_children() == []
+
+
+def test_a_second_interrupt_does_not_cut_the_branch_clean_up_short(tmp_path: Path):
+    out, cleaned = tmp_path / "out.txt", tmp_path / "cleaned"
+    branch = Forked("test branch", _writing(out, 0.5, cleaned))
+    assert _first_event(branch) == ("writing",)
+    assert branch.pid is not None
+    os.kill(branch.pid, signal.SIGINT)  # Ctrl-C: the terminal's, then the parent's
+    time.sleep(0.2)
+    os.kill(branch.pid, signal.SIGINT)
+    try:
+        with pytest.raises(KeyboardInterrupt):  # the branch says it was interrupted
+            branch.result()
+    finally:
+        branch.stop()
+    assert list(tmp_path.iterdir()) == [cleaned]
+
+
+def test_a_branch_killed_without_a_word_is_one_error_line():
+    def target(channel: Channel) -> None:
+        channel.send(("ready",))
+        time.sleep(60)
+
+    branch = Forked("test branch", target)
+    assert _first_event(branch) == ("ready",)
+    assert branch.pid is not None
+    os.kill(branch.pid, signal.SIGKILL)
+    try:
+        with pytest.raises(ForkedError, match=r"^the test branch process ended without a "
+                                              r"result \(exit code -9\)$"):
+            branch.result()
+    finally:
+        branch.stop()
