@@ -84,6 +84,9 @@ SHORT_CIRCLE_S = 8.0
 SHORT = ["experiments.friction_sweep.speeds=5", "experiments.presliding.ramp_s=2.0"]
 
 FRICTION_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
+# the friction branch's experiments, in its order: phase → (experiment, file)
+FRICTION_LOGS = {"friction sweep": ("friction-sweep", "friction-sweep.mcap"),
+                 "pre-sliding ramps": ("presliding", "presliding.mcap")}
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
@@ -418,26 +421,23 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     from vsctl.sim.trial import simulate_to_file
 
     cpu = time.process_time()
-    sweep = folder / "friction-sweep.mcap"
-    pre = folder / "presliding.mcap"
     # designed from the nominal configuration (the firmware's), run on the drawn plant
     config, plant = lab.rig(SHORT if short else [])
-    with phases.phase("friction sweep", send):
-        # kept: what the identification and the report's friction pages read of them (the
-        # simulated truth and the camera frames are most of a sweep's file)
-        swept = simulate_to_file(plant, sweep, experiment="friction-sweep",
-                                 keep=FRICTION_TOPICS, firmware=config,
-                                 plant_record=lab.record()).log
-    with phases.phase("pre-sliding ramps", send):
-        ramps = simulate_to_file(plant, pre, experiment="presliding", keep=FRICTION_TOPICS,
-                                 firmware=config, plant_record=lab.record()).log
+    logs = []
+    for phase, (experiment, name) in FRICTION_LOGS.items():
+        with phases.phase(phase, send):
+            # kept: what the identification and the report's friction pages read of them
+            # (the simulated truth and the camera frames are most of a sweep's file)
+            log = simulate_to_file(plant, folder / name, experiment=experiment,
+                                   keep=FRICTION_TOPICS, firmware=config,
+                                   plant_record=lab.record()).log
+        assert log is not None  # kept in memory: not read back
+        logs.append(log)
     with phases.phase("friction identification", send):
         from vsctl.analysis.friction import friction_fragment, identify
 
-        assert swept is not None and ramps is not None  # kept in memory: not read back
-        logs = [swept, ramps]
         friction = identify(logs)
-        sources = [str(sweep), str(pre)]
+        sources = [str(folder / name) for _, name in FRICTION_LOGS.values()]
         unwritten = []
         try:
             text = friction_fragment(friction, logs[0], sources)
@@ -580,8 +580,7 @@ def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
     once it is written (while the branch identifies): what the report's friction pages use."""
     from vsctl.logio.reader import read_log
 
-    unread = {"friction sweep": folder / "friction-sweep.mcap",
-              "pre-sliding ramps": folder / "presliding.mcap"}
+    unread = {phase: folder / name for phase, (_, name) in FRICTION_LOGS.items()}
     logs: dict[str, TrialLog] = {}
     while unread:
         for name in [n for n in unread if n in phases.seconds or branch.done]:  # written
@@ -590,7 +589,7 @@ def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
             for event in branch.events(wait=True):
                 phases.on_event(event)
     got: FrictionBranch = branch.result(phases.on_event)
-    return replace(got, logs=[logs["friction sweep"], logs["pre-sliding ramps"]])
+    return replace(got, logs=[logs[phase] for phase in FRICTION_LOGS])
 
 
 def _report(folder: Path, logs: list[TrialLog], computed: Computed, drawer: Any
