@@ -8,9 +8,8 @@ nothing when no one is watching (library calls, tests, ``-q``)::
             ...
             bar.advance(len(chunk))
 
-The command line installs a reporter for the length of a command (:func:`reporting`): on a
-terminal a tqdm bar on stderr with rate and ETA; otherwise plain lines on stderr, one when a
-task that took over a second ends (``-v``: also every 10 %); with ``-q`` nothing.
+The command line installs a reporter for the length of a command (:func:`reporting`,
+:func:`reporter_for`; what each shows: docs/cli.md, Progress).
 """
 
 from __future__ import annotations
