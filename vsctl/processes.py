@@ -209,20 +209,18 @@ def _serve(conn: Connection, parent_end: Connection, target: Callable[[Channel],
         with progress.reporting(progress.SilentReporter()):
             value = target(Channel(conn))
         conn.send(("ok", value))
-    except KeyboardInterrupt as err:  # stopped (Ctrl-C: this process's too, or the parent)
-        with contextlib.suppress(OSError):  # the parent may have gone
-            conn.send(("error", err))
     except BaseException as err:  # handed to the parent, which raises it
-        with contextlib.suppress(OSError):
+        with contextlib.suppress(OSError):  # the parent may have gone
             conn.send(("error", _portable(err, name)))
     finally:
         conn.close()
 
 
 def _portable(err: BaseException, name: str) -> BaseException:
-    """``err`` as the parent can unpickle it: a bug (not a VsctlError) carries the process's
-    traceback as a note; an error that does not survive pickling becomes its text."""
-    if not isinstance(err, VsctlError):
+    """``err`` as the parent can unpickle it: a bug (neither a VsctlError nor the
+    KeyboardInterrupt of a stop, by Ctrl-C or the parent) carries the process's traceback as a
+    note; an error that does not survive pickling becomes its text."""
+    if not isinstance(err, (VsctlError, KeyboardInterrupt)):
         err.add_note(f"raised in the {name} process:\n"
                      + "".join(traceback.format_exception(err)).rstrip())
     try:
