@@ -42,11 +42,6 @@ def write_failure(path: Path, err: OSError, *temporaries: Path) -> OutputError:
     return OutputError(f"{path}: cannot be written ({reason})")
 
 
-def remove_quietly(path: Path) -> None:
-    with contextlib.suppress(OSError):
-        path.unlink()
-
-
 @contextlib.contextmanager
 def atomic_output(path: Path, force: bool, suffix: str = ".partial") -> Iterator[Path]:
     """Yield a temporary path beside ``path``; it replaces ``path`` only if the block ends
@@ -74,7 +69,8 @@ def atomic_outputs(paths: list[Path], force: bool, suffix: str = ".partial",
             os.replace(tmp, path)
     except BaseException as err:
         for tmp in tmps:
-            remove_quietly(tmp)
+            with contextlib.suppress(OSError):
+                tmp.unlink()
         if isinstance(err, OSError):
             raise write_failure(failing or paths[0].parent, err, *paths, *tmps) from None
         raise
