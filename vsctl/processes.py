@@ -133,11 +133,9 @@ class Forked:
         """Send ``message`` (picklable) to the process (:meth:`Channel.receive`). If it has
         ended already, its error (or its end without one) is raised here."""
         if not self._done:
-            try:
+            with contextlib.suppress(OSError):  # its end closed: its answer, if any, is in the pipe
                 self._conn.send(message)
                 return
-            except OSError:  # it has closed its end: its answer, if any, is in the pipe
-                pass
         self.result()
         raise ForkedError(f"the {self.name} process has ended: it takes no more requests")
 
