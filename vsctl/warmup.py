@@ -52,11 +52,10 @@ def warm_up() -> None:
     q = np.cumsum(np.full((8, 2), 1e-3), axis=0)
     rig_velocity(rig_filter(2, 20.0, 1000.0), q)
     kalman_rts(q, 1000.0)
-    # the compiled trial loop (:func:`vsctl.sim.loop.run_block`, both controller kinds) and
-    # open-loop replay (:func:`vsctl.sim.loop.replay_block`), on a few ticks
-    for experiment in ("visual-servo", "pd-hold"):
-        for _ in simulate(config, 0.003, make_controller(config, experiment)):
-            pass
+    # the compiled trial loop (:func:`vsctl.sim.loop.run_block`; the visual servo's runs in
+    # the writer's trial below) and open-loop replay (:func:`vsctl.sim.loop.replay_block`)
+    for _ in simulate(config, 0.003, make_controller(config, "pd-hold")):
+        pass
     params = sosm.controller_params(config)
     n = 2
     loop.replay_block(sosm.controller_vector(params),
