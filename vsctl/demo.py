@@ -1,34 +1,19 @@
-"""The demo: the main job end to end on the built-in simulated rig.
+"""The demo: the main job end to end on the built-in simulated rig (docs/cli.md, "A second
+core: report and demo"; docs/twin.md, "The demo's twin").
 
-Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays one open loop to
-show it reproduces the firmware, checks the sliding condition on it, records a friction sweep
-and pre-sliding ramps and identifies the friction from them, calibrates a twin of the simulated
-rig from the first circle, the sweep and the ramps, records the bristle sines designed from
-that calibration and calibrates again with them (σ1 from data), validates the twin on the
-second circle, and writes one comparison report.
+Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays the first open
+loop and checks its sliding condition, records a friction sweep and pre-sliding ramps and
+identifies the friction, calibrates a twin of the rig (σ1 from bristle sines designed from a
+first calibration), validates it on the second circle, and writes one comparison report — all
+into a new folder ``<out>/demo-<time>/``, marked :data:`INCOMPLETE` until the demo ends and
+removed when it is stopped or fails. The rig's plant is drawn once per demo (:class:`Lab`),
+unlike the nominal configuration its firmware runs from and every log carries.
 
-The simulated rig is a lab's rig: its plant (arm, friction, camera, drives) is drawn at random
-once per demo (:func:`vsctl.calibration.draw.draw_plant`, seeded by ``seed``), unlike the
-nominal configuration its firmware runs from and every log carries (as a lab's log carries
-the lab's nominal model); the drawn values are only in the logs' ``vsctl.truth`` record, which
-the calibration never reads. The validation replays the second circle closed loop on the
-nominal plant and on the calibrated one (:func:`vsctl.calibration.twin_gate.gate_log`).
-Everything goes into a new folder ``<out>/demo-<time>/`` so nothing earlier is overwritten. The
-folder holds a file ``INCOMPLETE`` until the demo has finished; a demo that is stopped (Ctrl-C)
-or fails removes its folder — everything in it was simulated by this run, and is made again by
-running the demo again — and only a process killed outright leaves it, marked so.
-
-Two branches need nothing of each other: the circles (with their replays and sliding checks)
-and the friction experiments (with the identification). When a second core is free
-(:func:`vsctl.processes.core_free`, the report's rule; ``VSCTL_DEMO_JOBS=1`` keeps the
-demo in one process, ``=2`` uses the second one whatever the load) the friction branch runs in
-a forked process (:class:`vsctl.processes.Forked`) while this one records the circles; this
-process alone prints, and its lines come in the order of the one-process run. The report is
-drawn by a drawing process started while the friction branch still runs
-(:func:`vsctl.report.drawer.drawing_process`), and the twin's phases, which the report does not
-need, run in another forked process while this one builds it. What both processes need, and
-what the friction branch needs (its process is the longest path), is imported before the fork,
-once; the circles' own modules after it.
+With a free core (:func:`friction_beside`) the friction branch runs in a forked process
+(:class:`vsctl.processes.Forked`) beside the circles, and the twin's phases beside the report;
+this process alone prints, in the one-process run's order. What both processes need, and
+what the friction branch needs (its process is the longest path), is imported before the
+fork, once.
 """
 
 from __future__ import annotations
@@ -48,7 +33,6 @@ from vsctl.errors import AnalysisError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.outputs import atomic_output
 from vsctl.processes import Forked
-from vsctl.progress import count
 
 if TYPE_CHECKING:
     from vsctl.analysis.friction import Estimate, FrictionResult
@@ -56,6 +40,7 @@ if TYPE_CHECKING:
     from vsctl.calibration.twin_gate import LogVerdict
     from vsctl.config.schema import RigConfig
     from vsctl.logio.reader import TrialLog
+    from vsctl.report import Computed
 
 Send = Callable[[tuple[Any, ...]], None]  # tells the process that shows the bar a phase's news
 
@@ -85,7 +70,7 @@ JOBS_ENV = "VSCTL_DEMO_JOBS"  # 1: one process; 2: the friction branch beside; u
 
 def friction_beside() -> bool:
     """Whether the friction branch runs in a second process: ``VSCTL_DEMO_JOBS`` if set (1 or
-    2), else when a core is free (:func:`vsctl.processes.core_free`)."""
+    2), else when a core is free (:func:`vsctl.processes.worth_forking`)."""
     from vsctl.processes import worth_forking
 
     return worth_forking(JOBS_ENV, "the demo in one process",
@@ -99,6 +84,9 @@ SHORT_CIRCLE_S = 8.0
 SHORT = ["experiments.friction_sweep.speeds=5", "experiments.presliding.ramp_s=2.0"]
 
 FRICTION_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_EVENTS)
+# the friction branch's experiments, in its order: phase → (experiment, file)
+FRICTION_LOGS = {"friction sweep": ("friction-sweep", "friction-sweep.mcap"),
+                 "pre-sliding ramps": ("presliding", "presliding.mcap")}
 
 PHASES = ("circle with sosm-friction", "circle with sosm", "open-loop replay",
           "sliding condition", "friction sweep", "pre-sliding ramps", "friction identification",
@@ -225,15 +213,14 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     _shared_start()
     branch = twin_branch = None
     if beside:
-        # it hands back the identification and its lines, not the logs (pickling the sweep
-        # as read, 120 MB of JSON, costs more than reading it again here)
+        # it hands back the identification and its lines; the logs, cheaper read again here
         branch = Forked("friction branch", lambda channel: replace(
             _friction_branch(folder, short, phases, channel.send, lab), logs=[],
             cpu_s=time.process_time()))  # the whole process's (a forked one starts at 0)
     try:
         results: dict[str, Any] = {"folder": str(folder), "parallel": branch is not None,
                                    "plant": lab.record()}
-        servo = _servo_branch(folder, short, echo, phases, results, branch, lab)
+        logs, computed = _servo_branch(folder, short, echo, phases, results, branch, lab)
         from vsctl.report.drawer import drawing_process
 
         # started while the friction branch runs: it imports matplotlib meanwhile
@@ -248,13 +235,14 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
             # the twin (two calibrations, the bristle sines between, the validation) needs
             # nothing of the report nor the report of it: beside it when a core is free
             if branch is None:
-                twin = _twin(folder, servo.logs[1], phases, None, lab, short)
+                twin = _twin(folder, logs[1], phases, None, lab, short)
             else:
                 twin_branch = Forked("twin branch", lambda channel: replace(
-                    _twin(folder, servo.logs[1], phases, channel.send, lab, short),
+                    _twin(folder, logs[1], phases, channel.send, lab, short),
                     cpu_s=time.process_time()))  # the whole (forked) process's
             with phases.phase("report"):
-                pdf, pages = _report(folder, servo, friction, drawer)
+                pdf, pages = _report(folder, logs, replace(
+                    computed, friction=friction.result, friction_logs=friction.logs), drawer)
             if twin_branch is not None:
                 twin = twin_branch.result(phases.on_event)
             for line in twin.lines:
@@ -266,7 +254,7 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
                 forked.stop()
     results["report"] = str(pdf)
     results["phase_s"] = {name: phases.seconds[name] for name in PHASES}
-    results["cpu_s"] = _cpu(branch, friction, twin_branch, twin)
+    results["cpu_s"] = _cpu(beside, friction, twin)
     results["wall_s"] = time.perf_counter() - start
     echo(f"  wrote the comparison report: {pdf} ({pages} pages)")
     echo(f"done in {time.perf_counter() - start:.0f} s. Open {pdf}; inspect a log with "
@@ -274,28 +262,23 @@ def _run(folder: Path, echo: Callable[[str], None], phases: _Phases, short: bool
     return results
 
 
-def _cpu(branch: Forked | None, friction: FrictionBranch, twin_branch: Forked | None,
-         twin: TwinBranch) -> dict[str, float]:
+def _cpu(beside: bool, friction: FrictionBranch, twin: TwinBranch) -> dict[str, float]:
     """CPU time, s: of this process, of the friction branch and of the twin's phases (each its
-    process's, or its work's in this one) and of the processes that drew the report (0 when it
-    was drawn here)."""
+    process's when ``beside``, or its work's in this one) and of the processes that drew the
+    report (0 when it was drawn here)."""
     me = resource.getrusage(resource.RUSAGE_SELF)
     children = resource.getrusage(resource.RUSAGE_CHILDREN)  # the ones ended and waited for
     others = children.ru_utime + children.ru_stime
-    if branch is not None:
-        others -= friction.cpu_s
-    if twin_branch is not None:
-        others -= twin.cpu_s
+    if beside:
+        others -= friction.cpu_s + twin.cpu_s
     return {"this process": me.ru_utime + me.ru_stime, "friction branch": friction.cpu_s,
             "twin": twin.cpu_s, "drawing processes": max(0.0, others)}
 
 
 def _shared_start() -> None:
-    """Before the fork: the modules both branches use, and the friction branch's own (its
-    process is the demo's longest path and would import them anyway; the report's friction
-    pages are made of the identification's classes, which the drawing process unpickles), and
-    numba's first compiled call (its typing registries: about 0.5 s of CPU, paid once per
-    process whatever the kernel) — so that each is paid once, not once per process."""
+    """Before the fork, so that each is paid once, not once per process: the modules both
+    branches use and the friction branch's own (the drawing process unpickles the
+    identification's classes), and numba's first compiled call (its typing registries)."""
     import vsctl.analysis.friction
     import vsctl.logio.reader
     import vsctl.sim.trial  # noqa: F401
@@ -306,23 +289,16 @@ def _shared_start() -> None:
     stribeck_g(lugre_params_from_config(load_config().friction)[0], 0.0)
 
 
-@dataclass(frozen=True)
-class _Servo:
-    """The circles as the report takes them: the logs, their sliding checks and the torque
-    terms of their open-loop replays (by path)."""
-
-    logs: list[TrialLog]
-    sliding: dict[Path, Any]
-    terms: dict[Path, Any]
-
-
 def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases: _Phases,
-                  results: dict[str, Any], branch: Forked | None, lab: Lab) -> _Servo:
+                  results: dict[str, Any], branch: Forked | None, lab: Lab
+                  ) -> tuple[list[TrialLog], Computed]:
     """Both circles recorded and summarised, each replayed open loop and its sliding condition
-    checked (the first one's figures printed; the second's are the report's)."""
+    checked (the first one's figures printed; the second's are the report's): the logs, and
+    the checks and the replays' torque terms as the report takes them."""
     import vsctl.replay as replay
     from vsctl.analysis.sliding import check_sliding
     from vsctl.analysis.tracking import reversal_errors
+    from vsctl.report import Computed
     from vsctl.sim.trial import SIM_TOPICS, simulate_to_file
 
     def news() -> None:  # what the friction branch did meanwhile (its error raised here)
@@ -330,10 +306,11 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
             for event in branch.events():
                 phases.on_event(event)
 
-    circles = {}
+    watching = _Watching(progress.current(), news)
+    logs = []
     for kind in ("sosm-friction", "sosm"):
         news()
-        with phases.phase(f"circle with {kind}"), _watching(news):
+        with phases.phase(f"circle with {kind}"), progress.reporting(watching):
             path = folder / f"circle-{kind}.mcap"
             config, plant = lab.rig([f"controller.kind={kind}"])
             sim = simulate_to_file(plant, path, duration_s=SHORT_CIRCLE_S if short else None,
@@ -344,14 +321,14 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
             assert log is not None and s is not None
             rev = reversal_errors(log)
             window = _window(log, sim.duration_s - config.trajectory.pd_init_s)
-        circles[kind] = log
+        logs.append(log)
         results[kind] = {**s.as_dict(), "reversal_peak_px": rev.mean_peak_px,
                          "window": asdict(window)}
         echo(f"  recorded the {sim.duration_s:g} s circle with {kind:<13} (simulated in "
              f"{sim.wall_s:.1f} s): RMS {s.rms_px:.2f} px over the tracking, "
              f"{window.rms_px:.2f} px over the {window.label}, mean peak at velocity reversals "
              f"{rev.mean_peak_px:.2f} px, max |τ| {s.max_abs_tau[0]:.2f} / "
-             f"{s.max_abs_tau[1]:.2f} N·m, {count(s.saturated_ticks, 'saturated tick')}")
+             f"{s.max_abs_tau[1]:.2f} N·m, {progress.count(s.saturated_ticks, 'saturated tick')}")
     th2, th1 = results["sosm-friction"], results["sosm"]
     w2, w1 = th2["window"], th1["window"]
     echo(f"  friction compensation (Theorem 2 against Theorem 1), {w2['label']}: RMS "
@@ -359,12 +336,10 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
          f" worst {w2['max_px']:.2f} vs {w1['max_px']:.2f} px; mean peak at velocity "
          f"reversals {th2['reversal_peak_px']:.2f} vs {th1['reversal_peak_px']:.2f} px "
          f"({_change(th2['reversal_peak_px'], th1['reversal_peak_px'])})")
-    logs = [circles["sosm-friction"], circles["sosm"]]
-    log = logs[0]
     news()
     # the second circle's replay and sliding check are the report's (it shows them and does
     # not compute them again): computed here, while the friction branch runs
-    with phases.phase("open-loop replay"), _watching(news):
+    with phases.phase("open-loop replay"), progress.reporting(watching):
         replays = [replay.open_loop(one, replay.replay_config(one)) for one in logs]
     rep = replays[0]
     results["replay"] = rep.as_dict()
@@ -373,7 +348,7 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
          + ("reproduces the firmware" if rep.divergence is None else
             f"diverges at tick {rep.divergence.tick}"))
     news()
-    with phases.phase("sliding condition"), _watching(news):
+    with phases.phase("sliding condition"), progress.reporting(watching):
         checks = [check_sliding(one) for one in logs]
     sl = checks[0]
     results["sliding"] = sl.as_dict()
@@ -381,8 +356,8 @@ def _servo_branch(folder: Path, short: bool, echo: Callable[[str], None], phases
          f"(α {sl.camera.alpha:.1f} px/m, θ {sl.camera.theta:.4f} rad, latency "
          f"{1e3 * sl.camera.latency_s:.1f} ms); {verdict_line(sl.verdict)}")
     news()
-    return _Servo(logs, {one.path: c for one, c in zip(logs, checks, strict=True)},
-                  {one.path: r.terms for one, r in zip(logs, replays, strict=True)})
+    return logs, Computed(sliding={one.path: c for one, c in zip(logs, checks, strict=True)},
+                          terms={one.path: r.terms for one, r in zip(logs, replays, strict=True)})
 
 
 @dataclass(frozen=True)
@@ -446,26 +421,23 @@ def _friction_branch(folder: Path, short: bool, phases: _Phases, send: Send | No
     from vsctl.sim.trial import simulate_to_file
 
     cpu = time.process_time()
-    sweep = folder / "friction-sweep.mcap"
-    pre = folder / "presliding.mcap"
     # designed from the nominal configuration (the firmware's), run on the drawn plant
     config, plant = lab.rig(SHORT if short else [])
-    with phases.phase("friction sweep", send):
-        # kept: what the identification and the report's friction pages read of them (the
-        # simulated truth and the camera frames are most of a sweep's file)
-        swept = simulate_to_file(plant, sweep, experiment="friction-sweep",
-                                 keep=FRICTION_TOPICS, firmware=config,
-                                 plant_record=lab.record()).log
-    with phases.phase("pre-sliding ramps", send):
-        ramps = simulate_to_file(plant, pre, experiment="presliding", keep=FRICTION_TOPICS,
-                                 firmware=config, plant_record=lab.record()).log
+    logs = []
+    for phase, (experiment, name) in FRICTION_LOGS.items():
+        with phases.phase(phase, send):
+            # kept: what the identification and the report's friction pages read of them
+            # (the simulated truth and the camera frames are most of a sweep's file)
+            log = simulate_to_file(plant, folder / name, experiment=experiment,
+                                   keep=FRICTION_TOPICS, firmware=config,
+                                   plant_record=lab.record()).log
+        assert log is not None  # kept in memory: not read back
+        logs.append(log)
     with phases.phase("friction identification", send):
         from vsctl.analysis.friction import friction_fragment, identify
 
-        assert swept is not None and ramps is not None  # kept in memory: not read back
-        logs = [swept, ramps]
         friction = identify(logs)
-        sources = [str(sweep), str(pre)]
+        sources = [str(folder / name) for _, name in FRICTION_LOGS.values()]
         unwritten = []
         try:
             text = friction_fragment(friction, logs[0], sources)
@@ -608,8 +580,7 @@ def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
     once it is written (while the branch identifies): what the report's friction pages use."""
     from vsctl.logio.reader import read_log
 
-    unread = {"friction sweep": folder / "friction-sweep.mcap",
-              "pre-sliding ramps": folder / "presliding.mcap"}
+    unread = {phase: folder / name for phase, (_, name) in FRICTION_LOGS.items()}
     logs: dict[str, TrialLog] = {}
     while unread:
         for name in [n for n in unread if n in phases.seconds or branch.done]:  # written
@@ -618,50 +589,36 @@ def _meanwhile(branch: Forked, folder: Path, phases: _Phases) -> FrictionBranch:
             for event in branch.events(wait=True):
                 phases.on_event(event)
     got: FrictionBranch = branch.result(phases.on_event)
-    return replace(got, logs=[logs["friction sweep"], logs["pre-sliding ramps"]])
+    return replace(got, logs=[logs[phase] for phase in FRICTION_LOGS])
 
 
-def _report(folder: Path, servo: _Servo, friction: FrictionBranch, drawer: Any
+def _report(folder: Path, logs: list[TrialLog], computed: Computed, drawer: Any
             ) -> tuple[Path, int]:
     """The comparison report: it shows what was computed above (the replays' torque terms,
     the sliding checks, the friction) without computing it again."""
-    from vsctl.report import Computed, make_report
+    from vsctl.report import make_report
 
     pdf = folder / "report.pdf"
-    made = make_report(servo.logs, pdf, drawer=drawer,
-                       computed=Computed(sliding=servo.sliding, terms=servo.terms,
-                                         friction=friction.result, friction_logs=friction.logs))
-    return pdf, len(made.pages)
-
-
-class _Watched:
-    """A progress handle of this process's work that also reads the friction branch's news at
-    every step (cheap: a poll of its pipe), so the bar names what both branches do now."""
-
-    def __init__(self, handle: Any, news: Callable[[], None]) -> None:
-        self.handle, self.news = handle, news
-
-    def advance(self, n: float = 1) -> None:
-        self.handle.advance(n)
-        self.news()
-
-    def __getattr__(self, name: str) -> Any:  # describe, set_total, close: the handle's
-        return getattr(self.handle, name)
+    return pdf, len(make_report(logs, pdf, drawer=drawer, computed=computed).pages)
 
 
 class _Watching:
-    def __init__(self, outer: progress.Reporter, news: Callable[[], None]) -> None:
+    """This process's progress reporter, and each task it starts (``outer``: the task's
+    handle), reading the friction branch's news at every step (a poll of its pipe), so that
+    the bar names what both branches do now."""
+
+    def __init__(self, outer: Any, news: Callable[[], None]) -> None:
         self.outer, self.news = outer, news
 
     def start(self, label: str, total: float | None, unit: str) -> Any:
-        return _Watched(self.outer.start(label, total, unit), self.news)
+        return _Watching(self.outer.start(label, total, unit), self.news)
 
+    def advance(self, n: float = 1) -> None:
+        self.outer.advance(n)
+        self.news()
 
-@contextmanager
-def _watching(news: Callable[[], None]) -> Iterator[None]:
-    """Inside the block, this process's progress steps also read the branch's news."""
-    with progress.reporting(_Watching(progress.current(), news)):
-        yield
+    def __getattr__(self, name: str) -> Any:  # describe, set_total, close: the handle's
+        return getattr(self.outer, name)
 
 
 def _est(e: Estimate, spec: str) -> str:
