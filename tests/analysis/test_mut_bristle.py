@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from vsctl.analysis.friction import bristle
+from vsctl.analysis.friction import bristle, uncertainty
 from vsctl.analysis.friction.bristle import (
     BristleCurve,
     BristleFit,
@@ -124,6 +124,8 @@ class Recorder:
         self.sims: list[dict[str, Any]] = []
         self.fail = fail or {}
         monkeypatch.setattr(bristle, "optimize", SimpleNamespace(least_squares=self.least_squares))
+        monkeypatch.setattr(uncertainty, "optimize",  # the jackknife's refits
+                            SimpleNamespace(least_squares=self.least_squares))
         monkeypatch.setattr(bristle, "simulate_joint_sens", self.simulate)
 
     def least_squares(self, fun: Any, x0: np.ndarray, **kw: Any) -> Any:

@@ -45,6 +45,7 @@ from vsctl.errors import AnalysisError
 from vsctl.models.lugre import LugreParams
 
 presliding = importlib.import_module("vsctl.analysis.friction.presliding")
+uncertainty = importlib.import_module("vsctl.analysis.friction.uncertainty")
 
 FS = 1000.0
 CPR = 65536
@@ -590,6 +591,7 @@ class Optimize:
 def test_the_fit_starts_at_a_tenth_of_critical_damping_inside_its_range(monkeypatch, inertia):
     rec = Optimize()
     monkeypatch.setattr(presliding, "optimize", rec)
+    monkeypatch.setattr(uncertainty, "optimize", rec)  # the jackknife's refits
     d, windows, _ = simulated_ramps()
     fit = JointFit(2)
     fit.inertia = 0.015  # the start of J when none is given

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 from scipy import optimize
 
-from vsctl.analysis.friction import static_fit
+from vsctl.analysis.friction import static_fit, uncertainty
 from vsctl.analysis.friction.result import (
     BOUND,
     IDENTIFIED,
@@ -151,6 +151,8 @@ def recorded(monkeypatch: pytest.MonkeyPatch, v: np.ndarray, tau: np.ndarray, a:
              prior_vs: float) -> tuple[Recorder, StaticSolution | None]:
     rec = Recorder()
     monkeypatch.setattr(static_fit, "optimize", SimpleNamespace(least_squares=rec.least_squares))
+    monkeypatch.setattr(uncertainty, "optimize",  # the jackknife's refits
+                        SimpleNamespace(least_squares=rec.least_squares))
     sol = None
     with contextlib.suppress(AnalysisError):  # only the start matters in some cases
         sol = solve_static(plateaus(v, tau, a), 1, prior_vs, None)

@@ -36,9 +36,8 @@ from vsctl.analysis.friction.result import IDENTIFIED, Estimate, not_determined
 from vsctl.analysis.friction.uncertainty import (
     correlation_length,
     covariance,
-    jackknife_cov,
+    jackknife_widened,
     stderrs,
-    widen,
 )
 from vsctl.config.schema import Bristle
 from vsctl.errors import LogError
@@ -132,20 +131,9 @@ def fit_bristle(d: JointData, joint: int, step_edges: list[float], static: Stati
     cov = covariance(sol.jac, sol.fun, correlation_length(sol.fun))
     # and at least the spread over time blocks (leave one out; the whole window is simulated)
     n = len(sol.fun)
-    refits = []
-    for b in np.array_split(np.arange(n), JACKKNIFE_BLOCKS):
-        keep = np.ones(n, dtype=bool)
-        keep[b] = False
-        try:
-            r = optimize.least_squares(lambda x, k=keep: evaluated(x)[0][k], sol.x,
-                                       jac=lambda x, k=keep: evaluated(x)[1][k],
-                                       bounds=(lo, hi), x_scale="jac", max_nfev=10)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        if np.all(np.isfinite(r.x)):
-            refits.append(np.asarray(r.x, dtype=np.float64))
-    if len(refits) == JACKKNIFE_BLOCKS:
-        cov = widen(cov, stderrs(jackknife_cov(refits)))
+    cov = jackknife_widened(cov, lambda x: evaluated(x)[0], lambda x: evaluated(x)[1], sol.x,
+                            (lo, hi), np.array_split(np.arange(n), JACKKNIFE_BLOCKS), n,
+                            x_scale="jac", max_nfev=10)
     se = stderrs(cov)
     jj = float(sol.x[2]) if fit_j else j0
     return BristleFit(float(sol.x[0]), float(sol.x[1]), jj, float(se[1]),

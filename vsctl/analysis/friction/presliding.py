@@ -33,9 +33,8 @@ from vsctl.analysis.friction.result import (
 from vsctl.analysis.friction.uncertainty import (
     correlation_length,
     covariance,
-    jackknife_cov,
+    jackknife_widened,
     stderrs,
-    widen,
     with_model_error,
 )
 from vsctl.errors import AnalysisError
@@ -243,27 +242,9 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     # and at least the spread of the fit over time blocks: leave one block of the residuals
     # out at a time (the whole window is still simulated, so the state stays continuous)
     n = len(sol.fun)
-    blocks = np.array_split(np.arange(n), JACKKNIFE_BLOCKS)
-    refits = []
-    for b in blocks:
-        keep = np.ones(n, dtype=bool)
-        keep[b] = False
-
-        def partial(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
-            return evaluated(x)[0][keep]
-
-        def partial_jac(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
-            return evaluated(x)[1][keep]
-
-        try:
-            r = optimize.least_squares(partial, sol.x, jac=partial_jac, bounds=(lo, hi),
-                                       x_scale="jac", max_nfev=50)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        if np.all(np.isfinite(r.x)):
-            refits.append(np.asarray(r.x, dtype=np.float64))
-    if len(refits) == len(blocks):
-        cov = widen(cov, stderrs(jackknife_cov(refits)))
+    cov = jackknife_widened(cov, residual, jac, sol.x, (lo, hi),
+                            np.array_split(np.arange(n), JACKKNIFE_BLOCKS), n, x_scale="jac",
+                            max_nfev=50)
     err = stderrs(cov)
     misfit = math.sqrt(float(sol.fun @ sol.fun) / len(sol.fun))
     s0 = float(sol.x[0])

@@ -15,12 +15,10 @@ is not determined.
 
 from __future__ import annotations
 
-import contextlib
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import optimize
 
 from vsctl.analysis.friction.logdata import Array
@@ -35,12 +33,11 @@ from vsctl.analysis.friction.result import (
 )
 from vsctl.analysis.friction.uncertainty import (
     covariance,
-    jackknife_cov,
+    jackknife_widened,
     jacobian,
     one_sided_margin,
     speed_groups,
     stderrs,
-    widen,
     with_model_error,
 )
 from vsctl.errors import AnalysisError
@@ -172,25 +169,9 @@ def solve_static(used: list[PlateauResult], joint: int, prior_vs: float,
     cov = covariance(jac, resid)
     groups = speed_groups(v)
     if len(groups) >= 5:
-        refits = []
-        for g in groups:
-            keep = np.ones(len(v), dtype=bool)
-            keep[g] = False
-
-            def partial(xx: Array, keep: NDArray[np.bool_] = keep) -> Array:
-                return residual(xx)[keep]
-
-            def partial_jac(xx: Array, keep: NDArray[np.bool_] = keep) -> Array:
-                return residual_jac(xx)[keep]
-
-            with contextlib.suppress(ValueError, np.linalg.LinAlgError):
-                r = optimize.least_squares(partial, x, jac=partial_jac, bounds=(lo, hi),
-                                           method="trf", loss="soft_l1", f_scale=0.02 * scale,
-                                           x_scale="jac", max_nfev=200)
-                if np.all(np.isfinite(r.x)):
-                    refits.append(np.asarray(r.x, dtype=np.float64))
-        if len(refits) == len(groups):
-            cov = widen(cov, stderrs(jackknife_cov(refits)))
+        cov = jackknife_widened(cov, residual, residual_jac, x, (lo, hi), groups, len(v),
+                                method="trf", loss="soft_l1", f_scale=0.02 * scale,
+                                x_scale="jac", max_nfev=200)
     return StaticSolution(x, cov, resid, v, tau, a)
 
 

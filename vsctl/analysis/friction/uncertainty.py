@@ -14,10 +14,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy import optimize, stats
 
 from vsctl.analysis.friction.logdata import Array
 
@@ -74,6 +75,30 @@ def jackknife_cov(estimates: list[Array]) -> Array:
     d = x - x.mean(axis=0)
     out: Array = (g - 1) / g * (d.T @ d)
     return out
+
+
+def jackknife_widened(cov: Array, residual: Callable[[Array], Array],
+                      jac: Callable[[Array], Array], x: Array, bounds: tuple[Any, Any],
+                      groups: list[NDArray[np.intp]], n: int, **options: Any) -> Array:
+    """``cov`` with each standard error raised to its delete-one-group jackknife value
+    (:func:`widen`): ``scipy.optimize.least_squares`` refitted from the solution ``x`` with
+    each group of the ``n`` residual rows left out (``options`` passed on). ``cov`` as it is
+    unless every refit converges to finite values."""
+    refits = []
+    for g in groups:
+        keep = np.ones(n, dtype=bool)
+        keep[g] = False
+        try:
+            r = optimize.least_squares(lambda xx, k=keep: residual(xx)[k], x,
+                                       jac=lambda xx, k=keep: jac(xx)[k], bounds=bounds,
+                                       **options)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if np.all(np.isfinite(r.x)):
+            refits.append(np.asarray(r.x, dtype=np.float64))
+    if len(refits) < len(groups):
+        return cov
+    return widen(cov, stderrs(jackknife_cov(refits)))
 
 
 def widen(cov: Array, se: Array) -> Array:
