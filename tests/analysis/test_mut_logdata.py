@@ -27,7 +27,6 @@ from vsctl.analysis.friction.logdata import (
     encoder_torque,
     joint_data,
     listed_bristle,
-    listed_plateaus,
     listed_ramps,
 )
 from vsctl.errors import LogError
@@ -249,16 +248,17 @@ def params_log(params: dict[str, Any]) -> Any:
     return FakeLog(enc, tq, params=params)
 
 
-def test_listed_plateaus_are_0_based_joints_with_their_times():
+def test_listed_plateaus_are_the_joint_s_own_with_their_times():
     log = params_log({"plateaus": [{"joint": 2, "t_start": 1, "t_end": "2.5"},
                                    {"joint": 1, "t_start": 3.0, "t_end": 4.0}]})
-    assert listed_plateaus(log) == [(1, 1.0, 2.5), (0, 3.0, 4.0)]
-    assert listed_plateaus(params_log({"plateaus": []})) == []
+    assert listed_ramps(log, 1, "plateaus") == [(1.0, 2.5)]
+    assert listed_ramps(log, 0, "plateaus") == [(3.0, 4.0)]
+    assert listed_ramps(params_log({"plateaus": []}), 0, "plateaus") == []
 
 
 @pytest.mark.parametrize("params", [{}, {"plateaus": None}, {"plateaus": {"joint": 1}}])
 def test_no_plateau_list_is_none(params):
-    assert listed_plateaus(params_log(params)) is None
+    assert listed_ramps(params_log(params), 0, "plateaus") is None
     assert listed_ramps(params_log(params), 0) is None
     assert listed_bristle(params_log(params), 0) is None
 
@@ -267,7 +267,7 @@ def test_no_plateau_list_is_none(params):
                                    {"joint": 1, "t_start": 1}, {"joint": "x", "t_start": 1,
                                                                 "t_end": 2}, 3])
 def test_a_bad_listed_entry_is_one_log_error(entry):
-    for key, f, what in (("plateaus", lambda lg: listed_plateaus(lg), "plateaus"),
+    for key, f, what in (("plateaus", lambda lg: listed_ramps(lg, 0, "plateaus"), "plateaus"),
                          ("ramps", lambda lg: listed_ramps(lg, 0), "ramps"),
                          ("bristle_steps", lambda lg: listed_bristle(lg, 0), "bristle_steps")):
         log = params_log({key: [entry]})

@@ -13,7 +13,6 @@ from vsctl.analysis.friction.logdata import (
     JointData,
     joint_data,
     listed_bristle,
-    listed_plateaus,
     listed_ramps,
 )
 from vsctl.analysis.friction.plateaus import SETTLE_COUNTS, detect_plateaus, measure_all
@@ -79,14 +78,12 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
             table = d.log.rig_config_table
             with contextlib.suppress(KeyError, TypeError, IndexError, ValueError):
                 prior_vs = float(table["friction"]["vs"][j])
-            listed = listed_plateaus(d.log)
-            if listed is not None:
-                spans = [(jj, a, b) for jj, a, b in listed if jj == j]
-            elif d.log.experiment in ("presliding", "bristle"):
+            spans = listed_ramps(d.log, j, "plateaus")
+            if spans is None and d.log.experiment in ("presliding", "bristle"):
                 spans = []  # ramps or sines below breakaway: no sliding plateaus by design
-            else:
-                spans = detect_plateaus(d, j)
-            plateau_spans.append((d, [(a, b) for _, a, b in spans]))
+            elif spans is None:
+                spans = [(a, b) for _, a, b in detect_plateaus(d, j)]
+            plateau_spans.append((d, spans))
             r = listed_ramps(d.log, j)
             if r is not None:
                 ramps.append((d, r))

@@ -101,46 +101,26 @@ def joint_data(log: TrialLog) -> JointData:
     return JointData(d.t, q, v, d.tau, d.saturated, delta, d.fs, str(log.path), log)
 
 
-def listed_plateaus(log: TrialLog) -> list[tuple[int, float, float]] | None:
-    """(joint 0-based, t_start, t_end) of the plateaus in the log's experiment_params."""
-    raw = log.experiment_params.get("plateaus")
-    if not isinstance(raw, list):
-        return None
-    out = []
-    for p in raw:
-        try:
-            out.append((int(p["joint"]) - 1, float(p["t_start"]), float(p["t_end"])))
-        except (KeyError, TypeError, ValueError):
-            raise LogError(f"{log.path}: experiment_params.plateaus entries need joint, "
-                           "t_start and t_end") from None
-    return out
-
-
-def listed_ramps(log: TrialLog, joint: int) -> list[tuple[float, float]] | None:
-    """(t_start, t_end) of the pre-sliding ramps of ``joint`` (0-based) listed in the log."""
-    raw = log.experiment_params.get("ramps")
+def listed_ramps(log: TrialLog, joint: int, key: str = "ramps"
+                 ) -> list[tuple[float, float]] | None:
+    """(t_start, t_end) of the entries of ``joint`` (0-based) in the log's experiment_params
+    list ``key``: the pre-sliding ramps, the sweep's ``plateaus``, the ``bristle_steps``;
+    None without that list."""
+    raw = log.experiment_params.get(key)
     if not isinstance(raw, list):
         return None
     try:
         return [(float(x["t_start"]), float(x["t_end"])) for x in raw
                 if int(x["joint"]) == joint + 1]
     except (KeyError, TypeError, ValueError):
-        raise LogError(f"{log.path}: experiment_params.ramps entries need joint, t_start "
+        raise LogError(f"{log.path}: experiment_params.{key} entries need joint, t_start "
                        "and t_end") from None
 
 
 def listed_bristle(log: TrialLog, joint: int) -> list[float] | None:
     """The bristle experiment's step edges of ``joint`` (0-based) listed in the log: each
     sine's start and the last one's end (trial time, s), or None without them."""
-    raw = log.experiment_params.get("bristle_steps")
-    if not isinstance(raw, list):
-        return None
-    try:
-        steps = [(float(x["t_start"]), float(x["t_end"])) for x in raw
-                 if int(x["joint"]) == joint + 1]
-    except (KeyError, TypeError, ValueError):
-        raise LogError(f"{log.path}: experiment_params.bristle_steps entries need joint, "
-                       "t_start and t_end") from None
+    steps = listed_ramps(log, joint, "bristle_steps")
     if not steps:
         return None
     return [a for a, _ in steps] + [steps[-1][1]]
