@@ -5,13 +5,7 @@ from hypothesis import strategies as st
 from scipy import signal
 
 from vsctl.errors import ConfigError
-from vsctl.velocity.rig import (
-    butterworth,
-    initial_state,
-    rig_filter,
-    rig_velocity,
-    rig_velocity_step,
-)
+from vsctl.velocity.rig import butterworth, df2t_sample, rig_filter, rig_velocity
 
 
 def test_coefficients_match_the_format_contract():
@@ -48,15 +42,12 @@ def test_an_impossible_filter_is_a_configuration_error(order, cutoff):
 
 
 @pytest.mark.parametrize("order", [1, 2, 4])
-def test_streaming_kernel_equals_the_chunk_filter_and_lfilter_of_euler_difference(order):
+def test_the_per_tick_kernel_equals_the_chunk_filter_and_lfilter_of_euler_difference(order):
     f = rig_filter(order, 20.0, 1000.0)
     q = np.cumsum(np.random.default_rng(3).normal(size=(2000, 2)) * 1e-3, axis=0)
-    state = initial_state(f)
-    out = []
-    for row in q:
-        y, state = rig_velocity_step(f, state, (float(row[0]), float(row[1])))
-        out.append(y)
-    assert np.array_equal(np.array(out), rig_velocity(f, q)[0])  # bit for bit
     v = np.vstack([np.zeros((1, 2)), np.diff(q, axis=0) * 1000.0])
+    b, a, z = np.array(f.b), np.array(f.a), np.zeros((2, order))
+    out = np.array([[df2t_sample(b, a, z[j], float(row[j])) for j in range(2)] for row in v])
+    assert np.array_equal(out, rig_velocity(f, q)[0])  # bit for bit, as the rig loop runs it
     ref = signal.lfilter(f.b, f.a, v, axis=0)
-    assert np.max(np.abs(np.array(out) - ref)) < 1e-12
+    assert np.max(np.abs(out - ref)) < 1e-12

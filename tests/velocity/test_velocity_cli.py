@@ -8,13 +8,13 @@ import numpy as np
 import orjson
 import pandas as pd
 import pytest
+from scipy import signal
 
 from tests.helpers import run
 from vsctl.analysis.velocity import compare
 from vsctl.logio import read_log
 from vsctl.logio.writer import TrialMetadata, write_trial
 from vsctl.samples import EncoderSample, TickBlock, TorqueSample
-from vsctl.velocity.rig import initial_state, rig_filter, rig_velocity_step
 
 RIG_CONFIG = {"rates": {"control_hz": 1000.0, "camera_hz": 30.0}, "encoder": {"cpr": 8192},
               "velocity_filter": {"order": 2, "cutoff_hz": 20.0}}
@@ -24,23 +24,22 @@ def rig_style_log(path: Path, n: int = 3000, nan_at: int | None = None,
                   encoder: bool = True) -> Path:
     """A log as a real rig's firmware writes it: no controller state, no truth, source rig;
     qd computed by the firmware contract from PID-style position ramps."""
-    f = rig_filter(2, 20.0, 1000.0)
-    state = initial_state(f)
+    t = np.arange(n) / 1000
+    true = np.column_stack([0.3 * np.sin(1.3 * t) + 0.05 * t, -0.2 * np.cos(0.7 * t)])
+    counts = np.floor(true * 8192 / (2 * np.pi)).astype(np.int64)
+    q = counts * 2 * np.pi / 8192
+    v = np.vstack([np.zeros((1, 2)), np.diff(q, axis=0) * 1000.0])
+    qd = signal.lfilter(*signal.butter(2, 20.0, fs=1000.0), v, axis=0)  # the firmware's filter
+    if nan_at is not None:
+        qd[nan_at, 0] = float("nan")
 
     def samples():  # type: ignore[no-untyped-def]
-        nonlocal state
         for k in range(n):
-            t = k / 1000
-            true = (0.3 * np.sin(1.3 * t) + 0.05 * t, -0.2 * np.cos(0.7 * t))
-            counts = (int(np.floor(true[0] * 8192 / (2 * np.pi))),
-                      int(np.floor(true[1] * 8192 / (2 * np.pi))))
-            q = (counts[0] * 2 * np.pi / 8192, counts[1] * 2 * np.pi / 8192)
-            qd, state = rig_velocity_step(f, state, q)
-            if nan_at is not None and k == nan_at:
-                qd = (float("nan"), qd[1])
             if encoder:
-                yield EncoderSample(k, t, counts, q, qd)
-            yield TorqueSample(k, t, (0.1, 0.0), (0.1, 0.0), (100, 0))
+                yield EncoderSample(k, float(t[k]), (int(counts[k, 0]), int(counts[k, 1])),
+                                    (float(q[k, 0]), float(q[k, 1])),
+                                    (float(qd[k, 0]), float(qd[k, 1])))
+            yield TorqueSample(k, float(t[k]), (0.1, 0.0), (0.1, 0.0), (100, 0))
 
     write_trial(path, [TickBlock.of(samples())], TrialMetadata("pd-hold", "rig", "lab", RIG_CONFIG))
     return path
@@ -76,10 +75,10 @@ def test_csv_has_the_columns_with_units_at_full_precision(short_log, tmp_path, c
     assert code == 0
     table = pd.read_csv(out)
     assert list(table.columns) == ["tick", "t [s]", "qd_1 [rad/s]", "qd_2 [rad/s]"]
-    from vsctl.analysis.velocity import encoder_data, estimate
+    from vsctl.analysis.velocity import Estimators, encoder_data
     data = encoder_data(read_log(short_log))
     assert np.array_equal(table[["qd_1 [rad/s]", "qd_2 [rad/s]"]].to_numpy(),
-                          estimate(data, "savgol"))
+                          Estimators(data).velocity("savgol"))
     code, _, err = run(["velocity", str(short_log), "-o", str(out)], capsys)
     assert code == 2 and "pass --force" in err
 

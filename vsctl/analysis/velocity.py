@@ -219,13 +219,6 @@ def _check_method(method: str) -> None:
                        f"{', '.join(METHODS)}")
 
 
-def estimate(data: EncoderData, method: str,
-             request: SettingsRequest = SettingsRequest(), *, from_rest: bool = False) -> Array:
-    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS` (settings from the log unless
-    ``request`` says otherwise; ``from_rest``: :meth:`Estimators.velocity`)."""
-    return Estimators(data, request).velocity(method, from_rest=from_rest)
-
-
 _SHARED: dict[int, Estimators] = {}
 
 

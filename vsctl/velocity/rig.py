@@ -1,13 +1,10 @@
 """The rig's velocity estimator, the firmware contract of vsctl-log/1.
 
 v_k = (q_k − q_{k−1})·f_s with v_0 = 0, then a Butterworth low-pass (order and cutoff from the
-configuration, bilinear design ``scipy.signal.butter(order, cutoff, fs=f_s)``) run causally in
-direct form II transposed from zero initial state at tick 0 — the arithmetic of
-``scipy.signal.lfilter``. :func:`df2t_sample` is the per-tick kernel the simulated rig's loop
-runs (:func:`rig_velocity_step` is it on named tuples); :func:`rig_velocity` filters a chunk of
-samples (compiled) and gives the same numbers, bit for bit. :func:`butterworth` designs the
-filter as ``scipy.signal.butter`` does, step by step in numpy (the same coefficients to the last
-bit, tested), so the rig loop never imports scipy.signal.
+configuration) run causally in direct form II transposed from zero state at tick 0, the
+arithmetic of ``scipy.signal.lfilter``. :func:`df2t_sample` is the per-tick kernel the simulated
+rig's loop runs; :func:`rig_velocity` filters a chunk and gives the same numbers, bit for bit.
+:func:`butterworth` designs the filter as ``scipy.signal.butter`` does, without importing it.
 """
 
 from __future__ import annotations
@@ -87,26 +84,13 @@ def df2t_sample(b: NDArray[np.float64], a: NDArray[np.float64], z: NDArray[np.fl
                 x: float) -> float:
     """One sample x through the filter (b, a) in direct form II transposed, delay line z
     (len(a) − 1 values) updated in place: the rig's arithmetic, one implementation (the
-    simulated rig's loop, :func:`rig_velocity_step` and :func:`df2t_chunk` use it)."""
+    simulated rig's loop and :func:`df2t_chunk` use it)."""
     n = z.size
     y: float = b[0] * x + z[0]
     for i in range(n - 1):
         z[i] = b[i + 1] * x + z[i + 1] - a[i + 1] * y
     z[n - 1] = b[n] * x - a[n] * y
     return y
-
-
-def rig_velocity_step(f: RigFilter, state: RigFilterState, q: Vec2) -> tuple[Vec2, RigFilterState]:
-    """One control tick: the rig's qd (rad/s) from the encoder angle q (rad)."""
-    if state.q_prev is None:
-        v1 = v2 = 0.0
-    else:
-        v1 = (q[0] - state.q_prev[0]) * f.fs
-        v2 = (q[1] - state.q_prev[1]) * f.fs
-    b, a = np.asarray(f.b, dtype=np.float64), np.asarray(f.a, dtype=np.float64)
-    z1, z2 = np.array(state.z[0], dtype=np.float64), np.array(state.z[1], dtype=np.float64)
-    y1, y2 = float(df2t_sample(b, a, z1, v1)), float(df2t_sample(b, a, z2, v2))
-    return (y1, y2), RigFilterState(q, (tuple(z1.tolist()), tuple(z2.tolist())))
 
 
 @kernel
@@ -122,7 +106,7 @@ def rig_velocity(f: RigFilter, q: NDArray[np.float64],
     """The rig's qd for a chunk of angles ``q`` (shape (T, 2), rad) → (qd (T, 2), end state).
 
     Filtering in chunks, passing the state on, equals filtering the whole record, and equals
-    :func:`rig_velocity_step` tick by tick, bit for bit."""
+    :func:`df2t_sample` tick by tick, bit for bit."""
     q = np.asarray(q, dtype=np.float64)
     if state is None:
         state = initial_state(f)
