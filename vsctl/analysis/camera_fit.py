@@ -1,24 +1,14 @@
 """The camera model from a log: α, θ, β and the latency, fitted from the frames against the
-forward kinematics of the encoder angles (paper eq. 9).
+forward kinematics of the encoder angles (paper eq. 9; docs/sliding.md).
 
-Each valid frame k reached the controller at tick n_k; the landmark was exposed L seconds
-earlier, so xs_k ≈ α R(θ) f(q(n_k/f_s − L)) + β, with q linearly interpolated between encoder
-ticks and f the configured robot's kinematics (``robot.l``).
-
-At a fixed L the model is linear in (α cos θ, α sin θ, β), so its least-squares fit has a
-closed form and its residual sum RSS(L) is the *profile* of the latency: every L is paired with
-the α, θ, β that fit it best. The latency is searched over the whole physical range
-0–``MAX_LATENCY_S`` on a grid of half a control tick — the configured ``camera.latency_s`` is
-never a starting point (on a real rig it is a guess) — and the grid minimum refined by a bounded
-scalar search. Its uncertainty comes from the profile: the interval where RSS(L) − RSS_min stays
-below σ²·τ·χ²₁ (σ² the residual variance, τ the residuals' integrated autocorrelation, so that
-correlated residuals do not pass for independent ones). That interval is as wide as the
-trade-off of L against θ allows: on a circle at constant speed a delay L is a rotation of the
-path by ωL about its centre, which θ and β absorb exactly, so only the parts of a trial that are
-not such a circle (the PD initialisation, speed changes) separate them. When the 95 % interval is
-wider than ±``LATENCY_TOLERANCE_TICKS`` control ticks, touches the end of the range, holds
-another minimum, or the L and θ estimates correlate beyond ``MAX_THETA_CORR``, the fit says the
-latency is not determined (``latency_determined``, ``warnings``). ``vsctl.truth`` is never read.
+The frame that reached the controller at tick n_k gives xs_k ≈ α R(θ) f(q(n_k/f_s − L)) + β.
+At a fixed latency L the model is linear, so its residual sum RSS(L) is the latency's profile,
+searched over 0–``MAX_LATENCY_S`` (never from the configured ``camera.latency_s``); the
+latency's interval is where RSS(L) − RSS_min stays below σ²·τ·χ²₁ (τ the residuals' integrated
+autocorrelation). It is not determined (``latency_determined``, ``warnings``) when the 95 %
+interval is wider than ±``LATENCY_TOLERANCE_TICKS`` control ticks, touches the end of the range,
+holds another minimum, or L and θ correlate beyond ``MAX_THETA_CORR``. ``vsctl.truth`` is never
+read.
 """
 
 from __future__ import annotations
@@ -46,8 +36,7 @@ SMOOTH_TICKS = 21  # encoder smoothing window (odd), control ticks: ±10 ms, zer
 GRID_TICKS = 0.5  # grid step of the latency search, control ticks
 LATENCY_TOLERANCE_TICKS = 2.0  # 95 % half-width above which the latency is not determined
 # |corr(L, θ)| above which the frames determine mostly θ − ωL: the latency then rests on small
-# departures from a uniform circle, where unmodelled effects bias it by more than its interval
-# (measured: frames of a steady circle alone put it 4.3 ms off with corr 0.96, docs/sliding.md)
+# departures from a uniform circle, where unmodelled effects bias it (docs/sliding.md)
 MAX_THETA_CORR = 0.9
 CHI2_68 = 1.0  # χ²₁ quantiles: one-σ and 95 % profile intervals
 CHI2_95 = 3.841

@@ -1,23 +1,14 @@
-"""One-dimensional searches of the camera fit, in plain Python — so that the report and the
-sliding check do not import ``scipy.optimize`` (about 0.4 s of CPU beyond scipy.linalg).
+"""One-dimensional searches of the camera fit in plain Python, so that the report and the
+sliding check do not import ``scipy.optimize``.
 
 * :func:`minimize_bounded` — Brent's minimisation on an interval without derivatives
-  (R. P. Brent, *Algorithms for Minimization without Derivatives*, 1973, ch. 5, ``localmin``;
-  as ``fmin`` in Forsythe, Malcolm & Moler, *Computer Methods for Mathematical Computations*,
-  1977): golden-section steps, parabolic interpolation through the three best points when it
-  moves less than half the step before last, no evaluation within ``tol = √ε·|x| + xatol/3`` of
-  another; it stops when the bracket around the best point is within 2·tol of it. The method
-  of ``scipy.optimize.minimize_scalar(method="bounded")`` with the same tolerance (the tests
-  compare the two).
-* :func:`bracketed_root` — Brent's root finder on a sign change (ch. 4, ``zero``; ``zeroin`` in
-  Forsythe, Malcolm & Moler): inverse quadratic or linear interpolation while it shrinks the
-  bracket fast enough, bisection otherwise; the root to within ``xtol + 4ε·|x|``, the steps
-  of ``scipy.optimize.brentq``.
+  (R. P. Brent, *Algorithms for Minimization without Derivatives*, 1973, ch. 5, ``localmin``):
+  the method of ``scipy.optimize.minimize_scalar(method="bounded")``.
+* :func:`bracketed_root` — Brent's root finder on a sign change (ch. 4, ``zero``): the steps of
+  ``scipy.optimize.brentq``.
 
-Both give scipy's numbers bit for bit on the functions of tests/analysis/test_search1d.py
-(scipy stays their reference). Either raises :class:`vsctl.errors.AnalysisError` when it has
-not converged within ``maxiter`` iterations (as ``brentq`` raises), rather than returning its
-last point as if it were the answer.
+Both give scipy's numbers bit for bit on tests/analysis/test_search1d.py. Either raises
+:class:`vsctl.errors.AnalysisError` when it has not converged within ``maxiter`` iterations.
 """
 
 from __future__ import annotations

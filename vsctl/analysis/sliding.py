@@ -1,21 +1,10 @@
 """The sliding condition of Theorems 1 and 2 judged on one trial (eq. 33–34; docs/sliding.md).
 
-With Svs = Ssδ + γs1∫Ssδ + γs2∫sign(Ssδ) = ẋs − ẋr, eq. 34 reads
-Ṡsδ + γs1 Ssδ = −γs2 sign(Ssδ) + ε4 with ε4 = d/dt Svs. Split ẋr = ẋr⁰ − γs2∫sign(Ssδ) (ẋr⁰
-rebuilt from the logged ẋr and Ssδ exactly as the controller summed it), so that
-
-    ε4 = d/dt(ẋs − ẋr⁰) + γs2·sign(Ssδ),
-
-with ẋs the true visual flow α R(θ) J(q) q̇ (camera fitted from the log). Resolved at the
-equivalent-value bandwidth: one zero-phase low-pass F (2nd-order Butterworth forward and
-backward, cutoff camera_hz/4) applied to both terms — the derivative of F(ẋs − ẋr⁰) plus γs2
-times F(sign Ssδ), the equivalent value of the switching — so the estimate is F applied to ε4
-itself. Inside a sliding mode the first term vanishes and ε4 = γs2·u_eq with |u_eq| < 1.
-
-The verdict (Theorems 1–2 need γs2 to dominate |ε4| itself): **holds** when, after the reaching
-phase, sup |ε4| < γs2 on each image axis, Ssδ entered its boundary layer, no torque demand
-exceeded the limits and the arm stayed within its joint limits. The 99th percentile is beside it
-as the robust figure; the norm form min γs2 > sup ‖ε4‖ (the paper's sufficient condition) too.
+ε4 = d/dt(ẋs − ẋr⁰) + γs2·sign(Ssδ) (eq. 34 with ẋr⁰ the logged ẋr without its sign integral
+and ẋs the true visual flow α R(θ) J(q) q̇, camera fitted from the log), resolved through one
+zero-phase low-pass F at camera_hz/4 applied to both terms. The verdict **holds** when, after
+reaching, sup |ε4| < γs2 on each image axis, Ssδ entered its boundary layer, no torque demand
+exceeded the limits and the arm stayed within its joint limits.
 """
 
 from __future__ import annotations

@@ -1,14 +1,10 @@
 """Each term's share of the commanded torque (eq. 25/43): τ = −Kd Ŝq + Yr Θ̂b + Yf Θ̂f + Yv σ̂12.
 
-A term's share is its projection onto the demand over the visual-servo phase,
-⟨term, τ⟩ / ⟨τ, τ⟩ per joint: since the terms add up to τ, the shares add up to 1 (to the
-terms' rounding, :attr:`TorqueTerms.sum_error`); a negative share is a term that opposes the
-demand on the whole. Each term's RMS says how large it is, whatever its direction.
-
-The terms are what the controller kernel computed at each tick
-(:class:`vsctl.control.sosm.TorqueTerms`), collected while a log is replayed open loop
-(:func:`vsctl.replay.torque_terms`), so they are the firmware's own terms wherever the replay
-reproduces the logged torque — and "not determined" where it does not.
+A share is the term's projection onto the demand over the visual-servo phase, ⟨term, τ⟩ / ⟨τ, τ⟩
+per joint, so the shares add up to 1. The terms are the controller kernel's
+(:class:`vsctl.control.sosm.TorqueTerms`) from the open-loop replay
+(:func:`vsctl.replay.torque_terms`): the firmware's own where the replay reproduces the logged
+torque, "not determined" where it does not.
 """
 
 from __future__ import annotations

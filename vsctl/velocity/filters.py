@@ -1,24 +1,15 @@
-"""Offline smoothing filters of the analyses and the offline velocity estimators, in numpy and the
-compiled rig filter — so that the report, the sliding check and ``vsctl velocity`` do not
-import ``scipy.signal`` (1.1–1.4 s of CPU after numpy and numba: it loads scipy.stats,
-optimize, interpolate and ndimage; docs/speed.md, benchmarks/filter_choice.py).
+"""Offline smoothing filters in numpy and the compiled rig filter, so that the analyses do not
+import ``scipy.signal`` (docs/speed.md). Arrays have time on axis 0.
 
-* :func:`filtfilt` — a filter (b, a) run forward then backward over the signal extended at
-  each end by its odd reflection, each pass started from the filter's step-response steady
-  state scaled to the first sample: the result ``scipy.signal.filtfilt(b, a, x, axis=0)`` gives
-  with its defaults (``padtype="odd"``, ``padlen=3·max(len a, len b)``, ``method="pad"``). The
-  passes run in direct form II transposed, the rig filter's kernel
-  (:func:`vsctl.velocity.rig.df2t_chunk`); :func:`lfilter_zi` solves (I − Aᵀ) z = b₁ − a₁ b₀
-  for the steady state, A the companion matrix of a.
-* :func:`savgol_filter` — the Savitzky–Golay smoother/differentiator (Savitzky & Golay 1964):
-  each sample the value (or derivative) at the centre of the least-squares polynomial of degree
-  ``polyorder`` through the ``window`` samples around it, a fixed convolution; the first and
-  last ``window // 2`` samples from the polynomial fitted to the first and last ``window``
-  samples — ``scipy.signal.savgol_filter(..., mode="interp")``.
+* :func:`filtfilt` — ``scipy.signal.filtfilt(b, a, x, axis=0)`` with its defaults: the signal
+  extended by its odd reflection at each end, each pass from the step-response steady state
+  (:func:`lfilter_zi`) scaled to the first sample, in direct form II transposed
+  (:func:`vsctl.velocity.rig.df2t_chunk`).
+* :func:`savgol_filter` — ``scipy.signal.savgol_filter(..., mode="interp")`` (Savitzky & Golay
+  1964): a fixed convolution, the first and last ``window // 2`` samples from the polynomial
+  fitted to the first and last ``window`` samples.
 
-Both give scipy's numbers bit for bit on the tested signals, filter orders, padding lengths,
-windows, derivatives and edges (tests/velocity/test_filters.py; scipy stays the reference).
-Arrays have time on axis 0.
+Both give scipy's numbers bit for bit on the tested cases (tests/velocity/test_filters.py).
 """
 
 from __future__ import annotations

@@ -1,16 +1,8 @@
-"""Settings of the offline velocity estimators chosen from the log itself.
-
-* the encoder quantum: Δ = 2π/cpr from the configuration, times the greatest common divisor of
-  the logged count changes (an encoder whose counts move in steps of g has the quantum gΔ);
-* the Kalman smoother's process-noise density q_c per joint from maximum likelihood: the
-  negative log-likelihood of the filter's innovations (:func:`offline.negative_log_likelihood`)
-  on a grid of log₁₀ q_c, then a parabola through the best grid point and its neighbours; the
-  smoother uses :data:`ML_SCALE` (a third) of it;
-* the zero-phase cutoff and the Savitzky–Golay window per joint, matched to that Kalman
-  estimate: the grid value whose estimate differs least (RMS) from it.
-
-Every choice carries a sentence saying how it was made (:class:`Choice`), which ``vsctl
-velocity`` prints.
+"""Settings of the offline velocity estimators chosen from the log itself (docs/velocity.md):
+the encoder quantum (2π/cpr times the gcd of the count changes), the Kalman smoother's q_c per
+joint (:data:`ML_SCALE` of its maximum-likelihood value), and the zero-phase cutoff and the
+Savitzky–Golay window per joint matched to that Kalman estimate. Every choice carries the
+sentence saying how it was made (:class:`Choice`), which ``vsctl velocity`` prints.
 """
 
 from __future__ import annotations
@@ -29,10 +21,8 @@ from vsctl.velocity import offline
 
 Array = NDArray[np.float64]
 
-# The Kalman smoother uses a third of the maximum-likelihood q_c: maximum likelihood fits the
-# one-tick prediction of the angle, and on the tuned benchmark rigs (the paper circle and the
-# friction sweep) the q_c of least velocity error was a third (sweep) to a quarter (circle) of
-# it (benchmarks/velocity_estimators.py, docs/velocity.md). Not a likelihood: a measured factor.
+# A measured factor, not a likelihood: maximum likelihood fits the angle's one-tick prediction
+# (benchmarks/velocity_estimators.py, docs/velocity.md)
 ML_SCALE = 1.0 / 3.0
 ML_SCALE_WHY = ("the factor of least velocity error on the tuned benchmark rigs; maximum "
                 "likelihood fits the angle's one-tick prediction, not the velocity")

@@ -1,16 +1,10 @@
-"""σ0 from pre-sliding torque ramps: an output-error fit of the encoder angle.
+"""σ0 from pre-sliding torque ramps: an output-error fit of the encoder angle (docs/friction.md).
 
-A first estimate comes from the quasi-static model (:func:`presliding_displacement`,
-x = x0 + X(τ)/σ0, linear least squares). Then :func:`.joint_sim.simulate_joint` — one joint with
-the inertia J, LuGre with the static map just fitted, driven by the logged torque from the
-bristle deflection the holding torque left — predicts the angle, and σ0 (with σ1, and J when the
-log has no robot model, as nuisance parameters) minimises its error: the pre-sliding spring
-rings against the inertia (lightly damped: passivity keeps σ1 small) where the torque changes
-fast — at the release from the holding PD above all — which the quasi-static model misreads as
-a softer spring. The fit's Jacobian is the simulation's own forward sensitivity
-(:func:`.joint_sim.simulate_joint_sens`), not finite differences. Identified only when the
-pre-sliding spans enough counts and the model follows the angle; otherwise the lower bound the
-data guarantee.
+A first estimate from the quasi-static model (:func:`presliding_displacement`), then σ0 (with σ1,
+and J without a robot model, as nuisance parameters) minimising the error of the angle that
+:func:`.joint_sim.simulate_joint_sens` predicts from the logged torque, its forward sensitivity
+the fit's Jacobian. Identified only when the pre-sliding spans enough counts and the model
+follows the angle; otherwise the lower bound the data guarantee.
 """
 
 from __future__ import annotations
@@ -41,18 +35,14 @@ from vsctl.errors import AnalysisError
 from vsctl.models.lugre import LugreParams
 
 MIN_PRESLIDING_COUNTS = 5
-# residual RMS of the pre-sliding fit beyond which the joint did not stay in pre-sliding
-# (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
+# residual RMS of the pre-sliding fit (counts) beyond which the joint did not stay in pre-sliding
 MAX_PRESLIDING_MISFIT = 1.5
 # share of the ramps' rise time (0 to peak) from which on the fitted relaxation time
-# (σ1 + σ2)/σ0 makes the response a creep, not a bristle spring (fit_dynamic). Measured
-# (drawn plants of vsctl.calibration.draw, seeds 1–28, and the reference rig, 1 s rise): the
-# 30 joints the fit identified within ±2σ relax in at most 0.19 s; the one it identified 10σ
-# off (seed 28's joint 2, shaken by the other joint) in 1.16 s
+# (σ1 + σ2)/σ0 makes the response a creep, not a bristle spring (fit_dynamic; docs/friction.md)
 MAX_RELAXATION_SHARE = 0.4
 EDGE_TOLERANCE = 1e-6  # share of σ0's search range within which a solution is on its edge
 JACKKNIFE_BLOCKS = 8  # time blocks of the pre-sliding residuals for the σ0 jackknife
-RESIDUALS_KEPT = 32  # simulated residuals and Jacobians kept for reuse (≈ 0.2 MB each)
+RESIDUALS_KEPT = 32  # simulated residuals and Jacobians kept for reuse
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
@@ -155,15 +145,8 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
 def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[np.int64]],
                 static: StaticMap, s0_guess: float, inertia: float | None
                 ) -> tuple[float, float, float, str] | None:
-    """(σ0, its stderr, residual RMS in counts, why the solution does not resolve σ0 or
-    "") of the output-error fit, or None when it does not converge.
-
-    A solution does not resolve σ0 when σ0 ends on the edge of its search range (the data
-    push it out of the range rather than pin it inside) or when its relaxation time
-    (σ1 + σ2)/σ0 is a sizeable share of the ramps' rise (:func:`unresolved`): the fit then
-    follows a creep of the angle — a joint shaken under the ramps, e.g. by the other joint's
-    holding controller through the inertial coupling, slides a little at every shake — with
-    a heavily damped soft spring, and any softer σ0 with a larger σ1 follows it as well."""
+    """(σ0, its stderr, residual RMS in counts, why the solution does not resolve σ0
+    (:func:`unresolved`) or "") of the output-error fit, or None when it does not converge."""
     fc, fs, vs, s2 = static
     dt = 1.0 / d.fs
     hold = max(1, int(0.05 * d.fs))

@@ -1,15 +1,11 @@
-"""The static friction map from the plateaus (paper eq. 35 at steady velocity).
+"""The static friction map from the plateaus (paper eq. 35 at steady velocity; docs/friction.md).
 
     τ̄ = sign(v)·g(v)·(1 − d) + σ2·v + J·ā + c,   g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²)
 
-by bounded robust least squares (``scipy.optimize.least_squares``, trf, soft-L1,
-x_scale="jac", the model's analytic Jacobian :func:`static_jacobian`): Fc, Fs, vs, σ2 — with J
-absorbing plateaus not quite at steady speed, c a torque offset common to both directions, and
-d the share of the bristle transient after a reversal left in the mean (:class:`Transient`,
-once σ0 is known).
-
-Fs and vs are identified only when the plateaus reach into the Stribeck region and resolve the
-drop; otherwise Fs gets the lower bound the plateaus guarantee (:func:`fs_lower_bound`) and vs
+by bounded robust least squares with the analytic Jacobian :func:`static_jacobian`: Fc, Fs, vs,
+σ2, with J for plateaus not quite at steady speed, c a torque offset common to both directions
+and d the bristle transient after a reversal (:class:`Transient`, once σ0 is known). Without
+plateaus that resolve the Stribeck drop, Fs gets a lower bound (:func:`fs_lower_bound`) and vs
 is not determined.
 """
 

@@ -1,13 +1,9 @@
-"""Standard errors and one-sided margins for the friction fits.
+"""Standard errors and one-sided margins for the friction fits (docs/friction.md).
 
-Both fits take their covariance from the Jacobian at the solution, (JᵀJ)⁻¹·s², with s² the
-residual variance; where residuals are correlated over many samples (the pre-sliding angle)
-s² counts one independent sample per correlation length. Each standard error is then raised to
-at least its delete-one-group jackknife value — plateaus grouped by speed (a +v/−v pair shares
-its cogging), the pre-sliding residuals in time blocks — which also carries the model errors
-the Jacobian cannot see. Whether the result is calibrated —
-the truth within ±2σ about 95 % of the time — is measured by
-``benchmarks/friction_identification.py`` over simulated rigs (docs/friction.md).
+The covariance comes from the Jacobian at the solution, (JᵀJ)⁻¹·s², s² counting one independent
+sample per correlation length where residuals are correlated; each standard error is then raised
+to at least its delete-one-group jackknife value, which also carries model errors the Jacobian
+cannot see.
 """
 
 from __future__ import annotations
@@ -23,12 +19,9 @@ from scipy import optimize, stats
 from vsctl.analysis.friction.logdata import Array
 
 # Relative model error added (in quadrature) to each identified parameter's statistical
-# standard error: what the fits' residuals cannot show — cogging left in plateau means, the
-# plateau velocity standing for a varying one, the pre-sliding model's treatment of the holding
-# PD's start state and of cogging at the resting position. Measured, not derived:
-# benchmarks/friction_identification.py (seed 7) showed vs and σ0 biased low by 1–5 % with
-# statistical errors of 0.1–1 %; these values bring its ±2σ coverage to the ≥ 90 % goal, and
-# tests/test_identify_friction.py checks them on rigs the benchmark does not draw.
+# standard error: what the fits' residuals cannot show (cogging left in plateau means, the
+# pre-sliding model's start state). Measured, not derived: the values that bring
+# benchmarks/friction_identification.py's ±2σ coverage to the ≥ 90 % goal.
 MODEL_ERROR = {"fc": 0.003, "fs": 0.005, "vs": 0.03, "sigma2": 0.01, "sigma0": 0.03}
 
 
