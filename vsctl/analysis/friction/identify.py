@@ -98,29 +98,23 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
         sol = fit_static_map(fit.plateaus, fit, prior_vs)
         known_inertia = (configured_inertia(data[0].log, j) if pose_inertia is None
                          else float(pose_inertia[j]))
-        if ramps:
-            d, windows = ramps[0]
+        d, windows = ramps[0] if ramps else (data[0], [])  # none: σ0 not determined
+        static = (float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), float(sol.x[3]))
+        fit_sigma0(d, j, fit, windows, static, known_inertia)
+        s0_est = fit.params["sigma0"]
+        if s0_est.status == IDENTIFIED and s0_est.value is not None:
+            # again: skip each plateau's start over five bristle lengths Fs/σ0 (24 counts at
+            # least), model what is left of the transient in the means, then σ0 with the map
+            # that gives
+            s0 = s0_est.value
+            length = max(static[1], static[0]) / s0 / data[0].delta
+            settle = max(float(SETTLE_COUNTS), SETTLE_LENGTHS * length)
+            if settle > SETTLE_COUNTS:
+                fit.plateaus = measure_all(plateau_spans, j, direction, settle)
+            fit.warnings[:] = before
+            sol = fit_static_map(fit.plateaus, fit, prior_vs, s0, data[0].delta)
             static = (float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), float(sol.x[3]))
             fit_sigma0(d, j, fit, windows, static, known_inertia)
-            s0_est = fit.params["sigma0"]
-            if s0_est.status == IDENTIFIED and s0_est.value is not None:
-                # again: skip each plateau's start over five bristle lengths Fs/σ0 (24 counts
-                # at least), model what is left of the transient in the means, then σ0 with
-                # the map that gives
-                s0 = s0_est.value
-                length = max(static[1], static[0]) / s0 / data[0].delta
-                settle = max(float(SETTLE_COUNTS), SETTLE_LENGTHS * length)
-                if settle > SETTLE_COUNTS:
-                    fit.plateaus = measure_all(plateau_spans, j, direction, settle)
-                fit.warnings[:] = before
-                sol = fit_static_map(fit.plateaus, fit, prior_vs, s0, data[0].delta)
-                static = (float(sol.x[0]), float(sol.x[1]), float(sol.x[2]), float(sol.x[3]))
-                fit_sigma0(d, j, fit, windows, static, known_inertia)
-        else:
-            fit.params["sigma0"] = not_determined("no pre-sliding data (record a presliding "
-                                                  "experiment)")
-            fit.warnings.append("σ0 not determined: no pre-sliding data (record a presliding "
-                                "experiment)")
         bristle = next(((d, e) for d in data if (e := listed_bristle(d.log, j)) is not None),
                        None)
         if bristle is None:
@@ -131,9 +125,7 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
             # J is fitted with σ0 and σ1: the resonance and its width give all three, and
             # the nominal inertia at the bristle pose would bias σ1 on a rig unlike it
             fit.params["sigma1"], fit.bristle = sigma1_estimate(
-                bristle[0], j, bristle[1], (float(sol.x[0]), float(sol.x[1]),
-                                            float(sol.x[2]), float(sol.x[3])),
-                fit.params["sigma2"], None, s0_start)
+                bristle[0], j, bristle[1], static, fit.params["sigma2"], None, s0_start)
         if fill_assumed:
             inertia = known_inertia
             if inertia is None and fit.inertia and fit.inertia > 1e-4:
