@@ -16,7 +16,7 @@ import textwrap
 import tomllib
 from typing import Any
 
-from vsctl.analysis.friction.result import ASSUMED, BOUND, IDENTIFIED, FrictionResult
+from vsctl.analysis.friction.result import ASSUMED, BOUND, IDENTIFIED, FrictionResult, JointFit
 from vsctl.config.load import config_from_table, default_table, merge
 from vsctl.config.params import lugre_params_from_config
 from vsctl.errors import AnalysisError, ConfigError
@@ -45,29 +45,9 @@ def friction_fragment(result: FrictionResult, log: TrialLog, sources: list[str],
              "[friction]"]
     body: list[str] = []
     for key in KEYS:
-        values: list[float | None] = []
-        notes: list[str] = []
-        for joint in (1, 2):
-            fit = fitted.get(joint)
-            if fit is None:
-                values.append(None)
-                notes.append(f"joint {joint}: not fitted")
-                continue
-            e = fit.params[key]
-            if e.status == IDENTIFIED and e.value is not None:
-                values.append(e.value)
-                notes.append(f"joint {joint}: identified ± {e.stderr:.2g}")
-            elif e.status == ASSUMED and e.value is not None:
-                values.append(e.value)
-                notes.append(f"joint {joint}: assumed, {e.note}")
-            elif e.status == BOUND and e.value is not None:
-                values.append(None)
-                sign = "≥" if e.side == "lower" else "≤"
-                notes.append(f"joint {joint}: a {e.side} bound only, {key} {sign} "
-                             f"{e.value:.6g}")
-            else:
-                values.append(None)
-                notes.append(f"joint {joint}: not determined ({e.note})")
+        entries = [_entry(fitted.get(joint), key, joint) for joint in (1, 2)]
+        values = [v for v, _ in entries]
+        notes = [n for _, n in entries]
         if all(v is None for v in values):
             body += _comment(f"{key} not written, left to the rig's configuration: "
                              + _joined(notes))
@@ -89,6 +69,21 @@ def friction_fragment(result: FrictionResult, log: TrialLog, sources: list[str],
                   for j in (1, 2)}
     _check(text, log, allow_nonpassive, configured)
     return text
+
+
+def _entry(fit: JointFit | None, key: str, joint: int) -> tuple[float | None, str]:
+    """The value the fragment writes for ``joint`` (None: the configured one) and its note."""
+    if fit is None:
+        return None, f"joint {joint}: not fitted"
+    e = fit.params[key]
+    if e.status == IDENTIFIED and e.value is not None:
+        return e.value, f"joint {joint}: identified ± {e.stderr:.2g}"
+    if e.status == ASSUMED and e.value is not None:
+        return e.value, f"joint {joint}: assumed, {e.note}"
+    if e.status == BOUND and e.value is not None:
+        sign = "≥" if e.side == "lower" else "≤"
+        return None, f"joint {joint}: a {e.side} bound only, {key} {sign} {e.value:.6g}"
+    return None, f"joint {joint}: not determined ({e.note})"
 
 
 def _bounds(result: FrictionResult) -> list[str]:
