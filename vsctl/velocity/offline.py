@@ -1,24 +1,10 @@
-"""Offline (non-causal) joint velocity estimators.
-
-What the rig could run online lives in :mod:`vsctl.velocity.rig`; nothing here is causal. Each
-estimator takes joint angles ``q`` (shape (T, 2), rad, one row per control tick — as the encoder
-quantised them) and the control rate ``fs`` (Hz), and returns velocity per tick (T, 2), rad/s.
-
-* :func:`zero_phase` — central difference, then a Butterworth low-pass run forward and backward
-  (``scipy.signal.filtfilt``'s passes): no lag, squared magnitude response.
-* :func:`kalman_rts` — constant-velocity Kalman filter with measurement noise the
-  quantisation variance R = Δ²/12, white-acceleration process noise, then the
-  Rauch–Tung–Striebel smoother: compiled kernels (:func:`kalman_pass`, :func:`rts_pass`) doing
-  filterpy's ``KalmanFilter.batch_filter`` and ``rts_smoother`` arithmetic written out for the
-  2-state model (filterpy is the reference in the tests, within 1e-11 rad/s).
-* :func:`kalman_quantised` — the same smoother on measurements read from the counts as a
-  quantiser makes them (:func:`quantised_measurements`: count boundaries when one count
-  changes, cells otherwise), process noise per joint; its settings are chosen from the log in
-  :mod:`vsctl.velocity.settings` (q_c by maximum likelihood, :func:`negative_log_likelihood`).
-* :func:`savgol` — Savitzky–Golay fit of position, differentiated.
-
-The filters are :mod:`vsctl.velocity.filters`' (scipy.signal's numbers, bit for bit, without
-its import).
+"""Offline (non-causal) joint velocity estimators (docs/velocity.md); the causal rig filter is
+:mod:`vsctl.velocity.rig`. Each takes joint angles ``q`` (T, 2), rad, one row per control tick
+(or, :func:`kalman_quantised`, the encoder counts) and the control rate ``fs`` (Hz), and returns
+velocity per tick (T, 2), rad/s: :func:`zero_phase` (central difference, Butterworth forward and
+backward), :func:`kalman_rts` and :func:`kalman_quantised` (constant-velocity Kalman filter and
+Rauch–Tung–Striebel smoother, compiled kernels doing filterpy's arithmetic), :func:`savgol`
+(Savitzky–Golay derivative of position). The filters are :mod:`vsctl.velocity.filters`'.
 """
 
 from __future__ import annotations
@@ -31,6 +17,8 @@ from numpy.typing import NDArray
 
 from vsctl.errors import AnalysisError
 from vsctl.jit import kernel
+from vsctl.velocity.filters import filtfilt, savgol_filter
+from vsctl.velocity.rig import butterworth
 
 Array = NDArray[np.float64]
 
@@ -68,12 +56,7 @@ def _check(q: Array, need: int, what: str) -> Array:
 def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams()) -> Array:
     """Central difference + zero-phase Butterworth (forward–backward): what
     ``scipy.signal.filtfilt(*butter(order, cutoff, fs=fs), v, axis=0, padtype="odd",
-    padlen=3·max(len a, len b))`` gives, bit for bit (tested), without importing scipy.signal
-    (0.3–0.5 s): the design of :func:`vsctl.velocity.rig.butterworth`, the passes of
-    :func:`vsctl.velocity.filters.filtfilt`."""
-    from vsctl.velocity.filters import filtfilt
-    from vsctl.velocity.rig import butterworth
-
+    padlen=3·max(len a, len b))`` gives, bit for bit (tested)."""
     b, a = butterworth(params.order, params.cutoff_hz, fs)
     pad = 3 * max(len(a), len(b))
     q = _check(q, max(pad + 1, 3), "zero-phase velocity")
@@ -84,10 +67,7 @@ def zero_phase(q: Array, fs: float, params: ZeroPhaseParams = ZeroPhaseParams())
 def savgol(q: Array, fs: float, params: SavgolParams = SavgolParams()) -> Array:
     """Savitzky–Golay differentiator of position (window centred on each tick): what
     ``scipy.signal.savgol_filter(q, window, polyorder, deriv=1, delta=1/fs, axis=0,
-    mode="interp")`` gives, bit for bit (tested), by :func:`vsctl.velocity.filters.savgol_filter`
-    — the filter the camera fit and the sliding check use, without importing scipy.signal."""
-    from vsctl.velocity.filters import savgol_filter
-
+    mode="interp")`` gives, bit for bit (tested)."""
     window = round(params.window_s * fs) | 1
     q = _check(q, window, "Savitzky–Golay velocity")
     return savgol_filter(q, window, params.polyorder, deriv=1, delta=1.0 / fs)
@@ -224,25 +204,18 @@ def kalman_rts(q: Array, fs: float, params: KalmanParams = KalmanParams()) -> Ar
     return out
 
 
-
 DWELL_VARIANCE_FACTOR = 4.0  # r = 4·Δ²/12 at ticks without a count change (docs/velocity.md)
 
 
 def quantised_measurements(counts: NDArray[np.int64], quantum_rad: float, fs: float,
                            dwell_factor: float = DWELL_VARIANCE_FACTOR
                            ) -> tuple[Array, Array, Array]:
-    """Measurements (z, h, r) for :func:`kalman_pass` from one joint's encoder counts, read as
-    a floor quantiser does (count c: the angle is in [cΔ, (c + 1)Δ)):
-
-    * a change by one count: the boundary b = max(c_k, c_{k−1})·Δ was crossed during the last
-      tick, at a time uniform over it — a measurement of the angle half a tick before the tick
-      (z = b, h = −dt/2) with the variance of that timing, (v·dt)²/12, where v·dt ≈ Δ/g and g is
-      the number of ticks since the previous count change (the local speed in counts per tick);
-    * a change by two counts or more, and the first tick: the cell centre (c + ½)Δ, h = 0,
-      r = Δ²/12;
-    * no change: the cell centre with r = ``dwell_factor``·Δ²/12 — consecutive ticks in one
-      cell share one quantisation error, so each carries less than an independent Δ²/12.
-    """
+    """Measurements (z, h, r) for :func:`kalman_pass` from one joint's encoder counts (T,), read
+    as a floor quantiser does (docs/velocity.md): at a change by one count the crossed boundary
+    max(c_k, c_{k−1})·Δ half a tick earlier (h = −dt/2) with the variance of its timing,
+    (Δ/g)²/12 for g ticks since the previous change; at a larger change and the first tick the
+    cell centre (c + ½)Δ with Δ²/12; while the count dwells the cell centre with
+    ``dwell_factor``·Δ²/12. z in rad, h in s, r in rad²."""
     c = np.asarray(counts, dtype=np.int64)
     n = len(c)
     cell = quantum_rad**2 / 12.0
@@ -273,9 +246,7 @@ def kalman_quantised(counts: NDArray[np.int64], quantum_rad: float, fs: float,
     """Kalman filter + RTS smoother of the encoder counts (T, 2), in units of the quantum
     Δ = ``quantum_rad``, with the measurements of :func:`quantised_measurements` and
     process-noise density ``accel_psd`` per joint."""
-    c = np.asarray(counts)
-    if c.ndim != 2 or c.shape[1] != 2:
-        raise AnalysisError(f"Kalman velocity: expected counts of shape (T, 2), got {c.shape}")
+    c = np.asarray(counts)  # (T, 2): vsctl.analysis.velocity.encoder_data checks the shape
     if len(c) < 3:
         raise AnalysisError(f"Kalman velocity: the log is too short for the filter ({len(c)} "
                             "encoder samples, at least 3 needed)")
