@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from vsctl.analysis.friction import JointData, Transient, simulate_joint, trapezoid
-from vsctl.analysis.friction.joint_sim import simulate_joint_sens
-from vsctl.analysis.friction.plateaus import last_below
-from vsctl.analysis.friction.static_fit import static_jacobian, static_model
+from vsctl.analysis.friction.joint_sim import simulate_joint, simulate_joint_sens
+from vsctl.analysis.friction.logdata import JointData
+from vsctl.analysis.friction.plateaus import last_below, trapezoid
+from vsctl.analysis.friction.static_fit import Transient, static_jacobian, static_model
 from vsctl.models.lugre import LugreParams, friction_force, step_z
 
 

@@ -16,11 +16,11 @@ from vsctl.analysis.friction import (
     FrictionResult,
     JointFit,
     configured_inertia,
-    fit_sigma0,
     friction_fragment,
     identify,
     joint_data,
 )
+from vsctl.analysis.friction.presliding import fit_sigma0
 from vsctl.config import load_config
 from vsctl.errors import AnalysisError
 from vsctl.logio import read_log

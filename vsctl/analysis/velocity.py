@@ -89,8 +89,8 @@ def encoder_data(log: TrialLog) -> EncoderData:
 
 @dataclass(frozen=True)
 class SettingsRequest:
-    """How the offline estimators' settings are chosen: ``fixed`` — the former defaults for every
-    rig (cell measurements, q_c = 0.02, 20 Hz, 61 ms); otherwise from the log
+    """How the offline estimators' settings are chosen: ``fixed`` — one set for every rig (cell
+    measurements, q_c = 0.02, 20 Hz, 61 ms); otherwise from the log
     (:mod:`vsctl.velocity.settings`), except the values given here."""
     fixed: bool = False
     accel_psd: float | None = None

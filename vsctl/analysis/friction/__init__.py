@@ -13,25 +13,17 @@
 
 from vsctl.analysis.friction.identify import configured_inertia, identify
 from vsctl.analysis.friction.joint_sim import simulate_joint
-from vsctl.analysis.friction.logdata import JointData, joint_data
-from vsctl.analysis.friction.plateaus import trapezoid
-from vsctl.analysis.friction.presliding import fit_sigma0
-from vsctl.analysis.friction.result import Estimate, FrictionResult, JointFit, PlateauResult
-from vsctl.analysis.friction.static_fit import Transient
+from vsctl.analysis.friction.logdata import joint_data
+from vsctl.analysis.friction.result import Estimate, FrictionResult, JointFit
 from vsctl.analysis.friction.toml_fragment import friction_fragment
 
 __all__ = [
     "Estimate",
     "FrictionResult",
-    "JointData",
     "JointFit",
-    "PlateauResult",
-    "Transient",
     "configured_inertia",
-    "fit_sigma0",
     "friction_fragment",
     "identify",
     "joint_data",
     "simulate_joint",
-    "trapezoid",
 ]
