@@ -145,9 +145,7 @@ def _summary(name: str, t_cap: NDArray[Any], xs: NDArray[Any], valid: NDArray[An
 def _convergence(pe: PixelErrors, start: float) -> tuple[float | None, bool]:
     """(s after the servo start ``start`` from which the running RMS pixel error over
     :data:`CONVERGENCE_WINDOW_S` stays within 2 px, None if it never does; whether that is
-    determined). The running RMS keeps one frame's rounding or a reversal's short peak from
-    resetting it; frames spanning less than its window (a short window of a trial) hold no such
-    RMS, and the time is not determined."""
+    determined: not when the frames span less than the window)."""
     n = pe.norm
     span = float(pe.t[-1] - pe.t[0])
     if span < CONVERGENCE_WINDOW_S:

@@ -98,9 +98,6 @@ class SettingsRequest:
     window_s: float | None = None
 
 
-FIXED = (offline.KalmanParams(), offline.ZeroPhaseParams(), offline.SavgolParams())
-
-
 class Estimators:
     """The estimators of one encoder record, their settings chosen once and shared: the
     zero-phase and Savitzky–Golay settings are matched to the Kalman estimate, so they need it."""
@@ -127,9 +124,9 @@ class Estimators:
         elif given is not None:
             c = vs.Choice((float(given),) * 2, f"given (--{name.replace('_', '-')})")
         elif req.fixed:
-            k, zp, sg = FIXED
-            value = {"accel_psd": k.accel_psd, "cutoff_hz": zp.cutoff_hz,
-                     "window_s": sg.window_s}[name]
+            value = {"accel_psd": offline.KalmanParams().accel_psd,
+                     "cutoff_hz": offline.ZeroPhaseParams().cutoff_hz,
+                     "window_s": offline.SavgolParams().window_s}[name]
             c = vs.Choice((value, value), "fixed default (the same for every rig)")
         elif name == "accel_psd":
             ml = self.choice("accel_psd_ml")

@@ -19,6 +19,7 @@ from vsctl.analysis.friction.plateaus import SETTLE_COUNTS, detect_plateaus, mea
 from vsctl.analysis.friction.presliding import fit_sigma0
 from vsctl.analysis.friction.result import (
     ASSUMED,
+    BOUND,
     IDENTIFIED,
     Estimate,
     FrictionResult,
@@ -182,12 +183,11 @@ def fill(fit: JointFit, config: dict[str, Any], inertia: float | None) -> None:
         if e.status in (IDENTIFIED, ASSUMED):
             continue
         value, note = configured(key), f"the log's rig configuration (friction.{key})"
-        if e.status == "bound" and e.value is not None:
+        if e.status == BOUND and e.value is not None:
             note += f"; the data give {key} {'≥' if e.side == 'lower' else '≤'} {e.value:.4g}"
-        if e.status == "bound" and e.value is not None and e.side == "lower" and \
-                value < e.value:
-            value, note = e.value, (f"the data's lower bound (the log's configuration, "
-                                    f"{configured(key):.4g}, lies below it)")
+            if e.side == "lower" and value < e.value:
+                value, note = e.value, (f"the data's lower bound (the log's configuration, "
+                                        f"{value:.4g}, lies below it)")
         est[key] = Estimate(value, None, ASSUMED, note=note)
     fc, fs = est["fc"].value, est["fs"].value
     if fc is not None and fs is not None and fs < fc:

@@ -139,11 +139,7 @@ def measure_all(spans: list[tuple[JointData, list[tuple[float, float]]]], joint:
                 direction: str, settle_counts: float) -> list[PlateauResult]:
     """Every listed plateau of ``joint`` measured, keeping ``direction`` (both, positive,
     negative)."""
-    out = []
-    for d, windows in spans:
-        for p in (measure_plateau(d, joint, a, b, settle_counts) for a, b in windows):
-            if (direction == "positive" and p.velocity < 0) or (
-                    direction == "negative" and p.velocity > 0):
-                continue
-            out.append(p)
-    return out
+    measured = [measure_plateau(d, joint, a, b, settle_counts) for d, windows in spans
+                for a, b in windows]
+    return [p for p in measured if not (direction == "positive" and p.velocity < 0)
+            and not (direction == "negative" and p.velocity > 0)]
