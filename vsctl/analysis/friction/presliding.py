@@ -93,17 +93,12 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
         report_bound(f"pre-sliding spans {span:.1f} encoder counts (< "
                      f"{MIN_PRESLIDING_COUNTS})")
         return
-    rows_x, rows_a, rows_y = [], [], []
-    for i, w in enumerate(windows):
-        x = presliding_displacement(d.tau[w, joint], fs_nm)
-        onehot = np.zeros((len(w), len(windows)))
-        onehot[:, i] = 1.0
-        rows_x.append(x)
-        rows_a.append(onehot)
-        # the encoder truncates: the angle is on average half a count above its reading
-        rows_y.append(d.q[w, joint] + 0.5 * d.delta)
-    design = np.column_stack([np.concatenate(rows_x), np.vstack(rows_a)])
-    y = np.concatenate(rows_y)
+    # x = x0 + X(τ)/σ0 with one offset x0 a window
+    onehot = np.repeat(np.eye(len(windows)), [len(w) for w in windows], axis=0)
+    design = np.column_stack([np.concatenate([presliding_displacement(d.tau[w, joint], fs_nm)
+                                              for w in windows]), onehot])
+    # the encoder truncates: the angle is on average half a count above its reading
+    y = np.concatenate([d.q[w, joint] + 0.5 * d.delta for w in windows])
     coef, *_ = np.linalg.lstsq(design, y, rcond=None)
     inv_s0 = float(coef[0])
     resid = y - design @ coef
