@@ -74,11 +74,6 @@ def rig_filter(order: int, cutoff_hz: float, fs: float) -> RigFilter:
     return RigFilter(tuple(float(x) for x in b / a[0]), tuple(float(x) for x in a / a[0]), fs)
 
 
-def initial_state(f: RigFilter) -> RigFilterState:
-    zero = (0.0,) * (len(f.a) - 1)
-    return RigFilterState(None, (zero, zero))
-
-
 @kernel
 def df2t_sample(b: NDArray[np.float64], a: NDArray[np.float64], z: NDArray[np.float64],
                 x: float) -> float:
@@ -108,15 +103,13 @@ def rig_velocity(f: RigFilter, q: NDArray[np.float64],
     Filtering in chunks, passing the state on, equals filtering the whole record, and equals
     :func:`df2t_sample` tick by tick, bit for bit."""
     q = np.asarray(q, dtype=np.float64)
-    if state is None:
-        state = initial_state(f)
+    if state is None:  # from rest before tick 0
+        zero = (0.0,) * (len(f.a) - 1)
+        state = RigFilterState(None, (zero, zero))
     v = np.empty_like(q)
     if len(q) == 0:
         return v, state
-    if state.q_prev is None:
-        v[0] = 0.0
-    else:
-        v[0] = (q[0] - np.asarray(state.q_prev)) * f.fs
+    v[0] = 0.0 if state.q_prev is None else (q[0] - np.asarray(state.q_prev)) * f.fs
     v[1:] = (q[1:] - q[:-1]) * f.fs
     b = np.asarray(f.b, dtype=np.float64)
     a = np.asarray(f.a, dtype=np.float64)
