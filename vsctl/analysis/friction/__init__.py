@@ -1,14 +1,8 @@
-"""LuGre friction identification from logs (paper eq. 35), with honest labels.
-
-- :mod:`.logdata` — a log's encoder and torque as arrays;
-- :mod:`.plateaus` — the sweep's constant-velocity plateaus found, measured, used or rejected;
-- :mod:`.static_fit` — Fc, Fs, vs, σ2 from the plateaus, and the lower bound of Fs;
-- :mod:`.presliding` — σ0 from the pre-sliding ramps (output-error fit of
-  :mod:`.joint_sim`), or its lower bound;
-- :mod:`.uncertainty` — standard errors and one-sided margins;
-- :mod:`.result` — the estimates and their statuses (identified, bound, assumed, not
-  determined);
-- :mod:`.identify` — all of it per joint; :mod:`.toml_fragment` — the ``[friction]`` fragment.
+"""LuGre friction identification from logs (paper eq. 35), with honest labels (docs/friction.md):
+:func:`identify` fits each joint — the static map from the sweep's plateaus, σ0 from the
+pre-sliding ramps, σ1 from the bristle sines — and says of every parameter whether it is
+identified, a bound, assumed or not determined (:mod:`.result`); :func:`friction_fragment`
+writes the ``[friction]`` fragment.
 """
 
 from vsctl.analysis.friction.identify import configured_inertia, identify

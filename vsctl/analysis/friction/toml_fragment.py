@@ -1,13 +1,10 @@
-"""The ``[friction]`` TOML fragment written by ``vsctl identify-friction -o``: safe to use.
+"""The ``[friction]`` TOML fragment written by ``vsctl identify-friction -o`` (docs/friction.md).
 
-Only values with status identified (or assumed, when the user asked ``--fill-assumed``) are
-keys; a bound is a comment (``fs_min``), and a parameter the data leave open is not written,
-so the rig's configuration keeps it, with a comment why. A key holds both joints: where one
-joint's value is open (or that joint was not fitted), the pair carries the log's configured
-value for it, marked. The fragment is checked before it is returned: merged over the log's
-configuration and over the reference rig (what ``vsctl simulate -c fragment`` uses) it must be a
-valid configuration, and merged over the log's configuration — the rig the data come from —
-passive (σ2 > σ1 (Fs − Fc)/Fc, Barabanov & Ortega 2000) unless ``allow_nonpassive``.
+Keys are the identified values (and the assumed ones with ``--fill-assumed``); bounds and open
+parameters are comments, and a pair with one joint open carries the log's configured value for
+it, marked. Before it is returned the fragment must make a valid configuration merged over the
+log's configuration and over the reference rig, and a passive one (σ2 > σ1 (Fs − Fc)/Fc) over
+the log's, unless ``allow_nonpassive``.
 """
 
 from __future__ import annotations
