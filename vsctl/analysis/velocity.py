@@ -291,9 +291,7 @@ def _rms(x: Array) -> tuple[float, float]:
 def true_velocity(log: TrialLog, ticks: NDArray[np.int64]) -> Array | None:
     """The simulated rig's true joint velocity at the encoder ticks (scoring only)."""
     truth = log.channels.get(S.TOPIC_TRUTH)
-    if truth is None or len(truth) != len(ticks):
-        return None
-    if not np.array_equal(np.asarray(truth["tick"]), ticks):
+    if truth is None or len(truth) != len(ticks) or not np.array_equal(truth["tick"], ticks):
         return None
     return np.asarray(truth["qd"], dtype=np.float64)
 

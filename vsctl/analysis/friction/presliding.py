@@ -193,12 +193,6 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
             jacs.append(dr.mean(axis=0) - dr)
         return np.concatenate(parts) / d.delta, np.vstack(jacs) / d.delta
 
-    def residual(x: Array) -> Array:
-        return evaluated(x)[0].copy()
-
-    def jac(x: Array) -> Array:
-        return evaluated(x)[1].copy()
-
     crit = 2.0 * math.sqrt(s0_guess * j0)  # critical damping of the pre-sliding spring
     x0 = [s0_guess, 0.1 * crit] + ([j0] if fit_j else [])
     lo = [0.2 * s0_guess, 0.0] + ([1e-4] if fit_j else [])
@@ -207,7 +201,8 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
         x0 = list(fit.presliding_x)  # the previous pass's solution
     x0 = list(np.clip(x0, np.array(lo) * (1 + 1e-9), np.array(hi) * (1 - 1e-9)))
     try:
-        sol = optimize.least_squares(residual, np.array(x0), jac=jac, bounds=(lo, hi),
+        sol = optimize.least_squares(lambda x: evaluated(x)[0].copy(), np.array(x0),
+                                     jac=lambda x: evaluated(x)[1].copy(), bounds=(lo, hi),
                                      x_scale="jac", max_nfev=100)
     except (ValueError, np.linalg.LinAlgError):
         return None
@@ -220,9 +215,9 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     # and at least the spread of the fit over time blocks: leave one block of the residuals
     # out at a time (the whole window is still simulated, so the state stays continuous)
     n = len(sol.fun)
-    cov = jackknife_widened(cov, residual, jac, sol.x, (lo, hi),
-                            np.array_split(np.arange(n), JACKKNIFE_BLOCKS), n, x_scale="jac",
-                            max_nfev=50)
+    cov = jackknife_widened(cov, lambda x: evaluated(x)[0], lambda x: evaluated(x)[1], sol.x,
+                            (lo, hi), np.array_split(np.arange(n), JACKKNIFE_BLOCKS), n,
+                            x_scale="jac", max_nfev=50)
     err = stderrs(cov)
     misfit = math.sqrt(float(sol.fun @ sol.fun) / len(sol.fun))
     s0 = float(sol.x[0])
