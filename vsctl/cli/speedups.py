@@ -1,25 +1,16 @@
 """What the ``vsctl`` program does to its own process for speed — and nothing else does.
 
-Importing vsctl (a notebook, a test, a script) changes nothing outside vsctl: no environment
-variable, no import hook, no module registered by hand, no collector setting. The program
-(:func:`vsctl.cli.main.program`, the ``vsctl`` console script) calls :func:`set_up` first,
-before anything imports numba, and that is the one place where the process is tuned:
+Importing vsctl changes nothing outside vsctl. The program (:func:`vsctl.cli.main.program`)
+calls :func:`set_up` first, before anything imports numba, and :func:`finish_compiling` at the
+end of a command that did its work. See docs/speed.md for what each piece does and buys:
 
-* **A compile cache keyed by content** (:class:`ContentKeyedLocator`, chosen through numba's
-  documented ``NUMBA_CACHE_LOCATOR_CLASSES``): vsctl's kernels are cached in
-  ``$NUMBA_CACHE_DIR`` or ``~/.cache/vsctl/numba``, in a folder named by a hash of the
-  *text* of the kernels' modules (:func:`kernel_sources`) and the numba, llvmlite and Python
-  versions — not by the files' paths or modification times, so a reinstall of the same source
-  (``pip install .`` then ``pip install -e .``) finds the kernels compiled before. The key
-  covers every module a kernel may inline or read a constant from, so a kernel that inlines
-  another module's kernel never keeps stale code.
-* **Compiling once, said once** (:class:`_Compiles`): the first command that compiles a kernel
-  with a key never marked complete says so on stderr, compiles what it needs as it runs, and at
-  its end the rest (:func:`vsctl.warmup.warm_up`), marking the folder complete; later commands,
-  and their Dask workers and forked processes (which inherit the environment), load them.
-* **scipy's BLAS loaded alone** (:func:`load_blas_alone`) and **the start-up objects frozen out of
-  the collector** (``gc.freeze``) at numba's first compiled call: what each buys is measured
-  by ``benchmarks/speedups.py`` and quoted in docs/speed.md.
+* a compile cache keyed by the text of the kernels' modules (``ContentKeyedLocator``, chosen
+  through numba's documented ``NUMBA_CACHE_LOCATOR_CLASSES``), so a reinstall of the same
+  source finds the kernels compiled before;
+* compiling once, said once: the first command that compiles says so on stderr and, at its
+  end, compiles the rest (:func:`vsctl.warmup.warm_up`) and marks the key's folder complete;
+* at numba's first compiled call: scipy's BLAS loaded alone (:func:`load_blas_alone`) and the
+  start-up objects frozen out of the collector (``gc.freeze``).
 """
 
 from __future__ import annotations
@@ -30,7 +21,7 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -44,7 +35,9 @@ LOCATORS = ("vsctl.cli.speedups.ContentKeyedLocator", "UserProvidedCacheLocator"
             "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
             "ZipCacheLocator")
 COMPLETE = "complete"  # the marker file of a key's folder once every kernel is in it
-COMPILE_ESTIMATE_S = 50  # an empty cache on this 2-core machine at a load of 2-3 (docs/speed.md)
+COMPILE_ESTIMATE_S = 50  # an empty cache compiled on a 2-core machine (docs/speed.md)
+COMPILING = (f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s "
+             "(longer on a busy machine)")
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the vsctl package as imported
 
@@ -76,58 +69,35 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
     """The modules of vsctl that its kernels are made of: every module that imports
     :mod:`vsctl.jit`, and every vsctl module those import (at their top or in a function),
     transitively, with their packages' ``__init__``: what numba may compile or inline."""
-    files: set[str] = set()  # relative paths, "models/lugre.py"
-    for folder, dirs, names in os.walk(root):
-        dirs[:] = [d for d in dirs if d != "__pycache__"]
-        rel = os.path.relpath(folder, root)
-        prefix = "" if rel == "." else rel.replace(os.sep, "/") + "/"
-        files.update(prefix + n for n in names if n.endswith(".py"))
+    modules: dict[str, Path] = {}  # "vsctl.models.lugre": its file
+    for path in root.rglob("*.py"):
+        parts = path.relative_to(root.parent).with_suffix("").parts
+        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    texts = {name: path.read_text("utf-8") for name, path in modules.items()}
 
-    def file_of(module: str) -> str | None:
-        base = "/".join(module.split(".")[1:])
-        for rel in (f"{base}.py", f"{base}/__init__.py" if base else "__init__.py"):
-            if rel in files:
-                return rel
-        return None
+    def uses(name: str) -> set[str]:  # the vsctl modules ``name`` imports, and its packages
+        found = {name.rsplit(".", i)[0] for i in range(1, name.count(".") + 1)}
+        for m in _IMPORT.finditer(texts[name]):
+            module = m.group(1) or m.group(3)
+            found.add(module)
+            found.update(f"{module}.{n.split()[0]}" for n in (m.group(2) or "").split(",")
+                         if n.strip())
+        return found & modules.keys()
 
-    def imports(rel: str) -> list[tuple[str, list[str]]]:
-        found = []
-        with open(os.path.join(root, rel), encoding="utf-8") as f:
-            for m in _IMPORT.finditer(f.read()):
-                names = [n.split()[0] for n in (m.group(2) or "").split(",") if n.strip()]
-                found.append((m.group(1) or m.group(3), names))
-        return found
-
-    def imports_jit(rel: str) -> bool:
-        with open(os.path.join(root, rel), "rb") as f:
-            text = f.read()
-        return (b"vsctl.jit" in text or b"import jit" in text) and any(
-            module == "vsctl.jit" or (module == "vsctl" and "jit" in names)
-            for module, names in imports(rel))
-
-    todo = [rel for rel in files if imports_jit(rel)]
+    todo = [name for name, text in texts.items()  # the substring test first: it is cheaper
+            if ("vsctl.jit" in text or "import jit" in text) and "vsctl.jit" in uses(name)]
     seen: set[str] = set()
     while todo:
-        rel = todo.pop()
-        if rel in seen:
-            continue
-        seen.add(rel)
-        parts = rel.split("/")[:-1]
-        for depth in range(len(parts) + 1):
-            init = "/".join([*parts[:depth], "__init__.py"])
-            if init in files:
-                todo.append(init)
-        for module, names in imports(rel):
-            for each in [module, *(f"{module}.{n}" for n in names)]:
-                dependency = file_of(each)
-                if dependency is not None:
-                    todo.append(dependency)
-    return [root / rel for rel in sorted(seen)]
+        name = todo.pop()
+        if name not in seen:
+            seen.add(name)
+            todo.extend(uses(name))
+    return sorted((modules[name] for name in seen), key=lambda p: p.relative_to(root).as_posix())
 
 
 def version(package: str) -> str:
     """An installed package's version, without importing it: from its ``*.dist-info`` folder's
-    name beside it (importlib.metadata as the fallback, which costs some 20 ms of imports)."""
+    name beside it (importlib.metadata, slower to import, as the fallback)."""
     import importlib.util
 
     spec = importlib.util.find_spec(package)
@@ -162,14 +132,19 @@ def key_folder() -> Path:
     return cache_base() / content_key()
 
 
-def _make_locator() -> type:
+def __getattr__(name: str) -> Any:
+    """``ContentKeyedLocator``, made on first use: numba imports it by name (through
+    ``NUMBA_CACHE_LOCATOR_CLASSES``) when it makes a kernel's cache, and it subclasses a locator
+    of numba's, so this module does not import numba before :func:`set_up` has run."""
+    if name != "ContentKeyedLocator":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     from numba.core.caching import InTreeCacheLocator
 
     class ContentKeyedLocator(InTreeCacheLocator):
         """numba's cache locator for vsctl's kernels: the folder of :func:`key_folder`, one
         sub-folder per package of vsctl, and the content key as every index's freshness
-        stamp (numba's own stamp is the file's: its modification time, or with newer numba
-        its text). Functions outside vsctl are left to numba's next locator."""
+        stamp (numba's own stamp is the file's). Functions outside vsctl are left to numba's
+        next locator."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
             super().__init__(py_func, py_file)  # type: ignore[no-untyped-call]
@@ -188,49 +163,29 @@ def _make_locator() -> type:
                 return None
             return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
 
-    ContentKeyedLocator.__module__ = __name__
+    globals()[name] = ContentKeyedLocator
     return ContentKeyedLocator
-
-
-def __getattr__(name: str) -> Any:
-    """``ContentKeyedLocator``, made on first use: numba imports it by name (through
-    ``NUMBA_CACHE_LOCATOR_CLASSES``) when it makes a kernel's cache, and it subclasses a locator
-    of numba's, so this module does not import numba before :func:`set_up` has run."""
-    if name == "ContentKeyedLocator":
-        made = _make_locator()
-        globals()[name] = made
-        return made
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def _say(text: str) -> None:
-    click.echo(text, err=True)
-
-
-def compile_once(echo: Callable[[str], None] | None = None) -> None:
-    """Compile every kernel the commands use now if this source and compiler have never been
-    compiled here (its folder lacks the marker), saying so on stderr; nothing otherwise, and
-    nothing when the JIT is disabled or the cache folder cannot be written (the test session
-    calls it first)."""
-    say = echo or _say
-    folder = key_folder()
-    if not _jit_on() or (folder / COMPLETE).exists():
-        return
-    say(COMPILING)
-    _complete(folder, time.perf_counter(), 0.0, say)
-
-
-COMPILING = (f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s "
-             "(longer on a busy machine)")
 
 
 def _jit_on() -> bool:
     return os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 
-def _complete(folder: Path, start: float, before_s: float, say: Callable[[str], None]) -> None:
-    """The kernels not compiled yet, compiled (:func:`vsctl.warmup.warm_up`), and ``folder``
-    marked complete; ``before_s``: compiling already done in this process, s."""
+def compile_once() -> None:
+    """Compile every kernel the commands use now if this source and compiler have never been
+    compiled here (the key's folder lacks its marker), saying so on stderr; nothing otherwise,
+    and nothing when the JIT is disabled or the cache folder cannot be written (the test session
+    calls it first)."""
+    if _jit_on() and not (key_folder() / COMPLETE).exists():
+        click.echo(COMPILING, err=True)
+        _complete(0.0)
+
+
+def _complete(before_s: float) -> None:
+    """The kernels not compiled yet, compiled (:func:`vsctl.warmup.warm_up`), and the key's
+    folder marked complete; ``before_s``: compiling already done in this process, s."""
+    start = time.perf_counter()
+    folder = key_folder()
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
@@ -243,53 +198,48 @@ def _complete(folder: Path, start: float, before_s: float, say: Callable[[str], 
         (folder / COMPLETE).write_text(f"{seconds:.1f} s\n", "utf-8")
     except OSError:
         return
-    say(f"vsctl: compiled in {seconds:.0f} s (kept in {folder})")
+    click.echo(f"vsctl: compiled in {seconds:.0f} s (kept in {folder})", err=True)
 
 
-class _Compiles:
-    """Watches numba compile in the program's process (numba's event API, ``numba:compile``)
-    while the cache's folder lacks its marker: the first compile says so, once; at the end of
-    the command :func:`finish_compiling` compiles what it did not need and marks the folder.
-    A command that stops on bad input before it calls a kernel compiles nothing."""
-
-    def __init__(self) -> None:
-        self.depth = 0
-        self.started: float | None = None
-        self.seconds = 0.0  # top-level compiles so far
-
-    def on_start(self, event: Any) -> None:
-        if self.started is None:
-            _say(COMPILING)
-        if self.depth == 0:
-            self.started = time.perf_counter()
-        self.depth += 1
-
-    def on_end(self, event: Any) -> None:
-        self.depth -= 1
-        if self.depth == 0 and self.started is not None:
-            self.seconds += time.perf_counter() - self.started
-
-
-_watch: _Compiles | None = None
+_watch: Any = None  # the numba:compile listener while the key's folder lacks its marker
 
 
 def _watch_compiles() -> None:
-    """Called at numba's first compiled call in the program's process (numba is imported)."""
+    """At numba's first compiled call in the program's process (numba is imported): numba's
+    event API watches compiles while the key's folder lacks its marker; the first says so,
+    once, and the top-level compiles' seconds are counted for :func:`finish_compiling`."""
     global _watch
     if _watch is not None or not _jit_on() or (key_folder() / COMPLETE).exists():
         return
     from numba.core import event
 
-    listener = type("CompileListener", (_Compiles, event.Listener), {})()
-    event.register("numba:compile", listener)  # type: ignore[no-untyped-call]
-    _watch = listener
+    class Compiles(event.Listener):
+        depth = 0
+        started: float | None = None
+        seconds = 0.0  # top-level compiles so far
+
+        def on_start(self, event: Any) -> None:
+            if self.started is None:
+                click.echo(COMPILING, err=True)
+            if self.depth == 0:
+                self.started = time.perf_counter()
+            self.depth += 1
+
+        def on_end(self, event: Any) -> None:
+            self.depth -= 1
+            if self.depth == 0 and self.started is not None:
+                self.seconds += time.perf_counter() - self.started
+
+    _watch = Compiles()
+    event.register("numba:compile", _watch)  # type: ignore[no-untyped-call]
 
 
 def finish_compiling() -> None:
     """At the end of a command that compiled kernels (the cache had none for this source): the
-    rest compiled and the folder marked, so that the next command compiles nothing."""
+    rest compiled and the folder marked, so that the next command compiles nothing. A command
+    that stopped on bad input before it called a kernel compiled nothing and does nothing."""
     if _watch is not None and _watch.started is not None and _watch.depth == 0:
-        _complete(key_folder(), time.perf_counter(), _watch.seconds, _say)
+        _complete(_watch.seconds)
         _watch.started = None
 
 
@@ -300,14 +250,11 @@ def load_blas_alone() -> ModuleType | None:
     """scipy's Cython BLAS extension (``scipy.linalg.cython_blas``) loaded on its own, without
     running ``scipy/linalg/__init__``; None (and nothing changed) if anything fails.
 
-    numba's first compiled call (cached or not) imports ``numba.np.arraymath``, which asks at
-    module level whether BLAS is there (``import scipy.linalg.cython_blas``). That import runs
-    ``scipy.linalg``'s package first, which imports most of scipy.linalg and scipy's array-API
-    layer, which no vsctl kernel needs. Found and loaded here the way the import system would
-    (``PathFinder`` on scipy/linalg, the same extension file and loader) and registered under
-    its full name, numba's import finds it in ``sys.modules``; numba's C helpers fetch the BLAS
-    function pointers from that module object, so ``np.dot`` in compiled code calls the same
-    BLAS (tests/test_jit.py)."""
+    numba's first compiled call imports ``numba.np.arraymath``, which imports this extension
+    to see whether BLAS is there; found and loaded here as the import system would
+    (``PathFinder`` on scipy/linalg, the extension's own loader) and registered under its full
+    name, numba finds it in ``sys.modules`` and takes its BLAS function pointers from it
+    (tests/test_jit.py)."""
     if BLAS in sys.modules or "scipy.linalg" in sys.modules:
         return None
     import importlib.machinery
@@ -333,13 +280,12 @@ def load_blas_alone() -> ModuleType | None:
 
 
 class _BlasFirst:  # a sys.meta_path finder (importlib.abc.MetaPathFinder's one method)
-    """Just before numba imports ``numba.np.arraymath`` (numba's first compiled call: a command
-    that never calls a kernel does not pay for it): scipy's BLAS loaded alone
-    (:func:`load_blas_alone`), and what is alive then — numpy's, numba's and scipy's modules,
-    classes and functions, which live as long as the process — frozen out of the collector's
-    generations (``gc.freeze``), so that its full collections no longer walk them. If
-    ``scipy.linalg`` is imported later, makes ``scipy.linalg.cython_blas`` its attribute as the
-    import system would have. Finds nothing itself."""
+    """Just before numba imports ``numba.np.arraymath`` (its first compiled call): compiles
+    watched (:func:`_watch_compiles`), scipy's BLAS loaded alone (:func:`load_blas_alone`), and
+    what is alive then, which lives as long as the process, frozen out of the collector's
+    generations (``gc.freeze``). If ``scipy.linalg`` is imported later, makes
+    ``scipy.linalg.cython_blas`` its attribute as the import system would have. Finds nothing
+    itself."""
 
     def __init__(self) -> None:
         self.loaded: ModuleType | None = None
