@@ -249,3 +249,31 @@ def test_the_program_freezes_numbas_modules_out_of_the_collectors_full_passes():
            "speedups.set_up(); from vsctl.models.lugre import stribeck; " \
            "stribeck(1.0, 2.0, 0.1, 0.05); print(n == 0, gc.get_freeze_count() > 20000)"
     assert _run(code) == ["True", "True"]
+
+
+def test_the_program_compiles_the_rest_after_a_command_that_did_its_work(monkeypatch, capsys):
+    """exit 0, 1 or 3 (the command did its work; the analysis may say no): the rest compiled;
+    an error or an interruption: nothing more; Ctrl-C while compiling the rest: exit 130."""
+    import pytest
+
+    from vsctl.cli import main
+
+    finished = []
+    monkeypatch.setattr(speedups, "set_up", lambda: None)
+    monkeypatch.setattr(speedups, "finish_compiling", lambda: finished.append(True))
+    for code, finishes in ((0, True), (1, True), (3, True), (2, False), (130, False)):
+        finished.clear()
+        monkeypatch.setattr(main, "main", lambda code=code: sys.exit(code))
+        with pytest.raises(SystemExit) as stop:
+            main.program()
+        assert (stop.value.code, finished) == (code, [True] if finishes else [])
+
+    def interrupted() -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(main, "main", lambda: sys.exit(0))
+    monkeypatch.setattr(speedups, "finish_compiling", interrupted)
+    with pytest.raises(SystemExit) as stop:
+        main.program()
+    assert stop.value.code == 130
+    assert capsys.readouterr().err == "vsctl: interrupted\n"

@@ -1,51 +1,29 @@
 """``vsctl`` entry point: the command group and the one place errors are caught.
 
-Exit codes, the same for every command (docs/cli.md):
-
-* 0 — done;
-* 1 — the analysis says no: a condition that does not hold, a replay that diverged, a batch
-  with failed items, a recording that ended before its end;
-* 2 — an error: usage, configuration, or input that cannot be used; one ``vsctl: error:`` line;
-* 3 — damaged input, read only in part (as ``mcap recover``); a warning names what was read.
+Every command exits with one of :data:`EXIT_CODES` (docs/cli.md).
 """
 
 from __future__ import annotations
 
-import functools
 import importlib
 import os
 import sys
-from collections.abc import Callable, Iterable
-from typing import Any
+from collections.abc import Iterable
 
 import click
 
 from vsctl import __version__
 from vsctl.errors import VsctlError
 
-# command name → module in vsctl.cli defining a click command of that name. Command modules
+# command name → module in vsctl.cli defining a click command of that name: the command's
+# own name (calibrate-rig: calibrate_rig) but for those of COMMAND_MODULES. Command modules
 # import only click at their top (the library inside the command functions), so listing them
 # for ``vsctl --help`` costs milliseconds (benchmarks/cli_start.py).
-COMMANDS = {
-    "batch": "sweep",
-    "calibrate-rig": "calibrate_rig",
-    "calibrate-camera": "sliding",
-    "check-sliding": "sliding",
-    "demo": "demo",
-    "export": "export",
-    "identify-friction": "identify_friction",
-    "info": "info",
-    "layout": "layout",
-    "record": "record",
-    "recover": "recover",
-    "replay": "replay",
-    "report": "report",
-    "rig": "rig",
-    "simulate": "simulate",
-    "sweep": "sweep",
-    "validate-twin": "validate_twin",
-    "velocity": "velocity",
-}
+COMMAND_MODULES = {"batch": "sweep", "calibrate-camera": "sliding", "check-sliding": "sliding"}
+COMMANDS = {name: COMMAND_MODULES.get(name, name.replace("-", "_")) for name in (
+    "batch", "calibrate-rig", "calibrate-camera", "check-sliding", "demo", "export",
+    "identify-friction", "info", "layout", "record", "recover", "replay", "report", "rig",
+    "simulate", "sweep", "validate-twin", "velocity")}
 
 EXIT_CODES = {
     0: "done",
@@ -58,9 +36,6 @@ EXIT_CODES = {
 
 # shown under every command's --help ("\b" keeps click from rewrapping the lines)
 EXIT_EPILOG = "\b\nExit codes:\n" + "\n".join(f"  {k}  {v}" for k, v in EXIT_CODES.items())
-
-
-NO_KERNELS = {"help", "layout"}  # commands that never call a compiled kernel
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
@@ -87,9 +62,6 @@ class LazyGroup(click.Group):
         for each in [command, *getattr(command, "commands", {}).values()]:  # rig serve too
             if each.epilog is None:
                 each.epilog = EXIT_EPILOG
-            if cmd_name not in NO_KERNELS and each.callback is not None \
-                    and not hasattr(each.callback, "compiles_first"):
-                each.callback = _compiled_first(each.callback)
         return command
 
     def resolve_command(self, ctx: click.Context, args: list[str]
@@ -98,33 +70,6 @@ class LazyGroup(click.Group):
         if not name.startswith("-") and self.get_command(ctx, name) is None:
             ctx.fail(f"no such command {name!r}{did_you_mean(name, self.list_commands(ctx))}")
         return super().resolve_command(ctx, args)
-
-
-_PROGRAM = False  # set by program(): this process is the vsctl program
-
-
-def _compiled_first(callback: Callable[..., Any]) -> Callable[..., Any]:
-    """``callback``, and after it, if it compiled kernels the cache did not have (the first
-    command after installing), the rest of them (:func:`vsctl.cli.speedups.finish_compiling`);
-    in-process calls of :func:`main` (the tests') leave compiling to numba."""
-
-    @functools.wraps(callback)
-    def run(*args: Any, **kwargs: Any) -> Any:
-        if not _PROGRAM:
-            return callback(*args, **kwargs)
-        from vsctl.cli.speedups import finish_compiling
-
-        try:
-            result = callback(*args, **kwargs)
-        except SystemExit as stop:
-            if stop.code in (0, 1, 3, None):  # it did its work (the analysis may say no)
-                finish_compiling()
-            raise
-        finish_compiling()
-        return result
-
-    run.compiles_first = True  # type: ignore[attr-defined]
-    return run
 
 
 @click.group(cls=LazyGroup, context_settings={"help_option_names": ["-h", "--help"]},
@@ -157,14 +102,23 @@ def help_command(ctx: click.Context, command: tuple[str, ...]) -> None:
 
 
 def program() -> None:
-    """The ``vsctl`` console script: this process set up for speed
-    (:mod:`vsctl.cli.speedups`, the one place that does so), then :func:`main` on sys.argv."""
-    global _PROGRAM
+    """The ``vsctl`` console script: this process set up for speed (:mod:`vsctl.cli.speedups`,
+    the one place that does so), then :func:`main` on sys.argv; after a command that did its
+    work (exit 0, 1 or 3) and compiled kernels the cache did not have (the first command after
+    installing), the rest of them (:func:`vsctl.cli.speedups.finish_compiling`)."""
     from vsctl.cli import speedups
 
     speedups.set_up()
-    _PROGRAM = True
-    main()
+    try:
+        main()
+    except SystemExit as stop:
+        if stop.code in (0, 1, 3):
+            try:
+                speedups.finish_compiling()
+            except KeyboardInterrupt:
+                click.echo("vsctl: interrupted", err=True)
+                sys.exit(130)
+        raise
 
 
 def invoked_as() -> str:
