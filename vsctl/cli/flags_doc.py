@@ -28,12 +28,8 @@ def _commands() -> list[tuple[str, click.Command]]:
     for name in sorted(COMMANDS):
         command = cli.get_command(ctx, name)
         assert command is not None
-        if isinstance(command, click.Group):
-            sub_ctx = click.Context(command, info_name=name, parent=ctx)
-            for sub in command.list_commands(sub_ctx):
-                subcommand = command.get_command(sub_ctx, sub)
-                assert subcommand is not None
-                out.append((f"{name} {sub}", subcommand))
+        if isinstance(command, click.Group):  # rig: its subcommands
+            out += [(f"{name} {sub}", command.commands[sub]) for sub in sorted(command.commands)]
         else:
             out.append((name, command))
     return out
@@ -50,13 +46,9 @@ def flags_table() -> str:
         parts.append(_cell(command.get_short_help_str(limit=300)) + "\n")
         parts.append("| option | meaning |\n|---|---|")
         for param in command.params:  # -h/--help is on every command and not listed
-            if not isinstance(param, click.Option):
-                continue
-            record = param.get_help_record(ctx)
-            if record is None:
-                continue
-            opts, help_text = record
-            parts.append(f"| `{_cell(opts)}` | {_cell(help_text)} |")
+            record = param.get_help_record(ctx) if isinstance(param, click.Option) else None
+            if record is not None:
+                parts.append(f"| `{_cell(record[0])}` | {_cell(record[1])} |")
         parts.append("")
     return "\n".join(parts).rstrip() + "\n"
 
