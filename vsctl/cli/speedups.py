@@ -51,16 +51,6 @@ def set_up() -> None:
         sys.meta_path.insert(0, _BlasFirst())
 
 
-def cache_base() -> Path:
-    """Where vsctl's compiled kernels are kept: the user's ``NUMBA_CACHE_DIR`` if set, else
-    ``$XDG_CACHE_HOME/vsctl/numba`` or ``~/.cache/vsctl/numba``."""
-    chosen = os.environ.get("NUMBA_CACHE_DIR", "")
-    if chosen:
-        return Path(chosen)
-    home = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
-    return Path(home) / "vsctl" / "numba"
-
-
 _IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+(vsctl[\w.]*)[ \t]+import[ \t]+\(?([\w \t,]*)"
                      r"|import[ \t]+(vsctl[\w.]*))", re.M)
 
@@ -129,7 +119,12 @@ def content_key(root: Path = PACKAGE_ROOT) -> str:
 
 
 def key_folder() -> Path:
-    return cache_base() / content_key()
+    """The folder of this source's compiled kernels, named by :func:`content_key`, in the
+    user's ``NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/vsctl/numba`` or
+    ``~/.cache/vsctl/numba``."""
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "vsctl", "numba")
+    return Path(base) / content_key()
 
 
 def __getattr__(name: str) -> Any:
