@@ -132,9 +132,8 @@ def invoked_as() -> str:
 def usage_line(err: click.ClickException) -> str:
     """A click usage error as one line, naming the command and where its help is."""
     message = " ".join(err.format_message().split()).rstrip(".")  # one line, always
-    ctx = getattr(err, "ctx", None)
-    if isinstance(err, click.UsageError) and ctx is not None:
-        return f"{message} (see {ctx.command_path} --help)"
+    if isinstance(err, click.UsageError) and err.ctx is not None:
+        return f"{message} (see {err.ctx.command_path} --help)"
     return message
 
 

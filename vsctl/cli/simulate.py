@@ -49,9 +49,8 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
     rig = build_rig(None, config_files, overrides, plant, kind="config")
-    config = rig.firmware
     servo = experiment == "visual-servo"
-    least = config.trajectory.pd_init_s if servo else 0.0
+    least = rig.firmware.trajectory.pd_init_s if servo else 0.0
     if duration is not None and not duration > least:
         raise ConfigError(f"--duration {duration}: expected more than {least:g} s"
                           + (" (the PD initialisation)" if servo else ""))

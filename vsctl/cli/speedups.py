@@ -35,9 +35,8 @@ LOCATORS = ("vsctl.cli.speedups.ContentKeyedLocator", "UserProvidedCacheLocator"
             "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
             "ZipCacheLocator")
 COMPLETE = "complete"  # the marker file of a key's folder once every kernel is in it
-COMPILE_ESTIMATE_S = 50  # an empty cache compiled on a 2-core machine (docs/speed.md)
-COMPILING = (f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s "
-             "(longer on a busy machine)")
+# the estimate: an empty cache compiled on a 2-core machine (docs/speed.md)
+COMPILING = "vsctl: compiling vsctl's kernels, once: about 50 s (longer on a busy machine)"
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the vsctl package as imported
 

@@ -38,6 +38,7 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
     """Closed-loop simulated trials over parameter grids and random ranges, on Dask (exit 1
     when a case failed; its error is in the results)."""
     from vsctl.outputs import check_output
+    from vsctl.progress import count
     from vsctl.sweep.runner import run_sweep
     from vsctl.sweep.spec import load_spec
     from vsctl.sweep.summary import plot_sweep, summary_text
@@ -57,8 +58,6 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
                    "plant": plant.as_dict(),
                    "plot": str(png) if png else None})
     else:
-        from vsctl.progress import count
-
         click.echo(f"{count(outcome.done, 'case')} run in {outcome.wall_s:.1f} s "
                    f"({outcome.skipped} skipped, {outcome.failed} failed) → {output}")
         click.echo(plant.describe())
@@ -95,6 +94,7 @@ def batch(command: str, logs: tuple[Path, ...], scheduler: str | None, workers: 
           output: Path, force: bool, as_json: bool) -> None:
     """Run info, identify-friction, check-sliding or replay over many logs in parallel (exit
     1 when a log failed; its error is in the table)."""
+    from vsctl.progress import count
     from vsctl.sweep.batch import run_batch
     from vsctl.sweep.summary import ok_rows
 
@@ -106,7 +106,5 @@ def batch(command: str, logs: tuple[Path, ...], scheduler: str | None, workers: 
     if as_json:
         echo_json({"output": str(output), "logs": len(table), "failed": failed})
     else:
-        from vsctl.progress import count
-
         click.echo(f"{count(len(table), 'log')}, {len(failed)} failed → {output}")
     sys.exit(1 if failed else 0)
