@@ -92,8 +92,9 @@ def main() -> None:
 
 
 def key_cost(repeat: int) -> None:
-    """The content key's cost in a fresh process: CPU and wall, minimum of ``repeat``."""
-    code = ("import time; from vsctl.cli import speedups; c, w = time.process_time(), "
+    """The content key's cost in a fresh process with numba imported, as a command asks for it
+    (numba's cache, or compiling): CPU and wall, minimum of ``repeat``."""
+    code = ("import time, numba; from vsctl.cli import speedups; c, w = time.process_time(), "
             "time.perf_counter(); speedups.content_key(); "
             "print(time.process_time() - c, time.perf_counter() - w)")
     runs = [[float(x) for x in subprocess.run([sys.executable, "-c", code], capture_output=True,

@@ -84,32 +84,20 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
     return sorted((modules[name] for name in seen), key=lambda p: p.relative_to(root).as_posix())
 
 
-def version(package: str) -> str:
-    """An installed package's version, without importing it: from its ``*.dist-info`` folder's
-    name beside it (importlib.metadata, slower to import, as the fallback)."""
-    import importlib.util
-
-    spec = importlib.util.find_spec(package)
-    if spec is not None and spec.origin:
-        site = Path(spec.origin).parent.parent
-        found = sorted(site.glob(f"{package}-*.dist-info"))
-        if len(found) == 1:
-            return found[0].name[len(package) + 1:-len(".dist-info")]
-    from importlib.metadata import version as installed
-
-    return installed(package)
-
-
 @functools.cache
 def content_key(root: Path = PACKAGE_ROOT) -> str:
     """A hash of the text of the kernels' modules (:func:`kernel_sources`: relative path and
     bytes) and of the numba, llvmlite and Python versions: the same for a reinstall of the same
     source, different after any change of a kernel, of what a kernel uses, or of the compiler;
-    a change elsewhere in vsctl (the command line, the report) keeps it."""
+    a change elsewhere in vsctl (the command line, the report) keeps it. Asked for by numba's
+    cache or to compile, so numba (and llvmlite, which it imports) is imported by then."""
     import hashlib
 
+    import llvmlite  # type: ignore[import-untyped]
+    import numba
+
     h = hashlib.blake2b(digest_size=10)
-    h.update(f"numba {version('numba')}; llvmlite {version('llvmlite')}; "
+    h.update(f"numba {numba.__version__}; llvmlite {llvmlite.__version__}; "
              f"python {sys.version_info[:3]}; {sys.implementation.cache_tag}\n".encode())
     for path in kernel_sources(root):
         h.update(f"{path.relative_to(root).as_posix()}\0".encode())
