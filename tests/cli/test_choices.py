@@ -1,6 +1,6 @@
 """The choices the command line offers without importing the library are the library's."""
 
-from vsctl.cli import choices
+from vsctl.cli import common
 
 
 def test_each_choice_list_equals_its_source_in_the_library():
@@ -8,6 +8,6 @@ def test_each_choice_list_equals_its_source_in_the_library():
     from vsctl.control.trial import EXPERIMENTS
     from vsctl.sweep.batch import COMMANDS
 
-    assert choices.EXPERIMENTS == EXPERIMENTS
-    assert choices.VELOCITY_METHODS == METHODS
-    assert choices.BATCH_COMMANDS == COMMANDS
+    assert common.EXPERIMENTS == EXPERIMENTS
+    assert common.VELOCITY_METHODS == METHODS
+    assert common.BATCH_COMMANDS == COMMANDS

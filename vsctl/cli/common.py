@@ -6,14 +6,27 @@ the configuration loader, orjson and the library come in inside the functions th
 
 from __future__ import annotations
 
+import contextlib
 import functools
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
+if TYPE_CHECKING:
+    from vsctl.live.server import LiveView
+    from vsctl.logio.reader import TrialLog
+
 F = TypeVar("F", bound=Callable[..., Any])
+
+# the fixed choices the command line offers, here so that ``--help`` does not import the
+# library that defines them (tests/cli/test_choices.py holds each equal to its source):
+# vsctl.control.trial.EXPERIMENTS, vsctl.analysis.velocity.METHODS, vsctl.sweep.batch.COMMANDS
+EXPERIMENTS = ("visual-servo", "friction-sweep", "presliding", "bristle", "pd-hold")
+VELOCITY_METHODS = ("rig", "zero-phase", "kalman", "savgol")
+BATCH_COMMANDS = ("info", "identify-friction", "check-sliding", "replay")
 
 
 def config_options(func: F) -> F:
@@ -88,10 +101,6 @@ def read_token(path: Path) -> bytes:
     return token
 
 
-if TYPE_CHECKING:
-    from vsctl.logio.reader import TrialLog
-
-
 def with_config(log: TrialLog, config_files: tuple[Path, ...],
                 overrides: tuple[str, ...]) -> TrialLog:
     """``log`` as an analysis sees it, with ``-c`` files and ``--set`` overrides applied over
@@ -115,14 +124,11 @@ def output_option(help: str, *, stream: bool, suffixes: tuple[str, ...] = (),
     output is a stream (CSV, JSON, TOML); the file name must end in one of ``suffixes``."""
 
     def check(ctx: click.Context, param: click.Parameter, value: Path | None) -> Path | None:
-        if value is None:
-            return None
-        if str(value) == "-":
-            if not stream:
-                raise click.BadParameter("'-' (stdout) is only for text outputs; give a file "
-                                         "name", ctx, param)
-            return value
-        if suffixes and value.suffix.lower() not in suffixes:
+        if is_stdout(value) and not stream:
+            raise click.BadParameter("'-' (stdout) is only for text outputs; give a file "
+                                     "name", ctx, param)
+        if (value is not None and not is_stdout(value) and suffixes
+                and value.suffix.lower() not in suffixes):
             raise click.BadParameter(f"{value}: expected a {' or '.join(suffixes)} file "
                                      f"name (the format is chosen by it)", ctx, param)
         return value
@@ -142,8 +148,6 @@ class Duration(click.ParamType[float]):
 
     def convert(self, value: Any, param: click.Parameter | None,
                 ctx: click.Context | None) -> float:
-        import math
-
         try:
             seconds = float(value)
         except ValueError:
@@ -156,3 +160,83 @@ class Duration(click.ParamType[float]):
 
 def is_stdout(path: Path | None) -> bool:
     return path is not None and str(path) == "-"
+
+
+def live_options(func: F) -> F:
+    """``--live [HOST:]PORT`` and ``--speed``: serve a trial to Foxglove while it runs."""
+    func = click.option("--speed", "live_speed", metavar="N|max",
+                        help="With --live: pace the trial at N × real time (default 1), or "
+                             "'max' for as fast as it runs.")(func)
+    func = click.option("--live", "live", metavar="[HOST:]PORT",
+                        help="Also serve the trial live over the Foxglove WebSocket protocol "
+                             "(loopback only; needs vsctl[live]); open ws://HOST:PORT in "
+                             "Foxglove with the layout of 'vsctl layout'.")(func)
+    return func
+
+
+def parse_speed(live: str | None, text: str | None) -> float | None:
+    """The pacing factor: 1 by default, None for 'max'; --speed needs --live."""
+    from vsctl.errors import ConfigError
+
+    if text is None:
+        return 1.0
+    if live is None:
+        raise ConfigError("--speed paces the live view: it needs --live")
+    if text == "max":
+        return None
+    try:
+        speed = float(text)
+    except ValueError:
+        speed = math.nan
+    if not 0 < speed < math.inf:
+        raise ConfigError(f"--speed {text}: expected a number > 0 or 'max'")
+    return speed
+
+
+@contextlib.contextmanager
+def live_view(live: str | None, topics: Iterable[str]) -> Iterator[LiveView | None]:
+    """The live server for ``--live`` (None without it), announced on stderr."""
+    if live is None:
+        yield None
+        return
+    from vsctl.cli.main import invoked_as
+    from vsctl.live.server import LiveView
+
+    with LiveView(live, topics) as view:
+        click.echo(f"live view on {view.url} — open it in Foxglove (Open connection → "
+                   f"Foxglove WebSocket), layout: {invoked_as()} layout -o vsctl-layout.json",
+                   err=True)
+        yield view
+
+
+TIME_HELP = ("seconds from the trial start, or start, end, pd-end (end of the PD "
+             "initialisation) or an event code of the log (its first occurrence), with an "
+             "optional +S/-S offset, e.g. end-10")
+
+
+def select_options(func: F) -> F:
+    """``--topics``, ``--from`` and ``--to``, one option set for the reading commands (info,
+    export, report, velocity, check-sliding): the command receives ``select``, a
+    :class:`vsctl.logio.select.Selection` (None when none was given). What a TIME may be and
+    the window inside the trial: :mod:`vsctl.logio.select`."""
+
+    @functools.wraps(func)
+    def run(*args: Any, topics: tuple[str, ...], time_from: str | None, time_to: str | None,
+            **kwargs: Any) -> Any:
+        select = None
+        if topics or time_from is not None or time_to is not None:
+            from vsctl.logio.select import selection
+
+            select = selection(topics, time_from, time_to)
+        return func(*args, select=select, **kwargs)
+
+    run = click.option("--to", "time_to", metavar="TIME",
+                       help=f"Read up to this rig time (inclusive): {TIME_HELP}. "
+                            "Default: the trial's end.")(run)
+    run = click.option("--from", "time_from", metavar="TIME",
+                       help=f"Read from this rig time (inclusive): {TIME_HELP}. Default: the "
+                            "trial's start.")(run)
+    run = click.option("--topics", "topics", multiple=True, metavar="GLOB[,GLOB…]",
+                       help="Read only the channels whose topic matches (shell globs, e.g. "
+                            "'/rig/*'); comma-separated or repeated. Default: all.")(run)
+    return run  # type: ignore[return-value]

@@ -7,8 +7,7 @@ from typing import TYPE_CHECKING
 
 import click
 
-from vsctl.cli.common import echo_json, progress_options
-from vsctl.cli.select_options import select_options
+from vsctl.cli.common import echo_json, progress_options, select_options
 
 if TYPE_CHECKING:
     from vsctl.logio.select import Selection

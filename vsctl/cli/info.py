@@ -7,9 +7,8 @@ from typing import TYPE_CHECKING
 
 import click
 
-from vsctl.cli.common import echo_json
+from vsctl.cli.common import echo_json, select_options
 from vsctl.cli.render import render_info
-from vsctl.cli.select_options import select_options
 
 if TYPE_CHECKING:
     from vsctl.logio.select import Selection

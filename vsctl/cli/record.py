@@ -8,18 +8,18 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import (
+    EXPERIMENTS,
     MAX_DURATION_S,
     Duration,
     config_options,
     echo_json,
+    live_view,
     output_option,
     progress_options,
     read_token,
     user_toml,
 )
-from vsctl.cli.live_options import live_view
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:

@@ -7,8 +7,15 @@ from pathlib import Path
 
 import click
 
-from vsctl.cli.common import config_options, echo_json, output_option, progress_options
-from vsctl.cli.live_options import live_options, live_view, parse_speed
+from vsctl.cli.common import (
+    config_options,
+    echo_json,
+    live_options,
+    live_view,
+    output_option,
+    parse_speed,
+    progress_options,
+)
 from vsctl.cli.render import render_closed_loop, render_open_loop
 from vsctl.errors import ConfigError
 

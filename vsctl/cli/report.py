@@ -12,9 +12,9 @@ from vsctl.cli.common import (
     echo_json,
     output_option,
     progress_options,
+    select_options,
     with_config,
 )
-from vsctl.cli.select_options import select_options
 
 if TYPE_CHECKING:
     from vsctl.logio.select import Selection

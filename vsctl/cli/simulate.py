@@ -6,17 +6,19 @@ from pathlib import Path
 
 import click
 
-from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import (
+    EXPERIMENTS,
     MAX_DURATION_S,
     Duration,
     config_options,
     echo_json,
+    live_options,
+    live_view,
     output_option,
+    parse_speed,
     progress_options,
     user_toml,
 )
-from vsctl.cli.live_options import live_options, live_view, parse_speed
 from vsctl.cli.render import render_tracking
 from vsctl.errors import AnalysisError, ConfigError
 

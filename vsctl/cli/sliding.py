@@ -8,9 +8,14 @@ from typing import TYPE_CHECKING
 
 import click
 
-from vsctl.cli.common import config_options, echo_json, progress_options, with_config
+from vsctl.cli.common import (
+    config_options,
+    echo_json,
+    progress_options,
+    select_options,
+    with_config,
+)
 from vsctl.cli.render import render_camera
-from vsctl.cli.select_options import select_options
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import click
 
-from vsctl.cli.choices import BATCH_COMMANDS
-from vsctl.cli.common import echo_json, output_option, progress_options
+from vsctl.cli.common import BATCH_COMMANDS, echo_json, output_option, progress_options
 
 RESULTS = (".csv", ".parquet")
 

@@ -7,17 +7,17 @@ from typing import TYPE_CHECKING, Any
 
 import click
 
-from vsctl.cli.choices import VELOCITY_METHODS
 from vsctl.cli.common import (
+    VELOCITY_METHODS,
     config_options,
     echo_json,
     is_stdout,
     output_option,
     progress_options,
+    select_options,
     with_config,
 )
 from vsctl.cli.render import render_velocity_comparison
-from vsctl.cli.select_options import select_options
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:
