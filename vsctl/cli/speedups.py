@@ -1,16 +1,10 @@
 """What the ``vsctl`` program does to its own process for speed — and nothing else does.
 
 Importing vsctl changes nothing outside vsctl. The program (:func:`vsctl.cli.main.program`)
-calls :func:`set_up` first, before anything imports numba, and :func:`finish_compiling` at the
-end of a command that did its work. See docs/speed.md for what each piece does and buys:
-
-* a compile cache keyed by the text of the kernels' modules (``ContentKeyedLocator``, chosen
-  through numba's documented ``NUMBA_CACHE_LOCATOR_CLASSES``), so a reinstall of the same
-  source finds the kernels compiled before;
-* compiling once, said once: the first command that compiles says so on stderr and, at its
-  end, compiles the rest (:func:`vsctl.warmup.warm_up`) and marks the key's folder complete;
-* at numba's first compiled call: scipy's BLAS loaded alone (:func:`load_blas_alone`) and the
-  start-up objects frozen out of the collector (``gc.freeze``).
+calls :func:`set_up` before anything imports numba, and :func:`finish_compiling` after a
+command that did its work: a compile cache keyed by the text of the kernels' modules
+(``ContentKeyedLocator``), compiling once and saying so, and at numba's first compiled call
+scipy's BLAS loaded alone and ``gc.freeze()``. What each does and buys: docs/speed.md.
 """
 
 from __future__ import annotations
@@ -115,18 +109,16 @@ def key_folder() -> Path:
 
 
 def __getattr__(name: str) -> Any:
-    """``ContentKeyedLocator``, made on first use: numba imports it by name (through
-    ``NUMBA_CACHE_LOCATOR_CLASSES``) when it makes a kernel's cache, and it subclasses a locator
-    of numba's, so this module does not import numba before :func:`set_up` has run."""
+    """``ContentKeyedLocator``, made when numba first asks for it by name (through
+    ``NUMBA_CACHE_LOCATOR_CLASSES``): it subclasses a locator of numba's, and this module does
+    not import numba before :func:`set_up` has run."""
     if name != "ContentKeyedLocator":
         raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     from numba.core.caching import InTreeCacheLocator
 
     class ContentKeyedLocator(InTreeCacheLocator):
-        """numba's cache locator for vsctl's kernels: the folder of :func:`key_folder`, one
-        sub-folder per package of vsctl, and the content key as every index's freshness
-        stamp (numba's own stamp is the file's). Functions outside vsctl are left to numba's
-        next locator."""
+        """vsctl's kernels in :func:`key_folder`, a sub-folder per package, the content key
+        as every index's freshness stamp; functions outside vsctl left to the next locator."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
             super().__init__(py_func, py_file)  # type: ignore[no-untyped-call]
