@@ -44,9 +44,11 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
            force: bool, as_json: bool, live: str | None, live_speed: str | None) -> None:
     """Re-run the controller on a log: reproduce the firmware, or ask what-if (open loop:
     exit 1 when the replayed torques diverge from the logged ones)."""
-    import vsctl.replay as rp
+    import vsctl.replay as rp  # it imports the log's schemas and the simulated trial too
+    from vsctl.logio import schemas as S
     from vsctl.logio.reader import read_log
     from vsctl.outputs import check_output
+    from vsctl.sim.trial import SIM_TOPICS
 
     speed = parse_speed(live, live_speed)
     if output is not None:
@@ -55,8 +57,6 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
     if closed:
         if output is None:
             raise ConfigError("--closed-loop writes a new trial: give it -o OUT.mcap")
-        from vsctl.sim.trial import SIM_TOPICS
-
         with live_view(live, SIM_TOPICS) as view:
             result = rp.closed_loop(trial, config_files, overrides, friction, output,
                                     force=force, live=view, speed=speed, plant=plant)
@@ -68,8 +68,6 @@ def replay(log: Path, config_files: tuple[Path, ...], overrides: tuple[str, ...]
     if not tolerance > 0:
         raise ConfigError(f"--tolerance {tolerance}: expected a positive torque in N·m")
     config = rp.replay_config(trial, config_files, overrides)
-    from vsctl.logio import schemas as S
-
     with live_view(live, (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS, S.TOPIC_TORQUE,
                           S.TOPIC_STATE)) as view:
         res = rp.open_loop(trial, config, tolerance=tolerance, output=output, force=force,

@@ -15,7 +15,7 @@ from vsctl.cli.common import (
     select_options,
     with_config,
 )
-from vsctl.cli.render import render_camera
+from vsctl.cli.render import render_camera, render_sliding
 from vsctl.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -118,7 +118,6 @@ def check_sliding(log: Path, config_files: tuple[Path, ...], overrides: tuple[st
 
     Exit status 0 when the condition held on the trial, 1 when it did not (the text or
     --json is written either way), 2 for bad input."""
-    from vsctl.cli.render import render_sliding
     from vsctl.sweep.sliding_predict import PredictOptions, check_and_predict
 
     opts = None if no_predict else PredictOptions(trial_s, grid, rounds, g_max, search_limits,
