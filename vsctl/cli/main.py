@@ -15,10 +15,9 @@ import click
 from vsctl import __version__
 from vsctl.errors import VsctlError
 
-# command name → module in vsctl.cli defining a click command of that name: the command's
-# own name (calibrate-rig: calibrate_rig) but for those of COMMAND_MODULES. Command modules
-# import only click at their top (the library inside the command functions), so listing them
-# for ``vsctl --help`` costs milliseconds (benchmarks/cli_start.py).
+# command name → the module of vsctl.cli defining a click command of that name: its own name
+# (calibrate_rig) but for COMMAND_MODULES. They import only click at their top (the library
+# inside the command functions), so that ``vsctl --help`` is fast (benchmarks/cli_start.py).
 COMMAND_MODULES = {"batch": "sweep", "calibrate-camera": "sliding", "check-sliding": "sliding"}
 COMMANDS = {name: COMMAND_MODULES.get(name, name.replace("-", "_")) for name in (
     "batch", "calibrate-rig", "calibrate-camera", "check-sliding", "demo", "export",
