@@ -1,6 +1,6 @@
 """``vsctl`` entry point: the command group and the one place errors are caught.
 
-Every command exits with one of :data:`EXIT_CODES` (docs/cli.md).
+Every command exits with one of the codes of :data:`EXIT_EPILOG` (docs/cli.md).
 """
 
 from __future__ import annotations
@@ -24,17 +24,15 @@ COMMANDS = {name: COMMAND_MODULES.get(name, name.replace("-", "_")) for name in 
     "identify-friction", "info", "layout", "record", "recover", "replay", "report", "rig",
     "simulate", "sweep", "validate-twin", "velocity")}
 
-EXIT_CODES = {
-    0: "done",
-    1: "the analysis says no: a condition that does not hold, a replay that\n"
-       "     diverged, a twin that does not predict a log, failed batch items,\n"
-       "     a recording that ended early",
-    2: "error: usage, configuration, or input that cannot be used",
-    3: "damaged input, read only in part",
-}
-
 # shown under every command's --help ("\b" keeps click from rewrapping the lines)
-EXIT_EPILOG = "\b\nExit codes:\n" + "\n".join(f"  {k}  {v}" for k, v in EXIT_CODES.items())
+EXIT_EPILOG = """\b
+Exit codes:
+  0  done
+  1  the analysis says no: a condition that does not hold, a replay that
+     diverged, a twin that does not predict a log, failed batch items,
+     a recording that ended early
+  2  error: usage, configuration, or input that cannot be used
+  3  damaged input, read only in part"""
 
 
 def did_you_mean(word: str, choices: Iterable[str]) -> str:
