@@ -22,34 +22,28 @@ def _cell(text: str) -> str:
     return " ".join(text.split()).replace("|", "\\|")
 
 
-def _commands() -> list[tuple[str, click.Command]]:
-    ctx = click.Context(cli, info_name="vsctl")
-    out: list[tuple[str, click.Command]] = []
-    for name in sorted(COMMANDS):
-        command = cli.get_command(ctx, name)
-        assert command is not None
-        if isinstance(command, click.Group):  # rig: its subcommands
-            out += [(f"{name} {sub}", command.commands[sub]) for sub in sorted(command.commands)]
-        else:
-            out.append((name, command))
-    return out
-
-
 def flags_table() -> str:
-    """One section per command: its arguments, then each option as ``--help`` shows it."""
+    """One section per command (per subcommand of a group: rig serve): its arguments, then
+    each option as ``--help`` shows it."""
     parts: list[str] = []
-    for name, command in _commands():
-        ctx = click.Context(command, info_name=f"vsctl {name}")
-        args = " ".join(p.human_readable_name for p in command.params
-                        if isinstance(p, click.Argument))
-        parts.append(f"### `vsctl {name}{' ' + args if args else ''}`\n")
-        parts.append(_cell(command.get_short_help_str(limit=300)) + "\n")
-        parts.append("| option | meaning |\n|---|---|")
-        for param in command.params:  # -h/--help is on every command and not listed
-            record = param.get_help_record(ctx) if isinstance(param, click.Option) else None
-            if record is not None:
-                parts.append(f"| `{_cell(record[0])}` | {_cell(record[1])} |")
-        parts.append("")
+    top = click.Context(cli, info_name="vsctl")
+    for group in sorted(COMMANDS):
+        found = cli.get_command(top, group)
+        assert found is not None
+        subcommands = found.commands if isinstance(found, click.Group) else {"": found}
+        for sub, command in sorted(subcommands.items()):
+            name = f"{group} {sub}".rstrip()
+            ctx = click.Context(command, info_name=f"vsctl {name}")
+            args = " ".join(p.human_readable_name for p in command.params
+                            if isinstance(p, click.Argument))
+            parts.append(f"### `vsctl {name}{' ' + args if args else ''}`\n")
+            parts.append(_cell(command.get_short_help_str(limit=300)) + "\n")
+            parts.append("| option | meaning |\n|---|---|")
+            for param in command.params:  # -h/--help is on every command and not listed
+                record = param.get_help_record(ctx) if isinstance(param, click.Option) else None
+                if record is not None:
+                    parts.append(f"| `{_cell(record[0])}` | {_cell(record[1])} |")
+            parts.append("")
     return "\n".join(parts).rstrip() + "\n"
 
 
