@@ -332,8 +332,7 @@ def _prediction_lines(p: Prediction, log_sup_norm: float) -> list[str]:
     return lines
 
 
-def render_sliding(res: SlidingResult, late_s: float | None = None,
-                   label: str = "sliding condition on the trial") -> str:
+def render_sliding(res: SlidingResult, late_s: float | None, label: str) -> str:
     """``late_s``: the log read is a window starting this long after the servo start."""
     c = res.check
     lines = _verdict_lines(c.verdict, label, late_s)
