@@ -180,31 +180,23 @@ _watch: Any = None  # the numba:compile listener while the key's folder lacks it
 
 def _watch_compiles() -> None:
     """At numba's first compiled call in the program's process (numba is imported): numba's
-    event API watches compiles while the key's folder lacks its marker; the first says so,
-    once, and the top-level compiles' seconds are counted for :func:`finish_compiling`."""
+    event API times the compiles while the key's folder lacks its marker (numba's
+    TimingListener: the seconds of top-level compiles), and the first says so, once."""
     global _watch
     if _watch is not None or not _jit_on() or (key_folder() / COMPLETE).exists():
         return
     from numba.core import event
 
-    class Compiles(event.Listener):
-        depth = 0
-        started: float | None = None
-        seconds = 0.0  # top-level compiles so far
+    class Compiles(event.TimingListener):
+        said = False
 
         def on_start(self, event: Any) -> None:
-            if self.started is None:
+            if not self.said:
                 click.echo(COMPILING, err=True)
-            if self.depth == 0:
-                self.started = time.perf_counter()
-            self.depth += 1
+                self.said = True
+            super().on_start(event)  # type: ignore[no-untyped-call]
 
-        def on_end(self, event: Any) -> None:
-            self.depth -= 1
-            if self.depth == 0 and self.started is not None:
-                self.seconds += time.perf_counter() - self.started
-
-    _watch = Compiles()
+    _watch = Compiles()  # type: ignore[no-untyped-call]
     event.register("numba:compile", _watch)  # type: ignore[no-untyped-call]
 
 
@@ -212,9 +204,10 @@ def finish_compiling() -> None:
     """At the end of a command that compiled kernels (the cache had none for this source): the
     rest compiled and the folder marked, so that the next command compiles nothing. A command
     that stopped on bad input before it called a kernel compiled nothing and does nothing."""
-    if _watch is not None and _watch.started is not None and _watch.depth == 0:
-        _complete(_watch.seconds)
-        _watch.started = None
+    global _watch
+    if _watch is not None and _watch.done:
+        _complete(_watch.duration)
+        _watch = None
 
 
 BLAS = "scipy.linalg.cython_blas"
