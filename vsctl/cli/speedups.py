@@ -52,10 +52,9 @@ def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
     """The modules of vsctl that its kernels are made of: every module that imports
     :mod:`vsctl.jit`, and every vsctl module those import (at their top or in a function),
     transitively, with their packages' ``__init__``: what numba may compile or inline."""
-    modules: dict[str, Path] = {}  # "vsctl.models.lugre": its file
-    for path in root.rglob("*.py"):
-        parts = path.relative_to(root.parent).with_suffix("").parts
-        modules[".".join(parts[:-1] if parts[-1] == "__init__" else parts)] = path
+    modules = {  # "vsctl.models.lugre": its file
+        ".".join(p.relative_to(root.parent).with_suffix("").parts).removesuffix(".__init__"): p
+        for p in root.rglob("*.py")}
     texts = {name: path.read_text("utf-8") for name, path in modules.items()}
 
     def uses(name: str) -> set[str]:  # the vsctl modules ``name`` imports, and its packages
@@ -146,10 +145,9 @@ def _jit_on() -> bool:
 
 
 def compile_once() -> None:
-    """Compile every kernel the commands use now if this source and compiler have never been
-    compiled here (the key's folder lacks its marker), saying so on stderr; nothing otherwise,
-    and nothing when the JIT is disabled or the cache folder cannot be written (the test session
-    calls it first)."""
+    """Every kernel compiled now if this source and compiler never were here (the key's folder
+    lacks its marker), saying so on stderr; nothing otherwise, with the JIT disabled, or when
+    the cache folder cannot be written (the test session calls it first)."""
     if _jit_on() and not (key_folder() / COMPLETE).exists():
         click.echo(COMPILING, err=True)
         _complete(0.0)
@@ -215,13 +213,10 @@ BLAS = "scipy.linalg.cython_blas"
 
 def load_blas_alone() -> ModuleType | None:
     """scipy's Cython BLAS extension (``scipy.linalg.cython_blas``) loaded on its own, without
-    running ``scipy/linalg/__init__``; None (and nothing changed) if anything fails.
-
-    numba's first compiled call imports ``numba.np.arraymath``, which imports this extension
-    to see whether BLAS is there; found and loaded here as the import system would
-    (``PathFinder`` on scipy/linalg, the extension's own loader) and registered under its full
-    name, numba finds it in ``sys.modules`` and takes its BLAS function pointers from it
-    (tests/test_jit.py)."""
+    running ``scipy/linalg/__init__``; None (and nothing changed) if anything fails. numba's
+    first compiled call imports it to see whether BLAS is there and finds it in ``sys.modules``,
+    loaded as the import system would (``PathFinder``, the extension's own loader); numba takes
+    its BLAS function pointers from it (tests/test_jit.py)."""
     if BLAS in sys.modules or "scipy.linalg" in sys.modules:
         return None
     import importlib.machinery
@@ -248,11 +243,10 @@ def load_blas_alone() -> ModuleType | None:
 
 class _BlasFirst:  # a sys.meta_path finder (importlib.abc.MetaPathFinder's one method)
     """Just before numba imports ``numba.np.arraymath`` (its first compiled call): compiles
-    watched (:func:`_watch_compiles`), scipy's BLAS loaded alone (:func:`load_blas_alone`), and
-    what is alive then, which lives as long as the process, frozen out of the collector's
-    generations (``gc.freeze``). If ``scipy.linalg`` is imported later, makes
-    ``scipy.linalg.cython_blas`` its attribute as the import system would have. Finds nothing
-    itself."""
+    watched (:func:`_watch_compiles`), scipy's BLAS loaded alone (:func:`load_blas_alone`) and
+    what is alive then (it lives as long as the process) frozen out of the collector
+    (``gc.freeze``). If ``scipy.linalg`` is imported later, makes ``cython_blas`` its attribute
+    as the import system would have. Finds nothing itself."""
 
     def __init__(self) -> None:
         self.loaded: ModuleType | None = None
