@@ -215,10 +215,9 @@ TIME_HELP = ("seconds from the trial start, or start, end, pd-end (end of the PD
 
 
 def select_options(func: F) -> F:
-    """``--topics``, ``--from`` and ``--to``, one option set for the reading commands (info,
-    export, report, velocity, check-sliding): the command receives ``select``, a
-    :class:`vsctl.logio.select.Selection` (None when none was given). What a TIME may be and
-    the window inside the trial: :mod:`vsctl.logio.select`."""
+    """``--topics``, ``--from`` and ``--to`` for the reading commands: the command receives
+    ``select``, a :class:`vsctl.logio.select.Selection` (None when none was given). What a TIME
+    may be and the window inside the trial: :mod:`vsctl.logio.select`."""
 
     @functools.wraps(func)
     def run(*args: Any, topics: tuple[str, ...], time_from: str | None, time_to: str | None,

@@ -20,6 +20,7 @@ def layout(config_files: tuple[Path, ...], overrides: tuple[str, ...], output: P
     error, joints, torques with their limits, Ŝq and Ssδ, events. Open a log or a live trial
     (--live) in Foxglove, then import this layout."""
     from vsctl.live.layout import build_layout, layout_text, shipped_layout_text
+    from vsctl.outputs import atomic_output
 
     if config_files or overrides:
         from vsctl.config.load import load_config
@@ -30,8 +31,6 @@ def layout(config_files: tuple[Path, ...], overrides: tuple[str, ...], output: P
     if is_stdout(output):
         click.echo(text, nl=False)
         return
-    from vsctl.outputs import atomic_output
-
     with atomic_output(output, force) as tmp:
         tmp.write_text(text, "utf-8")
     click.echo(f"wrote {output}: import it in Foxglove (Layouts → Import from file)")

@@ -1,7 +1,5 @@
-"""``vsctl`` entry point: the command group and the one place errors are caught.
-
-Every command exits with one of the codes of :data:`EXIT_EPILOG` (docs/cli.md).
-"""
+"""``vsctl`` entry point: the command group and the one place errors are caught; every
+command exits with one of the codes of :data:`EXIT_EPILOG` (docs/cli.md)."""
 
 from __future__ import annotations
 

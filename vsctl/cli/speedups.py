@@ -99,9 +99,8 @@ def content_key(root: Path = PACKAGE_ROOT) -> str:
 
 
 def key_folder() -> Path:
-    """The folder of this source's compiled kernels, named by :func:`content_key`, in the
-    user's ``NUMBA_CACHE_DIR`` if set, else ``$XDG_CACHE_HOME/vsctl/numba`` or
-    ``~/.cache/vsctl/numba``."""
+    """This source's compiled kernels' folder (named by :func:`content_key`), in
+    ``$NUMBA_CACHE_DIR`` if set, else in ``$XDG_CACHE_HOME`` or ``~/.cache``: ``vsctl/numba``."""
     base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
         os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "vsctl", "numba")
     return Path(base) / content_key()
