@@ -29,10 +29,13 @@ LOCATORS = ("vsctl.cli.speedups.ContentKeyedLocator", "UserProvidedCacheLocator"
             "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
             "ZipCacheLocator")
 COMPLETE = "complete"  # the marker file of a key's folder once every kernel is in it
+BLAS = "scipy.linalg.cython_blas"
 # the estimate: an empty cache compiled on a 2-core machine (docs/speed.md)
 COMPILING = "vsctl: compiling vsctl's kernels, once: about 50 s (longer on a busy machine)"
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the vsctl package as imported
+_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+(vsctl[\w.]*)[ \t]+import[ \t]+\(?([\w \t,]*)"
+                     r"|import[ \t]+(vsctl[\w.]*))", re.M)  # a vsctl import, for kernel_sources
 
 
 def set_up() -> None:
@@ -42,10 +45,6 @@ def set_up() -> None:
         os.environ[LOCATOR_ENV] = ",".join(LOCATORS)
     if _jit_on() and "numba.np.arraymath" not in sys.modules:
         sys.meta_path.insert(0, _BlasFirst())
-
-
-_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+(vsctl[\w.]*)[ \t]+import[ \t]+\(?([\w \t,]*)"
-                     r"|import[ \t]+(vsctl[\w.]*))", re.M)
 
 
 def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
@@ -205,9 +204,6 @@ def finish_compiling() -> None:
     if _watch is not None and _watch.done:
         _complete(_watch.duration)
         _watch = None
-
-
-BLAS = "scipy.linalg.cython_blas"
 
 
 def load_blas_alone() -> ModuleType | None:
