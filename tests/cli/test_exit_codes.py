@@ -152,6 +152,17 @@ def test_a_duration_must_be_finite_positive_and_at_most_an_hour(value, tmp_path,
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.parametrize(("args", "line"), [
+    (["-q", "-v"], "-q and -v: give one of them"),
+    (["--speed", "2"], "--speed paces the live view: it needs --live"),
+    (["--live", "0", "--speed", "fast"], "--speed fast: expected a number > 0 or 'max'"),
+    (["--live", "0", "--speed", "0"], "--speed 0: expected a number > 0 or 'max'")])
+def test_simulate_refuses_bad_progress_and_speed_options(args, line, tmp_path, capsys):
+    code, _, err = run(["simulate", *args, "-o", str(tmp_path / "x.mcap")], capsys)
+    assert code == 2 and err == f"vsctl: error: {line}\n"
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_record_refuses_speed_max_with_a_rig_daemon(tmp_path, capsys):
     code, _, err = run(["record", "--rig", "127.0.0.1:7411", "--speed", "max", "-o",
                         str(tmp_path / "x.mcap")], capsys)

@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 
 import click
 
+from vsctl.errors import ConfigError  # small, and cli.main imports vsctl.errors anyway
+
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
     from vsctl.logio.reader import TrialLog
@@ -50,8 +52,6 @@ def progress_options(func: F) -> F:
         from vsctl.progress import reporter_for, reporting
 
         if quiet and verbose:
-            from vsctl.errors import ConfigError
-
             raise ConfigError("-q and -v: give one of them")
         with reporting(reporter_for(quiet=quiet, verbose=verbose)):
             return func(*args, **kwargs)
@@ -85,7 +85,6 @@ def echo_json(obj: Any) -> None:
 
 def read_token(path: Path) -> bytes:
     """The shared secret of a token file (surrounding whitespace ignored)."""
-    from vsctl.errors import ConfigError
     from vsctl.inputs import NotRegularFile, open_regular
 
     try:
@@ -176,8 +175,6 @@ def live_options(func: F) -> F:
 
 def parse_speed(live: str | None, text: str | None) -> float | None:
     """The pacing factor: 1 by default, None for 'max'; --speed needs --live."""
-    from vsctl.errors import ConfigError
-
     if text is None:
         return 1.0
     if live is None:
