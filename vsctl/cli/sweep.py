@@ -8,6 +8,7 @@ from pathlib import Path
 import click
 
 from vsctl.cli.common import BATCH_COMMANDS, echo_json, output_option, progress_options
+from vsctl.errors import VsctlError
 
 RESULTS = (".csv", ".parquet")
 
@@ -70,8 +71,6 @@ def sweep(spec: Path, scheduler: str | None, workers: int | None, output: Path,
 def need_dask(command: str) -> None:
     """A clear error, naming the extra, when Dask is not installed (before any work)."""
     import importlib.util
-
-    from vsctl.errors import VsctlError
 
     if importlib.util.find_spec("dask") is None or importlib.util.find_spec("distributed") is None:
         raise VsctlError(f"vsctl {command} runs on Dask, an optional extra that is not "
