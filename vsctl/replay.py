@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
-from vsctl.config.load import config_to_table, load_config, read_toml
+from vsctl.config.load import config_to_table, load_config, merge, read_toml, with_added_keys
 from vsctl.config.params import dac_params_from_config
 from vsctl.config.plant import PlantSource, Rig, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -55,9 +55,14 @@ REPLAY_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_EVENTS
 
 
 def replay_config(log: TrialLog, config_files: Sequence[Path] = (),
-                  overrides: Sequence[str] = ()) -> RigConfig:
-    """The log's configuration, with ``-c`` files and ``--set`` overrides applied on top."""
+                  overrides: Sequence[str] = (), camera: dict[str, Any] | None = None
+                  ) -> RigConfig:
+    """The log's configuration, with ``camera`` (the plant's ``[camera]`` keys, e.g. fitted
+    from the log) in place of its own, then ``-c`` files and ``--set`` overrides on top.
+    Raises LogError when the log's own configuration is not a complete vsctl one."""
     table = log.rig_config_table
+    if camera is not None:  # the plant's only: a log's task camera stays (with_added_keys)
+        table = merge(with_added_keys(table), {"camera": camera})
     kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
                                                                   dict) else None
     if kind is not None and kind not in CONTROLLER_KINDS:

@@ -21,18 +21,12 @@ import numpy as np
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
-from vsctl.config.load import (
-    config_to_table,
-    get_key,
-    load_config,
-    merge,
-    with_added_keys,
-)
+from vsctl.config.load import config_to_table, get_key, load_config
 from vsctl.config.params import arm_params_from_config
 from vsctl.config.plant import PlantSource, build_rig
-from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
+from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
-from vsctl.errors import ConfigError, LogError
+from vsctl.errors import ConfigError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import inertia_matrix, inverse_kinematics, jacobian
 
@@ -81,24 +75,12 @@ def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
                  ) -> tuple[RigConfig, CameraFit]:
     """The simulated rig of a log: its configuration, the camera fitted from it (or ``fit``,
     already fitted from it), then ``-c`` files and ``--set`` overrides."""
+    from vsctl.replay import replay_config
+
     fit = fit_camera(log) if fit is None else fit
-    # the fitted camera replaces the plant's only: the task camera of a log written before
-    # the plant/firmware split is its [camera] as logged (with_added_keys)
-    table = with_added_keys(log.rig_config_table)
-    kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
-                                                                  dict) else None
-    if kind is not None and kind not in CONTROLLER_KINDS:
-        raise LogError(f"{log.path}: controller kind {kind!r} is not implemented by vsctl")
     camera = {"alpha": fit.alpha, "theta": fit.theta, "beta": list(fit.beta),
               "latency_s": fit.latency_s}
-    try:
-        config = load_config(config_files, overrides, base=merge(table, {"camera": camera}))
-    except ConfigError as err:
-        if config_files or overrides:
-            raise
-        raise LogError(f"{log.path}: the log's rig_config is not a complete vsctl "
-                       f"configuration ({err})") from None
-    return config, fit
+    return replay_config(log, config_files, overrides, camera), fit
 
 
 def toggled(config: RigConfig, toggle: str) -> RigConfig:
