@@ -180,12 +180,13 @@ class Prediction:
 
 
 class _Runner:
-    """Runs batches of (scenario, γs2, duration) trials on processes or Dask, reporting each."""
+    """Runs batches of (scenario, γs2, duration) trials on ``pool`` (processes or Dask's
+    executor; None: in this process), reporting each."""
 
     def __init__(self, configs: dict[str, RigConfig], cutoff_hz: float, workers: int,
-                 pool: Executor | None, client: Any, bar: progress.Task) -> None:
+                 pool: Executor | None, bar: progress.Task) -> None:
         self.configs, self.cutoff_hz, self.workers = configs, cutoff_hz, workers
-        self.pool, self.client, self.bar = pool, client, bar
+        self.pool, self.bar = pool, bar
         self.done: dict[Task, WhatIfTrial] = {}
         self.planned = 0
 
@@ -194,21 +195,14 @@ class _Runner:
         self.planned = max(self.planned, len(self.done) + len(todo) + planned_more)
         self.bar.set_total(self.planned)
         fc = self.cutoff_hz
-        if self.client is not None:
-            from dask.distributed import as_completed as dask_completed
-
-            futures = {self.client.submit(run_whatif, self.configs[s], s, g, d, fc,
-                                          pure=False): (s, g, d) for s, g, d in todo}
-            for fut in dask_completed(futures):  # type: ignore[no-untyped-call]
-                self._finish(futures[fut], fut.result())
-        elif self.pool is not None:
+        if self.pool is None:
+            for s, g, d in todo:
+                self._finish((s, g, d), run_whatif(self.configs[s], s, g, d, fc))
+        else:
             pending = {self.pool.submit(run_whatif, self.configs[s], s, g, d, fc): (s, g, d)
                        for s, g, d in todo}
             for fut in as_completed(pending):
                 self._finish(pending[fut], fut.result())
-        else:
-            for s, g, d in todo:
-                self._finish((s, g, d), run_whatif(self.configs[s], s, g, d, fc))
         return [self.done[t] for t in tasks]
 
     def _finish(self, task: Task, trial: WhatIfTrial) -> None:
@@ -303,10 +297,8 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     toggles = tuple(TOGGLES) if opts.limits else ()
     first = [(BASELINE, g_trial, short), (OTHER_SEED, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
-    with _workers(opts, workers) as (pool, client), \
-            progress.task("what-if trials", None, "trial") as bar:
-        runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, client,
-                         bar)
+    with _workers(opts, workers) as pool, progress.task("what-if trials", None, "trial") as bar:
+        runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, bar)
         search = _search(runner, BASELINE, g_max, short, opts, first)
         limit_searches = ({k: _search(runner, k, g_max, short, opts, [(k, g_trial, short)])
                            for k in toggles} if opts.search_limits else {})
@@ -339,21 +331,22 @@ def _log_servo_s(log: TrialLog) -> float:
 
 
 @contextlib.contextmanager
-def _workers(opts: PredictOptions, workers: int) -> Iterator[tuple[Executor | None, Any]]:
-    """A process pool (``workers`` > 1), in-process (1), or a Dask client (``scheduler``)."""
+def _workers(opts: PredictOptions, workers: int) -> Iterator[Executor | None]:
+    """A process pool (``workers`` > 1), in-process (1: None), or a Dask client's executor
+    (``scheduler``)."""
     if opts.scheduler:
         from vsctl.sweep.runner import dask_client
 
         with dask_client(opts.scheduler, opts.workers) as client:
-            yield None, client
+            yield client.get_executor(pure=False)
     elif workers > 1:
         pool = ProcessPoolExecutor(max_workers=workers)
         try:
-            yield pool, None
+            yield pool
         finally:
             pool.shutdown(cancel_futures=True)
     else:
-        yield None, None
+        yield None
 
 
 @dataclass(frozen=True)
