@@ -1,15 +1,10 @@
-"""Replay: re-run the controller on a log.
+"""Replay: re-run the controller on a log (docs/replay.md).
 
-*Open loop* feeds the logged measurements to the controller tick by tick, exactly as the rig
-received them — the encoder angles and the rig's ``qd`` as logged, each camera frame at the tick
-it reached the controller, the encoder angle latched at its capture tick — and compares the
-recomputed torques with the logged ones. It runs :func:`vsctl.sim.loop.replay_block`, the
-controller kernel :func:`vsctl.control.K.tick` in a compiled loop — the kernel the simulated
-rig runs — so a simulated trial is reproduced to the last bit.
-
-*Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles:
-the log's firmware (its configuration, with the user's what-ifs) on the log's nominal plant or
-on a plant file (:mod:`vsctl.config.plant`).
+*Open loop* feeds the logged measurements to the controller tick by tick as the rig received
+them (:func:`vsctl.sim.loop.replay_block`, the kernel the simulated rig runs) and compares the
+recomputed torques with the logged ones. *Closed loop* re-simulates the trial on the simulated
+rig from the log's initial joint angles: the log's firmware (its configuration, with the user's
+what-ifs) on the log's nominal plant or on a plant file (:mod:`vsctl.config.plant`).
 """
 
 from __future__ import annotations

@@ -1,15 +1,6 @@
-"""Joint-space experiments: plans (what the rig is asked to do) and their controller kernels.
-
-* ``friction-sweep`` — one joint at a time, the other held by PID at the sweep pose; the moving
-  joint tracks a position reference whose velocity has constant plateaus, log-spaced from
-  ``v_min_factor·vs`` to ``v_max_fraction·qd_max``, alternating direction (so the joint stays
-  near its pose), joined by raised-cosine blends (smooth, no acceleration steps).
-* ``presliding`` — per joint, slow open-loop triangle torque ramps 0 → +P → 0 → −P → 0 with
-  P = ``peak_fraction·Fs`` (below breakaway), the other joint held by PID.
-* ``bristle`` — per joint, open-loop small-amplitude stepped sines through the bristle
-  resonance ω_n = √(σ0/J), the other joint held by PID (:func:`bristle_plan`): σ1's
-  experiment.
-* ``pd-hold`` — PD holds a pose.
+"""Joint-space experiments (docs/friction.md): plans — what the rig is asked to do in
+``friction-sweep``, ``presliding``, ``bristle`` (:func:`bristle_plan`, σ1's experiment) and
+``pd-hold`` — and their controller kernels.
 
 Every experiment starts with a smooth move from where the arm is to its pose. References are
 velocity segments ``v(τ) = v0 + (v1 − v0)(1 − cos πτ/T)/2 + (d/T)(1 − cos 2πτ/T)`` whose

@@ -5,31 +5,12 @@ The kernel is :func:`tick`: flat float64 vectors in (the parameters, slots ``P_*
 slots ``X_*``, updated in place) and an output vector (slots ``O_*``), compiled by numba as one
 piece of the simulated rig's trial loop (:mod:`vsctl.sim.loop`) and of open-loop replay — the
 only implementation of the controller. :mod:`vsctl.control.sosm` builds the vectors from a
-configuration and runs the same tick on named tuples. Per tick k (time t, period dt):
-
-* image estimate x̂s: the last valid frame, held (``hold``) or carried to the present through
-  the estimated kinematics, x̂s = xs_frame + α̂R̂(f̂(q) − f̂(q_capture)) (``predict``);
-* visual flow: α̂R̂Ĵ(q)q̇ (``jacobian``, eq. 11 with estimates), the last frame difference
-  (``frame-difference``), or ``calibrated``: M̂α̂R̂Ĵ(q)q̇ with a 2×2 image gain M̂ fitted online
-  by recursive least squares to the frame-to-frame displacements against the displacements the
-  encoders predict through the estimates (M̂ also scales the ``predict`` step) — the estimated
-  Jacobian's smoothness without its calibration bias (docs/controller.md);
-* Δxs = x̂s − xsd, Δẋs = ẋs − ẋsd, Ss = Δẋs + αΔxs, Ssd = Ss(t0)e^{−κs(t−t0)}, Ssδ = Ss − Ssd;
-* ẋr = ẋsd − αΔxs + Ssd − γs1∫Ssδ − γs2∫sign(Ssδ)                         (eq. 14);
-* ẍr,cont = ẍsd − αΔẋs + Ṡsd − γs1 Ssδ − γs2 tanh(vs Ssδ)                  (eq. 22);
-* q̇r = ĴRinv ẋr, ĴRinv = Ĵ(q)⁻¹R̂(θ̂)ᵀ/α̂ (eq. 16); q̈r = ĴRinv ẍr,cont − Ĵ⁻¹ dĴ/dt q̇r;
-* Ŝq = q̇ − q̇r (eq. 17); Y = [Yr(q, q̇, q̇r, q̈r), Yf, Yv] with Yf per joint
-  [|q̇i| tanh(ξf Ŝq,i), tanh(ξf Ŝq,i)] (eq. 39, Theorem 2 only) and, when
-  ``viscous_regressor`` is on, Yv = diag(q̇r) for the viscous σ12 = σ1 + σ2 that eqs. 36–38
-  carry on the nominal reference and eq. 40 drops (Theorem 2 only);
-* τ = −Kd Ŝq + Y Θ̂ (eq. 25/43), returned with each term apart (:class:`TorqueTerms`);
-* Θ̂ ← Θ̂ − dt Γ Yᵀ Ŝq (eq. 26/44, explicit Euler; ``adaptation_law = "gradient"``), or the
-  normalized gradient Θ̂ ← Θ̂ − dt Γ Yᵀ Ŝq / (1 + ν‖Y‖²), or the σ-modification
-  Θ̂ ← Θ̂ − dt (Γ Yᵀ Ŝq + σ Θ̂) — standard robust-adaptive remedies, configuration choices, never
-  a silent change of the paper's law.
-
-Integrals are rectangle sums including the current tick. The controller uses only
-estimates (Ĵ from estimated link lengths, α̂, θ̂), never the true camera or robot.
+configuration and runs the same tick on named tuples. The steps of a tick (image estimate,
+visual flow and its online calibration, eqs. 14, 16, 17, 22, the regressor of eqs. 4 and 39,
+τ of eq. 25/43, the adaptation of eq. 26/44 and its configured alternatives) are those of
+docs/controller.md; each is marked with its equation below. Integrals are rectangle sums
+including the current tick. The controller uses only estimates (Ĵ from estimated link
+lengths, α̂, θ̂), never the true camera or robot.
 """
 
 from __future__ import annotations

@@ -225,15 +225,9 @@ def make_controller(config: RigConfig, experiment: str, q0: Vec2 | None = None
                     ) -> TrialController:
     """The controller of an experiment; ``q0`` is the measured start (default: the simulated
     rig's)."""
-    start = measured_start(config) if q0 is None else q0
     if experiment == "visual-servo":
         return VisualServo(config)
-    if experiment == "friction-sweep":
-        return FrictionSweep(config, start)
-    if experiment == "presliding":
-        return PreslidingRamps(config, start)
-    if experiment == "bristle":
-        return BristleSines(config, start)
-    if experiment == "pd-hold":
-        return PdHold(config, start)
-    raise ConfigError(f"experiment {experiment!r}: expected one of {', '.join(EXPERIMENTS)}")
+    joint_space = {c.experiment: c for c in (FrictionSweep, PreslidingRamps, BristleSines, PdHold)}
+    if experiment not in joint_space:
+        raise ConfigError(f"experiment {experiment!r}: expected one of {', '.join(EXPERIMENTS)}")
+    return joint_space[experiment](config, measured_start(config) if q0 is None else q0)

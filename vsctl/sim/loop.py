@@ -1,19 +1,12 @@
-"""The simulated rig's trial loop, compiled: sensors, controller and plant, tick by tick.
+"""The simulated rig's trial loop, compiled: sensors, controller and plant, tick by tick
+(docs/controller.md, "The simulated rig").
 
-One numba kernel, :func:`run_block`, runs a block of control ticks of what the real rig does —
-encoder quantisation (×4 decoding), the rig's Euler + Butterworth velocity, camera frames
-reaching the controller ``camera.latency_s`` after capture, the controller (the visual servo's
-:func:`vsctl.control.K.tick`, or the joint PID of the joint-space experiments on their
-references), saturation and DAC quantisation, drive disturbances, and the plant sub-steps
-(:func:`vsctl.sim.plant.substeps_kernel`) with the capture on the sub-step nearest its time —
-and writes every channel into preallocated arrays: no Python object per tick. The loop's
-state lives in flat arrays carried from block to block, so a trial of any length runs in
-constant memory and a block can be streamed (to the log writer, a live view or a rig client)
-as soon as it is computed. :mod:`vsctl.sim.rig` builds the arrays and turns blocks into
-samples.
-
-Random numbers are drawn by numpy, in the order the rig draws them (per tick two torque-noise
-normals; per frame two pixel-noise normals), before the block runs.
+:func:`run_block` runs a block of control ticks and writes every channel into preallocated
+arrays: no Python object per tick. The loop's state lives in flat arrays carried from block to
+block (constants in slots ``R_*``, state in slots ``S_*``), so a trial of any length runs in
+constant memory and a block can be streamed as soon as it is computed; :mod:`vsctl.sim.rig`
+builds the arrays. Random numbers are drawn by numpy, in the order the rig draws them (per tick
+two torque-noise normals; per frame two pixel-noise normals), before the block runs.
 """
 
 from __future__ import annotations

@@ -1,16 +1,7 @@
-"""The closed-loop simulated rig: what the real rig does, tick by tick, with a simulated plant.
-
-Multi-rate, like the hardware: a control tick every 1/control_hz with the plant sub-stepped
-inside it under a zero-order-held torque; camera captures every 1/camera_hz at the sub-step
-nearest the capture time, with pixel noise, rounding and out-of-view frames, each frame
-reaching the controller ``camera.latency_s`` later (:func:`vsctl.models.camera.arrival_tick`).
-Encoder counts are quantised (×4 decoding), torques saturated at ``robot.tau_max`` and
-quantised by the DAC. Leaving the joint limits, or exceeding a joint's speed limit
-(``robot.qd_max``, on the rig's own velocity estimate), ends the trial with zero torque.
-
-The ticks run in the compiled loop of :mod:`vsctl.sim.loop`, a block of ``BLOCK_TICKS`` at a
-time: :func:`simulate` yields the blocks' arrays (what sweeps and the sliding prediction read);
-:mod:`vsctl.sim.log_blocks` turns them into the trial's stream of
+"""The closed-loop simulated rig (docs/controller.md, "The simulated rig"): its constants as the
+compiled loop of :mod:`vsctl.sim.loop` takes them, the loop run a block of ``BLOCK_TICKS`` at a
+time (:func:`simulate`: the blocks' arrays, what sweeps and the sliding prediction read), and
+the trial's events. :mod:`vsctl.sim.log_blocks` turns the blocks into the trial's stream of
 :class:`~vsctl.samples.TickBlock` (what the writer, the live view and the rig daemon take).
 """
 
@@ -215,13 +206,11 @@ def simulate(config: RigConfig, duration_s: float | None = None,
 
 
 def _undelivered(lp: _Loop) -> list[PixelSample]:
+    """The frames captured and not yet delivered, in capture order."""
     head, count = int(lp.s[L.S_PEND_HEAD]), int(lp.s[L.S_PEND_COUNT])
-    return [_pixel(lp.pend[(head + i) % L.PENDING]) for i in range(count)]
-
-
-def _pixel(row: Array) -> PixelSample:
-    return PixelSample(int(row[0]), float(row[1]), int(row[2]), (float(row[3]), float(row[4])),
-                       bool(row[5]))
+    rows = [lp.pend[(head + i) % L.PENDING] for i in range(count)]
+    return [PixelSample(int(r[0]), float(r[1]), int(r[2]), (float(r[3]), float(r[4])), bool(r[5]))
+            for r in rows]
 
 
 def trial_start_event(config: RigConfig, ctrl: TrialController, duration: float,

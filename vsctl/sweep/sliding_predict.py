@@ -1,22 +1,11 @@
 """The γs2 that would make the sliding mode exist, predicted by what-if closed-loop trials
-(docs/sliding.md).
-
-From a log, the simulated rig (:func:`vsctl.sweep.sliding_whatif.what_if_rig`) runs short
-trials — the log's PD initialisation then ``trial_s`` seconds of the circle — and each is judged
-by :func:`vsctl.analysis.sliding.judge`, the same verdict as the log's:
-
-* a replica at the log's own γs2 (how well the simulated rig stands for the log, and the
-  estimator's error against its simulated truth);
-* a search over γs2 ∈ [G_max/64, G_max], G_max the torque-limited ceiling
-  (:func:`~vsctl.sweep.sliding_whatif.gamma_ceiling`): a log-spaced grid, then rounds of
-  log-scale bisection (as many points a round as there are workers) between the largest γs2
-  that did not hold below the smallest that held. A trial that saturates or leaves the joint
-  limits does not hold. The answer is the smallest γs2 that held, or none up to G_max;
-* the limiting factors: each what-if toggle at the log's γs2 (sup ‖ε4‖ with and without it),
-  and with ``search_limits`` the whole search per toggle (the γs2 it would need).
-
-Trials run on worker processes (``concurrent.futures``), or on Dask when a scheduler address is
-given, as ``vsctl sweep`` does.
+(docs/sliding.md, "The prediction, by what-if trials"): from a log, the simulated rig
+(:func:`vsctl.sweep.sliding_whatif.what_if_rig`) runs short trials, each judged by
+:func:`vsctl.analysis.sliding.judge` — a replica at the log's γs2, a search over γs2 up to the
+torque-limited ceiling (a log-spaced grid, then rounds of log-scale bisection, as many points a
+round as there are workers), confirmation trials as long as the log's servoing, and the what-if
+toggles. Trials run on worker processes (``concurrent.futures``), or on Dask when a scheduler
+address is given, as ``vsctl sweep`` does.
 """
 
 from __future__ import annotations
@@ -122,9 +111,7 @@ class Limit:
     @property
     def significant(self) -> bool:
         """The change is more than twice the spread between two noise seeds of the baseline
-        (one extra seed only estimates the spread roughly: a toggle that changes nothing
-        physical, no-torque-limit without saturation, moved sup ‖ε4‖ by 25 % against an
-        18 % spread on the example log)."""
+        (one extra seed only estimates the spread roughly)."""
         return abs(self.reduction) > 2.0 * self.spread
 
     @property

@@ -49,12 +49,18 @@ FITTED_KEYS = ("camera.alpha", "camera.theta", "camera.beta", "camera.latency_s"
 def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
                 overrides: Sequence[str] = (), fit: CameraFit | None = None,
                 plant: Path | None = None) -> tuple[RigConfig, CameraFit, PlantSource]:
-    """The simulated rig of the prediction and which plant it is: :func:`rig_from_log`, or
-    with ``plant`` the log's firmware (with ``-c``/``--set``) on that plant file as it is (its
-    camera is the file's, not fitted)."""
+    """The simulated rig of the prediction, the camera fitted from the log (or ``fit``,
+    already fitted from it) and which plant the rig is: the log's configuration with that
+    camera, then ``-c`` files and ``--set`` overrides; or with ``plant`` the log's firmware
+    (with ``-c``/``--set``) on that plant file as it is (its camera is the file's, not
+    fitted)."""
+    from vsctl.replay import replay_config
+
     fit = fit_camera(log) if fit is None else fit
     if plant is None:
-        config, fit = rig_from_log(log, config_files, overrides, fit)
+        camera = {"alpha": fit.alpha, "theta": fit.theta, "beta": list(fit.beta),
+                  "latency_s": fit.latency_s}
+        config = replay_config(log, config_files, overrides, camera)
         have = config_to_table(config)
         nominal = config_to_table(load_config(base=log.rig_config_table))
         source = build_rig(log.rig_config_table, config_files, overrides).source
@@ -68,19 +74,6 @@ def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
                           "log's, which the firmware's controller is built for; the what-if "
                           "trials run one configuration")
     return rig.plant, fit, rig.source
-
-
-def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
-                 overrides: Sequence[str] = (), fit: CameraFit | None = None
-                 ) -> tuple[RigConfig, CameraFit]:
-    """The simulated rig of a log: its configuration, the camera fitted from it (or ``fit``,
-    already fitted from it), then ``-c`` files and ``--set`` overrides."""
-    from vsctl.replay import replay_config
-
-    fit = fit_camera(log) if fit is None else fit
-    camera = {"alpha": fit.alpha, "theta": fit.theta, "beta": list(fit.beta),
-              "latency_s": fit.latency_s}
-    return replay_config(log, config_files, overrides, camera), fit
 
 
 def toggled(config: RigConfig, toggle: str) -> RigConfig:
