@@ -50,9 +50,6 @@ class Segment(NamedTuple):
     v1: float  # rad/s at end
     span: float  # rad added by a raised-cosine bump (a move)
 
-    def velocity(self, tau: float) -> float:
-        return float(segment_velocity(*self, tau))
-
     def displacement(self, tau: float) -> float:
         return float(segment_displacement(*self, tau))
 

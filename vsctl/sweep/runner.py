@@ -41,11 +41,8 @@ def run_case(spec_base: str | None, overrides: list[str], duration_s: float | No
                                firmware=rig.firmware, keep=(S.TOPIC_CAMERA,))
         s, log = run.tracking(), run.log  # from the trial's blocks: the file is not read back
         assert s is not None and log is not None  # a visual servo, its frames kept
-        values: dict[str, Any] = {
-            "rms_px": s.rms_px, "rms_last10_px": s.rms_last10_px,
-            "max_last10_px": s.max_last10_px, "max_px": s.max_px,
-            "convergence_s": s.convergence_s, "saturated_fraction": s.saturated_fraction,
-            "max_abs_tau_1": s.max_abs_tau[0], "max_abs_tau_2": s.max_abs_tau[1]}
+        values: dict[str, Any] = {**s.as_dict(), "max_abs_tau_1": s.max_abs_tau[0],
+                                  "max_abs_tau_2": s.max_abs_tau[1]}
         if "reversal_peak_px" in metrics:
             values["reversal_peak_px"] = reversal_errors(log).mean_peak_px
     out = {m: values[m] for m in metrics}

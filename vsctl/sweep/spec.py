@@ -1,24 +1,5 @@
-"""Sweep specifications (TOML): a base configuration, parameter grids and random ranges,
-the metrics to collect; expanded into cases, each a set of ``--set`` overrides.
-
-```toml
-[sweep]
-base = "rig.toml"          # optional, relative to this file; merged over the reference rig
-plant = "plant.toml"       # optional, relative to this file: simulate this plant file (the
-                           # firmware stays base + case); default: the configuration's plant
-duration_s = 10.0          # optional: the trial length (default: the trajectory's)
-samples = 20               # random draws (when [random] is given; default 1)
-seed = 0                   # seed of the random draws
-metrics = ["rms_last10_px", "max_abs_tau_1"]
-
-[grid]                     # every combination
-"controller.gamma_s2" = [[0, 0], [20, 20]]
-"controller.kind" = ["sosm", "sosm-friction"]
-
-[random]                   # drawn per sample, combined with every grid point
-"estimates.alpha" = {uniform = [700, 900]}
-"sim.seed" = {integers = [0, 1000]}
-```
+"""Sweep specifications (TOML, docs/sweep.md): a base configuration, parameter grids and random
+ranges, the metrics to collect; expanded into cases, each a set of ``--set`` overrides.
 """
 
 from __future__ import annotations
