@@ -151,9 +151,6 @@ class _Replayed:
     tau: Array
     codes: NDArray[np.int64]
 
-    def output(self, k: int) -> sosm.ControllerOutput:
-        return sosm.output_from_vector(self.out[k], self.n_theta)
-
 
 def _replayed(config: RigConfig, inp: _Inputs) -> _Replayed:
     """Run the controller over the logged inputs (the compiled :func:`loop.replay_block`)."""
@@ -205,14 +202,11 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
     off = np.nonzero(np.any(np.abs(err) > tolerance, axis=1))[0]
     if len(off):
         k = int(off[0])
-        divergence = Divergence(k, float(inp.t[k]), (float(logged_tau[k, 0]),
-                                                     float(logged_tau[k, 1])),
-                                (float(tau[k, 0]), float(tau[k, 1])),
-                                _output_dict(rep.output(k)))
+        divergence = Divergence(k, float(inp.t[k]), _pair(logged_tau[k]), _pair(tau[k]),
+                                _output_dict(sosm.output_from_vector(rep.out[k], rep.n_theta)))
     if output is not None or live is not None:
         _write_replayed(log, config, output, force, inp, rep, live, speed)
-    terms = TorqueTerms(np.asarray(inp.t, dtype=np.float64),
-                        rep.out[:, K.O_MODE] == 1.0,
+    terms = TorqueTerms(inp.t, rep.out[:, K.O_MODE] == 1.0,
                         {name: rep.out[:, slot:slot + 2].copy()
                          for name, slot in zip(sosm.TERM_NAMES, sosm.TERM_SLOTS, strict=True)},
                         demand.copy(), logged_demand)

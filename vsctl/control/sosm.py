@@ -25,7 +25,6 @@ ZERO: Vec2 = (0.0, 0.0)
 FLOWS = ("jacobian", "frame-difference", "calibrated")
 MODES = ("pd-init", "visual-servo")
 
-# --- the same tick on named tuples ---------------------------------------------------------
 
 class ControllerParams(NamedTuple):
     friction: bool  # Theorem 2

@@ -38,7 +38,6 @@ class ArmParams(NamedTuple):
     gravity: float
 
 
-
 def base_parameters(p: ArmParams) -> tuple[float, ...]:
     """θb, the parameters the regressor multiplies (3 horizontal, 5 vertical)."""
     th1 = p.i1 + p.i2 + p.m1 * p.lc1**2 + p.m2 * (p.l1**2 + p.lc2**2)

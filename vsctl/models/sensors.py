@@ -34,7 +34,6 @@ class DacParams(NamedTuple):
     volts_per_nm: tuple[float, float]
 
 
-
 def dac_code(dac: DacParams, joint: int, tau: float) -> int:
     """DAC code written for a torque (N·m), rounded to the nearest code and clipped."""
     return int(dac_code_value(dac.lsb_v, dac.code_min, dac.code_max, dac.volts_per_nm[joint],

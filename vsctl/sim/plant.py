@@ -2,10 +2,7 @@
 
 Integrated with ``substeps`` semi-implicit Euler steps per control tick (velocity first, then
 position with the new velocity), the bristle state advanced by the exact frozen-velocity update,
-so the friction mode is stable at any step. With the default 100 µs step the z mode (rate
-σ0|v|/g(v) ≤ 1.5e4 /s at the default σ0 and the speed limit) and the stick oscillation
-(√(σ0/J) ≈ 10–30 rad/s) are resolved; ``tests/sim/test_plant.py`` checks convergence against a
-4× finer step.
+so the friction mode is stable at any step (docs/controller.md, "The simulated rig").
 """
 
 from __future__ import annotations
