@@ -242,7 +242,8 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force
     params["replay"] = {"of": str(log.path), "mode": "open-loop"}
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
-    topics = (*_copied_topics(log), S.TOPIC_TORQUE, S.TOPIC_STATE)
+    kept = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
+    topics = (*kept, S.TOPIC_TORQUE, S.TOPIC_STATE)  # the log's measurements, then the replay's
     fs = config.rates.control_hz
     taps: list[RecordTap] = []
     if live is not None:
@@ -261,11 +262,6 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force
                 "streaming the replay", len(inp.t) / fs, "s")), fs))
         pipe(replayed_blocks(log, inp, rep), *sinks)
         writer.finish()
-
-
-def _copied_topics(log: TrialLog) -> list[str]:
-    """The measurement channels a replayed trial keeps from its log."""
-    return [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
 
 
 def replayed_blocks(log: TrialLog, inp: _Inputs, rep: _Replayed,

@@ -48,7 +48,6 @@ def test_each_experiment_gets_its_controller(config, name, cls, control) -> None
     c = tr.make_controller(config, name, Q0)
     assert type(c) is cls and c.experiment == name and c.control == control
     assert c.publishes_state == (name == "visual-servo")
-    assert c.dt == 1.0 / 800.0
     assert name in tr.EXPERIMENTS
 
 

@@ -121,8 +121,11 @@ def test_the_velocity_filter_of_the_largest_order_fits_the_loop():
     ctrl = _pid_hold(config)
     r = rig_vector(config, ctrl, ctrl.tables())
     f = rig_filter(8, 20.0, 1000.0)
-    assert r[L.R_FORDER] == 8
+    assert r[L.R_FORDER] == 8 == L.MAX_ORDER
     np.testing.assert_array_equal(r[L.R_FA:L.R_FA + 9], f.a)
+    # the schema, at the configuration's edge, keeps the order within what the loop holds
+    with pytest.raises(ConfigError, match=r"velocity_filter\.order: got 9"):
+        load_config(overrides=["velocity_filter.order=9"])
 
 
 def test_frames_in_flight_up_to_what_the_loop_holds_are_accepted_one_more_is_not():

@@ -55,7 +55,6 @@ class TrialController:
 
     def __init__(self, config: RigConfig) -> None:
         self.config = config
-        self.dt = 1.0 / config.rates.control_hz
 
     @property
     def duration(self) -> float:

@@ -58,10 +58,7 @@ def rig_vector(config: RigConfig, controller: TrialController, tables: JointTabl
     latency, frame_period = config.camera.latency_s, 1.0 / config.rates.camera_hz
     vf = config.velocity_filter
     vfilter = rigvel.rig_filter(vf.order, vf.cutoff_hz, fs)
-    order = len(vfilter.a) - 1
-    if order > L.MAX_ORDER:
-        raise ConfigError(f"velocity_filter.order = {order}: the simulated rig's loop holds "
-                          f"up to {L.MAX_ORDER}")
+    order = len(vfilter.a) - 1  # at most L.MAX_ORDER: the schema's velocity_filter.order
     in_flight = math.ceil(latency / frame_period) + 2
     if in_flight > L.PENDING:
         raise ConfigError(f"camera.latency_s = {latency:g} s keeps {in_flight} frames in flight "

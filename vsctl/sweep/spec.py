@@ -58,10 +58,8 @@ def case_id(params: dict[str, Any]) -> str:
 
 
 def _draw(rng: np.random.Generator, key: str, rule: Any) -> Any:
-    if not isinstance(rule, dict) or len(rule) != 1:
-        raise ConfigError(f"sweep random.{key}: expected {{uniform = [lo, hi]}} or "
-                          "{integers = [lo, hi]}")
-    (kind, bounds), = rule.items()
+    one = isinstance(rule, dict) and len(rule) == 1
+    kind, bounds = next(iter(rule.items())) if one else (None, None)
     if kind not in ("uniform", "integers") or not isinstance(bounds, list) or len(bounds) != 2:
         raise ConfigError(f"sweep random.{key}: expected {{uniform = [lo, hi]}} or "
                           "{integers = [lo, hi]}")
