@@ -245,22 +245,21 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force
     kept = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
     topics = (*kept, S.TOPIC_TORQUE, S.TOPIC_STATE)  # the log's measurements, then the replay's
     fs = config.rates.control_hz
-    taps: list[RecordTap] = []
-    if live is not None:
-        from vsctl.live.server import LiveTap
-
-        taps.append(LiveTap(live, log.t0_ns, speed))
     with contextlib.ExitStack() as stack:
         stream: IO[bytes] = io.BytesIO()  # without a file, its bytes go nowhere
         if output is not None:
             stream = stack.enter_context(open(stack.enter_context(atomic_output(output, force)),
                                               "wb"))
-        writer = LogWriter(stream, meta, topics=topics, taps=taps)
-        sinks: list[Sink] = [writer]
-        if live is not None:  # served at its pace: how far it is
+        taps: list[RecordTap] = []
+        sinks: list[Sink] = []
+        if live is not None:  # served at its pace, with how far it is
+            from vsctl.live.server import LiveTap
+
+            taps.append(LiveTap(live, log.t0_ns, speed))
             sinks.append(TrialProgress(stack.enter_context(progress.task(
                 "streaming the replay", len(inp.t) / fs, "s")), fs))
-        pipe(replayed_blocks(log, inp, rep), *sinks)
+        writer = LogWriter(stream, meta, topics=topics, taps=taps)
+        pipe(replayed_blocks(log, inp, rep), writer, *sinks)
         writer.finish()
 
 

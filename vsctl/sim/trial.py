@@ -102,10 +102,9 @@ def simulate_to_file(config: RigConfig, out: Path, *, duration_s: float | None =
         taps.append(kept)
     # the tracking error against the firmware's desired path (its task camera)
     tally = TrackingTally(fw, str(out)) if experiment == "visual-servo" else None
-    truth = true_plant(config)
     with atomic_output(out, force) as tmp, progress.task(f"simulating {experiment}", duration,
                                                          "s") as bar, open(tmp, "wb") as stream:
-        writer = LogWriter(stream, meta, rig_toml=rig_toml, truth=truth,
+        writer = LogWriter(stream, meta, rig_toml=rig_toml, truth=true_plant(config),
                            topics=sim_topics(controller), taps=taps)
         sinks: list[Sink] = [writer, done := TrialProgress(bar, config.rates.control_hz)]
         if tally is not None:
