@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.fields import section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.control import experiments as ex
 from vsctl.control import sosm
@@ -87,10 +88,9 @@ class VisualServo(TrialController):
         return self.config.trajectory.duration_s
 
     def params_record(self) -> dict[str, Any]:
-        t = self.config.trajectory
-        return {"trajectory": {"kind": t.kind, "center": list(t.center), "radius": t.radius,
-                               "omega": t.omega, "pd_init_s": t.pd_init_s},
-                "controller": self.config.controller.kind}
+        trajectory = section_to_dict(self.config.trajectory)
+        del trajectory["duration_s"]  # the trial's own, beside it
+        return {"trajectory": trajectory, "controller": self.config.controller.kind}
 
     def tables(self) -> JointTables:
         zero = ex.PidGains((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))

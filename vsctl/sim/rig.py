@@ -97,9 +97,8 @@ class Block:
 
     ``ticks`` rows are complete; a block that ends the trial at the joint limits has one more
     row of ``truth`` and of the encoder (``limit``; ``over_speed`` when it was the speed
-    limit). ``frames`` are the camera frames
-    delivered in the block (columns of :data:`vsctl.sim.loop.FRAME_COLUMNS`), ``events`` the
-    controller's (row, event)."""
+    limit). ``frames`` are the camera frames delivered in the block (columns of
+    :data:`vsctl.sim.loop.FRAME_COLUMNS`), ``events`` the controller's (row, event)."""
 
     k0: int
     ticks: int

@@ -289,12 +289,10 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
         search = _search(runner, BASELINE, g_max, short, opts, first)
         limit_searches = ({k: _search(runner, k, g_max, short, opts, [(k, g_trial, short)])
                            for k in toggles} if opts.search_limits else {})
-        confirmed: float | None = None
         confirm: tuple[WhatIfTrial, ...] = ()
+        confirmed = search.gamma_star  # without confirmation trials, the search's
         if search.gamma_star is not None and confirm_s > opts.trial_s:
             confirmed, confirm = _confirm(runner, search.gamma_star, g_max, pd + confirm_s)
-        elif search.gamma_star is not None:
-            confirmed = search.gamma_star
     replica = runner.done[(BASELINE, g_trial, short)]
     other = runner.done[(OTHER_SEED, g_trial, short)]
     sup0 = replica.verdict.eps4_sup_norm

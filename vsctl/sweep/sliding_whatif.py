@@ -182,14 +182,10 @@ def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bo
     t = cat(lambda b: b.t[:b.ticks])
     counts = cat(lambda b: b.counts)
     demand = cat(lambda b: b.torque[:, 2:4])
-    cpr = config.encoder.cpr
-
-    def pair(slot: int) -> np.ndarray:
-        return out[idx, slot:slot + 2]
-
+    sd, xr_dot, xs_hat = (out[idx, slot:slot + 2] for slot in (K.O_SD, K.O_XR_DOT, K.O_XS_HAT))
     c = config.controller
     return TrialSignals(
-        t[idx], counts[idx] * (2 * math.pi / cpr), pair(K.O_SD), pair(K.O_XR_DOT),
-        pair(K.O_XS_HAT), demand[idx], c.gamma_s2, c.alpha, config.robot.l,
+        t[idx], counts[idx] * (2 * math.pi / config.encoder.cpr), sd, xr_dot, xs_hat,
+        demand[idx], c.gamma_s2, c.alpha, config.robot.l,
         config.robot.tau_max, config.rates.control_hz, config.rates.camera_hz, left,
         truth[idx, 0:2], truth[idx, 2:4])
