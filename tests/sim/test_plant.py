@@ -6,12 +6,29 @@ import numpy as np
 
 from vsctl.config import load_config
 from vsctl.config.params import arm_params_from_config, lugre_params_from_config
-from vsctl.sim.plant import Plant, PlantState, plant_substep, substeps
+from vsctl.models.arm import forward_dynamics
+from vsctl.models.lugre import friction_force, step_z
+from vsctl.sim.plant import Plant, PlantState, substeps
 
 
 def _plant(vertical: bool = False) -> Plant:
     c = load_config(overrides=['robot.plane="vertical"'] if vertical else [])
     return Plant(arm_params_from_config(c.robot), lugre_params_from_config(c.friction))
+
+
+def plant_substep(plant: Plant, s: PlantState, tau: tuple[float, float], h: float
+                  ) -> PlantState:
+    """The reference step: the plant h seconds on under the motor torque tau (N·m), written
+    with the model kernels (eq. 1, 35) — velocity first, then position with the new velocity,
+    then the exact bristle update at the new velocity."""
+    f1 = friction_force(plant.friction[0], s.z[0], s.qd[0])
+    f2 = friction_force(plant.friction[1], s.z[1], s.qd[1])
+    acc = forward_dynamics(plant.arm, s.q, s.qd, (tau[0] - f1, tau[1] - f2))
+    v1 = s.qd[0] + h * acc[0]
+    v2 = s.qd[1] + h * acc[1]
+    return PlantState((s.q[0] + h * v1, s.q[1] + h * v2), (v1, v2),
+                      (step_z(plant.friction[0], s.z[0], v1, h),
+                       step_z(plant.friction[1], s.z[1], v2, h)))
 
 
 def test_fused_substeps_equal_the_reference_step():

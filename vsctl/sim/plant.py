@@ -15,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.jit import kernel
-from vsctl.models.arm import ArmParams, base_parameters, forward_dynamics
-from vsctl.models.lugre import LugreParams, bristle_step, friction, friction_force, step_z
+from vsctl.models.arm import ArmParams, base_parameters
+from vsctl.models.lugre import LugreParams, bristle_step, friction
 
 Vec2 = tuple[float, float]
 
@@ -30,23 +30,6 @@ class PlantState(NamedTuple):
 class Plant(NamedTuple):
     arm: ArmParams
     friction: tuple[LugreParams, LugreParams]
-
-
-def plant_substep(plant: Plant, s: PlantState, tau: Vec2, h: float,
-                  disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
-    """Advance the plant by h seconds under motor torque tau (N·m) plus a disturbance torque.
-
-    The reference implementation, written with the model kernels; :func:`substeps` runs the
-    same arithmetic fused for speed and is tested against it."""
-    f1 = friction_force(plant.friction[0], s.z[0], s.qd[0])
-    f2 = friction_force(plant.friction[1], s.z[1], s.qd[1])
-    acc = forward_dynamics(plant.arm, s.q, s.qd,
-                           (tau[0] + disturbance[0] - f1, tau[1] + disturbance[1] - f2))
-    v1 = s.qd[0] + h * acc[0]
-    v2 = s.qd[1] + h * acc[1]
-    return PlantState((s.q[0] + h * v1, s.q[1] + h * v2), (v1, v2),
-                      (step_z(plant.friction[0], s.z[0], v1, h),
-                       step_z(plant.friction[1], s.z[1], v2, h)))
 
 
 PLANT_VECTOR = ("th1 th2 th3 vertical gravity th4 th5 sigma0_1 sigma1_1 sigma2_1 fc_1 fs_1 vs_1 "
@@ -105,8 +88,9 @@ def substeps_kernel(p: NDArray[np.float64], q1: float, q2: float, w1: float, w2:
 
 def substeps(plant: Plant, s: PlantState, tau: Vec2, h: float, n: int,
              disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
-    """``n`` calls of :func:`plant_substep` with the same torque, fused into one compiled loop
-    (the simulated rig's hot path: 10 000 sub-steps per simulated second)."""
+    """``n`` semi-implicit Euler sub-steps of h seconds under the same torque tau plus
+    disturbance (N·m), in one compiled loop (:func:`substeps_kernel`, the simulated rig's hot
+    path)."""
     q1, q2, w1, w2, z1, z2 = substeps_kernel(
         plant_vector(plant), s.q[0], s.q[1], s.qd[0], s.qd[1], s.z[0], s.z[1],
         tau[0] + disturbance[0], tau[1] + disturbance[1], h, n)
