@@ -31,7 +31,8 @@ def v_ref(T: float, v0: float, v1: float, span: float, tau: float) -> float:
 @pytest.mark.parametrize("tau", [0.0, 0.13, 0.5, 0.77, 1.3])
 def test_a_segment_is_its_raised_cosine_and_its_displacement_the_integral(tau):
     seg = ex.Segment(0.4, 1.3, 0.7, -0.2, 0.45)
-    assert seg.velocity(tau) == pytest.approx(v_ref(1.3, 0.7, -0.2, 0.45, tau), abs=1e-14)
+    assert ex.segment_velocity(*seg, tau) == pytest.approx(v_ref(1.3, 0.7, -0.2, 0.45, tau),
+                                                           abs=1e-14)
     want, _ = quad(lambda s: v_ref(1.3, 0.7, -0.2, 0.45, s), 0.0, tau, epsabs=1e-13)
     assert seg.displacement(tau) == pytest.approx(want, abs=1e-12)
     # the whole segment: v0·T + (v1 − v0)·T/2 + span
@@ -88,7 +89,8 @@ def test_a_move_is_refused_only_past_its_joints_speed_limit(joint):
     # the bump peaks at 2·|span|/move_s = |span| here: exactly at the limit is planned
     seg = ex.move_to(config, 1.5, 0.2, 0.2 - qd_max, joint)
     assert seg == ex.Segment(1.5, 2.0, 0.0, 0.0, -qd_max)
-    assert max(abs(seg.velocity(t)) for t in np.linspace(0, 2, 201)) == pytest.approx(qd_max)
+    peak = max(abs(ex.segment_velocity(*seg, t)) for t in np.linspace(0, 2, 201))
+    assert peak == pytest.approx(qd_max)
     over = qd_max * (1 + 1e-9)
     with pytest.raises(ConfigError) as err:
         ex.move_to(config, 0.0, 0.0, over, joint)
@@ -224,9 +226,13 @@ def test_the_presliding_ramps_follow_each_other_with_their_peaks_from_fs():
     assert plan.refs[1].at(10.0)[0] == pytest.approx(-0.4)
     assert plan.record() == {"ramps": [r._asdict() for r in plan.ramps], "ramp_s": 3.0}
     assert plan.table.tolist() == [[0, *plan.ramps[0][1:]], [1, *plan.ramps[1][1:]]]
-    assert plan.torque(t1 - 1e-9) is None and plan.torque(t2 + 9.0) is None
-    assert plan.torque(t1 + 0.75) == (0, pytest.approx(0.3))  # a quarter ramp: +P
-    assert plan.torque(t2 + 3.0 * 0.75) == (1, pytest.approx(-0.18))  # three quarters: −P
+
+    def torque(t: float) -> tuple[int, float]:
+        return ex.ramp_torque(plan.table, plan.ramp_s, t)
+
+    assert torque(t1 - 1e-9) == (-1, 0.0) and torque(t2 + 9.0) == (-1, 0.0)
+    assert torque(t1 + 0.75) == (0, pytest.approx(0.3))  # a quarter ramp: +P
+    assert torque(t2 + 3.0 * 0.75) == (1, pytest.approx(-0.18))  # three quarters: −P
 
 
 @pytest.mark.parametrize(("phase", "tri"), [(0.0, 0.0), (0.125, 0.5), (0.25, 1.0), (0.5, 0.0),

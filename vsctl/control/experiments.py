@@ -239,11 +239,6 @@ class PreslidingPlan:
         rows = [(r.joint - 1, r.t_start, r.t_end, r.peak_nm) for r in self.ramps]
         return np.array(rows, dtype=np.float64).reshape(len(rows), 4)
 
-    def torque(self, t: float) -> tuple[int, float] | None:
-        """(joint index, open-loop torque) when a ramp is active, else None."""
-        joint, tau = ramp_torque(self.table, self.ramp_s, float(t))
-        return None if joint < 0 else (joint, float(tau))
-
 
 @kernel
 def ramp_torque(table: NDArray[np.float64], ramp_s: float, t: float) -> tuple[int, float]:
