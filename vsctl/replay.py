@@ -287,15 +287,14 @@ def replayed_blocks(log: TrialLog, inp: _Inputs, rep: _Replayed,
     irregular.sort(key=lambda e: e[:3])
     rows_of = np.array([e[0] for e in irregular], dtype=np.int64)
     state, mode = controller_state(rep.out, rep.n_theta)
-    tau, demand = rep.tau, rep.out[:, K.O_TAU:K.O_TAU + 2]
+    encoder = np.concatenate((inp.q, inp.qd), axis=1)
+    torque = np.concatenate((rep.tau, rep.out[:, K.O_TAU:K.O_TAU + 2]), axis=1)
     for k0 in range(0, n, block_ticks):
         k1 = min(k0 + block_ticks, n)
         lo = int(np.searchsorted(rows_of, k0))
         hi = int(np.searchsorted(rows_of, k1)) if k1 < n else len(irregular)
-        yield TickBlock(k0, inp.t[k0:k1], None, inp.counts[k0:k1],
-                        np.concatenate((inp.q[k0:k1], inp.qd[k0:k1]), axis=1),
-                        np.concatenate((tau[k0:k1], demand[k0:k1]), axis=1), rep.codes[k0:k1],
-                        state[k0:k1], mode[k0:k1],
+        yield TickBlock(k0, inp.t[k0:k1], None, inp.counts[k0:k1], encoder[k0:k1],
+                        torque[k0:k1], rep.codes[k0:k1], state[k0:k1], mode[k0:k1],
                         [(row - k0, sample) for row, _, _, sample in irregular[lo:hi]],
                         sosm.MODES)
 

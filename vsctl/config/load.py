@@ -166,9 +166,8 @@ def apply_overrides(table: Mapping[str, Any], overrides: Iterable[str]) -> dict[
     return out
 
 
-# Keys added to the configuration after vsctl 0.1.0, each with the value that version's code
-# used as a constant (or the behaviour it had). A table without one of them — a log written
-# before the key existed — is read with this value, so an old log replays as it ran
+# Keys added after vsctl 0.1.0, each with the value (or behaviour) the code had before it: a
+# table without one, a log written before, is read with it, so it replays as it ran
 # (docs/log-format.md). A new key that changes behaviour must be added here.
 ADDED_KEYS: dict[str, Any] = {
     "controller.viscous_regressor": False,
@@ -190,10 +189,8 @@ ADDED_KEYS: dict[str, Any] = {
 }
 
 
-# Tables added after vsctl 0.1.0 whose values a table written before holds under another
-# name: (new table, old table, keys). A log written before the plant/firmware split mapped its
-# task through the one [camera]; the firmware's task camera of such a log is that camera
-# (docs/log-format.md).
+# Tables added after vsctl 0.1.0 whose values an older table holds under another name: (new
+# table, old table, keys); an older log's task camera is its [camera] (docs/log-format.md).
 MOVED_KEYS: tuple[tuple[str, str, tuple[str, ...]], ...] = (
     ("task_camera", "camera", ("alpha", "theta", "beta")),
 )

@@ -1,10 +1,8 @@
-"""The simulated rig as a source: a trial's :class:`~vsctl.samples.TickBlock` stream.
-
-:func:`trial_blocks` yields the trial-start event, then per block of the compiled loop
-(:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
-are not one per tick — camera frames (with the invalid-frame event), the controller's events,
-the joint-limit (angle or speed) and the (edge-triggered) saturation event — at their tick, in
-the rig's order, then the trial-end event.
+"""The simulated rig as a source: a trial's :class:`~vsctl.samples.TickBlock` stream — the
+trial-start event, then per block of the compiled loop (:func:`vsctl.sim.rig.simulate`) its
+one-per-tick channels as arrays and, at their tick in the rig's order, the samples that are not
+one per tick (camera frames with the invalid-frame event, the controller's events, the
+joint-limit (angle or speed) and the edge-triggered saturation event), then the trial-end event.
 """
 
 from __future__ import annotations

@@ -1,11 +1,7 @@
-"""What-if trials for the sliding prediction: the simulated rig built from a log, the toggles
-that remove one limiting factor each, the torque-limited ceiling of γs2, and one short
-closed-loop trial judged by :func:`vsctl.analysis.sliding.judge` (docs/sliding.md).
-
-The rig is the log's configuration with the camera (α, θ, β, latency) fitted from the log
-(:func:`vsctl.analysis.camera_fit.fit_camera`), then the user's ``-c`` files and ``--set``
-overrides on top (a better plant). Each trial runs the simulated rig's compiled loop
-(:func:`vsctl.sim.rig.simulate`) unchanged.
+"""What-if trials for the sliding prediction (docs/sliding.md): the simulated rig built from a
+log (:func:`what_if_rig`), the toggles that remove one limiting factor each, the torque-limited
+ceiling of γs2, and one short closed-loop trial on the simulated rig's compiled loop, judged by
+:func:`vsctl.analysis.sliding.judge`.
 """
 
 from __future__ import annotations
