@@ -36,6 +36,7 @@ from vsctl.analysis.sliding import (
 from vsctl.config.plant import PlantSource
 from vsctl.config.schema import RigConfig
 from vsctl.errors import AnalysisError, ConfigError, VsctlError
+from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.sweep.sliding_whatif import (
     BASELINE,
@@ -309,8 +310,6 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
 
 def _log_servo_s(log: TrialLog) -> float:
     """Seconds of visual servoing in the log."""
-    from vsctl.logio import schemas as S
-
     mode = log.channel(S.TOPIC_STATE)["mode"]
     return float((mode == "visual-servo").sum()) / log.config.rates.control_hz
 
