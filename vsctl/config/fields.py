@@ -50,10 +50,6 @@ class Constraint:
             return low if v <= self.hi else f"{low} ≤ {_g(self.hi)}"
         return f"a number in {'(' if self.open_lo else '['}{_g(self.lo)}, {_g(self.hi)}]"
 
-    @property
-    def expected(self) -> str:
-        return self.expected_for(self.lo)
-
 
 def _g(x: float) -> str:
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e16 else f"{x:g}"
@@ -120,11 +116,12 @@ def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any
                         + unit)
         return value
     if kind is float:
+        expected = check.expected_for(check.lo)  # worded for a value too small
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise _fail(key, value, check.expected + unit)
+            raise _fail(key, value, expected + unit)
         number = float(value) if abs(value) < 1e308 else math.inf
         if not math.isfinite(number):
-            raise _fail(key, value, check.expected.replace("a number", "a finite number")
+            raise _fail(key, value, expected.replace("a number", "a finite number")
                         .replace("a positive", "a finite positive") + unit)
         if not check.test(number):
             raise _fail(key, value, check.expected_for(number) + unit)
