@@ -58,8 +58,7 @@ def inertia_matrix(p: ArmParams, q: Vec2) -> Mat2:
 
 def coriolis_matrix(p: ArmParams, q: Vec2, qd: Vec2) -> Mat2:
     """C(q, q̇) in the form that makes Ḣ − 2C skew-symmetric (eq. 2)."""
-    th2 = p.m2 * p.l1 * p.lc2
-    h = th2 * math.sin(q[1])
+    h = base_parameters(p)[1] * math.sin(q[1])
     return ((-h * qd[1], -h * (qd[0] + qd[1])), (h * qd[0], 0.0))
 
 
@@ -67,8 +66,7 @@ def gravity_vector(p: ArmParams, q: Vec2) -> Vec2:
     """g(q): zero in the horizontal plane, gravity along −y of the base frame otherwise."""
     if not p.vertical:
         return (0.0, 0.0)
-    th4 = p.m1 * p.lc1 + p.m2 * p.l1
-    th5 = p.m2 * p.lc2
+    th4, th5 = base_parameters(p)[3:]
     c1 = math.cos(q[0])
     c12 = math.cos(q[0] + q[1])
     return (p.gravity * (th4 * c1 + th5 * c12), p.gravity * th5 * c12)

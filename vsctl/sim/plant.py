@@ -42,9 +42,8 @@ def plant_vector(plant: Plant) -> NDArray[np.float64]:
     θ1–θ3 of H and C (eq. 1); the vertical flag (1.0 or 0.0), g and θ4, θ5 of the gravity vector;
     each joint's LuGre parameters (eq. 35). Read-only, computed once per plant."""
     arm = plant.arm
-    th1, th2, th3 = base_parameters(arm)[:3]
-    v = np.array([th1, th2, th3, 1.0 if arm.vertical else 0.0, arm.gravity,
-                  arm.m1 * arm.lc1 + arm.m2 * arm.l1, arm.m2 * arm.lc2,
+    th1, th2, th3, th4, th5 = base_parameters(arm._replace(vertical=True))  # θ4, θ5 of g
+    v = np.array([th1, th2, th3, 1.0 if arm.vertical else 0.0, arm.gravity, th4, th5,
                   *plant.friction[0], *plant.friction[1]], dtype=np.float64)
     v.setflags(write=False)
     return v
