@@ -192,17 +192,15 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
                        f"{len(inp.tick)} encoder samples")
     logged_tau = np.asarray(torque["tau"], dtype=np.float64)
     logged_demand = np.asarray(torque["tau_demand"], dtype=np.float64)
-    n = len(inp.tick)
     rep = _replayed(config, inp)
-    tau = rep.tau
     demand = rep.out[:, K.O_TAU:K.O_TAU + 2]
-    err = tau - logged_tau
+    err = rep.tau - logged_tau
     derr = demand - logged_demand
     divergence: Divergence | None = None
     off = np.nonzero(np.any(np.abs(err) > tolerance, axis=1))[0]
     if len(off):
         k = int(off[0])
-        divergence = Divergence(k, float(inp.t[k]), _pair(logged_tau[k]), _pair(tau[k]),
+        divergence = Divergence(k, float(inp.t[k]), _pair(logged_tau[k]), _pair(rep.tau[k]),
                                 _output_dict(sosm.output_from_vector(rep.out[k], rep.n_theta)))
     if output is not None or live is not None:
         _write_replayed(log, config, output, force, inp, rep, live, speed)
@@ -211,7 +209,7 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
                          for name, slot in zip(sosm.TERM_NAMES, sosm.TERM_SLOTS, strict=True)},
                         demand.copy(), logged_demand)
     return OpenLoopResult(
-        n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
+        len(inp.tick), _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
         _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start,
         terms)
 

@@ -204,8 +204,7 @@ class PdHold(TrialController):
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
-        pose = config.experiments.pd_hold.pose
-        self.refs = ex.moves_to(config, q0, pose)
+        self.refs = ex.moves_to(config, q0, config.experiments.pd_hold.pose)
         c = config.controller
         self.gains = ex.PidGains(c.pd_kp, (0.0, 0.0), c.pd_kv, (0.0, 0.0))
 

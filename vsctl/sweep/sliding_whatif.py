@@ -173,8 +173,7 @@ def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bo
 
     out = cat(lambda b: b.controller)
     truth = cat(lambda b: b.truth[:b.ticks])
-    servo = out[:, K.O_MODE] == 1.0 if n else np.zeros(0, dtype=bool)
-    idx = np.nonzero(servo)[0]
+    idx = np.nonzero(out[:, K.O_MODE] == 1.0)[0] if n else np.zeros(0, dtype=np.int64)  # servo
     t = cat(lambda b: b.t[:b.ticks])
     counts = cat(lambda b: b.counts)
     demand = cat(lambda b: b.torque[:, 2:4])
