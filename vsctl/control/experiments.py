@@ -168,8 +168,7 @@ def sweep_speeds(config: RigConfig, joint: int) -> list[float]:
     if v_lo >= v_hi:
         raise ConfigError(f"experiments.friction_sweep: lowest speed {v_lo:.3g} rad/s is not "
                           f"below the highest {v_hi:.3g} rad/s for joint {joint + 1}")
-    n = fs.speeds
-    return [v_lo * (v_hi / v_lo) ** (i / (n - 1)) for i in range(n)]
+    return [v_lo * (v_hi / v_lo) ** (i / (fs.speeds - 1)) for i in range(fs.speeds)]
 
 
 def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (0, 1)

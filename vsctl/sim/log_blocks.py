@@ -99,9 +99,8 @@ def trial_blocks(config: RigConfig, duration_s: float | None = None,
     yield TickBlock.of([trial_start_event(config, ctrl, duration, n_ticks)])
     flags = [False, False]
     done, limit, over_speed = 0, False, False
-    robot = config.robot
     for b in simulate(config, duration, ctrl, block_ticks=block_ticks):
-        irregular = irregular_samples(b, robot.tau_max, robot.qd_max, flags)
+        irregular = irregular_samples(b, config.robot.tau_max, config.robot.qd_max, flags)
         irregular += [(len(b.t), frame) for frame in b.undelivered]
         yield tick_block(b, irregular)
         done, limit, over_speed = b.k0 + b.ticks, b.limit, b.over_speed

@@ -230,8 +230,7 @@ def _search(runner: _Runner, scenario: str, g_max: float, duration_s: float,
         inner = np.geomspace(below, star, width + 2)[1:-1]
         runner.run([(scenario, float(g), duration_s) for g in inner])
     trials = runner.trials(scenario, duration_s)
-    star, below = _bracket(trials)
-    return Search(scenario, tuple(trials), star, below, g_max)
+    return Search(scenario, tuple(trials), *_bracket(trials), g_max)
 
 
 def _confirm(runner: _Runner, g_short: float, g_max: float, duration_s: float
