@@ -1,25 +1,10 @@
 """What the ``vsctl`` program does to its own process for speed — and nothing else does.
 
-Importing vsctl (a notebook, a test, a script) changes nothing outside vsctl: no environment
-variable, no import hook, no module registered by hand, no collector setting. The program
-(:func:`vsctl.cli.main.program`, the ``vsctl`` console script) calls :func:`set_up` first,
-before anything imports numba, and that is the one place where the process is tuned:
-
-* **A compile cache keyed by content** (:class:`ContentKeyedLocator`, chosen through numba's
-  documented ``NUMBA_CACHE_LOCATOR_CLASSES``): vsctl's kernels are cached in
-  ``$NUMBA_CACHE_DIR`` or ``~/.cache/vsctl/numba``, in a folder named by a hash of the
-  *text* of the kernels' modules (:func:`kernel_sources`) and the numba, llvmlite and Python
-  versions — not by the files' paths or modification times, so a reinstall of the same source
-  (``pip install .`` then ``pip install -e .``) finds the kernels compiled before. The key
-  covers every module a kernel may inline or read a constant from, so a kernel that inlines
-  another module's kernel never keeps stale code.
-* **Compiling once, said once** (:class:`_Compiles`): the first command that compiles a kernel
-  with a key never marked complete says so on stderr, compiles what it needs as it runs, and at
-  its end the rest (:func:`vsctl.warmup.warm_up`), marking the folder complete; later commands,
-  and their Dask workers and forked processes (which inherit the environment), load them.
-* **scipy's BLAS loaded alone** (:func:`load_blas_alone`) and **the start-up objects frozen out of
-  the collector** (``gc.freeze``) at numba's first compiled call: what each buys is measured
-  by ``benchmarks/speedups.py`` and quoted in docs/speed.md.
+Importing vsctl changes nothing outside vsctl. The program (:func:`vsctl.cli.main.program`)
+calls :func:`set_up` before anything imports numba, and :func:`finish_compiling` after a
+command that did its work: a compile cache keyed by the text of the kernels' modules
+(``ContentKeyedLocator``), compiling once and saying so, and at numba's first compiled call
+scipy's BLAS loaded alone and ``gc.freeze()``. What each does and buys: docs/speed.md.
 """
 
 from __future__ import annotations
@@ -30,7 +15,7 @@ import os
 import re
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -44,9 +29,13 @@ LOCATORS = ("vsctl.cli.speedups.ContentKeyedLocator", "UserProvidedCacheLocator"
             "InTreeCacheLocator", "UserWideCacheLocator", "IPythonCacheLocator",
             "ZipCacheLocator")
 COMPLETE = "complete"  # the marker file of a key's folder once every kernel is in it
-COMPILE_ESTIMATE_S = 50  # an empty cache on this 2-core machine at a load of 2-3 (docs/speed.md)
+BLAS = "scipy.linalg.cython_blas"
+# the estimate: an empty cache compiled on a 2-core machine (docs/speed.md)
+COMPILING = "vsctl: compiling vsctl's kernels, once: about 50 s (longer on a busy machine)"
 
 PACKAGE_ROOT = Path(__file__).resolve().parent.parent  # the vsctl package as imported
+_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+(vsctl[\w.]*)[ \t]+import[ \t]+\(?([\w \t,]*)"
+                     r"|import[ \t]+(vsctl[\w.]*))", re.M)  # a vsctl import, for kernel_sources
 
 
 def set_up() -> None:
@@ -58,87 +47,33 @@ def set_up() -> None:
         sys.meta_path.insert(0, _BlasFirst())
 
 
-def cache_base() -> Path:
-    """Where vsctl's compiled kernels are kept: the user's ``NUMBA_CACHE_DIR`` if set, else
-    ``$XDG_CACHE_HOME/vsctl/numba`` or ``~/.cache/vsctl/numba``."""
-    chosen = os.environ.get("NUMBA_CACHE_DIR", "")
-    if chosen:
-        return Path(chosen)
-    home = os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache")
-    return Path(home) / "vsctl" / "numba"
-
-
-_IMPORT = re.compile(r"^[ \t]*(?:from[ \t]+(vsctl[\w.]*)[ \t]+import[ \t]+\(?([\w \t,]*)"
-                     r"|import[ \t]+(vsctl[\w.]*))", re.M)
-
-
 def kernel_sources(root: Path = PACKAGE_ROOT) -> list[Path]:
     """The modules of vsctl that its kernels are made of: every module that imports
     :mod:`vsctl.jit`, and every vsctl module those import (at their top or in a function),
     transitively, with their packages' ``__init__``: what numba may compile or inline."""
-    files: set[str] = set()  # relative paths, "models/lugre.py"
-    for folder, dirs, names in os.walk(root):
-        dirs[:] = [d for d in dirs if d != "__pycache__"]
-        rel = os.path.relpath(folder, root)
-        prefix = "" if rel == "." else rel.replace(os.sep, "/") + "/"
-        files.update(prefix + n for n in names if n.endswith(".py"))
+    modules = {  # "vsctl.models.lugre": its file
+        ".".join(p.relative_to(root.parent).with_suffix("").parts).removesuffix(".__init__"): p
+        for p in root.rglob("*.py")}
+    texts = {name: path.read_text("utf-8") for name, path in modules.items()}
 
-    def file_of(module: str) -> str | None:
-        base = "/".join(module.split(".")[1:])
-        for rel in (f"{base}.py", f"{base}/__init__.py" if base else "__init__.py"):
-            if rel in files:
-                return rel
-        return None
+    def uses(name: str) -> set[str]:  # the vsctl modules ``name`` imports, and its packages
+        found = {name.rsplit(".", i)[0] for i in range(1, name.count(".") + 1)}
+        for m in _IMPORT.finditer(texts[name]):
+            module = m.group(1) or m.group(3)
+            found.add(module)
+            found.update(f"{module}.{n.split()[0]}" for n in (m.group(2) or "").split(",")
+                         if n.strip())
+        return found & modules.keys()
 
-    def imports(rel: str) -> list[tuple[str, list[str]]]:
-        found = []
-        with open(os.path.join(root, rel), encoding="utf-8") as f:
-            for m in _IMPORT.finditer(f.read()):
-                names = [n.split()[0] for n in (m.group(2) or "").split(",") if n.strip()]
-                found.append((m.group(1) or m.group(3), names))
-        return found
-
-    def imports_jit(rel: str) -> bool:
-        with open(os.path.join(root, rel), "rb") as f:
-            text = f.read()
-        return (b"vsctl.jit" in text or b"import jit" in text) and any(
-            module == "vsctl.jit" or (module == "vsctl" and "jit" in names)
-            for module, names in imports(rel))
-
-    todo = [rel for rel in files if imports_jit(rel)]
+    todo = [name for name, text in texts.items()  # the substring test first: it is cheaper
+            if ("vsctl.jit" in text or "import jit" in text) and "vsctl.jit" in uses(name)]
     seen: set[str] = set()
     while todo:
-        rel = todo.pop()
-        if rel in seen:
-            continue
-        seen.add(rel)
-        parts = rel.split("/")[:-1]
-        for depth in range(len(parts) + 1):
-            init = "/".join([*parts[:depth], "__init__.py"])
-            if init in files:
-                todo.append(init)
-        for module, names in imports(rel):
-            for each in [module, *(f"{module}.{n}" for n in names)]:
-                dependency = file_of(each)
-                if dependency is not None:
-                    todo.append(dependency)
-    return [root / rel for rel in sorted(seen)]
-
-
-def version(package: str) -> str:
-    """An installed package's version, without importing it: from its ``*.dist-info`` folder's
-    name beside it (importlib.metadata as the fallback, which costs some 20 ms of imports)."""
-    import importlib.util
-
-    spec = importlib.util.find_spec(package)
-    if spec is not None and spec.origin:
-        site = Path(spec.origin).parent.parent
-        found = sorted(site.glob(f"{package}-*.dist-info"))
-        if len(found) == 1:
-            return found[0].name[len(package) + 1:-len(".dist-info")]
-    from importlib.metadata import version as installed
-
-    return installed(package)
+        name = todo.pop()
+        if name not in seen:
+            seen.add(name)
+            todo.extend(uses(name))
+    return sorted((modules[name] for name in seen), key=lambda p: p.relative_to(root).as_posix())
 
 
 @functools.cache
@@ -146,11 +81,15 @@ def content_key(root: Path = PACKAGE_ROOT) -> str:
     """A hash of the text of the kernels' modules (:func:`kernel_sources`: relative path and
     bytes) and of the numba, llvmlite and Python versions: the same for a reinstall of the same
     source, different after any change of a kernel, of what a kernel uses, or of the compiler;
-    a change elsewhere in vsctl (the command line, the report) keeps it."""
+    a change elsewhere in vsctl (the command line, the report) keeps it. Asked for by numba's
+    cache or to compile, so numba (and llvmlite, which it imports) is imported by then."""
     import hashlib
 
+    import llvmlite  # type: ignore[import-untyped]
+    import numba
+
     h = hashlib.blake2b(digest_size=10)
-    h.update(f"numba {version('numba')}; llvmlite {version('llvmlite')}; "
+    h.update(f"numba {numba.__version__}; llvmlite {llvmlite.__version__}; "
              f"python {sys.version_info[:3]}; {sys.implementation.cache_tag}\n".encode())
     for path in kernel_sources(root):
         h.update(f"{path.relative_to(root).as_posix()}\0".encode())
@@ -159,17 +98,24 @@ def content_key(root: Path = PACKAGE_ROOT) -> str:
 
 
 def key_folder() -> Path:
-    return cache_base() / content_key()
+    """This source's compiled kernels' folder (named by :func:`content_key`), in
+    ``$NUMBA_CACHE_DIR`` if set, else in ``$XDG_CACHE_HOME`` or ``~/.cache``: ``vsctl/numba``."""
+    base = os.environ.get("NUMBA_CACHE_DIR") or os.path.join(
+        os.environ.get("XDG_CACHE_HOME") or os.path.expanduser("~/.cache"), "vsctl", "numba")
+    return Path(base) / content_key()
 
 
-def _make_locator() -> type:
+def __getattr__(name: str) -> Any:
+    """``ContentKeyedLocator``, made when numba first asks for it by name (through
+    ``NUMBA_CACHE_LOCATOR_CLASSES``): it subclasses a locator of numba's, and this module does
+    not import numba before :func:`set_up` has run."""
+    if name != "ContentKeyedLocator":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
     from numba.core.caching import InTreeCacheLocator
 
     class ContentKeyedLocator(InTreeCacheLocator):
-        """numba's cache locator for vsctl's kernels: the folder of :func:`key_folder`, one
-        sub-folder per package of vsctl, and the content key as every index's freshness
-        stamp (numba's own stamp is the file's: its modification time, or with newer numba
-        its text). Functions outside vsctl are left to numba's next locator."""
+        """vsctl's kernels in :func:`key_folder`, a sub-folder per package, the content key
+        as every index's freshness stamp; functions outside vsctl left to the next locator."""
 
         def __init__(self, py_func: Any, py_file: str) -> None:
             super().__init__(py_func, py_file)  # type: ignore[no-untyped-call]
@@ -188,49 +134,28 @@ def _make_locator() -> type:
                 return None
             return super().from_function(py_func, py_file)  # type: ignore[no-untyped-call]
 
-    ContentKeyedLocator.__module__ = __name__
+    globals()[name] = ContentKeyedLocator
     return ContentKeyedLocator
-
-
-def __getattr__(name: str) -> Any:
-    """``ContentKeyedLocator``, made on first use: numba imports it by name (through
-    ``NUMBA_CACHE_LOCATOR_CLASSES``) when it makes a kernel's cache, and it subclasses a locator
-    of numba's, so this module does not import numba before :func:`set_up` has run."""
-    if name == "ContentKeyedLocator":
-        made = _make_locator()
-        globals()[name] = made
-        return made
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
-def _say(text: str) -> None:
-    click.echo(text, err=True)
-
-
-def compile_once(echo: Callable[[str], None] | None = None) -> None:
-    """Compile every kernel the commands use now if this source and compiler have never been
-    compiled here (its folder lacks the marker), saying so on stderr; nothing otherwise, and
-    nothing when the JIT is disabled or the cache folder cannot be written (the test session
-    calls it first)."""
-    say = echo or _say
-    folder = key_folder()
-    if not _jit_on() or (folder / COMPLETE).exists():
-        return
-    say(COMPILING)
-    _complete(folder, time.perf_counter(), 0.0, say)
-
-
-COMPILING = (f"vsctl: compiling vsctl's kernels, once: about {COMPILE_ESTIMATE_S} s "
-             "(longer on a busy machine)")
 
 
 def _jit_on() -> bool:
     return os.environ.get("NUMBA_DISABLE_JIT", "0") in ("", "0")
 
 
-def _complete(folder: Path, start: float, before_s: float, say: Callable[[str], None]) -> None:
-    """The kernels not compiled yet, compiled (:func:`vsctl.warmup.warm_up`), and ``folder``
-    marked complete; ``before_s``: compiling already done in this process, s."""
+def compile_once() -> None:
+    """Every kernel compiled now if this source and compiler never were here (the key's folder
+    lacks its marker), saying so on stderr; nothing otherwise, with the JIT disabled, or when
+    the cache folder cannot be written (the test session calls it first)."""
+    if _jit_on() and not (key_folder() / COMPLETE).exists():
+        click.echo(COMPILING, err=True)
+        _complete(0.0)
+
+
+def _complete(before_s: float) -> None:
+    """The kernels not compiled yet, compiled (:func:`vsctl.warmup.warm_up`), and the key's
+    folder marked complete; ``before_s``: compiling already done in this process, s."""
+    start = time.perf_counter()
+    folder = key_folder()
     try:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError:
@@ -243,71 +168,50 @@ def _complete(folder: Path, start: float, before_s: float, say: Callable[[str], 
         (folder / COMPLETE).write_text(f"{seconds:.1f} s\n", "utf-8")
     except OSError:
         return
-    say(f"vsctl: compiled in {seconds:.0f} s (kept in {folder})")
+    click.echo(f"vsctl: compiled in {seconds:.0f} s (kept in {folder})", err=True)
 
 
-class _Compiles:
-    """Watches numba compile in the program's process (numba's event API, ``numba:compile``)
-    while the cache's folder lacks its marker: the first compile says so, once; at the end of
-    the command :func:`finish_compiling` compiles what it did not need and marks the folder.
-    A command that stops on bad input before it calls a kernel compiles nothing."""
-
-    def __init__(self) -> None:
-        self.depth = 0
-        self.started: float | None = None
-        self.seconds = 0.0  # top-level compiles so far
-
-    def on_start(self, event: Any) -> None:
-        if self.started is None:
-            _say(COMPILING)
-        if self.depth == 0:
-            self.started = time.perf_counter()
-        self.depth += 1
-
-    def on_end(self, event: Any) -> None:
-        self.depth -= 1
-        if self.depth == 0 and self.started is not None:
-            self.seconds += time.perf_counter() - self.started
-
-
-_watch: _Compiles | None = None
+_watch: Any = None  # the numba:compile listener while the key's folder lacks its marker
 
 
 def _watch_compiles() -> None:
-    """Called at numba's first compiled call in the program's process (numba is imported)."""
+    """At numba's first compiled call in the program's process (numba is imported): numba's
+    event API times the compiles while the key's folder lacks its marker (numba's
+    TimingListener: the seconds of top-level compiles), and the first says so, once."""
     global _watch
     if _watch is not None or not _jit_on() or (key_folder() / COMPLETE).exists():
         return
     from numba.core import event
 
-    listener = type("CompileListener", (_Compiles, event.Listener), {})()
-    event.register("numba:compile", listener)  # type: ignore[no-untyped-call]
-    _watch = listener
+    class Compiles(event.TimingListener):
+        said = False
+
+        def on_start(self, event: Any) -> None:
+            if not self.said:
+                click.echo(COMPILING, err=True)
+                self.said = True
+            super().on_start(event)  # type: ignore[no-untyped-call]
+
+    _watch = Compiles()  # type: ignore[no-untyped-call]
+    event.register("numba:compile", _watch)  # type: ignore[no-untyped-call]
 
 
 def finish_compiling() -> None:
     """At the end of a command that compiled kernels (the cache had none for this source): the
-    rest compiled and the folder marked, so that the next command compiles nothing."""
-    if _watch is not None and _watch.started is not None and _watch.depth == 0:
-        _complete(key_folder(), time.perf_counter(), _watch.seconds, _say)
-        _watch.started = None
-
-
-BLAS = "scipy.linalg.cython_blas"
+    rest compiled and the folder marked, so that the next command compiles nothing. A command
+    that stopped on bad input before it called a kernel compiled nothing and does nothing."""
+    global _watch
+    if _watch is not None and _watch.done:
+        _complete(_watch.duration)
+        _watch = None
 
 
 def load_blas_alone() -> ModuleType | None:
     """scipy's Cython BLAS extension (``scipy.linalg.cython_blas``) loaded on its own, without
-    running ``scipy/linalg/__init__``; None (and nothing changed) if anything fails.
-
-    numba's first compiled call (cached or not) imports ``numba.np.arraymath``, which asks at
-    module level whether BLAS is there (``import scipy.linalg.cython_blas``). That import runs
-    ``scipy.linalg``'s package first, which imports most of scipy.linalg and scipy's array-API
-    layer, which no vsctl kernel needs. Found and loaded here the way the import system would
-    (``PathFinder`` on scipy/linalg, the same extension file and loader) and registered under
-    its full name, numba's import finds it in ``sys.modules``; numba's C helpers fetch the BLAS
-    function pointers from that module object, so ``np.dot`` in compiled code calls the same
-    BLAS (tests/test_jit.py)."""
+    running ``scipy/linalg/__init__``; None (and nothing changed) if anything fails. numba's
+    first compiled call imports it to see whether BLAS is there and finds it in ``sys.modules``,
+    loaded as the import system would (``PathFinder``, the extension's own loader); numba takes
+    its BLAS function pointers from it (tests/test_jit.py)."""
     if BLAS in sys.modules or "scipy.linalg" in sys.modules:
         return None
     import importlib.machinery
@@ -333,13 +237,11 @@ def load_blas_alone() -> ModuleType | None:
 
 
 class _BlasFirst:  # a sys.meta_path finder (importlib.abc.MetaPathFinder's one method)
-    """Just before numba imports ``numba.np.arraymath`` (numba's first compiled call: a command
-    that never calls a kernel does not pay for it): scipy's BLAS loaded alone
-    (:func:`load_blas_alone`), and what is alive then — numpy's, numba's and scipy's modules,
-    classes and functions, which live as long as the process — frozen out of the collector's
-    generations (``gc.freeze``), so that its full collections no longer walk them. If
-    ``scipy.linalg`` is imported later, makes ``scipy.linalg.cython_blas`` its attribute as the
-    import system would have. Finds nothing itself."""
+    """Just before numba imports ``numba.np.arraymath`` (its first compiled call): compiles
+    watched (:func:`_watch_compiles`), scipy's BLAS loaded alone (:func:`load_blas_alone`) and
+    what is alive then (it lives as long as the process) frozen out of the collector
+    (``gc.freeze``). If ``scipy.linalg`` is imported later, makes ``cython_blas`` its attribute
+    as the import system would have. Finds nothing itself."""
 
     def __init__(self) -> None:
         self.loaded: ModuleType | None = None
