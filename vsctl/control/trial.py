@@ -10,6 +10,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
+from vsctl.config.fields import section_to_dict
 from vsctl.config.schema import RigConfig
 from vsctl.control import experiments as ex
 from vsctl.control import sosm
@@ -55,7 +56,6 @@ class TrialController:
 
     def __init__(self, config: RigConfig) -> None:
         self.config = config
-        self.dt = 1.0 / config.rates.control_hz
 
     @property
     def duration(self) -> float:
@@ -88,10 +88,9 @@ class VisualServo(TrialController):
         return self.config.trajectory.duration_s
 
     def params_record(self) -> dict[str, Any]:
-        t = self.config.trajectory
-        return {"trajectory": {"kind": t.kind, "center": list(t.center), "radius": t.radius,
-                               "omega": t.omega, "pd_init_s": t.pd_init_s},
-                "controller": self.config.controller.kind}
+        trajectory = section_to_dict(self.config.trajectory)
+        del trajectory["duration_s"]  # the trial's own, beside it
+        return {"trajectory": trajectory, "controller": self.config.controller.kind}
 
     def tables(self) -> JointTables:
         zero = ex.PidGains((0.0, 0.0), (0.0, 0.0), (0.0, 0.0), (0.0, 0.0))
@@ -205,8 +204,7 @@ class PdHold(TrialController):
 
     def __init__(self, config: RigConfig, q0: Vec2) -> None:
         super().__init__(config)
-        pose = config.experiments.pd_hold.pose
-        self.refs = ex.moves_to(config, q0, pose)
+        self.refs = ex.moves_to(config, q0, config.experiments.pd_hold.pose)
         c = config.controller
         self.gains = ex.PidGains(c.pd_kp, (0.0, 0.0), c.pd_kv, (0.0, 0.0))
 
@@ -225,15 +223,9 @@ def make_controller(config: RigConfig, experiment: str, q0: Vec2 | None = None
                     ) -> TrialController:
     """The controller of an experiment; ``q0`` is the measured start (default: the simulated
     rig's)."""
-    start = measured_start(config) if q0 is None else q0
     if experiment == "visual-servo":
         return VisualServo(config)
-    if experiment == "friction-sweep":
-        return FrictionSweep(config, start)
-    if experiment == "presliding":
-        return PreslidingRamps(config, start)
-    if experiment == "bristle":
-        return BristleSines(config, start)
-    if experiment == "pd-hold":
-        return PdHold(config, start)
-    raise ConfigError(f"experiment {experiment!r}: expected one of {', '.join(EXPERIMENTS)}")
+    joint_space = {c.experiment: c for c in (FrictionSweep, PreslidingRamps, BristleSines, PdHold)}
+    if experiment not in joint_space:
+        raise ConfigError(f"experiment {experiment!r}: expected one of {', '.join(EXPERIMENTS)}")
+    return joint_space[experiment](config, measured_start(config) if q0 is None else q0)

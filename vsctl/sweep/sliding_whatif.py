@@ -1,11 +1,7 @@
-"""What-if trials for the sliding prediction: the simulated rig built from a log, the toggles
-that remove one limiting factor each, the torque-limited ceiling of γs2, and one short
-closed-loop trial judged by :func:`vsctl.analysis.sliding.judge` (docs/sliding.md).
-
-The rig is the log's configuration with the camera (α, θ, β, latency) fitted from the log
-(:func:`vsctl.analysis.camera_fit.fit_camera`), then the user's ``-c`` files and ``--set``
-overrides on top (a better plant). Each trial runs the simulated rig's compiled loop
-(:func:`vsctl.sim.rig.simulate`) unchanged.
+"""What-if trials for the sliding prediction (docs/sliding.md): the simulated rig built from a
+log (:func:`what_if_rig`), the toggles that remove one limiting factor each, the torque-limited
+ceiling of γs2, and one short closed-loop trial on the simulated rig's compiled loop, judged by
+:func:`vsctl.analysis.sliding.judge`.
 """
 
 from __future__ import annotations
@@ -21,18 +17,12 @@ import numpy as np
 
 from vsctl.analysis.camera_fit import CameraFit, fit_camera
 from vsctl.analysis.sliding import CameraModel, TrialSignals, Verdict, judge
-from vsctl.config.load import (
-    config_to_table,
-    get_key,
-    load_config,
-    merge,
-    with_added_keys,
-)
+from vsctl.config.load import config_to_table, get_key, load_config
 from vsctl.config.params import arm_params_from_config
 from vsctl.config.plant import PlantSource, build_rig
-from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
+from vsctl.config.schema import RigConfig
 from vsctl.control import sosm
-from vsctl.errors import ConfigError, LogError
+from vsctl.errors import ConfigError
 from vsctl.logio.reader import TrialLog
 from vsctl.models.arm import inertia_matrix, inverse_kinematics, jacobian
 
@@ -55,12 +45,18 @@ FITTED_KEYS = ("camera.alpha", "camera.theta", "camera.beta", "camera.latency_s"
 def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
                 overrides: Sequence[str] = (), fit: CameraFit | None = None,
                 plant: Path | None = None) -> tuple[RigConfig, CameraFit, PlantSource]:
-    """The simulated rig of the prediction and which plant it is: :func:`rig_from_log`, or
-    with ``plant`` the log's firmware (with ``-c``/``--set``) on that plant file as it is (its
-    camera is the file's, not fitted)."""
+    """The simulated rig of the prediction, the camera fitted from the log (or ``fit``,
+    already fitted from it) and which plant the rig is: the log's configuration with that
+    camera, then ``-c`` files and ``--set`` overrides; or with ``plant`` the log's firmware
+    (with ``-c``/``--set``) on that plant file as it is (its camera is the file's, not
+    fitted)."""
+    from vsctl.replay import replay_config
+
     fit = fit_camera(log) if fit is None else fit
     if plant is None:
-        config, fit = rig_from_log(log, config_files, overrides, fit)
+        camera = {"alpha": fit.alpha, "theta": fit.theta, "beta": list(fit.beta),
+                  "latency_s": fit.latency_s}
+        config = replay_config(log, config_files, overrides, camera)
         have = config_to_table(config)
         nominal = config_to_table(load_config(base=log.rig_config_table))
         source = build_rig(log.rig_config_table, config_files, overrides).source
@@ -74,31 +70,6 @@ def what_if_rig(log: TrialLog, config_files: Sequence[Path] = (),
                           "log's, which the firmware's controller is built for; the what-if "
                           "trials run one configuration")
     return rig.plant, fit, rig.source
-
-
-def rig_from_log(log: TrialLog, config_files: Sequence[Path] = (),
-                 overrides: Sequence[str] = (), fit: CameraFit | None = None
-                 ) -> tuple[RigConfig, CameraFit]:
-    """The simulated rig of a log: its configuration, the camera fitted from it (or ``fit``,
-    already fitted from it), then ``-c`` files and ``--set`` overrides."""
-    fit = fit_camera(log) if fit is None else fit
-    # the fitted camera replaces the plant's only: the task camera of a log written before
-    # the plant/firmware split is its [camera] as logged (with_added_keys)
-    table = with_added_keys(log.rig_config_table)
-    kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
-                                                                  dict) else None
-    if kind is not None and kind not in CONTROLLER_KINDS:
-        raise LogError(f"{log.path}: controller kind {kind!r} is not implemented by vsctl")
-    camera = {"alpha": fit.alpha, "theta": fit.theta, "beta": list(fit.beta),
-              "latency_s": fit.latency_s}
-    try:
-        config = load_config(config_files, overrides, base=merge(table, {"camera": camera}))
-    except ConfigError as err:
-        if config_files or overrides:
-            raise
-        raise LogError(f"{log.path}: the log's rig_config is not a complete vsctl "
-                       f"configuration ({err})") from None
-    return config, fit
 
 
 def toggled(config: RigConfig, toggle: str) -> RigConfig:
@@ -202,19 +173,14 @@ def signals_from_trial(config: RigConfig, duration_s: float, *, round_pixels: bo
 
     out = cat(lambda b: b.controller)
     truth = cat(lambda b: b.truth[:b.ticks])
-    servo = out[:, K.O_MODE] == 1.0 if n else np.zeros(0, dtype=bool)
-    idx = np.nonzero(servo)[0]
+    idx = np.nonzero(out[:, K.O_MODE] == 1.0)[0] if n else np.zeros(0, dtype=np.int64)  # servo
     t = cat(lambda b: b.t[:b.ticks])
     counts = cat(lambda b: b.counts)
     demand = cat(lambda b: b.torque[:, 2:4])
-    cpr = config.encoder.cpr
-
-    def pair(slot: int) -> np.ndarray:
-        return out[idx, slot:slot + 2]
-
+    sd, xr_dot, xs_hat = (out[idx, slot:slot + 2] for slot in (K.O_SD, K.O_XR_DOT, K.O_XS_HAT))
     c = config.controller
     return TrialSignals(
-        t[idx], counts[idx] * (2 * math.pi / cpr), pair(K.O_SD), pair(K.O_XR_DOT),
-        pair(K.O_XS_HAT), demand[idx], c.gamma_s2, c.alpha, config.robot.l,
+        t[idx], counts[idx] * (2 * math.pi / config.encoder.cpr), sd, xr_dot, xs_hat,
+        demand[idx], c.gamma_s2, c.alpha, config.robot.l,
         config.robot.tau_max, config.rates.control_hz, config.rates.camera_hz, left,
         truth[idx, 0:2], truth[idx, 2:4])
