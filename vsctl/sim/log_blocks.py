@@ -1,10 +1,8 @@
-"""The simulated rig as a source: a trial's :class:`~vsctl.samples.TickBlock` stream.
-
-:func:`trial_blocks` yields the trial-start event, then per block of the compiled loop
-(:func:`vsctl.sim.rig.simulate`) its one-per-tick channels as arrays and the few samples that
-are not one per tick — camera frames (with the invalid-frame event), the controller's events,
-the joint-limit (angle or speed) and the (edge-triggered) saturation event — at their tick, in
-the rig's order, then the trial-end event.
+"""The simulated rig as a source: a trial's :class:`~vsctl.samples.TickBlock` stream — the
+trial-start event, then per block of the compiled loop (:func:`vsctl.sim.rig.simulate`) its
+one-per-tick channels as arrays and, at their tick in the rig's order, the samples that are not
+one per tick (camera frames with the invalid-frame event, the controller's events, the
+joint-limit (angle or speed) and the edge-triggered saturation event), then the trial-end event.
 """
 
 from __future__ import annotations
@@ -101,9 +99,8 @@ def trial_blocks(config: RigConfig, duration_s: float | None = None,
     yield TickBlock.of([trial_start_event(config, ctrl, duration, n_ticks)])
     flags = [False, False]
     done, limit, over_speed = 0, False, False
-    robot = config.robot
     for b in simulate(config, duration, ctrl, block_ticks=block_ticks):
-        irregular = irregular_samples(b, robot.tau_max, robot.qd_max, flags)
+        irregular = irregular_samples(b, config.robot.tau_max, config.robot.qd_max, flags)
         irregular += [(len(b.t), frame) for frame in b.undelivered]
         yield tick_block(b, irregular)
         done, limit, over_speed = b.k0 + b.ticks, b.limit, b.over_speed
