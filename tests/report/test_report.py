@@ -155,3 +155,26 @@ def test_torque_terms_the_caller_computed_are_shown_not_replayed_again(short_log
     monkeypatch.setattr(vsctl.replay, "torque_terms", no_replay)
     rep = build([log], Computed(terms={log.path: terms}))
     assert rep.trials[0].terms is terms and rep.trials[0].info.torque_terms is terms
+
+
+
+@pytest.mark.parametrize(("plane", "pattern"), [
+    ("horizontal", r"Θ̂b \((10\S+ )?kg·m²\)"),
+    ("vertical", r"Θ̂b \((?P<p>(10\S+ )?)kg·m² \(θ4, θ5: (?P=p)kg·m\)\)")])
+def test_the_internals_page_gives_theta_b_the_units_of_its_plane(plane, pattern, tmp_path):
+    """θ1..θ3 are inertias (kg·m²); the vertical plane's θ4, θ5 multiply gravity (kg·m), drawn
+    in the same power of 1000."""
+    import re
+
+    from vsctl.config import load_config
+    from vsctl.report.data import trial_report
+    from vsctl.report.servo_pages import internals
+    from vsctl.sim.trial import simulate_to_file
+
+    path = tmp_path / f"{plane}.mcap"
+    config = load_config(overrides=["trajectory.pd_init_s=0.5", f"robot.plane='{plane}'"])
+    simulate_to_file(config, path, duration_s=1.5)
+    fig = internals([trial_report(read_log(path), plane)], "footer")
+    labels = [ax.get_ylabel() for ax in fig.axes if ax.get_ylabel().startswith("Θ̂b")]
+    plt.close(fig)
+    assert len(labels) == 1 and re.fullmatch(pattern, labels[0]), labels

@@ -284,8 +284,10 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     axes = st.grid(fig, 5 if friction else 3, len(reps))
     # Θ̂ rows: (columns of Θ̂ of a trial, unit, name, what the reference is); each row drawn in
     # one power of 1000 of its unit
+    # (a unit's "{p}" is the row's power of 1000: θ4, θ5 of the vertical plane are in kg·m)
+    rigid_unit = "kg·m²" if all(ci.rigid <= 3 for ci in series) else "kg·m² (θ4, θ5: {p}kg·m)"
     rows: list[tuple[Callable[[Any], list[int]], str, str, str]] = [
-        (lambda ci: list(range(ci.rigid)), "kg·m²", "Θ̂b", "θb of the arm")]
+        (lambda ci: list(range(ci.rigid)), rigid_unit, "Θ̂b", "θb of the arm")]
     if friction:
         rows += [(lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[0::2], "N·m·s/rad",
                   "Θ̂f, |q̇|", "σ2 of each joint's friction"),
@@ -328,7 +330,8 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
             if ref is not None:
                 text = f"dashed: {ref.source} {what}"
                 if off_scale:
-                    text += (f"; off scale (> 3× the estimates): {', '.join(off_scale)} {unit}")
+                    text += (f"; off scale (> 3× the estimates): {', '.join(off_scale)} "
+                             f"{unit.format(p='')}")
                 ax.text(0.01, 0.97, text, transform=ax.transAxes, fontsize=7.5, va="top",
                         bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.8})
             beside.append((ax, lines))
@@ -336,8 +339,8 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
         lo, hi = axes[row, 0].get_ylim()
         axes[row, 0].set_ylim(lo, hi + 0.35 * (hi - lo))
     ylabels = ["Ssδ (px/s)", "Ŝq (rad/s)"] + [
-        f"{name} ({prefix}{unit})" for (_, unit, name, _), (_, prefix) in zip(rows, scales,
-                                                                               strict=True)]
+        f"{name} ({prefix}{unit.format(p=prefix)})"
+        for (_, unit, name, _), (_, prefix) in zip(rows, scales, strict=True)]
     _finish(fig, axes, reps, ylabels, [st.line(AXIS_COLORS[0], "u axis / joint 1"),
                                        st.line(AXIS_COLORS[1], "v axis / joint 2"),
                                        _servo_handle()])
