@@ -125,6 +125,19 @@ def test_pages_drawn_by_two_processes_come_back_in_reading_order(
     assert [(item.title, reader.get_destination_page_number(item)) for item in reader.outline
             ] == [(f"page {n}", n) for n in range(5)]
 
+@pytest.mark.parametrize("jobs", [1, 2])
+def test_a_report_keeps_the_drawn_pdf_s_creation_date_whichever_process_drew_it(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, jobs: int):
+    monkeypatch.setattr(report_pdf, "pages_of", lambda rep: [_page(n) for n in range(5)])
+    monkeypatch.setattr(report_pdf, "footer", lambda sources: "footer")
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")  # matplotlib's date: 2023-11-14
+    report_pdf.write_pdf(tmp_path / "r.pdf", Report("dated", []), jobs=jobs)
+    meta = PdfReader(tmp_path / "r.pdf").metadata
+    assert meta is not None and meta.title == "dated" and meta.creator.startswith("vsctl ")
+    assert str(meta["/CreationDate"]).startswith("D:20231114")
+    assert str(meta["/Producer"]).startswith("Matplotlib")
+
+
 
 def test_two_processes_take_the_dearest_page_left_each_page_once(monkeypatch):
     monkeypatch.setattr(report_pdf, "PAGE_COST", {"b": 3.0, "c": 2.0})

@@ -240,14 +240,17 @@ def _draw_two(parts: list[Path], pages: list[Page], foot: str) -> list[Drawn]:
 def _outline(parts: list[Path], drawn: list[Drawn], path: Path, rep: Report,
              titles: list[str]) -> None:
     """Write ``path`` from the pages of ``parts`` (``drawn[k]``: the pages of ``parts[k]``)
-    in reading order, with one bookmark a page and the report's metadata."""
+    in reading order, with one bookmark a page and the report's metadata over the first
+    part's (matplotlib's producer and creation date)."""
     from pypdf import PageObject, PdfReader, PdfWriter
 
     placed: dict[int, PageObject] = {}
+    drawn_info: dict[str, object] = {}
     for part, numbers in zip(parts, drawn, strict=False):  # one part when one process drew
         if numbers:
             reader = PdfReader(part)
             placed.update({n: reader.pages[j] for j, (n, _) in enumerate(numbers)})
+            drawn_info = drawn_info or dict(reader.metadata or {})
     writer = PdfWriter()
     for n in sorted(placed):
         writer.add_page(placed[n])
@@ -256,6 +259,7 @@ def _outline(parts: list[Path], drawn: list[Drawn], path: Path, rep: Report,
     writer.page_mode = "/UseOutlines"
     ids = "; ".join(f"{s.log_file}: {s.trial_id}" for s in rep.sources)
     writer.add_metadata({
+        **drawn_info,
         "/Title": rep.title, "/Author": "vsctl", "/Creator": f"vsctl {__version__}",
         "/Subject": f"{', '.join(sorted({s.experiment for s in rep.sources}))} — {ids}",
         "/Keywords": ", ".join(s.trial_id for s in rep.sources),
