@@ -89,16 +89,13 @@ def encoder_data(log: TrialLog) -> EncoderData:
 
 @dataclass(frozen=True)
 class SettingsRequest:
-    """How the offline estimators' settings are chosen: ``fixed`` — the former defaults for every
-    rig (cell measurements, q_c = 0.02, 20 Hz, 61 ms); otherwise from the log
+    """How the offline estimators' settings are chosen: ``fixed`` — one set for every rig (cell
+    measurements, q_c = 0.02, 20 Hz, 61 ms); otherwise from the log
     (:mod:`vsctl.velocity.settings`), except the values given here."""
     fixed: bool = False
     accel_psd: float | None = None
     cutoff_hz: float | None = None
     window_s: float | None = None
-
-
-FIXED = (offline.KalmanParams(), offline.ZeroPhaseParams(), offline.SavgolParams())
 
 
 class Estimators:
@@ -127,9 +124,9 @@ class Estimators:
         elif given is not None:
             c = vs.Choice((float(given),) * 2, f"given (--{name.replace('_', '-')})")
         elif req.fixed:
-            k, zp, sg = FIXED
-            value = {"accel_psd": k.accel_psd, "cutoff_hz": zp.cutoff_hz,
-                     "window_s": sg.window_s}[name]
+            value = {"accel_psd": offline.KalmanParams().accel_psd,
+                     "cutoff_hz": offline.ZeroPhaseParams().cutoff_hz,
+                     "window_s": offline.SavgolParams().window_s}[name]
             c = vs.Choice((value, value), "fixed default (the same for every rig)")
         elif name == "accel_psd":
             ml = self.choice("accel_psd_ml")
@@ -219,13 +216,6 @@ def _check_method(method: str) -> None:
                        f"{', '.join(METHODS)}")
 
 
-def estimate(data: EncoderData, method: str,
-             request: SettingsRequest = SettingsRequest(), *, from_rest: bool = False) -> Array:
-    """Velocity per tick (T, 2), rad/s, by one of :data:`METHODS` (settings from the log unless
-    ``request`` says otherwise; ``from_rest``: :meth:`Estimators.velocity`)."""
-    return Estimators(data, request).velocity(method, from_rest=from_rest)
-
-
 _SHARED: dict[int, Estimators] = {}
 
 
@@ -301,9 +291,7 @@ def _rms(x: Array) -> tuple[float, float]:
 def true_velocity(log: TrialLog, ticks: NDArray[np.int64]) -> Array | None:
     """The simulated rig's true joint velocity at the encoder ticks (scoring only)."""
     truth = log.channels.get(S.TOPIC_TRUTH)
-    if truth is None or len(truth) != len(ticks):
-        return None
-    if not np.array_equal(np.asarray(truth["tick"]), ticks):
+    if truth is None or len(truth) != len(ticks) or not np.array_equal(truth["tick"], ticks):
         return None
     return np.asarray(truth["qd"], dtype=np.float64)
 

@@ -1,15 +1,6 @@
-"""Joint-space experiments: plans (what the rig is asked to do) and their controller kernels.
-
-* ``friction-sweep`` — one joint at a time, the other held by PID at the sweep pose; the moving
-  joint tracks a position reference whose velocity has constant plateaus, log-spaced from
-  ``v_min_factor·vs`` to ``v_max_fraction·qd_max``, alternating direction (so the joint stays
-  near its pose), joined by raised-cosine blends (smooth, no acceleration steps).
-* ``presliding`` — per joint, slow open-loop triangle torque ramps 0 → +P → 0 → −P → 0 with
-  P = ``peak_fraction·Fs`` (below breakaway), the other joint held by PID.
-* ``bristle`` — per joint, open-loop small-amplitude stepped sines through the bristle
-  resonance ω_n = √(σ0/J), the other joint held by PID (:func:`bristle_plan`): σ1's
-  experiment.
-* ``pd-hold`` — PD holds a pose.
+"""Joint-space experiments (docs/friction.md): plans — what the rig is asked to do in
+``friction-sweep``, ``presliding``, ``bristle`` (:func:`bristle_plan`, σ1's experiment) and
+``pd-hold`` — and their controller kernels.
 
 Every experiment starts with a smooth move from where the arm is to its pose. References are
 velocity segments ``v(τ) = v0 + (v1 − v0)(1 − cos πτ/T)/2 + (d/T)(1 − cos 2πτ/T)`` whose
@@ -58,9 +49,6 @@ class Segment(NamedTuple):
     v0: float  # rad/s at start
     v1: float  # rad/s at end
     span: float  # rad added by a raised-cosine bump (a move)
-
-    def velocity(self, tau: float) -> float:
-        return float(segment_velocity(*self, tau))
 
     def displacement(self, tau: float) -> float:
         return float(segment_displacement(*self, tau))
@@ -180,8 +168,7 @@ def sweep_speeds(config: RigConfig, joint: int) -> list[float]:
     if v_lo >= v_hi:
         raise ConfigError(f"experiments.friction_sweep: lowest speed {v_lo:.3g} rad/s is not "
                           f"below the highest {v_hi:.3g} rad/s for joint {joint + 1}")
-    n = fs.speeds
-    return [v_lo * (v_hi / v_lo) ** (i / (n - 1)) for i in range(n)]
+    return [v_lo * (v_hi / v_lo) ** (i / (fs.speeds - 1)) for i in range(fs.speeds)]
 
 
 def friction_sweep_plan(config: RigConfig, q0: Vec2, joints: tuple[int, ...] = (0, 1)
@@ -250,11 +237,6 @@ class PreslidingPlan:
         end, peak N·m)."""
         rows = [(r.joint - 1, r.t_start, r.t_end, r.peak_nm) for r in self.ramps]
         return np.array(rows, dtype=np.float64).reshape(len(rows), 4)
-
-    def torque(self, t: float) -> tuple[int, float] | None:
-        """(joint index, open-loop torque) when a ramp is active, else None."""
-        joint, tau = ramp_torque(self.table, self.ramp_s, float(t))
-        return None if joint < 0 else (joint, float(tau))
 
 
 @kernel

@@ -1,15 +1,11 @@
 """Ticks, tick labels and grid lines at less cost, the same on the page.
 
-matplotlib makes a tick object for every tick location of every axis at every draw — two
-marks, a grid line and two labels, about 1.5 ms each — and draws each grid line and each mark
-as an artist of its own (about 0.7 ms each). A report page is complete before it is drawn, so
-:func:`prepare` changes how, not what, is drawn: the tick locations inside the view
-(:class:`InView`) and their labels are computed once, by the axis' own locator and formatter;
-each axis' grid lines are drawn as one line collection, its tick marks of a kind as one line
-of markers, and its tick labels as texts where matplotlib's ticks put them (the axes' own
-tick-label transforms, pads and font), and the axis label beside them as matplotlib places it
-(:class:`LabelPlacer`). The axes then have no tick objects at all (null locators):
-matplotlib's public artists, getters and transforms only.
+:func:`prepare` computes a complete page's tick locations inside the view and their labels
+once, by each axis' own locator and formatter, and draws them as one line collection of grid
+lines, a line of markers a kind of tick mark and texts where matplotlib's ticks put their
+labels, the axis label beside them (:class:`LabelPlacer`); the axes then have null locators,
+so matplotlib makes no tick objects when it draws. Its public artists, getters and transforms
+only.
 """
 
 from __future__ import annotations
@@ -23,7 +19,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.text import Text
-from matplotlib.ticker import Locator, NullLocator
+from matplotlib.ticker import NullLocator
 from matplotlib.transforms import Bbox, IdentityTransform, blended_transform_factory
 from numpy.typing import NDArray
 
@@ -31,45 +27,19 @@ GRID_ZORDER = 1.5  # where matplotlib draws an axis (grid and ticks) below the l
 RULES_GID = "vsctl-rules"  # the id (matplotlib's gid) of the artists that draw an axes' rules
 
 
-class InView(Locator):
-    """The tick locations of ``inner`` inside the view interval. matplotlib's locators add a
-    location beyond each end of the axis (to support autoscaling) and matplotlib makes a
-    tick object — two marks, a grid line, two labels, about 1.5 ms — for each location
-    before it drops those outside the view; on the report's pages that was 170 of 430 ticks.
-    Inside the view, the same locations (matplotlib's own test: within 1e-10 of the
-    interval's length, on the axis's scale), so the page is the same."""
-
-    def __init__(self, inner: Locator) -> None:
-        self.inner = inner
-
-    def set_axis(self, axis: Any) -> None:
-        super().set_axis(axis)
-        self.inner.set_axis(axis)
-
-    def __call__(self) -> Any:
-        return self._inside(np.asarray(self.inner(), dtype=float))
-
-    def tick_values(self, vmin: float, vmax: float) -> Any:
-        return self._inside(np.asarray(self.inner.tick_values(vmin, vmax), dtype=float))
-
-    def nonsingular(self, v0: float, v1: float) -> tuple[float, float]:
-        return self.inner.nonsingular(v0, v1)
-
-    def view_limits(self, vmin: float, vmax: float) -> tuple[float, float]:
-        return self.inner.view_limits(vmin, vmax)
-
-    def _inside(self, locs: NDArray[Any]) -> NDArray[Any]:
-        axis: Any = self.axis
-        if axis is None or not len(locs):
-            return locs
-        transform = axis.get_transform()
-        lo, hi = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
-        tol = (hi - lo) * 1e-10
-        with np.errstate(invalid="ignore", divide="ignore"):
-            at = transform.transform(locs)
-        inside: NDArray[Any] = locs[(at >= lo - tol) & (at <= hi + tol)]
-        return inside
-
+def _inside(axis: Any, locs: NDArray[Any]) -> NDArray[Any]:
+    """The tick locations ``locs`` inside the view interval of ``axis`` (matplotlib's own
+    test: within 1e-10 of the interval's length, on the axis' scale); matplotlib's locators
+    add one beyond each end of the axis, for autoscaling."""
+    if not len(locs):
+        return locs
+    transform = axis.get_transform()
+    lo, hi = sorted(transform.transform(np.asarray(axis.get_view_interval(), float)))
+    tol = (hi - lo) * 1e-10
+    with np.errstate(invalid="ignore", divide="ignore"):
+        at = transform.transform(locs)
+    inside: NDArray[Any] = locs[(at >= lo - tol) & (at <= hi + tol)]
+    return inside
 
 
 Kind = tuple[Any, NDArray[Any], Any]  # an axis' first tick of a kind, its locations, formatter
@@ -81,14 +51,12 @@ def _kinds(axis: Any, minor: bool, seen: dict[tuple[int, bool, tuple[float, ...]
     style), the locations in the view and the formatter. Shared axes share their locator
     (matplotlib's), so each locator is asked once per view (``seen``)."""
     out: list[Kind] = []
-    for is_minor in (False, True)[:1 + minor]:
-        locator = axis.get_minor_locator() if is_minor else axis.get_major_locator()
-        key = (id(locator), is_minor, tuple(float(v) for v in axis.get_view_interval()))
+    for is_minor, ticker in ((False, axis.major), (True, axis.minor))[:1 + minor]:
+        key = (id(ticker.locator), is_minor, tuple(float(v) for v in axis.get_view_interval()))
         if key not in seen:
-            seen[key] = np.asarray(locator(), dtype=float)
-        tick = axis.get_minor_ticks(1)[0] if is_minor else axis.get_major_ticks(1)[0]
-        out.append((tick, seen[key], axis.get_minor_formatter() if is_minor
-                    else axis.get_major_formatter()))
+            seen[key] = _inside(axis, np.asarray(ticker.locator(), dtype=float))
+        tick = (axis.get_minor_ticks if is_minor else axis.get_major_ticks)(1)[0]
+        out.append((tick, seen[key], ticker.formatter))
     return out
 
 
@@ -105,12 +73,11 @@ def _rules(ax: Axes, name: str, kinds: list[Kind]) -> list[Artist]:
         ends = np.zeros((len(major), 2, 2))
         ends[:, :, 0 if name == "x" else 1] = major[:, None]
         ends[:, 1, 1 if name == "x" else 0] = 1.0
-        lines = LineCollection(list(ends), colors=[grid.get_color()], alpha=grid.get_alpha(),
-                               linewidths=[grid.get_linewidth()],
-                               linestyles=[grid.get_linestyle()],
-                               capstyle=grid.get_solid_capstyle(),
-                               transform=trans(which="grid"), zorder=GRID_ZORDER)
-        out.append(lines)
+        out.append(LineCollection(list(ends), colors=[grid.get_color()],
+                                  alpha=grid.get_alpha(), linewidths=[grid.get_linewidth()],
+                                  linestyles=[grid.get_linestyle()],
+                                  capstyle=grid.get_solid_capstyle(),
+                                  transform=trans(which="grid"), zorder=GRID_ZORDER))
     for mark, locs in [(tick.tick1line, locs) for tick, locs, _ in kinds]:
         if not (mark.get_visible() and len(locs) and mark.get_markersize() > 0.0):
             continue
@@ -120,20 +87,15 @@ def _rules(ax: Axes, name: str, kinds: list[Kind]) -> list[Artist]:
                           markersize=mark.get_markersize(),
                           markeredgewidth=mark.get_markeredgewidth(),
                           markeredgecolor=mark.get_markeredgecolor(), alpha=mark.get_alpha(),
-                          transform=trans(which="tick1"), clip_on=False, zorder=GRID_ZORDER,
-                          gid=RULES_GID))
+                          transform=trans(which="tick1"), clip_on=False, zorder=GRID_ZORDER))
     return out
 
 
 class LabelPlacer(Artist):
-    """Places an axes' axis labels at draw time as matplotlib would beside its tick labels:
-    the x label ``labelpad`` below the lowest of the tick labels' boxes and the bottom
-    spine with its tick marks, the y label ``labelpad`` left of the leftest of the tick
-    labels' boxes and the left spine with its tick marks (matplotlib's ``XAxis``/``YAxis``
-    rule and ``Spine.get_window_extent``'s padding for the marks outside, measured with the
-    renderer that draws). Drawn first in its axes (zorder below everything), it draws
-    nothing itself. ``marks_out``: per axis, the length of its tick marks outside the axes
-    (points; 0 without marks)."""
+    """Places an axes' axis labels at draw time as matplotlib would: ``labelpad`` beyond the
+    tick labels' boxes (``labels``) and the spine with its tick marks outside the axes
+    (``marks_out``, points, per axis), measured with the renderer that draws. Drawn first in its
+    axes, it draws nothing itself."""
 
     def __init__(self, ax: Axes, labels: dict[str, list[Text]], marks_out: dict[str, float]
                  ) -> None:
@@ -142,7 +104,6 @@ class LabelPlacer(Artist):
         self.labels = labels
         self.marks_out = marks_out
         self.set_zorder(-1e9)
-        self.set_gid(RULES_GID)
 
     def draw(self, renderer: Any) -> None:
         ax = self.ax
@@ -182,10 +143,8 @@ def _labels(ax: Axes, name: str, kinds: list[Kind]) -> list[Text]:
         if formatter.get_offset():  # the report's axes have none (axes.formatter.useoffset)
             raise ValueError(f"a report axis with an offset label ({formatter.get_offset()!r})")
         pad = tick.get_pad() + tick.get_tick_padding()
-        if name == "x":
-            trans, va, ha = ax.get_xaxis_text1_transform(pad)
-        else:
-            trans, va, ha = ax.get_yaxis_text1_transform(pad)
+        text1 = ax.get_xaxis_text1_transform if name == "x" else ax.get_yaxis_text1_transform
+        trans, va, ha = text1(pad)
         style = tick.label1
         for loc, text in zip(locs, texts, strict=True):
             if not text:
@@ -199,30 +158,16 @@ def _labels(ax: Axes, name: str, kinds: list[Kind]) -> list[Text]:
     return out
 
 
-def _marks_out(kinds: list[Kind]) -> float:
-    """How far the tick marks of an axis reach outside the axes (points): the longest of its
-    kinds of tick with locations in the view and visible marks, as the spine's extent pads
-    for them."""
-    return max([float(tick.get_tick_padding()) for tick, locs, _ in kinds
-                if len(locs) and tick.tick1line.get_visible()], default=0.0)
-
-
 def prepare(fig: Figure) -> None:
-    """Ready a complete page for drawing: every axis places its ticks inside its view only
-    (:class:`InView`); each visible axis' grid lines, tick marks and tick labels are drawn by
-    a line collection, lines of markers and texts in the style its ticks had, its axis label
-    placed beside them (:class:`LabelPlacer`); then every axis' locators are null, so
-    matplotlib makes no tick objects. Once per page, before it is drawn (the tick locations
-    are the view's then: an axes with a fixed aspect has its limits applied first)."""
+    """Ready a complete page for drawing: each visible axis' grid lines, tick marks and tick
+    labels at its tick locations inside the view are drawn by a line collection, lines of
+    markers and texts in the style its ticks had, its axis label placed beside them
+    (:class:`LabelPlacer`); then every axis' locators are null, so matplotlib makes no tick
+    objects. Once per page, before it is drawn (the tick locations are the view's then: an
+    axes with a fixed aspect has its limits applied first); a page prepared is left as it is."""
     todo = [ax for ax in fig.axes if not any(a.get_gid() == RULES_GID for a in ax.get_children())]
     for ax in todo:
         ax.apply_aspect()
-        for axis in (ax.xaxis, ax.yaxis):
-            for get, put in ((axis.get_major_locator, axis.set_major_locator),
-                             (axis.get_minor_locator, axis.set_minor_locator)):
-                locator = get()
-                if not isinstance(locator, InView | NullLocator):  # a shared axis: once
-                    put(InView(locator))
     added: list[tuple[Axes, list[Artist]]] = []
     seen: dict[tuple[int, bool, tuple[float, ...]], NDArray[Any]] = {}
     for ax in todo:  # everything read before any locator is made null (shared axes share them)
@@ -243,7 +188,9 @@ def prepare(fig: Figure) -> None:
             kinds = _kinds(axis, minor, seen)
             rules += _rules(ax, name, kinds)
             texts[name] = _labels(ax, name, kinds)
-            marks_out[name] = _marks_out(kinds)
+            # how far its visible marks reach outside the axes, as the spine's extent pads
+            marks_out[name] = max([float(tick.get_tick_padding()) for tick, locs, _ in kinds
+                                   if len(locs) and tick.tick1line.get_visible()], default=0.0)
             which: Literal["major", "both"] = "both" if minor else "major"
             ax.grid(False, which=which, axis=name)
             ax.tick_params(axis=name, which=which, **off)  # the marks: the rules draw them

@@ -1,16 +1,7 @@
-"""The closed-loop simulated rig: what the real rig does, tick by tick, with a simulated plant.
-
-Multi-rate, like the hardware: a control tick every 1/control_hz with the plant sub-stepped
-inside it under a zero-order-held torque; camera captures every 1/camera_hz at the sub-step
-nearest the capture time, with pixel noise, rounding and out-of-view frames, each frame
-reaching the controller ``camera.latency_s`` later (:func:`vsctl.models.camera.arrival_tick`).
-Encoder counts are quantised (×4 decoding), torques saturated at ``robot.tau_max`` and
-quantised by the DAC. Leaving the joint limits, or exceeding a joint's speed limit
-(``robot.qd_max``, on the rig's own velocity estimate), ends the trial with zero torque.
-
-The ticks run in the compiled loop of :mod:`vsctl.sim.loop`, a block of ``BLOCK_TICKS`` at a
-time: :func:`simulate` yields the blocks' arrays (what sweeps and the sliding prediction read);
-:mod:`vsctl.sim.log_blocks` turns them into the trial's stream of
+"""The closed-loop simulated rig (docs/controller.md, "The simulated rig"): its constants as the
+compiled loop of :mod:`vsctl.sim.loop` takes them, the loop run a block of ``BLOCK_TICKS`` at a
+time (:func:`simulate`: the blocks' arrays, what sweeps and the sliding prediction read), and
+the trial's events. :mod:`vsctl.sim.log_blocks` turns the blocks into the trial's stream of
 :class:`~vsctl.samples.TickBlock` (what the writer, the live view and the rig daemon take).
 """
 
@@ -67,10 +58,7 @@ def rig_vector(config: RigConfig, controller: TrialController, tables: JointTabl
     latency, frame_period = config.camera.latency_s, 1.0 / config.rates.camera_hz
     vf = config.velocity_filter
     vfilter = rigvel.rig_filter(vf.order, vf.cutoff_hz, fs)
-    order = len(vfilter.a) - 1
-    if order > L.MAX_ORDER:
-        raise ConfigError(f"velocity_filter.order = {order}: the simulated rig's loop holds "
-                          f"up to {L.MAX_ORDER}")
+    order = len(vfilter.a) - 1  # at most L.MAX_ORDER: the schema's velocity_filter.order
     in_flight = math.ceil(latency / frame_period) + 2
     if in_flight > L.PENDING:
         raise ConfigError(f"camera.latency_s = {latency:g} s keeps {in_flight} frames in flight "
@@ -109,9 +97,8 @@ class Block:
 
     ``ticks`` rows are complete; a block that ends the trial at the joint limits has one more
     row of ``truth`` and of the encoder (``limit``; ``over_speed`` when it was the speed
-    limit). ``frames`` are the camera frames
-    delivered in the block (columns of :data:`vsctl.sim.loop.FRAME_COLUMNS`), ``events`` the
-    controller's (row, event)."""
+    limit). ``frames`` are the camera frames delivered in the block (columns of
+    :data:`vsctl.sim.loop.FRAME_COLUMNS`), ``events`` the controller's (row, event)."""
 
     k0: int
     ticks: int
@@ -215,13 +202,11 @@ def simulate(config: RigConfig, duration_s: float | None = None,
 
 
 def _undelivered(lp: _Loop) -> list[PixelSample]:
+    """The frames captured and not yet delivered, in capture order."""
     head, count = int(lp.s[L.S_PEND_HEAD]), int(lp.s[L.S_PEND_COUNT])
-    return [_pixel(lp.pend[(head + i) % L.PENDING]) for i in range(count)]
-
-
-def _pixel(row: Array) -> PixelSample:
-    return PixelSample(int(row[0]), float(row[1]), int(row[2]), (float(row[3]), float(row[4])),
-                       bool(row[5]))
+    rows = [lp.pend[(head + i) % L.PENDING] for i in range(count)]
+    return [PixelSample(int(r[0]), float(r[1]), int(r[2]), (float(r[3]), float(r[4])), bool(r[5]))
+            for r in rows]
 
 
 def trial_start_event(config: RigConfig, ctrl: TrialController, duration: float,

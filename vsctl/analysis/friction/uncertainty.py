@@ -1,33 +1,27 @@
-"""Standard errors and one-sided margins for the friction fits.
+"""Standard errors and one-sided margins for the friction fits (docs/friction.md).
 
-Both fits take their covariance from the Jacobian at the solution, (JᵀJ)⁻¹·s², with s² the
-residual variance; where residuals are correlated over many samples (the pre-sliding angle)
-s² counts one independent sample per correlation length. Each standard error is then raised to
-at least its delete-one-group jackknife value — plateaus grouped by speed (a +v/−v pair shares
-its cogging), the pre-sliding residuals in time blocks — which also carries the model errors
-the Jacobian cannot see. Whether the result is calibrated —
-the truth within ±2σ about 95 % of the time — is measured by
-``benchmarks/friction_identification.py`` over simulated rigs (docs/friction.md).
+The covariance comes from the Jacobian at the solution, (JᵀJ)⁻¹·s², s² counting one independent
+sample per correlation length where residuals are correlated; each standard error is then raised
+to at least its delete-one-group jackknife value, which also carries model errors the Jacobian
+cannot see.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy import stats
+from scipy import optimize, stats
 
 from vsctl.analysis.friction.logdata import Array
 
 # Relative model error added (in quadrature) to each identified parameter's statistical
-# standard error: what the fits' residuals cannot show — cogging left in plateau means, the
-# plateau velocity standing for a varying one, the pre-sliding model's treatment of the holding
-# PD's start state and of cogging at the resting position. Measured, not derived:
-# benchmarks/friction_identification.py (seed 7) showed vs and σ0 biased low by 1–5 % with
-# statistical errors of 0.1–1 %; these values bring its ±2σ coverage to the ≥ 90 % goal, and
-# tests/test_identify_friction.py checks them on rigs the benchmark does not draw.
+# standard error: what the fits' residuals cannot show (cogging left in plateau means, the
+# pre-sliding model's start state). Measured, not derived: the values that bring
+# benchmarks/friction_identification.py's ±2σ coverage to the ≥ 90 % goal.
 MODEL_ERROR = {"fc": 0.003, "fs": 0.005, "vs": 0.03, "sigma2": 0.01, "sigma0": 0.03}
 
 
@@ -74,6 +68,30 @@ def jackknife_cov(estimates: list[Array]) -> Array:
     d = x - x.mean(axis=0)
     out: Array = (g - 1) / g * (d.T @ d)
     return out
+
+
+def jackknife_widened(cov: Array, residual: Callable[[Array], Array],
+                      jac: Callable[[Array], Array], x: Array, bounds: tuple[Any, Any],
+                      groups: list[NDArray[np.intp]], n: int, **options: Any) -> Array:
+    """``cov`` with each standard error raised to its delete-one-group jackknife value
+    (:func:`widen`): ``scipy.optimize.least_squares`` refitted from the solution ``x`` with
+    each group of the ``n`` residual rows left out (``options`` passed on). ``cov`` as it is
+    unless every refit converges to finite values."""
+    refits = []
+    for g in groups:
+        keep = np.ones(n, dtype=bool)
+        keep[g] = False
+        try:
+            r = optimize.least_squares(lambda xx, k=keep: residual(xx)[k], x,
+                                       jac=lambda xx, k=keep: jac(xx)[k], bounds=bounds,
+                                       **options)
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        if np.all(np.isfinite(r.x)):
+            refits.append(np.asarray(r.x, dtype=np.float64))
+    if len(refits) < len(groups):
+        return cov
+    return widen(cov, stderrs(jackknife_cov(refits)))
 
 
 def widen(cov: Array, se: Array) -> Array:
