@@ -73,7 +73,7 @@ def test_the_damage_phrase_in_full():
         "found 0 chunks, the summary counts 2")
 
 
-def test_the_chunks_and_read_phrases():
+def test_the_chunks_phrase():
     assert ReadQuality("a", chunks_read=3, chunks_expected=7).chunks_phrase() == (
         "recovered 3 of 7 chunks")
     assert ReadQuality("a", chunks_read=3).chunks_phrase() == (
@@ -83,11 +83,6 @@ def test_the_chunks_and_read_phrases():
         "recovered 3 of 7 chunks (2 not read: outside the selection)")
     assert ReadQuality("a", chunks_read=3, chunks_skipped=1).chunks_phrase() == (
         "recovered 3 chunks (total unknown) (1 not read: outside the selection)")
-    assert ReadQuality("a", chunks_read=12, chunks_expected=299).read_phrase() == (
-        "read 12 of 299 chunks")
-    assert ReadQuality("a", chunks_read=12).read_phrase() == "read 12 of ? chunks"
-    assert ReadQuality("a", chunks_read=0, chunks_expected=0).read_phrase() == (
-        "read 0 of 0 chunks")
 
 
 def test_the_warning_line_in_full():

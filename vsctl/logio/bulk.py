@@ -1,16 +1,12 @@
-"""The bulk encoder: a :class:`~vsctl.samples.TickBlock` into MCAP Message records, in one pass.
+"""The bulk encoder: a :class:`~vsctl.samples.TickBlock` into MCAP Message records, in one pass
+(see docs/speed.md, *The writer*).
 
-What :meth:`vsctl.logio.writer.LogWriter.take` writes: per message the JSON text of the
-writer's ``_MESSAGES`` (keys in that order, orjson's number format), its sequence, log and
-publish time, and the 100 ms chunk rule — without a Python object per message of the
-one-per-tick channels: the block's floats are formatted by one ``orjson`` call, and the
-compiled :func:`vsctl.logio.bulk_kernels.pack_ticks` assembles the Message records. The few
-messages that are not one per tick (frames, events) are encoded one by one and placed at
-their tick.
-
-A tick's messages are, in order: ``/sim/truth``; the irregular messages of that tick;
-``/rig/encoder``, ``/rig/torque`` and (when given) ``/controller/state`` — the order in which
-the simulated rig produces them.
+Per message: the JSON of its sample record (keys in field order, orjson's number format), its
+sequence, log and publish time, and the 100 ms chunk rule. The block's floats are formatted by
+one ``orjson`` call and :func:`vsctl.logio.bulk_kernels.pack_ticks` assembles the records; the
+irregular messages (frames, events) come encoded one by one. A tick's messages are, in order:
+``/sim/truth``; the tick's irregular messages; ``/rig/encoder``, ``/rig/torque`` and (when
+given) ``/controller/state``.
 """
 
 from __future__ import annotations
@@ -45,8 +41,8 @@ T: Value = ("f", F_T, 1)
 
 
 def channel_fields(n_theta: int) -> dict[str, list[tuple[str, Value]]]:
-    """Each one-per-tick channel's JSON fields in the writer's order (``_MESSAGES``) and
-    where their values are in a block's matrices."""
+    """Each one-per-tick channel's JSON fields (its sample record's, in order) and where
+    their values are in a block's matrices."""
     state: list[tuple[str, Value]] = [("tick", TICK), ("t", T), ("mode", ("s", I_MODE, 1))]
     state += [(name, ("floats", F_STATE + 2 * k, 2)) for k, name in enumerate(STATE_PAIRS)]
     state.append(("theta_hat", ("floats", F_STATE + 14, n_theta)))

@@ -68,11 +68,6 @@ class ReadQuality:
             return f"recovered {self.chunks_read} of {self.chunks_expected} chunks{skipped}"
         return f"recovered {self.chunks_read} chunks (total unknown){skipped}"
 
-    def read_phrase(self) -> str:
-        """How many chunks were read: ``read 12 of 299 chunks``."""
-        total = "?" if self.chunks_expected is None else str(self.chunks_expected)
-        return f"read {self.chunks_read} of {total} chunks"
-
     def warning(self) -> str:
         """The one line a command prints about a damaged input."""
         span = f" ({self.seconds_read:.3f} s)" if self.seconds_read is not None else ""

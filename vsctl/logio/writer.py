@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import datetime as dt
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Protocol
@@ -64,33 +64,21 @@ class TrialMetadata:
         }
 
 
-# The vsctl-log/1 message of each sample type: its topic and its JSON object (arrays as tuples,
-# which orjson writes as JSON arrays).
-_MESSAGES: dict[type, tuple[str, Callable[[Any], dict[str, Any]]]] = {
-    EncoderSample: (S.TOPIC_ENCODER, lambda s: {
-        "tick": s.tick, "t": s.t, "counts": s.counts, "q": s.q, "qd": s.qd}),
-    TorqueSample: (S.TOPIC_TORQUE, lambda s: {
-        "tick": s.tick, "t": s.t, "tau": s.tau, "tau_demand": s.tau_demand, "dac": s.dac}),
-    ControllerStateSample: (S.TOPIC_STATE, lambda s: {
-        "tick": s.tick, "t": s.t, "mode": s.mode, "xsd": s.xsd, "xsd_dot": s.xsd_dot,
-        "xs_hat": s.xs_hat, "xs_dot_hat": s.xs_dot_hat, "s_sdelta": s.s_sdelta,
-        "sq_hat": s.sq_hat, "xr_dot": s.xr_dot, "theta_hat": s.theta_hat}),
-    PixelSample: (S.TOPIC_CAMERA, lambda s: {
-        "frame": s.frame, "t": s.t, "tick": s.tick, "xs": s.xs, "valid": s.valid}),
-    TruthSample: (S.TOPIC_TRUTH, lambda s: {
-        "tick": s.tick, "t": s.t, "q": s.q, "qd": s.qd, "z": s.z, "xs": s.xs}),
-    Event: (S.TOPIC_EVENTS, lambda s: {
-        "t": s.t, "level": s.level, "code": s.code, "text": s.text, "data": s.data}),
+# The vsctl-log/1 channel of each sample type; a sample's fields, in order, are its message's
+# JSON object (tuples become JSON arrays).
+_TOPIC_OF: dict[type, str] = {
+    EncoderSample: S.TOPIC_ENCODER, TorqueSample: S.TOPIC_TORQUE,
+    ControllerStateSample: S.TOPIC_STATE, PixelSample: S.TOPIC_CAMERA,
+    TruthSample: S.TOPIC_TRUTH, Event: S.TOPIC_EVENTS,
 }
 
 
 def sample_message(sample: Sample) -> tuple[str, float, dict[str, Any]]:
     """(topic, rig time in s, JSON object) of a sample."""
-    entry = _MESSAGES.get(type(sample))
-    if entry is None:
+    topic = _TOPIC_OF.get(type(sample))
+    if topic is None:
         raise TypeError(f"not a sample: {sample!r}")
-    topic, obj = entry
-    return topic, sample.t, obj(sample)
+    return topic, sample.t, sample._asdict()
 
 
 class RecordTap(Protocol):
