@@ -95,7 +95,7 @@ def test_each_way_a_schema_or_channel_record_fails_to_parse_is_damage(record):
 def test_a_chunk_of_message_records_is_framed_by_the_kernel_alone(monkeypatch):
     """With ``compiled``, a chunk of message records is not walked again in Python (the
     kernel's answer is the answer), and a chunk with another record is."""
-    monkeypatch.setattr(C, "_HEAD", None)  # the Python walk's first step would fail
+    monkeypatch.setattr(C, "HEAD", None)  # the Python walk's first step would fail
     kept, channels = decode(TWO, True)
     assert kept == 2 and channels[2][0].payload(0) == b'{"b":22}'
     with pytest.raises(AttributeError):

@@ -18,6 +18,7 @@ import zlib
 from collections.abc import Callable, Container
 from dataclasses import dataclass
 from io import BytesIO
+from typing import TypeVar
 
 import numpy as np
 import zstandard
@@ -27,12 +28,21 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Schema
 from numpy.typing import NDArray
 
-_HEAD = struct.Struct("<BQ")  # opcode, record length
-_MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+MAGIC = b"\x89MCAP0\r\n"
+HEAD = struct.Struct("<BQ")  # opcode, record length
+MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+FOOTER = struct.Struct("<QQI")  # summary start, summary offset start, summary CRC
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed CRC
-_U32 = struct.Struct("<I")
+U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 MAX_CHUNK_BYTES = 1 << 30  # a chunk claiming more than this decompressed is damaged, not big
+R = TypeVar("R")
+
+
+def parse(read: Callable[[ReadDataStream], R], body: bytes | memoryview) -> R:
+    """One of the ``mcap`` package's records (``read``: its ``Schema.read``, …) from its
+    body; raises what ``read`` raises for a garbled one."""
+    return read(ReadDataStream(BytesIO(body)))
 
 
 @dataclass(frozen=True)
@@ -95,7 +105,7 @@ def chunk_payload(body: bytes | memoryview) -> bytes:
     if end < _CHUNK_HEAD.size + 4:
         raise ChunkDamage("is shorter than a chunk header")
     _, _, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
-    (name_len,) = _U32.unpack_from(body, 28)
+    (name_len,) = U32.unpack_from(body, 28)
     pos = 32 + name_len
     if pos + 8 > end:
         raise ChunkDamage("has a compression name running past the record")
@@ -134,8 +144,8 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
             return kept
     end = len(data)
     pos = 0
-    head = _HEAD.unpack_from
-    msg = _MSG.unpack_from
+    head = HEAD.unpack_from
+    msg = MSG.unpack_from
     message_op = Opcode.MESSAGE
     rows: dict[int, list[tuple[int, int, int, int, int]]] = {}
     while pos < end:
@@ -156,10 +166,9 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
                 rows.setdefault(channel_id, []).append(
                     (log_time, publish_time, seq, body_at + 22, pos))
         elif opcode == Opcode.SCHEMA or opcode == Opcode.CHANNEL:
-            stream = ReadDataStream(BytesIO(data[body_at:pos]))
             try:
-                record = (Schema.read(stream) if opcode == Opcode.SCHEMA
-                          else Channel.read(stream))
+                record = parse(Schema.read if opcode == Opcode.SCHEMA else Channel.read,
+                               data[body_at:pos])
             except (McapError, struct.error, UnicodeDecodeError):
                 raise ChunkDamage("has an unreadable schema or channel record") from None
             if isinstance(record, Schema):

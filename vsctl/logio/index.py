@@ -17,18 +17,14 @@ import struct
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from io import BytesIO
+from typing import Any
 
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Metadata, Statistics
 
-from vsctl.logio.chunks import ChunkDamage, Part
+from vsctl.logio.chunks import FOOTER, HEAD, MAGIC, ChunkDamage, Part, R, parse
 
-_HEAD = struct.Struct("<BQ")
-_FOOTER = struct.Struct("<QQI")
-MAGIC = b"\x89MCAP0\r\n"
 _ERRORS = (McapError, struct.error, UnicodeDecodeError, ValueError)
 
 
@@ -59,10 +55,10 @@ def read_summary(buf: memoryview) -> Summary | None:
     at = size - 8 - 29
     if at < 8 or bytes(buf[size - 8:]) != MAGIC:
         return None
-    opcode, length = _HEAD.unpack_from(buf, at)
+    opcode, length = HEAD.unpack_from(buf, at)
     if opcode != Opcode.FOOTER or length != 20:
         return None
-    summary_start, _, crc = _FOOTER.unpack_from(buf, at + 9)
+    summary_start, _, crc = FOOTER.unpack_from(buf, at + 9)
     if not summary_start or summary_start > at:
         return None
     if crc == 0 or zlib.crc32(buf[summary_start:at + 9 + 16]) != crc:
@@ -73,19 +69,19 @@ def read_summary(buf: memoryview) -> Summary | None:
     pos = summary_start
     try:
         while pos < at:
-            opcode, length = _HEAD.unpack_from(buf, pos)
+            opcode, length = HEAD.unpack_from(buf, pos)
             body = buf[pos + 9:pos + 9 + length]
             pos += 9 + length
             if opcode == Opcode.CHANNEL:
-                ch = Channel.read(ReadDataStream(BytesIO(body)))
+                ch = parse(Channel.read, body)
                 channels[ch.id] = ch.topic
             elif opcode == Opcode.CHUNK_INDEX:
-                ci = ChunkIndex.read(ReadDataStream(BytesIO(body)))
+                ci = parse(ChunkIndex.read, body)
                 keys = frozenset(ci.message_index_offsets) if ci.message_index_offsets else None
                 chunks.append(ChunkInfo(ci.chunk_start_offset, ci.message_start_time,
                                         ci.message_end_time, keys))
             elif opcode == Opcode.STATISTICS:
-                stats = Statistics.read(ReadDataStream(BytesIO(body)))
+                stats = parse(Statistics.read, body)
     except _ERRORS:
         return None
     if not chunks or (stats is not None and stats.chunk_count != len(chunks)):
@@ -94,19 +90,28 @@ def read_summary(buf: memoryview) -> Summary | None:
     return Summary(channels, chunks, chunks[0].offset)
 
 
-def prelude_metadata(buf: memoryview, end: int) -> dict[str, dict[str, str]]:
-    """The Metadata records before the first chunk (vsctl writes them there)."""
-    out: dict[str, dict[str, str]] = {}
+def prelude(buf: memoryview, end: int, opcode: int, read: Callable[[Any], R]) -> list[R]:
+    """The records of ``opcode`` before byte ``end`` (the first chunk: vsctl writes its
+    metadata and channels there), parsed by ``read``, up to the first that does not parse
+    (the linear read that follows names the damage)."""
+    out: list[R] = []
     pos = 8
     try:
         while pos + 9 <= end:
-            opcode, length = _HEAD.unpack_from(buf, pos)
-            if opcode == Opcode.METADATA:
-                meta = Metadata.read(ReadDataStream(BytesIO(buf[pos + 9:pos + 9 + length])))
-                out.setdefault(meta.name, dict(meta.metadata))
+            op, length = HEAD.unpack_from(buf, pos)
+            if op == opcode:
+                out.append(parse(read, buf[pos + 9:pos + 9 + length]))
             pos += 9 + length
     except _ERRORS:
-        pass  # the linear read that follows names the damage
+        pass
+    return out
+
+
+def prelude_metadata(buf: memoryview, end: int) -> dict[str, dict[str, str]]:
+    """The Metadata records before byte ``end``, by name (the first of a name)."""
+    out: dict[str, dict[str, str]] = {}
+    for meta in prelude(buf, end, Opcode.METADATA, Metadata.read):
+        out.setdefault(meta.name, dict(meta.metadata))
     return out
 
 

@@ -8,34 +8,37 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Callable, Container, Iterable
+from collections.abc import Container, Iterable
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
-from typing import TypeVar
 
 import numpy as np
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Header, Metadata, Schema, Statistics
 from numpy.typing import NDArray
 
 from vsctl.errors import LogError
-from vsctl.logio.chunks import ChunkDamage, Part, part_of, read_chunk
+from vsctl.logio.chunks import (
+    FOOTER,
+    HEAD,
+    MAGIC,
+    MSG,
+    U32,
+    ChunkDamage,
+    Part,
+    parse,
+    part_of,
+    read_chunk,
+)
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.quality import ReadQuality
 from vsctl.logio.select import Window
 
 NS = 1_000_000_000
-MAGIC = b"\x89MCAP0\r\n"
-_HEAD = struct.Struct("<BQ")
-_FOOTER = struct.Struct("<QQI")
-_U32 = struct.Struct("<I")
 # every opcode of MCAP 0x01-0x0F; anything else in a vsctl-log/1 file is damage
 _KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
-R = TypeVar("R")
 
 
 def _none() -> NDArray[np.int64]:
@@ -125,10 +128,6 @@ class ScanResult:
         return self.quality.damage()
 
 
-def _parse(record_type: Callable[[ReadDataStream], R], body: bytes | memoryview) -> R:
-    return record_type(ReadDataStream(BytesIO(body)))
-
-
 _RECORD_ERRORS = (McapError, struct.error, UnicodeDecodeError)  # a torn or garbled record
 
 
@@ -172,7 +171,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
         if pos + 9 > size:
             q.stopped_at = f"byte {pos} (a record header cut short by the end of the file)"
             break
-        opcode, length = _HEAD.unpack_from(buf, pos)
+        opcode, length = HEAD.unpack_from(buf, pos)
         body_at = pos + 9
         end = body_at + length
         if end > size:
@@ -203,7 +202,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
             elif opcode == Opcode.MESSAGE_INDEX:
                 pass  # offsets into the chunk just read: not needed for a linear read
             elif opcode == Opcode.MESSAGE:
-                channel_id, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
+                channel_id, seq, log_time, publish_time = MSG.unpack_from(body, 0)
                 if wanted is None or channel_id in wanted:
                     parts = columns.get(channel_id)
                     if parts is None:
@@ -212,13 +211,13 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                         parts.append(part_of(bytes(body), [(log_time, publish_time, seq, 22,
                                                             len(body))]))
             elif opcode == Opcode.SCHEMA:
-                schema = _parse(Schema.read, body)
+                schema = parse(Schema.read, body)
                 if in_summary:
                     summary_schemas.setdefault(schema.id, schema)
                 else:
                     on_schema(schema)
             elif opcode == Opcode.CHANNEL:
-                channel = _parse(Channel.read, body)
+                channel = parse(Channel.read, body)
                 if in_summary:
                     summary_channels.setdefault(channel.id, channel)
                 else:
@@ -227,30 +226,30 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                 if out.header is not None:
                     q.problems.append(f"a second header record at {where}")
                 else:
-                    out.header = _parse(Header.read, body)
+                    out.header = parse(Header.read, body)
             elif opcode == Opcode.METADATA:
-                meta = _parse(Metadata.read, body)
+                meta = parse(Metadata.read, body)
                 out.metadata.setdefault(meta.name, dict(meta.metadata))
             elif opcode == Opcode.ATTACHMENT:
                 if len(body) < 4:
                     raise struct.error("attachment record too short")
-                (crc,) = _U32.unpack_from(body, len(body) - 4)
+                (crc,) = U32.unpack_from(body, len(body) - 4)
                 if crc != 0 and zlib.crc32(body[:-4]) != crc:
                     q.crc_failures.append(f"attachment at {where} fails its CRC")
                 else:
-                    att = _parse(Attachment.read, body)
+                    att = parse(Attachment.read, body)
                     out.attachments.setdefault(att.name, bytes(att.data))
             elif opcode == Opcode.DATA_END:
-                (data_crc,) = _U32.unpack_from(body, 0)
+                (data_crc,) = U32.unpack_from(body, 0)
                 if data_crc != 0 and zlib.crc32(buf[:pos]) != data_crc:
                     q.crc_failures.append("the data section fails its CRC")
                 in_summary = True
             elif opcode == Opcode.STATISTICS:
-                stats = _parse(Statistics.read, body)
+                stats = parse(Statistics.read, body)
             elif opcode == Opcode.CHUNK_INDEX:
                 chunk_indexes += 1
             elif opcode == Opcode.FOOTER:
-                summary_start, _, summary_crc = _FOOTER.unpack_from(body, 0)
+                summary_start, _, summary_crc = FOOTER.unpack_from(body, 0)
                 q.footer = True
                 if bytes(buf[end:end + 8]) != MAGIC:
                     q.problems.append("the file does not end with the MCAP magic after its "

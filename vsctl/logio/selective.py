@@ -10,22 +10,18 @@ CRC over the whole file. Without an intact summary the whole file is read and th
 
 from __future__ import annotations
 
-import struct
 from collections.abc import Container, Iterable
-from io import BytesIO
 from pathlib import Path
 
 import numpy as np
 import orjson
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Schema
 
 from vsctl.errors import LogError
 from vsctl.logio import index as ix
 from vsctl.logio import schemas as S
-from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
+from vsctl.logio.chunks import HEAD, ChunkDamage, Part, read_chunk
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.scanner import RawChannel, ScanResult, count_read, finish, scan_records
@@ -50,7 +46,8 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     # chunks holding schema or channel records (as the mcap library writes them): decoded to
     # plan, then read again in order so that the read registers their channels
     in_order: set[int] = set()
-    defined = _prelude_channels(buf, summary.first_chunk)  # channel ids with a record seen
+    # the ids of the channels whose record has been seen
+    defined = {ch.id for ch in ix.prelude(buf, summary.first_chunk, Opcode.CHANNEL, Channel.read)}
 
     def decode(k: int) -> dict[int, list[Part]] | None:
         offset = summary.chunks[k].offset
@@ -123,29 +120,12 @@ def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: 
     return out
 
 
-def _prelude_channels(buf: memoryview, end: int) -> set[int]:
-    """The ids of the Channel records before the first chunk (vsctl writes them there), as
-    :func:`vsctl.logio.index.prelude_metadata` reads its metadata records."""
-    out: set[int] = set()
-    pos = 8
-    try:
-        while pos + 9 <= end:
-            opcode, length = struct.unpack_from("<BQ", buf, pos)
-            if opcode == Opcode.CHANNEL:
-                body = buf[pos + 9:pos + 9 + length]
-                out.add(Channel.read(ReadDataStream(BytesIO(body))).id)
-            pos += 9 + length
-    except (McapError, struct.error, UnicodeDecodeError, ValueError):
-        pass  # the linear read names the damage
-    return out
-
-
 def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str], compiled: bool,
                   defined: set[int]) -> tuple[dict[int, list[Part]] | ChunkDamage, bool]:
     """The chunk at ``offset`` decoded onto the summary's ``channels`` (id → topic), and
     whether it holds schema or channel records (each channel must be the summary's channel
     of its id; their ids are added to ``defined``)."""
-    head = struct.unpack_from("<BQ", buf, offset)
+    head = HEAD.unpack_from(buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, list[Part]] = {cid: [] for cid in channels}
     records = False
