@@ -202,18 +202,12 @@ def _read_messages_compiled(data: bytes, wanted: Container[int] | None,
     if status != K.OK:
         raise ChunkDamage(_DAMAGE[status])
     chan = chan[:n]
-    present = np.unique(chan).tolist()
-    keep = [cid for cid in present if wanted is None or cid in wanted]
+    keep = [cid for cid in np.unique(chan).tolist() if wanted is None or cid in wanted]
     for cid in keep:
         if cid not in channels:
             raise ChunkDamage(f"has a message on unknown channel {cid}")
     kept = 0
     for cid in keep:
-        if len(present) == 1:
-            channels[cid].append(Part(data, log_t[:n], pub_t[:n], seq[:n], start[:n],
-                                      stop[:n]))
-            kept += n
-            continue
         idx = np.flatnonzero(chan == cid)
         channels[cid].append(Part(data, log_t[idx], pub_t[idx], seq[idx], start[idx],
                                   stop[idx]))

@@ -198,9 +198,8 @@ def numeric_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | N
     if not raw or kinds is None:
         return None
     first = raw[0]
-    try:
-        layout = loads_object(first)
-    except orjson.JSONDecodeError:
+    layout = _object(first)
+    if layout is None:
         return None
     widths: list[int] = []
     for key, value in layout.items():
@@ -250,11 +249,13 @@ def numeric_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | N
     return cols
 
 
-def loads_object(data: bytes) -> dict[str, Any]:
-    obj = orjson.loads(data)
-    if not isinstance(obj, dict):
-        raise orjson.JSONDecodeError("not an object", "", 0)
-    return obj
+def _object(data: bytes) -> dict[str, Any] | None:
+    """A message's JSON object (None: not valid JSON, or not an object)."""
+    try:
+        obj = orjson.loads(data)
+    except orjson.JSONDecodeError:
+        return None
+    return obj if isinstance(obj, dict) else None
 
 
 def compiled_columns(topic: str, payloads: list[bytes] | tuple[bytes, NDArray[np.int64],
@@ -279,11 +280,8 @@ def compiled_columns(topic: str, payloads: list[bytes] | tuple[bytes, NDArray[np
     if not n or kinds is None:
         return None
     first = blob[int(starts[0]):int(ends[0])]
-    try:
-        layout = loads_object(first)
-    except orjson.JSONDecodeError:
-        return None
-    if set(layout) != set(kinds):
+    layout = _object(first)
+    if layout is None or set(layout) != set(kinds):
         return None  # a field missing or one vsctl-log/1 does not define: the checked path
     widths: dict[str, int] = {}  # 0: a scalar; k > 0: a list of k scalars
     for key, value in layout.items():
@@ -322,11 +320,8 @@ def compiled_columns(topic: str, payloads: list[bytes] | tuple[bytes, NDArray[np
             return None
     kind2 = kind.reshape(n, nvals)
     values2 = values.reshape(n, nvals)
-    at: dict[str, int] = {}
-    pos = 0
-    for key, w in widths.items():
-        at[key] = pos
-        pos += max(w, 1)
+    spans = [max(w, 1) for w in widths.values()]  # a field's values in a message's
+    at = dict(zip(widths, (np.cumsum(spans) - spans).tolist(), strict=True))  # its first
     cols: dict[str, NDArray[Any]] = {}
     for key, fk in kinds.items():
         w = widths[key]

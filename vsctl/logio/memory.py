@@ -32,10 +32,8 @@ class KeptLog:
     def __init__(self, topics: Collection[str] | None = None) -> None:
         self._wanted = topics  # the channels kept (None: every one)
         self._parts: list[bytes] = []
-        self._channel: list[NDArray[np.int64]] = []
-        self._time: list[NDArray[np.int64]] = []
-        self._start: list[NDArray[np.int64]] = []
-        self._end: list[NDArray[np.int64]] = []
+        # per part: its kept records' channel ids, log times, and starts and ends in the buffer
+        self._records: list[tuple[NDArray[np.int64], ...]] = []
         self._size = 0
         self._topics: dict[int, str] = {}
 
@@ -61,10 +59,8 @@ class KeptLog:
             end = np.cumsum(length)
             start = end - length
         self._parts.append(data.tobytes())
-        self._channel.append(channel[keep])
-        self._time.append(packed.time[:n][keep])
-        self._start.append(self._size + start)
-        self._end.append(self._size + end)
+        self._records.append((channel[keep], packed.time[:n][keep], self._size + start,
+                              self._size + end))
         self._size += len(data)
 
     def trial_log(self, path: Path, writer: LogWriter, rig_toml: str | None) -> TrialLog:
@@ -72,14 +68,10 @@ class KeptLog:
         has finished it (``rig_toml``: its attachment)."""
         buffer = b"".join(self._parts)
         raw = np.frombuffer(buffer, dtype=np.uint8)
-        channel = np.concatenate(self._channel) if self._channel else np.zeros(0, np.int64)
-        log_time = np.concatenate(self._time) if self._time else np.zeros(0, np.int64)
-        start = np.concatenate(self._start) if self._start else np.zeros(0, np.int64)
-        end = np.concatenate(self._end) if self._end else np.zeros(0, np.int64)
+        joined = [np.concatenate(c) for c in zip(*self._records, strict=True)]
+        channel, log_time, start, end = joined or [np.zeros(0, np.int64)] * 4
         # the record's sequence: u32 little-endian, 11 bytes into its header
-        seq = np.zeros(len(start), dtype=np.int64)
-        for k in range(4):
-            seq |= raw[start + 11 + k].astype(np.int64) << (8 * k)
+        seq = raw[start[:, None] + np.arange(11, 15)].view("<u4")[:, 0].astype(np.int64)
         channels: dict[str, ChannelData] = {}
         for cid, topic in self._topics.items():
             mine = np.flatnonzero(channel == cid)

@@ -10,7 +10,7 @@ CRC over the whole file. Without an intact summary the whole file is read and th
 
 from __future__ import annotations
 
-from collections.abc import Container, Iterable
+from collections.abc import Container
 from pathlib import Path
 
 import numpy as np
@@ -95,13 +95,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
                if all(c.offset in read for c in summary.chunks if c.holds(cid))}
     merge = {offset: got for offset, got in decoded.items() if offset not in in_order}
     out = scan_records(path, buf, len(buf), chosen, ChunkPlan(offsets, merge, counted, note))
-    _keep_topics(out, chosen)
-    if window is not None:
-        _cut(out, lo, hi)
-        out.window = window
-    out.selected = frozenset(chosen) if select.topics else None
-    count_read(out)
-    return out
+    return _narrowed(out, chosen, select, window, lo, hi)
 
 
 def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: Selection,
@@ -109,13 +103,25 @@ def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: 
     """A whole linear read cut to ``select``. A window is placed on the whole trial (its end,
     its events), as through the index: every topic is read for it."""
     out = scan_records(path, buf, len(buf), None if select.windowed else topics)
-    chosen = _chosen(out.channels.values(), topics, select, path)
-    if select.windowed:
-        out.window, lo, hi = _window(out.channels, out.metadata, select, path)
-        _cut(out, lo, hi)
-    _keep_topics(out, chosen)
-    out.selected = frozenset(chosen) if select.topics else None
+    available = sorted({ch.topic for ch in out.channels.values()})
+    chosen = {t for t in select.matching(available, str(path)) if topics is None or t in topics}
+    window, lo, hi = (_window(out.channels, out.metadata, select, path) if select.windowed
+                      else (None, 0, 0))
     out.quality.selection_note = f"{why}: every chunk read, then cut to the selection"
+    return _narrowed(out, chosen, select, window, lo, hi)
+
+
+def _narrowed(out: ScanResult, chosen: set[str], select: Selection, window: Window | None,
+              lo: int, hi: int) -> ScanResult:
+    """``out`` cut to the ``chosen`` topics and (``window`` not None) to the messages with
+    publish time in [lo, hi] (the window, closed); its messages and span counted again."""
+    for ch in out.channels.values():
+        if ch.topic not in chosen:
+            ch.keep(slice(0, 0))
+        elif window is not None and len(ch):
+            ch.keep(np.flatnonzero((ch.publish_time >= lo) & (ch.publish_time <= hi)))
+    out.window = window
+    out.selected = frozenset(chosen) if select.topics else None
     count_read(out)
     return out
 
@@ -128,25 +134,20 @@ def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str], compil
     head = HEAD.unpack_from(buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, list[Part]] = {cid: [] for cid in channels}
-    records = False
+    records: list[Schema | Channel] = []
 
     def in_chunk(record: Channel) -> None:
-        nonlocal records
         if channels.get(record.id) != record.topic:
             raise ChunkDamage(f"holds channel {record.id} ({record.topic}), which the "
                               "summary does not list")
-        records = True
+        records.append(record)
         defined.add(record.id)
 
-    def schema(_record: Schema) -> None:
-        nonlocal records
-        records = True
-
     try:
-        read_chunk(body, None, cols, schema, in_chunk, compiled)
+        read_chunk(body, None, cols, records.append, in_chunk, compiled)
     except ChunkDamage as err:
-        return err, records
-    return cols, records
+        return err, bool(records)
+    return cols, bool(records)
 
 
 def _spans(cols: dict[int, list[Part]] | None) -> dict[int, ix.Span] | None:
@@ -236,23 +237,3 @@ def _pd_end(trial: dict[str, str]) -> float | None:
     except (orjson.JSONDecodeError, KeyError, TypeError):
         return None
     return float(value) if isinstance(value, int | float) else None
-
-
-def _chosen(channels: Iterable[RawChannel], topics: Container[str] | None,
-            select: Selection, path: Path) -> set[str]:
-    available = sorted({ch.topic for ch in channels})
-    chosen = select.matching(available, str(path))
-    return {t for t in chosen if topics is None or t in topics}
-
-
-def _keep_topics(out: ScanResult, chosen: set[str]) -> None:
-    for ch in out.channels.values():
-        if ch.topic not in chosen:
-            ch.keep(slice(0, 0))
-
-
-def _cut(out: ScanResult, lo: int, hi: int) -> None:
-    """Keep the messages with publish time in [lo, hi] (the window, closed)."""
-    for ch in out.channels.values():
-        if len(ch):
-            ch.keep(np.flatnonzero((ch.publish_time >= lo) & (ch.publish_time <= hi)))
