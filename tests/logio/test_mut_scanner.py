@@ -112,7 +112,7 @@ def test_every_message_reads_as_mcaps_reader_reads_it(chunked):
     assert q.messages_read == len(MESSAGES)
     times = [m[1] for m in MESSAGES]  # the first is on /b, the last on /a
     assert q.seconds_read == (max(times) - min(times)) / 1e9
-    assert raw.complete and raw.damage is None
+    assert raw.quality.complete and raw.quality.damage() is None
 
 
 def test_only_the_topics_asked_for_are_kept():

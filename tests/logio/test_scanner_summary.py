@@ -79,7 +79,7 @@ def test_a_channel_without_messages_is_in_the_summary_only():
 def test_a_valid_file_of_the_mcap_library_reads_complete(tmp_path, n):
     raw = scan(written_to(tmp_path, "x.mcap", written(n)))
     q = raw.quality
-    assert q.problems == [] and q.crc_failures == [] and q.complete and raw.damage is None
+    assert q.problems == [] and q.crc_failures == [] and q.complete and q.damage() is None
     [ch] = raw.channels.values()  # the summary's channel, with the messages the file holds
     assert (ch.topic, ch.message_encoding, ch.schema_name, ch.schema_encoding,
             ch.schema_data) == ("/x", "json", "s", "jsonschema", b"{}")

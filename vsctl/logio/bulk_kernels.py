@@ -1,19 +1,12 @@
-"""Compiled kernels of the bulk writer: MCAP message records of a block of ticks, assembled
-byte by byte into one preallocated buffer.
+"""Compiled kernels of the bulk writer (:mod:`vsctl.logio.bulk`): a block's MCAP Message
+records assembled byte by byte into one preallocated buffer.
 
-The numbers are formatted by ``orjson`` (one call per block on a flat float array, so the
-text is orjson's own); :func:`number_bounds` finds where each number starts and ends in that
-text, and :func:`pack_ticks` copies them into each message's JSON following a *program*: per
-channel, a list of operations (literal bytes, then one value: the tick, a float number, an
-integer, or one of a few strings), built by :mod:`vsctl.logio.bulk` from the channel's field
-list. Integers are written here in decimal (what ``orjson`` writes for an ``int``). Messages
-that are not one per tick (frames, events) come already encoded and are copied in at their row.
-
-Each message is an MCAP Message record (opcode 0x05: record length, channel id u16, sequence
-u32, log time u64, publish time u64 — the same for a tick's messages — then the JSON),
-little-endian. The 100 ms flush rule of :class:`vsctl.logio.writer.LogWriter` is applied per
-message: a message at rig time ``t ≥ next_flush`` ends the open chunk after it, and
-``next_flush = t + every``.
+:func:`number_bounds` finds where each number starts and ends in ``orjson``'s text of the
+block's floats; :func:`pack_ticks` copies them into each message's JSON following a program per
+channel (literal bytes, then one value: the tick, a run of floats, an integer — in decimal, as
+``orjson`` writes it — or one of a few strings). A record is little-endian: opcode 0x05, record
+length, channel id u16, sequence u32, log and publish time, then the JSON. A message at rig time
+``t ≥ next_flush`` ends the open chunk after it, and ``next_flush = t + every``.
 """
 
 from __future__ import annotations
@@ -40,10 +33,8 @@ MESSAGE_OPCODE = 0x05
 
 
 def _inline(fn: F) -> F:
-    """A helper of the kernels below, compiled on its own (numba's inlining into the callers,
-    ``inline="always"``, made the writer's kernels slower to compile — 10.7 against 8.1 s of
-    CPU, from an empty cache — and no faster to run); the function itself when the JIT is
-    off."""
+    """A helper of the kernels below, compiled on its own (inlined, ``inline="always"``, the
+    writer's kernels compile slower and run no faster); the function itself, JIT off."""
     return cast(F, numba.njit(cache=True)(fn))
 
 
@@ -75,8 +66,8 @@ def _put_le(buf: Bytes, pos: int, value: int, width: int) -> None:
 
 @_inline
 def _put_bytes(buf: Bytes, pos: int, src: Bytes, start: int, length: int) -> int:
-    """``length`` bytes of ``src`` from ``start``. (Unsigned indexes: compiled, they need no
-    wrap-around check for negative indexes, which makes the copy three times faster.)"""
+    """``length`` bytes of ``src`` from ``start`` (unsigned indexes: compiled, they need no
+    wrap-around check for negative indexes)."""
     to, at = np.uint64(pos), np.uint64(start)
     for k in range(np.uint64(length)):
         buf[to + k] = src[at + k]

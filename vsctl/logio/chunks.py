@@ -1,14 +1,11 @@
-"""Decoding MCAP chunks, checked: the reader's hot path.
+"""Decoding MCAP chunks, checked: the reader's hot path (docs/log-format.md, *How it reads*).
 
-``mcap``'s own chunk parser builds a record object per message through a byte stream
-(≈ 8 µs a message); a trial has ~120 000 messages. Here message records are sliced straight out
-of the decompressed chunk with ``struct.unpack_from`` and only the wanted channels are kept;
-the rare schema and channel records inside chunks are still parsed by ``mcap``'s classes.
-
-A chunk is delivered whole or not at all: it must decompress to the size its header states,
-match its ``uncompressed_crc`` (when the writer recorded one) and hold only well-framed schema,
-channel and message records. Anything else raises :class:`ChunkDamage`, and the reader skips
-the chunk. Tested to yield exactly what ``mcap.stream_reader`` yields on intact files.
+Message records are sliced straight out of the decompressed chunk, no record object per
+message, and only the wanted channels are kept; the rare schema and channel records inside
+chunks are parsed by ``mcap``'s classes. A chunk is delivered whole or not at all: it must
+decompress to the size its header states, match its ``uncompressed_crc`` (when the writer
+recorded one) and hold only well-framed schema, channel and message records. Anything else
+raises :class:`ChunkDamage`, and the reader skips the chunk.
 """
 
 from __future__ import annotations

@@ -157,7 +157,7 @@ def remap_rig_clock(path: Path) -> int:
     from vsctl.logio.reader import scan
 
     raw = scan(path)
-    if not raw.complete:
+    if not raw.quality.complete:
         return 0
     shift = clock_shift_ns(raw)
     tmp = path.with_name(path.name + ".remap")

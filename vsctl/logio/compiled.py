@@ -1,9 +1,7 @@
-"""When the reader uses its compiled kernels (:mod:`vsctl.logio.kernels`).
-
-Importing numba costs a few tenths of a second, more than the kernels save on a small log;
-so the reader uses them for a channel or a chunk large enough (``MIN_MESSAGES``) or once numba
-is loaded anyway, and never under ``NUMBA_DISABLE_JIT=1`` (the kernels would run as Python
-byte loops; the pure-Python paths are faster there). Every path gives the same result (tests).
+"""When the reader uses its compiled kernels (:mod:`vsctl.logio.kernels`): for a channel or a
+chunk large enough to pay numba's import (``MIN_MESSAGES``), or once numba is loaded anyway;
+never under ``NUMBA_DISABLE_JIT=1``, where the kernels would run as Python byte loops, slower
+than the pure-Python paths. Every path gives the same result.
 """
 
 from __future__ import annotations

@@ -1,13 +1,8 @@
-"""The summary section's chunk indexes, and which chunks a selection needs.
-
-MCAP's summary lists every chunk with its offset, the log-time range of its messages and the
-channels it holds (the keys of its message-index offsets). The reader uses it to decompress
-only the chunks that can hold a selected message. Which chunks hold a rig-time window is found
-from the chunks themselves: each channel's messages are in rig-time order in the file (vsctl's
-writer and recorder append them so), so for every channel a galloping search over its chunks
-— starting where the index's log times put the window — finds the first chunk that reaches the
-window's start and the last that begins before its end, decoding only the chunks it looks at.
-The order is checked on every chunk decoded; a file where it does not hold is read whole.
+"""The summary section's chunk indexes, and which chunks a selection needs (the steps:
+docs/log-format.md, *Reading part of a log*). Each channel's messages are in rig-time order in
+the file, so a galloping search over a channel's chunks, from where the index's log times put
+the window, finds the first that reaches the window's start and the last that begins before its
+end, decoding only the chunks it looks at; a file where the order does not hold is read whole.
 """
 
 from __future__ import annotations

@@ -1,23 +1,14 @@
-"""Compiled kernels of the reader: record framing of a chunk, and JSON messages to columns.
+"""Compiled kernels of the reader (docs/log-format.md, *How it reads*), plain byte loops
+compiled with numba (:func:`vsctl.jit.kernel`); the reader calls them only with the JIT on. Its
+pure-Python paths give the same results and are the reference the tests hold them to.
 
-Both walk bytes, so they are written as plain loops and compiled with numba
-(:func:`vsctl.jit.kernel`); the reader calls them only when the JIT is on (under
-``NUMBA_DISABLE_JIT=1`` it uses its pure-Python paths, which give the same results and are
-the reference the tests compare these kernels with).
-
-:func:`frame_messages` slices the message records out of a decompressed chunk: channel,
-sequence, log and publish time, payload span — no Python object per message.
-
-:func:`tokenize` checks that every JSON message of a channel has the layout of a template
-(the first message with every value replaced by a placeholder: the same keys in the same order,
-the same nesting, the same array lengths, no whitespace difference) and records each value's
-kind and text: numbers in JSON's strict grammar, ``null``, ``true``, ``false`` and strings
-without escapes. Numbers that Clinger's fast path converts exactly (a significand of at most
-2^53 and a power of ten of at most 22 either way: one correctly rounded IEEE multiplication or
-division of two exact doubles) are converted here; the others are copied out as text for one
-``orjson.loads`` (correctly rounded). Anything else — another layout, an escape, an invalid
-number — stops the kernel, and the reader's checked path decodes the channel and names the
-problem.
+:func:`frame_messages` slices the message records out of a decompressed chunk into arrays.
+:func:`tokenize` checks that every JSON message of a channel has the layout of a template (the
+first message, its values replaced by a placeholder) and records each value's kind and text.
+Numbers that Clinger's fast path converts exactly (a significand of at most 2^53 and a power of
+ten of at most 22 either way) are converted here, the others copied out as text for one
+``orjson.loads``; another layout, an escape or an invalid number stops the kernel, and the
+reader's checked path decodes the channel and names the problem.
 """
 
 from __future__ import annotations
@@ -53,8 +44,7 @@ T_OK, T_LAYOUT, T_SYNTAX = 0, 1, 2
 
 _POW10 = np.array([10.0**k for k in range(23)], dtype=np.float64)  # exact doubles
 # Array indexes in the tokenizer are cast to unsigned (``a[_U(i)]``, the same bits: every index
-# there is ≥ 0): compiled, a signed index costs a wrap-around check for a negative value at each
-# access; without them ``tokenize`` runs about twice as fast (docs/speed.md).
+# there is ≥ 0): compiled, a signed index costs a wrap-around check at each access.
 _U = np.uint64
 _MAX_EXACT = 2**53
 

@@ -1,12 +1,9 @@
-"""A chunked MCAP writer with a fast message path.
-
-The ``mcap`` package's ``Writer`` builds a record object and a byte stream per message (≈ 6 µs);
-a 1 kHz trial has ~120 000 messages. Here message records, packed by the caller, go into the
-open chunk a block at a time; every structural record (header, schemas, channels, metadata,
-attachments, chunks, message indexes, statistics, summary, footer) is serialised by the ``mcap``
-package's own record classes, so the file layout is the library's. Schemas and channels are
-written in the data section before the first chunk (so a torn file keeps them) and repeated in
-the summary. Tests read every file back with ``mcap``'s readers.
+"""A chunked MCAP writer with a fast message path (docs/speed.md, *The writer*): message
+records, packed by the caller, go into the open chunk a block at a time; every structural
+record (header, schemas, channels, metadata, attachments, chunks, message indexes, statistics,
+summary, footer) is serialised by the ``mcap`` package's own record classes. Schemas and
+channels are written in the data section before the first chunk (so a torn file keeps them)
+and repeated in the summary.
 """
 
 from __future__ import annotations
@@ -38,10 +35,7 @@ from mcap.records import (
 from numpy.typing import NDArray
 
 MAGIC = b"\x89MCAP0\r\n"
-# zstd level 1 with one reused compression context: on a 30 s trial's 100 ms chunks about a
-# third of the CPU of a fresh level-3 context per chunk, for a file of about the same size
-# (benchmarks/speed.py prints both)
-ZSTD_LEVEL = 1
+ZSTD_LEVEL = 1  # with one reused compression context (benchmarks/speed.py weighs it)
 
 
 class McapSink:

@@ -1,12 +1,10 @@
 """The reader: a vsctl-log/1 file into a :class:`~vsctl.logio.trial.TrialLog`.
 
-One linear pass over the file's records, checking every CRC it carries, so a file whose writer
-died — no footer, no summary — is read up to its last complete chunk, and the result says so
-(``complete`` is False). A :class:`~vsctl.logio.select.Selection` (topics, a rig-time window)
-decompresses only the chunks that can hold a selected message, found through the summary's
-chunk index (:mod:`vsctl.logio.index`); the records between them are still walked and the data
-section's CRC still checked, so damage anywhere in the file is still found. Analysis code uses
-:class:`TrialLog`, never ``mcap`` itself.
+One linear pass over the file's records, checking every CRC it carries: a file whose writer
+died is read up to its last complete chunk, and the result says so (docs/log-format.md,
+*Damaged logs*). A :class:`~vsctl.logio.select.Selection` decompresses only the chunks that can
+hold a selected message (:mod:`vsctl.logio.selective`). Analysis code uses :class:`TrialLog`,
+never ``mcap`` itself.
 """
 
 from __future__ import annotations

@@ -49,5 +49,6 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
     if last is not None and enc is not None:  # publish time is rig time mapped onto the epoch
         first_t = float(orjson.loads(enc.payload(0))["t"])
         rig_time = (last - int(enc.publish_time[0])) / NS + first_t
-    return RecoverResult(out, raw.complete, {c.topic: len(c) for c in
-                                             raw.channels.values()}, rig_time, raw.damage)
+    q = raw.quality
+    return RecoverResult(out, q.complete, {c.topic: len(c) for c in raw.channels.values()},
+                         rig_time, q.damage())

@@ -117,16 +117,6 @@ class ScanResult:
     window: Window | None = None  # the rig-time window read (None: the whole trial)
     selected: frozenset[str] | None = None  # the topics read (None: every topic)
 
-    @property
-    def complete(self) -> bool:
-        """The whole file (or every chunk the selection needs) was read and every CRC and
-        count matched."""
-        return self.quality.complete
-
-    @property
-    def damage(self) -> str | None:
-        return self.quality.damage()
-
 
 _RECORD_ERRORS = (McapError, struct.error, UnicodeDecodeError)  # a torn or garbled record
 

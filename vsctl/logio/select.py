@@ -1,13 +1,10 @@
-"""What a command reads of a log: topics (``--topics``) and a time window (``--from/--to``).
+"""What a command reads of a log: topics (``--topics``) and a rig-time window (``--from/--to``,
+their syntax in docs/cli.md, *Reading part of a log*).
 
 A :class:`Selection` is what the user asked for, before the log is opened; the reader turns it
 into a :class:`Window` once it knows the trial (its events, its end, its PD initialisation).
-Times are rig time in seconds from the trial start (the ``t`` of every message); the window is
-closed, ``from ≤ t ≤ to``, and must lie inside the trial. A time is a number of seconds, or a
-name with an optional offset: ``start`` (0 s), ``end`` (the last message of the trial),
-``pd-end`` (the end of the PD initialisation, ``trajectory.pd_init_s`` of the trial's own
-configuration, visual-servo trials), or the code of an event on ``/rig/events`` (its first
-occurrence), e.g. ``end-10``, ``pd-end+2``, ``saturation-0.5``.
+Times are rig time in seconds from the trial start; the window is closed, ``from ≤ t ≤ to``,
+and must lie inside the trial.
 """
 
 from __future__ import annotations

@@ -1,11 +1,7 @@
-"""A read restricted to a :class:`~vsctl.logio.select.Selection`: topics and a rig-time window.
-
-With an intact summary, the chunk index says where each chunk is and which channels it holds;
-:func:`vsctl.logio.index.plan` finds the chunks that can hold the window, decoding only the ones
-it looks at (the first chunk gives the trial's start, the last chunk of each channel its end,
-the chunks of ``/rig/events`` its events). Every other chunk is skipped undecompressed; the
-records between them are still walked by the linear reader, which checks the data section's
-CRC over the whole file. Without an intact summary the whole file is read and then cut.
+"""A read restricted to a :class:`~vsctl.logio.select.Selection`, topics and a rig-time
+window (docs/log-format.md, *Reading part of a log*): the chunks :func:`vsctl.logio.index.plan`
+finds are decompressed, every other is skipped, the records between them still walked and the
+data section's CRC still checked. Without an intact summary the whole file is read, then cut.
 """
 
 from __future__ import annotations
