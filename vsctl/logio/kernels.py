@@ -249,27 +249,14 @@ def tokenize(buf: NDArray[np.uint8], starts: NDArray[np.int64], ends: NDArray[np
                         nslots += 1
                         values[_U(base + v)] = 0.0
                 i = end
-            elif b == 110:
-                if not _literal(buf, i, e, nulls):
+            elif b == 110 or b == 116 or b == 102:  # null, true, false
+                word = nulls if b == 110 else (trues if b == 116 else falses)
+                if not _literal(buf, i, e, word):
                     return T_SYNTAX, m, 0, 0, 0
-                value_kind = K_NULL
+                value_kind = K_NULL if b == 110 else (K_TRUE if b == 116 else K_FALSE)
                 if not template:
-                    values[_U(base + v)] = np.nan
-                i += 4
-            elif b == 116:
-                if not _literal(buf, i, e, trues):
-                    return T_SYNTAX, m, 0, 0, 0
-                value_kind = K_TRUE
-                if not template:
-                    values[_U(base + v)] = 1.0
-                i += 4
-            elif b == 102:
-                if not _literal(buf, i, e, falses):
-                    return T_SYNTAX, m, 0, 0, 0
-                value_kind = K_FALSE
-                if not template:
-                    values[_U(base + v)] = 0.0
-                i += 5
+                    values[_U(base + v)] = np.nan if b == 110 else (1.0 if b == 116 else 0.0)
+                i += word.shape[0]
             else:  # structure: { } [ ] , : and whitespace
                 if template:
                     skel[_U(sk)] = b
