@@ -1,10 +1,8 @@
-"""JSON payloads of one channel into numpy columns, checked against the channel's schema.
-
-Each field is type-checked a whole column at a time (the set of Python types present, the set
-of list lengths), so the common case — every value right — costs a few C-level passes; only
-when a check fails is the column walked to name the first bad message. A wrong value is a
-:class:`~vsctl.errors.LogError` naming the topic, the field and the message, never a
-traceback further on.
+"""JSON payloads of one channel into numpy columns, checked against the channel's schema: the
+checked path (:func:`decode`, :func:`columns`: a whole column type-checked at a time, walked only
+to name the first bad message in one :class:`~vsctl.errors.LogError`) and two fast paths that
+give the same columns, or None where the checked path must decide (:func:`numeric_columns`,
+:func:`compiled_columns`).
 """
 
 from __future__ import annotations
@@ -20,7 +18,6 @@ from numpy.typing import NDArray
 
 from vsctl.errors import LogError
 from vsctl.logio.schemas import BOOLEAN, INTEGER, NUMBER, OBJECT, STRING, FieldKind, field_kinds
-from vsctl.processes import gc_paused as gc_paused  # this module's name for it
 
 _ALLOWED: dict[str, frozenset[type]] = {
     NUMBER: frozenset({float, int}),
@@ -188,12 +185,10 @@ _EXACT_INT = 2.0**53
 
 
 def numeric_columns(topic: str, raw: list[bytes]) -> dict[str, NDArray[Any]] | None:
-    """The fast path for a channel whose values are all numbers laid out exactly like its
-    first message (vsctl's writer: same keys in the same order, fixed-length lists): one C
-    pass checks the layout of every message at once, one ``orjson.loads`` of a flat array
-    parses every number, no Python object per message. None when the channel is not like that
-    (a string, a bool or a null anywhere, a different layout): :func:`columns` then checks it
-    message by message and names what is wrong."""
+    """The columns of :func:`columns` for a channel whose values are all numbers laid out
+    exactly like its first message (as vsctl writes them): one C pass checks every message's
+    layout, one ``orjson.loads`` of a flat array parses every number. None when the channel is
+    not like that (a string, a bool or a null anywhere, another layout)."""
     kinds = field_kinds(topic)
     if not raw or kinds is None:
         return None
@@ -261,11 +256,9 @@ def _object(data: bytes) -> dict[str, Any] | None:
 def compiled_columns(topic: str, payloads: list[bytes] | tuple[bytes, NDArray[np.int64],
                                                                 NDArray[np.int64]]
                      ) -> dict[str, NDArray[Any]] | None:
-    """The columns of :func:`columns`, from the compiled tokenizer (:mod:`vsctl.logio.kernels`):
-    no Python object per message or per number (except the few numbers Clinger's fast path
-    does not convert exactly, parsed by one ``orjson.loads``). None when the channel is not a
-    vsctl-log/1 channel laid out like its first message with every value what its schema
-    wants — the checked path then decodes it and names what is wrong."""
+    """The columns of :func:`columns`, from the compiled tokenizer (:mod:`vsctl.logio.kernels`),
+    no Python object per message or per number. None when the channel is not a vsctl-log/1
+    channel laid out like its first message with every value what its schema wants."""
     from vsctl.logio import kernels as K
 
     kinds = field_kinds(topic)

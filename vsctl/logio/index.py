@@ -186,27 +186,19 @@ def _first(n: int, start: int, pred: Callable[[int], bool]) -> int:
     if n == 0:
         return 0
     start = min(max(start, 0), n - 1)
-    if pred(start):
-        lo, hi, step = start, start, 1  # pred(hi) holds; find lo with not pred(lo) or 0
-        while True:
-            lo = hi - step
-            if lo < 0:
-                lo = -1
-                break
-            if not pred(lo):
-                break
-            hi, step = lo, step * 2
-    else:
-        lo, step = start, 1  # not pred(lo); find hi with pred(hi) or n
-        while True:
-            hi = lo + step
-            if hi >= n:
-                hi = n
-                break
-            if pred(hi):
-                break
-            lo, step = hi, step * 2
-    while hi - lo > 1:  # not pred(lo) (or lo = -1), pred(hi) (or hi = n)
+    up = pred(start)  # gallop down from start while pred holds, else up until it does
+    lo, hi = (-1, start) if up else (start, n)  # not pred(lo) (or lo = -1), pred(hi) (or n)
+    step = 1
+    while lo < (probe := hi - step if up else lo + step) < hi:
+        holds = pred(probe)
+        if holds:
+            hi = probe
+        else:
+            lo = probe
+        if holds != up:
+            break
+        step *= 2
+    while hi - lo > 1:
         mid = (lo + hi) // 2
         if pred(mid):
             hi = mid

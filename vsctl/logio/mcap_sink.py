@@ -160,10 +160,9 @@ class McapSink:
             for cid, records in self._index.items():
                 offsets[cid] = pos
                 entries = b"".join(r.tobytes() for r in records)
-                n = len(entries) // 16
                 # a Message Index record (opcode 0x07): channel, byte length, (time, offset)s
-                part = (struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + 16 * n, cid, 16 * n)
-                        + entries)
+                size = len(entries)
+                part = struct.pack("<BQHI", Opcode.MESSAGE_INDEX, 6 + size, cid, size) + entries
                 parts.append(part)
                 pos += len(part)
             index_length = pos - index_start

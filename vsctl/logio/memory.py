@@ -1,10 +1,7 @@
 """A trial kept in memory as the writer writes it: the :class:`~vsctl.logio.trial.TrialLog`
-that reading the file back would give, without reading it.
-
-:class:`KeptLog` is a tap of :class:`vsctl.logio.writer.LogWriter` (``taps=``): it keeps the
-Message records the writer packs — the very bytes the file's chunks get — and, at the end,
-points each channel's payloads into them. Columns are decoded from those payloads on first
-use, as for a read log.
+that reading the file back would give, without reading it. :class:`KeptLog`, a tap of
+:class:`vsctl.logio.writer.LogWriter` (``taps=``), keeps the Message records the writer packs
+(the very bytes the file's chunks get); columns are decoded from them on first use.
 """
 
 from __future__ import annotations

@@ -19,15 +19,14 @@ import numpy as np
 from vsctl.errors import LogError
 from vsctl.inputs import NotRegularFile, open_regular
 from vsctl.logio import schemas as S
-from vsctl.logio.columns import gc_paused
 from vsctl.logio.quality import notice
-from vsctl.logio.scanner import RawChannel, ScanResult, scan_records
+from vsctl.logio.scanner import ScanResult, scan_records
 from vsctl.logio.select import Selection
 from vsctl.logio.selective import read_selected
 from vsctl.logio.trial import ChannelData, Payload, TrialLog, group_events
+from vsctl.processes import gc_paused
 
-__all__ = ["ChannelData", "RawChannel", "ScanResult", "TrialLog", "gc_paused", "group_events",
-           "read_log", "scan"]
+__all__ = ["ChannelData", "TrialLog", "group_events", "read_log", "scan"]
 
 def _open(path: Path) -> BinaryIO:
     """The log opened for reading: a regular, non-empty file, checked before a byte is read
@@ -51,13 +50,11 @@ def _open(path: Path) -> BinaryIO:
 
 def scan(path: Path, topics: Container[str] | None = None,
          select: Selection | None = None) -> ScanResult:
-    """Read every record of an MCAP file, checking every CRC it carries, stopping cleanly at a
-    torn record. Chunks that fail a check are skipped and counted; messages of channels whose
-    topic is not in ``topics`` (None: all) are skipped undecoded; message indexes are not
-    parsed (the reader does not need them). ``select`` narrows the topics further (globs) and
-    to a rig-time window: only the chunks that can hold a selected message are decompressed
-    (through the summary's chunk index, when the file has an intact one). What was found is in
-    ``result.quality``."""
+    """Every record of an MCAP file read, every CRC it carries checked, stopping cleanly at a
+    torn record (what was found is in ``result.quality``). Messages of channels whose topic is
+    not in ``topics`` (None: all) are skipped undecoded; ``select`` narrows the topics further
+    (globs) and to a rig-time window: only the chunks that can hold a selected message are
+    decompressed."""
     stream = _open(path)
     with stream:
         try:

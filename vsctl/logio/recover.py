@@ -41,12 +41,11 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
     shift = clock_shift_ns(raw)  # the rig clock from the arrivals salvaged (vsctl.logio.clock)
     with atomic_output(out, force) as tmp, open(tmp, "wb") as stream:
         write_remapped(raw, stream, shift)
-    last = max((int(ch.publish_time.max()) for ch in raw.channels.values() if len(ch)),
-               default=None)
     rig_time = None
     enc = next((c for c in raw.channels.values() if c.topic == S.TOPIC_ENCODER and len(c)),
                None)
-    if last is not None and enc is not None:  # publish time is rig time mapped onto the epoch
+    if enc is not None:  # publish time is rig time mapped onto the epoch
+        last = max(int(ch.publish_time.max()) for ch in raw.channels.values() if len(ch))
         first_t = float(orjson.loads(enc.payload(0))["t"])
         rig_time = (last - int(enc.publish_time[0])) / NS + first_t
     q = raw.quality

@@ -90,11 +90,8 @@ def finish(channels: Iterable[RawChannel]) -> None:
         for part in ch.parts:
             datas.setdefault(id(part.data), part.data)
     buffer = b"".join(datas.values())
-    base: dict[int, int] = {}
-    at = 0
-    for key, data in datas.items():
-        base[key] = at
-        at += len(data)
+    lengths = [len(data) for data in datas.values()]
+    base = dict(zip(datas, np.cumsum(lengths) - lengths, strict=True))  # each data's offset
     for ch in chans:
         parts, ch.parts = ch.parts, []
         if not parts:
@@ -136,7 +133,6 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     stats: Statistics | None = None
     chunk_indexes = 0
     in_summary = False
-    data_crc: int | None = None  # the DataEnd record's data_section_crc, checked when not 0
     schema_ids: set[int] = set()  # the schemas the data section's channels name
 
     def on_schema(record: Schema) -> None:
@@ -155,9 +151,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
             wanted.add(record.id)
 
     pos = 8
-    while True:
-        if pos == size:
-            break
+    while pos != size:
         if pos + 9 > size:
             q.stopped_at = f"byte {pos} (a record header cut short by the end of the file)"
             break
@@ -309,16 +303,12 @@ def _cross_check(out: ScanResult, stats: Statistics | None,
                  schemas: dict[int, Schema], schema_ids: set[int],
                  chunk_indexes: int, topics: Container[str] | None,
                  counted: set[int] | None) -> None:
-    """Compare what was read with what the summary says the file holds. A summary that fails
-    its CRC is not used at all (its statistics, chunk indexes, channels and schemas come here
-    empty): the file's chunk count is then unknown, and the CRC failure says the summary is
-    damaged. A summary whose footer carries no CRC (0) is used unchecked.
-
-    ``schemas`` are the data section's schema records by id, ``schema_ids`` the ids its channel
-    records name. A channel or schema the summary lists and the data section never mentions
-    (the mcap library writes them into the chunk of their first message: a channel without
-    messages is in the summary only) is no disagreement: the channel is added, without
-    messages, and the summary's message count for it is checked like any other."""
+    """Compare what was read with what the summary says the file holds (a summary that fails
+    its CRC comes here empty: the chunk count is then unknown). ``schemas`` are the data
+    section's schema records by id, ``schema_ids`` the ids its channel records name. A channel
+    or schema the summary lists and the data section never mentions (the mcap library writes a
+    channel without messages in the summary only) is no disagreement: the channel is added,
+    without messages, and the summary's message count for it is checked like any other."""
     q = out.quality
     if not q.footer:
         return

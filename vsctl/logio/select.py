@@ -12,7 +12,7 @@ from __future__ import annotations
 import fnmatch
 import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Container, Iterable, Sequence
 from dataclasses import dataclass
 
 from vsctl.errors import ConfigError, LogError
@@ -80,18 +80,18 @@ class Selection:
     def everything(self) -> bool:
         return not self.topics and not self.windowed
 
-    def matching(self, available: Sequence[str], path: str) -> set[str]:
-        """The topics of the log the globs select; LogError for a glob that selects none."""
-        if not self.topics:
-            return set(available)
-        chosen: set[str] = set()
+    def matching(self, available: Sequence[str], path: str,
+                 among: Container[str] | None = None) -> set[str]:
+        """The topics of the log the globs select (those ``among`` only, when given);
+        LogError for a glob that selects none."""
+        chosen: set[str] = set() if self.topics else set(available)
         for glob in self.topics:
             hits = fnmatch.filter(available, glob)
             if not hits:
                 raise LogError(f"{path}: --topics {glob}: matches no topic of the log (it has "
                                f"{', '.join(sorted(available))})")
             chosen.update(hits)
-        return chosen
+        return chosen if among is None else {t for t in chosen if t in among}
 
 
 def selection(topics: Iterable[str] = (), start: str | None = None,
@@ -173,10 +173,8 @@ def _at(spec: TimeSpec, times: TrialTimes, path: str) -> float:
     if spec.anchor is None:
         return spec.offset_s
     name = spec.anchor
-    if name == "start":
-        base = 0.0
-    elif name == "end":
-        base = times.end_s
+    if name in ("start", "end"):
+        base = 0.0 if name == "start" else times.end_s
     elif name == "pd-end":
         if times.pd_end_s is None:
             raise LogError(f"{path}: {spec.shown()}: a {times.experiment} trial has no PD "

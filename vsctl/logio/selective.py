@@ -33,10 +33,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     summary = ix.read_summary(buf)
     if summary is None:
         return _linear(path, buf, topics, select, "the file has no intact summary")
-    available = sorted(set(summary.channels.values()))
-    chosen = select.matching(available, str(path))
-    if topics is not None:
-        chosen = {t for t in chosen if t in topics}
+    chosen = select.matching(sorted(set(summary.channels.values())), str(path), topics)
     wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
     decoded: dict[int, dict[int, list[Part]] | ChunkDamage] = {}
     # chunks holding schema or channel records (as the mcap library writes them): decoded to
@@ -99,8 +96,8 @@ def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: 
     """A whole linear read cut to ``select``. A window is placed on the whole trial (its end,
     its events), as through the index: every topic is read for it."""
     out = scan_records(path, buf, len(buf), None if select.windowed else topics)
-    available = sorted({ch.topic for ch in out.channels.values()})
-    chosen = {t for t in select.matching(available, str(path)) if topics is None or t in topics}
+    chosen = select.matching(sorted({ch.topic for ch in out.channels.values()}), str(path),
+                             topics)
     window, lo, hi = (_window(out.channels, out.metadata, select, path) if select.windowed
                       else (None, 0, 0))
     out.quality.selection_note = f"{why}: every chunk read, then cut to the selection"

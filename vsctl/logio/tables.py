@@ -24,15 +24,9 @@ _UNIT = re.compile(r"\[([^\]]+)\]$")
 
 def field_units(topic: str) -> dict[str, str]:
     """Field name → unit of a vsctl-log/1 channel, from its schema ("" when unitless)."""
-    entry = S.SCHEMAS.get(topic)
-    if entry is None:
-        return {}
-    props = entry[1].get("properties", {})
-    units = {}
-    for name, prop in props.items():
-        found = _UNIT.search(str(prop.get("description", "")))
-        units[name] = found.group(1) if found else ""
-    return units
+    props = S.SCHEMAS[topic][1].get("properties", {}) if topic in S.SCHEMAS else {}
+    found = {name: _UNIT.search(str(p.get("description", ""))) for name, p in props.items()}
+    return {name: m.group(1) if m else "" for name, m in found.items()}
 
 
 def with_units(frame: pd.DataFrame, units: dict[str, str]) -> pd.DataFrame:

@@ -25,10 +25,11 @@ from vsctl.config.load import config_from_table
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.columns import columns, compiled_columns, decode, gc_paused, numeric_columns
+from vsctl.logio.columns import columns, compiled_columns, decode, numeric_columns
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.quality import ReadQuality
 from vsctl.logio.select import Window
+from vsctl.processes import gc_paused
 
 NS = 1_000_000_000
 

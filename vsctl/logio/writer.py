@@ -126,13 +126,10 @@ class LogWriter:
         return self._t0_ns
 
     def take(self, block: TickBlock) -> None:
-        """Write a block (:class:`vsctl.samples.TickBlock`, packed by
-        :class:`vsctl.logio.bulk.TickEncoder`): per tick its truth, the block's irregular
-        samples of that row (in order), then encoder, torque and, when the block has them, the
-        controller state (a block without truth: the row's irregular samples first); then the
-        block's ``received`` messages as they arrived (their JSON, arrival time as log time
-        and the rig's sequences). A block of no ticks writes its samples. The records also go
-        to the writer's ``taps``, as they are packed."""
+        """Write a block (:class:`vsctl.samples.TickBlock`: its ticks and irregular samples in
+        the order it gives, packed by :class:`vsctl.logio.bulk.TickEncoder`), then its
+        ``received`` messages as they arrived (their JSON, arrival time as log time, the rig's
+        sequences). The records also go to the writer's ``taps``, as they are packed."""
         from vsctl.logio.bulk import TickEncoder, state_theta
 
         ticks = len(block.t) > 0
@@ -142,12 +139,10 @@ class LogWriter:
             self._ticks = (key, TickEncoder(self._channels, key[0], block.modes, ticks=ticks,
                                             truth=truth))
         encoder = self._ticks[1]
-        messages: list[Irregular] = []
-        for row, sample in block.irregular:
-            topic, t, obj = sample_message(sample)
-            messages.append((row, topic, t, orjson.dumps(obj), None, None))
-        after = len(block.t)
-        messages += [(after, *m) for m in block.received]
+        encoded = [(row, sample_message(s)) for row, s in block.irregular]
+        messages: list[Irregular] = [(row, topic, t, orjson.dumps(obj), None, None)
+                                     for row, (topic, t, obj) in encoded]
+        messages += [(len(block.t), *m) for m in block.received]
         for m in messages:
             if m[1] not in self._channels:
                 raise KeyError(f"topic {m[1]} was not registered with this writer")
@@ -180,11 +175,10 @@ class LogWriter:
 
 def write_trial(path: Path, blocks: Iterable[TickBlock], metadata: TrialMetadata, *,
                 rig_toml: str | None = None, truth: dict[str, Any] | None = None,
-                topics: tuple[str, ...] | None = None) -> dict[str, int]:
+                topics: tuple[str, ...] = TOPICS) -> dict[str, int]:
     """Write a trial's blocks to ``path`` (opened here); returns message counts."""
     with open(path, "wb") as stream:
-        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth,
-                           topics=TOPICS if topics is None else topics)
+        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth, topics=topics)
         for block in blocks:
             writer.take(block)
         writer.finish()
