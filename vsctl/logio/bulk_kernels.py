@@ -170,19 +170,16 @@ def pack_ticks(text: Bytes, starts: Ints, ends: Ints, n_cols: int, rows: int, fu
                buf: Bytes, msg_channel: Ints, msg_time: Ints, msg_offset: Ints,
                msg_flush: NDArray[np.bool_]) -> tuple[int, int, float]:
     """The Message records of ``rows`` ticks (tick k0 + i at row i), in the rig's order: per
-    row, program 0's message (truth), the irregular messages of that row (``irr_*``, sorted
-    by row, their JSON in ``blob``, published at ``irr_ns``, logged at ``irr_log``, their
-    sequences ``irr_seq`` — those < 0 numbered by their channel), then — for the first
-    ``full`` rows only — programs 1 … (``programs[p] … programs[p + 1]`` are program p's
-    operations, ``channels[p]`` its channel). Irregular messages of a row ≥ ``rows`` follow
-    the last row. ``lead`` (the ticks have no truth): a row's irregular messages come before
-    its first message instead (and every row is full).
-
-    Row i's numbers are ``i · n_cols …`` of ``text``; its integers (and string indexes) are
-    ``ints[i]``; its time is ``t_s[i]`` s, ``t_ns[i]`` ns of log time. ``seqs`` (per channel
-    id) are the channels' next sequence numbers, updated. Fills ``buf`` and, per message, its
-    channel, log time, offset in ``buf`` and whether the chunk ends after it; returns
-    (messages, bytes, the next flush time)."""
+    row, program 0's message (truth), the row's irregular messages (``irr_*``, sorted by row,
+    their JSON in ``blob``, published at ``irr_ns``, logged at ``irr_log``, sequences
+    ``irr_seq``, those < 0 numbered by their channel), then, for the first ``full`` rows only,
+    programs 1 … (``programs[p] … programs[p + 1]`` are program p's operations, ``channels[p]``
+    its channel); irregular messages of a row ≥ ``rows`` follow the last row. ``lead`` (no
+    truth): a row's irregular messages come first (and every row is full). Row i's numbers are
+    ``i · n_cols …`` of ``text``, its integers (and string indexes) ``ints[i]``, its time
+    ``t_s[i]`` s, ``t_ns[i]`` ns. ``seqs`` (per channel id, the next sequence) is updated. Fills
+    ``buf`` and, per message, its channel, log time, offset in ``buf`` and whether the chunk
+    ends after it; returns (messages, bytes, the next flush time)."""
     n_prog = programs.shape[0] - 1
     n_irr = irr_row.shape[0]
     pos = m = j = 0

@@ -128,12 +128,11 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
                channels: dict[int, list[Part]], on_schema: Callable[[Schema], None],
                on_channel: Callable[[Channel], None], compiled: bool = False) -> int:
     """Decode one Chunk record's body into ``channels`` (channel id → its parts, created by
-    ``on_channel`` for known channels): one :class:`Part` per channel with messages here.
-    Returns the number of messages kept. ``wanted`` is a container of channel ids to keep
-    (None: all), consulted after the chunk's own channel records are delivered. On
-    :class:`ChunkDamage` nothing of the chunk is kept. ``compiled``: frame the records with the
-    compiled kernel (a chunk of message records only; any other record and the chunk is walked
-    here, in Python, record by record)."""
+    ``on_channel`` for known channels): one :class:`Part` per channel with messages here;
+    returns the number of messages kept. ``wanted``: the channel ids to keep (None: all),
+    consulted after the chunk's own channel records are delivered. On :class:`ChunkDamage`
+    nothing of the chunk is kept. ``compiled``: framed by the compiled kernel (a chunk holding
+    another record than messages is then walked here, record by record)."""
     data = chunk_payload(body)
     if compiled:
         kept = _read_messages_compiled(data, wanted, channels)

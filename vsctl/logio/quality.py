@@ -1,9 +1,8 @@
 """How much of a log was read: the one damage report every reading command shows.
 
-The reader fills a :class:`ReadQuality` for each file it reads — complete, or how many chunks
-it recovered, which failed their CRC, where the read stopped — and hands every damaged one to
-:func:`notice`. The command line watches for them (:class:`DamageWatch`), prints one warning
-line per damaged input and exits 3, whatever the command; the library never prints.
+The reader fills a :class:`ReadQuality` for each file it reads and hands every damaged one to
+:func:`notice`; the command line watches (:class:`DamageWatch`), prints one warning line per
+damaged input and exits 3 (docs/log-format.md, *Damaged logs*); the library never prints.
 """
 
 from __future__ import annotations

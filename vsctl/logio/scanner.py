@@ -196,10 +196,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                                                             len(body))]))
             elif opcode == Opcode.SCHEMA:
                 schema = parse(Schema.read, body)
-                if in_summary:
-                    summary_schemas.setdefault(schema.id, schema)
-                else:
-                    on_schema(schema)
+                (summary_schemas if in_summary else schemas).setdefault(schema.id, schema)
             elif opcode == Opcode.CHANNEL:
                 channel = parse(Channel.read, body)
                 if in_summary:
@@ -281,14 +278,10 @@ def _merge(decoded: dict[int, list[Part]], wanted: Container[int] | None,
            columns: dict[int, list[Part]]) -> None:
     """Append a chunk decoded while planning to the parts of the wanted channels."""
     for cid, parts in decoded.items():
-        if wanted is not None and cid not in wanted:
-            continue
-        target = columns.get(cid)
-        if target is None:
-            if parts:
+        if parts and (wanted is None or cid in wanted):
+            if cid not in columns:
                 raise ChunkDamage(f"has a message on unknown channel {cid}")
-            continue
-        target.extend(parts)
+            columns[cid].extend(parts)
 
 
 def _name(opcode: int) -> str:

@@ -97,16 +97,16 @@ class LogWriter:
                  topics: tuple[str, ...] = TOPICS,
                  flush_interval_s: float = 0.1, taps: Sequence[RecordTap] = ()) -> None:
         self._taps = tuple(taps)
-        self._mcap = McapSink(stream, profile="", library=f"vsctl {__version__}")
-        self._t0_ns = metadata.started_at_ns or time.time_ns()
         self.library = f"vsctl {__version__}"
-        self.metadata_record = metadata.record(self._t0_ns)  # the vsctl.trial record
+        self._mcap = McapSink(stream, profile="", library=self.library)
+        self.t0_ns = metadata.started_at_ns or time.time_ns()  # epoch ns of rig time 0
+        self.metadata_record = metadata.record(self.t0_ns)  # the vsctl.trial record
         self._mcap.add_metadata(S.TRIAL_METADATA, self.metadata_record)
         self.truth_record = None if truth is None else {"plant": orjson.dumps(truth).decode()}
         if self.truth_record is not None:
             self._mcap.add_metadata(S.TRUTH_METADATA, self.truth_record)
         if rig_toml is not None:
-            self._mcap.add_attachment(self._t0_ns, self._t0_ns, "rig.toml", "application/toml",
+            self._mcap.add_attachment(self.t0_ns, self.t0_ns, "rig.toml", "application/toml",
                                       rig_toml.encode("utf-8"))
         self._channels: dict[str, int] = {}
         for topic in topics:
@@ -120,10 +120,6 @@ class LogWriter:
         self._topics = {cid: topic for topic, cid in self._channels.items()}
         self._ticks: tuple[Any, TickEncoder] | None = None
         self._mcap.flush()
-
-    @property
-    def t0_ns(self) -> int:
-        return self._t0_ns
 
     def take(self, block: TickBlock) -> None:
         """Write a block (:class:`vsctl.samples.TickBlock`: its ticks and irregular samples in
@@ -148,7 +144,7 @@ class LogWriter:
                 raise KeyError(f"topic {m[1]} was not registered with this writer")
         ids = self._topics
         packed, self._next_flush = encoder.pack(block, messages, self._channels, self._seqs,
-                                                self._t0_ns, self._next_flush,
+                                                self.t0_ns, self._next_flush,
                                                 self._flush_every)
         written = np.bincount(packed.channel[:packed.count], minlength=len(ids)).tolist()
         for cid, topic in ids.items():
