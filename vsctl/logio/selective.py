@@ -22,6 +22,7 @@ from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.scanner import RawChannel, ScanResult, count_read, finish, scan_records
 from vsctl.logio.select import Selection, TrialTimes, Window, resolve
+from vsctl.logio.trial import T0_TOPICS
 
 NS = 1_000_000_000
 
@@ -57,20 +58,18 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     while first < len(summary.chunks) and not defined.issuperset(summary.channels):
         decode(first)
         first += 1
-    holding = [k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)]
-    keep = set(holding)
+    keep = {k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)}
     window: Window | None = None
     lo = hi = 0
     note = None
     if select.windowed:
-        probes = _probe_chunks(summary)
         raw: dict[int, RawChannel] = {}
-        for k in probes:
+        for k in _probe_chunks(summary):
             got = decode(k)
             if got is None:  # the trial's start, end or events may be in it
                 return _linear(path, buf, topics, select, f"chunk {k}, which places the "
                                "window, is damaged")
-            for cid, parts in (got or {}).items():
+            for cid, parts in got.items():
                 topic = summary.channels.get(cid, "")
                 raw.setdefault(cid, RawChannel(topic, "", "", "", b"")).parts.extend(parts)
         finish(raw.values())
@@ -178,15 +177,12 @@ def _delays(raw: dict[int, RawChannel]) -> tuple[int, int]:
     return lo, hi
 
 
-_T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
-
-
 def _window(raw: dict[int, RawChannel], metadata: dict[str, dict[str, str]],
             select: Selection, path: Path) -> tuple[Window, int, int]:
     """The window on this trial, and its ends as publish times (epoch ns)."""
     by_topic = {ch.topic: ch for ch in raw.values() if len(ch)}
     t0 = None
-    for topic in (*_T0_TOPICS, *sorted(by_topic)):
+    for topic in (*T0_TOPICS, *sorted(by_topic)):
         ch = by_topic.get(topic)
         if ch is not None:
             i = int(np.argmin(ch.publish_time))

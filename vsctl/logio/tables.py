@@ -1,9 +1,6 @@
-"""Plain tables out of vsctl: CSV written atomically (or to stdout), floats in the shortest
-form that reads back to the same double (Python's repr), units in the header.
-
-Column names follow one convention in every table (velocity, export, the docs): a log field
-``x`` with two values becomes ``x_1``, ``x_2`` (joint or image order), and a column with a
-unit carries it in brackets, e.g. ``qd_1 [rad/s]``.
+"""Plain tables out of vsctl: CSV written atomically (or to stdout), floats as Python's repr
+(the shortest text that reads back to the same double), columns named as docs/cli.md
+(*Tables*) says: a pair ``x`` becomes ``x_1``, ``x_2``; a unit is in brackets, ``qd_1 [rad/s]``.
 """
 
 from __future__ import annotations

@@ -32,6 +32,8 @@ from vsctl.logio.select import Window
 from vsctl.processes import gc_paused
 
 NS = 1_000_000_000
+# the channels whose first message places the trial's start (rig time 0), in this order
+T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
 
 
 class Payload(NamedTuple):
@@ -211,7 +213,7 @@ class TrialLog:
     @property
     def t0_ns(self) -> int:
         """Epoch ns of the trial start (publish_time of rig time 0)."""
-        for topic in (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA):
+        for topic in T0_TOPICS:
             ch = self.channels.get(topic)
             if ch is not None and len(ch):
                 return int(ch.publish_time[0]) - round(float(ch["t"][0]) * NS)
