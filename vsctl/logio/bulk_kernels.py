@@ -93,6 +93,18 @@ def _put_int(buf: Bytes, pos: int, value: int) -> int:
 
 
 @_inline
+def _put_head(buf: Bytes, pos: int, channel: int, sequence: int, log_ns: int, publish_ns: int,
+              length: int) -> None:
+    """The Message record's header before ``length`` bytes of JSON at ``pos + HEAD``."""
+    buf[pos] = MESSAGE_OPCODE
+    _put_le(buf, pos + 1, 22 + length, 8)
+    _put_le(buf, pos + 9, channel, 2)
+    _put_le(buf, pos + 11, sequence, 4)
+    _put_le(buf, pos + 15, log_ns, 8)
+    _put_le(buf, pos + 23, publish_ns, 8)
+
+
+@_inline
 def _run_program(buf: Bytes, pos: int, ops: Ints, first: int, last: int, lits: Bytes,
                  strings: Ints, text: Bytes, starts: Ints, ends: Ints, row0: int, tick: int,
                  ints: Ints, row: int) -> int:
@@ -123,12 +135,7 @@ def _record(buf: Bytes, pos: int, m: int, channel: int, length: int, sequence: i
     """Close message ``m``, whose ``length`` bytes of JSON are at ``pos + HEAD``: its header
     (``sequence``, after which its channel counts on), its index entry, the flush rule (at
     rig time ``t``). Returns (the position after it, the next flush time)."""
-    buf[pos] = MESSAGE_OPCODE
-    _put_le(buf, pos + 1, 22 + length, 8)
-    _put_le(buf, pos + 9, channel, 2)
-    _put_le(buf, pos + 11, sequence, 4)
-    _put_le(buf, pos + 15, log_ns, 8)
-    _put_le(buf, pos + 23, publish_ns, 8)
+    _put_head(buf, pos, channel, sequence, log_ns, publish_ns, length)
     seqs[channel] = sequence + 1
     msg_channel[m], msg_time[m], msg_offset[m] = channel, log_ns, pos
     msg_flush[m] = t >= next_flush
