@@ -14,7 +14,8 @@ import numpy as np
 import orjson
 
 from vsctl.logio.mcap_sink import McapSink
-from vsctl.logio.writer import NS, LogWriter, sample_message
+from vsctl.logio.schemas import NS
+from vsctl.logio.writer import LogWriter, sample_message
 from vsctl.samples import (
     ControllerStateSample,
     EncoderSample,

@@ -23,7 +23,6 @@ from vsctl.samples import TickBlock
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-NS = 1_000_000_000
 
 # Columns of a block's float matrix (one row per tick; orjson formats it in one call) and of
 # its integer matrix.
@@ -218,14 +217,14 @@ class TickEncoder:
         found = BK.number_bounds(text, starts, ends)
         if found != f.size:
             raise AssertionError(f"orjson wrote {found} numbers for {f.size}")
-        t_ns = t0_ns + np.rint(b.t * NS).astype(np.int64)
+        t_ns = t0_ns + np.rint(b.t * S.NS).astype(np.int64)
         n_irr = len(irregular)
         blob = b"".join(m[3] for m in irregular)
         irr_len = np.array([len(m[3]) for m in irregular], dtype=np.int64)
         irr_start = np.cumsum(irr_len) - irr_len
         irr_t = np.array([m[2] for m in irregular], dtype=np.float64)
         irr_row = np.array([m[0] for m in irregular], dtype=np.int64)
-        irr_ns = np.array([t0_ns + round(t * NS) for t in irr_t.tolist()], dtype=np.int64)
+        irr_ns = np.array([t0_ns + round(t * S.NS) for t in irr_t.tolist()], dtype=np.int64)
         irr_log = np.array([ns if m[4] is None else m[4] for m, ns in
                             zip(irregular, irr_ns.tolist(), strict=True)], dtype=np.int64)
         irr_seq = np.array([-1 if m[5] is None else m[5] for m in irregular], dtype=np.int64)

@@ -13,8 +13,6 @@ from vsctl.logio.clock import clock_shift_ns, write_remapped
 from vsctl.logio.reader import scan
 from vsctl.outputs import atomic_output
 
-NS = 1_000_000_000
-
 
 @dataclass(frozen=True)
 class RecoverResult:
@@ -47,7 +45,7 @@ def recover(broken: Path, out: Path, *, force: bool = False) -> RecoverResult:
     if enc is not None:  # publish time is rig time mapped onto the epoch
         last = max(int(ch.publish_time.max()) for ch in raw.channels.values() if len(ch))
         first_t = float(orjson.loads(enc.payload(0))["t"])
-        rig_time = (last - int(enc.publish_time[0])) / NS + first_t
+        rig_time = (last - int(enc.publish_time[0])) / S.NS + first_t
     q = raw.quality
     return RecoverResult(out, q.complete, {c.topic: len(c) for c in raw.channels.values()},
                          rig_time, q.damage())

@@ -8,6 +8,7 @@ from typing import Any
 import orjson
 
 FORMAT = "vsctl-log/1"
+NS = 1_000_000_000  # log times are integer nanoseconds
 TRIAL_METADATA = "vsctl.trial"
 TRUTH_METADATA = "vsctl.truth"
 

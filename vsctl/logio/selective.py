@@ -24,8 +24,6 @@ from vsctl.logio.scanner import RawChannel, ScanResult, count_read, finish, scan
 from vsctl.logio.select import Selection, TrialTimes, Window, resolve
 from vsctl.logio.trial import T0_TOPICS
 
-NS = 1_000_000_000
-
 
 def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
                   select: Selection) -> ScanResult:
@@ -188,7 +186,7 @@ def _window(raw: dict[int, RawChannel], metadata: dict[str, dict[str, str]],
             i = int(np.argmin(ch.publish_time))
             t = _field_t(ch.payload(i))
             if t is not None:
-                t0 = int(ch.publish_time[i]) - round(t * NS)
+                t0 = int(ch.publish_time[i]) - round(t * S.NS)
                 break
     if t0 is None:
         raise LogError(f"{path}: no message with a rig time t: a window cannot be placed")
@@ -203,10 +201,10 @@ def _window(raw: dict[int, RawChannel], metadata: dict[str, dict[str, str]],
             raise LogError(f"{path}: an event on {S.TOPIC_EVENTS} has no rig time t and "
                            "code: a window cannot be placed by events") from None
     trial = metadata.get(S.TRIAL_METADATA, {})
-    times = TrialTimes((last - t0) / NS, tuple(sorted(events)), _pd_end(trial),
+    times = TrialTimes((last - t0) / S.NS, tuple(sorted(events)), _pd_end(trial),
                        trial.get("experiment", "?"))
     window = resolve(select, times, str(path))
-    return window, t0 + round(window.from_s * NS), t0 + round(window.to_s * NS)
+    return window, t0 + round(window.from_s * S.NS), t0 + round(window.to_s * S.NS)
 
 
 def _field_t(data: bytes) -> float | None:

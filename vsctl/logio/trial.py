@@ -31,7 +31,6 @@ from vsctl.logio.quality import ReadQuality
 from vsctl.logio.select import Window
 from vsctl.processes import gc_paused
 
-NS = 1_000_000_000
 # the channels whose first message places the trial's start (rig time 0), in this order
 T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
 
@@ -216,7 +215,7 @@ class TrialLog:
         for topic in T0_TOPICS:
             ch = self.channels.get(topic)
             if ch is not None and len(ch):
-                return int(ch.publish_time[0]) - round(float(ch["t"][0]) * NS)
+                return int(ch.publish_time[0]) - round(float(ch["t"][0]) * S.NS)
         return 0
 
 

@@ -34,14 +34,13 @@ from vsctl.samples import (
 if TYPE_CHECKING:
     from vsctl.logio.bulk import Irregular, Packed, TickEncoder
 
-NS = 1_000_000_000
 # the channels a writer registers unless told (a simulated trial adds /sim/truth)
 TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_STATE, S.TOPIC_EVENTS)
 
 
 def started_at(t0_ns: int) -> str:
     """The ``started_at`` text (ISO 8601, UTC, ``Z``) of epoch ns ``t0_ns``."""
-    started = dt.datetime.fromtimestamp(t0_ns / NS, tz=dt.UTC)
+    started = dt.datetime.fromtimestamp(t0_ns / S.NS, tz=dt.UTC)
     return started.isoformat().replace("+00:00", "Z")
 
 
