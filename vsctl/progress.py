@@ -8,9 +8,8 @@ nothing when no one is watching (library calls, tests, ``-q``)::
             ...
             bar.advance(len(chunk))
 
-The command line installs a reporter for the length of a command (:func:`reporting`): on a
-terminal a tqdm bar on stderr with rate and ETA; otherwise plain lines on stderr, one when a
-task that took over a second ends (``-v``: also every 10 %); with ``-q`` nothing.
+The command line installs a reporter for the length of a command (:func:`reporting`,
+:func:`reporter_for`; what each shows: docs/cli.md, Progress).
 """
 
 from __future__ import annotations
@@ -66,7 +65,7 @@ class SilentReporter:
 
 class _Bar:
     def __init__(self, label: str, total: float | None, unit: str, stream: TextIO) -> None:
-        from tqdm import tqdm  # only when a bar is shown: tqdm costs ~20 ms to import
+        from tqdm import tqdm  # imported only when a bar is shown
 
         if total is not None:
             shape = None  # tqdm's bar: done/total, elapsed<left, rate
