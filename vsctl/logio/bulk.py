@@ -1,16 +1,12 @@
-"""The bulk encoder: a :class:`~vsctl.samples.TickBlock` into MCAP Message records, in one pass.
+"""The bulk encoder: a :class:`~vsctl.samples.TickBlock` into MCAP Message records, in one pass
+(see docs/speed.md, *The writer*).
 
-What :meth:`vsctl.logio.writer.LogWriter.take` writes: per message the JSON text of the
-writer's ``_MESSAGES`` (keys in that order, orjson's number format), its sequence, log and
-publish time, and the 100 ms chunk rule — without a Python object per message of the
-one-per-tick channels: the block's floats are formatted by one ``orjson`` call, and the
-compiled :func:`vsctl.logio.bulk_kernels.pack_ticks` assembles the Message records. The few
-messages that are not one per tick (frames, events) are encoded one by one and placed at
-their tick.
-
-A tick's messages are, in order: ``/sim/truth``; the irregular messages of that tick;
-``/rig/encoder``, ``/rig/torque`` and (when given) ``/controller/state`` — the order in which
-the simulated rig produces them.
+Per message: the JSON of its sample record (keys in field order, orjson's number format), its
+sequence, log and publish time, and the 100 ms chunk rule. The block's floats are formatted by
+one ``orjson`` call and :func:`vsctl.logio.bulk_kernels.pack_ticks` assembles the records; the
+irregular messages (frames, events) come encoded one by one. A tick's messages are, in order:
+``/sim/truth``; the tick's irregular messages; ``/rig/encoder``, ``/rig/torque`` and (when
+given) ``/controller/state``.
 """
 
 from __future__ import annotations
@@ -27,7 +23,6 @@ from vsctl.samples import TickBlock
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-NS = 1_000_000_000
 
 # Columns of a block's float matrix (one row per tick; orjson formats it in one call) and of
 # its integer matrix.
@@ -45,8 +40,8 @@ T: Value = ("f", F_T, 1)
 
 
 def channel_fields(n_theta: int) -> dict[str, list[tuple[str, Value]]]:
-    """Each one-per-tick channel's JSON fields in the writer's order (``_MESSAGES``) and
-    where their values are in a block's matrices."""
+    """Each one-per-tick channel's JSON fields (its sample record's, in order) and where
+    their values are in a block's matrices."""
     state: list[tuple[str, Value]] = [("tick", TICK), ("t", T), ("mode", ("s", I_MODE, 1))]
     state += [(name, ("floats", F_STATE + 2 * k, 2)) for k, name in enumerate(STATE_PAIRS)]
     state.append(("theta_hat", ("floats", F_STATE + 14, n_theta)))
@@ -222,14 +217,14 @@ class TickEncoder:
         found = BK.number_bounds(text, starts, ends)
         if found != f.size:
             raise AssertionError(f"orjson wrote {found} numbers for {f.size}")
-        t_ns = t0_ns + np.rint(b.t * NS).astype(np.int64)
+        t_ns = t0_ns + np.rint(b.t * S.NS).astype(np.int64)
         n_irr = len(irregular)
         blob = b"".join(m[3] for m in irregular)
         irr_len = np.array([len(m[3]) for m in irregular], dtype=np.int64)
         irr_start = np.cumsum(irr_len) - irr_len
         irr_t = np.array([m[2] for m in irregular], dtype=np.float64)
         irr_row = np.array([m[0] for m in irregular], dtype=np.int64)
-        irr_ns = np.array([t0_ns + round(t * NS) for t in irr_t.tolist()], dtype=np.int64)
+        irr_ns = np.array([t0_ns + round(t * S.NS) for t in irr_t.tolist()], dtype=np.int64)
         irr_log = np.array([ns if m[4] is None else m[4] for m, ns in
                             zip(irregular, irr_ns.tolist(), strict=True)], dtype=np.int64)
         irr_seq = np.array([-1 if m[5] is None else m[5] for m in irregular], dtype=np.int64)

@@ -1,13 +1,8 @@
-"""The summary section's chunk indexes, and which chunks a selection needs.
-
-MCAP's summary lists every chunk with its offset, the log-time range of its messages and the
-channels it holds (the keys of its message-index offsets). The reader uses it to decompress
-only the chunks that can hold a selected message. Which chunks hold a rig-time window is found
-from the chunks themselves: each channel's messages are in rig-time order in the file (vsctl's
-writer and recorder append them so), so for every channel a galloping search over its chunks
-— starting where the index's log times put the window — finds the first chunk that reaches the
-window's start and the last that begins before its end, decoding only the chunks it looks at.
-The order is checked on every chunk decoded; a file where it does not hold is read whole.
+"""The summary section's chunk indexes, and which chunks a selection needs (the steps:
+docs/log-format.md, *Reading part of a log*). Each channel's messages are in rig-time order in
+the file, so a galloping search over a channel's chunks, from where the index's log times put
+the window, finds the first that reaches the window's start and the last that begins before its
+end, decoding only the chunks it looks at; a file where the order does not hold is read whole.
 """
 
 from __future__ import annotations
@@ -17,18 +12,14 @@ import struct
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass
-from io import BytesIO
+from typing import Any
 
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Metadata, Statistics
 
-from vsctl.logio.chunks import ChunkDamage, Part
+from vsctl.logio.chunks import FOOTER, HEAD, MAGIC, ChunkDamage, Part, R, parse
 
-_HEAD = struct.Struct("<BQ")
-_FOOTER = struct.Struct("<QQI")
-MAGIC = b"\x89MCAP0\r\n"
 _ERRORS = (McapError, struct.error, UnicodeDecodeError, ValueError)
 
 
@@ -59,10 +50,10 @@ def read_summary(buf: memoryview) -> Summary | None:
     at = size - 8 - 29
     if at < 8 or bytes(buf[size - 8:]) != MAGIC:
         return None
-    opcode, length = _HEAD.unpack_from(buf, at)
+    opcode, length = HEAD.unpack_from(buf, at)
     if opcode != Opcode.FOOTER or length != 20:
         return None
-    summary_start, _, crc = _FOOTER.unpack_from(buf, at + 9)
+    summary_start, _, crc = FOOTER.unpack_from(buf, at + 9)
     if not summary_start or summary_start > at:
         return None
     if crc == 0 or zlib.crc32(buf[summary_start:at + 9 + 16]) != crc:
@@ -73,19 +64,19 @@ def read_summary(buf: memoryview) -> Summary | None:
     pos = summary_start
     try:
         while pos < at:
-            opcode, length = _HEAD.unpack_from(buf, pos)
+            opcode, length = HEAD.unpack_from(buf, pos)
             body = buf[pos + 9:pos + 9 + length]
             pos += 9 + length
             if opcode == Opcode.CHANNEL:
-                ch = Channel.read(ReadDataStream(BytesIO(body)))
+                ch = parse(Channel.read, body)
                 channels[ch.id] = ch.topic
             elif opcode == Opcode.CHUNK_INDEX:
-                ci = ChunkIndex.read(ReadDataStream(BytesIO(body)))
+                ci = parse(ChunkIndex.read, body)
                 keys = frozenset(ci.message_index_offsets) if ci.message_index_offsets else None
                 chunks.append(ChunkInfo(ci.chunk_start_offset, ci.message_start_time,
                                         ci.message_end_time, keys))
             elif opcode == Opcode.STATISTICS:
-                stats = Statistics.read(ReadDataStream(BytesIO(body)))
+                stats = parse(Statistics.read, body)
     except _ERRORS:
         return None
     if not chunks or (stats is not None and stats.chunk_count != len(chunks)):
@@ -94,19 +85,28 @@ def read_summary(buf: memoryview) -> Summary | None:
     return Summary(channels, chunks, chunks[0].offset)
 
 
-def prelude_metadata(buf: memoryview, end: int) -> dict[str, dict[str, str]]:
-    """The Metadata records before the first chunk (vsctl writes them there)."""
-    out: dict[str, dict[str, str]] = {}
+def prelude(buf: memoryview, end: int, opcode: int, read: Callable[[Any], R]) -> list[R]:
+    """The records of ``opcode`` before byte ``end`` (the first chunk: vsctl writes its
+    metadata and channels there), parsed by ``read``, up to the first that does not parse
+    (the linear read that follows names the damage)."""
+    out: list[R] = []
     pos = 8
     try:
         while pos + 9 <= end:
-            opcode, length = _HEAD.unpack_from(buf, pos)
-            if opcode == Opcode.METADATA:
-                meta = Metadata.read(ReadDataStream(BytesIO(buf[pos + 9:pos + 9 + length])))
-                out.setdefault(meta.name, dict(meta.metadata))
+            op, length = HEAD.unpack_from(buf, pos)
+            if op == opcode:
+                out.append(parse(read, buf[pos + 9:pos + 9 + length]))
             pos += 9 + length
     except _ERRORS:
-        pass  # the linear read that follows names the damage
+        pass
+    return out
+
+
+def prelude_metadata(buf: memoryview, end: int) -> dict[str, dict[str, str]]:
+    """The Metadata records before byte ``end``, by name (the first of a name)."""
+    out: dict[str, dict[str, str]] = {}
+    for meta in prelude(buf, end, Opcode.METADATA, Metadata.read):
+        out.setdefault(meta.name, dict(meta.metadata))
     return out
 
 
@@ -186,27 +186,19 @@ def _first(n: int, start: int, pred: Callable[[int], bool]) -> int:
     if n == 0:
         return 0
     start = min(max(start, 0), n - 1)
-    if pred(start):
-        lo, hi, step = start, start, 1  # pred(hi) holds; find lo with not pred(lo) or 0
-        while True:
-            lo = hi - step
-            if lo < 0:
-                lo = -1
-                break
-            if not pred(lo):
-                break
-            hi, step = lo, step * 2
-    else:
-        lo, step = start, 1  # not pred(lo); find hi with pred(hi) or n
-        while True:
-            hi = lo + step
-            if hi >= n:
-                hi = n
-                break
-            if pred(hi):
-                break
-            lo, step = hi, step * 2
-    while hi - lo > 1:  # not pred(lo) (or lo = -1), pred(hi) (or hi = n)
+    up = pred(start)  # gallop down from start while pred holds, else up until it does
+    lo, hi = (-1, start) if up else (start, n)  # not pred(lo) (or lo = -1), pred(hi) (or n)
+    step = 1
+    while lo < (probe := hi - step if up else lo + step) < hi:
+        holds = pred(probe)
+        if holds:
+            hi = probe
+        else:
+            lo = probe
+        if holds != up:
+            break
+        step *= 2
+    while hi - lo > 1:
         mid = (lo + hi) // 2
         if pred(mid):
             hi = mid

@@ -1,9 +1,8 @@
 """How much of a log was read: the one damage report every reading command shows.
 
-The reader fills a :class:`ReadQuality` for each file it reads — complete, or how many chunks
-it recovered, which failed their CRC, where the read stopped — and hands every damaged one to
-:func:`notice`. The command line watches for them (:class:`DamageWatch`), prints one warning
-line per damaged input and exits 3, whatever the command; the library never prints.
+The reader fills a :class:`ReadQuality` for each file it reads and hands every damaged one to
+:func:`notice`; the command line watches (:class:`DamageWatch`), prints one warning line per
+damaged input and exits 3 (docs/log-format.md, *Damaged logs*); the library never prints.
 """
 
 from __future__ import annotations
@@ -67,11 +66,6 @@ class ReadQuality:
         if self.chunks_expected is not None:
             return f"recovered {self.chunks_read} of {self.chunks_expected} chunks{skipped}"
         return f"recovered {self.chunks_read} chunks (total unknown){skipped}"
-
-    def read_phrase(self) -> str:
-        """How many chunks were read: ``read 12 of 299 chunks``."""
-        total = "?" if self.chunks_expected is None else str(self.chunks_expected)
-        return f"read {self.chunks_read} of {total} chunks"
 
     def warning(self) -> str:
         """The one line a command prints about a damaged input."""

@@ -8,34 +8,37 @@ from __future__ import annotations
 
 import struct
 import zlib
-from collections.abc import Callable, Container, Iterable
+from collections.abc import Container, Iterable
 from dataclasses import dataclass, field
-from io import BytesIO
 from pathlib import Path
-from typing import TypeVar
 
 import numpy as np
-from mcap.data_stream import ReadDataStream
 from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Attachment, Channel, Header, Metadata, Schema, Statistics
 from numpy.typing import NDArray
 
 from vsctl.errors import LogError
-from vsctl.logio.chunks import ChunkDamage, Part, part_of, read_chunk
+from vsctl.logio.chunks import (
+    FOOTER,
+    HEAD,
+    MAGIC,
+    MSG,
+    U32,
+    ChunkDamage,
+    Part,
+    parse,
+    part_of,
+    read_chunk,
+)
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.quality import ReadQuality
 from vsctl.logio.select import Window
 
 NS = 1_000_000_000
-MAGIC = b"\x89MCAP0\r\n"
-_HEAD = struct.Struct("<BQ")
-_FOOTER = struct.Struct("<QQI")
-_U32 = struct.Struct("<I")
 # every opcode of MCAP 0x01-0x0F; anything else in a vsctl-log/1 file is damage
 _KNOWN_OPCODES = frozenset(int(op) for op in Opcode)
-R = TypeVar("R")
 
 
 def _none() -> NDArray[np.int64]:
@@ -87,11 +90,8 @@ def finish(channels: Iterable[RawChannel]) -> None:
         for part in ch.parts:
             datas.setdefault(id(part.data), part.data)
     buffer = b"".join(datas.values())
-    base: dict[int, int] = {}
-    at = 0
-    for key, data in datas.items():
-        base[key] = at
-        at += len(data)
+    lengths = [len(data) for data in datas.values()]
+    base = dict(zip(datas, np.cumsum(lengths) - lengths, strict=True))  # each data's offset
     for ch in chans:
         parts, ch.parts = ch.parts, []
         if not parts:
@@ -114,20 +114,6 @@ class ScanResult:
     window: Window | None = None  # the rig-time window read (None: the whole trial)
     selected: frozenset[str] | None = None  # the topics read (None: every topic)
 
-    @property
-    def complete(self) -> bool:
-        """The whole file (or every chunk the selection needs) was read and every CRC and
-        count matched."""
-        return self.quality.complete
-
-    @property
-    def damage(self) -> str | None:
-        return self.quality.damage()
-
-
-def _parse(record_type: Callable[[ReadDataStream], R], body: bytes | memoryview) -> R:
-    return record_type(ReadDataStream(BytesIO(body)))
-
 
 _RECORD_ERRORS = (McapError, struct.error, UnicodeDecodeError)  # a torn or garbled record
 
@@ -147,7 +133,6 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
     stats: Statistics | None = None
     chunk_indexes = 0
     in_summary = False
-    data_crc: int | None = None  # the DataEnd record's data_section_crc, checked when not 0
     schema_ids: set[int] = set()  # the schemas the data section's channels name
 
     def on_schema(record: Schema) -> None:
@@ -166,13 +151,11 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
             wanted.add(record.id)
 
     pos = 8
-    while True:
-        if pos == size:
-            break
+    while pos != size:
         if pos + 9 > size:
             q.stopped_at = f"byte {pos} (a record header cut short by the end of the file)"
             break
-        opcode, length = _HEAD.unpack_from(buf, pos)
+        opcode, length = HEAD.unpack_from(buf, pos)
         body_at = pos + 9
         end = body_at + length
         if end > size:
@@ -203,7 +186,7 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
             elif opcode == Opcode.MESSAGE_INDEX:
                 pass  # offsets into the chunk just read: not needed for a linear read
             elif opcode == Opcode.MESSAGE:
-                channel_id, seq, log_time, publish_time = struct.unpack_from("<HIQQ", body, 0)
+                channel_id, seq, log_time, publish_time = MSG.unpack_from(body, 0)
                 if wanted is None or channel_id in wanted:
                     parts = columns.get(channel_id)
                     if parts is None:
@@ -212,13 +195,10 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                         parts.append(part_of(bytes(body), [(log_time, publish_time, seq, 22,
                                                             len(body))]))
             elif opcode == Opcode.SCHEMA:
-                schema = _parse(Schema.read, body)
-                if in_summary:
-                    summary_schemas.setdefault(schema.id, schema)
-                else:
-                    on_schema(schema)
+                schema = parse(Schema.read, body)
+                (summary_schemas if in_summary else schemas).setdefault(schema.id, schema)
             elif opcode == Opcode.CHANNEL:
-                channel = _parse(Channel.read, body)
+                channel = parse(Channel.read, body)
                 if in_summary:
                     summary_channels.setdefault(channel.id, channel)
                 else:
@@ -227,30 +207,30 @@ def scan_records(path: Path, buf: memoryview, size: int, topics: Container[str] 
                 if out.header is not None:
                     q.problems.append(f"a second header record at {where}")
                 else:
-                    out.header = _parse(Header.read, body)
+                    out.header = parse(Header.read, body)
             elif opcode == Opcode.METADATA:
-                meta = _parse(Metadata.read, body)
+                meta = parse(Metadata.read, body)
                 out.metadata.setdefault(meta.name, dict(meta.metadata))
             elif opcode == Opcode.ATTACHMENT:
                 if len(body) < 4:
                     raise struct.error("attachment record too short")
-                (crc,) = _U32.unpack_from(body, len(body) - 4)
+                (crc,) = U32.unpack_from(body, len(body) - 4)
                 if crc != 0 and zlib.crc32(body[:-4]) != crc:
                     q.crc_failures.append(f"attachment at {where} fails its CRC")
                 else:
-                    att = _parse(Attachment.read, body)
+                    att = parse(Attachment.read, body)
                     out.attachments.setdefault(att.name, bytes(att.data))
             elif opcode == Opcode.DATA_END:
-                (data_crc,) = _U32.unpack_from(body, 0)
+                (data_crc,) = U32.unpack_from(body, 0)
                 if data_crc != 0 and zlib.crc32(buf[:pos]) != data_crc:
                     q.crc_failures.append("the data section fails its CRC")
                 in_summary = True
             elif opcode == Opcode.STATISTICS:
-                stats = _parse(Statistics.read, body)
+                stats = parse(Statistics.read, body)
             elif opcode == Opcode.CHUNK_INDEX:
                 chunk_indexes += 1
             elif opcode == Opcode.FOOTER:
-                summary_start, _, summary_crc = _FOOTER.unpack_from(body, 0)
+                summary_start, _, summary_crc = FOOTER.unpack_from(body, 0)
                 q.footer = True
                 if bytes(buf[end:end + 8]) != MAGIC:
                     q.problems.append("the file does not end with the MCAP magic after its "
@@ -298,14 +278,10 @@ def _merge(decoded: dict[int, list[Part]], wanted: Container[int] | None,
            columns: dict[int, list[Part]]) -> None:
     """Append a chunk decoded while planning to the parts of the wanted channels."""
     for cid, parts in decoded.items():
-        if wanted is not None and cid not in wanted:
-            continue
-        target = columns.get(cid)
-        if target is None:
-            if parts:
+        if parts and (wanted is None or cid in wanted):
+            if cid not in columns:
                 raise ChunkDamage(f"has a message on unknown channel {cid}")
-            continue
-        target.extend(parts)
+            columns[cid].extend(parts)
 
 
 def _name(opcode: int) -> str:
@@ -320,16 +296,12 @@ def _cross_check(out: ScanResult, stats: Statistics | None,
                  schemas: dict[int, Schema], schema_ids: set[int],
                  chunk_indexes: int, topics: Container[str] | None,
                  counted: set[int] | None) -> None:
-    """Compare what was read with what the summary says the file holds. A summary that fails
-    its CRC is not used at all (its statistics, chunk indexes, channels and schemas come here
-    empty): the file's chunk count is then unknown, and the CRC failure says the summary is
-    damaged. A summary whose footer carries no CRC (0) is used unchecked.
-
-    ``schemas`` are the data section's schema records by id, ``schema_ids`` the ids its channel
-    records name. A channel or schema the summary lists and the data section never mentions
-    (the mcap library writes them into the chunk of their first message: a channel without
-    messages is in the summary only) is no disagreement: the channel is added, without
-    messages, and the summary's message count for it is checked like any other."""
+    """Compare what was read with what the summary says the file holds (a summary that fails
+    its CRC comes here empty: the chunk count is then unknown). ``schemas`` are the data
+    section's schema records by id, ``schema_ids`` the ids its channel records name. A channel
+    or schema the summary lists and the data section never mentions (the mcap library writes a
+    channel without messages in the summary only) is no disagreement: the channel is added,
+    without messages, and the summary's message count for it is checked like any other."""
     q = out.quality
     if not q.footer:
         return
