@@ -277,3 +277,28 @@ def test_the_program_compiles_the_rest_after_a_command_that_did_its_work(monkeyp
         main.program()
     assert stop.value.code == 130
     assert capsys.readouterr().err == "vsctl: interrupted\n"
+
+
+def test_a_file_system_error_while_compiling_the_rest_is_one_error_line(monkeypatch, capsys):
+    """The rest is compiled under the command's error handling: a full disk there is one
+    ``vsctl: error:`` line and exit 2, not a traceback; a closed pipe still exits 0."""
+    import errno
+
+    import pytest
+
+    from vsctl.cli import main
+
+    def full() -> None:
+        raise OSError(errno.ENOSPC, "No space left on device", "/cache/vsctl/numba/key")
+
+    def closed() -> None:
+        raise BrokenPipeError
+
+    monkeypatch.setattr(speedups, "set_up", lambda: None)
+    monkeypatch.setattr(main, "main", lambda: sys.exit(0))
+    for fails, code, err in ((full, 2, "vsctl: error: /cache/vsctl/numba/key: No space left on "
+                              "device\n"), (closed, 0, "")):
+        monkeypatch.setattr(speedups, "finish_compiling", fails)
+        with pytest.raises(SystemExit) as stop:
+            main.program()
+        assert (stop.value.code, capsys.readouterr().err) == (code, err)

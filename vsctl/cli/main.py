@@ -3,10 +3,11 @@ command exits with one of the codes of :data:`EXIT_EPILOG` (docs/cli.md)."""
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
 import sys
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 
 import click
 
@@ -108,11 +109,8 @@ def program() -> None:
         main()
     except SystemExit as stop:
         if stop.code in (0, 1, 3):
-            try:
+            with errors_as_lines():  # as while the command ran: Ctrl-C, a full disk
                 speedups.finish_compiling()
-            except KeyboardInterrupt:
-                click.echo("vsctl: interrupted", err=True)
-                sys.exit(130)
         raise
 
 
@@ -150,8 +148,17 @@ def main(argv: list[str] | None = None) -> None:
 
 
 def _main(argv: list[str] | None) -> None:
-    try:
+    with errors_as_lines():
         cli.main(args=argv, prog_name=invoked_as(), standalone_mode=False)
+    sys.exit(0)
+
+
+@contextlib.contextmanager
+def errors_as_lines() -> Iterator[None]:
+    """What goes wrong inside as one ``vsctl: error:`` line (or ``interrupted``, or help) and
+    its exit code; nothing when nothing does."""
+    try:
+        yield
     except VsctlError as err:
         click.echo(f"vsctl: error: {err}", err=True)
         sys.exit(err.exit_code)
@@ -173,4 +180,3 @@ def _main(argv: list[str] | None) -> None:
         where = f"{err.filename}: " if err.filename else ""
         click.echo(f"vsctl: error: {where}{err.strerror or err}", err=True)
         sys.exit(2)
-    sys.exit(0)
