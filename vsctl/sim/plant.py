@@ -2,10 +2,7 @@
 
 Integrated with ``substeps`` semi-implicit Euler steps per control tick (velocity first, then
 position with the new velocity), the bristle state advanced by the exact frozen-velocity update,
-so the friction mode is stable at any step. With the default 100 µs step the z mode (rate
-σ0|v|/g(v) ≤ 1.5e4 /s at the default σ0 and the speed limit) and the stick oscillation
-(√(σ0/J) ≈ 10–30 rad/s) are resolved; ``tests/sim/test_plant.py`` checks convergence against a
-4× finer step.
+so the friction mode is stable at any step (docs/controller.md, "The simulated rig").
 """
 
 from __future__ import annotations
@@ -18,8 +15,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from vsctl.jit import kernel
-from vsctl.models.arm import ArmParams, base_parameters, forward_dynamics
-from vsctl.models.lugre import LugreParams, bristle_step, friction, friction_force, step_z
+from vsctl.models.arm import ArmParams, base_parameters
+from vsctl.models.lugre import LugreParams, bristle_step, friction
 
 Vec2 = tuple[float, float]
 
@@ -35,23 +32,6 @@ class Plant(NamedTuple):
     friction: tuple[LugreParams, LugreParams]
 
 
-def plant_substep(plant: Plant, s: PlantState, tau: Vec2, h: float,
-                  disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
-    """Advance the plant by h seconds under motor torque tau (N·m) plus a disturbance torque.
-
-    The reference implementation, written with the model kernels; :func:`substeps` runs the
-    same arithmetic fused for speed and is tested against it."""
-    f1 = friction_force(plant.friction[0], s.z[0], s.qd[0])
-    f2 = friction_force(plant.friction[1], s.z[1], s.qd[1])
-    acc = forward_dynamics(plant.arm, s.q, s.qd,
-                           (tau[0] + disturbance[0] - f1, tau[1] + disturbance[1] - f2))
-    v1 = s.qd[0] + h * acc[0]
-    v2 = s.qd[1] + h * acc[1]
-    return PlantState((s.q[0] + h * v1, s.q[1] + h * v2), (v1, v2),
-                      (step_z(plant.friction[0], s.z[0], v1, h),
-                       step_z(plant.friction[1], s.z[1], v2, h)))
-
-
 PLANT_VECTOR = ("th1 th2 th3 vertical gravity th4 th5 sigma0_1 sigma1_1 sigma2_1 fc_1 fs_1 vs_1 "
                 "sigma0_2 sigma1_2 sigma2_2 fc_2 fs_2 vs_2")
 
@@ -62,9 +42,8 @@ def plant_vector(plant: Plant) -> NDArray[np.float64]:
     θ1–θ3 of H and C (eq. 1); the vertical flag (1.0 or 0.0), g and θ4, θ5 of the gravity vector;
     each joint's LuGre parameters (eq. 35). Read-only, computed once per plant."""
     arm = plant.arm
-    th1, th2, th3 = base_parameters(arm)[:3]
-    v = np.array([th1, th2, th3, 1.0 if arm.vertical else 0.0, arm.gravity,
-                  arm.m1 * arm.lc1 + arm.m2 * arm.l1, arm.m2 * arm.lc2,
+    th1, th2, th3, th4, th5 = base_parameters(arm._replace(vertical=True))  # θ4, θ5 of g
+    v = np.array([th1, th2, th3, 1.0 if arm.vertical else 0.0, arm.gravity, th4, th5,
                   *plant.friction[0], *plant.friction[1]], dtype=np.float64)
     v.setflags(write=False)
     return v
@@ -108,8 +87,9 @@ def substeps_kernel(p: NDArray[np.float64], q1: float, q2: float, w1: float, w2:
 
 def substeps(plant: Plant, s: PlantState, tau: Vec2, h: float, n: int,
              disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
-    """``n`` calls of :func:`plant_substep` with the same torque, fused into one compiled loop
-    (the simulated rig's hot path: 10 000 sub-steps per simulated second)."""
+    """``n`` semi-implicit Euler sub-steps of h seconds under the same torque tau plus
+    disturbance (N·m), in one compiled loop (:func:`substeps_kernel`, the simulated rig's hot
+    path)."""
     q1, q2, w1, w2, z1, z2 = substeps_kernel(
         plant_vector(plant), s.q[0], s.q[1], s.qd[0], s.qd[1], s.z[0], s.z[1],
         tau[0] + disturbance[0], tau[1] + disturbance[1], h, n)
