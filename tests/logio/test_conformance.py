@@ -76,7 +76,7 @@ def test_logged_qd_equals_euler_plus_butterworth_of_counts(short_log):
     enc = log.channel(S.TOPIC_ENCODER)
     cfg = log.config
     q = enc["counts"] * (2 * np.pi / cfg.encoder.cpr)
-    qd, _ = rig_velocity(rig_filter(cfg.velocity_filter.order, cfg.velocity_filter.cutoff_hz,
+    qd = rig_velocity(rig_filter(cfg.velocity_filter.order, cfg.velocity_filter.cutoff_hz,
                                     cfg.rates.control_hz), q)
     assert np.max(np.abs(qd - enc["qd"])) < 1e-9
     assert np.array_equal(q, enc["q"])

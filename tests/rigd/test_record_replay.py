@@ -117,7 +117,7 @@ def test_the_rig_velocity_follows_the_firmware_contract(recorded: Path):
     enc = log.channel(S.TOPIC_ENCODER)
     q = np.asarray(enc["counts"], dtype=float) * (2 * np.pi / config.encoder.cpr)
     vf = config.velocity_filter
-    qd, _ = rig_velocity(rig_filter(vf.order, vf.cutoff_hz, config.rates.control_hz), q)
+    qd = rig_velocity(rig_filter(vf.order, vf.cutoff_hz, config.rates.control_hz), q)
     assert np.abs(qd - np.asarray(enc["qd"], dtype=float)).max() <= 1e-9
 
 

@@ -185,7 +185,7 @@ class Estimators:
             if len(d.q) < 2:
                 raise LogError("the log has fewer than 2 encoder samples: too short for the "
                                "filter")
-            return rig_velocity(rig_filter(d.filter_order, d.filter_cutoff_hz, d.fs), d.q)[0]
+            return rig_velocity(rig_filter(d.filter_order, d.filter_cutoff_hz, d.fs), d.q)
         if method == "kalman":
             q_c = self.choice("accel_psd").value
             if self.request.fixed:

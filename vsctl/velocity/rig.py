@@ -3,7 +3,8 @@
 v_k = (q_k − q_{k−1})·f_s with v_0 = 0, then a Butterworth low-pass (order and cutoff from the
 configuration) run causally in direct form II transposed from zero state at tick 0, the
 arithmetic of ``scipy.signal.lfilter``. :func:`df2t_sample` is the per-tick kernel the simulated
-rig's loop runs; :func:`rig_velocity` filters a chunk and gives the same numbers, bit for bit.
+rig's loop runs; :func:`rig_velocity` filters a whole record and gives the same numbers, bit
+for bit.
 :func:`butterworth` designs the filter as ``scipy.signal.butter`` does, without importing it.
 """
 
@@ -17,18 +18,11 @@ from numpy.typing import NDArray
 from vsctl.errors import ConfigError
 from vsctl.jit import kernel
 
-Vec2 = tuple[float, float]
-
 
 class RigFilter(NamedTuple):
     b: tuple[float, ...]
     a: tuple[float, ...]  # a[0] == 1
     fs: float
-
-
-class RigFilterState(NamedTuple):
-    q_prev: Vec2 | None  # None before tick 0
-    z: tuple[tuple[float, ...], tuple[float, ...]]  # DF2T delay line per joint
 
 
 def _poly(roots: NDArray[Any]) -> NDArray[Any]:
@@ -96,30 +90,17 @@ def df2t_chunk(b: NDArray[np.float64], a: NDArray[np.float64], z: NDArray[np.flo
         y[k] = df2t_sample(b, a, z, x[k])
 
 
-def rig_velocity(f: RigFilter, q: NDArray[np.float64],
-                 state: RigFilterState | None = None) -> tuple[NDArray[np.float64], RigFilterState]:
-    """The rig's qd for a chunk of angles ``q`` (shape (T, 2), rad) → (qd (T, 2), end state).
-
-    Filtering in chunks, passing the state on, equals filtering the whole record, and equals
-    :func:`df2t_sample` tick by tick, bit for bit."""
+def rig_velocity(f: RigFilter, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The rig's qd (T, 2), rad/s, for the angles ``q`` (T, 2), rad, from rest at tick 0: equal
+    to :func:`df2t_sample` tick by tick, bit for bit."""
     q = np.asarray(q, dtype=np.float64)
-    if state is None:  # from rest before tick 0
-        zero = (0.0,) * (len(f.a) - 1)
-        state = RigFilterState(None, (zero, zero))
-    v = np.empty_like(q)
-    if len(q) == 0:
-        return v, state
-    v[0] = 0.0 if state.q_prev is None else (q[0] - np.asarray(state.q_prev)) * f.fs
+    v = np.zeros_like(q)
     v[1:] = (q[1:] - q[:-1]) * f.fs
     b = np.asarray(f.b, dtype=np.float64)
     a = np.asarray(f.a, dtype=np.float64)
     out = np.empty_like(q)
-    zs = []
     for j in range(2):
-        z = np.array(state.z[j], dtype=np.float64)
         y = np.empty(len(q))
-        df2t_chunk(b, a, z, np.ascontiguousarray(v[:, j]), y)
+        df2t_chunk(b, a, np.zeros(len(a) - 1), np.ascontiguousarray(v[:, j]), y)
         out[:, j] = y
-        zs.append(tuple(float(x) for x in z))
-    last = (float(q[-1, 0]), float(q[-1, 1]))
-    return out, RigFilterState(last, (zs[0], zs[1]))
+    return out
