@@ -1,14 +1,6 @@
 """The camera model from a log: α, θ, β and the latency, fitted from the frames against the
-forward kinematics of the encoder angles (paper eq. 9; docs/sliding.md).
-
-The frame that reached the controller at tick n_k gives xs_k ≈ α R(θ) f(q(n_k/f_s − L)) + β.
-At a fixed latency L the model is linear, so its residual sum RSS(L) is the latency's profile,
-searched over 0–``MAX_LATENCY_S`` (never from the configured ``camera.latency_s``); the
-latency's interval is where RSS(L) − RSS_min stays below σ²·τ·χ²₁ (τ the residuals' integrated
-autocorrelation). It is not determined (``latency_determined``, ``warnings``) when the 95 %
-interval is wider than ±``LATENCY_TOLERANCE_TICKS`` control ticks, touches the end of the range,
-holds another minimum, or L and θ correlate beyond ``MAX_THETA_CORR``. ``vsctl.truth`` is never
-read.
+forward kinematics of the encoder angles (paper eq. 9): the latency's residual profile RSS(L),
+its interval and when it is not determined are docs/sliding.md's. ``vsctl.truth`` is never read.
 """
 
 from __future__ import annotations

@@ -1,11 +1,8 @@
-"""The γs2 that would make the sliding mode exist, predicted by what-if closed-loop trials
-(docs/sliding.md, "The prediction, by what-if trials"): from a log, the simulated rig
-(:func:`vsctl.sweep.sliding_whatif.what_if_rig`) runs short trials, each judged by
-:func:`vsctl.analysis.sliding.judge` — a replica at the log's γs2, a search over γs2 up to the
-torque-limited ceiling (a log-spaced grid, then rounds of log-scale bisection, as many points a
-round as there are workers), confirmation trials as long as the log's servoing, and the what-if
-toggles. Trials run on worker processes (``concurrent.futures``), or on Dask when a scheduler
-address is given, as ``vsctl sweep`` does.
+"""The γs2 that would make the sliding mode exist, predicted by what-if closed-loop trials on the
+simulated rig of a log (:func:`vsctl.sweep.sliding_whatif.what_if_rig`), each judged by
+:func:`vsctl.analysis.sliding.judge`: the replica, the search, the confirmation trials and the
+toggles of docs/sliding.md, "The prediction, by what-if trials". Trials run on worker processes
+(``concurrent.futures``), or on Dask when a scheduler address is given.
 """
 
 from __future__ import annotations

@@ -1,11 +1,6 @@
-"""Constant-velocity plateaus of a friction sweep: found, measured, and used or rejected.
-
-Each plateau gives a velocity from its position change (encoder counts, not the rig's lagged
-``qd``), a torque mean weighted so that its inertial part is J times the mean acceleration
-measured from the offline velocity at its ends (:func:`trapezoid`), and the distance from the
-joint's last turning point (for the bristle transient, :class:`.static_fit.Transient`).
-Rejected, each with its reason: too few encoder counts, saturated torque, stick-slip (the
-velocity stops or reverses), not at steady speed.
+"""Constant-velocity plateaus of a friction sweep: found, measured (velocity from the position
+change, torque weighted by :func:`trapezoid`, the distance from the last turning point), and
+used or rejected with the reason (docs/friction.md, "Static map").
 """
 
 from __future__ import annotations

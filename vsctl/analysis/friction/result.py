@@ -1,13 +1,5 @@
-"""What friction identification returns: one estimate per parameter with its status, per joint.
-
-Statuses (docs/friction.md):
-
-- ``identified`` — a value with a standard error calibrated by the benchmark (the truth within
-  ±2σ in ≥ 90 % of simulated rigs) and smaller than the value itself;
-- ``bound`` — a one-sided bound the data guarantee; ``side`` names it (``lower``: the parameter
-  is at least ``value``), and ``value`` is the bound, not an estimate of the parameter;
-- ``assumed`` — not from the data (only with ``fill_assumed``); ``note`` says where from;
-- ``not determined`` — the data do not determine it; ``value`` is None and ``note`` says why.
+"""What friction identification returns: one estimate per parameter with its status
+(``identified``, ``bound``, ``assumed``, ``not determined``: docs/friction.md), per joint.
 """
 
 from __future__ import annotations

@@ -1,12 +1,6 @@
-"""The static friction map from the plateaus (paper eq. 35 at steady velocity; docs/friction.md).
-
-    τ̄ = sign(v)·g(v)·(1 − d) + σ2·v + J·ā + c,   g(v) = Fc + (Fs − Fc)·exp(−(v/vs)²)
-
-by bounded robust least squares with the analytic Jacobian :func:`static_jacobian`: Fc, Fs, vs,
-σ2, with J for plateaus not quite at steady speed, c a torque offset common to both directions
-and d the bristle transient after a reversal (:class:`Transient`, once σ0 is known). Without
-plateaus that resolve the Stribeck drop, Fs gets a lower bound (:func:`fs_lower_bound`) and vs
-is not determined.
+"""The static friction map from the plateaus (paper eq. 35 at steady velocity; docs/friction.md,
+"Static map"): τ̄ = sign(v)·g(v)·(1 − d) + σ2·v + J·ā + c by bounded robust least squares, with
+the lower bound of Fs (:func:`fs_lower_bound`) when the plateaus do not resolve the Stribeck drop.
 """
 
 from __future__ import annotations
@@ -44,14 +38,9 @@ FC, FS, VS, S2, J, C = range(6)  # parameter order of the static fit
 
 @dataclass(frozen=True)
 class Transient:
-    """The LuGre bristle transient left in each plateau's mean torque after a reversal.
-
-    At a steady speed v the bristle state relaxes over distance: z(x) = z∞ + (z0 − z∞)e^{−x/xc}
-    with z∞ = g(v)/σ0 and xc = g(v)/σ0 (rad). Entered from the other direction, z0 ≈ −z∞, so
-    the mean friction over a stretch from S to S + L after the reversal falls short of the
-    steady g(v) by the factor 2(xc/L)(e^{−S/xc} − e^{−(S+L)/xc}). Where the bristles are long
-    (Fs/σ0 of ten counts or more) and the plateaus short, that is a few per cent of Fs at the
-    slowest plateaus — a bias of Fs and vs the static map would absorb otherwise."""
+    """The LuGre bristle transient left in each plateau's mean torque after a reversal: the
+    mean friction over a stretch from S to S + L falls short of g(v) by the factor
+    d = 2(xc/L)(e^{−S/xc} − e^{−(S+L)/xc}), xc = g(v)/σ0 (docs/friction.md)."""
 
     sigma0: float
     start: Array  # S per plateau, rad; inf where no reversal precedes it
@@ -235,14 +224,9 @@ def fit_static_map(plateaus: list[PlateauResult], fit: JointFit, prior_vs: float
 
 def fs_lower_bound(sol: StaticSolution, risk: float = 0.01) -> tuple[float, float] | None:
     """(Fs_min, the velocity it comes from): a lower bound of Fs that every steady plateau
-    guarantees, or None when none gives a positive one.
-
-    At a plateau of mean velocity v, the friction left after the viscous part, the inertial
-    part and the common offset, y = sign(v)(τ̄ − J ā − c) − σ2|v|, is the mean of σ0 z over the
-    plateau — at most g(v) ≤ Fs (LuGre keeps |σ0 z| ≤ Fs, and Fs ≥ Fc), and short of it by the
-    bristle transient. Each y less k of its standard errors (the plateaus' torque scatter about
-    the fit, and σ2, J and c through their covariance) is a lower bound of Fs; k makes the
-    largest of them hold with probability 1 − risk (:func:`one_sided_margin`)."""
+    guarantees, or None when none gives a positive one. Each plateau's y = sign(v)(τ̄ − J ā − c)
+    − σ2|v| ≤ g(v) ≤ Fs less k of its standard errors, k making the largest hold with
+    probability 1 − risk (:func:`one_sided_margin`; docs/friction.md)."""
     n = len(sol.v)
     s = np.sign(sol.v)
     _, _, _, s2, inertia, offset = sol.x
