@@ -1,15 +1,7 @@
 """Offline smoothing filters in numpy and the compiled rig filter, so that the analyses do not
-import ``scipy.signal`` (docs/speed.md). Arrays have time on axis 0.
-
-* :func:`filtfilt` — ``scipy.signal.filtfilt(b, a, x, axis=0)`` with its defaults: the signal
-  extended by its odd reflection at each end, each pass from the step-response steady state
-  (:func:`lfilter_zi`) scaled to the first sample, in direct form II transposed
-  (:func:`vsctl.velocity.rig.df2t_chunk`).
-* :func:`savgol_filter` — ``scipy.signal.savgol_filter(..., mode="interp")`` (Savitzky & Golay
-  1964): a fixed convolution, the first and last ``window // 2`` samples from the polynomial
-  fitted to the first and last ``window`` samples.
-
-Both give scipy's numbers bit for bit on the tested cases (tests/velocity/test_filters.py).
+import ``scipy.signal``: :func:`filtfilt` and :func:`savgol_filter` give scipy's numbers with
+its defaults, bit for bit on the tested cases (docs/speed.md, "Filters: vsctl's or scipy's").
+Arrays have time on axis 0.
 """
 
 from __future__ import annotations
@@ -64,7 +56,7 @@ def lfilter(b: Array, a: Array, x: Array, zi: Array) -> Array:
 
 
 def filtfilt(b: Array, a: Array, x: Array, padlen: int | None = None) -> Array:
-    """Zero-phase filtering of ``x`` (T,) or (T, k) along axis 0 (see the module docstring):
+    """Zero-phase filtering of ``x`` (T,) or (T, k) along axis 0, as scipy's ``filtfilt``:
     the odd extension by ``padlen`` samples at each end (3·max(len a, len b) by default)."""
     b, a = _normalised(b, a)
     x = np.asarray(x, dtype=np.float64)
@@ -137,7 +129,7 @@ def convolve_centred(x: Array, w: Array) -> Array:
 def savgol_filter(x: Array, window: int, polyorder: int, deriv: int = 0,
                   delta: float = 1.0) -> Array:
     """Savitzky–Golay filter of ``x`` (T,) or (T, k) along axis 0, the edges from the
-    polynomial fitted to the first and last ``window`` samples (see the module docstring)."""
+    polynomial fitted to the first and last ``window`` samples (``mode="interp"``)."""
     x = np.asarray(x, dtype=np.float64)
     if window > len(x):
         raise AnalysisError(f"Savitzky–Golay filter: window of {window} samples, only "

@@ -1,10 +1,6 @@
-"""The ``[friction]`` TOML fragment written by ``vsctl identify-friction -o`` (docs/friction.md).
-
-Keys are the identified values (and the assumed ones with ``--fill-assumed``); bounds and open
-parameters are comments, and a pair with one joint open carries the log's configured value for
-it, marked. Before it is returned the fragment must make a valid configuration merged over the
-log's configuration and over the reference rig, and a passive one (σ2 > σ1 (Fs − Fc)/Fc) over
-the log's, unless ``allow_nonpassive``.
+"""The ``[friction]`` TOML fragment written by ``vsctl identify-friction -o``: identified (and
+assumed) values as keys, bounds and open parameters as comments, checked to make a valid and
+passive configuration before it is returned (docs/friction.md).
 """
 
 from __future__ import annotations
