@@ -1,31 +1,12 @@
 """Branches of the analyses' numpy filters and 1-D searches that no other test reached under
-branch coverage (docs/testing.md, "Branch coverage"): bad coefficients refused, a filter without
-feedback, a root at the bracket's end. scipy is the reference."""
+branch coverage (docs/testing.md, "Branch coverage"): bad windows and weights refused, a root at
+the bracket's end."""
 
 import numpy as np
 import pytest
-from scipy import signal
 
 from vsctl.analysis.search1d import bracketed_root
 from vsctl.velocity import filters as F
-
-
-@pytest.mark.parametrize(("b", "a"), [
-    ([1.0, 2.0], [0.0, 1.0]),  # a[0] = 0: no filter
-    ([[1.0, 2.0]], [1.0]),  # 2-D coefficients
-    ([1.0], []),  # no denominator
-])
-def test_coefficients_without_a_leading_denominator_term_are_refused(b, a):
-    with pytest.raises(ValueError, match=r"expected 1-D b and a with a\[0\] ≠ 0"):
-        F.lfilter(np.asarray(b), np.asarray(a), np.ones(5), np.zeros(1))
-
-
-def test_a_filter_without_feedback_is_scipys_and_has_no_delay_line():
-    x = np.random.default_rng(3).normal(size=200)
-    assert F.lfilter_zi(np.array([2.0]), np.array([4.0])).shape == (0,)
-    got = F.lfilter(np.array([2.0]), np.array([4.0]), x, np.zeros(0))
-    np.testing.assert_array_equal(got, signal.lfilter([2.0], [4.0], x))
-    np.testing.assert_array_equal(got, 0.5 * x)
 
 
 @pytest.mark.parametrize(("window", "polyorder"), [(8, 2), (5, 5), (5, -1)])

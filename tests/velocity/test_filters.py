@@ -47,13 +47,6 @@ def test_the_steady_state_is_scipys_and_a_step_passes_unchanged():
     np.testing.assert_allclose(F.filtfilt(b, a, step), step, rtol=1e-12)
 
 
-def test_coefficients_not_normalised_give_the_same_filter():
-    x = SIGNALS["noise"]
-    b, a = butterworth(2, 50.0, 1000.0)
-    np.testing.assert_allclose(F.filtfilt(3 * b, 3 * a, x), signal.filtfilt(b, a, x, axis=0),
-                               rtol=1e-12, atol=1e-12)
-
-
 def test_a_signal_shorter_than_the_padding_is_an_analysis_error():
     b, a = butterworth(2, 50.0, 1000.0)
     with pytest.raises(AnalysisError, match="more than 9 needed"):

@@ -17,25 +17,10 @@ from vsctl.velocity.rig import df2t_chunk
 Array = NDArray[np.float64]
 
 
-def _normalised(b: Array, a: Array) -> tuple[Array, Array]:
-    """(b, a) as float arrays of one length with a[0] = 1."""
-    b = np.atleast_1d(np.asarray(b, dtype=np.float64))
-    a = np.atleast_1d(np.asarray(a, dtype=np.float64))
-    if b.ndim != 1 or a.ndim != 1 or len(a) < 1 or a[0] == 0.0:
-        raise ValueError("filter coefficients: expected 1-D b and a with a[0] ≠ 0")
-    if a[0] != 1.0:
-        b, a = b / a[0], a / a[0]
-    n = max(len(a), len(b))
-    return np.pad(b, (0, n - len(b))), np.pad(a, (0, n - len(a)))
-
-
 def lfilter_zi(b: Array, a: Array) -> Array:
-    """The delay line of the filter (b, a) in direct form II transposed at the steady state of
-    a unit step: z = A z + (b[1:] − a[1:]·b[0]), A the transposed companion matrix of a."""
-    b, a = _normalised(b, a)
+    """The delay line of the filter (b, a), a[0] = 1, in direct form II transposed at the steady
+    state of a unit step: z = A z + (b[1:] − a[1:]·b[0]), A the transposed companion matrix of a."""
     n = len(a)
-    if n < 2:
-        return np.zeros(0)
     companion = np.zeros((n - 1, n - 1))
     companion[0] = -a[1:]
     companion[np.arange(1, n - 1), np.arange(0, n - 2)] = 1.0
@@ -43,22 +28,19 @@ def lfilter_zi(b: Array, a: Array) -> Array:
     return np.asarray(np.linalg.solve(np.eye(n - 1) - companion.T, rhs), dtype=np.float64)
 
 
-def lfilter(b: Array, a: Array, x: Array, zi: Array) -> Array:
+def _lfilter(b: Array, a: Array, x: Array, zi: Array) -> Array:
     """The filter (b, a) run causally over the 1-D signal ``x`` from delay line ``zi``
     (direct form II transposed, the rig's arithmetic)."""
-    b, a = _normalised(b, a)
-    x = np.ascontiguousarray(x, dtype=np.float64)
-    y = np.empty_like(x)
-    if len(a) == 1:
-        return np.asarray(b[0] * x, dtype=np.float64)
-    df2t_chunk(b, a, np.array(zi, dtype=np.float64), x, y)
+    y = np.empty(len(x))
+    df2t_chunk(b, a, np.array(zi, dtype=np.float64), np.ascontiguousarray(x), y)
     return y
 
 
 def filtfilt(b: Array, a: Array, x: Array, padlen: int | None = None) -> Array:
-    """Zero-phase filtering of ``x`` (T,) or (T, k) along axis 0, as scipy's ``filtfilt``:
-    the odd extension by ``padlen`` samples at each end (3·max(len a, len b) by default)."""
-    b, a = _normalised(b, a)
+    """Zero-phase filtering of ``x`` (T,) or (T, k) along axis 0 by a design (b, a) of
+    :func:`~vsctl.velocity.rig.butterworth` (equal lengths, a[0] = 1), as scipy's ``filtfilt``:
+    the odd extension by ``padlen`` samples at each end (3·len(a) by default), each pass from the
+    step-response steady state (:func:`lfilter_zi`) scaled to its first sample."""
     x = np.asarray(x, dtype=np.float64)
     edge = 3 * len(a) if padlen is None else padlen
     if len(x) <= edge:
@@ -70,8 +52,8 @@ def filtfilt(b: Array, a: Array, x: Array, padlen: int | None = None) -> Array:
         s = cols[:, j]
         if edge > 0:
             s = np.concatenate([2 * s[0] - s[edge:0:-1], s, 2 * s[-1] - s[-2:-(edge + 2):-1]])
-        y = lfilter(b, a, s, zi * s[0])
-        y = lfilter(b, a, y[::-1], zi * y[-1])[::-1]
+        y = _lfilter(b, a, s, zi * s[0])
+        y = _lfilter(b, a, y[::-1], zi * y[-1])[::-1]
         out[:, j] = y[edge:len(y) - edge]
     return out.reshape(x.shape)
 
