@@ -56,7 +56,7 @@ def test_gamma_zero_does_not_hold_exits_1_and_still_writes_json(no_sign_log, cap
 
 
 def test_a_static_check_is_labelled_and_does_not_change_the_verdict(no_sign_log, capsys):
-    sup = max(check_sliding(read_log(no_sign_log)).eps4_sup)
+    sup = max(check_sliding(read_log(no_sign_log)).verdict.eps4_sup)
     code, out, err = run(["check-sliding", str(no_sign_log), "--no-predict", "--static-check",
                           str(10 * sup), "--json"], capsys)
     assert code == 1, err  # the trial's own verdict decides the exit status
@@ -93,6 +93,6 @@ def test_a_trial_above_the_bound_holds_and_exits_0(sliding_log, capsys):
 
 
 def test_the_reference_rig_at_the_paper_gains_does_not_slide(paper_log):
-    r = check_sliding(read_log(paper_log))
+    r = check_sliding(read_log(paper_log)).verdict
     assert not r.holds and min(r.eps4_sup) > r.gamma_s2[0]
     assert min(r.eps4_p99) > r.gamma_s2[0]  # not even the robust figure is dominated

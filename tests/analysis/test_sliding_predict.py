@@ -65,7 +65,7 @@ def test_the_prediction_holds_at_gamma_star_and_not_at_half_of_it(tmp_path):
     rig = load_config([FAST_RIG])
     low = tmp_path / "low.mcap"
     simulate_to_file(rig, low, duration_s=4.0)
-    assert not check_sliding(read_log(low)).holds
+    assert not check_sliding(read_log(low)).verdict.holds
     lines = io.StringIO()
     with progress.reporting(progress.LineReporter(lines, verbose=True)):
         pred = predict(read_log(low), PredictOptions(trial_s=2.0, grid=3, rounds=1,
@@ -79,5 +79,5 @@ def test_the_prediction_holds_at_gamma_star_and_not_at_half_of_it(tmp_path):
         simulate_to_file(load_config([FAST_RIG], [f"controller.gamma_s2=[{g},{g}]"]), path,
                          duration_s=4.0)
         verdicts[name] = check_sliding(read_log(path))
-    assert verdicts["star"].holds, verdicts["star"].verdict.reasons
-    assert not verdicts["half"].holds
+    assert verdicts["star"].verdict.holds, verdicts["star"].verdict.reasons
+    assert not verdicts["half"].verdict.holds

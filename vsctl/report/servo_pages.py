@@ -425,26 +425,27 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
     axes = st.grid(fig, 2, len(reps))
     data = _every(reps, _sliding_data)
     # one floor for every trial, so the fills compare, and a top that clips nothing
-    floors = [max(1e-3, 0.3 * min(min(sc.gamma_s2[k] for sc, _ in data),
+    floors = [max(1e-3, 0.3 * min(min(sc.verdict.gamma_s2[k] for sc, _ in data),
                                   min(float(np.percentile(env.peak[:, k], 5)) for _, env in data)
                                   or 1.0)) for k in range(2)]
-    tops = [3.0 * max(max(sc.gamma_s2[k], float(np.max(env.peak[:, k]))) for sc, env in data)
-            for k in range(2)]
+    tops = [3.0 * max(max(sc.verdict.gamma_s2[k], float(np.max(env.peak[:, k])))
+                      for sc, env in data) for k in range(2)]
     for c, _, (sc, env), col in _columns(axes, reps, _sliding_data):
         start = float(sc.t[0])
+        v = sc.verdict
         for k in range(2):
             ax = axes[k, c]
-            ax.axvspan(start, start + sc.verdict.from_s, color=st.GREY, alpha=0.25, lw=0,
+            ax.axvspan(start, start + v.from_s, color=st.GREY, alpha=0.25, lw=0,
                        zorder=0)
             ax.fill_between(env.t, floors[k], np.maximum(env.peak[:, k], floors[k]), color=col,
                             alpha=0.3, lw=0)
-            st.hline(ax, sc.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
-            st.hline(ax, sc.eps4_sup[k], color=col, ls="-", lw=1.4, zorder=6)
-            st.hline(ax, sc.eps4_p99[k], color=col, ls=":", lw=1.6, zorder=6)
-            ok = sc.gamma_s2[k] > sc.eps4_sup[k]
-            ax.text(0.99, 0.97, f"γs2 {sc.gamma_s2[k]:g}, sup |ε4| {sc.eps4_sup[k]:.0f}, p99 "
-                    f"{sc.eps4_p99[k]:.0f} px/s²: {'holds' if ok else 'does not hold'}; "
-                    f"reached {st.fmt(sc.verdict.reach_observed_s, '.2f')} s after the "
+            st.hline(ax, v.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
+            st.hline(ax, v.eps4_sup[k], color=col, ls="-", lw=1.4, zorder=6)
+            st.hline(ax, v.eps4_p99[k], color=col, ls=":", lw=1.6, zorder=6)
+            ok = v.gamma_s2[k] > v.eps4_sup[k]
+            ax.text(0.99, 0.97, f"γs2 {v.gamma_s2[k]:g}, sup |ε4| {v.eps4_sup[k]:.0f}, p99 "
+                    f"{v.eps4_p99[k]:.0f} px/s²: {'holds' if ok else 'does not hold'}; "
+                    f"reached {st.fmt(v.reach_observed_s, '.2f')} s after the "
                     "servo start", transform=ax.transAxes, ha="right", va="top",
                     fontsize=8.5, bbox={"facecolor": "white", "edgecolor": "none",
                                         "alpha": 0.85})

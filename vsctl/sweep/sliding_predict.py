@@ -341,7 +341,7 @@ class SlidingResult:
 
     @property
     def holds(self) -> bool:
-        return self.check.holds
+        return self.check.verdict.holds
 
     @property
     def suggested_gamma_s2(self) -> float | None:
