@@ -11,22 +11,10 @@ import pandas as pd
 from vsctl import progress
 from vsctl.errors import VsctlError
 from vsctl.logio.quality import notice
-from vsctl.sweep.runner import _safe, check_results_path, dask_client, write_results
+from vsctl.sweep.runner import _safe, check_results_path, dask_client, flatten, write_results
 
 COMMANDS = ("info", "identify-friction", "check-sliding", "replay")
 _QUALITY = "_read_quality"
-
-
-def _flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
-    if isinstance(value, dict):
-        for k, v in value.items():
-            _flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
-    elif isinstance(value, list) and len(value) <= 8 and all(
-            not isinstance(v, dict | list) for v in value):
-        for i, v in enumerate(value):
-            out[f"{prefix}_{i + 1}"] = v
-    elif not isinstance(value, list):
-        out[prefix] = value
 
 
 def analyse(command: str, path: str) -> dict[str, Any]:
@@ -54,7 +42,7 @@ def analyse(command: str, path: str) -> dict[str, Any]:
         doc = open_loop(log, replay_config(log)).as_dict()
         doc.pop("divergence", None)
     row: dict[str, Any] = {"damage": log.damage or ""}
-    _flatten("", doc, row)
+    flatten("", doc, row)
     row[_QUALITY] = log.quality  # told to the user by run_batch, then dropped
     return row
 

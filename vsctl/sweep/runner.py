@@ -161,7 +161,9 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
                 case = futures[fut]
                 result = fut.result()
                 failed += bool(result.get("error"))
-                rows.append({"case_id": case.case_id, **_flat(case.params), **result})
+                row = {"case_id": case.case_id}
+                flatten("", case.params, row)
+                rows.append({**row, **result})
                 write_results(results, pd.DataFrame(rows))
                 bar.advance()
                 bar.describe(f"{failed} failed" if failed else "")
@@ -172,12 +174,15 @@ def run_sweep(spec: SweepSpec, results: Path, *, scheduler: str | None = None,
                         time.perf_counter() - start)
 
 
-def _flat(params: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for k, v in params.items():
-        if isinstance(v, list):
-            for i, x in enumerate(v):
-                out[f"{k}_{i + 1}"] = x
-        else:
-            out[k] = v
-    return out
+def flatten(prefix: str, value: Any, out: dict[str, Any]) -> None:
+    """``value``'s scalars into ``out`` under dotted names, a list of up to 8 scalars as
+    ``name_1``, ``name_2``, …; longer lists and lists of tables are left out."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            flatten(f"{prefix}.{k}" if prefix else str(k), v, out)
+    elif isinstance(value, list) and len(value) <= 8 and all(
+            not isinstance(v, dict | list) for v in value):
+        for i, v in enumerate(value):
+            out[f"{prefix}_{i + 1}"] = v
+    elif not isinstance(value, list):
+        out[prefix] = value
