@@ -1,10 +1,6 @@
-"""The sliding condition of Theorems 1 and 2 judged on one trial (eq. 33–34; docs/sliding.md).
-
-ε4 = d/dt(ẋs − ẋr⁰) + γs2·sign(Ssδ) (eq. 34 with ẋr⁰ the logged ẋr without its sign integral
-and ẋs the true visual flow α R(θ) J(q) q̇, camera fitted from the log), resolved through one
-zero-phase low-pass F at camera_hz/4 applied to both terms. The verdict **holds** when, after
-reaching, sup |ε4| < γs2 on each image axis, Ssδ entered its boundary layer, no torque demand
-exceeded the limits and the arm stayed within its joint limits.
+"""The sliding condition of Theorems 1 and 2 judged on one trial (eq. 33–34): ε4 of eq. 34
+resolved through one zero-phase low-pass F at camera_hz/4, and the verdict's rules
+(docs/sliding.md, "The verdict").
 """
 
 from __future__ import annotations

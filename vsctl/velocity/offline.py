@@ -1,10 +1,6 @@
-"""Offline (non-causal) joint velocity estimators (docs/velocity.md); the causal rig filter is
-:mod:`vsctl.velocity.rig`. Each takes joint angles ``q`` (T, 2), rad, one row per control tick
-(or, :func:`kalman_quantised`, the encoder counts) and the control rate ``fs`` (Hz), and returns
-velocity per tick (T, 2), rad/s: :func:`zero_phase` (central difference, Butterworth forward and
-backward), :func:`kalman_rts` and :func:`kalman_quantised` (constant-velocity Kalman filter and
-Rauch–Tung–Striebel smoother, compiled kernels doing filterpy's arithmetic), :func:`savgol`
-(Savitzky–Golay derivative of position). The filters are :mod:`vsctl.velocity.filters`'.
+"""Offline (non-causal) joint velocity estimators (docs/velocity.md). Each takes joint angles
+``q`` (T, 2), rad, one row per control tick (or, :func:`kalman_quantised`, the encoder counts)
+and the control rate ``fs`` (Hz), and returns velocity per tick (T, 2), rad/s.
 """
 
 from __future__ import annotations

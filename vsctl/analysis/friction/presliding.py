@@ -1,10 +1,6 @@
-"""σ0 from pre-sliding torque ramps: an output-error fit of the encoder angle (docs/friction.md).
-
-A first estimate from the quasi-static model (:func:`presliding_displacement`), then σ0 (with σ1,
-and J without a robot model, as nuisance parameters) minimising the error of the angle that
-:func:`.joint_sim.simulate_joint_sens` predicts from the logged torque, its forward sensitivity
-the fit's Jacobian. Identified only when the pre-sliding spans enough counts and the model
-follows the angle; otherwise the lower bound the data guarantee.
+"""σ0 from pre-sliding torque ramps (docs/friction.md, "σ0"): the quasi-static model's estimate
+(:func:`presliding_displacement`), then an output-error fit of the encoder angle
+(:func:`fit_dynamic`); identified, or the lower bound the data guarantee.
 """
 
 from __future__ import annotations

@@ -1,9 +1,6 @@
-"""Standard errors and one-sided margins for the friction fits (docs/friction.md).
-
-The covariance comes from the Jacobian at the solution, (JᵀJ)⁻¹·s², s² counting one independent
-sample per correlation length where residuals are correlated; each standard error is then raised
-to at least its delete-one-group jackknife value, which also carries model errors the Jacobian
-cannot see.
+"""Standard errors and one-sided margins for the friction fits (docs/friction.md): the
+Jacobian's covariance, residuals counted once per correlation length, each standard error raised
+to at least its delete-one-group jackknife.
 """
 
 from __future__ import annotations
