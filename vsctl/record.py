@@ -1,20 +1,10 @@
 """``vsctl record``: run a trial on a rig (real, or the built-in simulated one) and write it.
 
-The recorder connects, checks the protocol version, validates the trial locally before anything
-moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (what each poll of
-the link brought, as one block of received messages into the log writer; a chunk every 100 ms
-of rig time, into ``OUT.partial`` until the trial ends), sends heartbeats, survives a lost
-connection by reconnecting and resuming (with the trial's secret) from the last sequence of every
-stream, and counts what was really lost. A link that brings nothing for ``inactivity_s`` (not
-even the replies to heartbeats) is taken as lost. SIGINT/SIGTERM stop the trial on the rig and
-finish the file properly. A file that cannot be written (a full or failing disk) stops the
-trial on the rig at once, as a signal does; ``OUT.partial`` keeps what reached the disk (its
-complete chunks: ``vsctl recover`` salvages them) and the result names the file, the rig time
-and the ticks kept.
-
-The result says what happened: the trial's reason (``complete`` or why it ended early), the
-ticks planned, produced by the rig and received; every outcome but a complete trial is an
-error (exit 1), a complete trial with samples lost in transit exits 3.
+The recorder validates the trial before anything moves, configures, arms and starts it, writes
+each poll's messages as one block into ``OUT.partial`` (renamed to ``OUT`` when the trial ends),
+sends heartbeats, reconnects and resumes a lost link, and stops the trial on the rig on
+SIGINT/SIGTERM or when the file cannot be written. What it reports, and its exit codes:
+docs/rig-protocol.md ("What ``vsctl record`` reports").
 """
 
 from __future__ import annotations
@@ -26,7 +16,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -54,8 +44,7 @@ if TYPE_CHECKING:
 HEARTBEAT_S = 0.25
 RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to reconnect
 WATCHDOG_S = 2.0
-INACTIVITY_S = 3.0  # nothing (not even a heartbeat's reply) for this long, and for twice
-# watchdog_s: the link is taken as lost
+INACTIVITY_S = 3.0  # nothing for max(this, 2 × watchdog_s), not even a reply: link lost
 CONNECT_TIMEOUT_S = 3.0  # for the rig to accept a connection and answer its handshake
 REPLY_TIMEOUT_S = 5.0  # for the rig's reply to a command (configure, arm, start, resume, stop)
 TIMEOUT_RANGE_S = (0.1, 600.0)  # what --connect-timeout and --reply-timeout accept
@@ -125,42 +114,33 @@ class RecordResult:
             made = (f"{self.planned_ticks - self.produced_ticks} of {self.planned_ticks} "
                     "planned ticks never produced")
         lost = f", {self.lost} samples lost in transit" if self.lost else ""
+        said = f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}{lost}"
         if self.reason in WRITE_FAILED:
-            return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
-                    f"{lost}; {self.path} keeps {self.received_ticks} ticks (salvage them with "
+            return (f"{said}; {self.path} keeps {self.received_ticks} ticks (salvage them with "
                     f"`{self.program} recover {self.path} -o FILE`)")
-        return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
-                f"{lost}; {self.path} keeps the {self.received_ticks} ticks that arrived")
+        return f"{said}; {self.path} keeps the {self.received_ticks} ticks that arrived"
 
 
-class _InProcessRig:
-    """The simulated daemon on an ephemeral loopback port, in a background thread."""
-
-    def __init__(self, speed: str) -> None:
-        self.loop = asyncio.new_event_loop()
-        self.daemon = SimRigDaemon("127.0.0.1", 0, speed)
-        ready = threading.Event()
-
-        def run() -> None:
-            asyncio.set_event_loop(self.loop)
-            self.loop.run_until_complete(self.daemon.start())
-            ready.set()
-            self.loop.run_forever()
-
-        self.thread = threading.Thread(target=run, name="vsctl-sim-rig", daemon=True)
-        self.thread.start()
-        ready.wait(10)
-        self.port = self.daemon.port
-
-    def close(self) -> None:
+@contextlib.contextmanager
+def _in_process_rig(speed: str) -> Iterator[int]:
+    """The simulated daemon on an ephemeral loopback port, served by a background thread;
+    yields the port."""
+    loop = asyncio.new_event_loop()
+    daemon = SimRigDaemon("127.0.0.1", 0, speed)
+    port = loop.run_until_complete(daemon.start())
+    thread = threading.Thread(target=loop.run_forever, name="vsctl-sim-rig", daemon=True)
+    thread.start()
+    try:
+        yield port
+    finally:
         async def shutdown() -> None:
-            await self.daemon.close()
-            self.loop.stop()
+            await daemon.close()
+            loop.stop()
 
-        asyncio.run_coroutine_threadsafe(shutdown(), self.loop)
-        self.thread.join(5)
-        if not self.loop.is_running():
-            self.loop.close()
+        asyncio.run_coroutine_threadsafe(shutdown(), loop)
+        thread.join(5)
+        if not loop.is_running():
+            loop.close()
 
 
 class Recorder:
@@ -186,16 +166,13 @@ class Recorder:
         self.duration = controller.duration if duration_s is None else duration_s
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise VsctlError(f"--duration {duration_s}: expected a positive length in s")
-        low, high = P.WATCHDOG_RANGE_S
-        if not (math.isfinite(watchdog_s) and low <= watchdog_s <= high):
-            raise VsctlError(f"--watchdog {watchdog_s:g}: expected {low:g} to {high:g} s "
-                             "(docs/rig-protocol.md, Watchdog)")
-        self.watchdog_s = watchdog_s
-        low, high = TIMEOUT_RANGE_S
-        for option, value in (("--connect-timeout", connect_timeout_s),
-                              ("--reply-timeout", reply_timeout_s)):
+        for option, value, (low, high), see in (
+                ("--watchdog", watchdog_s, P.WATCHDOG_RANGE_S, " (docs/rig-protocol.md, Watchdog)"),
+                ("--connect-timeout", connect_timeout_s, TIMEOUT_RANGE_S, ""),
+                ("--reply-timeout", reply_timeout_s, TIMEOUT_RANGE_S, "")):
             if not (math.isfinite(value) and low <= value <= high):
-                raise VsctlError(f"{option} {value:g}: expected {low:g} to {high:g} s")
+                raise VsctlError(f"{option} {value:g}: expected {low:g} to {high:g} s{see}")
+        self.watchdog_s = watchdog_s
         # how long the rig may take to accept a connection and answer the handshake (the first
         # and every reconnection), and to reply to a command: a rig on a loaded host answers late
         self.connect_timeout_s, self.reply_timeout_s = connect_timeout_s, reply_timeout_s
@@ -294,17 +271,12 @@ class Recorder:
 
     def run(self) -> RecordResult:
         start = time.perf_counter()
-        local = _InProcessRig(self.speed) if self.rig is None else None
-        host, port = ("127.0.0.1", local.port) if local else self.rig  # type: ignore[misc]
-        try:
+        with contextlib.ExitStack() as stack:
+            host, port = self.rig or ("127.0.0.1",
+                                      stack.enter_context(_in_process_rig(self.speed)))
             client = self._connect(host, port)
-            try:
-                return self._session(client, host, port, start)
-            finally:
-                client.close()
-        finally:
-            if local is not None:
-                local.close()
+            stack.callback(client.close)
+            return self._session(client, host, port, start)
 
     def _session(self, client: RigClient, host: str, port: int, start: float) -> RecordResult:
         simulated = client.hello.simulated
@@ -411,7 +383,6 @@ class Recorder:
         try:
             return self._loop(client, host, port)
         finally:
-            self._write_arrived()
             if in_main:
                 for sig, handler in previous.items():
                     signal.signal(sig, handler)
