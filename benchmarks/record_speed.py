@@ -83,13 +83,14 @@ def max_rate(tmp: Path) -> tuple[float, float]:
     seq: dict[int, int] = {}
     chunks = []
     from tests.logio.per_message import trial_samples
+    from tests.riglink.rigtools import sample_frame, stream_of
 
     for sample in trial_samples(trial_blocks(config)):
-        stream = P.stream_of(sample)
+        stream = stream_of(sample)
         if stream == P.STREAM_TRUTH:
             continue
         n = seq.get(stream, 0)
-        chunks.append(P.encode_sample(stream, n, sample))
+        chunks.append(sample_frame(stream, n, sample))
         seq[stream] = n + 1
     finished = P.control({"type": "trial-finished", "trial_id": "bench", "reason": "complete",
                           "next_seq": {str(k): v for k, v in seq.items()}})

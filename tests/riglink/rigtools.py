@@ -8,6 +8,7 @@ import os
 import re
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import threading
@@ -25,9 +26,42 @@ from vsctl.logio import read_log
 from vsctl.logio import schemas as S
 from vsctl.riglink import protocol as P
 from vsctl.riglink.client import RigClient
+from vsctl.samples import (
+    ControllerStateSample,
+    EncoderSample,
+    Event,
+    PixelSample,
+    Sample,
+    TorqueSample,
+    TruthSample,
+)
 
 VSCTL = [sys.executable, "-c", "from vsctl.cli.main import program; program()"]
 SHORT = ["--set", "trajectory.pd_init_s=0.5"]
+
+_STREAM_OF: dict[type, int] = {
+    EncoderSample: P.STREAM_ENCODER, TorqueSample: P.STREAM_TORQUE, PixelSample: P.STREAM_CAMERA,
+    ControllerStateSample: P.STREAM_STATE, Event: P.STREAM_EVENTS, TruthSample: P.STREAM_TRUTH}
+
+
+def stream_of(sample: Sample) -> int:
+    """The rig-link stream a sample travels on."""
+    return _STREAM_OF[type(sample)]
+
+
+def sample_frame(stream: int, seq: int, s: Sample) -> bytes:
+    """One sample's frame, built field by field from the layouts of docs/rig-protocol.md
+    ("Samples"): the reference the block encoder's frames are checked against."""
+    if isinstance(s, EncoderSample):
+        kind, body = 2, struct.pack("<Id2i2d2d", s.tick, s.t, *s.counts, *s.q, *s.qd)
+    elif isinstance(s, TorqueSample):
+        kind, body = 2, struct.pack("<Id2d2d2i", s.tick, s.t, *s.tau, *s.tau_demand, *s.dac)
+    elif isinstance(s, PixelSample):
+        kind, body = 2, struct.pack("<IdI2dB", s.frame, s.t, s.tick, *s.xs, int(s.valid))
+    else:
+        kind, body = 3, orjson.dumps(s._asdict())
+    payload = struct.pack("<BI", stream, seq) + body
+    return struct.pack(">IB", len(payload) + 1, kind) + payload
 
 
 class Daemon:
@@ -70,7 +104,7 @@ def daemon(*args: str) -> Iterator[Daemon]:
 
 @contextlib.contextmanager
 def daemon_in_process(**options: Any) -> Iterator[int]:
-    """A :class:`SimRigDaemon` built with ``options`` (e.g. ``setup_stall_s``), served by this
+    """A :class:`SimRigDaemon` built with ``options`` (e.g. ``speed``), served by this
     process in a thread of its own; yields its port."""
     import asyncio
 

@@ -1,5 +1,5 @@
 """The block encoder: a block's frames at once are the frames of its samples one by one
-(:func:`vsctl.riglink.protocol.encode_sample`, the wire's reference), sequences counted on
+(:func:`tests.riglink.rigtools.sample_frame`, the wire's reference), sequences counted on
 across blocks."""
 
 from __future__ import annotations
@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tests.logio.per_message import block_samples
+from tests.riglink.rigtools import sample_frame, stream_of
 from vsctl.config import load_config
 from vsctl.riglink import protocol as P
 from vsctl.samples import EncoderSample, Event, Received, TickBlock
@@ -20,10 +21,10 @@ def one_by_one(blocks: list[TickBlock]) -> tuple[list[bytes], list[int], list[in
     frames, streams, seqs, times = [], [], [], []
     for block in blocks:
         for sample in block_samples(block):
-            stream = P.stream_of(sample)
+            stream = stream_of(sample)
             n = seq.get(stream, 0)
             seq[stream] = n + 1
-            frames.append(P.encode_sample(stream, n, sample))
+            frames.append(sample_frame(stream, n, sample))
             streams.append(stream)
             seqs.append(n)
             times.append(sample.t)
@@ -60,9 +61,9 @@ def test_samples_of_a_one_per_tick_stream_in_a_block_of_samples_number_on_and_a_
                Event(0.003, "info", "x", "text", {"a": [1, 2]}),
                EncoderSample(4, 0.004, (2, -3), (0.1, 0.2), (0.3, 0.4))]
     frames = encoder.encode(TickBlock.of(samples))
-    assert frames.data == b"".join([P.encode_sample(P.STREAM_ENCODER, 7, samples[0]),
-                                    P.encode_sample(P.STREAM_EVENTS, 0, samples[1]),
-                                    P.encode_sample(P.STREAM_ENCODER, 8, samples[2])])
+    assert frames.data == b"".join([sample_frame(P.STREAM_ENCODER, 7, samples[0]),
+                                    sample_frame(P.STREAM_EVENTS, 0, samples[1]),
+                                    sample_frame(P.STREAM_ENCODER, 8, samples[2])])
     assert encoder.seq[P.STREAM_ENCODER] == 9
     head = frames.head(2)
     assert head.data == frames.data[:int(frames.end[1])] and head.seq.tolist() == [7, 0]

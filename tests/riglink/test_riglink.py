@@ -10,7 +10,9 @@ import socket
 import subprocess
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import orjson
@@ -36,6 +38,7 @@ from vsctl.logio import schemas as S
 from vsctl.logio.reader import scan
 from vsctl.record import Recorder
 from vsctl.riglink import protocol as P
+from vsctl.samples import TickBlock
 
 # the recorder's patience with the rig's answers (the handshake of its first and every
 # connection, the replies to its commands): a daemon starved by a loaded machine answers
@@ -361,11 +364,21 @@ def test_an_invalid_trial_is_refused_before_anything_moves(tmp_path: Path):
                                    "expected a positive number (N·m·s/rad)")
 
 
-def test_a_trial_completes_on_a_loaded_machine_with_a_slow_set_up(tmp_path: Path):
+def test_a_trial_completes_on_a_loaded_machine_with_a_slow_set_up(tmp_path: Path,
+                                                                  monkeypatch: pytest.MonkeyPatch):
     # the trial runs apart from the network and the watchdog hears the client's heartbeats,
     # not the daemon's own stalls: two busy loops per core and 1 s more of trial set-up
+    from vsctl.riglink import runner
+
+    set_up = runner.trial_blocks
+
+    def slow_set_up(*args: Any, **kwargs: Any) -> Iterator[TickBlock]:
+        time.sleep(1.0)
+        yield from set_up(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "trial_blocks", slow_set_up)
     out = tmp_path / "loaded.mcap"
-    with daemon_in_process(speed="max", setup_stall_s=1.0) as port, busy_loops(2):
+    with daemon_in_process(speed="max") as port, busy_loops(2):
         done = subprocess.run(record_cmd(port, out, "--duration", "1"), capture_output=True,
                               text=True, timeout=300)
     assert done.returncode == 0, done.stderr

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import hmac
+import ipaddress
 import math
 import secrets
 import socket
@@ -23,16 +24,7 @@ from numpy.typing import NDArray
 
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
-from vsctl.samples import (
-    ControllerStateSample,
-    EncoderSample,
-    Event,
-    PixelSample,
-    Sample,
-    TickBlock,
-    TorqueSample,
-    TruthSample,
-)
+from vsctl.samples import EncoderSample, PixelSample, Sample, TickBlock, TorqueSample
 
 if TYPE_CHECKING:
     from vsctl.logio.bulk import Irregular, TickEncoder
@@ -87,18 +79,6 @@ def control(msg: dict[str, Any]) -> bytes:
     return frame(KIND_CONTROL, orjson.dumps(msg))
 
 
-_STREAM_OF: dict[type, int] = {
-    EncoderSample: STREAM_ENCODER, TorqueSample: STREAM_TORQUE, PixelSample: STREAM_CAMERA,
-    ControllerStateSample: STREAM_STATE, Event: STREAM_EVENTS, TruthSample: STREAM_TRUTH}
-
-
-def stream_of(sample: Sample) -> int:
-    try:
-        return _STREAM_OF[type(sample)]
-    except KeyError:
-        raise TypeError(f"not a sample: {sample!r}") from None
-
-
 def _payload(s: Sample) -> tuple[int, bytes]:
     """A sample's frame kind and its payload after the (stream, sequence) head."""
     if isinstance(s, EncoderSample):
@@ -111,20 +91,13 @@ def _payload(s: Sample) -> tuple[int, bytes]:
     return KIND_JSON, orjson.dumps(body)
 
 
-def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
-    kind, payload = _payload(s)
-    return frame(kind, _SAMPLE_HEAD.pack(stream, seq) + payload)
-
-
 # --- a block's frames at once (the simulated rig) ------------------------------------------
 
-# each stream's vsctl-log/1 channel; the block encoder packs a block's messages with the log
-# writer's packer, its channel ids the stream numbers
+# each stream's vsctl-log/1 channel
 TOPIC_OF = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
            STREAM_CAMERA: S.TOPIC_CAMERA, STREAM_STATE: S.TOPIC_STATE,
            STREAM_EVENTS: S.TOPIC_EVENTS, STREAM_TRUTH: S.TOPIC_TRUTH}
 _CHANNELS = {topic: stream for stream, topic in TOPIC_OF.items()}
-_RECORD_SEQ = 11  # a packed Message record's sequence (u32) is at this offset in it
 _I32 = 2**31 - 1
 _BINARY_STREAMS = (STREAM_ENCODER, STREAM_TORQUE, STREAM_CAMERA)
 
@@ -151,17 +124,16 @@ class Frames:
 
 
 class BlockEncoder:
-    """A trial's blocks (:class:`vsctl.samples.TickBlock`) as frames: one frame per sample, in
-    the writer's order (per tick its truth, its irregular samples, encoder, torque and state;
-    then the irregular samples after the last tick), the bytes :func:`encode_sample` gives
-    sample by sample. ``seq`` is each stream's next sequence number, across blocks.
+    """A trial's blocks (:class:`vsctl.samples.TickBlock`) as frames, one per sample in the
+    writer's order (per tick its truth, its irregular samples, encoder, torque and state; then
+    the irregular samples after the last tick). ``seq`` is each stream's next sequence number,
+    across blocks.
 
-    The block's messages are packed once by the log writer's packer
-    (:class:`vsctl.logio.bulk.TickEncoder`; so a JSON frame carries the log's JSON, which the
-    recorder writes as it is), with the stream numbers as channel ids, in the frames' order;
-    each frame is then gathered (one compiled copy for the block) from its pieces: a head and
-    the record's JSON (or an irregular sample's payload), or — an encoder or torque frame —
-    one binary record laid out from the block's arrays."""
+    The log writer's packer (:class:`vsctl.logio.bulk.TickEncoder`) packs the block once, the
+    stream numbers as channel ids (so a JSON frame carries the log's JSON, which the recorder
+    writes as it is); each frame is then gathered from a head and its record's JSON (or an
+    irregular sample's payload), or is one binary record laid out from the block's arrays (an
+    encoder or torque frame)."""
 
     def __init__(self) -> None:
         self.seq: dict[int, int] = dict.fromkeys(STREAM_NAMES, 0)
@@ -170,6 +142,7 @@ class BlockEncoder:
     def encode(self, block: TickBlock) -> Frames:
         from vsctl.logio import bulk_kernels as BK
         from vsctl.logio.bulk import TickEncoder, state_theta
+        from vsctl.logio.writer import sample_message
 
         if block.received:
             raise ValueError("a block's received messages are a rig link's: not re-encoded")
@@ -184,7 +157,7 @@ class BlockEncoder:
             self._packer = key, TickEncoder(_CHANNELS, key[0], block.modes, ticks=rows > 0,
                                             truth=truth)
         packer = self._packer[1]
-        irregular: list[Irregular] = [(row, TOPIC_OF[stream_of(s)], s.t, _payload(s)[1], None,
+        irregular: list[Irregular] = [(row, sample_message(s)[0], s.t, _payload(s)[1], None,
                                        None) for row, s in block.irregular]
         seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
         seqs[list(self.seq)] = list(self.seq.values())
@@ -316,8 +289,6 @@ def is_loopback(host: str) -> bool:
         infos = socket.getaddrinfo(host, None)
     except socket.gaierror:
         return False
-    import ipaddress
-
     return all(ipaddress.ip_address(info[4][0]).is_loopback for info in infos)
 
 

@@ -1,21 +1,12 @@
 """A trial on the simulated rig, run in its own thread, apart from the network.
 
-The runner takes the simulated rig's blocks (:func:`vsctl.sim.log_blocks.trial_blocks`, set-up
-included: imports, filter design), encodes each block's frames at once
-(:class:`vsctl.riglink.protocol.BlockEncoder`) and publishes them, ``PACE_S`` of rig time at a
-time, paced in real time (``speed="1"``) or as fast as the client reads (``speed="max"``), into
-a ring holding at least the last ``buffer_s`` seconds of rig time. Connections read that ring
-at their own pace (:class:`Cursor`); the runner never waits on a connection at real-time pace,
-and at ``--speed max`` waits for a client only while that client makes progress (no progress
-for ``watchdog_s``: it carries on). A client more than ``buffer_s`` behind loses the samples
-that left the ring; they are counted (``dropped``).
-
-The trial ends when the plant's run ends ("complete", or "joint-limit" when the rig's limit
-stop fired), or at once when :meth:`TrialRun.request_end` is called from any thread
-("watchdog", "stopped", "shutdown"): the runner checks before publishing each ``PACE_S`` of rig
-time, drops the block's frames it has not published (their sequence numbers are not used),
-closes the trial (the simulated drives get no torque from then on: ``torque`` reads zero) and
-appends the ``watchdog``/``stopped`` and ``trial-end`` events.
+The runner encodes each of the simulated rig's blocks (:func:`vsctl.sim.log_blocks.trial_blocks`)
+into frames at once (:class:`vsctl.riglink.protocol.BlockEncoder`) and publishes them ``PACE_S``
+of rig time at a time — paced in real time (``speed="1"``) or as fast as a progressing client
+reads (``"max"``) — into a ring of at least the last ``buffer_s`` s; each connection reads it at
+its own pace (:class:`Cursor`) and loses, counted, what left the ring unread. The trial ends when
+the plant's run ends, or when :meth:`TrialRun.request_end` is called from any thread: then the
+block's unpublished frames are dropped, the drives get zero torque, and the end events follow.
 """
 
 from __future__ import annotations
@@ -61,12 +52,11 @@ class Cursor:
 class TrialRun:
     def __init__(self, trial_id: str, controller: Any, config: Any, duration_s: float,
                  watchdog_s: float, *, speed: str, buffer_s: float, notify: Notify,
-                 log: Log, setup_stall_s: float = 0.0) -> None:
+                 log: Log) -> None:
         self.trial_id, self.controller, self.config = trial_id, controller, config
         self.duration_s, self.watchdog_s = duration_s, watchdog_s
         self.speed, self.buffer_s = speed, buffer_s
         self.notify, self.log = notify, log
-        self.setup_stall_s = setup_stall_s  # test hook: a slow trial set-up
         self.state = "configured"  # configured, armed, running, finished
         self.finished_reason: str | None = None
         self.rig_time = 0.0
@@ -252,8 +242,6 @@ class TrialRun:
         ran_out = False
         try:
             began = time.monotonic()
-            if self.setup_stall_s > 0:
-                self._wake.wait(self.setup_stall_s)
             blocks = trial_blocks(self.config, self.duration_s, self.controller)
             wall0: float | None = None
             for block in blocks:  # the first step sets the trial up

@@ -1,12 +1,9 @@
-"""The simulated acquisition daemon: vsctl's simulated rig behind the vsctl-rig/2 protocol.
+"""The simulated acquisition daemon: vsctl's simulated rig behind the vsctl-rig/2 protocol
+(docs/rig-protocol.md).
 
-The network runs in one asyncio loop; the trial runs apart from it, in its own thread
-(:mod:`vsctl.riglink.runner`), so neither waits on the other. Each streaming connection has a
-sender task that reads the trial's ring at the pace the client takes the bytes (a send buffer of
-at most ``SEND_HIGH`` bytes; a client that falls more than ``buffer_s`` behind loses the oldest
-samples, counted). The watchdog is its own timer: it ends the trial with zero torque when no
-request has come for ``watchdog_s``, and before firing it lets the loop read what is waiting
-in the sockets, so a stall of the daemon itself is never taken for a silent client.
+The network runs in one asyncio loop, the trial in its own thread (:mod:`vsctl.riglink.runner`).
+Each streaming connection has a sender task reading the trial's ring at the client's pace; the
+watchdog is a timer of its own (:meth:`SimRigDaemon._watchdog`).
 """
 
 from __future__ import annotations
@@ -58,9 +55,7 @@ class SimRigDaemon:
     def __init__(self, host: str = "127.0.0.1", port: int = 0, speed: str = "1",
                  token: bytes | None = None, buffer_s: float = 10.0,
                  log: Log = lambda s: None, idle_s: float = 60.0,
-                 max_connections: int = 32, setup_stall_s: float = 0.0) -> None:
-        """``setup_stall_s``: seconds the trial thread waits before its first tick, beyond its
-        own set-up (tests set it to show a slow set-up costs no sample)."""
+                 max_connections: int = 32) -> None:
         if token is None and not P.is_loopback(host):
             raise ConfigError(f"refusing to serve on {host}: a non-loopback address needs "
                              "--token-file (clients authenticate by challenge-response)")
@@ -72,7 +67,6 @@ class SimRigDaemon:
         self.log = log
         self.idle_s, self.max_connections = idle_s, max_connections
         self._connections = 0
-        self.setup_stall_s = setup_stall_s
         self.trial: TrialRun | None = None
         self._sink: Conn | None = None
         self._owner: Conn | None = None  # the connection the trial belongs to
@@ -89,9 +83,8 @@ class SimRigDaemon:
     async def start(self) -> int:
         self._loop = asyncio.get_running_loop()
         self._data_ready = asyncio.Event()
-        self.server = await asyncio.start_server(self._handle, self.host, self.port)
-        sock = self.server.sockets[0]
-        self.port = int(sock.getsockname()[1])
+        self.server = await asyncio.start_server(self._session, self.host, self.port)
+        self.port = int(self.server.sockets[0].getsockname()[1])
         auth = "with token authentication" if self.token else "loopback, no authentication"
         self.log(f"simulated rig daemon listening on {self.host}:{self.port} ({auth}, speed "
                  f"{self.speed})")
@@ -126,7 +119,8 @@ class SimRigDaemon:
 
     # --- connection ----------------------------------------------------------------------
 
-    async def _handle(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+    async def _session(self, reader: asyncio.StreamReader,
+                       writer: asyncio.StreamWriter) -> None:
         conn = Conn(writer, writer.get_extra_info("peername"))
         writer.transport.set_write_buffer_limits(high=SEND_HIGH)
         if self._connections >= self.max_connections:
@@ -137,13 +131,6 @@ class SimRigDaemon:
                 writer.close()
             return
         self._connections += 1
-        try:
-            await self._session(reader, conn)
-        finally:
-            self._connections -= 1
-
-    async def _session(self, reader: asyncio.StreamReader, conn: Conn) -> None:
-        writer = conn.writer
         nonce = P.new_nonce()
         writer.write(P.control({"type": "hello", "protocol": P.PROTOCOL,
                                 "versions": [P.VERSION], "server": f"vsctl {__version__}",
@@ -175,6 +162,7 @@ class SimRigDaemon:
         except asyncio.CancelledError:
             pass  # the daemon is shutting down (returning keeps asyncio's stream callback quiet)
         finally:
+            self._connections -= 1
             if self._sink is conn:
                 self._sink = None
             if self._owner is conn:
@@ -315,7 +303,7 @@ class SimRigDaemon:
         trial_id = f"sim-{self._counter}-{P.new_nonce()[:8]}"
         self.trial = TrialRun(trial_id, controller, config, duration, watchdog,
                               speed=self.speed, buffer_s=self.buffer_s, notify=self._notify,
-                              log=self.log, setup_stall_s=self.setup_stall_s)
+                              log=self.log)
         self._owner, self._secret = conn, P.new_nonce()
         ticks = round(duration * config.rates.control_hz)
         self.log(f"configured {trial_id}: {experiment}, {duration:g} s")
@@ -427,7 +415,10 @@ class SimRigDaemon:
                         await asyncio.sleep(0)
                     continue
                 if trial.at_end(cursor):
-                    writer.write(self._finished_msg(trial))
+                    writer.write(P.control({"type": "trial-finished", "trial_id": trial.trial_id,
+                                            "reason": trial.finished_reason or "complete",
+                                            "next_seq": {str(k): v for k, v in trial.seq.items()},
+                                            "dropped": trial.dropped}))
                     return
                 await self._data_ready.wait()
         except (ConnectionError, RuntimeError):
@@ -435,12 +426,11 @@ class SimRigDaemon:
                 self._sink = None
 
     async def _watchdog(self, trial: TrialRun) -> None:
-        """End the trial when the owner has been silent for ``watchdog_s``. Silence is
-        counted only while the daemon itself can listen: a late tick of this timer (the
-        daemon's own stall: load, the trial thread holding the interpreter) counts as two
-        periods, and before firing the requests waiting in the sockets are read. The
-        daemon's stalls delay the watchdog by at most ``watchdog_s``: it fires at the latest
-        2 × ``watchdog_s`` after the owner's last request."""
+        """End the trial (zero torque) when the owner has been silent for ``watchdog_s``,
+        counting silence only while the daemon itself can listen: a late tick of this timer
+        (the daemon's own stall) counts as two periods, and before firing the requests waiting
+        in the sockets are read. It fires at the latest 2 × ``watchdog_s`` after the owner's
+        last request."""
         period = min(0.05, trial.watchdog_s / 10)
         last_tick = heard = self._last_request
         silence = stalled = 0.0
@@ -465,9 +455,3 @@ class SimRigDaemon:
                          "itself was stalled, not counted)")
                 trial.request_end("watchdog")
                 return
-
-    def _finished_msg(self, trial: TrialRun) -> bytes:
-        return P.control({"type": "trial-finished", "trial_id": trial.trial_id,
-                          "reason": trial.finished_reason or "complete",
-                          "next_seq": {str(k): v for k, v in trial.seq.items()},
-                          "dropped": trial.dropped})
