@@ -40,6 +40,7 @@ from vsctl.samples import Event, Received, TickBlock
 
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
+    from vsctl.progress import Task
 
 HEARTBEAT_S = 0.25
 RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to reconnect
@@ -48,16 +49,6 @@ INACTIVITY_S = 3.0  # nothing for max(this, 2 × watchdog_s), not even a reply: 
 CONNECT_TIMEOUT_S = 3.0  # for the rig to accept a connection and answer its handshake
 REPLY_TIMEOUT_S = 5.0  # for the rig's reply to a command (configure, arm, start, resume, stop)
 TIMEOUT_RANGE_S = (0.1, 600.0)  # what --connect-timeout and --reply-timeout accept
-
-
-@dataclass
-class Progress:
-    elapsed_s: float
-    planned_s: float
-    samples: int
-    lost: int
-    pixel_error_px: float | None
-    state: str
 
 
 WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this recorder for "
@@ -147,7 +138,7 @@ class Recorder:
     def __init__(self, config: RigConfig, experiment: str, duration_s: float | None,
                  out: Path, *, rig: tuple[str, int] | None, token: bytes | None, arm: bool,
                  confirm: Callable[[str], bool] | None, speed: str = "1",
-                 progress: Callable[[Progress], None] | None = None,
+                 progress: Task | None = None,
                  rig_toml: str | None = None, force: bool = False,
                  watchdog_s: float = WATCHDOG_S, live: LiveView | None = None,
                  open_output: Callable[[Path], IO[bytes]] | None = None,
@@ -156,7 +147,8 @@ class Recorder:
         self.config, self.experiment, self.out = config, experiment, out
         self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
-        self.speed, self.progress, self.rig_toml = speed, progress, rig_toml
+        self.speed, self.rig_toml = speed, rig_toml
+        self.progress = progress  # told the rig seconds, samples and losses as they arrive
         self.live = live  # each sample is also served there as it is written (--live)
         # how OUT.partial is opened (a test gives a stream whose disk fills up)
         self.open_output = open_output or (lambda path: open(path, "wb"))  # noqa: SIM115
@@ -166,6 +158,8 @@ class Recorder:
         self.duration = controller.duration if duration_s is None else duration_s
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise VsctlError(f"--duration {duration_s}: expected a positive length in s")
+        if progress is not None:
+            progress.set_total(self.duration)
         for option, value, (low, high), see in (
                 ("--watchdog", watchdog_s, P.WATCHDOG_RANGE_S, " (docs/rig-protocol.md, Watchdog)"),
                 ("--connect-timeout", connect_timeout_s, TIMEOUT_RANGE_S, ""),
@@ -191,6 +185,7 @@ class Recorder:
         self.writer: LogWriter | None = None
         self.arrived: list[Received] = []  # received, not yet handed to the writer
         self.samples = 0
+        self.reported_s = 0.0  # rig seconds told to ``progress``
         self.rig_time = 0.0
         self.last_pixel_error: float | None = None
         self.stop_requested = False
@@ -420,13 +415,12 @@ class Recorder:
                                      f"stop within {self.reply_timeout_s:g} s")
                 return ("write-failed-unconfirmed" if self.write_error is not None
                         else "stop-unconfirmed")
-            if self.progress is not None and now - last_progress >= 0.25:
-                self.progress(self._progress("recording"))
+            if now - last_progress >= 0.25:
+                self._report()
                 last_progress = now
         assert self.finished is not None
         self._count_unreceived()
-        if self.progress is not None:
-            self.progress(self._progress("done"))
+        self._report()
         reason = str(self.finished.get("reason", "complete"))
         if self.write_error is not None and stop_sent and reason == "stopped":
             return "write-failed"
@@ -480,6 +474,11 @@ class Recorder:
                              "arrived")
         return None
 
-    def _progress(self, state: str) -> Progress:
-        return Progress(self.rig_time, self.duration, self.samples, sum(self.lost.values()),
-                        self.last_pixel_error, state)
+    def _report(self) -> None:
+        if self.progress is None:
+            return
+        err = "—" if self.last_pixel_error is None else f"{self.last_pixel_error:.2f} px"
+        self.progress.describe(f"{self.samples} samples, {sum(self.lost.values())} lost, "
+                               f"pixel error {err}")
+        self.progress.advance(max(0.0, self.rig_time - self.reported_s))
+        self.reported_s = max(self.reported_s, self.rig_time)

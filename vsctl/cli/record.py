@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import click
 
@@ -22,34 +22,12 @@ from vsctl.cli.common import (
 from vsctl.cli.live_options import live_view
 from vsctl.errors import ConfigError
 
-if TYPE_CHECKING:
-    from collections.abc import Callable
-
-    from vsctl.progress import Task
-    from vsctl.record import Progress
-
 
 def parse_rig(text: str) -> tuple[str, int]:
     host, sep, port = text.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise ConfigError(f"--rig {text!r}: expected HOST:PORT, e.g. 127.0.0.1:7411")
     return host.strip("[]"), int(port)
-
-
-def _reporter(bar: Task) -> Callable[[Progress], None]:
-    """The recorder's progress as a vsctl.progress task: rig seconds, samples, losses."""
-    last = [0.0, -1.0]  # rig seconds reported, total set
-
-    def report(p: Progress) -> None:
-        if p.planned_s != last[1]:
-            bar.set_total(p.planned_s)
-            last[1] = p.planned_s
-        err = f"{p.pixel_error_px:.2f} px" if p.pixel_error_px is not None else "—"
-        bar.describe(f"{p.samples} samples, {p.lost} lost, pixel error {err}")
-        bar.advance(max(0.0, p.elapsed_s - last[0]))
-        last[0] = max(last[0], p.elapsed_s)
-
-    return report
 
 
 @click.command()
@@ -113,7 +91,7 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
             progress.task("recording", duration, "s") as bar:
         recorder = Recorder(config, experiment, duration, output, rig=target, token=token,
                             arm=arm, confirm=(lambda q: click.confirm(q, err=True))
-                            if interactive else None, speed=speed, progress=_reporter(bar),
+                            if interactive else None, speed=speed, progress=bar,
                             rig_toml=user_toml(config_files), force=force, live=view,
                             program=invoked_as(), **given)
         result = recorder.run()
