@@ -1,14 +1,8 @@
-"""The Foxglove layout of a vsctl trial: the paper's figures as Foxglove panels.
+"""The Foxglove layout of a vsctl trial: the paper's figures as panels (docs/live.md).
 
-Built with the Foxglove SDK's typed layout classes (``foxglove.layouts``), so the file is in the
-format Foxglove itself reads. Tabs: the image plane (measured and desired landmark), the pixel
-error, the joints, the torques with the configured limits, the controller's surfaces Ŝq and Ssδ,
-and the events. Two user scripts derive what the log does not carry as a field: the pixel error
-x̂s − xsd (from ``/controller/state``) and the torque limits (constants of the configuration the
-layout was made for, shown beside ``/rig/torque``).
-
-The shipped file (``vsctl/live/vsctl-layout.json``) is this layout for the reference rig;
-``vsctl layout`` writes it, or makes one for another configuration.
+Built with the SDK's typed layout classes (``foxglove.layouts``); two user scripts derive what
+the log has no field for: the pixel error x̂s − xsd and the configured torque limits. The shipped
+``vsctl/live/vsctl-layout.json`` is this layout for the reference rig.
 """
 
 from __future__ import annotations

@@ -1,13 +1,8 @@
-"""A trial's channels served live over the Foxglove WebSocket protocol.
+"""A trial's channels served live over the Foxglove WebSocket protocol (docs/live.md).
 
-The server is the official Foxglove SDK's (``foxglove-sdk``, the optional extra ``vsctl[live]``)
-in a context of its own, so nothing else in the process logs to it. Every channel carries the
-log's own JSON Schema (:mod:`vsctl.logio.schemas`) under the same schema name, and every message
-is the same JSON object the log file gets, stamped with the same log time — a live trial and its
-file look the same in Foxglove.
-
-The SDK's server cannot authenticate clients, so it is served on a loopback address only; any
-other address is refused with one line (the rig port's token rule cannot be kept).
+The Foxglove SDK's server (the extra ``vsctl[live]``) runs in a context of its own; each channel
+carries the log's JSON Schema (:mod:`vsctl.logio.schemas`), each message the log's JSON at its
+log time. The SDK cannot authenticate clients: loopback addresses only.
 """
 
 from __future__ import annotations
@@ -81,12 +76,8 @@ class LiveView:
                                                      context=self._context)
 
     @property
-    def port(self) -> int:
-        return int(self._server.port)
-
-    @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return f"ws://{self.host}:{int(self._server.port)}"
 
     def publish(self, topic: str, log_time_ns: int, message: dict[str, Any] | bytes) -> None:
         """Send one message (a JSON object, or its encoded bytes) on ``topic``."""

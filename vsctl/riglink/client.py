@@ -24,7 +24,6 @@ OnControl = Callable[[dict[str, Any]], None]
 class Hello:
     simulated: bool
     rig_id: str
-    server: str
 
 
 class RigClient:
@@ -100,8 +99,7 @@ class RigClient:
             want = P.auth_proof(token, str(hello["nonce"]), cnonce, "server")
             if not P.proofs_match(str(reply.get("proof", "")), want):
                 raise P.ProtocolError("the rig failed to prove it knows the token")
-        return Hello(bool(hello.get("simulated")), str(hello.get("rig_id", "")),
-                     str(hello.get("server", "")))
+        return Hello(bool(hello.get("simulated")), str(hello.get("rig_id", "")))
 
     def request(self, msg: dict[str, Any], timeout_s: float = 5.0) -> dict[str, Any]:
         """Send a command and wait for its reply; data and other messages meanwhile are

@@ -161,17 +161,14 @@ class BlockEncoder:
                                        None) for row, s in block.irregular]
         seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
         seqs[list(self.seq)] = list(self.seq.values())
-        seq0 = seqs.copy()
         packed, _ = packer.pack(block, irregular, _CHANNELS, seqs, 0, math.inf, math.inf)
         self.seq.update((stream, int(seqs[stream])) for stream in self.seq)
         n = packed.count
         start = packed.offset[:n]
         end = np.append(start[1:], packed.size)
         stream = packed.channel[:n]
-        seq = np.zeros(n, dtype=np.int64)
-        for sid in self.seq:
-            where = np.flatnonzero(stream == sid)
-            seq[where] = seq0[sid] + np.arange(len(where))
+        # each frame's sequence: its Message record's (u32 after opcode, length and channel id)
+        seq = packed.data[start[:, None] + np.arange(11, 15)].view("<u4")[:, 0].astype(np.int64)
 
         # where the irregular samples' records are: per row (rows: after the last tick) its
         # one-per-tick records (truth first, unless there is none) and its irregular ones
