@@ -50,7 +50,6 @@ CONNECT_TIMEOUT_S = 3.0  # for the rig to accept a connection and answer its han
 REPLY_TIMEOUT_S = 5.0  # for the rig's reply to a command (configure, arm, start, resume, stop)
 TIMEOUT_RANGE_S = (0.1, 600.0)  # what --connect-timeout and --reply-timeout accept
 
-
 WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this recorder for "
                    "{watchdog_s:g} s; torque zeroed)",
        "stopped": "the trial was stopped on the rig (not by this recorder)",
@@ -167,8 +166,6 @@ class Recorder:
             if not (math.isfinite(value) and low <= value <= high):
                 raise VsctlError(f"{option} {value:g}: expected {low:g} to {high:g} s{see}")
         self.watchdog_s = watchdog_s
-        # how long the rig may take to accept a connection and answer the handshake (the first
-        # and every reconnection), and to reply to a command: a rig on a loaded host answers late
         self.connect_timeout_s, self.reply_timeout_s = connect_timeout_s, reply_timeout_s
         self.reconnect_s = RECONNECT_S + watchdog_s
         self.inactivity_s = max(INACTIVITY_S, 2 * watchdog_s)

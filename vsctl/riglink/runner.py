@@ -157,11 +157,11 @@ class TrialRun:
     # --- the trial thread ----------------------------------------------------------------
 
     def _add(self, frames: P.Frames) -> None:
-        """Put a block's frames in the ring, unpublished."""
+        """Put a block's frames in the ring, unpublished (every frame before them is
+        published, or dropped by :meth:`_unpublished`)."""
         if len(frames):
             with self._lock:
-                self._firsts.append(self._firsts[-1] + len(self._blocks[-1]) if self._blocks
-                                    else self._total)
+                self._firsts.append(self._total)
                 self._blocks.append(frames)
                 self._latest.append(float(frames.t.max()))
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import signal
 import time
 import traceback
 from collections.abc import Callable
@@ -105,10 +106,7 @@ class SimRigDaemon:
 
     async def serve_forever(self) -> None:
         """Serve until SIGINT or SIGTERM, then end any trial and close cleanly."""
-        import signal
-
         await self.start()
-        assert self.server is not None
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
