@@ -52,12 +52,11 @@ _SAMPLE_HEAD = struct.Struct("<BI")  # stream, sequence
 _ENCODER = struct.Struct("<Id2i2d2d")  # tick, t, counts, q, qd
 _TORQUE = struct.Struct("<Id2d2d2i")  # tick, t, tau, tau_demand, dac
 _CAMERA = struct.Struct("<IdI2dB")  # frame, t, tick, xs, valid
-# the same frames as numpy records (a block's frames at once): head, then the sample
-_FRAME_HEAD = [("length", ">u4"), ("kind", "u1"), ("stream", "u1"), ("seq", "<u4")]
-_HEAD_RECORD = np.dtype(_FRAME_HEAD)
-_ENCODER_RECORD = np.dtype([*_FRAME_HEAD, ("tick", "<u4"), ("t", "<f8"), ("counts", "<i4", 2),
+# the same as numpy records (a block's frames at once): a frame's head, then a sample
+_HEAD_RECORD = np.dtype([("length", ">u4"), ("kind", "u1"), ("stream", "u1"), ("seq", "<u4")])
+_ENCODER_RECORD = np.dtype([("tick", "<u4"), ("t", "<f8"), ("counts", "<i4", 2),
                             ("q", "<f8", 2), ("qd", "<f8", 2)])
-_TORQUE_RECORD = np.dtype([*_FRAME_HEAD, ("tick", "<u4"), ("t", "<f8"), ("tau", "<f8", 2),
+_TORQUE_RECORD = np.dtype([("tick", "<u4"), ("t", "<f8"), ("tau", "<f8", 2),
                            ("tau_demand", "<f8", 2), ("dac", "<i4", 2)])
 
 
@@ -185,21 +184,18 @@ class BlockEncoder:
         t = np.append(block.t, 0.0)[np.repeat(np.arange(rows + 1), per_row)]
         t[at] = [s.t for _, s in block.irregular]
 
-        # each frame from one or two pieces: a binary tick frame (from the arrays), or a head
-        # and the record's JSON (or the irregular sample's payload)
+        # each frame is a head and a body: the record's JSON (or the irregular sample's
+        # payload), or an encoder or torque tick's binary sample laid out from the arrays
         ticked = np.ones(n, dtype=np.bool_)
         ticked[at] = False
         pieces, size = [packed.data[:packed.size]], packed.size
-        piece_start = start + BK.HEAD  # the JSON's (payload's) start, or the binary frame's
-        piece_end = end.copy()
-        binary = np.zeros(n, dtype=np.bool_)
+        body_start, body_end = start + BK.HEAD, end.copy()
         for sid, dtype in ((STREAM_ENCODER, _ENCODER_RECORD), (STREAM_TORQUE, _TORQUE_RECORD)):
             where = np.flatnonzero(ticked & (stream == sid))
             if len(where) != full:
                 raise AssertionError(f"{len(where)} stream-{sid} records for {full} ticks")
             rec = np.zeros(full, dtype=dtype)
-            rec["length"], rec["kind"], rec["stream"] = dtype.itemsize - 4, KIND_BINARY, sid
-            rec["seq"], rec["tick"] = seq[where], block.k0 + np.arange(full)
+            rec["tick"] = block.k0 + np.arange(full)
             rec["t"] = block.t[:full]
             if sid == STREAM_ENCODER:
                 rec["counts"], rec["q"], rec["qd"] = (block.counts, block.encoder[:full, :2],
@@ -207,30 +203,20 @@ class BlockEncoder:
             else:
                 rec["tau"], rec["tau_demand"], rec["dac"] = (block.torque[:, :2],
                                                              block.torque[:, 2:], block.dac)
-            piece_start[where] = size + dtype.itemsize * np.arange(full)
-            piece_end[where] = piece_start[where] + dtype.itemsize
-            binary[where] = True
+            body_start[where] = size + dtype.itemsize * np.arange(full)
+            body_end[where] = body_start[where] + dtype.itemsize
             pieces.append(rec.view(np.uint8))
             size += rec.nbytes
-        headed = np.flatnonzero(~binary)
-        head = np.zeros(len(headed), dtype=_HEAD_RECORD)
-        head["length"] = end[headed] - piece_start[headed] + _HEAD_RECORD.itemsize - 4
-        sids = stream[headed]
-        head["kind"] = np.where(np.isin(sids, _BINARY_STREAMS), KIND_BINARY, KIND_JSON)
-        head["stream"], head["seq"] = sids, seq[headed]
-        pieces.append(head.view(np.uint8))
-        # the pieces in order: per frame its head (if any), then its body
-        count = 1 + ~binary
-        slot = np.cumsum(count) - count
-        starts = np.empty(int(count.sum()), dtype=np.int64)
-        ends = np.empty_like(starts)
-        starts[slot[headed]] = size + _HEAD_RECORD.itemsize * np.arange(len(headed))
-        ends[slot[headed]] = starts[slot[headed]] + _HEAD_RECORD.itemsize
-        body = slot + ~binary
-        starts[body], ends[body] = piece_start, piece_end
-        sizes = piece_end - piece_start + ~binary * _HEAD_RECORD.itemsize
+        sizes = body_end - body_start + _HEAD_RECORD.itemsize
         if np.any(sizes - 4 > MAX_FRAME):
             raise ProtocolError(f"a frame of more than {MAX_FRAME} bytes")
+        head = np.zeros(n, dtype=_HEAD_RECORD)
+        head["length"], head["stream"], head["seq"] = sizes - 4, stream, seq
+        head["kind"] = np.where(np.isin(stream, _BINARY_STREAMS), KIND_BINARY, KIND_JSON)
+        pieces.append(head.view(np.uint8))
+        head_start = size + _HEAD_RECORD.itemsize * np.arange(n)
+        starts = np.column_stack([head_start, body_start]).ravel()
+        ends = np.column_stack([head_start + _HEAD_RECORD.itemsize, body_end]).ravel()
         out = np.empty(int(sizes.sum()), dtype=np.uint8)
         BK.gather(np.concatenate(pieces), starts, ends, out)
         return Frames(out.tobytes(), np.cumsum(sizes), stream.astype(np.int64), seq, t)
