@@ -362,22 +362,19 @@ class Recorder:
         return {ch.topic: len(ch) for ch in raw.channels.values()}
 
     def _stream(self, client: RigClient, host: str, port: int) -> str:
-        previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+        """The trial streamed until it ends; SIGINT and SIGTERM stop it on the rig."""
 
         def on_signal(signum: int, frame: Any) -> None:
             self.stop_requested = True
             self.stop_signal = self.stop_signal or signal.Signals(signum).name
 
-        in_main = threading.current_thread() is threading.main_thread()
-        if in_main:
-            for sig in previous:
-                signal.signal(sig, on_signal)
+        previous = ({sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+                    if threading.current_thread() is threading.main_thread() else {})
         try:
             return self._loop(client, host, port)
         finally:
-            if in_main:
-                for sig, handler in previous.items():
-                    signal.signal(sig, handler)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     def _loop(self, client: RigClient, host: str, port: int) -> str:
         last_beat = last_progress = time.monotonic()

@@ -12,8 +12,6 @@ import time
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
 
-import orjson
-
 from vsctl.errors import ConfigError, VsctlError
 from vsctl.logio import schemas as S
 from vsctl.logio.bulk_kernels import HEAD
@@ -79,13 +77,11 @@ class LiveView:
     def url(self) -> str:
         return f"ws://{self.host}:{int(self._server.port)}"
 
-    def publish(self, topic: str, log_time_ns: int, message: dict[str, Any] | bytes) -> None:
-        """Send one message (a JSON object, or its encoded bytes) on ``topic``."""
+    def publish(self, topic: str, log_time_ns: int, message: bytes) -> None:
+        """Send one message (its JSON) on ``topic`` (a topic not served: nothing)."""
         channel = self._channels.get(topic)
-        if channel is None:
-            return
-        data = message if isinstance(message, bytes) else orjson.dumps(message)
-        channel.log(data, log_time=log_time_ns)
+        if channel is not None:
+            channel.log(message, log_time=log_time_ns)
 
     def close(self) -> None:
         for channel in self._channels.values():
