@@ -68,6 +68,8 @@ def test_samples_of_a_one_per_tick_stream_in_a_block_of_samples_number_on_and_a_
     head = frames.head(2)
     assert head.data == frames.data[:int(frames.end[1])] and head.seq.tolist() == [7, 0]
     assert len(frames.head(0)) == 0 and frames.head(0).data == b""
+    empty = encoder.encode(TickBlock.of([]))  # the end of a trial that ended by itself
+    assert len(empty) == 0 and empty.data == b"" and encoder.seq[P.STREAM_ENCODER] == 9
 
 
 def test_received_messages_and_counts_beyond_32_bits_are_refused():

@@ -1,10 +1,6 @@
-"""vsctl-rig/2: the wire protocol between ``vsctl record`` and a rig's acquisition daemon.
-
-Documented for implementers in docs/rig-protocol.md; this module is the reference. TCP; every
-frame is ``length u32 BE | kind u8 | payload`` (length counts kind + payload). Kind 1 is a
-control message (UTF-8 JSON object), kind 2 a binary sample of the encoder, torque or camera
-stream, kind 3 a JSON sample of the state, event or truth stream.
-"""
+"""vsctl-rig/2: the wire protocol between ``vsctl record`` and a rig's acquisition daemon
+(docs/rig-protocol.md; this module is the reference). A frame is ``length u32 BE | kind u8 |
+payload``: kind 1 a control message (JSON), 2 a binary sample, 3 a JSON sample."""
 
 from __future__ import annotations
 
@@ -164,7 +160,7 @@ class BlockEncoder:
         self.seq.update((stream, int(seqs[stream])) for stream in self.seq)
         n = packed.count
         start = packed.offset[:n]
-        end = np.append(start[1:], packed.size)
+        end = np.append(start, packed.size)[1:]
         stream = packed.channel[:n]
         # each frame's sequence: its Message record's (u32 after opcode, length and channel id)
         seq = packed.data[start[:, None] + np.arange(11, 15)].view("<u4")[:, 0].astype(np.int64)

@@ -1,12 +1,9 @@
 """A trial on the simulated rig, run in its own thread, apart from the network.
 
-The runner encodes each of the simulated rig's blocks (:func:`vsctl.sim.log_blocks.trial_blocks`)
-into frames at once (:class:`vsctl.riglink.protocol.BlockEncoder`) and publishes them ``PACE_S``
-of rig time at a time — paced in real time (``speed="1"``) or as fast as a progressing client
-reads (``"max"``) — into a ring of at least the last ``buffer_s`` s; each connection reads it at
-its own pace (:class:`Cursor`) and loses, counted, what left the ring unread. The trial ends when
-the plant's run ends, or when :meth:`TrialRun.request_end` is called from any thread: then the
-block's unpublished frames are dropped, the drives get zero torque, and the end events follow.
+Each of the simulated rig's blocks is encoded into frames at once and published ``PACE_S`` of
+rig time at a time (paced in real time, or as fast as a progressing client reads) into a ring of
+at least the last ``buffer_s`` s, which each connection reads at its own pace (:class:`Cursor`).
+:meth:`TrialRun.request_end` ends the trial from any thread: zero torque, then the end events.
 """
 
 from __future__ import annotations
@@ -156,14 +153,15 @@ class TrialRun:
 
     # --- the trial thread ----------------------------------------------------------------
 
-    def _add(self, frames: P.Frames) -> None:
+    def _add(self, frames: P.Frames) -> int:
         """Put a block's frames in the ring, unpublished (every frame before them is
-        published, or dropped by :meth:`_unpublished`)."""
+        published, or dropped by :meth:`_unpublished`); returns the first one's index."""
         if len(frames):
             with self._lock:
                 self._firsts.append(self._total)
                 self._blocks.append(frames)
                 self._latest.append(float(frames.t.max()))
+        return self._total
 
     def _publish(self, upto: int) -> None:
         """Publish the ring's entries below global index ``upto``; drop the blocks wholly
@@ -248,8 +246,7 @@ class TrialRun:
                 if self._end_request is not None:
                     break
                 frames = self._encoder.encode(block)
-                first = self._total
-                self._add(frames)
+                first = self._add(frames)
                 if wall0 is None:
                     wall0 = time.monotonic()  # rig time 0: the trial is set up
                     self.log(f"{self.trial_id}: set up in {wall0 - began:.2f} s")
@@ -289,8 +286,7 @@ class TrialRun:
             events.append(Event(t, "info", "trial-end", f"trial {reason}",
                                 {"reason": reason, "tau": [0.0, 0.0]}))
         frames = self._encoder.encode(TickBlock.of(events))
-        first = self._total
-        self._add(frames)
+        first = self._add(frames)
         self.finished_reason = reason
         self._publish(first + len(frames))
         self.state = "finished"

@@ -285,15 +285,12 @@ class SimRigDaemon:
         spec = msg.get("trial")
         if not isinstance(spec, dict):
             raise RequestError("bad-request", "configure needs a trial object")
+        experiment = str(spec.get("experiment", "visual-servo"))
         try:  # the contract first (docs/rig-trial.schema.json), then the cross-key rules
             contract.check(spec)
-        except contract.ContractError as err:
-            raise RequestError("invalid-trial", str(err)) from None
-        experiment = str(spec.get("experiment", "visual-servo"))
-        try:
             config = config_from_table(spec["rig_config"])
             controller = make_controller(config, experiment)
-        except VsctlError as err:
+        except (contract.ContractError, VsctlError) as err:
             raise RequestError("invalid-trial", str(err)) from None
         duration = float(spec.get("duration_s", controller.duration))
         watchdog = float(spec.get("watchdog_s", 1.0))
