@@ -271,9 +271,9 @@ class Recorder:
             return self._session(client, host, port, start)
 
     def _session(self, client: RigClient, host: str, port: int, start: float) -> RecordResult:
-        simulated = client.hello.simulated
+        simulated = client.simulated
         if not simulated and not self.arm:
-            question = (f"The rig at {host}:{port} ({client.hello.rig_id}) is NOT simulated: "
+            question = (f"The rig at {host}:{port} ({client.rig_id}) is NOT simulated: "
                         f"start a {self.experiment} trial that moves the arm?")
             if self.confirm is None or not self.confirm(question):
                 raise VsctlError(f"refusing to start the real rig at {host}:{port} without "
@@ -293,7 +293,7 @@ class Recorder:
         if truth is not None:
             topics.append(S.TOPIC_TRUTH)
         meta = TrialMetadata(self.experiment, "sim" if simulated else "rig",
-                             self.config.rig.id if simulated else client.hello.rig_id or
+                             self.config.rig.id if simulated else client.rig_id or
                              self.config.rig.id, dict(reply.get("rig_config") or
                                                      config_to_table(self.config)),
                              dict(reply.get("experiment_params", {})),

@@ -108,10 +108,8 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
                    "produced_ticks": result.produced_ticks,
                    "received_ticks": result.received_ticks, "outcome": result.outcome()})
     else:
-        from vsctl.progress import count
-
         click.echo(f"recorded {result.path} ({result.reason}, wall time {result.wall_s:.1f} s, "
-                   f"{count(result.reconnects, 'reconnect')}, {lost}): {counts}")
+                   f"{progress.count(result.reconnects, 'reconnect')}, {lost}): {counts}")
     if result.outcome():  # exit 1: the trial ended early; not an error (docs/cli.md)
         click.echo(f"vsctl: incomplete: {result.outcome()}", err=True)
     sys.exit(result.exit_code)

@@ -24,9 +24,7 @@ NS = 1_000_000_000
 
 def parse_address(text: str) -> tuple[str, int]:
     """``[HOST:]PORT`` → (host, port); HOST defaults to 127.0.0.1 and must be loopback."""
-    host, sep, port_text = text.rpartition(":")
-    if not sep:
-        host, port_text = "127.0.0.1", text
+    host, _, port_text = text.rpartition(":")  # no colon: all of it is the port
     host = host.strip("[]") or "127.0.0.1"
     try:
         port = int(port_text)

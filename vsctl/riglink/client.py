@@ -7,7 +7,6 @@ import itertools
 import socket
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 import orjson
@@ -18,12 +17,6 @@ from vsctl.riglink import protocol as P
 OnData = Callable[[int, int, float, dict[str, Any], bytes | None], None]
 # stream, seq, rig time, the sample as a JSON object, its JSON bytes if the frame carried JSON
 OnControl = Callable[[dict[str, Any]], None]
-
-
-@dataclass
-class Hello:
-    simulated: bool
-    rig_id: str
 
 
 class RigClient:
@@ -49,7 +42,7 @@ class RigClient:
         self.on_data, self.on_control = on_data, on_control
         self._ids = itertools.count(1)
         self.last_rx = time.monotonic()  # when the last frame arrived: the link's liveness
-        self.hello = self._handshake(token, timeout_s)
+        self.simulated, self.rig_id = self._handshake(token, timeout_s)  # as the hello said
         self.sock.settimeout(0.2)
 
     def close(self) -> None:
@@ -75,7 +68,7 @@ class RigClient:
         raise P.ConnectionLost(f"the rig at {self.host}:{self.port} did not reply within "
                                f"{timeout_s:g} s")
 
-    def _handshake(self, token: bytes | None, timeout_s: float) -> Hello:
+    def _handshake(self, token: bytes | None, timeout_s: float) -> tuple[bool, str]:
         hello = self._next_control(timeout_s)
         if hello.get("type") == "reply" and hello.get("ok") is False:  # e.g. busy
             err = hello.get("error") or {}
@@ -99,7 +92,7 @@ class RigClient:
             want = P.auth_proof(token, str(hello["nonce"]), cnonce, "server")
             if not P.proofs_match(str(reply.get("proof", "")), want):
                 raise P.ProtocolError("the rig failed to prove it knows the token")
-        return Hello(bool(hello.get("simulated")), str(hello.get("rig_id", "")))
+        return bool(hello.get("simulated")), str(hello.get("rig_id", ""))
 
     def request(self, msg: dict[str, Any], timeout_s: float = 5.0) -> dict[str, Any]:
         """Send a command and wait for its reply; data and other messages meanwhile are
