@@ -343,11 +343,9 @@ class Recorder:
             if reason not in WRITE_FAILED:  # the trial had ended when the writing failed
                 reason, detail["ended"] = "write-failed-late", WHY.get(reason, reason).format(
                     **detail) if reason != "complete" else "complete"
-        lost = sum(self.lost.values())
-        produced = None
-        if self.finished is not None:
-            produced = int(self.finished.get("next_seq", {}).get(str(P.STREAM_ENCODER), 0))
-        return RecordResult(path, counts, lost, reason, self.reconnects,
+        produced = None if self.finished is None else int(
+            self.finished.get("next_seq", {}).get(str(P.STREAM_ENCODER), 0))
+        return RecordResult(path, counts, sum(self.lost.values()), reason, self.reconnects,
                             time.perf_counter() - start,
                             {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v},
                             self.planned_ticks, produced, counts.get(S.TOPIC_ENCODER, 0),

@@ -22,14 +22,13 @@ def recover(broken: Path, output: Path, force: bool, as_json: bool) -> None:
     from vsctl.logio.recover import recover as do_recover
 
     r = do_recover(broken, output, force=force)
+    kept = ", ".join(f"{t} {n}" for t, n in sorted(r.messages.items()))
+    until = f" up to rig time {r.last_rig_time_s:.3f} s" if r.last_rig_time_s is not None else ""
     if as_json:
         echo_json({"input": str(broken), "output": str(output), "complete": r.complete,
                    "messages": r.messages, "last_rig_time_s": r.last_rig_time_s,
                    "damage": r.damage})
-        sys.exit(r.exit_code)
-    kept = ", ".join(f"{t} {n}" for t, n in sorted(r.messages.items()))
-    until = f" up to rig time {r.last_rig_time_s:.3f} s" if r.last_rig_time_s is not None else ""
-    if r.complete:
+    elif r.complete:
         click.echo(f"{broken} was complete; copied to {output} ({kept})")
     else:
         click.echo(f"salvaged {broken} → {output}{until}: {kept}; the rest was lost "

@@ -75,7 +75,7 @@ class SimRigDaemon:
         self._counter = 0
         self._last_request = time.monotonic()
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._data_ready: asyncio.Event | None = None
+        self._data_ready = asyncio.Event()  # set when the trial has appended samples
         self._kick_pending = False
         self.server: asyncio.base_events.Server | None = None
 
@@ -83,7 +83,6 @@ class SimRigDaemon:
 
     async def start(self) -> int:
         self._loop = asyncio.get_running_loop()
-        self._data_ready = asyncio.Event()
         self.server = await asyncio.start_server(self._session, self.host, self.port)
         self.port = int(self.server.sockets[0].getsockname()[1])
         auth = "with token authentication" if self.token else "loopback, no authentication"
@@ -378,20 +377,16 @@ class SimRigDaemon:
 
     def _kick(self) -> None:
         self._kick_pending = False
-        if self._data_ready is not None:
-            self._data_ready.set()
+        self._data_ready.set()
 
     def _stream_to(self, conn: Conn, trial: TrialRun, cursor: Cursor) -> None:
-        old = self._sink
-        if old is not None and old.sender is not None and old is not conn:
-            old.sender.cancel()
-        if conn.sender is not None:
-            conn.sender.cancel()
+        for old in (self._sink, conn):  # one sender streams the trial
+            if old is not None and old.sender is not None:
+                old.sender.cancel()
         self._sink = conn
         conn.sender = asyncio.get_running_loop().create_task(self._send(conn, trial, cursor))
 
     async def _send(self, conn: Conn, trial: TrialRun, cursor: Cursor) -> None:
-        assert self._data_ready is not None
         writer = conn.writer
         reported = 0
         try:
