@@ -96,7 +96,7 @@ def rig_s() -> float:
     config = load_config()
     run = TrialRun("bench", make_controller(config, "visual-servo"), config, 30.0, 2.0,
                    speed="max", buffer_s=10.0, notify=lambda: None, log=lambda line: None)
-    cursor = run.cursor_live()
+    cursor, _ = run.cursor_from({})
     start = time.perf_counter()
     run.start()
     while not run.at_end(cursor):

@@ -113,8 +113,7 @@ class RecordResult:
 
 @contextlib.contextmanager
 def _in_process_rig(speed: str) -> Iterator[int]:
-    """The simulated daemon on an ephemeral loopback port, served by a background thread;
-    yields the port."""
+    """The simulated daemon on an ephemeral loopback port, served by a thread; yields its port."""
     loop = asyncio.new_event_loop()
     daemon = SimRigDaemon("127.0.0.1", 0, speed)
     port = loop.run_until_complete(daemon.start())
@@ -227,8 +226,7 @@ class Recorder:
 
     def _on_control(self, msg: dict[str, Any]) -> None:
         if msg.get("type") == "trial-finished":
-            # what arrived before the rig said the trial ended is written before the recorder
-            # knows it ended, however many samples one poll brought with the message
+            # what arrived before the message is written before the recorder knows it ended
             self._write_arrived()
             self.finished = msg
 

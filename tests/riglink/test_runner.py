@@ -30,7 +30,7 @@ def run_trial_of(duration_s: float, buffer_s: float) -> TrialRun:
 
 def test_a_client_too_far_behind_loses_the_oldest_samples_counted_and_the_rest_in_order():
     run = run_trial_of(1.5, buffer_s=0.2)
-    late = run.cursor_live()
+    late, _ = run.cursor_from({})
     run.start()
     run.join(300)  # nobody reads: the rig does not wait for this client
     assert run.state == "finished" and run.finished_reason == "complete"
@@ -80,7 +80,7 @@ def test_what_an_ended_trial_computed_but_did_not_send_leaves_no_gap_in_the_sequ
     logged: list[str] = []
     run = TrialRun("t", make_controller(config, "visual-servo"), config, 30.0, 0.5,
                    speed="max", buffer_s=60.0, notify=notify, log=logged.append)
-    cursor = run.cursor_live()
+    cursor, _ = run.cursor_from({})
     run.start()
     run.join(300)
     got = frames(run.take(cursor, 1 << 30))

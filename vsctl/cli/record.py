@@ -70,14 +70,13 @@ def record(rig: str | None, config_files: tuple[Path, ...], overrides: tuple[str
     arrived)."""
     from vsctl import progress
     from vsctl.cli.main import invoked_as
+    from vsctl.config.load import load_config
     from vsctl.record import Recorder
     from vsctl.riglink import protocol as P
 
     if rig and speed != "1":
         raise ConfigError("--speed max is for the built-in simulated rig; a rig daemon sets "
                           f"its own pace ({invoked_as()} rig serve --sim --speed max)")
-    from vsctl.config.load import load_config
-
     config = load_config(config_files, overrides)
     target = parse_rig(rig) if rig else None
     token = read_token(token_file) if token_file else None

@@ -98,17 +98,13 @@ class TrialRun:
     # --- reading, from the network side --------------------------------------------------
 
     def cursor_from(self, wanted: dict[int, int]) -> tuple[Cursor, int]:
-        """A cursor re-sending every buffered sample with ``seq >= wanted[stream]``, and how
-        many entries that is."""
+        """A cursor re-sending every buffered sample with ``seq >= wanted[stream]`` (``{}``:
+        every one, a new stream), and how many entries that is."""
         with self._lock:
             cursor = Cursor(self._firsts[0] if self._firsts else self._total, dict(wanted))
             resent = sum(int(np.count_nonzero(cursor.keeps(frames)[:self._total - first]))
                          for first, frames in zip(self._firsts, self._blocks, strict=True))
             return cursor, resent
-
-    def cursor_live(self) -> Cursor:
-        with self._lock:
-            return Cursor(self._firsts[0] if self._firsts else self._total)
 
     def take(self, cursor: Cursor, max_bytes: int) -> bytes:
         """The frames after ``cursor`` (at most about ``max_bytes``: the frame that reaches it

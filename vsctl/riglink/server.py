@@ -316,7 +316,7 @@ class SimRigDaemon:
         trial = self._need(("armed",), conn, msg)
         self._last_request = time.monotonic()
         trial.start()
-        self._stream_to(conn, trial, trial.cursor_live())
+        self._stream_to(conn, trial, trial.cursor_from({})[0])
         asyncio.get_running_loop().create_task(self._watchdog(trial))
         self.log(f"started {trial.trial_id}")
         return {"trial_id": trial.trial_id, "started_at_ns": time.time_ns()}
