@@ -1,10 +1,9 @@
 """``vsctl record``: run a trial on a rig (real, or the built-in simulated one) and write it.
 
 The recorder validates the trial before anything moves, configures, arms and starts it, writes
-each poll's messages as one block into ``OUT.partial`` (renamed to ``OUT`` when the trial ends),
-sends heartbeats, reconnects and resumes a lost link, and stops the trial on the rig on
-SIGINT/SIGTERM or when the file cannot be written. What it reports, and its exit codes:
-docs/rig-protocol.md ("What ``vsctl record`` reports").
+each poll's messages as one block into ``OUT.partial`` (``OUT`` once the trial ends), resumes a
+lost link, and stops the trial on the rig on SIGINT/SIGTERM or a file that cannot be written.
+What it reports, and its exit codes: docs/rig-protocol.md ("What ``vsctl record`` reports").
 """
 
 from __future__ import annotations

@@ -74,16 +74,16 @@ def control(msg: dict[str, Any]) -> bytes:
     return frame(KIND_CONTROL, orjson.dumps(msg))
 
 
-def _payload(s: Sample) -> tuple[int, bytes]:
-    """A sample's frame kind and its payload after the (stream, sequence) head."""
+def _payload(s: Sample) -> bytes:
+    """A sample's frame payload after the (stream, sequence) head: binary (the encoder,
+    torque and camera streams) or JSON."""
     if isinstance(s, EncoderSample):
-        return KIND_BINARY, _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd)
+        return _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd)
     if isinstance(s, TorqueSample):
-        return KIND_BINARY, _TORQUE.pack(s.tick, s.t, *s.tau, *s.tau_demand, *s.dac)
+        return _TORQUE.pack(s.tick, s.t, *s.tau, *s.tau_demand, *s.dac)
     if isinstance(s, PixelSample):
-        return KIND_BINARY, _CAMERA.pack(s.frame, s.t, s.tick, *s.xs, int(s.valid))
-    body: dict[str, Any] = s._asdict()
-    return KIND_JSON, orjson.dumps(body)
+        return _CAMERA.pack(s.frame, s.t, s.tick, *s.xs, int(s.valid))
+    return orjson.dumps(s._asdict())
 
 
 # --- a block's frames at once (the simulated rig) ------------------------------------------
@@ -152,7 +152,7 @@ class BlockEncoder:
             self._packer = key, TickEncoder(_CHANNELS, key[0], block.modes, ticks=rows > 0,
                                             truth=truth)
         packer = self._packer[1]
-        irregular: list[Irregular] = [(row, sample_message(s)[0], s.t, _payload(s)[1], None,
+        irregular: list[Irregular] = [(row, sample_message(s)[0], s.t, _payload(s), None,
                                        None) for row, s in block.irregular]
         seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
         seqs[list(self.seq)] = list(self.seq.values())
