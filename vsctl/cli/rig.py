@@ -17,8 +17,7 @@ def rig() -> None:
 
 
 def _log(text: str) -> None:
-    stamp = dt.datetime.now().strftime("%H:%M:%S")
-    click.echo(f"{stamp} {text}", err=True)
+    click.echo(f"{dt.datetime.now():%H:%M:%S} {text}", err=True)
 
 
 @rig.command()

@@ -118,8 +118,7 @@ def build_layout(config: RigConfig) -> dict[str, Any]:
                                                      config.robot.tau_max)),
         },
     )
-    obj: dict[str, Any] = json.loads(layout.to_json())
-    return obj
+    return dict(json.loads(layout.to_json()))
 
 
 def shipped_layout_text() -> str:

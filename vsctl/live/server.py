@@ -64,8 +64,7 @@ class LiveView:
         self.host = host
         self._channels: dict[str, Any] = {}
         for topic in topics:
-            schema_name, _ = S.SCHEMAS[topic]
-            schema = foxglove.Schema(name=schema_name, encoding="jsonschema",
+            schema = foxglove.Schema(name=S.SCHEMAS[topic][0], encoding="jsonschema",
                                      data=S.schema_bytes(topic))
             self._channels[topic] = foxglove.Channel(topic, schema=schema,
                                                      message_encoding="json",

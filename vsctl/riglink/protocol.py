@@ -75,8 +75,7 @@ def control(msg: dict[str, Any]) -> bytes:
 
 
 def _payload(s: Sample) -> bytes:
-    """A sample's frame payload after the (stream, sequence) head: binary (the encoder,
-    torque and camera streams) or JSON."""
+    """A sample's frame payload after the (stream, sequence) head: binary, or JSON."""
     if isinstance(s, EncoderSample):
         return _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd)
     if isinstance(s, TorqueSample):
