@@ -115,9 +115,9 @@ def _in_process_rig(speed: str) -> Iterator[int]:
     """The simulated daemon on an ephemeral loopback port, served by a thread; yields its port."""
     loop = asyncio.new_event_loop()
     daemon = SimRigDaemon("127.0.0.1", 0, speed)
-    port = loop.run_until_complete(daemon.start())
     thread = threading.Thread(target=loop.run_forever, name="vsctl-sim-rig", daemon=True)
     thread.start()
+    port = asyncio.run_coroutine_threadsafe(daemon.start(), loop).result(10)
     try:
         yield port
     finally:
