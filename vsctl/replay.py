@@ -1,15 +1,10 @@
-"""Replay: re-run the controller on a log.
+"""Replay: re-run the controller on a log (docs/replay.md).
 
-*Open loop* feeds the logged measurements to the controller tick by tick, exactly as the rig
-received them — the encoder angles and the rig's ``qd`` as logged, each camera frame at the tick
-it reached the controller, the encoder angle latched at its capture tick — and compares the
-recomputed torques with the logged ones. It runs :func:`vsctl.sim.loop.replay_block`, the
-controller kernel :func:`vsctl.control.K.tick` in a compiled loop — the kernel the simulated
-rig runs — so a simulated trial is reproduced to the last bit.
-
-*Closed loop* re-simulates the trial on the simulated rig from the log's initial joint angles:
-the log's firmware (its configuration, with the user's what-ifs) on the log's nominal plant or
-on a plant file (:mod:`vsctl.config.plant`).
+*Open loop* feeds the logged measurements to the controller tick by tick as the rig received
+them (:func:`vsctl.sim.loop.replay_block`, the kernel the simulated rig runs) and compares the
+recomputed torques with the logged ones. *Closed loop* re-simulates the trial on the simulated
+rig from the log's initial joint angles: the log's firmware (its configuration, with the user's
+what-ifs) on the log's nominal plant or on a plant file (:mod:`vsctl.config.plant`).
 """
 
 from __future__ import annotations
@@ -28,7 +23,7 @@ from numpy.typing import NDArray
 from vsctl import progress
 from vsctl.analysis.torque_terms import TorqueTerms
 from vsctl.analysis.tracking import TrackingSummary, tracking_summary
-from vsctl.config.load import config_to_table, load_config, read_toml
+from vsctl.config.load import config_to_table, load_config, merge, read_toml, with_added_keys
 from vsctl.config.params import dac_params_from_config
 from vsctl.config.plant import PlantSource, Rig, build_rig
 from vsctl.config.schema import CONTROLLER_KINDS, RigConfig
@@ -55,9 +50,14 @@ REPLAY_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_EVENTS
 
 
 def replay_config(log: TrialLog, config_files: Sequence[Path] = (),
-                  overrides: Sequence[str] = ()) -> RigConfig:
-    """The log's configuration, with ``-c`` files and ``--set`` overrides applied on top."""
+                  overrides: Sequence[str] = (), camera: dict[str, Any] | None = None
+                  ) -> RigConfig:
+    """The log's configuration, with ``camera`` (the plant's ``[camera]`` keys, e.g. fitted
+    from the log) in place of its own, then ``-c`` files and ``--set`` overrides on top.
+    Raises LogError when the log's own configuration is not a complete vsctl one."""
     table = log.rig_config_table
+    if camera is not None:  # the plant's only: a log's task camera stays (with_added_keys)
+        table = merge(with_added_keys(table), {"camera": camera})
     kind = table.get("controller", {}).get("kind") if isinstance(table.get("controller"),
                                                                   dict) else None
     if kind is not None and kind not in CONTROLLER_KINDS:
@@ -151,9 +151,6 @@ class _Replayed:
     tau: Array
     codes: NDArray[np.int64]
 
-    def output(self, k: int) -> sosm.ControllerOutput:
-        return sosm.output_from_vector(self.out[k], self.n_theta)
-
 
 def _replayed(config: RigConfig, inp: _Inputs) -> _Replayed:
     """Run the controller over the logged inputs (the compiled :func:`loop.replay_block`)."""
@@ -195,29 +192,24 @@ def open_loop(log: TrialLog, config: RigConfig, *, tolerance: float = 1e-6,
                        f"{len(inp.tick)} encoder samples")
     logged_tau = np.asarray(torque["tau"], dtype=np.float64)
     logged_demand = np.asarray(torque["tau_demand"], dtype=np.float64)
-    n = len(inp.tick)
     rep = _replayed(config, inp)
-    tau = rep.tau
     demand = rep.out[:, K.O_TAU:K.O_TAU + 2]
-    err = tau - logged_tau
+    err = rep.tau - logged_tau
     derr = demand - logged_demand
     divergence: Divergence | None = None
     off = np.nonzero(np.any(np.abs(err) > tolerance, axis=1))[0]
     if len(off):
         k = int(off[0])
-        divergence = Divergence(k, float(inp.t[k]), (float(logged_tau[k, 0]),
-                                                     float(logged_tau[k, 1])),
-                                (float(tau[k, 0]), float(tau[k, 1])),
-                                _output_dict(rep.output(k)))
+        divergence = Divergence(k, float(inp.t[k]), _pair(logged_tau[k]), _pair(rep.tau[k]),
+                                _output_dict(sosm.output_from_vector(rep.out[k], rep.n_theta)))
     if output is not None or live is not None:
         _write_replayed(log, config, output, force, inp, rep, live, speed)
-    terms = TorqueTerms(np.asarray(inp.t, dtype=np.float64),
-                        rep.out[:, K.O_MODE] == 1.0,
+    terms = TorqueTerms(inp.t, rep.out[:, K.O_MODE] == 1.0,
                         {name: rep.out[:, slot:slot + 2].copy()
                          for name, slot in zip(sosm.TERM_NAMES, sosm.TERM_SLOTS, strict=True)},
                         demand.copy(), logged_demand)
     return OpenLoopResult(
-        n, _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
+        len(inp.tick), _pair(np.max(np.abs(err), axis=0)), _pair(np.sqrt(np.mean(err**2, axis=0))),
         _pair(np.max(np.abs(derr), axis=0)), tolerance, divergence, time.perf_counter() - start,
         terms)
 
@@ -248,30 +240,25 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force
     params["replay"] = {"of": str(log.path), "mode": "open-loop"}
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
-    topics = (*_copied_topics(log), S.TOPIC_TORQUE, S.TOPIC_STATE)
+    kept = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
+    topics = (*kept, S.TOPIC_TORQUE, S.TOPIC_STATE)  # the log's measurements, then the replay's
     fs = config.rates.control_hz
-    taps: list[RecordTap] = []
-    if live is not None:
-        from vsctl.live.server import LiveTap
-
-        taps.append(LiveTap(live, log.t0_ns, speed))
     with contextlib.ExitStack() as stack:
         stream: IO[bytes] = io.BytesIO()  # without a file, its bytes go nowhere
         if output is not None:
             stream = stack.enter_context(open(stack.enter_context(atomic_output(output, force)),
                                               "wb"))
-        writer = LogWriter(stream, meta, topics=topics, taps=taps)
-        sinks: list[Sink] = [writer]
-        if live is not None:  # served at its pace: how far it is
+        taps: list[RecordTap] = []
+        sinks: list[Sink] = []
+        if live is not None:  # served at its pace, with how far it is
+            from vsctl.live.server import LiveTap
+
+            taps.append(LiveTap(live, log.t0_ns, speed))
             sinks.append(TrialProgress(stack.enter_context(progress.task(
                 "streaming the replay", len(inp.t) / fs, "s")), fs))
-        pipe(replayed_blocks(log, inp, rep), *sinks)
+        writer = LogWriter(stream, meta, topics=topics, taps=taps)
+        pipe(replayed_blocks(log, inp, rep), writer, *sinks)
         writer.finish()
-
-
-def _copied_topics(log: TrialLog) -> list[str]:
-    """The measurement channels a replayed trial keeps from its log."""
-    return [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
 
 
 def replayed_blocks(log: TrialLog, inp: _Inputs, rep: _Replayed,
@@ -298,15 +285,14 @@ def replayed_blocks(log: TrialLog, inp: _Inputs, rep: _Replayed,
     irregular.sort(key=lambda e: e[:3])
     rows_of = np.array([e[0] for e in irregular], dtype=np.int64)
     state, mode = controller_state(rep.out, rep.n_theta)
-    tau, demand = rep.tau, rep.out[:, K.O_TAU:K.O_TAU + 2]
+    encoder = np.concatenate((inp.q, inp.qd), axis=1)
+    torque = np.concatenate((rep.tau, rep.out[:, K.O_TAU:K.O_TAU + 2]), axis=1)
     for k0 in range(0, n, block_ticks):
         k1 = min(k0 + block_ticks, n)
         lo = int(np.searchsorted(rows_of, k0))
         hi = int(np.searchsorted(rows_of, k1)) if k1 < n else len(irregular)
-        yield TickBlock(k0, inp.t[k0:k1], None, inp.counts[k0:k1],
-                        np.concatenate((inp.q[k0:k1], inp.qd[k0:k1]), axis=1),
-                        np.concatenate((tau[k0:k1], demand[k0:k1]), axis=1), rep.codes[k0:k1],
-                        state[k0:k1], mode[k0:k1],
+        yield TickBlock(k0, inp.t[k0:k1], None, inp.counts[k0:k1], encoder[k0:k1],
+                        torque[k0:k1], rep.codes[k0:k1], state[k0:k1], mode[k0:k1],
                         [(row - k0, sample) for row, _, _, sample in irregular[lo:hi]],
                         sosm.MODES)
 

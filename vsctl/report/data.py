@@ -15,7 +15,6 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from vsctl import __version__
 from vsctl.analysis.info import LogInfo, log_info
 from vsctl.analysis.sliding import SlidingCheck, check_sliding
 from vsctl.analysis.torque_terms import TorqueTerms
@@ -51,11 +50,7 @@ class Provenance:
     trial_id: str  # the log's trial_id, or its rig id and start time (vsctl-log/1 has no id)
     experiment: str
     source: str
-    rig_id: str
-    started_at: str
-    written_by: str  # vsctl version that wrote the log
     config_hash: str  # sha256 of the configuration (canonical JSON), first 12 hex digits
-    report_version: str = __version__
 
 
 def config_hash(table: dict[str, Any]) -> str:
@@ -67,12 +62,19 @@ def config_hash(table: dict[str, Any]) -> str:
 
 def provenance(log: TrialLog) -> Provenance:
     m = log.metadata
-    rig_id = m.get("rig_id", "")
-    started = m.get("started_at", "")
-    trial_id = m.get("trial_id") or f"{rig_id or 'unknown rig'} {started or '(no start time)'}"
+    trial_id = m.get("trial_id") or (f"{m.get('rig_id') or 'unknown rig'} "
+                                     f"{m.get('started_at') or '(no start time)'}")
     return Provenance(log.path.name, str(log.path), trial_id, log.experiment, log.source,
-                      rig_id, started, m.get("vsctl_version", "?"),
                       config_hash(log.rig_config_table))
+
+
+@dataclass(frozen=True)
+class DesiredJoints:
+    """The angles the image trajectory asks for (via the nominal camera and IK), decimated."""
+
+    t: Array  # s
+    q: Array  # (N, 2) rad
+    error: Array  # (N, 2) rad, the encoder's angles less ``q`` at ``t``
 
 
 @dataclass(frozen=True)
@@ -85,9 +87,7 @@ class JointSeries:
     qd_rig: Array  # (T, 2) rad/s, the rig's estimate as logged
     qd_best: Array  # (T, 2) rad/s, offline
     best_method: str
-    t_desired: Array | None = None  # decimated times of q_desired
-    q_desired: Array | None = None  # from the image trajectory via the nominal camera and IK
-    q_error: Array | None = None  # q − q_desired at t_desired, rad
+    desired: DesiredJoints | None = None
 
     @property
     def saturated(self) -> NDArray[np.bool_]:
@@ -102,8 +102,7 @@ class ControllerSeries:
     s_sdelta: Array  # (T, 2) px/s
     sq_hat: Array  # (T, 2) rad/s
     theta_hat: Array  # (T, P)
-    theta_names: tuple[str, ...]
-    theta_units: tuple[str, ...]
+    theta_names: tuple[str, ...]  # :func:`theta_names`
     rigid: int  # the first ``rigid`` columns are Θ̂b, the rest Θ̂f
 
 
@@ -199,7 +198,6 @@ class TrialReport:
     theta_reference: ThetaReference | None = None
     friction_compare: FrictionCompare | None = None
     phase: PhasePortrait | None = None
-    is_simulated: bool = False
     notes: list[str] = field(default_factory=list)  # pages left out, and why
 
     @property
@@ -224,34 +222,26 @@ class TrialReport:
             "error", 0)
 
 
-def theta_names(rigid: int, friction: int) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """Names and units of Θ̂ = [Θ̂b, Θ̂f] as the paper writes them: θ1..θ3 (kg·m²; θ4, θ5 in
-    kg·m in the vertical plane, §Two-link regressor), then per joint i the friction regressor's
-    (39) coefficients of |q̇i|·tanh(ξf Ŝq,i) (N·m·s/rad) and tanh(ξf Ŝq,i) (N·m)."""
+def theta_names(rigid: int, friction: int) -> tuple[str, ...]:
+    """Names of Θ̂ = [Θ̂b, Θ̂f] as the paper writes them: θ1..θ3 (kg·m²; θ4, θ5 in kg·m in the
+    vertical plane, §Two-link regressor), then per joint i the friction regressor's (39)
+    coefficients of |q̇i|·tanh(ξf Ŝq,i) (N·m·s/rad) and tanh(ξf Ŝq,i) (N·m)."""
     names = [f"θ{k + 1}" for k in range(rigid)]
-    units = ["kg·m²" if k < 3 else "kg·m" for k in range(rigid)]
     for j in range(friction // 2):
         names += [f"θf,{j + 1}|q̇|", f"θf,{j + 1}"]
-        units += ["N·m·s/rad", "N·m"]
-    return tuple(names), tuple(units)
-
-
-def _number(v: object) -> str:
-    """A gain as the report prints it; a value that is not a number as it is (the log's
-    configuration is validated before, :func:`trial_report`, so only a caller's table has one)."""
-    return f"{v:g}" if isinstance(v, int | float) and not isinstance(v, bool) else repr(v)
+    return tuple(names)
 
 
 def _gains(table: dict[str, Any]) -> tuple[str, list[tuple[str, str, str]]]:
+    """The controller's kind and (symbol, value, unit) of each gain its configuration table
+    sets, as the report prints them; the table is a log's, validated (:func:`_require`)."""
     ctrl = table.get("controller", {})
-    if not isinstance(ctrl, dict):
-        return "?", []
     out = []
     for key, symbol, unit in GAINS:
         if key in ctrl and not (key == "gamma_f" and ctrl.get("kind") != "sosm-friction"):
             value = ctrl[key]
-            text = (f"[{', '.join(_number(v) for v in value)}]" if isinstance(value, list)
-                    else _number(value))
+            text = (f"[{', '.join(f'{v:g}' for v in value)}]" if isinstance(value, list)
+                    else f"{value:g}")
             out.append((symbol, text, unit))
     return str(ctrl.get("kind", "?")), out
 
@@ -264,31 +254,29 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
     data = encoder_data(log)
     tau_max = tuple(log.rig_config_table.get("robot", {}).get("tau_max", [np.inf, np.inf]))
     t = np.asarray(enc["t"], dtype=np.float64)
-    t_des = q_des = q_err = None
+    goal = None
     if desired:
         step = max(1, len(t) // 3000)
-        t_des = t[::step]
         try:
-            q_des = desired_joint_path(log.config, t_des)
-            q_err = data.q[::step] - q_des
+            q_des = desired_joint_path(log.config, t[::step])
+            goal = DesiredJoints(t[::step], q_des, data.q[::step] - q_des)
         except AnalysisError:  # the circle leaves the reach: no desired angles
-            t_des = None
+            pass
     return JointSeries(t, data.q, np.asarray(tq["tau"], dtype=np.float64),
                        np.asarray(tq["tau_demand"], dtype=np.float64),
                        (float(tau_max[0]), float(tau_max[1])), data.qd_logged,
-                       log_velocity(log, method), method, t_des, q_des, q_err)
+                       log_velocity(log, method), method, goal)
 
 
 def controller_series(log: TrialLog) -> ControllerSeries:
     st = log.channel(S.TOPIC_STATE)
     theta = np.asarray(st["theta_hat"], dtype=np.float64)
     rigid = 5 if log.config.robot.plane == "vertical" else 3
-    names, units = theta_names(rigid, theta.shape[1] - rigid)
     return ControllerSeries(np.asarray(st["t"], dtype=np.float64),
                             float(log.config.trajectory.pd_init_s),
                             np.asarray(st["s_sdelta"], dtype=np.float64),
-                            np.asarray(st["sq_hat"], dtype=np.float64), theta, names, units,
-                            rigid)
+                            np.asarray(st["sq_hat"], dtype=np.float64), theta,
+                            theta_names(rigid, theta.shape[1] - rigid), rigid)
 
 
 def hold_series(log: TrialLog, joints: JointSeries) -> HoldSeries:
@@ -439,8 +427,7 @@ def _require(log: TrialLog) -> None:
     if log.experiment == "visual-servo":
         needed.append(S.TOPIC_CAMERA)
     for topic in needed:
-        ch = log.channel(topic, what)
-        _ = ch.columns  # LogError: a message that does not decode
+        _ = log.channel(topic, what).columns  # LogError: a message that does not decode
     encoder_data(log)  # LogError: gaps, or counts that are not numbers
 
 
@@ -464,9 +451,6 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
     kind, gains = _gains(log.rig_config_table)
     servo = log.experiment == "visual-servo"
     rep = TrialReport(label, info, provenance(log), kind, gains if servo else [])
-    rep.is_simulated = log.truth_record is not None
-    enc_t = np.asarray(log.channel(S.TOPIC_ENCODER)["t"], dtype=np.float64)
-    rep.t_end = float(enc_t[-1]) if len(enc_t) else 0.0
     cfg = log.config
     if servo:
         rep.servo_start = float(cfg.trajectory.pd_init_s)
@@ -482,6 +466,7 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
                 rep.notes.append(f"no reversal errors: {err}")
     # joint-space experiments: the zero-phase estimate friction identification uses
     rep.joints = joint_series(log, desired=servo, method=BEST if servo else "zero-phase")
+    rep.t_end = float(rep.joints.t[-1]) if len(rep.joints.t) else 0.0
     if servo and log.has(S.TOPIC_STATE):
         rep.internals = controller_series(log)
         rep.theta_reference = theta_reference(log, rep.internals.theta_hat.shape[1],
@@ -503,6 +488,6 @@ def trial_report(log: TrialLog, label: str, *, sliding: SlidingCheck | None = No
             rep.friction_compare = truth_friction(log, info.torque_terms)
     elif servo:
         rep.notes.append("no controller pages: the log has no /controller/state")
-    if log.experiment == "pd-hold" and rep.joints is not None:
+    if log.experiment == "pd-hold":
         rep.hold = hold_series(log, rep.joints)
     return rep

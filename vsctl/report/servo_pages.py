@@ -37,28 +37,13 @@ def color(c: int) -> str:
     return st.TRIAL_COLORS[c % 2]
 
 
-def _cols(reps: list[TrialReport]) -> list[str]:
-    return [r.label for r in reps]
-
-
-def time_span(reps: Sequence[TrialReport]) -> tuple[float, float]:
-    """The span of every time axis: trial time from 0 to the longest trial's end."""
-    return 0.0, max((r.t_end for r in reps), default=1.0) or 1.0
-
-
 def _time_axis(ax: Axes, reps: Sequence[TrialReport], label: bool = True) -> None:
-    ax.set_xlim(*time_span(reps))
+    """Every time axis: trial time from 0 to the longest trial's end, each servo start dotted."""
+    ax.set_xlim(0.0, max((r.t_end for r in reps), default=1.0) or 1.0)
     for start in sorted({r.servo_start for r in reps if r.servo_start > 0}):
         st.reference(ax.axvline(start, color=st.GREY, ls=":", lw=1))
     if label:
         ax.set_xlabel("trial time t (s)")
-
-
-def _page(title: str, subtitle: str, footer: str, rows: int, reps: list[TrialReport]
-          ) -> tuple[Figure, NDArray[Any]]:
-    """A page of ``rows`` panels a trial, one column per trial, rows sharing their y-scale."""
-    fig = st.new_page(title, subtitle, footer)
-    return fig, st.grid(fig, rows, len(reps))
 
 
 def _stack(title: str, subtitle: str, footer: str, rows: int,
@@ -74,14 +59,20 @@ def _stack(title: str, subtitle: str, footer: str, rows: int,
     return fig, axes
 
 
+def _every(reps: Sequence[TrialReport], get: Callable[[TrialReport], T | None]) -> list[T]:
+    """``get`` of each trial: a page is planned only for trials that all have its data
+    (:func:`vsctl.report.pdf.plan`); ValueError if one has not (a bug)."""
+    data = [d for d in map(get, reps) if d is not None]
+    if len(data) != len(reps):
+        raise ValueError("a report page drawn for a trial without its data")
+    return data
+
+
 def _columns(axes: NDArray[Any], reps: list[TrialReport], get: Callable[[TrialReport], T | None]
              ) -> Iterator[tuple[int, TrialReport, T, str]]:
-    """(column, trial, its data, its colour) of each trial that has the data; each column's
+    """(column, trial, its data, its colour) of each trial (:func:`_every`); each column's
     panels get the common time axis, the bottom one labelled."""
-    for c, r in enumerate(reps):
-        data = get(r)
-        if data is None:
-            continue
+    for c, (r, data) in enumerate(zip(reps, _every(reps, get), strict=True)):
         yield c, r, data, color(c)
         for ax in axes[:, c]:
             _time_axis(ax, reps, label=ax is axes[-1, c])
@@ -89,10 +80,12 @@ def _columns(axes: NDArray[Any], reps: list[TrialReport], get: Callable[[TrialRe
 
 def _finish(fig: Figure, axes: NDArray[Any], reps: list[TrialReport], ylabels: Sequence[str],
             handles: Sequence[Any]) -> Figure:
-    """Row labels on the first column, trial names above the columns, the page's legend."""
+    """Row labels on the first column, trial names above the columns (when trials are
+    compared), the page's legend."""
     for row, text in enumerate(ylabels):
         axes[row, 0].set_ylabel(text)
-    st.column_titles(axes, _cols(reps))
+    for c, r in enumerate(reps if len(reps) > 1 else []):
+        axes[0, c].set_title(r.label, color=color(c), fontweight="bold")
     st.legend_above(fig, handles)
     return fig
 
@@ -103,10 +96,6 @@ def _trial_lines(reps: list[TrialReport]) -> list[Any]:
 
 def _servo_handle() -> Any:
     return st.line(st.GREY, "servo start", ":", lw=1.0)
-
-
-def _last_window(ax: Axes, t_end: float) -> None:
-    ax.axvspan(t_end - LAST_S, t_end, color=st.SKY, alpha=0.12, lw=0, zorder=0)
 
 
 def _difference(t1: NDArray[Any], y1: NDArray[Any], t2: NDArray[Any], y2: NDArray[Any]
@@ -125,19 +114,16 @@ def image_plane(reps: list[TrialReport], footer: str) -> Figure:
     series = [fig.add_subplot(gs[0, 1])]
     series.append(fig.add_subplot(gs[1, 1], sharex=series[0]))
     series[0].tick_params(labelbottom=False)
-    for c, r in enumerate(reps):
-        if r.pixels is None:
-            continue
-        plane.plot(r.pixels.xs[:, 0], r.pixels.xs[:, 1], ".", ms=2.5, color=color(c))
+    pixels = _every(reps, lambda r: r.pixels)
+    for c, p in enumerate(pixels):
+        plane.plot(p.xs[:, 0], p.xs[:, 1], ".", ms=2.5, color=color(c))
         for k in range(2):
-            series[k].plot(r.pixels.t, r.pixels.xs[:, k], color=color(c), lw=0.9)
-    first = next(r for r in reps if r.pixels is not None)
-    if first.desired_path is not None:
-        plane.plot(first.desired_path[:, 0], first.desired_path[:, 1], color=st.BLACK,
-                   ls="--", lw=1.2)
-    assert first.pixels is not None
+            series[k].plot(p.t, p.xs[:, k], color=color(c), lw=0.9)
+    path = reps[0].desired_path
+    if path is not None:
+        plane.plot(path[:, 0], path[:, 1], color=st.BLACK, ls="--", lw=1.2)
     for k in range(2):
-        series[k].plot(first.pixels.t, first.pixels.xsd[:, k], color=st.BLACK, ls="--", lw=1.0)
+        series[k].plot(pixels[0].t, pixels[0].xsd[:, k], color=st.BLACK, ls="--", lw=1.0)
         series[k].set_ylabel(f"{'uv'[k]} (px)")
         _time_axis(series[k], reps, label=k == 1)
     plane.set_xlabel("u (px)")
@@ -152,19 +138,18 @@ def image_plane(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
-    two = len(reps) == 2 and all(r.pixels is not None for r in reps)
+    pixels = _every(reps, lambda r: r.pixels)
+    two = len(reps) == 2
     fig, axes = _stack("Pixel error", "each valid frame against the desired position at its "
                        f"capture time; shaded: the last {LAST_S:g} s"
                        + ("; bottom: |error| of trial 2 less trial 1's" if two else ""),
                        footer, 4 if two else 3,
                        (1.0, 1.0, 1.2, 0.9) if two else None)
-    for c, r in enumerate(reps):
-        p = r.pixels
-        if p is None:
-            continue
+    for c, p in enumerate(pixels):
         for row, y in enumerate((p.error[:, 0], p.error[:, 1], p.norm)):
             axes[row].plot(*st.decimate(p.t, y), color=color(c), lw=0.9)
-        _last_window(axes[2], float(p.t[-1]))
+        axes[2].axvspan(float(p.t[-1]) - LAST_S, float(p.t[-1]), color=st.SKY, alpha=0.12, lw=0,
+                        zorder=0)
     for row, ax in enumerate(axes[:3]):
         st.hline(ax, 1.0, color=st.GREY, ls=":", lw=1)
         if row < 2:
@@ -173,8 +158,7 @@ def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
     st.plain_log_ticks(axes[2])
     labels = ["u error (px)", "v error (px)", "|error| (px)"]
     if two:
-        p1, p2 = reps[0].pixels, reps[1].pixels
-        assert p1 is not None and p2 is not None
+        p1, p2 = pixels
         td, d = _difference(p1.t, p1.norm, p2.t, p2.norm)
         axes[3].plot(*st.decimate(td, d), color=st.BLACK, lw=0.8)
         st.hline(axes[3], 0.0, color=st.GREY, lw=0.8)
@@ -193,7 +177,8 @@ def pixel_error(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def joints(reps: list[TrialReport], footer: str) -> Figure:
-    desired = [r for r in reps if r.joints is not None and r.joints.q_error is not None]
+    series = _every(reps, lambda r: r.joints)
+    desired = [j.desired for j in series if j.desired is not None]
     two = len(reps) == 2 and len(desired) == 2
     rows = 2 + (2 if desired else 0) + (1 if two else 0)
     fig, axes = _stack("Joint angles", "encoder against the desired angles (the circle through "
@@ -202,29 +187,22 @@ def joints(reps: list[TrialReport], footer: str) -> Figure:
                                                                       "first's" if two else "")
                        + ("" if desired else "; no desired angles: the circle leaves the "
                           "configured arm's reach"), footer, rows)
-    for c, r in enumerate(reps):
-        j = r.joints
-        if j is None:
-            continue
+    for c, j in enumerate(series):
         for k in range(2):
             axes[k].plot(*st.decimate(j.t, j.q[:, k]), color=color(c))
-            if j.t_desired is not None and j.q_error is not None and desired:
-                axes[2 + k].plot(j.t_desired, 1e3 * j.q_error[:, k], color=color(c), lw=0.9)
-    ref = desired[0].joints if desired else None
+            if j.desired is not None:
+                axes[2 + k].plot(j.desired.t, 1e3 * j.desired.error[:, k], color=color(c),
+                                 lw=0.9)
     labels = ["q1 (rad)", "q2 (rad)"]
-    if ref is not None and ref.t_desired is not None and ref.q_desired is not None:
+    if desired:
         for k in range(2):
-            axes[k].plot(ref.t_desired, ref.q_desired[:, k], color=st.BLACK, ls="--", lw=1)
+            axes[k].plot(desired[0].t, desired[0].q[:, k], color=st.BLACK, ls="--", lw=1)
             st.hline(axes[2 + k], 0.0, color=st.GREY, lw=0.8)
         labels += ["q1 − q1,d (mrad)", "q2 − q2,d (mrad)"]
     if two:
-        a, b = desired[0].joints, desired[1].joints
-        assert a is not None and b is not None
-        assert a.t_desired is not None and b.t_desired is not None
-        assert a.q_error is not None and b.q_error is not None
+        a, b = desired
         for k in range(2):
-            td, d = _difference(a.t_desired, np.abs(a.q_error[:, k]), b.t_desired,
-                                np.abs(b.q_error[:, k]))
+            td, d = _difference(a.t, np.abs(a.error[:, k]), b.t, np.abs(b.error[:, k]))
             axes[4].plot(td, 1e3 * d, color=AXIS_COLORS[k], lw=0.8)
         st.hline(axes[4], 0.0, color=st.GREY, lw=0.8)
         labels.append("|error| 2 − 1 (mrad)")
@@ -243,21 +221,16 @@ def joints(reps: list[TrialReport], footer: str) -> Figure:
 def torques(reps: list[TrialReport], footer: str) -> Figure:
     fig, axes = _stack("Torques", "torque sent to each joint on the scale of its limit (dashed); "
                        "ticks whose demand exceeded the limit are marked on the limit", footer, 2)
-    any_sat = False
+    series = _every(reps, lambda r: r.joints)
     boxes: list[list[str]] = [[], []]
-    lims = [0.0, 0.0]
-    for c, r in enumerate(reps):
-        j = r.joints
-        if j is None:
-            continue
+    lims = [max(j.tau_max[k] for j in series) for k in range(2)]
+    for c, (r, j) in enumerate(zip(reps, series, strict=True)):
         sat = j.saturated
         for k in range(2):
             ax = axes[k]
             lim = j.tau_max[k]
-            lims[k] = max(lims[k], lim)
             ax.plot(*st.decimate(j.t, j.tau[:, k]), color=color(c), lw=0.8)
             if sat[:, k].any():
-                any_sat = True
                 idx = st.thin_marks(j.t, sat[:, k], np.sign(j.tau_demand[:, k]))
                 ax.plot(j.t[idx], np.sign(j.tau_demand[idx, k]) * lim, "v", ms=5,
                         color=color(c), mec=st.BLACK, zorder=5)
@@ -275,17 +248,18 @@ def torques(reps: list[TrialReport], footer: str) -> Figure:
         _time_axis(ax, reps, label=k == 1)
     handles = [*_trial_lines(reps), st.line(st.ORANGE, "torque limit ±τmax", "--"),
                _servo_handle()]
-    if any_sat:
+    if any(j.saturated.any() for j in series):
         handles.append(st.line(st.GREY, "saturated tick", "", marker="v"))
     st.legend_above(fig, handles)
     return fig
 
 
 def velocity(reps: list[TrialReport], footer: str) -> Figure:
-    method = next(r.joints.best_method for r in reps if r.joints is not None)
-    fig, axes = _page("Joint velocity", "the rig's causal estimate (logged q̇, black) against "
+    method = _every(reps, lambda r: r.joints)[0].best_method
+    fig = st.new_page("Joint velocity", "the rig's causal estimate (logged q̇, black) against "
                       f"the offline {method} smoother of the encoder counts, and their "
-                      "difference", footer, 4, reps)
+                      "difference", footer)
+    axes = st.grid(fig, 4, len(reps))
     for c, _, j, col in _columns(axes, reps, lambda r: r.joints):
         for k in range(2):
             ax = axes[k, c]
@@ -302,30 +276,32 @@ def velocity(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def internals(reps: list[TrialReport], footer: str) -> Figure:
-    friction = any(r.internals is not None and r.internals.theta_hat.shape[1] >
-                   r.internals.rigid for r in reps)
-    fig, axes = _page("Controller internals", "the visual error surface Ssδ, the joint surface "
+    series = _every(reps, lambda r: r.internals)
+    friction = any(ci.theta_hat.shape[1] > ci.rigid for ci in series)
+    fig = st.new_page("Controller internals", "the visual error surface Ssδ, the joint surface "
                       "Ŝq (eq. 17), the adapted Θ̂ = [Θ̂b, Θ̂f] (eq. 44, from 0) against their "
-                      "references (dashed)", footer, 5 if friction else 3, reps)
-    series = [r.internals for r in reps if r.internals is not None]
-    units = series[0].theta_units
-    # Θ̂ rows: (columns of Θ̂ of a trial, unit); each row drawn in one power of 1000 of its unit
-    rows: list[tuple[Callable[[Any], list[int]], str]] = [
-        (lambda ci: list(range(ci.rigid)), units[0])]
+                      "references (dashed)", footer)
+    axes = st.grid(fig, 5 if friction else 3, len(reps))
+    # Θ̂ rows: (columns of Θ̂ of a trial, unit, name, what the reference is); each row drawn in
+    # one power of 1000 of its unit
+    rows: list[tuple[Callable[[Any], list[int]], str, str, str]] = [
+        (lambda ci: list(range(ci.rigid)), "kg·m²", "Θ̂b", "θb of the arm")]
     if friction:
-        rows += [(lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[0::2], "N·m·s/rad"),
-                 (lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[1::2], "N·m")]
+        rows += [(lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[0::2], "N·m·s/rad",
+                  "Θ̂f, |q̇|", "σ2 of each joint's friction"),
+                 (lambda ci: list(range(ci.rigid, ci.theta_hat.shape[1]))[1::2], "N·m",
+                  "Θ̂f, const.", "Fc of each joint's friction")]
     scales = [st.unit_scale(max((float(np.max(np.abs(ci.theta_hat[:, pick(ci)])))
                                  for ci in series if pick(ci)), default=0.0))
-              for pick, _ in rows]
+              for pick, *_ in rows]
     beside: list[tuple[Axes, list[Any]]] = []  # Θ̂ panels and their lines, named beside
     for c, r, ci, _ in _columns(axes, reps, lambda r: r.internals):
         for row, y in enumerate((ci.s_sdelta, ci.sq_hat)):
             for k in range(2):
                 axes[row, c].plot(*st.decimate(ci.t, y[:, k]), color=AXIS_COLORS[k], lw=0.7)
         ref = r.theta_reference
-        for row, ((pick, unit), (factor, _)) in enumerate(zip(rows, scales, strict=True),
-                                                               start=2):
+        for row, ((pick, unit, _, what), (factor, _)) in enumerate(zip(rows, scales,
+                                                                       strict=True), start=2):
             ax, cols = axes[row, c], pick(ci)
             if not cols:
                 ax.axis("off")
@@ -350,8 +326,6 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
                 else:
                     off_scale.append(f"{'±' if both else ''}{st.fmt(value, '.3g')}")
             if ref is not None:
-                what = {2: "θb of the arm", 3: "σ2 of each joint's friction",
-                        4: "Fc of each joint's friction"}[row]
                 text = f"dashed: {ref.source} {what}"
                 if off_scale:
                     text += (f"; off scale (> 3× the estimates): {', '.join(off_scale)} {unit}")
@@ -361,10 +335,9 @@ def internals(reps: list[TrialReport], footer: str) -> Figure:
     for row in range(2, 2 + len(rows)):  # a strip above the data for the references' note
         lo, hi = axes[row, 0].get_ylim()
         axes[row, 0].set_ylim(lo, hi + 0.35 * (hi - lo))
-    names = ["Θ̂b", "Θ̂f, |q̇|", "Θ̂f, const."]
     ylabels = ["Ssδ (px/s)", "Ŝq (rad/s)"] + [
-        f"{name} ({prefix}{unit})" for name, (_, unit), (_, prefix)
-        in zip(names, rows, scales, strict=False)]
+        f"{name} ({prefix}{unit})" for (_, unit, name, _), (_, prefix) in zip(rows, scales,
+                                                                               strict=True)]
     _finish(fig, axes, reps, ylabels, [st.line(AXIS_COLORS[0], "u axis / joint 1"),
                                        st.line(AXIS_COLORS[1], "v axis / joint 2"),
                                        _servo_handle()])
@@ -443,22 +416,24 @@ def reversals(reps: list[TrialReport], footer: str) -> Figure:
 
 
 def sliding(reps: list[TrialReport], footer: str) -> Figure:
-    fig, axes = _page("Sliding condition", "|ε4| (eq. 34) against γs2 per image axis, on a log "
-                      "scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
-                      footer, 2, reps)
-    lo, hi = [np.inf, np.inf], [0.0, 0.0]
-    data = [d for d in (_sliding_data(r) for r in reps) if d is not None]
+    fig = st.new_page("Sliding condition", "|ε4| (eq. 34) against γs2 per image axis, on a "
+                      "log scale: the condition holds when γs2 exceeds sup |ε4| after reaching",
+                      footer)
+    axes = st.grid(fig, 2, len(reps))
+    data = _every(reps, _sliding_data)
+    # one floor for every trial, so the fills compare, and a top that clips nothing
     floors = [max(1e-3, 0.3 * min(min(sc.gamma_s2[k] for sc, _ in data),
                                   min(float(np.percentile(env.peak[:, k], 5)) for _, env in data)
                                   or 1.0)) for k in range(2)]
+    tops = [3.0 * max(max(sc.gamma_s2[k], float(np.max(env.peak[:, k]))) for sc, env in data)
+            for k in range(2)]
     for c, _, (sc, env), col in _columns(axes, reps, _sliding_data):
         start = float(sc.t[0])
         for k in range(2):
             ax = axes[k, c]
             ax.axvspan(start, start + sc.verdict.from_s, color=st.GREY, alpha=0.25, lw=0,
                        zorder=0)
-            floor = floors[k]  # one floor for every trial: the fills compare
-            ax.fill_between(env.t, floor, np.maximum(env.peak[:, k], floor), color=col,
+            ax.fill_between(env.t, floors[k], np.maximum(env.peak[:, k], floors[k]), color=col,
                             alpha=0.3, lw=0)
             st.hline(ax, sc.gamma_s2[k], color=st.BLACK, ls="--", lw=2.0, zorder=6)
             st.hline(ax, sc.eps4_sup[k], color=col, ls="-", lw=1.4, zorder=6)
@@ -470,11 +445,9 @@ def sliding(reps: list[TrialReport], footer: str) -> Figure:
                     "servo start", transform=ax.transAxes, ha="right", va="top",
                     fontsize=8.5, bbox={"facecolor": "white", "edgecolor": "none",
                                         "alpha": 0.85})
-            lo[k] = min(lo[k], floor)
-            hi[k] = max(hi[k], sc.gamma_s2[k], float(np.max(env.peak[:, k])))
     for k in range(2):
         axes[k, 0].set_yscale("log")
-        axes[k, 0].set_ylim(lo[k], 3.0 * hi[k])  # nothing clipped, the spike at the start too
+        axes[k, 0].set_ylim(floors[k], tops[k])  # the spike at the start too
         st.plain_log_ticks(axes[k, 0])
     return _finish(fig, axes, reps, [f"|ε4|, {a} axis (px/s²)" for a in "uv"],
                    [st.patch(st.GREY, "|ε4|, largest in 20 ms"),
@@ -540,17 +513,14 @@ def _envelope(ax: Axes, t: NDArray[Any], y: NDArray[Any], col: str, n: int = 600
 def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
     from vsctl.analysis.torque_terms import TERM_LABELS
 
-    drawn = [n for n in TERM_LABELS if any(
-        r.terms is not None and r.terms.terms[n][r.terms.servo].any() for r in reps)]
+    every = _every(reps, lambda r: r.terms)
+    drawn = [n for n in TERM_LABELS if any(tt.terms[n][tt.servo].any() for tt in every)]
     rows = ["demand", *drawn]
     fig = st.new_page("Torque terms", "the demand and each non-zero term (eq. 25/43, open-loop "
                       "replay of the log); band: the range in each 1/600 of the time, line: its "
                       "mean", footer)
     axes = st.grid(fig, len(rows), 2, sharey_rows=False)
-    for c, r in enumerate(reps):
-        terms = r.terms
-        if terms is None:
-            continue
+    for c, terms in enumerate(every):
         t = terms.t[terms.servo]
         for row, name in enumerate(rows):
             values = terms.demand if name == "demand" else terms.terms[name]
@@ -563,8 +533,6 @@ def torque_terms(reps: list[TrialReport], footer: str) -> Figure:
                                     + f", joint {k + 1} (N·m)")
             _time_axis(axes[row, k], reps, label=row == len(rows) - 1)
             st.hline(axes[row, k], 0.0, color=st.GREY, lw=0.6)
-            if row < len(rows) - 1:
-                axes[row, k].tick_params(labelbottom=False)
     for k in range(2):
         axes[0, k].set_title(f"joint {k + 1}", fontweight="bold")
     st.legend_above(fig, [*_trial_lines(reps), _servo_handle()])

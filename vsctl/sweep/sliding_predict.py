@@ -1,22 +1,11 @@
 """The γs2 that would make the sliding mode exist, predicted by what-if closed-loop trials
-(docs/sliding.md).
-
-From a log, the simulated rig (:func:`vsctl.sweep.sliding_whatif.what_if_rig`) runs short
-trials — the log's PD initialisation then ``trial_s`` seconds of the circle — and each is judged
-by :func:`vsctl.analysis.sliding.judge`, the same verdict as the log's:
-
-* a replica at the log's own γs2 (how well the simulated rig stands for the log, and the
-  estimator's error against its simulated truth);
-* a search over γs2 ∈ [G_max/64, G_max], G_max the torque-limited ceiling
-  (:func:`~vsctl.sweep.sliding_whatif.gamma_ceiling`): a log-spaced grid, then rounds of
-  log-scale bisection (as many points a round as there are workers) between the largest γs2
-  that did not hold below the smallest that held. A trial that saturates or leaves the joint
-  limits does not hold. The answer is the smallest γs2 that held, or none up to G_max;
-* the limiting factors: each what-if toggle at the log's γs2 (sup ‖ε4‖ with and without it),
-  and with ``search_limits`` the whole search per toggle (the γs2 it would need).
-
-Trials run on worker processes (``concurrent.futures``), or on Dask when a scheduler address is
-given, as ``vsctl sweep`` does.
+(docs/sliding.md, "The prediction, by what-if trials"): from a log, the simulated rig
+(:func:`vsctl.sweep.sliding_whatif.what_if_rig`) runs short trials, each judged by
+:func:`vsctl.analysis.sliding.judge` — a replica at the log's γs2, a search over γs2 up to the
+torque-limited ceiling (a log-spaced grid, then rounds of log-scale bisection, as many points a
+round as there are workers), confirmation trials as long as the log's servoing, and the what-if
+toggles. Trials run on worker processes (``concurrent.futures``), or on Dask when a scheduler
+address is given, as ``vsctl sweep`` does.
 """
 
 from __future__ import annotations
@@ -47,6 +36,7 @@ from vsctl.analysis.sliding import (
 from vsctl.config.plant import PlantSource
 from vsctl.config.schema import RigConfig
 from vsctl.errors import AnalysisError, ConfigError, VsctlError
+from vsctl.logio import schemas as S
 from vsctl.logio.reader import TrialLog
 from vsctl.sweep.sliding_whatif import (
     BASELINE,
@@ -122,9 +112,7 @@ class Limit:
     @property
     def significant(self) -> bool:
         """The change is more than twice the spread between two noise seeds of the baseline
-        (one extra seed only estimates the spread roughly: a toggle that changes nothing
-        physical, no-torque-limit without saturation, moved sup ‖ε4‖ by 25 % against an
-        18 % spread on the example log)."""
+        (one extra seed only estimates the spread roughly)."""
         return abs(self.reduction) > 2.0 * self.spread
 
     @property
@@ -180,12 +168,13 @@ class Prediction:
 
 
 class _Runner:
-    """Runs batches of (scenario, γs2, duration) trials on processes or Dask, reporting each."""
+    """Runs batches of (scenario, γs2, duration) trials on ``pool`` (processes or Dask's
+    executor; None: in this process), reporting each."""
 
     def __init__(self, configs: dict[str, RigConfig], cutoff_hz: float, workers: int,
-                 pool: Executor | None, client: Any, bar: progress.Task) -> None:
+                 pool: Executor | None, bar: progress.Task) -> None:
         self.configs, self.cutoff_hz, self.workers = configs, cutoff_hz, workers
-        self.pool, self.client, self.bar = pool, client, bar
+        self.pool, self.bar = pool, bar
         self.done: dict[Task, WhatIfTrial] = {}
         self.planned = 0
 
@@ -194,21 +183,14 @@ class _Runner:
         self.planned = max(self.planned, len(self.done) + len(todo) + planned_more)
         self.bar.set_total(self.planned)
         fc = self.cutoff_hz
-        if self.client is not None:
-            from dask.distributed import as_completed as dask_completed
-
-            futures = {self.client.submit(run_whatif, self.configs[s], s, g, d, fc,
-                                          pure=False): (s, g, d) for s, g, d in todo}
-            for fut in dask_completed(futures):  # type: ignore[no-untyped-call]
-                self._finish(futures[fut], fut.result())
-        elif self.pool is not None:
+        if self.pool is None:
+            for s, g, d in todo:
+                self._finish((s, g, d), run_whatif(self.configs[s], s, g, d, fc))
+        else:
             pending = {self.pool.submit(run_whatif, self.configs[s], s, g, d, fc): (s, g, d)
                        for s, g, d in todo}
             for fut in as_completed(pending):
                 self._finish(pending[fut], fut.result())
-        else:
-            for s, g, d in todo:
-                self._finish((s, g, d), run_whatif(self.configs[s], s, g, d, fc))
         return [self.done[t] for t in tasks]
 
     def _finish(self, task: Task, trial: WhatIfTrial) -> None:
@@ -248,8 +230,7 @@ def _search(runner: _Runner, scenario: str, g_max: float, duration_s: float,
         inner = np.geomspace(below, star, width + 2)[1:-1]
         runner.run([(scenario, float(g), duration_s) for g in inner])
     trials = runner.trials(scenario, duration_s)
-    star, below = _bracket(trials)
-    return Search(scenario, tuple(trials), star, below, g_max)
+    return Search(scenario, tuple(trials), *_bracket(trials), g_max)
 
 
 def _confirm(runner: _Runner, g_short: float, g_max: float, duration_s: float
@@ -303,19 +284,15 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
     toggles = tuple(TOGGLES) if opts.limits else ()
     first = [(BASELINE, g_trial, short), (OTHER_SEED, g_trial, short),
              *([] if opts.search_limits else [(k, g_trial, short) for k in toggles])]
-    with _workers(opts, workers) as (pool, client), \
-            progress.task("what-if trials", None, "trial") as bar:
-        runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, client,
-                         bar)
+    with _workers(opts, workers) as pool, progress.task("what-if trials", None, "trial") as bar:
+        runner = _Runner(configs, default_cutoff(base.rates.camera_hz), workers, pool, bar)
         search = _search(runner, BASELINE, g_max, short, opts, first)
         limit_searches = ({k: _search(runner, k, g_max, short, opts, [(k, g_trial, short)])
                            for k in toggles} if opts.search_limits else {})
-        confirmed: float | None = None
         confirm: tuple[WhatIfTrial, ...] = ()
+        confirmed = search.gamma_star  # without confirmation trials, the search's
         if search.gamma_star is not None and confirm_s > opts.trial_s:
             confirmed, confirm = _confirm(runner, search.gamma_star, g_max, pd + confirm_s)
-        elif search.gamma_star is not None:
-            confirmed = search.gamma_star
     replica = runner.done[(BASELINE, g_trial, short)]
     other = runner.done[(OTHER_SEED, g_trial, short)]
     sup0 = replica.verdict.eps4_sup_norm
@@ -332,28 +309,27 @@ def predict(log: TrialLog, opts: PredictOptions = PredictOptions(),
 
 def _log_servo_s(log: TrialLog) -> float:
     """Seconds of visual servoing in the log."""
-    from vsctl.logio import schemas as S
-
     mode = log.channel(S.TOPIC_STATE)["mode"]
     return float((mode == "visual-servo").sum()) / log.config.rates.control_hz
 
 
 @contextlib.contextmanager
-def _workers(opts: PredictOptions, workers: int) -> Iterator[tuple[Executor | None, Any]]:
-    """A process pool (``workers`` > 1), in-process (1), or a Dask client (``scheduler``)."""
+def _workers(opts: PredictOptions, workers: int) -> Iterator[Executor | None]:
+    """A process pool (``workers`` > 1), in-process (1: None), or a Dask client's executor
+    (``scheduler``)."""
     if opts.scheduler:
         from vsctl.sweep.runner import dask_client
 
         with dask_client(opts.scheduler, opts.workers) as client:
-            yield None, client
+            yield client.get_executor(pure=False)
     elif workers > 1:
         pool = ProcessPoolExecutor(max_workers=workers)
         try:
-            yield pool, None
+            yield pool
         finally:
             pool.shutdown(cancel_futures=True)
     else:
-        yield None, None
+        yield None
 
 
 @dataclass(frozen=True)
