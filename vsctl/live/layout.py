@@ -1,14 +1,8 @@
-"""The Foxglove layout of a vsctl trial: the paper's figures as Foxglove panels.
+"""The Foxglove layout of a vsctl trial: the paper's figures as panels (docs/live.md).
 
-Built with the Foxglove SDK's typed layout classes (``foxglove.layouts``), so the file is in the
-format Foxglove itself reads. Tabs: the image plane (measured and desired landmark), the pixel
-error, the joints, the torques with the configured limits, the controller's surfaces Ŝq and Ssδ,
-and the events. Two user scripts derive what the log does not carry as a field: the pixel error
-x̂s − xsd (from ``/controller/state``) and the torque limits (constants of the configuration the
-layout was made for, shown beside ``/rig/torque``).
-
-The shipped file (``vsctl/live/vsctl-layout.json``) is this layout for the reference rig;
-``vsctl layout`` writes it, or makes one for another configuration.
+Built with the SDK's typed layout classes (``foxglove.layouts``); two user scripts derive what
+the log has no field for: the pixel error x̂s − xsd and the configured torque limits. The shipped
+``vsctl/live/vsctl-layout.json`` is this layout for the reference rig.
 """
 
 from __future__ import annotations
@@ -101,15 +95,12 @@ def build_layout(config: RigConfig) -> dict[str, Any]:
                      "rad"),
                 plot("joint velocity, the rig's estimate (rad/s)",
                      [(f"{enc}.qd[0]", "q̇1"), (f"{enc}.qd[1]", "q̇2")], "rad/s")),
-            tab("torques",
-                plot("joint 1 torque with its limits (N·m)",
-                     [(f"{tq}.tau[0]", "τ1 sent"), (f"{tq}.tau_demand[0]", "τ1 demand"),
-                      (f"{LIMITS_TOPIC}.upper[0]", "+τmax"),
-                      (f"{LIMITS_TOPIC}.lower[0]", "−τmax")], "N·m"),
-                plot("joint 2 torque with its limits (N·m)",
-                     [(f"{tq}.tau[1]", "τ2 sent"), (f"{tq}.tau_demand[1]", "τ2 demand"),
-                      (f"{LIMITS_TOPIC}.upper[1]", "+τmax"),
-                      (f"{LIMITS_TOPIC}.lower[1]", "−τmax")], "N·m")),
+            tab("torques", *(
+                plot(f"joint {j + 1} torque with its limits (N·m)",
+                     [(f"{tq}.tau[{j}]", f"τ{j + 1} sent"),
+                      (f"{tq}.tau_demand[{j}]", f"τ{j + 1} demand"),
+                      (f"{LIMITS_TOPIC}.upper[{j}]", "+τmax"),
+                      (f"{LIMITS_TOPIC}.lower[{j}]", "−τmax")], "N·m") for j in (0, 1))),
             tab("surfaces",
                 plot("joint surface Ŝq (rad/s)",
                      [(f"{st}.sq_hat[0]", "Ŝq1"), (f"{st}.sq_hat[1]", "Ŝq2")], "rad/s"),
@@ -127,8 +118,7 @@ def build_layout(config: RigConfig) -> dict[str, Any]:
                                                      config.robot.tau_max)),
         },
     )
-    obj: dict[str, Any] = json.loads(layout.to_json())
-    return obj
+    return dict(json.loads(layout.to_json()))
 
 
 def shipped_layout_text() -> str:

@@ -1,13 +1,8 @@
-"""A trial's channels served live over the Foxglove WebSocket protocol.
+"""A trial's channels served live over the Foxglove WebSocket protocol (docs/live.md).
 
-The server is the official Foxglove SDK's (``foxglove-sdk``, the optional extra ``vsctl[live]``)
-in a context of its own, so nothing else in the process logs to it. Every channel carries the
-log's own JSON Schema (:mod:`vsctl.logio.schemas`) under the same schema name, and every message
-is the same JSON object the log file gets, stamped with the same log time — a live trial and its
-file look the same in Foxglove.
-
-The SDK's server cannot authenticate clients, so it is served on a loopback address only; any
-other address is refused with one line (the rig port's token rule cannot be kept).
+The Foxglove SDK's server (the extra ``vsctl[live]``) runs in a context of its own; each channel
+carries the log's JSON Schema (:mod:`vsctl.logio.schemas`), each message the log's JSON at its
+log time. The SDK cannot authenticate clients: loopback addresses only.
 """
 
 from __future__ import annotations
@@ -16,8 +11,6 @@ import ipaddress
 import time
 from collections.abc import Iterable
 from typing import TYPE_CHECKING, Any
-
-import orjson
 
 from vsctl.errors import ConfigError, VsctlError
 from vsctl.logio import schemas as S
@@ -31,9 +24,7 @@ NS = 1_000_000_000
 
 def parse_address(text: str) -> tuple[str, int]:
     """``[HOST:]PORT`` → (host, port); HOST defaults to 127.0.0.1 and must be loopback."""
-    host, sep, port_text = text.rpartition(":")
-    if not sep:
-        host, port_text = "127.0.0.1", text
+    host, _, port_text = text.rpartition(":")  # no colon: all of it is the port
     host = host.strip("[]") or "127.0.0.1"
     try:
         port = int(port_text)
@@ -73,28 +64,21 @@ class LiveView:
         self.host = host
         self._channels: dict[str, Any] = {}
         for topic in topics:
-            schema_name, _ = S.SCHEMAS[topic]
-            schema = foxglove.Schema(name=schema_name, encoding="jsonschema",
+            schema = foxglove.Schema(name=S.SCHEMAS[topic][0], encoding="jsonschema",
                                      data=S.schema_bytes(topic))
             self._channels[topic] = foxglove.Channel(topic, schema=schema,
                                                      message_encoding="json",
                                                      context=self._context)
 
     @property
-    def port(self) -> int:
-        return int(self._server.port)
-
-    @property
     def url(self) -> str:
-        return f"ws://{self.host}:{self.port}"
+        return f"ws://{self.host}:{int(self._server.port)}"
 
-    def publish(self, topic: str, log_time_ns: int, message: dict[str, Any] | bytes) -> None:
-        """Send one message (a JSON object, or its encoded bytes) on ``topic``."""
+    def publish(self, topic: str, log_time_ns: int, message: bytes) -> None:
+        """Send one message (its JSON) on ``topic`` (a topic not served: nothing)."""
         channel = self._channels.get(topic)
-        if channel is None:
-            return
-        data = message if isinstance(message, bytes) else orjson.dumps(message)
-        channel.log(data, log_time=log_time_ns)
+        if channel is not None:
+            channel.log(message, log_time=log_time_ns)
 
     def close(self) -> None:
         for channel in self._channels.values():
