@@ -311,3 +311,24 @@ def test_rig_serve_stopped_by_ctrl_c_exits_0():
     finally:
         if proc.poll() is None:
             proc.kill()
+
+
+def test_rig_serve_started_with_sigint_ignored_stops_on_a_sigint_sent_as_it_listens():
+    """A job a script starts in the background inherits SIGINT ignored (POSIX), so until the
+    daemon catches it, a SIGINT is lost; it catches it before it says it listens."""
+    import signal
+    import subprocess
+
+    code = ("import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+            "from vsctl.cli.main import program; program()")
+    proc = subprocess.Popen([sys.executable, "-c", code, "rig", "serve", "--sim", "--port", "0"],
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stderr is not None
+        assert "listening on 127.0.0.1:" in proc.stderr.readline()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(30) == 0
+        assert "stopping" in proc.stderr.read()
+    finally:
+        if proc.poll() is None:
+            proc.kill()

@@ -104,12 +104,13 @@ class SimRigDaemon:
         await asyncio.gather(*tasks, return_exceptions=True)
 
     async def serve_forever(self) -> None:
-        """Serve until SIGINT or SIGTERM, then end any trial and close cleanly."""
-        await self.start()
+        """Serve until SIGINT or SIGTERM, then end any trial and close cleanly. The signals are
+        caught before the daemon says it listens: one sent as soon as it says so stops it."""
         stop = asyncio.Event()
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, stop.set)
+        await self.start()
         await stop.wait()
         self.log("stopping")
         await self.close()
