@@ -22,9 +22,8 @@ from vsctl.models.arm import (
     ArmParams,
     base_parameters,
     coriolis_matrix,
-    forward_kinematics,
+    end_effector,
     inertia_matrix,
-    mat_vec,
 )
 from vsctl.models.camera import CameraParams, project
 from vsctl.models.lugre import LugreParams, steady_friction_array
@@ -138,8 +137,8 @@ def test_regressor_rows_equal_h_times_acceleration_plus_c_times_velocity() -> No
     y1, y2 = regressor_rows(q, v, a)
     for k in range(50):
         qk, vk, ak = tuple(q[k]), tuple(v[k]), tuple(a[k])
-        ha = mat_vec(inertia_matrix(arm, qk), ak)
-        cv = mat_vec(coriolis_matrix(arm, qk, vk), vk)
+        ha = np.array(inertia_matrix(arm, qk)) @ ak
+        cv = np.array(coriolis_matrix(arm, qk, vk)) @ vk
         assert y1[k] @ th == pytest.approx(ha[0] + cv[0], rel=1e-12, abs=1e-12)
         assert y2[k] @ th == pytest.approx(ha[1] + cv[1], rel=1e-12, abs=1e-12)
 
@@ -151,7 +150,7 @@ def test_the_image_model_is_the_camera_of_the_forward_kinematics() -> None:
     got = image_of(np.array([alpha * l1, alpha * l2, theta, *beta]), q)
     cam = CameraParams(alpha, theta, *beta)
     for k in range(20):
-        want = project(cam, forward_kinematics(l1, l2, (q[k, 0], q[k, 1])))
+        want = project(cam, end_effector(l1, l2, q[k, 0], q[k, 1]))
         assert tuple(got[k]) == pytest.approx(want, rel=1e-12)
 
 

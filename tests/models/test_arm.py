@@ -11,8 +11,8 @@ from vsctl.models.arm import (
     base_parameters,
     cartesian_velocity_array,
     coriolis_matrix,
+    end_effector,
     forward_dynamics,
-    forward_kinematics,
     forward_kinematics_array,
     gravity_vector,
     inertia_matrix,
@@ -89,11 +89,11 @@ def test_kinematics_jacobian_and_inverse_kinematics_agree():
     for _ in range(50):
         q = (float(rng.uniform(-2, 2)), float(rng.uniform(0.2, 2.8)))
         qd = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)))
-        x = forward_kinematics(l1, l2, q)
+        x = end_effector(l1, l2, *q)
         assert np.allclose(inverse_kinematics(l1, l2, x, elbow=1.0), q, atol=1e-9)
         eps = 1e-6
-        xp = forward_kinematics(l1, l2, (q[0] + eps * qd[0], q[1] + eps * qd[1]))
-        xm = forward_kinematics(l1, l2, (q[0] - eps * qd[0], q[1] - eps * qd[1]))
+        xp = end_effector(l1, l2, q[0] + eps * qd[0], q[1] + eps * qd[1])
+        xm = end_effector(l1, l2, q[0] - eps * qd[0], q[1] - eps * qd[1])
         numeric = (np.array(xp) - np.array(xm)) / (2 * eps)
         assert np.allclose(np.array(jacobian(l1, l2, q)) @ qd, numeric, atol=1e-7)
 
@@ -106,7 +106,7 @@ def test_the_array_forms_match_the_scalar_kinematics():
     xb_dot = cartesian_velocity_array(0.4, 0.3, q, qd)
     for k in range(50):
         qk, qdk = (q[k, 0], q[k, 1]), (qd[k, 0], qd[k, 1])
-        assert np.allclose(xb[k], forward_kinematics(0.4, 0.3, qk), atol=1e-12)
+        assert np.allclose(xb[k], end_effector(0.4, 0.3, *qk), atol=1e-12)
         j = jacobian(0.4, 0.3, qk)
         expected = (j[0][0] * qdk[0] + j[0][1] * qdk[1], j[1][0] * qdk[0] + j[1][1] * qdk[1])
         assert np.allclose(xb_dot[k], expected, atol=1e-12)

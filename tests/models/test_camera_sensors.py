@@ -4,6 +4,7 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
+from tests.models.test_dac import dac_code, dac_torque
 from vsctl.config import load_config
 from vsctl.config.params import dac_params_from_config
 from vsctl.models.camera import (
@@ -13,7 +14,7 @@ from vsctl.models.camera import (
     measure_frame,
     project,
 )
-from vsctl.models.sensors import counts_to_angle, dac_code, dac_torque, encoder_counts, saturate
+from vsctl.models.sensors import counts_to_angle, encoder_counts, saturate
 
 cams = st.builds(CameraParams, st.floats(100, 2000), st.floats(-math.pi, math.pi),
                  st.floats(-500, 500), st.floats(-500, 500))

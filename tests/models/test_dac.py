@@ -14,7 +14,16 @@ import pytest
 
 from vsctl.config import load_config
 from vsctl.config.params import dac_params_from_config
-from vsctl.models.sensors import dac_code, dac_torque
+from vsctl.models.sensors import DacParams, dac_code_value, dac_torque_value
+
+
+def dac_code(dac: DacParams, joint: int, tau: float) -> int:
+    return int(dac_code_value(dac.lsb_v, dac.code_min, dac.code_max, dac.volts_per_nm[joint],
+                              tau))
+
+
+def dac_torque(dac: DacParams, joint: int, code: int) -> float:
+    return float(dac_torque_value(dac.lsb_v, dac.volts_per_nm[joint], code))
 
 
 @pytest.mark.parametrize(("bits", "full_scale"), [(14, 10.0), (12, 5.0), (16, 10.0)])

@@ -6,12 +6,11 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 
 from vsctl.config import load_config
 from vsctl.config.params import arm_params_from_config
-from vsctl.models.arm import ArmParams, base_parameters, mat_vec, regressor
+from vsctl.models.arm import ArmParams, base_parameters, regressor
 
 UNEQUAL = ["robot.m=[2.1,1.3]", "robot.l=[0.41,0.37]", "robot.lc=[0.19,0.16]",
            "robot.inertia=[0.071,0.023]", "robot.gravity=9.79"]
@@ -35,13 +34,6 @@ def test_the_base_parameters_are_those_of_paper_notes() -> None:
     assert base_parameters(arm) == pytest.approx(expected, rel=1e-14)
     assert base_parameters(arm._replace(vertical=True)) == pytest.approx(
         (*expected, 0.932, 0.208), rel=1e-14)
-
-
-def test_mat_vec_is_the_matrix_vector_product() -> None:
-    m = ((1.5, -0.25), (0.75, 2.0))
-    assert mat_vec(m, (0.4, -1.1)) == pytest.approx(tuple(np.array(m) @ [0.4, -1.1]),
-                                                    rel=1e-15)
-    assert mat_vec(m, (0.4, -1.1)) == pytest.approx((0.875, -1.9), rel=1e-15)
 
 
 def test_the_regressor_s_gravity_defaults_to_9_81() -> None:

@@ -38,7 +38,6 @@ class ArmParams(NamedTuple):
     gravity: float
 
 
-
 def base_parameters(p: ArmParams) -> tuple[float, ...]:
     """θb, the parameters the regressor multiplies (3 horizontal, 5 vertical)."""
     th1 = p.i1 + p.i2 + p.m1 * p.lc1**2 + p.m2 * (p.l1**2 + p.lc2**2)
@@ -102,16 +101,9 @@ def forward_dynamics(p: ArmParams, q: Vec2, qd: Vec2, tau: Vec2) -> Vec2:
 
 @kernel
 def end_effector(l1: float, l2: float, q1: float, q2: float) -> tuple[float, float]:
-    """End-effector position xb = f(q) in the base frame (eq. 7), m: the one implementation
-    (the simulated rig's loop and :func:`forward_kinematics` use it)."""
+    """End-effector position xb = f(q) in the base frame (eq. 7), m."""
     q12 = q1 + q2
     return l1 * math.cos(q1) + l2 * math.cos(q12), l1 * math.sin(q1) + l2 * math.sin(q12)
-
-
-def forward_kinematics(l1: float, l2: float, q: Vec2) -> Vec2:
-    """End-effector position xb = f(q) in the base frame (eq. 7), m."""
-    x, y = end_effector(float(l1), float(l2), float(q[0]), float(q[1]))
-    return (float(x), float(y))
 
 
 def forward_kinematics_array(l1: float, l2: float, q: NDArray[np.float64]
@@ -147,7 +139,3 @@ def inverse_kinematics(l1: float, l2: float, x: Vec2, elbow: float = 1.0) -> Vec
     q2 = math.copysign(math.acos(c2), elbow)
     q1 = math.atan2(x[1], x[0]) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
     return (q1, q2)
-
-
-def mat_vec(m: Mat2, v: Vec2) -> Vec2:
-    return (m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1])

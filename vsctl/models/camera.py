@@ -26,7 +26,6 @@ class CameraParams(NamedTuple):
     beta_v: float  # px
 
 
-
 def rotate(theta: float, x: Vec2) -> Vec2:
     c, s = math.cos(theta), math.sin(theta)
     return (c * x[0] - s * x[1], s * x[0] + c * x[1])

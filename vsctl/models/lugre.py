@@ -157,7 +157,6 @@ class LugreParams(NamedTuple):
     vs: float
 
 
-
 def stribeck_g(p: LugreParams, v: float) -> float:
     """g(v) of :func:`stribeck` for one joint's parameters, N·m."""
     return float(stribeck(p.fc, p.fs, p.vs, v))

@@ -34,27 +34,16 @@ class DacParams(NamedTuple):
     volts_per_nm: tuple[float, float]
 
 
-
-def dac_code(dac: DacParams, joint: int, tau: float) -> int:
-    """DAC code written for a torque (N·m), rounded to the nearest code and clipped."""
-    return int(dac_code_value(dac.lsb_v, dac.code_min, dac.code_max, dac.volts_per_nm[joint],
-                              tau))
-
-
 @kernel
 def dac_code_value(lsb_v: float, code_min: int, code_max: int, volts_per_nm: float,
                    tau: float) -> int:
-    """:func:`dac_code` on flat arguments (the compiled trial loop's form)."""
+    """DAC code written for a torque (N·m) of a joint with ``volts_per_nm``, rounded to the
+    nearest code and clipped to [``code_min``, ``code_max``]."""
     code = round(tau * volts_per_nm / lsb_v)
     return max(code_min, min(code_max, code))
 
 
-def dac_torque(dac: DacParams, joint: int, code: int) -> float:
-    """Torque the servopack is asked for by a DAC code, N·m."""
-    return float(dac_torque_value(dac.lsb_v, dac.volts_per_nm[joint], code))
-
-
 @kernel
 def dac_torque_value(lsb_v: float, volts_per_nm: float, code: int) -> float:
-    """:func:`dac_torque` on flat arguments (the compiled trial loop's form)."""
+    """Torque the servopack is asked for by a DAC code, N·m."""
     return code * lsb_v / volts_per_nm
