@@ -6,17 +6,19 @@ from pathlib import Path
 
 import click
 
-from vsctl.cli.choices import EXPERIMENTS
 from vsctl.cli.common import (
+    EXPERIMENTS,
     MAX_DURATION_S,
     Duration,
     config_options,
     echo_json,
+    live_options,
+    live_view,
     output_option,
+    parse_speed,
     progress_options,
     user_toml,
 )
-from vsctl.cli.live_options import live_options, live_view, parse_speed
 from vsctl.cli.render import render_tracking
 from vsctl.errors import AnalysisError, ConfigError
 
@@ -49,9 +51,8 @@ def simulate(config_files: tuple[Path, ...], overrides: tuple[str, ...], experim
     if controller:
         overrides = (*overrides, f"controller.kind={controller}")
     rig = build_rig(None, config_files, overrides, plant, kind="config")
-    config = rig.firmware
     servo = experiment == "visual-servo"
-    least = config.trajectory.pd_init_s if servo else 0.0
+    least = rig.firmware.trajectory.pd_init_s if servo else 0.0
     if duration is not None and not duration > least:
         raise ConfigError(f"--duration {duration}: expected more than {least:g} s"
                           + (" (the PD initialisation)" if servo else ""))
