@@ -24,7 +24,6 @@ def warm_up() -> None:
     from vsctl.models.lugre import (
         friction_force,
         steady_friction_array,
-        steady_state_friction,
         step_z,
         stribeck_array,
         stribeck_g,
@@ -45,7 +44,6 @@ def warm_up() -> None:
         stribeck_g(p, v)
         friction_force(p, 0.0, v)
         step_z(p, 0.0, v, 1e-4)
-        steady_state_friction(p, v)
     stribeck_array(p.fc, p.fs, p.vs, np.zeros(2))
     steady_friction_array(p.sigma2, p.fc, p.fs, p.vs, np.zeros(2))
     warm_up_reader()

@@ -13,7 +13,6 @@ from vsctl.models.lugre import (
     passivity_warning,
     steady_friction,
     steady_friction_array,
-    steady_state_friction,
     step_z,
     stribeck,
     stribeck_array,
@@ -111,14 +110,15 @@ def test_steady_state_equals_the_stribeck_curve(p, v):
     z = 0.0
     for _ in range(50):  # long steps (50 time constants each): the exact update reaches z_ss
         z = step_z(p, z, v, 50.0 * stribeck_g(p, v) / (p.sigma0 * abs(v)))
-    assert math.isclose(friction_force(p, z, v), steady_state_friction(p, v),
+    assert math.isclose(friction_force(p, z, v), steady_friction(p.sigma2, p.fc, p.fs, p.vs, v),
                         rel_tol=1e-9, abs_tol=1e-9)
 
 
 @given(params, velocity)
 @settings(deadline=None)
 def test_friction_is_odd_in_velocity(p, v):
-    assert math.isclose(steady_state_friction(p, -v), -steady_state_friction(p, v),
+    f = steady_friction(p.sigma2, p.fc, p.fs, p.vs, v)
+    assert math.isclose(steady_friction(p.sigma2, p.fc, p.fs, p.vs, -v), -f,
                         rel_tol=1e-12, abs_tol=1e-15)
 
 

@@ -7,12 +7,10 @@ bristle update, used by the model, the simulated plant and the friction identifi
 σ0.) The z update is exact for a velocity frozen over the step, so it is stable at any step
 (``facts.md``: forward Euler needs h < 2g/(σ0|v|)).
 
-The kernels take flat float arguments so that compiled loops (the plant, the identification's
-joint simulator) call them directly: compiled with numba (:mod:`vsctl.jit`), plain Python with
-``NUMBA_DISABLE_JIT=1``, the same numbers either way. The ``*_array`` forms apply the same kernel
-element by element to numpy arrays of any shape (not numpy's own ``exp``, which differs from the C
-library's in the last bit for some arguments). The :class:`LugreParams` functions below them are
-thin wrappers for readable scalar code.
+The kernels take flat float arguments so that compiled loops call them directly; the
+``*_array`` forms apply the same kernel element by element to numpy arrays of any shape (numpy's
+own ``exp`` differs from the C library's in the last bit for some arguments); the
+:class:`LugreParams` functions wrap them for scalar code.
 """
 
 from __future__ import annotations
@@ -170,11 +168,6 @@ def friction_force(p: LugreParams, z: float, v: float) -> float:
 def step_z(p: LugreParams, z: float, v: float, h: float) -> float:
     """:func:`bristle_step` for one joint's parameters, rad."""
     return float(bristle_step(p.sigma0, p.fc, p.fs, p.vs, z, v, h))
-
-
-def steady_state_friction(p: LugreParams, v: float) -> float:
-    """:func:`steady_friction` for one joint's parameters, N·m."""
-    return float(steady_friction(p.sigma2, p.fc, p.fs, p.vs, v))
 
 
 def passivity_warning(p: LugreParams, joint: int) -> str | None:
