@@ -18,7 +18,6 @@ from vsctl.models.arm import (
     inertia_matrix,
     inverse_kinematics,
     jacobian,
-    regressor,
 )
 
 angle = st.floats(-math.pi, math.pi)
@@ -35,6 +34,18 @@ def arms(vertical: bool):  # type: ignore[no-untyped-def]
 
 def _h(p, q):  # type: ignore[no-untyped-def]
     return np.array(inertia_matrix(p, q))
+
+
+def regressor(q, qd, v, a, vertical=False, gravity=9.81):  # type: ignore[no-untyped-def]
+    """The paper's Yr(q, q̇, v, a) (eq. 4; rows are joints): the reference H, C and g are
+    checked against."""
+    c2, s2 = math.cos(q[1]), math.sin(q[1])
+    row1 = (a[0], c2 * (2.0 * a[0] + a[1]) - s2 * (qd[1] * v[0] + (qd[0] + qd[1]) * v[1]), a[1])
+    row2 = (0.0, c2 * a[0] + s2 * qd[0] * v[0], a[0] + a[1])
+    if not vertical:
+        return row1, row2
+    c1, c12 = math.cos(q[0]), math.cos(q[0] + q[1])
+    return (*row1, gravity * c1, gravity * c12), (*row2, 0.0, gravity * c12)
 
 
 @settings(max_examples=200)

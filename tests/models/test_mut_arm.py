@@ -4,13 +4,11 @@ configuration only in identities that hold for any parameters)."""
 
 from __future__ import annotations
 
-import math
-
 import pytest
 
 from vsctl.config import load_config
 from vsctl.config.params import arm_params_from_config
-from vsctl.models.arm import ArmParams, base_parameters, regressor
+from vsctl.models.arm import ArmParams, base_parameters
 
 UNEQUAL = ["robot.m=[2.1,1.3]", "robot.l=[0.41,0.37]", "robot.lc=[0.19,0.16]",
            "robot.inertia=[0.071,0.023]", "robot.gravity=9.79"]
@@ -34,10 +32,3 @@ def test_the_base_parameters_are_those_of_paper_notes() -> None:
     assert base_parameters(arm) == pytest.approx(expected, rel=1e-14)
     assert base_parameters(arm._replace(vertical=True)) == pytest.approx(
         (*expected, 0.932, 0.208), rel=1e-14)
-
-
-def test_the_regressor_s_gravity_defaults_to_9_81() -> None:
-    q, qd, v, a = (0.3, 1.1), (0.2, -0.4), (0.1, 0.5), (-0.7, 0.9)
-    assert regressor(q, qd, v, a, vertical=True) == regressor(q, qd, v, a, True, 9.81)
-    assert regressor(q, qd, v, a, vertical=True)[1][4] == pytest.approx(9.81 * math.cos(1.4),
-                                                                        rel=1e-15)

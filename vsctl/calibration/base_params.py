@@ -1,6 +1,5 @@
 """The rigid-body base parameters θb = (θ1, θ2, θ3) of the horizontal two-link arm by least
-squares on the logged torques (paper eqs. 1, 4; the Slotine–Li regressor of
-:func:`vsctl.models.arm.regressor`).
+squares on the logged torques (paper eqs. 1, 4; the Slotine–Li regressor Yr).
 
 Per joint j and tick, τj − Fj(q̇j) = Yj(q, q̇, q̇, q̈)·θb, with F the identified LuGre steady
 friction (the static map Fc + (Fs − Fc)·exp(−(v/vs)²) + σ2·v, eq. 35 at steady state). The
@@ -93,7 +92,7 @@ def motion_data(log: TrialLog) -> MotionData:
 
 def regressor_rows(q: Array, v: Array, a: Array) -> tuple[Array, Array]:
     """Yr(q, q̇, q̇, q̈) rows of joint 1 and joint 2 (each (T, 3)): the horizontal-plane
-    regressor of :func:`vsctl.models.arm.regressor`, vectorised."""
+    regressor Yr of eq. 4."""
     c2, s2 = np.cos(q[:, 1]), np.sin(q[:, 1])
     row1 = np.column_stack([a[:, 0],
                             c2 * (2 * a[:, 0] + a[:, 1])

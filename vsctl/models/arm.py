@@ -1,4 +1,4 @@
-"""Planar two-link arm: kinematics, dynamics H, C, g and the regressor Yr (paper eqs. 1–4, 7–8).
+"""Planar two-link arm: kinematics, dynamics H, C, g and base parameters θb (paper eqs. 1–4, 7–8).
 
 Scalar kernels on floats and tuples (no numpy), so the 1 kHz loops stay fast. Joint order
 [1, 2]; angles in rad, velocities in rad/s, torques in N·m, lengths in m.
@@ -72,20 +72,6 @@ def gravity_vector(p: ArmParams, q: Vec2) -> Vec2:
     c1 = math.cos(q[0])
     c12 = math.cos(q[0] + q[1])
     return (p.gravity * (th4 * c1 + th5 * c12), p.gravity * th5 * c12)
-
-
-def regressor(q: Vec2, qd: Vec2, v: Vec2, a: Vec2, vertical: bool = False,
-              gravity: float = 9.81) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Yr(q, q̇, v, a) with Yr·θb = H(q) a + C(q, q̇) v + g(q) (eq. 4); rows are joints."""
-    c2 = math.cos(q[1])
-    s2 = math.sin(q[1])
-    row1 = (a[0], c2 * (2.0 * a[0] + a[1]) - s2 * (qd[1] * v[0] + (qd[0] + qd[1]) * v[1]), a[1])
-    row2 = (0.0, c2 * a[0] + s2 * qd[0] * v[0], a[0] + a[1])
-    if not vertical:
-        return row1, row2
-    c1 = math.cos(q[0])
-    c12 = math.cos(q[0] + q[1])
-    return (*row1, gravity * c1, gravity * c12), (*row2, 0.0, gravity * c12)
 
 
 def forward_dynamics(p: ArmParams, q: Vec2, qd: Vec2, tau: Vec2) -> Vec2:
