@@ -308,11 +308,10 @@ def _check_consistency(c: RigConfig) -> None:
                  f"at least friction.fc[{j}] = {c.friction.fc[j]} N·m")
         _require(c.robot.q_min[j] < c.robot.q_max[j], f"robot.q_min[{j}]", c.robot.q_min[j],
                  f"below robot.q_max[{j}] = {c.robot.q_max[j]} rad")
-        _require(c.robot.q_min[j] <= c.sim.q0[j] <= c.robot.q_max[j], f"sim.q0[{j}]",
-                 c.sim.q0[j], f"within the joint limits [{c.robot.q_min[j]}, {c.robot.q_max[j]}]")
         _require(c.robot.lc[j] <= c.robot.l[j], f"robot.lc[{j}]", c.robot.lc[j],
                  f"at most the link length robot.l[{j}] = {c.robot.l[j]} m")
-    for name, pose in (("experiments.friction_sweep.pose", c.experiments.friction_sweep.pose),
+    for name, pose in (("sim.q0", c.sim.q0),
+                       ("experiments.friction_sweep.pose", c.experiments.friction_sweep.pose),
                        ("experiments.pd_hold.pose", c.experiments.pd_hold.pose)):
         for j in range(2):
             _require(c.robot.q_min[j] <= pose[j] <= c.robot.q_max[j], f"{name}[{j}]", pose[j],
