@@ -16,11 +16,9 @@ from vsctl.models.camera import (
     arrival_tick,
     capture_tick,
     image_velocity,
-    in_view,
     measure_frame,
     project,
     project_array,
-    rotate,
 )
 
 CAM = CameraParams(alpha=812.0, theta=0.3, beta_u=317.0, beta_v=-41.0)
@@ -44,7 +42,6 @@ def test_the_image_velocity_rotates_and_scales_each_component() -> None:
     v = np.array([0.25, -0.9])
     assert image_velocity(CAM, (0.25, -0.9)) == pytest.approx(tuple(812.0 * _r(0.3) @ v),
                                                               rel=1e-14)
-    assert rotate(0.3, (0.25, -0.9)) == pytest.approx(tuple(_r(0.3) @ v), rel=1e-14)
 
 
 @pytest.mark.parametrize(("xs", "inside"), [
@@ -53,7 +50,6 @@ def test_the_image_velocity_rotates_and_scales_each_component() -> None:
     ((479.5, 10.0), True),  # the width bounds u, the height v: a swap shows here
 ])
 def test_in_view_is_the_closed_pixel_rectangle(xs: tuple[float, float], inside: bool) -> None:
-    assert in_view(xs, 640, 480) is inside
     got, valid = measure_frame(xs, (0.0, 0.0), 640, 480, False)
     assert valid is inside
     assert got == (xs if inside else (-1.0, -1.0))

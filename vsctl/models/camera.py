@@ -26,11 +26,6 @@ class CameraParams(NamedTuple):
     beta_v: float  # px
 
 
-def rotate(theta: float, x: Vec2) -> Vec2:
-    c, s = math.cos(theta), math.sin(theta)
-    return (c * x[0] - s * x[1], s * x[0] + c * x[1])
-
-
 @kernel
 def image_point(alpha: float, cos_theta: float, sin_theta: float, beta_u: float,
                 beta_v: float, x: float, y: float) -> tuple[float, float]:
@@ -49,8 +44,9 @@ def project(cam: CameraParams, xb: Vec2) -> Vec2:
 
 def image_velocity(cam: CameraParams, xb_dot: Vec2) -> Vec2:
     """Visual flow ẋs = α·R(θ)·ẋb (eq. 10), px/s."""
-    u, v = rotate(cam.theta, xb_dot)
-    return (cam.alpha * u, cam.alpha * v)
+    c, s = math.cos(cam.theta), math.sin(cam.theta)
+    return (cam.alpha * (c * xb_dot[0] - s * xb_dot[1]),
+            cam.alpha * (s * xb_dot[0] + c * xb_dot[1]))
 
 
 def project_array(alpha: float, theta: float, beta: Vec2, xb: NDArray[np.float64]
@@ -62,11 +58,6 @@ def project_array(alpha: float, theta: float, beta: Vec2, xb: NDArray[np.float64
 
 
 @kernel
-def in_view(xs: Vec2, width: int, height: int) -> bool:
-    return 0.0 <= xs[0] <= width - 1 and 0.0 <= xs[1] <= height - 1
-
-
-@kernel
 def measure_frame(xs_true: Vec2, noise: Vec2, width: int, height: int,
                   round_px: bool = True) -> tuple[Vec2, bool]:
     """What the vision process reports: centroid plus noise, rounded to whole pixels (unless
@@ -75,7 +66,7 @@ def measure_frame(xs_true: Vec2, noise: Vec2, width: int, height: int,
     xs = (xs_true[0] + noise[0], xs_true[1] + noise[1])
     if round_px:
         xs = (float(round(xs[0])), float(round(xs[1])))
-    if not in_view(xs, width, height):
+    if not (0.0 <= xs[0] <= width - 1 and 0.0 <= xs[1] <= height - 1):
         return (-1.0, -1.0), False
     return xs, True
 
