@@ -17,7 +17,7 @@ from vsctl.models.lugre import (
     stribeck,
     stribeck_array,
     stribeck_g,
-    z_rate,
+    z_rate_at,
 )
 
 params = st.builds(
@@ -60,14 +60,14 @@ def test_undeflected_bristles_give_the_damping_terms_only():
     """At z = 0, ż = v, so F = (σ1 + σ2) v: 316.4 · 1e-3 for the classic simulation set."""
     p = CANUDAS_1995
     assert math.isclose(friction(*p, 0.0, 1e-3), 0.3164, rel_tol=1e-13)
-    assert z_rate(p.sigma0, p.fc, p.fs, p.vs, 0.0, 1e-3) == 1e-3
+    assert z_rate_at(p.sigma0, stribeck(p.fc, p.fs, p.vs, 1e-3), 0.0, 1e-3) == 1e-3
 
 
 def test_bristles_at_their_steady_deflection_do_not_move():
     p = OLSSON_1998
     v = 0.004
-    z_ss = stribeck(p.fc, p.fs, p.vs, v) / p.sigma0
-    assert math.isclose(z_rate(p.sigma0, p.fc, p.fs, p.vs, z_ss, v), 0.0, abs_tol=1e-18)
+    g = stribeck(p.fc, p.fs, p.vs, v)
+    assert math.isclose(z_rate_at(p.sigma0, g, g / p.sigma0, v), 0.0, abs_tol=1e-18)
 
 
 def test_the_bristle_update_relaxes_exponentially_towards_the_steady_deflection():

@@ -60,12 +60,6 @@ def z_rate_at(sigma0: float, g: float, z: float, v: float) -> float:
 
 
 @kernel
-def z_rate(sigma0: float, fc: float, fs: float, vs: float, z: float, v: float) -> float:
-    """ż = v − σ0 |v| z / g(v), rad/s (eq. 35)."""
-    return z_rate_at(sigma0, stribeck(fc, fs, vs, v), z, v)
-
-
-@kernel
 def friction_at(sigma0: float, sigma1: float, sigma2: float, g: float, z: float,
                 v: float) -> float:
     """:func:`friction` with g = g(v) already computed (a loop that needs g(v) twice at one
