@@ -1,6 +1,5 @@
-"""The configuration's sections as the models' plain parameters — the one place that knows both
-shapes, called at each source's edge (the simulated rig, replay, the analyses' entry points), so
-that models/ and the kernels below take parameters and never read the TOML schema."""
+"""The configuration's sections as the models' plain parameters, called at each source's edge
+(the simulated rig, replay, the analyses' entry points): models/ never reads the TOML schema."""
 
 from __future__ import annotations
 

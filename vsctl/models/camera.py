@@ -1,9 +1,7 @@
 """Fixed camera (paper eqs. 9–11): xs = α·R(θ)·xb + β, ẋs = α·R(θ)·J(q)·q̇.
 
-Image order [u, v] in px; base-frame positions in m. The frame model of the rig — captures at
-the camera rate, pixel noise, rounding to whole pixels, a landmark out of view giving an
-invalid frame, and the latency until the frame reaches the torque loop — is in
-:func:`measure_frame` and :func:`arrival_tick`.
+Image order [u, v] in px; base-frame positions in m. The frame model (pixel noise, rounding,
+out of view, latency) is :func:`measure_frame` and :func:`arrival_tick`.
 """
 
 from __future__ import annotations
