@@ -1,13 +1,10 @@
-"""What a command reads of a log: topics (``--topics``) and a time window (``--from/--to``).
+"""What a command reads of a log: topics (``--topics``) and a rig-time window (``--from/--to``,
+their syntax in docs/cli.md, *Reading part of a log*).
 
 A :class:`Selection` is what the user asked for, before the log is opened; the reader turns it
 into a :class:`Window` once it knows the trial (its events, its end, its PD initialisation).
-Times are rig time in seconds from the trial start (the ``t`` of every message); the window is
-closed, ``from ≤ t ≤ to``, and must lie inside the trial. A time is a number of seconds, or a
-name with an optional offset: ``start`` (0 s), ``end`` (the last message of the trial),
-``pd-end`` (the end of the PD initialisation, ``trajectory.pd_init_s`` of the trial's own
-configuration, visual-servo trials), or the code of an event on ``/rig/events`` (its first
-occurrence), e.g. ``end-10``, ``pd-end+2``, ``saturation-0.5``.
+Times are rig time in seconds from the trial start; the window is closed, ``from ≤ t ≤ to``,
+and must lie inside the trial.
 """
 
 from __future__ import annotations
@@ -15,7 +12,7 @@ from __future__ import annotations
 import fnmatch
 import math
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Container, Iterable, Sequence
 from dataclasses import dataclass
 
 from vsctl.errors import ConfigError, LogError
@@ -83,18 +80,18 @@ class Selection:
     def everything(self) -> bool:
         return not self.topics and not self.windowed
 
-    def matching(self, available: Sequence[str], path: str) -> set[str]:
-        """The topics of the log the globs select; LogError for a glob that selects none."""
-        if not self.topics:
-            return set(available)
-        chosen: set[str] = set()
+    def matching(self, available: Sequence[str], path: str,
+                 among: Container[str] | None = None) -> set[str]:
+        """The topics of the log the globs select (those ``among`` only, when given);
+        LogError for a glob that selects none."""
+        chosen: set[str] = set() if self.topics else set(available)
         for glob in self.topics:
             hits = fnmatch.filter(available, glob)
             if not hits:
                 raise LogError(f"{path}: --topics {glob}: matches no topic of the log (it has "
                                f"{', '.join(sorted(available))})")
             chosen.update(hits)
-        return chosen
+        return chosen if among is None else {t for t in chosen if t in among}
 
 
 def selection(topics: Iterable[str] = (), start: str | None = None,
@@ -176,10 +173,8 @@ def _at(spec: TimeSpec, times: TrialTimes, path: str) -> float:
     if spec.anchor is None:
         return spec.offset_s
     name = spec.anchor
-    if name == "start":
-        base = 0.0
-    elif name == "end":
-        base = times.end_s
+    if name in ("start", "end"):
+        base = 0.0 if name == "start" else times.end_s
     elif name == "pd-end":
         if times.pd_end_s is None:
             raise LogError(f"{path}: {spec.shown()}: a {times.experiment} trial has no PD "

@@ -25,12 +25,14 @@ from vsctl.config.load import config_from_table
 from vsctl.config.schema import RigConfig
 from vsctl.errors import ConfigError, LogError
 from vsctl.logio import schemas as S
-from vsctl.logio.columns import columns, compiled_columns, decode, gc_paused, numeric_columns
+from vsctl.logio.columns import columns, compiled_columns, decode, numeric_columns
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.quality import ReadQuality
 from vsctl.logio.select import Window
+from vsctl.processes import gc_paused
 
-NS = 1_000_000_000
+# the channels whose first message places the trial's start (rig time 0), in this order
+T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
 
 
 class Payload(NamedTuple):
@@ -210,10 +212,10 @@ class TrialLog:
     @property
     def t0_ns(self) -> int:
         """Epoch ns of the trial start (publish_time of rig time 0)."""
-        for topic in (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA):
+        for topic in T0_TOPICS:
             ch = self.channels.get(topic)
             if ch is not None and len(ch):
-                return int(ch.publish_time[0]) - round(float(ch["t"][0]) * NS)
+                return int(ch.publish_time[0]) - round(float(ch["t"][0]) * S.NS)
         return 0
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import datetime as dt
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Protocol
@@ -34,14 +34,13 @@ from vsctl.samples import (
 if TYPE_CHECKING:
     from vsctl.logio.bulk import Irregular, Packed, TickEncoder
 
-NS = 1_000_000_000
 # the channels a writer registers unless told (a simulated trial adds /sim/truth)
 TOPICS = (S.TOPIC_ENCODER, S.TOPIC_TORQUE, S.TOPIC_CAMERA, S.TOPIC_STATE, S.TOPIC_EVENTS)
 
 
 def started_at(t0_ns: int) -> str:
     """The ``started_at`` text (ISO 8601, UTC, ``Z``) of epoch ns ``t0_ns``."""
-    started = dt.datetime.fromtimestamp(t0_ns / NS, tz=dt.UTC)
+    started = dt.datetime.fromtimestamp(t0_ns / S.NS, tz=dt.UTC)
     return started.isoformat().replace("+00:00", "Z")
 
 
@@ -64,33 +63,21 @@ class TrialMetadata:
         }
 
 
-# The vsctl-log/1 message of each sample type: its topic and its JSON object (arrays as tuples,
-# which orjson writes as JSON arrays).
-_MESSAGES: dict[type, tuple[str, Callable[[Any], dict[str, Any]]]] = {
-    EncoderSample: (S.TOPIC_ENCODER, lambda s: {
-        "tick": s.tick, "t": s.t, "counts": s.counts, "q": s.q, "qd": s.qd}),
-    TorqueSample: (S.TOPIC_TORQUE, lambda s: {
-        "tick": s.tick, "t": s.t, "tau": s.tau, "tau_demand": s.tau_demand, "dac": s.dac}),
-    ControllerStateSample: (S.TOPIC_STATE, lambda s: {
-        "tick": s.tick, "t": s.t, "mode": s.mode, "xsd": s.xsd, "xsd_dot": s.xsd_dot,
-        "xs_hat": s.xs_hat, "xs_dot_hat": s.xs_dot_hat, "s_sdelta": s.s_sdelta,
-        "sq_hat": s.sq_hat, "xr_dot": s.xr_dot, "theta_hat": s.theta_hat}),
-    PixelSample: (S.TOPIC_CAMERA, lambda s: {
-        "frame": s.frame, "t": s.t, "tick": s.tick, "xs": s.xs, "valid": s.valid}),
-    TruthSample: (S.TOPIC_TRUTH, lambda s: {
-        "tick": s.tick, "t": s.t, "q": s.q, "qd": s.qd, "z": s.z, "xs": s.xs}),
-    Event: (S.TOPIC_EVENTS, lambda s: {
-        "t": s.t, "level": s.level, "code": s.code, "text": s.text, "data": s.data}),
+# The vsctl-log/1 channel of each sample type; a sample's fields, in order, are its message's
+# JSON object (tuples become JSON arrays).
+_TOPIC_OF: dict[type, str] = {
+    EncoderSample: S.TOPIC_ENCODER, TorqueSample: S.TOPIC_TORQUE,
+    ControllerStateSample: S.TOPIC_STATE, PixelSample: S.TOPIC_CAMERA,
+    TruthSample: S.TOPIC_TRUTH, Event: S.TOPIC_EVENTS,
 }
 
 
 def sample_message(sample: Sample) -> tuple[str, float, dict[str, Any]]:
     """(topic, rig time in s, JSON object) of a sample."""
-    entry = _MESSAGES.get(type(sample))
-    if entry is None:
+    topic = _TOPIC_OF.get(type(sample))
+    if topic is None:
         raise TypeError(f"not a sample: {sample!r}")
-    topic, obj = entry
-    return topic, sample.t, obj(sample)
+    return topic, sample.t, sample._asdict()
 
 
 class RecordTap(Protocol):
@@ -109,16 +96,16 @@ class LogWriter:
                  topics: tuple[str, ...] = TOPICS,
                  flush_interval_s: float = 0.1, taps: Sequence[RecordTap] = ()) -> None:
         self._taps = tuple(taps)
-        self._mcap = McapSink(stream, profile="", library=f"vsctl {__version__}")
-        self._t0_ns = metadata.started_at_ns or time.time_ns()
         self.library = f"vsctl {__version__}"
-        self.metadata_record = metadata.record(self._t0_ns)  # the vsctl.trial record
+        self._mcap = McapSink(stream, profile="", library=self.library)
+        self.t0_ns = metadata.started_at_ns or time.time_ns()  # epoch ns of rig time 0
+        self.metadata_record = metadata.record(self.t0_ns)  # the vsctl.trial record
         self._mcap.add_metadata(S.TRIAL_METADATA, self.metadata_record)
         self.truth_record = None if truth is None else {"plant": orjson.dumps(truth).decode()}
         if self.truth_record is not None:
             self._mcap.add_metadata(S.TRUTH_METADATA, self.truth_record)
         if rig_toml is not None:
-            self._mcap.add_attachment(self._t0_ns, self._t0_ns, "rig.toml", "application/toml",
+            self._mcap.add_attachment(self.t0_ns, self.t0_ns, "rig.toml", "application/toml",
                                       rig_toml.encode("utf-8"))
         self._channels: dict[str, int] = {}
         for topic in topics:
@@ -133,18 +120,11 @@ class LogWriter:
         self._ticks: tuple[Any, TickEncoder] | None = None
         self._mcap.flush()
 
-    @property
-    def t0_ns(self) -> int:
-        return self._t0_ns
-
     def take(self, block: TickBlock) -> None:
-        """Write a block (:class:`vsctl.samples.TickBlock`, packed by
-        :class:`vsctl.logio.bulk.TickEncoder`): per tick its truth, the block's irregular
-        samples of that row (in order), then encoder, torque and, when the block has them, the
-        controller state (a block without truth: the row's irregular samples first); then the
-        block's ``received`` messages as they arrived (their JSON, arrival time as log time
-        and the rig's sequences). A block of no ticks writes its samples. The records also go
-        to the writer's ``taps``, as they are packed."""
+        """Write a block (:class:`vsctl.samples.TickBlock`: its ticks and irregular samples in
+        the order it gives, packed by :class:`vsctl.logio.bulk.TickEncoder`), then its
+        ``received`` messages as they arrived (their JSON, arrival time as log time, the rig's
+        sequences). The records also go to the writer's ``taps``, as they are packed."""
         from vsctl.logio.bulk import TickEncoder, state_theta
 
         ticks = len(block.t) > 0
@@ -154,18 +134,16 @@ class LogWriter:
             self._ticks = (key, TickEncoder(self._channels, key[0], block.modes, ticks=ticks,
                                             truth=truth))
         encoder = self._ticks[1]
-        messages: list[Irregular] = []
-        for row, sample in block.irregular:
-            topic, t, obj = sample_message(sample)
-            messages.append((row, topic, t, orjson.dumps(obj), None, None))
-        after = len(block.t)
-        messages += [(after, *m) for m in block.received]
+        encoded = [(row, sample_message(s)) for row, s in block.irregular]
+        messages: list[Irregular] = [(row, topic, t, orjson.dumps(obj), None, None)
+                                     for row, (topic, t, obj) in encoded]
+        messages += [(len(block.t), *m) for m in block.received]
         for m in messages:
             if m[1] not in self._channels:
                 raise KeyError(f"topic {m[1]} was not registered with this writer")
         ids = self._topics
         packed, self._next_flush = encoder.pack(block, messages, self._channels, self._seqs,
-                                                self._t0_ns, self._next_flush,
+                                                self.t0_ns, self._next_flush,
                                                 self._flush_every)
         written = np.bincount(packed.channel[:packed.count], minlength=len(ids)).tolist()
         for cid, topic in ids.items():
@@ -192,11 +170,10 @@ class LogWriter:
 
 def write_trial(path: Path, blocks: Iterable[TickBlock], metadata: TrialMetadata, *,
                 rig_toml: str | None = None, truth: dict[str, Any] | None = None,
-                topics: tuple[str, ...] | None = None) -> dict[str, int]:
+                topics: tuple[str, ...] = TOPICS) -> dict[str, int]:
     """Write a trial's blocks to ``path`` (opened here); returns message counts."""
     with open(path, "wb") as stream:
-        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth,
-                           topics=TOPICS if topics is None else topics)
+        writer = LogWriter(stream, metadata, rig_toml=rig_toml, truth=truth, topics=topics)
         for block in blocks:
             writer.take(block)
         writer.finish()
