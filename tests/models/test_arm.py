@@ -11,14 +11,13 @@ from vsctl.models.arm import (
     base_parameters,
     cartesian_velocity_array,
     coriolis_matrix,
+    end_effector,
     forward_dynamics,
-    forward_kinematics,
     forward_kinematics_array,
     gravity_vector,
     inertia_matrix,
     inverse_kinematics,
     jacobian,
-    regressor,
 )
 
 angle = st.floats(-math.pi, math.pi)
@@ -35,6 +34,18 @@ def arms(vertical: bool):  # type: ignore[no-untyped-def]
 
 def _h(p, q):  # type: ignore[no-untyped-def]
     return np.array(inertia_matrix(p, q))
+
+
+def regressor(q, qd, v, a, vertical=False, gravity=9.81):  # type: ignore[no-untyped-def]
+    """The paper's Yr(q, q̇, v, a) (eq. 4; rows are joints): the reference H, C and g are
+    checked against."""
+    c2, s2 = math.cos(q[1]), math.sin(q[1])
+    row1 = (a[0], c2 * (2.0 * a[0] + a[1]) - s2 * (qd[1] * v[0] + (qd[0] + qd[1]) * v[1]), a[1])
+    row2 = (0.0, c2 * a[0] + s2 * qd[0] * v[0], a[0] + a[1])
+    if not vertical:
+        return row1, row2
+    c1, c12 = math.cos(q[0]), math.cos(q[0] + q[1])
+    return (*row1, gravity * c1, gravity * c12), (*row2, 0.0, gravity * c12)
 
 
 @settings(max_examples=200)
@@ -89,11 +100,11 @@ def test_kinematics_jacobian_and_inverse_kinematics_agree():
     for _ in range(50):
         q = (float(rng.uniform(-2, 2)), float(rng.uniform(0.2, 2.8)))
         qd = (float(rng.uniform(-1, 1)), float(rng.uniform(-1, 1)))
-        x = forward_kinematics(l1, l2, q)
+        x = end_effector(l1, l2, *q)
         assert np.allclose(inverse_kinematics(l1, l2, x, elbow=1.0), q, atol=1e-9)
         eps = 1e-6
-        xp = forward_kinematics(l1, l2, (q[0] + eps * qd[0], q[1] + eps * qd[1]))
-        xm = forward_kinematics(l1, l2, (q[0] - eps * qd[0], q[1] - eps * qd[1]))
+        xp = end_effector(l1, l2, q[0] + eps * qd[0], q[1] + eps * qd[1])
+        xm = end_effector(l1, l2, q[0] - eps * qd[0], q[1] - eps * qd[1])
         numeric = (np.array(xp) - np.array(xm)) / (2 * eps)
         assert np.allclose(np.array(jacobian(l1, l2, q)) @ qd, numeric, atol=1e-7)
 
@@ -106,7 +117,7 @@ def test_the_array_forms_match_the_scalar_kinematics():
     xb_dot = cartesian_velocity_array(0.4, 0.3, q, qd)
     for k in range(50):
         qk, qdk = (q[k, 0], q[k, 1]), (qd[k, 0], qd[k, 1])
-        assert np.allclose(xb[k], forward_kinematics(0.4, 0.3, qk), atol=1e-12)
+        assert np.allclose(xb[k], end_effector(0.4, 0.3, *qk), atol=1e-12)
         j = jacobian(0.4, 0.3, qk)
         expected = (j[0][0] * qdk[0] + j[0][1] * qdk[1], j[1][0] * qdk[0] + j[1][1] * qdk[1])
         assert np.allclose(xb_dot[k], expected, atol=1e-12)
