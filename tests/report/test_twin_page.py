@@ -13,7 +13,7 @@ from vsctl.logio import read_log
 from vsctl.report import ReportError, build
 from vsctl.report import style as st
 from vsctl.report.content import Report
-from vsctl.report.pdf import plan
+from vsctl.report.pdf import pages_of
 from vsctl.sim.trial import simulate_to_file
 
 
@@ -43,7 +43,7 @@ def test_the_twin_page_is_planned_and_every_panel_holds_data(comparison):
 
     cmp, _ = comparison
     rep = Report("Visual-servo trial", [], twin=[cmp])
-    assert [title for title, _ in plan(rep)] == ["Twin"]
+    assert [title for title, _ in pages_of(rep)] == ["Summary", "Twin"]
     fig = twin_page.twin([cmp], "footer")
     panels = [ax for ax in fig.axes if ax.get_visible() and ax.get_ylabel()]
     assert len(panels) == 4 and all(st.data_items(ax) >= 2 for ax in panels)

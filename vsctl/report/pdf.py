@@ -56,13 +56,28 @@ SERVO_PAGES: tuple[tuple[str, Callable[..., Figure], Callable[[TrialReport], boo
 )
 
 
-def plan(rep: Report) -> list[Page]:
-    """(title, draw) of every page that applies, in reading order."""
+def _check(fig: Figure, title: str) -> list[int]:
+    items = [st.data_items(ax) for ax in fig.axes if ax.get_visible() and ax.axison]
+    if any(n == 0 for n in items):
+        raise EmptyAxesError(f"report page {title!r} has an axes without data")
+    return items
+
+
+def _summary(rep: Report, foot: str) -> Figure:
+    fig = st.new_page(rep.title, "; ".join(f"{s.log_file} ({s.experiment}, {s.source})"
+                                            for s in rep.sources), foot)
+    summary.draw(fig, rep.trials, rep.friction, rep.notes)
+    return fig
+
+
+def pages_of(rep: Report) -> list[Page]:
+    """(title, draw) of every page that applies, in reading order, the summary first."""
     pages: list[Page] = []
 
     def add(title: str, draw: Callable[..., Figure], *data: object) -> None:
         pages.append((title, lambda foot: draw(*data, foot)))
 
+    add("Summary", _summary, rep)
     servo = [t for t in rep.trials if t.experiment == "visual-servo"]
     for title, draw, has_data in SERVO_PAGES:
         if servo and all(has_data(t) for t in servo):
@@ -86,24 +101,6 @@ def plan(rep: Report) -> list[Page]:
         fitted = any(b.model is not None for b in fr.bristle)
         add("Bristle fit" if fitted else "Bristle sines", bristle_page.bristle, fr)
     return pages
-
-
-def _check(fig: Figure, title: str) -> list[int]:
-    items = [st.data_items(ax) for ax in fig.axes if ax.get_visible() and ax.axison]
-    if any(n == 0 for n in items):
-        raise EmptyAxesError(f"report page {title!r} has an axes without data")
-    return items
-
-
-def pages_of(rep: Report) -> list[Page]:
-    """(title, draw) of every page in reading order, the summary first."""
-    def draw_summary(foot: str) -> Figure:
-        fig = st.new_page(rep.title, "; ".join(f"{s.log_file} ({s.experiment}, {s.source})"
-                                                for s in rep.sources), foot)
-        summary.draw(fig, rep.trials, rep.friction, rep.notes)
-        return fig
-
-    return [("Summary", draw_summary), *plan(rep)]
 
 
 def _draw_pages(path: Path, pages: list[Page], foot: str, numbers: Iterable[int] | None = None
@@ -149,7 +146,7 @@ def warm_up() -> None:
 
 def write_pdf(path: Path, rep: Report, jobs: int | None = None,
               timings: dict[str, float] | None = None) -> list[PageRecord]:
-    """Draw the summary and every page of :func:`plan` into ``path``; returns what each page
+    """Draw every page of :func:`pages_of` into ``path``; returns what each page
     held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
 
     With ``jobs`` = 2 (the default when a second core is free, :func:`drawing_jobs`) a forked
