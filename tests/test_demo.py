@@ -176,7 +176,7 @@ def test_the_reports_knob_does_not_govern_the_demo(monkeypatch: pytest.MonkeyPat
     import vsctl.demo
     import vsctl.processes
     from vsctl.errors import ConfigError
-    from vsctl.report.drawer import JOBS_ENV as REPORT_JOBS
+    from vsctl.processes import JOBS_ENV as REPORT_JOBS
 
     monkeypatch.setattr(vsctl.processes.os, "getloadavg", lambda: (99.0, 99.0, 99.0))
     monkeypatch.setenv(REPORT_JOBS, "2")

@@ -105,7 +105,7 @@ def test_friction_pages_have_the_drawing_process_import_the_identification_first
 
 
 def _forced(monkeypatch: pytest.MonkeyPatch):  # type: ignore[no-untyped-def]
-    monkeypatch.setenv(drawer.JOBS_ENV, "2")
+    monkeypatch.setenv(processes.JOBS_ENV, "2")
     return drawer.drawing_process()
 
 
@@ -119,8 +119,8 @@ def test_a_drawing_process_given_nothing_ends_with_the_block(monkeypatch: pytest
 @pytest.mark.parametrize(("value", "parallel"), [("1", False), ("2", True)])
 def test_the_jobs_variable_overrides_the_load_rule(monkeypatch: pytest.MonkeyPatch,
                                                     value: str, parallel: bool):
-    monkeypatch.setenv(drawer.JOBS_ENV, value)
-    assert drawer.second_core_free() is parallel
+    monkeypatch.setenv(processes.JOBS_ENV, value)
+    assert processes.second_core_free() is parallel
     with drawer.drawing_process() as proc:
         assert (proc is not None) is parallel
     assert report_pdf.drawing_jobs(9) == (2 if parallel else 1)
@@ -129,9 +129,9 @@ def test_the_jobs_variable_overrides_the_load_rule(monkeypatch: pytest.MonkeyPat
 def test_a_bad_jobs_value_is_one_error_line(short_log: Path, tmp_path: Path,
                                             monkeypatch: pytest.MonkeyPatch,
                                             capsys: pytest.CaptureFixture[str]):
-    monkeypatch.setenv(drawer.JOBS_ENV, "many")
+    monkeypatch.setenv(processes.JOBS_ENV, "many")
     with pytest.raises(ConfigError, match="expected 1"):
-        drawer.second_core_free()
+        processes.second_core_free()
     code, _, err = run(["report", str(short_log), "-o", str(tmp_path / "r.pdf")], capsys)
     assert code == 2 and err.strip().splitlines() == [
         "vsctl: error: VSCTL_REPORT_JOBS='many': expected 1 (draw in one process) or 2 (in "
@@ -144,7 +144,7 @@ def test_the_command_with_a_drawing_process_never_imports_matplotlib_here(short_
               "atexit.register(lambda: print('matplotlib here:', 'matplotlib' in sys.modules))\n"
               f"main(['report', {str(short_log)!r}, '-o', {str(tmp_path / 'r.pdf')!r}, '-q'])\n")
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
-                          check=True, env={**_env(), drawer.JOBS_ENV: "2"})
+                          check=True, env={**_env(), processes.JOBS_ENV: "2"})
     assert "matplotlib here: False" in done.stdout
     assert len(PdfReader(tmp_path / "r.pdf").pages) == len(
         report_pdf.pages_of(build([read_log(short_log)])))
@@ -160,17 +160,17 @@ def test_a_process_with_other_threads_draws_in_itself_unless_told(
         monkeypatch: pytest.MonkeyPatch):
     import threading
 
-    monkeypatch.delenv(drawer.JOBS_ENV, raising=False)
+    monkeypatch.delenv(processes.JOBS_ENV, raising=False)
     monkeypatch.setattr(processes.os, "getloadavg", lambda: (0.0, 0.0, 0.0))
     monkeypatch.setattr(processes.os, "cpu_count", lambda: 2)
-    assert drawer.second_core_free() is (threading.active_count() == 1)
+    assert processes.second_core_free() is (threading.active_count() == 1)
     stop = threading.Event()
     other = threading.Thread(target=stop.wait)
     other.start()
     try:
-        assert not drawer.second_core_free()
-        monkeypatch.setenv(drawer.JOBS_ENV, "2")
-        assert drawer.second_core_free()
+        assert not processes.second_core_free()
+        monkeypatch.setenv(processes.JOBS_ENV, "2")
+        assert processes.second_core_free()
     finally:
         stop.set()
         other.join()

@@ -15,12 +15,10 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from vsctl.processes import JOBS_ENV, Channel, Forked, second_core_free
+from vsctl.processes import Channel, Forked, second_core_free
 
 if TYPE_CHECKING:
     from vsctl.report.content import PageRecord, Report
-
-__all__ = ["JOBS_ENV", "DrawingProcess", "drawing_process", "second_core_free"]
 
 
 class DrawingProcess(Forked):
