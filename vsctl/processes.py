@@ -1,16 +1,9 @@
 """Work in a second process: whether it is worth one (:func:`second_core_free`), the forked
-process and its exchange (:class:`Forked`), and the garbage collector paused around work that
-makes many objects (:func:`gc_paused`).
-
-:meth:`Forked.result` raises here what the process raised, so a failure over there reads as
-it would here: an error that cannot be pickled arrives as its text, and a bug (not a
-:class:`~vsctl.errors.VsctlError`) carries the process's traceback as a note. Events go from
-the process to this one (:meth:`Channel.send`, read with :meth:`Forked.events`), requests the
-other way (:meth:`Forked.request`, read with :meth:`Channel.receive`). The forked process
-shows no progress: this one alone writes to the terminal. :meth:`Forked.stop` interrupts it as
-Ctrl-C would (``SIGINT``: its atomic outputs, :mod:`vsctl.outputs`, remove their temporary
-files) and waits for it; it takes the first interrupt and ignores later ones, so a second
-Ctrl-C at the terminal cannot cut its clean-up short.
+process and its exchange (:class:`Forked`: events from it, requests to it, its value or its
+error raised here as it would be raised there; :meth:`Forked.stop` interrupts it as Ctrl-C
+would), and the garbage collector paused around work that makes many objects
+(:func:`gc_paused`). The forked process shows no progress: this one alone writes to the
+terminal.
 """
 
 from __future__ import annotations
@@ -167,13 +160,12 @@ class Forked:
     def result(self, on_event: Callable[[Any], None] | None = None) -> Any:
         """Wait for the process's value (each event on the way to ``on_event``); its error is
         raised here."""
-        while not self._done:
-            for event in self.events(wait=True):
+        while True:
+            for event in self.events(wait=True):  # once it is done: none, or its error raised
                 if on_event is not None:
                     on_event(event)
-        if self._error is not None:
-            raise self._error
-        return self._value
+            if self._done:
+                return self._value
 
     def stop(self) -> None:
         """End the process: waited for if it has sent its result, else interrupted (it removes
