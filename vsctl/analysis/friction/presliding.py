@@ -1,16 +1,10 @@
-"""σ0 from pre-sliding torque ramps: an output-error fit of the encoder angle.
+"""σ0 from pre-sliding torque ramps: an output-error fit of the encoder angle (docs/friction.md).
 
-A first estimate comes from the quasi-static model (:func:`presliding_displacement`,
-x = x0 + X(τ)/σ0, linear least squares). Then :func:`.joint_sim.simulate_joint` — one joint with
-the inertia J, LuGre with the static map just fitted, driven by the logged torque from the
-bristle deflection the holding torque left — predicts the angle, and σ0 (with σ1, and J when the
-log has no robot model, as nuisance parameters) minimises its error: the pre-sliding spring
-rings against the inertia (lightly damped: passivity keeps σ1 small) where the torque changes
-fast — at the release from the holding PD above all — which the quasi-static model misreads as
-a softer spring. The fit's Jacobian is the simulation's own forward sensitivity
-(:func:`.joint_sim.simulate_joint_sens`), not finite differences. Identified only when the
-pre-sliding spans enough counts and the model follows the angle; otherwise the lower bound the
-data guarantee.
+A first estimate from the quasi-static model (:func:`presliding_displacement`), then σ0 (with σ1,
+and J without a robot model, as nuisance parameters) minimising the error of the angle that
+:func:`.joint_sim.simulate_joint_sens` predicts from the logged torque, its forward sensitivity
+the fit's Jacobian. Identified only when the pre-sliding spans enough counts and the model
+follows the angle; otherwise the lower bound the data guarantee.
 """
 
 from __future__ import annotations
@@ -33,27 +27,22 @@ from vsctl.analysis.friction.result import (
 from vsctl.analysis.friction.uncertainty import (
     correlation_length,
     covariance,
-    jackknife_cov,
+    jackknife_widened,
     stderrs,
-    widen,
     with_model_error,
 )
 from vsctl.errors import AnalysisError
 from vsctl.models.lugre import LugreParams
 
 MIN_PRESLIDING_COUNTS = 5
-# residual RMS of the pre-sliding fit beyond which the joint did not stay in pre-sliding
-# (quantisation alone gives 0.29 counts; slow ramps that stay stuck fit within ~0.8)
+# residual RMS of the pre-sliding fit (counts) beyond which the joint did not stay in pre-sliding
 MAX_PRESLIDING_MISFIT = 1.5
 # share of the ramps' rise time (0 to peak) from which on the fitted relaxation time
-# (σ1 + σ2)/σ0 makes the response a creep, not a bristle spring (fit_dynamic). Measured
-# (drawn plants of vsctl.calibration.draw, seeds 1–28, and the reference rig, 1 s rise): the
-# 30 joints the fit identified within ±2σ relax in at most 0.19 s; the one it identified 10σ
-# off (seed 28's joint 2, shaken by the other joint) in 1.16 s
+# (σ1 + σ2)/σ0 makes the response a creep, not a bristle spring (fit_dynamic; docs/friction.md)
 MAX_RELAXATION_SHARE = 0.4
 EDGE_TOLERANCE = 1e-6  # share of σ0's search range within which a solution is on its edge
 JACKKNIFE_BLOCKS = 8  # time blocks of the pre-sliding residuals for the σ0 jackknife
-RESIDUALS_KEPT = 32  # simulated residuals and Jacobians kept for reuse (≈ 0.2 MB each)
+RESIDUALS_KEPT = 32  # simulated residuals and Jacobians kept for reuse
 StaticMap = tuple[float, float, float, float]  # Fc, Fs, vs, σ2 as fitted
 
 
@@ -104,17 +93,12 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
         report_bound(f"pre-sliding spans {span:.1f} encoder counts (< "
                      f"{MIN_PRESLIDING_COUNTS})")
         return
-    rows_x, rows_a, rows_y = [], [], []
-    for i, w in enumerate(windows):
-        x = presliding_displacement(d.tau[w, joint], fs_nm)
-        onehot = np.zeros((len(w), len(windows)))
-        onehot[:, i] = 1.0
-        rows_x.append(x)
-        rows_a.append(onehot)
-        # the encoder truncates: the angle is on average half a count above its reading
-        rows_y.append(d.q[w, joint] + 0.5 * d.delta)
-    design = np.column_stack([np.concatenate(rows_x), np.vstack(rows_a)])
-    y = np.concatenate(rows_y)
+    # x = x0 + X(τ)/σ0 with one offset x0 a window
+    onehot = np.repeat(np.eye(len(windows)), [len(w) for w in windows], axis=0)
+    design = np.column_stack([np.concatenate([presliding_displacement(d.tau[w, joint], fs_nm)
+                                              for w in windows]), onehot])
+    # the encoder truncates: the angle is on average half a count above its reading
+    y = np.concatenate([d.q[w, joint] + 0.5 * d.delta for w in windows])
     coef, *_ = np.linalg.lstsq(design, y, rcond=None)
     inv_s0 = float(coef[0])
     resid = y - design @ coef
@@ -156,15 +140,8 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
 def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[np.int64]],
                 static: StaticMap, s0_guess: float, inertia: float | None
                 ) -> tuple[float, float, float, str] | None:
-    """(σ0, its stderr, residual RMS in counts, why the solution does not resolve σ0 or
-    "") of the output-error fit, or None when it does not converge.
-
-    A solution does not resolve σ0 when σ0 ends on the edge of its search range (the data
-    push it out of the range rather than pin it inside) or when its relaxation time
-    (σ1 + σ2)/σ0 is a sizeable share of the ramps' rise (:func:`unresolved`): the fit then
-    follows a creep of the angle — a joint shaken under the ramps, e.g. by the other joint's
-    holding controller through the inertial coupling, slides a little at every shake — with
-    a heavily damped soft spring, and any softer σ0 with a larger σ1 follows it as well."""
+    """(σ0, its stderr, residual RMS in counts, why the solution does not resolve σ0
+    (:func:`unresolved`) or "") of the output-error fit, or None when it does not converge."""
     fc, fs, vs, s2 = static
     dt = 1.0 / d.fs
     hold = max(1, int(0.05 * d.fs))
@@ -216,12 +193,6 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
             jacs.append(dr.mean(axis=0) - dr)
         return np.concatenate(parts) / d.delta, np.vstack(jacs) / d.delta
 
-    def residual(x: Array) -> Array:
-        return evaluated(x)[0].copy()
-
-    def jac(x: Array) -> Array:
-        return evaluated(x)[1].copy()
-
     crit = 2.0 * math.sqrt(s0_guess * j0)  # critical damping of the pre-sliding spring
     x0 = [s0_guess, 0.1 * crit] + ([j0] if fit_j else [])
     lo = [0.2 * s0_guess, 0.0] + ([1e-4] if fit_j else [])
@@ -230,7 +201,8 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
         x0 = list(fit.presliding_x)  # the previous pass's solution
     x0 = list(np.clip(x0, np.array(lo) * (1 + 1e-9), np.array(hi) * (1 - 1e-9)))
     try:
-        sol = optimize.least_squares(residual, np.array(x0), jac=jac, bounds=(lo, hi),
+        sol = optimize.least_squares(lambda x: evaluated(x)[0].copy(), np.array(x0),
+                                     jac=lambda x: evaluated(x)[1].copy(), bounds=(lo, hi),
                                      x_scale="jac", max_nfev=100)
     except (ValueError, np.linalg.LinAlgError):
         return None
@@ -243,27 +215,9 @@ def fit_dynamic(d: JointData, joint: int, fit: JointFit, windows: list[NDArray[n
     # and at least the spread of the fit over time blocks: leave one block of the residuals
     # out at a time (the whole window is still simulated, so the state stays continuous)
     n = len(sol.fun)
-    blocks = np.array_split(np.arange(n), JACKKNIFE_BLOCKS)
-    refits = []
-    for b in blocks:
-        keep = np.ones(n, dtype=bool)
-        keep[b] = False
-
-        def partial(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
-            return evaluated(x)[0][keep]
-
-        def partial_jac(x: Array, keep: NDArray[np.bool_] = keep) -> Array:
-            return evaluated(x)[1][keep]
-
-        try:
-            r = optimize.least_squares(partial, sol.x, jac=partial_jac, bounds=(lo, hi),
-                                       x_scale="jac", max_nfev=50)
-        except (ValueError, np.linalg.LinAlgError):
-            continue
-        if np.all(np.isfinite(r.x)):
-            refits.append(np.asarray(r.x, dtype=np.float64))
-    if len(refits) == len(blocks):
-        cov = widen(cov, stderrs(jackknife_cov(refits)))
+    cov = jackknife_widened(cov, lambda x: evaluated(x)[0], lambda x: evaluated(x)[1], sol.x,
+                            (lo, hi), np.array_split(np.arange(n), JACKKNIFE_BLOCKS), n,
+                            x_scale="jac", max_nfev=50)
     err = stderrs(cov)
     misfit = math.sqrt(float(sol.fun @ sol.fun) / len(sol.fun))
     s0 = float(sol.x[0])
