@@ -1,19 +1,10 @@
-"""The demo: the main job end to end on the built-in simulated rig (docs/cli.md, "A second
-core: report and demo"; docs/twin.md, "The demo's twin").
-
-Records the paper's circle with ``sosm-friction`` and with ``sosm``, replays the first open
-loop and checks its sliding condition, records a friction sweep and pre-sliding ramps and
-identifies the friction, calibrates a twin of the rig (σ1 from bristle sines designed from a
-first calibration), validates it on the second circle, and writes one comparison report — all
-into a new folder ``<out>/demo-<time>/``, marked :data:`INCOMPLETE` until the demo ends and
-removed when it is stopped or fails. The rig's plant is drawn once per demo (:class:`Lab`),
-unlike the nominal configuration its firmware runs from and every log carries.
-
-With a free core (:func:`friction_beside`) the friction branch runs in a forked process
-(:class:`vsctl.processes.Forked`) beside the circles, and the twin's phases beside the report;
-this process alone prints, in the one-process run's order. What both processes need, and
-what the friction branch needs (its process is the longest path), is imported before the
-fork, once.
+"""The demo: the main job end to end on the built-in simulated rig, into a new folder
+``<out>/demo-<time>/`` marked :data:`INCOMPLETE` until the demo ends and removed when it is
+stopped or fails (its steps: :data:`PHASES`; docs/cli.md, "vsctl demo" and "A second core";
+docs/twin.md, "The demo's twin"). With a free core (:func:`friction_beside`) the
+friction branch runs in a forked process (:class:`vsctl.processes.Forked`) beside the circles,
+and the twin's phases beside the report; this process alone prints, in the one-process run's
+order.
 """
 
 from __future__ import annotations
