@@ -147,14 +147,10 @@ def warm_up() -> None:
 def write_pdf(path: Path, rep: Report, jobs: int | None = None,
               timings: dict[str, float] | None = None) -> list[PageRecord]:
     """Draw every page of :func:`pages_of` into ``path``; returns what each page
-    held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise).
-
-    With ``jobs`` = 2 (the default when a second core is free, :func:`drawing_jobs`) a forked
-    process draws pages into a PDF of its own while this one draws the others
-    (:func:`_draw_two`); the pages are then put together in reading order. The pages are the
-    same either way. ``timings``, if given, receives the seconds spent drawing (``draw``: the
-    pages saved as PDF) and writing (``write``: the pages put together with outline and
-    metadata)."""
+    held. Every visible axes must hold data (:class:`EmptyAxesError` otherwise). With ``jobs``
+    = 2 (the default when a second core is free, :func:`drawing_jobs`) two processes draw
+    (:func:`_draw_two`); the pages are the same either way. ``timings``, if given, receives the
+    seconds spent drawing (``draw``) and putting the pages together (``write``)."""
     foot = footer(rep.sources)
     pages = pages_of(rep)
     jobs = drawing_jobs(len(pages)) if jobs is None else jobs
