@@ -1,14 +1,11 @@
-"""Decoding MCAP chunks, checked: the reader's hot path.
+"""Decoding MCAP chunks, checked: the reader's hot path (docs/log-format.md, *How it reads*).
 
-``mcap``'s own chunk parser builds a record object per message through a byte stream
-(≈ 8 µs a message); a trial has ~120 000 messages. Here message records are sliced straight out
-of the decompressed chunk with ``struct.unpack_from`` and only the wanted channels are kept;
-the rare schema and channel records inside chunks are still parsed by ``mcap``'s classes.
-
-A chunk is delivered whole or not at all: it must decompress to the size its header states,
-match its ``uncompressed_crc`` (when the writer recorded one) and hold only well-framed schema,
-channel and message records. Anything else raises :class:`ChunkDamage`, and the reader skips
-the chunk. Tested to yield exactly what ``mcap.stream_reader`` yields on intact files.
+Message records are sliced straight out of the decompressed chunk, no record object per
+message, and only the wanted channels are kept; the rare schema and channel records inside
+chunks are parsed by ``mcap``'s classes. A chunk is delivered whole or not at all: it must
+decompress to the size its header states, match its ``uncompressed_crc`` (when the writer
+recorded one) and hold only well-framed schema, channel and message records. Anything else
+raises :class:`ChunkDamage`, and the reader skips the chunk.
 """
 
 from __future__ import annotations
@@ -18,6 +15,7 @@ import zlib
 from collections.abc import Callable, Container
 from dataclasses import dataclass
 from io import BytesIO
+from typing import TypeVar
 
 import numpy as np
 import zstandard
@@ -27,12 +25,21 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, Schema
 from numpy.typing import NDArray
 
-_HEAD = struct.Struct("<BQ")  # opcode, record length
-_MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+MAGIC = b"\x89MCAP0\r\n"
+HEAD = struct.Struct("<BQ")  # opcode, record length
+MSG = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+FOOTER = struct.Struct("<QQI")  # summary start, summary offset start, summary CRC
 _CHUNK_HEAD = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed CRC
-_U32 = struct.Struct("<I")
+U32 = struct.Struct("<I")
 _U64 = struct.Struct("<Q")
 MAX_CHUNK_BYTES = 1 << 30  # a chunk claiming more than this decompressed is damaged, not big
+R = TypeVar("R")
+
+
+def parse(read: Callable[[ReadDataStream], R], body: bytes | memoryview) -> R:
+    """One of the ``mcap`` package's records (``read``: its ``Schema.read``, …) from its
+    body; raises what ``read`` raises for a garbled one."""
+    return read(ReadDataStream(BytesIO(body)))
 
 
 @dataclass(frozen=True)
@@ -95,7 +102,7 @@ def chunk_payload(body: bytes | memoryview) -> bytes:
     if end < _CHUNK_HEAD.size + 4:
         raise ChunkDamage("is shorter than a chunk header")
     _, _, size, crc = _CHUNK_HEAD.unpack_from(body, 0)
-    (name_len,) = _U32.unpack_from(body, 28)
+    (name_len,) = U32.unpack_from(body, 28)
     pos = 32 + name_len
     if pos + 8 > end:
         raise ChunkDamage("has a compression name running past the record")
@@ -121,12 +128,11 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
                channels: dict[int, list[Part]], on_schema: Callable[[Schema], None],
                on_channel: Callable[[Channel], None], compiled: bool = False) -> int:
     """Decode one Chunk record's body into ``channels`` (channel id → its parts, created by
-    ``on_channel`` for known channels): one :class:`Part` per channel with messages here.
-    Returns the number of messages kept. ``wanted`` is a container of channel ids to keep
-    (None: all), consulted after the chunk's own channel records are delivered. On
-    :class:`ChunkDamage` nothing of the chunk is kept. ``compiled``: frame the records with the
-    compiled kernel (a chunk of message records only; any other record and the chunk is walked
-    here, in Python, record by record)."""
+    ``on_channel`` for known channels): one :class:`Part` per channel with messages here;
+    returns the number of messages kept. ``wanted``: the channel ids to keep (None: all),
+    consulted after the chunk's own channel records are delivered. On :class:`ChunkDamage`
+    nothing of the chunk is kept. ``compiled``: framed by the compiled kernel (a chunk holding
+    another record than messages is then walked here, record by record)."""
     data = chunk_payload(body)
     if compiled:
         kept = _read_messages_compiled(data, wanted, channels)
@@ -134,8 +140,8 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
             return kept
     end = len(data)
     pos = 0
-    head = _HEAD.unpack_from
-    msg = _MSG.unpack_from
+    head = HEAD.unpack_from
+    msg = MSG.unpack_from
     message_op = Opcode.MESSAGE
     rows: dict[int, list[tuple[int, int, int, int, int]]] = {}
     while pos < end:
@@ -156,10 +162,9 @@ def read_chunk(body: bytes | memoryview, wanted: Container[int] | None,
                 rows.setdefault(channel_id, []).append(
                     (log_time, publish_time, seq, body_at + 22, pos))
         elif opcode == Opcode.SCHEMA or opcode == Opcode.CHANNEL:
-            stream = ReadDataStream(BytesIO(data[body_at:pos]))
             try:
-                record = (Schema.read(stream) if opcode == Opcode.SCHEMA
-                          else Channel.read(stream))
+                record = parse(Schema.read if opcode == Opcode.SCHEMA else Channel.read,
+                               data[body_at:pos])
             except (McapError, struct.error, UnicodeDecodeError):
                 raise ChunkDamage("has an unreadable schema or channel record") from None
             if isinstance(record, Schema):
@@ -193,18 +198,12 @@ def _read_messages_compiled(data: bytes, wanted: Container[int] | None,
     if status != K.OK:
         raise ChunkDamage(_DAMAGE[status])
     chan = chan[:n]
-    present = np.unique(chan).tolist()
-    keep = [cid for cid in present if wanted is None or cid in wanted]
+    keep = [cid for cid in np.unique(chan).tolist() if wanted is None or cid in wanted]
     for cid in keep:
         if cid not in channels:
             raise ChunkDamage(f"has a message on unknown channel {cid}")
     kept = 0
     for cid in keep:
-        if len(present) == 1:
-            channels[cid].append(Part(data, log_t[:n], pub_t[:n], seq[:n], start[:n],
-                                      stop[:n]))
-            kept += n
-            continue
         idx = np.flatnonzero(chan == cid)
         channels[cid].append(Part(data, log_t[idx], pub_t[idx], seq[idx], start[idx],
                                   stop[idx]))

@@ -1,37 +1,28 @@
-"""A read restricted to a :class:`~vsctl.logio.select.Selection`: topics and a rig-time window.
-
-With an intact summary, the chunk index says where each chunk is and which channels it holds;
-:func:`vsctl.logio.index.plan` finds the chunks that can hold the window, decoding only the ones
-it looks at (the first chunk gives the trial's start, the last chunk of each channel its end,
-the chunks of ``/rig/events`` its events). Every other chunk is skipped undecompressed; the
-records between them are still walked by the linear reader, which checks the data section's
-CRC over the whole file. Without an intact summary the whole file is read and then cut.
+"""A read restricted to a :class:`~vsctl.logio.select.Selection`, topics and a rig-time
+window (docs/log-format.md, *Reading part of a log*): the chunks :func:`vsctl.logio.index.plan`
+finds are decompressed, every other is skipped, the records between them still walked and the
+data section's CRC still checked. Without an intact summary the whole file is read, then cut.
 """
 
 from __future__ import annotations
 
-import struct
-from collections.abc import Container, Iterable
-from io import BytesIO
+from collections.abc import Container
 from pathlib import Path
 
 import numpy as np
 import orjson
-from mcap.data_stream import ReadDataStream
-from mcap.exceptions import McapError
 from mcap.opcode import Opcode
 from mcap.records import Channel, Schema
 
 from vsctl.errors import LogError
 from vsctl.logio import index as ix
 from vsctl.logio import schemas as S
-from vsctl.logio.chunks import ChunkDamage, Part, read_chunk
+from vsctl.logio.chunks import HEAD, ChunkDamage, Part, read_chunk
 from vsctl.logio.compiled import use_compiled
 from vsctl.logio.index import ChunkPlan
 from vsctl.logio.scanner import RawChannel, ScanResult, count_read, finish, scan_records
 from vsctl.logio.select import Selection, TrialTimes, Window, resolve
-
-NS = 1_000_000_000
+from vsctl.logio.trial import T0_TOPICS
 
 
 def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
@@ -41,16 +32,14 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     summary = ix.read_summary(buf)
     if summary is None:
         return _linear(path, buf, topics, select, "the file has no intact summary")
-    available = sorted(set(summary.channels.values()))
-    chosen = select.matching(available, str(path))
-    if topics is not None:
-        chosen = {t for t in chosen if t in topics}
+    chosen = select.matching(sorted(set(summary.channels.values())), str(path), topics)
     wanted = {cid for cid, topic in summary.channels.items() if topic in chosen}
     decoded: dict[int, dict[int, list[Part]] | ChunkDamage] = {}
     # chunks holding schema or channel records (as the mcap library writes them): decoded to
     # plan, then read again in order so that the read registers their channels
     in_order: set[int] = set()
-    defined = _prelude_channels(buf, summary.first_chunk)  # channel ids with a record seen
+    # the ids of the channels whose record has been seen
+    defined = {ch.id for ch in ix.prelude(buf, summary.first_chunk, Opcode.CHANNEL, Channel.read)}
 
     def decode(k: int) -> dict[int, list[Part]] | None:
         offset = summary.chunks[k].offset
@@ -67,20 +56,18 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
     while first < len(summary.chunks) and not defined.issuperset(summary.channels):
         decode(first)
         first += 1
-    holding = [k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)]
-    keep = set(holding)
+    keep = {k for k, c in enumerate(summary.chunks) if any(c.holds(cid) for cid in wanted)}
     window: Window | None = None
     lo = hi = 0
     note = None
     if select.windowed:
-        probes = _probe_chunks(summary)
         raw: dict[int, RawChannel] = {}
-        for k in probes:
+        for k in _probe_chunks(summary):
             got = decode(k)
             if got is None:  # the trial's start, end or events may be in it
                 return _linear(path, buf, topics, select, f"chunk {k}, which places the "
                                "window, is damaged")
-            for cid, parts in (got or {}).items():
+            for cid, parts in got.items():
                 topic = summary.channels.get(cid, "")
                 raw.setdefault(cid, RawChannel(topic, "", "", "", b"")).parts.extend(parts)
         finish(raw.values())
@@ -98,13 +85,7 @@ def read_selected(path: Path, buf: memoryview, topics: Container[str] | None,
                if all(c.offset in read for c in summary.chunks if c.holds(cid))}
     merge = {offset: got for offset, got in decoded.items() if offset not in in_order}
     out = scan_records(path, buf, len(buf), chosen, ChunkPlan(offsets, merge, counted, note))
-    _keep_topics(out, chosen)
-    if window is not None:
-        _cut(out, lo, hi)
-        out.window = window
-    out.selected = frozenset(chosen) if select.topics else None
-    count_read(out)
-    return out
+    return _narrowed(out, chosen, select, window, lo, hi)
 
 
 def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: Selection,
@@ -112,31 +93,26 @@ def _linear(path: Path, buf: memoryview, topics: Container[str] | None, select: 
     """A whole linear read cut to ``select``. A window is placed on the whole trial (its end,
     its events), as through the index: every topic is read for it."""
     out = scan_records(path, buf, len(buf), None if select.windowed else topics)
-    chosen = _chosen(out.channels.values(), topics, select, path)
-    if select.windowed:
-        out.window, lo, hi = _window(out.channels, out.metadata, select, path)
-        _cut(out, lo, hi)
-    _keep_topics(out, chosen)
-    out.selected = frozenset(chosen) if select.topics else None
+    chosen = select.matching(sorted({ch.topic for ch in out.channels.values()}), str(path),
+                             topics)
+    window, lo, hi = (_window(out.channels, out.metadata, select, path) if select.windowed
+                      else (None, 0, 0))
     out.quality.selection_note = f"{why}: every chunk read, then cut to the selection"
+    return _narrowed(out, chosen, select, window, lo, hi)
+
+
+def _narrowed(out: ScanResult, chosen: set[str], select: Selection, window: Window | None,
+              lo: int, hi: int) -> ScanResult:
+    """``out`` cut to the ``chosen`` topics and (``window`` not None) to the messages with
+    publish time in [lo, hi] (the window, closed); its messages and span counted again."""
+    for ch in out.channels.values():
+        if ch.topic not in chosen:
+            ch.keep(slice(0, 0))
+        elif window is not None and len(ch):
+            ch.keep(np.flatnonzero((ch.publish_time >= lo) & (ch.publish_time <= hi)))
+    out.window = window
+    out.selected = frozenset(chosen) if select.topics else None
     count_read(out)
-    return out
-
-
-def _prelude_channels(buf: memoryview, end: int) -> set[int]:
-    """The ids of the Channel records before the first chunk (vsctl writes them there), as
-    :func:`vsctl.logio.index.prelude_metadata` reads its metadata records."""
-    out: set[int] = set()
-    pos = 8
-    try:
-        while pos + 9 <= end:
-            opcode, length = struct.unpack_from("<BQ", buf, pos)
-            if opcode == Opcode.CHANNEL:
-                body = buf[pos + 9:pos + 9 + length]
-                out.add(Channel.read(ReadDataStream(BytesIO(body))).id)
-            pos += 9 + length
-    except (McapError, struct.error, UnicodeDecodeError, ValueError):
-        pass  # the linear read names the damage
     return out
 
 
@@ -145,28 +121,23 @@ def _decode_chunk(buf: memoryview, offset: int, channels: dict[int, str], compil
     """The chunk at ``offset`` decoded onto the summary's ``channels`` (id → topic), and
     whether it holds schema or channel records (each channel must be the summary's channel
     of its id; their ids are added to ``defined``)."""
-    head = struct.unpack_from("<BQ", buf, offset)
+    head = HEAD.unpack_from(buf, offset)
     body = buf[offset + 9:offset + 9 + head[1]]
     cols: dict[int, list[Part]] = {cid: [] for cid in channels}
-    records = False
+    records: list[Schema | Channel] = []
 
     def in_chunk(record: Channel) -> None:
-        nonlocal records
         if channels.get(record.id) != record.topic:
             raise ChunkDamage(f"holds channel {record.id} ({record.topic}), which the "
                               "summary does not list")
-        records = True
+        records.append(record)
         defined.add(record.id)
 
-    def schema(_record: Schema) -> None:
-        nonlocal records
-        records = True
-
     try:
-        read_chunk(body, None, cols, schema, in_chunk, compiled)
+        read_chunk(body, None, cols, records.append, in_chunk, compiled)
     except ChunkDamage as err:
-        return err, records
-    return cols, records
+        return err, bool(records)
+    return cols, bool(records)
 
 
 def _spans(cols: dict[int, list[Part]] | None) -> dict[int, ix.Span] | None:
@@ -204,21 +175,18 @@ def _delays(raw: dict[int, RawChannel]) -> tuple[int, int]:
     return lo, hi
 
 
-_T0_TOPICS = (S.TOPIC_ENCODER, S.TOPIC_EVENTS, S.TOPIC_TORQUE, S.TOPIC_CAMERA)
-
-
 def _window(raw: dict[int, RawChannel], metadata: dict[str, dict[str, str]],
             select: Selection, path: Path) -> tuple[Window, int, int]:
     """The window on this trial, and its ends as publish times (epoch ns)."""
     by_topic = {ch.topic: ch for ch in raw.values() if len(ch)}
     t0 = None
-    for topic in (*_T0_TOPICS, *sorted(by_topic)):
+    for topic in (*T0_TOPICS, *sorted(by_topic)):
         ch = by_topic.get(topic)
         if ch is not None:
             i = int(np.argmin(ch.publish_time))
             t = _field_t(ch.payload(i))
             if t is not None:
-                t0 = int(ch.publish_time[i]) - round(t * NS)
+                t0 = int(ch.publish_time[i]) - round(t * S.NS)
                 break
     if t0 is None:
         raise LogError(f"{path}: no message with a rig time t: a window cannot be placed")
@@ -233,10 +201,10 @@ def _window(raw: dict[int, RawChannel], metadata: dict[str, dict[str, str]],
             raise LogError(f"{path}: an event on {S.TOPIC_EVENTS} has no rig time t and "
                            "code: a window cannot be placed by events") from None
     trial = metadata.get(S.TRIAL_METADATA, {})
-    times = TrialTimes((last - t0) / NS, tuple(sorted(events)), _pd_end(trial),
+    times = TrialTimes((last - t0) / S.NS, tuple(sorted(events)), _pd_end(trial),
                        trial.get("experiment", "?"))
     window = resolve(select, times, str(path))
-    return window, t0 + round(window.from_s * NS), t0 + round(window.to_s * NS)
+    return window, t0 + round(window.from_s * S.NS), t0 + round(window.to_s * S.NS)
 
 
 def _field_t(data: bytes) -> float | None:
@@ -256,23 +224,3 @@ def _pd_end(trial: dict[str, str]) -> float | None:
     except (orjson.JSONDecodeError, KeyError, TypeError):
         return None
     return float(value) if isinstance(value, int | float) else None
-
-
-def _chosen(channels: Iterable[RawChannel], topics: Container[str] | None,
-            select: Selection, path: Path) -> set[str]:
-    available = sorted({ch.topic for ch in channels})
-    chosen = select.matching(available, str(path))
-    return {t for t in chosen if topics is None or t in topics}
-
-
-def _keep_topics(out: ScanResult, chosen: set[str]) -> None:
-    for ch in out.channels.values():
-        if ch.topic not in chosen:
-            ch.keep(slice(0, 0))
-
-
-def _cut(out: ScanResult, lo: int, hi: int) -> None:
-    """Keep the messages with publish time in [lo, hi] (the window, closed)."""
-    for ch in out.channels.values():
-        if len(ch):
-            ch.keep(np.flatnonzero((ch.publish_time >= lo) & (ch.publish_time <= hi)))

@@ -1,9 +1,6 @@
-"""Plain tables out of vsctl: CSV written atomically (or to stdout), floats in the shortest
-form that reads back to the same double (Python's repr), units in the header.
-
-Column names follow one convention in every table (velocity, export, the docs): a log field
-``x`` with two values becomes ``x_1``, ``x_2`` (joint or image order), and a column with a
-unit carries it in brackets, e.g. ``qd_1 [rad/s]``.
+"""Plain tables out of vsctl: CSV written atomically (or to stdout), floats as Python's repr
+(the shortest text that reads back to the same double), columns named as docs/cli.md
+(*Tables*) says: a pair ``x`` becomes ``x_1``, ``x_2``; a unit is in brackets, ``qd_1 [rad/s]``.
 """
 
 from __future__ import annotations
@@ -24,15 +21,9 @@ _UNIT = re.compile(r"\[([^\]]+)\]$")
 
 def field_units(topic: str) -> dict[str, str]:
     """Field name → unit of a vsctl-log/1 channel, from its schema ("" when unitless)."""
-    entry = S.SCHEMAS.get(topic)
-    if entry is None:
-        return {}
-    props = entry[1].get("properties", {})
-    units = {}
-    for name, prop in props.items():
-        found = _UNIT.search(str(prop.get("description", "")))
-        units[name] = found.group(1) if found else ""
-    return units
+    props = S.SCHEMAS[topic][1].get("properties", {}) if topic in S.SCHEMAS else {}
+    found = {name: _UNIT.search(str(p.get("description", ""))) for name, p in props.items()}
+    return {name: m.group(1) if m else "" for name, m in found.items()}
 
 
 def with_units(frame: pd.DataFrame, units: dict[str, str]) -> pd.DataFrame:
