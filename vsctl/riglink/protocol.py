@@ -1,15 +1,12 @@
-"""vsctl-rig/2: the wire protocol between ``vsctl record`` and a rig's acquisition daemon.
-
-Documented for implementers in docs/rig-protocol.md; this module is the reference. TCP; every
-frame is ``length u32 BE | kind u8 | payload`` (length counts kind + payload). Kind 1 is a
-control message (UTF-8 JSON object), kind 2 a binary sample of the encoder, torque or camera
-stream, kind 3 a JSON sample of the state, event or truth stream.
-"""
+"""vsctl-rig/2: the wire protocol between ``vsctl record`` and a rig's acquisition daemon
+(docs/rig-protocol.md; this module is the reference). A frame is ``length u32 BE | kind u8 |
+payload``: kind 1 a control message (JSON), 2 a binary sample, 3 a JSON sample."""
 
 from __future__ import annotations
 
 import hashlib
 import hmac
+import ipaddress
 import math
 import secrets
 import socket
@@ -23,16 +20,7 @@ from numpy.typing import NDArray
 
 from vsctl.errors import VsctlError
 from vsctl.logio import schemas as S
-from vsctl.samples import (
-    ControllerStateSample,
-    EncoderSample,
-    Event,
-    PixelSample,
-    Sample,
-    TickBlock,
-    TorqueSample,
-    TruthSample,
-)
+from vsctl.samples import EncoderSample, PixelSample, Sample, TickBlock, TorqueSample
 
 if TYPE_CHECKING:
     from vsctl.logio.bulk import Irregular, TickEncoder
@@ -60,12 +48,11 @@ _SAMPLE_HEAD = struct.Struct("<BI")  # stream, sequence
 _ENCODER = struct.Struct("<Id2i2d2d")  # tick, t, counts, q, qd
 _TORQUE = struct.Struct("<Id2d2d2i")  # tick, t, tau, tau_demand, dac
 _CAMERA = struct.Struct("<IdI2dB")  # frame, t, tick, xs, valid
-# the same frames as numpy records (a block's frames at once): head, then the sample
-_FRAME_HEAD = [("length", ">u4"), ("kind", "u1"), ("stream", "u1"), ("seq", "<u4")]
-_HEAD_RECORD = np.dtype(_FRAME_HEAD)
-_ENCODER_RECORD = np.dtype([*_FRAME_HEAD, ("tick", "<u4"), ("t", "<f8"), ("counts", "<i4", 2),
+# the same as numpy records (a block's frames at once): a frame's head, then a sample
+_HEAD_RECORD = np.dtype([("length", ">u4"), ("kind", "u1"), ("stream", "u1"), ("seq", "<u4")])
+_ENCODER_RECORD = np.dtype([("tick", "<u4"), ("t", "<f8"), ("counts", "<i4", 2),
                             ("q", "<f8", 2), ("qd", "<f8", 2)])
-_TORQUE_RECORD = np.dtype([*_FRAME_HEAD, ("tick", "<u4"), ("t", "<f8"), ("tau", "<f8", 2),
+_TORQUE_RECORD = np.dtype([("tick", "<u4"), ("t", "<f8"), ("tau", "<f8", 2),
                            ("tau_demand", "<f8", 2), ("dac", "<i4", 2)])
 
 
@@ -87,44 +74,24 @@ def control(msg: dict[str, Any]) -> bytes:
     return frame(KIND_CONTROL, orjson.dumps(msg))
 
 
-_STREAM_OF: dict[type, int] = {
-    EncoderSample: STREAM_ENCODER, TorqueSample: STREAM_TORQUE, PixelSample: STREAM_CAMERA,
-    ControllerStateSample: STREAM_STATE, Event: STREAM_EVENTS, TruthSample: STREAM_TRUTH}
-
-
-def stream_of(sample: Sample) -> int:
-    try:
-        return _STREAM_OF[type(sample)]
-    except KeyError:
-        raise TypeError(f"not a sample: {sample!r}") from None
-
-
-def _payload(s: Sample) -> tuple[int, bytes]:
-    """A sample's frame kind and its payload after the (stream, sequence) head."""
+def _payload(s: Sample) -> bytes:
+    """A sample's frame payload after the (stream, sequence) head: binary, or JSON."""
     if isinstance(s, EncoderSample):
-        return KIND_BINARY, _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd)
+        return _ENCODER.pack(s.tick, s.t, *s.counts, *s.q, *s.qd)
     if isinstance(s, TorqueSample):
-        return KIND_BINARY, _TORQUE.pack(s.tick, s.t, *s.tau, *s.tau_demand, *s.dac)
+        return _TORQUE.pack(s.tick, s.t, *s.tau, *s.tau_demand, *s.dac)
     if isinstance(s, PixelSample):
-        return KIND_BINARY, _CAMERA.pack(s.frame, s.t, s.tick, *s.xs, int(s.valid))
-    body: dict[str, Any] = s._asdict()
-    return KIND_JSON, orjson.dumps(body)
-
-
-def encode_sample(stream: int, seq: int, s: Sample) -> bytes:
-    kind, payload = _payload(s)
-    return frame(kind, _SAMPLE_HEAD.pack(stream, seq) + payload)
+        return _CAMERA.pack(s.frame, s.t, s.tick, *s.xs, int(s.valid))
+    return orjson.dumps(s._asdict())
 
 
 # --- a block's frames at once (the simulated rig) ------------------------------------------
 
-# each stream's vsctl-log/1 channel; the block encoder packs a block's messages with the log
-# writer's packer, its channel ids the stream numbers
+# each stream's vsctl-log/1 channel
 TOPIC_OF = {STREAM_ENCODER: S.TOPIC_ENCODER, STREAM_TORQUE: S.TOPIC_TORQUE,
            STREAM_CAMERA: S.TOPIC_CAMERA, STREAM_STATE: S.TOPIC_STATE,
            STREAM_EVENTS: S.TOPIC_EVENTS, STREAM_TRUTH: S.TOPIC_TRUTH}
 _CHANNELS = {topic: stream for stream, topic in TOPIC_OF.items()}
-_RECORD_SEQ = 11  # a packed Message record's sequence (u32) is at this offset in it
 _I32 = 2**31 - 1
 _BINARY_STREAMS = (STREAM_ENCODER, STREAM_TORQUE, STREAM_CAMERA)
 
@@ -151,17 +118,16 @@ class Frames:
 
 
 class BlockEncoder:
-    """A trial's blocks (:class:`vsctl.samples.TickBlock`) as frames: one frame per sample, in
-    the writer's order (per tick its truth, its irregular samples, encoder, torque and state;
-    then the irregular samples after the last tick), the bytes :func:`encode_sample` gives
-    sample by sample. ``seq`` is each stream's next sequence number, across blocks.
+    """A trial's blocks (:class:`vsctl.samples.TickBlock`) as frames, one per sample in the
+    writer's order (per tick its truth, its irregular samples, encoder, torque and state; then
+    the irregular samples after the last tick). ``seq`` is each stream's next sequence number,
+    across blocks.
 
-    The block's messages are packed once by the log writer's packer
-    (:class:`vsctl.logio.bulk.TickEncoder`; so a JSON frame carries the log's JSON, which the
-    recorder writes as it is), with the stream numbers as channel ids, in the frames' order;
-    each frame is then gathered (one compiled copy for the block) from its pieces: a head and
-    the record's JSON (or an irregular sample's payload), or — an encoder or torque frame —
-    one binary record laid out from the block's arrays."""
+    The log writer's packer (:class:`vsctl.logio.bulk.TickEncoder`) packs the block once, the
+    stream numbers as channel ids (so a JSON frame carries the log's JSON, which the recorder
+    writes as it is); each frame is then gathered from a head and its record's JSON (or an
+    irregular sample's payload), or is one binary record laid out from the block's arrays (an
+    encoder or torque frame)."""
 
     def __init__(self) -> None:
         self.seq: dict[int, int] = dict.fromkeys(STREAM_NAMES, 0)
@@ -170,6 +136,7 @@ class BlockEncoder:
     def encode(self, block: TickBlock) -> Frames:
         from vsctl.logio import bulk_kernels as BK
         from vsctl.logio.bulk import TickEncoder, state_theta
+        from vsctl.logio.writer import sample_message
 
         if block.received:
             raise ValueError("a block's received messages are a rig link's: not re-encoded")
@@ -184,21 +151,18 @@ class BlockEncoder:
             self._packer = key, TickEncoder(_CHANNELS, key[0], block.modes, ticks=rows > 0,
                                             truth=truth)
         packer = self._packer[1]
-        irregular: list[Irregular] = [(row, TOPIC_OF[stream_of(s)], s.t, _payload(s)[1], None,
+        irregular: list[Irregular] = [(row, sample_message(s)[0], s.t, _payload(s), None,
                                        None) for row, s in block.irregular]
         seqs = np.zeros(len(STREAM_NAMES) + 1, dtype=np.int64)
         seqs[list(self.seq)] = list(self.seq.values())
-        seq0 = seqs.copy()
         packed, _ = packer.pack(block, irregular, _CHANNELS, seqs, 0, math.inf, math.inf)
         self.seq.update((stream, int(seqs[stream])) for stream in self.seq)
         n = packed.count
         start = packed.offset[:n]
-        end = np.append(start[1:], packed.size)
+        end = np.append(start, packed.size)[1:]
         stream = packed.channel[:n]
-        seq = np.zeros(n, dtype=np.int64)
-        for sid in self.seq:
-            where = np.flatnonzero(stream == sid)
-            seq[where] = seq0[sid] + np.arange(len(where))
+        # each frame's sequence: its Message record's (u32 after opcode, length and channel id)
+        seq = packed.data[start[:, None] + np.arange(11, 15)].view("<u4")[:, 0].astype(np.int64)
 
         # where the irregular samples' records are: per row (rows: after the last tick) its
         # one-per-tick records (truth first, unless there is none) and its irregular ones
@@ -215,21 +179,18 @@ class BlockEncoder:
         t = np.append(block.t, 0.0)[np.repeat(np.arange(rows + 1), per_row)]
         t[at] = [s.t for _, s in block.irregular]
 
-        # each frame from one or two pieces: a binary tick frame (from the arrays), or a head
-        # and the record's JSON (or the irregular sample's payload)
+        # each frame is a head and a body: the record's JSON (or the irregular sample's
+        # payload), or an encoder or torque tick's binary sample laid out from the arrays
         ticked = np.ones(n, dtype=np.bool_)
         ticked[at] = False
         pieces, size = [packed.data[:packed.size]], packed.size
-        piece_start = start + BK.HEAD  # the JSON's (payload's) start, or the binary frame's
-        piece_end = end.copy()
-        binary = np.zeros(n, dtype=np.bool_)
+        body_start, body_end = start + BK.HEAD, end.copy()
         for sid, dtype in ((STREAM_ENCODER, _ENCODER_RECORD), (STREAM_TORQUE, _TORQUE_RECORD)):
             where = np.flatnonzero(ticked & (stream == sid))
             if len(where) != full:
                 raise AssertionError(f"{len(where)} stream-{sid} records for {full} ticks")
             rec = np.zeros(full, dtype=dtype)
-            rec["length"], rec["kind"], rec["stream"] = dtype.itemsize - 4, KIND_BINARY, sid
-            rec["seq"], rec["tick"] = seq[where], block.k0 + np.arange(full)
+            rec["tick"] = block.k0 + np.arange(full)
             rec["t"] = block.t[:full]
             if sid == STREAM_ENCODER:
                 rec["counts"], rec["q"], rec["qd"] = (block.counts, block.encoder[:full, :2],
@@ -237,30 +198,20 @@ class BlockEncoder:
             else:
                 rec["tau"], rec["tau_demand"], rec["dac"] = (block.torque[:, :2],
                                                              block.torque[:, 2:], block.dac)
-            piece_start[where] = size + dtype.itemsize * np.arange(full)
-            piece_end[where] = piece_start[where] + dtype.itemsize
-            binary[where] = True
+            body_start[where] = size + dtype.itemsize * np.arange(full)
+            body_end[where] = body_start[where] + dtype.itemsize
             pieces.append(rec.view(np.uint8))
             size += rec.nbytes
-        headed = np.flatnonzero(~binary)
-        head = np.zeros(len(headed), dtype=_HEAD_RECORD)
-        head["length"] = end[headed] - piece_start[headed] + _HEAD_RECORD.itemsize - 4
-        sids = stream[headed]
-        head["kind"] = np.where(np.isin(sids, _BINARY_STREAMS), KIND_BINARY, KIND_JSON)
-        head["stream"], head["seq"] = sids, seq[headed]
-        pieces.append(head.view(np.uint8))
-        # the pieces in order: per frame its head (if any), then its body
-        count = 1 + ~binary
-        slot = np.cumsum(count) - count
-        starts = np.empty(int(count.sum()), dtype=np.int64)
-        ends = np.empty_like(starts)
-        starts[slot[headed]] = size + _HEAD_RECORD.itemsize * np.arange(len(headed))
-        ends[slot[headed]] = starts[slot[headed]] + _HEAD_RECORD.itemsize
-        body = slot + ~binary
-        starts[body], ends[body] = piece_start, piece_end
-        sizes = piece_end - piece_start + ~binary * _HEAD_RECORD.itemsize
+        sizes = body_end - body_start + _HEAD_RECORD.itemsize
         if np.any(sizes - 4 > MAX_FRAME):
             raise ProtocolError(f"a frame of more than {MAX_FRAME} bytes")
+        head = np.zeros(n, dtype=_HEAD_RECORD)
+        head["length"], head["stream"], head["seq"] = sizes - 4, stream, seq
+        head["kind"] = np.where(np.isin(stream, _BINARY_STREAMS), KIND_BINARY, KIND_JSON)
+        pieces.append(head.view(np.uint8))
+        head_start = size + _HEAD_RECORD.itemsize * np.arange(n)
+        starts = np.column_stack([head_start, body_start]).ravel()
+        ends = np.column_stack([head_start + _HEAD_RECORD.itemsize, body_end]).ravel()
         out = np.empty(int(sizes.sum()), dtype=np.uint8)
         BK.gather(np.concatenate(pieces), starts, ends, out)
         return Frames(out.tobytes(), np.cumsum(sizes), stream.astype(np.int64), seq, t)
@@ -316,8 +267,6 @@ def is_loopback(host: str) -> bool:
         infos = socket.getaddrinfo(host, None)
     except socket.gaierror:
         return False
-    import ipaddress
-
     return all(ipaddress.ip_address(info[4][0]).is_loopback for info in infos)
 
 

@@ -1,21 +1,9 @@
 """A trial on the simulated rig, run in its own thread, apart from the network.
 
-The runner takes the simulated rig's blocks (:func:`vsctl.sim.log_blocks.trial_blocks`, set-up
-included: imports, filter design), encodes each block's frames at once
-(:class:`vsctl.riglink.protocol.BlockEncoder`) and publishes them, ``PACE_S`` of rig time at a
-time, paced in real time (``speed="1"``) or as fast as the client reads (``speed="max"``), into
-a ring holding at least the last ``buffer_s`` seconds of rig time. Connections read that ring
-at their own pace (:class:`Cursor`); the runner never waits on a connection at real-time pace,
-and at ``--speed max`` waits for a client only while that client makes progress (no progress
-for ``watchdog_s``: it carries on). A client more than ``buffer_s`` behind loses the samples
-that left the ring; they are counted (``dropped``).
-
-The trial ends when the plant's run ends ("complete", or "joint-limit" when the rig's limit
-stop fired), or at once when :meth:`TrialRun.request_end` is called from any thread
-("watchdog", "stopped", "shutdown"): the runner checks before publishing each ``PACE_S`` of rig
-time, drops the block's frames it has not published (their sequence numbers are not used),
-closes the trial (the simulated drives get no torque from then on: ``torque`` reads zero) and
-appends the ``watchdog``/``stopped`` and ``trial-end`` events.
+Each of the simulated rig's blocks is encoded into frames at once and published ``PACE_S`` of
+rig time at a time (paced in real time, or as fast as a progressing client reads) into a ring of
+at least the last ``buffer_s`` s, which each connection reads at its own pace (:class:`Cursor`).
+:meth:`TrialRun.request_end` ends the trial from any thread: zero torque, then the end events.
 """
 
 from __future__ import annotations
@@ -61,12 +49,11 @@ class Cursor:
 class TrialRun:
     def __init__(self, trial_id: str, controller: Any, config: Any, duration_s: float,
                  watchdog_s: float, *, speed: str, buffer_s: float, notify: Notify,
-                 log: Log, setup_stall_s: float = 0.0) -> None:
+                 log: Log) -> None:
         self.trial_id, self.controller, self.config = trial_id, controller, config
         self.duration_s, self.watchdog_s = duration_s, watchdog_s
         self.speed, self.buffer_s = speed, buffer_s
         self.notify, self.log = notify, log
-        self.setup_stall_s = setup_stall_s  # test hook: a slow trial set-up
         self.state = "configured"  # configured, armed, running, finished
         self.finished_reason: str | None = None
         self.rig_time = 0.0
@@ -111,17 +98,13 @@ class TrialRun:
     # --- reading, from the network side --------------------------------------------------
 
     def cursor_from(self, wanted: dict[int, int]) -> tuple[Cursor, int]:
-        """A cursor re-sending every buffered sample with ``seq >= wanted[stream]``, and how
-        many entries that is."""
+        """A cursor re-sending every buffered sample with ``seq >= wanted[stream]`` (``{}``:
+        every one, a new stream), and how many entries that is."""
         with self._lock:
             cursor = Cursor(self._firsts[0] if self._firsts else self._total, dict(wanted))
             resent = sum(int(np.count_nonzero(cursor.keeps(frames)[:self._total - first]))
                          for first, frames in zip(self._firsts, self._blocks, strict=True))
             return cursor, resent
-
-    def cursor_live(self) -> Cursor:
-        with self._lock:
-            return Cursor(self._firsts[0] if self._firsts else self._total)
 
     def take(self, cursor: Cursor, max_bytes: int) -> bytes:
         """The frames after ``cursor`` (at most about ``max_bytes``: the frame that reaches it
@@ -166,14 +149,15 @@ class TrialRun:
 
     # --- the trial thread ----------------------------------------------------------------
 
-    def _add(self, frames: P.Frames) -> None:
-        """Put a block's frames in the ring, unpublished."""
+    def _add(self, frames: P.Frames) -> int:
+        """Put a block's frames in the ring, unpublished (every frame before them is
+        published, or dropped by :meth:`_unpublished`); returns the first one's index."""
         if len(frames):
             with self._lock:
-                self._firsts.append(self._firsts[-1] + len(self._blocks[-1]) if self._blocks
-                                    else self._total)
+                self._firsts.append(self._total)
                 self._blocks.append(frames)
                 self._latest.append(float(frames.t.max()))
+        return self._total
 
     def _publish(self, upto: int) -> None:
         """Publish the ring's entries below global index ``upto``; drop the blocks wholly
@@ -252,16 +236,13 @@ class TrialRun:
         ran_out = False
         try:
             began = time.monotonic()
-            if self.setup_stall_s > 0:
-                self._wake.wait(self.setup_stall_s)
             blocks = trial_blocks(self.config, self.duration_s, self.controller)
             wall0: float | None = None
             for block in blocks:  # the first step sets the trial up
                 if self._end_request is not None:
                     break
                 frames = self._encoder.encode(block)
-                first = self._total
-                self._add(frames)
+                first = self._add(frames)
                 if wall0 is None:
                     wall0 = time.monotonic()  # rig time 0: the trial is set up
                     self.log(f"{self.trial_id}: set up in {wall0 - began:.2f} s")
@@ -301,8 +282,7 @@ class TrialRun:
             events.append(Event(t, "info", "trial-end", f"trial {reason}",
                                 {"reason": reason, "tau": [0.0, 0.0]}))
         frames = self._encoder.encode(TickBlock.of(events))
-        first = self._total
-        self._add(frames)
+        first = self._add(frames)
         self.finished_reason = reason
         self._publish(first + len(frames))
         self.state = "finished"
