@@ -1,4 +1,4 @@
-"""Planar two-link arm: kinematics, dynamics H, C, g and the regressor Yr (paper eqs. 1–4, 7–8).
+"""Planar two-link arm: kinematics, dynamics H, C, g and base parameters θb (paper eqs. 1–4, 7–8).
 
 Scalar kernels on floats and tuples (no numpy), so the 1 kHz loops stay fast. Joint order
 [1, 2]; angles in rad, velocities in rad/s, torques in N·m, lengths in m.
@@ -72,20 +72,6 @@ def gravity_vector(p: ArmParams, q: Vec2) -> Vec2:
     return (p.gravity * (th4 * c1 + th5 * c12), p.gravity * th5 * c12)
 
 
-def regressor(q: Vec2, qd: Vec2, v: Vec2, a: Vec2, vertical: bool = False,
-              gravity: float = 9.81) -> tuple[tuple[float, ...], tuple[float, ...]]:
-    """Yr(q, q̇, v, a) with Yr·θb = H(q) a + C(q, q̇) v + g(q) (eq. 4); rows are joints."""
-    c2 = math.cos(q[1])
-    s2 = math.sin(q[1])
-    row1 = (a[0], c2 * (2.0 * a[0] + a[1]) - s2 * (qd[1] * v[0] + (qd[0] + qd[1]) * v[1]), a[1])
-    row2 = (0.0, c2 * a[0] + s2 * qd[0] * v[0], a[0] + a[1])
-    if not vertical:
-        return row1, row2
-    c1 = math.cos(q[0])
-    c12 = math.cos(q[0] + q[1])
-    return (*row1, gravity * c1, gravity * c12), (*row2, 0.0, gravity * c12)
-
-
 def forward_dynamics(p: ArmParams, q: Vec2, qd: Vec2, tau: Vec2) -> Vec2:
     """q̈ = H⁻¹(τ − C q̇ − g), τ the net joint torque (friction already subtracted)."""
     (h11, h12), (_, h22) = inertia_matrix(p, q)
@@ -99,16 +85,9 @@ def forward_dynamics(p: ArmParams, q: Vec2, qd: Vec2, tau: Vec2) -> Vec2:
 
 @kernel
 def end_effector(l1: float, l2: float, q1: float, q2: float) -> tuple[float, float]:
-    """End-effector position xb = f(q) in the base frame (eq. 7), m: the one implementation
-    (the simulated rig's loop and :func:`forward_kinematics` use it)."""
+    """End-effector position xb = f(q) in the base frame (eq. 7), m."""
     q12 = q1 + q2
     return l1 * math.cos(q1) + l2 * math.cos(q12), l1 * math.sin(q1) + l2 * math.sin(q12)
-
-
-def forward_kinematics(l1: float, l2: float, q: Vec2) -> Vec2:
-    """End-effector position xb = f(q) in the base frame (eq. 7), m."""
-    x, y = end_effector(float(l1), float(l2), float(q[0]), float(q[1]))
-    return (float(x), float(y))
 
 
 def forward_kinematics_array(l1: float, l2: float, q: NDArray[np.float64]
@@ -144,7 +123,3 @@ def inverse_kinematics(l1: float, l2: float, x: Vec2, elbow: float = 1.0) -> Vec
     q2 = math.copysign(math.acos(c2), elbow)
     q1 = math.atan2(x[1], x[0]) - math.atan2(l2 * math.sin(q2), l1 + l2 * math.cos(q2))
     return (q1, q2)
-
-
-def mat_vec(m: Mat2, v: Vec2) -> Vec2:
-    return (m[0][0] * v[0] + m[0][1] * v[1], m[1][0] * v[0] + m[1][1] * v[1])
