@@ -1,8 +1,6 @@
 """Settings of the offline velocity estimators chosen from the log itself (docs/velocity.md):
-the encoder quantum (2π/cpr times the gcd of the count changes), the Kalman smoother's q_c per
-joint (:data:`ML_SCALE` of its maximum-likelihood value), and the zero-phase cutoff and the
-Savitzky–Golay window per joint matched to that Kalman estimate. Every choice carries the
-sentence saying how it was made (:class:`Choice`), which ``vsctl velocity`` prints.
+the encoder quantum, the Kalman smoother's q_c per joint, the zero-phase cutoff and the
+Savitzky–Golay window per joint, each a :class:`Choice` with the sentence saying how it was made.
 """
 
 from __future__ import annotations
