@@ -113,7 +113,7 @@ class _Inputs:
     t: Array
     q: Array
     qd: Array
-    frames: dict[int, tuple[tuple[float, float], bool, float]]  # arrival tick → last frame
+    pixels: list[PixelSample]  # the camera's frames, in the log's order
     counts: NDArray[np.int64]  # the encoder's counts
 
 
@@ -132,12 +132,10 @@ def _inputs(log: TrialLog) -> _Inputs:
     if not (np.isfinite(q).all() and np.isfinite(qd).all()):
         raise LogError(f"{log.path}: /rig/encoder holds NaN samples; replay needs finite "
                        "measurements")
-    frames: dict[int, tuple[tuple[float, float], bool, float]] = {}
-    for m in cam.messages:
-        xs = m["xs"]
-        frames[int(m["tick"])] = ((float(xs[0]), float(xs[1])), bool(m["valid"]),
-                                  float(m["t"]))
-    return _Inputs(tick, np.asarray(enc["t"], dtype=np.float64), q, qd, frames,
+    pixels = [PixelSample(int(m["frame"]), float(m["t"]), int(m["tick"]),
+                          (float(m["xs"][0]), float(m["xs"][1])), bool(m["valid"]))
+              for m in cam.messages]
+    return _Inputs(tick, np.asarray(enc["t"], dtype=np.float64), q, qd, pixels,
                    np.asarray(enc["counts"], dtype=np.int64))
 
 
@@ -161,9 +159,9 @@ def _replayed(config: RigConfig, inp: _Inputs) -> _Replayed:
     xs = np.zeros((n, 2))
     valid = np.zeros(n, dtype=np.bool_)
     t_cap = np.zeros(n)
-    for k, (pos, ok, t) in inp.frames.items():
-        if 0 <= k < n:
-            frame[k], xs[k], valid[k], t_cap[k] = True, pos, ok, t
+    for p in inp.pixels:  # the last frame that reached the controller at a tick
+        if 0 <= p.tick < n:
+            frame[p.tick], xs[p.tick], valid[p.tick], t_cap[p.tick] = True, p.xs, p.valid, p.t
     out = np.zeros((n, K.O_SIZE))
     tau = np.zeros((n, 2))
     codes = np.zeros((n, 2), dtype=np.int64)
@@ -270,11 +268,8 @@ def replayed_blocks(log: TrialLog, inp: _Inputs, rep: _Replayed,
     last tick after it. No truth: a replay knows only what the log measured."""
     n = len(inp.t)
     irregular: list[tuple[int, int, int, Sample]] = []
-    for m in log.channel(S.TOPIC_CAMERA).messages:
-        xs = m["xs"]
-        irregular.append((min(max(int(m["tick"]), 0), n), 0, len(irregular), PixelSample(
-            int(m["frame"]), float(m["t"]), int(m["tick"]), (float(xs[0]), float(xs[1])),
-            bool(m["valid"]))))
+    for p in inp.pixels:
+        irregular.append((min(max(p.tick, 0), n), 0, len(irregular), p))
     if log.has(S.TOPIC_EVENTS):
         events = log.channels[S.TOPIC_EVENTS].messages
         rows = np.searchsorted(inp.t, [float(m["t"]) for m in events]).tolist()
