@@ -111,9 +111,8 @@ def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any
         if isinstance(value, bool) or not isinstance(value, int):
             raise _fail(key, value, "an integer" + unit)
         if not check.test(value):
-            raise _fail(key, value, check.expected_for(value).replace("a number", "an integer")
-                        .replace("number", "integer")
-                        + unit)
+            expected = check.expected_for(value).replace("a number", "an integer")
+            raise _fail(key, value, expected.replace("number", "integer") + unit)
         return value
     if kind is float:
         expected = check.expected_for(check.lo)  # worded for a value too small
@@ -132,11 +131,8 @@ def _scalar(key: str, value: object, kind: type, meta: Mapping[str, Any]) -> Any
 def _convert(key: str, value: object, annotation: Any, meta: Mapping[str, Any]) -> Any:
     origin = typing.get_origin(annotation)
     if origin is tuple:
-        args = typing.get_args(annotation)
-        if len(args) == 2 and args[1] is Ellipsis:
-            inner, length = args[0], None
-        else:
-            inner, length = args[0], len(args)
+        args = typing.get_args(annotation)  # (T, ...) any length, (T, T) that many
+        inner, length = args[0], None if args[1:] == (Ellipsis,) else len(args)
         if isinstance(value, int | float) and not isinstance(value, bool) and length is None:
             value = [value]
         if not isinstance(value, list):
