@@ -1,9 +1,7 @@
-"""The paper's controller (PD initialisation, then Theorem 1 ``sosm`` or Theorem 2
-``sosm-friction``) as the rest of vsctl uses it: its parameters from a configuration
-(:func:`controller_params`), the kernel's vectors (:func:`controller_vector`,
-:func:`state_vector`, :func:`output_from_vector`) and one tick on named tuples
-(:func:`step`, with :func:`initial_state`) for tests and one-off use. The equations and the
-kernel itself, :func:`tick`, are in :mod:`vsctl.control.sosm_kernel`.
+"""The paper's controller as the rest of vsctl uses it: its parameters from a configuration
+(:func:`controller_params`), the vectors of the kernel :func:`vsctl.control.sosm_kernel.tick`
+(:func:`controller_vector`, :func:`state_vector`, :func:`output_from_vector`) and one tick on
+named tuples (:func:`step`, from :func:`initial_state`) for tests and one-off use.
 """
 
 from __future__ import annotations

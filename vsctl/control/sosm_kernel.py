@@ -1,16 +1,9 @@
-"""The paper's controller, one discrete-time implementation: PD initialisation, then the adaptive
-second-order sliding-mode visual servo of Theorem 1 (``sosm``) or Theorem 2 (``sosm-friction``).
-
-The kernel is :func:`tick`: flat float64 vectors in (the parameters, slots ``P_*``; the state,
-slots ``X_*``, updated in place) and an output vector (slots ``O_*``), compiled by numba as one
-piece of the simulated rig's trial loop (:mod:`vsctl.sim.loop`) and of open-loop replay — the
-only implementation of the controller. :mod:`vsctl.control.sosm` builds the vectors from a
-configuration and runs the same tick on named tuples. The steps of a tick (image estimate,
-visual flow and its online calibration, eqs. 14, 16, 17, 22, the regressor of eqs. 4 and 39,
-τ of eq. 25/43, the adaptation of eq. 26/44 and its configured alternatives) are those of
-docs/controller.md; each is marked with its equation below. Integrals are rectangle sums
-including the current tick. The controller uses only estimates (Ĵ from estimated link
-lengths, α̂, θ̂), never the true camera or robot.
+"""The paper's controller, compiled: :func:`tick` runs PD initialisation, then the visual
+servo of Theorem 1 (``sosm``) or Theorem 2 (``sosm-friction``) on flat float64 vectors — the
+parameters (slots ``P_*``), the state (slots ``X_*``, updated in place) and an output (slots
+``O_*``) — in the simulated rig's loop and in open-loop replay; :mod:`vsctl.control.sosm`
+builds the vectors. The steps are docs/controller.md's, each marked with its equation below;
+integrals are rectangle sums including the current tick; only estimates (Ĵ, α̂, θ̂) enter.
 """
 
 from __future__ import annotations
