@@ -10,6 +10,7 @@ integrals are closed-form, so the position reference is exact at any tick.
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -79,12 +80,9 @@ class JointReference:
 
     @staticmethod
     def build(q_start: float, segments: list[Segment]) -> JointReference:
-        q_at = []
-        q = q_start
-        for seg in segments:
-            q_at.append(q)
-            q += seg.displacement(seg.duration)
-        return JointReference(q_start, tuple(segments), tuple(q_at))
+        ends = itertools.accumulate((seg.displacement(seg.duration) for seg in segments),
+                                    initial=q_start)
+        return JointReference(q_start, tuple(segments), tuple(ends)[:-1])
 
     @property
     def end(self) -> float:
