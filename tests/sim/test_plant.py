@@ -87,8 +87,9 @@ for vertical in (False, True):
     plant = Plant(arm_params_from_config(c.robot), lugre_params_from_config(c.friction))
     s = PlantState((0.1, 1.0), (0.0, 0.0), (0.0, 0.0))
     for k in range(3000):
-        tau = (0.6 * np.sin(2 * np.pi * k / 1000), 0.25 * np.sin(2 * np.pi * k / 700))
-        s = substeps(plant, s, tau, 1e-4, 10, (0.01 * np.cos(k / 3), 0.0))
+        tau = (0.6 * np.sin(2 * np.pi * k / 1000) + 0.01 * np.cos(k / 3),
+               0.25 * np.sin(2 * np.pi * k / 700))
+        s = substeps(plant, s, tau, 1e-4, 10)
     print(vertical, *[float(x).hex() for x in np.concatenate(s)])
 """
 

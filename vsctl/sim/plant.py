@@ -85,12 +85,9 @@ def substeps_kernel(p: NDArray[np.float64], q1: float, q2: float, w1: float, w2:
     return q1, q2, w1, w2, z1, z2
 
 
-def substeps(plant: Plant, s: PlantState, tau: Vec2, h: float, n: int,
-             disturbance: Vec2 = (0.0, 0.0)) -> PlantState:
-    """``n`` semi-implicit Euler sub-steps of h seconds under the same torque tau plus
-    disturbance (N·m), in one compiled loop (:func:`substeps_kernel`, the simulated rig's hot
-    path)."""
-    q1, q2, w1, w2, z1, z2 = substeps_kernel(
-        plant_vector(plant), s.q[0], s.q[1], s.qd[0], s.qd[1], s.z[0], s.z[1],
-        tau[0] + disturbance[0], tau[1] + disturbance[1], h, n)
+def substeps(plant: Plant, s: PlantState, tau: Vec2, h: float, n: int) -> PlantState:
+    """``n`` semi-implicit Euler sub-steps of h seconds under the same torque tau (N·m), in
+    one compiled loop (:func:`substeps_kernel`, the simulated rig's hot path)."""
+    q1, q2, w1, w2, z1, z2 = substeps_kernel(plant_vector(plant), s.q[0], s.q[1], s.qd[0],
+                                             s.qd[1], s.z[0], s.z[1], tau[0], tau[1], h, n)
     return PlantState((q1, q2), (w1, w2), (z1, z2))
