@@ -33,20 +33,19 @@ from vsctl.velocity import rig as rigvel
 Vec2 = tuple[float, float]
 Array = NDArray[np.float64]
 BLOCK_TICKS = 1000
+LUGRE_KEYS = ("sigma0", "sigma1", "sigma2", "fc", "fs", "vs")  # a joint's [friction] keys
 
 
 def true_plant(config: RigConfig) -> dict[str, Any]:
     """The true plant of a simulated trial, as written to the log's ``vsctl.truth`` record."""
+    r, cam, f = config.robot, config.camera, config.friction
     return {
-        "robot": {"m": list(config.robot.m), "l": list(config.robot.l),
-                  "lc": list(config.robot.lc), "inertia": list(config.robot.inertia),
-                  "plane": config.robot.plane},
-        "camera": {"alpha": config.camera.alpha, "theta": config.camera.theta,
-                   "beta": list(config.camera.beta), "latency_s": config.camera.latency_s},
-        "friction": [{"joint": j + 1, "sigma0": config.friction.sigma0[j],
-                      "sigma1": config.friction.sigma1[j], "sigma2": config.friction.sigma2[j],
-                      "fc": config.friction.fc[j], "fs": config.friction.fs[j],
-                      "vs": config.friction.vs[j]} for j in range(2)],
+        "robot": {"m": list(r.m), "l": list(r.l), "lc": list(r.lc), "inertia": list(r.inertia),
+                  "plane": r.plane},
+        "camera": {"alpha": cam.alpha, "theta": cam.theta, "beta": list(cam.beta),
+                   "latency_s": cam.latency_s},
+        "friction": [{"joint": j + 1, **{k: getattr(f, k)[j] for k in LUGRE_KEYS}}
+                     for j in range(2)],
     }
 
 
