@@ -181,12 +181,10 @@ def joints(reps: list[TrialReport], footer: str) -> Figure:
     desired = [j.desired for j in series if j.desired is not None]
     two = len(reps) == 2 and len(desired) == 2
     rows = 2 + (2 if desired else 0) + (1 if two else 0)
+    note = ("; bottom: the second trial's |error| less the first's" if two else "" if desired
+            else "; no desired angles: the circle leaves the configured arm's reach")
     fig, axes = _stack("Joint angles", "encoder against the desired angles (the circle through "
-                       "the configured arm's inverse kinematics)" + ("; bottom: the second "
-                                                                      "trial's |error| less the "
-                                                                      "first's" if two else "")
-                       + ("" if desired else "; no desired angles: the circle leaves the "
-                          "configured arm's reach"), footer, rows)
+                       f"the configured arm's inverse kinematics){note}", footer, rows)
     for c, j in enumerate(series):
         for k in range(2):
             axes[k].plot(*st.decimate(j.t, j.q[:, k]), color=color(c))
