@@ -252,7 +252,6 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
     enc = log.channel(S.TOPIC_ENCODER)
     tq = log.channel(S.TOPIC_TORQUE)
     data = encoder_data(log)
-    tau_max = tuple(log.rig_config_table.get("robot", {}).get("tau_max", [np.inf, np.inf]))
     t = np.asarray(enc["t"], dtype=np.float64)
     goal = None
     if desired:
@@ -263,9 +262,8 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
         except AnalysisError:  # the circle leaves the reach: no desired angles
             pass
     return JointSeries(t, data.q, np.asarray(tq["tau"], dtype=np.float64),
-                       np.asarray(tq["tau_demand"], dtype=np.float64),
-                       (float(tau_max[0]), float(tau_max[1])), data.qd_logged,
-                       log_velocity(log, method), method, goal)
+                       np.asarray(tq["tau_demand"], dtype=np.float64), log.config.robot.tau_max,
+                       data.qd_logged, log_velocity(log, method), method, goal)
 
 
 def controller_series(log: TrialLog) -> ControllerSeries:
