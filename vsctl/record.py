@@ -1,20 +1,9 @@
 """``vsctl record``: run a trial on a rig (real, or the built-in simulated one) and write it.
 
-The recorder connects, checks the protocol version, validates the trial locally before anything
-moves, configures, arms and starts it, writes vsctl-log/1 as samples arrive (what each poll of
-the link brought, as one block of received messages into the log writer; a chunk every 100 ms
-of rig time, into ``OUT.partial`` until the trial ends), sends heartbeats, survives a lost
-connection by reconnecting and resuming (with the trial's secret) from the last sequence of every
-stream, and counts what was really lost. A link that brings nothing for ``inactivity_s`` (not
-even the replies to heartbeats) is taken as lost. SIGINT/SIGTERM stop the trial on the rig and
-finish the file properly. A file that cannot be written (a full or failing disk) stops the
-trial on the rig at once, as a signal does; ``OUT.partial`` keeps what reached the disk (its
-complete chunks: ``vsctl recover`` salvages them) and the result names the file, the rig time
-and the ticks kept.
-
-The result says what happened: the trial's reason (``complete`` or why it ended early), the
-ticks planned, produced by the rig and received; every outcome but a complete trial is an
-error (exit 1), a complete trial with samples lost in transit exits 3.
+The recorder validates the trial before anything moves, configures, arms and starts it, writes
+each poll's messages as one block into ``OUT.partial`` (``OUT`` once the trial ends), resumes a
+lost link, and stops the trial on the rig on SIGINT/SIGTERM or a file that cannot be written.
+What it reports, and its exit codes: docs/rig-protocol.md ("What ``vsctl record`` reports").
 """
 
 from __future__ import annotations
@@ -26,7 +15,7 @@ import os
 import signal
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any
@@ -50,26 +39,15 @@ from vsctl.samples import Event, Received, TickBlock
 
 if TYPE_CHECKING:
     from vsctl.live.server import LiveView
+    from vsctl.progress import Task
 
 HEARTBEAT_S = 0.25
 RECONNECT_S = 5.0  # beyond the watchdog time: how long the recorder tries to reconnect
 WATCHDOG_S = 2.0
-INACTIVITY_S = 3.0  # nothing (not even a heartbeat's reply) for this long, and for twice
-# watchdog_s: the link is taken as lost
+INACTIVITY_S = 3.0  # nothing for max(this, 2 × watchdog_s), not even a reply: link lost
 CONNECT_TIMEOUT_S = 3.0  # for the rig to accept a connection and answer its handshake
 REPLY_TIMEOUT_S = 5.0  # for the rig's reply to a command (configure, arm, start, resume, stop)
 TIMEOUT_RANGE_S = (0.1, 600.0)  # what --connect-timeout and --reply-timeout accept
-
-
-@dataclass
-class Progress:
-    elapsed_s: float
-    planned_s: float
-    samples: int
-    lost: int
-    pixel_error_px: float | None
-    state: str
-
 
 WHY = {"watchdog": "the rig's watchdog ended the trial (no request from this recorder for "
                    "{watchdog_s:g} s; torque zeroed)",
@@ -125,49 +103,39 @@ class RecordResult:
             made = (f"{self.planned_ticks - self.produced_ticks} of {self.planned_ticks} "
                     "planned ticks never produced")
         lost = f", {self.lost} samples lost in transit" if self.lost else ""
+        said = f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}{lost}"
         if self.reason in WRITE_FAILED:
-            return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
-                    f"{lost}; {self.path} keeps {self.received_ticks} ticks (salvage them with "
+            return (f"{said}; {self.path} keeps {self.received_ticks} ticks (salvage them with "
                     f"`{self.program} recover {self.path} -o FILE`)")
-        return (f"{why} at rig time {self.rig_time:.2f} s of {self.planned_s:g} s: {made}"
-                f"{lost}; {self.path} keeps the {self.received_ticks} ticks that arrived")
+        return f"{said}; {self.path} keeps the {self.received_ticks} ticks that arrived"
 
 
-class _InProcessRig:
-    """The simulated daemon on an ephemeral loopback port, in a background thread."""
-
-    def __init__(self, speed: str) -> None:
-        self.loop = asyncio.new_event_loop()
-        self.daemon = SimRigDaemon("127.0.0.1", 0, speed)
-        ready = threading.Event()
-
-        def run() -> None:
-            asyncio.set_event_loop(self.loop)
-            self.loop.run_until_complete(self.daemon.start())
-            ready.set()
-            self.loop.run_forever()
-
-        self.thread = threading.Thread(target=run, name="vsctl-sim-rig", daemon=True)
-        self.thread.start()
-        ready.wait(10)
-        self.port = self.daemon.port
-
-    def close(self) -> None:
+@contextlib.contextmanager
+def _in_process_rig(speed: str) -> Iterator[int]:
+    """The simulated daemon on an ephemeral loopback port, served by a thread; yields its port."""
+    loop = asyncio.new_event_loop()
+    daemon = SimRigDaemon("127.0.0.1", 0, speed)
+    thread = threading.Thread(target=loop.run_forever, name="vsctl-sim-rig", daemon=True)
+    thread.start()
+    port = asyncio.run_coroutine_threadsafe(daemon.start(), loop).result(10)
+    try:
+        yield port
+    finally:
         async def shutdown() -> None:
-            await self.daemon.close()
-            self.loop.stop()
+            await daemon.close()
+            loop.stop()
 
-        asyncio.run_coroutine_threadsafe(shutdown(), self.loop)
-        self.thread.join(5)
-        if not self.loop.is_running():
-            self.loop.close()
+        asyncio.run_coroutine_threadsafe(shutdown(), loop)
+        thread.join(5)
+        if not loop.is_running():
+            loop.close()
 
 
 class Recorder:
     def __init__(self, config: RigConfig, experiment: str, duration_s: float | None,
                  out: Path, *, rig: tuple[str, int] | None, token: bytes | None, arm: bool,
                  confirm: Callable[[str], bool] | None, speed: str = "1",
-                 progress: Callable[[Progress], None] | None = None,
+                 progress: Task | None = None,
                  rig_toml: str | None = None, force: bool = False,
                  watchdog_s: float = WATCHDOG_S, live: LiveView | None = None,
                  open_output: Callable[[Path], IO[bytes]] | None = None,
@@ -176,7 +144,8 @@ class Recorder:
         self.config, self.experiment, self.out = config, experiment, out
         self.program = program  # the command as the user typed it, named in hints
         self.rig, self.token, self.arm, self.confirm = rig, token, arm, confirm
-        self.speed, self.progress, self.rig_toml = speed, progress, rig_toml
+        self.speed, self.rig_toml = speed, rig_toml
+        self.progress = progress  # told the rig seconds, samples and losses as they arrive
         self.live = live  # each sample is also served there as it is written (--live)
         # how OUT.partial is opened (a test gives a stream whose disk fills up)
         self.open_output = open_output or (lambda path: open(path, "wb"))  # noqa: SIM115
@@ -186,18 +155,15 @@ class Recorder:
         self.duration = controller.duration if duration_s is None else duration_s
         if not (math.isfinite(self.duration) and self.duration > 0):
             raise VsctlError(f"--duration {duration_s}: expected a positive length in s")
-        low, high = P.WATCHDOG_RANGE_S
-        if not (math.isfinite(watchdog_s) and low <= watchdog_s <= high):
-            raise VsctlError(f"--watchdog {watchdog_s:g}: expected {low:g} to {high:g} s "
-                             "(docs/rig-protocol.md, Watchdog)")
-        self.watchdog_s = watchdog_s
-        low, high = TIMEOUT_RANGE_S
-        for option, value in (("--connect-timeout", connect_timeout_s),
-                              ("--reply-timeout", reply_timeout_s)):
+        if progress is not None:
+            progress.set_total(self.duration)
+        for option, value, (low, high), see in (
+                ("--watchdog", watchdog_s, P.WATCHDOG_RANGE_S, " (docs/rig-protocol.md, Watchdog)"),
+                ("--connect-timeout", connect_timeout_s, TIMEOUT_RANGE_S, ""),
+                ("--reply-timeout", reply_timeout_s, TIMEOUT_RANGE_S, "")):
             if not (math.isfinite(value) and low <= value <= high):
-                raise VsctlError(f"{option} {value:g}: expected {low:g} to {high:g} s")
-        # how long the rig may take to accept a connection and answer the handshake (the first
-        # and every reconnection), and to reply to a command: a rig on a loaded host answers late
+                raise VsctlError(f"{option} {value:g}: expected {low:g} to {high:g} s{see}")
+        self.watchdog_s = watchdog_s
         self.connect_timeout_s, self.reply_timeout_s = connect_timeout_s, reply_timeout_s
         self.reconnect_s = RECONNECT_S + watchdog_s
         self.inactivity_s = max(INACTIVITY_S, 2 * watchdog_s)
@@ -214,6 +180,7 @@ class Recorder:
         self.writer: LogWriter | None = None
         self.arrived: list[Received] = []  # received, not yet handed to the writer
         self.samples = 0
+        self.reported_s = 0.0  # rig seconds told to ``progress``
         self.rig_time = 0.0
         self.last_pixel_error: float | None = None
         self.stop_requested = False
@@ -258,8 +225,7 @@ class Recorder:
 
     def _on_control(self, msg: dict[str, Any]) -> None:
         if msg.get("type") == "trial-finished":
-            # what arrived before the rig said the trial ended is written before the recorder
-            # knows it ended, however many samples one poll brought with the message
+            # what arrived before the message is written before the recorder knows it ended
             self._write_arrived()
             self.finished = msg
 
@@ -294,22 +260,17 @@ class Recorder:
 
     def run(self) -> RecordResult:
         start = time.perf_counter()
-        local = _InProcessRig(self.speed) if self.rig is None else None
-        host, port = ("127.0.0.1", local.port) if local else self.rig  # type: ignore[misc]
-        try:
+        with contextlib.ExitStack() as stack:
+            host, port = self.rig or ("127.0.0.1",
+                                      stack.enter_context(_in_process_rig(self.speed)))
             client = self._connect(host, port)
-            try:
-                return self._session(client, host, port, start)
-            finally:
-                client.close()
-        finally:
-            if local is not None:
-                local.close()
+            stack.callback(client.close)
+            return self._session(client, host, port, start)
 
     def _session(self, client: RigClient, host: str, port: int, start: float) -> RecordResult:
-        simulated = client.hello.simulated
+        simulated = client.simulated
         if not simulated and not self.arm:
-            question = (f"The rig at {host}:{port} ({client.hello.rig_id}) is NOT simulated: "
+            question = (f"The rig at {host}:{port} ({client.rig_id}) is NOT simulated: "
                         f"start a {self.experiment} trial that moves the arm?")
             if self.confirm is None or not self.confirm(question):
                 raise VsctlError(f"refusing to start the real rig at {host}:{port} without "
@@ -329,7 +290,7 @@ class Recorder:
         if truth is not None:
             topics.append(S.TOPIC_TRUTH)
         meta = TrialMetadata(self.experiment, "sim" if simulated else "rig",
-                             self.config.rig.id if simulated else client.hello.rig_id or
+                             self.config.rig.id if simulated else client.rig_id or
                              self.config.rig.id, dict(reply.get("rig_config") or
                                                      config_to_table(self.config)),
                              dict(reply.get("experiment_params", {})),
@@ -379,11 +340,9 @@ class Recorder:
             if reason not in WRITE_FAILED:  # the trial had ended when the writing failed
                 reason, detail["ended"] = "write-failed-late", WHY.get(reason, reason).format(
                     **detail) if reason != "complete" else "complete"
-        lost = sum(self.lost.values())
-        produced = None
-        if self.finished is not None:
-            produced = int(self.finished.get("next_seq", {}).get(str(P.STREAM_ENCODER), 0))
-        return RecordResult(path, counts, lost, reason, self.reconnects,
+        produced = None if self.finished is None else int(
+            self.finished.get("next_seq", {}).get(str(P.STREAM_ENCODER), 0))
+        return RecordResult(path, counts, sum(self.lost.values()), reason, self.reconnects,
                             time.perf_counter() - start,
                             {P.STREAM_NAMES[k]: v for k, v in self.lost.items() if v},
                             self.planned_ticks, produced, counts.get(S.TOPIC_ENCODER, 0),
@@ -398,23 +357,19 @@ class Recorder:
         return {ch.topic: len(ch) for ch in raw.channels.values()}
 
     def _stream(self, client: RigClient, host: str, port: int) -> str:
-        previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+        """The trial streamed until it ends; SIGINT and SIGTERM stop it on the rig."""
 
         def on_signal(signum: int, frame: Any) -> None:
             self.stop_requested = True
             self.stop_signal = self.stop_signal or signal.Signals(signum).name
 
-        in_main = threading.current_thread() is threading.main_thread()
-        if in_main:
-            for sig in previous:
-                signal.signal(sig, on_signal)
+        previous = ({sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+                    if threading.current_thread() is threading.main_thread() else {})
         try:
             return self._loop(client, host, port)
         finally:
-            self._write_arrived()
-            if in_main:
-                for sig, handler in previous.items():
-                    signal.signal(sig, handler)
+            for sig, handler in previous.items():
+                signal.signal(sig, handler)
 
     def _loop(self, client: RigClient, host: str, port: int) -> str:
         last_beat = last_progress = time.monotonic()
@@ -449,13 +404,12 @@ class Recorder:
                                      f"stop within {self.reply_timeout_s:g} s")
                 return ("write-failed-unconfirmed" if self.write_error is not None
                         else "stop-unconfirmed")
-            if self.progress is not None and now - last_progress >= 0.25:
-                self.progress(self._progress("recording"))
+            if now - last_progress >= 0.25:
+                self._report()
                 last_progress = now
         assert self.finished is not None
         self._count_unreceived()
-        if self.progress is not None:
-            self.progress(self._progress("done"))
+        self._report()
         reason = str(self.finished.get("reason", "complete"))
         if self.write_error is not None and stop_sent and reason == "stopped":
             return "write-failed"
@@ -509,6 +463,11 @@ class Recorder:
                              "arrived")
         return None
 
-    def _progress(self, state: str) -> Progress:
-        return Progress(self.rig_time, self.duration, self.samples, sum(self.lost.values()),
-                        self.last_pixel_error, state)
+    def _report(self) -> None:
+        if self.progress is None:
+            return
+        err = "—" if self.last_pixel_error is None else f"{self.last_pixel_error:.2f} px"
+        self.progress.describe(f"{self.samples} samples, {sum(self.lost.values())} lost, "
+                               f"pixel error {err}")
+        self.progress.advance(max(0.0, self.rig_time - self.reported_s))
+        self.reported_s = max(self.reported_s, self.rig_time)
