@@ -218,8 +218,7 @@ class TrialReport:
 
     @property
     def warnings(self) -> int:
-        return self.info.events_by_level.get("warning", 0) + self.info.events_by_level.get(
-            "error", 0)
+        return sum(self.info.events_by_level.get(level, 0) for level in ("warning", "error"))
 
 
 def theta_names(rigid: int, friction: int) -> tuple[str, ...]:
