@@ -234,8 +234,7 @@ def _write_replayed(log: TrialLog, config: RigConfig, output: Path | None, force
     """The replayed trial (:func:`replayed_blocks`) into the log writer: a vsctl-log/1 file at
     ``output``, and with ``live`` served there as it is written, at the log's own times paced
     at ``speed`` × real time (without ``output``, the file's bytes go nowhere)."""
-    params = dict(log.experiment_params)
-    params["replay"] = {"of": str(log.path), "mode": "open-loop"}
+    params = {**log.experiment_params, "replay": {"of": str(log.path), "mode": "open-loop"}}
     meta = TrialMetadata(log.experiment, log.source, log.metadata.get("rig_id", ""),
                          config_to_table(config), params, started_at_ns=log.t0_ns)
     kept = [t for t in (S.TOPIC_ENCODER, S.TOPIC_CAMERA, S.TOPIC_EVENTS) if log.has(t)]
