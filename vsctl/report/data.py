@@ -218,8 +218,7 @@ class TrialReport:
 
     @property
     def warnings(self) -> int:
-        return self.info.events_by_level.get("warning", 0) + self.info.events_by_level.get(
-            "error", 0)
+        return sum(self.info.events_by_level.get(level, 0) for level in ("warning", "error"))
 
 
 def theta_names(rigid: int, friction: int) -> tuple[str, ...]:
@@ -252,7 +251,6 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
     enc = log.channel(S.TOPIC_ENCODER)
     tq = log.channel(S.TOPIC_TORQUE)
     data = encoder_data(log)
-    tau_max = tuple(log.rig_config_table.get("robot", {}).get("tau_max", [np.inf, np.inf]))
     t = np.asarray(enc["t"], dtype=np.float64)
     goal = None
     if desired:
@@ -263,9 +261,8 @@ def joint_series(log: TrialLog, desired: bool, method: str = BEST) -> JointSerie
         except AnalysisError:  # the circle leaves the reach: no desired angles
             pass
     return JointSeries(t, data.q, np.asarray(tq["tau"], dtype=np.float64),
-                       np.asarray(tq["tau_demand"], dtype=np.float64),
-                       (float(tau_max[0]), float(tau_max[1])), data.qd_logged,
-                       log_velocity(log, method), method, goal)
+                       np.asarray(tq["tau_demand"], dtype=np.float64), log.config.robot.tau_max,
+                       data.qd_logged, log_velocity(log, method), method, goal)
 
 
 def controller_series(log: TrialLog) -> ControllerSeries:
