@@ -132,26 +132,6 @@ class SlidingCheck:
     eps4: Array  # (T, 2) px/s²
     s_sdelta: Array  # (T, 2) px/s
 
-    @property
-    def gamma_s2(self) -> Pair:
-        return self.verdict.gamma_s2
-
-    @property
-    def holds(self) -> bool:
-        return self.verdict.holds
-
-    @property
-    def eps4_p99(self) -> Pair:
-        return self.verdict.eps4_p99
-
-    @property
-    def eps4_sup(self) -> Pair:
-        return self.verdict.eps4_sup
-
-    @property
-    def sliding_fraction(self) -> float:
-        return self.verdict.sliding_fraction
-
     def as_dict(self) -> dict[str, Any]:
         return {**self.verdict.as_dict(), "camera_fit": self.camera.as_dict()}
 

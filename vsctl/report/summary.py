@@ -66,17 +66,17 @@ def _text_row(reps: list[TrialReport], name: str, unit: str,
 
 
 def _sliding(r: TrialReport) -> str:
-    sc = r.sliding
-    if sc is None:
+    if r.sliding is None:
         return "not determined"
-    if sc.holds:
+    v = r.sliding.verdict
+    if v.holds:
         return "holds"
-    return f"does not hold ({100 * sc.sliding_fraction:.0f} % in layer)"
+    return f"does not hold ({100 * v.sliding_fraction:.0f} % in layer)"
 
 
 def _pair(r: TrialReport, get: Callable[[Any], tuple[float, float] | None],
           spec: str = ".0f") -> str:
-    v = get(r.sliding) if r.sliding is not None else None
+    v = get(r.sliding.verdict) if r.sliding is not None else None
     return "—" if v is None else f"{st.fmt(v[0], spec)} / {st.fmt(v[1], spec)}"
 
 
@@ -111,13 +111,13 @@ def servo_rows(reps: list[TrialReport]) -> list[Row]:
         *_peak_rows(reps, lambda r: (r.tracking.max_abs_tau, r.tracking.tau_max)
                     if r.tracking is not None else None),
         _text_row(reps, "sliding condition (γs2 > sup |ε4|)", "", _sliding),
-        _text_row(reps, "γs2, u / v", "px/s²", lambda r: _pair(r, lambda s: s.gamma_s2, "g")),
+        _text_row(reps, "γs2, u / v", "px/s²", lambda r: _pair(r, lambda v: v.gamma_s2, "g")),
         _text_row(reps, "sup |ε4| after reaching, u / v", "px/s²",
-                  lambda r: _pair(r, lambda s: s.eps4_sup)),
+                  lambda r: _pair(r, lambda v: v.eps4_sup)),
         _text_row(reps, "|ε4| p99 after reaching, u / v", "px/s²",
-                  lambda r: _pair(r, lambda s: s.eps4_p99)),
+                  lambda r: _pair(r, lambda v: v.eps4_p99)),
         _text_row(reps, "reaching time, seen / eq. 34", "s", lambda r: _pair(
-            r, lambda s: (s.verdict.reach_observed_s, s.verdict.reach_predicted_s), ".2f")),
+            r, lambda v: (v.reach_observed_s, v.reach_predicted_s), ".2f")),
         _row(reps, "open-loop replay: max |τ − logged τ|", "N·m",
              lambda r: r.terms.reproduction_error if r.terms is not None else None, ".1e",
              None),
