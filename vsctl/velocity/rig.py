@@ -1,11 +1,7 @@
-"""The rig's velocity estimator, the firmware contract of vsctl-log/1.
-
-v_k = (q_k − q_{k−1})·f_s with v_0 = 0, then a Butterworth low-pass (order and cutoff from the
-configuration) run causally in direct form II transposed from zero state at tick 0, the
-arithmetic of ``scipy.signal.lfilter``. :func:`df2t_sample` is the per-tick kernel the simulated
-rig's loop runs; :func:`rig_velocity` filters a whole record and gives the same numbers, bit
-for bit.
-:func:`butterworth` designs the filter as ``scipy.signal.butter`` does, without importing it.
+"""The rig's velocity estimator, the firmware contract of vsctl-log/1 (docs/log-format.md): the
+Euler difference (v_0 = 0) through a Butterworth low-pass (:func:`butterworth`, scipy's ``butter``
+without importing it) in direct form II transposed from rest at tick 0 — :func:`df2t_sample` per
+tick, :func:`rig_velocity` over a whole record, the same numbers bit for bit.
 """
 
 from __future__ import annotations

@@ -104,9 +104,7 @@ def identify(logs: list[TrialLog], joints: tuple[int, ...] = (0, 1),
         fit_sigma0(d, j, fit, windows, static, known_inertia)
         s0_est = fit.params["sigma0"]
         if s0_est.status == IDENTIFIED and s0_est.value is not None:
-            # again: skip each plateau's start over five bristle lengths Fs/σ0 (24 counts at
-            # least), model what is left of the transient in the means, then σ0 with the map
-            # that gives
+            # again, the plateaus' starts skipped and their transient modelled with this σ0
             s0 = s0_est.value
             length = max(static[1], static[0]) / s0 / data[0].delta
             settle = max(float(SETTLE_COUNTS), SETTLE_LENGTHS * length)

@@ -108,8 +108,7 @@ def fit_sigma0(d: JointData, joint: int, fit: JointFit, ramps: list[tuple[float,
     method = "quasi-static pre-sliding model"
     dynamic = fit_dynamic(d, joint, fit, windows, static, s0, inertia)
     if dynamic is not None:
-        # σ1 is fitted too, as the ringing's damping, but not reported: the torque noise and
-        # cogging that also excite the ringing bias it by up to 20× in the benchmark
+        # σ1 is fitted too, as the ringing's damping, but not reported (docs/friction.md)
         s0, stderr, misfit, unresolved = dynamic
         if unresolved:
             report_bound(unresolved)
