@@ -294,41 +294,27 @@ def test_calibrate_camera_exits_0_on_a_complete_log(short_log, capsys):
     assert orjson.loads(out)["frames"] > 0
 
 
-def test_rig_serve_stopped_by_ctrl_c_exits_0():
+@pytest.mark.parametrize("inherited", ["", "import signal; signal.signal(signal.SIGINT, "
+                                                "signal.SIG_IGN); "])
+def test_rig_serve_stopped_by_a_sigint_sent_as_it_listens_exits_0(inherited):
+    """Ctrl-C stops the daemon cleanly, also when it inherited SIGINT ignored (a job a script
+    starts in the background, POSIX), where a SIGINT it does not catch yet is lost: it catches
+    it before it says it listens."""
     import re
     import signal
     import subprocess
 
-    proc = subprocess.Popen([sys.executable, "-c", "from vsctl.cli.main import program; program()",
-                             "rig", "serve", "--sim", "--port", "0"], stderr=subprocess.PIPE,
-                            text=True)
+    code = inherited + "from vsctl.cli.main import program; program()"
+    proc = subprocess.Popen([sys.executable, "-c", code, "rig", "serve", "--sim", "--port", "0"],
+                            stderr=subprocess.PIPE, text=True)
     try:
         assert proc.stderr is not None
         assert re.search(r"127\.0\.0\.1:\d+", proc.stderr.readline())
         proc.send_signal(signal.SIGINT)
         assert proc.wait(30) == 0
-        assert "Traceback" not in proc.stderr.read()
+        rest = proc.stderr.read()
+        assert "stopping" in rest and "Traceback" not in rest
     finally:
         if proc.poll() is None:
             proc.kill()
 
-
-def test_rig_serve_started_with_sigint_ignored_stops_on_a_sigint_sent_as_it_listens():
-    """A job a script starts in the background inherits SIGINT ignored (POSIX), so until the
-    daemon catches it, a SIGINT is lost; it catches it before it says it listens."""
-    import signal
-    import subprocess
-
-    code = ("import signal; signal.signal(signal.SIGINT, signal.SIG_IGN); "
-            "from vsctl.cli.main import program; program()")
-    proc = subprocess.Popen([sys.executable, "-c", code, "rig", "serve", "--sim", "--port", "0"],
-                            stderr=subprocess.PIPE, text=True)
-    try:
-        assert proc.stderr is not None
-        assert "listening on 127.0.0.1:" in proc.stderr.readline()
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(30) == 0
-        assert "stopping" in proc.stderr.read()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
